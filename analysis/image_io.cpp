@@ -1,0 +1,301 @@
+// Image files: OpenEXR through the OpenEXR C++ API, PNG through stb, and heat maps with a legend drawn
+// with a small built-in bitmap font.
+#include "image_io.h"
+
+#include <ImfChannelList.h>
+#include <ImfCompression.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <stb_image.h>
+#include <stb_image_write.h>
+
+#include <algorithm>
+#include <array>
+#include <climits>
+#include <cmath>
+#include <exception>
+#include <set>
+
+#include "sim/common.h"
+#include "sim/format.h"
+
+namespace tessera {
+
+namespace {
+
+// Library messages may span lines; errors are reported on one.
+std::string one_line(std::string s) {
+  std::replace(s.begin(), s.end(), '\n', ' ');
+  return s;
+}
+
+}  // namespace
+
+// ---- OpenEXR ------------------------------------------------------------------------------------
+
+void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
+  const std::string what = "cannot write EXR '" + path + "': ";
+  if (img.width == 0 || img.height == 0 || img.width > INT_MAX || img.height > INT_MAX)
+    throw InputError(what + "image size " + std::to_string(img.width) + "x" + std::to_string(img.height));
+  if (img.names.empty() || img.names.size() != img.planes.size())
+    throw InputError(what + std::to_string(img.names.size()) + " channel names for " +
+                     std::to_string(img.planes.size()) + " planes");
+  const size_t pixels = size_t(img.width) * img.height;
+  std::set<std::string> seen;
+  for (size_t c = 0; c < img.names.size(); ++c) {
+    if (img.names[c].empty() || !seen.insert(img.names[c]).second)
+      throw InputError(what + "empty or repeated channel name '" + img.names[c] + "'");
+    if (img.planes[c].size() != pixels)
+      throw InputError(what + "channel '" + img.names[c] + "' has " + std::to_string(img.planes[c].size()) +
+                       " values, expected " + std::to_string(pixels));
+  }
+  try {
+    Imf::Header header(int(img.width), int(img.height));
+    header.compression() = Imf::ZIP_COMPRESSION;
+    const Imf::PixelType pixel_type = type == ExrPixel::Half ? Imf::HALF : Imf::FLOAT;
+    // Half planes are converted with Tessera's own round-to-nearest-even, matching RGBA16F targets.
+    std::vector<std::vector<uint16_t>> halves;
+    Imf::FrameBuffer fb;
+    for (size_t c = 0; c < img.names.size(); ++c) {
+      header.channels().insert(img.names[c], Imf::Channel(pixel_type));
+      if (type == ExrPixel::Half) {
+        std::vector<uint16_t>& h = halves.emplace_back(pixels);
+        for (size_t i = 0; i < pixels; ++i) h[i] = float_to_half(img.planes[c][i]);
+        fb.insert(img.names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(uint16_t),
+                                           sizeof(uint16_t) * img.width));
+      } else {
+        // OpenEXR's Slice takes a non-const pointer but only reads it when writing a file.
+        char* base = reinterpret_cast<char*>(const_cast<float*>(img.planes[c].data()));
+        fb.insert(img.names[c], Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * img.width));
+      }
+    }
+    Imf::OutputFile file(path.c_str(), header);
+    file.setFrameBuffer(fb);
+    file.writePixels(int(img.height));
+  } catch (const std::exception& e) {
+    throw InputError(what + one_line(e.what()));
+  }
+}
+
+ExrImage read_exr(const std::string& path) {
+  try {
+    Imf::InputFile file(path.c_str());
+    const Imath::Box2i dw = file.header().dataWindow();
+    ExrImage img;
+    img.width = uint32_t(dw.max.x - dw.min.x + 1);
+    img.height = uint32_t(dw.max.y - dw.min.y + 1);
+    const size_t pixels = size_t(img.width) * img.height;
+    Imf::FrameBuffer fb;
+    for (auto it = file.header().channels().begin(); it != file.header().channels().end(); ++it) {
+      img.names.emplace_back(it.name());
+      img.planes.emplace_back(pixels, 0.0f);
+    }
+    // Planes are filled after all are allocated, so their data pointers stay put.
+    for (size_t c = 0; c < img.names.size(); ++c)
+      fb.insert(img.names[c], Imf::Slice::Make(Imf::FLOAT, img.planes[c].data(), dw, sizeof(float),
+                                               sizeof(float) * img.width));
+    file.setFrameBuffer(fb);
+    file.readPixels(dw.min.y, dw.max.y);
+    return img;
+  } catch (const std::exception& e) {
+    throw InputError("cannot read EXR '" + path + "': " + one_line(e.what()));
+  }
+}
+
+// ---- PNG ----------------------------------------------------------------------------------------
+
+void write_png(const std::string& path, uint32_t width, uint32_t height, const uint8_t* rgba) {
+  if (width == 0 || height == 0 || width > INT_MAX / 4 || height > INT_MAX || rgba == nullptr)
+    throw InputError("cannot write PNG '" + path + "': image size " + std::to_string(width) + "x" +
+                     std::to_string(height));
+  if (stbi_write_png(path.c_str(), int(width), int(height), 4, rgba, int(width * 4)) == 0)
+    throw InputError("cannot write PNG '" + path + "'");
+}
+
+std::vector<uint8_t> read_png(const std::string& path, uint32_t& width, uint32_t& height) {
+  int w = 0, h = 0, comp = 0;
+  uint8_t* pixels = stbi_load(path.c_str(), &w, &h, &comp, 4);
+  if (pixels == nullptr)
+    throw InputError("cannot read PNG '" + path + "': " + one_line(stbi_failure_reason()));
+  std::vector<uint8_t> out(pixels, pixels + size_t(w) * h * 4);
+  stbi_image_free(pixels);
+  width = uint32_t(w);
+  height = uint32_t(h);
+  return out;
+}
+
+// ---- heat maps ----------------------------------------------------------------------------------
+
+namespace {
+
+constexpr uint32_t kLegendHeight = 48;
+
+struct Rgb {
+  uint8_t r, g, b;
+};
+
+// Viridis (perceptually uniform, readable in grey scale) approximated by evenly spaced control points.
+constexpr std::array<Rgb, 10> kRamp = {{{68, 1, 84},
+                                        {72, 40, 120},
+                                        {62, 74, 137},
+                                        {49, 104, 142},
+                                        {38, 130, 142},
+                                        {31, 158, 137},
+                                        {53, 183, 121},
+                                        {109, 205, 89},
+                                        {180, 222, 44},
+                                        {253, 231, 37}}};
+
+Rgb ramp(float t) {
+  t = std::clamp(t, 0.0f, 1.0f) * float(kRamp.size() - 1);
+  const size_t i = std::min(size_t(t), kRamp.size() - 2);
+  const float f = t - float(i);
+  const auto mix = [f](uint8_t a, uint8_t b) { return uint8_t(std::lround(a + (float(b) - float(a)) * f)); };
+  return {mix(kRamp[i].r, kRamp[i + 1].r), mix(kRamp[i].g, kRamp[i + 1].g), mix(kRamp[i].b, kRamp[i + 1].b)};
+}
+
+// 0 is black; 1..max spread over the whole ramp (a single non-zero value uses the ramp's bright end).
+Rgb count_colour(uint32_t count, uint32_t max_count) {
+  if (count == 0) return {0, 0, 0};
+  if (max_count <= 1) return ramp(1.0f);
+  return ramp(float(count - 1) / float(max_count - 1));
+}
+
+// A 5x7 font: each row is 5 bits, bit 4 the leftmost pixel.
+struct Glyph {
+  char c;
+  uint8_t rows[7];
+};
+constexpr Glyph kFont[] = {
+    {' ', {0, 0, 0, 0, 0, 0, 0}},
+    {'0', {0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110}},
+    {'1', {0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110}},
+    {'2', {0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111}},
+    {'3', {0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110}},
+    {'4', {0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010}},
+    {'5', {0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110}},
+    {'6', {0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110}},
+    {'7', {0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000}},
+    {'8', {0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110}},
+    {'9', {0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100}},
+    {'A', {0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001}},
+    {'B', {0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110}},
+    {'C', {0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110}},
+    {'D', {0b11100, 0b10010, 0b10001, 0b10001, 0b10001, 0b10010, 0b11100}},
+    {'E', {0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111}},
+    {'F', {0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000}},
+    {'G', {0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111}},
+    {'H', {0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001}},
+    {'I', {0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110}},
+    {'J', {0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100}},
+    {'K', {0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001}},
+    {'L', {0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111}},
+    {'M', {0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001}},
+    {'N', {0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001}},
+    {'O', {0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110}},
+    {'P', {0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000}},
+    {'Q', {0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101}},
+    {'R', {0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001}},
+    {'S', {0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110}},
+    {'T', {0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100}},
+    {'U', {0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110}},
+    {'V', {0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100}},
+    {'W', {0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010}},
+    {'X', {0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001}},
+    {'Y', {0b10001, 0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100}},
+    {'Z', {0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111}},
+    {'.', {0, 0, 0, 0, 0, 0b01100, 0b01100}},
+    {',', {0, 0, 0, 0, 0b01100, 0b00100, 0b01000}},
+    {':', {0, 0b01100, 0b01100, 0, 0b01100, 0b01100, 0}},
+    {'-', {0, 0, 0, 0b11111, 0, 0, 0}},
+    {'_', {0, 0, 0, 0, 0, 0, 0b11111}},
+    {'+', {0, 0b00100, 0b00100, 0b11111, 0b00100, 0b00100, 0}},
+    {'=', {0, 0, 0b11111, 0, 0b11111, 0, 0}},
+    {'/', {0b00001, 0b00010, 0b00010, 0b00100, 0b01000, 0b01000, 0b10000}},
+    {'(', {0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010}},
+    {')', {0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000}},
+    {'%', {0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011}},
+    {'#', {0b01010, 0b01010, 0b11111, 0b01010, 0b11111, 0b01010, 0b01010}},
+    {'\'', {0b00100, 0b00100, 0b01000, 0, 0, 0, 0}},
+    {'?', {0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0, 0b00100}},
+};
+constexpr int kGlyphAdvance = 6;  // 5 columns plus one of spacing
+
+const Glyph& glyph(char c) {
+  if (c >= 'a' && c <= 'z') c = char(c - 'a' + 'A');  // one case only
+  for (const Glyph& g : kFont)
+    if (g.c == c) return g;
+  return kFont[std::size(kFont) - 1];  // '?'
+}
+
+// RGBA8 canvas with clipped drawing, so long titles and narrow images are safe.
+struct Canvas {
+  uint32_t width, height;
+  std::vector<uint8_t> rgba;
+  Canvas(uint32_t w, uint32_t h) : width(w), height(h), rgba(size_t(w) * h * 4, 255) {}
+  void put(int x, int y, Rgb c) {
+    if (x < 0 || y < 0 || uint32_t(x) >= width || uint32_t(y) >= height) return;
+    uint8_t* p = &rgba[(size_t(y) * width + uint32_t(x)) * 4];
+    p[0] = c.r, p[1] = c.g, p[2] = c.b, p[3] = 255;
+  }
+  void fill(int x0, int y0, int x1, int y1, Rgb c) {  // inclusive bounds
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) put(x, y, c);
+  }
+  void text(int x, int y, const std::string& s, Rgb c) {
+    for (char ch : s) {
+      const Glyph& g = glyph(ch);
+      for (int row = 0; row < 7; ++row)
+        for (int col = 0; col < 5; ++col)
+          if (g.rows[row] & (0x10 >> col)) put(x + col, y + row, c);
+      x += kGlyphAdvance;
+    }
+  }
+};
+
+int text_width(const std::string& s) { return s.empty() ? 0 : int(s.size()) * kGlyphAdvance - 1; }
+
+}  // namespace
+
+void write_heatmap_png(const std::string& path, uint32_t width, uint32_t height, const uint32_t* counts,
+                       const std::string& title) {
+  if (width == 0 || height == 0 || counts == nullptr)
+    throw InputError("cannot write heat map '" + path + "': image size " + std::to_string(width) + "x" +
+                     std::to_string(height));
+  const size_t pixels = size_t(width) * height;
+  const uint32_t max_count = *std::max_element(counts, counts + pixels);
+
+  Canvas img(width, height + kLegendHeight);
+  for (uint32_t y = 0; y < height; ++y)
+    for (uint32_t x = 0; x < width; ++x) img.put(int(x), int(y), count_colour(counts[size_t(y) * width + x], max_count));
+
+  // Legend: dark background, colour bar, ticks and labels at 0, max/2, max, then the title.
+  const Rgb background{32, 32, 32}, ink{235, 235, 235};
+  const int top = int(height);
+  const int w = int(width);
+  img.fill(0, top, w - 1, top + int(kLegendHeight) - 1, background);
+  const int bar_x0 = w >= 16 ? 4 : 0, bar_x1 = w >= 16 ? w - 5 : w - 1;
+  const int bar_y0 = top + 6, bar_y1 = top + 19;
+  const int bar_span = std::max(1, bar_x1 - bar_x0);
+  for (int x = bar_x0; x <= bar_x1; ++x) {
+    // The bar shows the colour the image uses for the count at this position.
+    const uint32_t c = uint32_t(std::lround(double(x - bar_x0) / bar_span * max_count));
+    img.fill(x, bar_y0, x, bar_y1, count_colour(c, max_count));
+  }
+  const int bar_mid = (bar_x0 + bar_x1) / 2;
+  for (int x : {bar_x0, bar_mid, bar_x1}) img.fill(x, bar_y1 + 1, x, bar_y1 + 3, ink);
+  const std::string lo = "0";
+  const std::string mid = std::to_string(max_count / 2) + (max_count % 2 ? ".5" : "");
+  const std::string hi = std::to_string(max_count);
+  const int label_y = top + 24;
+  img.text(bar_x0, label_y, lo, ink);
+  img.text(bar_mid - text_width(mid) / 2, label_y, mid, ink);
+  img.text(bar_x1 - text_width(hi) + 1, label_y, hi, ink);
+  img.text(bar_x0, top + 36, title, ink);
+
+  write_png(path, img.width, img.height, img.rgba.data());
+}
+
+}  // namespace tessera

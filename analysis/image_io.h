@@ -1,0 +1,35 @@
+// Image files: OpenEXR (linear HDR, half or float channels) and 8-bit PNG, plus heat maps with legends.
+// Row 0 is the top row everywhere.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tessera {
+
+enum class ExrPixel : uint8_t { Half, Float };
+
+// Planar float channels of one image; `names` and `planes` pair up, each plane width*height floats.
+struct ExrImage {
+  uint32_t width = 0, height = 0;
+  std::vector<std::string> names;           // e.g. "R","G","B","A" or "rasterized"
+  std::vector<std::vector<float>> planes;
+};
+
+// Writes with ZIP compression. Throws InputError naming the path on failure.
+void write_exr(const std::string& path, const ExrImage& img, ExrPixel type);
+// Reads every channel as float (for tests and tools). Throws InputError on failure.
+ExrImage read_exr(const std::string& path);
+
+// rgba: width*height*4 bytes. Throws InputError naming the path on failure.
+void write_png(const std::string& path, uint32_t width, uint32_t height, const uint8_t* rgba);
+// Returns RGBA8 (for tests). Throws InputError on failure.
+std::vector<uint8_t> read_png(const std::string& path, uint32_t& width, uint32_t& height);
+
+// Heat map of per-pixel counts (e.g. fragments shaded per pixel) with a legend strip below the image
+// that shows the colour scale and its count labels (0 .. max), drawn with a built-in bitmap font.
+// 0 is black; 1..max runs through a perceptual ramp. The image is width x (height + legend) pixels.
+void write_heatmap_png(const std::string& path, uint32_t width, uint32_t height, const uint32_t* counts,
+                       const std::string& title);
+
+}  // namespace tessera

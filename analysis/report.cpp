@@ -1,0 +1,86 @@
+#include "report.h"
+
+namespace tessera {
+
+nlohmann::json counters_json(const Counters& c, uint64_t covered) {
+  nlohmann::json j;
+  j["vertices_fetched"] = c.vertices_fetched;
+  j["vertices_shaded"] = c.vertices_shaded;
+  j["primitives_in"] = c.primitives_in;
+  j["primitives_culled"] = c.primitives_culled;
+  j["primitives_clipped"] = c.primitives_clipped;
+  j["primitives_rasterized"] = c.primitives_rasterized;
+  j["fragments_rasterized"] = c.fragments_rasterized;
+  j["fragments_depth_passed"] = c.fragments_depth_passed;
+  j["fragments_shaded"] = c.fragments_shaded;
+  j["helper_invocations"] = c.helper_invocations;
+  j["quads"] = c.quads;
+  j["texel_fetches"] = c.texel_fetches;
+  j["blend_ops"] = c.blend_ops;
+  j["covered_pixels"] = covered;
+  j["overdraw"] = covered ? double(c.fragments_shaded) / double(covered) : 0.0;
+  j["depth_complexity"] = covered ? double(c.fragments_rasterized) / double(covered) : 0.0;
+  j["workgroups"] = c.workgroups;
+  j["invocations"] = c.invocations;
+  j["lights_evaluated"] = c.lights_evaluated;
+  j["lights_per_pixel_mean"] = c.fragments_shaded ? double(c.lights_evaluated) / double(c.fragments_shaded) : 0.0;
+  j["lights_per_pixel_max"] = c.lights_per_pixel_max;
+  j["light_false_positive_share"] =
+      c.lights_evaluated ? double(c.lights_zero_contribution) / double(c.lights_evaluated) : 0.0;
+  return j;
+}
+
+nlohmann::json pass_json(const PassRecord& p) {
+  nlohmann::json j = counters_json(p.counters, p.counters.covered_pixels);
+  j["name"] = p.name;
+  j["kind"] = to_string(p.kind);
+  j["draws"] = p.draws;
+  j["dispatches"] = p.dispatches;
+  nlohmann::json atts = nlohmann::json::array();
+  for (size_t i = 0; i < p.attachments.size(); ++i) {
+    const AttachmentDesc& a = p.attachments[i];
+    nlohmann::json aj;
+    aj["name"] = a.name;
+    if (i < p.attachment_info.size()) {
+      aj["format"] = format_info(p.attachment_info[i].format).name;
+      aj["samples"] = p.attachment_info[i].samples;
+    }
+    aj["load"] = to_string(a.load);
+    aj["store"] = to_string(a.store);
+    aj["transient"] = a.transient;
+    if (i < p.attachment_info.size() && !p.attachment_info[i].resolve_name.empty())
+      aj["resolve_to"] = p.attachment_info[i].resolve_name;
+    else
+      aj["resolve_to"] = nullptr;
+    atts.push_back(aj);
+  }
+  j["attachments"] = atts;
+  return j;
+}
+
+nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
+  Counters sum, geometry;
+  std::vector<uint8_t> covered;
+  for (const PassRecord& p : passes) {
+    sum += p.counters;
+    if (p.kind != PassKind::Geometry || !p.pixels) continue;
+    geometry += p.counters;
+    if (covered.empty()) covered.assign(p.pixels->rasterized.size(), 0);
+    if (covered.size() != p.pixels->rasterized.size()) continue;
+    for (size_t i = 0; i < covered.size(); ++i) covered[i] |= p.pixels->rasterized[i] != 0;
+  }
+  uint64_t n = 0;
+  for (uint8_t c : covered) n += c;
+  nlohmann::json j = counters_json(sum, n);
+  j["overdraw"] = n ? double(geometry.fragments_shaded) / double(n) : 0.0;
+  j["depth_complexity"] = n ? double(geometry.fragments_rasterized) / double(n) : 0.0;
+  return j;
+}
+
+nlohmann::json culled_json(const std::vector<RenderGraph::Culled>& culled) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& c : culled) a.push_back({{"name", c.name}, {"reason", c.reason}});
+  return a;
+}
+
+}  // namespace tessera

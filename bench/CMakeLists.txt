@@ -1,0 +1,6 @@
+file(GLOB TESSERA_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+if(TESSERA_BENCH_SOURCES)
+  add_executable(tessera_bench ${TESSERA_BENCH_SOURCES})
+  target_link_libraries(tessera_bench PRIVATE tessera_workloads tessera_analysis tessera_arch tessera_sim benchmark::benchmark tessera_warnings)
+  target_compile_definitions(tessera_bench PRIVATE TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}")
+endif()

@@ -1,0 +1,5 @@
+file(GLOB TESSERA_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(tessera_sim STATIC ${TESSERA_SIM_SOURCES})
+target_include_directories(tessera_sim PUBLIC ${CMAKE_SOURCE_DIR})
+target_compile_definitions(tessera_sim PUBLIC GLM_ENABLE_EXPERIMENTAL)
+target_link_libraries(tessera_sim PUBLIC glm::glm TBB::tbb PRIVATE tessera_warnings TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json stb::stb)

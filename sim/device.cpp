@@ -1,0 +1,435 @@
+// The functional GPU. A subpass collects its draws (vertex shading, clipping, culling and fixed-point
+// setup run per draw, in parallel over primitive chunks), bins the set-up triangles into 64x64 screen
+// tiles and rasterizes the tiles in parallel; inside a tile, triangles run in submission order, so
+// images and counters are identical for any thread count.
+#include "device.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <mutex>
+
+#include "common.h"
+#include "raster.h"
+
+namespace tessera {
+
+const char* to_string(LoadOp op) {
+  switch (op) {
+    case LoadOp::Load: return "LOAD";
+    case LoadOp::Clear: return "CLEAR";
+    case LoadOp::DontCare: return "DONT_CARE";
+  }
+  return "?";
+}
+const char* to_string(StoreOp op) { return op == StoreOp::Store ? "STORE" : "DONT_CARE"; }
+const char* to_string(PassKind k) {
+  switch (k) {
+    case PassKind::Geometry: return "geometry";
+    case PassKind::Fullscreen: return "fullscreen";
+    case PassKind::Compute: return "compute";
+  }
+  return "?";
+}
+
+namespace {
+
+struct Resource {
+  std::unique_ptr<Texture> texture;
+  std::unique_ptr<Buffer> buffer;
+};
+
+constexpr uint64_t kAddressAlign = 4096;
+
+}  // namespace
+
+void flush_subpass(Device& dev);
+
+struct Device::Impl {
+  std::vector<Resource> resources;
+  uint64_t next_address = 1ull << 32;  // virtual GPU addresses for cache models
+
+  // Current render pass.
+  bool in_pass = false;
+  RenderPassDesc pass;
+  uint32_t subpass = 0;
+  uint32_t width = 0, height = 0;
+  PassRecord record;
+  std::deque<DrawState> draws;           // draws of the current subpass
+  std::vector<SetupTriangle> tris;       // set-up triangles of the current subpass, in order
+  std::deque<std::vector<VertexOutput>> vertex_store;  // keeps vertex outputs alive until the flush
+  std::deque<std::deque<VertexOutput>> clip_store;     // vertices made by clipping, likewise
+
+  uint64_t allocate_address(size_t bytes) {
+    uint64_t a = next_address;
+    next_address += (bytes + kAddressAlign - 1) / kAddressAlign * kAddressAlign + kAddressAlign;
+    return a;
+  }
+};
+
+Device::Device() : impl_(std::make_unique<Impl>()) {}
+Device::~Device() = default;
+
+ResourceId Device::create_texture(const TextureDesc& desc) {
+  Resource r;
+  r.texture = std::make_unique<Texture>(desc);
+  r.texture->set_base_address(impl_->allocate_address(r.texture->size_bytes()));
+  impl_->resources.push_back(std::move(r));
+  return ResourceId(impl_->resources.size() - 1);
+}
+
+ResourceId Device::create_buffer(const std::string& name, size_t size_bytes) {
+  Resource r;
+  r.buffer = std::make_unique<Buffer>();
+  r.buffer->name = name;
+  r.buffer->bytes.resize(size_bytes);
+  r.buffer->base_address = impl_->allocate_address(size_bytes);
+  impl_->resources.push_back(std::move(r));
+  return ResourceId(impl_->resources.size() - 1);
+}
+
+bool Device::is_texture(ResourceId id) const {
+  return id < impl_->resources.size() && impl_->resources[id].texture != nullptr;
+}
+
+Texture& Device::texture(ResourceId id) {
+  if (!is_texture(id)) throw InputError("texture reference " + std::to_string(id) + " is not a texture");
+  return *impl_->resources[id].texture;
+}
+const Texture& Device::texture(ResourceId id) const {
+  if (!is_texture(id)) throw InputError("texture reference " + std::to_string(id) + " is not a texture");
+  return *impl_->resources[id].texture;
+}
+Buffer& Device::buffer(ResourceId id) {
+  if (id >= impl_->resources.size() || !impl_->resources[id].buffer)
+    throw InputError("buffer reference " + std::to_string(id) + " is not a buffer");
+  return *impl_->resources[id].buffer;
+}
+
+void Device::upload_texture(ResourceId t, uint32_t level, uint32_t layer, const void* data, size_t bytes) {
+  texture(t).upload(level, layer, data, bytes);
+}
+void Device::generate_mips(ResourceId t) { texture(t).generate_mips(); }
+void Device::upload_buffer(ResourceId b, size_t offset, const void* data, size_t bytes) {
+  Buffer& buf = buffer(b);
+  if (offset + bytes > buf.bytes.size())
+    throw InputError("upload of " + std::to_string(bytes) + " bytes at " + std::to_string(offset) +
+                     " overflows buffer '" + buf.name + "' of " + std::to_string(buf.bytes.size()) + " bytes");
+  std::memcpy(buf.bytes.data() + offset, data, bytes);
+}
+void Device::destroy(ResourceId r) {
+  if (r < impl_->resources.size()) impl_->resources[r] = Resource{};
+}
+
+void Device::begin_render_pass(const RenderPassDesc& desc_in) {
+  Impl& m = *impl_;
+  TESSERA_CHECK(!m.in_pass, "begin_render_pass inside a render pass");
+  m.pass = desc_in;
+  RenderPassDesc& d = m.pass;
+  if (d.attachments.empty()) throw InputError("render pass '" + d.name + "' has no attachments");
+  if (d.subpasses.empty()) {
+    SubpassDesc s;
+    for (size_t i = 0; i < d.attachments.size(); ++i) {
+      if (is_depth_stencil(texture(d.attachments[i].texture).format())) s.depth_stencil = int(i);
+      else s.colors.push_back(int(i));
+    }
+    d.subpasses.push_back(s);
+  }
+  const Texture& first = texture(d.attachments[0].texture);
+  m.width = d.width ? d.width : first.width();
+  m.height = d.height ? d.height : first.height();
+  for (auto& a : d.attachments) {
+    Texture& t = texture(a.texture);
+    if (t.width() < m.width || t.height() < m.height)
+      throw InputError("attachment '" + a.name + "' of pass '" + d.name + "' is smaller than the render area");
+    if (a.load == LoadOp::Clear) {
+      if (is_depth_stencil(t.format())) t.clear_depth_stencil(a.clear_depth, a.clear_stencil);
+      else t.clear_color(a.clear_color);
+    }
+  }
+  m.in_pass = true;
+  m.subpass = 0;
+  m.record = PassRecord{};
+  m.record.name = d.name;
+  m.record.kind = d.kind;
+  m.record.attachments = d.attachments;
+  for (const auto& a : d.attachments) {
+    PassRecord::AttachmentInfo info;
+    info.format = texture(a.texture).format();
+    info.samples = texture(a.texture).samples();
+    if (a.resolve_to != kNoResource) info.resolve_name = texture(a.resolve_to).desc().name;
+    m.record.attachment_info.push_back(info);
+  }
+  m.record.pixels = std::make_shared<PixelCounts>();
+  m.record.pixels->width = m.width;
+  m.record.pixels->height = m.height;
+  size_t px = size_t(m.width) * m.height;
+  m.record.pixels->rasterized.assign(px, 0);
+  m.record.pixels->depth_passed.assign(px, 0);
+  m.record.pixels->shaded.assign(px, 0);
+  if (observer_) observer_->begin_pass(d);
+}
+
+void Device::draw(const DrawCommand& cmd) {
+  Impl& m = *impl_;
+  if (!m.in_pass) throw InputError("draw '" + cmd.label + "' outside a render pass");
+  if (!cmd.pipeline.vs) throw InputError("draw '" + cmd.label + "' has no vertex shader");
+  ++m.record.draws;
+  const SubpassDesc& sp = m.pass.subpasses[m.subpass];
+
+  m.draws.emplace_back();  // a deque: the state's self-pointers stay valid as draws are added
+  DrawState& ds = m.draws.back();
+  ds.pipeline = cmd.pipeline;
+  ds.bindings = cmd.bindings;
+  ds.res.uniforms = ds.bindings.uniforms.data();
+  ds.res.uniform_bytes = ds.bindings.uniforms.size();
+  for (int i = 0; i < kMaxTextureBindings; ++i) {
+    if (cmd.bindings.textures[i] == kNoResource) continue;
+    ds.res.textures[i] = &texture(cmd.bindings.textures[i]);
+    ds.res.samplers[i] = &ds.bindings.samplers[i];
+  }
+  for (int i = 0; i < kMaxBufferBindings; ++i)
+    if (cmd.bindings.buffers[i] != kNoResource) ds.res.buffers[i] = &buffer(cmd.bindings.buffers[i]);
+  for (size_t i = 0; i < sp.colors.size() && i < size_t(kMaxColorTargets); ++i)
+    ds.colors[i] = &texture(m.pass.attachments[sp.colors[i]].texture);
+  ds.color_count = uint32_t(std::min<size_t>(sp.colors.size(), kMaxColorTargets));
+  if (sp.depth_stencil >= 0) ds.depth = &texture(m.pass.attachments[sp.depth_stencil].texture);
+  for (size_t i = 0; i < sp.inputs.size() && i < size_t(kMaxInputAttachments); ++i)
+    ds.inputs[i] = &texture(m.pass.attachments[sp.inputs[i]].texture);
+  ds.samples = ds.depth ? ds.depth->samples() : (ds.color_count ? ds.colors[0]->samples() : 1);
+  ds.width = m.width;
+  ds.height = m.height;
+
+  // Vertex fetch sources, bounds-checked once per draw.
+  const uint32_t* indices = nullptr;
+  if (cmd.index_buffer != kNoResource) {
+    Buffer& ib = buffer(cmd.index_buffer);
+    if ((uint64_t(cmd.first_index) + cmd.count) * 4 > ib.bytes.size())
+      throw InputError("draw '" + cmd.label + "': index range exceeds index buffer '" + ib.name + "'");
+    indices = reinterpret_cast<const uint32_t*>(ib.bytes.data()) + cmd.first_index;
+  }
+  FetchSource fetch[kMaxVertexAttributes];
+  for (int a = 0; a < kMaxVertexAttributes; ++a) {
+    const VertexAttribute& va = cmd.attributes[a];
+    if (va.buffer == kNoResource) continue;
+    Buffer& b = buffer(va.buffer);
+    fetch[a].data = b.bytes.data() + va.offset_bytes;
+    fetch[a].stride = va.stride_bytes;
+    fetch[a].components = int(va.format) + 1;
+    fetch[a].per_instance = va.per_instance;
+    fetch[a].limit_bytes = va.offset_bytes <= b.bytes.size() ? b.bytes.size() - va.offset_bytes : 0;
+  }
+
+  uint32_t max_index = 0;
+  if (indices) {
+    for (uint32_t i = 0; i < cmd.count; ++i) max_index = std::max(max_index, indices[i]);
+  } else if (cmd.count) {
+    max_index = cmd.count - 1;
+  }
+  for (int a = 0; a < kMaxVertexAttributes; ++a) {
+    if (!fetch[a].data) continue;
+    uint64_t last = fetch[a].per_instance ? (cmd.instance_count ? cmd.instance_count - 1 : 0) : max_index;
+    uint64_t need = last * fetch[a].stride + uint64_t(fetch[a].components) * 4;
+    if (cmd.count && need > fetch[a].limit_bytes)
+      throw InputError("draw '" + cmd.label + "': vertex attribute " + std::to_string(a) +
+                       " reads past the end of its buffer");
+  }
+
+  const uint32_t draw_index = uint32_t(m.draws.size() - 1);
+  DrawState& d = ds;
+  if (cmd.count < 3) return;
+
+  for (uint32_t inst = 0; inst < cmd.instance_count; ++inst) {
+    Counters c;
+    c.vertices_fetched = cmd.count;
+    c.vertices_shaded = indices ? count_vertex_cache_misses(indices, cmd.count, max_index + 1) : cmd.count;
+    // Vertex stage: every vertex of the referenced range, once.
+    m.vertex_store.emplace_back();
+    std::vector<VertexOutput>& vout = m.vertex_store.back();
+    vout.resize(size_t(max_index) + 1);
+    shade_vertices(d, fetch, inst, vout);
+    // Assembly, clipping, culling and setup, in parallel over chunks, concatenated in order.
+    std::vector<SetupTriangle> setup;
+    setup_primitives(d, draw_index, indices, cmd.count / 3, vout, m.clip_store, setup, c);
+    m.tris.insert(m.tris.end(), setup.begin(), setup.end());
+    m.record.counters += c;
+  }
+}
+
+void Device::next_subpass() {
+  Impl& m = *impl_;
+  TESSERA_CHECK(m.in_pass, "next_subpass outside a render pass");
+  if (m.subpass + 1 >= m.pass.subpasses.size())
+    throw InputError("render pass '" + m.pass.name + "' has no subpass after " + std::to_string(m.subpass));
+  flush_subpass(*this);
+  ++m.subpass;
+}
+
+void Device::end_render_pass() {
+  Impl& m = *impl_;
+  TESSERA_CHECK(m.in_pass, "end_render_pass outside a render pass");
+  flush_subpass(*this);
+  // MSAA resolves happen as the pass ends.
+  for (auto& a : m.pass.attachments) {
+    if (a.resolve_to == kNoResource) continue;
+    resolve_msaa(texture(a.texture), texture(a.resolve_to), m.width, m.height);
+  }
+  PixelCounts& px = *m.record.pixels;
+  uint64_t covered = 0;
+  for (uint32_t v : px.rasterized) covered += v != 0;
+  m.record.counters.covered_pixels = covered;
+  m.in_pass = false;
+  if (observer_) observer_->end_pass(m.record);
+  passes_.push_back(std::move(m.record));
+  m.draws.clear();
+  m.tris.clear();
+  m.vertex_store.clear();
+  m.clip_store.clear();
+}
+
+void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) {
+  Impl& m = *impl_;
+  TESSERA_CHECK(!m.in_pass, "dispatch inside a render pass");
+  if (!cmd.cs) throw InputError("dispatch '" + pass_name + "' has no compute shader");
+  PassRecord rec;
+  rec.name = pass_name;
+  rec.kind = PassKind::Compute;
+  rec.dispatches = 1;
+  RenderPassDesc desc;
+  desc.name = pass_name;
+  desc.kind = PassKind::Compute;
+  if (observer_) observer_->begin_pass(desc);
+
+  ShaderResources res;
+  Bindings bindings = cmd.bindings;
+  res.uniforms = bindings.uniforms.data();
+  res.uniform_bytes = bindings.uniforms.size();
+  for (int i = 0; i < kMaxTextureBindings; ++i) {
+    if (bindings.textures[i] == kNoResource) continue;
+    res.textures[i] = &texture(bindings.textures[i]);
+    res.samplers[i] = &bindings.samplers[i];
+  }
+  for (int i = 0; i < kMaxBufferBindings; ++i)
+    if (bindings.buffers[i] != kNoResource) res.buffers[i] = &buffer(bindings.buffers[i]);
+  Buffer* rw_buffers[kMaxBufferBindings] = {};
+  Texture* rw_textures[kMaxTextureBindings] = {};
+  for (int i = 0; i < kMaxBufferBindings; ++i)
+    if (cmd.rw_buffers[i] != kNoResource) rw_buffers[i] = &buffer(cmd.rw_buffers[i]);
+  for (int i = 0; i < kMaxTextureBindings; ++i)
+    if (cmd.rw_textures[i] != kNoResource) rw_textures[i] = &texture(cmd.rw_textures[i]);
+
+  const glm::uvec3 g = cmd.groups;
+  const uint64_t total = uint64_t(g.x) * g.y * g.z;
+  const glm::uvec3 ls = cmd.cs->local_size();
+  std::mutex merge;
+  Counters sum;
+  // Workgroups must not depend on each other's writes within one dispatch (as on a GPU); counters
+  // are integers, so their merge order does not matter.
+  tbb::parallel_for(tbb::blocked_range<uint64_t>(0, total, 16), [&](const tbb::blocked_range<uint64_t>& r) {
+    Counters local;
+    SampleContext sampling;
+    for (uint64_t i = r.begin(); i != r.end(); ++i) {
+      ComputeContext ctx;
+      ctx.group_id = glm::uvec3(uint32_t(i % g.x), uint32_t((i / g.x) % g.y), uint32_t(i / (uint64_t(g.x) * g.y)));
+      ctx.group_count = g;
+      ctx.res = &res;
+      std::copy(std::begin(rw_buffers), std::end(rw_buffers), ctx.rw_buffers);
+      std::copy(std::begin(rw_textures), std::end(rw_textures), ctx.rw_textures);
+      ctx.sampling = &sampling;
+      ctx.counters = &local;
+      cmd.cs->run_group(ctx);
+      ++local.workgroups;
+      local.invocations += uint64_t(ls.x) * ls.y * ls.z;
+    }
+    local.texel_fetches += sampling.texel_fetches;
+    std::lock_guard<std::mutex> lock(merge);
+    sum += local;
+  });
+  rec.counters = sum;
+  if (observer_) observer_->end_pass(rec);
+  passes_.push_back(std::move(rec));
+}
+
+// ---- subpass flush: binning and tile rasterization ----
+
+void flush_subpass(Device& dev) {
+  Device::Impl& m = *dev.impl_;
+  if (m.tris.empty()) {
+    m.draws.clear();
+    return;
+  }
+  const uint32_t T = Device::kTilePx;
+  const uint32_t tiles_x = (m.width + T - 1) / T, tiles_y = (m.height + T - 1) / T;
+  const uint32_t tiles = tiles_x * tiles_y;
+
+  // Bin in submission order (CSR: counts, prefix sums, fill), so each tile lists its triangles in order.
+  std::vector<uint32_t> start(tiles + 1, 0);
+  for (const SetupTriangle& t : m.tris) {
+    uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
+    for (uint32_t ty = ty0; ty <= ty1; ++ty)
+      for (uint32_t tx = tx0; tx <= tx1; ++tx) ++start[ty * tiles_x + tx + 1];
+  }
+  for (uint32_t i = 0; i < tiles; ++i) start[i + 1] += start[i];
+  std::vector<uint32_t> list(start[tiles]);
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (uint32_t i = 0; i < m.tris.size(); ++i) {
+      const SetupTriangle& t = m.tris[i];
+      uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
+      for (uint32_t ty = ty0; ty <= ty1; ++ty)
+        for (uint32_t tx = tx0; tx <= tx1; ++tx) list[fill[ty * tiles_x + tx]++] = i;
+    }
+  }
+  if (dev.observer_) {
+    std::vector<uint32_t> draw(m.tris.size());
+    std::vector<int16_t> bounds(m.tris.size() * 4);
+    for (size_t i = 0; i < m.tris.size(); ++i) {
+      draw[i] = m.tris[i].draw;
+      bounds[4 * i] = m.tris[i].bx0; bounds[4 * i + 1] = m.tris[i].by0;
+      bounds[4 * i + 2] = m.tris[i].bx1; bounds[4 * i + 3] = m.tris[i].by1;
+    }
+    dev.observer_->on_primitives(draw.data(), bounds.data(), draw.size());
+  }
+
+  std::vector<Counters> tile_counters(tiles);
+  std::atomic<size_t> done{0};
+  std::mutex progress_mutex;
+  PixelCounts& px = *m.record.pixels;
+  const SubpassDesc& sp = m.pass.subpasses[m.subpass];
+  (void)sp;
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, tiles, 1), [&](const tbb::blocked_range<uint32_t>& r) {
+    for (uint32_t ti = r.begin(); ti != r.end(); ++ti) {
+      ScreenTile tile{(ti % tiles_x) * T, (ti / tiles_x) * T, 0, 0};
+      tile.x1 = std::min(tile.x0 + T, m.width);
+      tile.y1 = std::min(tile.y0 + T, m.height);
+      TileContext tc;
+      tc.tile = tile;
+      tc.counters = &tile_counters[ti];
+      tc.pixels = &px;
+      tc.sampling.sink = dev.observer_ ? dev.observer_->texel_sink(ti) : nullptr;
+      for (uint32_t k = start[ti]; k < start[ti + 1]; ++k) {
+        const SetupTriangle& t = m.tris[list[k]];
+        rasterize_in_tile(t, m.draws[t.draw], tc);
+      }
+      tc.counters->texel_fetches += tc.sampling.texel_fetches;
+      if (dev.observer_) dev.observer_->on_tile(ti, tile, start[ti + 1] - start[ti], *tc.counters);
+      size_t n = ++done;
+      if (dev.progress_ && (n % 64 == 0 || n == tiles)) {
+        std::unique_lock<std::mutex> lock(progress_mutex, std::try_to_lock);
+        if (lock.owns_lock()) dev.progress_(m.pass.name, n, tiles);
+      }
+    }
+  });
+  Counters sum;
+  for (const Counters& c : tile_counters) sum += c;
+  m.record.counters += sum;
+  m.tris.clear();
+  m.draws.clear();
+}
+
+}  // namespace tessera

@@ -1,0 +1,135 @@
+// The functional GPU: resources, render passes with load/store ops and subpasses, draws and dispatches.
+// Workloads talk to the pipeline only through these commands (the command list that traces record).
+// It computes what happens (images, counters) and reports events to an observer; what the events cost
+// is the architecture model's business.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "counters.h"
+#include "pipeline.h"
+#include "texture.h"
+
+namespace tessera {
+
+enum class LoadOp : uint8_t { Load, Clear, DontCare };
+enum class StoreOp : uint8_t { Store, DontCare };
+enum class PassKind : uint8_t { Geometry, Fullscreen, Compute };
+const char* to_string(LoadOp op);
+const char* to_string(StoreOp op);
+const char* to_string(PassKind k);
+
+struct AttachmentDesc {
+  std::string name;                 // e.g. "color", "depth"
+  ResourceId texture = kNoResource;
+  LoadOp load = LoadOp::Clear;
+  StoreOp store = StoreOp::Store;
+  glm::vec4 clear_color{0.0f};
+  float clear_depth = 1.0f;
+  uint8_t clear_stencil = 0;
+  bool transient = false;           // lives only inside this render pass (memoryless on a tiler)
+  ResourceId resolve_to = kNoResource;  // MSAA resolve target (single-sample) written at the pass end
+};
+
+struct SubpassDesc {
+  std::vector<int> colors;          // attachment indices, in colour-target order
+  int depth_stencil = -1;
+  std::vector<int> inputs;          // attachments read as input attachments at the same pixel
+};
+
+struct RenderPassDesc {
+  std::string name;
+  PassKind kind = PassKind::Geometry;
+  std::vector<AttachmentDesc> attachments;
+  std::vector<SubpassDesc> subpasses;  // empty: one subpass with every colour attachment and the depth one
+  uint32_t width = 0, height = 0;      // 0: from the first attachment
+};
+
+// Per-pixel counts of a geometry pass (for counters/<pass>.exr and the overdraw map).
+struct PixelCounts {
+  uint32_t width = 0, height = 0;
+  std::vector<uint32_t> rasterized, depth_passed, shaded;
+};
+
+// What a finished pass leaves behind for reports.
+struct PassRecord {
+  std::string name;
+  PassKind kind = PassKind::Geometry;
+  std::vector<AttachmentDesc> attachments;  // as executed
+  struct AttachmentInfo {
+    Format format = Format::RGBA8;
+    uint32_t samples = 1;
+    std::string resolve_name;  // empty: no resolve
+  };
+  std::vector<AttachmentInfo> attachment_info;  // parallel to attachments
+  uint32_t draws = 0, dispatches = 0;
+  Counters counters;
+  std::shared_ptr<PixelCounts> pixels;       // geometry passes only
+};
+
+// Events for architecture models. Per-tile calls arrive from worker threads, each tile from one thread.
+struct ScreenTile {
+  uint32_t x0, y0, x1, y1;   // pixels [x0, x1) x [y0, y1)
+};
+class PipelineObserver {
+ public:
+  virtual ~PipelineObserver() = default;
+  virtual void begin_pass(const RenderPassDesc&) {}
+  // After setup of a subpass, in submission order: each primitive that reaches the rasterizer with its
+  // pixel bounds (inclusive) and draw index.
+  virtual void on_primitives(const uint32_t* draw, const int16_t* bounds_px /*x0,y0,x1,y1 each*/, size_t count) {
+    (void)draw; (void)bounds_px; (void)count;
+  }
+  virtual TexelSink* texel_sink(uint32_t tile_index) { (void)tile_index; return nullptr; }
+  // A tile of a subpass finished: its primitive count and its counters.
+  virtual void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) {
+    (void)tile_index; (void)tile; (void)primitives; (void)c;
+  }
+  virtual void end_pass(const PassRecord&) {}
+};
+
+class Device {
+ public:
+  Device();
+  ~Device();
+
+  // Raster tile size used for parallel work; does not change any result.
+  static constexpr uint32_t kTilePx = 64;
+
+  ResourceId create_texture(const TextureDesc& desc);
+  ResourceId create_buffer(const std::string& name, size_t size_bytes);
+  void upload_texture(ResourceId t, uint32_t level, uint32_t layer, const void* data, size_t bytes);
+  void generate_mips(ResourceId t);
+  void upload_buffer(ResourceId b, size_t offset_bytes, const void* data, size_t bytes);
+  void destroy(ResourceId r);
+  Texture& texture(ResourceId t);
+  const Texture& texture(ResourceId t) const;
+  Buffer& buffer(ResourceId b);
+  bool is_texture(ResourceId r) const;
+
+  void begin_render_pass(const RenderPassDesc& desc);
+  void next_subpass();
+  void draw(const DrawCommand& cmd);
+  void end_render_pass();
+  void dispatch(const std::string& pass_name, const DispatchCommand& cmd);  // a compute pass of its own
+
+  void set_observer(PipelineObserver* o) { observer_ = o; }
+  // Called with (pass name, tiles done, tiles total) while a subpass rasterizes; for progress lines.
+  void set_progress(std::function<void(const std::string&, size_t, size_t)> f) { progress_ = std::move(f); }
+
+  const std::vector<PassRecord>& passes() const { return passes_; }
+  void clear_passes() { passes_.clear(); }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  PipelineObserver* observer_ = nullptr;
+  std::function<void(const std::string&, size_t, size_t)> progress_;
+  std::vector<PassRecord> passes_;
+  friend void flush_subpass(Device& dev);
+};
+
+}  // namespace tessera

@@ -1,0 +1,74 @@
+// Internals of the functional pipeline's geometry and raster stages, shared by the device and tests.
+#pragma once
+#include <cstdint>
+#include <deque>
+#include <vector>
+
+#include "counters.h"
+#include "device.h"
+#include "pipeline.h"
+
+namespace tessera {
+
+inline constexpr int kSubpixelBits = 8;              // fixed-point setup: 1/256 pixel
+inline constexpr int32_t kSubpixelOne = 1 << kSubpixelBits;
+inline constexpr float kGuardBandPx = 8192.0f;       // beyond the viewport on each side before clipping
+inline constexpr uint32_t kVertexCacheEntries = 32;  // post-transform FIFO used to count vertices_shaded
+
+struct FetchSource {
+  const uint8_t* data = nullptr;
+  uint32_t stride = 0;
+  int components = 0;
+  bool per_instance = false;
+  size_t limit_bytes = 0;
+};
+
+// A draw as the raster stage sees it: state, resolved resources and the subpass's targets.
+struct DrawState {
+  PipelineState pipeline;
+  Bindings bindings;
+  ShaderResources res;
+  Texture* colors[kMaxColorTargets] = {};
+  uint32_t color_count = 0;
+  Texture* depth = nullptr;
+  const Texture* inputs[kMaxInputAttachments] = {};
+  uint32_t samples = 1;
+  uint32_t width = 0, height = 0;
+};
+
+// A triangle after clipping, culling and fixed-point setup, oriented so its doubled area is positive.
+struct SetupTriangle {
+  int32_t x[3], y[3];          // window coordinates in 1/256 pixel (row 0 at the top)
+  float z[3];                  // window depth
+  float inv_w[3];              // 1/w for perspective-correct interpolation
+  const VertexOutput* v[3];
+  int64_t area2;               // doubled area in (1/256 px)^2, > 0
+  int16_t bx0, by0, bx1, by1;  // inclusive pixel bounds, inside the viewport
+  uint32_t draw;
+  uint32_t primitive;
+  bool front_facing;
+};
+
+struct TileContext {
+  ScreenTile tile;
+  Counters* counters = nullptr;
+  PixelCounts* pixels = nullptr;
+  SampleContext sampling;
+};
+
+// Standard sample positions (Vulkan/D3D), in 1/16 pixel, for 1, 2, 4 and 8 samples.
+const uint8_t (*sample_positions(uint32_t samples))[2];
+
+uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count);
+void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out);
+void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
+                      const std::vector<VertexOutput>& vertices, std::deque<std::deque<VertexOutput>>& clip_store,
+                      std::vector<SetupTriangle>& out, Counters& c);
+void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc);
+void resolve_msaa(const Texture& src, Texture& dst, uint32_t width, uint32_t height);
+
+// Exposed for tests: compare and blend as the pipeline does them.
+bool compare(CompareOp op, float a, float b);
+glm::vec4 blend(const BlendTarget& b, const glm::vec4& src, const glm::vec4& dst, const glm::vec4& constant);
+
+}  // namespace tessera

@@ -1,0 +1,242 @@
+// Texture sampling as the Vulkan spec describes it (chapter "Texel Filtering" and "Wrapping Operation"),
+// with every texel read counted and optionally reported to a cache model. Everything here runs per
+// fragment, so it works on the stack only: no allocation, addresses batched in a fixed array.
+#include "sampler.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common.h"
+
+namespace tessera {
+
+namespace {
+
+constexpr uint32_t kAddressBatch = 64;  // addresses buffered before a sink call
+constexpr float kMaxAnisotropy = 16.0f;  // Vulkan's usual maxSamplerAnisotropy
+// Texel coordinates are kept within +/-2^30 so the integer wrap arithmetic cannot overflow.
+constexpr float kCoordLimit = 1073741824.0f;
+
+// Clamps to [lo, hi]; NaN becomes lo (the comparisons are false for NaN).
+inline float clamp_nan_low(float v, float lo, float hi) {
+  v = v > lo ? v : lo;
+  return v < hi ? v : hi;
+}
+
+// floor() of a value within +/-2^30, as an int. std::floor is a library call unless fast-math is on;
+// truncation plus a correction is exact here and inlines.
+inline int floor_int(float x) {
+  const int i = int(x);
+  return i - int(float(i) > x);
+}
+
+// Wrap of an integer texel coordinate, per the Vulkan spec's wrapping operation.
+inline int wrap(int i, int size, Wrap mode) {
+  if (unsigned(i) < unsigned(size)) return i;  // inside: every mode is the identity (skips the divide)
+  switch (mode) {
+    case Wrap::Repeat: {
+      const int m = i % size;
+      return m < 0 ? m + size : m;
+    }
+    case Wrap::ClampToEdge: return std::clamp(i, 0, size - 1);
+    case Wrap::MirroredRepeat: {
+      // (size - 1) - mirror((i mod 2*size) - size), mirror(a) = a >= 0 ? a : -(1 + a)
+      const int two = 2 * size;
+      int m = i % two;
+      if (m < 0) m += two;
+      const int a = m - size;
+      return size - 1 - (a >= 0 ? a : -(1 + a));
+    }
+  }
+  return 0;
+}
+
+// Reads texels of one texture, counting them and batching their addresses for the sink.
+class Fetcher {
+ public:
+  Fetcher(const Texture& t, SampleContext& ctx) : t_(t), ctx_(ctx), format_(t.format()) {}
+
+  glm::vec4 read(size_t offset) {
+    ++ctx_.texel_fetches;
+    if (ctx_.sink) {
+      if (n_ == kAddressBatch) flush();
+      addresses_[n_++] = t_.base_address() + offset;
+    }
+    return decode_color(format_, t_.data(offset));
+  }
+  // Called once at the end of every sample call (not from a destructor: a sink may throw).
+  void flush() {
+    if (n_ != 0) ctx_.sink->on_texels(addresses_, n_, t_.texel_bytes());
+    n_ = 0;
+  }
+  const Texture& texture() const { return t_; }
+
+ private:
+  const Texture& t_;
+  SampleContext& ctx_;
+  Format format_;
+  uint32_t n_ = 0;
+  uint64_t addresses_[kAddressBatch];
+};
+
+// Addressing of one (level, layer, sample) image: offset = base + y * row + x * texel, as Texture::offset.
+struct LevelView {
+  int width, height;
+  size_t base, row_bytes, texel_stride;
+  LevelView(const Texture& t, uint32_t level, uint32_t layer, uint32_t sample = 0)
+      : width(int(t.width(level))),
+        height(int(t.height(level))),
+        base(t.offset(level, layer, 0, 0, sample)),
+        row_bytes(t.offset(level, layer, 0, 1, sample) - base),
+        texel_stride(size_t(t.samples()) * t.texel_bytes()) {}
+  size_t at(int x, int y) const { return base + size_t(y) * row_bytes + size_t(x) * texel_stride; }
+};
+
+// One filtered tap in one mip level; uv normalised.
+glm::vec4 tap(Fetcher& f, const SamplerDesc& s, Filter filter, uint32_t level, uint32_t layer, glm::vec2 uv) {
+  const LevelView v(f.texture(), level, layer);
+  if (filter == Filter::Nearest) {
+    const float x = clamp_nan_low(uv.x * float(v.width), -kCoordLimit, kCoordLimit);
+    const float y = clamp_nan_low(uv.y * float(v.height), -kCoordLimit, kCoordLimit);
+    const int i = wrap(floor_int(x), v.width, s.wrap_u);
+    const int j = wrap(floor_int(y), v.height, s.wrap_v);
+    return f.read(v.at(i, j));
+  }
+  // Texel centres at integer + 0.5: the 2x2 footprint starts at floor(u * size - 0.5).
+  const float x = clamp_nan_low(uv.x * float(v.width) - 0.5f, -kCoordLimit, kCoordLimit);
+  const float y = clamp_nan_low(uv.y * float(v.height) - 0.5f, -kCoordLimit, kCoordLimit);
+  const int i0 = floor_int(x), j0 = floor_int(y);
+  const float a = x - float(i0), b = y - float(j0);  // weights of the second column / row
+  const int ia = wrap(i0, v.width, s.wrap_u), ib = wrap(i0 + 1, v.width, s.wrap_u);
+  const int ja = wrap(j0, v.height, s.wrap_v), jb = wrap(j0 + 1, v.height, s.wrap_v);
+  const glm::vec4 t00 = f.read(v.at(ia, ja)), t10 = f.read(v.at(ib, ja));
+  const glm::vec4 t01 = f.read(v.at(ia, jb)), t11 = f.read(v.at(ib, jb));
+  // Nested lerps (equal to the spec's weighted sum in exact arithmetic) reproduce a constant exactly.
+  const glm::vec4 top = t00 + a * (t10 - t00), bottom = t01 + a * (t11 - t01);
+  return top + b * (bottom - top);
+}
+
+// A sample at a final LOD (bias and sampler clamps already applied): level selection and mip filter.
+glm::vec4 sample_lambda(Fetcher& f, const SamplerDesc& s, glm::vec2 uv, float lambda, uint32_t layer) {
+  const Texture& t = f.texture();
+  const bool magnify = !(lambda > 0.0f);  // NaN counts as magnification
+  const Filter filter = magnify ? s.mag : s.min;
+  if (s.mip == MipFilter::None) return tap(f, s, filter, 0, layer, uv);
+  const float q = float(t.levels() - 1);
+  const float d = clamp_nan_low(lambda, 0.0f, q);
+  if (s.mip == MipFilter::Nearest) {
+    // Vulkan's nearest level: ceil(d + 0.5) - 1, so an exact .5 picks the more detailed level.
+    // ceil(d + 0.5) - 1 == -floor(-(d + 0.5)) - 1
+    return tap(f, s, filter, uint32_t(-floor_int(-(d + 0.5f)) - 1), layer, uv);
+  }
+  const int lo = floor_int(d);
+  const float delta = d - float(lo);
+  const glm::vec4 hi_detail = tap(f, s, filter, uint32_t(lo), layer, uv);
+  // The coarser level has weight delta; at an integer LOD it contributes nothing and is not read.
+  if (!(delta > 0.0f)) return hi_detail;
+  const glm::vec4 lo_detail = tap(f, s, filter, uint32_t(lo) + 1, layer, uv);
+  return hi_detail + delta * (lo_detail - hi_detail);
+}
+
+inline float final_lambda(const SamplerDesc& s, float lod) {
+  return clamp_nan_low(lod + s.lod_bias, s.min_lod, s.max_lod);
+}
+
+inline uint32_t clamp_layer(const Texture& t, uint32_t layer) { return std::min(layer, t.layers() - 1); }
+
+}  // namespace
+
+float compute_lod(const Texture& t, glm::vec2 duv_dx, glm::vec2 duv_dy) {
+  const glm::vec2 size(float(t.width()), float(t.height()));
+  const float rho_x = glm::length(duv_dx * size), rho_y = glm::length(duv_dy * size);
+  return std::log2(std::max(rho_x, rho_y));  // 0 derivatives -> -Inf -> magnification
+}
+
+glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float lod, uint32_t layer,
+                     SampleContext& ctx) {
+  Fetcher f(t, ctx);
+  const glm::vec4 out = sample_lambda(f, s, uv, final_lambda(s, lod), clamp_layer(t, layer));
+  f.flush();
+  return out;
+}
+
+void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
+                 uint32_t layer, SampleContext& ctx) {
+  Fetcher f(t, ctx);
+  layer = clamp_layer(t, layer);
+  // Coarse derivatives: one pair for the whole quad, from lanes 0 -> 1 (x) and 0 -> 2 (y).
+  const glm::vec2 duv_dx = uv[1] - uv[0], duv_dy = uv[2] - uv[0];
+  if (s.max_anisotropy > 1.0f) {
+    const glm::vec2 size(float(t.width()), float(t.height()));
+    const float px = glm::length(duv_dx * size), py = glm::length(duv_dy * size);  // footprint axes, texels
+    const float major = std::max(px, py), minor = std::min(px, py);
+    uint32_t taps = 1;
+    if (major > 0.0f) {
+      // ceil(major / minor) taps (Inf when minor is 0), at most the sampler's (and the hardware's) limit.
+      const float limit = std::floor(std::min(s.max_anisotropy, kMaxAnisotropy));
+      taps = uint32_t(std::max(1.0f, std::min(std::ceil(major / minor), limit)));
+    }
+    const float lambda = final_lambda(s, std::log2(major / float(taps)));
+    const glm::vec2 axis = px >= py ? duv_dx : duv_dy;  // major axis, uv units
+    const float weight = 1.0f / float(taps);
+    for (int lane = 0; lane < 4; ++lane) {
+      glm::vec4 sum(0.0f);
+      // Taps evenly spaced along the major axis, centred on the lane's uv.
+      for (uint32_t k = 0; k < taps; ++k) {
+        const float offset = (float(k) + 0.5f) * weight - 0.5f;
+        sum += sample_lambda(f, s, uv[lane] + offset * axis, lambda, layer);
+      }
+      out[lane] = sum / float(taps);
+    }
+  } else {
+    const float lambda = final_lambda(s, compute_lod(t, duv_dx, duv_dy));
+    for (int lane = 0; lane < 4; ++lane) out[lane] = sample_lambda(f, s, uv[lane], lambda, layer);
+  }
+  f.flush();
+}
+
+glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx) {
+  TESSERA_CHECK(t.desc().cube, "sample_cube on a cube texture (" + t.desc().name + ")");
+  // Vulkan's cube face selection: the major axis picks the face; ties prefer Z, then Y, then X.
+  const float ax = std::fabs(dir.x), ay = std::fabs(dir.y), az = std::fabs(dir.z);
+  uint32_t face;
+  float sc, tc, ma;
+  if (az >= ax && az >= ay) {
+    face = dir.z >= 0.0f ? 4 : 5;
+    sc = dir.z >= 0.0f ? dir.x : -dir.x;
+    tc = -dir.y;
+    ma = az;
+  } else if (ay >= ax) {
+    face = dir.y >= 0.0f ? 2 : 3;
+    sc = dir.x;
+    tc = dir.y >= 0.0f ? dir.z : -dir.z;
+    ma = ay;
+  } else {
+    face = dir.x >= 0.0f ? 0 : 1;
+    sc = dir.x >= 0.0f ? -dir.z : dir.z;
+    tc = -dir.y;
+    ma = ax;
+  }
+  const glm::vec2 uv(0.5f * (sc / ma + 1.0f), 0.5f * (tc / ma + 1.0f));
+  // Cube maps ignore the sampler's wrap modes and clamp to the face edge (no seamless filtering).
+  SamplerDesc face_sampler = s;
+  face_sampler.wrap_u = face_sampler.wrap_v = face_sampler.wrap_w = Wrap::ClampToEdge;
+  Fetcher f(t, ctx);
+  const glm::vec4 out = sample_lambda(f, face_sampler, uv, final_lambda(s, lod), face);
+  f.flush();
+  return out;
+}
+
+glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t layer, uint32_t sample,
+                      SampleContext& ctx) {
+  // Out-of-range reads return zero without touching memory, as with Vulkan's robust image access.
+  if (level >= t.levels() || layer >= t.layers() || sample >= t.samples() || p.x < 0 || p.y < 0 ||
+      uint32_t(p.x) >= t.width(level) || uint32_t(p.y) >= t.height(level))
+    return glm::vec4(0.0f);
+  Fetcher f(t, ctx);
+  const glm::vec4 out = f.read(t.offset(level, layer, uint32_t(p.x), uint32_t(p.y), sample));
+  f.flush();
+  return out;
+}
+
+}  // namespace tessera

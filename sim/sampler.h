@@ -1,0 +1,54 @@
+// Texture sampling: nearest, bilinear, trilinear and anisotropic filtering, wrap modes, LOD from quad
+// derivatives, sRGB decode through the format. Every texel read is counted and, when a sink is attached,
+// reported with its address so cache models can replay the access stream.
+#pragma once
+#include <cstdint>
+#include <glm/glm.hpp>
+
+#include "texture.h"
+
+namespace tessera {
+
+enum class Filter : uint8_t { Nearest, Linear };
+enum class MipFilter : uint8_t { None, Nearest, Linear };
+enum class Wrap : uint8_t { Repeat, ClampToEdge, MirroredRepeat };
+
+struct SamplerDesc {
+  Filter mag = Filter::Linear;
+  Filter min = Filter::Linear;
+  MipFilter mip = MipFilter::Linear;
+  Wrap wrap_u = Wrap::Repeat, wrap_v = Wrap::Repeat, wrap_w = Wrap::Repeat;
+  float max_anisotropy = 1.0f;  // 1 = isotropic
+  float lod_bias = 0.0f;
+  float min_lod = 0.0f, max_lod = 1000.0f;
+};
+
+// Receives texel reads (address, size) when attached; per-thread, so no locking in the hot path.
+struct TexelSink {
+  virtual ~TexelSink() = default;
+  virtual void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) = 0;
+};
+
+struct SampleContext {
+  uint64_t texel_fetches = 0;   // texels read (a bilinear tap reads 4, trilinear 8)
+  TexelSink* sink = nullptr;
+};
+
+// One sample at an explicit LOD (level of detail, in mip levels).
+glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float lod, uint32_t layer,
+                     SampleContext& ctx);
+// A 2x2 quad of samples; lanes are (0,0), (1,0), (0,1), (1,1) in pixels. The LOD comes from the
+// uv differences across the quad (coarse derivatives), as GPUs do. Helper lanes sample too.
+void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
+                 uint32_t layer, SampleContext& ctx);
+// Cube map sample by direction (face selection as in the Vulkan spec), explicit LOD.
+glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx);
+// Direct texel read (texelFetch): no filtering, counted as one texel.
+glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t layer, uint32_t sample,
+                      SampleContext& ctx);
+
+// LOD for a quad from its uv derivatives (in texels of level 0), per the Vulkan spec's isotropic formula:
+// lambda = log2(max(|du/dx, dv/dx|, |du/dy, dv/dy|)) scaled by the texture size.
+float compute_lod(const Texture& t, glm::vec2 duv_dx, glm::vec2 duv_dy);
+
+}  // namespace tessera

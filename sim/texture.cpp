@@ -1,0 +1,189 @@
+// Textures: validation of descriptions, storage layout, clears, uploads and mip generation.
+#include "texture.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <bit>
+#include <cstring>
+#include <string>
+
+#include "common.h"
+
+namespace tessera {
+
+namespace {
+
+constexpr uint32_t kMaxSizeTexels = 16384;  // Vulkan's common maxImageDimension2D
+constexpr uint32_t kMaxLayers = 2048;       // Vulkan's guaranteed minimum maxImageArrayLayers
+constexpr size_t kParallelGrainTexels = size_t(1) << 15;  // below this a level is cleared serially
+
+// Runs body(begin, end) over [0, n); in parallel chunks of at least `grain` items when n is large.
+// Each item is written by exactly one chunk, so results do not depend on the thread count.
+template <class Body>
+void for_chunks(size_t n, size_t grain, const Body& body) {
+  if (n <= grain) {
+    body(size_t(0), n);
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, grain),
+                    [&](const tbb::blocked_range<size_t>& r) { body(r.begin(), r.end()); });
+}
+
+// Fills `count` texels of N bytes at dst with one encoded texel; N fixed so memcpy becomes a store.
+template <size_t N>
+void fill_fixed(uint8_t* dst, size_t count, const uint8_t* texel) {
+  for_chunks(count, kParallelGrainTexels, [&](size_t b, size_t e) {
+    for (size_t i = b; i < e; ++i) std::memcpy(dst + i * N, texel, N);
+  });
+}
+
+void fill_texels(uint8_t* dst, size_t count, const uint8_t* texel, uint32_t texel_bytes) {
+  switch (texel_bytes) {
+    case 1: fill_fixed<1>(dst, count, texel); return;
+    case 2: fill_fixed<2>(dst, count, texel); return;
+    case 4: fill_fixed<4>(dst, count, texel); return;
+    case 8: fill_fixed<8>(dst, count, texel); return;
+    case 16: fill_fixed<16>(dst, count, texel); return;
+    default: TESSERA_CHECK(false, "texel size is one of 1, 2, 4, 8, 16");
+  }
+}
+
+std::string who(const TextureDesc& d) { return "texture '" + d.name + "'"; }
+
+}  // namespace
+
+uint32_t full_mip_count(uint32_t w, uint32_t h) {
+  // floor(log2(max(w, h))) + 1; a zero size counts as 1 so the answer is always >= 1.
+  return uint32_t(std::bit_width(std::max({w, h, 1u})));
+}
+
+Texture::Texture(const TextureDesc& desc) : desc_(desc) {
+  const std::string name = who(desc);
+  if (size_t(desc.format) >= size_t(Format::Count))
+    throw InputError(name + ": invalid format " + std::to_string(int(desc.format)));
+  if (desc.width < 1 || desc.width > kMaxSizeTexels)
+    throw InputError(name + ": width " + std::to_string(desc.width) + " is outside 1.." +
+                     std::to_string(kMaxSizeTexels));
+  if (desc.height < 1 || desc.height > kMaxSizeTexels)
+    throw InputError(name + ": height " + std::to_string(desc.height) + " is outside 1.." +
+                     std::to_string(kMaxSizeTexels));
+  if (desc.layers < 1 || desc.layers > kMaxLayers)
+    throw InputError(name + ": layers " + std::to_string(desc.layers) + " is outside 1.." +
+                     std::to_string(kMaxLayers));
+  if (desc.samples != 1 && desc.samples != 2 && desc.samples != 4 && desc.samples != 8)
+    throw InputError(name + ": samples " + std::to_string(desc.samples) + " is not 1, 2, 4 or 8");
+  const uint32_t full = full_mip_count(desc.width, desc.height);
+  if (desc.mip_levels == 0) desc_.mip_levels = full;
+  if (desc_.mip_levels > full)
+    throw InputError(name + ": mip_levels " + std::to_string(desc.mip_levels) + " exceeds the full chain of " +
+                     std::to_string(full) + " for " + std::to_string(desc.width) + "x" +
+                     std::to_string(desc.height));
+  if (desc.samples > 1 && desc_.mip_levels != 1)
+    throw InputError(name + ": a multisampled texture has 1 mip level, not " + std::to_string(desc_.mip_levels));
+  if (desc.cube) {
+    if (desc.width != desc.height)
+      throw InputError(name + ": cube faces must be square, not " + std::to_string(desc.width) + "x" +
+                       std::to_string(desc.height));
+    if (desc.layers % 6 != 0)
+      throw InputError(name + ": cube layers " + std::to_string(desc.layers) + " is not a multiple of 6");
+    if (desc.samples != 1)  // as in Vulkan: cube-compatible images are single-sampled
+      throw InputError(name + ": a cube texture cannot have " + std::to_string(desc.samples) + " samples");
+  }
+
+  bytes_ = format_info(desc.format).bytes;
+  level_offset_.resize(desc_.mip_levels);
+  size_t total = 0;
+  for (uint32_t l = 0; l < desc_.mip_levels; ++l) {
+    level_offset_[l] = total;
+    total += level_size_bytes(l);
+  }
+  storage_.assign(total, 0);
+}
+
+size_t Texture::level_size_bytes(uint32_t level) const {
+  TESSERA_CHECK(level < desc_.mip_levels, "mip level within the texture");
+  return size_t(desc_.layers) * width(level) * height(level) * desc_.samples * bytes_;
+}
+
+void Texture::clear_color(const glm::vec4& v, uint32_t level) {
+  TESSERA_CHECK(level < desc_.mip_levels, "clear_color level within the texture");
+  TESSERA_CHECK(!is_depth_stencil(desc_.format), "clear_color on a colour texture (" + desc_.name + ")");
+  uint8_t texel[16] = {};
+  encode_color(desc_.format, v, texel);
+  fill_texels(data(level_offset_[level]), level_size_bytes(level) / bytes_, texel, bytes_);
+}
+
+void Texture::clear_depth_stencil(float depth, uint8_t stencil, bool depth_aspect, bool stencil_aspect) {
+  const FormatInfo& info = format_info(desc_.format);
+  TESSERA_CHECK(info.has_depth || info.has_stencil, "clear_depth_stencil on a depth/stencil texture (" +
+                                                        desc_.name + ")");
+  // Clears the whole resource (every level, layer and sample): depth targets have one level in practice.
+  const bool write_depth = depth_aspect && info.has_depth;
+  const bool write_stencil = stencil_aspect && info.has_stencil;
+  if (!write_depth && !write_stencil) return;
+  uint8_t* base = storage_.data();
+  const size_t count = storage_.size() / bytes_;
+
+  if (desc_.format == Format::D24S8 && !(write_depth && write_stencil)) {
+    // One aspect of a combined format: keep the other aspect's bits of every texel.
+    uint8_t d24[4] = {};
+    encode_depth(Format::D24S8, depth, d24);  // low 24 bits; stencil byte 0
+    for_chunks(count, kParallelGrainTexels, [&](size_t b, size_t e) {
+      for (size_t i = b; i < e; ++i) {
+        uint8_t* t = base + i * 4;
+        if (write_depth) {
+          std::memcpy(t, d24, 3);
+        } else {
+          t[3] = stencil;
+        }
+      }
+    });
+    return;
+  }
+  uint8_t texel[4] = {};
+  if (write_depth) encode_depth(desc_.format, depth, texel);
+  if (write_stencil) encode_stencil(desc_.format, stencil, texel);
+  fill_texels(base, count, texel, bytes_);
+}
+
+void Texture::upload(uint32_t level, uint32_t layer, const void* texels, size_t bytes) {
+  const std::string name = who(desc_);
+  if (desc_.samples != 1)
+    throw InputError(name + ": upload to a multisampled texture (" + std::to_string(desc_.samples) + " samples)");
+  if (level >= desc_.mip_levels)
+    throw InputError(name + ": upload to level " + std::to_string(level) + " of " +
+                     std::to_string(desc_.mip_levels));
+  if (layer >= desc_.layers)
+    throw InputError(name + ": upload to layer " + std::to_string(layer) + " of " + std::to_string(desc_.layers));
+  const size_t expected = size_t(width(level)) * height(level) * bytes_;
+  if (bytes != expected)
+    throw InputError(name + ": upload of " + std::to_string(bytes) + " bytes to level " + std::to_string(level) +
+                     ", expected " + std::to_string(expected));
+  std::memcpy(data(offset(level, layer, 0, 0)), texels, bytes);
+}
+
+void Texture::generate_mips() {
+  for (uint32_t level = 1; level < desc_.mip_levels; ++level) {
+    const uint32_t sw = width(level - 1), sh = height(level - 1);
+    const uint32_t dw = width(level), dh = height(level);
+    const size_t rows = size_t(desc_.layers) * dh;  // every (layer, row) of the new level is independent
+    const size_t grain_rows = std::max<size_t>(1, kParallelGrainTexels / dw);
+    for_chunks(rows, grain_rows, [&](size_t b, size_t e) {
+      for (size_t r = b; r < e; ++r) {
+        const uint32_t layer = uint32_t(r / dh), y = uint32_t(r % dh);
+        // A source dimension of 1 has no second row/column: clamp it (odd sizes drop the last one).
+        const uint32_t y0 = 2 * y, y1 = std::min(2 * y + 1, sh - 1);
+        for (uint32_t x = 0; x < dw; ++x) {
+          const uint32_t x0 = 2 * x, x1 = std::min(2 * x + 1, sw - 1);
+          const glm::vec4 a = load(level - 1, layer, x0, y0), c = load(level - 1, layer, x1, y0);
+          const glm::vec4 d = load(level - 1, layer, x0, y1), g = load(level - 1, layer, x1, y1);
+          // Fixed summation order, so every run gives the same bits.
+          store(level, layer, x, y, 0, (((a + c) + d) + g) * 0.25f);
+        }
+      }
+    });
+  }
+}
+
+}  // namespace tessera

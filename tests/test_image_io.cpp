@@ -1,0 +1,206 @@
+// Image files and atomic output folders: EXR and PNG round trips, error reporting, heat maps, OutputDir.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "analysis/image_io.h"
+#include "analysis/output_dir.h"
+#include "sim/common.h"
+#include "sim/format.h"
+#include "tests/test_support.h"
+
+using namespace tessera;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A fresh, empty folder for one test.
+std::string fresh_dir(const std::string& name) {
+  const std::string d = test::tmp_dir("image_io/" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::vector<std::string> regular_files(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) out.push_back(fs::relative(e.path(), dir).string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+ExrImage sample_image() {
+  ExrImage img;
+  img.width = 5;
+  img.height = 3;
+  img.names = {"R", "G", "B", "A", "rasterized"};
+  for (size_t c = 0; c < img.names.size(); ++c) {
+    std::vector<float> p(15);
+    for (size_t i = 0; i < p.size(); ++i) p[i] = float(c) * 100.0f + float(i) * 0.3f - 2.0f;
+    img.planes.push_back(p);
+  }
+  img.planes[0][7] = 1e20f;     // beyond half: Inf when written as half
+  img.planes[1][3] = 1.0e-6f;   // half subnormal
+  return img;
+}
+
+const std::vector<float>& plane(const ExrImage& img, const std::string& name) {
+  for (size_t c = 0; c < img.names.size(); ++c)
+    if (img.names[c] == name) return img.planes[c];
+  throw std::runtime_error("no channel " + name);
+}
+
+template <class F>
+std::string error_of(F f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(ImageIo, ExrFloatRoundTrip) {
+  const std::string path = fresh_dir("exr_float") + "/img.exr";
+  const ExrImage img = sample_image();
+  write_exr(path, img, ExrPixel::Float);
+  const ExrImage back = read_exr(path);
+  EXPECT_EQ(back.width, 5u);
+  EXPECT_EQ(back.height, 3u);
+  ASSERT_EQ(back.names.size(), img.names.size());
+  for (size_t c = 0; c < img.names.size(); ++c) EXPECT_EQ(plane(back, img.names[c]), img.planes[c]);  // exact
+}
+
+TEST(ImageIo, ExrHalfRoundTrip) {
+  const std::string path = fresh_dir("exr_half") + "/img.exr";
+  const ExrImage img = sample_image();
+  write_exr(path, img, ExrPixel::Half);
+  const ExrImage back = read_exr(path);
+  for (size_t c = 0; c < img.names.size(); ++c) {
+    const std::vector<float>& got = plane(back, img.names[c]);
+    ASSERT_EQ(got.size(), img.planes[c].size());
+    for (size_t i = 0; i < got.size(); ++i)
+      EXPECT_EQ(got[i], half_to_float(float_to_half(img.planes[c][i]))) << img.names[c] << " " << i;
+  }
+  EXPECT_TRUE(std::isinf(plane(back, "R")[7]));
+}
+
+TEST(ImageIo, ExrErrorsNameThePath) {
+  const std::string bad = fresh_dir("exr_err") + "/missing/folder/img.exr";
+  EXPECT_NE(error_of([&] { write_exr(bad, sample_image(), ExrPixel::Half); }).find(bad), std::string::npos);
+  EXPECT_NE(error_of([&] { read_exr(bad); }).find(bad), std::string::npos);
+  ExrImage wrong = sample_image();
+  wrong.planes[2].pop_back();
+  const std::string path = fresh_dir("exr_err2") + "/img.exr";
+  EXPECT_NE(error_of([&] { write_exr(path, wrong, ExrPixel::Float); }).find(path), std::string::npos);
+  // A file that is not an EXR.
+  std::ofstream(path) << "not an exr";
+  const std::string msg = error_of([&] { read_exr(path); });
+  EXPECT_NE(msg.find(path), std::string::npos);
+  EXPECT_EQ(msg.find('\n'), std::string::npos);  // one line
+}
+
+TEST(ImageIo, PngRoundTrip) {
+  const std::string path = fresh_dir("png") + "/img.png";
+  std::vector<uint8_t> rgba(7 * 3 * 4);
+  for (size_t i = 0; i < rgba.size(); ++i) rgba[i] = uint8_t(i * 37 + 11);
+  write_png(path, 7, 3, rgba.data());
+  uint32_t w = 0, h = 0;
+  EXPECT_EQ(read_png(path, w, h), rgba);
+  EXPECT_EQ(w, 7u);
+  EXPECT_EQ(h, 3u);
+  const std::string bad = path + ".d/none/x.png";
+  EXPECT_NE(error_of([&] { write_png(bad, 7, 3, rgba.data()); }).find(bad), std::string::npos);
+  EXPECT_NE(error_of([&] { read_png(bad, w, h); }).find(bad), std::string::npos);
+}
+
+TEST(ImageIo, HeatmapSizeColoursAndLegend) {
+  const std::string path = fresh_dir("heat") + "/overdraw.png";
+  const uint32_t w = 64, h = 20;
+  std::vector<uint32_t> counts(w * h);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x) counts[y * w + x] = x / 4;  // 0 .. 15
+  write_heatmap_png(path, w, h, counts.data(), "Overdraw (fragments/pixel)");
+  uint32_t iw = 0, ih = 0;
+  const std::vector<uint8_t> img = read_png(path, iw, ih);
+  EXPECT_EQ(iw, w);
+  EXPECT_EQ(ih, h + 48);  // image plus legend strip
+  auto px = [&](uint32_t x, uint32_t y) { return &img[(size_t(y) * iw + x) * 4]; };
+  EXPECT_EQ(px(0, 0)[0] + px(0, 0)[1] + px(0, 0)[2], 0);  // count 0 is black
+  EXPECT_EQ(px(w - 1, 0)[3], 255);
+  // The brightest count is the ramp's bright end; a mid count differs from both.
+  const uint8_t* hi = px(w - 1, 5);
+  EXPECT_GT(int(hi[0]) + hi[1] + hi[2], 400);
+  const uint8_t* mid = px(w / 2, 5);
+  EXPECT_NE(std::vector<uint8_t>(mid, mid + 3), std::vector<uint8_t>(hi, hi + 3));
+  // The legend holds text: some bright pixels on the dark background below the bar.
+  int bright = 0;
+  for (uint32_t y = h + 22; y < h + 48; ++y)
+    for (uint32_t x = 0; x < w; ++x) bright += px(x, y)[0] > 200;
+  EXPECT_GT(bright, 20);
+
+  // All zero and a 1x1 image still work.
+  std::vector<uint32_t> zeros(4, 0);
+  write_heatmap_png(path, 2, 2, zeros.data(), "empty");
+  read_png(path, iw, ih);
+  EXPECT_EQ(ih, 2u + 48);
+  const uint32_t one = 3;
+  write_heatmap_png(path, 1, 1, &one, "x");
+  read_png(path, iw, ih);
+  EXPECT_EQ(iw, 1u);
+}
+
+TEST(OutputDir, CommitMovesFilesIntoPlace) {
+  const std::string root = fresh_dir("out_commit") + "/run";
+  {
+    OutputDir out(root);
+    EXPECT_TRUE(fs::is_directory(root));
+    out.write_text("summary.json", "{}\n");
+    const std::string png = out.file("images/frame.png");
+    EXPECT_EQ(png, root + "/images/frame.png.tmp-" + std::to_string(::getpid()));
+    EXPECT_EQ(out.file("images/frame.png"), png);  // the same temporary when asked again
+    const uint8_t rgba[4] = {1, 2, 3, 4};
+    write_png(png, 1, 1, rgba);
+    out.file("never_written.txt");
+    // Before commit only temporaries exist.
+    EXPECT_FALSE(fs::exists(root + "/summary.json"));
+    EXPECT_TRUE(fs::exists(png));
+    out.commit();
+  }
+  EXPECT_EQ(regular_files(root), (std::vector<std::string>{"images/frame.png", "summary.json"}));
+  std::ifstream in(root + "/summary.json");
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_EQ(text.str(), "{}\n");
+}
+
+TEST(OutputDir, AbandonedRunLeavesNoFiles) {
+  const std::string root = fresh_dir("out_abandon");
+  {
+    OutputDir out(root);
+    out.write_text("a.txt", "partial");
+    out.write_text("deep/er/b.txt", "partial");
+    write_png(out.file("c.png"), 1, 1, std::vector<uint8_t>(4, 9).data());
+  }  // destroyed without commit, as when a run throws
+  EXPECT_TRUE(regular_files(root).empty());
+}
+
+TEST(OutputDir, Errors) {
+  const std::string root = fresh_dir("out_err");
+  std::ofstream(root + "/plain_file") << "x";
+  const std::string blocked = root + "/plain_file/sub";
+  EXPECT_NE(error_of([&] { OutputDir out(blocked); }).find(blocked), std::string::npos);
+  OutputDir out(root + "/ok");
+  EXPECT_THROW(out.file("../escape.txt"), InputError);
+  EXPECT_THROW(out.file("/abs.txt"), InputError);
+  EXPECT_THROW(out.file(""), InputError);
+}

@@ -1,0 +1,111 @@
+#include "post.h"
+
+#include <algorithm>
+
+#include "sim/sampler.h"
+
+namespace tessera {
+
+glm::vec3 tonemap_aces_hill(glm::vec3 x) {
+  x /= 0.6f;
+  // Rows of the published matrices (sRGB -> ACES-ish fitted space and back).
+  const glm::vec3 in0(0.59719f, 0.35458f, 0.04823f), in1(0.07600f, 0.90834f, 0.01566f), in2(0.02840f, 0.13383f, 0.83777f);
+  const glm::vec3 out0(1.60475f, -0.53108f, -0.07367f), out1(-0.10208f, 1.10813f, -0.00605f), out2(-0.00327f, -0.07276f, 1.07602f);
+  glm::vec3 v(glm::dot(in0, x), glm::dot(in1, x), glm::dot(in2, x));
+  glm::vec3 a = v * (v + 0.0245786f) - 0.000090537f;
+  glm::vec3 b = v * (0.983729f * v + 0.4329510f) + 0.238081f;
+  v = a / b;
+  glm::vec3 o(glm::dot(out0, v), glm::dot(out1, v), glm::dot(out2, v));
+  return glm::clamp(o, 0.0f, 1.0f);
+}
+
+namespace {
+
+// Vertex index -> one triangle covering the viewport; uv (0,0) at the top-left.
+class FullscreenVS final : public VertexShader {
+ public:
+  const char* name() const override { return "fullscreen.vs"; }
+  int varying_count() const override { return 2; }
+  ShaderCost cost() const override { return {8, 0, 2, 0}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+    float x = float((in.vertex_index << 1) & 2), y = float(in.vertex_index & 2);
+    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, 0.0f, 1.0f);
+    out.varyings[0] = x;
+    out.varyings[1] = y;
+  }
+};
+
+struct TonemapUniforms {
+  float exposure = 1.0f;
+};
+
+class TonemapFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "tonemap.aces_hill"; }
+  ShaderCost cost() const override { return {40, 0, 0, 0}; }
+  void run(FragmentQuad& q) const override {
+    const float exposure = q.res->u<TonemapUniforms>().exposure;
+    const Texture& hdr = *q.res->textures[0];
+    for (int lane = 0; lane < 4; ++lane) {
+      glm::ivec2 p(std::min<int>(q.x + (lane & 1), int(hdr.width()) - 1), std::min<int>(q.y + (lane >> 1), int(hdr.height()) - 1));
+      glm::vec4 c = fetch_texel(hdr, p, 0, 0, 0, *q.sampling);
+      glm::vec3 rgb = glm::vec3(c) * exposure;
+      // Inf and NaN from an overflowing HDR target must not poison the display image.
+      for (int i = 0; i < 3; ++i)
+        if (!std::isfinite(rgb[i])) rgb[i] = std::isnan(rgb[i]) ? 0.0f : 1e4f;
+      q.color[0][lane] = glm::vec4(tonemap_aces_hill(glm::max(rgb, 0.0f)), 1.0f);
+    }
+  }
+};
+
+const FullscreenVS* fullscreen_vs() {
+  static const FullscreenVS vs;
+  static const bool r = (register_shader(&vs), true);
+  (void)r;
+  return &vs;
+}
+const TonemapFS* tonemap_fs() {
+  static const TonemapFS fs;
+  static const bool r = (register_shader(&fs), true);
+  (void)r;
+  return &fs;
+}
+
+}  // namespace
+
+void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, const std::string& label) {
+  DrawCommand cmd;
+  cmd.pipeline.vs = fullscreen_vs();
+  cmd.pipeline.fs = fs;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.pipeline.depth_stencil.depth_test = false;
+  cmd.pipeline.depth_stencil.depth_write = false;
+  cmd.count = 3;
+  cmd.bindings = b;
+  cmd.label = label;
+  dev.draw(cmd);
+}
+
+void add_tonemap_pass(RenderGraph& g, RenderGraph::Handle hdr, RenderGraph::Handle display, float exposure) {
+  g.add_pass(
+      "tonemap", PassKind::Fullscreen,
+      [&](RenderGraph::Builder& b) {
+        b.read(hdr);
+        RenderGraph::Attachment a;
+        a.texture = display;
+        a.load = LoadOp::DontCare;  // every pixel is written
+        b.attach(a);
+      },
+      [hdr, exposure](Device& dev, const RenderGraph::Context& ctx) {
+        Bindings b;
+        TonemapUniforms u;
+        u.exposure = exposure;
+        b.set_uniforms(u);
+        b.textures[0] = ctx(hdr);
+        b.samplers[0].mag = b.samplers[0].min = Filter::Nearest;
+        b.samplers[0].mip = MipFilter::None;
+        draw_fullscreen(dev, tonemap_fs(), b, "tonemap");
+      });
+}
+
+}  // namespace tessera

@@ -1,0 +1,19 @@
+// Post-processing passes shared by workloads: the full-screen triangle and tone mapping to the display.
+#pragma once
+#include <glm/glm.hpp>
+
+#include "sim/graph.h"
+
+namespace tessera {
+
+// ACES filmic fit by Stephen Hill (as in three.js): input scaled by 1/0.6, RRT+ODT fit between the
+// input and output matrices, then clamped to [0,1]. Linear in, linear display-referred out.
+glm::vec3 tonemap_aces_hill(glm::vec3 x);
+
+// Draws the full-screen triangle of a pass with the given fragment shader and uniforms.
+void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, const std::string& label);
+
+// Adds "tonemap": reads `hdr` (texel per pixel), writes `display` (RGBA8_SRGB) with ACES (Hill).
+void add_tonemap_pass(RenderGraph& g, RenderGraph::Handle hdr, RenderGraph::Handle display, float exposure);
+
+}  // namespace tessera

@@ -1,0 +1,222 @@
+#include "shading.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tessera {
+
+namespace {
+constexpr float kPi = 3.14159265358979f;
+}
+
+std::vector<GpuLight> pack_lights(const std::vector<WorldLight>& lights) {
+  std::vector<GpuLight> out;
+  for (const WorldLight& wl : lights) {
+    const Light& l = wl.light;
+    GpuLight g;
+    g.position_range = glm::vec4(wl.position, l.type == LightType::Directional ? 0.0f : l.range);
+    g.color_type = glm::vec4(l.color * l.intensity, float(int(l.type)));
+    g.direction = glm::vec4(glm::normalize(wl.direction), 0.0f);
+    float cos_outer = std::cos(l.outer_cone_rad), cos_inner = std::cos(l.inner_cone_rad);
+    float scale = 1.0f / std::max(0.001f, cos_inner - cos_outer);
+    g.cone = glm::vec4(scale, -cos_outer * scale, 0.0f, 0.0f);
+    out.push_back(g);
+  }
+  return out;
+}
+
+std::vector<uint32_t> lights_touching(const std::vector<GpuLight>& lights, const glm::vec3& lo, const glm::vec3& hi) {
+  std::vector<uint32_t> out;
+  for (uint32_t i = 0; i < lights.size(); ++i) {
+    const GpuLight& l = lights[i];
+    float range = l.position_range.w;
+    if (range <= 0.0f) {
+      out.push_back(i);
+      continue;
+    }
+    glm::vec3 p(l.position_range);
+    glm::vec3 closest = glm::clamp(p, lo, hi);
+    glm::vec3 d = p - closest;
+    if (glm::dot(d, d) < range * range) out.push_back(i);
+  }
+  return out;
+}
+
+bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance) {
+  const int type = int(l.color_type.a);
+  glm::vec3 L;
+  float atten = 1.0f;
+  if (type == int(LightType::Directional)) {
+    L = -glm::vec3(l.direction);
+  } else {
+    glm::vec3 lv = glm::vec3(l.position_range) - s.position;
+    float d2 = glm::dot(lv, lv);
+    float range = l.position_range.w;
+    if (range > 0.0f && d2 >= range * range) return false;
+    float d = std::sqrt(d2);
+    if (!(d > 0.0f)) return false;
+    L = lv / d;
+    atten = 1.0f / std::max(d2, 1e-8f);
+    if (range > 0.0f) {
+      // KHR_lights_punctual's recommended window: reaches exactly 0 at the range, so culling lights by
+      // range never changes the image.
+      float r = d / range;
+      float w = std::clamp(1.0f - r * r * r * r, 0.0f, 1.0f);
+      atten *= w * w;
+    }
+    if (type == int(LightType::Spot)) {
+      float cd = glm::dot(glm::vec3(l.direction), -L);
+      float a = std::clamp(cd * l.cone.x + l.cone.y, 0.0f, 1.0f);
+      atten *= a * a;
+    }
+  }
+  float ndl = glm::dot(s.normal, L);
+  if (ndl <= 0.0f || atten <= 0.0f) return false;
+  glm::vec3 H = glm::normalize(L + s.view);
+  float ndv = std::max(glm::dot(s.normal, s.view), 1e-4f);
+  float ndh = std::max(glm::dot(s.normal, H), 0.0f);
+  float vdh = std::max(glm::dot(s.view, H), 0.0f);
+  float a = std::max(s.roughness * s.roughness, 1e-3f);
+  float a2 = a * a;
+  float dd = ndh * ndh * (a2 - 1.0f) + 1.0f;
+  float D = a2 / (kPi * dd * dd);
+  float vis = 0.5f / (ndl * std::sqrt(ndv * ndv * (1.0f - a2) + a2) + ndv * std::sqrt(ndl * ndl * (1.0f - a2) + a2));
+  glm::vec3 f0 = glm::mix(glm::vec3(0.04f), s.albedo, s.metallic);
+  float fw = std::pow(1.0f - vdh, 5.0f);
+  glm::vec3 F = f0 + (glm::vec3(1.0f) - f0) * fw;
+  glm::vec3 diffuse = (glm::vec3(1.0f) - F) * (1.0f - s.metallic) * s.albedo * (1.0f / kPi);
+  glm::vec3 spec = F * (D * vis);
+  radiance = (diffuse + spec) * glm::vec3(l.color_type) * (atten * ndl);
+  return true;
+}
+
+void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bindings& b) {
+  Material def;
+  const Material& mat = m ? *m : def;
+  u.base_color = mat.base_color_factor;
+  u.emissive = glm::vec4(mat.emissive_factor * mat.emissive_strength, 0.0f);
+  u.metallic = mat.metallic_factor;
+  u.roughness = mat.roughness_factor;
+  u.normal_scale = mat.normal.scale;
+  u.occlusion_strength = mat.occlusion.scale;
+  u.alpha_cutoff = mat.alpha_cutoff;
+  u.alpha_mode = uint32_t(mat.alpha_mode);
+  u.texture_mask = 0;
+  u.uv_set = 0;
+  const TextureRef* refs[5] = {&mat.base_color, &mat.metallic_roughness, &mat.normal, &mat.occlusion, &mat.emissive};
+  for (int i = 0; i < 5; ++i) {
+    const TextureRef& r = *refs[i];
+    if (r.image >= 0 && size_t(r.image) < g.images.size()) {
+      b.textures[i] = g.images[r.image];
+      b.samplers[i] = r.sampler;
+      u.texture_mask |= 1u << i;
+      if (r.texcoord == 1) u.uv_set |= 1u << i;
+    } else {
+      b.textures[i] = i == kTexNormal ? g.flat_normal : g.white;
+    }
+  }
+}
+
+void MeshVS::run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const {
+  const MeshUniforms& u = res.u<DrawUniforms>().mesh;
+  glm::vec4 world = u.model * glm::vec4(glm::vec3(in.attr[kAttrPosition]), 1.0f);
+  out.clip = u.view_proj * world;
+  glm::vec3 n = glm::mat3(u.normal_matrix) * glm::vec3(in.attr[kAttrNormal]);
+  glm::vec3 t = glm::mat3(u.model) * glm::vec3(in.attr[kAttrTangent]);
+  float* v = out.varyings;
+  v[kVarPos] = world.x; v[kVarPos + 1] = world.y; v[kVarPos + 2] = world.z;
+  v[kVarNormal] = n.x; v[kVarNormal + 1] = n.y; v[kVarNormal + 2] = n.z;
+  v[kVarUv0] = in.attr[kAttrUv0].x; v[kVarUv0 + 1] = in.attr[kAttrUv0].y;
+  v[kVarTangent] = t.x; v[kVarTangent + 1] = t.y; v[kVarTangent + 2] = t.z; v[kVarTangent + 3] = in.attr[kAttrTangent].w;
+  // Absent COLOR_0 reads (0,0,0,1); the material treats a zero colour stream as white via the binding.
+  glm::vec4 c = in.attr[kAttrColor];
+  v[kVarColor] = c.x; v[kVarColor + 1] = c.y; v[kVarColor + 2] = c.z; v[kVarColor + 3] = c.w;
+  v[kVarUv1] = in.attr[kAttrUv1].x; v[kVarUv1 + 1] = in.attr[kAttrUv1].y;
+}
+
+const MeshVS* mesh_vs() {
+  static const MeshVS vs;
+  static const bool registered = (register_shader(&vs), true);
+  (void)registered;
+  return &vs;
+}
+
+void evaluate_material(const FragmentQuad& q, SurfacePoint s[4], glm::vec3 emissive[4], float ao[4], float alpha[4]) {
+  const DrawUniforms& du = q.res->u<DrawUniforms>();
+  const MaterialUniforms& m = du.material;
+  const bool has_vertex_color = (m.texture_mask & (1u << 8)) != 0;
+  glm::vec2 uv[2][4];
+  for (int lane = 0; lane < 4; ++lane) {
+    uv[0][lane] = q.vary2(kVarUv0, lane);
+    uv[1][lane] = q.vary2(kVarUv1, lane);
+  }
+  auto tex = [&](int b, glm::vec4 out[4]) {
+    if (m.texture_mask & (1u << b)) {
+      q.sample(b, uv[(m.uv_set >> b) & 1], out);
+    } else {
+      for (int lane = 0; lane < 4; ++lane) out[lane] = glm::vec4(1.0f);
+    }
+  };
+  glm::vec4 base[4], mr[4], nt[4], occ[4], emi[4];
+  tex(kTexBaseColor, base);
+  tex(kTexMetalRough, mr);
+  tex(kTexOcclusion, occ);
+  tex(kTexEmissive, emi);
+  const bool normal_map = (m.texture_mask & (1u << kTexNormal)) != 0;
+  if (normal_map) q.sample(kTexNormal, uv[(m.uv_set >> kTexNormal) & 1], nt);
+
+  // Quad derivatives for a tangent frame when the mesh has no tangents (coarse, lanes 0-1 and 0-2).
+  glm::vec3 p[4];
+  for (int lane = 0; lane < 4; ++lane) p[lane] = q.vary3(kVarPos, lane);
+  const glm::vec3 dpdx = p[1] - p[0], dpdy = p[2] - p[0];
+  const glm::vec2* nuv = uv[(m.uv_set >> kTexNormal) & 1];
+  const glm::vec2 duvdx = nuv[1] - nuv[0], duvdy = nuv[2] - nuv[0];
+
+  const glm::vec3 eye(m.camera_pos);
+  for (int lane = 0; lane < 4; ++lane) {
+    glm::vec4 c = base[lane] * m.base_color;
+    if (has_vertex_color) c *= q.vary4(kVarColor, lane);
+    glm::vec3 n = q.vary3(kVarNormal, lane);
+    float nl = glm::length(n);
+    n = nl > 0.0f ? n / nl : glm::vec3(0.0f, 0.0f, 1.0f);
+    if (!q.front_facing) n = -n;
+    if (normal_map) {
+      glm::vec3 tn = glm::vec3(nt[lane]) * 2.0f - 1.0f;
+      tn.x *= m.normal_scale;
+      tn.y *= m.normal_scale;
+      glm::vec3 t = q.vary3(kVarTangent, lane);
+      float sign = q.varyings[kVarTangent + 3][lane] < 0.0f ? -1.0f : 1.0f;
+      glm::vec3 b;
+      if (glm::dot(t, t) > 1e-12f) {
+        t = glm::normalize(t - n * glm::dot(n, t));
+        b = glm::cross(n, t) * sign;
+      } else {
+        // Cotangent frame from screen-space derivatives (Schueler 2013).
+        glm::vec3 dp2perp = glm::cross(dpdy, n), dp1perp = glm::cross(n, dpdx);
+        t = dp2perp * duvdx.x + dp1perp * duvdy.x;
+        b = dp2perp * duvdx.y + dp1perp * duvdy.y;
+        float inv = std::max(glm::dot(t, t), glm::dot(b, b));
+        inv = inv > 0.0f ? 1.0f / std::sqrt(inv) : 0.0f;
+        t *= inv;
+        b *= inv;
+      }
+      glm::vec3 pn = t * tn.x + b * tn.y + n * tn.z;
+      float pl = glm::length(pn);
+      if (pl > 0.0f && std::isfinite(pl)) n = pn / pl;
+    }
+    SurfacePoint& sp = s[lane];
+    sp.position = p[lane];
+    sp.normal = n;
+    glm::vec3 v = eye - p[lane];
+    float vl = glm::length(v);
+    sp.view = vl > 0.0f ? v / vl : n;
+    sp.albedo = glm::vec3(c);
+    sp.metallic = std::clamp(m.metallic * mr[lane].b, 0.0f, 1.0f);
+    sp.roughness = std::clamp(m.roughness * mr[lane].g, 0.0f, 1.0f);
+    emissive[lane] = glm::vec3(m.emissive) * glm::vec3(emi[lane]);
+    ao[lane] = 1.0f + m.occlusion_strength * (occ[lane].r - 1.0f);
+    alpha[lane] = m.alpha_mode == uint32_t(AlphaMode::Opaque) ? 1.0f : c.a;
+  }
+}
+
+}  // namespace tessera

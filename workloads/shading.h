@@ -1,0 +1,86 @@
+// Shading shared by the lighting workloads: the mesh vertex shader, the material model (glTF
+// metallic-roughness: GGX + Smith height-correlated visibility + Schlick Fresnel, Lambert diffuse) and
+// KHR_lights_punctual lights with a finite windowed falloff.
+#pragma once
+#include <cstdint>
+#include <glm/glm.hpp>
+#include <vector>
+
+#include "scene_gpu.h"
+#include "sim/pipeline.h"
+#include "sim/scene.h"
+
+namespace tessera {
+
+// Varying layout of mesh.vs.
+enum MeshVarying : int { kVarPos = 0, kVarNormal = 3, kVarUv0 = 6, kVarTangent = 8, kVarColor = 12, kVarUv1 = 16, kMeshVaryings = 18 };
+
+// Texture bindings of material shaders.
+enum MaterialBinding : int { kTexBaseColor = 0, kTexMetalRough = 1, kTexNormal = 2, kTexOcclusion = 3, kTexEmissive = 4 };
+// Buffer bindings of lighting shaders.
+enum LightBinding : int { kBufLights = 0, kBufLightIndices = 1 };
+
+struct MeshUniforms {
+  glm::mat4 model{1.0f};
+  glm::mat4 normal_matrix{1.0f};  // inverse transpose of model
+  glm::mat4 view_proj{1.0f};
+};
+
+struct MaterialUniforms {
+  glm::vec4 base_color{1.0f};
+  glm::vec4 emissive{0.0f};        // rgb = factor x strength
+  glm::vec4 camera_pos{0.0f};
+  glm::vec4 ambient{0.0f};         // rgb ambient radiance
+  float metallic = 1.0f, roughness = 1.0f, normal_scale = 1.0f, occlusion_strength = 1.0f;
+  float alpha_cutoff = 0.5f;
+  uint32_t alpha_mode = 0;         // AlphaMode
+  uint32_t texture_mask = 0;       // bit per MaterialBinding: texture present
+  uint32_t uv_set = 0;             // bit per MaterialBinding: 1 = TEXCOORD_1
+  uint32_t light_offset = 0, light_count = 0;  // range in the light index buffer
+  uint32_t pad[2] = {0, 0};
+};
+
+struct DrawUniforms {
+  MeshUniforms mesh;
+  MaterialUniforms material;
+};
+
+// Light as stored in the light buffer (64 bytes).
+struct GpuLight {
+  glm::vec4 position_range{0.0f};  // w = range, 0 = infinite
+  glm::vec4 color_type{0.0f};      // rgb = colour x intensity, a = LightType
+  glm::vec4 direction{0.0f};       // direction the light travels (node -Z)
+  glm::vec4 cone{0.0f};            // x = angle scale, y = angle offset (KHR_lights_punctual spot)
+};
+
+std::vector<GpuLight> pack_lights(const std::vector<WorldLight>& lights);
+// Lights whose range can reach the box (infinite-range and directional lights always).
+std::vector<uint32_t> lights_touching(const std::vector<GpuLight>& lights, const glm::vec3& lo, const glm::vec3& hi);
+
+struct SurfacePoint {
+  glm::vec3 position, normal, view;  // view: unit vector towards the eye
+  glm::vec3 albedo;
+  float metallic, roughness;
+};
+
+// Outgoing radiance from one light; returns false when the light adds nothing (out of range, outside the
+// cone, or behind the surface), so workloads can count false positives.
+bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance);
+
+// Fills material uniforms and texture bindings of a glTF material (nullptr = default material).
+void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bindings& b);
+
+class MeshVS final : public VertexShader {
+ public:
+  const char* name() const override { return "mesh.vs"; }
+  int varying_count() const override { return kMeshVaryings; }
+  ShaderCost cost() const override { return {80, 0, kMeshVaryings, 0}; }
+  void run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const override;
+};
+const MeshVS* mesh_vs();
+
+// The material's surface at each lane of a quad (textures sampled per quad, so LODs are right).
+// Returns alpha per lane. Normal maps without tangents use a frame from the quad's derivatives.
+void evaluate_material(const FragmentQuad& q, SurfacePoint s[4], glm::vec3 emissive[4], float ao[4], float alpha[4]);
+
+}  // namespace tessera
