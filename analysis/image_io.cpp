@@ -57,6 +57,7 @@ void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
     const Imf::PixelType pixel_type = type == ExrPixel::Half ? Imf::HALF : Imf::FLOAT;
     // Half planes are converted with Tessera's own round-to-nearest-even, matching RGBA16F targets.
     std::vector<std::vector<uint16_t>> halves;
+    halves.reserve(img.names.size());
     Imf::FrameBuffer fb;
     for (size_t c = 0; c < img.names.size(); ++c) {
       header.channels().insert(img.names[c], Imf::Channel(pixel_type));

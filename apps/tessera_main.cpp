@@ -174,6 +174,7 @@ int cmd_run(const RunArgs& a) {
   workload->prepare(dev, scene);
 
   nlohmann::json frames_json = nlohmann::json::array();
+  nlohmann::json camera_json;
   nlohmann::json last_frame, last_passes, last_culled;
   std::vector<PassRecord> last_records;
   FrameOutput last_out;
@@ -208,6 +209,9 @@ int cmd_run(const RunArgs& a) {
     }
     if (!(cam.zfar > cam.znear)) throw InputError("--far: must be greater than --near");
     in.camera = cam;
+    auto v3 = [](const glm::vec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); };
+    camera_json = {{"eye", v3(cam.eye)}, {"target", v3(cam.target)}, {"up", v3(cam.up)},
+                   {"fovy_deg", cam.fovy_deg}, {"near", cam.znear}, {"far", cam.zfar}};
     in.view = glm::lookAt(cam.eye, cam.target, cam.up);
     in.proj = glm::perspectiveRH_ZO(glm::radians(cam.fovy_deg), float(a.width) / float(a.height), cam.znear, cam.zfar);
     in.lights = in.scene.lights;
@@ -305,6 +309,7 @@ int cmd_run(const RunArgs& a) {
   config["arch"] = {{"name", a.arch}, {"note", "architecture models are not built yet; no architecture counters"}};
   config["run"] = {{"width", a.width}, {"height", a.height}, {"frames", a.frames}, {"fps", a.fps}, {"lights", a.lights},
                    {"threads", a.threads}};
+  config["camera"] = camera_json;  // of the last frame
   out.write_text("config.json", config.dump(2) + "\n");
   out.commit();
   std::printf("tessera: %s on %s, %ux%u, %d frame(s): images and stats in %s (frame.png, frame.exr, stats.json, ...)\n",

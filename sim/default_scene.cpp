@@ -637,7 +637,7 @@ Scene make_default_scene() {
   Primitive glass;
   glass.material = m_glass;
   add_quad(glass, {-1.5f, 2.8f, 0}, {3.0f, 0, 0}, {0, -2.5f, 0}, {0, 0, 1}, 1.0f, 1.0f, 2, 2);
-  b.mesh_node("glass", -1, b.mesh("glass", {glass}), {0, 0, 9.0f});
+  b.mesh_node("glass", -1, b.mesh("glass", {glass}), {0, 0, 6.0f});
 
   // Animation: the ring spins once about Y and bobs +-0.15 m, looping every 4 s.
   Animation anim;

@@ -3,8 +3,8 @@
 // KHR_lights_punctual, KHR_materials_emissive_strength and TRS animations.
 #include <tiny_gltf.h>
 
-#include <cstdio>
-#include <cstring>
+#include <cmath>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <glm/gtx/matrix_decompose.hpp>

@@ -223,6 +223,12 @@ class Loader {
     if (type_components(a.type) == 0) fail(where + " has invalid type " + std::to_string(a.type));
     if (a.count == 0) fail(where + " has count 0");
     const size_t elem = element_bytes(a.componentType, a.type);
+    // Without a bufferView the elements are zeros (then sparse values); the count is not bounded by
+    // any data in the file, so it is bounded here to keep a hostile file from exhausting memory.
+    constexpr size_t kMaxZeroElements = size_t(1) << 26;
+    if (a.bufferView == -1 && a.count > kMaxZeroElements)
+      fail(where + " has no bufferView and " + std::to_string(a.count) + " elements (at most " +
+           std::to_string(kMaxZeroElements) + ")");
     if (a.bufferView != -1) {
       check_index(a.bufferView, m_.bufferViews, "bufferView", where);
       const size_t stride = m_.bufferViews[size_t(a.bufferView)].byteStride;
@@ -284,7 +290,8 @@ class Loader {
     return out;
   }
 
-  // Reads an accessor of `want` components after checking its type against the use.
+  // Reads an accessor after checking its type and component type against the use; non-finite values
+  // are errors.
   std::vector<float> read_typed(int ai, const std::string& use, const std::vector<int>& types, Allow allow,
                                 int& components) const {
     check_index(ai, m_.accessors, "accessor", use);
@@ -896,6 +903,17 @@ Scene load_gltf(const std::string& path) {
     std::string ext = std::filesystem::path(path).extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
     if (ext == ".glb" && !has_magic) throw InputError(path + ": not a binary glTF file (no 'glTF' magic)");
+    if (has_magic) {
+      // Clearer messages than tinygltf's for the common cases: wrong version, truncated download.
+      if (bytes.size() < 20) throw InputError(path + ": truncated GLB (" + std::to_string(bytes.size()) + " bytes)");
+      uint32_t version = 0, length = 0;
+      std::memcpy(&version, bytes.data() + 4, 4);
+      std::memcpy(&length, bytes.data() + 8, 4);
+      if (version != 2) throw InputError(path + ": unsupported GLB version " + std::to_string(version));
+      if (length > bytes.size())
+        throw InputError(path + ": truncated GLB (header says " + std::to_string(length) + " bytes, file has " +
+                         std::to_string(bytes.size()) + ")");
+    }
 
     tinygltf::Model model;
     tinygltf::TinyGLTF gltf;

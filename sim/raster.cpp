@@ -118,13 +118,15 @@ struct SetupEmitter {
     for (int k = 0; k < 3; ++k) {
       const glm::vec4& p = v[k]->clip;
       if (!(p.w > 0.0f)) return false;  // only reachable through degenerate clipping results
-      double iw = 1.0 / double(p.w);
-      double xw = (double(p.x) * iw + 1.0) * half_w;
-      double yw = (1.0 - double(p.y) * iw) * half_h;
-      t.x[k] = int32_t(std::llround(xw * kSubpixelOne));
-      t.y[k] = int32_t(std::llround(yw * kSubpixelOne));
-      t.z[k] = std::clamp(float(double(p.z) * iw), 0.0f, 1.0f);
-      t.inv_w[k] = float(iw);
+      // Single-precision divide and viewport transform, then round to the subpixel grid, as GPUs do
+      // (and as llvmpipe does, which the tests compare against).
+      const float iw = 1.0f / p.w;
+      const float xw = (p.x * iw) * half_w + half_w;
+      const float yw = (p.y * iw) * -half_h + half_h;
+      t.x[k] = int32_t(std::lrintf(xw * float(kSubpixelOne)));
+      t.y[k] = int32_t(std::lrintf(yw * float(kSubpixelOne)));
+      t.z[k] = std::clamp(p.z * iw, 0.0f, 1.0f);
+      t.inv_w[k] = iw;
       t.v[k] = v[k];
     }
     int64_t area2 = int64_t(t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - int64_t(t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);

@@ -6,6 +6,7 @@
 
 #include <bit>
 #include <cstring>
+#include <exception>
 #include <string>
 
 #include "common.h"
@@ -98,7 +99,11 @@ Texture::Texture(const TextureDesc& desc) : desc_(desc) {
     level_offset_[l] = total;
     total += level_size_bytes(l);
   }
-  storage_.assign(total, 0);
+  try {
+    storage_.assign(total, 0);
+  } catch (const std::exception&) {  // bad_alloc / length_error: the description asks for too much memory
+    throw InputError(name + ": " + std::to_string(total) + " bytes of storage cannot be allocated");
+  }
 }
 
 size_t Texture::level_size_bytes(uint32_t level) const {

@@ -31,7 +31,9 @@ void expect_input_error(const std::string& path, const std::string& needle = "")
     const std::string m = e.what();
     EXPECT_EQ(m.rfind(path + ": ", 0), 0u) << "message does not start with the path: " << m;
     EXPECT_EQ(m.find('\n'), std::string::npos) << "message has a newline: " << m;
-    if (!needle.empty()) EXPECT_NE(m.find(needle), std::string::npos) << "expected '" << needle << "' in: " << m;
+    if (!needle.empty()) {
+      EXPECT_NE(m.find(needle), std::string::npos) << "expected '" << needle << "' in: " << m;
+    }
   } catch (const std::exception& e) {
     ADD_FAILURE() << "wrong exception type for " << path << ": " << e.what();
   }
@@ -70,44 +72,42 @@ struct MiniGltf {
   std::vector<uint16_t> indices = {0, 1, 2};
 };
 
-// Writes <dir>/<name>.gltf (+ .bin) and returns the .gltf path.
-std::string write_mini(const std::string& name, MiniGltf g) {
-  const std::string dir = test::tmp_dir("scene_mini");
-  std::vector<uint8_t> bin(g.positions.size() * 4);
-  std::memcpy(bin.data(), g.positions.data(), bin.size());
-  const size_t index_offset = bin.size();
-  bin.resize(index_offset + g.indices.size() * 2);
-  std::memcpy(bin.data() + index_offset, g.indices.data(), g.indices.size() * 2);
+// The .bin: positions, then indices, padded to 4 bytes.
+std::vector<uint8_t> mini_bin(const MiniGltf& g) {
+  std::vector<uint8_t> bin(g.positions.size() * 4 + g.indices.size() * 2);
+  std::memcpy(bin.data(), g.positions.data(), g.positions.size() * 4);
+  std::memcpy(bin.data() + g.positions.size() * 4, g.indices.data(), g.indices.size() * 2);
   while (bin.size() % 4) bin.push_back(0);
-  json& j = g.j;
-  if (!j.contains("asset")) {
-    j["asset"] = {{"version", "2.0"}};
-    j["buffers"] = json::array({{{"uri", name + ".bin"}, {"byteLength", bin.size()}}});
-    j["bufferViews"] = json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", index_offset}},
-                                    {{"buffer", 0}, {"byteOffset", index_offset}, {"byteLength", g.indices.size() * 2}}});
-    j["accessors"] = json::array({{{"bufferView", 0}, {"componentType", 5126}, {"count", g.positions.size() / 3},
-                                   {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}},
-                                  {{"bufferView", 1}, {"componentType", 5123}, {"count", g.indices.size()}, {"type", "SCALAR"}}});
-    j["meshes"] = json::array({{{"primitives", json::array({{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}})}}});
-    j["nodes"] = json::array({{{"mesh", 0}}});
-    j["scenes"] = json::array({{{"nodes", {0}}}});
-    j["scene"] = 0;
-  }
-  write_bytes(dir + "/" + name + ".bin", bin.data(), bin.size());
-  const std::string path = dir + "/" + name + ".gltf";
-  const std::string text = j.dump();
-  write_bytes(path, text.data(), text.size());
-  return path;
+  return bin;
 }
 
-// Builds the default JSON for a MiniGltf so a test can edit it before writing.
-MiniGltf mini_with_json(const std::string& name) {
+MiniGltf mini(const std::string& name) {
   MiniGltf g;
-  write_mini(name, g);  // fills nothing in g; rebuild the JSON the same way
-  const std::string dir = test::tmp_dir("scene_mini");
-  std::ifstream f(dir + "/" + name + ".gltf");
-  g.j = json::parse(f);
+  const size_t pos_bytes = g.positions.size() * 4, index_bytes = g.indices.size() * 2;
+  json& j = g.j;
+  j["asset"] = {{"version", "2.0"}};
+  j["buffers"] = json::array({{{"uri", name + ".bin"}, {"byteLength", mini_bin(g).size()}}});
+  j["bufferViews"] = json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", pos_bytes}},
+                                  {{"buffer", 0}, {"byteOffset", pos_bytes}, {"byteLength", index_bytes}}});
+  j["accessors"] = json::array({{{"bufferView", 0}, {"componentType", 5126}, {"count", 3}, {"type", "VEC3"},
+                                 {"min", {0, 0, 0}}, {"max", {1, 1, 0}}},
+                                {{"bufferView", 1}, {"componentType", 5123}, {"count", 3}, {"type", "SCALAR"}}});
+  j["meshes"] = json::array({{{"primitives", json::array({{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}})}}});
+  j["nodes"] = json::array({{{"mesh", 0}}});
+  j["scenes"] = json::array({{{"nodes", {0}}}});
+  j["scene"] = 0;
   return g;
+}
+
+// Writes <tmp>/scene_mini/<name>.gltf and its .bin; returns the .gltf path.
+std::string write_mini(const std::string& name, const MiniGltf& g) {
+  const std::string dir = test::tmp_dir("scene_mini");
+  const std::vector<uint8_t> bin = mini_bin(g);
+  write_bytes(dir + "/" + name + ".bin", bin.data(), bin.size());
+  const std::string path = dir + "/" + name + ".gltf";
+  const std::string text = g.j.dump();
+  write_bytes(path, text.data(), text.size());
+  return path;
 }
 
 // Deterministic bytes for the garbage tests.
@@ -143,20 +143,52 @@ uint64_t fingerprint(const Scene& s) {
   Hasher h;
   for (const Mesh& m : s.meshes)
     for (const Primitive& p : m.primitives) {
-      h.vec(p.positions), h.vec(p.normals), h.vec(p.tangents), h.vec(p.uv0), h.vec(p.uv1), h.vec(p.colors),
-          h.vec(p.indices);
-      h.pod(p.material), h.pod(p.bounds_min), h.pod(p.bounds_max);
+      h.vec(p.positions);
+      h.vec(p.normals);
+      h.vec(p.tangents);
+      h.vec(p.uv0);
+      h.vec(p.uv1);
+      h.vec(p.colors);
+      h.vec(p.indices);
+      h.pod(p.material);
+      h.pod(p.bounds_min);
+      h.pod(p.bounds_max);
     }
-  for (const Image& i : s.images) h.vec(i.rgba8), h.pod(i.width), h.pod(i.srgb);
-  for (const Material& m : s.materials)
-    h.pod(m.base_color_factor), h.pod(m.emissive_factor), h.pod(m.emissive_strength), h.pod(m.roughness_factor),
-        h.pod(m.alpha_mode), h.pod(m.base_color.image), h.pod(m.normal.image);
-  for (const Light& l : s.lights) h.pod(l.type), h.pod(l.color), h.pod(l.intensity), h.pod(l.range);
-  for (const Node& n : s.nodes)
-    h.pod(n.translation), h.pod(n.rotation), h.pod(n.scale), h.pod(n.mesh), h.pod(n.light), h.vec(n.children),
-        h.vec(n.instances);
+  for (const Image& i : s.images) {
+    h.vec(i.rgba8);
+    h.pod(i.width);
+    h.pod(i.srgb);
+  }
+  for (const Material& m : s.materials) {
+    h.pod(m.base_color_factor);
+    h.pod(m.emissive_factor);
+    h.pod(m.emissive_strength);
+    h.pod(m.roughness_factor);
+    h.pod(m.alpha_mode);
+    h.pod(m.base_color.image);
+    h.pod(m.normal.image);
+  }
+  for (const Light& l : s.lights) {
+    h.pod(l.type);
+    h.pod(l.color);
+    h.pod(l.intensity);
+    h.pod(l.range);
+  }
+  for (const Node& n : s.nodes) {
+    h.pod(n.translation);
+    h.pod(n.rotation);
+    h.pod(n.scale);
+    h.pod(n.mesh);
+    h.pod(n.light);
+    h.vec(n.children);
+    h.vec(n.instances);
+  }
   for (const Animation& a : s.animations)
-    for (const AnimChannel& c : a.channels) h.vec(c.times), h.vec(c.values), h.pod(c.node);
+    for (const AnimChannel& c : a.channels) {
+      h.vec(c.times);
+      h.vec(c.values);
+      h.pod(c.node);
+    }
   h.vec(s.roots);
   return h.h;
 }
@@ -278,7 +310,7 @@ TEST(RealSceneDetails, LoadingPrintsNothing) {
 // Small hand-made files: what the loader converts
 
 TEST(MiniGltf, ValidTriangleLoads) {
-  const Scene s = load_gltf(write_mini("valid", MiniGltf{}));
+  const Scene s = load_gltf(write_mini("valid", mini("valid")));
   EXPECT_EQ(s.triangle_count(), 1u);
   ASSERT_EQ(s.meshes.size(), 1u);
   const Primitive& p = s.meshes[0].primitives[0];
@@ -290,8 +322,10 @@ TEST(MiniGltf, ValidTriangleLoads) {
 
 TEST(MiniGltf, StripsAndFansBecomeTriangleLists) {
   for (int mode : {5, 6}) {
-    MiniGltf g = mini_with_json("mode" + std::to_string(mode));
-    g.positions = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0};
+    MiniGltf g = mini("mode" + std::to_string(mode));
+    // A quad, vertex order suited to each mode.
+    g.positions = mode == 5 ? std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0}
+                            : std::vector<float>{0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
     g.indices = {0, 1, 2, 3};
     g.j["accessors"][0]["count"] = 4;
     g.j["accessors"][1]["count"] = 4;
@@ -309,7 +343,7 @@ TEST(MiniGltf, StripsAndFansBecomeTriangleLists) {
 
 TEST(MiniGltf, PointsAndLinesDrawNothing) {
   for (int mode : {0, 1, 3}) {
-    MiniGltf g = mini_with_json("points" + std::to_string(mode));
+    MiniGltf g = mini("points" + std::to_string(mode));
     g.j["meshes"][0]["primitives"][0]["mode"] = mode;
     const Scene s = load_gltf(write_mini("points" + std::to_string(mode), g));
     EXPECT_EQ(s.triangle_count(), 0u);
@@ -317,7 +351,7 @@ TEST(MiniGltf, PointsAndLinesDrawNothing) {
 }
 
 TEST(MiniGltf, SparseAccessorOverridesBase) {
-  MiniGltf g = mini_with_json("sparse");
+  MiniGltf g = mini("sparse");
   // Sparse: vertex 2 replaced by (0, 2, 0). Indices (1 ubyte, padded) and values appended to the buffer.
   g.positions.insert(g.positions.end(), {0, 2, 0});  // values at byte 36
   g.indices = {0, 1, 2, 2};                          // index 2 (as ushort) at byte 48 + 6
@@ -412,7 +446,7 @@ class BrokenMini : public ::testing::TestWithParam<Breakage> {};
 
 TEST_P(BrokenMini, IsRejected) {
   const Breakage& c = GetParam();
-  MiniGltf g = mini_with_json(c.name);
+  MiniGltf g = mini(c.name);
   c.edit(g);
   expect_input_error(write_mini(c.name, g), c.needle);
 }
@@ -659,7 +693,9 @@ TEST(DefaultScene, GeometryIsWellFormed) {
       ASSERT_EQ(p.uv0.size(), p.positions.size());
       ASSERT_GE(p.material, 0);
       const Material& mat = s.materials[size_t(p.material)];
-      if (mat.normal.image >= 0) ASSERT_EQ(p.tangents.size(), p.positions.size());
+      if (mat.normal.image >= 0) {
+        ASSERT_EQ(p.tangents.size(), p.positions.size());
+      }
       for (const glm::vec3& n : p.normals) ASSERT_NEAR(glm::length(n), 1.0f, 1e-4f);
       ASSERT_EQ(p.indices.size() % 3, 0u);
       // glTF front faces: CCW seen from the side the normals point to.

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Installs Tessera's Debian 12 packages (needs root: run as root or with sudo available) and builds it
+# in ./build (Release). Safe to run again; later runs only rebuild what changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+packages=(cmake g++ make
+  libglm-dev libtinygltf-dev libopenexr-dev libembree-dev libtbb-dev nlohmann-json3-dev libcli11-dev
+  libtomlplusplus-dev libstb-dev libgtest-dev libbenchmark-dev
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)  # the last four build glref, the llvmpipe reference
+missing=()
+for p in "${packages[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+if [ ${#missing[@]} -gt 0 ]; then
+  sudo_cmd=""
+  [ "$(id -u)" -ne 0 ] && sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake --build build -j"$(nproc)"
