@@ -36,6 +36,7 @@ nlohmann::json pass_json(const PassRecord& p) {
   j["kind"] = to_string(p.kind);
   j["draws"] = p.draws;
   j["dispatches"] = p.dispatches;
+  j["host_ms"] = p.host_ms;
   nlohmann::json atts = nlohmann::json::array();
   for (size_t i = 0; i < p.attachments.size(); ++i) {
     const AttachmentDesc& a = p.attachments[i];
@@ -61,8 +62,10 @@ nlohmann::json pass_json(const PassRecord& p) {
 nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   Counters sum, geometry;
   std::vector<uint8_t> covered;
+  double host_ms = 0.0;
   for (const PassRecord& p : passes) {
     sum += p.counters;
+    host_ms += p.host_ms;
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
     geometry += p.counters;
     if (covered.empty()) covered.assign(p.pixels->rasterized.size(), 0);
@@ -74,6 +77,7 @@ nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   nlohmann::json j = counters_json(sum, n);
   j["overdraw"] = n ? double(geometry.fragments_shaded) / double(n) : 0.0;
   j["depth_complexity"] = n ? double(geometry.fragments_rasterized) / double(n) : 0.0;
+  j["host_ms"] = host_ms;
   return j;
 }
 

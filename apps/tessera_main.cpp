@@ -18,6 +18,7 @@
 #include "sim/common.h"
 #include "sim/device.h"
 #include "sim/scene.h"
+#include "workloads/frame.h"
 #include "workloads/workload.h"
 
 namespace tessera {
@@ -145,14 +146,21 @@ int cmd_run(const RunArgs& a) {
 
   const bool explicit_camera = !a.eye.empty() || !a.target.empty() || !a.up.empty();
   if (explicit_camera && a.camera) throw InputError("--camera: cannot be combined with --eye/--target/--up");
-  CameraParams cam_flags;
+  ViewRequest view;
+  view.width = a.width;
+  view.height = a.height;
+  view.generated_lights = a.lights;
+  view.fovy_deg = a.fovy;
+  view.znear = a.znear;
+  view.zfar = a.zfar;
+  view.camera = a.camera;
   if (explicit_camera) {
     if (a.eye.empty()) throw InputError("--eye: required with --target/--up");
-    cam_flags.eye = parse_vec3("--eye", a.eye);
-    cam_flags.target = a.target.empty() ? glm::vec3(0.0f) : parse_vec3("--target", a.target);
-    cam_flags.up = a.up.empty() ? glm::vec3(0.0f, 1.0f, 0.0f) : parse_vec3("--up", a.up);
-    if (glm::length(cam_flags.eye - cam_flags.target) <= 0.0f) throw InputError("--eye: must differ from --target");
-    if (glm::length(glm::cross(cam_flags.target - cam_flags.eye, cam_flags.up)) <= 0.0f)
+    view.eye = parse_vec3("--eye", a.eye);
+    view.target = a.target.empty() ? glm::vec3(0.0f) : parse_vec3("--target", a.target);
+    view.up = a.up.empty() ? glm::vec3(0.0f, 1.0f, 0.0f) : parse_vec3("--up", a.up);
+    if (glm::length(*view.eye - *view.target) <= 0.0f) throw InputError("--eye: must differ from --target");
+    if (glm::length(glm::cross(*view.target - *view.eye, *view.up)) <= 0.0f)
       throw InputError("--up: must not be parallel to the view direction");
   }
   if (a.fovy && !(*a.fovy > 0.0f && *a.fovy < 180.0f)) throw InputError("--fovy: must be in (0, 180) degrees");
@@ -160,9 +168,8 @@ int cmd_run(const RunArgs& a) {
   if (a.zfar && a.znear && !(*a.zfar > *a.znear)) throw InputError("--far: must be greater than --near");
 
   Scene scene = load_scene(a.scene);
-  if (a.camera && (*a.camera < 0 || size_t(*a.camera) >= scene.evaluate(0.0f).cameras.size()))
-    throw InputError("--camera: scene '" + scene.name + "' has " + std::to_string(scene.evaluate(0.0f).cameras.size()) +
-                     " cameras, index " + std::to_string(*a.camera) + " is out of range");
+  const SceneInstant first = scene.evaluate(0.0f);
+  make_frame_input(scene, first, view, 0, 0.0f);  // checks the camera request before anything is written
 
   OutputDir out(a.out);
   Device dev;
@@ -178,54 +185,13 @@ int cmd_run(const RunArgs& a) {
   nlohmann::json last_frame, last_passes, last_culled;
   std::vector<PassRecord> last_records;
   FrameOutput last_out;
-  const SceneInstant first = scene.evaluate(0.0f);
   for (int f = 0; f < a.frames; ++f) {
     progress.frame = f;
-    FrameInput in;
-    in.frame = f;
-    in.time_s = float(f / a.fps);
-    in.width = a.width;
-    in.height = a.height;
-    in.scene = scene.evaluate(in.time_s);
-    CameraParams cam;
-    if (explicit_camera) {
-      cam = cam_flags;
-      cam.fovy_deg = a.fovy.value_or(60.0f);
-      cam.znear = a.znear.value_or(0.1f);
-      cam.zfar = a.zfar.value_or(1000.0f);
-    } else if (a.camera) {
-      const WorldCamera& wc = in.scene.cameras[*a.camera];
-      cam.eye = glm::vec3(wc.world[3]);
-      cam.target = cam.eye - glm::normalize(glm::vec3(wc.world[2]));
-      cam.up = glm::normalize(glm::vec3(wc.world[1]));
-      cam.fovy_deg = a.fovy.value_or(glm::degrees(wc.camera.yfov_rad));
-      cam.znear = a.znear.value_or(wc.camera.znear);
-      cam.zfar = a.zfar.value_or(wc.camera.zfar > 0.0f ? wc.camera.zfar : wc.camera.znear * 1e5f);
-    } else {
-      // Framed on the first frame's bounds, so an animated scene does not move the camera.
-      cam = frame_bounds(first.bounds_min, first.bounds_max, a.fovy.value_or(60.0f));
-      if (a.znear) cam.znear = *a.znear;
-      if (a.zfar) cam.zfar = *a.zfar;
-    }
-    if (!(cam.zfar > cam.znear)) throw InputError("--far: must be greater than --near");
-    in.camera = cam;
+    FrameInput in = make_frame_input(scene, first, view, f, float(f / a.fps));
+    const CameraParams& cam = in.camera;
     auto v3 = [](const glm::vec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); };
     camera_json = {{"eye", v3(cam.eye)}, {"target", v3(cam.target)}, {"up", v3(cam.up)},
                    {"fovy_deg", cam.fovy_deg}, {"near", cam.znear}, {"far", cam.zfar}};
-    in.view = glm::lookAt(cam.eye, cam.target, cam.up);
-    in.proj = glm::perspectiveRH_ZO(glm::radians(cam.fovy_deg), float(a.width) / float(a.height), cam.znear, cam.zfar);
-    in.lights = in.scene.lights;
-    std::vector<WorldLight> gen = generate_lights(first.bounds_min, first.bounds_max, a.lights);
-    in.lights.insert(in.lights.end(), gen.begin(), gen.end());
-    if (in.lights.empty()) {
-      // A scene without lights gets a documented default: a white directional light from above the eye.
-      WorldLight sun;
-      sun.light.name = "default_directional";
-      sun.light.type = LightType::Directional;
-      sun.light.intensity = 3.0f;
-      sun.direction = glm::normalize(cam.target - cam.eye + glm::vec3(0.0f, -0.5f, 0.0f) * glm::length(cam.target - cam.eye));
-      in.lights.push_back(sun);
-    }
 
     const bool last = f == a.frames - 1;
     capture.enabled = last;

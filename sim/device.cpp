@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <deque>
@@ -53,6 +54,9 @@ void flush_subpass(Device& dev);
 struct Device::Impl {
   std::vector<Resource> resources;
   uint64_t next_address = 1ull << 32;  // virtual GPU addresses for cache models
+  std::chrono::steady_clock::time_point pass_start;
+  std::vector<std::unique_ptr<Texture>> texture_pool;        // destroyed textures, for reuse
+  std::vector<std::shared_ptr<PixelCounts>> pixel_pool;      // per-pixel counters, reused once released
 
   // Current render pass.
   bool in_pass = false;
@@ -61,8 +65,10 @@ struct Device::Impl {
   uint32_t width = 0, height = 0;
   PassRecord record;
   std::deque<DrawState> draws;           // draws of the current subpass
-  std::vector<SetupTriangle> tris;       // set-up triangles of the current subpass, in order
+  TriangleStore tris;                    // set-up triangles of the current subpass, in order
   std::deque<std::vector<VertexOutput>> vertex_store;  // keeps vertex outputs alive until the flush
+  std::deque<std::vector<WindowVertex>> window_store;  // their window-space positions
+  size_t vertex_used = 0;                              // of vertex_store, in the current pass
   std::deque<std::deque<VertexOutput>> clip_store;     // vertices made by clipping, likewise
 
   uint64_t allocate_address(size_t bytes) {
@@ -75,10 +81,29 @@ struct Device::Impl {
 Device::Device() : impl_(std::make_unique<Impl>()) {}
 Device::~Device() = default;
 
+namespace {
+bool same_shape(const TextureDesc& a, const TextureDesc& b) {
+  return a.format == b.format && a.width == b.width && a.height == b.height && a.mip_levels == b.mip_levels &&
+         a.layers == b.layers && a.samples == b.samples && a.cube == b.cube;
+}
+}  // namespace
+
 ResourceId Device::create_texture(const TextureDesc& desc) {
   Resource r;
-  r.texture = std::make_unique<Texture>(desc);
-  r.texture->set_base_address(impl_->allocate_address(r.texture->size_bytes()));
+  // Per-frame targets come and go with the same shapes: reuse destroyed storage rather than faulting in
+  // fresh pages. Contents are whatever was left, as undefined as on a GPU (a CLEAR load clears them).
+  auto& pool = impl_->texture_pool;
+  for (auto it = pool.begin(); it != pool.end(); ++it) {
+    if (!same_shape((*it)->desc(), desc) || desc.mip_levels == 0) continue;
+    r.texture = std::move(*it);
+    pool.erase(it);
+    r.texture->set_name(desc.name);
+    break;
+  }
+  if (!r.texture) {
+    r.texture = std::make_unique<Texture>(desc);
+    r.texture->set_base_address(impl_->allocate_address(r.texture->size_bytes()));
+  }
   impl_->resources.push_back(std::move(r));
   return ResourceId(impl_->resources.size() - 1);
 }
@@ -123,7 +148,10 @@ void Device::upload_buffer(ResourceId b, size_t offset, const void* data, size_t
   std::memcpy(buf.bytes.data() + offset, data, bytes);
 }
 void Device::destroy(ResourceId r) {
-  if (r < impl_->resources.size()) impl_->resources[r] = Resource{};
+  if (r >= impl_->resources.size()) return;
+  Resource& res = impl_->resources[r];
+  if (res.texture && impl_->texture_pool.size() < 16) impl_->texture_pool.push_back(std::move(res.texture));
+  res = Resource{};
 }
 
 void Device::begin_render_pass(const RenderPassDesc& desc_in) {
@@ -155,6 +183,7 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   m.in_pass = true;
   m.subpass = 0;
   m.record = PassRecord{};
+  m.pass_start = std::chrono::steady_clock::now();
   m.record.name = d.name;
   m.record.kind = d.kind;
   m.record.attachments = d.attachments;
@@ -165,7 +194,12 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
     if (a.resolve_to != kNoResource) info.resolve_name = texture(a.resolve_to).desc().name;
     m.record.attachment_info.push_back(info);
   }
-  m.record.pixels = std::make_shared<PixelCounts>();
+  for (auto& p : m.pixel_pool)
+    if (p.use_count() == 1) {  // no pass record holds it any more
+      m.record.pixels = p;
+      break;
+    }
+  if (!m.record.pixels) m.record.pixels = m.pixel_pool.emplace_back(std::make_shared<PixelCounts>());
   m.record.pixels->width = m.width;
   m.record.pixels->height = m.height;
   size_t px = size_t(m.width) * m.height;
@@ -249,14 +283,17 @@ void Device::draw(const DrawCommand& cmd) {
     c.vertices_fetched = cmd.count;
     c.vertices_shaded = indices ? count_vertex_cache_misses(indices, cmd.count, max_index + 1) : cmd.count;
     // Vertex stage: every vertex of the referenced range, once.
-    m.vertex_store.emplace_back();
-    std::vector<VertexOutput>& vout = m.vertex_store.back();
+    // Vertex buffers are pooled across draws and passes: no fresh pages on every draw.
+    if (m.vertex_used == m.vertex_store.size()) {
+      m.vertex_store.emplace_back();
+      m.window_store.emplace_back();
+    }
+    std::vector<VertexOutput>& vout = m.vertex_store[m.vertex_used++];
     vout.resize(size_t(max_index) + 1);
-    shade_vertices(d, fetch, inst, vout);
+    std::vector<WindowVertex>& win = m.window_store[m.vertex_used - 1];
+    shade_vertices(d, fetch, inst, vout, win);
     // Assembly, clipping, culling and setup, in parallel over chunks, concatenated in order.
-    std::vector<SetupTriangle> setup;
-    setup_primitives(d, draw_index, indices, cmd.count / 3, vout, m.clip_store, setup, c);
-    m.tris.insert(m.tris.end(), setup.begin(), setup.end());
+    setup_primitives(d, draw_index, indices, cmd.count / 3, vout, win, m.clip_store, m.tris, c);
     m.record.counters += c;
   }
 }
@@ -283,12 +320,13 @@ void Device::end_render_pass() {
   uint64_t covered = 0;
   for (uint32_t v : px.rasterized) covered += v != 0;
   m.record.counters.covered_pixels = covered;
+  m.record.host_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m.pass_start).count();
   m.in_pass = false;
   if (observer_) observer_->end_pass(m.record);
   passes_.push_back(std::move(m.record));
   m.draws.clear();
-  m.tris.clear();
-  m.vertex_store.clear();
+  m.tris.reset();
+  m.vertex_used = 0;
   m.clip_store.clear();
 }
 
@@ -296,6 +334,7 @@ void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) 
   Impl& m = *impl_;
   TESSERA_CHECK(!m.in_pass, "dispatch inside a render pass");
   if (!cmd.cs) throw InputError("dispatch '" + pass_name + "' has no compute shader");
+  const auto start = std::chrono::steady_clock::now();
   PassRecord rec;
   rec.name = pass_name;
   rec.kind = PassKind::Compute;
@@ -351,6 +390,7 @@ void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) 
     sum += local;
   });
   rec.counters = sum;
+  rec.host_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   if (observer_) observer_->end_pass(rec);
   passes_.push_back(std::move(rec));
 }
@@ -359,8 +399,10 @@ void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) 
 
 void flush_subpass(Device& dev) {
   Device::Impl& m = *dev.impl_;
-  if (m.tris.empty()) {
+  const size_t tri_count = m.tris.size();
+  if (tri_count == 0) {
     m.draws.clear();
+    m.tris.reset();
     return;
   }
   const uint32_t T = Device::kTilePx;
@@ -369,30 +411,30 @@ void flush_subpass(Device& dev) {
 
   // Bin in submission order (CSR: counts, prefix sums, fill), so each tile lists its triangles in order.
   std::vector<uint32_t> start(tiles + 1, 0);
-  for (const SetupTriangle& t : m.tris) {
+  m.tris.for_each([&](const SetupTriangle& t) {
     uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
     for (uint32_t ty = ty0; ty <= ty1; ++ty)
       for (uint32_t tx = tx0; tx <= tx1; ++tx) ++start[ty * tiles_x + tx + 1];
-  }
+  });
   for (uint32_t i = 0; i < tiles; ++i) start[i + 1] += start[i];
-  std::vector<uint32_t> list(start[tiles]);
+  std::vector<const SetupTriangle*> list(start[tiles]);
   {
     std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-    for (uint32_t i = 0; i < m.tris.size(); ++i) {
-      const SetupTriangle& t = m.tris[i];
+    m.tris.for_each([&](const SetupTriangle& t) {
       uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
       for (uint32_t ty = ty0; ty <= ty1; ++ty)
-        for (uint32_t tx = tx0; tx <= tx1; ++tx) list[fill[ty * tiles_x + tx]++] = i;
-    }
+        for (uint32_t tx = tx0; tx <= tx1; ++tx) list[fill[ty * tiles_x + tx]++] = &t;
+    });
   }
   if (dev.observer_) {
-    std::vector<uint32_t> draw(m.tris.size());
-    std::vector<int16_t> bounds(m.tris.size() * 4);
-    for (size_t i = 0; i < m.tris.size(); ++i) {
-      draw[i] = m.tris[i].draw;
-      bounds[4 * i] = m.tris[i].bx0; bounds[4 * i + 1] = m.tris[i].by0;
-      bounds[4 * i + 2] = m.tris[i].bx1; bounds[4 * i + 3] = m.tris[i].by1;
-    }
+    std::vector<uint32_t> draw;
+    std::vector<int16_t> bounds;
+    draw.reserve(tri_count);
+    bounds.reserve(tri_count * 4);
+    m.tris.for_each([&](const SetupTriangle& t) {
+      draw.push_back(t.draw);
+      bounds.insert(bounds.end(), {t.bx0, t.by0, t.bx1, t.by1});
+    });
     dev.observer_->on_primitives(draw.data(), bounds.data(), draw.size());
   }
 
@@ -413,7 +455,7 @@ void flush_subpass(Device& dev) {
       tc.pixels = &px;
       tc.sampling.sink = dev.observer_ ? dev.observer_->texel_sink(ti) : nullptr;
       for (uint32_t k = start[ti]; k < start[ti + 1]; ++k) {
-        const SetupTriangle& t = m.tris[list[k]];
+        const SetupTriangle& t = *list[k];
         rasterize_in_tile(t, m.draws[t.draw], tc);
       }
       tc.counters->texel_fetches += tc.sampling.texel_fetches;
@@ -428,7 +470,7 @@ void flush_subpass(Device& dev) {
   Counters sum;
   for (const Counters& c : tile_counters) sum += c;
   m.record.counters += sum;
-  m.tris.clear();
+  m.tris.reset();
   m.draws.clear();
 }
 

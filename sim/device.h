@@ -67,6 +67,7 @@ struct PassRecord {
   std::vector<AttachmentInfo> attachment_info;  // parallel to attachments
   uint32_t draws = 0, dispatches = 0;
   Counters counters;
+  double host_ms = 0.0;                      // wall time Tessera spent on the pass (not a simulated time)
   std::shared_ptr<PixelCounts> pixels;       // geometry passes only
 };
 

@@ -169,7 +169,8 @@ class Loader {
   }
 
  private:
-  [[noreturn]] void fail(const std::string& problem) const { throw InputError(path_ + ": " + problem); }
+  // Problems may quote strings from the file (uris, names), which may hold newlines themselves.
+  [[noreturn]] void fail(const std::string& problem) const { throw InputError(path_ + ": " + one_line(problem)); }
 
   template <class Vec>
   void check_index(int index, const Vec& v, const std::string& what, const std::string& where) const {

@@ -32,6 +32,60 @@ const uint8_t (*sample_positions(uint32_t samples))[2] {
   }
 }
 
+// ---- window transform ----
+
+namespace {
+
+struct Viewport {
+  float half_w, half_h;
+  float gx, gy;  // guard band as a multiple of w
+};
+
+Viewport make_viewport(const DrawState& d) {
+  Viewport v;
+  v.half_w = d.width * 0.5f;
+  v.half_h = d.height * 0.5f;
+  v.gx = (v.half_w + kGuardBandPx) / v.half_w;
+  v.gy = (v.half_h + kGuardBandPx) / v.half_h;
+  return v;
+}
+
+// Outcode bits: 0..3 x/y against +-k*w, 4 near (z < 0), 5 far (z > w).
+inline uint8_t outcode(const glm::vec4& c, float kx, float ky) {
+  uint8_t o = 0;
+  if (c.x < -kx * c.w) o |= 1;
+  if (c.x > kx * c.w) o |= 2;
+  if (c.y < -ky * c.w) o |= 4;
+  if (c.y > ky * c.w) o |= 8;
+  if (c.z < 0.0f) o |= 16;
+  if (c.z > c.w) o |= 32;
+  return o;
+}
+
+// Single-precision divide and viewport transform, then rounding to the subpixel grid, as GPUs do (and as
+// llvmpipe does, which the tests compare against). Valid for vertices inside the guard band.
+// `clipped`: the vertex came out of clipping and lies on a guard or depth plane up to rounding, so only
+// w > 0 is required of it.
+inline WindowVertex to_window(const glm::vec4& p, const Viewport& vp, bool clipped = false) {
+  WindowVertex w;
+  w.frustum_out = outcode(p, 1.0f, 1.0f);
+  w.guard_out = clipped ? 0 : outcode(p, vp.gx, vp.gy);
+  if (w.guard_out || !(p.w > 0.0f)) {
+    w.guard_out |= 64;  // needs clipping (or is degenerate); window values unused
+    return w;
+  }
+  const float iw = 1.0f / p.w;
+  const float xw = (p.x * iw) * vp.half_w + vp.half_w;
+  const float yw = (p.y * iw) * -vp.half_h + vp.half_h;
+  w.x = int32_t(std::lrintf(xw * float(kSubpixelOne)));
+  w.y = int32_t(std::lrintf(yw * float(kSubpixelOne)));
+  w.z = std::clamp(p.z * iw, 0.0f, 1.0f);
+  w.inv_w = iw;
+  return w;
+}
+
+}  // namespace
+
 // ---- vertex stage ----
 
 uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count) {
@@ -48,8 +102,11 @@ uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint
   return misses;
 }
 
-void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out) {
+void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out,
+                    std::vector<WindowVertex>& window) {
   const VertexShader* vs = d.pipeline.vs;
+  window.resize(out.size());
+  const Viewport vp = make_viewport(d);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, out.size(), 2048), [&](const tbb::blocked_range<size_t>& r) {
     VertexInput in;
     in.instance_index = instance;
@@ -65,6 +122,7 @@ void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t insta
         in.attr[a] = value;
       }
       vs->run(d.res, in, out[v]);
+      window[v] = to_window(out[v].clip, vp);
     }
   });
 }
@@ -73,23 +131,7 @@ void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t insta
 
 namespace {
 
-struct ClipPlanes {
-  float gx, gy;  // guard band as a multiple of w
-};
-
-// Outcode bits: 0..3 x/y against +-k*w, 4 near (z < 0), 5 far (z > w).
-inline uint32_t outcode(const glm::vec4& c, float kx, float ky) {
-  uint32_t o = 0;
-  if (c.x < -kx * c.w) o |= 1;
-  if (c.x > kx * c.w) o |= 2;
-  if (c.y < -ky * c.w) o |= 4;
-  if (c.y > ky * c.w) o |= 8;
-  if (c.z < 0.0f) o |= 16;
-  if (c.z > c.w) o |= 32;
-  return o;
-}
-
-inline float plane_distance(int plane, const glm::vec4& c, const ClipPlanes& g) {
+inline float plane_distance(int plane, const glm::vec4& c, const Viewport& g) {
   switch (plane) {
     case 0: return c.x + g.gx * c.w;
     case 1: return g.gx * c.w - c.x;
@@ -109,24 +151,20 @@ struct SetupEmitter {
   const DrawState& d;
   uint32_t draw_index;
   std::vector<SetupTriangle>& out;
-  float half_w, half_h;
+  Viewport vp;
 
   // Returns false when the triangle is culled (degenerate or facing away).
-  bool emit(const VertexOutput* a, const VertexOutput* b, const VertexOutput* c, uint32_t prim) {
+  bool emit(const VertexOutput* a, const VertexOutput* b, const VertexOutput* c, const WindowVertex& wa,
+            const WindowVertex& wb, const WindowVertex& wc, uint32_t prim) {
     const VertexOutput* v[3] = {a, b, c};
+    const WindowVertex* w[3] = {&wa, &wb, &wc};
     SetupTriangle t;
     for (int k = 0; k < 3; ++k) {
-      const glm::vec4& p = v[k]->clip;
-      if (!(p.w > 0.0f)) return false;  // only reachable through degenerate clipping results
-      // Single-precision divide and viewport transform, then round to the subpixel grid, as GPUs do
-      // (and as llvmpipe does, which the tests compare against).
-      const float iw = 1.0f / p.w;
-      const float xw = (p.x * iw) * half_w + half_w;
-      const float yw = (p.y * iw) * -half_h + half_h;
-      t.x[k] = int32_t(std::lrintf(xw * float(kSubpixelOne)));
-      t.y[k] = int32_t(std::lrintf(yw * float(kSubpixelOne)));
-      t.z[k] = std::clamp(p.z * iw, 0.0f, 1.0f);
-      t.inv_w[k] = iw;
+      if (w[k]->guard_out) return false;  // only reachable through degenerate clipping results
+      t.x[k] = w[k]->x;
+      t.y[k] = w[k]->y;
+      t.z[k] = w[k]->z;
+      t.inv_w[k] = w[k]->inv_w;
       t.v[k] = v[k];
     }
     int64_t area2 = int64_t(t.x[1] - t.x[0]) * (t.y[2] - t.y[0]) - int64_t(t.y[1] - t.y[0]) * (t.x[2] - t.x[0]);
@@ -161,25 +199,24 @@ struct SetupEmitter {
 }  // namespace
 
 void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
-                      const std::vector<VertexOutput>& vertices, std::deque<std::deque<VertexOutput>>& clip_store,
-                      std::vector<SetupTriangle>& out, Counters& counters) {
+                      const std::vector<VertexOutput>& vertices, const std::vector<WindowVertex>& window,
+                      std::deque<std::deque<VertexOutput>>& clip_store, TriangleStore& out, Counters& counters) {
   constexpr uint32_t kChunk = 8192;
   const uint32_t chunks = (triangles + kChunk - 1) / kChunk;
-  std::vector<std::vector<SetupTriangle>> chunk_out(chunks);
+  std::vector<std::vector<SetupTriangle>*> chunk_out(chunks);
+  for (uint32_t i = 0; i < chunks; ++i) chunk_out[i] = &out.next();
   std::vector<Counters> chunk_counters(chunks);
   std::vector<std::deque<VertexOutput>*> chunk_clip(chunks);
   for (uint32_t i = 0; i < chunks; ++i) chunk_clip[i] = &clip_store.emplace_back();
   const int varyings = d.pipeline.vs->varying_count();
-  ClipPlanes g;
-  g.gx = (d.width * 0.5f + kGuardBandPx) / (d.width * 0.5f);
-  g.gy = (d.height * 0.5f + kGuardBandPx) / (d.height * 0.5f);
+  const Viewport g = make_viewport(d);
 
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, chunks, 1), [&](const tbb::blocked_range<uint32_t>& r) {
     for (uint32_t ch = r.begin(); ch != r.end(); ++ch) {
       Counters& c = chunk_counters[ch];
-      std::vector<SetupTriangle>& o = chunk_out[ch];
+      std::vector<SetupTriangle>& o = *chunk_out[ch];
       o.reserve(std::min(kChunk, triangles - ch * kChunk));
-      SetupEmitter em{d, draw_index, o, d.width * 0.5f, d.height * 0.5f};
+      SetupEmitter em{d, draw_index, o, g};
       const uint32_t t_end = std::min(triangles, (ch + 1) * kChunk);
       for (uint32_t t = ch * kChunk; t < t_end; ++t) {
         ++c.primitives_in;
@@ -189,15 +226,14 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
         const VertexOutput* v0 = &vertices[i0];
         const VertexOutput* v1 = &vertices[i1];
         const VertexOutput* v2 = &vertices[i2];
-        uint32_t f0 = outcode(v0->clip, 1.0f, 1.0f), f1 = outcode(v1->clip, 1.0f, 1.0f), f2 = outcode(v2->clip, 1.0f, 1.0f);
-        if (f0 & f1 & f2) {  // entirely outside one frustum plane
+        const WindowVertex &w0 = window[i0], &w1 = window[i1], &w2 = window[i2];
+        if (w0.frustum_out & w1.frustum_out & w2.frustum_out) {  // entirely outside one frustum plane
           ++c.primitives_culled;
           continue;
         }
-        uint32_t g0 = outcode(v0->clip, g.gx, g.gy), g1 = outcode(v1->clip, g.gx, g.gy), g2 = outcode(v2->clip, g.gx, g.gy);
-        uint32_t need = g0 | g1 | g2;
-        if (!need) {
-          if (em.emit(v0, v1, v2, t)) ++c.primitives_rasterized;
+        const uint32_t need = (w0.guard_out | w1.guard_out | w2.guard_out) & 63;
+        if (!(w0.guard_out | w1.guard_out | w2.guard_out)) {
+          if (em.emit(v0, v1, v2, w0, w1, w2, t)) ++c.primitives_rasterized;
           else ++c.primitives_culled;
           continue;
         }
@@ -231,20 +267,17 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
           std::deque<VertexOutput>& store = *chunk_clip[ch];
           size_t base = store.size();
           for (int i = 0; i < n; ++i) store.push_back(in[i]);
-          for (int i = 1; i + 1 < n; ++i) any |= em.emit(&store[base], &store[base + i], &store[base + i + 1], t);
+          WindowVertex wv[12];
+          for (int i = 0; i < n; ++i) wv[i] = to_window(in[i].clip, g, true);
+          for (int i = 1; i + 1 < n; ++i)
+            any |= em.emit(&store[base], &store[base + i], &store[base + i + 1], wv[0], wv[i], wv[i + 1], t);
         }
         if (any) ++c.primitives_rasterized;
         else ++c.primitives_culled;
       }
     }
   });
-  size_t total = out.size();
-  for (auto& o : chunk_out) total += o.size();
-  out.reserve(total);
-  for (uint32_t ch = 0; ch < chunks; ++ch) {
-    out.insert(out.end(), chunk_out[ch].begin(), chunk_out[ch].end());
-    counters += chunk_counters[ch];
-  }
+  for (uint32_t ch = 0; ch < chunks; ++ch) counters += chunk_counters[ch];
 }
 
 // ---- depth, stencil and blending ----

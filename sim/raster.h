@@ -36,6 +36,14 @@ struct DrawState {
   uint32_t width = 0, height = 0;
 };
 
+// A vertex in window space, computed once per vertex: fixed-point position, depth, 1/w and outcodes
+// against the frustum (bits 0-3 x/y, 4 near, 5 far) and against the guard band.
+struct WindowVertex {
+  int32_t x = 0, y = 0;
+  float z = 0.0f, inv_w = 0.0f;
+  uint8_t frustum_out = 0, guard_out = 0;
+};
+
 // A triangle after clipping, culling and fixed-point setup, oriented so its doubled area is positive.
 struct SetupTriangle {
   int32_t x[3], y[3];          // window coordinates in 1/256 pixel (row 0 at the top)
@@ -49,6 +57,29 @@ struct SetupTriangle {
   bool front_facing;
 };
 
+// Set-up triangles of a subpass, in submission order, held in chunks that keep their memory across
+// subpasses and frames (a 1M-triangle frame would otherwise fault in and copy 100 MB every time).
+struct TriangleStore {
+  std::deque<std::vector<SetupTriangle>> chunks;  // a deque: chunk addresses stay put as it grows
+  size_t used = 0;
+  std::vector<SetupTriangle>& next() {
+    if (used == chunks.size()) chunks.emplace_back();
+    std::vector<SetupTriangle>& c = chunks[used++];
+    c.clear();
+    return c;
+  }
+  void reset() { used = 0; }
+  size_t size() const {
+    size_t n = 0;
+    for (size_t i = 0; i < used; ++i) n += chunks[i].size();
+    return n;
+  }
+  template <class F> void for_each(F&& f) const {
+    for (size_t i = 0; i < used; ++i)
+      for (const SetupTriangle& t : chunks[i]) f(t);
+  }
+};
+
 struct TileContext {
   ScreenTile tile;
   Counters* counters = nullptr;
@@ -60,10 +91,12 @@ struct TileContext {
 const uint8_t (*sample_positions(uint32_t samples))[2];
 
 uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count);
-void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out);
+void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out,
+                    std::vector<WindowVertex>& window);
 void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
-                      const std::vector<VertexOutput>& vertices, std::deque<std::deque<VertexOutput>>& clip_store,
-                      std::vector<SetupTriangle>& out, Counters& c);
+                      const std::vector<VertexOutput>& vertices, const std::vector<WindowVertex>& window,
+                      std::deque<std::deque<VertexOutput>>& clip_store,
+                      TriangleStore& out, Counters& c);
 void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc);
 void resolve_msaa(const Texture& src, Texture& dst, uint32_t width, uint32_t height);
 

@@ -51,6 +51,7 @@ class Texture {
 
   uint64_t base_address() const { return base_address_; }
   void set_base_address(uint64_t a) { base_address_ = a; }
+  void set_name(const std::string& name) { desc_.name = name; }
 
   // Colour access (decode/encode through the format).
   glm::vec4 load(uint32_t level, uint32_t layer, uint32_t x, uint32_t y, uint32_t sample = 0) const {

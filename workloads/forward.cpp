@@ -31,14 +31,14 @@ class ForwardFS final : public FragmentShader {
     for (int lane = 0; lane < 4; ++lane) {
       if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
       glm::vec3 c = glm::vec3(m.ambient) * s[lane].albedo * ao[lane] + emissive[lane];
-      const bool counted = (q.live >> lane) & 1;
-      uint32_t useless = 0;
-      for (uint32_t i = 0; i < m.light_count; ++i) {
-        glm::vec3 r;
-        if (shade_light(lights[list[i]], s[lane], r)) c += r;
-        else ++useless;
-      }
-      if (counted && !((q.discarded >> lane) & 1)) {
+      // Lighting needs no derivatives, so helper and discarded lanes skip it: their colour is dropped.
+      if (((q.live & ~q.discarded) >> lane) & 1) {
+        uint32_t useless = 0;
+        for (uint32_t i = 0; i < m.light_count; ++i) {
+          glm::vec3 r;
+          if (shade_light(lights[list[i]], s[lane], r)) c += r;
+          else ++useless;
+        }
         q.counters->lights_evaluated += m.light_count;
         q.counters->lights_zero_contribution += useless;
         q.counters->lights_per_pixel_max = std::max<uint64_t>(q.counters->lights_per_pixel_max, m.light_count);

@@ -82,7 +82,8 @@ bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance) 
   float D = a2 / (kPi * dd * dd);
   float vis = 0.5f / (ndl * std::sqrt(ndv * ndv * (1.0f - a2) + a2) + ndv * std::sqrt(ndl * ndl * (1.0f - a2) + a2));
   glm::vec3 f0 = glm::mix(glm::vec3(0.04f), s.albedo, s.metallic);
-  float fw = std::pow(1.0f - vdh, 5.0f);
+  const float f1 = 1.0f - vdh, f2 = f1 * f1;
+  const float fw = f2 * f2 * f1;
   glm::vec3 F = f0 + (glm::vec3(1.0f) - f0) * fw;
   glm::vec3 diffuse = (glm::vec3(1.0f) - F) * (1.0f - s.metallic) * s.albedo * (1.0f / kPi);
   glm::vec3 spec = F * (D * vis);
@@ -191,14 +192,16 @@ void evaluate_material(const FragmentQuad& q, SurfacePoint s[4], glm::vec3 emiss
         t = glm::normalize(t - n * glm::dot(n, t));
         b = glm::cross(n, t) * sign;
       } else {
-        // Cotangent frame from screen-space derivatives (Schueler 2013).
+        // Tangent along +u from screen-space derivatives (a cotangent frame); the bitangent as glTF
+        // defines it, cross(n, t), which runs along -dP/dv (texture v grows downwards) unless the
+        // mapping is mirrored, where it flips.
         glm::vec3 dp2perp = glm::cross(dpdy, n), dp1perp = glm::cross(n, dpdx);
         t = dp2perp * duvdx.x + dp1perp * duvdy.x;
-        b = dp2perp * duvdx.y + dp1perp * duvdy.y;
-        float inv = std::max(glm::dot(t, t), glm::dot(b, b));
-        inv = inv > 0.0f ? 1.0f / std::sqrt(inv) : 0.0f;
-        t *= inv;
-        b *= inv;
+        glm::vec3 minus_dpdv = -(dp2perp * duvdx.y + dp1perp * duvdy.y);
+        float tl = glm::length(t);
+        t = tl > 0.0f ? t / tl : glm::vec3(0.0f);
+        b = glm::cross(n, t);
+        if (glm::dot(b, minus_dpdv) < 0.0f) b = -b;
       }
       glm::vec3 pn = t * tn.x + b * tn.y + n * tn.z;
       float pl = glm::length(pn);

@@ -1,0 +1,81 @@
+// Host time of whole frames and of each pass, and Mpixels/s, for the workloads on real scenes at
+// 1920x1080 (scenes from TESSERA_SCENES_DIR; the default scene is always there).
+//   tessera_bench --benchmark_filter=forward/MetalRough
+// Each benchmark reports the mean host milliseconds of every pass as a counter (ms_<pass>).
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <map>
+
+#include "sim/device.h"
+#include "sim/scene.h"
+#include "workloads/frame.h"
+#include "workloads/workload.h"
+
+using namespace tessera;
+
+namespace {
+
+struct Loaded {
+  Scene scene;
+  bool ok = false;
+};
+
+const Loaded& scene_named(const std::string& name) {
+  static std::map<std::string, Loaded> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return it->second;
+  Loaded l;
+  const std::string dir = TESSERA_SCENES_DIR;
+  static const std::map<std::string, std::string> files = {
+      {"DamagedHelmet", "DamagedHelmet/glTF-Binary/DamagedHelmet.glb"},
+      {"MetalRoughSpheresNoTextures", "MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb"},
+  };
+  if (name == "default") {
+    l.scene = make_default_scene();
+    l.ok = true;
+  } else if (std::filesystem::exists(dir + "/" + files.at(name))) {
+    l.scene = load_gltf(dir + "/" + files.at(name));
+    l.ok = true;
+  }
+  return cache.emplace(name, std::move(l)).first->second;
+}
+
+void frame(benchmark::State& state, const std::string& workload, const std::string& scene_name, int lights) {
+  const Loaded& l = scene_named(scene_name);
+  if (!l.ok) {
+    state.SkipWithError(("scene not found under " + std::string(TESSERA_SCENES_DIR)).c_str());
+    return;
+  }
+  Device dev;
+  auto w = make_workload(workload);
+  w->configure(resolve_options(*w, {}));
+  w->prepare(dev, l.scene);
+  ViewRequest view;
+  view.width = 1920;
+  view.height = 1080;
+  view.generated_lights = lights;
+  const SceneInstant first = l.scene.evaluate(0.0f);
+  const FrameInput in = make_frame_input(l.scene, first, view, 0, 0.0f);
+  std::map<std::string, double> pass_ms;
+  for (auto _ : state) {
+    dev.clear_passes();
+    FrameOutput out = w->render(dev, in);
+    for (const PassRecord& p : dev.passes()) pass_ms[p.name] += p.host_ms;
+    dev.destroy(out.hdr);
+    dev.destroy(out.display);
+  }
+  for (const auto& [name, ms] : pass_ms) state.counters["ms_" + name] = ms / double(state.iterations());
+  state.counters["Mpixels/s"] = benchmark::Counter(1920.0 * 1080.0 / 1e6, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+}  // namespace
+
+BENCHMARK_CAPTURE(frame, forward/DamagedHelmet/64, std::string("forward"), std::string("DamagedHelmet"), 64)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, forward/MetalRough/64, std::string("forward"), std::string("MetalRoughSpheresNoTextures"), 64)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, forward/default/0, std::string("forward"), std::string("default"), 0)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+
+BENCHMARK_MAIN();
