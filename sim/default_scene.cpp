@@ -436,11 +436,12 @@ Scene make_default_scene() {
   compute_tangents(floor);
   b.mesh_node("floor", -1, b.mesh("floor", {floor}));
 
-  // Walls: 6 m high, 0.5 m thick, enclosing the courtyard.
+  // Walls: 6 m high, 0.5 m thick, on three sides; the south side (+Z) is a 1 m parapet, so the default
+  // camera (which frames the bounds from +Z) looks into the courtyard.
   Primitive walls;
   walls.material = m_wall;
   add_box(walls, {-15.5f, 0, -15.5f}, {15.5f, 6, -15}, 2.0f);
-  add_box(walls, {-15.5f, 0, 15}, {15.5f, 6, 15.5f}, 2.0f);
+  add_box(walls, {-15.5f, 0, 15}, {15.5f, 1, 15.5f}, 2.0f);
   add_box(walls, {-15.5f, 0, -15}, {-15, 6, 15}, 2.0f);
   add_box(walls, {15, 0, -15}, {15.5f, 6, 15}, 2.0f);
   compute_tangents(walls);
@@ -550,6 +551,7 @@ Scene make_default_scene() {
   const int mesh_panel = b.mesh("panel", {panel});
   const int panels = b.node("panels", -1);
   for (int w = 0; w < 4; ++w) {
+    if (w == 2) continue;  // the south parapet is too low for panels
     const glm::quat face = glm::angleAxis(float(w) * kPi / 2, glm::vec3(0, 1, 0));  // +Z rotated to face inward
     for (int k = 0; k < 2; ++k) {
       const glm::vec3 local(k ? 5.0f : -5.0f, 2.8f, -14.98f);
