@@ -1,9 +1,11 @@
 // tessera: the command line (see ../shared/contract.md). Exit codes: 0 success, 2 bad input, 3 internal error.
 #include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -52,11 +54,19 @@ struct Progress {
   std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
   bool shown = false;
   int frame = 0, frames = 1;
-  void operator()(const std::string& pass, size_t done, size_t total) {
+  void operator()(const std::string& pass, const char* unit, size_t done, size_t total) {
     if (!tty) return;
     double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (s < 1.0) return;
-    std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s tiles %zu/%zu   ", s, frame + 1, frames, pass.c_str(), done, total);
+    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, pass.c_str(), unit, done, total);
+    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu          ", s, frame + 1, frames, pass.c_str(), unit, done);
+    shown = true;
+  }
+  void note(const char* what) {
+    if (!tty) return;
+    double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (s < 1.0) return;
+    std::fprintf(stderr, "\r[%.1fs] %-60s", s, what);
     shown = true;
   }
   void finish() {
@@ -88,24 +98,26 @@ class TargetCapture final : public PipelineObserver {
       if (fi.has_depth) img.names.push_back("Z");
       if (fi.has_stencil) img.names.push_back("S");
       img.planes.assign(img.names.size(), std::vector<float>(n));
-      for (uint32_t y = 0; y < img.height; ++y)
+      tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
         for (uint32_t x = 0; x < img.width; ++x) {
           const uint8_t* p = t.data(t.offset(0, 0, x, y, 0));
           size_t k = 0;
           if (fi.has_depth) img.planes[k++][size_t(y) * img.width + x] = decode_depth(t.format(), p);
           if (fi.has_stencil) img.planes[k][size_t(y) * img.width + x] = float(decode_stencil(t.format(), p));
         }
+      });
       return img;
     }
     static const char* kNames[4] = {"R", "G", "B", "A"};
     const int channels = std::max<int>(1, fi.channels);
     for (int c = 0; c < channels; ++c) img.names.push_back(kNames[c]);
     img.planes.assign(channels, std::vector<float>(n));
-    for (uint32_t y = 0; y < img.height; ++y)
+    tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
       for (uint32_t x = 0; x < img.width; ++x) {
         glm::vec4 v = t.load(0, 0, x, y, 0);
         for (int c = 0; c < channels; ++c) img.planes[c][size_t(y) * img.width + x] = v[c];
       }
+    });
     return img;
   }
   static ExrPixel pixel_type(Format f) {
@@ -177,7 +189,7 @@ int cmd_run(const RunArgs& a) {
   dev.set_observer(&capture);
   Progress progress;
   progress.frames = a.frames;
-  dev.set_progress([&](const std::string& p, size_t d, size_t t) { progress(p, d, t); });
+  dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
   workload->prepare(dev, scene);
 
   nlohmann::json frames_json = nlohmann::json::array();
@@ -221,15 +233,16 @@ int cmd_run(const RunArgs& a) {
       dev.destroy(fo.display);
     }
   }
-  progress.finish();
+  progress.note("writing images and stats");
 
-  // Images.
+  // Images: temporary names are taken here, in order; the files are then encoded in parallel.
+  std::vector<std::function<void()>> writes;
   {
     const Texture& hdr = dev.texture(last_out.hdr);
-    write_exr(out.file("frame.exr"), TargetCapture::to_exr(hdr), ExrPixel::Half);
     const Texture& disp = dev.texture(last_out.display);
     TESSERA_CHECK(disp.format() == Format::RGBA8_SRGB && disp.texel_bytes() == 4, "display image is RGBA8_SRGB");
-    write_png(out.file("frame.png"), disp.width(), disp.height(), disp.data(0));
+    writes.push_back([&hdr, path = out.file("frame.exr")] { write_exr(path, TargetCapture::to_exr(hdr), ExrPixel::Half); });
+    writes.push_back([&disp, path = out.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
   }
   for (const auto& [name, img] : capture.images) {
     ExrPixel type = ExrPixel::Half;
@@ -237,22 +250,27 @@ int cmd_run(const RunArgs& a) {
       for (size_t i = 0; i < p.attachments.size(); ++i)
         if (p.name + "." + p.attachments[i].name == name && i < p.attachment_info.size())
           type = TargetCapture::pixel_type(p.attachment_info[i].format);
-    write_exr(out.file("targets/" + name + ".exr"), img, type);
+    writes.push_back([&img = img, type, path = out.file("targets/" + name + ".exr")] { write_exr(path, img, type); });
   }
   std::vector<uint32_t> overdraw(size_t(a.width) * a.height, 0);
+  std::vector<ExrImage> counter_images;
+  counter_images.reserve(last_records.size());
   for (const PassRecord& p : last_records) {
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
-    ExrImage img;
+    ExrImage& img = counter_images.emplace_back();
     img.width = p.pixels->width;
     img.height = p.pixels->height;
     img.names = {"rasterized", "depth_passed", "shaded"};
-    const std::vector<uint32_t>* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
+    const PixelCounts::Plane* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
     for (auto* s : src) img.planes.emplace_back(s->begin(), s->end());
-    write_exr(out.file("counters/" + p.name + ".exr"), img, ExrPixel::Float);
+    writes.push_back([&img, path = out.file("counters/" + p.name + ".exr")] { write_exr(path, img, ExrPixel::Float); });
     if (p.pixels->shaded.size() == overdraw.size())
       for (size_t i = 0; i < overdraw.size(); ++i) overdraw[i] += p.pixels->shaded[i];
   }
-  write_heatmap_png(out.file("overdraw.png"), a.width, a.height, overdraw.data(), "fragments shaded per pixel");
+  writes.push_back([&, path = out.file("overdraw.png")] {
+    write_heatmap_png(path, a.width, a.height, overdraw.data(), "fragments shaded per pixel");
+  });
+  tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
 
   nlohmann::json stats;
   stats["tessera_version"] = kVersion;
@@ -278,6 +296,7 @@ int cmd_run(const RunArgs& a) {
   config["camera"] = camera_json;  // of the last frame
   out.write_text("config.json", config.dump(2) + "\n");
   out.commit();
+  progress.finish();
   std::printf("tessera: %s on %s, %ux%u, %d frame(s): images and stats in %s (frame.png, frame.exr, stats.json, ...)\n",
               a.workload.c_str(), scene.name.c_str(), a.width, a.height, a.frames, a.out.c_str());
   return 0;

@@ -66,8 +66,8 @@ struct Device::Impl {
   PassRecord record;
   std::deque<DrawState> draws;           // draws of the current subpass
   TriangleStore tris;                    // set-up triangles of the current subpass, in order
-  std::deque<std::vector<VertexOutput>> vertex_store;  // keeps vertex outputs alive until the flush
-  std::deque<std::vector<WindowVertex>> window_store;  // their window-space positions
+  std::deque<VertexArray> vertex_store;  // keeps vertex outputs alive until the flush
+  std::deque<WindowArray> window_store;  // their window-space positions
   size_t vertex_used = 0;                              // of vertex_store, in the current pass
   std::deque<std::deque<VertexOutput>> clip_store;     // vertices made by clipping, likewise
 
@@ -214,6 +214,7 @@ void Device::draw(const DrawCommand& cmd) {
   if (!m.in_pass) throw InputError("draw '" + cmd.label + "' outside a render pass");
   if (!cmd.pipeline.vs) throw InputError("draw '" + cmd.label + "' has no vertex shader");
   ++m.record.draws;
+  if (progress_) progress_(m.pass.name, "draws", m.record.draws, 0);
   const SubpassDesc& sp = m.pass.subpasses[m.subpass];
 
   m.draws.emplace_back();  // a deque: the state's self-pointers stay valid as draws are added
@@ -288,9 +289,9 @@ void Device::draw(const DrawCommand& cmd) {
       m.vertex_store.emplace_back();
       m.window_store.emplace_back();
     }
-    std::vector<VertexOutput>& vout = m.vertex_store[m.vertex_used++];
+    VertexArray& vout = m.vertex_store[m.vertex_used++];
     vout.resize(size_t(max_index) + 1);
-    std::vector<WindowVertex>& win = m.window_store[m.vertex_used - 1];
+    WindowArray& win = m.window_store[m.vertex_used - 1];
     shade_vertices(d, fetch, inst, vout, win);
     // Assembly, clipping, culling and setup, in parallel over chunks, concatenated in order.
     setup_primitives(d, draw_index, indices, cmd.count / 3, vout, win, m.clip_store, m.tris, c);
@@ -463,7 +464,7 @@ void flush_subpass(Device& dev) {
       size_t n = ++done;
       if (dev.progress_ && (n % 64 == 0 || n == tiles)) {
         std::unique_lock<std::mutex> lock(progress_mutex, std::try_to_lock);
-        if (lock.owns_lock()) dev.progress_(m.pass.name, n, tiles);
+        if (lock.owns_lock()) dev.progress_(m.pass.name, "tiles", n, tiles);
       }
     }
   });

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "big_alloc.h"
 #include "counters.h"
 #include "pipeline.h"
 #include "texture.h"
@@ -50,8 +51,9 @@ struct RenderPassDesc {
 
 // Per-pixel counts of a geometry pass (for counters/<pass>.exr and the overdraw map).
 struct PixelCounts {
+  using Plane = std::vector<uint32_t, BigAllocator<uint32_t>>;
   uint32_t width = 0, height = 0;
-  std::vector<uint32_t> rasterized, depth_passed, shaded;
+  Plane rasterized, depth_passed, shaded;
 };
 
 // What a finished pass leaves behind for reports.
@@ -118,8 +120,9 @@ class Device {
   void dispatch(const std::string& pass_name, const DispatchCommand& cmd);  // a compute pass of its own
 
   void set_observer(PipelineObserver* o) { observer_ = o; }
-  // Called with (pass name, tiles done, tiles total) while a subpass rasterizes; for progress lines.
-  void set_progress(std::function<void(const std::string&, size_t, size_t)> f) { progress_ = std::move(f); }
+  // Progress for long runs: (pass name, unit "draws" or "tiles", done, total or 0 when unknown).
+  using ProgressFn = std::function<void(const std::string&, const char*, size_t, size_t)>;
+  void set_progress(ProgressFn f) { progress_ = std::move(f); }
 
   const std::vector<PassRecord>& passes() const { return passes_; }
   void clear_passes() { passes_.clear(); }
@@ -128,7 +131,7 @@ class Device {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   PipelineObserver* observer_ = nullptr;
-  std::function<void(const std::string&, size_t, size_t)> progress_;
+  ProgressFn progress_;
   std::vector<PassRecord> passes_;
   friend void flush_subpass(Device& dev);
 };

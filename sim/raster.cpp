@@ -102,8 +102,8 @@ uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint
   return misses;
 }
 
-void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out,
-                    std::vector<WindowVertex>& window) {
+void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
+                    WindowArray& window) {
   const VertexShader* vs = d.pipeline.vs;
   window.resize(out.size());
   const Viewport vp = make_viewport(d);
@@ -150,7 +150,7 @@ void lerp_vertex(const VertexOutput& a, const VertexOutput& b, float t, int vary
 struct SetupEmitter {
   const DrawState& d;
   uint32_t draw_index;
-  std::vector<SetupTriangle>& out;
+  TriangleChunk& out;
   Viewport vp;
 
   // Returns false when the triangle is culled (degenerate or facing away).
@@ -199,11 +199,11 @@ struct SetupEmitter {
 }  // namespace
 
 void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
-                      const std::vector<VertexOutput>& vertices, const std::vector<WindowVertex>& window,
+                      const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store, TriangleStore& out, Counters& counters) {
-  constexpr uint32_t kChunk = 8192;
+  constexpr uint32_t kChunk = 32768;  // 3.4 MB of set-up triangles: large enough for huge pages
   const uint32_t chunks = (triangles + kChunk - 1) / kChunk;
-  std::vector<std::vector<SetupTriangle>*> chunk_out(chunks);
+  std::vector<TriangleChunk*> chunk_out(chunks);
   for (uint32_t i = 0; i < chunks; ++i) chunk_out[i] = &out.next();
   std::vector<Counters> chunk_counters(chunks);
   std::vector<std::deque<VertexOutput>*> chunk_clip(chunks);
@@ -214,7 +214,7 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, chunks, 1), [&](const tbb::blocked_range<uint32_t>& r) {
     for (uint32_t ch = r.begin(); ch != r.end(); ++ch) {
       Counters& c = chunk_counters[ch];
-      std::vector<SetupTriangle>& o = *chunk_out[ch];
+      TriangleChunk& o = *chunk_out[ch];
       o.reserve(std::min(kChunk, triangles - ch * kChunk));
       SetupEmitter em{d, draw_index, o, g};
       const uint32_t t_end = std::min(triangles, (ch + 1) * kChunk);

@@ -6,6 +6,7 @@
 
 #include "counters.h"
 #include "device.h"
+#include "big_alloc.h"
 #include "pipeline.h"
 
 namespace tessera {
@@ -44,6 +45,9 @@ struct WindowVertex {
   uint8_t frustum_out = 0, guard_out = 0;
 };
 
+using VertexArray = std::vector<VertexOutput, BigAllocator<VertexOutput>>;
+using WindowArray = std::vector<WindowVertex, BigAllocator<WindowVertex>>;
+
 // A triangle after clipping, culling and fixed-point setup, oriented so its doubled area is positive.
 struct SetupTriangle {
   int32_t x[3], y[3];          // window coordinates in 1/256 pixel (row 0 at the top)
@@ -59,12 +63,14 @@ struct SetupTriangle {
 
 // Set-up triangles of a subpass, in submission order, held in chunks that keep their memory across
 // subpasses and frames (a 1M-triangle frame would otherwise fault in and copy 100 MB every time).
+using TriangleChunk = std::vector<SetupTriangle, BigAllocator<SetupTriangle>>;
+
 struct TriangleStore {
-  std::deque<std::vector<SetupTriangle>> chunks;  // a deque: chunk addresses stay put as it grows
+  std::deque<TriangleChunk> chunks;  // a deque: chunk addresses stay put as it grows
   size_t used = 0;
-  std::vector<SetupTriangle>& next() {
+  TriangleChunk& next() {
     if (used == chunks.size()) chunks.emplace_back();
-    std::vector<SetupTriangle>& c = chunks[used++];
+    TriangleChunk& c = chunks[used++];
     c.clear();
     return c;
   }
@@ -91,10 +97,10 @@ struct TileContext {
 const uint8_t (*sample_positions(uint32_t samples))[2];
 
 uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count);
-void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, std::vector<VertexOutput>& out,
-                    std::vector<WindowVertex>& window);
+void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
+                    WindowArray& window);
 void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
-                      const std::vector<VertexOutput>& vertices, const std::vector<WindowVertex>& window,
+                      const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store,
                       TriangleStore& out, Counters& c);
 void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc);

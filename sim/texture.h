@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "big_alloc.h"
 #include "format.h"
 
 namespace tessera {
@@ -78,7 +79,7 @@ class Texture {
   TextureDesc desc_;
   uint32_t bytes_ = 0;
   std::vector<size_t> level_offset_;
-  std::vector<uint8_t> storage_;
+  std::vector<uint8_t, BigAllocator<uint8_t>> storage_;
   uint64_t base_address_ = 0;
 };
 

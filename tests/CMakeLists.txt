@@ -9,7 +9,8 @@ foreach(src ${TESSERA_TEST_SOURCES})
   target_compile_definitions(${name} PRIVATE
     TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}"
     TESSERA_BINARY="$<TARGET_FILE:tessera>"
-    TESSERA_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+    TESSERA_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+    TESSERA_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   if(TARGET glref)
     target_compile_definitions(${name} PRIVATE TESSERA_GLREF_BINARY="$<TARGET_FILE:glref>")
     add_dependencies(${name} glref)

@@ -1,0 +1,417 @@
+// The `tessera` command line against ../shared/contract.md: the files a run writes and the names in
+// stats.json, help texts, bad input (exit code 2, one line on stderr, nothing written), thread-count
+// determinism, multi-frame runs, the scene export round trip and a real scene.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "analysis/image_io.h"
+#include "tests/test_support.h"
+
+using namespace tessera;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string read_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// A fresh, empty folder for the current test (ctest may run several tests of this file at once).
+std::string test_dir() {
+  const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const std::string d = test::tmp_dir("cli/" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+// Runs `tessera args...`, capturing stdout and stderr in files beside `dir`'s contents.
+Result tessera_cli(const std::string& dir, const std::vector<std::string>& args) {
+  static int n = 0;
+  const std::string tag = dir + "/.io" + std::to_string(n++);
+  std::string cmd = quote(TESSERA_BINARY);
+  for (const auto& a : args) cmd += " " + quote(a);
+  cmd += " >" + quote(tag + ".out") + " 2>" + quote(tag + ".err") + " </dev/null";
+  const int status = std::system(cmd.c_str());
+  Result r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = read_file(tag + ".out");
+  r.err = read_file(tag + ".err");
+  fs::remove(tag + ".out");
+  fs::remove(tag + ".err");
+  return r;
+}
+
+json load_json(const std::string& path) {
+  std::ifstream f(path);
+  EXPECT_TRUE(f.good()) << path;
+  return json::parse(f);
+}
+
+std::vector<std::string> files_under(const std::string& dir) {
+  std::vector<std::string> out;
+  if (!fs::exists(dir)) return out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) out.push_back(fs::relative(e.path(), dir).string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+void erase_key_recursive(json& j, const std::string& key) {
+  if (j.is_object()) {
+    j.erase(key);
+    for (auto& [k, v] : j.items()) erase_key_recursive(v, key);
+  } else if (j.is_array()) {
+    for (auto& v : j) erase_key_recursive(v, key);
+  }
+}
+
+const json* find_pass(const json& stats, const std::string& name) {
+  for (const auto& p : stats.at("passes"))
+    if (p.at("name") == name) return &p;
+  return nullptr;
+}
+
+// Functional counters of the contract: integers, then the two derived floats.
+const std::vector<std::string> kIntegerCounters = {
+    "vertices_fetched", "vertices_shaded", "primitives_in", "primitives_culled", "primitives_clipped",
+    "primitives_rasterized", "fragments_rasterized", "fragments_depth_passed", "fragments_shaded",
+    "helper_invocations", "quads", "texel_fetches", "blend_ops", "covered_pixels"};
+const std::vector<std::string> kFloatCounters = {"overdraw", "depth_complexity"};
+// Lighting counters, in the passes that do the work (and the frame).
+const std::vector<std::string> kLightCounters = {"lights_evaluated", "lights_per_pixel_mean", "lights_per_pixel_max",
+                                                 "light_false_positive_share"};
+
+void expect_counters(const json& j, const std::string& where) {
+  for (const auto& c : kIntegerCounters) {
+    ASSERT_TRUE(j.contains(c)) << where << " lacks " << c;
+    EXPECT_TRUE(j.at(c).is_number_integer()) << where << "." << c << " = " << j.at(c);
+  }
+  for (const auto& c : kFloatCounters) {
+    ASSERT_TRUE(j.contains(c)) << where << " lacks " << c;
+    EXPECT_TRUE(j.at(c).is_number()) << where << "." << c;
+  }
+}
+
+// The embedded scene's own camera, given explicitly (the framing camera shows it small).
+const std::vector<std::string> kCamera = {"--eye", "0,1.7,12", "--target", "0,1.2,0", "--near", "0.1", "--far", "100"};
+
+std::vector<std::string> cat(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+
+}  // namespace
+
+TEST(Cli, RunWritesTheContractFilesAndStats) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  Result r = tessera_cli(dir, cat({"run", "--width", "160", "--height", "90", "--out", out}, kCamera));
+  ASSERT_EQ(r.code, 0) << r.err;
+
+  for (const char* f : {"stats.json", "config.json", "frame.exr", "frame.png", "overdraw.png",
+                        "targets/forward.hdr.exr", "targets/forward.depth.exr", "targets/tonemap.display.exr",
+                        "counters/forward.exr"})
+    EXPECT_TRUE(fs::is_regular_file(out + "/" + f)) << f;
+  for (const auto& f : files_under(out)) EXPECT_EQ(f.find(".tmp-"), std::string::npos) << "leftover temporary " << f;
+
+  const json s = load_json(out + "/stats.json");
+  for (const char* k : {"tessera_version", "scene", "workload", "arch", "width", "height", "frame", "passes", "culled_passes"})
+    EXPECT_TRUE(s.contains(k)) << "stats.json lacks " << k;
+  EXPECT_EQ(s.at("scene"), "default");
+  EXPECT_EQ(s.at("workload"), "forward");
+  EXPECT_EQ(s.at("arch"), "desktop-imr");
+  EXPECT_EQ(s.at("width"), 160);
+  EXPECT_EQ(s.at("height"), 90);
+  EXPECT_TRUE(s.at("culled_passes").is_array());
+  ASSERT_TRUE(s.at("passes").is_array());
+  ASSERT_GE(s.at("passes").size(), 2u);
+
+  const json& frame = s.at("frame");
+  expect_counters(frame, "frame");
+  for (const auto& c : kLightCounters) EXPECT_TRUE(frame.contains(c)) << "frame lacks " << c;
+
+  uint64_t geo_shaded = 0, geo_rasterized = 0;
+  int geometry_passes = 0;
+  for (const auto& p : s.at("passes")) {
+    const std::string name = p.at("name");
+    expect_counters(p, name);
+    const std::string kind = p.at("kind");
+    EXPECT_TRUE(kind == "geometry" || kind == "fullscreen" || kind == "compute") << name << " kind " << kind;
+    ASSERT_TRUE(p.contains("attachments")) << name;
+    for (const auto& a : p.at("attachments")) {
+      for (const char* k : {"name", "format", "samples", "load", "store", "transient", "resolve_to"})
+        EXPECT_TRUE(a.contains(k)) << name << " attachment lacks " << k;
+      const std::string load = a.at("load"), store = a.at("store");
+      EXPECT_TRUE(load == "LOAD" || load == "CLEAR" || load == "DONT_CARE") << load;
+      EXPECT_TRUE(store == "STORE" || store == "DONT_CARE") << store;
+      EXPECT_TRUE(a.at("transient").is_boolean());
+      EXPECT_TRUE(a.at("resolve_to").is_null() || a.at("resolve_to").is_string());
+      EXPECT_TRUE(a.at("samples").is_number_integer());
+    }
+    const uint64_t covered = p.at("covered_pixels");
+    if (covered) {
+      EXPECT_DOUBLE_EQ(p.at("overdraw").get<double>(), double(p.at("fragments_shaded").get<uint64_t>()) / double(covered)) << name;
+      EXPECT_DOUBLE_EQ(p.at("depth_complexity").get<double>(),
+                       double(p.at("fragments_rasterized").get<uint64_t>()) / double(covered)) << name;
+    }
+    if (kind == "geometry") {
+      ++geometry_passes;
+      geo_shaded += p.at("fragments_shaded").get<uint64_t>();
+      geo_rasterized += p.at("fragments_rasterized").get<uint64_t>();
+    }
+  }
+  // Frame counters: sums over all passes (covered_pixels is the union over geometry passes, the light
+  // maximum a maximum).
+  for (const auto& c : kIntegerCounters) {
+    if (c == "covered_pixels") continue;
+    uint64_t sum = 0;
+    for (const auto& p : s.at("passes")) sum += p.at(c).get<uint64_t>();
+    EXPECT_EQ(frame.at(c).get<uint64_t>(), sum) << "frame." << c << " is the sum over passes";
+  }
+
+  const json* fwd = find_pass(s, "forward");
+  ASSERT_NE(fwd, nullptr);
+  EXPECT_EQ(fwd->at("kind"), "geometry");
+  for (const auto& c : kLightCounters) EXPECT_TRUE(fwd->contains(c)) << "forward lacks " << c;
+  ASSERT_EQ(geometry_passes, 1);
+  EXPECT_EQ(frame.at("covered_pixels"), fwd->at("covered_pixels")) << "one geometry pass: same covered pixels";
+  const uint64_t fc = frame.at("covered_pixels");
+  ASSERT_GT(fc, 0u);
+  EXPECT_DOUBLE_EQ(frame.at("overdraw").get<double>(), double(geo_shaded) / double(fc));
+  EXPECT_DOUBLE_EQ(frame.at("depth_complexity").get<double>(), double(geo_rasterized) / double(fc));
+
+  // The forward pass renders to RGBA16F colour, read by tone mapping (stored), and D32F depth that lives
+  // only inside the pass (DONT_CARE, transient).
+  bool saw_hdr = false, saw_depth = false;
+  for (const auto& a : fwd->at("attachments")) {
+    if (a.at("name") == "hdr") {
+      saw_hdr = true;
+      EXPECT_EQ(a.at("format"), "RGBA16F");
+      EXPECT_EQ(a.at("store"), "STORE");
+      EXPECT_EQ(a.at("transient"), false);
+    } else if (a.at("name") == "depth") {
+      saw_depth = true;
+      EXPECT_EQ(a.at("format"), "D32F");
+      EXPECT_EQ(a.at("store"), "DONT_CARE");
+      EXPECT_EQ(a.at("transient"), true);
+    }
+  }
+  EXPECT_TRUE(saw_hdr && saw_depth);
+
+  // counters/forward.exr holds the per-pixel counts whose sums are the pass counters.
+  ExrImage c = read_exr(out + "/counters/forward.exr");
+  ASSERT_EQ(c.width, 160u);
+  ASSERT_EQ(c.height, 90u);
+  auto plane = [&](const std::string& n) -> const std::vector<float>& {
+    auto it = std::find(c.names.begin(), c.names.end(), n);
+    EXPECT_NE(it, c.names.end()) << n;
+    return c.planes.at(size_t(it - c.names.begin()));
+  };
+  double sr = 0, sd = 0, ss = 0;
+  uint64_t nonzero = 0;
+  for (size_t i = 0; i < size_t(c.width) * c.height; ++i) {
+    sr += plane("rasterized")[i];
+    sd += plane("depth_passed")[i];
+    ss += plane("shaded")[i];
+    nonzero += plane("rasterized")[i] != 0.0f;
+  }
+  EXPECT_EQ(uint64_t(sr), fwd->at("fragments_rasterized").get<uint64_t>());
+  EXPECT_EQ(uint64_t(sd), fwd->at("fragments_depth_passed").get<uint64_t>());
+  EXPECT_EQ(uint64_t(ss), fwd->at("fragments_shaded").get<uint64_t>());
+  EXPECT_EQ(nonzero, fwd->at("covered_pixels").get<uint64_t>());
+
+  uint32_t w = 0, h = 0;
+  std::vector<uint8_t> png = read_png(out + "/frame.png", w, h);
+  EXPECT_EQ(w, 160u);
+  EXPECT_EQ(h, 90u);
+
+  const json cfg = load_json(out + "/config.json");
+  EXPECT_EQ(cfg.at("workload").at("options").at("exposure"), "1");
+  EXPECT_EQ(cfg.at("workload").at("options").at("ambient"), "0.03");
+}
+
+TEST(Cli, HelpListsTheContractFlags) {
+  const std::string dir = test_dir();
+  struct Case {
+    std::vector<std::string> args;
+    std::vector<std::string> mentions;
+  };
+  const std::vector<Case> cases = {
+      {{"--help"}, {"run", "workloads", "scene"}},
+      {{"run", "--help"},
+       {"--scene", "--workload", "--arch", "--width", "--height", "--lights", "--frames", "--threads", "--eye",
+        "--target", "--up", "--fovy", "--near", "--far", "--camera", "--set", "--out"}},
+      {{"workloads", "--help"}, {"--verbose"}},
+      {{"scene", "export", "--help"}, {"--scene", "--out"}},
+  };
+  for (const Case& c : cases) {
+    Result r = tessera_cli(dir, c.args);
+    std::string what;
+    for (const auto& a : c.args) what += a + " ";
+    EXPECT_EQ(r.code, 0) << what << r.err;
+    for (const auto& m : c.mentions) EXPECT_NE(r.out.find(m), std::string::npos) << what << "does not mention " << m;
+  }
+}
+
+TEST(Cli, BadInputExitsTwoWithOneLineAndWritesNothing) {
+  const std::string dir = test_dir();
+  const std::string garbage = dir + "/garbage.gltf";
+  {
+    std::ofstream f(garbage);
+    f << "this is { not json";
+  }
+  struct Case {
+    std::vector<std::string> args;
+    std::string names;  // what the message must mention
+  };
+  std::vector<Case> cases = {
+      {{"--bogus"}, "--bogus"},
+      {{"--width", "0"}, "--width"},
+      {{"--width", "abc"}, "--width"},
+      {{"--frames", "0"}, "--frames"},
+      {{"--workload", "nosuchworkload"}, "nosuchworkload"},
+      {{"--arch", "nosucharch"}, "nosucharch"},
+      {{"--set", "badkey=1"}, "badkey"},
+      {{"--set", "exposure=-1"}, "exposure"},
+      {{"--set", "exposure=abc"}, "abc"},
+      {{"--set", "exposure"}, "--set"},
+      {{"--eye", "1,2"}, "--eye"},
+      {{"--camera", "5"}, "--camera"},  // the embedded scene has one camera
+      {{"--near", "1", "--far", "1"}, "--far"},
+      {{"--near", "2", "--far", "1"}, "--far"},
+      {{"--scene", dir + "/missing.gltf"}, "missing.gltf"},
+      {{"--scene", garbage}, "garbage.gltf"},
+  };
+  const std::string box = test::scene_path("Box/glTF-Binary/Box.glb");
+  const bool have_box = fs::exists(box);
+  if (have_box) {
+    // A .glb cut in half, and a scene that has no camera at all.
+    const std::string bytes = read_file(box);
+    const std::string truncated = dir + "/truncated.glb";
+    std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+    cases.push_back({{"--scene", truncated}, "truncated.glb"});
+    cases.push_back({{"--scene", box, "--camera", "0"}, "--camera"});
+  }
+  int i = 0;
+  for (const Case& c : cases) {
+    const std::string out = dir + "/out" + std::to_string(i++);
+    std::vector<std::string> args = {"run", "--width", "32", "--height", "16", "--out", out};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    Result r = tessera_cli(dir, args);
+    std::string what;
+    for (const auto& a : c.args) what += a + " ";
+    EXPECT_EQ(r.code, 2) << what << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << what << ": exactly one line, got [" << r.err << "]";
+    EXPECT_TRUE(r.err.size() > 1 && r.err.back() == '\n') << what;
+    EXPECT_NE(r.err.find(c.names), std::string::npos) << what << ": message does not name " << c.names << ": " << r.err;
+    EXPECT_TRUE(files_under(out).empty()) << what << ": wrote files into the output folder";
+  }
+  if (!have_box) GTEST_SKIP() << "scene not found, truncated-GLB case skipped: " << box;
+}
+
+TEST(Cli, ThreadCountDoesNotChangeImagesOrStats) {
+  const std::string dir = test_dir();
+  std::string png[2];
+  json stats[2];
+  for (int k = 0; k < 2; ++k) {
+    const std::string out = dir + "/t" + std::to_string(k + 1);
+    Result r = tessera_cli(dir, {"run", "--width", "200", "--height", "120", "--threads", std::to_string(k + 1), "--out", out});
+    ASSERT_EQ(r.code, 0) << r.err;
+    png[k] = read_file(out + "/frame.png");
+    stats[k] = load_json(out + "/stats.json");
+    erase_key_recursive(stats[k], "host_ms");
+  }
+  ASSERT_FALSE(png[0].empty());
+  EXPECT_TRUE(png[0] == png[1]) << "frame.png differs between 1 and 2 threads";
+  EXPECT_EQ(stats[0], stats[1]) << "stats.json differs between 1 and 2 threads";
+}
+
+TEST(Cli, MultipleFramesWriteEachFrame) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  Result r = tessera_cli(dir, cat({"run", "--width", "160", "--height", "90", "--frames", "3", "--out", out}, kCamera));
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* f : {"frames/0000.png", "frames/0001.png", "frames/0002.png"})
+    EXPECT_TRUE(fs::is_regular_file(out + "/" + f)) << f;
+  EXPECT_FALSE(fs::exists(out + "/frames/0003.png"));
+  const json s = load_json(out + "/stats.json");
+  ASSERT_TRUE(s.contains("frames"));
+  ASSERT_EQ(s.at("frames").size(), 3u);
+  for (int f = 0; f < 3; ++f) EXPECT_EQ(s.at("frames")[f].at("frame"), f);
+  const std::string f0 = read_file(out + "/frames/0000.png"), f2 = read_file(out + "/frames/0002.png");
+  EXPECT_NE(f0, f2) << "the default scene is animated: frame 0 and frame 2 must differ";
+  // frame.png is the last frame's display image.
+  uint32_t w = 0, h = 0, w2 = 0, h2 = 0;
+  EXPECT_EQ(read_png(out + "/frame.png", w, h), read_png(out + "/frames/0002.png", w2, h2));
+}
+
+TEST(Cli, ExportedDefaultSceneRendersTheSame) {
+  const std::string dir = test_dir(), glb = dir + "/default.glb";
+  Result e = tessera_cli(dir, {"scene", "export", "--out", glb});
+  ASSERT_EQ(e.code, 0) << e.err;
+  ASSERT_TRUE(fs::is_regular_file(glb));
+  json stats[2];
+  for (int k = 0; k < 2; ++k) {
+    const std::string out = dir + "/r" + std::to_string(k);
+    std::vector<std::string> args = cat({"run", "--width", "160", "--height", "90", "--out", out}, kCamera);
+    if (k == 1) args = cat(args, {"--scene", glb});
+    Result r = tessera_cli(dir, args);
+    ASSERT_EQ(r.code, 0) << r.err;
+    stats[k] = load_json(out + "/stats.json");
+  }
+  const json* a = find_pass(stats[0], "forward");
+  const json* b = find_pass(stats[1], "forward");
+  ASSERT_TRUE(a && b);
+  EXPECT_GT(a->at("fragments_rasterized").get<uint64_t>(), 0u);
+  EXPECT_EQ(a->at("fragments_rasterized"), b->at("fragments_rasterized"));
+  EXPECT_EQ(a->at("covered_pixels"), b->at("covered_pixels"));
+}
+
+TEST(Cli, WorkloadsVerboseListsOptions) {
+  const std::string dir = test_dir();
+  Result r = tessera_cli(dir, {"workloads", "--verbose"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* m : {"forward", "exposure", "ambient"}) EXPECT_NE(r.out.find(m), std::string::npos) << m;
+}
+
+TEST(Cli, DamagedHelmetRenders) {
+  const std::string scene = test::scene_path("DamagedHelmet/glTF-Binary/DamagedHelmet.glb");
+  TESSERA_REQUIRE_SCENE(scene);
+  const std::string dir = test_dir(), out = dir + "/out";
+  Result r = tessera_cli(dir, {"run", "--scene", scene, "--width", "320", "--height", "180", "--out", out});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json s = load_json(out + "/stats.json");
+  const json* fwd = find_pass(s, "forward");
+  ASSERT_NE(fwd, nullptr);
+  EXPECT_GT(fwd->at("fragments_shaded").get<uint64_t>(), 0u);
+  uint32_t w = 0, h = 0;
+  std::vector<uint8_t> px = read_png(out + "/frame.png", w, h);
+  ASSERT_EQ(w, 320u);
+  ASSERT_EQ(h, 180u);
+  int brightest = 0;
+  for (size_t i = 0; i < px.size(); i += 4) brightest = std::max({brightest, int(px[i]), int(px[i + 1]), int(px[i + 2])});
+  EXPECT_GT(brightest, 10) << "frame.png is all black";
+}
