@@ -41,7 +41,8 @@ add_library(stb::stb UNKNOWN IMPORTED)
 set_target_properties(stb::stb PROPERTIES IMPORTED_LOCATION "${STB_LIBRARY}" INTERFACE_INCLUDE_DIRECTORIES "${STB_INCLUDE_DIR}")
 
 add_library(tessera_warnings INTERFACE)
-target_compile_options(tessera_warnings INTERFACE -Wall -Wextra)
+# -fno-math-errno lets sqrt vectorize; Tessera never reads errno.
+target_compile_options(tessera_warnings INTERFACE -Wall -Wextra -fno-math-errno)
 if(TESSERA_MARCH)
   target_compile_options(tessera_warnings INTERFACE -march=${TESSERA_MARCH})
 endif()

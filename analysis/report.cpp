@@ -63,9 +63,11 @@ nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   Counters sum, geometry;
   std::vector<uint8_t> covered;
   double host_ms = 0.0;
+  uint64_t lit_fragments = 0;  // fragments shaded by passes that evaluate lights
   for (const PassRecord& p : passes) {
     sum += p.counters;
     host_ms += p.host_ms;
+    if (p.counters.lights_evaluated) lit_fragments += p.counters.fragments_shaded;
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
     geometry += p.counters;
     if (covered.empty()) covered.assign(p.pixels->rasterized.size(), 0);
@@ -77,6 +79,7 @@ nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   nlohmann::json j = counters_json(sum, n);
   j["overdraw"] = n ? double(geometry.fragments_shaded) / double(n) : 0.0;
   j["depth_complexity"] = n ? double(geometry.fragments_rasterized) / double(n) : 0.0;
+  j["lights_per_pixel_mean"] = lit_fragments ? double(sum.lights_evaluated) / double(lit_fragments) : 0.0;
   j["host_ms"] = host_ms;
   return j;
 }

@@ -179,7 +179,11 @@ int cmd_run(const RunArgs& a) {
   if (a.znear && !(*a.znear > 0.0f)) throw InputError("--near: must be > 0");
   if (a.zfar && a.znear && !(*a.zfar > *a.znear)) throw InputError("--far: must be greater than --near");
 
+  using Clock = std::chrono::steady_clock;
+  auto ms_since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
+  auto t_load = Clock::now();
   Scene scene = load_scene(a.scene);
+  const double load_ms = ms_since(t_load);
   const SceneInstant first = scene.evaluate(0.0f);
   make_frame_input(scene, first, view, 0, 0.0f);  // checks the camera request before anything is written
 
@@ -190,7 +194,10 @@ int cmd_run(const RunArgs& a) {
   Progress progress;
   progress.frames = a.frames;
   dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
+  auto t_prepare = Clock::now();
   workload->prepare(dev, scene);
+  const double prepare_ms = ms_since(t_prepare);
+  auto t_render = Clock::now();
 
   nlohmann::json frames_json = nlohmann::json::array();
   nlohmann::json camera_json;
@@ -233,6 +240,8 @@ int cmd_run(const RunArgs& a) {
       dev.destroy(fo.display);
     }
   }
+  const double render_ms = ms_since(t_render);
+  auto t_write = Clock::now();
   progress.note("writing images and stats");
 
   // Images: temporary names are taken here, in order; the files are then encoded in parallel.
@@ -284,6 +293,7 @@ int cmd_run(const RunArgs& a) {
   stats["passes"] = last_passes;
   stats["culled_passes"] = last_culled;
   if (a.frames > 1) stats["frames"] = frames_json;
+  stats["host_ms"] = {{"load", load_ms}, {"prepare", prepare_ms}, {"render", render_ms}, {"write", ms_since(t_write)}};
   out.write_text("stats.json", stats.dump(2) + "\n");
 
   nlohmann::json config;

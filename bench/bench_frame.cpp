@@ -78,4 +78,69 @@ BENCHMARK_CAPTURE(frame, forward/MetalRough/64, std::string("forward"), std::str
 BENCHMARK_CAPTURE(frame, forward/default/0, std::string("forward"), std::string("default"), 0)
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
+
+namespace {
+
+// The rasterizer's own cost per pixel: one full-screen triangle at 1080p with a shader that only writes
+// a constant, to an RGBA8 target.
+class ConstantFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "bench.constant"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(0.25f, 0.5f, 0.75f, 1.0f);
+  }
+};
+
+class FullscreenVS final : public VertexShader {
+ public:
+  const char* name() const override { return "bench.fullscreen"; }
+  int varying_count() const override { return 2; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+    float x = float((in.vertex_index << 1) & 2), y = float(in.vertex_index & 2);
+    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, 0.0f, 1.0f);
+    out.varyings[0] = x;
+    out.varyings[1] = y;
+  }
+};
+
+void fullscreen_constant(benchmark::State& state) {
+  static const ConstantFS fs;
+  static const FullscreenVS vs;
+  Device dev;
+  TextureDesc d;
+  d.name = "target";
+  d.format = Format::RGBA8;
+  d.width = 1920;
+  d.height = 1080;
+  ResourceId t = dev.create_texture(d);
+  for (auto _ : state) {
+    dev.clear_passes();
+    RenderPassDesc rp;
+    rp.name = "fullscreen";
+    rp.kind = PassKind::Fullscreen;
+    AttachmentDesc a;
+    a.name = "target";
+    a.texture = t;
+    a.load = LoadOp::DontCare;
+    rp.attachments = {a};
+    dev.begin_render_pass(rp);
+    DrawCommand cmd;
+    cmd.pipeline.vs = &vs;
+    cmd.pipeline.fs = &fs;
+    cmd.pipeline.raster.cull = CullMode::None;
+    cmd.pipeline.depth_stencil.depth_test = false;
+    cmd.pipeline.depth_stencil.depth_write = false;
+    cmd.count = 3;
+    dev.draw(cmd);
+    dev.end_render_pass();
+  }
+  state.counters["Mpixels/s"] = benchmark::Counter(1920.0 * 1080.0 / 1e6, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+}  // namespace
+
+BENCHMARK(fullscreen_constant)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+
 BENCHMARK_MAIN();

@@ -171,10 +171,42 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   const Texture& first = texture(d.attachments[0].texture);
   m.width = d.width ? d.width : first.width();
   m.height = d.height ? d.height : first.height();
+  // Everything a draw will index is checked here, once: a command list (live or replayed) that gets
+  // past this cannot make the rasterizer write out of bounds.
+  const int count = int(d.attachments.size());
+  auto where = [&](const std::string& what) { return "render pass '" + d.name + "': " + what; };
+  for (size_t si = 0; si < d.subpasses.size(); ++si) {
+    const SubpassDesc& sp = d.subpasses[si];
+    const std::string sub = "subpass " + std::to_string(si);
+    if (sp.colors.size() > size_t(kMaxColorTargets)) throw InputError(where(sub + " has more than 8 colour targets"));
+    if (sp.inputs.size() > size_t(kMaxInputAttachments)) throw InputError(where(sub + " has more than 8 input attachments"));
+    int samples = -1;
+    auto check = [&](int index, bool depth) {
+      if (index < 0 || index >= count) throw InputError(where(sub + " names attachment " + std::to_string(index) + ", out of range"));
+      const Texture& t = texture(d.attachments[index].texture);
+      if (is_depth_stencil(t.format()) != depth)
+        throw InputError(where(sub + " uses '" + d.attachments[index].name + "' as a " + (depth ? "depth" : "colour") +
+                               " attachment, but its format is " + format_info(t.format()).name));
+      if (samples >= 0 && int(t.samples()) != samples)
+        throw InputError(where(sub + " mixes sample counts (" + std::to_string(samples) + " and " +
+                               std::to_string(t.samples()) + ")"));
+      samples = int(t.samples());
+    };
+    for (int c : sp.colors) check(c, false);
+    if (sp.depth_stencil >= 0) check(sp.depth_stencil, true);
+    for (int in : sp.inputs)
+      if (in < 0 || in >= count) throw InputError(where(sub + " names input attachment " + std::to_string(in) + ", out of range"));
+  }
   for (auto& a : d.attachments) {
     Texture& t = texture(a.texture);
     if (t.width() < m.width || t.height() < m.height)
       throw InputError("attachment '" + a.name + "' of pass '" + d.name + "' is smaller than the render area");
+    if (a.resolve_to != kNoResource) {
+      const Texture& r = texture(a.resolve_to);
+      if (r.width() < m.width || r.height() < m.height || r.samples() != 1 || r.format() != t.format())
+        throw InputError(where("resolve target of '" + a.name + "' must be single-sampled, of the same format and "
+                               "at least the render area"));
+    }
     if (a.load == LoadOp::Clear) {
       if (is_depth_stencil(t.format())) t.clear_depth_stencil(a.clear_depth, a.clear_stencil);
       else t.clear_color(a.clear_color);
@@ -213,8 +245,6 @@ void Device::draw(const DrawCommand& cmd) {
   Impl& m = *impl_;
   if (!m.in_pass) throw InputError("draw '" + cmd.label + "' outside a render pass");
   if (!cmd.pipeline.vs) throw InputError("draw '" + cmd.label + "' has no vertex shader");
-  ++m.record.draws;
-  if (progress_) progress_(m.pass.name, "draws", m.record.draws, 0);
   const SubpassDesc& sp = m.pass.subpasses[m.subpass];
 
   m.draws.emplace_back();  // a deque: the state's self-pointers stay valid as draws are added
@@ -277,6 +307,8 @@ void Device::draw(const DrawCommand& cmd) {
 
   const uint32_t draw_index = uint32_t(m.draws.size() - 1);
   DrawState& d = ds;
+  ++m.record.draws;  // counted once the draw is known to be valid
+  if (progress_) progress_(m.pass.name, "draws", m.record.draws, 0);
   if (cmd.count < 3) return;
 
   for (uint32_t inst = 0; inst < cmd.instance_count; ++inst) {
@@ -443,8 +475,6 @@ void flush_subpass(Device& dev) {
   std::atomic<size_t> done{0};
   std::mutex progress_mutex;
   PixelCounts& px = *m.record.pixels;
-  const SubpassDesc& sp = m.pass.subpasses[m.subpass];
-  (void)sp;
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, tiles, 1), [&](const tbb::blocked_range<uint32_t>& r) {
     for (uint32_t ti = r.begin(); ti != r.end(); ++ti) {
       ScreenTile tile{(ti % tiles_x) * T, (ti / tiles_x) * T, 0, 0};

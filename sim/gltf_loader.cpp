@@ -1,5 +1,7 @@
 // glTF 2.0 loading: tinygltf parses the JSON/GLB container and decodes images; everything else is
 // validated here before it is read, so malformed files become one-line InputErrors instead of crashes.
+#include <stb_image.h>
+#include <tbb/parallel_for.h>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -55,8 +57,41 @@ bool load_image_checked(tinygltf::Image* image, const int image_idx, std::string
     if (err) *err += "image " + std::to_string(image_idx) + " has no data";
     return false;
   }
-  // The default loader (stb_image) expands every image to 4 channels, 8 or 16 bits.
-  return tinygltf::LoadImageData(image, image_idx, err, warn, req_width, req_height, bytes, size, nullptr);
+  (void)warn;
+  (void)req_width;
+  (void)req_height;
+  // Keep the encoded bytes; decode_pending_images() decodes all images in parallel after parsing.
+  image->image.assign(bytes, bytes + size);
+  image->width = image->height = -1;
+  image->component = 0;
+  image->bits = 0;
+  return true;
+}
+
+// Decodes the images the callback above left encoded, in parallel (JPEG/PNG decoding dominates loading
+// a textured scene). Images that fail to decode are left empty, which read_images reports.
+void decode_pending_images(tinygltf::Model& model) {
+  tbb::parallel_for(size_t(0), model.images.size(), [&](size_t i) {
+    tinygltf::Image& img = model.images[i];
+    if (img.component != 0 || img.image.empty()) return;
+    int w = 0, h = 0, comp = 0;
+    const bool sixteen = stbi_is_16_bit_from_memory(img.image.data(), int(img.image.size())) != 0;
+    std::vector<unsigned char> pixels;
+    if (sixteen) {
+      stbi_us* d = stbi_load_16_from_memory(img.image.data(), int(img.image.size()), &w, &h, &comp, 4);
+      if (d) pixels.assign(reinterpret_cast<unsigned char*>(d), reinterpret_cast<unsigned char*>(d) + size_t(w) * h * 8);
+      stbi_image_free(d);
+    } else {
+      stbi_uc* d = stbi_load_from_memory(img.image.data(), int(img.image.size()), &w, &h, &comp, 4);
+      if (d) pixels.assign(d, d + size_t(w) * h * 4);
+      stbi_image_free(d);
+    }
+    img.image = std::move(pixels);
+    img.width = img.image.empty() ? 0 : w;
+    img.height = img.image.empty() ? 0 : h;
+    img.component = 4;
+    img.bits = sixteen ? 16 : 8;
+  });
 }
 
 int component_bytes(int component_type) {
@@ -930,6 +965,7 @@ Scene load_gltf(const std::string& path) {
       const std::string why = one_line(err);
       throw InputError(path + ": " + (why.empty() ? "not a valid glTF file" : why));
     }
+    decode_pending_images(model);
     return Loader(path, model).run();
   } catch (const InputError&) {
     throw;

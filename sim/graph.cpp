@@ -55,6 +55,11 @@ std::vector<RenderGraph::Handle> RenderGraph::written_by(const Pass& p) const {
 
 void RenderGraph::compile() {
   const size_t n = passes_.size();
+  culled_.clear();
+  for (Pass& p : passes_) {
+    p.store.clear();
+    p.transient.clear();
+  }
   // Backwards walk: a pass is needed if it has a side effect, writes an output or imported resource, or
   // writes something a needed later pass reads (or loads as an attachment).
   std::set<Handle> wanted;
@@ -77,26 +82,42 @@ void RenderGraph::compile() {
   }
   std::reverse(culled_.begin(), culled_.end());
 
-  // Store ops and transience: an attachment is stored if a later surviving pass reads or loads it, or it
-  // is an output or imported; it is transient if, in addition, this pass is its only user.
+  // Store ops and transience. An attachment is stored if it is an output or imported, or if a later
+  // surviving pass reads or loads it before any pass overwrites it (renders it without LOAD or writes it
+  // from compute). It is transient (memoryless on a tiler) if no other surviving pass touches the texture.
+  auto touches = [&](const Pass& q, Handle h) {
+    for (Handle r : q.b.reads_) if (r == h) return true;
+    for (Handle w : written_by(q)) if (w == h) return true;
+    return false;
+  };
   for (size_t i = 0; i < n; ++i) {
     Pass& p = passes_[i];
     if (p.culled) continue;
     for (const auto& a : p.b.attachments_) {
       const Res& r = res_[a.texture];
-      bool later_use = false, earlier_use = a.load == LoadOp::Load;
-      for (size_t j = i + 1; j < n && !later_use; ++j) {
+      bool read_later = false;
+      for (size_t j = i + 1; j < n; ++j) {
         const Pass& q = passes_[j];
         if (q.culled) continue;
-        for (Handle h : q.b.reads_) later_use |= h == a.texture;
-        for (const auto& qa : q.b.attachments_) later_use |= qa.texture == a.texture && qa.load == LoadOp::Load;
+        bool reads = std::find(q.b.reads_.begin(), q.b.reads_.end(), a.texture) != q.b.reads_.end();
+        bool overwrites = std::find(q.b.writes_.begin(), q.b.writes_.end(), a.texture) != q.b.writes_.end();
+        for (const auto& qa : q.b.attachments_) {
+          if (qa.texture != a.texture) continue;
+          if (qa.load == LoadOp::Load) reads = true;
+          else overwrites = true;
+        }
+        if (reads) {
+          read_later = true;
+          break;
+        }
+        if (overwrites) break;
       }
-      for (size_t j = 0; j < i; ++j)
-        if (!passes_[j].culled)
-          for (Handle h : written_by(passes_[j])) earlier_use |= h == a.texture;
-      bool keep = later_use || r.output || r.imported;
+      bool shared = false;
+      for (size_t j = 0; j < n && !shared; ++j)
+        if (j != i && !passes_[j].culled) shared = touches(passes_[j], a.texture);
+      const bool keep = read_later || r.output || r.imported;
       p.store.push_back(keep ? StoreOp::Store : StoreOp::DontCare);
-      p.transient.push_back(!keep && !earlier_use && !r.imported);
+      p.transient.push_back(!keep && !shared && !r.imported);
     }
   }
   compiled_ = true;

@@ -416,13 +416,13 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
     da.has_stencil = format_info(da.format).has_stencil;
   }
   const bool depth_test = da.has_depth && dss.depth_test;
-  const bool depth_write = da.has_depth && dss.depth_write;
+  // As in Vulkan, GL and D3D, depth is written only when the depth test is enabled.
+  const bool depth_write = depth_test && dss.depth_write;
   const bool stencil = da.has_stencil && dss.stencil_test;
   const bool late = fs && (fs->may_discard() || fs->writes_depth());
   const StencilFace& sf = t.front_facing ? dss.front : dss.back;
   const uint32_t S = d.samples;
   const uint8_t (*spos)[2] = sample_positions(S);
-  const uint32_t full_mask = (1u << S) - 1;
   const float inv_area = float(1.0 / double(t.area2));
   const float z0 = t.z[0], dz1 = t.z[1] - t.z[0], dz2 = t.z[2] - t.z[0];
   const int varyings = ps.vs->varying_count();
@@ -586,10 +586,6 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
           if (m) passed |= 1u << lane;
         }
         live = passed;
-      } else if (!(depth_test || stencil) && depth_write) {
-        for (int lane = 0; lane < 4; ++lane)
-          for (uint32_t s = 0; s < S; ++s)
-            if ((cov[lane] >> s) & 1) ds_test(lane, s, sample_depth(lane, s), true);
       }
       if (!live) continue;
       cnt.fragments_depth_passed += std::popcount(live);
@@ -634,7 +630,6 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
           }
         }
       }
-      (void)full_mask;
     }
   }
 }

@@ -54,8 +54,16 @@ Result tessera_cli(const std::string& dir, const std::vector<std::string>& args)
   static int n = 0;
   const std::string tag = dir + "/.io" + std::to_string(n++);
   std::string cmd = quote(TESSERA_BINARY);
-  for (const auto& a : args) cmd += " " + quote(a);
-  cmd += " >" + quote(tag + ".out") + " 2>" + quote(tag + ".err") + " </dev/null";
+  // Appended piece by piece (GCC 12 warns falsely on `" " + std::string&&`).
+  for (const auto& a : args) {
+    cmd += ' ';
+    cmd += quote(a);
+  }
+  cmd += " >";
+  cmd += quote(tag + ".out");
+  cmd += " 2>";
+  cmd += quote(tag + ".err");
+  cmd += " </dev/null";
   const int status = std::system(cmd.c_str());
   Result r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -81,12 +89,17 @@ std::vector<std::string> files_under(const std::string& dir) {
   return out;
 }
 
-void erase_key_recursive(json& j, const std::string& key) {
+// Removes host wall-clock times ("host_ms" of passes and frames, "host_timing_ms" of the run): every key
+// that starts with "host_", at any depth.
+void erase_host_times(json& j) {
   if (j.is_object()) {
-    j.erase(key);
-    for (auto& [k, v] : j.items()) erase_key_recursive(v, key);
+    std::vector<std::string> drop;
+    for (auto& [k, v] : j.items())
+      if (k.rfind("host_", 0) == 0) drop.push_back(k);
+    for (const auto& k : drop) j.erase(k);
+    for (auto& [k, v] : j.items()) erase_host_times(v);
   } else if (j.is_array()) {
-    for (auto& v : j) erase_key_recursive(v, key);
+    for (auto& v : j) erase_host_times(v);
   }
 }
 
@@ -277,18 +290,35 @@ TEST(Cli, HelpListsTheContractFlags) {
   }
 }
 
+struct BadCase {
+  std::vector<std::string> args;
+  std::string names;  // what the one-line message must mention
+};
+
+// Each case: exit code 2, exactly one line on stderr naming the flag, file or value, and no file in the
+// output folder.
+void expect_bad_input(const std::string& dir, const std::vector<BadCase>& cases) {
+  int i = 0;
+  for (const BadCase& c : cases) {
+    const std::string out = dir + "/out" + std::to_string(i++);
+    std::vector<std::string> args = {"run", "--width", "32", "--height", "16", "--out", out};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    Result r = tessera_cli(dir, args);
+    std::string what;
+    for (const auto& a : c.args) what += a + " ";
+    EXPECT_EQ(r.code, 2) << what << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << what << ": exactly one line, got [" << r.err << "]";
+    EXPECT_TRUE(r.err.size() > 1 && r.err.back() == '\n') << what;
+    EXPECT_NE(r.err.find(c.names), std::string::npos) << what << ": message does not name " << c.names << ": " << r.err;
+    EXPECT_TRUE(files_under(out).empty()) << what << ": wrote files into the output folder";
+  }
+}
+
 TEST(Cli, BadInputExitsTwoWithOneLineAndWritesNothing) {
   const std::string dir = test_dir();
   const std::string garbage = dir + "/garbage.gltf";
-  {
-    std::ofstream f(garbage);
-    f << "this is { not json";
-  }
-  struct Case {
-    std::vector<std::string> args;
-    std::string names;  // what the message must mention
-  };
-  std::vector<Case> cases = {
+  std::ofstream(garbage) << "this is { not json";
+  expect_bad_input(dir, {
       {{"--bogus"}, "--bogus"},
       {{"--width", "0"}, "--width"},
       {{"--width", "abc"}, "--width"},
@@ -305,32 +335,20 @@ TEST(Cli, BadInputExitsTwoWithOneLineAndWritesNothing) {
       {{"--near", "2", "--far", "1"}, "--far"},
       {{"--scene", dir + "/missing.gltf"}, "missing.gltf"},
       {{"--scene", garbage}, "garbage.gltf"},
-  };
+  });
+}
+
+TEST(Cli, TruncatedGlbAndSceneWithoutCamerasAreBadInput) {
   const std::string box = test::scene_path("Box/glTF-Binary/Box.glb");
-  const bool have_box = fs::exists(box);
-  if (have_box) {
-    // A .glb cut in half, and a scene that has no camera at all.
-    const std::string bytes = read_file(box);
-    const std::string truncated = dir + "/truncated.glb";
-    std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
-    cases.push_back({{"--scene", truncated}, "truncated.glb"});
-    cases.push_back({{"--scene", box, "--camera", "0"}, "--camera"});
-  }
-  int i = 0;
-  for (const Case& c : cases) {
-    const std::string out = dir + "/out" + std::to_string(i++);
-    std::vector<std::string> args = {"run", "--width", "32", "--height", "16", "--out", out};
-    args.insert(args.end(), c.args.begin(), c.args.end());
-    Result r = tessera_cli(dir, args);
-    std::string what;
-    for (const auto& a : c.args) what += a + " ";
-    EXPECT_EQ(r.code, 2) << what << ": " << r.err;
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << what << ": exactly one line, got [" << r.err << "]";
-    EXPECT_TRUE(r.err.size() > 1 && r.err.back() == '\n') << what;
-    EXPECT_NE(r.err.find(c.names), std::string::npos) << what << ": message does not name " << c.names << ": " << r.err;
-    EXPECT_TRUE(files_under(out).empty()) << what << ": wrote files into the output folder";
-  }
-  if (!have_box) GTEST_SKIP() << "scene not found, truncated-GLB case skipped: " << box;
+  TESSERA_REQUIRE_SCENE(box);
+  const std::string dir = test_dir();
+  const std::string bytes = read_file(box), truncated = dir + "/truncated.glb";
+  ASSERT_GT(bytes.size(), 100u);
+  std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);  // cut in half
+  expect_bad_input(dir, {
+      {{"--scene", truncated}, "truncated.glb"},
+      {{"--scene", box, "--camera", "0"}, "--camera"},  // Box has no camera
+  });
 }
 
 TEST(Cli, ThreadCountDoesNotChangeImagesOrStats) {
@@ -343,7 +361,7 @@ TEST(Cli, ThreadCountDoesNotChangeImagesOrStats) {
     ASSERT_EQ(r.code, 0) << r.err;
     png[k] = read_file(out + "/frame.png");
     stats[k] = load_json(out + "/stats.json");
-    erase_key_recursive(stats[k], "host_ms");
+    erase_host_times(stats[k]);
   }
   ASSERT_FALSE(png[0].empty());
   EXPECT_TRUE(png[0] == png[1]) << "frame.png differs between 1 and 2 threads";

@@ -91,6 +91,95 @@ bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance) 
   return true;
 }
 
+void prepare_surface_quad(const SurfacePoint s[4], SurfaceQuad& q) {
+  for (int i = 0; i < 4; ++i) {
+    q.px[i] = s[i].position.x; q.py[i] = s[i].position.y; q.pz[i] = s[i].position.z;
+    q.nx[i] = s[i].normal.x; q.ny[i] = s[i].normal.y; q.nz[i] = s[i].normal.z;
+    q.vx[i] = s[i].view.x; q.vy[i] = s[i].view.y; q.vz[i] = s[i].view.z;
+    const float kd = (1.0f - s[i].metallic) * (1.0f / kPi);
+    q.kd_r[i] = s[i].albedo.r * kd; q.kd_g[i] = s[i].albedo.g * kd; q.kd_b[i] = s[i].albedo.b * kd;
+    const glm::vec3 f0 = glm::mix(glm::vec3(0.04f), s[i].albedo, s[i].metallic);
+    q.f0_r[i] = f0.r; q.f0_g[i] = f0.g; q.f0_b[i] = f0.b;
+    const float a = std::max(s[i].roughness * s[i].roughness, 1e-3f);
+    q.a2[i] = a * a;
+    q.ndv[i] = std::max(glm::dot(s[i].normal, s[i].view), 1e-4f);
+  }
+}
+
+uint32_t shade_light_quad(const GpuLight& l, const SurfaceQuad& s, uint32_t lanes, float out_r[4], float out_g[4], float out_b[4]) {
+  const int type = int(l.color_type.a);
+  const float range = l.position_range.w;
+  float Lx[4], Ly[4], Lz[4], atten[4];
+  if (type == int(LightType::Directional)) {
+    for (int i = 0; i < 4; ++i) {
+      Lx[i] = -l.direction.x; Ly[i] = -l.direction.y; Lz[i] = -l.direction.z;
+      atten[i] = 1.0f;
+    }
+  } else {
+    float d2[4];
+    bool any = false;
+    for (int i = 0; i < 4; ++i) {
+      Lx[i] = l.position_range.x - s.px[i];
+      Ly[i] = l.position_range.y - s.py[i];
+      Lz[i] = l.position_range.z - s.pz[i];
+      d2[i] = Lx[i] * Lx[i] + Ly[i] * Ly[i] + Lz[i] * Lz[i];
+      any |= (range <= 0.0f || d2[i] < range * range) && d2[i] > 0.0f;
+    }
+    if (!any) return 0;  // out of range for the whole quad: the common case for culled lights
+    const float inv_range = range > 0.0f ? 1.0f / range : 0.0f;
+    for (int i = 0; i < 4; ++i) {
+      const float d = std::sqrt(d2[i]);
+      const float inv_d = d > 0.0f ? 1.0f / d : 0.0f;
+      Lx[i] *= inv_d; Ly[i] *= inv_d; Lz[i] *= inv_d;
+      float a = d2[i] > 0.0f ? 1.0f / std::max(d2[i], 1e-8f) : 0.0f;
+      // KHR_lights_punctual window: exactly 0 at the range, so range culling never changes the image.
+      const float r = d * inv_range, r2 = r * r;
+      const float w = std::clamp(1.0f - r2 * r2, 0.0f, 1.0f);
+      a *= range > 0.0f ? w * w : 1.0f;
+      if (range > 0.0f && d2[i] >= range * range) a = 0.0f;
+      atten[i] = a;
+    }
+    if (type == int(LightType::Spot)) {
+      for (int i = 0; i < 4; ++i) {
+        const float cd = -(l.direction.x * Lx[i] + l.direction.y * Ly[i] + l.direction.z * Lz[i]);
+        const float a = std::clamp(cd * l.cone.x + l.cone.y, 0.0f, 1.0f);
+        atten[i] *= a * a;
+      }
+    }
+  }
+  uint32_t reached = 0;
+  for (int i = 0; i < 4; ++i) {
+    const float ndl = s.nx[i] * Lx[i] + s.ny[i] * Ly[i] + s.nz[i] * Lz[i];
+    float hx = Lx[i] + s.vx[i], hy = Ly[i] + s.vy[i], hz = Lz[i] + s.vz[i];
+    const float hl2 = hx * hx + hy * hy + hz * hz;
+    const float ih = hl2 > 0.0f ? 1.0f / std::sqrt(hl2) : 0.0f;
+    hx *= ih; hy *= ih; hz *= ih;
+    const float ndh = std::max(s.nx[i] * hx + s.ny[i] * hy + s.nz[i] * hz, 0.0f);
+    const float vdh = std::max(s.vx[i] * hx + s.vy[i] * hy + s.vz[i] * hz, 0.0f);
+    const float a2 = s.a2[i], ndv = s.ndv[i];
+    const float dd = ndh * ndh * (a2 - 1.0f) + 1.0f;
+    const float D = a2 / (kPi * dd * dd);
+    const float ndl_c = std::max(ndl, 1e-8f);
+    const float vis = 0.5f / (ndl_c * std::sqrt(ndv * ndv * (1.0f - a2) + a2) + ndv * std::sqrt(ndl_c * ndl_c * (1.0f - a2) + a2));
+    const float f1 = 1.0f - vdh, f2 = f1 * f1, fw = f2 * f2 * f1;
+    const float Fr = s.f0_r[i] + (1.0f - s.f0_r[i]) * fw;
+    const float Fg = s.f0_g[i] + (1.0f - s.f0_g[i]) * fw;
+    const float Fb = s.f0_b[i] + (1.0f - s.f0_b[i]) * fw;
+    const bool lit = ndl > 0.0f && atten[i] > 0.0f && ((lanes >> i) & 1);
+    const float k = atten[i] * ndl;
+    const float spec = D * vis;
+    // Selects, not multiplications by zero: an unlit lane must not turn an infinity into NaN.
+    const float cr = ((1.0f - Fr) * s.kd_r[i] + Fr * spec) * l.color_type.r * k;
+    const float cg = ((1.0f - Fg) * s.kd_g[i] + Fg * spec) * l.color_type.g * k;
+    const float cb = ((1.0f - Fb) * s.kd_b[i] + Fb * spec) * l.color_type.b * k;
+    out_r[i] += lit ? cr : 0.0f;
+    out_g[i] += lit ? cg : 0.0f;
+    out_b[i] += lit ? cb : 0.0f;
+    reached |= uint32_t(lit) << i;
+  }
+  return reached;
+}
+
 void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bindings& b) {
   Material def;
   const Material& mat = m ? *m : def;

@@ -1,0 +1,387 @@
+// The render graph: culling of passes nobody consumes (with reasons), store ops and transience chosen by
+// compile(), execution order, lazy texture creation, what the device records, and imported textures that
+// outlive a graph (history buffers).
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "sim/common.h"
+#include "sim/device.h"
+#include "sim/graph.h"
+
+using namespace tessera;
+
+namespace {
+
+// Vertex index -> one triangle covering the viewport.
+class FullscreenVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test_graph.fullscreen_vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+    float x = float((in.vertex_index << 1) & 2), y = float(in.vertex_index & 2);
+    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, 0.5f, 1.0f);
+  }
+};
+
+// Writes the colour in its uniforms.
+class ConstFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_graph.const_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    const glm::vec4 c = q.res->u<glm::vec4>();
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = c;
+  }
+};
+
+// Copies texture binding 0 at the same pixel.
+class CopyFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_graph.copy_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    const Texture& t = *q.res->textures[0];
+    for (int lane = 0; lane < 4; ++lane) {
+      uint32_t x = std::min(uint32_t(q.x + (lane & 1)), t.width() - 1), y = std::min(uint32_t(q.y + (lane >> 1)), t.height() - 1);
+      q.color[0][lane] = t.load(0, 0, x, y);
+    }
+  }
+};
+
+const FullscreenVS kVS;
+const ConstFS kConstFS;
+const CopyFS kCopyFS;
+
+void draw_const(Device& dev, const glm::vec4& c) {
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kVS;
+  cmd.pipeline.fs = &kConstFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.count = 3;
+  cmd.bindings.set_uniforms(c);
+  cmd.label = "const";
+  dev.draw(cmd);
+}
+
+void draw_copy(Device& dev, ResourceId src) {
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kVS;
+  cmd.pipeline.fs = &kCopyFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.pipeline.depth_stencil.depth_test = false;
+  cmd.pipeline.depth_stencil.depth_write = false;
+  cmd.count = 3;
+  cmd.bindings.textures[0] = src;
+  cmd.label = "copy";
+  dev.draw(cmd);
+}
+
+constexpr uint32_t kW = 12, kH = 10;
+
+TextureDesc tex(const std::string& name, Format f = Format::RGBA32F, uint32_t samples = 1) {
+  TextureDesc d;
+  d.name = name;
+  d.format = f;
+  d.width = kW;
+  d.height = kH;
+  d.samples = samples;
+  return d;
+}
+
+RenderGraph::Attachment att(RenderGraph::Handle h, LoadOp load = LoadOp::Clear) {
+  RenderGraph::Attachment a;
+  a.texture = h;
+  a.load = load;
+  return a;
+}
+
+// A setup that renders to the given attachments (and reads `reads`).
+RenderGraph::Setup renders(std::vector<RenderGraph::Attachment> atts, std::vector<RenderGraph::Handle> reads = {}) {
+  return [atts, reads](RenderGraph::Builder& b) {
+    for (auto h : reads) b.read(h);
+    for (const auto& a : atts) b.attach(a);
+  };
+}
+
+const RenderGraph::Execute kNothing = [](Device&, const RenderGraph::Context&) {};
+
+bool is_culled(const RenderGraph& g, const std::string& pass) {
+  for (const auto& c : g.culled())
+    if (c.name == pass) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST(Graph, UnreadPassIsCulledWithAReasonNamingTheResource) {
+  Device dev;
+  RenderGraph g(dev);
+  auto out = g.create_texture(tex("final_image"));
+  auto unused = g.create_texture(tex("nobody_reads_me"));
+  g.mark_output(out);
+  g.add_pass("orphan", PassKind::Geometry, renders({att(unused)}), kNothing);
+  g.add_pass("final", PassKind::Geometry, renders({att(out)}), kNothing);
+  g.compile();
+  ASSERT_EQ(g.culled().size(), 1u);
+  EXPECT_EQ(g.culled()[0].name, "orphan");
+  EXPECT_NE(g.culled()[0].reason.find("nobody_reads_me"), std::string::npos) << g.culled()[0].reason;
+  EXPECT_FALSE(is_culled(g, "final")) << "a pass writing an output is kept";
+}
+
+TEST(Graph, ChainToAnOutputKeepsEveryPass) {
+  Device dev;
+  RenderGraph g(dev);
+  auto a = g.create_texture(tex("a"));
+  auto out = g.create_texture(tex("out"));
+  g.mark_output(out);
+  g.add_pass("A", PassKind::Geometry, renders({att(a)}), kNothing);
+  g.add_pass("B", PassKind::Fullscreen, renders({att(out)}, {a}), kNothing);
+  g.compile();
+  EXPECT_TRUE(g.culled().empty());
+}
+
+TEST(Graph, ChainNobodyUsesIsCulledWhole) {
+  Device dev;
+  RenderGraph g(dev);
+  auto a = g.create_texture(tex("chain_a"));
+  auto b = g.create_texture(tex("chain_b"));
+  auto out = g.create_texture(tex("out"));
+  g.mark_output(out);
+  g.add_pass("A", PassKind::Geometry, renders({att(a)}), kNothing);
+  g.add_pass("B", PassKind::Fullscreen, renders({att(b)}, {a}), kNothing);  // reads A's result, nobody reads B's
+  g.add_pass("C", PassKind::Geometry, renders({att(out)}), kNothing);
+  g.compile();
+  ASSERT_EQ(g.culled().size(), 2u);
+  // Listed in declaration order.
+  EXPECT_EQ(g.culled()[0].name, "A");
+  EXPECT_EQ(g.culled()[1].name, "B");
+  EXPECT_NE(g.culled()[0].reason.find("chain_a"), std::string::npos) << g.culled()[0].reason;
+  EXPECT_NE(g.culled()[1].reason.find("chain_b"), std::string::npos) << g.culled()[1].reason;
+  EXPECT_FALSE(is_culled(g, "C"));
+}
+
+TEST(Graph, SideEffectPassIsKept) {
+  Device dev;
+  RenderGraph g(dev);
+  auto readback = g.create_texture(tex("readback"));
+  g.add_pass(
+      "host_readback", PassKind::Geometry,
+      [&](RenderGraph::Builder& b) {
+        b.attach(att(readback));
+        b.side_effect();
+      },
+      kNothing);
+  g.compile();
+  EXPECT_TRUE(g.culled().empty());
+}
+
+TEST(Graph, StoreOpsAndTransience) {
+  Device dev;
+  ResourceId hist_id = dev.create_texture(tex("history"));
+  RenderGraph g(dev);
+  auto color = g.create_texture(tex("color", Format::RGBA16F));
+  auto depth = g.create_texture(tex("depth", Format::D32F));
+  auto accum = g.create_texture(tex("accum", Format::RGBA16F));
+  auto msaa = g.create_texture(tex("msaa_color", Format::RGBA16F, 4));
+  auto msaa_depth = g.create_texture(tex("msaa_depth", Format::D32F, 4));
+  auto resolved = g.create_texture(tex("resolved", Format::RGBA16F));
+  auto out = g.create_texture(tex("out"));
+  auto hist = g.import_texture("history", hist_id);
+  g.mark_output(out);
+
+  // main: colour read later, depth used only here.
+  g.add_pass("main", PassKind::Geometry, renders({att(color), att(depth)}), kNothing);
+  // accum is cleared by one pass, loaded by the next (overlay), then read by post.
+  g.add_pass("base", PassKind::Geometry, renders({att(accum)}), kNothing);
+  g.add_pass("overlay", PassKind::Geometry, renders({att(accum, LoadOp::Load)}), kNothing);
+  // An MSAA pass whose multisampled attachments are resolved and not read: only the resolve target lives on.
+  RenderGraph::Attachment m = att(msaa);
+  m.resolve_to = resolved;
+  g.add_pass("msaa", PassKind::Geometry, renders({m, att(msaa_depth)}), kNothing);
+  g.add_pass("post", PassKind::Fullscreen, renders({att(out, LoadOp::DontCare)}, {color, accum, resolved}), kNothing);
+  // The only user of an imported texture: kept (it lives outside the graph) and stored.
+  g.add_pass("history", PassKind::Geometry, renders({att(hist)}), kNothing);
+  g.compile();
+
+  EXPECT_TRUE(g.culled().empty());
+  EXPECT_EQ(g.store_op("main", 0), StoreOp::Store) << "read by a later pass";
+  EXPECT_FALSE(g.transient("main", 0));
+  EXPECT_EQ(g.store_op("main", 1), StoreOp::DontCare) << "depth used only inside its pass";
+  EXPECT_TRUE(g.transient("main", 1));
+  EXPECT_EQ(g.store_op("base", 0), StoreOp::Store) << "loaded by a later pass";
+  EXPECT_FALSE(g.transient("base", 0));
+  EXPECT_EQ(g.store_op("overlay", 0), StoreOp::Store) << "read by post";
+  EXPECT_FALSE(g.transient("overlay", 0)) << "it loads earlier contents";
+  EXPECT_EQ(g.store_op("msaa", 0), StoreOp::DontCare) << "only its resolve is read";
+  EXPECT_TRUE(g.transient("msaa", 0));
+  EXPECT_EQ(g.store_op("msaa", 1), StoreOp::DontCare);
+  EXPECT_TRUE(g.transient("msaa", 1));
+  EXPECT_EQ(g.store_op("post", 0), StoreOp::Store) << "an output is stored";
+  EXPECT_FALSE(g.transient("post", 0));
+  EXPECT_EQ(g.store_op("history", 0), StoreOp::Store);
+  EXPECT_FALSE(g.transient("history", 0)) << "an imported texture is never transient";
+
+  // The device records the MSAA pass with its resolve target.
+  g.execute();
+  const PassRecord* rec = nullptr;
+  for (const auto& p : dev.passes())
+    if (p.name == "msaa") rec = &p;
+  ASSERT_NE(rec, nullptr);
+  ASSERT_EQ(rec->attachment_info.size(), 2u);
+  EXPECT_EQ(rec->attachment_info[0].samples, 4u);
+  EXPECT_EQ(rec->attachment_info[0].resolve_name, "resolved");
+  EXPECT_EQ(rec->attachments[0].store, StoreOp::DontCare);
+  EXPECT_TRUE(rec->attachments[0].transient);
+  EXPECT_EQ(dev.passes().size(), 6u);
+}
+
+TEST(Graph, StoreIsDontCareWhenTheContentsAreOverwrittenBeforeAnyRead) {
+  // A renders x (and an output y, so it is kept); C clears x and renders it anew; D reads C's x. Nobody
+  // ever reads A's x, so A need not store it (on a tiler that store is wasted DRAM traffic).
+  Device dev;
+  RenderGraph g(dev);
+  auto x = g.create_texture(tex("x"));
+  auto y = g.create_texture(tex("y"));
+  auto out = g.create_texture(tex("out"));
+  g.mark_output(y);
+  g.mark_output(out);
+  g.add_pass("A", PassKind::Geometry, renders({att(x), att(y)}), kNothing);
+  g.add_pass("C", PassKind::Geometry, renders({att(x, LoadOp::Clear)}), kNothing);
+  g.add_pass("D", PassKind::Fullscreen, renders({att(out)}, {x}), kNothing);
+  g.compile();
+  EXPECT_TRUE(g.culled().empty());
+  EXPECT_EQ(g.store_op("C", 0), StoreOp::Store) << "D reads C's x";
+  EXPECT_EQ(g.store_op("A", 0), StoreOp::DontCare) << "C overwrites x before anyone reads A's";
+  EXPECT_FALSE(g.transient("A", 0)) << "x is used by other passes, so it is no memoryless attachment";
+}
+
+TEST(Graph, ExecutesSurvivorsInOrderAndMakesOnlyTheirTextures) {
+  Device dev;
+  const glm::vec4 kColor(0.25f, 0.5f, 0.75f, 1.0f);
+  std::vector<std::string> ran;
+  ResourceId color_id = kNoResource, depth_id = kNoResource, out_id = kNoResource;
+  {
+    RenderGraph g(dev);
+    auto shadow = g.create_texture(tex("shadow_map", Format::D32F));
+    auto color = g.create_texture(tex("color", Format::RGBA16F));
+    auto depth = g.create_texture(tex("depth", Format::D32F));
+    auto debug = g.create_texture(tex("debug_view"));
+    auto histogram = g.create_texture(tex("histogram", Format::R32F));
+    auto out = g.create_texture(tex("out"));
+    g.mark_output(out);
+    auto log = [&ran](const std::string& n) { return [&ran, n](Device&, const RenderGraph::Context&) { ran.push_back(n); }; };
+
+    g.add_pass("shadow", PassKind::Geometry, renders({att(shadow)}), log("shadow"));  // nobody samples it
+    g.add_pass("main", PassKind::Geometry, renders({att(color), att(depth)}), [&](Device& d, const RenderGraph::Context&) {
+      ran.push_back("main");
+      draw_const(d, kColor);
+    });
+    g.add_pass("debug", PassKind::Fullscreen, renders({att(debug)}, {color}), log("debug"));  // nobody looks at it
+    g.add_pass(
+        "stats", PassKind::Compute,
+        [&](RenderGraph::Builder& b) {
+          b.read(color);
+          b.write(histogram);
+          b.side_effect();
+        },
+        log("stats"));
+    g.add_pass("post", PassKind::Fullscreen, renders({att(out, LoadOp::DontCare)}, {color}),
+               [&, color](Device& d, const RenderGraph::Context& ctx) {
+                 ran.push_back("post");
+                 draw_copy(d, ctx(color));
+               });
+    g.compile();
+    g.execute();
+
+    EXPECT_EQ(ran, (std::vector<std::string>{"main", "stats", "post"})) << "culled passes never run; survivors in order";
+    ASSERT_EQ(g.culled().size(), 2u);
+    EXPECT_EQ(g.culled()[0].name, "shadow");
+    EXPECT_EQ(g.culled()[1].name, "debug");
+    // Textures exist only for passes that ran.
+    EXPECT_THROW(g.physical(shadow), InternalError);
+    EXPECT_THROW(g.physical(debug), InternalError);
+    color_id = g.physical(color);
+    depth_id = g.physical(depth);
+    out_id = g.physical(out);
+    EXPECT_TRUE(dev.is_texture(g.physical(histogram)));
+
+    // The device saw the two render passes (the compute pass dispatched nothing), with the compiled ops.
+    const auto& recs = dev.passes();
+    ASSERT_EQ(recs.size(), 2u);
+    EXPECT_EQ(recs[0].name, "main");
+    EXPECT_EQ(recs[0].kind, PassKind::Geometry);
+    ASSERT_EQ(recs[0].attachments.size(), 2u);
+    EXPECT_EQ(recs[0].attachments[0].name, "color");
+    EXPECT_EQ(recs[0].attachments[0].load, LoadOp::Clear);
+    EXPECT_EQ(recs[0].attachments[0].store, StoreOp::Store);
+    EXPECT_FALSE(recs[0].attachments[0].transient);
+    EXPECT_EQ(recs[0].attachments[1].name, "depth");
+    EXPECT_EQ(recs[0].attachments[1].load, LoadOp::Clear);
+    EXPECT_EQ(recs[0].attachments[1].store, StoreOp::DontCare);
+    EXPECT_TRUE(recs[0].attachments[1].transient);
+    EXPECT_EQ(recs[0].attachment_info[0].format, Format::RGBA16F);
+    EXPECT_EQ(recs[0].attachment_info[1].format, Format::D32F);
+    EXPECT_EQ(recs[0].counters.fragments_shaded, uint64_t(kW) * kH);
+    EXPECT_EQ(recs[1].name, "post");
+    EXPECT_EQ(recs[1].kind, PassKind::Fullscreen);
+    ASSERT_EQ(recs[1].attachments.size(), 1u);
+    EXPECT_EQ(recs[1].attachments[0].load, LoadOp::DontCare);
+    EXPECT_EQ(recs[1].attachments[0].store, StoreOp::Store);
+    EXPECT_FALSE(recs[1].attachments[0].transient);
+
+    // post copied what main drew (the values are exact in RGBA16F).
+    const Texture& o = dev.texture(out_id);
+    for (uint32_t y = 0; y < kH; ++y)
+      for (uint32_t x = 0; x < kW; ++x) {
+        glm::vec4 v = o.load(0, 0, x, y);
+        ASSERT_EQ(v, kColor) << x << "," << y;
+      }
+  }
+  // The graph released what it made, except its output.
+  EXPECT_FALSE(dev.is_texture(color_id));
+  EXPECT_FALSE(dev.is_texture(depth_id));
+  EXPECT_TRUE(dev.is_texture(out_id));
+}
+
+TEST(Graph, ImportedHistoryKeepsItsContentsAcrossGraphs) {
+  Device dev;
+  ResourceId hist_id = dev.create_texture(tex("history", Format::RGBA16F));
+  const glm::vec4 kFrame1(0.5f, 0.25f, 0.125f, 1.0f);
+  {
+    // Frame 1 writes the history buffer and nothing reads it in this frame.
+    RenderGraph g(dev);
+    auto hist = g.import_texture("history", hist_id);
+    g.add_pass("write_history", PassKind::Fullscreen, renders({att(hist)}),
+               [&](Device& d, const RenderGraph::Context&) { draw_const(d, kFrame1); });
+    g.compile();
+    EXPECT_TRUE(g.culled().empty()) << "a writer of an imported texture is kept";
+    EXPECT_EQ(g.store_op("write_history", 0), StoreOp::Store);
+    g.execute();
+    EXPECT_EQ(g.physical(hist), hist_id);
+  }
+  ASSERT_TRUE(dev.is_texture(hist_id)) << "the graph must not release an imported texture";
+  ResourceId out_id = kNoResource;
+  {
+    // Frame 2 reads it.
+    RenderGraph g(dev);
+    auto hist = g.import_texture("history", hist_id);
+    auto out = g.create_texture(tex("out"));
+    g.mark_output(out);
+    g.add_pass("use_history", PassKind::Fullscreen, renders({att(out, LoadOp::DontCare)}, {hist}),
+               [&, hist](Device& d, const RenderGraph::Context& ctx) { draw_copy(d, ctx(hist)); });
+    g.compile();
+    g.execute();
+    out_id = g.physical(out);
+  }
+  ASSERT_TRUE(dev.is_texture(hist_id));
+  const Texture& o = dev.texture(out_id);
+  const Texture& h = dev.texture(hist_id);
+  for (uint32_t y = 0; y < kH; ++y)
+    for (uint32_t x = 0; x < kW; ++x) {
+      ASSERT_EQ(o.load(0, 0, x, y), kFrame1) << x << "," << y;
+      ASSERT_EQ(h.load(0, 0, x, y), kFrame1) << x << "," << y;
+    }
+}
