@@ -1,9 +1,8 @@
-// Shading shared by the workloads: tone mapping against published check values, the four-lane light
-// evaluation against the scalar one, and the light window that makes range culling exact.
+// Shading shared by the workloads: tone mapping against published check values and the light window
+// that makes range culling exact.
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <random>
 
 #include "workloads/post.h"
 #include "workloads/shading.h"
@@ -37,42 +36,6 @@ WorldLight make_light(LightType type, glm::vec3 pos, float range) {
 }
 
 }  // namespace
-
-TEST(Lighting, QuadEvaluationMatchesScalar) {
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> u(-1.0f, 1.0f), p01(0.0f, 1.0f);
-  std::vector<WorldLight> wl;
-  for (int i = 0; i < 24; ++i)
-    wl.push_back(make_light(LightType(i % 3), glm::vec3(u(rng), u(rng) + 1.5f, u(rng)) * 2.0f, i % 4 == 0 ? 0.0f : 3.0f));
-  const std::vector<GpuLight> lights = pack_lights(wl);
-  int contributions = 0;
-  for (int trial = 0; trial < 200; ++trial) {
-    SurfacePoint s[4];
-    for (auto& sp : s) {
-      sp.position = glm::vec3(u(rng), u(rng) * 0.2f, u(rng)) * 2.0f;
-      sp.normal = glm::normalize(glm::vec3(u(rng) * 0.5f, 1.0f, u(rng) * 0.5f));
-      sp.view = glm::normalize(glm::vec3(u(rng), 1.0f, u(rng) + 1.0f));
-      sp.albedo = glm::vec3(p01(rng), p01(rng), p01(rng));
-      sp.metallic = p01(rng);
-      sp.roughness = p01(rng);
-    }
-    SurfaceQuad q;
-    prepare_surface_quad(s, q);
-    for (const GpuLight& l : lights) {
-      float r[4] = {}, g[4] = {}, b[4] = {};
-      const uint32_t reached = shade_light_quad(l, q, 0xF, r, g, b);
-      for (int lane = 0; lane < 4; ++lane) {
-        glm::vec3 ref(0.0f);
-        const bool hit = shade_light(l, s[lane], ref);
-        ASSERT_EQ(hit, bool((reached >> lane) & 1)) << "trial " << trial << " lane " << lane;
-        const glm::vec3 got(r[lane], g[lane], b[lane]);
-        for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], ref[c], 1e-5f + 1e-4f * std::abs(ref[c]));
-        contributions += hit;
-      }
-    }
-  }
-  EXPECT_GT(contributions, 1000) << "the test must exercise lit lanes";
-}
 
 TEST(Lighting, WindowReachesZeroAtTheRange) {
   const std::vector<GpuLight> lights = pack_lights({make_light(LightType::Point, glm::vec3(0.0f), 2.0f)});

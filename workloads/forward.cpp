@@ -28,29 +28,21 @@ class ForwardFS final : public FragmentShader {
     evaluate_material(q, s, emissive, ao, alpha);
     const GpuLight* lights = reinterpret_cast<const GpuLight*>(q.res->buffers[kBufLights]->bytes.data());
     const uint32_t* list = reinterpret_cast<const uint32_t*>(q.res->buffers[kBufLightIndices]->bytes.data()) + m.light_offset;
-    uint32_t lanes = q.live;
-    for (int lane = 0; lane < 4; ++lane)
-      if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
-    // Lighting needs no derivatives, so helper and discarded lanes skip it: their colour is dropped.
-    lanes &= ~q.discarded;
-    float r[4] = {0, 0, 0, 0}, g[4] = {0, 0, 0, 0}, b[4] = {0, 0, 0, 0};
-    if (lanes) {
-      SurfaceQuad sq;
-      prepare_surface_quad(s, sq);
-      uint32_t reached[4] = {0, 0, 0, 0};
-      for (uint32_t i = 0; i < m.light_count; ++i) {
-        const uint32_t hit = shade_light_quad(lights[list[i]], sq, lanes, r, g, b);
-        for (int lane = 0; lane < 4; ++lane) reached[lane] += (hit >> lane) & 1;
-      }
-      for (int lane = 0; lane < 4; ++lane) {
-        if (!((lanes >> lane) & 1)) continue;
-        q.counters->lights_evaluated += m.light_count;
-        q.counters->lights_zero_contribution += m.light_count - reached[lane];
-      }
-      if (m.light_count) q.counters->lights_per_pixel_max = std::max<uint64_t>(q.counters->lights_per_pixel_max, m.light_count);
-    }
     for (int lane = 0; lane < 4; ++lane) {
-      const glm::vec3 c = glm::vec3(m.ambient) * s[lane].albedo * ao[lane] + emissive[lane] + glm::vec3(r[lane], g[lane], b[lane]);
+      if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
+      glm::vec3 c = glm::vec3(m.ambient) * s[lane].albedo * ao[lane] + emissive[lane];
+      // Lighting needs no derivatives, so helper and discarded lanes skip it: their colour is dropped.
+      if (((q.live & ~q.discarded) >> lane) & 1) {
+        uint32_t useless = 0;
+        for (uint32_t i = 0; i < m.light_count; ++i) {
+          glm::vec3 r;
+          if (shade_light(lights[list[i]], s[lane], r)) c += r;
+          else ++useless;
+        }
+        q.counters->lights_evaluated += m.light_count;
+        q.counters->lights_zero_contribution += useless;
+        q.counters->lights_per_pixel_max = std::max<uint64_t>(q.counters->lights_per_pixel_max, m.light_count);
+      }
       q.color[0][lane] = glm::vec4(c, alpha[lane]);
     }
   }

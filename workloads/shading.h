@@ -67,22 +67,6 @@ struct SurfacePoint {
 // cone, or behind the surface), so workloads can count false positives.
 bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance);
 
-// A quad's surface in structure-of-arrays form with the light-independent BRDF terms precomputed, so
-// one light is evaluated for four lanes at once (the loops vectorize).
-struct SurfaceQuad {
-  float px[4], py[4], pz[4];
-  float nx[4], ny[4], nz[4];
-  float vx[4], vy[4], vz[4];
-  float kd_r[4], kd_g[4], kd_b[4];  // (1 - metallic) albedo / pi
-  float f0_r[4], f0_g[4], f0_b[4];  // Fresnel at normal incidence
-  float a2[4], ndv[4];              // roughness^4 (GGX alpha^2), clamped n.v
-};
-void prepare_surface_quad(const SurfacePoint s[4], SurfaceQuad& q);
-
-// shade_light for four lanes: adds each lane's radiance to (r, g, b) for the lanes in `lanes` and returns
-// the lanes the light reached (the others are false positives).
-uint32_t shade_light_quad(const GpuLight& l, const SurfaceQuad& s, uint32_t lanes, float r[4], float g[4], float b[4]);
-
 // Fills material uniforms and texture bindings of a glTF material (nullptr = default material).
 void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bindings& b);
 
