@@ -201,7 +201,7 @@ struct SetupEmitter {
 void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
                       const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store, TriangleStore& out, Counters& counters) {
-  constexpr uint32_t kChunk = 4096;  // small enough that a draw of a few thousand triangles still runs in parallel
+  constexpr uint32_t kChunk = 8192;  // small enough that a draw of ten thousand triangles still runs in parallel
   const uint32_t chunks = (triangles + kChunk - 1) / kChunk;
   std::vector<TriangleChunk*> chunk_out(chunks);
   for (uint32_t i = 0; i < chunks; ++i) chunk_out[i] = &out.next();
