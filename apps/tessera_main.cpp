@@ -1,6 +1,5 @@
 // tessera: the command line (see ../shared/contract.md). Exit codes: 0 success, 2 bad input, 3 internal error.
 #include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -13,15 +12,14 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
-#include "analysis/image_io.h"
 #include "analysis/output_dir.h"
-#include "analysis/report.h"
 #include "arch/arch.h"
 #include "sim/common.h"
 #include "sim/device.h"
 #include "sim/scene.h"
 #include "workloads/frame.h"
 #include "workloads/workload.h"
+#include "run_report.h"
 
 namespace tessera {
 namespace {
@@ -47,89 +45,6 @@ glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
 }
 
 Scene load_scene(const std::string& path) { return path.empty() ? make_default_scene() : load_gltf(path); }
-
-// Progress on a terminal, for runs longer than a second; silent otherwise.
-struct Progress {
-  bool tty = isatty(2) != 0;
-  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
-  bool shown = false;
-  int frame = 0, frames = 1;
-  void operator()(const std::string& pass, const char* unit, size_t done, size_t total) {
-    if (!tty) return;
-    double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (s < 1.0) return;
-    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, pass.c_str(), unit, done, total);
-    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu          ", s, frame + 1, frames, pass.c_str(), unit, done);
-    shown = true;
-  }
-  void note(const char* what) {
-    if (!tty) return;
-    double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (s < 1.0) return;
-    std::fprintf(stderr, "\r[%.1fs] %-60s", s, what);
-    shown = true;
-  }
-  void finish() {
-    if (shown) std::fprintf(stderr, "\n");
-  }
-};
-
-// Captures every attachment each pass wrote, at its format's precision, while the textures still exist.
-class TargetCapture final : public PipelineObserver {
- public:
-  explicit TargetCapture(Device& dev) : dev_(dev) {}
-  bool enabled = false;
-  std::vector<std::pair<std::string, ExrImage>> images;
-  void end_pass(const PassRecord& p) override {
-    if (!enabled) return;
-    for (size_t i = 0; i < p.attachments.size(); ++i) {
-      const AttachmentDesc& a = p.attachments[i];
-      const Texture& t = dev_.texture(a.texture);
-      images.emplace_back(p.name + "." + a.name, to_exr(t));
-    }
-  }
-  static ExrImage to_exr(const Texture& t) {
-    ExrImage img;
-    img.width = t.width();
-    img.height = t.height();
-    const size_t n = size_t(img.width) * img.height;
-    const FormatInfo& fi = format_info(t.format());
-    if (fi.has_depth || fi.has_stencil) {
-      if (fi.has_depth) img.names.push_back("Z");
-      if (fi.has_stencil) img.names.push_back("S");
-      img.planes.assign(img.names.size(), std::vector<float>(n));
-      tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
-        for (uint32_t x = 0; x < img.width; ++x) {
-          const uint8_t* p = t.data(t.offset(0, 0, x, y, 0));
-          size_t k = 0;
-          if (fi.has_depth) img.planes[k++][size_t(y) * img.width + x] = decode_depth(t.format(), p);
-          if (fi.has_stencil) img.planes[k][size_t(y) * img.width + x] = float(decode_stencil(t.format(), p));
-        }
-      });
-      return img;
-    }
-    static const char* kNames[4] = {"R", "G", "B", "A"};
-    const int channels = std::max<int>(1, fi.channels);
-    for (int c = 0; c < channels; ++c) img.names.push_back(kNames[c]);
-    img.planes.assign(channels, std::vector<float>(n));
-    tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
-      for (uint32_t x = 0; x < img.width; ++x) {
-        glm::vec4 v = t.load(0, 0, x, y, 0);
-        for (int c = 0; c < channels; ++c) img.planes[c][size_t(y) * img.width + x] = v[c];
-      }
-    });
-    return img;
-  }
-  static ExrPixel pixel_type(Format f) {
-    switch (f) {
-      case Format::R32F: case Format::RG32F: case Format::RGBA32F: case Format::D32F: case Format::D24S8: return ExrPixel::Float;
-      default: return ExrPixel::Half;
-    }
-  }
-
- private:
-  Device& dev_;
-};
 
 std::map<std::string, std::string> parse_sets(const std::vector<std::string>& sets) {
   std::map<std::string, std::string> m;
@@ -189,123 +104,38 @@ int cmd_run(const RunArgs& a) {
 
   OutputDir out(a.out);
   Device dev;
-  TargetCapture capture(dev);
-  dev.set_observer(&capture);
+  RunInfo info;
+  info.scene_name = scene.name;
+  info.scene_source = scene.source;
+  info.scene_triangles = scene.triangle_count();
+  info.workload = a.workload;
+  info.options = options;
+  info.arch = a.arch;
+  info.width = a.width;
+  info.height = a.height;
+  info.frames = a.frames;
+  info.fps = a.fps;
+  info.lights = a.lights;
+  info.threads = a.threads;
+  RunReport report(dev, out, info);
+  report.add_host_ms("load", load_ms);
   Progress progress;
   progress.frames = a.frames;
   dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
   auto t_prepare = Clock::now();
   workload->prepare(dev, scene);
-  const double prepare_ms = ms_since(t_prepare);
+  report.add_host_ms("prepare", ms_since(t_prepare));
   auto t_render = Clock::now();
-
-  nlohmann::json frames_json = nlohmann::json::array();
-  nlohmann::json camera_json;
-  nlohmann::json last_frame, last_passes, last_culled;
-  std::vector<PassRecord> last_records;
-  FrameOutput last_out;
   for (int f = 0; f < a.frames; ++f) {
     progress.frame = f;
     FrameInput in = make_frame_input(scene, first, view, f, float(f / a.fps));
-    const CameraParams& cam = in.camera;
-    auto v3 = [](const glm::vec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); };
-    camera_json = {{"eye", v3(cam.eye)}, {"target", v3(cam.target)}, {"up", v3(cam.up)},
-                   {"fovy_deg", cam.fovy_deg}, {"near", cam.znear}, {"far", cam.zfar}};
-
-    const bool last = f == a.frames - 1;
-    capture.enabled = last;
-    dev.clear_passes();
+    report.begin_frame(f);
     FrameOutput fo = workload->render(dev, in);
-    nlohmann::json passes = nlohmann::json::array();
-    for (const PassRecord& p : dev.passes()) passes.push_back(pass_json(p));
-    nlohmann::json fj = frame_json(dev.passes());
-    if (a.frames > 1) {
-      frames_json.push_back({{"frame", f}, {"time_s", in.time_s}, {"frame_counters", fj}, {"passes", passes},
-                             {"culled_passes", culled_json(fo.culled)}});
-      std::vector<uint8_t> px(size_t(a.width) * a.height * 4);
-      const Texture& disp = dev.texture(fo.display);
-      std::memcpy(px.data(), disp.data(0), px.size());
-      char name[64];
-      std::snprintf(name, sizeof name, "frames/%04d.png", f);
-      write_png(out.file(name), a.width, a.height, px.data());
-    }
-    if (last) {
-      last_frame = fj;
-      last_passes = passes;
-      last_culled = culled_json(fo.culled);
-      last_records = dev.passes();
-      last_out = fo;
-    } else {
-      dev.destroy(fo.hdr);
-      dev.destroy(fo.display);
-    }
+    report.end_frame(f, in.time_s, fo, in.camera);
   }
-  const double render_ms = ms_since(t_render);
-  auto t_write = Clock::now();
+  report.add_host_ms("render", ms_since(t_render));
   progress.note("writing images and stats");
-
-  // Images: temporary names are taken here, in order; the files are then encoded in parallel.
-  std::vector<std::function<void()>> writes;
-  {
-    const Texture& hdr = dev.texture(last_out.hdr);
-    const Texture& disp = dev.texture(last_out.display);
-    TESSERA_CHECK(disp.format() == Format::RGBA8_SRGB && disp.texel_bytes() == 4, "display image is RGBA8_SRGB");
-    writes.push_back([&hdr, path = out.file("frame.exr")] { write_exr(path, TargetCapture::to_exr(hdr), ExrPixel::Half); });
-    writes.push_back([&disp, path = out.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
-  }
-  for (const auto& [name, img] : capture.images) {
-    ExrPixel type = ExrPixel::Half;
-    for (const PassRecord& p : last_records)
-      for (size_t i = 0; i < p.attachments.size(); ++i)
-        if (p.name + "." + p.attachments[i].name == name && i < p.attachment_info.size())
-          type = TargetCapture::pixel_type(p.attachment_info[i].format);
-    writes.push_back([&img = img, type, path = out.file("targets/" + name + ".exr")] { write_exr(path, img, type); });
-  }
-  std::vector<uint32_t> overdraw(size_t(a.width) * a.height, 0);
-  std::vector<ExrImage> counter_images;
-  counter_images.reserve(last_records.size());
-  for (const PassRecord& p : last_records) {
-    if (p.kind != PassKind::Geometry || !p.pixels) continue;
-    ExrImage& img = counter_images.emplace_back();
-    img.width = p.pixels->width;
-    img.height = p.pixels->height;
-    img.names = {"rasterized", "depth_passed", "shaded"};
-    const PixelCounts::Plane* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
-    for (auto* s : src) img.planes.emplace_back(s->begin(), s->end());
-    writes.push_back([&img, path = out.file("counters/" + p.name + ".exr")] { write_exr(path, img, ExrPixel::Float); });
-    if (p.pixels->shaded.size() == overdraw.size())
-      for (size_t i = 0; i < overdraw.size(); ++i) overdraw[i] += p.pixels->shaded[i];
-  }
-  writes.push_back([&, path = out.file("overdraw.png")] {
-    write_heatmap_png(path, a.width, a.height, overdraw.data(), "fragments shaded per pixel");
-  });
-  tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
-
-  nlohmann::json stats;
-  stats["tessera_version"] = kVersion;
-  stats["scene"] = scene.name;
-  stats["workload"] = a.workload;
-  stats["arch"] = a.arch;
-  stats["width"] = a.width;
-  stats["height"] = a.height;
-  stats["frames_rendered"] = a.frames;
-  stats["frame"] = last_frame;
-  stats["passes"] = last_passes;
-  stats["culled_passes"] = last_culled;
-  if (a.frames > 1) stats["frames"] = frames_json;
-  stats["host_ms"] = {{"load", load_ms}, {"prepare", prepare_ms}, {"render", render_ms}, {"write", ms_since(t_write)}};
-  out.write_text("stats.json", stats.dump(2) + "\n");
-
-  nlohmann::json config;
-  config["tessera_version"] = kVersion;
-  config["scene"] = {{"name", scene.name}, {"source", scene.source}, {"triangles", scene.triangle_count()}};
-  config["workload"] = {{"name", a.workload}, {"options", options}};
-  config["arch"] = {{"name", a.arch}, {"note", "architecture models are not built yet; no architecture counters"}};
-  config["run"] = {{"width", a.width}, {"height", a.height}, {"frames", a.frames}, {"fps", a.fps}, {"lights", a.lights},
-                   {"threads", a.threads}};
-  config["camera"] = camera_json;  // of the last frame
-  out.write_text("config.json", config.dump(2) + "\n");
-  out.commit();
+  report.write();
   progress.finish();
   std::printf("tessera: %s on %s, %ux%u, %d frame(s): images and stats in %s (frame.png, frame.exr, stats.json, ...)\n",
               a.workload.c_str(), scene.name.c_str(), a.width, a.height, a.frames, a.out.c_str());

@@ -10,6 +10,7 @@
 #include "sim/device.h"
 #include "sim/scene.h"
 #include "workloads/frame.h"
+#include "workloads/post.h"
 #include "workloads/workload.h"
 
 using namespace tessera;
@@ -92,22 +93,8 @@ class ConstantFS final : public FragmentShader {
   }
 };
 
-class FullscreenVS final : public VertexShader {
- public:
-  const char* name() const override { return "bench.fullscreen"; }
-  int varying_count() const override { return 2; }
-  ShaderCost cost() const override { return {}; }
-  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
-    float x = float((in.vertex_index << 1) & 2), y = float(in.vertex_index & 2);
-    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, 0.0f, 1.0f);
-    out.varyings[0] = x;
-    out.varyings[1] = y;
-  }
-};
-
 void fullscreen_constant(benchmark::State& state) {
   static const ConstantFS fs;
-  static const FullscreenVS vs;
   Device dev;
   TextureDesc d;
   d.name = "target";
@@ -126,14 +113,7 @@ void fullscreen_constant(benchmark::State& state) {
     a.load = LoadOp::DontCare;
     rp.attachments = {a};
     dev.begin_render_pass(rp);
-    DrawCommand cmd;
-    cmd.pipeline.vs = &vs;
-    cmd.pipeline.fs = &fs;
-    cmd.pipeline.raster.cull = CullMode::None;
-    cmd.pipeline.depth_stencil.depth_test = false;
-    cmd.pipeline.depth_stencil.depth_write = false;
-    cmd.count = 3;
-    dev.draw(cmd);
+    draw_fullscreen(dev, &fs, Bindings{}, "constant");
     dev.end_render_pass();
   }
   state.counters["Mpixels/s"] = benchmark::Counter(1920.0 * 1080.0 / 1e6, benchmark::Counter::kIsIterationInvariantRate);

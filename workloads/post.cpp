@@ -58,12 +58,6 @@ class TonemapFS final : public FragmentShader {
   }
 };
 
-const FullscreenVS* fullscreen_vs() {
-  static const FullscreenVS vs;
-  static const bool r = (register_shader(&vs), true);
-  (void)r;
-  return &vs;
-}
 const TonemapFS* tonemap_fs() {
   static const TonemapFS fs;
   static const bool r = (register_shader(&fs), true);
@@ -72,6 +66,13 @@ const TonemapFS* tonemap_fs() {
 }
 
 }  // namespace
+
+const VertexShader* fullscreen_vs() {
+  static const FullscreenVS vs;
+  static const bool r = (register_shader(&vs), true);
+  (void)r;
+  return &vs;
+}
 
 void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, const std::string& label) {
   DrawCommand cmd;

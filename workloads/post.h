@@ -10,6 +10,9 @@ namespace tessera {
 // input and output matrices, then clamped to [0,1]. Linear in, linear display-referred out.
 glm::vec3 tonemap_aces_hill(glm::vec3 x);
 
+// Vertex shader of the full-screen triangle (3 vertices from the vertex index, varyings uv).
+const VertexShader* fullscreen_vs();
+
 // Draws the full-screen triangle of a pass with the given fragment shader and uniforms.
 void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, const std::string& label);
 

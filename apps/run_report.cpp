@@ -1,0 +1,175 @@
+#include "run_report.h"
+
+#include <tbb/parallel_for.h>
+
+#include <cstring>
+#include <functional>
+
+#include "analysis/report.h"
+#include "sim/common.h"
+
+namespace tessera {
+
+// Captures every attachment each pass wrote, at its format's precision, while the textures still exist.
+class RunReport::Capture final : public PipelineObserver {
+ public:
+  explicit Capture(Device& dev) : dev_(dev) {}
+  bool enabled = false;
+  std::vector<std::pair<std::string, ExrImage>> images;
+  void end_pass(const PassRecord& p) override {
+    if (!enabled) return;
+    for (size_t i = 0; i < p.attachments.size(); ++i) {
+      const AttachmentDesc& a = p.attachments[i];
+      const Texture& t = dev_.texture(a.texture);
+      images.emplace_back(p.name + "." + a.name, to_exr(t));
+    }
+  }
+  static ExrImage to_exr(const Texture& t) {
+    ExrImage img;
+    img.width = t.width();
+    img.height = t.height();
+    const size_t n = size_t(img.width) * img.height;
+    const FormatInfo& fi = format_info(t.format());
+    if (fi.has_depth || fi.has_stencil) {
+      if (fi.has_depth) img.names.push_back("Z");
+      if (fi.has_stencil) img.names.push_back("S");
+      img.planes.assign(img.names.size(), std::vector<float>(n));
+      tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
+        for (uint32_t x = 0; x < img.width; ++x) {
+          const uint8_t* p = t.data(t.offset(0, 0, x, y, 0));
+          size_t k = 0;
+          if (fi.has_depth) img.planes[k++][size_t(y) * img.width + x] = decode_depth(t.format(), p);
+          if (fi.has_stencil) img.planes[k][size_t(y) * img.width + x] = float(decode_stencil(t.format(), p));
+        }
+      });
+      return img;
+    }
+    static const char* kNames[4] = {"R", "G", "B", "A"};
+    const int channels = std::max<int>(1, fi.channels);
+    for (int c = 0; c < channels; ++c) img.names.push_back(kNames[c]);
+    img.planes.assign(channels, std::vector<float>(n));
+    tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
+      for (uint32_t x = 0; x < img.width; ++x) {
+        glm::vec4 v = t.load(0, 0, x, y, 0);
+        for (int c = 0; c < channels; ++c) img.planes[c][size_t(y) * img.width + x] = v[c];
+      }
+    });
+    return img;
+  }
+  static ExrPixel pixel_type(Format f) {
+    switch (f) {
+      case Format::R32F: case Format::RG32F: case Format::RGBA32F: case Format::D32F: case Format::D24S8: return ExrPixel::Float;
+      default: return ExrPixel::Half;
+    }
+  }
+
+ private:
+  Device& dev_;
+};
+
+RunReport::RunReport(Device& dev, OutputDir& out, const RunInfo& info)
+    : dev_(dev), out_(out), info_(info), capture_(std::make_unique<Capture>(dev)) {
+  dev_.set_observer(capture_.get());
+}
+
+RunReport::~RunReport() { dev_.set_observer(nullptr); }
+
+void RunReport::begin_frame(int frame) {
+  capture_->enabled = frame == info_.frames - 1;
+  dev_.clear_passes();
+}
+
+void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const CameraParams& cam) {
+  auto v3 = [](const glm::vec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); };
+  camera_json_ = {{"eye", v3(cam.eye)}, {"target", v3(cam.target)}, {"up", v3(cam.up)},
+                  {"fovy_deg", cam.fovy_deg}, {"near", cam.znear}, {"far", cam.zfar}};
+  nlohmann::json passes = nlohmann::json::array();
+  for (const PassRecord& p : dev_.passes()) passes.push_back(pass_json(p));
+  nlohmann::json fj = frame_json(dev_.passes());
+  const Texture& disp = dev_.texture(fo.display);
+  TESSERA_CHECK(disp.format() == Format::RGBA8_SRGB && disp.texel_bytes() == 4, "display image is RGBA8_SRGB");
+  if (info_.frames > 1) {
+    frames_json_.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", fj}, {"passes", passes},
+                            {"culled_passes", culled_json(fo.culled)}});
+    char name[64];
+    std::snprintf(name, sizeof name, "frames/%04d.png", frame);
+    write_png(out_.file(name), disp.width(), disp.height(), disp.data(0));
+  }
+  if (frame == info_.frames - 1) {
+    last_frame_ = fj;
+    last_passes_ = passes;
+    last_culled_ = culled_json(fo.culled);
+    last_records_ = dev_.passes();
+    last_out_ = fo;
+  } else {
+    dev_.destroy(fo.hdr);
+    dev_.destroy(fo.display);
+  }
+}
+
+void RunReport::write() {
+  const auto t_write = std::chrono::steady_clock::now();
+  const uint32_t W = info_.width, H = info_.height;
+  // Temporary names are taken here, in order; the files are then encoded in parallel.
+  std::vector<std::function<void()>> writes;
+  const Texture& hdr = dev_.texture(last_out_.hdr);
+  const Texture& disp = dev_.texture(last_out_.display);
+  writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, Capture::to_exr(hdr), ExrPixel::Half); });
+  writes.push_back([&disp, path = out_.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
+  for (const auto& [name, img] : capture_->images) {
+    ExrPixel type = ExrPixel::Half;
+    for (const PassRecord& p : last_records_)
+      for (size_t i = 0; i < p.attachments.size(); ++i)
+        if (p.name + "." + p.attachments[i].name == name && i < p.attachment_info.size())
+          type = Capture::pixel_type(p.attachment_info[i].format);
+    writes.push_back([&img = img, type, path = out_.file("targets/" + name + ".exr")] { write_exr(path, img, type); });
+  }
+  std::vector<uint32_t> overdraw(size_t(W) * H, 0);
+  std::vector<ExrImage> counter_images;
+  counter_images.reserve(last_records_.size());
+  for (const PassRecord& p : last_records_) {
+    if (p.kind != PassKind::Geometry || !p.pixels) continue;
+    ExrImage& img = counter_images.emplace_back();
+    img.width = p.pixels->width;
+    img.height = p.pixels->height;
+    img.names = {"rasterized", "depth_passed", "shaded"};
+    const PixelCounts::Plane* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
+    for (auto* s : src) img.planes.emplace_back(s->begin(), s->end());
+    writes.push_back([&img, path = out_.file("counters/" + p.name + ".exr")] { write_exr(path, img, ExrPixel::Float); });
+    if (p.pixels->shaded.size() == overdraw.size())
+      for (size_t i = 0; i < overdraw.size(); ++i) overdraw[i] += p.pixels->shaded[i];
+  }
+  writes.push_back([&, path = out_.file("overdraw.png")] {
+    write_heatmap_png(path, W, H, overdraw.data(), "fragments shaded per pixel");
+  });
+  tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
+  host_ms_["write"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_write).count();
+
+  nlohmann::json stats;
+  stats["tessera_version"] = kVersion;
+  stats["scene"] = info_.scene_name;
+  stats["workload"] = info_.workload;
+  stats["arch"] = info_.arch;
+  stats["width"] = W;
+  stats["height"] = H;
+  stats["frames_rendered"] = info_.frames;
+  stats["frame"] = last_frame_;
+  stats["passes"] = last_passes_;
+  stats["culled_passes"] = last_culled_;
+  if (info_.frames > 1) stats["frames"] = frames_json_;
+  stats["host_ms"] = host_ms_;
+  out_.write_text("stats.json", stats.dump(2) + "\n");
+
+  nlohmann::json config;
+  config["tessera_version"] = kVersion;
+  config["scene"] = {{"name", info_.scene_name}, {"source", info_.scene_source}, {"triangles", info_.scene_triangles}};
+  config["workload"] = {{"name", info_.workload}, {"options", info_.options}};
+  config["arch"] = {{"name", info_.arch}, {"note", "architecture models are not built yet; no architecture counters"}};
+  config["run"] = {{"width", W}, {"height", H}, {"frames", info_.frames}, {"fps", info_.fps}, {"lights", info_.lights},
+                   {"threads", info_.threads}};
+  config["camera"] = camera_json_;  // of the last frame
+  out_.write_text("config.json", config.dump(2) + "\n");
+  out_.commit();
+}
+
+}  // namespace tessera

@@ -1,0 +1,82 @@
+// What `run` and `replay` both write: the output directory of a run (images, targets, per-pixel
+// counters, the overdraw map, stats.json and config.json), built from the frames the device rendered.
+#pragma once
+#include <chrono>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "analysis/image_io.h"
+#include "analysis/output_dir.h"
+#include "sim/device.h"
+#include "workloads/workload.h"
+
+namespace tessera {
+
+// Progress on a terminal, for runs longer than a second; silent otherwise.
+struct Progress {
+  // Called by the device while it works.
+  bool tty = isatty(2) != 0;
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  bool shown = false;
+  int frame = 0, frames = 1;
+  void operator()(const std::string& pass, const char* unit, size_t done, size_t total) {
+    if (!tty) return;
+    double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (s < 1.0) return;
+    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, pass.c_str(), unit, done, total);
+    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu          ", s, frame + 1, frames, pass.c_str(), unit, done);
+    shown = true;
+  }
+  void note(const char* what) {
+    if (!tty) return;
+    double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (s < 1.0) return;
+    std::fprintf(stderr, "\r[%.1fs] %-60s", s, what);
+    shown = true;
+  }
+  void finish() {
+    if (shown) std::fprintf(stderr, "\n");
+  }
+};
+
+struct RunInfo {
+  std::string scene_name, scene_source;
+  size_t scene_triangles = 0;
+  std::string workload;
+  std::map<std::string, std::string> options;
+  std::string arch;
+  uint32_t width = 0, height = 0;
+  int frames = 1;
+  double fps = 30.0;
+  int lights = 0, threads = 0;
+};
+
+// Collects the frames of a run and writes its output directory. The device's observer is taken over to
+// capture every attachment of the last frame while the textures still exist.
+class RunReport {
+ public:
+  RunReport(Device& dev, OutputDir& out, const RunInfo& info);
+  ~RunReport();
+  void begin_frame(int frame);
+  // After rendering a frame: its passes, counters and (for multi-frame runs) its display image.
+  void end_frame(int frame, float time_s, const FrameOutput& out, const CameraParams& camera);
+  void add_host_ms(const std::string& phase, double ms) { host_ms_[phase] = ms; }
+  // Writes everything and commits the directory.
+  void write();
+
+ private:
+  class Capture;
+  Device& dev_;
+  OutputDir& out_;
+  RunInfo info_;
+  std::unique_ptr<Capture> capture_;
+  nlohmann::json frames_json_ = nlohmann::json::array();
+  nlohmann::json camera_json_, last_frame_, last_passes_, last_culled_;
+  std::vector<PassRecord> last_records_;
+  FrameOutput last_out_;
+  std::map<std::string, double> host_ms_;
+};
+
+}  // namespace tessera
