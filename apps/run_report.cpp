@@ -164,7 +164,8 @@ void RunReport::write() {
   config["tessera_version"] = kVersion;
   config["scene"] = {{"name", info_.scene_name}, {"source", info_.scene_source}, {"triangles", info_.scene_triangles}};
   config["workload"] = {{"name", info_.workload}, {"options", info_.options}};
-  config["arch"] = {{"name", info_.arch}, {"note", "architecture models are not built yet; no architecture counters"}};
+  config["arch"] = info_.arch_config.is_null() ? nlohmann::json{{"name", info_.arch}} : info_.arch_config;
+  config["arch"]["note"] = "architecture models are not built yet: the parameters are resolved, no costs are computed";
   config["run"] = {{"width", W}, {"height", H}, {"frames", info_.frames}, {"fps", info_.fps}, {"lights", info_.lights},
                    {"threads", info_.threads}};
   config["camera"] = camera_json_;  // of the last frame

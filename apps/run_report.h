@@ -47,6 +47,7 @@ struct RunInfo {
   std::string workload;
   std::map<std::string, std::string> options;
   std::string arch;
+  nlohmann::json arch_config;  // resolved parameters (ArchConfig::to_json)
   uint32_t width = 0, height = 0;
   int frames = 1;
   double fps = 30.0;

@@ -13,7 +13,8 @@
 #include <optional>
 
 #include "analysis/output_dir.h"
-#include "arch/arch.h"
+#include "arch/config.h"
+#include "cmd_arch.h"
 #include "sim/common.h"
 #include "sim/device.h"
 #include "sim/scene.h"
@@ -63,7 +64,7 @@ int cmd_run(const RunArgs& a) {
   if (a.lights < 0 || a.lights > 65536) throw InputError("--lights: must be 0..65536, got " + std::to_string(a.lights));
   if (a.threads < 0) throw InputError("--threads: must be >= 1");
   if (!(a.fps > 0.0) || !std::isfinite(a.fps)) throw InputError("--fps: must be a positive number");
-  check_arch_name(a.arch);
+  const ArchConfig arch = load_arch(a.arch);
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 
@@ -110,7 +111,8 @@ int cmd_run(const RunArgs& a) {
   info.scene_triangles = scene.triangle_count();
   info.workload = a.workload;
   info.options = options;
-  info.arch = a.arch;
+  info.arch = arch.name;
+  info.arch_config = arch.to_json();
   info.width = a.width;
   info.height = a.height;
   info.frames = a.frames;
@@ -173,7 +175,7 @@ int run_cli(int argc, char** argv) {
   CLI::App* run = app.add_subcommand("run", "render frames of a workload on a scene and write images and stats");
   run->add_option("--scene", ra.scene, "glTF 2.0 scene (.gltf or .glb); default: the embedded scene");
   run->add_option("--workload", ra.workload, "workload name (see `tessera workloads`)")->capture_default_str();
-  run->add_option("--arch", ra.arch, "architecture preset")->capture_default_str();
+  run->add_option("--arch", ra.arch, "architecture preset or .toml file (see `tessera arch list`)")->capture_default_str();
   run->add_option("--width", ra.width, "image width in pixels")->capture_default_str();
   run->add_option("--height", ra.height, "image height in pixels")->capture_default_str();
   run->add_option("--lights", ra.lights, "generated point and spot lights added to the scene's")->capture_default_str();
@@ -193,6 +195,9 @@ int run_cli(int argc, char** argv) {
   bool verbose = false;
   CLI::App* wl = app.add_subcommand("workloads", "list the workloads and their --set options");
   wl->add_flag("--verbose", verbose, "also list each workload's options");
+
+  ArchCommands arch_cmds;
+  add_arch_commands(app, arch_cmds);
 
   CLI::App* scene = app.add_subcommand("scene", "scene tools");
   scene->require_subcommand(1);
@@ -219,6 +224,8 @@ int run_cli(int argc, char** argv) {
   }
   if (*run) return cmd_run(ra);
   if (*wl) return cmd_workloads(verbose);
+  int arch_exit = 0;
+  if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
   if (*exp) return cmd_scene_export(export_scene, export_out);
   return 2;
 }

@@ -1,15 +1,12 @@
-// Architecture models cost what the functional pipeline reports (see sim/device.h PipelineObserver).
-// The models and their TOML presets arrive with the architecture issue; until then a run records the
-// preset name it was asked for and no architecture counters.
+// Entry points the command line uses before the architecture models exist: checking an --arch value.
 #pragma once
 #include <string>
-#include <vector>
+
+#include "config.h"
 
 namespace tessera {
 
-// Preset names accepted by --arch.
-const std::vector<std::string>& arch_preset_names();
-// Throws InputError naming the value and the known presets when `name` is not one of them.
-void check_arch_name(const std::string& name);
+// Throws InputError (naming the value, file and line) unless `name` is a built-in preset or a valid .toml file.
+inline void check_arch_name(const std::string& name) { (void)load_arch(name); }
 
 }  // namespace tessera

@@ -1,0 +1,300 @@
+// Loading architecture descriptions: TOML (toml++) parsed strictly against the parameter declarations,
+// presets resolved through their `inherits` chain, cross-field checks on the result.
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "arch.h"
+#include "config.h"
+#include "presets_embedded.h"
+#include "sim/common.h"
+
+namespace tessera {
+
+namespace {
+
+const EmbeddedPreset* find_embedded(const std::string& name) {
+  for (size_t i = 0; i < kEmbeddedPresetCount; ++i)
+    if (name == kEmbeddedPresets[i].name) return &kEmbeddedPresets[i];
+  return nullptr;
+}
+
+std::string where(const std::string& source, const toml::source_region& r) {
+  return source + ":" + std::to_string(r.begin.line);
+}
+
+ParamValue default_value(const ParamSpec& p) {
+  switch (p.type) {
+    case ParamType::Int: return int64_t(std::stoll(p.default_value));
+    case ParamType::Float: return std::stod(p.default_value);
+    case ParamType::Bool: return p.default_value == "true";
+    case ParamType::Choice: return p.default_value;
+  }
+  return int64_t(0);
+}
+
+std::string known_presets() {
+  std::string s;
+  for (const PresetInfo& p : arch_presets())
+    if (!p.abstract) s += (s.empty() ? "" : ", ") + p.name;
+  return s;
+}
+
+std::string format_value(const ParamValue& v) {
+  if (auto i = std::get_if<int64_t>(&v)) return std::to_string(*i);
+  if (auto d = std::get_if<double>(&v)) {
+    std::ostringstream o;
+    o << *d;
+    return o.str();
+  }
+  if (auto b = std::get_if<bool>(&v)) return *b ? "true" : "false";
+  return std::get<std::string>(v);
+}
+
+// Reads one value of a declared parameter, checking type and range.
+ParamValue read_value(const ParamSpec& spec, const toml::node& node, const std::string& loc) {
+  auto bad = [&](const std::string& why) { return InputError(loc + ": " + spec.key + ": " + why); };
+  switch (spec.type) {
+    case ParamType::Int: {
+      auto v = node.value_exact<int64_t>();
+      if (!v) throw bad("expected an integer");
+      if (double(*v) < spec.min || double(*v) > spec.max)
+        throw bad(std::to_string(*v) + " is outside " + format_value(int64_t(spec.min)) + ".." + format_value(int64_t(spec.max)) +
+                  (spec.unit.empty() ? "" : " " + spec.unit));
+      return *v;
+    }
+    case ParamType::Float: {
+      std::optional<double> v;
+      if (node.is_floating_point()) v = node.value_exact<double>();
+      else if (node.is_integer()) v = double(*node.value_exact<int64_t>());
+      if (!v) throw bad("expected a number");
+      if (!std::isfinite(*v) || *v < spec.min || *v > spec.max) {
+        std::ostringstream o;
+        o << *v << " is outside " << spec.min << ".." << spec.max << (spec.unit.empty() ? "" : " " + spec.unit);
+        throw bad(o.str());
+      }
+      return *v;
+    }
+    case ParamType::Bool: {
+      auto v = node.value_exact<bool>();
+      if (!v) throw bad("expected true or false");
+      return *v;
+    }
+    case ParamType::Choice: {
+      auto v = node.value_exact<std::string>();
+      std::string all;
+      for (const auto& c : spec.choices) all += (all.empty() ? "" : ", ") + c;
+      if (!v) throw bad("expected one of " + all);
+      if (std::find(spec.choices.begin(), spec.choices.end(), *v) == spec.choices.end())
+        throw bad("'" + *v + "' is not one of " + all);
+      return *v;
+    }
+  }
+  throw bad("unknown parameter type");
+}
+
+struct Loaded {
+  ArchConfig config;
+  std::map<std::string, std::string> set_at;  // key -> "file:line" of the most derived setting
+};
+
+Loaded load_impl(const std::string& text, const std::string& source, const std::string& name, std::set<std::string>& seen);
+
+Loaded load_named(const std::string& name_or_file, std::set<std::string>& seen) {
+  if (seen.count(name_or_file)) throw InputError("--arch: presets inherit in a cycle through '" + name_or_file + "'");
+  seen.insert(name_or_file);
+  if (const EmbeddedPreset* p = find_embedded(name_or_file))
+    return load_impl(p->toml, std::string(p->name) + ".toml (built-in)", p->name, seen);
+  const std::filesystem::path path(name_or_file);
+  if (path.extension() != ".toml")
+    throw InputError("--arch: unknown architecture '" + name_or_file + "' (presets: " + known_presets() +
+                     "; or a path to a .toml file)");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(name_or_file + ": cannot read the architecture file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return load_impl(ss.str(), name_or_file, path.stem().string(), seen);
+}
+
+Loaded load_impl(const std::string& text, const std::string& source, const std::string& name, std::set<std::string>& seen) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    std::string what(e.description());
+    for (char& c : what)
+      if (c == '\n') c = ' ';
+    throw InputError(source + ":" + std::to_string(e.source().begin.line) + ": " + what);
+  }
+  std::string inherits, description;
+  bool abstract = false;
+  if (const toml::node* pn = root.get("preset")) {
+    const toml::table* pt = pn->as_table();
+    if (!pt) throw InputError(where(source, pn->source()) + ": [preset] must be a table");
+    for (const auto& [k, v] : *pt) {
+      const std::string key(k.str());
+      const std::string loc = where(source, v.source());
+      if (key == "inherits") {
+        if (!v.is_string()) throw InputError(loc + ": preset.inherits: expected a preset name or .toml path");
+        inherits = *v.value<std::string>();
+      } else if (key == "description") {
+        if (!v.is_string()) throw InputError(loc + ": preset.description: expected a string");
+        description = *v.value<std::string>();
+      } else if (key == "abstract") {
+        if (!v.is_boolean()) throw InputError(loc + ": preset.abstract: expected true or false");
+        abstract = *v.value<bool>();
+      } else {
+        throw InputError(loc + ": unknown key 'preset." + key + "' (valid: inherits, description, abstract)");
+      }
+    }
+  }
+
+  Loaded out;
+  if (!inherits.empty()) {
+    // A file's relative `inherits` path is relative to that file.
+    std::string base = inherits;
+    if (!find_embedded(inherits) && std::filesystem::path(inherits).is_relative() && !find_embedded(name))
+      base = (std::filesystem::path(source).parent_path() / inherits).string();
+    out = load_named(base, seen);
+  } else if (name != "base") {
+    // Everything inherits from the declared defaults; "base" is that root.
+    std::set<std::string> fresh;
+    out = load_named("base", fresh);
+  } else {
+    for (const ParamSpec& p : arch_params()) {
+      out.config.values[p.key] = default_value(p);
+      out.config.set_by[p.key] = "default";
+    }
+  }
+  out.config.name = name;
+  out.config.description = description;
+  out.config.chain.insert(out.config.chain.begin(), source);
+
+  for (const auto& [tk, tv] : root) {
+    const std::string table(tk.str());
+    if (table == "preset") continue;
+    const toml::table* t = tv.as_table();
+    if (!t) throw InputError(where(source, tv.source()) + ": '" + table + "' must be a table of parameters, e.g. [" + table + "]");
+    for (const auto& [k, v] : *t) {
+      const std::string key = table + "." + std::string(k.str());
+      const std::string loc = where(source, v.source());
+      const ParamSpec* spec = find_param(key);
+      if (!spec) {
+        std::string same_table;
+        for (const ParamSpec& p : arch_params())
+          if (p.key.rfind(table + ".", 0) == 0) same_table += (same_table.empty() ? "" : ", ") + p.key;
+        throw InputError(loc + ": unknown parameter '" + key + "'" +
+                         (same_table.empty() ? " (no parameters in [" + table + "])" : " (in [" + table + "]: " + same_table + ")"));
+      }
+      out.config.values[key] = read_value(*spec, v, loc);
+      out.config.set_by[key] = source;
+      out.set_at[key] = loc;
+    }
+  }
+  (void)abstract;
+  return out;
+}
+
+// Combinations that no GPU has; each error names the key and where it was set.
+void check_consistency(const Loaded& l) {
+  const ArchConfig& c = l.config;
+  auto at = [&](const std::string& key) {
+    auto it = l.set_at.find(key);
+    return it != l.set_at.end() ? it->second : std::string("(default)");
+  };
+  const std::string kind = c.s("model.kind");
+  if (kind == "imr" && c.s("tile.sizing") != "fixed")
+    throw InputError(at("tile.sizing") + ": tile.sizing = '" + c.s("tile.sizing") + "' needs model.kind tbr or tbdr");
+  if (c.s("hsr.mode") == "hsr" && kind != "tbdr")
+    throw InputError(at("hsr.mode") + ": hsr.mode = 'hsr' (order-independent HSR) needs model.kind = 'tbdr'");
+  if ((c.s("hsr.mode") == "lrz" || c.s("hsr.mode") == "fpk") && kind == "imr")
+    throw InputError(at("hsr.mode") + ": hsr.mode = '" + c.s("hsr.mode") + "' is a tiler mechanism; model.kind is 'imr'");
+  if (c.s("tile.sizing") == "turnip" && c.i("gmem.bytes") == 0)
+    throw InputError(at("tile.sizing") + ": tile.sizing = 'turnip' needs gmem.bytes > 0");
+  if (c.b("gmem.sysmem_autotune") && c.i("gmem.bytes") == 0)
+    throw InputError(at("gmem.sysmem_autotune") + ": gmem.sysmem_autotune needs gmem.bytes > 0");
+  if (c.b("compression.transaction_elimination") && kind == "imr")
+    throw InputError(at("compression.transaction_elimination") + ": transaction elimination works per tile; model.kind is 'imr'");
+  for (const char* key : {"tile.width_px", "tile.height_px"})
+    if (c.i(key) % 2) throw InputError(at(key) + ": " + key + " = " + std::to_string(c.i(key)) + ": tiles hold whole 2x2 quads, use an even size");
+  const double usable = double(c.i("gmem.bytes")) - double(c.i("gmem.ccu_count")) * 65536.0 * c.f("gmem.ccu_reserved_fraction");
+  if (c.i("gmem.bytes") > 0 && usable <= 0)
+    throw InputError(at("gmem.bytes") + ": gmem.bytes leaves nothing after the CCU reservation");
+}
+
+}  // namespace
+
+int64_t ArchConfig::i(const std::string& key) const {
+  auto it = values.find(key);
+  TESSERA_CHECK(it != values.end() && std::holds_alternative<int64_t>(it->second), "integer parameter " + key);
+  return std::get<int64_t>(it->second);
+}
+double ArchConfig::f(const std::string& key) const {
+  auto it = values.find(key);
+  TESSERA_CHECK(it != values.end(), "parameter " + key);
+  if (auto d = std::get_if<double>(&it->second)) return *d;
+  TESSERA_CHECK(std::holds_alternative<int64_t>(it->second), "numeric parameter " + key);
+  return double(std::get<int64_t>(it->second));
+}
+bool ArchConfig::b(const std::string& key) const {
+  auto it = values.find(key);
+  TESSERA_CHECK(it != values.end() && std::holds_alternative<bool>(it->second), "boolean parameter " + key);
+  return std::get<bool>(it->second);
+}
+const std::string& ArchConfig::s(const std::string& key) const {
+  auto it = values.find(key);
+  TESSERA_CHECK(it != values.end() && std::holds_alternative<std::string>(it->second), "choice parameter " + key);
+  return std::get<std::string>(it->second);
+}
+
+nlohmann::json ArchConfig::to_json() const {
+  nlohmann::json params = nlohmann::json::object();
+  for (const ParamSpec& p : arch_params()) {
+    nlohmann::json v;
+    const ParamValue& pv = values.at(p.key);
+    std::visit([&](const auto& x) { v["value"] = x; }, pv);
+    v["unit"] = p.unit;
+    v["doc"] = p.doc;
+    v["set_by"] = set_by.at(p.key);
+    params[p.key] = v;
+  }
+  return {{"name", name}, {"description", description}, {"chain", chain}, {"parameters", params}};
+}
+
+std::vector<PresetInfo> arch_presets() {
+  std::vector<PresetInfo> out;
+  for (size_t i = 0; i < kEmbeddedPresetCount; ++i) {
+    PresetInfo info;
+    info.name = kEmbeddedPresets[i].name;
+    try {
+      toml::table t = toml::parse(kEmbeddedPresets[i].toml, info.name);
+      info.description = t["preset"]["description"].value_or(std::string());
+      info.abstract = t["preset"]["abstract"].value_or(false);
+    } catch (const toml::parse_error&) {
+      throw InternalError("built-in preset " + info.name + " does not parse");
+    }
+    out.push_back(info);
+  }
+  return out;
+}
+
+ArchConfig load_arch(const std::string& name_or_file) {
+  std::set<std::string> seen;
+  Loaded l = load_named(name_or_file, seen);
+  check_consistency(l);
+  return l.config;
+}
+
+ArchConfig load_arch_text(const std::string& toml_text, const std::string& source_name) {
+  std::set<std::string> seen;
+  Loaded l = load_impl(toml_text, source_name, std::filesystem::path(source_name).stem().string(), seen);
+  check_consistency(l);
+  return l.config;
+}
+
+}  // namespace tessera

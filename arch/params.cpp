@@ -1,0 +1,99 @@
+// The declaration of every architecture parameter: key, type, unit, default, range and doc. Defaults
+// describe a neutral immediate-mode GPU; presets (arch/presets/*.toml) override them with sourced values.
+#include "config.h"
+
+namespace tessera {
+
+namespace {
+
+ParamSpec I(const char* key, const char* unit, int64_t def, double lo, double hi, const char* doc) {
+  return {key, ParamType::Int, unit, std::to_string(def), lo, hi, {}, doc};
+}
+ParamSpec F(const char* key, const char* unit, double def, double lo, double hi, const char* doc) {
+  std::string d = std::to_string(def);
+  return {key, ParamType::Float, unit, d, lo, hi, {}, doc};
+}
+ParamSpec B(const char* key, bool def, const char* doc) { return {key, ParamType::Bool, "", def ? "true" : "false", 0, 0, {}, doc}; }
+ParamSpec C(const char* key, const char* def, std::vector<std::string> choices, const char* doc) {
+  return {key, ParamType::Choice, "", def, 0, 0, std::move(choices), doc};
+}
+
+}  // namespace
+
+const std::vector<ParamSpec>& arch_params() {
+  static const std::vector<ParamSpec> params = {
+      // Organisation and model fidelity.
+      C("model.kind", "imr", {"imr", "tbr", "tbdr"}, "pipeline organisation: immediate-mode, tile-based, tile-based deferred"),
+      C("model.fidelity", "fast", {"fast", "detailed"}, "fast: per-tile/per-pass aggregates; detailed: cache simulation per access"),
+      // Shader cores.
+      F("core.clock_mhz", "MHz", 1500, 1, 10000, "GPU clock"),
+      I("core.shader_cores", "cores", 8, 1, 1024, "shader cores (SMs, CUs, Mali cores)"),
+      I("core.fp32_fma_per_clk", "FMA/clk/core", 128, 1, 65536, "FP32 fused multiply-adds per clock per core"),
+      F("core.pixels_per_clk", "px/clk/core", 4, 0.125, 1024, "pixels blended and written per clock per core (ROP/blend rate)"),
+      F("core.texels_per_clk", "texels/clk/core", 8, 0.125, 1024, "bilinear texels filtered per clock per core"),
+      I("core.warp_lanes", "lanes", 32, 1, 128, "threads per warp/wave"),
+      // Fixed function.
+      F("raster.primitives_per_clk", "prims/clk", 2, 0.0625, 64, "triangle setup rate of the whole GPU"),
+      F("raster.pixels_per_clk", "px/clk", 64, 1, 4096, "rasterizer coverage rate of the whole GPU"),
+      F("zs.samples_per_clk", "samples/clk", 128, 1, 8192, "depth/stencil test rate of the whole GPU"),
+      B("zs.early_z", true, "depth/stencil test before shading when the shader allows it"),
+      B("zs.hiz", false, "hierarchical Z rejection of whole blocks before early Z"),
+      I("zs.hiz_block_px", "px", 8, 2, 64, "side of a Hi-Z block"),
+      C("hsr.mode", "none", {"none", "fpk", "hsr", "lrz"},
+        "hidden-surface removal: Mali forward pixel kill, PowerVR/Apple order-independent HSR, Adreno low-resolution Z"),
+      I("hsr.lrz_block_px", "px", 8, 2, 64, "side of an LRZ block (Adreno: 8)"),
+      // Tiling (TBR/TBDR).
+      C("tile.sizing", "fixed", {"fixed", "panfrost", "asahi", "turnip"},
+        "how the tile size follows the attachments' bytes per pixel: fixed, or a driver's rule"),
+      I("tile.width_px", "px", 16, 2, 4096, "tile width (fixed sizing), or the largest tile (driver rules)"),
+      I("tile.height_px", "px", 16, 2, 4096, "tile height (fixed sizing), or the largest tile (driver rules)"),
+      I("tile.buffer_bytes", "B", 16384, 256, 67108864, "on-chip tile buffer per tile (Panfrost tib, Apple tile memory)"),
+      I("tile.budget_bits_per_pixel", "bit/px", 128, 8, 8192, "colour storage per pixel at the full tile size"),
+      I("gmem.bytes", "B", 0, 0, 67108864, "Adreno GMEM size (turnip sizing); 0 without GMEM"),
+      I("gmem.ccu_count", "CCUs", 2, 0, 64, "colour cache units that reserve part of GMEM"),
+      F("gmem.ccu_reserved_fraction", "", 0.125, 0, 1, "fraction of 64 KiB per CCU reserved for the CCU colour cache"),
+      I("gmem.tile_align_w_px", "px", 32, 1, 1024, "bin width alignment"),
+      I("gmem.tile_align_h_px", "px", 16, 1, 1024, "bin height alignment"),
+      I("gmem.tile_max_w_px", "px", 1024, 1, 16384, "largest bin width"),
+      I("gmem.tile_max_h_px", "px", 1008, 1, 16384, "largest bin height"),
+      I("gmem.vsc_pipes", "pipes", 32, 1, 64, "visibility stream pipes"),
+      B("gmem.sysmem_autotune", false, "choose sysmem (direct) rendering per pass by the autotune inequality"),
+      // Geometry and binning.
+      C("geometry.mode", "full", {"full", "idvs", "dvs"},
+        "vertex shading: full before binning, IDVS (positions first, varyings for survivors), DVS (varyings deferred)"),
+      C("geometry.tiler", "flat", {"flat", "hierarchical"}, "binning structure"),
+      F("geometry.tiler_primitives_per_clk", "prims/clk", 1, 0.0625, 64, "binning rate"),
+      I("geometry.parameter_buffer_bytes", "B", 67108864, 65536, 4294967296, "parameter buffer capacity before a partial render"),
+      I("geometry.vertex_cache_entries", "vertices", 32, 1, 1024, "post-transform vertex cache"),
+      // Compression and elimination.
+      C("compression.colour", "none", {"none", "dcc", "afbc", "ubwc"}, "framebuffer colour compression"),
+      C("compression.depth", "none", {"none", "plane", "ubwc"}, "depth compression"),
+      B("compression.fast_clear", true, "clears write metadata, not pixels"),
+      B("compression.transaction_elimination", false, "skip writing tiles whose CRC matches the previous frame's"),
+      I("compression.te_block_px", "px", 16, 4, 64, "side of a transaction-elimination CRC block"),
+      // Caches.
+      I("cache.texture_bytes", "B", 32768, 1024, 16777216, "texture (L1) cache per core"),
+      I("cache.texture_line_bytes", "B", 64, 16, 1024, "texture cache line"),
+      I("cache.texture_ways", "ways", 4, 1, 64, "texture cache associativity"),
+      I("cache.l2_bytes", "B", 2097152, 16384, 1073741824, "last-level (L2) cache"),
+      I("cache.l2_line_bytes", "B", 64, 16, 1024, "L2 line"),
+      I("cache.l2_ways", "ways", 16, 1, 64, "L2 associativity"),
+      I("cache.colour_bytes", "B", 16384, 0, 16777216, "ROP colour cache per ROP partition (IMR)"),
+      I("cache.depth_bytes", "B", 16384, 0, 16777216, "ROP depth cache per ROP partition (IMR)"),
+      // Memory and energy.
+      F("dram.bandwidth_gbps", "GB/s", 272, 0.1, 100000, "DRAM bandwidth"),
+      F("dram.latency_ns", "ns", 300, 1, 100000, "DRAM access latency"),
+      F("energy.dram_pj_per_bit", "pJ/bit", 14, 0, 1000, "DRAM access energy (GDDR/DDR about 14, LPDDR4 13-14)"),
+      F("energy.sram_read_pj_per_bit", "pJ/bit", 0.035, 0, 100, "on-chip SRAM read (CACTI, 28 nm)"),
+      F("energy.sram_write_pj_per_bit", "pJ/bit", 0.045, 0, 100, "on-chip SRAM write (CACTI, 28 nm)"),
+  };
+  return params;
+}
+
+const ParamSpec* find_param(const std::string& key) {
+  for (const ParamSpec& p : arch_params())
+    if (p.key == key) return &p;
+  return nullptr;
+}
+
+}  // namespace tessera
