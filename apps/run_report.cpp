@@ -5,6 +5,7 @@
 #include <cstring>
 #include <functional>
 
+#include "analysis/compare.h"
 #include "analysis/report.h"
 #include "sim/common.h"
 
@@ -69,7 +70,17 @@ class RunReport::Capture final : public PipelineObserver {
 
 RunReport::RunReport(Device& dev, OutputDir& out, const RunInfo& info)
     : dev_(dev), out_(out), info_(info), capture_(std::make_unique<Capture>(dev)) {
-  dev_.set_observer(capture_.get());
+  fanout_.add(capture_.get());
+  dev_.set_observer(&fanout_);
+}
+
+void RunReport::add_architecture(const ArchConfig& arch) {
+  Arch a;
+  a.model = make_arch_model(arch);
+  a.model->attach_device(&dev_);
+  a.config = arch.to_json();
+  fanout_.add(a.model.get());
+  archs_.push_back(std::move(a));
 }
 
 RunReport::~RunReport() { dev_.set_observer(nullptr); }
@@ -77,6 +88,7 @@ RunReport::~RunReport() { dev_.set_observer(nullptr); }
 void RunReport::begin_frame(int frame) {
   capture_->enabled = frame == info_.frames - 1;
   dev_.clear_passes();
+  for (Arch& a : archs_) a.model->begin_frame(frame);
 }
 
 void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const CameraParams& cam) {
@@ -86,6 +98,22 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
   nlohmann::json passes = nlohmann::json::array();
   for (const PassRecord& p : dev_.passes()) passes.push_back(pass_json(p));
   nlohmann::json fj = frame_json(dev_.passes());
+  // Each architecture's view: the functional counters with its costs merged in, pass by pass.
+  for (Arch& a : archs_) {
+    nlohmann::json ap = passes;
+    const auto& costs = a.model->pass_costs();
+    TESSERA_CHECK(costs.size() == ap.size(), "the architecture model costs every pass of the frame");
+    for (size_t i = 0; i < ap.size(); ++i) ap[i].update(costs[i].to_json());
+    nlohmann::json af = fj;
+    af.update(a.model->frame().to_json());
+    if (info_.frames > 1)
+      a.frames.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", af}, {"passes", ap},
+                          {"culled_passes", culled_json(fo.culled)}});
+    if (frame == info_.frames - 1) {
+      a.last_frame = af;
+      a.last_passes = ap;
+    }
+  }
   const Texture& disp = dev_.texture(fo.display);
   TESSERA_CHECK(disp.format() == Format::RGBA8_SRGB && disp.texel_bytes() == 4, "display image is RGBA8_SRGB");
   if (info_.frames > 1) {
@@ -145,32 +173,53 @@ void RunReport::write() {
   tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
   host_ms_["write"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_write).count();
 
+  if (archs_.size() <= 1) {
+    const Arch* arch = archs_.empty() ? nullptr : &archs_[0];
+    out_.write_text("stats.json", stats_json(arch).dump(2) + "\n");
+    out_.write_text("config.json", config_json(arch).dump(2) + "\n");
+  } else {
+    std::map<std::string, nlohmann::json> by_arch;
+    for (const Arch& a : archs_) {
+      const std::string name = a.config["name"];
+      nlohmann::json st = stats_json(&a);
+      out_.write_text(name + "/stats.json", st.dump(2) + "\n");
+      out_.write_text(name + "/config.json", config_json(&a).dump(2) + "\n");
+      by_arch[name] = st;
+    }
+    write_arch_comparison(by_arch, out_.path());
+  }
+  out_.commit();
+}
+
+nlohmann::json RunReport::stats_json(const Arch* arch) const {
   nlohmann::json stats;
   stats["tessera_version"] = kVersion;
   stats["scene"] = info_.scene_name;
   stats["workload"] = info_.workload;
-  stats["arch"] = info_.arch;
-  stats["width"] = W;
-  stats["height"] = H;
+  stats["arch"] = arch ? arch->config["name"].get<std::string>() : info_.arch;
+  stats["width"] = info_.width;
+  stats["height"] = info_.height;
   stats["frames_rendered"] = info_.frames;
-  stats["frame"] = last_frame_;
-  stats["passes"] = last_passes_;
+  stats["frame"] = arch ? arch->last_frame : last_frame_;
+  stats["passes"] = arch ? arch->last_passes : last_passes_;
   stats["culled_passes"] = last_culled_;
-  if (info_.frames > 1) stats["frames"] = frames_json_;
+  if (info_.frames > 1) stats["frames"] = arch ? arch->frames : frames_json_;
   stats["host_ms"] = host_ms_;
-  out_.write_text("stats.json", stats.dump(2) + "\n");
+  return stats;
+}
 
+nlohmann::json RunReport::config_json(const Arch* arch) const {
   nlohmann::json config;
   config["tessera_version"] = kVersion;
   config["scene"] = {{"name", info_.scene_name}, {"source", info_.scene_source}, {"triangles", info_.scene_triangles}};
   config["workload"] = {{"name", info_.workload}, {"options", info_.options}};
-  config["arch"] = info_.arch_config.is_null() ? nlohmann::json{{"name", info_.arch}} : info_.arch_config;
-  config["arch"]["note"] = "architecture models are not built yet: the parameters are resolved, no costs are computed";
-  config["run"] = {{"width", W}, {"height", H}, {"frames", info_.frames}, {"fps", info_.fps}, {"lights", info_.lights},
-                   {"threads", info_.threads}};
+  if (arch) config["arch"] = arch->config;
+  else if (!info_.arch_config.is_null()) config["arch"] = info_.arch_config;
+  else config["arch"] = {{"name", info_.arch}};
+  config["run"] = {{"width", info_.width}, {"height", info_.height}, {"frames", info_.frames}, {"fps", info_.fps},
+                   {"lights", info_.lights}, {"threads", info_.threads}};
   config["camera"] = camera_json_;  // of the last frame
-  out_.write_text("config.json", config.dump(2) + "\n");
-  out_.commit();
+  return config;
 }
 
 }  // namespace tessera

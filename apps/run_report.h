@@ -9,6 +9,8 @@
 
 #include "analysis/image_io.h"
 #include "analysis/output_dir.h"
+#include "arch/model.h"
+#include "sim/observers.h"
 #include "sim/device.h"
 #include "workloads/workload.h"
 
@@ -60,6 +62,10 @@ class RunReport {
  public:
   RunReport(Device& dev, OutputDir& out, const RunInfo& info);
   ~RunReport();
+  // An architecture that costs the run: its model observes the same functional events. With one, its
+  // counters go into stats.json; with several, each gets DIR/<name>/stats.json and config.json (the images
+  // do not depend on the architecture and are written once, in DIR), plus DIR/compare.csv and compare.md.
+  void add_architecture(const ArchConfig& arch);
   void begin_frame(int frame);
   // After rendering a frame: its passes, counters and (for multi-frame runs) its display image.
   void end_frame(int frame, float time_s, const FrameOutput& out, const CameraParams& camera);
@@ -69,10 +75,20 @@ class RunReport {
 
  private:
   class Capture;
+  struct Arch {
+    std::unique_ptr<ArchModel> model;
+    nlohmann::json config;
+    nlohmann::json frames = nlohmann::json::array();
+    nlohmann::json last_frame, last_passes;
+  };
+  nlohmann::json stats_json(const Arch* arch) const;
+  nlohmann::json config_json(const Arch* arch) const;
   Device& dev_;
   OutputDir& out_;
   RunInfo info_;
   std::unique_ptr<Capture> capture_;
+  ObserverFanOut fanout_;
+  std::vector<Arch> archs_;
   nlohmann::json frames_json_ = nlohmann::json::array();
   nlohmann::json camera_json_, last_frame_, last_passes_, last_culled_;
   std::vector<PassRecord> last_records_;

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <functional>
 #include <cmath>
@@ -20,6 +21,7 @@
 #include "sim/scene.h"
 #include "workloads/frame.h"
 #include "workloads/workload.h"
+#include "cmd_trace.h"
 #include "run_report.h"
 
 namespace tessera {
@@ -34,6 +36,7 @@ struct RunArgs {
   std::optional<float> fovy, znear, zfar;
   std::optional<int> camera;
   std::vector<std::string> set;
+  std::string record;  // trace file to write, empty: none
 };
 
 glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
@@ -64,7 +67,17 @@ int cmd_run(const RunArgs& a) {
   if (a.lights < 0 || a.lights > 65536) throw InputError("--lights: must be 0..65536, got " + std::to_string(a.lights));
   if (a.threads < 0) throw InputError("--threads: must be >= 1");
   if (!(a.fps > 0.0) || !std::isfinite(a.fps)) throw InputError("--fps: must be a positive number");
-  const ArchConfig arch = load_arch(a.arch);
+  // --arch takes a comma-separated list: one functional run, costed on every architecture.
+  std::vector<ArchConfig> archs;
+  for (size_t start = 0; start <= a.arch.size();) {
+    const size_t comma = std::min(a.arch.find(',', start), a.arch.size());
+    const std::string one = a.arch.substr(start, comma - start);
+    if (one.empty()) throw InputError("--arch: empty architecture name in '" + a.arch + "'");
+    archs.push_back(load_arch(one));
+    for (size_t i = 0; i + 1 < archs.size(); ++i)
+      if (archs[i].name == archs.back().name) throw InputError("--arch: '" + one + "' is listed twice");
+    start = comma + 1;
+  }
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 
@@ -111,8 +124,7 @@ int cmd_run(const RunArgs& a) {
   info.scene_triangles = scene.triangle_count();
   info.workload = a.workload;
   info.options = options;
-  info.arch = arch.name;
-  info.arch_config = arch.to_json();
+  info.arch = a.arch;
   info.width = a.width;
   info.height = a.height;
   info.frames = a.frames;
@@ -120,7 +132,10 @@ int cmd_run(const RunArgs& a) {
   info.lights = a.lights;
   info.threads = a.threads;
   RunReport report(dev, out, info);
+  for (const ArchConfig& arch : archs) report.add_architecture(arch);
   report.add_host_ms("load", load_ms);
+  std::unique_ptr<RunRecording> recording;
+  if (!a.record.empty()) recording = std::make_unique<RunRecording>(a.record, dev);
   Progress progress;
   progress.frames = a.frames;
   dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
@@ -131,13 +146,21 @@ int cmd_run(const RunArgs& a) {
   for (int f = 0; f < a.frames; ++f) {
     progress.frame = f;
     FrameInput in = make_frame_input(scene, first, view, f, float(f / a.fps));
+    if (recording) recording->frame_begin(f, in.time_s, in.camera);
     report.begin_frame(f);
     FrameOutput fo = workload->render(dev, in);
+    if (recording) recording->frame_end(f, fo);
     report.end_frame(f, in.time_s, fo, in.camera);
   }
   report.add_host_ms("render", ms_since(t_render));
+  if (recording) {
+    auto t_trace = Clock::now();
+    recording->finish(info);
+    report.add_host_ms("record_finish", ms_since(t_trace));
+  }
   progress.note("writing images and stats");
   report.write();
+  if (recording) recording->commit();
   progress.finish();
   std::printf("tessera: %s on %s, %ux%u, %d frame(s): images and stats in %s (frame.png, frame.exr, stats.json, ...)\n",
               a.workload.c_str(), scene.name.c_str(), a.width, a.height, a.frames, a.out.c_str());
@@ -175,7 +198,8 @@ int run_cli(int argc, char** argv) {
   CLI::App* run = app.add_subcommand("run", "render frames of a workload on a scene and write images and stats");
   run->add_option("--scene", ra.scene, "glTF 2.0 scene (.gltf or .glb); default: the embedded scene");
   run->add_option("--workload", ra.workload, "workload name (see `tessera workloads`)")->capture_default_str();
-  run->add_option("--arch", ra.arch, "architecture preset or .toml file (see `tessera arch list`)")->capture_default_str();
+  run->add_option("--arch", ra.arch, "architecture preset or .toml file, or a comma-separated list of them (see `tessera arch list`)")
+      ->capture_default_str();
   run->add_option("--width", ra.width, "image width in pixels")->capture_default_str();
   run->add_option("--height", ra.height, "image height in pixels")->capture_default_str();
   run->add_option("--lights", ra.lights, "generated point and spot lights added to the scene's")->capture_default_str();
@@ -191,6 +215,7 @@ int run_cli(int argc, char** argv) {
   run->add_option("--camera", ra.camera, "use the scene's camera number INDEX");
   run->add_option("--set", ra.set, "workload option KEY=VALUE (repeatable; see `tessera workloads --verbose`)");
   run->add_option("--out", ra.out, "output directory")->required();
+  run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
 
   bool verbose = false;
   CLI::App* wl = app.add_subcommand("workloads", "list the workloads and their --set options");
@@ -205,6 +230,8 @@ int run_cli(int argc, char** argv) {
   CLI::App* exp = scene->add_subcommand("export", "write the scene as Tessera sees it as binary glTF");
   exp->add_option("--scene", export_scene, "glTF scene; default: the embedded scene");
   exp->add_option("--out", export_out, "output .glb file")->required();
+
+  add_trace_commands(app);
 
   try {
     app.parse(argc, argv);
@@ -227,6 +254,7 @@ int run_cli(int argc, char** argv) {
   int arch_exit = 0;
   if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
   if (*exp) return cmd_scene_export(export_scene, export_out);
+  if (std::optional<int> rc = run_trace_commands()) return *rc;
   return 2;
 }
 

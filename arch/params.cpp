@@ -25,6 +25,13 @@ const std::vector<ParamSpec>& arch_params() {
       // Organisation and model fidelity.
       C("model.kind", "imr", {"imr", "tbr", "tbdr"}, "pipeline organisation: immediate-mode, tile-based, tile-based deferred"),
       C("model.fidelity", "fast", {"fast", "detailed"}, "fast: per-tile/per-pass aggregates; detailed: cache simulation per access"),
+      // What the observer events do not carry (used when the caller does not pass draws to on_draw).
+      I("model.default_fs_alu_ops", "ops/invocation", 64, 0, 1000000, "fragment shader ALU ops when the draw's ShaderCost is unknown (Tessera assumption)"),
+      I("model.default_per_light_alu_ops", "ops/light", 40, 0, 1000000, "ALU ops per light evaluation when unknown (Tessera assumption)"),
+      I("model.default_vs_alu_ops", "ops/vertex", 48, 0, 1000000, "vertex shader ALU ops when unknown (Tessera assumption)"),
+      I("model.default_cs_alu_ops", "ops/invocation", 64, 0, 1000000, "compute shader ALU ops per invocation (Tessera assumption)"),
+      I("model.default_vertex_input_bytes", "B/vertex", 32, 0, 1024, "vertex attributes fetched per shaded vertex when unknown (position, normal, uv)"),
+      I("model.default_varying_floats", "floats", 8, 0, 64, "vertex outputs besides the position when unknown"),
       // Shader cores.
       F("core.clock_mhz", "MHz", 1500, 1, 10000, "GPU clock"),
       I("core.shader_cores", "cores", 8, 1, 1024, "shader cores (SMs, CUs, Mali cores)"),
@@ -41,6 +48,8 @@ const std::vector<ParamSpec>& arch_params() {
       I("zs.hiz_block_px", "px", 8, 2, 64, "side of a Hi-Z block"),
       C("hsr.mode", "none", {"none", "fpk", "hsr", "lrz"},
         "hidden-surface removal: Mali forward pixel kill, PowerVR/Apple order-independent HSR, Adreno low-resolution Z"),
+      F("hsr.fpk_kill_fraction", "", 0.5, 0, 1,
+        "share of an opaque pixel's overdraw (fragments later covered) that FPK kills while still queued (Tessera assumption)"),
       I("hsr.lrz_block_px", "px", 8, 2, 64, "side of an LRZ block (Adreno: 8)"),
       // Tiling (TBR/TBDR).
       C("tile.sizing", "fixed", {"fixed", "panfrost", "asahi", "turnip"},
@@ -79,6 +88,7 @@ const std::vector<ParamSpec>& arch_params() {
       I("cache.l2_line_bytes", "B", 64, 16, 1024, "L2 line"),
       I("cache.l2_ways", "ways", 16, 1, 64, "L2 associativity"),
       I("cache.colour_bytes", "B", 16384, 0, 16777216, "ROP colour cache per ROP partition (IMR)"),
+      I("cache.rop_partitions", "partitions", 1, 1, 256, "ROP partitions, each with its own colour and depth cache (IMR)"),
       I("cache.depth_bytes", "B", 16384, 0, 16777216, "ROP depth cache per ROP partition (IMR)"),
       // Memory and energy.
       F("dram.bandwidth_gbps", "GB/s", 272, 0.1, 100000, "DRAM bandwidth"),

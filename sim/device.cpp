@@ -17,6 +17,8 @@
 
 #include "common.h"
 #include "raster.h"
+#include "scene.h"
+#include "traces/commands.h"
 
 namespace tessera {
 
@@ -88,7 +90,10 @@ bool same_shape(const TextureDesc& a, const TextureDesc& b) {
 }
 }  // namespace
 
+ResourceId Device::resource_count() const { return ResourceId(impl_->resources.size()); }
+
 ResourceId Device::create_texture(const TextureDesc& desc) {
+  if (recorder_) recorder_->record(trace::CreateTextureCmd{{resource_count()}, desc});
   Resource r;
   // Per-frame targets come and go with the same shapes: reuse destroyed storage rather than faulting in
   // fresh pages. Contents are whatever was left, as undefined as on a GPU (a CLEAR load clears them).
@@ -109,6 +114,7 @@ ResourceId Device::create_texture(const TextureDesc& desc) {
 }
 
 ResourceId Device::create_buffer(const std::string& name, size_t size_bytes) {
+  if (recorder_) recorder_->record(trace::CreateBufferCmd{{resource_count()}, name, uint64_t(size_bytes)});
   Resource r;
   r.buffer = std::make_unique<Buffer>();
   r.buffer->name = name;
@@ -137,10 +143,33 @@ Buffer& Device::buffer(ResourceId id) {
 }
 
 void Device::upload_texture(ResourceId t, uint32_t level, uint32_t layer, const void* data, size_t bytes) {
+  if (recorder_)
+    recorder_->record(trace::UploadTextureCmd{{t}, level, layer, {static_cast<const uint8_t*>(data), bytes}});
   texture(t).upload(level, layer, data, bytes);
 }
-void Device::generate_mips(ResourceId t) { texture(t).generate_mips(); }
+void Device::upload_image(ResourceId t, const uint8_t* encoded, size_t bytes, const std::vector<uint8_t>* known_rgba8) {
+  if (recorder_) recorder_->record(trace::UploadImageCmd{{t}, {encoded, bytes}});
+  Texture& tex = texture(t);
+  std::vector<uint8_t> decoded;
+  uint32_t w = tex.width(), h = tex.height();
+  if (!known_rgba8) {
+    if (!decode_image_rgba8(encoded, bytes, w, h, decoded))
+      throw InputError("image for texture '" + tex.desc().name + "' cannot be decoded");
+    known_rgba8 = &decoded;
+  }
+  if (w != tex.width() || h != tex.height() || tex.texel_bytes() != 4 || is_depth_stencil(tex.format()))
+    throw InputError("image of " + std::to_string(w) + "x" + std::to_string(h) + " does not fit texture '" +
+                     tex.desc().name + "' (" + std::to_string(tex.width()) + "x" + std::to_string(tex.height()) + ", " +
+                     format_info(tex.format()).name + ")");
+  tex.upload(0, 0, known_rgba8->data(), known_rgba8->size());
+}
+void Device::generate_mips(ResourceId t) {
+  if (recorder_) recorder_->record(trace::GenerateMipsCmd{{t}});
+  texture(t).generate_mips();
+}
 void Device::upload_buffer(ResourceId b, size_t offset, const void* data, size_t bytes) {
+  if (recorder_)
+    recorder_->record(trace::UploadBufferCmd{{b}, uint64_t(offset), {static_cast<const uint8_t*>(data), bytes}});
   Buffer& buf = buffer(b);
   if (offset + bytes > buf.bytes.size())
     throw InputError("upload of " + std::to_string(bytes) + " bytes at " + std::to_string(offset) +
@@ -148,6 +177,7 @@ void Device::upload_buffer(ResourceId b, size_t offset, const void* data, size_t
   std::memcpy(buf.bytes.data() + offset, data, bytes);
 }
 void Device::destroy(ResourceId r) {
+  if (recorder_) recorder_->record(trace::DestroyCmd{{r}});
   if (r >= impl_->resources.size()) return;
   Resource& res = impl_->resources[r];
   if (res.texture && impl_->texture_pool.size() < 16) impl_->texture_pool.push_back(std::move(res.texture));
@@ -155,6 +185,7 @@ void Device::destroy(ResourceId r) {
 }
 
 void Device::begin_render_pass(const RenderPassDesc& desc_in) {
+  if (recorder_) recorder_->record(trace::BeginRenderPassCmd{desc_in});
   Impl& m = *impl_;
   TESSERA_CHECK(!m.in_pass, "begin_render_pass inside a render pass");
   m.pass = desc_in;
@@ -242,6 +273,7 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
 }
 
 void Device::draw(const DrawCommand& cmd) {
+  if (recorder_) recorder_->record(trace::DrawCmd{cmd});
   Impl& m = *impl_;
   if (!m.in_pass) throw InputError("draw '" + cmd.label + "' outside a render pass");
   if (!cmd.pipeline.vs) throw InputError("draw '" + cmd.label + "' has no vertex shader");
@@ -308,6 +340,7 @@ void Device::draw(const DrawCommand& cmd) {
   const uint32_t draw_index = uint32_t(m.draws.size() - 1);
   DrawState& d = ds;
   ++m.record.draws;  // counted once the draw is known to be valid
+  if (observer_) observer_->on_draw(cmd);
   if (progress_) progress_(m.pass.name, "draws", m.record.draws, 0);
   if (cmd.count < 3) return;
 
@@ -332,6 +365,7 @@ void Device::draw(const DrawCommand& cmd) {
 }
 
 void Device::next_subpass() {
+  if (recorder_) recorder_->record(trace::NextSubpassCmd{});
   Impl& m = *impl_;
   TESSERA_CHECK(m.in_pass, "next_subpass outside a render pass");
   if (m.subpass + 1 >= m.pass.subpasses.size())
@@ -341,6 +375,7 @@ void Device::next_subpass() {
 }
 
 void Device::end_render_pass() {
+  if (recorder_) recorder_->record(trace::EndRenderPassCmd{});
   Impl& m = *impl_;
   TESSERA_CHECK(m.in_pass, "end_render_pass outside a render pass");
   flush_subpass(*this);
@@ -364,6 +399,7 @@ void Device::end_render_pass() {
 }
 
 void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) {
+  if (recorder_) recorder_->record(trace::DispatchCmd{pass_name, cmd});
   Impl& m = *impl_;
   TESSERA_CHECK(!m.in_pass, "dispatch inside a render pass");
   if (!cmd.cs) throw InputError("dispatch '" + pass_name + "' has no compute shader");

@@ -16,6 +16,10 @@
 
 namespace tessera {
 
+namespace trace {
+class CommandRecorder;
+}
+
 enum class LoadOp : uint8_t { Load, Clear, DontCare };
 enum class StoreOp : uint8_t { Store, DontCare };
 enum class PassKind : uint8_t { Geometry, Fullscreen, Compute };
@@ -92,6 +96,9 @@ class PipelineObserver {
     (void)tile_index; (void)tile; (void)primitives; (void)c;
   }
   virtual void end_pass(const PassRecord&) {}
+  // Every valid draw, in submission order, before its primitives are set up (shader cost annotations and
+  // vertex layout for the models).
+  virtual void on_draw(const DrawCommand& cmd) { (void)cmd; }
 };
 
 class Device {
@@ -105,6 +112,10 @@ class Device {
   ResourceId create_texture(const TextureDesc& desc);
   ResourceId create_buffer(const std::string& name, size_t size_bytes);
   void upload_texture(ResourceId t, uint32_t level, uint32_t layer, const void* data, size_t bytes);
+  // Decodes a PNG/JPEG (as the glTF loader does) into level 0, layer 0 of an RGBA8(_SRGB) texture of the
+  // image's size. `known_rgba8`, when given, must be the loader's decode of the same bytes: it saves a
+  // second decode and is never recorded (a replay decodes the recorded bytes).
+  void upload_image(ResourceId t, const uint8_t* encoded, size_t bytes, const std::vector<uint8_t>* known_rgba8 = nullptr);
   void generate_mips(ResourceId t);
   void upload_buffer(ResourceId b, size_t offset_bytes, const void* data, size_t bytes);
   void destroy(ResourceId r);
@@ -120,6 +131,11 @@ class Device {
   void dispatch(const std::string& pass_name, const DispatchCommand& cmd);  // a compute pass of its own
 
   void set_observer(PipelineObserver* o) { observer_ = o; }
+  // Every command above is passed to the recorder (when set) as it starts, with its arguments.
+  void set_recorder(trace::CommandRecorder* r) { recorder_ = r; }
+  trace::CommandRecorder* recorder() const { return recorder_; }
+  // Resources created so far (the next creation gets this id).
+  ResourceId resource_count() const;
   // Progress for long runs: (pass name, unit "draws" or "tiles", done, total or 0 when unknown).
   using ProgressFn = std::function<void(const std::string&, const char*, size_t, size_t)>;
   void set_progress(ProgressFn f) { progress_ = std::move(f); }
@@ -131,6 +147,7 @@ class Device {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   PipelineObserver* observer_ = nullptr;
+  trace::CommandRecorder* recorder_ = nullptr;
   ProgressFn progress_;
   std::vector<PassRecord> passes_;
   friend void flush_subpass(Device& dev);

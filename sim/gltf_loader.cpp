@@ -70,10 +70,13 @@ bool load_image_checked(tinygltf::Image* image, const int image_idx, std::string
 
 // Decodes the images the callback above left encoded, in parallel (JPEG/PNG decoding dominates loading
 // a textured scene). Images that fail to decode are left empty, which read_images reports.
-void decode_pending_images(tinygltf::Model& model) {
+// Returns the encoded bytes of each image (empty for images that were not left encoded).
+std::vector<std::vector<uint8_t>> decode_pending_images(tinygltf::Model& model) {
+  std::vector<std::vector<uint8_t>> encoded(model.images.size());
   tbb::parallel_for(size_t(0), model.images.size(), [&](size_t i) {
     tinygltf::Image& img = model.images[i];
     if (img.component != 0 || img.image.empty()) return;
+    encoded[i] = img.image;
     int w = 0, h = 0, comp = 0;
     const bool sixteen = stbi_is_16_bit_from_memory(img.image.data(), int(img.image.size())) != 0;
     std::vector<unsigned char> pixels;
@@ -92,7 +95,36 @@ void decode_pending_images(tinygltf::Model& model) {
     img.component = 4;
     img.bits = sixteen ? 16 : 8;
   });
+  return encoded;
 }
+
+}  // namespace (reopened below)
+
+bool decode_image_rgba8(const uint8_t* encoded, size_t bytes, uint32_t& width, uint32_t& height,
+                        std::vector<uint8_t>& rgba8) {
+  if (bytes == 0 || bytes > size_t(INT32_MAX)) return false;
+  int w = 0, h = 0, comp = 0;
+  const int n = int(bytes);
+  // The same stb calls and 16-to-8-bit rounding as decode_pending_images + Loader::read_images.
+  if (stbi_is_16_bit_from_memory(encoded, n)) {
+    stbi_us* d = stbi_load_16_from_memory(encoded, n, &w, &h, &comp, 4);
+    if (!d) return false;
+    const size_t count = size_t(w) * size_t(h) * 4;
+    rgba8.resize(count);
+    for (size_t i = 0; i < count; ++i) rgba8[i] = uint8_t((uint32_t(d[i]) * 255u + 32767u) / 65535u);
+    stbi_image_free(d);
+  } else {
+    stbi_uc* d = stbi_load_from_memory(encoded, n, &w, &h, &comp, 4);
+    if (!d) return false;
+    rgba8.assign(d, d + size_t(w) * size_t(h) * 4);
+    stbi_image_free(d);
+  }
+  width = uint32_t(w);
+  height = uint32_t(h);
+  return w > 0 && h > 0;
+}
+
+namespace {
 
 int component_bytes(int component_type) {
   switch (component_type) {
@@ -965,8 +997,17 @@ Scene load_gltf(const std::string& path) {
       const std::string why = one_line(err);
       throw InputError(path + ": " + (why.empty() ? "not a valid glTF file" : why));
     }
-    decode_pending_images(model);
-    return Loader(path, model).run();
+    std::vector<std::vector<uint8_t>> encoded = decode_pending_images(model);
+    Scene scene = Loader(path, model).run();
+    // Keep the encoded form only where it decodes to exactly the pixels the scene holds (always, for the
+    // RGBA-forced stb decode above; checked on size so a future loader change cannot make traces lie).
+    for (size_t i = 0; i < scene.images.size() && i < encoded.size(); ++i) {
+      Image& img = scene.images[i];
+      if (encoded[i].empty()) continue;
+      img.encoded = std::move(encoded[i]);
+      img.mime_type = model.images[i].mimeType;
+    }
+    return scene;
   } catch (const InputError&) {
     throw;
   } catch (const std::bad_alloc&) {

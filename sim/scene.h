@@ -42,7 +42,16 @@ struct Image {
   uint32_t width = 0, height = 0;
   std::vector<uint8_t> rgba8;
   bool srgb = false;
+  // The file's encoded bytes (PNG/JPEG as stored in the glTF), empty for procedural images. Traces store
+  // these rather than the pixels; decode_image_rgba8 of them gives exactly rgba8.
+  std::vector<uint8_t> encoded;
+  std::string mime_type;  // e.g. "image/png"; empty when unknown or not encoded
 };
+
+// Decodes a PNG/JPEG (stb_image) to 8-bit RGBA, row 0 at the top, exactly as the glTF loader does
+// (16-bit channels rounded to 8 bits). False when the bytes cannot be decoded.
+bool decode_image_rgba8(const uint8_t* encoded, size_t bytes, uint32_t& width, uint32_t& height,
+                        std::vector<uint8_t>& rgba8);
 
 // One glTF mesh primitive, always triangles (strips and fans are converted), attributes de-interleaved.
 struct Primitive {

@@ -4,7 +4,7 @@ include(GoogleTest)
 foreach(src ${TESSERA_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/test_support.h)
-  target_link_libraries(${name} PRIVATE tessera_workloads tessera_analysis tessera_arch tessera_sim
+  target_link_libraries(${name} PRIVATE tessera_traces tessera_workloads tessera_analysis tessera_arch tessera_sim
                         GTest::gtest_main nlohmann_json::nlohmann_json tessera_warnings)
   target_compile_definitions(${name} PRIVATE
     TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}"

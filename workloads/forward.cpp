@@ -55,6 +55,8 @@ const FragmentShader* forward_fs(bool masked) {
   (void)r;
   return masked ? static_cast<const FragmentShader*>(&masked_fs) : &opaque;
 }
+// Registered at start-up, not on first use, so a replay finds them by name without running the workload.
+const bool shaders_registered = (forward_fs(false), true);
 
 class Forward final : public Workload {
  public:

@@ -64,6 +64,8 @@ const TonemapFS* tonemap_fs() {
   (void)r;
   return &fs;
 }
+// Registered at start-up so a replay finds it by name.
+const bool tonemap_registered = (tonemap_fs(), true);
 
 }  // namespace
 
@@ -72,6 +74,9 @@ const VertexShader* fullscreen_vs() {
   static const bool r = (register_shader(&vs), true);
   (void)r;
   return &vs;
+}
+namespace {
+const bool fullscreen_registered = (fullscreen_vs(), true);
 }
 
 void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, const std::string& label) {

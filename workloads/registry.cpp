@@ -42,7 +42,8 @@ std::map<std::string, std::string> resolve_options(const Workload& w, const std:
   }
   for (const auto& [k, v] : set) {
     auto opts = w.options();
-    auto it = std::find_if(opts.begin(), opts.end(), [&](const OptionSpec& o) { return o.key == k; });
+    const std::string& key = k;  // clang 14 cannot capture structured bindings (the fuzz build uses it)
+    auto it = std::find_if(opts.begin(), opts.end(), [&](const OptionSpec& o) { return o.key == key; });
     if (it == opts.end())
       throw InputError("--set: workload '" + w.name() + "' has no option '" + k + "' (valid: " +
                        (keys.empty() ? std::string("none") : join(keys)) + ")");

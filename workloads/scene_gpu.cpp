@@ -50,7 +50,9 @@ GpuScene upload_scene(Device& dev, const Scene& scene) {
     d.height = img.height;
     d.mip_levels = 0;
     ResourceId id = dev.create_texture(d);
-    dev.upload_texture(id, 0, 0, img.rgba8.data(), img.rgba8.size());
+    // The encoded form keeps traces small; the loader's pixels spare the device a second decode.
+    if (!img.encoded.empty()) dev.upload_image(id, img.encoded.data(), img.encoded.size(), &img.rgba8);
+    else dev.upload_texture(id, 0, 0, img.rgba8.data(), img.rgba8.size());
     dev.generate_mips(id);
     g.images.push_back(id);
   }

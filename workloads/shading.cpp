@@ -141,6 +141,9 @@ const MeshVS* mesh_vs() {
   (void)registered;
   return &vs;
 }
+namespace {
+const bool mesh_vs_registered = (mesh_vs(), true);  // at start-up, so a replay finds it by name
+}
 
 void evaluate_material(const FragmentQuad& q, SurfacePoint s[4], glm::vec3 emissive[4], float ao[4], float alpha[4]) {
   const DrawUniforms& du = q.res->u<DrawUniforms>();

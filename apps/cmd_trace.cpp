@@ -1,0 +1,228 @@
+#include "cmd_trace.h"
+
+#include <tbb/global_control.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+
+#include "arch/arch.h"
+#include "sim/common.h"
+
+namespace tessera {
+
+namespace {
+
+trace::CameraFields to_fields(const CameraParams& c) {
+  trace::CameraFields f;
+  for (int k = 0; k < 3; ++k) {
+    f.eye[k] = c.eye[k];
+    f.target[k] = c.target[k];
+    f.up[k] = c.up[k];
+  }
+  f.fovy_deg = c.fovy_deg;
+  f.znear = c.znear;
+  f.zfar = c.zfar;
+  return f;
+}
+CameraParams from_fields(const trace::CameraFields& f) {
+  CameraParams c;
+  c.eye = {f.eye[0], f.eye[1], f.eye[2]};
+  c.target = {f.target[0], f.target[1], f.target[2]};
+  c.up = {f.up[0], f.up[1], f.up[2]};
+  c.fovy_deg = f.fovy_deg;
+  c.znear = f.znear;
+  c.zfar = f.zfar;
+  return c;
+}
+
+nlohmann::json meta_of(const RunInfo& i) {
+  return {{"tool", std::string("tessera ") + kVersion},
+          {"scene", {{"name", i.scene_name}, {"source", i.scene_source}, {"triangles", i.scene_triangles}}},
+          {"workload", {{"name", i.workload}, {"options", i.options}}},
+          {"arch", i.arch},
+          {"run", {{"width", i.width}, {"height", i.height}, {"frames", i.frames}, {"fps", i.fps}, {"lights", i.lights}}}};
+}
+
+RunInfo info_of(const trace::TraceReader& r) {
+  const nlohmann::json& m = r.meta();
+  RunInfo i;
+  try {
+    i.scene_name = m.at("scene").at("name").get<std::string>();
+    i.scene_source = m.at("scene").at("source").get<std::string>();
+    i.scene_triangles = m.at("scene").at("triangles").get<size_t>();
+    i.workload = m.at("workload").at("name").get<std::string>();
+    i.options = m.at("workload").at("options").get<std::map<std::string, std::string>>();
+    i.arch = m.at("arch").get<std::string>();
+    const nlohmann::json& run = m.at("run");
+    i.width = run.at("width").get<uint32_t>();
+    i.height = run.at("height").get<uint32_t>();
+    i.frames = run.at("frames").get<int>();
+    i.fps = run.at("fps").get<double>();
+    i.lights = run.at("lights").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    r.fail("meta", 0, std::string("missing or mistyped field (") + e.what() + ")");
+  }
+  if (i.frames < 1 || uint32_t(i.frames) != r.frame_count())
+    r.fail("meta", 0, "run.frames " + std::to_string(i.frames) + " disagrees with the header's frame count " +
+                          std::to_string(r.frame_count()));
+  return i;
+}
+
+std::string mib(uint64_t bytes) {
+  char s[32];
+  std::snprintf(s, sizeof s, "%.2f MiB", double(bytes) / (1024.0 * 1024.0));
+  return s;
+}
+
+struct TraceArgs {
+  std::string file, arch, out;
+  int threads = 0;
+};
+TraceArgs replay_args, info_args, validate_args;
+CLI::App *replay_cmd = nullptr, *info_cmd = nullptr, *validate_cmd = nullptr;
+
+int cmd_replay(const TraceArgs& a) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  trace::TraceReader reader(a.file);
+  RunInfo info = info_of(reader);
+  if (!a.arch.empty()) info.arch = a.arch;
+  // As `run`: a comma-separated list, each architecture costing the same functional replay.
+  std::vector<ArchConfig> archs;
+  for (size_t start = 0; start <= info.arch.size();) {
+    const size_t comma = std::min(info.arch.find(',', start), info.arch.size());
+    const std::string one = info.arch.substr(start, comma - start);
+    if (one.empty()) throw InputError("--arch: empty architecture name in '" + info.arch + "'");
+    archs.push_back(load_arch(one));
+    start = comma + 1;
+  }
+  info.threads = a.threads;
+  std::unique_ptr<tbb::global_control> threads;
+  if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
+  OutputDir out(a.out);
+  Device dev;
+  RunReport report(dev, out, info);
+  for (const ArchConfig& arch : archs) report.add_architecture(arch);
+  Progress progress;
+  progress.frames = info.frames;
+  dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
+  float time_s = 0.0f;
+  CameraParams camera;
+  trace::ReplayHooks hooks;
+  hooks.frame_begin = [&](const trace::FrameBeginCmd& c) {
+    progress.frame = int(c.frame);
+    time_s = c.time_s;
+    camera = from_fields(c.camera);
+    report.begin_frame(int(c.frame));
+  };
+  hooks.frame_end = [&](const trace::FrameEndCmd& c) {
+    FrameOutput fo;
+    fo.hdr = c.hdr.id;
+    fo.display = c.display.id;
+    fo.culled = c.culled;
+    if (dev.texture(fo.display).format() != Format::RGBA8_SRGB)
+      reader.fail("commands", 0, "frame " + std::to_string(c.frame) + ": display image is not RGBA8_SRGB");
+    report.end_frame(int(c.frame), time_s, fo, camera);
+  };
+  trace::replay(reader, dev, hooks);
+  report.add_host_ms("replay", std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  progress.note("writing images and stats");
+  report.write();
+  progress.finish();
+  std::printf("tessera: replayed %s (%s on %s, %ux%u, %d frame(s)): images and stats in %s\n", a.file.c_str(),
+              info.workload.c_str(), info.scene_name.c_str(), info.width, info.height, info.frames, a.out.c_str());
+  return 0;
+}
+
+int cmd_info(const TraceArgs& a, bool full) {
+  trace::TraceReader reader(a.file);
+  const RunInfo info = info_of(reader);
+  const trace::TraceSummary s = trace::validate(reader, full);
+  if (full) {
+    std::printf("%s: valid (format version %u, %llu commands, %llu frames, every reference and checksum checked)\n",
+                a.file.c_str(), reader.format_version(), (unsigned long long)s.commands, (unsigned long long)s.frames);
+    return 0;
+  }
+  std::printf("file:       %s (%s, %llu bytes), format version %u, written by tessera %s\n", a.file.c_str(),
+              mib(reader.file_bytes()).c_str(), (unsigned long long)reader.file_bytes(), reader.format_version(),
+              reader.tool_version().c_str());
+  std::printf("run:        %s on %s (%s, %zu triangles), arch %s, %ux%u, %d frame(s) at %g fps, %d generated lights\n",
+              info.workload.c_str(), info.scene_name.c_str(), info.scene_source.empty() ? "embedded" : info.scene_source.c_str(),
+              info.scene_triangles, info.arch.c_str(), info.width, info.height, info.frames, info.fps, info.lights);
+  std::printf("frames:     %llu\n", (unsigned long long)s.frames);
+  std::printf("passes:     %llu\n", (unsigned long long)s.passes);
+  std::printf("draws:      %llu\n", (unsigned long long)s.draws);
+  std::printf("dispatches: %llu\n", (unsigned long long)s.dispatches);
+  std::printf("resources:  %llu textures, %llu buffers\n", (unsigned long long)s.textures, (unsigned long long)s.buffers);
+  std::printf("commands:   %llu (uniform data %llu bytes)\n", (unsigned long long)s.commands, (unsigned long long)s.uniform_bytes);
+  std::printf("uploads:    %s in total; %llu distinct blobs, %s raw, %s stored\n", mib(s.upload_bytes).c_str(),
+              (unsigned long long)s.blob_count, mib(s.blob_raw_bytes).c_str(), mib(s.blob_stored_bytes).c_str());
+  for (const trace::SectionInfo& sec : reader.sections())
+    std::printf("section:    %-8s offset %10llu  size %10llu bytes  crc32 %08x\n", sec.name.c_str(),
+                (unsigned long long)sec.offset, (unsigned long long)sec.size_bytes, sec.crc);
+  return 0;
+}
+
+}  // namespace
+
+RunRecording::RunRecording(const std::string& path, Device& dev) : path_(path), dev_(dev) {
+  tmp_ = path + ".tmp-" + std::to_string(::getpid());
+  recorder_ = std::make_unique<trace::TraceRecorder>(tmp_);
+  dev_.set_recorder(recorder_.get());
+}
+
+RunRecording::~RunRecording() {
+  if (dev_.recorder() == recorder_.get()) dev_.set_recorder(nullptr);
+  recorder_.reset();  // removes an unfinished file
+  if (!committed_) {
+    std::error_code ec;
+    std::filesystem::remove(tmp_, ec);
+  }
+}
+
+void RunRecording::frame_begin(int frame, float time_s, const CameraParams& camera) {
+  recorder_->record(trace::FrameBeginCmd{uint32_t(frame), time_s, to_fields(camera)});
+}
+
+void RunRecording::frame_end(int frame, const FrameOutput& out) {
+  recorder_->record(trace::FrameEndCmd{uint32_t(frame), {out.hdr}, {out.display}, out.culled});
+  frames_ = frame + 1;
+}
+
+void RunRecording::finish(const RunInfo& info) {
+  dev_.set_recorder(nullptr);
+  recorder_->finish(meta_of(info), uint32_t(frames_));
+}
+
+void RunRecording::commit() {
+  std::error_code ec;
+  std::filesystem::rename(tmp_, path_, ec);
+  if (ec) throw InputError("--record: cannot rename '" + tmp_ + "' to '" + path_ + "': " + ec.message());
+  committed_ = true;
+}
+
+void add_trace_commands(CLI::App& app) {
+  replay_cmd = app.add_subcommand("replay", "replay a recorded trace and write the same outputs as `run`");
+  replay_cmd->add_option("file", replay_args.file, "trace file (.tstrace)")->required();
+  replay_cmd->add_option("--arch", replay_args.arch, "architecture preset (default: the recorded one)");
+  replay_cmd->add_option("--threads", replay_args.threads, "worker threads (0 = all cores); results do not depend on it");
+  replay_cmd->add_option("--out", replay_args.out, "output directory")->required();
+  CLI::App* tr = app.add_subcommand("trace", "trace file tools");
+  tr->require_subcommand(1);
+  info_cmd = tr->add_subcommand("info", "summary: frames, passes, draws, dispatches, resources and bytes");
+  info_cmd->add_option("file", info_args.file, "trace file (.tstrace)")->required();
+  validate_cmd = tr->add_subcommand("validate", "check every reference and checksum of a trace");
+  validate_cmd->add_option("file", validate_args.file, "trace file (.tstrace)")->required();
+}
+
+std::optional<int> run_trace_commands() {
+  if (replay_cmd && *replay_cmd) return cmd_replay(replay_args);
+  if (info_cmd && *info_cmd) return cmd_info(info_args, false);
+  if (validate_cmd && *validate_cmd) return cmd_info(validate_args, true);
+  return std::nullopt;
+}
+
+}  // namespace tessera

@@ -1,0 +1,131 @@
+// Architecture models: what the functional pipeline's work costs on an immediate-mode (IMR), tile-based
+// (TBR) or tile-based deferred (TBDR) GPU. A model is a PipelineObserver attached to a Device; after each
+// pass it holds a PassCost (cycles, bottleneck, DRAM bytes by category, on-chip figures, kills, energy)
+// and a running frame total, both writable in the contract's stats.json names (to_json).
+//
+// Models and their components are chosen from the config by name (model.kind, model.fidelity,
+// tile.sizing, hsr.mode, compression.colour), never by `if (isTBR)` branches: see the registry below and
+// docs/arch-models.md for what each counts and every approximation.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "config.h"
+#include "sim/device.h"
+
+namespace tessera {
+
+// The contract's DRAM traffic categories, in its order.
+enum class Traffic : uint8_t {
+  Vertex, Index, Varyings, ParameterBuffer, Texture, AttachmentLoad, AttachmentStore, Resolve, Buffer,
+  DepthMetadata, CompressionMetadata, Count
+};
+const char* to_string(Traffic t);
+inline constexpr int kTrafficCount = int(Traffic::Count);
+
+struct UnitCost {
+  double busy_cycles = 0.0;
+  double utilisation = 0.0;  // busy / pass cycles
+};
+
+struct CacheStats {
+  uint64_t accesses = 0, hits = 0;
+  double hit_rate() const { return accesses ? double(hits) / double(accesses) : 0.0; }
+  CacheStats& operator+=(const CacheStats& o) { accesses += o.accesses; hits += o.hits; return *this; }
+};
+
+struct OnChip {
+  uint32_t tile_width = 0, tile_height = 0;  // 0 on IMR (and on TBR passes rendered direct)
+  uint64_t tiles = 0;
+  uint32_t bytes_per_pixel = 0;             // all attachments of the pass, samples included
+  uint32_t budget_bytes_per_pixel = 0;      // tile.budget_bits_per_pixel / 8
+  uint64_t tile_memory_bytes = 0;           // capacity: tile buffer or usable GMEM
+  uint64_t peak_occupancy_bytes = 0;        // attachments of one tile at once
+};
+
+struct Kills {
+  uint64_t early_z = 0, hiz = 0, hsr = 0, fpk = 0, lrz = 0;
+  Kills& operator+=(const Kills& o) {
+    early_z += o.early_z; hiz += o.hiz; hsr += o.hsr; fpk += o.fpk; lrz += o.lrz;
+    return *this;
+  }
+};
+
+// The cost of one pass (or, summed, of a frame).
+struct PassCost {
+  std::string name;
+  std::string mode;             // how the pass was rendered: "imr", "tbr", "tbdr", "sysmem" (TBR direct)
+  double cycles = 0.0;
+  double time_ms = 0.0;
+  std::string bottleneck;       // the unit with the most busy cycles
+  std::map<std::string, UnitCost> units;
+  uint64_t dram_read_bytes = 0, dram_write_bytes = 0;
+  uint64_t dram_bytes[kTrafficCount] = {};
+  OnChip onchip;
+  std::map<std::string, CacheStats> caches;  // "texture", "l2"
+  Kills kills;
+  uint64_t modelled_fragments_shaded = 0;    // functional fragments_shaded minus HSR/FPK/LRZ kills
+  uint64_t te_blocks = 0, te_skipped_blocks = 0;  // transaction elimination
+  uint32_t partial_renders = 0;              // parameter-buffer overflows
+  double energy_dram_pj = 0.0, energy_onchip_pj = 0.0;
+
+  uint64_t dram_total_bytes() const { return dram_read_bytes + dram_write_bytes; }
+  void add_read(Traffic t, uint64_t bytes) { dram_bytes[int(t)] += bytes; dram_read_bytes += bytes; }
+  void add_write(Traffic t, uint64_t bytes) { dram_bytes[int(t)] += bytes; dram_write_bytes += bytes; }
+  // Contract names: cycles, time_ms, bottleneck, dram_read_bytes, dram_write_bytes, dram_bytes{...},
+  // onchip{..., cache hit rates}, *_killed, energy_pj{dram, onchip}, plus "units" and extras.
+  nlohmann::json to_json() const;
+  // Frame totals: cycles and bytes add, units add, onchip keeps the peak.
+  void accumulate(const PassCost& pass);
+};
+
+// What the model knows about a draw beyond the observer events (optional; see ArchModel::on_draw).
+struct DrawCost {
+  ShaderCost vs, fs;
+  uint32_t vertex_input_bytes = 0;  // fetched per shaded vertex
+  uint32_t varying_floats = 0;      // vertex outputs besides the position
+};
+
+class ArchModel : public PipelineObserver {
+ public:
+  explicit ArchModel(const ArchConfig& cfg) : cfg_(cfg) {}
+  virtual std::string name() const = 0;
+  const ArchConfig& config() const { return cfg_; }
+
+  // Textures are read through the Device (transaction-elimination CRCs and compression are computed
+  // from the stored texels). Without a device the model assumes incompressible, always-changed data.
+  void attach_device(const Device* dev) { dev_ = dev; }
+  // A new frame: the frame total restarts; per-attachment history (TE CRCs) is kept.
+  virtual void begin_frame(int frame_index);
+  // Optional, in the order of Device::draw calls: the shader cost annotations and vertex layout of a
+  // draw. Without it the model uses the model.default_* parameters (the observer events carry no shader).
+  virtual void on_draw(const DrawCommand& cmd);
+
+  const std::vector<PassCost>& pass_costs() const { return passes_; }  // this frame's passes, in order
+  const PassCost& last_pass() const { return passes_.back(); }
+  const PassCost& frame() const { return frame_; }
+  int frame_index() const { return frame_index_; }
+
+ protected:
+  void finish_pass(PassCost cost);
+  const ArchConfig cfg_;
+  const Device* dev_ = nullptr;
+  std::vector<DrawCost> pending_draws_;  // on_draw calls since the last pass ended
+  std::vector<PassCost> passes_;
+  PassCost frame_;
+  int frame_index_ = 0;
+};
+
+// Registry: implementations by "kind/fidelity" (e.g. "tbr/fast").
+using ArchModelFactory = std::function<std::unique_ptr<ArchModel>(const ArchConfig&)>;
+void register_arch_model(const std::string& kind_fidelity, ArchModelFactory f);
+std::vector<std::string> arch_model_names();
+// The model the config names (model.kind, model.fidelity). Throws InputError if none is registered.
+std::unique_ptr<ArchModel> make_arch_model(const ArchConfig& cfg);
+
+}  // namespace tessera

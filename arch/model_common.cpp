@@ -1,0 +1,874 @@
+// The parts every architecture model shares: PassCost JSON, the registry, caches, compressors,
+// hidden-surface removers, tile sizers and the observer plumbing. See docs/arch-models.md.
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+
+#include "model_parts.h"
+#include "sim/common.h"
+
+namespace tessera {
+
+const char* to_string(Traffic t) {
+  static const char* names[] = {"vertex", "index", "varyings", "parameter_buffer", "texture", "attachment_load",
+                                "attachment_store", "resolve", "buffer", "depth_metadata", "compression_metadata"};
+  return names[int(t)];
+}
+
+nlohmann::json PassCost::to_json() const {
+  nlohmann::json j;
+  j["cycles"] = uint64_t(std::llround(cycles));
+  j["time_ms"] = time_ms;
+  j["bottleneck"] = bottleneck;
+  j["render_mode"] = mode;
+  j["dram_read_bytes"] = dram_read_bytes;
+  j["dram_write_bytes"] = dram_write_bytes;
+  nlohmann::json by = nlohmann::json::object();
+  for (int t = 0; t < kTrafficCount; ++t) by[to_string(Traffic(t))] = dram_bytes[t];
+  j["dram_bytes"] = by;
+  nlohmann::json oc;
+  oc["tile_width"] = onchip.tile_width;
+  oc["tile_height"] = onchip.tile_height;
+  oc["tiles"] = onchip.tiles;
+  oc["bytes_per_pixel"] = onchip.bytes_per_pixel;
+  oc["budget_bytes_per_pixel"] = onchip.budget_bytes_per_pixel;
+  oc["tile_memory_bytes"] = onchip.tile_memory_bytes;
+  oc["peak_occupancy_bytes"] = onchip.peak_occupancy_bytes;
+  for (const auto& [cache, s] : caches) {
+    oc[cache + "_hit_rate"] = s.hit_rate();
+    oc[cache + "_accesses"] = s.accesses;
+  }
+  j["onchip"] = oc;
+  j["early_z_killed"] = kills.early_z;
+  j["hiz_killed"] = kills.hiz;
+  j["hsr_killed"] = kills.hsr;
+  j["fpk_killed"] = kills.fpk;
+  j["lrz_killed"] = kills.lrz;
+  j["modelled_fragments_shaded"] = modelled_fragments_shaded;
+  j["transaction_elimination"] = {{"blocks", te_blocks}, {"skipped_blocks", te_skipped_blocks}};
+  j["partial_renders"] = partial_renders;
+  j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
+  nlohmann::json u = nlohmann::json::object();
+  for (const auto& [unit, c] : units) u[unit] = {{"busy_cycles", uint64_t(std::llround(c.busy_cycles))}, {"utilisation", c.utilisation}};
+  j["units"] = u;
+  return j;
+}
+
+void PassCost::accumulate(const PassCost& p) {
+  cycles += p.cycles;
+  time_ms += p.time_ms;
+  for (const auto& [unit, c] : p.units) units[unit].busy_cycles += c.busy_cycles;
+  double best = -1.0;
+  for (auto& [unit, c] : units) {
+    c.utilisation = cycles > 0 ? c.busy_cycles / cycles : 0.0;
+    if (c.busy_cycles > best) best = c.busy_cycles, bottleneck = unit;
+  }
+  dram_read_bytes += p.dram_read_bytes;
+  dram_write_bytes += p.dram_write_bytes;
+  for (int t = 0; t < kTrafficCount; ++t) dram_bytes[t] += p.dram_bytes[t];
+  onchip.tile_width = std::max(onchip.tile_width, p.onchip.tile_width);
+  onchip.tile_height = std::max(onchip.tile_height, p.onchip.tile_height);
+  onchip.tiles += p.onchip.tiles;
+  onchip.bytes_per_pixel = std::max(onchip.bytes_per_pixel, p.onchip.bytes_per_pixel);
+  onchip.budget_bytes_per_pixel = std::max(onchip.budget_bytes_per_pixel, p.onchip.budget_bytes_per_pixel);
+  onchip.tile_memory_bytes = std::max(onchip.tile_memory_bytes, p.onchip.tile_memory_bytes);
+  onchip.peak_occupancy_bytes = std::max(onchip.peak_occupancy_bytes, p.onchip.peak_occupancy_bytes);
+  for (const auto& [cache, s] : p.caches) caches[cache] += s;
+  kills += p.kills;
+  modelled_fragments_shaded += p.modelled_fragments_shaded;
+  te_blocks += p.te_blocks;
+  te_skipped_blocks += p.te_skipped_blocks;
+  partial_renders += p.partial_renders;
+  energy_dram_pj += p.energy_dram_pj;
+  energy_onchip_pj += p.energy_onchip_pj;
+}
+
+void ArchModel::begin_frame(int frame_index) {
+  frame_index_ = frame_index;
+  passes_.clear();
+  frame_ = PassCost{};
+  frame_.name = "frame";
+}
+
+void ArchModel::on_draw(const DrawCommand& cmd) {
+  DrawCost d;
+  if (cmd.pipeline.vs) {
+    d.vs = cmd.pipeline.vs->cost();
+    d.varying_floats = uint32_t(cmd.pipeline.vs->varying_count());
+  }
+  if (cmd.pipeline.fs) d.fs = cmd.pipeline.fs->cost();
+  for (const VertexAttribute& a : cmd.attributes)
+    if (a.buffer != kNoResource && !a.per_instance) d.vertex_input_bytes += (uint32_t(a.format) + 1) * 4;
+  pending_draws_.push_back(d);
+}
+
+void ArchModel::finish_pass(PassCost cost) {
+  cost.time_ms = cost.cycles / (cfg_.f("core.clock_mhz") * 1e3);
+  frame_.name = "frame";
+  frame_.mode = cost.mode;
+  frame_.accumulate(cost);
+  passes_.push_back(std::move(cost));
+  pending_draws_.clear();
+}
+
+namespace {
+std::map<std::string, ArchModelFactory>& registry() {
+  static std::map<std::string, ArchModelFactory> r;
+  return r;
+}
+}  // namespace
+
+void register_arch_model(const std::string& kind_fidelity, ArchModelFactory f) { registry()[kind_fidelity] = std::move(f); }
+
+std::vector<std::string> arch_model_names() {
+  std::vector<std::string> names;
+  for (const auto& [n, f] : registry()) names.push_back(n);
+  return names;
+}
+
+namespace arch {
+void register_imr_models();
+void register_tbr_models();
+}  // namespace arch
+
+std::unique_ptr<ArchModel> make_arch_model(const ArchConfig& cfg) {
+  // Explicit registration: static initialisers in a static library are dropped by the linker.
+  static const bool registered = [] {
+    arch::register_imr_models();
+    arch::register_tbr_models();
+    return true;
+  }();
+  (void)registered;
+  const std::string key = cfg.s("model.kind") + "/" + cfg.s("model.fidelity");
+  auto it = registry().find(key);
+  if (it == registry().end()) {
+    std::string have;
+    for (const auto& n : arch_model_names()) have += (have.empty() ? "" : ", ") + n;
+    throw InputError("architecture '" + cfg.name + "': no model for model.kind/model.fidelity = " + key +
+                     " (" + cfg.set_by.at("model.fidelity") + "); available: " + have);
+  }
+  return it->second(cfg);
+}
+
+}  // namespace tessera
+
+namespace tessera::arch {
+
+// ---- caches ----
+
+SetAssocCache::SetAssocCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways)
+    : line_bytes_(line_bytes), ways_(std::max(1u, ways)) {
+  // Sets rounded down to a power of two so the index is a mask (the host cost of a lookup matters).
+  sets_ = std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_));
+  tags_.assign(sets_ * ways_, ~0ull);
+  stamp_.assign(sets_ * ways_, 0);
+}
+
+void SetAssocCache::reset() {
+  std::fill(tags_.begin(), tags_.end(), ~0ull);
+  std::fill(stamp_.begin(), stamp_.end(), 0);
+  clock_ = 0;
+}
+
+bool SetAssocCache::access_line(uint64_t line) {
+  // Lines are hashed to sets so power-of-two texture strides do not all land in one set.
+  const uint64_t set = (line ^ (line >> 17)) & (sets_ - 1);
+  uint64_t* tag = &tags_[set * ways_];
+  uint64_t* stamp = &stamp_[set * ways_];
+  ++clock_;
+  uint32_t victim = 0;
+  for (uint32_t w = 0; w < ways_; ++w) {
+    if (tag[w] == line) {
+      stamp[w] = clock_;
+      return true;
+    }
+    if (stamp[w] < stamp[victim]) victim = w;
+  }
+  tag[victim] = line;
+  stamp[victim] = clock_;
+  return false;
+}
+
+void TileTextureCache::on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) {
+  const uint32_t line_bytes = cache_.line_bytes();
+  const bool pow2 = std::has_single_bit(line_bytes);
+  const int shift = std::countr_zero(line_bytes);
+  bytes_read += uint64_t(count) * texel_bytes;
+  stats.accesses += count;
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint64_t line = pow2 ? addresses[i] >> shift : addresses[i] / line_bytes;
+    if (line == last_line_ || cache_.access_line(line)) {
+      ++stats.hits;
+    } else {
+      miss_addresses.push_back(line * line_bytes);
+    }
+    last_line_ = line;
+  }
+}
+
+// ---- compression ----
+
+uint32_t crc32(const uint8_t* data, size_t bytes, uint32_t crc) {
+  static const auto table = [] {
+    std::vector<uint32_t> t(256);
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  crc = ~crc;
+  for (size_t i = 0; i < bytes; ++i) crc = table[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
+  return ~crc;
+}
+
+uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) {
+  uint64_t bits = 0;
+  for (uint32_t lane = 0; lane < bpp; ++lane) {
+    uint8_t lo = 255, hi = 0;
+    for (uint32_t y = 0; y < h; ++y)
+      for (uint32_t x = 0; x < w; ++x) {
+        const uint8_t v = rows[y][x * bpp + lane];
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+    const uint32_t range = uint32_t(hi - lo) + 1;
+    const uint32_t lane_bits = range <= 1 ? 0 : uint32_t(std::bit_width(range - 1));
+    // A lane that varies stores a base byte plus lane_bits per texel.
+    if (lane_bits) bits += 8 + uint64_t(lane_bits) * w * h;
+  }
+  return bits;
+}
+
+namespace {
+
+// AFBC: 16x16 superblocks, a 16-byte header each; the body in 16-byte units; a constant block is
+// header only (Arm's "solid colour" blocks). Not for MSAA.
+class Afbc final : public Compressor {
+ public:
+  std::string name() const override { return "afbc"; }
+  void block_px(uint32_t, uint32_t& w, uint32_t& h) const override { w = h = 16; }
+  CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) const override {
+    const uint64_t raw = uint64_t(w) * h * bpp;
+    const uint64_t bytes = (block_payload_bits(rows, w, h, bpp) + 7) / 8;
+    return {std::min(raw, (bytes + 15) / 16 * 16), 16};
+  }
+};
+
+// UBWC: 256-byte blocks (16x4 px for <= 4 B/px, 8x4 for 8, 4x4 for 16: Mesa fd6_layout.c), stored in
+// 32-byte units; 1 byte of metadata per block.
+class Ubwc final : public Compressor {
+ public:
+  std::string name() const override { return "ubwc"; }
+  bool applies(uint32_t) const override { return true; }
+  void block_px(uint32_t bpp, uint32_t& w, uint32_t& h) const override {
+    w = bpp <= 4 ? 16 : bpp <= 8 ? 8 : 4;
+    h = 4;
+  }
+  CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) const override {
+    const uint64_t raw = uint64_t(w) * h * bpp;
+    const uint64_t bytes = (block_payload_bits(rows, w, h, bpp) + 7) / 8;
+    return {std::min(raw, (bytes + 31) / 32 * 32), 1};
+  }
+};
+
+// DCC (delta colour compression): 8x8 blocks compressed to 1/8, 1/4, 1/2 or 1/1 of their size (the
+// Pascal whitepaper's 8:1/4:1/2:1 modes); half a byte of metadata per block, rounded up per surface.
+class Dcc final : public Compressor {
+ public:
+  std::string name() const override { return "dcc"; }
+  bool applies(uint32_t) const override { return true; }
+  void block_px(uint32_t, uint32_t& w, uint32_t& h) const override { w = h = 8; }
+  CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) const override {
+    const uint64_t raw = uint64_t(w) * h * bpp;
+    const uint64_t bytes = (block_payload_bits(rows, w, h, bpp) + 7) / 8;
+    uint64_t out = raw;
+    for (uint64_t ratio : {8, 4, 2})
+      if (bytes <= raw / ratio) {
+        out = raw / ratio;
+        break;
+      }
+    return {out, 0};  // metadata added per surface by surface_write (half a byte per block)
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Compressor> make_compressor(const std::string& name) {
+  if (name == "afbc") return std::make_unique<Afbc>();
+  if (name == "ubwc" || name == "plane") return std::make_unique<Ubwc>();  // depth "plane": same estimator
+  if (name == "dcc") return std::make_unique<Dcc>();
+  return nullptr;
+}
+
+SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
+                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px) {
+  SurfaceWrite out;
+  const uint32_t bpp = t.texel_bytes() * t.samples();  // samples of a pixel are adjacent
+  width = std::min(width, t.width());
+  height = std::min(height, t.height());
+  // Transaction elimination first: which TE blocks are unchanged since the last write.
+  std::vector<uint8_t> skip;
+  uint32_t te_x = 0;
+  if (te_crcs) {
+    te_x = (width + te_block_px - 1) / te_block_px;
+    const uint32_t te_y = (height + te_block_px - 1) / te_block_px;
+    std::vector<uint32_t> crcs(size_t(te_x) * te_y);
+    for (uint32_t by = 0; by < te_y; ++by)
+      for (uint32_t bx = 0; bx < te_x; ++bx) {
+        uint32_t crc = 0;
+        const uint32_t x0 = bx * te_block_px, x1 = std::min(width, x0 + te_block_px);
+        for (uint32_t y = by * te_block_px; y < std::min(height, (by + 1) * te_block_px); ++y)
+          crc = crc32(t.data(t.offset(0, 0, x0, y)), size_t(x1 - x0) * bpp, crc);
+        crcs[size_t(by) * te_x + bx] = crc;
+      }
+    skip.assign(crcs.size(), 0);
+    if (te_crcs->size() == crcs.size())
+      for (size_t i = 0; i < crcs.size(); ++i) skip[i] = crcs[i] == (*te_crcs)[i];
+    out.te_blocks = crcs.size();
+    out.te_skipped = uint64_t(std::count(skip.begin(), skip.end(), 1));
+    *te_crcs = std::move(crcs);
+  }
+  uint32_t bw = te_block_px ? te_block_px : 16, bh = bw;
+  if (c) c->block_px(bpp, bw, bh);
+  uint64_t blocks = 0;
+  std::vector<const uint8_t*> rows(bh);
+  for (uint32_t y0 = 0; y0 < height; y0 += bh)
+    for (uint32_t x0 = 0; x0 < width; x0 += bw) {
+      const uint32_t w = std::min(bw, width - x0), h = std::min(bh, height - y0);
+      if (te_crcs && skip[size_t(y0 / te_block_px) * te_x + x0 / te_block_px]) continue;
+      ++blocks;
+      if (!c) {
+        out.payload_bytes += uint64_t(w) * h * bpp;
+        continue;
+      }
+      for (uint32_t y = 0; y < h; ++y) rows[y] = t.data(t.offset(0, 0, x0, y0 + y));
+      CompressedSize s = c->block(rows.data(), w, h, bpp);
+      out.payload_bytes += s.payload_bytes;
+      out.metadata_bytes += s.metadata_bytes;
+    }
+  if (c && c->name() == "dcc") out.metadata_bytes += (blocks + 1) / 2;
+  return out;
+}
+
+// ---- hidden-surface removal ----
+
+namespace {
+
+constexpr uint32_t kT = Device::kTilePx;
+
+inline uint32_t tile_of(uint32_t x, uint32_t y, uint32_t tiles_x) { return (y / kT) * tiles_x + x / kT; }
+
+// Functional counts per raster tile; every depth-failed fragment counts as an early-Z kill.
+void base_counts(const PixelCounts& px, std::vector<FragTile>& tiles) {
+  const uint32_t tx = (px.width + kT - 1) / kT;
+  for (uint32_t y = 0; y < px.height; ++y)
+    for (uint32_t x = 0; x < px.width; ++x) {
+      const size_t i = size_t(y) * px.width + x;
+      FragTile& t = tiles[tile_of(x, y, tx)];
+      const uint32_t r = px.rasterized[i], d = px.depth_passed[i], s = px.shaded[i];
+      t.rasterized += r;
+      t.depth_passed += d;
+      t.shaded += s;
+      t.covered += r != 0;
+      t.modelled_shaded += s;
+      t.kills.early_z += r - std::min(r, d);
+    }
+}
+
+// Whether every on-screen pixel of the block at (bx, by) of side `b` is covered.
+bool block_covered(const PixelCounts& px, uint32_t x0, uint32_t y0, uint32_t b) {
+  for (uint32_t y = y0; y < std::min(px.height, y0 + b); ++y)
+    for (uint32_t x = x0; x < std::min(px.width, x0 + b); ++x)
+      if (px.rasterized[size_t(y) * px.width + x] == 0) return false;
+  return true;
+}
+
+// IMR (and TBR without HSR): early Z, and with zs.hiz the depth-failed fragments of fully covered Hi-Z
+// blocks are counted as Hi-Z kills instead (a block's max depth only rejects once the block is covered).
+class NoHsr final : public HiddenSurfaceRemover {
+ public:
+  NoHsr(bool hiz, uint32_t block) : hiz_(hiz), block_(block) {}
+  std::string name() const override { return "none"; }
+  void apply(const PixelCounts& px, const std::vector<uint8_t>&, uint32_t, std::vector<FragTile>& tiles) const override {
+    base_counts(px, tiles);
+    if (!hiz_) return;
+    const uint32_t tx = (px.width + kT - 1) / kT;
+    for (uint32_t y0 = 0; y0 < px.height; y0 += block_)
+      for (uint32_t x0 = 0; x0 < px.width; x0 += block_) {
+        if (!block_covered(px, x0, y0, block_)) continue;
+        for (uint32_t y = y0; y < std::min(px.height, y0 + block_); ++y)
+          for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
+            const size_t i = size_t(y) * px.width + x;
+            const uint32_t failed = px.rasterized[i] - std::min(px.rasterized[i], px.depth_passed[i]);
+            FragTile& t = tiles[tile_of(x, y, tx)];
+            t.kills.hiz += failed;
+            t.kills.early_z -= failed;
+          }
+      }
+  }
+
+ private:
+  bool hiz_;
+  uint32_t block_;
+};
+
+// PowerVR/Apple HSR: in opaque tiles, shading keeps one fragment per pixel per drawing subpass,
+// whatever the submission order.
+class OrderIndependentHsr final : public HiddenSurfaceRemover {
+ public:
+  std::string name() const override { return "hsr"; }
+  void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t subpasses,
+             std::vector<FragTile>& tiles) const override {
+    base_counts(px, tiles);
+    const uint32_t tx = (px.width + kT - 1) / kT;
+    for (uint32_t y = 0; y < px.height; ++y)
+      for (uint32_t x = 0; x < px.width; ++x) {
+        const uint32_t ti = tile_of(x, y, tx);
+        if (!opaque[ti]) continue;
+        const uint32_t s = px.shaded[size_t(y) * px.width + x];
+        const uint32_t killed = s - std::min(s, std::max(1u, subpasses));
+        tiles[ti].kills.hsr += killed;
+        tiles[ti].modelled_shaded -= killed;
+      }
+  }
+};
+
+// Mali FPK: a later opaque quad kills earlier ones still queued. Modelled as a fixed share
+// (hsr.fpk_kill_fraction) of each opaque pixel's overdraw, i.e. of the fragments that passed early Z but
+// were later covered (shaded - 1), rounded down per tile.
+class ForwardPixelKill final : public HiddenSurfaceRemover {
+ public:
+  explicit ForwardPixelKill(double fraction) : fraction_(fraction) {}
+  std::string name() const override { return "fpk"; }
+  void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t, std::vector<FragTile>& tiles) const override {
+    base_counts(px, tiles);
+    const uint32_t tx = (px.width + kT - 1) / kT;
+    std::vector<uint64_t> overdraw(tiles.size(), 0);
+    for (uint32_t y = 0; y < px.height; ++y)
+      for (uint32_t x = 0; x < px.width; ++x) {
+        const uint32_t s = px.shaded[size_t(y) * px.width + x];
+        if (s > 1) overdraw[tile_of(x, y, tx)] += s - 1;
+      }
+    for (size_t t = 0; t < tiles.size(); ++t) {
+      if (!opaque[t]) continue;
+      const uint64_t killed = uint64_t(std::floor(double(overdraw[t]) * fraction_));
+      tiles[t].kills.fpk += killed;
+      tiles[t].modelled_shaded -= killed;
+    }
+  }
+
+ private:
+  double fraction_;
+};
+
+// Adreno LRZ: built from all geometry in the binning pass, one depth per block. A block's LRZ value only
+// rejects once the whole block is covered, so in fully covered blocks of opaque tiles every fragment but
+// the visible one per pixel is rejected before early Z (optimistic where depths inside a block differ);
+// elsewhere early Z as usual.
+class LowResZ final : public HiddenSurfaceRemover {
+ public:
+  explicit LowResZ(uint32_t block) : block_(block) {}
+  std::string name() const override { return "lrz"; }
+  void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t subpasses, std::vector<FragTile>& tiles) const override {
+    base_counts(px, tiles);
+    const uint32_t tx = (px.width + kT - 1) / kT;
+    for (uint32_t y0 = 0; y0 < px.height; y0 += block_)
+      for (uint32_t x0 = 0; x0 < px.width; x0 += block_) {
+        if (!block_covered(px, x0, y0, block_)) continue;
+        for (uint32_t y = y0; y < std::min(px.height, y0 + block_); ++y)
+          for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
+            const uint32_t ti = tile_of(x, y, tx);
+            if (!opaque[ti]) continue;
+            const size_t i = size_t(y) * px.width + x;
+            const uint32_t r = px.rasterized[i], d = px.depth_passed[i], s = px.shaded[i];
+            const uint32_t keep = std::min(s, std::max(1u, subpasses));
+            FragTile& t = tiles[ti];
+            t.kills.early_z -= r - std::min(r, d);
+            t.kills.lrz += r - keep;
+            t.modelled_shaded -= s - keep;
+          }
+      }
+  }
+
+ private:
+  uint32_t block_;
+};
+
+}  // namespace
+
+std::unique_ptr<HiddenSurfaceRemover> make_hidden_surface_remover(const ArchConfig& cfg) {
+  const std::string& m = cfg.s("hsr.mode");
+  if (m == "hsr") return std::make_unique<OrderIndependentHsr>();
+  if (m == "fpk") return std::make_unique<ForwardPixelKill>(cfg.f("hsr.fpk_kill_fraction"));
+  if (m == "lrz") return std::make_unique<LowResZ>(uint32_t(cfg.i("hsr.lrz_block_px")));
+  return std::make_unique<NoHsr>(cfg.b("zs.hiz"), uint32_t(cfg.i("zs.hiz_block_px")));
+}
+
+// ---- tile sizing ----
+
+namespace {
+
+std::vector<TileAttachment> colour_set(const std::vector<PassAttachment>& atts) {
+  std::vector<TileAttachment> out;
+  for (const PassAttachment& a : atts)
+    if (!a.depth) out.push_back({a.format, a.samples});
+  return out;
+}
+
+void finish_plan(TilePlan& p, uint32_t width, uint32_t height) {
+  p.tiles_x = (width + p.tile_w - 1) / p.tile_w;
+  p.tiles_y = (height + p.tile_h - 1) / p.tile_h;
+  p.tiles = uint64_t(p.tiles_x) * p.tiles_y;
+}
+
+class FixedSizer final : public TileSizer {
+ public:
+  FixedSizer(uint32_t w, uint32_t h, uint64_t capacity) : w_(w), h_(h), capacity_(capacity) {}
+  std::string name() const override { return "fixed"; }
+  TilePlan plan(const std::vector<PassAttachment>&, uint32_t width, uint32_t height, uint32_t) const override {
+    TilePlan p;
+    p.tile_w = w_;
+    p.tile_h = h_;
+    p.capacity_bytes = capacity_;
+    finish_plan(p, width, height);
+    return p;
+  }
+
+ private:
+  uint32_t w_, h_;
+  uint64_t capacity_;
+};
+
+class PanfrostSizer final : public TileSizer {
+ public:
+  PanfrostSizer(uint32_t tib, uint32_t max_w, uint32_t max_h) : tib_(tib), max_px_(max_w * max_h) {}
+  std::string name() const override { return "panfrost"; }
+  TilePlan plan(const std::vector<PassAttachment>& atts, uint32_t width, uint32_t height, uint32_t) const override {
+    bool depth = false;
+    uint32_t depth_samples = 1;
+    for (const PassAttachment& a : atts)
+      if (a.depth) depth = true, depth_samples = a.samples;
+    TileSize t = panfrost_tile_size(colour_set(atts), depth, depth_samples, tib_, tib_, max_px_);
+    TilePlan p;
+    p.tile_w = t.width_px;
+    p.tile_h = t.height_px;
+    p.capacity_bytes = tib_;
+    finish_plan(p, width, height);
+    return p;
+  }
+
+ private:
+  uint32_t tib_, max_px_;
+};
+
+class AsahiSizer final : public TileSizer {
+ public:
+  explicit AsahiSizer(uint32_t bytes) : bytes_(bytes) {}
+  std::string name() const override { return "asahi"; }
+  TilePlan plan(const std::vector<PassAttachment>& atts, uint32_t width, uint32_t height, uint32_t) const override {
+    TileSize t = asahi_tile_size(colour_set(atts), bytes_);
+    TilePlan p;
+    p.tile_w = t.width_px;
+    p.tile_h = t.height_px;
+    p.spilled = t.spilled;
+    p.capacity_bytes = bytes_;
+    finish_plan(p, width, height);
+    return p;
+  }
+
+ private:
+  uint32_t bytes_;
+};
+
+class TurnipSizer final : public TileSizer {
+ public:
+  TurnipSizer(const GmemConfig& g, bool autotune) : g_(g), autotune_(autotune) {}
+  std::string name() const override { return "turnip"; }
+  TilePlan plan(const std::vector<PassAttachment>& atts, uint32_t width, uint32_t height, uint32_t draws) const override {
+    std::vector<TileAttachment> ta;
+    for (const PassAttachment& a : atts) {
+      TileAttachment t{a.format, a.samples};
+      t.load = a.desc->load == LoadOp::Load;
+      t.clear = a.desc->load == LoadOp::Clear;
+      t.store = a.desc->store == StoreOp::Store && !a.desc->transient;
+      t.resolve = a.desc->resolve_to != kNoResource;
+      ta.push_back(t);
+    }
+    TurnipBins b = turnip_bins(ta, width, height, 1, g_);
+    TilePlan p;
+    p.capacity_bytes = turnip_usable_gmem(g_);
+    if (b.gmem_pixels == 0 || b.tiles() == 0) {
+      p.sysmem = true;  // nothing fits in GMEM
+      p.tile_w = width, p.tile_h = height;
+    } else {
+      p.tile_w = b.tile_w_px;
+      p.tile_h = b.tile_h_px;
+      p.binning = b.binning;
+    }
+    finish_plan(p, width, height);
+    // No history in a single run: the draw-count rule decides (a draw estimate of 0 bytes).
+    if (autotune_ && turnip_prefers_sysmem(ta, uint64_t(width) * height, 0.0, false, draws)) p.sysmem = true;
+    return p;
+  }
+
+ private:
+  GmemConfig g_;
+  bool autotune_;
+};
+
+}  // namespace
+
+std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg) {
+  const std::string& s = cfg.s("tile.sizing");
+  const uint32_t w = uint32_t(cfg.i("tile.width_px")), h = uint32_t(cfg.i("tile.height_px"));
+  if (s == "panfrost") return std::make_unique<PanfrostSizer>(uint32_t(cfg.i("tile.buffer_bytes")), w, h);
+  if (s == "asahi") return std::make_unique<AsahiSizer>(uint32_t(cfg.i("tile.buffer_bytes")));
+  if (s == "turnip") {
+    GmemConfig g;
+    g.gmem_bytes = uint32_t(cfg.i("gmem.bytes"));
+    g.ccu_count = uint32_t(cfg.i("gmem.ccu_count"));
+    g.ccu_reserved_fraction = cfg.f("gmem.ccu_reserved_fraction");
+    g.align_w_px = uint32_t(cfg.i("gmem.tile_align_w_px"));
+    g.align_h_px = uint32_t(cfg.i("gmem.tile_align_h_px"));
+    g.max_w_px = uint32_t(cfg.i("gmem.tile_max_w_px"));
+    g.max_h_px = uint32_t(cfg.i("gmem.tile_max_h_px"));
+    g.vsc_pipes = uint32_t(cfg.i("gmem.vsc_pipes"));
+    return std::make_unique<TurnipSizer>(g, cfg.b("gmem.sysmem_autotune"));
+  }
+  return std::make_unique<FixedSizer>(w, h, uint64_t(cfg.i("tile.buffer_bytes")));
+}
+
+// ---- observer plumbing ----
+
+ObservingModel::ObservingModel(const ArchConfig& cfg)
+    : ArchModel(cfg),
+      l2_(uint64_t(cfg.i("cache.l2_bytes")), uint32_t(cfg.i("cache.l2_line_bytes")), uint32_t(cfg.i("cache.l2_ways"))),
+      clock_mhz_(cfg.f("core.clock_mhz")) {}
+
+void ObservingModel::begin_pass(const RenderPassDesc& d) {
+  desc_ = d;
+  width_ = d.width;
+  height_ = d.height;
+  if ((width_ == 0 || height_ == 0) && dev_ && !d.attachments.empty() && d.attachments[0].texture != kNoResource) {
+    width_ = dev_->texture(d.attachments[0].texture).width();
+    height_ = dev_->texture(d.attachments[0].texture).height();
+  }
+  subpasses_.clear();
+  raster_tiles_.clear();
+  pending_draws_.clear();  // on_draw calls come after begin_render_pass
+}
+
+void ObservingModel::on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) {
+  Subpass& s = subpasses_.emplace_back();
+  s.draws.assign(draw, draw + count);
+  s.bounds.assign(bounds_px, bounds_px + 4 * count);
+}
+
+TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
+  std::lock_guard<std::mutex> lock(tiles_mutex_);
+  if (raster_tiles_.size() <= tile_index) raster_tiles_.resize(tile_index + 1);
+  auto& t = raster_tiles_[tile_index];
+  if (!t) t = std::make_unique<RasterTileState>();
+  if (!t->texture)
+    t->texture = std::make_unique<TileTextureCache>(uint64_t(cfg_.i("cache.texture_bytes")),
+                                                    uint32_t(cfg_.i("cache.texture_line_bytes")),
+                                                    uint32_t(cfg_.i("cache.texture_ways")));
+  return t->texture.get();
+}
+
+void ObservingModel::on_tile(uint32_t tile_index, const ScreenTile&, uint32_t, const Counters& c) {
+  RasterTileState* t;
+  {
+    std::lock_guard<std::mutex> lock(tiles_mutex_);
+    if (raster_tiles_.size() <= tile_index) raster_tiles_.resize(tile_index + 1);
+    auto& p = raster_tiles_[tile_index];
+    if (!p) p = std::make_unique<RasterTileState>();
+    t = p.get();
+  }
+  t->counters += c;  // one thread per tile at a time
+}
+
+void ObservingModel::end_pass(const PassRecord& r) {
+  if (r.pixels && (width_ == 0 || height_ == 0)) width_ = r.pixels->width, height_ = r.pixels->height;
+  draws_ = std::move(pending_draws_);
+  pending_draws_.clear();
+  PassCost cost;
+  cost.name = r.name;
+  cost_pass(r, cost);
+  finish_pass(std::move(cost));
+  raster_tiles_.clear();
+  subpasses_.clear();
+}
+
+std::vector<PassAttachment> ObservingModel::pass_attachments(const PassRecord& r) const {
+  std::vector<PassAttachment> out;
+  for (size_t i = 0; i < r.attachments.size(); ++i) {
+    PassAttachment a;
+    a.desc = &r.attachments[i];
+    a.format = r.attachment_info[i].format;
+    a.samples = r.attachment_info[i].samples;
+    a.bytes_per_sample = format_info(a.format).bytes;
+    a.depth = is_depth_stencil(a.format);
+    out.push_back(a);
+  }
+  const std::vector<SubpassDesc>& sps = desc_.subpasses;
+  if (sps.empty()) {
+    for (auto& a : out) a.used = true;
+  } else {
+    for (const SubpassDesc& s : sps) {
+      for (int c : s.colors) out[size_t(c)].used = true;
+      for (int c : s.inputs) out[size_t(c)].used = true;
+      if (s.depth_stencil >= 0) out[size_t(s.depth_stencil)].used = true;
+    }
+  }
+  return out;
+}
+
+std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) const {
+  const uint32_t tiles = raster_tiles_x() * ((height_ + kT - 1) / kT);
+  std::vector<FragTile> out(tiles);
+  if (!r.pixels || r.pixels->rasterized.empty()) return out;
+  std::vector<uint8_t> opaque(tiles, 1);
+  for (uint32_t t = 0; t < tiles && t < raster_tiles_.size(); ++t)
+    if (raster_tiles_[t] && raster_tiles_[t]->counters.blend_ops) opaque[t] = 0;
+  const uint32_t drawing = uint32_t(std::max<size_t>(1, subpasses_.size()));
+  make_hidden_surface_remover(cfg_)->apply(*r.pixels, opaque, drawing, out);
+  return out;
+}
+
+void ObservingModel::cost_textures(PassCost& cost) {
+  CacheStats tex, l2;
+  l2_.reset();
+  const uint32_t l2_line = l2_.line_bytes();
+  uint64_t last = ~0ull;
+  for (const auto& t : raster_tiles_) {
+    if (!t || !t->texture) continue;
+    tex += t->texture->stats;
+    for (uint64_t addr : t->texture->miss_addresses) {
+      const uint64_t line = addr / l2_line;
+      ++l2.accesses;
+      if (line == last || l2_.access_line(line)) ++l2.hits;
+      else cost.add_read(Traffic::Texture, l2_line);
+      last = line;
+    }
+  }
+  cost.caches["texture"] = tex;
+  cost.caches["l2"] = l2;
+}
+
+ShaderCost ObservingModel::mean_fs_cost() const {
+  // Draw indices restart in every subpass (the device's draw list is per subpass).
+  double alu = 0, tex = 0, light = 0, n = 0;
+  size_t offset = 0;
+  for (const Subpass& s : subpasses_) {
+    uint32_t max_draw = 0;
+    for (uint32_t d : s.draws) {
+      max_draw = std::max(max_draw, d);
+      if (offset + d < draws_.size()) {
+        const ShaderCost& c = draws_[offset + d].fs;
+        alu += c.alu_ops, tex += c.texture_samples, light += c.per_light_alu_ops, n += 1;
+      }
+    }
+    offset += s.draws.empty() ? 0 : max_draw + 1;
+  }
+  ShaderCost out;
+  if (n == 0) {
+    out.alu_ops = uint32_t(cfg_.i("model.default_fs_alu_ops"));
+    out.per_light_alu_ops = uint32_t(cfg_.i("model.default_per_light_alu_ops"));
+    return out;
+  }
+  out.alu_ops = uint32_t(std::lround(alu / n));
+  out.texture_samples = uint32_t(std::lround(tex / n));
+  out.per_light_alu_ops = uint32_t(std::lround(light / n));
+  return out;
+}
+
+ShaderCost ObservingModel::mean_vs_cost() const {
+  if (draws_.empty()) {
+    ShaderCost c;
+    c.alu_ops = uint32_t(cfg_.i("model.default_vs_alu_ops"));
+    return c;
+  }
+  double alu = 0;
+  for (const DrawCost& d : draws_) alu += d.vs.alu_ops;
+  ShaderCost c;
+  c.alu_ops = uint32_t(std::lround(alu / double(draws_.size())));
+  return c;
+}
+
+double ObservingModel::mean_vertex_input_bytes() const {
+  if (draws_.empty()) return double(cfg_.i("model.default_vertex_input_bytes"));
+  double b = 0;
+  for (const DrawCost& d : draws_) b += d.vertex_input_bytes;
+  return b / double(draws_.size());
+}
+
+double ObservingModel::mean_varying_floats() const {
+  if (draws_.empty()) return double(cfg_.i("model.default_varying_floats"));
+  double v = 0;
+  for (const DrawCost& d : draws_) v += d.varying_floats;
+  return v / double(draws_.size());
+}
+
+double ObservingModel::fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost) const {
+  const double cores = double(cfg_.i("core.shader_cores"));
+  const double alu_rate = cores * double(cfg_.i("core.fp32_fma_per_clk"));
+  const double tex_rate = cores * cfg_.f("core.texels_per_clk");
+  const double rop_rate = cores * cfg_.f("core.pixels_per_clk");
+  const double raster_rate = cfg_.f("raster.pixels_per_clk");
+  const double zs_rate = cfg_.f("zs.samples_per_clk");
+  uint32_t samples = 1;
+  for (const auto& info : r.attachment_info) samples = std::max(samples, info.samples);
+  const ShaderCost fs = mean_fs_cost();
+  double sum = 0, shader = 0, texture = 0, raster = 0, zs = 0, rop = 0;
+  for (size_t t = 0; t < frag.size(); ++t) {
+    const FragTile& f = frag[t];
+    Counters c;
+    if (t < raster_tiles_.size() && raster_tiles_[t]) c = raster_tiles_[t]->counters;
+    // Work that follows shading scales with the fragments the model keeps.
+    const double keep = f.shaded ? double(f.modelled_shaded) / double(f.shaded) : 1.0;
+    const double invocations = double(f.modelled_shaded) + double(c.helper_invocations) * keep;
+    const double u_shader = (invocations * fs.alu_ops + double(c.lights_evaluated) * keep * fs.per_light_alu_ops) / alu_rate;
+    // texel_fetches counts texels; a bilinear sample is 4 of them.
+    const double u_tex = double(c.texel_fetches) * keep / 4.0 / tex_rate;
+    const double u_raster = double(f.rasterized) / raster_rate;
+    const double u_zs = double(f.rasterized) * samples / zs_rate;
+    const double u_rop = double(f.modelled_shaded) / rop_rate;
+    sum += std::max({u_shader, u_tex, u_raster, u_zs, u_rop});
+    shader += u_shader, texture += u_tex, raster += u_raster, zs += u_zs, rop += u_rop;
+  }
+  cost.units["shader"].busy_cycles += shader;
+  cost.units["texture"].busy_cycles += texture;
+  cost.units["raster"].busy_cycles += raster;
+  cost.units["zs"].busy_cycles += zs;
+  cost.units["rop"].busy_cycles += rop;
+  return sum;
+}
+
+double ObservingModel::dram_cycles(uint64_t bytes) const {
+  const double bytes_per_clk = cfg_.f("dram.bandwidth_gbps") * 1e3 / clock_mhz_;  // GB/s / MHz = kB/clk
+  return double(bytes) / bytes_per_clk;
+}
+
+void ObservingModel::finish_timing(PassCost& cost, double composed_cycles) const {
+  cost.units["dram"].busy_cycles = dram_cycles(cost.dram_total_bytes());
+  // Pipeline fill and drain: one DRAM latency per pass.
+  const double fill = cfg_.f("dram.latency_ns") * clock_mhz_ / 1e3;
+  cost.cycles = composed_cycles > 0 ? composed_cycles + fill : 0.0;
+  double best = -1;
+  for (auto& [unit, u] : cost.units) {
+    u.utilisation = cost.cycles > 0 ? std::min(1.0, u.busy_cycles / cost.cycles) : 0.0;
+    if (u.busy_cycles > best) best = u.busy_cycles, cost.bottleneck = unit;
+  }
+}
+
+void ObservingModel::add_energy(PassCost& cost, uint64_t onchip_read_bytes, uint64_t onchip_write_bytes) const {
+  cost.energy_dram_pj = double(cost.dram_total_bytes()) * 8.0 * cfg_.f("energy.dram_pj_per_bit");
+  cost.energy_onchip_pj = double(onchip_read_bytes) * 8.0 * cfg_.f("energy.sram_read_pj_per_bit") +
+                          double(onchip_write_bytes) * 8.0 * cfg_.f("energy.sram_write_pj_per_bit");
+}
+
+}  // namespace tessera::arch

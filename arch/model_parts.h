@@ -1,0 +1,201 @@
+// Components shared by the architecture models (internal to arch/): caches, compressors, hidden-surface
+// removers, tile sizers, and the observer plumbing that collects a pass's events. Each component kind
+// has one small interface; the implementation is picked by name from the config.
+#pragma once
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "model.h"
+#include "tiling.h"
+
+namespace tessera::arch {
+
+// ---- caches ----
+
+// Set-associative LRU cache of line addresses (tags only: the data lives in the functional textures).
+class SetAssocCache {
+ public:
+  SetAssocCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways);
+  bool access_line(uint64_t line);  // true on a hit; a miss allocates the line (LRU victim)
+  void reset();
+  uint32_t line_bytes() const { return line_bytes_; }
+
+ private:
+  uint32_t line_bytes_, ways_;
+  uint64_t sets_;
+  uint64_t clock_ = 0;
+  std::vector<uint64_t> tags_;   // sets x ways; ~0 = empty
+  std::vector<uint64_t> stamp_;  // last use, for LRU
+};
+
+// The texture (L1) cache of one 64x64 raster tile: a tile runs on one core, so its cache starts cold and
+// its hits depend only on the tile's own accesses (deterministic for any thread count). Misses are kept
+// in order and replayed through L2 in tile order at the end of the pass.
+class TileTextureCache final : public TexelSink {
+ public:
+  TileTextureCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways) : cache_(bytes, line_bytes, ways) {}
+  void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
+  CacheStats stats;
+  uint64_t bytes_read = 0;              // texel bytes delivered to the shader (on-chip energy)
+  std::vector<uint64_t> miss_addresses; // byte address of each missed line, in access order
+
+ private:
+  SetAssocCache cache_;
+  uint64_t last_line_ = ~0ull;
+};
+
+// ---- compression ----
+
+struct CompressedSize {
+  uint64_t payload_bytes = 0;
+  uint64_t metadata_bytes = 0;
+};
+
+// Framebuffer compression estimated from the texels actually stored (constant blocks compress best).
+class Compressor {
+ public:
+  virtual ~Compressor() = default;
+  virtual std::string name() const = 0;
+  // Block size for a format of `bytes_per_px` (UBWC blocks depend on it).
+  virtual void block_px(uint32_t bytes_per_px, uint32_t& w, uint32_t& h) const = 0;
+  // Whether the compressor applies (AFBC: not for MSAA).
+  virtual bool applies(uint32_t samples) const { return samples == 1; }
+  // Size of one block whose rows start at `rows[y]` (w texels each, `bytes_per_px` each).
+  virtual CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bytes_per_px) const = 0;
+};
+std::unique_ptr<Compressor> make_compressor(const std::string& name);  // "none" -> nullptr
+
+// Bits needed per byte lane of a block: for each byte position of a texel, ceil(log2(max - min + 1)) over
+// the block. A constant block needs 0. The common estimator of AFBC/UBWC/DCC sizes (docs/arch-models.md).
+uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bytes_per_px);
+
+// Size of a whole surface (level 0, layer 0) through `c`; blocks inside `skip` (TE) are not written.
+struct SurfaceWrite {
+  uint64_t payload_bytes = 0, metadata_bytes = 0;
+  uint64_t te_blocks = 0, te_skipped = 0;
+};
+// `te_crcs`: when not null, transaction elimination on blocks of te_block_px: compared with and replaced
+// by this write's CRCs.
+SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
+                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px);
+uint32_t crc32(const uint8_t* data, size_t bytes, uint32_t crc = 0);
+
+// ---- fragments and hidden-surface removal ----
+
+// Per 64x64 raster tile of a pass: functional counts from the per-pixel planes and the model's kills.
+struct FragTile {
+  uint64_t rasterized = 0, depth_passed = 0, shaded = 0, covered = 0;
+  uint64_t modelled_shaded = 0;  // shaded after HSR/FPK/LRZ
+  Kills kills;
+};
+
+// How many fragments shading skips beyond what the functional pipeline's early Z already removed.
+class HiddenSurfaceRemover {
+ public:
+  virtual ~HiddenSurfaceRemover() = default;
+  virtual std::string name() const = 0;
+  // `opaque[t]`: raster tile t had no blending (HSR/FPK/LRZ only work on opaque fragments).
+  // `subpasses`: subpasses that drew, the most fragments per pixel an order-independent HSR keeps.
+  virtual void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t subpasses,
+                     std::vector<FragTile>& tiles) const = 0;
+};
+std::unique_ptr<HiddenSurfaceRemover> make_hidden_surface_remover(const ArchConfig& cfg);
+
+// ---- tile sizing ----
+
+struct PassAttachment {
+  const AttachmentDesc* desc = nullptr;
+  Format format = Format::RGBA8;
+  uint32_t samples = 1;
+  uint32_t bytes_per_sample = 4;
+  bool depth = false;
+  bool used = false;  // referenced by a subpass (as colour, depth or input)
+  uint64_t bytes_per_px() const { return uint64_t(bytes_per_sample) * samples; }
+};
+
+struct TilePlan {
+  uint32_t tile_w = 0, tile_h = 0;
+  uint64_t tiles = 0;
+  uint32_t tiles_x = 0, tiles_y = 0;
+  uint64_t capacity_bytes = 0;   // tile buffer or usable GMEM
+  uint32_t spilled = 0;          // attachments that do not fit on chip
+  bool binning = true;           // a binning pass runs (turnip: more than 2 tiles)
+  bool sysmem = false;           // render direct to memory instead (turnip autotune)
+};
+
+class TileSizer {
+ public:
+  virtual ~TileSizer() = default;
+  virtual std::string name() const = 0;
+  virtual TilePlan plan(const std::vector<PassAttachment>& atts, uint32_t width, uint32_t height,
+                        uint32_t draws) const = 0;
+};
+std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
+
+// ---- the observer plumbing both models share ----
+
+struct RasterTileState {
+  Counters counters;                         // summed over the pass's subpasses
+  std::unique_ptr<TileTextureCache> texture; // created on first texel_sink
+};
+
+// Collects a pass's events; subclasses turn them into a PassCost in cost_pass().
+class ObservingModel : public ArchModel {
+ public:
+  explicit ObservingModel(const ArchConfig& cfg);
+  void begin_pass(const RenderPassDesc& d) override;
+  void on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) override;
+  TexelSink* texel_sink(uint32_t tile_index) override;
+  void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override;
+  void end_pass(const PassRecord& r) override;
+
+ protected:
+  struct Subpass {
+    std::vector<int16_t> bounds;   // x0,y0,x1,y1 per primitive (inclusive)
+    std::vector<uint32_t> draws;   // draw index of each primitive
+  };
+  virtual void cost_pass(const PassRecord& r, PassCost& cost) = 0;
+
+  // Helpers for cost_pass.
+  std::vector<PassAttachment> pass_attachments(const PassRecord& r) const;
+  uint32_t raster_tiles_x() const { return (width_ + Device::kTilePx - 1) / Device::kTilePx; }
+  // Per raster tile fragment counts with this config's hidden-surface removal applied.
+  std::vector<FragTile> fragment_tiles(const PassRecord& r) const;
+  // Texture misses replayed through L2 in tile order: DRAM texture bytes and cache stats into `cost`.
+  void cost_textures(PassCost& cost);
+  // Mean shader cost per invocation over this pass's draws (weighted by rasterized primitives).
+  ShaderCost mean_fs_cost() const;
+  ShaderCost mean_vs_cost() const;
+  double mean_vertex_input_bytes() const;
+  double mean_varying_floats() const;
+  // Cycles of the fragment work of a pass: per raster tile the slowest unit, summed (tiles run one
+  // after another at GPU-wide rates, units within a tile overlap); units' busy cycles into `cost`.
+  double fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost) const;
+  double dram_cycles(uint64_t bytes) const;
+  // cost.cycles = the composed cycles (overlap already applied by the caller) + pipeline fill/drain;
+  // the dram unit's busy cycles, utilisations and the bottleneck.
+  void finish_timing(PassCost& cost, double composed_cycles) const;
+  // Shared by IMR and by TBR passes rendered direct to memory (model_imr.cpp).
+  // Index and vertex fetch; returns the geometry front end's cycles (setup and vertex shading).
+  double cost_geometry_direct(const PassRecord& r, PassCost& cost, double repeat = 1.0) const;
+  // Attachments in DRAM through ROP caches and L2; on-chip (ROP cache) bytes into onchip_r/w.
+  void cost_direct_attachments(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
+                               uint64_t& onchip_r, uint64_t& onchip_w) const;
+  void cost_compute(const PassRecord& r, PassCost& cost);
+  // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
+  void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;
+  void add_energy(PassCost& cost, uint64_t onchip_read_bytes, uint64_t onchip_write_bytes) const;
+
+  RenderPassDesc desc_;
+  uint32_t width_ = 0, height_ = 0;
+  std::vector<Subpass> subpasses_;
+  std::mutex tiles_mutex_;
+  std::vector<std::unique_ptr<RasterTileState>> raster_tiles_;
+  std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
+  SetAssocCache l2_;
+  double clock_mhz_;
+};
+
+}  // namespace tessera::arch

@@ -1,0 +1,56 @@
+// One device, several observers: the run's target capture and one architecture model per --arch entry
+// all see the same events of one functional run (images never depend on the architecture).
+#pragma once
+#include <memory>
+#include <vector>
+
+#include "device.h"
+
+namespace tessera {
+
+class ObserverFanOut final : public PipelineObserver {
+ public:
+  void add(PipelineObserver* o) {
+    if (o) observers_.push_back(o);
+  }
+  void begin_pass(const RenderPassDesc& d) override {
+    for (auto* o : observers_) o->begin_pass(d);
+  }
+  void on_primitives(const uint32_t* draw, const int16_t* bounds, size_t count) override {
+    for (auto* o : observers_) o->on_primitives(draw, bounds, count);
+  }
+  TexelSink* texel_sink(uint32_t tile) override {
+    // One composite sink per raster tile index; a tile is worked on by one thread at a time, and the
+    // slots are made up front so no container grows while tiles run in parallel.
+    if (tile >= kMaxTiles) return nullptr;
+    Sinks& s = sinks_[tile];
+    s.sinks.clear();
+    for (auto* o : observers_)
+      if (TexelSink* t = o->texel_sink(tile)) s.sinks.push_back(t);
+    if (s.sinks.empty()) return nullptr;
+    return s.sinks.size() == 1 ? s.sinks[0] : &s;
+  }
+  void on_tile(uint32_t index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override {
+    for (auto* o : observers_) o->on_tile(index, tile, primitives, c);
+  }
+  void on_draw(const DrawCommand& cmd) override {
+    for (auto* o : observers_) o->on_draw(cmd);
+  }
+  void end_pass(const PassRecord& r) override {
+    for (auto* o : observers_) o->end_pass(r);
+  }
+
+ private:
+  // 16384 x 16384 pixels in 64 x 64 tiles.
+  static constexpr uint32_t kMaxTiles = (16384 / Device::kTilePx) * (16384 / Device::kTilePx);
+  struct Sinks final : TexelSink {
+    std::vector<TexelSink*> sinks;
+    void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override {
+      for (auto* s : sinks) s->on_texels(addresses, count, texel_bytes);
+    }
+  };
+  std::vector<PipelineObserver*> observers_;
+  std::unique_ptr<Sinks[]> sinks_ = std::make_unique<Sinks[]>(kMaxTiles);
+};
+
+}  // namespace tessera

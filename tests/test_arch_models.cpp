@@ -1,0 +1,442 @@
+// The architecture models against closed-form expectations computed here by hand: render-pass load/store
+// traffic on TBR and IMR, a transient G-buffer in subpasses, hidden-surface removal (HSR, FPK, LRZ, Hi-Z)
+// in both submission orders, transaction elimination and AFBC from the data, fill-rate and bandwidth
+// rooflines, and determinism across thread counts.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "analysis/compare.h"
+#include "arch/model.h"
+#include "sim/common.h"
+#include "sim/device.h"
+#include "sim/scene.h"
+#include "test_support.h"
+#include "workloads/frame.h"
+#include "workloads/workload.h"
+
+using namespace tessera;
+
+namespace {
+
+class ClipVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test_arch.clip_vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
+};
+
+// The colour in the uniforms; no ALU cost, so passes are bound by fixed function or memory.
+class ColourFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.colour_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    const glm::vec4 c = q.res->u<glm::vec4>();
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = c;
+  }
+};
+
+// Writes (x, y, 0.25, 1): a G-buffer whose content varies per pixel.
+class PositionFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.position_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(float(q.x + (lane & 1)), float(q.y + (lane >> 1)), 0.25f, 1.0f);
+  }
+};
+
+class InputFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.input_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = q.input(0, lane) * (1.0f / 256.0f);
+  }
+};
+
+const ClipVS kClipVS;
+const ColourFS kColourFS;
+const PositionFS kPositionFS;
+const InputFS kInputFS;
+
+// A preset with overrides, e.g. arch("mali-g710-like", "[compression]\ncolour = \"none\"").
+ArchConfig arch(const std::string& base, const std::string& overrides = "") {
+  return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n" + overrides, "test.toml");
+}
+
+struct Rig {
+  Device dev;
+  std::unique_ptr<ArchModel> model;
+  explicit Rig(const ArchConfig& cfg) : model(make_arch_model(cfg)) {
+    model->attach_device(&dev);
+    dev.set_observer(model.get());
+    model->begin_frame(0);
+  }
+  ResourceId texture(Format f, uint32_t w, uint32_t h, uint32_t samples = 1) {
+    TextureDesc d;
+    d.name = "t" + std::to_string(dev.resource_count());
+    d.format = f;
+    d.width = w;
+    d.height = h;
+    d.samples = samples;
+    return dev.create_texture(d);
+  }
+  void draw(const std::vector<glm::vec4>& pos, const FragmentShader* fs, bool depth, const glm::vec4& colour = glm::vec4(1.0f)) {
+    ResourceId b = dev.create_buffer("pos", pos.size() * 16);
+    dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+    DrawCommand cmd;
+    cmd.pipeline.vs = &kClipVS;
+    cmd.pipeline.fs = fs;
+    cmd.pipeline.raster.cull = CullMode::None;
+    cmd.pipeline.depth_stencil.depth_test = depth;
+    cmd.pipeline.depth_stencil.depth_write = depth;
+    cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+    cmd.count = uint32_t(pos.size());
+    cmd.bindings.set_uniforms(colour);
+    cmd.label = "test";
+    model->on_draw(cmd);
+    dev.draw(cmd);
+  }
+};
+
+AttachmentDesc att(const std::string& name, ResourceId t, LoadOp load, StoreOp store, bool transient = false) {
+  AttachmentDesc a;
+  a.name = name;
+  a.texture = t;
+  a.load = load;
+  a.store = store;
+  a.transient = transient;
+  return a;
+}
+
+RenderPassDesc pass(std::vector<AttachmentDesc> atts, std::vector<SubpassDesc> subpasses = {}) {
+  RenderPassDesc rp;
+  rp.name = "pass";
+  rp.attachments = std::move(atts);
+  rp.subpasses = std::move(subpasses);
+  return rp;
+}
+
+glm::vec4 px(float x, float y, float z, uint32_t W, uint32_t H) { return {x / W * 2.0f - 1.0f, 1.0f - y / H * 2.0f, z, 1.0f}; }
+std::vector<glm::vec4> rect(float x0, float y0, float x1, float y1, float z, uint32_t W, uint32_t H) {
+  glm::vec4 a = px(x0, y0, z, W, H), b = px(x0, y1, z, W, H), c = px(x1, y1, z, W, H), d = px(x1, y0, z, W, H);
+  return {a, b, c, a, c, d};
+}
+
+uint64_t bytes(const PassCost& c, Traffic t) { return c.dram_bytes[int(t)]; }
+
+const char* kNoCompression = "[compression]\ncolour = \"none\"\ndepth = \"none\"\ntransaction_elimination = false\n";
+
+// One pass with a single RGBA8 attachment and no draws.
+PassCost empty_pass(const ArchConfig& cfg, uint32_t W, uint32_t H, LoadOp load, StoreOp store, bool transient) {
+  Rig rig(cfg);
+  ResourceId t = rig.texture(Format::RGBA8, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", t, load, store, transient)}));
+  rig.dev.end_render_pass();
+  return rig.model->last_pass();
+}
+
+}  // namespace
+
+TEST(ArchModels, RegistryPicksTheConfiguredModel) {
+  EXPECT_EQ(make_arch_model(load_arch("desktop-imr"))->name(), "imr/fast");
+  EXPECT_EQ(make_arch_model(load_arch("mali-g710-like"))->name(), "tbr/fast");
+  EXPECT_EQ(make_arch_model(load_arch("apple-like"))->name(), "tbdr/fast");
+  EXPECT_THROW(make_arch_model(arch("desktop-imr", "[model]\nfidelity = \"detailed\"\n")), InputError);
+}
+
+TEST(ArchModels, TbrLoadStoreTrafficIsClosedForm) {
+  const uint32_t W = 100, H = 60;
+  const ArchConfig mali = arch("mali-g710-like", kNoCompression);
+  const PassCost store = empty_pass(mali, W, H, LoadOp::Clear, StoreOp::Store, false);
+  EXPECT_EQ(bytes(store, Traffic::AttachmentStore), uint64_t(W) * H * 4);
+  EXPECT_EQ(store.dram_write_bytes, uint64_t(W) * H * 4);
+  EXPECT_EQ(store.dram_read_bytes, 0u);
+  const PassCost load = empty_pass(mali, W, H, LoadOp::Load, StoreOp::Store, false);
+  EXPECT_EQ(bytes(load, Traffic::AttachmentLoad), uint64_t(W) * H * 4);
+  EXPECT_EQ(load.dram_read_bytes, uint64_t(W) * H * 4);
+  EXPECT_EQ(load.dram_write_bytes, uint64_t(W) * H * 4);
+  EXPECT_EQ(empty_pass(mali, W, H, LoadOp::Clear, StoreOp::DontCare, false).dram_total_bytes(), 0u);
+  EXPECT_EQ(empty_pass(mali, W, H, LoadOp::DontCare, StoreOp::DontCare, false).dram_total_bytes(), 0u);
+  EXPECT_EQ(empty_pass(mali, W, H, LoadOp::Clear, StoreOp::Store, true).dram_total_bytes(), 0u);
+  // Panfrost sizing: RGBA8 = 4 B/px -> 32 KiB >> 2 = 8192 px, limited to 32x32 by the preset.
+  EXPECT_EQ(store.onchip.tile_width, 32u);
+  EXPECT_EQ(store.onchip.tiles, uint64_t((W + 31) / 32) * ((H + 31) / 32));
+  EXPECT_EQ(store.onchip.bytes_per_pixel, 4u);
+}
+
+TEST(ArchModels, ImrClearsThroughFastClearMetadataOrFullWrites) {
+  const uint32_t W = 128, H = 64;
+  const PassCost fast = empty_pass(arch("desktop-imr", "[compression]\ncolour = \"none\"\n"), W, H, LoadOp::Clear, StoreOp::Store, false);
+  // One metadata byte per 256 bytes of surface.
+  EXPECT_EQ(bytes(fast, Traffic::CompressionMetadata), uint64_t(W) * H * 4 / 256);
+  EXPECT_EQ(bytes(fast, Traffic::AttachmentStore), 0u);
+  const PassCost slow = empty_pass(arch("desktop-imr", "[compression]\ncolour = \"none\"\nfast_clear = false\n"), W, H, LoadOp::Clear,
+                                   StoreOp::Store, false);
+  EXPECT_EQ(bytes(slow, Traffic::AttachmentStore), uint64_t(W) * H * 4);
+  // A transient attachment still lives in DRAM on an IMR.
+  EXPECT_EQ(empty_pass(arch("desktop-imr", "[compression]\ncolour = \"none\"\nfast_clear = false\n"), W, H, LoadOp::Clear,
+                       StoreOp::DontCare, true).dram_write_bytes, uint64_t(W) * H * 4);
+}
+
+// Subpass 0 writes a transient RGBA16F G-buffer, subpass 1 reads it as an input attachment into an
+// RGBA8 target that is stored.
+PassCost deferred(const ArchConfig& cfg, uint32_t W, uint32_t H) {
+  Rig rig(cfg);
+  ResourceId g = rig.texture(Format::RGBA16F, W, H), out = rig.texture(Format::RGBA8, W, H);
+  SubpassDesc s0, s1;
+  s0.colors = {0};
+  s1.colors = {1};
+  s1.inputs = {0};
+  rig.dev.begin_render_pass(pass({att("gbuffer", g, LoadOp::Clear, StoreOp::DontCare, true), att("out", out, LoadOp::Clear, StoreOp::Store)},
+                                 {s0, s1}));
+  rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kPositionFS, false);
+  rig.dev.next_subpass();
+  rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kInputFS, false);
+  rig.dev.end_render_pass();
+  return rig.model->last_pass();
+}
+
+TEST(ArchModels, TransientGBufferStaysOnChipOnTbrAndGoesThroughDramOnImr) {
+  const uint32_t W = 96, H = 64;
+  const PassCost tbr = deferred(arch("mali-g710-like", kNoCompression), W, H);
+  EXPECT_EQ(bytes(tbr, Traffic::AttachmentLoad), 0u);
+  EXPECT_EQ(bytes(tbr, Traffic::AttachmentStore), uint64_t(W) * H * 4) << "only the RGBA8 output leaves the chip";
+  const PassCost imr = deferred(arch("desktop-imr", "[compression]\ncolour = \"none\"\n"), W, H);
+  // Written once (the 64x64 raster tile footprint fits the ROP caches) and read once by subpass 1.
+  EXPECT_EQ(bytes(imr, Traffic::AttachmentStore), uint64_t(W) * H * 8 + uint64_t(W) * H * 4);
+  EXPECT_EQ(bytes(imr, Traffic::AttachmentLoad), uint64_t(W) * H * 8);
+}
+
+// Three opaque full-screen layers at depths 0.2, 0.5, 0.8, front to back or back to front.
+PassCost layers(const ArchConfig& cfg, uint32_t W, uint32_t H, bool front_to_back) {
+  Rig rig(cfg);
+  ResourceId c = rig.texture(Format::RGBA8, W, H), d = rig.texture(Format::D32F, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store), att("depth", d, LoadOp::Clear, StoreOp::DontCare)}));
+  const float z[3] = {0.2f, 0.5f, 0.8f};
+  for (int i = 0; i < 3; ++i) rig.draw(rect(0, 0, float(W), float(H), z[front_to_back ? i : 2 - i], W, H), &kColourFS, true);
+  rig.dev.end_render_pass();
+  return rig.model->last_pass();
+}
+
+TEST(ArchModels, HiddenSurfaceRemovalByMechanismInBothOrders) {
+  const uint32_t W = 128, H = 64;
+  const uint64_t P = uint64_t(W) * H;
+  // TBDR HSR: one shaded fragment per pixel whatever the order.
+  const ArchConfig apple = load_arch("apple-like");
+  PassCost f2b = layers(apple, W, H, true), b2f = layers(apple, W, H, false);
+  EXPECT_EQ(f2b.modelled_fragments_shaded, P);
+  EXPECT_EQ(b2f.modelled_fragments_shaded, P);
+  EXPECT_EQ(f2b.kills.early_z, 2 * P);
+  EXPECT_EQ(f2b.kills.hsr, 0u);
+  EXPECT_EQ(b2f.kills.early_z, 0u);
+  EXPECT_EQ(b2f.kills.hsr, 2 * P);
+  // Mali FPK: front to back early Z does it all; back to front, half (hsr.fpk_kill_fraction) of the
+  // 2 overdrawn fragments per pixel are killed in flight.
+  const ArchConfig mali = load_arch("mali-g710-like");
+  f2b = layers(mali, W, H, true), b2f = layers(mali, W, H, false);
+  EXPECT_EQ(f2b.kills.early_z, 2 * P);
+  EXPECT_EQ(f2b.kills.fpk, 0u);
+  EXPECT_EQ(f2b.modelled_fragments_shaded, P);
+  EXPECT_EQ(b2f.kills.early_z, 0u);
+  EXPECT_EQ(b2f.kills.fpk, P);
+  EXPECT_EQ(b2f.modelled_fragments_shaded, 2 * P);
+  // Adreno LRZ: every 8x8 block is covered, so LRZ keeps only the visible fragment in either order.
+  const ArchConfig adreno = load_arch("adreno-740-like");
+  f2b = layers(adreno, W, H, true), b2f = layers(adreno, W, H, false);
+  EXPECT_EQ(f2b.kills.lrz, 2 * P);
+  EXPECT_EQ(b2f.kills.lrz, 2 * P);
+  EXPECT_EQ(b2f.kills.early_z, 0u);
+  EXPECT_EQ(b2f.modelled_fragments_shaded, P);
+  // Desktop Hi-Z: front to back, every depth-failed fragment is in a covered block.
+  const ArchConfig imr = load_arch("desktop-imr");
+  f2b = layers(imr, W, H, true), b2f = layers(imr, W, H, false);
+  EXPECT_EQ(f2b.kills.hiz, 2 * P);
+  EXPECT_EQ(f2b.kills.early_z, 0u);
+  EXPECT_EQ(b2f.kills.hiz + b2f.kills.early_z, 0u);
+  EXPECT_EQ(b2f.modelled_fragments_shaded, 3 * P);
+}
+
+TEST(ArchModels, TransactionEliminationSkipsUnchangedBlocks) {
+  const uint32_t W = 64, H = 48;
+  const uint64_t blocks = (W / 16) * (H / 16);
+  Rig rig(arch("mali-g710-like", "[compression]\ncolour = \"none\"\ntransaction_elimination = true\n"));
+  ResourceId c = rig.texture(Format::RGBA8, W, H);
+  auto frame = [&](const glm::vec4& colour) {
+    rig.model->begin_frame(rig.model->frame_index() + 1);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false, colour);
+    rig.dev.end_render_pass();
+    return rig.model->last_pass();
+  };
+  const PassCost first = frame(glm::vec4(1, 0, 0, 1));
+  EXPECT_EQ(first.te_blocks, blocks);
+  EXPECT_EQ(first.te_skipped_blocks, 0u);
+  EXPECT_EQ(bytes(first, Traffic::AttachmentStore), uint64_t(W) * H * 4);
+  const PassCost same = frame(glm::vec4(1, 0, 0, 1));
+  EXPECT_EQ(same.te_skipped_blocks, blocks);
+  EXPECT_EQ(bytes(same, Traffic::AttachmentStore), 0u);
+  const PassCost changed = frame(glm::vec4(0, 1, 0, 1));
+  EXPECT_EQ(changed.te_skipped_blocks, 0u);
+  EXPECT_EQ(bytes(changed, Traffic::AttachmentStore), uint64_t(W) * H * 4);
+}
+
+TEST(ArchModels, AfbcFromTheData) {
+  const uint32_t W = 64, H = 48;
+  const uint64_t superblocks = (W / 16) * (H / 16);
+  const ArchConfig afbc = arch("mali-g710-like", "[compression]\ntransaction_elimination = false\n");
+  {
+    // A constant image: header only (16 B per 16x16 superblock).
+    Rig rig(afbc);
+    ResourceId c = rig.texture(Format::RGBA8, W, H);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    rig.dev.end_render_pass();
+    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::AttachmentStore), 0u);
+    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::CompressionMetadata), superblocks * 16);
+  }
+  {
+    // (x, y, 0.25, 1) in RGBA16F: within a 16x16 block x and y vary in their low bits only, so the
+    // payload is smaller than raw but not zero.
+    Rig rig(afbc);
+    ResourceId c = rig.texture(Format::RGBA16F, W, H);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kPositionFS, false);
+    rig.dev.end_render_pass();
+    const uint64_t stored = bytes(rig.model->last_pass(), Traffic::AttachmentStore);
+    EXPECT_GT(stored, 0u);
+    EXPECT_LT(stored, uint64_t(W) * H * 8);
+  }
+}
+
+TEST(ArchModels, FillRateAndBandwidthRooflines) {
+  const uint32_t W = 1024, H = 1024;
+  const double P = double(W) * H;
+  const ArchConfig mali = arch("mali-g710-like", kNoCompression);
+  {
+    // Fill-rate bound: one constant-colour full-screen rect, CLEAR and DONT_CARE (no memory traffic).
+    Rig rig(mali);
+    ResourceId c = rig.texture(Format::RGBA8, W, H);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::DontCare)}));
+    rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false);
+    rig.dev.end_render_pass();
+    // Roofline: the slower of the ROP (10 cores x 4 px/clk) and the rasterizer (40 px/clk).
+    const double roof = std::max(P / (10 * 4.0), P / 40.0);
+    EXPECT_NEAR(rig.model->last_pass().cycles, roof, 0.05 * roof) << rig.model->last_pass().to_json().dump();
+  }
+  {
+    // Bandwidth bound: LOAD and STORE an RGBA16F target with no draws: 2 x 8 B per pixel at 51.2 GB/s
+    // and 850 MHz.
+    Rig rig(mali);
+    ResourceId c = rig.texture(Format::RGBA16F, W, H);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Load, StoreOp::Store)}));
+    rig.dev.end_render_pass();
+    const double roof = 2 * 8 * P / (51.2e9 / 850e6);
+    EXPECT_NEAR(rig.model->last_pass().cycles, roof, 0.05 * roof);
+    EXPECT_EQ(rig.model->last_pass().bottleneck, "dram");
+  }
+}
+
+namespace {
+// The forward workload on the default scene at a small size; the model's JSON for the frame.
+nlohmann::json default_scene_costs(const std::string& preset, int threads, uint32_t W, uint32_t H) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  static const Scene scene = make_default_scene();
+  Device dev;
+  auto model = make_arch_model(load_arch(preset));
+  model->attach_device(&dev);
+  auto w = make_workload("forward");
+  w->configure(resolve_options(*w, {}));
+  w->prepare(dev, scene);
+  ViewRequest view;
+  view.width = W;
+  view.height = H;
+  const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  w->render(dev, in);
+  nlohmann::json j;
+  for (const PassCost& p : model->pass_costs()) j[p.name] = p.to_json();
+  j["frame"] = model->frame().to_json();
+  return j;
+}
+}  // namespace
+
+TEST(ArchModels, DeterministicAcrossThreadCounts) {
+  for (const char* preset : {"desktop-imr", "mali-g710-like"}) {
+    const nlohmann::json one = default_scene_costs(preset, 1, 320, 180), two = default_scene_costs(preset, 2, 320, 180);
+    EXPECT_EQ(one.dump(), two.dump()) << preset;
+    EXPECT_GT(one["frame"]["cycles"].get<uint64_t>(), 0u) << preset;
+  }
+}
+
+TEST(ArchModels, CompareWritesCsvAndMarkdown) {
+  std::map<std::string, nlohmann::json> archs;
+  for (const char* preset : {"desktop-imr", "apple-like"}) {
+    nlohmann::json stats;
+    const nlohmann::json c = default_scene_costs(preset, 2, 160, 90);
+    stats["frame"] = c["frame"];
+    for (auto it = c.begin(); it != c.end(); ++it)
+      if (it.key() != "frame") {
+        nlohmann::json p = it.value();
+        p["name"] = it.key();
+        stats["passes"].push_back(p);
+      }
+    archs[preset] = stats;
+  }
+  const std::string dir = test::tmp_dir("arch_compare");
+  write_arch_comparison(archs, dir);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/compare.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/compare.md"));
+}
+
+// Figures for the report (not a check): TESSERA_ARCH_FIGURES=1 test_arch_models --gtest_filter=*Figures*
+TEST(ArchModels, Figures) {
+  if (!std::getenv("TESSERA_ARCH_FIGURES")) GTEST_SKIP() << "set TESSERA_ARCH_FIGURES=1 to print the figures";
+  const std::string helmet = "/work/shared/scenes/DamagedHelmet/glTF-Binary/DamagedHelmet.glb";
+  for (const std::string scene_name : {"default", "DamagedHelmet"}) {
+    const Scene scene = scene_name == "default" ? make_default_scene() : load_gltf(helmet);
+    ViewRequest view;
+    view.width = 1920;
+    view.height = 1080;
+    const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
+    auto run = [&](ArchModel* model, double& ms) {
+      Device dev;
+      auto w = make_workload("forward");
+      w->configure(resolve_options(*w, {}));
+      w->prepare(dev, scene);
+      if (model) {
+        model->attach_device(&dev);
+        dev.set_observer(model);
+        model->begin_frame(0);
+      }
+      w->render(dev, in);  // warm-up
+      dev.clear_passes();
+      const auto t0 = std::chrono::steady_clock::now();
+      if (model) model->begin_frame(1);
+      w->render(dev, in);
+      ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    };
+    double base_ms = 0;
+    run(nullptr, base_ms);
+    std::printf("%s forward 1920x1080: functional only %.1f ms\n", scene_name.c_str(), base_ms);
+    for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"}) {
+      auto model = make_arch_model(load_arch(preset));
+      double ms = 0;
+      run(model.get(), ms);
+      const PassCost& f = model->frame();
+      std::printf("  %-16s dram %10.2f MB (rd %.2f wr %.2f) cycles %12.0f time %.3f ms bottleneck %-8s host %.1f ms (+%.0f%%)\n",
+                  preset, f.dram_total_bytes() / 1e6, f.dram_read_bytes / 1e6, f.dram_write_bytes / 1e6, f.cycles, f.time_ms,
+                  f.bottleneck.c_str(), ms, 100.0 * (ms / base_ms - 1.0));
+      for (const PassCost& p : model->pass_costs())
+        std::printf("      %-14s %-7s %12.0f cyc %-8s dram %9.2f MB %s\n", p.name.c_str(), p.mode.c_str(), p.cycles,
+                    p.bottleneck.c_str(), p.dram_total_bytes() / 1e6, p.to_json()["dram_bytes"].dump().c_str());
+    }
+  }
+}

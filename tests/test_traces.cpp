@@ -1,0 +1,249 @@
+// Traces end to end through the command line: record a run, replay it, compare every output byte for
+// byte (stats.json without host_* timings); bad files exit 2 with one line naming section and offset.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using tessera::test::scene_path;
+using tessera::test::tmp_dir;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+Result tessera(const std::string& args, const std::string& dir) {
+  const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";
+  const std::string cmd = std::string(TESSERA_BINARY) + " " + args + " > " + out + " 2> " + err;
+  int rc = std::system(cmd.c_str());
+  Result r{WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+  if (r.code != 0) std::fprintf(stderr, "[command] %s\n[stderr] %s", cmd.c_str(), r.err.c_str());
+  return r;
+}
+
+nlohmann::json strip_host(const nlohmann::json& j) {
+  if (j.is_object()) {
+    nlohmann::json o = nlohmann::json::object();
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (it.key().rfind("host_", 0) != 0) o[it.key()] = strip_host(it.value());
+    return o;
+  }
+  if (j.is_array()) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& x : j) a.push_back(strip_host(x));
+    return a;
+  }
+  return j;
+}
+
+// Every image of the live run exists in the replay, byte for byte; stats equal without timings.
+void expect_same_outputs(const fs::path& live, const fs::path& replay) {
+  size_t images = 0;
+  for (const auto& e : fs::recursive_directory_iterator(live)) {
+    if (!e.is_regular_file()) continue;
+    const fs::path rel = fs::relative(e.path(), live);
+    const std::string ext = rel.extension().string();
+    if (ext != ".png" && ext != ".exr") continue;
+    ASSERT_TRUE(fs::exists(replay / rel)) << rel;
+    EXPECT_TRUE(slurp(e.path()) == slurp(replay / rel)) << "differs: " << rel;
+    ++images;
+  }
+  EXPECT_GE(images, 4u);
+  const auto a = strip_host(nlohmann::json::parse(slurp(live / "stats.json")));
+  const auto b = strip_host(nlohmann::json::parse(slurp(replay / "stats.json")));
+  EXPECT_EQ(a, b);
+}
+
+// Records `run_args`, replays, compares. Returns the trace path.
+std::string record_and_replay(const std::string& name, const std::string& run_args) {
+  const std::string d = tmp_dir("traces/" + name);
+  fs::remove_all(d + "/live");
+  fs::remove_all(d + "/replay");
+  const std::string trace = d + "/run.tstrace";
+  Result r = tessera("run " + run_args + " --out " + d + "/live --record " + trace, d);
+  EXPECT_EQ(r.code, 0);
+  Result p = tessera("replay " + trace + " --out " + d + "/replay", d);
+  EXPECT_EQ(p.code, 0);
+  if (r.code == 0 && p.code == 0) expect_same_outputs(d + "/live", d + "/replay");
+  return trace;
+}
+
+const std::string kHelmet = "DamagedHelmet/glTF-Binary/DamagedHelmet.glb";
+const std::string kDuck = "Duck/glTF-Binary/Duck.glb";
+
+TEST(Traces, DefaultSceneSingleFrame) { record_and_replay("default1", "--width 320 --height 180"); }
+TEST(Traces, DefaultSceneThreeFrames) { record_and_replay("default3", "--width 320 --height 180 --frames 3 --lights 8"); }
+TEST(Traces, HelmetSingleFrame) {
+  TESSERA_REQUIRE_SCENE(scene_path(kHelmet));
+  record_and_replay("helmet1", "--scene " + scene_path(kHelmet) + " --width 480 --height 270");
+}
+TEST(Traces, HelmetThreeFrames) {
+  TESSERA_REQUIRE_SCENE(scene_path(kHelmet));
+  record_and_replay("helmet3", "--scene " + scene_path(kHelmet) + " --width 320 --height 180 --frames 3 --lights 4");
+}
+TEST(Traces, DuckSingleAndThreeFrames) {
+  TESSERA_REQUIRE_SCENE(scene_path(kDuck));
+  record_and_replay("duck1", "--scene " + scene_path(kDuck) + " --width 320 --height 240");
+  record_and_replay("duck3", "--scene " + scene_path(kDuck) + " --width 320 --height 240 --frames 3");
+}
+
+TEST(Traces, ReplaysWithoutTheSceneFile) {
+  TESSERA_REQUIRE_SCENE(scene_path(kDuck));
+  const std::string d = tmp_dir("traces/noscene");
+  fs::remove_all(d + "/live");
+  fs::remove_all(d + "/replay");
+  const std::string copy = d + "/Duck.glb";
+  fs::copy_file(scene_path(kDuck), copy, fs::copy_options::overwrite_existing);
+  ASSERT_EQ(tessera("run --scene " + copy + " --width 200 --height 150 --out " + d + "/live --record " + d + "/t.tstrace", d).code, 0);
+  fs::remove(copy);
+  ASSERT_EQ(tessera("replay " + d + "/t.tstrace --out " + d + "/replay", d).code, 0);
+  expect_same_outputs(d + "/live", d + "/replay");
+}
+
+TEST(Traces, InfoAndValidate) {
+  const std::string d = tmp_dir("traces/info");
+  fs::remove_all(d + "/live");
+  ASSERT_EQ(tessera("run --width 64 --height 64 --frames 2 --out " + d + "/live --record " + d + "/t.tstrace", d).code, 0);
+  Result info = tessera("trace info " + d + "/t.tstrace", d);
+  ASSERT_EQ(info.code, 0);
+  for (const char* key : {"frames:     2", "passes:", "draws:", "dispatches: 0", "resources:", "textures", "buffers",
+                          "uploads:", "section:    commands", "section:    blobs", "section:    meta"})
+    EXPECT_NE(info.out.find(key), std::string::npos) << key << "\n" << info.out;
+  Result v = tessera("trace validate " + d + "/t.tstrace", d);
+  ASSERT_EQ(v.code, 0);
+  EXPECT_NE(v.out.find("valid"), std::string::npos) << v.out;
+}
+
+TEST(Traces, FailedRecordingLeavesNothing) {
+  const std::string d = tmp_dir("traces/failrec");
+  fs::remove_all(d + "/live");
+  Result r = tessera("run --width 64 --height 64 --out " + d + "/live --record " + d + "/no/such/dir/t.tstrace", d);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_FALSE(fs::exists(d + "/no"));
+}
+
+// ---- bad files ----
+
+uint32_t crc32_of(const std::string& s, size_t at, size_t n, uint32_t crc = 0) {
+  crc = ~crc;
+  for (size_t i = at; i < at + n; ++i) {
+    crc ^= uint8_t(s[i]);
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+uint32_t rd32(const std::string& s, size_t at) {
+  uint32_t v = 0;
+  for (int i = 0; i < 4; ++i) v |= uint32_t(uint8_t(s[at + i])) << (8 * i);
+  return v;
+}
+uint64_t rd64(const std::string& s, size_t at) { return uint64_t(rd32(s, at)) | uint64_t(rd32(s, at + 4)) << 32; }
+void wr32(std::string& s, size_t at, uint32_t v) {
+  for (int i = 0; i < 4; ++i) s[at + i] = char(v >> (8 * i));
+}
+struct Section {
+  uint64_t offset, size;
+};
+// Section table entries start at byte 40, 32 bytes each: name[8], offset, size, crc, reserved.
+Section section(const std::string& s, int k) { return {rd64(s, 40 + 32 * k + 8), rd64(s, 40 + 32 * k + 16)}; }
+
+class BadTraces : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = tmp_dir("traces/bad");
+    fs::remove_all(dir_ + "/live");
+    ASSERT_EQ(tessera("run --width 64 --height 64 --frames 2 --out " + dir_ + "/live --record " + dir_ + "/good.tstrace", dir_).code, 0);
+    good_ = slurp(dir_ + "/good.tstrace");
+  }
+  // Replay and validate of `bytes` both exit 2 with one line naming `section` and an offset; no output.
+  void expect_rejected(const std::string& bytes, const std::string& section_name, const std::string& what = "") {
+    const std::string file = dir_ + "/bad.tstrace", out = dir_ + "/out";
+    {
+      std::ofstream f(file, std::ios::binary);
+      f << bytes;
+    }
+    for (const std::string& cmd : {"replay " + file + " --out " + out, "trace validate " + file, "trace info " + file}) {
+      fs::remove_all(out);
+      Result r = tessera(cmd, dir_);
+      EXPECT_EQ(r.code, 2) << cmd;
+      EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+      EXPECT_NE(r.err.find("section '" + section_name + "', offset "), std::string::npos) << cmd << ": " << r.err;
+      EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+      if (fs::exists(out)) {
+        EXPECT_TRUE(fs::is_empty(out)) << "replay left files in " << out;
+      }
+    }
+  }
+  static std::string dir_, good_;
+};
+std::string BadTraces::dir_, BadTraces::good_;
+
+TEST_F(BadTraces, Truncated) {
+  const char* names[4] = {"commands", "blobs", "blobtab", "meta"};
+  const size_t cut = good_.size() / 2;
+  std::string in;
+  for (int k = 0; k < 4; ++k)
+    if (section(good_, k).offset <= cut && cut < section(good_, k).offset + section(good_, k).size) in = names[k];
+  expect_rejected(good_.substr(0, cut), in, "truncated");
+  expect_rejected(good_.substr(0, 20), "header", "truncated");
+  expect_rejected(good_.substr(0, good_.size() - 1), "meta", "truncated");
+}
+
+TEST_F(BadTraces, FlippedByteInEachSection) {
+  const char* names[4] = {"commands", "blobs", "blobtab", "meta"};
+  for (int k = 0; k < 4; ++k) {
+    const Section s = section(good_, k);
+    std::string bad = good_;
+    bad[s.offset + s.size / 2] ^= 0x10;
+    expect_rejected(bad, names[k], "checksum");
+  }
+  std::string bad = good_;
+  bad[20] ^= 0x01;  // inside the tool version string
+  expect_rejected(bad, "header", "checksum");
+}
+
+TEST_F(BadTraces, WrongVersion) {
+  std::string bad = good_;
+  wr32(bad, 8, 99);
+  expect_rejected(bad, "header", "unsupported format version 99");
+  expect_rejected("not a trace at all, but long enough to have a header ..........", "header", "bad magic");
+}
+
+TEST_F(BadTraces, ReferenceOutOfRange) {
+  // Walk the commands of the first chunk to the first UploadBuffer (opcode 8), whose body starts with
+  // the buffer id, point it past every resource, and fix the checksums so only the reference is wrong.
+  std::string bad = good_;
+  const Section cmds = section(bad, 0);
+  const size_t chunk = cmds.offset, chunk_bytes = rd32(bad, chunk);
+  size_t at = chunk + 8;
+  while (at < chunk + 8 + chunk_bytes && uint8_t(bad[at]) != 8) at += 5 + rd32(bad, at + 1);
+  ASSERT_LT(at, chunk + 8 + chunk_bytes);
+  wr32(bad, at + 5, 100000);
+  wr32(bad, chunk + 4, crc32_of(bad, chunk + 8, chunk_bytes));
+  wr32(bad, 40 + 24, crc32_of(bad, cmds.offset, cmds.size));
+  const size_t header_bytes = rd32(bad, 12);
+  wr32(bad, header_bytes - 4, crc32_of(bad, 0, header_bytes - 4));
+  expect_rejected(bad, "commands", "refers to resource 100000, out of range");
+  const std::string off = "offset " + std::to_string(at - cmds.offset) + " ";
+  Result r = tessera("trace validate " + dir_ + "/bad.tstrace", dir_);
+  EXPECT_NE(r.err.find(off), std::string::npos) << r.err;
+}
+
+}  // namespace

@@ -1,0 +1,58 @@
+// The one list of GPU commands. Everything about a command in a trace follows from its entry here:
+// the command struct (traces/commands.h), the recorder's hook the Device calls, the file encoding
+// (write and read, traces/trace_file.cpp), the validator's reference checks and the replay dispatch
+// (traces/replay.cpp). Add a command here and the compiler asks for its Device apply() and nothing else.
+//
+// TESSERA_COMMAND(Name, opcode, fields): `opcode` is the stable u8 written to the file (never reuse one).
+// TESSERA_FIELD(Type, name): fields in file order. Types (encodings in docs/trace-format.md):
+//   uint32_t, uint64_t, float, std::string    plain values
+//   NewId        the resource id a creation gets (the device's creation index; checked to be the next one)
+//   TextureId, BufferId, AnyId   references to an existing resource of that kind (AnyId: either kind)
+//   Blob         bytes stored once in the blob section (deduplicated by content hash), referenced by index
+//   TextureDesc, RenderPassDesc, DrawCommand, DispatchCommand, CameraFields, CulledList
+//                structures with their own encoders; their resource references and shader names are
+//                checked like the plain references
+//
+// Frame boundaries are commands too: FrameBegin/FrameEnd carry what a run report needs per frame.
+
+TESSERA_COMMAND(FrameBegin, 1,
+  TESSERA_FIELD(uint32_t, frame)
+  TESSERA_FIELD(float, time_s)
+  TESSERA_FIELD(CameraFields, camera))
+TESSERA_COMMAND(FrameEnd, 2,
+  TESSERA_FIELD(uint32_t, frame)
+  TESSERA_FIELD(TextureId, hdr)
+  TESSERA_FIELD(TextureId, display)
+  TESSERA_FIELD(CulledList, culled))
+TESSERA_COMMAND(CreateTexture, 3,
+  TESSERA_FIELD(NewId, id)
+  TESSERA_FIELD(TextureDesc, desc))
+TESSERA_COMMAND(CreateBuffer, 4,
+  TESSERA_FIELD(NewId, id)
+  TESSERA_FIELD(std::string, name)
+  TESSERA_FIELD(uint64_t, size_bytes))
+TESSERA_COMMAND(UploadTexture, 5,
+  TESSERA_FIELD(TextureId, texture)
+  TESSERA_FIELD(uint32_t, level)
+  TESSERA_FIELD(uint32_t, layer)
+  TESSERA_FIELD(Blob, texels))
+TESSERA_COMMAND(UploadImage, 6,
+  TESSERA_FIELD(TextureId, texture)
+  TESSERA_FIELD(Blob, encoded))
+TESSERA_COMMAND(GenerateMips, 7,
+  TESSERA_FIELD(TextureId, texture))
+TESSERA_COMMAND(UploadBuffer, 8,
+  TESSERA_FIELD(BufferId, buffer)
+  TESSERA_FIELD(uint64_t, offset_bytes)
+  TESSERA_FIELD(Blob, data))
+TESSERA_COMMAND(Destroy, 9,
+  TESSERA_FIELD(AnyId, resource))
+TESSERA_COMMAND(BeginRenderPass, 10,
+  TESSERA_FIELD(RenderPassDesc, desc))
+TESSERA_COMMAND(NextSubpass, 11, )
+TESSERA_COMMAND(Draw, 12,
+  TESSERA_FIELD(DrawCommand, draw))
+TESSERA_COMMAND(EndRenderPass, 13, )
+TESSERA_COMMAND(Dispatch, 14,
+  TESSERA_FIELD(std::string, pass_name)
+  TESSERA_FIELD(DispatchCommand, dispatch))
