@@ -464,6 +464,36 @@ void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) 
   passes_.push_back(std::move(rec));
 }
 
+void Device::copy_texture(ResourceId src, ResourceId dst) {
+  Impl& m = *impl_;
+  if (m.in_pass) throw InputError("copy_texture inside render pass '" + m.pass.name + "'");
+  const Texture& s = texture(src);
+  Texture& d = texture(dst);
+  const TextureDesc &a = s.desc(), &b = d.desc();
+  if (a.format != b.format || a.width != b.width || a.height != b.height || a.mip_levels != b.mip_levels ||
+      a.layers != b.layers || a.samples != b.samples)
+    throw InputError("copy_texture: '" + a.name + "' and '" + b.name + "' differ in format or shape");
+  if (recorder_) recorder_->record(trace::CopyTextureCmd{{src}, {dst}});  // once known to be valid
+  std::memcpy(d.data(0), s.data(0), s.size_bytes());
+}
+
+void Device::copy_buffer(ResourceId src, ResourceId dst, size_t src_offset, size_t dst_offset, size_t bytes) {
+  if (impl_->in_pass) throw InputError("copy_buffer inside render pass '" + impl_->pass.name + "'");
+  const Buffer& s = buffer(src);
+  Buffer& d = buffer(dst);
+  if (src_offset > s.bytes.size() || bytes > s.bytes.size() - src_offset || dst_offset > d.bytes.size() ||
+      bytes > d.bytes.size() - dst_offset)
+    throw InputError("copy_buffer: " + std::to_string(bytes) + " bytes from '" + s.name + "' at " + std::to_string(src_offset) +
+                     " to '" + d.name + "' at " + std::to_string(dst_offset) + " overflow a buffer");
+  if (recorder_) recorder_->record(trace::CopyBufferCmd{{src}, {dst}, uint64_t(src_offset), uint64_t(dst_offset), uint64_t(bytes)});
+  std::memmove(d.bytes.data() + dst_offset, s.bytes.data() + src_offset, bytes);
+}
+
+void Device::barrier(uint32_t flags) {
+  if (flags >= 32) throw InputError("barrier: unknown flag bits in " + std::to_string(flags));
+  if (recorder_) recorder_->record(trace::BarrierCmd{flags});
+}
+
 // ---- subpass flush: binning and tile rasterization ----
 
 void flush_subpass(Device& dev) {

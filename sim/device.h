@@ -23,6 +23,7 @@ class CommandRecorder;
 enum class LoadOp : uint8_t { Load, Clear, DontCare };
 enum class StoreOp : uint8_t { Store, DontCare };
 enum class PassKind : uint8_t { Geometry, Fullscreen, Compute };
+enum BarrierBits : uint32_t { kBarrierColor = 1, kBarrierDepth = 2, kBarrierShaderRead = 4, kBarrierShaderWrite = 8, kBarrierTransfer = 16 };
 const char* to_string(LoadOp op);
 const char* to_string(StoreOp op);
 const char* to_string(PassKind k);
@@ -129,6 +130,14 @@ class Device {
   void draw(const DrawCommand& cmd);
   void end_render_pass();
   void dispatch(const std::string& pass_name, const DispatchCommand& cmd);  // a compute pass of its own
+  // Copies outside render passes: a whole texture (every level, layer and sample) into one of the same
+  // format and shape, or a byte range between buffers.
+  void copy_texture(ResourceId src, ResourceId dst);
+  void copy_buffer(ResourceId src, ResourceId dst, size_t src_offset_bytes, size_t dst_offset_bytes, size_t bytes);
+  // An execution and memory dependency between commands. The functional device runs every command to
+  // completion in order, so it changes nothing here; it is recorded for architecture models and traces.
+  // `flags` is a bitmask of BarrierBits.
+  void barrier(uint32_t flags);
 
   void set_observer(PipelineObserver* o) { observer_ = o; }
   // Every command above is passed to the recorder (when set) as it starts, with its arguments.

@@ -537,3 +537,25 @@ TEST(Device, MismatchedSampleCountsAreInputErrors) {
   }
   EXPECT_TRUE(rejected) << "a subpass mixing sample counts must be rejected before anything is drawn";
 }
+
+TEST(Device, CopiesCheckShapesAndBounds) {
+  Device dev;
+  TextureDesc a;
+  a.name = "a";
+  a.format = Format::RGBA8;
+  a.width = a.height = 4;
+  TextureDesc b = a;
+  b.name = "b";
+  b.width = 8;
+  ResourceId ta = dev.create_texture(a), tb = dev.create_texture(b), tc = dev.create_texture(a);
+  EXPECT_THROW(dev.copy_texture(ta, tb), InputError) << "different sizes";
+  dev.texture(ta).clear_color(glm::vec4(1, 0, 0, 1));
+  dev.copy_texture(ta, tc);
+  EXPECT_EQ(dev.texture(tc).load(0, 0, 3, 3), glm::vec4(1, 0, 0, 1));
+  ResourceId x = dev.create_buffer("x", 8), y = dev.create_buffer("y", 8);
+  EXPECT_THROW(dev.copy_buffer(x, y, 4, 0, 5), InputError);
+  EXPECT_THROW(dev.copy_buffer(x, y, 0, 4, 5), InputError);
+  dev.copy_buffer(x, y, 0, 0, 8);
+  EXPECT_THROW(dev.barrier(1u << 7), InputError) << "unknown flag bits";
+  dev.barrier(kBarrierColor | kBarrierTransfer);
+}

@@ -1,6 +1,7 @@
 // Traces end to end through the command line: record a run, replay it, compare every output byte for
 // byte (stats.json without host_* timings); bad files exit 2 with one line naming section and offset.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -167,7 +168,8 @@ Section section(const std::string& s, int k) { return {rd64(s, 40 + 32 * k + 8),
 class BadTraces : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = tmp_dir("traces/bad");
+    // ctest runs each test of this suite in its own process, possibly at the same time: one folder each.
+    dir_ = tmp_dir("traces/bad_" + std::to_string(::getpid()));
     fs::remove_all(dir_ + "/live");
     ASSERT_EQ(tessera("run --width 64 --height 64 --frames 2 --out " + dir_ + "/live --record " + dir_ + "/good.tstrace", dir_).code, 0);
     good_ = slurp(dir_ + "/good.tstrace");
@@ -247,3 +249,44 @@ TEST_F(BadTraces, ReferenceOutOfRange) {
 }
 
 }  // namespace
+
+// Copies and barriers are commands of the list like the others: recorded, validated and replayed.
+#include "sim/device.h"
+#include "traces/trace.h"
+
+TEST(Traces, CopiesAndBarriersRecordAndReplay) {
+  using namespace tessera;
+  const std::string path = tessera::test::tmp_dir("trace_copies") + "/copies.tstrace";
+  const uint8_t src_bytes[16] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+  const uint8_t texels[4 * 4 * 4] = {7, 7, 7, 255, 200, 100, 50, 255};
+  {
+    trace::TraceRecorder rec(path);
+    Device dev;
+    dev.set_recorder(&rec);
+    rec.record(trace::FrameBeginCmd{0, 0.0f, {}});
+    ResourceId a = dev.create_buffer("a", 16), b = dev.create_buffer("b", 16);
+    dev.upload_buffer(a, 0, src_bytes, 16);
+    dev.copy_buffer(a, b, 4, 2, 8);
+    dev.barrier(kBarrierTransfer | kBarrierShaderRead);
+    TextureDesc d;
+    d.name = "t";
+    d.format = Format::RGBA8;
+    d.width = d.height = 4;
+    ResourceId t1 = dev.create_texture(d), t2 = dev.create_texture(d);
+    dev.upload_texture(t1, 0, 0, texels, sizeof texels);
+    dev.copy_texture(t1, t2);
+    EXPECT_THROW(dev.copy_buffer(a, b, 10, 0, 8), InputError) << "reads past the end of a";
+    rec.record(trace::FrameEndCmd{0, {t2}, {t2}, {}});
+    rec.finish(nlohmann::json::object(), 1);
+  }
+  trace::TraceReader reader(path);
+  const trace::TraceSummary summary = trace::validate(reader, true);
+  EXPECT_EQ(summary.frames, 1u);
+  trace::TraceReader again(path);
+  Device dev;
+  trace::replay(again, dev, {});
+  const std::vector<uint8_t>& b = dev.buffer(1).bytes;
+  const std::vector<uint8_t> expect = {0, 0, 4, 5, 6, 7, 8, 9, 10, 11, 0, 0, 0, 0, 0, 0};
+  EXPECT_EQ(b, expect);
+  EXPECT_EQ(std::memcmp(dev.texture(3).data(0), texels, sizeof texels), 0) << "the copied texture";
+}

@@ -56,3 +56,14 @@ TESSERA_COMMAND(EndRenderPass, 13, )
 TESSERA_COMMAND(Dispatch, 14,
   TESSERA_FIELD(std::string, pass_name)
   TESSERA_FIELD(DispatchCommand, dispatch))
+TESSERA_COMMAND(CopyTexture, 15,
+  TESSERA_FIELD(TextureId, src)
+  TESSERA_FIELD(TextureId, dst))
+TESSERA_COMMAND(CopyBuffer, 16,
+  TESSERA_FIELD(BufferId, src)
+  TESSERA_FIELD(BufferId, dst)
+  TESSERA_FIELD(uint64_t, src_offset_bytes)
+  TESSERA_FIELD(uint64_t, dst_offset_bytes)
+  TESSERA_FIELD(uint64_t, size_bytes))
+TESSERA_COMMAND(Barrier, 17,
+  TESSERA_FIELD(uint32_t, flags))

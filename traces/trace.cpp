@@ -625,6 +625,15 @@ void Validator::effect(const EndRenderPassCmd&) {
 void Validator::effect(const DispatchCmd&) {
   if (in_pass_) fail("dispatch inside a render pass");
 }
+void Validator::effect(const CopyTextureCmd&) {
+  if (in_pass_) fail("texture copy inside a render pass");
+}
+void Validator::effect(const CopyBufferCmd&) {
+  if (in_pass_) fail("buffer copy inside a render pass");
+}
+void Validator::effect(const BarrierCmd& c) {
+  if (c.flags >= 32) fail("barrier with unknown flag bits " + std::to_string(c.flags));
+}
 
 void Validator::finish() {
   at_ = nullptr;
@@ -677,6 +686,11 @@ struct Replayer {
   void apply(const DrawCmd& c) { dev.draw(c.draw); }
   void apply(const EndRenderPassCmd&) { dev.end_render_pass(); }
   void apply(const DispatchCmd& c) { dev.dispatch(c.pass_name, c.dispatch); }
+  void apply(const CopyTextureCmd& c) { dev.copy_texture(c.src.id, c.dst.id); }
+  void apply(const CopyBufferCmd& c) {
+    dev.copy_buffer(c.src.id, c.dst.id, size_t(c.src_offset_bytes), size_t(c.dst_offset_bytes), size_t(c.size_bytes));
+  }
+  void apply(const BarrierCmd& c) { dev.barrier(c.flags); }
   void apply(const std::monostate&) {}
 };
 
