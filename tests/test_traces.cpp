@@ -105,6 +105,30 @@ TEST(Traces, DuckSingleAndThreeFrames) {
   record_and_replay("duck3", "--scene " + scene_path(kDuck) + " --width 320 --height 240 --frames 3");
 }
 
+TEST(Traces, ReplayOnAnotherArchitectureEqualsALiveRunThere) {
+  // Recorded on the default desktop-imr, replayed on two tilers: the images and functional counters are
+  // the recording's, the costs those of a live run on each tiler.
+  const std::string d = tmp_dir("traces/otherarch");
+  for (const char* sub : {"/imr", "/live", "/replay"}) fs::remove_all(d + sub);
+  const std::string trace = d + "/imr.tstrace";
+  const std::string args = " --width 256 --height 144 --frames 2";
+  ASSERT_EQ(tessera("run" + args + " --out " + d + "/imr --record " + trace, d).code, 0);
+  ASSERT_EQ(tessera("run" + args + " --arch mali-g710-like,apple-like --out " + d + "/live", d).code, 0);
+  ASSERT_EQ(tessera("replay " + trace + " --arch mali-g710-like,apple-like --out " + d + "/replay", d).code, 0);
+  for (const char* arch : {"mali-g710-like", "apple-like"}) {
+    const auto live = strip_host(nlohmann::json::parse(slurp(d + "/live/" + arch + "/stats.json")));
+    const auto rep = strip_host(nlohmann::json::parse(slurp(d + "/replay/" + arch + "/stats.json")));
+    EXPECT_EQ(live, rep) << arch;
+    EXPECT_EQ(rep["arch"], arch);
+    EXPECT_GT(rep["frame"]["cycles"].get<double>(), 0.0);
+  }
+  const auto imr = strip_host(nlohmann::json::parse(slurp(d + "/imr/stats.json")));
+  const auto mali = strip_host(nlohmann::json::parse(slurp(d + "/replay/mali-g710-like/stats.json")));
+  EXPECT_EQ(imr["passes"][0]["fragments_shaded"], mali["passes"][0]["fragments_shaded"]) << "functional counters";
+  EXPECT_NE(imr["passes"][0]["dram_bytes"], mali["passes"][0]["dram_bytes"]) << "costs differ";
+  EXPECT_TRUE(slurp(d + "/imr/frame.png") == slurp(d + "/replay/frame.png")) << "images do not depend on the architecture";
+}
+
 TEST(Traces, ReplaysWithoutTheSceneFile) {
   TESSERA_REQUIRE_SCENE(scene_path(kDuck));
   const std::string d = tmp_dir("traces/noscene");
