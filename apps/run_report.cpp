@@ -5,6 +5,7 @@
 #include <cstring>
 #include <functional>
 
+#include "analysis/charts.h"
 #include "analysis/compare.h"
 #include "analysis/report.h"
 #include "sim/common.h"
@@ -112,6 +113,19 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
     if (frame == info_.frames - 1) {
       a.last_frame = af;
       a.last_passes = ap;
+      uint64_t most = 0;
+      for (const PassCost& c : costs) {
+        uint64_t total = 0;
+        for (uint32_t n : c.primitives_per_tile) total += n;
+        if (c.primitives_per_tile.empty() || total < most) continue;
+        most = total;
+        a.tiled_pass = c.name;
+        a.tiles_x = c.tiles_x;
+        a.tiles_y = c.tiles_y;
+        a.tile_w = c.onchip.tile_width;
+        a.tile_h = c.onchip.tile_height;
+        a.primitives_per_tile = c.primitives_per_tile;
+      }
     }
   }
   const Texture& disp = dev_.texture(fo.display);
@@ -173,6 +187,7 @@ void RunReport::write() {
   tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
   host_ms_["write"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_write).count();
 
+  for (const Arch& a : archs_) write_arch_pictures(a, archs_.size() == 1 ? "" : a.config["name"].get<std::string>() + "/");
   if (archs_.size() <= 1) {
     const Arch* arch = archs_.empty() ? nullptr : &archs_[0];
     out_.write_text("stats.json", stats_json(arch).dump(2) + "\n");
@@ -189,6 +204,22 @@ void RunReport::write() {
     write_arch_comparison(by_arch, out_.path());
   }
   out_.commit();
+}
+
+// dram.svg (bytes per pass by category) and, for tilers, primitives_per_tile.png.
+void RunReport::write_arch_pictures(const Arch& a, const std::string& prefix) {
+  const std::string name = a.config["name"];
+  out_.write_text(prefix + "dram.svg", dram_bar_chart_svg(a.last_passes, "DRAM bytes per pass on " + name));
+  if (a.primitives_per_tile.empty() || !a.tile_w || !a.tile_h) return;
+  const uint32_t W = info_.width, H = info_.height;
+  std::vector<uint32_t> px(size_t(W) * H);
+  for (uint32_t y = 0; y < H; ++y)
+    for (uint32_t x = 0; x < W; ++x) {
+      const uint32_t tx = std::min(x / a.tile_w, a.tiles_x - 1), ty = std::min(y / a.tile_h, a.tiles_y - 1);
+      px[size_t(y) * W + x] = a.primitives_per_tile[size_t(ty) * a.tiles_x + tx];
+    }
+  write_heatmap_png(out_.file(prefix + "primitives_per_tile.png"), W, H, px.data(),
+                    "primitives per " + std::to_string(a.tile_w) + "x" + std::to_string(a.tile_h) + " tile, " + a.tiled_pass);
 }
 
 nlohmann::json RunReport::stats_json(const Arch* arch) const {

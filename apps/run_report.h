@@ -80,7 +80,12 @@ class RunReport {
     nlohmann::json config;
     nlohmann::json frames = nlohmann::json::array();
     nlohmann::json last_frame, last_passes;
+    // The last frame's binned geometry pass with the most primitives, for the primitives-per-tile map.
+    std::string tiled_pass;
+    uint32_t tiles_x = 0, tiles_y = 0, tile_w = 0, tile_h = 0;
+    std::vector<uint32_t> primitives_per_tile;
   };
+  void write_arch_pictures(const Arch& a, const std::string& prefix);
   nlohmann::json stats_json(const Arch* arch) const;
   nlohmann::json config_json(const Arch* arch) const;
   Device& dev_;

@@ -72,6 +72,9 @@ struct PassCost {
   uint64_t modelled_fragments_shaded = 0;    // functional fragments_shaded minus HSR/FPK/LRZ kills
   uint64_t te_blocks = 0, te_skipped_blocks = 0;  // transaction elimination
   uint32_t partial_renders = 0;              // parameter-buffer overflows
+  // Primitives binned to each architecture tile (row-major, tiles_x x tiles_y; TBR passes that bin).
+  uint32_t tiles_x = 0, tiles_y = 0;
+  std::vector<uint32_t> primitives_per_tile;
   double energy_dram_pj = 0.0, energy_onchip_pj = 0.0;
 
   uint64_t dram_total_bytes() const { return dram_read_bytes + dram_write_bytes; }

@@ -18,6 +18,24 @@ const char* to_string(Traffic t) {
 
 nlohmann::json PassCost::to_json() const {
   nlohmann::json j;
+  if (!primitives_per_tile.empty()) {
+    // Histogram in power-of-two buckets: [0], [1], [2,3], [4,7], ...
+    std::vector<uint64_t> buckets;
+    uint64_t sum = 0, max = 0;
+    for (uint32_t n : primitives_per_tile) {
+      const size_t b = n == 0 ? 0 : size_t(std::bit_width(n));
+      if (buckets.size() <= b) buckets.resize(b + 1, 0);
+      ++buckets[b];
+      sum += n;
+      max = std::max<uint64_t>(max, n);
+    }
+    nlohmann::json h = nlohmann::json::array();
+    for (size_t b = 0; b < buckets.size(); ++b) {
+      const uint64_t lo = b == 0 ? 0 : (1ull << (b - 1)), hi = b == 0 ? 0 : (1ull << b) - 1;
+      h.push_back({{"min", lo}, {"max", hi}, {"tiles", buckets[b]}});
+    }
+    j["primitives_per_tile"] = {{"mean", double(sum) / double(primitives_per_tile.size())}, {"max", max}, {"histogram", h}};
+  }
   j["cycles"] = uint64_t(std::llround(cycles));
   j["time_ms"] = time_ms;
   j["bottleneck"] = bottleneck;

@@ -60,6 +60,7 @@ class TileModel final : public ObservingModel {
     const double geometry_front = plan.binning ? cost_geometry_direct(r, cost) : cost_geometry_direct(r, cost, double(plan.tiles));
     uint64_t entries = 0;
     const uint64_t pb_bytes = plan.binning && c.primitives_in ? bin(plan, entries) : 0;
+    if (plan.binning) count_per_tile(plan, cost);
     const double tiler = plan.binning ? double(c.primitives_in) / cfg_.f("geometry.tiler_primitives_per_clk") : 0.0;
     cost.units["tiler"].busy_cycles += tiler;
     double vertex_reads = 0;  // fragment-phase reads of binned vertex data
@@ -141,6 +142,21 @@ class TileModel final : public ObservingModel {
   }
 
  private:
+  // Primitives whose bounds touch each tile (what a flat tiler lists there), for the heat map.
+  void count_per_tile(const TilePlan& plan, PassCost& cost) const {
+    cost.tiles_x = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
+    cost.tiles_y = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    cost.primitives_per_tile.assign(size_t(cost.tiles_x) * cost.tiles_y, 0);
+    for (const Subpass& s : subpasses_)
+      for (size_t p = 0; p < s.draws.size(); ++p) {
+        const int16_t* b = &s.bounds[4 * p];
+        const uint32_t x0 = uint32_t(b[0]) / plan.tile_w, x1 = std::min(uint32_t(b[2]) / plan.tile_w, cost.tiles_x - 1);
+        const uint32_t y0 = uint32_t(b[1]) / plan.tile_h, y1 = std::min(uint32_t(b[3]) / plan.tile_h, cost.tiles_y - 1);
+        for (uint32_t y = y0; y <= y1; ++y)
+          for (uint32_t x = x0; x <= x1; ++x) ++cost.primitives_per_tile[size_t(y) * cost.tiles_x + x];
+      }
+  }
+
   // Polygon-list bytes: 8 B per primitive per bin it is listed in, plus an 8 B header per bin (flat).
   // Hierarchical (Panfrost pan_tiler.c): a primitive is listed at the smallest level (bins 16x16 ..
   // 4096x4096) where it spans at most 4 bins; a 64 B prologue and an 8 B header per bin per level.

@@ -433,3 +433,25 @@ TEST(Cli, DamagedHelmetRenders) {
   for (size_t i = 0; i < px.size(); i += 4) brightest = std::max({brightest, int(px[i]), int(px[i + 1]), int(px[i + 2])});
   EXPECT_GT(brightest, 10) << "frame.png is all black";
 }
+
+TEST(Cli, SeveralArchitecturesWriteOneFolderEachAndPictures) {
+  const std::string d = test_dir();
+  const std::string out = d + "/out";
+  Result r = tessera_cli(d, {"run", "--width", "160", "--height", "96", "--arch", "mali-g710-like,desktop-imr", "--out", out});
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* f : {"frame.png", "frame.exr", "compare.csv", "compare.md", "mali-g710-like/stats.json",
+                        "mali-g710-like/config.json", "mali-g710-like/dram.svg", "mali-g710-like/primitives_per_tile.png",
+                        "desktop-imr/stats.json", "desktop-imr/dram.svg"})
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  EXPECT_FALSE(fs::exists(out + "/desktop-imr/primitives_per_tile.png")) << "an IMR does not bin";
+  const auto mali = nlohmann::json::parse(read_file(out + "/mali-g710-like/stats.json"));
+  const auto& fwd = mali["passes"][0];
+  ASSERT_TRUE(fwd.contains("primitives_per_tile"));
+  // The histogram covers every tile of the pass: 160x96 in 32x32 tiles is 5 x 3.
+  uint64_t tiles = 0;
+  for (const auto& b : fwd["primitives_per_tile"]["histogram"]) tiles += b["tiles"].get<uint64_t>();
+  EXPECT_EQ(tiles, 15u);
+  EXPECT_EQ(fwd["onchip"]["tiles"], 15);
+  EXPECT_EQ(mali["arch"], "mali-g710-like");
+  EXPECT_NE(read_file(out + "/mali-g710-like/dram.svg").find("<svg"), std::string::npos);
+}
