@@ -262,6 +262,13 @@ uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, 
 
 namespace {
 
+// A block's estimated payload rounded up to the format's storage unit, never more than the raw block.
+uint64_t payload_in_units(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp, uint64_t unit_bytes) {
+  const uint64_t raw = uint64_t(w) * h * bpp;
+  const uint64_t bytes = (block_payload_bits(rows, w, h, bpp) + 7) / 8;
+  return std::min(raw, (bytes + unit_bytes - 1) / unit_bytes * unit_bytes);
+}
+
 // AFBC: 16x16 superblocks, a 16-byte header each; the body in 16-byte units; a constant block is
 // header only (Arm's "solid colour" blocks). Not for MSAA.
 class Afbc final : public Compressor {
@@ -269,9 +276,7 @@ class Afbc final : public Compressor {
   std::string name() const override { return "afbc"; }
   void block_px(uint32_t, uint32_t& w, uint32_t& h) const override { w = h = 16; }
   CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) const override {
-    const uint64_t raw = uint64_t(w) * h * bpp;
-    const uint64_t bytes = (block_payload_bits(rows, w, h, bpp) + 7) / 8;
-    return {std::min(raw, (bytes + 15) / 16 * 16), 16};
+    return {payload_in_units(rows, w, h, bpp, 16), 16};
   }
 };
 
@@ -286,9 +291,7 @@ class Ubwc final : public Compressor {
     h = 4;
   }
   CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) const override {
-    const uint64_t raw = uint64_t(w) * h * bpp;
-    const uint64_t bytes = (block_payload_bits(rows, w, h, bpp) + 7) / 8;
-    return {std::min(raw, (bytes + 31) / 32 * 32), 1};
+    return {payload_in_units(rows, w, h, bpp, 32), 1};
   }
 };
 
