@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <map>
 
+#include "arch/config.h"
+#include "arch/model.h"
 #include "sim/device.h"
 #include "sim/scene.h"
 #include "workloads/frame.h"
@@ -42,13 +44,22 @@ const Loaded& scene_named(const std::string& name) {
   return cache.emplace(name, std::move(l)).first->second;
 }
 
-void frame(benchmark::State& state, const std::string& workload, const std::string& scene_name, int lights) {
+// `arch`: empty for the functional run alone, else a preset whose model observes the frame (its host
+// overhead is the difference; its figures are reported as counters).
+void frame(benchmark::State& state, const std::string& workload, const std::string& scene_name, int lights,
+           const std::string& arch = "") {
   const Loaded& l = scene_named(scene_name);
   if (!l.ok) {
     state.SkipWithError(("scene not found under " + std::string(TESSERA_SCENES_DIR)).c_str());
     return;
   }
   Device dev;
+  std::unique_ptr<ArchModel> model;
+  if (!arch.empty()) {
+    model = make_arch_model(load_arch(arch));
+    model->attach_device(&dev);
+    dev.set_observer(model.get());
+  }
   auto w = make_workload(workload);
   w->configure(resolve_options(*w, {}));
   w->prepare(dev, l.scene);
@@ -59,14 +70,20 @@ void frame(benchmark::State& state, const std::string& workload, const std::stri
   const SceneInstant first = l.scene.evaluate(0.0f);
   const FrameInput in = make_frame_input(l.scene, first, view, 0, 0.0f);
   std::map<std::string, double> pass_ms;
+  int frame_index = 0;
   for (auto _ : state) {
     dev.clear_passes();
+    if (model) model->begin_frame(frame_index++);
     FrameOutput out = w->render(dev, in);
     for (const PassRecord& p : dev.passes()) pass_ms[p.name] += p.host_ms;
     dev.destroy(out.hdr);
     dev.destroy(out.display);
   }
   for (const auto& [name, ms] : pass_ms) state.counters["ms_" + name] = ms / double(state.iterations());
+  if (model) {
+    state.counters["dram_MB"] = double(model->frame().dram_total_bytes()) / 1e6;
+    state.counters["sim_cycles"] = model->frame().cycles;
+  }
   state.counters["Mpixels/s"] = benchmark::Counter(1920.0 * 1080.0 / 1e6, benchmark::Counter::kIsIterationInvariantRate);
 }
 
@@ -77,6 +94,15 @@ BENCHMARK_CAPTURE(frame, forward/DamagedHelmet/64, std::string("forward"), std::
 BENCHMARK_CAPTURE(frame, forward/MetalRough/64, std::string("forward"), std::string("MetalRoughSpheresNoTextures"), 64)
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 BENCHMARK_CAPTURE(frame, forward/default/0, std::string("forward"), std::string("default"), 0)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+// The architecture models' host overhead (fast fidelity) against the functional frames above.
+BENCHMARK_CAPTURE(frame, forward_arch/DamagedHelmet/desktop-imr, std::string("forward"), std::string("DamagedHelmet"), 64, std::string("desktop-imr"))
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, forward_arch/DamagedHelmet/mali-g710-like, std::string("forward"), std::string("DamagedHelmet"), 64, std::string("mali-g710-like"))
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, forward_arch/default/desktop-imr, std::string("forward"), std::string("default"), 0, std::string("desktop-imr"))
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, forward_arch/default/mali-g710-like, std::string("forward"), std::string("default"), 0, std::string("mali-g710-like"))
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
 

@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -396,47 +395,3 @@ TEST(ArchModels, CompareWritesCsvAndMarkdown) {
   EXPECT_TRUE(std::filesystem::exists(dir + "/compare.md"));
 }
 
-// Figures for the report (not a check): TESSERA_ARCH_FIGURES=1 test_arch_models --gtest_filter=*Figures*
-TEST(ArchModels, Figures) {
-  if (!std::getenv("TESSERA_ARCH_FIGURES")) GTEST_SKIP() << "set TESSERA_ARCH_FIGURES=1 to print the figures";
-  const std::string helmet = "/work/shared/scenes/DamagedHelmet/glTF-Binary/DamagedHelmet.glb";
-  for (const std::string scene_name : {"default", "DamagedHelmet"}) {
-    const Scene scene = scene_name == "default" ? make_default_scene() : load_gltf(helmet);
-    ViewRequest view;
-    view.width = 1920;
-    view.height = 1080;
-    const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
-    auto run = [&](ArchModel* model, double& ms) {
-      Device dev;
-      auto w = make_workload("forward");
-      w->configure(resolve_options(*w, {}));
-      w->prepare(dev, scene);
-      if (model) {
-        model->attach_device(&dev);
-        dev.set_observer(model);
-        model->begin_frame(0);
-      }
-      w->render(dev, in);  // warm-up
-      dev.clear_passes();
-      const auto t0 = std::chrono::steady_clock::now();
-      if (model) model->begin_frame(1);
-      w->render(dev, in);
-      ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    };
-    double base_ms = 0;
-    run(nullptr, base_ms);
-    std::printf("%s forward 1920x1080: functional only %.1f ms\n", scene_name.c_str(), base_ms);
-    for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"}) {
-      auto model = make_arch_model(load_arch(preset));
-      double ms = 0;
-      run(model.get(), ms);
-      const PassCost& f = model->frame();
-      std::printf("  %-16s dram %10.2f MB (rd %.2f wr %.2f) cycles %12.0f time %.3f ms bottleneck %-8s host %.1f ms (+%.0f%%)\n",
-                  preset, f.dram_total_bytes() / 1e6, f.dram_read_bytes / 1e6, f.dram_write_bytes / 1e6, f.cycles, f.time_ms,
-                  f.bottleneck.c_str(), ms, 100.0 * (ms / base_ms - 1.0));
-      for (const PassCost& p : model->pass_costs())
-        std::printf("      %-14s %-7s %12.0f cyc %-8s dram %9.2f MB %s\n", p.name.c_str(), p.mode.c_str(), p.cycles,
-                    p.bottleneck.c_str(), p.dram_total_bytes() / 1e6, p.to_json()["dram_bytes"].dump().c_str());
-    }
-  }
-}
