@@ -8,7 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "arch/arch.h"
+#include "arch/config.h"
 #include "sim/common.h"
 
 namespace tessera {
@@ -91,14 +91,7 @@ int cmd_replay(const TraceArgs& a) {
   RunInfo info = info_of(reader);
   if (!a.arch.empty()) info.arch = a.arch;
   // As `run`: a comma-separated list, each architecture costing the same functional replay.
-  std::vector<ArchConfig> archs;
-  for (size_t start = 0; start <= info.arch.size();) {
-    const size_t comma = std::min(info.arch.find(',', start), info.arch.size());
-    const std::string one = info.arch.substr(start, comma - start);
-    if (one.empty()) throw InputError("--arch: empty architecture name in '" + info.arch + "'");
-    archs.push_back(load_arch(one));
-    start = comma + 1;
-  }
+  std::vector<ArchConfig> archs = load_arch_list(info.arch);
   info.threads = a.threads;
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);

@@ -68,16 +68,7 @@ int cmd_run(const RunArgs& a) {
   if (a.threads < 0) throw InputError("--threads: must be >= 1");
   if (!(a.fps > 0.0) || !std::isfinite(a.fps)) throw InputError("--fps: must be a positive number");
   // --arch takes a comma-separated list: one functional run, costed on every architecture.
-  std::vector<ArchConfig> archs;
-  for (size_t start = 0; start <= a.arch.size();) {
-    const size_t comma = std::min(a.arch.find(',', start), a.arch.size());
-    const std::string one = a.arch.substr(start, comma - start);
-    if (one.empty()) throw InputError("--arch: empty architecture name in '" + a.arch + "'");
-    archs.push_back(load_arch(one));
-    for (size_t i = 0; i + 1 < archs.size(); ++i)
-      if (archs[i].name == archs.back().name) throw InputError("--arch: '" + one + "' is listed twice");
-    start = comma + 1;
-  }
+  std::vector<ArchConfig> archs = load_arch_list(a.arch);
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 

@@ -9,7 +9,6 @@
 #include <set>
 #include <sstream>
 
-#include "arch.h"
 #include "config.h"
 #include "presets_embedded.h"
 #include "sim/common.h"
@@ -288,6 +287,20 @@ ArchConfig load_arch(const std::string& name_or_file) {
   Loaded l = load_named(name_or_file, seen);
   check_consistency(l);
   return l.config;
+}
+
+std::vector<ArchConfig> load_arch_list(const std::string& list) {
+  std::vector<ArchConfig> archs;
+  for (size_t start = 0; start <= list.size();) {
+    const size_t comma = std::min(list.find(',', start), list.size());
+    const std::string one = list.substr(start, comma - start);
+    if (one.empty()) throw InputError("--arch: empty architecture name in '" + list + "'");
+    archs.push_back(load_arch(one));
+    for (size_t i = 0; i + 1 < archs.size(); ++i)
+      if (archs[i].name == archs.back().name) throw InputError("--arch: '" + one + "' is listed twice");
+    start = comma + 1;
+  }
+  return archs;
 }
 
 ArchConfig load_arch_text(const std::string& toml_text, const std::string& source_name) {

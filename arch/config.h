@@ -54,6 +54,8 @@ struct PresetInfo {
 std::vector<PresetInfo> arch_presets();
 // A built-in preset name, or a path to a .toml file. Throws InputError with file and line on bad input.
 ArchConfig load_arch(const std::string& name_or_file);
+// A comma-separated list of presets or files (--arch a,b,c); empty entries and repeats are InputErrors.
+std::vector<ArchConfig> load_arch_list(const std::string& list);
 // Parses TOML text as if it were the file `source_name` (for tests and embedded presets).
 ArchConfig load_arch_text(const std::string& toml_text, const std::string& source_name);
 
