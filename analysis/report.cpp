@@ -23,15 +23,39 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
   j["workgroups"] = c.workgroups;
   j["invocations"] = c.invocations;
   j["lights_evaluated"] = c.lights_evaluated;
-  j["lights_per_pixel_mean"] = c.fragments_shaded ? double(c.lights_evaluated) / double(c.fragments_shaded) : 0.0;
+  j["lights_per_pixel_mean"] = c.lit_fragments ? double(c.lights_evaluated) / double(c.lit_fragments) : 0.0;
   j["lights_per_pixel_max"] = c.lights_per_pixel_max;
   j["light_false_positive_share"] =
       c.lights_evaluated ? double(c.lights_zero_contribution) / double(c.lights_evaluated) : 0.0;
+  j["lit_fragments"] = c.lit_fragments;
+  j["buffer_bytes_read"] = c.buffer_bytes_read;
+  j["buffer_bytes_written"] = c.buffer_bytes_written;
   return j;
 }
 
+namespace {
+// A light-volume pass evaluates one light per fragment and accumulates by blending, so its per-pixel
+// figures come from the per-pixel shaded counts: lights at a pixel = fragments shaded there.
+struct VolumeLighting {
+  uint64_t pixels = 0, max = 0;
+};
+VolumeLighting volume_lighting(const PassRecord& p) {
+  VolumeLighting v;
+  if (!p.pixels || !p.counters.lights_evaluated || p.counters.lit_fragments) return v;
+  for (uint32_t n : p.pixels->shaded) {
+    v.pixels += n != 0;
+    v.max = std::max<uint64_t>(v.max, n);
+  }
+  return v;
+}
+}  // namespace
+
 nlohmann::json pass_json(const PassRecord& p) {
   nlohmann::json j = counters_json(p.counters, p.counters.covered_pixels);
+  if (VolumeLighting v = volume_lighting(p); v.pixels) {
+    j["lights_per_pixel_mean"] = double(p.counters.lights_evaluated) / double(v.pixels);
+    j["lights_per_pixel_max"] = v.max;
+  }
   j["name"] = p.name;
   j["kind"] = to_string(p.kind);
   j["draws"] = p.draws;
@@ -67,7 +91,11 @@ nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   for (const PassRecord& p : passes) {
     sum += p.counters;
     host_ms += p.host_ms;
-    if (p.counters.lights_evaluated) lit_fragments += p.counters.fragments_shaded;
+    lit_fragments += p.counters.lit_fragments;
+    if (VolumeLighting v = volume_lighting(p); v.pixels) {
+      lit_fragments += v.pixels;
+      sum.lights_per_pixel_max = std::max(sum.lights_per_pixel_max, v.max);
+    }
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
     geometry += p.counters;
     if (covered.empty()) covered.assign(p.pixels->rasterized.size(), 0);

@@ -27,6 +27,11 @@ struct Counters {
   uint64_t lights_evaluated = 0;
   uint64_t lights_zero_contribution = 0;
   uint64_t lights_per_pixel_max = 0;
+  uint64_t lit_fragments = 0;         // fragments (or pixels) that ran a light loop; 0 in light-volume passes
+  // Bytes shaders read from and write to buffers (light lists, light records); the architecture model
+  // decides how much of it reaches DRAM.
+  uint64_t buffer_bytes_read = 0;
+  uint64_t buffer_bytes_written = 0;
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -38,6 +43,8 @@ struct Counters {
     covered_pixels += o.covered_pixels; workgroups += o.workgroups; invocations += o.invocations;
     lights_evaluated += o.lights_evaluated; lights_zero_contribution += o.lights_zero_contribution;
     lights_per_pixel_max = std::max(lights_per_pixel_max, o.lights_per_pixel_max);
+    lit_fragments += o.lit_fragments;
+    buffer_bytes_read += o.buffer_bytes_read; buffer_bytes_written += o.buffer_bytes_written;
     return *this;
   }
 };

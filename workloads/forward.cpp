@@ -6,6 +6,7 @@
 
 #include "post.h"
 #include "scene_gpu.h"
+#include "lighting.h"
 #include "shading.h"
 #include "sim/common.h"
 #include "workload.h"
@@ -26,23 +27,13 @@ class ForwardFS final : public FragmentShader {
     glm::vec3 emissive[4];
     float ao[4], alpha[4];
     evaluate_material(q, s, emissive, ao, alpha);
-    const GpuLight* lights = reinterpret_cast<const GpuLight*>(q.res->buffers[kBufLights]->bytes.data());
+    const LightSet ls = light_set(*q.res);
     const uint32_t* list = reinterpret_cast<const uint32_t*>(q.res->buffers[kBufLightIndices]->bytes.data()) + m.light_offset;
     for (int lane = 0; lane < 4; ++lane) {
       if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
       glm::vec3 c = glm::vec3(m.ambient) * s[lane].albedo * ao[lane] + emissive[lane];
       // Lighting needs no derivatives, so helper and discarded lanes skip it: their colour is dropped.
-      if (((q.live & ~q.discarded) >> lane) & 1) {
-        uint32_t useless = 0;
-        for (uint32_t i = 0; i < m.light_count; ++i) {
-          glm::vec3 r;
-          if (shade_light(lights[list[i]], s[lane], r)) c += r;
-          else ++useless;
-        }
-        q.counters->lights_evaluated += m.light_count;
-        q.counters->lights_zero_contribution += useless;
-        q.counters->lights_per_pixel_max = std::max<uint64_t>(q.counters->lights_per_pixel_max, m.light_count);
-      }
+      if (((q.live & ~q.discarded) >> lane) & 1) c += shade_lights(ls, list, m.light_count, s[lane], *q.counters);
       q.color[0][lane] = glm::vec4(c, alpha[lane]);
     }
   }
@@ -90,14 +81,14 @@ class Forward final : public Workload {
   const Scene* scene_ = nullptr;
   GpuScene gpu_;
   float exposure_ = 1.0f, ambient_ = 0.03f;
-  ResourceId light_buffer_ = kNoResource, index_buffer_ = kNoResource;
+  LightBuffers light_buffers_;
+  ResourceId index_buffer_ = kNoResource;
 };
 
 FrameOutput Forward::render(Device& dev, const FrameInput& in) {
   const Scene& scene = *scene_;
   // Lights for this frame, and each draw's list of lights that can reach its bounds.
   std::vector<GpuLight> lights = pack_lights(in.lights);
-  if (lights.empty()) lights.push_back(GpuLight{});  // keep the buffer non-empty; no draw lists it
   struct Item {
     const DrawItem* draw;
     uint32_t light_offset, light_count;
@@ -118,10 +109,8 @@ FrameOutput Forward::render(Device& dev, const FrameInput& in) {
   if (indices.empty()) indices.push_back(0);
   std::stable_sort(blended.begin(), blended.end(), [](const Item& a, const Item& b) { return a.distance > b.distance; });
 
-  if (light_buffer_ != kNoResource) dev.destroy(light_buffer_);
+  upload_lights(dev, lights, light_buffers_);
   if (index_buffer_ != kNoResource) dev.destroy(index_buffer_);
-  light_buffer_ = dev.create_buffer("lights", lights.size() * sizeof(GpuLight));
-  dev.upload_buffer(light_buffer_, 0, lights.data(), lights.size() * sizeof(GpuLight));
   index_buffer_ = dev.create_buffer("light_indices", indices.size() * 4);
   dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
 
@@ -162,7 +151,7 @@ FrameOutput Forward::render(Device& dev, const FrameInput& in) {
       u.material.light_offset = it.light_offset;
       u.material.light_count = it.light_count;
       cmd.bindings.set_uniforms(u);
-      cmd.bindings.buffers[kBufLights] = light_buffer_;
+      light_buffers_.bind(cmd.bindings);
       cmd.bindings.buffers[kBufLightIndices] = index_buffer_;
       cmd.pipeline.vs = mesh_vs();
       const bool masked = mat && mat->alpha_mode == AlphaMode::Mask;
