@@ -53,6 +53,23 @@ constexpr uint64_t kAddressAlign = 4096;
 
 void flush_subpass(Device& dev);
 
+namespace {
+// Zeroes the per-pixel counts of one raster tile of the current pass, once per pass.
+void zero_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, uint32_t ti, uint32_t width, uint32_t height) {
+  if (zeroed[ti]) return;
+  zeroed[ti] = 1;
+  const uint32_t T = Device::kTilePx, tiles_x = (width + T - 1) / T;
+  const uint32_t x0 = (ti % tiles_x) * T, y0 = (ti / tiles_x) * T;
+  const uint32_t x1 = std::min(x0 + T, width), y1 = std::min(y0 + T, height);
+  for (uint32_t y = y0; y < y1; ++y) {
+    const size_t at = size_t(y) * width + x0, n = x1 - x0;
+    std::memset(px.rasterized.data() + at, 0, n * 4);
+    std::memset(px.depth_passed.data() + at, 0, n * 4);
+    std::memset(px.shaded.data() + at, 0, n * 4);
+  }
+}
+}  // namespace
+
 struct Device::Impl {
   std::vector<Resource> resources;
   uint64_t next_address = 1ull << 32;  // virtual GPU addresses for cache models
@@ -72,6 +89,8 @@ struct Device::Impl {
   std::deque<WindowArray> window_store;  // their window-space positions
   size_t vertex_used = 0;                              // of vertex_store, in the current pass
   std::deque<std::deque<VertexOutput>> clip_store;     // vertices made by clipping, likewise
+
+  std::vector<uint8_t> pixel_tiles_zeroed;            // per raster tile of the pass: counts zeroed yet
 
   uint64_t allocate_address(size_t bytes) {
     uint64_t a = next_address;
@@ -266,9 +285,12 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   m.record.pixels->width = m.width;
   m.record.pixels->height = m.height;
   size_t px = size_t(m.width) * m.height;
-  m.record.pixels->rasterized.assign(px, 0);
-  m.record.pixels->depth_passed.assign(px, 0);
-  m.record.pixels->shaded.assign(px, 0);
+  // Zeroed per raster tile by the thread that rasterizes it (or at the pass end if no triangle reaches
+  // it): the planes are written while in cache and in parallel instead of three serial memsets.
+  m.record.pixels->rasterized.resize(px);
+  m.record.pixels->depth_passed.resize(px);
+  m.record.pixels->shaded.resize(px);
+  m.pixel_tiles_zeroed.assign(size_t((m.width + kTilePx - 1) / kTilePx) * ((m.height + kTilePx - 1) / kTilePx), 0);
   if (observer_) observer_->begin_pass(d);
 }
 
@@ -385,6 +407,12 @@ void Device::end_render_pass() {
     resolve_msaa(texture(a.texture), texture(a.resolve_to), m.width, m.height);
   }
   PixelCounts& px = *m.record.pixels;
+  // Tiles no triangle reached are zeroed now.
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(m.pixel_tiles_zeroed.size()), 8),
+                    [&](const tbb::blocked_range<uint32_t>& r) {
+                      for (uint32_t ti = r.begin(); ti != r.end(); ++ti)
+                        zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height);
+                    });
   uint64_t covered = 0;
   for (uint32_t v : px.rasterized) covered += v != 0;
   m.record.counters.covered_pixels = covered;
@@ -551,6 +579,7 @@ void flush_subpass(Device& dev) {
       tc.counters = &tile_counters[ti];
       tc.pixels = &px;
       tc.sampling.sink = dev.observer_ ? dev.observer_->texel_sink(ti) : nullptr;
+      zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height);
       for (uint32_t k = start[ti]; k < start[ti + 1]; ++k) {
         const SetupTriangle& t = *list[k];
         rasterize_in_tile(t, m.draws[t.draw], tc);

@@ -12,9 +12,6 @@
 
 #include "common.h"
 
-#if defined(__F16C__)
-#include <immintrin.h>
-#endif
 
 namespace tessera {
 
@@ -117,32 +114,44 @@ int srgb_code_exact(float l) {
   return int(std::floor(srgb_encode_exact(x) * 255.0 + 0.5));
 }
 
-struct SrgbTables {
-  std::array<float, 256> decode;     // code -> linear
-  std::array<float, 255> threshold;  // threshold[k]: smallest float whose code is > k
-  SrgbTables() {
-    for (int i = 0; i < 256; ++i) decode[i] = float(srgb_decode_exact(i / 255.0));
-    for (int k = 0; k < 255; ++k) {
-      // Start at the crossing point and step to the exact float boundary of the exact formula,
-      // so the table search below gives bit-identical codes to srgb_code_exact for every float.
-      float f = float(srgb_decode_exact((k + 0.5) / 255.0));
-      while (srgb_code_exact(f) > k) f = std::nextafter(f, -1.0f);
-      while (srgb_code_exact(f) <= k) f = std::nextafter(f, 2.0f);
-      threshold[k] = f;
-    }
-  }
-};
-const SrgbTables& srgb_tables() {
-  static const SrgbTables tables;  // built once; thread-safe static init
-  return tables;
-}
+}  // namespace
 
-// Branch-free binary search: the code is the number of thresholds <= l (NaN compares false -> 0).
-inline uint8_t srgb_encode8(const SrgbTables& t, float l) {
-  uint32_t pos = 0;
-  for (uint32_t step = 128; step != 0; step >>= 1) pos += (l >= t.threshold[pos + step - 1]) ? step : 0;
-  return uint8_t(pos);
+namespace format_fast {
+namespace {
+SrgbTable build_srgb_table() {
+  SrgbTable t{};
+  for (int i = 0; i < 256; ++i) t.decode[i] = float(srgb_decode_exact(i / 255.0));
+  for (int k = 0; k < 255; ++k) {
+    // Start at the crossing point and step to the exact float boundary of the exact formula, so the
+    // lookup gives bit-identical codes to srgb_code_exact for every float.
+    float f = float(srgb_decode_exact((k + 0.5) / 255.0));
+    while (srgb_code_exact(f) > k) f = std::nextafter(f, -1.0f);
+    while (srgb_code_exact(f) <= k) f = std::nextafter(f, 2.0f);
+    t.threshold[k] = f;
+  }
+  t.threshold[255] = std::numeric_limits<float>::infinity();
+  TESSERA_CHECK(t.threshold[0] > 0x1p-13f, "sRGB code 0 covers [0, 2^-13)");
+  for (uint32_t i = 0; i < 13 * 128; ++i) {
+    const float lo = std::bit_cast<float>((i + (114u << 7)) << 16);      // bucket start
+    const float hi = std::bit_cast<float>(((i + (114u << 7) + 1) << 16) - 1);  // last float in it
+    uint32_t code = 0;
+    while (code < 255 && t.threshold[code] <= lo) ++code;
+    t.bucket[i] = uint8_t(code);
+    uint32_t last = code;
+    while (last < 255 && t.threshold[last] <= hi) ++last;
+    TESSERA_CHECK(last - code <= 1, "at most one sRGB code boundary per bucket");
+  }
+  return t;
 }
+}  // namespace
+
+const SrgbTable& srgb_table() {
+  static const SrgbTable table = build_srgb_table();  // thread-safe static init
+  return table;
+}
+}  // namespace format_fast
+
+namespace {
 
 // ---- raw loads and stores (texel pointers carry no alignment) ----------------------------------
 inline void store_u32(uint8_t* dst, uint32_t v) { std::memcpy(dst, &v, 4); }
@@ -162,30 +171,6 @@ inline float load_f32(const uint8_t* src) {
   float v;
   std::memcpy(&v, src, 4);
   return v;
-}
-
-inline void encode_rgba16f(const glm::vec4& v, uint8_t* dst) {
-#if defined(__F16C__)
-  // Hardware conversion is IEEE round-to-nearest-even with denormals and quiet NaNs, as the scalar code.
-  const __m128 f = _mm_loadu_ps(&v.x);
-  const __m128i h = _mm_cvtps_ph(f, _MM_FROUND_TO_NEAREST_INT);
-  _mm_storel_epi64(reinterpret_cast<__m128i*>(dst), h);
-#else
-  const uint16_t h[4] = {float_to_half(v.x), float_to_half(v.y), float_to_half(v.z), float_to_half(v.w)};
-  std::memcpy(dst, h, 8);
-#endif
-}
-inline glm::vec4 decode_rgba16f(const uint8_t* src) {
-#if defined(__F16C__)
-  const __m128 f = _mm_cvtph_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(src)));
-  glm::vec4 out;
-  _mm_storeu_ps(&out.x, f);
-  return out;
-#else
-  uint16_t h[4];
-  std::memcpy(h, src, 8);
-  return {half_to_float(h[0]), half_to_float(h[1]), half_to_float(h[2]), half_to_float(h[3])};
-#endif
 }
 
 // Stencil from a colour value: round to nearest even of the value clamped to [0, 255].
@@ -251,25 +236,13 @@ float unorm_to_float(uint32_t v, int bits) { return float(v) / float((1u << bits
 
 void encode_color(Format f, const glm::vec4& v, uint8_t* dst) {
   // The common render-target formats first, ahead of the general switch.
-  if (f == Format::RGBA16F) return encode_rgba16f(v, dst);
-  if (f == Format::RGBA8) {
-    const uint8_t b[4] = {unorm8(v.x), unorm8(v.y), unorm8(v.z), unorm8(v.w)};
-    std::memcpy(dst, b, 4);
-    return;
-  }
+  if (f == Format::RGBA16F) return format_fast::encode_rgba16f(v, dst);
+  if (f == Format::RGBA8) return format_fast::encode_rgba8(v, dst);
   switch (f) {
     case Format::R8: dst[0] = unorm8(v.x); return;
     case Format::RG8: dst[0] = unorm8(v.x); dst[1] = unorm8(v.y); return;
-    case Format::RGBA8_SRGB: {
-      const SrgbTables& t = srgb_tables();
-      const uint8_t b[4] = {srgb_encode8(t, v.x), srgb_encode8(t, v.y), srgb_encode8(t, v.z), unorm8(v.w)};
-      std::memcpy(dst, b, 4);
-      return;
-    }
-    case Format::RGB10A2:
-      store_u32(dst, unorm(v.x, 1023.0) | (unorm(v.y, 1023.0) << 10) | (unorm(v.z, 1023.0) << 20) |
-                         (unorm(v.w, 3.0) << 30));
-      return;
+    case Format::RGBA8_SRGB: return format_fast::encode_rgba8_srgb(format_fast::srgb_table(), v, dst);
+    case Format::RGB10A2: return format_fast::encode_rgb10a2(v, dst);
     case Format::R11G11B10F:
       store_u32(dst, float_to_uf11(v.x) | (float_to_uf11(v.y) << 11) | (float_to_uf10(v.z) << 22));
       return;
@@ -289,21 +262,14 @@ void encode_color(Format f, const glm::vec4& v, uint8_t* dst) {
 }
 
 glm::vec4 decode_color(Format f, const uint8_t* src) {
-  if (f == Format::RGBA16F) return decode_rgba16f(src);
-  if (f == Format::RGBA8) return {kUnorm8[src[0]], kUnorm8[src[1]], kUnorm8[src[2]], kUnorm8[src[3]]};
+  if (f == Format::RGBA16F) return format_fast::decode_rgba16f(src);
+  if (f == Format::RGBA8) return format_fast::decode_rgba8(src);
   if (f == Format::D32F) return {load_f32(src), 0.0f, 0.0f, 1.0f};
   switch (f) {
     case Format::R8: return {kUnorm8[src[0]], 0.0f, 0.0f, 1.0f};
     case Format::RG8: return {kUnorm8[src[0]], kUnorm8[src[1]], 0.0f, 1.0f};
-    case Format::RGBA8_SRGB: {
-      const SrgbTables& t = srgb_tables();
-      return {t.decode[src[0]], t.decode[src[1]], t.decode[src[2]], kUnorm8[src[3]]};
-    }
-    case Format::RGB10A2: {
-      const uint32_t p = load_u32(src);
-      return {float(p & 0x3FFu) / 1023.0f, float((p >> 10) & 0x3FFu) / 1023.0f,
-              float((p >> 20) & 0x3FFu) / 1023.0f, float(p >> 30) / 3.0f};
-    }
+    case Format::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(format_fast::srgb_table(), src);
+    case Format::RGB10A2: return format_fast::decode_rgb10a2(src);
     case Format::R11G11B10F: {
       const uint32_t p = load_u32(src);
       return {uf11_to_float(p & 0x7FFu), uf11_to_float((p >> 11) & 0x7FFu), uf10_to_float(p >> 22), 1.0f};

@@ -2,7 +2,11 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <glm/glm.hpp>
+#if defined(__AVX__) || defined(__F16C__)
+#include <immintrin.h>
+#endif
 #include <optional>
 #include <string_view>
 
@@ -54,5 +58,125 @@ float srgb_encode(float linear);        // [0,1] -> [0,1]
 float srgb_decode(float encoded);
 uint32_t float_to_unorm(float v, int bits);  // clamp to [0,1], round to nearest even
 float unorm_to_float(uint32_t v, int bits);
+
+// Fast paths of the common render-target formats, bit-identical to encode_color/decode_color, for hot
+// loops that resolve the format once per triangle or texture (raster output, sampler, full-screen reads).
+namespace format_fast {
+
+struct SrgbTable {
+  float decode[256];         // code -> linear
+  float threshold[256];      // threshold[k]: smallest float whose code is > k; [255] = +Inf
+  uint8_t bucket[13 * 128];  // code at the start of each bucket: exponent and top 7 mantissa bits of [2^-13, 1)
+};
+const SrgbTable& srgb_table();  // built once (thread-safe); callers keep the reference
+
+// At most one code boundary lies inside a bucket (checked when the table is built), so the code is the
+// bucket's code plus one compare. 2^-13 is below the first boundary: smaller values are code 0.
+inline uint32_t srgb_encode8(const SrgbTable& t, float l) {
+  if (!(l >= 0x1p-13f)) return 0;  // NaN, negatives, tiny values
+  if (l >= 1.0f) return 255;
+  uint32_t b;
+  std::memcpy(&b, &l, 4);
+  const uint32_t c = t.bucket[(b >> 16) - (114u << 7)];
+  return c + uint32_t(l >= t.threshold[c]);
+}
+
+// UNORM of 4 channels: clamp (NaN -> 0), scale exactly in double, round to nearest even.
+inline void unorm4(const glm::vec4& v, const double scale[4], uint32_t out[4]) {
+#if defined(__AVX__)
+  __m128 x = _mm_loadu_ps(&v.x);
+  x = _mm_max_ps(x, _mm_setzero_ps());  // maxps returns its second operand (0) for NaN
+  x = _mm_min_ps(x, _mm_set1_ps(1.0f));
+  __m256d d = _mm256_mul_pd(_mm256_cvtps_pd(x), _mm256_loadu_pd(scale));
+  d = _mm256_round_pd(d, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm256_cvtpd_epi32(d));
+#else
+  for (int c = 0; c < 4; ++c) {
+    const double x = v[c] > 0.0f ? (v[c] < 1.0f ? double(v[c]) : 1.0) : 0.0;
+    out[c] = uint32_t((x * scale[c] + 0x1p52) - 0x1p52);
+  }
+#endif
+}
+
+inline void encode_rgba8(const glm::vec4& v, uint8_t* dst) {
+  static constexpr double kScale[4] = {255.0, 255.0, 255.0, 255.0};
+  uint32_t u[4];
+  unorm4(v, kScale, u);
+  const uint32_t p = u[0] | (u[1] << 8) | (u[2] << 16) | (u[3] << 24);
+  std::memcpy(dst, &p, 4);
+}
+inline void encode_rgba8_srgb(const SrgbTable& t, const glm::vec4& v, uint8_t* dst) {
+  static constexpr double kScale[4] = {255.0, 255.0, 255.0, 255.0};
+  uint32_t u[4];
+  unorm4(v, kScale, u);  // alpha is linear
+  const uint32_t p = srgb_encode8(t, v.x) | (srgb_encode8(t, v.y) << 8) | (srgb_encode8(t, v.z) << 16) | (u[3] << 24);
+  std::memcpy(dst, &p, 4);
+}
+inline void encode_rgb10a2(const glm::vec4& v, uint8_t* dst) {
+  static constexpr double kScale[4] = {1023.0, 1023.0, 1023.0, 3.0};
+  uint32_t u[4];
+  unorm4(v, kScale, u);
+  const uint32_t p = u[0] | (u[1] << 10) | (u[2] << 20) | (u[3] << 30);
+  std::memcpy(dst, &p, 4);
+}
+inline void encode_rgba16f(const glm::vec4& v, uint8_t* dst) {
+#if defined(__F16C__)
+  // Hardware conversion is IEEE round-to-nearest-even with denormals and quiet NaNs, as the scalar code.
+  _mm_storel_epi64(reinterpret_cast<__m128i*>(dst), _mm_cvtps_ph(_mm_loadu_ps(&v.x), _MM_FROUND_TO_NEAREST_INT));
+#else
+  const uint16_t h[4] = {float_to_half(v.x), float_to_half(v.y), float_to_half(v.z), float_to_half(v.w)};
+  std::memcpy(dst, h, 8);
+#endif
+}
+
+inline glm::vec4 decode_unorm4(uint32_t p, int bits_rgb) {
+  // float(code) / max exactly as the scalar formula (IEEE division is the same in SIMD).
+#if defined(__AVX2__)
+  const __m128i sh = bits_rgb == 8 ? _mm_setr_epi32(0, 8, 16, 24) : _mm_setr_epi32(0, 10, 20, 30);
+  const __m128i mask = bits_rgb == 8 ? _mm_set1_epi32(0xFF) : _mm_setr_epi32(0x3FF, 0x3FF, 0x3FF, 3);
+  const __m128 den = bits_rgb == 8 ? _mm_set1_ps(255.0f) : _mm_setr_ps(1023.0f, 1023.0f, 1023.0f, 3.0f);
+  const __m128i c = _mm_and_si128(_mm_srlv_epi32(_mm_set1_epi32(int(p)), sh), mask);
+  glm::vec4 out;
+  _mm_storeu_ps(&out.x, _mm_div_ps(_mm_cvtepi32_ps(c), den));
+  return out;
+#else
+  if (bits_rgb == 8)
+    return {float(p & 0xFFu) / 255.0f, float((p >> 8) & 0xFFu) / 255.0f, float((p >> 16) & 0xFFu) / 255.0f,
+            float(p >> 24) / 255.0f};
+  return {float(p & 0x3FFu) / 1023.0f, float((p >> 10) & 0x3FFu) / 1023.0f, float((p >> 20) & 0x3FFu) / 1023.0f,
+          float(p >> 30) / 3.0f};
+#endif
+}
+inline glm::vec4 decode_rgba8(const uint8_t* src) {
+  uint32_t p;
+  std::memcpy(&p, src, 4);
+  return decode_unorm4(p, 8);
+}
+inline glm::vec4 decode_rgb10a2(const uint8_t* src) {
+  uint32_t p;
+  std::memcpy(&p, src, 4);
+  return decode_unorm4(p, 10);
+}
+inline glm::vec4 decode_rgba8_srgb(const SrgbTable& t, const uint8_t* src) {
+  return {t.decode[src[0]], t.decode[src[1]], t.decode[src[2]], float(src[3]) / 255.0f};
+}
+inline glm::vec4 decode_rgba16f(const uint8_t* src) {
+#if defined(__F16C__)
+  glm::vec4 out;
+  _mm_storeu_ps(&out.x, _mm_cvtph_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(src))));
+  return out;
+#else
+  uint16_t h[4];
+  std::memcpy(h, src, 8);
+  return {half_to_float(h[0]), half_to_float(h[1]), half_to_float(h[2]), half_to_float(h[3])};
+#endif
+}
+inline glm::vec4 decode_d32f(const uint8_t* src) {
+  float d;
+  std::memcpy(&d, src, 4);
+  return {d, 0.0f, 0.0f, 1.0f};
+}
+
+}  // namespace format_fast
 
 }  // namespace tessera

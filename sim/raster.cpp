@@ -386,6 +386,28 @@ struct DepthAccess {
   bool has_depth = false, has_stencil = false;
 };
 
+// Colour-target formats with an inlined encoder; the rest go through encode_color.
+enum class OutKind : uint8_t { Generic, RGBA8, RGBA8_SRGB, RGB10A2, RGBA16F };
+inline OutKind out_kind(Format f) {
+  switch (f) {
+    case Format::RGBA8: return OutKind::RGBA8;
+    case Format::RGBA8_SRGB: return OutKind::RGBA8_SRGB;
+    case Format::RGB10A2: return OutKind::RGB10A2;
+    case Format::RGBA16F: return OutKind::RGBA16F;
+    default: return OutKind::Generic;
+  }
+}
+inline void encode_out(OutKind k, Format f, const format_fast::SrgbTable* srgb, const glm::vec4& v, uint8_t* p) {
+  switch (k) {
+    case OutKind::RGBA8: return format_fast::encode_rgba8(v, p);
+    case OutKind::RGBA8_SRGB: return format_fast::encode_rgba8_srgb(*srgb, v, p);
+    case OutKind::RGB10A2: return format_fast::encode_rgb10a2(v, p);
+    case OutKind::RGBA16F: return format_fast::encode_rgba16f(v, p);
+    case OutKind::Generic: break;
+  }
+  encode_color(f, v, p);
+}
+
 // Depth value as the format stores it, so comparisons see the format's precision.
 inline float quantize_depth(Format f, float z) {
   if (f == Format::D32F) return z;
@@ -437,6 +459,43 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
     soff_y[s] = int64_t(spos[s][1]) * 16 - 128;
   }
   const int64_t step = kSubpixelOne;
+  // Edge increments for one pixel right / down and one quad right, hoisted out of the loops.
+  int64_t step_x[3], step_y[3], quad_x[3];
+  for (int k = 0; k < 3; ++k) {
+    step_x[k] = e.A[k] * step;
+    step_y[k] = e.B[k] * step;
+    quad_x[k] = e.A[k] * 2 * step;
+  }
+
+  // Colour targets resolved once per triangle: format fast path, addressing, write mode.
+  struct ColorOut {
+    uint8_t* data;
+    size_t row_bytes, texel_stride;
+    uint32_t tb;
+    Format format;
+    OutKind kind;
+    bool clamp_src, plain;
+  };
+  ColorOut outs[kMaxColorTargets];
+  uint32_t out_count = 0;
+  const format_fast::SrgbTable* srgb = nullptr;
+  if (fs) {
+    for (uint32_t rt = 0; rt < d.color_count; ++rt) {
+      Texture* ct = d.colors[rt];
+      const BlendTarget& bt = ps.blend[rt];
+      ColorOut& o = outs[rt];
+      o.format = ct->format();
+      o.kind = out_kind(o.format);
+      o.tb = ct->texel_bytes();
+      o.texel_stride = size_t(ct->samples()) * o.tb;
+      o.row_bytes = size_t(ct->width()) * o.texel_stride;
+      o.data = ct->data(0);
+      o.clamp_src = !format_info(o.format).is_float;
+      o.plain = !bt.enable && bt.write_mask == 0xF;
+      if (o.kind == OutKind::RGBA8_SRGB && !srgb) srgb = &format_fast::srgb_table();
+      out_count = rt + 1;
+    }
+  }
 
   FragmentQuad q;
   q.front_facing = t.front_facing;
@@ -450,30 +509,40 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
     const int64_t py = int64_t(qy) * step + step / 2;
     int64_t row[3];
     for (int k = 0; k < 3; ++k) row[k] = e.A[k] * (int64_t(x0) * step + step / 2) + e.B[k] * py + e.C[k];
+    // Lanes of this quad row inside the tile (only the last row of an odd-sized viewport loses some).
+    const uint32_t row_inside = uint32_t(qy + 1) >= tile.y1 ? 0x3u : 0xFu;
     for (int32_t qx = x0; qx <= x1; qx += 2) {
-      int64_t ec[3] = {row[0], row[1], row[2]};
-      for (int k = 0; k < 3; ++k) row[k] += e.A[k] * 2 * step;
+      int64_t lane_e[4][3];
+      for (int k = 0; k < 3; ++k) {
+        lane_e[0][k] = row[k];
+        lane_e[1][k] = row[k] + step_x[k];
+        lane_e[2][k] = row[k] + step_y[k];
+        lane_e[3][k] = row[k] + step_x[k] + step_y[k];
+        row[k] += quad_x[k];
+      }
+      const uint32_t inside = uint32_t(qx + 1) >= tile.x1 ? (row_inside & 0x5u) : row_inside;
       // Coverage of the four lanes, per sample.
       uint32_t cov[4] = {0, 0, 0, 0};
-      int64_t lane_e[4][3];
       uint32_t any = 0;
-      for (int lane = 0; lane < 4; ++lane) {
-        const int lx = lane & 1, ly = lane >> 1;
-        for (int k = 0; k < 3; ++k) lane_e[lane][k] = ec[k] + e.A[k] * lx * step + e.B[k] * ly * step;
-        if (uint32_t(qx + lx) >= tile.x1 || uint32_t(qy + ly) >= tile.y1) continue;
-        uint32_t m = 0;
-        if (S == 1) {
-          if ((lane_e[lane][0] | lane_e[lane][1] | lane_e[lane][2]) >= 0) m = 1;
-        } else {
+      if (S == 1) {
+        for (int lane = 0; lane < 4; ++lane) {
+          const uint32_t m = uint32_t((lane_e[lane][0] | lane_e[lane][1] | lane_e[lane][2]) >= 0) & (inside >> lane);
+          cov[lane] = m;
+          any |= m << lane;
+        }
+      } else {
+        for (int lane = 0; lane < 4; ++lane) {
+          if (!((inside >> lane) & 1)) continue;
+          uint32_t m = 0;
           for (uint32_t s = 0; s < S; ++s) {
             int64_t a = lane_e[lane][0] + e.A[0] * soff_x[s] + e.B[0] * soff_y[s];
             int64_t b = lane_e[lane][1] + e.A[1] * soff_x[s] + e.B[1] * soff_y[s];
             int64_t c = lane_e[lane][2] + e.A[2] * soff_x[s] + e.B[2] * soff_y[s];
             if ((a | b | c) >= 0) m |= 1u << s;
           }
+          cov[lane] = m;
+          if (m) any |= 1u << lane;
         }
-        cov[lane] = m;
-        if (m) any |= 1u << lane;
       }
       if (!any) continue;
 
@@ -594,27 +663,30 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
       if (!fs) continue;
 
       // Colour writes and blending, per surviving sample.
-      for (uint32_t rt = 0; rt < d.color_count; ++rt) {
-        Texture* ct = d.colors[rt];
+      for (uint32_t rt = 0; rt < out_count; ++rt) {
         const BlendTarget& bt = ps.blend[rt];
         if (bt.write_mask == 0) continue;
-        const Format cf = ct->format();
-        const bool clamp_src = !format_info(cf).is_float;
-        const uint32_t tb = ct->texel_bytes();
+        const ColorOut& o = outs[rt];
+        const Format cf = o.format;
+        const uint32_t tb = o.tb;
         for (int lane = 0; lane < 4; ++lane) {
           if (!(live & (1u << lane))) continue;
           const uint32_t x = uint32_t(qx + (lane & 1)), y = uint32_t(qy + (lane >> 1));
           glm::vec4 src = q.color[rt][lane];
-          if (clamp_src) src = glm::clamp(src, 0.0f, 1.0f);
-          uint8_t* base = ct->data(ct->offset(0, 0, x, y, 0));
-          if (!bt.enable && bt.write_mask == 0xF) {
+          if (o.clamp_src) src = glm::clamp(src, 0.0f, 1.0f);
+          uint8_t* base = o.data + size_t(y) * o.row_bytes + size_t(x) * o.texel_stride;
+          if (o.plain) {
+            if (S == 1) {
+              encode_out(o.kind, cf, srgb, src, base);  // a single sample passed: write it in place
+              continue;
+            }
             uint8_t enc[16];
-            encode_color(cf, src, enc);
+            encode_out(o.kind, cf, srgb, src, enc);
             for (uint32_t s = 0; s < S; ++s)
               if ((pass_mask[lane] >> s) & 1) std::memcpy(base + s * tb, enc, tb);
             continue;
           }
-          const glm::vec4 k = clamp_src ? glm::clamp(ps.blend_constant, 0.0f, 1.0f) : ps.blend_constant;
+          const glm::vec4 k = o.clamp_src ? glm::clamp(ps.blend_constant, 0.0f, 1.0f) : ps.blend_constant;
           for (uint32_t s = 0; s < S; ++s) {
             if (!((pass_mask[lane] >> s) & 1)) continue;
             uint8_t* p = base + s * tb;
@@ -626,7 +698,7 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
             }
             for (int c = 0; c < 4; ++c)
               if (!((bt.write_mask >> c) & 1)) v[c] = dst[c];
-            encode_color(cf, v, p);
+            encode_out(o.kind, cf, srgb, v, p);
           }
         }
       }

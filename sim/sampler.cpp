@@ -54,7 +54,10 @@ inline int wrap(int i, int size, Wrap mode) {
 // Reads texels of one texture, counting them and batching their addresses for the sink.
 class Fetcher {
  public:
-  Fetcher(const Texture& t, SampleContext& ctx) : t_(t), ctx_(ctx), format_(t.format()) {}
+  Fetcher(const Texture& t, SampleContext& ctx)
+      : t_(t), ctx_(ctx), data_(t.data(0)), format_(t.format()), kind_(kind_of(format_)) {
+    if (kind_ == Kind::RGBA8_SRGB) srgb_ = &format_fast::srgb_table();
+  }
 
   glm::vec4 read(size_t offset) {
     ++ctx_.texel_fetches;
@@ -62,7 +65,17 @@ class Fetcher {
       if (n_ == kAddressBatch) flush();
       addresses_[n_++] = t_.base_address() + offset;
     }
-    return decode_color(format_, t_.data(offset));
+    // The common texture formats decode inline; the format was resolved once per sample call.
+    const uint8_t* p = data_ + offset;
+    switch (kind_) {
+      case Kind::RGBA8: return format_fast::decode_rgba8(p);
+      case Kind::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(*srgb_, p);
+      case Kind::RGBA16F: return format_fast::decode_rgba16f(p);
+      case Kind::RGB10A2: return format_fast::decode_rgb10a2(p);
+      case Kind::D32F: return format_fast::decode_d32f(p);
+      case Kind::Generic: break;
+    }
+    return decode_color(format_, p);
   }
   // Called once at the end of every sample call (not from a destructor: a sink may throw).
   void flush() {
@@ -72,9 +85,23 @@ class Fetcher {
   const Texture& texture() const { return t_; }
 
  private:
+  enum class Kind : uint8_t { Generic, RGBA8, RGBA8_SRGB, RGBA16F, RGB10A2, D32F };
+  static Kind kind_of(Format f) {
+    switch (f) {
+      case Format::RGBA8: return Kind::RGBA8;
+      case Format::RGBA8_SRGB: return Kind::RGBA8_SRGB;
+      case Format::RGBA16F: return Kind::RGBA16F;
+      case Format::RGB10A2: return Kind::RGB10A2;
+      case Format::D32F: return Kind::D32F;
+      default: return Kind::Generic;
+    }
+  }
   const Texture& t_;
   SampleContext& ctx_;
+  const uint8_t* data_;
   Format format_;
+  Kind kind_;
+  const format_fast::SrgbTable* srgb_ = nullptr;
   uint32_t n_ = 0;
   uint64_t addresses_[kAddressBatch];
 };
@@ -87,7 +114,7 @@ struct LevelView {
       : width(int(t.width(level))),
         height(int(t.height(level))),
         base(t.offset(level, layer, 0, 0, sample)),
-        row_bytes(t.offset(level, layer, 0, 1, sample) - base),
+        row_bytes(size_t(width) * t.samples() * t.texel_bytes()),  // offset(.., 0, 1, ..) - base
         texel_stride(size_t(t.samples()) * t.texel_bytes()) {}
   size_t at(int x, int y) const { return base + size_t(y) * row_bytes + size_t(x) * texel_stride; }
 };

@@ -46,9 +46,20 @@ class TonemapFS final : public FragmentShader {
   void run(FragmentQuad& q) const override {
     const float exposure = q.res->u<TonemapUniforms>().exposure;
     const Texture& hdr = *q.res->textures[0];
+    // Without a texel observer the read needs no address batching: count it and decode in place (the
+    // clamped pixel is always inside level 0). With one, fetch_texel keeps the reported stream as is.
+    const bool direct = q.sampling->sink == nullptr;
+    const bool half = hdr.format() == Format::RGBA16F;
     for (int lane = 0; lane < 4; ++lane) {
       glm::ivec2 p(std::min<int>(q.x + (lane & 1), int(hdr.width()) - 1), std::min<int>(q.y + (lane >> 1), int(hdr.height()) - 1));
-      glm::vec4 c = fetch_texel(hdr, p, 0, 0, 0, *q.sampling);
+      glm::vec4 c;
+      if (direct) {
+        ++q.sampling->texel_fetches;
+        const uint8_t* texel = hdr.data(hdr.offset(0, 0, uint32_t(p.x), uint32_t(p.y), 0));
+        c = half ? format_fast::decode_rgba16f(texel) : decode_color(hdr.format(), texel);
+      } else {
+        c = fetch_texel(hdr, p, 0, 0, 0, *q.sampling);
+      }
       glm::vec3 rgb = glm::vec3(c) * exposure;
       // Inf and NaN from an overflowing HDR target must not poison the display image.
       for (int i = 0; i < 3; ++i)
