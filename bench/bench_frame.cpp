@@ -47,7 +47,7 @@ const Loaded& scene_named(const std::string& name) {
 // `arch`: empty for the functional run alone, else a preset whose model observes the frame (its host
 // overhead is the difference; its figures are reported as counters).
 void frame(benchmark::State& state, const std::string& workload, const std::string& scene_name, int lights,
-           const std::string& arch = "") {
+           const std::string& arch = "", const std::map<std::string, std::string>& set = {}) {
   const Loaded& l = scene_named(scene_name);
   if (!l.ok) {
     state.SkipWithError(("scene not found under " + std::string(TESSERA_SCENES_DIR)).c_str());
@@ -61,7 +61,7 @@ void frame(benchmark::State& state, const std::string& workload, const std::stri
     dev.set_observer(model.get());
   }
   auto w = make_workload(workload);
-  w->configure(resolve_options(*w, {}));
+  w->configure(resolve_options(*w, set));
   w->prepare(dev, l.scene);
   ViewRequest view;
   view.width = 1920;
@@ -105,6 +105,19 @@ BENCHMARK_CAPTURE(frame, forward_arch/default/desktop-imr, std::string("forward"
 BENCHMARK_CAPTURE(frame, forward_arch/default/mali-g710-like, std::string("forward"), std::string("default"), 0, std::string("mali-g710-like"))
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
+// The lighting workloads at 64 lights (issue 4's host-time target: deferred within 2x of
+// `glref --mode time --lights 64` on the same scene and camera).
+using Options = std::map<std::string, std::string>;
+BENCHMARK_CAPTURE(frame, deferred/DamagedHelmet/64, std::string("deferred"), std::string("DamagedHelmet"), 64)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, deferred/default/64, std::string("deferred"), std::string("default"), 64)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, deferred_volumes/DamagedHelmet/64, std::string("deferred"), std::string("DamagedHelmet"), 64,
+                  std::string(), Options{{"lighting", "volumes"}})
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, deferred_subpass/DamagedHelmet/64, std::string("deferred"), std::string("DamagedHelmet"), 64,
+                  std::string(), Options{{"merge", "subpass"}})
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
 namespace {
 

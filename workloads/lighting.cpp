@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #if defined(__SSE2__)
@@ -55,17 +56,20 @@ LightSet light_set(const ShaderResources& res) {
   const Buffer* cb = res.buffers[kBufLightCull];
   if (!lb || !cb) return ls;
   ls.lights = reinterpret_cast<const GpuLight*>(lb->bytes.data());
-  const uint32_t padded = uint32_t(cb->bytes.size() / (4 * sizeof(float)));
+  if (cb->bytes.size() < 4) return ls;
+  const uint32_t padded = uint32_t((cb->bytes.size() - 4) / (4 * sizeof(float)));
   const float* f = reinterpret_cast<const float*>(cb->bytes.data());
   ls.x = f;
   ls.y = f + padded;
   ls.z = f + 2 * padded;
   ls.range2 = f + 3 * padded;
-  ls.count = uint32_t(lb->bytes.size() / sizeof(GpuLight));
+  std::memcpy(&ls.count, cb->bytes.data() + cb->bytes.size() - 4, 4);
+  ls.count = std::min<uint32_t>({ls.count, padded, uint32_t(lb->bytes.size() / sizeof(GpuLight))});
   return ls;
 }
 
-glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c) {
+glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c,
+                       bool volume) {
   glm::vec3 sum(0.0f);
   uint32_t useful = 0, in_range = 0;
   for (uint32_t base = 0; base < n; base += 64) {
@@ -85,8 +89,12 @@ glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, con
   }
   c.lights_evaluated += n;
   c.lights_zero_contribution += n - useful;
-  c.lights_per_pixel_max = std::max<uint64_t>(c.lights_per_pixel_max, n);
-  c.lit_fragments += 1;
+  if (volume) {
+    c.light_volume_fragments += 1;
+  } else {
+    c.lights_per_pixel_max = std::max<uint64_t>(c.lights_per_pixel_max, n);
+    c.lit_fragments += 1;
+  }
   c.buffer_bytes_read += (list ? 4ull * n : 0ull) + 16ull * n + uint64_t(sizeof(GpuLight)) * in_range;
   return sum;
 }
@@ -111,8 +119,11 @@ void upload_lights(Device& dev, const std::vector<GpuLight>& lights, LightBuffer
   }
   b.lights = dev.create_buffer("lights", l.size() * sizeof(GpuLight));
   dev.upload_buffer(b.lights, 0, l.data(), l.size() * sizeof(GpuLight));
-  b.cull = dev.create_buffer("light_cull", soa.size() * sizeof(float));
-  dev.upload_buffer(b.cull, 0, soa.data(), soa.size() * sizeof(float));
+  std::vector<uint8_t> bytes(soa.size() * sizeof(float) + 4);
+  std::memcpy(bytes.data(), soa.data(), soa.size() * sizeof(float));
+  std::memcpy(bytes.data() + soa.size() * sizeof(float), &b.count, 4);
+  b.cull = dev.create_buffer("light_cull", bytes.size());
+  dev.upload_buffer(b.cull, 0, bytes.data(), bytes.size());
 }
 
 }  // namespace tessera

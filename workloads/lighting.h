@@ -2,8 +2,8 @@
 // evaluate the same lights in the same order and differ only in which lights they are given.
 //
 // Bindings: kBufLights holds GpuLight[n]; kBufLightCull holds the same lights' cull data as structure of
-// arrays (x[n], y[n], z[n], range2[n], n padded to kLightCullPad) so the range test runs vectorised over
-// lights; directional and infinite lights have range2 = +inf.
+// arrays (x[n], y[n], z[n], range2[n], n padded to kLightCullPad, then the light count as uint32) so the
+// range test runs vectorised over lights; directional and infinite lights have range2 = +inf.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -22,7 +22,7 @@ struct LightSet {
   const float* y = nullptr;
   const float* z = nullptr;
   const float* range2 = nullptr;
-  uint32_t count = 0;
+  uint32_t count = 0;  // real lights (a frame without lights binds one placeholder, not counted)
 };
 // The lights bound at kBufLights / kBufLightCull of a draw or dispatch.
 LightSet light_set(const ShaderResources& res);
@@ -31,8 +31,10 @@ LightSet light_set(const ShaderResources& res);
 // Sums in list order, so two lists that hold the same contributing lights give bit-identical results.
 // Counts into `c`: lights_evaluated += n, lights_zero_contribution (evaluations that added nothing),
 // lights_per_pixel_max, lit_fragments += 1, buffer_bytes_read (4 per list index, 16 per cull record,
-// 64 per light record read).
-glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c);
+// 64 per light record read). A light-volume shader (one light per fragment, summed by blending) passes
+// volume = true: it counts light_volume_fragments instead of lit_fragments and the per-pixel maximum.
+glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c,
+                       bool volume = false);
 
 // Per-frame light buffers of a workload: "lights" (GpuLight) and "light_cull" (SoA). Destroys the
 // previous frame's pair; never empty (a zero-intensity light stands in for none, and is never listed).

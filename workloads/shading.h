@@ -37,7 +37,8 @@ struct MaterialUniforms {
   uint32_t texture_mask = 0;       // bit per MaterialBinding: texture present
   uint32_t uv_set = 0;             // bit per MaterialBinding: 1 = TEXCOORD_1
   uint32_t light_offset = 0, light_count = 0;  // range in the light index buffer
-  uint32_t pad[2] = {0, 0};
+  float emissive_encode_scale = 1.0f;  // G-buffer shaders store emissive x this in UNORM (deferred)
+  uint32_t pad = 0;
 };
 
 struct DrawUniforms {

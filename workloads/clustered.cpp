@@ -1,0 +1,141 @@
+// Workload "clustered" (Olsson et al. 2012): the view frustum cut into X x Y screen tiles and Z depth
+// slices (a special near slice, then exponential slices to the far plane); "light_bounds" puts every
+// light's bounding sphere in view space, "light_assignment" (one workgroup per cluster) tests each sphere
+// against the cluster's view-space box and writes the cluster's list; one forward pass (no pre-pass)
+// shades opaque, masked and blended draws, each fragment reading the list of the cluster its pixel and
+// view depth fall in. Layouts and conservativeness: docs/forward-plus-clustered.md.
+#include <algorithm>
+#include <cmath>
+
+#include "forward_common.h"
+#include "sim/common.h"
+
+namespace tessera {
+
+namespace {
+
+class Clustered final : public Workload {
+ public:
+  std::string name() const override { return "clustered"; }
+  std::string description() const override {
+    return "clustered forward: per-cluster light lists (screen tiles x exponential depth slices) from a compute pass";
+  }
+  std::vector<OptionSpec> options() const override {
+    std::vector<OptionSpec> o = forward_common_options();
+    o.push_back({"clusters", "16x9x24", {}, "clusters XxYxZ: screen columns, rows (1..256) and depth slices (1..64)"});
+    o.push_back({"near_slice", "auto", {},
+                 "view distance where the special near slice ends ('auto' = near x (far/near)^(1/4))"});
+    o.push_back({"list_capacity", "all", {},
+                 "light indices reserved per cluster ('all' = the light count); a cluster with more lights reads all lights"});
+    return o;
+  }
+  void configure(const std::map<std::string, std::string>& v) override {
+    common_ = parse_forward_common(v);
+    const std::string& c = v.at("clusters");
+    const size_t a = c.find('x'), b = a == std::string::npos ? a : c.find('x', a + 1);
+    if (a == std::string::npos || b == std::string::npos)
+      throw InputError("--set: bad value '" + c + "' for clusters (XxYxZ, e.g. 16x9x24)");
+    cx_ = parse_count(c.substr(0, a), "clusters (X)", 1, 256);
+    cy_ = parse_count(c.substr(a + 1, b - a - 1), "clusters (Y)", 1, 256);
+    cz_ = parse_count(c.substr(b + 1), "clusters (Z)", 1, kMaxClusterSlices);
+    near_slice_ = v.at("near_slice") == "auto" ? 0.0f : parse_number(v.at("near_slice"), "near_slice");
+    capacity_ = v.at("list_capacity") == "all" ? 0xFFFFFFFFu : parse_count(v.at("list_capacity"), "list_capacity", 1, 1u << 20);
+  }
+  void prepare(Device& dev, const Scene& scene) override {
+    scene_ = &scene;
+    gpu_ = upload_scene(dev, scene);
+  }
+  FrameOutput render(Device& dev, const FrameInput& in) override;
+
+ private:
+  const Scene* scene_ = nullptr;
+  GpuScene gpu_;
+  ForwardCommonConfig common_;
+  uint32_t cx_ = 16, cy_ = 9, cz_ = 24, capacity_ = 0xFFFFFFFFu;
+  float near_slice_ = 0.0f;  // 0: auto
+  LightBuffers light_buffers_;
+  ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
+};
+
+FrameOutput Clustered::render(Device& dev, const FrameInput& in) {
+  const std::vector<GpuLight> lights = pack_lights(in.lights);
+  const ForwardDraws draws = collect_draws(*scene_, in);
+  upload_lights(dev, lights, light_buffers_);
+
+  LightGridParams p;
+  p.view = in.view;
+  p.proj = in.proj;
+  p.width = in.width;
+  p.height = in.height;
+  p.clusters_x = std::min(cx_, in.width);
+  p.clusters_y = std::min(cy_, in.height);
+  p.clusters_z = cz_;
+  p.light_count = uint32_t(lights.size());
+  p.capacity = std::min(p.light_count, capacity_);
+  p.znear = in.camera.znear;
+  p.zfar = in.camera.zfar;
+  const float split = near_slice_ > 0.0f ? near_slice_ : p.znear * std::pow(p.zfar / p.znear, 0.25f);
+  set_cluster_slices(p, split);
+  const size_t clusters = size_t(p.clusters_x) * p.clusters_y * p.clusters_z;
+  recreate_buffer(dev, spheres_, "light_spheres", size_t(p.light_count) * 16);
+  recreate_buffer(dev, grid_, "cluster_grid", clusters * sizeof(ClusterHeader));
+  recreate_buffer(dev, lists_, "cluster_lists", clusters * p.capacity * 4);
+
+  RenderGraph g(dev);
+  const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
+  ForwardDrawer drawer;
+  drawer.scene = scene_;
+  drawer.gpu = &gpu_;
+  drawer.lights = &light_buffers_;
+  drawer.view_proj = in.proj * in.view;
+  drawer.eye = in.camera.eye;
+  drawer.ambient = common_.ambient;
+  drawer.source = LightSource::Clusters;
+  drawer.light_indices = lists_;
+  drawer.light_grid = grid_;
+  drawer.grid = &p;
+
+  // The light buffers are not graph resources, so the assignment passes declare their writes as side effects.
+  g.add_pass(
+      "light_bounds", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
+      [&](Device& d, const RenderGraph::Context&) {
+        DispatchCommand cmd;
+        cmd.cs = light_bounds_cs();
+        cmd.groups = glm::uvec3(std::max(1u, (p.light_count + 63) / 64), 1, 1);
+        cmd.bindings.set_uniforms(p);
+        light_buffers_.bind(cmd.bindings);
+        cmd.rw_buffers[kBufLightSpheres] = spheres_;
+        d.dispatch("light_bounds", cmd);
+        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+      });
+  g.add_pass(
+      "light_assignment", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
+      [&](Device& d, const RenderGraph::Context&) {
+        DispatchCommand cmd;
+        cmd.cs = cluster_assignment_cs();
+        cmd.groups = glm::uvec3(p.clusters_x, p.clusters_y, p.clusters_z);
+        cmd.bindings.set_uniforms(p);
+        cmd.bindings.buffers[kBufLightSpheres] = spheres_;
+        cmd.rw_buffers[kBufLightGrid] = grid_;
+        cmd.rw_buffers[kBufLightIndices] = lists_;
+        d.dispatch("light_assignment", cmd);
+        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+      });
+  g.add_pass(
+      "clustered", PassKind::Geometry,
+      [&](RenderGraph::Builder& b) {
+        b.attach(t.color_attachment());
+        b.attach(t.depth_attachment(LoadOp::Clear));
+      },
+      [&](Device& d, const RenderGraph::Context&) {
+        drawer.draw(d, draws.opaque, DrawPhase::Shade);
+        drawer.draw(d, draws.blended, DrawPhase::Blend);
+      });
+  return finish_forward_frame(g, t, common_.exposure);
+}
+
+const bool registered = (register_workload("clustered", [] { return std::make_unique<Clustered>(); }), true);
+
+}  // namespace
+
+}  // namespace tessera

@@ -1,0 +1,635 @@
+// Workload "deferred": a geometry pass writes the G-buffer (RT0 albedo + metallic RGBA8_SRGB, RT1 normal +
+// roughness in the chosen encoding, RT2 emissive + AO RGBA8_SRGB, depth), a lighting pass reconstructs
+// each pixel's position from depth and adds its lights, then blended materials are drawn forward on top
+// and the result is tone-mapped. Variants:
+//   lighting=fullscreen  one full-screen pass evaluating every light at every lit pixel
+//   lighting=volumes     a base draw (ambient + emissive), then per light a stencil-marking draw of its
+//                        volume (sphere for points, cone for spots, z-fail counting) and a draw of the
+//                        volume's back faces shading only the marked pixels, summed by additive blending
+//   merge=subpass        G-buffer, lighting and blended draws in one render pass with subpasses; the
+//                        lighting reads the G-buffer as input attachments, so it can be transient
+//   msaa=2|4             per-sample G-buffer; full-screen lighting shades every sample and averages
+//                        (volumes shade once per pixel from sample 0, so their edge pixels approximate)
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "forward_common.h"
+#include "gbuffer.h"
+#include "lighting.h"
+#include "post.h"
+#include "scene_gpu.h"
+#include "shading.h"
+#include "sim/common.h"
+#include "workload.h"
+
+namespace tessera {
+
+namespace {
+
+template <NormalEncoding E, bool kMasked>
+class GBufferFS final : public FragmentShader {
+ public:
+  GBufferFS() : name_(std::string("deferred.gbuffer.") + kEncodingNames[int(E)] + (kMasked ? ".masked" : "")) {}
+  const char* name() const override { return name_.c_str(); }
+  ShaderCost cost() const override { return {90, 5, kMeshVaryings, 0}; }
+  bool may_discard() const override { return kMasked; }
+  void run(FragmentQuad& q) const override {
+    const MaterialUniforms& m = q.res->u<DrawUniforms>().material;
+    SurfacePoint s[4];
+    glm::vec3 emissive[4];
+    float ao[4], alpha[4];
+    evaluate_material(q, s, emissive, ao, alpha);
+    for (int lane = 0; lane < 4; ++lane) {
+      if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
+      q.color[0][lane] = glm::vec4(s[lane].albedo, s[lane].metallic);
+      q.color[1][lane] = encode_rt1<E>(s[lane].normal, s[lane].roughness);
+      q.color[2][lane] = glm::vec4(emissive[lane] * m.emissive_encode_scale, ao[lane]);
+    }
+  }
+
+ private:
+  std::string name_;
+};
+
+// Uniforms of every lighting draw (base, full-screen, volume).
+struct LightingUniforms {
+  glm::mat4 model{1.0f};           // volume mesh to world
+  glm::mat4 view_proj{1.0f};
+  glm::mat4 inv_view_proj{1.0f};
+  glm::vec4 camera_pos{0.0f};
+  glm::vec4 ambient{0.0f};
+  float emissive_decode_scale = 1.0f;
+  uint32_t width = 0, height = 0, samples = 1;
+  uint32_t light_index = 0, pad[3] = {0, 0, 0};
+};
+
+// Full-screen triangle at the far plane: with depth test GREATER against the G-buffer depth it reaches
+// exactly the pixels that hold geometry (the background stays at the clear depth 1).
+class FarFullscreenVS final : public VertexShader {
+ public:
+  const char* name() const override { return "deferred.fullscreen_far.vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {8, 0, 0, 0}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+    const float x = float((in.vertex_index << 1) & 2), y = float(in.vertex_index & 2);
+    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, 1.0f, 1.0f);
+  }
+};
+
+class VolumeVS final : public VertexShader {
+ public:
+  const char* name() const override { return "deferred.volume.vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {32, 0, 0, 0}; }
+  void run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const override {
+    const LightingUniforms& u = res.u<LightingUniforms>();
+    out.clip = u.view_proj * (u.model * glm::vec4(glm::vec3(in.attr[kAttrPosition]), 1.0f));
+  }
+};
+
+enum class LightMode { Base, AllLights, OneLight };
+constexpr const char* kModeNames[] = {"base", "fullscreen", "volume"};
+
+// Reads the G-buffer at a pixel (textures by texel fetch, or input attachments on chip) and lights it.
+template <NormalEncoding E, bool kInputs, LightMode kMode>
+class LightingFS final : public FragmentShader {
+ public:
+  LightingFS()
+      : name_(std::string("deferred.light.") + kModeNames[int(kMode)] + "." + kEncodingNames[int(E)] +
+              (kInputs ? ".input" : "")) {}
+  const char* name() const override { return name_.c_str(); }
+  ShaderCost cost() const override {
+    // G-buffer decode and position reconstruction; the light loop's cost is per light.
+    return {kMode == LightMode::Base ? 24u : 48u, 0, 0, kMode == LightMode::Base ? 0u : 60u};
+  }
+  void run(FragmentQuad& q) const override {
+    const LightingUniforms& u = q.res->u<LightingUniforms>();
+    const LightSet ls = light_set(*q.res);
+    // Only the full-screen loop shades every sample; base and volume draws write MSAA targets per pixel.
+    const uint32_t samples = kMode == LightMode::AllLights ? u.samples : 1;
+    const uint32_t alive = q.live & ~q.discarded;
+    for (int lane = 0; lane < 4; ++lane) {
+      q.color[0][lane] = glm::vec4(0.0f);
+      if (!((alive >> lane) & 1)) continue;
+      const int px = q.x + (lane & 1), py = q.y + (lane >> 1);
+      glm::vec3 sum(0.0f);
+      uint32_t lit = 0;
+      for (uint32_t smp = 0; smp < samples; ++smp) {
+        glm::vec4 t[4];
+        for (int i = 0; i < 4; ++i) {
+          if constexpr (kInputs) t[i] = q.input_attachments[i]->load(0, 0, uint32_t(px), uint32_t(py), smp);
+          else t[i] = fetch_texel(*q.res->textures[i], glm::ivec2(px, py), 0, 0, smp, *q.sampling);
+        }
+        const float depth = t[3].x;
+        if (!(depth < 1.0f)) continue;  // background sample: nothing to light (MSAA edges)
+        ++lit;
+        glm::vec4 ndc((float(px) + 0.5f) / float(u.width) * 2.0f - 1.0f, 1.0f - (float(py) + 0.5f) / float(u.height) * 2.0f,
+                      depth, 1.0f);
+        glm::vec4 w = u.inv_view_proj * ndc;
+        SurfacePoint s;
+        s.position = glm::vec3(w) / w.w;
+        decode_rt1<E>(t[1], s.normal, s.roughness);
+        s.albedo = glm::vec3(t[0]);
+        s.metallic = t[0].a;
+        glm::vec3 v = glm::vec3(u.camera_pos) - s.position;
+        const float vl = glm::length(v);
+        s.view = vl > 0.0f ? v / vl : s.normal;
+        if constexpr (kMode == LightMode::Base) {
+          sum += glm::vec3(u.ambient) * s.albedo * t[2].a + glm::vec3(t[2]) * u.emissive_decode_scale;
+          q.counters->lit_fragments += 1;
+        } else if constexpr (kMode == LightMode::AllLights) {
+          glm::vec3 c = glm::vec3(u.ambient) * s.albedo * t[2].a + glm::vec3(t[2]) * u.emissive_decode_scale;
+          sum += c + shade_lights(ls, nullptr, ls.count, s, *q.counters);
+        } else {
+          sum += shade_lights(ls, &u.light_index, 1, s, *q.counters, true);
+        }
+      }
+      // Alpha as a forward render resolves it: the covered share of the samples (volumes add none).
+      q.color[0][lane] = glm::vec4(sum / float(samples), kMode == LightMode::OneLight ? 0.0f : float(lit) / float(samples));
+    }
+  }
+
+ private:
+  std::string name_;
+};
+
+// Every shader variant, registered at start-up so a replay finds them by name.
+struct Shaders {
+  const FragmentShader* gbuffer[3][2];                // [encoding][masked]
+  const FragmentShader* lighting[3][2][3];            // [encoding][inputs][mode]
+  FarFullscreenVS far_vs;
+  VolumeVS volume_vs;
+};
+
+template <NormalEncoding E> void make_encoding(Shaders& s) {
+  static const GBufferFS<E, false> g0;
+  static const GBufferFS<E, true> g1;
+  static const LightingFS<E, false, LightMode::Base> l00;
+  static const LightingFS<E, false, LightMode::AllLights> l01;
+  static const LightingFS<E, false, LightMode::OneLight> l02;
+  static const LightingFS<E, true, LightMode::Base> l10;
+  static const LightingFS<E, true, LightMode::AllLights> l11;
+  static const LightingFS<E, true, LightMode::OneLight> l12;
+  const int e = int(E);
+  s.gbuffer[e][0] = &g0;
+  s.gbuffer[e][1] = &g1;
+  s.lighting[e][0][0] = &l00;
+  s.lighting[e][0][1] = &l01;
+  s.lighting[e][0][2] = &l02;
+  s.lighting[e][1][0] = &l10;
+  s.lighting[e][1][1] = &l11;
+  s.lighting[e][1][2] = &l12;
+}
+
+const Shaders& shaders() {
+  static const Shaders* s = [] {
+    auto* p = new Shaders();
+    make_encoding<NormalEncoding::XyzRgb10a2>(*p);
+    make_encoding<NormalEncoding::OctRgb10a2>(*p);
+    make_encoding<NormalEncoding::XyzRgba16f>(*p);
+    for (auto& e : p->gbuffer)
+      for (const FragmentShader* f : e) register_shader(f);
+    for (auto& e : p->lighting)
+      for (auto& i : e)
+        for (const FragmentShader* f : i) register_shader(f);
+    register_shader(&p->far_vs);
+    register_shader(&p->volume_vs);
+    return p;
+  }();
+  return *s;
+}
+const bool shaders_registered = (shaders(), true);
+
+// Unit light volumes: an icosphere (80 faces) scaled so its faces lie outside the unit sphere, and a
+// 16-sided cone (apex at the origin, axis -Z, height 1, base circumscribing the unit circle).
+struct VolumeMesh {
+  std::vector<float> positions;
+  std::vector<uint32_t> indices;
+};
+VolumeMesh make_sphere() {
+  VolumeMesh m;
+  const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
+  std::vector<glm::vec3> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                              {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  for (auto& p : v) p = glm::normalize(p);
+  std::vector<glm::uvec3> f = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                               {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
+                               {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+  std::map<std::pair<uint32_t, uint32_t>, uint32_t> mid;
+  auto midpoint = [&](uint32_t a, uint32_t b) {
+    auto key = std::minmax(a, b);
+    auto it = mid.find(key);
+    if (it != mid.end()) return it->second;
+    v.push_back(glm::normalize(v[a] + v[b]));
+    return mid[key] = uint32_t(v.size() - 1);
+  };
+  std::vector<glm::uvec3> f2;
+  for (auto& tri : f) {
+    uint32_t a = midpoint(tri.x, tri.y), b = midpoint(tri.y, tri.z), c = midpoint(tri.z, tri.x);
+    f2.insert(f2.end(), {{tri.x, a, c}, {tri.y, b, a}, {tri.z, c, b}, {a, b, c}});
+  }
+  // The smallest distance from the centre to a face plane: scaling by its inverse puts every face
+  // outside the unit sphere, so the mesh contains the light's range sphere.
+  float inradius = 1.0f;
+  for (auto& tri : f2) {
+    glm::vec3 n = glm::normalize(glm::cross(v[tri.y] - v[tri.x], v[tri.z] - v[tri.x]));
+    inradius = std::min(inradius, std::abs(glm::dot(n, v[tri.x])));
+  }
+  const float scale = 1.0f / inradius * (1.0f + 1e-4f);
+  for (auto& p : v) m.positions.insert(m.positions.end(), {p.x * scale, p.y * scale, p.z * scale});
+  for (auto& tri : f2) m.indices.insert(m.indices.end(), {tri.x, tri.y, tri.z});
+  return m;
+}
+constexpr int kConeSides = 16;
+VolumeMesh make_cone() {
+  VolumeMesh m;
+  const float kPi = 3.14159265358979f;
+  const float r = 1.0f / std::cos(kPi / kConeSides) * (1.0f + 1e-4f);
+  m.positions = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, -1.0f};  // apex, base centre
+  for (int i = 0; i < kConeSides; ++i) {
+    const float a = 2.0f * kPi * float(i) / kConeSides;
+    m.positions.insert(m.positions.end(), {r * std::cos(a), r * std::sin(a), -1.0f});
+  }
+  for (uint32_t i = 0; i < kConeSides; ++i) {
+    const uint32_t a = 2 + i, b = 2 + (i + 1) % kConeSides;
+    m.indices.insert(m.indices.end(), {0u, a, b});  // side, outward facing (counter-clockwise outside)
+    m.indices.insert(m.indices.end(), {1u, b, a});  // base
+  }
+  return m;
+}
+
+struct GpuVolume {
+  ResourceId vertices = kNoResource, indices = kNoResource;
+  uint32_t index_count = 0;
+};
+
+class Deferred final : public Workload {
+ public:
+  std::string name() const override { return "deferred"; }
+  std::string description() const override {
+    return "deferred shading: G-buffer, full-screen or light-volume (stencil) lighting, optional subpass merge, "
+           "blended materials forward on top, ACES";
+  }
+  std::vector<OptionSpec> options() const override {
+    return {{"lighting", "fullscreen", {"fullscreen", "volumes"},
+             "full-screen pass over every light, or per-light volumes with the stencil test"},
+            {"merge", "none", {"none", "subpass"},
+             "separate passes, or one render pass with subpasses and a transient G-buffer (input attachments)"},
+            {"normals", "oct-rgb10a2", {"xyz-rgb10a2", "oct-rgb10a2", "xyz-rgba16f"},
+             "RT1 layout: xyz + 2-bit roughness in RGB10A2, octahedral + 10-bit roughness in RGB10A2, or xyz in RGBA16F"},
+            {"msaa", "1", {"1", "2", "4"}, "samples per pixel of the G-buffer and depth"},
+            {"exposure", "1", {}, "linear exposure multiplier before tone mapping"},
+            {"ambient", "0.03", {}, "ambient radiance (grey) added as ambient x albedo x AO"}};
+  }
+  void configure(const std::map<std::string, std::string>& v) override {
+    volumes_ = v.at("lighting") == "volumes";
+    subpass_ = v.at("merge") == "subpass";
+    const std::string& n = v.at("normals");
+    encoding_ = n == "xyz-rgb10a2" ? NormalEncoding::XyzRgb10a2
+                : n == "oct-rgb10a2" ? NormalEncoding::OctRgb10a2 : NormalEncoding::XyzRgba16f;
+    samples_ = uint32_t(std::stoi(v.at("msaa")));
+    exposure_ = parse_number(v.at("exposure"), "exposure");
+    ambient_ = parse_number(v.at("ambient"), "ambient", true);
+  }
+  void prepare(Device& dev, const Scene& scene) override {
+    scene_ = &scene;
+    gpu_ = upload_scene(dev, scene);
+    auto upload = [&](const VolumeMesh& m, const std::string& name) {
+      GpuVolume g;
+      g.vertices = dev.create_buffer(name + ".positions", m.positions.size() * 4);
+      dev.upload_buffer(g.vertices, 0, m.positions.data(), m.positions.size() * 4);
+      g.indices = dev.create_buffer(name + ".indices", m.indices.size() * 4);
+      dev.upload_buffer(g.indices, 0, m.indices.data(), m.indices.size() * 4);
+      g.index_count = uint32_t(m.indices.size());
+      return g;
+    };
+    sphere_ = upload(make_sphere(), "light_volume_sphere");
+    cone_ = upload(make_cone(), "light_volume_cone");
+    // UNORM emissive needs a scale: the largest emissive component of any material maps to 1.
+    float max_emissive = 1.0f;
+    for (const Material& m : scene.materials)
+      for (int i = 0; i < 3; ++i) max_emissive = std::max(max_emissive, m.emissive_factor[i] * m.emissive_strength);
+    emissive_scale_ = max_emissive;
+  }
+  FrameOutput render(Device& dev, const FrameInput& in) override;
+
+ private:
+  void draw_gbuffer(Device& d, const FrameInput& in, const std::vector<const DrawItem*>& items) const;
+  void draw_lighting(Device& d, const FrameInput& in, const std::vector<GpuLight>& lights, ResourceId t[4],
+                     bool inputs) const;
+
+  const Scene* scene_ = nullptr;
+  GpuScene gpu_;
+  GpuVolume sphere_, cone_;
+  float emissive_scale_ = 1.0f;
+  bool volumes_ = false, subpass_ = false;
+  NormalEncoding encoding_ = NormalEncoding::OctRgb10a2;
+  uint32_t samples_ = 1;
+  float exposure_ = 1.0f, ambient_ = 0.03f;
+  LightBuffers light_buffers_;
+  ResourceId index_buffer_ = kNoResource;
+};
+
+void Deferred::draw_gbuffer(Device& d, const FrameInput& in, const std::vector<const DrawItem*>& items) const {
+  const Scene& scene = *scene_;
+  const glm::mat4 view_proj = in.proj * in.view;
+  for (const DrawItem* di : items) {
+    const Primitive& p = scene.meshes[di->mesh].primitives[di->primitive];
+    const Material* mat = p.material >= 0 ? &scene.materials[p.material] : nullptr;
+    DrawCommand cmd;
+    bind_primitive(gpu_.meshes[di->mesh][di->primitive], cmd);
+    DrawUniforms u;
+    u.mesh.model = di->world;
+    u.mesh.normal_matrix = glm::transpose(glm::inverse(di->world));
+    u.mesh.view_proj = view_proj;
+    bind_material(mat, gpu_, u.material, cmd.bindings);
+    if (!p.colors.empty()) u.material.texture_mask |= 1u << 8;
+    u.material.camera_pos = glm::vec4(in.camera.eye, 1.0f);
+    u.material.emissive_encode_scale = 1.0f / emissive_scale_;
+    cmd.bindings.set_uniforms(u);
+    cmd.pipeline.vs = mesh_vs();
+    const bool masked = mat && mat->alpha_mode == AlphaMode::Mask;
+    cmd.pipeline.fs = shaders().gbuffer[int(encoding_)][masked ? 1 : 0];
+    cmd.pipeline.raster.cull = (mat && mat->double_sided) ? CullMode::None : CullMode::Back;
+    cmd.label = scene.meshes[di->mesh].name;
+    d.draw(cmd);
+  }
+}
+
+// Rotation and scale taking the unit cone (apex at the origin, axis -Z) onto a spot light's cone.
+glm::mat4 cone_model(const glm::vec3& pos, const glm::vec3& dir, float radius, float length) {
+  const glm::vec3 z = -glm::normalize(dir);
+  const glm::vec3 up = std::abs(z.y) < 0.99f ? glm::vec3(0.0f, 1.0f, 0.0f) : glm::vec3(1.0f, 0.0f, 0.0f);
+  const glm::vec3 x = glm::normalize(glm::cross(up, z));
+  const glm::vec3 y = glm::cross(z, x);
+  glm::mat4 m(1.0f);
+  m[0] = glm::vec4(x * radius, 0.0f);
+  m[1] = glm::vec4(y * radius, 0.0f);
+  m[2] = glm::vec4(z * length, 0.0f);
+  m[3] = glm::vec4(pos, 1.0f);
+  return m;
+}
+
+void Deferred::draw_lighting(Device& d, const FrameInput& in, const std::vector<GpuLight>& lights, ResourceId t[4],
+                             bool inputs) const {
+  const Shaders& sh = shaders();
+  const int e = int(encoding_), ii = inputs ? 1 : 0;
+  LightingUniforms u;
+  u.view_proj = in.proj * in.view;
+  u.inv_view_proj = glm::inverse(u.view_proj);
+  u.camera_pos = glm::vec4(in.camera.eye, 1.0f);
+  u.ambient = glm::vec4(glm::vec3(ambient_), 0.0f);
+  u.emissive_decode_scale = emissive_scale_;
+  u.width = in.width;
+  u.height = in.height;
+  u.samples = samples_;
+  auto base_cmd = [&](const FragmentShader* fs) {
+    DrawCommand cmd;
+    cmd.pipeline.fs = fs;
+    for (int i = 0; i < 4; ++i) {
+      cmd.bindings.textures[i] = inputs ? kNoResource : t[i];
+      cmd.bindings.samplers[i].mag = cmd.bindings.samplers[i].min = Filter::Nearest;
+      cmd.bindings.samplers[i].mip = MipFilter::None;
+    }
+    light_buffers_.bind(cmd.bindings);
+    cmd.pipeline.raster.cull = CullMode::None;
+    return cmd;
+  };
+  // Full-screen draws reach only pixels with geometry through the depth test (single-sampled targets);
+  // with MSAA the lighting target has no depth attachment and the shader skips background samples.
+  const bool depth_tested = volumes_ || samples_ == 1 || subpass_;
+  auto fullscreen = [&](DrawCommand cmd, const std::string& label) {
+    cmd.pipeline.vs = &sh.far_vs;
+    cmd.pipeline.depth_stencil.depth_test = depth_tested;
+    cmd.pipeline.depth_stencil.depth_write = false;
+    cmd.pipeline.depth_stencil.depth_compare = CompareOp::Greater;
+    cmd.bindings.set_uniforms(u);
+    cmd.count = 3;
+    cmd.label = label;
+    d.draw(cmd);
+  };
+  if (!volumes_) {
+    fullscreen(base_cmd(sh.lighting[e][ii][int(LightMode::AllLights)]), "lighting");
+    return;
+  }
+  fullscreen(base_cmd(sh.lighting[e][ii][int(LightMode::Base)]), "ambient");
+  BlendTarget add;
+  add.enable = true;
+  add.src_color = add.dst_color = add.src_alpha = add.dst_alpha = BlendFactor::One;
+  for (uint32_t i = 0; i < lights.size(); ++i) {
+    const GpuLight& l = lights[i];
+    u.light_index = i;
+    const float range = l.position_range.w;
+    const int type = int(l.color_type.a);
+    const glm::vec3 pos(l.position_range);
+    const GpuVolume* vol = nullptr;
+    if (type != int(LightType::Directional) && range > 0.0f) {
+      const float outer = std::acos(std::clamp(-l.cone.y / std::max(l.cone.x, 1e-6f), -1.0f, 1.0f));
+      if (type == int(LightType::Spot) && outer < 1.2f) {
+        vol = &cone_;
+        u.model = cone_model(pos, glm::vec3(l.direction), range * std::tan(outer), range);
+      } else {
+        vol = &sphere_;
+        u.model = glm::mat4(range);
+        u.model[3] = glm::vec4(pos, 1.0f);
+      }
+    }
+    DrawCommand light = base_cmd(sh.lighting[e][ii][int(LightMode::OneLight)]);
+    light.pipeline.blend[0] = add;
+    if (!vol) {  // directional or unbounded: every lit pixel
+      fullscreen(light, "light " + std::to_string(i));
+      continue;
+    }
+    // Stencil marking (z-fail counting): back faces behind the surface add one, front faces behind it
+    // take one away, so exactly the pixels whose surface lies inside the volume end non-zero.
+    DrawCommand mark;
+    mark.pipeline.vs = &sh.volume_vs;
+    mark.pipeline.fs = nullptr;
+    mark.pipeline.raster.cull = CullMode::None;
+    mark.pipeline.depth_stencil.depth_write = false;
+    mark.pipeline.depth_stencil.depth_compare = CompareOp::Less;
+    mark.pipeline.depth_stencil.stencil_test = true;
+    mark.pipeline.depth_stencil.back.depth_fail = StencilOp::IncrementWrap;
+    mark.pipeline.depth_stencil.front.depth_fail = StencilOp::DecrementWrap;
+    for (auto& b : mark.pipeline.blend) b.write_mask = 0;
+    mark.attributes[kAttrPosition].buffer = vol->vertices;
+    mark.attributes[kAttrPosition].stride_bytes = 12;
+    mark.attributes[kAttrPosition].format = AttribFormat::Float3;
+    mark.index_buffer = vol->indices;
+    mark.count = vol->index_count;
+    mark.bindings.set_uniforms(u);
+    mark.label = "light " + std::to_string(i) + " stencil";
+    d.draw(mark);
+    // Shading: the volume's back faces (so a camera inside the volume still covers it), where the
+    // stencil is set; the stencil goes back to zero for the next light.
+    light.pipeline.vs = &sh.volume_vs;
+    light.pipeline.raster.cull = CullMode::Front;
+    light.pipeline.depth_stencil.depth_test = false;
+    light.pipeline.depth_stencil.depth_write = false;
+    light.pipeline.depth_stencil.stencil_test = true;
+    for (StencilFace* f : {&light.pipeline.depth_stencil.front, &light.pipeline.depth_stencil.back}) {
+      f->compare = CompareOp::NotEqual;
+      f->reference = 0;
+      f->pass = StencilOp::Zero;
+    }
+    light.attributes[kAttrPosition] = mark.attributes[kAttrPosition];
+    light.index_buffer = vol->indices;
+    light.count = vol->index_count;
+    light.bindings.set_uniforms(u);
+    light.label = "light " + std::to_string(i);
+    d.draw(light);
+  }
+}
+
+FrameOutput Deferred::render(Device& dev, const FrameInput& in) {
+  const Scene& scene = *scene_;
+  const std::vector<GpuLight> lights = pack_lights(in.lights);
+  upload_lights(dev, lights, light_buffers_);
+
+  // Opaque and masked draws go to the G-buffer in node order; blended ones are drawn forward by the
+  // forward workloads' drawer, back to front, each with the lights that can reach its bounds.
+  ForwardDraws draws = collect_draws(scene, in);
+  std::vector<const DrawItem*> opaque;
+  for (const ForwardItem& it : draws.opaque) opaque.push_back(it.draw);
+  std::vector<uint32_t> indices;
+  for (ForwardItem& it : draws.blended) {
+    const std::vector<uint32_t> touching =
+        lights.empty() ? std::vector<uint32_t>{} : lights_touching(lights, it.draw->world_min, it.draw->world_max);
+    it.light_offset = uint32_t(indices.size());
+    it.light_count = uint32_t(touching.size());
+    indices.insert(indices.end(), touching.begin(), touching.end());
+  }
+  if (indices.empty()) indices.push_back(0);
+  recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
+  dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
+  ForwardDrawer drawer;
+  drawer.scene = scene_;
+  drawer.gpu = &gpu_;
+  drawer.lights = &light_buffers_;
+  drawer.view_proj = in.proj * in.view;
+  drawer.eye = in.camera.eye;
+  drawer.ambient = ambient_;
+  drawer.source = LightSource::DrawRange;
+  drawer.light_indices = index_buffer_;
+  auto draw_blended = [&](Device& d) { drawer.draw(d, draws.blended, DrawPhase::Blend); };
+
+  RenderGraph g(dev);
+  auto tex = [&](const std::string& name, Format f, uint32_t samples) {
+    TextureDesc d;
+    d.name = name;
+    d.format = f;
+    d.width = in.width;
+    d.height = in.height;
+    d.samples = samples;
+    return g.create_texture(d);
+  };
+  const uint32_t n = samples_;
+  auto albedo = tex("gbuffer.albedo_metallic", Format::RGBA8_SRGB, n);
+  auto normal = tex("gbuffer.normal_roughness", rt1_format(encoding_), n);
+  auto emissive = tex("gbuffer.emissive_ao", Format::RGBA8_SRGB, n);
+  // Light volumes need a stencil: D24S8 then, else D32F (the precision position reconstruction wants).
+  auto depth = tex("depth", volumes_ ? Format::D24S8 : Format::D32F, n);
+  auto hdr = tex("hdr", Format::RGBA16F, 1);
+  // With MSAA the lit image and the blended draws live in a multisampled target, resolved into hdr.
+  const int hdr_ms = n > 1 ? tex("hdr_msaa", Format::RGBA16F, n) : -1;
+  auto display = tex("display", Format::RGBA8_SRGB, 1);
+  g.mark_output(hdr);
+  g.mark_output(display);
+  const bool has_blended = !draws.blended.empty();
+
+  auto gbuffer_attachments = [&](RenderGraph::Builder& b) {
+    RenderGraph::Attachment a;
+    for (auto h : {albedo, normal, emissive}) {
+      a.texture = h;
+      b.attach(a);
+    }
+    a.texture = depth;
+    a.clear_depth = 1.0f;
+    b.attach(a);
+  };
+  const int target = hdr_ms >= 0 ? hdr_ms : hdr;
+  auto color_target = [&](RenderGraph::Builder& b, LoadOp load, bool resolve_here) {
+    RenderGraph::Attachment c;
+    c.texture = target;
+    c.load = load;
+    if (hdr_ms >= 0 && resolve_here) c.resolve_to = hdr;
+    return b.attach(c);
+  };
+
+  if (subpass_) {
+    g.add_pass(
+        "deferred", PassKind::Geometry,
+        [&](RenderGraph::Builder& b) {
+          gbuffer_attachments(b);                      // 0..3
+          color_target(b, LoadOp::Clear, true);        // 4
+          SubpassDesc s0, s1, s2;
+          s0.colors = {0, 1, 2};
+          s0.depth_stencil = 3;
+          s1.colors = {4};
+          s1.depth_stencil = 3;
+          s1.inputs = {0, 1, 2, 3};
+          s2.colors = {4};
+          s2.depth_stencil = 3;
+          std::vector<SubpassDesc> subs = {s0, s1};
+          if (has_blended) subs.push_back(s2);
+          b.subpasses(subs);
+        },
+        [&](Device& d, const RenderGraph::Context&) {
+          draw_gbuffer(d, in, opaque);
+          d.next_subpass();
+          ResourceId none[4] = {kNoResource, kNoResource, kNoResource, kNoResource};
+          draw_lighting(d, in, lights, none, true);
+          if (has_blended) {
+            d.next_subpass();
+            draw_blended(d);
+          }
+        });
+  } else {
+    g.add_pass("gbuffer", PassKind::Geometry, gbuffer_attachments,
+               [&](Device& d, const RenderGraph::Context&) { draw_gbuffer(d, in, opaque); });
+    const bool depth_attached = volumes_ || n == 1;
+    g.add_pass(
+        "lighting", PassKind::Fullscreen,
+        [&](RenderGraph::Builder& b) {
+          for (auto h : {albedo, normal, emissive, depth}) b.read(h);
+          color_target(b, LoadOp::Clear, !has_blended);
+          if (depth_attached) {
+            // Read-only depth (stencil written by volumes) while the same depth is fetched as a texture.
+            RenderGraph::Attachment z;
+            z.texture = depth;
+            z.load = LoadOp::Load;
+            b.attach(z);
+          }
+        },
+        [&](Device& d, const RenderGraph::Context& ctx) {
+          ResourceId t[4] = {ctx(albedo), ctx(normal), ctx(emissive), ctx(depth)};
+          draw_lighting(d, in, lights, t, false);
+        });
+    if (has_blended)
+      g.add_pass(
+          "transparent", PassKind::Geometry,
+          [&](RenderGraph::Builder& b) {
+            color_target(b, LoadOp::Load, true);
+            RenderGraph::Attachment z;
+            z.texture = depth;
+            z.load = LoadOp::Load;
+            b.attach(z);
+          },
+          [&](Device& d, const RenderGraph::Context&) { draw_blended(d); });
+  }
+  add_tonemap_pass(g, hdr, display, exposure_);
+  g.compile();
+  g.execute();
+  FrameOutput out;
+  out.hdr = g.physical(hdr);
+  out.display = g.physical(display);
+  out.culled = g.culled();
+  return out;
+}
+
+const bool registered = (register_workload("deferred", [] { return std::make_unique<Deferred>(); }), true);
+
+}  // namespace
+
+}  // namespace tessera

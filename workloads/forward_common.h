@@ -1,0 +1,103 @@
+// What the forward-family workloads (forward, forward-plus, clustered) share: the draw list in its order
+// (opaque and masked in glTF node order, then blended back to front), material binding, blend and depth
+// state per phase, the lit fragment shaders (which differ only in where a fragment finds its light
+// list), the depth-only pre-pass shaders, MSAA targets with their resolve, and the common options.
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+#include "light_culling.h"
+#include "lighting.h"
+#include "scene_gpu.h"
+#include "shading.h"
+#include "workload.h"
+
+namespace tessera {
+
+// Where a lit fragment finds its lights.
+enum class LightSource : uint8_t {
+  DrawRange,  // forward: material.light_offset/light_count in kBufLightIndices; offset kListAllLights = all
+  Tiles,      // forward-plus: its screen tile's list (light_culling.h)
+  Clusters,   // clustered: its cluster's list
+};
+
+struct ForwardItem {
+  const DrawItem* draw = nullptr;
+  const Material* material = nullptr;  // nullptr: default material
+  uint32_t light_offset = 0, light_count = 0;
+  float distance = 0.0f;               // eye to the centre of the world bounds
+  bool masked() const { return material && material->alpha_mode == AlphaMode::Mask; }
+};
+
+struct ForwardDraws {
+  std::vector<ForwardItem> opaque;   // opaque and masked, node order
+  std::vector<ForwardItem> blended;  // back to front (stable)
+};
+ForwardDraws collect_draws(const Scene& scene, const FrameInput& in);
+
+// Uniforms of the forward lit shaders: the draw's, then the world bounds its light list was culled to.
+struct ForwardDrawUniforms {
+  DrawUniforms draw;
+  glm::vec4 bounds_min{0.0f}, bounds_max{0.0f};
+  uint32_t light_count_all = 0, pad[3] = {0, 0, 0};
+};
+
+// Uniforms of the tiled and clustered lit shaders: the draw's, then the light grid's.
+struct GridDrawUniforms {
+  DrawUniforms draw;
+  LightGridParams grid;
+};
+
+enum class DrawPhase : uint8_t {
+  DepthOnly,   // pre-pass: opaque without a fragment shader, masked with an alpha-test-only one
+  Shade,       // depth test LESS with writes (no pre-pass)
+  ShadeEqual,  // after a pre-pass: depth EQUAL, no writes
+  Blend,       // source-over blending, depth LESS, no writes
+};
+
+struct ForwardDrawer {
+  const Scene* scene = nullptr;
+  const GpuScene* gpu = nullptr;
+  const LightBuffers* lights = nullptr;
+  glm::mat4 view_proj{1.0f};
+  glm::vec3 eye{0.0f};
+  float ambient = 0.03f;
+  LightSource source = LightSource::DrawRange;
+  ResourceId light_indices = kNoResource;  // kBufLightIndices
+  ResourceId light_grid = kNoResource;     // kBufLightGrid (tiles, clusters)
+  const LightGridParams* grid = nullptr;   // tiles, clusters
+
+  void draw(Device& dev, const std::vector<ForwardItem>& items, DrawPhase phase) const;
+};
+
+// The lit shader of a light source (masked: with the alpha test) and the pre-pass alpha-test shader.
+const FragmentShader* lit_fs(LightSource source, bool masked);
+const FragmentShader* alpha_test_fs();
+
+// Options every forward-family workload has: exposure, ambient, msaa.
+std::vector<OptionSpec> forward_common_options();
+struct ForwardCommonConfig {
+  float exposure = 1.0f, ambient = 0.03f;
+  uint32_t msaa = 1;
+};
+ForwardCommonConfig parse_forward_common(const std::map<std::string, std::string>& v);
+// A positive (or, with allow_zero, non-negative) number, or an InputError naming the key.
+float parse_number(const std::string& s, const std::string& key, bool allow_zero = false);
+uint32_t parse_count(const std::string& s, const std::string& key, uint32_t lo, uint32_t hi);
+
+// HDR colour (single-sample output), the colour actually rendered to (MSAA or the same) and depth.
+struct ForwardTargets {
+  RenderGraph::Handle hdr = -1, color = -1, depth = -1, display = -1;
+  uint32_t samples = 1;
+  RenderGraph::Attachment color_attachment() const;  // cleared; resolves into hdr when MSAA
+  RenderGraph::Attachment depth_attachment(LoadOp load) const;
+};
+ForwardTargets make_forward_targets(RenderGraph& g, uint32_t width, uint32_t height, uint32_t samples);
+// Adds the tone-map pass, compiles and executes the graph, and returns the frame's outputs.
+FrameOutput finish_forward_frame(RenderGraph& g, const ForwardTargets& t, float exposure);
+
+// Replaces a per-frame device buffer with a new one of `bytes` (at least 4).
+ResourceId recreate_buffer(Device& dev, ResourceId& slot, const std::string& name, size_t bytes);
+
+}  // namespace tessera
