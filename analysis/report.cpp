@@ -28,33 +28,39 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
   j["light_false_positive_share"] =
       c.lights_evaluated ? double(c.lights_zero_contribution) / double(c.lights_evaluated) : 0.0;
   j["lit_fragments"] = c.lit_fragments;
+  j["light_volume_fragments"] = c.light_volume_fragments;
   j["buffer_bytes_read"] = c.buffer_bytes_read;
   j["buffer_bytes_written"] = c.buffer_bytes_written;
   return j;
 }
 
 namespace {
-// A light-volume pass evaluates one light per fragment and accumulates by blending, so its per-pixel
-// figures come from the per-pixel shaded counts: lights at a pixel = fragments shaded there.
+// A light-volume pass evaluates one light per fragment and sums by blending after a base draw that
+// shades each lit pixel once (and counts lit_fragments). When the pass holds only those draws, the
+// lights at a pixel are its shaded fragments minus the base one; in a render pass merged with others
+// the per-pixel maximum cannot be told apart and is reported as null.
 struct VolumeLighting {
-  uint64_t pixels = 0, max = 0;
+  bool volume = false, known = false;
+  uint64_t max = 0;
 };
 VolumeLighting volume_lighting(const PassRecord& p) {
   VolumeLighting v;
-  if (!p.pixels || !p.counters.lights_evaluated || p.counters.lit_fragments) return v;
-  for (uint32_t n : p.pixels->shaded) {
-    v.pixels += n != 0;
-    v.max = std::max<uint64_t>(v.max, n);
-  }
+  const Counters& c = p.counters;
+  if (!c.light_volume_fragments) return v;
+  v.volume = true;
+  if (!p.pixels || c.fragments_shaded != c.lit_fragments + c.light_volume_fragments) return v;
+  v.known = true;
+  for (uint32_t n : p.pixels->shaded)
+    if (n > 1) v.max = std::max<uint64_t>(v.max, n - 1);
   return v;
 }
 }  // namespace
 
 nlohmann::json pass_json(const PassRecord& p) {
   nlohmann::json j = counters_json(p.counters, p.counters.covered_pixels);
-  if (VolumeLighting v = volume_lighting(p); v.pixels) {
-    j["lights_per_pixel_mean"] = double(p.counters.lights_evaluated) / double(v.pixels);
-    j["lights_per_pixel_max"] = v.max;
+  if (VolumeLighting v = volume_lighting(p); v.volume) {
+    if (v.known) j["lights_per_pixel_max"] = std::max(v.max, p.counters.lights_per_pixel_max);
+    else j["lights_per_pixel_max"] = nullptr;
   }
   j["name"] = p.name;
   j["kind"] = to_string(p.kind);
@@ -87,14 +93,16 @@ nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   Counters sum, geometry;
   std::vector<uint8_t> covered;
   double host_ms = 0.0;
-  uint64_t lit_fragments = 0;  // fragments shaded by passes that evaluate lights
+  uint64_t lit_fragments = 0;
+  bool volume_max_known = true;
+  uint64_t volume_max = 0;
   for (const PassRecord& p : passes) {
     sum += p.counters;
     host_ms += p.host_ms;
     lit_fragments += p.counters.lit_fragments;
-    if (VolumeLighting v = volume_lighting(p); v.pixels) {
-      lit_fragments += v.pixels;
-      sum.lights_per_pixel_max = std::max(sum.lights_per_pixel_max, v.max);
+    if (VolumeLighting v = volume_lighting(p); v.volume) {
+      volume_max_known = volume_max_known && v.known;
+      volume_max = std::max(volume_max, v.max);
     }
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
     geometry += p.counters;
@@ -108,6 +116,8 @@ nlohmann::json frame_json(const std::vector<PassRecord>& passes) {
   j["overdraw"] = n ? double(geometry.fragments_shaded) / double(n) : 0.0;
   j["depth_complexity"] = n ? double(geometry.fragments_rasterized) / double(n) : 0.0;
   j["lights_per_pixel_mean"] = lit_fragments ? double(sum.lights_evaluated) / double(lit_fragments) : 0.0;
+  if (!volume_max_known) j["lights_per_pixel_max"] = nullptr;
+  else j["lights_per_pixel_max"] = std::max(sum.lights_per_pixel_max, volume_max);
   j["host_ms"] = host_ms;
   return j;
 }

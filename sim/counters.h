@@ -27,7 +27,8 @@ struct Counters {
   uint64_t lights_evaluated = 0;
   uint64_t lights_zero_contribution = 0;
   uint64_t lights_per_pixel_max = 0;
-  uint64_t lit_fragments = 0;         // fragments (or pixels) that ran a light loop; 0 in light-volume passes
+  uint64_t lit_fragments = 0;         // fragments (or pixels) lit: ran a light loop or a light-volume base draw
+  uint64_t light_volume_fragments = 0;  // light-volume fragments: one light each, summed by blending
   // Bytes shaders read from and write to buffers (light lists, light records); the architecture model
   // decides how much of it reaches DRAM.
   uint64_t buffer_bytes_read = 0;
@@ -43,7 +44,7 @@ struct Counters {
     covered_pixels += o.covered_pixels; workgroups += o.workgroups; invocations += o.invocations;
     lights_evaluated += o.lights_evaluated; lights_zero_contribution += o.lights_zero_contribution;
     lights_per_pixel_max = std::max(lights_per_pixel_max, o.lights_per_pixel_max);
-    lit_fragments += o.lit_fragments;
+    lit_fragments += o.lit_fragments; light_volume_fragments += o.light_volume_fragments;
     buffer_bytes_read += o.buffer_bytes_read; buffer_bytes_written += o.buffer_bytes_written;
     return *this;
   }
