@@ -474,11 +474,16 @@ TEST(TiledLighting, CoplanarDuplicatesLastDrawnWinsAfterEqualPrePass) {
     EXPECT_EQ(diff(oracle, cl), "") << "msaa=" << msaa;
     EXPECT_EQ(count_differing(oracle, fp), size_t(W) * H) << "msaa=" << msaa;
     EXPECT_EQ(diff(oracle, fp, &ties), "") << "msaa=" << msaa;
-    // Which one won: red (first) in the oracle, green (last) in forward-plus, at every pixel.
-    for (size_t i = 0; i < size_t(W) * H; ++i) {
-      const uint16_t* o = reinterpret_cast<const uint16_t*>(&oracle.hdr[8 * i]);
-      const uint16_t* f = reinterpret_cast<const uint16_t*>(&fp.hdr[8 * i]);
-      ASSERT_TRUE(o[0] != 0 && o[1] == 0 && f[0] == 0 && f[1] != 0) << "msaa=" << msaa << " pixel " << i << ": " << o[0] << " " << o[1] << " " << o[2] << " / " << f[0] << " " << f[1] << " " << f[2];
+    // Which one won: exactly the red quad alone (first drawn) in the oracle, the green one alone (last
+    // drawn) in forward-plus.
+    for (int only : {0, 1}) {
+      Scene one = scene;
+      one.roots = {only};
+      const FrameInput in1 = look_at(one, W, H, {0, 0, 2}, {0, 0, 0}, 0.1f, 100.0f);
+      FrameInput in_one = in;
+      in_one.scene = in1.scene;
+      const Frame alone = render(one, in_one, "forward", {{"lights", "all"}, {"msaa", msaa}});
+      EXPECT_EQ(diff(only == 0 ? oracle : fp, alone), "") << "msaa=" << msaa << ", quad " << only << " alone";
     }
   }
 }
