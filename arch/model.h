@@ -3,9 +3,9 @@
 // pass it holds a PassCost (cycles, bottleneck, DRAM bytes by category, on-chip figures, kills, energy)
 // and a running frame total, both writable in the contract's stats.json names (to_json).
 //
-// Models and their components are chosen from the config by name (model.kind, model.fidelity,
-// tile.sizing, hsr.mode, compression.colour), never by `if (isTBR)` branches: see the registry below and
-// docs/arch-models.md for what each counts and every approximation.
+// Models and their components are chosen from the config by name (model.kind, model.fidelity = fast or
+// detailed, tile.sizing, hsr.mode, compression.colour), never by `if (isTBR)` branches: see the registry
+// below and docs/arch-models.md for what each counts and every approximation.
 #pragma once
 #include <cstdint>
 #include <functional>
@@ -92,6 +92,7 @@ struct DrawCost {
   ShaderCost vs, fs;
   uint32_t vertex_input_bytes = 0;  // fetched per shaded vertex
   uint32_t varying_floats = 0;      // vertex outputs besides the position
+  std::vector<ResourceId> buffers;  // storage/uniform buffers bound to the draw (buffer traffic footprint)
 };
 
 class ArchModel : public PipelineObserver {

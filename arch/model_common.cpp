@@ -118,7 +118,9 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   if (cmd.pipeline.fs) d.fs = cmd.pipeline.fs->cost();
   for (const VertexAttribute& a : cmd.attributes)
     if (a.buffer != kNoResource && !a.per_instance) d.vertex_input_bytes += (uint32_t(a.format) + 1) * 4;
-  pending_draws_.push_back(d);
+  for (ResourceId b : cmd.bindings.buffers)
+    if (b != kNoResource) d.buffers.push_back(b);
+  pending_draws_.push_back(std::move(d));
 }
 
 void ArchModel::finish_pass(PassCost cost) {
@@ -225,34 +227,114 @@ void TileTextureCache::on_texels(const uint64_t* addresses, uint32_t count, uint
   }
 }
 
+TileTextureFootprint::TileTextureFootprint(uint64_t bytes, uint32_t line_bytes)
+    : shift_(std::countr_zero(std::bit_floor(line_bytes))),
+      mask_(std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes)) - 1),
+      slots_(mask_ + 1, ~0ull) {}
+
+void TileTextureFootprint::on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) {
+  bytes_read += uint64_t(count) * texel_bytes;
+  stats.accesses += count;
+  uint32_t misses = 0;
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint64_t line = addresses[i] >> shift_;
+    if (line == last_line_) continue;
+    last_line_ = line;
+    uint64_t& slot = slots_[(line ^ (line >> 17)) & mask_];
+    if (slot == line) continue;
+    slot = line;
+    ++misses;
+    miss_addresses.push_back(line << shift_);
+  }
+  stats.hits += count - misses;
+}
+
+WriteBackCache::WriteBackCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways)
+    : line_bytes_(line_bytes), ways_(std::max(1u, ways)) {
+  sets_ = std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_));
+  tags_.assign(sets_ * ways_, ~0ull);
+  stamp_.assign(sets_ * ways_, 0);
+  dirty_.assign(sets_ * ways_, 0);
+}
+
+WriteBackCache::Access WriteBackCache::access(uint64_t line, bool write) {
+  const uint64_t set = (line ^ (line >> 17)) & (sets_ - 1);
+  const size_t base = size_t(set * ways_);
+  ++clock_;
+  Access out;
+  uint32_t victim = 0;
+  for (uint32_t w = 0; w < ways_; ++w) {
+    if (tags_[base + w] == line) {
+      stamp_[base + w] = clock_;
+      dirty_[base + w] |= uint8_t(write);
+      out.hit = true;
+      return out;
+    }
+    if (stamp_[base + w] < stamp_[base + victim]) victim = w;
+  }
+  const size_t v = base + victim;
+  if (tags_[v] != ~0ull && dirty_[v]) out.evicted_dirty = true, out.victim = tags_[v];
+  tags_[v] = line;
+  stamp_[v] = clock_;
+  dirty_[v] = uint8_t(write);
+  return out;
+}
+
+std::vector<uint64_t> WriteBackCache::take_dirty() {
+  std::vector<uint64_t> out;
+  for (size_t i = 0; i < tags_.size(); ++i)
+    if (tags_[i] != ~0ull && dirty_[i]) out.push_back(tags_[i]), dirty_[i] = 0;
+  return out;
+}
+
 // ---- compression ----
 
 uint32_t crc32(const uint8_t* data, size_t bytes, uint32_t crc) {
-  static const auto table = [] {
-    std::vector<uint32_t> t(256);
+  // CRC-32 (IEEE, reflected), slicing by 8: eight table lookups per 8 bytes (the TE scan of every stored
+  // surface is on the host's critical path).
+  static const auto tables = [] {
+    std::vector<uint32_t> t(8 * 256);
     for (uint32_t i = 0; i < 256; ++i) {
       uint32_t c = i;
       for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
       t[i] = c;
     }
+    for (uint32_t i = 0; i < 256; ++i)
+      for (int s = 1; s < 8; ++s) t[s * 256 + i] = (t[(s - 1) * 256 + i] >> 8) ^ t[t[(s - 1) * 256 + i] & 0xFF];
     return t;
   }();
+  const uint32_t* T = tables.data();
   crc = ~crc;
-  for (size_t i = 0; i < bytes; ++i) crc = table[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
+  size_t i = 0;
+  for (; i + 8 <= bytes; i += 8) {
+    uint32_t lo, hi;
+    std::memcpy(&lo, data + i, 4);
+    std::memcpy(&hi, data + i + 4, 4);
+    lo ^= crc;  // little-endian host (x86-64, AArch64)
+    crc = T[7 * 256 + (lo & 0xFF)] ^ T[6 * 256 + ((lo >> 8) & 0xFF)] ^ T[5 * 256 + ((lo >> 16) & 0xFF)] ^ T[4 * 256 + (lo >> 24)] ^
+          T[3 * 256 + (hi & 0xFF)] ^ T[2 * 256 + ((hi >> 8) & 0xFF)] ^ T[1 * 256 + ((hi >> 16) & 0xFF)] ^ T[hi >> 24];
+  }
+  for (; i < bytes; ++i) crc = T[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
   return ~crc;
 }
 
 uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) {
+  // Min and max of every byte lane over the block, one pass over contiguous bytes.
+  uint8_t lo[256], hi[256];
+  TESSERA_CHECK(bpp <= 256, "compression block of at most 256 bytes per pixel");
+  std::fill(lo, lo + bpp, uint8_t(255));
+  std::fill(hi, hi + bpp, uint8_t(0));
+  for (uint32_t y = 0; y < h; ++y) {
+    const uint8_t* p = rows[y];
+    for (uint32_t x = 0; x < w; ++x, p += bpp)
+      for (uint32_t lane = 0; lane < bpp; ++lane) {
+        lo[lane] = std::min(lo[lane], p[lane]);
+        hi[lane] = std::max(hi[lane], p[lane]);
+      }
+  }
   uint64_t bits = 0;
   for (uint32_t lane = 0; lane < bpp; ++lane) {
-    uint8_t lo = 255, hi = 0;
-    for (uint32_t y = 0; y < h; ++y)
-      for (uint32_t x = 0; x < w; ++x) {
-        const uint8_t v = rows[y][x * bpp + lane];
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
-      }
-    const uint32_t range = uint32_t(hi - lo) + 1;
+    const uint32_t range = uint32_t(hi[lane] - lo[lane]) + 1;
     const uint32_t lane_bits = range <= 1 ? 0 : uint32_t(std::bit_width(range - 1));
     // A lane that varies stores a base byte plus lane_bits per texel.
     if (lane_bits) bits += 8 + uint64_t(lane_bits) * w * h;
@@ -315,17 +397,39 @@ class Dcc final : public Compressor {
   }
 };
 
+// Apple AGX (Mesa src/asahi/layout/layout.h): render targets compressed by the pixel back end in 16x16
+// tiles of eight 8x4 subtiles, 8 bytes of metadata per tile (one mode byte per subtile); a solid subtile
+// is metadata only. MSAA surfaces compress too. Subtile bodies in 16-byte units (Tessera assumption).
+class Agx final : public Compressor {
+ public:
+  std::string name() const override { return "agx"; }
+  bool applies(uint32_t) const override { return true; }
+  void block_px(uint32_t, uint32_t& w, uint32_t& h) const override { w = h = 16; }
+  CompressedSize block(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) const override {
+    uint64_t payload = 0;
+    const uint8_t* sub[4];
+    for (uint32_t y0 = 0; y0 < h; y0 += 4)
+      for (uint32_t x0 = 0; x0 < w; x0 += 8) {
+        const uint32_t sw = std::min(8u, w - x0), sh = std::min(4u, h - y0);
+        for (uint32_t y = 0; y < sh; ++y) sub[y] = rows[y0 + y] + size_t(x0) * bpp;
+        payload += payload_in_units(sub, sw, sh, bpp, 16);
+      }
+    return {payload, 8};
+  }
+};
+
 }  // namespace
 
 std::unique_ptr<Compressor> make_compressor(const std::string& name) {
   if (name == "afbc") return std::make_unique<Afbc>();
   if (name == "ubwc" || name == "plane") return std::make_unique<Ubwc>();  // depth "plane": same estimator
   if (name == "dcc") return std::make_unique<Dcc>();
+  if (name == "agx") return std::make_unique<Agx>();
   return nullptr;
 }
 
 SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
-                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px) {
+                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched) {
   SurfaceWrite out;
   const uint32_t bpp = t.texel_bytes() * t.samples();  // samples of a pixel are adjacent
   width = std::min(width, t.width());
@@ -360,7 +464,14 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
     for (uint32_t x0 = 0; x0 < width; x0 += bw) {
       const uint32_t w = std::min(bw, width - x0), h = std::min(bh, height - y0);
       if (te_crcs && skip[size_t(y0 / te_block_px) * te_x + x0 / te_block_px]) continue;
+      if (touched && touched->width >= width && touched->height >= height) {
+        bool any = false;
+        for (uint32_t y = y0; y < y0 + h && !any; ++y)
+          for (uint32_t x = x0; x < x0 + w && !any; ++x) any = touched->rasterized[size_t(y) * touched->width + x] != 0;
+        if (!any) continue;
+      }
       ++blocks;
+      out.raw_bytes += uint64_t(w) * h * bpp;
       if (!c) {
         out.payload_bytes += uint64_t(w) * h * bpp;
         continue;
@@ -385,18 +496,27 @@ inline uint32_t tile_of(uint32_t x, uint32_t y, uint32_t tiles_x) { return (y / 
 // Functional counts per raster tile; every depth-failed fragment counts as an early-Z kill.
 void base_counts(const PixelCounts& px, std::vector<FragTile>& tiles) {
   const uint32_t tx = (px.width + kT - 1) / kT;
-  for (uint32_t y = 0; y < px.height; ++y)
-    for (uint32_t x = 0; x < px.width; ++x) {
-      const size_t i = size_t(y) * px.width + x;
-      FragTile& t = tiles[tile_of(x, y, tx)];
-      const uint32_t r = px.rasterized[i], d = px.depth_passed[i], s = px.shaded[i];
-      t.rasterized += r;
-      t.depth_passed += d;
-      t.shaded += s;
-      t.covered += r != 0;
-      t.modelled_shaded += s;
-      t.kills.early_z += r - std::min(r, d);
+  for (uint32_t y = 0; y < px.height; ++y) {
+    const size_t row = size_t(y) * px.width;
+    const uint32_t* R = px.rasterized.data() + row;
+    const uint32_t* D = px.depth_passed.data() + row;
+    const uint32_t* S = px.shaded.data() + row;
+    for (uint32_t t = 0; t < tx; ++t) {
+      uint64_t r = 0, d = 0, s = 0, covered = 0, failed = 0;
+      for (uint32_t x = t * kT; x < std::min(px.width, (t + 1) * kT); ++x) {
+        r += R[x], d += D[x], s += S[x];
+        covered += R[x] != 0;
+        failed += R[x] - std::min(R[x], D[x]);
+      }
+      FragTile& f = tiles[size_t(y / kT) * tx + t];
+      f.rasterized += r;
+      f.depth_passed += d;
+      f.shaded += s;
+      f.covered += covered;
+      f.modelled_shaded += s;
+      f.kills.early_z += failed;
     }
+  }
 }
 
 // Whether every on-screen pixel of the block at (bx, by) of side `b` is covered.
@@ -419,7 +539,19 @@ class NoHsr final : public HiddenSurfaceRemover {
     const uint32_t tx = (px.width + kT - 1) / kT;
     for (uint32_t y0 = 0; y0 < px.height; y0 += block_)
       for (uint32_t x0 = 0; x0 < px.width; x0 += block_) {
-        if (!block_covered(px, x0, y0, block_)) continue;
+        // One scan per block: covered, and the depth-failed fragments per raster tile it overlaps.
+        bool covered = true;
+        uint64_t failed_total = 0;
+        for (uint32_t y = y0; y < std::min(px.height, y0 + block_) && covered; ++y)
+          for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
+            const size_t i = size_t(y) * px.width + x;
+            if (px.rasterized[i] == 0) {
+              covered = false;
+              break;
+            }
+            failed_total += px.rasterized[i] - std::min(px.rasterized[i], px.depth_passed[i]);
+          }
+        if (!covered || failed_total == 0) continue;
         for (uint32_t y = y0; y < std::min(px.height, y0 + block_); ++y)
           for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
             const size_t i = size_t(y) * px.width + x;
@@ -666,7 +798,7 @@ std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg) {
 
 ObservingModel::ObservingModel(const ArchConfig& cfg)
     : ArchModel(cfg),
-      l2_(uint64_t(cfg.i("cache.l2_bytes")), uint32_t(cfg.i("cache.l2_line_bytes")), uint32_t(cfg.i("cache.l2_ways"))),
+      detailed_(cfg.s("model.fidelity") == "detailed"),
       clock_mhz_(cfg.f("core.clock_mhz")) {}
 
 void ObservingModel::begin_pass(const RenderPassDesc& d) {
@@ -678,8 +810,16 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
     height_ = dev_->texture(d.attachments[0].texture).height();
   }
   subpasses_.clear();
-  raster_tiles_.clear();
+  reset_raster_tiles();
   pending_draws_.clear();  // on_draw calls come after begin_render_pass
+}
+
+void ObservingModel::reset_raster_tiles() {
+  for (auto& t : raster_tiles_) {
+    if (!t) continue;
+    t->counters = Counters{};
+    if (t->texture) t->texture->reset();
+  }
 }
 
 void ObservingModel::on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) {
@@ -693,10 +833,12 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
   if (raster_tiles_.size() <= tile_index) raster_tiles_.resize(tile_index + 1);
   auto& t = raster_tiles_[tile_index];
   if (!t) t = std::make_unique<RasterTileState>();
-  if (!t->texture)
-    t->texture = std::make_unique<TileTextureCache>(uint64_t(cfg_.i("cache.texture_bytes")),
-                                                    uint32_t(cfg_.i("cache.texture_line_bytes")),
-                                                    uint32_t(cfg_.i("cache.texture_ways")));
+  if (!t->texture) {
+    const uint64_t bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+    const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
+    if (detailed_) t->texture = std::make_unique<TileTextureCache>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
+    else t->texture = std::make_unique<TileTextureFootprint>(bytes, line);
+  }
   return t->texture.get();
 }
 
@@ -720,7 +862,7 @@ void ObservingModel::end_pass(const PassRecord& r) {
   cost.name = r.name;
   cost_pass(r, cost);
   finish_pass(std::move(cost));
-  raster_tiles_.clear();
+  reset_raster_tiles();
   subpasses_.clear();
 }
 
@@ -760,24 +902,119 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) const 
   return out;
 }
 
-void ObservingModel::cost_textures(PassCost& cost) {
+namespace {
+// Bytes of `refs` references (`distinct` of them different) that miss a cache of `capacity` bytes: each
+// distinct one once, the re-references with probability 1 - capacity / footprint (uniform reuse: an LRU
+// cache holds that share of a footprint larger than itself), 0 while the footprint fits.
+double footprint_misses(double refs, double distinct, double footprint_bytes, double capacity_bytes) {
+  if (refs <= distinct || footprint_bytes <= capacity_bytes) return distinct;
+  return distinct + (refs - distinct) * (1.0 - capacity_bytes / footprint_bytes);
+}
+}  // namespace
+
+uint64_t ObservingModel::texture_l2_share(const PassRecord& r) const {
+  uint64_t used = 0;
+  for (const PassAttachment& a : pass_attachments(r)) used += a.used;
+  return uint64_t(cfg_.i("cache.l2_bytes")) / (used + 1);
+}
+
+void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   CacheStats tex, l2;
-  l2_.reset();
-  const uint32_t l2_line = l2_.line_bytes();
-  uint64_t last = ~0ull;
-  for (const auto& t : raster_tiles_) {
-    if (!t || !t->texture) continue;
-    tex += t->texture->stats;
-    for (uint64_t addr : t->texture->miss_addresses) {
-      const uint64_t line = addr / l2_line;
-      ++l2.accesses;
-      if (line == last || l2_.access_line(line)) ++l2.hits;
-      else cost.add_read(Traffic::Texture, l2_line);
-      last = line;
+  const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  if (detailed_) {
+    SetAssocCache cache(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
+    uint64_t last = ~0ull;
+    for (const auto& t : raster_tiles_) {
+      if (!t || !t->texture) continue;
+      tex += t->texture->stats;
+      for (uint64_t addr : t->texture->miss_addresses) {
+        const uint64_t line = addr / l2_line;
+        ++l2.accesses;
+        if (line == last || cache.access_line(line)) ++l2.hits;
+        else cost.add_read(Traffic::Texture, l2_line);
+        last = line;
+      }
     }
+  } else {
+    // Reuse distance at tile granularity: a line met again hits L2 if the lines the tiles in between
+    // sent to L2 (an upper bound of the distinct lines, so of the LRU stack distance) fit its capacity.
+    const uint64_t capacity_lines = l2_bytes / l2_line;
+    uint64_t refs = 0;
+    for (const auto& t : raster_tiles_)
+      if (t && t->texture) refs += t->texture->miss_addresses.size();
+    uint64_t misses = 0, distinct = 0;
+    // Grown while more than half full; cleared, not freed, between passes.
+    uint64_t cap = std::max<uint64_t>(1u << 16, l2_keys_.size());
+    l2_keys_.assign(cap, ~0ull);
+    l2_last_tile_.assign(cap, 0);
+    auto slot_of = [&](uint64_t line) {
+      for (uint64_t h = (line * 0x9E3779B97F4A7C15ull) >> 20;; ++h) {
+        const size_t i = size_t(h & (cap - 1));
+        if (l2_keys_[i] == line || l2_keys_[i] == ~0ull) return i;
+      }
+    };
+    std::vector<uint64_t> before;  // lines sent to L2 by the tiles before each tile (prefix sums)
+    before.reserve(raster_tiles_.size() + 1);
+    uint64_t sent = 0;
+    for (uint32_t ti = 0; ti < raster_tiles_.size(); ++ti) {
+      before.push_back(sent);
+      const auto& t = raster_tiles_[ti];
+      if (!t || !t->texture) continue;
+      tex += t->texture->stats;
+      for (uint64_t addr : t->texture->miss_addresses) {
+        const uint64_t line = addr / l2_line;
+        const size_t i = slot_of(line);
+        if (l2_keys_[i] == line) {
+          const uint32_t u = l2_last_tile_[i];
+          if (u != ti && sent - before[u + 1] > capacity_lines) ++misses;
+          l2_last_tile_[i] = ti;
+        } else {
+          l2_keys_[i] = line, l2_last_tile_[i] = ti, ++misses;
+          if (++distinct * 2 > cap) {  // rehash into twice the slots
+            std::vector<uint64_t> keys = std::move(l2_keys_);
+            std::vector<uint32_t> last = std::move(l2_last_tile_);
+            cap *= 2;
+            l2_keys_.assign(cap, ~0ull);
+            l2_last_tile_.assign(cap, 0);
+            for (size_t k = 0; k < keys.size(); ++k)
+              if (keys[k] != ~0ull) {
+                const size_t j = slot_of(keys[k]);
+                l2_keys_[j] = keys[k], l2_last_tile_[j] = last[k];
+              }
+          }
+        }
+        ++sent;
+      }
+    }
+    l2.accesses = refs;
+    l2.hits = refs - misses;
+    cost.add_read(Traffic::Texture, misses * l2_line);
   }
   cost.caches["texture"] = tex;
   cost.caches["l2"] = l2;
+}
+
+void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost) const {
+  const Counters& c = r.counters;
+  // Writes are written back to DRAM once each (write-back L2; a light list is written once).
+  cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
+  if (c.buffer_bytes_read == 0) return;
+  // Reads: the footprint is at most the distinct buffers bound to the pass's draws; without it (compute
+  // passes: the observer sees no dispatch bindings) every byte read is a DRAM read.
+  uint64_t footprint = 0;
+  if (dev_) {
+    std::vector<ResourceId> ids;
+    for (const DrawCost& d : draws_) ids.insert(ids.end(), d.buffers.begin(), d.buffers.end());
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    // Device::buffer has no const overload; the size is only read.
+    for (ResourceId id : ids) footprint += const_cast<Device*>(dev_)->buffer(id).bytes.size();
+  }
+  const double reads = double(c.buffer_bytes_read);
+  const double distinct = footprint ? std::min(reads, double(footprint)) : reads;
+  const uint64_t l2 = r.kind == PassKind::Compute || cost.mode == "tbr" || cost.mode == "tbdr" ? uint64_t(cfg_.i("cache.l2_bytes"))
+                                                                                              : texture_l2_share(r);
+  cost.add_read(Traffic::Buffer, uint64_t(std::llround(footprint_misses(reads, distinct, distinct, double(l2)))));
 }
 
 ShaderCost ObservingModel::mean_fs_cost() const {

@@ -2,6 +2,7 @@
 // L2, Hi-Z and early Z, fast clears and colour compression computed from the data. The direct-rendering
 // parts are also used by tile-based GPUs for passes they render straight to memory (turnip "sysmem").
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "model_parts.h"
@@ -35,14 +36,15 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
   const uint64_t rop_partitions = uint64_t(cfg_.i("cache.rop_partitions"));
   uint32_t used = 0;
   for (const PassAttachment& a : atts) used += a.used;
-  // Render targets share L2 with each other and with textures.
-  const double l2_share = double(cfg_.i("cache.l2_bytes")) / double(used + 1);
+  // Render targets share L2 equally with each other and with textures.
+  const uint64_t l2_share = uint64_t(cfg_.i("cache.l2_bytes")) / (used + 1);
   uint64_t covered = 0;
   for (const FragTile& f : frag) covered += f.covered;
   for (size_t ai = 0; ai < atts.size(); ++ai) {
     const PassAttachment& a = atts[ai];
     if (!a.used) continue;
     const uint64_t B = a.bytes_per_px();  // the N-sample surface lives in DRAM
+    // The ROP caches of all partitions together (lines are spread over partitions by address).
     const uint64_t rop_bytes = uint64_t(cfg_.i(a.depth ? "cache.depth_bytes" : "cache.colour_bytes")) * rop_partitions;
     // Clears: metadata only with fast clears, else the whole surface.
     const bool cleared_fast = a.desc->load == LoadOp::Clear && fast_clear;
@@ -50,40 +52,56 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       if (fast_clear) cost.add_write(Traffic::CompressionMetadata, (pixels * B + 255) / 256);
       else cost.add_write(Traffic::AttachmentStore, pixels * B);
     }
-    // Writes through the ROP cache: a raster tile whose footprint fits is written back once per pixel,
-    // otherwise every fragment writes through to L2.
-    uint64_t distinct = 0, stream = 0, reads = 0;
+    // Per raster tile: the pixels touched, the compulsory reads of old values (depth tests always,
+    // colour when blending, nothing from a fast-cleared surface) and the re-touches of pixels already
+    // touched in this pass (overdraw). Depth is touched by every fragment Hi-Z/LRZ did not kill, colour
+    // by every shaded (kept) fragment; early-Z-killed fragments read depth but write nothing.
+    uint64_t distinct = 0, reads = 0, retouch_w = 0, retouch_r = 0;
     for (size_t t = 0; t < frag.size(); ++t) {
       const FragTile& f = frag[t];
-      const uint64_t frags = a.depth ? f.depth_passed : f.modelled_shaded;
-      if (frags == 0 && !(a.depth && f.rasterized)) continue;
-      const uint64_t touched = frags ? f.covered : 0;
-      distinct += touched * B;
-      stream += (f.covered * B <= rop_bytes ? touched : frags) * B;
-      onchip_w += frags * B;
-      // Reads of the old value: depth tests always, colour only when blending; a fast-cleared surface
-      // reads its metadata instead.
+      const uint64_t killed_early = a.depth ? f.kills.hiz + f.kills.lrz : 0;
+      const uint64_t touches = a.depth ? (f.rasterized > killed_early ? f.rasterized - killed_early : 0) : f.modelled_shaded;
+      if (touches == 0) continue;
       const bool blends = t < raster_tiles_.size() && raster_tiles_[t] && raster_tiles_[t]->counters.blend_ops;
-      if (!cleared_fast && (a.depth || blends)) reads += f.covered * B;
-      onchip_r += (a.depth ? f.rasterized : (blends ? frags : 0)) * B;
+      const bool need_read = a.depth || blends;
+      distinct += f.covered * B;
+      if (!cleared_fast && need_read) reads += f.covered * B;
+      const uint64_t re = touches > f.covered ? touches - f.covered : 0;
+      retouch_w += re;
+      if (need_read) retouch_r += re;
+      onchip_w += (a.depth ? f.depth_passed : f.modelled_shaded) * B;
+      onchip_r += (a.depth ? f.rasterized : (blends ? f.modelled_shaded : 0)) * B;
     }
-    // L2 absorbs re-writes while the surface fits in its share.
-    double written = double(distinct);
-    if (double(distinct) > l2_share && stream > distinct)
-      written += double(stream - distinct) * (1.0 - l2_share / double(distinct));
+    double written = 0.0, read = 0.0;
+    if (detailed_ && r.pixels && !r.pixels->rasterized.empty()) {
+      const TargetTraffic tt = simulate_target(r, a, cleared_fast, rop_bytes, l2_share);
+      written = tt.write_bytes, read = tt.read_bytes;
+      cost.caches[a.depth ? "rop_depth" : "rop_colour"] += tt.rop;
+      cost.caches["l2_targets"] += tt.l2;
+    } else if (distinct) {
+      // A re-touch misses the ROP cache and the L2 share with the probability that its line was evicted
+      // (footprint larger than the cache: 1 - capacity / footprint each); a miss costs the dirty line's
+      // write-back and, where the old value is needed, its refill.
+      const double S = double(distinct);
+      const double miss = (1.0 - std::min(1.0, double(rop_bytes) / S)) * (1.0 - std::min(1.0, double(l2_share) / S));
+      written = S + double(retouch_w * B) * miss;
+      read = double(reads) + double(retouch_r * B) * miss;
+    }
     // Compression ratio from the final surface's data.
     double ratio = 1.0;
     const std::string comp = cfg_.s(a.depth ? "compression.depth" : "compression.colour");
     std::unique_ptr<Compressor> c = make_compressor(comp);
     if (c && dev_ && c->applies(a.samples) && distinct > 0) {
       const Texture& tex = dev_->texture(a.desc->texture);
-      const SurfaceWrite w = surface_write(tex, width_, height_, c.get(), nullptr, 16);
-      const uint64_t raw = uint64_t(std::min(width_, tex.width())) * std::min(height_, tex.height()) * tex.texel_bytes() * tex.samples();
-      if (raw) ratio = double(w.payload_bytes) / double(raw);
-      cost.add_write(Traffic::CompressionMetadata, uint64_t(double(w.metadata_bytes) * double(distinct) / double(pixels * B)));
+      // Over the blocks the pass touched (the untouched, fast-cleared rest compresses best but is never
+      // written); metadata once per touched block.
+      const PixelCounts* touched = r.pixels && !r.pixels->rasterized.empty() ? r.pixels.get() : nullptr;
+      const SurfaceWrite w = surface_write(tex, width_, height_, c.get(), nullptr, 16, touched);
+      if (w.raw_bytes) ratio = double(w.payload_bytes) / double(w.raw_bytes);
+      cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
     }
     cost.add_write(Traffic::AttachmentStore, uint64_t(std::llround(written * ratio)));
-    cost.add_read(Traffic::AttachmentLoad, uint64_t(std::llround(double(reads) * ratio)));
+    cost.add_read(Traffic::AttachmentLoad, uint64_t(std::llround(read * ratio)));
     // Subpass input attachments: read once per reading subpass at the covered pixels.
     for (const SubpassDesc& s : desc_.subpasses)
       for (int in : s.inputs)
@@ -96,11 +114,106 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
   }
 }
 
+ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& r, const PassAttachment& a, bool cleared_fast,
+                                                              uint64_t rop_bytes, uint64_t l2_bytes) const {
+  TargetTraffic out;
+  const PixelCounts& px = *r.pixels;
+  const uint32_t W = px.width, H = px.height;
+  const uint64_t B = a.bytes_per_px();
+  const uint32_t rop_line = uint32_t(cfg_.i("cache.rop_line_bytes")), l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  // A ROP line holds a compact block of pixels (bw x bh, as wide as high or twice as wide); a pixel
+  // wider than a line spans several lines.
+  const uint32_t block_px = uint32_t(std::bit_floor(std::max<uint64_t>(1, rop_line / B)));
+  const uint32_t lines_per_block = uint32_t(std::max<uint64_t>(1, (B + rop_line - 1) / rop_line));
+  const uint32_t bw = 1u << ((std::countr_zero(block_px) + 1) / 2), bh = block_px / bw;
+  const uint32_t bx = (W + bw - 1) / bw, by = (H + bh - 1) / bh;
+  // Hi-Z blocks that are fully covered reject the depth-failed fragments before they touch depth.
+  const bool hiz = a.depth && cfg_.b("zs.hiz") && cfg_.s("hsr.mode") == "none";
+  const uint32_t hb = uint32_t(cfg_.i("zs.hiz_block_px"));
+  const uint32_t hbx = (W + hb - 1) / hb, hby = (H + hb - 1) / hb;
+  std::vector<uint8_t> hiz_full;
+  if (hiz) {
+    hiz_full.assign(size_t(hbx) * hby, 1);
+    for (uint32_t y = 0; y < H; ++y)
+      for (uint32_t x = 0; x < W; ++x)
+        if (px.rasterized[size_t(y) * W + x] == 0) hiz_full[size_t(y / hb) * hbx + x / hb] = 0;
+  }
+  // Touches of each block: the most fragments any of its pixels receives.
+  std::vector<uint32_t> budget(size_t(bx) * by, 0);
+  for (uint32_t y = 0; y < H; ++y)
+    for (uint32_t x = 0; x < W; ++x) {
+      const size_t i = size_t(y) * W + x;
+      uint32_t n = a.depth ? px.rasterized[i] : px.shaded[i];
+      if (hiz && hiz_full[size_t(y / hb) * hbx + x / hb]) n = px.depth_passed[i];
+      uint32_t& b = budget[size_t(y / bh) * bx + x / bw];
+      b = std::max(b, n);
+    }
+  const uint32_t rtx = raster_tiles_x();
+  auto blends = [&](uint32_t blk_x, uint32_t blk_y) {
+    const uint32_t t = (blk_y * bh / Device::kTilePx) * rtx + blk_x * bw / Device::kTilePx;
+    return t < raster_tiles_.size() && raster_tiles_[t] && raster_tiles_[t]->counters.blend_ops;
+  };
+  const uint64_t surface_lines = (uint64_t(bx) * by * lines_per_block * rop_line + l2_line - 1) / l2_line;
+  std::vector<uint8_t> in_dram(surface_lines + 1, cleared_fast ? 0 : 1);  // old contents must come from DRAM
+  WriteBackCache rop(rop_bytes, rop_line, uint32_t(cfg_.i("cache.rop_ways")));
+  WriteBackCache l2(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
+  auto l2_access = [&](uint64_t line, bool write) {
+    const uint64_t first = line * rop_line / l2_line, last = (line * rop_line + rop_line - 1) / l2_line;
+    for (uint64_t L = first; L <= last; ++L) {
+      ++out.l2.accesses;
+      const WriteBackCache::Access x = l2.access(L, write);
+      if (x.hit) ++out.l2.hits;
+      if (x.evicted_dirty) out.write_bytes += l2_line, in_dram[x.victim] = 1;
+      if (!x.hit && !write && in_dram[L]) out.read_bytes += l2_line;
+    }
+  };
+  auto touch = [&](uint32_t blk_x, uint32_t blk_y) {
+    const bool need_read = a.depth || blends(blk_x, blk_y);
+    const uint64_t blk = uint64_t(blk_y) * bx + blk_x;
+    for (uint32_t k = 0; k < lines_per_block; ++k) {
+      const uint64_t line = blk * lines_per_block + k;
+      ++out.rop.accesses;
+      const WriteBackCache::Access x = rop.access(line, true);
+      if (x.hit) {
+        ++out.rop.hits;
+        continue;
+      }
+      if (x.evicted_dirty) l2_access(x.victim, true);
+      if (need_read) l2_access(line, false);
+    }
+  };
+  // Primitives in submission order, each touching the blocks of its bounds that still have touches left.
+  for (const Subpass& s : subpasses_)
+    for (size_t p = 0; p < s.draws.size(); ++p) {
+      const int16_t* b = &s.bounds[4 * p];
+      const int x0 = std::max<int>(0, b[0]), y0 = std::max<int>(0, b[1]);
+      const int x1 = std::min<int>(int(W) - 1, b[2]), y1 = std::min<int>(int(H) - 1, b[3]);
+      if (x1 < x0 || y1 < y0) continue;
+      for (uint32_t yb = uint32_t(y0) / bh; yb <= uint32_t(y1) / bh; ++yb)
+        for (uint32_t xb = uint32_t(x0) / bw; xb <= uint32_t(x1) / bw; ++xb) {
+          uint32_t& left = budget[size_t(yb) * bx + xb];
+          if (left == 0) continue;
+          --left;
+          touch(xb, yb);
+        }
+    }
+  // Touches no primitive's bounds accounted for (full-screen passes without primitive events): in
+  // raster order.
+  for (uint32_t yb = 0; yb < by; ++yb)
+    for (uint32_t xb = 0; xb < bx; ++xb)
+      for (uint32_t& left = budget[size_t(yb) * bx + xb]; left; --left) touch(xb, yb);
+  // The pass ends: dirty ROP lines go to L2, dirty L2 lines to DRAM.
+  for (uint64_t line : rop.take_dirty()) l2_access(line, true);
+  out.write_bytes += double(l2.take_dirty().size()) * l2_line;
+  return out;
+}
+
 void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
   const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
   const double shader = double(r.counters.invocations) * double(cfg_.i("model.default_cs_alu_ops")) / alu_rate;
   cost.units["shader"].busy_cycles += shader;
-  cost_textures(cost);
+  cost_textures(cost, uint64_t(cfg_.i("cache.l2_bytes")));
+  cost_buffers(r, cost);
   finish_timing(cost, std::max(shader, dram_cycles(cost.dram_total_bytes())));
   add_energy(cost, 0, 0);
 }
@@ -121,7 +234,8 @@ class ImrModel final : public ObservingModel {
     const double geometry = cost_geometry_direct(r, cost);
     uint64_t onchip_r = 0, onchip_w = 0;
     cost_direct_attachments(r, frag, cost, onchip_r, onchip_w);
-    cost_textures(cost);
+    cost_textures(cost, texture_l2_share(r));
+    cost_buffers(r, cost);
     const double fragments = fragment_cycles(r, frag, cost);
     // Geometry, fragments and memory overlap on an IMR: the slowest bounds the pass. The shader cores
     // serve both vertex and fragment work.
@@ -137,7 +251,9 @@ class ImrModel final : public ObservingModel {
 }  // namespace
 
 void register_imr_models() {
+  // One class: the fidelity picks the texture and render-target cache models (model.fidelity).
   register_arch_model("imr/fast", [](const ArchConfig& c) { return std::make_unique<ImrModel>(c); });
+  register_arch_model("imr/detailed", [](const ArchConfig& c) { return std::make_unique<ImrModel>(c); });
 }
 
 }  // namespace tessera::arch

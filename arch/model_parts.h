@@ -2,6 +2,7 @@
 // removers, tile sizers, and the observer plumbing that collects a pass's events. Each component kind
 // has one small interface; the implementation is picked by name from the config.
 #pragma once
+#include <algorithm>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -30,20 +31,80 @@ class SetAssocCache {
   std::vector<uint64_t> stamp_;  // last use, for LRU
 };
 
-// The texture (L1) cache of one 64x64 raster tile: a tile runs on one core, so its cache starts cold and
-// its hits depend only on the tile's own accesses (deterministic for any thread count). Misses are kept
-// in order and replayed through L2 in tile order at the end of the pass.
-class TileTextureCache final : public TexelSink {
+// Write-back, write-allocate set-associative LRU cache with a dirty bit per line (ROP caches and the
+// L2 share of a render target in the detailed fidelity).
+class WriteBackCache {
+ public:
+  WriteBackCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways);
+  struct Access {
+    bool hit = false;
+    bool evicted_dirty = false;  // the LRU victim was dirty: `victim` must be written to the next level
+    uint64_t victim = 0;
+  };
+  Access access(uint64_t line, bool write);
+  // The dirty lines still held (written back when the pass ends), in set/way order; marks them clean.
+  std::vector<uint64_t> take_dirty();
+  uint32_t line_bytes() const { return line_bytes_; }
+  uint64_t lines() const { return sets_ * ways_; }
+
+ private:
+  uint32_t line_bytes_, ways_;
+  uint64_t sets_;
+  uint64_t clock_ = 0;
+  std::vector<uint64_t> tags_, stamp_;
+  std::vector<uint8_t> dirty_;
+};
+
+// Texel accesses of one 64x64 raster tile. A tile runs on one core, so what it records depends only on
+// its own accesses (deterministic for any thread count). `miss_addresses` (byte address of each line
+// that left the tile's texture cache, in access order) are resolved against L2 at the end of the pass.
+class TileTexture : public TexelSink {
+ public:
+  // Back to a cold cache for the next pass (the tile's buffers keep their capacity).
+  virtual void reset() {
+    stats = {};
+    bytes_read = 0;
+    miss_addresses.clear();
+  }
+  CacheStats stats;
+  uint64_t bytes_read = 0;              // texel bytes delivered to the shader (on-chip energy)
+  std::vector<uint64_t> miss_addresses;
+};
+
+// Detailed fidelity: every texel through a cold set-associative LRU texture cache per tile.
+class TileTextureCache final : public TileTexture {
  public:
   TileTextureCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways) : cache_(bytes, line_bytes, ways) {}
   void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
-  CacheStats stats;
-  uint64_t bytes_read = 0;              // texel bytes delivered to the shader (on-chip energy)
-  std::vector<uint64_t> miss_addresses; // byte address of each missed line, in access order
+  void reset() override {
+    TileTexture::reset();
+    cache_.reset();
+    last_line_ = ~0ull;
+  }
 
  private:
   SetAssocCache cache_;
   uint64_t last_line_ = ~0ull;
+};
+
+// Fast fidelity: the tile's footprint of lines, estimated cheaply: every texel's line against a
+// direct-mapped filter with as many entries as the texture cache has lines (one compare, no LRU state):
+// a line not in its slot is a miss (a new line of the footprint, or one the cache would have evicted).
+class TileTextureFootprint final : public TileTexture {
+ public:
+  TileTextureFootprint(uint64_t bytes, uint32_t line_bytes);
+  void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
+  void reset() override {
+    if (stats.accesses) std::fill(slots_.begin(), slots_.end(), ~0ull);  // untouched: already clean
+    TileTexture::reset();
+    last_line_ = ~0ull;
+  }
+
+ private:
+  int shift_;
+  uint64_t mask_;
+  uint64_t last_line_ = ~0ull;
+  std::vector<uint64_t> slots_;
 };
 
 // ---- compression ----
@@ -74,12 +135,14 @@ uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, 
 // Size of a whole surface (level 0, layer 0) through `c`; blocks inside `skip` (TE) are not written.
 struct SurfaceWrite {
   uint64_t payload_bytes = 0, metadata_bytes = 0;
+  uint64_t raw_bytes = 0;  // the written blocks uncompressed
   uint64_t te_blocks = 0, te_skipped = 0;
 };
 // `te_crcs`: when not null, transaction elimination on blocks of te_block_px: compared with and replaced
 // by this write's CRCs.
+// `touched`, when not null: only blocks with a rasterized pixel in it are written (IMR write-backs).
 SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
-                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px);
+                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched = nullptr);
 uint32_t crc32(const uint8_t* data, size_t bytes, uint32_t crc = 0);
 
 // ---- fragments and hidden-surface removal ----
@@ -138,7 +201,7 @@ std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
 
 struct RasterTileState {
   Counters counters;                         // summed over the pass's subpasses
-  std::unique_ptr<TileTextureCache> texture; // created on first texel_sink
+  std::unique_ptr<TileTexture> texture;      // created on first texel_sink
 };
 
 // Collects a pass's events; subclasses turn them into a PassCost in cost_pass().
@@ -163,8 +226,15 @@ class ObservingModel : public ArchModel {
   uint32_t raster_tiles_x() const { return (width_ + Device::kTilePx - 1) / Device::kTilePx; }
   // Per raster tile fragment counts with this config's hidden-surface removal applied.
   std::vector<FragTile> fragment_tiles(const PassRecord& r) const;
-  // Texture misses replayed through L2 in tile order: DRAM texture bytes and cache stats into `cost`.
-  void cost_textures(PassCost& cost);
+  // Texture-cache misses resolved against `l2_bytes` of L2: detailed = replayed through a set-associative
+  // LRU L2 in tile order; fast = distinct lines of the pass plus re-fetches estimated from the
+  // footprint/capacity ratio. DRAM texture bytes and cache stats into `cost`.
+  void cost_textures(PassCost& cost, uint64_t l2_bytes);
+  // The L2 bytes textures get in a pass whose render targets live in DRAM: an equal share with each
+  // used attachment (IMR and sysmem passes).
+  uint64_t texture_l2_share(const PassRecord& r) const;
+  // Shader buffer traffic (buffer_bytes_read/written) through L2 into the `buffer` category.
+  void cost_buffers(const PassRecord& r, PassCost& cost) const;
   // Mean shader cost per invocation over this pass's draws (weighted by rasterized primitives).
   ShaderCost mean_fs_cost() const;
   ShaderCost mean_vs_cost() const;
@@ -183,6 +253,13 @@ class ObservingModel : public ArchModel {
   // Attachments in DRAM through ROP caches and L2; on-chip (ROP cache) bytes into onchip_r/w.
   void cost_direct_attachments(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
                                uint64_t& onchip_r, uint64_t& onchip_w) const;
+  // Detailed fidelity: one render target's pixel-line accesses through its ROP cache and L2 share.
+  struct TargetTraffic {
+    double write_bytes = 0, read_bytes = 0;
+    CacheStats rop, l2;
+  };
+  TargetTraffic simulate_target(const PassRecord& r, const PassAttachment& a, bool cleared_fast, uint64_t rop_bytes,
+                                uint64_t l2_bytes) const;
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
   void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;
@@ -192,10 +269,16 @@ class ObservingModel : public ArchModel {
   uint32_t width_ = 0, height_ = 0;
   std::vector<Subpass> subpasses_;
   std::mutex tiles_mutex_;
-  std::vector<std::unique_ptr<RasterTileState>> raster_tiles_;
+  std::vector<std::unique_ptr<RasterTileState>> raster_tiles_;  // kept across passes (buffers reused), reset
+  void reset_raster_tiles();
+  // Fast texture L2 estimate: an open-addressing map line -> last tile, reused across passes.
+  std::vector<uint64_t> l2_keys_;
+  std::vector<uint32_t> l2_last_tile_;
   std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
-  SetAssocCache l2_;
+  bool detailed_ = false;         // model.fidelity = "detailed"
   double clock_mhz_;
+  // Largest buffer footprint bound to the pass's draws (from on_draw), bytes; 0 when unknown.
+  uint64_t bound_buffer_bytes_ = 0;
 };
 
 }  // namespace tessera::arch

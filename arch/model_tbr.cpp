@@ -37,7 +37,8 @@ class TileModel final : public ObservingModel {
       const double geometry = cost_geometry_direct(r, cost);
       uint64_t onchip_r = 0, onchip_w = 0;
       cost_direct_attachments(r, frag, cost, onchip_r, onchip_w);
-      cost_textures(cost);
+      cost_textures(cost, texture_l2_share(r));
+      cost_buffers(r, cost);
       const double fragments = fragment_cycles(r, frag, cost);
       finish_timing(cost, std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes())}));
       add_energy(cost, onchip_r + tex_bytes, onchip_w);
@@ -134,7 +135,8 @@ class TileModel final : public ObservingModel {
         else onchip_w += f.modelled_shaded * a.bytes_per_px();
       }
     }
-    cost_textures(cost);
+    cost_textures(cost, uint64_t(cfg_.i("cache.l2_bytes")));
+    cost_buffers(r, cost);
     const double fragments = std::max(fragment_cycles(r, frag, cost), dram_cycles(cost.dram_total_bytes() - fragment_dram_start));
     // The binning phase precedes the pass's fragment phase.
     finish_timing(cost, geometry + fragments);
@@ -220,6 +222,8 @@ class TileModel final : public ObservingModel {
 void register_tbr_models() {
   register_arch_model("tbr/fast", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbr"); });
   register_arch_model("tbdr/fast", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbdr"); });
+  register_arch_model("tbr/detailed", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbr"); });
+  register_arch_model("tbdr/detailed", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbdr"); });
 }
 
 }  // namespace tessera::arch

@@ -24,7 +24,8 @@ const std::vector<ParamSpec>& arch_params() {
   static const std::vector<ParamSpec> params = {
       // Organisation and model fidelity.
       C("model.kind", "imr", {"imr", "tbr", "tbdr"}, "pipeline organisation: immediate-mode, tile-based, tile-based deferred"),
-      C("model.fidelity", "fast", {"fast", "detailed"}, "fast: per-tile/per-pass aggregates; detailed: cache simulation per access"),
+      C("model.fidelity", "fast", {"fast", "detailed"},
+        "fast: per-tile/per-pass aggregates (footprints, reuse estimates); detailed: set-associative LRU simulation of every texel and pixel-line access"),
       // What the observer events do not carry (used when the caller does not pass draws to on_draw).
       I("model.default_fs_alu_ops", "ops/invocation", 64, 0, 1000000, "fragment shader ALU ops when the draw's ShaderCost is unknown (Tessera assumption)"),
       I("model.default_per_light_alu_ops", "ops/light", 40, 0, 1000000, "ALU ops per light evaluation when unknown (Tessera assumption)"),
@@ -75,8 +76,8 @@ const std::vector<ParamSpec>& arch_params() {
       I("geometry.parameter_buffer_bytes", "B", 67108864, 65536, 4294967296, "parameter buffer capacity before a partial render"),
       I("geometry.vertex_cache_entries", "vertices", 32, 1, 1024, "post-transform vertex cache"),
       // Compression and elimination.
-      C("compression.colour", "none", {"none", "dcc", "afbc", "ubwc"}, "framebuffer colour compression"),
-      C("compression.depth", "none", {"none", "plane", "ubwc"}, "depth compression"),
+      C("compression.colour", "none", {"none", "dcc", "afbc", "ubwc", "agx"}, "framebuffer colour compression (agx: Apple 16x16 tiles of 8x4 subtiles)"),
+      C("compression.depth", "none", {"none", "plane", "ubwc", "agx"}, "depth compression"),
       B("compression.fast_clear", true, "clears write metadata, not pixels"),
       B("compression.transaction_elimination", false, "skip writing tiles whose CRC matches the previous frame's"),
       I("compression.te_block_px", "px", 16, 4, 64, "side of a transaction-elimination CRC block"),
@@ -90,6 +91,8 @@ const std::vector<ParamSpec>& arch_params() {
       I("cache.colour_bytes", "B", 16384, 0, 16777216, "ROP colour cache per ROP partition (IMR)"),
       I("cache.rop_partitions", "partitions", 1, 1, 256, "ROP partitions, each with its own colour and depth cache (IMR)"),
       I("cache.depth_bytes", "B", 16384, 0, 16777216, "ROP depth cache per ROP partition (IMR)"),
+      I("cache.rop_line_bytes", "B", 64, 16, 1024, "ROP colour/depth cache line (a line holds a compact block of pixels)"),
+      I("cache.rop_ways", "ways", 8, 1, 64, "ROP colour/depth cache associativity"),
       // Memory and energy.
       F("dram.bandwidth_gbps", "GB/s", 272, 0.1, 100000, "DRAM bandwidth"),
       F("dram.latency_ns", "ns", 300, 1, 100000, "DRAM access latency"),

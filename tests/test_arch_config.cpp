@@ -56,8 +56,8 @@ TEST(ArchConfig, PresetsResolveWithTheirSourcedValues) {
   EXPECT_EQ(imr.s("model.kind"), "imr");
   EXPECT_TRUE(imr.b("zs.hiz"));
   EXPECT_EQ(imr.s("compression.colour"), "dcc");
-  EXPECT_DOUBLE_EQ(imr.f("dram.bandwidth_gbps"), 272.0);  // 128-bit GDDR6 at 17 Gbps
-  EXPECT_EQ(imr.i("cache.l2_bytes"), 24 << 20);
+  EXPECT_DOUBLE_EQ(imr.f("dram.bandwidth_gbps"), 360.0);  // GA106 class: 192-bit GDDR6 at 15 Gbps
+  EXPECT_EQ(imr.i("cache.l2_bytes"), 3 << 20);
 
   const ArchConfig mali = load_arch("mali-g710-like");
   EXPECT_EQ(mali.s("model.kind"), "tbr");

@@ -148,7 +148,10 @@ TEST(ArchModels, RegistryPicksTheConfiguredModel) {
   EXPECT_EQ(make_arch_model(load_arch("desktop-imr"))->name(), "imr/fast");
   EXPECT_EQ(make_arch_model(load_arch("mali-g710-like"))->name(), "tbr/fast");
   EXPECT_EQ(make_arch_model(load_arch("apple-like"))->name(), "tbdr/fast");
-  EXPECT_THROW(make_arch_model(arch("desktop-imr", "[model]\nfidelity = \"detailed\"\n")), InputError);
+  EXPECT_EQ(make_arch_model(arch("desktop-imr", "[model]\nfidelity = \"detailed\"\n"))->name(), "imr/detailed");
+  EXPECT_EQ(make_arch_model(arch("mali-g710-like", "[model]\nfidelity = \"detailed\"\n"))->name(), "tbr/detailed");
+  EXPECT_EQ(make_arch_model(arch("apple-like", "[model]\nfidelity = \"detailed\"\n"))->name(), "tbdr/detailed");
+  EXPECT_THROW(arch("desktop-imr", "[model]\nfidelity = \"exact\"\n"), InputError);
 }
 
 TEST(ArchModels, TbrLoadStoreTrafficIsClosedForm) {
@@ -344,11 +347,12 @@ TEST(ArchModels, FillRateAndBandwidthRooflines) {
 
 namespace {
 // The forward workload on the default scene at a small size; the model's JSON for the frame.
-nlohmann::json default_scene_costs(const std::string& preset, int threads, uint32_t W, uint32_t H) {
+nlohmann::json default_scene_costs(const std::string& preset, int threads, uint32_t W, uint32_t H,
+                                   const std::string& overrides = "") {
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
   static const Scene scene = make_default_scene();
   Device dev;
-  auto model = make_arch_model(load_arch(preset));
+  auto model = make_arch_model(overrides.empty() ? load_arch(preset) : arch(preset, overrides));
   model->attach_device(&dev);
   auto w = make_workload("forward");
   w->configure(resolve_options(*w, {}));
@@ -368,11 +372,15 @@ nlohmann::json default_scene_costs(const std::string& preset, int threads, uint3
 }  // namespace
 
 TEST(ArchModels, DeterministicAcrossThreadCounts) {
-  for (const char* preset : {"desktop-imr", "mali-g710-like"}) {
-    const nlohmann::json one = default_scene_costs(preset, 1, 320, 180), two = default_scene_costs(preset, 2, 320, 180);
-    EXPECT_EQ(one.dump(), two.dump()) << preset;
-    EXPECT_GT(one["frame"]["cycles"].get<uint64_t>(), 0u) << preset;
-  }
+  for (const char* fidelity : {"fast", "detailed"})
+    for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like"}) {
+      const std::string o = std::string("[model]\nfidelity = \"") + fidelity + "\"\n";
+      const nlohmann::json one = default_scene_costs(preset, 1, 320, 180, o), two = default_scene_costs(preset, 2, 320, 180, o);
+      const nlohmann::json four = default_scene_costs(preset, 4, 320, 180, o);
+      EXPECT_EQ(one.dump(), two.dump()) << preset << " " << fidelity;
+      EXPECT_EQ(one.dump(), four.dump()) << preset << " " << fidelity;
+      EXPECT_GT(one["frame"]["cycles"].get<uint64_t>(), 0u) << preset;
+    }
 }
 
 TEST(ArchModels, CompareWritesCsvAndMarkdown) {
@@ -395,3 +403,113 @@ TEST(ArchModels, CompareWritesCsvAndMarkdown) {
   EXPECT_TRUE(std::filesystem::exists(dir + "/compare.md"));
 }
 
+
+// ---- fidelities: caches against hand-computed hit counts, fast against detailed ----
+
+namespace {
+// L opaque full-screen RGBA8 layers (no depth, no blending) on an IMR with one 16 KiB ROP partition and
+// a 16 KiB L2 (8 KiB share for the one target), no compression.
+PassCost imr_layers(const std::string& fidelity, uint32_t W, uint32_t H, int L) {
+  Rig rig(arch("desktop-imr", std::string("[model]\nfidelity = \"") + fidelity + "\"\n" +
+                                  "[compression]\ncolour = \"none\"\ndepth = \"none\"\n"
+                                  "[cache]\nrop_partitions = 1\ncolour_bytes = 16384\nl2_bytes = 16384\n"));
+  ResourceId c = rig.texture(Format::RGBA8, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+  for (int i = 0; i < L; ++i) rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false, glm::vec4(0.1f * i));
+  rig.dev.end_render_pass();
+  return rig.model->last_pass();
+}
+}  // namespace
+
+// Overdraw on an IMR, both fidelities. A surface that fits the ROP cache is written once whatever the
+// overdraw. A 256 KiB surface swept L times: the detailed LRU caches (16 KiB ROP, 8 KiB L2 share) keep
+// nothing of a sweep larger than themselves, so every layer is written to DRAM: exactly L x S. The fast
+// estimate keeps the capacity share of each re-touch: S + (L-1) S (1 - 16/256)(1 - 8/256). The two
+// differ by (L-1) S (1 - miss) <= (L-1) (C_rop + C_l2): the capacity the fast model credits to a
+// cyclic sweep, at most the caches' size per re-touching layer (the bound asserted).
+TEST(ArchFidelity, ImrOverdrawFastAgreesWithDetailedWithinTheCacheCapacity) {
+  const int L = 4;
+  {
+    const uint32_t W = 32, H = 32;  // 4 KiB: fits the ROP cache
+    for (const char* f : {"fast", "detailed"}) {
+      const PassCost p = imr_layers(f, W, H, L);
+      EXPECT_EQ(bytes(p, Traffic::AttachmentStore), uint64_t(W) * H * 4) << f;
+      EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u) << f;
+    }
+  }
+  const uint32_t W = 256, H = 256;
+  const double S = double(W) * H * 4;
+  const PassCost detailed = imr_layers("detailed", W, H, L);
+  const PassCost fast = imr_layers("fast", W, H, L);
+  EXPECT_EQ(bytes(detailed, Traffic::AttachmentStore), uint64_t(L) * W * H * 4);
+  EXPECT_EQ(bytes(detailed, Traffic::AttachmentLoad), 0u) << "no blending, fast-cleared: nothing to read";
+  EXPECT_EQ(detailed.caches.at("rop_colour").accesses, uint64_t(L) * W * H / 16) << "one access per 4x4 line per layer";
+  EXPECT_EQ(detailed.caches.at("rop_colour").hits, 0u);
+  const double miss = (1.0 - 16384.0 / S) * (1.0 - 8192.0 / S);
+  EXPECT_EQ(bytes(fast, Traffic::AttachmentStore), uint64_t(std::llround(S + (L - 1) * S * miss)));
+  const double gap = std::abs(double(bytes(fast, Traffic::AttachmentStore)) - double(bytes(detailed, Traffic::AttachmentStore)));
+  EXPECT_LE(gap, (L - 1) * (16384.0 + 8192.0));
+}
+
+// Hi-Z kills save depth traffic: back to front every layer passes and touches depth; front to back the
+// two hidden layers are Hi-Z kills (blocks covered) and touch nothing. Colour: one shaded layer.
+TEST(ArchFidelity, HiZKillsSaveImrDepthTraffic) {
+  const uint32_t W = 256, H = 256;
+  for (const char* f : {"fast", "detailed"}) {
+    const std::string o = std::string("[model]\nfidelity = \"") + f + "\"\n" + kNoCompression +
+                          "[cache]\nrop_partitions = 1\ncolour_bytes = 16384\ndepth_bytes = 16384\nl2_bytes = 16384\n";
+    const PassCost ftb = layers(arch("desktop-imr", o), W, H, true);
+    const PassCost btf = layers(arch("desktop-imr", o), W, H, false);
+    EXPECT_EQ(ftb.kills.hiz, 2ull * W * H) << f;
+    // Front to back: colour and depth each written once (S each), nothing re-read.
+    EXPECT_EQ(bytes(ftb, Traffic::AttachmentStore), 2ull * W * H * 4) << f;
+    EXPECT_EQ(bytes(ftb, Traffic::AttachmentLoad), 0u) << f;
+    EXPECT_GT(bytes(btf, Traffic::AttachmentStore), bytes(ftb, Traffic::AttachmentStore)) << f;
+    EXPECT_GT(bytes(btf, Traffic::AttachmentLoad), 0u) << f << ": evicted depth lines are read back";
+  }
+}
+
+// Shader buffer traffic: writes reach DRAM once; reads cost at most the footprint of the buffers bound
+// to the pass's draws (it fits L2 here), every byte when nothing is bound.
+class BufferFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.buffer_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
+    q.counters->buffer_bytes_read += 4 * 64;     // 64 B per fragment
+    q.counters->buffer_bytes_written += 4 * 16;  // 16 B per fragment
+  }
+};
+const BufferFS kBufferFS;
+
+TEST(ArchFidelity, BufferReadsBoundedByTheBoundBuffers) {
+  const uint32_t W = 64, H = 64;
+  for (const char* f : {"fast", "detailed"})
+    for (bool bound : {true, false}) {
+      Rig rig(arch("desktop-imr", std::string("[model]\nfidelity = \"") + f + "\"\n"));
+      ResourceId c = rig.texture(Format::RGBA8, W, H);
+      const ResourceId lights = rig.dev.create_buffer("lights", 1024);
+      rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+      const std::vector<glm::vec4> pos = rect(0, 0, float(W), float(H), 0.5f, W, H);
+      const ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
+      rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+      DrawCommand cmd;
+      cmd.pipeline.vs = &kClipVS;
+      cmd.pipeline.fs = &kBufferFS;
+      cmd.pipeline.raster.cull = CullMode::None;
+      cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+      cmd.count = uint32_t(pos.size());
+      if (bound) cmd.bindings.buffers[0] = lights;
+      cmd.label = "test";
+      rig.dev.draw(cmd);
+      rig.dev.end_render_pass();
+      const PassCost& p = rig.model->last_pass();
+      // Quads on the diagonal run once per triangle, so the functional bytes exceed 64 B x pixels.
+      const Counters& fc = rig.dev.passes().back().counters;
+      ASSERT_GE(fc.buffer_bytes_read, uint64_t(W) * H * 64);
+      ASSERT_EQ(fc.buffer_bytes_written * 4, fc.buffer_bytes_read);
+      EXPECT_EQ(p.dram_bytes[int(Traffic::Buffer)], fc.buffer_bytes_written + (bound ? 1024 : fc.buffer_bytes_read)) << f << bound;
+      EXPECT_EQ(p.dram_write_bytes - bytes(p, Traffic::AttachmentStore) - bytes(p, Traffic::CompressionMetadata), fc.buffer_bytes_written);
+    }
+}
