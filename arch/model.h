@@ -72,6 +72,9 @@ struct PassCost {
   uint64_t modelled_fragments_shaded = 0;    // functional fragments_shaded minus HSR/FPK/LRZ kills
   uint64_t te_blocks = 0, te_skipped_blocks = 0;  // transaction elimination
   uint32_t partial_renders = 0;              // parameter-buffer overflows
+  // Tilers: draws that sampled, as a texture, an attachment of their own render pass that the pass had
+  // written (cleared or rendered to): each flushes every tile's written attachments and reloads them.
+  uint32_t render_pass_splits = 0;
   // Primitives binned to each architecture tile (row-major, tiles_x x tiles_y; TBR passes that bin).
   uint32_t tiles_x = 0, tiles_y = 0;
   std::vector<uint32_t> primitives_per_tile;
@@ -93,6 +96,10 @@ struct DrawCost {
   uint32_t vertex_input_bytes = 0;  // fetched per shaded vertex
   uint32_t varying_floats = 0;      // vertex outputs besides the position
   std::vector<ResourceId> buffers;  // storage/uniform buffers bound to the draw (buffer traffic footprint)
+  std::vector<ResourceId> textures; // textures the draw samples (render-pass feedback on tilers)
+  uint32_t subpass = 0;             // subpass of the render pass the draw belongs to
+  bool writes_color = false;        // a fragment shader with a colour write mask
+  bool writes_depth = false;        // depth test with depth writes
 };
 
 class ArchModel : public PipelineObserver {
@@ -109,6 +116,9 @@ class ArchModel : public PipelineObserver {
   // Optional, in the order of Device::draw calls: the shader cost annotations and vertex layout of a
   // draw. Without it the model uses the model.default_* parameters (the observer events carry no shader).
   virtual void on_draw(const DrawCommand& cmd);
+  void on_next_subpass() override { ++subpass_; }
+  // A compute pass's bindings count like a draw's (buffer footprint).
+  void on_dispatch(const DispatchCommand& cmd) override;
 
   const std::vector<PassCost>& pass_costs() const { return passes_; }  // this frame's passes, in order
   const PassCost& last_pass() const { return passes_.back(); }
@@ -120,6 +130,7 @@ class ArchModel : public PipelineObserver {
   const ArchConfig cfg_;
   const Device* dev_ = nullptr;
   std::vector<DrawCost> pending_draws_;  // on_draw calls since the last pass ended
+  uint32_t subpass_ = 0;                 // current subpass (reset when a pass begins)
   std::vector<PassCost> passes_;
   PassCost frame_;
   int frame_index_ = 0;

@@ -66,6 +66,7 @@ nlohmann::json PassCost::to_json() const {
   j["modelled_fragments_shaded"] = modelled_fragments_shaded;
   j["transaction_elimination"] = {{"blocks", te_blocks}, {"skipped_blocks", te_skipped_blocks}};
   j["partial_renders"] = partial_renders;
+  j["render_pass_splits"] = render_pass_splits;
   j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
   nlohmann::json u = nlohmann::json::object();
   for (const auto& [unit, c] : units) u[unit] = {{"busy_cycles", uint64_t(std::llround(c.busy_cycles))}, {"utilisation", c.utilisation}};
@@ -98,6 +99,7 @@ void PassCost::accumulate(const PassCost& p) {
   te_blocks += p.te_blocks;
   te_skipped_blocks += p.te_skipped_blocks;
   partial_renders += p.partial_renders;
+  render_pass_splits += p.render_pass_splits;
   energy_dram_pj += p.energy_dram_pj;
   energy_onchip_pj += p.energy_onchip_pj;
 }
@@ -119,6 +121,22 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   for (const VertexAttribute& a : cmd.attributes)
     if (a.buffer != kNoResource && !a.per_instance) d.vertex_input_bytes += (uint32_t(a.format) + 1) * 4;
   for (ResourceId b : cmd.bindings.buffers)
+    if (b != kNoResource) d.buffers.push_back(b);
+  for (ResourceId t : cmd.bindings.textures)
+    if (t != kNoResource) d.textures.push_back(t);
+  d.subpass = subpass_;
+  if (cmd.pipeline.fs)
+    for (const BlendTarget& b : cmd.pipeline.blend) d.writes_color = d.writes_color || b.write_mask != 0;
+  d.writes_depth = cmd.pipeline.depth_stencil.depth_test && cmd.pipeline.depth_stencil.depth_write;
+  pending_draws_.push_back(std::move(d));
+}
+
+void ArchModel::on_dispatch(const DispatchCommand& cmd) {
+  DrawCost d;
+  if (cmd.cs) d.fs = cmd.cs->cost();
+  for (ResourceId b : cmd.bindings.buffers)
+    if (b != kNoResource) d.buffers.push_back(b);
+  for (ResourceId b : cmd.rw_buffers)
     if (b != kNoResource) d.buffers.push_back(b);
   pending_draws_.push_back(std::move(d));
 }
@@ -812,6 +830,7 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   subpasses_.clear();
   reset_raster_tiles();
   pending_draws_.clear();  // on_draw calls come after begin_render_pass
+  subpass_ = 0;
 }
 
 void ObservingModel::reset_raster_tiles() {

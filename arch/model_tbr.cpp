@@ -101,6 +101,7 @@ class TileModel final : public ObservingModel {
       cost.add_write(Traffic::AttachmentStore, cost.partial_renders * pixels * bpp);
       cost.add_read(Traffic::AttachmentLoad, cost.partial_renders * pixels * bpp);
     }
+    split_on_feedback(r, atts, pixels, cost);
 
     // ---- fragment phase: attachments ----
     uint64_t onchip_r = 0, onchip_w = 0;
@@ -144,6 +145,39 @@ class TileModel final : public ObservingModel {
   }
 
  private:
+  // A draw that samples an attachment of its own render pass (as a texture, not an input attachment)
+  // after the pass wrote it needs that data in memory: the tiler renders every tile so far, stores its
+  // written attachments and reloads all of them to go on (the seed's "avoid reading from the framebuffer
+  // mid-pass"). A clear or DONT_CARE load counts as written (the tile holds what memory does not); a
+  // read-only depth attachment (LOAD, no depth writes) can be sampled freely.
+  void split_on_feedback(const PassRecord& r, const std::vector<PassAttachment>& atts, uint64_t pixels,
+                         PassCost& cost) const {
+    std::vector<bool> dirty(atts.size());
+    for (size_t i = 0; i < atts.size(); ++i) dirty[i] = atts[i].desc->load != LoadOp::Load;
+    auto subpass_writes = [&](const DrawCost& d, size_t i) {
+      const int index = int(atts[i].desc - r.attachments.data());
+      if (desc_.subpasses.empty()) return atts[i].depth ? d.writes_depth : d.writes_color;
+      if (d.subpass >= desc_.subpasses.size()) return false;
+      const SubpassDesc& sp = desc_.subpasses[d.subpass];
+      if (atts[i].depth) return d.writes_depth && sp.depth_stencil == index;
+      return d.writes_color && std::find(sp.colors.begin(), sp.colors.end(), index) != sp.colors.end();
+    };
+    for (const DrawCost& d : draws_) {
+      bool feedback = false;
+      for (ResourceId t : d.textures)
+        for (size_t i = 0; i < atts.size(); ++i) feedback = feedback || (dirty[i] && atts[i].desc->texture == t);
+      if (feedback) {
+        ++cost.render_pass_splits;
+        for (size_t i = 0; i < atts.size(); ++i) {
+          if (dirty[i]) cost.add_write(Traffic::AttachmentStore, pixels * atts[i].bytes_per_px());
+          cost.add_read(Traffic::AttachmentLoad, pixels * atts[i].bytes_per_px());
+          dirty[i] = false;
+        }
+      }
+      for (size_t i = 0; i < atts.size(); ++i) dirty[i] = dirty[i] || subpass_writes(d, i);
+    }
+  }
+
   // Primitives whose bounds touch each tile (what a flat tiler lists there), for the heat map.
   void count_per_tile(const TilePlan& plan, PassCost& cost) const {
     cost.tiles_x = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;

@@ -394,6 +394,7 @@ void Device::next_subpass() {
     throw InputError("render pass '" + m.pass.name + "' has no subpass after " + std::to_string(m.subpass));
   flush_subpass(*this);
   ++m.subpass;
+  if (observer_) observer_->on_next_subpass();
 }
 
 void Device::end_render_pass() {
@@ -439,7 +440,10 @@ void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) 
   RenderPassDesc desc;
   desc.name = pass_name;
   desc.kind = PassKind::Compute;
-  if (observer_) observer_->begin_pass(desc);
+  if (observer_) {
+    observer_->begin_pass(desc);
+    observer_->on_dispatch(cmd);
+  }
 
   ShaderResources res;
   Bindings bindings = cmd.bindings;

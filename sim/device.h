@@ -100,6 +100,10 @@ class PipelineObserver {
   // Every valid draw, in submission order, before its primitives are set up (shader cost annotations and
   // vertex layout for the models).
   virtual void on_draw(const DrawCommand& cmd) { (void)cmd; }
+  // The render pass moved to its next subpass (draws after this belong to it).
+  virtual void on_next_subpass() {}
+  // A dispatch, after its compute pass began (its bindings, for buffer footprints).
+  virtual void on_dispatch(const DispatchCommand& cmd) { (void)cmd; }
 };
 
 class Device {

@@ -36,6 +36,12 @@ class ObserverFanOut final : public PipelineObserver {
   void on_draw(const DrawCommand& cmd) override {
     for (auto* o : observers_) o->on_draw(cmd);
   }
+  void on_next_subpass() override {
+    for (auto* o : observers_) o->on_next_subpass();
+  }
+  void on_dispatch(const DispatchCommand& cmd) override {
+    for (auto* o : observers_) o->on_dispatch(cmd);
+  }
   void end_pass(const PassRecord& r) override {
     for (auto* o : observers_) o->end_pass(r);
   }

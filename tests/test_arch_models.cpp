@@ -100,8 +100,7 @@ struct Rig {
     cmd.count = uint32_t(pos.size());
     cmd.bindings.set_uniforms(colour);
     cmd.label = "test";
-    model->on_draw(cmd);
-    dev.draw(cmd);
+    dev.draw(cmd);  // the device reports the draw to the model (on_draw)
   }
 };
 
@@ -512,4 +511,63 @@ TEST(ArchFidelity, BufferReadsBoundedByTheBoundBuffers) {
       EXPECT_EQ(p.dram_bytes[int(Traffic::Buffer)], fc.buffer_bytes_written + (bound ? 1024 : fc.buffer_bytes_read)) << f << bound;
       EXPECT_EQ(p.dram_write_bytes - bytes(p, Traffic::AttachmentStore) - bytes(p, Traffic::CompressionMetadata), fc.buffer_bytes_written);
     }
+}
+
+namespace {
+// Reads texture binding 0 at the pixel (as a texture, not an input attachment).
+class SampleOwnTargetFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.sample_own_fs"; }
+  ShaderCost cost() const override { return {0, 1, 0, 0}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane)
+      q.color[0][lane] = fetch_texel(*q.res->textures[0], {q.x + (lane & 1), q.y + (lane >> 1)}, 0, 0, 0, *q.sampling);
+  }
+};
+const SampleOwnTargetFS kSampleOwnFS;
+
+// A pass: CLEAR colour (+ optional depth), draw 1 writes colour, draw 2 samples `sampled` as a texture.
+PassCost feedback_pass(const ArchConfig& cfg, bool sample_depth, uint32_t W, uint32_t H) {
+  Rig rig(cfg);
+  ResourceId c = rig.texture(Format::RGBA8, W, H), z = rig.texture(Format::D32F, W, H);
+  rig.dev.begin_render_pass(pass({att("color", c, LoadOp::Clear, StoreOp::Store), att("depth", z, LoadOp::Load, StoreOp::Store)}));
+  rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false);
+  ResourceId b = rig.dev.create_buffer("pos2", 6 * 16);
+  const std::vector<glm::vec4> pos = rect(0, 0, float(W), float(H), 0.5f, W, H);
+  rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kClipVS;
+  cmd.pipeline.fs = &kSampleOwnFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.pipeline.depth_stencil.depth_test = false;
+  cmd.pipeline.depth_stencil.depth_write = false;
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = 6;
+  cmd.bindings.textures[0] = sample_depth ? z : c;
+  cmd.label = "feedback";
+  rig.dev.draw(cmd);
+  rig.dev.end_render_pass();
+  return rig.model->last_pass();
+}
+}  // namespace
+
+// Sampling a written attachment of the same render pass splits it on a tiler: every tile's written
+// attachments are stored and all attachments reloaded (closed form: one split adds W*H*4 colour stores,
+// and W*H*4 colour + W*H*4 depth reloads). A read-only depth attachment (LOAD, no depth writes) can be
+// sampled without a split; an IMR has no tiles to flush.
+TEST(ArchModels, SamplingAnAttachmentOfTheSamePassSplitsItOnTilers) {
+  const uint32_t W = 128, H = 64;
+  const uint64_t px = uint64_t(W) * H;
+  for (const char* tiler : {"mali-g710-like", "apple-like"}) {
+    const ArchConfig cfg = arch(tiler, kNoCompression);
+    const PassCost clean = feedback_pass(cfg, true, W, H);
+    EXPECT_EQ(clean.render_pass_splits, 0u) << tiler;
+    const PassCost split = feedback_pass(cfg, false, W, H);
+    EXPECT_EQ(split.render_pass_splits, 1u) << tiler;
+    EXPECT_EQ(bytes(split, Traffic::AttachmentStore), bytes(clean, Traffic::AttachmentStore) + px * 4) << tiler;
+    EXPECT_EQ(bytes(split, Traffic::AttachmentLoad), bytes(clean, Traffic::AttachmentLoad) + px * 4 + px * 4) << tiler;
+    EXPECT_EQ(split.to_json()["render_pass_splits"], 1);
+  }
+  const PassCost imr = feedback_pass(arch("desktop-imr"), false, W, H);
+  EXPECT_EQ(imr.render_pass_splits, 0u);
 }
