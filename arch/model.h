@@ -131,6 +131,9 @@ class ArchModel : public PipelineObserver {
   const Device* dev_ = nullptr;
   std::vector<DrawCost> pending_draws_;  // on_draw calls since the last pass ended
   uint32_t subpass_ = 0;                 // current subpass (reset when a pass begins)
+  // Bytes shaders wrote to buffers in this frame's earlier passes (light lists): the part of a large
+  // buffer later passes can touch.
+  mutable uint64_t frame_buffer_written_bytes_ = 0;
   std::vector<PassCost> passes_;
   PassCost frame_;
   int frame_index_ = 0;

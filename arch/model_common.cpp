@@ -109,6 +109,7 @@ void ArchModel::begin_frame(int frame_index) {
   passes_.clear();
   frame_ = PassCost{};
   frame_.name = "frame";
+  frame_buffer_written_bytes_ = 0;
 }
 
 void ArchModel::on_draw(const DrawCommand& cmd) {
@@ -1017,17 +1018,28 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost) const {
   const Counters& c = r.counters;
   // Writes are written back to DRAM once each (write-back L2; a light list is written once).
   cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
+  const uint64_t written_before = frame_buffer_written_bytes_;
+  frame_buffer_written_bytes_ += c.buffer_bytes_written;
   if (c.buffer_bytes_read == 0) return;
-  // Reads: the footprint is at most the distinct buffers bound to the pass's draws; without it (compute
-  // passes: the observer sees no dispatch bindings) every byte read is a DRAM read.
+  // Reads: the footprint is at most the distinct buffers bound to the pass's draws and dispatches.
+  // Small buffers (up to 1/8 of the L2: light records) count whole; a large one (a light list allocated
+  // for the worst case) only as far as this frame's earlier passes wrote into buffers, which is all of
+  // it a shader can find there.
   uint64_t footprint = 0;
   if (dev_) {
     std::vector<ResourceId> ids;
     for (const DrawCost& d : draws_) ids.insert(ids.end(), d.buffers.begin(), d.buffers.end());
     std::sort(ids.begin(), ids.end());
     ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    const uint64_t small = uint64_t(cfg_.i("cache.l2_bytes")) / 8;
+    uint64_t large = 0;
     // Device::buffer has no const overload; the size is only read.
-    for (ResourceId id : ids) footprint += const_cast<Device*>(dev_)->buffer(id).bytes.size();
+    for (ResourceId id : ids) {
+      const uint64_t size = const_cast<Device*>(dev_)->buffer(id).bytes.size();
+      if (size <= small) footprint += size;
+      else large += size;
+    }
+    footprint += written_before ? std::min(large, written_before) : large;
   }
   const double reads = double(c.buffer_bytes_read);
   const double distinct = footprint ? std::min(reads, double(footprint)) : reads;
@@ -1038,7 +1050,7 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost) const {
 
 ShaderCost ObservingModel::mean_fs_cost() const {
   // Draw indices restart in every subpass (the device's draw list is per subpass).
-  double alu = 0, tex = 0, light = 0, n = 0;
+  double alu = 0, tex = 0, n = 0;
   size_t offset = 0;
   for (const Subpass& s : subpasses_) {
     uint32_t max_draw = 0;
@@ -1046,7 +1058,7 @@ ShaderCost ObservingModel::mean_fs_cost() const {
       max_draw = std::max(max_draw, d);
       if (offset + d < draws_.size()) {
         const ShaderCost& c = draws_[offset + d].fs;
-        alu += c.alu_ops, tex += c.texture_samples, light += c.per_light_alu_ops, n += 1;
+        alu += c.alu_ops, tex += c.texture_samples, n += 1;
       }
     }
     offset += s.draws.empty() ? 0 : max_draw + 1;
@@ -1059,7 +1071,11 @@ ShaderCost ObservingModel::mean_fs_cost() const {
   }
   out.alu_ops = uint32_t(std::lround(alu / n));
   out.texture_samples = uint32_t(std::lround(tex / n));
-  out.per_light_alu_ops = uint32_t(std::lround(light / n));
+  // Only lighting shaders evaluate lights: take theirs (the largest of the pass), not a mean diluted by
+  // the pass's other draws (a subpass-merged deferred pass has many G-buffer draws and one light draw).
+  uint32_t per_light = 0;
+  for (const DrawCost& d : draws_) per_light = std::max(per_light, d.fs.per_light_alu_ops);
+  out.per_light_alu_ops = per_light;
   return out;
 }
 
