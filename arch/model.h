@@ -134,6 +134,7 @@ class ArchModel : public PipelineObserver {
   // Bytes shaders wrote to buffers in this frame's earlier passes (light lists): the part of a large
   // buffer later passes can touch.
   mutable uint64_t frame_buffer_written_bytes_ = 0;
+  std::vector<ResourceId> frame_written_buffers_;  // storage buffers of this frame's dispatches
   std::vector<PassCost> passes_;
   PassCost frame_;
   int frame_index_ = 0;

@@ -110,6 +110,7 @@ void ArchModel::begin_frame(int frame_index) {
   frame_ = PassCost{};
   frame_.name = "frame";
   frame_buffer_written_bytes_ = 0;
+  frame_written_buffers_.clear();
 }
 
 void ArchModel::on_draw(const DrawCommand& cmd) {
@@ -138,7 +139,10 @@ void ArchModel::on_dispatch(const DispatchCommand& cmd) {
   for (ResourceId b : cmd.bindings.buffers)
     if (b != kNoResource) d.buffers.push_back(b);
   for (ResourceId b : cmd.rw_buffers)
-    if (b != kNoResource) d.buffers.push_back(b);
+    if (b != kNoResource) {
+      d.buffers.push_back(b);
+      frame_written_buffers_.push_back(b);
+    }
   pending_draws_.push_back(std::move(d));
 }
 
@@ -1022,30 +1026,48 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost) const {
   frame_buffer_written_bytes_ += c.buffer_bytes_written;
   if (c.buffer_bytes_read == 0) return;
   // Reads: the footprint is at most the distinct buffers bound to the pass's draws and dispatches.
-  // Small buffers (up to 1/8 of the L2: light records) count whole; a large one (a light list allocated
-  // for the worst case) only as far as this frame's earlier passes wrote into buffers, which is all of
-  // it a shader can find there.
-  uint64_t footprint = 0;
+  // Uploaded buffers (light records) count whole; buffers this frame's dispatches wrote (light grids
+  // and lists, allocated for the worst case) only as far as shaders wrote into them, which is all of
+  // them a later shader can find.
+  uint64_t uploaded = 0, produced = 0;
   if (dev_) {
     std::vector<ResourceId> ids;
     for (const DrawCost& d : draws_) ids.insert(ids.end(), d.buffers.begin(), d.buffers.end());
     std::sort(ids.begin(), ids.end());
     ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-    const uint64_t small = uint64_t(cfg_.i("cache.l2_bytes")) / 8;
-    uint64_t large = 0;
     // Device::buffer has no const overload; the size is only read.
     for (ResourceId id : ids) {
       const uint64_t size = const_cast<Device*>(dev_)->buffer(id).bytes.size();
-      if (size <= small) footprint += size;
-      else large += size;
+      const bool written = std::find(frame_written_buffers_.begin(), frame_written_buffers_.end(), id) !=
+                           frame_written_buffers_.end();
+      (written ? produced : uploaded) += size;
     }
-    footprint += written_before ? std::min(large, written_before) : large;
+    produced = std::min(produced, written_before);
   }
+  const uint64_t footprint = uploaded + produced;
   const double reads = double(c.buffer_bytes_read);
-  const double distinct = footprint ? std::min(reads, double(footprint)) : reads;
+  // First level (graphics passes, which report reads per raster tile): the shader core's L1 serves the
+  // fragments of a screen region, which read the uploaded buffers and their region's share of the
+  // produced ones (a tile's light lists); what misses it goes to L2.
+  double l2_reads = reads;
+  uint64_t tile_reads = 0;
+  for (const auto& t : raster_tiles_)
+    if (t) tile_reads += t->counters.buffer_bytes_read;
+  if (footprint && tile_reads == c.buffer_bytes_read && width_ && height_) {
+    const double l1 = double(cfg_.i("cache.texture_bytes"));
+    const double share = double(Device::kTilePx) * Device::kTilePx / (double(width_) * height_);
+    l2_reads = 0.0;
+    for (const auto& t : raster_tiles_) {
+      if (!t || !t->counters.buffer_bytes_read) continue;
+      const double r = double(t->counters.buffer_bytes_read);
+      const double distinct = std::min(r, double(uploaded) + double(produced) * share);
+      l2_reads += footprint_misses(r, distinct, distinct, l1);
+    }
+  }
+  const double distinct = footprint ? std::min(l2_reads, double(footprint)) : l2_reads;
   const uint64_t l2 = r.kind == PassKind::Compute || cost.mode == "tbr" || cost.mode == "tbdr" ? uint64_t(cfg_.i("cache.l2_bytes"))
                                                                                               : texture_l2_share(r);
-  cost.add_read(Traffic::Buffer, uint64_t(std::llround(footprint_misses(reads, distinct, distinct, double(l2)))));
+  cost.add_read(Traffic::Buffer, uint64_t(std::llround(footprint_misses(l2_reads, distinct, distinct, double(l2)))));
 }
 
 ShaderCost ObservingModel::mean_fs_cost() const {
