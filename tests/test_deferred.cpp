@@ -254,9 +254,11 @@ TEST(DeferredOracle, MatchesBruteForceForwardWithinTheGBufferQuantisation) {
     EXPECT_GE(e.psnr_db, c.min_psnr_db) << c.scene << " " << c.normals << " " << c.lighting;
     if (c.lighting == "fullscreen") psnr[c.scene][c.normals] = e.psnr_db;
   }
-  for (auto& [scene, by] : psnr)
-    if (by.count("xyz-rgb10a2") && by.count("oct-rgb10a2"))
+  for (auto& [scene, by] : psnr) {
+    if (by.count("xyz-rgb10a2") && by.count("oct-rgb10a2")) {
       EXPECT_GT(by["oct-rgb10a2"] - by["xyz-rgb10a2"], 5.0) << scene << ": 2-bit roughness should cost the most";
+    }
+  }
 }
 
 namespace {
