@@ -282,7 +282,8 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
 
 // ---- depth, stencil and blending ----
 
-bool compare(CompareOp op, float a, float b) {
+namespace {
+inline bool compare_inline(CompareOp op, float a, float b) {
   switch (op) {
     case CompareOp::Never: return false;
     case CompareOp::Less: return a < b;
@@ -295,10 +296,20 @@ bool compare(CompareOp op, float a, float b) {
   }
   return false;
 }
+}  // namespace
+
+bool compare(CompareOp op, float a, float b) { return compare_inline(op, a, b); }
 
 namespace {
 
-inline bool compare_u8(CompareOp op, uint32_t a, uint32_t b) { return compare(op, float(a), float(b)); }
+inline bool compare_u8(CompareOp op, uint32_t a, uint32_t b) { return compare_inline(op, float(a), float(b)); }
+
+// D24S8 depth code of a window depth, as encode_depth stores it (clamp, NaN -> 0, round to nearest even).
+inline uint32_t d24_code(float z) {
+  const double x = z > 0.0f ? (z < 1.0f ? double(z) : 1.0) : 0.0;
+  return uint32_t((x * 16777215.0 + 0x1p52) - 0x1p52);
+}
+inline float d24_value(uint32_t code) { return float(code) / 16777215.0f; }  // as decode_depth
 
 inline uint8_t stencil_op(StencilOp op, uint8_t s, uint8_t ref) {
   switch (op) {
@@ -437,6 +448,19 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
     da.has_depth = format_info(da.format).has_depth;
     da.has_stencil = format_info(da.format).has_stencil;
   }
+  // The two common depth formats are tested inline with addressing resolved here; others (S8) go
+  // through the generic encoders.
+  enum class DsKind : uint8_t { Generic, D32F, D24S8 };
+  DsKind ds_kind = DsKind::Generic;
+  uint8_t* ds_data = nullptr;
+  size_t ds_row = 0, ds_stride = 0, ds_bytes = 0;
+  if (d.depth) {
+    ds_kind = da.format == Format::D32F ? DsKind::D32F : da.format == Format::D24S8 ? DsKind::D24S8 : DsKind::Generic;
+    ds_data = d.depth->data(0);
+    ds_bytes = d.depth->texel_bytes();
+    ds_stride = size_t(d.depth->samples()) * ds_bytes;
+    ds_row = size_t(d.depth->width()) * ds_stride;
+  }
   const bool depth_test = da.has_depth && dss.depth_test;
   // As in Vulkan, GL and D3D, depth is written only when the depth test is enabled.
   const bool depth_write = depth_test && dss.depth_write;
@@ -560,9 +584,43 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
       };
 
       // Depth/stencil test of one sample; applies stencil ops and the depth write when `commit`.
-      auto ds_test = [&](int lane, uint32_t s, float z, bool commit) -> bool {
+      // Inlined into both callers: as a call it was 3% of a deferred frame.
+      auto ds_test = [&](int lane, uint32_t s, float z, bool commit) __attribute__((always_inline)) -> bool {
         const uint32_t x = uint32_t(qx + (lane & 1)), y = uint32_t(qy + (lane >> 1));
-        uint8_t* p = da.tex->data(da.tex->offset(0, 0, x, y, s));
+        uint8_t* p = ds_data + size_t(y) * ds_row + size_t(x) * ds_stride + size_t(s) * ds_bytes;
+        if (ds_kind == DsKind::D32F) {  // no stencil aspect
+          float stored;
+          std::memcpy(&stored, p, 4);
+          const bool zpass = !depth_test || compare_inline(dss.depth_compare, z, stored);
+          if (commit && zpass && depth_write) std::memcpy(p, &z, 4);
+          return zpass;
+        }
+        if (ds_kind == DsKind::D24S8) {
+          uint32_t word;
+          std::memcpy(&word, p, 4);
+          const uint8_t st = uint8_t(word >> 24);
+          bool pass = true;
+          if (stencil)
+            pass = compare_u8(sf.compare, uint32_t(sf.reference & sf.compare_mask), uint32_t(st & sf.compare_mask));
+          bool zpass = true;
+          uint32_t code = 0;
+          if (pass && depth_test) {
+            code = d24_code(z);
+            zpass = compare_inline(dss.depth_compare, d24_value(code), d24_value(word & 0xFFFFFFu));
+          }
+          if (commit) {
+            uint32_t nw = word;
+            if (stencil) {
+              const StencilOp op = !pass ? sf.fail : (!zpass ? sf.depth_fail : sf.pass);
+              uint8_t ns = stencil_op(op, st, sf.reference);
+              ns = uint8_t((st & ~sf.write_mask) | (ns & sf.write_mask));
+              nw = (nw & 0xFFFFFFu) | (uint32_t(ns) << 24);
+            }
+            if (pass && zpass && depth_write) nw = (nw & 0xFF000000u) | code;
+            if (nw != word) std::memcpy(p, &nw, 4);
+          }
+          return pass && zpass;
+        }
         bool pass = true;
         uint8_t st = 0;
         if (stencil) {

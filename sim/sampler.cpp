@@ -51,23 +51,43 @@ inline int wrap(int i, int size, Wrap mode) {
   return 0;
 }
 
-// Reads texels of one texture, counting them and batching their addresses for the sink.
+enum class Kind : uint8_t { Generic, RGBA8, RGBA8_SRGB, RGBA16F, RGB10A2, D32F };
+inline Kind kind_of(Format f) {
+  switch (f) {
+    case Format::RGBA8: return Kind::RGBA8;
+    case Format::RGBA8_SRGB: return Kind::RGBA8_SRGB;
+    case Format::RGBA16F: return Kind::RGBA16F;
+    case Format::RGB10A2: return Kind::RGB10A2;
+    case Format::D32F: return Kind::D32F;
+    default: return Kind::Generic;
+  }
+}
+
+// Reads texels of one texture, counting them and batching their addresses for the sink. The format's
+// decoder is a template parameter: the sample entry points dispatch on the format once per call, so
+// the per-texel path has no format switch.
+template <Kind K>
 class Fetcher {
  public:
   Fetcher(const Texture& t, SampleContext& ctx)
-      : t_(t), ctx_(ctx), data_(t.data(0)), format_(t.format()), kind_(kind_of(format_)) {
-    if (kind_ == Kind::RGBA8_SRGB) srgb_ = &format_fast::srgb_table();
+      : t_(t), ctx_(ctx), sink_(ctx.sink), data_(t.data(0)), base_address_(t.base_address()), format_(t.format()) {
+    if (K == Kind::RGBA8_SRGB) srgb_ = &format_fast::srgb_table();
   }
 
   glm::vec4 read(size_t offset) {
-    ++ctx_.texel_fetches;
-    if (ctx_.sink) {
+    ++fetches_;
+    return read_uncounted(offset);
+  }
+  // A read whose count the caller adds with count(): a bilinear tap counts its four reads at once, so
+  // the counter (in memory: the fetcher is passed by reference) is not a per-texel dependency chain.
+  void count(uint64_t n) { fetches_ += n; }
+  glm::vec4 read_uncounted(size_t offset) {
+    if (sink_) {
       if (n_ == kAddressBatch) flush();
-      addresses_[n_++] = t_.base_address() + offset;
+      addresses_[n_++] = base_address_ + offset;
     }
-    // The common texture formats decode inline; the format was resolved once per sample call.
     const uint8_t* p = data_ + offset;
-    switch (kind_) {
+    switch (K) {
       case Kind::RGBA8: return format_fast::decode_rgba8(p);
       case Kind::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(*srgb_, p);
       case Kind::RGBA16F: return format_fast::decode_rgba16f(p);
@@ -77,31 +97,25 @@ class Fetcher {
     }
     return decode_color(format_, p);
   }
-  // Called once at the end of every sample call (not from a destructor: a sink may throw).
+  // Called once at the end of every sample call (not from a destructor: a sink may throw). The fetch
+  // count is kept in a local (the context is behind a pointer the compiler cannot keep in a register).
   void flush() {
-    if (n_ != 0) ctx_.sink->on_texels(addresses_, n_, t_.texel_bytes());
+    ctx_.texel_fetches += fetches_;
+    fetches_ = 0;
+    if (n_ != 0) sink_->on_texels(addresses_, n_, t_.texel_bytes());
     n_ = 0;
   }
   const Texture& texture() const { return t_; }
 
  private:
-  enum class Kind : uint8_t { Generic, RGBA8, RGBA8_SRGB, RGBA16F, RGB10A2, D32F };
-  static Kind kind_of(Format f) {
-    switch (f) {
-      case Format::RGBA8: return Kind::RGBA8;
-      case Format::RGBA8_SRGB: return Kind::RGBA8_SRGB;
-      case Format::RGBA16F: return Kind::RGBA16F;
-      case Format::RGB10A2: return Kind::RGB10A2;
-      case Format::D32F: return Kind::D32F;
-      default: return Kind::Generic;
-    }
-  }
   const Texture& t_;
   SampleContext& ctx_;
+  TexelSink* sink_;
   const uint8_t* data_;
+  uint64_t base_address_;
   Format format_;
-  Kind kind_;
   const format_fast::SrgbTable* srgb_ = nullptr;
+  uint64_t fetches_ = 0;
   uint32_t n_ = 0;
   uint64_t addresses_[kAddressBatch];
 };
@@ -120,7 +134,8 @@ struct LevelView {
 };
 
 // One filtered tap in one mip level; uv normalised.
-glm::vec4 tap(Fetcher& f, const SamplerDesc& s, Filter filter, uint32_t level, uint32_t layer, glm::vec2 uv) {
+template <Kind K>
+glm::vec4 tap(Fetcher<K>& f, const SamplerDesc& s, Filter filter, uint32_t level, uint32_t layer, glm::vec2 uv) {
   const LevelView v(f.texture(), level, layer);
   if (filter == Filter::Nearest) {
     const float x = clamp_nan_low(uv.x * float(v.width), -kCoordLimit, kCoordLimit);
@@ -134,17 +149,32 @@ glm::vec4 tap(Fetcher& f, const SamplerDesc& s, Filter filter, uint32_t level, u
   const float y = clamp_nan_low(uv.y * float(v.height) - 0.5f, -kCoordLimit, kCoordLimit);
   const int i0 = floor_int(x), j0 = floor_int(y);
   const float a = x - float(i0), b = y - float(j0);  // weights of the second column / row
-  const int ia = wrap(i0, v.width, s.wrap_u), ib = wrap(i0 + 1, v.width, s.wrap_u);
-  const int ja = wrap(j0, v.height, s.wrap_v), jb = wrap(j0 + 1, v.height, s.wrap_v);
-  const glm::vec4 t00 = f.read(v.at(ia, ja)), t10 = f.read(v.at(ib, ja));
-  const glm::vec4 t01 = f.read(v.at(ia, jb)), t11 = f.read(v.at(ib, jb));
+  glm::vec4 t00, t10, t01, t11;
+  if (unsigned(i0) < unsigned(v.width - 1) && unsigned(j0) < unsigned(v.height - 1)) {
+    // The footprint is inside the level: no wrap, one address stepped by texel and row (same reads and
+    // order as below).
+    const size_t o = v.at(i0, j0);
+    t00 = f.read_uncounted(o);
+    t10 = f.read_uncounted(o + v.texel_stride);
+    t01 = f.read_uncounted(o + v.row_bytes);
+    t11 = f.read_uncounted(o + v.row_bytes + v.texel_stride);
+  } else {
+    const int ia = wrap(i0, v.width, s.wrap_u), ib = wrap(i0 + 1, v.width, s.wrap_u);
+    const int ja = wrap(j0, v.height, s.wrap_v), jb = wrap(j0 + 1, v.height, s.wrap_v);
+    t00 = f.read_uncounted(v.at(ia, ja));
+    t10 = f.read_uncounted(v.at(ib, ja));
+    t01 = f.read_uncounted(v.at(ia, jb));
+    t11 = f.read_uncounted(v.at(ib, jb));
+  }
+  f.count(4);
   // Nested lerps (equal to the spec's weighted sum in exact arithmetic) reproduce a constant exactly.
   const glm::vec4 top = t00 + a * (t10 - t00), bottom = t01 + a * (t11 - t01);
   return top + b * (bottom - top);
 }
 
 // A sample at a final LOD (bias and sampler clamps already applied): level selection and mip filter.
-glm::vec4 sample_lambda(Fetcher& f, const SamplerDesc& s, glm::vec2 uv, float lambda, uint32_t layer) {
+template <Kind K>
+glm::vec4 sample_lambda(Fetcher<K>& f, const SamplerDesc& s, glm::vec2 uv, float lambda, uint32_t layer) {
   const Texture& t = f.texture();
   const bool magnify = !(lambda > 0.0f);  // NaN counts as magnification
   const Filter filter = magnify ? s.mag : s.min;
@@ -179,17 +209,34 @@ float compute_lod(const Texture& t, glm::vec2 duv_dx, glm::vec2 duv_dy) {
   return std::log2(std::max(rho_x, rho_y));  // 0 derivatives -> -Inf -> magnification
 }
 
-glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float lod, uint32_t layer,
+namespace {
+// Calls body.template operator()<K>() with the texture format's decoder kind.
+template <class Body>
+auto dispatch(Format f, const Body& body) {
+  switch (kind_of(f)) {
+    case Kind::RGBA8: return body.template operator()<Kind::RGBA8>();
+    case Kind::RGBA8_SRGB: return body.template operator()<Kind::RGBA8_SRGB>();
+    case Kind::RGBA16F: return body.template operator()<Kind::RGBA16F>();
+    case Kind::RGB10A2: return body.template operator()<Kind::RGB10A2>();
+    case Kind::D32F: return body.template operator()<Kind::D32F>();
+    case Kind::Generic: break;
+  }
+  return body.template operator()<Kind::Generic>();
+}
+
+template <Kind K>
+glm::vec4 sample_lod_k(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float lod, uint32_t layer,
                      SampleContext& ctx) {
-  Fetcher f(t, ctx);
+  Fetcher<K> f(t, ctx);
   const glm::vec4 out = sample_lambda(f, s, uv, final_lambda(s, lod), clamp_layer(t, layer));
   f.flush();
   return out;
 }
 
-void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
+template <Kind K>
+void sample_quad_k(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
                  uint32_t layer, SampleContext& ctx) {
-  Fetcher f(t, ctx);
+  Fetcher<K> f(t, ctx);
   layer = clamp_layer(t, layer);
   // Coarse derivatives: one pair for the whole quad, from lanes 0 -> 1 (x) and 0 -> 2 (y).
   const glm::vec2 duv_dx = uv[1] - uv[0], duv_dy = uv[2] - uv[0];
@@ -222,7 +269,8 @@ void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], 
   f.flush();
 }
 
-glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx) {
+template <Kind K>
+glm::vec4 sample_cube_k(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx) {
   TESSERA_CHECK(t.desc().cube, "sample_cube on a cube texture (" + t.desc().name + ")");
   // Vulkan's cube face selection: the major axis picks the face; ties prefer Z, then Y, then X.
   const float ax = std::fabs(dir.x), ay = std::fabs(dir.y), az = std::fabs(dir.z);
@@ -248,10 +296,26 @@ glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, flo
   // Cube maps ignore the sampler's wrap modes and clamp to the face edge (no seamless filtering).
   SamplerDesc face_sampler = s;
   face_sampler.wrap_u = face_sampler.wrap_v = face_sampler.wrap_w = Wrap::ClampToEdge;
-  Fetcher f(t, ctx);
+  Fetcher<K> f(t, ctx);
   const glm::vec4 out = sample_lambda(f, face_sampler, uv, final_lambda(s, lod), face);
   f.flush();
   return out;
+}
+
+}  // namespace
+
+glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float lod, uint32_t layer,
+                     SampleContext& ctx) {
+  return dispatch(t.format(), [&]<Kind K>() { return sample_lod_k<K>(t, s, uv, lod, layer, ctx); });
+}
+
+void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
+                 uint32_t layer, SampleContext& ctx) {
+  dispatch(t.format(), [&]<Kind K>() { sample_quad_k<K>(t, s, uv, out, layer, ctx); });
+}
+
+glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx) {
+  return dispatch(t.format(), [&]<Kind K>() { return sample_cube_k<K>(t, s, dir, lod, ctx); });
 }
 
 glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t layer, uint32_t sample,
@@ -260,10 +324,13 @@ glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t l
   if (level >= t.levels() || layer >= t.layers() || sample >= t.samples() || p.x < 0 || p.y < 0 ||
       uint32_t(p.x) >= t.width(level) || uint32_t(p.y) >= t.height(level))
     return glm::vec4(0.0f);
-  Fetcher f(t, ctx);
-  const glm::vec4 out = f.read(t.offset(level, layer, uint32_t(p.x), uint32_t(p.y), sample));
-  f.flush();
-  return out;
+  const size_t off = t.offset(level, layer, uint32_t(p.x), uint32_t(p.y), sample);
+  return dispatch(t.format(), [&]<Kind K>() {
+    Fetcher<K> f(t, ctx);
+    const glm::vec4 out = f.read(off);
+    f.flush();
+    return out;
+  });
 }
 
 }  // namespace tessera
