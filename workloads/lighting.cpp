@@ -9,6 +9,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define TESSERA_AVX512_RANGE 1
+#endif
 
 namespace tessera {
 
@@ -17,8 +21,31 @@ namespace {
 // relative margin, so rounding differences between the two computations can only let a light through.
 constexpr float kRangeMargin = 1.0f + 1.0f / 4096.0f;
 
-// Bit k set: light base + k may reach p (k < m <= 64). Reads whole groups of four; the arrays are padded.
+#if defined(TESSERA_AVX512_RANGE)
+// The same test sixteen lights at a time where the CPU has AVX-512 (chosen at run time): the same IEEE
+// operations in the same order (this file is compiled without FMA contraction), so the same mask.
+__attribute__((target("avx512f"))) uint64_t range_mask_avx512(const LightSet& ls, uint32_t base, uint32_t m,
+                                                              const glm::vec3& p) {
+  uint64_t mask = 0;
+  const __m512 px = _mm512_set1_ps(p.x), py = _mm512_set1_ps(p.y), pz = _mm512_set1_ps(p.z);
+  for (uint32_t k = 0; k < m; k += 16) {
+    const __m512 dx = _mm512_sub_ps(_mm512_loadu_ps(ls.x + base + k), px);
+    const __m512 dy = _mm512_sub_ps(_mm512_loadu_ps(ls.y + base + k), py);
+    const __m512 dz = _mm512_sub_ps(_mm512_loadu_ps(ls.z + base + k), pz);
+    const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
+    mask |= uint64_t(_mm512_cmp_ps_mask(d2, _mm512_loadu_ps(ls.range2 + base + k), _CMP_LT_OQ)) << k;
+  }
+  return m == 64 ? mask : mask & ((uint64_t(1) << m) - 1);
+}
+const bool kHaveAvx512 = (__builtin_cpu_init(), __builtin_cpu_supports("avx512f") != 0);
+#endif
+
+// Bit k set: light base + k may reach p (k < m <= 64). Reads whole groups of four (sixteen with
+// AVX-512); the arrays are padded to kLightCullPad.
 uint64_t range_mask(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p) {
+#if defined(TESSERA_AVX512_RANGE)
+  if (kHaveAvx512) return range_mask_avx512(ls, base, m, p);
+#endif
   uint64_t mask = 0;
 #if defined(__SSE2__)
   const __m128 px = _mm_set1_ps(p.x), py = _mm_set1_ps(p.y), pz = _mm_set1_ps(p.z);
