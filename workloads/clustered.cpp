@@ -83,14 +83,7 @@ FrameOutput Clustered::render(Device& dev, const FrameInput& in) {
 
   RenderGraph g(dev);
   const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
-  ForwardDrawer drawer;
-  drawer.scene = scene_;
-  drawer.gpu = &gpu_;
-  drawer.lights = &light_buffers_;
-  drawer.view_proj = in.proj * in.view;
-  drawer.eye = in.camera.eye;
-  drawer.ambient = common_.ambient;
-  drawer.source = LightSource::Clusters;
+  ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::Clusters);
   drawer.light_indices = lists_;
   drawer.light_grid = grid_;
   drawer.grid = &p;
@@ -121,16 +114,7 @@ FrameOutput Clustered::render(Device& dev, const FrameInput& in) {
         d.dispatch("light_assignment", cmd);
         d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
       });
-  g.add_pass(
-      "clustered", PassKind::Geometry,
-      [&](RenderGraph::Builder& b) {
-        b.attach(t.color_attachment());
-        b.attach(t.depth_attachment(LoadOp::Clear));
-      },
-      [&](Device& d, const RenderGraph::Context&) {
-        drawer.draw(d, draws.opaque, DrawPhase::Shade);
-        drawer.draw(d, draws.blended, DrawPhase::Blend);
-      });
+  add_forward_pass(g, "clustered", t, drawer, draws, DrawPhase::Shade, LoadOp::Clear);
   return finish_forward_frame(g, t, common_.exposure);
 }
 

@@ -493,24 +493,11 @@ FrameOutput Deferred::render(Device& dev, const FrameInput& in) {
   std::vector<const DrawItem*> opaque;
   for (const ForwardItem& it : draws.opaque) opaque.push_back(it.draw);
   std::vector<uint32_t> indices;
-  for (ForwardItem& it : draws.blended) {
-    const std::vector<uint32_t> touching =
-        lights.empty() ? std::vector<uint32_t>{} : lights_touching(lights, it.draw->world_min, it.draw->world_max);
-    it.light_offset = uint32_t(indices.size());
-    it.light_count = uint32_t(touching.size());
-    indices.insert(indices.end(), touching.begin(), touching.end());
-  }
+  assign_draw_lights(draws.blended, lights, indices);
   if (indices.empty()) indices.push_back(0);
   recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
   dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
-  ForwardDrawer drawer;
-  drawer.scene = scene_;
-  drawer.gpu = &gpu_;
-  drawer.lights = &light_buffers_;
-  drawer.view_proj = in.proj * in.view;
-  drawer.eye = in.camera.eye;
-  drawer.ambient = ambient_;
-  drawer.source = LightSource::DrawRange;
+  ForwardDrawer drawer = make_drawer(scene, gpu_, light_buffers_, in, ambient_, LightSource::DrawRange);
   drawer.light_indices = index_buffer_;
   auto draw_blended = [&](Device& d) { drawer.draw(d, draws.blended, DrawPhase::Blend); };
 

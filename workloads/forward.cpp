@@ -47,19 +47,16 @@ FrameOutput Forward::render(Device& dev, const FrameInput& in) {
   ForwardDraws draws = collect_draws(*scene_, in);
   // Each draw's list of lights that can reach its bounds (ascending), or all of them.
   std::vector<uint32_t> indices;
-  for (auto* items : {&draws.opaque, &draws.blended})
-    for (ForwardItem& it : *items) {
-      if (all_lights_) {
-        it.light_offset = kListAllLights;
-        it.light_count = uint32_t(lights.size());
-        continue;
-      }
-      const std::vector<uint32_t> touching =
-          lights.empty() ? std::vector<uint32_t>{} : lights_touching(lights, it.draw->world_min, it.draw->world_max);
-      it.light_offset = uint32_t(indices.size());
-      it.light_count = uint32_t(touching.size());
-      indices.insert(indices.end(), touching.begin(), touching.end());
+  for (auto* items : {&draws.opaque, &draws.blended}) {
+    if (!all_lights_) {
+      assign_draw_lights(*items, lights, indices);
+      continue;
     }
+    for (ForwardItem& it : *items) {
+      it.light_offset = kListAllLights;
+      it.light_count = uint32_t(lights.size());
+    }
+  }
   if (indices.empty()) indices.push_back(0);
 
   upload_lights(dev, lights, light_buffers_);
@@ -68,26 +65,10 @@ FrameOutput Forward::render(Device& dev, const FrameInput& in) {
 
   RenderGraph g(dev);
   const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
-  ForwardDrawer drawer;
-  drawer.scene = scene_;
-  drawer.gpu = &gpu_;
-  drawer.lights = &light_buffers_;
-  drawer.view_proj = in.proj * in.view;
-  drawer.eye = in.camera.eye;
-  drawer.ambient = common_.ambient;
-  drawer.source = LightSource::DrawRange;
+  ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::DrawRange);
   drawer.light_indices = index_buffer_;
 
-  g.add_pass(
-      "forward", PassKind::Geometry,
-      [&](RenderGraph::Builder& b) {
-        b.attach(t.color_attachment());
-        b.attach(t.depth_attachment(LoadOp::Clear));
-      },
-      [&](Device& d, const RenderGraph::Context&) {
-        drawer.draw(d, draws.opaque, DrawPhase::Shade);
-        drawer.draw(d, draws.blended, DrawPhase::Blend);
-      });
+  add_forward_pass(g, "forward", t, drawer, draws, DrawPhase::Shade, LoadOp::Clear);
   return finish_forward_frame(g, t, common_.exposure);
 }
 

@@ -296,4 +296,42 @@ ResourceId recreate_buffer(Device& dev, ResourceId& slot, const std::string& nam
   return slot;
 }
 
+ForwardDrawer make_drawer(const Scene& scene, const GpuScene& gpu, const LightBuffers& lights, const FrameInput& in,
+                          float ambient, LightSource source) {
+  ForwardDrawer d;
+  d.scene = &scene;
+  d.gpu = &gpu;
+  d.lights = &lights;
+  d.view_proj = in.proj * in.view;
+  d.eye = in.camera.eye;
+  d.ambient = ambient;
+  d.source = source;
+  return d;
+}
+
+void assign_draw_lights(std::vector<ForwardItem>& items, const std::vector<GpuLight>& lights,
+                        std::vector<uint32_t>& indices) {
+  for (ForwardItem& it : items) {
+    const std::vector<uint32_t> touching =
+        lights.empty() ? std::vector<uint32_t>{} : lights_touching(lights, it.draw->world_min, it.draw->world_max);
+    it.light_offset = uint32_t(indices.size());
+    it.light_count = uint32_t(touching.size());
+    indices.insert(indices.end(), touching.begin(), touching.end());
+  }
+}
+
+void add_forward_pass(RenderGraph& g, const std::string& name, const ForwardTargets& t, const ForwardDrawer& drawer,
+                      const ForwardDraws& draws, DrawPhase opaque_phase, LoadOp depth_load) {
+  g.add_pass(
+      name, PassKind::Geometry,
+      [&t, depth_load](RenderGraph::Builder& b) {
+        b.attach(t.color_attachment());
+        b.attach(t.depth_attachment(depth_load));
+      },
+      [&drawer, &draws, opaque_phase](Device& d, const RenderGraph::Context&) {
+        drawer.draw(d, draws.opaque, opaque_phase);
+        drawer.draw(d, draws.blended, DrawPhase::Blend);
+      });
+}
+
 }  // namespace tessera

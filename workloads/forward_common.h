@@ -70,6 +70,12 @@ struct ForwardDrawer {
 
   void draw(Device& dev, const std::vector<ForwardItem>& items, DrawPhase phase) const;
 };
+// A drawer for this frame's camera with the given lights and light source (lists and grid unset).
+ForwardDrawer make_drawer(const Scene& scene, const GpuScene& gpu, const LightBuffers& lights, const FrameInput& in,
+                          float ambient, LightSource source);
+// Each item's list of the lights that can reach its world bounds (ascending), appended to `indices`.
+void assign_draw_lights(std::vector<ForwardItem>& items, const std::vector<GpuLight>& lights,
+                        std::vector<uint32_t>& indices);
 
 // The lit shader of a light source (masked: with the alpha test) and the pre-pass alpha-test shader.
 const FragmentShader* lit_fs(LightSource source, bool masked);
@@ -94,6 +100,10 @@ struct ForwardTargets {
   RenderGraph::Attachment depth_attachment(LoadOp load) const;
 };
 ForwardTargets make_forward_targets(RenderGraph& g, uint32_t width, uint32_t height, uint32_t samples);
+// The lit pass of a forward-family frame: opaque and masked draws in `opaque_phase`, then the blended
+// ones, into the targets' colour and depth (depth cleared, or loaded after a pre-pass).
+void add_forward_pass(RenderGraph& g, const std::string& name, const ForwardTargets& t, const ForwardDrawer& drawer,
+                      const ForwardDraws& draws, DrawPhase opaque_phase, LoadOp depth_load);
 // Adds the tone-map pass, compiles and executes the graph, and returns the frame's outputs.
 FrameOutput finish_forward_frame(RenderGraph& g, const ForwardTargets& t, float exposure);
 
