@@ -20,7 +20,6 @@
 #include "post.h"
 #include "scene_gpu.h"
 #include "shading.h"
-#include "sim/common.h"
 #include "workload.h"
 
 namespace tessera {
