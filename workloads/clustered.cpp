@@ -14,7 +14,7 @@ namespace tessera {
 
 namespace {
 
-class Clustered final : public Workload {
+class Clustered final : public ForwardFamilyWorkload {
  public:
   std::string name() const override { return "clustered"; }
   std::string description() const override {
@@ -25,8 +25,7 @@ class Clustered final : public Workload {
     o.push_back({"clusters", "16x9x24", {}, "clusters XxYxZ: screen columns, rows (1..256) and depth slices (1..64)"});
     o.push_back({"near_slice", "auto", {},
                  "view distance where the special near slice ends ('auto' = near x (far/near)^(1/4))"});
-    o.push_back({"list_capacity", "all", {},
-                 "light indices reserved per cluster ('all' = the light count); a cluster with more lights reads all lights"});
+    o.push_back(list_capacity_option("cluster", "cluster"));
     return o;
   }
   void configure(const std::map<std::string, std::string>& v) override {
@@ -39,21 +38,13 @@ class Clustered final : public Workload {
     cy_ = parse_count(c.substr(a + 1, b - a - 1), "clusters (Y)", 1, 256);
     cz_ = parse_count(c.substr(b + 1), "clusters (Z)", 1, kMaxClusterSlices);
     near_slice_ = v.at("near_slice") == "auto" ? 0.0f : parse_number(v.at("near_slice"), "near_slice");
-    capacity_ = v.at("list_capacity") == "all" ? 0xFFFFFFFFu : parse_count(v.at("list_capacity"), "list_capacity", 1, 1u << 20);
-  }
-  void prepare(Device& dev, const Scene& scene) override {
-    scene_ = &scene;
-    gpu_ = upload_scene(dev, scene);
+    capacity_ = parse_list_capacity(v.at("list_capacity"));
   }
   FrameOutput render(Device& dev, const FrameInput& in) override;
 
  private:
-  const Scene* scene_ = nullptr;
-  GpuScene gpu_;
-  ForwardCommonConfig common_;
   uint32_t cx_ = 16, cy_ = 9, cz_ = 24, capacity_ = 0xFFFFFFFFu;
   float near_slice_ = 0.0f;  // 0: auto
-  LightBuffers light_buffers_;
   ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
 };
 

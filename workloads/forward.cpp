@@ -10,7 +10,7 @@ namespace tessera {
 
 namespace {
 
-class Forward final : public Workload {
+class Forward final : public ForwardFamilyWorkload {
  public:
   std::string name() const override { return "forward"; }
   std::string description() const override {
@@ -27,18 +27,10 @@ class Forward final : public Workload {
     common_ = parse_forward_common(v);
     all_lights_ = v.at("lights") == "all";
   }
-  void prepare(Device& dev, const Scene& scene) override {
-    scene_ = &scene;
-    gpu_ = upload_scene(dev, scene);
-  }
   FrameOutput render(Device& dev, const FrameInput& in) override;
 
  private:
-  const Scene* scene_ = nullptr;
-  GpuScene gpu_;
-  ForwardCommonConfig common_;
   bool all_lights_ = false;
-  LightBuffers light_buffers_;
   ResourceId index_buffer_ = kNoResource;
 };
 

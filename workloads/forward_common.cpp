@@ -334,4 +334,14 @@ void add_forward_pass(RenderGraph& g, const std::string& name, const ForwardTarg
       });
 }
 
+OptionSpec list_capacity_option(const std::string& per, const std::string& owner) {
+  return {"list_capacity", "all", {},
+          "light indices reserved per " + per + " ('all' = the light count); a " + owner +
+              " with more lights reads all lights"};
+}
+
+uint32_t parse_list_capacity(const std::string& value) {
+  return value == "all" ? 0xFFFFFFFFu : parse_count(value, "list_capacity", 1, 1u << 20);
+}
+
 }  // namespace tessera

@@ -107,6 +107,26 @@ void add_forward_pass(RenderGraph& g, const std::string& name, const ForwardTarg
 // Adds the tone-map pass, compiles and executes the graph, and returns the frame's outputs.
 FrameOutput finish_forward_frame(RenderGraph& g, const ForwardTargets& t, float exposure);
 
+// Base of the forward-family workloads: the scene on the device, the common options, the light buffers.
+class ForwardFamilyWorkload : public Workload {
+ public:
+  void prepare(Device& dev, const Scene& scene) override {
+    scene_ = &scene;
+    gpu_ = upload_scene(dev, scene);
+  }
+
+ protected:
+  const Scene* scene_ = nullptr;
+  GpuScene gpu_;
+  ForwardCommonConfig common_;
+  LightBuffers light_buffers_;
+};
+
+// `list_capacity` of the tiled and clustered workloads: indices reserved per list ('all' = the light
+// count, parsed as 0xFFFFFFFF); `per` names the list ("tile list"), `owner` what has it ("tile").
+OptionSpec list_capacity_option(const std::string& per, const std::string& owner);
+uint32_t parse_list_capacity(const std::string& value);
+
 // Replaces a per-frame device buffer with a new one of `bytes` (at least 4).
 ResourceId recreate_buffer(Device& dev, ResourceId& slot, const std::string& name, size_t bytes);
 

@@ -13,7 +13,7 @@ namespace tessera {
 
 namespace {
 
-class ForwardPlus final : public Workload {
+class ForwardPlus final : public ForwardFamilyWorkload {
  public:
   std::string name() const override { return "forward-plus"; }
   std::string description() const override {
@@ -22,27 +22,18 @@ class ForwardPlus final : public Workload {
   std::vector<OptionSpec> options() const override {
     std::vector<OptionSpec> o = forward_common_options();
     o.push_back({"tile", "16", {}, "screen tile size in pixels (4..64) for light culling"});
-    o.push_back({"list_capacity", "all", {},
-                 "light indices reserved per tile list ('all' = the light count); a tile with more lights reads all lights"});
+    o.push_back(list_capacity_option("tile list", "tile"));
     return o;
   }
   void configure(const std::map<std::string, std::string>& v) override {
     common_ = parse_forward_common(v);
     tile_ = parse_count(v.at("tile"), "tile", 4, 64);
-    capacity_ = v.at("list_capacity") == "all" ? 0xFFFFFFFFu : parse_count(v.at("list_capacity"), "list_capacity", 1, 1u << 20);
-  }
-  void prepare(Device& dev, const Scene& scene) override {
-    scene_ = &scene;
-    gpu_ = upload_scene(dev, scene);
+    capacity_ = parse_list_capacity(v.at("list_capacity"));
   }
   FrameOutput render(Device& dev, const FrameInput& in) override;
 
  private:
-  const Scene* scene_ = nullptr;
-  GpuScene gpu_;
-  ForwardCommonConfig common_;
   uint32_t tile_ = 16, capacity_ = 0xFFFFFFFFu;
-  LightBuffers light_buffers_;
   ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
 };
 
