@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "workloads/lighting.h"
 #include "workloads/post.h"
 #include "workloads/shading.h"
 
@@ -54,4 +55,95 @@ TEST(Lighting, WindowReachesZeroAtTheRange) {
   // lights_touching keeps exactly the lights whose sphere reaches the box.
   EXPECT_EQ(lights_touching(lights, glm::vec3(1.9f, -1, -1), glm::vec3(3, 1, 1)).size(), 1u);
   EXPECT_EQ(lights_touching(lights, glm::vec3(2.1f, -1, -1), glm::vec3(3, 1, 1)).size(), 0u);
+}
+
+TEST(Lighting, GgxMatchesTheClosedFormWhenLightAndViewFollowTheNormal) {
+  // L = V = N: H = N, so D = 1 / (pi a^2), the visibility term is 0.5 / (1 + 1), Fresnel is f0 and the
+  // window is 1 - (d / range)^4, squared.
+  const float range = 10.0f, d = 3.0f;
+  const std::vector<GpuLight> lights = pack_lights({make_light(LightType::Point, glm::vec3(0.0f, d, 0.0f), range)});
+  SurfacePoint s;
+  s.position = glm::vec3(0.0f);
+  s.normal = s.view = {0.0f, 1.0f, 0.0f};
+  s.albedo = {0.8f, 0.4f, 0.2f};
+  s.metallic = 0.25f;
+  s.roughness = 0.6f;
+  glm::vec3 r;
+  ASSERT_TRUE(shade_light(lights[0], s, r));
+  const double pi = 3.14159265358979, a = 0.6 * 0.6, a2 = a * a;
+  const double D = 1.0 / (pi * a2), vis = 0.25;
+  const double w = 1.0 - std::pow(d / range, 4.0);
+  const double atten = w * w / (d * d);
+  const double color[3] = {7.0, 7.0 * 0.8, 7.0 * 0.6};
+  for (int c = 0; c < 3; ++c) {
+    const double f0 = 0.04 * (1.0 - s.metallic) + s.albedo[c] * s.metallic;
+    const double diffuse = (1.0 - f0) * (1.0 - s.metallic) * s.albedo[c] / pi;
+    const double expected = (diffuse + f0 * D * vis) * color[c] * atten;
+    EXPECT_NEAR(r[c], expected, 1e-6 * expected) << "channel " << c;
+  }
+}
+
+TEST(Lighting, TheEightWideLightLoopSumsExactlyWhatSingleLightsGive) {
+  // 37 lights (groups of eight with a partial last group): points, spots and a directional light, some in
+  // range, some behind the surface, some out of range, one with infinite range. shade_lights must add,
+  // in ascending order, exactly the radiance shade_light gives for each light on its own.
+  std::vector<WorldLight> world;
+  for (int i = 0; i < 37; ++i) {
+    const float a = float(i) * 0.7f;
+    const LightType type = i == 5 ? LightType::Directional : (i % 3 == 0 ? LightType::Spot : LightType::Point);
+    const float range = i == 11 ? 0.0f : 1.0f + float(i % 7);
+    WorldLight w = make_light(type, glm::vec3(3.0f * std::cos(a), float(i % 5) - 2.0f, 3.0f * std::sin(a)), range);
+    w.direction = glm::normalize(glm::vec3(std::sin(a), -1.0f, std::cos(a)));
+    world.push_back(w);
+  }
+  const std::vector<GpuLight> lights = pack_lights(world);
+  const uint32_t n = uint32_t(lights.size());
+  const uint32_t padded = (n + kLightCullPad - 1) / kLightCullPad * kLightCullPad;
+  std::vector<float> soa(4 * size_t(padded), 0.0f);
+  for (uint32_t i = 0; i < padded; ++i) soa[3 * padded + i] = -1.0f;
+  for (uint32_t i = 0; i < n; ++i) {
+    const float range = lights[i].position_range.w;
+    soa[i] = lights[i].position_range.x;
+    soa[padded + i] = lights[i].position_range.y;
+    soa[2 * padded + i] = lights[i].position_range.z;
+    soa[3 * padded + i] = range > 0.0f ? range * range * 1.001f : INFINITY;
+  }
+  LightSet ls;
+  ls.lights = lights.data();
+  ls.x = soa.data();
+  ls.y = soa.data() + padded;
+  ls.z = soa.data() + 2 * padded;
+  ls.range2 = soa.data() + 3 * padded;
+  ls.count = n;
+  std::vector<uint32_t> odd;
+  for (uint32_t i = 1; i < n; i += 2) odd.push_back(i);
+
+  for (int p = 0; p < 6; ++p) {
+    SurfacePoint s;
+    s.position = glm::vec3(0.5f * float(p) - 1.0f, 0.2f * float(p), -0.3f * float(p));
+    s.normal = glm::normalize(glm::vec3(0.1f * float(p), 1.0f, -0.2f));
+    s.view = glm::normalize(glm::vec3(0.3f, 1.0f, 0.5f * float(p)));
+    s.albedo = {0.9f, 0.5f, 0.1f};
+    s.metallic = 0.2f * float(p % 5);
+    s.roughness = 0.15f + 0.15f * float(p);
+    for (const bool listed : {false, true}) {
+      glm::vec3 expected(0.0f);
+      uint32_t useful = 0;
+      const uint32_t count = listed ? uint32_t(odd.size()) : n;
+      for (uint32_t k = 0; k < count; ++k) {
+        glm::vec3 r;
+        if (shade_light(lights[listed ? odd[k] : k], s, r)) {
+          expected += r;
+          ++useful;
+        }
+      }
+      Counters c;
+      const glm::vec3 got = shade_lights(ls, listed ? odd.data() : nullptr, count, s, c);
+      EXPECT_EQ(got, expected) << "point " << p << (listed ? " (list)" : "");
+      EXPECT_EQ(c.lights_evaluated, count);
+      EXPECT_EQ(c.lights_zero_contribution, count - useful);
+      EXPECT_GT(useful, 0u) << "the case must exercise contributing lights";
+      EXPECT_LT(useful, count) << "and rejected ones";
+    }
+  }
 }

@@ -75,6 +75,158 @@ uint64_t range_mask_listed(const LightSet& ls, const uint32_t* list, uint32_t m,
   }
   return mask;
 }
+
+// ---- the BRDF, eight lights at a time ----
+// GCC's generic vectors: the same IEEE operations in the same order whatever the target (AVX, SSE or
+// scalar code; this file has no FMA contraction), so every build gives the same radiance.
+typedef float F8 __attribute__((vector_size(32)));
+typedef int32_t I8 __attribute__((vector_size(32)));
+
+constexpr float kPi = 3.14159265358979f;
+
+inline F8 splat(float v) { return F8{v, v, v, v, v, v, v, v}; }
+inline F8 vsqrt(F8 x) {
+#if defined(__AVX__)
+  return F8(_mm256_sqrt_ps(__m256(x)));
+#else
+  for (int i = 0; i < 8; ++i) x[i] = std::sqrt(x[i]);
+  return x;
+#endif
+}
+// std::max(x, lo) and std::clamp(x, lo, hi), NaN passing through as there.
+inline F8 vmax(F8 x, F8 lo) { return x < lo ? lo : x; }
+inline F8 vclamp(F8 x, F8 lo, F8 hi) { return x < lo ? lo : (hi < x ? hi : x); }
+
+// The fields of eight GpuLight records, one vector per field.
+struct Lights8 {
+  F8 x, y, z, range, r, g, b, type, dx, dy, dz, cone_scale, cone_offset;
+};
+
+// Lights idx[0..m) (m <= 8); the remaining lanes repeat idx[0] and are ignored by the caller.
+inline void load_lights8(const GpuLight* lights, const uint32_t* idx, uint32_t m, Lights8& o) {
+  const GpuLight* l[8];
+  for (uint32_t k = 0; k < 8; ++k) l[k] = &lights[idx[k < m ? k : 0]];
+#if defined(__AVX__)
+  // Each record is two rows of eight floats (position_range|color_type, direction|cone): an 8x8
+  // transpose of each half gives one vector per field.
+  auto transpose = [](const __m256 (&r)[8], __m256 (&c)[8]) {
+    __m256 t[8], u[8];
+    for (int i = 0; i < 4; ++i) {
+      t[2 * i] = _mm256_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+      t[2 * i + 1] = _mm256_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+    }
+    for (int i = 0; i < 2; ++i) {
+      u[4 * i] = _mm256_shuffle_ps(t[4 * i], t[4 * i + 2], _MM_SHUFFLE(1, 0, 1, 0));
+      u[4 * i + 1] = _mm256_shuffle_ps(t[4 * i], t[4 * i + 2], _MM_SHUFFLE(3, 2, 3, 2));
+      u[4 * i + 2] = _mm256_shuffle_ps(t[4 * i + 1], t[4 * i + 3], _MM_SHUFFLE(1, 0, 1, 0));
+      u[4 * i + 3] = _mm256_shuffle_ps(t[4 * i + 1], t[4 * i + 3], _MM_SHUFFLE(3, 2, 3, 2));
+    }
+    for (int i = 0; i < 4; ++i) {
+      c[i] = _mm256_permute2f128_ps(u[i], u[i + 4], 0x20);
+      c[i + 4] = _mm256_permute2f128_ps(u[i], u[i + 4], 0x31);
+    }
+  };
+  __m256 a[8], b[8], ca[8], cb[8];
+  for (int k = 0; k < 8; ++k) {
+    a[k] = _mm256_loadu_ps(&l[k]->position_range.x);
+    b[k] = _mm256_loadu_ps(&l[k]->direction.x);
+  }
+  transpose(a, ca);
+  transpose(b, cb);
+  o.x = F8(ca[0]); o.y = F8(ca[1]); o.z = F8(ca[2]); o.range = F8(ca[3]);
+  o.r = F8(ca[4]); o.g = F8(ca[5]); o.b = F8(ca[6]); o.type = F8(ca[7]);
+  o.dx = F8(cb[0]); o.dy = F8(cb[1]); o.dz = F8(cb[2]);
+  o.cone_scale = F8(cb[4]); o.cone_offset = F8(cb[5]);
+#else
+  for (int k = 0; k < 8; ++k) {
+    const GpuLight& g = *l[k];
+    o.x[k] = g.position_range.x; o.y[k] = g.position_range.y; o.z[k] = g.position_range.z;
+    o.range[k] = g.position_range.w;
+    o.r[k] = g.color_type.r; o.g[k] = g.color_type.g; o.b[k] = g.color_type.b; o.type[k] = g.color_type.a;
+    o.dx[k] = g.direction.x; o.dy[k] = g.direction.y; o.dz[k] = g.direction.z;
+    o.cone_scale[k] = g.cone.x; o.cone_offset[k] = g.cone.y;
+  }
+#endif
+}
+
+// The terms of the BRDF that depend on the surface point only, computed once per point.
+struct BrdfPoint {
+  F8 px, py, pz, nx, ny, nz, vx, vy, vz;
+  F8 ndv, a2, a2_minus_1, one_minus_a2, a2_over_pi, vis_v;  // vis_v: the view half of the visibility term
+  F8 f0[3], one_minus_f0[3], kd[3];                          // kd: diffuse albedo / pi
+};
+
+BrdfPoint brdf_point(const SurfacePoint& s) {
+  BrdfPoint b;
+  b.px = splat(s.position.x); b.py = splat(s.position.y); b.pz = splat(s.position.z);
+  b.nx = splat(s.normal.x); b.ny = splat(s.normal.y); b.nz = splat(s.normal.z);
+  b.vx = splat(s.view.x); b.vy = splat(s.view.y); b.vz = splat(s.view.z);
+  const float ndv = std::max((s.normal.x * s.view.x + s.normal.y * s.view.y) + s.normal.z * s.view.z, 1e-4f);
+  const float a = std::max(s.roughness * s.roughness, 1e-3f);
+  const float a2 = a * a;
+  b.ndv = splat(ndv);
+  b.a2 = splat(a2);
+  b.a2_minus_1 = splat(a2 - 1.0f);
+  b.one_minus_a2 = splat(1.0f - a2);
+  b.a2_over_pi = splat(a2 / kPi);
+  b.vis_v = splat(std::sqrt(ndv * ndv * (1.0f - a2) + a2));
+  const float m = s.metallic;
+  for (int c = 0; c < 3; ++c) {
+    const float f0 = 0.04f * (1.0f - m) + s.albedo[c] * m;  // mix(0.04, albedo, metallic)
+    b.f0[c] = splat(f0);
+    b.one_minus_f0[c] = splat(1.0f - f0);
+    b.kd[c] = splat(s.albedo[c] * (1.0f - m) * (1.0f / kPi));
+  }
+  return b;
+}
+
+// Radiance of eight lights at one point: Lambert + GGX (Trowbridge-Reitz D, height-correlated Smith
+// visibility, Schlick Fresnel), KHR_lights_punctual's windowed inverse-square falloff and spot cone.
+// Lanes whose light adds nothing (out of range, outside the cone, behind the surface) are 0 in the mask.
+I8 brdf8(const Lights8& l, const BrdfPoint& s, F8 rad[3]) {
+  const F8 zero = splat(0.0f), one = splat(1.0f);
+  const I8 directional = l.type == splat(float(int(LightType::Directional)));
+  const I8 spot = l.type == splat(float(int(LightType::Spot)));
+  const F8 lvx = l.x - s.px, lvy = l.y - s.py, lvz = l.z - s.pz;
+  const F8 d2 = (lvx * lvx + lvy * lvy) + lvz * lvz;
+  const F8 d = vsqrt(d2);
+  const F8 inv_d = one / d;
+  const I8 finite = l.range > zero;
+  F8 atten = one / vmax(d2, splat(1e-8f));
+  // The window reaches exactly 0 at the range, so culling lights by range never changes the image.
+  const F8 r = d / l.range, r2 = r * r;
+  const F8 w = vclamp(one - r2 * r2, zero, one);
+  atten = finite ? atten * (w * w) : atten;
+  F8 Lx = lvx * inv_d, Ly = lvy * inv_d, Lz = lvz * inv_d;
+  const F8 cd = -((l.dx * Lx + l.dy * Ly) + l.dz * Lz);
+  const F8 cone = vclamp(cd * l.cone_scale + l.cone_offset, zero, one);
+  atten = spot ? atten * (cone * cone) : atten;
+  I8 ok = ~(finite & (d2 >= l.range * l.range)) & (d > zero);
+  Lx = directional ? -l.dx : Lx;
+  Ly = directional ? -l.dy : Ly;
+  Lz = directional ? -l.dz : Lz;
+  atten = directional ? one : atten;
+  ok = directional | ok;
+  const F8 ndl = (s.nx * Lx + s.ny * Ly) + s.nz * Lz;
+  ok &= ~(ndl <= zero) & ~(atten <= zero);
+  const F8 hx = Lx + s.vx, hy = Ly + s.vy, hz = Lz + s.vz;
+  const F8 inv_h = one / vsqrt((hx * hx + hy * hy) + hz * hz);
+  const F8 Hx = hx * inv_h, Hy = hy * inv_h, Hz = hz * inv_h;
+  const F8 ndh = vmax((s.nx * Hx + s.ny * Hy) + s.nz * Hz, zero);
+  const F8 vdh = vmax((s.vx * Hx + s.vy * Hy) + s.vz * Hz, zero);
+  const F8 dd = (ndh * ndh) * s.a2_minus_1 + one;
+  const F8 D = s.a2_over_pi / (dd * dd);
+  const F8 vis = splat(0.5f) / (ndl * s.vis_v + s.ndv * vsqrt((ndl * ndl) * s.one_minus_a2 + s.a2));
+  const F8 f1 = one - vdh, f2 = f1 * f1;
+  const F8 fw = (f2 * f2) * f1;
+  const F8 spec = D * vis, k = atten * ndl;
+  const F8 color[3] = {l.r, l.g, l.b};
+  for (int c = 0; c < 3; ++c) {
+    const F8 F = s.f0[c] + s.one_minus_f0[c] * fw;
+    rad[c] = ((one - F) * s.kd[c] + F * spec) * color[c] * k;
+  }
+  return ok;
+}
 }  // namespace
 
 LightSet light_set(const ShaderResources& res) {
@@ -95,21 +247,44 @@ LightSet light_set(const ShaderResources& res) {
   return ls;
 }
 
+bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance) {
+  const uint32_t idx = 0;
+  Lights8 l8;
+  load_lights8(&l, &idx, 1, l8);
+  F8 rad[3];
+  const I8 ok = brdf8(l8, brdf_point(s), rad);
+  radiance = glm::vec3(rad[0][0], rad[1][0], rad[2][0]);
+  return ok[0] != 0;
+}
+
 glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c,
                        bool volume) {
   glm::vec3 sum(0.0f);
   uint32_t useful = 0, in_range = 0;
+  const BrdfPoint bp = brdf_point(s);
   for (uint32_t base = 0; base < n; base += 64) {
     const uint32_t m = std::min<uint32_t>(64, n - base);
     uint64_t mask = list ? range_mask_listed(ls, list + base, m, s.position) : range_mask(ls, base, m, s.position);
+    // The lights in range, ascending, then evaluated eight at a time and summed in that order.
+    uint32_t idx[64];
+    uint32_t count = 0;
     while (mask) {
       const uint32_t k = uint32_t(std::countr_zero(mask));
       mask &= mask - 1;
-      const uint32_t i = list ? list[base + k] : base + k;
-      glm::vec3 r;
-      ++in_range;
-      if (shade_light(ls.lights[i], s, r)) {
-        sum += r;
+      idx[count++] = list ? list[base + k] : base + k;
+    }
+    in_range += count;
+    for (uint32_t g = 0; g < count; g += 8) {
+      const uint32_t lanes = std::min<uint32_t>(8, count - g);
+      Lights8 l8;
+      load_lights8(ls.lights, idx + g, lanes, l8);
+      F8 rad[3];
+      const I8 ok = brdf8(l8, bp, rad);
+      for (uint32_t k = 0; k < lanes; ++k) {
+        if (!ok[k]) continue;
+        sum.x += rad[0][k];
+        sum.y += rad[1][k];
+        sum.z += rad[2][k];
         ++useful;
       }
     }

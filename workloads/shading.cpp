@@ -5,10 +5,6 @@
 
 namespace tessera {
 
-namespace {
-constexpr float kPi = 3.14159265358979f;
-}
-
 std::vector<GpuLight> pack_lights(const std::vector<WorldLight>& lights) {
   std::vector<GpuLight> out;
   for (const WorldLight& wl : lights) {
@@ -40,55 +36,6 @@ std::vector<uint32_t> lights_touching(const std::vector<GpuLight>& lights, const
     if (glm::dot(d, d) < range * range) out.push_back(i);
   }
   return out;
-}
-
-bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance) {
-  const int type = int(l.color_type.a);
-  glm::vec3 L;
-  float atten = 1.0f;
-  if (type == int(LightType::Directional)) {
-    L = -glm::vec3(l.direction);
-  } else {
-    glm::vec3 lv = glm::vec3(l.position_range) - s.position;
-    float d2 = glm::dot(lv, lv);
-    float range = l.position_range.w;
-    if (range > 0.0f && d2 >= range * range) return false;
-    float d = std::sqrt(d2);
-    if (!(d > 0.0f)) return false;
-    L = lv / d;
-    atten = 1.0f / std::max(d2, 1e-8f);
-    if (range > 0.0f) {
-      // KHR_lights_punctual's recommended window: reaches exactly 0 at the range, so culling lights by
-      // range never changes the image.
-      float r = d / range;
-      float w = std::clamp(1.0f - r * r * r * r, 0.0f, 1.0f);
-      atten *= w * w;
-    }
-    if (type == int(LightType::Spot)) {
-      float cd = glm::dot(glm::vec3(l.direction), -L);
-      float a = std::clamp(cd * l.cone.x + l.cone.y, 0.0f, 1.0f);
-      atten *= a * a;
-    }
-  }
-  float ndl = glm::dot(s.normal, L);
-  if (ndl <= 0.0f || atten <= 0.0f) return false;
-  glm::vec3 H = glm::normalize(L + s.view);
-  float ndv = std::max(glm::dot(s.normal, s.view), 1e-4f);
-  float ndh = std::max(glm::dot(s.normal, H), 0.0f);
-  float vdh = std::max(glm::dot(s.view, H), 0.0f);
-  float a = std::max(s.roughness * s.roughness, 1e-3f);
-  float a2 = a * a;
-  float dd = ndh * ndh * (a2 - 1.0f) + 1.0f;
-  float D = a2 / (kPi * dd * dd);
-  float vis = 0.5f / (ndl * std::sqrt(ndv * ndv * (1.0f - a2) + a2) + ndv * std::sqrt(ndl * ndl * (1.0f - a2) + a2));
-  glm::vec3 f0 = glm::mix(glm::vec3(0.04f), s.albedo, s.metallic);
-  const float f1 = 1.0f - vdh, f2 = f1 * f1;
-  const float fw = f2 * f2 * f1;
-  glm::vec3 F = f0 + (glm::vec3(1.0f) - f0) * fw;
-  glm::vec3 diffuse = (glm::vec3(1.0f) - F) * (1.0f - s.metallic) * s.albedo * (1.0f / kPi);
-  glm::vec3 spec = F * (D * vis);
-  radiance = (diffuse + spec) * glm::vec3(l.color_type) * (atten * ndl);
-  return true;
 }
 
 void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bindings& b) {
