@@ -21,59 +21,94 @@ namespace {
 // relative margin, so rounding differences between the two computations can only let a light through.
 constexpr float kRangeMargin = 1.0f + 1.0f / 4096.0f;
 
+// The pre-test's two answers for up to 64 lights: bit k of `range` when light k may reach the point, and
+// of `front` when it may also light it, i.e. it lies in front of the surface (dot(n, light - p) > 0, the
+// same expression brdf8 rejects with) or has infinite range (directional lights carry no position).
+struct PreTest {
+  uint64_t range = 0, front = 0;
+};
+
 #if defined(TESSERA_AVX512_RANGE)
-// The same test sixteen lights at a time where the CPU has AVX-512 (chosen at run time): the same IEEE
-// operations in the same order (this file is compiled without FMA contraction), so the same mask.
-__attribute__((target("avx512f"))) uint64_t range_mask_avx512(const LightSet& ls, uint32_t base, uint32_t m,
-                                                              const glm::vec3& p) {
-  uint64_t mask = 0;
+// The same tests sixteen lights at a time where the CPU has AVX-512 (chosen at run time): the same IEEE
+// operations in the same order (this file is compiled without FMA contraction), so the same masks.
+__attribute__((target("avx512f"))) PreTest pre_test_avx512(const LightSet& ls, uint32_t base, uint32_t m,
+                                                           const glm::vec3& p, const glm::vec3& n) {
+  PreTest t;
   const __m512 px = _mm512_set1_ps(p.x), py = _mm512_set1_ps(p.y), pz = _mm512_set1_ps(p.z);
+  const __m512 nx = _mm512_set1_ps(n.x), ny = _mm512_set1_ps(n.y), nz = _mm512_set1_ps(n.z);
+  const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity()), zero = _mm512_setzero_ps();
   for (uint32_t k = 0; k < m; k += 16) {
     const __m512 dx = _mm512_sub_ps(_mm512_loadu_ps(ls.x + base + k), px);
     const __m512 dy = _mm512_sub_ps(_mm512_loadu_ps(ls.y + base + k), py);
     const __m512 dz = _mm512_sub_ps(_mm512_loadu_ps(ls.z + base + k), pz);
+    const __m512 r2 = _mm512_loadu_ps(ls.range2 + base + k);
     const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
-    mask |= uint64_t(_mm512_cmp_ps_mask(d2, _mm512_loadu_ps(ls.range2 + base + k), _CMP_LT_OQ)) << k;
+    const __m512 dn = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, nx), _mm512_mul_ps(dy, ny)), _mm512_mul_ps(dz, nz));
+    const uint64_t hit = _mm512_cmp_ps_mask(d2, r2, _CMP_LT_OQ);
+    const uint64_t front = _mm512_cmp_ps_mask(dn, zero, _CMP_GT_OQ) | _mm512_cmp_ps_mask(r2, inf, _CMP_EQ_OQ);
+    t.range |= hit << k;
+    t.front |= (hit & front) << k;
   }
-  return m == 64 ? mask : mask & ((uint64_t(1) << m) - 1);
+  return t;
 }
 const bool kHaveAvx512 = (__builtin_cpu_init(), __builtin_cpu_supports("avx512f") != 0);
 #endif
 
-// Bit k set: light base + k may reach p (k < m <= 64). Reads whole groups of four (sixteen with
-// AVX-512); the arrays are padded to kLightCullPad.
-uint64_t range_mask(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p) {
+// Lights base .. base + m - 1 (m <= 64). Reads whole groups of four (sixteen with AVX-512); the arrays
+// are padded to kLightCullPad.
+PreTest pre_test(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p, const glm::vec3& n) {
+  PreTest t;
 #if defined(TESSERA_AVX512_RANGE)
-  if (kHaveAvx512) return range_mask_avx512(ls, base, m, p);
+  if (kHaveAvx512) t = pre_test_avx512(ls, base, m, p, n);
+  else
 #endif
-  uint64_t mask = 0;
+  {
 #if defined(__SSE2__)
-  const __m128 px = _mm_set1_ps(p.x), py = _mm_set1_ps(p.y), pz = _mm_set1_ps(p.z);
-  for (uint32_t k = 0; k < m; k += 4) {
-    const __m128 dx = _mm_sub_ps(_mm_loadu_ps(ls.x + base + k), px);
-    const __m128 dy = _mm_sub_ps(_mm_loadu_ps(ls.y + base + k), py);
-    const __m128 dz = _mm_sub_ps(_mm_loadu_ps(ls.z + base + k), pz);
-    const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz));
-    const __m128 hit = _mm_cmplt_ps(d2, _mm_loadu_ps(ls.range2 + base + k));
-    mask |= uint64_t(_mm_movemask_ps(hit)) << k;
-  }
+    const __m128 px = _mm_set1_ps(p.x), py = _mm_set1_ps(p.y), pz = _mm_set1_ps(p.z);
+    const __m128 nx = _mm_set1_ps(n.x), ny = _mm_set1_ps(n.y), nz = _mm_set1_ps(n.z);
+    const __m128 inf = _mm_set1_ps(std::numeric_limits<float>::infinity()), zero = _mm_setzero_ps();
+    for (uint32_t k = 0; k < m; k += 4) {
+      const __m128 dx = _mm_sub_ps(_mm_loadu_ps(ls.x + base + k), px);
+      const __m128 dy = _mm_sub_ps(_mm_loadu_ps(ls.y + base + k), py);
+      const __m128 dz = _mm_sub_ps(_mm_loadu_ps(ls.z + base + k), pz);
+      const __m128 r2 = _mm_loadu_ps(ls.range2 + base + k);
+      const __m128 d2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy)), _mm_mul_ps(dz, dz));
+      const __m128 dn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(dx, nx), _mm_mul_ps(dy, ny)), _mm_mul_ps(dz, nz));
+      const __m128 hit = _mm_cmplt_ps(d2, r2);
+      const __m128 front = _mm_and_ps(hit, _mm_or_ps(_mm_cmpgt_ps(dn, zero), _mm_cmpeq_ps(r2, inf)));
+      t.range |= uint64_t(_mm_movemask_ps(hit)) << k;
+      t.front |= uint64_t(_mm_movemask_ps(front)) << k;
+    }
 #else
-  for (uint32_t k = 0; k < m; ++k) {
-    const float dx = ls.x[base + k] - p.x, dy = ls.y[base + k] - p.y, dz = ls.z[base + k] - p.z;
-    if (dx * dx + dy * dy + dz * dz < ls.range2[base + k]) mask |= uint64_t(1) << k;
-  }
+    for (uint32_t k = 0; k < m; ++k) {
+      const float dx = ls.x[base + k] - p.x, dy = ls.y[base + k] - p.y, dz = ls.z[base + k] - p.z;
+      const float r2 = ls.range2[base + k];
+      if (!(dx * dx + dy * dy + dz * dz < r2)) continue;
+      t.range |= uint64_t(1) << k;
+      if (dx * n.x + dy * n.y + dz * n.z > 0.0f || r2 == std::numeric_limits<float>::infinity())
+        t.front |= uint64_t(1) << k;
+    }
 #endif
-  return m == 64 ? mask : mask & ((uint64_t(1) << m) - 1);
+  }
+  if (m < 64) {
+    t.range &= (uint64_t(1) << m) - 1;
+    t.front &= (uint64_t(1) << m) - 1;
+  }
+  return t;
 }
 
-uint64_t range_mask_listed(const LightSet& ls, const uint32_t* list, uint32_t m, const glm::vec3& p) {
-  uint64_t mask = 0;
+PreTest pre_test_listed(const LightSet& ls, const uint32_t* list, uint32_t m, const glm::vec3& p, const glm::vec3& n) {
+  PreTest t;
   for (uint32_t k = 0; k < m; ++k) {
     const uint32_t i = list[k];
     const float dx = ls.x[i] - p.x, dy = ls.y[i] - p.y, dz = ls.z[i] - p.z;
-    if (dx * dx + dy * dy + dz * dz < ls.range2[i]) mask |= uint64_t(1) << k;
+    const float r2 = ls.range2[i];
+    if (!(dx * dx + dy * dy + dz * dz < r2)) continue;
+    t.range |= uint64_t(1) << k;
+    if (dx * n.x + dy * n.y + dz * n.z > 0.0f || r2 == std::numeric_limits<float>::infinity())
+      t.front |= uint64_t(1) << k;
   }
-  return mask;
+  return t;
 }
 
 // ---- the BRDF, eight lights at a time ----
@@ -201,7 +236,10 @@ I8 brdf8(const Lights8& l, const BrdfPoint& s, F8 rad[3]) {
   const F8 cd = -((l.dx * Lx + l.dy * Ly) + l.dz * Lz);
   const F8 cone = vclamp(cd * l.cone_scale + l.cone_offset, zero, one);
   atten = spot ? atten * (cone * cone) : atten;
-  I8 ok = ~(finite & (d2 >= l.range * l.range)) & (d > zero);
+  // Behind the surface's plane: the same expression as the pre-test's, so the pre-test skips exactly
+  // lights this rejects.
+  const I8 front = ((lvx * s.nx + lvy * s.ny) + lvz * s.nz) > zero;
+  I8 ok = ~(finite & (d2 >= l.range * l.range)) & (d > zero) & front;
   Lx = directional ? -l.dx : Lx;
   Ly = directional ? -l.dy : Ly;
   Lz = directional ? -l.dz : Lz;
@@ -262,33 +300,38 @@ glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, con
   glm::vec3 sum(0.0f);
   uint32_t useful = 0, in_range = 0;
   const BrdfPoint bp = brdf_point(s);
+  // Lights that pass the pre-test, ascending, evaluated eight at a time and summed in that order; a
+  // partial group waits for the next block of 64.
+  uint32_t pending[64 + 8];
+  uint32_t count = 0;
+  auto evaluate = [&](const uint32_t* idx, uint32_t lanes) {
+    Lights8 l8;
+    load_lights8(ls.lights, idx, lanes, l8);
+    F8 rad[3];
+    const I8 ok = brdf8(l8, bp, rad);
+    for (uint32_t k = 0; k < lanes; ++k) {
+      if (!ok[k]) continue;
+      sum.x += rad[0][k];
+      sum.y += rad[1][k];
+      sum.z += rad[2][k];
+      ++useful;
+    }
+  };
   for (uint32_t base = 0; base < n; base += 64) {
     const uint32_t m = std::min<uint32_t>(64, n - base);
-    uint64_t mask = list ? range_mask_listed(ls, list + base, m, s.position) : range_mask(ls, base, m, s.position);
-    // The lights in range, ascending, then evaluated eight at a time and summed in that order.
-    uint32_t idx[64];
-    uint32_t count = 0;
-    while (mask) {
+    const PreTest t = list ? pre_test_listed(ls, list + base, m, s.position, s.normal)
+                           : pre_test(ls, base, m, s.position, s.normal);
+    in_range += uint32_t(std::popcount(t.range));
+    for (uint64_t mask = t.front; mask; mask &= mask - 1) {
       const uint32_t k = uint32_t(std::countr_zero(mask));
-      mask &= mask - 1;
-      idx[count++] = list ? list[base + k] : base + k;
+      pending[count++] = list ? list[base + k] : base + k;
     }
-    in_range += count;
-    for (uint32_t g = 0; g < count; g += 8) {
-      const uint32_t lanes = std::min<uint32_t>(8, count - g);
-      Lights8 l8;
-      load_lights8(ls.lights, idx + g, lanes, l8);
-      F8 rad[3];
-      const I8 ok = brdf8(l8, bp, rad);
-      for (uint32_t k = 0; k < lanes; ++k) {
-        if (!ok[k]) continue;
-        sum.x += rad[0][k];
-        sum.y += rad[1][k];
-        sum.z += rad[2][k];
-        ++useful;
-      }
-    }
+    uint32_t done = 0;
+    for (; count - done >= 8; done += 8) evaluate(pending + done, 8);
+    std::memmove(pending, pending + done, (count - done) * sizeof(uint32_t));
+    count -= done;
   }
+  if (count) evaluate(pending, count);
   c.lights_evaluated += n;
   c.lights_zero_contribution += n - useful;
   if (volume) {
