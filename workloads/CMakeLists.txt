@@ -2,6 +2,8 @@ file(GLOB TESSERA_WORKLOAD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}
 add_library(tessera_workloads OBJECT ${TESSERA_WORKLOAD_SOURCES})
 target_link_libraries(tessera_workloads PUBLIC tessera_sim PRIVATE tessera_warnings)
 # An object library: workloads register themselves from static initialisers, which a static archive would drop.
-# The light loop's range pre-test has SSE2 and AVX-512 versions that must give the same mask: no FMA
-# contraction there.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/lighting.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The light loop's pre-test has SSE2 and AVX-512 versions that must give the same masks, and its BRDF
+# must give the same radiance however the generic vectors are lowered: no FMA contraction there.
+# -Wno-psabi: without AVX, GCC notes that 32-byte vector arguments pass differently; they never cross
+# the file's boundary.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/lighting.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-psabi")
