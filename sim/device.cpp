@@ -54,19 +54,40 @@ constexpr uint64_t kAddressAlign = 4096;
 void flush_subpass(Device& dev);
 
 namespace {
-// Zeroes the per-pixel counts of one raster tile of the current pass, once per pass.
-void zero_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, uint32_t ti, uint32_t width, uint32_t height) {
-  if (zeroed[ti]) return;
-  zeroed[ti] = 1;
+ScreenTile raster_tile(uint32_t ti, uint32_t width, uint32_t height) {
   const uint32_t T = Device::kTilePx, tiles_x = (width + T - 1) / T;
-  const uint32_t x0 = (ti % tiles_x) * T, y0 = (ti / tiles_x) * T;
-  const uint32_t x1 = std::min(x0 + T, width), y1 = std::min(y0 + T, height);
-  for (uint32_t y = y0; y < y1; ++y) {
-    const size_t at = size_t(y) * width + x0, n = x1 - x0;
+  ScreenTile t{(ti % tiles_x) * T, (ti / tiles_x) * T, 0, 0};
+  t.x1 = std::min(t.x0 + T, width);
+  t.y1 = std::min(t.y0 + T, height);
+  return t;
+}
+
+// Zeroes the per-pixel counts of one raster tile of the current pass, once per pass. Returns whether
+// it did (the tile had not been reached yet).
+bool zero_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, uint32_t ti, uint32_t width, uint32_t height) {
+  if (zeroed[ti]) return false;
+  zeroed[ti] = 1;
+  const ScreenTile t = raster_tile(ti, width, height);
+  for (uint32_t y = t.y0; y < t.y1; ++y) {
+    const size_t at = size_t(y) * width + t.x0, n = t.x1 - t.x0;
     std::memset(px.rasterized.data() + at, 0, n * 4);
     std::memset(px.depth_passed.data() + at, 0, n * 4);
     std::memset(px.shaded.data() + at, 0, n * 4);
   }
+  return true;
+}
+
+// Pixels of a raster tile rasterized at least once.
+uint64_t covered_in_tile(const PixelCounts& px, uint32_t ti) {
+  const ScreenTile t = raster_tile(ti, px.width, px.height);
+  uint64_t n = 0;
+  for (uint32_t y = t.y0; y < t.y1; ++y) {
+    const uint32_t* row = px.rasterized.data() + size_t(y) * px.width;
+    uint32_t in_row = 0;
+    for (uint32_t x = t.x0; x < t.x1; ++x) in_row += row[x] != 0;
+    n += in_row;
+  }
+  return n;
 }
 }  // namespace
 
@@ -408,14 +429,15 @@ void Device::end_render_pass() {
     resolve_msaa(texture(a.texture), texture(a.resolve_to), m.width, m.height);
   }
   PixelCounts& px = *m.record.pixels;
-  // Tiles no triangle reached are zeroed now.
+  // Tiles no triangle reached are zeroed now; the others' covered pixels are counted, in parallel.
+  std::atomic<uint64_t> covered{0};
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(m.pixel_tiles_zeroed.size()), 8),
                     [&](const tbb::blocked_range<uint32_t>& r) {
+                      uint64_t n = 0;
                       for (uint32_t ti = r.begin(); ti != r.end(); ++ti)
-                        zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height);
+                        if (!zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height)) n += covered_in_tile(px, ti);
+                      covered += n;
                     });
-  uint64_t covered = 0;
-  for (uint32_t v : px.rasterized) covered += v != 0;
   m.record.counters.covered_pixels = covered;
   m.record.host_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m.pass_start).count();
   m.in_pass = false;
@@ -575,9 +597,7 @@ void flush_subpass(Device& dev) {
   PixelCounts& px = *m.record.pixels;
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, tiles, 1), [&](const tbb::blocked_range<uint32_t>& r) {
     for (uint32_t ti = r.begin(); ti != r.end(); ++ti) {
-      ScreenTile tile{(ti % tiles_x) * T, (ti / tiles_x) * T, 0, 0};
-      tile.x1 = std::min(tile.x0 + T, m.width);
-      tile.y1 = std::min(tile.y0 + T, m.height);
+      const ScreenTile tile = raster_tile(ti, m.width, m.height);
       TileContext tc;
       tc.tile = tile;
       tc.counters = &tile_counters[ti];

@@ -6,9 +6,14 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstring>
+
+#if defined(__SSE4_1__)
+#include <immintrin.h>
+#endif
 
 #include "common.h"
 
@@ -369,6 +374,8 @@ glm::vec4 blend(const BlendTarget& b, const glm::vec4& src, const glm::vec4& dst
 
 namespace {
 
+std::atomic<bool> g_single_sample_fast_path{true};
+
 struct Edges {
   int64_t A[3], B[3], C[3];  // E = A px + B py + C, C biased by the fill rule
   int64_t bias[3];
@@ -390,12 +397,6 @@ inline Edges make_edges(const SetupTriangle& t) {
   }
   return e;
 }
-
-struct DepthAccess {
-  Texture* tex = nullptr;
-  Format format = Format::D32F;
-  bool has_depth = false, has_stencil = false;
-};
 
 // Colour-target formats with an inlined encoder; the rest go through encode_color.
 enum class OutKind : uint8_t { Generic, RGBA8, RGBA8_SRGB, RGB10A2, RGBA16F };
@@ -427,46 +428,227 @@ inline float quantize_depth(Format f, float z) {
   return decode_depth(f, tmp);
 }
 
-}  // namespace
+// The depth/stencil target as one triangle uses it, with format and addressing resolved once. The two
+// common depth formats are tested inline; others (S8) go through the generic encoders.
+enum class DsKind : uint8_t { Generic, D32F, D24S8 };
+struct DepthStencilUnit {
+  DsKind kind = DsKind::Generic;
+  Format format = Format::D32F;
+  uint8_t* data = nullptr;
+  size_t row_bytes = 0, texel_stride = 0, sample_bytes = 0;
+  bool depth_test = false, depth_write = false, stencil = false;
+  CompareOp depth_compare;
+  StencilFace sf;
 
-void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc) {
+  DepthStencilUnit(const DrawState& d, bool front_facing) {
+    const DepthStencilState& dss = d.pipeline.depth_stencil;
+    depth_compare = dss.depth_compare;
+    sf = front_facing ? dss.front : dss.back;
+    if (!d.depth) return;
+    format = d.depth->format();
+    kind = format == Format::D32F ? DsKind::D32F : format == Format::D24S8 ? DsKind::D24S8 : DsKind::Generic;
+    data = d.depth->data(0);
+    sample_bytes = d.depth->texel_bytes();
+    texel_stride = size_t(d.depth->samples()) * sample_bytes;
+    row_bytes = size_t(d.depth->width()) * texel_stride;
+    depth_test = format_info(format).has_depth && dss.depth_test;
+    // As in Vulkan, GL and D3D, depth is written only when the depth test is enabled.
+    depth_write = depth_test && dss.depth_write;
+    stencil = format_info(format).has_stencil && dss.stencil_test;
+  }
+  bool active() const { return depth_test || stencil; }
+
+  // Depth/stencil test of one sample; applies the stencil ops and the depth write. Inlined into every
+  // caller: as a call it was 3% of a deferred frame.
+  [[gnu::always_inline]] inline bool test(uint32_t x, uint32_t y, uint32_t s, float z) const {
+    uint8_t* p = data + size_t(y) * row_bytes + size_t(x) * texel_stride + size_t(s) * sample_bytes;
+    if (kind == DsKind::D32F) {  // no stencil aspect
+      float stored;
+      std::memcpy(&stored, p, 4);
+      const bool zpass = !depth_test || compare_inline(depth_compare, z, stored);
+      if (zpass && depth_write) std::memcpy(p, &z, 4);
+      return zpass;
+    }
+    if (kind == DsKind::D24S8) {
+      uint32_t word;
+      std::memcpy(&word, p, 4);
+      const uint8_t st = uint8_t(word >> 24);
+      bool pass = true;
+      if (stencil)
+        pass = compare_u8(sf.compare, uint32_t(sf.reference & sf.compare_mask), uint32_t(st & sf.compare_mask));
+      bool zpass = true;
+      uint32_t code = 0;
+      if (pass && depth_test) {
+        code = d24_code(z);
+        zpass = compare_inline(depth_compare, d24_value(code), d24_value(word & 0xFFFFFFu));
+      }
+      uint32_t nw = word;
+      if (stencil) {
+        const StencilOp op = !pass ? sf.fail : (!zpass ? sf.depth_fail : sf.pass);
+        uint8_t ns = stencil_op(op, st, sf.reference);
+        ns = uint8_t((st & ~sf.write_mask) | (ns & sf.write_mask));
+        nw = (nw & 0xFFFFFFu) | (uint32_t(ns) << 24);
+      }
+      if (pass && zpass && depth_write) nw = (nw & 0xFF000000u) | code;
+      if (nw != word) std::memcpy(p, &nw, 4);
+      return pass && zpass;
+    }
+    bool pass = true;
+    uint8_t st = 0;
+    if (stencil) {
+      st = decode_stencil(format, p);
+      pass = compare_u8(sf.compare, uint32_t(sf.reference & sf.compare_mask), uint32_t(st & sf.compare_mask));
+    }
+    float zq = 0.0f;
+    bool zpass = true;
+    if (pass && depth_test) {
+      zq = quantize_depth(format, z);
+      zpass = compare(depth_compare, zq, decode_depth(format, p));
+    }
+    if (stencil) {
+      StencilOp op = !pass ? sf.fail : (!zpass ? sf.depth_fail : sf.pass);
+      uint8_t ns = stencil_op(op, st, sf.reference);
+      ns = uint8_t((st & ~sf.write_mask) | (ns & sf.write_mask));
+      if (ns != st) encode_stencil(format, ns, p);
+    }
+    if (pass && zpass && depth_write) encode_depth(format, z, p);
+    return pass && zpass;
+  }
+};
+
+// glm::clamp(v, 0, 1): max(v, 0) is (v < 0 ? 0 : v) and min(v, 1) is (1 < v ? 1 : v), NaN kept.
+inline glm::vec4 clamp01(const glm::vec4& v) {
+#if defined(__SSE4_1__)
+  glm::vec4 r;
+  _mm_storeu_ps(&r.x, _mm_min_ps(_mm_set1_ps(1.0f), _mm_max_ps(_mm_setzero_ps(), _mm_loadu_ps(&v.x))));
+  return r;
+#else
+  return glm::clamp(v, 0.0f, 1.0f);
+#endif
+}
+
+// A texel of `bytes` bytes, with the common 4-byte size as a plain move rather than a library call.
+inline void copy_texel(uint8_t* dst, const uint8_t* src, uint32_t bytes) {
+  if (bytes == 4) std::memcpy(dst, src, 4);
+  else std::memcpy(dst, src, bytes);
+}
+
+// The colour targets as one triangle writes them: format fast path, addressing, write mode.
+struct ColorTargets {
+  struct Out {
+    uint8_t* data;
+    size_t row_bytes, texel_stride;
+    uint32_t tb;
+    Format format;
+    OutKind kind;
+    bool clamp_src, plain;
+    // The last value a plain single-sample write encoded and its encoding: neighbouring pixels often
+    // get the same colour (backgrounds, constant shaders), and the encoders are pure.
+    bool has_last = false;
+    glm::vec4 last_src;
+    uint8_t last_enc[16];
+  };
+  Out outs[kMaxColorTargets];
+  uint32_t count = 0;
+  const format_fast::SrgbTable* srgb = nullptr;
+
+  explicit ColorTargets(const DrawState& d) {
+    if (!d.pipeline.fs) return;
+    for (uint32_t rt = 0; rt < d.color_count; ++rt) {
+      Texture* ct = d.colors[rt];
+      const BlendTarget& bt = d.pipeline.blend[rt];
+      Out& o = outs[rt];
+      o.format = ct->format();
+      o.kind = out_kind(o.format);
+      o.tb = ct->texel_bytes();
+      o.texel_stride = size_t(ct->samples()) * o.tb;
+      o.row_bytes = size_t(ct->width()) * o.texel_stride;
+      o.data = ct->data(0);
+      o.clamp_src = !format_info(o.format).is_float;
+      o.plain = !bt.enable && bt.write_mask == 0xF;
+      if (o.kind == OutKind::RGBA8_SRGB && !srgb) srgb = &format_fast::srgb_table();
+      count = rt + 1;
+    }
+  }
+
+  // Colour writes and blending of a shaded quad, per surviving sample (lanes in `live`, their samples in
+  // `pass_mask`).
+  [[gnu::always_inline]] inline void write(const PipelineState& ps, const FragmentQuad& q, uint32_t live,
+                                           const uint32_t pass_mask[4], uint32_t S, Counters& cnt) {
+    for (uint32_t rt = 0; rt < count; ++rt) {
+      const BlendTarget& bt = ps.blend[rt];
+      if (bt.write_mask == 0) continue;
+      Out& o = outs[rt];
+      const Format cf = o.format;
+      const uint32_t tb = o.tb;
+      for (int lane = 0; lane < 4; ++lane) {
+        if (!(live & (1u << lane))) continue;
+        const uint32_t x = uint32_t(q.x + (lane & 1)), y = uint32_t(q.y + (lane >> 1));
+        glm::vec4 src = q.color[rt][lane];
+        if (o.clamp_src) src = clamp01(src);
+        uint8_t* base = o.data + size_t(y) * o.row_bytes + size_t(x) * o.texel_stride;
+        if (o.plain) {
+          if (S == 1) {  // a single sample passed: write it in place
+            if (o.has_last && std::memcmp(&src, &o.last_src, sizeof(src)) == 0) {
+              copy_texel(base, o.last_enc, tb);
+              continue;
+            }
+            encode_out(o.kind, cf, srgb, src, base);
+            copy_texel(o.last_enc, base, tb);
+            o.last_src = src;
+            o.has_last = true;
+            continue;
+          }
+          uint8_t enc[16];
+          encode_out(o.kind, cf, srgb, src, enc);
+          for (uint32_t s = 0; s < S; ++s)
+            if ((pass_mask[lane] >> s) & 1) std::memcpy(base + s * tb, enc, tb);
+          continue;
+        }
+        const glm::vec4 k = o.clamp_src ? glm::clamp(ps.blend_constant, 0.0f, 1.0f) : ps.blend_constant;
+        for (uint32_t s = 0; s < S; ++s) {
+          if (!((pass_mask[lane] >> s) & 1)) continue;
+          uint8_t* p = base + s * tb;
+          glm::vec4 dst = decode_color(cf, p);
+          glm::vec4 v = src;
+          if (bt.enable) {
+            v = blend(bt, src, dst, k);
+            ++cnt.blend_ops;
+          }
+          for (int c = 0; c < 4; ++c)
+            if (!((bt.write_mask >> c) & 1)) v[c] = dst[c];
+          encode_out(o.kind, cf, srgb, v, p);
+        }
+      }
+    }
+  }
+};
+
+// The quads of a triangle's bounds inside a tile: [x0, x1] x [y0, y1], x0 and y0 even.
+struct QuadBounds {
+  int32_t x0, y0, x1, y1;
+};
+
+FragmentQuad make_quad(const SetupTriangle& t, const DrawState& d, TileContext& tc) {
+  FragmentQuad q;
+  q.front_facing = t.front_facing;
+  q.primitive_id = t.primitive;
+  q.res = &d.res;
+  q.sampling = &tc.sampling;
+  q.counters = tc.counters;
+  q.input_attachments = d.inputs;
+  return q;
+}
+
+// Any sample count, one lane at a time.
+void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& tc, const QuadBounds& qb) {
   const ScreenTile& tile = tc.tile;
-  int32_t x0 = std::max<int32_t>(t.bx0, int32_t(tile.x0)) & ~1;
-  int32_t y0 = std::max<int32_t>(t.by0, int32_t(tile.y0)) & ~1;
-  int32_t x1 = std::min<int32_t>(t.bx1, int32_t(tile.x1) - 1);
-  int32_t y1 = std::min<int32_t>(t.by1, int32_t(tile.y1) - 1);
-  if (x0 > x1 || y0 > y1) return;
-
   const Edges e = make_edges(t);
   const PipelineState& ps = d.pipeline;
   const FragmentShader* fs = ps.fs;
-  const DepthStencilState& dss = ps.depth_stencil;
-  DepthAccess da;
-  if (d.depth) {
-    da.tex = d.depth;
-    da.format = d.depth->format();
-    da.has_depth = format_info(da.format).has_depth;
-    da.has_stencil = format_info(da.format).has_stencil;
-  }
-  // The two common depth formats are tested inline with addressing resolved here; others (S8) go
-  // through the generic encoders.
-  enum class DsKind : uint8_t { Generic, D32F, D24S8 };
-  DsKind ds_kind = DsKind::Generic;
-  uint8_t* ds_data = nullptr;
-  size_t ds_row = 0, ds_stride = 0, ds_bytes = 0;
-  if (d.depth) {
-    ds_kind = da.format == Format::D32F ? DsKind::D32F : da.format == Format::D24S8 ? DsKind::D24S8 : DsKind::Generic;
-    ds_data = d.depth->data(0);
-    ds_bytes = d.depth->texel_bytes();
-    ds_stride = size_t(d.depth->samples()) * ds_bytes;
-    ds_row = size_t(d.depth->width()) * ds_stride;
-  }
-  const bool depth_test = da.has_depth && dss.depth_test;
-  // As in Vulkan, GL and D3D, depth is written only when the depth test is enabled.
-  const bool depth_write = depth_test && dss.depth_write;
-  const bool stencil = da.has_stencil && dss.stencil_test;
+  const DepthStencilUnit ds(d, t.front_facing);
+  ColorTargets colors(d);
   const bool late = fs && (fs->may_discard() || fs->writes_depth());
-  const StencilFace& sf = t.front_facing ? dss.front : dss.back;
   const uint32_t S = d.samples;
   const uint8_t (*spos)[2] = sample_positions(S);
   const float inv_area = float(1.0 / double(t.area2));
@@ -491,51 +673,14 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
     quad_x[k] = e.A[k] * 2 * step;
   }
 
-  // Colour targets resolved once per triangle: format fast path, addressing, write mode.
-  struct ColorOut {
-    uint8_t* data;
-    size_t row_bytes, texel_stride;
-    uint32_t tb;
-    Format format;
-    OutKind kind;
-    bool clamp_src, plain;
-  };
-  ColorOut outs[kMaxColorTargets];
-  uint32_t out_count = 0;
-  const format_fast::SrgbTable* srgb = nullptr;
-  if (fs) {
-    for (uint32_t rt = 0; rt < d.color_count; ++rt) {
-      Texture* ct = d.colors[rt];
-      const BlendTarget& bt = ps.blend[rt];
-      ColorOut& o = outs[rt];
-      o.format = ct->format();
-      o.kind = out_kind(o.format);
-      o.tb = ct->texel_bytes();
-      o.texel_stride = size_t(ct->samples()) * o.tb;
-      o.row_bytes = size_t(ct->width()) * o.texel_stride;
-      o.data = ct->data(0);
-      o.clamp_src = !format_info(o.format).is_float;
-      o.plain = !bt.enable && bt.write_mask == 0xF;
-      if (o.kind == OutKind::RGBA8_SRGB && !srgb) srgb = &format_fast::srgb_table();
-      out_count = rt + 1;
-    }
-  }
-
-  FragmentQuad q;
-  q.front_facing = t.front_facing;
-  q.primitive_id = t.primitive;
-  q.res = &d.res;
-  q.sampling = &tc.sampling;
-  q.counters = &cnt;
-  q.input_attachments = d.inputs;
-
-  for (int32_t qy = y0; qy <= y1; qy += 2) {
+  FragmentQuad q = make_quad(t, d, tc);
+  for (int32_t qy = qb.y0; qy <= qb.y1; qy += 2) {
     const int64_t py = int64_t(qy) * step + step / 2;
     int64_t row[3];
-    for (int k = 0; k < 3; ++k) row[k] = e.A[k] * (int64_t(x0) * step + step / 2) + e.B[k] * py + e.C[k];
+    for (int k = 0; k < 3; ++k) row[k] = e.A[k] * (int64_t(qb.x0) * step + step / 2) + e.B[k] * py + e.C[k];
     // Lanes of this quad row inside the tile (only the last row of an odd-sized viewport loses some).
     const uint32_t row_inside = uint32_t(qy + 1) >= tile.y1 ? 0x3u : 0xFu;
-    for (int32_t qx = x0; qx <= x1; qx += 2) {
+    for (int32_t qx = qb.x0; qx <= qb.x1; qx += 2) {
       int64_t lane_e[4][3];
       for (int k = 0; k < 3; ++k) {
         lane_e[0][k] = row[k];
@@ -582,67 +727,8 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
         float s2 = float(lane_e[lane][2] + e.bias[2] + e.A[2] * soff_x[s] + e.B[2] * soff_y[s]) * inv_area;
         return std::clamp(z0 + s1 * dz1 + s2 * dz2, 0.0f, 1.0f);
       };
-
-      // Depth/stencil test of one sample; applies stencil ops and the depth write when `commit`.
-      // Inlined into both callers: as a call it was 3% of a deferred frame.
-      auto ds_test = [&](int lane, uint32_t s, float z, bool commit) __attribute__((always_inline)) -> bool {
-        const uint32_t x = uint32_t(qx + (lane & 1)), y = uint32_t(qy + (lane >> 1));
-        uint8_t* p = ds_data + size_t(y) * ds_row + size_t(x) * ds_stride + size_t(s) * ds_bytes;
-        if (ds_kind == DsKind::D32F) {  // no stencil aspect
-          float stored;
-          std::memcpy(&stored, p, 4);
-          const bool zpass = !depth_test || compare_inline(dss.depth_compare, z, stored);
-          if (commit && zpass && depth_write) std::memcpy(p, &z, 4);
-          return zpass;
-        }
-        if (ds_kind == DsKind::D24S8) {
-          uint32_t word;
-          std::memcpy(&word, p, 4);
-          const uint8_t st = uint8_t(word >> 24);
-          bool pass = true;
-          if (stencil)
-            pass = compare_u8(sf.compare, uint32_t(sf.reference & sf.compare_mask), uint32_t(st & sf.compare_mask));
-          bool zpass = true;
-          uint32_t code = 0;
-          if (pass && depth_test) {
-            code = d24_code(z);
-            zpass = compare_inline(dss.depth_compare, d24_value(code), d24_value(word & 0xFFFFFFu));
-          }
-          if (commit) {
-            uint32_t nw = word;
-            if (stencil) {
-              const StencilOp op = !pass ? sf.fail : (!zpass ? sf.depth_fail : sf.pass);
-              uint8_t ns = stencil_op(op, st, sf.reference);
-              ns = uint8_t((st & ~sf.write_mask) | (ns & sf.write_mask));
-              nw = (nw & 0xFFFFFFu) | (uint32_t(ns) << 24);
-            }
-            if (pass && zpass && depth_write) nw = (nw & 0xFF000000u) | code;
-            if (nw != word) std::memcpy(p, &nw, 4);
-          }
-          return pass && zpass;
-        }
-        bool pass = true;
-        uint8_t st = 0;
-        if (stencil) {
-          st = decode_stencil(da.format, p);
-          pass = compare_u8(sf.compare, uint32_t(sf.reference & sf.compare_mask), uint32_t(st & sf.compare_mask));
-        }
-        float zq = 0.0f;
-        bool zpass = true;
-        if (pass && depth_test) {
-          zq = quantize_depth(da.format, z);
-          zpass = compare(dss.depth_compare, zq, decode_depth(da.format, p));
-        }
-        if (commit) {
-          if (stencil) {
-            StencilOp op = !pass ? sf.fail : (!zpass ? sf.depth_fail : sf.pass);
-            uint8_t ns = stencil_op(op, st, sf.reference);
-            ns = uint8_t((st & ~sf.write_mask) | (ns & sf.write_mask));
-            if (ns != st) encode_stencil(da.format, ns, p);
-          }
-          if (pass && zpass && depth_write) encode_depth(da.format, z, p);
-        }
-        return pass && zpass;
+      auto ds_test = [&](int lane, uint32_t s, float z) {
+        return ds.test(uint32_t(qx + (lane & 1)), uint32_t(qy + (lane >> 1)), s, z);
       };
 
       const uint32_t px_base = uint32_t(qy) * W + uint32_t(qx);
@@ -652,13 +738,13 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
 
       uint32_t pass_mask[4] = {cov[0], cov[1], cov[2], cov[3]};
       uint32_t live = any;
-      if (!late && (depth_test || stencil)) {
+      if (!late && ds.active()) {
         live = 0;
         for (int lane = 0; lane < 4; ++lane) {
           uint32_t m = 0;
           for (uint32_t s = 0; s < S; ++s)
             if ((cov[lane] >> s) & 1)
-              if (ds_test(lane, s, sample_depth(lane, s), true)) m |= 1u << s;
+              if (ds_test(lane, s, sample_depth(lane, s))) m |= 1u << s;
           pass_mask[lane] = m;
           if (m) live |= 1u << lane;
         }
@@ -701,12 +787,12 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
         for (int lane = 0; lane < 4; ++lane) {
           if (!(live & (1u << lane))) { pass_mask[lane] = 0; continue; }
           uint32_t m = cov[lane];
-          if (depth_test || stencil) {
+          if (ds.active()) {
             m = 0;
             for (uint32_t s = 0; s < S; ++s) {
               if (!((cov[lane] >> s) & 1)) continue;
               float z = fs->writes_depth() ? std::clamp(q.depth_out[lane], 0.0f, 1.0f) : sample_depth(lane, s);
-              if (ds_test(lane, s, z, true)) m |= 1u << s;
+              if (ds_test(lane, s, z)) m |= 1u << s;
             }
           }
           pass_mask[lane] = m;
@@ -719,49 +805,205 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
       for (int lane = 0; lane < 4; ++lane)
         if (live & (1u << lane)) ++pc.depth_passed[px_base + (lane >> 1) * W + (lane & 1)];
       if (!fs) continue;
-
-      // Colour writes and blending, per surviving sample.
-      for (uint32_t rt = 0; rt < out_count; ++rt) {
-        const BlendTarget& bt = ps.blend[rt];
-        if (bt.write_mask == 0) continue;
-        const ColorOut& o = outs[rt];
-        const Format cf = o.format;
-        const uint32_t tb = o.tb;
-        for (int lane = 0; lane < 4; ++lane) {
-          if (!(live & (1u << lane))) continue;
-          const uint32_t x = uint32_t(qx + (lane & 1)), y = uint32_t(qy + (lane >> 1));
-          glm::vec4 src = q.color[rt][lane];
-          if (o.clamp_src) src = glm::clamp(src, 0.0f, 1.0f);
-          uint8_t* base = o.data + size_t(y) * o.row_bytes + size_t(x) * o.texel_stride;
-          if (o.plain) {
-            if (S == 1) {
-              encode_out(o.kind, cf, srgb, src, base);  // a single sample passed: write it in place
-              continue;
-            }
-            uint8_t enc[16];
-            encode_out(o.kind, cf, srgb, src, enc);
-            for (uint32_t s = 0; s < S; ++s)
-              if ((pass_mask[lane] >> s) & 1) std::memcpy(base + s * tb, enc, tb);
-            continue;
-          }
-          const glm::vec4 k = o.clamp_src ? glm::clamp(ps.blend_constant, 0.0f, 1.0f) : ps.blend_constant;
-          for (uint32_t s = 0; s < S; ++s) {
-            if (!((pass_mask[lane] >> s) & 1)) continue;
-            uint8_t* p = base + s * tb;
-            glm::vec4 dst = decode_color(cf, p);
-            glm::vec4 v = src;
-            if (bt.enable) {
-              v = blend(bt, src, dst, k);
-              ++cnt.blend_ops;
-            }
-            for (int c = 0; c < 4; ++c)
-              if (!((bt.write_mask >> c) & 1)) v[c] = dst[c];
-            encode_out(o.kind, cf, srgb, v, p);
-          }
-        }
-      }
+      colors.write(ps, q, live, pass_mask, S, cnt);
     }
   }
+}
+
+#if defined(__AVX2__) && defined(__FMA__)
+
+// One bit of `mask` per lane, in that lane's sign bit (for blendv).
+inline __m128 lane_select(uint32_t mask) {
+  return _mm_castsi128_ps(_mm_sllv_epi32(_mm_set1_epi32(int(mask)), _mm_setr_epi32(31, 30, 29, 28)));
+}
+
+inline __m128 compare_ps(CompareOp op, __m128 a, __m128 b) {
+  switch (op) {
+    case CompareOp::Never: return _mm_setzero_ps();
+    case CompareOp::Less: return _mm_cmp_ps(a, b, _CMP_LT_OQ);
+    case CompareOp::Equal: return _mm_cmp_ps(a, b, _CMP_EQ_OQ);
+    case CompareOp::LessOrEqual: return _mm_cmp_ps(a, b, _CMP_LE_OQ);
+    case CompareOp::Greater: return _mm_cmp_ps(a, b, _CMP_GT_OQ);
+    case CompareOp::NotEqual: return _mm_cmp_ps(a, b, _CMP_NEQ_UQ);  // true for NaN, as a != b
+    case CompareOp::GreaterOrEqual: return _mm_cmp_ps(a, b, _CMP_GE_OQ);
+    case CompareOp::Always: break;
+  }
+  return _mm_castsi128_ps(_mm_set1_epi32(-1));
+}
+
+// std::clamp(v, 0, 1) per lane, NaN kept: min returns its second operand when either is NaN.
+inline __m128 clamp01_ps(__m128 v) { return _mm_max_ps(_mm_setzero_ps(), _mm_min_ps(_mm_set1_ps(1.0f), v)); }
+
+// Adds each lane's bit of `mask` to its pixel's count in a plane. `whole`: all four pixels lie in the
+// viewport, so both rows' pairs can be read and written as they are.
+inline void add_lanes(PixelCounts::Plane& plane, uint32_t base, uint32_t W, uint32_t mask, bool whole) {
+  uint32_t* c = plane.data() + base;
+  if (whole) {
+    const __m128i inc = _mm_and_si128(_mm_srlv_epi32(_mm_set1_epi32(int(mask)), _mm_setr_epi32(0, 1, 2, 3)), _mm_set1_epi32(1));
+    __m128i* top = reinterpret_cast<__m128i*>(c);
+    __m128i* bottom = reinterpret_cast<__m128i*>(c + W);
+    _mm_storel_epi64(top, _mm_add_epi32(_mm_loadl_epi64(top), inc));
+    _mm_storel_epi64(bottom, _mm_add_epi32(_mm_loadl_epi64(bottom), _mm_unpackhi_epi64(inc, inc)));
+    return;
+  }
+  for (int lane = 0; lane < 4; ++lane)
+    if (mask & (1u << lane)) ++c[(lane >> 1) * W + (lane & 1)];
+}
+
+// Single-sample triangles with the four lanes of a quad in SIMD registers: edge values as exact doubles
+// (window coordinates lie inside the guard band and viewports below 2^15 px, so every edge value is below
+// 2^50 and sums of them are exact), barycentrics, depth, 1/w and varyings four lanes at a time, and the
+// D32F test of a whole quad. Every value is computed with the operations (and FMA contractions) of
+// rasterize_general, lane for lane.
+void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileContext& tc, const QuadBounds& qb) {
+  const ScreenTile& tile = tc.tile;
+  const Edges e = make_edges(t);
+  const PipelineState& ps = d.pipeline;
+  const FragmentShader* fs = ps.fs;
+  const DepthStencilUnit ds(d, t.front_facing);
+  ColorTargets colors(d);
+  const bool late = fs && (fs->may_discard() || fs->writes_depth());
+  const bool late_depth = late && fs->writes_depth();
+  const bool early = !late && ds.active();
+  const bool early_d32f = early && ds.kind == DsKind::D32F;
+  const int varyings = ps.vs->varying_count();
+  const uint32_t W = d.width;
+  PixelCounts& pc = *tc.pixels;
+  Counters& cnt = *tc.counters;
+
+  const __m128 inv_area = _mm_set1_ps(float(1.0 / double(t.area2)));
+  const __m128 z0 = _mm_set1_ps(t.z[0]), dz1 = _mm_set1_ps(t.z[1] - t.z[0]), dz2 = _mm_set1_ps(t.z[2] - t.z[0]);
+  const __m128 iw0 = _mm_set1_ps(t.inv_w[0]), iw1 = _mm_set1_ps(t.inv_w[1]), iw2 = _mm_set1_ps(t.inv_w[2]);
+  const __m128 one = _mm_set1_ps(1.0f);
+  const __m256d bias1 = _mm256_set1_pd(double(e.bias[1])), bias2 = _mm256_set1_pd(double(e.bias[2]));
+  const int64_t step = kSubpixelOne;
+  __m256d quad_x[3];
+  for (int k = 0; k < 3; ++k) quad_x[k] = _mm256_set1_pd(double(e.A[k] * 2 * step));
+  const float* va = t.v[0]->varyings;
+  const float* vb = t.v[1]->varyings;
+  const float* vc = t.v[2]->varyings;
+
+  FragmentQuad q = make_quad(t, d, tc);
+  for (int32_t qy = qb.y0; qy <= qb.y1; qy += 2) {
+    const int64_t py = int64_t(qy) * step + step / 2;
+    // Edge values of the row's first quad, lanes as in FragmentQuad.
+    __m256d edge[3];
+    for (int k = 0; k < 3; ++k) {
+      const int64_t r = e.A[k] * (int64_t(qb.x0) * step + step / 2) + e.B[k] * py + e.C[k];
+      const int64_t sx = e.A[k] * step, sy = e.B[k] * step;
+      edge[k] = _mm256_setr_pd(double(r), double(r + sx), double(r + sy), double(r + sx + sy));
+    }
+    // Lanes of this quad row inside the tile (only the last row of an odd-sized viewport loses some).
+    const uint32_t row_inside = uint32_t(qy + 1) >= tile.y1 ? 0x3u : 0xFu;
+    for (int32_t qx = qb.x0; qx <= qb.x1; qx += 2) {
+      const __m256d e0 = edge[0], e1 = edge[1], e2 = edge[2];
+      for (int k = 0; k < 3; ++k) edge[k] = _mm256_add_pd(edge[k], quad_x[k]);
+      const uint32_t inside = uint32_t(qx + 1) >= tile.x1 ? (row_inside & 0x5u) : row_inside;
+      // A lane is covered when no edge value is negative (no sign bit set in their OR).
+      const uint32_t any = ~uint32_t(_mm256_movemask_pd(_mm256_or_pd(_mm256_or_pd(e0, e1), e2))) & inside;
+      if (!any) continue;
+      const bool whole = inside == 0xFu;
+
+      // Barycentrics at the pixel centres (unbiased edge values; one rounding to float, as from int64).
+      const __m128 b1 = _mm_mul_ps(_mm256_cvtpd_ps(_mm256_add_pd(e1, bias1)), inv_area);
+      const __m128 b2 = _mm_mul_ps(_mm256_cvtpd_ps(_mm256_add_pd(e2, bias2)), inv_area);
+      const __m128 z = clamp01_ps(_mm_fmadd_ps(b2, dz2, _mm_fmadd_ps(b1, dz1, z0)));
+      alignas(16) float zl[4];
+      _mm_store_ps(zl, z);
+
+      const uint32_t px_base = uint32_t(qy) * W + uint32_t(qx);
+      cnt.fragments_rasterized += std::popcount(any);
+      add_lanes(pc.rasterized, px_base, W, any, whole);
+
+      uint32_t live = any;
+      if (early) {
+        if (early_d32f && whole) {
+          float* top = reinterpret_cast<float*>(ds.data + size_t(qy) * ds.row_bytes + size_t(qx) * 4);
+          float* bottom = reinterpret_cast<float*>(reinterpret_cast<uint8_t*>(top) + ds.row_bytes);
+          const __m128 stored = _mm_loadh_pi(_mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(top)),
+                                             reinterpret_cast<const __m64*>(bottom));
+          live = uint32_t(_mm_movemask_ps(compare_ps(ds.depth_compare, z, stored))) & any;
+          if (live && ds.depth_write) {
+            const __m128 merged = _mm_blendv_ps(stored, z, lane_select(live));
+            _mm_storel_pi(reinterpret_cast<__m64*>(top), merged);
+            _mm_storeh_pi(reinterpret_cast<__m64*>(bottom), merged);
+          }
+        } else {
+          live = 0;
+          for (int lane = 0; lane < 4; ++lane)
+            if ((any >> lane) & 1)
+              if (ds.test(uint32_t(qx + (lane & 1)), uint32_t(qy + (lane >> 1)), 0, zl[lane])) live |= 1u << lane;
+        }
+        if (!live) continue;
+      }
+
+      if (fs) {
+        // Perspective-correct interpolation at the pixel centres of all four lanes (helpers too).
+        q.x = qx;
+        q.y = qy;
+        q.live = live;
+        q.discarded = 0;
+        const __m128 p0 = _mm_mul_ps(_mm_sub_ps(_mm_sub_ps(one, b1), b2), iw0);
+        const __m128 p1 = _mm_mul_ps(b1, iw1), p2 = _mm_mul_ps(b2, iw2);
+        const __m128 sum = _mm_add_ps(_mm_add_ps(p0, p1), p2);
+        // sum != 0 ? 1 / sum : 0 (NaN != 0, as the unordered compare says)
+        const __m128 inv = _mm_and_ps(_mm_cmp_ps(sum, _mm_setzero_ps(), _CMP_NEQ_UQ), _mm_div_ps(one, sum));
+        const __m128 w0 = _mm_mul_ps(p0, inv), w1 = _mm_mul_ps(p1, inv), w2 = _mm_mul_ps(p2, inv);
+        _mm_storeu_ps(q.frag_z, z);
+        _mm_storeu_ps(q.depth_out, z);
+        for (int i = 0; i < varyings; ++i) {
+          const __m128 v = _mm_fmadd_ps(w2, _mm_set1_ps(vc[i]),
+                                        _mm_fmadd_ps(w0, _mm_set1_ps(va[i]), _mm_mul_ps(w1, _mm_set1_ps(vb[i]))));
+          _mm_storeu_ps(q.varyings[i], v);
+        }
+        fs->run(q);
+        ++cnt.quads;
+        cnt.fragments_shaded += std::popcount(live);
+        cnt.helper_invocations += 4 - std::popcount(live);
+        add_lanes(pc.shaded, px_base, W, live, whole);
+      }
+
+      if (late) {
+        live &= ~q.discarded;
+        if (ds.active()) {
+          uint32_t passed = 0;
+          for (int lane = 0; lane < 4; ++lane) {
+            if (!((live >> lane) & 1)) continue;
+            const float zs = late_depth ? std::clamp(q.depth_out[lane], 0.0f, 1.0f) : zl[lane];
+            if (ds.test(uint32_t(qx + (lane & 1)), uint32_t(qy + (lane >> 1)), 0, zs)) passed |= 1u << lane;
+          }
+          live = passed;
+        }
+      }
+      if (!live) continue;
+      cnt.fragments_depth_passed += std::popcount(live);
+      add_lanes(pc.depth_passed, px_base, W, live, whole);
+      if (!fs) continue;
+      const uint32_t pass_mask[4] = {live & 1u, (live >> 1) & 1u, (live >> 2) & 1u, live >> 3};
+      colors.write(ps, q, live, pass_mask, 1, cnt);
+    }
+  }
+}
+
+#endif
+
+}  // namespace
+
+void set_single_sample_fast_path(bool enabled) { g_single_sample_fast_path.store(enabled, std::memory_order_relaxed); }
+
+void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc) {
+  const ScreenTile& tile = tc.tile;
+  QuadBounds qb;
+  qb.x0 = std::max<int32_t>(t.bx0, int32_t(tile.x0)) & ~1;
+  qb.y0 = std::max<int32_t>(t.by0, int32_t(tile.y0)) & ~1;
+  qb.x1 = std::min<int32_t>(t.bx1, int32_t(tile.x1) - 1);
+  qb.y1 = std::min<int32_t>(t.by1, int32_t(tile.y1) - 1);
+  if (qb.x0 > qb.x1 || qb.y0 > qb.y1) return;
+#if defined(__AVX2__) && defined(__FMA__)
+  if (d.samples == 1 && g_single_sample_fast_path.load(std::memory_order_relaxed))
+    return rasterize_single_sample(t, d, tc, qb);
+#endif
+  rasterize_general(t, d, tc, qb);
 }
 
 void resolve_msaa(const Texture& src, Texture& dst, uint32_t width, uint32_t height) {

@@ -104,6 +104,9 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
                       std::deque<std::deque<VertexOutput>>& clip_store,
                       TriangleStore& out, Counters& c);
 void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc);
+// For tests: single-sample triangles take a SIMD path (on by default, where built with AVX2 and FMA) or
+// the general one, which must give identical results.
+void set_single_sample_fast_path(bool enabled);
 void resolve_msaa(const Texture& src, Texture& dst, uint32_t width, uint32_t height);
 
 // Exposed for tests: compare and blend as the pipeline does them.

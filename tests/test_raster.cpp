@@ -50,10 +50,12 @@ struct Fixture {
   Device dev;
   ResourceId color, depth;
   uint32_t W, H;
-  Fixture(uint32_t w, uint32_t h, Format depth_format = Format::D32F, uint32_t samples = 1) : W(w), H(h) {
+  Fixture(uint32_t w, uint32_t h, Format depth_format = Format::D32F, uint32_t samples = 1,
+          Format color_format = Format::RGBA32F)
+      : W(w), H(h) {
     TextureDesc c;
     c.name = "color";
-    c.format = Format::RGBA32F;
+    c.format = color_format;
     c.width = w;
     c.height = h;
     c.samples = samples;
@@ -78,7 +80,8 @@ struct Fixture {
     rp.attachments = {a, z};
     dev.begin_render_pass(rp);
   }
-  void draw(const std::vector<Vtx>& v, const std::vector<uint32_t>& idx, PipelineState ps = {}) {
+  // `depth_only`: no fragment shader (else the state's, or VaryFS when it has none).
+  void draw(const std::vector<Vtx>& v, const std::vector<uint32_t>& idx, PipelineState ps = {}, bool depth_only = false) {
     std::vector<glm::vec4> pos, var;
     for (const Vtx& x : v) {
       pos.push_back(x.clip);
@@ -90,7 +93,7 @@ struct Fixture {
     DrawCommand cmd;
     cmd.pipeline = ps;
     cmd.pipeline.vs = &kVS;
-    if (!cmd.pipeline.fs) cmd.pipeline.fs = &kFS;
+    if (!cmd.pipeline.fs && !depth_only) cmd.pipeline.fs = &kFS;
     cmd.attributes[0] = {pb, 0, 16, AttribFormat::Float4, false};
     cmd.attributes[1] = {vb, 0, 16, AttribFormat::Float4, false};
     if (!idx.empty()) {
@@ -482,4 +485,162 @@ TEST(Raster, VertexCacheCountsFifoMisses) {
   EXPECT_EQ(count_vertex_cache_misses(far.data(), uint32_t(far.size()), 41), 42u);
   std::vector<uint32_t> near{0, 1, 2, 3, 0};
   EXPECT_EQ(count_vertex_cache_misses(near.data(), 5, 4), 4u);
+}
+
+namespace {
+
+// Writes the varyings as colour and discards lanes whose first varying is above 0.7 (late depth test).
+class DiscardFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test.discard_fs"; }
+  ShaderCost cost() const override { return {}; }
+  bool may_discard() const override { return true; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) {
+      q.color[0][lane] = q.vary4(0, lane);
+      if (q.varyings[0][lane] > 0.7f) q.discarded |= 1u << lane;
+    }
+  }
+};
+
+// Writes depth from the second varying (late depth test with the shader's depth).
+class DepthOutFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test.depth_out_fs"; }
+  ShaderCost cost() const override { return {}; }
+  bool writes_depth() const override { return true; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) {
+      q.color[0][lane] = q.vary4(0, lane);
+      q.depth_out[lane] = q.varyings[1][lane] * 1.5f - 0.25f;
+    }
+  }
+};
+
+const DiscardFS kDiscardFS;
+const DepthOutFS kDepthOutFS;
+
+struct Outcome {
+  std::vector<uint8_t> color, depth;
+  std::vector<uint32_t> rasterized, depth_passed, shaded;
+  std::vector<uint64_t> counters;
+};
+
+// Random triangles of every kind: tiny, huge (past the guard band), slivers, vertices on pixel centres
+// and corners (edges through pixel centres exercise the top-left rule), random 1/w.
+std::vector<Vtx> random_triangles(const Fixture& f, uint32_t seed, int count) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<Vtx> v;
+  for (int i = 0; i < count; ++i) {
+    const int kind = i % 5;
+    const float cx = u(rng) * f.W, cy = u(rng) * f.H;
+    glm::vec2 p[3];
+    for (glm::vec2& q : p) {
+      switch (kind) {
+        case 0: q = {cx + u(rng) * 3 - 1.5f, cy + u(rng) * 3 - 1.5f}; break;                          // tiny
+        case 1: q = {(u(rng) * 6 - 2.5f) * f.W, (u(rng) * 6 - 2.5f) * f.H}; break;                  // huge
+        case 2: q = {std::floor(u(rng) * f.W) + 0.5f, std::floor(u(rng) * f.H) + 0.5f}; break;      // centres
+        case 3: q = {std::floor(u(rng) * (f.W + 1)), std::floor(u(rng) * (f.H + 1))}; break;        // corners
+        default: q = {u(rng) * f.W, u(rng) * f.H}; break;
+      }
+    }
+    if (kind == 4 && i % 2) p[2] = p[0] + (p[1] - p[0]) * u(rng) + glm::vec2(u(rng) - 0.5f);  // sliver
+    for (const glm::vec2& q : p) {
+      const float w = 0.5f + 2.5f * u(rng);
+      glm::vec4 c = f.px(q.x, q.y, u(rng));
+      v.push_back({glm::vec4(c.x * w, c.y * w, c.z * w, w), glm::vec4(u(rng), u(rng), u(rng), u(rng))});
+    }
+  }
+  return v;
+}
+
+Outcome render_with(bool fast, uint32_t w, uint32_t h, Format color_format, Format depth_format,
+                    const std::vector<Vtx>& v, const PipelineState& ps, float clear_depth, bool depth_only = false) {
+  set_single_sample_fast_path(fast);
+  Fixture f(w, h, depth_format, 1, color_format);
+  f.begin(clear_depth);
+  f.draw(v, {}, ps, depth_only);
+  const PassRecord& r = f.end();
+  set_single_sample_fast_path(true);
+  Outcome o;
+  const Texture& c = f.dev.texture(f.color);
+  const Texture& d = f.dev.texture(f.depth);
+  o.color.assign(c.data(0), c.data(0) + c.size_bytes());
+  o.depth.assign(d.data(0), d.data(0) + d.size_bytes());
+  o.rasterized.assign(r.pixels->rasterized.begin(), r.pixels->rasterized.end());
+  o.depth_passed.assign(r.pixels->depth_passed.begin(), r.pixels->depth_passed.end());
+  o.shaded.assign(r.pixels->shaded.begin(), r.pixels->shaded.end());
+  const Counters& k = r.counters;
+  o.counters = {k.fragments_rasterized, k.fragments_depth_passed, k.fragments_shaded, k.helper_invocations,
+                k.quads, k.blend_ops, k.covered_pixels, k.primitives_rasterized};
+  return o;
+}
+
+void expect_same(const Outcome& a, const Outcome& b, const std::string& what) {
+  EXPECT_EQ(a.color, b.color) << what;
+  EXPECT_EQ(a.depth, b.depth) << what;
+  EXPECT_EQ(a.rasterized, b.rasterized) << what;
+  EXPECT_EQ(a.depth_passed, b.depth_passed) << what;
+  EXPECT_EQ(a.shaded, b.shaded) << what;
+  EXPECT_EQ(a.counters, b.counters) << what;
+}
+
+}  // namespace
+
+// The single-sample SIMD path against the general one: bit-identical colour, depth, per-pixel counts
+// and counters for every depth compare op, with and without depth writes, early and late tests, depth
+// formats with an inline and a generic test, blended and plain, float and UNORM targets, at viewport
+// sizes whose last quad row and column fall partly outside.
+TEST(Raster, SingleSampleFastPathMatchesGeneralPath) {
+  const CompareOp ops[] = {CompareOp::Never, CompareOp::Less, CompareOp::Equal, CompareOp::LessOrEqual,
+                           CompareOp::Greater, CompareOp::NotEqual, CompareOp::GreaterOrEqual, CompareOp::Always};
+  uint32_t seed = 1;
+  for (auto [w, h] : {std::pair{64u, 64u}, {67u, 45u}, {131u, 97u}}) {
+    for (Format df : {Format::D32F, Format::D24S8}) {
+      for (int op = 0; op < 8; ++op) {
+        for (int write = 0; write < 2; ++write) {
+          for (int shader = 0; shader < 4; ++shader) {  // plain, discard, depth out, depth only
+            PipelineState ps = no_cull();
+            ps.depth_stencil.depth_compare = ops[op];
+            ps.depth_stencil.depth_write = write == 1;
+            ps.fs = shader == 1 ? static_cast<const FragmentShader*>(&kDiscardFS)
+                  : shader == 2 ? static_cast<const FragmentShader*>(&kDepthOutFS) : nullptr;
+            const bool depth_only = shader == 3;
+            Fixture probe(w, h);
+            const std::vector<Vtx> v = random_triangles(probe, seed++, 60);
+            const float clear = op % 2 ? 0.6f : 1.0f;
+            for (Format cf : {Format::RGBA32F, Format::RGBA8}) {
+              const std::string what = std::to_string(w) + "x" + std::to_string(h) + " " + format_info(df).name +
+                                       " op " + std::to_string(op) + " write " + std::to_string(write) +
+                                       " shader " + std::to_string(shader) + " " + format_info(cf).name;
+              expect_same(render_with(true, w, h, cf, df, v, ps, clear, depth_only),
+                          render_with(false, w, h, cf, df, v, ps, clear, depth_only), what);
+            }
+          }
+        }
+      }
+    }
+  }
+  // Blending, full-coverage quads (a triangle far larger than the viewport) and no depth test.
+  for (auto [w, h] : {std::pair{64u, 64u}, {67u, 45u}}) {
+    PipelineState ps = no_cull();
+    ps.depth_stencil.depth_test = false;
+    ps.blend[0].enable = true;
+    ps.blend[0].src_color = BlendFactor::SrcAlpha;
+    ps.blend[0].dst_color = BlendFactor::OneMinusSrcAlpha;
+    Fixture probe(w, h);
+    std::vector<Vtx> v = random_triangles(probe, seed++, 40);
+    v.push_back({probe.px(-3.0f * w, -3.0f * h), glm::vec4(0.2f, 0.4f, 0.6f, 0.5f)});
+    v.push_back({probe.px(5.0f * w, -3.0f * h), glm::vec4(0.2f, 0.4f, 0.6f, 0.5f)});
+    v.push_back({probe.px(-3.0f * w, 5.0f * h), glm::vec4(0.2f, 0.4f, 0.6f, 0.5f)});
+    for (Format cf : {Format::RGBA32F, Format::RGBA8, Format::RGBA8_SRGB, Format::RGBA16F}) {
+      expect_same(render_with(true, w, h, cf, Format::D32F, v, ps, 1.0f), render_with(false, w, h, cf, Format::D32F, v, ps, 1.0f),
+                  std::string("blend ") + format_info(cf).name);
+      PipelineState plain = ps;
+      plain.blend[0].enable = false;
+      expect_same(render_with(true, w, h, cf, Format::D32F, v, plain, 1.0f),
+                  render_with(false, w, h, cf, Format::D32F, v, plain, 1.0f), std::string("plain ") + format_info(cf).name);
+    }
+  }
 }
