@@ -5,6 +5,7 @@
 #include "device.h"
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -14,6 +15,10 @@
 #include <cstring>
 #include <deque>
 #include <mutex>
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include "common.h"
 #include "raster.h"
@@ -62,10 +67,9 @@ ScreenTile raster_tile(uint32_t ti, uint32_t width, uint32_t height) {
   return t;
 }
 
-// Zeroes the per-pixel counts of one raster tile of the current pass, once per pass. Returns whether
-// it did (the tile had not been reached yet).
-bool zero_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, uint32_t ti, uint32_t width, uint32_t height) {
-  if (zeroed[ti]) return false;
+// Zeroes the per-pixel counts of a raster tile no triangle of the pass reached.
+void zero_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, uint32_t ti, uint32_t width, uint32_t height) {
+  if (zeroed[ti]) return;
   zeroed[ti] = 1;
   const ScreenTile t = raster_tile(ti, width, height);
   for (uint32_t y = t.y0; y < t.y1; ++y) {
@@ -74,20 +78,53 @@ bool zero_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, uint32_t ti,
     std::memset(px.depth_passed.data() + at, 0, n * 4);
     std::memset(px.shaded.data() + at, 0, n * 4);
   }
-  return true;
 }
 
-// Pixels of a raster tile rasterized at least once.
-uint64_t covered_in_tile(const PixelCounts& px, uint32_t ti) {
+// Adds a rasterized tile's counts to the pass's planes and returns how many of its pixels were first
+// covered now. A tile's first subpass stores them, with streaming stores where rows are aligned: the
+// planes are far larger than the caches and are not read again this pass, so this saves reading them
+// in first.
+uint64_t store_pixel_tile(std::vector<uint8_t>& zeroed, PixelCounts& px, const TileCounts& local, uint32_t ti) {
   const ScreenTile t = raster_tile(ti, px.width, px.height);
-  uint64_t n = 0;
+  const bool first = !zeroed[ti];
+  zeroed[ti] = 1;
+  const uint32_t n = t.x1 - t.x0;
+  uint64_t covered = 0;
   for (uint32_t y = t.y0; y < t.y1; ++y) {
-    const uint32_t* row = px.rasterized.data() + size_t(y) * px.width;
+    const uint32_t* src = local.rasterized + (y - t.y0) * TileCounts::kStride;
+    const uint32_t* old = px.rasterized.data() + size_t(y) * px.width + t.x0;
     uint32_t in_row = 0;
-    for (uint32_t x = t.x0; x < t.x1; ++x) in_row += row[x] != 0;
-    n += in_row;
+    if (first) {
+      for (uint32_t x = 0; x < n; ++x) in_row += src[x] != 0;
+    } else {
+      for (uint32_t x = 0; x < n; ++x) in_row += (old[x] == 0) & (src[x] != 0);
+    }
+    covered += in_row;
   }
-  return n;
+  PixelCounts::Plane* planes[3] = {&px.rasterized, &px.depth_passed, &px.shaded};
+  const uint32_t* sources[3] = {local.rasterized, local.depth_passed, local.shaded};
+  for (int p = 0; p < 3; ++p) {
+    for (uint32_t y = t.y0; y < t.y1; ++y) {
+      uint32_t* dst = planes[p]->data() + size_t(y) * px.width + t.x0;
+      const uint32_t* src = sources[p] + (y - t.y0) * TileCounts::kStride;
+      if (!first) {
+        for (uint32_t x = 0; x < n; ++x) dst[x] += src[x];
+        continue;
+      }
+#if defined(__SSE2__)
+      if (n % 4 == 0 && reinterpret_cast<uintptr_t>(dst) % 16 == 0) {
+        for (uint32_t x = 0; x < n; x += 4)
+          _mm_stream_si128(reinterpret_cast<__m128i*>(dst + x), _mm_load_si128(reinterpret_cast<const __m128i*>(src + x)));
+        continue;
+      }
+#endif
+      std::memcpy(dst, src, size_t(n) * 4);
+    }
+  }
+#if defined(__SSE2__)
+  _mm_sfence();  // streaming stores are weakly ordered: complete them before the tile is reported done
+#endif
+  return covered;
 }
 }  // namespace
 
@@ -111,7 +148,9 @@ struct Device::Impl {
   size_t vertex_used = 0;                              // of vertex_store, in the current pass
   std::deque<std::deque<VertexOutput>> clip_store;     // vertices made by clipping, likewise
 
-  std::vector<uint8_t> pixel_tiles_zeroed;            // per raster tile of the pass: counts zeroed yet
+  std::vector<uint8_t> pixel_tiles_zeroed;            // per raster tile of the pass: counts written yet
+  tbb::enumerable_thread_specific<TileCounts> tile_counts;  // of the tile a thread rasterizes
+  std::atomic<uint64_t> covered_pixels{0};            // distinct pixels rasterized in the pass so far
 
   uint64_t allocate_address(size_t bytes) {
     uint64_t a = next_address;
@@ -306,11 +345,12 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   m.record.pixels->width = m.width;
   m.record.pixels->height = m.height;
   size_t px = size_t(m.width) * m.height;
-  // Zeroed per raster tile by the thread that rasterizes it (or at the pass end if no triangle reaches
-  // it): the planes are written while in cache and in parallel instead of three serial memsets.
+  // Written per raster tile by the thread that rasterizes it (or zeroed at the pass end if no triangle
+  // reaches it): in parallel instead of three serial memsets.
   m.record.pixels->rasterized.resize(px);
   m.record.pixels->depth_passed.resize(px);
   m.record.pixels->shaded.resize(px);
+  m.covered_pixels = 0;
   m.pixel_tiles_zeroed.assign(size_t((m.width + kTilePx - 1) / kTilePx) * ((m.height + kTilePx - 1) / kTilePx), 0);
   if (observer_) observer_->begin_pass(d);
 }
@@ -429,16 +469,13 @@ void Device::end_render_pass() {
     resolve_msaa(texture(a.texture), texture(a.resolve_to), m.width, m.height);
   }
   PixelCounts& px = *m.record.pixels;
-  // Tiles no triangle reached are zeroed now; the others' covered pixels are counted, in parallel.
-  std::atomic<uint64_t> covered{0};
+  // Tiles no triangle reached are zeroed now.
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(m.pixel_tiles_zeroed.size()), 8),
                     [&](const tbb::blocked_range<uint32_t>& r) {
-                      uint64_t n = 0;
                       for (uint32_t ti = r.begin(); ti != r.end(); ++ti)
-                        if (!zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height)) n += covered_in_tile(px, ti);
-                      covered += n;
+                        zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height);
                     });
-  m.record.counters.covered_pixels = covered;
+  m.record.counters.covered_pixels = m.covered_pixels;
   m.record.host_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m.pass_start).count();
   m.in_pass = false;
   if (observer_) observer_->end_pass(m.record);
@@ -601,12 +638,16 @@ void flush_subpass(Device& dev) {
       TileContext tc;
       tc.tile = tile;
       tc.counters = &tile_counters[ti];
-      tc.pixels = &px;
       tc.sampling.sink = dev.observer_ ? dev.observer_->texel_sink(ti) : nullptr;
-      zero_pixel_tile(m.pixel_tiles_zeroed, px, ti, m.width, m.height);
-      for (uint32_t k = start[ti]; k < start[ti + 1]; ++k) {
-        const SetupTriangle& t = *list[k];
-        rasterize_in_tile(t, m.draws[t.draw], tc);
+      if (start[ti] != start[ti + 1]) {  // tiles no triangle reaches keep their counts (or get zeroed at the end)
+        TileCounts& local = m.tile_counts.local();
+        std::memset(&local, 0, sizeof(local));
+        tc.pixels = &local;
+        for (uint32_t k = start[ti]; k < start[ti + 1]; ++k) {
+          const SetupTriangle& t = *list[k];
+          rasterize_in_tile(t, m.draws[t.draw], tc);
+        }
+        m.covered_pixels += store_pixel_tile(m.pixel_tiles_zeroed, px, local, ti);
       }
       tc.counters->texel_fetches += tc.sampling.texel_fetches;
       if (dev.observer_) dev.observer_->on_tile(ti, tile, start[ti + 1] - start[ti], *tc.counters);

@@ -654,8 +654,8 @@ void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& 
   const float inv_area = float(1.0 / double(t.area2));
   const float z0 = t.z[0], dz1 = t.z[1] - t.z[0], dz2 = t.z[2] - t.z[0];
   const int varyings = ps.vs->varying_count();
-  const uint32_t W = d.width;
-  PixelCounts& pc = *tc.pixels;
+  constexpr uint32_t W = TileCounts::kStride;
+  TileCounts& pc = *tc.pixels;
   Counters& cnt = *tc.counters;
 
   // Sample offsets from the pixel centre in 1/256 px.
@@ -731,7 +731,7 @@ void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& 
         return ds.test(uint32_t(qx + (lane & 1)), uint32_t(qy + (lane >> 1)), s, z);
       };
 
-      const uint32_t px_base = uint32_t(qy) * W + uint32_t(qx);
+      const uint32_t px_base = uint32_t(qy - int32_t(tile.y0)) * W + uint32_t(qx - int32_t(tile.x0));
       cnt.fragments_rasterized += std::popcount(any);
       for (int lane = 0; lane < 4; ++lane)
         if (any & (1u << lane)) ++pc.rasterized[px_base + (lane >> 1) * W + (lane & 1)];
@@ -834,20 +834,15 @@ inline __m128 compare_ps(CompareOp op, __m128 a, __m128 b) {
 // std::clamp(v, 0, 1) per lane, NaN kept: min returns its second operand when either is NaN.
 inline __m128 clamp01_ps(__m128 v) { return _mm_max_ps(_mm_setzero_ps(), _mm_min_ps(_mm_set1_ps(1.0f), v)); }
 
-// Adds each lane's bit of `mask` to its pixel's count in a plane. `whole`: all four pixels lie in the
-// viewport, so both rows' pairs can be read and written as they are.
-inline void add_lanes(PixelCounts::Plane& plane, uint32_t base, uint32_t W, uint32_t mask, bool whole) {
-  uint32_t* c = plane.data() + base;
-  if (whole) {
-    const __m128i inc = _mm_and_si128(_mm_srlv_epi32(_mm_set1_epi32(int(mask)), _mm_setr_epi32(0, 1, 2, 3)), _mm_set1_epi32(1));
-    __m128i* top = reinterpret_cast<__m128i*>(c);
-    __m128i* bottom = reinterpret_cast<__m128i*>(c + W);
-    _mm_storel_epi64(top, _mm_add_epi32(_mm_loadl_epi64(top), inc));
-    _mm_storel_epi64(bottom, _mm_add_epi32(_mm_loadl_epi64(bottom), _mm_unpackhi_epi64(inc, inc)));
-    return;
-  }
-  for (int lane = 0; lane < 4; ++lane)
-    if (mask & (1u << lane)) ++c[(lane >> 1) * W + (lane & 1)];
+// Adds each lane's bit of `mask` to its pixel's count in a tile plane, both rows' pairs at once (a quad
+// of the tile lies inside the tile's planes even where it leaves the viewport).
+inline void add_lanes(uint32_t* plane, uint32_t base, uint32_t mask) {
+  constexpr uint32_t W = TileCounts::kStride;
+  const __m128i inc = _mm_and_si128(_mm_srlv_epi32(_mm_set1_epi32(int(mask)), _mm_setr_epi32(0, 1, 2, 3)), _mm_set1_epi32(1));
+  __m128i* top = reinterpret_cast<__m128i*>(plane + base);
+  __m128i* bottom = reinterpret_cast<__m128i*>(plane + base + W);
+  _mm_storel_epi64(top, _mm_add_epi32(_mm_loadl_epi64(top), inc));
+  _mm_storel_epi64(bottom, _mm_add_epi32(_mm_loadl_epi64(bottom), _mm_unpackhi_epi64(inc, inc)));
 }
 
 // Single-sample triangles with the four lanes of a quad in SIMD registers: edge values as exact doubles
@@ -867,8 +862,7 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
   const bool early = !late && ds.active();
   const bool early_d32f = early && ds.kind == DsKind::D32F;
   const int varyings = ps.vs->varying_count();
-  const uint32_t W = d.width;
-  PixelCounts& pc = *tc.pixels;
+  TileCounts& pc = *tc.pixels;
   Counters& cnt = *tc.counters;
 
   const __m128 inv_area = _mm_set1_ps(float(1.0 / double(t.area2)));
@@ -911,9 +905,9 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
       alignas(16) float zl[4];
       _mm_store_ps(zl, z);
 
-      const uint32_t px_base = uint32_t(qy) * W + uint32_t(qx);
+      const uint32_t px_base = uint32_t(qy - int32_t(tile.y0)) * TileCounts::kStride + uint32_t(qx - int32_t(tile.x0));
       cnt.fragments_rasterized += std::popcount(any);
-      add_lanes(pc.rasterized, px_base, W, any, whole);
+      add_lanes(pc.rasterized, px_base, any);
 
       uint32_t live = any;
       if (early) {
@@ -960,7 +954,7 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
         ++cnt.quads;
         cnt.fragments_shaded += std::popcount(live);
         cnt.helper_invocations += 4 - std::popcount(live);
-        add_lanes(pc.shaded, px_base, W, live, whole);
+        add_lanes(pc.shaded, px_base, live);
       }
 
       if (late) {
@@ -977,7 +971,7 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
       }
       if (!live) continue;
       cnt.fragments_depth_passed += std::popcount(live);
-      add_lanes(pc.depth_passed, px_base, W, live, whole);
+      add_lanes(pc.depth_passed, px_base, live);
       if (!fs) continue;
       const uint32_t pass_mask[4] = {live & 1u, (live >> 1) & 1u, (live >> 2) & 1u, live >> 3};
       colors.write(ps, q, live, pass_mask, 1, cnt);

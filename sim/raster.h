@@ -86,10 +86,20 @@ struct TriangleStore {
   }
 };
 
+// Per-pixel counts of the raster tile being rasterized, rows of Device::kTilePx from the tile's corner.
+// The device adds them to the pass's planes when the tile is done: the increments stay in cache and a
+// plane is written once, without being read first.
+struct TileCounts {
+  static constexpr uint32_t kStride = Device::kTilePx;
+  uint32_t rasterized[kStride * kStride];
+  uint32_t depth_passed[kStride * kStride];
+  uint32_t shaded[kStride * kStride];
+};
+
 struct TileContext {
   ScreenTile tile;
   Counters* counters = nullptr;
-  PixelCounts* pixels = nullptr;
+  TileCounts* pixels = nullptr;  // zeroed before the tile's first triangle
   SampleContext sampling;
 };
 
