@@ -527,6 +527,16 @@ inline glm::vec4 clamp01(const glm::vec4& v) {
 #endif
 }
 
+inline bool same_bits(const glm::vec4& a, const glm::vec4& b) {
+#if defined(__SSE4_1__)
+  const __m128i x = _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(&a.x)),
+                                  _mm_loadu_si128(reinterpret_cast<const __m128i*>(&b.x)));
+  return _mm_testz_si128(x, x);
+#else
+  return std::memcmp(&a, &b, sizeof(a)) == 0;
+#endif
+}
+
 // A texel of `bytes` bytes, with the common 4-byte size as a plain move rather than a library call.
 inline void copy_texel(uint8_t* dst, const uint8_t* src, uint32_t bytes) {
   if (bytes == 4) std::memcpy(dst, src, 4);
@@ -571,6 +581,35 @@ struct ColorTargets {
     }
   }
 
+  // Whether every target is written plainly (no blending, all channels).
+  bool all_plain() const {
+    for (uint32_t rt = 0; rt < count; ++rt)
+      if (!outs[rt].plain) return false;
+    return true;
+  }
+
+  // The single-sample writes of a shaded quad's live lanes when all_plain(): write() for S == 1 with
+  // the quad's addressing done once.
+  [[gnu::always_inline]] inline void write_plain_single(const FragmentQuad& q, uint32_t live) {
+    for (uint32_t rt = 0; rt < count; ++rt) {
+      Out& o = outs[rt];
+      uint8_t* quad = o.data + size_t(q.y) * o.row_bytes + size_t(q.x) * o.texel_stride;
+      for (int lane = 0; lane < 4; ++lane) {
+        if (!((live >> lane) & 1)) continue;
+        uint8_t* p = quad + size_t(lane >> 1) * o.row_bytes + size_t(lane & 1) * o.texel_stride;
+        const glm::vec4 src = o.clamp_src ? clamp01(q.color[rt][lane]) : q.color[rt][lane];
+        if (o.has_last && same_bits(src, o.last_src)) {
+          copy_texel(p, o.last_enc, o.tb);
+          continue;
+        }
+        encode_out(o.kind, o.format, srgb, src, p);
+        copy_texel(o.last_enc, p, o.tb);
+        o.last_src = src;
+        o.has_last = true;
+      }
+    }
+  }
+
   // Colour writes and blending of a shaded quad, per surviving sample (lanes in `live`, their samples in
   // `pass_mask`).
   [[gnu::always_inline]] inline void write(const PipelineState& ps, const FragmentQuad& q, uint32_t live,
@@ -589,7 +628,7 @@ struct ColorTargets {
         uint8_t* base = o.data + size_t(y) * o.row_bytes + size_t(x) * o.texel_stride;
         if (o.plain) {
           if (S == 1) {  // a single sample passed: write it in place
-            if (o.has_last && std::memcmp(&src, &o.last_src, sizeof(src)) == 0) {
+            if (o.has_last && same_bits(src, o.last_src)) {
               copy_texel(base, o.last_enc, tb);
               continue;
             }
@@ -861,6 +900,7 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
   const bool late_depth = late && fs->writes_depth();
   const bool early = !late && ds.active();
   const bool early_d32f = early && ds.kind == DsKind::D32F;
+  const bool plain = colors.all_plain();
   const int varyings = ps.vs->varying_count();
   TileCounts& pc = *tc.pixels;
   Counters& cnt = *tc.counters;
@@ -973,6 +1013,10 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
       cnt.fragments_depth_passed += std::popcount(live);
       add_lanes(pc.depth_passed, px_base, live);
       if (!fs) continue;
+      if (plain) {
+        colors.write_plain_single(q, live);
+        continue;
+      }
       const uint32_t pass_mask[4] = {live & 1u, (live >> 1) & 1u, (live >> 2) & 1u, live >> 3};
       colors.write(ps, q, live, pass_mask, 1, cnt);
     }
