@@ -86,10 +86,20 @@ struct TriangleStore {
   }
 };
 
+// Per-pixel counts of the raster tile being rasterized, rows of Device::kTilePx from the tile's corner.
+// The device adds them to the pass's planes when the tile is done: the increments stay in cache and a
+// plane is written once, without being read first.
+struct TileCounts {
+  static constexpr uint32_t kStride = Device::kTilePx;
+  uint32_t rasterized[kStride * kStride];
+  uint32_t depth_passed[kStride * kStride];
+  uint32_t shaded[kStride * kStride];
+};
+
 struct TileContext {
   ScreenTile tile;
   Counters* counters = nullptr;
-  PixelCounts* pixels = nullptr;
+  TileCounts* pixels = nullptr;  // zeroed before the tile's first triangle
   SampleContext sampling;
 };
 
@@ -104,6 +114,9 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
                       std::deque<std::deque<VertexOutput>>& clip_store,
                       TriangleStore& out, Counters& c);
 void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc);
+// For tests: single-sample triangles take a SIMD path (on by default, where built with AVX2 and FMA) or
+// the general one, which must give identical results.
+void set_single_sample_fast_path(bool enabled);
 void resolve_msaa(const Texture& src, Texture& dst, uint32_t width, uint32_t height);
 
 // Exposed for tests: compare and blend as the pipeline does them.
