@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <cstring>
 #include <glm/glm.hpp>
-#if defined(__AVX__) || defined(__F16C__)
+#if defined(__AVX__) || defined(__F16C__) || defined(__FMA__)
 #include <immintrin.h>
 #endif
 #include <optional>
@@ -129,22 +129,40 @@ inline void encode_rgba16f(const glm::vec4& v, uint8_t* dst) {
 #endif
 }
 
+#if defined(__FMA__)
+// float(code) / max without a divide: q = code * (1 / max) is within an ulp of the quotient, the residual
+// code - q * max is exact in an FMA, and one correction step gives the IEEE quotient (checked for every
+// 8-, 10- and 2-bit code in test_sampler).
+inline __m128 unorm_quotient(__m128 code, __m128 max, __m128 inv_max) {
+  const __m128 q = _mm_mul_ps(code, inv_max);
+  return _mm_fmadd_ps(_mm_fnmadd_ps(q, max, code), inv_max, q);
+}
+inline __m256 unorm_quotient(__m256 code, __m256 max, __m256 inv_max) {
+  const __m256 q = _mm256_mul_ps(code, inv_max);
+  return _mm256_fmadd_ps(_mm256_fnmadd_ps(q, max, code), inv_max, q);
+}
+#endif
+// float(code) / max for codes of at most 10 bits: the product in double rounds to the same float as the
+// float division (checked for every code in test_sampler), and avoids the divide.
+inline float unorm_code_to_float(uint32_t code, double inv_max) { return float(double(code) * inv_max); }
+
 inline glm::vec4 decode_unorm4(uint32_t p, int bits_rgb) {
-  // float(code) / max exactly as the scalar formula (IEEE division is the same in SIMD).
-#if defined(__AVX2__)
+#if defined(__AVX2__) && defined(__FMA__)
   const __m128i sh = bits_rgb == 8 ? _mm_setr_epi32(0, 8, 16, 24) : _mm_setr_epi32(0, 10, 20, 30);
   const __m128i mask = bits_rgb == 8 ? _mm_set1_epi32(0xFF) : _mm_setr_epi32(0x3FF, 0x3FF, 0x3FF, 3);
-  const __m128 den = bits_rgb == 8 ? _mm_set1_ps(255.0f) : _mm_setr_ps(1023.0f, 1023.0f, 1023.0f, 3.0f);
+  const __m128 max = bits_rgb == 8 ? _mm_set1_ps(255.0f) : _mm_setr_ps(1023.0f, 1023.0f, 1023.0f, 3.0f);
+  const __m128 inv = bits_rgb == 8 ? _mm_set1_ps(1.0f / 255.0f)
+                                   : _mm_setr_ps(1.0f / 1023.0f, 1.0f / 1023.0f, 1.0f / 1023.0f, 1.0f / 3.0f);
   const __m128i c = _mm_and_si128(_mm_srlv_epi32(_mm_set1_epi32(int(p)), sh), mask);
   glm::vec4 out;
-  _mm_storeu_ps(&out.x, _mm_div_ps(_mm_cvtepi32_ps(c), den));
+  _mm_storeu_ps(&out.x, unorm_quotient(_mm_cvtepi32_ps(c), max, inv));
   return out;
 #else
   if (bits_rgb == 8)
-    return {float(p & 0xFFu) / 255.0f, float((p >> 8) & 0xFFu) / 255.0f, float((p >> 16) & 0xFFu) / 255.0f,
-            float(p >> 24) / 255.0f};
-  return {float(p & 0x3FFu) / 1023.0f, float((p >> 10) & 0x3FFu) / 1023.0f, float((p >> 20) & 0x3FFu) / 1023.0f,
-          float(p >> 30) / 3.0f};
+    return {unorm_code_to_float(p & 0xFFu, 1.0 / 255.0), unorm_code_to_float((p >> 8) & 0xFFu, 1.0 / 255.0),
+            unorm_code_to_float((p >> 16) & 0xFFu, 1.0 / 255.0), unorm_code_to_float(p >> 24, 1.0 / 255.0)};
+  return {unorm_code_to_float(p & 0x3FFu, 1.0 / 1023.0), unorm_code_to_float((p >> 10) & 0x3FFu, 1.0 / 1023.0),
+          unorm_code_to_float((p >> 20) & 0x3FFu, 1.0 / 1023.0), unorm_code_to_float(p >> 30, 1.0 / 3.0)};
 #endif
 }
 inline glm::vec4 decode_rgba8(const uint8_t* src) {
@@ -158,7 +176,7 @@ inline glm::vec4 decode_rgb10a2(const uint8_t* src) {
   return decode_unorm4(p, 10);
 }
 inline glm::vec4 decode_rgba8_srgb(const SrgbTable& t, const uint8_t* src) {
-  return {t.decode[src[0]], t.decode[src[1]], t.decode[src[2]], float(src[3]) / 255.0f};
+  return {t.decode[src[0]], t.decode[src[1]], t.decode[src[2]], unorm_code_to_float(src[3], 1.0 / 255.0)};
 }
 inline glm::vec4 decode_rgba16f(const uint8_t* src) {
 #if defined(__F16C__)

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "common.h"
 
@@ -81,11 +82,17 @@ class Fetcher {
   // A read whose count the caller adds with count(): a bilinear tap counts its four reads at once, so
   // the counter (in memory: the fetcher is passed by reference) is not a per-texel dependency chain.
   void count(uint64_t n) { fetches_ += n; }
-  glm::vec4 read_uncounted(size_t offset) {
+  // Reports a read to the sink (if any) without decoding: for paths that read the texels themselves.
+  void note(size_t offset) {
     if (sink_) {
       if (n_ == kAddressBatch) flush();
       addresses_[n_++] = base_address_ + offset;
     }
+  }
+  bool reports() const { return sink_ != nullptr; }
+  const uint8_t* data() const { return data_; }
+  glm::vec4 read_uncounted(size_t offset) {
+    note(offset);
     const uint8_t* p = data_ + offset;
     switch (K) {
       case Kind::RGBA8: return format_fast::decode_rgba8(p);
@@ -172,28 +179,185 @@ glm::vec4 tap(Fetcher<K>& f, const SamplerDesc& s, Filter filter, uint32_t level
   return top + b * (bottom - top);
 }
 
-// A sample at a final LOD (bias and sampler clamps already applied): level selection and mip filter.
-template <Kind K>
-glm::vec4 sample_lambda(Fetcher<K>& f, const SamplerDesc& s, glm::vec2 uv, float lambda, uint32_t layer) {
-  const Texture& t = f.texture();
+// Level selection and mip filter for a final LOD (bias and sampler clamps already applied): the filter
+// of the finer level `level`, and the weight of level + 1 (0: that level is not read).
+struct LevelChoice {
+  Filter filter;
+  uint32_t level;
+  float delta;
+};
+inline LevelChoice choose_levels(const Texture& t, const SamplerDesc& s, float lambda) {
   const bool magnify = !(lambda > 0.0f);  // NaN counts as magnification
   const Filter filter = magnify ? s.mag : s.min;
-  if (s.mip == MipFilter::None) return tap(f, s, filter, 0, layer, uv);
+  if (s.mip == MipFilter::None) return {filter, 0, 0.0f};
   const float q = float(t.levels() - 1);
   const float d = clamp_nan_low(lambda, 0.0f, q);
   if (s.mip == MipFilter::Nearest) {
     // Vulkan's nearest level: ceil(d + 0.5) - 1, so an exact .5 picks the more detailed level.
     // ceil(d + 0.5) - 1 == -floor(-(d + 0.5)) - 1
-    return tap(f, s, filter, uint32_t(-floor_int(-(d + 0.5f)) - 1), layer, uv);
+    return {filter, uint32_t(-floor_int(-(d + 0.5f)) - 1), 0.0f};
   }
   const int lo = floor_int(d);
-  const float delta = d - float(lo);
-  const glm::vec4 hi_detail = tap(f, s, filter, uint32_t(lo), layer, uv);
-  // The coarser level has weight delta; at an integer LOD it contributes nothing and is not read.
-  if (!(delta > 0.0f)) return hi_detail;
-  const glm::vec4 lo_detail = tap(f, s, filter, uint32_t(lo) + 1, layer, uv);
-  return hi_detail + delta * (lo_detail - hi_detail);
+  return {filter, uint32_t(lo), d - float(lo)};
 }
+
+// A sample at a final LOD.
+template <Kind K>
+glm::vec4 sample_lambda(Fetcher<K>& f, const SamplerDesc& s, glm::vec2 uv, float lambda, uint32_t layer) {
+  const LevelChoice c = choose_levels(f.texture(), s, lambda);
+  const glm::vec4 hi_detail = tap(f, s, c.filter, c.level, layer, uv);
+  // The coarser level has weight delta; at an integer LOD it contributes nothing and is not read.
+  if (!(c.delta > 0.0f)) return hi_detail;
+  const glm::vec4 lo_detail = tap(f, s, c.filter, c.level + 1, layer, uv);
+  return hi_detail + c.delta * (lo_detail - hi_detail);
+}
+
+#if defined(__AVX2__) && defined(__FMA__) && defined(__F16C__)
+// The isotropic quad with bilinear filtering, four lanes at a time. All lanes share one LOD, so one or
+// two levels for the whole quad; each lane's 2x2 footprint is read as two rows, decoded eight channels
+// at a time and blended with the same operations in the same order as tap() and sample_lambda() (whose
+// a * b + c GCC contracts into FMAs, written out here), so the results are bit-identical.
+#define TESSERA_QUAD_VECTOR 1
+
+template <Kind K>
+constexpr bool kVectorDecode = K == Kind::RGBA8 || K == Kind::RGBA8_SRGB || K == Kind::RGBA16F || K == Kind::RGB10A2;
+
+// One level's footprints for the four lanes: the top-left texel's offset and the weights of the second
+// column and row, as tap() computes them.
+struct QuadFootprints {
+  size_t offset[4];
+  alignas(16) float a[4];
+  alignas(16) float b[4];
+};
+
+// False when any lane's footprint is not a 2x2 block of the level after wrapping (it straddles an edge,
+// or leaves the level in a mode other than Repeat): the per-lane code handles those. The lanes of a quad
+// lie close together, so one shift by whole Repeat periods, lane 0's, brings every lane's footprint into
+// the level if any does; within the level, each wrapped index is the index plus that shift.
+inline bool quad_footprints(const LevelView& v, const SamplerDesc& s, __m128 u, __m128 w, QuadFootprints& q) {
+  const __m128 lo = _mm_set1_ps(-kCoordLimit), hi = _mm_set1_ps(kCoordLimit), half = _mm_set1_ps(0.5f);
+  // max/min return their second operand when the first is NaN, as clamp_nan_low.
+  const __m128 x = _mm_min_ps(_mm_max_ps(_mm_fmsub_ps(u, _mm_set1_ps(float(v.width)), half), lo), hi);
+  const __m128 y = _mm_min_ps(_mm_max_ps(_mm_fmsub_ps(w, _mm_set1_ps(float(v.height)), half), lo), hi);
+  const __m128 fx = _mm_floor_ps(x), fy = _mm_floor_ps(y);  // == float(floor_int()) within the limit
+  __m128i i0 = _mm_cvttps_epi32(fx), j0 = _mm_cvttps_epi32(fy);
+  const int i_lane0 = _mm_cvtsi128_si32(i0), j_lane0 = _mm_cvtsi128_si32(j0);
+  if (s.wrap_u == Wrap::Repeat) i0 = _mm_add_epi32(i0, _mm_set1_epi32(wrap(i_lane0, v.width, Wrap::Repeat) - i_lane0));
+  if (s.wrap_v == Wrap::Repeat) j0 = _mm_add_epi32(j0, _mm_set1_epi32(wrap(j_lane0, v.height, Wrap::Repeat) - j_lane0));
+  // unsigned(i0) < unsigned(width - 1) as a signed compare of values offset by 2^31 (a lane far from
+  // lane 0 may wrap around 2^32 here, but never into that range).
+  const __m128i bias = _mm_set1_epi32(INT32_MIN);
+  const __m128i in_x = _mm_cmpgt_epi32(_mm_set1_epi32((v.width - 1) ^ INT32_MIN), _mm_xor_si128(i0, bias));
+  const __m128i in_y = _mm_cmpgt_epi32(_mm_set1_epi32((v.height - 1) ^ INT32_MIN), _mm_xor_si128(j0, bias));
+  if (_mm_movemask_ps(_mm_castsi128_ps(_mm_and_si128(in_x, in_y))) != 0xF) return false;
+  _mm_store_ps(q.a, _mm_sub_ps(x, fx));
+  _mm_store_ps(q.b, _mm_sub_ps(y, fy));
+  alignas(16) int32_t i[4], j[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(i), i0);
+  _mm_store_si128(reinterpret_cast<__m128i*>(j), j0);
+  for (int lane = 0; lane < 4; ++lane) q.offset[lane] = v.at(i[lane], j[lane]);
+  return true;
+}
+
+// The 2x2 texels at p (rows row_bytes apart) decoded as c0 = [t00 | t01] and c1 = [t10 | t11].
+template <Kind K>
+inline void decode_footprint(const uint8_t* p, size_t row_bytes, const format_fast::SrgbTable* srgb, __m256& c0,
+                             __m256& c1) {
+  if constexpr (K == Kind::RGBA16F) {
+    const __m256 r0 = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));  // t00 | t10
+    const __m256 r1 = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + row_bytes)));
+    c0 = _mm256_permute2f128_ps(r0, r1, 0x20);
+    c1 = _mm256_permute2f128_ps(r0, r1, 0x31);
+  } else {
+    const __m128i r0 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p));  // t00, t10
+    const __m128i r1 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + row_bytes));
+    const __m128i texels = _mm_unpacklo_epi32(r0, r1);  // t00, t01, t10, t11
+    __m256i k0, k1;  // channel codes
+    __m256 max, inv;
+    if constexpr (K == Kind::RGB10A2) {
+      const __m256i t = _mm256_castsi128_si256(texels);
+      const __m256i shift = _mm256_setr_epi32(0, 10, 20, 30, 0, 10, 20, 30);
+      const __m256i mask = _mm256_setr_epi32(0x3FF, 0x3FF, 0x3FF, 3, 0x3FF, 0x3FF, 0x3FF, 3);
+      k0 = _mm256_and_si256(_mm256_srlv_epi32(_mm256_permutevar8x32_epi32(t, _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1)), shift), mask);
+      k1 = _mm256_and_si256(_mm256_srlv_epi32(_mm256_permutevar8x32_epi32(t, _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3)), shift), mask);
+      constexpr float r = 1.0f / 1023.0f, a = 1.0f / 3.0f;
+      max = _mm256_setr_ps(1023.0f, 1023.0f, 1023.0f, 3.0f, 1023.0f, 1023.0f, 1023.0f, 3.0f);
+      inv = _mm256_setr_ps(r, r, r, a, r, r, r, a);
+    } else {
+      k0 = _mm256_cvtepu8_epi32(texels);
+      k1 = _mm256_cvtepu8_epi32(_mm_srli_si128(texels, 8));
+      max = _mm256_set1_ps(255.0f);
+      inv = _mm256_set1_ps(1.0f / 255.0f);
+    }
+    c0 = format_fast::unorm_quotient(_mm256_cvtepi32_ps(k0), max, inv);
+    c1 = format_fast::unorm_quotient(_mm256_cvtepi32_ps(k1), max, inv);
+    if constexpr (K == Kind::RGBA8_SRGB) {
+      // Colour through the table, alpha linear. Scalar lookups: a gather is slower here.
+      const float* d = srgb->decode;
+      const uint8_t* q = p + row_bytes;
+      c0 = _mm256_blend_ps(_mm256_setr_ps(d[p[0]], d[p[1]], d[p[2]], 0.0f, d[q[0]], d[q[1]], d[q[2]], 0.0f), c0, 0x88);
+      c1 = _mm256_blend_ps(_mm256_setr_ps(d[p[4]], d[p[5]], d[p[6]], 0.0f, d[q[4]], d[q[5]], d[q[6]], 0.0f), c1, 0x88);
+    }
+  }
+}
+
+// tap()'s nested lerps: top and bottom rows together, then between them.
+template <Kind K>
+inline __m128 bilinear(const uint8_t* p, size_t row_bytes, const format_fast::SrgbTable* srgb, float a, float b) {
+  __m256 c0, c1;
+  decode_footprint<K>(p, row_bytes, srgb, c0, c1);
+  const __m256 rows = _mm256_fmadd_ps(_mm256_set1_ps(a), _mm256_sub_ps(c1, c0), c0);  // top | bottom
+  const __m128 top = _mm256_castps256_ps128(rows), bottom = _mm256_extractf128_ps(rows, 1);
+  return _mm_fmadd_ps(_mm_set1_ps(b), _mm_sub_ps(bottom, top), top);
+}
+
+// sample_lambda() for the four lanes of a quad; false (nothing read or counted) outside the fast case.
+template <Kind K>
+bool sample_quad_vector(Fetcher<K>& f, const SamplerDesc& s, const glm::vec2 uv[4], float lambda, uint32_t layer,
+                        glm::vec4 out[4]) {
+  if constexpr (!kVectorDecode<K>) {
+    return false;
+  } else {
+    const Texture& t = f.texture();
+    const LevelChoice c = choose_levels(t, s, lambda);
+    if (c.filter != Filter::Linear || t.samples() != 1) return false;
+    const __m128 u = _mm_setr_ps(uv[0].x, uv[1].x, uv[2].x, uv[3].x);
+    const __m128 w = _mm_setr_ps(uv[0].y, uv[1].y, uv[2].y, uv[3].y);
+    const LevelView fine(t, c.level, layer);
+    QuadFootprints fp[2];
+    if (!quad_footprints(fine, s, u, w, fp[0])) return false;
+    const bool blend = c.delta > 0.0f;  // else the coarser level is not read (weight 0)
+    const LevelView coarse(t, blend ? c.level + 1 : c.level, layer);
+    if (blend && !quad_footprints(coarse, s, u, w, fp[1])) return false;
+
+    const format_fast::SrgbTable* srgb = K == Kind::RGBA8_SRGB ? &format_fast::srgb_table() : nullptr;
+    const uint8_t* data = f.data();
+    const __m128 delta = _mm_set1_ps(c.delta);
+    for (int lane = 0; lane < 4; ++lane) {
+      __m128 r = bilinear<K>(data + fp[0].offset[lane], fine.row_bytes, srgb, fp[0].a[lane], fp[0].b[lane]);
+      if (blend) {
+        const __m128 lo = bilinear<K>(data + fp[1].offset[lane], coarse.row_bytes, srgb, fp[1].a[lane], fp[1].b[lane]);
+        r = _mm_fmadd_ps(delta, _mm_sub_ps(lo, r), r);
+      }
+      _mm_storeu_ps(&out[lane].x, r);
+    }
+    if (f.reports()) {
+      // The reads in tap()'s order: per lane, the finer level's 2x2 then the coarser's, row by row.
+      for (int lane = 0; lane < 4; ++lane)
+        for (int l = 0; l < (blend ? 2 : 1); ++l) {
+          const LevelView& v = l == 0 ? fine : coarse;
+          const size_t o = fp[l].offset[lane];
+          f.note(o);
+          f.note(o + v.texel_stride);
+          f.note(o + v.row_bytes);
+          f.note(o + v.row_bytes + v.texel_stride);
+        }
+    }
+    f.count(blend ? 32 : 16);
+    return true;
+  }
+}
+#endif
 
 inline float final_lambda(const SamplerDesc& s, float lod) {
   return clamp_nan_low(lod + s.lod_bias, s.min_lod, s.max_lod);
@@ -233,9 +397,10 @@ glm::vec4 sample_lod_k(const Texture& t, const SamplerDesc& s, glm::vec2 uv, flo
   return out;
 }
 
+// `vector`: false runs every lane through the per-lane code (the reference of the vector path).
 template <Kind K>
 void sample_quad_k(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
-                 uint32_t layer, SampleContext& ctx) {
+                 uint32_t layer, SampleContext& ctx, bool vector) {
   Fetcher<K> f(t, ctx);
   layer = clamp_layer(t, layer);
   // Coarse derivatives: one pair for the whole quad, from lanes 0 -> 1 (x) and 0 -> 2 (y).
@@ -264,6 +429,14 @@ void sample_quad_k(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4]
     }
   } else {
     const float lambda = final_lambda(s, compute_lod(t, duv_dx, duv_dy));
+#if defined(TESSERA_QUAD_VECTOR)
+    if (vector && sample_quad_vector(f, s, uv, lambda, layer, out)) {
+      f.flush();
+      return;
+    }
+#else
+    (void)vector;
+#endif
     for (int lane = 0; lane < 4; ++lane) out[lane] = sample_lambda(f, s, uv[lane], lambda, layer);
   }
   f.flush();
@@ -311,7 +484,12 @@ glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float
 
 void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
                  uint32_t layer, SampleContext& ctx) {
-  dispatch(t.format(), [&]<Kind K>() { sample_quad_k<K>(t, s, uv, out, layer, ctx); });
+  dispatch(t.format(), [&]<Kind K>() { sample_quad_k<K>(t, s, uv, out, layer, ctx, true); });
+}
+
+void sample_quad_reference(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
+                           uint32_t layer, SampleContext& ctx) {
+  dispatch(t.format(), [&]<Kind K>() { sample_quad_k<K>(t, s, uv, out, layer, ctx, false); });
 }
 
 glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx) {

@@ -41,6 +41,10 @@ glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float
 // uv differences across the quad (coarse derivatives), as GPUs do. Helper lanes sample too.
 void sample_quad(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
                  uint32_t layer, SampleContext& ctx);
+// sample_quad with every lane through the per-lane code, never the vectorised quad path: the reference
+// the vector path must match bit for bit (results, texel counts, reported addresses). For tests.
+void sample_quad_reference(const Texture& t, const SamplerDesc& s, const glm::vec2 uv[4], glm::vec4 out[4],
+                           uint32_t layer, SampleContext& ctx);
 // Cube map sample by direction (face selection as in the Vulkan spec), explicit LOD.
 glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx);
 // Direct texel read (texelFetch): no filtering, counted as one texel.

@@ -548,3 +548,166 @@ TEST(Sampler, CubeFaceSelection) {
   EXPECT_EQ(edge.x, 0.0f);
   EXPECT_NEAR(edge.z, 3.0f, 1e-4);
 }
+
+// ---- the vectorised quad path against the per-lane reference -------------------------------------
+
+TEST(Sampler, UnormDecodeIsTheExactQuotient) {
+  // The decoders avoid the divide; every code must still give float(code) / max.
+  for (uint32_t c = 0; c < 256; ++c) {
+    const float want = unorm_to_float(c, 8);
+    const uint8_t texel[4] = {uint8_t(c), uint8_t(255 - c), uint8_t(c ^ 0x5A), uint8_t(c)};
+    const glm::vec4 v = format_fast::decode_rgba8(texel);
+    EXPECT_EQ(v.x, want);
+    EXPECT_EQ(v.y, unorm_to_float(255 - c, 8));
+    EXPECT_EQ(v.z, unorm_to_float(c ^ 0x5A, 8));
+    EXPECT_EQ(v.w, want);
+    EXPECT_EQ(format_fast::decode_rgba8_srgb(format_fast::srgb_table(), texel).w, want);
+    EXPECT_EQ(format_fast::unorm_code_to_float(c, 1.0 / 255.0), want);
+  }
+  for (uint32_t c = 0; c < 1024; ++c) {
+    const uint32_t p = c | ((1023 - c) << 10) | ((c ^ 0x2A5) << 20) | ((c & 3) << 30);
+    uint8_t texel[4];
+    std::memcpy(texel, &p, 4);
+    const glm::vec4 v = format_fast::decode_rgb10a2(texel);
+    EXPECT_EQ(v.x, unorm_to_float(c, 10));
+    EXPECT_EQ(v.y, unorm_to_float(1023 - c, 10));
+    EXPECT_EQ(v.z, unorm_to_float(c ^ 0x2A5, 10));
+    EXPECT_EQ(v.w, unorm_to_float(c & 3, 2));
+  }
+}
+
+namespace {
+
+// A w x h mip chain (and `layers` layers) of random texels, valid codes of the format (finite values).
+Texture random_chain(Format f, uint32_t w, uint32_t h, uint32_t layers, std::mt19937& rng) {
+  Texture t = make_texture(w, h, 0, f, layers);
+  std::uniform_int_distribution<uint32_t> bits;
+  std::uniform_real_distribution<float> value(-4.0f, 4.0f);
+  for (uint32_t l = 0; l < t.levels(); ++l)
+    for (uint32_t layer = 0; layer < layers; ++layer) {
+      std::vector<uint8_t> texels(size_t(t.width(l)) * t.height(l) * t.texel_bytes());
+      for (size_t i = 0; i < texels.size(); i += 4) {
+        uint32_t word = bits(rng);
+        if (f == Format::RGBA16F)
+          word = float_to_half(value(rng)) | (uint32_t(float_to_half(value(rng))) << 16);
+        else if (f == Format::RGBA32F || f == Format::D32F) {
+          const float v = value(rng);
+          std::memcpy(&word, &v, 4);
+        }
+        std::memcpy(&texels[i], &word, 4);
+      }
+      t.upload(l, layer, texels.data(), texels.size());
+    }
+  t.set_base_address(0x40000000);
+  return t;
+}
+
+struct QuadCase {
+  glm::vec2 uv[4];
+  SamplerDesc s;
+  uint32_t layer;
+};
+
+// Quads inside, on the edges of and outside [0,1], NaN and Inf lanes, exact integer LODs,
+// magnification, with random filters, mip modes, wrap modes and LOD clamps.
+QuadCase random_quad(const Texture& t, std::mt19937& rng) {
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  std::uniform_int_distribution<int> pick(0, 7);
+  QuadCase c;
+  const Filter filters[2] = {Filter::Nearest, Filter::Linear};
+  const MipFilter mips[3] = {MipFilter::None, MipFilter::Nearest, MipFilter::Linear};
+  const Wrap wraps[3] = {Wrap::Repeat, Wrap::ClampToEdge, Wrap::MirroredRepeat};
+  // Mostly the case the scenes use (linear, trilinear), the rest spread over the others.
+  c.s.mag = pick(rng) == 0 ? Filter::Nearest : Filter::Linear;
+  c.s.min = pick(rng) == 0 ? Filter::Nearest : filters[pick(rng) & 1];
+  c.s.mip = pick(rng) < 2 ? mips[pick(rng) % 3] : MipFilter::Linear;
+  c.s.wrap_u = wraps[pick(rng) % 3];
+  c.s.wrap_v = wraps[pick(rng) % 3];
+  if (pick(rng) == 0) c.s.lod_bias = unit(rng) * 4.0f - 2.0f;
+  if (pick(rng) == 0) c.s.min_lod = unit(rng) * 3.0f;
+  if (pick(rng) == 0) c.s.max_lod = unit(rng) * 5.0f;
+  c.layer = uint32_t(pick(rng) & 1);
+
+  const glm::vec2 size(float(t.width()), float(t.height()));
+  glm::vec2 uv0(unit(rng), unit(rng)), dx, dy;
+  switch (pick(rng)) {
+    case 0: uv0 = uv0 * 6.0f - 3.0f; break;                        // wraps
+    case 1: uv0 = glm::vec2(float(pick(rng) & 1), unit(rng)); break;  // on an edge
+    case 2: uv0 = glm::vec2(unit(rng), 1.0f - unit(rng) * 0.02f); break;
+    default: break;
+  }
+  const int shape = pick(rng);
+  if (shape == 0) {
+    // Exact integer LOD: a power-of-two footprint from a uv on a 1/1024 grid, so the differences are exact.
+    uv0 = glm::floor(uv0 * 1024.0f) / 1024.0f;
+    const float texels = std::ldexp(1.0f, pick(rng) - 1);
+    dx = glm::vec2(texels / size.x, 0.0f);
+    dy = glm::vec2(0.0f, texels / size.y);
+  } else {
+    // Footprints from 1/64 texel (magnification) to 256 texels, in any direction.
+    const float texels = std::exp2(unit(rng) * 14.0f - 6.0f);
+    const float angle = unit(rng) * 6.2831853f;
+    dx = texels * glm::vec2(std::cos(angle), std::sin(angle)) / size;
+    dy = texels * (0.5f + unit(rng)) * glm::vec2(-std::sin(angle), std::cos(angle)) / size;
+  }
+  quad(uv0, dx, dy, c.uv);
+  if (pick(rng) == 0) {
+    const float specials[3] = {std::nanf(""), INFINITY, -INFINITY};
+    c.uv[pick(rng) & 3][pick(rng) & 1] = specials[pick(rng) % 3];
+  }
+  return c;
+}
+
+}  // namespace
+
+TEST(Sampler, QuadPathMatchesPerLaneReference) {
+  std::mt19937 rng(11);
+  const Format formats[] = {Format::RGBA8, Format::RGBA8_SRGB, Format::RGBA16F, Format::RGB10A2, Format::D32F,
+                            Format::RGBA32F};
+  for (Format f : formats) {
+    for (const glm::uvec2 size : {glm::uvec2(64, 32), glm::uvec2(16, 64), glm::uvec2(1, 8)}) {
+      const Texture t = random_chain(f, size.x, size.y, 2, rng);
+      for (int i = 0; i < 3000; ++i) {
+        const QuadCase c = random_quad(t, rng);
+        RecordingSink sink, ref_sink;
+        SampleContext ctx, ref_ctx;
+        if (i & 1) {
+          ctx.sink = &sink;
+          ref_ctx.sink = &ref_sink;
+        }
+        glm::vec4 out[4], ref[4];
+        sample_quad(t, c.s, c.uv, out, c.layer, ctx);
+        sample_quad_reference(t, c.s, c.uv, ref, c.layer, ref_ctx);
+        ASSERT_EQ(std::memcmp(out, ref, sizeof(out)), 0)
+            << format_info(f).name << " case " << i << " uv " << c.uv[0].x << "," << c.uv[0].y;
+        ASSERT_EQ(ctx.texel_fetches, ref_ctx.texel_fetches) << format_info(f).name << " case " << i;
+        ASSERT_EQ(sink.addresses, ref_sink.addresses) << format_info(f).name << " case " << i;
+        ASSERT_EQ(sink.calls, ref_sink.calls) << format_info(f).name << " case " << i;
+      }
+    }
+  }
+}
+
+TEST(Sampler, TrilinearQuadsInsideCountAndReportAsPerLane) {
+  // The scenes' case, quad after quad into one context and sink: 8 texels per lane, same addresses.
+  std::mt19937 rng(5);
+  const Texture t = random_chain(Format::RGBA8, 64, 64, 1, rng);
+  SamplerDesc s = sampler(Filter::Linear, MipFilter::Linear);
+  RecordingSink sink, ref_sink;
+  SampleContext ctx, ref_ctx;
+  ctx.sink = &sink;
+  ref_ctx.sink = &ref_sink;
+  std::uniform_real_distribution<float> inside(0.1f, 0.9f);
+  for (int i = 0; i < 100; ++i) {
+    glm::vec2 uv[4];
+    glm::vec4 out[4], ref[4];
+    quad({inside(rng), inside(rng)}, {1.5f / 64, 0.0f}, {0.0f, 1.5f / 64}, uv);
+    sample_quad(t, s, uv, out, 0, ctx);
+    sample_quad_reference(t, s, uv, ref, 0, ref_ctx);
+    ASSERT_EQ(std::memcmp(out, ref, sizeof(out)), 0);
+  }
+  EXPECT_EQ(ctx.texel_fetches, 100u * 32);
+  EXPECT_EQ(ctx.texel_fetches, ref_ctx.texel_fetches);
+  EXPECT_EQ(sink.addresses, ref_sink.addresses);
+  EXPECT_EQ(sink.calls, ref_sink.calls);
+}
