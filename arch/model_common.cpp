@@ -1,5 +1,7 @@
 // The parts every architecture model shares: PassCost JSON, the registry, caches, compressors,
 // hidden-surface removers, tile sizers and the observer plumbing. See docs/arch-models.md.
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -464,7 +466,9 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
     te_x = (width + te_block_px - 1) / te_block_px;
     const uint32_t te_y = (height + te_block_px - 1) / te_block_px;
     std::vector<uint32_t> crcs(size_t(te_x) * te_y);
-    for (uint32_t by = 0; by < te_y; ++by)
+    // Every block's signature is independent: rows of blocks in parallel (a full-screen surface is
+    // megabytes of CRC at the end of each pass).
+    tbb::parallel_for(uint32_t(0), te_y, [&](uint32_t by) {
       for (uint32_t bx = 0; bx < te_x; ++bx) {
         uint32_t crc = 0;
         const uint32_t x0 = bx * te_block_px, x1 = std::min(width, x0 + te_block_px);
@@ -472,6 +476,7 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
           crc = crc32(t.data(t.offset(0, 0, x0, y)), size_t(x1 - x0) * bpp, crc);
         crcs[size_t(by) * te_x + bx] = crc;
       }
+    });
     skip.assign(crcs.size(), 0);
     if (te_crcs->size() == crcs.size())
       for (size_t i = 0; i < crcs.size(); ++i) skip[i] = crcs[i] == (*te_crcs)[i];
@@ -481,11 +486,18 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
   }
   uint32_t bw = te_block_px ? te_block_px : 16, bh = bw;
   if (c) c->block_px(bpp, bw, bh);
-  uint64_t blocks = 0;
-  std::vector<const uint8_t*> rows(bh);
-  for (uint32_t y0 = 0; y0 < height; y0 += bh)
+  // Rows of compression blocks in parallel; their integer sums are added in row order.
+  struct RowSum {
+    uint64_t blocks = 0, raw = 0, payload = 0, metadata = 0;
+  };
+  const uint32_t block_rows = (height + bh - 1) / bh;
+  std::vector<RowSum> row_sums(block_rows);
+  tbb::parallel_for(uint32_t(0), block_rows, [&](uint32_t r) {
+    RowSum& sum = row_sums[r];
+    const uint32_t y0 = r * bh, h = std::min(bh, height - y0);
+    std::vector<const uint8_t*> rows(bh);
     for (uint32_t x0 = 0; x0 < width; x0 += bw) {
-      const uint32_t w = std::min(bw, width - x0), h = std::min(bh, height - y0);
+      const uint32_t w = std::min(bw, width - x0);
       if (te_crcs && skip[size_t(y0 / te_block_px) * te_x + x0 / te_block_px]) continue;
       if (touched && touched->width >= width && touched->height >= height) {
         bool any = false;
@@ -493,17 +505,25 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
           for (uint32_t x = x0; x < x0 + w && !any; ++x) any = touched->rasterized[size_t(y) * touched->width + x] != 0;
         if (!any) continue;
       }
-      ++blocks;
-      out.raw_bytes += uint64_t(w) * h * bpp;
+      ++sum.blocks;
+      sum.raw += uint64_t(w) * h * bpp;
       if (!c) {
-        out.payload_bytes += uint64_t(w) * h * bpp;
+        sum.payload += uint64_t(w) * h * bpp;
         continue;
       }
       for (uint32_t y = 0; y < h; ++y) rows[y] = t.data(t.offset(0, 0, x0, y0 + y));
       CompressedSize s = c->block(rows.data(), w, h, bpp);
-      out.payload_bytes += s.payload_bytes;
-      out.metadata_bytes += s.metadata_bytes;
+      sum.payload += s.payload_bytes;
+      sum.metadata += s.metadata_bytes;
     }
+  });
+  uint64_t blocks = 0;
+  for (const RowSum& r : row_sums) {
+    blocks += r.blocks;
+    out.raw_bytes += r.raw;
+    out.payload_bytes += r.payload;
+    out.metadata_bytes += r.metadata;
+  }
   if (c && c->name() == "dcc") out.metadata_bytes += (blocks + 1) / 2;
   return out;
 }

@@ -503,12 +503,23 @@ glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t l
       uint32_t(p.x) >= t.width(level) || uint32_t(p.y) >= t.height(level))
     return glm::vec4(0.0f);
   const size_t off = t.offset(level, layer, uint32_t(p.x), uint32_t(p.y), sample);
-  return dispatch(t.format(), [&]<Kind K>() {
-    Fetcher<K> f(t, ctx);
-    const glm::vec4 out = f.read(off);
-    f.flush();
-    return out;
-  });
+  // One texel: counted and reported as a batch of one, as a Fetcher would, without building one (full-
+  // screen passes read a texel per pixel through here).
+  ctx.texel_fetches += 1;
+  if (ctx.sink) {
+    const uint64_t address = t.base_address() + off;
+    ctx.sink->on_texels(&address, 1, t.texel_bytes());
+  }
+  const uint8_t* texel = t.data(0) + off;
+  switch (kind_of(t.format())) {
+    case Kind::RGBA8: return format_fast::decode_rgba8(texel);
+    case Kind::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(format_fast::srgb_table(), texel);
+    case Kind::RGBA16F: return format_fast::decode_rgba16f(texel);
+    case Kind::RGB10A2: return format_fast::decode_rgb10a2(texel);
+    case Kind::D32F: return format_fast::decode_d32f(texel);
+    case Kind::Generic: break;
+  }
+  return decode_color(t.format(), texel);
 }
 
 }  // namespace tessera

@@ -87,9 +87,9 @@ class VolumeVS final : public VertexShader {
   }
 };
 
-// One G-buffer texel, decoded in place: the G-buffer formats have inline decoders, the same ones the
-// sampler uses, so this equals fetch_texel / Texture::load without their per-call dispatch.
-glm::vec4 decode_gbuffer_texel(const Texture& t, uint32_t x, uint32_t y, uint32_t sample) {
+// An input attachment's texel (on chip: not a counted texel read), decoded inline for the G-buffer's
+// formats; equal to Texture::load without its generic decoder.
+glm::vec4 decode_input_texel(const Texture& t, uint32_t x, uint32_t y, uint32_t sample) {
   const uint8_t* p = t.data(t.offset(0, 0, x, y, sample));
   switch (t.format()) {
     case Format::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(format_fast::srgb_table(), p);
@@ -130,14 +130,8 @@ class LightingFS final : public FragmentShader {
       for (uint32_t smp = 0; smp < samples; ++smp) {
         glm::vec4 t[4];
         for (int i = 0; i < 4; ++i) {
-          if constexpr (kInputs) {
-            t[i] = decode_gbuffer_texel(*q.input_attachments[i], uint32_t(px), uint32_t(py), smp);
-          } else if (q.sampling->sink == nullptr) {  // no texel observer: count the read, decode in place
-            t[i] = decode_gbuffer_texel(*q.res->textures[i], uint32_t(px), uint32_t(py), smp);
-            q.sampling->texel_fetches += 1;
-          } else {
-            t[i] = fetch_texel(*q.res->textures[i], glm::ivec2(px, py), 0, 0, smp, *q.sampling);
-          }
+          if constexpr (kInputs) t[i] = decode_input_texel(*q.input_attachments[i], uint32_t(px), uint32_t(py), smp);
+          else t[i] = fetch_texel(*q.res->textures[i], glm::ivec2(px, py), 0, 0, smp, *q.sampling);
         }
         const float depth = t[3].x;
         if (!(depth < 1.0f)) continue;  // background sample: nothing to light (MSAA edges)
