@@ -1,6 +1,9 @@
 // The parts every architecture model shares: PassCost JSON, the registry, caches, compressors,
 // hidden-surface removers, tile sizers and the observer plumbing. See docs/arch-models.md.
 #include <tbb/parallel_for.h>
+#if defined(__SSE4_2__)
+#include <nmmintrin.h>
+#endif
 
 #include <algorithm>
 #include <bit>
@@ -314,14 +317,13 @@ std::vector<uint64_t> WriteBackCache::take_dirty() {
 
 // ---- compression ----
 
-uint32_t crc32(const uint8_t* data, size_t bytes, uint32_t crc) {
-  // CRC-32 (IEEE, reflected), slicing by 8: eight table lookups per 8 bytes (the TE scan of every stored
-  // surface is on the host's critical path).
+uint32_t crc32c_table(const uint8_t* data, size_t bytes, uint32_t crc) {
+  // CRC-32C (Castagnoli, reflected), slicing by 8: eight table lookups per 8 bytes.
   static const auto tables = [] {
     std::vector<uint32_t> t(8 * 256);
     for (uint32_t i = 0; i < 256; ++i) {
       uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0x82F63B78u ^ (c >> 1) : c >> 1;
       t[i] = c;
     }
     for (uint32_t i = 0; i < 256; ++i)
@@ -341,6 +343,25 @@ uint32_t crc32(const uint8_t* data, size_t bytes, uint32_t crc) {
   }
   for (; i < bytes; ++i) crc = T[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
   return ~crc;
+}
+
+uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc) {
+#if defined(__SSE4_2__)
+  // The CPU's CRC-32C instruction, 8 bytes at a time: about 4x the table's speed (the TE scan of every
+  // stored surface is on the host's critical path).
+  uint64_t c = ~crc;
+  size_t i = 0;
+  for (; i + 8 <= bytes; i += 8) {
+    uint64_t v;
+    std::memcpy(&v, data + i, 8);
+    c = _mm_crc32_u64(c, v);
+  }
+  uint32_t c32 = uint32_t(c);
+  for (; i < bytes; ++i) c32 = _mm_crc32_u8(c32, data[i]);
+  return ~c32;
+#else
+  return crc32c_table(data, bytes, crc);
+#endif
 }
 
 uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) {
@@ -473,7 +494,7 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
         uint32_t crc = 0;
         const uint32_t x0 = bx * te_block_px, x1 = std::min(width, x0 + te_block_px);
         for (uint32_t y = by * te_block_px; y < std::min(height, (by + 1) * te_block_px); ++y)
-          crc = crc32(t.data(t.offset(0, 0, x0, y)), size_t(x1 - x0) * bpp, crc);
+          crc = crc32c(t.data(t.offset(0, 0, x0, y)), size_t(x1 - x0) * bpp, crc);
         crcs[size_t(by) * te_x + bx] = crc;
       }
     });

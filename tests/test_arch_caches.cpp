@@ -57,12 +57,19 @@ TEST(ArchFidelity, StreamingTexelsHitCountsAreClosedForm) {
 }
 
 
-// Transaction elimination's CRC is the standard CRC-32: the check value of "123456789" is 0xCBF43926,
-// and a CRC continued over a split buffer equals the CRC of the whole (TE chains rows of a block).
-TEST(ArchFidelity, Crc32MatchesTheStandardCheckValue) {
+// Transaction elimination's signature is CRC-32C: the check value of "123456789" is 0xE3069283, a CRC
+// continued over a split buffer equals the CRC of the whole (TE chains rows of a block), and the CPU's
+// instruction (where built with SSE4.2) equals the portable table code on every length and alignment.
+TEST(ArchFidelity, Crc32cMatchesTheStandardCheckValue) {
   const char* s = "123456789abcdefghijklmnopq";
-  EXPECT_EQ(arch::crc32(reinterpret_cast<const uint8_t*>(s), 9), 0xCBF43926u);
+  const auto* b = reinterpret_cast<const uint8_t*>(s);
+  EXPECT_EQ(arch::crc32c(b, 9), 0xE3069283u);
+  EXPECT_EQ(arch::crc32c_table(b, 9), 0xE3069283u);
   for (size_t split = 0; split <= 26; ++split)
-    EXPECT_EQ(arch::crc32(reinterpret_cast<const uint8_t*>(s) + split, 26 - split, arch::crc32(reinterpret_cast<const uint8_t*>(s), split)),
-              arch::crc32(reinterpret_cast<const uint8_t*>(s), 26));
+    EXPECT_EQ(arch::crc32c(b + split, 26 - split, arch::crc32c(b, split)), arch::crc32c(b, 26));
+  std::vector<uint8_t> data(1000);
+  for (size_t i = 0; i < data.size(); ++i) data[i] = uint8_t((i * 2654435761u) >> 13);
+  for (size_t at = 0; at < 9; ++at)
+    for (size_t n = 0; n + at <= data.size(); n += 37)
+      EXPECT_EQ(arch::crc32c(data.data() + at, n, 0x1234u), arch::crc32c_table(data.data() + at, n, 0x1234u)) << at << " " << n;
 }
