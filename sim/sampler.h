@@ -23,7 +23,8 @@ struct SamplerDesc {
   float min_lod = 0.0f, max_lod = 1000.0f;
 };
 
-// Receives texel reads (address, size) when attached; per-thread, so no locking in the hot path.
+// Receives texel reads (address, size) when attached; per-thread, so no locking in the hot path. The
+// reads are one stream in read order: how it is cut into calls carries no meaning.
 struct TexelSink {
   virtual ~TexelSink() = default;
   virtual void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) = 0;

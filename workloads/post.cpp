@@ -77,21 +77,21 @@ class TonemapFS final : public FragmentShader {
   void run(FragmentQuad& q) const override {
     const float exposure = q.res->u<TonemapUniforms>().exposure;
     const Texture& hdr = *q.res->textures[0];
-    // Without a texel observer the read needs no address batching: count it and decode in place (the
-    // clamped pixel is always inside level 0). With one, fetch_texel keeps the reported stream as is.
-    const bool direct = q.sampling->sink == nullptr;
+    // The four texels (the clamped pixel is always inside level 0) decoded in place, counted, and
+    // reported to a texel observer as one batch in lane order.
     const bool half = hdr.format() == Format::RGBA16F;
     glm::vec4 c[4];
+    uint64_t addresses[4];
     for (int lane = 0; lane < 4; ++lane) {
-      glm::ivec2 p(std::min<int>(q.x + (lane & 1), int(hdr.width()) - 1), std::min<int>(q.y + (lane >> 1), int(hdr.height()) - 1));
-      if (direct) {
-        const uint8_t* texel = hdr.data(hdr.offset(0, 0, uint32_t(p.x), uint32_t(p.y), 0));
-        c[lane] = half ? format_fast::decode_rgba16f(texel) : decode_color(hdr.format(), texel);
-      } else {
-        c[lane] = fetch_texel(hdr, p, 0, 0, 0, *q.sampling);
-      }
+      const uint32_t x = uint32_t(std::min<int>(q.x + (lane & 1), int(hdr.width()) - 1));
+      const uint32_t y = uint32_t(std::min<int>(q.y + (lane >> 1), int(hdr.height()) - 1));
+      const size_t offset = hdr.offset(0, 0, x, y, 0);
+      const uint8_t* texel = hdr.data(offset);
+      c[lane] = half ? format_fast::decode_rgba16f(texel) : decode_color(hdr.format(), texel);
+      addresses[lane] = hdr.base_address() + offset;
     }
-    if (direct) q.sampling->texel_fetches += 4;
+    q.sampling->texel_fetches += 4;
+    if (q.sampling->sink) q.sampling->sink->on_texels(addresses, 4, hdr.texel_bytes());
 #ifdef TESSERA_TONEMAP4
     // The four lanes as channel vectors: exposure, Inf -> 1e4 and NaN -> 0, max(0), tone map.
     const __m128 inf = _mm_set1_ps(INFINITY), e = _mm_set1_ps(exposure);
