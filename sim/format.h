@@ -194,6 +194,17 @@ inline glm::vec4 decode_d32f(const uint8_t* src) {
   std::memcpy(&d, src, 4);
   return {d, 0.0f, 0.0f, 1.0f};
 }
+// One texel of any format: the inline decoders above for their formats, decode_color for the rest.
+inline glm::vec4 decode(Format f, const uint8_t* src) {
+  switch (f) {
+    case Format::RGBA8: return decode_rgba8(src);
+    case Format::RGBA8_SRGB: return decode_rgba8_srgb(srgb_table(), src);
+    case Format::RGBA16F: return decode_rgba16f(src);
+    case Format::RGB10A2: return decode_rgb10a2(src);
+    case Format::D32F: return decode_d32f(src);
+    default: return decode_color(f, src);
+  }
+}
 
 }  // namespace format_fast
 

@@ -510,16 +510,7 @@ glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t l
     const uint64_t address = t.base_address() + off;
     ctx.sink->on_texels(&address, 1, t.texel_bytes());
   }
-  const uint8_t* texel = t.data(0) + off;
-  switch (kind_of(t.format())) {
-    case Kind::RGBA8: return format_fast::decode_rgba8(texel);
-    case Kind::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(format_fast::srgb_table(), texel);
-    case Kind::RGBA16F: return format_fast::decode_rgba16f(texel);
-    case Kind::RGB10A2: return format_fast::decode_rgb10a2(texel);
-    case Kind::D32F: return format_fast::decode_d32f(texel);
-    case Kind::Generic: break;
-  }
-  return decode_color(t.format(), texel);
+  return format_fast::decode(t.format(), t.data(off));
 }
 
 }  // namespace tessera

@@ -56,7 +56,7 @@ class Texture {
 
   // Colour access (decode/encode through the format).
   glm::vec4 load(uint32_t level, uint32_t layer, uint32_t x, uint32_t y, uint32_t sample = 0) const {
-    return decode_color(desc_.format, data(offset(level, layer, x, y, sample)));
+    return format_fast::decode(desc_.format, data(offset(level, layer, x, y, sample)));
   }
   void store(uint32_t level, uint32_t layer, uint32_t x, uint32_t y, uint32_t sample, const glm::vec4& v) {
     encode_color(desc_.format, v, data(offset(level, layer, x, y, sample)));

@@ -14,7 +14,7 @@ namespace tessera {
 
 namespace {
 
-class Clustered final : public ForwardFamilyWorkload {
+class Clustered final : public LightGridWorkload {
  public:
   std::string name() const override { return "clustered"; }
   std::string description() const override {
@@ -43,9 +43,8 @@ class Clustered final : public ForwardFamilyWorkload {
   FrameOutput render(Device& dev, const FrameInput& in) override;
 
  private:
-  uint32_t cx_ = 16, cy_ = 9, cz_ = 24, capacity_ = 0xFFFFFFFFu;
+  uint32_t cx_ = 16, cy_ = 9, cz_ = 24;
   float near_slice_ = 0.0f;  // 0: auto
-  ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
 };
 
 FrameOutput Clustered::render(Device& dev, const FrameInput& in) {
@@ -53,55 +52,27 @@ FrameOutput Clustered::render(Device& dev, const FrameInput& in) {
   const ForwardDraws draws = collect_draws(*scene_, in);
   upload_lights(dev, lights, light_buffers_);
 
-  LightGridParams p;
-  p.view = in.view;
-  p.proj = in.proj;
-  p.width = in.width;
-  p.height = in.height;
+  LightGridParams p = grid_params(in, uint32_t(lights.size()));
   p.clusters_x = std::min(cx_, in.width);
   p.clusters_y = std::min(cy_, in.height);
   p.clusters_z = cz_;
-  p.light_count = uint32_t(lights.size());
-  p.capacity = std::min(p.light_count, capacity_);
-  p.znear = in.camera.znear;
-  p.zfar = in.camera.zfar;
   const float split = near_slice_ > 0.0f ? near_slice_ : p.znear * std::pow(p.zfar / p.znear, 0.25f);
   set_cluster_slices(p, split);
   const size_t clusters = size_t(p.clusters_x) * p.clusters_y * p.clusters_z;
-  recreate_buffer(dev, spheres_, "light_spheres", size_t(p.light_count) * 16);
-  recreate_buffer(dev, grid_, "cluster_grid", clusters * sizeof(ClusterHeader));
-  recreate_buffer(dev, lists_, "cluster_lists", clusters * p.capacity * 4);
+  recreate_grid_buffers(dev, p, "cluster_grid", clusters * sizeof(ClusterHeader), "cluster_lists",
+                        clusters * p.capacity * 4);
 
   RenderGraph g(dev);
   const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
   ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::Clusters);
-  drawer.light_indices = lists_;
-  drawer.light_grid = grid_;
-  drawer.grid = &p;
+  bind_lists(drawer, p);
 
-  // The light buffers are not graph resources, so the assignment passes declare their writes as side effects.
-  g.add_pass(
-      "light_bounds", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
-      [&](Device& d, const RenderGraph::Context&) {
-        DispatchCommand cmd;
-        cmd.cs = light_bounds_cs();
-        cmd.groups = glm::uvec3(std::max(1u, (p.light_count + 63) / 64), 1, 1);
-        cmd.bindings.set_uniforms(p);
-        light_buffers_.bind(cmd.bindings);
-        cmd.rw_buffers[kBufLightSpheres] = spheres_;
-        d.dispatch("light_bounds", cmd);
-        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-      });
+  add_light_bounds_pass(g, p);
   g.add_pass(
       "light_assignment", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
       [&](Device& d, const RenderGraph::Context&) {
-        DispatchCommand cmd;
-        cmd.cs = cluster_assignment_cs();
-        cmd.groups = glm::uvec3(p.clusters_x, p.clusters_y, p.clusters_z);
-        cmd.bindings.set_uniforms(p);
-        cmd.bindings.buffers[kBufLightSpheres] = spheres_;
-        cmd.rw_buffers[kBufLightGrid] = grid_;
-        cmd.rw_buffers[kBufLightIndices] = lists_;
+        const DispatchCommand cmd =
+            list_dispatch(cluster_assignment_cs(), glm::uvec3(p.clusters_x, p.clusters_y, p.clusters_z), p);
         d.dispatch("light_assignment", cmd);
         d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
       });

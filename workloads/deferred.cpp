@@ -87,19 +87,6 @@ class VolumeVS final : public VertexShader {
   }
 };
 
-// An input attachment's texel (on chip: not a counted texel read), decoded inline for the G-buffer's
-// formats; equal to Texture::load without its generic decoder.
-glm::vec4 decode_input_texel(const Texture& t, uint32_t x, uint32_t y, uint32_t sample) {
-  const uint8_t* p = t.data(t.offset(0, 0, x, y, sample));
-  switch (t.format()) {
-    case Format::RGBA8_SRGB: return format_fast::decode_rgba8_srgb(format_fast::srgb_table(), p);
-    case Format::RGB10A2: return format_fast::decode_rgb10a2(p);
-    case Format::RGBA16F: return format_fast::decode_rgba16f(p);
-    case Format::D32F: return format_fast::decode_d32f(p);
-    default: return decode_color(t.format(), p);
-  }
-}
-
 enum class LightMode { Base, AllLights, OneLight };
 constexpr const char* kModeNames[] = {"base", "fullscreen", "volume"};
 
@@ -130,7 +117,7 @@ class LightingFS final : public FragmentShader {
       for (uint32_t smp = 0; smp < samples; ++smp) {
         glm::vec4 t[4];
         for (int i = 0; i < 4; ++i) {
-          if constexpr (kInputs) t[i] = decode_input_texel(*q.input_attachments[i], uint32_t(px), uint32_t(py), smp);
+          if constexpr (kInputs) t[i] = q.input_attachments[i]->load(0, 0, uint32_t(px), uint32_t(py), smp);
           else t[i] = fetch_texel(*q.res->textures[i], glm::ivec2(px, py), 0, 0, smp, *q.sampling);
         }
         const float depth = t[3].x;

@@ -296,6 +296,61 @@ ResourceId recreate_buffer(Device& dev, ResourceId& slot, const std::string& nam
   return slot;
 }
 
+LightGridParams LightGridWorkload::grid_params(const FrameInput& in, uint32_t light_count) const {
+  LightGridParams p;
+  p.view = in.view;
+  p.proj = in.proj;
+  p.width = in.width;
+  p.height = in.height;
+  p.light_count = light_count;
+  p.capacity = std::min(p.light_count, capacity_);
+  p.znear = in.camera.znear;
+  p.zfar = in.camera.zfar;
+  return p;
+}
+
+void LightGridWorkload::recreate_grid_buffers(Device& dev, const LightGridParams& p, const std::string& grid_name,
+                                              size_t grid_bytes, const std::string& lists_name, size_t lists_bytes) {
+  recreate_buffer(dev, spheres_, "light_spheres", size_t(p.light_count) * 16);
+  recreate_buffer(dev, grid_, grid_name, grid_bytes);
+  recreate_buffer(dev, lists_, lists_name, lists_bytes);
+}
+
+void LightGridWorkload::add_light_bounds_pass(RenderGraph& g, const LightGridParams& p) {
+  // The light buffers are not graph resources, so the list-building passes declare their writes as side
+  // effects.
+  g.add_pass(
+      "light_bounds", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
+      [this, &p](Device& d, const RenderGraph::Context&) {
+        DispatchCommand cmd;
+        cmd.cs = light_bounds_cs();
+        cmd.groups = glm::uvec3(std::max(1u, (p.light_count + 63) / 64), 1, 1);
+        cmd.bindings.set_uniforms(p);
+        light_buffers_.bind(cmd.bindings);
+        cmd.rw_buffers[kBufLightSpheres] = spheres_;
+        d.dispatch("light_bounds", cmd);
+        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+      });
+}
+
+DispatchCommand LightGridWorkload::list_dispatch(const ComputeShader* cs, glm::uvec3 groups,
+                                                 const LightGridParams& p) const {
+  DispatchCommand cmd;
+  cmd.cs = cs;
+  cmd.groups = groups;
+  cmd.bindings.set_uniforms(p);
+  cmd.bindings.buffers[kBufLightSpheres] = spheres_;
+  cmd.rw_buffers[kBufLightGrid] = grid_;
+  cmd.rw_buffers[kBufLightIndices] = lists_;
+  return cmd;
+}
+
+void LightGridWorkload::bind_lists(ForwardDrawer& drawer, const LightGridParams& p) const {
+  drawer.light_indices = lists_;
+  drawer.light_grid = grid_;
+  drawer.grid = &p;
+}
+
 ForwardDrawer make_drawer(const Scene& scene, const GpuScene& gpu, const LightBuffers& lights, const FrameInput& in,
                           float ambient, LightSource source) {
   ForwardDrawer d;

@@ -122,6 +122,27 @@ class ForwardFamilyWorkload : public Workload {
   LightBuffers light_buffers_;
 };
 
+// Base of the workloads that build light lists in compute (forward-plus, clustered): the view-space
+// light spheres, the per-tile or per-cluster list headers ("grid") and the lists, and what both build
+// them with.
+class LightGridWorkload : public ForwardFamilyWorkload {
+ protected:
+  // The parameters every grid shares: view, projection, size, light count, list capacity, depth range.
+  LightGridParams grid_params(const FrameInput& in, uint32_t light_count) const;
+  // Replaces the frame's buffers: spheres for p.light_count lights, then grid and lists of these sizes.
+  void recreate_grid_buffers(Device& dev, const LightGridParams& p, const std::string& grid_name, size_t grid_bytes,
+                             const std::string& lists_name, size_t lists_bytes);
+  // The "light_bounds" compute pass: every light's view-space bounding sphere. `p` must outlive the graph.
+  void add_light_bounds_pass(RenderGraph& g, const LightGridParams& p);
+  // A dispatch of a list-building shader: reads the spheres, writes the grid and the lists.
+  DispatchCommand list_dispatch(const ComputeShader* cs, glm::uvec3 groups, const LightGridParams& p) const;
+  // Points the drawer's lit shaders at the grid and lists.
+  void bind_lists(ForwardDrawer& drawer, const LightGridParams& p) const;
+
+  uint32_t capacity_ = 0xFFFFFFFFu;  // list_capacity (0xFFFFFFFF: all lights)
+  ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
+};
+
 // `list_capacity` of the tiled and clustered workloads: indices reserved per list ('all' = the light
 // count, parsed as 0xFFFFFFFF); `per` names the list ("tile list"), `owner` what has it ("tile").
 OptionSpec list_capacity_option(const std::string& per, const std::string& owner);

@@ -13,7 +13,7 @@ namespace tessera {
 
 namespace {
 
-class ForwardPlus final : public ForwardFamilyWorkload {
+class ForwardPlus final : public LightGridWorkload {
  public:
   std::string name() const override { return "forward-plus"; }
   std::string description() const override {
@@ -33,8 +33,7 @@ class ForwardPlus final : public ForwardFamilyWorkload {
   FrameOutput render(Device& dev, const FrameInput& in) override;
 
  private:
-  uint32_t tile_ = 16, capacity_ = 0xFFFFFFFFu;
-  ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
+  uint32_t tile_ = 16;
 };
 
 FrameOutput ForwardPlus::render(Device& dev, const FrameInput& in) {
@@ -42,46 +41,22 @@ FrameOutput ForwardPlus::render(Device& dev, const FrameInput& in) {
   const ForwardDraws draws = collect_draws(*scene_, in);
   upload_lights(dev, lights, light_buffers_);
 
-  LightGridParams p;
-  p.view = in.view;
-  p.proj = in.proj;
-  p.width = in.width;
-  p.height = in.height;
+  LightGridParams p = grid_params(in, uint32_t(lights.size()));
   p.tile_px = tile_;
   p.tiles_x = (in.width + tile_ - 1) / tile_;
   p.tiles_y = (in.height + tile_ - 1) / tile_;
-  p.light_count = uint32_t(lights.size());
-  p.capacity = std::min(p.light_count, capacity_);
-  p.znear = in.camera.znear;
-  p.zfar = in.camera.zfar;
   const size_t tiles = size_t(p.tiles_x) * p.tiles_y;
-  recreate_buffer(dev, spheres_, "light_spheres", size_t(p.light_count) * 16);
-  recreate_buffer(dev, grid_, "light_grid", tiles * sizeof(TileHeader));
-  recreate_buffer(dev, lists_, "light_lists", tiles * 2 * p.capacity * 4);
+  recreate_grid_buffers(dev, p, "light_grid", tiles * sizeof(TileHeader), "light_lists", tiles * 2 * p.capacity * 4);
 
   RenderGraph g(dev);
   const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
   ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::Tiles);
-  drawer.light_indices = lists_;
-  drawer.light_grid = grid_;
-  drawer.grid = &p;
+  bind_lists(drawer, p);
 
   g.add_pass(
       "depth_prepass", PassKind::Geometry, [&](RenderGraph::Builder& b) { b.attach(t.depth_attachment(LoadOp::Clear)); },
       [&](Device& d, const RenderGraph::Context&) { drawer.draw(d, draws.opaque, DrawPhase::DepthOnly); });
-  // The light buffers are not graph resources, so the culling passes declare their writes as side effects.
-  g.add_pass(
-      "light_bounds", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
-      [&](Device& d, const RenderGraph::Context&) {
-        DispatchCommand cmd;
-        cmd.cs = light_bounds_cs();
-        cmd.groups = glm::uvec3(std::max(1u, (p.light_count + 63) / 64), 1, 1);
-        cmd.bindings.set_uniforms(p);
-        light_buffers_.bind(cmd.bindings);
-        cmd.rw_buffers[kBufLightSpheres] = spheres_;
-        d.dispatch("light_bounds", cmd);
-        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-      });
+  add_light_bounds_pass(g, p);
   g.add_pass(
       "light_culling", PassKind::Compute,
       [&](RenderGraph::Builder& b) {
@@ -89,14 +64,8 @@ FrameOutput ForwardPlus::render(Device& dev, const FrameInput& in) {
         b.side_effect();
       },
       [&](Device& d, const RenderGraph::Context& ctx) {
-        DispatchCommand cmd;
-        cmd.cs = tile_culling_cs();
-        cmd.groups = glm::uvec3(p.tiles_x, p.tiles_y, 1);
-        cmd.bindings.set_uniforms(p);
+        DispatchCommand cmd = list_dispatch(tile_culling_cs(), glm::uvec3(p.tiles_x, p.tiles_y, 1), p);
         cmd.bindings.textures[0] = ctx(t.depth);
-        cmd.bindings.buffers[kBufLightSpheres] = spheres_;
-        cmd.rw_buffers[kBufLightGrid] = grid_;
-        cmd.rw_buffers[kBufLightIndices] = lists_;
         d.dispatch("light_culling", cmd);
         d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
       });

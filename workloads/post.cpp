@@ -79,7 +79,6 @@ class TonemapFS final : public FragmentShader {
     const Texture& hdr = *q.res->textures[0];
     // The four texels (the clamped pixel is always inside level 0) decoded in place, counted, and
     // reported to a texel observer as one batch in lane order.
-    const bool half = hdr.format() == Format::RGBA16F;
     glm::vec4 c[4];
     uint64_t addresses[4];
     for (int lane = 0; lane < 4; ++lane) {
@@ -87,7 +86,7 @@ class TonemapFS final : public FragmentShader {
       const uint32_t y = uint32_t(std::min<int>(q.y + (lane >> 1), int(hdr.height()) - 1));
       const size_t offset = hdr.offset(0, 0, x, y, 0);
       const uint8_t* texel = hdr.data(offset);
-      c[lane] = half ? format_fast::decode_rgba16f(texel) : decode_color(hdr.format(), texel);
+      c[lane] = format_fast::decode(hdr.format(), texel);
       addresses[lane] = hdr.base_address() + offset;
     }
     q.sampling->texel_fetches += 4;
