@@ -42,6 +42,7 @@ nlohmann::json meta_of(const RunInfo& i) {
   return {{"tool", std::string("tessera ") + kVersion},
           {"scene", {{"name", i.scene_name}, {"source", i.scene_source}, {"triangles", i.scene_triangles}}},
           {"workload", {{"name", i.workload}, {"options", i.options}}},
+          {"effects", effects_json(i.effects)},
           {"arch", i.arch},
           {"run", {{"width", i.width}, {"height", i.height}, {"frames", i.frames}, {"fps", i.fps}, {"lights", i.lights}}}};
 }
@@ -62,6 +63,9 @@ RunInfo info_of(const trace::TraceReader& r) {
     i.frames = run.at("frames").get<int>();
     i.fps = run.at("fps").get<double>();
     i.lights = run.at("lights").get<int>();
+    if (m.contains("effects"))
+      for (const auto& e : m.at("effects"))
+        i.effects.push_back({e.at("name").get<std::string>(), e.at("options").get<std::map<std::string, std::string>>()});
   } catch (const nlohmann::json::exception& e) {
     r.fail("meta", 0, std::string("missing or mistyped field (") + e.what() + ")");
   }

@@ -12,6 +12,12 @@
 
 namespace tessera {
 
+nlohmann::json effects_json(const std::vector<std::pair<std::string, std::map<std::string, std::string>>>& effects) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& [name, options] : effects) a.push_back({{"name", name}, {"options", options}});
+  return a;
+}
+
 // Captures every attachment each pass wrote, at its format's precision, while the textures still exist.
 class RunReport::Capture final : public PipelineObserver {
  public:
@@ -98,6 +104,10 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
                   {"fovy_deg", cam.fovy_deg}, {"near", cam.znear}, {"far", cam.zfar}};
   nlohmann::json passes = nlohmann::json::array();
   for (const PassRecord& p : dev_.passes()) passes.push_back(pass_json(p));
+  // Each effect's error against its ground truth goes to its final pass.
+  for (const EffectReference& r : fo.references)
+    for (auto& pj : passes)
+      if (pj["name"] == r.pass) pj["error_vs_reference"] = r.error;
   nlohmann::json fj = frame_json(dev_.passes());
   // Each architecture's view: the functional counters with its costs merged in, pass by pass.
   for (Arch& a : archs_) {
@@ -158,6 +168,15 @@ void RunReport::write() {
   const Texture& disp = dev_.texture(last_out_.display);
   writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, Capture::to_exr(hdr), ExrPixel::Half); });
   writes.push_back([&disp, path = out_.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
+  for (const EffectReference& r : last_out_.references) {
+    ExrImage img;
+    img.width = r.width;
+    img.height = r.height;
+    img.names = {"Y"};
+    img.planes = {r.image};
+    writes.push_back([img = std::move(img), path = out_.file("reference/" + r.effect + ".exr")] { write_exr(path, img, ExrPixel::Float); });
+    host_ms_["reference." + r.effect] = r.host_ms;
+  }
   for (const auto& [name, img] : capture_->images) {
     ExrPixel type = ExrPixel::Half;
     for (const PassRecord& p : last_records_)
@@ -234,6 +253,7 @@ nlohmann::json RunReport::stats_json(const Arch* arch) const {
   stats["frame"] = arch ? arch->last_frame : last_frame_;
   stats["passes"] = arch ? arch->last_passes : last_passes_;
   stats["culled_passes"] = last_culled_;
+  stats["effects"] = effects_json(info_.effects);
   if (info_.frames > 1) stats["frames"] = arch ? arch->frames : frames_json_;
   stats["host_ms"] = host_ms_;
   return stats;
@@ -244,6 +264,8 @@ nlohmann::json RunReport::config_json(const Arch* arch) const {
   config["tessera_version"] = kVersion;
   config["scene"] = {{"name", info_.scene_name}, {"source", info_.scene_source}, {"triangles", info_.scene_triangles}};
   config["workload"] = {{"name", info_.workload}, {"options", info_.options}};
+  config["effects"] = effects_json(info_.effects);
+  if (info_.reference_spp) config["reference"] = {{"spp", info_.reference_spp}};
   if (arch) config["arch"] = arch->config;
   else if (!info_.arch_config.is_null()) config["arch"] = info_.arch_config;
   else config["arch"] = {{"name", info_.arch}};

@@ -16,6 +16,10 @@
 
 namespace tessera {
 
+struct RunInfo;
+// The frame's effects with their options: [{"name", "options"}] in frame order of listing.
+nlohmann::json effects_json(const std::vector<std::pair<std::string, std::map<std::string, std::string>>>& effects);
+
 // Progress on a terminal, for runs longer than a second; silent otherwise.
 struct Progress {
   // Called by the device while it works.
@@ -48,6 +52,9 @@ struct RunInfo {
   size_t scene_triangles = 0;
   std::string workload;
   std::map<std::string, std::string> options;
+  // The frame's effects in the order given (tonemap included) with their resolved options.
+  std::vector<std::pair<std::string, std::map<std::string, std::string>>> effects;
+  uint32_t reference_spp = 0;  // 0: no --reference
   std::string arch;
   nlohmann::json arch_config;  // resolved parameters (ArchConfig::to_json)
   uint32_t width = 0, height = 0;

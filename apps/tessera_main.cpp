@@ -20,6 +20,7 @@
 #include "sim/device.h"
 #include "sim/scene.h"
 #include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
 #include "workloads/workload.h"
 #include "cmd_trace.h"
 #include "run_report.h"
@@ -36,6 +37,8 @@ struct RunArgs {
   std::optional<float> fovy, znear, zfar;
   std::optional<int> camera;
   std::vector<std::string> set;
+  std::string effects;  // --effects, comma-separated
+  bool reference = false;
   std::string record;  // trace file to write, empty: none
 };
 
@@ -73,8 +76,27 @@ int cmd_run(const RunArgs& a) {
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 
   std::unique_ptr<Workload> workload = make_workload(a.workload);
-  std::map<std::string, std::string> options = resolve_options(*workload, parse_sets(a.set));
-  workload->configure(options);
+  std::vector<std::unique_ptr<Effect>> effects = make_effects(a.effects);
+  std::map<std::string, std::string> sets = parse_sets(a.set);
+  // --reference: the ground truth of every effect that has one, at reference.spp samples per pixel.
+  uint32_t reference_spp = 0;
+  if (a.reference) {
+    bool any = false;
+    for (const auto& e : effects) any |= e->has_reference();
+    if (!any)
+      throw InputError("--reference: none of the frame's effects has a ray-traced reference (the AO effects ssao, gtao "
+                       "and hbao do)");
+    reference_spp = 256;
+  }
+  if (auto it = sets.find("reference.spp"); it != sets.end()) {
+    if (!a.reference) throw InputError("--set reference.spp: needs --reference");
+    reference_spp = parse_count(it->second, "reference.spp", 1, 65536);
+    sets.erase(it);
+  }
+  const FrameOptions options = resolve_frame_options(*workload, effects, sets);
+  workload->configure(options.workload);
+  for (auto& e : effects) e->configure(options.effects.at(e->name()));
+  FrameRenderer frame(*workload, std::move(effects));
 
   const bool explicit_camera = !a.eye.empty() || !a.target.empty() || !a.up.empty();
   if (explicit_camera && a.camera) throw InputError("--camera: cannot be combined with --eye/--target/--up");
@@ -114,7 +136,9 @@ int cmd_run(const RunArgs& a) {
   info.scene_source = scene.source;
   info.scene_triangles = scene.triangle_count();
   info.workload = a.workload;
-  info.options = options;
+  info.options = options.workload;
+  for (const auto& e : frame.effects()) info.effects.push_back({e->name(), options.effects.at(e->name())});
+  info.reference_spp = reference_spp;
   info.arch = a.arch;
   info.width = a.width;
   info.height = a.height;
@@ -131,7 +155,7 @@ int cmd_run(const RunArgs& a) {
   progress.frames = a.frames;
   dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
   auto t_prepare = Clock::now();
-  workload->prepare(dev, scene);
+  frame.prepare(dev, scene);
   report.add_host_ms("prepare", ms_since(t_prepare));
   auto t_render = Clock::now();
   for (int f = 0; f < a.frames; ++f) {
@@ -139,7 +163,7 @@ int cmd_run(const RunArgs& a) {
     FrameInput in = make_frame_input(scene, first, view, f, float(f / a.fps));
     if (recording) recording->frame_begin(f, in.time_s, in.camera);
     report.begin_frame(f);
-    FrameOutput fo = workload->render(dev, in);
+    FrameOutput fo = frame.render(dev, in, f == a.frames - 1 ? reference_spp : 0);
     if (recording) recording->frame_end(f, fo);
     report.end_frame(f, in.time_s, fo, in.camera);
   }
@@ -167,6 +191,29 @@ int cmd_workloads(bool verbose) {
       std::string allowed;
       for (const auto& v : o.allowed) allowed += (allowed.empty() ? "" : "|") + v;
       std::printf("    --set %s=%s  (default %s) %s\n", o.key.c_str(), allowed.empty() ? "VALUE" : allowed.c_str(),
+                  o.default_value.c_str(), o.doc.c_str());
+    }
+  }
+  return 0;
+}
+
+int cmd_effects(bool verbose) {
+  auto list = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+    return s.empty() ? std::string("-") : s;
+  };
+  for (const std::string& n : effect_names()) {
+    auto e = make_effect(n);
+    std::printf("%-14s %s\n", n.c_str(), e->description().c_str());
+    if (!verbose) continue;
+    std::printf("    stage: %s; reads: %s", to_string(e->stage()), list(e->reads()).c_str());
+    if (!e->optional_reads().empty()) std::printf(" (when present: %s)", list(e->optional_reads()).c_str());
+    std::printf("; writes: %s%s\n", list(e->writes()).c_str(), e->has_reference() ? "; ray-traced reference" : "");
+    for (const OptionSpec& o : e->options()) {
+      std::string allowed;
+      for (const auto& v : o.allowed) allowed += (allowed.empty() ? "" : "|") + v;
+      std::printf("    --set %s.%s=%s  (default %s) %s\n", n.c_str(), o.key.c_str(), allowed.empty() ? "VALUE" : allowed.c_str(),
                   o.default_value.c_str(), o.doc.c_str());
     }
   }
@@ -204,13 +251,23 @@ int run_cli(int argc, char** argv) {
   run->add_option("--near", ra.znear, "near plane distance");
   run->add_option("--far", ra.zfar, "far plane distance");
   run->add_option("--camera", ra.camera, "use the scene's camera number INDEX");
-  run->add_option("--set", ra.set, "workload option KEY=VALUE (repeatable; see `tessera workloads --verbose`)");
+  run->add_option("--set", ra.set,
+                  "option KEY=VALUE (repeatable): workload options by plain name (see `tessera workloads --verbose`), "
+                  "effect options as EFFECT.KEY (see `tessera effects --verbose`), reference.spp with --reference");
+  run->add_option("--effects", ra.effects,
+                  "effects added to the frame, comma-separated, in any order (see `tessera effects`); tonemap is always in");
+  run->add_flag("--reference", ra.reference,
+                "also ray-trace the ground truth of every effect that has one (reference/<effect>.exr, "
+                "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256)");
   run->add_option("--out", ra.out, "output directory")->required();
   run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
 
   bool verbose = false;
   CLI::App* wl = app.add_subcommand("workloads", "list the workloads and their --set options");
   wl->add_flag("--verbose", verbose, "also list each workload's options");
+  bool effects_verbose = false;
+  CLI::App* fx = app.add_subcommand("effects", "list the effects, their options and what they read and write");
+  fx->add_flag("--verbose", effects_verbose, "also list each effect's options, inputs and outputs");
 
   ArchCommands arch_cmds;
   add_arch_commands(app, arch_cmds);
@@ -242,6 +299,7 @@ int run_cli(int argc, char** argv) {
   }
   if (*run) return cmd_run(ra);
   if (*wl) return cmd_workloads(verbose);
+  if (*fx) return cmd_effects(effects_verbose);
   int arch_exit = 0;
   if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
   if (*exp) return cmd_scene_export(export_scene, export_out);

@@ -475,11 +475,12 @@ std::unique_ptr<Compressor> make_compressor(const std::string& name) {
 }
 
 SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
-                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched) {
+                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched,
+                           uint32_t level, uint32_t layer) {
   SurfaceWrite out;
   const uint32_t bpp = t.texel_bytes() * t.samples();  // samples of a pixel are adjacent
-  width = std::min(width, t.width());
-  height = std::min(height, t.height());
+  width = std::min(width, t.width(level));
+  height = std::min(height, t.height(level));
   // Transaction elimination first: which TE blocks are unchanged since the last write.
   std::vector<uint8_t> skip;
   uint32_t te_x = 0;
@@ -494,7 +495,7 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
         uint32_t crc = 0;
         const uint32_t x0 = bx * te_block_px, x1 = std::min(width, x0 + te_block_px);
         for (uint32_t y = by * te_block_px; y < std::min(height, (by + 1) * te_block_px); ++y)
-          crc = crc32c(t.data(t.offset(0, 0, x0, y)), size_t(x1 - x0) * bpp, crc);
+          crc = crc32c(t.data(t.offset(level, layer, x0, y)), size_t(x1 - x0) * bpp, crc);
         crcs[size_t(by) * te_x + bx] = crc;
       }
     });
@@ -532,7 +533,7 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
         sum.payload += uint64_t(w) * h * bpp;
         continue;
       }
-      for (uint32_t y = 0; y < h; ++y) rows[y] = t.data(t.offset(0, 0, x0, y0 + y));
+      for (uint32_t y = 0; y < h; ++y) rows[y] = t.data(t.offset(level, layer, x0, y0 + y));
       CompressedSize s = c->block(rows.data(), w, h, bpp);
       sum.payload += s.payload_bytes;
       sum.metadata += s.metadata_bytes;

@@ -141,8 +141,10 @@ struct SurfaceWrite {
 // `te_crcs`: when not null, transaction elimination on blocks of te_block_px: compared with and replaced
 // by this write's CRCs.
 // `touched`, when not null: only blocks with a rasterized pixel in it are written (IMR write-backs).
+// `level`, `layer`: the view the pass rendered to.
 SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
-                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched = nullptr);
+                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched = nullptr,
+                           uint32_t level = 0, uint32_t layer = 0);
 // Transaction elimination's block signature: CRC-32C (Castagnoli), with the CPU's instruction where the
 // build has SSE4.2; crc32c_table is the portable code it must equal.
 uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc = 0);

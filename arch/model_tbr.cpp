@@ -239,7 +239,10 @@ class TileModel final : public ObservingModel {
     if (c && !c->applies(samples)) c.reset();
     const bool te = cfg_.b("compression.transaction_elimination") && !a.depth && samples == 1;
     std::vector<uint32_t>* crcs = te ? &te_history_[desc_.name + "/" + a.desc->name + "/" + std::to_string(category == Traffic::Resolve)] : nullptr;
-    const SurfaceWrite w = surface_write(*tex, width_, height_, c.get(), crcs, uint32_t(cfg_.i("compression.te_block_px")));
+    // A resolve target is written whole; an attachment at the view the pass rendered to.
+    const bool view = category != Traffic::Resolve;
+    const SurfaceWrite w = surface_write(*tex, width_, height_, c.get(), crcs, uint32_t(cfg_.i("compression.te_block_px")),
+                                         nullptr, view ? a.desc->level : 0, view ? a.desc->layer : 0);
     cost.add_write(category, w.payload_bytes);
     cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
     cost.te_blocks += w.te_blocks;

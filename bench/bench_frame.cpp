@@ -12,6 +12,7 @@
 #include "sim/device.h"
 #include "sim/scene.h"
 #include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
 #include "workloads/post.h"
 #include "workloads/workload.h"
 
@@ -62,7 +63,8 @@ void frame(benchmark::State& state, const std::string& workload, const std::stri
   }
   auto w = make_workload(workload);
   w->configure(resolve_options(*w, set));
-  w->prepare(dev, l.scene);
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, l.scene);
   ViewRequest view;
   view.width = 1920;
   view.height = 1080;
@@ -74,7 +76,7 @@ void frame(benchmark::State& state, const std::string& workload, const std::stri
   for (auto _ : state) {
     dev.clear_passes();
     if (model) model->begin_frame(frame_index++);
-    FrameOutput out = w->render(dev, in);
+    FrameOutput out = renderer.render(dev, in);
     for (const PassRecord& p : dev.passes()) pass_ms[p.name] += p.host_ms;
     dev.destroy(out.hdr);
     dev.destroy(out.display);

@@ -215,6 +215,14 @@ const Texture& Device::texture(ResourceId id) const {
   if (!is_texture(id)) throw InputError("texture reference " + std::to_string(id) + " is not a texture");
   return *impl_->resources[id].texture;
 }
+const Buffer& Device::view_block(ResourceId id, const std::string& what) {
+  const Buffer& b = buffer(id);
+  if (b.bytes.size() < kViewBlockBytes)
+    throw InputError("'" + what + "' binds buffer '" + b.name + "' of " + std::to_string(b.bytes.size()) +
+                     " bytes as its view block (at least " + std::to_string(kViewBlockBytes) + ")");
+  return b;
+}
+
 Buffer& Device::buffer(ResourceId id) {
   if (id >= impl_->resources.size() || !impl_->resources[id].buffer)
     throw InputError("buffer reference " + std::to_string(id) + " is not a buffer");
@@ -279,8 +287,8 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
     d.subpasses.push_back(s);
   }
   const Texture& first = texture(d.attachments[0].texture);
-  m.width = d.width ? d.width : first.width();
-  m.height = d.height ? d.height : first.height();
+  m.width = d.width ? d.width : first.width(d.attachments[0].level);
+  m.height = d.height ? d.height : first.height(d.attachments[0].level);
   // Everything a draw will index is checked here, once: a command list (live or replayed) that gets
   // past this cannot make the rasterizer write out of bounds.
   const int count = int(d.attachments.size());
@@ -309,7 +317,13 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   }
   for (auto& a : d.attachments) {
     Texture& t = texture(a.texture);
-    if (t.width() < m.width || t.height() < m.height)
+    if (a.level >= t.levels() || a.layer >= t.slices(a.level))
+      throw InputError(where("attachment '" + a.name + "' names level " + std::to_string(a.level) + ", layer " +
+                             std::to_string(a.layer) + " of a texture with " + std::to_string(t.levels()) + " levels"));
+    // Depth clears and MSAA resolves work on whole resources: those attachments render to level 0, layer 0.
+    if ((a.level || a.layer) && (is_depth_stencil(t.format()) || t.samples() > 1 || a.resolve_to != kNoResource))
+      throw InputError(where("attachment '" + a.name + "': only single-sampled colour attachments may name a level or layer"));
+    if (t.width(a.level) < m.width || t.height(a.level) < m.height)
       throw InputError("attachment '" + a.name + "' of pass '" + d.name + "' is smaller than the render area");
     if (a.resolve_to != kNoResource) {
       const Texture& r = texture(a.resolve_to);
@@ -319,7 +333,7 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
     }
     if (a.load == LoadOp::Clear) {
       if (is_depth_stencil(t.format())) t.clear_depth_stencil(a.clear_depth, a.clear_stencil);
-      else t.clear_color(a.clear_color);
+      else t.clear_color(a.clear_color, a.level, t.slices(a.level) > 1 ? int(a.layer) : -1);
     }
   }
   m.in_pass = true;
@@ -375,8 +389,13 @@ void Device::draw(const DrawCommand& cmd) {
   }
   for (int i = 0; i < kMaxBufferBindings; ++i)
     if (cmd.bindings.buffers[i] != kNoResource) ds.res.buffers[i] = &buffer(cmd.bindings.buffers[i]);
-  for (size_t i = 0; i < sp.colors.size() && i < size_t(kMaxColorTargets); ++i)
-    ds.colors[i] = &texture(m.pass.attachments[sp.colors[i]].texture);
+  if (cmd.bindings.view != kNoResource) ds.res.view = &view_block(cmd.bindings.view, cmd.label);
+  for (size_t i = 0; i < sp.colors.size() && i < size_t(kMaxColorTargets); ++i) {
+    const AttachmentDesc& a = m.pass.attachments[sp.colors[i]];
+    ds.colors[i] = &texture(a.texture);
+    ds.color_level[i] = a.level;
+    ds.color_layer[i] = a.layer;
+  }
   ds.color_count = uint32_t(std::min<size_t>(sp.colors.size(), kMaxColorTargets));
   if (sp.depth_stencil >= 0) ds.depth = &texture(m.pass.attachments[sp.depth_stencil].texture);
   for (size_t i = 0; i < sp.inputs.size() && i < size_t(kMaxInputAttachments); ++i)

@@ -38,6 +38,7 @@ struct AttachmentDesc {
   uint8_t clear_stencil = 0;
   bool transient = false;           // lives only inside this render pass (memoryless on a tiler)
   ResourceId resolve_to = kNoResource;  // MSAA resolve target (single-sample) written at the pass end
+  uint32_t level = 0, layer = 0;    // the view rendered to: a mip level and array layer (3D: slice)
 };
 
 struct SubpassDesc {
@@ -127,6 +128,8 @@ class Device {
   Texture& texture(ResourceId t);
   const Texture& texture(ResourceId t) const;
   Buffer& buffer(ResourceId b);
+  // A buffer bound as a view block (checked to hold kViewBlockBytes); `what` names the binder in errors.
+  const Buffer& view_block(ResourceId b, const std::string& what);
   bool is_texture(ResourceId r) const;
 
   void begin_render_pass(const RenderPassDesc& desc);
@@ -134,6 +137,10 @@ class Device {
   void draw(const DrawCommand& cmd);
   void end_render_pass();
   void dispatch(const std::string& pass_name, const DispatchCommand& cmd);  // a compute pass of its own
+  // TEMPORARY (replaced by the multi-dispatch compute pass): a compute pass's dispatches.
+  void begin_compute_pass(const std::string& name) { compute_pass_ = name; }
+  void dispatch(const DispatchCommand& cmd) { dispatch(compute_pass_, cmd); }
+  void end_compute_pass() { compute_pass_.clear(); }
   // Copies outside render passes: a whole texture (every level, layer and sample) into one of the same
   // format and shape, or a byte range between buffers.
   void copy_texture(ResourceId src, ResourceId dst);
@@ -163,6 +170,7 @@ class Device {
   trace::CommandRecorder* recorder_ = nullptr;
   ProgressFn progress_;
   std::vector<PassRecord> passes_;
+  std::string compute_pass_;
   friend void flush_subpass(Device& dev);
 };
 

@@ -20,6 +20,15 @@ RenderGraph::Handle RenderGraph::create_texture(const TextureDesc& desc) {
   return Handle(res_.size() - 1);
 }
 
+RenderGraph::Handle RenderGraph::create_buffer(const std::string& name, size_t size_bytes) {
+  Res r;
+  r.name = name;
+  r.buffer = true;
+  r.buffer_bytes = std::max<size_t>(size_bytes, 4);
+  res_.push_back(r);
+  return Handle(res_.size() - 1);
+}
+
 RenderGraph::Handle RenderGraph::import_texture(const std::string& name, ResourceId id) {
   Res r;
   r.name = name;
@@ -30,38 +39,104 @@ RenderGraph::Handle RenderGraph::import_texture(const std::string& name, Resourc
   return Handle(res_.size() - 1);
 }
 
+RenderGraph::Handle RenderGraph::import_buffer(const std::string& name, ResourceId id) {
+  Res r;
+  r.name = name;
+  r.buffer = true;
+  r.imported = true;
+  r.id = id;
+  r.buffer_bytes = dev_.buffer(id).bytes.size();
+  res_.push_back(r);
+  return Handle(res_.size() - 1);
+}
+
+void RenderGraph::check(Handle h, const char* what) const {
+  TESSERA_CHECK(h >= 0 && size_t(h) < res_.size(), std::string(what) + " of an unknown render graph handle");
+}
+
 void RenderGraph::mark_output(Handle h) {
-  TESSERA_CHECK(h >= 0 && size_t(h) < res_.size(), "mark_output of an unknown handle");
+  check(h, "mark_output");
   res_[h].output = true;
 }
 
+bool RenderGraph::is_buffer(Handle h) const {
+  check(h, "is_buffer");
+  return res_[h].buffer;
+}
+const std::string& RenderGraph::name(Handle h) const {
+  check(h, "name");
+  return res_[h].name;
+}
+const TextureDesc& RenderGraph::texture_desc(Handle h) const {
+  check(h, "texture_desc");
+  TESSERA_CHECK(!res_[h].buffer, "texture_desc of buffer '" + res_[h].name + "'");
+  return res_[h].desc;
+}
+
 void RenderGraph::add_pass(const std::string& name, PassKind kind, const Setup& setup, const Execute& exec) {
+  TESSERA_CHECK(!compiled_, "pass '" + name + "' added after compile()");
   Pass p;
   p.name = name;
   p.kind = kind;
   setup(p.b);
+  for (const auto& a : p.b.reads_) check(a.h, ("read by pass '" + name + "'").c_str());
+  for (const auto& a : p.b.writes_) check(a.h, ("written by pass '" + name + "'").c_str());
+  for (const auto& a : p.b.attachments_) {
+    check(a.texture, ("attachment of pass '" + name + "'").c_str());
+    TESSERA_CHECK(!res_[a.texture].buffer, "buffer '" + res_[a.texture].name + "' attached to pass '" + name + "'");
+    if (a.resolve_to >= 0) check(a.resolve_to, ("resolve target of pass '" + name + "'").c_str());
+  }
+  TESSERA_CHECK(kind != PassKind::Compute || p.b.attachments_.empty(), "compute pass '" + name + "' has attachments");
+  TESSERA_CHECK(kind == PassKind::Compute || !p.b.attachments_.empty(), "graphics pass '" + name + "' has no attachments");
   p.exec = exec;
   passes_.push_back(std::move(p));
 }
 
 std::vector<RenderGraph::Handle> RenderGraph::written_by(const Pass& p) const {
-  std::vector<Handle> w = p.b.writes_;
+  std::vector<Handle> w;
+  for (const auto& a : p.b.writes_) w.push_back(a.h);
   for (const auto& a : p.b.attachments_) {
     w.push_back(a.texture);
     if (a.resolve_to >= 0) w.push_back(a.resolve_to);
   }
+  std::sort(w.begin(), w.end());
+  w.erase(std::unique(w.begin(), w.end()), w.end());
   return w;
+}
+
+std::vector<RenderGraph::Handle> RenderGraph::overwritten_by(const Pass& p) const {
+  auto whole = [&](Handle h, uint32_t level, uint32_t layer) {
+    const TextureDesc& d = res_[h].desc;
+    return level == 0 && layer == 0 && d.mip_levels == 1 && d.layers == 1 && d.depth == 1;
+  };
+  std::vector<Handle> w;
+  for (const auto& a : p.b.attachments_) {
+    if (a.load != LoadOp::Load && whole(a.texture, a.level, a.layer)) w.push_back(a.texture);
+    if (a.resolve_to >= 0 && whole(a.resolve_to, 0, 0)) w.push_back(a.resolve_to);
+  }
+  return w;
+}
+
+std::vector<RenderGraph::Handle> RenderGraph::read_by(const Pass& p) const {
+  std::vector<Handle> r;
+  for (const auto& a : p.b.reads_) r.push_back(a.h);
+  for (const auto& a : p.b.attachments_)
+    if (a.load == LoadOp::Load) r.push_back(a.texture);
+  return r;
 }
 
 void RenderGraph::compile() {
   const size_t n = passes_.size();
   culled_.clear();
+  uses_.clear();
   for (Pass& p : passes_) {
     p.store.clear();
     p.transient.clear();
   }
   // Backwards walk: a pass is needed if it has a side effect, writes an output or imported resource, or
-  // writes something a needed later pass reads (or loads as an attachment).
+  // writes something a needed later pass reads (or loads as an attachment). What it replaces whole is
+  // produced here, so earlier writers of it matter only if this pass itself reads it; what it writes in
+  // part (storage writes, one mip level, a buffer range) leaves earlier writers needed.
   std::set<Handle> wanted;
   for (size_t i = n; i-- > 0;) {
     Pass& p = passes_[i];
@@ -74,47 +149,57 @@ void RenderGraph::compile() {
       culled_.push_back({p.name, "no pass or output consumes what it writes (" + what + ")"});
       continue;
     }
-    // What this pass writes is now produced here; earlier writers matter only if this pass reads or loads it.
-    for (Handle h : written_by(p)) wanted.erase(h);
-    for (Handle h : p.b.reads_) wanted.insert(h);
-    for (const auto& a : p.b.attachments_)
-      if (a.load == LoadOp::Load) wanted.insert(a.texture);
+    for (Handle h : overwritten_by(p)) wanted.erase(h);
+    for (Handle h : read_by(p)) wanted.insert(h);
   }
   std::reverse(culled_.begin(), culled_.end());
 
-  // Store ops and transience. An attachment is stored if it is an output or imported, or if a later
-  // surviving pass reads or loads it before any pass overwrites it (renders it without LOAD or writes it
-  // from compute). It is transient (memoryless on a tiler) if no other surviving pass touches the texture.
-  auto touches = [&](const Pass& q, Handle h) {
-    for (Handle r : q.b.reads_) if (r == h) return true;
-    for (Handle w : written_by(q)) if (w == h) return true;
-    return false;
+  // Versions and lifetimes over the surviving passes, in order.
+  std::vector<uint32_t> version(res_.size(), 0);
+  for (Res& r : res_) r.first = r.last = -1;
+  auto touch = [&](Handle h, int i) {
+    if (res_[h].first < 0) res_[h].first = i;
+    res_[h].last = i;
   };
+  for (size_t i = 0; i < n; ++i) {
+    const Pass& p = passes_[i];
+    if (p.culled) continue;
+    PassUses u;
+    u.pass = p.name;
+    for (const auto& a : p.b.reads_) u.reads.push_back({res_[a.h].name, a.view, version[a.h]});
+    for (const auto& a : p.b.attachments_)
+      if (a.load == LoadOp::Load) u.reads.push_back({res_[a.texture].name, {a.level, a.layer}, version[a.texture]});
+    for (Handle h : read_by(p)) touch(h, int(i));
+    std::vector<Handle> w = written_by(p);
+    for (Handle h : w) {
+      ++version[h];
+      touch(h, int(i));
+    }
+    for (const auto& a : p.b.writes_) u.writes.push_back({res_[a.h].name, a.view, version[a.h]});
+    for (const auto& a : p.b.attachments_) {
+      u.writes.push_back({res_[a.texture].name, {a.level, a.layer}, version[a.texture]});
+      if (a.resolve_to >= 0) u.writes.push_back({res_[a.resolve_to].name, {}, version[a.resolve_to]});
+    }
+    uses_.push_back(std::move(u));
+  }
+
+  // Store ops and transience. An attachment is stored if it is an output or imported, or if a later
+  // surviving pass reads or loads it before any pass replaces it whole. It is transient (memoryless on
+  // a tiler) if no other surviving pass touches the texture.
   for (size_t i = 0; i < n; ++i) {
     Pass& p = passes_[i];
     if (p.culled) continue;
     for (const auto& a : p.b.attachments_) {
       const Res& r = res_[a.texture];
       bool read_later = false;
-      for (size_t j = i + 1; j < n; ++j) {
+      for (size_t j = i + 1; j < n && !read_later; ++j) {
         const Pass& q = passes_[j];
         if (q.culled) continue;
-        bool reads = std::find(q.b.reads_.begin(), q.b.reads_.end(), a.texture) != q.b.reads_.end();
-        bool overwrites = std::find(q.b.writes_.begin(), q.b.writes_.end(), a.texture) != q.b.writes_.end();
-        for (const auto& qa : q.b.attachments_) {
-          if (qa.texture != a.texture) continue;
-          if (qa.load == LoadOp::Load) reads = true;
-          else overwrites = true;
-        }
-        if (reads) {
-          read_later = true;
-          break;
-        }
-        if (overwrites) break;
+        const std::vector<Handle> reads = read_by(q), over = overwritten_by(q);
+        if (std::find(reads.begin(), reads.end(), a.texture) != reads.end()) read_later = true;
+        else if (std::find(over.begin(), over.end(), a.texture) != over.end()) break;
       }
-      bool shared = false;
-      for (size_t j = 0; j < n && !shared; ++j)
-        if (j != i && !passes_[j].culled) shared = touches(passes_[j], a.texture);
+      const bool shared = r.first != int(i) || r.last != int(i);
       const bool keep = read_later || r.output || r.imported;
       p.store.push_back(keep ? StoreOp::Store : StoreOp::DontCare);
       p.transient.push_back(!keep && !shared && !r.imported);
@@ -123,8 +208,13 @@ void RenderGraph::compile() {
   compiled_ = true;
 }
 
+std::pair<int, int> RenderGraph::lifetime(Handle h) const {
+  check(h, "lifetime");
+  return {res_[h].first, res_[h].last};
+}
+
 ResourceId RenderGraph::physical(Handle h) const {
-  TESSERA_CHECK(h >= 0 && size_t(h) < res_.size(), "unknown render graph handle");
+  check(h, "physical");
   TESSERA_CHECK(res_[h].id != kNoResource, "resource '" + res_[h].name + "' used before it was made");
   return res_[h].id;
 }
@@ -140,15 +230,19 @@ bool RenderGraph::transient(const std::string& pass, int a) const { return find(
 void RenderGraph::execute() {
   if (!compiled_) compile();
   Context ctx(*this);
+  auto make = [&](Handle h) {
+    Res& r = res_[h];
+    if (r.id != kNoResource) return;
+    r.id = r.buffer ? dev_.create_buffer(r.name, r.buffer_bytes) : dev_.create_texture(r.desc);
+  };
   for (Pass& p : passes_) {
     if (p.culled) continue;
-    auto make = [&](Handle h) {
-      if (res_[h].id == kNoResource) res_[h].id = dev_.create_texture(res_[h].desc);
-    };
     for (Handle h : written_by(p)) make(h);
-    for (Handle h : p.b.reads_) make(h);
+    for (const auto& a : p.b.reads_) make(a.h);
     if (p.kind == PassKind::Compute) {
+      dev_.begin_compute_pass(p.name);
       p.exec(dev_, ctx);
+      dev_.end_compute_pass();
       continue;
     }
     RenderPassDesc rp;
@@ -167,6 +261,8 @@ void RenderGraph::execute() {
       ad.clear_depth = a.clear_depth;
       ad.clear_stencil = a.clear_stencil;
       ad.resolve_to = a.resolve_to >= 0 ? res_[a.resolve_to].id : kNoResource;
+      ad.level = a.level;
+      ad.layer = a.layer;
       rp.attachments.push_back(ad);
     }
     dev_.begin_render_pass(rp);

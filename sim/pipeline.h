@@ -20,6 +20,7 @@ inline constexpr int kMaxVertexAttributes = 8;
 inline constexpr int kMaxTextureBindings = 16;
 inline constexpr int kMaxBufferBindings = 8;
 inline constexpr int kMaxInputAttachments = 8;
+inline constexpr size_t kViewBlockBytes = 1024;  // the per-view block's buffer holds at least this
 
 using ResourceId = uint32_t;
 inline constexpr ResourceId kNoResource = 0xFFFFFFFFu;
@@ -71,12 +72,15 @@ struct ShaderCost {
   uint32_t per_light_alu_ops = 0;  // extra ALU per light evaluated (lighting shaders)
 };
 
-// Everything a draw or dispatch binds besides geometry: uniform bytes, textures with samplers, buffers.
+// Everything a draw or dispatch binds besides geometry: uniform bytes, textures with samplers, buffers,
+// and the per-view uniform block (view and projection matrices of the frame's camera, shared by every
+// draw and dispatch of a view; read from a constant cache, so architecture models do not cost it).
 struct Bindings {
   std::vector<uint8_t> uniforms;                    // copied into the command: traces store them
   ResourceId textures[kMaxTextureBindings];
   SamplerDesc samplers[kMaxTextureBindings];
   ResourceId buffers[kMaxBufferBindings];
+  ResourceId view = kNoResource;                    // a buffer holding the view block
   Bindings() {
     for (auto& t : textures) t = kNoResource;
     for (auto& b : buffers) b = kNoResource;
@@ -94,7 +98,11 @@ struct ShaderResources {
   const Texture* textures[kMaxTextureBindings] = {};
   const SamplerDesc* samplers[kMaxTextureBindings] = {};
   const Buffer* buffers[kMaxBufferBindings] = {};
+  const Buffer* view = nullptr;
   template <class T> const T& u() const { return *reinterpret_cast<const T*>(uniforms); }
+  // The per-view block as T (the caller's layout, at most kViewBlockBytes; the device checks the buffer
+  // holds that many bytes, so no layout reads past it).
+  template <class T> const T& view_block() const { return *reinterpret_cast<const T*>(view->bytes.data()); }
 };
 
 struct VertexInput {

@@ -572,8 +572,8 @@ struct ColorTargets {
       o.kind = out_kind(o.format);
       o.tb = ct->texel_bytes();
       o.texel_stride = size_t(ct->samples()) * o.tb;
-      o.row_bytes = size_t(ct->width()) * o.texel_stride;
-      o.data = ct->data(0);
+      o.row_bytes = size_t(ct->width(d.color_level[rt])) * o.texel_stride;
+      o.data = ct->data(ct->offset(d.color_level[rt], d.color_layer[rt], 0, 0));
       o.clamp_src = !format_info(o.format).is_float;
       o.plain = !bt.enable && bt.write_mask == 0xF;
       if (o.kind == OutKind::RGBA8_SRGB && !srgb) srgb = &format_fast::srgb_table();

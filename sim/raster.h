@@ -30,6 +30,7 @@ struct DrawState {
   Bindings bindings;
   ShaderResources res;
   Texture* colors[kMaxColorTargets] = {};
+  uint32_t color_level[kMaxColorTargets] = {}, color_layer[kMaxColorTargets] = {};  // the views rendered to
   uint32_t color_count = 0;
   Texture* depth = nullptr;
   const Texture* inputs[kMaxInputAttachments] = {};

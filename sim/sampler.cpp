@@ -365,6 +365,28 @@ inline float final_lambda(const SamplerDesc& s, float lod) {
 
 inline uint32_t clamp_layer(const Texture& t, uint32_t layer) { return std::min(layer, t.layers() - 1); }
 
+// One 3D level: nearest or trilinear within the level (2x2x2 texels, read slice by slice, row by row).
+template <Kind K>
+glm::vec4 tap_3d(Fetcher<K>& f, const SamplerDesc& s, Filter filter, uint32_t level, glm::vec3 uvw) {
+  const Texture& t = f.texture();
+  const int w = int(t.width(level)), h = int(t.height(level)), d = int(t.depth(level));
+  const glm::vec3 p = glm::clamp(uvw * glm::vec3(float(w), float(h), float(d)), -kCoordLimit, kCoordLimit);
+  auto at = [&](int x, int y, int z) {
+    return f.read(t.offset(level, uint32_t(wrap(z, d, s.wrap_w)), uint32_t(wrap(x, w, s.wrap_u)), uint32_t(wrap(y, h, s.wrap_v))));
+  };
+  if (filter == Filter::Nearest) return at(floor_int(p.x), floor_int(p.y), floor_int(p.z));
+  const glm::vec3 q = p - 0.5f;
+  const int x0 = floor_int(q.x), y0 = floor_int(q.y), z0 = floor_int(q.z);
+  const float a = q.x - float(x0), b = q.y - float(y0), c = q.z - float(z0);
+  glm::vec4 slice[2];
+  for (int k = 0; k < 2; ++k) {
+    const glm::vec4 t00 = at(x0, y0, z0 + k), t10 = at(x0 + 1, y0, z0 + k);
+    const glm::vec4 t01 = at(x0, y0 + 1, z0 + k), t11 = at(x0 + 1, y0 + 1, z0 + k);
+    slice[k] = glm::mix(glm::mix(t00, t10, a), glm::mix(t01, t11, a), b);
+  }
+  return glm::mix(slice[0], slice[1], c);
+}
+
 }  // namespace
 
 float compute_lod(const Texture& t, glm::vec2 duv_dx, glm::vec2 duv_dy) {
@@ -496,10 +518,34 @@ glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, flo
   return dispatch(t.format(), [&]<Kind K>() { return sample_cube_k<K>(t, s, dir, lod, ctx); });
 }
 
+glm::vec4 sample_3d(const Texture& t, const SamplerDesc& s, glm::vec3 uvw, float lod, SampleContext& ctx) {
+  return dispatch(t.format(), [&]<Kind K>() {
+    Fetcher<K> f(t, ctx);
+    const float lambda = final_lambda(s, lod);
+    const bool mag = !(lambda > 0.0f);
+    const Filter filter = mag ? s.mag : s.min;
+    glm::vec4 out;
+    if (mag || s.mip == MipFilter::None || t.levels() == 1) {
+      out = tap_3d(f, s, filter, 0, uvw);
+    } else {
+      const float top = float(t.levels() - 1);
+      const float l = std::min(lambda, top);
+      if (s.mip == MipFilter::Nearest) {
+        out = tap_3d(f, s, filter, uint32_t(std::min(std::ceil(l + 0.5f) - 1.0f, top)), uvw);
+      } else {
+        const uint32_t l0 = uint32_t(l), l1 = std::min(l0 + 1, t.levels() - 1);
+        out = glm::mix(tap_3d(f, s, filter, l0, uvw), tap_3d(f, s, filter, l1, uvw), l - float(l0));
+      }
+    }
+    f.flush();
+    return out;
+  });
+}
+
 glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t layer, uint32_t sample,
                       SampleContext& ctx) {
   // Out-of-range reads return zero without touching memory, as with Vulkan's robust image access.
-  if (level >= t.levels() || layer >= t.layers() || sample >= t.samples() || p.x < 0 || p.y < 0 ||
+  if (level >= t.levels() || layer >= t.slices(level) || sample >= t.samples() || p.x < 0 || p.y < 0 ||
       uint32_t(p.x) >= t.width(level) || uint32_t(p.y) >= t.height(level))
     return glm::vec4(0.0f);
   const size_t off = t.offset(level, layer, uint32_t(p.x), uint32_t(p.y), sample);

@@ -48,7 +48,10 @@ void sample_quad_reference(const Texture& t, const SamplerDesc& s, const glm::ve
                            uint32_t layer, SampleContext& ctx);
 // Cube map sample by direction (face selection as in the Vulkan spec), explicit LOD.
 glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, float lod, SampleContext& ctx);
-// Direct texel read (texelFetch): no filtering, counted as one texel.
+// A 3D texture sampled at normalized uvw, explicit LOD: nearest or trilinear within a level (8 texels),
+// mip levels per the sampler's mip filter (the LOD counts the largest of the three axes, as Vulkan's).
+glm::vec4 sample_3d(const Texture& t, const SamplerDesc& s, glm::vec3 uvw, float lod, SampleContext& ctx);
+// Direct texel read (texelFetch): no filtering, counted as one texel; `layer` is a 3D texture's slice.
 glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t layer, uint32_t sample,
                       SampleContext& ctx);
 

@@ -54,9 +54,9 @@ std::string who(const TextureDesc& d) { return "texture '" + d.name + "'"; }
 
 }  // namespace
 
-uint32_t full_mip_count(uint32_t w, uint32_t h) {
-  // floor(log2(max(w, h))) + 1; a zero size counts as 1 so the answer is always >= 1.
-  return uint32_t(std::bit_width(std::max({w, h, 1u})));
+uint32_t full_mip_count(uint32_t w, uint32_t h, uint32_t d) {
+  // floor(log2(max(w, h, d))) + 1; a zero size counts as 1 so the answer is always >= 1.
+  return uint32_t(std::bit_width(std::max({w, h, d, 1u})));
 }
 
 Texture::Texture(const TextureDesc& desc) : desc_(desc) {
@@ -74,7 +74,12 @@ Texture::Texture(const TextureDesc& desc) : desc_(desc) {
                      std::to_string(kMaxLayers));
   if (desc.samples != 1 && desc.samples != 2 && desc.samples != 4 && desc.samples != 8)
     throw InputError(name + ": samples " + std::to_string(desc.samples) + " is not 1, 2, 4 or 8");
-  const uint32_t full = full_mip_count(desc.width, desc.height);
+  if (desc.depth < 1 || desc.depth > kMaxSizeTexels)
+    throw InputError(name + ": depth " + std::to_string(desc.depth) + " is outside 1.." + std::to_string(kMaxSizeTexels));
+  if (desc.depth > 1 && (desc.layers != 1 || desc.samples != 1 || desc.cube))
+    throw InputError(name + ": a 3D texture (depth " + std::to_string(desc.depth) +
+                     ") has one layer and one sample and is not a cube");
+  const uint32_t full = full_mip_count(desc.width, desc.height, desc.depth);
   if (desc.mip_levels == 0) desc_.mip_levels = full;
   if (desc_.mip_levels > full)
     throw InputError(name + ": mip_levels " + std::to_string(desc.mip_levels) + " exceeds the full chain of " +
@@ -108,15 +113,21 @@ Texture::Texture(const TextureDesc& desc) : desc_(desc) {
 
 size_t Texture::level_size_bytes(uint32_t level) const {
   TESSERA_CHECK(level < desc_.mip_levels, "mip level within the texture");
-  return size_t(desc_.layers) * width(level) * height(level) * desc_.samples * bytes_;
+  return size_t(slices(level)) * width(level) * height(level) * desc_.samples * bytes_;
 }
 
-void Texture::clear_color(const glm::vec4& v, uint32_t level) {
+void Texture::clear_color(const glm::vec4& v, uint32_t level, int layer) {
   TESSERA_CHECK(level < desc_.mip_levels, "clear_color level within the texture");
+  TESSERA_CHECK(layer < int(slices(level)), "clear_color layer within the level");
   TESSERA_CHECK(!is_depth_stencil(desc_.format), "clear_color on a colour texture (" + desc_.name + ")");
   uint8_t texel[16] = {};
   encode_color(desc_.format, v, texel);
-  fill_texels(data(level_offset_[level]), level_size_bytes(level) / bytes_, texel, bytes_);
+  if (layer < 0) {
+    fill_texels(data(level_offset_[level]), level_size_bytes(level) / bytes_, texel, bytes_);
+    return;
+  }
+  const size_t texels = size_t(width(level)) * height(level) * desc_.samples;
+  fill_texels(data(offset(level, uint32_t(layer), 0, 0)), texels, texel, bytes_);
 }
 
 void Texture::clear_depth_stencil(float depth, uint8_t stencil, bool depth_aspect, bool stencil_aspect) {
@@ -159,8 +170,8 @@ void Texture::upload(uint32_t level, uint32_t layer, const void* texels, size_t 
   if (level >= desc_.mip_levels)
     throw InputError(name + ": upload to level " + std::to_string(level) + " of " +
                      std::to_string(desc_.mip_levels));
-  if (layer >= desc_.layers)
-    throw InputError(name + ": upload to layer " + std::to_string(layer) + " of " + std::to_string(desc_.layers));
+  if (layer >= slices(level))
+    throw InputError(name + ": upload to layer " + std::to_string(layer) + " of " + std::to_string(slices(level)));
   const size_t expected = size_t(width(level)) * height(level) * bytes_;
   if (bytes != expected)
     throw InputError(name + ": upload of " + std::to_string(bytes) + " bytes to level " + std::to_string(level) +
@@ -172,19 +183,28 @@ void Texture::generate_mips() {
   for (uint32_t level = 1; level < desc_.mip_levels; ++level) {
     const uint32_t sw = width(level - 1), sh = height(level - 1);
     const uint32_t dw = width(level), dh = height(level);
-    const size_t rows = size_t(desc_.layers) * dh;  // every (layer, row) of the new level is independent
+    const size_t rows = size_t(slices(level)) * dh;  // every (layer, row) of the new level is independent
     const size_t grain_rows = std::max<size_t>(1, kParallelGrainTexels / dw);
+    const uint32_t sd = slices(level - 1);
     for_chunks(rows, grain_rows, [&](size_t b, size_t e) {
       for (size_t r = b; r < e; ++r) {
         const uint32_t layer = uint32_t(r / dh), y = uint32_t(r % dh);
         // A source dimension of 1 has no second row/column: clamp it (odd sizes drop the last one).
         const uint32_t y0 = 2 * y, y1 = std::min(2 * y + 1, sh - 1);
+        // 3D: the two source slices of this slice, boxed like rows and columns.
+        const uint32_t z0 = is_3d() ? 2 * layer : layer, z1 = is_3d() ? std::min(2 * layer + 1, sd - 1) : layer;
         for (uint32_t x = 0; x < dw; ++x) {
           const uint32_t x0 = 2 * x, x1 = std::min(2 * x + 1, sw - 1);
-          const glm::vec4 a = load(level - 1, layer, x0, y0), c = load(level - 1, layer, x1, y0);
-          const glm::vec4 d = load(level - 1, layer, x0, y1), g = load(level - 1, layer, x1, y1);
+          const glm::vec4 a = load(level - 1, z0, x0, y0), c = load(level - 1, z0, x1, y0);
+          const glm::vec4 d = load(level - 1, z0, x0, y1), g = load(level - 1, z0, x1, y1);
           // Fixed summation order, so every run gives the same bits.
-          store(level, layer, x, y, 0, (((a + c) + d) + g) * 0.25f);
+          if (!is_3d()) {
+            store(level, layer, x, y, 0, (((a + c) + d) + g) * 0.25f);
+            continue;
+          }
+          const glm::vec4 a1 = load(level - 1, z1, x0, y0), c1 = load(level - 1, z1, x1, y0);
+          const glm::vec4 d1 = load(level - 1, z1, x0, y1), g1 = load(level - 1, z1, x1, y1);
+          store(level, layer, x, y, 0, ((((a + c) + d) + g) + (((a1 + c1) + d1) + g1)) * 0.125f);
         }
       }
     });

@@ -20,10 +20,11 @@ struct TextureDesc {
   uint32_t layers = 1;       // array layers; 6 per cube
   uint32_t samples = 1;      // 1, 2, 4 or 8
   bool cube = false;
+  uint32_t depth = 1;        // > 1: a 3D texture of this many slices (one layer, one sample)
 };
 
-// Number of levels in a full mip chain for a w x h image.
-uint32_t full_mip_count(uint32_t w, uint32_t h);
+// Number of levels in a full mip chain for a w x h (x d) image.
+uint32_t full_mip_count(uint32_t w, uint32_t h, uint32_t d = 1);
 
 class Texture {
  public:
@@ -34,13 +35,18 @@ class Texture {
   Format format() const { return desc_.format; }
   uint32_t width(uint32_t level = 0) const { return std::max(1u, desc_.width >> level); }
   uint32_t height(uint32_t level = 0) const { return std::max(1u, desc_.height >> level); }
+  uint32_t depth(uint32_t level = 0) const { return std::max(1u, desc_.depth >> level); }
+  bool is_3d() const { return desc_.depth > 1; }
   uint32_t levels() const { return desc_.mip_levels; }
   uint32_t layers() const { return desc_.layers; }
+  // Layers of a 2D texture, or slices of a 3D texture's level: what `layer` indexes in offset().
+  uint32_t slices(uint32_t level) const { return is_3d() ? depth(level) : desc_.layers; }
   uint32_t samples() const { return desc_.samples; }
   uint32_t texel_bytes() const { return bytes_; }
 
-  // Layout of a level: [layer][y][x][sample], tightly packed. Offsets are into the whole resource,
-  // so base_address() + offset is the texel's virtual GPU address seen by cache models.
+  // Layout of a level: [layer][y][x][sample], tightly packed; a 3D texture's level is [slice][y][x].
+  // Offsets are into the whole resource, so base_address() + offset is the texel's virtual GPU address
+  // seen by cache models.
   size_t offset(uint32_t level, uint32_t layer, uint32_t x, uint32_t y, uint32_t sample = 0) const {
     return level_offset_[level] +
            (((size_t(layer) * height(level) + y) * width(level) + x) * desc_.samples + sample) * bytes_;
@@ -67,12 +73,12 @@ class Texture {
   }
 
   // Fill every texel of a level (all layers and samples) with a value: clears.
-  void clear_color(const glm::vec4& v, uint32_t level = 0);
+  void clear_color(const glm::vec4& v, uint32_t level = 0, int layer = -1);  // layer -1: every layer of the level
   void clear_depth_stencil(float depth, uint8_t stencil, bool depth_aspect = true, bool stencil_aspect = true);
 
-  // Upload tightly packed texels of one level/layer in this texture's format (samples must be 1).
+  // Upload tightly packed texels of one level/layer (3D: slice) in this texture's format (samples must be 1).
   void upload(uint32_t level, uint32_t layer, const void* texels, size_t bytes);
-  // Box-filter every level from level 0 in linear space (sRGB decoded first), per layer.
+  // Box-filter every level from level 0 in linear space (sRGB decoded first), per layer (3D: 2x2x2 boxes).
   void generate_mips();
 
  private:

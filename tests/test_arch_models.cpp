@@ -16,6 +16,7 @@
 #include "sim/scene.h"
 #include "test_support.h"
 #include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
 #include "workloads/workload.h"
 
 using namespace tessera;
@@ -355,14 +356,15 @@ nlohmann::json default_scene_costs(const std::string& preset, int threads, uint3
   model->attach_device(&dev);
   auto w = make_workload("forward");
   w->configure(resolve_options(*w, {}));
-  w->prepare(dev, scene);
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
   ViewRequest view;
   view.width = W;
   view.height = H;
   const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
   dev.set_observer(model.get());
   model->begin_frame(0);
-  w->render(dev, in);
+  renderer.render(dev, in);
   nlohmann::json j;
   for (const PassCost& p : model->pass_costs()) j[p.name] = p.to_json();
   j["frame"] = model->frame().to_json();

@@ -11,6 +11,7 @@
 #include "sim/scene.h"
 #include "test_support.h"
 #include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
 #include "workloads/gbuffer.h"
 #include "workloads/workload.h"
 
@@ -35,9 +36,10 @@ Result render(const Scene& scene, const std::string& workload, const std::map<st
   Device dev;
   auto w = make_workload(workload);
   w->configure(resolve_options(*w, set));
-  w->prepare(dev, scene);
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
   const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
-  FrameOutput out = w->render(dev, in);
+  FrameOutput out = renderer.render(dev, in);
   Result r;
   r.width = view.width;
   r.height = view.height;

@@ -24,6 +24,7 @@
 #include "sim/scene.h"
 #include "test_support.h"
 #include "workloads/forward_common.h"
+#include "workloads/frame/frame_renderer.h"
 #include "workloads/frame.h"
 #include "workloads/workload.h"
 
@@ -52,8 +53,9 @@ Frame render(const Scene& scene, const FrameInput& in, const std::string& worklo
   Device dev;
   auto w = make_workload(workload);
   w->configure(resolve_options(*w, set));
-  w->prepare(dev, scene);
-  FrameOutput out = w->render(dev, in);
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
+  FrameOutput out = renderer.render(dev, in);
   Frame f;
   const Texture& t = dev.texture(out.hdr);
   f.hdr.assign(t.data(0), t.data(0) + t.size_bytes());
@@ -144,8 +146,7 @@ std::vector<bool> depth_tie_pixels(const Scene& scene, const FrameInput& in, uin
   ForwardDrawer drawer;
   drawer.scene = &scene;
   drawer.gpu = &gpu;
-  drawer.view_proj = in.proj * in.view;
-  drawer.eye = in.camera.eye;
+  drawer.view = upload_view_block(dev, make_view_uniforms(in, false));
   DrawCapture cap;
   dev.set_observer(&cap);
   dev.begin_render_pass(pre);

@@ -40,6 +40,7 @@ void put(Out& o, const TextureDesc& d) {
   o.u32(d.layers);
   o.u32(d.samples);
   o.u8(d.cube);
+  o.u32(d.depth);
 }
 void get(In& i, TextureDesc& d) {
   d.name = i.str();
@@ -50,6 +51,7 @@ void get(In& i, TextureDesc& d) {
   d.layers = i.u32();
   d.samples = i.u32();
   d.cube = i.flag();
+  d.depth = i.u32();
 }
 
 namespace {
@@ -97,6 +99,8 @@ void put(Out& o, const RenderPassDesc& d) {
     o.u8(a.clear_stencil);
     o.u8(a.transient);
     o.u32(a.resolve_to);
+    o.u32(a.level);
+    o.u32(a.layer);
   }
   o.u32(uint32_t(d.subpasses.size()));
   for (const SubpassDesc& s : d.subpasses) {
@@ -123,6 +127,8 @@ void get(In& i, RenderPassDesc& d) {
     a.clear_stencil = i.u8();
     a.transient = i.flag();
     a.resolve_to = i.u32();
+    a.level = i.u32();
+    a.layer = i.u32();
   }
   n = i.u32();
   if (n > 64) fail_count(i, n, "subpass");
@@ -181,6 +187,7 @@ void put(Out& o, const Bindings& b) {
   o.u8(bmask);
   for (int k = 0; k < kMaxBufferBindings; ++k)
     if (bmask >> k & 1) o.u32(b.buffers[k]);
+  o.u32(b.view);
 }
 void get(In& i, Bindings& b) {
   uint32_t n = i.u32();
@@ -197,6 +204,7 @@ void get(In& i, Bindings& b) {
   const uint8_t bmask = i.u8();
   for (int k = 0; k < kMaxBufferBindings; ++k)
     if (bmask >> k & 1) b.buffers[k] = i.u32();
+  b.view = i.u32();
 }
 
 // Shaders by stable name and version; an empty name is "none".

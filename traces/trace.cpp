@@ -531,6 +531,7 @@ void Validator::bindings(const Bindings& b, const std::string& what) {
     if (b.textures[k] != kNoResource) want(b.textures[k], Kind::Texture, what + " texture binding " + std::to_string(k));
   for (int k = 0; k < kMaxBufferBindings; ++k)
     if (b.buffers[k] != kNoResource) want(b.buffers[k], Kind::Buffer, what + " buffer binding " + std::to_string(k));
+  if (b.view != kNoResource) want(b.view, Kind::Buffer, what + " view block");
 }
 void Validator::field(const char*, const RenderPassDesc& d) {
   for (size_t k = 0; k < d.attachments.size(); ++k) {

@@ -1,6 +1,7 @@
-file(GLOB TESSERA_WORKLOAD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+# The frame (frame/), the lighting techniques (top level) and the effects (screen_space/, post/).
+file(GLOB_RECURSE TESSERA_WORKLOAD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(tessera_workloads OBJECT ${TESSERA_WORKLOAD_SOURCES})
-target_link_libraries(tessera_workloads PUBLIC tessera_sim PRIVATE tessera_warnings)
+target_link_libraries(tessera_workloads PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE tessera_warnings)
 # An object library: workloads register themselves from static initialisers, which a static archive would drop.
 # The light loop's pre-test has SSE2 and AVX-512 versions that must give the same masks, and its BRDF
 # must give the same radiance however the generic vectors are lowered: no FMA contraction there.

@@ -40,44 +40,43 @@ class Clustered final : public LightGridWorkload {
     near_slice_ = v.at("near_slice") == "auto" ? 0.0f : parse_number(v.at("near_slice"), "near_slice");
     capacity_ = parse_list_capacity(v.at("list_capacity"));
   }
-  FrameOutput render(Device& dev, const FrameInput& in) override;
+  std::vector<FrameNode> frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) override;
 
  private:
   uint32_t cx_ = 16, cy_ = 9, cz_ = 24;
   float near_slice_ = 0.0f;  // 0: auto
 };
 
-FrameOutput Clustered::render(Device& dev, const FrameInput& in) {
-  const std::vector<GpuLight> lights = pack_lights(in.lights);
-  const ForwardDraws draws = collect_draws(*scene_, in);
-  upload_lights(dev, lights, light_buffers_);
-
-  LightGridParams p = grid_params(in, uint32_t(lights.size()));
+std::vector<FrameNode> Clustered::frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) {
+  begin_frame(dev, in, LightSource::Clusters);
+  LightGridParams& p = grid_;
+  p = grid_params(in, uint32_t(in.lights.size()));
   p.clusters_x = std::min(cx_, in.width);
   p.clusters_y = std::min(cy_, in.height);
   p.clusters_z = cz_;
   const float split = near_slice_ > 0.0f ? near_slice_ : p.znear * std::pow(p.zfar / p.znear, 0.25f);
   set_cluster_slices(p, split);
-  const size_t clusters = size_t(p.clusters_x) * p.clusters_y * p.clusters_z;
-  recreate_grid_buffers(dev, p, "cluster_grid", clusters * sizeof(ClusterHeader), "cluster_lists",
-                        clusters * p.capacity * 4);
-
-  RenderGraph g(dev);
-  const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
-  ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::Clusters);
-  bind_lists(drawer, p);
-
-  add_light_bounds_pass(g, p);
-  g.add_pass(
-      "light_assignment", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
-      [&](Device& d, const RenderGraph::Context&) {
-        const DispatchCommand cmd =
-            list_dispatch(cluster_assignment_cs(), glm::uvec3(p.clusters_x, p.clusters_y, p.clusters_z), p);
-        d.dispatch("light_assignment", cmd);
-        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-      });
-  add_forward_pass(g, "clustered", t, drawer, draws, DrawPhase::Shade, LoadOp::Clear);
-  return finish_forward_frame(g, t, common_.exposure);
+  std::vector<FrameNode> nodes;
+  if (wanted.count("depth") || wanted.count("normals")) nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  nodes.push_back(lit_node("clustered", [this](FrameBuild& f) {
+    const size_t clusters = size_t(grid_.clusters_x) * grid_.clusters_y * grid_.clusters_z;
+    add_light_bounds_pass(f, "cluster_grid", clusters * sizeof(ClusterHeader), "cluster_lists",
+                          clusters * grid_.capacity * 4);
+    f.graph.add_pass(
+        "light_assignment", PassKind::Compute,
+        [&](RenderGraph::Builder& b) {
+          b.read(spheres_h_);
+          b.write(grid_h_);
+          b.write(lists_h_);
+        },
+        [this](Device& d, const RenderGraph::Context& ctx) {
+          const DispatchCommand cmd = list_dispatch(
+              cluster_assignment_cs(), glm::uvec3(grid_.clusters_x, grid_.clusters_y, grid_.clusters_z), ctx);
+          d.dispatch(cmd);
+          d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+        });
+  }));
+  return nodes;
 }
 
 const bool registered = (register_workload("clustered", [] { return std::make_unique<Clustered>(); }), true);

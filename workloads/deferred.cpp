@@ -17,7 +17,6 @@
 #include "forward_common.h"
 #include "gbuffer.h"
 #include "lighting.h"
-#include "post.h"
 #include "scene_gpu.h"
 #include "shading.h"
 #include "workload.h"
@@ -51,28 +50,26 @@ class GBufferFS final : public FragmentShader {
   std::string name_;
 };
 
-// Uniforms of every lighting draw (base, full-screen, volume).
+// Uniforms of every lighting draw (base, full-screen, volume); the camera is in the view block.
 struct LightingUniforms {
   glm::mat4 model{1.0f};           // volume mesh to world
-  glm::mat4 view_proj{1.0f};
-  glm::mat4 inv_view_proj{1.0f};
-  glm::vec4 camera_pos{0.0f};
   glm::vec4 ambient{0.0f};
   float emissive_decode_scale = 1.0f;
   uint32_t width = 0, height = 0, samples = 1;
   uint32_t light_index = 0, pad[3] = {0, 0, 0};
 };
 
-// Full-screen triangle at the far plane: with depth test GREATER against the G-buffer depth it reaches
-// exactly the pixels that hold geometry (the background stays at the clear depth 1).
+// Full-screen triangle at the far plane: with the depth test that passes farther surfaces (GREATER, or
+// LESS under reversed-Z) against the G-buffer depth it reaches exactly the pixels that hold geometry
+// (the background stays at the clear depth, the far plane).
 class FarFullscreenVS final : public VertexShader {
  public:
   const char* name() const override { return "deferred.fullscreen_far.vs"; }
   int varying_count() const override { return 0; }
   ShaderCost cost() const override { return {8, 0, 0, 0}; }
-  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+  void run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const override {
     const float x = float((in.vertex_index << 1) & 2), y = float(in.vertex_index & 2);
-    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, 1.0f, 1.0f);
+    out.clip = glm::vec4(x * 2.0f - 1.0f, 1.0f - y * 2.0f, far_depth(view_uniforms(res).reversed_z != 0), 1.0f);
   }
 };
 
@@ -83,7 +80,7 @@ class VolumeVS final : public VertexShader {
   ShaderCost cost() const override { return {32, 0, 0, 0}; }
   void run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const override {
     const LightingUniforms& u = res.u<LightingUniforms>();
-    out.clip = u.view_proj * (u.model * glm::vec4(glm::vec3(in.attr[kAttrPosition]), 1.0f));
+    out.clip = view_uniforms(res).view_proj * (u.model * glm::vec4(glm::vec3(in.attr[kAttrPosition]), 1.0f));
   }
 };
 
@@ -104,6 +101,7 @@ class LightingFS final : public FragmentShader {
   }
   void run(FragmentQuad& q) const override {
     const LightingUniforms& u = q.res->u<LightingUniforms>();
+    const ViewUniforms& view = view_uniforms(*q.res);
     const LightSet ls = light_set(*q.res);
     // Only the full-screen loop shades every sample; base and volume draws write MSAA targets per pixel.
     const uint32_t samples = kMode == LightMode::AllLights ? u.samples : 1;
@@ -114,6 +112,9 @@ class LightingFS final : public FragmentShader {
       const int px = q.x + (lane & 1), py = q.y + (lane >> 1);
       glm::vec3 sum(0.0f);
       uint32_t lit = 0;
+      // The frame's screen-space AO (one value per pixel) darkens the ambient term with the material's.
+      const bool sao = kMode != LightMode::OneLight && q.res->textures[kTexScreenAO];
+      const float screen = sao ? screen_ao(*q.res, px, py, *q.sampling) : 1.0f;
       for (uint32_t smp = 0; smp < samples; ++smp) {
         glm::vec4 t[4];
         for (int i = 0; i < 4; ++i) {
@@ -121,24 +122,25 @@ class LightingFS final : public FragmentShader {
           else t[i] = fetch_texel(*q.res->textures[i], glm::ivec2(px, py), 0, 0, smp, *q.sampling);
         }
         const float depth = t[3].x;
-        if (!(depth < 1.0f)) continue;  // background sample: nothing to light (MSAA edges)
+        if (is_background(view, depth)) continue;  // background sample: nothing to light (MSAA edges)
         ++lit;
         glm::vec4 ndc((float(px) + 0.5f) / float(u.width) * 2.0f - 1.0f, 1.0f - (float(py) + 0.5f) / float(u.height) * 2.0f,
                       depth, 1.0f);
-        glm::vec4 w = u.inv_view_proj * ndc;
+        glm::vec4 w = view.inv_view_proj * ndc;
         SurfacePoint s;
         s.position = glm::vec3(w) / w.w;
         decode_rt1<E>(t[1], s.normal, s.roughness);
         s.albedo = glm::vec3(t[0]);
         s.metallic = t[0].a;
-        glm::vec3 v = glm::vec3(u.camera_pos) - s.position;
+        glm::vec3 v = glm::vec3(view.camera_pos) - s.position;
         const float vl = glm::length(v);
         s.view = vl > 0.0f ? v / vl : s.normal;
+        const float ao = sao ? t[2].a * screen : t[2].a;
         if constexpr (kMode == LightMode::Base) {
-          sum += glm::vec3(u.ambient) * s.albedo * t[2].a + glm::vec3(t[2]) * u.emissive_decode_scale;
+          sum += glm::vec3(u.ambient) * s.albedo * ao + glm::vec3(t[2]) * u.emissive_decode_scale;
           q.counters->lit_fragments += 1;
         } else if constexpr (kMode == LightMode::AllLights) {
-          glm::vec3 c = glm::vec3(u.ambient) * s.albedo * t[2].a + glm::vec3(t[2]) * u.emissive_decode_scale;
+          glm::vec3 c = glm::vec3(u.ambient) * s.albedo * ao + glm::vec3(t[2]) * u.emissive_decode_scale;
           sum += c + shade_lights(ls, nullptr, ls.count, s, *q.counters);
         } else {
           sum += shade_lights(ls, &u.light_index, 1, s, *q.counters, true);
@@ -263,7 +265,7 @@ struct GpuVolume {
   uint32_t index_count = 0;
 };
 
-class Deferred final : public Workload {
+class Deferred final : public ForwardFamilyWorkload {
  public:
   std::string name() const override { return "deferred"; }
   std::string description() const override {
@@ -271,29 +273,28 @@ class Deferred final : public Workload {
            "blended materials forward on top, ACES";
   }
   std::vector<OptionSpec> options() const override {
-    return {{"lighting", "fullscreen", {"fullscreen", "volumes"},
-             "full-screen pass over every light, or per-light volumes with the stencil test"},
-            {"merge", "none", {"none", "subpass"},
-             "separate passes, or one render pass with subpasses and a transient G-buffer (input attachments)"},
-            {"normals", "oct-rgb10a2", {"xyz-rgb10a2", "oct-rgb10a2", "xyz-rgba16f"},
-             "RT1 layout: xyz + 2-bit roughness in RGB10A2, octahedral + 10-bit roughness in RGB10A2, or xyz in RGBA16F"},
-            {"msaa", "1", {"1", "2", "4"}, "samples per pixel of the G-buffer and depth"},
-            {"exposure", "1", {}, "linear exposure multiplier before tone mapping"},
-            {"ambient", "0.03", {}, "ambient radiance (grey) added as ambient x albedo x AO"}};
+    std::vector<OptionSpec> o = {
+        {"lighting", "fullscreen", {"fullscreen", "volumes"},
+         "full-screen pass over every light, or per-light volumes with the stencil test"},
+        {"merge", "none", {"none", "subpass"},
+         "separate passes, or one render pass with subpasses and a transient G-buffer (input attachments)"},
+        {"normals", "oct-rgb10a2", {"xyz-rgb10a2", "oct-rgb10a2", "xyz-rgba16f"},
+         "RT1 layout: xyz + 2-bit roughness in RGB10A2, octahedral + 10-bit roughness in RGB10A2, or xyz in RGBA16F"},
+        {"msaa", "1", {"1", "2", "4"}, "samples per pixel of the G-buffer and depth"}};
+    for (const OptionSpec& c : lighting_common_options()) o.push_back(c);
+    return o;
   }
   void configure(const std::map<std::string, std::string>& v) override {
+    common_ = parse_forward_common(v);
     volumes_ = v.at("lighting") == "volumes";
     subpass_ = v.at("merge") == "subpass";
     const std::string& n = v.at("normals");
     encoding_ = n == "xyz-rgb10a2" ? NormalEncoding::XyzRgb10a2
                 : n == "oct-rgb10a2" ? NormalEncoding::OctRgb10a2 : NormalEncoding::XyzRgba16f;
     samples_ = uint32_t(std::stoi(v.at("msaa")));
-    exposure_ = parse_number(v.at("exposure"), "exposure");
-    ambient_ = parse_number(v.at("ambient"), "ambient", true);
   }
   void prepare(Device& dev, const Scene& scene) override {
-    scene_ = &scene;
-    gpu_ = upload_scene(dev, scene);
+    ForwardFamilyWorkload::prepare(dev, scene);
     auto upload = [&](const VolumeMesh& m, const std::string& name) {
       GpuVolume g;
       g.vertices = dev.create_buffer(name + ".positions", m.positions.size() * 4);
@@ -311,46 +312,61 @@ class Deferred final : public Workload {
       for (int i = 0; i < 3; ++i) max_emissive = std::max(max_emissive, m.emissive_factor[i] * m.emissive_strength);
     emissive_scale_ = max_emissive;
   }
-  FrameOutput render(Device& dev, const FrameInput& in) override;
+  std::vector<FrameNode> frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) override;
+  std::string why_missing(const std::string& name) const override {
+    if (subpass_ && (name == "depth" || name == "normals" || name.rfind("gbuffer.", 0) == 0))
+      return "deferred with merge=subpass keeps the G-buffer and depth on chip inside one render pass, where no pass "
+             "can read neighbouring pixels; use --set merge=none";
+    return "";
+  }
 
  private:
-  void draw_gbuffer(Device& d, const FrameInput& in, const std::vector<const DrawItem*>& items) const;
-  void draw_lighting(Device& d, const FrameInput& in, const std::vector<GpuLight>& lights, ResourceId t[4],
-                     bool inputs) const;
+  // What the G-buffer and lighting passes share in one frame.
+  struct DeferredFrame {
+    std::vector<const DrawItem*> opaque;
+    std::vector<GpuLight> lights;
+    RenderGraph::Handle albedo = -1, normal = -1, emissive = -1, depth = -1, hdr = -1, hdr_ms = -1;
+    uint32_t width = 0, height = 0;
+    bool has_blended = false;
+  };
+  void draw_gbuffer(Device& d, ResourceId view) const;
+  // t[0..3]: the G-buffer and depth as textures (kNoResource: input attachments); `ao`: the frame's
+  // screen-space AO or kNoResource.
+  void draw_lighting(Device& d, ResourceId view, const ResourceId t[4], bool inputs, ResourceId ao) const;
+  void add_gbuffer_targets(FrameBuild& f);
+  void gbuffer_attachments(RenderGraph::Builder& b) const;
+  int color_target(RenderGraph::Builder& b, LoadOp load, bool resolve_here) const;
+  void add_subpass_merged(FrameBuild& f);
+  void add_lighting(FrameBuild& f);
 
-  const Scene* scene_ = nullptr;
-  GpuScene gpu_;
   GpuVolume sphere_, cone_;
   float emissive_scale_ = 1.0f;
   bool volumes_ = false, subpass_ = false;
   NormalEncoding encoding_ = NormalEncoding::OctRgb10a2;
   uint32_t samples_ = 1;
-  float exposure_ = 1.0f, ambient_ = 0.03f;
-  LightBuffers light_buffers_;
-  ResourceId index_buffer_ = kNoResource;
+  DeferredFrame df_;
 };
 
-void Deferred::draw_gbuffer(Device& d, const FrameInput& in, const std::vector<const DrawItem*>& items) const {
+void Deferred::draw_gbuffer(Device& d, ResourceId view) const {
   const Scene& scene = *scene_;
-  const glm::mat4 view_proj = in.proj * in.view;
-  for (const DrawItem* di : items) {
+  for (const DrawItem* di : df_.opaque) {
     const Primitive& p = scene.meshes[di->mesh].primitives[di->primitive];
     const Material* mat = p.material >= 0 ? &scene.materials[p.material] : nullptr;
     DrawCommand cmd;
     bind_primitive(gpu_.meshes[di->mesh][di->primitive], cmd);
+    cmd.bindings.view = view;
     DrawUniforms u;
     u.mesh.model = di->world;
     u.mesh.normal_matrix = glm::transpose(glm::inverse(di->world));
-    u.mesh.view_proj = view_proj;
     bind_material(mat, gpu_, u.material, cmd.bindings);
     if (!p.colors.empty()) u.material.texture_mask |= 1u << 8;
-    u.material.camera_pos = glm::vec4(in.camera.eye, 1.0f);
     u.material.emissive_encode_scale = 1.0f / emissive_scale_;
     cmd.bindings.set_uniforms(u);
     cmd.pipeline.vs = mesh_vs();
     const bool masked = mat && mat->alpha_mode == AlphaMode::Mask;
     cmd.pipeline.fs = shaders().gbuffer[int(encoding_)][masked ? 1 : 0];
     cmd.pipeline.raster.cull = (mat && mat->double_sided) ? CullMode::None : CullMode::Back;
+    cmd.pipeline.depth_stencil.depth_compare = nearer(common_.reversed_z);
     cmd.label = scene.meshes[di->mesh].name;
     d.draw(cmd);
   }
@@ -370,26 +386,29 @@ glm::mat4 cone_model(const glm::vec3& pos, const glm::vec3& dir, float radius, f
   return m;
 }
 
-void Deferred::draw_lighting(Device& d, const FrameInput& in, const std::vector<GpuLight>& lights, ResourceId t[4],
-                             bool inputs) const {
+void Deferred::draw_lighting(Device& d, ResourceId view, const ResourceId t[4], bool inputs, ResourceId ao) const {
   const Shaders& sh = shaders();
+  const std::vector<GpuLight>& lights = df_.lights;
   const int e = int(encoding_), ii = inputs ? 1 : 0;
   LightingUniforms u;
-  u.view_proj = in.proj * in.view;
-  u.inv_view_proj = glm::inverse(u.view_proj);
-  u.camera_pos = glm::vec4(in.camera.eye, 1.0f);
-  u.ambient = glm::vec4(glm::vec3(ambient_), 0.0f);
+  u.ambient = glm::vec4(glm::vec3(common_.ambient), 0.0f);
   u.emissive_decode_scale = emissive_scale_;
-  u.width = in.width;
-  u.height = in.height;
+  u.width = df_.width;
+  u.height = df_.height;
   u.samples = samples_;
   auto base_cmd = [&](const FragmentShader* fs) {
     DrawCommand cmd;
     cmd.pipeline.fs = fs;
+    cmd.bindings.view = view;
     for (int i = 0; i < 4; ++i) {
       cmd.bindings.textures[i] = inputs ? kNoResource : t[i];
       cmd.bindings.samplers[i].mag = cmd.bindings.samplers[i].min = Filter::Nearest;
       cmd.bindings.samplers[i].mip = MipFilter::None;
+    }
+    if (ao != kNoResource) {
+      cmd.bindings.textures[kTexScreenAO] = ao;
+      cmd.bindings.samplers[kTexScreenAO].mag = cmd.bindings.samplers[kTexScreenAO].min = Filter::Nearest;
+      cmd.bindings.samplers[kTexScreenAO].mip = MipFilter::None;
     }
     light_buffers_.bind(cmd.bindings);
     cmd.pipeline.raster.cull = CullMode::None;
@@ -402,7 +421,7 @@ void Deferred::draw_lighting(Device& d, const FrameInput& in, const std::vector<
     cmd.pipeline.vs = &sh.far_vs;
     cmd.pipeline.depth_stencil.depth_test = depth_tested;
     cmd.pipeline.depth_stencil.depth_write = false;
-    cmd.pipeline.depth_stencil.depth_compare = CompareOp::Greater;
+    cmd.pipeline.depth_stencil.depth_compare = farther(common_.reversed_z);
     cmd.bindings.set_uniforms(u);
     cmd.count = 3;
     cmd.label = label;
@@ -447,7 +466,8 @@ void Deferred::draw_lighting(Device& d, const FrameInput& in, const std::vector<
     mark.pipeline.fs = nullptr;
     mark.pipeline.raster.cull = CullMode::None;
     mark.pipeline.depth_stencil.depth_write = false;
-    mark.pipeline.depth_stencil.depth_compare = CompareOp::Less;
+    mark.pipeline.depth_stencil.depth_compare = nearer(common_.reversed_z);
+    mark.bindings.view = view;
     mark.pipeline.depth_stencil.stencil_test = true;
     mark.pipeline.depth_stencil.back.depth_fail = StencilOp::IncrementWrap;
     mark.pipeline.depth_stencil.front.depth_fail = StencilOp::DecrementWrap;
@@ -481,137 +501,157 @@ void Deferred::draw_lighting(Device& d, const FrameInput& in, const std::vector<
   }
 }
 
-FrameOutput Deferred::render(Device& dev, const FrameInput& in) {
-  const Scene& scene = *scene_;
-  const std::vector<GpuLight> lights = pack_lights(in.lights);
-  upload_lights(dev, lights, light_buffers_);
-
+std::vector<FrameNode> Deferred::frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>&) {
+  begin_frame(dev, in, LightSource::DrawRange);
+  df_ = DeferredFrame{};
+  df_.lights = pack_lights(in.lights);
+  df_.width = in.width;
+  df_.height = in.height;
   // Opaque and masked draws go to the G-buffer in node order; blended ones are drawn forward by the
   // forward workloads' drawer, back to front, each with the lights that can reach its bounds.
-  ForwardDraws draws = collect_draws(scene, in);
-  std::vector<const DrawItem*> opaque;
-  for (const ForwardItem& it : draws.opaque) opaque.push_back(it.draw);
+  for (const ForwardItem& it : frame_.draws.opaque) df_.opaque.push_back(it.draw);
   std::vector<uint32_t> indices;
-  assign_draw_lights(draws.blended, lights, indices);
+  assign_draw_lights(frame_.draws.blended, df_.lights, indices);
   if (indices.empty()) indices.push_back(0);
   recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
   dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
-  ForwardDrawer drawer = make_drawer(scene, gpu_, light_buffers_, in, ambient_, LightSource::DrawRange);
-  drawer.light_indices = index_buffer_;
-  auto draw_blended = [&](Device& d) { drawer.draw(d, draws.blended, DrawPhase::Blend); };
-
-  RenderGraph g(dev);
-  auto tex = [&](const std::string& name, Format f, uint32_t samples) {
-    TextureDesc d;
-    d.name = name;
-    d.format = f;
-    d.width = in.width;
-    d.height = in.height;
-    d.samples = samples;
-    return g.create_texture(d);
-  };
-  const uint32_t n = samples_;
-  auto albedo = tex("gbuffer.albedo_metallic", Format::RGBA8_SRGB, n);
-  auto normal = tex("gbuffer.normal_roughness", rt1_format(encoding_), n);
-  auto emissive = tex("gbuffer.emissive_ao", Format::RGBA8_SRGB, n);
-  // Light volumes need a stencil: D24S8 then, else D32F (the precision position reconstruction wants).
-  auto depth = tex("depth", volumes_ ? Format::D24S8 : Format::D32F, n);
-  auto hdr = tex("hdr", Format::RGBA16F, 1);
-  // With MSAA the lit image and the blended draws live in a multisampled target, resolved into hdr.
-  const int hdr_ms = n > 1 ? tex("hdr_msaa", Format::RGBA16F, n) : -1;
-  auto display = tex("display", Format::RGBA8_SRGB, 1);
-  g.mark_output(hdr);
-  g.mark_output(display);
-  const bool has_blended = !draws.blended.empty();
-
-  auto gbuffer_attachments = [&](RenderGraph::Builder& b) {
-    RenderGraph::Attachment a;
-    for (auto h : {albedo, normal, emissive}) {
-      a.texture = h;
-      b.attach(a);
-    }
-    a.texture = depth;
-    a.clear_depth = 1.0f;
-    b.attach(a);
-  };
-  const int target = hdr_ms >= 0 ? hdr_ms : hdr;
-  auto color_target = [&](RenderGraph::Builder& b, LoadOp load, bool resolve_here) {
-    RenderGraph::Attachment c;
-    c.texture = target;
-    c.load = load;
-    if (hdr_ms >= 0 && resolve_here) c.resolve_to = hdr;
-    return b.attach(c);
-  };
+  frame_.drawer.light_indices = index_buffer_;
+  df_.has_blended = !frame_.draws.blended.empty();
 
   if (subpass_) {
-    g.add_pass(
-        "deferred", PassKind::Geometry,
-        [&](RenderGraph::Builder& b) {
-          gbuffer_attachments(b);                      // 0..3
-          color_target(b, LoadOp::Clear, true);        // 4
-          SubpassDesc s0, s1, s2;
-          s0.colors = {0, 1, 2};
-          s0.depth_stencil = 3;
-          s1.colors = {4};
-          s1.depth_stencil = 3;
-          s1.inputs = {0, 1, 2, 3};
-          s2.colors = {4};
-          s2.depth_stencil = 3;
-          std::vector<SubpassDesc> subs = {s0, s1};
-          if (has_blended) subs.push_back(s2);
-          b.subpasses(subs);
-        },
-        [&](Device& d, const RenderGraph::Context&) {
-          draw_gbuffer(d, in, opaque);
-          d.next_subpass();
-          ResourceId none[4] = {kNoResource, kNoResource, kNoResource, kNoResource};
-          draw_lighting(d, in, lights, none, true);
-          if (has_blended) {
-            d.next_subpass();
-            draw_blended(d);
-          }
-        });
-  } else {
-    g.add_pass("gbuffer", PassKind::Geometry, gbuffer_attachments,
-               [&](Device& d, const RenderGraph::Context&) { draw_gbuffer(d, in, opaque); });
-    const bool depth_attached = volumes_ || n == 1;
-    g.add_pass(
-        "lighting", PassKind::Fullscreen,
-        [&](RenderGraph::Builder& b) {
-          for (auto h : {albedo, normal, emissive, depth}) b.read(h);
-          color_target(b, LoadOp::Clear, !has_blended);
-          if (depth_attached) {
-            // Read-only depth (stencil written by volumes) while the same depth is fetched as a texture.
-            RenderGraph::Attachment z;
-            z.texture = depth;
-            z.load = LoadOp::Load;
-            b.attach(z);
-          }
-        },
-        [&](Device& d, const RenderGraph::Context& ctx) {
-          ResourceId t[4] = {ctx(albedo), ctx(normal), ctx(emissive), ctx(depth)};
-          draw_lighting(d, in, lights, t, false);
-        });
-    if (has_blended)
-      g.add_pass(
-          "transparent", PassKind::Geometry,
-          [&](RenderGraph::Builder& b) {
-            color_target(b, LoadOp::Load, true);
-            RenderGraph::Attachment z;
-            z.texture = depth;
-            z.load = LoadOp::Load;
-            b.attach(z);
-          },
-          [&](Device& d, const RenderGraph::Context&) { draw_blended(d); });
+    FrameNode node;
+    node.name = "deferred";
+    node.stage = Stage::Lighting;
+    node.writes = {"hdr"};
+    node.build = [this](FrameBuild& f) { add_subpass_merged(f); };
+    return {node};
   }
-  add_tonemap_pass(g, hdr, display, exposure_);
-  g.compile();
-  g.execute();
-  FrameOutput out;
-  out.hdr = g.physical(hdr);
-  out.display = g.physical(display);
-  out.culled = g.culled();
-  return out;
+  FrameNode gbuffer;
+  gbuffer.name = "gbuffer";
+  gbuffer.stage = Stage::Geometry;
+  gbuffer.writes = {"depth", "normals", "gbuffer.albedo_metallic", "gbuffer.normal_roughness", "gbuffer.emissive_ao"};
+  gbuffer.build = [this](FrameBuild& f) {
+    add_gbuffer_targets(f);
+    f.graph.add_pass(
+        "gbuffer", PassKind::Geometry, [this](RenderGraph::Builder& b) { gbuffer_attachments(b); },
+        [this, view = f.view_buffer](Device& d, const RenderGraph::Context&) { draw_gbuffer(d, view); });
+    f.board.put("depth", df_.depth);
+    f.board.put("normals", df_.normal);
+    f.board.normal_encoding = encoding_;
+    f.board.put("gbuffer.albedo_metallic", df_.albedo);
+    f.board.put("gbuffer.normal_roughness", df_.normal);
+    f.board.put("gbuffer.emissive_ao", df_.emissive);
+  };
+  FrameNode lighting;
+  lighting.name = "lighting";
+  lighting.stage = Stage::Lighting;
+  lighting.reads = {"depth", "gbuffer.albedo_metallic", "gbuffer.normal_roughness", "gbuffer.emissive_ao"};
+  lighting.optional_reads = {"ao"};
+  lighting.writes = {"hdr"};
+  lighting.build = [this](FrameBuild& f) { add_lighting(f); };
+  return {gbuffer, lighting};
+}
+
+void Deferred::add_gbuffer_targets(FrameBuild& f) {
+  const uint32_t n = samples_;
+  df_.albedo = f.graph.create_texture(f.texture("gbuffer.albedo_metallic", Format::RGBA8_SRGB, n));
+  df_.normal = f.graph.create_texture(f.texture("gbuffer.normal_roughness", rt1_format(encoding_), n));
+  df_.emissive = f.graph.create_texture(f.texture("gbuffer.emissive_ao", Format::RGBA8_SRGB, n));
+  // Light volumes need a stencil: D24S8 then, else D32F (the precision position reconstruction wants).
+  df_.depth = f.graph.create_texture(f.texture("depth", volumes_ ? Format::D24S8 : Format::D32F, n));
+  df_.hdr = f.graph.create_texture(f.texture("hdr", Format::RGBA16F));
+  // With MSAA the lit image and the blended draws live in a multisampled target, resolved into hdr.
+  df_.hdr_ms = n > 1 ? f.graph.create_texture(f.texture("hdr_msaa", Format::RGBA16F, n)) : -1;
+  import_light_buffers(f);
+}
+
+void Deferred::gbuffer_attachments(RenderGraph::Builder& b) const {
+  RenderGraph::Attachment a;
+  for (auto h : {df_.albedo, df_.normal, df_.emissive}) {
+    a.texture = h;
+    b.attach(a);
+  }
+  a.texture = df_.depth;
+  a.clear_depth = far_depth(common_.reversed_z);
+  b.attach(a);
+}
+
+int Deferred::color_target(RenderGraph::Builder& b, LoadOp load, bool resolve_here) const {
+  RenderGraph::Attachment c;
+  c.texture = df_.hdr_ms >= 0 ? df_.hdr_ms : df_.hdr;
+  c.load = load;
+  if (df_.hdr_ms >= 0 && resolve_here) c.resolve_to = df_.hdr;
+  return b.attach(c);
+}
+
+void Deferred::add_subpass_merged(FrameBuild& f) {
+  add_gbuffer_targets(f);
+  f.graph.add_pass(
+      "deferred", PassKind::Geometry,
+      [this](RenderGraph::Builder& b) {
+        for (RenderGraph::Handle h : {lights_h_, cull_h_, indices_h_}) b.read(h);
+        gbuffer_attachments(b);                 // 0..3
+        color_target(b, LoadOp::Clear, true);   // 4
+        SubpassDesc s0, s1, s2;
+        s0.colors = {0, 1, 2};
+        s0.depth_stencil = 3;
+        s1.colors = {4};
+        s1.depth_stencil = 3;
+        s1.inputs = {0, 1, 2, 3};
+        s2.colors = {4};
+        s2.depth_stencil = 3;
+        std::vector<SubpassDesc> subs = {s0, s1};
+        if (df_.has_blended) subs.push_back(s2);
+        b.subpasses(subs);
+      },
+      [this, view = f.view_buffer](Device& d, const RenderGraph::Context&) {
+        draw_gbuffer(d, view);
+        d.next_subpass();
+        const ResourceId none[4] = {kNoResource, kNoResource, kNoResource, kNoResource};
+        draw_lighting(d, view, none, true, kNoResource);
+        if (df_.has_blended) {
+          d.next_subpass();
+          frame_.drawer.draw(d, frame_.draws.blended, DrawPhase::Blend);
+        }
+      });
+  f.board.put("hdr", df_.hdr);
+}
+
+void Deferred::add_lighting(FrameBuild& f) {
+  const bool depth_attached = volumes_ || samples_ == 1;
+  const RenderGraph::Handle ao = f.board.find("ao");
+  f.graph.add_pass(
+      "lighting", PassKind::Fullscreen,
+      [&](RenderGraph::Builder& b) {
+        for (auto h : {df_.albedo, df_.normal, df_.emissive, df_.depth}) b.read(h);
+        for (RenderGraph::Handle h : {lights_h_, cull_h_, ao})
+          if (h >= 0) b.read(h);
+        color_target(b, LoadOp::Clear, !df_.has_blended);
+        if (depth_attached) {
+          // Read-only depth (stencil written by volumes) while the same depth is fetched as a texture.
+          RenderGraph::Attachment z;
+          z.texture = df_.depth;
+          z.load = LoadOp::Load;
+          b.attach(z);
+        }
+      },
+      [this, ao, view = f.view_buffer](Device& d, const RenderGraph::Context& ctx) {
+        const ResourceId t[4] = {ctx(df_.albedo), ctx(df_.normal), ctx(df_.emissive), ctx(df_.depth)};
+        draw_lighting(d, view, t, false, ao >= 0 ? ctx(ao) : kNoResource);
+      });
+  if (df_.has_blended)
+    f.graph.add_pass(
+        "transparent", PassKind::Geometry,
+        [&](RenderGraph::Builder& b) {
+          for (RenderGraph::Handle h : {lights_h_, cull_h_, indices_h_}) b.read(h);
+          color_target(b, LoadOp::Load, true);
+          RenderGraph::Attachment z;
+          z.texture = df_.depth;
+          z.load = LoadOp::Load;
+          b.attach(z);
+        },
+        [this](Device& d, const RenderGraph::Context&) { frame_.drawer.draw(d, frame_.draws.blended, DrawPhase::Blend); });
+  f.board.put("hdr", df_.hdr);
 }
 
 const bool registered = (register_workload("deferred", [] { return std::make_unique<Deferred>(); }), true);

@@ -2,7 +2,8 @@
 // sorted back to front; RGBA16F HDR colour with D32F depth (optionally MSAA, resolved); ACES (Hill)
 // tone mapping to sRGB. lights=culled gives each draw the lights whose range reaches its world bounds
 // (which cannot change the image); lights=all evaluates every light for every fragment, the brute-force
-// oracle of the tiled and clustered workloads.
+// oracle of the tiled and clustered workloads. When an effect reads depth or normals, a depth/normal
+// pre-pass runs first and the lit pass tests EQUAL against its depth.
 #include "forward_common.h"
 #include "sim/common.h"
 
@@ -27,16 +28,16 @@ class Forward final : public ForwardFamilyWorkload {
     common_ = parse_forward_common(v);
     all_lights_ = v.at("lights") == "all";
   }
-  FrameOutput render(Device& dev, const FrameInput& in) override;
+  std::vector<FrameNode> frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) override;
 
  private:
   bool all_lights_ = false;
-  ResourceId index_buffer_ = kNoResource;
 };
 
-FrameOutput Forward::render(Device& dev, const FrameInput& in) {
+std::vector<FrameNode> Forward::frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) {
+  begin_frame(dev, in, LightSource::DrawRange);
   const std::vector<GpuLight> lights = pack_lights(in.lights);
-  ForwardDraws draws = collect_draws(*scene_, in);
+  ForwardDraws& draws = frame_.draws;
   // Each draw's list of lights that can reach its bounds (ascending), or all of them.
   std::vector<uint32_t> indices;
   for (auto* items : {&draws.opaque, &draws.blended}) {
@@ -50,18 +51,14 @@ FrameOutput Forward::render(Device& dev, const FrameInput& in) {
     }
   }
   if (indices.empty()) indices.push_back(0);
-
-  upload_lights(dev, lights, light_buffers_);
   recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
   dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
+  frame_.drawer.light_indices = index_buffer_;
 
-  RenderGraph g(dev);
-  const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
-  ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::DrawRange);
-  drawer.light_indices = index_buffer_;
-
-  add_forward_pass(g, "forward", t, drawer, draws, DrawPhase::Shade, LoadOp::Clear);
-  return finish_forward_frame(g, t, common_.exposure);
+  std::vector<FrameNode> nodes;
+  if (wanted.count("depth") || wanted.count("normals")) nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  nodes.push_back(lit_node("forward"));
+  return nodes;
 }
 
 const bool registered = (register_workload("forward", [] { return std::make_unique<Forward>(); }), true);

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdlib>
 
-#include "post.h"
 #include "sim/common.h"
 
 namespace tessera {
@@ -38,6 +37,9 @@ class LitFS final : public FragmentShader {
       if (((q.live & ~q.discarded) >> lane) & 1) {
         LightListRef r;
         const int x = q.x + (lane & 1), y = q.y + (lane >> 1);
+        // The frame's screen-space AO darkens the ambient term alone (the material's AO map too).
+        if (q.res->textures[kTexScreenAO])
+          c = glm::vec3(m.ambient) * s[lane].albedo * (ao[lane] * screen_ao(*q.res, x, y, *q.sampling)) + emissive[lane];
         if constexpr (kSource == LightSource::DrawRange) {
           // The draw's list holds the lights reaching its world bounds; an MSAA edge pixel shades at its
           // centre, which may lie outside the triangle and the bounds: there, all lights.
@@ -93,6 +95,27 @@ class AlphaTestFS final : public FragmentShader {
   }
 };
 
+// Depth/normal pre-pass: the material's shading normal (normal map included, as the lit pass sees it),
+// octahedral in RGB10A2; masked materials discard as the alpha-test shader does.
+template <bool kMasked>
+class PrepassNormalsFS final : public FragmentShader {
+ public:
+  const char* name() const override { return kMasked ? "forward.prepass_normals_masked" : "forward.prepass_normals"; }
+  ShaderCost cost() const override { return {40, 5, kMeshVaryings, 0}; }
+  bool may_discard() const override { return kMasked; }
+  void run(FragmentQuad& q) const override {
+    const MaterialUniforms& m = q.res->u<DrawUniforms>().material;
+    SurfacePoint s[4];
+    glm::vec3 emissive[4];
+    float ao[4], alpha[4];
+    evaluate_material(q, s, emissive, ao, alpha);
+    for (int lane = 0; lane < 4; ++lane) {
+      if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
+      q.color[0][lane] = encode_rt1<kPrepassNormals>(s[lane].normal, s[lane].roughness);
+    }
+  }
+};
+
 template <LightSource kSource>
 const FragmentShader* lit(bool masked) {
   static const LitFS<kSource, false> opaque;
@@ -105,7 +128,7 @@ const FragmentShader* lit(bool masked) {
 // Registered at start-up, not on first use, so a replay finds them by name without running the workload.
 const bool shaders_registered =
     (lit_fs(LightSource::DrawRange, false), lit_fs(LightSource::Tiles, false), lit_fs(LightSource::Clusters, false),
-     alpha_test_fs(), true);
+     alpha_test_fs(), prepass_normals_fs(false), true);
 
 }  // namespace
 
@@ -115,6 +138,14 @@ const FragmentShader* lit_fs(LightSource source, bool masked) {
     case LightSource::Clusters: return lit<LightSource::Clusters>(masked);
     default: return lit<LightSource::DrawRange>(masked);
   }
+}
+
+const FragmentShader* prepass_normals_fs(bool masked) {
+  static const PrepassNormalsFS<false> opaque;
+  static const PrepassNormalsFS<true> masked_fs;
+  static const bool r = (register_shader(&opaque), register_shader(&masked_fs), true);
+  (void)r;
+  return masked ? static_cast<const FragmentShader*>(&masked_fs) : &opaque;
 }
 
 const FragmentShader* alpha_test_fs() {
@@ -141,26 +172,30 @@ ForwardDraws collect_draws(const Scene& scene, const FrameInput& in) {
 }
 
 void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, DrawPhase phase) const {
+  const CompareOp nearer_op = nearer(reversed_z);
   for (const ForwardItem& it : items) {
     const DrawItem& di = *it.draw;
     const Primitive& p = scene->meshes[di.mesh].primitives[di.primitive];
     DrawCommand cmd;
     bind_primitive(gpu->meshes[di.mesh][di.primitive], cmd);
+    cmd.bindings.view = view;
     DrawUniforms u;
     u.mesh.model = di.world;
     u.mesh.normal_matrix = glm::transpose(glm::inverse(di.world));
-    u.mesh.view_proj = view_proj;
     bind_material(it.material, *gpu, u.material, cmd.bindings);
     if (!p.colors.empty()) u.material.texture_mask |= 1u << 8;
-    u.material.camera_pos = glm::vec4(eye, 1.0f);
     u.material.ambient = glm::vec4(glm::vec3(ambient), 0.0f);
     u.material.light_offset = it.light_offset;
     u.material.light_count = it.light_count;
     cmd.pipeline.vs = mesh_vs();
     cmd.pipeline.raster.cull = (it.material && it.material->double_sided) ? CullMode::None : CullMode::Back;
+    cmd.pipeline.depth_stencil.depth_compare = nearer_op;
     const bool blend = phase == DrawPhase::Blend;
     if (phase == DrawPhase::DepthOnly) {
       cmd.pipeline.fs = it.masked() ? alpha_test_fs() : nullptr;
+      cmd.bindings.set_uniforms(u);
+    } else if (phase == DrawPhase::DepthNormals) {
+      cmd.pipeline.fs = prepass_normals_fs(it.masked());
       cmd.bindings.set_uniforms(u);
     } else {
       cmd.pipeline.fs = lit_fs(source, it.masked());
@@ -181,6 +216,12 @@ void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, Dra
       lights->bind(cmd.bindings);
       cmd.bindings.buffers[kBufLightIndices] = light_indices;
       cmd.bindings.buffers[kBufLightGrid] = light_grid;
+      // Blended draws are not in the depth buffer the AO was computed from: they keep their ambient.
+      if (!blend && ao != kNoResource) {
+        cmd.bindings.textures[kTexScreenAO] = ao;
+        cmd.bindings.samplers[kTexScreenAO].mag = cmd.bindings.samplers[kTexScreenAO].min = Filter::Nearest;
+        cmd.bindings.samplers[kTexScreenAO].mip = MipFilter::None;
+      }
     }
     if (phase == DrawPhase::ShadeEqual) {
       cmd.pipeline.depth_stencil.depth_compare = CompareOp::Equal;
@@ -200,35 +241,27 @@ void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, Dra
   }
 }
 
-std::vector<OptionSpec> forward_common_options() {
+std::vector<OptionSpec> lighting_common_options() {
   return {{"exposure", "1", {}, "linear exposure multiplier before tone mapping"},
           {"ambient", "0.03", {}, "ambient radiance (grey) added as ambient x albedo x AO"},
-          {"msaa", "1", {"1", "2", "4"}, "samples per pixel of colour and depth; the HDR colour is resolved to one sample"}};
+          {"depth", "standard", {"standard", "reversed"},
+           "depth convention: standard (0 at near, 1 at far, LESS, cleared to 1) or reversed-Z (1 at near, 0 at far, "
+           "GREATER, cleared to 0)"}};
 }
 
-float parse_number(const std::string& s, const std::string& key, bool allow_zero) {
-  char* end = nullptr;
-  float v = std::strtof(s.c_str(), &end);
-  if (end == s.c_str() || *end != '\0' || !std::isfinite(v) || v < 0.0f || (!allow_zero && v == 0.0f))
-    throw InputError("--set: bad value '" + s + "' for " + key + " (a " + (allow_zero ? "non-negative" : "positive") +
-                     " number)");
-  return v;
-}
-
-uint32_t parse_count(const std::string& s, const std::string& key, uint32_t lo, uint32_t hi) {
-  char* end = nullptr;
-  const long v = std::strtol(s.c_str(), &end, 10);
-  if (end == s.c_str() || *end != '\0' || v < long(lo) || v > long(hi))
-    throw InputError("--set: bad value '" + s + "' for " + key + " (an integer in " + std::to_string(lo) + ".." +
-                     std::to_string(hi) + ")");
-  return uint32_t(v);
+std::vector<OptionSpec> forward_common_options() {
+  std::vector<OptionSpec> o = lighting_common_options();
+  o.insert(o.begin() + 2, {"msaa", "1", {"1", "2", "4"},
+                           "samples per pixel of colour and depth; the HDR colour is resolved to one sample"});
+  return o;
 }
 
 ForwardCommonConfig parse_forward_common(const std::map<std::string, std::string>& v) {
   ForwardCommonConfig c;
   c.exposure = parse_number(v.at("exposure"), "exposure");
   c.ambient = parse_number(v.at("ambient"), "ambient", true);
-  c.msaa = parse_count(v.at("msaa"), "msaa", 1, 4);
+  if (v.count("msaa")) c.msaa = parse_count(v.at("msaa"), "msaa", 1, 4);
+  c.reversed_z = v.at("depth") == "reversed";
   return c;
 }
 
@@ -244,56 +277,134 @@ RenderGraph::Attachment ForwardTargets::depth_attachment(LoadOp load) const {
   RenderGraph::Attachment a;
   a.texture = depth;
   a.load = load;
-  a.clear_depth = 1.0f;
+  a.clear_depth = far_depth(reversed_z);
   return a;
-}
-
-ForwardTargets make_forward_targets(RenderGraph& g, uint32_t width, uint32_t height, uint32_t samples) {
-  ForwardTargets t;
-  t.samples = samples;
-  TextureDesc cd;
-  cd.name = "hdr";
-  cd.format = Format::RGBA16F;
-  cd.width = width;
-  cd.height = height;
-  t.hdr = g.create_texture(cd);
-  if (samples > 1) {
-    TextureDesc md = cd;
-    md.name = "hdr_msaa";
-    md.samples = samples;
-    t.color = g.create_texture(md);
-  } else {
-    t.color = t.hdr;
-  }
-  TextureDesc dd = cd;
-  dd.name = "depth";
-  dd.format = Format::D32F;
-  dd.samples = samples;
-  t.depth = g.create_texture(dd);
-  TextureDesc od = cd;
-  od.name = "display";
-  od.format = Format::RGBA8_SRGB;
-  t.display = g.create_texture(od);
-  g.mark_output(t.hdr);
-  g.mark_output(t.display);
-  return t;
-}
-
-FrameOutput finish_forward_frame(RenderGraph& g, const ForwardTargets& t, float exposure) {
-  add_tonemap_pass(g, t.hdr, t.display, exposure);
-  g.compile();
-  g.execute();
-  FrameOutput out;
-  out.hdr = g.physical(t.hdr);
-  out.display = g.physical(t.display);
-  out.culled = g.culled();
-  return out;
 }
 
 ResourceId recreate_buffer(Device& dev, ResourceId& slot, const std::string& name, size_t bytes) {
   if (slot != kNoResource) dev.destroy(slot);
   slot = dev.create_buffer(name, std::max<size_t>(bytes, 4));
   return slot;
+}
+
+void ForwardFamilyWorkload::begin_frame(Device& dev, const FrameInput& in, LightSource source) {
+  const std::vector<GpuLight> lights = pack_lights(in.lights);
+  frame_ = Frame{};
+  frame_.draws = collect_draws(*scene_, in);
+  upload_lights(dev, lights, light_buffers_);
+  ForwardDrawer& d = frame_.drawer;
+  d.scene = scene_;
+  d.gpu = &gpu_;
+  d.lights = &light_buffers_;
+  d.reversed_z = common_.reversed_z;
+  d.ambient = common_.ambient;
+  d.source = source;
+  frame_.targets.samples = common_.msaa;
+  frame_.targets.reversed_z = common_.reversed_z;
+  lights_h_ = cull_h_ = indices_h_ = grid_h_ = lists_h_ = -1;
+}
+
+void ForwardFamilyWorkload::import_light_buffers(FrameBuild& f) {
+  if (lights_h_ >= 0) return;
+  lights_h_ = f.graph.import_buffer("lights", light_buffers_.lights);
+  cull_h_ = f.graph.import_buffer("light_cull", light_buffers_.cull);
+  if (index_buffer_ != kNoResource) indices_h_ = f.graph.import_buffer("light_indices", index_buffer_);
+  frame_.drawer.view = f.view_buffer;
+}
+
+void ForwardFamilyWorkload::make_targets(FrameBuild& f) {
+  ForwardTargets& t = frame_.targets;
+  if (t.hdr >= 0) return;
+  t.hdr = f.graph.create_texture(f.texture("hdr", Format::RGBA16F));
+  t.color = t.samples > 1 ? f.graph.create_texture(f.texture("hdr_msaa", Format::RGBA16F, t.samples)) : t.hdr;
+  if (t.depth < 0) t.depth = f.graph.create_texture(f.texture("depth", Format::D32F, t.samples));
+}
+
+FrameNode ForwardFamilyWorkload::prepass_node(bool normals) {
+  frame_.prepass = true;
+  frame_.normals = normals;
+  FrameNode node;
+  node.name = "depth_prepass";
+  node.stage = Stage::Geometry;
+  node.writes = {"depth"};
+  if (normals) node.writes.push_back("normals");
+  node.build = [this](FrameBuild& f) {
+    import_light_buffers(f);
+    ForwardTargets& t = frame_.targets;
+    t.depth = f.graph.create_texture(f.texture("depth", Format::D32F, t.samples));
+    if (frame_.normals) t.normals = f.graph.create_texture(f.texture("normals", rt1_format(kPrepassNormals), t.samples));
+    struct Data {
+      ForwardDrawer drawer;
+      const std::vector<ForwardItem>* items = nullptr;
+      DrawPhase phase = DrawPhase::DepthOnly;
+    };
+    f.graph.add_pass<Data>(
+        "depth_prepass", PassKind::Geometry,
+        [&](RenderGraph::Builder& b, Data& d) {
+          d.drawer = frame_.drawer;
+          d.items = &frame_.draws.opaque;
+          d.phase = frame_.normals ? DrawPhase::DepthNormals : DrawPhase::DepthOnly;
+          if (frame_.normals) {
+            RenderGraph::Attachment n;
+            n.texture = t.normals;
+            b.attach(n);
+          }
+          b.attach(t.depth_attachment(LoadOp::Clear));
+        },
+        [](const Data& d, Device& dev, const RenderGraph::Context&) { d.drawer.draw(dev, *d.items, d.phase); });
+    f.board.put("depth", t.depth);
+    if (frame_.normals) {
+      f.board.put("normals", t.normals);
+      f.board.normal_encoding = kPrepassNormals;
+    }
+  };
+  return node;
+}
+
+FrameNode ForwardFamilyWorkload::lit_node(const std::string& name, std::function<void(FrameBuild&)> before_lit) {
+  FrameNode node;
+  node.name = name;
+  node.stage = Stage::Lighting;
+  if (frame_.prepass) node.reads = {"depth"};
+  node.optional_reads = {"ao"};
+  node.writes = {"hdr"};
+  node.build = [this, name, before_lit](FrameBuild& f) {
+    import_light_buffers(f);
+    make_targets(f);
+    if (before_lit) before_lit(f);
+    const ForwardTargets& t = frame_.targets;
+    struct Data {
+      ForwardDrawer drawer;
+      const ForwardDraws* draws = nullptr;
+      DrawPhase opaque_phase = DrawPhase::Shade;
+      RenderGraph::Handle grid = -1, lists = -1, ao = -1;
+    };
+    f.graph.add_pass<Data>(
+        name, PassKind::Geometry,
+        [&](RenderGraph::Builder& b, Data& d) {
+          d.drawer = frame_.drawer;
+          d.draws = &frame_.draws;
+          d.opaque_phase = frame_.prepass ? DrawPhase::ShadeEqual : DrawPhase::Shade;
+          d.grid = grid_h_;
+          d.lists = lists_h_;
+          d.ao = f.board.find("ao");
+          for (RenderGraph::Handle h : {lights_h_, cull_h_, indices_h_, grid_h_, lists_h_, d.ao})
+            if (h >= 0) b.read(h);
+          b.attach(t.color_attachment());
+          b.attach(t.depth_attachment(frame_.prepass ? LoadOp::Load : LoadOp::Clear));
+        },
+        [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
+          ForwardDrawer drawer = d.drawer;
+          if (d.grid >= 0) drawer.light_grid = ctx(d.grid);
+          if (d.lists >= 0) drawer.light_indices = ctx(d.lists);
+          if (d.ao >= 0) drawer.ao = ctx(d.ao);
+          drawer.draw(dev, d.draws->opaque, d.opaque_phase);
+          drawer.draw(dev, d.draws->blended, DrawPhase::Blend);
+        });
+    f.board.put("hdr", t.hdr);
+    if (!f.board.has("depth")) f.board.put("depth", t.depth);
+  };
+  return node;
 }
 
 LightGridParams LightGridWorkload::grid_params(const FrameInput& in, uint32_t light_count) const {
@@ -306,62 +417,55 @@ LightGridParams LightGridWorkload::grid_params(const FrameInput& in, uint32_t li
   p.capacity = std::min(p.light_count, capacity_);
   p.znear = in.camera.znear;
   p.zfar = in.camera.zfar;
+  p.reversed_z = common_.reversed_z ? 1u : 0u;
   return p;
 }
 
-void LightGridWorkload::recreate_grid_buffers(Device& dev, const LightGridParams& p, const std::string& grid_name,
-                                              size_t grid_bytes, const std::string& lists_name, size_t lists_bytes) {
-  recreate_buffer(dev, spheres_, "light_spheres", size_t(p.light_count) * 16);
-  recreate_buffer(dev, grid_, grid_name, grid_bytes);
-  recreate_buffer(dev, lists_, lists_name, lists_bytes);
-}
-
-void LightGridWorkload::add_light_bounds_pass(RenderGraph& g, const LightGridParams& p) {
-  // The light buffers are not graph resources, so the list-building passes declare their writes as side
-  // effects.
-  g.add_pass(
-      "light_bounds", PassKind::Compute, [](RenderGraph::Builder& b) { b.side_effect(); },
-      [this, &p](Device& d, const RenderGraph::Context&) {
+void LightGridWorkload::add_light_bounds_pass(FrameBuild& f, const std::string& grid_name, size_t grid_bytes,
+                                              const std::string& lists_name, size_t lists_bytes) {
+  spheres_h_ = f.graph.create_buffer("light_spheres", size_t(grid_.light_count) * 16);
+  grid_h_ = f.graph.create_buffer(grid_name, grid_bytes);
+  lists_h_ = f.graph.create_buffer(lists_name, lists_bytes);
+  frame_.drawer.grid = &grid_;
+  struct Data {
+    const LightGridParams* grid = nullptr;
+    LightBuffers lights;
+    RenderGraph::Handle spheres = -1;
+  };
+  f.graph.add_pass<Data>(
+      "light_bounds", PassKind::Compute,
+      [&](RenderGraph::Builder& b, Data& d) {
+        d.grid = &grid_;
+        d.lights = light_buffers_;
+        d.spheres = spheres_h_;
+        b.read(lights_h_);
+        b.read(cull_h_);
+        b.write(spheres_h_);
+      },
+      [view = f.view_buffer](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
         DispatchCommand cmd;
         cmd.cs = light_bounds_cs();
-        cmd.groups = glm::uvec3(std::max(1u, (p.light_count + 63) / 64), 1, 1);
-        cmd.bindings.set_uniforms(p);
-        light_buffers_.bind(cmd.bindings);
-        cmd.rw_buffers[kBufLightSpheres] = spheres_;
-        d.dispatch("light_bounds", cmd);
-        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+        cmd.groups = glm::uvec3(std::max(1u, (d.grid->light_count + 63) / 64), 1, 1);
+        cmd.bindings.set_uniforms(*d.grid);
+        cmd.bindings.view = view;
+        d.lights.bind(cmd.bindings);
+        cmd.rw_buffers[kBufLightSpheres] = ctx(d.spheres);
+        dev.dispatch(cmd);
+        dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
       });
 }
 
 DispatchCommand LightGridWorkload::list_dispatch(const ComputeShader* cs, glm::uvec3 groups,
-                                                 const LightGridParams& p) const {
+                                                 const RenderGraph::Context& ctx) const {
   DispatchCommand cmd;
   cmd.cs = cs;
   cmd.groups = groups;
-  cmd.bindings.set_uniforms(p);
-  cmd.bindings.buffers[kBufLightSpheres] = spheres_;
-  cmd.rw_buffers[kBufLightGrid] = grid_;
-  cmd.rw_buffers[kBufLightIndices] = lists_;
+  cmd.bindings.set_uniforms(grid_);
+  cmd.bindings.view = frame_.drawer.view;
+  cmd.bindings.buffers[kBufLightSpheres] = ctx(spheres_h_);
+  cmd.rw_buffers[kBufLightGrid] = ctx(grid_h_);
+  cmd.rw_buffers[kBufLightIndices] = ctx(lists_h_);
   return cmd;
-}
-
-void LightGridWorkload::bind_lists(ForwardDrawer& drawer, const LightGridParams& p) const {
-  drawer.light_indices = lists_;
-  drawer.light_grid = grid_;
-  drawer.grid = &p;
-}
-
-ForwardDrawer make_drawer(const Scene& scene, const GpuScene& gpu, const LightBuffers& lights, const FrameInput& in,
-                          float ambient, LightSource source) {
-  ForwardDrawer d;
-  d.scene = &scene;
-  d.gpu = &gpu;
-  d.lights = &lights;
-  d.view_proj = in.proj * in.view;
-  d.eye = in.camera.eye;
-  d.ambient = ambient;
-  d.source = source;
-  return d;
 }
 
 void assign_draw_lights(std::vector<ForwardItem>& items, const std::vector<GpuLight>& lights,
@@ -373,20 +477,6 @@ void assign_draw_lights(std::vector<ForwardItem>& items, const std::vector<GpuLi
     it.light_count = uint32_t(touching.size());
     indices.insert(indices.end(), touching.begin(), touching.end());
   }
-}
-
-void add_forward_pass(RenderGraph& g, const std::string& name, const ForwardTargets& t, const ForwardDrawer& drawer,
-                      const ForwardDraws& draws, DrawPhase opaque_phase, LoadOp depth_load) {
-  g.add_pass(
-      name, PassKind::Geometry,
-      [&t, depth_load](RenderGraph::Builder& b) {
-        b.attach(t.color_attachment());
-        b.attach(t.depth_attachment(depth_load));
-      },
-      [&drawer, &draws, opaque_phase](Device& d, const RenderGraph::Context&) {
-        drawer.draw(d, draws.opaque, opaque_phase);
-        drawer.draw(d, draws.blended, DrawPhase::Blend);
-      });
 }
 
 OptionSpec list_capacity_option(const std::string& per, const std::string& owner) {

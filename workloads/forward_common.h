@@ -11,6 +11,8 @@
 #include "lighting.h"
 #include "scene_gpu.h"
 #include "shading.h"
+#include "frame/feature.h"
+#include "gbuffer.h"
 #include "workload.h"
 
 namespace tessera {
@@ -50,97 +52,120 @@ struct GridDrawUniforms {
 };
 
 enum class DrawPhase : uint8_t {
-  DepthOnly,   // pre-pass: opaque without a fragment shader, masked with an alpha-test-only one
-  Shade,       // depth test LESS with writes (no pre-pass)
-  ShadeEqual,  // after a pre-pass: depth EQUAL, no writes
-  Blend,       // source-over blending, depth LESS, no writes
+  DepthOnly,    // pre-pass: opaque without a fragment shader, masked with an alpha-test-only one
+  DepthNormals, // pre-pass that also writes the shading normal (for screen-space effects)
+  Shade,        // nearer-depth test with writes (no pre-pass)
+  ShadeEqual,   // after a pre-pass: depth EQUAL, no writes
+  Blend,        // source-over blending, nearer-depth test, no writes
 };
 
+// How a frame's draws are issued. Resource ids are the device's: a pass fills in the graph resources
+// (light grid and lists, screen-space AO) when it executes.
 struct ForwardDrawer {
   const Scene* scene = nullptr;
   const GpuScene* gpu = nullptr;
   const LightBuffers* lights = nullptr;
-  glm::mat4 view_proj{1.0f};
-  glm::vec3 eye{0.0f};
+  ResourceId view = kNoResource;           // the per-view block
+  bool reversed_z = false;
   float ambient = 0.03f;
   LightSource source = LightSource::DrawRange;
   ResourceId light_indices = kNoResource;  // kBufLightIndices
   ResourceId light_grid = kNoResource;     // kBufLightGrid (tiles, clusters)
   const LightGridParams* grid = nullptr;   // tiles, clusters
+  ResourceId ao = kNoResource;             // kTexScreenAO: the frame's ambient occlusion, when it has one
 
   void draw(Device& dev, const std::vector<ForwardItem>& items, DrawPhase phase) const;
 };
-// A drawer for this frame's camera with the given lights and light source (lists and grid unset).
-ForwardDrawer make_drawer(const Scene& scene, const GpuScene& gpu, const LightBuffers& lights, const FrameInput& in,
-                          float ambient, LightSource source);
 // Each item's list of the lights that can reach its world bounds (ascending), appended to `indices`.
 void assign_draw_lights(std::vector<ForwardItem>& items, const std::vector<GpuLight>& lights,
                         std::vector<uint32_t>& indices);
 
-// The lit shader of a light source (masked: with the alpha test) and the pre-pass alpha-test shader.
+// The lit shader of a light source (masked: with the alpha test), the pre-pass alpha-test shader and the
+// depth/normal pre-pass shader (writes the octahedral shading normal, RGB10A2).
 const FragmentShader* lit_fs(LightSource source, bool masked);
 const FragmentShader* alpha_test_fs();
+const FragmentShader* prepass_normals_fs(bool masked);
+inline constexpr NormalEncoding kPrepassNormals = NormalEncoding::OctRgb10a2;
 
-// Options every forward-family workload has: exposure, ambient, msaa.
+// Options every lighting workload has: exposure, ambient, depth; the forward family adds msaa.
+std::vector<OptionSpec> lighting_common_options();
 std::vector<OptionSpec> forward_common_options();
 struct ForwardCommonConfig {
   float exposure = 1.0f, ambient = 0.03f;
   uint32_t msaa = 1;
+  bool reversed_z = false;
 };
 ForwardCommonConfig parse_forward_common(const std::map<std::string, std::string>& v);
-// A positive (or, with allow_zero, non-negative) number, or an InputError naming the key.
-float parse_number(const std::string& s, const std::string& key, bool allow_zero = false);
-uint32_t parse_count(const std::string& s, const std::string& key, uint32_t lo, uint32_t hi);
 
-// HDR colour (single-sample output), the colour actually rendered to (MSAA or the same) and depth.
+// HDR colour (single-sample output), the colour actually rendered to (MSAA or the same), depth and
+// (with a depth/normal pre-pass) normals.
 struct ForwardTargets {
-  RenderGraph::Handle hdr = -1, color = -1, depth = -1, display = -1;
+  RenderGraph::Handle hdr = -1, color = -1, depth = -1, normals = -1;
   uint32_t samples = 1;
+  bool reversed_z = false;
   RenderGraph::Attachment color_attachment() const;  // cleared; resolves into hdr when MSAA
   RenderGraph::Attachment depth_attachment(LoadOp load) const;
 };
-ForwardTargets make_forward_targets(RenderGraph& g, uint32_t width, uint32_t height, uint32_t samples);
-// The lit pass of a forward-family frame: opaque and masked draws in `opaque_phase`, then the blended
-// ones, into the targets' colour and depth (depth cleared, or loaded after a pre-pass).
-void add_forward_pass(RenderGraph& g, const std::string& name, const ForwardTargets& t, const ForwardDrawer& drawer,
-                      const ForwardDraws& draws, DrawPhase opaque_phase, LoadOp depth_load);
-// Adds the tone-map pass, compiles and executes the graph, and returns the frame's outputs.
-FrameOutput finish_forward_frame(RenderGraph& g, const ForwardTargets& t, float exposure);
 
-// Base of the forward-family workloads: the scene on the device, the common options, the light buffers.
+// Base of the forward-family workloads: the scene on the device, the common options, the light buffers,
+// and the frame's nodes: an optional depth (and normal) pre-pass, then the lit pass.
 class ForwardFamilyWorkload : public Workload {
  public:
   void prepare(Device& dev, const Scene& scene) override {
     scene_ = &scene;
     gpu_ = upload_scene(dev, scene);
   }
+  float exposure() const override { return common_.exposure; }
+  bool reversed_z() const override { return common_.reversed_z; }
 
  protected:
+  // What one frame's nodes share, valid from frame_nodes() until the frame has run.
+  struct Frame {
+    ForwardDraws draws;
+    ForwardTargets targets;
+    ForwardDrawer drawer;
+    bool prepass = false;  // a depth pre-pass runs (the lit pass loads its depth and tests EQUAL)
+    bool normals = false;  // the pre-pass also writes normals
+  };
+  // Starts a frame: draw lists, light buffers, the drawer of `source`.
+  void begin_frame(Device& dev, const FrameInput& in, LightSource source);
+  // "depth_prepass": opaque and masked draws into depth (and normals when `normals`); publishes `depth`
+  // (and `normals`).
+  FrameNode prepass_node(bool normals);
+  // The lit node `name`: reads `ao` when published and, after a pre-pass, `depth`; publishes `hdr`.
+  // `before_lit(f)` adds the passes that must run first in the node (light culling).
+  FrameNode lit_node(const std::string& name, std::function<void(FrameBuild&)> before_lit = {});
+  // The frame's colour (and, without a pre-pass, depth) targets, made by the first node that needs them.
+  void make_targets(FrameBuild& f);
+  // The graph's view of the workload's per-frame device buffers (light records, per-draw lists).
+  void import_light_buffers(FrameBuild& f);
+
   const Scene* scene_ = nullptr;
   GpuScene gpu_;
   ForwardCommonConfig common_;
   LightBuffers light_buffers_;
+  ResourceId index_buffer_ = kNoResource;  // per-draw light lists (forward, deferred's blended draws)
+  Frame frame_;
+  RenderGraph::Handle lights_h_ = -1, cull_h_ = -1, indices_h_ = -1;
+  RenderGraph::Handle grid_h_ = -1, lists_h_ = -1;  // light grid and lists (graph buffers of the frame)
 };
 
 // Base of the workloads that build light lists in compute (forward-plus, clustered): the view-space
-// light spheres, the per-tile or per-cluster list headers ("grid") and the lists, and what both build
-// them with.
+// light spheres, the per-tile or per-cluster list headers ("grid") and the lists, as graph buffers.
 class LightGridWorkload : public ForwardFamilyWorkload {
  protected:
   // The parameters every grid shares: view, projection, size, light count, list capacity, depth range.
   LightGridParams grid_params(const FrameInput& in, uint32_t light_count) const;
-  // Replaces the frame's buffers: spheres for p.light_count lights, then grid and lists of these sizes.
-  void recreate_grid_buffers(Device& dev, const LightGridParams& p, const std::string& grid_name, size_t grid_bytes,
+  // The "light_bounds" compute pass (every light's view-space bounding sphere) into a new graph buffer,
+  // and the grid and list buffers of these sizes.
+  void add_light_bounds_pass(FrameBuild& f, const std::string& grid_name, size_t grid_bytes,
                              const std::string& lists_name, size_t lists_bytes);
-  // The "light_bounds" compute pass: every light's view-space bounding sphere. `p` must outlive the graph.
-  void add_light_bounds_pass(RenderGraph& g, const LightGridParams& p);
   // A dispatch of a list-building shader: reads the spheres, writes the grid and the lists.
-  DispatchCommand list_dispatch(const ComputeShader* cs, glm::uvec3 groups, const LightGridParams& p) const;
-  // Points the drawer's lit shaders at the grid and lists.
-  void bind_lists(ForwardDrawer& drawer, const LightGridParams& p) const;
+  DispatchCommand list_dispatch(const ComputeShader* cs, glm::uvec3 groups, const RenderGraph::Context& ctx) const;
 
   uint32_t capacity_ = 0xFFFFFFFFu;  // list_capacity (0xFFFFFFFF: all lights)
-  ResourceId spheres_ = kNoResource, grid_ = kNoResource, lists_ = kNoResource;
+  LightGridParams grid_;             // this frame's (shader uniforms point at it)
+  RenderGraph::Handle spheres_h_ = -1;
 };
 
 // `list_capacity` of the tiled and clustered workloads: indices reserved per list ('all' = the light

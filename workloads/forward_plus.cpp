@@ -30,47 +30,40 @@ class ForwardPlus final : public LightGridWorkload {
     tile_ = parse_count(v.at("tile"), "tile", 4, 64);
     capacity_ = parse_list_capacity(v.at("list_capacity"));
   }
-  FrameOutput render(Device& dev, const FrameInput& in) override;
+  std::vector<FrameNode> frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) override;
 
  private:
   uint32_t tile_ = 16;
 };
 
-FrameOutput ForwardPlus::render(Device& dev, const FrameInput& in) {
-  const std::vector<GpuLight> lights = pack_lights(in.lights);
-  const ForwardDraws draws = collect_draws(*scene_, in);
-  upload_lights(dev, lights, light_buffers_);
-
-  LightGridParams p = grid_params(in, uint32_t(lights.size()));
-  p.tile_px = tile_;
-  p.tiles_x = (in.width + tile_ - 1) / tile_;
-  p.tiles_y = (in.height + tile_ - 1) / tile_;
-  const size_t tiles = size_t(p.tiles_x) * p.tiles_y;
-  recreate_grid_buffers(dev, p, "light_grid", tiles * sizeof(TileHeader), "light_lists", tiles * 2 * p.capacity * 4);
-
-  RenderGraph g(dev);
-  const ForwardTargets t = make_forward_targets(g, in.width, in.height, common_.msaa);
-  ForwardDrawer drawer = make_drawer(*scene_, gpu_, light_buffers_, in, common_.ambient, LightSource::Tiles);
-  bind_lists(drawer, p);
-
-  g.add_pass(
-      "depth_prepass", PassKind::Geometry, [&](RenderGraph::Builder& b) { b.attach(t.depth_attachment(LoadOp::Clear)); },
-      [&](Device& d, const RenderGraph::Context&) { drawer.draw(d, draws.opaque, DrawPhase::DepthOnly); });
-  add_light_bounds_pass(g, p);
-  g.add_pass(
-      "light_culling", PassKind::Compute,
-      [&](RenderGraph::Builder& b) {
-        b.read(t.depth);
-        b.side_effect();
-      },
-      [&](Device& d, const RenderGraph::Context& ctx) {
-        DispatchCommand cmd = list_dispatch(tile_culling_cs(), glm::uvec3(p.tiles_x, p.tiles_y, 1), p);
-        cmd.bindings.textures[0] = ctx(t.depth);
-        d.dispatch("light_culling", cmd);
-        d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-      });
-  add_forward_pass(g, "forward_plus", t, drawer, draws, DrawPhase::ShadeEqual, LoadOp::Load);
-  return finish_forward_frame(g, t, common_.exposure);
+std::vector<FrameNode> ForwardPlus::frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) {
+  begin_frame(dev, in, LightSource::Tiles);
+  grid_ = grid_params(in, uint32_t(in.lights.size()));
+  grid_.tile_px = tile_;
+  grid_.tiles_x = (in.width + tile_ - 1) / tile_;
+  grid_.tiles_y = (in.height + tile_ - 1) / tile_;
+  std::vector<FrameNode> nodes;
+  nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  nodes.push_back(lit_node("forward_plus", [this](FrameBuild& f) {
+    const size_t tiles = size_t(grid_.tiles_x) * grid_.tiles_y;
+    add_light_bounds_pass(f, "light_grid", tiles * sizeof(TileHeader), "light_lists", tiles * 2 * grid_.capacity * 4);
+    const RenderGraph::Handle depth = frame_.targets.depth;
+    f.graph.add_pass(
+        "light_culling", PassKind::Compute,
+        [&](RenderGraph::Builder& b) {
+          b.read(depth);
+          b.read(spheres_h_);
+          b.write(grid_h_);
+          b.write(lists_h_);
+        },
+        [this, depth](Device& d, const RenderGraph::Context& ctx) {
+          DispatchCommand cmd = list_dispatch(tile_culling_cs(), glm::uvec3(grid_.tiles_x, grid_.tiles_y, 1), ctx);
+          cmd.bindings.textures[0] = ctx(depth);
+          d.dispatch(cmd);
+          d.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+        });
+  }));
+  return nodes;
 }
 
 const bool registered = (register_workload("forward-plus", [] { return std::make_unique<ForwardPlus>(); }), true);

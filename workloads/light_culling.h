@@ -41,6 +41,7 @@ struct LightGridParams {
   uint32_t capacity = 0;       // list entries per tile list / cluster
   uint32_t light_count = 0;    // real lights
   uint32_t blended = 0;        // shading lookups: 1 for blended draws (forward-plus)
+  uint32_t reversed_z = 0;     // 1: the depth buffer is reversed-Z (background 0, nearer is greater)
   float znear = 0.1f, zfar = 1000.0f;
   float slice_bound[kMaxClusterSlices + 1] = {};  // view distance of slice boundaries; [0] = 0
 };

@@ -39,9 +39,6 @@ class FullscreenVS final : public VertexShader {
   }
 };
 
-struct TonemapUniforms {
-  float exposure = 1.0f;
-};
 
 #if defined(__FMA__) && defined(__AVX__)
 // tonemap_aces_hill on four pixels at once, bit-identical to the scalar function as this build compiles
@@ -118,15 +115,17 @@ class TonemapFS final : public FragmentShader {
   }
 };
 
-const TonemapFS* tonemap_fs() {
+}  // namespace
+
+const FragmentShader* tonemap_aces_hill_fs() {
   static const TonemapFS fs;
   static const bool r = (register_shader(&fs), true);
   (void)r;
   return &fs;
 }
+namespace {
 // Registered at start-up so a replay finds it by name.
-const bool tonemap_registered = (tonemap_fs(), true);
-
+const bool tonemap_registered = (tonemap_aces_hill_fs(), true);
 }  // namespace
 
 const VertexShader* fullscreen_vs() {
@@ -150,28 +149,6 @@ void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, c
   cmd.bindings = b;
   cmd.label = label;
   dev.draw(cmd);
-}
-
-void add_tonemap_pass(RenderGraph& g, RenderGraph::Handle hdr, RenderGraph::Handle display, float exposure) {
-  g.add_pass(
-      "tonemap", PassKind::Fullscreen,
-      [&](RenderGraph::Builder& b) {
-        b.read(hdr);
-        RenderGraph::Attachment a;
-        a.texture = display;
-        a.load = LoadOp::DontCare;  // every pixel is written
-        b.attach(a);
-      },
-      [hdr, exposure](Device& dev, const RenderGraph::Context& ctx) {
-        Bindings b;
-        TonemapUniforms u;
-        u.exposure = exposure;
-        b.set_uniforms(u);
-        b.textures[0] = ctx(hdr);
-        b.samplers[0].mag = b.samplers[0].min = Filter::Nearest;
-        b.samplers[0].mip = MipFilter::None;
-        draw_fullscreen(dev, tonemap_fs(), b, "tonemap");
-      });
 }
 
 }  // namespace tessera

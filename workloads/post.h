@@ -16,7 +16,11 @@ const VertexShader* fullscreen_vs();
 // Draws the full-screen triangle of a pass with the given fragment shader and uniforms.
 void draw_fullscreen(Device& dev, const FragmentShader* fs, const Bindings& b, const std::string& label);
 
-// Adds "tonemap": reads `hdr` (texel per pixel), writes `display` (RGBA8_SRGB) with ACES (Hill).
-void add_tonemap_pass(RenderGraph& g, RenderGraph::Handle hdr, RenderGraph::Handle display, float exposure);
+// The tone map's fragment shader: texture 0 (one texel per pixel) x exposure, Inf -> 1e4 and NaN -> 0,
+// ACES (Hill), written to an sRGB target. Uniforms: TonemapUniforms.
+struct TonemapUniforms {
+  float exposure = 1.0f;
+};
+const FragmentShader* tonemap_aces_hill_fs();
 
 }  // namespace tessera

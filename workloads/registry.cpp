@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include "sim/common.h"
 #include "workload.h"
@@ -33,25 +34,48 @@ std::unique_ptr<Workload> make_workload(const std::string& name) {
   return it->second();
 }
 
-std::map<std::string, std::string> resolve_options(const Workload& w, const std::map<std::string, std::string>& set) {
+std::map<std::string, std::string> resolve_option_values(const std::vector<OptionSpec>& opts,
+                                                         const std::map<std::string, std::string>& set,
+                                                         const std::string& owner, const std::string& prefix) {
   std::map<std::string, std::string> out;
   std::vector<std::string> keys;
-  for (const auto& o : w.options()) {
+  for (const auto& o : opts) {
     out[o.key] = o.default_value;
-    keys.push_back(o.key);
+    keys.push_back(prefix + o.key);
   }
   for (const auto& [k, v] : set) {
-    auto opts = w.options();
     const std::string& key = k;  // clang 14 cannot capture structured bindings (the fuzz build uses it)
     auto it = std::find_if(opts.begin(), opts.end(), [&](const OptionSpec& o) { return o.key == key; });
     if (it == opts.end())
-      throw InputError("--set: workload '" + w.name() + "' has no option '" + k + "' (valid: " +
+      throw InputError("--set: " + owner + " has no option '" + prefix + k + "' (valid: " +
                        (keys.empty() ? std::string("none") : join(keys)) + ")");
     if (!it->allowed.empty() && std::find(it->allowed.begin(), it->allowed.end(), v) == it->allowed.end())
-      throw InputError("--set: bad value '" + v + "' for " + k + " (valid: " + join(it->allowed) + ")");
+      throw InputError("--set: bad value '" + v + "' for " + prefix + k + " (valid: " + join(it->allowed) + ")");
     out[k] = v;
   }
   return out;
+}
+
+std::map<std::string, std::string> resolve_options(const Workload& w, const std::map<std::string, std::string>& set) {
+  return resolve_option_values(w.options(), set, "workload '" + w.name() + "'", "");
+}
+
+float parse_number(const std::string& s, const std::string& key, bool allow_zero) {
+  char* end = nullptr;
+  float v = std::strtof(s.c_str(), &end);
+  if (end == s.c_str() || *end != '\0' || !std::isfinite(v) || v < 0.0f || (!allow_zero && v == 0.0f))
+    throw InputError("--set: bad value '" + s + "' for " + key + " (a " + (allow_zero ? "non-negative" : "positive") +
+                     " number)");
+  return v;
+}
+
+uint32_t parse_count(const std::string& s, const std::string& key, uint32_t lo, uint32_t hi) {
+  char* end = nullptr;
+  const long v = std::strtol(s.c_str(), &end, 10);
+  if (end == s.c_str() || *end != '\0' || v < long(lo) || v > long(hi))
+    throw InputError("--set: bad value '" + s + "' for " + key + " (an integer in " + std::to_string(lo) + ".." +
+                     std::to_string(hi) + ")");
+  return uint32_t(v);
 }
 
 CameraParams frame_bounds(const glm::vec3& lo, const glm::vec3& hi, float fovy_deg) {

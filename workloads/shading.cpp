@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "frame/view.h"
+
 namespace tessera {
 
 std::vector<GpuLight> pack_lights(const std::vector<WorldLight>& lights) {
@@ -65,10 +67,16 @@ void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bi
   }
 }
 
+float screen_ao(const ShaderResources& res, int x, int y, SampleContext& sampling) {
+  const Texture* t = res.textures[kTexScreenAO];
+  if (!t) return 1.0f;
+  return fetch_texel(*t, glm::ivec2(x, y), 0, 0, 0, sampling).r;
+}
+
 void MeshVS::run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const {
   const MeshUniforms& u = res.u<DrawUniforms>().mesh;
   glm::vec4 world = u.model * glm::vec4(glm::vec3(in.attr[kAttrPosition]), 1.0f);
-  out.clip = u.view_proj * world;
+  out.clip = view_uniforms(res).view_proj * world;
   glm::vec3 n = glm::mat3(u.normal_matrix) * glm::vec3(in.attr[kAttrNormal]);
   glm::vec3 t = glm::mat3(u.model) * glm::vec3(in.attr[kAttrTangent]);
   float* v = out.varyings;
@@ -123,7 +131,7 @@ void evaluate_material(const FragmentQuad& q, SurfacePoint s[4], glm::vec3 emiss
   const glm::vec2* nuv = uv[(m.uv_set >> kTexNormal) & 1];
   const glm::vec2 duvdx = nuv[1] - nuv[0], duvdy = nuv[2] - nuv[0];
 
-  const glm::vec3 eye(m.camera_pos);
+  const glm::vec3 eye(view_uniforms(*q.res).camera_pos);
   for (int lane = 0; lane < 4; ++lane) {
     glm::vec4 c = base[lane] * m.base_color;
     if (has_vertex_color) c *= q.vary4(kVarColor, lane);

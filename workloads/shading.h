@@ -15,21 +15,25 @@ namespace tessera {
 // Varying layout of mesh.vs.
 enum MeshVarying : int { kVarPos = 0, kVarNormal = 3, kVarUv0 = 6, kVarTangent = 8, kVarColor = 12, kVarUv1 = 16, kMeshVaryings = 18 };
 
-// Texture bindings of material shaders.
-enum MaterialBinding : int { kTexBaseColor = 0, kTexMetalRough = 1, kTexNormal = 2, kTexOcclusion = 3, kTexEmissive = 4 };
+// Texture bindings of material shaders; lighting shaders find the frame's screen-space ambient
+// occlusion (the `ao` an effect published) at kTexScreenAO, unbound when the frame has none.
+enum MaterialBinding : int {
+  kTexBaseColor = 0, kTexMetalRough = 1, kTexNormal = 2, kTexOcclusion = 3, kTexEmissive = 4, kTexScreenAO = 5
+};
+// The screen-space AO at pixel (x, y) (1 = unoccluded; counted as one texel fetch), or 1 when none is bound.
+float screen_ao(const ShaderResources& res, int x, int y, SampleContext& sampling);
 // Buffer bindings of lighting shaders.
 enum LightBinding : int { kBufLights = 0, kBufLightIndices = 1 };
 
+// The view (camera) comes from the per-view block (Bindings::view), not from per-draw uniforms.
 struct MeshUniforms {
   glm::mat4 model{1.0f};
   glm::mat4 normal_matrix{1.0f};  // inverse transpose of model
-  glm::mat4 view_proj{1.0f};
 };
 
 struct MaterialUniforms {
   glm::vec4 base_color{1.0f};
   glm::vec4 emissive{0.0f};        // rgb = factor x strength
-  glm::vec4 camera_pos{0.0f};
   glm::vec4 ambient{0.0f};         // rgb ambient radiance
   float metallic = 1.0f, roughness = 1.0f, normal_scale = 1.0f, occlusion_strength = 1.0f;
   float alpha_cutoff = 0.5f;
