@@ -1,3 +1,6 @@
 file(GLOB TESSERA_ANALYSIS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(tessera_analysis STATIC ${TESSERA_ANALYSIS_SOURCES})
 target_link_libraries(tessera_analysis PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE tessera_warnings OpenEXR::OpenEXR stb::stb)
+# Metrics: no FMA contraction, so figures are the same with or without FMA hardware and SSIM of identical
+# images is exactly 1.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/metrics.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
