@@ -135,6 +135,10 @@ struct Device::Impl {
   std::vector<std::unique_ptr<Texture>> texture_pool;        // destroyed textures, for reuse
   std::vector<std::shared_ptr<PixelCounts>> pixel_pool;      // per-pixel counters, reused once released
 
+  // Current compute pass (its record is `record`; sink indices 0 .. compute_sinks-1 are taken).
+  bool in_compute = false;
+  uint32_t compute_sinks = 0;
+
   // Current render pass.
   bool in_pass = false;
   RenderPassDesc pass;
@@ -267,6 +271,7 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   if (recorder_) recorder_->record(trace::BeginRenderPassCmd{desc_in});
   Impl& m = *impl_;
   TESSERA_CHECK(!m.in_pass, "begin_render_pass inside a render pass");
+  TESSERA_CHECK(!m.in_compute, "begin_render_pass inside a compute pass");
   m.pass = desc_in;
   RenderPassDesc& d = m.pass;
   if (d.attachments.empty()) throw InputError("render pass '" + d.name + "' has no attachments");
@@ -486,23 +491,47 @@ void Device::end_render_pass() {
   m.clip_store.clear();
 }
 
-void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) {
-  if (recorder_) recorder_->record(trace::DispatchCmd{pass_name, cmd});
+void Device::begin_compute_pass(const std::string& name) {
+  if (recorder_) recorder_->record(trace::BeginComputePassCmd{name});
   Impl& m = *impl_;
-  TESSERA_CHECK(!m.in_pass, "dispatch inside a render pass");
-  if (!cmd.cs) throw InputError("dispatch '" + pass_name + "' has no compute shader");
-  const auto start = std::chrono::steady_clock::now();
-  PassRecord rec;
-  rec.name = pass_name;
-  rec.kind = PassKind::Compute;
-  rec.dispatches = 1;
-  RenderPassDesc desc;
-  desc.name = pass_name;
-  desc.kind = PassKind::Compute;
+  TESSERA_CHECK(!m.in_pass, "begin_compute_pass inside a render pass");
+  TESSERA_CHECK(!m.in_compute, "begin_compute_pass inside a compute pass");
+  m.in_compute = true;
+  m.compute_sinks = 0;
+  m.record = PassRecord{};
+  m.record.name = name;
+  m.record.kind = PassKind::Compute;
+  m.pass_start = std::chrono::steady_clock::now();
   if (observer_) {
+    RenderPassDesc desc;
+    desc.name = name;
+    desc.kind = PassKind::Compute;
     observer_->begin_pass(desc);
-    observer_->on_dispatch(cmd);
   }
+}
+
+void Device::end_compute_pass() {
+  if (recorder_) recorder_->record(trace::EndComputePassCmd{});
+  Impl& m = *impl_;
+  TESSERA_CHECK(m.in_compute, "end_compute_pass outside a compute pass");
+  m.in_compute = false;
+  m.record.host_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m.pass_start).count();
+  if (observer_) observer_->end_pass(m.record);
+  passes_.push_back(std::move(m.record));
+  m.record = PassRecord{};
+}
+
+void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) {
+  begin_compute_pass(pass_name);
+  dispatch(cmd);
+  end_compute_pass();
+}
+
+void Device::dispatch(const DispatchCommand& cmd) {
+  if (recorder_) recorder_->record(trace::DispatchCmd{cmd});
+  Impl& m = *impl_;
+  TESSERA_CHECK(m.in_compute, "dispatch outside a compute pass");
+  if (!cmd.cs) throw InputError("dispatch in compute pass '" + m.record.name + "' has no compute shader");
 
   ShaderResources res;
   Bindings bindings = cmd.bindings;
@@ -521,43 +550,58 @@ void Device::dispatch(const std::string& pass_name, const DispatchCommand& cmd) 
     if (cmd.rw_buffers[i] != kNoResource) rw_buffers[i] = &buffer(cmd.rw_buffers[i]);
   for (int i = 0; i < kMaxTextureBindings; ++i)
     if (cmd.rw_textures[i] != kNoResource) rw_textures[i] = &texture(cmd.rw_textures[i]);
+  ++m.record.dispatches;  // counted once the dispatch is known to be valid
+  if (observer_) observer_->on_dispatch(cmd);
 
   const glm::uvec3 g = cmd.groups;
   const uint64_t total = uint64_t(g.x) * g.y * g.z;
+  if (total == 0) return;
   const glm::uvec3 ls = cmd.cs->local_size();
-  std::mutex merge;
-  Counters sum;
-  // Workgroups must not depend on each other's writes within one dispatch (as on a GPU); counters
-  // are integers, so their merge order does not matter.
-  tbb::parallel_for(tbb::blocked_range<uint64_t>(0, total, 16), [&](const tbb::blocked_range<uint64_t>& r) {
-    Counters local;
-    SampleContext sampling;
-    for (uint64_t i = r.begin(); i != r.end(); ++i) {
+  // Chunks of consecutive workgroups, each run by one thread in order with its own texel sink, so what a
+  // sink sees depends only on the dispatch, never on the thread count. Consecutive, because GPUs launch
+  // workgroups in linear order whatever the dispatch's shape. A dispatch too large for the sink indices
+  // gets longer chunks; a pass that has used them all starts again from 0 (its dispatches run one after
+  // another, so an index is still never shared by two threads at once).
+  uint64_t per_chunk = kComputeChunkGroups;
+  uint64_t chunks = (total + per_chunk - 1) / per_chunk;
+  if (chunks > kMaxTexelSinks) {
+    per_chunk = (total + kMaxTexelSinks - 1) / kMaxTexelSinks;
+    chunks = (total + per_chunk - 1) / per_chunk;
+  }
+  if (m.compute_sinks + chunks > kMaxTexelSinks) m.compute_sinks = 0;
+  const uint32_t first_sink = m.compute_sinks;
+  m.compute_sinks += uint32_t(chunks);
+  std::vector<Counters> chunk_counters(chunks);
+  // Workgroups must not depend on each other's writes within one dispatch (as on a GPU).
+  tbb::parallel_for(tbb::blocked_range<uint64_t>(0, chunks, 1), [&](const tbb::blocked_range<uint64_t>& r) {
+    for (uint64_t c = r.begin(); c != r.end(); ++c) {
+      Counters& local = chunk_counters[c];
+      SampleContext sampling;
+      sampling.sink = observer_ ? observer_->texel_sink(first_sink + uint32_t(c)) : nullptr;
       ComputeContext ctx;
-      ctx.group_id = glm::uvec3(uint32_t(i % g.x), uint32_t((i / g.x) % g.y), uint32_t(i / (uint64_t(g.x) * g.y)));
       ctx.group_count = g;
       ctx.res = &res;
       std::copy(std::begin(rw_buffers), std::end(rw_buffers), ctx.rw_buffers);
       std::copy(std::begin(rw_textures), std::end(rw_textures), ctx.rw_textures);
       ctx.sampling = &sampling;
       ctx.counters = &local;
-      cmd.cs->run_group(ctx);
-      ++local.workgroups;
-      local.invocations += uint64_t(ls.x) * ls.y * ls.z;
+      const uint64_t end = std::min(total, (c + 1) * per_chunk);
+      for (uint64_t i = c * per_chunk; i != end; ++i) {
+        ctx.group_id = glm::uvec3(uint32_t(i % g.x), uint32_t((i / g.x) % g.y), uint32_t(i / (uint64_t(g.x) * g.y)));
+        cmd.cs->run_group(ctx);
+      }
+      local.workgroups += end - c * per_chunk;
+      local.invocations += (end - c * per_chunk) * (uint64_t(ls.x) * ls.y * ls.z);
+      local.texel_fetches += sampling.texel_fetches;
     }
-    local.texel_fetches += sampling.texel_fetches;
-    std::lock_guard<std::mutex> lock(merge);
-    sum += local;
   });
-  rec.counters = sum;
-  rec.host_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  if (observer_) observer_->end_pass(rec);
-  passes_.push_back(std::move(rec));
+  for (const Counters& c : chunk_counters) m.record.counters += c;
 }
 
 void Device::copy_texture(ResourceId src, ResourceId dst) {
   Impl& m = *impl_;
   if (m.in_pass) throw InputError("copy_texture inside render pass '" + m.pass.name + "'");
+  if (m.in_compute) throw InputError("copy_texture inside compute pass '" + m.record.name + "'");
   const Texture& s = texture(src);
   Texture& d = texture(dst);
   const TextureDesc &a = s.desc(), &b = d.desc();
@@ -570,6 +614,7 @@ void Device::copy_texture(ResourceId src, ResourceId dst) {
 
 void Device::copy_buffer(ResourceId src, ResourceId dst, size_t src_offset, size_t dst_offset, size_t bytes) {
   if (impl_->in_pass) throw InputError("copy_buffer inside render pass '" + impl_->pass.name + "'");
+  if (impl_->in_compute) throw InputError("copy_buffer inside compute pass '" + impl_->record.name + "'");
   const Buffer& s = buffer(src);
   Buffer& d = buffer(dst);
   if (src_offset > s.bytes.size() || bytes > s.bytes.size() - src_offset || dst_offset > d.bytes.size() ||

@@ -91,6 +91,9 @@ class PipelineObserver {
   virtual void on_primitives(const uint32_t* draw, const int16_t* bounds_px /*x0,y0,x1,y1 each*/, size_t count) {
     (void)draw; (void)bounds_px; (void)count;
   }
+  // The sink of raster tile `tile_index` of a render pass, or of workgroup chunk `tile_index` of a
+  // compute pass (numbered across the pass's dispatches); always below Device::kMaxTexelSinks. Each
+  // index is used by one thread at a time.
   virtual TexelSink* texel_sink(uint32_t tile_index) { (void)tile_index; return nullptr; }
   // A tile of a subpass finished: its primitive count and its counters.
   virtual void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) {
@@ -102,7 +105,7 @@ class PipelineObserver {
   virtual void on_draw(const DrawCommand& cmd) { (void)cmd; }
   // The render pass moved to its next subpass (draws after this belong to it).
   virtual void on_next_subpass() {}
-  // A dispatch, after its compute pass began (its bindings, for buffer footprints).
+  // A dispatch of the current compute pass, before its workgroups run (its shader and bindings).
   virtual void on_dispatch(const DispatchCommand& cmd) { (void)cmd; }
 };
 
@@ -113,6 +116,11 @@ class Device {
 
   // Raster tile size used for parallel work; does not change any result.
   static constexpr uint32_t kTilePx = 64;
+  // Texel sink indices of a pass are below this: 16384 x 16384 pixels in 64 x 64 raster tiles.
+  static constexpr uint32_t kMaxTexelSinks = (16384 / kTilePx) * (16384 / kTilePx);
+  // A compute dispatch's workgroups, in linear order (x fastest), are cut into chunks of this many
+  // consecutive groups; each chunk runs on one thread with its own texel sink (docs/pipeline.md).
+  static constexpr uint32_t kComputeChunkGroups = 64;
 
   ResourceId create_texture(const TextureDesc& desc);
   ResourceId create_buffer(const std::string& name, size_t size_bytes);
@@ -133,7 +141,14 @@ class Device {
   void next_subpass();
   void draw(const DrawCommand& cmd);
   void end_render_pass();
-  void dispatch(const std::string& pass_name, const DispatchCommand& cmd);  // a compute pass of its own
+  // Compute passes: one pass (one PassRecord, one stats entry) of any number of dispatches, e.g. a mip
+  // chain. Dispatches run in order, each to completion; barriers between them are allowed. A render pass
+  // or a copy inside a compute pass, a nested compute pass, or a dispatch outside one is an error.
+  void begin_compute_pass(const std::string& name);
+  void dispatch(const DispatchCommand& cmd);
+  void end_compute_pass();
+  // A compute pass of one dispatch: begin_compute_pass(pass_name), dispatch(cmd), end_compute_pass().
+  void dispatch(const std::string& pass_name, const DispatchCommand& cmd);
   // Copies outside render passes: a whole texture (every level, layer and sample) into one of the same
   // format and shape, or a byte range between buffers.
   void copy_texture(ResourceId src, ResourceId dst);

@@ -20,8 +20,10 @@ class ObserverFanOut final : public PipelineObserver {
     for (auto* o : observers_) o->on_primitives(draw, bounds, count);
   }
   TexelSink* texel_sink(uint32_t tile) override {
-    // One composite sink per raster tile index; a tile is worked on by one thread at a time, and the
-    // slots are made up front so no container grows while tiles run in parallel.
+    // One composite sink per raster tile (or compute chunk) index; an index is worked on by one thread
+    // at a time, and the slots are made up front so no container grows while tiles run in parallel.
+    // The device keeps indices below kMaxTexelSinks; a larger one would get no sink rather than a
+    // shared one.
     if (tile >= kMaxTiles) return nullptr;
     Sinks& s = sinks_[tile];
     s.sinks.clear();
@@ -47,8 +49,7 @@ class ObserverFanOut final : public PipelineObserver {
   }
 
  private:
-  // 16384 x 16384 pixels in 64 x 64 tiles.
-  static constexpr uint32_t kMaxTiles = (16384 / Device::kTilePx) * (16384 / Device::kTilePx);
+  static constexpr uint32_t kMaxTiles = Device::kMaxTexelSinks;
   struct Sinks final : TexelSink {
     std::vector<TexelSink*> sinks;
     void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -249,6 +250,8 @@ TEST_F(BadTraces, WrongVersion) {
   std::string bad = good_;
   wr32(bad, 8, 99);
   expect_rejected(bad, "header", "unsupported format version 99");
+  wr32(bad, 8, 1);  // version 1 (compute passes of one Dispatch, opcode 14) is not read any more
+  expect_rejected(bad, "header", "unsupported format version 1 (this Tessera reads version 2)");
   expect_rejected("not a trace at all, but long enough to have a header ..........", "header", "bad magic");
 }
 
@@ -313,4 +316,161 @@ TEST(Traces, CopiesAndBarriersRecordAndReplay) {
   const std::vector<uint8_t> expect = {0, 0, 4, 5, 6, 7, 8, 9, 10, 11, 0, 0, 0, 0, 0, 0};
   EXPECT_EQ(b, expect);
   EXPECT_EQ(std::memcmp(dev.texture(3).data(0), texels, sizeof texels), 0) << "the copied texture";
+}
+
+// Compute passes of several dispatches: recorded as BeginComputePass, Dispatch..., EndComputePass
+// (the one-dispatch form too), validated, and replayed into the same passes.
+#include "workloads/light_culling.h"
+
+namespace {
+
+// Group g (linear) writes g + 1 + the uniform at element g of storage buffer 0.
+class FillCS final : public tessera::ComputeShader {
+ public:
+  const char* name() const override { return "test_traces.fill"; }
+  glm::uvec3 local_size() const override { return {2, 2, 1}; }
+  tessera::ShaderCost cost() const override { return {}; }
+  void run_group(tessera::ComputeContext& ctx) const override {
+    const uint32_t g = ctx.group_id.x + ctx.group_count.x * ctx.group_id.y;
+    const uint32_t v = g + 1 + ctx.res->u<uint32_t>();
+    std::memcpy(ctx.rw_buffers[0]->bytes.data() + size_t(g) * 4, &v, 4);
+  }
+};
+const FillCS kFill;
+const bool kFillRegistered = (tessera::register_shader(&kFill), true);
+
+tessera::DispatchCommand fill(tessera::ResourceId buf, uint32_t gx, uint32_t gy, uint32_t add) {
+  tessera::DispatchCommand cmd;
+  cmd.cs = &kFill;
+  cmd.groups = glm::uvec3(gx, gy, 1);
+  cmd.bindings.set_uniforms(add);
+  cmd.rw_buffers[0] = buf;
+  return cmd;
+}
+
+}  // namespace
+
+TEST(Traces, ComputePassesOfSeveralDispatchesRecordAndReplay) {
+  using namespace tessera;
+  const std::string path = tessera::test::tmp_dir("trace_compute") + "/compute.tstrace";
+  std::vector<uint8_t> live_a, live_b;
+  {
+    trace::TraceRecorder rec(path);
+    Device dev;
+    dev.set_recorder(&rec);
+    rec.record(trace::FrameBeginCmd{0, 0.0f, {}});
+    ResourceId a = dev.create_buffer("a", 64 * 4), b = dev.create_buffer("b", 64 * 4);
+    dev.begin_compute_pass("chain");
+    dev.dispatch(fill(a, 4, 3, 0));
+    dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+    dev.dispatch(fill(b, 5, 2, 100));
+    dev.end_compute_pass();
+    dev.dispatch("single", fill(a, 2, 1, 1000));
+    TextureDesc d;
+    d.name = "out";
+    d.format = Format::RGBA8_SRGB;
+    ResourceId t = dev.create_texture(d);
+    rec.record(trace::FrameEndCmd{0, {t}, {t}, {}});
+    rec.finish(nlohmann::json::object(), 1);
+    live_a = dev.buffer(a).bytes;
+    live_b = dev.buffer(b).bytes;
+  }
+  trace::TraceReader reader(path);
+  const trace::TraceSummary summary = trace::validate(reader, true);
+  EXPECT_EQ(summary.passes, 2u);
+  EXPECT_EQ(summary.dispatches, 3u);
+  trace::TraceReader again(path);
+  Device dev;
+  trace::replay(again, dev, {});
+  ASSERT_EQ(dev.passes().size(), 2u);
+  EXPECT_EQ(dev.passes()[0].name, "chain");
+  EXPECT_EQ(dev.passes()[0].dispatches, 2u);
+  EXPECT_EQ(dev.passes()[0].counters.workgroups, 12u + 10u);
+  EXPECT_EQ(dev.passes()[1].name, "single");
+  EXPECT_EQ(dev.passes()[1].dispatches, 1u);
+  EXPECT_EQ(dev.buffer(0).bytes, live_a);
+  EXPECT_EQ(dev.buffer(1).bytes, live_b);
+  uint32_t v;
+  std::memcpy(&v, live_b.data() + 9 * 4, 4);
+  EXPECT_EQ(v, 110u);
+}
+
+namespace {
+
+// A trace of `cmds` (after a texture and a buffer are created) whose nesting is wrong: `trace validate`
+// and `replay` must both exit 2 with one line saying `what`.
+void expect_bad_nesting(const std::string& name, const std::function<void(tessera::trace::TraceRecorder&)>& cmds,
+                        const std::string& what) {
+  using namespace tessera;
+  const std::string d = tessera::test::tmp_dir("traces/nesting");
+  const std::string path = d + "/" + name + ".tstrace";
+  {
+    trace::TraceRecorder rec(path);
+    TextureDesc t;
+    t.name = "colour";
+    rec.record(trace::CreateTextureCmd{{0}, t});
+    rec.record(trace::CreateBufferCmd{{1}, "spheres", 64});
+    rec.record(trace::FrameBeginCmd{0, 0.0f, {}});
+    cmds(rec);
+    const nlohmann::json meta = {{"tool", "tessera test"},
+                                 {"scene", {{"name", "none"}, {"source", "none"}, {"triangles", 0}}},
+                                 {"workload", {{"name", "forward"}, {"options", nlohmann::json::object()}}},
+                                 {"arch", "desktop-imr"},
+                                 {"run", {{"width", 8}, {"height", 8}, {"frames", 1}, {"fps", 30.0}, {"lights", 0}}}};
+    rec.finish(meta, 1);
+  }
+  fs::remove_all(d + "/out");
+  for (const std::string& cmd : {"trace validate " + path, "replay " + path + " --out " + d + "/out"}) {
+    Result r = tessera(cmd, d);
+    EXPECT_EQ(r.code, 2) << name << ": " << cmd;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find("section 'commands', offset "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << name << ": " << r.err;
+  }
+}
+
+tessera::trace::DispatchCmd bounds_dispatch() {
+  tessera::DispatchCommand cmd;
+  cmd.cs = tessera::light_bounds_cs();  // a shader the tessera binary knows
+  cmd.groups = glm::uvec3(1);
+  cmd.rw_buffers[tessera::kBufLightSpheres] = 1;
+  return {cmd};
+}
+
+}  // namespace
+
+TEST(Traces, BadComputePassNestingIsRejected) {
+  using namespace tessera::trace;
+  expect_bad_nesting("outside", [](TraceRecorder& r) { r.record(bounds_dispatch()); }, "dispatch outside a compute pass");
+  expect_bad_nesting(
+      "nested",
+      [](TraceRecorder& r) {
+        r.record(BeginComputePassCmd{"a"});
+        r.record(BeginComputePassCmd{"b"});
+      },
+      "compute pass begins inside a compute pass");
+  expect_bad_nesting(
+      "render_inside",
+      [](TraceRecorder& r) {
+        r.record(BeginComputePassCmd{"a"});
+        tessera::RenderPassDesc rp;
+        rp.name = "render";
+        tessera::AttachmentDesc att;
+        att.name = "colour";
+        att.texture = 0;
+        rp.attachments = {att};
+        r.record(BeginRenderPassCmd{rp});
+      },
+      "render pass begins inside a compute pass");
+  expect_bad_nesting("end_without_begin", [](TraceRecorder& r) { r.record(EndComputePassCmd{}); },
+                     "end of a compute pass that did not begin");
+  expect_bad_nesting(
+      "copy_inside",
+      [](TraceRecorder& r) {
+        r.record(BeginComputePassCmd{"a"});
+        r.record(CopyBufferCmd{{1}, {1}, 0, 0, 4});
+      },
+      "buffer copy inside a compute pass");
+  expect_bad_nesting("ends_inside", [](TraceRecorder& r) { r.record(BeginComputePassCmd{"a"}); },
+                     "the stream ends inside a compute pass");
 }

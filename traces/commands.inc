@@ -53,9 +53,8 @@ TESSERA_COMMAND(NextSubpass, 11, )
 TESSERA_COMMAND(Draw, 12,
   TESSERA_FIELD(DrawCommand, draw))
 TESSERA_COMMAND(EndRenderPass, 13, )
-TESSERA_COMMAND(Dispatch, 14,
-  TESSERA_FIELD(std::string, pass_name)
-  TESSERA_FIELD(DispatchCommand, dispatch))
+// Opcode 14 was version 1's Dispatch (a compute pass of one dispatch, with its name); retired in
+// version 2 for the three compute-pass commands below. Never reuse it.
 TESSERA_COMMAND(CopyTexture, 15,
   TESSERA_FIELD(TextureId, src)
   TESSERA_FIELD(TextureId, dst))
@@ -67,3 +66,9 @@ TESSERA_COMMAND(CopyBuffer, 16,
   TESSERA_FIELD(uint64_t, size_bytes))
 TESSERA_COMMAND(Barrier, 17,
   TESSERA_FIELD(uint32_t, flags))
+// Version 2: compute passes of several dispatches (Device::begin_compute_pass / dispatch / end_compute_pass).
+TESSERA_COMMAND(BeginComputePass, 18,
+  TESSERA_FIELD(std::string, name))
+TESSERA_COMMAND(Dispatch, 19,
+  TESSERA_FIELD(DispatchCommand, dispatch))
+TESSERA_COMMAND(EndComputePass, 20, )

@@ -595,6 +595,7 @@ void Validator::effect(const FrameBeginCmd& c) {
 void Validator::effect(const FrameEndCmd& c) {
   if (!in_frame_ || c.frame != frames_) fail("frame end without its frame begin");
   if (in_pass_) fail("frame ends inside a render pass");
+  if (in_compute_) fail("frame ends inside a compute pass");
   in_frame_ = false;
   ++frames_;
 }
@@ -607,6 +608,7 @@ void Validator::effect(const UploadBufferCmd&) {}
 void Validator::effect(const DestroyCmd& c) { kinds_[c.resource.id] = Kind::Destroyed; }
 void Validator::effect(const BeginRenderPassCmd& c) {
   if (in_pass_) fail("render pass begins inside a render pass");
+  if (in_compute_) fail("render pass begins inside a compute pass");
   in_pass_ = true;
   subpasses_ = uint32_t(std::max<size_t>(1, c.desc.subpasses.size()));
   subpass_ = 0;
@@ -622,14 +624,25 @@ void Validator::effect(const EndRenderPassCmd&) {
   if (!in_pass_) fail("end of a render pass that did not begin");
   in_pass_ = false;
 }
+void Validator::effect(const BeginComputePassCmd&) {
+  if (in_pass_) fail("compute pass begins inside a render pass");
+  if (in_compute_) fail("compute pass begins inside a compute pass");
+  in_compute_ = true;
+}
 void Validator::effect(const DispatchCmd&) {
-  if (in_pass_) fail("dispatch inside a render pass");
+  if (!in_compute_) fail("dispatch outside a compute pass");
+}
+void Validator::effect(const EndComputePassCmd&) {
+  if (!in_compute_) fail("end of a compute pass that did not begin");
+  in_compute_ = false;
 }
 void Validator::effect(const CopyTextureCmd&) {
   if (in_pass_) fail("texture copy inside a render pass");
+  if (in_compute_) fail("texture copy inside a compute pass");
 }
 void Validator::effect(const CopyBufferCmd&) {
   if (in_pass_) fail("buffer copy inside a render pass");
+  if (in_compute_) fail("buffer copy inside a compute pass");
 }
 void Validator::effect(const BarrierCmd& c) {
   if (c.flags >= 32) fail("barrier with unknown flag bits " + std::to_string(c.flags));
@@ -638,6 +651,7 @@ void Validator::effect(const BarrierCmd& c) {
 void Validator::finish() {
   at_ = nullptr;
   if (in_pass_) fail("the stream ends inside a render pass");
+  if (in_compute_) fail("the stream ends inside a compute pass");
   if (in_frame_) fail("the stream ends inside frame " + std::to_string(frames_));
   if (frames_ != reader_.frame_count())
     reader_.fail("header", 32, "frame count " + std::to_string(reader_.frame_count()) + " but the stream has " +
@@ -685,7 +699,9 @@ struct Replayer {
   void apply(const NextSubpassCmd&) { dev.next_subpass(); }
   void apply(const DrawCmd& c) { dev.draw(c.draw); }
   void apply(const EndRenderPassCmd&) { dev.end_render_pass(); }
-  void apply(const DispatchCmd& c) { dev.dispatch(c.pass_name, c.dispatch); }
+  void apply(const BeginComputePassCmd& c) { dev.begin_compute_pass(c.name); }
+  void apply(const DispatchCmd& c) { dev.dispatch(c.dispatch); }
+  void apply(const EndComputePassCmd&) { dev.end_compute_pass(); }
   void apply(const CopyTextureCmd& c) { dev.copy_texture(c.src.id, c.dst.id); }
   void apply(const CopyBufferCmd& c) {
     dev.copy_buffer(c.src.id, c.dst.id, size_t(c.src_offset_bytes), size_t(c.dst_offset_bytes), size_t(c.size_bytes));
@@ -726,9 +742,8 @@ TraceSummary validate(TraceReader& reader, bool load_blobs) {
     std::visit(
         [&](const auto& cmd) {
           using T = std::decay_t<decltype(cmd)>;
-          if constexpr (std::is_same_v<T, BeginRenderPassCmd>) ++sum.passes;
+          if constexpr (std::is_same_v<T, BeginRenderPassCmd> || std::is_same_v<T, BeginComputePassCmd>) ++sum.passes;
           if constexpr (std::is_same_v<T, DispatchCmd>) {
-            ++sum.passes;
             ++sum.dispatches;
             sum.uniform_bytes += cmd.dispatch.bindings.uniforms.size();
           }

@@ -17,7 +17,8 @@
 
 namespace tessera::trace {
 
-inline constexpr uint32_t kFormatVersion = 1;
+// 2: compute passes of several dispatches (opcodes 18-20; 14 retired).
+inline constexpr uint32_t kFormatVersion = 2;
 
 // A bad trace file: one line naming the file, the section and the offset. Exit code 2 like all bad input.
 struct TraceError : InputError {
@@ -175,7 +176,7 @@ class Validator {
   const TraceReader& reader_;
   const CommandAt* at_ = nullptr;
   std::vector<Kind> kinds_;
-  bool in_pass_ = false, in_frame_ = false;
+  bool in_pass_ = false, in_compute_ = false, in_frame_ = false;
   uint32_t subpasses_ = 0, subpass_ = 0;
   uint64_t frames_ = 0;
 };
