@@ -513,4 +513,18 @@ glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t l
   return format_fast::decode(t.format(), t.data(off));
 }
 
+void report_texel_run(const Texture& t, size_t offset, uint32_t count, SampleContext& ctx) {
+  ctx.texel_fetches += count;
+  if (!ctx.sink) return;
+  constexpr uint32_t kBatch = 64;
+  uint64_t addresses[kBatch];
+  const uint64_t first = t.base_address() + offset, bytes = t.texel_bytes();
+  for (uint32_t done = 0; done < count;) {
+    const uint32_t n = std::min(kBatch, count - done);
+    for (uint32_t i = 0; i < n; ++i) addresses[i] = first + (done + i) * bytes;
+    ctx.sink->on_texels(addresses, n, t.texel_bytes());
+    done += n;
+  }
+}
+
 }  // namespace tessera

@@ -52,6 +52,11 @@ glm::vec4 sample_cube(const Texture& t, const SamplerDesc& s, glm::vec3 dir, flo
 glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t layer, uint32_t sample,
                       SampleContext& ctx);
 
+// `count` consecutive texels of `t` from byte offset `offset` (e.g. one row of a block, every sample),
+// read by the caller straight from storage: counted as `count` texel fetches and reported to the sink in
+// batches, so a shader that decodes texels itself still shows its reads.
+void report_texel_run(const Texture& t, size_t offset, uint32_t count, SampleContext& ctx);
+
 // LOD for a quad from its uv derivatives (in texels of level 0), per the Vulkan spec's isotropic formula:
 // lambda = log2(max(|du/dx, dv/dx|, |du/dy, dv/dy|)) scaled by the texture size.
 float compute_lod(const Texture& t, glm::vec2 duv_dx, glm::vec2 duv_dy);

@@ -18,6 +18,9 @@
 #include <cstdio>
 #include <cstring>
 #include <glm/gtc/matrix_transform.hpp>
+#include <map>
+#include <memory>
+#include <mutex>
 
 #include "sim/common.h"
 #include "sim/device.h"
@@ -498,4 +501,68 @@ TEST(TiledLighting, OptionsAreValidated) {
   EXPECT_NO_THROW(cl->configure(resolve_options(*cl, {{"clusters", "8x4x16"}, {"near_slice", "2.5"}})));
   auto fw = make_workload("forward");
   EXPECT_THROW(fw->configure(resolve_options(*fw, {{"lights", "some"}})), InputError);
+}
+
+namespace {
+
+// Collects, in the light_culling pass, every texel address its sinks receive (sink index -> addresses).
+class CullingReads final : public PipelineObserver {
+ public:
+  struct Sink final : TexelSink {
+    std::vector<uint64_t> addresses;
+    uint32_t texel_bytes = 0;
+    void on_texels(const uint64_t* a, uint32_t n, uint32_t bytes) override {
+      addresses.insert(addresses.end(), a, a + n);
+      texel_bytes = bytes;
+    }
+  };
+  std::map<uint32_t, std::unique_ptr<Sink>> sinks;
+  void begin_pass(const RenderPassDesc& d) override { culling_ = d.name == "light_culling"; }
+  TexelSink* texel_sink(uint32_t i) override {
+    if (!culling_) return nullptr;
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto& s = sinks[i];
+    if (!s) s = std::make_unique<Sink>();
+    return s.get();
+  }
+
+ private:
+  bool culling_ = false;
+  std::mutex mutex_;
+};
+
+}  // namespace
+
+TEST(TiledLighting, CullingReportsEveryDepthTexelOnce) {
+  // The culling shader reads its tile's depth samples straight from storage; every one is reported with
+  // its address (the texture models cost them), exactly once, and the lists do not change.
+  const uint32_t W = 72, H = 40;  // partial tiles at the right and bottom edges
+  const Scene scene = quad_scene({-10, -10, 0}, {10, -10, 0}, {10, 10, 0}, {-10, 10, 0});
+  const FrameInput in = look_at(scene, W, H, {0, 0, 2}, {0, 0, 0}, 0.1f, 100.0f);
+  for (const char* msaa : {"1", "4"}) {
+    Device dev;
+    CullingReads reads;
+    dev.set_observer(&reads);
+    auto w = make_workload("forward-plus");
+    w->configure(resolve_options(*w, {{"msaa", msaa}, {"tile", "16"}}));
+    w->prepare(dev, scene);
+    w->render(dev, in);
+    const uint64_t samples = uint64_t(std::stoi(msaa)), texels = uint64_t(W) * H * samples;
+    std::vector<uint64_t> all;
+    for (const auto& [i, s] : reads.sinks) {
+      all.insert(all.end(), s->addresses.begin(), s->addresses.end());
+      if (!s->addresses.empty()) {
+        EXPECT_EQ(s->texel_bytes, 4u) << "D32F";
+      }
+    }
+    EXPECT_EQ(reads.sinks.size(), 1u) << "15 workgroups: one chunk";
+    ASSERT_EQ(all.size(), texels) << "msaa=" << msaa;
+    std::sort(all.begin(), all.end());
+    EXPECT_EQ(std::adjacent_find(all.begin(), all.end()), all.end()) << "each texel once";
+    EXPECT_EQ(all.back() - all.front(), (texels - 1) * 4) << "one depth surface, every texel of it";
+    for (const PassRecord& p : dev.passes())
+      if (p.name == "light_culling") {
+        EXPECT_EQ(p.counters.texel_fetches, texels);
+      }
+  }
 }

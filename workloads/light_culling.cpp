@@ -131,7 +131,7 @@ class TileCullingCS final : public ComputeShader {
     // Depth bounds over every sample of the tile: opaque over the written ones, blended up to the farthest.
     float zmin = kInf, zmax = -kInf, zmax_all = 0.0f;
     const uint32_t samples = depth.samples();
-    for (uint32_t y = y0; y < y1; ++y)
+    for (uint32_t y = y0; y < y1; ++y) {
       for (uint32_t x = x0; x < x1; ++x)
         for (uint32_t s = 0; s < samples; ++s) {
           const float z = depth.load_depth(x, y, s);
@@ -141,7 +141,9 @@ class TileCullingCS final : public ComputeShader {
             zmax = std::max(zmax, z);
           }
         }
-    ctx.sampling->texel_fetches += uint64_t(x1 - x0) * (y1 - y0) * samples;
+      // A row's samples are consecutive in memory: one batch of addresses for the texture cache models.
+      report_texel_run(depth, depth.offset(0, 0, x0, y, 0), (x1 - x0) * samples, *ctx.sampling);
+    }
     const glm::dmat4 P(p.proj);
     const bool any_opaque = zmin <= zmax;
     const double lo_o = any_opaque ? view_distance(P, zmin) * (1.0 - kRel) : 0.0;
