@@ -31,6 +31,7 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
   j["light_volume_fragments"] = c.light_volume_fragments;
   j["buffer_bytes_read"] = c.buffer_bytes_read;
   j["buffer_bytes_written"] = c.buffer_bytes_written;
+  j["texture_bytes_written"] = c.texture_bytes_written;
   return j;
 }
 

@@ -33,6 +33,9 @@ struct Counters {
   // decides how much of it reaches DRAM.
   uint64_t buffer_bytes_read = 0;
   uint64_t buffer_bytes_written = 0;
+  // Bytes compute shaders stored to storage textures (imageStore, ComputeContext::store): texel bytes of
+  // each store.
+  uint64_t texture_bytes_written = 0;
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -46,6 +49,7 @@ struct Counters {
     lights_per_pixel_max = std::max(lights_per_pixel_max, o.lights_per_pixel_max);
     lit_fragments += o.lit_fragments; light_volume_fragments += o.light_volume_fragments;
     buffer_bytes_read += o.buffer_bytes_read; buffer_bytes_written += o.buffer_bytes_written;
+    texture_bytes_written += o.texture_bytes_written;
     return *this;
   }
 };

@@ -161,13 +161,38 @@ class FragmentShader {
 
 // Compute: a workgroup runs as one call, so shared memory is the call's locals and a barrier is the
 // boundary between two loops over the group's invocations.
+// Texel reads through `sampling` (fetch, sample_lod, load, or sample_quad/fetch_texel with *sampling)
+// are counted and reach the chunk's texel sink; storage writes through store() are counted in
+// texture_bytes_written (writing rw_textures directly is not).
 struct ComputeContext {
   glm::uvec3 group_id{0}, group_count{1};
   const ShaderResources* res = nullptr;
   Buffer* rw_buffers[kMaxBufferBindings] = {};
   Texture* rw_textures[kMaxTextureBindings] = {};
   SampleContext* sampling = nullptr;
-  Counters* counters = nullptr;
+  Counters* counters = nullptr;      // of the workgroup's chunk
+
+  // texelFetch of sampled texture binding `b`; out of range reads return 0.
+  glm::vec4 fetch(int b, glm::ivec2 p, uint32_t level = 0, uint32_t layer = 0, uint32_t sample = 0) const {
+    return fetch_texel(*res->textures[b], p, level, layer, sample, *sampling);
+  }
+  // Filtered sample of sampled texture binding `b` at an explicit LOD (compute has no derivatives).
+  glm::vec4 sample_lod(int b, glm::vec2 uv, float lod, uint32_t layer = 0) const {
+    return ::tessera::sample_lod(*res->textures[b], *res->samplers[b], uv, lod, layer, *sampling);
+  }
+  // imageLoad of storage texture `binding`, sample 0: a texel read like fetch().
+  glm::vec4 load(int binding, uint32_t level, uint32_t layer, uint32_t x, uint32_t y) const {
+    return fetch_texel(*rw_textures[binding], glm::ivec2(int(x), int(y)), level, layer, 0, *sampling);
+  }
+  // imageStore to storage texture `binding`, sample 0: encoded through the texture's format (its
+  // precision, as any texel write); adds the texel's bytes to texture_bytes_written. Writes out of range
+  // are dropped (robust access).
+  void store(int binding, uint32_t level, uint32_t layer, uint32_t x, uint32_t y, const glm::vec4& v) const {
+    Texture* t = rw_textures[binding];
+    if (!t || level >= t->levels() || layer >= t->layers() || x >= t->width(level) || y >= t->height(level)) return;
+    t->store(level, layer, x, y, 0, v);
+    counters->texture_bytes_written += t->texel_bytes();
+  }
 };
 
 class ComputeShader {

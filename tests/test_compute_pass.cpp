@@ -1,6 +1,6 @@
 // Compute passes on the device: several dispatches in one pass (one PassRecord, observer events in
 // order), the nesting rules, texel sinks per chunk of consecutive workgroups (numbered across the pass,
-// bounded, identical for any thread count).
+// bounded, identical for any thread count) and counted storage-texture writes.
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
@@ -41,8 +41,27 @@ class NopCS final : public ComputeShader {
   void run_group(ComputeContext&) const override {}
 };
 
+// Group (x, y) of 8x8 invocations stores (x, y, 0.5, 1) / 255 at each of its pixels of storage texture 0,
+// level `level` from the uniforms; one store per invocation, plus one out of range that must be dropped.
+class StoreCS final : public ComputeShader {
+ public:
+  const char* name() const override { return "test_compute_pass.store"; }
+  glm::uvec3 local_size() const override { return {8, 8, 1}; }
+  ShaderCost cost() const override { return {}; }
+  void run_group(ComputeContext& ctx) const override {
+    const uint32_t level = ctx.res->u<uint32_t>();
+    for (uint32_t y = 0; y < 8; ++y)
+      for (uint32_t x = 0; x < 8; ++x) {
+        const uint32_t px = ctx.group_id.x * 8 + x, py = ctx.group_id.y * 8 + y;
+        ctx.store(0, level, 0, px, py, glm::vec4(float(px), float(py), 127.5f, 255.0f) / 255.0f);
+      }
+    ctx.store(0, level, 0, 1u << 20, 0, glm::vec4(1.0f));  // out of range: dropped, not counted
+  }
+};
+
 const ReadRowCS kReadRow;
 const NopCS kNop;
+const StoreCS kStore;
 
 struct RecordingSink final : TexelSink {
   std::vector<uint64_t> addresses;
@@ -242,4 +261,31 @@ TEST(ComputePass, HugeDispatchesStayBelowTheSinkBound) {
   EXPECT_EQ(rec.sinks.rbegin()->first, 1999u);
   dev.end_compute_pass();
   EXPECT_EQ(dev.passes().back().counters.workgroups, uint64_t(groups) + 2000 * Device::kComputeChunkGroups);
+}
+
+TEST(ComputePass, StorageTextureWritesAreCountedAndEncoded) {
+  // 3 x 2 groups of 8 x 8 store every pixel of a 24 x 16 RGBA8 level once: 24 * 16 * 4 bytes.
+  Device dev;
+  TextureDesc d;
+  d.name = "storage";
+  d.format = Format::RGBA8;
+  d.width = 48;
+  d.height = 32;
+  d.mip_levels = 2;
+  ResourceId t = dev.create_texture(d);
+  DispatchCommand cmd;
+  cmd.cs = &kStore;
+  cmd.groups = glm::uvec3(3, 2, 1);
+  cmd.bindings.set_uniforms(uint32_t(1));  // level 1: 24 x 16
+  cmd.rw_textures[0] = t;
+  dev.dispatch("store", cmd);
+  const PassRecord& p = dev.passes().back();
+  EXPECT_EQ(p.counters.texture_bytes_written, 24u * 16 * 4);
+  EXPECT_EQ(p.counters.buffer_bytes_written, 0u);
+  const Texture& tex = dev.texture(t);
+  const uint8_t* texel = tex.data(tex.offset(1, 0, 23, 15));
+  EXPECT_EQ(texel[0], 23);
+  EXPECT_EQ(texel[1], 15);
+  EXPECT_EQ(texel[2], 128) << "127.5 / 255 rounds to nearest even through the format";
+  EXPECT_EQ(texel[3], 255);
 }
