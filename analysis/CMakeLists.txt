@@ -1,3 +1,3 @@
-file(GLOB TESSERA_ANALYSIS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+file(GLOB TESSERA_ANALYSIS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/ground_truth/*.cpp)
 add_library(tessera_analysis STATIC ${TESSERA_ANALYSIS_SOURCES})
-target_link_libraries(tessera_analysis PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE tessera_warnings OpenEXR::OpenEXR stb::stb)
+target_link_libraries(tessera_analysis PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE tessera_warnings OpenEXR::OpenEXR stb::stb embree)
