@@ -23,19 +23,29 @@ class RunReport::Capture final : public PipelineObserver {
  public:
   explicit Capture(Device& dev) : dev_(dev) {}
   bool enabled = false;
-  std::vector<std::pair<std::string, ExrImage>> images;
+  struct Image {
+    std::string name;  // <pass>.<attachment or storage texture>
+    ExrImage image;
+    ExrPixel type;
+  };
+  std::vector<Image> images;
   void end_pass(const PassRecord& p) override {
     if (!enabled) return;
     for (size_t i = 0; i < p.attachments.size(); ++i) {
       const AttachmentDesc& a = p.attachments[i];
       const Texture& t = dev_.texture(a.texture);
-      images.emplace_back(p.name + "." + a.name, to_exr(t));
+      images.push_back({p.name + "." + a.name, to_exr(t, a.level, a.layer), pixel_type(t.format())});
+    }
+    // What compute passes stored (AO, mip chains): level 0, layer 0.
+    for (ResourceId id : p.storage_textures) {
+      const Texture& t = dev_.texture(id);
+      images.push_back({p.name + "." + t.desc().name, to_exr(t), pixel_type(t.format())});
     }
   }
-  static ExrImage to_exr(const Texture& t) {
+  static ExrImage to_exr(const Texture& t, uint32_t level = 0, uint32_t layer = 0) {
     ExrImage img;
-    img.width = t.width();
-    img.height = t.height();
+    img.width = t.width(level);
+    img.height = t.height(level);
     const size_t n = size_t(img.width) * img.height;
     const FormatInfo& fi = format_info(t.format());
     if (fi.has_depth || fi.has_stencil) {
@@ -58,7 +68,7 @@ class RunReport::Capture final : public PipelineObserver {
     img.planes.assign(channels, std::vector<float>(n));
     tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
       for (uint32_t x = 0; x < img.width; ++x) {
-        glm::vec4 v = t.load(0, 0, x, y, 0);
+        glm::vec4 v = t.load(level, layer, x, y, 0);
         for (int c = 0; c < channels; ++c) img.planes[c][size_t(y) * img.width + x] = v[c];
       }
     });
@@ -177,14 +187,8 @@ void RunReport::write() {
     writes.push_back([img = std::move(img), path = out_.file("reference/" + r.effect + ".exr")] { write_exr(path, img, ExrPixel::Float); });
     host_ms_["reference." + r.effect] = r.host_ms;
   }
-  for (const auto& [name, img] : capture_->images) {
-    ExrPixel type = ExrPixel::Half;
-    for (const PassRecord& p : last_records_)
-      for (size_t i = 0; i < p.attachments.size(); ++i)
-        if (p.name + "." + p.attachments[i].name == name && i < p.attachment_info.size())
-          type = Capture::pixel_type(p.attachment_info[i].format);
-    writes.push_back([&img = img, type, path = out_.file("targets/" + name + ".exr")] { write_exr(path, img, type); });
-  }
+  for (const Capture::Image& c : capture_->images)
+    writes.push_back([&c, path = out_.file("targets/" + c.name + ".exr")] { write_exr(path, c.image, c.type); });
   std::vector<uint32_t> overdraw(size_t(W) * H, 0);
   std::vector<ExrImage> counter_images;
   counter_images.reserve(last_records_.size());

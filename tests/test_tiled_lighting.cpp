@@ -546,8 +546,9 @@ TEST(TiledLighting, CullingReportsEveryDepthTexelOnce) {
     dev.set_observer(&reads);
     auto w = make_workload("forward-plus");
     w->configure(resolve_options(*w, {{"msaa", msaa}, {"tile", "16"}}));
-    w->prepare(dev, scene);
-    w->render(dev, in);
+    FrameRenderer renderer(*w, make_effects(""));
+    renderer.prepare(dev, scene);
+    renderer.render(dev, in);
     const uint64_t samples = uint64_t(std::stoi(msaa)), texels = uint64_t(W) * H * samples;
     std::vector<uint64_t> all;
     for (const auto& [i, s] : reads.sinks) {

@@ -129,14 +129,17 @@ class TileCullingCS final : public ComputeShader {
     const uint32_t x1 = std::min(p.width, x0 + p.tile_px), y1 = std::min(p.height, y0 + p.tile_px);
 
     // Depth bounds over every sample of the tile: opaque over the written ones, blended up to the farthest.
-    float zmin = kInf, zmax = -kInf, zmax_all = 0.0f;
+    // Reversed-Z stores 1 at the near plane and clears to 0: the same bounds with the order flipped.
+    float zmin = kInf, zmax = -kInf, zmax_all = 0.0f, zmin_all = 1.0f;
     const uint32_t samples = depth.samples();
+    const bool reversed = p.reversed_z != 0;
     for (uint32_t y = y0; y < y1; ++y) {
       for (uint32_t x = x0; x < x1; ++x)
         for (uint32_t s = 0; s < samples; ++s) {
           const float z = depth.load_depth(x, y, s);
           zmax_all = std::max(zmax_all, z);
-          if (z < 1.0f) {
+          zmin_all = std::min(zmin_all, z);
+          if (reversed ? z > 0.0f : z < 1.0f) {
             zmin = std::min(zmin, z);
             zmax = std::max(zmax, z);
           }
@@ -146,9 +149,10 @@ class TileCullingCS final : public ComputeShader {
     }
     const glm::dmat4 P(p.proj);
     const bool any_opaque = zmin <= zmax;
-    const double lo_o = any_opaque ? view_distance(P, zmin) * (1.0 - kRel) : 0.0;
-    const double hi_o = any_opaque ? view_distance(P, zmax) * (1.0 + kRel) : 0.0;
-    const double hi_b = view_distance(P, zmax_all) * (1.0 + kRel);
+    const float near_z = reversed ? zmax : zmin, far_z = reversed ? zmin : zmax;
+    const double lo_o = any_opaque ? view_distance(P, near_z) * (1.0 - kRel) : 0.0;
+    const double hi_o = any_opaque ? view_distance(P, far_z) * (1.0 + kRel) : 0.0;
+    const double hi_b = view_distance(P, reversed ? zmin_all : zmax_all) * (1.0 + kRel);
 
     // Side planes through the eye and the tile's pixel edges.
     const double xl = 2.0 * x0 / p.width - 1.0, xr = 2.0 * x1 / p.width - 1.0;
