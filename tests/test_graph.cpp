@@ -308,9 +308,14 @@ TEST(Graph, ExecutesSurvivorsInOrderAndMakesOnlyTheirTextures) {
     out_id = g.physical(out);
     EXPECT_TRUE(dev.is_texture(g.physical(histogram)));
 
-    // The device saw the two render passes (the compute pass dispatched nothing), with the compiled ops.
-    const auto& recs = dev.passes();
-    ASSERT_EQ(recs.size(), 2u);
+    // The device saw the two render passes with the compiled ops, and the compute pass between them
+    // (a pass of its own even though it dispatched nothing).
+    const auto& recs_all = dev.passes();
+    ASSERT_EQ(recs_all.size(), 3u);
+    EXPECT_EQ(recs_all[1].name, "stats");
+    EXPECT_EQ(recs_all[1].kind, PassKind::Compute);
+    EXPECT_EQ(recs_all[1].dispatches, 0u);
+    const std::vector<PassRecord> recs = {recs_all[0], recs_all[2]};
     EXPECT_EQ(recs[0].name, "main");
     EXPECT_EQ(recs[0].kind, PassKind::Geometry);
     ASSERT_EQ(recs[0].attachments.size(), 2u);
