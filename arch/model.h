@@ -100,6 +100,7 @@ struct DrawCost {
   uint32_t subpass = 0;             // subpass of the render pass the draw belongs to
   bool writes_color = false;        // a fragment shader with a colour write mask
   bool writes_depth = false;        // depth test with depth writes
+  uint64_t invocations = 0;         // dispatches: workgroups x local size (the shader cost is in `fs`)
 };
 
 class ArchModel : public PipelineObserver {
@@ -117,7 +118,7 @@ class ArchModel : public PipelineObserver {
   // draw. Without it the model uses the model.default_* parameters (the observer events carry no shader).
   virtual void on_draw(const DrawCommand& cmd);
   void on_next_subpass() override { ++subpass_; }
-  // A compute pass's bindings count like a draw's (buffer footprint).
+  // A dispatch's shader cost weighs its invocations; its bindings count like a draw's (buffer footprint).
   void on_dispatch(const DispatchCommand& cmd) override;
 
   const std::vector<PassCost>& pass_costs() const { return passes_; }  // this frame's passes, in order

@@ -140,7 +140,11 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
 
 void ArchModel::on_dispatch(const DispatchCommand& cmd) {
   DrawCost d;
-  if (cmd.cs) d.fs = cmd.cs->cost();
+  if (cmd.cs) {
+    d.fs = cmd.cs->cost();
+    const glm::uvec3 ls = cmd.cs->local_size();
+    d.invocations = uint64_t(cmd.groups.x) * cmd.groups.y * cmd.groups.z * (uint64_t(ls.x) * ls.y * ls.z);
+  }
   for (ResourceId b : cmd.bindings.buffers)
     if (b != kNoResource) d.buffers.push_back(b);
   for (ResourceId b : cmd.rw_buffers)

@@ -209,13 +209,34 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& 
 }
 
 void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
-  const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
-  const double shader = double(r.counters.invocations) * double(cfg_.i("model.default_cs_alu_ops")) / alu_rate;
+  const Counters& c = r.counters;
+  const double cores = double(cfg_.i("core.shader_cores"));
+  const double alu_rate = cores * double(cfg_.i("core.fp32_fma_per_clk"));
+  const double tex_rate = cores * cfg_.f("core.texels_per_clk");
+  // Each dispatch's own ALU ops per invocation, weighted by its invocations; model.default_cs_alu_ops
+  // only for invocations no dispatch event described (a model fed without on_dispatch).
+  double alu_ops = 0.0;
+  uint64_t described = 0;
+  for (const DrawCost& d : draws_) {
+    alu_ops += double(d.invocations) * double(d.fs.alu_ops);
+    described += d.invocations;
+  }
+  if (c.invocations > described) alu_ops += double(c.invocations - described) * double(cfg_.i("model.default_cs_alu_ops"));
+  const double shader = alu_ops / alu_rate;
+  // As for fragments: texel_fetches counts texels, the texture unit's rate is in bilinear samples of 4.
+  const double texture = double(c.texel_fetches) / 4.0 / tex_rate;
   cost.units["shader"].busy_cycles += shader;
+  cost.units["texture"].busy_cycles += texture;
+  // Texel reads through each workgroup chunk's texture cache, then all of L2 (no render targets).
   cost_textures(cost, uint64_t(cfg_.i("cache.l2_bytes")));
+  // Storage image writes: a write-back L2 writes each stored byte to DRAM once.
+  cost.add_write(Traffic::Texture, c.texture_bytes_written);
   cost_buffers(r, cost);
-  finish_timing(cost, std::max(shader, dram_cycles(cost.dram_total_bytes())));
-  add_energy(cost, 0, 0);
+  finish_timing(cost, std::max({shader, texture, dram_cycles(cost.dram_total_bytes())}));
+  uint64_t tex_bytes = 0;
+  for (const auto& t : raster_tiles_)
+    if (t && t->texture) tex_bytes += t->texture->bytes_read;
+  add_energy(cost, tex_bytes, 0);
 }
 
 namespace {

@@ -30,7 +30,7 @@ const std::vector<ParamSpec>& arch_params() {
       I("model.default_fs_alu_ops", "ops/invocation", 64, 0, 1000000, "fragment shader ALU ops when the draw's ShaderCost is unknown (Tessera assumption)"),
       I("model.default_per_light_alu_ops", "ops/light", 40, 0, 1000000, "ALU ops per light evaluation when unknown (Tessera assumption)"),
       I("model.default_vs_alu_ops", "ops/vertex", 48, 0, 1000000, "vertex shader ALU ops when unknown (Tessera assumption)"),
-      I("model.default_cs_alu_ops", "ops/invocation", 64, 0, 1000000, "compute shader ALU ops per invocation (Tessera assumption)"),
+      I("model.default_cs_alu_ops", "ops/invocation", 64, 0, 1000000, "compute shader ALU ops per invocation of a pass no dispatch event describes (Tessera assumption)"),
       I("model.default_vertex_input_bytes", "B/vertex", 32, 0, 1024, "vertex attributes fetched per shaded vertex when unknown (position, normal, uv)"),
       I("model.default_varying_floats", "floats", 8, 0, 64, "vertex outputs besides the position when unknown"),
       // Shader cores.
