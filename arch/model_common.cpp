@@ -141,7 +141,7 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
 void ArchModel::on_dispatch(const DispatchCommand& cmd) {
   DrawCost d;
   if (cmd.cs) {
-    d.fs = cmd.cs->cost();
+    d.fs = cmd.cs->dispatch_cost(cmd.bindings.uniforms);  // loop counts in uniforms set the cost
     const glm::uvec3 ls = cmd.cs->local_size();
     d.invocations = uint64_t(cmd.groups.x) * cmd.groups.y * cmd.groups.z * (uint64_t(ls.x) * ls.y * ls.z);
   }

@@ -16,6 +16,7 @@
 #include "sim/device.h"
 #include "sim/scene.h"
 #include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
 #include "workloads/workload.h"
 
 using namespace tessera;
@@ -304,9 +305,10 @@ TEST(ComputeCost, ForwardPlusLightCullingReadsTheDepthOnce) {
       Rig rig(arch(preset, fidelity));
       auto w = make_workload("forward-plus");
       w->configure(resolve_options(*w, {}));
-      w->prepare(rig.dev, scene);
+      FrameRenderer renderer(*w, make_effects(""));
+      renderer.prepare(rig.dev, scene);
       rig.model->begin_frame(0);
-      w->render(rig.dev, in);
+      renderer.render(rig.dev, in);
       const auto& costs = rig.model->pass_costs();
       const auto& passes = rig.dev.passes();
       ASSERT_EQ(costs.size(), passes.size());
