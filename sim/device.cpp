@@ -650,6 +650,19 @@ void Device::copy_buffer(ResourceId src, ResourceId dst, size_t src_offset, size
   std::memmove(d.bytes.data() + dst_offset, s.bytes.data() + src_offset, bytes);
 }
 
+void Device::clear_texture(ResourceId id, const glm::vec4& value) {
+  Impl& m = *impl_;
+  if (m.in_pass) throw InputError("clear_texture inside render pass '" + m.pass.name + "'");
+  if (m.in_compute) throw InputError("clear_texture inside compute pass '" + m.record.name + "'");
+  Texture& t = texture(id);
+  if (recorder_) recorder_->record(trace::ClearTextureCmd{{id}, value.r, value.g, value.b, value.a});
+  if (is_depth_stencil(t.format())) {
+    t.clear_depth_stencil(value.r, 0);
+    return;
+  }
+  for (uint32_t l = 0; l < t.levels(); ++l) t.clear_color(value, l);
+}
+
 void Device::barrier(uint32_t flags) {
   if (flags >= 32) throw InputError("barrier: unknown flag bits in " + std::to_string(flags));
   if (recorder_) recorder_->record(trace::BarrierCmd{flags});

@@ -157,6 +157,9 @@ class Device {
   // format and shape, or a byte range between buffers.
   void copy_texture(ResourceId src, ResourceId dst);
   void copy_buffer(ResourceId src, ResourceId dst, size_t src_offset_bytes, size_t dst_offset_bytes, size_t bytes);
+  // Sets every level, layer and sample of a texture, outside passes: colour formats to `value`, depth
+  // formats to depth value.r and stencil 0.
+  void clear_texture(ResourceId t, const glm::vec4& value);
   // An execution and memory dependency between commands. The functional device runs every command to
   // completion in order, so it changes nothing here; it is recorded for architecture models and traces.
   // `flags` is a bitmask of BarrierBits.

@@ -10,6 +10,9 @@
 #include <vector>
 
 #include "sim/format.h"
+#include "sim/common.h"
+#include "sim/sampler.h"
+#include "sim/texture.h"
 
 using namespace tessera;
 
@@ -475,4 +478,52 @@ TEST(Formats, DepthStencil) {
   EXPECT_EQ(s, 200);
   EXPECT_EQ(decode_stencil(Format::S8, &s), 200);
   EXPECT_EQ(decode_color(Format::S8, &s).x, 200.0f);
+}
+
+// ---- 3D textures ----
+TEST(Texture3D, LayoutMipsAndTrilinearSampling) {
+  TextureDesc d;
+  d.name = "volume";
+  d.format = Format::R32F;
+  d.width = 4;
+  d.height = 2;
+  d.depth = 4;
+  d.mip_levels = 0;  // full chain: 4x2x4, 2x1x2, 1x1x1
+  Texture t(d);
+  EXPECT_EQ(t.levels(), 3u);
+  EXPECT_EQ(t.slices(0), 4u);
+  EXPECT_EQ(t.slices(1), 2u);
+  EXPECT_EQ(t.level_size_bytes(0), 4u * 2 * 4 * 4);
+  EXPECT_EQ(t.level_size_bytes(1), 2u * 1 * 2 * 4);
+  // Texel (x, y, z) holds x + 10 y + 100 z.
+  for (uint32_t z = 0; z < 4; ++z) {
+    float slice[8];
+    for (uint32_t y = 0; y < 2; ++y)
+      for (uint32_t x = 0; x < 4; ++x) slice[y * 4 + x] = float(x + 10 * y + 100 * z);
+    t.upload(0, z, slice, sizeof slice);
+  }
+  t.generate_mips();
+  // Level 1 texel (0,0,0) is the mean of the 2x2x2 block at the origin: 0.5 + 5 + 50.
+  EXPECT_FLOAT_EQ(t.load(1, 0, 0, 0).r, 55.5f);
+  EXPECT_FLOAT_EQ(t.load(1, 1, 1, 0).r, 2.5f + 5.0f + 250.0f);
+  EXPECT_FLOAT_EQ(t.load(2, 0, 0, 0).r, 1.5f + 5.0f + 150.0f) << "the mean of everything";
+  // Trilinear at level 0 is linear in each coordinate, so it reproduces the linear field inside the volume.
+  SamplerDesc s;
+  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
+  s.mip = MipFilter::None;
+  SampleContext ctx;
+  const glm::vec3 uvw(0.4f, 0.5f, 0.6f);  // texel space (1.6, 1.0, 2.4) -> centres at -0.5: (1.1, 0.5, 1.9)
+  EXPECT_NEAR(sample_3d(t, s, uvw, 0.0f, ctx).r, 1.1f + 10.0f * 0.5f + 100.0f * 1.9f, 1e-4f);
+  EXPECT_EQ(ctx.texel_fetches, 8u) << "2x2x2 texels";
+  s.mag = s.min = Filter::Nearest;
+  EXPECT_EQ(sample_3d(t, s, uvw, 0.0f, ctx).r, 1.0f + 10.0f + 200.0f);
+  EXPECT_EQ(fetch_texel(t, glm::ivec2(3, 1), 0, 3, 0, ctx).r, 3.0f + 10.0f + 300.0f) << "layer = slice";
+  // A 3D texture has one layer and one sample.
+  TextureDesc bad = d;
+  bad.layers = 2;
+  EXPECT_THROW(Texture{bad}, InputError);
+  bad = d;
+  bad.samples = 4;
+  bad.mip_levels = 1;
+  EXPECT_THROW(Texture{bad}, InputError);
 }

@@ -390,3 +390,183 @@ TEST(Graph, ImportedHistoryKeepsItsContentsAcrossGraphs) {
       ASSERT_EQ(h.load(0, 0, x, y), kFrame1) << x << "," << y;
     }
 }
+
+// ---- buffers, versions, views, pass data ----
+
+namespace {
+class NopCS final : public ComputeShader {
+ public:
+  const char* name() const override { return "test_graph.nop"; }
+  glm::uvec3 local_size() const override { return {1, 1, 1}; }
+  ShaderCost cost() const override { return {}; }
+  void run_group(ComputeContext&) const override {}
+};
+const NopCS kNop;
+const bool kNopRegistered = (register_shader(&kNop), true);
+
+RenderGraph::Setup compute(std::vector<RenderGraph::Handle> reads, std::vector<RenderGraph::Handle> writes) {
+  return [reads, writes](RenderGraph::Builder& b) {
+    for (auto h : reads) b.read(h);
+    for (auto h : writes) b.write(h);
+  };
+}
+}  // namespace
+
+TEST(Graph, BuffersAreResourcesSoComputeNeedsNoSideEffect) {
+  Device dev;
+  RenderGraph g(dev);
+  auto list = g.create_buffer("light_list", 64);
+  auto unused = g.create_buffer("debug_counters", 16);
+  auto out = g.create_texture(tex("out"));
+  g.mark_output(out);
+  g.add_pass("build_list", PassKind::Compute, compute({}, {list}), kNothing);
+  g.add_pass("count", PassKind::Compute, compute({}, {unused}), kNothing);
+  g.add_pass("shade", PassKind::Fullscreen, renders({att(out, LoadOp::DontCare)}, {list}), kNothing);
+  g.compile();
+  EXPECT_FALSE(is_culled(g, "build_list")) << "its buffer is read by a pass that survives";
+  ASSERT_TRUE(is_culled(g, "count"));
+  EXPECT_NE(g.culled()[0].reason.find("debug_counters"), std::string::npos) << g.culled()[0].reason;
+  g.execute();
+  EXPECT_FALSE(dev.is_texture(g.physical(list)));
+  EXPECT_EQ(dev.buffer(g.physical(list)).bytes.size(), 64u);
+  EXPECT_THROW(g.physical(unused), InternalError) << "a culled pass's buffer is never made";
+}
+
+TEST(Graph, VersionsOfAResourceThatIsReadAndWritten) {
+  // hdr: cleared and drawn (v1), composited by a pass that reads and loads it (v1 in, v2 out), read by
+  // the tone map (v2). The compositor survives because a later pass reads what it wrote.
+  Device dev;
+  RenderGraph g(dev);
+  auto hdr = g.create_texture(tex("hdr", Format::RGBA16F));
+  auto display = g.create_texture(tex("display"));
+  g.mark_output(display);
+  g.add_pass("lighting", PassKind::Geometry, renders({att(hdr)}), kNothing);
+  g.add_pass("composite", PassKind::Fullscreen, renders({att(hdr, LoadOp::Load)}), kNothing);
+  g.add_pass("tonemap", PassKind::Fullscreen, renders({att(display, LoadOp::DontCare)}, {hdr}), kNothing);
+  g.compile();
+  EXPECT_TRUE(g.culled().empty());
+  const auto& u = g.uses();
+  ASSERT_EQ(u.size(), 3u);
+  ASSERT_EQ(u[0].writes.size(), 1u);
+  EXPECT_EQ(u[0].writes[0].version, 1u);
+  ASSERT_EQ(u[1].reads.size(), 1u);
+  EXPECT_EQ(u[1].reads[0].version, 1u);
+  EXPECT_EQ(u[1].writes[0].version, 2u);
+  EXPECT_EQ(u[2].reads[0].resource, "hdr");
+  EXPECT_EQ(u[2].reads[0].version, 2u);
+  EXPECT_EQ(g.lifetime(hdr), (std::pair<int, int>{0, 2}));
+  EXPECT_EQ(g.store_op("lighting", 0), StoreOp::Store) << "composite loads it";
+}
+
+TEST(Graph, WritesToOneLevelKeepEarlierWritersOfTheOthers) {
+  // A pyramid: level 0 rendered, levels 1.. written by a compute pass that reads level 0. A write of one
+  // level replaces nothing whole, so a consumer of the pyramid keeps both writers.
+  Device dev;
+  RenderGraph g(dev);
+  TextureDesc d = tex("pyramid", Format::R32F);
+  d.mip_levels = 0;
+  auto pyr = g.create_texture(d);
+  auto out = g.create_texture(tex("out"));
+  g.mark_output(out);
+  g.add_pass("level0", PassKind::Fullscreen, renders({att(pyr)}), kNothing);
+  g.add_pass(
+      "mips", PassKind::Compute,
+      [&](RenderGraph::Builder& b) {
+        b.read(pyr, {0, 0});
+        b.write(pyr, {1, 0});
+        b.write(pyr, {2, 0});
+      },
+      kNothing);
+  g.add_pass("use", PassKind::Fullscreen, renders({att(out, LoadOp::DontCare)}, {pyr}), kNothing);
+  g.compile();
+  EXPECT_TRUE(g.culled().empty());
+  const auto& u = g.uses();
+  ASSERT_EQ(u[1].writes.size(), 2u);
+  EXPECT_EQ(u[1].writes[1].view.level, 2u);
+}
+
+TEST(Graph, PassDataBelongsToTheGraph) {
+  Device dev;
+  std::vector<int> seen;
+  RenderGraph g(dev);
+  auto out = g.create_texture(tex("out"));
+  g.mark_output(out);
+  struct Data {
+    std::vector<int> values;
+    RenderGraph::Handle out = -1;
+  };
+  {
+    // The builder's locals end here; the pass runs later with what it stored in its data.
+    std::vector<int> local = {3, 1, 4};
+    g.add_pass<Data>(
+        "p", PassKind::Fullscreen,
+        [&](RenderGraph::Builder& b, Data& d) {
+          d.values = local;
+          d.out = out;
+          b.attach(att(out, LoadOp::DontCare));
+        },
+        [&seen](const Data& d, Device&, const RenderGraph::Context& ctx) {
+          seen = d.values;
+          EXPECT_NE(ctx(d.out), kNoResource);
+        });
+    local.assign(3, 0);
+  }
+  g.execute();
+  EXPECT_EQ(seen, (std::vector<int>{3, 1, 4}));
+}
+
+TEST(Graph, RenderingIntoAMipLevel) {
+  // Attachment views: a pass renders level 1 (6x5 of a 12x10 texture); level 0 keeps what it held.
+  Device dev;
+  TextureDesc d = tex("chain", Format::RGBA32F);
+  d.mip_levels = 2;
+  const ResourceId chain = dev.create_texture(d);
+  dev.clear_texture(chain, glm::vec4(0.5f));
+  {
+    RenderGraph g(dev);
+    auto h = g.import_texture("chain", chain);
+    RenderGraph::Attachment a = att(h, LoadOp::DontCare);
+    a.level = 1;
+    g.add_pass("to_level1", PassKind::Fullscreen, renders({a}), [](Device& dv, const RenderGraph::Context&) {
+      draw_const(dv, glm::vec4(1.0f, 2.0f, 3.0f, 4.0f));
+    });
+    g.execute();
+  }
+  const Texture& t = dev.texture(chain);
+  for (uint32_t y = 0; y < 5; ++y)
+    for (uint32_t x = 0; x < 6; ++x) ASSERT_EQ(t.load(1, 0, x, y), glm::vec4(1.0f, 2.0f, 3.0f, 4.0f)) << x << "," << y;
+  for (uint32_t y = 0; y < kH; ++y)
+    for (uint32_t x = 0; x < kW; ++x) ASSERT_EQ(t.load(0, 0, x, y), glm::vec4(0.5f)) << x << "," << y;
+  ASSERT_EQ(dev.passes().size(), 1u);
+  EXPECT_EQ(dev.passes()[0].counters.covered_pixels, 30u) << "the render area is the level's";
+  EXPECT_EQ(dev.passes()[0].attachments[0].level, 1u);
+  // Views the texture does not have, or on depth and MSAA attachments, are bad input.
+  RenderPassDesc bad;
+  bad.name = "bad";
+  AttachmentDesc ad;
+  ad.name = "chain";
+  ad.texture = chain;
+  ad.level = 2;
+  bad.attachments = {ad};
+  EXPECT_THROW(dev.begin_render_pass(bad), InputError);
+}
+
+TEST(Graph, ComputePassOfSeveralDispatchesIsOnePass) {
+  Device dev;
+  RenderGraph g(dev);
+  auto buf = g.create_buffer("b", 16);
+  g.mark_output(buf);
+  g.add_pass("chain", PassKind::Compute, compute({}, {buf}), [&](Device& d, const RenderGraph::Context& ctx) {
+    for (int i = 0; i < 3; ++i) {
+      DispatchCommand cmd;
+      cmd.cs = &kNop;
+      cmd.groups = glm::uvec3(2, 1, 1);
+      cmd.rw_buffers[0] = ctx(buf);
+      d.dispatch(cmd);
+    }
+  });
+  g.execute();
+  ASSERT_EQ(dev.passes().size(), 1u);
+  EXPECT_EQ(dev.passes()[0].dispatches, 3u);
+  EXPECT_EQ(dev.passes()[0].counters.workgroups, 6u);
+}

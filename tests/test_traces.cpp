@@ -91,6 +91,14 @@ const std::string kHelmet = "DamagedHelmet/glTF-Binary/DamagedHelmet.glb";
 const std::string kDuck = "Duck/glTF-Binary/Duck.glb";
 
 TEST(Traces, DefaultSceneSingleFrame) { record_and_replay("default1", "--width 320 --height 180"); }
+TEST(Traces, EffectsRecordAndReplay) {
+  // A frame composed with an AO effect: compute passes of several dispatches, storage textures and the
+  // per-view block replay into the same images and stats, with and without a depth pre-pass.
+  record_and_replay("ssao_deferred", "--camera 0 --width 160 --height 90 --workload deferred --effects ssao");
+  record_and_replay("ssao_forward_half",
+                    "--camera 0 --width 160 --height 90 --workload forward --effects ssao --set ssao.resolution=half "
+                    "--set depth=reversed");
+}
 TEST(Traces, DefaultSceneThreeFrames) { record_and_replay("default3", "--width 320 --height 180 --frames 3 --lights 8"); }
 TEST(Traces, HelmetSingleFrame) {
   TESSERA_REQUIRE_SCENE(scene_path(kHelmet));
@@ -303,6 +311,12 @@ TEST(Traces, CopiesAndBarriersRecordAndReplay) {
     dev.upload_texture(t1, 0, 0, texels, sizeof texels);
     dev.copy_texture(t1, t2);
     EXPECT_THROW(dev.copy_buffer(a, b, 10, 0, 8), InputError) << "reads past the end of a";
+    TextureDesc h = d;
+    h.name = "history";
+    h.format = Format::R32F;
+    h.mip_levels = 2;
+    ResourceId t3 = dev.create_texture(h);
+    dev.clear_texture(t3, glm::vec4(0.625f));
     rec.record(trace::FrameEndCmd{0, {t2}, {t2}, {}});
     rec.finish(nlohmann::json::object(), 1);
   }
@@ -316,6 +330,9 @@ TEST(Traces, CopiesAndBarriersRecordAndReplay) {
   const std::vector<uint8_t> expect = {0, 0, 4, 5, 6, 7, 8, 9, 10, 11, 0, 0, 0, 0, 0, 0};
   EXPECT_EQ(b, expect);
   EXPECT_EQ(std::memcmp(dev.texture(3).data(0), texels, sizeof texels), 0) << "the copied texture";
+  const Texture& cleared = dev.texture(4);
+  EXPECT_EQ(cleared.load(0, 0, 3, 3).r, 0.625f) << "ClearTexture replayed";
+  EXPECT_EQ(cleared.load(1, 0, 1, 1).r, 0.625f) << "every level";
 }
 
 // Compute passes of several dispatches: recorded as BeginComputePass, Dispatch..., EndComputePass

@@ -72,3 +72,10 @@ TESSERA_COMMAND(BeginComputePass, 18,
 TESSERA_COMMAND(Dispatch, 19,
   TESSERA_FIELD(DispatchCommand, dispatch))
 TESSERA_COMMAND(EndComputePass, 20, )
+// Every level and layer of a texture set to one value outside passes (history textures start defined).
+TESSERA_COMMAND(ClearTexture, 21,
+  TESSERA_FIELD(TextureId, texture)
+  TESSERA_FIELD(float, r)
+  TESSERA_FIELD(float, g)
+  TESSERA_FIELD(float, b)
+  TESSERA_FIELD(float, a))

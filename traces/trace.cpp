@@ -645,6 +645,10 @@ void Validator::effect(const CopyBufferCmd&) {
   if (in_pass_) fail("buffer copy inside a render pass");
   if (in_compute_) fail("buffer copy inside a compute pass");
 }
+void Validator::effect(const ClearTextureCmd&) {
+  if (in_pass_) fail("texture clear inside a render pass");
+  if (in_compute_) fail("texture clear inside a compute pass");
+}
 void Validator::effect(const BarrierCmd& c) {
   if (c.flags >= 32) fail("barrier with unknown flag bits " + std::to_string(c.flags));
 }
@@ -708,6 +712,7 @@ struct Replayer {
     dev.copy_buffer(c.src.id, c.dst.id, size_t(c.src_offset_bytes), size_t(c.dst_offset_bytes), size_t(c.size_bytes));
   }
   void apply(const BarrierCmd& c) { dev.barrier(c.flags); }
+  void apply(const ClearTextureCmd& c) { dev.clear_texture(c.texture.id, glm::vec4(c.r, c.g, c.b, c.a)); }
   void apply(const std::monostate&) {}
 };
 

@@ -124,13 +124,7 @@ FrameBuild::History HistoryStore::import(RenderGraph& g, const std::string& name
     valid = false;
   }
   // A history nobody wrote last frame reads as zero: the first frame is defined, not left over.
-  if (!valid) {
-    Texture& t = dev_.texture(e.a);
-    for (uint32_t l = 0; l < t.levels(); ++l) {
-      if (is_depth_stencil(t.format())) t.clear_depth_stencil(0.0f, 0);
-      else t.clear_color(glm::vec4(0.0f), l);
-    }
-  }
+  if (!valid) dev_.clear_texture(e.a, glm::vec4(0.0f));
   e.written_frame = frame;
   FrameBuild::History h;
   h.previous = g.import_texture(name + ".previous", e.a);
