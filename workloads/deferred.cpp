@@ -56,7 +56,7 @@ struct LightingUniforms {
   glm::vec4 ambient{0.0f};
   float emissive_decode_scale = 1.0f;
   uint32_t width = 0, height = 0, samples = 1;
-  uint32_t light_index = 0, pad[3] = {0, 0, 0};
+  uint32_t light_index = 0, specular_occlusion = 0, pad[2] = {0, 0};
 };
 
 // Full-screen triangle at the far plane: with the depth test that passes farther surfaces (GREATER, or
@@ -138,9 +138,11 @@ class LightingFS final : public FragmentShader {
         const float ao = sao ? t[2].a * screen : t[2].a;
         if constexpr (kMode == LightMode::Base) {
           sum += glm::vec3(u.ambient) * s.albedo * ao + glm::vec3(t[2]) * u.emissive_decode_scale;
+          if (u.specular_occlusion) sum += ambient_specular(s, ao, glm::vec3(u.ambient));
           q.counters->lit_fragments += 1;
         } else if constexpr (kMode == LightMode::AllLights) {
           glm::vec3 c = glm::vec3(u.ambient) * s.albedo * ao + glm::vec3(t[2]) * u.emissive_decode_scale;
+          if (u.specular_occlusion) c += ambient_specular(s, ao, glm::vec3(u.ambient));
           sum += c + shade_lights(ls, nullptr, ls.count, s, *q.counters);
         } else {
           sum += shade_lights(ls, &u.light_index, 1, s, *q.counters, true);
@@ -396,6 +398,7 @@ void Deferred::draw_lighting(Device& d, ResourceId view, const ResourceId t[4], 
   u.width = df_.width;
   u.height = df_.height;
   u.samples = samples_;
+  u.specular_occlusion = common_.specular_occlusion ? 1u : 0u;
   auto base_cmd = [&](const FragmentShader* fs) {
     DrawCommand cmd;
     cmd.pipeline.fs = fs;

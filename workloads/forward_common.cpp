@@ -38,8 +38,12 @@ class LitFS final : public FragmentShader {
         LightListRef r;
         const int x = q.x + (lane & 1), y = q.y + (lane >> 1);
         // The frame's screen-space AO darkens the ambient term alone (the material's AO map too).
-        if (q.res->textures[kTexScreenAO])
-          c = glm::vec3(m.ambient) * s[lane].albedo * (ao[lane] * screen_ao(*q.res, x, y, *q.sampling)) + emissive[lane];
+        float occlusion = ao[lane];
+        if (q.res->textures[kTexScreenAO]) {
+          occlusion = ao[lane] * screen_ao(*q.res, x, y, *q.sampling);
+          c = glm::vec3(m.ambient) * s[lane].albedo * occlusion + emissive[lane];
+        }
+        if (m.specular_occlusion) c += ambient_specular(s[lane], occlusion, glm::vec3(m.ambient));
         if constexpr (kSource == LightSource::DrawRange) {
           // The draw's list holds the lights reaching its world bounds; an MSAA edge pixel shades at its
           // centre, which may lie outside the triangle and the bounds: there, all lights.
@@ -185,6 +189,7 @@ void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, Dra
     bind_material(it.material, *gpu, u.material, cmd.bindings);
     if (!p.colors.empty()) u.material.texture_mask |= 1u << 8;
     u.material.ambient = glm::vec4(glm::vec3(ambient), 0.0f);
+    u.material.specular_occlusion = specular_occlusion ? 1u : 0u;
     u.material.light_offset = it.light_offset;
     u.material.light_count = it.light_count;
     cmd.pipeline.vs = mesh_vs();
@@ -244,6 +249,9 @@ void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, Dra
 std::vector<OptionSpec> lighting_common_options() {
   return {{"exposure", "1", {}, "linear exposure multiplier before tone mapping"},
           {"ambient", "0.03", {}, "ambient radiance (grey) added as ambient x albedo x AO"},
+          {"specular_occlusion", "off", {"off", "on"},
+           "on: also the ambient's specular reflection (Karis' analytic environment BRDF), occluded by the AO "
+           "with Lagarde's specular occlusion"},
           {"depth", "standard", {"standard", "reversed"},
            "depth convention: standard (0 at near, 1 at far, LESS, cleared to 1) or reversed-Z (1 at near, 0 at far, "
            "GREATER, cleared to 0)"}};
@@ -262,6 +270,7 @@ ForwardCommonConfig parse_forward_common(const std::map<std::string, std::string
   c.ambient = parse_number(v.at("ambient"), "ambient", true);
   if (v.count("msaa")) c.msaa = parse_count(v.at("msaa"), "msaa", 1, 4);
   c.reversed_z = v.at("depth") == "reversed";
+  c.specular_occlusion = v.at("specular_occlusion") == "on";
   return c;
 }
 
@@ -298,6 +307,7 @@ void ForwardFamilyWorkload::begin_frame(Device& dev, const FrameInput& in, Light
   d.lights = &light_buffers_;
   d.reversed_z = common_.reversed_z;
   d.ambient = common_.ambient;
+  d.specular_occlusion = common_.specular_occlusion;
   d.source = source;
   frame_.targets.samples = common_.msaa;
   frame_.targets.reversed_z = common_.reversed_z;

@@ -68,6 +68,7 @@ struct ForwardDrawer {
   ResourceId view = kNoResource;           // the per-view block
   bool reversed_z = false;
   float ambient = 0.03f;
+  bool specular_occlusion = false;
   LightSource source = LightSource::DrawRange;
   ResourceId light_indices = kNoResource;  // kBufLightIndices
   ResourceId light_grid = kNoResource;     // kBufLightGrid (tiles, clusters)
@@ -94,6 +95,7 @@ struct ForwardCommonConfig {
   float exposure = 1.0f, ambient = 0.03f;
   uint32_t msaa = 1;
   bool reversed_z = false;
+  bool specular_occlusion = false;
 };
 ForwardCommonConfig parse_forward_common(const std::map<std::string, std::string>& v);
 

@@ -67,6 +67,16 @@ void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bi
   }
 }
 
+glm::vec3 ambient_specular(const SurfacePoint& s, float ao, const glm::vec3& ambient) {
+  const float nv = std::clamp(glm::dot(s.normal, s.view), 0.0f, 1.0f);
+  const glm::vec4 r = s.roughness * glm::vec4(-1.0f, -0.0275f, -0.572f, 0.022f) + glm::vec4(1.0f, 0.0425f, 1.04f, -0.04f);
+  const float a004 = std::min(r.x * r.x, std::exp2(-9.28f * nv)) * r.x + r.y;
+  const float a = -1.04f * a004 + r.z, b = 1.04f * a004 + r.w;
+  const glm::vec3 f0 = glm::mix(glm::vec3(0.04f), s.albedo, s.metallic);
+  const float so = std::clamp(std::pow(nv + ao, std::exp2(-16.0f * s.roughness - 1.0f)) - 1.0f + ao, 0.0f, 1.0f);
+  return ambient * (f0 * a + b) * so;
+}
+
 float screen_ao(const ShaderResources& res, int x, int y, SampleContext& sampling) {
   const Texture* t = res.textures[kTexScreenAO];
   if (!t) return 1.0f;

@@ -42,7 +42,7 @@ struct MaterialUniforms {
   uint32_t uv_set = 0;             // bit per MaterialBinding: 1 = TEXCOORD_1
   uint32_t light_offset = 0, light_count = 0;  // range in the light index buffer
   float emissive_encode_scale = 1.0f;  // G-buffer shaders store emissive x this in UNORM (deferred)
-  uint32_t pad = 0;
+  uint32_t specular_occlusion = 0;     // 1: add the occluded ambient specular term (ambient_specular)
 };
 
 struct DrawUniforms {
@@ -71,6 +71,12 @@ struct SurfacePoint {
 // Outgoing radiance from one light; returns false when the light adds nothing (out of range, outside the
 // cone, or behind the surface), so workloads can count false positives.
 bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance);
+
+// The ambient light's specular reflection, occluded (--set specular_occlusion=on): the uniform grey
+// ambient radiance times the split-sum environment BRDF in Karis' analytic fit ("Physically Based Shading
+// on Mobile", 2014), times Lagarde's specular occlusion from the ambient occlusion `ao` (Lagarde and de
+// Rousiers 2014: saturate((N.V + ao)^exp2(-16 roughness - 1) - 1 + ao)). F0 = mix(0.04, albedo, metallic).
+glm::vec3 ambient_specular(const SurfacePoint& s, float ao, const glm::vec3& ambient);
 
 // Fills material uniforms and texture bindings of a glTF material (nullptr = default material).
 void bind_material(const Material* m, const GpuScene& g, MaterialUniforms& u, Bindings& b);
