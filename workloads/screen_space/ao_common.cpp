@@ -62,12 +62,12 @@ OptionSpec ao_sharpness_option() {
                                       "of the centre's has its weight halved"};
 }
 
-AoCommon parse_ao_common(const std::map<std::string, std::string>& v) {
+AoCommon parse_ao_common(const std::map<std::string, std::string>& v, const std::string& effect) {
   AoCommon c;
   c.scale = v.at("resolution") == "half" ? 2 : 1;
   c.format = v.at("format") == "r16f" ? Format::R16F : Format::R8;
-  c.blur_radius = parse_count(v.at("blur_radius"), "blur_radius", 0, 16);
-  c.sharpness = parse_number(v.at("blur_sharpness"), "blur_sharpness", true);
+  c.blur_radius = parse_count(v.at("blur_radius"), effect + ".blur_radius", 0, 16);
+  c.sharpness = parse_number(v.at("blur_sharpness"), effect + ".blur_sharpness", true);
   return c;
 }
 

@@ -47,7 +47,8 @@ struct AoCommon {
   uint32_t blur_radius = 4;
   float sharpness = 16.0f;
 };
-AoCommon parse_ao_common(const std::map<std::string, std::string>& v);
+// Error messages name the keys as typed (`effect`.blur_radius).
+AoCommon parse_ao_common(const std::map<std::string, std::string>& v, const std::string& effect);
 
 // The effect's targets for a frame: `raw` (what the AO pass writes, R16F at the effect's resolution) and
 // `ao` (the published result, full resolution in the chosen format).

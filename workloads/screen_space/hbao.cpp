@@ -175,10 +175,7 @@ class Hbao final : public Effect {
             ao_resolution_option(), ao_blur_option("4"), ao_sharpness_option(), ao_format_option()};
   }
   void configure(const std::map<std::string, std::string>& v) override {
-    // The common options first with the effect's key, so their errors name hbao.*.
-    parse_count(v.at("blur_radius"), "hbao.blur_radius", 0, 16);
-    parse_number(v.at("blur_sharpness"), "hbao.blur_sharpness", true);
-    common_ = parse_ao_common(v);
+    common_ = parse_ao_common(v, "hbao");
     directions_ = parse_count(v.at("directions"), "hbao.directions", 1, kMaxDirections);
     steps_ = parse_count(v.at("steps"), "hbao.steps", 1, kMaxSteps);
     radius_ = parse_number(v.at("radius"), "hbao.radius");

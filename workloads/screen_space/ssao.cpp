@@ -98,7 +98,7 @@ class Ssao final : public Effect {
             ao_resolution_option(), ao_blur_option("4"), ao_sharpness_option(), ao_format_option()};
   }
   void configure(const std::map<std::string, std::string>& v) override {
-    common_ = parse_ao_common(v);
+    common_ = parse_ao_common(v, "ssao");
     samples_ = uint32_t(std::stoul(v.at("samples")));
     radius_ = parse_number(v.at("radius"), "ssao.radius");
     bias_ = parse_number(v.at("bias"), "ssao.bias", true);
