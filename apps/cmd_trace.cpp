@@ -120,6 +120,7 @@ int cmd_replay(const TraceArgs& a) {
     fo.hdr = c.hdr.id;
     fo.display = c.display.id;
     fo.culled = c.culled;
+    fo.uses = c.uses;
     if (dev.texture(fo.display).format() != Format::RGBA8_SRGB)
       reader.fail("commands", 0, "frame " + std::to_string(c.frame) + ": display image is not RGBA8_SRGB");
     report.end_frame(int(c.frame), time_s, fo, camera);
@@ -185,7 +186,7 @@ void RunRecording::frame_begin(int frame, float time_s, const CameraParams& came
 }
 
 void RunRecording::frame_end(int frame, const FrameOutput& out) {
-  recorder_->record(trace::FrameEndCmd{uint32_t(frame), {out.hdr}, {out.display}, out.culled});
+  recorder_->record(trace::FrameEndCmd{uint32_t(frame), {out.hdr}, {out.display}, out.culled, out.uses});
   frames_ = frame + 1;
 }
 

@@ -114,6 +114,23 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
                   {"fovy_deg", cam.fovy_deg}, {"near", cam.znear}, {"far", cam.zfar}};
   nlohmann::json passes = nlohmann::json::array();
   for (const PassRecord& p : dev_.passes()) passes.push_back(pass_json(p));
+  // What each pass read and wrote in the frame's graph, with the resource versions (docs/frame.md).
+  auto uses_json = [](const std::vector<RenderGraph::Use>& uses) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const RenderGraph::Use& u : uses) {
+      nlohmann::json j = {{"name", u.resource}, {"version", u.version}};
+      if (u.view.level) j["level"] = u.view.level;
+      if (u.view.layer) j["layer"] = u.view.layer;
+      a.push_back(j);
+    }
+    return a;
+  };
+  for (const RenderGraph::PassUses& u : fo.uses)
+    for (auto& pj : passes)
+      if (pj["name"] == u.pass) {
+        pj["reads"] = uses_json(u.reads);
+        pj["writes"] = uses_json(u.writes);
+      }
   // Each effect's error against its ground truth goes to its final pass.
   for (const EffectReference& r : fo.references)
     for (auto& pj : passes)

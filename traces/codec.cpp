@@ -396,4 +396,39 @@ void get(In& i, CulledList& v) {
   }
 }
 
+void put(Out& o, const PassUsesList& v) {
+  o.u32(uint32_t(v.size()));
+  for (const auto& p : v) {
+    o.str(p.pass);
+    for (const auto* list : {&p.reads, &p.writes}) {
+      o.u32(uint32_t(list->size()));
+      for (const RenderGraph::Use& u : *list) {
+        o.str(u.resource);
+        o.u32(u.view.level);
+        o.u32(u.view.layer);
+        o.u32(u.version);
+      }
+    }
+  }
+}
+void get(In& i, PassUsesList& v) {
+  uint32_t n = i.u32();
+  if (n > 4096) fail_count(i, n, "pass");
+  v.resize(n);
+  for (auto& p : v) {
+    p.pass = i.str();
+    for (auto* list : {&p.reads, &p.writes}) {
+      const uint32_t m = i.u32();
+      if (m > 4096) fail_count(i, m, "resource use");
+      list->resize(m);
+      for (RenderGraph::Use& u : *list) {
+        u.resource = i.str();
+        u.view.level = i.u32();
+        u.view.layer = i.u32();
+        u.version = i.u32();
+      }
+    }
+  }
+}
+
 }  // namespace tessera::trace

@@ -120,6 +120,7 @@ void put(Out& o, const DrawCommand& v);
 void put(Out& o, const DispatchCommand& v);
 void put(Out& o, const CameraFields& v);
 void put(Out& o, const CulledList& v);
+void put(Out& o, const PassUsesList& v);
 
 void get(In& i, uint32_t& v);
 void get(In& i, uint64_t& v);
@@ -136,5 +137,6 @@ void get(In& i, DrawCommand& v);
 void get(In& i, DispatchCommand& v);
 void get(In& i, CameraFields& v);
 void get(In& i, CulledList& v);
+void get(In& i, PassUsesList& v);
 
 }  // namespace tessera::trace

@@ -28,6 +28,7 @@ struct CameraFields {
   float fovy_deg = 60.0f, znear = 0.1f, zfar = 1000.0f;
 };
 using CulledList = std::vector<RenderGraph::Culled>;
+using PassUsesList = std::vector<RenderGraph::PassUses>;  // the graph's resource versions per pass
 
 #define TESSERA_FIELD(Type, name) Type name{};
 #define TESSERA_COMMAND(Name, opcode, fields) struct Name##Cmd { fields };

@@ -9,7 +9,7 @@
 //   NewId        the resource id a creation gets (the device's creation index; checked to be the next one)
 //   TextureId, BufferId, AnyId   references to an existing resource of that kind (AnyId: either kind)
 //   Blob         bytes stored once in the blob section (deduplicated by content hash), referenced by index
-//   TextureDesc, RenderPassDesc, DrawCommand, DispatchCommand, CameraFields, CulledList
+//   TextureDesc, RenderPassDesc, DrawCommand, DispatchCommand, CameraFields, CulledList, PassUsesList
 //                structures with their own encoders; their resource references and shader names are
 //                checked like the plain references
 //
@@ -23,7 +23,8 @@ TESSERA_COMMAND(FrameEnd, 2,
   TESSERA_FIELD(uint32_t, frame)
   TESSERA_FIELD(TextureId, hdr)
   TESSERA_FIELD(TextureId, display)
-  TESSERA_FIELD(CulledList, culled))
+  TESSERA_FIELD(CulledList, culled)
+  TESSERA_FIELD(PassUsesList, uses))
 TESSERA_COMMAND(CreateTexture, 3,
   TESSERA_FIELD(NewId, id)
   TESSERA_FIELD(TextureDesc, desc))
