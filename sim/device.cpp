@@ -603,6 +603,7 @@ void Device::dispatch(const DispatchCommand& cmd) {
       Counters& local = chunk_counters[c];
       SampleContext sampling;
       sampling.sink = observer_ ? observer_->texel_sink(first_sink + uint32_t(c)) : nullptr;
+      sampling.batched = true;
       ComputeContext ctx;
       ctx.group_count = g;
       ctx.res = &res;
@@ -617,6 +618,7 @@ void Device::dispatch(const DispatchCommand& cmd) {
       }
       local.workgroups += end - c * per_chunk;
       local.invocations += (end - c * per_chunk) * (uint64_t(ls.x) * ls.y * ls.z);
+      sampling.flush();
       local.texel_fetches += sampling.texel_fetches;
     }
   });

@@ -109,7 +109,10 @@ class Fetcher {
   void flush() {
     ctx_.texel_fetches += fetches_;
     fetches_ = 0;
-    if (n_ != 0) sink_->on_texels(addresses_, n_, t_.texel_bytes());
+    if (n_ != 0) {
+      ctx_.flush();  // earlier batched single-texel reads come first in the stream
+      sink_->on_texels(addresses_, n_, t_.texel_bytes());
+    }
     n_ = 0;
   }
   const Texture& texture() const { return t_; }
@@ -552,16 +555,14 @@ glm::vec4 fetch_texel(const Texture& t, glm::ivec2 p, uint32_t level, uint32_t l
   // One texel: counted and reported as a batch of one, as a Fetcher would, without building one (full-
   // screen passes read a texel per pixel through here).
   ctx.texel_fetches += 1;
-  if (ctx.sink) {
-    const uint64_t address = t.base_address() + off;
-    ctx.sink->on_texels(&address, 1, t.texel_bytes());
-  }
+  if (ctx.sink) ctx.report(t.base_address() + off, t.texel_bytes());
   return format_fast::decode(t.format(), t.data(off));
 }
 
 void report_texel_run(const Texture& t, size_t offset, uint32_t count, SampleContext& ctx) {
   ctx.texel_fetches += count;
   if (!ctx.sink) return;
+  ctx.flush();  // earlier batched single-texel reads come first in the stream
   constexpr uint32_t kBatch = 64;
   uint64_t addresses[kBatch];
   const uint64_t first = t.base_address() + offset, bytes = t.texel_bytes();

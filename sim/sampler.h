@@ -33,6 +33,26 @@ struct TexelSink {
 struct SampleContext {
   uint64_t texel_fetches = 0;   // texels read (a bilinear tap reads 4, trilinear 8)
   TexelSink* sink = nullptr;
+  // Opt-in batching of single-texel reads (fetch_texel): their addresses wait here and reach the sink
+  // when the batch fills, the texel size changes or flush() is called (compute chunks enable it and
+  // flush at their end). The stream the sink sees is the same; only the cuts differ.
+  bool batched = false;
+  static constexpr uint32_t kBatch = 64;
+  uint32_t batch_n = 0, batch_texel_bytes = 0;
+  uint64_t batch[kBatch];
+  void report(uint64_t address, uint32_t texel_bytes) {
+    if (!batched) {
+      sink->on_texels(&address, 1, texel_bytes);
+      return;
+    }
+    if (batch_n == kBatch || (batch_n && texel_bytes != batch_texel_bytes)) flush();
+    batch_texel_bytes = texel_bytes;
+    batch[batch_n++] = address;
+  }
+  void flush() {
+    if (batch_n && sink) sink->on_texels(batch, batch_n, batch_texel_bytes);
+    batch_n = 0;
+  }
 };
 
 // One sample at an explicit LOD (level of detail, in mip levels).

@@ -58,6 +58,22 @@ TEST(Ao, OpenPlaneIsUnoccludedEverywhere) {
       }
 }
 
+TEST(Ao, EveryInputFormTheLightingPublishes) {
+  // Multisampled depth and normals (read at sample 0), the three G-buffer normal encodings and the
+  // pre-pass normals: the open plane stays unoccluded in every one.
+  const Scene scene = quads_scene({floor_quad(50.0f)});
+  const FrameInput in = look_at_frame(scene, 96, 54, {0, 4, 0.3f}, {0, 0, 0}, 0.05f, 200.0f, 30.0f);
+  const std::vector<std::pair<std::string, std::map<std::string, std::string>>> cases = {
+      {"deferred", {{"msaa", "4"}}}, {"forward", {{"msaa", "4"}}}, {"forward-plus", {{"msaa", "2"}}},
+      {"deferred", {{"normals", "xyz-rgb10a2"}}}, {"deferred", {{"normals", "xyz-rgba16f"}}},
+      {"deferred", {{"normals", "oct-rgb10a2"}, {"lighting", "volumes"}}}};
+  for (const auto& [workload, sets] : cases) {
+    const AoRun r = run_ao(scene, in, workload, "ssao", sets);
+    ASSERT_EQ(r.ao.size(), size_t(96) * 54);
+    for (size_t i = 0; i < r.ao.size(); ++i) ASSERT_EQ(r.ao[i], 1.0f) << workload << " " << sets.begin()->first << " pixel " << i;
+  }
+}
+
 TEST(Ao, FarFromTheWallUnoccludedInTheCreaseOccluded) {
   // The wall x = 1 faces the camera; a floor point farther than the radius from it has no kernel point
   // behind any surface. Near the crease about half the kernel lies inside the wall's half-space.

@@ -211,7 +211,8 @@ TEST(ComputePass, TexelSinksPerChunkOfConsecutiveWorkgroups) {
     std::map<uint32_t, std::vector<uint64_t>> seen;
     for (const auto& [i, s] : rec.sinks) {
       seen[i] = s->addresses;
-      for (uint32_t n : s->batches) EXPECT_EQ(n, 1u) << "fetch_texel reports one texel per call";
+      // Compute chunks batch single-texel reads: calls of up to SampleContext::kBatch texels.
+      for (uint32_t n : s->batches) EXPECT_LE(n, SampleContext::kBatch);
     }
     return std::make_pair(seen, dev.texture(tex).base_address());
   };
