@@ -281,14 +281,20 @@ TEST(GtaoWall, ConvergesToTheClosedFormAsTheStepsGrow) {
 TEST(GtaoWall, TracksTheRayTracedReference) {
   const WallScene ws;
   const FrameInput in = look_at_frame(ws.scene, 160, 90, ws.eye, ws.target);
-  const AoRun r1 = run_ao(ws.scene, in, "deferred", "gtao", {{"gtao.final_power", "1"}}, 256);
+  // The plain horizon integral (final_power 1) searched to radius R (multiplier 1) against RTAO of R.
+  const AoRun r1 =
+      run_ao(ws.scene, in, "deferred", "gtao", {{"gtao.final_power", "1"}, {"gtao.radius_multiplier", "1"}}, 256);
   ASSERT_FALSE(r1.error.is_null());
   EXPECT_EQ(r1.error["radius_m"].get<double>(), 0.5);
   EXPECT_EQ(r1.error["pixels"].get<size_t>(), geometry_pixels(r1));
   EXPECT_LT(r1.error["mean_abs"].get<double>(), 0.03);
   EXPECT_GT(r1.error["mean_signed"].get<double>(), 0.0);
+  // The reference's rays reach as far as the effect's search: radius x radius_multiplier.
   const AoRun r22 = run_ao(ws.scene, in, "deferred", "gtao", {}, 256);
-  EXPECT_LT(r22.error["mean_abs"].get<double>(), r1.error["mean_abs"].get<double>());
+  EXPECT_EQ(r22.error["radius_m"].get<double>(), double(0.5f * 1.457f));
+  printf("[ note     ] final_power 1, multiplier 1: mean_abs %.4f signed %+.4f; defaults: mean_abs %.4f signed %+.4f\n",
+         r1.error["mean_abs"].get<double>(), r1.error["mean_signed"].get<double>(), r22.error["mean_abs"].get<double>(),
+         r22.error["mean_signed"].get<double>());
 }
 
 // Every lighting workload and both depth conventions see the same occlusion (the forward family adds a

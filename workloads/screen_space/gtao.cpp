@@ -36,8 +36,11 @@
 //   surface overshoots or undershoots 1 by a few %) survive until the blur averages them, as XeGTAO
 //   intends; the r8 `ao` clamps to 1.
 // - The multi-bounce fit runs in this pass (per pixel, with its own albedo), before the blur.
-// - The ground truth (--reference) is RTAO with rays of length `radius`, as XeGTAO's reference RTAO
-//   (TotalRaysLength = Radius); radius_multiplier is XeGTAO's screen-space correction against it.
+// - The ground truth (--reference) is RTAO with rays of the effect's world radius after the multiplier,
+//   radius x radius_multiplier, the distance the horizon search reaches: so the error measured is the
+//   screen-space approximation alone (docs/screen-space.md). XeGTAO's own reference traces rays of
+//   length `radius` (TotalRaysLength = Radius) and tunes the multiplier, falloff and final power to
+//   match it; docs/screen-space.md gives the error against that convention too.
 //
 // final_power: 2.2 (XeGTAO's default) darkens the integral; with XeGTAO's radius multiplier and falloff
 // it was tuned so that the result tracks RTAO. final_power = 1 gives the plain cosine-weighted horizon
@@ -292,15 +295,15 @@ class Gtao final : public Effect {
   std::vector<OptionSpec> options() const override {
     return {{"slices", "3", {}, "slice directions per pixel, 1..16 (XeGTAO High: 3)"},
             {"steps", "3", {}, "horizon samples per side of a slice, 1..32 (XeGTAO High: 3)"},
-            {"radius", "0.5", {}, "world-space radius of the occlusion (m); the --reference RTAO rays have this length"},
+            {"radius", "0.5", {}, "world-space radius of the occlusion (m), before radius_multiplier"},
             {"radius_multiplier", "1.457", {}, "the horizon search reaches radius x this (XeGTAO's screen-space correction), "
                                                "up to 10"},
             {"falloff", "0.615", {}, "fraction of the searched radius over which samples fade to the tangent plane, 0..1 "
                                      "(0: a hard cut)"},
             {"distribution_power", "2", {}, "sample offsets along a slice go as (i/steps)^power: > 1 packs them near the "
                                             "pixel; up to 8"},
-            {"final_power", "2.2", {}, "visibility^power, up to 8: XeGTAO's 2.2 darkens the horizon integral to track "
-                                       "RTAO of `radius`; 1: the plain integral (brighter than RTAO with few steps)"},
+            {"final_power", "2.2", {}, "visibility^power, up to 8: XeGTAO's 2.2 darkens the horizon integral (tuned "
+                                       "against RTAO of `radius`); 1: the plain integral (brighter than RTAO with few steps)"},
             {"multibounce", "off", {"off", "on"}, "Jimenez's multi-bounce fit with the albedo of gbuffer.albedo_metallic "
                                                    "(when published) or `albedo`"},
             {"albedo", "0.5", {}, "albedo for the multi-bounce fit without a G-buffer, 0..1"},
@@ -310,7 +313,7 @@ class Gtao final : public Effect {
             ao_resolution_option(), ao_blur_option("2"), ao_sharpness_option(), ao_format_option()};
   }
   void configure(const std::map<std::string, std::string>& v) override {
-    common_ = parse_ao_common(v);
+    common_ = parse_ao_common(v, "gtao");
     slices_ = parse_count(v.at("slices"), "gtao.slices", 1, 16);
     steps_ = parse_count(v.at("steps"), "gtao.steps", 1, 32);
     radius_ = parse_number(v.at("radius"), "gtao.radius");
@@ -385,7 +388,7 @@ class Gtao final : public Effect {
   }
 
   std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t spp) override {
-    return ao_reference(ctx, "gtao", final_pass_, targets_.ao, radius_, spp);
+    return ao_reference(ctx, "gtao", final_pass_, targets_.ao, radius_ * multiplier_, spp);
   }
 
  private:
