@@ -479,8 +479,11 @@ uint32_t unoccluded_rays_1(RTCScene scene, RTCIntersectContext& ctx, const Frame
 
 std::vector<float> ray_traced_ao(const RayTracedScene& rts, const std::vector<glm::vec3>& positions_world,
                                  const std::vector<glm::vec3>& normals_world, const std::vector<uint8_t>& mask,
-                                 const RtaoOptions& options, RtaoStats* stats) {
+                                 const RtaoOptions& options, RtaoStats* stats, const std::vector<float>* min_offsets_m) {
   const size_t n = positions_world.size();
+  if (min_offsets_m && min_offsets_m->size() != n)
+    throw InternalError("ray_traced_ao: " + std::to_string(min_offsets_m->size()) + " minimum offsets for " +
+                        std::to_string(n) + " pixels");
   if (normals_world.size() != n || mask.size() != n)
     throw InternalError("ray_traced_ao: positions (" + std::to_string(n) + "), normals (" +
                         std::to_string(normals_world.size()) + ") and mask (" + std::to_string(mask.size()) +
@@ -514,7 +517,8 @@ std::vector<float> ray_traced_ao(const RayTracedScene& rts, const std::vector<gl
         continue;
       }
       const Frame f(nn / std::sqrt(len2));
-      const glm::vec3 origin = p + rts.origin_offset_m(p, options) * f.n;
+      const float offset = std::max(rts.origin_offset_m(p, options), min_offsets_m ? (*min_offsets_m)[i] : 0.0f);
+      const glm::vec3 origin = p + offset * f.n;
       if (!finite(origin)) {
         ++local_degenerate;
         continue;

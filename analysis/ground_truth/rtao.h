@@ -82,7 +82,7 @@ class RayTracedScene {
  private:
   friend std::vector<float> ray_traced_ao(const RayTracedScene&, const std::vector<glm::vec3>&,
                                           const std::vector<glm::vec3>&, const std::vector<uint8_t>&,
-                                          const RtaoOptions&, RtaoStats*);
+                                          const RtaoOptions&, RtaoStats*, const std::vector<float>*);
   std::unique_ptr<Impl> impl_;
 };
 
@@ -95,9 +95,12 @@ class RayTracedScene {
 // results are bit-identical for any thread count (for a given packet width, see RtaoOptions). Throws
 // InternalError when the arrays' sizes differ or options.include_blended differs from the scene's build,
 // InputError on a non-positive or non-finite radius or offset, spp 0 or an unknown packet width.
+// `min_offsets_m`, when given (one per pixel), raises pixel i's offset to at least min_offsets_m[i]: the
+// error bound of a point reconstructed from a depth buffer, which grows with distance.
 std::vector<float> ray_traced_ao(const RayTracedScene& scene, const std::vector<glm::vec3>& positions_world,
                                  const std::vector<glm::vec3>& normals_world, const std::vector<uint8_t>& mask,
-                                 const RtaoOptions& options, RtaoStats* stats = nullptr);
+                                 const RtaoOptions& options, RtaoStats* stats = nullptr,
+                                 const std::vector<float>* min_offsets_m = nullptr);
 
 // Monte Carlo standard error of an AO estimate from spp binary rays: sqrt(ao (1 - ao) / spp). The sample
 // sequence is stratified, so the true error is usually smaller (a conservative bound for 3-sigma

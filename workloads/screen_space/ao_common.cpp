@@ -282,6 +282,7 @@ std::optional<EffectReference> ao_reference(const ReferenceContext& ctx, const s
   const uint32_t W = ctx.in.width, H = ctx.in.height;
   const size_t n = size_t(W) * H;
   std::vector<glm::vec3> positions(n), world_normals(n);
+  std::vector<float> min_offsets(n, 0.0f);
   std::vector<uint8_t> mask(n, 0);
   std::vector<float> result(n);
   const ViewUniforms& v = ctx.view;
@@ -294,6 +295,13 @@ std::optional<EffectReference> ao_reference(const ReferenceContext& ctx, const s
       if (is_background(v, d)) continue;
       const glm::vec3 pv = view_position(v, float(x) + 0.5f, float(y) + 0.5f, d);
       positions[i] = glm::vec3(v.inv_view * glm::vec4(pv, 1.0f));
+      // The point can lie below its surface by the depth's rounding: half an ulp of the stored depth
+      // through d(view distance)/d(depth) = B / (depth + A)^2, along the ray (|p| / distance). Twice that
+      // keeps the reference's rays from starting inside the surface, however far it is.
+      const float ulp = depth.format() == Format::D24S8 ? 1.0f / 16777215.0f : std::nextafter(d, 2.0f) - d;
+      const float slope = std::abs(v.proj[3][2] / ((d + v.proj[2][2]) * (d + v.proj[2][2])));
+      const float dist = std::max(-pv.z, 1e-6f);
+      min_offsets[i] = 2.0f * 0.5f * ulp * slope * glm::length(pv) / dist;
       float roughness = 0.0f;
       glm::vec3 nw;
       const glm::vec4 t = normals.load(0, 0, x, y, 0);
@@ -314,7 +322,7 @@ std::optional<EffectReference> ao_reference(const ReferenceContext& ctx, const s
   r.pass = pass;
   r.width = W;
   r.height = H;
-  r.image = ray_traced_ao(rts, positions, world_normals, mask, opt);
+  r.image = ray_traced_ao(rts, positions, world_normals, mask, opt, nullptr, &min_offsets);
   r.error = {{"reference_spp", spp}, {"radius_m", radius_m}};
   if (std::count(mask.begin(), mask.end(), 1) == 0) {
     r.error["pixels"] = 0;
