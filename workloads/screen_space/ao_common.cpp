@@ -274,6 +274,54 @@ void add_ao_blur_pass(FrameBuild& f, const std::string& name, const AoTargets& t
       });
 }
 
+void AoEffect::build(FrameBuild& f) {
+  targets_ = make_ao_targets(f, name(), common_);
+  struct Data {
+    const ComputeShader* cs = nullptr;
+    std::vector<uint8_t> uniforms;
+    AoTargets t;
+    std::vector<std::pair<int, RenderGraph::Handle>> inputs;  // extra textures by binding
+    ResourceId view = kNoResource;
+  };
+  f.graph.add_pass<Data>(
+      name(), PassKind::Compute,
+      [&](RenderGraph::Builder& b, Data& d) {
+        d.cs = shader();
+        d.uniforms = uniforms(f, targets_.frame);
+        d.t = targets_;
+        d.view = f.view_buffer;
+        for (const auto& [binding, board_name] : optional_inputs()) {
+          const RenderGraph::Handle h = f.board.find(board_name);
+          if (h < 0) continue;
+          d.inputs.push_back({binding, h});
+          b.read(h);
+        }
+        b.read(targets_.depth);
+        b.read(targets_.normals);
+        b.write(targets_.raw);
+      },
+      [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
+        DispatchCommand cmd;
+        cmd.cs = d.cs;
+        cmd.groups = ao_groups(d.t.frame.out_width, d.t.frame.out_height);
+        cmd.bindings.uniforms = d.uniforms;
+        cmd.bindings.view = d.view;
+        auto bind = [&](int binding, RenderGraph::Handle h) {
+          cmd.bindings.textures[binding] = ctx(h);
+          cmd.bindings.samplers[binding] = point_sampler();
+        };
+        bind(kAoDepth, d.t.depth);
+        bind(kAoNormals, d.t.normals);
+        for (const auto& [binding, h] : d.inputs) bind(binding, h);
+        cmd.rw_textures[kAoOut] = ctx(d.t.raw);
+        dev.dispatch(cmd);
+        dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+      });
+  final_pass_ = targets_.raw == targets_.ao ? name() : blur_pass();
+  add_ao_blur_pass(f, blur_pass(), targets_, common_);
+  f.board.put("ao", targets_.ao);
+}
+
 std::optional<EffectReference> ao_reference(const ReferenceContext& ctx, const std::string& effect, const std::string& pass,
                                             RenderGraph::Handle ao_h, float radius_m, uint32_t spp) {
   const Texture& depth = ctx.dev.texture(ctx.graph.physical(ctx.board.get("depth")));

@@ -7,6 +7,7 @@
 // multisampled inputs are read at sample 0. The three are alternatives: the frame refuses two at once.
 #pragma once
 #include <cstdint>
+#include <cstring>
 #include <optional>
 #include <string>
 #include <vector>
@@ -82,5 +83,41 @@ std::optional<EffectReference> ao_reference(const ReferenceContext& ctx, const s
 
 // Deterministic hash of an integer to [0, 1) (kernels and noise: no RNG state, same on every platform).
 float ao_hash01(uint32_t i);
+
+// Base of the AO effects: what they read and publish, the AO pass (one dispatch of the effect's shader
+// over its resolution, depth and normals bound at kAoDepth/kAoNormals, writing the raw target), the
+// blur and the reference. An effect supplies its shader, its uniforms and its reference radius.
+class AoEffect : public Effect {
+ public:
+  Stage stage() const override { return Stage::AmbientOcclusion; }
+  std::vector<std::string> reads() const override { return {"depth", "normals"}; }
+  std::vector<std::string> writes() const override { return {"ao"}; }
+  bool has_reference() const override { return true; }
+  void build(FrameBuild& f) final;
+  std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t spp) final {
+    return ao_reference(ctx, name(), final_pass_, targets_.ao, reference_radius_m(), spp);
+  }
+
+ protected:
+  virtual const ComputeShader* shader() const = 0;
+  // The AO pass's uniforms for this frame; they start with `frame` (AoFrame).
+  virtual std::vector<uint8_t> uniforms(const FrameBuild& f, const AoFrame& frame) const = 0;
+  // Further textures the AO pass samples when they are published: (binding, blackboard name).
+  virtual std::vector<std::pair<int, std::string>> optional_inputs() const { return {}; }
+  // The world radius the reference traces: the effect's search radius after any multiplier.
+  virtual float reference_radius_m() const = 0;
+  // The name of the final pass (blur or denoise).
+  virtual std::string blur_pass() const { return name() + "_blur"; }
+  template <class U> static std::vector<uint8_t> bytes_of(const U& u) {
+    std::vector<uint8_t> b(sizeof(U));
+    std::memcpy(b.data(), &u, sizeof(U));
+    return b;
+  }
+  AoCommon common_;
+
+ private:
+  AoTargets targets_;
+  std::string final_pass_;
+};
 
 }  // namespace tessera

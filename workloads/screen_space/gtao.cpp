@@ -285,7 +285,7 @@ float parse_bounded(const std::string& s, const std::string& key, bool allow_zer
   return x;
 }
 
-class Gtao final : public Effect {
+class Gtao final : public AoEffect {
  public:
   std::string name() const override { return "gtao"; }
   std::string description() const override {
@@ -325,79 +325,39 @@ class Gtao final : public Effect {
     albedo_ = parse_bounded(v.at("albedo"), "gtao.albedo", true, 1.0f);
     bilinear_ = v.at("depth_sampling") == "bilinear";
   }
-  Stage stage() const override { return Stage::AmbientOcclusion; }
-  std::vector<std::string> reads() const override { return {"depth", "normals"}; }
   std::vector<std::string> optional_reads() const override {
     if (multibounce_) return {"gbuffer.albedo_metallic"};
     return {};
   }
-  std::vector<std::string> writes() const override { return {"ao"}; }
-  bool has_reference() const override { return true; }
 
-  void build(FrameBuild& f) override {
-    targets_ = make_ao_targets(f, "gtao", common_);
-    const RenderGraph::Handle albedo = multibounce_ ? f.board.find("gbuffer.albedo_metallic") : -1;
-    struct Data {
-      GtaoUniforms u;
-      AoTargets t;
-      RenderGraph::Handle albedo = -1;
-      ResourceId view = kNoResource;
-    };
-    f.graph.add_pass<Data>(
-        "gtao", PassKind::Compute,
-        [&](RenderGraph::Builder& b, Data& d) {
-          d.t = targets_;
-          d.albedo = albedo;
-          d.view = f.view_buffer;
-          d.u.frame = targets_.frame;
-          d.u.radius = radius_ * multiplier_;
-          d.u.falloff = falloff_;
-          d.u.distribution_power = power_;
-          d.u.final_power = final_power_;
-          d.u.slices = slices_;
-          d.u.steps = steps_;
-          d.u.multibounce = multibounce_ ? 1 : 0;
-          d.u.has_albedo = albedo >= 0 ? 1 : 0;
-          d.u.albedo = albedo_;
-          d.u.bilinear = bilinear_ ? 1 : 0;
-          b.read(targets_.depth);
-          b.read(targets_.normals);
-          if (albedo >= 0) b.read(albedo);
-          b.write(targets_.raw);
-        },
-        [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
-          DispatchCommand cmd;
-          cmd.cs = gtao_cs();
-          cmd.groups = ao_groups(d.t.frame.out_width, d.t.frame.out_height);
-          cmd.bindings.set_uniforms(d.u);
-          cmd.bindings.view = d.view;
-          cmd.bindings.textures[kAoDepth] = ctx(d.t.depth);
-          cmd.bindings.textures[kAoNormals] = ctx(d.t.normals);
-          if (d.albedo >= 0) cmd.bindings.textures[kGtaoAlbedo] = ctx(d.albedo);
-          for (int i : {int(kAoDepth), int(kAoNormals), kGtaoAlbedo}) {
-            cmd.bindings.samplers[i].mag = cmd.bindings.samplers[i].min = Filter::Nearest;
-            cmd.bindings.samplers[i].mip = MipFilter::None;
-          }
-          cmd.rw_textures[kAoOut] = ctx(d.t.raw);
-          dev.dispatch(cmd);
-          dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-        });
-    final_pass_ = targets_.raw == targets_.ao ? "gtao" : "gtao_denoise";
-    add_ao_blur_pass(f, "gtao_denoise", targets_, common_);
-    f.board.put("ao", targets_.ao);
+ protected:
+  const ComputeShader* shader() const override { return gtao_cs(); }
+  std::string blur_pass() const override { return "gtao_denoise"; }
+  float reference_radius_m() const override { return radius_ * multiplier_; }
+  std::vector<std::pair<int, std::string>> optional_inputs() const override {
+    if (multibounce_) return {{kGtaoAlbedo, "gbuffer.albedo_metallic"}};
+    return {};
   }
-
-  std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t spp) override {
-    return ao_reference(ctx, "gtao", final_pass_, targets_.ao, radius_ * multiplier_, spp);
+  std::vector<uint8_t> uniforms(const FrameBuild& f, const AoFrame& frame) const override {
+    GtaoUniforms u;
+    u.frame = frame;
+    u.radius = radius_ * multiplier_;
+    u.falloff = falloff_;
+    u.distribution_power = power_;
+    u.final_power = final_power_;
+    u.slices = slices_;
+    u.steps = steps_;
+    u.multibounce = multibounce_ ? 1 : 0;
+    u.has_albedo = multibounce_ && f.board.has("gbuffer.albedo_metallic") ? 1 : 0;
+    u.albedo = albedo_;
+    u.bilinear = bilinear_ ? 1 : 0;
+    return bytes_of(u);
   }
 
  private:
-  AoCommon common_;
   uint32_t slices_ = 3, steps_ = 3;
   float radius_ = 0.5f, multiplier_ = 1.457f, falloff_ = 0.615f, power_ = 2.0f, final_power_ = 2.2f, albedo_ = 0.5f;
   bool multibounce_ = false, bilinear_ = true;
-  AoTargets targets_;
-  std::string final_pass_ = "gtao_denoise";
 };
 
 const bool registered = (register_effect("gtao", [] { return std::make_unique<Gtao>(); }), true);

@@ -150,7 +150,7 @@ float parse_range(const std::string& s, const std::string& key, float lo, float 
   return x;
 }
 
-class Hbao final : public Effect {
+class Hbao final : public AoEffect {
  public:
   std::string name() const override { return "hbao"; }
   std::string description() const override {
@@ -186,63 +186,29 @@ class Hbao final : public Effect {
     large_scale_ = parse_range(v.at("large_scale"), "hbao.large_scale", 0.0f, 2.0f);
     max_radius_px_ = parse_range(v.at("max_radius_px"), "hbao.max_radius_px", 1.0f, 65536.0f);
   }
-  Stage stage() const override { return Stage::AmbientOcclusion; }
-  std::vector<std::string> reads() const override { return {"depth", "normals"}; }
-  std::vector<std::string> writes() const override { return {"ao"}; }
-  bool has_reference() const override { return true; }
 
-  void build(FrameBuild& f) override {
-    targets_ = make_ao_targets(f, "hbao", common_);
-    struct Data {
-      HbaoUniforms u;
-      AoTargets t;
-      ResourceId view = kNoResource;
-    };
-    f.graph.add_pass<Data>(
-        "hbao", PassKind::Compute,
-        [&](RenderGraph::Builder& b, Data& d) {
-          d.t = targets_;
-          d.view = f.view_buffer;
-          d.u.frame = targets_.frame;
-          d.u.radius = radius_;
-          d.u.max_radius_px = max_radius_px_;
-          d.u.bias = bias_;
-          // HBAO+ SetAOParameters: the first step counts twice, both renormalised by 1 / (1 - bias).
-          d.u.small_amount = small_scale_ * 2.0f / (1.0f - bias_);
-          d.u.large_amount = large_scale_ / (1.0f - bias_);
-          d.u.intensity = intensity_;
-          d.u.exponent = exponent_;
-          d.u.directions = directions_;
-          d.u.steps = steps_;
-          // HBAO+ RandomTexture: rotations in [0, 2 pi / D), so the D directions tile the circle.
-          const float alpha = 2.0f * std::numbers::pi_v<float> / float(directions_);
-          for (uint32_t i = 0; i < 16; ++i) {
-            const float a = alpha * ao_hash01(9000 + 2 * i);
-            d.u.jitter[i] = glm::vec4(std::cos(a), std::sin(a), ao_hash01(9001 + 2 * i), 0.0f);
-          }
-          b.read(targets_.depth);
-          b.read(targets_.normals);
-          b.write(targets_.raw);
-        },
-        [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
-          DispatchCommand cmd;
-          cmd.cs = hbao_cs();
-          cmd.groups = ao_groups(d.t.frame.out_width, d.t.frame.out_height);
-          cmd.bindings.set_uniforms(d.u);
-          cmd.bindings.view = d.view;
-          cmd.bindings.textures[kAoDepth] = ctx(d.t.depth);
-          cmd.bindings.textures[kAoNormals] = ctx(d.t.normals);
-          for (int i : {int(kAoDepth), int(kAoNormals)}) {
-            cmd.bindings.samplers[i].mag = cmd.bindings.samplers[i].min = Filter::Nearest;
-            cmd.bindings.samplers[i].mip = MipFilter::None;
-          }
-          cmd.rw_textures[kAoOut] = ctx(d.t.raw);
-          dev.dispatch(cmd);
-          dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-        });
-    final_pass_ = targets_.raw == targets_.ao ? "hbao" : "hbao_blur";
-    add_ao_blur_pass(f, "hbao_blur", targets_, common_);
-    f.board.put("ao", targets_.ao);
+ protected:
+  const ComputeShader* shader() const override { return hbao_cs(); }
+  std::vector<uint8_t> uniforms(const FrameBuild&, const AoFrame& frame) const override {
+    HbaoUniforms u;
+    u.frame = frame;
+    u.radius = radius_;
+    u.max_radius_px = max_radius_px_;
+    u.bias = bias_;
+    // HBAO+ SetAOParameters: the first step counts twice, both renormalised by 1 / (1 - bias).
+    u.small_amount = small_scale_ * 2.0f / (1.0f - bias_);
+    u.large_amount = large_scale_ / (1.0f - bias_);
+    u.intensity = intensity_;
+    u.exponent = exponent_;
+    u.directions = directions_;
+    u.steps = steps_;
+    // HBAO+ RandomTexture: rotations in [0, 2 pi / D), so the D directions tile the circle.
+    const float alpha = 2.0f * std::numbers::pi_v<float> / float(directions_);
+    for (uint32_t i = 0; i < 16; ++i) {
+      const float a = alpha * ao_hash01(9000 + 2 * i);
+      u.jitter[i] = glm::vec4(std::cos(a), std::sin(a), ao_hash01(9001 + 2 * i), 0.0f);
+    }
+    return bytes_of(u);
   }
 
   // Against cosine-weighted RTAO of the same radius the HBAO+ defaults differ by design: the bias drops
@@ -251,17 +217,12 @@ class Hbao final : public Effect {
   // is a visible fraction), and N.V weighting differs from a cosine-weighted hit test. On camera 0 of the
   // default scene (deferred, 640x360) the net is a lighter image (mean_signed +0.018, mean_abs 0.045);
   // bias 0 with exponent 2 turns it darker (-0.018) with a larger mean_abs (0.069).
-  std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t spp) override {
-    return ao_reference(ctx, "hbao", final_pass_, targets_.ao, radius_, spp);
-  }
+  float reference_radius_m() const override { return radius_; }
 
  private:
-  AoCommon common_;
   uint32_t directions_ = 8, steps_ = 4;
   float radius_ = 1.0f, bias_ = 0.1f, intensity_ = 2.0f, exponent_ = 2.0f;
   float small_scale_ = 1.0f, large_scale_ = 1.0f, max_radius_px_ = 128.0f;
-  AoTargets targets_;
-  std::string final_pass_ = "hbao_blur";
 };
 
 const bool registered = (register_effect("hbao", [] { return std::make_unique<Hbao>(); }), true);

@@ -84,7 +84,7 @@ const SsaoCS* ssao_cs() {
 }
 const bool shaders_registered = (ssao_cs(), true);
 
-class Ssao final : public Effect {
+class Ssao final : public AoEffect {
  public:
   std::string name() const override { return "ssao"; }
   std::string description() const override {
@@ -103,73 +103,33 @@ class Ssao final : public Effect {
     radius_ = parse_number(v.at("radius"), "ssao.radius");
     bias_ = parse_number(v.at("bias"), "ssao.bias", true);
   }
-  Stage stage() const override { return Stage::AmbientOcclusion; }
-  std::vector<std::string> reads() const override { return {"depth", "normals"}; }
-  std::vector<std::string> writes() const override { return {"ao"}; }
-  bool has_reference() const override { return true; }
 
-  void build(FrameBuild& f) override {
-    targets_ = make_ao_targets(f, "ssao", common_);
-    struct Data {
-      SsaoUniforms u;
-      AoTargets t;
-      ResourceId view = kNoResource;
-    };
-    f.graph.add_pass<Data>(
-        "ssao", PassKind::Compute,
-        [&](RenderGraph::Builder& b, Data& d) {
-          d.t = targets_;
-          d.view = f.view_buffer;
-          d.u.frame = targets_.frame;
-          d.u.radius = radius_;
-          d.u.bias = bias_;
-          d.u.samples = samples_;
-          for (uint32_t i = 0; i < samples_; ++i) {
-            // A point in the unit hemisphere (z >= 0.1 of its length, so none lies in the surface plane),
-            // then scaled so most points lie near the centre.
-            glm::vec3 k(ao_hash01(3 * i) * 2.0f - 1.0f, ao_hash01(3 * i + 1) * 2.0f - 1.0f, 0.1f + 0.9f * ao_hash01(3 * i + 2));
-            k = glm::normalize(k) * ao_hash01(1000 + i);
-            const float a = float(i) / float(samples_);
-            k *= 0.1f + 0.9f * a * a;
-            d.u.kernel[i] = glm::vec4(k, 0.0f);
-          }
-          for (uint32_t i = 0; i < 16; ++i)
-            d.u.noise[i] = glm::vec4(ao_hash01(5000 + 2 * i) * 2.0f - 1.0f, ao_hash01(5001 + 2 * i) * 2.0f - 1.0f, 0.0f, 0.0f);
-          b.read(targets_.depth);
-          b.read(targets_.normals);
-          b.write(targets_.raw);
-        },
-        [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
-          DispatchCommand cmd;
-          cmd.cs = ssao_cs();
-          cmd.groups = ao_groups(d.t.frame.out_width, d.t.frame.out_height);
-          cmd.bindings.set_uniforms(d.u);
-          cmd.bindings.view = d.view;
-          cmd.bindings.textures[kAoDepth] = ctx(d.t.depth);
-          cmd.bindings.textures[kAoNormals] = ctx(d.t.normals);
-          for (int i : {int(kAoDepth), int(kAoNormals)}) {
-            cmd.bindings.samplers[i].mag = cmd.bindings.samplers[i].min = Filter::Nearest;
-            cmd.bindings.samplers[i].mip = MipFilter::None;
-          }
-          cmd.rw_textures[kAoOut] = ctx(d.t.raw);
-          dev.dispatch(cmd);
-          dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-        });
-    final_pass_ = targets_.raw == targets_.ao ? "ssao" : "ssao_blur";
-    add_ao_blur_pass(f, "ssao_blur", targets_, common_);
-    f.board.put("ao", targets_.ao);
-  }
-
-  std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t spp) override {
-    return ao_reference(ctx, "ssao", final_pass_, targets_.ao, radius_, spp);
+ protected:
+  const ComputeShader* shader() const override { return ssao_cs(); }
+  float reference_radius_m() const override { return radius_; }
+  std::vector<uint8_t> uniforms(const FrameBuild&, const AoFrame& frame) const override {
+    SsaoUniforms u;
+    u.frame = frame;
+    u.radius = radius_;
+    u.bias = bias_;
+    u.samples = samples_;
+    for (uint32_t i = 0; i < samples_; ++i) {
+      // A point in the unit hemisphere (z >= 0.1 of its length, so none lies in the surface plane), then
+      // scaled so most points lie near the centre.
+      glm::vec3 k(ao_hash01(3 * i) * 2.0f - 1.0f, ao_hash01(3 * i + 1) * 2.0f - 1.0f, 0.1f + 0.9f * ao_hash01(3 * i + 2));
+      k = glm::normalize(k) * ao_hash01(1000 + i);
+      const float a = float(i) / float(samples_);
+      k *= 0.1f + 0.9f * a * a;
+      u.kernel[i] = glm::vec4(k, 0.0f);
+    }
+    for (uint32_t i = 0; i < 16; ++i)
+      u.noise[i] = glm::vec4(ao_hash01(5000 + 2 * i) * 2.0f - 1.0f, ao_hash01(5001 + 2 * i) * 2.0f - 1.0f, 0.0f, 0.0f);
+    return bytes_of(u);
   }
 
  private:
-  AoCommon common_;
   uint32_t samples_ = 32;
   float radius_ = 0.5f, bias_ = 0.025f;
-  AoTargets targets_;
-  std::string final_pass_ = "ssao_blur";
 };
 
 const bool registered = (register_effect("ssao", [] { return std::make_unique<Ssao>(); }), true);
