@@ -16,6 +16,10 @@ namespace tessera {
 
 OutputDir::OutputDir(std::string dir) : dir_(std::move(dir)) {
   std::error_code ec;
+  for (fs::path p = fs::absolute(fs::path(dir_), ec); !p.empty() && !fs::exists(p, ec); p = p.parent_path()) {
+    created_.push_back(p.string());
+    if (p == p.parent_path()) break;
+  }
   fs::create_directories(dir_, ec);
   if (ec || !fs::is_directory(dir_))
     throw InputError("cannot create output directory '" + dir_ + "'" + (ec ? ": " + ec.message() : ""));
@@ -26,6 +30,12 @@ OutputDir::~OutputDir() {
   for (const auto& [temp, final_path] : pending_) {
     std::error_code ec;
     fs::remove(temp, ec);
+  }
+  if (committed_) return;
+  // fs::remove deletes a folder only when empty: folders holding anything are kept.
+  for (const std::string& d : created_) {
+    std::error_code ec;
+    if (fs::is_directory(d, ec) && fs::is_empty(d, ec)) fs::remove(d, ec);
   }
 }
 
@@ -40,6 +50,11 @@ std::string OutputDir::file(const std::string& relative) {
   for (const auto& [temp, dest] : pending_)
     if (dest == final_path) return temp;
   std::error_code ec;
+  // Sub-folders made here are deeper than the output folder: they go first in the clean-up order.
+  std::vector<std::string> made;
+  for (fs::path p = fs::path(final_path).parent_path(); !p.empty() && !fs::exists(p, ec); p = p.parent_path())
+    made.push_back(p.string());
+  created_.insert(created_.begin(), made.begin(), made.end());
   fs::create_directories(fs::path(final_path).parent_path(), ec);
   if (ec)
     throw InputError("cannot create folder '" + fs::path(final_path).parent_path().string() + "': " + ec.message());

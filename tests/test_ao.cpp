@@ -199,11 +199,13 @@ TEST(Ao, CommandLineWritesReferenceAndError) {
   EXPECT_TRUE(found);
   EXPECT_TRUE(std::filesystem::exists(dir + "/reference/ssao.exr"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/targets/ssao_blur.ao.exr"));
-  // Bad uses: one line and exit code 2.
+  // Bad uses: one line, exit code 2, and no output folder (the composition fails after it was made).
   for (const std::string bad : {" --effects ssao --set reference.spp=8", " --reference", " --effects ssao,hbao-x",
-                                " --workload deferred --set merge=subpass --effects ssao"}) {
-    const std::string c = std::string(TESSERA_BINARY) + " run --width 16 --height 16" + bad + " --out '" + dir + "_bad' 2>/dev/null";
+                                " --workload deferred --set merge=subpass --effects ssao", " --effects ssao,gtao"}) {
+    std::filesystem::remove_all(dir + "_bad");
+    const std::string c = std::string(TESSERA_BINARY) + " run --width 16 --height 16" + bad + " --out '" + dir + "_bad/x' 2>/dev/null";
     const int rc = std::system(c.c_str());
     EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 2) << c;
+    EXPECT_FALSE(std::filesystem::exists(dir + "_bad")) << c;
   }
 }
