@@ -96,6 +96,7 @@ int cmd_run(const RunArgs& a) {
   const FrameOptions options = resolve_frame_options(*workload, effects, sets);
   workload->configure(options.workload);
   for (auto& e : effects) e->configure(options.effects.at(e->name()));
+  Device dev;  // before the frame renderer, whose history textures it holds
   FrameRenderer frame(*workload, std::move(effects));
 
   const bool explicit_camera = !a.eye.empty() || !a.target.empty() || !a.up.empty();
@@ -130,7 +131,6 @@ int cmd_run(const RunArgs& a) {
   make_frame_input(scene, first, view, 0, 0.0f);  // checks the camera request before anything is written
 
   OutputDir out(a.out);
-  Device dev;
   RunInfo info;
   info.scene_name = scene.name;
   info.scene_source = scene.source;

@@ -412,7 +412,6 @@ FrameNode ForwardFamilyWorkload::lit_node(const std::string& name, std::function
           drawer.draw(dev, d.draws->blended, DrawPhase::Blend);
         });
     f.board.put("hdr", t.hdr);
-    if (!f.board.has("depth")) f.board.put("depth", t.depth);
   };
   return node;
 }

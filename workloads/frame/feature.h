@@ -41,7 +41,6 @@ class Blackboard {
   }
   RenderGraph::Handle get(const std::string& name) const;  // InternalError when absent
   bool has(const std::string& name) const { return entries_.count(name) > 0; }
-  std::vector<std::string> names() const;
 
   // How the published `normals` are encoded (G-buffer RT1 or the pre-pass normals).
   NormalEncoding normal_encoding = NormalEncoding::OctRgb10a2;

@@ -78,12 +78,6 @@ RenderGraph::Handle Blackboard::get(const std::string& name) const {
   return h;
 }
 
-std::vector<std::string> Blackboard::names() const {
-  std::vector<std::string> n;
-  for (const auto& [k, v] : entries_) n.push_back(k);
-  return n;
-}
-
 TextureDesc FrameBuild::texture(const std::string& name, Format f, uint32_t samples) const {
   TextureDesc d;
   d.name = name;

@@ -36,7 +36,8 @@ class FrameRenderer {
  public:
   FrameRenderer(Workload& workload, std::vector<std::unique_ptr<Effect>> effects);
   ~FrameRenderer();
-  // Once per run: the workload's and effects' uploads.
+  // Once per run: the workload's and effects' uploads. The device must outlive the renderer (it holds
+  // the history textures and the view block's buffer).
   void prepare(Device& dev, const Scene& scene);
   // Renders one frame; with `reference_spp` > 0 also each effect's ground truth at that many samples.
   FrameOutput render(Device& dev, const FrameInput& in, uint32_t reference_spp = 0);
