@@ -50,6 +50,17 @@ template <NormalEncoding E> void decode_rt1(const glm::vec4& t, glm::vec3& n, fl
   n = l > 0.0f ? v / l : glm::vec3(0.0f, 0.0f, 1.0f);
   roughness = t.a;
 }
+// The normal of an RT1 texel in any encoding (screen-space effects read the published normals).
+inline glm::vec3 decode_normal(NormalEncoding e, const glm::vec4& t) {
+  glm::vec3 n;
+  float roughness = 0.0f;
+  switch (e) {
+    case NormalEncoding::XyzRgb10a2: decode_rt1<NormalEncoding::XyzRgb10a2>(t, n, roughness); break;
+    case NormalEncoding::OctRgb10a2: decode_rt1<NormalEncoding::OctRgb10a2>(t, n, roughness); break;
+    case NormalEncoding::XyzRgba16f: decode_rt1<NormalEncoding::XyzRgba16f>(t, n, roughness); break;
+  }
+  return n;
+}
 inline Format rt1_format(NormalEncoding e) { return e == NormalEncoding::XyzRgba16f ? Format::RGBA16F : Format::RGB10A2; }
 
 }  // namespace tessera

@@ -32,14 +32,7 @@ bool ao_surface(const ComputeContext& ctx, const ViewUniforms& v, const AoFrame&
   const float depth = ctx.fetch(kAoDepth, glm::ivec2(x, y)).r;
   if (is_background(v, depth)) return false;
   pos = view_position(v, float(x) + 0.5f, float(y) + 0.5f, depth);
-  float roughness = 0.0f;
-  glm::vec3 n_world;
-  const glm::vec4 t = ctx.fetch(kAoNormals, glm::ivec2(x, y));
-  switch (NormalEncoding(f.normal_encoding)) {
-    case NormalEncoding::XyzRgb10a2: decode_rt1<NormalEncoding::XyzRgb10a2>(t, n_world, roughness); break;
-    case NormalEncoding::OctRgb10a2: decode_rt1<NormalEncoding::OctRgb10a2>(t, n_world, roughness); break;
-    case NormalEncoding::XyzRgba16f: decode_rt1<NormalEncoding::XyzRgba16f>(t, n_world, roughness); break;
-  }
+  const glm::vec3 n_world = decode_normal(NormalEncoding(f.normal_encoding), ctx.fetch(kAoNormals, glm::ivec2(x, y)));
   const glm::vec3 n = glm::mat3(v.view) * n_world;
   const float l = glm::length(n);
   normal = l > 0.0f ? n / l : glm::vec3(0.0f, 0.0f, 1.0f);
@@ -350,15 +343,7 @@ std::optional<EffectReference> ao_reference(const ReferenceContext& ctx, const s
       const float slope = std::abs(v.proj[3][2] / ((d + v.proj[2][2]) * (d + v.proj[2][2])));
       const float dist = std::max(-pv.z, 1e-6f);
       min_offsets[i] = 2.0f * 0.5f * ulp * slope * glm::length(pv) / dist;
-      float roughness = 0.0f;
-      glm::vec3 nw;
-      const glm::vec4 t = normals.load(0, 0, x, y, 0);
-      switch (ctx.board.normal_encoding) {
-        case NormalEncoding::XyzRgb10a2: decode_rt1<NormalEncoding::XyzRgb10a2>(t, nw, roughness); break;
-        case NormalEncoding::OctRgb10a2: decode_rt1<NormalEncoding::OctRgb10a2>(t, nw, roughness); break;
-        case NormalEncoding::XyzRgba16f: decode_rt1<NormalEncoding::XyzRgba16f>(t, nw, roughness); break;
-      }
-      world_normals[i] = nw;
+      world_normals[i] = decode_normal(ctx.board.normal_encoding, normals.load(0, 0, x, y, 0));
       mask[i] = 1;
     }
   RtaoOptions opt;
