@@ -293,7 +293,6 @@ class Deferred final : public ForwardFamilyWorkload {
     const std::string& n = v.at("normals");
     encoding_ = n == "xyz-rgb10a2" ? NormalEncoding::XyzRgb10a2
                 : n == "oct-rgb10a2" ? NormalEncoding::OctRgb10a2 : NormalEncoding::XyzRgba16f;
-    samples_ = uint32_t(std::stoi(v.at("msaa")));
   }
   void prepare(Device& dev, const Scene& scene) override {
     ForwardFamilyWorkload::prepare(dev, scene);
@@ -326,7 +325,6 @@ class Deferred final : public ForwardFamilyWorkload {
   // What the G-buffer and lighting passes share in one frame.
   struct DeferredFrame {
     std::vector<const DrawItem*> opaque;
-    std::vector<GpuLight> lights;
     RenderGraph::Handle albedo = -1, normal = -1, emissive = -1, depth = -1, hdr = -1, hdr_ms = -1;
     uint32_t width = 0, height = 0;
     bool has_blended = false;
@@ -345,7 +343,6 @@ class Deferred final : public ForwardFamilyWorkload {
   float emissive_scale_ = 1.0f;
   bool volumes_ = false, subpass_ = false;
   NormalEncoding encoding_ = NormalEncoding::OctRgb10a2;
-  uint32_t samples_ = 1;
   DeferredFrame df_;
 };
 
@@ -390,14 +387,14 @@ glm::mat4 cone_model(const glm::vec3& pos, const glm::vec3& dir, float radius, f
 
 void Deferred::draw_lighting(Device& d, ResourceId view, const ResourceId t[4], bool inputs, ResourceId ao) const {
   const Shaders& sh = shaders();
-  const std::vector<GpuLight>& lights = df_.lights;
+  const std::vector<GpuLight>& lights = frame_.lights;
   const int e = int(encoding_), ii = inputs ? 1 : 0;
   LightingUniforms u;
   u.ambient = glm::vec4(glm::vec3(common_.ambient), 0.0f);
   u.emissive_decode_scale = emissive_scale_;
   u.width = df_.width;
   u.height = df_.height;
-  u.samples = samples_;
+  u.samples = common_.msaa;
   u.specular_occlusion = common_.specular_occlusion ? 1u : 0u;
   auto base_cmd = [&](const FragmentShader* fs) {
     DrawCommand cmd;
@@ -408,18 +405,14 @@ void Deferred::draw_lighting(Device& d, ResourceId view, const ResourceId t[4], 
       cmd.bindings.samplers[i].mag = cmd.bindings.samplers[i].min = Filter::Nearest;
       cmd.bindings.samplers[i].mip = MipFilter::None;
     }
-    if (ao != kNoResource) {
-      cmd.bindings.textures[kTexScreenAO] = ao;
-      cmd.bindings.samplers[kTexScreenAO].mag = cmd.bindings.samplers[kTexScreenAO].min = Filter::Nearest;
-      cmd.bindings.samplers[kTexScreenAO].mip = MipFilter::None;
-    }
+    bind_screen_ao(cmd.bindings, ao);
     light_buffers_.bind(cmd.bindings);
     cmd.pipeline.raster.cull = CullMode::None;
     return cmd;
   };
   // Full-screen draws reach only pixels with geometry through the depth test (single-sampled targets);
   // with MSAA the lighting target has no depth attachment and the shader skips background samples.
-  const bool depth_tested = volumes_ || samples_ == 1 || subpass_;
+  const bool depth_tested = volumes_ || common_.msaa == 1 || subpass_;
   auto fullscreen = [&](DrawCommand cmd, const std::string& label) {
     cmd.pipeline.vs = &sh.far_vs;
     cmd.pipeline.depth_stencil.depth_test = depth_tested;
@@ -507,18 +500,14 @@ void Deferred::draw_lighting(Device& d, ResourceId view, const ResourceId t[4], 
 std::vector<FrameNode> Deferred::frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>&) {
   begin_frame(dev, in, LightSource::DrawRange);
   df_ = DeferredFrame{};
-  df_.lights = pack_lights(in.lights);
   df_.width = in.width;
   df_.height = in.height;
   // Opaque and masked draws go to the G-buffer in node order; blended ones are drawn forward by the
   // forward workloads' drawer, back to front, each with the lights that can reach its bounds.
   for (const ForwardItem& it : frame_.draws.opaque) df_.opaque.push_back(it.draw);
   std::vector<uint32_t> indices;
-  assign_draw_lights(frame_.draws.blended, df_.lights, indices);
-  if (indices.empty()) indices.push_back(0);
-  recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
-  dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
-  frame_.drawer.light_indices = index_buffer_;
+  assign_draw_lights(frame_.draws.blended, frame_.lights, indices);
+  upload_draw_lights(dev, std::move(indices));
   df_.has_blended = !frame_.draws.blended.empty();
 
   if (subpass_) {
@@ -556,7 +545,7 @@ std::vector<FrameNode> Deferred::frame_nodes(Device& dev, const FrameInput& in, 
 }
 
 void Deferred::add_gbuffer_targets(FrameBuild& f) {
-  const uint32_t n = samples_;
+  const uint32_t n = common_.msaa;
   df_.albedo = f.graph.create_texture(f.texture("gbuffer.albedo_metallic", Format::RGBA8_SRGB, n));
   df_.normal = f.graph.create_texture(f.texture("gbuffer.normal_roughness", rt1_format(encoding_), n));
   df_.emissive = f.graph.create_texture(f.texture("gbuffer.emissive_ao", Format::RGBA8_SRGB, n));
@@ -621,7 +610,7 @@ void Deferred::add_subpass_merged(FrameBuild& f) {
 }
 
 void Deferred::add_lighting(FrameBuild& f) {
-  const bool depth_attached = volumes_ || samples_ == 1;
+  const bool depth_attached = volumes_ || common_.msaa == 1;
   const RenderGraph::Handle ao = f.board.find("ao");
   f.graph.add_pass(
       "lighting", PassKind::Fullscreen,

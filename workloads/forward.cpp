@@ -36,7 +36,7 @@ class Forward final : public ForwardFamilyWorkload {
 
 std::vector<FrameNode> Forward::frame_nodes(Device& dev, const FrameInput& in, const std::set<std::string>& wanted) {
   begin_frame(dev, in, LightSource::DrawRange);
-  const std::vector<GpuLight> lights = pack_lights(in.lights);
+  const std::vector<GpuLight>& lights = frame_.lights;
   ForwardDraws& draws = frame_.draws;
   // Each draw's list of lights that can reach its bounds (ascending), or all of them.
   std::vector<uint32_t> indices;
@@ -50,13 +50,10 @@ std::vector<FrameNode> Forward::frame_nodes(Device& dev, const FrameInput& in, c
       it.light_count = uint32_t(lights.size());
     }
   }
-  if (indices.empty()) indices.push_back(0);
-  recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
-  dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
-  frame_.drawer.light_indices = index_buffer_;
+  upload_draw_lights(dev, std::move(indices));
 
   std::vector<FrameNode> nodes;
-  if (wanted.count("depth") || wanted.count("normals")) nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  if (prepass_wanted(wanted)) nodes.push_back(prepass_node(wanted.count("normals") > 0));
   nodes.push_back(lit_node("forward"));
   return nodes;
 }

@@ -222,11 +222,7 @@ void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, Dra
       cmd.bindings.buffers[kBufLightIndices] = light_indices;
       cmd.bindings.buffers[kBufLightGrid] = light_grid;
       // Blended draws are not in the depth buffer the AO was computed from: they keep their ambient.
-      if (!blend && ao != kNoResource) {
-        cmd.bindings.textures[kTexScreenAO] = ao;
-        cmd.bindings.samplers[kTexScreenAO].mag = cmd.bindings.samplers[kTexScreenAO].min = Filter::Nearest;
-        cmd.bindings.samplers[kTexScreenAO].mip = MipFilter::None;
-      }
+      if (!blend) bind_screen_ao(cmd.bindings, ao);
     }
     if (phase == DrawPhase::ShadeEqual) {
       cmd.pipeline.depth_stencil.depth_compare = CompareOp::Equal;
@@ -297,10 +293,10 @@ ResourceId recreate_buffer(Device& dev, ResourceId& slot, const std::string& nam
 }
 
 void ForwardFamilyWorkload::begin_frame(Device& dev, const FrameInput& in, LightSource source) {
-  const std::vector<GpuLight> lights = pack_lights(in.lights);
   frame_ = Frame{};
+  frame_.lights = pack_lights(in.lights);
   frame_.draws = collect_draws(*scene_, in);
-  upload_lights(dev, lights, light_buffers_);
+  upload_lights(dev, frame_.lights, light_buffers_);
   ForwardDrawer& d = frame_.drawer;
   d.scene = scene_;
   d.gpu = &gpu_;
@@ -312,6 +308,13 @@ void ForwardFamilyWorkload::begin_frame(Device& dev, const FrameInput& in, Light
   frame_.targets.samples = common_.msaa;
   frame_.targets.reversed_z = common_.reversed_z;
   lights_h_ = cull_h_ = indices_h_ = grid_h_ = lists_h_ = -1;
+}
+
+void ForwardFamilyWorkload::upload_draw_lights(Device& dev, std::vector<uint32_t> indices) {
+  if (indices.empty()) indices.push_back(0);
+  recreate_buffer(dev, index_buffer_, "light_indices", indices.size() * 4);
+  dev.upload_buffer(index_buffer_, 0, indices.data(), indices.size() * 4);
+  frame_.drawer.light_indices = index_buffer_;
 }
 
 void ForwardFamilyWorkload::import_light_buffers(FrameBuild& f) {

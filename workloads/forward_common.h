@@ -123,6 +123,7 @@ class ForwardFamilyWorkload : public Workload {
  protected:
   // What one frame's nodes share, valid from frame_nodes() until the frame has run.
   struct Frame {
+    std::vector<GpuLight> lights;  // the frame's lights as uploaded
     ForwardDraws draws;
     ForwardTargets targets;
     ForwardDrawer drawer;
@@ -131,6 +132,12 @@ class ForwardFamilyWorkload : public Workload {
   };
   // Starts a frame: draw lists, light buffers, the drawer of `source`.
   void begin_frame(Device& dev, const FrameInput& in, LightSource source);
+  // Uploads the per-draw light lists (ForwardItem offsets into `indices`) and points the drawer at them.
+  void upload_draw_lights(Device& dev, std::vector<uint32_t> indices);
+  // Whether the frame's effects need the depth (and normals) only a pre-pass gives the forward family.
+  static bool prepass_wanted(const std::set<std::string>& wanted) {
+    return wanted.count("depth") > 0 || wanted.count("normals") > 0;
+  }
   // "depth_prepass": opaque and masked draws into depth (and normals when `normals`); publishes `depth`
   // (and `normals`).
   FrameNode prepass_node(bool normals);

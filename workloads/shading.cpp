@@ -83,6 +83,13 @@ float screen_ao(const ShaderResources& res, int x, int y, SampleContext& samplin
   return fetch_texel(*t, glm::ivec2(x, y), 0, 0, 0, sampling).r;
 }
 
+void bind_screen_ao(Bindings& b, ResourceId ao) {
+  if (ao == kNoResource) return;
+  b.textures[kTexScreenAO] = ao;
+  b.samplers[kTexScreenAO].mag = b.samplers[kTexScreenAO].min = Filter::Nearest;
+  b.samplers[kTexScreenAO].mip = MipFilter::None;
+}
+
 void MeshVS::run(const ShaderResources& res, const VertexInput& in, VertexOutput& out) const {
   const MeshUniforms& u = res.u<DrawUniforms>().mesh;
   glm::vec4 world = u.model * glm::vec4(glm::vec3(in.attr[kAttrPosition]), 1.0f);

@@ -22,6 +22,8 @@ enum MaterialBinding : int {
 };
 // The screen-space AO at pixel (x, y) (1 = unoccluded; counted as one texel fetch), or 1 when none is bound.
 float screen_ao(const ShaderResources& res, int x, int y, SampleContext& sampling);
+// Binds the frame's AO (kNoResource: none) at kTexScreenAO with the point sampler its fetches assume.
+void bind_screen_ao(Bindings& b, ResourceId ao);
 // Buffer bindings of lighting shaders.
 enum LightBinding : int { kBufLights = 0, kBufLightIndices = 1 };
 
