@@ -71,6 +71,13 @@ struct PassCost {
   Kills kills;
   uint64_t modelled_fragments_shaded = 0;    // functional fragments_shaded minus HSR/FPK/LRZ kills
   uint64_t te_blocks = 0, te_skipped_blocks = 0;  // transaction elimination
+  // Fragment work on the cores: cost tiles scheduled, the makespan, and the time a perfect balance
+  // would take (imbalance = makespan / balanced).
+  struct Schedule {
+    uint64_t tiles = 0;
+    uint32_t cores = 0;
+    double makespan_cycles = 0.0, balanced_cycles = 0.0;
+  } schedule;
   uint32_t partial_renders = 0;              // parameter-buffer overflows
   // Tilers: draws that sampled, as a texture, an attachment of their own render pass that the pass had
   // written (cleared or rendered to): each flushes every tile's written attachments and reloads them.

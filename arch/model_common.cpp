@@ -70,6 +70,12 @@ nlohmann::json PassCost::to_json() const {
   j["lrz_killed"] = kills.lrz;
   j["modelled_fragments_shaded"] = modelled_fragments_shaded;
   j["transaction_elimination"] = {{"blocks", te_blocks}, {"skipped_blocks", te_skipped_blocks}};
+  if (schedule.tiles)
+    j["schedule"] = {{"tiles", schedule.tiles},
+                     {"cores", schedule.cores},
+                     {"makespan_cycles", uint64_t(std::llround(schedule.makespan_cycles))},
+                     {"balanced_cycles", uint64_t(std::llround(schedule.balanced_cycles))},
+                     {"imbalance", schedule.balanced_cycles > 0 ? schedule.makespan_cycles / schedule.balanced_cycles : 1.0}};
   j["partial_renders"] = partial_renders;
   j["render_pass_splits"] = render_pass_splits;
   j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
@@ -103,6 +109,10 @@ void PassCost::accumulate(const PassCost& p) {
   modelled_fragments_shaded += p.modelled_fragments_shaded;
   te_blocks += p.te_blocks;
   te_skipped_blocks += p.te_skipped_blocks;
+  schedule.tiles += p.schedule.tiles;
+  schedule.cores = std::max(schedule.cores, p.schedule.cores);
+  schedule.makespan_cycles += p.schedule.makespan_cycles;
+  schedule.balanced_cycles += p.schedule.balanced_cycles;
   partial_renders += p.partial_renders;
   render_pass_splits += p.render_pass_splits;
   energy_dram_pj += p.energy_dram_pj;
@@ -554,181 +564,6 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
   return out;
 }
 
-// ---- hidden-surface removal ----
-
-namespace {
-
-constexpr uint32_t kT = Device::kTilePx;
-
-inline uint32_t tile_of(uint32_t x, uint32_t y, uint32_t tiles_x) { return (y / kT) * tiles_x + x / kT; }
-
-// Functional counts per raster tile; every depth-failed fragment counts as an early-Z kill.
-void base_counts(const PixelCounts& px, std::vector<FragTile>& tiles) {
-  const uint32_t tx = (px.width + kT - 1) / kT;
-  for (uint32_t y = 0; y < px.height; ++y) {
-    const size_t row = size_t(y) * px.width;
-    const uint32_t* R = px.rasterized.data() + row;
-    const uint32_t* D = px.depth_passed.data() + row;
-    const uint32_t* S = px.shaded.data() + row;
-    for (uint32_t t = 0; t < tx; ++t) {
-      uint64_t r = 0, d = 0, s = 0, covered = 0, failed = 0;
-      for (uint32_t x = t * kT; x < std::min(px.width, (t + 1) * kT); ++x) {
-        r += R[x], d += D[x], s += S[x];
-        covered += R[x] != 0;
-        failed += R[x] - std::min(R[x], D[x]);
-      }
-      FragTile& f = tiles[size_t(y / kT) * tx + t];
-      f.rasterized += r;
-      f.depth_passed += d;
-      f.shaded += s;
-      f.covered += covered;
-      f.modelled_shaded += s;
-      f.kills.early_z += failed;
-    }
-  }
-}
-
-// Whether every on-screen pixel of the block at (bx, by) of side `b` is covered.
-bool block_covered(const PixelCounts& px, uint32_t x0, uint32_t y0, uint32_t b) {
-  for (uint32_t y = y0; y < std::min(px.height, y0 + b); ++y)
-    for (uint32_t x = x0; x < std::min(px.width, x0 + b); ++x)
-      if (px.rasterized[size_t(y) * px.width + x] == 0) return false;
-  return true;
-}
-
-// IMR (and TBR without HSR): early Z, and with zs.hiz the depth-failed fragments of fully covered Hi-Z
-// blocks are counted as Hi-Z kills instead (a block's max depth only rejects once the block is covered).
-class NoHsr final : public HiddenSurfaceRemover {
- public:
-  NoHsr(bool hiz, uint32_t block) : hiz_(hiz), block_(block) {}
-  std::string name() const override { return "none"; }
-  void apply(const PixelCounts& px, const std::vector<uint8_t>&, uint32_t, std::vector<FragTile>& tiles) const override {
-    base_counts(px, tiles);
-    if (!hiz_) return;
-    const uint32_t tx = (px.width + kT - 1) / kT;
-    for (uint32_t y0 = 0; y0 < px.height; y0 += block_)
-      for (uint32_t x0 = 0; x0 < px.width; x0 += block_) {
-        // One scan per block: covered, and the depth-failed fragments per raster tile it overlaps.
-        bool covered = true;
-        uint64_t failed_total = 0;
-        for (uint32_t y = y0; y < std::min(px.height, y0 + block_) && covered; ++y)
-          for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
-            const size_t i = size_t(y) * px.width + x;
-            if (px.rasterized[i] == 0) {
-              covered = false;
-              break;
-            }
-            failed_total += px.rasterized[i] - std::min(px.rasterized[i], px.depth_passed[i]);
-          }
-        if (!covered || failed_total == 0) continue;
-        for (uint32_t y = y0; y < std::min(px.height, y0 + block_); ++y)
-          for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
-            const size_t i = size_t(y) * px.width + x;
-            const uint32_t failed = px.rasterized[i] - std::min(px.rasterized[i], px.depth_passed[i]);
-            FragTile& t = tiles[tile_of(x, y, tx)];
-            t.kills.hiz += failed;
-            t.kills.early_z -= failed;
-          }
-      }
-  }
-
- private:
-  bool hiz_;
-  uint32_t block_;
-};
-
-// PowerVR/Apple HSR: in opaque tiles, shading keeps one fragment per pixel per drawing subpass,
-// whatever the submission order.
-class OrderIndependentHsr final : public HiddenSurfaceRemover {
- public:
-  std::string name() const override { return "hsr"; }
-  void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t subpasses,
-             std::vector<FragTile>& tiles) const override {
-    base_counts(px, tiles);
-    const uint32_t tx = (px.width + kT - 1) / kT;
-    for (uint32_t y = 0; y < px.height; ++y)
-      for (uint32_t x = 0; x < px.width; ++x) {
-        const uint32_t ti = tile_of(x, y, tx);
-        if (!opaque[ti]) continue;
-        const uint32_t s = px.shaded[size_t(y) * px.width + x];
-        const uint32_t killed = s - std::min(s, std::max(1u, subpasses));
-        tiles[ti].kills.hsr += killed;
-        tiles[ti].modelled_shaded -= killed;
-      }
-  }
-};
-
-// Mali FPK: a later opaque quad kills earlier ones still queued. Modelled as a fixed share
-// (hsr.fpk_kill_fraction) of each opaque pixel's overdraw, i.e. of the fragments that passed early Z but
-// were later covered (shaded - 1), rounded down per tile.
-class ForwardPixelKill final : public HiddenSurfaceRemover {
- public:
-  explicit ForwardPixelKill(double fraction) : fraction_(fraction) {}
-  std::string name() const override { return "fpk"; }
-  void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t, std::vector<FragTile>& tiles) const override {
-    base_counts(px, tiles);
-    const uint32_t tx = (px.width + kT - 1) / kT;
-    std::vector<uint64_t> overdraw(tiles.size(), 0);
-    for (uint32_t y = 0; y < px.height; ++y)
-      for (uint32_t x = 0; x < px.width; ++x) {
-        const uint32_t s = px.shaded[size_t(y) * px.width + x];
-        if (s > 1) overdraw[tile_of(x, y, tx)] += s - 1;
-      }
-    for (size_t t = 0; t < tiles.size(); ++t) {
-      if (!opaque[t]) continue;
-      const uint64_t killed = uint64_t(std::floor(double(overdraw[t]) * fraction_));
-      tiles[t].kills.fpk += killed;
-      tiles[t].modelled_shaded -= killed;
-    }
-  }
-
- private:
-  double fraction_;
-};
-
-// Adreno LRZ: built from all geometry in the binning pass, one depth per block. A block's LRZ value only
-// rejects once the whole block is covered, so in fully covered blocks of opaque tiles every fragment but
-// the visible one per pixel is rejected before early Z (optimistic where depths inside a block differ);
-// elsewhere early Z as usual.
-class LowResZ final : public HiddenSurfaceRemover {
- public:
-  explicit LowResZ(uint32_t block) : block_(block) {}
-  std::string name() const override { return "lrz"; }
-  void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t subpasses, std::vector<FragTile>& tiles) const override {
-    base_counts(px, tiles);
-    const uint32_t tx = (px.width + kT - 1) / kT;
-    for (uint32_t y0 = 0; y0 < px.height; y0 += block_)
-      for (uint32_t x0 = 0; x0 < px.width; x0 += block_) {
-        if (!block_covered(px, x0, y0, block_)) continue;
-        for (uint32_t y = y0; y < std::min(px.height, y0 + block_); ++y)
-          for (uint32_t x = x0; x < std::min(px.width, x0 + block_); ++x) {
-            const uint32_t ti = tile_of(x, y, tx);
-            if (!opaque[ti]) continue;
-            const size_t i = size_t(y) * px.width + x;
-            const uint32_t r = px.rasterized[i], d = px.depth_passed[i], s = px.shaded[i];
-            const uint32_t keep = std::min(s, std::max(1u, subpasses));
-            FragTile& t = tiles[ti];
-            t.kills.early_z -= r - std::min(r, d);
-            t.kills.lrz += r - keep;
-            t.modelled_shaded -= s - keep;
-          }
-      }
-  }
-
- private:
-  uint32_t block_;
-};
-
-}  // namespace
-
-std::unique_ptr<HiddenSurfaceRemover> make_hidden_surface_remover(const ArchConfig& cfg) {
-  const std::string& m = cfg.s("hsr.mode");
-  if (m == "hsr") return std::make_unique<OrderIndependentHsr>();
-  if (m == "fpk") return std::make_unique<ForwardPixelKill>(cfg.f("hsr.fpk_kill_fraction"));
-  if (m == "lrz") return std::make_unique<LowResZ>(uint32_t(cfg.i("hsr.lrz_block_px")));
-  return std::make_unique<NoHsr>(cfg.b("zs.hiz"), uint32_t(cfg.i("zs.hiz_block_px")));
-}
-
 // ---- tile sizing ----
 
 namespace {
@@ -868,7 +703,14 @@ std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg) {
 ObservingModel::ObservingModel(const ArchConfig& cfg)
     : ArchModel(cfg),
       detailed_(cfg.s("model.fidelity") == "detailed"),
-      clock_mhz_(cfg.f("core.clock_mhz")) {}
+      clock_mhz_(cfg.f("core.clock_mhz")) {
+  // A work block must tile the functional raster tile exactly (so no cache domain spans two of them).
+  const int64_t b = cfg.i("core.work_block_px");
+  if (!std::has_single_bit(uint64_t(b)) || Device::kTilePx % uint32_t(b) != 0)
+    throw InputError("architecture '" + cfg.name + "': core.work_block_px = " + std::to_string(b) +
+                     " must be a power of two from 8 to " + std::to_string(Device::kTilePx) + " (" +
+                     cfg.set_by.at("core.work_block_px") + ")");
+}
 
 void ObservingModel::begin_pass(const RenderPassDesc& d) {
   desc_ = d;
@@ -882,6 +724,49 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   reset_raster_tiles();
   pending_draws_.clear();  // on_draw calls come after begin_render_pass
   subpass_ = 0;
+  compute_pass_ = d.kind == PassKind::Compute;
+  domain_textures_.clear();
+  std::fill(quad_sink_used_.begin(), quad_sink_used_.end(), 0);
+  if (!compute_pass_) {
+    grid_ = cost_grid(d);
+    hsr_ = make_hsr_rule(cfg_);
+  }
+}
+
+CostGrid ObservingModel::cost_grid(const RenderPassDesc&) const {
+  // An IMR's raster engines hand screen blocks to the cores: the block is the cost tile.
+  CostGrid g;
+  g.width = width_, g.height = height_;
+  g.block_px = uint32_t(cfg_.i("core.work_block_px"));
+  g.tile_w = g.tile_h = g.block_px;
+  g.finish();
+  return g;
+}
+
+std::vector<PassAttachment> ObservingModel::desc_attachments(const RenderPassDesc& d) const {
+  std::vector<PassAttachment> out;
+  for (const AttachmentDesc& ad : d.attachments) {
+    PassAttachment a;
+    a.desc = &ad;
+    if (dev_ && ad.texture != kNoResource) {
+      const Texture& t = dev_->texture(ad.texture);
+      a.format = t.format();
+      a.samples = t.samples();
+    }
+    a.bytes_per_sample = format_info(a.format).bytes;
+    a.depth = is_depth_stencil(a.format);
+    out.push_back(a);
+  }
+  if (d.subpasses.empty()) {
+    for (auto& a : out) a.used = true;
+  } else {
+    for (const SubpassDesc& s : d.subpasses) {
+      for (int c : s.colors) out[size_t(c)].used = true;
+      for (int c : s.inputs) out[size_t(c)].used = true;
+      if (s.depth_stencil >= 0) out[size_t(s.depth_stencil)].used = true;
+    }
+  }
+  return out;
 }
 
 void ObservingModel::reset_raster_tiles() {
@@ -900,6 +785,19 @@ void ObservingModel::on_primitives(const uint32_t* draw, const int16_t* bounds_p
 
 TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
   std::lock_guard<std::mutex> lock(tiles_mutex_);
+  if (!compute_pass_) {
+    // A render pass's raster tile: its quads and their reads.
+    if (quad_sinks_.size() <= tile_index) quad_sinks_.resize(tile_index + 1), quad_sink_used_.resize(tile_index + 1, 0);
+    auto& q = quad_sinks_[tile_index];
+    if (!q) q = std::make_unique<QuadStreamSink>();
+    if (!quad_sink_used_[tile_index]) {
+      const uint32_t T = Device::kTilePx, tx = (width_ + T - 1) / T;
+      const int shift = std::countr_zero(std::bit_floor(uint32_t(cfg_.i("cache.texture_line_bytes"))));
+      q->begin(grid_, (tile_index % tx) * T, (tile_index / tx) * T, shift, hsr_.kill_window);
+      quad_sink_used_[tile_index] = 1;
+    }
+    return q.get();
+  }
   if (raster_tiles_.size() <= tile_index) raster_tiles_.resize(tile_index + 1);
   auto& t = raster_tiles_[tile_index];
   if (!t) t = std::make_unique<RasterTileState>();
@@ -913,15 +811,13 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
 }
 
 void ObservingModel::on_tile(uint32_t tile_index, const ScreenTile&, uint32_t, const Counters& c) {
-  RasterTileState* t;
+  if (compute_pass_) return;
+  QuadStreamSink* q = nullptr;
   {
     std::lock_guard<std::mutex> lock(tiles_mutex_);
-    if (raster_tiles_.size() <= tile_index) raster_tiles_.resize(tile_index + 1);
-    auto& p = raster_tiles_[tile_index];
-    if (!p) p = std::make_unique<RasterTileState>();
-    t = p.get();
+    if (tile_index < quad_sinks_.size() && quad_sink_used_[tile_index]) q = quad_sinks_[tile_index].get();
   }
-  t->counters += c;  // one thread per tile at a time
+  if (q) q->end_subpass(c);  // one thread per tile at a time
 }
 
 void ObservingModel::end_pass(const PassRecord& r) {
@@ -960,16 +856,28 @@ std::vector<PassAttachment> ObservingModel::pass_attachments(const PassRecord& r
   return out;
 }
 
-std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) const {
-  const uint32_t tiles = raster_tiles_x() * ((height_ + kT - 1) / kT);
-  std::vector<FragTile> out(tiles);
-  if (!r.pixels || r.pixels->rasterized.empty()) return out;
-  std::vector<uint8_t> opaque(tiles, 1);
-  for (uint32_t t = 0; t < tiles && t < raster_tiles_.size(); ++t)
-    if (raster_tiles_[t] && raster_tiles_[t]->counters.blend_ops) opaque[t] = 0;
-  const uint32_t drawing = uint32_t(std::max<size_t>(1, subpasses_.size()));
-  make_hidden_surface_remover(cfg_)->apply(*r.pixels, opaque, drawing, out);
-  return out;
+std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
+  std::vector<QuadStreamSink*> sinks;
+  for (size_t i = 0; i < quad_sinks_.size(); ++i) sinks.push_back(quad_sink_used_[i] ? quad_sinks_[i].get() : nullptr);
+  TextureCacheShape shape;
+  shape.detailed = detailed_;
+  shape.bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+  shape.line_bytes = uint32_t(cfg_.i("cache.texture_line_bytes"));
+  shape.ways = uint32_t(cfg_.i("cache.texture_ways"));
+  FragmentResult res = resolve_fragments(grid_, r.pixels.get(), sinks, hsr_, shape);
+  domain_textures_ = std::move(res.domains);
+  return std::move(res.tiles);
+}
+
+uint64_t ObservingModel::texel_bytes_read() const {
+  uint64_t bytes = 0;
+  if (compute_pass_) {
+    for (const auto& t : raster_tiles_)
+      if (t && t->texture) bytes += t->texture->bytes_read;
+  } else {
+    for (const TextureMisses& d : domain_textures_) bytes += d.bytes_read;
+  }
+  return bytes;
 }
 
 namespace {
@@ -991,13 +899,20 @@ uint64_t ObservingModel::texture_l2_share(const PassRecord& r) const {
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   CacheStats tex, l2;
   const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  // The texture caches of the pass in order: render passes' cache domains, compute passes' chunks.
+  std::vector<const TextureMisses*> units;
+  if (compute_pass_) {
+    for (const auto& t : raster_tiles_) units.push_back(t && t->texture ? t->texture.get() : nullptr);
+  } else {
+    for (const TextureMisses& d : domain_textures_) units.push_back(&d);
+  }
   if (detailed_) {
     SetAssocCache cache(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
     uint64_t last = ~0ull;
-    for (const auto& t : raster_tiles_) {
-      if (!t || !t->texture) continue;
-      tex += t->texture->stats;
-      for (uint64_t addr : t->texture->miss_addresses) {
+    for (const TextureMisses* t : units) {
+      if (!t) continue;
+      tex += t->stats;
+      for (uint64_t addr : t->miss_addresses) {
         const uint64_t line = addr / l2_line;
         ++l2.accesses;
         if (line == last || cache.access_line(line)) ++l2.hits;
@@ -1010,8 +925,8 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     // sent to L2 (an upper bound of the distinct lines, so of the LRU stack distance) fit its capacity.
     const uint64_t capacity_lines = l2_bytes / l2_line;
     uint64_t refs = 0;
-    for (const auto& t : raster_tiles_)
-      if (t && t->texture) refs += t->texture->miss_addresses.size();
+    for (const TextureMisses* t : units)
+      if (t) refs += t->miss_addresses.size();
     uint64_t misses = 0, distinct = 0;
     // Grown while more than half full; cleared, not freed, between passes.
     uint64_t cap = std::max<uint64_t>(1u << 16, l2_keys_.size());
@@ -1024,14 +939,14 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       }
     };
     std::vector<uint64_t> before;  // lines sent to L2 by the tiles before each tile (prefix sums)
-    before.reserve(raster_tiles_.size() + 1);
+    before.reserve(units.size() + 1);
     uint64_t sent = 0;
-    for (uint32_t ti = 0; ti < raster_tiles_.size(); ++ti) {
+    for (uint32_t ti = 0; ti < units.size(); ++ti) {
       before.push_back(sent);
-      const auto& t = raster_tiles_[ti];
-      if (!t || !t->texture) continue;
-      tex += t->texture->stats;
-      for (uint64_t addr : t->texture->miss_addresses) {
+      const TextureMisses* t = units[ti];
+      if (!t) continue;
+      tex += t->stats;
+      for (uint64_t addr : t->miss_addresses) {
         const uint64_t line = addr / l2_line;
         const size_t i = slot_of(line);
         if (l2_keys_[i] == line) {
@@ -1064,7 +979,7 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   cost.caches["l2"] = l2;
 }
 
-void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost) const {
+void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const std::vector<FragTile>* frag) const {
   const Counters& c = r.counters;
   // Writes are written back to DRAM once each (write-back L2; a light list is written once).
   cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
@@ -1092,23 +1007,24 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost) const {
   }
   const uint64_t footprint = uploaded + produced;
   const double reads = double(c.buffer_bytes_read);
-  // First level (graphics passes, which report reads per raster tile): the shader core's L1 serves the
-  // fragments of a screen region, which read the uploaded buffers and their region's share of the
-  // produced ones (a tile's light lists); what misses it goes to L2.
+  // First level (render passes, whose reads are placed on cost tiles): the shader core's L1 serves the
+  // fragments of a tile, which read the uploaded buffers and their tile's share of the produced ones (a
+  // tile's light lists); what misses it goes to L2. Reads of quads HSR/FPK/LRZ killed never happen;
+  // reads outside quads (none today) go to L2 as they are.
   double l2_reads = reads;
-  uint64_t tile_reads = 0;
-  for (const auto& t : raster_tiles_)
-    if (t) tile_reads += t->counters.buffer_bytes_read;
-  if (footprint && tile_reads == c.buffer_bytes_read && width_ && height_) {
+  if (frag && footprint && width_ && height_) {
     const double l1 = double(cfg_.i("cache.texture_bytes"));
-    const double share = double(Device::kTilePx) * Device::kTilePx / (double(width_) * height_);
+    const double share = double(grid_.tile_w) * grid_.tile_h / (double(width_) * height_);
+    uint64_t in_quads = 0;
     l2_reads = 0.0;
-    for (const auto& t : raster_tiles_) {
-      if (!t || !t->counters.buffer_bytes_read) continue;
-      const double r = double(t->counters.buffer_bytes_read);
-      const double distinct = std::min(r, double(uploaded) + double(produced) * share);
-      l2_reads += footprint_misses(r, distinct, distinct, l1);
+    for (const FragTile& f : *frag) {
+      in_quads += f.functional_buffer_bytes;
+      if (!f.buffer_bytes) continue;
+      const double rd = double(f.buffer_bytes);
+      const double distinct = std::min(rd, double(uploaded) + double(produced) * share);
+      l2_reads += footprint_misses(rd, distinct, distinct, l1);
     }
+    l2_reads += double(c.buffer_bytes_read - std::min(c.buffer_bytes_read, in_quads));
   }
   const double distinct = footprint ? std::min(l2_reads, double(footprint)) : l2_reads;
   const uint64_t l2 = r.kind == PassKind::Compute || cost.mode == "tbr" || cost.mode == "tbdr" ? uint64_t(cfg_.i("cache.l2_bytes"))
@@ -1174,43 +1090,75 @@ double ObservingModel::mean_varying_floats() const {
   return v / double(draws_.size());
 }
 
-double ObservingModel::fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost) const {
+double ObservingModel::fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
+                                       const std::vector<uint32_t>* setup_per_tile, double overhead_per_tile) const {
+  // One core's rates: per-core parameters as they are, GPU-wide fixed-function rates shared evenly.
   const double cores = double(cfg_.i("core.shader_cores"));
-  const double alu_rate = cores * double(cfg_.i("core.fp32_fma_per_clk"));
-  const double tex_rate = cores * cfg_.f("core.texels_per_clk");
-  const double rop_rate = cores * cfg_.f("core.pixels_per_clk");
-  const double raster_rate = cfg_.f("raster.pixels_per_clk");
-  const double zs_rate = cfg_.f("zs.samples_per_clk");
+  const double alu_rate = double(cfg_.i("core.fp32_fma_per_clk"));
+  const double tex_rate = cfg_.f("core.texels_per_clk");
+  const double rop_rate = cfg_.f("core.pixels_per_clk");
+  const double raster_rate = cfg_.f("raster.pixels_per_clk") / cores;
+  const double zs_rate = cfg_.f("zs.samples_per_clk") / cores;
+  const double setup_rate = cfg_.f("raster.primitives_per_clk") / cores;
+  const double lanes = double(cfg_.i("core.warp_lanes"));
   uint32_t samples = 1;
   for (const auto& info : r.attachment_info) samples = std::max(samples, info.samples);
   const ShaderCost fs = mean_fs_cost();
-  double sum = 0, shader = 0, texture = 0, raster = 0, zs = 0, rop = 0;
+  double shader = 0, texture = 0, raster = 0, zs = 0, rop = 0, setup = 0;
+  std::vector<double> tile_cycles(frag.size(), 0.0);
   for (size_t t = 0; t < frag.size(); ++t) {
     const FragTile& f = frag[t];
-    Counters c;
-    if (t < raster_tiles_.size() && raster_tiles_[t]) c = raster_tiles_[t]->counters;
-    // Work that follows shading scales with the fragments the model keeps.
-    const double keep = f.shaded ? double(f.modelled_shaded) / double(f.shaded) : 1.0;
-    const double invocations = double(f.modelled_shaded) + double(c.helper_invocations) * keep;
-    const double u_shader = (invocations * fs.alu_ops + double(c.lights_evaluated) * keep * fs.per_light_alu_ops) / alu_rate;
-    // texel_fetches counts texels; a bilinear sample is 4 of them.
-    const double u_tex = double(c.texel_fetches) * keep / 4.0 / tex_rate;
+    // Lanes issue in whole warps (a tile's quads fill its warps; the last one runs partly empty). Late-Z
+    // shading (zs.early_z off) adds the depth-failed fragments at the tile's mean cost per fragment.
+    const double late = f.late_shaded;
+    const double per_fragment = f.modelled_shaded > late ? 1.0 / double(f.modelled_shaded - f.late_shaded) : 0.0;
+    const double late_scale = 1.0 + late * per_fragment;
+    const double issued = std::ceil((double(f.quads) * 4.0 + late) / lanes) * lanes;
+    const double u_shader = (issued * fs.alu_ops + double(f.lights) * late_scale * fs.per_light_alu_ops) / alu_rate;
+    // texel counts are texels; a bilinear sample is 4 of them.
+    const double u_tex = double(f.texels) * late_scale / 4.0 / tex_rate;
     const double u_raster = double(f.rasterized) / raster_rate;
     const double u_zs = double(f.rasterized) * samples / zs_rate;
     const double u_rop = double(f.modelled_shaded) / rop_rate;
-    sum += std::max({u_shader, u_tex, u_raster, u_zs, u_rop});
-    shader += u_shader, texture += u_tex, raster += u_raster, zs += u_zs, rop += u_rop;
+    const double u_setup = setup_per_tile && t < setup_per_tile->size() ? double((*setup_per_tile)[t]) / setup_rate : 0.0;
+    const bool empty = f.rasterized == 0 && u_setup == 0.0;
+    tile_cycles[t] = std::max({u_shader, u_tex, u_raster, u_zs, u_rop, u_setup}) + (empty ? 0.0 : overhead_per_tile);
+    shader += u_shader, texture += u_tex, raster += u_raster, zs += u_zs, rop += u_rop, setup += u_setup;
   }
-  cost.units["shader"].busy_cycles += shader;
-  cost.units["texture"].busy_cycles += texture;
-  cost.units["raster"].busy_cycles += raster;
-  cost.units["zs"].busy_cycles += zs;
-  cost.units["rop"].busy_cycles += rop;
-  return sum;
+  cost.units["shader"].busy_cycles += shader / cores;
+  cost.units["texture"].busy_cycles += texture / cores;
+  cost.units["raster"].busy_cycles += raster / cores;
+  cost.units["zs"].busy_cycles += zs / cores;
+  cost.units["rop"].busy_cycles += rop / cores;
+  if (setup_per_tile) cost.units["setup"].busy_cycles += setup / cores;
+  // The schedule: tiles in order, each to the core that frees first; or, with one tile memory for the
+  // whole GPU, tiles one after another, each spread evenly over all cores.
+  const uint32_t n_cores = uint32_t(cores);
+  double makespan = 0.0, total = 0.0;
+  for (double c : tile_cycles) total += c;
+  if (grid_.tiles_in_sequence) {
+    makespan = total / cores;
+  } else {
+    std::vector<double> free_at(n_cores, 0.0);  // a binary heap on the earliest free core
+    auto later = [](double a, double b) { return a > b; };
+    for (double c : tile_cycles) {
+      if (c == 0.0) continue;
+      std::pop_heap(free_at.begin(), free_at.end(), later);
+      free_at.back() += c;
+      makespan = std::max(makespan, free_at.back());
+      std::push_heap(free_at.begin(), free_at.end(), later);
+    }
+  }
+  cost.schedule.tiles += frag.size();
+  cost.schedule.cores = n_cores;
+  cost.schedule.makespan_cycles += makespan;
+  cost.schedule.balanced_cycles += total / cores;
+  return makespan;
 }
 
 double ObservingModel::dram_cycles(uint64_t bytes) const {
-  const double bytes_per_clk = cfg_.f("dram.bandwidth_gbps") * 1e3 / clock_mhz_;  // GB/s / MHz = kB/clk
+  // GB/s / MHz = kB/clk, at the share of the peak that DRAM sustains (refresh, bank conflicts, turnarounds).
+  const double bytes_per_clk = cfg_.f("dram.bandwidth_gbps") * cfg_.f("dram.efficiency") * 1e3 / clock_mhz_;
   return double(bytes) / bytes_per_clk;
 }
 

@@ -62,7 +62,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       const uint64_t killed_early = a.depth ? f.kills.hiz + f.kills.lrz : 0;
       const uint64_t touches = a.depth ? (f.rasterized > killed_early ? f.rasterized - killed_early : 0) : f.modelled_shaded;
       if (touches == 0) continue;
-      const bool blends = t < raster_tiles_.size() && raster_tiles_[t] && raster_tiles_[t]->counters.blend_ops;
+      const bool blends = f.blend_ops != 0;
       const bool need_read = a.depth || blends;
       distinct += f.covered * B;
       if (!cleared_fast && need_read) reads += f.covered * B;
@@ -74,7 +74,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     }
     double written = 0.0, read = 0.0;
     if (detailed_ && r.pixels && !r.pixels->rasterized.empty()) {
-      const TargetTraffic tt = simulate_target(r, a, cleared_fast, rop_bytes, l2_share);
+      const TargetTraffic tt = simulate_target(r, a, frag, cleared_fast, rop_bytes, l2_share);
       written = tt.write_bytes, read = tt.read_bytes;
       cost.caches[a.depth ? "rop_depth" : "rop_colour"] += tt.rop;
       cost.caches["l2_targets"] += tt.l2;
@@ -114,7 +114,8 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
   }
 }
 
-ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& r, const PassAttachment& a, bool cleared_fast,
+ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& r, const PassAttachment& a,
+                                                              const std::vector<FragTile>& frag, bool cleared_fast,
                                                               uint64_t rop_bytes, uint64_t l2_bytes) const {
   TargetTraffic out;
   const PixelCounts& px = *r.pixels;
@@ -148,10 +149,10 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& 
       uint32_t& b = budget[size_t(y / bh) * bx + x / bw];
       b = std::max(b, n);
     }
-  const uint32_t rtx = raster_tiles_x();
   auto blends = [&](uint32_t blk_x, uint32_t blk_y) {
-    const uint32_t t = (blk_y * bh / Device::kTilePx) * rtx + blk_x * bw / Device::kTilePx;
-    return t < raster_tiles_.size() && raster_tiles_[t] && raster_tiles_[t]->counters.blend_ops;
+    const uint32_t x = std::min(blk_x * bw, grid_.width - 1), y = std::min(blk_y * bh, grid_.height - 1);
+    const uint32_t t = grid_.tile_of(x, y);
+    return t < frag.size() && frag[t].blend_ops != 0;
   };
   const uint64_t surface_lines = (uint64_t(bx) * by * lines_per_block * rop_line + l2_line - 1) / l2_line;
   std::vector<uint8_t> in_dram(surface_lines + 1, cleared_fast ? 0 : 1);  // old contents must come from DRAM
@@ -233,10 +234,7 @@ void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
   cost.add_write(Traffic::Texture, c.texture_bytes_written);
   cost_buffers(r, cost);
   finish_timing(cost, std::max({shader, texture, dram_cycles(cost.dram_total_bytes())}));
-  uint64_t tex_bytes = 0;
-  for (const auto& t : raster_tiles_)
-    if (t && t->texture) tex_bytes += t->texture->bytes_read;
-  add_energy(cost, tex_bytes, 0);
+  add_energy(cost, texel_bytes_read(), 0);
 }
 
 namespace {
@@ -256,16 +254,13 @@ class ImrModel final : public ObservingModel {
     uint64_t onchip_r = 0, onchip_w = 0;
     cost_direct_attachments(r, frag, cost, onchip_r, onchip_w);
     cost_textures(cost, texture_l2_share(r));
-    cost_buffers(r, cost);
+    cost_buffers(r, cost, &frag);
     const double fragments = fragment_cycles(r, frag, cost);
     // Geometry, fragments and memory overlap on an IMR: the slowest bounds the pass. The shader cores
     // serve both vertex and fragment work.
     const double composed = std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes())});
     finish_timing(cost, composed);
-    uint64_t tex_bytes = 0;
-    for (const auto& t : raster_tiles_)
-      if (t && t->texture) tex_bytes += t->texture->bytes_read;
-    add_energy(cost, onchip_r + tex_bytes, onchip_w);
+    add_energy(cost, onchip_r + texel_bytes_read(), onchip_w);
   }
 };
 

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "fragments.h"
 #include "model.h"
 #include "tiling.h"
 
@@ -55,10 +56,10 @@ class WriteBackCache {
   std::vector<uint8_t> dirty_;
 };
 
-// Texel accesses of one 64x64 raster tile. A tile runs on one core, so what it records depends only on
-// its own accesses (deterministic for any thread count). `miss_addresses` (byte address of each line
-// that left the tile's texture cache, in access order) are resolved against L2 at the end of the pass.
-class TileTexture : public TexelSink {
+// Texel accesses of one cache domain (a cost tile's block, replayed after the pass) or of one compute
+// workgroup chunk: a cold texture cache each, so what it records depends only on its own accesses
+// (deterministic for any thread count). `miss_addresses` are resolved against L2 at the end of the pass.
+class TileTexture : public TexelSink, public TextureMisses {
  public:
   // Back to a cold cache for the next pass (the tile's buffers keep their capacity).
   virtual void reset() {
@@ -66,9 +67,6 @@ class TileTexture : public TexelSink {
     bytes_read = 0;
     miss_addresses.clear();
   }
-  CacheStats stats;
-  uint64_t bytes_read = 0;              // texel bytes delivered to the shader (on-chip energy)
-  std::vector<uint64_t> miss_addresses;
 };
 
 // Detailed fidelity: every texel through a cold set-associative LRU texture cache per tile.
@@ -150,27 +148,6 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
 uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc = 0);
 uint32_t crc32c_table(const uint8_t* data, size_t bytes, uint32_t crc = 0);
 
-// ---- fragments and hidden-surface removal ----
-
-// Per 64x64 raster tile of a pass: functional counts from the per-pixel planes and the model's kills.
-struct FragTile {
-  uint64_t rasterized = 0, depth_passed = 0, shaded = 0, covered = 0;
-  uint64_t modelled_shaded = 0;  // shaded after HSR/FPK/LRZ
-  Kills kills;
-};
-
-// How many fragments shading skips beyond what the functional pipeline's early Z already removed.
-class HiddenSurfaceRemover {
- public:
-  virtual ~HiddenSurfaceRemover() = default;
-  virtual std::string name() const = 0;
-  // `opaque[t]`: raster tile t had no blending (HSR/FPK/LRZ only work on opaque fragments).
-  // `subpasses`: subpasses that drew, the most fragments per pixel an order-independent HSR keeps.
-  virtual void apply(const PixelCounts& px, const std::vector<uint8_t>& opaque, uint32_t subpasses,
-                     std::vector<FragTile>& tiles) const = 0;
-};
-std::unique_ptr<HiddenSurfaceRemover> make_hidden_surface_remover(const ArchConfig& cfg);
-
 // ---- tile sizing ----
 
 struct PassAttachment {
@@ -226,28 +203,40 @@ class ObservingModel : public ArchModel {
   };
   virtual void cost_pass(const PassRecord& r, PassCost& cost) = 0;
 
+  // The grid this render pass is costed on (called at begin_pass): IMR work blocks; tilers override it
+  // with their tile plan.
+  virtual CostGrid cost_grid(const RenderPassDesc& d) const;
+
   // Helpers for cost_pass.
   std::vector<PassAttachment> pass_attachments(const PassRecord& r) const;
-  uint32_t raster_tiles_x() const { return (width_ + Device::kTilePx - 1) / Device::kTilePx; }
-  // Per raster tile fragment counts with this config's hidden-surface removal applied.
-  std::vector<FragTile> fragment_tiles(const PassRecord& r) const;
+  // The same from the pass description and the device's textures (what begin_pass knows).
+  std::vector<PassAttachment> desc_attachments(const RenderPassDesc& d) const;
+  // Fragment counts per cost tile with this config's hidden-surface removal applied, and each cache
+  // domain's texture misses (kept for cost_textures).
+  std::vector<FragTile> fragment_tiles(const PassRecord& r);
   // Texture-cache misses resolved against `l2_bytes` of L2: detailed = replayed through a set-associative
-  // LRU L2 in tile order; fast = distinct lines of the pass plus re-fetches estimated from the
-  // footprint/capacity ratio. DRAM texture bytes and cache stats into `cost`.
+  // LRU L2 in domain (compute: chunk) order; fast = distinct lines of the pass plus re-fetches estimated
+  // by reuse distance at domain granularity. DRAM texture bytes and cache stats into `cost`.
   void cost_textures(PassCost& cost, uint64_t l2_bytes);
   // The L2 bytes textures get in a pass whose render targets live in DRAM: an equal share with each
   // used attachment (IMR and sysmem passes).
   uint64_t texture_l2_share(const PassRecord& r) const;
-  // Shader buffer traffic (buffer_bytes_read/written) through L2 into the `buffer` category.
-  void cost_buffers(const PassRecord& r, PassCost& cost) const;
+  // Shader buffer traffic (buffer_bytes_read/written) through L2 into the `buffer` category; `frag`,
+  // when given, says which cost tile read what (the first-level cache's reuse domain).
+  void cost_buffers(const PassRecord& r, PassCost& cost, const std::vector<FragTile>* frag = nullptr) const;
   // Mean shader cost per invocation over this pass's draws (weighted by rasterized primitives).
   ShaderCost mean_fs_cost() const;
   ShaderCost mean_vs_cost() const;
   double mean_vertex_input_bytes() const;
   double mean_varying_floats() const;
-  // Cycles of the fragment work of a pass: per raster tile the slowest unit, summed (tiles run one
-  // after another at GPU-wide rates, units within a tile overlap); units' busy cycles into `cost`.
-  double fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost) const;
+  // Cycles of the fragment work of a pass. Per cost tile: each unit's cycles at one core's rates (warps
+  // of core.warp_lanes lanes, texels, raster, depth/stencil, blending, `setup_per_tile[t]` primitive
+  // set-ups), the slowest unit plus `overhead_per_tile`; then the tiles are scheduled on the cores in
+  // order, each to the core that frees first (grid_.tiles_in_sequence: one after another, each spread
+  // over all cores). Returns the makespan; units' busy cycles (GPU-wide) and the schedule into `cost`.
+  double fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
+                         const std::vector<uint32_t>* setup_per_tile = nullptr, double overhead_per_tile = 0.0) const;
+  // Cycles to move `bytes` at the achievable DRAM bandwidth (dram.bandwidth_gbps x dram.efficiency).
   double dram_cycles(uint64_t bytes) const;
   // cost.cycles = the composed cycles (overlap already applied by the caller) + pipeline fill/drain;
   // the dram unit's busy cycles, utilisations and the bottleneck.
@@ -263,19 +252,29 @@ class ObservingModel : public ArchModel {
     double write_bytes = 0, read_bytes = 0;
     CacheStats rop, l2;
   };
-  TargetTraffic simulate_target(const PassRecord& r, const PassAttachment& a, bool cleared_fast, uint64_t rop_bytes,
-                                uint64_t l2_bytes) const;
+  TargetTraffic simulate_target(const PassRecord& r, const PassAttachment& a, const std::vector<FragTile>& frag,
+                                bool cleared_fast, uint64_t rop_bytes, uint64_t l2_bytes) const;
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
   void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;
   void add_energy(PassCost& cost, uint64_t onchip_read_bytes, uint64_t onchip_write_bytes) const;
+  // Texel bytes delivered to shaders in this pass (on-chip energy).
+  uint64_t texel_bytes_read() const;
 
   RenderPassDesc desc_;
   uint32_t width_ = 0, height_ = 0;
   std::vector<Subpass> subpasses_;
   std::mutex tiles_mutex_;
-  std::vector<std::unique_ptr<RasterTileState>> raster_tiles_;  // kept across passes (buffers reused), reset
+  // Compute passes: one texture cache per workgroup chunk (kept across passes, buffers reused, reset).
+  std::vector<std::unique_ptr<RasterTileState>> raster_tiles_;
   void reset_raster_tiles();
+  // Render passes: the quads of each raster tile, and the grid they are costed on.
+  bool compute_pass_ = false;
+  CostGrid grid_;
+  std::vector<std::unique_ptr<QuadStreamSink>> quad_sinks_;
+  std::vector<uint8_t> quad_sink_used_;
+  std::vector<TextureMisses> domain_textures_;  // this render pass's cache domains, in order
+  HsrRule hsr_;
   // Fast texture L2 estimate: an open-addressing map line -> last tile, reused across passes.
   std::vector<uint64_t> l2_keys_;
   std::vector<uint32_t> l2_last_tile_;

@@ -19,6 +19,23 @@ class TileModel final : public ObservingModel {
   std::string name() const override { return kind_ + "/" + cfg_.s("model.fidelity"); }
 
  protected:
+  // The pass's tiles (what the tile sizer gives for its attachments); a pass rendered direct to memory
+  // (turnip sysmem) is still placed on them, cut into work blocks.
+  CostGrid cost_grid(const RenderPassDesc& d) const override {
+    std::vector<PassAttachment> atts;
+    for (const PassAttachment& a : desc_attachments(d))
+      if (a.used) atts.push_back(a);
+    const TilePlan plan = sizer_->plan(atts, width_, height_, 0);
+    CostGrid g;
+    g.width = width_, g.height = height_;
+    g.tile_w = std::max(1u, std::min(plan.tile_w, std::max(1u, width_)));
+    g.tile_h = std::max(1u, std::min(plan.tile_h, std::max(1u, height_)));
+    g.block_px = uint32_t(cfg_.i("core.work_block_px"));
+    g.tiles_in_sequence = !cfg_.b("tile.per_core");
+    g.finish();
+    return g;
+  }
+
   void cost_pass(const PassRecord& r, PassCost& cost) override {
     cost.mode = kind_;
     if (r.kind == PassKind::Compute) return cost_compute(r, cost);
@@ -28,9 +45,7 @@ class TileModel final : public ObservingModel {
     const TilePlan plan = sizer_->plan(atts, width_, height_, r.draws);
     std::vector<FragTile> frag = fragment_tiles(r);
     sum_kills(frag, cost);
-    uint64_t tex_bytes = 0;
-    for (const auto& t : raster_tiles_)
-      if (t && t->texture) tex_bytes += t->texture->bytes_read;
+    const uint64_t tex_bytes = texel_bytes_read();
     if (plan.sysmem) {
       // Rendered direct to memory, as an IMR would (turnip's sysmem mode).
       cost.mode = "sysmem";
@@ -38,7 +53,7 @@ class TileModel final : public ObservingModel {
       uint64_t onchip_r = 0, onchip_w = 0;
       cost_direct_attachments(r, frag, cost, onchip_r, onchip_w);
       cost_textures(cost, texture_l2_share(r));
-      cost_buffers(r, cost);
+      cost_buffers(r, cost, &frag);
       const double fragments = fragment_cycles(r, frag, cost);
       finish_timing(cost, std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes())}));
       add_energy(cost, onchip_r + tex_bytes, onchip_w);
@@ -137,8 +152,13 @@ class TileModel final : public ObservingModel {
       }
     }
     cost_textures(cost, uint64_t(cfg_.i("cache.l2_bytes")));
-    cost_buffers(r, cost);
-    const double fragments = std::max(fragment_cycles(r, frag, cost), dram_cycles(cost.dram_total_bytes() - fragment_dram_start));
+    cost_buffers(r, cost, &frag);
+    // Per tile: the primitives its list holds are set up again there, plus a fixed cost (tile start,
+    // tile-buffer clear and write-back setup).
+    const bool same_grid = cost.tiles_x == grid_.tiles_x && cost.tiles_y == grid_.tiles_y;
+    const double fragments = std::max(fragment_cycles(r, frag, cost, same_grid ? &cost.primitives_per_tile : nullptr,
+                                                      cfg_.f("tile.overhead_cycles")),
+                                      dram_cycles(cost.dram_total_bytes() - fragment_dram_start));
     // The binning phase precedes the pass's fragment phase.
     finish_timing(cost, geometry + fragments);
     add_energy(cost, onchip_r + tex_bytes, onchip_w);

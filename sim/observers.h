@@ -55,6 +55,9 @@ class ObserverFanOut final : public PipelineObserver {
     void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override {
       for (auto* s : sinks) s->on_texels(addresses, count, texel_bytes);
     }
+    void on_quad(const QuadEvent& q, const Counters& c) override {
+      for (auto* s : sinks) s->on_quad(q, c);
+    }
   };
   std::vector<PipelineObserver*> observers_;
   std::unique_ptr<Sinks[]> sinks_ = std::make_unique<Sinks[]>(kMaxTiles);

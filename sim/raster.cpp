@@ -663,6 +663,39 @@ struct ColorTargets {
   }
 };
 
+// What the quad events of a triangle say about its draw (QuadEvent::flags): opaque when nothing but the
+// colour of the nearest surface survives a later quad over it, depth-ordered when the depth test orders
+// surfaces and writes the nearest (what FPK, HSR and LRZ rely on).
+uint32_t quad_flags(const DrawState& d, const DepthStencilUnit& ds, bool late) {
+  uint32_t flags = 0;
+  bool blends = false;
+  for (uint32_t rt = 0; rt < d.color_count; ++rt) blends = blends || (d.pipeline.blend[rt].enable && d.pipeline.blend[rt].write_mask);
+  if (!late && !blends) flags |= QuadEvent::kOpaque;
+  const CompareOp op = ds.depth_compare;
+  if (ds.depth_test && ds.depth_write && (op == CompareOp::Less || op == CompareOp::LessOrEqual || op == CompareOp::Greater ||
+                                          op == CompareOp::GreaterOrEqual))
+    flags |= QuadEvent::kDepthOrdered;
+  return flags;
+}
+
+// Tells the tile's sink (the architecture models) which quad the next reads serve.
+inline void report_quad(TileContext& tc, uint32_t flags, CompareOp op, int32_t qx, int32_t qy, uint32_t covered, uint32_t live,
+                        const float* z) {
+  QuadEvent e;
+  e.x_px = uint32_t(qx), e.y_px = uint32_t(qy), e.covered = covered, e.live = live, e.flags = flags;
+  if (flags & QuadEvent::kDepthOrdered) {
+    const bool reversed = op == CompareOp::Greater || op == CompareOp::GreaterOrEqual;
+    float lo = 2.0f, hi = -1.0f;
+    for (int lane = 0; lane < 4; ++lane)
+      if (covered & (1u << lane)) {
+        const float v = reversed ? 1.0f - z[lane] : z[lane];
+        lo = std::min(lo, v), hi = std::max(hi, v);
+      }
+    e.nearest = lo, e.farthest = hi;
+  }
+  tc.sampling.sink->on_quad(e, *tc.counters);
+}
+
 // The quads of a triangle's bounds inside a tile: [x0, x1] x [y0, y1], x0 and y0 even.
 struct QuadBounds {
   int32_t x0, y0, x1, y1;
@@ -688,6 +721,7 @@ void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& 
   const DepthStencilUnit ds(d, t.front_facing);
   ColorTargets colors(d);
   const bool late = fs && (fs->may_discard() || fs->writes_depth());
+  const uint32_t qflags = quad_flags(d, ds, late);
   const uint32_t S = d.samples;
   const uint8_t (*spos)[2] = sample_positions(S);
   const float inv_area = float(1.0 / double(t.area2));
@@ -812,6 +846,7 @@ void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& 
         for (int i = 0; i < varyings; ++i)
           for (int lane = 0; lane < 4; ++lane)
             q.varyings[i][lane] = w0[lane] * va[i] + w1[lane] * vb[i] + w2[lane] * vc[i];
+        if (tc.sampling.sink) report_quad(tc, qflags, ds.depth_compare, qx, qy, any, live, q.frag_z);
         fs->run(q);
         ++cnt.quads;
         cnt.fragments_shaded += std::popcount(live);
@@ -898,6 +933,7 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
   ColorTargets colors(d);
   const bool late = fs && (fs->may_discard() || fs->writes_depth());
   const bool late_depth = late && fs->writes_depth();
+  const uint32_t qflags = quad_flags(d, ds, late);
   const bool early = !late && ds.active();
   const bool early_d32f = early && ds.kind == DsKind::D32F;
   const bool plain = colors.all_plain();
@@ -968,7 +1004,10 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
             if ((any >> lane) & 1)
               if (ds.test(uint32_t(qx + (lane & 1)), uint32_t(qy + (lane >> 1)), 0, zl[lane])) live |= 1u << lane;
         }
-        if (!live) continue;
+        if (!live) {
+          if (fs && tc.sampling.sink) report_quad(tc, qflags, ds.depth_compare, qx, qy, any, 0, zl);
+          continue;
+        }
       }
 
       if (fs) {
@@ -990,6 +1029,7 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
                                         _mm_fmadd_ps(w0, _mm_set1_ps(va[i]), _mm_mul_ps(w1, _mm_set1_ps(vb[i]))));
           _mm_storeu_ps(q.varyings[i], v);
         }
+        if (tc.sampling.sink) report_quad(tc, qflags, ds.depth_compare, qx, qy, any, live, zl);
         fs->run(q);
         ++cnt.quads;
         cnt.fragments_shaded += std::popcount(live);

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <glm/glm.hpp>
 
+#include "counters.h"
 #include "texture.h"
 
 namespace tessera {
@@ -25,9 +26,28 @@ struct SamplerDesc {
 
 // Receives texel reads (address, size) when attached; per-thread, so no locking in the hot path. The
 // reads are one stream in read order: how it is cut into calls carries no meaning.
+// A fragment quad about to be shaded in a render pass (compute passes send none). Architecture models use
+// it to place the reads that follow on the screen (which architecture tile and core they serve) and to
+// derive hidden-surface removal from submission order.
+struct QuadEvent {
+  static constexpr uint32_t kOpaque = 1;        // no blending, no discard, no shader depth: a later quad covering it hides it
+  static constexpr uint32_t kDepthOrdered = 2;  // depth test LESS/LEQUAL/GREATER/GEQUAL with writes (LRZ/Hi-Z can bound it)
+  uint32_t x_px = 0, y_px = 0;  // top-left pixel of the quad (even)
+  uint32_t covered = 0;         // lanes the primitive covers, bit 2*dy + dx
+  uint32_t live = 0;            // of those, the lanes that reach shading (0: early Z rejected the quad)
+  uint32_t flags = 0;
+  // The covered lanes' nearest and farthest depth in the test's order (depth for LESS/LEQUAL, 1 - depth
+  // for GREATER/GEQUAL), before the shader runs; only meaningful with kDepthOrdered.
+  float nearest = 0.0f, farthest = 0.0f;
+};
+
 struct TexelSink {
   virtual ~TexelSink() = default;
   virtual void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) = 0;
+  // Before each shaded quad of a render pass, with the tile's counters so far (so a model can attribute
+  // what the previous quad added: lights, blends, buffer reads). The reads after it are the quad's.
+  // Single-sample passes also report the quads early Z rejects whole (live = 0), for depth bounds.
+  virtual void on_quad(const QuadEvent& q, const Counters& tile_so_far) { (void)q; (void)tile_so_far; }
 };
 
 struct SampleContext {

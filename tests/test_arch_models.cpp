@@ -240,17 +240,32 @@ TEST(ArchModels, HiddenSurfaceRemovalByMechanismInBothOrders) {
   EXPECT_EQ(f2b.kills.hsr, 0u);
   EXPECT_EQ(b2f.kills.early_z, 0u);
   EXPECT_EQ(b2f.kills.hsr, 2 * P);
-  // Mali FPK: front to back early Z does it all; back to front, half (hsr.fpk_kill_fraction) of the
-  // 2 overdrawn fragments per pixel are killed in flight.
+  // Mali FPK: front to back early Z does it all. Back to front, a 32x32 tile holds 256 quads of each
+  // layer, plus the d quads on the rectangle's diagonal that both of its triangles shade in part, so the
+  // quad of the next layer over a pixel comes 256 + d quads after the one it hides. With the default
+  // queue of 256 quads, the 4 of 8 tiles the diagonal (0,0)-(128,64) misses kill both hidden layers
+  // (2 P / 2 fragments); a queue of 1024 kills them everywhere; one of 255 nowhere.
   const ArchConfig mali = load_arch("mali-g710-like");
   f2b = layers(mali, W, H, true), b2f = layers(mali, W, H, false);
+  ASSERT_EQ(b2f.onchip.tile_width * b2f.onchip.tile_height, 1024u);
   EXPECT_EQ(f2b.kills.early_z, 2 * P);
   EXPECT_EQ(f2b.kills.fpk, 0u);
   EXPECT_EQ(f2b.modelled_fragments_shaded, P);
   EXPECT_EQ(b2f.kills.early_z, 0u);
   EXPECT_EQ(b2f.kills.fpk, P);
   EXPECT_EQ(b2f.modelled_fragments_shaded, 2 * P);
-  // Adreno LRZ: every 8x8 block is covered, so LRZ keeps only the visible fragment in either order.
+  const PassCost long_queue = layers(arch("mali-g710-like", "[hsr]\nfpk_queue_depth = 1024\n"), W, H, false);
+  EXPECT_EQ(long_queue.kills.fpk, 2 * P);
+  EXPECT_EQ(long_queue.modelled_fragments_shaded, P);
+  const PassCost short_queue = layers(arch("mali-g710-like", "[hsr]\nfpk_queue_depth = 255\n"), W, H, false);
+  EXPECT_EQ(short_queue.kills.fpk, 0u);
+  EXPECT_EQ(short_queue.modelled_fragments_shaded, 3 * P);
+  // Killed quads read no texels and evaluate no lights: FPK's shading cycles fall with its kills.
+  EXPECT_LT(long_queue.units.at("rop").busy_cycles, b2f.units.at("rop").busy_cycles);
+  EXPECT_LT(b2f.units.at("rop").busy_cycles, short_queue.units.at("rop").busy_cycles);
+  // Adreno LRZ: every 8x8 block ends covered by the 0.2 layer, the bound the binning pass leaves; the
+  // 0.5 and 0.8 layers lie beyond it and are rejected in either order (those early Z would also have
+  // rejected count as LRZ's).
   const ArchConfig adreno = load_arch("adreno-740-like");
   f2b = layers(adreno, W, H, true), b2f = layers(adreno, W, H, false);
   EXPECT_EQ(f2b.kills.lrz, 2 * P);
@@ -328,18 +343,28 @@ TEST(ArchModels, FillRateAndBandwidthRooflines) {
     rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::DontCare)}));
     rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false);
     rig.dev.end_render_pass();
-    // Roofline: the slower of the ROP (10 cores x 4 px/clk) and the rasterizer (40 px/clk).
-    const double roof = std::max(P / (10 * 4.0), P / 40.0);
-    EXPECT_NEAR(rig.model->last_pass().cycles, roof, 0.05 * roof) << rig.model->last_pass().to_json().dump();
+    // Per 32x32 tile on one core: the slower of its ROP (4 px/clk) and its share of the rasterizer
+    // (40 px/clk over 10 cores), 1024 / 4 cycles, plus tile.overhead_cycles (64); 1024 tiles over 10
+    // cores: the busiest core renders 103 of them.
+    const PassCost& pc = rig.model->last_pass();
+    const double roof = 103 * (1024 / 4.0 + 64);
+    EXPECT_NEAR(pc.schedule.makespan_cycles, roof, 1e-6 * roof) << pc.to_json().dump();
+    EXPECT_NEAR(pc.schedule.balanced_cycles, 1024 * (1024 / 4.0 + 64) / 10, 1e-6 * roof);
+    // The pass: the binning phase (bound by DRAM: vertex and index reads, vertex output and polygon-list
+    // writes, the only writes as the target is cleared on chip and not stored), then the fragment phase,
+    // then one DRAM latency.
+    const double fill = 250 * 850e6 / 1e9;  // dram.latency_ns at 850 MHz
+    const double binning = double(pc.dram_write_bytes + bytes(pc, Traffic::Index) + bytes(pc, Traffic::Vertex)) / (51.2e9 * 0.8 / 850e6);
+    EXPECT_NEAR(pc.cycles, binning + roof + fill, 1e-6 * roof) << pc.to_json().dump();
   }
   {
     // Bandwidth bound: LOAD and STORE an RGBA16F target with no draws: 2 x 8 B per pixel at 51.2 GB/s
-    // and 850 MHz.
+    // x dram.efficiency (0.8) and 850 MHz.
     Rig rig(mali);
     ResourceId c = rig.texture(Format::RGBA16F, W, H);
     rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Load, StoreOp::Store)}));
     rig.dev.end_render_pass();
-    const double roof = 2 * 8 * P / (51.2e9 / 850e6);
+    const double roof = 2 * 8 * P / (51.2e9 * 0.8 / 850e6);
     EXPECT_NEAR(rig.model->last_pass().cycles, roof, 0.05 * roof);
     EXPECT_EQ(rig.model->last_pass().bottleneck, "dram");
   }

@@ -1,0 +1,327 @@
+// Quads on the architecture's grid: recording (QuadStreamSink), hidden-surface removal from submission
+// order, per-tile counts and per-domain texture caches. See fragments.h and docs/arch-models.md.
+#include "fragments.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+
+#include "model_parts.h"
+
+namespace tessera::arch {
+
+static_assert(QuadStreamSink::kSide == Device::kTilePx, "the quad sink covers one raster tile");
+
+void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int line_shift, uint32_t kill_window) {
+  grid_ = &grid;
+  x0 = tx0, y0 = ty0;
+  shift_ = line_shift;
+  window_ = kill_window;
+  epoch_ = 0;
+  cur_ = -1;
+  last_line_ = ~0ull;
+  snap_lights_ = snap_blend_ = snap_buffer_ = 0;
+  last_key_ = ~0ull;
+  domains.clear();
+  quads.clear();
+  lines.clear();
+  last_quad.assign(size_t(kSide) * kSide, -1);
+}
+
+void QuadStreamSink::close_quad(const Counters& c) {
+  if (cur_ >= 0) {
+    QuadRec& q = quads[size_t(cur_)];
+    q.line_end = uint32_t(lines.size());
+    q.lights = uint32_t(c.lights_evaluated - snap_lights_);
+    q.blend_ops = uint32_t(c.blend_ops - snap_blend_);
+    q.buffer_bytes = uint32_t(c.buffer_bytes_read - snap_buffer_);
+  }
+  snap_lights_ = c.lights_evaluated, snap_blend_ = c.blend_ops, snap_buffer_ = c.buffer_bytes_read;
+}
+
+void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
+  close_quad(c);
+  if (e.live == 0) {
+    // Rejected by early Z: kept only for depth bounds (LRZ), never shaded, no reads follow.
+    QuadRec q;
+    q.x = uint16_t(e.x_px), q.y = uint16_t(e.y_px);
+    q.covered = uint8_t(e.covered);
+    q.flags = uint8_t(e.flags);
+    q.nearest = e.nearest, q.farthest = e.farthest;
+    q.epoch = epoch_;
+    q.domain = ~0u;
+    q.line_begin = q.line_end = uint32_t(lines.size());
+    quads.push_back(q);
+    cur_ = -1;
+    return;
+  }
+  const uint64_t key = grid_->domain_key(e.x_px, e.y_px);
+  if (key != last_key_) {
+    uint32_t d = 0;
+    while (d < domains.size() && domains[d].key != key) ++d;
+    if (d == domains.size()) domains.push_back({key, 0});
+    last_key_ = key, last_domain_ = d;
+  }
+  QuadRec q;
+  q.domain = last_domain_;
+  q.seq = domains[last_domain_].quads++;
+  q.epoch = epoch_;
+  q.line_begin = q.line_end = uint32_t(lines.size());
+  q.x = uint16_t(e.x_px), q.y = uint16_t(e.y_px);
+  q.live = uint8_t(e.live);
+  q.covered = uint8_t(e.covered);
+  q.flags = uint8_t(e.flags);
+  q.nearest = e.nearest, q.farthest = e.farthest;
+  const int32_t self = int32_t(quads.size());
+  const bool opaque = e.flags & QuadEvent::kOpaque;
+  // A quad always lies inside one raster tile (tiles are even-sized and quads start on even pixels).
+  const uint32_t lx = e.x_px - x0, ly = e.y_px - y0;
+  for (uint32_t lane = 0; lane < 4; ++lane) {
+    if (!((e.live >> lane) & 1)) continue;
+    const uint32_t px = lx + (lane & 1), py = ly + (lane >> 1);
+    if (px >= kSide || py >= kSide) continue;
+    int32_t& last = last_quad[size_t(py) * kSide + px];
+    if (last >= 0 && window_ && opaque) {
+      QuadRec& o = quads[size_t(last)];
+      // The earlier fragment was still waiting (within the window) and nothing of it survives this one.
+      if (o.epoch == epoch_ && (o.flags & QuadEvent::kOpaque) && q.domain == o.domain && q.seq - o.seq <= window_)
+        o.killed |= uint8_t(1u << lane);  // the same pixel is the same lane in every aligned quad
+    }
+    last = self;
+  }
+  quads.push_back(q);
+  cur_ = self;
+  last_line_ = ~0ull;
+}
+
+void QuadStreamSink::on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) {
+  // Reads outside a quad do not occur in render passes (the rasterizer reports every quad it shades).
+  if (cur_ < 0) return;
+  QuadRec& q = quads[size_t(cur_)];
+  q.texels += count;
+  q.texel_bytes += count * texel_bytes;
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint64_t line = addresses[i] >> shift_;
+    if (line == last_line_) continue;  // the same line again: a hit in any cache
+    last_line_ = line;
+    lines.push_back(line);
+  }
+}
+
+void QuadStreamSink::end_subpass(const Counters& c) {
+  close_quad(c);
+  cur_ = -1;
+  ++epoch_;
+  snap_lights_ = snap_blend_ = snap_buffer_ = 0;  // the next subpass's counters start at zero
+}
+
+HsrRule make_hsr_rule(const ArchConfig& cfg) {
+  HsrRule r;
+  r.mode = cfg.s("hsr.mode");
+  r.early_z = cfg.b("zs.early_z");
+  if (r.mode == "fpk") r.kill_window = uint32_t(cfg.i("hsr.fpk_queue_depth"));
+  if (r.mode == "hsr") r.kill_window = std::numeric_limits<uint32_t>::max();
+  if (r.mode == "lrz") r.lrz = true, r.lrz_block_px = uint32_t(cfg.i("hsr.lrz_block_px"));
+  if (r.mode == "none") r.hiz = cfg.b("zs.hiz"), r.hiz_block_px = uint32_t(cfg.i("zs.hiz_block_px"));
+  return r;
+}
+
+namespace {
+
+// LRZ: the binning pass leaves, per block, the farthest depth of the surfaces that end up visible there
+// (valid when every pixel of the block ends under an opaque, depth-ordered quad). A quad whose nearest
+// lane is beyond it is rejected whole before shading. Conservative: only quads that reached shading are
+// judged (fragments that failed early Z stay early-Z kills).
+void apply_lrz(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, uint32_t block) {
+  const uint32_t bx = (g.width + block - 1) / block, by = (g.height + block - 1) / block;
+  std::vector<float> far(size_t(bx) * by, -1.0f);
+  std::vector<uint32_t> filled(size_t(bx) * by, 0);
+  for (const QuadStreamSink* s : sinks) {
+    if (!s) continue;
+    for (uint32_t ly = 0; ly < QuadStreamSink::kSide; ++ly)
+      for (uint32_t lx = 0; lx < QuadStreamSink::kSide; ++lx) {
+        const uint32_t x = s->x0 + lx, y = s->y0 + ly;
+        if (x >= g.width || y >= g.height) continue;
+        const int32_t qi = s->last_quad[size_t(ly) * QuadStreamSink::kSide + lx];
+        if (qi < 0) continue;
+        const QuadRec& q = s->quads[size_t(qi)];
+        const size_t b = size_t(y / block) * bx + x / block;
+        if ((q.flags & (QuadEvent::kOpaque | QuadEvent::kDepthOrdered)) != (QuadEvent::kOpaque | QuadEvent::kDepthOrdered)) {
+          filled[b] = ~0u;  // not a surface LRZ can bound
+          continue;
+        }
+        if (filled[b] != ~0u) ++filled[b];
+        far[b] = std::max(far[b], q.farthest);
+      }
+  }
+  for (uint32_t y = 0; y < by; ++y)
+    for (uint32_t x = 0; x < bx; ++x) {
+      const uint32_t w = std::min(block, g.width - x * block), h = std::min(block, g.height - y * block);
+      const size_t b = size_t(y) * bx + x;
+      if (filled[b] != w * h) far[b] = 2.0f;  // not fully covered: rejects nothing
+    }
+  for (QuadStreamSink* s : sinks) {
+    if (!s) continue;
+    for (QuadRec& q : s->quads) {
+      // Any depth-ordered quad beyond the bound is hidden (blended or not); the bound comes from opaque ones.
+      if (!(q.flags & QuadEvent::kDepthOrdered)) continue;
+      if (q.nearest > far[size_t(q.y / block) * bx + q.x / block]) q.lrz_killed = true;
+    }
+  }
+}
+
+// Functional counts of each cost tile from the per-pixel planes; depth-failed fragments are early-Z
+// kills, or Hi-Z kills inside Hi-Z blocks that are fully covered (a block's depth bound rejects only then).
+void pixel_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, std::vector<FragTile>& tiles) {
+  // Rows of cost tiles in parallel: each row's tiles are written by one task.
+  tbb::parallel_for(uint32_t(0), g.tiles_y, [&](uint32_t ty) {
+    const uint32_t y1 = std::min(g.height, (ty + 1) * g.tile_h);
+    for (uint32_t y = ty * g.tile_h; y < y1; ++y) {
+      const size_t row = size_t(y) * px.width;
+      for (uint32_t x = 0; x < g.width; ++x) {
+        const uint32_t r = px.rasterized[row + x], d = px.depth_passed[row + x], s = px.shaded[row + x];
+        FragTile& f = tiles[size_t(ty) * g.tiles_x + x / g.tile_w];
+        f.rasterized += r, f.depth_passed += d, f.shaded += s;
+        f.covered += r != 0;
+        f.kills.early_z += r - std::min(r, d);
+      }
+    }
+  });
+  if (!rule.hiz) return;
+  const uint32_t b = rule.hiz_block_px;
+  for (uint32_t y0 = 0; y0 < g.height; y0 += b)
+    for (uint32_t x0 = 0; x0 < g.width; x0 += b) {
+      bool covered = true;
+      for (uint32_t y = y0; y < std::min(g.height, y0 + b) && covered; ++y)
+        for (uint32_t x = x0; x < std::min(g.width, x0 + b); ++x)
+          if (px.rasterized[size_t(y) * px.width + x] == 0) {
+            covered = false;
+            break;
+          }
+      if (!covered) continue;
+      for (uint32_t y = y0; y < std::min(g.height, y0 + b); ++y)
+        for (uint32_t x = x0; x < std::min(g.width, x0 + b); ++x) {
+          const size_t i = size_t(y) * px.width + x;
+          const uint32_t failed = px.rasterized[i] - std::min(px.rasterized[i], px.depth_passed[i]);
+          FragTile& t = tiles[g.tile_of(x, y)];
+          t.kills.hiz += failed;
+          t.kills.early_z -= failed;
+        }
+    }
+}
+
+std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
+  if (s.detailed) return std::make_unique<TileTextureCache>(s.bytes, s.line_bytes, s.ways);
+  return std::make_unique<TileTextureFootprint>(s.bytes, s.line_bytes);
+}
+
+}  // namespace
+
+FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const std::vector<QuadStreamSink*>& sinks,
+                                 const HsrRule& rule, const TextureCacheShape& tex) {
+  FragmentResult out;
+  out.tiles.assign(g.tiles(), FragTile{});
+  if (!px || px->rasterized.empty()) return out;
+  if (rule.lrz) apply_lrz(g, sinks, rule.lrz_block_px);
+  pixel_counts(g, *px, rule, out.tiles);
+  for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
+
+  // Quads into their cost tiles; kills by the rule that made them.
+  for (const QuadStreamSink* s : sinks) {
+    if (!s) continue;
+    for (const QuadRec& q : s->quads) {
+      if (q.x >= g.width || q.y >= g.height) continue;
+      FragTile& f = out.tiles[g.tile_of(q.x, q.y)];
+      f.functional_buffer_bytes += q.buffer_bytes;
+      const uint32_t live = std::popcount(uint32_t(q.live));
+      if (q.lrz_killed) {
+        // All its covered lanes: those early Z would have failed are LRZ's now.
+        const uint32_t failed = std::popcount(uint32_t(q.covered & ~q.live));
+        f.kills.lrz += live + failed;
+        f.modelled_shaded -= std::min<uint64_t>(f.modelled_shaded, live);
+        f.kills.early_z -= std::min<uint64_t>(f.kills.early_z, failed);
+        continue;
+      }
+      if (live == 0) continue;  // rejected by early Z (counted from the planes)
+      const uint32_t killed = std::popcount(uint32_t(q.killed & q.live));
+      if (killed) (rule.mode == "fpk" ? f.kills.fpk : f.kills.hsr) += killed;
+      f.modelled_shaded -= std::min<uint64_t>(f.modelled_shaded, killed);
+      if (killed == live) continue;  // the whole quad never shades: no reads, lights or blends
+      ++f.quads;
+      f.helpers += 4 - live;
+      f.texels += q.texels, f.lights += q.lights, f.blend_ops += q.blend_ops, f.buffer_bytes += q.buffer_bytes;
+    }
+  }
+  for (FragTile& f : out.tiles) {
+    if (!rule.early_z) {
+      // Late Z only: the fragments that fail the test are shaded first.
+      f.late_shaded = f.kills.early_z;
+      f.modelled_shaded += f.late_shaded;
+      f.kills.early_z = 0;
+    }
+  }
+
+  // Cache domains in (tile, block row, block column) order, each a cold texture cache over the reads of
+  // its quads that still ran, in submission order.
+  struct DomainRef {
+    uint64_t key;
+    const QuadStreamSink* sink;
+    uint32_t index;
+  };
+  std::vector<DomainRef> refs;
+  std::vector<std::vector<std::vector<uint32_t>>> members(sinks.size());  // sink -> domain -> quads
+  for (size_t si = 0; si < sinks.size(); ++si) {
+    const QuadStreamSink* s = sinks[si];
+    if (!s) continue;
+    members[si].resize(s->domains.size());
+    for (uint32_t qi = 0; qi < s->quads.size(); ++qi) {
+      const QuadRec& q = s->quads[qi];
+      if (q.live == 0 || q.lrz_killed || (q.killed & q.live) == q.live) continue;
+      members[si][q.domain].push_back(qi);
+    }
+    for (uint32_t d = 0; d < s->domains.size(); ++d) refs.push_back({s->domains[d].key, s, d});
+  }
+  std::vector<size_t> sink_of;
+  sink_of.reserve(refs.size());
+  {
+    size_t si = 0;
+    for (const DomainRef& r : refs) {
+      while (sinks[si] != r.sink) ++si;
+      sink_of.push_back(si);
+    }
+  }
+  std::vector<size_t> order(refs.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return refs[a].key < refs[b].key; });
+  out.domains.resize(refs.size());
+  tbb::enumerable_thread_specific<std::unique_ptr<TileTexture>> caches([&] { return make_cache(tex); });
+  const int shift = std::countr_zero(std::bit_floor(tex.line_bytes));
+  tbb::parallel_for(size_t(0), order.size(), [&](size_t k) {
+    const DomainRef& r = refs[order[k]];
+    std::unique_ptr<TileTexture>& cache = caches.local();
+    cache->reset();
+    std::vector<uint64_t> addr;
+    uint64_t collapsed = 0, bytes = 0;
+    for (uint32_t qi : members[sink_of[order[k]]][r.index]) {
+      const QuadRec& q = r.sink->quads[qi];
+      addr.clear();
+      for (uint32_t i = q.line_begin; i < q.line_end; ++i) addr.push_back(r.sink->lines[i] << shift);
+      cache->on_texels(addr.data(), uint32_t(addr.size()), 0);
+      collapsed += q.texels - (q.line_end - q.line_begin);  // repeats of one line inside a quad: hits
+      bytes += q.texel_bytes;
+    }
+    TextureMisses& m = out.domains[k];
+    m.stats = cache->stats;
+    m.stats.accesses += collapsed;
+    m.stats.hits += collapsed;
+    m.bytes_read = bytes;
+    m.miss_addresses = cache->miss_addresses;
+  });
+  return out;
+}
+
+}  // namespace tessera::arch

@@ -1,0 +1,139 @@
+// Fragment work placed on the architecture's own screen grid (internal to arch/). The functional
+// pipeline rasterizes in 64x64 raster tiles of its own; the models must not depend on that size, so every
+// shaded quad is reported with its pixel (QuadEvent) and the model regroups quads, texel reads, light
+// evaluations and blends by the tiles the GPU renders (tilers) or the screen blocks it hands to a core
+// (IMR). Hidden-surface removal is derived here from the submission order of those quads.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model.h"
+
+namespace tessera::arch {
+
+// What a texture cache sent on to L2, for one cache domain (or one compute chunk).
+struct TextureMisses {
+  CacheStats stats;
+  uint64_t bytes_read = 0;              // texel bytes delivered to shaders (on-chip energy)
+  std::vector<uint64_t> miss_addresses; // byte address of each line that missed, in access order
+};
+
+// The screen grid a render pass is costed on. Cost tiles are the architecture's tiles (bins) on a
+// tiler and work blocks on an IMR; a cache domain is a cost tile cut by the work-block grid
+// (core.work_block_px, a power of two that divides the raster tile, so a domain never spans two raster
+// tiles and the raster tile size cannot change a result).
+struct CostGrid {
+  uint32_t width = 0, height = 0;
+  uint32_t tile_w = 16, tile_h = 16;
+  uint32_t tiles_x = 0, tiles_y = 0;
+  uint32_t block_px = 16;
+  // One tile memory for the whole GPU (Adreno GMEM): tiles run one after another, each spread over all
+  // cores. Otherwise every core renders whole tiles of its own (Mali, PowerVR/Apple; IMR work blocks).
+  bool tiles_in_sequence = false;
+  void finish() {
+    tiles_x = (width + tile_w - 1) / tile_w;
+    tiles_y = (height + tile_h - 1) / tile_h;
+  }
+  uint32_t tiles() const { return tiles_x * tiles_y; }
+  uint32_t tile_of(uint32_t x, uint32_t y) const { return (y / tile_h) * tiles_x + x / tile_w; }
+  uint64_t domain_key(uint32_t x, uint32_t y) const {
+    return uint64_t(tile_of(x, y)) << 32 | uint64_t(y / block_px) << 16 | uint64_t(x / block_px);
+  }
+};
+
+// One shaded quad as the model saw it.
+struct QuadRec {
+  uint32_t domain = 0;            // index into its sink's domains
+  uint32_t seq = 0;               // position in its domain's quad stream
+  uint32_t epoch = 0;             // subpass
+  uint32_t line_begin = 0, line_end = 0;  // its texture-line reads in the sink's `lines`
+  uint32_t texels = 0;            // texel reads (before merging repeats of one line)
+  uint32_t texel_bytes = 0;
+  uint32_t lights = 0, blend_ops = 0, buffer_bytes = 0;  // what its shading added to the counters
+  uint16_t x = 0, y = 0;
+  uint8_t covered = 0;            // lanes the primitive covered
+  uint8_t live = 0;               // lanes that reached shading (0: early Z rejected the quad whole)
+  uint8_t killed = 0;             // lanes a later quad hid while this one waited (FPK) or before shading (HSR)
+  uint8_t flags = 0;              // QuadEvent flags
+  bool lrz_killed = false;        // rejected whole by LRZ
+  float nearest = 0.0f, farthest = 0.0f;
+};
+
+// The sink of one raster tile of a render pass: records quads and their reads, and marks the lanes a
+// later opaque quad over the same pixel kills within `kill_window` quads of the same domain (FPK's
+// queue; unbounded for order-independent HSR; 0 for none).
+class QuadStreamSink final : public TexelSink {
+ public:
+  void begin(const CostGrid& grid, uint32_t x0, uint32_t y0, int line_shift, uint32_t kill_window);
+  void on_quad(const QuadEvent& e, const Counters& tile_so_far) override;
+  void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
+  // The tile's subpass ended (its final counters): quads of the next subpass never hide these.
+  void end_subpass(const Counters& c);
+
+  struct Domain {
+    uint64_t key = 0;
+    uint32_t quads = 0;
+  };
+  std::vector<Domain> domains;
+  std::vector<QuadRec> quads;
+  std::vector<uint64_t> lines;    // texture line numbers
+  std::vector<int32_t> last_quad; // per pixel of the raster tile: the latest quad that shaded it
+  uint32_t x0 = 0, y0 = 0;
+  static constexpr uint32_t kSide = 64;  // Device::kTilePx (checked in fragments.cpp)
+
+ private:
+  void close_quad(const Counters& c);
+  const CostGrid* grid_ = nullptr;
+  int shift_ = 6;
+  uint32_t window_ = 0;
+  uint32_t epoch_ = 0;
+  int32_t cur_ = -1;
+  uint64_t last_line_ = ~0ull;
+  uint64_t snap_lights_ = 0, snap_blend_ = 0, snap_buffer_ = 0;
+  uint64_t last_key_ = ~0ull;
+  uint32_t last_domain_ = 0;
+};
+
+// Hidden-surface removal, one rule per hsr.mode (zs.hiz for "none"): which quads a later one kills and
+// whether block depth bounds (LRZ) or Hi-Z reject fragments.
+struct HsrRule {
+  std::string mode = "none";
+  uint32_t kill_window = 0;       // quads; ~0u = any distance within the subpass
+  bool lrz = false;
+  uint32_t lrz_block_px = 8;
+  bool hiz = false;
+  uint32_t hiz_block_px = 8;
+  bool early_z = true;            // zs.early_z: false shades every rasterized fragment before the test
+};
+HsrRule make_hsr_rule(const ArchConfig& cfg);
+
+// Per cost tile: functional counts from the per-pixel planes and the quads, with the model's kills.
+struct FragTile {
+  uint64_t rasterized = 0, depth_passed = 0, shaded = 0, covered = 0;
+  uint64_t modelled_shaded = 0;   // shaded minus the lanes HSR/FPK/LRZ killed (plus late-Z-only shading)
+  uint64_t quads = 0;             // quads that still ran (not killed whole)
+  uint64_t helpers = 0;           // their lanes without coverage
+  uint64_t texels = 0, lights = 0, blend_ops = 0, buffer_bytes = 0;  // of the quads that ran
+  uint64_t late_shaded = 0;       // zs.early_z off: depth-failed fragments shaded anyway
+  uint64_t functional_buffer_bytes = 0;  // buffer reads of all its quads, killed ones included
+  Kills kills;
+};
+
+struct FragmentResult {
+  std::vector<FragTile> tiles;           // grid.tiles(), row-major
+  std::vector<TextureMisses> domains;    // in (tile, block row, block column) order
+};
+
+struct TextureCacheShape {
+  bool detailed = false;
+  uint64_t bytes = 32768;
+  uint32_t line_bytes = 64, ways = 4;
+};
+
+// Kills, counts per cost tile and each domain's texture-cache misses (reads of killed quads removed).
+FragmentResult resolve_fragments(const CostGrid& grid, const PixelCounts* px, const std::vector<QuadStreamSink*>& sinks,
+                                 const HsrRule& rule, const TextureCacheShape& tex);
+
+}  // namespace tessera::arch
