@@ -19,14 +19,29 @@ using namespace tessera;
 
 namespace {
 
-// The preset on which a parameter matters (its model kind and the components it configures).
-std::string preset_for(const std::string& key) {
-  if (key.rfind("gmem.", 0) == 0 || key == "tile.per_core" || key == "hsr.lrz_block_px") return "adreno-740-like";
+// The preset on which a parameter matters (its model kind and the components it configures), and the
+// fidelity: parameters of the set-associative caches act in the detailed one only (fast estimates from
+// capacities).
+struct Base {
+  std::string preset, fidelity = "fast";
+  std::string cache;  // extra [cache] lines: associativity only matters once the cache is small
+  std::string id() const { return preset + "/" + fidelity + (cache.empty() ? "" : "/" + cache); }
+};
+Base base_for(const std::string& key) {
+  Base b;
+  b.preset = "mali-g710-like";
+  if (key.rfind("gmem.", 0) == 0 || key == "tile.per_core" || key == "hsr.lrz_block_px") b.preset = "adreno-740-like";
   if (key.rfind("cache.rop", 0) == 0 || key == "cache.colour_bytes" || key == "cache.depth_bytes" || key.rfind("zs.hiz", 0) == 0 ||
       key == "compression.fast_clear" || key == "core.work_block_px")
-    return "desktop-imr";
-  if (key == "geometry.mode") return "apple-like";
-  return "mali-g710-like";
+    b.preset = "desktop-imr";
+  if (key == "geometry.mode") b.preset = "apple-like";
+  if (key == "tile.sizing") b.preset = "adreno-740-like";
+  if (key == "cache.l2_ways") b.cache = "l2_bytes = 65536\n";
+  if (key == "cache.rop_ways") b.cache = "colour_bytes = 2048\ndepth_bytes = 2048\n";
+  if (key.rfind("cache.rop", 0) == 0 || key == "cache.colour_bytes" || key == "cache.depth_bytes" || key == "cache.texture_ways" ||
+      key == "cache.l2_ways")
+    b.fidelity = "detailed";
+  return b;
 }
 
 // A different valid value: doubled or halved within the range, a bool flipped, another choice; a few
@@ -37,8 +52,19 @@ std::string variant(const ParamSpec& p, const ArchConfig& base) {
       {"tile.width_px", "16"},              // Panfrost's largest tile, below the 32 the budget allows
       {"tile.height_px", "16"},
       {"geometry.parameter_buffer_bytes", "65536"},  // the smallest: the frames overflow it
-      {"tile.sizing", "\"fixed\""},
-      {"model.kind", "\"imr\""},
+      {"tile.sizing", "\"fixed\""},        // adreno-740-like: one 1024x1008 tile instead of turnip's 384x192 bin
+      {"gmem.tile_align_w_px", "32"},       // 320 px wide bins instead of 384
+      {"gmem.tile_align_h_px", "4"},        // 180 px high bins instead of 192
+      {"gmem.tile_max_w_px", "128"},        // several bins instead of one
+      {"gmem.tile_max_h_px", "64"},
+      {"cache.l2_bytes", "32768"},          // the frames' textures no longer fit
+      {"cache.l2_ways", "1"},               // direct mapped: conflict misses
+      {"cache.texture_ways", "1"},
+      {"cache.colour_bytes", "1024"},       // small ROP caches: re-touches miss
+      {"cache.depth_bytes", "1024"},
+      {"cache.rop_partitions", "1"},
+      {"cache.rop_ways", "1"},
+      {"model.kind", "\"tbdr\""},           // mode "tbdr" in every pass
       {"hsr.mode", "\"none\""},
       {"geometry.mode", "\"idvs\""},
       {"compression.colour", "\"none\""},
@@ -66,11 +92,17 @@ std::string variant(const ParamSpec& p, const ArchConfig& base) {
   return "";
 }
 
-ArchConfig with(const std::string& preset, const std::string& key, const std::string& value) {
-  const size_t dot = key.find('.');
-  return load_arch_text("[preset]\ninherits = \"" + preset + "\"\ndescription = \"variant\"\n[" + key.substr(0, dot) + "]\n" +
-                            key.substr(dot + 1) + " = " + value + "\n",
-                        "variant.toml");
+ArchConfig with(const Base& b, const std::string& key = "", const std::string& value = "") {
+  std::string text = "[preset]\ninherits = \"" + b.preset + "\"\ndescription = \"variant\"\n";
+  std::map<std::string, std::string> tables;
+  if (key != "model.fidelity") tables["model"] += "fidelity = \"" + b.fidelity + "\"\n";
+  if (!b.cache.empty()) tables["cache"] += b.cache;
+  if (!key.empty()) {
+    const size_t dot = key.find('.');
+    tables[key.substr(0, dot)] += key.substr(dot + 1) + " = " + value + "\n";
+  }
+  for (const auto& [t, body] : tables) text += "[" + t + "]\n" + body;
+  return load_arch_text(text, "variant.toml");
 }
 
 // Two frames (so transaction elimination has a previous frame) of the default scene with deferred
@@ -121,16 +153,19 @@ TEST(ArchParams, EveryDeclaredParameterMovesSomeFigure) {
       {"model.default_varying_floats", "fallback when a draw event carries no vertex shader"},
       {"model.default_cs_alu_ops", "fallback without dispatch events (test_compute_cost covers it)"},
       {"geometry.vertex_cache_entries", "not modelled yet: the functional pipeline counts a 32-entry FIFO (issue 14, left)"},
+      {"gmem.vsc_pipes", "report-only until the visibility stream is costed: turnip's pipe layout is computed, not charged"},
   };
   std::vector<ArchConfig> cfgs;
   std::vector<std::string> keys;
-  std::set<std::string> bases;
-  for (const ParamSpec& p : arch_params()) bases.insert(preset_for(p.key));
-  for (const std::string& b : bases) cfgs.push_back(load_arch(b)), keys.push_back("base:" + b);
+  std::map<std::string, Base> bases;
+  for (const ParamSpec& p : arch_params()) bases[base_for(p.key).id()] = base_for(p.key);
+  for (const auto& [id, b] : bases) cfgs.push_back(with(b)), keys.push_back("base:" + id);
+  std::map<std::string, std::string> values;
   for (const ParamSpec& p : arch_params()) {
     if (not_moving.count(p.key)) continue;
-    const std::string preset = preset_for(p.key);
-    cfgs.push_back(with(preset, p.key, variant(p, load_arch(preset))));
+    const Base b = base_for(p.key);
+    values[p.key] = variant(p, with(b));
+    cfgs.push_back(with(b, p.key, values[p.key]));
     keys.push_back(p.key);
   }
   const std::vector<nlohmann::json> costs = cost_all(cfgs);
@@ -139,8 +174,7 @@ TEST(ArchParams, EveryDeclaredParameterMovesSomeFigure) {
     if (keys[i].rfind("base:", 0) == 0) base_cost[keys[i].substr(5)] = &costs[i];
   for (size_t i = 0; i < keys.size(); ++i) {
     if (keys[i].rfind("base:", 0) == 0) continue;
-    const nlohmann::json& b = *base_cost.at(preset_for(keys[i]));
-    EXPECT_NE(costs[i].dump(), b.dump()) << keys[i] << " = " << variant(*find_param(keys[i]), load_arch(preset_for(keys[i])))
-                                         << " on " << preset_for(keys[i]) << " changed no figure";
+    const Base b = base_for(keys[i]);
+    EXPECT_NE(costs[i].dump(), base_cost.at(b.id())->dump()) << keys[i] << " = " << values[keys[i]] << " on " << b.id() << " changed no figure";
   }
 }
