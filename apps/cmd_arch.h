@@ -2,6 +2,7 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <string>
+#include <vector>
 
 namespace tessera {
 
@@ -9,6 +10,7 @@ struct ArchCommands {
   CLI::App* list = nullptr;
   CLI::App* show = nullptr;
   std::string show_what;
+  std::vector<std::string> show_arch_set;  // --arch-set KEY=VALUE, as for `run`
   bool show_json = false;
 };
 

@@ -83,6 +83,7 @@ std::string mib(uint64_t bytes) {
 
 struct TraceArgs {
   std::string file, arch, out;
+  std::vector<std::string> arch_set;
   int threads = 0;
 };
 TraceArgs replay_args, info_args, validate_args;
@@ -95,7 +96,9 @@ int cmd_replay(const TraceArgs& a) {
   RunInfo info = info_of(reader);
   if (!a.arch.empty()) info.arch = a.arch;
   // As `run`: a comma-separated list, each architecture costing the same functional replay.
+  const std::vector<ArchSet> arch_sets = parse_arch_sets(a.arch_set);
   std::vector<ArchConfig> archs = load_arch_list(info.arch);
+  for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
   info.threads = a.threads;
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
@@ -206,6 +209,8 @@ void add_trace_commands(CLI::App& app) {
   replay_cmd = app.add_subcommand("replay", "replay a recorded trace and write the same outputs as `run`");
   replay_cmd->add_option("file", replay_args.file, "trace file (.tstrace)")->required();
   replay_cmd->add_option("--arch", replay_args.arch, "architecture preset (default: the recorded one)");
+  replay_cmd->add_option("--arch-set", replay_args.arch_set,
+                         "architecture parameter KEY=VALUE (repeatable), applied to every --arch, as for `run`");
   replay_cmd->add_option("--threads", replay_args.threads, "worker threads (0 = all cores); results do not depend on it");
   replay_cmd->add_option("--out", replay_args.out, "output directory")->required();
   CLI::App* tr = app.add_subcommand("trace", "trace file tools");

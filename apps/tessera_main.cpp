@@ -37,6 +37,7 @@ struct RunArgs {
   std::optional<float> fovy, znear, zfar;
   std::optional<int> camera;
   std::vector<std::string> set;
+  std::vector<std::string> arch_set;  // --arch-set KEY=VALUE, applied to every architecture
   std::string effects;  // --effects, comma-separated
   bool reference = false;
   std::string record;  // trace file to write, empty: none
@@ -71,7 +72,9 @@ int cmd_run(const RunArgs& a) {
   if (a.threads < 0) throw InputError("--threads: must be >= 1");
   if (!(a.fps > 0.0) || !std::isfinite(a.fps)) throw InputError("--fps: must be a positive number");
   // --arch takes a comma-separated list: one functional run, costed on every architecture.
+  const std::vector<ArchSet> arch_sets = parse_arch_sets(a.arch_set);
   std::vector<ArchConfig> archs = load_arch_list(a.arch);
+  for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 
@@ -254,6 +257,9 @@ int run_cli(int argc, char** argv) {
   run->add_option("--set", ra.set,
                   "option KEY=VALUE (repeatable): workload options by plain name (see `tessera workloads --verbose`), "
                   "effect options as EFFECT.KEY (see `tessera effects --verbose`), reference.spp with --reference");
+  run->add_option("--arch-set", ra.arch_set,
+                  "architecture parameter KEY=VALUE (repeatable), applied to every --arch, checked like a TOML key "
+                  "(see `tessera arch show PRESET`); recorded in config.json");
   run->add_option("--effects", ra.effects,
                   "effects added to the frame, comma-separated, in any order (see `tessera effects`); tonemap is always in");
   run->add_flag("--reference", ra.reference,

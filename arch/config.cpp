@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <cstdio>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -21,6 +22,56 @@ const EmbeddedPreset* find_embedded(const std::string& name) {
   for (size_t i = 0; i < kEmbeddedPresetCount; ++i)
     if (name == kEmbeddedPresets[i].name) return &kEmbeddedPresets[i];
   return nullptr;
+}
+
+// Which model kinds read a parameter (arch/model_imr.cpp, model_tbr.cpp, model_common.cpp): the ROP caches
+// only the IMR; tiling, GMEM, binning, FPK/LRZ and transaction elimination only the tilers. Everything else
+// is read by every kind. An entry ending in '.' covers its whole table.
+struct Usage {
+  const char* key;
+  uint8_t kinds;
+};
+const Usage kUsage[] = {
+    {"tile.", kKindTilers},
+    {"gmem.", kKindTilers},
+    {"geometry.mode", kKindTilers},
+    {"geometry.tiler", kKindTilers},
+    {"geometry.tiler_primitives_per_clk", kKindTilers},
+    {"geometry.parameter_buffer_bytes", kKindTilers},
+    {"hsr.fpk_kill_fraction", kKindTilers},
+    {"hsr.fpk_queue_depth", kKindTilers},
+    {"hsr.lrz_block_px", kKindTilers},
+    {"compression.transaction_elimination", kKindTilers},
+    {"compression.te_block_px", kKindTilers},
+    {"cache.colour_bytes", kKindImr},
+    {"cache.depth_bytes", kKindImr},
+    {"cache.rop_partitions", kKindImr},
+    {"cache.rop_line_bytes", kKindImr},
+    {"cache.rop_ways", kKindImr},
+};
+
+// Parameters that were replaced: still accepted, with one warning naming the replacement.
+struct Deprecation {
+  const char* key;
+  const char* replacement;
+};
+const Deprecation kDeprecated[] = {
+    {"hsr.fpk_kill_fraction", "hsr.fpk_queue_depth (FPK kills what a later opaque quad covers while it is queued)"},
+};
+
+void warn_to_stderr(const std::string& line) { std::fprintf(stderr, "tessera: warning: %s\n", line.c_str()); }
+ArchWarningSink g_warning_sink = &warn_to_stderr;
+
+void warn_deprecated(const ParamSpec& spec, const std::string& loc) {
+  g_warning_sink(loc + ": " + spec.key + " is deprecated; use " + spec.deprecated);
+}
+
+std::string table_keys_hint(const std::string& key) {
+  const std::string table = key.substr(0, key.find('.'));
+  std::string same_table;
+  for (const ParamSpec& p : arch_params())
+    if (p.key.rfind(table + ".", 0) == 0) same_table += (same_table.empty() ? "" : ", ") + p.key;
+  return same_table.empty() ? " (no parameters in [" + table + "])" : " (in [" + table + "]: " + same_table + ")";
 }
 
 std::string where(const std::string& source, const toml::source_region& r) {
@@ -98,8 +149,7 @@ ParamValue read_value(const ParamSpec& spec, const toml::node& node, const std::
 }
 
 struct Loaded {
-  ArchConfig config;
-  std::map<std::string, std::string> set_at;  // key -> "file:line" of the most derived setting
+  ArchConfig config;  // set_at: key -> "file:line" of the most derived setting
 };
 
 Loaded load_impl(const std::string& text, const std::string& source, const std::string& name, std::set<std::string>& seen);
@@ -183,47 +233,58 @@ Loaded load_impl(const std::string& text, const std::string& source, const std::
       const std::string key = table + "." + std::string(k.str());
       const std::string loc = where(source, v.source());
       const ParamSpec* spec = find_param(key);
-      if (!spec) {
-        std::string same_table;
-        for (const ParamSpec& p : arch_params())
-          if (p.key.rfind(table + ".", 0) == 0) same_table += (same_table.empty() ? "" : ", ") + p.key;
-        throw InputError(loc + ": unknown parameter '" + key + "'" +
-                         (same_table.empty() ? " (no parameters in [" + table + "])" : " (in [" + table + "]: " + same_table + ")"));
-      }
+      if (!spec) throw InputError(loc + ": unknown parameter '" + key + "'" + table_keys_hint(key));
       out.config.values[key] = read_value(*spec, v, loc);
       out.config.set_by[key] = source;
-      out.set_at[key] = loc;
+      out.config.set_at[key] = loc;
+      if (!spec->deprecated.empty()) warn_deprecated(*spec, loc);
     }
   }
   (void)abstract;
   return out;
 }
 
-// Combinations that no GPU has; each error names the key and where it was set.
-void check_consistency(const Loaded& l) {
-  const ArchConfig& c = l.config;
+// Combinations that no GPU has, and values a driver rule cannot work with; each error names the key and
+// where it was set. Tiler-only parameters are checked only on tilers (an IMR does not read them).
+void check_consistency(const ArchConfig& c) {
   auto at = [&](const std::string& key) {
-    auto it = l.set_at.find(key);
-    return it != l.set_at.end() ? it->second : std::string("(default)");
+    auto it = c.set_at.find(key);
+    return it != c.set_at.end() ? it->second : std::string("(default)");
   };
+  auto num = [&](const std::string& key) { return key + " = " + std::to_string(c.i(key)); };
   const std::string kind = c.s("model.kind");
-  if (kind == "imr" && c.s("tile.sizing") != "fixed")
-    throw InputError(at("tile.sizing") + ": tile.sizing = '" + c.s("tile.sizing") + "' needs model.kind tbr or tbdr");
   if (c.s("hsr.mode") == "hsr" && kind != "tbdr")
     throw InputError(at("hsr.mode") + ": hsr.mode = 'hsr' (order-independent HSR) needs model.kind = 'tbdr'");
   if ((c.s("hsr.mode") == "lrz" || c.s("hsr.mode") == "fpk") && kind == "imr")
     throw InputError(at("hsr.mode") + ": hsr.mode = '" + c.s("hsr.mode") + "' is a tiler mechanism; model.kind is 'imr'");
-  if (c.s("tile.sizing") == "turnip" && c.i("gmem.bytes") == 0)
+  if (kind == "imr") return;
+  const std::string sizing = c.s("tile.sizing");
+  if (sizing == "turnip" && c.i("gmem.bytes") == 0)
     throw InputError(at("tile.sizing") + ": tile.sizing = 'turnip' needs gmem.bytes > 0");
   if (c.b("gmem.sysmem_autotune") && c.i("gmem.bytes") == 0)
     throw InputError(at("gmem.sysmem_autotune") + ": gmem.sysmem_autotune needs gmem.bytes > 0");
-  if (c.b("compression.transaction_elimination") && kind == "imr")
-    throw InputError(at("compression.transaction_elimination") + ": transaction elimination works per tile; model.kind is 'imr'");
   for (const char* key : {"tile.width_px", "tile.height_px"})
-    if (c.i(key) % 2) throw InputError(at(key) + ": " + key + " = " + std::to_string(c.i(key)) + ": tiles hold whole 2x2 quads, use an even size");
-  const double usable = double(c.i("gmem.bytes")) - double(c.i("gmem.ccu_count")) * 65536.0 * c.f("gmem.ccu_reserved_fraction");
-  if (c.i("gmem.bytes") > 0 && usable <= 0)
-    throw InputError(at("gmem.bytes") + ": gmem.bytes leaves nothing after the CCU reservation");
+    if (c.i(key) % 2) throw InputError(at(key) + ": " + num(key) + ": tiles hold whole 2x2 quads, use an even size");
+  const int64_t tib = c.i("tile.buffer_bytes");
+  // pan_props.c: the tile buffer is a power of two of at least 2 KiB (its half, the budget, at least 1 KiB).
+  if (sizing == "panfrost" && (tib < 2048 || (tib & (tib - 1)) != 0))
+    throw InputError(at("tile.buffer_bytes") + ": " + num("tile.buffer_bytes") +
+                     ": Panfrost's tile buffer is a power of two of at least 2048 B");
+  if (sizing == "panfrost" && c.i("tile.width_px") * c.i("tile.height_px") < 16)
+    throw InputError(at("tile.width_px") + ": tile.width_px x tile.height_px must allow the 4x4 px smallest Mali tile");
+  // agx_tilebuffer.c: 16x16 px is the smallest tile; one 8-byte sample of it must fit.
+  if (sizing == "asahi" && (c.i("tile.width_px") < 16 || c.i("tile.height_px") < 16))
+    throw InputError(at(c.i("tile.width_px") < 16 ? "tile.width_px" : "tile.height_px") +
+                     ": tile.sizing = 'asahi' tiles are 32x32, 32x16 or 16x16 px: tile.width_px and tile.height_px must be >= 16");
+  if (sizing == "asahi" && tib < 16 * 16 * 8)
+    throw InputError(at("tile.buffer_bytes") + ": " + num("tile.buffer_bytes") + ": an Asahi tile buffer holds at least 16x16 px of 8 B");
+  if (c.i("gmem.bytes") > 0) {
+    const double full = double(c.i("gmem.bytes")) - double(c.i("gmem.ccu_count")) * double(c.i("gmem.vpc_attr_buf_bytes"));
+    const double avoid_ccu = full - double(c.i("gmem.ccu_count")) * 65536.0 * c.f("gmem.ccu_reserved_fraction");
+    if (avoid_ccu <= 0)
+      throw InputError(at("gmem.bytes") + ": " + num("gmem.bytes") +
+                       " leaves nothing after the VPC attribute buffers and the CCU colour cache");
+  }
 }
 
 }  // namespace
@@ -262,7 +323,14 @@ nlohmann::json ArchConfig::to_json() const {
     v["set_by"] = set_by.at(p.key);
     params[p.key] = v;
   }
-  return {{"name", name}, {"description", description}, {"chain", chain}, {"parameters", params}};
+  nlohmann::json j = {{"name", name}, {"description", description}, {"chain", chain}, {"parameters", params}};
+  if (!unused.empty()) {
+    nlohmann::json u = nlohmann::json::array();
+    for (const UnusedParam& p : unused)
+      u.push_back({{"key", p.key}, {"value", p.value}, {"set_by", p.set_by}, {"used_by", kinds_string(find_param(p.key)->kinds)}});
+    j["unused"] = u;
+  }
+  return j;
 }
 
 std::vector<PresetInfo> arch_presets() {
@@ -285,7 +353,7 @@ std::vector<PresetInfo> arch_presets() {
 ArchConfig load_arch(const std::string& name_or_file) {
   std::set<std::string> seen;
   Loaded l = load_named(name_or_file, seen);
-  check_consistency(l);
+  check_consistency(l.config);
   return l.config;
 }
 
@@ -306,8 +374,113 @@ std::vector<ArchConfig> load_arch_list(const std::string& list) {
 ArchConfig load_arch_text(const std::string& toml_text, const std::string& source_name) {
   std::set<std::string> seen;
   Loaded l = load_impl(toml_text, source_name, std::filesystem::path(source_name).stem().string(), seen);
-  check_consistency(l);
+  check_consistency(l.config);
   return l.config;
+}
+
+uint8_t kind_bit(const std::string& model_kind) {
+  if (model_kind == "imr") return kKindImr;
+  if (model_kind == "tbr") return kKindTbr;
+  if (model_kind == "tbdr") return kKindTbdr;
+  throw InternalError("unknown model.kind " + model_kind);
+}
+
+std::string kinds_string(uint8_t kinds) {
+  if ((kinds & kKindAll) == kKindAll) return "all";
+  std::string s;
+  for (auto [bit, name] : {std::pair{kKindImr, "imr"}, {kKindTbr, "tbr"}, {kKindTbdr, "tbdr"}})
+    if (kinds & bit) s += (s.empty() ? "" : ", ") + std::string(name);
+  return s;
+}
+
+std::vector<ParamSpec> annotate_params(std::vector<ParamSpec> params) {
+  for (ParamSpec& p : params) {
+    for (const Usage& u : kUsage) {
+      const std::string k = u.key;
+      if (k.back() == '.' ? p.key.rfind(k, 0) == 0 : p.key == k) p.kinds = u.kinds;
+    }
+    for (const Deprecation& d : kDeprecated)
+      if (p.key == d.key) p.deprecated = d.replacement;
+  }
+  return params;
+}
+
+ArchWarningSink set_arch_warning_sink(ArchWarningSink sink) {
+  ArchWarningSink old = g_warning_sink;
+  g_warning_sink = sink ? sink : &warn_to_stderr;
+  return old;
+}
+
+std::vector<ArchSet> parse_arch_sets(const std::vector<std::string>& sets) {
+  std::vector<ArchSet> out;
+  for (const std::string& s : sets) {
+    const size_t eq = s.find('=');
+    if (s.find_first_of("\n\r") != std::string::npos) {
+      std::string shown = s;  // the message stays one line whatever was typed
+      for (char& c : shown)
+        if (c == '\n' || c == '\r') c = ' ';
+      throw InputError("--arch-set " + shown + ": KEY=VALUE must be one line");
+    }
+    if (eq == std::string::npos || eq == 0) throw InputError("--arch-set: expected KEY=VALUE, got '" + s + "'");
+    ArchSet a;
+    a.key = s.substr(0, eq);
+    a.text = s.substr(eq + 1);
+    const std::string loc = "--arch-set " + s;
+    const ParamSpec* spec = find_param(a.key);
+    if (!spec) throw InputError(loc + ": unknown parameter '" + a.key + "'" + table_keys_hint(a.key));
+    for (const ArchSet& prev : out)
+      if (prev.key == a.key) throw InputError(loc + ": " + a.key + " is set twice (first to '" + prev.text + "')");
+    // The value is a TOML scalar, read exactly like the same key in a file; a choice may be typed bare.
+    std::string value = a.text;
+    if (spec->type == ParamType::Choice && !value.empty() && value.front() != '"' && value.front() != '\'')
+      value = "\"" + value + "\"";
+    toml::table t;
+    bool parsed = !a.text.empty();
+    if (parsed) {
+      try {
+        const std::string doc = "v = " + value;
+        t = toml::parse(std::string_view(doc), std::string_view("--arch-set"));
+      } catch (const toml::parse_error&) {
+        parsed = false;
+      }
+    }
+    if (!parsed || t.size() != 1 || !t.get("v")) {
+      static const char* kExpected[] = {"an integer", "a number", "true or false", "one of its choices"};
+      std::string what = kExpected[int(spec->type)];
+      if (spec->type == ParamType::Choice) {
+        what = "one of ";
+        for (size_t i = 0; i < spec->choices.size(); ++i) what += (i ? ", " : "") + spec->choices[i];
+      }
+      throw InputError(loc + ": " + a.key + ": expected " + what);
+    }
+    a.value = read_value(*spec, *t.get("v"), loc);
+    if (!spec->deprecated.empty()) warn_deprecated(*spec, loc);
+    out.push_back(std::move(a));
+  }
+  return out;
+}
+
+void apply_arch_sets(ArchConfig& arch, const std::vector<ArchSet>& sets) {
+  if (sets.empty()) return;
+  auto set = [&](const ArchSet& s) {
+    arch.values[s.key] = s.value;
+    arch.set_by[s.key] = "--arch-set";
+    arch.set_at[s.key] = "--arch-set " + s.key + "=" + s.text;
+  };
+  // model.kind first: whether another key is read depends on the kind it ends up with.
+  for (const ArchSet& s : sets)
+    if (s.key == "model.kind") set(s);
+  const uint8_t kind = kind_bit(arch.s("model.kind"));
+  for (const ArchSet& s : sets) {
+    if (s.key == "model.kind") continue;
+    if (find_param(s.key)->kinds & kind) set(s);
+    else arch.unused.push_back({s.key, s.text, "--arch-set"});
+  }
+  try {
+    check_consistency(arch);
+  } catch (const InputError& e) {
+    throw InputError("--arch-set on " + arch.name + ": " + e.what());
+  }
 }
 
 }  // namespace tessera

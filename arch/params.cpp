@@ -51,17 +51,23 @@ const std::vector<ParamSpec>& arch_params() {
         "hidden-surface removal: Mali forward pixel kill, PowerVR/Apple order-independent HSR, Adreno low-resolution Z"),
       F("hsr.fpk_kill_fraction", "", 0.5, 0, 1,
         "share of an opaque pixel's overdraw (fragments later covered) that FPK kills while still queued (Tessera assumption)"),
+      I("hsr.fpk_queue_depth", "quads", 4, 1, 1024,
+        "quads FPK holds between rasterizer and shader, where a later opaque quad can still kill them (Tessera assumption: Arm documents the queue, not its depth)"),
       I("hsr.lrz_block_px", "px", 8, 2, 64, "side of an LRZ block (Adreno: 8)"),
       // Tiling (TBR/TBDR).
       C("tile.sizing", "fixed", {"fixed", "panfrost", "asahi", "turnip"},
         "how the tile size follows the attachments' bytes per pixel: fixed, or a driver's rule"),
-      I("tile.width_px", "px", 16, 2, 4096, "tile width (fixed sizing), or the largest tile (driver rules)"),
-      I("tile.height_px", "px", 16, 2, 4096, "tile height (fixed sizing), or the largest tile (driver rules)"),
-      I("tile.buffer_bytes", "B", 16384, 256, 67108864, "on-chip tile buffer per tile (Panfrost tib, Apple tile memory)"),
+      I("tile.width_px", "px", 16, 2, 4096, "tile width (fixed sizing), or an upper bound on the driver rule's tile width"),
+      I("tile.height_px", "px", 16, 2, 4096, "tile height (fixed sizing), or an upper bound on the driver rule's tile height"),
+      I("tile.buffer_bytes", "B", 16384, 256, 67108864,
+        "on-chip tile buffer (Panfrost: the whole tib, half of it per tile so tiles pipeline; Asahi: bytes per tile)"),
       I("tile.budget_bits_per_pixel", "bit/px", 128, 8, 8192, "colour storage per pixel at the full tile size"),
       I("gmem.bytes", "B", 0, 0, 67108864, "Adreno GMEM size (turnip sizing); 0 without GMEM"),
       I("gmem.ccu_count", "CCUs", 2, 0, 64, "colour cache units that reserve part of GMEM"),
-      F("gmem.ccu_reserved_fraction", "", 0.125, 0, 1, "fraction of 64 KiB per CCU reserved for the CCU colour cache"),
+      F("gmem.ccu_reserved_fraction", "", 0.125, 0, 1,
+        "fraction of 64 KiB per CCU that turnip's AVOID_CCU layout leaves to the CCU colour cache (a resolve the blit path cannot do)"),
+      I("gmem.vpc_attr_buf_bytes", "B/CCU", 0, 0, 16777216,
+        "GMEM per CCU kept for the VPC attribute buffer in every layout (a7xx gen3 such as A750: 49152; 0 on A740)"),
       I("gmem.tile_align_w_px", "px", 32, 1, 1024, "bin width alignment"),
       I("gmem.tile_align_h_px", "px", 16, 1, 1024, "bin height alignment"),
       I("gmem.tile_max_w_px", "px", 1024, 1, 16384, "largest bin width"),
@@ -100,7 +106,8 @@ const std::vector<ParamSpec>& arch_params() {
       F("energy.sram_read_pj_per_bit", "pJ/bit", 0.035, 0, 100, "on-chip SRAM read (CACTI, 28 nm)"),
       F("energy.sram_write_pj_per_bit", "pJ/bit", 0.045, 0, 100, "on-chip SRAM write (CACTI, 28 nm)"),
   };
-  return params;
+  static const std::vector<ParamSpec> annotated = annotate_params(params);  // kinds and deprecations: config.cpp
+  return annotated;
 }
 
 const ParamSpec* find_param(const std::string& key) {
