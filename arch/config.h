@@ -29,7 +29,7 @@ struct ParamSpec {
   std::vector<std::string> choices;     // for Choice
   std::string doc;
   uint8_t kinds = kKindAll;  // model kinds that read it
-  std::string deprecated;    // non-empty: still accepted, with one warning naming this replacement
+  std::string deprecated{};  // non-empty: still accepted, with one warning naming this replacement
 };
 
 // The one declaration of every architecture parameter.
