@@ -24,8 +24,8 @@ namespace {
 // capacities).
 struct Base {
   std::string preset, fidelity = "fast";
-  std::string cache;  // extra [cache] lines: associativity only matters once the cache is small
-  std::string id() const { return preset + "/" + fidelity + (cache.empty() ? "" : "/" + cache); }
+  std::string table, lines;  // extra lines of one table: e.g. associativity only matters once the cache is small
+  std::string id() const { return preset + "/" + fidelity + (lines.empty() ? "" : "/" + table + ":" + lines); }
 };
 Base base_for(const std::string& key) {
   Base b;
@@ -36,8 +36,10 @@ Base base_for(const std::string& key) {
     b.preset = "desktop-imr";
   if (key == "geometry.mode") b.preset = "apple-like";
   if (key == "tile.sizing") b.preset = "adreno-740-like";
-  if (key == "cache.l2_ways") b.cache = "l2_bytes = 65536\n";
-  if (key == "cache.rop_ways") b.cache = "colour_bytes = 2048\ndepth_bytes = 2048\n";
+  if (key == "cache.l2_ways") b.table = "cache", b.lines = "l2_bytes = 65536\n";
+  if (key == "cache.rop_ways") b.table = "cache", b.lines = "colour_bytes = 2048\ndepth_bytes = 2048\n";
+  // The CCUs take GMEM in the FULL layout only through the VPC attribute buffer (A750 class).
+  if (key == "gmem.ccu_count") b.table = "gmem", b.lines = "vpc_attr_buf_bytes = 131072\n";
   if (key.rfind("cache.rop", 0) == 0 || key == "cache.colour_bytes" || key == "cache.depth_bytes" || key == "cache.texture_ways" ||
       key == "cache.l2_ways")
     b.fidelity = "detailed";
@@ -96,7 +98,7 @@ ArchConfig with(const Base& b, const std::string& key = "", const std::string& v
   std::string text = "[preset]\ninherits = \"" + b.preset + "\"\ndescription = \"variant\"\n";
   std::map<std::string, std::string> tables;
   if (key != "model.fidelity") tables["model"] += "fidelity = \"" + b.fidelity + "\"\n";
-  if (!b.cache.empty()) tables["cache"] += b.cache;
+  if (!b.lines.empty()) tables[b.table] += b.lines;
   if (!key.empty()) {
     const size_t dot = key.find('.');
     tables[key.substr(0, dot)] += key.substr(dot + 1) + " = " + value + "\n";
@@ -153,6 +155,7 @@ TEST(ArchParams, EveryDeclaredParameterMovesSomeFigure) {
       {"model.default_varying_floats", "fallback when a draw event carries no vertex shader"},
       {"model.default_cs_alu_ops", "fallback without dispatch events (test_compute_cost covers it)"},
       {"geometry.vertex_cache_entries", "not modelled yet: the functional pipeline counts a 32-entry FIFO (issue 14, left)"},
+      {"gmem.ccu_reserved_fraction", "acts on turnip's AVOID_CCU layout only (an MSAA resolve the blit path cannot take; sizer tests cover it)"},
       {"gmem.vsc_pipes", "report-only until the visibility stream is costed: turnip's pipe layout is computed, not charged"},
   };
   std::vector<ArchConfig> cfgs;
