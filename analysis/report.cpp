@@ -32,6 +32,13 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
   j["buffer_bytes_read"] = c.buffer_bytes_read;
   j["buffer_bytes_written"] = c.buffer_bytes_written;
   j["texture_bytes_written"] = c.texture_bytes_written;
+  // Only where volumes were marched, so stats without volumetric effects keep their keys.
+  if (c.march_steps || c.early_exits || c.froxel_grid_bytes || c.noise_texture_bytes) {
+    j["march_steps"] = c.march_steps;
+    j["early_exits"] = c.early_exits;
+    j["froxel_grid_bytes"] = c.froxel_grid_bytes;
+    j["noise_texture_bytes"] = c.noise_texture_bytes;
+  }
   return j;
 }
 

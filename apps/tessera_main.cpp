@@ -21,6 +21,7 @@
 #include "sim/scene.h"
 #include "workloads/frame.h"
 #include "workloads/frame/frame_renderer.h"
+#include "workloads/volume/volume_common.h"
 #include "workloads/workload.h"
 #include "cmd_trace.h"
 #include "run_report.h"
@@ -38,6 +39,7 @@ struct RunArgs {
   std::optional<int> camera;
   std::vector<std::string> set;
   std::string effects;  // --effects, comma-separated
+  std::string media;    // --media FILE.toml | none; empty: the scene's own (the default scene has some)
   bool reference = false;
   std::string record;  // trace file to write, empty: none
 };
@@ -92,6 +94,18 @@ int cmd_run(const RunArgs& a) {
     if (!a.reference) throw InputError("--set reference.spp: needs --reference");
     reference_spp = parse_count(it->second, "reference.spp", 1, 65536);
     sets.erase(it);
+  }
+  // Participating media reach only the volumetric effects (raymarch, froxels, clouds): a frame without
+  // them renders as before whatever the media. The embedded default scene brings its own media (fog, a
+  // smoke column, a cloud layer); --media FILE replaces them, --media none removes them.
+  {
+    auto media = std::make_shared<Media>();
+    media->source = "none";
+    if (a.media != "none") {
+      if (!a.media.empty()) *media = load_media_file(a.media);
+      else if (a.scene.empty()) *media = default_media();
+    }
+    set_frame_media(effects, media);
   }
   const FrameOptions options = resolve_frame_options(*workload, effects, sets);
   workload->configure(options.workload);
@@ -256,6 +270,9 @@ int run_cli(int argc, char** argv) {
                   "effect options as EFFECT.KEY (see `tessera effects --verbose`), reference.spp with --reference");
   run->add_option("--effects", ra.effects,
                   "effects added to the frame, comma-separated, in any order (see `tessera effects`); tonemap is always in");
+  run->add_option("--media", ra.media,
+                  "participating media FILE.toml (fog, volumes, clouds; see docs/volumetrics.md) or none; default: the "
+                  "scene's own (the embedded scene has fog, smoke and clouds); used by the volumetric effects only");
   run->add_flag("--reference", ra.reference,
                 "also ray-trace the ground truth of every effect that has one (reference/<effect>.exr, "
                 "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256)");

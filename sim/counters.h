@@ -36,6 +36,12 @@ struct Counters {
   // Bytes compute shaders stored to storage textures (imageStore, ComputeContext::store): texel bytes of
   // each store.
   uint64_t texture_bytes_written = 0;
+  // Volumetric effects: medium samples of their marches (primary and toward lights) and marches that
+  // stopped early because the transmittance fell below epsilon. Reported only when non-zero.
+  uint64_t march_steps = 0;
+  uint64_t early_exits = 0;
+  uint64_t froxel_grid_bytes = 0;    // bytes of the froxel grid's 3D textures a pass works on
+  uint64_t noise_texture_bytes = 0;  // bytes of noise-texture texels read (clouds)
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -50,6 +56,8 @@ struct Counters {
     lit_fragments += o.lit_fragments; light_volume_fragments += o.light_volume_fragments;
     buffer_bytes_read += o.buffer_bytes_read; buffer_bytes_written += o.buffer_bytes_written;
     texture_bytes_written += o.texture_bytes_written;
+    march_steps += o.march_steps; early_exits += o.early_exits;
+    froxel_grid_bytes += o.froxel_grid_bytes; noise_texture_bytes += o.noise_texture_bytes;
     return *this;
   }
 };

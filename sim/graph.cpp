@@ -153,6 +153,7 @@ void RenderGraph::compile() {
     for (Handle h : read_by(p)) wanted.insert(h);
   }
   std::reverse(culled_.begin(), culled_.end());
+  culled_.insert(culled_.end(), skipped_.begin(), skipped_.end());
 
   // Versions and lifetimes over the surviving passes, in order.
   std::vector<uint32_t> version(res_.size(), 0);

@@ -41,6 +41,9 @@ class RenderGraph {
   Handle import_texture(const std::string& name, ResourceId id);    // lives outside the graph
   Handle import_buffer(const std::string& name, ResourceId id);
   void mark_output(Handle h);                                     // a frame result: its writers are never culled
+  // A pass a feature did not add because it has nothing to do (a volumetric effect without media):
+  // listed in culled() with the reason, after the passes compile() culls.
+  void skip_pass(const std::string& name, const std::string& reason) { skipped_.push_back({name, reason}); }
 
   bool is_buffer(Handle h) const;
   const std::string& name(Handle h) const;
@@ -172,6 +175,7 @@ class RenderGraph {
   std::vector<Pass> passes_;
   std::vector<std::unique_ptr<DataBase>> pass_data_;
   std::vector<Culled> culled_;
+  std::vector<Culled> skipped_;
   std::vector<PassUses> uses_;
   bool compiled_ = false;
 };

@@ -8,3 +8,14 @@ target_link_libraries(tessera_workloads PUBLIC tessera_sim tessera_analysis nloh
 # -Wno-psabi: without AVX, GCC notes that 32-byte vector arguments pass differently; they never cross
 # the file's boundary.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/lighting.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-Wno-psabi")
+# OpenVDB grids in media files (workloads/volume/media.cpp): Debian's libopenvdb-dev ships its own
+# FindOpenVDB.cmake. Without it, a media file naming a .vdb is bad input saying so.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
+find_package(OpenVDB QUIET)
+if(OpenVDB_FOUND)
+  target_compile_definitions(tessera_workloads PUBLIC TESSERA_HAVE_OPENVDB=1)
+  target_link_libraries(tessera_workloads PUBLIC OpenVDB::openvdb)
+else()
+  message(STATUS "Tessera: OpenVDB not found; media files cannot use .vdb grids (install libopenvdb-dev)")
+endif()
+target_link_libraries(tessera_workloads PRIVATE tomlplusplus::tomlplusplus)

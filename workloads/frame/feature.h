@@ -25,9 +25,11 @@ namespace tessera {
 // motion blur -> bloom -> auto-exposure -> tone mapping -> grading). Orders nodes the reads and
 // writes leave unordered, e.g. two effects that both composite into `hdr`.
 enum class Stage : int {
-  Geometry = 0, AmbientOcclusion, Lighting, ScreenSpaceLighting, Volumetrics, DepthOfField, MotionBlur, Bloom,
+  Geometry = 0, AmbientOcclusion, Lighting, ScreenSpaceLighting, Sky, Volumetrics, DepthOfField, MotionBlur, Bloom,
   Exposure, ToneMap, Grade
 };
+// Sky: the first of the volumetrics, the far ones (the cloud layer), composited before the fog in front
+// of them whatever order --effects lists them in.
 const char* to_string(Stage s);
 
 // Named resources of the frame. A name maps to a graph handle; re-publishing a name (a new `hdr` that

@@ -24,6 +24,7 @@ const char* to_string(Stage s) {
     case Stage::AmbientOcclusion: return "ambient-occlusion";
     case Stage::Lighting: return "lighting";
     case Stage::ScreenSpaceLighting: return "screen-space-lighting";
+    case Stage::Sky: return "sky";
     case Stage::Volumetrics: return "volumetrics";
     case Stage::DepthOfField: return "depth-of-field";
     case Stage::MotionBlur: return "motion-blur";
