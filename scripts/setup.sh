@@ -5,9 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 packages=(cmake g++ make
   libglm-dev libtinygltf-dev libopenexr-dev libembree-dev libtbb-dev nlohmann-json3-dev libcli11-dev
-  libtomlplusplus-dev libstb-dev libgtest-dev libbenchmark-dev zlib1g-dev libopenvdb-dev libboost-dev
+  libtomlplusplus-dev libstb-dev libgtest-dev libbenchmark-dev zlib1g-dev libopenvdb-dev libboost-dev libboost-iostreams-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)  # the last four build glref, the llvmpipe reference
-# libboost-dev: Debian 12's libopenvdb-dev includes Boost headers without depending on them.
+# libboost-dev, libboost-iostreams-dev: Debian 12's libopenvdb-dev and its FindOpenVDB.cmake need them without
+# depending on them (configuring also prints a harmless warning about Imath's missing Python module).
 missing=()
 for p in "${packages[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then

@@ -287,8 +287,8 @@ TEST(Volume, HeterogeneousMarchConvergesToTheFineMarch) {
   DensityVolume v;
   v.min = {1.0f, -2.0f, -2.0f};
   v.max = {6.0f, 2.0f, 2.0f};
-  v.sigma_a = 0.4f;
-  v.sigma_s = 1.2f;
+  v.sigma_a = 0.0f;  // albedo 1, so L + T = 1 checks the heterogeneous march too
+  v.sigma_s = 1.6f;
   v.noise = true;
   v.noise_frequency = 1.3f;
   media.volumes.push_back(v);
@@ -499,12 +499,13 @@ TEST(Volume, CommandLineSkipsWithoutMediaAndRendersTheDefaultMedia) {
       ++skipped;
   EXPECT_EQ(skipped, 3) << none["culled_passes"].dump();
   // The default scene's own media: fog and smoke marched, clouds drawn.
-  const nlohmann::json def = run_stats("volume_cli_default", " --effects froxels,clouds --frames 2 --set clouds.steps=16");
+  const nlohmann::json def =
+      run_stats("volume_cli_default", " --effects froxels,clouds --frames 2 --set clouds.steps=16 --set froxels.grid=40x24x16");
   for (const char* p : {"froxels_inject", "froxels_integrate", "froxels_apply", "clouds", "clouds_composite"})
     EXPECT_NE(find_pass(def, p), nullptr) << p;
   if (const nlohmann::json* inj = find_pass(def, "froxels_inject")) {
-    EXPECT_EQ((*inj)["froxel_grid_bytes"].get<uint64_t>(), 2ull * 160 * 90 * 64 * 8) << "grid and history, RGBA16F";
-    EXPECT_GE((*inj)["march_steps"].get<uint64_t>(), 160ull * 90 * 64) << "fog fills every froxel";
+    EXPECT_EQ((*inj)["froxel_grid_bytes"].get<uint64_t>(), 2ull * 40 * 24 * 16 * 8) << "grid and history, RGBA16F";
+    EXPECT_GE((*inj)["march_steps"].get<uint64_t>(), 40ull * 24 * 16) << "fog fills every froxel";
   }
   if (const nlohmann::json* c = find_pass(def, "clouds")) {
     EXPECT_GT((*c)["noise_texture_bytes"].get<uint64_t>(), 0u);

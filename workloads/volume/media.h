@@ -94,9 +94,10 @@ struct MediumSample {
 // g is clamped to +-0.999 (g = +-1 is a delta: the formula is 0/0 at cos = +-1); finite for every input.
 inline float hg_phase(float cos_theta, float g) {
   g = std::clamp(g, -0.999f, 0.999f);
-  const float g2 = g * g;
-  const float denom = std::max(1.0f + g2 - 2.0f * g * std::clamp(cos_theta, -1.0f, 1.0f), 1e-12f);
-  return (1.0f - g2) / (4.0f * 3.14159265358979f * denom * std::sqrt(denom));
+  // 1 + g^2 - 2 g cos written as (1 - g)^2 + 2 g (1 - cos): no cancellation near the peak.
+  const float one_minus_g = 1.0f - g;
+  const float denom = std::max(one_minus_g * one_minus_g + 2.0f * g * (1.0f - std::clamp(cos_theta, -1.0f, 1.0f)), 1e-12f);
+  return (1.0f - g * g) / (4.0f * 3.14159265358979f * denom * std::sqrt(denom));
 }
 
 // One energy-conserving step (Hillaire 2015): the source S (radiance per metre: sigma_s x in-scattered

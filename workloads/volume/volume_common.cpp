@@ -136,7 +136,8 @@ uint32_t media_segments(const GpuMedia& m, const glm::vec3& o, const glm::vec3& 
     t1 = std::min(t1, t_max);
     if (t1 > t0) seg[n++] = {t0, t1};
   }
-  std::sort(seg, seg + n, [](const glm::vec2& a, const glm::vec2& b) { return a.x < b.x; });
+  for (uint32_t i = 1; i < n; ++i)  // insertion sort by start (at most kMaxVolumes)
+    for (uint32_t j = i; j > 0 && seg[j].x < seg[j - 1].x; --j) std::swap(seg[j], seg[j - 1]);
   uint32_t k = 0;
   for (uint32_t i = 0; i < n; ++i) {
     if (k > 0 && seg[i].x <= out[k - 1].y) out[k - 1].y = std::max(out[k - 1].y, seg[i].y);
