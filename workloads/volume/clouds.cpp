@@ -173,12 +173,17 @@ class CloudMarchCS final : public ComputeShader {
       noise_bytes += base_bytes;
       const float fbm = n.y * 0.625f + n.z * 0.25f + n.w * 0.125f;
       float b = remap(n.x, -(1.0f - fbm), 1.0f, 0.0f, 1.0f);
+      // The two remaps leave b around 0.75 +- 0.1: stretched to 0..1 so coverage thresholds it, and the
+      // coverage varies over a 2D weather field (value noise, ~10 km features) as a weather map would.
+      b = std::clamp((b - 0.6f) * 3.0f, 0.0f, 1.0f);
+      const float weather = value_noise_fbm(glm::vec3((p.x + wind.x) * 1e-4f, 0.5f, (p.z + wind.z) * 1e-4f), 2, 77);
+      const float cov = std::clamp(coverage * (0.4f + 1.2f * weather), 0.0f, 1.0f);
       // Height gradient: stratus (type 0) low and thin, cumulus (type 1) tall.
       const float rise = std::clamp(hf / 0.1f, 0.0f, 1.0f);
       const float f0 = 0.25f + 0.45f * type, f1 = 0.35f + 0.65f * type;
       const float fall = 1.0f - std::clamp((hf - f0) / (f1 - f0), 0.0f, 1.0f);
       b *= rise * rise * (3 - 2 * rise) * fall * fall * (3 - 2 * fall);
-      return std::max(remap(b, 1.0f - coverage, 1.0f, 0.0f, 1.0f) * coverage, 0.0f);
+      return std::max(remap(b, 1.0f - cov, 1.0f, 0.0f, 1.0f) * cov, 0.0f);
     };
     auto full_density = [&](const glm::vec3& p, float hf, float b) {
       if (b <= 0.0f) return 0.0f;

@@ -306,8 +306,8 @@ Media default_media() {
   smoke.min = {2.5f, 0.0f, -7.5f};
   smoke.max = {5.5f, 9.0f, -4.5f};
   smoke.density = 1.0f;
-  smoke.sigma_a = 0.15f;
-  smoke.sigma_s = 1.2f;
+  smoke.sigma_a = 0.05f;
+  smoke.sigma_s = 0.7f;
   smoke.g = 0.2f;
   smoke.noise = true;
   smoke.noise_frequency = 0.9f;
