@@ -93,7 +93,8 @@ def name_of(effect, opts):
 
 def run(args, effect, opts, frames):
     out = os.path.join(args.out, name_of(effect, opts) + f"_f{frames}")
-    stats = os.path.join(out, "stats.json")
+    # Costed on several architectures: one folder per architecture, each with its stats.json.
+    stats = os.path.join(out, ARCHS[-1], "stats.json")
     if not os.path.exists(stats):
         cmd = [args.tessera, "run", "--camera", "0", "--workload", "clustered", "--effects", effect + ",tonemap",
                "--arch", ",".join(ARCHS), "--width", str(args.width), "--height", str(args.height),
@@ -103,7 +104,7 @@ def run(args, effect, opts, frames):
         t = time.time()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         print(f"  {name_of(effect, opts)}: {time.time() - t:.1f} s", file=sys.stderr)
-    return out, json.load(open(stats))
+    return out, {a: json.load(open(os.path.join(out, a, "stats.json"))) for a in ARCHS}
 
 
 def effect_passes(effect):
@@ -130,12 +131,12 @@ def main():
     for effect, opts in CONFIGS:
         d, s = run(args, effect, opts, args.frames)
         names = effect_passes(effect)
-        passes = [p for p in s["passes"] if p["name"] in names]
+        passes = [p for p in s[ARCHS[0]]["passes"] if p["name"] in names]
         host = sum(p.get("host_ms", 0.0) for p in passes)
         steps = sum(p.get("march_steps", 0) for p in passes)
         cols = []
         for a in ARCHS:
-            ap_ = [p for p in s["architectures"][a]["passes"] if p["name"] in names]
+            ap_ = [p for p in s[a]["passes"] if p["name"] in names]
             cols += [f"{sum(p['time_ms'] for p in ap_):.3f}", f"{sum(p['cycles'] for p in ap_):.3g}",
                      f"{sum(p['dram_read_bytes'] + p['dram_write_bytes'] for p in ap_) / 1e6:.2f}"]
         ref = refs["clouds" if effect == "clouds" else "fog"]
