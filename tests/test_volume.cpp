@@ -527,3 +527,47 @@ TEST(Volume, CommandLineSkipsWithoutMediaAndRendersTheDefaultMedia) {
   EXPECT_EQ(lines, 1) << all;
   EXPECT_NE(all.find("bad.toml:2: fog.sigma_s = -1"), std::string::npos) << all;
 }
+
+TEST(Volume, CommandLineCountsAreExactForFogAndSkipEmptyFroxels) {
+  const std::string dir = tmp_dir("volume_cli_counts");
+  // Fog only: every pixel's ray is one segment of `steps` steps, every froxel one evaluation; the fog's
+  // shadow optical depth is closed form, so no shadow steps.
+  std::ofstream(dir + "/fog.toml") << "[[fog]]\nsigma_s = 0.02\nsigma_a = 0.01\nheight_falloff = 0.2\n";
+  const nlohmann::json s = run_stats("volume_cli_counts_fog", " --effects raymarch,froxels --media '" + dir +
+                                                                  "/fog.toml' --set raymarch.resolution=full --set raymarch.steps=4 --set froxels.grid=8x6x4");
+  const nlohmann::json* rm = find_pass(s, "raymarch");
+  const nlohmann::json* fi = find_pass(s, "froxels_inject");
+  ASSERT_TRUE(rm && fi);
+  EXPECT_EQ((*rm)["march_steps"].get<uint64_t>(), 48ull * 27 * 4);
+  EXPECT_EQ((*rm)["early_exits"].get<uint64_t>(), 0u);
+  EXPECT_EQ((*fi)["march_steps"].get<uint64_t>(), 8ull * 6 * 4);
+  // One small sphere far from most froxels: the others are written empty without an evaluation.
+  std::ofstream(dir + "/ball.toml") << "[[volume]]\nshape = \"sphere\"\ncenter = [0.0, 1.5, 6.0]\nradius = 0.5\n";
+  const nlohmann::json b = run_stats("volume_cli_counts_ball", " --effects froxels --media '" + dir +
+                                                                   "/ball.toml' --set froxels.grid=16x9x8 --set froxels.shadow_steps=0");
+  const nlohmann::json* bi = find_pass(b, "froxels_inject");
+  ASSERT_TRUE(bi);
+  const uint64_t n = bi->value("march_steps", uint64_t(0));
+  EXPECT_GT(n, 0u);
+  EXPECT_LT(n, 16ull * 9 * 8 / 4) << "most froxels are outside the sphere";
+}
+
+TEST(Volume, ImagesAndCountersDoNotDependOnThreads) {
+  std::string exr[2];
+  nlohmann::json stats[2];
+  for (int t = 0; t < 2; ++t) {
+    const std::string name = "volume_cli_threads" + std::to_string(t + 1);
+    stats[t] = run_stats(name, " --effects raymarch,froxels,clouds --frames 2 --set froxels.grid=16x9x8 --set clouds.steps=8"
+                               " --threads " + std::to_string(t + 1));
+    std::ifstream f(tmp_dir(name) + "/frame.exr", std::ios::binary);
+    exr[t].assign(std::istreambuf_iterator<char>(f), {});
+  }
+  EXPECT_FALSE(exr[0].empty());
+  EXPECT_EQ(exr[0], exr[1]);
+  for (const char* p : {"raymarch", "froxels_inject", "clouds"}) {
+    const nlohmann::json *a = find_pass(stats[0], p), *b = find_pass(stats[1], p);
+    ASSERT_TRUE(a && b) << p;
+    EXPECT_EQ((*a)["march_steps"], (*b)["march_steps"]) << p;
+    EXPECT_EQ((*a)["texel_fetches"], (*b)["texel_fetches"]) << p;
+  }
+}
