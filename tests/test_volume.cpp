@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -511,6 +512,11 @@ TEST(Volume, CommandLineSkipsWithoutMediaAndRendersTheDefaultMedia) {
     EXPECT_GT((*c)["noise_texture_bytes"].get<uint64_t>(), 0u);
   }
   EXPECT_EQ(find_pass(def, "clouds_noise"), nullptr) << "the noise is made once per run, in the first frame";
+  // Listed as froxels,clouds, the clouds (stage sky) still composite before the fog in front of them.
+  std::vector<std::string> order;
+  for (const auto& p : def["passes"]) order.push_back(p["name"]);
+  const auto at = [&](const char* n) { return std::find(order.begin(), order.end(), n) - order.begin(); };
+  EXPECT_LT(at("clouds_composite"), at("froxels_inject"));
   // Bad media: one line naming the file and line, exit 2, no output.
   const std::string dir = tmp_dir("volume_cli_bad");
   std::ofstream(dir + "/bad.toml") << "[[fog]]\nsigma_s = -1\n";
