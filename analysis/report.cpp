@@ -32,6 +32,7 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
   j["buffer_bytes_read"] = c.buffer_bytes_read;
   j["buffer_bytes_written"] = c.buffer_bytes_written;
   j["texture_bytes_written"] = c.texture_bytes_written;
+  if (c.nonfinite_checked) j["nonfinite_pixels"] = c.nonfinite_pixels;  // only where the post chain sanitised
   return j;
 }
 

@@ -23,6 +23,7 @@
 #include "workloads/frame/frame_renderer.h"
 #include "workloads/workload.h"
 #include "cmd_trace.h"
+#include "cmd_post.h"
 #include "run_report.h"
 
 namespace tessera {
@@ -280,6 +281,8 @@ int run_cli(int argc, char** argv) {
   exp->add_option("--out", export_out, "output .glb file")->required();
 
   add_trace_commands(app);
+  PostArgs post_args;
+  add_post_command(app, post_args);
 
   try {
     app.parse(argc, argv);
@@ -304,6 +307,7 @@ int run_cli(int argc, char** argv) {
   if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
   if (*exp) return cmd_scene_export(export_scene, export_out);
   if (std::optional<int> rc = run_trace_commands()) return *rc;
+  if (*post_args.cmd) return cmd_post(post_args);
   return 2;
 }
 

@@ -36,6 +36,10 @@ struct Counters {
   // Bytes compute shaders stored to storage textures (imageStore, ComputeContext::store): texel bytes of
   // each store.
   uint64_t texture_bytes_written = 0;
+  // Post chain: NaN/Inf texels found and replaced by the sanitising pass, and the texels it examined
+  // (stats.json reports nonfinite_pixels only for passes that examined any).
+  uint64_t nonfinite_pixels = 0;
+  uint64_t nonfinite_checked = 0;
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -50,6 +54,8 @@ struct Counters {
     lit_fragments += o.lit_fragments; light_volume_fragments += o.light_volume_fragments;
     buffer_bytes_read += o.buffer_bytes_read; buffer_bytes_written += o.buffer_bytes_written;
     texture_bytes_written += o.texture_bytes_written;
+    nonfinite_pixels += o.nonfinite_pixels;
+    nonfinite_checked += o.nonfinite_checked;
     return *this;
   }
 };

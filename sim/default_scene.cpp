@@ -666,7 +666,31 @@ Scene make_default_scene() {
     bob.values.push_back({0, y, 0, 0});
     bob.values.push_back({0, dy, 0, 0});
   }
-  anim.channels = {rot, bob};
+  // Camera 1 ("dolly"): tracks sideways across the courtyard while panning against the motion, so
+  // camera motion blur has translation and rotation to show. Added last, so camera 0 and every draw
+  // are as before; its channels share the 4 s loop.
+  Camera dolly;
+  dolly.name = "dolly";
+  dolly.yfov_rad = 0.9f;
+  dolly.znear = 0.1f;
+  dolly.zfar = 200.0f;
+  s.cameras.push_back(dolly);
+  const int dolly_node = b.node("camera_dolly", -1, {-3.0f, 1.7f, 9.0f}, glm::angleAxis(0.4f, glm::vec3(0, 1, 0)));
+  s.nodes[size_t(dolly_node)].camera = 1;
+  AnimChannel track, pan;
+  track.node = pan.node = dolly_node;
+  track.path = AnimPath::Translation;
+  pan.path = AnimPath::Rotation;
+  track.interp = pan.interp = AnimInterp::Linear;
+  for (int k = 0; k <= 2; ++k) {
+    const float t = 2.0f * float(k), side = k == 1 ? 1.0f : -1.0f;  // -3 m -> +3 m -> -3 m
+    track.times.push_back(t);
+    track.values.push_back({3.0f * side, 1.7f, 9.0f, 0});
+    const glm::quat q = glm::angleAxis(-0.4f * side, glm::vec3(0, 1, 0)) * glm::angleAxis(-0.07f, glm::vec3(1, 0, 0));
+    pan.times.push_back(t);
+    pan.values.push_back({q.x, q.y, q.z, q.w});
+  }
+  anim.channels = {rot, bob, track, pan};
   s.animations.push_back(std::move(anim));
   return std::move(b.s);
 }

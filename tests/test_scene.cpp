@@ -657,8 +657,13 @@ TEST(DefaultScene, HasTheAdvertisedContent) {
   EXPECT_TRUE(bright_emissive);
   EXPECT_TRUE(glass);
   EXPECT_TRUE(mask);
-  ASSERT_EQ(in.cameras.size(), 1u);
+  ASSERT_EQ(in.cameras.size(), 2u);
   EXPECT_NEAR(glm::distance(glm::vec3(in.cameras[0].world[3]), glm::vec3(0, 1.7f, 12)), 0.0f, 0.5f);
+  // Camera 1 tracks sideways and pans (for camera motion blur): -3 m at t = 0, +3 m at t = 2 s.
+  EXPECT_NEAR(glm::distance(glm::vec3(in.cameras[1].world[3]), glm::vec3(-3, 1.7f, 9)), 0.0f, 1e-5f);
+  const SceneInstant later = s.evaluate(2.0f);
+  EXPECT_NEAR(glm::distance(glm::vec3(later.cameras[1].world[3]), glm::vec3(3, 1.7f, 9)), 0.0f, 1e-5f);
+  EXPECT_EQ(later.cameras[0].world, in.cameras[0].world);  // camera 0 does not move
   ASSERT_EQ(s.animations.size(), 1u);
   EXPECT_NEAR(s.animations[0].duration_s(), 4.0f, 1e-6f);
   bool instanced = false;
