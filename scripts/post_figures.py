@@ -34,7 +34,8 @@ EFFECT_PASSES = {
 
 RUNS = {
     "base": (["--camera", "0"], []),
-    "chain": (["--camera", "0", "--effects", "bloom,auto-exposure,tonemap,grade,dof,motion-blur"], ["grade.saturation=1.1"]),
+    "chain": (["--camera", "0", "--effects", "bloom,auto-exposure,tonemap,grade,dof,motion-blur"], ["grade.lut={lut}"]),
+    "chain-cam1": (["--camera", "1", "--effects", "gtao,bloom,auto-exposure,tonemap,grade,dof,motion-blur"], ["grade.lut={lut}"]),
     "dof-gather": (["--camera", "0", "--effects", "dof"], ["dof.method=gather"]),
     "dof-separable": (["--camera", "0", "--effects", "dof"], ["dof.method=separable"]),
     "dof-scatter": (["--camera", "0", "--effects", "dof"], ["dof.method=scatter"]),
@@ -42,6 +43,19 @@ RUNS = {
     "mb-simple": (["--camera", "1", "--effects", "motion-blur"], ["motion-blur.method=simple"]),
     "mb-reconstruction": (["--camera", "1", "--effects", "motion-blur"], ["motion-blur.method=reconstruction"]),
 }
+
+
+def write_look_lut(path, n=17):
+    """A warm 'look' LUT in sRGB encoding: a gentle S-curve, red lifted, blue lowered."""
+    with open(path, "w") as f:
+        f.write('TITLE "tessera warm look"\nLUT_3D_SIZE %d\n' % n)
+        for b in range(n):
+            for g in range(n):
+                for r in range(n):
+                    def s_curve(x):
+                        return x * x * (3 - 2 * x) * 0.35 + x * 0.65
+                    rr, gg, bb = r / (n - 1), g / (n - 1), b / (n - 1)
+                    f.write("%.6f %.6f %.6f\n" % (min(1.0, s_curve(rr) * 1.04 + 0.01), s_curve(gg), s_curve(bb) * 0.94))
 
 
 def run(tessera, out, name, args, sets, w, h):
@@ -120,6 +134,11 @@ def main():
     ap.add_argument("--only", default="", help="comma-separated run names")
     a = ap.parse_args()
     names = a.only.split(",") if a.only else list(RUNS)
+    os.makedirs(a.out, exist_ok=True)
+    lut = os.path.join(os.path.abspath(a.out), "look.cube")
+    write_look_lut(lut)
+    for n in RUNS:
+        RUNS[n] = (RUNS[n][0], [x.replace("{lut}", lut) for x in RUNS[n][1]])
     dirs = {n: run(a.tessera, a.out, n, RUNS[n][0], RUNS[n][1], a.width, a.height) for n in names}
     if "chain" in dirs:
         print("### The whole chain, by effect\n")

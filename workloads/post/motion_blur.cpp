@@ -51,6 +51,8 @@ class VelocityCS final : public ComputeShader {
         vel = (glm::vec2(float(x) + 0.5f, float(y) + 0.5f) - p_prev) * (u.shutter * 0.5f);
         const float len = glm::length(vel);
         if (!(len <= u.max_px)) vel = len > 0.0f && std::isfinite(len) ? vel * (u.max_px / len) : glm::vec2(0.0f);
+        // The round trip through the inverse leaves ~1e-6 px where nothing moved: that is no motion.
+        if (len < 1e-3f) vel = glm::vec2(0.0f);
       }
       const float z_m = is_background(v, depth) ? v.zfar : view_distance(v, depth);
       ctx.store(kOut, 0, 0, x, y, glm::vec4(vel, z_m, 0.0f));

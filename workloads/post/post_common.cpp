@@ -63,9 +63,11 @@ glm::vec3 tone_agx(glm::vec3 x) {
   // three.js's AgX (tonemapping_pars_fragment): linear sRGB -> Rec.2020, inset, log2 encoding over
   // [-12.47393, 4.026069] EV, 6th-order sigmoid, outset, pow 2.2, back to linear sRGB. GLSL matrices are
   // column-major: glm::mat3 takes columns too.
-  static const glm::mat3 srgb_to_2020(0.6274f, 0.0691f, 0.0164f, 0.3293f, 0.9195f, 0.0880f, 0.0433f, 0.0113f, 0.8956f);
-  static const glm::mat3 rec2020_to_srgb(1.6605f, -0.1246f, -0.0182f, -0.5876f, 1.1329f, -0.1006f, -0.0728f, -0.0083f,
-                                         1.1187f);
+  // three.js rounds the BT.2087 matrix to 4 digits, which tints grey by up to 1e-4; the full-precision
+  // matrix (ITU-R BT.2087-0) and its inverse keep grey grey, as the round trip should.
+  static const glm::mat3 srgb_to_2020(0.627403896f, 0.069097289f, 0.016391439f, 0.329283039f, 0.919540395f, 0.088013308f,
+                                      0.043313065f, 0.011362316f, 0.895595253f);
+  static const glm::mat3 rec2020_to_srgb = glm::inverse(srgb_to_2020);
   static const glm::mat3 inset(0.856627153315983f, 0.137318972929847f, 0.11189821299995f, 0.0951212405381588f,
                                0.761241990602591f, 0.0767994186031903f, 0.0482516061458583f, 0.101439036467562f,
                                0.811302368396859f);
@@ -118,15 +120,6 @@ glm::vec3 tone_map(ToneOperator op, glm::vec3 x, float white) {
   return glm::vec3(0.0f);
 }
 
-float srgb_encode(float l) {
-  l = std::clamp(l, 0.0f, 1.0f);
-  return l <= 0.0031308f ? 12.92f * l : 1.055f * std::pow(l, 1.0f / 2.4f) - 0.055f;
-}
-float srgb_decode(float e) {
-  e = std::clamp(e, 0.0f, 1.0f);
-  return e <= 0.04045f ? e / 12.92f : std::pow((e + 0.055f) / 1.055f, 2.4f);
-}
-
 float largest_finite(Format f) {
   switch (f) {
     case Format::R16F: case Format::RG16F: case Format::RGBA16F: return 65504.0f;
@@ -142,7 +135,8 @@ bool sanitise(glm::vec4& c, float largest) {
       c[i] = 0.0f;
       changed = true;
     } else if (std::isinf(c[i])) {
-      c[i] = c[i] > 0.0f ? largest : -largest;
+      // -Inf is no light either: 0, so a blur does not spread a huge negative value around it.
+      c[i] = c[i] > 0.0f ? largest : 0.0f;
       changed = true;
     }
   }

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/format.h"
 #include "sim/pipeline.h"
 #include "workloads/frame/feature.h"
 
@@ -30,13 +31,11 @@ glm::vec3 tone_pbr_neutral(glm::vec3 x);
 
 // Rec. 709 luminance of linear colour.
 inline float luminance(glm::vec3 c) { return 0.2126f * c.r + 0.7152f * c.g + 0.0722f * c.b; }
-// sRGB transfer functions (IEC 61966-2-1).
-float srgb_encode(float linear);
-float srgb_decode(float encoded);
+// sRGB transfer functions: srgb_encode / srgb_decode of sim/format.h.
 
 // The largest finite value a colour format stores (RGBA16F: 65504).
 float largest_finite(Format f);
-// NaN -> 0, +-Inf -> +-`largest`; finite values unchanged. Returns whether anything changed.
+// NaN -> 0, +Inf -> `largest`, -Inf -> 0; finite values unchanged. Returns whether anything changed.
 bool sanitise(glm::vec4& c, float largest);
 
 // Thin-lens circle of confusion on the sensor in mm (Potmesil & Chakravarty 1981): A f (z - S1) /
@@ -52,7 +51,7 @@ struct ExposureRecord {
 };
 inline constexpr size_t kExposureBytes = sizeof(ExposureRecord);
 
-// ---- The chain's first pass: NaN -> 0 and +-Inf -> the format's largest finite value, in place on the
+// ---- The chain's first pass: NaN -> 0, +Inf -> the format's largest finite value and -Inf -> 0, in place on the
 // frame's `hdr`, counted in nonfinite_pixels (pass `post_sanitise`). Every post effect calls it before
 // reading `hdr`; it adds the pass once per `hdr` (later effects see "hdr.sanitised" on the blackboard).
 void sanitise_hdr(FrameBuild& f);

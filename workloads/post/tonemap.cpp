@@ -77,7 +77,9 @@ class Tonemap final : public Effect {
   std::vector<std::string> writes() const override { return {"display"}; }
   void build(FrameBuild& f) override {
     const RenderGraph::Handle exposure = f.board.find("exposure");
-    const bool legacy = op_ == ToneOperator::AcesHill && exposure < 0;
+    // Any post effect in the frame (auto-exposure's buffer, grade reading `display`) or another operator:
+    // the chain with its sanitising pass. Otherwise the original shader and passes.
+    const bool legacy = op_ == ToneOperator::AcesHill && exposure < 0 && !f.wanted("display");
     if (!legacy) sanitise_hdr(f);
     const RenderGraph::Handle hdr = f.board.get("hdr");
     // Grade reads `display` and encodes it: keep the tone-mapped colour in half float until then.
