@@ -32,13 +32,16 @@ EFFECT_PASSES = {
     "grade": ["grade"],
 }
 
+# The DOF comparison with a shallow depth of field: an 85 mm lens at f/1.4 focused on the boxes (8 m).
+DOF_LOOK = ["dof.fstop=1.4", "dof.focus_m=8", "dof.focal_mm=85"]
+
 RUNS = {
     "base": (["--camera", "0"], []),
     "chain": (["--camera", "0", "--effects", "bloom,auto-exposure,tonemap,grade,dof,motion-blur"], ["grade.lut={lut}"]),
     "chain-cam1": (["--camera", "1", "--effects", "gtao,bloom,auto-exposure,tonemap,grade,dof,motion-blur"], ["grade.lut={lut}"]),
-    "dof-gather": (["--camera", "0", "--effects", "dof"], ["dof.method=gather"]),
-    "dof-separable": (["--camera", "0", "--effects", "dof"], ["dof.method=separable"]),
-    "dof-scatter": (["--camera", "0", "--effects", "dof"], ["dof.method=scatter"]),
+    "dof-gather": (["--camera", "0", "--effects", "dof"], ["dof.method=gather"] + DOF_LOOK),
+    "dof-separable": (["--camera", "0", "--effects", "dof"], ["dof.method=separable"] + DOF_LOOK),
+    "dof-scatter": (["--camera", "0", "--effects", "dof"], ["dof.method=scatter"] + DOF_LOOK),
     "mb-none": (["--camera", "1"], []),
     "mb-simple": (["--camera", "1", "--effects", "motion-blur"], ["motion-blur.method=simple"]),
     "mb-reconstruction": (["--camera", "1", "--effects", "motion-blur"], ["motion-blur.method=reconstruction"]),

@@ -559,6 +559,19 @@ TEST(MotionBlur, CameraVelocityOfAPlaneInClosedForm) {
   }
 }
 
+TEST(MotionBlur, PreviousPositionBehindTheCameraGivesNoVelocity) {
+  g_probe = {"velocity"};
+  // The camera backs up 5 m through the plane: in frame 0 (eye at z = -5) the plane, 4 m in front of
+  // frame 1's eye (z = -4), lies 1 m behind the camera (w < 0): no velocity rather than a wild one.
+  auto view = [](int f) {
+    const glm::vec3 eye(0.0f, 0.0f, f == 0 ? -5.0f : 0.0f);
+    return glm::lookAt(eye, eye + glm::vec3(0, 0, -1), glm::vec3(0, 1, 0));
+  };
+  run_post(make_image(32, 16, [](uint32_t, uint32_t) { return glm::vec4(0.5f); }, [](uint32_t, uint32_t) { return 4.0f; }),
+           "motion-blur,test-probe", {}, 2, nullptr, view);
+  for (const glm::vec4& v : g_probe_textures.at("velocity")) ASSERT_EQ(glm::vec2(v), glm::vec2(0.0f));
+}
+
 TEST(MotionBlur, StepEdgeBecomesARampOfTheMotionsWidth) {
   const uint32_t W = 96, H = 32;
   auto img = [&] { return make_image(W, H, [](uint32_t x, uint32_t) { return glm::vec4(x < 48 ? 0.0f : 1.0f); }, [](uint32_t, uint32_t) { return 4.0f; }); };
