@@ -30,6 +30,7 @@ EFFECT_PASSES = {
     "auto-exposure": ["auto_exposure"],
     "tonemap": ["tonemap"],
     "grade": ["grade"],
+    "tonemap+grade": ["tonemap", "grade"],
 }
 
 # The DOF comparison with a shallow depth of field: an 85 mm lens at f/1.4 focused on the boxes (8 m).
@@ -42,6 +43,8 @@ RUNS = {
     "dof-gather": (["--camera", "0", "--effects", "dof"], ["dof.method=gather"] + DOF_LOOK),
     "dof-separable": (["--camera", "0", "--effects", "dof"], ["dof.method=separable"] + DOF_LOOK),
     "dof-scatter": (["--camera", "0", "--effects", "dof"], ["dof.method=scatter"] + DOF_LOOK),
+    "grade-apart": (["--camera", "0", "--effects", "grade"], ["grade.lut={lut}"]),
+    "grade-subpass": (["--camera", "0", "--effects", "grade"], ["grade.lut={lut}", "grade.merge=subpass"]),
     "mb-none": (["--camera", "1"], []),
     "mb-simple": (["--camera", "1", "--effects", "motion-blur"], ["motion-blur.method=simple"]),
     "mb-reconstruction": (["--camera", "1", "--effects", "motion-blur"], ["motion-blur.method=reconstruction"]),
@@ -102,7 +105,7 @@ def mb(x):
 def table_effects(d):
     print("| effect | passes | host ms | arch | cycles (M) | time ms | DRAM MB (read+write) | largest categories (MB) | tile memory KiB |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for effect in EFFECT_PASSES:
+    for effect in [e for e in EFFECT_PASSES if e != "tonemap+grade"]:
         for i, arch in enumerate(ARCHS):
             ps = [p for p in passes(d, arch) if belongs(p, effect)]
             if not ps:
@@ -118,14 +121,16 @@ def table_effects(d):
 
 
 def table_methods(dirs, effect):
-    print(f"| run | arch | cycles (M) | time ms | DRAM MB | host ms |")
-    print("|---|---|---|---|---|---|")
+    print(f"| run | arch | passes | cycles (M) | time ms | DRAM MB | largest categories (MB) | host ms |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, d in dirs:
         for i, arch in enumerate(ARCHS):
             ps = [p for p in passes(d, arch) if belongs(p, effect)]
-            print(f"| {name if i == 0 else ''} | {arch} | {sum_of(ps, 'cycles') / 1e6:.2f} | {sum_of(ps, 'time_ms'):.3f} | "
-                  f"{mb(sum_of(ps, 'dram_read_bytes') + sum_of(ps, 'dram_write_bytes'))} | "
-                  f"{sum_of(ps, 'host_ms'):.0f} |")
+            cats = dram(ps)
+            top = ", ".join(f"{k} {mb(v)}" for k, v in sorted(cats.items(), key=lambda kv: -kv[1])[:3] if v)
+            print(f"| {name if i == 0 else ''} | {arch} | {', '.join(p['name'] for p in ps)} | {sum_of(ps, 'cycles') / 1e6:.2f} | "
+                  f"{sum_of(ps, 'time_ms'):.3f} | {mb(sum_of(ps, 'dram_read_bytes') + sum_of(ps, 'dram_write_bytes'))} | "
+                  f"{top} | {sum_of(ps, 'host_ms'):.0f} |")
 
 
 def main():
@@ -151,6 +156,11 @@ def main():
     if dof:
         print("### Depth of field methods\n")
         table_methods(dof, "dof")
+        print()
+    gr = [(n, dirs[n]) for n in names if n.startswith("grade-")]
+    if gr:
+        print("### Tone map and grade: two passes or one render pass of two subpasses\n")
+        table_methods(gr, "tonemap+grade")
         print()
     mbr = [(n, dirs[n]) for n in names if n.startswith("mb-") and n != "mb-none"]
     if mbr:

@@ -461,6 +461,26 @@ TEST(Grade, SaturationZeroIsGreyAndGainScales) {
   EXPECT_NEAR(int(gain.display[0].g), int(plain.display[0].g), 1);
 }
 
+TEST(Grade, SubpassMergeGivesTheSameImageInOneRenderPass) {
+  auto img = [] {
+    return make_image(24, 12, [](uint32_t x, uint32_t y) { return glm::vec4(float(x) * 0.2f, float(y) * 0.1f, 0.4f, 1.0f); });
+  };
+  const std::string lut = write_cube("merge.cube", identity_cube(5, "DOMAIN_MAX 1.5 1.5 1.5\n"));
+  const std::map<std::string, std::string> sets = {{"grade.lut", lut}, {"grade.saturation", "1.3"}, {"tonemap.operator", "agx"}};
+  std::map<std::string, std::string> merged_sets = sets;
+  merged_sets["grade.merge"] = "subpass";
+  const PostResult apart = run_post(img(), "grade", sets);
+  const PostResult merged = run_post(img(), "grade", merged_sets);
+  EXPECT_EQ(merged.display, apart.display);  // the same RGBA16F intermediate, kept in the render pass
+  ASSERT_TRUE(apart.pass("tonemap") && apart.pass("grade"));
+  EXPECT_FALSE(merged.pass("tonemap") || merged.pass("grade"));
+  const PassRecord* p = merged.pass("tonemap_grade");
+  ASSERT_TRUE(p);
+  ASSERT_EQ(p->attachments.size(), 2u);
+  EXPECT_TRUE(p->attachments[0].transient);  // the intermediate: memoryless on a tiler
+  EXPECT_EQ(p->draws, 2u);
+}
+
 TEST(Grade, MalformedLutIsBadInputAtConfigure) {
   std::vector<std::unique_ptr<Effect>> fx = make_effects("grade");
   const std::string p = write_cube("bad.cube", "LUT_3D_SIZE 2\n0 0\n");

@@ -58,13 +58,40 @@ class GradeFS final : public FragmentShader {
   }
 };
 
+// The same grade on the tone-mapped colour of input attachment 0 (grade.merge=subpass).
+class GradeSubpassFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "grade.lut_lgg_subpass"; }
+  ShaderCost cost() const override { return {70, 1, 2, 0}; }
+  void run(FragmentQuad& q) const override {
+    const GradeUniforms& u = q.res->u<GradeUniforms>();
+    for (int lane = 0; lane < 4; ++lane) {
+      const glm::vec4 c = q.input(0, lane);
+      glm::vec3 e(srgb_encode(c.r), srgb_encode(c.g), srgb_encode(c.b));
+      e = grade_encoded(e, u, q.res->textures[1], q.sampling);
+      q.color[0][lane] = glm::vec4(srgb_decode(e.r), srgb_decode(e.g), srgb_decode(e.b), 1.0f);
+    }
+  }
+};
+
 const GradeFS* grade_fs() {
   static const GradeFS fs;
   static const bool r = (register_shader(&fs), true);
   (void)r;
   return &fs;
 }
-const bool shader_registered = (grade_fs(), true);
+}  // namespace
+
+const FragmentShader* grade_subpass_fs() {
+  static const GradeSubpassFS fs;
+  static const bool r = (register_shader(&fs), true);
+  (void)r;
+  return &fs;
+}
+
+namespace {
+
+const bool shader_registered = (grade_fs(), grade_subpass_fs(), true);
 
 glm::vec4 parse_rgb(const std::string& s, const std::string& key, bool positive) {
   float v[3];
@@ -100,7 +127,10 @@ class Grade final : public Effect {
             {"gamma", "1", {}, "gamma (positive number or R,G,B): e^(1/gamma)"},
             {"gain", "1", {}, "gain (number or R,G,B): multiplies"},
             {"saturation", "1", {}, "saturation around the Rec. 709 luma (>= 0; 0: grey)"},
-            {"contrast", "1", {}, "contrast around 0.5 of the encoded value (>= 0)"}};
+            {"contrast", "1", {}, "contrast around 0.5 of the encoded value (>= 0)"},
+            {"merge", "off", {"off", "subpass"},
+             "off: a pass of its own reading the tone map's RGBA16F output; subpass: the tone map's second subpass, "
+             "reading it as an input attachment (the intermediate stays in tile memory)"}};
   }
   void configure(const std::map<std::string, std::string>& v) override {
     lut_path_ = v.at("lut") == "none" ? "" : v.at("lut");
@@ -109,13 +139,30 @@ class Grade final : public Effect {
     u_.gain = parse_rgb(v.at("gain"), "grade.gain", false);
     u_.saturation = parse_number(v.at("saturation"), "grade.saturation", true);
     u_.contrast = parse_number(v.at("contrast"), "grade.contrast", true);
+    merge_ = v.at("merge") == "subpass";
     // Read now: a malformed file is bad input before anything is rendered or written.
     if (!lut_path_.empty()) lut_ = read_cube_lut(lut_path_);
   }
   Stage stage() const override { return Stage::Grade; }
   std::vector<std::string> reads() const override { return {"display"}; }
+  // Merged: tells the tone map (through the frame's wanted names) to render the grade as its subpass.
+  std::vector<std::string> optional_reads() const override {
+    return merge_ ? std::vector<std::string>{"grade.merge"} : std::vector<std::string>{};
+  }
   std::vector<std::string> writes() const override { return {"display"}; }
+  ~Grade() override {
+    if (registered_dev_) register_merged_grade(registered_dev_, nullptr);
+  }
   void prepare(Device& dev, const Scene&) override {
+    prepare_lut(dev);
+    if (merge_) {
+      merged_.uniforms = post_bytes(u_);
+      merged_.lut = lut_tex_;
+      register_merged_grade(&dev, &merged_);
+      registered_dev_ = &dev;
+    }
+  }
+  void prepare_lut(Device& dev) {
     if (lut_path_.empty()) return;
     TextureDesc d;
     d.name = "grade.lut";
@@ -137,6 +184,7 @@ class Grade final : public Effect {
     u_.domain_max = glm::vec4(lut_.domain_max, 1.0f);
   }
   void build(FrameBuild& f) override {
+    if (merge_) return;  // the tone map's render pass did it; `display` is already the final image
     const RenderGraph::Handle in = f.board.get("display");
     const RenderGraph::Handle lut = lut_tex_ != kNoResource ? f.graph.import_texture("grade.lut", lut_tex_) : -1;
     const RenderGraph::Handle out = f.graph.create_texture(f.texture("display", Format::RGBA8_SRGB));
@@ -176,6 +224,9 @@ class Grade final : public Effect {
   CubeLut lut_;
   ResourceId lut_tex_ = kNoResource;
   GradeUniforms u_;
+  bool merge_ = false;
+  MergedGrade merged_;
+  const Device* registered_dev_ = nullptr;
 };
 
 const bool registered = (register_effect("grade", [] { return std::make_unique<Grade>(); }), true);

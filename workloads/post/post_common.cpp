@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <map>
 
 #include "sim/common.h"
 #include "workloads/post.h"
@@ -193,6 +194,22 @@ const SanitiseCS* sanitise_cs() {
 const bool registered = (sanitise_cs(), true);
 
 }  // namespace
+
+namespace {
+std::map<const Device*, const MergedGrade*>& merged_grades() {
+  static std::map<const Device*, const MergedGrade*> m;
+  return m;
+}
+}  // namespace
+
+void register_merged_grade(const Device* dev, const MergedGrade* g) {
+  if (g) merged_grades()[dev] = g;
+  else merged_grades().erase(dev);
+}
+const MergedGrade* find_merged_grade(const Device* dev) {
+  auto it = merged_grades().find(dev);
+  return it == merged_grades().end() ? nullptr : it->second;
+}
 
 void publish_sanitised_hdr(FrameBuild& f, RenderGraph::Handle hdr) {
   f.board.put("hdr", hdr);

@@ -58,6 +58,19 @@ void sanitise_hdr(FrameBuild& f);
 // After an effect replaces `hdr` with a texture made from sanitised input (its colour stays finite).
 void publish_sanitised_hdr(FrameBuild& f, RenderGraph::Handle hdr);
 
+// ---- grade.merge=subpass: the tone map renders one render pass of two subpasses, the tone map into a
+// transient RGBA16F attachment and the grade reading it as an input attachment into `display`, so the
+// intermediate never leaves tile memory on a tiler. The grade registers what its subpass needs for the
+// device it prepared on; the tone map finds it there.
+struct MergedGrade {
+  std::vector<uint8_t> uniforms;  // the grade shader's uniforms
+  ResourceId lut = kNoResource;   // its 3D LUT texture (none: kNoResource)
+};
+void register_merged_grade(const Device* dev, const MergedGrade* g);  // g = nullptr: unregister
+const MergedGrade* find_merged_grade(const Device* dev);
+// The grade's fragment shader reading the tone-mapped colour from input attachment 0 (grade.cpp).
+const FragmentShader* grade_subpass_fs();
+
 // ---- Compute helpers: 8x8 workgroups over an image.
 inline glm::uvec3 post_groups(uint32_t w, uint32_t h) { return {(w + 7) / 8, (h + 7) / 8, 1}; }
 template <class Body>

@@ -80,8 +80,14 @@ class Tonemap final : public Effect {
     // Any post effect in the frame (auto-exposure's buffer, grade reading `display`) or another operator:
     // the chain with its sanitising pass. Otherwise the original shader and passes.
     const bool legacy = op_ == ToneOperator::AcesHill && exposure < 0 && !f.wanted("display");
+    const MergedGrade* merged = f.wanted("grade.merge") ? find_merged_grade(&f.dev) : nullptr;
+    TESSERA_CHECK(!f.wanted("grade.merge") || merged, "grade.merge=subpass registered its grade before the frame");
     if (!legacy) sanitise_hdr(f);
     const RenderGraph::Handle hdr = f.board.get("hdr");
+    if (merged) {
+      add_merged_grade_pass(f, hdr, exposure, *merged);
+      return;
+    }
     // Grade reads `display` and encodes it: keep the tone-mapped colour in half float until then.
     const Format fmt = f.wanted("display") ? Format::RGBA16F : Format::RGBA8_SRGB;
     const RenderGraph::Handle display = f.graph.create_texture(f.texture("display", fmt));
@@ -132,6 +138,63 @@ class Tonemap final : public Effect {
   }
 
  private:
+  // One render pass: subpass 0 tone-maps into a transient RGBA16F attachment, subpass 1 grades it (read
+  // as an input attachment) into the RGBA8_SRGB `display`.
+  void add_merged_grade_pass(FrameBuild& f, RenderGraph::Handle hdr, RenderGraph::Handle exposure, const MergedGrade& g) {
+    const RenderGraph::Handle ldr = f.graph.create_texture(f.texture("tonemap.ldr", Format::RGBA16F));
+    const RenderGraph::Handle display = f.graph.create_texture(f.texture("display", Format::RGBA8_SRGB));
+    const RenderGraph::Handle lut = g.lut != kNoResource ? f.graph.import_texture("grade.lut", g.lut) : -1;
+    struct Data {
+      RenderGraph::Handle hdr = -1, exposure = -1, lut = -1;
+      ToneUniforms u;
+      std::vector<uint8_t> grade_uniforms;
+    };
+    f.graph.add_pass<Data>(
+        "tonemap_grade", PassKind::Fullscreen,
+        [&](RenderGraph::Builder& b, Data& d) {
+          d.hdr = hdr;
+          d.exposure = exposure;
+          d.lut = lut;
+          d.u.op = uint32_t(op_);
+          d.u.use_buffer = exposure >= 0 ? 1u : 0u;
+          d.u.exposure = f.exposure;
+          d.u.white = white_;
+          d.grade_uniforms = g.uniforms;
+          b.read(hdr);
+          if (exposure >= 0) b.read(exposure);
+          if (lut >= 0) b.read(lut);
+          RenderGraph::Attachment a;
+          a.load = LoadOp::DontCare;
+          a.texture = ldr;
+          b.attach(a);  // 0
+          a.texture = display;
+          b.attach(a);  // 1
+          SubpassDesc s0, s1;
+          s0.colors = {0};
+          s1.colors = {1};
+          s1.inputs = {0};
+          b.subpasses({s0, s1});
+        },
+        [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
+          Bindings b;
+          b.set_uniforms(d.u);
+          b.textures[0] = ctx(d.hdr);
+          b.samplers[0].mag = b.samplers[0].min = Filter::Nearest;
+          b.samplers[0].mip = MipFilter::None;
+          if (d.exposure >= 0) b.buffers[0] = ctx(d.exposure);
+          draw_fullscreen(dev, tone_fs(), b, "tonemap");
+          dev.next_subpass();
+          Bindings g;
+          g.uniforms = d.grade_uniforms;
+          if (d.lut >= 0) {
+            g.textures[1] = ctx(d.lut);
+            g.samplers[1] = post_linear_sampler();
+          }
+          draw_fullscreen(dev, grade_subpass_fs(), g, "grade");
+        });
+    f.board.put("display", display);
+  }
+
   ToneOperator op_ = ToneOperator::AcesHill;
   float white_ = 4.0f;
 };
