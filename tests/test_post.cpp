@@ -633,6 +633,43 @@ TEST(MotionBlur, IsBadInputInPost) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// The command, small: every pass costed, in the seed's order, and each effect changes the frame.
+
+TEST(PostCli, TheWholeChainOnTheMovingCamera) {
+  const std::string d = test::tmp_dir("post/chain");
+  auto run = [&](const std::string& name, const std::string& effects) {
+    fs::remove_all(d + "/" + name);
+    const std::string cmd = std::string(TESSERA_BINARY) + " run --camera 1 --workload deferred --frames 3 --width 320 --height 180" +
+                            (effects.empty() ? "" : " --effects " + effects) + " --out " + d + "/" + name + " >/dev/null 2>&1";
+    return WEXITSTATUS(std::system(cmd.c_str()));
+  };
+  // At 320x180 the dolly's pan moves the image ~2.5 px a frame: a full-frame shutter blurs over ~1.2 px.
+  ASSERT_EQ(run("all", "gtao,bloom,auto-exposure,tonemap,grade,dof,motion-blur --set motion-blur.shutter=1"), 0);
+  ASSERT_EQ(run("no_mb", "gtao,bloom,auto-exposure,tonemap,grade,dof"), 0);
+  std::ifstream f(d + "/all/stats.json");
+  const json s = json::parse(f);
+  std::vector<std::string> names;
+  for (const auto& p : s["passes"]) {
+    names.push_back(p["name"]);
+    EXPECT_GT(p["cycles"].get<double>(), 0.0) << p["name"];
+  }
+  const std::vector<std::string> want = {"gbuffer", "gtao", "gtao_denoise", "lighting", "transparent", "post_sanitise",
+                                         "dof_coc", "dof_gather", "motion_blur_velocity", "motion_blur_tiles", "motion_blur",
+                                         "bloom_downsample", "bloom_upsample", "bloom_composite", "auto_exposure", "tonemap", "grade"};
+  EXPECT_EQ(names, want);
+  EXPECT_EQ(s["passes"][5]["nonfinite_pixels"], 0);
+  const ExrImage a = read_exr(d + "/all/frame.exr"), b = read_exr(d + "/no_mb/frame.exr");
+  ASSERT_EQ(a.planes.size(), b.planes.size());
+  size_t differ = 0;
+  for (size_t c = 0; c < 3; ++c)
+    for (size_t i = 0; i < a.planes[c].size(); ++i) {
+      ASSERT_TRUE(std::isfinite(a.planes[c][i]));
+      differ += a.planes[c][i] != b.planes[c][i];
+    }
+  EXPECT_GT(differ, a.planes[0].size() / 4) << "camera 1 moves: motion blur changes much of the frame";
+}
+
+// ---------------------------------------------------------------------------------------------
 // tessera post on a user's EXR
 
 TEST(PostCli, RunsTheChainOnAnExrAndCostsIt) {
