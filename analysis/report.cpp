@@ -39,6 +39,7 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
     j["froxel_grid_bytes"] = c.froxel_grid_bytes;
     j["noise_texture_bytes"] = c.noise_texture_bytes;
   }
+  if (c.nonfinite_checked) j["nonfinite_pixels"] = c.nonfinite_pixels;  // only where the post chain sanitised
   return j;
 }
 

@@ -42,6 +42,10 @@ struct Counters {
   uint64_t early_exits = 0;
   uint64_t froxel_grid_bytes = 0;    // bytes of the froxel grid's 3D textures a pass works on
   uint64_t noise_texture_bytes = 0;  // bytes of noise-texture texels read (clouds)
+  // Post chain: NaN/Inf texels found and replaced by the sanitising pass, and the texels it examined
+  // (stats.json reports nonfinite_pixels only for passes that examined any).
+  uint64_t nonfinite_pixels = 0;
+  uint64_t nonfinite_checked = 0;
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -58,6 +62,8 @@ struct Counters {
     texture_bytes_written += o.texture_bytes_written;
     march_steps += o.march_steps; early_exits += o.early_exits;
     froxel_grid_bytes += o.froxel_grid_bytes; noise_texture_bytes += o.noise_texture_bytes;
+    nonfinite_pixels += o.nonfinite_pixels;
+    nonfinite_checked += o.nonfinite_checked;
     return *this;
   }
 };

@@ -1,0 +1,51 @@
+#!/usr/bin/env python3
+"""What-if table for docs/arch-models.md: one tiler preset, one scene, each row changes one parameter
+with --arch-set and reports the frame's cycles, DRAM bytes and tile figures against the preset.
+
+  scripts/arch_whatif.py BUILD/apps/tessera [--arch mali-g710-like] [--scene PATH] [--width W --height H]
+"""
+import argparse, json, os, subprocess, sys, tempfile
+
+ROWS = [
+    ("preset", []),
+    ("tile memory x0.5", ["tile.buffer_bytes=16384"]),
+    ("tile memory x2", ["tile.buffer_bytes=65536"]),
+    ("L2 x0.5", ["cache.l2_bytes=1048576"]),
+    ("L2 x2", ["cache.l2_bytes=4194304"]),
+    ("DRAM bandwidth x0.5", ["dram.bandwidth_gbps=25.6"]),
+    ("FPK off", ["hsr.mode=none"]),
+]
+
+def run(tessera, arch, scene, w, h, sets, out):
+    cmd = [tessera, "run", "--camera", "0", "--workload", "forward", "--width", str(w), "--height", str(h), "--arch", arch, "--out", out]
+    if scene:
+        cmd += ["--scene", scene]
+    for s in sets:
+        cmd += ["--arch-set", s]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    path = os.path.join(out, arch, "stats.json")  # several architectures: one folder each
+    return json.load(open(path if os.path.exists(path) else os.path.join(out, "stats.json")))["frame"]
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("tessera")
+    ap.add_argument("--arch", default="mali-g710-like")
+    ap.add_argument("--scene", default="")
+    ap.add_argument("--width", type=int, default=1280)
+    ap.add_argument("--height", type=int, default=720)
+    a = ap.parse_args()
+    base = None
+    print("| what-if | cycles | vs preset | DRAM bytes | vs preset | texture DRAM | tiles | fpk killed |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (name, sets) in enumerate(ROWS):
+            f = run(a.tessera, a.arch, a.scene, a.width, a.height, sets, os.path.join(tmp, str(i)))
+            dram = f["dram_read_bytes"] + f["dram_write_bytes"]
+            if base is None:
+                base = (f["cycles"], dram)
+            print(f"| {name} | {f['cycles']} | {100.0 * (f['cycles'] / base[0] - 1):+.1f}% | {dram} | "
+                  f"{100.0 * (dram / base[1] - 1):+.1f}% | {f['dram_bytes']['texture']} | {f['onchip']['tiles']} | {f['fpk_killed']} |")
+            sys.stdout.flush()
+
+if __name__ == "__main__":
+    main()
