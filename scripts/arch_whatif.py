@@ -16,8 +16,10 @@ ROWS = [
     ("FPK off", ["hsr.mode=none"]),
 ]
 
-def run(tessera, arch, scene, w, h, sets, out):
-    cmd = [tessera, "run", "--camera", "0", "--workload", "forward", "--width", str(w), "--height", str(h), "--arch", arch, "--out", out]
+def run(tessera, arch, scene, w, h, sets, out, workload, options):
+    cmd = [tessera, "run", "--camera", "0", "--workload", workload, "--width", str(w), "--height", str(h), "--arch", arch, "--out", out]
+    for o in options:
+        cmd += ["--set", o]
     if scene:
         cmd += ["--scene", scene]
     for s in sets:
@@ -33,13 +35,15 @@ def main():
     ap.add_argument("--scene", default="")
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--height", type=int, default=720)
+    ap.add_argument("--workload", default="forward")
+    ap.add_argument("--set", action="append", default=[], help="workload option KEY=VALUE (e.g. msaa=4)")
     a = ap.parse_args()
     base = None
     print("| what-if | cycles | vs preset | DRAM bytes | vs preset | texture DRAM | tiles | fpk killed |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         for i, (name, sets) in enumerate(ROWS):
-            f = run(a.tessera, a.arch, a.scene, a.width, a.height, sets, os.path.join(tmp, str(i)))
+            f = run(a.tessera, a.arch, a.scene, a.width, a.height, sets, os.path.join(tmp, str(i)), a.workload, a.set)
             dram = f["dram_read_bytes"] + f["dram_write_bytes"]
             if base is None:
                 base = (f["cycles"], dram)
