@@ -32,6 +32,14 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
   j["buffer_bytes_read"] = c.buffer_bytes_read;
   j["buffer_bytes_written"] = c.buffer_bytes_written;
   j["texture_bytes_written"] = c.texture_bytes_written;
+  // Only where something traced, so stats of frames without screen-space tracing keep their bytes.
+  if (c.rays) {
+    j["rays"] = c.rays;
+    j["ray_steps"] = c.ray_steps;
+    j["ray_hits"] = c.ray_hits;
+    j["ray_steps_per_ray"] = double(c.ray_steps) / double(c.rays);
+    j["ray_hit_rate"] = double(c.ray_hits) / double(c.rays);
+  }
   return j;
 }
 

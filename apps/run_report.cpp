@@ -199,8 +199,15 @@ void RunReport::write() {
     ExrImage img;
     img.width = r.width;
     img.height = r.height;
-    img.names = {"Y"};
-    img.planes = {r.image};
+    if (r.channels == 3) {
+      img.names = {"R", "G", "B"};
+      img.planes.assign(3, std::vector<float>(size_t(r.width) * r.height));
+      for (size_t i = 0; i < img.planes[0].size(); ++i)
+        for (int c = 0; c < 3; ++c) img.planes[size_t(c)][i] = r.image[3 * i + size_t(c)];
+    } else {
+      img.names = {"Y"};
+      img.planes = {r.image};
+    }
     writes.push_back([img = std::move(img), path = out_.file("reference/" + r.effect + ".exr")] { write_exr(path, img, ExrPixel::Float); });
     host_ms_["reference." + r.effect] = r.host_ms;
   }

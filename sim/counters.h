@@ -36,6 +36,10 @@ struct Counters {
   // Bytes compute shaders stored to storage textures (imageStore, ComputeContext::store): texel bytes of
   // each store.
   uint64_t texture_bytes_written = 0;
+  // Screen-space tracing (SSR, SSGI): rays marched, steps taken (depth samples compared), rays that hit.
+  uint64_t rays = 0;
+  uint64_t ray_steps = 0;
+  uint64_t ray_hits = 0;
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -50,6 +54,7 @@ struct Counters {
     lit_fragments += o.lit_fragments; light_volume_fragments += o.light_volume_fragments;
     buffer_bytes_read += o.buffer_bytes_read; buffer_bytes_written += o.buffer_bytes_written;
     texture_bytes_written += o.texture_bytes_written;
+    rays += o.rays; ray_steps += o.ray_steps; ray_hits += o.ray_hits;
     return *this;
   }
 };

@@ -57,7 +57,7 @@ std::vector<FrameNode> Clustered::frame_nodes(Device& dev, const FrameInput& in,
   const float split = near_slice_ > 0.0f ? near_slice_ : p.znear * std::pow(p.zfar / p.znear, 0.25f);
   set_cluster_slices(p, split);
   std::vector<FrameNode> nodes;
-  if (prepass_wanted(wanted)) nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  if (prepass_wanted(wanted)) nodes.push_back(prepass_node(wanted.count("normals") > 0, wanted.count("gbuffer.albedo_metallic") > 0));
   nodes.push_back(lit_node("clustered", [this](FrameBuild& f) {
     const size_t clusters = size_t(grid_.clusters_x) * grid_.clusters_y * grid_.clusters_z;
     add_light_bounds_pass(f, "cluster_grid", clusters * sizeof(ClusterHeader), "cluster_lists",

@@ -53,7 +53,7 @@ std::vector<FrameNode> Forward::frame_nodes(Device& dev, const FrameInput& in, c
   upload_draw_lights(dev, std::move(indices));
 
   std::vector<FrameNode> nodes;
-  if (prepass_wanted(wanted)) nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  if (prepass_wanted(wanted)) nodes.push_back(prepass_node(wanted.count("normals") > 0, wanted.count("gbuffer.albedo_metallic") > 0));
   nodes.push_back(lit_node("forward"));
   return nodes;
 }

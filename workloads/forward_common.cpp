@@ -101,11 +101,16 @@ class AlphaTestFS final : public FragmentShader {
 
 // Depth/normal pre-pass: the material's shading normal (normal map included, as the lit pass sees it),
 // octahedral in RGB10A2; masked materials discard as the alpha-test shader does.
-template <bool kMasked>
+// With kAlbedo it also writes albedo and metallic to its second target (gbuffer.albedo_metallic, for
+// the screen-space lighting effects), as the G-buffer's RT0.
+template <bool kMasked, bool kAlbedo = false>
 class PrepassNormalsFS final : public FragmentShader {
  public:
-  const char* name() const override { return kMasked ? "forward.prepass_normals_masked" : "forward.prepass_normals"; }
-  ShaderCost cost() const override { return {40, 5, kMeshVaryings, 0}; }
+  const char* name() const override {
+    if (kAlbedo) return kMasked ? "forward.prepass_normals_albedo_masked" : "forward.prepass_normals_albedo";
+    return kMasked ? "forward.prepass_normals_masked" : "forward.prepass_normals";
+  }
+  ShaderCost cost() const override { return {kAlbedo ? 44u : 40u, 5, kMeshVaryings, 0}; }
   bool may_discard() const override { return kMasked; }
   void run(FragmentQuad& q) const override {
     const MaterialUniforms& m = q.res->u<DrawUniforms>().material;
@@ -116,6 +121,7 @@ class PrepassNormalsFS final : public FragmentShader {
     for (int lane = 0; lane < 4; ++lane) {
       if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
       q.color[0][lane] = encode_rt1<kPrepassNormals>(s[lane].normal, s[lane].roughness);
+      if (kAlbedo) q.color[1][lane] = glm::vec4(s[lane].albedo, s[lane].metallic);
     }
   }
 };
@@ -132,7 +138,7 @@ const FragmentShader* lit(bool masked) {
 // Registered at start-up, not on first use, so a replay finds them by name without running the workload.
 const bool shaders_registered =
     (lit_fs(LightSource::DrawRange, false), lit_fs(LightSource::Tiles, false), lit_fs(LightSource::Clusters, false),
-     alpha_test_fs(), prepass_normals_fs(false), true);
+     alpha_test_fs(), prepass_normals_fs(false), prepass_normals_fs(false, true), true);
 
 }  // namespace
 
@@ -144,11 +150,15 @@ const FragmentShader* lit_fs(LightSource source, bool masked) {
   }
 }
 
-const FragmentShader* prepass_normals_fs(bool masked) {
+const FragmentShader* prepass_normals_fs(bool masked, bool albedo) {
   static const PrepassNormalsFS<false> opaque;
   static const PrepassNormalsFS<true> masked_fs;
-  static const bool r = (register_shader(&opaque), register_shader(&masked_fs), true);
+  static const PrepassNormalsFS<false, true> opaque_albedo;
+  static const PrepassNormalsFS<true, true> masked_albedo;
+  static const bool r = (register_shader(&opaque), register_shader(&masked_fs), register_shader(&opaque_albedo),
+                         register_shader(&masked_albedo), true);
   (void)r;
+  if (albedo) return masked ? static_cast<const FragmentShader*>(&masked_albedo) : &opaque_albedo;
   return masked ? static_cast<const FragmentShader*>(&masked_fs) : &opaque;
 }
 
@@ -199,8 +209,8 @@ void ForwardDrawer::draw(Device& dev, const std::vector<ForwardItem>& items, Dra
     if (phase == DrawPhase::DepthOnly) {
       cmd.pipeline.fs = it.masked() ? alpha_test_fs() : nullptr;
       cmd.bindings.set_uniforms(u);
-    } else if (phase == DrawPhase::DepthNormals) {
-      cmd.pipeline.fs = prepass_normals_fs(it.masked());
+    } else if (phase == DrawPhase::DepthNormals || phase == DrawPhase::DepthNormalsAlbedo) {
+      cmd.pipeline.fs = prepass_normals_fs(it.masked(), phase == DrawPhase::DepthNormalsAlbedo);
       cmd.bindings.set_uniforms(u);
     } else {
       cmd.pipeline.fs = lit_fs(source, it.masked());
@@ -333,19 +343,23 @@ void ForwardFamilyWorkload::make_targets(FrameBuild& f) {
   if (t.depth < 0) t.depth = f.graph.create_texture(f.texture("depth", Format::D32F, t.samples));
 }
 
-FrameNode ForwardFamilyWorkload::prepass_node(bool normals) {
+FrameNode ForwardFamilyWorkload::prepass_node(bool normals, bool albedo) {
   frame_.prepass = true;
-  frame_.normals = normals;
+  frame_.normals = normals || albedo;
+  frame_.albedo = albedo;
   FrameNode node;
   node.name = "depth_prepass";
   node.stage = Stage::Geometry;
   node.writes = {"depth"};
-  if (normals) node.writes.push_back("normals");
+  if (frame_.normals) node.writes.push_back("normals");
+  if (albedo) node.writes.push_back("gbuffer.albedo_metallic");
   node.build = [this](FrameBuild& f) {
     import_light_buffers(f);
     ForwardTargets& t = frame_.targets;
     t.depth = f.graph.create_texture(f.texture("depth", Format::D32F, t.samples));
     if (frame_.normals) t.normals = f.graph.create_texture(f.texture("normals", rt1_format(kPrepassNormals), t.samples));
+    const RenderGraph::Handle albedo =
+        frame_.albedo ? f.graph.create_texture(f.texture("gbuffer.albedo_metallic", Format::RGBA8_SRGB, t.samples)) : -1;
     struct Data {
       ForwardDrawer drawer;
       const std::vector<ForwardItem>* items = nullptr;
@@ -356,11 +370,16 @@ FrameNode ForwardFamilyWorkload::prepass_node(bool normals) {
         [&](RenderGraph::Builder& b, Data& d) {
           d.drawer = frame_.drawer;
           d.items = &frame_.draws.opaque;
-          d.phase = frame_.normals ? DrawPhase::DepthNormals : DrawPhase::DepthOnly;
+          d.phase = frame_.albedo ? DrawPhase::DepthNormalsAlbedo : frame_.normals ? DrawPhase::DepthNormals : DrawPhase::DepthOnly;
           if (frame_.normals) {
             RenderGraph::Attachment n;
             n.texture = t.normals;
             b.attach(n);
+          }
+          if (albedo >= 0) {
+            RenderGraph::Attachment a;
+            a.texture = albedo;
+            b.attach(a);
           }
           b.attach(t.depth_attachment(LoadOp::Clear));
         },
@@ -370,6 +389,7 @@ FrameNode ForwardFamilyWorkload::prepass_node(bool normals) {
       f.board.put("normals", t.normals);
       f.board.normal_encoding = kPrepassNormals;
     }
+    if (albedo >= 0) f.board.put("gbuffer.albedo_metallic", albedo);
   };
   return node;
 }

@@ -54,6 +54,7 @@ struct GridDrawUniforms {
 enum class DrawPhase : uint8_t {
   DepthOnly,    // pre-pass: opaque without a fragment shader, masked with an alpha-test-only one
   DepthNormals, // pre-pass that also writes the shading normal (for screen-space effects)
+  DepthNormalsAlbedo,  // ... and albedo + metallic (for the screen-space lighting effects)
   Shade,        // nearer-depth test with writes (no pre-pass)
   ShadeEqual,   // after a pre-pass: depth EQUAL, no writes
   Blend,        // source-over blending, nearer-depth test, no writes
@@ -85,7 +86,7 @@ void assign_draw_lights(std::vector<ForwardItem>& items, const std::vector<GpuLi
 // depth/normal pre-pass shader (writes the octahedral shading normal, RGB10A2).
 const FragmentShader* lit_fs(LightSource source, bool masked);
 const FragmentShader* alpha_test_fs();
-const FragmentShader* prepass_normals_fs(bool masked);
+const FragmentShader* prepass_normals_fs(bool masked, bool albedo = false);
 inline constexpr NormalEncoding kPrepassNormals = NormalEncoding::OctRgb10a2;
 
 // Options every lighting workload has: exposure, ambient, depth; the forward family adds msaa.
@@ -118,6 +119,7 @@ class ForwardFamilyWorkload : public Workload {
     gpu_ = upload_scene(dev, scene);
   }
   float exposure() const override { return common_.exposure; }
+  float ambient() const override { return common_.ambient; }
   bool reversed_z() const override { return common_.reversed_z; }
 
  protected:
@@ -129,6 +131,7 @@ class ForwardFamilyWorkload : public Workload {
     ForwardDrawer drawer;
     bool prepass = false;  // a depth pre-pass runs (the lit pass loads its depth and tests EQUAL)
     bool normals = false;  // the pre-pass also writes normals
+    bool albedo = false;   // ... and gbuffer.albedo_metallic (RGBA8_SRGB: albedo, metallic)
   };
   // Starts a frame: draw lists, light buffers, the drawer of `source`.
   void begin_frame(Device& dev, const FrameInput& in, LightSource source);
@@ -140,7 +143,8 @@ class ForwardFamilyWorkload : public Workload {
   }
   // "depth_prepass": opaque and masked draws into depth (and normals when `normals`); publishes `depth`
   // (and `normals`).
-  FrameNode prepass_node(bool normals);
+  // With `albedo` also gbuffer.albedo_metallic (and normals, whose RT1 carries the roughness).
+  FrameNode prepass_node(bool normals, bool albedo = false);
   // The lit node `name`: reads `ao` when published and, after a pre-pass, `depth`; publishes `hdr`.
   // `before_lit(f)` adds the passes that must run first in the node (light culling).
   FrameNode lit_node(const std::string& name, std::function<void(FrameBuild&)> before_lit = {});

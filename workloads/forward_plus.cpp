@@ -43,7 +43,7 @@ std::vector<FrameNode> ForwardPlus::frame_nodes(Device& dev, const FrameInput& i
   grid_.tiles_x = (in.width + tile_ - 1) / tile_;
   grid_.tiles_y = (in.height + tile_ - 1) / tile_;
   std::vector<FrameNode> nodes;
-  nodes.push_back(prepass_node(wanted.count("normals") > 0));
+  nodes.push_back(prepass_node(wanted.count("normals") > 0, wanted.count("gbuffer.albedo_metallic") > 0));
   nodes.push_back(lit_node("forward_plus", [this](FrameBuild& f) {
     const size_t tiles = size_t(grid_.tiles_x) * grid_.tiles_y;
     add_light_bounds_pass(f, "light_grid", tiles * sizeof(TileHeader), "light_lists", tiles * 2 * grid_.capacity * 4);

@@ -45,7 +45,8 @@ struct EffectReference {
   std::string effect;          // e.g. "gtao": written as reference/<effect>.exr
   std::string pass;            // the pass whose stats get error_vs_reference
   uint32_t width = 0, height = 0;
-  std::vector<float> image;    // one channel, row 0 at the top
+  std::vector<float> image;    // `channels` interleaved per pixel, row 0 at the top
+  uint32_t channels = 1;       // 1: written as Y; 3: as R, G, B (reflections, indirect light)
   nlohmann::json error;        // psnr_db, ssim, mean_abs, mean_signed, reference_spp, ...
   double host_ms = 0.0;
 };
@@ -82,6 +83,8 @@ class Workload {
   }
   // The fixed exposure multiplier of the tone map (--set exposure).
   virtual float exposure() const { return 1.0f; }
+  // The uniform grey ambient radiance the lighting adds as ambient x albedo x AO (references shade with it).
+  virtual float ambient() const { return 0.0f; }
   // Reversed-Z (--set depth=reversed): the frame's projection and depth tests follow it.
   virtual bool reversed_z() const { return false; }
 };

@@ -45,8 +45,8 @@ const char* error_name(RTCError e) {
 
 bool finite(glm::vec3 v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
-// Texel index of the nearest sample at LOD 0 along one axis, with a glTF wrap mode on the integer index
-// (the Vulkan spec's rules, which glTF samplers map to).
+}  // namespace
+
 uint32_t wrap_texel(float coord, uint32_t size, Wrap wrap) {
   if (!std::isfinite(coord)) return 0;
   const int64_t n = int64_t(size);
@@ -65,6 +65,8 @@ uint32_t wrap_texel(float coord, uint32_t size, Wrap wrap) {
   }
   return uint32_t(((i % n) + n) % n);
 }
+
+namespace {
 
 // What the alpha-mask filter needs of one MASK draw, copied so the BVH outlives the Scene.
 struct AlphaMask {

@@ -112,4 +112,8 @@ std::vector<float> rtao_standard_error(const std::vector<float>& ao, uint32_t sp
 // unit normal n; exposed so tests can check the distribution and the determinism.
 glm::vec3 rtao_direction(glm::vec3 n, uint32_t seed, uint64_t pixel, uint32_t sample);
 
+// Texel index of the nearest sample at LOD 0 along one axis of a texture `size` texels wide, with a glTF
+// wrap mode on the integer index (the Vulkan spec's rules, which glTF samplers map to).
+uint32_t wrap_texel(float coord, uint32_t size, Wrap wrap);
+
 }  // namespace tessera

@@ -73,6 +73,7 @@ class FrameBuild {
   const ViewUniforms& view;
   ResourceId view_buffer;     // the per-view block: set Bindings::view to it on every draw and dispatch
   float exposure = 1.0f;      // the workload's fixed exposure (used by the tone map without auto-exposure)
+  float ambient = 0.0f;       // the workload's ambient radiance
 
   FrameBuild(Device& d, RenderGraph& g, Blackboard& b, const FrameInput& i, const Scene& s, const ViewUniforms& v,
              ResourceId vb, const std::set<std::string>& wanted, class HistoryStore& history)
@@ -126,6 +127,8 @@ struct ReferenceContext {
   const FrameInput& in;
   const Scene& scene;
   const ViewUniforms& view;
+  float exposure = 1.0f;  // the tone map's fixed exposure (references compared display-referred)
+  float ambient = 0.0f;   // the lighting's ambient radiance (references shade hit points with it)
 };
 
 // Screen-space, post and volumetric effects: one interface, implementations registered by name and

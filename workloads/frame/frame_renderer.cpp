@@ -323,6 +323,7 @@ FrameOutput FrameRenderer::render(Device& dev, const FrameInput& input, uint32_t
   Blackboard board;
   FrameBuild build(dev, g, board, in, *scene_, view, view_buffer_, wanted, *history_);
   build.exposure = workload_.exposure();
+  build.ambient = workload_.ambient();
   for (const FrameNode* node : order) {
     node->build(build);
     for (const std::string& w : node->writes)
@@ -340,7 +341,7 @@ FrameOutput FrameRenderer::render(Device& dev, const FrameInput& input, uint32_t
   out.culled = g.culled();
   out.uses = g.uses();
   if (reference_spp > 0) {
-    const ReferenceContext ctx{dev, g, board, in, *scene_, view};
+    const ReferenceContext ctx{dev, g, board, in, *scene_, view, build.exposure, build.ambient};
     for (auto& e : effects_) {
       if (!e->has_reference()) continue;
       const auto t0 = std::chrono::steady_clock::now();
