@@ -10,6 +10,10 @@
 //    clipped to the near plane, then stepped one pixel (`stride`) along its major axis; a step hits when
 //    the ray's depth range over the step reaches behind the depth buffer's surface and its front is
 //    within `thickness` of it (otherwise the ray passes behind the surface and goes on).
+//  Both accept a hit only once the ray has been seen in front of the depth buffer (a sample, or a whole
+//  cell, in front of the ray's depth): a ray that starts behind the depth buffer's samples of its own
+//  surface (a surface sloping in depth faster than the origin's offset, sampled at pixel centres) goes
+//  on until it emerges instead of hitting itself. The price: a hit in the very first pixels of a crease.
 //  - hiz: hierarchical traversal of the min/max depth pyramid (Uludag, GPU Pro 5; the FidelityFX SSSR
 //    form): in a cell of level L the ray either reaches the cell's nearest depth before leaving it
 //    (descend; at level 0 that is a hit) or leaves it (step a little past the boundary, ascend). A
@@ -92,7 +96,8 @@ TraceHit trace_linear(const ViewUniforms& v, const ScreenRay& r, const TracePara
   TraceHit h;
   if (!r.valid) return h;
   const float stride = float(std::max(1u, p.stride));
-  float k_prev = r.o.z;  // the ray's key where the previous step ended
+  float k_prev = r.o.z + r.d.z * 0.5f * stride;  // the ray's key where the previous step ended
+  bool emerged = false;  // the ray has been seen in front of the depth buffer
   for (float t = stride; h.steps < p.max_steps; t += stride) {
     if (t - 0.5f * stride > r.t_end) break;
     const glm::vec3 q = r.o + r.d * t;
@@ -103,10 +108,14 @@ TraceHit trace_linear(const ViewUniforms& v, const ScreenRay& r, const TracePara
     const int x = int(q.x), y = int(q.y);
     const float ds = depth(x, y);
     ++h.steps;
-    if (is_background(v, ds)) continue;
+    if (is_background(v, ds)) {
+      emerged = true;
+      continue;
+    }
     const float ks = depth_key(v, ds);
+    if (k_hi < ks) emerged = true;
     // The step's depth range reaches behind the surface and its front is within thickness of it.
-    if (k_hi >= ks && within_thickness(v, k_lo, ds, p.thickness_m)) {
+    if (emerged && k_hi >= ks && within_thickness(v, k_lo, ds, p.thickness_m)) {
       h.hit = true;
       h.pixel = {x, y};
       h.t = t;
@@ -142,6 +151,7 @@ TraceHit trace_hiz(const ViewUniforms& v, const ScreenRay& r, const TraceParams&
   // Leave the origin's own pixel first.
   float t = exit_t(0.0f, 0, cell) + kPast;
   int level = 0;
+  bool emerged = false;  // the ray has left a cell in front of everything in it
   while (h.steps < p.max_steps) {
     if (t > r.t_end) break;
     const glm::vec3 q = r.o + r.d * t;
@@ -163,16 +173,18 @@ TraceHit trace_hiz(const ViewUniforms& v, const ScreenRay& r, const TraceParams&
         --level;
         continue;
       }
-      if (within_thickness(v, r.o.z + r.d.z * t_surface, dn, p.thickness_m)) {
+      if (emerged && within_thickness(v, r.o.z + r.d.z * t_surface, dn, p.thickness_m)) {
         h.hit = true;
         h.pixel = cell;
         h.t = t_surface;
         return h;
       }
-      // Behind a surface thinner than the ray's depth: go on pixel by pixel while behind it.
+      // Behind a surface thinner than the ray's depth (or not yet out of the origin's own surface):
+      // go on pixel by pixel while behind it.
       t = t_exit + kPast;
       continue;
     }
+    emerged = true;
     t = t_exit + kPast;
     level = std::min(level + 1, top);
   }

@@ -7,7 +7,7 @@
 // denoised by a depth-aware separable bilateral blur (`ssgi_denoise` -> `indirect`) and added to
 // `hdr` weighted by albedo x (1 - metallic) in `ssgi_composite`.
 //
-// Reference (--reference): at each pixel's same surface point and normal, `reference.spp`
+// Reference (--reference): at each pixel's same surface point and normal, `reference_spp` (32)
 // cosine-weighted rays (ray_traced_ao's stratified sequence) traced by Embree over the whole scene,
 // unbounded; hit points are shaded as ssr's reference does (direct lights that reach them, unshadowed,
 // emissive, ambient); misses add nothing. error_vs_reference (in ssgi_composite) compares `indirect`
@@ -111,6 +111,9 @@ class Ssgi final : public Effect {
     o.push_back({"rays", "4", {}, "cosine-distributed rays per pixel, 1..64"});
     o.push_back({"denoise_radius", "6", {}, "radius in pixels of the bilateral denoise, 0..16 (0: none)"});
     o.push_back({"denoise_sharpness", "16", {}, "depth sensitivity of the denoise (as the AO blur's sharpness)"});
+    o.push_back({"reference_spp", "32", {}, "rays per pixel of the --reference one-bounce path tracing, 1..4096 (unbounded "
+                                            "closest-hit rays with shading cost far more than AO's short occlusion rays, "
+                                            "so reference.spp does not apply)"});
     return o;
   }
   void configure(const std::map<std::string, std::string>& v) override {
@@ -118,6 +121,7 @@ class Ssgi final : public Effect {
     u_.rays = parse_count(v.at("rays"), "ssgi.rays", 1, 64);
     radius_ = parse_count(v.at("denoise_radius"), "ssgi.denoise_radius", 0, 16);
     sharpness_ = parse_number(v.at("denoise_sharpness"), "ssgi.denoise_sharpness", true);
+    reference_spp_ = parse_count(v.at("reference_spp"), "ssgi.reference_spp", 1, 4096);
   }
   Stage stage() const override { return Stage::ScreenSpaceLighting; }
   std::vector<std::string> reads() const override { return {"depth", "normals", "gbuffer.albedo_metallic", "hdr"}; }
@@ -173,7 +177,8 @@ class Ssgi final : public Effect {
     add_composite_pass(f, "ssgi_composite", term_, CompositeWeight::Diffuse, u_.frame);
   }
 
-  std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t spp) override {
+  std::optional<EffectReference> reference(const ReferenceContext& ctx, uint32_t) override {
+    const uint32_t spp = reference_spp_;
     const ReferenceSurfaces rs = reference_surfaces(ctx);
     const uint32_t W = rs.width, H = rs.height;
     const size_t n = size_t(W) * H;
@@ -226,6 +231,7 @@ class Ssgi final : public Effect {
   SsgiUniforms u_;
   uint32_t radius_ = 6;
   float sharpness_ = 16.0f;
+  uint32_t reference_spp_ = 32;
   RenderGraph::Handle raw_ = -1, term_ = -1;
 };
 
