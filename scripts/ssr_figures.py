@@ -28,10 +28,10 @@ SCENES = {
 CONFIGS = [
     ("ssr", {"tracer": "linear", "max_steps": "128"}), ("ssr", {"tracer": "linear", "max_steps": "512"}),
     ("ssr", {"tracer": "hiz", "max_steps": "32"}), ("ssr", {"tracer": "hiz", "max_steps": "64"}),
-    ("ssr", {"tracer": "hiz", "max_steps": "128"}),
-    ("ssr", {"tracer": "hiz", "glossy": "on", "rays": "1"}), ("ssr", {"tracer": "hiz", "glossy": "on", "rays": "4"}),
+    ("ssr", {"tracer": "hiz", "max_steps": "128"}), ("ssr", {"tracer": "hiz", "max_steps": "128", "resolution": "half"}),
+    ("ssr", {"tracer": "hiz", "glossy": "on", "rays": "4"}),
     ("ssgi", {"tracer": "linear", "rays": "4"}), ("ssgi", {"tracer": "hiz", "rays": "4"}),
-    ("ssgi", {"tracer": "hiz", "rays": "1"}), ("ssgi", {"tracer": "hiz", "rays": "8"}),
+    ("ssgi", {"tracer": "hiz", "rays": "8"}), ("ssgi", {"tracer": "hiz", "rays": "4", "resolution": "half"}),
 ]
 
 

@@ -444,6 +444,24 @@ TEST(Ssr, OpenMirrorPlaneCountsEveryRayAndHitsNothing) {
     }
 }
 
+// resolution=half traces every other pixel in x and y (ceil(W/2) x ceil(H/2) rays on the open mirror
+// plane of odd size), then upsamples to the full-resolution term; ssgi likewise.
+TEST(Ssr, HalfResolutionTracesAQuarterOfThePixels) {
+  const uint32_t W = 41, H = 31;
+  Scene scene = quads_scene({floor_quad(50.0f)});
+  scene.materials[0].roughness_factor = 0.0f;
+  const FrameInput in = look_at_frame(scene, W, H, {0, 4, 0.3f}, {0, 0, 0}, 0.05f, 200.0f, 30.0f);
+  const SsRun r = run_ss(scene, in, "deferred", "ssr,ssgi",
+                         {{"ssr.resolution", "half"}, {"ssgi.resolution", "half"}, {"ssgi.rays", "2"}});
+  EXPECT_EQ(find_pass(r, "ssr")->counters.rays, 21u * 16u);
+  EXPECT_EQ(find_pass(r, "ssgi")->counters.rays, 2u * 21u * 16u);
+  ASSERT_NE(find_pass(r, "ssr_upsample"), nullptr);
+  ASSERT_NE(find_pass(r, "ssgi_upsample"), nullptr);
+  EXPECT_EQ(r.textures.at("reflection_half").size(), size_t(21) * 16);
+  EXPECT_EQ(r.textures.at("reflection").size(), size_t(W) * H);
+  for (const glm::vec4& t : r.textures.at("reflection")) ASSERT_EQ(t, glm::vec4(0.0f));
+}
+
 // The mirror box on every workload: SSR finds the box in the floor; with a scene without lights the
 // lit colour is ambient x albedo everywhere (view-independent), so where a ray finds the box on screen
 // its radiance equals the reference's shading of the real hit: the error is what the screen misses

@@ -186,8 +186,70 @@ const RgbBlurCS* rgb_blur_cs() {
   return &cs;
 }
 
+// --- Half to full resolution ------------------------------------------------------------------------
+
+struct UpsampleUniforms {
+  SsFrame frame;
+  float sharpness = 16.0f;
+  uint32_t pad[3] = {0, 0, 0};
+};
+
+class RgbUpsampleCS final : public ComputeShader {
+ public:
+  const char* name() const override { return "ss.upsample_rgb"; }
+  glm::uvec3 local_size() const override { return {8, 8, 1}; }
+  ShaderCost cost() const override { return {90, 9, 0, 0}; }
+  void run_group(ComputeContext& ctx) const override {
+    const UpsampleUniforms& u = ctx.res->u<UpsampleUniforms>();
+    const ViewUniforms& v = view_uniforms(*ctx.res);
+    const SsFrame& f = u.frame;
+    auto view_z = [&](int x, int y) {
+      const float d = ctx.fetch(kSsDepth, glm::ivec2(x, y)).r;
+      return is_background(v, d) ? NAN : -view_distance(v, d);
+    };
+    const uint32_t x0 = ctx.group_id.x * 8, y0 = ctx.group_id.y * 8;
+    for (uint32_t y = y0; y < std::min(y0 + 8, f.height); ++y)
+      for (uint32_t x = x0; x < std::min(x0 + 8, f.width); ++x) {
+        const float z0 = view_z(int(x), int(y));
+        if (std::isnan(z0)) {
+          ctx.store(kSsOut, 0, 0, x, y, glm::vec4(0.0f));
+          continue;
+        }
+        // Traced texel i covers full-resolution pixels 2i, 2i + 1 (centre at 2i + 1 in pixel units), so
+        // full-resolution pixel x (centre x + 0.5) sits at (x - 0.5) / 2 in texel units.
+        const float hx = (float(x) - 0.5f) * 0.5f, hy = (float(y) - 0.5f) * 0.5f;
+        const int ix = int(std::floor(hx)), iy = int(std::floor(hy));
+        const float fx = hx - float(ix), fy = hy - float(iy);
+        const int w1 = int(f.out_width) - 1, h1 = int(f.out_height) - 1;
+        glm::vec4 sum(0.0f), nearest(0.0f);
+        float wsum = 0.0f, best = -1.0f;
+        for (int j = 0; j < 2; ++j)
+          for (int i = 0; i < 2; ++i) {
+            const int tx = std::clamp(ix + i, 0, w1), ty = std::clamp(iy + j, 0, h1);
+            const float z = view_z(tx * 2, ty * 2);
+            if (std::isnan(z)) continue;
+            const glm::vec4 c = ctx.fetch(kSsTerm, glm::ivec2(tx, ty));
+            const float bil = (i ? fx : 1.0f - fx) * (j ? fy : 1.0f - fy);
+            const float dz = (z - z0) / z0 * u.sharpness;
+            const float w = bil * std::exp2(-dz * dz);
+            if (w > best) best = w, nearest = c;
+            sum += w * c;
+            wsum += w;
+          }
+        ctx.store(kSsOut, 0, 0, x, y, wsum > 1e-6f ? sum / wsum : nearest);
+      }
+  }
+};
+
+const RgbUpsampleCS* rgb_upsample_cs() {
+  static const RgbUpsampleCS cs;
+  static const bool r = (register_shader(&cs), true);
+  (void)r;
+  return &cs;
+}
+
 // Registered at start-up so a replay finds them by name.
-const bool shaders_registered = (hiz_cs(), composite_cs(), rgb_blur_cs(), true);
+const bool shaders_registered = (hiz_cs(), composite_cs(), rgb_blur_cs(), rgb_upsample_cs(), true);
 
 glm::uvec3 groups8(uint32_t w, uint32_t h) { return {(w + 7) / 8, (h + 7) / 8, 1}; }
 
@@ -291,6 +353,9 @@ std::vector<OptionSpec> ss_trace_options(const std::string& tracer, const std::s
       {"max_steps", steps, {}, "depth samples a ray may compare before it counts as a miss, 1..4096"},
       {"thickness_m", thickness, {}, "how far behind the depth buffer's surface a ray still hits it, metres"},
       {"max_distance_m", distance, {}, "length of a ray in view space, metres (clipped to the near plane)"},
+      {"resolution", "full", {"full", "half"},
+       "full: rays from every pixel; half: from every other pixel in x and y (the surface of the top-left pixel), "
+       "then a depth-aware upsample"},
   };
 }
 
@@ -299,6 +364,7 @@ void parse_ss_trace(const std::map<std::string, std::string>& v, const std::stri
   f.trace.max_steps = parse_count(v.at("max_steps"), effect + ".max_steps", 1, 4096);
   f.trace.thickness_m = parse_number(v.at("thickness_m"), effect + ".thickness_m");
   f.max_distance_m = parse_number(v.at("max_distance_m"), effect + ".max_distance_m");
+  f.scale = v.at("resolution") == "half" ? 2 : 1;
   if (!std::isfinite(f.trace.thickness_m)) throw InputError(effect + ".thickness_m: must be finite, got '" + v.at("thickness_m") + "'");
   if (!std::isfinite(f.max_distance_m)) throw InputError(effect + ".max_distance_m: must be finite, got '" + v.at("max_distance_m") + "'");
 }
@@ -312,6 +378,8 @@ SsFrame ss_frame(const FrameBuild& f, const SsFrame& options, RenderGraph::Handl
   s.trace.width = s.width;
   s.trace.height = s.height;
   s.trace.levels = std::max(1u, s.hiz_levels);
+  s.out_width = (s.width + s.scale - 1) / s.scale;
+  s.out_height = (s.height + s.scale - 1) / s.scale;
   return s;
 }
 
@@ -416,6 +484,42 @@ void add_rgb_blur_pass(FrameBuild& f, const std::string& name, RenderGraph::Hand
         run(u, d.in, d.tmp);
         u.dx = 0, u.dy = 1;
         run(u, d.tmp, d.out);
+      });
+}
+
+void add_rgb_upsample_pass(FrameBuild& f, const std::string& name, RenderGraph::Handle in, RenderGraph::Handle out,
+                           float sharpness, const SsFrame& frame) {
+  struct Data {
+    UpsampleUniforms u;
+    RenderGraph::Handle depth = -1, in = -1, out = -1;
+    ResourceId view = kNoResource;
+  };
+  f.graph.add_pass<Data>(
+      name, PassKind::Compute,
+      [&](RenderGraph::Builder& b, Data& d) {
+        d.u.frame = frame;
+        d.u.sharpness = sharpness;
+        d.depth = f.board.get("depth");
+        d.in = in;
+        d.out = out;
+        d.view = f.view_buffer;
+        b.read(d.depth);
+        b.read(in);
+        b.write(out);
+      },
+      [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
+        DispatchCommand cmd;
+        cmd.cs = rgb_upsample_cs();
+        cmd.groups = groups8(d.u.frame.width, d.u.frame.height);
+        cmd.bindings.set_uniforms(d.u);
+        cmd.bindings.view = d.view;
+        cmd.bindings.textures[kSsDepth] = ctx(d.depth);
+        cmd.bindings.samplers[kSsDepth] = point_sampler();
+        cmd.bindings.textures[kSsTerm] = ctx(d.in);
+        cmd.bindings.samplers[kSsTerm] = point_sampler();
+        cmd.rw_textures[kSsOut] = ctx(d.out);
+        dev.dispatch(cmd);
+        dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
       });
 }
 

@@ -33,7 +33,9 @@ struct SsFrame {
   TraceParams trace;
   uint32_t tracer = 1;           // Tracer
   float max_distance_m = 10.0f;
-  float pad[2] = {0.0f, 0.0f};
+  uint32_t scale = 1;            // full-resolution pixels per traced pixel along each axis (1 or 2)
+  uint32_t out_width = 0, out_height = 0;  // the traced resolution
+  uint32_t pad = 0;
 };
 
 // The frame's Hi-Z pyramid: the board's `hiz` or, when no node published one, the "hiz" pass added here
@@ -59,7 +61,7 @@ bool ss_surface(const ComputeContext& ctx, const ViewUniforms& v, const SsFrame&
 // steps and (when it hits) a hit. Back-face hits (the hit pixel's normal faces along the ray) are misses.
 TraceHit ss_trace(const ComputeContext& ctx, const ViewUniforms& v, const SsFrame& f, glm::vec3 p, glm::vec3 dir);
 
-// Options of both effects: tracer, max_steps, thickness_m, max_distance_m (defaults given).
+// Options of both effects: tracer, max_steps, thickness_m, max_distance_m (defaults given), resolution.
 std::vector<OptionSpec> ss_trace_options(const std::string& tracer, const std::string& steps, const std::string& thickness,
                                          const std::string& distance);
 void parse_ss_trace(const std::map<std::string, std::string>& v, const std::string& effect, SsFrame& f);
@@ -85,6 +87,13 @@ void add_composite_pass(FrameBuild& f, const std::string& name, RenderGraph::Han
 // compute pass `name`, two dispatches.
 void add_rgb_blur_pass(FrameBuild& f, const std::string& name, RenderGraph::Handle in, RenderGraph::Handle out,
                        uint32_t radius, float sharpness, const SsFrame& frame);
+
+// Half to full resolution (`frame.scale` 2): each full-resolution pixel from the four nearest traced
+// texels (whose surfaces are their top-left pixels'), bilinear weights times depth similarity
+// exp2(-(dz / z sharpness)^2), as the AO upsample; the nearest-weighted texel when all weights vanish.
+// One compute pass `name`, one dispatch, `in` (traced resolution) -> `out` (full).
+void add_rgb_upsample_pass(FrameBuild& f, const std::string& name, RenderGraph::Handle in, RenderGraph::Handle out,
+                           float sharpness, const SsFrame& frame);
 
 // Deterministic hash of (pixel, sample, dimension) to [0, 1).
 float ss_hash01(uint32_t pixel, uint32_t sample, uint32_t dim);

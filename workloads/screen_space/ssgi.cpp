@@ -60,14 +60,16 @@ class SsgiCS final : public ComputeShader {
     const SsgiUniforms& u = ctx.res->u<SsgiUniforms>();
     const ViewUniforms& v = view_uniforms(*ctx.res);
     const uint32_t x0 = ctx.group_id.x * 8, y0 = ctx.group_id.y * 8;
-    for (uint32_t y = y0; y < std::min(y0 + 8, u.frame.height); ++y)
-      for (uint32_t x = x0; x < std::min(x0 + 8, u.frame.width); ++x) {
+    const uint32_t sc = u.frame.scale;
+    for (uint32_t y = y0; y < std::min(y0 + 8, u.frame.out_height); ++y)
+      for (uint32_t x = x0; x < std::min(x0 + 8, u.frame.out_width); ++x) {
         SsSurface s;
-        if (!ss_surface(ctx, v, u.frame, int(x), int(y), s)) {
+        // At half resolution a traced pixel takes the surface (and rays) of its top-left pixel.
+        if (!ss_surface(ctx, v, u.frame, int(x * sc), int(y * sc), s)) {
           ctx.store(kSsOut, 0, 0, x, y, glm::vec4(0.0f));
           continue;
         }
-        const uint32_t pixel = y * u.frame.width + x;
+        const uint32_t pixel = y * sc * u.frame.width + x * sc;
         const glm::vec3 origin = s.pos + s.n * (0.002f * -s.pos.z);
         glm::vec3 sum(0.0f);
         uint32_t hits = 0;
@@ -135,6 +137,13 @@ class Ssgi final : public Effect {
     u_.frame = ss_frame(f, u_.frame, pyramid);
     raw_ = f.graph.create_texture(f.texture("indirect_raw", Format::RGBA16F));
     term_ = radius_ > 0 ? f.graph.create_texture(f.texture("indirect", Format::RGBA16F)) : raw_;
+    RenderGraph::Handle traced = raw_;
+    if (u_.frame.scale > 1) {
+      TextureDesc d = f.texture("indirect_half", Format::RGBA16F);
+      d.width = u_.frame.out_width;
+      d.height = u_.frame.out_height;
+      traced = f.graph.create_texture(d);
+    }
     struct Data {
       SsgiUniforms u;
       RenderGraph::Handle depth = -1, normals = -1, albedo = -1, hdr = -1, hiz = -1, out = -1;
@@ -149,17 +158,17 @@ class Ssgi final : public Effect {
           d.albedo = f.board.get("gbuffer.albedo_metallic");
           d.hdr = f.board.get("hdr");
           d.hiz = pyramid;
-          d.out = raw_;
+          d.out = traced;
           d.view = f.view_buffer;
           for (RenderGraph::Handle h : {d.depth, d.normals, d.albedo, d.hdr}) b.read(h);
           if (pyramid >= 0)
             for (uint32_t l = 0; l < u_.frame.hiz_levels; ++l) b.read(pyramid, {l, 0});
-          b.write(raw_);
+          b.write(traced);
         },
         [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
           DispatchCommand cmd;
           cmd.cs = ssgi_cs();
-          cmd.groups = {(d.u.frame.width + 7) / 8, (d.u.frame.height + 7) / 8, 1};
+          cmd.groups = {(d.u.frame.out_width + 7) / 8, (d.u.frame.out_height + 7) / 8, 1};
           cmd.bindings.set_uniforms(d.u);
           cmd.bindings.view = d.view;
           const std::pair<int, RenderGraph::Handle> in[] = {
@@ -173,6 +182,7 @@ class Ssgi final : public Effect {
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
         });
+    if (traced != raw_) add_rgb_upsample_pass(f, "ssgi_upsample", traced, raw_, sharpness_ > 0.0f ? sharpness_ : 16.0f, u_.frame);
     if (radius_ > 0) add_rgb_blur_pass(f, "ssgi_denoise", raw_, term_, radius_, sharpness_, u_.frame);
     add_composite_pass(f, "ssgi_composite", term_, CompositeWeight::Diffuse, u_.frame);
   }

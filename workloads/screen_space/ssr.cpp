@@ -116,14 +116,16 @@ class SsrCS final : public ComputeShader {
     const glm::vec3 fallback = u.sky ? glm::vec3(u.sky_color) : glm::vec3(0.0f);
     const uint32_t x0 = ctx.group_id.x * 8, y0 = ctx.group_id.y * 8;
     SsrRay rays[kMaxRays];
-    for (uint32_t y = y0; y < std::min(y0 + 8, u.frame.height); ++y)
-      for (uint32_t x = x0; x < std::min(x0 + 8, u.frame.width); ++x) {
+    const uint32_t sc = u.frame.scale;
+    for (uint32_t y = y0; y < std::min(y0 + 8, u.frame.out_height); ++y)
+      for (uint32_t x = x0; x < std::min(x0 + 8, u.frame.out_width); ++x) {
         SsSurface s;
-        if (!ss_surface(ctx, v, u.frame, int(x), int(y), s)) {
+        // At half resolution a traced pixel takes the surface (and rays) of its top-left pixel.
+        if (!ss_surface(ctx, v, u.frame, int(x * sc), int(y * sc), s)) {
           ctx.store(kSsOut, 0, 0, x, y, glm::vec4(0.0f));
           continue;
         }
-        const uint32_t n = ssr_rays(u, s, y * u.frame.width + x, rays);
+        const uint32_t n = ssr_rays(u, s, y * sc * u.frame.width + x * sc, rays);
         const glm::vec3 origin = s.pos + s.n * (0.002f * -s.pos.z);
         glm::vec3 sum(0.0f);
         float wsum = 0.0f, hit_w = 0.0f;
@@ -216,6 +218,13 @@ class Ssr final : public Effect {
     const RenderGraph::Handle pyramid = hiz ? ensure_hiz(f) : -1;
     u_.frame = ss_frame(f, u_.frame, pyramid);
     term_ = f.graph.create_texture(f.texture("reflection", Format::RGBA16F));
+    RenderGraph::Handle traced = term_;
+    if (u_.frame.scale > 1) {
+      TextureDesc d = f.texture("reflection_half", Format::RGBA16F);
+      d.width = u_.frame.out_width;
+      d.height = u_.frame.out_height;
+      traced = f.graph.create_texture(d);
+    }
     struct Data {
       SsrUniforms u;
       RenderGraph::Handle depth = -1, normals = -1, albedo = -1, hdr = -1, hiz = -1, out = -1;
@@ -230,17 +239,17 @@ class Ssr final : public Effect {
           d.albedo = f.board.get("gbuffer.albedo_metallic");
           d.hdr = f.board.get("hdr");
           d.hiz = pyramid;
-          d.out = term_;
+          d.out = traced;
           d.view = f.view_buffer;
           for (RenderGraph::Handle h : {d.depth, d.normals, d.albedo, d.hdr}) b.read(h);
           if (pyramid >= 0)
             for (uint32_t l = 0; l < u_.frame.hiz_levels; ++l) b.read(pyramid, {l, 0});
-          b.write(term_);
+          b.write(traced);
         },
         [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
           DispatchCommand cmd;
           cmd.cs = ssr_cs();
-          cmd.groups = {(d.u.frame.width + 7) / 8, (d.u.frame.height + 7) / 8, 1};
+          cmd.groups = {(d.u.frame.out_width + 7) / 8, (d.u.frame.out_height + 7) / 8, 1};
           cmd.bindings.set_uniforms(d.u);
           cmd.bindings.view = d.view;
           const std::pair<int, RenderGraph::Handle> in[] = {
@@ -254,6 +263,7 @@ class Ssr final : public Effect {
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
         });
+    if (traced != term_) add_rgb_upsample_pass(f, "ssr_upsample", traced, term_, 16.0f, u_.frame);
     add_composite_pass(f, "ssr_composite", term_, CompositeWeight::Specular, u_.frame);
   }
 
