@@ -294,12 +294,12 @@ FrameOutput FrameRenderer::render(Device& dev, const FrameInput& input, uint32_t
   if (have_prev_) view.prev_view_proj = prev_view_proj_;
   upload_view_block(dev, view, view_buffer_);
 
-  // What the effects read decides what the workload adds for them.
+  // What the effects require decides what the workload adds for them (an optional read takes what is
+  // there: gtao's multi-bounce albedo does not make the forward pre-pass write gbuffer.albedo_metallic,
+  // ssr's required read does).
   std::set<std::string> wanted;
-  for (const auto& e : effects_) {
+  for (const auto& e : effects_)
     for (const auto& r : e->reads()) wanted.insert(r);
-    for (const auto& r : e->optional_reads()) wanted.insert(r);
-  }
   std::vector<FrameNode> nodes = workload_.frame_nodes(dev, in, wanted);
   for (auto& e : effects_) {
     FrameNode node;
