@@ -6,6 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -423,7 +426,7 @@ TEST(Hiz, CulledWhenNothingReadsIt) {
 // Looking straight down at an open mirror plane filling the image: every pixel casts one mirror ray,
 // every ray goes up towards the camera and leaves through the near plane's clip: rays = W x H exactly,
 // ray_hits = 0; the composite leaves hdr as the lighting wrote it (fallback none: the term is black).
-// On every lighting workload, both tracers.
+// On every lighting workload (deferred with reversed-Z), both tracers.
 TEST(Ssr, OpenMirrorPlaneCountsEveryRayAndHitsNothing) {
   const uint32_t W = 40, H = 30;
   Scene scene = quads_scene({floor_quad(50.0f)});
@@ -431,7 +434,8 @@ TEST(Ssr, OpenMirrorPlaneCountsEveryRayAndHitsNothing) {
   const FrameInput in = look_at_frame(scene, W, H, {0, 4, 0.3f}, {0, 0, 0}, 0.05f, 200.0f, 30.0f);
   for (const char* workload : {"forward", "forward-plus", "clustered", "deferred"})
     for (const char* tracer : {"hiz", "linear"}) {
-      const SsRun r = run_ss(scene, in, workload, "ssr", {{"ssr.tracer", tracer}});
+      const char* depth = std::string(workload) == "deferred" ? "reversed" : "standard";
+      const SsRun r = run_ss(scene, in, workload, "ssr", {{"ssr.tracer", tracer}, {"depth", depth}});
       const PassRecord* p = find_pass(r, "ssr");
       ASSERT_NE(p, nullptr) << workload;
       EXPECT_EQ(p->counters.rays, uint64_t(W) * H) << workload << " " << tracer;
@@ -557,4 +561,47 @@ TEST(Ssr, BadOptionsAreInputErrors) {
       EXPECT_NE(std::string(e.what()).find(k.substr(0, k.find('.')) ), std::string::npos) << e.what();
     }
   }
+}
+
+// The command end to end through the CLI (small and with few reference rays): the composited
+// frame, each effect's term, its reference (RGB) and error_vs_reference in each final pass, on forward
+// (whose pre-pass publishes the albedo) and deferred; a bad option is exit code 2 with nothing written.
+TEST(SsrCli, DoneWhenCommandWritesTermsReferencesAndErrors) {
+  for (const char* workload : {"forward", "deferred"}) {
+    const std::string out = test::tmp_dir("ssr_cli") + "/" + workload;
+    std::filesystem::remove_all(out);
+    const std::string cmd = std::string("'") + TESSERA_BINARY + "' run --camera 0 --workload " + workload +
+                            " --effects ssr,ssgi --reference --set ssgi.reference_spp=2 --width 64 --height 36 --out '" +
+                            out + "' > /dev/null 2>&1";
+    const int status = std::system(cmd.c_str());
+    ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << cmd;
+    for (const char* f : {"frame.exr", "frame.png", "reference/ssr.exr", "reference/ssgi.exr", "targets/ssr.reflection.exr",
+                          "targets/ssr_composite.hdr.exr", "targets/ssgi_denoise.indirect.exr", "targets/ssgi_composite.hdr.exr",
+                          "targets/hiz.hiz.exr"})
+      EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << workload << ": " << f;
+    std::ifstream sf(out + "/stats.json");
+    const nlohmann::json stats = nlohmann::json::parse(sf);
+    std::map<std::string, nlohmann::json> passes;
+    for (const auto& p : stats.at("passes")) passes[p.at("name").get<std::string>()] = p;
+    for (const char* p : {"ssr_composite", "ssgi_composite"}) {
+      ASSERT_TRUE(passes.count(p)) << workload << ": " << p;
+      const nlohmann::json& e = passes[p].at("error_vs_reference");
+      for (const char* k : {"psnr_db", "ssim", "mean_abs", "mean_signed", "reference_spp", "relative_mse_hdr", "energy_recovered"})
+        EXPECT_TRUE(e.contains(k)) << workload << ": " << p << "." << k;
+    }
+    for (const char* p : {"ssr", "ssgi"}) {
+      const nlohmann::json& j = passes[p];
+      EXPECT_GT(j.at("rays").get<uint64_t>(), 0u) << p;
+      EXPECT_LE(j.at("ray_hits").get<uint64_t>(), j.at("rays").get<uint64_t>()) << p;
+      EXPECT_NEAR(j.at("ray_steps_per_ray").get<double>(),
+                  double(j.at("ray_steps").get<uint64_t>()) / double(j.at("rays").get<uint64_t>()), 1e-12) << p;
+    }
+  }
+  const std::string bad = test::tmp_dir("ssr_cli") + "/bad";
+  std::filesystem::remove_all(bad);
+  const std::string cmd = std::string("'") + TESSERA_BINARY + "' run --camera 0 --workload deferred --effects ssr --set ssr.tracer=bvh --width 64 --height 36 --out '" +
+                          bad + "' > /dev/null 2>&1";
+  const int status = std::system(cmd.c_str());
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 2);
+  EXPECT_FALSE(std::filesystem::exists(bad));
 }
