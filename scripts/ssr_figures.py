@@ -87,9 +87,11 @@ def main():
     ap.add_argument("--width", type=int, default=960)
     ap.add_argument("--height", type=int, default=540)
     ap.add_argument("--only", default="", help="comma-separated scenes (default: all)")
+    ap.add_argument("--configs", default="", help="comma-separated config names (e.g. ssr_max_steps512_tracerlinear)")
     args = ap.parse_args()
     scenes = args.only.split(",") if args.only else list(SCENES)
-    rows = [run(args, s, e, o) for s in scenes for e, o in CONFIGS]
+    configs = [(e, o) for e, o in CONFIGS if not args.configs or config_name(e, o) in args.configs.split(",")]
+    rows = [run(args, s, e, o) for s in scenes for e, o in configs]
     print(f"| scene | effect | setting | rays | hit rate | steps/ray | host ms | {ARCHS[0]} ms | {ARCHS[0]} Mcycles | "
           f"{ARCHS[0]} DRAM MB | {ARCHS[1]} ms | {ARCHS[1]} Mcycles | {ARCHS[1]} DRAM MB | PSNR dB | SSIM | rel. MSE HDR | "
           f"energy recovered | reference ms |")
