@@ -258,7 +258,8 @@ int run_cli(int argc, char** argv) {
                   "effects added to the frame, comma-separated, in any order (see `tessera effects`); tonemap is always in");
   run->add_flag("--reference", ra.reference,
                 "also ray-trace the ground truth of every effect that has one (reference/<effect>.exr, "
-                "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256)");
+                "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256; ssr traces "
+                "its own rays, ssgi takes --set ssgi.reference_spp=N)");
   run->add_option("--out", ra.out, "output directory")->required();
   run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
 
