@@ -40,6 +40,14 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
     j["noise_texture_bytes"] = c.noise_texture_bytes;
   }
   if (c.nonfinite_checked) j["nonfinite_pixels"] = c.nonfinite_pixels;  // only where the post chain sanitised
+  // Only where something traced, so stats of frames without screen-space tracing keep their bytes.
+  if (c.rays) {
+    j["rays"] = c.rays;
+    j["ray_steps"] = c.ray_steps;
+    j["ray_hits"] = c.ray_hits;
+    j["ray_steps_per_ray"] = double(c.ray_steps) / double(c.rays);
+    j["ray_hit_rate"] = double(c.ray_hits) / double(c.rays);
+  }
   return j;
 }
 

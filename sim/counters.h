@@ -46,6 +46,10 @@ struct Counters {
   // (stats.json reports nonfinite_pixels only for passes that examined any).
   uint64_t nonfinite_pixels = 0;
   uint64_t nonfinite_checked = 0;
+  // Screen-space tracing (SSR, SSGI): rays marched, steps taken (depth samples compared), rays that hit.
+  uint64_t rays = 0;
+  uint64_t ray_steps = 0;
+  uint64_t ray_hits = 0;
 
   Counters& operator+=(const Counters& o) {
     vertices_fetched += o.vertices_fetched; vertices_shaded += o.vertices_shaded;
@@ -64,6 +68,7 @@ struct Counters {
     froxel_grid_bytes += o.froxel_grid_bytes; noise_texture_bytes += o.noise_texture_bytes;
     nonfinite_pixels += o.nonfinite_pixels;
     nonfinite_checked += o.nonfinite_checked;
+    rays += o.rays; ray_steps += o.ray_steps; ray_hits += o.ray_hits;
     return *this;
   }
 };
