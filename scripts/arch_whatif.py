@@ -17,11 +17,10 @@ ROWS = [
 ]
 
 def run(tessera, arch, scene, w, h, sets, out, workload, options):
-    cmd = [tessera, "run", "--camera", "0", "--workload", workload, "--width", str(w), "--height", str(h), "--arch", arch, "--out", out]
+    cmd = [tessera, "run", "--workload", workload, "--width", str(w), "--height", str(h), "--arch", arch, "--out", out]
     for o in options:
         cmd += ["--set", o]
-    if scene:
-        cmd += ["--scene", scene]
+    cmd += ["--scene", scene] if scene else ["--camera", "0"]  # a glTF without cameras gets the framing camera
     for s in sets:
         cmd += ["--arch-set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

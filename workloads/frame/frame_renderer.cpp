@@ -313,8 +313,12 @@ FrameOutput FrameRenderer::render(Device& dev, const FrameInput& input, uint32_t
     node.build = [effect](FrameBuild& f) { effect->build(f); };
     nodes.push_back(std::move(node));
   }
-  for (const FrameNode& node : nodes)
+  // What the frame's passes see as wanted: every node's reads, optional ones included (grade.merge asks
+  // the tone map for its subpass that way); the workload's nodes above were chosen from required reads.
+  for (const FrameNode& node : nodes) {
     for (const auto& r : node.reads) wanted.insert(r);
+    for (const auto& r : node.optional_reads) wanted.insert(r);
+  }
   const std::vector<const FrameNode*> order =
       order_nodes(nodes, [this](const std::string& name) { return workload_.why_missing(name); });
   order_.clear();
