@@ -394,6 +394,61 @@ glm::vec3 ss_specular_weight(const SsSurface& s, glm::vec3 to_eye) {
   return ambient_specular(p, 1.0f, glm::vec3(1.0f));  // ao = 1: no specular occlusion
 }
 
+RenderGraph::Handle add_trace_pass(FrameBuild& f, const std::string& name, const std::string& half_name, const ComputeShader* cs,
+                                   const SsFrame& frame, std::vector<uint8_t> uniforms, RenderGraph::Handle full,
+                                   RenderGraph::Handle pyramid) {
+  RenderGraph::Handle traced = full;
+  if (frame.scale > 1) {
+    TextureDesc d = f.texture(half_name, Format::RGBA16F);
+    d.width = frame.out_width;
+    d.height = frame.out_height;
+    traced = f.graph.create_texture(d);
+  }
+  struct Data {
+    std::vector<uint8_t> uniforms;
+    const ComputeShader* cs = nullptr;
+    uint32_t width = 0, height = 0;
+    RenderGraph::Handle depth = -1, normals = -1, albedo = -1, hdr = -1, hiz = -1, out = -1;
+    ResourceId view = kNoResource;
+  };
+  f.graph.add_pass<Data>(
+      name, PassKind::Compute,
+      [&](RenderGraph::Builder& b, Data& d) {
+        d.uniforms = std::move(uniforms);
+        d.cs = cs;
+        d.width = frame.out_width, d.height = frame.out_height;
+        d.depth = f.board.get("depth");
+        d.normals = f.board.get("normals");
+        d.albedo = f.board.get("gbuffer.albedo_metallic");
+        d.hdr = f.board.get("hdr");
+        d.hiz = pyramid;
+        d.out = traced;
+        d.view = f.view_buffer;
+        for (RenderGraph::Handle h : {d.depth, d.normals, d.albedo, d.hdr}) b.read(h);
+        if (pyramid >= 0)
+          for (uint32_t l = 0; l < frame.hiz_levels; ++l) b.read(pyramid, {l, 0});
+        b.write(traced);
+      },
+      [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
+        DispatchCommand cmd;
+        cmd.cs = d.cs;
+        cmd.groups = {(d.width + 7) / 8, (d.height + 7) / 8, 1};
+        cmd.bindings.uniforms = d.uniforms;
+        cmd.bindings.view = d.view;
+        const std::pair<int, RenderGraph::Handle> in[] = {
+            {kSsDepth, d.depth}, {kSsNormals, d.normals}, {kSsAlbedo, d.albedo}, {kSsHdr, d.hdr}, {kSsHiz, d.hiz}};
+        for (const auto& [b, h] : in) {
+          if (h < 0) continue;
+          cmd.bindings.textures[b] = ctx(h);
+          cmd.bindings.samplers[b] = point_sampler();
+        }
+        cmd.rw_textures[kSsOut] = ctx(d.out);
+        dev.dispatch(cmd);
+        dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
+      });
+  return traced;
+}
+
 void add_composite_pass(FrameBuild& f, const std::string& name, RenderGraph::Handle term, CompositeWeight w,
                         const SsFrame& frame) {
   const RenderGraph::Handle hdr = f.board.get("hdr");

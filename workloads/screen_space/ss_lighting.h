@@ -76,6 +76,20 @@ glm::vec3 ss_specular_weight(const SsSurface& s, glm::vec3 to_eye);  // to_eye: 
 // The weight a diffuse indirect term gets: albedo x (1 - metallic) (a metal has no diffuse lobe).
 inline glm::vec3 ss_diffuse_weight(const SsSurface& s) { return s.albedo * (1.0f - s.metallic); }
 
+// The tracing compute pass of both effects (`name`, 8x8 groups over frame.out_width x out_height):
+// reads depth, normals, gbuffer.albedo_metallic and hdr (and every level of `pyramid` when >= 0), writes
+// the term at the traced resolution: `full`, or a new `half_name` texture when frame.scale > 1. Returns
+// the texture it wrote. `uniforms` are the effect's uniform block (its shader reads them).
+RenderGraph::Handle add_trace_pass(FrameBuild& f, const std::string& name, const std::string& half_name, const ComputeShader* cs,
+                                   const SsFrame& frame, std::vector<uint8_t> uniforms, RenderGraph::Handle full,
+                                   RenderGraph::Handle pyramid);
+template <class U>
+std::vector<uint8_t> uniform_bytes(const U& u) {
+  std::vector<uint8_t> b(sizeof(U));
+  std::memcpy(b.data(), &u, sizeof(U));
+  return b;
+}
+
 enum class CompositeWeight : uint32_t { Specular = 0, Diffuse = 1 };
 // The compute pass `name` adding weight x term.rgb to `hdr` at every pixel with geometry (in place: it
 // reads hdr version n and writes n + 1). Publishes the new `hdr`.

@@ -93,14 +93,6 @@ const SsgiCS* ssgi_cs() {
 }
 const bool shader_registered = (ssgi_cs(), true);
 
-SamplerDesc point_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Nearest;
-  s.mip = MipFilter::None;
-  s.wrap_u = s.wrap_v = Wrap::ClampToEdge;
-  return s;
-}
-
 class Ssgi final : public Effect {
  public:
   std::string name() const override { return "ssgi"; }
@@ -137,51 +129,7 @@ class Ssgi final : public Effect {
     u_.frame = ss_frame(f, u_.frame, pyramid);
     raw_ = f.graph.create_texture(f.texture("indirect_raw", Format::RGBA16F));
     term_ = radius_ > 0 ? f.graph.create_texture(f.texture("indirect", Format::RGBA16F)) : raw_;
-    RenderGraph::Handle traced = raw_;
-    if (u_.frame.scale > 1) {
-      TextureDesc d = f.texture("indirect_half", Format::RGBA16F);
-      d.width = u_.frame.out_width;
-      d.height = u_.frame.out_height;
-      traced = f.graph.create_texture(d);
-    }
-    struct Data {
-      SsgiUniforms u;
-      RenderGraph::Handle depth = -1, normals = -1, albedo = -1, hdr = -1, hiz = -1, out = -1;
-      ResourceId view = kNoResource;
-    };
-    f.graph.add_pass<Data>(
-        "ssgi", PassKind::Compute,
-        [&](RenderGraph::Builder& b, Data& d) {
-          d.u = u_;
-          d.depth = f.board.get("depth");
-          d.normals = f.board.get("normals");
-          d.albedo = f.board.get("gbuffer.albedo_metallic");
-          d.hdr = f.board.get("hdr");
-          d.hiz = pyramid;
-          d.out = traced;
-          d.view = f.view_buffer;
-          for (RenderGraph::Handle h : {d.depth, d.normals, d.albedo, d.hdr}) b.read(h);
-          if (pyramid >= 0)
-            for (uint32_t l = 0; l < u_.frame.hiz_levels; ++l) b.read(pyramid, {l, 0});
-          b.write(traced);
-        },
-        [](const Data& d, Device& dev, const RenderGraph::Context& ctx) {
-          DispatchCommand cmd;
-          cmd.cs = ssgi_cs();
-          cmd.groups = {(d.u.frame.out_width + 7) / 8, (d.u.frame.out_height + 7) / 8, 1};
-          cmd.bindings.set_uniforms(d.u);
-          cmd.bindings.view = d.view;
-          const std::pair<int, RenderGraph::Handle> in[] = {
-              {kSsDepth, d.depth}, {kSsNormals, d.normals}, {kSsAlbedo, d.albedo}, {kSsHdr, d.hdr}, {kSsHiz, d.hiz}};
-          for (const auto& [b, h] : in) {
-            if (h < 0) continue;
-            cmd.bindings.textures[b] = ctx(h);
-            cmd.bindings.samplers[b] = point_sampler();
-          }
-          cmd.rw_textures[kSsOut] = ctx(d.out);
-          dev.dispatch(cmd);
-          dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-        });
+    const RenderGraph::Handle traced = add_trace_pass(f, "ssgi", "indirect_half", ssgi_cs(), u_.frame, uniform_bytes(u_), raw_, pyramid);
     if (traced != raw_) add_rgb_upsample_pass(f, "ssgi_upsample", traced, raw_, sharpness_ > 0.0f ? sharpness_ : 16.0f, u_.frame);
     if (radius_ > 0) add_rgb_blur_pass(f, "ssgi_denoise", raw_, term_, radius_, sharpness_, u_.frame);
     add_composite_pass(f, "ssgi_composite", term_, CompositeWeight::Diffuse, u_.frame);
