@@ -231,6 +231,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
   for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
 
   // Quads into their cost tiles; kills by the rule that made them.
+  const bool fpk = rule.mode == "fpk";
   for (const QuadStreamSink* s : sinks) {
     if (!s) continue;
     for (const QuadRec& q : s->quads) {
@@ -248,7 +249,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
       }
       if (live == 0) continue;  // rejected by early Z (counted from the planes)
       const uint32_t killed = std::popcount(uint32_t(q.killed & q.live));
-      if (killed) (rule.mode == "fpk" ? f.kills.fpk : f.kills.hsr) += killed;
+      if (killed) (fpk ? f.kills.fpk : f.kills.hsr) += killed;
       f.modelled_shaded -= std::min<uint64_t>(f.modelled_shaded, killed);
       if (killed == live) continue;  // the whole quad never shades: no reads, lights or blends
       ++f.quads;

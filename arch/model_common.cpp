@@ -570,6 +570,7 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
 
 ObservingModel::ObservingModel(const ArchConfig& cfg)
     : ArchModel(cfg),
+      hsr_(make_hsr_rule(cfg)),  // from the config alone: one rule for every pass
       detailed_(cfg.s("model.fidelity") == "detailed"),
       clock_mhz_(cfg.f("core.clock_mhz")) {
   // A work block must tile the functional raster tile exactly (so no cache domain spans two of them).
@@ -597,7 +598,6 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   std::fill(quad_sink_used_.begin(), quad_sink_used_.end(), 0);
   if (!compute_pass_) {
     grid_ = cost_grid(d);
-    hsr_ = make_hsr_rule(cfg_);
   }
 }
 
@@ -640,7 +640,6 @@ std::vector<PassAttachment> ObservingModel::desc_attachments(const RenderPassDes
 void ObservingModel::reset_raster_tiles() {
   for (auto& t : raster_tiles_) {
     if (!t) continue;
-    t->counters = Counters{};
     if (t->texture) t->texture->reset();
   }
 }

@@ -181,8 +181,8 @@ std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
 
 // ---- the observer plumbing both models share ----
 
+// A compute pass's workgroup chunk: its texture cache.
 struct RasterTileState {
-  Counters counters;                         // summed over the pass's subpasses
   std::unique_ptr<TileTexture> texture;      // created on first texel_sink
 };
 

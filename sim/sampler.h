@@ -75,6 +75,23 @@ struct SampleContext {
   }
 };
 
+// The samplers compute passes read screen-sized inputs and small 3D textures with: no mip filtering unless
+// asked, clamped to the edge in every dimension.
+inline SamplerDesc nearest_clamp_sampler() {
+  SamplerDesc s;
+  s.mag = s.min = Filter::Nearest;
+  s.mip = MipFilter::None;
+  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
+  return s;
+}
+inline SamplerDesc linear_clamp_sampler(MipFilter mip = MipFilter::None) {
+  SamplerDesc s;
+  s.mag = s.min = Filter::Linear;
+  s.mip = mip;
+  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
+  return s;
+}
+
 // One sample at an explicit LOD (level of detail, in mip levels).
 glm::vec4 sample_lod(const Texture& t, const SamplerDesc& s, glm::vec2 uv, float lod, uint32_t layer,
                      SampleContext& ctx);

@@ -236,7 +236,7 @@ class AutoExposure final : public Effect {
           cmd.groups = {d.u.groups_x, d.u.groups_y, 1};
           cmd.bindings.set_uniforms(d.u);
           cmd.bindings.textures[kHdr] = ctx(d.hdr);
-          cmd.bindings.samplers[kHdr] = post_point_sampler();
+          cmd.bindings.samplers[kHdr] = nearest_clamp_sampler();
           cmd.rw_buffers[kPartials] = ctx(d.partials);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
@@ -245,7 +245,7 @@ class AutoExposure final : public Effect {
           r.groups = {1, 1, 1};
           r.bindings.set_uniforms(d.u);
           r.bindings.textures[kPrev] = ctx(d.prev);
-          r.bindings.samplers[kPrev] = post_point_sampler();
+          r.bindings.samplers[kPrev] = nearest_clamp_sampler();
           r.rw_buffers[kPartials] = ctx(d.partials);
           r.rw_buffers[kExposure] = ctx(d.exposure);
           r.rw_textures[kAdapted] = ctx(d.cur);

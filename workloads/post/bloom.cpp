@@ -263,11 +263,11 @@ class Bloom final : public Effect {
       cmd.bindings.set_uniforms(u);
       if (src != kNoResource) {
         cmd.bindings.textures[kSrc] = src;
-        cmd.bindings.samplers[kSrc] = post_linear_sampler();
+        cmd.bindings.samplers[kSrc] = linear_clamp_sampler(MipFilter::Nearest);
       }
       if (bloom_tex != kNoResource) {
         cmd.bindings.textures[kBloom] = bloom_tex;
-        cmd.bindings.samplers[kBloom] = post_linear_sampler();
+        cmd.bindings.samplers[kBloom] = linear_clamp_sampler(MipFilter::Nearest);
       }
       cmd.rw_textures[kOut] = out;
       dev.dispatch(cmd);

@@ -212,7 +212,7 @@ void run(Device& dev, const ComputeShader* cs, const DofUniforms& u, ResourceId 
   cmd.bindings.view = view;
   for (const auto& [b, id] : tex) {
     cmd.bindings.textures[b] = id;
-    cmd.bindings.samplers[b] = linear_aux && b == kAux ? post_linear_sampler() : post_point_sampler();
+    cmd.bindings.samplers[b] = linear_aux && b == kAux ? linear_clamp_sampler(MipFilter::Nearest) : nearest_clamp_sampler();
   }
   for (const auto& [b, id] : out) cmd.rw_textures[b] = id;
   dev.dispatch(cmd);

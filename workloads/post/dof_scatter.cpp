@@ -164,9 +164,9 @@ void add_dof_scatter(FrameBuild& f, RenderGraph::Handle hdr, RenderGraph::Handle
         cmd.instance_count = dd.u.half_w * dd.u.half_h;
         cmd.bindings.set_uniforms(dd.u);
         cmd.bindings.textures[0] = ctx(dd.hdr);
-        cmd.bindings.samplers[0] = post_point_sampler();
+        cmd.bindings.samplers[0] = nearest_clamp_sampler();
         cmd.bindings.textures[1] = ctx(dd.coc);
-        cmd.bindings.samplers[1] = post_point_sampler();
+        cmd.bindings.samplers[1] = nearest_clamp_sampler();
         cmd.label = "dof_scatter";
         dev.draw(cmd);
       });
@@ -189,11 +189,11 @@ void add_dof_scatter(FrameBuild& f, RenderGraph::Handle hdr, RenderGraph::Handle
         cmd.groups = post_groups(dd.u.width, dd.u.height);
         cmd.bindings.set_uniforms(dd.u);
         cmd.bindings.textures[0] = ctx(dd.hdr);
-        cmd.bindings.samplers[0] = post_point_sampler();
+        cmd.bindings.samplers[0] = nearest_clamp_sampler();
         cmd.bindings.textures[1] = ctx(dd.coc);
-        cmd.bindings.samplers[1] = post_point_sampler();
+        cmd.bindings.samplers[1] = nearest_clamp_sampler();
         cmd.bindings.textures[2] = ctx(dd.splats);
-        cmd.bindings.samplers[2] = post_linear_sampler();
+        cmd.bindings.samplers[2] = linear_clamp_sampler(MipFilter::Nearest);
         cmd.rw_textures[0] = ctx(dd.out);
         dev.dispatch(cmd);
         dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);

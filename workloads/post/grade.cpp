@@ -30,7 +30,7 @@ glm::vec3 grade_encoded(glm::vec3 e, const GradeUniforms& u, const Texture* lut,
   if (u.lut_size && lut) {
     const glm::vec3 n = glm::clamp((e - glm::vec3(u.domain_min)) / (glm::vec3(u.domain_max) - glm::vec3(u.domain_min)), 0.0f, 1.0f);
     const float N = float(u.lut_size);
-    SamplerDesc s = post_linear_sampler();
+    SamplerDesc s = linear_clamp_sampler(MipFilter::Nearest);
     s.mip = MipFilter::None;
     e = glm::vec3(sample_3d(*lut, s, (n * (N - 1.0f) + 0.5f) / N, 0.0f, *sc));
   }
@@ -209,10 +209,10 @@ class Grade final : public Effect {
           Bindings b;
           b.set_uniforms(d.u);
           b.textures[0] = ctx(d.in);
-          b.samplers[0] = post_point_sampler();
+          b.samplers[0] = nearest_clamp_sampler();
           if (d.lut >= 0) {
             b.textures[1] = ctx(d.lut);
-            b.samplers[1] = post_linear_sampler();
+            b.samplers[1] = linear_clamp_sampler(MipFilter::Nearest);
           }
           draw_fullscreen(dev, grade_fs(), b, "grade");
         });

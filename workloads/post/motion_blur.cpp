@@ -217,7 +217,7 @@ void dispatch(Device& dev, const ComputeShader* cs, const MbUniforms& u, Resourc
   cmd.bindings.view = view;
   for (const auto& [b, id] : tex) {
     cmd.bindings.textures[b] = id;
-    cmd.bindings.samplers[b] = post_point_sampler();
+    cmd.bindings.samplers[b] = nearest_clamp_sampler();
   }
   cmd.rw_textures[kOut] = out;
   dev.dispatch(cmd);

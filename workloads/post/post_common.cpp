@@ -144,21 +144,6 @@ bool sanitise(glm::vec4& c, float largest) {
   return changed;
 }
 
-SamplerDesc post_point_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Nearest;
-  s.mip = MipFilter::None;
-  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
-  return s;
-}
-SamplerDesc post_linear_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Linear;
-  s.mip = MipFilter::Nearest;
-  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
-  return s;
-}
-
 namespace {
 
 struct SanitiseUniforms {

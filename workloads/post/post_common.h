@@ -79,8 +79,6 @@ void for_post_pixels(const ComputeContext& ctx, uint32_t w, uint32_t h, Body&& b
   for (uint32_t y = y0; y < std::min(y0 + 8, h); ++y)
     for (uint32_t x = x0; x < std::min(x0 + 8, w); ++x) body(x, y);
 }
-SamplerDesc post_point_sampler();
-SamplerDesc post_linear_sampler();  // bilinear, clamp to edge, explicit level
 template <class U> std::vector<uint8_t> post_bytes(const U& u) {
   std::vector<uint8_t> b(sizeof(U));
   std::memcpy(b.data(), &u, sizeof(U));

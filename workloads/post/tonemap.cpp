@@ -188,7 +188,7 @@ class Tonemap final : public Effect {
           g.uniforms = d.grade_uniforms;
           if (d.lut >= 0) {
             g.textures[1] = ctx(d.lut);
-            g.samplers[1] = post_linear_sampler();
+            g.samplers[1] = linear_clamp_sampler(MipFilter::Nearest);
           }
           draw_fullscreen(dev, grade_subpass_fs(), g, "grade");
         });

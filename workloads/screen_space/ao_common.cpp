@@ -192,14 +192,6 @@ const AoUpsampleCS* upsample_cs() {
 }
 const bool shaders_registered = (blur_cs(), upsample_cs(), true);
 
-SamplerDesc point_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Nearest;
-  s.mip = MipFilter::None;
-  s.wrap_u = s.wrap_v = Wrap::ClampToEdge;
-  return s;
-}
-
 }  // namespace
 
 void add_ao_blur_pass(FrameBuild& f, const std::string& name, const AoTargets& t, const AoCommon& c) {
@@ -242,9 +234,9 @@ void add_ao_blur_pass(FrameBuild& f, const std::string& name, const AoTargets& t
           cmd.bindings.set_uniforms(u);
           cmd.bindings.view = d.view;
           cmd.bindings.textures[kAoDepth] = ctx(d.t.depth);
-          cmd.bindings.samplers[kAoDepth] = point_sampler();
+          cmd.bindings.samplers[kAoDepth] = nearest_clamp_sampler();
           cmd.bindings.textures[kAoInput] = ctx(in);
-          cmd.bindings.samplers[kAoInput] = point_sampler();
+          cmd.bindings.samplers[kAoInput] = nearest_clamp_sampler();
           cmd.rw_textures[kAoOut] = ctx(out);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
@@ -301,7 +293,7 @@ void AoEffect::build(FrameBuild& f) {
         cmd.bindings.view = d.view;
         auto bind = [&](int binding, RenderGraph::Handle h) {
           cmd.bindings.textures[binding] = ctx(h);
-          cmd.bindings.samplers[binding] = point_sampler();
+          cmd.bindings.samplers[binding] = nearest_clamp_sampler();
         };
         bind(kAoDepth, d.t.depth);
         bind(kAoNormals, d.t.normals);

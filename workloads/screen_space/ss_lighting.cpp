@@ -15,14 +15,6 @@ namespace tessera {
 
 namespace {
 
-SamplerDesc point_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Nearest;
-  s.mip = MipFilter::None;
-  s.wrap_u = s.wrap_v = Wrap::ClampToEdge;
-  return s;
-}
-
 void decode_normal_roughness(NormalEncoding e, const glm::vec4& t, glm::vec3& n, float& roughness) {
   switch (e) {
     case NormalEncoding::XyzRgb10a2: decode_rt1<NormalEncoding::XyzRgb10a2>(t, n, roughness); break;
@@ -293,7 +285,7 @@ RenderGraph::Handle add_hiz_pass(FrameBuild& f) {
           cmd.groups = groups8(u.dst_w, u.dst_h);
           cmd.bindings.set_uniforms(u);
           cmd.bindings.textures[kSsDepth] = ctx(d.depth);
-          cmd.bindings.samplers[kSsDepth] = point_sampler();
+          cmd.bindings.samplers[kSsDepth] = nearest_clamp_sampler();
           cmd.rw_textures[kSsOut] = ctx(d.hiz);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
@@ -440,7 +432,7 @@ RenderGraph::Handle add_trace_pass(FrameBuild& f, const std::string& name, const
         for (const auto& [b, h] : in) {
           if (h < 0) continue;
           cmd.bindings.textures[b] = ctx(h);
-          cmd.bindings.samplers[b] = point_sampler();
+          cmd.bindings.samplers[b] = nearest_clamp_sampler();
         }
         cmd.rw_textures[kSsOut] = ctx(d.out);
         dev.dispatch(cmd);
@@ -485,7 +477,7 @@ void add_composite_pass(FrameBuild& f, const std::string& name, RenderGraph::Han
             {kSsDepth, d.depth}, {kSsNormals, d.normals}, {kSsAlbedo, d.albedo}, {kSsTerm, d.term}};
         for (const auto& [b, h] : in) {
           cmd.bindings.textures[b] = ctx(h);
-          cmd.bindings.samplers[b] = point_sampler();
+          cmd.bindings.samplers[b] = nearest_clamp_sampler();
         }
         cmd.rw_textures[kSsOut] = ctx(d.hdr);
         dev.dispatch(cmd);
@@ -527,9 +519,9 @@ void add_rgb_blur_pass(FrameBuild& f, const std::string& name, RenderGraph::Hand
           cmd.bindings.set_uniforms(u);
           cmd.bindings.view = d.view;
           cmd.bindings.textures[kSsDepth] = ctx(d.depth);
-          cmd.bindings.samplers[kSsDepth] = point_sampler();
+          cmd.bindings.samplers[kSsDepth] = nearest_clamp_sampler();
           cmd.bindings.textures[kSsTerm] = ctx(src);
-          cmd.bindings.samplers[kSsTerm] = point_sampler();
+          cmd.bindings.samplers[kSsTerm] = nearest_clamp_sampler();
           cmd.rw_textures[kSsOut] = ctx(dst);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
@@ -569,9 +561,9 @@ void add_rgb_upsample_pass(FrameBuild& f, const std::string& name, RenderGraph::
         cmd.bindings.set_uniforms(d.u);
         cmd.bindings.view = d.view;
         cmd.bindings.textures[kSsDepth] = ctx(d.depth);
-        cmd.bindings.samplers[kSsDepth] = point_sampler();
+        cmd.bindings.samplers[kSsDepth] = nearest_clamp_sampler();
         cmd.bindings.textures[kSsTerm] = ctx(d.in);
-        cmd.bindings.samplers[kSsTerm] = point_sampler();
+        cmd.bindings.samplers[kSsTerm] = nearest_clamp_sampler();
         cmd.rw_textures[kSsOut] = ctx(d.out);
         dev.dispatch(cmd);
         dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);

@@ -13,6 +13,7 @@
 //                    bilinearly; pixels with geometry in front keep their colour (the layer is above it).
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "raymarch.h"
 #include "sim/common.h"
@@ -476,53 +477,20 @@ class Clouds final : public VolumeEffect {
           cmd.bindings.samplers[kCurl] = repeat_sampler();
           if (dd.history >= 0) {
             cmd.bindings.textures[kVolHistory] = ctx(dd.history);
-            cmd.bindings.samplers[kVolHistory] = vol_linear_sampler();
+            cmd.bindings.samplers[kVolHistory] = linear_clamp_sampler();
           }
           cmd.rw_textures[kVolOut] = ctx(dd.out);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
         });
-    const RenderGraph::Handle hdr = f.board.get("hdr"), depth = f.board.get("depth");
-    TextureDesc hd = f.graph.texture_desc(hdr);
-    hd.name = "hdr";
-    hd.samples = 1;
-    const RenderGraph::Handle composed = f.graph.create_texture(hd);
-    struct CompData {
-      CompositeUniforms u;
-      RenderGraph::Handle hdr = -1, depth = -1, clouds = -1, out = -1;
-      ResourceId view = kNoResource;
-    };
+    const RenderGraph::Handle composed = create_hdr_output(f);
     CompositeUniforms cu;
     cu.frame = u.frame;
     cu.sky = sky_ ? 1u : 0u;
-    f.graph.add_pass<CompData>(
-        "clouds_composite", PassKind::Compute,
-        [&](RenderGraph::Builder& b, CompData& dd) {
-          dd.u = cu;
-          dd.hdr = hdr, dd.depth = depth, dd.clouds = out, dd.out = composed;
-          dd.view = f.view_buffer;
-          b.read(hdr);
-          b.read(depth);
-          b.read(out);
-          b.write(composed);
-        },
-        [](const CompData& dd, Device& dev, const RenderGraph::Context& ctx) {
-          DispatchCommand cmd;
-          cmd.cs = shader<CloudCompositeCS>();
-          cmd.groups = vol_groups(dd.u.frame.width, dd.u.frame.height);
-          cmd.bindings.set_uniforms(dd.u);
-          cmd.bindings.view = dd.view;
-          cmd.bindings.textures[kVolDepth] = ctx(dd.depth);
-          cmd.bindings.samplers[kVolDepth] = vol_point_sampler();
-          cmd.bindings.textures[kVolInput] = ctx(dd.hdr);
-          cmd.bindings.samplers[kVolInput] = vol_point_sampler();
-          cmd.bindings.textures[kVolExtra] = ctx(dd.clouds);
-          cmd.bindings.samplers[kVolExtra] = vol_linear_sampler();
-          cmd.rw_textures[kVolOut] = ctx(dd.out);
-          dev.dispatch(cmd);
-          dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-        });
-    f.board.put("hdr", composed);
+    std::vector<uint8_t> bytes(sizeof(cu));
+    std::memcpy(bytes.data(), &cu, sizeof(cu));
+    add_hdr_apply_pass(f, "clouds_composite", shader<CloudCompositeCS>(), std::move(bytes), cu.frame.width, cu.frame.height, out,
+                       linear_clamp_sampler(), composed);
   }
 
  protected:

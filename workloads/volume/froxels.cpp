@@ -13,6 +13,7 @@
 // in view depth). Surfaces beyond far_m and the background get the whole grid's (L, T).
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "raymarch.h"
 #include "sim/common.h"
@@ -283,11 +284,7 @@ class Froxels final : public VolumeEffect {
     }
     d.name = "froxels.integrated";
     const RenderGraph::Handle integrated = f.graph.create_texture(d);
-    const RenderGraph::Handle depth = f.board.get("depth"), hdr = f.board.get("hdr");
-    TextureDesc hd = f.graph.texture_desc(hdr);
-    hd.name = "hdr";
-    hd.samples = 1;
-    const RenderGraph::Handle out = f.graph.create_texture(hd);
+    const RenderGraph::Handle out = create_hdr_output(f);
 
     InjectUniforms iu;
     iu.media = pack_media(*media_);
@@ -331,7 +328,7 @@ class Froxels final : public VolumeEffect {
           cmd.bindings.view = dd.view;
           if (dd.history >= 0) {
             cmd.bindings.textures[kVolHistory] = ctx(dd.history);
-            cmd.bindings.samplers[kVolHistory] = vol_linear_sampler();
+            cmd.bindings.samplers[kVolHistory] = linear_clamp_sampler();
           }
           cmd.rw_textures[kVolOut] = ctx(dd.scatter);
           dev.dispatch(cmd);
@@ -339,7 +336,7 @@ class Froxels final : public VolumeEffect {
         });
     struct GridData {
       GridUniforms u;
-      RenderGraph::Handle in = -1, out = -1, depth = -1, hdr = -1;
+      RenderGraph::Handle in = -1, out = -1;
       ResourceId view = kNoResource;
     };
     f.graph.add_pass<GridData>(
@@ -359,42 +356,15 @@ class Froxels final : public VolumeEffect {
           cmd.bindings.set_uniforms(dd.u);
           cmd.bindings.view = dd.view;
           cmd.bindings.textures[kVolInput] = ctx(dd.in);
-          cmd.bindings.samplers[kVolInput] = vol_point_sampler();
+          cmd.bindings.samplers[kVolInput] = nearest_clamp_sampler();
           cmd.rw_textures[kVolOut] = ctx(dd.out);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
         });
-    f.graph.add_pass<GridData>(
-        "froxels_apply", PassKind::Compute,
-        [&](RenderGraph::Builder& b, GridData& dd) {
-          dd.u = au;
-          dd.in = integrated;
-          dd.out = out;
-          dd.depth = depth;
-          dd.hdr = hdr;
-          dd.view = f.view_buffer;
-          b.read(integrated);
-          b.read(depth);
-          b.read(hdr);
-          b.write(out);
-        },
-        [](const GridData& dd, Device& dev, const RenderGraph::Context& ctx) {
-          DispatchCommand cmd;
-          cmd.cs = shader<ApplyCS>();
-          cmd.groups = vol_groups(dd.u.frame.width, dd.u.frame.height);
-          cmd.bindings.set_uniforms(dd.u);
-          cmd.bindings.view = dd.view;
-          cmd.bindings.textures[kVolDepth] = ctx(dd.depth);
-          cmd.bindings.samplers[kVolDepth] = vol_point_sampler();
-          cmd.bindings.textures[kVolInput] = ctx(dd.hdr);
-          cmd.bindings.samplers[kVolInput] = vol_point_sampler();
-          cmd.bindings.textures[kVolExtra] = ctx(dd.in);
-          cmd.bindings.samplers[kVolExtra] = vol_linear_sampler();
-          cmd.rw_textures[kVolOut] = ctx(dd.out);
-          dev.dispatch(cmd);
-          dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
-        });
-    f.board.put("hdr", out);
+    std::vector<uint8_t> bytes(sizeof(au));
+    std::memcpy(bytes.data(), &au, sizeof(au));
+    add_hdr_apply_pass(f, "froxels_apply", shader<ApplyCS>(), std::move(bytes), au.frame.width, au.frame.height, integrated,
+                       linear_clamp_sampler(), out);
   }
 
  protected:

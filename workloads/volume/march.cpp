@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "raymarch.h"
 #include "sim/common.h"
@@ -16,21 +17,6 @@ VolFrame vol_frame(const FrameBuild& f, uint32_t scale) {
   fr.out_height = (f.in.height + scale - 1) / scale;
   fr.frame_index = uint32_t(f.in.frame);
   return fr;
-}
-
-SamplerDesc vol_point_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Nearest;
-  s.mip = MipFilter::None;
-  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
-  return s;
-}
-SamplerDesc vol_linear_sampler() {
-  SamplerDesc s;
-  s.mag = s.min = Filter::Linear;
-  s.mip = MipFilter::None;
-  s.wrap_u = s.wrap_v = s.wrap_w = Wrap::ClampToEdge;
-  return s;
 }
 
 VolRay vol_ray(const ViewUniforms& v, float x_px, float y_px, float depth, float far_m) {
@@ -180,48 +166,65 @@ const bool shaders_registered = (composite_cs(), true);
 
 }  // namespace
 
-void add_scatter_composite(FrameBuild& f, const std::string& name, RenderGraph::Handle scatter, const VolFrame& frame) {
-  const RenderGraph::Handle hdr = f.board.get("hdr"), depth = f.board.get("depth");
-  TextureDesc d = f.graph.texture_desc(hdr);
+RenderGraph::Handle create_hdr_output(FrameBuild& f) {
+  TextureDesc d = f.graph.texture_desc(f.board.get("hdr"));
   d.name = "hdr";
   d.samples = 1;
-  const RenderGraph::Handle out = f.graph.create_texture(d);
+  return f.graph.create_texture(d);
+}
+
+void add_hdr_apply_pass(FrameBuild& f, const std::string& name, const ComputeShader* cs, std::vector<uint8_t> uniforms,
+                        uint32_t width, uint32_t height, RenderGraph::Handle extra, const SamplerDesc& extra_sampler,
+                        RenderGraph::Handle out) {
+  const RenderGraph::Handle hdr = f.board.get("hdr"), depth = f.board.get("depth");
   struct Data {
-    CompositeUniforms u;
-    RenderGraph::Handle hdr = -1, depth = -1, scatter = -1, out = -1;
+    std::vector<uint8_t> uniforms;
+    const ComputeShader* cs = nullptr;
+    uint32_t width = 0, height = 0;
+    SamplerDesc extra_sampler;
+    RenderGraph::Handle hdr = -1, depth = -1, extra = -1, out = -1;
     ResourceId view = kNoResource;
   };
   f.graph.add_pass<Data>(
       name, PassKind::Compute,
       [&](RenderGraph::Builder& b, Data& dd) {
-        dd.u.frame = frame;
-        dd.hdr = hdr;
-        dd.depth = depth;
-        dd.scatter = scatter;
-        dd.out = out;
+        dd.uniforms = std::move(uniforms);
+        dd.cs = cs;
+        dd.width = width, dd.height = height;
+        dd.extra_sampler = extra_sampler;
+        dd.hdr = hdr, dd.depth = depth, dd.extra = extra, dd.out = out;
         dd.view = f.view_buffer;
         b.read(hdr);
         b.read(depth);
-        b.read(scatter);
+        b.read(extra);
         b.write(out);
       },
       [](const Data& dd, Device& dev, const RenderGraph::Context& ctx) {
         DispatchCommand cmd;
-        cmd.cs = composite_cs();
-        cmd.groups = vol_groups(dd.u.frame.width, dd.u.frame.height);
-        cmd.bindings.set_uniforms(dd.u);
+        cmd.cs = dd.cs;
+        cmd.groups = vol_groups(dd.width, dd.height);
+        cmd.bindings.uniforms = dd.uniforms;
         cmd.bindings.view = dd.view;
         cmd.bindings.textures[kVolDepth] = ctx(dd.depth);
-        cmd.bindings.samplers[kVolDepth] = vol_point_sampler();
+        cmd.bindings.samplers[kVolDepth] = nearest_clamp_sampler();
         cmd.bindings.textures[kVolInput] = ctx(dd.hdr);
-        cmd.bindings.samplers[kVolInput] = vol_point_sampler();
-        cmd.bindings.textures[kVolExtra] = ctx(dd.scatter);
-        cmd.bindings.samplers[kVolExtra] = vol_point_sampler();
+        cmd.bindings.samplers[kVolInput] = nearest_clamp_sampler();
+        cmd.bindings.textures[kVolExtra] = ctx(dd.extra);
+        cmd.bindings.samplers[kVolExtra] = dd.extra_sampler;
         cmd.rw_textures[kVolOut] = ctx(dd.out);
         dev.dispatch(cmd);
         dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);
       });
   f.board.put("hdr", out);
+}
+
+void add_scatter_composite(FrameBuild& f, const std::string& name, RenderGraph::Handle scatter, const VolFrame& frame) {
+  const RenderGraph::Handle out = create_hdr_output(f);
+  CompositeUniforms u;
+  u.frame = frame;
+  std::vector<uint8_t> bytes(sizeof(u));
+  std::memcpy(bytes.data(), &u, sizeof(u));
+  add_hdr_apply_pass(f, name, composite_cs(), std::move(bytes), frame.width, frame.height, scatter, nearest_clamp_sampler(), out);
 }
 
 }  // namespace tessera

@@ -134,7 +134,7 @@ class Raymarch final : public VolumeEffect {
           cmd.bindings.set_uniforms(dd.u);
           cmd.bindings.view = dd.view;
           cmd.bindings.textures[kVolDepth] = ctx(dd.depth);
-          cmd.bindings.samplers[kVolDepth] = vol_point_sampler();
+          cmd.bindings.samplers[kVolDepth] = nearest_clamp_sampler();
           cmd.rw_textures[kVolOut] = ctx(dd.scatter);
           dev.dispatch(cmd);
           dev.barrier(kBarrierShaderWrite | kBarrierShaderRead);

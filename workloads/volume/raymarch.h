@@ -27,8 +27,6 @@ void for_vol_pixels(const ComputeContext& ctx, uint32_t w, uint32_t h, Body&& bo
   for (uint32_t y = y0; y < std::min(y0 + 8, h); ++y)
     for (uint32_t x = x0; x < std::min(x0 + 8, w); ++x) body(x, y);
 }
-SamplerDesc vol_point_sampler();
-SamplerDesc vol_linear_sampler();
 
 // The camera ray of window position (x_px, y_px): origin the camera, unit direction, and the distance
 // to the surface at `depth` (far_m for background pixels).
@@ -57,5 +55,13 @@ glm::vec3 inscatter(const GpuMedia& m, const MediumSample& s, const glm::vec3& p
 // A full-resolution compute pass `name` that reads `hdr`, `depth` and `scatter` (RGB L, A T at the
 // frame's out resolution; depth-aware upsample when scale > 1) and publishes hdr' = hdr T + L.
 void add_scatter_composite(FrameBuild& f, const std::string& name, RenderGraph::Handle scatter, const VolFrame& frame);
+// A new single-sample texture like the frame's current `hdr` (what a composite writes).
+RenderGraph::Handle create_hdr_output(FrameBuild& f);
+// The composites of the volumetric effects: compute pass `name` of `cs` (8x8 groups over width x
+// height) reading the current `hdr` and `depth` at nearest texels and `extra` with `extra_sampler`,
+// writing `out`, which it publishes as `hdr`. `uniforms`: the shader's uniform block.
+void add_hdr_apply_pass(FrameBuild& f, const std::string& name, const ComputeShader* cs, std::vector<uint8_t> uniforms,
+                        uint32_t width, uint32_t height, RenderGraph::Handle extra, const SamplerDesc& extra_sampler,
+                        RenderGraph::Handle out);
 
 }  // namespace tessera
