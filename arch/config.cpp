@@ -38,11 +38,13 @@ const Usage kUsage[] = {
     {"geometry.tiler", kKindTilers},
     {"geometry.tiler_primitives_per_clk", kKindTilers},
     {"geometry.parameter_buffer_bytes", kKindTilers},
+    {"geometry.varying_bytes_per_component", kKindTilers},
     {"hsr.fpk_kill_fraction", kKindTilers},
     {"hsr.fpk_queue_depth", kKindTilers},
     {"hsr.lrz_block_px", kKindTilers},
     {"compression.transaction_elimination", kKindTilers},
     {"compression.te_block_px", kKindTilers},
+    {"compression.te_signature_bytes", kKindTilers},
     {"cache.colour_bytes", kKindImr},
     {"cache.depth_bytes", kKindImr},
     {"cache.rop_partitions", kKindImr},
@@ -258,6 +260,9 @@ void check_consistency(const ArchConfig& c) {
   if ((c.s("hsr.mode") == "lrz" || c.s("hsr.mode") == "fpk") && kind == "imr")
     throw InputError(at("hsr.mode") + ": hsr.mode = '" + c.s("hsr.mode") + "' is a tiler mechanism; model.kind is 'imr'");
   if (kind == "imr") return;
+  if (const int64_t v = c.i("geometry.varying_bytes_per_component"); v != 2 && v != 4)
+    throw InputError(at("geometry.varying_bytes_per_component") + ": " + num("geometry.varying_bytes_per_component") +
+                     ": varyings are stored as fp16 (2) or fp32 (4)");
   const std::string sizing = c.s("tile.sizing");
   if (sizing == "turnip" && c.i("gmem.bytes") == 0)
     throw InputError(at("tile.sizing") + ": tile.sizing = 'turnip' needs gmem.bytes > 0");

@@ -78,6 +78,14 @@ struct PassCost {
     uint32_t cores = 0;
     double makespan_cycles = 0.0, balanced_cycles = 0.0;
   } schedule;
+  // Tilers' binning: (primitive, tile) pairs of the bounds, the visibility stream (Adreno) written in
+  // binning and read by the bins, and the vertices shaded again in the fragment phase (per bin, or DVS).
+  struct Binning {
+    uint64_t primitive_tile_pairs = 0;
+    uint64_t visibility_stream_write_bytes = 0, visibility_stream_read_bytes = 0;
+    double vertices_reshaded = 0.0;
+    double flush_cycles = 0.0;  // partial renders: the barrier's cycles
+  } binning;
   uint32_t partial_renders = 0;              // parameter-buffer overflows
   // Tilers: draws that sampled, as a texture, an attachment of their own render pass that the pass had
   // written (cleared or rendered to): each flushes every tile's written attachments and reloads them.
@@ -108,6 +116,9 @@ struct DrawCost {
   bool writes_color = false;        // a fragment shader with a colour write mask
   bool writes_depth = false;        // depth test with depth writes
   uint64_t invocations = 0;         // dispatches: workgroups x local size (the shader cost is in `fs`)
+  // Draws: vertex shader invocations of all instances through a FIFO post-transform cache of
+  // geometry.vertex_cache_entries on the index stream (every vertex when non-indexed); -1 = unknown.
+  int64_t vertices_shaded = -1;
 };
 
 class ArchModel : public PipelineObserver {

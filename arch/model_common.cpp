@@ -12,6 +12,7 @@
 
 #include "model_parts.h"
 #include "sim/common.h"
+#include "sim/raster.h"
 
 namespace tessera {
 
@@ -76,6 +77,12 @@ nlohmann::json PassCost::to_json() const {
                      {"makespan_cycles", uint64_t(std::llround(schedule.makespan_cycles))},
                      {"balanced_cycles", uint64_t(std::llround(schedule.balanced_cycles))},
                      {"imbalance", schedule.balanced_cycles > 0 ? schedule.makespan_cycles / schedule.balanced_cycles : 1.0}};
+  if (binning.primitive_tile_pairs)
+    j["binning"] = {{"primitive_tile_pairs", binning.primitive_tile_pairs},
+                    {"visibility_stream_write_bytes", binning.visibility_stream_write_bytes},
+                    {"visibility_stream_read_bytes", binning.visibility_stream_read_bytes},
+                    {"vertices_reshaded", uint64_t(std::llround(binning.vertices_reshaded))},
+                    {"partial_render_cycles", uint64_t(std::llround(binning.flush_cycles))}};
   j["partial_renders"] = partial_renders;
   j["render_pass_splits"] = render_pass_splits;
   j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
@@ -113,6 +120,11 @@ void PassCost::accumulate(const PassCost& p) {
   schedule.cores = std::max(schedule.cores, p.schedule.cores);
   schedule.makespan_cycles += p.schedule.makespan_cycles;
   schedule.balanced_cycles += p.schedule.balanced_cycles;
+  binning.primitive_tile_pairs += p.binning.primitive_tile_pairs;
+  binning.visibility_stream_write_bytes += p.binning.visibility_stream_write_bytes;
+  binning.visibility_stream_read_bytes += p.binning.visibility_stream_read_bytes;
+  binning.vertices_reshaded += p.binning.vertices_reshaded;
+  binning.flush_cycles += p.binning.flush_cycles;
   partial_renders += p.partial_renders;
   render_pass_splits += p.render_pass_splits;
   energy_dram_pj += p.energy_dram_pj;
@@ -145,6 +157,24 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   if (cmd.pipeline.fs)
     for (const BlendTarget& b : cmd.pipeline.blend) d.writes_color = d.writes_color || b.write_mask != 0;
   d.writes_depth = cmd.pipeline.depth_stencil.depth_test && cmd.pipeline.depth_stencil.depth_write;
+  // Vertex shader invocations through the architecture's post-transform cache (a FIFO, as the
+  // functional pipeline's 32-entry count; the index stream read through the device).
+  if (cmd.count < 3) {
+    d.vertices_shaded = 0;
+  } else if (cmd.index_buffer == kNoResource) {
+    d.vertices_shaded = int64_t(cmd.count) * cmd.instance_count;
+  } else if (dev_) {
+    const std::vector<uint8_t>& bytes = const_cast<Device*>(dev_)->buffer(cmd.index_buffer).bytes;
+    const size_t first = size_t(cmd.first_index), n = size_t(cmd.count);
+    if ((first + n) * 4 <= bytes.size()) {
+      const uint32_t* idx = reinterpret_cast<const uint32_t*>(bytes.data()) + first;
+      uint32_t max_index = 0;
+      for (size_t i = 0; i < n; ++i) max_index = std::max(max_index, idx[i]);
+      d.vertices_shaded = int64_t(count_vertex_cache_misses(idx, cmd.count, max_index + 1,
+                                                            uint32_t(cfg_.i("geometry.vertex_cache_entries")))) *
+                          cmd.instance_count;
+    }
+  }
   pending_draws_.push_back(std::move(d));
 }
 
@@ -747,15 +777,30 @@ uint64_t ObservingModel::texel_bytes_read() const {
   return bytes;
 }
 
-namespace {
-// Bytes of `refs` references (`distinct` of them different) that miss a cache of `capacity` bytes: each
-// distinct one once, the re-references with probability 1 - capacity / footprint (uniform reuse: an LRU
-// cache holds that share of a footprint larger than itself), 0 while the footprint fits.
 double footprint_misses(double refs, double distinct, double footprint_bytes, double capacity_bytes) {
   if (refs <= distinct || footprint_bytes <= capacity_bytes) return distinct;
   return distinct + (refs - distinct) * (1.0 - capacity_bytes / footprint_bytes);
 }
-}  // namespace
+
+double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes) {
+  if (footprint_bytes <= capacity_bytes) return 0.0;
+  return read_bytes * (1.0 - capacity_bytes / footprint_bytes);
+}
+
+void ObservingModel::record_store(ResourceId texture, const SurfaceWrite& w, bool compressed) {
+  if (!compressed) {
+    stored_surfaces_.erase(texture);
+    return;
+  }
+  // Blocks transaction elimination skipped keep their stored (same) content: the ratio stays.
+  if (w.raw_bytes == 0) return;
+  stored_surfaces_[texture] = {double(w.payload_bytes) / double(w.raw_bytes), double(w.metadata_bytes) / double(w.raw_bytes)};
+}
+
+ObservingModel::StoredSurface ObservingModel::stored_ratio(ResourceId texture) const {
+  auto it = stored_surfaces_.find(texture);
+  return it == stored_surfaces_.end() ? StoredSurface{} : it->second;
+}
 
 uint64_t ObservingModel::texture_l2_share(const PassRecord& r) const {
   uint64_t used = 0;
@@ -773,6 +818,31 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   } else {
     for (const TextureMisses& d : domain_textures_) units.push_back(&d);
   }
+  // Lines of surfaces a pass stored compressed (render targets sampled later) are fetched compressed,
+  // with their metadata (AFBC headers, UBWC flags): address ranges of those textures, sorted.
+  struct Range {
+    uint64_t begin, end;
+    StoredSurface ratio;
+  };
+  std::vector<Range> compressed;
+  if (dev_)
+    for (const auto& [id, ratio] : stored_surfaces_) {
+      const Texture& t = const_cast<Device*>(dev_)->texture(id);
+      compressed.push_back({t.base_address(), t.base_address() + t.size_bytes(), ratio});
+    }
+  std::sort(compressed.begin(), compressed.end(), [](const Range& a, const Range& b) { return a.begin < b.begin; });
+  double miss_payload = 0, miss_metadata = 0;
+  auto miss = [&](uint64_t addr) {
+    if (!compressed.empty()) {
+      auto it = std::upper_bound(compressed.begin(), compressed.end(), addr, [](uint64_t a, const Range& r) { return a < r.begin; });
+      if (it != compressed.begin() && addr < (--it)->end) {
+        miss_payload += double(l2_line) * it->ratio.payload_per_raw;
+        miss_metadata += double(l2_line) * it->ratio.metadata_per_raw;
+        return;
+      }
+    }
+    miss_payload += double(l2_line);
+  };
   if (detailed_) {
     SetAssocCache cache(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
     uint64_t last = ~0ull;
@@ -783,7 +853,7 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
         const uint64_t line = addr / l2_line;
         ++l2.accesses;
         if (line == last || cache.access_line(line)) ++l2.hits;
-        else cost.add_read(Traffic::Texture, l2_line);
+        else miss(addr);
         last = line;
       }
     }
@@ -818,10 +888,10 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
         const size_t i = slot_of(line);
         if (l2_keys_[i] == line) {
           const uint32_t u = l2_last_tile_[i];
-          if (u != ti && sent - before[u + 1] > capacity_lines) ++misses;
+          if (u != ti && sent - before[u + 1] > capacity_lines) ++misses, miss(addr);
           l2_last_tile_[i] = ti;
         } else {
-          l2_keys_[i] = line, l2_last_tile_[i] = ti, ++misses;
+          l2_keys_[i] = line, l2_last_tile_[i] = ti, ++misses, miss(addr);
           if (++distinct * 2 > cap) {  // rehash into twice the slots
             std::vector<uint64_t> keys = std::move(l2_keys_);
             std::vector<uint32_t> last = std::move(l2_last_tile_);
@@ -840,8 +910,9 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     }
     l2.accesses = refs;
     l2.hits = refs - misses;
-    cost.add_read(Traffic::Texture, misses * l2_line);
   }
+  cost.add_read(Traffic::Texture, uint64_t(std::llround(miss_payload)));
+  cost.add_read(Traffic::CompressionMetadata, uint64_t(std::llround(miss_metadata)));
   cost.caches["texture"] = tex;
   cost.caches["l2"] = l2;
 }
@@ -941,6 +1012,17 @@ ShaderCost ObservingModel::mean_vs_cost() const {
   ShaderCost c;
   c.alu_ops = uint32_t(std::lround(alu / double(draws_.size())));
   return c;
+}
+
+double ObservingModel::vertices_shaded(const PassRecord& r) const {
+  if (draws_.empty()) return double(r.counters.vertices_shaded);
+  int64_t n = 0;
+  for (const DrawCost& d : draws_) {
+    if (d.invocations) continue;  // a dispatch
+    if (d.vertices_shaded < 0) return double(r.counters.vertices_shaded);
+    n += d.vertices_shaded;
+  }
+  return double(n);
 }
 
 double ObservingModel::mean_vertex_input_bytes() const {

@@ -19,9 +19,10 @@ void ObservingModel::sum_kills(const std::vector<FragTile>& frag, PassCost& cost
 double ObservingModel::cost_geometry_direct(const PassRecord& r, PassCost& cost, double repeat) const {
   const Counters& c = r.counters;
   cost.add_read(Traffic::Index, uint64_t(std::llround(double(c.vertices_fetched) * 4.0 * repeat)));
-  cost.add_read(Traffic::Vertex, uint64_t(std::llround(double(c.vertices_shaded) * mean_vertex_input_bytes() * repeat)));
+  const double shaded = vertices_shaded(r);
+  cost.add_read(Traffic::Vertex, uint64_t(std::llround(shaded * mean_vertex_input_bytes() * repeat)));
   const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
-  const double vs = double(c.vertices_shaded) * mean_vs_cost().alu_ops * repeat / alu_rate;
+  const double vs = shaded * mean_vs_cost().alu_ops * repeat / alu_rate;
   const double setup = double(c.primitives_in) * repeat / cfg_.f("raster.primitives_per_clk");
   cost.units["shader"].busy_cycles += vs;
   cost.units["setup"].busy_cycles += setup;

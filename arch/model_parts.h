@@ -3,6 +3,7 @@
 // has one small interface; the implementation is picked by name from the config.
 #pragma once
 #include <algorithm>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -168,6 +169,7 @@ struct TilePlan {
   uint32_t spilled = 0;          // attachments that do not fit on chip
   bool binning = true;           // a binning pass runs (turnip: more than 2 tiles)
   bool sysmem = false;           // render direct to memory instead (turnip autotune)
+  uint32_t pipe_w = 0, pipe_h = 0; // bins per visibility-stream pipe (turnip; 0: the sizer has no pipes)
 };
 
 class TileSizer {
@@ -178,6 +180,17 @@ class TileSizer {
                         uint32_t draws) const = 0;
 };
 std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
+
+// ---- reuse estimates ----
+
+// Bytes of `refs` references (`distinct` of them different) that miss a cache of `capacity` bytes: each
+// distinct one once, the re-references with probability 1 - capacity / footprint (uniform reuse: an LRU
+// cache holds that share of a footprint larger than itself), 0 while the footprint fits.
+double footprint_misses(double refs, double distinct, double footprint_bytes, double capacity_bytes);
+// Bytes of `read_bytes` reads of data already in the cache (written or read just before, e.g. binned
+// data read back in the fragment phase) that miss: none while the footprint fits, else the share
+// 1 - capacity / footprint of the reads (uniform reuse, as above).
+double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes);
 
 // ---- the observer plumbing both models share ----
 
@@ -228,6 +241,9 @@ class ObservingModel : public ArchModel {
   ShaderCost mean_fs_cost() const;
   ShaderCost mean_vs_cost() const;
   double mean_vertex_input_bytes() const;
+  // Vertex shader invocations of the pass through geometry.vertex_cache_entries (the functional
+  // 32-entry count when a draw's index stream was not seen).
+  double vertices_shaded(const PassRecord& r) const;
   double mean_varying_floats() const;
   // Cycles of the fragment work of a pass. Per cost tile: each unit's cycles at one core's rates (warps
   // of core.warp_lanes lanes, texels, raster, depth/stencil, blending, `setup_per_tile[t]` primitive
@@ -260,6 +276,16 @@ class ObservingModel : public ArchModel {
   void add_energy(PassCost& cost, uint64_t onchip_read_bytes, uint64_t onchip_write_bytes) const;
   // Texel bytes delivered to shaders in this pass (on-chip energy).
   uint64_t texel_bytes_read() const;
+
+  // Surfaces as they were last stored compressed by a pass (payload and metadata per raw byte), kept
+  // across passes and frames: a later LOAD, reload or texture read of that surface moves those bytes.
+  struct StoredSurface {
+    double payload_per_raw = 1.0, metadata_per_raw = 0.0;
+  };
+  std::map<ResourceId, StoredSurface> stored_surfaces_;
+  void record_store(ResourceId texture, const SurfaceWrite& w, bool compressed);
+  // Bytes a read of `raw` bytes of `texture` moves: its stored payload and metadata.
+  StoredSurface stored_ratio(ResourceId texture) const;
 
   RenderPassDesc desc_;
   uint32_t width_ = 0, height_ = 0;

@@ -74,49 +74,101 @@ class TileModel final : public ObservingModel {
     const Counters& c = r.counters;
     // Without a binning pass (turnip, at most 2 tiles) every tile runs the geometry again.
     const double geometry_front = plan.binning ? cost_geometry_direct(r, cost) : cost_geometry_direct(r, cost, double(plan.tiles));
+    const std::string& mode = cfg_.s("geometry.mode");
+    const bool vis_stream = mode == "visibility_stream";
     uint64_t entries = 0;
-    const uint64_t pb_bytes = plan.binning && c.primitives_in ? bin(plan, entries) : 0;
+    VisibilityStream vs_bytes;
+    uint64_t pb_bytes = 0;
+    if (plan.binning && c.primitives_in) {
+      if (vis_stream) {
+        vs_bytes = visibility_stream(plan, entries);
+        pb_bytes = vs_bytes.write_bytes;
+      } else {
+        pb_bytes = bin(plan, entries);
+      }
+    }
     if (plan.binning) count_per_tile(plan, cost);
     const double tiler = plan.binning ? double(c.primitives_in) / cfg_.f("geometry.tiler_primitives_per_clk") : 0.0;
     cost.units["tiler"].busy_cycles += tiler;
-    double vertex_reads = 0;  // fragment-phase reads of binned vertex data
+    // Binned data goes through L2: written back to DRAM whole (nothing discards it), read back in the
+    // fragment phase where it hits as far as it is still resident. Its L2 share: half, the fragment
+    // phase's textures and buffers take the rest (Tessera assumption).
+    const double binned_l2 = double(cfg_.i("cache.l2_bytes")) / 2.0;
+    double vertex_reads = 0, vertex_written = 0;  // binned vertex data: read in the fragment phase, written in binning
+    double rerun_vertices = 0;                    // visibility stream / DVS: vertices shaded again in the fragment phase
+    double rerun_index_bytes = 0, rerun_vertex_bytes = 0;  // visibility stream: per-bin re-fetches that miss L2
+    const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
     if (plan.binning && c.primitives_in) {
-      const double varying_bytes = 4.0 * mean_varying_floats();
-      const double V = double(c.vertices_shaded);
+      // The position stays fp32 (4 floats); varyings at geometry.varying_bytes_per_component.
+      const double varying_bytes = double(cfg_.i("geometry.varying_bytes_per_component")) * mean_varying_floats();
+      const double V = vertices_shaded(r);
       const double survivors = V * double(c.primitives_rasterized) / double(c.primitives_in);
       // Each binned primitive reads its share of unique vertices (shaded vertices per primitive).
       const double per_entry = V / double(c.primitives_in);
-      const std::string& mode = cfg_.s("geometry.mode");
       if (mode == "full") {
-        cost.add_write(Traffic::Varyings, uint64_t(std::llround(V * (kPositionBytes + varying_bytes))));
+        vertex_written = V * (kPositionBytes + varying_bytes);
         vertex_reads = double(entries) * per_entry * (kPositionBytes + varying_bytes);
       } else if (mode == "idvs") {
-        cost.add_write(Traffic::Varyings, uint64_t(std::llround(V * kPositionBytes + survivors * varying_bytes)));
+        vertex_written = V * kPositionBytes + survivors * varying_bytes;
         vertex_reads = double(entries) * per_entry * (kPositionBytes + varying_bytes);
-      } else {  // dvs: positions in binning, varyings shaded again in the fragment phase from fresh inputs
-        cost.add_write(Traffic::Varyings, uint64_t(std::llround(V * kPositionBytes)));
+      } else if (mode == "dvs") {  // positions in binning, varyings shaded again in the fragment phase from fresh inputs
+        vertex_written = V * kPositionBytes;
         vertex_reads = double(entries) * per_entry * kPositionBytes;
         cost.add_read(Traffic::Vertex, uint64_t(std::llround(survivors * mean_vertex_input_bytes())));
-        const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
-        cost.units["shader"].busy_cycles += survivors * mean_vs_cost().alu_ops / alu_rate;
+        rerun_vertices = survivors;
+      } else {
+        // Adreno: the binning pass shades positions only and writes the visibility stream; every bin
+        // fetches the indices and attributes of its visible primitives again and runs the whole vertex
+        // shader on them (varyings stay on chip). Re-fetches hit L2 as far as the vertex data fits.
+        rerun_vertices = double(entries) * per_entry;
+        const double index_per_entry = double(c.vertices_fetched) * 4.0 / double(c.primitives_in);
+        const double vertex_footprint = V * mean_vertex_input_bytes();
+        const double l2 = double(cfg_.i("cache.l2_bytes"));
+        rerun_index_bytes = resident_misses(double(entries) * index_per_entry, double(c.vertices_fetched) * 4.0, l2 / 2.0);
+        rerun_vertex_bytes = resident_misses(rerun_vertices * mean_vertex_input_bytes(), vertex_footprint, l2 / 2.0);
       }
+      cost.add_write(Traffic::Varyings, uint64_t(std::llround(vertex_written)));
       cost.add_write(Traffic::ParameterBuffer, pb_bytes);
     }
+    // Adreno's LRZ buffer (freedreno lrz.rst; Mesa fd6_resource.c setup_lrz): one Z16 per
+    // hsr.lrz_block_px block (per sample under MSAA) of the depth attachment, written by the binning
+    // pass and read by the bins, through L2 like the other binned data.
+    uint64_t lrz_bytes = 0;
+    if (plan.binning && cfg_.s("hsr.mode") == "lrz")
+      for (const PassAttachment& a : atts)
+        if (a.depth) {
+          const uint64_t block = uint64_t(cfg_.i("hsr.lrz_block_px"));
+          lrz_bytes = ((width_ + block - 1) / block) * ((height_ + block - 1) / block) * 2 * a.samples;
+          cost.add_write(Traffic::DepthMetadata, lrz_bytes);
+        }
+    cost.binning.primitive_tile_pairs = entries;
+    cost.binning.visibility_stream_write_bytes = vs_bytes.write_bytes;
+    cost.binning.visibility_stream_read_bytes = vs_bytes.read_bytes;
+    cost.binning.vertices_reshaded = rerun_vertices;
+    const double rerun_vs_cycles = rerun_vertices * mean_vs_cost().alu_ops / alu_rate;
+    cost.units["shader"].busy_cycles += rerun_vs_cycles;
     const double geometry_dram = dram_cycles(cost.dram_total_bytes());
     const double geometry = std::max({geometry_front, tiler, geometry_dram});
     const uint64_t fragment_dram_start = cost.dram_total_bytes();
-    if (plan.binning) {
-      cost.add_read(Traffic::ParameterBuffer, pb_bytes);
-      cost.add_read(Traffic::Varyings, uint64_t(std::llround(vertex_reads)));
+    if (plan.binning && c.primitives_in) {
+      const double pb_reads = vis_stream ? double(vs_bytes.read_bytes) : double(pb_bytes);
+      cost.add_read(Traffic::ParameterBuffer, uint64_t(std::llround(resident_misses(pb_reads, double(pb_bytes), binned_l2))));
+      cost.add_read(Traffic::Varyings, uint64_t(std::llround(resident_misses(vertex_reads, vertex_written, binned_l2))));
+      cost.add_read(Traffic::DepthMetadata, uint64_t(std::llround(resident_misses(double(lrz_bytes), double(lrz_bytes), binned_l2))));
+      if (vis_stream) {
+        cost.add_read(Traffic::Index, uint64_t(std::llround(rerun_index_bytes)));
+        cost.add_read(Traffic::Vertex, uint64_t(std::llround(rerun_vertex_bytes)));
+      }
     }
-    // Parameter-buffer overflow: each flush stores every attachment and reloads it.
+    // Parameter-buffer overflow: each flush renders every tile so far, stores every attachment and
+    // reloads it before binning goes on. PowerVR/Apple keep the transformed vertices in the parameter
+    // buffer too (TBDR), the others' vertex data has its own buffers.
     const uint64_t pb_capacity = uint64_t(cfg_.i("geometry.parameter_buffer_bytes"));
-    if (pb_bytes > pb_capacity) {
-      cost.partial_renders = uint32_t((pb_bytes + pb_capacity - 1) / pb_capacity - 1);
-      cost.add_write(Traffic::AttachmentStore, cost.partial_renders * pixels * bpp);
-      cost.add_read(Traffic::AttachmentLoad, cost.partial_renders * pixels * bpp);
-    }
-    split_on_feedback(r, atts, pixels, cost);
+    const uint64_t pb_held = pb_bytes + (kind_ == "tbdr" ? uint64_t(std::llround(vertex_written)) : 0);
+    if (pb_held > pb_capacity) cost.partial_renders = uint32_t((pb_held + pb_capacity - 1) / pb_capacity - 1);
+    // Whole-surface stores and reloads besides the render pass's own (partial renders, splits).
+    std::vector<uint32_t> extra_stores(atts.size(), cost.partial_renders), extra_loads(atts.size(), cost.partial_renders);
+    split_on_feedback(r, atts, cost, extra_stores, extra_loads);
 
     // ---- fragment phase: attachments ----
     uint64_t onchip_r = 0, onchip_w = 0;
@@ -133,17 +185,44 @@ class TileModel final : public ObservingModel {
       }
       onchip_w += pixels * B;  // clear, load or shading fills tile memory once at least
       if (a.desc->transient) continue;
-      if (a.desc->load == LoadOp::Load) cost.add_read(Traffic::AttachmentLoad, pixels * B);
+      if (a.desc->load == LoadOp::Load) {
+        // Read as it was stored: compressed payload and its metadata (raw if never stored compressed).
+        const StoredSurface s = stored_ratio(a.desc->texture);
+        cost.add_read(Traffic::AttachmentLoad, uint64_t(std::llround(double(pixels * B) * s.payload_per_raw)));
+        cost.add_read(Traffic::CompressionMetadata, uint64_t(std::llround(double(pixels * B) * s.metadata_per_raw)));
+      }
       if (a.desc->resolve_to != kNoResource) {
         // MSAA resolved at tile write-back: only the 1x data leaves the chip.
-        store(dev_ ? &dev_->texture(a.desc->resolve_to) : nullptr, a, 1, Traffic::Resolve, cost);
+        store(dev_ ? &dev_->texture(a.desc->resolve_to) : nullptr, a, 1, Traffic::Resolve, cost, a.desc->resolve_to);
         onchip_r += pixels * B;
       }
       if (a.desc->store == StoreOp::Store) {
-        store(dev_ ? &dev_->texture(a.desc->texture) : nullptr, a, a.samples, Traffic::AttachmentStore, cost);
+        store(dev_ ? &dev_->texture(a.desc->texture) : nullptr, a, a.samples, Traffic::AttachmentStore, cost, a.desc->texture);
         onchip_r += pixels * B;
       }
     }
+    // Flushes and reloads move the attachments compressed where the vendor compresses them (their
+    // content at the end of the pass stands for the content at the flush: approximation).
+    uint64_t flush_bytes = 0;
+    for (size_t i = 0; i < atts.size(); ++i) {
+      if (!extra_stores[i] && !extra_loads[i]) continue;
+      const StoredSurface s = transfer_ratio(atts[i]);
+      const double raw = double(pixels * atts[i].bytes_per_px());
+      const uint64_t payload = uint64_t(std::llround(raw * s.payload_per_raw)), meta = uint64_t(std::llround(raw * s.metadata_per_raw));
+      cost.add_write(Traffic::AttachmentStore, extra_stores[i] * payload);
+      cost.add_write(Traffic::CompressionMetadata, extra_stores[i] * meta);
+      cost.add_read(Traffic::AttachmentLoad, extra_loads[i] * payload);
+      cost.add_read(Traffic::CompressionMetadata, extra_loads[i] * meta);
+      if (cost.partial_renders) flush_bytes += 2 * uint64_t(cost.partial_renders) * (payload + meta);
+    }
+    // A partial render is a barrier: every tile starts and writes back once more, and the store and
+    // reload cannot overlap shading.
+    const double flush_cycles =
+        cost.partial_renders ? double(cost.partial_renders) * double(plan.tiles) * cfg_.f("tile.overhead_cycles") /
+                                       double(cfg_.i("core.shader_cores")) +
+                                   dram_cycles(flush_bytes)
+                             : 0.0;
+    cost.binning.flush_cycles = flush_cycles;
     // Tile memory traffic of shading: colour writes per kept fragment, depth reads per test.
     for (const FragTile& f : frag) {
       for (const PassAttachment& a : atts) {
@@ -156,9 +235,13 @@ class TileModel final : public ObservingModel {
     // Per tile: the primitives its list holds are set up again there, plus a fixed cost (tile start,
     // tile-buffer clear and write-back setup).
     const bool same_grid = cost.tiles_x == grid_.tiles_x && cost.tiles_y == grid_.tiles_y;
+    // Vertex shading repeated in the fragment phase (visibility stream per bin, DVS) runs on the same
+    // cores before the fragments it feeds; partial-render flushes add their barrier.
     const double fragments = std::max(fragment_cycles(r, frag, cost, same_grid ? &cost.primitives_per_tile : nullptr,
-                                                      cfg_.f("tile.overhead_cycles")),
-                                      dram_cycles(cost.dram_total_bytes() - fragment_dram_start));
+                                                      cfg_.f("tile.overhead_cycles")) +
+                                          rerun_vs_cycles,
+                                      dram_cycles(cost.dram_total_bytes() - fragment_dram_start - flush_bytes)) +
+                             flush_cycles;
     // The binning phase precedes the pass's fragment phase.
     finish_timing(cost, geometry + fragments);
     add_energy(cost, onchip_r + tex_bytes, onchip_w);
@@ -170,8 +253,8 @@ class TileModel final : public ObservingModel {
   // written attachments and reloads all of them to go on (the seed's "avoid reading from the framebuffer
   // mid-pass"). A clear or DONT_CARE load counts as written (the tile holds what memory does not); a
   // read-only depth attachment (LOAD, no depth writes) can be sampled freely.
-  void split_on_feedback(const PassRecord& r, const std::vector<PassAttachment>& atts, uint64_t pixels,
-                         PassCost& cost) const {
+  void split_on_feedback(const PassRecord& r, const std::vector<PassAttachment>& atts, PassCost& cost,
+                         std::vector<uint32_t>& stores, std::vector<uint32_t>& loads) const {
     std::vector<bool> dirty(atts.size());
     for (size_t i = 0; i < atts.size(); ++i) dirty[i] = atts[i].desc->load != LoadOp::Load;
     auto subpass_writes = [&](const DrawCost& d, size_t i) {
@@ -189,8 +272,8 @@ class TileModel final : public ObservingModel {
       if (feedback) {
         ++cost.render_pass_splits;
         for (size_t i = 0; i < atts.size(); ++i) {
-          if (dirty[i]) cost.add_write(Traffic::AttachmentStore, pixels * atts[i].bytes_per_px());
-          cost.add_read(Traffic::AttachmentLoad, pixels * atts[i].bytes_per_px());
+          stores[i] += dirty[i];
+          ++loads[i];
           dirty[i] = false;
         }
       }
@@ -211,6 +294,77 @@ class TileModel final : public ObservingModel {
         for (uint32_t y = y0; y <= y1; ++y)
           for (uint32_t x = x0; x <= x1; ++x) ++cost.primitives_per_tile[size_t(y) * cost.tiles_x + x];
       }
+  }
+
+  // Adreno's visibility stream (freedreno wiki "Visibility-Stream-Format", as Mesa fd6_vsc.cc sizes it):
+  // one stream per VSC pipe (a block of pipe_w x pipe_h bins). The primitive stream is run-length coded:
+  // a packet per run of consecutive primitives of a draw that cover the same bins of the pipe, holding
+  // the bitfield of the pipe's bins (worst case bins + 1 bits), the run length (a number n takes
+  // 2 x bit_length(n) - 1 bits) and a checksum bit; each draw's primitive stream is padded to a dword.
+  // The draw stream holds per draw a packet of the bitfield, a last-instance bit, the size of the draw's
+  // primitive stream in dwords (a number) and a checksum bit; a final packet of bins + 19 bits ends it.
+  // Written in binning; every bin of a pipe reads the pipe's draw stream and the primitive streams of
+  // the draws that touch it. `entries` = (primitive, bin) pairs by bounds, as a flat tiler counts them.
+  struct VisibilityStream {
+    uint64_t write_bytes = 0, read_bytes = 0;
+  };
+  VisibilityStream visibility_stream(const TilePlan& plan, uint64_t& entries) const {
+    const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
+    const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    uint32_t pw = plan.pipe_w, ph = plan.pipe_h;
+    if (pw == 0 || ph == 0) {  // a sizer without pipes: turnip's rule (grow pipe 0 until the pipes fit gmem.vsc_pipes)
+      pw = ph = 1;
+      const uint32_t pipes = uint32_t(cfg_.i("gmem.vsc_pipes"));
+      while (uint64_t((tx + pw - 1) / pw) * ((ty + ph - 1) / ph) > pipes) (pw < ph ? pw : ph) += 1;
+    }
+    auto number_bits = [](uint64_t n) {
+      uint64_t len = 0;
+      for (uint64_t v = std::max<uint64_t>(n, 1); v; v >>= 1) ++len;
+      return 2 * len - 1;
+    };
+    auto dword_align = [](uint64_t bits) { return (bits + 31) / 32 * 32; };
+    VisibilityStream out;
+    entries = 0;
+    for (const Subpass& s : subpasses_)
+      for (size_t p = 0; p < s.draws.size(); ++p) {
+        const int16_t* b = &s.bounds[4 * p];
+        entries += uint64_t(std::min<uint32_t>(uint32_t(b[2]) / plan.tile_w, tx - 1) - uint32_t(b[0]) / plan.tile_w + 1) *
+                   (std::min<uint32_t>(uint32_t(b[3]) / plan.tile_h, ty - 1) - uint32_t(b[1]) / plan.tile_h + 1);
+      }
+    for (uint32_t py0 = 0; py0 < ty; py0 += ph)
+      for (uint32_t px0 = 0; px0 < tx; px0 += pw) {
+        const uint32_t px1 = std::min(px0 + pw, tx), py1 = std::min(py0 + ph, ty);  // exclusive
+        const uint64_t bins = uint64_t(px1 - px0) * (py1 - py0);
+        uint64_t draw_bits = dword_align(1 + bins + 17 + 1), read_bits = 0;
+        for (const Subpass& s : subpasses_) {
+          size_t p = 0;
+          while (p < s.draws.size()) {
+            // One draw: its runs of primitives with the same clipped bin rectangle.
+            const uint32_t draw = s.draws[p];
+            uint64_t prim_bits = 0, run = 0;
+            int64_t key = -2;
+            uint32_t ux0 = ~0u, uy0 = ~0u, ux1 = 0, uy1 = 0;  // the bins the draw touches (bounding box)
+            for (; p < s.draws.size() && s.draws[p] == draw; ++p) {
+              const int16_t* b = &s.bounds[4 * p];
+              const uint32_t x0 = std::max(uint32_t(b[0]) / plan.tile_w, px0), x1 = std::min(uint32_t(b[2]) / plan.tile_w + 1, px1);
+              const uint32_t y0 = std::max(uint32_t(b[1]) / plan.tile_h, py0), y1 = std::min(uint32_t(b[3]) / plan.tile_h + 1, py1);
+              const bool empty = x0 >= x1 || y0 >= y1;
+              const int64_t k = empty ? -1 : int64_t(((uint64_t(x0) * 4096 + x1) * 4096 + y0) * 4096 + y1);
+              if (!empty) ux0 = std::min(ux0, x0), uy0 = std::min(uy0, y0), ux1 = std::max(ux1, x1), uy1 = std::max(uy1, y1);
+              if (k != key && run) prim_bits += bins + 1 + number_bits(run) + 1, run = 0;
+              key = k, ++run;
+            }
+            if (run) prim_bits += bins + 1 + number_bits(run) + 1;
+            prim_bits = dword_align(prim_bits);
+            draw_bits += bins + 1 + 1 + number_bits(prim_bits / 32) + 1;
+            out.write_bytes += prim_bits / 8;
+            if (ux1 > ux0) read_bits += prim_bits * uint64_t(ux1 - ux0) * (uy1 - uy0);
+          }
+        }
+        out.write_bytes += (draw_bits + 7) / 8;
+        out.read_bytes += (read_bits + 7) / 8 + (draw_bits + 7) / 8 * bins;
+      }
+    return out;
   }
 
   // Polygon-list bytes: 8 B per primitive per bin it is listed in, plus an 8 B header per bin (flat).
@@ -249,7 +403,7 @@ class TileModel final : public ObservingModel {
   }
 
   // Writes one attachment (or its resolve target at `samples` = 1) through compression and TE.
-  void store(const Texture* tex, const PassAttachment& a, uint32_t samples, Traffic category, PassCost& cost) {
+  void store(const Texture* tex, const PassAttachment& a, uint32_t samples, Traffic category, PassCost& cost, ResourceId id) {
     const uint64_t raw = uint64_t(width_) * height_ * a.bytes_per_sample * samples;
     if (!tex) {
       cost.add_write(category, raw);
@@ -265,8 +419,24 @@ class TileModel final : public ObservingModel {
                                          nullptr, view ? a.desc->level : 0, view ? a.desc->layer : 0);
     cost.add_write(category, w.payload_bytes);
     cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
+    record_store(id, w, c != nullptr);
+    // Transaction elimination reads each block's previous signature and writes the new one.
+    const uint64_t signatures = w.te_blocks * uint64_t(cfg_.i("compression.te_signature_bytes"));
+    cost.add_read(Traffic::CompressionMetadata, signatures);
+    cost.add_write(Traffic::CompressionMetadata, signatures);
     cost.te_blocks += w.te_blocks;
     cost.te_skipped_blocks += w.te_skipped;
+  }
+
+  // Payload and metadata per raw byte of one attachment moved whole (flush or reload): its compressor on
+  // the content at the end of the pass; raw without one.
+  StoredSurface transfer_ratio(const PassAttachment& a) const {
+    std::unique_ptr<Compressor> c = make_compressor(cfg_.s(a.depth ? "compression.depth" : "compression.colour"));
+    if (!c || !c->applies(a.samples) || !dev_) return {};
+    const SurfaceWrite w = surface_write(dev_->texture(a.desc->texture), width_, height_, c.get(), nullptr, 16, nullptr,
+                                         a.desc->level, a.desc->layer);
+    if (w.raw_bytes == 0) return {};
+    return {double(w.payload_bytes) / double(w.raw_bytes), double(w.metadata_bytes) / double(w.raw_bytes)};
   }
 
   std::string kind_;

@@ -81,8 +81,11 @@ const std::vector<ParamSpec>& arch_params() {
       I("gmem.vsc_pipes", "pipes", 32, 1, 64, "visibility stream pipes"),
       B("gmem.sysmem_autotune", false, "choose sysmem (direct) rendering per pass by the autotune inequality"),
       // Geometry and binning.
-      C("geometry.mode", "full", {"full", "idvs", "dvs"},
-        "vertex shading: full before binning, IDVS (positions first, varyings for survivors), DVS (varyings deferred)"),
+      C("geometry.mode", "full", {"full", "idvs", "dvs", "visibility_stream"},
+        "vertex shading: full before binning (PowerVR/Apple), IDVS (positions first, varyings for survivors: Mali), DVS (varyings deferred), "
+        "visibility_stream (Adreno: positions in binning, a bit stream of bins per primitive, the vertex shader run again per bin)"),
+      I("geometry.varying_bytes_per_component", "B", 4, 2, 4,
+        "bytes per varying component written to memory: 4 (fp32, highp: what Tessera's shaders declare) or 2 (fp16: Mali stores mediump varyings at half size, Arm Best Practices 101897)"),
       C("geometry.tiler", "flat", {"flat", "hierarchical"}, "binning structure"),
       F("geometry.tiler_primitives_per_clk", "prims/clk", 1, 0.0625, 64, "binning rate"),
       I("geometry.parameter_buffer_bytes", "B", 67108864, 65536, 4294967296, "parameter buffer capacity before a partial render"),
@@ -93,6 +96,8 @@ const std::vector<ParamSpec>& arch_params() {
       B("compression.fast_clear", true, "clears write metadata, not pixels"),
       B("compression.transaction_elimination", false, "skip writing tiles whose CRC matches the previous frame's"),
       I("compression.te_block_px", "px", 16, 4, 64, "side of a transaction-elimination CRC block"),
+      I("compression.te_signature_bytes", "B/block", 8, 0, 64,
+        "signature stored per transaction-elimination block, read (the previous frame's) and written at every store (Panfrost's checksum buffer beside the surface: 8 B per 16x16 tile, pan_layout.c; Tessera default)"),
       // Caches.
       I("cache.texture_bytes", "B", 32768, 1024, 16777216, "texture (L1) cache per core"),
       I("cache.texture_line_bytes", "B", 64, 16, 1024, "texture cache line"),

@@ -105,6 +105,7 @@ class TurnipSizer final : public TileSizer {
       p.tile_w = b.tile_w_px;
       p.tile_h = b.tile_h_px;
       p.binning = b.binning;
+      p.pipe_w = b.pipe_w, p.pipe_h = b.pipe_h;
     }
     finish_plan(p, width, height);
     // No history in a single run: the draw-count rule decides (a draw estimate of 0 bytes).

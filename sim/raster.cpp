@@ -93,13 +93,13 @@ inline WindowVertex to_window(const glm::vec4& p, const Viewport& vp, bool clipp
 
 // ---- vertex stage ----
 
-uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count) {
+uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count, uint32_t entries) {
   // FIFO semantics: a vertex is cached iff it was inserted among the last N insertions.
   std::vector<uint64_t> inserted_at(vertex_count, 0);  // 1-based insertion number, 0 = never
   uint64_t insertions = 0, misses = 0;
   for (uint32_t i = 0; i < count; ++i) {
     uint64_t& at = inserted_at[indices[i]];
-    if (at == 0 || insertions - at >= kVertexCacheEntries) {
+    if (at == 0 || insertions - at >= entries) {
       ++misses;
       at = ++insertions;
     }

@@ -107,7 +107,8 @@ struct TileContext {
 // Standard sample positions (Vulkan/D3D), in 1/16 pixel, for 1, 2, 4 and 8 samples.
 const uint8_t (*sample_positions(uint32_t samples))[2];
 
-uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count);
+uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count,
+                                   uint32_t entries = kVertexCacheEntries);
 void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
                     WindowArray& window);
 void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,

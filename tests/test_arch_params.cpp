@@ -40,6 +40,8 @@ Base base_for(const std::string& key) {
   if (key == "cache.rop_ways") b.table = "cache", b.lines = "colour_bytes = 2048\ndepth_bytes = 2048\n";
   // The CCUs take GMEM in the FULL layout only through the VPC attribute buffer (A750 class).
   if (key == "gmem.ccu_count") b.table = "gmem", b.lines = "vpc_attr_buf_bytes = 131072\n";
+  // The visibility stream needs a binning pass: more than 2 bins (3 x 3 of at most 128 x 64 px).
+  if (key == "gmem.vsc_pipes") b.table = "gmem", b.lines = "tile_max_w_px = 128\ntile_max_h_px = 64\n";
   if (key.rfind("cache.rop", 0) == 0 || key == "cache.colour_bytes" || key == "cache.depth_bytes" || key == "cache.texture_ways" ||
       key == "cache.l2_ways")
     b.fidelity = "detailed";
@@ -72,6 +74,7 @@ std::string variant(const ParamSpec& p, const ArchConfig& base) {
       {"compression.colour", "\"none\""},
       {"compression.depth", "\"ubwc\""},
       {"hsr.fpk_queue_depth", "1"},
+      {"gmem.vsc_pipes", "1"},              // one pipe for all bins: wider bitfields in the stream
   };
   if (auto it = chosen.find(p.key); it != chosen.end()) return it->second;
   const ParamValue& v = base.values.at(p.key);
@@ -154,9 +157,7 @@ TEST(ArchParams, EveryDeclaredParameterMovesSomeFigure) {
       {"model.default_vertex_input_bytes", "fallback when a draw event carries no vertex layout"},
       {"model.default_varying_floats", "fallback when a draw event carries no vertex shader"},
       {"model.default_cs_alu_ops", "fallback without dispatch events (test_compute_cost covers it)"},
-      {"geometry.vertex_cache_entries", "not modelled yet: the functional pipeline counts a 32-entry FIFO (issue 14, left)"},
       {"gmem.ccu_reserved_fraction", "acts on turnip's AVOID_CCU layout only (an MSAA resolve the blit path cannot take; sizer tests cover it)"},
-      {"gmem.vsc_pipes", "report-only until the visibility stream is costed: turnip's pipe layout is computed, not charged"},
   };
   std::vector<ArchConfig> cfgs;
   std::vector<std::string> keys;

@@ -1,0 +1,256 @@
+// Binning per vendor against closed forms worked out by hand: Adreno's visibility stream (freedreno wiki
+// "Visibility-Stream-Format", the sizes of Mesa fd6_vsc.cc) and its per-bin vertex re-shading, Mali IDVS
+// with fp16 or fp32 varyings, the TBDR parameter buffer holding vertex data, and the time a partial render
+// costs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "arch/model.h"
+#include "sim/common.h"
+#include "sim/device.h"
+
+using namespace tessera;
+
+namespace {
+
+// Positions from attribute 0, and `varyings` varying floats (their values do not matter to the costs).
+class VaryingVS final : public VertexShader {
+ public:
+  explicit VaryingVS(int varyings) : varyings_(varyings) {}
+  const char* name() const override { return "test_binning.vs"; }
+  int varying_count() const override { return varyings_; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+    out.clip = in.attr[0];
+    for (int i = 0; i < varyings_; ++i) out.varyings[i] = 0.5f;
+  }
+
+ private:
+  int varyings_;
+};
+
+class WhiteFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_binning.fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
+  }
+};
+
+const VaryingVS kNoVaryings(0), kFourVaryings(4);
+const WhiteFS kWhiteFS;
+
+ArchConfig arch(const std::string& base, const std::string& overrides) {
+  return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n" + overrides, "test.toml");
+}
+
+glm::vec4 px(float x, float y, uint32_t W, uint32_t H) { return {x / W * 2.0f - 1.0f, 1.0f - y / H * 2.0f, 0.5f, 1.0f}; }
+// Two triangles (six vertices, no index buffer) over [x0, x1) x [y0, y1).
+std::vector<glm::vec4> rect(float x0, float y0, float x1, float y1, uint32_t W, uint32_t H) {
+  const glm::vec4 a = px(x0, y0, W, H), b = px(x0, y1, W, H), c = px(x1, y1, W, H), d = px(x1, y0, W, H);
+  return {a, b, c, a, c, d};
+}
+
+// One render pass with an RGBA8 target (CLEAR, STORE) and one draw per vertex list.
+PassCost render(const ArchConfig& cfg, uint32_t W, uint32_t H, const std::vector<std::vector<glm::vec4>>& draws,
+                const VertexShader& vs = kNoVaryings) {
+  Device dev;
+  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = W;
+  td.height = H;
+  const ResourceId t = dev.create_texture(td);
+  RenderPassDesc rp;
+  rp.name = "pass";
+  AttachmentDesc a;
+  a.name = "colour";
+  a.texture = t;
+  a.load = LoadOp::Clear;
+  a.store = StoreOp::Store;
+  rp.attachments = {a};
+  dev.begin_render_pass(rp);
+  for (const std::vector<glm::vec4>& pos : draws) {
+    const ResourceId b = dev.create_buffer("pos", pos.size() * 16);
+    dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+    DrawCommand cmd;
+    cmd.pipeline.vs = &vs;
+    cmd.pipeline.fs = &kWhiteFS;
+    cmd.pipeline.raster.cull = CullMode::None;
+    cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+    cmd.count = uint32_t(pos.size());
+    cmd.label = "test";
+    dev.draw(cmd);
+  }
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  return model->last_pass();
+}
+
+uint64_t bytes(const PassCost& c, Traffic t) { return c.dram_bytes[int(t)]; }
+
+// A grid of C x R quads over the W x H target, (C + 1) x (R + 1) vertices row-major, two triangles per
+// quad (v00, v10, v01), (v10, v11, v01), quads in row order: one indexed draw. Returns the pass's cost.
+PassCost render_grid(const ArchConfig& cfg, uint32_t W, uint32_t H, uint32_t C, uint32_t R) {
+  Device dev;
+  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = W;
+  td.height = H;
+  const ResourceId t = dev.create_texture(td);
+  RenderPassDesc rp;
+  rp.name = "pass";
+  AttachmentDesc a;
+  a.name = "colour";
+  a.texture = t;
+  a.load = LoadOp::Clear;
+  a.store = StoreOp::Store;
+  rp.attachments = {a};
+  std::vector<glm::vec4> pos;
+  for (uint32_t y = 0; y <= R; ++y)
+    for (uint32_t x = 0; x <= C; ++x) pos.push_back(px(float(x) * W / C, float(y) * H / R, W, H));
+  std::vector<uint32_t> idx;
+  for (uint32_t y = 0; y < R; ++y)
+    for (uint32_t x = 0; x < C; ++x) {
+      const uint32_t v00 = y * (C + 1) + x, v10 = v00 + 1, v01 = v00 + C + 1, v11 = v01 + 1;
+      for (uint32_t v : {v00, v10, v01, v10, v11, v01}) idx.push_back(v);
+    }
+  dev.begin_render_pass(rp);
+  const ResourceId vb = dev.create_buffer("pos", pos.size() * 16), ib = dev.create_buffer("idx", idx.size() * 4);
+  dev.upload_buffer(vb, 0, pos.data(), pos.size() * 16);
+  dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kNoVaryings;
+  cmd.pipeline.fs = &kWhiteFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
+  cmd.index_buffer = ib;
+  cmd.count = uint32_t(idx.size());
+  cmd.label = "grid";
+  dev.draw(cmd);
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  return model->last_pass();
+}
+
+// adreno-740-like on fixed 32x32 bins (no autotune, no compression) so a 64x64 target has 2x2 bins.
+std::string adreno_fixed(int vsc_pipes) {
+  return "[tile]\nsizing = \"fixed\"\nwidth_px = 32\nheight_px = 32\n[gmem]\nsysmem_autotune = false\nvsc_pipes = " +
+         std::to_string(vsc_pipes) + "\n[compression]\ncolour = \"none\"\ndepth = \"none\"\n";
+}
+
+}  // namespace
+
+// Two draws on a 64x64 target of 2x2 bins: a full-screen rect (2 triangles, all 4 bins) and a 16x16 rect
+// in the top-left bin (2 triangles, 1 bin).
+TEST(ArchBinning, AdrenoVisibilityStreamSizeIsTheWikiFormat) {
+  const uint32_t W = 64, H = 64;
+  const std::vector<std::vector<glm::vec4>> draws = {rect(0, 0, 64, 64, W, H), rect(0, 0, 16, 16, W, H)};
+  {
+    // One pipe of 2x2 bins (gmem.vsc_pipes = 1: pipe 0 grows to 1x2, then 2x2). Per draw, one run of 2
+    // primitives with the same bitfield: (4 + 1) + number(2) = 3 + checksum 1 = 9 bits, padded to 32.
+    // Draw stream: the final packet 1 + 4 + 17 + 1 = 23 -> 32 bits, plus per draw (4 + 1) + 1 +
+    // number(1 dword) = 1 + 1 = 8 bits: 48 bits = 6 B. Written: 4 + 4 + 6 = 14 B.
+    // Read: draw 1's stream by 4 bins (16 B), draw 2's by 1 bin (4 B), the draw stream by 4 bins (24 B).
+    const PassCost c = render(arch("adreno-740-like", adreno_fixed(1)), W, H, draws);
+    EXPECT_EQ(c.binning.visibility_stream_write_bytes, 14u) << c.to_json().dump();
+    EXPECT_EQ(c.binning.visibility_stream_read_bytes, 44u);
+    // (primitive, bin) pairs: 2 x 4 + 2 x 1.
+    EXPECT_EQ(c.binning.primitive_tile_pairs, 10u);
+    // Every bin shades again the vertices of its primitives: 3 unique vertices per triangle here (six
+    // vertices, two triangles, no index reuse), 10 pairs x 3.
+    EXPECT_DOUBLE_EQ(c.binning.vertices_reshaded, 30.0);
+    // Varyings stay on chip; the stream (14 B) is written and read back from L2 (it fits).
+    EXPECT_EQ(bytes(c, Traffic::Varyings), 0u);
+    EXPECT_EQ(bytes(c, Traffic::ParameterBuffer), 14u);
+  }
+  {
+    // Four pipes of one bin each. Pipe (0,0): both draws, each a run of 2 with a 1-bin bitfield:
+    // 2 + 3 + 1 = 6 -> 32 bits each; draw stream 1 + 1 + 17 + 1 = 20 -> 32, plus 2 x (2 + 1 + 1 + 1) = 10:
+    // 42 bits = 6 B; 4 + 4 + 6 = 14 B. The other pipes: draw 1 as above (4 B), draw 2 one run of 2
+    // primitives with the empty bitfield (6 -> 32 bits: 4 B), draw stream 6 B: 14 B each. 56 B.
+    const PassCost c = render(arch("adreno-740-like", adreno_fixed(32)), W, H, draws);
+    EXPECT_EQ(c.binning.visibility_stream_write_bytes, 56u) << c.to_json().dump();
+    // Read: each pipe's single bin reads its draw stream (6 B) and the draws touching it: pipe (0,0)
+    // 8 B, the others 4 B.
+    EXPECT_EQ(c.binning.visibility_stream_read_bytes, 4 * 6u + 8u + 3 * 4u);
+  }
+}
+
+// Mali IDVS: positions (16 B, fp32) for every shaded vertex, varyings for the vertices of primitives that
+// survive (here all): 4 floats at geometry.varying_bytes_per_component. Read back per binned primitive
+// (3 vertices each) from L2, where 192 B fit: no DRAM reads.
+TEST(ArchBinning, IdvsVaryingsAtTheirPrecision) {
+  const uint32_t W = 64, H = 64;
+  const std::string base = "[compression]\ncolour = \"none\"\ntransaction_elimination = false\n";
+  for (int component : {4, 2}) {
+    const PassCost c = render(arch("mali-g710-like", base + "[geometry]\nvarying_bytes_per_component = " + std::to_string(component) + "\n"),
+                              W, H, {rect(0, 0, 64, 64, W, H)}, kFourVaryings);
+    EXPECT_EQ(bytes(c, Traffic::Varyings), uint64_t(6 * 16 + 6 * 4 * component)) << component << ": " << c.to_json().dump();
+  }
+  EXPECT_THROW(arch("mali-g710-like", "[geometry]\nvarying_bytes_per_component = 3\n"), InputError);
+}
+
+// PowerVR/Apple keep the transformed vertices in the parameter buffer: 2048 small triangles, 6144
+// vertices x (16 B position + 4 fp32 varyings) = 196608 B, and their polygon list (hierarchical: each
+// inside one 16 px bin, listed there, 8 B; 64 B prologue + 8 B headers of 4x8 + 2x4 + 1x2 + 6 x 1 bins on
+// 64x128 = 448 B; 16832 B) hold 213440 B: a 65536 B buffer overflows 3 times. The same scene as a TBR
+// (vertex data in its own buffers) does not overflow. Each partial render costs a barrier: every tile
+// once more (8 tiles of 32x32 x 64 cycles over the cores) and the store and reload of the target (2 x 64
+// x 128 x 4 B) at the achievable bandwidth, after the fragments.
+TEST(ArchBinning, TbdrParameterBufferHoldsVertexDataAndPartialRendersCostTime) {
+  const uint32_t W = 64, H = 128;
+  std::vector<glm::vec4> tris;
+  for (int i = 0; i < 2048; ++i) {
+    // Every other pixel, so a triangle (about one pixel, covering the centre of pixel (x, y)) never
+    // reaches the next 16 px bin.
+    const float x = float(2 * (i % 32)), y = float(2 * (i / 32));
+    for (const glm::vec4& v : {px(x + 0.1f, y + 0.1f, W, H), px(x + 1.2f, y + 0.1f, W, H), px(x + 0.1f, y + 1.2f, W, H)})
+      tris.push_back(v);
+  }
+  const std::string base = "[compression]\ncolour = \"none\"\ndepth = \"none\"\n[geometry]\nparameter_buffer_bytes = ";
+  const ArchConfig small = arch("apple-like", base + "65536\n");
+  const PassCost tbdr = render(small, W, H, {tris}, kFourVaryings);
+  EXPECT_EQ(bytes(tbdr, Traffic::Varyings), 196608u) << tbdr.to_json().dump();
+  EXPECT_EQ(tbdr.partial_renders, 3u);
+  const PassCost big = render(arch("apple-like", base + "67108864\n"), W, H, {tris}, kFourVaryings);
+  EXPECT_EQ(big.partial_renders, 0u);
+  const PassCost tbr =
+      render(arch("apple-like", base + "65536\n[model]\nkind = \"tbr\"\n[hsr]\nmode = \"none\"\n"), W, H, {tris}, kFourVaryings);
+  EXPECT_EQ(tbr.partial_renders, 0u);
+  EXPECT_EQ(tbr.onchip.tiles, 8u);
+  const double cores = double(small.i("core.shader_cores"));
+  const double bytes_per_clk = small.f("dram.bandwidth_gbps") * small.f("dram.efficiency") * 1e3 / small.f("core.clock_mhz");
+  const double flush = 3 * (8 * small.f("tile.overhead_cycles") / cores) + 3 * 2 * 64 * 128 * 4 / bytes_per_clk;
+  EXPECT_NEAR(tbdr.binning.flush_cycles, flush, 1e-9 * flush);
+  EXPECT_NEAR(tbdr.cycles - big.cycles, flush, 1e-6 * flush);
+  EXPECT_EQ(bytes(tbdr, Traffic::AttachmentLoad), 3u * 64 * 128 * 4);
+}
+
+// geometry.vertex_cache_entries is the post-transform FIFO the model runs on the index stream. A 4 x 4
+// quad grid (25 vertices, 96 indices) in row order: with 4 entries each quad brings 2 new vertices and
+// the first of a row 4, and nothing survives to the next row (by then 2 (C + 1) = 10 vertices came in):
+// 2 x 5 per row, 40 in all. With 16 entries the next row's top vertices are still cached (at most
+// 2C + 1 = 9 insertions after each was inserted): every vertex once, 25. Vertex fetch = shaded x 16 B;
+// index fetch = 96 x 4 B whatever the cache.
+TEST(ArchBinning, VertexCacheEntriesSetTheVertexShaderInvocations) {
+  const uint32_t W = 64, H = 64;
+  for (const char* preset : {"desktop-imr", "mali-g710-like"}) {
+    for (const auto& [entries, shaded] : std::vector<std::pair<int, uint64_t>>{{4, 40}, {16, 25}, {32, 25}}) {
+      const PassCost c = render_grid(arch(preset, "[geometry]\nvertex_cache_entries = " + std::to_string(entries) + "\n"), W, H, 4, 4);
+      EXPECT_EQ(bytes(c, Traffic::Vertex), shaded * 16) << preset << " " << entries << ": " << c.to_json().dump();
+      EXPECT_EQ(bytes(c, Traffic::Index), 96u * 4);
+    }
+  }
+}
