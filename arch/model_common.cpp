@@ -826,9 +826,14 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   };
   std::vector<Range> compressed;
   if (dev_)
-    for (const auto& [id, ratio] : stored_surfaces_) {
-      const Texture& t = const_cast<Device*>(dev_)->texture(id);
-      compressed.push_back({t.base_address(), t.base_address() + t.size_bytes(), ratio});
+    for (auto it = stored_surfaces_.begin(); it != stored_surfaces_.end();) {
+      if (!dev_->is_texture(it->first)) {  // destroyed since it was stored
+        it = stored_surfaces_.erase(it);
+        continue;
+      }
+      const Texture& t = dev_->texture(it->first);
+      compressed.push_back({t.base_address(), t.base_address() + t.size_bytes(), it->second});
+      ++it;
     }
   std::sort(compressed.begin(), compressed.end(), [](const Range& a, const Range& b) { return a.begin < b.begin; });
   double miss_payload = 0, miss_metadata = 0;

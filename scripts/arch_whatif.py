@@ -14,6 +14,8 @@ ROWS = [
     ("L2 x2", ["cache.l2_bytes=4194304"]),
     ("DRAM bandwidth x0.5", ["dram.bandwidth_gbps=25.6"]),
     ("FPK off", ["hsr.mode=none"]),
+    ("varyings fp16", ["geometry.varying_bytes_per_component=2"]),
+    ("varyings fp32", ["geometry.varying_bytes_per_component=4"]),
 ]
 
 def run(tessera, arch, scene, w, h, sets, out, workload, options):
@@ -38,8 +40,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], help="workload option KEY=VALUE (e.g. msaa=4)")
     a = ap.parse_args()
     base = None
-    print("| what-if | cycles | vs preset | DRAM bytes | vs preset | texture DRAM | tiles | fpk killed |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("| what-if | cycles | vs preset | DRAM bytes | vs preset | texture DRAM | varyings DRAM | tiles | fpk killed |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         for i, (name, sets) in enumerate(ROWS):
             f = run(a.tessera, a.arch, a.scene, a.width, a.height, sets, os.path.join(tmp, str(i)), a.workload, a.set)
@@ -47,7 +49,8 @@ def main():
             if base is None:
                 base = (f["cycles"], dram)
             print(f"| {name} | {f['cycles']} | {100.0 * (f['cycles'] / base[0] - 1):+.1f}% | {dram} | "
-                  f"{100.0 * (dram / base[1] - 1):+.1f}% | {f['dram_bytes']['texture']} | {f['onchip']['tiles']} | {f['fpk_killed']} |")
+                  f"{100.0 * (dram / base[1] - 1):+.1f}% | {f['dram_bytes']['texture']} | {f['dram_bytes']['varyings']} | "
+                  f"{f['onchip']['tiles']} | {f['fpk_killed']} |")
             sys.stdout.flush()
 
 if __name__ == "__main__":

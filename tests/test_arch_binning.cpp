@@ -1,7 +1,8 @@
 // Binning per vendor against closed forms worked out by hand: Adreno's visibility stream (freedreno wiki
 // "Visibility-Stream-Format", the sizes of Mesa fd6_vsc.cc) and its per-bin vertex re-shading, Mali IDVS
-// with fp16 or fp32 varyings, the TBDR parameter buffer holding vertex data, and the time a partial render
-// costs.
+// with fp16 or fp32 varyings, the TBDR parameter buffer holding vertex data, the time a partial render
+// costs, the post-transform vertex cache; and the metadata around tile stores: compressed LOADs,
+// transaction-elimination signatures, the LRZ buffer.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -53,9 +54,10 @@ std::vector<glm::vec4> rect(float x0, float y0, float x1, float y1, uint32_t W, 
   return {a, b, c, a, c, d};
 }
 
-// One render pass with an RGBA8 target (CLEAR, STORE) and one draw per vertex list.
+// One render pass with an RGBA8 target (CLEAR, STORE), optionally a D32F depth attachment (CLEAR,
+// DONT_CARE, depth test and writes), and one draw per vertex list.
 PassCost render(const ArchConfig& cfg, uint32_t W, uint32_t H, const std::vector<std::vector<glm::vec4>>& draws,
-                const VertexShader& vs = kNoVaryings) {
+                const VertexShader& vs = kNoVaryings, bool with_depth = false) {
   Device dev;
   std::unique_ptr<ArchModel> model = make_arch_model(cfg);
   model->attach_device(&dev);
@@ -75,6 +77,16 @@ PassCost render(const ArchConfig& cfg, uint32_t W, uint32_t H, const std::vector
   a.load = LoadOp::Clear;
   a.store = StoreOp::Store;
   rp.attachments = {a};
+  if (with_depth) {
+    td.name = "depth";
+    td.format = Format::D32F;
+    AttachmentDesc d;
+    d.name = "depth";
+    d.texture = dev.create_texture(td);
+    d.load = LoadOp::Clear;
+    d.store = StoreOp::DontCare;
+    rp.attachments.push_back(d);
+  }
   dev.begin_render_pass(rp);
   for (const std::vector<glm::vec4>& pos : draws) {
     const ResourceId b = dev.create_buffer("pos", pos.size() * 16);
@@ -84,6 +96,8 @@ PassCost render(const ArchConfig& cfg, uint32_t W, uint32_t H, const std::vector
     cmd.pipeline.fs = &kWhiteFS;
     cmd.pipeline.raster.cull = CullMode::None;
     cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+    cmd.pipeline.depth_stencil.depth_test = with_depth;
+    cmd.pipeline.depth_stencil.depth_write = with_depth;
     cmd.count = uint32_t(pos.size());
     cmd.label = "test";
     dev.draw(cmd);
@@ -253,4 +267,63 @@ TEST(ArchBinning, VertexCacheEntriesSetTheVertexShaderInvocations) {
       EXPECT_EQ(bytes(c, Traffic::Index), 96u * 4);
     }
   }
+}
+
+// Transaction elimination reads the previous signature and writes the new one of every 16x16 block:
+// 64x64 px = 16 blocks x 8 B each way (no colour compression, so no other metadata).
+TEST(ArchBinning, TransactionEliminationSignatureTraffic) {
+  const uint32_t W = 64, H = 64;
+  const PassCost c = render(arch("mali-g710-like", "[compression]\ncolour = \"none\"\n"), W, H, {rect(0, 0, 64, 64, W, H)});
+  EXPECT_EQ(c.te_blocks, 16u);
+  EXPECT_EQ(bytes(c, Traffic::CompressionMetadata), 2u * 16 * 8) << c.to_json().dump();
+  const PassCost none = render(arch("mali-g710-like", "[compression]\ncolour = \"none\"\nte_signature_bytes = 0\n"), W, H,
+                               {rect(0, 0, 64, 64, W, H)});
+  EXPECT_EQ(bytes(none, Traffic::CompressionMetadata), 0u);
+}
+
+// Adreno's LRZ buffer: one Z16 per 8x8 block of the 64x64 depth attachment, 64 x 2 B, written by the
+// binning pass (2x2 bins) and read back by the bins from L2 (it fits). Without a depth attachment: none.
+TEST(ArchBinning, AdrenoLrzBufferTraffic) {
+  const uint32_t W = 64, H = 64;
+  const PassCost c = render(arch("adreno-740-like", adreno_fixed(32)), W, H, {rect(0, 0, 64, 64, W, H)}, kNoVaryings, true);
+  EXPECT_EQ(bytes(c, Traffic::DepthMetadata), 128u) << c.to_json().dump();
+  const PassCost no_depth = render(arch("adreno-740-like", adreno_fixed(32)), W, H, {rect(0, 0, 64, 64, W, H)});
+  EXPECT_EQ(bytes(no_depth, Traffic::DepthMetadata), 0u);
+}
+
+// A LOAD reads a surface as a previous pass stored it: AFBC payload and headers, not W x H x 4 B. Pass 1
+// clears and stores a constant target; pass 2 loads it and discards it: what pass 2 reads is what
+// pass 1 wrote, and less than the raw surface.
+TEST(ArchBinning, LoadOfACompressedSurfaceReadsItCompressed) {
+  const uint32_t W = 64, H = 64;
+  Device dev;
+  std::unique_ptr<ArchModel> model = make_arch_model(arch("mali-g710-like", "[compression]\ntransaction_elimination = false\n"));
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = W;
+  td.height = H;
+  const ResourceId t = dev.create_texture(td);
+  for (int p = 0; p < 2; ++p) {
+    RenderPassDesc rp;
+    rp.name = "pass" + std::to_string(p);
+    AttachmentDesc a;
+    a.name = "colour";
+    a.texture = t;
+    a.load = p == 0 ? LoadOp::Clear : LoadOp::Load;
+    a.store = p == 0 ? StoreOp::Store : StoreOp::DontCare;
+    rp.attachments = {a};
+    dev.begin_render_pass(rp);
+    dev.end_render_pass();
+  }
+  dev.set_observer(nullptr);
+  const PassCost& store = model->pass_costs()[0];
+  const PassCost& load = model->pass_costs()[1];
+  EXPECT_GT(bytes(store, Traffic::AttachmentStore), 0u);
+  EXPECT_LT(bytes(store, Traffic::AttachmentStore), uint64_t(W) * H * 4);
+  EXPECT_EQ(bytes(load, Traffic::AttachmentLoad), bytes(store, Traffic::AttachmentStore)) << load.to_json().dump();
+  EXPECT_EQ(bytes(load, Traffic::CompressionMetadata), bytes(store, Traffic::CompressionMetadata));
 }
