@@ -292,8 +292,7 @@ TEST(ArchBinning, AdrenoLrzBufferTraffic) {
 }
 
 // A LOAD reads a surface as a previous pass stored it: AFBC payload and headers, not W x H x 4 B. Pass 1
-// clears and stores a constant target; pass 2 loads it and discards it: what pass 2 reads is what
-// pass 1 wrote, and less than the raw surface.
+// clears and stores a constant target; pass 2 loads it and discards it: it reads what pass 1 wrote.
 TEST(ArchBinning, LoadOfACompressedSurfaceReadsItCompressed) {
   const uint32_t W = 64, H = 64;
   Device dev;
@@ -322,8 +321,11 @@ TEST(ArchBinning, LoadOfACompressedSurfaceReadsItCompressed) {
   dev.set_observer(nullptr);
   const PassCost& store = model->pass_costs()[0];
   const PassCost& load = model->pass_costs()[1];
-  EXPECT_GT(bytes(store, Traffic::AttachmentStore), 0u);
-  EXPECT_LT(bytes(store, Traffic::AttachmentStore), uint64_t(W) * H * 4);
-  EXPECT_EQ(bytes(load, Traffic::AttachmentLoad), bytes(store, Traffic::AttachmentStore)) << load.to_json().dump();
-  EXPECT_EQ(bytes(load, Traffic::CompressionMetadata), bytes(store, Traffic::CompressionMetadata));
+  // The cleared (constant) surface: AFBC bodies of 0 B and a 16 B header per 16x16 superblock, 16 of
+  // them: 256 B stored, and read back by the LOAD instead of 64 x 64 x 4 = 16384 B.
+  EXPECT_EQ(bytes(store, Traffic::AttachmentStore), 0u);
+  EXPECT_EQ(bytes(store, Traffic::CompressionMetadata), 256u);
+  EXPECT_EQ(bytes(load, Traffic::AttachmentLoad), 0u) << load.to_json().dump();
+  EXPECT_EQ(bytes(load, Traffic::CompressionMetadata), 256u);
+  EXPECT_EQ(load.dram_read_bytes, 256u);
 }
