@@ -89,7 +89,8 @@ const std::vector<ParamSpec>& arch_params() {
       C("geometry.tiler", "flat", {"flat", "hierarchical"}, "binning structure"),
       F("geometry.tiler_primitives_per_clk", "prims/clk", 1, 0.0625, 64, "binning rate"),
       I("geometry.parameter_buffer_bytes", "B", 67108864, 65536, 4294967296, "parameter buffer capacity before a partial render"),
-      I("geometry.vertex_cache_entries", "vertices", 32, 1, 1024, "post-transform vertex cache"),
+      I("geometry.vertex_cache_entries", "vertices", 32, 1, 1024,
+        "post-transform vertex cache: a FIFO of this many vertices run on each draw's index stream (32: the functional pipeline's own count; Tessera assumption, vendors do not document theirs)"),
       // Compression and elimination.
       C("compression.colour", "none", {"none", "dcc", "afbc", "ubwc", "agx"}, "framebuffer colour compression (agx: Apple 16x16 tiles of 8x4 subtiles)"),
       C("compression.depth", "none", {"none", "plane", "ubwc", "agx"}, "depth compression"),
