@@ -412,7 +412,8 @@ class TileModel final : public ObservingModel {
     std::unique_ptr<Compressor> c = make_compressor(cfg_.s(a.depth ? "compression.depth" : "compression.colour"));
     if (c && !c->applies(samples)) c.reset();
     const bool te = cfg_.b("compression.transaction_elimination") && !a.depth && samples == 1;
-    std::vector<uint32_t>* crcs = te ? &te_history_[desc_.name + "/" + a.desc->name + "/" + std::to_string(category == Traffic::Resolve)] : nullptr;
+    const std::string te_key = desc_.name + "/" + a.desc->name + "/" + std::to_string(category == Traffic::Resolve);
+    std::vector<uint32_t>* crcs = te ? &te_history_[te_key] : nullptr;
     // A resolve target is written whole; an attachment at the view the pass rendered to.
     const bool view = category != Traffic::Resolve;
     const SurfaceWrite w = surface_write(*tex, width_, height_, c.get(), crcs, uint32_t(cfg_.i("compression.te_block_px")),
@@ -420,6 +421,13 @@ class TileModel final : public ObservingModel {
     cost.add_write(category, w.payload_bytes);
     cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
     record_store(id, w, c != nullptr);
+    // Every block unchanged since the last store of this pass's attachment (TE, keyed by name, as the
+    // CRCs are): the surface holds that store's content, so it reads at that store's ratio (a history
+    // ping-pong texture may never have been written whole under its own id).
+    if (c && te) {
+      if (w.raw_bytes) te_ratio_[te_key] = stored_ratio(id);
+      else if (auto it = te_ratio_.find(te_key); it != te_ratio_.end()) stored_surfaces_[id] = it->second;
+    }
     // Transaction elimination reads each block's previous signature and writes the new one.
     const uint64_t signatures = w.te_blocks * uint64_t(cfg_.i("compression.te_signature_bytes"));
     cost.add_read(Traffic::CompressionMetadata, signatures);
@@ -442,6 +450,7 @@ class TileModel final : public ObservingModel {
   std::string kind_;
   std::unique_ptr<TileSizer> sizer_;
   std::map<std::string, std::vector<uint32_t>> te_history_;  // last CRCs per pass/attachment, across frames
+  std::map<std::string, StoredSurface> te_ratio_;            // and the compression ratios of that store
 };
 
 }  // namespace
