@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "arch/config.h"
+#include "cmd_recost.h"
 #include "sim/common.h"
 
 namespace tessera {
@@ -82,7 +83,7 @@ std::string mib(uint64_t bytes) {
 }
 
 struct TraceArgs {
-  std::string file, arch, out;
+  std::string file, arch, out, fidelity;
   std::vector<std::string> arch_set;
   int threads = 0;
 };
@@ -99,6 +100,7 @@ int cmd_replay(const TraceArgs& a) {
   const std::vector<ArchSet> arch_sets = parse_arch_sets(a.arch_set);
   std::vector<ArchConfig> archs = load_arch_list(info.arch);
   for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
+  apply_fidelity(archs, a.fidelity);
   info.threads = a.threads;
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
@@ -211,6 +213,7 @@ void add_trace_commands(CLI::App& app) {
   replay_cmd->add_option("--arch", replay_args.arch, "architecture preset (default: the recorded one)");
   replay_cmd->add_option("--arch-set", replay_args.arch_set,
                          "architecture parameter KEY=VALUE (repeatable), applied to every --arch, as for `run`");
+  replay_cmd->add_option("--fidelity", replay_args.fidelity, "model fidelity fast|detailed|sampled, overriding the preset");
   replay_cmd->add_option("--threads", replay_args.threads, "worker threads (0 = all cores); results do not depend on it");
   replay_cmd->add_option("--out", replay_args.out, "output directory")->required();
   CLI::App* tr = app.add_subcommand("trace", "trace file tools");

@@ -9,6 +9,7 @@
 #include "analysis/compare.h"
 #include "analysis/report.h"
 #include "sim/common.h"
+#include "traces/events.h"
 
 namespace tessera {
 
@@ -102,8 +103,14 @@ void RunReport::add_architecture(const ArchConfig& arch) {
 
 RunReport::~RunReport() { dev_.set_observer(nullptr); }
 
+void RunReport::set_event_recorder(trace::EventRecorder* r) {
+  events_ = r;
+  fanout_.add(r);
+}
+
 void RunReport::begin_frame(int frame) {
-  capture_->enabled = frame == info_.frames - 1;
+  if (events_) events_->begin_frame(frame);
+  capture_->enabled = images_ && frame == info_.frames - 1;
   dev_.clear_passes();
   for (Arch& a : archs_) a.model->begin_frame(frame);
 }
@@ -135,7 +142,38 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
   for (const EffectReference& r : fo.references)
     for (auto& pj : passes)
       if (pj["name"] == r.pass) pj["error_vs_reference"] = r.error;
-  nlohmann::json fj = frame_json(dev_.passes());
+  const nlohmann::json fj = frame_json(dev_.passes());
+  const nlohmann::json culled = culled_json(fo.culled);
+  if (events_)
+    events_->end_frame(frame, {{"time_s", time_s}, {"camera", camera_json_}, {"passes", passes}, {"frame", fj}, {"culled", culled}});
+  cost_frame(frame, time_s, passes, fj, culled);
+  const Texture& disp = dev_.texture(fo.display);
+  TESSERA_CHECK(disp.format() == Format::RGBA8_SRGB && disp.texel_bytes() == 4, "display image is RGBA8_SRGB");
+  if (info_.frames > 1) {
+    char name[64];
+    std::snprintf(name, sizeof name, "frames/%04d.png", frame);
+    write_png(out_.file(name), disp.width(), disp.height(), disp.data(0));
+  }
+  if (frame == info_.frames - 1) {
+    last_records_ = dev_.passes();
+    last_out_ = fo;
+  } else {
+    dev_.destroy(fo.hdr);
+    dev_.destroy(fo.display);
+  }
+}
+
+void RunReport::end_frame_recorded(int frame, const nlohmann::json& f) {
+  try {
+    camera_json_ = f.at("camera");
+    cost_frame(frame, f.at("time_s").get<float>(), f.at("passes"), f.at("frame"), f.at("culled"));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(std::string("recorded frame stats: missing or mistyped field (") + e.what() + ")");
+  }
+}
+
+void RunReport::cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj,
+                           const nlohmann::json& culled) {
   // Each architecture's view: the functional counters with its costs merged in, pass by pass.
   for (Arch& a : archs_) {
     nlohmann::json ap = passes;
@@ -146,7 +184,7 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
     af.update(a.model->frame().to_json());
     if (info_.frames > 1)
       a.frames.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", af}, {"passes", ap},
-                          {"culled_passes", culled_json(fo.culled)}});
+                          {"culled_passes", culled}});
     if (frame == info_.frames - 1) {
       a.last_frame = af;
       a.last_passes = ap;
@@ -165,29 +203,17 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
       }
     }
   }
-  const Texture& disp = dev_.texture(fo.display);
-  TESSERA_CHECK(disp.format() == Format::RGBA8_SRGB && disp.texel_bytes() == 4, "display image is RGBA8_SRGB");
-  if (info_.frames > 1) {
+  if (info_.frames > 1)
     frames_json_.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", fj}, {"passes", passes},
-                            {"culled_passes", culled_json(fo.culled)}});
-    char name[64];
-    std::snprintf(name, sizeof name, "frames/%04d.png", frame);
-    write_png(out_.file(name), disp.width(), disp.height(), disp.data(0));
-  }
+                            {"culled_passes", culled}});
   if (frame == info_.frames - 1) {
     last_frame_ = fj;
     last_passes_ = passes;
-    last_culled_ = culled_json(fo.culled);
-    last_records_ = dev_.passes();
-    last_out_ = fo;
-  } else {
-    dev_.destroy(fo.hdr);
-    dev_.destroy(fo.display);
+    last_culled_ = culled;
   }
 }
 
-void RunReport::write() {
-  const auto t_write = std::chrono::steady_clock::now();
+void RunReport::write_images() {
   const uint32_t W = info_.width, H = info_.height;
   // Temporary names are taken here, in order; the files are then encoded in parallel.
   std::vector<std::function<void()>> writes;
@@ -232,6 +258,11 @@ void RunReport::write() {
     write_heatmap_png(path, W, H, overdraw.data(), "fragments shaded per pixel");
   });
   tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
+}
+
+void RunReport::write() {
+  const auto t_write = std::chrono::steady_clock::now();
+  if (images_) write_images();
   host_ms_["write"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_write).count();
 
   for (const Arch& a : archs_) write_arch_pictures(a, archs_.size() == 1 ? "" : a.config["name"].get<std::string>() + "/");

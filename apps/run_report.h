@@ -15,6 +15,9 @@
 #include "workloads/workload.h"
 
 namespace tessera {
+namespace trace {
+class EventRecorder;
+}
 
 struct RunInfo;
 // The frame's effects with their options: [{"name", "options"}] in frame order of listing.
@@ -77,6 +80,13 @@ class RunReport {
   // After rendering a frame: its passes, counters and (for multi-frame runs) its display image.
   void end_frame(int frame, float time_s, const FrameOutput& out, const CameraParams& camera);
   void add_host_ms(const std::string& phase, double ms) { host_ms_[phase] = ms; }
+  // --record-events: the recorder sees every model event and each frame's functional stats.
+  void set_event_recorder(trace::EventRecorder* r);
+  // Re-costing recorded events (`tessera recost`): no device frames, no images; the observer the events
+  // are fed to, and each frame's recorded functional stats in place of end_frame.
+  void set_images(bool on) { images_ = on; }
+  PipelineObserver* observer() { return &fanout_; }
+  void end_frame_recorded(int frame, const nlohmann::json& functional);
   // Writes everything and commits the directory.
   void write();
 
@@ -93,6 +103,9 @@ class RunReport {
     std::vector<uint32_t> primitives_per_tile;
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
+  void write_images();
+  // The costs of every architecture merged into a frame's functional stats.
+  void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled);
   nlohmann::json stats_json(const Arch* arch) const;
   nlohmann::json config_json(const Arch* arch) const;
   Device& dev_;
@@ -106,6 +119,8 @@ class RunReport {
   std::vector<PassRecord> last_records_;
   FrameOutput last_out_;
   std::map<std::string, double> host_ms_;
+  trace::EventRecorder* events_ = nullptr;
+  bool images_ = true;
 };
 
 }  // namespace tessera

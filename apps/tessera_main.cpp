@@ -25,6 +25,8 @@
 #include "workloads/workload.h"
 #include "cmd_trace.h"
 #include "cmd_post.h"
+#include "cmd_recost.h"
+#include "traces/events.h"
 #include "run_report.h"
 
 namespace tessera {
@@ -44,6 +46,8 @@ struct RunArgs {
   std::string media;    // --media FILE.toml | none; empty: the scene's own (the default scene has some)
   bool reference = false;
   std::string record;  // trace file to write, empty: none
+  std::string fidelity;       // --fidelity, empty: the presets'
+  std::string record_events;  // --record-events FILE.tsev, empty: none
 };
 
 glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
@@ -78,6 +82,7 @@ int cmd_run(const RunArgs& a) {
   const std::vector<ArchSet> arch_sets = parse_arch_sets(a.arch_set);
   std::vector<ArchConfig> archs = load_arch_list(a.arch);
   for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
+  apply_fidelity(archs, a.fidelity);
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 
@@ -169,6 +174,11 @@ int cmd_run(const RunArgs& a) {
   report.add_host_ms("load", load_ms);
   std::unique_ptr<RunRecording> recording;
   if (!a.record.empty()) recording = std::make_unique<RunRecording>(a.record, dev);
+  std::unique_ptr<trace::EventRecorder> events;
+  if (!a.record_events.empty()) {
+    events = std::make_unique<trace::EventRecorder>(dev);
+    report.set_event_recorder(events.get());
+  }
   Progress progress;
   progress.frames = a.frames;
   dev.set_progress([&](const std::string& p, const char* unit, size_t d, size_t t) { progress(p, unit, d, t); });
@@ -194,6 +204,11 @@ int cmd_run(const RunArgs& a) {
   progress.note("writing images and stats");
   report.write();
   if (recording) recording->commit();
+  if (events) {
+    auto t_events = Clock::now();
+    events->write(a.record_events, events_meta(info, a.arch_set, a.fidelity));
+    std::fprintf(stderr, "tessera: model events in %s (%.1f ms to write)\n", a.record_events.c_str(), ms_since(t_events));
+  }
   progress.finish();
   std::printf("tessera: %s on %s, %ux%u, %d frame(s): images and stats in %s (frame.png, frame.exr, stats.json, ...)\n",
               a.workload.c_str(), scene.name.c_str(), a.width, a.height, a.frames, a.out.c_str());
@@ -286,6 +301,9 @@ int run_cli(int argc, char** argv) {
                 "its own rays, ssgi takes --set ssgi.reference_spp=N)");
   run->add_option("--out", ra.out, "output directory")->required();
   run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
+  run->add_option("--fidelity", ra.fidelity, "model fidelity fast|detailed|sampled, overriding the presets' model.fidelity");
+  run->add_option("--record-events", ra.record_events,
+                  "also record what the architecture models consume to FILE.tsev (see `tessera recost`)");
 
   bool verbose = false;
   CLI::App* wl = app.add_subcommand("workloads", "list the workloads and their --set options");
@@ -305,6 +323,7 @@ int run_cli(int argc, char** argv) {
   exp->add_option("--out", export_out, "output .glb file")->required();
 
   add_trace_commands(app);
+  add_recost_command(app);
   PostArgs post_args;
   add_post_command(app, post_args);
 
@@ -331,6 +350,7 @@ int run_cli(int argc, char** argv) {
   if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
   if (*exp) return cmd_scene_export(export_scene, export_out);
   if (std::optional<int> rc = run_trace_commands()) return *rc;
+  if (std::optional<int> rc = run_recost_command()) return *rc;
   if (*post_args.cmd) return cmd_post(post_args);
   return 2;
 }

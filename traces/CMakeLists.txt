@@ -1,7 +1,7 @@
 # Trace recorder, file format, reader, validator and replayer (all driven by commands.inc).
 find_package(ZLIB REQUIRED)
-add_library(tessera_traces STATIC trace.cpp codec.cpp)
-target_link_libraries(tessera_traces PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE ZLIB::ZLIB tessera_warnings)
+add_library(tessera_traces STATIC trace.cpp codec.cpp events.cpp)
+target_link_libraries(tessera_traces PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE ZLIB::ZLIB TBB::tbb tessera_warnings)
 
 # libFuzzer target for the reader and validator: only with -DTESSERA_FUZZ=ON and clang, never in CI.
 option(TESSERA_FUZZ "Build the libFuzzer target fuzz_trace_reader (needs clang)" OFF)

@@ -1,0 +1,178 @@
+// Model events end to end through the command line: `run --record-events` then `recost` on the same
+// architectures at the same fidelity gives the run's stats.json exactly (host_* timings aside), on every
+// workload and with effects; on other architectures it equals a live run there; damaged, truncated and
+// wrong-version files exit 2 with one line. `--fidelity` overrides the presets (config.json says so).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "test_support.h"
+
+namespace fs = std::filesystem;
+using tessera::test::tmp_dir;
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+Result tessera(const std::string& args, const std::string& dir) {
+  const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";
+  const std::string cmd = std::string(TESSERA_BINARY) + " " + args + " > " + out + " 2> " + err;
+  int rc = std::system(cmd.c_str());
+  Result r{WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+  if (r.code != 0) std::fprintf(stderr, "[command] %s\n[stderr] %s", cmd.c_str(), r.err.c_str());
+  return r;
+}
+
+nlohmann::json strip_host(const nlohmann::json& j) {
+  if (j.is_object()) {
+    nlohmann::json o = nlohmann::json::object();
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (it.key().rfind("host_", 0) != 0) o[it.key()] = strip_host(it.value());
+    return o;
+  }
+  if (j.is_array()) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& x : j) a.push_back(strip_host(x));
+    return a;
+  }
+  return j;
+}
+
+nlohmann::json stats(const fs::path& p) { return strip_host(nlohmann::json::parse(slurp(p))); }
+
+// Runs with --record-events, re-costs on the same architectures and compares every stats.json (and,
+// for several architectures, compare.csv). Returns the event file.
+std::string record_and_recost(const std::string& name, const std::string& run_args, const std::string& arch) {
+  const std::string d = tmp_dir("recost/" + name);
+  fs::remove_all(d + "/live");
+  fs::remove_all(d + "/recost");
+  const std::string ev = d + "/run.tsev";
+  Result r = tessera("run " + run_args + " --arch " + arch + " --out " + d + "/live --record-events " + ev, d);
+  EXPECT_EQ(r.code, 0);
+  Result c = tessera("recost " + ev + " --out " + d + "/recost", d);
+  EXPECT_EQ(c.code, 0);
+  if (r.code || c.code) return ev;
+  size_t compared = 0;
+  for (const auto& e : fs::recursive_directory_iterator(d + "/live")) {
+    if (e.path().filename() != "stats.json") continue;
+    const fs::path rel = fs::relative(e.path(), d + "/live");
+    EXPECT_TRUE(fs::exists(d + "/recost" / rel)) << rel;
+    if (!fs::exists(d + "/recost" / rel)) continue;
+    EXPECT_EQ(stats(e.path()), stats(d + "/recost" / rel)) << name << ": " << rel;
+    ++compared;
+  }
+  EXPECT_GE(compared, 1u);
+  if (fs::exists(d + "/live/compare.csv")) EXPECT_EQ(slurp(d + "/live/compare.csv"), slurp(d + "/recost/compare.csv"));
+  // No images are rendered by a re-cost.
+  EXPECT_FALSE(fs::exists(d + "/recost/frame.exr"));
+  return ev;
+}
+
+const std::string kSmall = "--camera 0 --width 96 --height 64 --lights 6";
+const std::string kFour = "desktop-imr,mali-g710-like,adreno-740-like,apple-like";
+
+TEST(Recost, ForwardOnFourPresetsEqualsTheRun) { record_and_recost("forward", kSmall, kFour); }
+TEST(Recost, DeferredUnmergedAndMerged) {
+  record_and_recost("deferred", kSmall + " --workload deferred", "desktop-imr,mali-g710-like");
+  record_and_recost("deferred_merged", kSmall + " --workload deferred --set merge=subpass", "mali-g710-like,apple-like");
+}
+TEST(Recost, ForwardPlusAndClustered) {
+  record_and_recost("fplus", kSmall + " --workload forward-plus", "desktop-imr,adreno-740-like");
+  record_and_recost("clustered", kSmall + " --workload clustered", "mali-g710-like,apple-like");
+}
+TEST(Recost, EffectsMsaaAndFrames) {
+  record_and_recost("effects", kSmall + " --workload deferred --effects ssao,bloom", "desktop-imr,mali-g710-like");
+  record_and_recost("msaa_frames", "--width 64 --height 48 --frames 2 --set msaa=4", "apple-like,adreno-740-like");
+}
+TEST(Recost, DetailedFidelityEqualsTheRun) {
+  record_and_recost("detailed", kSmall + " --fidelity detailed", "desktop-imr,mali-g710-like");
+}
+
+TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
+  // Recorded on desktop-imr (fast); re-costed on a tiler at the detailed fidelity: the stats of a live
+  // run there, because the models see the same events.
+  const std::string d = tmp_dir("recost/other");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --fidelity detailed --out " + d + "/live", d).code, 0);
+  ASSERT_EQ(tessera("recost " + ev + " --arch mali-g710-like --fidelity detailed --out " + d + "/recost", d).code, 0);
+  EXPECT_EQ(stats(d + "/live/stats.json"), stats(d + "/recost/stats.json"));
+  // The recorded arch's costs differ from the tiler's: the comparison above is not vacuous.
+  EXPECT_NE(stats(d + "/rec/stats.json")["frame"]["cycles"], stats(d + "/live/stats.json")["frame"]["cycles"]);
+  const auto cfg = nlohmann::json::parse(slurp(d + "/recost/config.json"));
+  EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["value"], "detailed");
+  EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["set_by"], "--fidelity");
+}
+
+TEST(Recost, FidelityFlagIsCheckedAndOverridesThePreset) {
+  const std::string d = tmp_dir("recost/fidelity");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  Result bad = tessera("run --width 32 --height 32 --fidelity exact --out " + d + "/bad", d);
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--fidelity"), std::string::npos);
+  EXPECT_NE(bad.err.find("exact"), std::string::npos);
+  EXPECT_FALSE(fs::exists(d + "/bad/stats.json"));
+  ASSERT_EQ(tessera("run --width 32 --height 32 --fidelity detailed --out " + d + "/ok", d).code, 0);
+  const auto cfg = nlohmann::json::parse(slurp(d + "/ok/config.json"));
+  EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["value"], "detailed");
+}
+
+// One line on stderr, exit 2, no output directory.
+void expect_refused(const std::string& file, const std::string& d, const std::string& what) {
+  fs::remove_all(d + "/out");
+  Result r = tessera("recost " + file + " --out " + d + "/out", d);
+  EXPECT_EQ(r.code, 2) << what;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << what << ": " << r.err;
+  EXPECT_NE(r.err.find(file), std::string::npos) << what << ": " << r.err;
+  EXPECT_FALSE(fs::exists(d + "/out/stats.json")) << what;
+}
+
+TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
+  const std::string d = tmp_dir("recost/damaged");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  ASSERT_GT(good.size(), 200u);
+  auto write = [&](const std::string& name, const std::string& bytes) {
+    std::ofstream(d + "/" + name, std::ios::binary) << bytes;
+    return d + "/" + name;
+  };
+  std::string truncated = good.substr(0, good.size() - 17);
+  expect_refused(write("truncated.tsev", truncated), d, "truncated");
+  expect_refused(write("header_only.tsev", good.substr(0, 40)), d, "cut in the header");
+  std::string flipped = good;
+  flipped[flipped.size() / 2] ^= 0x10;
+  expect_refused(write("flipped.tsev", flipped), d, "a flipped bit in the events");
+  std::string version = good;
+  version[8] = 9;  // u32 version at offset 8
+  expect_refused(write("version.tsev", version), d, "unknown version");
+  const Result v = tessera("recost " + d + "/version.tsev --out " + d + "/out", d);
+  EXPECT_NE(v.err.find("version 9"), std::string::npos) << v.err;
+  expect_refused(write("magic.tsev", "not a tsev file at all"), d, "bad magic");
+  expect_refused(d + "/missing.tsev", d, "missing file");
+  // The untouched file still works.
+  EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
+}
+
+}  // namespace

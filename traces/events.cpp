@@ -1,0 +1,681 @@
+#include "traces/events.h"
+
+#include <tbb/parallel_for.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "sim/common.h"
+#include "sim/sampler.h"
+#include "traces/codec.h"
+
+namespace tessera::trace {
+
+namespace {
+
+constexpr uint8_t kMagic[8] = {'T', 'S', 'E', 'V', 'E', 'N', 'T', 0x1A};
+constexpr size_t kSections = 3;  // meta (JSON text), resources, events (deflate)
+constexpr size_t kHeaderBytes = 8 + 4 + 4 + kSections * (8 + 8 + 8 + 4) + 4;
+constexpr size_t kCounterWords = sizeof(Counters) / sizeof(uint64_t);
+static_assert(sizeof(Counters) % sizeof(uint64_t) == 0 && kCounterWords <= 64, "Counters is a bitmask-able array of u64");
+
+// Serial events in the main stream; per-index ops inside a Tiles batch.
+enum : uint8_t {
+  kBeginFrame = 1, kBeginPass, kPrimitives, kDraw, kNextSubpass, kDispatch, kEndPass, kTiles, kEndFrame, kEnd,
+};
+enum : uint8_t { kOpSink = 1, kOpQuad, kOpTexels, kOpTile };
+
+void varint(std::vector<uint8_t>& b, uint64_t v) {
+  while (v >= 0x80) {
+    b.push_back(uint8_t(v) | 0x80);
+    v >>= 7;
+  }
+  b.push_back(uint8_t(v));
+}
+uint64_t zigzag(int64_t v) { return (uint64_t(v) << 1) ^ uint64_t(v >> 63); }
+int64_t unzigzag(uint64_t v) { return int64_t(v >> 1) ^ -int64_t(v & 1); }
+
+uint64_t get_varint(In& in) {
+  uint64_t v = 0;
+  for (int shift = 0; shift < 64; shift += 7) {
+    const uint8_t c = in.u8();
+    v |= uint64_t(c & 0x7F) << shift;
+    if (!(c & 0x80)) return v;
+  }
+  in.fail("varint longer than 10 bytes");
+}
+uint32_t get_u32v(In& in, const char* what) {
+  const uint64_t v = get_varint(in);
+  if (v > 0xFFFFFFFFull) in.fail(std::string(what) + " out of range");
+  return uint32_t(v);
+}
+
+void counters_words(const Counters& c, uint64_t* w) { std::memcpy(w, &c, sizeof(Counters)); }
+
+// Counters as a bitmask of the words that changed since `prev` and their zigzag deltas.
+void put_counters(std::vector<uint8_t>& b, const Counters& c, uint64_t* prev) {
+  uint64_t w[kCounterWords];
+  counters_words(c, w);
+  uint64_t mask = 0;
+  for (size_t k = 0; k < kCounterWords; ++k)
+    if (w[k] != prev[k]) mask |= 1ull << k;
+  varint(b, mask);
+  for (size_t k = 0; k < kCounterWords; ++k)
+    if (mask >> k & 1) varint(b, zigzag(int64_t(w[k] - prev[k]))), prev[k] = w[k];
+}
+Counters get_counters(In& in, uint64_t* prev) {
+  const uint64_t mask = get_varint(in);
+  if (kCounterWords < 64 && (mask >> kCounterWords)) in.fail("counter mask names unknown counters");
+  for (size_t k = 0; k < kCounterWords; ++k)
+    if (mask >> k & 1) prev[k] += uint64_t(unzigzag(get_varint(in)));
+  Counters c;
+  std::memcpy(static_cast<void*>(&c), prev, sizeof(Counters));
+  return c;
+}
+
+uint32_t crc(const uint8_t* p, size_t n) { return uint32_t(crc32(crc32(0L, Z_NULL, 0), p, uInt(n))); }
+
+}  // namespace
+
+// ---- recording ----
+
+// One sink index's records between two serial events (filled by the one thread working that index).
+struct EventRecorder::Slot final : TexelSink {
+  EventRecorder* owner = nullptr;
+  uint32_t index = 0;
+  bool dirty = false;
+  std::vector<uint8_t> bytes;
+  uint64_t prev_addr = 0;
+  uint64_t prev_counters[kCounterWords] = {};
+  void touch() {
+    if (dirty) return;
+    dirty = true;
+    std::lock_guard<std::mutex> lock(owner->dirty_mutex_);
+    owner->dirty_.push_back(index);
+  }
+  void on_texels(const uint64_t* a, uint32_t count, uint32_t texel_bytes) override {
+    touch();
+    bytes.push_back(kOpTexels);
+    varint(bytes, count);
+    varint(bytes, texel_bytes);
+    for (uint32_t k = 0; k < count; ++k) {
+      varint(bytes, zigzag(int64_t(a[k] - prev_addr)));
+      prev_addr = a[k];
+    }
+  }
+  void on_quad(const QuadEvent& q, const Counters& c) override {
+    touch();
+    bytes.push_back(kOpQuad);
+    varint(bytes, q.x_px);
+    varint(bytes, q.y_px);
+    uint32_t u[2];
+    std::memcpy(&u[0], &q.nearest, 4);
+    std::memcpy(&u[1], &q.farthest, 4);
+    const bool depth = u[0] != 0 || u[1] != 0;  // bit patterns: exact
+    varint(bytes, uint64_t(q.covered & 0xF) | uint64_t(q.live & 0xF) << 4 | uint64_t(depth) << 8 | uint64_t(q.flags) << 9);
+    if (depth) {
+      for (uint32_t v : u)
+        for (int i = 0; i < 4; ++i) bytes.push_back(uint8_t(v >> (8 * i)));
+    }
+    put_counters(bytes, c, prev_counters);
+  }
+};
+
+struct EventRecorder::Stream {
+  z_stream z{};
+  std::vector<uint8_t> out;      // compressed so far
+  std::vector<uint8_t> pending;  // raw, not yet given to deflate
+  Stream() {
+    if (deflateInit(&z, 6) != Z_OK) throw InternalError("deflateInit failed");
+  }
+  ~Stream() { deflateEnd(&z); }
+  void push(bool finish) {
+    z.next_in = pending.data();
+    z.avail_in = uInt(pending.size());
+    int rc;
+    do {
+      uint8_t buf[1 << 16];
+      z.next_out = buf;
+      z.avail_out = sizeof buf;
+      rc = deflate(&z, finish ? Z_FINISH : Z_NO_FLUSH);
+      TESSERA_CHECK(rc != Z_STREAM_ERROR, "deflate of model events");
+      out.insert(out.end(), buf, buf + (sizeof buf - z.avail_out));
+    } while (z.avail_out == 0 || (finish && rc != Z_STREAM_END));
+    pending.clear();
+  }
+  void append(const uint8_t* p, size_t n) {
+    pending.insert(pending.end(), p, p + n);
+    if (pending.size() >= (4u << 20)) push(false);
+  }
+};
+
+EventRecorder::EventRecorder(const Device& dev)
+    : dev_(dev), stream_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
+EventRecorder::~EventRecorder() = default;
+
+void EventRecorder::serial(const std::vector<uint8_t>& b) {
+  stream_->append(b.data(), b.size());
+  raw_total_ += b.size();
+}
+
+void EventRecorder::flush_tiles() {
+  if (dirty_.empty()) return;
+  std::sort(dirty_.begin(), dirty_.end());  // index order: the file does not depend on the threads
+  std::vector<uint8_t> b;
+  b.push_back(kTiles);
+  varint(b, dirty_.size());
+  serial(b);
+  for (uint32_t i : dirty_) {
+    Slot& s = *slots_[i];
+    b.clear();
+    varint(b, i);
+    varint(b, s.bytes.size());
+    serial(b);
+    serial(s.bytes);
+    s.bytes.clear();
+    s.dirty = false;
+    s.prev_addr = 0;
+    std::fill(std::begin(s.prev_counters), std::end(s.prev_counters), 0);
+  }
+  dirty_.clear();
+}
+
+void EventRecorder::note_texture(ResourceId id) {
+  if (id == kNoResource || !dev_.is_texture(id)) return;
+  if (known_.size() <= id) known_.resize(size_t(id) + 1, 0);
+  if (known_[id]) return;
+  known_[id] = 1;
+  Res r;
+  r.texture = true;
+  r.desc = dev_.texture(id).desc();
+  resources_.push_back({id, r});
+}
+
+void EventRecorder::note_buffer(ResourceId id) {
+  if (id == kNoResource || id >= dev_.resource_count() || dev_.is_texture(id)) return;
+  if (known_.size() <= id) known_.resize(size_t(id) + 1, 0);
+  if (known_[id]) return;
+  known_[id] = 1;
+  Res r;
+  // Device::buffer has no const overload; the size is only read.
+  r.buffer_bytes = const_cast<Device&>(dev_).buffer(id).bytes.size();
+  resources_.push_back({id, r});
+}
+
+void EventRecorder::note_bindings(const Bindings& b) {
+  for (ResourceId id : b.buffers) note_buffer(id);
+  note_buffer(b.view);
+}
+
+void EventRecorder::begin_frame(int frame) {
+  flush_tiles();
+  std::vector<uint8_t> b{kBeginFrame};
+  varint(b, uint64_t(frame));
+  serial(b);
+}
+
+void EventRecorder::end_frame(int frame, const nlohmann::json& functional) {
+  flush_tiles();
+  std::vector<uint8_t> b{kEndFrame};
+  varint(b, uint64_t(frame));
+  Out o{b};
+  o.str(functional.dump());
+  serial(b);
+}
+
+void EventRecorder::begin_pass(const RenderPassDesc& d) {
+  flush_tiles();
+  for (const AttachmentDesc& a : d.attachments) note_texture(a.texture), note_texture(a.resolve_to);
+  std::vector<uint8_t> b{kBeginPass};
+  Out o{b};
+  put(o, d);
+  serial(b);
+}
+
+void EventRecorder::on_primitives(const uint32_t* draw, const int16_t* bounds, size_t count) {
+  flush_tiles();
+  std::vector<uint8_t> b{kPrimitives};
+  b.reserve(count * 6 + 16);
+  varint(b, count);
+  int64_t prev_draw = 0, prev[4] = {0, 0, 0, 0};
+  for (size_t k = 0; k < count; ++k) {
+    varint(b, zigzag(int64_t(draw[k]) - prev_draw));
+    prev_draw = draw[k];
+    for (int j = 0; j < 4; ++j) {
+      varint(b, zigzag(int64_t(bounds[4 * k + size_t(j)]) - prev[j]));
+      prev[j] = bounds[4 * k + size_t(j)];
+    }
+  }
+  serial(b);
+}
+
+TexelSink* EventRecorder::texel_sink(uint32_t tile_index) {
+  if (tile_index >= slots_.size()) return nullptr;
+  auto& s = slots_[tile_index];  // one thread per index at a time; the vector never grows
+  if (!s) {
+    s = std::make_unique<Slot>();
+    s->owner = this;
+    s->index = tile_index;
+  }
+  s->touch();
+  s->bytes.push_back(kOpSink);
+  return s.get();
+}
+
+void EventRecorder::on_tile(uint32_t tile_index, const ScreenTile& t, uint32_t primitives, const Counters& c) {
+  if (tile_index >= slots_.size()) return;
+  auto& s = slots_[tile_index];
+  if (!s) {
+    s = std::make_unique<Slot>();
+    s->owner = this;
+    s->index = tile_index;
+  }
+  s->touch();
+  auto& b = s->bytes;
+  b.push_back(kOpTile);
+  varint(b, t.x0), varint(b, t.y0), varint(b, t.x1), varint(b, t.y1);
+  varint(b, primitives);
+  put_counters(b, c, s->prev_counters);
+}
+
+void EventRecorder::on_draw(const DrawCommand& cmd) {
+  flush_tiles();
+  for (const VertexAttribute& a : cmd.attributes) note_buffer(a.buffer);
+  note_buffer(cmd.index_buffer);
+  note_bindings(cmd.bindings);
+  std::vector<uint8_t> b{kDraw};
+  Out o{b};
+  put(o, cmd);
+  serial(b);
+}
+
+void EventRecorder::on_next_subpass() {
+  flush_tiles();
+  serial({kNextSubpass});
+}
+
+void EventRecorder::on_dispatch(const DispatchCommand& cmd) {
+  flush_tiles();
+  note_bindings(cmd.bindings);
+  for (ResourceId id : cmd.rw_buffers) note_buffer(id);
+  std::vector<uint8_t> b{kDispatch};
+  Out o{b};
+  put(o, cmd);
+  serial(b);
+}
+
+void EventRecorder::end_pass(const PassRecord& r) {
+  flush_tiles();
+  std::vector<uint8_t> b{kEndPass};
+  Out o{b};
+  o.str(r.name);
+  o.u8(uint8_t(r.kind));
+  RenderPassDesc atts;
+  atts.attachments = r.attachments;
+  put(o, atts);
+  varint(b, r.attachment_info.size());
+  for (const auto& ai : r.attachment_info) {
+    o.u8(uint8_t(ai.format));
+    varint(b, ai.samples);
+    o.str(ai.resolve_name);
+  }
+  varint(b, r.draws);
+  varint(b, r.dispatches);
+  varint(b, r.storage_textures.size());
+  for (ResourceId id : r.storage_textures) varint(b, id);
+  uint64_t zero[kCounterWords] = {};
+  put_counters(b, r.counters, zero);
+  uint64_t host;
+  std::memcpy(&host, &r.host_ms, 8);
+  o.u64(host);
+  o.u8(r.pixels ? 1 : 0);
+  if (r.pixels) {
+    varint(b, r.pixels->width);
+    varint(b, r.pixels->height);
+    for (const PixelCounts::Plane* p : {&r.pixels->rasterized, &r.pixels->depth_passed, &r.pixels->shaded}) {
+      varint(b, p->size());
+      for (uint32_t v : *p) varint(b, v);
+    }
+  }
+  // The views the pass stored, as the models read them at this point (compression, TE signatures).
+  struct View {
+    ResourceId id;
+    uint32_t level, layer;
+  };
+  std::vector<View> views;
+  for (const AttachmentDesc& a : r.attachments) {
+    if (a.texture != kNoResource && dev_.is_texture(a.texture)) views.push_back({a.texture, a.level, a.layer});
+    if (a.resolve_to != kNoResource && dev_.is_texture(a.resolve_to)) views.push_back({a.resolve_to, 0, 0});
+  }
+  varint(b, views.size());
+  for (const View& v : views) {
+    const Texture& t = dev_.texture(v.id);
+    const size_t off = t.offset(v.level, v.layer, 0, 0);
+    const size_t n = size_t(t.width(v.level)) * t.height(v.level) * t.samples() * t.texel_bytes();
+    varint(b, v.id), varint(b, v.level), varint(b, v.layer), varint(b, n);
+    o.raw(t.data(off), n);
+  }
+  serial(b);
+}
+
+void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
+  flush_tiles();
+  serial({kEnd});
+  stream_->push(true);
+  const std::string meta_text = meta.dump();
+  std::vector<uint8_t> res;
+  {
+    Out o{res};
+    o.u32(uint32_t(resources_.size()));
+    std::sort(resources_.begin(), resources_.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [id, r] : resources_) {
+      o.u32(id);
+      o.u8(r.texture);
+      if (r.texture) put(o, r.desc);
+      else o.u64(r.buffer_bytes);
+    }
+  }
+  struct Sec {
+    const uint8_t* p;
+    uint64_t n, raw;
+  } secs[kSections] = {{reinterpret_cast<const uint8_t*>(meta_text.data()), meta_text.size(), meta_text.size()},
+                       {res.data(), res.size(), res.size()},
+                       {stream_->out.data(), stream_->out.size(), raw_total_}};
+  std::vector<uint8_t> head;
+  Out o{head};
+  o.raw(kMagic, 8);
+  o.u32(kEventsFormatVersion);
+  o.u32(uint32_t(kSections));
+  uint64_t offset = kHeaderBytes;
+  for (const Sec& s : secs) {
+    o.u64(offset);
+    o.u64(s.n);
+    o.u64(s.raw);
+    o.u32(crc(s.p, s.n));
+    offset += s.n;
+  }
+  o.u32(crc(head.data(), head.size()));
+  TESSERA_CHECK(head.size() == kHeaderBytes, "tsev header size");
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw InputError("--record-events: cannot write '" + path + "'");
+    f.write(reinterpret_cast<const char*>(head.data()), std::streamsize(head.size()));
+    for (const Sec& s : secs) f.write(reinterpret_cast<const char*>(s.p), std::streamsize(s.n));
+    if (!f) {
+      f.close();
+      std::filesystem::remove(tmp);
+      throw InputError("--record-events: cannot write '" + path + "'");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw InputError("--record-events: cannot rename to '" + path + "'");
+  }
+}
+
+// ---- reading ----
+
+void EventReader::fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
+
+EventReader::EventReader(const std::string& path) : path_(path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) fail("cannot open model event file");
+  std::vector<uint8_t> file((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  file_bytes_ = file.size();
+  if (file.size() < 8 || std::memcmp(file.data(), kMagic, 8) != 0) fail("not a Tessera model event file (.tsev): bad magic");
+  if (file.size() < kHeaderBytes) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
+  In h{file.data(), file.data() + kHeaderBytes, file.data(), 0,
+       [this](uint64_t off, const std::string& w) { fail("header offset " + std::to_string(off) + ": " + w); }};
+  h.p += 8;
+  const uint32_t version = h.u32();
+  if (version != kEventsFormatVersion)
+    fail("format version " + std::to_string(version) + ", this build reads version " + std::to_string(kEventsFormatVersion));
+  if (h.u32() != kSections) fail("bad section count");
+  struct Sec {
+    uint64_t off, n, raw;
+    uint32_t crc;
+  } secs[kSections];
+  for (Sec& s : secs) s.off = h.u64(), s.n = h.u64(), s.raw = h.u64(), s.crc = h.u32();
+  const uint32_t head_crc = h.u32();
+  if (head_crc != crc(file.data(), kHeaderBytes - 4)) fail("header checksum mismatch (damaged file)");
+  const char* names[kSections] = {"meta", "resources", "events"};
+  uint64_t expect = kHeaderBytes;
+  for (size_t k = 0; k < kSections; ++k) {
+    const Sec& s = secs[k];
+    if (s.off != expect || s.n > file.size() || s.off > file.size() - s.n)
+      fail(std::string("truncated or damaged: section ") + names[k] + " out of the file's " + std::to_string(file.size()) + " bytes");
+    if (crc(file.data() + s.off, s.n) != s.crc) fail(std::string("section ") + names[k] + " checksum mismatch (damaged file)");
+    expect = s.off + s.n;
+  }
+  if (expect != file.size()) fail("trailing bytes after the last section (" + std::to_string(file.size() - expect) + ")");
+  try {
+    meta_ = nlohmann::json::parse(file.begin() + long(secs[0].off), file.begin() + long(secs[0].off + secs[0].n));
+  } catch (const nlohmann::json::exception&) {
+    fail("meta section is not JSON");
+  }
+  resources_.assign(file.begin() + long(secs[1].off), file.begin() + long(secs[1].off + secs[1].n));
+  if (secs[2].raw > (uint64_t(1) << 40)) fail("events section claims an impossible size");
+  events_.resize(secs[2].raw);
+  uLongf out_n = uLongf(events_.size());
+  const int rc = uncompress(events_.data(), &out_n, file.data() + secs[2].off, uLong(secs[2].n));
+  if (rc != Z_OK || out_n != events_.size()) fail("events section does not inflate to its recorded size (damaged file)");
+}
+
+void EventReader::replay(Device& dev, PipelineObserver& obs, const Hooks& hooks) const {
+  auto on_error = [this](const char* sec) {
+    return [this, sec](uint64_t off, const std::string& w) { fail(std::string(sec) + " offset " + std::to_string(off) + ": " + w); };
+  };
+  // Resources at their recorded ids; ids the models never read get an empty placeholder buffer.
+  {
+    In in{resources_.data(), resources_.data() + resources_.size(), resources_.data(), 0, on_error("resources")};
+    const uint32_t n = in.u32();
+    if (dev.resource_count() != 0) throw InternalError("recost needs a fresh device");
+    for (uint32_t k = 0; k < n; ++k) {
+      const uint32_t id = in.u32();
+      if (id == kNoResource || id < dev.resource_count() || id > (1u << 24)) in.fail("resource id out of order or range");
+      while (dev.resource_count() < id) dev.create_buffer("", 0);
+      if (in.flag()) {
+        TextureDesc d;
+        get(in, d);
+        dev.create_texture(d);
+      } else {
+        const uint64_t bytes = in.u64();
+        if (bytes > (uint64_t(1) << 34)) in.fail("buffer size out of range");
+        dev.create_buffer("recorded", size_t(bytes));
+      }
+    }
+  }
+  In in{events_.data(), events_.data() + events_.size(), events_.data(), 0, on_error("events")};
+  bool ended = false;
+  while (!ended) {
+    const uint8_t op = in.u8();
+    switch (op) {
+      case kBeginFrame:
+        if (hooks.begin_frame) hooks.begin_frame(int(get_u32v(in, "frame")));
+        break;
+      case kEndFrame: {
+        const int frame = int(get_u32v(in, "frame"));
+        nlohmann::json j;
+        try {
+          j = nlohmann::json::parse(in.str());
+        } catch (const nlohmann::json::exception&) {
+          in.fail("frame stats are not JSON");
+        }
+        if (hooks.end_frame) hooks.end_frame(frame, j);
+        break;
+      }
+      case kBeginPass: {
+        RenderPassDesc d;
+        get(in, d);
+        obs.begin_pass(d);
+        break;
+      }
+      case kPrimitives: {
+        const uint64_t n = get_varint(in);
+        if (n > uint64_t(in.end - in.p)) in.fail("primitive count larger than the stream");
+        std::vector<uint32_t> draw(n);
+        std::vector<int16_t> bounds(4 * n);
+        int64_t pd = 0, pb[4] = {0, 0, 0, 0};
+        for (size_t k = 0; k < n; ++k) {
+          pd += unzigzag(get_varint(in));
+          draw[k] = uint32_t(pd);
+          for (int j = 0; j < 4; ++j) pb[j] += unzigzag(get_varint(in)), bounds[4 * k + size_t(j)] = int16_t(pb[j]);
+        }
+        obs.on_primitives(draw.data(), bounds.data(), n);
+        break;
+      }
+      case kDraw: {
+        DrawCommand c;
+        get(in, c);
+        obs.on_draw(c);
+        break;
+      }
+      case kNextSubpass:
+        obs.on_next_subpass();
+        break;
+      case kDispatch: {
+        DispatchCommand c;
+        get(in, c);
+        obs.on_dispatch(c);
+        break;
+      }
+      case kTiles: {
+        const uint64_t n = get_varint(in);
+        if (n > Device::kMaxTexelSinks) in.fail("too many sink indices in a batch");
+        struct Part {
+          uint32_t index;
+          const uint8_t* p;
+          size_t n;
+          uint64_t base;
+        };
+        std::vector<Part> parts(n);
+        for (Part& part : parts) {
+          part.index = get_u32v(in, "sink index");
+          if (part.index >= Device::kMaxTexelSinks) in.fail("sink index out of range");
+          const uint64_t len = get_varint(in);
+          in.need(size_t(std::min<uint64_t>(len, uint64_t(1) << 40)));
+          part.base = in.offset();
+          part.p = in.p;
+          part.n = size_t(len);
+          in.p += len;
+        }
+        // Each index as the pipeline's one thread fed it; indices in parallel (the models are
+        // independent of the order across indices).
+        tbb::parallel_for(size_t(0), parts.size(), [&](size_t k) {
+          const Part& part = parts[k];
+          In t{part.p, part.p + part.n, part.p, part.base, on_error("events")};
+          TexelSink* sink = nullptr;
+          uint64_t prev_addr = 0, prev[kCounterWords] = {};
+          std::vector<uint64_t> addr;
+          while (t.p < t.end) {
+            const uint8_t o = t.u8();
+            if (o == kOpSink) {
+              sink = obs.texel_sink(part.index);
+            } else if (o == kOpQuad) {
+              QuadEvent q;
+              q.x_px = get_u32v(t, "quad x");
+              q.y_px = get_u32v(t, "quad y");
+              const uint64_t bits = get_varint(t);
+              q.covered = uint32_t(bits & 0xF);
+              q.live = uint32_t(bits >> 4 & 0xF);
+              q.flags = uint32_t(bits >> 9);
+              if (bits >> 8 & 1) {
+                q.nearest = t.f32();
+                q.farthest = t.f32();
+              }
+              const Counters c = get_counters(t, prev);
+              if (sink) sink->on_quad(q, c);
+            } else if (o == kOpTexels) {
+              const uint32_t count = get_u32v(t, "texel count");
+              const uint32_t bytes = get_u32v(t, "texel bytes");
+              if (count > size_t(t.end - t.p)) t.fail("texel count larger than the stream");
+              addr.resize(count);
+              for (uint32_t i = 0; i < count; ++i) prev_addr += uint64_t(unzigzag(get_varint(t))), addr[i] = prev_addr;
+              if (sink) sink->on_texels(addr.data(), count, bytes);
+            } else if (o == kOpTile) {
+              ScreenTile st;
+              st.x0 = get_u32v(t, "tile"), st.y0 = get_u32v(t, "tile"), st.x1 = get_u32v(t, "tile"), st.y1 = get_u32v(t, "tile");
+              const uint32_t prims = get_u32v(t, "primitives");
+              const Counters c = get_counters(t, prev);
+              obs.on_tile(part.index, st, prims, c);
+            } else {
+              --t.p;
+              t.fail("unknown sink op " + std::to_string(o));
+            }
+          }
+        });
+        break;
+      }
+      case kEndPass: {
+        PassRecord r;
+        r.name = in.str();
+        r.kind = in.en<PassKind>(uint8_t(PassKind::Compute), "pass kind");
+        RenderPassDesc atts;
+        get(in, atts);
+        r.attachments = std::move(atts.attachments);
+        const uint64_t ni = get_varint(in);
+        if (ni > 64) in.fail("attachment count out of range");
+        r.attachment_info.resize(ni);
+        for (auto& ai : r.attachment_info) {
+          ai.format = in.en<Format>(unsigned(Format::Count) - 1, "attachment format");
+          ai.samples = get_u32v(in, "samples");
+          ai.resolve_name = in.str();
+        }
+        r.draws = get_u32v(in, "draws");
+        r.dispatches = get_u32v(in, "dispatches");
+        const uint64_t ns = get_varint(in);
+        if (ns > 4096) in.fail("storage texture count out of range");
+        for (uint64_t k = 0; k < ns; ++k) r.storage_textures.push_back(get_u32v(in, "storage texture"));
+        uint64_t zero[kCounterWords] = {};
+        r.counters = get_counters(in, zero);
+        const uint64_t host = in.u64();
+        std::memcpy(&r.host_ms, &host, 8);
+        if (in.flag()) {
+          auto px = std::make_shared<PixelCounts>();
+          px->width = get_u32v(in, "width");
+          px->height = get_u32v(in, "height");
+          for (PixelCounts::Plane* p : {&px->rasterized, &px->depth_passed, &px->shaded}) {
+            const uint64_t m = get_varint(in);
+            if (m > uint64_t(in.end - in.p)) in.fail("pixel plane larger than the stream");
+            p->resize(m);
+            for (auto& v : *p) v = get_u32v(in, "pixel count");
+          }
+          r.pixels = std::move(px);
+        }
+        const uint64_t nv = get_varint(in);
+        if (nv > 128) in.fail("stored view count out of range");
+        for (uint64_t k = 0; k < nv; ++k) {
+          const uint32_t id = get_u32v(in, "texture id");
+          const uint32_t level = get_u32v(in, "level"), layer = get_u32v(in, "layer");
+          const uint64_t n = get_varint(in);
+          if (!dev.is_texture(id)) in.fail("stored view of texture " + std::to_string(id) + ", not in the resource table");
+          Texture& t = dev.texture(id);
+          if (level >= t.levels() || layer >= t.slices(level) ||
+              n != uint64_t(t.width(level)) * t.height(level) * t.samples() * t.texel_bytes())
+            in.fail("stored view does not match texture " + std::to_string(id));
+          in.need(size_t(n));
+          std::memcpy(t.data(t.offset(level, layer, 0, 0)), in.p, size_t(n));
+          in.p += n;
+        }
+        obs.end_pass(r);
+        break;
+      }
+      case kEnd:
+        ended = true;
+        break;
+      default:
+        --in.p;
+        in.fail("unknown event " + std::to_string(op));
+    }
+  }
+  if (in.p != in.end) in.fail("bytes after the end event");
+}
+
+}  // namespace tessera::trace

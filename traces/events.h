@@ -1,0 +1,99 @@
+// Model events (`.tsev`, docs/fidelity.md): what the functional pipeline hands the architecture models,
+// recorded at the PipelineObserver boundary so `tessera recost` can cost a run again on any architecture
+// without rendering. Re-costing feeds the same calls, in the same order per raster tile, into the same
+// model code, so its costs equal the run's by construction (and keep doing so when the models change).
+//
+// Recorded: begin_pass, on_primitives, on_draw, on_next_subpass, on_dispatch, every texel sink's
+// on_quad / on_texels and on_tile per sink index (the order within an index is the pipeline's; the
+// models do not depend on the order across indices), end_pass with its PassRecord (counters, per-pixel
+// planes) and the texels of the views it stored (the models read them for compression and transaction
+// elimination), the sizes of the buffers draws and dispatches bind, frame boundaries, and each frame's
+// functional stats (the part of stats.json that does not depend on the architecture).
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "sim/device.h"
+
+namespace tessera::trace {
+
+inline constexpr uint32_t kEventsFormatVersion = 1;
+
+// Records the observer events of a run into memory (compressed as it goes); write() makes the file.
+class EventRecorder final : public PipelineObserver {
+ public:
+  explicit EventRecorder(const Device& dev);
+  ~EventRecorder() override;
+  void begin_frame(int frame);
+  // The frame's architecture-independent stats (passes, frame counters, culled passes, camera).
+  void end_frame(int frame, const nlohmann::json& functional);
+
+  void begin_pass(const RenderPassDesc& d) override;
+  void on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) override;
+  TexelSink* texel_sink(uint32_t tile_index) override;
+  void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override;
+  void end_pass(const PassRecord& r) override;
+  void on_draw(const DrawCommand& cmd) override;
+  void on_next_subpass() override;
+  void on_dispatch(const DispatchCommand& cmd) override;
+
+  // Writes the file (to a temporary name, renamed into place): meta is the run's description.
+  void write(const std::string& path, const nlohmann::json& meta);
+  uint64_t raw_bytes() const { return raw_total_; }
+
+  struct Slot;
+
+ private:
+  void flush_tiles();  // the per-index records since the last serial event
+  void serial(const std::vector<uint8_t>& bytes);
+  void note_texture(ResourceId id);
+  void note_buffer(ResourceId id);
+  void note_bindings(const Bindings& b);
+  const Device& dev_;
+  struct Stream;
+  std::unique_ptr<Stream> stream_;
+  std::vector<std::unique_ptr<Slot>> slots_;
+  std::mutex dirty_mutex_;
+  std::vector<uint32_t> dirty_;
+  // The resources the models read through the Device: id -> texture desc or buffer size.
+  struct Res {
+    bool texture = false;
+    TextureDesc desc;
+    uint64_t buffer_bytes = 0;
+  };
+  std::vector<std::pair<ResourceId, Res>> resources_;
+  std::vector<uint8_t> known_;  // by id: 1 once in resources_
+  uint64_t raw_total_ = 0;
+};
+
+// A whole .tsev file, checked (magic, version, header and section checksums, sizes) and inflated.
+// Any fault is an InputError naming the file and what is wrong.
+class EventReader {
+ public:
+  explicit EventReader(const std::string& path);
+  const nlohmann::json& meta() const { return meta_; }
+  const std::string& path() const { return path_; }
+  uint64_t file_bytes() const { return file_bytes_; }
+  uint64_t events_raw_bytes() const { return events_.size(); }
+  [[noreturn]] void fail(const std::string& what) const;
+
+  struct Hooks {
+    std::function<void(int)> begin_frame;
+    std::function<void(int, const nlohmann::json&)> end_frame;
+  };
+  // Creates the recorded resources in `dev` (which must be fresh) and feeds every event to `obs`.
+  void replay(Device& dev, PipelineObserver& obs, const Hooks& hooks) const;
+
+ private:
+  std::string path_;
+  uint64_t file_bytes_ = 0;
+  nlohmann::json meta_;
+  std::vector<uint8_t> resources_, events_;
+};
+
+}  // namespace tessera::trace
