@@ -11,7 +11,10 @@
 namespace tessera {
 
 void check_fidelity(const std::string& f) {
-  if (f.empty() || f == "fast" || f == "detailed" || f == "sampled") return;
+  if (f == "sampled")
+    throw InputError("--fidelity: 'sampled' (tile, draw and frame sampling) is not built yet; use fast or detailed "
+                     "(docs/fidelity.md)");
+  if (f.empty() || f == "fast" || f == "detailed") return;
   throw InputError("--fidelity: expected fast, detailed or sampled, got '" + f + "'");
 }
 

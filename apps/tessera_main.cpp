@@ -83,6 +83,12 @@ int cmd_run(const RunArgs& a) {
   std::vector<ArchConfig> archs = load_arch_list(a.arch);
   for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
   apply_fidelity(archs, a.fidelity);
+  if (!a.record_events.empty()) {
+    // Checked before anything renders: the file itself is written last, to a temporary name.
+    const std::filesystem::path dir = std::filesystem::absolute(a.record_events).parent_path();
+    if (!std::filesystem::is_directory(dir))
+      throw InputError("--record-events: folder '" + dir.string() + "' of '" + a.record_events + "' does not exist");
+  }
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 

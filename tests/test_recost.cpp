@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -72,9 +73,9 @@ std::string record_and_recost(const std::string& name, const std::string& run_ar
   for (const auto& e : fs::recursive_directory_iterator(d + "/live")) {
     if (e.path().filename() != "stats.json") continue;
     const fs::path rel = fs::relative(e.path(), d + "/live");
-    EXPECT_TRUE(fs::exists(d + "/recost" / rel)) << rel;
-    if (!fs::exists(d + "/recost" / rel)) continue;
-    EXPECT_EQ(stats(e.path()), stats(d + "/recost" / rel)) << name << ": " << rel;
+    EXPECT_TRUE(fs::exists(fs::path(d + "/recost") / rel)) << rel;
+    if (!fs::exists(fs::path(d + "/recost") / rel)) continue;
+    EXPECT_EQ(stats(e.path()), stats(fs::path(d + "/recost") / rel)) << name << ": " << rel;
     ++compared;
   }
   EXPECT_GE(compared, 1u);
@@ -131,6 +132,10 @@ TEST(Recost, FidelityFlagIsCheckedAndOverridesThePreset) {
   EXPECT_NE(bad.err.find("--fidelity"), std::string::npos);
   EXPECT_NE(bad.err.find("exact"), std::string::npos);
   EXPECT_FALSE(fs::exists(d + "/bad/stats.json"));
+  Result nodir = tessera("run --width 32 --height 32 --out " + d + "/nodir --record-events " + d + "/no/such/x.tsev", d);
+  EXPECT_EQ(nodir.code, 2);
+  EXPECT_NE(nodir.err.find("--record-events"), std::string::npos);
+  EXPECT_FALSE(fs::exists(d + "/nodir/stats.json"));
   ASSERT_EQ(tessera("run --width 32 --height 32 --fidelity detailed --out " + d + "/ok", d).code, 0);
   const auto cfg = nlohmann::json::parse(slurp(d + "/ok/config.json"));
   EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["value"], "detailed");
