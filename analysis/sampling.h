@@ -1,0 +1,47 @@
+// Sampled simulation's statistics (docs/fidelity.md): stratified random sampling of work units (cost
+// tiles, draws) with the estimator of the population total and its 95% confidence interval from the
+// sample's variance, and MEGsim-style clustering of frames by their functional signature. The models do
+// not use these yet (the sampled fidelity is not built); the estimator and the clustering are tested
+// against closed forms and a coverage check so the wiring can rely on them.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+namespace tessera::sampling {
+
+// Stratum of a tile from what the functional pipeline knows before costing it: primitives binned to it
+// and its overdraw (fragments shaded / pixels), each on a log2 scale (16 overdraw classes).
+uint32_t tile_stratum(uint64_t primitives, double overdraw);
+
+struct Plan {
+  std::vector<uint32_t> stratum_of;          // per unit
+  std::vector<uint64_t> population;          // N_h, by stratum id (dense 0..max)
+  std::vector<std::vector<uint32_t>> picked; // per stratum: the sampled units, ascending
+  std::vector<uint8_t> sampled;              // per unit: 1 if in the sample
+  uint64_t sample_size() const;
+};
+
+// Simple random sampling without replacement inside each stratum: n_h = ceil(rate * N_h), at least
+// min(N_h, 2) so every stratum has a variance. Deterministic in `seed` (SplitMix64 Fisher-Yates).
+// rate in (0, 1]; rate 1 samples everything.
+Plan plan_stratified(const std::vector<uint32_t>& stratum_of, double rate, uint64_t seed);
+
+struct Estimate {
+  double total = 0.0;     // sum_h N_h * mean_h
+  double variance = 0.0;  // sum_h N_h^2 (1 - n_h/N_h) s_h^2 / n_h
+  double ci95 = 0.0;      // 1.96 * sqrt(variance): the half-width of the normal 95% interval
+};
+// `value_of_unit` holds the detailed cost of every sampled unit (others are not read).
+Estimate estimate_total(const Plan& plan, const std::vector<double>& value_of_unit);
+
+// Frames clustered by signature (functional counters per pass, normalised per dimension by the largest
+// magnitude over the frames): leader clustering in frame order with relative distance `threshold`
+// (Euclidean over normalised dimensions / sqrt(dims)); the representative of a cluster is its member
+// nearest the cluster mean (lowest index on ties).
+struct Clusters {
+  std::vector<uint32_t> cluster_of;      // per frame
+  std::vector<uint32_t> representative;  // per cluster: a frame index
+};
+Clusters cluster_frames(const std::vector<std::vector<double>>& signatures, double threshold);
+
+}  // namespace tessera::sampling

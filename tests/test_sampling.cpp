@@ -1,0 +1,99 @@
+// The sampling statistics (analysis/sampling.h) against closed forms: a population that is uniform
+// inside each stratum is estimated exactly with a zero interval whatever the rate; a full sample is
+// exact; the 95% interval covers the true total about 95% of the time on a skewed synthetic population
+// (a wrong variance formula gives a coverage far from it); frames cluster by signature.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+
+#include "analysis/sampling.h"
+
+using namespace tessera::sampling;
+
+namespace {
+
+TEST(Sampling, UniformStrataAreEstimatedExactly) {
+  // 3 strata of 10, 25 and 7 tiles costing 100, 40 and 3 each: total 10*100 + 25*40 + 7*3 = 2021.
+  std::vector<uint32_t> st;
+  std::vector<double> y;
+  for (int i = 0; i < 10; ++i) st.push_back(0), y.push_back(100);
+  for (int i = 0; i < 25; ++i) st.push_back(1), y.push_back(40);
+  for (int i = 0; i < 7; ++i) st.push_back(2), y.push_back(3);
+  for (double rate : {0.05, 0.2, 0.5}) {
+    const Plan p = plan_stratified(st, rate, 7);
+    EXPECT_LT(p.sample_size(), st.size());
+    const Estimate e = estimate_total(p, y);
+    EXPECT_DOUBLE_EQ(e.total, 2021.0);
+    EXPECT_EQ(e.ci95, 0.0);
+  }
+}
+
+TEST(Sampling, SampleSizesPerStratumAndFullSample) {
+  std::vector<uint32_t> st(100, 0);
+  for (int i = 0; i < 30; ++i) st[size_t(i)] = 1;
+  const Plan p = plan_stratified(st, 0.1, 1);
+  EXPECT_EQ(p.population[0], 70u);
+  EXPECT_EQ(p.population[1], 30u);
+  EXPECT_EQ(p.picked[0].size(), 7u);   // ceil(0.1 * 70)
+  EXPECT_EQ(p.picked[1].size(), 3u);   // ceil(0.1 * 30)
+  for (uint32_t u : p.picked[1]) EXPECT_LT(u, 30u);
+  EXPECT_EQ(plan_stratified(st, 0.1, 1).picked, p.picked);  // deterministic in the seed
+  EXPECT_NE(plan_stratified(st, 0.1, 2).picked, p.picked);
+  std::vector<double> y(100);
+  for (size_t i = 0; i < y.size(); ++i) y[i] = double(i * i % 17);
+  const Estimate all = estimate_total(plan_stratified(st, 1.0, 3), y);
+  EXPECT_DOUBLE_EQ(all.total, std::accumulate(y.begin(), y.end(), 0.0));
+  EXPECT_EQ(all.ci95, 0.0);  // finite-population correction: nothing left to estimate
+  EXPECT_THROW(plan_stratified(st, 0.0, 1), std::exception);
+}
+
+TEST(Sampling, ConfidenceIntervalCoversTheTotalAbout95Percent) {
+  // 4 strata of 500 tiles with skewed (squared-uniform) costs of different scales.
+  std::vector<uint32_t> st;
+  std::vector<double> y;
+  uint64_t s = 12345;
+  auto uni = [&] {
+    s = s * 6364136223846793005ull + 1442695040888963407ull;
+    return double(s >> 11) / double(1ull << 53);
+  };
+  for (uint32_t h = 0; h < 4; ++h)
+    for (int i = 0; i < 500; ++i) {
+      st.push_back(h);
+      const double u = uni();
+      y.push_back((h + 1) * 1000.0 * u * u);
+    }
+  const double truth = std::accumulate(y.begin(), y.end(), 0.0);
+  int covered = 0;
+  const int reps = 400;
+  for (int r = 0; r < reps; ++r) {
+    const Estimate e = estimate_total(plan_stratified(st, 0.08, uint64_t(r) + 100), y);
+    EXPECT_GT(e.ci95, 0.0);
+    covered += std::abs(e.total - truth) <= e.ci95;
+  }
+  const double coverage = double(covered) / reps;
+  EXPECT_GE(coverage, 0.91) << coverage;
+  EXPECT_LE(coverage, 0.985) << coverage;
+}
+
+TEST(Sampling, TileStrataSeparatePrimitiveCountsAndOverdraw) {
+  EXPECT_EQ(tile_stratum(0, 0.0), 0u);
+  EXPECT_EQ(tile_stratum(1, 0.0), 16u);
+  EXPECT_EQ(tile_stratum(3, 0.0), 32u);   // bit_width(3) = 2
+  EXPECT_EQ(tile_stratum(3, 1.0), 34u);   // floor(log2(5)) = 2
+  EXPECT_NE(tile_stratum(100, 1.0), tile_stratum(100, 4.0));
+}
+
+TEST(Sampling, FramesClusterByFunctionalSignature) {
+  // Frames 0-2 alike, 3-4 alike and far from them, frame 5 like the first group.
+  const std::vector<std::vector<double>> sig = {{100, 10}, {101, 10}, {99, 10}, {10, 50}, {11, 50}, {100, 11}};
+  const Clusters c = cluster_frames(sig, 0.05);
+  ASSERT_EQ(c.representative.size(), 2u);
+  EXPECT_EQ(c.cluster_of, (std::vector<uint32_t>{0, 0, 0, 1, 1, 0}));
+  // Mean of cluster 0 is (100, 10.25): frame 0 is nearest (frame 5 is 0.75 away in the second value).
+  EXPECT_EQ(c.representative[0], 0u);
+  EXPECT_EQ(c.representative[1], 3u);  // tie between 3 and 4: the lower index
+  EXPECT_EQ(cluster_frames(sig, 2.0).representative.size(), 1u);
+}
+
+}  // namespace
