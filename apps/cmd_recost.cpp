@@ -3,29 +3,35 @@
 #include <tbb/global_control.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <map>
 
+#include "analysis/sampling.h"
 #include "sim/common.h"
 #include "traces/events.h"
 
 namespace tessera {
 
-void check_fidelity(const std::string& f) {
-  if (f == "sampled")
-    throw InputError("--fidelity: 'sampled' (tile, draw and frame sampling) is not built yet; use fast or detailed "
-                     "(docs/fidelity.md)");
+void check_fidelity(const std::string& f, bool recost) {
+  if (f == "sampled" && !recost)
+    throw InputError("--fidelity: 'sampled' is built for `tessera recost` only (frame sampling of recorded events); "
+                     "use fast or detailed here (docs/fidelity.md)");
+  if (f == "sampled") return;
   if (f.empty() || f == "fast" || f == "detailed") return;
   throw InputError("--fidelity: expected fast, detailed or sampled, got '" + f + "'");
 }
 
-void apply_fidelity(std::vector<ArchConfig>& archs, const std::string& f) {
-  check_fidelity(f);
+void apply_fidelity(std::vector<ArchConfig>& archs, const std::string& f, bool recost) {
+  check_fidelity(f, recost);
   if (f.empty()) return;
-  const std::vector<ArchSet> sets = parse_arch_sets({"model.fidelity=" + f});
+  // Sampled: the detailed model on the sampled frames.
+  const std::vector<ArchSet> sets = parse_arch_sets({"model.fidelity=" + std::string(f == "sampled" ? "detailed" : f)});
   for (ArchConfig& a : archs) {
     apply_arch_sets(a, sets);
     a.set_by["model.fidelity"] = "--fidelity";
     a.set_at["model.fidelity"] = "--fidelity " + f;
+    if (f == "sampled") a.set_by["model.fidelity"] = "--fidelity sampled";
   }
 }
 
@@ -48,14 +54,111 @@ struct RecostArgs {
   std::string file, arch, fidelity, out;
   std::vector<std::string> arch_set;
   int threads = 0;
+  double sampling_threshold = 0.05;
+  uint64_t sampling_seed = 1;
 };
+
+// A frame's functional signature: every numeric counter of every pass (host_* aside), in pass and key
+// order; frames are only compared with frames that ran the same passes.
+std::pair<std::string, std::vector<double>> frame_signature(const nlohmann::json& f) {
+  std::pair<std::string, std::vector<double>> out;
+  for (const auto& p : f.at("passes")) {
+    out.first += p.at("name").get<std::string>() + "\n";
+    for (auto it = p.begin(); it != p.end(); ++it)
+      if (it.value().is_number() && it.key().rfind("host_", 0) != 0) out.second.push_back(it.value().get<double>());
+  }
+  return out;
+}
+
+// --fidelity sampled: frames clustered by signature, two frames (SRS) of each cluster costed at the
+// detailed fidelity in frame order, every other frame given the costs of the costed frame of its cluster
+// nearest in signature; the totals over frames estimated with their 95% intervals.
+void recost_sampled(const trace::EventReader& reader, Device& dev, RunReport& report, const RunInfo& info,
+                    const RecostArgs& a) {
+  const auto spans = reader.frame_spans();
+  const size_t n = spans.size();
+  if (n != size_t(info.frames)) reader.fail("meta: " + std::to_string(n) + " frame spans for " + std::to_string(info.frames) + " frames");
+  std::vector<nlohmann::json> fstats(n);
+  std::vector<std::string> group(n);
+  std::vector<std::vector<double>> sig(n);
+  try {
+    for (size_t f = 0; f < n; ++f) {
+      fstats[f] = reader.frame_stats(spans[f]);
+      std::tie(group[f], sig[f]) = frame_signature(fstats[f]);
+    }
+  } catch (const nlohmann::json::exception& e) {
+    reader.fail(std::string("recorded frame stats: ") + e.what());
+  }
+  // Clusters within each group of frames with the same passes.
+  std::vector<uint32_t> cluster_of(n, 0);
+  std::map<std::string, std::vector<uint32_t>> groups;
+  for (uint32_t f = 0; f < n; ++f) groups[group[f]].push_back(f);
+  uint32_t clusters = 0;
+  for (const auto& [key, frames] : groups) {
+    std::vector<std::vector<double>> s;
+    for (uint32_t f : frames) s.push_back(sig[f]);
+    const sampling::Clusters c = sampling::cluster_frames(s, a.sampling_threshold);
+    for (size_t k = 0; k < frames.size(); ++k) cluster_of[frames[k]] = clusters + c.cluster_of[k];
+    clusters += uint32_t(c.representative.size());
+  }
+  const sampling::Plan plan = sampling::plan_stratified(cluster_of, 1e-9, a.sampling_seed);  // min(N_h, 2) each
+  std::vector<uint32_t> costed;
+  for (uint32_t f = 0; f < n; ++f)
+    if (plan.sampled[f]) costed.push_back(f);
+  // Nearest costed frame of the same cluster (normalised signature distance; lowest index on ties).
+  std::vector<uint32_t> source(n);
+  for (uint32_t f = 0; f < n; ++f) {
+    double best = INFINITY;
+    for (uint32_t g : plan.picked[cluster_of[f]]) {
+      double d = 0.0;
+      for (size_t k = 0; k < sig[f].size(); ++k) {
+        const double m = std::max(std::abs(sig[f][k]), std::abs(sig[g][k]));
+        if (m > 0) d += (sig[f][k] - sig[g][k]) * (sig[f][k] - sig[g][k]) / (m * m);
+      }
+      if (d < best) best = d, source[f] = g;
+    }
+  }
+  reader.create_resources(dev);
+  std::map<uint32_t, RunReport::CostSnapshot> snaps;
+  trace::EventReader::Hooks hooks;
+  hooks.begin_frame = [&](int f) { report.begin_frame(f); };
+  hooks.end_frame = [&](int f, const nlohmann::json&) { snaps[uint32_t(f)] = report.snapshot_costs(); };
+  for (uint32_t f : costed) reader.replay_span(dev, *report.observer(), hooks, spans[f][0], spans[f][2]);
+  for (uint32_t f = 0; f < n; ++f) {
+    if (!snaps.count(source[f])) reader.fail("frame " + std::to_string(source[f]) + " has no frame records");
+    report.end_frame_recorded(int(f), fstats[f], &snaps.at(source[f]));
+  }
+  for (size_t ai = 0; ai < report.architectures(); ++ai) {
+    std::vector<double> cycles(n, 0.0), dram(n, 0.0);
+    for (uint32_t f : costed) {
+      cycles[f] = snaps.at(f).frame[ai].cycles;
+      dram[f] = double(snaps.at(f).frame[ai].dram_total_bytes());
+    }
+    const sampling::Estimate ec = sampling::estimate_total(plan, cycles), ed = sampling::estimate_total(plan, dram);
+    report.set_sampling_stats(ai, {{"method", "frames"},
+                                   {"threshold", a.sampling_threshold},
+                                   {"seed", a.sampling_seed},
+                                   {"frames", n},
+                                   {"clusters", clusters},
+                                   {"frames_costed", costed.size()},
+                                   {"costed_frames", costed},
+                                   {"cluster_of_frame", cluster_of},
+                                   {"cost_source_of_frame", source},
+                                   {"frames_cycles", ec.total},
+                                   {"frames_cycles_ci95", ec.ci95},
+                                   {"frames_dram_bytes", ed.total},
+                                   {"frames_dram_bytes_ci95", ed.ci95}});
+  }
+}
 RecostArgs recost_args;
 CLI::App* recost_cmd = nullptr;
 
 int cmd_recost(const RecostArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
-  check_fidelity(a.fidelity);
+  check_fidelity(a.fidelity, true);
+  if (!(a.sampling_threshold >= 0.0) || !std::isfinite(a.sampling_threshold))
+    throw InputError("--sampling-threshold: must be a finite number >= 0, got " + std::to_string(a.sampling_threshold));
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
   trace::EventReader reader(a.file);
@@ -98,7 +201,7 @@ int cmd_recost(const RecostArgs& a) {
   const std::vector<ArchSet> arch_sets = parse_arch_sets(sets);
   std::vector<ArchConfig> archs = load_arch_list(info.arch);
   for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
-  apply_fidelity(archs, fidelity);
+  apply_fidelity(archs, fidelity, true);
   const double load_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 
   OutputDir out(a.out);
@@ -114,7 +217,8 @@ int cmd_recost(const RecostArgs& a) {
     report.begin_frame(f);
   };
   hooks.end_frame = [&](int f, const nlohmann::json& j) { report.end_frame_recorded(f, j); };
-  reader.replay(dev, *report.observer(), hooks);
+  if (fidelity == "sampled") recost_sampled(reader, dev, report, info, a);
+  else reader.replay(dev, *report.observer(), hooks);
   report.add_host_ms("recost", std::chrono::duration<double, std::milli>(Clock::now() - t1).count());
   report.write();
   std::printf("tessera: re-costed %s (%s on %s, %ux%u, %d frame(s)) on %s: stats in %s\n", a.file.c_str(),
@@ -134,6 +238,11 @@ void add_recost_command(CLI::App& app) {
   recost_cmd->add_option("--arch-set", recost_args.arch_set,
                          "architecture parameter KEY=VALUE (repeatable), applied to every --arch, as for `run`");
   recost_cmd->add_option("--fidelity", recost_args.fidelity, "model fidelity fast|detailed|sampled, overriding the preset");
+  recost_cmd->add_option("--sampling-threshold", recost_args.sampling_threshold,
+                         "--fidelity sampled: frames whose normalised signatures are closer than this share a cluster")
+      ->capture_default_str();
+  recost_cmd->add_option("--sampling-seed", recost_args.sampling_seed, "--fidelity sampled: seed of the frames sampled")
+      ->capture_default_str();
   recost_cmd->add_option("--threads", recost_args.threads, "worker threads (0 = all cores); results do not depend on it");
   recost_cmd->add_option("--out", recost_args.out, "output directory")->required();
 }

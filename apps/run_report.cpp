@@ -163,25 +163,35 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
   }
 }
 
-void RunReport::end_frame_recorded(int frame, const nlohmann::json& f) {
+void RunReport::end_frame_recorded(int frame, const nlohmann::json& f, const CostSnapshot* costs) {
   try {
     camera_json_ = f.at("camera");
-    cost_frame(frame, f.at("time_s").get<float>(), f.at("passes"), f.at("frame"), f.at("culled"));
+    cost_frame(frame, f.at("time_s").get<float>(), f.at("passes"), f.at("frame"), f.at("culled"), costs);
   } catch (const nlohmann::json::exception& e) {
     throw InputError(std::string("recorded frame stats: missing or mistyped field (") + e.what() + ")");
   }
 }
 
+RunReport::CostSnapshot RunReport::snapshot_costs() const {
+  CostSnapshot s;
+  for (const Arch& a : archs_) {
+    s.passes.push_back(a.model->pass_costs());
+    s.frame.push_back(a.model->frame());
+  }
+  return s;
+}
+
 void RunReport::cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj,
-                           const nlohmann::json& culled) {
+                           const nlohmann::json& culled, const CostSnapshot* snap) {
   // Each architecture's view: the functional counters with its costs merged in, pass by pass.
-  for (Arch& a : archs_) {
+  for (size_t ai = 0; ai < archs_.size(); ++ai) {
+    Arch& a = archs_[ai];
     nlohmann::json ap = passes;
-    const auto& costs = a.model->pass_costs();
+    const auto& costs = snap ? snap->passes.at(ai) : a.model->pass_costs();
     TESSERA_CHECK(costs.size() == ap.size(), "the architecture model costs every pass of the frame");
     for (size_t i = 0; i < ap.size(); ++i) ap[i].update(costs[i].to_json());
     nlohmann::json af = fj;
-    af.update(a.model->frame().to_json());
+    af.update((snap ? snap->frame.at(ai) : a.model->frame()).to_json());
     if (info_.frames > 1)
       a.frames.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", af}, {"passes", ap},
                           {"culled_passes", culled}});
@@ -314,6 +324,7 @@ nlohmann::json RunReport::stats_json(const Arch* arch) const {
   stats["culled_passes"] = last_culled_;
   stats["effects"] = effects_json(info_.effects);
   if (info_.frames > 1) stats["frames"] = arch ? arch->frames : frames_json_;
+  if (arch && !arch->extra.is_null()) stats["sampling"] = arch->extra;
   stats["host_ms"] = host_ms_;
   return stats;
 }

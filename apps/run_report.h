@@ -86,7 +86,16 @@ class RunReport {
   // are fed to, and each frame's recorded functional stats in place of end_frame.
   void set_images(bool on) { images_ = on; }
   PipelineObserver* observer() { return &fanout_; }
-  void end_frame_recorded(int frame, const nlohmann::json& functional);
+  // Every architecture's costs of the frame just costed, to give to frames that were not (frame sampling).
+  struct CostSnapshot {
+    std::vector<std::vector<PassCost>> passes;  // per architecture
+    std::vector<PassCost> frame;
+  };
+  CostSnapshot snapshot_costs() const;
+  void end_frame_recorded(int frame, const nlohmann::json& functional, const CostSnapshot* costs = nullptr);
+  size_t architectures() const { return archs_.size(); }
+  // Added to that architecture's stats.json as "sampling".
+  void set_sampling_stats(size_t arch, const nlohmann::json& j) { archs_.at(arch).extra = j; }
   // Writes everything and commits the directory.
   void write();
 
@@ -101,11 +110,13 @@ class RunReport {
     std::string tiled_pass;
     uint32_t tiles_x = 0, tiles_y = 0, tile_w = 0, tile_h = 0;
     std::vector<uint32_t> primitives_per_tile;
+    nlohmann::json extra;  // "sampling" (recost --fidelity sampled)
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
   // The costs of every architecture merged into a frame's functional stats.
-  void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled);
+  void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled,
+                  const CostSnapshot* snap = nullptr);
   nlohmann::json stats_json(const Arch* arch) const;
   nlohmann::json config_json(const Arch* arch) const;
   Device& dev_;

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -139,6 +140,49 @@ TEST(Recost, FidelityFlagIsCheckedAndOverridesThePreset) {
   ASSERT_EQ(tessera("run --width 32 --height 32 --fidelity detailed --out " + d + "/ok", d).code, 0);
   const auto cfg = nlohmann::json::parse(slurp(d + "/ok/config.json"));
   EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["value"], "detailed");
+}
+
+TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
+  // Four frames of a static scene are functionally identical: one cluster, two frames costed (detailed),
+  // the others given their costs. desktop-imr keeps no state across frames, so every frame's stats equal
+  // the detailed re-cost's and the estimated total is exact with a zero interval. On mali-g710-like
+  // (transaction elimination keeps the previous frame's signatures) the costed frames differ a little,
+  // and the interval from their variance covers the detailed total.
+  const std::string d = tmp_dir("recost/sampled");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 64 --height 48 --frames 4 --arch desktop-imr,mali-g710-like --out " + d + "/rec --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("recost " + ev + " --fidelity detailed --out " + d + "/det", d).code, 0);
+  ASSERT_EQ(tessera("recost " + ev + " --fidelity sampled --out " + d + "/smp", d).code, 0);
+  for (const std::string arch : {"desktop-imr", "mali-g710-like"}) {
+    const auto det = stats(d + "/det/" + arch + "/stats.json"), smp = stats(d + "/smp/" + arch + "/stats.json");
+    const auto& s = smp["sampling"];
+    EXPECT_EQ(s["clusters"], 1);
+    EXPECT_EQ(s["frames_costed"], 2);
+    double cycles = 0, dram = 0;
+    for (const auto& f : det["frames"]) {
+      cycles += f["frame_counters"]["cycles"].get<double>();
+      dram += f["frame_counters"]["dram_read_bytes"].get<double>() + f["frame_counters"]["dram_write_bytes"].get<double>();
+    }
+    if (arch == "desktop-imr") {
+      EXPECT_EQ(det["frames"], smp["frames"]);
+      EXPECT_EQ(s["frames_cycles_ci95"].get<double>(), 0.0);
+      EXPECT_NEAR(s["frames_cycles"].get<double>(), cycles, 4 * 0.5);  // stats round each frame's cycles
+      EXPECT_EQ(s["frames_dram_bytes"].get<double>(), dram);
+    } else {
+      EXPECT_GT(s["frames_cycles_ci95"].get<double>(), 0.0);
+      EXPECT_LE(std::abs(s["frames_cycles"].get<double>() - cycles), s["frames_cycles_ci95"].get<double>());
+      EXPECT_LE(std::abs(s["frames_dram_bytes"].get<double>() - dram), s["frames_dram_bytes_ci95"].get<double>());
+    }
+  }
+  const auto cfg = nlohmann::json::parse(slurp(d + "/smp/desktop-imr/config.json"));
+  EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["set_by"], "--fidelity sampled");
+  // Only recost samples; run refuses it with a reason.
+  const Result r = tessera("run --width 32 --height 32 --fidelity sampled --out " + d + "/run_sampled", d);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("recost"), std::string::npos);
+  EXPECT_EQ(tessera("recost " + ev + " --fidelity sampled --sampling-threshold -1 --out " + d + "/bad", d).code, 2);
 }
 
 // One line on stderr, exit 2, no output directory.

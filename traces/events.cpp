@@ -213,6 +213,7 @@ void EventRecorder::note_bindings(const Bindings& b) {
 
 void EventRecorder::begin_frame(int frame) {
   flush_tiles();
+  spans_.push_back({raw_total_, 0, 0});
   std::vector<uint8_t> b{kBeginFrame};
   varint(b, uint64_t(frame));
   serial(b);
@@ -220,11 +221,13 @@ void EventRecorder::begin_frame(int frame) {
 
 void EventRecorder::end_frame(int frame, const nlohmann::json& functional) {
   flush_tiles();
+  if (!spans_.empty()) spans_.back()[1] = raw_total_;
   std::vector<uint8_t> b{kEndFrame};
   varint(b, uint64_t(frame));
   Out o{b};
   o.str(functional.dump());
   serial(b);
+  if (!spans_.empty()) spans_.back()[2] = raw_total_;
 }
 
 void EventRecorder::begin_pass(const RenderPassDesc& d) {
@@ -366,7 +369,9 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
   flush_tiles();
   serial({kEnd});
   stream_->push(true);
-  const std::string meta_text = meta.dump();
+  nlohmann::json m = meta;
+  m["frame_spans"] = spans_;
+  const std::string meta_text = m.dump();
   std::vector<uint8_t> res;
   {
     Out o{res};
@@ -468,10 +473,45 @@ EventReader::EventReader(const std::string& path) : path_(path) {
   if (rc != Z_OK || out_n != events_.size()) fail("events section does not inflate to its recorded size (damaged file)");
 }
 
+std::function<void(uint64_t, const std::string&)> EventReader::on_error(const char* sec) const {
+  return [this, sec](uint64_t off, const std::string& w) { fail(std::string(sec) + " offset " + std::to_string(off) + ": " + w); };
+}
+
 void EventReader::replay(Device& dev, PipelineObserver& obs, const Hooks& hooks) const {
-  auto on_error = [this](const char* sec) {
-    return [this, sec](uint64_t off, const std::string& w) { fail(std::string(sec) + " offset " + std::to_string(off) + ": " + w); };
-  };
+  create_resources(dev);
+  replay_span(dev, obs, hooks, 0, events_.size());
+}
+
+std::vector<std::array<uint64_t, 3>> EventReader::frame_spans() const {
+  std::vector<std::array<uint64_t, 3>> out;
+  try {
+    out = meta_.at("frame_spans").get<std::vector<std::array<uint64_t, 3>>>();
+  } catch (const nlohmann::json::exception&) {
+    fail("meta: frame_spans missing or mistyped");
+  }
+  uint64_t prev = 0;
+  for (const auto& s : out) {
+    if (!(s[0] >= prev && s[0] < s[1] && s[1] < s[2] && s[2] <= events_.size())) fail("meta: frame_spans out of order or range");
+    if (events_[s[0]] != kBeginFrame || events_[s[1]] != kEndFrame) fail("meta: a frame span does not start at its frame's records");
+    prev = s[2];
+  }
+  return out;
+}
+
+nlohmann::json EventReader::frame_stats(const std::array<uint64_t, 3>& span) const {
+  In in{events_.data() + span[1], events_.data() + span[2], events_.data(), 0, on_error("events")};
+  in.p = events_.data() + span[1];
+  in.start = events_.data();
+  if (in.u8() != kEndFrame) in.fail("not a frame end");
+  get_u32v(in, "frame");
+  try {
+    return nlohmann::json::parse(in.str());
+  } catch (const nlohmann::json::exception&) {
+    in.fail("frame stats are not JSON");
+  }
+}
+
+void EventReader::create_resources(Device& dev) const {
   // Resources at their recorded ids; ids the models never read get an empty placeholder buffer.
   {
     In in{resources_.data(), resources_.data() + resources_.size(), resources_.data(), 0, on_error("resources")};
@@ -492,9 +532,14 @@ void EventReader::replay(Device& dev, PipelineObserver& obs, const Hooks& hooks)
       }
     }
   }
-  In in{events_.data(), events_.data() + events_.size(), events_.data(), 0, on_error("events")};
+}
+
+void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to) const {
+  if (from > to || to > events_.size()) throw InternalError("event span out of range");
+  In in{events_.data() + from, events_.data() + to, events_.data(), 0, on_error("events")};
+  const bool whole = from == 0 && to == events_.size();
   bool ended = false;
-  while (!ended) {
+  while (whole ? !ended : in.p < in.end) {
     const uint8_t op = in.u8();
     switch (op) {
       case kBeginFrame:

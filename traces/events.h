@@ -10,6 +10,7 @@
 // elimination), the sizes of the buffers draws and dispatches bind, frame boundaries, and each frame's
 // functional stats (the part of stats.json that does not depend on the architecture).
 #pragma once
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -45,6 +46,9 @@ class EventRecorder final : public PipelineObserver {
   // Writes the file (to a temporary name, renamed into place): meta is the run's description.
   void write(const std::string& path, const nlohmann::json& meta);
   uint64_t raw_bytes() const { return raw_total_; }
+  // Per frame: offsets in the inflated events of its BeginFrame record, of its EndFrame record and just
+  // past it (meta "frame_spans"), so a re-cost can cost some frames only.
+  const std::vector<std::array<uint64_t, 3>>& frame_spans() const { return spans_; }
 
   struct Slot;
 
@@ -69,6 +73,7 @@ class EventRecorder final : public PipelineObserver {
   std::vector<std::pair<ResourceId, Res>> resources_;
   std::vector<uint8_t> known_;  // by id: 1 once in resources_
   uint64_t raw_total_ = 0;
+  std::vector<std::array<uint64_t, 3>> spans_;
 };
 
 // A whole .tsev file, checked (magic, version, header and section checksums, sizes) and inflated.
@@ -88,8 +93,15 @@ class EventReader {
   };
   // Creates the recorded resources in `dev` (which must be fresh) and feeds every event to `obs`.
   void replay(Device& dev, PipelineObserver& obs, const Hooks& hooks) const;
+  // The same in parts: the resources once, then any record-aligned span [from, to) of the events.
+  void create_resources(Device& dev) const;
+  void replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to) const;
+  // Frame spans from meta, checked against the events; and one frame's recorded functional stats.
+  std::vector<std::array<uint64_t, 3>> frame_spans() const;
+  nlohmann::json frame_stats(const std::array<uint64_t, 3>& span) const;
 
  private:
+  std::function<void(uint64_t, const std::string&)> on_error(const char* section) const;
   std::string path_;
   uint64_t file_bytes_ = 0;
   nlohmann::json meta_;
