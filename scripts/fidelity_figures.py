@@ -125,7 +125,7 @@ class Canvas:
 
 
 COLOURS = {"run detailed": (0, 0, 0), "run fast": (200, 40, 40), "recost detailed": (40, 90, 200),
-           "recost fast": (230, 140, 0)}
+           "recost fast": (230, 140, 0), "recost sampled": (40, 160, 60)}
 
 
 def plot(points, png_path, svg_path):
@@ -221,6 +221,37 @@ def main():
               (name, t_det, t_fast, t_rf, t_det / t_rf, t_rd, t_det / t_rd, size_b / 1e6), flush=True)
         rows.append((name, None, "times", {"run_detailed": t_det, "run_fast": t_fast, "recost_fast": t_rf,
                                             "recost_detailed": t_rd, "tsev_bytes": size_b}))
+    # Frame sampling: 8 frames of the default scene, recorded once, re-costed at each level; errors of the
+    # totals over frames against the detailed re-cost, host time per frame.
+    d = os.path.join(a.out, "frames8")
+    ev = d + ".tsev"
+    nf = 8
+    t_det = timed([T, "run", "--camera", "0", "--lights", "16", "--frames", str(nf)] + size +
+                  ["--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/run_detailed", "--record-events", ev], a.reps)
+    t = {}
+    for lvl in ("detailed", "fast", "sampled"):
+        t[lvl] = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", lvl, "--out", d + "/recost_" + lvl], a.reps)
+    def totals(sub, arch):
+        st = stats(d + "/" + sub, arch)
+        return (sum(f["frame_counters"]["cycles"] for f in st["frames"]),
+                sum(f["frame_counters"]["dram_read_bytes"] + f["frame_counters"]["dram_write_bytes"] for f in st["frames"]), st)
+    worst = {"fast": 0.0, "sampled": 0.0}
+    samp = []
+    for arch in archs:
+        c, b, _ = totals("recost_detailed", arch)
+        cf, bf, _ = totals("recost_fast", arch)
+        worst["fast"] = max(worst["fast"], abs(rel(cf, c)), abs(rel(bf, b)))
+        s_ = stats(d + "/recost_sampled", arch)["sampling"]
+        ec, eb = rel(s_["frames_cycles"], c), rel(s_["frames_dram_bytes"], b)
+        worst["sampled"] = max(worst["sampled"], abs(ec), abs(eb))
+        samp.append((arch, ec, s_["frames_cycles_ci95"] / c * 100, eb, s_["frames_dram_bytes_ci95"] / b * 100,
+                     s_["clusters"], s_["frames_costed"]))
+    points += [("run detailed:frames8", t_det / nf, 0.0), ("recost detailed:frames8", t["detailed"] / nf, 0.0),
+               ("recost fast:frames8", t["fast"] / nf, worst["fast"]), ("recost sampled:frames8", t["sampled"] / nf, worst["sampled"])]
+    rows.append(("frames8", None, "frame sampling", {"run_detailed": t_det, "recost": t, "per_arch": samp}))
+    print("frames8: run detailed %.2fs, recost detailed %.2fs, fast %.2fs, sampled %.2fs" % (t_det, t["detailed"], t["fast"], t["sampled"]))
+    for r in samp:
+        print("  %s: sampled cycles %+.3f%% (ci95 %.3f%%), DRAM %+.3f%% (ci95 %.3f%%), %d clusters, %d frames costed" % r)
     with open(os.path.join(a.out, "fidelity.json"), "w") as f:
         json.dump(rows, f, indent=1)
     # Markdown tables.
