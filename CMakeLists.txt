@@ -52,6 +52,8 @@ add_subdirectory(arch)
 add_subdirectory(analysis)
 add_subdirectory(workloads)
 add_subdirectory(traces)
+add_subdirectory(spirv)
+add_subdirectory(capture)
 add_subdirectory(apps)
 
 # glref needs OpenGL/EGL (Mesa llvmpipe); without them the tests that compare against it skip visibly.

@@ -5,11 +5,16 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
+#include "analysis/image_io.h"
 #include "arch/config.h"
 #include "sim/common.h"
+#ifdef TESSERA_HAVE_SPIRV
+#include "spirv/module.h"
+#endif
 
 namespace tessera {
 
@@ -128,6 +133,40 @@ int cmd_replay(const TraceArgs& a) {
       reader.fail("commands", 0, "frame " + std::to_string(c.frame) + ": display image is not RGBA8_SRGB");
     report.end_frame(int(c.frame), time_s, fo, camera);
   };
+  // Captured Vulkan frames: the image the driver presented, and how Tessera's display image differs.
+  hooks.present = [&](const trace::PresentCmd& c, const std::vector<uint8_t>& presented) {
+    const Texture& disp = dev.texture(c.display.id);
+    const uint8_t* ours = disp.data(0);
+    uint64_t differing = 0;
+    int max_diff = 0;
+    double sq = 0;
+    for (size_t p = 0; p < size_t(c.width) * c.height; ++p) {
+      bool differs = false;
+      for (int k = 0; k < 3; ++k) {  // RGB; alpha is not displayed
+        const int d = std::abs(int(ours[4 * p + k]) - int(presented[4 * p + k]));
+        sq += double(d) * d;
+        max_diff = std::max(max_diff, d);
+        differs |= d != 0;
+      }
+      differing += differs;
+    }
+    const double mse = sq / (3.0 * double(c.width) * c.height);
+    const std::string dir = "reference/";
+    const std::string tag = info.frames > 1 ? "presented." + std::to_string(c.frame) : std::string("presented");
+    write_png(out.file(dir + tag + ".png"), c.width, c.height, presented.data());
+    nlohmann::json j = {{"frame", c.frame},
+                        {"width_px", c.width},
+                        {"height_px", c.height},
+                        {"psnr_db", mse > 0 ? 10.0 * std::log10(255.0 * 255.0 / mse) : -1.0},
+                        {"psnr_infinite", mse == 0},
+                        {"pixels_differing", differing},
+                        {"max_abs_difference", max_diff},
+                        {"note", "frame.png (Tessera) against the image the driver presented (8-bit RGB, peak 255)"}};
+    out.write_text(dir + tag + ".json", j.dump(2) + "\n");
+    std::printf("tessera: frame %u against the presented image: %llu of %llu pixels differ (max %d/255), PSNR %s dB\n", c.frame,
+                (unsigned long long)differing, (unsigned long long)c.width * c.height, max_diff,
+                mse > 0 ? std::to_string(10.0 * std::log10(255.0 * 255.0 / mse)).c_str() : "inf");
+  };
   trace::replay(reader, dev, hooks);
   report.add_host_ms("replay", std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
   progress.note("writing images and stats");
@@ -157,6 +196,8 @@ int cmd_info(const TraceArgs& a, bool full) {
   std::printf("passes:     %llu\n", (unsigned long long)s.passes);
   std::printf("draws:      %llu\n", (unsigned long long)s.draws);
   std::printf("dispatches: %llu\n", (unsigned long long)s.dispatches);
+  for (const std::string& sh : s.shader_names) std::printf("shader:     %s\n", sh.c_str());
+  for (const std::string& p : s.pass_lines) std::printf("pass:       %s\n", p.c_str());
   std::printf("resources:  %llu textures, %llu buffers\n", (unsigned long long)s.textures, (unsigned long long)s.buffers);
   std::printf("commands:   %llu (uniform data %llu bytes)\n", (unsigned long long)s.commands, (unsigned long long)s.uniform_bytes);
   std::printf("uploads:    %s in total; %llu distinct blobs, %s raw, %s stored\n", mib(s.upload_bytes).c_str(),
@@ -205,7 +246,16 @@ void RunRecording::commit() {
   committed_ = true;
 }
 
+#ifdef TESSERA_HAVE_SPIRV
+void load_spirv_module(const trace::ShaderModuleCmd& c, const std::vector<uint8_t>& spirv) {
+  spirv::register_module(c.name, spirv::Stage(c.stage), c.entry, c.interface, spirv);
+}
+#endif
+
 void add_trace_commands(CLI::App& app) {
+#ifdef TESSERA_HAVE_SPIRV
+  trace::set_shader_module_loader(&load_spirv_module);
+#endif
   replay_cmd = app.add_subcommand("replay", "replay a recorded trace and write the same outputs as `run`");
   replay_cmd->add_option("file", replay_args.file, "trace file (.tstrace)")->required();
   replay_cmd->add_option("--arch", replay_args.arch, "architecture preset (default: the recorded one)");

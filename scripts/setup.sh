@@ -6,7 +6,13 @@ cd "$(dirname "$0")/.."
 packages=(cmake g++ make
   libglm-dev libtinygltf-dev libopenexr-dev libembree-dev libtbb-dev nlohmann-json3-dev libcli11-dev
   libtomlplusplus-dev libstb-dev libgtest-dev libbenchmark-dev zlib1g-dev libopenvdb-dev libboost-dev libboost-iostreams-dev
-  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)  # the last four build glref, the llvmpipe reference
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri  # these four build glref, the llvmpipe reference
+  libvulkan-dev spirv-headers)  # the Vulkan capture layer (capture/) and the SPIR-V interpreter (spirv/)
+# With --test: what the Vulkan capture tests run (lavapipe, vkcube under Xvfb, GFXReconstruct, glslang).
+vulkan_test_packages=(mesa-vulkan-drivers vulkan-tools xvfb xauth gfxreconstruct spirv-tools glslang-tools)
+for arg in "$@"; do
+  [ "$arg" = "--test" ] && packages+=("${vulkan_test_packages[@]}")
+done
 # libboost-dev, libboost-iostreams-dev: Debian 12's libopenvdb-dev and its FindOpenVDB.cmake need them without
 # depending on them (configuring also prints a harmless warning about Imath's missing Python module).
 missing=()

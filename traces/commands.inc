@@ -80,3 +80,23 @@ TESSERA_COMMAND(ClearTexture, 21,
   TESSERA_FIELD(float, g)
   TESSERA_FIELD(float, b)
   TESSERA_FIELD(float, a))
+// Version 3: Vulkan captures (capture/: the layer VK_LAYER_TESSERA_capture; spirv/: the interpreter).
+// A SPIR-V shader stage that draws name in their pipelines (stage 0 vertex, 1 fragment, 2 compute).
+// `interface` is JSON: the descriptor (set, binding) of each Tessera binding slot (docs/vulkan-capture.md).
+TESSERA_COMMAND(ShaderModule, 22,
+  TESSERA_FIELD(std::string, name)
+  TESSERA_FIELD(uint32_t, stage)
+  TESSERA_FIELD(std::string, entry)
+  TESSERA_FIELD(std::string, interface)
+  TESSERA_FIELD(Blob, spirv))
+// The application presented `image` (a swapchain image the trace rendered): `hdr` (RGBA32F) gets its
+// linear colour, `display` (RGBA8_SRGB) its display bytes; `presented` holds the RGBA8 bytes the driver
+// itself presented (the layer's readback, width x height), the reference the replay is compared with.
+TESSERA_COMMAND(Present, 23,
+  TESSERA_FIELD(uint32_t, frame)
+  TESSERA_FIELD(TextureId, image)
+  TESSERA_FIELD(TextureId, hdr)
+  TESSERA_FIELD(TextureId, display)
+  TESSERA_FIELD(uint32_t, width)
+  TESSERA_FIELD(uint32_t, height)
+  TESSERA_FIELD(Blob, presented))

@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 
@@ -307,9 +308,9 @@ void TraceReader::open() {
   auto on_header_error = [this](uint64_t off, const std::string& what) { fail("header", off, what); };
   In in{fixed.data() + 8, fixed.data() + fixed.size(), fixed.data(), 0, on_header_error};
   version_ = in.u32();
-  if (version_ != kFormatVersion)
-    fail("header", 8, "unsupported format version " + std::to_string(version_) + " (this Tessera reads version " +
-                          std::to_string(kFormatVersion) + ")");
+  if (version_ < kOldestFormatVersion || version_ > kFormatVersion)
+    fail("header", 8, "unsupported format version " + std::to_string(version_) + " (this Tessera reads versions " +
+                          std::to_string(kOldestFormatVersion) + " to " + std::to_string(kFormatVersion) + ")");
   const uint32_t header_bytes = in.u32();
   char tool[kToolVersionBytes + 1] = {};
   std::memcpy(tool, in.p, kToolVersionBytes);
@@ -663,6 +664,32 @@ void Validator::finish() {
                                    std::to_string(frames_) + " frames");
 }
 
+namespace {
+ShaderModuleLoader g_shader_loader = nullptr;
+}
+void set_shader_module_loader(ShaderModuleLoader loader) { g_shader_loader = loader; }
+
+void Validator::effect(const ShaderModuleCmd& c) {
+  if (c.stage > 2) fail("shader module '" + c.name + "' has stage " + std::to_string(c.stage) + " (0-2)");
+  if (!g_shader_loader) fail("shader module '" + c.name + "': this program cannot run SPIR-V");
+  // Registered here, before any draw that names it is decoded; a name already known is the same module.
+  if (c.stage == 0 && find_vertex_shader(c.name)) return;
+  if (c.stage == 1 && find_fragment_shader(c.name)) return;
+  if (c.stage == 2 && find_compute_shader(c.name)) return;
+  try {
+    g_shader_loader(c, const_cast<TraceReader&>(reader_).load_blob(c.spirv.index));
+  } catch (const TraceError&) {
+    throw;
+  } catch (const InputError& e) {
+    fail(e.what());
+  }
+}
+void Validator::effect(const PresentCmd& c) {
+  if (!in_frame_) fail("present outside a frame");
+  if (uint64_t(c.width) * c.height * 4 != reader_.blobs()[c.presented.index].raw_bytes)
+    fail("present of " + std::to_string(c.width) + "x" + std::to_string(c.height) + " whose image is not that many RGBA8 texels");
+}
+
 // ---- replay ----
 
 namespace {
@@ -713,6 +740,31 @@ struct Replayer {
   }
   void apply(const BarrierCmd& c) { dev.barrier(c.flags); }
   void apply(const ClearTextureCmd& c) { dev.clear_texture(c.texture.id, glm::vec4(c.r, c.g, c.b, c.a)); }
+  void apply(const ShaderModuleCmd&) {}  // registered by the validator
+  void apply(const PresentCmd& c) {
+    // The functional result of presenting: the swapchain image's colour into the frame's outputs.
+    const Texture& src = dev.texture(c.image.id);
+    Texture& hdr = dev.texture(c.hdr.id);
+    Texture& disp = dev.texture(c.display.id);
+    if (src.width() != c.width || src.height() != c.height || hdr.width() != c.width || hdr.height() != c.height ||
+        disp.width() != c.width || disp.height() != c.height || hdr.format() != Format::RGBA32F ||
+        disp.format() != Format::RGBA8_SRGB || is_depth_stencil(src.format()))
+      reader.fail("commands", at->offset, "present: image, hdr and display disagree in size or format");
+    for (uint32_t y = 0; y < c.height; ++y)
+      for (uint32_t x = 0; x < c.width; ++x) {
+        glm::vec4 v = src.load(0, 0, x, y);
+        // A UNORM swapchain holds display-encoded values: its linear colour is their sRGB decode.
+        if (!format_info(src.format()).is_srgb)
+          v = glm::vec4(srgb_decode(std::clamp(v.r, 0.f, 1.f)), srgb_decode(std::clamp(v.g, 0.f, 1.f)),
+                        srgb_decode(std::clamp(v.b, 0.f, 1.f)), v.a);
+        hdr.store(0, 0, x, y, 0, v);
+        if (format_info(src.format()).is_srgb || src.format() != Format::RGBA8)
+          disp.store(0, 0, x, y, 0, v);
+        else
+          std::memcpy(disp.data(disp.offset(0, 0, x, y)), src.data(src.offset(0, 0, x, y)), 4);
+      }
+    if (hooks.present) hooks.present(c, blob(c.presented));
+  }
   void apply(const std::monostate&) {}
 };
 
@@ -740,6 +792,7 @@ void replay(TraceReader& reader, Device& dev, const ReplayHooks& hooks) {
 TraceSummary validate(TraceReader& reader, bool load_blobs) {
   for (const SectionInfo& s : reader.sections()) reader.verify_section(s.name);
   TraceSummary sum;
+  uint64_t pass_draws = 0;
   Validator v(reader);
   CommandAt c;
   while (reader.next(c)) {
@@ -749,15 +802,34 @@ TraceSummary validate(TraceReader& reader, bool load_blobs) {
         [&](const auto& cmd) {
           using T = std::decay_t<decltype(cmd)>;
           if constexpr (std::is_same_v<T, BeginRenderPassCmd> || std::is_same_v<T, BeginComputePassCmd>) ++sum.passes;
+          if constexpr (std::is_same_v<T, BeginRenderPassCmd>) {
+            std::string line = cmd.desc.name + ":";
+            for (const AttachmentDesc& a : cmd.desc.attachments)
+              line += std::string(" ") + a.name + "(" + to_string(a.load) + "/" + to_string(a.store) +
+                      (a.resolve_to != kNoResource ? ", resolve" : "") + ")";
+            line += ", " + std::to_string(std::max<size_t>(1, cmd.desc.subpasses.size())) + " subpass(es)";
+            sum.pass_lines.push_back(line);
+            pass_draws = 0;
+          }
+          if constexpr (std::is_same_v<T, EndRenderPassCmd>) {
+            if (!sum.pass_lines.empty()) sum.pass_lines.back() += ", " + std::to_string(pass_draws) + " draw(s)";
+          }
           if constexpr (std::is_same_v<T, DispatchCmd>) {
             ++sum.dispatches;
             sum.uniform_bytes += cmd.dispatch.bindings.uniforms.size();
           }
           if constexpr (std::is_same_v<T, DrawCmd>) {
             ++sum.draws;
+            ++pass_draws;
             sum.uniform_bytes += cmd.draw.bindings.uniforms.size();
           }
           if constexpr (std::is_same_v<T, CreateTextureCmd>) ++sum.textures;
+          if constexpr (std::is_same_v<T, ShaderModuleCmd>) {
+            ++sum.shader_modules;
+            static const char* const kStage[3] = {"vertex", "fragment", "compute"};
+            sum.shader_names.push_back(cmd.name + " (" + kStage[cmd.stage] + ", entry " + cmd.entry + ", " +
+                                       std::to_string(reader.blobs()[cmd.spirv.index].raw_bytes) + " bytes)");
+          }
           if constexpr (std::is_same_v<T, CreateBufferCmd>) ++sum.buffers;
           if constexpr (std::is_same_v<T, UploadTextureCmd>) sum.upload_bytes += reader.blobs()[cmd.texels.index].raw_bytes;
           if constexpr (std::is_same_v<T, UploadImageCmd>) sum.upload_bytes += reader.blobs()[cmd.encoded.index].raw_bytes;

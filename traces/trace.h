@@ -18,7 +18,14 @@
 namespace tessera::trace {
 
 // 2: compute passes of several dispatches (opcodes 18-20; 14 retired).
-inline constexpr uint32_t kFormatVersion = 2;
+// 3: Vulkan captures: SPIR-V shader modules and presents (opcodes 22-23). Version 2 files still load.
+inline constexpr uint32_t kFormatVersion = 3;
+inline constexpr uint32_t kOldestFormatVersion = 2;
+
+// Turns a trace's ShaderModule into registered shaders (set by the program that links the SPIR-V
+// interpreter; without it a trace with shader modules is refused). Throws InputError on a bad module.
+using ShaderModuleLoader = void (*)(const ShaderModuleCmd& cmd, const std::vector<uint8_t>& spirv);
+void set_shader_module_loader(ShaderModuleLoader loader);
 
 // A bad trace file: one line naming the file, the section and the offset. Exit code 2 like all bad input.
 struct TraceError : InputError {
@@ -186,12 +193,17 @@ class Validator {
 struct ReplayHooks {
   std::function<void(const FrameBeginCmd&)> frame_begin;
   std::function<void(const FrameEndCmd&)> frame_end;
+  // After a Present has filled its hdr and display textures: the driver's own image (RGBA8).
+  std::function<void(const PresentCmd&, const std::vector<uint8_t>& presented)> present;
 };
 void replay(TraceReader& reader, Device& dev, const ReplayHooks& hooks);
 
 // Reads, checksums and validates the whole file; returns counts for `trace info`. Throws TraceError.
 struct TraceSummary {
   uint64_t frames = 0, passes = 0, draws = 0, dispatches = 0, textures = 0, buffers = 0, commands = 0;
+  uint64_t shader_modules = 0;
+  std::vector<std::string> shader_names;  // "name (stage, bytes)" of each ShaderModule
+  std::vector<std::string> pass_lines;    // per render pass: name, attachments with load/store ops, draws
   uint64_t blob_count = 0, blob_raw_bytes = 0, blob_stored_bytes = 0, upload_bytes = 0, uniform_bytes = 0;
 };
 TraceSummary validate(TraceReader& reader, bool load_blobs);

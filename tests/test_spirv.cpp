@@ -1,0 +1,134 @@
+// The SPIR-V interpreter on closed-form cases: GLSL compiled by glslang at build time (tests/spirv/),
+// run through the VertexShader / FragmentShader interfaces the device uses.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+#include "sim/texture.h"
+#ifdef TESSERA_HAVE_SPIRV
+#include "spirv/module.h"
+#endif
+
+namespace tessera {
+namespace {
+
+#ifdef TESSERA_HAVE_SPIRV
+std::vector<uint8_t> spv(const std::string& name) {
+  std::ifstream f(std::string(TESSERA_SPIRV_TEST_DIR) + "/" + name + ".spv", std::ios::binary);
+  return std::vector<uint8_t>(std::istreambuf_iterator<char>(f), {});
+}
+#define NEED_SPV(bytes) \
+  if ((bytes).empty()) GTEST_SKIP() << "compiled test shaders missing (glslangValidator not found at build time)"
+
+// The capture layer's draw header: viewport, framebuffer size, buffer slot offsets (capture/translate.h).
+std::vector<uint8_t> header(float w, float h) {
+  std::vector<uint8_t> u(64, 0);
+  const float v[8] = {0, 0, w, h, 0, 1, w, h};
+  std::memcpy(u.data(), v, sizeof v);
+  return u;
+}
+
+TEST(Spirv, VertexShaderMatrixUniformPushConstantsAndBuiltins) {
+  const std::vector<uint8_t> code = spv("basic.vert");
+  NEED_SPV(code);
+  auto vs = spirv::make_vertex_shader("t.vs", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[[0,1,0]]})", code);
+  EXPECT_EQ(vs->varying_count(), 8);  // locations 0 and 1, four floats each
+  // std140: mat4 columns at 0, 16, 32, 48; tint at 64.
+  const float ubo[20] = {2, 0, 0, 0, 0, 3, 0, 0, 0, 0, 1, 0, 1, 2, 0, 1, 1, 2, 3, 4};
+  Buffer b;
+  b.bytes.resize(sizeof ubo);
+  std::memcpy(b.bytes.data(), ubo, sizeof ubo);
+  std::vector<uint8_t> uniforms = header(64, 64);
+  const float offset[4] = {0.5f, 0, 0, 0};
+  uniforms.insert(uniforms.end(), reinterpret_cast<const uint8_t*>(offset), reinterpret_cast<const uint8_t*>(offset) + 16);
+  ShaderResources res;
+  res.uniforms = uniforms.data();
+  res.uniform_bytes = uniforms.size();
+  res.buffers[0] = &b;
+  VertexInput in;
+  in.attr[0] = glm::vec4(1, 2, 3, 1);
+  in.vertex_index = 5;
+  VertexOutput out;
+  vs->run(res, in, out);
+  // m * pos = (2*1 + 1, 3*2 + 2, 3, 1); + offset; Vulkan's y (down) becomes Tessera's y (up).
+  EXPECT_EQ(out.clip, glm::vec4(3.5f, -8.0f, 3.0f, 1.0f));
+  const float color[4] = {5, 10, 15, 20};  // tint * gl_VertexIndex
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(out.varyings[i], color[i]) << i;
+  EXPECT_EQ(out.varyings[4], 1.0f);
+  EXPECT_EQ(out.varyings[5], 2.0f);
+}
+
+TEST(Spirv, FragmentQuadDerivativesSampleLoopAndDiscard) {
+  const std::vector<uint8_t> code = spv("quad.frag");
+  NEED_SPV(code);
+  auto fs = spirv::make_fragment_shader("t.fs", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[[0,1,0]]})", code);
+  EXPECT_TRUE(fs->may_discard());
+  TextureDesc d;
+  d.format = Format::RGBA32F;
+  d.width = d.height = 2;
+  Texture tex(d);
+  const float texels[16] = {10, 0, 0, 1, 20, 0, 0, 1, 30, 0, 0, 1, 40, 0, 0, 1};
+  tex.upload(0, 0, texels, sizeof texels);
+  SamplerDesc s;
+  s.mag = s.min = Filter::Nearest;
+  s.mip = MipFilter::None;
+  std::vector<uint8_t> uniforms = header(8, 8);
+  ShaderResources res;
+  res.uniforms = uniforms.data();
+  res.uniform_bytes = uniforms.size();
+  res.textures[0] = &tex;
+  res.samplers[0] = &s;
+  SampleContext sc;
+  FragmentQuad q;
+  q.x = 2;
+  q.y = 0;
+  q.live = 0xF;
+  q.res = &res;
+  q.sampling = &sc;
+  for (int l = 0; l < 4; ++l) {
+    for (int v = 0; v < kMaxVaryings; ++v) q.varyings[v][l] = 0;
+    q.varyings[1][l] = 3;                           // color.g: three loop iterations
+    q.varyings[4][l] = 0.25f;                       // uv.x
+    q.varyings[5][l] = (l >> 1) ? 0.75f : 0.25f;    // uv.y: rows 0 and 1 of the texture
+    q.frag_z[l] = 0.5f;
+  }
+  fs->run(q);
+  // Lanes 1 and 3 are at x = 3 (FragCoord.x = 3.5): discarded after their outputs were computed.
+  EXPECT_EQ(q.discarded, 0b1010u);
+  for (int l : {0, 2}) {
+    EXPECT_EQ(q.color[0][l].x, 2.0f) << l;             // d(2 x)/dx across the quad
+    EXPECT_EQ(q.color[0][l].y, 0.5f) << l;             // uv.y steps 0.25 -> 0.75 between the rows
+    EXPECT_EQ(q.color[0][l].z, l ? 30.0f : 10.0f) << l;  // texel (0, row)
+    EXPECT_EQ(q.color[0][l].w, 2.5f) << l;             // 3 * 0.5 + max(0, 1)
+  }
+  EXPECT_EQ(sc.texel_fetches, 4u);  // nearest: one texel per lane, helpers included
+}
+
+TEST(Spirv, UnsupportedInstructionIsNamedWithTheShader) {
+  const std::vector<uint8_t> code = spv("gather.frag");
+  NEED_SPV(code);
+  try {
+    spirv::make_fragment_shader("app.gather", "main", R"({"buffers":[],"textures":[[0,0,0]]})", code);
+    FAIL() << "loaded a shader with OpImageGather";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("OpImageGather"), std::string::npos) << m;
+    EXPECT_NE(m.find("app.gather"), std::string::npos) << m;
+  }
+}
+
+TEST(Spirv, WrongStageAndMissingEntryAreErrors) {
+  const std::vector<uint8_t> code = spv("basic.vert");
+  NEED_SPV(code);
+  EXPECT_THROW(spirv::make_fragment_shader("x", "main", R"({"buffers":[[0,0,0]],"textures":[]})", code), InputError);
+  EXPECT_THROW(spirv::make_vertex_shader("x", "other", R"({"buffers":[[0,0,0]],"textures":[]})", code), InputError);
+  EXPECT_THROW(spirv::make_vertex_shader("x", "main", R"({"buffers":[],"textures":[]})", code), InputError);  // set 0 binding 0 not in the layout
+}
+#else
+TEST(Spirv, Interpreter) { GTEST_SKIP() << "built without the SPIR-V headers (spirv-headers): no interpreter"; }
+#endif
+
+}  // namespace
+}  // namespace tessera
