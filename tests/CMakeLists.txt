@@ -23,3 +23,31 @@ endforeach()
 if(NOT EXISTS "${TESSERA_SCENES_DIR}")
   message(STATUS "Tessera: scene folder ${TESSERA_SCENES_DIR} not found; tests on real scenes will be skipped")
 endif()
+
+# SPIR-V: the interpreter's tests run GLSL compiled by glslang at build time; the capture tests run
+# vkcube under Xvfb on lavapipe with the layer (both skip visibly without their tools).
+find_program(TESSERA_GLSLANG glslangValidator)
+set(_spirv_dir "${CMAKE_CURRENT_BINARY_DIR}/spirv")
+set(_spirv_outputs "")
+if(TESSERA_GLSLANG)
+  foreach(_shader basic.vert quad.frag gather.frag)
+    add_custom_command(OUTPUT "${_spirv_dir}/${_shader}.spv"
+                       COMMAND ${CMAKE_COMMAND} -E make_directory "${_spirv_dir}"
+                       COMMAND ${TESSERA_GLSLANG} -V -o "${_spirv_dir}/${_shader}.spv" "${CMAKE_CURRENT_SOURCE_DIR}/spirv/${_shader}" > /dev/null
+                       DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/spirv/${_shader}" VERBATIM)
+    list(APPEND _spirv_outputs "${_spirv_dir}/${_shader}.spv")
+  endforeach()
+  add_custom_target(tessera_test_spirv DEPENDS ${_spirv_outputs})
+  add_dependencies(test_spirv tessera_test_spirv)
+endif()
+target_compile_definitions(test_spirv PRIVATE TESSERA_SPIRV_TEST_DIR="${_spirv_dir}")
+if(TARGET tessera_spirv)
+  target_link_libraries(test_spirv PRIVATE tessera_spirv)
+  target_compile_definitions(test_spirv PRIVATE TESSERA_HAVE_SPIRV)
+endif()
+if(TARGET VkLayer_tessera_capture)
+  add_dependencies(test_vulkan_capture VkLayer_tessera_capture)
+  target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_CAPTURE_LAYER_DIR="$<TARGET_FILE_DIR:VkLayer_tessera_capture>")
+else()
+  target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_CAPTURE_LAYER_DIR="")
+endif()

@@ -1,0 +1,93 @@
+// The Vulkan capture layer end to end: vkcube under Xvfb on lavapipe, frame 3 captured, the trace's
+// summary, and its replay on the four presets compared with the image lavapipe presented.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+const char* kLvp = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
+
+int run(const std::string& cmd, std::string* out = nullptr) {
+  std::string text;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  while (size_t n = std::fread(buf, 1, sizeof buf, p)) text.append(buf, n);
+  const int st = pclose(p);
+  if (out) *out = text;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+std::string vkcube_cmd(const std::string& env) {
+  return "cd " TESSERA_TEST_TMP " && timeout 120 xvfb-run -a -s '-screen 0 640x480x24' env VK_ICD_FILENAMES=" + std::string(kLvp) +
+         " " + env + " vkcube --c 5 --width 160 --height 120";
+}
+
+class VulkanCapture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!*TESSERA_CAPTURE_LAYER_DIR) GTEST_SKIP() << "capture layer not built (no Vulkan headers)";
+    if (!fs::exists("/usr/bin/vkcube") || !fs::exists("/usr/bin/xvfb-run") || !fs::exists(kLvp))
+      GTEST_SKIP() << "needs vkcube, xvfb-run and lavapipe (bash scripts/setup.sh --test)";
+    fs::create_directories(TESSERA_TEST_TMP);
+    std::string log;
+    if (run(vkcube_cmd(""), &log) != 0) GTEST_SKIP() << "vkcube cannot start on lavapipe under Xvfb here: " << log;
+  }
+};
+
+TEST_F(VulkanCapture, VkcubeFrameThreeReplaysOnEveryPreset) {
+  const std::string trace = std::string(TESSERA_TEST_TMP) + "/vkcube.tstrace";
+  fs::remove(trace);
+  std::string log;
+  ASSERT_EQ(run(vkcube_cmd("VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture "
+                           "TESSERA_CAPTURE_FRAMES=3 TESSERA_CAPTURE_OUT=" + trace),
+                &log),
+            0)
+      << log;
+  ASSERT_TRUE(fs::exists(trace)) << log;
+
+  std::string info;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " trace info " + trace, &info), 0) << info;
+  // vkcube's frame: one render pass (colour cleared, depth cleared) with one draw of the cube.
+  EXPECT_NE(info.find("frames:     1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("passes:     1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("draws:      1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("(vertex, entry main"), std::string::npos) << info;
+  EXPECT_NE(info.find("(fragment, entry main"), std::string::npos) << info;
+  EXPECT_NE(info.find("color0(CLEAR/STORE)"), std::string::npos) << info;
+
+  const std::string out = std::string(TESSERA_TEST_TMP) + "/vkcube_replay";
+  fs::remove_all(out);
+  std::string rlog;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " replay " + trace +
+                    " --arch desktop-imr,mali-g710-like,adreno-740-like,apple-like --out " + out, &rlog),
+            0)
+      << rlog;
+  for (const char* a : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"})
+    EXPECT_TRUE(fs::exists(out + "/" + a + "/stats.json")) << a;
+  ASSERT_TRUE(fs::exists(out + "/reference/presented.png"));
+  std::ifstream f(out + "/reference/presented.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  // Bound and its reason in docs/vulkan-capture.md: the cube's edges may differ by llvmpipe's fill rule and
+  // its texture filtering arithmetic; interior pixels within a few codes.
+  const double pixels = 160.0 * 120.0;
+  EXPECT_LE(j.at("pixels_differing").get<double>(), 0.10 * pixels) << j.dump();
+  EXPECT_TRUE(j.at("psnr_infinite").get<bool>() || j.at("psnr_db").get<double>() >= 30.0) << j.dump();
+
+  std::ifstream sf(out + "/desktop-imr/stats.json");
+  const nlohmann::json st = nlohmann::json::parse(sf);
+  // vkCmdDraw(36 vertices): 12 triangles submitted, 36 vertices in.
+  const nlohmann::json& p = st.at("passes").at(0);
+  EXPECT_EQ(p.at("name").get<std::string>(), "vk_pass0");
+  EXPECT_EQ(p.at("counters").at("primitives_in").get<uint64_t>(), 12u) << p.dump();
+}
+
+}  // namespace
