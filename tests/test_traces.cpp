@@ -259,7 +259,20 @@ TEST_F(BadTraces, WrongVersion) {
   wr32(bad, 8, 99);
   expect_rejected(bad, "header", "unsupported format version 99");
   wr32(bad, 8, 1);  // version 1 (compute passes of one Dispatch, opcode 14) is not read any more
-  expect_rejected(bad, "header", "unsupported format version 1 (this Tessera reads version 2)");
+  expect_rejected(bad, "header", "unsupported format version 1 (this Tessera reads versions 2 to 3)");
+  // Version 2 (before the Vulkan capture commands) encodes its commands as version 3 does: a trace of
+  // only those commands, relabelled version 2 with its header checksum fixed, still loads and replays.
+  std::string v2 = good_;
+  wr32(v2, 8, 2);
+  const size_t header_bytes = rd32(v2, 12);
+  wr32(v2, header_bytes - 4, crc32_of(v2, 0, header_bytes - 4));
+  {
+    std::ofstream f(dir_ + "/v2.tstrace", std::ios::binary);
+    f << v2;
+  }
+  Result r = tessera("trace info " + dir_ + "/v2.tstrace", dir_);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("format version 2"), std::string::npos) << r.out;
   expect_rejected("not a trace at all, but long enough to have a header ..........", "header", "bad magic");
 }
 

@@ -84,10 +84,15 @@ TEST_F(VulkanCapture, VkcubeFrameThreeReplaysOnEveryPreset) {
 
   std::ifstream sf(out + "/desktop-imr/stats.json");
   const nlohmann::json st = nlohmann::json::parse(sf);
-  // vkCmdDraw(36 vertices): 12 triangles submitted, 36 vertices in.
+  // vkCmdDraw(36 vertices, no index buffer): 12 triangles, 36 vertex references. The cube is convex and
+  // back faces are culled, so every covered pixel is shaded once. vkcube's sampler is nearest without
+  // mipmaps: one texel per lane of every quad (helper lanes sample too).
   const nlohmann::json& p = st.at("passes").at(0);
   EXPECT_EQ(p.at("name").get<std::string>(), "vk_pass0");
-  EXPECT_EQ(p.at("counters").at("primitives_in").get<uint64_t>(), 12u) << p.dump();
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 12u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 36u);
+  EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), p.at("covered_pixels").get<uint64_t>());
+  EXPECT_EQ(p.at("texel_fetches").get<uint64_t>(), 4 * p.at("quads").get<uint64_t>());
 }
 
 }  // namespace
