@@ -52,7 +52,7 @@ std::unordered_map<void*, std::unique_ptr<DeviceData>> g_devices;
   X(CmdNextSubpass) X(CmdEndRenderPass) X(CmdBindPipeline) X(CmdBindDescriptorSets) X(CmdPushConstants)     \
   X(CmdBindVertexBuffers) X(CmdBindIndexBuffer) X(CmdSetViewport) X(CmdSetScissor) X(CmdDraw)              \
   X(CmdDrawIndexed) X(CmdDrawIndirect) X(CmdDrawIndexedIndirect) X(CmdPipelineBarrier)                      \
-  X(CmdCopyBufferToImage) X(CmdDispatch) X(CmdBeginRendering) X(CmdEndRendering)
+  X(CmdCopyBufferToImage) X(CmdCopyImage) X(CmdBlitImage) X(CmdDispatch) X(CmdBeginRendering) X(CmdEndRendering)
 #define TESSERA_HELPER_FUNCS(X)                                                                              \
   X(CreateCommandPool) X(DestroyCommandPool) X(AllocateCommandBuffers) X(EndCommandBuffer)                  \
   X(CmdCopyImageToBuffer) X(CmdCopyBuffer) X(QueueWaitIdle) X(DeviceWaitIdle) X(GetBufferMemoryRequirements) \
@@ -532,6 +532,23 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyBufferToImage(VkCommandBuffer cb, VkBuffer src
   LOCKED_DEV(cb);
   T.cb(cb).push_back(OpCopyBufferToImage{src, dst, std::vector<VkBufferImageCopy>(r, r + n)});
   d.CmdCopyBufferToImage(cb, src, dst, l, n, r);
+}
+VKAPI_ATTR void VKAPI_CALL CmdCopyImage(VkCommandBuffer cb, VkImage s, VkImageLayout sl, VkImage dst, VkImageLayout dl, uint32_t n, const VkImageCopy* r) {
+  LOCKED_DEV(cb);
+  if (n) T.cb(cb).push_back(OpCopyImage{s, dst, n, r[0].extent, r[0].srcOffset, r[0].dstOffset, r[0].srcSubresource.mipLevel, r[0].dstSubresource.mipLevel, "vkCmdCopyImage"});
+  d.CmdCopyImage(cb, s, sl, dst, dl, n, r);
+}
+VKAPI_ATTR void VKAPI_CALL CmdBlitImage(VkCommandBuffer cb, VkImage s, VkImageLayout sl, VkImage dst, VkImageLayout dl, uint32_t n, const VkImageBlit* r,
+                                        VkFilter f) {
+  LOCKED_DEV(cb);
+  if (n) {
+    const VkExtent3D se{uint32_t(r[0].srcOffsets[1].x - r[0].srcOffsets[0].x), uint32_t(r[0].srcOffsets[1].y - r[0].srcOffsets[0].y), 1};
+    const bool same = r[0].dstOffsets[1].x - r[0].dstOffsets[0].x == r[0].srcOffsets[1].x - r[0].srcOffsets[0].x &&
+                      r[0].dstOffsets[1].y - r[0].dstOffsets[0].y == r[0].srcOffsets[1].y - r[0].srcOffsets[0].y;
+    if (same) T.cb(cb).push_back(OpCopyImage{s, dst, n, se, r[0].srcOffsets[0], r[0].dstOffsets[0], r[0].srcSubresource.mipLevel, r[0].dstSubresource.mipLevel, "vkCmdBlitImage"});
+    else T.cb(cb).push_back(OpUnsupported{"vkCmdBlitImage with scaling"});
+  }
+  d.CmdBlitImage(cb, s, sl, dst, dl, n, r, f);
 }
 VKAPI_ATTR void VKAPI_CALL CmdDispatch(VkCommandBuffer cb, uint32_t x, uint32_t y, uint32_t z) {
   LOCKED_DEV(cb);

@@ -614,6 +614,26 @@ struct Translator::Impl {
     defined.insert(op.dst);
   }
 
+  // Whole-image copies between images of the same shape (Tessera's copy_texture); anything else is
+  // refused rather than replayed wrong.
+  void copy_image(const OpCopyImage& op, DriverAccess& drv) {
+    const ImageInfo& s = images.at(op.src);
+    const ImageInfo& d = images.at(op.dst);
+    FormatMap fs, fd;
+    if (!map_format(s.ci.format, fs) || !map_format(d.ci.format, fd)) throw CaptureError(std::string(op.what) + " of an unsupported format");
+    const bool whole = op.regions == 1 && op.src_level == 0 && op.dst_level == 0 && !op.src_offset.x && !op.src_offset.y &&
+                       !op.dst_offset.x && !op.dst_offset.y && op.extent.width == s.ci.extent.width &&
+                       op.extent.height == s.ci.extent.height && s.ci.extent.width == d.ci.extent.width &&
+                       s.ci.extent.height == d.ci.extent.height && s.ci.mipLevels == 1 && d.ci.mipLevels == 1 &&
+                       s.ci.arrayLayers == d.ci.arrayLayers && s.ci.samples == d.ci.samples;
+    if (!whole) throw CaptureError(std::string(op.what) + " of part of an image is not captured yet");
+    ensure_image(op.src, s.layout, drv);
+    const ResourceId src = tex_id(op.src), dst = tex_id(op.dst);
+    if (fs.format != fd.format) throw CaptureError(std::string(op.what) + " between formats Tessera stores differently");
+    rec->record(trace::CopyTextureCmd{{src}, {dst}});
+    defined.insert(op.dst);
+  }
+
   void walk(VkCommandBuffer cb, DriverAccess* drv) {
     auto it = cbs.find(cb);
     if (it == cbs.end()) return;
@@ -679,6 +699,7 @@ struct Translator::Impl {
               if (!st.in_pass) rec->record(trace::BarrierCmd{kBarrierShaderRead | kBarrierColor | kBarrierDepth});
             }
             if constexpr (std::is_same_v<T, OpCopyBufferToImage>) copy_buffer_to_image(o, *drv);
+            if constexpr (std::is_same_v<T, OpCopyImage>) copy_image(o, *drv);
             if constexpr (std::is_same_v<T, OpUnsupported>) throw CaptureError(std::string(o.what) + " is not captured yet");
           },
           op);

@@ -87,12 +87,22 @@ struct OpCopyBufferToImage {
   VkImage dst;
   std::vector<VkBufferImageCopy> regions;
 };
+// vkCmdCopyImage, and vkCmdBlitImage without scaling (GFXReconstruct's virtual swapchain copies its
+// images into the real ones this way).
+struct OpCopyImage {
+  VkImage src, dst;
+  uint32_t regions;
+  VkExtent3D extent;  // of the first region
+  VkOffset3D src_offset, dst_offset;
+  uint32_t src_level, dst_level;
+  const char* what;
+};
 struct OpUnsupported {
   const char* what;
 };
 using Op = std::variant<OpBeginRenderPass, OpBeginRendering, OpNextSubpass, OpEndRenderPass, OpBindPipeline, OpBindSets,
                         OpPushConstants, OpBindVertexBuffers, OpBindIndexBuffer, OpSetViewport, OpDraw, OpBarrier,
-                        OpCopyBufferToImage, OpUnsupported>;
+                        OpCopyBufferToImage, OpCopyImage, OpUnsupported>;
 
 // Bytes at the start of a captured draw's uniform block, before its push constants: the viewport
 // (x, y, width, height, min depth, max depth), the framebuffer size and the byte offset of each bound
