@@ -8,7 +8,11 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <cstring>
+#include <iterator>
 #include <string>
+
+#include "analysis/image_io.h"
 
 namespace {
 
@@ -77,10 +81,12 @@ TEST_F(VulkanCapture, VkcubeFrameThreeReplaysOnEveryPreset) {
   std::ifstream f(out + "/reference/presented.json");
   const nlohmann::json j = nlohmann::json::parse(f);
   // Bound and its reason in docs/vulkan-capture.md: the cube's edges may differ by llvmpipe's fill rule and
-  // its texture filtering arithmetic; interior pixels within a few codes.
+  // nearest-filtered texel choice: a uv that lands on a texel boundary can pick the neighbouring texel
+// when Tessera's perspective-correct interpolation rounds differently from llvmpipe's (a few dozen
+// pixels of the cube's logo at 500x500; none on the silhouette).
   const double pixels = 160.0 * 120.0;
-  EXPECT_LE(j.at("pixels_differing").get<double>(), 0.10 * pixels) << j.dump();
-  EXPECT_TRUE(j.at("psnr_infinite").get<bool>() || j.at("psnr_db").get<double>() >= 30.0) << j.dump();
+  EXPECT_LE(j.at("pixels_differing").get<double>(), 0.005 * pixels) << j.dump();
+  EXPECT_TRUE(j.at("psnr_infinite").get<bool>() || j.at("psnr_db").get<double>() >= 40.0) << j.dump();
 
   std::ifstream sf(out + "/desktop-imr/stats.json");
   const nlohmann::json st = nlohmann::json::parse(sf);
@@ -93,6 +99,56 @@ TEST_F(VulkanCapture, VkcubeFrameThreeReplaysOnEveryPreset) {
   EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 36u);
   EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), p.at("covered_pixels").get<uint64_t>());
   EXPECT_EQ(p.at("texel_fetches").get<uint64_t>(), 4 * p.at("quads").get<uint64_t>());
+}
+
+// The GFXReconstruct path: vkcube captured by GFXReconstruct's layer, that capture replayed by
+// gfxrecon-replay with Tessera's layer inside; Tessera's image against gfxrecon-replay's screenshot.
+TEST_F(VulkanCapture, GfxreconstructCaptureConvertsAndMatchesItsScreenshot) {
+  if (!fs::exists("/usr/bin/gfxrecon-replay")) GTEST_SKIP() << "needs gfxreconstruct (bash scripts/setup.sh --test)";
+  const std::string dir = std::string(TESSERA_TEST_TMP) + "/gfxr";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string log;
+  ASSERT_EQ(run(vkcube_cmd("VK_INSTANCE_LAYERS=VK_LAYER_LUNARG_gfxreconstruct GFXRECON_CAPTURE_FILE=" + dir +
+                           "/cube.gfxr GFXRECON_CAPTURE_FILE_TIMESTAMP=false"),
+                &log),
+            0)
+      << log;
+  ASSERT_TRUE(fs::exists(dir + "/cube.gfxr")) << log;
+  const std::string trace = dir + "/cube.tstrace";
+  ASSERT_EQ(run("cd " + dir + " && timeout 120 xvfb-run -a -s '-screen 0 640x480x24' env VK_ICD_FILENAMES=" + std::string(kLvp) +
+                    " VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture TESSERA_CAPTURE_FRAMES=3"
+                    " TESSERA_CAPTURE_OUT=" + trace + " gfxrecon-replay --screenshots 3 --screenshot-dir " + dir + " cube.gfxr",
+                &log),
+            0)
+      << log;
+  ASSERT_TRUE(fs::exists(trace)) << log;
+  const std::string out = dir + "/replay";
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " replay " + trace + " --arch desktop-imr,mali-g710-like,adreno-740-like,apple-like --out " + out, &log), 0) << log;
+  // gfxrecon-replay's screenshot: a 32-bit BMP (BGRA rows, bottom-up unless the height is negative).
+  std::ifstream bf(dir + "/screenshot_frame_3.bmp", std::ios::binary);
+  ASSERT_TRUE(bf) << "no screenshot_frame_3.bmp";
+  const std::string bmp((std::istreambuf_iterator<char>(bf)), {});
+  auto u32 = [&](size_t at) { uint32_t v; std::memcpy(&v, bmp.data() + at, 4); return v; };
+  const uint32_t off = u32(10), w = u32(18);
+  const int32_t hs = int32_t(u32(22));
+  const uint32_t h = uint32_t(std::abs(hs));
+  ASSERT_EQ(w, 160u);
+  ASSERT_EQ(h, 120u);
+  uint32_t pw = 0, ph = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(out + "/frame.png", pw, ph);
+  ASSERT_EQ(pw, w);
+  ASSERT_EQ(ph, h);
+  uint64_t differing = 0;
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x) {
+      const uint32_t row = hs > 0 ? h - 1 - y : y;
+      const uint8_t* b = reinterpret_cast<const uint8_t*>(bmp.data()) + off + (size_t(row) * w + x) * 4;
+      const uint8_t* t = ours.data() + (size_t(y) * w + x) * 4;
+      differing += b[2] != t[0] || b[1] != t[1] || b[0] != t[2];
+    }
+  // The same bound and reason as the direct capture's.
+  EXPECT_LE(double(differing), 0.005 * w * h) << differing << " pixels differ";
 }
 
 }  // namespace
