@@ -575,7 +575,11 @@ VKAPI_ATTR VkResult VKAPI_CALL QueueSubmit(VkQueue q, uint32_t n, const VkSubmit
     }
   }
   std::lock_guard<std::mutex> lock(g_mu);
-  return dev_of(key(q))->QueueSubmit(q, n, si, f);
+  DeviceData& d = *dev_of(key(q));
+  const VkResult r = d.QueueSubmit(q, n, si, f);
+  Readback rb(d, q);
+  d.tr->submission_done(rb);
+  return r;
 }
 
 VKAPI_ATTR VkResult VKAPI_CALL QueuePresentKHR(VkQueue q, const VkPresentInfoKHR* pi) {

@@ -211,6 +211,8 @@ struct Translator::Impl {
   std::unordered_map<VkBuffer, std::vector<uint8_t>> contents;  // as last read this submit
   std::set<VkBuffer> read_this_submit;
   bool waited = false;
+  bool have_swapchain = false;
+  VkImage last_color = VK_NULL_HANDLE;  // the last render pass's first colour target (its resolve if any)
   std::set<std::string> modules_written;
   std::map<std::string, std::unique_ptr<NamedVS>> named_vs;
   std::map<std::string, std::unique_ptr<NamedFS>> named_fs;
@@ -388,6 +390,12 @@ struct Translator::Impl {
           st.final_layouts.push_back({r, rp.attachments[s.resolves[c].attachment].finalLayout});
         }
       }
+      if (!sd.colors.empty()) {
+        const AttachmentDesc& c0 = d.attachments[size_t(sd.colors[0])];
+        last_color = views.at(fb.views[s.colors[0].attachment]).image;
+        if (c0.resolve_to != kNoResource && !s.resolves.empty() && s.resolves[0].attachment != VK_ATTACHMENT_UNUSED)
+          last_color = views.at(fb.views[s.resolves[0].attachment]).image;
+      }
       if (s.depth >= 0) sd.depth_stencil = index[size_t(s.depth)];
       for (const auto& in : s.inputs)
         if (in.attachment != VK_ATTACHMENT_UNUSED) sd.inputs.push_back(index[in.attachment]);
@@ -429,6 +437,8 @@ struct Translator::Impl {
     };
     for (size_t c = 0; c < op.colors.size(); ++c)
       if (op.colors[c].imageView != VK_NULL_HANDLE) sd.colors.push_back(add(op.colors[c], false, int(c)));
+    if (!op.colors.empty() && op.colors[0].imageView != VK_NULL_HANDLE)
+      last_color = views.at(op.colors[0].resolveImageView != VK_NULL_HANDLE ? op.colors[0].resolveImageView : op.colors[0].imageView).image;
     if (op.has_depth) sd.depth_stencil = add(op.depth, true, 0);
     d.subpasses.push_back(sd);
     d.width = op.width;
@@ -706,6 +716,8 @@ struct Translator::Impl {
     }
   }
 
+  void present_image(VkImage img, VkImageLayout layout, DriverAccess& driver);
+
   void finish() {
     if (!rec) return;
     if (frame_open) throw CaptureError("the last captured frame did not end");
@@ -821,6 +833,7 @@ void Translator::framebuffer_created(VkFramebuffer f, const VkFramebufferCreateI
   impl_->framebuffers[f] = {std::vector<VkImageView>(ci.pAttachments, ci.pAttachments + ci.attachmentCount), ci.width, ci.height};
 }
 void Translator::swapchain_created(VkSwapchainKHR s, const VkSwapchainCreateInfoKHR& ci) {
+  impl_->have_swapchain = true;
   impl_->swapchains[s].ci = ci;
   impl_->width = ci.imageExtent.width;
   impl_->height = ci.imageExtent.height;
@@ -945,17 +958,38 @@ void Translator::submit(VkCommandBuffer c, DriverAccess& driver) {
 }
 
 void Translator::present(VkSwapchainKHR s, uint32_t image_index, DriverAccess& driver) {
+  const Swapchain& sc = impl_->swapchains.at(s);
+  impl_->present_image(sc.images.at(image_index), VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, driver);
+}
+
+void Translator::submission_done(DriverAccess& driver) {
   Impl& I = *impl_;
+  if (I.have_swapchain) return;
+  if (I.capturing()) {
+    try {
+      if (I.last_color == VK_NULL_HANDLE) throw CaptureError("a captured submission without a render pass: no image to compare");
+      driver.wait_idle();
+      I.present_image(I.last_color, I.images.at(I.last_color).layout, driver);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "VK_LAYER_TESSERA_capture: %s; capture abandoned\n", e.what());
+      abandon();
+    }
+  }
+  frame_presented();
+}
+
+void Translator::Impl::present_image(VkImage img, VkImageLayout layout, DriverAccess& driver) {
+  Impl& I = *this;
   I.open_frame();
-  const Swapchain& sc = I.swapchains.at(s);
-  const VkImage img = sc.images.at(image_index);
-  const uint32_t w = sc.ci.imageExtent.width, h = sc.ci.imageExtent.height;
+  const ImageInfo& ii = I.images.at(img);
+  const uint32_t w = ii.ci.extent.width, h = ii.ci.extent.height;
   const ResourceId tex = I.tex_id(img);
   const ResourceId hdr = I.new_texture("frame" + std::to_string(I.trace_frame) + ".hdr", Format::RGBA32F, w, h);
   const ResourceId disp = I.new_texture("frame" + std::to_string(I.trace_frame) + ".display", Format::RGBA8_SRGB, w, h);
   FormatMap fm;
-  if (!map_format(sc.ci.imageFormat, fm) || fm.vk_bytes != 4) throw CaptureError("swapchain format " + std::to_string(int(sc.ci.imageFormat)) + " is not supported yet");
-  std::vector<uint8_t> px = driver.image(img, VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, w, h, 4);
+  if (!map_format(ii.ci.format, fm) || fm.vk_bytes != 4 || is_depth_stencil(fm.format) || ii.ci.samples != VK_SAMPLE_COUNT_1_BIT)
+    throw CaptureError("presented image format " + std::to_string(int(ii.ci.format)) + " is not supported yet");
+  std::vector<uint8_t> px = driver.image(img, layout, VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, w, h, 4);
   if (fm.bgra)
     for (size_t i = 0; i + 3 < px.size(); i += 4) std::swap(px[i], px[i + 2]);
   I.rec->record(trace::PresentCmd{I.trace_frame, {tex}, {hdr}, {disp}, w, h, trace::Blob{px.data(), px.size()}});

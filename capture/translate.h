@@ -135,6 +135,10 @@ class Translator {
   void submit(VkCommandBuffer c, DriverAccess& driver);
   void present(VkSwapchainKHR s, uint32_t image_index, DriverAccess& driver);
   void frame_presented();             // counts frames; writes the trace after the last one
+  // After a submission of an application that never made a swapchain: its frames are its submissions
+  // (as GFXReconstruct counts them), and the image it "presents" is the colour target (or its resolve)
+  // of its last render pass.
+  void submission_done(DriverAccess& driver);
   void abandon();                     // an error: no trace is written
   void device_destroyed();            // an application that stops early: the trace is not written
 

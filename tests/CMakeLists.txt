@@ -51,3 +51,20 @@ if(TARGET VkLayer_tessera_capture)
 else()
   target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_CAPTURE_LAYER_DIR="")
 endif()
+
+# The offscreen Vulkan test application (no window; its frame is its one submission).
+if(TARGET VkLayer_tessera_capture AND TESSERA_GLSLANG)
+  find_package(Vulkan QUIET)
+  if(TARGET Vulkan::Vulkan)
+    foreach(_shader flat.vert flat.frag)
+      add_custom_command(OUTPUT "${_spirv_dir}/${_shader}.spv"
+                         COMMAND ${CMAKE_COMMAND} -E make_directory "${_spirv_dir}"
+                         COMMAND ${TESSERA_GLSLANG} -V -o "${_spirv_dir}/${_shader}.spv" "${CMAKE_CURRENT_SOURCE_DIR}/vulkan_apps/${_shader}" > /dev/null
+                         DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/vulkan_apps/${_shader}" VERBATIM)
+    endforeach()
+    add_executable(tessera_vk_offscreen vulkan_apps/offscreen.cpp "${_spirv_dir}/flat.vert.spv" "${_spirv_dir}/flat.frag.spv")
+    target_link_libraries(tessera_vk_offscreen PRIVATE Vulkan::Vulkan)
+    add_dependencies(test_vulkan_capture tessera_vk_offscreen)
+    target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_VK_OFFSCREEN="$<TARGET_FILE:tessera_vk_offscreen>" TESSERA_SPIRV_TEST_DIR="${_spirv_dir}")
+  endif()
+endif()

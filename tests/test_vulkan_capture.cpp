@@ -151,4 +151,66 @@ TEST_F(VulkanCapture, GfxreconstructCaptureConvertsAndMatchesItsScreenshot) {
   EXPECT_LE(double(differing), 0.005 * w * h) << differing << " pixels differ";
 }
 
+#ifdef TESSERA_VK_OFFSCREEN
+// The offscreen application (tests/vulkan_apps/offscreen.cpp): no window, so its frame is its one
+// submission, and the image compared is its render pass's colour target (or the resolve).
+struct Offscreen {
+  std::string trace, out, app_image;
+  nlohmann::json reference, stats;
+};
+Offscreen capture_offscreen(const std::string& mode) {
+  Offscreen o;
+  const std::string dir = std::string(TESSERA_TEST_TMP) + "/offscreen_" + mode;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  o.trace = dir + "/app.tstrace";
+  o.out = dir + "/replay";
+  o.app_image = dir + "/app.rgba";
+  std::string log;
+  EXPECT_EQ(run("VK_ICD_FILENAMES=" + std::string(kLvp) + " VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR
+                " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture TESSERA_CAPTURE_FRAMES=1 TESSERA_CAPTURE_OUT=" + o.trace + " " +
+                TESSERA_VK_OFFSCREEN " " + mode + " " TESSERA_SPIRV_TEST_DIR " " + o.app_image, &log), 0) << log;
+  EXPECT_EQ(run(std::string(TESSERA_BINARY) + " replay " + o.trace + " --arch desktop-imr,mali-g710-like --out " + o.out, &log), 0) << log;
+  std::ifstream rf(o.out + "/reference/presented.json");
+  if (rf) o.reference = nlohmann::json::parse(rf);
+  std::ifstream sf(o.out + "/mali-g710-like/stats.json");
+  if (sf) o.stats = nlohmann::json::parse(sf);
+  return o;
+}
+
+TEST_F(VulkanCapture, OffscreenQuadIsExactAndItsCountsAreClosedForm) {
+  const Offscreen o = capture_offscreen("quad");
+  ASSERT_FALSE(o.reference.is_null());
+  // No triangle edge but the shared diagonal passes through a row of pixel centres, and both triangles
+  // have one colour (0.2, 0.4, 0.6: exact in 8 bits): the image is lavapipe's, byte for byte.
+  EXPECT_EQ(o.reference.at("pixels_differing").get<uint64_t>(), 0u) << o.reference.dump();
+  // ... and what lavapipe presented is what the application read back itself.
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(o.out + "/frame.png", w, h);
+  std::ifstream af(o.app_image, std::ios::binary);
+  const std::string app((std::istreambuf_iterator<char>(af)), {});
+  ASSERT_EQ(app.size(), size_t(64 * 48 * 4));
+  ASSERT_EQ(ours.size(), app.size());
+  EXPECT_EQ(0, std::memcmp(ours.data(), app.data(), app.size()));
+  // Pixel centres (x + 0.5, y + 0.5) inside [8.1, 40.1) x [4.3, 20.3): x = 8..39, y = 4..19.
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 32u * 16u);
+  EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), 32u * 16u);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 6u);
+}
+
+TEST_F(VulkanCapture, OffscreenTexturedMeshWithMsaaResolve) {
+  const Offscreen o = capture_offscreen("mesh-msaa");
+  ASSERT_FALSE(o.reference.is_null());
+  // Coverage at 4x (standard sample positions) is the same; the values are not bit-exact: llvmpipe
+  // filters bilinearly in 8-bit fixed point and Tessera in float, and the resolve averages the samples,
+  // so a pixel may differ by one code, never more (docs/vulkan-capture.md).
+  EXPECT_LE(o.reference.at("max_abs_difference").get<int>(), 1) << o.reference.dump();
+  EXPECT_TRUE(o.reference.at("psnr_infinite").get<bool>() || o.reference.at("psnr_db").get<double>() >= 50.0) << o.reference.dump();
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u);
+}
+#endif
+
 }  // namespace
