@@ -2,11 +2,18 @@
 // run through the VertexShader / FragmentShader interfaces the device uses.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 
 #include "sim/texture.h"
+#include "traces/trace.h"
 #ifdef TESSERA_HAVE_SPIRV
 #include "spirv/module.h"
 #endif
@@ -125,6 +132,37 @@ TEST(Spirv, WrongStageAndMissingEntryAreErrors) {
   EXPECT_THROW(spirv::make_fragment_shader("x", "main", R"({"buffers":[[0,0,0]],"textures":[]})", code), InputError);
   EXPECT_THROW(spirv::make_vertex_shader("x", "other", R"({"buffers":[[0,0,0]],"textures":[]})", code), InputError);
   EXPECT_THROW(spirv::make_vertex_shader("x", "main", R"({"buffers":[],"textures":[]})", code), InputError);  // set 0 binding 0 not in the layout
+}
+// The same error from a trace: `tessera trace validate` and `replay` refuse it in one line, exit code 2,
+// with no output folder left behind.
+TEST(Spirv, TraceWithAnUnsupportedShaderIsBadInput) {
+  const std::vector<uint8_t> code = spv("gather.frag");
+  NEED_SPV(code);
+  const std::string dir = std::string(TESSERA_TEST_TMP) + "/spirv_bad";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/bad.tstrace";
+  {
+    trace::TraceRecorder rec(path);
+    rec.record(trace::FrameBeginCmd{0, 0.0f, {}});
+    rec.record(trace::ShaderModuleCmd{"app.gather", 1, "main", R"({"buffers":[],"textures":[[0,0,0]]})", trace::Blob{code.data(), code.size()}});
+    const nlohmann::json meta = {{"scene", {{"name", "app"}, {"source", "test"}, {"triangles", 0}}},
+                                 {"workload", {{"name", "vulkan-capture"}, {"options", nlohmann::json::object()}}},
+                                 {"arch", "desktop-imr"},
+                                 {"run", {{"width", 4}, {"height", 4}, {"frames", 1}, {"fps", 60.0}, {"lights", 0}}}};
+    rec.finish(meta, 1);
+  }
+  for (const std::string& cmd : {std::string("trace validate ") + path, "replay " + path + " --out " + dir + "/out"}) {
+    const std::string full = std::string(TESSERA_BINARY) + " " + cmd + " 2> " + dir + "/err.txt > /dev/null";
+    const int st = std::system(full.c_str());
+    EXPECT_EQ(WEXITSTATUS(st), 2) << cmd;
+    std::ifstream ef(dir + "/err.txt");
+    const std::string err((std::istreambuf_iterator<char>(ef)), {});
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_NE(err.find("OpImageGather"), std::string::npos) << err;
+    EXPECT_NE(err.find("app.gather"), std::string::npos) << err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/out"));
 }
 #else
 TEST(Spirv, Interpreter) { GTEST_SKIP() << "built without the SPIR-V headers (spirv-headers): no interpreter"; }
