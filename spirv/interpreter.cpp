@@ -41,6 +41,12 @@ struct Type {
   std::vector<int> member_builtin;
 };
 
+Type make_type(Type::Kind k) {
+  Type t;
+  t.k = k;
+  return t;
+}
+
 struct Inst {
   uint16_t op = 0, n = 0;  // opcode, operand words
   uint32_t at = 0;         // first operand word in Module::words
@@ -229,7 +235,7 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
   std::vector<std::pair<uint32_t, uint32_t>> pending_types;  // struct ids laid out after decorations
   std::string entry_found;
   uint32_t model = kNone;
-  std::vector<uint32_t> consts;  // ids of constant results, in order
+  std::unordered_map<uint32_t, uint32_t> const_words;  // register words of each constant
   uint32_t current_fn = 0;
   bool in_function = false;
   // Pass 1: instructions.
@@ -295,17 +301,17 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
         if (o[1] != 32) fail(std::to_string(o[1]) + "-bit floats are not supported");
         types[o[0]].k = Type::Float, types[o[0]].words = 1;
         break;
-      case SpvOpTypeVector: types[o[0]] = Type{Type::Vector}; types[o[0]].elem = o[1], types[o[0]].count = o[2], types[o[0]].words = o[2]; break;
+      case SpvOpTypeVector: types[o[0]] = make_type(Type::Vector); types[o[0]].elem = o[1], types[o[0]].count = o[2], types[o[0]].words = o[2]; break;
       case SpvOpTypeMatrix:
-        types[o[0]] = Type{Type::Matrix};
+        types[o[0]] = make_type(Type::Matrix);
         types[o[0]].elem = o[1], types[o[0]].count = o[2], types[o[0]].words = o[2] * type(o[1]).words;
         break;
-      case SpvOpTypeImage: types[o[0]] = Type{Type::Image}; types[o[0]].dim = o[2], types[o[0]].arrayed = o[4], types[o[0]].words = 1; break;
-      case SpvOpTypeSampler: types[o[0]] = Type{Type::Sampler}; types[o[0]].words = 1; break;
-      case SpvOpTypeSampledImage: types[o[0]] = Type{Type::SampledImage}; types[o[0]].elem = o[1], types[o[0]].words = 1; break;
+      case SpvOpTypeImage: types[o[0]] = make_type(Type::Image); types[o[0]].dim = o[2], types[o[0]].arrayed = o[4], types[o[0]].words = 1; break;
+      case SpvOpTypeSampler: types[o[0]] = make_type(Type::Sampler); types[o[0]].words = 1; break;
+      case SpvOpTypeSampledImage: types[o[0]] = make_type(Type::SampledImage); types[o[0]].elem = o[1], types[o[0]].words = 1; break;
       case SpvOpTypeArray: {
         Type& t = types[o[0]];
-        t = Type{Type::Array};
+        t = make_type(Type::Array);
         t.elem = o[1];
         if (reg[o[2]] == kNone) fail("array length is not a constant");
         t.count = const_image[reg[o[2]]];
@@ -315,15 +321,15 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
       }
       case SpvOpTypeRuntimeArray: {
         Type& t = types[o[0]];
-        t = Type{Type::RuntimeArray};
+        t = make_type(Type::RuntimeArray);
         t.elem = o[1];
         t.array_stride = uint32_t(std::max(0, dec.get(o[0], SpvDecorationArrayStride)));
         break;
       }
       case SpvOpTypeStruct: {
         Type& t = types[o[0]];
-        t = Type{Type::Struct};
-        for (uint32_t m = 1; m < n - 1; ++m) {
+        t = make_type(Type::Struct);
+        for (uint32_t m = 1; m + 1 < n; ++m) {
           t.members.push_back(o[m]);
           t.member_word.push_back(t.words);
           t.words += types[o[m]].words;
@@ -334,8 +340,8 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
         }
         break;
       }
-      case SpvOpTypePointer: types[o[0]] = Type{Type::Pointer}; types[o[0]].storage = o[1], types[o[0]].elem = o[2], types[o[0]].words = 3; break;
-      case SpvOpTypeFunction: types[o[0]] = Type{Type::Function}; break;
+      case SpvOpTypePointer: types[o[0]] = make_type(Type::Pointer); types[o[0]].storage = o[1], types[o[0]].elem = o[2], types[o[0]].words = 3; break;
+      case SpvOpTypeFunction: types[o[0]] = make_type(Type::Function); break;
       case SpvOpTypeForwardPointer: break;
       case SpvOpConstant: case SpvOpSpecConstant: case SpvOpConstantTrue: case SpvOpConstantFalse: case SpvOpSpecConstantTrue:
       case SpvOpSpecConstantFalse: case SpvOpConstantComposite: case SpvOpSpecConstantComposite: case SpvOpConstantNull: case SpvOpUndef: {
@@ -347,25 +353,16 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
         if (op == SpvOpConstant || op == SpvOpSpecConstant) dst[0] = o[2];
         if (op == SpvOpConstantTrue || op == SpvOpSpecConstantTrue) dst[0] = 1;
         if (op == SpvOpConstantComposite || op == SpvOpSpecConstantComposite) {
+          // Constituents are constants defined earlier: a composite's words are theirs in order.
           uint32_t at = 0;
-          for (uint32_t k = 2; k < n - 1; ++k) {
+          for (uint32_t k = 2; k + 1 < n; ++k) {
             const uint32_t c = o[k];
-            const uint32_t cw = type(0).words;  // placeholder, replaced below
-            (void)cw;
-            uint32_t cwords = 0;
-            // Constituents are constants defined earlier: their width is the register span they own.
-            for (size_t q = 0; q < consts.size(); ++q)
-              if (consts[q] == c) {
-                const uint32_t start = reg[c];
-                const uint32_t end = q + 1 < consts.size() ? reg[consts[q + 1]] : uint32_t(const_image.size() - words_n);
-                cwords = end - start;
-              }
-            if (reg[c] == kNone) fail("constant composite of a non-constant");
-            std::memcpy(dst + at, const_image.data() + reg[c], cwords * 4);
-            at += cwords;
+            if (reg[c] == kNone || !const_words.count(c)) fail("constant composite of a non-constant");
+            std::memcpy(dst + at, const_image.data() + reg[c], const_words[c] * 4);
+            at += const_words[c];
           }
         }
-        consts.push_back(o[1]);
+        const_words[o[1]] = words_n;
         break;
       }
       case SpvOpVariable:
@@ -732,8 +729,6 @@ class Exec {
     const uint32_t e = o[3];
     const uint32_t n = std::max(1u, T(in.rtype).words);
     auto A = [&](uint32_t k) { return R(L, o[4 + k]); };
-    const uint32_t an = M.types[0].words;  // unused
-    (void)an;
     switch (e) {
       case GLSLstd450SAbs: for (uint32_t i = 0; i < n; ++i) r[i] = uint32_t(std::abs(i32(A(0)[i]))); return;
       case GLSLstd450SSign: for (uint32_t i = 0; i < n; ++i) r[i] = uint32_t(i32(A(0)[i]) > 0 ? 1 : i32(A(0)[i]) < 0 ? -1 : 0); return;
@@ -766,7 +761,7 @@ class Exec {
         return;
       case GLSLstd450Fma: for (uint32_t i = 0; i < n; ++i) r[i] = w32(std::fma(f32(A(0)[i]), f32(A(1)[i]), f32(A(2)[i]))); return;
       case GLSLstd450Length: case GLSLstd450Distance: {
-        const uint32_t an2 = T(M.reg[o[4]] != kNone ? type_of(o[4]) : in.rtype).words;
+        const uint32_t an2 = T(type_of(o[4])).words;
         float s = 0;
         for (uint32_t i = 0; i < an2; ++i) {
           const float d = e == GLSLstd450Distance ? f32(A(0)[i]) - f32(A(1)[i]) : f32(A(0)[i]);
