@@ -11,7 +11,7 @@ packages=(cmake g++ make
 # With --test: what the Vulkan capture tests run (lavapipe, vkcube under Xvfb, GFXReconstruct, glslang).
 vulkan_test_packages=(mesa-vulkan-drivers vulkan-tools xvfb xauth gfxreconstruct spirv-tools glslang-tools)
 for arg in "$@"; do
-  [ "$arg" = "--test" ] && packages+=("${vulkan_test_packages[@]}")
+  if [ "$arg" = "--test" ]; then packages+=("${vulkan_test_packages[@]}"); fi
 done
 # libboost-dev, libboost-iostreams-dev: Debian 12's libopenvdb-dev and its FindOpenVDB.cmake need them without
 # depending on them (configuring also prints a harmless warning about Imath's missing Python module).
