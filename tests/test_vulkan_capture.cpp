@@ -1,0 +1,216 @@
+// The Vulkan capture layer end to end: vkcube under Xvfb on lavapipe, frame 3 captured, the trace's
+// summary, and its replay on the four presets compared with the image lavapipe presented.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <cstring>
+#include <iterator>
+#include <string>
+
+#include "analysis/image_io.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+const char* kLvp = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json";
+
+int run(const std::string& cmd, std::string* out = nullptr) {
+  std::string text;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  while (size_t n = std::fread(buf, 1, sizeof buf, p)) text.append(buf, n);
+  const int st = pclose(p);
+  if (out) *out = text;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+std::string vkcube_cmd(const std::string& env) {
+  return "cd " TESSERA_TEST_TMP " && timeout 120 xvfb-run -a -s '-screen 0 640x480x24' env VK_ICD_FILENAMES=" + std::string(kLvp) +
+         " " + env + " vkcube --c 5 --width 160 --height 120";
+}
+
+class VulkanCapture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!*TESSERA_CAPTURE_LAYER_DIR) GTEST_SKIP() << "capture layer not built (no Vulkan headers)";
+    if (!fs::exists("/usr/bin/vkcube") || !fs::exists("/usr/bin/xvfb-run") || !fs::exists(kLvp))
+      GTEST_SKIP() << "needs vkcube, xvfb-run and lavapipe (bash scripts/setup.sh --test)";
+    fs::create_directories(TESSERA_TEST_TMP);
+    std::string log;
+    if (run(vkcube_cmd(""), &log) != 0) GTEST_SKIP() << "vkcube cannot start on lavapipe under Xvfb here: " << log;
+  }
+};
+
+TEST_F(VulkanCapture, VkcubeFrameThreeReplaysOnEveryPreset) {
+  const std::string trace = std::string(TESSERA_TEST_TMP) + "/vkcube.tstrace";
+  fs::remove(trace);
+  std::string log;
+  ASSERT_EQ(run(vkcube_cmd("VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture "
+                           "TESSERA_CAPTURE_FRAMES=3 TESSERA_CAPTURE_OUT=" + trace),
+                &log),
+            0)
+      << log;
+  ASSERT_TRUE(fs::exists(trace)) << log;
+
+  std::string info;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " trace info " + trace, &info), 0) << info;
+  // vkcube's frame: one render pass (colour cleared, depth cleared) with one draw of the cube.
+  EXPECT_NE(info.find("frames:     1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("passes:     1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("draws:      1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("(vertex, entry main"), std::string::npos) << info;
+  EXPECT_NE(info.find("(fragment, entry main"), std::string::npos) << info;
+  EXPECT_NE(info.find("color0(CLEAR/STORE)"), std::string::npos) << info;
+
+  const std::string out = std::string(TESSERA_TEST_TMP) + "/vkcube_replay";
+  fs::remove_all(out);
+  std::string rlog;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " replay " + trace +
+                    " --arch desktop-imr,mali-g710-like,adreno-740-like,apple-like --out " + out, &rlog),
+            0)
+      << rlog;
+  for (const char* a : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"})
+    EXPECT_TRUE(fs::exists(out + "/" + a + "/stats.json")) << a;
+  ASSERT_TRUE(fs::exists(out + "/reference/presented.png"));
+  std::ifstream f(out + "/reference/presented.json");
+  const nlohmann::json j = nlohmann::json::parse(f);
+  // Bound and its reason in docs/vulkan-capture.md: the cube's edges may differ by llvmpipe's fill rule and
+  // nearest-filtered texel choice: a uv that lands on a texel boundary can pick the neighbouring texel
+// when Tessera's perspective-correct interpolation rounds differently from llvmpipe's (a few dozen
+// pixels of the cube's logo at 500x500; none on the silhouette).
+  const double pixels = 160.0 * 120.0;
+  EXPECT_LE(j.at("pixels_differing").get<double>(), 0.005 * pixels) << j.dump();
+  EXPECT_TRUE(j.at("psnr_infinite").get<bool>() || j.at("psnr_db").get<double>() >= 40.0) << j.dump();
+
+  std::ifstream sf(out + "/desktop-imr/stats.json");
+  const nlohmann::json st = nlohmann::json::parse(sf);
+  // vkCmdDraw(36 vertices, no index buffer): 12 triangles, 36 vertex references. The cube is convex and
+  // back faces are culled, so every covered pixel is shaded once. vkcube's sampler is nearest without
+  // mipmaps: one texel per lane of every quad (helper lanes sample too).
+  const nlohmann::json& p = st.at("passes").at(0);
+  EXPECT_EQ(p.at("name").get<std::string>(), "vk_pass0");
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 12u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 36u);
+  EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), p.at("covered_pixels").get<uint64_t>());
+  EXPECT_EQ(p.at("texel_fetches").get<uint64_t>(), 4 * p.at("quads").get<uint64_t>());
+}
+
+// The GFXReconstruct path: vkcube captured by GFXReconstruct's layer, that capture replayed by
+// gfxrecon-replay with Tessera's layer inside; Tessera's image against gfxrecon-replay's screenshot.
+TEST_F(VulkanCapture, GfxreconstructCaptureConvertsAndMatchesItsScreenshot) {
+  if (!fs::exists("/usr/bin/gfxrecon-replay")) GTEST_SKIP() << "needs gfxreconstruct (bash scripts/setup.sh --test)";
+  const std::string dir = std::string(TESSERA_TEST_TMP) + "/gfxr";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string log;
+  ASSERT_EQ(run(vkcube_cmd("VK_INSTANCE_LAYERS=VK_LAYER_LUNARG_gfxreconstruct GFXRECON_CAPTURE_FILE=" + dir +
+                           "/cube.gfxr GFXRECON_CAPTURE_FILE_TIMESTAMP=false"),
+                &log),
+            0)
+      << log;
+  ASSERT_TRUE(fs::exists(dir + "/cube.gfxr")) << log;
+  const std::string trace = dir + "/cube.tstrace";
+  ASSERT_EQ(run("cd " + dir + " && timeout 120 xvfb-run -a -s '-screen 0 640x480x24' env VK_ICD_FILENAMES=" + std::string(kLvp) +
+                    " VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture TESSERA_CAPTURE_FRAMES=3"
+                    " TESSERA_CAPTURE_OUT=" + trace + " gfxrecon-replay --screenshots 3 --screenshot-dir " + dir + " cube.gfxr",
+                &log),
+            0)
+      << log;
+  ASSERT_TRUE(fs::exists(trace)) << log;
+  const std::string out = dir + "/replay";
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " replay " + trace + " --arch desktop-imr,mali-g710-like,adreno-740-like,apple-like --out " + out, &log), 0) << log;
+  // gfxrecon-replay's screenshot: a 32-bit BMP (BGRA rows, bottom-up unless the height is negative).
+  std::ifstream bf(dir + "/screenshot_frame_3.bmp", std::ios::binary);
+  ASSERT_TRUE(bf) << "no screenshot_frame_3.bmp";
+  const std::string bmp((std::istreambuf_iterator<char>(bf)), {});
+  auto u32 = [&](size_t at) { uint32_t v; std::memcpy(&v, bmp.data() + at, 4); return v; };
+  const uint32_t off = u32(10), w = u32(18);
+  const int32_t hs = int32_t(u32(22));
+  const uint32_t h = uint32_t(std::abs(hs));
+  ASSERT_EQ(w, 160u);
+  ASSERT_EQ(h, 120u);
+  uint32_t pw = 0, ph = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(out + "/frame.png", pw, ph);
+  ASSERT_EQ(pw, w);
+  ASSERT_EQ(ph, h);
+  uint64_t differing = 0;
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x) {
+      const uint32_t row = hs > 0 ? h - 1 - y : y;
+      const uint8_t* b = reinterpret_cast<const uint8_t*>(bmp.data()) + off + (size_t(row) * w + x) * 4;
+      const uint8_t* t = ours.data() + (size_t(y) * w + x) * 4;
+      differing += b[2] != t[0] || b[1] != t[1] || b[0] != t[2];
+    }
+  // The same bound and reason as the direct capture's.
+  EXPECT_LE(double(differing), 0.005 * w * h) << differing << " pixels differ";
+}
+
+#ifdef TESSERA_VK_OFFSCREEN
+// The offscreen application (tests/vulkan_apps/offscreen.cpp): no window, so its frame is its one
+// submission, and the image compared is its render pass's colour target (or the resolve).
+struct Offscreen {
+  std::string trace, out, app_image;
+  nlohmann::json reference, stats;
+};
+Offscreen capture_offscreen(const std::string& mode) {
+  Offscreen o;
+  const std::string dir = std::string(TESSERA_TEST_TMP) + "/offscreen_" + mode;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  o.trace = dir + "/app.tstrace";
+  o.out = dir + "/replay";
+  o.app_image = dir + "/app.rgba";
+  std::string log;
+  EXPECT_EQ(run("VK_ICD_FILENAMES=" + std::string(kLvp) + " VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR
+                " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture TESSERA_CAPTURE_FRAMES=1 TESSERA_CAPTURE_OUT=" + o.trace + " " +
+                TESSERA_VK_OFFSCREEN " " + mode + " " TESSERA_SPIRV_TEST_DIR " " + o.app_image, &log), 0) << log;
+  EXPECT_EQ(run(std::string(TESSERA_BINARY) + " replay " + o.trace + " --arch desktop-imr,mali-g710-like --out " + o.out, &log), 0) << log;
+  std::ifstream rf(o.out + "/reference/presented.json");
+  if (rf) o.reference = nlohmann::json::parse(rf);
+  std::ifstream sf(o.out + "/mali-g710-like/stats.json");
+  if (sf) o.stats = nlohmann::json::parse(sf);
+  return o;
+}
+
+TEST_F(VulkanCapture, OffscreenQuadIsExactAndItsCountsAreClosedForm) {
+  const Offscreen o = capture_offscreen("quad");
+  ASSERT_FALSE(o.reference.is_null());
+  // No triangle edge but the shared diagonal passes through a row of pixel centres, and both triangles
+  // have one colour (0.2, 0.4, 0.6: exact in 8 bits): the image is lavapipe's, byte for byte.
+  EXPECT_EQ(o.reference.at("pixels_differing").get<uint64_t>(), 0u) << o.reference.dump();
+  // ... and what lavapipe presented is what the application read back itself.
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(o.out + "/frame.png", w, h);
+  std::ifstream af(o.app_image, std::ios::binary);
+  const std::string app((std::istreambuf_iterator<char>(af)), {});
+  ASSERT_EQ(app.size(), size_t(64 * 48 * 4));
+  ASSERT_EQ(ours.size(), app.size());
+  EXPECT_EQ(0, std::memcmp(ours.data(), app.data(), app.size()));
+  // Pixel centres (x + 0.5, y + 0.5) inside [8.1, 40.1) x [4.3, 20.3): x = 8..39, y = 4..19.
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 32u * 16u);
+  EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), 32u * 16u);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 6u);
+}
+
+TEST_F(VulkanCapture, OffscreenTexturedMeshWithMsaaResolve) {
+  const Offscreen o = capture_offscreen("mesh-msaa");
+  ASSERT_FALSE(o.reference.is_null());
+  // Coverage at 4x (standard sample positions) is the same; the values are not bit-exact: llvmpipe
+  // filters bilinearly in 8-bit fixed point and Tessera in float, and the resolve averages the samples,
+  // so a pixel may differ by one code, never more (docs/vulkan-capture.md).
+  EXPECT_LE(o.reference.at("max_abs_difference").get<int>(), 1) << o.reference.dump();
+  EXPECT_TRUE(o.reference.at("psnr_infinite").get<bool>() || o.reference.at("psnr_db").get<double>() >= 50.0) << o.reference.dump();
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u);
+}
+#endif
+
+}  // namespace
