@@ -60,8 +60,21 @@ Plan plan_stratified(const std::vector<uint32_t>& stratum_of, double rate, uint6
   return plan;
 }
 
+double t_quantile_975(double df) {
+  // Student's t, two-sided 95%: tabulated for 1..30 degrees of freedom (a fractional df is rounded
+  // down, which widens the interval), the Cornish-Fisher expansion in 1/df above.
+  static constexpr double kTable[30] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+                                        2.201,  2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+                                        2.080,  2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042};
+  if (!(df >= 1.0)) return kTable[0];
+  if (df < 31.0) return kTable[size_t(df) - 1];
+  const double z = 1.959964, z3 = z * z * z, z5 = z3 * z * z;
+  return z + (z3 + z) / (4.0 * df) + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * df * df);
+}
+
 Estimate estimate_total(const Plan& plan, const std::vector<double>& y) {
   Estimate e;
+  double df_den = 0.0;  // Satterthwaite: sum over strata of (a_h s_h^2)^2 / (n_h - 1)
   for (size_t h = 0; h < plan.picked.size(); ++h) {
     const auto& p = plan.picked[h];
     if (p.empty()) continue;
@@ -74,9 +87,14 @@ Estimate estimate_total(const Plan& plan, const std::vector<double>& y) {
     double ss = 0.0;
     for (uint32_t u : p) ss += (y[u] - mean) * (y[u] - mean);
     const double s2 = ss / (n - 1.0);
-    e.variance += N * N * (1.0 - n / N) * s2 / n;
+    const double v = N * N * (1.0 - n / N) * s2 / n;
+    e.variance += v;
+    df_den += v * v / (n - 1.0);
   }
-  e.ci95 = 1.96 * std::sqrt(e.variance);
+  // Few sampled units per stratum (two frames of a cluster) make the normal quantile far too narrow:
+  // the t quantile at the Welch-Satterthwaite degrees of freedom.
+  e.df = df_den > 0.0 ? e.variance * e.variance / df_den : 0.0;
+  e.ci95 = e.variance > 0.0 ? t_quantile_975(e.df) * std::sqrt(e.variance) : 0.0;
   return e;
 }
 

@@ -29,8 +29,11 @@ Plan plan_stratified(const std::vector<uint32_t>& stratum_of, double rate, uint6
 struct Estimate {
   double total = 0.0;     // sum_h N_h * mean_h
   double variance = 0.0;  // sum_h N_h^2 (1 - n_h/N_h) s_h^2 / n_h
-  double ci95 = 0.0;      // 1.96 * sqrt(variance): the half-width of the normal 95% interval
+  double df = 0.0;        // Welch-Satterthwaite degrees of freedom of the variance estimate
+  double ci95 = 0.0;      // t_0.975(df) * sqrt(variance): the half-width of the 95% interval
 };
+// Student's t quantile for a two-sided 95% interval at `df` degrees of freedom (df < 1 gives df 1's).
+double t_quantile_975(double df);
 // `value_of_unit` holds the detailed cost of every sampled unit (others are not read).
 Estimate estimate_total(const Plan& plan, const std::vector<double>& value_of_unit);
 

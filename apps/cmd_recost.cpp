@@ -89,10 +89,12 @@ void recost_sampled(const trace::EventReader& reader, Device& dev, RunReport& re
   } catch (const nlohmann::json::exception& e) {
     reader.fail(std::string("recorded frame stats: ") + e.what());
   }
-  // Clusters within each group of frames with the same passes.
+  // Clusters within each group of frames with the same passes. The first frame is a group of its own:
+  // it starts from cold model state (empty caches, no transaction-elimination signatures), so its costs
+  // differ from later frames with the same signature.
   std::vector<uint32_t> cluster_of(n, 0);
   std::map<std::string, std::vector<uint32_t>> groups;
-  for (uint32_t f = 0; f < n; ++f) groups[group[f]].push_back(f);
+  for (uint32_t f = 0; f < n; ++f) groups[(f == 0 ? "first frame\n" : "") + group[f]].push_back(f);
   uint32_t clusters = 0;
   for (const auto& [key, frames] : groups) {
     std::vector<std::vector<double>> s;

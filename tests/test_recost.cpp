@@ -80,7 +80,9 @@ std::string record_and_recost(const std::string& name, const std::string& run_ar
     ++compared;
   }
   EXPECT_GE(compared, 1u);
-  if (fs::exists(d + "/live/compare.csv")) EXPECT_EQ(slurp(d + "/live/compare.csv"), slurp(d + "/recost/compare.csv"));
+  if (fs::exists(d + "/live/compare.csv")) {
+    EXPECT_EQ(slurp(d + "/live/compare.csv"), slurp(d + "/recost/compare.csv"));
+  }
   // No images are rendered by a re-cost.
   EXPECT_FALSE(fs::exists(d + "/recost/frame.exr"));
   return ev;
@@ -143,11 +145,11 @@ TEST(Recost, FidelityFlagIsCheckedAndOverridesThePreset) {
 }
 
 TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
-  // Four frames of a static scene are functionally identical: one cluster, two frames costed (detailed),
-  // the others given their costs. desktop-imr keeps no state across frames, so every frame's stats equal
-  // the detailed re-cost's and the estimated total is exact with a zero interval. On mali-g710-like
-  // (transaction elimination keeps the previous frame's signatures) the costed frames differ a little,
-  // and the interval from their variance covers the detailed total.
+  // Four frames of a static scene are functionally identical. The first frame starts from cold model
+  // state and is a stratum of its own; frames 1-3 form one cluster, two of them costed (detailed), the
+  // third given their costs: 2 clusters, 3 frames costed. desktop-imr keeps no state across frames: every
+  // frame's stats equal the detailed re-cost's, exact total, zero interval. (The interval's coverage on a
+  // varying population is tested in test_sampling.)
   const std::string d = tmp_dir("recost/sampled");
   fs::remove_all(d);
   fs::create_directories(d);
@@ -158,8 +160,9 @@ TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
   for (const std::string arch : {"desktop-imr", "mali-g710-like"}) {
     const auto det = stats(d + "/det/" + arch + "/stats.json"), smp = stats(d + "/smp/" + arch + "/stats.json");
     const auto& s = smp["sampling"];
-    EXPECT_EQ(s["clusters"], 1);
-    EXPECT_EQ(s["frames_costed"], 2);
+    EXPECT_EQ(s["clusters"], 2);
+    EXPECT_EQ(s["frames_costed"], 3);
+    EXPECT_EQ(s["costed_frames"][0], 0);
     double cycles = 0, dram = 0;
     for (const auto& f : det["frames"]) {
       cycles += f["frame_counters"]["cycles"].get<double>();
@@ -168,13 +171,28 @@ TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
     if (arch == "desktop-imr") {
       EXPECT_EQ(det["frames"], smp["frames"]);
       EXPECT_EQ(s["frames_cycles_ci95"].get<double>(), 0.0);
+      EXPECT_EQ(s["frames_dram_bytes_ci95"].get<double>(), 0.0);
       EXPECT_NEAR(s["frames_cycles"].get<double>(), cycles, 4 * 0.5);  // stats round each frame's cycles
       EXPECT_EQ(s["frames_dram_bytes"].get<double>(), dram);
-    } else {
-      EXPECT_GT(s["frames_cycles_ci95"].get<double>(), 0.0);
-      EXPECT_LE(std::abs(s["frames_cycles"].get<double>() - cycles), s["frames_cycles_ci95"].get<double>());
-      EXPECT_LE(std::abs(s["frames_dram_bytes"].get<double>() - dram), s["frames_dram_bytes_ci95"].get<double>());
+      continue;
     }
+    // mali-g710-like carries state across frames (caches, transaction-elimination signatures), so frames
+    // 1-3 cost a little differently. The costed frames are 0, a, b (replayed in order, so a and b see the
+    // same history as in the run): the stratified estimate in closed form from the detailed per-frame
+    // costs is f0 + 3 (fa + fb) / 2, variance 3^2 (1 - 2/3) s^2 / 2 with s^2 = (fa - fb)^2 / 2, one degree of
+    // freedom (t = 12.706): half-width 12.706 * sqrt(0.75) * |fa - fb|.
+    ASSERT_EQ(s["costed_frames"].size(), 3u);
+    const int a = s["costed_frames"][1], b = s["costed_frames"][2];
+    auto fc = [&](int f) { return det["frames"][f]["frame_counters"]["cycles"].get<double>(); };
+    auto fd = [&](int f) {
+      return det["frames"][f]["frame_counters"]["dram_read_bytes"].get<double>() + det["frames"][f]["frame_counters"]["dram_write_bytes"].get<double>();
+    };
+    const double k = 12.706 * std::sqrt(0.75);
+    // Cycles in stats are rounded per frame (0.5 each): 2 on the total, k * 1 on the half-width.
+    EXPECT_NEAR(s["frames_cycles"].get<double>(), fc(0) + 1.5 * (fc(a) + fc(b)), 2.0);
+    EXPECT_NEAR(s["frames_cycles_ci95"].get<double>(), k * std::abs(fc(a) - fc(b)), k * 1.0);
+    EXPECT_DOUBLE_EQ(s["frames_dram_bytes"].get<double>(), fd(0) + 1.5 * (fd(a) + fd(b)));
+    EXPECT_NEAR(s["frames_dram_bytes_ci95"].get<double>(), k * std::abs(fd(a) - fd(b)), 1e-3 * k);
   }
   const auto cfg = nlohmann::json::parse(slurp(d + "/smp/desktop-imr/config.json"));
   EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["set_by"], "--fidelity sampled");

@@ -192,6 +192,7 @@ void EventRecorder::note_texture(ResourceId id) {
   Res r;
   r.texture = true;
   r.desc = dev_.texture(id).desc();
+  r.address = dev_.texture(id).base_address();
   resources_.push_back({id, r});
 }
 
@@ -203,6 +204,7 @@ void EventRecorder::note_buffer(ResourceId id) {
   Res r;
   // Device::buffer has no const overload; the size is only read.
   r.buffer_bytes = const_cast<Device&>(dev_).buffer(id).bytes.size();
+  r.address = const_cast<Device&>(dev_).buffer(id).base_address;
   resources_.push_back({id, r});
 }
 
@@ -293,6 +295,27 @@ void EventRecorder::on_draw(const DrawCommand& cmd) {
   std::vector<uint8_t> b{kDraw};
   Out o{b};
   put(o, cmd);
+  // The indices the draw reads: the models run their own post-transform vertex cache on them
+  // (geometry.vertex_cache_entries), so a re-cost needs the stream, not only the buffer's size.
+  // Delta-coded varints: meshes' index streams are mostly small steps.
+  std::vector<uint8_t> idx_bytes;
+  uint64_t n = 0;
+  if (cmd.index_buffer != kNoResource && cmd.index_buffer < dev_.resource_count() && !dev_.is_texture(cmd.index_buffer)) {
+    const std::vector<uint8_t>& bytes = const_cast<Device&>(dev_).buffer(cmd.index_buffer).bytes;
+    const uint64_t first = cmd.first_index, count = cmd.count;
+    if ((first + count) * 4 <= bytes.size()) {
+      n = count;
+      int64_t prev = 0;
+      for (uint64_t i = 0; i < count; ++i) {
+        uint32_t v;
+        std::memcpy(&v, bytes.data() + (first + i) * 4, 4);
+        varint(idx_bytes, zigzag(int64_t(v) - prev));
+        prev = int64_t(v);
+      }
+    }
+  }
+  varint(b, n);
+  b.insert(b.end(), idx_bytes.begin(), idx_bytes.end());
   serial(b);
 }
 
@@ -382,6 +405,7 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
       o.u8(r.texture);
       if (r.texture) put(o, r.desc);
       else o.u64(r.buffer_bytes);
+      o.u64(r.address);
     }
   }
   struct Sec {
@@ -521,14 +545,18 @@ void EventReader::create_resources(Device& dev) const {
       const uint32_t id = in.u32();
       if (id == kNoResource || id < dev.resource_count() || id > (1u << 24)) in.fail("resource id out of order or range");
       while (dev.resource_count() < id) dev.create_buffer("", 0);
+      // At the run's virtual addresses: the models match texel addresses against surfaces' ranges
+      // (compressed render targets read later), and placeholders shift the allocator otherwise.
       if (in.flag()) {
         TextureDesc d;
         get(in, d);
-        dev.create_texture(d);
+        const ResourceId t = dev.create_texture(d);
+        dev.texture(t).set_base_address(in.u64());
       } else {
         const uint64_t bytes = in.u64();
         if (bytes > (uint64_t(1) << 34)) in.fail("buffer size out of range");
-        dev.create_buffer("recorded", size_t(bytes));
+        const ResourceId b = dev.create_buffer("recorded", size_t(bytes));
+        dev.buffer(b).base_address = in.u64();
       }
     }
   }
@@ -579,6 +607,20 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
       case kDraw: {
         DrawCommand c;
         get(in, c);
+        const uint64_t n = get_varint(in);
+        if (n != 0) {
+          if (c.index_buffer == kNoResource || c.index_buffer >= dev.resource_count() || dev.is_texture(c.index_buffer))
+            in.fail("a draw's indices name no recorded buffer");
+          std::vector<uint8_t>& bytes = dev.buffer(c.index_buffer).bytes;
+          if (n != c.count || (uint64_t(c.first_index) + n) * 4 > bytes.size()) in.fail("a draw's indices overrun its index buffer");
+          int64_t prev = 0;
+          for (uint64_t i = 0; i < n; ++i) {
+            prev += unzigzag(get_varint(in));
+            if (prev < 0 || prev > int64_t(UINT32_MAX)) in.fail("index out of range");
+            const uint32_t v = uint32_t(prev);
+            std::memcpy(bytes.data() + (uint64_t(c.first_index) + i) * 4, &v, 4);
+          }
+        }
         obs.on_draw(c);
         break;
       }

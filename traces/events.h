@@ -3,7 +3,7 @@
 // without rendering. Re-costing feeds the same calls, in the same order per raster tile, into the same
 // model code, so its costs equal the run's by construction (and keep doing so when the models change).
 //
-// Recorded: begin_pass, on_primitives, on_draw, on_next_subpass, on_dispatch, every texel sink's
+// Recorded: begin_pass, on_primitives, on_draw (with the indices it reads), on_next_subpass, on_dispatch, every texel sink's
 // on_quad / on_texels and on_tile per sink index (the order within an index is the pipeline's; the
 // models do not depend on the order across indices), end_pass with its PassRecord (counters, per-pixel
 // planes) and the texels of the views it stored (the models read them for compression and transaction
@@ -23,7 +23,9 @@
 
 namespace tessera::trace {
 
-inline constexpr uint32_t kEventsFormatVersion = 1;
+// Version 2: draws carry the indices they read (the models' vertex cache runs on them) and resources
+// their virtual addresses.
+inline constexpr uint32_t kEventsFormatVersion = 2;
 
 // Records the observer events of a run into memory (compressed as it goes); write() makes the file.
 class EventRecorder final : public PipelineObserver {
@@ -69,6 +71,7 @@ class EventRecorder final : public PipelineObserver {
     bool texture = false;
     TextureDesc desc;
     uint64_t buffer_bytes = 0;
+    uint64_t address = 0;  // the run's virtual GPU address
   };
   std::vector<std::pair<ResourceId, Res>> resources_;
   std::vector<uint8_t> known_;  // by id: 1 once in resources_
