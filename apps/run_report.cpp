@@ -18,6 +18,29 @@ nlohmann::json effects_json(const std::vector<std::pair<std::string, std::map<st
   return a;
 }
 
+namespace {
+// tiles.json: per pass of the last frame, the cost model's cycles per tile and the primitives binned per
+// tile, each with its own grid (they differ when the binning tile is not the cost tile).
+nlohmann::json tiles_json(const std::string& arch, uint32_t width, uint32_t height, const std::vector<PassCost>& costs) {
+  nlohmann::json passes = nlohmann::json::array();
+  for (const PassCost& c : costs) {
+    nlohmann::json p = {{"name", c.name}, {"render_mode", c.mode}};
+    const size_t n = size_t(c.cost_tiles_x) * c.cost_tiles_y;
+    if (n && c.cycles_per_tile.size() == n) {
+      nlohmann::json v = nlohmann::json::array();
+      for (double x : c.cycles_per_tile) v.push_back(uint64_t(std::llround(x)));
+      p["cycles_per_tile"] = {{"tile_width_px", c.cost_tile_w}, {"tile_height_px", c.cost_tile_h},
+                              {"tiles_x", c.cost_tiles_x}, {"tiles_y", c.cost_tiles_y}, {"values", v}};
+    }
+    if (!c.primitives_per_tile.empty() && c.onchip.tile_width && c.onchip.tile_height)
+      p["primitives_per_tile"] = {{"tile_width_px", c.onchip.tile_width}, {"tile_height_px", c.onchip.tile_height},
+                                  {"tiles_x", c.tiles_x}, {"tiles_y", c.tiles_y}, {"values", c.primitives_per_tile}};
+    if (p.size() > 2) passes.push_back(std::move(p));
+  }
+  return {{"tessera_version", kVersion}, {"arch", arch}, {"width", width}, {"height", height}, {"passes", passes}};
+}
+}  // namespace
+
 // Captures every attachment each pass wrote, at its format's precision, while the textures still exist.
 class RunReport::Capture final : public PipelineObserver {
  public:
@@ -144,12 +167,33 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
     for (size_t i = 0; i < ap.size(); ++i) ap[i].update(costs[i].to_json());
     nlohmann::json af = fj;
     af.update(a.model->frame().to_json());
+    TimelineFrame tf;
+    tf.frame = frame;
+    for (size_t i = 0; i < costs.size(); ++i) {
+      const PassCost& c = costs[i];
+      TimelinePass tp;
+      tp.name = c.name;
+      tp.kind = passes[i]["kind"];
+      tp.mode = c.mode;
+      tp.time_ms = c.time_ms;
+      // Shares of the pass's time, so phases need no clock.
+      const auto dram = c.units.find("dram");
+      if (c.cycles > 0.0) {
+        tp.binning_ms = c.time_ms * std::min(1.0, c.binning_cycles / c.cycles);
+        if (dram != c.units.end()) tp.dram_busy_ms = c.time_ms * std::min(1.0, dram->second.busy_cycles / c.cycles);
+      }
+      tp.dram_bytes = c.dram_total_bytes();
+      tp.tile_memory_bytes = c.onchip.peak_occupancy_bytes;
+      tf.passes.push_back(std::move(tp));
+    }
+    a.timeline.push_back(std::move(tf));
     if (info_.frames > 1)
       a.frames.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", af}, {"passes", ap},
                           {"culled_passes", culled_json(fo.culled)}});
     if (frame == info_.frames - 1) {
       a.last_frame = af;
       a.last_passes = ap;
+      a.tiles = tiles_json(a.config["name"].get<std::string>(), info_.width, info_.height, costs);
       uint64_t most = 0;
       for (const PassCost& c : costs) {
         uint64_t total = 0;
@@ -257,6 +301,8 @@ void RunReport::write() {
 void RunReport::write_arch_pictures(const Arch& a, const std::string& prefix) {
   const std::string name = a.config["name"];
   out_.write_text(prefix + "dram.svg", dram_bar_chart_svg(a.last_passes, "DRAM bytes per pass on " + name));
+  out_.write_text(prefix + "timeline.json", timeline_json(name, a.timeline).dump() + "\n");
+  out_.write_text(prefix + "tiles.json", a.tiles.dump() + "\n");
   if (a.primitives_per_tile.empty() || !a.tile_w || !a.tile_h) return;
   const uint32_t W = info_.width, H = info_.height;
   std::vector<uint32_t> px(size_t(W) * H);

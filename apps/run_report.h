@@ -9,6 +9,7 @@
 
 #include "analysis/image_io.h"
 #include "analysis/output_dir.h"
+#include "analysis/timeline.h"
 #include "arch/model.h"
 #include "sim/observers.h"
 #include "sim/device.h"
@@ -91,6 +92,8 @@ class RunReport {
     std::string tiled_pass;
     uint32_t tiles_x = 0, tiles_y = 0, tile_w = 0, tile_h = 0;
     std::vector<uint32_t> primitives_per_tile;
+    std::vector<TimelineFrame> timeline;  // every frame's passes, for timeline.json
+    nlohmann::json tiles;                 // the last frame's per-tile maps, tiles.json
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   nlohmann::json stats_json(const Arch* arch) const;

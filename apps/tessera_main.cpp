@@ -25,6 +25,7 @@
 #include "workloads/workload.h"
 #include "cmd_trace.h"
 #include "cmd_post.h"
+#include "cmd_report.h"
 #include "run_report.h"
 
 namespace tessera {
@@ -307,6 +308,9 @@ int run_cli(int argc, char** argv) {
   add_trace_commands(app);
   PostArgs post_args;
   add_post_command(app, post_args);
+  ReportArgs report_args;
+  SweepArgs sweep_args;
+  add_report_commands(app, report_args, sweep_args);
 
   try {
     app.parse(argc, argv);
@@ -332,6 +336,8 @@ int run_cli(int argc, char** argv) {
   if (*exp) return cmd_scene_export(export_scene, export_out);
   if (std::optional<int> rc = run_trace_commands()) return *rc;
   if (*post_args.cmd) return cmd_post(post_args);
+  if (*report_args.cmd) return cmd_report(report_args);
+  if (*sweep_args.cmd) return cmd_sweep(sweep_args);
   return 2;
 }
 

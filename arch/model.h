@@ -85,6 +85,12 @@ struct PassCost {
   // Primitives binned to each architecture tile (row-major, tiles_x x tiles_y; TBR passes that bin).
   uint32_t tiles_x = 0, tiles_y = 0;
   std::vector<uint32_t> primitives_per_tile;
+  // For timelines and tile heat maps (not in stats.json): the cycles of the phase before fragment work
+  // (TBR binning), and the fragment cycles of each cost tile (row-major on a cost_tiles_x x cost_tiles_y
+  // grid of cost_tile_w x cost_tile_h px; IMR: its work blocks) on the core that ran it.
+  double binning_cycles = 0.0;
+  uint32_t cost_tiles_x = 0, cost_tiles_y = 0, cost_tile_w = 0, cost_tile_h = 0;
+  std::vector<double> cycles_per_tile;
   double energy_dram_pj = 0.0, energy_onchip_pj = 0.0;
 
   uint64_t dram_total_bytes() const { return dram_read_bytes + dram_write_bytes; }

@@ -1016,6 +1016,13 @@ double ObservingModel::fragment_cycles(const PassRecord& r, const std::vector<Fr
       std::push_heap(free_at.begin(), free_at.end(), later);
     }
   }
+  if (cost.cycles_per_tile.size() == tile_cycles.size()) {
+    for (size_t t = 0; t < tile_cycles.size(); ++t) cost.cycles_per_tile[t] += tile_cycles[t];
+  } else {
+    cost.cycles_per_tile = tile_cycles;
+  }
+  cost.cost_tiles_x = grid_.tiles_x, cost.cost_tiles_y = grid_.tiles_y;
+  cost.cost_tile_w = grid_.tile_w, cost.cost_tile_h = grid_.tile_h;
   cost.schedule.tiles += frag.size();
   cost.schedule.cores = n_cores;
   cost.schedule.makespan_cycles += makespan;

@@ -160,6 +160,7 @@ class TileModel final : public ObservingModel {
                                                       cfg_.f("tile.overhead_cycles")),
                                       dram_cycles(cost.dram_total_bytes() - fragment_dram_start));
     // The binning phase precedes the pass's fragment phase.
+    cost.binning_cycles = geometry;
     finish_timing(cost, geometry + fragments);
     add_energy(cost, onchip_r + tex_bytes, onchip_w);
   }
