@@ -195,7 +195,7 @@ std::string tile_map_svg(const json& m, uint32_t width_px, uint32_t height_px, c
       const double w = std::min(double(tw), double(width_px) - x * tw) * s, h = std::min(double(th), double(height_px) - y * th) * s;
       o << "<rect x=\"" << num(x0, 1) << "\" y=\"" << num(y0, 1) << "\" width=\"" << num(w, 1) << "\" height=\"" << num(h, 1)
         << "\" fill=\"" << (val == 0 ? std::string("#000000") : ramp(max > 0 ? val / max : 0)) << "\"><title>tile " << x << "," << y
-        << ": " << int_str(v[size_t(y) * tx + x]) << " " << esc(unit) << "</title></rect>";
+        << ": " << v[size_t(y) * tx + x].dump() << " " << esc(unit) << "</title></rect>";
     }
   o << "</g><g transform=\"translate(0," << int(H) + 30 << ")\">";
   for (int i = 0; i < 20; ++i) o << "<rect x=\"" << i * 10 << "\" y=\"0\" width=\"10\" height=\"10\" fill=\"" << ramp(i / 19.0) << "\"/>";
@@ -493,6 +493,11 @@ bool parse_number(const std::string& s, double& v) {
   return end && *end == 0 && std::isfinite(v);
 }
 
+// Paths (scenes, media, arch files) by their file name in legends and axes.
+std::string short_value(const std::string& v) {
+  return v.find('/') == std::string::npos ? v : fs::path(v).filename().string();
+}
+
 // A figure against one swept parameter: a line per combination of the other parameters and the arch.
 std::string sweep_plot_svg(const SweepData& s, const std::string& key, const std::string& figure) {
   const auto col = [&](const std::string& name) {
@@ -514,7 +519,7 @@ std::string sweep_plot_svg(const SweepData& s, const std::string& key, const std
   for (const auto& r : s.rows) {
     std::string label = ac < r.size() ? r[ac] : "";
     for (const std::string& g : s.grid_keys)
-      if (g != key && g != "arch") label += ", " + g + "=" + r[col(g)];
+      if (g != key && g != "arch") label += ", " + g + "=" + short_value(r[col(g)]);
     double x, y;
     if (numeric) parse_number(r[kc], x);
     else x = double(std::find(xs.begin(), xs.end(), r[kc]) - xs.begin());
@@ -540,7 +545,7 @@ std::string sweep_plot_svg(const SweepData& s, const std::string& key, const std
   auto px = [&](double x) { return L + 20 + (x - xmin) / (xmax - xmin) * (W - 40); };
   for (size_t i = 0; i < xs.size(); ++i) {
     double x = numeric ? std::stod(xs[i]) : double(i);
-    o << "<text x=\"" << num(px(x), 1) << "\" y=\"" << T + H + 15 << "\" text-anchor=\"middle\">" << esc(xs[i]) << "</text>";
+    o << "<text x=\"" << num(px(x), 1) << "\" y=\"" << T + H + 15 << "\" text-anchor=\"middle\">" << esc(short_value(xs[i])) << "</text>";
   }
   static const char* colours[] = {"#4e79a7", "#f28e2b", "#59a14f", "#e15759", "#b07aa1", "#76b7b2", "#edc948", "#ff9da7", "#9c755f", "#bab0ac"};
   int i = 0;
@@ -607,7 +612,13 @@ std::string sweep_section(const std::string& dir, int index) {
     for (const auto& f : figures) {
       const size_t i = size_t(std::find(s.header.begin(), s.header.end(), f) - s.header.begin());
       double v;
-      o << "<td>" << (i < r.size() ? (parse_number(r[i], v) ? num(v) : esc(r[i])) : "-") << "</td>";
+      std::string cell = "-";
+      if (i < r.size()) {
+        if (!parse_number(r[i], v)) cell = esc(r[i]);
+        else if (v == std::floor(v) && std::fabs(v) < 9e15) cell = int_str(json(int64_t(v)));
+        else cell = num(v);
+      }
+      o << "<td>" << cell << "</td>";
     }
     o << "</tr>";
   }
@@ -627,9 +638,9 @@ const char* kStyle = R"(body{font-family:sans-serif;margin:20px;color:#222;max-w
 h1{font-size:22px}h2{font-size:19px;border-bottom:2px solid #4e79a7;padding-bottom:3px;margin-top:32px}
 h3{font-size:16px;margin-top:20px}h4{font-size:14px;margin:10px 0 4px}
 table{border-collapse:collapse;font-size:12px;margin:6px 0}th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}
-th{background:#eef2f7}td:first-child,th:first-child{text-align:left}table.kv th{text-align:left}table.kv td{text-align:left}
+th{background:#eef2f7}td{white-space:nowrap}td:first-child,th:first-child{text-align:left}table.kv th{text-align:left}table.kv td{text-align:left}
 tr.total td{font-weight:bold}.row{display:flex;flex-wrap:wrap;gap:18px;align-items:flex-start}
-figure{margin:4px}figcaption{font-size:12px;color:#555}img{max-width:480px;image-rendering:pixelated;border:1px solid #ccc}
+figure{margin:4px}figcaption{font-size:12px;color:#555}img{width:420px;max-width:100%;image-rendering:pixelated;border:1px solid #ccc}
 .scroll{overflow-x:auto}nav a{margin-right:12px}
 )";
 
@@ -639,7 +650,8 @@ window.addEventListener('load', function () {
   var bad = [];
   document.querySelectorAll('img').forEach(function (i) { if (!i.complete || i.naturalWidth === 0) bad.push(i.alt); });
   var svgs = document.querySelectorAll('svg').length;
-  document.title = bad.length ? 'tessera report: broken images: ' + bad.join(', ') : 'tessera report: ok, ' +
+  if (window.tesseraErrors.length) bad.push('script errors: ' + window.tesseraErrors.join('; '));
+  document.title = bad.length ? 'tessera report: broken: ' + bad.join(', ') : 'tessera report: ok, ' +
     document.images.length + ' images, ' + svgs + ' charts';
 });
 </script>)";
@@ -695,7 +707,9 @@ void write_html_report(const std::vector<std::string>& dirs, const std::string& 
     ++i;
   }
   std::ostringstream o;
-  o << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>tessera report</title><style>" << kStyle
+  o << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>tessera report</title>"
+    << "<script>window.tesseraErrors = []; window.addEventListener('error', function (e) { "
+       "window.tesseraErrors.push(String(e.message || (e.target && (e.target.alt || e.target.tagName)))); }, true);</script><style>" << kStyle
     << "</style></head><body>\n<h1>Tessera report</h1><nav>";
   for (const auto& n : nav) o << n;
   o << "</nav>\n";

@@ -45,10 +45,11 @@ nlohmann::json timeline_json(const std::string& arch, const std::vector<Timeline
       counter("tile_memory", t, "peak_occupancy_bytes", double(p.tile_memory_bytes));
       t = end;
     }
-    counter("dram_bandwidth", t, "GB/s", 0.0);
-    counter("tile_memory", t, "peak_occupancy_bytes", 0.0);
     slice("frame " + std::to_string(f.frame), "frame", kTrackFrames, frame_start, t - frame_start, {{"frame", f.frame}});
   }
+  // Frames follow one another without idle time; the counters drop to 0 after the last one.
+  counter("dram_bandwidth", t, "GB/s", 0.0);
+  counter("tile_memory", t, "peak_occupancy_bytes", 0.0);
   return {{"traceEvents", ev}, {"displayTimeUnit", "ns"},
           {"otherData", {{"generator", "tessera"}, {"arch", arch}, {"time_unit", "us"}}}};
 }

@@ -51,7 +51,9 @@ void check_structure(const json& t, const std::string& arch) {
       for (const auto& [k, v] : e["args"].items()) EXPECT_TRUE(v.is_number()) << k;
       const double ts = e["ts"];
       auto [it, fresh] = last_counter_ts.emplace(e["name"].get<std::string>(), ts);
-      if (!fresh) EXPECT_GE(ts, it->second) << "counter " << e["name"] << " goes back in time";
+      if (!fresh) {
+        EXPECT_GE(ts, it->second) << "counter " << e["name"] << " goes back in time";
+      }
       it->second = ts;
     } else {
       ADD_FAILURE() << "unexpected phase " << ph;
@@ -112,8 +114,12 @@ TEST(Timeline, TracksAndPassTimesMatchStats) {
           if (mid >= passes[k]["ts"].get<double>() && mid <= passes[k]["ts"].get<double>() + passes[k]["dur"].get<double>()) break;
         ASSERT_LT(k, passes.size()) << "a unit slice outside every pass: " << e.dump();
         phase_sum[k] += e["dur"].get<double>();
-        if (tid == 4) EXPECT_EQ(passes[k]["args"]["kind"], "compute");
-        if (tid == 2) EXPECT_NE(arch, "desktop-imr") << "an IMR has no binning phase";
+        if (tid == 4) {
+          EXPECT_EQ(passes[k]["args"]["kind"], "compute");
+        }
+        if (tid == 2) {
+          EXPECT_NE(arch, "desktop-imr") << "an IMR has no binning phase";
+        }
       }
     for (size_t i = 0; i < passes.size(); ++i) {
       const double d = passes[i]["dur"];
@@ -137,7 +143,9 @@ TEST(Timeline, TracksAndPassTimesMatchStats) {
         const json& p = expected[i];
         const double ms = p["time_ms"];
         const double bytes = double(p["dram_read_bytes"].get<uint64_t>() + p["dram_write_bytes"].get<uint64_t>());
-        if (ms > 0) EXPECT_NEAR(e["args"]["GB/s"].get<double>(), bytes / (ms * 1e-3) / 1e9, 1e-9 * bytes / (ms * 1e-3) / 1e9);
+        if (ms > 0) {
+          EXPECT_NEAR(e["args"]["GB/s"].get<double>(), bytes / (ms * 1e-3) / 1e9, 1e-9 * bytes / (ms * 1e-3) / 1e9);
+        }
         ++i;
       }
     }
