@@ -1,0 +1,175 @@
+// `tessera sweep`: strict sweep files (exit code 2 naming file and key), the grid's points run in
+// parallel, sweep.csv's columns (contract) and values against each point's stats.json, resuming (only a
+// deleted point runs again), and the same sweep on a real single-node Slurm (tests/slurm/slurm_sweep.sh).
+#include <gtest/gtest.h>
+
+#include <map>
+
+#include "analysis/html_report.h"
+#include "tests/report_test_support.h"
+
+using namespace tessera;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* kSweep = R"([run]
+width = 48
+height = 32
+camera = 0
+arch = ["desktop-imr", "mali-g710-like"]
+
+[grid]
+"arch.tile.buffer_bytes" = [8192, 32768]
+"set.msaa" = [1, 4]
+)";
+
+void write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+std::map<std::string, size_t> columns(const std::vector<std::string>& header) {
+  std::map<std::string, size_t> c;
+  for (size_t i = 0; i < header.size(); ++i) c[header[i]] = i;
+  return c;
+}
+
+TEST(Sweep, RunsEveryPointWritesTheCsvAndResumes) {
+  const std::string dir = test::fresh_dir("sweep");
+  write(dir + "/s.toml", kSweep);
+  auto r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "2"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("4 point(s): 4 to run, 0 already finished"), std::string::npos) << r.out;
+  EXPECT_TRUE(r.err.empty()) << "nothing on a pipe: " << r.err;
+  const auto rows = read_csv(dir + "/out/sweep.csv");
+  ASSERT_FALSE(rows.empty());
+  const std::vector<std::string> lead(rows[0].begin(), rows[0].begin() + 5);
+  EXPECT_EQ(lead, (std::vector<std::string>{"point", "arch.tile.buffer_bytes", "set.msaa", "arch", "pass"}));
+  auto col = columns(rows[0]);
+  for (const char* c : {"cycles", "time_ms", "bottleneck", "dram_read_bytes", "dram_bytes.texture", "onchip.tile_width",
+                        "energy_pj.dram", "fragments_shaded", "overdraw"})
+    EXPECT_TRUE(col.count(c)) << c;
+  for (const auto& [k, i] : col) EXPECT_NE(k.rfind("host_", 0), 0u) << "wall-clock times are not figures: " << k;
+  // Rows: per point (first grid key slowest), per architecture, its passes then the frame.
+  size_t row = 1;
+  const std::string values[4][2] = {{"8192", "1"}, {"8192", "4"}, {"32768", "1"}, {"32768", "4"}};
+  for (int p = 0; p < 4; ++p) {
+    char pd[32];
+    std::snprintf(pd, sizeof pd, "/out/points/%04d", p);
+    ASSERT_TRUE(fs::exists(dir + pd + "/done"));
+    for (const std::string arch : {"desktop-imr", "mali-g710-like"}) {
+      const json st = test::read_json(dir + pd + "/run/" + arch + "/stats.json");
+      const json cfg = test::read_json(dir + pd + "/run/" + arch + "/config.json");
+      std::vector<json> expect(st["passes"].begin(), st["passes"].end());
+      expect.push_back(st["frame"]);
+      for (size_t i = 0; i < expect.size(); ++i, ++row) {
+        ASSERT_LT(row, rows.size());
+        const auto& f = rows[row];
+        ASSERT_EQ(f.size(), rows[0].size()) << "row " << row;
+        EXPECT_EQ(f[0], std::to_string(p));
+        EXPECT_EQ(f[1], values[p][0]);
+        EXPECT_EQ(f[2], values[p][1]);
+        EXPECT_EQ(f[3], arch);
+        EXPECT_EQ(f[4], i + 1 < expect.size() ? expect[i]["name"].get<std::string>() : std::string("frame"));
+        EXPECT_EQ(f[col["cycles"]], expect[i]["cycles"].dump());
+        EXPECT_EQ(f[col["time_ms"]], expect[i]["time_ms"].dump());
+        EXPECT_EQ(f[col["dram_bytes.texture"]], expect[i]["dram_bytes"]["texture"].dump());
+        EXPECT_EQ(f[col["bottleneck"]], expect[i]["bottleneck"].get<std::string>());
+      }
+      // The grid reached the run: the tile buffer in the config.
+      const json& tb = cfg["arch"]["parameters"]["tile.buffer_bytes"];
+      EXPECT_EQ(tb["value"].get<int64_t>(), std::stoll(values[p][0])) << arch;
+      EXPECT_EQ(tb["set_by"], "--arch-set") << arch;
+    }
+  }
+  EXPECT_EQ(row, rows.size());
+  EXPECT_TRUE(fs::exists(dir + "/out/report.html"));
+  EXPECT_NE(test::slurp(dir + "/out/report.html").find("time_ms vs arch.tile.buffer_bytes"), std::string::npos);
+  const std::string csv = test::slurp(dir + "/out/sweep.csv");
+
+  // Resume: delete one point; only it runs again, the others' files stay untouched.
+  std::map<int, fs::file_time_type> done_times;
+  for (int p : {0, 1, 3}) {
+    char pd[32];
+    std::snprintf(pd, sizeof pd, "/out/points/%04d/done", p);
+    done_times[p] = fs::last_write_time(dir + pd);
+  }
+  fs::remove_all(dir + "/out/points/0002");
+  r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("4 point(s): 1 to run, 3 already finished"), std::string::npos) << r.out;
+  for (const auto& [p, t] : done_times) {
+    char pd[32];
+    std::snprintf(pd, sizeof pd, "/out/points/%04d/done", p);
+    EXPECT_EQ(fs::last_write_time(dir + pd), t) << "point " << p << " ran again";
+  }
+  EXPECT_TRUE(fs::exists(dir + "/out/points/0002/done"));
+  EXPECT_EQ(test::slurp(dir + "/out/sweep.csv"), csv) << "the same figures after resuming";
+  // A point without its done marker (a killed run) is not finished: it runs again.
+  fs::remove(dir + "/out/points/0001/done");
+  r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("1 to run, 3 already finished"), std::string::npos) << r.out;
+  EXPECT_EQ(test::slurp(dir + "/out/sweep.csv"), csv);
+}
+
+TEST(Sweep, StrictFileOneLineExit2) {
+  const std::string dir = test::fresh_dir("sweep");
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"[run]\nwidht = 4\n[grid]\n\"set.msaa\" = [1]\n", "widht"},
+      {"[run]\nwidth = 4\n[grid]\ncolour = [1, 2]\n", "colour"},
+      {"[grid]\n\"arch.tile.bufer_bytes\" = [1024]\n", "tile.bufer_bytes"},
+      {"[grid]\n\"arch.tile.buffer_bytes\" = [\"big\"]\n", "tile.buffer_bytes"},
+      {"[grid]\nwidth = []\n", "width"},
+      {"[grid]\nwidth = [\"wide\"]\n", "width"},
+      {"[run]\nwidth = 4\n", "no [grid]"},
+      {"[run]\nout = \"x\"\n[grid]\nwidth = [4]\n", "out"},
+      {"[extra]\n[grid]\nwidth = [4]\n", "extra"},
+      {"[grid\nwidth = [4]\n", "s.toml:1"},
+      {"[run]\narch = \"no-such-gpu\"\n[grid]\nwidth = [4]\n", "no-such-gpu"},
+  };
+  for (const auto& [text, what] : bad) {
+    write(dir + "/s.toml", text);
+    auto r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out"});
+    EXPECT_EQ(r.code, 2) << text;
+    EXPECT_NE(r.err.find(what), std::string::npos) << text << " -> " << r.err;
+    EXPECT_NE(r.err.find("s.toml"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/out")) << text << ": wrote the output folder";
+  }
+  auto r = test::tessera_run(dir, {"sweep", dir + "/missing.toml", "--out", dir + "/out"});
+  EXPECT_EQ(r.code, 2);
+  r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "2", "--slurm"});
+  EXPECT_EQ(r.code, 2) << "--jobs and --slurm exclude each other";
+}
+
+// A point that fails (a bad workload option) stops the sweep with its message; no merge, no done marker.
+TEST(Sweep, FailedPointIsReported) {
+  const std::string dir = test::fresh_dir("sweep");
+  write(dir + "/s.toml", "[run]\nwidth = 16\nheight = 16\n[grid]\n\"set.msaa\" = [1, 3]\n");
+  auto r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "1"});
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("point 1 failed"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("msaa"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::exists(dir + "/out/points/0000/done"));
+  EXPECT_FALSE(fs::exists(dir + "/out/points/0001/done"));
+  EXPECT_FALSE(fs::exists(dir + "/out/sweep.csv"));
+}
+
+// The Slurm leg: tests/slurm/slurm_sweep.sh starts munged, slurmctld and slurmd on localhost (installing
+// nothing), runs a 4-point sweep with --slurm and compares its sweep.csv with a local run's. Exit code 77
+// means the daemons cannot run here: skipped, except under CI=true where it fails.
+TEST(Sweep, SlurmArrayMatchesLocalRun) {
+  const std::string dir = test::fresh_dir("sweep");
+  const std::string script = std::string(TESSERA_SOURCE_DIR) + "/tests/slurm/slurm_sweep.sh";
+  auto r = test::run_shell(dir, "timeout 300 bash " + test::shell_quote(script) + " " + test::shell_quote(TESSERA_BINARY) + " " +
+                                    test::shell_quote(dir));
+  std::printf("%s", r.out.c_str());
+  if (r.code == 77) {
+    const char* ci = std::getenv("CI");
+    if (ci && std::string(ci) == "true") FAIL() << "Slurm could not start under CI=true: " << r.out << r.err;
+    GTEST_SKIP() << "Slurm not available here: " << r.out.substr(r.out.rfind('\n', r.out.size() - 2) + 1);
+  }
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+}
+
+}  // namespace
