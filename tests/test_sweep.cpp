@@ -76,9 +76,16 @@ TEST(Sweep, RunsEveryPointWritesTheCsvAndResumes) {
         EXPECT_EQ(f[col["bottleneck"]], expect[i]["bottleneck"].get<std::string>());
       }
       // The grid reached the run: the tile buffer in the config.
-      const json& tb = cfg["arch"]["parameters"]["tile.buffer_bytes"];
-      EXPECT_EQ(tb["value"].get<int64_t>(), std::stoll(values[p][0])) << arch;
-      EXPECT_EQ(tb["set_by"], "--arch-set") << arch;
+      // (an IMR reads no tile parameter: the value is recorded under "unused")
+      if (arch == "mali-g710-like") {
+        const json& tb = cfg["arch"]["parameters"]["tile.buffer_bytes"];
+        EXPECT_EQ(tb["value"].get<int64_t>(), std::stoll(values[p][0]));
+        EXPECT_EQ(tb["set_by"], "--arch-set");
+      } else {
+        ASSERT_EQ(cfg["arch"]["unused"].size(), 1u);
+        EXPECT_EQ(cfg["arch"]["unused"][0]["key"], "tile.buffer_bytes");
+        EXPECT_EQ(cfg["arch"]["unused"][0]["value"], values[p][0]);
+      }
     }
   }
   EXPECT_EQ(row, rows.size());
