@@ -1,12 +1,22 @@
 #!/usr/bin/env bash
 # Installs Tessera's Debian 12 packages (needs root: run as root or with sudo available) and builds it
 # in ./build (Release). Safe to run again; later runs only rebuild what changed.
+# --test: also what the test suite uses beyond the build: chromium (the report is loaded in a headless
+# browser) and slurm-wlm + munge (tests/slurm/slurm_sweep.sh starts a single-node Slurm on localhost).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+test_packages=()
+for arg in "$@"; do
+  case "$arg" in
+    --test) test_packages=(chromium slurm-wlm munge) ;;
+    *) echo "setup.sh: unknown option '$arg' (only --test)" >&2; exit 2 ;;
+  esac
+done
 packages=(cmake g++ make
   libglm-dev libtinygltf-dev libopenexr-dev libembree-dev libtbb-dev nlohmann-json3-dev libcli11-dev
   libtomlplusplus-dev libstb-dev libgtest-dev libbenchmark-dev zlib1g-dev libopenvdb-dev libboost-dev libboost-iostreams-dev
-  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)  # the last four build glref, the llvmpipe reference
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri  # these four build glref, the llvmpipe reference
+  ${test_packages[@]+"${test_packages[@]}"})
 # libboost-dev, libboost-iostreams-dev: Debian 12's libopenvdb-dev and its FindOpenVDB.cmake need them without
 # depending on them (configuring also prints a harmless warning about Imath's missing Python module).
 missing=()

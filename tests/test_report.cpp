@@ -209,3 +209,26 @@ TEST(Report, RendersInHeadlessChromium) {
 }
 
 }  // namespace
+
+namespace {
+// .ci/run calls exactly the README's test command (the second fenced command), which installs the
+// test-only packages (setup.sh --test) this file's browser test and the Slurm test use.
+TEST(Setup, CiRunsTheReadmeTestCommand) {
+  const std::string readme = test::slurp(std::string(TESSERA_SOURCE_DIR) + "/README.md");
+  std::vector<std::string> blocks;
+  for (size_t p = readme.find("```\n"); p != std::string::npos;) {
+    const size_t e = readme.find("\n```", p + 4);
+    if (e == std::string::npos) break;
+    blocks.push_back(readme.substr(p + 4, e - p - 4));
+    p = readme.find("```\n", e + 4);
+  }
+  ASSERT_GE(blocks.size(), 2u);
+  EXPECT_EQ(blocks[1], "bash scripts/setup.sh --test && ctest --test-dir build --output-on-failure -j2");
+  const std::string ci = test::slurp(std::string(TESSERA_SOURCE_DIR) + "/.ci/run");
+  std::string last, line;
+  std::istringstream in(ci);
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  EXPECT_EQ(last, blocks[1]);
+}
+}  // namespace

@@ -3,7 +3,8 @@
 # a temporary folder, starts munged, slurmctld and slurmd, runs a 4-point sweep as a job array (and its merge
 # as a dependent job), waits, checks its sweep.csv equals a local --jobs run's, and stops the daemons.
 # Installs nothing (bash scripts/setup.sh --test installs slurm-wlm and munge).
-# Usage: slurm_sweep.sh TESSERA_BINARY WORK_DIR. Exit 0: passed; 1: failed; 77: Slurm cannot run here (skip).
+# Usage: slurm_sweep.sh TESSERA_BINARY WORK_DIR [SWEEP.toml] (default: a 4-point sweep written here).
+# Exit 0: passed; 1: failed; 77: Slurm cannot run here (skip).
 set -uo pipefail
 tessera=$1
 work=$(realpath -m "$2")
@@ -84,7 +85,8 @@ done
 [ -n "$up" ] || skip "slurmctld/slurmd did not bring node $host up (state '${state:-none}'; $(tail -n 1 "$s/slurmctld.log" 2>/dev/null))"
 echo "slurm_sweep: single-node Slurm up on $host (ports $base, $((base + 1)))"
 
-cat > "$work/sweep.toml" <<'TOML'
+sweep="$work/sweep.toml"
+if [ $# -ge 3 ]; then sweep=$(realpath "$3"); else cat > "$work/sweep.toml" <<'TOML'
 # 2 tile-buffer sizes x 2 workloads, an IMR baseline and a tiler.
 [run]
 width = 40
@@ -95,16 +97,17 @@ arch = ["desktop-imr", "mali-g710-like"]
 "arch.tile.buffer_bytes" = [8192, 32768]
 workload = ["forward", "deferred"]
 TOML
+fi
 rm -rf "$work/local" "$work/onslurm"
-"$tessera" sweep "$work/sweep.toml" --out "$work/local" --jobs 2 >/dev/null || fail "the local sweep failed"
-"$tessera" sweep "$work/sweep.toml" --out "$work/onslurm" --slurm --partition test || fail "sbatch of the sweep failed"
-for _ in $(seq 240); do
+"$tessera" sweep "$sweep" --out "$work/local" --jobs 2 >/dev/null || fail "the local sweep failed"
+"$tessera" sweep "$sweep" --out "$work/onslurm" --slurm --partition test || fail "sbatch of the sweep failed"
+for _ in $(seq $(( ${SLURM_SWEEP_WAIT_S:-120} * 2 ))); do
   [ -f "$work/onslurm/sweep.csv" ] && [ -z "$(squeue -h -n tessera-sweep-merge 2>/dev/null)" ] && break
   sleep 0.5
 done
-[ -f "$work/onslurm/sweep.csv" ] || fail "no sweep.csv after 120 s ($(squeue -h 2>&1 | head -n 3))"
+[ -f "$work/onslurm/sweep.csv" ] || fail "no sweep.csv after ${SLURM_SWEEP_WAIT_S:-120} s ($(squeue -h 2>&1 | head -n 3))"
 [ -f "$work/onslurm/report.html" ] || fail "the merge job wrote no report.html"
-for p in 0 1 2 3; do [ -f "$work/onslurm/points/000$p/done" ] || fail "point $p has no done marker"; done
+for d in "$work"/local/points/*/; do [ -f "$work/onslurm/points/$(basename "$d")/done" ] || fail "point $(basename "$d") has no done marker"; done
 cmp "$work/local/sweep.csv" "$work/onslurm/sweep.csv" || fail "sweep.csv on Slurm differs from the local run's"
-echo "slurm_sweep: 4 points as array job $(sed -n 's/.*"array_job":"\([^"]*\)".*/\1/p' "$work/onslurm/slurm/jobs.json"), merge after it; sweep.csv equals the local run's"
+echo "slurm_sweep: $(ls "$work/onslurm/points" | wc -l) points as array job $(sed -n 's/.*"array_job":"\([^"]*\)".*/\1/p' "$work/onslurm/slurm/jobs.json"), merge after it; sweep.csv equals the local run's"
 exit 0
