@@ -32,8 +32,11 @@ struct Progress {
     if (!tty) return;
     double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (s < 1.0) return;
-    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, pass.c_str(), unit, done, total);
-    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu          ", s, frame + 1, frames, pass.c_str(), unit, done);
+    // Multi-frame runs: the time left, at the mean time of the frames done so far.
+    char eta[32] = "";
+    if (frames > 1 && frame > 0) std::snprintf(eta, sizeof eta, " ETA %.0fs", s / frame * (frames - frame));
+    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d%s  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, eta, pass.c_str(), unit, done, total);
+    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d%s  pass %-12s %s %zu          ", s, frame + 1, frames, eta, pass.c_str(), unit, done);
     shown = true;
   }
   void note(const char* what) {
