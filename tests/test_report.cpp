@@ -211,7 +211,7 @@ TEST(Report, RendersInHeadlessChromium) {
 }  // namespace
 
 namespace {
-// .ci/run calls exactly the README's test command (the second fenced command), which installs the
+// .ci/run calls exactly the README's test command (the second fenced command, a line of its own), which installs the
 // test-only packages (setup.sh --test) this file's browser test and the Slurm test use.
 TEST(Setup, CiRunsTheReadmeTestCommand) {
   const std::string readme = test::slurp(std::string(TESSERA_SOURCE_DIR) + "/README.md");
@@ -225,10 +225,10 @@ TEST(Setup, CiRunsTheReadmeTestCommand) {
   ASSERT_GE(blocks.size(), 2u);
   EXPECT_EQ(blocks[1], "bash scripts/setup.sh --test && ctest --test-dir build --output-on-failure -j2");
   const std::string ci = test::slurp(std::string(TESSERA_SOURCE_DIR) + "/.ci/run");
-  std::string last, line;
+  // One of its lines is exactly that command (other CI legs may follow it).
+  bool found = false;
   std::istringstream in(ci);
-  while (std::getline(in, line))
-    if (!line.empty()) last = line;
-  EXPECT_EQ(last, blocks[1]);
+  for (std::string line; std::getline(in, line);) found |= line == blocks[1];
+  EXPECT_TRUE(found) << ".ci/run does not call `" << blocks[1] << "`:\n" << ci;
 }
 }  // namespace
