@@ -44,6 +44,8 @@ struct SweepSpec {
   std::vector<std::string> sets, arch_sets;                // [run] set = [...], arch-set = [...]
   bool reference = false;
   std::vector<std::pair<std::string, std::vector<std::string>>> grid;  // [grid], keys sorted
+  // [[points]] instead of [grid]: each point's keys (the union of keys is in `grid`, without values).
+  std::vector<std::map<std::string, std::string>> list;
 };
 
 struct Point {
@@ -124,8 +126,8 @@ SweepSpec load_sweep(const std::string& file) {
     throw InputError(file + ":" + std::to_string(e.source().begin.line) + ": " + what);
   }
   for (const auto& [k, v] : root)
-    if (k.str() != "run" && k.str() != "grid")
-      throw InputError(loc(s, v) + ": unknown table or key '" + std::string(k.str()) + "' (a sweep file has [run] and [grid])");
+    if (k.str() != "run" && k.str() != "grid" && k.str() != "points")
+      throw InputError(loc(s, v) + ": unknown table or key '" + std::string(k.str()) + "' (a sweep file has [run] and [grid] or [[points]])");
   if (const toml::node* rn = root.get("run")) {
     const toml::table* rt = rn->as_table();
     if (!rt) throw InputError(loc(s, *rn) + ": run: expected a table");
@@ -150,36 +152,64 @@ SweepSpec load_sweep(const std::string& file) {
       }
     }
   }
+  // A grid or list key: a run flag, "set.KEY" or "arch.KEY"; its value as the run gets it.
+  auto point_value = [&](const std::string& where, const std::string& key, const toml::node& e) {
+    const bool set_key = key.rfind("set.", 0) == 0 && key.size() > 4, arch_key = key.rfind("arch.", 0) == 0 && key.size() > 5;
+    if (!set_key && !arch_key && !kStringFlags.count(key) && !kIntFlags.count(key) && !kFloatFlags.count(key))
+      throw InputError(loc(s, e) + ": " + where + ": unknown key '" + key + "' (run flags: " + all_flags() +
+                       "; \"set.KEY\" for workload and effect options; \"arch.KEY\" for architecture parameters)");
+    std::string text = set_key || arch_key ? scalar_text(s, e, where + "." + key) : flag_value(s, key, e);
+    if (arch_key) {  // checked like --arch-set now, not when a point runs
+      try {
+        parse_arch_sets({key.substr(5) + "=" + text});
+      } catch (const InputError& x) {
+        throw InputError(loc(s, e) + ": " + where + "." + key + ": " + x.what());
+      }
+    }
+    return text;
+  };
   const toml::node* gn = root.get("grid");
-  if (!gn) throw InputError(file + ": no [grid] table (the lists to sweep over)");
+  const toml::node* ln = root.get("points");
+  if (gn && ln) throw InputError(loc(s, *ln) + ": points: give [grid] (every combination) or [[points]] (a list), not both");
+  if (ln) {
+    const toml::array* la = ln->as_array();
+    if (!la || la->empty() || !la->is_array_of_tables())
+      throw InputError(loc(s, *ln) + ": points: expected [[points]] tables, one per point");
+    std::set<std::string> keys;
+    for (const toml::node& pn : *la) {
+      std::map<std::string, std::string> point;
+      for (const auto& [k, v] : *pn.as_table()) {
+        if (v.is_array() && std::string(k.str()) != "arch" && std::string(k.str()) != "effects" && std::string(k.str()) != "eye" &&
+            std::string(k.str()) != "target" && std::string(k.str()) != "up")
+          throw InputError(loc(s, v) + ": points." + std::string(k.str()) + ": expected one value (lists go in [grid])");
+        point[std::string(k.str())] = point_value("points", std::string(k.str()), v);
+        keys.insert(std::string(k.str()));
+      }
+      if (std::find(s.list.begin(), s.list.end(), point) != s.list.end())
+        throw InputError(loc(s, pn) + ": points: the same point given twice");
+      s.list.push_back(std::move(point));
+    }
+    for (const auto& k : keys) s.grid.push_back({k, {}});
+  } else {
+  if (!gn) throw InputError(file + ": no [grid] table or [[points]] list (what to sweep over)");
   const toml::table* gt = gn->as_table();
   if (!gt) throw InputError(loc(s, *gn) + ": grid: expected a table");
   for (const auto& [k, v] : *gt) {
     const std::string key(k.str());
-    const bool set_key = key.rfind("set.", 0) == 0 && key.size() > 4, arch_key = key.rfind("arch.", 0) == 0 && key.size() > 5;
-    if (!set_key && !arch_key && !kStringFlags.count(key) && !kIntFlags.count(key) && !kFloatFlags.count(key))
-      throw InputError(loc(s, v) + ": grid: unknown key '" + key + "' (run flags: " + all_flags() +
-                       "; \"set.KEY\" for workload and effect options; \"arch.KEY\" for architecture parameters)");
+    if (!v.is_array()) point_value("grid", key, v);  // an unknown key is named before its shape
     const toml::array* a = v.as_array();
     if (!a || a->empty()) throw InputError(loc(s, v) + ": grid." + key + ": expected a non-empty list");
     std::vector<std::string> values;
     for (const toml::node& e : *a) {
-      std::string text = set_key || arch_key ? scalar_text(s, e, "grid." + key) : flag_value(s, key, e);
+      std::string text = point_value("grid", key, e);
       if (std::find(values.begin(), values.end(), text) != values.end())
         throw InputError(loc(s, e) + ": grid." + key + ": value '" + text + "' given twice");
       values.push_back(text);
     }
-    if (arch_key)  // checked like --arch-set now, not when a point runs
-      for (const std::string& t : values) {
-        try {
-          parse_arch_sets({key.substr(5) + "=" + t});
-        } catch (const InputError& e) {
-          throw InputError(loc(s, v) + ": grid." + key + ": " + e.what());
-        }
-      }
     s.grid.push_back({key, values});
   }
   if (s.grid.empty()) throw InputError(loc(s, *gn) + ": grid: no keys (nothing to sweep)");
+  }
   try {
     if (!s.arch_sets.empty()) parse_arch_sets(s.arch_sets);
   } catch (const InputError& e) {
@@ -205,7 +235,9 @@ std::string resolve_path(const SweepSpec& s, const std::string& key, const std::
 
 std::vector<Point> make_points(const SweepSpec& s) {
   size_t n = 1;
-  for (const auto& [k, v] : s.grid) n *= v.size();
+  if (!s.list.empty()) n = s.list.size();
+  else
+    for (const auto& [k, v] : s.grid) n *= v.size();
   if (n > 100000) throw InputError(s.file + ": grid: " + std::to_string(n) + " points (at most 100000)");
   std::vector<Point> points;
   for (size_t i = 0; i < n; ++i) {
@@ -214,12 +246,17 @@ std::vector<Point> make_points(const SweepSpec& s) {
     // The first key varies slowest.
     size_t rest = i;
     std::vector<size_t> idx(s.grid.size());
-    for (size_t g = s.grid.size(); g-- > 0;) idx[g] = rest % s.grid[g].second.size(), rest /= s.grid[g].second.size();
+    if (s.list.empty())
+      for (size_t g = s.grid.size(); g-- > 0;) idx[g] = rest % s.grid[g].second.size(), rest /= s.grid[g].second.size();
     std::map<std::string, std::string> flags(s.run.begin(), s.run.end());
     std::vector<std::string> sets = s.sets, arch_sets = s.arch_sets;
     for (size_t g = 0; g < s.grid.size(); ++g) {
       const std::string& key = s.grid[g].first;
-      const std::string& v = s.grid[g].second[idx[g]];
+      if (!s.list.empty() && !s.list[i].count(key)) {  // a list point without this key: [run]'s value
+        p.values.push_back("");
+        continue;
+      }
+      const std::string& v = s.list.empty() ? s.grid[g].second[idx[g]] : s.list[i].at(key);
       p.values.push_back(v);
       if (key.rfind("set.", 0) == 0) sets.push_back(key.substr(4) + "=" + v);
       else if (key.rfind("arch.", 0) == 0) arch_sets.push_back(key.substr(5) + "=" + v);

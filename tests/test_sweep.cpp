@@ -149,6 +149,45 @@ TEST(Sweep, StrictFileOneLineExit2) {
   EXPECT_EQ(r.code, 2) << "--jobs and --slurm exclude each other";
 }
 
+// [[points]]: a list of points instead of a grid; a key a point does not give keeps [run]'s value and an
+// empty cell in its column.
+TEST(Sweep, ListOfPoints) {
+  const std::string dir = test::fresh_dir("sweep");
+  write(dir + "/s.toml", "[run]\nwidth = 24\nheight = 16\narch = \"mali-g710-like\"\n"
+                         "[[points]]\nwidth = 40\n\"arch.tile.buffer_bytes\" = 8192\n"
+                         "[[points]]\n\"set.msaa\" = 4\n");
+  auto r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "2"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto rows = read_csv(dir + "/out/sweep.csv");
+  ASSERT_GE(rows.size(), 3u);
+  const std::vector<std::string> lead(rows[0].begin(), rows[0].begin() + 6);
+  EXPECT_EQ(lead, (std::vector<std::string>{"point", "arch.tile.buffer_bytes", "set.msaa", "width", "arch", "pass"}));
+  const json s0 = test::read_json(dir + "/out/points/0000/run/stats.json"), s1 = test::read_json(dir + "/out/points/0001/run/stats.json");
+  EXPECT_EQ(s0["width"], 40);
+  EXPECT_EQ(s1["width"], 24);
+  const json c0 = test::read_json(dir + "/out/points/0000/run/config.json"), c1 = test::read_json(dir + "/out/points/0001/run/config.json");
+  EXPECT_EQ(c0["arch"]["parameters"]["tile.buffer_bytes"]["value"], 8192);
+  EXPECT_NE(c1["arch"]["parameters"]["tile.buffer_bytes"]["set_by"], "--arch-set");
+  EXPECT_EQ(c1["workload"]["options"]["msaa"], "4");
+  EXPECT_EQ(c0["workload"]["options"]["msaa"], "1");
+  for (size_t i = 1; i < rows.size(); ++i) {
+    const std::vector<std::string> got = {rows[i][1], rows[i][2], rows[i][3]};
+    const std::vector<std::string> want = rows[i][0] == "0" ? std::vector<std::string>{"8192", "", "40"} : std::vector<std::string>{"", "4", ""};
+    EXPECT_EQ(got, want) << "row " << i;
+  }
+  for (const auto& [text, what] : std::vector<std::pair<std::string, std::string>>{
+           {"[grid]\nwidth = [4]\n[[points]]\nwidth = 8\n", "not both"},
+           {"[[points]]\nwidth = [8, 16]\n", "one value"},
+           {"[[points]]\nwidht = 8\n", "widht"},
+           {"[[points]]\nwidth = 8\n[[points]]\nwidth = 8\n", "twice"}}) {
+    write(dir + "/bad.toml", text);
+    r = test::tessera_run(dir, {"sweep", dir + "/bad.toml", "--out", dir + "/bad"});
+    EXPECT_EQ(r.code, 2) << text;
+    EXPECT_NE(r.err.find(what), std::string::npos) << text << " -> " << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/bad"));
+  }
+}
+
 // A point that fails (a bad workload option) stops the sweep with its message; no merge, no done marker.
 TEST(Sweep, FailedPointIsReported) {
   const std::string dir = test::fresh_dir("sweep");
