@@ -9,6 +9,7 @@
 
 #include "analysis/image_io.h"
 #include "analysis/output_dir.h"
+#include "analysis/timeline.h"
 #include "arch/model.h"
 #include "sim/observers.h"
 #include "sim/device.h"
@@ -34,8 +35,11 @@ struct Progress {
     if (!tty) return;
     double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (s < 1.0) return;
-    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, pass.c_str(), unit, done, total);
-    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d  pass %-12s %s %zu          ", s, frame + 1, frames, pass.c_str(), unit, done);
+    // Multi-frame runs: the time left, at the mean time of the frames done so far.
+    char eta[32] = "";
+    if (frames > 1 && frame > 0) std::snprintf(eta, sizeof eta, " ETA %.0fs", s / frame * (frames - frame));
+    if (total) std::fprintf(stderr, "\r[%.1fs] frame %d/%d%s  pass %-12s %s %zu/%zu      ", s, frame + 1, frames, eta, pass.c_str(), unit, done, total);
+    else std::fprintf(stderr, "\r[%.1fs] frame %d/%d%s  pass %-12s %s %zu          ", s, frame + 1, frames, eta, pass.c_str(), unit, done);
     shown = true;
   }
   void note(const char* what) {
@@ -111,6 +115,8 @@ class RunReport {
     uint32_t tiles_x = 0, tiles_y = 0, tile_w = 0, tile_h = 0;
     std::vector<uint32_t> primitives_per_tile;
     nlohmann::json extra;  // "sampling" (recost --fidelity sampled)
+    std::vector<TimelineFrame> timeline;  // every frame's passes, for timeline.json
+    nlohmann::json tiles;                 // the last frame's per-tile maps, tiles.json
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();

@@ -26,6 +26,7 @@
 #include "cmd_trace.h"
 #include "cmd_post.h"
 #include "cmd_recost.h"
+#include "cmd_report.h"
 #include "traces/events.h"
 #include "run_report.h"
 
@@ -332,6 +333,9 @@ int run_cli(int argc, char** argv) {
   add_recost_command(app);
   PostArgs post_args;
   add_post_command(app, post_args);
+  ReportArgs report_args;
+  SweepArgs sweep_args;
+  add_report_commands(app, report_args, sweep_args);
 
   try {
     app.parse(argc, argv);
@@ -358,6 +362,8 @@ int run_cli(int argc, char** argv) {
   if (std::optional<int> rc = run_trace_commands()) return *rc;
   if (std::optional<int> rc = run_recost_command()) return *rc;
   if (*post_args.cmd) return cmd_post(post_args);
+  if (*report_args.cmd) return cmd_report(report_args);
+  if (*sweep_args.cmd) return cmd_sweep(sweep_args);
   return 2;
 }
 

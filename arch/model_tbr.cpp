@@ -243,6 +243,7 @@ class TileModel final : public ObservingModel {
                                       dram_cycles(cost.dram_total_bytes() - fragment_dram_start - flush_bytes)) +
                              flush_cycles;
     // The binning phase precedes the pass's fragment phase.
+    cost.binning_cycles = geometry;
     finish_timing(cost, geometry + fragments);
     add_energy(cost, onchip_r + tex_bytes, onchip_w);
   }
