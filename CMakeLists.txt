@@ -40,6 +40,20 @@ find_library(STB_LIBRARY stb REQUIRED)
 add_library(stb::stb UNKNOWN IMPORTED)
 set_target_properties(stb::stb PROPERTIES IMPORTED_LOCATION "${STB_LIBRARY}" INTERFACE_INCLUDE_DIRECTORIES "${STB_INCLUDE_DIR}")
 
+# ASan + UBSan build for .ci/run's second leg (docs/robustness.md): its own build folder, -O1 -g, only the
+# tests labelled `sanitize`; TESSERA_SANITIZED lets bit-identity tests against optimised output skip.
+option(TESSERA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (tests labelled sanitize only)" OFF)
+if(TESSERA_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -O1 -g)
+  add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(TESSERA_SANITIZED=1)
+endif()
+# libFuzzer executables (fuzz/): clang only, every library instrumented for coverage.
+option(TESSERA_FUZZ "Build the libFuzzer executables in fuzz/ (clang; scripts/setup.sh --fuzz)" OFF)
+if(TESSERA_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 add_library(tessera_warnings INTERFACE)
 # -fno-math-errno lets sqrt vectorize; Tessera never reads errno.
 target_compile_options(tessera_warnings INTERFACE -Wall -Wextra -fno-math-errno)
@@ -56,7 +70,7 @@ add_subdirectory(apps)
 
 # glref needs OpenGL/EGL (Mesa llvmpipe); without them the tests that compare against it skip visibly.
 find_package(OpenGL COMPONENTS OpenGL EGL QUIET)
-if(EXISTS "${TESSERA_GLREF_DIR}/CMakeLists.txt" AND OpenGL_OpenGL_FOUND AND OpenGL_EGL_FOUND)
+if(EXISTS "${TESSERA_GLREF_DIR}/CMakeLists.txt" AND OpenGL_OpenGL_FOUND AND OpenGL_EGL_FOUND AND NOT TESSERA_SANITIZE)
   add_subdirectory("${TESSERA_GLREF_DIR}" "${CMAKE_BINARY_DIR}/glref")
 else()
   message(STATUS "Tessera: glref not built (source or OpenGL/EGL missing); comparisons against llvmpipe will be skipped")
@@ -64,4 +78,7 @@ endif()
 
 enable_testing()
 add_subdirectory(tests)
-add_subdirectory(bench)
+if(NOT TESSERA_SANITIZE)
+  add_subdirectory(bench)
+endif()
+add_subdirectory(fuzz)

@@ -39,7 +39,8 @@ nlohmann::json counters_json(const Counters& c, uint64_t covered) {
     j["froxel_grid_bytes"] = c.froxel_grid_bytes;
     j["noise_texture_bytes"] = c.noise_texture_bytes;
   }
-  if (c.nonfinite_checked) j["nonfinite_pixels"] = c.nonfinite_pixels;  // only where the post chain sanitised
+  // Only where the post chain sanitised, or where the tone map met NaN/Inf (an overflowing HDR target).
+  if (c.nonfinite_checked || c.nonfinite_pixels) j["nonfinite_pixels"] = c.nonfinite_pixels;
   // Only where something traced, so stats of frames without screen-space tracing keep their bytes.
   if (c.rays) {
     j["rays"] = c.rays;

@@ -44,6 +44,7 @@ struct RunArgs {
   std::string media;    // --media FILE.toml | none; empty: the scene's own (the default scene has some)
   bool reference = false;
   std::string record;  // trace file to write, empty: none
+  bool allow_outside_files = false;  // scene URIs may leave the scene's folder
 };
 
 glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
@@ -55,7 +56,9 @@ glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
   return v;
 }
 
-Scene load_scene(const std::string& path) { return path.empty() ? make_default_scene() : load_gltf(path); }
+Scene load_scene(const std::string& path, bool allow_outside_files) {
+  return path.empty() ? make_default_scene() : load_gltf(path, GltfOptions{allow_outside_files});
+}
 
 std::map<std::string, std::string> parse_sets(const std::vector<std::string>& sets) {
   std::map<std::string, std::string> m;
@@ -143,7 +146,7 @@ int cmd_run(const RunArgs& a) {
   using Clock = std::chrono::steady_clock;
   auto ms_since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
   auto t_load = Clock::now();
-  Scene scene = load_scene(a.scene);
+  Scene scene = load_scene(a.scene, a.allow_outside_files);
   const double load_ms = ms_since(t_load);
   const SceneInstant first = scene.evaluate(0.0f);
   make_frame_input(scene, first, view, 0, 0.0f);  // checks the camera request before anything is written
@@ -238,8 +241,8 @@ int cmd_effects(bool verbose) {
   return 0;
 }
 
-int cmd_scene_export(const std::string& scene_path, const std::string& out) {
-  Scene s = load_scene(scene_path);
+int cmd_scene_export(const std::string& scene_path, const std::string& out, bool allow_outside_files) {
+  Scene s = load_scene(scene_path, allow_outside_files);
   export_glb(s, out);
   std::printf("tessera: scene '%s' (%zu triangles) written to %s\n", s.name.c_str(), s.triangle_count(), out.c_str());
   return 0;
@@ -285,6 +288,8 @@ int run_cli(int argc, char** argv) {
                 "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256; ssr traces "
                 "its own rays, ssgi takes --set ssgi.reference_spp=N)");
   run->add_option("--out", ra.out, "output directory")->required();
+  run->add_flag("--allow-outside-files", ra.allow_outside_files,
+                "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");
   run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
 
   bool verbose = false;
@@ -303,6 +308,9 @@ int run_cli(int argc, char** argv) {
   CLI::App* exp = scene->add_subcommand("export", "write the scene as Tessera sees it as binary glTF");
   exp->add_option("--scene", export_scene, "glTF scene; default: the embedded scene");
   exp->add_option("--out", export_out, "output .glb file")->required();
+  bool export_allow_outside = false;
+  exp->add_flag("--allow-outside-files", export_allow_outside,
+                "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");
 
   add_trace_commands(app);
   PostArgs post_args;
@@ -329,7 +337,7 @@ int run_cli(int argc, char** argv) {
   if (*fx) return cmd_effects(effects_verbose);
   int arch_exit = 0;
   if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
-  if (*exp) return cmd_scene_export(export_scene, export_out);
+  if (*exp) return cmd_scene_export(export_scene, export_out, export_allow_outside);
   if (std::optional<int> rc = run_trace_commands()) return *rc;
   if (*post_args.cmd) return cmd_post(post_args);
   return 2;
@@ -339,6 +347,7 @@ int run_cli(int argc, char** argv) {
 }  // namespace tessera
 
 int main(int argc, char** argv) {
+  tessera::install_interrupt_cleanup();  // before any worker thread, so they inherit the blocked signals
   try {
     return tessera::run_cli(argc, argv);
   } catch (const tessera::InputError& e) {

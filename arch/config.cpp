@@ -228,6 +228,10 @@ Loaded load_impl(const std::string& text, const std::string& source, const std::
     const std::string table(tk.str());
     if (table == "preset") continue;
     const toml::table* t = tv.as_table();
+    // The [preset] keys written at the top level: say where they belong.
+    if (!t && (table == "inherits" || table == "description" || table == "abstract"))
+      throw InputError(where(source, tv.source()) + ": '" + table + "' belongs in the [preset] table: [preset] " + table +
+                       " = ...");
     if (!t) throw InputError(where(source, tv.source()) + ": '" + table + "' must be a table of parameters, e.g. [" + table + "]");
     for (const auto& [k, v] : *t) {
       const std::string key = table + "." + std::string(k.str());

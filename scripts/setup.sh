@@ -3,12 +3,16 @@
 # in ./build (Release). Safe to run again; later runs only rebuild what changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# --fuzz: also clang and its libFuzzer runtime, for fuzz/ (scripts/fuzz.sh); CI does not need them.
+fuzz=0
+[ "${1:-}" = "--fuzz" ] && fuzz=1
 packages=(cmake g++ make
   libglm-dev libtinygltf-dev libopenexr-dev libembree-dev libtbb-dev nlohmann-json3-dev libcli11-dev
   libtomlplusplus-dev libstb-dev libgtest-dev libbenchmark-dev zlib1g-dev libopenvdb-dev libboost-dev libboost-iostreams-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri)  # the last four build glref, the llvmpipe reference
 # libboost-dev, libboost-iostreams-dev: Debian 12's libopenvdb-dev and its FindOpenVDB.cmake need them without
 # depending on them (configuring also prints a harmless warning about Imath's missing Python module).
+[ $fuzz -eq 1 ] && packages+=(clang-14 libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then

@@ -949,6 +949,53 @@ class Loader {
   Scene scene_;
 };
 
+// External buffers and images must stay inside the glTF's folder (contract: traces and outputs carry what
+// was read and are shared). tinygltf looks a URI up as base_dir + "/" + uri, then as "./" + uri; these
+// callbacks see those candidates and refuse any that leaves the folder, unless allowed.
+struct FolderGuard {
+  std::string gltf_path, base_dir;  // base_dir exactly as given to tinygltf
+  std::filesystem::path folder;     // its canonical form
+  bool allow = false;
+};
+
+bool inside_folder(const std::filesystem::path& folder, const std::filesystem::path& p) {
+  std::error_code ec;
+  const std::filesystem::path c = std::filesystem::weakly_canonical(p, ec);
+  if (ec) return false;
+  auto f = folder.begin();
+  auto q = c.begin();
+  for (; f != folder.end(); ++f, ++q)
+    if (q == c.end() || *f != *q) return false;
+  return true;
+}
+
+// Throws (as bad input) for a candidate outside the folder; false for the current-directory fallback,
+// which is never a scene's folder unless it is the same place.
+bool guarded_candidate(const std::string& abs, const FolderGuard& g) {
+  if (g.allow) return true;
+  const std::string prefix = g.base_dir + "/";
+  if (abs.rfind(prefix, 0) != 0) return inside_folder(g.folder, abs);  // "./uri": allowed only inside
+  const std::string uri = abs.substr(prefix.size());
+  if (!uri.empty() && uri[0] == '/')
+    throw InputError(g.gltf_path + ": URI '" + uri + "' is an absolute path; scene files must be inside the scene's folder (--allow-outside-files to read it)");
+  if (!inside_folder(g.folder, abs))
+    throw InputError(g.gltf_path + ": URI '" + uri + "' leaves the scene's folder; scene files must be inside it (--allow-outside-files to read it)");
+  return true;
+}
+
+bool guarded_file_exists(const std::string& abs, void* user) {
+  if (!guarded_candidate(abs, *static_cast<const FolderGuard*>(user))) return false;
+  return tinygltf::FileExists(abs, nullptr);
+}
+
+bool guarded_read_whole_file(std::vector<unsigned char>* out, std::string* err, const std::string& abs, void* user) {
+  if (!guarded_candidate(abs, *static_cast<const FolderGuard*>(user))) {
+    if (err) *err = "outside the scene's folder";
+    return false;
+  }
+  return tinygltf::ReadWholeFile(out, err, abs, nullptr);
+}
+
 std::vector<uint8_t> read_whole_file(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw InputError(path + ": file not found");
@@ -964,7 +1011,9 @@ std::vector<uint8_t> read_whole_file(const std::string& path) {
 
 }  // namespace
 
-Scene load_gltf(const std::string& path) {
+Scene load_gltf(const std::string& path) { return load_gltf(path, GltfOptions{}); }
+
+Scene load_gltf(const std::string& path, const GltfOptions& options) {
   try {
     const std::vector<uint8_t> bytes = read_whole_file(path);
     const bool has_magic = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
@@ -989,6 +1038,22 @@ Scene load_gltf(const std::string& path) {
     std::string err, warn;  // warnings are not errors: tinygltf reports e.g. unused data
     std::string base_dir = std::filesystem::path(path).parent_path().string();
     if (base_dir.empty()) base_dir = ".";
+    FolderGuard guard;
+    guard.gltf_path = path;
+    guard.base_dir = base_dir;
+    guard.allow = options.allow_outside_files;
+    {
+      std::error_code ec;
+      guard.folder = std::filesystem::weakly_canonical(base_dir, ec);
+      if (ec) guard.folder = std::filesystem::absolute(base_dir);
+    }
+    tinygltf::FsCallbacks fs;
+    fs.FileExists = &guarded_file_exists;
+    fs.ExpandFilePath = &tinygltf::ExpandFilePath;
+    fs.ReadWholeFile = &guarded_read_whole_file;
+    fs.WriteWholeFile = &tinygltf::WriteWholeFile;
+    fs.user_data = &guard;
+    gltf.SetFsCallbacks(fs);
     const bool ok =
         has_magic ? gltf.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), base_dir)
                   : gltf.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),

@@ -1,6 +1,10 @@
 #include "graph.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
 #include <set>
 
 #include "common.h"
@@ -125,7 +129,39 @@ std::vector<RenderGraph::Handle> RenderGraph::read_by(const Pass& p) const {
   return r;
 }
 
+void RenderGraph::check_usage() const {
+  // Misuse that would silently give garbage on a GPU is an internal error naming the pass and texture.
+  std::vector<uint8_t> written(res_.size(), 0);
+  for (size_t h = 0; h < res_.size(); ++h) written[h] = res_[h].imported;
+  for (const Pass& p : passes_) {
+    for (const auto& r : p.b.reads_) {
+      if (res_[r.h].buffer) continue;  // buffers start zero-filled, reading them first is defined
+      if (!written[r.h])
+        throw InternalError("render graph: pass '" + p.name + "' reads '" + res_[r.h].name +
+                            "', which no earlier pass writes (its contents would be undefined)");
+    }
+    // A texture sampled by a pass that also renders to the same view of it is a feedback loop, unless it
+    // is only read at the same pixel as a subpass input attachment, or it is the depth attachment (read-only
+    // depth: depth test without writes, and sampled).
+    for (size_t i = 0; i < p.b.attachments_.size(); ++i) {
+      const Attachment& a = p.b.attachments_[i];
+      const bool depth = is_depth_stencil(res_[a.texture].desc.format);
+      bool input = false;
+      for (const SubpassDesc& sp : p.b.subpasses_)
+        input |= std::find(sp.inputs.begin(), sp.inputs.end(), int(i)) != sp.inputs.end();
+      if (depth || input) continue;
+      for (const auto& r : p.b.reads_)
+        if (r.h == a.texture && r.view.level == a.level && r.view.layer == a.layer)
+          throw InternalError("render graph: pass '" + p.name + "' samples '" + res_[a.texture].name +
+                              "' while rendering to it as a colour attachment (a feedback loop; read it as a subpass input "
+                              "attachment or from a copy)");
+    }
+    for (Handle h : written_by(p)) written[h] = 1;
+  }
+}
+
 void RenderGraph::compile() {
+  check_usage();
   const size_t n = passes_.size();
   culled_.clear();
   uses_.clear();
@@ -228,8 +264,58 @@ const RenderGraph::Pass& RenderGraph::find(const std::string& name) const {
 StoreOp RenderGraph::store_op(const std::string& pass, int a) const { return find(pass).store.at(a); }
 bool RenderGraph::transient(const std::string& pass, int a) const { return find(pass).transient.at(a); }
 
+uint64_t memory_limit_bytes() {
+  if (const char* env = std::getenv("TESSERA_MEMORY_LIMIT_BYTES")) {
+    char* end = nullptr;
+    const unsigned long long v = std::strtoull(env, &end, 10);
+    if (end == env || *end != '\0')
+      throw InputError(std::string("TESSERA_MEMORY_LIMIT_BYTES: expected a byte count, got '") + env + "'");
+    return v;
+  }
+  std::ifstream f("/proc/meminfo");
+  std::string key;
+  uint64_t kib = 0;
+  std::string unit;
+  while (f >> key >> kib >> unit)
+    if (key == "MemAvailable:") return kib * 1024;
+  return std::numeric_limits<uint64_t>::max();  // unknown: no limit
+}
+
+uint64_t RenderGraph::estimated_bytes() const {
+  TESSERA_CHECK(compiled_, "RenderGraph::estimated_bytes after compile()");
+  std::vector<uint8_t> used(res_.size(), 0);
+  for (const Pass& p : passes_) {
+    if (p.culled) continue;
+    for (Handle h : written_by(p)) used[h] = 1;
+    for (const auto& a : p.b.reads_) used[a.h] = 1;
+  }
+  uint64_t total = 0;
+  for (size_t h = 0; h < res_.size(); ++h) {
+    const Res& r = res_[h];
+    if (!used[h] || r.imported || r.id != kNoResource) continue;
+    if (r.buffer) {
+      total += r.buffer_bytes;
+      continue;
+    }
+    const TextureDesc& d = r.desc;
+    const uint32_t levels = d.mip_levels ? d.mip_levels : full_mip_count(d.width, d.height, d.depth);
+    for (uint32_t l = 0; l < levels; ++l)
+      total += uint64_t(std::max(1u, d.width >> l)) * std::max(1u, d.height >> l) * std::max(1u, d.depth >> l) * d.layers *
+               d.samples * format_info(d.format).bytes;
+  }
+  return total;
+}
+
 void RenderGraph::execute() {
   if (!compiled_) compile();
+  // Refuse before the first allocation rather than be killed by the OS part-way through a frame.
+  const uint64_t need = estimated_bytes(), limit = memory_limit_bytes();
+  if (need > limit) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg, "the frame's render targets and buffers need %.2f GiB, more than the %.2f GiB of memory available "
+                  "(lower --width/--height, MSAA or the effects)", double(need) / (1ull << 30), double(limit) / (1ull << 30));
+    throw InputError(msg);
+  }
   Context ctx(*this);
   auto make = [&](Handle h) {
     Res& r = res_[h];

@@ -25,6 +25,10 @@ struct GraphView {
   uint32_t level = 0, layer = 0;
 };
 
+// The memory a run may use for its frame resources: TESSERA_MEMORY_LIMIT_BYTES if set, else the host's
+// available memory (MemAvailable), so a frame that cannot fit is refused instead of killed half-way.
+uint64_t memory_limit_bytes();
+
 class RenderGraph {
  public:
   using Handle = int;
@@ -109,8 +113,11 @@ class RenderGraph {
     return *data;
   }
 
-  void compile();
-  void execute();
+  void compile();  // throws InternalError on misuse: a never-written texture read, a colour feedback loop
+  void execute();  // throws InputError, before creating anything, when estimated_bytes() exceeds memory_limit_bytes()
+  // Bytes of the textures and buffers the surviving passes create (imported ones excluded): the frame's
+  // resources all live until the graph ends, so this is its peak. After compile().
+  uint64_t estimated_bytes() const;
 
   struct Culled {
     std::string name, reason;
@@ -169,6 +176,7 @@ class RenderGraph {
   std::vector<Handle> read_by(const Pass& p) const;  // reads and loaded attachments
   const Pass& find(const std::string& name) const;
   void check(Handle h, const char* what) const;
+  void check_usage() const;  // reads of never-written textures, feedback loops
 
   Device& dev_;
   std::vector<Res> res_;

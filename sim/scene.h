@@ -168,6 +168,12 @@ struct Scene {
 // glTF 2.0 (.gltf or .glb). Throws InputError with "<file>: <problem>" on anything malformed,
 // truncated or unsupported; never crashes on bad input.
 Scene load_gltf(const std::string& path);
+// Buffers and images whose URI is absolute or climbs out of the glTF's folder (`..`) are bad input unless
+// allow_outside_files (the CLI's --allow-outside-files), as is a lookup relative to the current directory.
+struct GltfOptions {
+  bool allow_outside_files = false;
+};
+Scene load_gltf(const std::string& path, const GltfOptions& options);
 // Embedded deterministic default scene: a courtyard with columns and arches, glossy floor, hundreds
 // of point and spot lights, emissive objects, a glass pane and an animated object.
 Scene make_default_scene();

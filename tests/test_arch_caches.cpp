@@ -67,6 +67,13 @@ TEST(ArchFidelity, Crc32cMatchesTheStandardCheckValue) {
   EXPECT_EQ(arch::crc32c_table(b, 9), 0xE3069283u);
   for (size_t split = 0; split <= 26; ++split)
     EXPECT_EQ(arch::crc32c(b + split, 26 - split, arch::crc32c(b, split)), arch::crc32c(b, 26));
+}
+
+// Where built with SSE4.2 crc32c uses the CPU's instruction; it must equal the portable table code.
+TEST(ArchFidelity, Crc32cInstructionMatchesTheTableCode) {
+#if !defined(__SSE4_2__)
+  GTEST_SKIP() << "built without SSE4.2: crc32c is the table code itself, nothing to compare";
+#endif
   std::vector<uint8_t> data(1000);
   for (size_t i = 0; i < data.size(); ++i) data[i] = uint8_t((i * 2654435761u) >> 13);
   for (size_t at = 0; at < 9; ++at)

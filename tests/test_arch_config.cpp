@@ -109,6 +109,8 @@ TEST(ArchConfig, UserFilesInheritAndOverride) {
 }
 
 TEST(ArchConfig, BadFilesNameTheKeyFileAndLine) {
+  std::vector<std::string> all;  // every message, each checked to be one line at the end
+  auto error_of = [&all](const std::string& toml) { return all.emplace_back(::error_of(toml)); };
   std::string e = error_of("[preset]\ninherits = \"desktop-imr\"\n[dram]\nbandwidth_gbs = 3\n");
   EXPECT_NE(e.find("user.toml:4"), std::string::npos) << e;
   EXPECT_NE(e.find("dram.bandwidth_gbs"), std::string::npos) << e;
@@ -140,11 +142,19 @@ TEST(ArchConfig, BadFilesNameTheKeyFileAndLine) {
   e = error_of("core = 3\n");
   EXPECT_NE(e.find("must be a table"), std::string::npos) << e;
 
+  // A top-level inherits (outside [preset]) is told where it belongs, with its line.
+  e = error_of("# mine\ninherits = \"mali-g710-like\"\n");
+  EXPECT_NE(e.find("user.toml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("belongs in the [preset] table"), std::string::npos) << e;
+  EXPECT_EQ(e.find("must be a table"), std::string::npos) << e;
+
   try {
     load_arch("rtx-9090");
     ADD_FAILURE();
   } catch (const InputError& err) {
     EXPECT_NE(std::string(err.what()).find("mali-g710-like"), std::string::npos) << "lists the presets: " << err.what();
+    all.push_back(err.what());
   }
-  for (const std::string& msg : {e}) EXPECT_EQ(msg.find('\n'), std::string::npos) << "one line";
+  ASSERT_EQ(all.size(), 11u);
+  for (const std::string& msg : all) EXPECT_EQ(msg.find('\n'), std::string::npos) << "one line: " << msg;
 }

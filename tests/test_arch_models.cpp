@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 
 #include "analysis/compare.h"
 #include "arch/model.h"
@@ -364,9 +365,19 @@ TEST(ArchModels, FillRateAndBandwidthRooflines) {
     ResourceId c = rig.texture(Format::RGBA16F, W, H);
     rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Load, StoreOp::Store)}));
     rig.dev.end_render_pass();
+    // Then one DRAM latency, as above: roof + fill exactly (no geometry, nothing else in the pass).
     const double roof = 2 * 8 * P / (51.2e9 * 0.8 / 850e6);
-    EXPECT_NEAR(rig.model->last_pass().cycles, roof, 0.05 * roof);
-    EXPECT_EQ(rig.model->last_pass().bottleneck, "dram");
+    const double fill = 250 * 850e6 / 1e9;
+    const PassCost& pc = rig.model->last_pass();
+    EXPECT_NEAR(pc.cycles, roof + fill, 1e-6 * roof) << pc.to_json().dump();
+    EXPECT_EQ(pc.bottleneck, "dram");
+    // time_ms = cycles / core.clock_mhz (850) / 1000; DRAM energy = bytes x 8 x energy.dram_pj_per_bit (14).
+    EXPECT_NEAR(pc.time_ms, pc.cycles / 850e3, 1e-12 * pc.time_ms);
+    EXPECT_EQ(pc.dram_total_bytes(), uint64_t(2 * 8 * P));
+    EXPECT_NEAR(pc.energy_dram_pj, 2 * 8 * P * 8 * 14.0, 1e-9 * 2 * 8 * P * 8 * 14.0);
+    const nlohmann::json j = pc.to_json();
+    EXPECT_EQ(j["energy_pj"]["dram"].get<double>(), pc.energy_dram_pj);
+    EXPECT_EQ(j["time_ms"].get<double>(), pc.time_ms);
   }
 }
 
@@ -405,28 +416,57 @@ TEST(ArchModels, DeterministicAcrossThreadCounts) {
       const nlohmann::json four = default_scene_costs(preset, 4, 320, 180, o);
       EXPECT_EQ(one.dump(), two.dump()) << preset << " " << fidelity;
       EXPECT_EQ(one.dump(), four.dump()) << preset << " " << fidelity;
-      EXPECT_GT(one["frame"]["cycles"].get<uint64_t>(), 0u) << preset;
+      // The frame is the sum of its passes (a check of the JSON compared above, not a figure from it).
+      uint64_t dram = 0;
+      for (auto it = one.begin(); it != one.end(); ++it)
+        if (it.key() != "frame") dram += it.value()["dram_read_bytes"].get<uint64_t>() + it.value()["dram_write_bytes"].get<uint64_t>();
+      EXPECT_EQ(one["frame"]["dram_read_bytes"].get<uint64_t>() + one["frame"]["dram_write_bytes"].get<uint64_t>(), dram) << preset;
+      EXPECT_GT(dram, 0u) << preset;
     }
 }
 
+// compare.csv / compare.md from hand-written stats (not a model's output): every column of every row,
+// the union of the passes in first-seen order, empty cells where an architecture lacks a pass, the
+// frame row last, integers printed exactly and doubles with %.6g.
 TEST(ArchModels, CompareWritesCsvAndMarkdown) {
-  std::map<std::string, nlohmann::json> archs;
-  for (const char* preset : {"desktop-imr", "apple-like"}) {
-    nlohmann::json stats;
-    const nlohmann::json c = default_scene_costs(preset, 2, 160, 90);
-    stats["frame"] = c["frame"];
-    for (auto it = c.begin(); it != c.end(); ++it)
-      if (it.key() != "frame") {
-        nlohmann::json p = it.value();
-        p["name"] = it.key();
-        stats["passes"].push_back(p);
-      }
-    archs[preset] = stats;
-  }
+  const nlohmann::json a = nlohmann::json::parse(R"({
+    "passes": [{"name": "gbuffer", "cycles": 1000, "time_ms": 0.25, "bottleneck": "dram", "dram_read_bytes": 64,
+                "dram_write_bytes": 36, "energy_pj": {"dram": 1.5e6}},
+               {"name": "lighting", "cycles": 7, "time_ms": 1.0e-6, "bottleneck": "alu", "dram_read_bytes": 0,
+                "dram_write_bytes": 0, "energy_pj": {"dram": 0}}],
+    "frame": {"cycles": 1007, "time_ms": 0.250001, "bottleneck": "dram", "dram_read_bytes": 64, "dram_write_bytes": 36,
+              "energy_pj": {"dram": 1.5e6}}})");
+  const nlohmann::json b = nlohmann::json::parse(R"({
+    "passes": [{"name": "merged", "cycles": 5, "time_ms": 0.125, "bottleneck": "rop", "dram_read_bytes": 1,
+                "dram_write_bytes": 2, "energy_pj": {"dram": 3}}],
+    "frame": {"cycles": 5, "time_ms": 0.125, "bottleneck": "rop", "dram_read_bytes": 1, "dram_write_bytes": 2,
+              "energy_pj": {"dram": 3}}})");
   const std::string dir = test::tmp_dir("arch_compare");
-  write_arch_comparison(archs, dir);
-  EXPECT_TRUE(std::filesystem::exists(dir + "/compare.csv"));
-  EXPECT_TRUE(std::filesystem::exists(dir + "/compare.md"));
+  write_arch_comparison({{"imr", a}, {"tbr", b}}, dir);
+  const std::string cols = "cycles,{0}:time_ms,{0}:bottleneck,{0}:dram_bytes,{0}:dram_read_bytes,{0}:dram_write_bytes,{0}:energy_pj_dram";
+  auto header = [&](const std::string& arch) {
+    std::string h = arch + ":" + cols;
+    for (size_t at; (at = h.find("{0}")) != std::string::npos;) h.replace(at, 3, arch);
+    return h;
+  };
+  const std::string expected_csv = "pass," + header("imr") + "," + header("tbr") + "\n" +
+                                   "gbuffer,1000,0.25,dram,100,64,36,1.5e+06,,,,,,,\n"
+                                   "lighting,7,1e-06,alu,0,0,0,0,,,,,,,\n"
+                                   "merged,,,,,,,,5,0.125,rop,3,1,2,3\n"
+                                   "frame,1007,0.250001,dram,100,64,36,1.5e+06,5,0.125,rop,3,1,2,3\n";
+  std::ifstream csv(dir + "/compare.csv");
+  const std::string got((std::istreambuf_iterator<char>(csv)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(got, expected_csv);
+  std::ifstream md(dir + "/compare.md");
+  const std::string got_md((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(got_md.rfind("# Architecture comparison\n\n| pass | imr cycles | imr time_ms |", 0), 0u) << got_md;
+  std::string rule = "\n|---|";
+  for (int i = 0; i < 14; ++i) rule += "---:|";
+  EXPECT_NE(got_md.find(rule + "\n| gbuffer | 1000 |"), std::string::npos) << got_md;
+  EXPECT_NE(got_md.find("\n| merged | | | | | | | | 5 | 0.125 | rop | 3 | 1 | 2 | 3 |\n"), std::string::npos) << got_md;
+  EXPECT_NE(got_md.find("\n| frame | 1007 | 0.250001 | dram | 100 | 64 | 36 | 1.5e+06 | 5 | 0.125 | rop | 3 | 1 | 2 | 3 |\n"),
+            std::string::npos) << got_md;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/compare.csv.tmp"));
 }
 
 
@@ -597,4 +637,116 @@ TEST(ArchModels, SamplingAnAttachmentOfTheSamePassSplitsItOnTilers) {
   }
   const PassCost imr = feedback_pass(arch("desktop-imr"), false, W, H);
   EXPECT_EQ(imr.render_pass_splits, 0u);
+}
+
+// ---- DRAM categories in closed form (issue 17) ----
+
+namespace {
+// Four varyings per vertex, so the geometry modes differ in what they write.
+class VaryingVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test_arch.varying_vs"; }
+  int varying_count() const override { return 4; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override {
+    out.clip = in.attr[0];
+    for (int i = 0; i < 4; ++i) out.varyings[i] = 0.5f;
+  }
+};
+const VaryingVS kVaryingVS;
+
+// One non-indexed draw of two triangles: one inside the first 16x16 tile of the 64x64 target (one bin
+// entry whatever the tile size), one wholly left of the target (culled, not binned), so 6 vertices are
+// fetched and shaded, 2 primitives go in and 1 is rasterized.
+PassCost two_triangles(const ArchConfig& cfg) {
+  Rig rig(cfg);
+  const uint32_t W = 64, H = 64;
+  ResourceId c = rig.texture(Format::RGBA8, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+  std::vector<glm::vec4> pos = {px(2, 2, 0.5f, W, H), px(2, 14, 0.5f, W, H), px(14, 14, 0.5f, W, H),
+                                px(-90, 4, 0.5f, W, H), px(-90, 40, 0.5f, W, H), px(-70, 40, 0.5f, W, H)};
+  ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
+  rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kVaryingVS;
+  cmd.pipeline.fs = &kColourFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.pipeline.depth_stencil.depth_test = false;
+  cmd.pipeline.depth_stencil.depth_write = false;
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = 6;
+  cmd.bindings.set_uniforms(glm::vec4(1.0f));
+  cmd.label = "two";
+  rig.dev.draw(cmd);
+  rig.dev.end_render_pass();
+  const PassCost p = rig.model->last_pass();
+  return p;
+}
+}  // namespace
+
+// Vertex, index and varying bytes by geometry.mode, from the documented rules (docs/arch-models.md): every
+// fetched vertex reads a 4-byte index and every shaded one its 16-byte position attribute; binning writes
+// per shaded vertex its 16-byte position plus 4 x 4 bytes of varyings (full), the varyings only of the
+// vertices of surviving primitives (idvs: 3 of 6), or no varyings at all (dvs), which then shades the
+// survivors again in the fragment phase from fresh inputs (3 more 16-byte vertex reads). The fragment
+// phase reads back, per bin entry (1 here), its share of the shaded vertices (6 / 2 primitives = 3) with
+// what binning stored of them.
+TEST(ArchTraffic, GeometryModesInClosedForm) {
+  const uint64_t V = 6, survivors = 3, pos_bytes = 16, varying_bytes = 16, input_bytes = 16, per_entry = 3;
+  struct Case {
+    const char* mode;
+    uint64_t varyings, vertex_read;
+  } cases[] = {{"full", V * (pos_bytes + varying_bytes) + per_entry * (pos_bytes + varying_bytes), V * input_bytes},
+               {"idvs", V * pos_bytes + survivors * varying_bytes + per_entry * (pos_bytes + varying_bytes), V * input_bytes},
+               {"dvs", V * pos_bytes + per_entry * pos_bytes, V * input_bytes + survivors * input_bytes}};
+  for (const Case& c : cases) {
+    const PassCost p = two_triangles(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nmode = \"" + c.mode + "\"\n"));
+    EXPECT_EQ(bytes(p, Traffic::Varyings), c.varyings) << c.mode;
+    EXPECT_EQ(bytes(p, Traffic::Vertex), c.vertex_read) << c.mode;
+    EXPECT_EQ(bytes(p, Traffic::Index), V * 4) << c.mode;
+  }
+  // An IMR has no binning: no varyings or parameter buffer in memory, the same vertex and index reads.
+  const PassCost imr = two_triangles(arch("desktop-imr", kNoCompression));
+  EXPECT_EQ(bytes(imr, Traffic::Varyings), 0u);
+  EXPECT_EQ(bytes(imr, Traffic::ParameterBuffer), 0u);
+  EXPECT_EQ(bytes(imr, Traffic::Vertex), V * input_bytes);
+  EXPECT_EQ(bytes(imr, Traffic::Index), V * 4);
+}
+
+// MSAA resolve on an IMR: the 4x RGBA8 target (16 B a pixel) is read once and the 1x one (4 B) written.
+TEST(ArchTraffic, MsaaResolveReadsEverySampleAndWritesThePixel) {
+  const uint32_t W = 64, H = 32;
+  Rig rig(arch("desktop-imr", kNoCompression));
+  ResourceId ms = rig.texture(Format::RGBA8, W, H, 4), one = rig.texture(Format::RGBA8, W, H);
+  AttachmentDesc a = att("colour", ms, LoadOp::Clear, StoreOp::DontCare);
+  a.resolve_to = one;
+  rig.dev.begin_render_pass(pass({a}));
+  rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false);
+  rig.dev.end_render_pass();
+  const PassCost& p = rig.model->last_pass();
+  EXPECT_EQ(bytes(p, Traffic::Resolve), uint64_t(W) * H * (16 + 4));
+  EXPECT_EQ(bytes(p, Traffic::AttachmentStore), 0u) << "the samples are not stored";
+}
+
+// Parameter-buffer overflow: with a 64 KiB parameter buffer, P bytes of polygon lists force ceil(P / 64 Ki)
+// - 1 partial renders, each storing and reloading every attachment (here 4 B a pixel).
+TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
+  const uint32_t W = 256, H = 256;
+  Rig rig(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nparameter_buffer_bytes = 65536\n"));
+  ResourceId c = rig.texture(Format::RGBA8, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+  std::vector<glm::vec4> pos;
+  for (int layer = 0; layer < 40; ++layer) {
+    const std::vector<glm::vec4> r = rect(0, 0, float(W), float(H), 0.5f, W, H);
+    pos.insert(pos.end(), r.begin(), r.end());
+  }
+  rig.draw(pos, &kColourFS, false);
+  rig.dev.end_render_pass();
+  const PassCost& p = rig.model->last_pass();
+  const uint64_t P = bytes(p, Traffic::ParameterBuffer) / 2, cap = 65536;  // written in binning, read back per tile
+  ASSERT_GT(P, 2 * cap) << "the test needs an overflow";
+  const uint64_t partial = (P + cap - 1) / cap - 1;
+  EXPECT_EQ(p.partial_renders, partial);
+  EXPECT_EQ(bytes(p, Traffic::AttachmentStore), (partial + 1) * W * H * 4) << "the final store and one per flush";
+  EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), partial * W * H * 4);
 }

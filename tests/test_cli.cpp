@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -392,6 +393,7 @@ TEST(Cli, ExportedDefaultSceneRendersTheSame) {
   ASSERT_EQ(e.code, 0) << e.err;
   ASSERT_TRUE(fs::is_regular_file(glb));
   json stats[2];
+  std::string exr[2];
   for (int k = 0; k < 2; ++k) {
     const std::string out = dir + "/r" + std::to_string(k);
     std::vector<std::string> args = cat({"run", "--width", "160", "--height", "90", "--out", out}, kCamera);
@@ -399,13 +401,18 @@ TEST(Cli, ExportedDefaultSceneRendersTheSame) {
     Result r = tessera_cli(dir, args);
     ASSERT_EQ(r.code, 0) << r.err;
     stats[k] = load_json(out + "/stats.json");
+    erase_host_times(stats[k]);
+    exr[k] = read_file(out + "/frame.exr");
   }
+  // Geometry, materials, lights and textures all survive: the HDR image is the same to the bit and every
+  // counter of every pass (texel fetches, lights evaluated, ...) is equal, not only the coverage.
+  ASSERT_GT(exr[0].size(), 1000u);
+  EXPECT_TRUE(exr[0] == exr[1]) << "frame.exr differs after the export round trip";
+  EXPECT_EQ(stats[0].at("passes").dump(), stats[1].at("passes").dump());
+  EXPECT_EQ(stats[0].at("frame").dump(), stats[1].at("frame").dump());
   const json* a = find_pass(stats[0], "forward");
-  const json* b = find_pass(stats[1], "forward");
-  ASSERT_TRUE(a && b);
-  EXPECT_GT(a->at("fragments_rasterized").get<uint64_t>(), 0u);
-  EXPECT_EQ(a->at("fragments_rasterized"), b->at("fragments_rasterized"));
-  EXPECT_EQ(a->at("covered_pixels"), b->at("covered_pixels"));
+  ASSERT_TRUE(a);
+  EXPECT_GT(a->at("texel_fetches").get<uint64_t>(), 0u) << "the default scene is textured";
 }
 
 TEST(Cli, WorkloadsVerboseListsOptions) {
@@ -454,4 +461,182 @@ TEST(Cli, SeveralArchitecturesWriteOneFolderEachAndPictures) {
   EXPECT_EQ(fwd["onchip"]["tiles"], 15);
   EXPECT_EQ(mali["arch"], "mali-g710-like");
   EXPECT_NE(read_file(out + "/mali-g710-like/dram.svg").find("<svg"), std::string::npos);
+}
+
+namespace {
+
+// A floor quad filling a top-down view and one point light above it (no range), as a .gltf with its buffer
+// in a .bin at `bin_uri` relative to the .gltf (written at `bin_path`).
+void write_floor_scene(const std::string& gltf_path, const std::string& bin_uri, const std::string& bin_path,
+                       double light_intensity) {
+  const float pos[12] = {-50, 0, -50, 50, 0, -50, 50, 0, 50, -50, 0, 50};
+  const float nrm[12] = {0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0};
+  const uint16_t idx[6] = {0, 2, 1, 0, 3, 2};
+  std::string bin(reinterpret_cast<const char*>(pos), sizeof pos);
+  bin.append(reinterpret_cast<const char*>(nrm), sizeof nrm);
+  bin.append(reinterpret_cast<const char*>(idx), sizeof idx);
+  std::ofstream(bin_path, std::ios::binary) << bin;
+  json j;
+  j["asset"] = {{"version", "2.0"}};
+  j["buffers"] = json::array({{{"uri", bin_uri}, {"byteLength", bin.size()}}});
+  j["bufferViews"] = json::array({{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", 48}},
+                                  {{"buffer", 0}, {"byteOffset", 48}, {"byteLength", 48}},
+                                  {{"buffer", 0}, {"byteOffset", 96}, {"byteLength", 12}}});
+  j["accessors"] = json::array({{{"bufferView", 0}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"},
+                                 {"min", {-50, 0, -50}}, {"max", {50, 0, 50}}},
+                                {{"bufferView", 1}, {"componentType", 5126}, {"count", 4}, {"type", "VEC3"}},
+                                {{"bufferView", 2}, {"componentType", 5123}, {"count", 6}, {"type", "SCALAR"}}});
+  j["materials"] = json::array({{{"pbrMetallicRoughness", {{"baseColorFactor", {1, 1, 1, 1}}, {"metallicFactor", 0.0},
+                                                           {"roughnessFactor", 0.5}}}}});
+  j["meshes"] = json::array(
+      {{{"primitives", json::array({{{"attributes", {{"POSITION", 0}, {"NORMAL", 1}}}, {"indices", 2}, {"material", 0}}})}}});
+  j["extensionsUsed"] = {"KHR_lights_punctual"};
+  j["extensions"]["KHR_lights_punctual"]["lights"] = json::array({{{"type", "point"}, {"intensity", light_intensity}}});
+  j["nodes"] = json::array({{{"mesh", 0}}, {{"translation", {0, 2, 0}}, {"extensions", {{"KHR_lights_punctual", {{"light", 0}}}}}}});
+  j["scenes"] = json::array({{{"nodes", {0, 1}}}});
+  j["scene"] = 0;
+  std::ofstream(gltf_path) << j.dump();
+}
+
+const std::vector<std::string> kTopDown = {"--eye", "0,10,0", "--target", "0,0,0", "--up", "0,0,-1", "--fovy", "60",
+                                           "--near", "0.1", "--far", "100"};
+
+}  // namespace
+
+// A light of intensity 1e38 overflows the RGBA16F HDR target to +Inf at every floor pixel (all of the
+// view): the display stays finite (the tone map takes Inf as 1e4, i.e. white) and the tone-map pass counts
+// every pixel it sanitised in nonfinite_pixels; frame.exr keeps the Inf it was given.
+TEST(Cli, OverflowingLightGivesAFiniteDisplayAndCountsThePixels) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  write_floor_scene(dir + "/floor.gltf", "floor.bin", dir + "/floor.bin", 1e38);
+  const uint32_t W = 64, H = 48;
+  Result r = tessera_cli(dir, cat({"run", "--scene", dir + "/floor.gltf", "--width", std::to_string(W), "--height",
+                                   std::to_string(H), "--out", out}, kTopDown));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json s = load_json(out + "/stats.json");
+  const json* tm = find_pass(s, "tonemap");
+  ASSERT_TRUE(tm) << s.dump();
+  ASSERT_TRUE(tm->contains("nonfinite_pixels")) << tm->dump();
+  EXPECT_EQ(tm->at("nonfinite_pixels").get<uint64_t>(), uint64_t(W) * H);
+  EXPECT_EQ(s.at("frame").at("nonfinite_pixels").get<uint64_t>(), uint64_t(W) * H);
+  const ExrImage hdr = read_exr(out + "/frame.exr");
+  uint64_t infinite = 0;
+  for (size_t i = 0; i < size_t(W) * H; ++i) infinite += std::isinf(hdr.planes[0][i]) ? 1 : 0;
+  EXPECT_EQ(infinite, uint64_t(W) * H) << "the HDR image itself overflowed everywhere";
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> px = read_png(out + "/frame.png", w, h);
+  ASSERT_EQ(px.size(), size_t(W) * H * 4);
+  for (size_t i = 0; i < px.size(); i += 4) ASSERT_EQ(px[i], 255) << "white where the light overflowed, pixel " << i / 4;
+  // The same scene at a finite intensity has no key (stats of ordinary frames keep their bytes).
+  write_floor_scene(dir + "/floor.gltf", "floor.bin", dir + "/floor.bin", 10.0);
+  r = tessera_cli(dir, cat({"run", "--scene", dir + "/floor.gltf", "--width", "64", "--height", "48", "--out", out}, kTopDown));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(find_pass(load_json(out + "/stats.json"), "tonemap")->contains("nonfinite_pixels"));
+}
+
+// A scene's files stay in its folder unless --allow-outside-files (contract, "A scene's files").
+TEST(Cli, SceneFilesOutsideTheSceneFolderNeedTheFlag) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  fs::create_directories(dir + "/scene");
+  write_floor_scene(dir + "/scene/floor.gltf", "../shared.bin", dir + "/shared.bin", 10.0);
+  Result r = tessera_cli(dir, cat({"run", "--scene", dir + "/scene/floor.gltf", "--width", "32", "--height", "24", "--out", out},
+                                  kTopDown));
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("'../shared.bin' leaves the scene's folder"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  r = tessera_cli(dir, cat({"run", "--scene", dir + "/scene/floor.gltf", "--width", "32", "--height", "24",
+                            "--allow-outside-files", "--out", out}, kTopDown));
+  EXPECT_EQ(r.code, 0) << r.err;
+  r = tessera_cli(dir, {"scene", "export", "--scene", dir + "/scene/floor.gltf", "--out", dir + "/x.glb"});
+  EXPECT_EQ(r.code, 2) << r.err;
+  r = tessera_cli(dir, {"scene", "export", "--scene", dir + "/scene/floor.gltf", "--allow-outside-files", "--out", dir + "/x.glb"});
+  EXPECT_EQ(r.code, 0) << r.err;
+}
+
+// A frame whose render targets cannot fit is refused before rendering (exit 2, one line, nothing written)
+// rather than killed by the OS: 16384 x 16384 deferred with 4x MSAA needs tens of GiB.
+TEST(Cli, AFrameTooLargeForMemoryIsRefusedBeforeRendering) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  {
+    std::ifstream mi("/proc/meminfo");
+    std::string key, unit;
+    uint64_t kib = 0;
+    while (mi >> key >> kib >> unit)
+      if (key == "MemAvailable:" && kib > (64ull << 20)) GTEST_SKIP() << "more than 64 GiB available: the frame would fit";
+  }
+  Result r = tessera_cli(dir, {"run", "--width", "16384", "--height", "16384", "--workload", "deferred", "--set", "msaa=4",
+                               "--out", out});
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("GiB of memory available"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  // The limit can be given (TESSERA_MEMORY_LIMIT_BYTES): a 64x48 forward frame's targets need more than 1 KB.
+  const std::string cmd = "TESSERA_MEMORY_LIMIT_BYTES=1000 " + quote(TESSERA_BINARY) + " run --width 64 --height 48 --out " +
+                          quote(out) + " >/dev/null 2>" + quote(dir + "/err.txt");
+  const int status = std::system(cmd.c_str());
+  EXPECT_EQ(WEXITSTATUS(status), 2);
+  EXPECT_NE(read_file(dir + "/err.txt").find("need"), std::string::npos);
+}
+
+// SIGTERM or SIGINT part-way through a run: the previous run's folder is as it was and no staging
+// folder is left; a finished second run replaces the first whole (no stale frames of a longer run).
+TEST(Cli, InterruptedRunLeavesThePreviousOutputIntact) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  Result r = tessera_cli(dir, cat({"run", "--width", "64", "--height", "36", "--frames", "3", "--out", out}, kCamera));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string before = read_file(out + "/stats.json");
+  ASSERT_TRUE(fs::exists(out + "/frames/0002.png"));
+  for (const char* sig : {"TERM", "INT"}) {
+    // A long run in the background, signalled once its staging folder exists.
+    // env --default-signal: a shell's background job would otherwise start with SIGINT ignored.
+    const std::string cmd = "cd " + quote(dir) + " && (env --default-signal=INT " + quote(TESSERA_BINARY) +
+                            " run --width 1280 --height 720 --frames 20 --out out >/dev/null 2>&1 & pid=$!; "
+                            "for i in $(seq 1 200); do ls -a | grep -q '^\\.out\\.tmp-' && break; sleep 0.05; done; sleep 0.5; "
+                            "kill -" + sig + " $pid; wait $pid; echo $? > rc.txt)";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    const std::string rc = read_file(dir + "/rc.txt");
+    EXPECT_EQ(std::stoi(rc), 128 + (std::string(sig) == "TERM" ? 15 : 2)) << sig << ": ended by the signal";
+    EXPECT_EQ(read_file(out + "/stats.json"), before) << sig;
+    EXPECT_TRUE(fs::exists(out + "/frames/0002.png")) << sig;
+    for (const auto& e : fs::directory_iterator(dir))
+      EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << sig << ": left " << e.path();
+  }
+  r = tessera_cli(dir, cat({"run", "--width", "64", "--height", "36", "--out", out}, kCamera));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(out + "/frames")) << "a one-frame run keeps no frames of the earlier three-frame run";
+}
+
+// Each architecture's stats.json names it and its config.json holds every resolved parameter: the preset's
+// own values (as `tessera arch show --json` gives them) with the --arch-set override applied to each.
+TEST(Cli, ArchitectureNamesAndResolvedParametersAreRecorded) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  Result r = tessera_cli(dir, cat({"run", "--width", "64", "--height", "36", "--arch", "mali-g710-like,desktop-imr",
+                                   "--arch-set", "dram.bandwidth_gbps=12.5", "--out", out}, kCamera));
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const std::string arch : {"mali-g710-like", "desktop-imr"}) {
+    SCOPED_TRACE(arch);
+    const json s = load_json(out + "/" + arch + "/stats.json");
+    EXPECT_EQ(s.at("arch"), arch);
+    const json c = load_json(out + "/" + arch + "/config.json");
+    ASSERT_TRUE(c.contains("arch")) << c.dump();
+    EXPECT_EQ(c["arch"]["name"], arch);
+    Result show = tessera_cli(dir, {"arch", "show", arch, "--json"});
+    ASSERT_EQ(show.code, 0) << show.err;
+    const json preset = json::parse(show.out);
+    const json& got = c["arch"]["parameters"];
+    ASSERT_EQ(got.size(), preset["parameters"].size());
+    size_t same = 0;
+    for (auto it = preset["parameters"].begin(); it != preset["parameters"].end(); ++it) {
+      ASSERT_TRUE(got.contains(it.key())) << it.key();
+      if (it.key() == "dram.bandwidth_gbps") {
+        EXPECT_EQ(got[it.key()]["value"].get<double>(), 12.5);
+        EXPECT_NE(it.value()["value"].get<double>(), 12.5) << "the preset's own value differs";
+      } else {
+        EXPECT_EQ(got[it.key()]["value"], it.value()["value"]) << it.key();
+        ++same;
+      }
+    }
+    EXPECT_EQ(same + 1, preset["parameters"].size());
+  }
 }

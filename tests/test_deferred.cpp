@@ -223,44 +223,56 @@ Scene load_case_scene(const std::string& name) {
 // DamagedHelmet 78.3 / 78.2 / 64.7 / 78.2, MetalRoughSpheres 93.7 / 90.5 / 60.8 / 90.5, AlphaBlendModeTest
 // oct 84.6) less 3 dB for last-bit differences between compilers. The order is the physics: the 2-bit
 // roughness of xyz-rgb10a2 costs 13-30 dB; octahedral 10+10 and half xyz are close.
-TEST(DeferredOracle, MatchesBruteForceForwardWithinTheGBufferQuantisation) {
-  const std::vector<OracleCase> cases = {
-      {"default", "xyz-rgba16f", "fullscreen", 87},
-      {"default", "oct-rgb10a2", "fullscreen", 80},
-      {"default", "xyz-rgb10a2", "fullscreen", 63},
-      {"default", "oct-rgb10a2", "volumes", 80},
-      {"DamagedHelmet/glTF-Binary/DamagedHelmet.glb", "xyz-rgba16f", "fullscreen", 75},
-      {"DamagedHelmet/glTF-Binary/DamagedHelmet.glb", "oct-rgb10a2", "fullscreen", 75},
-      {"DamagedHelmet/glTF-Binary/DamagedHelmet.glb", "xyz-rgb10a2", "fullscreen", 61},
-      {"DamagedHelmet/glTF-Binary/DamagedHelmet.glb", "oct-rgb10a2", "volumes", 75},
-      {"MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb", "xyz-rgba16f", "fullscreen", 90},
-      {"MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb", "oct-rgb10a2", "fullscreen", 87},
-      {"MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb", "xyz-rgb10a2", "fullscreen", 57},
-      {"MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb", "oct-rgb10a2", "volumes", 87},
-      {"AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb", "oct-rgb10a2", "fullscreen", 81},
-  };
-  std::map<std::string, Result> refs;
-  std::map<std::string, std::map<std::string, double>> psnr;
+namespace {
+// Runs the cases of one scene against brute-force forward; the scene must exist (callers skip otherwise).
+void expect_oracle_cases(const std::string& scene_name, const std::vector<OracleCase>& cases) {
+  const Scene scene = load_case_scene(scene_name);
+  const ViewRequest view = small_view(24);
+  const Result ref = render(scene, "forward", brute_force(), view);
+  std::map<std::string, double> psnr;
   for (const OracleCase& c : cases) {
-    if (c.scene != "default" && !std::filesystem::exists(test::scene_path(c.scene))) {
-      std::printf("scene not found, case skipped: %s\n", c.scene.c_str());
-      continue;
-    }
-    const Scene scene = load_case_scene(c.scene);
-    const ViewRequest view = small_view(24);
-    if (!refs.count(c.scene)) refs[c.scene] = render(scene, "forward", brute_force(), view);
     const Result d = render(scene, "deferred", {{"normals", c.normals}, {"lighting", c.lighting}}, view);
-    const ImageError e = compare(refs[c.scene], d);
-    std::printf("%s %s %s: PSNR %.2f dB, max abs error %.5f (peak %.3f)\n", c.scene.c_str(), c.normals.c_str(),
+    const ImageError e = compare(ref, d);
+    std::printf("%s %s %s: PSNR %.2f dB, max abs error %.5f (peak %.3f)\n", scene_name.c_str(), c.normals.c_str(),
                 c.lighting.c_str(), e.psnr_db, e.max_abs, e.peak);
-    EXPECT_GE(e.psnr_db, c.min_psnr_db) << c.scene << " " << c.normals << " " << c.lighting;
-    if (c.lighting == "fullscreen") psnr[c.scene][c.normals] = e.psnr_db;
+    EXPECT_GE(e.psnr_db, c.min_psnr_db) << scene_name << " " << c.normals << " " << c.lighting;
+    if (c.lighting == "fullscreen") psnr[c.normals] = e.psnr_db;
   }
-  for (auto& [scene, by] : psnr) {
-    if (by.count("xyz-rgb10a2") && by.count("oct-rgb10a2")) {
-      EXPECT_GT(by["oct-rgb10a2"] - by["xyz-rgb10a2"], 5.0) << scene << ": 2-bit roughness should cost the most";
-    }
-  }
+  if (psnr.count("xyz-rgb10a2") && psnr.count("oct-rgb10a2"))
+    EXPECT_GT(psnr["oct-rgb10a2"] - psnr["xyz-rgb10a2"], 5.0) << scene_name << ": 2-bit roughness should cost the most";
+}
+const char* const kHelmet = "DamagedHelmet/glTF-Binary/DamagedHelmet.glb";
+const char* const kSpheres = "MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb";
+const char* const kAlphaBlend = "AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb";
+}  // namespace
+
+TEST(DeferredOracle, MatchesBruteForceForwardWithinTheGBufferQuantisation) {
+  expect_oracle_cases("default", {{"default", "xyz-rgba16f", "fullscreen", 87},
+                                  {"default", "oct-rgb10a2", "fullscreen", 80},
+                                  {"default", "xyz-rgb10a2", "fullscreen", 63},
+                                  {"default", "oct-rgb10a2", "volumes", 80}});
+}
+
+// The same on the third-party scenes, one test each so a missing scene shows as a skip.
+TEST(DeferredOracle, DamagedHelmetWithinTheGBufferQuantisation) {
+  TESSERA_REQUIRE_SCENE(test::scene_path(kHelmet));
+  expect_oracle_cases(kHelmet, {{kHelmet, "xyz-rgba16f", "fullscreen", 75},
+                                {kHelmet, "oct-rgb10a2", "fullscreen", 75},
+                                {kHelmet, "xyz-rgb10a2", "fullscreen", 61},
+                                {kHelmet, "oct-rgb10a2", "volumes", 75}});
+}
+
+TEST(DeferredOracle, MetalRoughSpheresWithinTheGBufferQuantisation) {
+  TESSERA_REQUIRE_SCENE(test::scene_path(kSpheres));
+  expect_oracle_cases(kSpheres, {{kSpheres, "xyz-rgba16f", "fullscreen", 90},
+                                 {kSpheres, "oct-rgb10a2", "fullscreen", 87},
+                                 {kSpheres, "xyz-rgb10a2", "fullscreen", 57},
+                                 {kSpheres, "oct-rgb10a2", "volumes", 87}});
+}
+
+TEST(DeferredOracle, AlphaBlendModeTestWithinTheGBufferQuantisation) {
+  TESSERA_REQUIRE_SCENE(test::scene_path(kAlphaBlend));
+  expect_oracle_cases(kAlphaBlend, {{kAlphaBlend, "oct-rgb10a2", "fullscreen", 81}});
 }
 
 namespace {
@@ -379,9 +391,10 @@ TEST(DeferredCounts, LightsPerPixelShowTheCostOfEachVariant) {
   const PassRecord* fl = f.pass("lighting");
   ASSERT_TRUE(fl);
   ASSERT_GT(fl->counters.lit_fragments, 0u);
-  const uint64_t lights = fl->counters.lights_evaluated / fl->counters.lit_fragments;
+  // The light count from the scene, not from the counters under test: its own lights at t = 0 plus the
+  // 64 generated ones.
+  const uint64_t lights = scene.evaluate(0.0f).lights.size() + 64;
   EXPECT_EQ(fl->counters.lights_evaluated, fl->counters.lit_fragments * lights);
-  EXPECT_GE(lights, 64u);
   EXPECT_EQ(fl->counters.lights_per_pixel_max, lights);
   const Result v = render(scene, "deferred", {{"lighting", "volumes"}}, view);
   const PassRecord* vl = v.pass("lighting");
@@ -416,24 +429,23 @@ TEST(DeferredMsaa, FullScreenLightingShadesEverySample) {
 // per sample (from that sample's G-buffer data), so edge pixels differ by more than the quantisation.
 // Floors: measured 2026-12-13 (default 55.3 dB, max error 4.4 at emissive panel edges; DamagedHelmet
 // 68.9 dB) less 3 dB, as above.
-TEST(DeferredOracle, MsaaMatchesBruteForceForwardMsaa) {
-  struct Case {
-    std::string scene;
-    double min_psnr_db;
-  } cases[] = {{"default", 52}, {"DamagedHelmet/glTF-Binary/DamagedHelmet.glb", 65}};
-  for (const Case& c : cases) {
-    if (c.scene != "default" && !std::filesystem::exists(test::scene_path(c.scene))) {
-      std::printf("scene not found, case skipped: %s\n", c.scene.c_str());
-      continue;
-    }
-    const Scene scene = load_case_scene(c.scene);
-    const ViewRequest view = small_view(24);
-    auto ref_set = brute_force();
-    ref_set["msaa"] = "4";
-    const Result ref = render(scene, "forward", ref_set, view);
-    const Result d = render(scene, "deferred", {{"msaa", "4"}}, view);
-    const ImageError e = compare(ref, d);
-    std::printf("%s msaa=4: PSNR %.2f dB, max abs error %.5f (peak %.3f)\n", c.scene.c_str(), e.psnr_db, e.max_abs, e.peak);
-    EXPECT_GE(e.psnr_db, c.min_psnr_db) << c.scene;
-  }
+namespace {
+void expect_msaa_oracle(const std::string& scene_name, double min_psnr_db) {
+  const Scene scene = load_case_scene(scene_name);
+  const ViewRequest view = small_view(24);
+  auto ref_set = brute_force();
+  ref_set["msaa"] = "4";
+  const Result ref = render(scene, "forward", ref_set, view);
+  const Result d = render(scene, "deferred", {{"msaa", "4"}}, view);
+  const ImageError e = compare(ref, d);
+  std::printf("%s msaa=4: PSNR %.2f dB, max abs error %.5f (peak %.3f)\n", scene_name.c_str(), e.psnr_db, e.max_abs, e.peak);
+  EXPECT_GE(e.psnr_db, min_psnr_db) << scene_name;
+}
+}  // namespace
+
+TEST(DeferredOracle, MsaaMatchesBruteForceForwardMsaa) { expect_msaa_oracle("default", 52); }
+
+TEST(DeferredOracle, MsaaMatchesBruteForceForwardMsaaOnDamagedHelmet) {
+  TESSERA_REQUIRE_SCENE(test::scene_path(kHelmet));
+  expect_msaa_oracle(kHelmet, 65);
 }

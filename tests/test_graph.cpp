@@ -570,3 +570,75 @@ TEST(Graph, ComputePassOfSeveralDispatchesIsOnePass) {
   EXPECT_EQ(dev.passes()[0].dispatches, 3u);
   EXPECT_EQ(dev.passes()[0].counters.workgroups, 6u);
 }
+
+namespace {
+std::string compile_error(RenderGraph& g) {
+  try {
+    g.compile();
+  } catch (const InternalError& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+// Misuse is an error naming the pass and the texture: reading a texture nothing wrote; sampling a colour
+// attachment of the same pass (a feedback loop). Legal: reading it as a subpass input attachment, sampling
+// the depth attachment (read-only depth), sampling another level of the texture rendered to, reading
+// a zero-filled buffer before any write.
+TEST(Graph, MisuseIsAClearError) {
+  Device dev;
+  {
+    RenderGraph g(dev);
+    auto never = g.create_texture(tex("never_written"));
+    auto out = g.create_texture(tex("out"));
+    g.mark_output(out);
+    g.add_pass("reader", PassKind::Fullscreen, renders({att(out)}, {never}), kNothing);
+    const std::string e = compile_error(g);
+    EXPECT_NE(e.find("pass 'reader' reads 'never_written', which no earlier pass writes"), std::string::npos) << e;
+  }
+  {
+    RenderGraph g(dev);
+    auto c = g.create_texture(tex("loop"));
+    g.mark_output(c);
+    g.add_pass("first", PassKind::Fullscreen, renders({att(c)}), kNothing);
+    g.add_pass("feedback", PassKind::Fullscreen, renders({att(c, LoadOp::Load)}, {c}), kNothing);
+    const std::string e = compile_error(g);
+    EXPECT_NE(e.find("pass 'feedback' samples 'loop' while rendering to it as a colour attachment"), std::string::npos) << e;
+  }
+  {
+    // Legal: input attachment, read-only depth sampled, another mip level, a buffer read first.
+    RenderGraph g(dev);
+    auto colour = g.create_texture(tex("colour"));
+    auto depth = g.create_texture(tex("depth", Format::D32F));
+    TextureDesc md = tex("chain");
+    md.mip_levels = 2;
+    auto chain = g.create_texture(md);
+    auto buf = g.create_buffer("zeros", 64);
+    auto out = g.create_texture(tex("out"));
+    g.mark_output(out);
+    g.add_pass("write", PassKind::Fullscreen, renders({att(colour), att(depth), att(chain)}), kNothing);
+    g.add_pass(
+        "merged", PassKind::Fullscreen,
+        [&](RenderGraph::Builder& b) {
+          b.read(colour);
+          b.attach(att(colour, LoadOp::Load));
+          b.attach(att(out));
+          b.subpasses({SubpassDesc{{1}, -1, {0}}});
+        },
+        kNothing);
+    g.add_pass("depth_sampled", PassKind::Fullscreen, renders({att(out, LoadOp::Load), att(depth, LoadOp::Load)}, {depth}),
+               kNothing);
+    RenderGraph::Attachment level1 = att(chain, LoadOp::DontCare);
+    level1.level = 1;
+    g.add_pass(
+        "downsample", PassKind::Fullscreen,
+        [&](RenderGraph::Builder& b) {
+          b.read(chain, {0, 0});
+          b.read(buf);
+          b.attach(level1);
+        },
+        kNothing);
+    EXPECT_EQ(compile_error(g), "");
+  }
+}

@@ -160,27 +160,67 @@ TEST(ImageIo, HeatmapSizeColoursAndLegend) {
 }
 
 TEST(OutputDir, CommitMovesFilesIntoPlace) {
-  const std::string root = fresh_dir("out_commit") + "/run";
+  const std::string parent = fresh_dir("out_commit"), root = parent + "/run";
+  const std::string staging = parent + "/.run.tmp-" + std::to_string(::getpid());
   {
     OutputDir out(root);
-    EXPECT_TRUE(fs::is_directory(root));
+    EXPECT_FALSE(fs::exists(root)) << "nothing at the final name before commit";
+    EXPECT_EQ(out.path(), staging);
     out.write_text("summary.json", "{}\n");
     const std::string png = out.file("images/frame.png");
-    EXPECT_EQ(png, root + "/images/frame.png.tmp-" + std::to_string(::getpid()));
-    EXPECT_EQ(out.file("images/frame.png"), png);  // the same temporary when asked again
+    EXPECT_EQ(png, staging + "/images/frame.png");
+    EXPECT_EQ(out.file("images/frame.png"), png);
     const uint8_t rgba[4] = {1, 2, 3, 4};
     write_png(png, 1, 1, rgba);
-    out.file("never_written.txt");
-    // Before commit only temporaries exist.
-    EXPECT_FALSE(fs::exists(root + "/summary.json"));
-    EXPECT_TRUE(fs::exists(png));
     out.commit();
+    EXPECT_EQ(out.path(), root);
   }
+  EXPECT_FALSE(fs::exists(staging));
   EXPECT_EQ(regular_files(root), (std::vector<std::string>{"images/frame.png", "summary.json"}));
   std::ifstream in(root + "/summary.json");
   std::stringstream text;
   text << in.rdbuf();
   EXPECT_EQ(text.str(), "{}\n");
+}
+
+// A second run replaces the folder as a whole: no file of the first (e.g. frames/0005.png of a longer
+// run) stays beside the second's; a failed run leaves the first run's folder as it was.
+TEST(OutputDir, ReplacesThePreviousRunWholeAndKeepsItOnFailure) {
+  const std::string root = fresh_dir("out_replace") + "/run";
+  {
+    OutputDir out(root);
+    out.write_text("stats.json", "first");
+    out.write_text("frames/0005.png", "old frame");
+    out.commit();
+  }
+  {
+    OutputDir failed(root);
+    failed.write_text("stats.json", "half-written");
+  }  // no commit: a run that threw
+  EXPECT_EQ(regular_files(root), (std::vector<std::string>{"frames/0005.png", "stats.json"}));
+  {
+    std::ifstream in(root + "/stats.json");
+    std::string t((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(t, "first");
+  }
+  {
+    OutputDir out(root);
+    out.write_text("stats.json", "second");
+    out.commit();
+  }
+  EXPECT_EQ(regular_files(root), (std::vector<std::string>{"stats.json"}));
+  for (const auto& e : fs::directory_iterator(fs::path(root).parent_path()))
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << "staging left: " << e.path();
+}
+
+// A folder holding something that is not a Tessera output is never replaced.
+TEST(OutputDir, RefusesToReplaceAForeignFolder) {
+  const std::string root = fresh_dir("out_foreign");
+  std::ofstream(root + "/thesis.tex") << "precious";
+  const std::string e = error_of([&] { OutputDir out(root); });
+  EXPECT_NE(e.find(root), std::string::npos) << e;
+  EXPECT_NE(e.find("not replaced"), std::string::npos) << e;
+  EXPECT_TRUE(fs::exists(root + "/thesis.tex"));
 }
 
 TEST(OutputDir, AbandonedRunLeavesNoFiles) {

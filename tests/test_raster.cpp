@@ -593,6 +593,9 @@ void expect_same(const Outcome& a, const Outcome& b, const std::string& what) {
 // formats with an inline and a generic test, blended and plain, float and UNORM targets, at viewport
 // sizes whose last quad row and column fall partly outside.
 TEST(Raster, SingleSampleFastPathMatchesGeneralPath) {
+#if !(defined(__AVX2__) && defined(__FMA__))
+  GTEST_SKIP() << "built without AVX2+FMA (TESSERA_MARCH): the SIMD path is not compiled, both runs would take the general path";
+#endif
   const CompareOp ops[] = {CompareOp::Never, CompareOp::Less, CompareOp::Equal, CompareOp::LessOrEqual,
                            CompareOp::Greater, CompareOp::NotEqual, CompareOp::GreaterOrEqual, CompareOp::Always};
   uint32_t seed = 1;

@@ -661,6 +661,9 @@ QuadCase random_quad(const Texture& t, std::mt19937& rng) {
 }  // namespace
 
 TEST(Sampler, QuadPathMatchesPerLaneReference) {
+#if !(defined(__AVX2__) && defined(__FMA__) && defined(__F16C__))
+  GTEST_SKIP() << "built without AVX2+FMA+F16C: sample_quad has no vector path (TESSERA_QUAD_VECTOR), it is the per-lane code";
+#endif
   std::mt19937 rng(11);
   const Format formats[] = {Format::RGBA8, Format::RGBA8_SRGB, Format::RGBA16F, Format::RGB10A2, Format::D32F,
                             Format::RGBA32F};

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -320,6 +321,34 @@ TEST(MiniGltf, ValidTriangleLoads) {
   EXPECT_EQ(p.bounds_max, glm::vec3(1, 1, 0));
 }
 
+// A scene's files stay in its folder (contract): a buffer URI that climbs out with ../ or is absolute is
+// bad input naming the URI, unless allowed; ../ that stays inside is fine.
+TEST(MiniGltf, UrisOutsideTheSceneFolderAreRefused) {
+  const std::string root = test::tmp_dir("scene_outside");
+  fs::create_directories(root + "/scene/sub");
+  MiniGltf g = mini("x");
+  const std::vector<uint8_t> bin = mini_bin(g);
+  write_bytes(root + "/outside.bin", bin.data(), bin.size());
+  write_bytes(root + "/scene/inside.bin", bin.data(), bin.size());
+  auto write_with_uri = [&](const std::string& name, const std::string& uri) {
+    g.j["buffers"][0]["uri"] = uri;
+    const std::string path = root + "/scene/" + name + ".gltf", text = g.j.dump();
+    write_bytes(path, text.data(), text.size());
+    return path;
+  };
+  const std::string climbs = write_with_uri("climbs", "../outside.bin");
+  expect_input_error(climbs, "'../outside.bin' leaves the scene's folder");
+  expect_input_error(climbs, "--allow-outside-files");
+  EXPECT_EQ(load_gltf(climbs, GltfOptions{true}).triangle_count(), 1u) << "allowed when asked";
+  expect_input_error(write_with_uri("absolute", "/etc/hostname"), "'/etc/hostname' is an absolute path");
+  expect_input_error(write_with_uri("deep", "sub/../../../../../../etc/hostname"), "leaves the scene's folder");
+  EXPECT_EQ(load_gltf(write_with_uri("stays", "sub/../inside.bin")).triangle_count(), 1u) << "../ inside the folder";
+  // A URI found only relative to the current directory (tinygltf's fallback) is not found.
+  write_bytes("tessera_cwd_only.bin", bin.data(), bin.size());
+  expect_input_error(write_with_uri("cwd", "tessera_cwd_only.bin"), "not found");
+  fs::remove("tessera_cwd_only.bin");
+}
+
 TEST(MiniGltf, StripsAndFansBecomeTriangleLists) {
   for (int mode : {5, 6}) {
     MiniGltf g = mini("mode" + std::to_string(mode));
@@ -617,9 +646,26 @@ TEST(Evaluate, HierarchyInstancesLightsAndCameras) {
 // ---------------------------------------------------------------------------------------------
 // The default scene
 
+std::string file_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+// Deterministic across processes, not only across two calls in one (which would share any static state):
+// two separate `tessera scene export` processes and this one write the same bytes.
 TEST(DefaultScene, IsDeterministic) {
   const Scene a = make_default_scene(), b = make_default_scene();
   EXPECT_EQ(fingerprint(a), fingerprint(b));
+  const std::string dir = test::tmp_dir("scene_determinism");
+  export_glb(a, dir + "/here.glb");
+  for (const char* name : {"p1.glb", "p2.glb"}) {
+    const std::string cmd = std::string("'") + TESSERA_BINARY + "' scene export --out '" + dir + "/" + name + "' >/dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  }
+  const std::string here = file_bytes(dir + "/here.glb");
+  ASSERT_GT(here.size(), 1000000u) << "the default scene's GLB holds its 50k+ triangles";
+  EXPECT_TRUE(here == file_bytes(dir + "/p1.glb")) << "another process exported different bytes";
+  EXPECT_TRUE(here == file_bytes(dir + "/p2.glb")) << "another process exported different bytes";
   EXPECT_EQ(a.triangle_count(), b.triangle_count());
   EXPECT_EQ(a.name, "default");
   EXPECT_EQ(a.source, "embedded");
@@ -808,23 +854,32 @@ TEST(Export, DefaultSceneRoundTrips) {
                   x.tangents == y.tangents && x.uv0 == y.uv0)
           << original.meshes[m].name;
     }
-  // Exporting the reloaded scene gives the same file content again.
+  // Exporting the reloaded scene gives the same file content again, byte for byte.
   const std::string again = test::tmp_dir("scene_export") + "/default_again.glb";
   export_glb(back, again);
-  expect_same_scene(back, load_gltf(again));
+  const std::string first = file_bytes(path), second = file_bytes(again);
+  ASSERT_FALSE(first.empty());
+  EXPECT_EQ(first.size(), second.size());
+  EXPECT_TRUE(first == second) << "re-export changed the file";
 }
 
 TEST(Export, RealScenesRoundTrip) {
+  std::string missing;
   for (const char* rel : {"SimpleInstancing/glTF/SimpleInstancing.gltf", "BoxTextured/glTF/BoxTextured.gltf",
                           "AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb"}) {
     const std::string src = test::scene_path(rel);
-    if (!fs::exists(src)) continue;
+    if (!fs::exists(src)) {
+      missing += std::string(missing.empty() ? "" : ", ") + rel;
+      continue;
+    }
     SCOPED_TRACE(rel);
     const Scene a = load_gltf(src);
     const std::string path = test::tmp_dir("scene_export") + "/" + fs::path(src).stem().string() + ".glb";
     export_glb(a, path);
     expect_same_scene(a, load_gltf(path));
   }
+  // The scenes found were checked above; the skip makes the missing ones visible.
+  if (!missing.empty()) GTEST_SKIP() << "scenes not found, not round-tripped: " << missing;
 }
 
 TEST(Export, UnwritablePathIsAnInputError) {

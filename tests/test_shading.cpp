@@ -3,6 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+
+#include "sim/pipeline.h"
+#include "sim/texture.h"
 
 #include "workloads/lighting.h"
 #include "workloads/post.h"
@@ -19,6 +25,71 @@ TEST(Tonemap, AcesHillMatchesCheckValues) {
   }
   EXPECT_EQ(tonemap_aces_hill(glm::vec3(0.0f)), glm::vec3(0.0f));
   EXPECT_EQ(tonemap_aces_hill(glm::vec3(1e6f)), glm::vec3(1.0f)) << "saturates";
+}
+
+// The tone map's fragment shader runs four pixels at once with SSE/FMA where built with them; each lane
+// must equal the scalar definition bit for bit: exposure, NaN -> 0, +-Inf -> 1e4, max(0), then
+// tonemap_aces_hill. Inputs: random magnitudes over the whole float range of both signs, denormals,
+// zeros, NaN and both infinities, at three exposures.
+TEST(Tonemap, FourWideShaderMatchesTheScalarDefinitionIncludingNanAndInf) {
+#if !(defined(__FMA__) && defined(__AVX__))
+  GTEST_SKIP() << "built without FMA+AVX: the shader has no four-wide path, it is the scalar code";
+#endif
+#if defined(TESSERA_SANITIZED)
+  GTEST_SKIP() << "sanitizer build (-O1): GCC does not contract the scalar code into the FMAs the vector path uses";
+#endif
+  TextureDesc d;
+  d.name = "hdr";
+  d.format = Format::RGBA32F;
+  d.width = 2;
+  d.height = 2;
+  Texture t(d);
+  const float specials[] = {std::numeric_limits<float>::quiet_NaN(), INFINITY, -INFINITY, 0.0f, -0.0f,
+                            std::numeric_limits<float>::denorm_min(), std::numeric_limits<float>::max(), -1.0f, 0.18f};
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> exponent(-45.0f, 38.0f);
+  auto value = [&] {
+    if (rng() % 4 == 0) return specials[rng() % std::size(specials)];
+    const float v = std::exp2(exponent(rng)) * (0.5f + float(rng() % 1000) / 1000.0f);
+    return rng() % 8 == 0 ? -v : v;
+  };
+  const FragmentShader* fs = tonemap_aces_hill_fs();
+  int checked = 0;
+  for (float exposure : {1.0f, 0.37f, 1e30f}) {
+    TonemapUniforms u;
+    u.exposure = exposure;
+    ShaderResources res;
+    res.uniforms = reinterpret_cast<const uint8_t*>(&u);
+    res.uniform_bytes = sizeof u;
+    res.textures[0] = &t;
+    for (int iter = 0; iter < 20000; ++iter) {
+      glm::vec4 in[4];
+      for (int lane = 0; lane < 4; ++lane) {
+        in[lane] = glm::vec4(value(), value(), value(), 1.0f);
+        t.store(0, 0, uint32_t(lane & 1), uint32_t(lane >> 1), 0, in[lane]);
+      }
+      SampleContext sampling;
+      FragmentQuad q;
+      q.live = 0xF;
+      q.res = &res;
+      q.sampling = &sampling;
+      fs->run(q);
+      for (int lane = 0; lane < 4; ++lane) {
+        glm::vec3 rgb = glm::vec3(in[lane]) * exposure;
+        for (int i = 0; i < 3; ++i)
+          if (!std::isfinite(rgb[i])) rgb[i] = std::isnan(rgb[i]) ? 0.0f : 1e4f;
+        const glm::vec3 want = tonemap_aces_hill(glm::max(rgb, 0.0f));
+        const glm::vec3 got(q.color[0][lane]);
+        ASSERT_EQ(std::memcmp(&got, &want, sizeof want), 0)
+            << "input " << in[lane].x << "," << in[lane].y << "," << in[lane].z << " exposure " << exposure << ": got "
+            << got.x << "," << got.y << "," << got.z << " want " << want.x << "," << want.y << "," << want.z;
+        for (int i = 0; i < 3; ++i) ASSERT_TRUE(got[i] >= 0.0f && got[i] <= 1.0f) << "display stays in [0, 1]";
+        ++checked;
+      }
+      EXPECT_EQ(sampling.texel_fetches, 4u);
+    }
+  }
+  EXPECT_EQ(checked, 3 * 20000 * 4);
 }
 
 namespace {
@@ -146,4 +217,62 @@ TEST(Lighting, TheEightWideLightLoopSumsExactlyWhatSingleLightsGive) {
       EXPECT_LT(useful, count) << "and rejected ones";
     }
   }
+}
+
+// The light loop's range pre-test, SSE2 on every x86-64 machine and AVX-512 where the CPU has it, against
+// the scalar test light by light: the same masks for random lights and points, lights on the range
+// sphere's edge, behind the surface, directional (infinite range), NaN positions, and every count 1..64
+// (partial vector groups).
+TEST(Lighting, RangePreTestPathsMatchTheScalarTest) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> coord(-20.0f, 20.0f), radius(0.0f, 15.0f);
+  const uint32_t n = 64 + 2 * kLightCullPad;
+  std::vector<float> x(n), y(n), z(n), r2(n);
+  LightSet ls;
+  ls.x = x.data();
+  ls.y = y.data();
+  ls.z = z.data();
+  ls.range2 = r2.data();
+  ls.count = n;
+  bool ran[3] = {false, false, false};
+  for (int iter = 0; iter < 4000; ++iter) {
+    const glm::vec3 p(coord(rng), coord(rng), coord(rng));
+    const glm::vec3 nrm = glm::normalize(glm::vec3(coord(rng), coord(rng), coord(rng)) + glm::vec3(1e-3f));
+    for (uint32_t i = 0; i < n; ++i) {
+      x[i] = coord(rng);
+      y[i] = coord(rng);
+      z[i] = coord(rng);
+      r2[i] = radius(rng) * radius(rng);
+      switch (rng() % 8) {
+        case 0: r2[i] = INFINITY; break;  // directional
+        case 1: {  // exactly on the sphere's edge (d2 == r2 is outside: strict <)
+          const float dx = x[i] - p.x, dy = y[i] - p.y, dz = z[i] - p.z;
+          r2[i] = dx * dx + dy * dy + dz * dz;
+          break;
+        }
+        case 2: x[i] = std::numeric_limits<float>::quiet_NaN(); break;
+        case 3: {  // in the surface's plane: dot(n, l - p) == 0 within rounding
+          x[i] = p.x;
+          y[i] = p.y;
+          z[i] = p.z;
+          break;
+        }
+        default: break;
+      }
+    }
+    const uint32_t m = 1 + uint32_t(iter % 64), base = uint32_t(rng() % kLightCullPad);
+    uint64_t want_range = 0, want_front = 0;
+    ASSERT_TRUE(light_pre_test(PreTestPath::Scalar, ls, base, m, p, nrm, want_range, want_front));
+    for (PreTestPath path : {PreTestPath::Sse2, PreTestPath::Avx512}) {
+      uint64_t range = 0, front = 0;
+      if (!light_pre_test(path, ls, base, m, p, nrm, range, front)) continue;
+      ran[int(path)] = true;
+      ASSERT_EQ(range, want_range) << "path " << int(path) << " m " << m;
+      ASSERT_EQ(front, want_front) << "path " << int(path) << " m " << m;
+    }
+  }
+#if defined(__SSE2__)
+  EXPECT_TRUE(ran[1]) << "built with SSE2: the SSE2 path must exist";
+#endif
+  if (!ran[2]) GTEST_SKIP() << "this CPU (or build) has no AVX-512: only the SSE2 path was compared";
 }

@@ -34,25 +34,39 @@ std::vector<std::vector<TileAttachment>> colour_sets(uint32_t samples) {
   return sets;
 }
 
-// Panfrost, independently: the largest power-of-two pixel count whose colour storage (each format's
-// tile-buffer bytes, allocated in power-of-two steps) fits half the tile buffer.
+// Panfrost, from the driver's text rather than our implementation (Mesa src/panfrost/lib/pan_desc.c,
+// pan_select_tile_size, and pan_props.c): "maximize (pixels per tile) such that it is a power of two and
+// (bytes per pixel) (pixels per tile) <= (max bytes per tile)", the budget being half the tile buffer
+// (panfrost_query_optimal_tib_size); bytes per pixel sum each target's tile-buffer bytes times its samples,
+// 4 for the blendable formats with an internal format (8-bit UNORM/sRGB, RGB10A2 in pan_format.c) and the
+// block size rounded up to a power of two for raw ones; no target counts as a dummy RGBA8 (4 B x samples);
+// outside v6 a tile under 4x4 gives up pipelining and doubles; then the hardware limit. Searched over
+// candidates with the real byte count, not computed with the shift the implementation uses.
 uint32_t panfrost_reference_px(const std::vector<TileAttachment>& cs, uint32_t tib, uint32_t max_px) {
-  uint32_t bpp = 0;
+  uint64_t bpp = 0;
   for (const auto& a : cs) {
-    const bool blendable_32bit = a.format == Format::R8 || a.format == Format::RG8 || a.format == Format::RGBA8 ||
-                                 a.format == Format::RGBA8_SRGB || a.format == Format::RGB10A2;
-    uint32_t bytes = format_info(a.format).bytes;
-    uint32_t stored = blendable_32bit ? 4 : 1;
-    while (stored < bytes) stored *= 2;
-    bpp += stored * a.samples;
+    const bool internal = a.format == Format::R8 || a.format == Format::RG8 || a.format == Format::RGBA8 ||
+                          a.format == Format::RGBA8_SRGB || a.format == Format::RGB10A2;
+    uint32_t raw = 1;
+    while (raw < format_info(a.format).bytes) raw *= 2;
+    bpp += uint64_t(internal ? 4 : raw) * a.samples;
   }
-  uint32_t pow2_bpp = 1;
-  while (pow2_bpp < bpp) pow2_bpp *= 2;
-  uint32_t best = 1;
+  if (cs.empty()) bpp = 4;  // the dummy RGBA8 target (single-sampled in these cases)
+  uint32_t best = 0;
   for (uint32_t p = 1; p <= (1u << 20); p *= 2)
-    if (uint64_t(p) * pow2_bpp <= tib / 2) best = p;
-  if (best < 16) best *= 2;
-  return std::min(best, max_px);
+    if (bpp * p <= tib / 2) best = p;
+  if (best < 4 * 4) best *= 2;
+  uint32_t limit = 1;
+  while (limit * 2 <= max_px) limit *= 2;  // pan_max_effective_tile_size is a power of two
+  return std::min(best, limit);
+}
+
+// The tile's shape for a pixel count (pan_desc.c, the tile size's block: height 2^(log2(px) / 2), width
+// 2^((log2(px) + 1) / 2), integer halves), i.e. square or twice as wide as high.
+std::pair<uint32_t, uint32_t> panfrost_reference_shape(uint32_t px) {
+  uint32_t log2 = 0;
+  while ((2u << log2) <= px) ++log2;
+  return {1u << ((log2 + 1) / 2), 1u << (log2 / 2)};
 }
 
 }  // namespace
@@ -65,10 +79,17 @@ TEST(Tiling, PanfrostMatchesAnIndependentSearch) {
         TileSize t = panfrost_tile_size(set, tib, 1024);
         const uint32_t px = panfrost_reference_px(set, tib, 1024);
         ASSERT_EQ(t.width_px * t.height_px, px) << "tib " << tib << " samples " << samples << " targets " << set.size();
-        ASSERT_TRUE(t.width_px == t.height_px || t.width_px == 2 * t.height_px);
+        const auto [w, h] = panfrost_reference_shape(px);
+        ASSERT_EQ(t.width_px, w) << px;
+        ASSERT_EQ(t.height_px, h) << px;
         ++cases;
       }
   EXPECT_GT(cases, 500);
+  for (uint32_t tib : {2048u, 8192u, 32768u})
+    for (uint32_t max_px : {256u, 576u, 1024u}) {
+      const TileSize t = panfrost_tile_size({}, tib, max_px);
+      EXPECT_EQ(t.width_px * t.height_px, panfrost_reference_px({}, tib, max_px)) << "no colour target, tib " << tib;
+    }
   // By hand: Mali-G710-like, 32 KiB tib, so a 16 KiB budget, 32x32 at most.
   EXPECT_EQ(panfrost_tile_size({{Format::RGBA8, 1}}, 32768, 1024).width_px, 32u);
   TileSize gbuf = panfrost_tile_size({{Format::RGBA8, 1}, {Format::RGB10A2, 1}, {Format::RGBA8, 1}}, 32768, 1024);

@@ -99,6 +99,19 @@ TEST(Traces, EffectsRecordAndReplay) {
                     "--camera 0 --width 160 --height 90 --workload forward --effects ssao --set ssao.resolution=half "
                     "--set depth=reversed");
 }
+// Every workload and the features its passes use, recorded and replayed into the same images and stats:
+// subpasses with input attachments (deferred merge=subpass), stencil (light volumes on D24S8), MSAA with
+// resolves (deferred and forward), compute dispatches and storage buffers (forward-plus, clustered).
+TEST(Traces, EveryWorkloadRecordsAndReplays) {
+  const char* kArgs = "--camera 0 --width 96 --height 54 --lights 16 ";
+  record_and_replay("w_forward", std::string(kArgs) + "--workload forward");
+  record_and_replay("w_forward_msaa", std::string(kArgs) + "--workload forward --set msaa=4");
+  record_and_replay("w_deferred_subpass", std::string(kArgs) + "--workload deferred --set merge=subpass");
+  record_and_replay("w_deferred_volumes", std::string(kArgs) + "--workload deferred --set lighting=volumes");
+  record_and_replay("w_deferred_msaa", std::string(kArgs) + "--workload deferred --set msaa=4");
+  record_and_replay("w_forward_plus", std::string(kArgs) + "--workload forward-plus");
+  record_and_replay("w_clustered", std::string(kArgs) + "--workload clustered");
+}
 TEST(Traces, DefaultSceneThreeFrames) { record_and_replay("default3", "--width 320 --height 180 --frames 3 --lights 8"); }
 TEST(Traces, HelmetSingleFrame) {
   TESSERA_REQUIRE_SCENE(scene_path(kHelmet));

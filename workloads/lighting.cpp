@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <vector>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -56,14 +57,10 @@ const bool kHaveAvx512 = (__builtin_cpu_init(), __builtin_cpu_supports("avx512f"
 
 // Lights base .. base + m - 1 (m <= 64). Reads whole groups of four (sixteen with AVX-512); the arrays
 // are padded to kLightCullPad.
-PreTest pre_test(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p, const glm::vec3& n) {
-  PreTest t;
-#if defined(TESSERA_AVX512_RANGE)
-  if (kHaveAvx512) t = pre_test_avx512(ls, base, m, p, n);
-  else
-#endif
-  {
 #if defined(__SSE2__)
+PreTest pre_test_sse2(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p, const glm::vec3& n) {
+  PreTest t;
+  {
     const __m128 px = _mm_set1_ps(p.x), py = _mm_set1_ps(p.y), pz = _mm_set1_ps(p.z);
     const __m128 nx = _mm_set1_ps(n.x), ny = _mm_set1_ps(n.y), nz = _mm_set1_ps(n.z);
     const __m128 inf = _mm_set1_ps(std::numeric_limits<float>::infinity()), zero = _mm_setzero_ps();
@@ -79,6 +76,20 @@ PreTest pre_test(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3&
       t.range |= uint64_t(_mm_movemask_ps(hit)) << k;
       t.front |= uint64_t(_mm_movemask_ps(front)) << k;
     }
+  }
+  return t;
+}
+#endif
+
+PreTest pre_test(const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p, const glm::vec3& n) {
+  PreTest t;
+#if defined(TESSERA_AVX512_RANGE)
+  if (kHaveAvx512) t = pre_test_avx512(ls, base, m, p, n);
+  else
+#endif
+  {
+#if defined(__SSE2__)
+    t = pre_test_sse2(ls, base, m, p, n);
 #else
     for (uint32_t k = 0; k < m; ++k) {
       const float dx = ls.x[base + k] - p.x, dy = ls.y[base + k] - p.y, dz = ls.z[base + k] - p.z;
@@ -110,6 +121,49 @@ PreTest pre_test_listed(const LightSet& ls, const uint32_t* list, uint32_t m, co
   }
   return t;
 }
+
+}  // namespace
+
+bool light_pre_test(PreTestPath path, const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p,
+                    const glm::vec3& n, uint64_t& range, uint64_t& front) {
+  PreTest t;
+  switch (path) {
+    case PreTestPath::Scalar: {
+      std::vector<uint32_t> list(m);
+      for (uint32_t k = 0; k < m; ++k) list[k] = base + k;
+      t = pre_test_listed(ls, list.data(), m, p, n);
+      break;
+    }
+    case PreTestPath::Sse2:
+#if defined(__SSE2__)
+      t = pre_test_sse2(ls, base, m, p, n);
+      if (m < 64) {
+        t.range &= (uint64_t(1) << m) - 1;
+        t.front &= (uint64_t(1) << m) - 1;
+      }
+      break;
+#else
+      return false;
+#endif
+    case PreTestPath::Avx512:
+#if defined(TESSERA_AVX512_RANGE)
+      if (!kHaveAvx512) return false;
+      t = pre_test_avx512(ls, base, m, p, n);
+      if (m < 64) {
+        t.range &= (uint64_t(1) << m) - 1;
+        t.front &= (uint64_t(1) << m) - 1;
+      }
+      break;
+#else
+      return false;
+#endif
+  }
+  range = t.range;
+  front = t.front;
+  return true;
+}
+
+namespace {
 
 // ---- the BRDF, eight lights at a time ----
 // GCC's generic vectors: the same IEEE operations in the same order whatever the target (AVX, SSE or

@@ -27,6 +27,13 @@ struct LightSet {
 // The lights bound at kBufLights / kBufLightCull of a draw or dispatch.
 LightSet light_set(const ShaderResources& res);
 
+// For tests: the light loop's range pre-test of lights base .. base + m - 1 (m <= 64; arrays padded to
+// kLightCullPad) by one implementation: bit k of `range` when light k may reach p, of `front` when it
+// may also light the surface. False when this build or CPU lacks the path. All must equal Scalar.
+enum class PreTestPath { Scalar, Sse2, Avx512 };
+bool light_pre_test(PreTestPath path, const LightSet& ls, uint32_t base, uint32_t m, const glm::vec3& p,
+                    const glm::vec3& n, uint64_t& range, uint64_t& front);
+
 // Radiance at `s` from lights list[0..n) (ascending indices), or from lights 0..n-1 when list is null.
 // Sums in list order, so two lists that hold the same contributing lights give bit-identical results.
 // Counts into `c`: lights_evaluated += n, lights_zero_contribution (evaluations that added nothing),

@@ -1,6 +1,7 @@
 #include "post.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #if defined(__AVX__)
 #include <immintrin.h>
@@ -93,12 +94,17 @@ class TonemapFS final : public FragmentShader {
     const __m128 inf = _mm_set1_ps(INFINITY), e = _mm_set1_ps(exposure);
     const __m128 sign = _mm_set1_ps(-0.0f);
     __m128 rgb[3];
+    __m128 nonfinite = _mm_setzero_ps();
     for (int ch = 0; ch < 3; ++ch) {
       __m128 v = _mm_mul_ps(_mm_setr_ps(c[0][ch], c[1][ch], c[2][ch], c[3][ch]), e);
-      v = _mm_blendv_ps(v, _mm_set1_ps(1e4f), _mm_cmpeq_ps(_mm_andnot_ps(sign, v), inf));
-      v = _mm_blendv_ps(v, _mm_setzero_ps(), _mm_cmpunord_ps(v, v));
+      const __m128 is_inf = _mm_cmpeq_ps(_mm_andnot_ps(sign, v), inf), is_nan = _mm_cmpunord_ps(v, v);
+      nonfinite = _mm_or_ps(nonfinite, _mm_or_ps(is_inf, is_nan));
+      v = _mm_blendv_ps(v, _mm_set1_ps(1e4f), is_inf);
+      v = _mm_blendv_ps(v, _mm_setzero_ps(), is_nan);
       rgb[ch] = _mm_max_ps(_mm_setzero_ps(), v);  // (0 > v) ? 0 : v, as glm::max(v, 0) for non-NaN v
     }
+    const uint32_t sanitised = uint32_t(_mm_movemask_ps(nonfinite)) & q.live;
+    if (sanitised && q.counters) q.counters->nonfinite_pixels += uint64_t(std::popcount(sanitised));
     tonemap_aces_hill4(rgb);
     alignas(16) float out[3][4];
     for (int ch = 0; ch < 3; ++ch) _mm_store_ps(out[ch], rgb[ch]);
@@ -107,8 +113,13 @@ class TonemapFS final : public FragmentShader {
     for (int lane = 0; lane < 4; ++lane) {
       glm::vec3 rgb = glm::vec3(c[lane]) * exposure;
       // Inf and NaN from an overflowing HDR target must not poison the display image.
+      bool sanitised = false;
       for (int i = 0; i < 3; ++i)
-        if (!std::isfinite(rgb[i])) rgb[i] = std::isnan(rgb[i]) ? 0.0f : 1e4f;
+        if (!std::isfinite(rgb[i])) {
+          rgb[i] = std::isnan(rgb[i]) ? 0.0f : 1e4f;
+          sanitised = true;
+        }
+      if (sanitised && (q.live >> lane & 1) && q.counters) ++q.counters->nonfinite_pixels;
       q.color[0][lane] = glm::vec4(tonemap_aces_hill(glm::max(rgb, 0.0f)), 1.0f);
     }
 #endif

@@ -1,0 +1,15 @@
+# The fuzz targets as a library (used by tests/test_fuzz_corpus.cpp under any compiler) and, with clang and
+# -DTESSERA_FUZZ=ON, one libFuzzer executable per target (docs/robustness.md, "Fuzzing").
+add_library(tessera_fuzz_targets STATIC targets.cpp)
+target_link_libraries(tessera_fuzz_targets PUBLIC tessera_traces tessera_workloads tessera_arch tessera_sim PRIVATE tessera_warnings)
+if(TESSERA_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TESSERA_FUZZ needs clang (configure with -DCMAKE_CXX_COMPILER=clang++-14)")
+  endif()
+  foreach(t gltf arch_toml media_toml cube_lut trace)
+    add_executable(fuzz_${t} libfuzzer_main.cpp)
+    target_compile_definitions(fuzz_${t} PRIVATE TESSERA_FUZZ_TARGET=${t})
+    target_link_libraries(fuzz_${t} PRIVATE tessera_fuzz_targets tessera_warnings)
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+endif()
