@@ -39,6 +39,8 @@ TileSize panfrost_tile_size(const std::vector<TileAttachment>& colours, uint32_t
   const uint32_t budget = tile_buffer_bytes / 2;  // half, so that the next tile can be in flight
   uint32_t bpp = 0;
   for (const TileAttachment& a : colours) bpp += panfrost_tib_bytes(a.format) * a.samples;
+  // The hardware needs a render target: a pass without one budgets a dummy RGBA8 (pan_cbuf_bytes_per_pixel).
+  if (colours.empty()) bpp = 4;
   uint32_t px = budget >> ceil_log2(bpp);
   if (px < 16) px *= 2;  // too much tile memory: give up pipelining for the other half of the buffer
   px = std::min(px, std::bit_floor(max_tile_px));

@@ -136,7 +136,10 @@ void RenderGraph::check_usage() const {
   for (const Pass& p : passes_) {
     for (const auto& r : p.b.reads_) {
       if (res_[r.h].buffer) continue;  // buffers start zero-filled, reading them first is defined
-      if (!written[r.h])
+      // A compute pass may write a texture in one dispatch and read it in the next.
+      bool self = false;
+      for (const auto& w : p.b.writes_) self |= w.h == r.h;
+      if (!written[r.h] && !self)
         throw InternalError("render graph: pass '" + p.name + "' reads '" + res_[r.h].name +
                             "', which no earlier pass writes (its contents would be undefined)");
     }

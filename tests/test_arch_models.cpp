@@ -371,10 +371,12 @@ TEST(ArchModels, FillRateAndBandwidthRooflines) {
     const PassCost& pc = rig.model->last_pass();
     EXPECT_NEAR(pc.cycles, roof + fill, 1e-6 * roof) << pc.to_json().dump();
     EXPECT_EQ(pc.bottleneck, "dram");
-    // time_ms = cycles / core.clock_mhz (850) / 1000; DRAM energy = bytes x 8 x energy.dram_pj_per_bit (14).
+    // time_ms = cycles / core.clock_mhz (850) / 1000; DRAM energy = bytes x 8 x energy.dram_pj_per_bit (the
+    // preset's 12.5, LPDDR5-class).
     EXPECT_NEAR(pc.time_ms, pc.cycles / 850e3, 1e-12 * pc.time_ms);
     EXPECT_EQ(pc.dram_total_bytes(), uint64_t(2 * 8 * P));
-    EXPECT_NEAR(pc.energy_dram_pj, 2 * 8 * P * 8 * 14.0, 1e-9 * 2 * 8 * P * 8 * 14.0);
+    EXPECT_EQ(mali.f("energy.dram_pj_per_bit"), 12.5);
+    EXPECT_NEAR(pc.energy_dram_pj, 2 * 8 * P * 8 * 12.5, 1e-9 * 2 * 8 * P * 8 * 12.5);
     const nlohmann::json j = pc.to_json();
     EXPECT_EQ(j["energy_pj"]["dram"].get<double>(), pc.energy_dram_pj);
     EXPECT_EQ(j["time_ms"].get<double>(), pc.time_ms);
@@ -463,7 +465,7 @@ TEST(ArchModels, CompareWritesCsvAndMarkdown) {
   std::string rule = "\n|---|";
   for (int i = 0; i < 14; ++i) rule += "---:|";
   EXPECT_NE(got_md.find(rule + "\n| gbuffer | 1000 |"), std::string::npos) << got_md;
-  EXPECT_NE(got_md.find("\n| merged | | | | | | | | 5 | 0.125 | rop | 3 | 1 | 2 | 3 |\n"), std::string::npos) << got_md;
+  EXPECT_NE(got_md.find("\n| merged |  |  |  |  |  |  |  | 5 | 0.125 | rop | 3 | 1 | 2 | 3 |\n"), std::string::npos) << got_md;
   EXPECT_NE(got_md.find("\n| frame | 1007 | 0.250001 | dram | 100 | 64 | 36 | 1.5e+06 | 5 | 0.125 | rop | 3 | 1 | 2 | 3 |\n"),
             std::string::npos) << got_md;
   EXPECT_FALSE(std::filesystem::exists(dir + "/compare.csv.tmp"));
@@ -714,6 +716,7 @@ TEST(ArchTraffic, GeometryModesInClosedForm) {
 }
 
 // MSAA resolve on an IMR: the 4x RGBA8 target (16 B a pixel) is read once and the 1x one (4 B) written.
+// An IMR renders into memory, so its samples are written as they are drawn whatever the store op.
 TEST(ArchTraffic, MsaaResolveReadsEverySampleAndWritesThePixel) {
   const uint32_t W = 64, H = 32;
   Rig rig(arch("desktop-imr", kNoCompression));
@@ -725,7 +728,7 @@ TEST(ArchTraffic, MsaaResolveReadsEverySampleAndWritesThePixel) {
   rig.dev.end_render_pass();
   const PassCost& p = rig.model->last_pass();
   EXPECT_EQ(bytes(p, Traffic::Resolve), uint64_t(W) * H * (16 + 4));
-  EXPECT_EQ(bytes(p, Traffic::AttachmentStore), 0u) << "the samples are not stored";
+  EXPECT_EQ(bytes(p, Traffic::AttachmentStore), uint64_t(W) * H * 16) << "one write of every sample";
 }
 
 // Parameter-buffer overflow: with a 64 KiB parameter buffer, P bytes of polygon lists force ceil(P / 64 Ki)
@@ -735,10 +738,11 @@ TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
   Rig rig(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nparameter_buffer_bytes = 65536\n"));
   ResourceId c = rig.texture(Format::RGBA8, W, H);
   rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+  // 150,000 one-pixel triangles spread over the tiles: one bin entry each, few fragments.
   std::vector<glm::vec4> pos;
-  for (int layer = 0; layer < 40; ++layer) {
-    const std::vector<glm::vec4> r = rect(0, 0, float(W), float(H), 0.5f, W, H);
-    pos.insert(pos.end(), r.begin(), r.end());
+  for (uint32_t i = 0; i < 150000; ++i) {
+    const float x = float(i % W) + 0.25f, y = float((i / W) % H) + 0.25f;
+    for (const glm::vec4& v : {px(x, y, 0.5f, W, H), px(x, y + 1.0f, 0.5f, W, H), px(x + 1.0f, y + 1.0f, 0.5f, W, H)}) pos.push_back(v);
   }
   rig.draw(pos, &kColourFS, false);
   rig.dev.end_render_pass();

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -468,12 +469,14 @@ namespace {
 // A floor quad filling a top-down view and one point light above it (no range), as a .gltf with its buffer
 // in a .bin at `bin_uri` relative to the .gltf (written at `bin_path`).
 void write_floor_scene(const std::string& gltf_path, const std::string& bin_uri, const std::string& bin_path,
-                       double light_intensity) {
-  const float pos[12] = {-50, 0, -50, 50, 0, -50, 50, 0, 50, -50, 0, 50};
-  const float nrm[12] = {0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0};
+                       double light_intensity, const std::function<void(json&)>& edit = {},
+                       const std::function<void(std::vector<float>&, std::vector<float>&)>& edit_vertices = {}) {
+  std::vector<float> pos = {-50, 0, -50, 50, 0, -50, 50, 0, 50, -50, 0, 50};
+  std::vector<float> nrm = {0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0};
+  if (edit_vertices) edit_vertices(pos, nrm);
   const uint16_t idx[6] = {0, 2, 1, 0, 3, 2};
-  std::string bin(reinterpret_cast<const char*>(pos), sizeof pos);
-  bin.append(reinterpret_cast<const char*>(nrm), sizeof nrm);
+  std::string bin(reinterpret_cast<const char*>(pos.data()), 48);
+  bin.append(reinterpret_cast<const char*>(nrm.data()), 48);
   bin.append(reinterpret_cast<const char*>(idx), sizeof idx);
   std::ofstream(bin_path, std::ios::binary) << bin;
   json j;
@@ -495,6 +498,7 @@ void write_floor_scene(const std::string& gltf_path, const std::string& bin_uri,
   j["nodes"] = json::array({{{"mesh", 0}}, {{"translation", {0, 2, 0}}, {"extensions", {{"KHR_lights_punctual", {{"light", 0}}}}}}});
   j["scenes"] = json::array({{{"nodes", {0, 1}}}});
   j["scene"] = 0;
+  if (edit) edit(j);
   std::ofstream(gltf_path) << j.dump();
 }
 
@@ -638,5 +642,73 @@ TEST(Cli, ArchitectureNamesAndResolvedParametersAreRecorded) {
       }
     }
     EXPECT_EQ(same + 1, preset["parameters"].size());
+  }
+}
+
+// Numeric stress on the floor scene (docs/robustness.md, "Numeric stress"): each run succeeds, its display
+// image is written, and where the HDR image may hold only finite values it does; the overflowing cases are
+// counted in nonfinite_pixels (every pixel: the floor fills the view).
+TEST(Cli, NumericStressGivesFiniteDocumentedResults) {
+  const std::string dir = test_dir();
+  const uint32_t W = 48, H = 32;
+  struct Case {
+    std::string name;
+    double light;
+    std::function<void(json&)> edit;
+    std::function<void(std::vector<float>&, std::vector<float>&)> vertices;
+    std::vector<std::string> extra;
+    int64_t nonfinite;  // expected nonfinite_pixels of the tonemap pass, -1: no key (none)
+  };
+  const std::vector<Case> cases = {
+      {"emissive_1e38", 0.0,
+       [](json& j) {
+         j["materials"][0]["emissiveFactor"] = {1, 1, 1};
+         j["materials"][0]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] = 1e38;
+         j["extensionsUsed"].push_back("KHR_materials_emissive_strength");
+       },
+       {}, {}, int64_t(W) * H},
+      {"roughness_0", 10.0, [](json& j) { j["materials"][0]["pbrMetallicRoughness"]["roughnessFactor"] = 0.0; }, {}, {}, -1},
+      {"roughness_1_metal", 10.0,
+       [](json& j) {
+         j["materials"][0]["pbrMetallicRoughness"]["roughnessFactor"] = 1.0;
+         j["materials"][0]["pbrMetallicRoughness"]["metallicFactor"] = 1.0;
+       },
+       {}, {}, -1},
+      {"zero_normals", 10.0, {}, [](std::vector<float>&, std::vector<float>& n) { std::fill(n.begin(), n.end(), 0.0f); }, {}, -1},
+      {"sliver_and_zero_area", 10.0, {},
+       [](std::vector<float>& p, std::vector<float>&) {
+         p[3 * 3 + 0] = p[0];  // vertex 3 onto vertex 0: the second triangle has zero area
+         p[3 * 3 + 2] = p[2];
+         p[3 * 2 + 0] = p[0] + 1e-6f;  // vertex 2 nearly on the 0-1 edge: the first triangle is a sliver
+         p[3 * 2 + 2] = p[2] + 1e-6f;
+       },
+       {}, -1},
+      {"near_1e-9_far_1e30", 10.0, {}, {}, {"--near", "1e-9", "--far", "1e30"}, -1},
+      {"coordinates_1e30", 10.0, [](json& j) { j["nodes"][0]["translation"] = {1e30, 0, 1e30}; }, {}, {}, -1},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const std::string out = dir + "/" + c.name;
+    write_floor_scene(dir + "/floor.gltf", "floor.bin", dir + "/floor.bin", c.light, c.edit, c.vertices);
+    std::vector<std::string> args = {"run", "--scene", dir + "/floor.gltf", "--width", std::to_string(W), "--height",
+                                     std::to_string(H), "--out", out, "--eye", "0,10,0", "--target", "0,0,0", "--up", "0,0,-1"};
+    if (c.extra.empty()) args = cat(args, {"--near", "0.1", "--far", "100"});
+    args = cat(args, c.extra);
+    Result r = tessera_cli(dir, args);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json s = load_json(out + "/stats.json");
+    const json* tm = find_pass(s, "tonemap");
+    ASSERT_TRUE(tm);
+    if (c.nonfinite < 0) {
+      EXPECT_FALSE(tm->contains("nonfinite_pixels")) << tm->dump();
+      const ExrImage hdr = read_exr(out + "/frame.exr");
+      for (const auto& plane : hdr.planes)
+        for (float v : plane) ASSERT_TRUE(std::isfinite(v)) << "HDR value " << v;
+    } else {
+      ASSERT_TRUE(tm->contains("nonfinite_pixels"));
+      EXPECT_EQ(tm->at("nonfinite_pixels").get<int64_t>(), c.nonfinite);
+    }
+    uint32_t w = 0, h = 0;
+    EXPECT_EQ(read_png(out + "/frame.png", w, h).size(), size_t(W) * H * 4);
   }
 }

@@ -238,8 +238,9 @@ void expect_oracle_cases(const std::string& scene_name, const std::vector<Oracle
     EXPECT_GE(e.psnr_db, c.min_psnr_db) << scene_name << " " << c.normals << " " << c.lighting;
     if (c.lighting == "fullscreen") psnr[c.normals] = e.psnr_db;
   }
-  if (psnr.count("xyz-rgb10a2") && psnr.count("oct-rgb10a2"))
+  if (psnr.count("xyz-rgb10a2") && psnr.count("oct-rgb10a2")) {
     EXPECT_GT(psnr["oct-rgb10a2"] - psnr["xyz-rgb10a2"], 5.0) << scene_name << ": 2-bit roughness should cost the most";
+  }
 }
 const char* const kHelmet = "DamagedHelmet/glTF-Binary/DamagedHelmet.glb";
 const char* const kSpheres = "MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb";

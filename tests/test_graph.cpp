@@ -639,6 +639,16 @@ TEST(Graph, MisuseIsAClearError) {
           b.attach(level1);
         },
         kNothing);
+    // A compute pass that writes a texture in one dispatch and reads it in the next.
+    auto scratch = g.create_texture(tex("scratch"));
+    g.add_pass(
+        "two_dispatches", PassKind::Compute,
+        [&](RenderGraph::Builder& b) {
+          b.write(scratch);
+          b.read(scratch);
+          b.write(out);
+        },
+        kNothing);
     EXPECT_EQ(compile_error(g), "");
   }
 }

@@ -854,13 +854,34 @@ TEST(Export, DefaultSceneRoundTrips) {
                   x.tangents == y.tangents && x.uv0 == y.uv0)
           << original.meshes[m].name;
     }
-  // Exporting the reloaded scene gives the same file content again, byte for byte.
+  // Exporting the reloaded scene gives the same file content again: the binary chunk (geometry, images)
+  // byte for byte, the JSON equal except node rotations, which the loader renormalises (a unit quaternion
+  // may move by up to two float ulps, so these are compared to 2.5e-7).
   const std::string again = test::tmp_dir("scene_export") + "/default_again.glb";
   export_glb(back, again);
   const std::string first = file_bytes(path), second = file_bytes(again);
-  ASSERT_FALSE(first.empty());
-  EXPECT_EQ(first.size(), second.size());
-  EXPECT_TRUE(first == second) << "re-export changed the file";
+  auto chunks = [](const std::string& glb) {
+    uint32_t json_len = 0;
+    std::memcpy(&json_len, glb.data() + 12, 4);
+    return std::pair{json::parse(glb.substr(20, json_len)), glb.substr(20 + json_len)};
+  };
+  ASSERT_GT(first.size(), 20u);
+  ASSERT_GT(second.size(), 20u);
+  auto [j1, bin1] = chunks(first);
+  auto [j2, bin2] = chunks(second);
+  EXPECT_TRUE(bin1 == bin2) << "the binary chunk changed";
+  ASSERT_EQ(j1["nodes"].size(), j2["nodes"].size());
+  for (size_t i = 0; i < j1["nodes"].size(); ++i) {
+    json& a = j1["nodes"][i];
+    json& b = j2["nodes"][i];
+    ASSERT_EQ(a.contains("rotation"), b.contains("rotation")) << i;
+    if (a.contains("rotation")) {
+      for (int k = 0; k < 4; ++k) EXPECT_NEAR(a["rotation"][k].get<double>(), b["rotation"][k].get<double>(), 2.5e-7) << i;
+      a.erase("rotation");
+      b.erase("rotation");
+    }
+  }
+  EXPECT_EQ(j1.dump(), j2.dump());
 }
 
 TEST(Export, RealScenesRoundTrip) {

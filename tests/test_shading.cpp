@@ -76,8 +76,10 @@ TEST(Tonemap, FourWideShaderMatchesTheScalarDefinitionIncludingNanAndInf) {
       fs->run(q);
       for (int lane = 0; lane < 4; ++lane) {
         glm::vec3 rgb = glm::vec3(in[lane]) * exposure;
-        for (int i = 0; i < 3; ++i)
+        for (int i = 0; i < 3; ++i) {
           if (!std::isfinite(rgb[i])) rgb[i] = std::isnan(rgb[i]) ? 0.0f : 1e4f;
+          rgb[i] = std::min(rgb[i], 1e4f);  // the curve is saturated there; beyond ~1e19 it would give NaN
+        }
         const glm::vec3 want = tonemap_aces_hill(glm::max(rgb, 0.0f));
         const glm::vec3 got(q.color[0][lane]);
         ASSERT_EQ(std::memcmp(&got, &want, sizeof want), 0)
@@ -90,6 +92,10 @@ TEST(Tonemap, FourWideShaderMatchesTheScalarDefinitionIncludingNanAndInf) {
     }
   }
   EXPECT_EQ(checked, 3 * 20000 * 4);
+  // The limit changes nothing below overflow: from 1e4 on, the curve gives exactly 1 in every channel.
+  for (float big : {1e4f, 3e4f, 65504.0f, 1e8f, 1e15f})
+    for (const glm::vec3 c : {glm::vec3(1.0f), glm::vec3(1.0f, 0.0f, 0.0f), glm::vec3(0.0f, 0.0f, 1.0f), glm::vec3(0.5f, 1.0f, 0.0f)})
+      EXPECT_EQ(tonemap_aces_hill(big * c / std::max(c.x, std::max(c.y, c.z))), glm::vec3(1.0f)) << big;
 }
 
 namespace {

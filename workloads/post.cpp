@@ -101,6 +101,8 @@ class TonemapFS final : public FragmentShader {
       nonfinite = _mm_or_ps(nonfinite, _mm_or_ps(is_inf, is_nan));
       v = _mm_blendv_ps(v, _mm_set1_ps(1e4f), is_inf);
       v = _mm_blendv_ps(v, _mm_setzero_ps(), is_nan);
+      // Finite values past 1e4 saturate the curve already, but past ~1e19 its v * v overflows to NaN.
+      v = _mm_min_ps(v, _mm_set1_ps(1e4f));
       rgb[ch] = _mm_max_ps(_mm_setzero_ps(), v);  // (0 > v) ? 0 : v, as glm::max(v, 0) for non-NaN v
     }
     const uint32_t sanitised = uint32_t(_mm_movemask_ps(nonfinite)) & q.live;
@@ -120,6 +122,8 @@ class TonemapFS final : public FragmentShader {
           sanitised = true;
         }
       if (sanitised && (q.live >> lane & 1) && q.counters) ++q.counters->nonfinite_pixels;
+      // Finite values past 1e4 saturate the curve already, but past ~1e19 its v * v overflows to NaN.
+      for (int i = 0; i < 3; ++i) rgb[i] = std::min(rgb[i], 1e4f);
       q.color[0][lane] = glm::vec4(tonemap_aces_hill(glm::max(rgb, 0.0f)), 1.0f);
     }
 #endif
