@@ -151,6 +151,14 @@ int cmd_run(const RunArgs& a) {
   const SceneInstant first = scene.evaluate(0.0f);
   make_frame_input(scene, first, view, 0, 0.0f);  // checks the camera request before anything is written
 
+  if (!a.record.empty()) {
+    // --out is replaced as a whole when the run commits: a trace written inside it would be deleted.
+    const std::filesystem::path rec = std::filesystem::absolute(a.record).lexically_normal();
+    const std::filesystem::path dir = std::filesystem::absolute(a.out).lexically_normal();
+    const auto mismatch = std::mismatch(dir.begin(), dir.end(), rec.begin(), rec.end());
+    if (mismatch.first == dir.end() || (std::next(mismatch.first) == dir.end() && mismatch.first->empty()))
+      throw InputError("--record '" + a.record + "' is inside --out '" + a.out + "', which each run replaces; record it elsewhere");
+  }
   OutputDir out(a.out);
   RunInfo info;
   info.scene_name = scene.name;

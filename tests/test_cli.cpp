@@ -622,6 +622,10 @@ TEST(Cli, InterruptedRunLeavesThePreviousOutputIntact) {
   r = tessera_cli(dir, cat({"run", "--width", "64", "--height", "36", "--out", out}, kCamera));
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(fs::exists(out + "/frames")) << "a one-frame run keeps no frames of the earlier three-frame run";
+  // A trace recorded inside --out would go with the old folder: refused before anything is written.
+  r = tessera_cli(dir, cat({"run", "--width", "64", "--height", "36", "--out", out, "--record", out + "/t.tstrace"}, kCamera));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("is inside --out"), std::string::npos) << r.err;
 }
 
 // Each architecture's stats.json names it and its config.json holds every resolved parameter: the preset's
