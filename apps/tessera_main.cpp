@@ -43,8 +43,8 @@ struct RunArgs {
   std::string effects;  // --effects, comma-separated
   std::string media;    // --media FILE.toml | none; empty: the scene's own (the default scene has some)
   bool reference = false;
-  std::string record;  // trace file to write, empty: none
   bool allow_outside_files = false;  // scene URIs may leave the scene's folder
+  std::string record;  // trace file to write, empty: none
 };
 
 glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
