@@ -6,12 +6,15 @@
 # what the Vulkan capture tests run (lavapipe, vkcube under Xvfb, GFXReconstruct, glslang).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# --fuzz: also clang and its libFuzzer runtime, for fuzz/ (scripts/fuzz.sh); CI does not need them.
 test_packages=()
+fuzz=0
 for arg in "$@"; do
   case "$arg" in
     --test) test_packages=(chromium slurm-wlm munge
                            mesa-vulkan-drivers vulkan-tools xvfb xauth gfxreconstruct spirv-tools glslang-tools) ;;
-    *) echo "setup.sh: unknown option '$arg' (only --test)" >&2; exit 2 ;;
+    --fuzz) fuzz=1 ;;
+    *) echo "setup.sh: unknown option '$arg' (--test, --fuzz)" >&2; exit 2 ;;
   esac
 done
 packages=(cmake g++ make
@@ -22,6 +25,7 @@ packages=(cmake g++ make
   ${test_packages[@]+"${test_packages[@]}"})
 # libboost-dev, libboost-iostreams-dev: Debian 12's libopenvdb-dev and its FindOpenVDB.cmake need them without
 # depending on them (configuring also prints a harmless warning about Imath's missing Python module).
+[ $fuzz -eq 1 ] && packages+=(clang-14 libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then
