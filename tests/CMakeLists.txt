@@ -6,7 +6,8 @@ include(GoogleTest)
 # compiles only these.
 set(TESSERA_SANITIZE_TESTS test_scene test_arch_config test_arch_config_sets test_arch_params test_traces
     test_image_io test_fuzz_corpus test_formats test_raster test_device test_graph test_sampler test_compute_pass
-    test_frame test_arch_models test_arch_caches test_tiling test_compute_cost test_post test_volume test_cli)
+    test_frame test_arch_models test_arch_caches test_tiling test_compute_cost test_post test_volume test_cli
+    test_recost test_sampling test_arch_binning test_arch_validation test_spirv)
 foreach(src ${TESSERA_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   list(FIND TESSERA_SANITIZE_TESTS ${name} _sanitize_index)
@@ -62,6 +63,10 @@ target_compile_definitions(test_spirv PRIVATE TESSERA_SPIRV_TEST_DIR="${_spirv_d
 if(TARGET tessera_spirv)
   target_link_libraries(test_spirv PRIVATE tessera_spirv)
   target_compile_definitions(test_spirv PRIVATE TESSERA_HAVE_SPIRV)
+endif()
+# The capture tests (lavapipe, Xvfb) stay out of the sanitizer leg, which builds only its subset.
+if(NOT TARGET test_vulkan_capture)
+  return()
 endif()
 if(TARGET VkLayer_tessera_capture)
   add_dependencies(test_vulkan_capture VkLayer_tessera_capture)

@@ -692,15 +692,17 @@ PassCost two_triangles(const ArchConfig& cfg) {
 // vertices of surviving primitives (idvs: 3 of 6), or no varyings at all (dvs), which then shades the
 // survivors again in the fragment phase from fresh inputs (3 more 16-byte vertex reads). The fragment
 // phase reads back, per bin entry (1 here), its share of the shaded vertices (6 / 2 primitives = 3) with
-// what binning stored of them.
+// what binning stored of them; binned data goes through L2 and is read back from it while its footprint
+// fits the binned share of L2 (half of it), so these few hundred bytes are never read from DRAM.
 TEST(ArchTraffic, GeometryModesInClosedForm) {
   const uint64_t V = 6, survivors = 3, pos_bytes = 16, varying_bytes = 16, input_bytes = 16, per_entry = 3;
   struct Case {
     const char* mode;
     uint64_t varyings, vertex_read;
-  } cases[] = {{"full", V * (pos_bytes + varying_bytes) + per_entry * (pos_bytes + varying_bytes), V * input_bytes},
-               {"idvs", V * pos_bytes + survivors * varying_bytes + per_entry * (pos_bytes + varying_bytes), V * input_bytes},
-               {"dvs", V * pos_bytes + per_entry * pos_bytes, V * input_bytes + survivors * input_bytes}};
+  } cases[] = {{"full", V * (pos_bytes + varying_bytes), V * input_bytes},
+               {"idvs", V * pos_bytes + survivors * varying_bytes, V * input_bytes},
+               {"dvs", V * pos_bytes, V * input_bytes + survivors * input_bytes}};
+  (void)per_entry;  // read back from L2 (above), so it adds no DRAM bytes
   for (const Case& c : cases) {
     const PassCost p = two_triangles(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nmode = \"" + c.mode + "\"\n"));
     EXPECT_EQ(bytes(p, Traffic::Varyings), c.varyings) << c.mode;
@@ -732,7 +734,9 @@ TEST(ArchTraffic, MsaaResolveReadsEverySampleAndWritesThePixel) {
 }
 
 // Parameter-buffer overflow: with a 64 KiB parameter buffer, P bytes of polygon lists force ceil(P / 64 Ki)
-// - 1 partial renders, each storing and reloading every attachment (here 4 B a pixel).
+// - 1 partial renders, each storing and reloading every attachment (here 4 B a pixel). The lists are
+// written to DRAM once and read back through L2, missing on the share of their footprint beyond the binned
+// half L of L2 (docs/arch-models.md): DRAM parameter-buffer bytes = P + P (1 - L / P) = 2P - L for P > L.
 TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
   const uint32_t W = 256, H = 256;
   Rig rig(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nparameter_buffer_bytes = 65536\n"));
@@ -747,7 +751,9 @@ TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
   rig.draw(pos, &kColourFS, false);
   rig.dev.end_render_pass();
   const PassCost& p = rig.model->last_pass();
-  const uint64_t P = bytes(p, Traffic::ParameterBuffer) / 2, cap = 65536;  // written in binning, read back per tile
+  const uint64_t L = uint64_t(arch("mali-g710-like").i("cache.l2_bytes")) / 2;
+  ASSERT_GT(bytes(p, Traffic::ParameterBuffer), L);
+  const uint64_t P = (bytes(p, Traffic::ParameterBuffer) + L) / 2, cap = 65536;
   ASSERT_GT(P, 2 * cap) << "the test needs an overflow";
   const uint64_t partial = (P + cap - 1) / cap - 1;
   EXPECT_EQ(p.partial_renders, partial);

@@ -3,7 +3,14 @@
 // deleted point runs again), and the same sweep on a real single-node Slurm (tests/slurm/slurm_sweep.sh).
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <map>
+#include <thread>
 
 #include "analysis/html_report.h"
 #include "tests/report_test_support.h"
@@ -117,6 +124,55 @@ TEST(Sweep, RunsEveryPointWritesTheCsvAndResumes) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("1 to run, 3 already finished"), std::string::npos) << r.out;
   EXPECT_EQ(test::slurp(dir + "/out/sweep.csv"), csv);
+}
+
+TEST(Sweep, KilledSweepLosesNoFinishedPoint) {
+  // A sweep killed with SIGKILL (no chance to clean up, as when a job is pre-empted) while it runs its
+  // points one at a time: the points finished before the kill keep their files and are not run again,
+  // the rest run on the re-run, and the merged figures equal an uninterrupted sweep's.
+  const std::string dir = test::fresh_dir("sweep");
+  write(dir + "/s.toml", kSweep);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    setpgid(0, 0);  // its own group, so the kill reaches the points' `tessera run` children too
+    const int null = open("/dev/null", O_WRONLY);
+    dup2(null, 1), dup2(null, 2);
+    execl(TESSERA_BINARY, TESSERA_BINARY, "sweep", (dir + "/s.toml").c_str(), "--out", (dir + "/out").c_str(), "--jobs", "1",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  setpgid(pid, pid);
+  const std::string first_done = dir + "/out/points/0000/done";
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (!fs::exists(first_done) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  kill(-pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(fs::exists(first_done)) << "the first point did not finish within 120 s";
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the sweep ended before it was killed: the test needs a slower point";
+  std::map<int, fs::file_time_type> finished;
+  for (int p = 0; p < 4; ++p) {
+    char pd[48];
+    std::snprintf(pd, sizeof pd, "/out/points/%04d/done", p);
+    if (fs::exists(dir + pd)) finished[p] = fs::last_write_time(dir + pd);
+  }
+  ASSERT_GE(finished.size(), 1u);
+  ASSERT_LT(finished.size(), 4u) << "every point finished before the kill";
+  auto r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "1"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string expect = "4 point(s): " + std::to_string(4 - finished.size()) + " to run, " +
+                             std::to_string(finished.size()) + " already finished";
+  EXPECT_NE(r.out.find(expect), std::string::npos) << r.out;
+  for (const auto& [p, t] : finished) {
+    char pd[48];
+    std::snprintf(pd, sizeof pd, "/out/points/%04d/done", p);
+    EXPECT_EQ(fs::last_write_time(dir + pd), t) << "point " << p << " ran again";
+  }
+  r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/whole", "--jobs", "2"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(test::slurp(dir + "/out/sweep.csv"), test::slurp(dir + "/whole/sweep.csv"));
 }
 
 TEST(Sweep, StrictFileOneLineExit2) {
