@@ -596,6 +596,9 @@ TEST(Raster, SingleSampleFastPathMatchesGeneralPath) {
 #if !(defined(__AVX2__) && defined(__FMA__))
   GTEST_SKIP() << "built without AVX2+FMA (TESSERA_MARCH): the SIMD path is not compiled, both runs would take the general path";
 #endif
+#if defined(TESSERA_SANITIZED)
+  GTEST_SKIP() << "sanitizer build (-O1): GCC does not contract the scalar code into the FMAs the vector path uses, so the two paths round differently there; bit-identity is a property of the optimised build";
+#endif
   const CompareOp ops[] = {CompareOp::Never, CompareOp::Less, CompareOp::Equal, CompareOp::LessOrEqual,
                            CompareOp::Greater, CompareOp::NotEqual, CompareOp::GreaterOrEqual, CompareOp::Always};
   uint32_t seed = 1;

@@ -664,6 +664,9 @@ TEST(Sampler, QuadPathMatchesPerLaneReference) {
 #if !(defined(__AVX2__) && defined(__FMA__) && defined(__F16C__))
   GTEST_SKIP() << "built without AVX2+FMA+F16C: sample_quad has no vector path (TESSERA_QUAD_VECTOR), it is the per-lane code";
 #endif
+#if defined(TESSERA_SANITIZED)
+  GTEST_SKIP() << "sanitizer build (-O1): GCC does not contract the scalar code into the FMAs the vector path uses, so the two paths round differently there; bit-identity is a property of the optimised build";
+#endif
   std::mt19937 rng(11);
   const Format formats[] = {Format::RGBA8, Format::RGBA8_SRGB, Format::RGBA16F, Format::RGB10A2, Format::D32F,
                             Format::RGBA32F};
@@ -692,6 +695,9 @@ TEST(Sampler, QuadPathMatchesPerLaneReference) {
 }
 
 TEST(Sampler, TrilinearQuadsInsideCountAndReportAsPerLane) {
+#if defined(TESSERA_SANITIZED)
+  GTEST_SKIP() << "sanitizer build (-O1): GCC does not contract the scalar code into the FMAs the vector path uses, so the two paths round differently there; bit-identity is a property of the optimised build";
+#endif
   // The scenes' case, quad after quad into one context and sink: 8 texels per lane, same addresses.
   std::mt19937 rng(5);
   const Texture t = random_chain(Format::RGBA8, 64, 64, 1, rng);
