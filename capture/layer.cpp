@@ -52,7 +52,8 @@ std::unordered_map<void*, std::unique_ptr<DeviceData>> g_devices;
   X(CmdNextSubpass) X(CmdEndRenderPass) X(CmdBindPipeline) X(CmdBindDescriptorSets) X(CmdPushConstants)     \
   X(CmdBindVertexBuffers) X(CmdBindIndexBuffer) X(CmdSetViewport) X(CmdSetScissor) X(CmdDraw)              \
   X(CmdDrawIndexed) X(CmdDrawIndirect) X(CmdDrawIndexedIndirect) X(CmdPipelineBarrier)                      \
-  X(CmdCopyBufferToImage) X(CmdCopyImage) X(CmdBlitImage) X(CmdDispatch) X(CmdBeginRendering) X(CmdEndRendering)
+  X(CmdCopyBufferToImage) X(CmdCopyImage) X(CmdBlitImage) X(CmdDispatch) X(CmdBeginRendering) X(CmdEndRendering) \
+  X(CreateComputePipelines) X(CmdDispatchIndirect)
 #define TESSERA_HELPER_FUNCS(X)                                                                              \
   X(CreateCommandPool) X(DestroyCommandPool) X(AllocateCommandBuffers) X(EndCommandBuffer)                  \
   X(CmdCopyImageToBuffer) X(CmdCopyBuffer) X(QueueWaitIdle) X(DeviceWaitIdle) X(GetBufferMemoryRequirements) \
@@ -366,6 +367,14 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateGraphicsPipelines(VkDevice dev, VkPipelineC
     for (uint32_t i = 0; i < n; ++i) T.pipeline_created(out[i], ci[i]);
   return r;
 }
+VKAPI_ATTR VkResult VKAPI_CALL CreateComputePipelines(VkDevice dev, VkPipelineCache c, uint32_t n, const VkComputePipelineCreateInfo* ci,
+                                                      const VkAllocationCallbacks* a, VkPipeline* out) {
+  LOCKED_DEV(dev);
+  VkResult r = d.CreateComputePipelines(dev, c, n, ci, a, out);
+  if (r == VK_SUCCESS)
+    for (uint32_t i = 0; i < n; ++i) T.pipeline_created(out[i], ci[i]);
+  return r;
+}
 VKAPI_ATTR VkResult VKAPI_CALL CreatePipelineLayout(VkDevice dev, const VkPipelineLayoutCreateInfo* ci, const VkAllocationCallbacks* a, VkPipelineLayout* out) {
   LOCKED_DEV(dev);
   VkResult r = d.CreatePipelineLayout(dev, ci, a, out);
@@ -552,8 +561,13 @@ VKAPI_ATTR void VKAPI_CALL CmdBlitImage(VkCommandBuffer cb, VkImage s, VkImageLa
 }
 VKAPI_ATTR void VKAPI_CALL CmdDispatch(VkCommandBuffer cb, uint32_t x, uint32_t y, uint32_t z) {
   LOCKED_DEV(cb);
-  T.cb(cb).push_back(OpUnsupported{"vkCmdDispatch"});
+  T.cb(cb).push_back(OpDispatch{x, y, z, VK_NULL_HANDLE, 0});
   d.CmdDispatch(cb, x, y, z);
+}
+VKAPI_ATTR void VKAPI_CALL CmdDispatchIndirect(VkCommandBuffer cb, VkBuffer b, VkDeviceSize o) {
+  LOCKED_DEV(cb);
+  T.cb(cb).push_back(OpDispatch{0, 0, 0, b, o});
+  d.CmdDispatchIndirect(cb, b, o);
 }
 
 // ---- submission and presentation: where frames are counted and captured ----

@@ -1,6 +1,7 @@
 #include "capture/translate.h"
 
 #include <algorithm>
+#include <bit>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -44,6 +45,57 @@ bool map_format(VkFormat f, FormatMap& m) {
   }
 }
 
+// A vertex attribute format: its components, bytes per component and how a component becomes a float.
+struct VertexFormat {
+  enum Kind { Float, Unorm, Snorm, Uint, Sint } kind = Float;
+  uint32_t comps = 0, bytes = 4;
+  float to_float(const uint8_t* p) const {
+    uint32_t u = 0;
+    std::memcpy(&u, p, bytes);
+    const uint32_t bits = bytes * 8;
+    const int64_t s = bits == 32 ? int64_t(int32_t(u)) : (int64_t(u) ^ (int64_t(1) << (bits - 1))) - (int64_t(1) << (bits - 1));
+    switch (kind) {
+      case Float: return std::bit_cast<float>(u);
+      case Unorm: return float(double(u) / double((uint64_t(1) << bits) - 1));
+      case Snorm: return std::max(-1.0f, float(double(s) / double((int64_t(1) << (bits - 1)) - 1)));  // Vulkan: -2^(b-1) clamps to -1
+      case Uint: return float(u);
+      default: return float(s);
+    }
+  }
+};
+bool vertex_format(VkFormat f, VertexFormat& v) {
+  switch (f) {
+    case VK_FORMAT_R32_SFLOAT: v = {VertexFormat::Float, 1, 4}; return true;
+    case VK_FORMAT_R32G32_SFLOAT: v = {VertexFormat::Float, 2, 4}; return true;
+    case VK_FORMAT_R32G32B32_SFLOAT: v = {VertexFormat::Float, 3, 4}; return true;
+    case VK_FORMAT_R32G32B32A32_SFLOAT: v = {VertexFormat::Float, 4, 4}; return true;
+    default: break;
+  }
+  // The 8/16/32-bit integer and normalised families: each component count has UNORM, SNORM, USCALED,
+  // SSCALED, UINT, SINT, then SRGB (8-bit) or SFLOAT (16-bit), in that order (vulkan_core.h).
+  auto family = [&](int first, int per, uint32_t bytes, uint32_t comps) {
+    const int o = int(f) - first;
+    if (o < 0 || o >= per) return false;
+    const int c = int(comps) - 1;
+    static const VertexFormat::Kind kinds[6] = {VertexFormat::Unorm, VertexFormat::Snorm, VertexFormat::Uint, VertexFormat::Sint,
+                                                VertexFormat::Uint, VertexFormat::Sint};
+    if (o >= 6 || o == 2 || o == 3) return false;  // USCALED / SSCALED (rare), SRGB / SFLOAT: not here
+    v = {kinds[o], uint32_t(c + 1), bytes};
+    return true;
+  };
+  // 8-bit: R8 (9), R8G8 (16), R8G8B8 (23), R8G8B8A8 (37; B8G8R8 sits between); 16-bit: 70 + 7 per count.
+  const int base8[4] = {VK_FORMAT_R8_UNORM, VK_FORMAT_R8G8_UNORM, VK_FORMAT_R8G8B8_UNORM, VK_FORMAT_R8G8B8A8_UNORM};
+  for (uint32_t c = 0; c < 4; ++c)
+    if (family(base8[c], 7, 1, c + 1) || family(VK_FORMAT_R16_UNORM + 7 * int(c), 7, 2, c + 1)) return true;
+  // 32-bit: UINT, SINT, SFLOAT per component count.
+  const int k = int(f) - int(VK_FORMAT_R32_UINT);
+  if (k >= 0 && k < 12 && k % 3 != 2) {
+    v = {k % 3 == 0 ? VertexFormat::Uint : VertexFormat::Sint, uint32_t(k / 3 + 1), 4};
+    return true;
+  }
+  return false;
+}
+
 SamplerDesc to_sampler(const VkSamplerCreateInfo& s) {
   SamplerDesc d;
   d.mag = s.magFilter == VK_FILTER_NEAREST ? Filter::Nearest : Filter::Linear;
@@ -78,6 +130,13 @@ struct NamedVS final : VertexShader {
   int varying_count() const override { return 0; }
   ShaderCost cost() const override { return {}; }
   void run(const ShaderResources&, const VertexInput&, VertexOutput&) const override {}
+};
+struct NamedCS final : ComputeShader {
+  std::string n;
+  const char* name() const override { return n.c_str(); }
+  glm::uvec3 local_size() const override { return {1, 1, 1}; }
+  ShaderCost cost() const override { return {}; }
+  void run_group(ComputeContext&) const override {}
 };
 struct NamedFS final : FragmentShader {
   std::string n;
@@ -120,9 +179,10 @@ struct PipelineLayout {
 struct Slot {
   uint32_t set, binding, element;
   bool dynamic;
+  bool storage = false;  // a storage buffer (compute: written through the dispatch's rw_buffers)
 };
 struct Stage {
-  uint32_t stage;  // 0 vertex, 1 fragment
+  uint32_t stage;  // 0 vertex, 1 fragment, 2 compute
   std::string name, entry, interface;
   std::vector<uint8_t> spirv;
 };
@@ -131,11 +191,13 @@ struct Pipeline {
   std::vector<VkVertexInputBindingDescription> vbindings;
   std::vector<VkVertexInputAttributeDescription> vattributes;
   VkPrimitiveTopology topology = VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST;
+  bool primitive_restart = false;
   PipelineState state;  // shaders filled at draw time
   bool dynamic_viewport = false;
   VkViewport viewport{};
   VkPipelineLayout layout = VK_NULL_HANDLE;
-  std::vector<Slot> buffer_slots, texture_slots;
+  std::vector<Slot> buffer_slots, texture_slots, image_slots;  // image_slots: storage images
+  bool compute = false;
 };
 struct RenderPass {
   std::vector<VkAttachmentDescription> attachments;
@@ -164,8 +226,12 @@ struct WalkState {
   OpBindIndexBuffer index{VK_NULL_HANDLE, 0, VK_INDEX_TYPE_UINT32};
   bool have_viewport = false;
   VkViewport viewport{};
-  bool in_pass = false;
+  bool in_pass = false, in_compute = false;
   uint32_t pass_w = 0, pass_h = 0;
+  // The compute bind point's state (vkCmdBindPipeline / vkCmdBindDescriptorSets with COMPUTE).
+  VkPipeline compute_pipeline = VK_NULL_HANDLE;
+  std::map<uint32_t, VkDescriptorSet> compute_sets;
+  std::map<uint32_t, std::vector<uint32_t>> compute_dynamic_offsets;
   // Images whose layout the end of the pass sets.
   std::vector<std::pair<VkImage, VkImageLayout>> final_layouts;
 };
@@ -216,6 +282,58 @@ struct Translator::Impl {
   std::set<std::string> modules_written;
   std::map<std::string, std::unique_ptr<NamedVS>> named_vs;
   std::map<std::string, std::unique_ptr<NamedFS>> named_fs;
+  std::map<std::string, std::unique_ptr<NamedCS>> named_cs;
+
+  // The binding slots of a pipeline layout (uniform/storage buffers, sampled images, storage images,
+  // each numbered in (set, binding, element) order) and the interface JSON the SPIR-V modules get.
+  std::string layout_slots(VkPipelineLayout layout, Pipeline& P) {
+    std::string buffers_json = "[", textures_json = "[", images_json = "[";
+    auto li = pipeline_layouts.find(layout);
+    if (li != pipeline_layouts.end())
+      for (uint32_t set = 0; set < li->second.sets.size(); ++set) {
+        const SetLayout& L = set_layouts[li->second.sets[set]];
+        for (const auto& b : L.bindings)
+          for (uint32_t e = 0; e < b.descriptorCount; ++e) {
+            const std::string entry = "[" + std::to_string(set) + "," + std::to_string(b.binding) + "," + std::to_string(e) + "]";
+            switch (b.descriptorType) {
+              case VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER:
+              case VK_DESCRIPTOR_TYPE_STORAGE_BUFFER:
+              case VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC:
+              case VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC:
+                P.buffer_slots.push_back({set, b.binding, e, b.descriptorType == VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC || b.descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC,
+                                          b.descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER || b.descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC});
+                buffers_json += (buffers_json.size() > 1 ? "," : "") + entry;
+                break;
+              case VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER:
+              case VK_DESCRIPTOR_TYPE_SAMPLED_IMAGE:
+                P.texture_slots.push_back({set, b.binding, e, false});
+                textures_json += (textures_json.size() > 1 ? "," : "") + entry;
+                break;
+              case VK_DESCRIPTOR_TYPE_STORAGE_IMAGE:
+                P.image_slots.push_back({set, b.binding, e, false});
+                images_json += (images_json.size() > 1 ? "," : "") + entry;
+                break;
+              default: break;
+            }
+          }
+      }
+    // "images" only when there are some, so the names of earlier captures' shaders stay the same.
+    return "{\"header_bytes\":" + std::to_string(kDrawHeaderBytes) + ",\"buffers\":" + buffers_json + "],\"textures\":" + textures_json + "]" +
+           (P.image_slots.empty() ? std::string() : ",\"images\":" + images_json + "]") + "}";
+  }
+  Stage make_stage(uint32_t stage, const char* entry, const std::string& interface, VkShaderModule module) {
+    Stage st;
+    st.stage = stage;
+    st.entry = entry;
+    st.interface = interface;
+    auto m = modules.find(module);
+    if (m != modules.end()) st.spirv = m->second;
+    std::vector<uint8_t> k = st.spirv;
+    const std::string extra = st.entry + "|" + st.interface + "|" + std::to_string(st.stage);
+    k.insert(k.end(), extra.begin(), extra.end());
+    st.name = "spirv." + hex64(trace::content_hash(k.data(), k.size()));
+    return st;
+  }
 
   bool capturing() const { return enabled && !abandoned && frame >= first && frame <= last; }
 
@@ -463,7 +581,9 @@ struct Translator::Impl {
     auto pit = pipelines.find(st.pipeline);
     if (pit == pipelines.end()) throw CaptureError("draw without a graphics pipeline");
     const Pipeline& P = pit->second;
-    if (P.topology != VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST) throw CaptureError("primitive topology " + std::to_string(int(P.topology)) + " is not supported yet (triangle lists only)");
+    const bool strip = P.topology == VK_PRIMITIVE_TOPOLOGY_TRIANGLE_STRIP, fan = P.topology == VK_PRIMITIVE_TOPOLOGY_TRIANGLE_FAN;
+    if (P.topology != VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST && !strip && !fan)
+      throw CaptureError("primitive topology " + std::to_string(int(P.topology)) + " is not supported yet (triangle lists, strips and fans)");
     // Indirect draws: their arguments as the driver holds them at submit.
     std::vector<OpDraw> draws;
     if (op.indirect != VK_NULL_HANDLE) {
@@ -540,17 +660,23 @@ struct Translator::Impl {
         if (im != L.immutable.end() && s.element < im->second.size()) smp = im->second[s.element];
         if (samplers.count(smp)) dc.bindings.samplers[k] = to_sampler(samplers.at(smp));
       }
-      // Vertex attributes (32-bit float formats; Tessera fetches floats).
+      // Vertex attributes: Tessera fetches 32-bit floats. Other formats (normalised and integer 8/16/32-bit)
+      // are converted once here into a float buffer of the draw's own (`drawN.attrL`, built below when the
+      // vertex range is known); an integer shader input reads the float back as its integer (exact below 2^24).
+      struct Converted {
+        uint32_t location;
+        VertexFormat f;
+        VkBuffer buffer;
+        uint64_t offset;
+        uint32_t stride;
+        bool per_instance;
+      };
+      std::vector<Converted> converted;
       for (const auto& a : P.vattributes) {
         if (a.location >= uint32_t(kMaxVertexAttributes)) throw CaptureError("vertex attribute location " + std::to_string(a.location) + " above 7");
-        int comps = 0;
-        switch (a.format) {
-          case VK_FORMAT_R32_SFLOAT: comps = 1; break;
-          case VK_FORMAT_R32G32_SFLOAT: comps = 2; break;
-          case VK_FORMAT_R32G32B32_SFLOAT: comps = 3; break;
-          case VK_FORMAT_R32G32B32A32_SFLOAT: comps = 4; break;
-          default: throw CaptureError("vertex attribute format " + std::to_string(int(a.format)) + " is not supported yet");
-        }
+        VertexFormat vf;
+        if (!vertex_format(a.format, vf)) throw CaptureError("vertex attribute format " + std::to_string(int(a.format)) + " is not supported yet");
+        const int comps = int(vf.comps);
         auto vb = st.vertex_buffers.find(a.binding);
         if (vb == st.vertex_buffers.end()) throw CaptureError("vertex buffer binding " + std::to_string(a.binding) + " not bound");
         const VkVertexInputBindingDescription* bd = nullptr;
@@ -563,11 +689,20 @@ struct Translator::Impl {
         va.stride_bytes = bd->stride;
         va.format = AttribFormat(comps - 1);
         va.per_instance = bd->inputRate == VK_VERTEX_INPUT_RATE_INSTANCE;
+        // Per-instance data starts at the draw's first instance (Tessera counts instances from 0).
+        if (va.per_instance) va.offset_bytes += dr.first_instance * bd->stride;
+        if (vf.kind != VertexFormat::Float) converted.push_back({a.location, vf, vb->second.first, vb->second.second + a.offset, bd->stride, va.per_instance});
       }
       // Indices: Tessera reads 32-bit indices from index 0 with no base vertex, so each indexed draw (and
       // each non-indexed draw that does not start at vertex 0) gets its own index buffer with the
       // draw's indices plus its vertex offset: gl_VertexIndex is then as Vulkan defines it.
-      if (dr.indexed || dr.first != 0) {
+      // Strips and fans become the triangle list Vulkan defines for them (triangle i of a strip is
+      // i, i + 1 + i % 2, i + 2 - i % 2; of a fan i + 1, i + 2, 0, each run cut at a primitive restart), so
+      // the draw's primitives are the list's: vertex references count three per triangle.
+      constexpr uint32_t kRestart = 0xFFFFFFFFu;
+      uint32_t count = dr.count;
+      uint64_t vertex_end = dr.indexed ? 0 : uint64_t(dr.first) + dr.count;  // vertices the draw reads: [0, end)
+      if (dr.indexed || dr.first != 0 || strip || fan) {
         std::vector<uint32_t> idx(dr.count);
         if (dr.indexed) {
           if (st.index.buffer == VK_NULL_HANDLE) throw CaptureError("indexed draw without an index buffer");
@@ -579,21 +714,146 @@ struct Translator::Impl {
             if (at + isz > c.size()) throw CaptureError("index read past the index buffer");
             uint32_t v = 0;
             std::memcpy(&v, c.data() + at, isz);
-            idx[i] = uint32_t(int64_t(v) + dr.vertex_offset);
+            const uint32_t restart_value = isz == 2 ? 0xFFFFu : isz == 1 ? 0xFFu : 0xFFFFFFFFu;
+            idx[i] = P.primitive_restart && v == restart_value ? kRestart : uint32_t(int64_t(v) + dr.vertex_offset);
           }
         } else {
           for (uint32_t i = 0; i < dr.count; ++i) idx[i] = dr.first + i;
         }
+        if (strip || fan) {
+          std::vector<uint32_t> list;
+          for (size_t a = 0; a < idx.size();) {
+            size_t b = a;
+            while (b < idx.size() && idx[b] != kRestart) ++b;
+            const uint32_t* r = idx.data() + a;
+            for (size_t t = 0; b - a >= 3 && t + 2 < b - a; ++t) {
+              if (strip) list.insert(list.end(), {r[t], r[t + 1 + t % 2], r[t + 2 - t % 2]});
+              else list.insert(list.end(), {r[t + 1], r[t + 2], r[0]});
+            }
+            a = b + 1;
+          }
+          idx = std::move(list);
+        } else if (std::find(idx.begin(), idx.end(), kRestart) != idx.end()) {
+          throw CaptureError("primitive restart in a triangle list");
+        }
+        count = uint32_t(idx.size());
+        for (uint32_t v : idx) vertex_end = std::max<uint64_t>(vertex_end, uint64_t(v) + 1);
         std::vector<uint8_t> bytes(idx.size() * 4);
         std::memcpy(bytes.data(), idx.data(), bytes.size());
         dc.index_buffer = new_buffer("draw" + std::to_string(draw_serial) + ".indices", bytes);
       }
-      dc.count = dr.count;
+      for (const Converted& c : converted) {
+        const uint64_t n = c.per_instance ? dr.instances : vertex_end;
+        const uint64_t first = c.per_instance ? dr.first_instance : 0;
+        const std::vector<uint8_t>& src = contents[c.buffer];
+        std::vector<float> out(size_t(n) * c.f.comps, 0.0f);
+        for (uint64_t i = 0; i < n; ++i)
+          for (uint32_t k = 0; k < c.f.comps; ++k) {
+            const uint64_t at = c.offset + (first + i) * c.stride + uint64_t(k) * c.f.bytes;
+            if (at + c.f.bytes > src.size()) throw CaptureError("vertex attribute read past its buffer");
+            out[size_t(i) * c.f.comps + k] = c.f.to_float(src.data() + at);
+          }
+        std::vector<uint8_t> bytes(out.size() * 4);
+        std::memcpy(bytes.data(), out.data(), bytes.size());
+        VertexAttribute& va = dc.attributes[c.location];
+        va.buffer = new_buffer("draw" + std::to_string(draw_serial) + ".attr" + std::to_string(c.location), bytes);
+        va.offset_bytes = 0;
+        va.stride_bytes = c.f.comps * 4;
+      }
+      dc.count = count;
       dc.instance_count = dr.instances;
       dc.label = "vk_draw" + std::to_string(draw_serial++);
       if (!st.in_pass) throw CaptureError("draw outside a render pass");
       rec->record(trace::DrawCmd{dc});
     }
+  }
+
+  const ComputeShader* cs_named(const std::string& n) {
+    auto& p = named_cs[n];
+    if (!p) p = std::make_unique<NamedCS>(), p->n = n;
+    return p.get();
+  }
+
+  // A dispatch: consecutive dispatches (with barriers and binds between them) share one Tessera compute
+  // pass, named like render passes; anything else ends it. Storage buffers are the dispatch's rw_buffers,
+  // uniform buffers its bindings; storage images its rw_textures.
+  void dispatch(const OpDispatch& op, WalkState& st, DriverAccess& drv) {
+    auto pit = pipelines.find(st.compute_pipeline);
+    if (pit == pipelines.end() || !pit->second.compute) throw CaptureError("dispatch without a compute pipeline");
+    const Pipeline& P = pit->second;
+    uint32_t g[3] = {op.x, op.y, op.z};
+    if (op.indirect != VK_NULL_HANDLE) {
+      wait(drv);
+      const std::vector<uint8_t> a = drv.buffer(op.indirect, op.indirect_offset, 12);
+      std::memcpy(g, a.data(), std::min<size_t>(12, a.size()));
+    }
+    const Stage& s = P.stages.at(0);
+    if (modules_written.insert(s.name).second)
+      rec->record(trace::ShaderModuleCmd{s.name, s.stage, s.entry, s.interface, trace::Blob{s.spirv.data(), s.spirv.size()}});
+    DispatchCommand dc;
+    dc.cs = cs_named(s.name);
+    dc.groups = glm::uvec3(g[0], g[1], g[2]);
+    // The same header as a draw's (no viewport), then the push constants.
+    WalkState cst;
+    cst.sets = st.compute_sets;
+    cst.dynamic_offsets = st.compute_dynamic_offsets;
+    std::vector<uint8_t> u(kDrawHeaderBytes, 0);
+    uint32_t offsets[kMaxBufferBindings] = {};
+    if (P.buffer_slots.size() > size_t(kMaxBufferBindings)) throw CaptureError("more than 8 buffer descriptors in a pipeline");
+    if (P.texture_slots.size() > size_t(kMaxTextureBindings)) throw CaptureError("more than 16 texture descriptors in a pipeline");
+    if (P.image_slots.size() > size_t(kMaxTextureBindings)) throw CaptureError("more than 16 storage image descriptors in a pipeline");
+    for (size_t k = 0; k < P.buffer_slots.size(); ++k) {
+      const Slot& sl = P.buffer_slots[k];
+      const Descriptor& d = descriptor(cst, sl);
+      const ResourceId id = ensure_buffer(d.buffer, drv);
+      if (sl.storage) dc.rw_buffers[k] = id;
+      else dc.bindings.buffers[k] = id;
+      offsets[k] = uint32_t(d.offset + dynamic_offset(cst, sl));
+    }
+    std::memcpy(u.data() + 32, offsets, sizeof offsets);
+    const PipelineLayout& PL = pipeline_layouts.at(P.layout);
+    u.insert(u.end(), st.push.begin(), st.push.begin() + std::min<size_t>(PL.push_bytes, st.push.size()));
+    dc.bindings.uniforms = std::move(u);
+    for (size_t k = 0; k < P.texture_slots.size(); ++k) {
+      const Descriptor& d = descriptor(cst, P.texture_slots[k]);
+      const ViewInfo& v = views.at(d.view);
+      ensure_image(v.image, d.layout, drv);
+      dc.bindings.textures[k] = tex_id(v.image);
+      if (samplers.count(d.sampler)) dc.bindings.samplers[k] = to_sampler(samplers.at(d.sampler));
+    }
+    for (size_t k = 0; k < P.image_slots.size(); ++k) {
+      const Descriptor& d = descriptor(cst, P.image_slots[k]);
+      const ViewInfo& v = views.at(d.view);
+      ensure_image(v.image, d.layout, drv);  // its contents before the dispatch (imageLoad may read them)
+      dc.rw_textures[k] = tex_id(v.image);
+      defined.insert(v.image);
+    }
+    if (!st.in_compute) {
+      rec->record(trace::BeginComputePassCmd{"vk_pass" + std::to_string(pass_serial++)});
+      st.in_compute = true;
+    }
+    rec->record(trace::DispatchCmd{dc});
+  }
+  void end_compute(WalkState& st) {
+    if (st.in_compute) rec->record(trace::EndComputePassCmd{});
+    st.in_compute = false;
+  }
+
+  // The dynamic offset of a dynamic buffer slot: they apply in binding order of the set's dynamic descriptors.
+  uint64_t dynamic_offset(const WalkState& st, const Slot& s) {
+    if (!s.dynamic) return 0;
+    const SetLayout& L = set_layouts.at(sets.at(st.sets.at(s.set)).layout);
+    uint32_t n = 0;
+    for (const auto& b : L.bindings) {
+      if (b.descriptorType != VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC && b.descriptorType != VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC) continue;
+      if (b.binding == s.binding) {
+        n += s.element;
+        break;
+      }
+      n += b.descriptorCount;
+    }
+    auto it = st.dynamic_offsets.find(s.set);
+    return it != st.dynamic_offsets.end() && n < it->second.size() ? it->second[n] : 0;
   }
 
   void copy_buffer_to_image(const OpCopyBufferToImage& op, DriverAccess& drv) {
@@ -664,6 +924,16 @@ struct Translator::Impl {
       std::visit(
           [&](const auto& o) {
             using T = std::decay_t<decltype(o)>;
+            // A compute pass runs on through dispatches, barriers and state changes; anything else ends it.
+            if constexpr (!std::is_same_v<T, OpDispatch> && !std::is_same_v<T, OpBarrier> && !std::is_same_v<T, OpBindPipeline> &&
+                          !std::is_same_v<T, OpBindSets> && !std::is_same_v<T, OpPushConstants> &&
+                          !std::is_same_v<T, OpBindVertexBuffers> && !std::is_same_v<T, OpBindIndexBuffer> &&
+                          !std::is_same_v<T, OpSetViewport>)
+              end_compute(st);
+            if constexpr (std::is_same_v<T, OpDispatch>) {
+              if (st.in_pass) throw CaptureError("a dispatch inside a render pass");
+              dispatch(o, st, *drv);
+            }
             if constexpr (std::is_same_v<T, OpBeginRenderPass>) begin_pass(o, st, *drv);
             if constexpr (std::is_same_v<T, OpBeginRendering>) begin_rendering(o, st, *drv);
             if constexpr (std::is_same_v<T, OpNextSubpass>) rec->record(trace::NextSubpassCmd{});
@@ -675,19 +945,21 @@ struct Translator::Impl {
             }
             if constexpr (std::is_same_v<T, OpBindPipeline>) {
               if (o.point == VK_PIPELINE_BIND_POINT_GRAPHICS) st.pipeline = o.pipeline;
+              if (o.point == VK_PIPELINE_BIND_POINT_COMPUTE) st.compute_pipeline = o.pipeline;
             }
             if constexpr (std::is_same_v<T, OpBindSets>) {
-              if (o.point == VK_PIPELINE_BIND_POINT_GRAPHICS) {
+              if (o.point == VK_PIPELINE_BIND_POINT_GRAPHICS || o.point == VK_PIPELINE_BIND_POINT_COMPUTE) {
+                const bool gfx = o.point == VK_PIPELINE_BIND_POINT_GRAPHICS;
                 size_t used = 0;
                 for (size_t i = 0; i < o.sets.size(); ++i) {
-                  st.sets[o.first + uint32_t(i)] = o.sets[i];
+                  (gfx ? st.sets : st.compute_sets)[o.first + uint32_t(i)] = o.sets[i];
                   uint32_t n = 0;
                   auto si = sets.find(o.sets[i]);
                   if (si != sets.end())
                     for (const auto& b : set_layouts[si->second.layout].bindings)
                       if (b.descriptorType == VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC || b.descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC)
                         n += b.descriptorCount;
-                  std::vector<uint32_t>& d = st.dynamic_offsets[o.first + uint32_t(i)];
+                  std::vector<uint32_t>& d = (gfx ? st.dynamic_offsets : st.compute_dynamic_offsets)[o.first + uint32_t(i)];
                   d.assign(o.dynamic_offsets.begin() + std::min(used, o.dynamic_offsets.size()),
                            o.dynamic_offsets.begin() + std::min(used + n, o.dynamic_offsets.size()));
                   used += n;
@@ -714,6 +986,7 @@ struct Translator::Impl {
           },
           op);
     }
+    if (drv) end_compute(st);
   }
 
   void present_image(VkImage img, VkImageLayout layout, DriverAccess& driver);
@@ -859,55 +1132,19 @@ void Translator::pipeline_created(VkPipeline p, const VkGraphicsPipelineCreateIn
   Impl& I = *impl_;
   Pipeline P;
   P.layout = ci.layout;
-  // Binding slots from the layout: buffers and textures numbered in (set, binding, element) order.
-  std::string buffers_json = "[", textures_json = "[";
-  auto li = I.pipeline_layouts.find(ci.layout);
-  if (li != I.pipeline_layouts.end())
-    for (uint32_t set = 0; set < li->second.sets.size(); ++set) {
-      const SetLayout& L = I.set_layouts[li->second.sets[set]];
-      for (const auto& b : L.bindings)
-        for (uint32_t e = 0; e < b.descriptorCount; ++e) {
-          const std::string entry = "[" + std::to_string(set) + "," + std::to_string(b.binding) + "," + std::to_string(e) + "]";
-          switch (b.descriptorType) {
-            case VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER:
-            case VK_DESCRIPTOR_TYPE_STORAGE_BUFFER:
-            case VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC:
-            case VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC:
-              P.buffer_slots.push_back({set, b.binding, e, b.descriptorType == VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER_DYNAMIC || b.descriptorType == VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC});
-              buffers_json += (buffers_json.size() > 1 ? "," : "") + entry;
-              break;
-            case VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER:
-            case VK_DESCRIPTOR_TYPE_SAMPLED_IMAGE:
-              P.texture_slots.push_back({set, b.binding, e, false});
-              textures_json += (textures_json.size() > 1 ? "," : "") + entry;
-              break;
-            default: break;
-          }
-        }
-    }
-  const std::string interface = "{\"header_bytes\":" + std::to_string(kDrawHeaderBytes) + ",\"buffers\":" + buffers_json +
-                                "],\"textures\":" + textures_json + "]}";
+  const std::string interface = I.layout_slots(ci.layout, P);
   for (uint32_t s = 0; s < ci.stageCount; ++s) {
     const VkPipelineShaderStageCreateInfo& sc = ci.pStages[s];
-    Stage st;
-    st.stage = sc.stage == VK_SHADER_STAGE_VERTEX_BIT ? 0 : sc.stage == VK_SHADER_STAGE_FRAGMENT_BIT ? 1 : 9;
-    if (st.stage == 9) continue;  // geometry and tessellation stages are refused at draw time
-    st.entry = sc.pName;
-    st.interface = interface;
-    auto m = I.modules.find(sc.module);
-    if (m != I.modules.end()) st.spirv = m->second;
-    std::vector<uint8_t> k = st.spirv;
-    const std::string extra = st.entry + "|" + st.interface + "|" + std::to_string(st.stage);
-    k.insert(k.end(), extra.begin(), extra.end());
-    st.name = "spirv." + hex64(trace::content_hash(k.data(), k.size()));
-    P.stages.push_back(std::move(st));
+    const uint32_t stage = sc.stage == VK_SHADER_STAGE_VERTEX_BIT ? 0 : sc.stage == VK_SHADER_STAGE_FRAGMENT_BIT ? 1 : 9;
+    if (stage == 9) continue;  // geometry and tessellation stages are refused at draw time
+    P.stages.push_back(I.make_stage(stage, sc.pName, interface, sc.module));
   }
   if (ci.pVertexInputState) {
     const auto& v = *ci.pVertexInputState;
     P.vbindings.assign(v.pVertexBindingDescriptions, v.pVertexBindingDescriptions + v.vertexBindingDescriptionCount);
     P.vattributes.assign(v.pVertexAttributeDescriptions, v.pVertexAttributeDescriptions + v.vertexAttributeDescriptionCount);
   }
-  if (ci.pInputAssemblyState) P.topology = ci.pInputAssemblyState->topology;
+  if (ci.pInputAssemblyState) P.topology = ci.pInputAssemblyState->topology, P.primitive_restart = ci.pInputAssemblyState->primitiveRestartEnable;
   PipelineState& S = P.state;
   if (ci.pRasterizationState) {
     const auto& r = *ci.pRasterizationState;
@@ -942,6 +1179,16 @@ void Translator::pipeline_created(VkPipeline p, const VkGraphicsPipelineCreateIn
     for (uint32_t i = 0; i < ci.pDynamicState->dynamicStateCount; ++i)
       if (ci.pDynamicState->pDynamicStates[i] == VK_DYNAMIC_STATE_VIEWPORT) P.dynamic_viewport = true;
   if (ci.pViewportState && ci.pViewportState->pViewports && ci.pViewportState->viewportCount) P.viewport = ci.pViewportState->pViewports[0];
+  I.pipelines[p] = std::move(P);
+}
+
+void Translator::pipeline_created(VkPipeline p, const VkComputePipelineCreateInfo& ci) {
+  Impl& I = *impl_;
+  Pipeline P;
+  P.layout = ci.layout;
+  P.compute = true;
+  const std::string interface = I.layout_slots(ci.layout, P);
+  P.stages.push_back(I.make_stage(2, ci.stage.pName, interface, ci.stage.module));
   I.pipelines[p] = std::move(P);
 }
 

@@ -97,12 +97,18 @@ struct OpCopyImage {
   uint32_t src_level, dst_level;
   const char* what;
 };
+// vkCmdDispatch, and vkCmdDispatchIndirect (its group counts read back at submit).
+struct OpDispatch {
+  uint32_t x, y, z;
+  VkBuffer indirect;  // VK_NULL_HANDLE: direct
+  VkDeviceSize indirect_offset;
+};
 struct OpUnsupported {
   const char* what;
 };
 using Op = std::variant<OpBeginRenderPass, OpBeginRendering, OpNextSubpass, OpEndRenderPass, OpBindPipeline, OpBindSets,
                         OpPushConstants, OpBindVertexBuffers, OpBindIndexBuffer, OpSetViewport, OpDraw, OpBarrier,
-                        OpCopyBufferToImage, OpCopyImage, OpUnsupported>;
+                        OpCopyBufferToImage, OpCopyImage, OpDispatch, OpUnsupported>;
 
 // Bytes at the start of a captured draw's uniform block, before its push constants: the viewport
 // (x, y, width, height, min depth, max depth), the framebuffer size and the byte offset of each bound
@@ -120,6 +126,7 @@ class Translator {
   void sampler_created(VkSampler s, const VkSamplerCreateInfo& ci);
   void module_created(VkShaderModule m, const VkShaderModuleCreateInfo& ci);
   void pipeline_created(VkPipeline p, const VkGraphicsPipelineCreateInfo& ci);
+  void pipeline_created(VkPipeline p, const VkComputePipelineCreateInfo& ci);
   void pipeline_layout_created(VkPipelineLayout l, const VkPipelineLayoutCreateInfo& ci);
   void set_layout_created(VkDescriptorSetLayout l, const VkDescriptorSetLayoutCreateInfo& ci);
   void sets_allocated(const VkDescriptorSetAllocateInfo& ai, const VkDescriptorSet* sets);

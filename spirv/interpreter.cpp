@@ -23,7 +23,8 @@ namespace tessera::spirv {
 
 namespace {
 
-enum Space : uint32_t { kFlat = 0, kBuffer0 = 1, kPush = 1 + kMaxBufferBindings, kTextures, kInputs };
+// kShared: the workgroup's shared memory (flat words, like kFlat); kImages: storage images (compute).
+enum Space : uint32_t { kFlat = 0, kBuffer0 = 1, kPush = 1 + kMaxBufferBindings, kTextures, kInputs, kShared, kImages };
 
 struct Type {
   enum Kind { Void, Bool, Int, Float, Vector, Matrix, Array, RuntimeArray, Struct, Pointer, Function, Image, Sampler, SampledImage } k = Void;
@@ -33,7 +34,7 @@ struct Type {
   std::vector<uint32_t> members;
   uint32_t storage = 0;
   uint32_t words = 0;  // flattened register words
-  uint32_t dim = 0;
+  uint32_t dim = 0, sampled = 0;  // images: SpvDim, and 2 for storage images
   bool arrayed = false;
   uint32_t array_stride = 0;
   std::vector<uint32_t> member_offset, member_mstride, member_word;
@@ -79,7 +80,8 @@ class Module {
   std::vector<Type> types;           // by id
   std::vector<uint32_t> reg;         // register offset by id (kNone: none)
   std::vector<uint32_t> const_image;  // initial register file (constants and variable pointers)
-  uint32_t reg_words = 0, arena_words = 0;
+  uint32_t reg_words = 0, arena_words = 0, shared_words = 0;
+  uint32_t local_size[3] = {1, 1, 1};
   std::vector<uint32_t> label_at;    // instruction index of each label id
   std::unordered_map<uint32_t, FunctionInfo> functions;
   std::vector<Var> vars;
@@ -132,6 +134,7 @@ bool capability_supported(uint32_t c) {
     case SpvCapabilitySampledCubeArray: case SpvCapabilityImageQuery: case SpvCapabilityDerivativeControl:
     case SpvCapabilityInputAttachment: case SpvCapabilityMinLod: case SpvCapabilityClipDistance:
     case SpvCapabilityDemoteToHelperInvocation: case SpvCapabilityStorageImageExtendedFormats:
+    case SpvCapabilityStorageImageReadWithoutFormat: case SpvCapabilityStorageImageWriteWithoutFormat:
       return true;
     default: return false;
   }
@@ -167,6 +170,11 @@ bool op_supported(uint32_t op) {
     case SpvOpSampledImage: case SpvOpImage: case SpvOpImageSampleImplicitLod: case SpvOpImageSampleExplicitLod:
     case SpvOpImageFetch: case SpvOpImageRead: case SpvOpImageQuerySizeLod: case SpvOpImageQuerySize: case SpvOpImageQueryLevels:
     case SpvOpExtInst:
+    case SpvOpControlBarrier: case SpvOpMemoryBarrier: case SpvOpImageWrite:
+    case SpvOpAtomicLoad: case SpvOpAtomicStore: case SpvOpAtomicExchange: case SpvOpAtomicCompareExchange:
+    case SpvOpAtomicIIncrement: case SpvOpAtomicIDecrement: case SpvOpAtomicIAdd: case SpvOpAtomicISub:
+    case SpvOpAtomicSMin: case SpvOpAtomicUMin: case SpvOpAtomicSMax: case SpvOpAtomicUMax:
+    case SpvOpAtomicAnd: case SpvOpAtomicOr: case SpvOpAtomicXor:
       return true;
     default: return false;
   }
@@ -176,6 +184,7 @@ bool is_sync(uint32_t op) {
   switch (op) {
     case SpvOpDPdx: case SpvOpDPdy: case SpvOpFwidth: case SpvOpDPdxFine: case SpvOpDPdyFine: case SpvOpFwidthFine:
     case SpvOpDPdxCoarse: case SpvOpDPdyCoarse: case SpvOpFwidthCoarse: case SpvOpImageSampleImplicitLod:
+    case SpvOpControlBarrier:  // compute: the workgroup's invocations meet here
       return true;
     default: return false;
   }
@@ -213,7 +222,7 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
   reg.assign(bound, kNone);
   label_at.assign(bound, kNone);
   // The interface: which descriptor each buffer and texture slot holds.
-  std::map<std::pair<int, int>, int> buffer_slot, texture_slot;
+  std::map<std::pair<int, int>, int> buffer_slot, texture_slot, image_slot;
   try {
     const nlohmann::json j = nlohmann::json::parse(interface);
     header_bytes = j.value("header_bytes", 64u);
@@ -227,6 +236,12 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
       if (t.at(2).get<int>() == 0) texture_slot[{t.at(0).get<int>(), t.at(1).get<int>()}] = k;
       ++k;
     }
+    k = 0;
+    if (j.contains("images"))  // storage images (compute), numbered like textures
+      for (const auto& t : j.at("images")) {
+        if (t.at(2).get<int>() == 0) image_slot[{t.at(0).get<int>(), t.at(1).get<int>()}] = k;
+        ++k;
+      }
   } catch (const nlohmann::json::exception& e) {
     fail(std::string("bad interface description (") + e.what() + ")");
   }
@@ -283,6 +298,8 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
           if (o[1] == SpvExecutionModeEarlyFragmentTests) early_fragment_tests = true;
           if (o[1] == SpvExecutionModeDepthReplacing) depth_replacing = true;
           if (o[1] == SpvExecutionModeOriginLowerLeft) fail("execution mode OriginLowerLeft is not supported");
+          if (o[1] == SpvExecutionModeLocalSize) local_size[0] = o[2], local_size[1] = o[3], local_size[2] = o[4];
+          if (o[1] == SpvExecutionModeLocalSizeId) fail("execution mode LocalSizeId is not supported");
         }
         break;
       case SpvOpDecorate:
@@ -306,7 +323,7 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
         types[o[0]] = make_type(Type::Matrix);
         types[o[0]].elem = o[1], types[o[0]].count = o[2], types[o[0]].words = o[2] * type(o[1]).words;
         break;
-      case SpvOpTypeImage: types[o[0]] = make_type(Type::Image); types[o[0]].dim = o[2], types[o[0]].arrayed = o[4], types[o[0]].words = 1; break;
+      case SpvOpTypeImage: types[o[0]] = make_type(Type::Image); types[o[0]].dim = o[2], types[o[0]].arrayed = o[4], types[o[0]].sampled = o[6], types[o[0]].elem = o[1], types[o[0]].words = 1; break;
       case SpvOpTypeSampler: types[o[0]] = make_type(Type::Sampler); types[o[0]].words = 1; break;
       case SpvOpTypeSampledImage: types[o[0]] = make_type(Type::SampledImage); types[o[0]].elem = o[1], types[o[0]].words = 1; break;
       case SpvOpTypeArray: {
@@ -402,7 +419,8 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
   if (entry_found.empty()) fail("no entry point '" + entry + "'");
   const uint32_t want_model = stage == Stage::Vertex ? SpvExecutionModelVertex : stage == Stage::Fragment ? SpvExecutionModelFragment : SpvExecutionModelGLCompute;
   if (model != want_model) fail("entry point '" + entry + "' is not a " + (stage == Stage::Vertex ? "vertex" : stage == Stage::Fragment ? "fragment" : "compute") + " shader");
-  if (stage == Stage::Compute) fail("compute shaders are not supported yet");
+  if (stage == Stage::Compute && uint64_t(local_size[0]) * local_size[1] * local_size[2] > 1024)
+    fail("workgroup of " + std::to_string(uint64_t(local_size[0]) * local_size[1] * local_size[2]) + " invocations (at most 1024)");
 
   // Registers: constants first (their image), then every other result.
   reg_words = uint32_t(const_image.size());
@@ -432,10 +450,15 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
     v.input_index = dec.get(v.id, SpvDecorationInputAttachmentIndex);
     switch (v.storage) {
       case SpvStorageClassInput: case SpvStorageClassOutput: case SpvStorageClassPrivate: case SpvStorageClassFunction:
-      case SpvStorageClassWorkgroup:
         v.flat = arena_words;
         arena_words += type(v.type).words;
         new_pointer(v.id, kFlat, v.flat);
+        break;
+      case SpvStorageClassWorkgroup:  // one copy per workgroup
+        if (stage != Stage::Compute) fail("workgroup memory outside a compute shader");
+        v.flat = shared_words;
+        shared_words += type(v.type).words;
+        new_pointer(v.id, kShared, v.flat);
         break;
       case SpvStorageClassUniform: case SpvStorageClassStorageBuffer: {
         auto it = buffer_slot.find({v.set, v.binding});
@@ -454,6 +477,12 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
         const Type& base = t.k == Type::Array ? type(t.elem) : t;
         if (base.k == Type::Sampler) {
           new_pointer(v.id, kTextures, 0);  // separate samplers: the texture slot's sampler is used
+          break;
+        }
+        if (base.k == Type::Image && base.sampled == 2) {
+          auto im = image_slot.find({v.set, v.binding});
+          if (im == image_slot.end()) fail("storage image at set " + std::to_string(v.set) + " binding " + std::to_string(v.binding) + " is not in the pipeline layout");
+          new_pointer(v.id, kImages, uint32_t(im->second));
           break;
         }
         auto it = texture_slot.find({v.set, v.binding});
@@ -508,6 +537,11 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
       case SpvOpMatrixTimesMatrix: cost.alu_ops += n * 4; break;
       case SpvOpExtInst: cost.alu_ops += n * 2; break;
       case SpvOpImageSampleImplicitLod: case SpvOpImageSampleExplicitLod: case SpvOpImageFetch: cost.texture_samples += 1; break;
+      case SpvOpAtomicIAdd: case SpvOpAtomicISub: case SpvOpAtomicSMin: case SpvOpAtomicUMin: case SpvOpAtomicSMax: case SpvOpAtomicUMax:
+      case SpvOpAtomicAnd: case SpvOpAtomicOr: case SpvOpAtomicXor: case SpvOpAtomicExchange: case SpvOpAtomicCompareExchange:
+      case SpvOpAtomicIIncrement: case SpvOpAtomicIDecrement:
+        cost.alu_ops += 1;
+        break;
       default: break;
     }
   }
@@ -535,6 +569,8 @@ struct Env {
   SampleContext* sampling = nullptr;
   const FragmentQuad* quad = nullptr;
   int lane = 0;
+  const ComputeContext* cc = nullptr;  // compute: storage buffers and images
+  uint32_t* shared = nullptr;          // compute: the workgroup's shared memory
 };
 
 class Exec {
@@ -566,13 +602,57 @@ class Exec {
       return res.uniforms + M.header_bytes;
     }
     const uint32_t slot = space - kBuffer0;
-    const Buffer* b = res.buffers[slot];
+    const Buffer* b = e.cc && e.cc->rw_buffers[slot] ? e.cc->rw_buffers[slot] : res.buffers[slot];
     if (!b) M.fail("buffer slot " + std::to_string(slot) + " is not bound");
     uint32_t off = 0;
     if (res.uniform_bytes >= 64) std::memcpy(&off, res.uniforms + 32 + 4 * slot, 4);
     if (off > b->bytes.size()) off = uint32_t(b->bytes.size());
     size = b->bytes.size() - off;
     return b->bytes.data() + off;
+  }
+
+  // A storage buffer's writable bytes (compute), with the slot's descriptor offset applied.
+  uint8_t* space_bytes_rw(uint32_t space, const Env& e, size_t& size) const {
+    const uint32_t slot = space - kBuffer0;
+    if (space < kBuffer0 || slot >= uint32_t(kMaxBufferBindings) || !e.cc || !e.cc->rw_buffers[slot])
+      M.fail("a store to a buffer that is not a storage buffer of a compute dispatch");
+    Buffer* b = e.cc->rw_buffers[slot];
+    uint32_t off = 0;
+    if (e.res->uniform_bytes >= 64) std::memcpy(&off, e.res->uniforms + 32 + 4 * slot, 4);
+    if (off > b->bytes.size()) off = uint32_t(b->bytes.size());
+    size = b->bytes.size() - off;
+    return b->bytes.data() + off;
+  }
+
+  // The inverse of load_buffer: writes through the explicit layout; writes past the buffer are dropped.
+  void store_buffer(uint32_t type, uint8_t* base, size_t size, uint64_t off, uint32_t mstride, bool row_major, const uint32_t* in) const {
+    const Type& t = T(type);
+    auto word = [&](uint64_t at, uint32_t v) {
+      if (at + 4 <= size) std::memcpy(base + at, &v, 4);
+    };
+    switch (t.k) {
+      case Type::Bool: case Type::Int: case Type::Float: word(off, in[0]); break;
+      case Type::Vector:
+        for (uint32_t i = 0; i < t.count; ++i) word(off + 4 * i, in[i]);
+        break;
+      case Type::Matrix: {
+        const uint32_t rows = T(t.elem).count;
+        const uint32_t stride = mstride ? mstride : 4 * (row_major ? t.count : rows);
+        for (uint32_t c = 0; c < t.count; ++c)
+          for (uint32_t r = 0; r < rows; ++r) word(row_major ? off + r * stride + 4 * c : off + c * stride + 4 * r, in[c * rows + r]);
+        break;
+      }
+      case Type::Array: {
+        const uint32_t ew = T(t.elem).words;
+        for (uint32_t i = 0; i < t.count; ++i) store_buffer(t.elem, base, size, off + uint64_t(i) * t.array_stride, mstride, row_major, in + i * ew);
+        break;
+      }
+      case Type::Struct:
+        for (size_t m = 0; m < t.members.size(); ++m)
+          store_buffer(t.members[m], base, size, off + t.member_offset[m], t.member_mstride[m], t.member_row_major[m], in + t.member_word[m]);
+        break;
+      default: M.fail("store of an unsupported type to a buffer");
+    }
   }
 
   void load_buffer(uint32_t type, const uint8_t* base, size_t size, uint64_t off, uint32_t mstride, bool row_major, uint32_t* out) const {
@@ -611,7 +691,7 @@ class Exec {
   // Walks an access chain from a pointer of pointee `type`; returns the result's pointee type.
   void access_chain(Lane& L, const uint32_t* base_ptr, uint32_t type, const uint32_t* idx, uint32_t n, uint32_t* out) const {
     uint32_t space = base_ptr[0], off = base_ptr[1], layout = base_ptr[2];
-    const bool flat = space == kFlat;
+    const bool flat = space == kFlat || space == kShared;
     for (uint32_t k = 0; k < n; ++k) {
       const uint32_t i = R(L, idx[k])[0];
       const Type& t = T(type);
@@ -646,7 +726,9 @@ class Exec {
     const uint32_t words = T(type).words;
     if (p[0] == kFlat) {
       std::memcpy(out, L.mem.data() + p[1], words * 4);
-    } else if (p[0] == kTextures || p[0] == kInputs) {
+    } else if (p[0] == kShared) {
+      std::memcpy(out, e.shared + p[1], words * 4);
+    } else if (p[0] == kTextures || p[0] == kInputs || p[0] == kImages) {
       out[0] = p[1];
     } else {
       size_t size;
@@ -655,9 +737,84 @@ class Exec {
     }
   }
 
-  void store(Lane& L, const uint32_t* p, uint32_t type, const uint32_t* v) const {
-    if (p[0] != kFlat) M.fail("stores to buffers are not supported yet");
-    std::memcpy(L.mem.data() + p[1], v, T(type).words * 4);
+  void store(Lane& L, const uint32_t* p, uint32_t type, const uint32_t* v, const Env& e) const {
+    if (p[0] == kFlat) {
+      std::memcpy(L.mem.data() + p[1], v, T(type).words * 4);
+    } else if (p[0] == kShared) {
+      std::memcpy(e.shared + p[1], v, T(type).words * 4);
+    } else {
+      size_t size;
+      uint8_t* b = space_bytes_rw(p[0], e, size);
+      store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v);
+    }
+  }
+
+  // The 32-bit word an atomic works on; `shared_by_threads` when other workgroups (other threads) may
+  // reach it, so the read-modify-write must be a real atomic one.
+  uint32_t* atomic_word(const uint32_t* p, const Env& e, bool& shared_by_threads) const {
+    shared_by_threads = false;
+    if (p[0] == kShared) return e.shared + p[1];
+    if (p[0] == kFlat) M.fail("an atomic on invocation-private memory");
+    size_t size;
+    uint8_t* b = space_bytes_rw(p[0], e, size);
+    if (uint64_t(p[1]) + 4 > size) return nullptr;  // robust access: dropped, reads 0
+    if ((reinterpret_cast<uintptr_t>(b) + p[1]) % 4) M.fail("an atomic on a buffer word that is not 4-byte aligned");
+    shared_by_threads = true;
+    return reinterpret_cast<uint32_t*>(b + p[1]);
+  }
+
+  void atomic(Lane& L, const Inst& in, const Env& e) const {
+    const uint32_t* o = M.ops(in);
+    if (in.op == SpvOpAtomicStore) {
+      bool mt;
+      uint32_t* w = atomic_word(R(L, o[0]), e, mt);
+      const uint32_t v = R(L, o[3])[0];
+      if (w) mt ? std::atomic_ref<uint32_t>(*w).store(v) : void(*w = v);
+      return;
+    }
+    bool mt;
+    uint32_t* w = atomic_word(R(L, o[2]), e, mt);
+    uint32_t* r = R(L, in.rid);
+    if (!w) {
+      r[0] = 0;
+      return;
+    }
+    if (in.op == SpvOpAtomicLoad) {
+      r[0] = mt ? std::atomic_ref<uint32_t>(*w).load() : *w;
+      return;
+    }
+    const uint32_t v = in.op == SpvOpAtomicCompareExchange ? R(L, o[6])[0] : (in.op == SpvOpAtomicIIncrement || in.op == SpvOpAtomicIDecrement) ? 1u : R(L, o[5])[0];
+    const uint32_t cmp = in.op == SpvOpAtomicCompareExchange ? R(L, o[7])[0] : 0;
+    auto f = [&](uint32_t old) -> uint32_t {
+      switch (in.op) {
+        case SpvOpAtomicExchange: return v;
+        case SpvOpAtomicCompareExchange: return old == cmp ? v : old;
+        case SpvOpAtomicIIncrement: case SpvOpAtomicIAdd: return old + v;
+        case SpvOpAtomicIDecrement: case SpvOpAtomicISub: return old - v;
+        case SpvOpAtomicSMin: return uint32_t(std::min(i32(old), i32(v)));
+        case SpvOpAtomicUMin: return std::min(old, v);
+        case SpvOpAtomicSMax: return uint32_t(std::max(i32(old), i32(v)));
+        case SpvOpAtomicUMax: return std::max(old, v);
+        case SpvOpAtomicAnd: return old & v;
+        case SpvOpAtomicOr: return old | v;
+        default: return old ^ v;
+      }
+    };
+    if (mt) {
+      std::atomic_ref<uint32_t> a(*w);
+      uint32_t old = a.load();
+      while (!a.compare_exchange_weak(old, f(old))) {
+      }
+      r[0] = old;
+    } else {
+      r[0] = *w;
+      *w = f(*w);
+    }
+  }
+
+  Texture* storage_image(uint32_t slot, const Env& e) const {
+    if (!e.cc || slot >= uint32_t(kMaxTextureBindings) || !e.cc->rw_textures[slot]) M.fail("storage image slot " + std::to_string(slot) + " is not bound");
+    return e.cc->rw_textures[slot];
   }
 
   // Flattened offset and type of a composite's literal index path.
@@ -856,12 +1013,12 @@ class Exec {
         if (in.n > 3) std::memcpy(L.mem.data() + r[1], R(L, o[3]), T(T(in.rtype).elem).words * 4);
         break;
       case SpvOpLoad: load(L, A(0), in.rtype, r, e); break;
-      case SpvOpStore: store(L, R(L, o[0]), M.types[type_of(o[1])].k == Type::Void ? 0 : type_of(o[1]), R(L, o[1])); break;
+      case SpvOpStore: store(L, R(L, o[0]), M.types[type_of(o[1])].k == Type::Void ? 0 : type_of(o[1]), R(L, o[1]), e); break;
       case SpvOpCopyMemory: {
         const uint32_t t = T(type_of(o[1])).elem;
         std::vector<uint32_t> tmp(T(t).words);
         load(L, R(L, o[1]), t, tmp.data(), e);
-        store(L, R(L, o[0]), t, tmp.data());
+        store(L, R(L, o[0]), t, tmp.data(), e);
         break;
       }
       case SpvOpAccessChain: case SpvOpInBoundsAccessChain:
@@ -1127,13 +1284,45 @@ class Exec {
         break;
       }
       case SpvOpImageRead: {
-        if (!e.quad || !e.quad->input_attachments) M.fail("image reads other than subpass inputs are not supported yet");
-        const glm::vec4 v = e.quad->input(int(A(0)[0]), e.lane);
-        for (uint32_t i = 0; i < n; ++i) r[i] = w32(v[int(i)]);
+        const Type& it = T(type_of(o[2]));
+        glm::vec4 v;
+        if (it.dim == SpvDimSubpassData) {
+          if (!e.quad || !e.quad->input_attachments) M.fail("a subpass input read outside a subpass with input attachments");
+          v = e.quad->input(int(A(0)[0]), e.lane);
+        } else {
+          // imageLoad: a texel read through the sampling context (counted like a fetch); out of range reads 0.
+          storage_image(A(0)[0], e);
+          const uint32_t* c = A(1);
+          const uint32_t cn = T(type_of(o[3])).words;
+          v = e.cc->load(int(A(0)[0]), 0, cn > 2 ? c[2] : 0, c[0], cn > 1 ? c[1] : 0);
+        }
+        const bool as_int = T(in.rtype).k == Type::Vector ? T(T(in.rtype).elem).k == Type::Int : T(in.rtype).k == Type::Int;
+        for (uint32_t i = 0; i < n; ++i) r[i] = as_int ? uint32_t(int32_t(v[int(i)])) : w32(v[int(i)]);
         break;
       }
+      case SpvOpImageWrite: {  // imageStore: encoded through the image's format
+        storage_image(R(L, o[0])[0], e);
+        const uint32_t* c = R(L, o[1]);
+        const uint32_t cn = T(type_of(o[1])).words;
+        const uint32_t vt = type_of(o[2]);
+        const uint32_t vn = T(vt).words;
+        const bool as_int = T(vt).k == Type::Vector ? T(T(vt).elem).k == Type::Int : T(vt).k == Type::Int;
+        const bool sign = as_int && (T(vt).k == Type::Vector ? T(T(vt).elem).sign : T(vt).sign);
+        glm::vec4 v(0.0f, 0.0f, 0.0f, 1.0f);
+        const uint32_t* x = R(L, o[2]);
+        for (uint32_t i = 0; i < std::min(4u, vn); ++i) v[int(i)] = as_int ? (sign ? float(i32(x[i])) : float(x[i])) : f32(x[i]);
+        e.cc->store(int(R(L, o[0])[0]), 0, cn > 2 ? c[2] : 0, c[0], cn > 1 ? c[1] : 0, v);
+        break;
+      }
+      case SpvOpControlBarrier: case SpvOpMemoryBarrier: break;  // the workgroup met at the barrier (run_group)
+      case SpvOpAtomicLoad: case SpvOpAtomicStore: case SpvOpAtomicExchange: case SpvOpAtomicCompareExchange:
+      case SpvOpAtomicIIncrement: case SpvOpAtomicIDecrement: case SpvOpAtomicIAdd: case SpvOpAtomicISub:
+      case SpvOpAtomicSMin: case SpvOpAtomicUMin: case SpvOpAtomicSMax: case SpvOpAtomicUMax:
+      case SpvOpAtomicAnd: case SpvOpAtomicOr: case SpvOpAtomicXor:
+        atomic(L, in, e);
+        break;
       case SpvOpImageQuerySizeLod: case SpvOpImageQuerySize: {
-        const Texture& t = texture(A(0)[0], e);
+        const Texture& t = T(type_of(o[2])).sampled == 2 ? *storage_image(A(0)[0], e) : texture(A(0)[0], e);
         const uint32_t lod = in.op == SpvOpImageQuerySizeLod ? A(1)[0] : 0;
         const uint32_t s[3] = {t.width(lod), t.height(lod), t.is_3d() ? t.depth(lod) : t.layers()};
         for (uint32_t i = 0; i < n; ++i) r[i] = s[i];
@@ -1157,6 +1346,7 @@ class Exec {
   // are the nearest present lane's.
   void quad_step(Lane* lanes, uint32_t group, const Inst& in, Env* envs) const {
     const uint32_t* o = M.ops(in);
+    if (in.op == SpvOpControlBarrier) return;  // a fragment quad has no workgroup
     const uint32_t n = std::max(1u, T(in.rtype).words);
     auto src = [&](int l) {
       if (group >> l & 1) return l;
@@ -1218,6 +1408,8 @@ class Exec {
 struct ThreadState {
   const Module* module = nullptr;
   Lane lanes[4];
+  std::vector<Lane> group;      // compute: one lane per invocation of the workgroup
+  std::vector<uint32_t> shared;  // compute: the workgroup's shared memory
 };
 ThreadState& thread_state(const Module& m, uint32_t serial) {
   thread_local std::unordered_map<uint32_t, std::unique_ptr<ThreadState>> states;
@@ -1380,7 +1572,69 @@ class SpirvFS final : public FragmentShader {
   uint32_t serial_;
 };
 
+// A compute shader: a workgroup's invocations run one after another on their own program counters,
+// each until it finishes or reaches OpControlBarrier; when every unfinished invocation waits there,
+// they all go on (a barrier is the boundary between two loops over the group, as sim/pipeline.h says).
+class SpirvCS final : public ComputeShader {
+ public:
+  explicit SpirvCS(std::unique_ptr<Module> m) : m_(std::move(m)), exec_(*m_), serial_(g_serial++) { exec_.index_types(); }
+  const char* name() const override { return m_->name.c_str(); }
+  glm::uvec3 local_size() const override { return {m_->local_size[0], m_->local_size[1], m_->local_size[2]}; }
+  ShaderCost cost() const override { return m_->cost; }
+  void run_group(ComputeContext& ctx) const override {
+    const Module& M = *m_;
+    ThreadState& ts = thread_state(M, serial_);
+    const uint32_t lx = M.local_size[0], ly = M.local_size[1], lz = M.local_size[2], n = lx * ly * lz;
+    if (ts.group.size() != n) ts.group.resize(n);
+    ts.shared.assign(M.shared_words, 0);  // Vulkan leaves it undefined; zero keeps replays deterministic
+    Env e{ctx.res, ctx.sampling, nullptr, 0, &ctx, ts.shared.data()};
+    for (uint32_t i = 0; i < n; ++i) {
+      Lane& L = ts.group[i];
+      exec_.reset(L);
+      const uint32_t local[3] = {i % lx, (i / lx) % ly, i / (lx * ly)};
+      for (const Var& v : M.vars) {
+        if (v.storage != SpvStorageClassInput) continue;
+        uint32_t* d = L.mem.data() + v.flat;
+        switch (v.builtin) {
+          case SpvBuiltInLocalInvocationId: for (int k = 0; k < 3; ++k) d[k] = local[k]; break;
+          case SpvBuiltInGlobalInvocationId:
+            for (int k = 0; k < 3; ++k) d[k] = ctx.group_id[k] * M.local_size[k] + local[k];
+            break;
+          case SpvBuiltInWorkgroupId: for (int k = 0; k < 3; ++k) d[k] = ctx.group_id[k]; break;
+          case SpvBuiltInNumWorkgroups: for (int k = 0; k < 3; ++k) d[k] = ctx.group_count[k]; break;
+          case SpvBuiltInLocalInvocationIndex: d[0] = i; break;
+          default: break;
+        }
+      }
+    }
+    (void)lz;
+    for (;;) {
+      bool waiting = false;
+      for (uint32_t i = 0; i < n; ++i) {
+        Lane& L = ts.group[i];
+        // Derivatives and implicit-LOD samples have no quad here: they run as a lone lane's.
+        while (!L.done) {
+          exec_.run(L, e);
+          if (L.done || M.insts[L.pc].op == SpvOpControlBarrier) break;
+        }
+        waiting |= !L.done;
+      }
+      if (!waiting) break;  // else every unfinished invocation is at a barrier, and runs on past it
+    }
+  }
+
+ private:
+  std::unique_ptr<Module> m_;
+  Exec exec_;
+  uint32_t serial_;
+};
+
 }  // namespace
+
+std::unique_ptr<ComputeShader> make_compute_shader(const std::string& name, const std::string& entry, const std::string& interface,
+                                                   const std::vector<uint8_t>& spirv) {
+  return std::make_unique<SpirvCS>(std::make_unique<Module>(name, Stage::Compute, entry, interface, spirv));
+}
 
 std::unique_ptr<VertexShader> make_vertex_shader(const std::string& name, const std::string& entry, const std::string& interface,
                                                  const std::vector<uint8_t>& spirv) {
@@ -1396,7 +1650,7 @@ void register_module(const std::string& name, Stage stage, const std::string& en
   // Registered shaders live for the process (the registry holds plain pointers).
   if (stage == Stage::Vertex) register_shader(make_vertex_shader(name, entry, interface, spirv).release());
   else if (stage == Stage::Fragment) register_shader(make_fragment_shader(name, entry, interface, spirv).release());
-  else throw InputError("SPIR-V shader '" + name + "': compute shaders are not supported yet");
+  else register_shader(make_compute_shader(name, entry, interface, spirv).release());
 }
 
 }  // namespace tessera::spirv

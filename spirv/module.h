@@ -31,5 +31,10 @@ std::unique_ptr<VertexShader> make_vertex_shader(const std::string& name, const 
                                                  const std::string& interface, const std::vector<uint8_t>& spirv);
 std::unique_ptr<FragmentShader> make_fragment_shader(const std::string& name, const std::string& entry,
                                                      const std::string& interface, const std::vector<uint8_t>& spirv);
+// Compute: storage buffers are the dispatch's rw_buffers (uniform buffers its bindings' buffers), storage
+// images its rw_textures, numbered by the interface's "images" list; OpControlBarrier synchronises the
+// workgroup; atomics on storage buffers are atomic across workgroups (threads).
+std::unique_ptr<ComputeShader> make_compute_shader(const std::string& name, const std::string& entry,
+                                                   const std::string& interface, const std::vector<uint8_t>& spirv);
 
 }  // namespace tessera::spirv

@@ -49,7 +49,7 @@ find_program(TESSERA_GLSLANG glslangValidator)
 set(_spirv_dir "${CMAKE_CURRENT_BINARY_DIR}/spirv")
 set(_spirv_outputs "")
 if(TESSERA_GLSLANG)
-  foreach(_shader basic.vert quad.frag gather.frag)
+  foreach(_shader basic.vert quad.frag gather.frag group.comp)
     add_custom_command(OUTPUT "${_spirv_dir}/${_shader}.spv"
                        COMMAND ${CMAKE_COMMAND} -E make_directory "${_spirv_dir}"
                        COMMAND ${TESSERA_GLSLANG} -V -o "${_spirv_dir}/${_shader}.spv" "${CMAKE_CURRENT_SOURCE_DIR}/spirv/${_shader}" > /dev/null
@@ -79,7 +79,7 @@ endif()
 if(TARGET VkLayer_tessera_capture AND TESSERA_GLSLANG)
   find_package(Vulkan QUIET)
   if(TARGET Vulkan::Vulkan)
-    foreach(_shader flat.vert flat.frag)
+    foreach(_shader flat.vert flat.frag particles.comp pulled.vert pulled.frag gbuffer.vert gbuffer.frag light.vert light.frag formats.vert)
       add_custom_command(OUTPUT "${_spirv_dir}/${_shader}.spv"
                          COMMAND ${CMAKE_COMMAND} -E make_directory "${_spirv_dir}"
                          COMMAND ${TESSERA_GLSLANG} -V -o "${_spirv_dir}/${_shader}.spv" "${CMAKE_CURRENT_SOURCE_DIR}/vulkan_apps/${_shader}" > /dev/null
@@ -89,5 +89,14 @@ if(TARGET VkLayer_tessera_capture AND TESSERA_GLSLANG)
     target_link_libraries(tessera_vk_offscreen PRIVATE Vulkan::Vulkan)
     add_dependencies(test_vulkan_capture tessera_vk_offscreen)
     target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_VK_OFFSCREEN="$<TARGET_FILE:tessera_vk_offscreen>" TESSERA_SPIRV_TEST_DIR="${_spirv_dir}")
+    # The compute -> storage buffer -> draw and the two-subpass deferred applications.
+    set(_passes_spv "")
+    foreach(_shader particles.comp pulled.vert pulled.frag gbuffer.vert gbuffer.frag light.vert light.frag formats.vert)
+      list(APPEND _passes_spv "${_spirv_dir}/${_shader}.spv")
+    endforeach()
+    add_executable(tessera_vk_passes vulkan_apps/passes.cpp ${_passes_spv})
+    target_link_libraries(tessera_vk_passes PRIVATE Vulkan::Vulkan)
+    add_dependencies(test_vulkan_capture tessera_vk_passes)
+    target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_VK_PASSES="$<TARGET_FILE:tessera_vk_passes>")
   endif()
 endif()

@@ -12,6 +12,8 @@
 #include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "sim/counters.h"
+#include "sim/pipeline.h"
 #include "sim/texture.h"
 #include "traces/trace.h"
 #ifdef TESSERA_HAVE_SPIRV
@@ -133,6 +135,63 @@ TEST(Spirv, WrongStageAndMissingEntryAreErrors) {
   EXPECT_THROW(spirv::make_vertex_shader("x", "other", R"({"buffers":[[0,0,0]],"textures":[]})", code), InputError);
   EXPECT_THROW(spirv::make_vertex_shader("x", "main", R"({"buffers":[],"textures":[]})", code), InputError);  // set 0 binding 0 not in the layout
 }
+// A compute shader's workgroups run one at a time here, in the order the device's chunks run them
+// (x fastest); 3 groups of 8 x 2 invocations.
+TEST(Spirv, ComputeSharedMemoryBarrierAtomicsAndStorageImage) {
+  const std::vector<uint8_t> code = spv("group.comp");
+  NEED_SPV(code);
+  auto cs = spirv::make_compute_shader("t.cs", "main", R"({"header_bytes":64,"buffers":[[0,0,0],[0,1,0]],"textures":[],"images":[[0,2,0]]})", code);
+  EXPECT_EQ(cs->local_size(), glm::uvec3(8, 2, 1));
+  Buffer ubo, ssbo;
+  const uint32_t scale[4] = {3, 0, 0, 0};
+  ubo.bytes.resize(16);
+  std::memcpy(ubo.bytes.data(), scale, 16);
+  ssbo.bytes.assign(8 + 48 * 4, 0);
+  TextureDesc d;
+  d.format = Format::RGBA32F;
+  d.width = 24;
+  d.height = 2;
+  Texture img(d);
+  std::vector<float> start(24 * 2 * 4, 0.5f);  // imageLoad reads these before the store
+  img.upload(0, 0, start.data(), start.size() * 4);
+  const std::vector<uint8_t> uniforms = header(0, 0);
+  ShaderResources res;
+  res.uniforms = uniforms.data();
+  res.uniform_bytes = uniforms.size();
+  res.buffers[0] = &ubo;
+  SampleContext sampling;
+  Counters counters;
+  ComputeContext ctx;
+  ctx.res = &res;
+  ctx.rw_buffers[1] = &ssbo;
+  ctx.rw_textures[0] = &img;
+  ctx.sampling = &sampling;
+  ctx.counters = &counters;
+  ctx.group_count = glm::uvec3(3, 1, 1);
+  for (uint32_t g = 0; g < 3; ++g) {
+    ctx.group_id = glm::uvec3(g, 0, 0);
+    cs->run_group(ctx);
+  }
+  uint32_t total = 0;
+  int32_t lowest = 0;
+  std::memcpy(&total, ssbo.bytes.data(), 4);
+  std::memcpy(&lowest, ssbo.bytes.data() + 4, 4);
+  // Sum over x = 0..23 (two rows) of x + 1 = 2 x 300; min over (y - group) = 0 - 2.
+  EXPECT_EQ(total, 600u);
+  EXPECT_EQ(lowest, -2);
+  // Each invocation read its mirror's shared word after the barrier: order[16 g + l] = 3 (15 - l).
+  for (uint32_t i = 0; i < 48; ++i) {
+    uint32_t v = 0;
+    std::memcpy(&v, ssbo.bytes.data() + 8 + 4 * i, 4);
+    EXPECT_EQ(v, 3u * (15u - i % 16u)) << i;
+  }
+  for (uint32_t y = 0; y < 2; ++y)
+    for (uint32_t x = 0; x < 24; ++x)
+      EXPECT_EQ(img.load(0, 0, x, y, 0), glm::vec4(0.5f + float(x % 8), 0.5f + float(y), 0.5f + float(x / 8), 3.5f)) << x << "," << y;
+  EXPECT_EQ(sampling.texel_fetches, 48u);                       // one imageLoad per invocation
+  EXPECT_EQ(counters.texture_bytes_written, 48u * 16u);         // one RGBA32F imageStore each
+}
+
 // The same error from a trace: `tessera trace validate` and `replay` refuse it in one line, exit code 2,
 // with no output folder left behind.
 TEST(Spirv, TraceWithAnUnsupportedShaderIsBadInput) {

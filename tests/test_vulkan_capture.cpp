@@ -158,7 +158,7 @@ struct Offscreen {
   std::string trace, out, app_image;
   nlohmann::json reference, stats;
 };
-Offscreen capture_offscreen(const std::string& mode) {
+Offscreen capture_offscreen(const std::string& mode, const std::string& app = TESSERA_VK_OFFSCREEN) {
   Offscreen o;
   const std::string dir = std::string(TESSERA_TEST_TMP) + "/offscreen_" + mode;
   fs::remove_all(dir);
@@ -169,7 +169,7 @@ Offscreen capture_offscreen(const std::string& mode) {
   std::string log;
   EXPECT_EQ(run("VK_ICD_FILENAMES=" + std::string(kLvp) + " VK_LAYER_PATH=" TESSERA_CAPTURE_LAYER_DIR
                 " VK_INSTANCE_LAYERS=VK_LAYER_TESSERA_capture TESSERA_CAPTURE_FRAMES=1 TESSERA_CAPTURE_OUT=" + o.trace + " " +
-                TESSERA_VK_OFFSCREEN " " + mode + " " TESSERA_SPIRV_TEST_DIR " " + o.app_image, &log), 0) << log;
+                app + " " + mode + " " TESSERA_SPIRV_TEST_DIR " " + o.app_image, &log), 0) << log;
   EXPECT_EQ(run(std::string(TESSERA_BINARY) + " replay " + o.trace + " --arch desktop-imr,mali-g710-like --out " + o.out, &log), 0) << log;
   std::ifstream rf(o.out + "/reference/presented.json");
   if (rf) o.reference = nlohmann::json::parse(rf);
@@ -211,6 +211,97 @@ TEST_F(VulkanCapture, OffscreenTexturedMeshWithMsaaResolve) {
   const nlohmann::json& p = o.stats.at("passes").at(0);
   EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u);
 }
+
+#ifdef TESSERA_VK_PASSES
+// tests/vulkan_apps/passes.cpp `compute`: a dispatch writes 4 quads' vertices into a storage buffer,
+// a draw pulls them from it. Its colours depend on shared memory, barriers and atomics being right.
+TEST_F(VulkanCapture, ComputeWritesAStorageBufferThatADrawReads) {
+  const Offscreen o = capture_offscreen("compute", TESSERA_VK_PASSES);
+  ASSERT_FALSE(o.reference.is_null());
+  std::string info;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " trace info " + o.trace, &info), 0) << info;
+  EXPECT_NE(info.find("dispatches: 1\n"), std::string::npos) << info;
+  EXPECT_NE(info.find("vk_pass0: compute, 1 dispatch(es)"), std::string::npos) << info;
+  EXPECT_NE(info.find("(compute, entry main"), std::string::npos) << info;
+  // Flat colours of exact 8-bit codes (red 51, green 30 + 60 g, blue 200) and no edge through a pixel
+  // centre but the quads' diagonals (which cover each pixel once either way): byte-identical to lavapipe.
+  EXPECT_EQ(o.reference.at("pixels_differing").get<uint64_t>(), 0u) << o.reference.dump();
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(o.out + "/frame.png", w, h);
+  ASSERT_EQ(w * h, 64u * 48u);
+  for (uint32_t g = 0; g < 4; ++g) {  // the centre pixel of quad g
+    const uint32_t x = 4 + 30 * (g % 2) + 12, y = 4 + 20 * (g / 2) + 8;
+    const uint8_t* p = ours.data() + (size_t(y) * w + x) * 4;
+    EXPECT_EQ(int(p[0]), 51) << g;
+    EXPECT_EQ(int(p[1]), int(30 + 60 * g)) << g;
+    EXPECT_EQ(int(p[2]), 200) << g;
+  }
+  // The compute pass: 4 workgroups of 64 invocations. The draw: 24 pulled vertices, 8 triangles, and
+  // 4 x 24 x 16 pixel centres inside the quads.
+  const nlohmann::json& c = o.stats.at("passes").at(0);
+  EXPECT_EQ(c.at("workgroups").get<uint64_t>(), 4u);
+  EXPECT_EQ(c.at("invocations").get<uint64_t>(), 256u);
+  const nlohmann::json& p = o.stats.at("passes").at(1);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 8u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 24u);
+  EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 4u * 24u * 16u);
+  EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), 4u * 24u * 16u);
+}
+
+// tests/vulkan_apps/passes.cpp `deferred`: a G-buffer subpass, then a lighting subpass reading it through
+// input attachments, in one render pass.
+TEST_F(VulkanCapture, DeferredSubpassesWithInputAttachments) {
+  const Offscreen o = capture_offscreen("deferred", TESSERA_VK_PASSES);
+  ASSERT_FALSE(o.reference.is_null());
+  std::string info;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " trace info " + o.trace, &info), 0) << info;
+  EXPECT_NE(info.find("2 subpass(es), 2 draw(s)"), std::string::npos) << info;
+  EXPECT_NE(info.find("color2(CLEAR/STORE)"), std::string::npos) << info;
+  // Bound and reason in docs/vulkan-capture.md: the albedo is whole 8-bit codes, so the G-buffer's
+  // albedo is the same; the lit value is a float product (smooth normals through RGBA16F, a normalize,
+  // a dot product) that llvmpipe evaluates in another order (fused multiply-adds, vectorised
+  // interpolation), so where it sits within a rounding error of a half code the stored byte is one off.
+  // Never more than one code (measured: 266 of 3072 pixels).
+  EXPECT_LE(o.reference.at("max_abs_difference").get<int>(), 1) << o.reference.dump();
+  EXPECT_TRUE(o.reference.at("psnr_infinite").get<bool>() || o.reference.at("psnr_db").get<double>() >= 55.0) << o.reference.dump();
+  // Subpass 0: the 24 x 24 grid, 2 triangles per cell; subpass 1: one triangle over the whole target,
+  // every pixel shaded once. The grid covers NDC [-0.9, 0.9]^2 and no grid line crosses a pixel centre
+  // at this size (its lines sit at x = 3.2 + 2.4 i, y = 2.4 + 1.8 j px), so its shaded pixels are the
+  // centres inside: x in [3.2, 60.8) -> 3..60 (58 columns), y in [2.4, 45.6) -> 2..45 (44 rows).
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 24u * 24u * 2u + 1u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 3u * (24u * 24u * 2u + 1u));
+  EXPECT_EQ(p.at("fragments_shaded").get<uint64_t>(), 58u * 44u + 64u * 48u);
+  EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 64u * 48u);  // pixels covered in the pass: all of them
+}
+
+// tests/vulkan_apps/passes.cpp `formats`: vertex formats other than 32-bit floats, a strip, a fan, a
+// primitive restart and a first instance, each drawing a flat 16 x 16 quad of exact 8-bit codes.
+TEST_F(VulkanCapture, VertexFormatsStripsFansRestartAndFirstInstance) {
+  const Offscreen o = capture_offscreen("formats", TESSERA_VK_PASSES);
+  ASSERT_FALSE(o.reference.is_null());
+  EXPECT_EQ(o.reference.at("pixels_differing").get<uint64_t>(), 0u) << o.reference.dump();
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(o.out + "/frame.png", w, h);
+  ASSERT_EQ(w * h, 64u * 48u);
+  // The centre of each quad: strip (UNORM8 colour), fan (UINT code 40 | 220 << 8, SINT16 pair -90, 30),
+  // restart strip's two quads, the list moved 40 px by instance 1's offset (instance 0's place is the strip's).
+  const struct { uint32_t x, y; int r, g, b; } want[5] = {
+      {12, 12, 200, 100, 50}, {32, 12, 40, 220, 120}, {12, 36, 10, 20, 30}, {32, 36, 250, 5, 200}, {52, 12, 200, 100, 50}};
+  for (const auto& q : want) {
+    const uint8_t* p = ours.data() + (size_t(q.y) * w + q.x) * 4;
+    EXPECT_EQ(int(p[0]), q.r) << q.x << "," << q.y;
+    EXPECT_EQ(int(p[1]), q.g) << q.x << "," << q.y;
+    EXPECT_EQ(int(p[2]), q.b) << q.x << "," << q.y;
+  }
+  // 5 quads of 16 x 16 pixel centres, 2 triangles each (a strip or fan of 4 vertices is 2 triangles, the
+  // restart cuts 9 indices into two such strips), each triangle 3 vertex references.
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 10u);
+  EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 30u);
+  EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 5u * 16u * 16u);
+}
+#endif
 #endif
 
 }  // namespace

@@ -814,7 +814,15 @@ TraceSummary validate(TraceReader& reader, bool load_blobs) {
           if constexpr (std::is_same_v<T, EndRenderPassCmd>) {
             if (!sum.pass_lines.empty()) sum.pass_lines.back() += ", " + std::to_string(pass_draws) + " draw(s)";
           }
+          if constexpr (std::is_same_v<T, BeginComputePassCmd>) {
+            sum.pass_lines.push_back(cmd.name + ": compute");
+            pass_draws = 0;
+          }
+          if constexpr (std::is_same_v<T, EndComputePassCmd>) {
+            if (!sum.pass_lines.empty()) sum.pass_lines.back() += ", " + std::to_string(pass_draws) + " dispatch(es)";
+          }
           if constexpr (std::is_same_v<T, DispatchCmd>) {
+            ++pass_draws;  // dispatches of the open compute pass
             ++sum.dispatches;
             sum.uniform_bytes += cmd.dispatch.bindings.uniforms.size();
           }
