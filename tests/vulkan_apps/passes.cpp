@@ -629,12 +629,17 @@ int main(int argc, char** argv) {
   VkSubmitInfo sbi{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   sbi.commandBufferCount = 1;
   sbi.pCommandBuffers = &cmd;
-  // The frame's time on the driver (submit to idle), for the speed comparison in docs/vulkan-capture.md.
-  const auto t0 = std::chrono::steady_clock::now();
-  CHECK(vkQueueSubmit(q, 1, &sbi, VK_NULL_HANDLE));
-  CHECK(vkQueueWaitIdle(q));
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("frame_ms %.3f\n", ms);
+  // The frame's time on the driver (submit to idle), for the speed comparison in docs/vulkan-capture.md:
+  // submitted twice, since llvmpipe compiles shader variants at the first draw that needs them (the
+  // second submission is the application's second frame: not captured with TESSERA_CAPTURE_FRAMES=1).
+  double ms[2];
+  for (double& t : ms) {
+    const auto t0 = std::chrono::steady_clock::now();
+    CHECK(vkQueueSubmit(q, 1, &sbi, VK_NULL_HANDLE));
+    CHECK(vkQueueWaitIdle(q));
+    t = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+  std::printf("frame_ms first %.3f second %.3f\n", ms[0], ms[1]);
   std::ofstream f(argv[3], std::ios::binary);
   f.write(static_cast<const char*>(readback.p), std::streamsize(W) * H * 4);
   vkDestroyDevice(dev, nullptr);
