@@ -301,6 +301,17 @@ TEST_F(VulkanCapture, VertexFormatsStripsFansRestartAndFirstInstance) {
   EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 30u);
   EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 5u * 16u * 16u);
 }
+
+// The same frame through dynamic rendering (vkCmdBeginRendering): the same image, exactly.
+TEST_F(VulkanCapture, DynamicRenderingFrameEqualsLavapipe) {
+  const Offscreen o = capture_offscreen("dynamic", TESSERA_VK_PASSES);
+  ASSERT_FALSE(o.reference.is_null());
+  std::string info;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " trace info " + o.trace, &info), 0) << info;
+  EXPECT_NE(info.find("vk_pass0: color0(CLEAR/STORE), 1 subpass(es), 4 draw(s)"), std::string::npos) << info;
+  EXPECT_EQ(o.reference.at("pixels_differing").get<uint64_t>(), 0u) << o.reference.dump();
+  EXPECT_EQ(o.stats.at("passes").at(0).at("covered_pixels").get<uint64_t>(), 5u * 16u * 16u);
+}
 #endif
 #endif
 

@@ -11,6 +11,8 @@
 //             positions, R8G8B8A8_UNORM colours, R32_UINT and R16G16_SINT codes): a triangle strip, a fan,
 //             an indexed list drawn with first instance 1 (its per-instance offset moves it), and an
 //             indexed strip of two quads cut by a primitive restart (0xFFFF).
+//   dynamic   the `formats` frame through dynamic rendering (vkCmdBeginRendering, Vulkan 1.3) instead of
+//             a VkRenderPass.
 // Usage: tessera_vk_passes MODE SPIRV_DIR OUT.rgba [W H]
 #include <vulkan/vulkan.h>
 
@@ -230,14 +232,14 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::string mode = argv[1], spv = argv[2];
-  const bool deferred = mode == "deferred", formats = mode == "formats";
+  const bool deferred = mode == "deferred", dynamic = mode == "dynamic", formats = mode == "formats" || dynamic;
   if (!deferred && !formats && mode != "compute") return 2;
   if (argc == 6) W = uint32_t(std::atoi(argv[4])), H = uint32_t(std::atoi(argv[5]));
   if (W == 0 || H == 0 || W > 8192 || H > 8192) return 2;
 
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
-  app.pApplicationName = deferred ? "tessera-passes-deferred" : formats ? "tessera-passes-formats" : "tessera-passes-compute";
-  app.apiVersion = VK_API_VERSION_1_1;
+  app.pApplicationName = deferred ? "tessera-passes-deferred" : dynamic ? "tessera-passes-dynamic" : formats ? "tessera-passes-formats" : "tessera-passes-compute";
+  app.apiVersion = dynamic ? VK_API_VERSION_1_3 : VK_API_VERSION_1_1;
   VkInstanceCreateInfo ici{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
   ici.pApplicationInfo = &app;
   VkInstance inst;
@@ -255,6 +257,17 @@ int main(int argc, char** argv) {
   VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
   dci.queueCreateInfoCount = 1;
   dci.pQueueCreateInfos = &qi;
+  VkPhysicalDeviceDynamicRenderingFeatures drf{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DYNAMIC_RENDERING_FEATURES};
+  drf.dynamicRendering = VK_TRUE;
+  if (dynamic) {
+    VkPhysicalDeviceProperties props;
+    vkGetPhysicalDeviceProperties(pd, &props);
+    if (props.apiVersion < VK_API_VERSION_1_3) {
+      std::fprintf(stderr, "passes: the device has no Vulkan 1.3 (dynamic rendering)\n");
+      return 3;
+    }
+    dci.pNext = &drf;
+  }
   CHECK(vkCreateDevice(pd, &dci, nullptr, &dev));
   VkQueue q;
   vkGetDeviceQueue(dev, 0, 0, &q);
@@ -293,17 +306,22 @@ int main(int argc, char** argv) {
     rpi.pAttachments = &a;
     rpi.subpassCount = 1;
     rpi.pSubpasses = &sub;
-    VkRenderPass rp;
-    CHECK(vkCreateRenderPass(dev, &rpi, nullptr, &rp));
-    VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
-    fbi.renderPass = rp;
-    fbi.attachmentCount = 1;
-    fbi.pAttachments = &out_view;
-    fbi.width = W;
-    fbi.height = H;
-    fbi.layers = 1;
-    VkFramebuffer fb;
-    CHECK(vkCreateFramebuffer(dev, &fbi, nullptr, &fb));
+    VkRenderPass rp = VK_NULL_HANDLE;
+    VkFramebuffer fb = VK_NULL_HANDLE;
+    if (!dynamic) {
+      CHECK(vkCreateRenderPass(dev, &rpi, nullptr, &rp));
+      VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
+      fbi.renderPass = rp;
+      fbi.attachmentCount = 1;
+      fbi.pAttachments = &out_view;
+      fbi.width = W;
+      fbi.height = H;
+      fbi.layers = 1;
+      CHECK(vkCreateFramebuffer(dev, &fbi, nullptr, &fb));
+    }
+    VkPipelineRenderingCreateInfo prci{VK_STRUCTURE_TYPE_PIPELINE_RENDERING_CREATE_INFO};
+    prci.colorAttachmentCount = 1;
+    prci.pColorAttachmentFormats = &cf;
     VkDescriptorSetLayout empty = set_layout({});
     VkPipelineLayout pl = pipeline_layout(empty, 4, VK_SHADER_STAGE_VERTEX_BIT);
     VkPipelineShaderStageCreateInfo st[2] = {stage(VK_SHADER_STAGE_VERTEX_BIT, load_module(spv + "/formats.vert.spv")),
@@ -332,6 +350,7 @@ int main(int argc, char** argv) {
       fx.into(gpi);
       gpi.layout = pl;
       gpi.renderPass = rp;
+      if (dynamic) gpi.pNext = &prci;
       CHECK(vkCreateGraphicsPipelines(dev, VK_NULL_HANDLE, 1, &gpi, nullptr, &pipes[k]));
     }
     // Vertices: 16 bytes each (snorm16 x2, unorm8 x4, uint32, sint16 x2). Quad q's corners in strip order.
@@ -370,7 +389,23 @@ int main(int argc, char** argv) {
     rbi.renderArea = {{0, 0}, {W, H}};
     rbi.clearValueCount = 1;
     rbi.pClearValues = clears;
-    vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
+    VkRenderingAttachmentInfo rai{VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO};
+    rai.imageView = out_view;
+    rai.imageLayout = VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL;
+    rai.loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR;
+    rai.storeOp = VK_ATTACHMENT_STORE_OP_STORE;
+    rai.clearValue = clears[0];
+    VkRenderingInfo ri{VK_STRUCTURE_TYPE_RENDERING_INFO};
+    ri.renderArea = {{0, 0}, {W, H}};
+    ri.layerCount = 1;
+    ri.colorAttachmentCount = 1;
+    ri.pColorAttachments = &rai;
+    if (dynamic) {
+      barrier(cmd, out_image, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL);
+      vkCmdBeginRendering(cmd, &ri);
+    } else {
+      vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
+    }
     VkBuffer bufs[2] = {vbuf.b, ibuf.b};
     VkDeviceSize offs[2] = {0, 0};
     vkCmdBindVertexBuffers(cmd, 0, 2, bufs, offs);
@@ -390,7 +425,12 @@ int main(int argc, char** argv) {
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipes[3]);
     vkCmdBindIndexBuffer(cmd, lbuf.b, 0, VK_INDEX_TYPE_UINT16);
     vkCmdDrawIndexed(cmd, 6, 1, 0, 0, 1);
-    vkCmdEndRenderPass(cmd);
+    if (dynamic) {
+      vkCmdEndRendering(cmd);
+      barrier(cmd, out_image, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL);
+    } else {
+      vkCmdEndRenderPass(cmd);
+    }
   } else if (!deferred) {
     // Compute: the storage buffer holds a header (the atomic maximum) and 2 vec4 per vertex.
     const uint32_t groups = 4, verts = groups * 6;
