@@ -53,7 +53,9 @@ void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
   }
   try {
     Imf::Header header(int(img.width), int(img.height));
-    header.compression() = Imf::ZIP_COMPRESSION;
+    // PIZ: lossless and, measured on 1080p frames and G-buffer targets (docs/benchmarks.md), 1.5-2.3x
+    // faster to encode than ZIP's 16 scanlines at about the same size (smaller on half data).
+    header.compression() = Imf::PIZ_COMPRESSION;
     const Imf::PixelType pixel_type = type == ExrPixel::Half ? Imf::HALF : Imf::FLOAT;
     // Half planes are converted with Tessera's own round-to-nearest-even, matching RGBA16F targets.
     std::vector<std::vector<uint16_t>> halves;

@@ -16,7 +16,7 @@ struct ExrImage {
   std::vector<std::vector<float>> planes;
 };
 
-// Writes with ZIP compression. Throws InputError naming the path on failure.
+// Writes with PIZ compression (lossless wavelet; chosen for encode speed). Throws InputError naming the path on failure.
 void write_exr(const std::string& path, const ExrImage& img, ExrPixel type);
 // Reads every channel as float (for tests and tools). Throws InputError on failure.
 ExrImage read_exr(const std::string& path);

@@ -53,8 +53,15 @@ class RunReport::Capture final : public PipelineObserver {
     ExrPixel type;
   };
   std::vector<Image> images;
+  double ms = 0.0;  // spent copying targets out, for host_ms.capture_targets
   void end_pass(const PassRecord& p) override {
     if (!enabled) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    struct Add {
+      const std::chrono::steady_clock::time_point t0;
+      double& ms;
+      ~Add() { ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count(); }
+    } add{t0, ms};
     for (size_t i = 0; i < p.attachments.size(); ++i) {
       const AttachmentDesc& a = p.attachments[i];
       const Texture& t = dev_.texture(a.texture);
@@ -109,6 +116,35 @@ class RunReport::Capture final : public PipelineObserver {
   Device& dev_;
 };
 
+// An architecture model's pass-boundary work (begin_pass, and end_pass: the serial end-of-pass costing,
+// e.g. the L2 reuse pass over the tiles' misses) runs after the device has timed the pass, so it is in no
+// pass's host_ms. This wrapper times it for stats.json's host_ms.model_pass_ends; the per-tile texel
+// sinks go straight to the model (they run inside the passes and are in their host_ms).
+class RunReport::TimedModel final : public PipelineObserver {
+ public:
+  explicit TimedModel(PipelineObserver* m, double* ms) : m_(m), ms_(ms) {}
+  void begin_pass(const RenderPassDesc& d) override { timed([&] { m_->begin_pass(d); }); }
+  void on_primitives(const uint32_t* draw, const int16_t* bounds, size_t count) override { m_->on_primitives(draw, bounds, count); }
+  TexelSink* texel_sink(uint32_t tile) override { return m_->texel_sink(tile); }
+  void on_tile(uint32_t index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override {
+    m_->on_tile(index, tile, primitives, c);
+  }
+  void end_pass(const PassRecord& r) override { timed([&] { m_->end_pass(r); }); }
+  void on_draw(const DrawCommand& cmd) override { m_->on_draw(cmd); }
+  void on_next_subpass() override { m_->on_next_subpass(); }
+  void on_dispatch(const DispatchCommand& cmd) override { m_->on_dispatch(cmd); }
+
+ private:
+  template <class F>
+  void timed(F&& f) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    *ms_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+  PipelineObserver* m_;
+  double* ms_;
+};
+
 RunReport::RunReport(Device& dev, OutputDir& out, const RunInfo& info)
     : dev_(dev), out_(out), info_(info), capture_(std::make_unique<Capture>(dev)) {
   fanout_.add(capture_.get());
@@ -120,11 +156,26 @@ void RunReport::add_architecture(const ArchConfig& arch) {
   a.model = make_arch_model(arch);
   a.model->attach_device(&dev_);
   a.config = arch.to_json();
-  fanout_.add(a.model.get());
+  timed_models_.push_back(std::make_unique<TimedModel>(a.model.get(), &model_pass_end_ms_));
+  fanout_.add(timed_models_.back().get());
   archs_.push_back(std::move(a));
 }
 
-RunReport::~RunReport() { dev_.set_observer(nullptr); }
+RunReport::~RunReport() {
+  // A run that failed mid-way still lets its encodes finish before their buffers go (errors dropped: the
+  // run's own error is the one reported).
+  for (tbb::task_group& g : frame_png_jobs_) {
+    try {
+      g.wait();
+    } catch (...) {
+    }
+  }
+  dev_.set_observer(nullptr);
+}
+
+void RunReport::wait_frame_pngs() {
+  for (tbb::task_group& g : frame_png_jobs_) g.wait();
+}
 
 void RunReport::set_event_recorder(trace::EventRecorder* r) {
   events_ = r;
@@ -133,7 +184,7 @@ void RunReport::set_event_recorder(trace::EventRecorder* r) {
 
 void RunReport::begin_frame(int frame) {
   if (events_) events_->begin_frame(frame);
-  capture_->enabled = images_ && frame == info_.frames - 1;
+  capture_->enabled = images_ && !info_.minimal_outputs && frame == info_.frames - 1;
   dev_.clear_passes();
   for (Arch& a : archs_) a.model->begin_frame(frame);
 }
@@ -175,7 +226,12 @@ void RunReport::end_frame(int frame, float time_s, const FrameOutput& fo, const 
   if (info_.frames > 1) {
     char name[64];
     std::snprintf(name, sizeof name, "frames/%04d.png", frame);
-    write_png(out_.file(name), disp.width(), disp.height(), disp.data(0));
+    const size_t k = size_t(frame) % 2;
+    frame_png_jobs_[k].wait();  // the encode of two frames ago is done with this buffer
+    std::vector<uint8_t>& px = frame_png_[k];
+    px.resize(size_t(disp.width()) * disp.height() * 4);
+    std::memcpy(px.data(), disp.data(0), px.size());
+    frame_png_jobs_[k].run([&px, w = disp.width(), h = disp.height(), path = out_.file(name)] { write_png(path, w, h, px.data()); });
   }
   if (frame == info_.frames - 1) {
     last_records_ = dev_.passes();
@@ -268,7 +324,6 @@ void RunReport::cost_frame(int frame, float time_s, const nlohmann::json& passes
 }
 
 void RunReport::write_images() {
-  const uint32_t W = info_.width, H = info_.height;
   // Temporary names are taken here, in order; the files are then encoded in parallel.
   std::vector<std::function<void()>> writes;
   const Texture& hdr = dev_.texture(last_out_.hdr);
@@ -291,10 +346,19 @@ void RunReport::write_images() {
     writes.push_back([img = std::move(img), path = out_.file("reference/" + r.effect + ".exr")] { write_exr(path, img, ExrPixel::Float); });
     host_ms_["reference." + r.effect] = r.host_ms;
   }
+  if (!info_.minimal_outputs) write_diagnostic_images(writes);
+  tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
+}
+
+// targets/, counters/ and overdraw.png (not in --outputs minimal); `writes` runs after this returns.
+void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writes) {
+  const uint32_t W = info_.width, H = info_.height;
   for (const Capture::Image& c : capture_->images)
     writes.push_back([&c, path = out_.file("targets/" + c.name + ".exr")] { write_exr(path, c.image, c.type); });
-  std::vector<uint32_t> overdraw(size_t(W) * H, 0);
-  std::vector<ExrImage> counter_images;
+  overdraw_.assign(size_t(W) * H, 0);
+  std::vector<uint32_t>& overdraw = overdraw_;
+  std::vector<ExrImage>& counter_images = counter_images_;
+  counter_images.clear();
   counter_images.reserve(last_records_.size());
   for (const PassRecord& p : last_records_) {
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
@@ -308,18 +372,21 @@ void RunReport::write_images() {
     if (p.pixels->shaded.size() == overdraw.size())
       for (size_t i = 0; i < overdraw.size(); ++i) overdraw[i] += p.pixels->shaded[i];
   }
-  writes.push_back([&, path = out_.file("overdraw.png")] {
-    write_heatmap_png(path, W, H, overdraw.data(), "fragments shaded per pixel");
+  writes.push_back([this, W, H, path = out_.file("overdraw.png")] {
+    write_heatmap_png(path, W, H, overdraw_.data(), "fragments shaded per pixel");
   });
-  tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
 }
 
 void RunReport::write() {
   const auto t_write = std::chrono::steady_clock::now();
   if (images_) write_images();
+  wait_frame_pngs();
+  if (!archs_.empty()) host_ms_["model_pass_ends"] = model_pass_end_ms_;
+  if (capture_->ms > 0.0) host_ms_["capture_targets"] = capture_->ms;
   host_ms_["write"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_write).count();
 
-  for (const Arch& a : archs_) write_arch_pictures(a, archs_.size() == 1 ? "" : a.config["name"].get<std::string>() + "/");
+  if (!info_.minimal_outputs)
+    for (const Arch& a : archs_) write_arch_pictures(a, archs_.size() == 1 ? "" : a.config["name"].get<std::string>() + "/");
   if (archs_.size() <= 1) {
     const Arch* arch = archs_.empty() ? nullptr : &archs_[0];
     out_.write_text("stats.json", stats_json(arch).dump(2) + "\n");

@@ -1,7 +1,11 @@
 // What `run` and `replay` both write: the output directory of a run (images, targets, per-pixel
 // counters, the overdraw map, stats.json and config.json), built from the frames the device rendered.
 #pragma once
+#include <tbb/task_group.h>
+
+#include <array>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -68,6 +72,9 @@ struct RunInfo {
   int frames = 1;
   double fps = 30.0;
   int lights = 0, threads = 0;
+  // --outputs minimal: stats.json, config.json, the frame images (frame.exr, frame.png, frames/NNNN.png)
+  // and reference/<effect>.exr only; no targets/, counters/, overdraw.png or per-architecture pictures.
+  bool minimal_outputs = false;
 };
 
 // Collects the frames of a run and writes its output directory. The device's observer is taken over to
@@ -105,6 +112,9 @@ class RunReport {
 
  private:
   class Capture;
+  class TimedModel;
+  std::vector<std::unique_ptr<TimedModel>> timed_models_;
+  double model_pass_end_ms_ = 0.0;  // every architecture's begin_pass/end_pass work, all frames
   struct Arch {
     std::unique_ptr<ArchModel> model;
     nlohmann::json config;
@@ -120,6 +130,9 @@ class RunReport {
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
+  void write_diagnostic_images(std::vector<std::function<void()>>& writes);
+  std::vector<uint32_t> overdraw_;        // written by write_diagnostic_images' jobs
+  std::vector<ExrImage> counter_images_;  // likewise
   // The costs of every architecture merged into a frame's functional stats.
   void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled,
                   const CostSnapshot* snap = nullptr);
@@ -138,6 +151,11 @@ class RunReport {
   std::map<std::string, double> host_ms_;
   trace::EventRecorder* events_ = nullptr;
   bool images_ = true;
+  // Multi-frame runs: frames/NNNN.png is encoded on a worker while the next frame renders, from one of
+  // two reused copies of the display image (reused so the copy does not fault in fresh pages each frame).
+  std::array<std::vector<uint8_t>, 2> frame_png_;
+  std::array<tbb::task_group, 2> frame_png_jobs_;
+  void wait_frame_pngs();
 };
 
 }  // namespace tessera

@@ -50,6 +50,7 @@ struct RunArgs {
   std::string record;  // trace file to write, empty: none
   std::string fidelity;       // --fidelity, empty: the presets'
   std::string record_events;  // --record-events FILE.tsev, empty: none
+  std::string outputs = "default";  // --outputs minimal|default
 };
 
 glm::vec3 parse_vec3(const std::string& flag, const std::string& s) {
@@ -82,6 +83,8 @@ int cmd_run(const RunArgs& a) {
   if (a.lights < 0 || a.lights > 65536) throw InputError("--lights: must be 0..65536, got " + std::to_string(a.lights));
   if (a.threads < 0) throw InputError("--threads: must be >= 1");
   if (!(a.fps > 0.0) || !std::isfinite(a.fps)) throw InputError("--fps: must be a positive number");
+  if (a.outputs != "minimal" && a.outputs != "default")
+    throw InputError("--outputs: expected minimal or default, got '" + a.outputs + "'");
   // --arch takes a comma-separated list: one functional run, costed on every architecture.
   const std::vector<ArchSet> arch_sets = parse_arch_sets(a.arch_set);
   std::vector<ArchConfig> archs = load_arch_list(a.arch);
@@ -187,6 +190,7 @@ int cmd_run(const RunArgs& a) {
   info.fps = a.fps;
   info.lights = a.lights;
   info.threads = a.threads;
+  info.minimal_outputs = a.outputs == "minimal";
   RunReport report(dev, out, info);
   for (const ArchConfig& arch : archs) report.add_architecture(arch);
   report.add_host_ms("load", load_ms);
@@ -317,6 +321,10 @@ int run_cli(int argc, char** argv) {
                 "also ray-trace the ground truth of every effect that has one (reference/<effect>.exr, "
                 "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256; ssr traces "
                 "its own rays, ssgi takes --set ssgi.reference_spp=N)");
+  run->add_option("--outputs", ra.outputs,
+                  "minimal: stats.json, config.json and the frame images (frame.exr, frame.png, frames/, reference/) only; "
+                  "default: also targets/, counters/, overdraw.png, dram.svg, timeline.json, tiles.json")
+      ->capture_default_str();
   run->add_option("--out", ra.out, "output directory")->required();
   run->add_flag("--allow-outside-files", ra.allow_outside_files,
                 "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");

@@ -279,7 +279,7 @@ TEST(Cli, HelpListsTheContractFlags) {
       {{"--help"}, {"run", "workloads", "scene"}},
       {{"run", "--help"},
        {"--scene", "--workload", "--arch", "--width", "--height", "--lights", "--frames", "--threads", "--eye",
-        "--target", "--up", "--fovy", "--near", "--far", "--camera", "--set", "--out"}},
+        "--target", "--up", "--fovy", "--near", "--far", "--camera", "--set", "--outputs", "--out"}},
       {{"workloads", "--help"}, {"--verbose"}},
       {{"scene", "export", "--help"}, {"--scene", "--out"}},
   };
@@ -386,6 +386,40 @@ TEST(Cli, MultipleFramesWriteEachFrame) {
   // frame.png is the last frame's display image.
   uint32_t w = 0, h = 0, w2 = 0, h2 = 0;
   EXPECT_EQ(read_png(out + "/frame.png", w, h), read_png(out + "/frames/0002.png", w2, h2));
+}
+
+// --outputs minimal writes stats.json, config.json and the frame images only, and they are the default
+// run's, byte for byte (stats without host times).
+TEST(Cli, MinimalOutputsWriteStatsConfigAndFrameImagesOnly) {
+  const std::string dir = test_dir(), full = dir + "/default", minimal = dir + "/minimal";
+  const std::vector<std::string> args = cat({"run", "--width", "96", "--height", "64", "--frames", "2", "--workload", "deferred"}, kCamera);
+  Result r = tessera_cli(dir, cat(args, {"--out", full}));
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = tessera_cli(dir, cat(args, {"--outputs", "minimal", "--out", minimal}));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::vector<std::string> expected = {"config.json", "frame.exr", "frame.png", "frames/0000.png", "frames/0001.png",
+                                             "stats.json"};
+  EXPECT_EQ(files_under(minimal), expected);
+  const std::vector<std::string> all = files_under(full);
+  for (const char* f : {"overdraw.png", "dram.svg", "timeline.json", "tiles.json", "counters/gbuffer.exr"})
+    EXPECT_TRUE(std::find(all.begin(), all.end(), f) != all.end()) << "default outputs lack " << f;
+  EXPECT_TRUE(std::any_of(all.begin(), all.end(), [](const std::string& f) { return f.rfind("targets/", 0) == 0; }));
+  for (const std::string& f : expected) {
+    if (f.size() > 5 && f.substr(f.size() - 5) == ".json") continue;
+    EXPECT_TRUE(read_file(full + "/" + f) == read_file(minimal + "/" + f)) << f << " differs";
+  }
+  json a = load_json(full + "/stats.json"), b = load_json(minimal + "/stats.json");
+  erase_host_times(a);
+  erase_host_times(b);
+  EXPECT_EQ(a, b);
+
+  const std::string bad = dir + "/bad";
+  r = tessera_cli(dir, {"run", "--width", "32", "--height", "32", "--outputs", "some", "--out", bad});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--outputs"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("'some'"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(bad));
 }
 
 TEST(Cli, ExportedDefaultSceneRendersTheSame) {
