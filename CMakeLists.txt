@@ -45,6 +45,11 @@ set_target_properties(stb::stb PROPERTIES IMPORTED_LOCATION "${STB_LIBRARY}" INT
 option(TESSERA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (tests labelled sanitize only)" OFF)
 if(TESSERA_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -O1 -g)
+  # The CI leg (GCC): -g1, line tables for the reports' stack traces without the full debug information,
+  # which costs compile and link time there. The fuzz build (clang) keeps -g.
+  if(NOT TESSERA_FUZZ)
+    add_compile_options(-g1)
+  endif()
   add_link_options(-fsanitize=address,undefined)
   add_compile_definitions(TESSERA_SANITIZED=1)
 endif()

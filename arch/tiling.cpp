@@ -81,8 +81,10 @@ TileSize asahi_tile_size(const std::vector<TileAttachment>& colours, uint32_t ma
     const AgxStorage st = agx_storage(a.format);
     const uint32_t at = align_up(offset, st.align);
     const uint32_t end = at + st.bytes;
-    // The driver checks the unrounded end; where rounding it up to 8 bytes would then fit no 16x16 tile
-    // (agx_select_tile_size's unreachable: 25..31 B per sample at 4x) the attachment is spilled instead.
+    // The fit check uses the end rounded up to 8 bytes, as the Mesa 25-series text does (an older text
+    // checked the unrounded end and could reach agx_select_tile_size's unreachable). Later Mesa also
+    // sorts the targets by descending alignment first; Tessera keeps the 25-series order
+    // (docs/arch-models.md; the comment in tiling.h predates this re-reading).
     if (end <= kMaxBytesPerSample && align_up(end, 8) * kMinTilePx * samples <= max_bytes_per_tile) offset = end;
     else ++t.spilled;
   }
@@ -166,17 +168,26 @@ TurnipBins turnip_bins(const std::vector<TileAttachment>& atts, uint32_t W, uint
 
   // Step 2 (tu_util.cc tu_tiling_config_update_tile_layout): for each tile width, the tallest aligned height
   // that fits, then the rows rebalanced; fewest tiles, on a tie the smallest |width - height|.
+  // With more than one layer the layer stride (align_h x align_w x the smallest cpp) must be a multiple of
+  // 4 KiB (RB_RESOLVE_GMEM_BUFFER_BASE ignores the low 12 bits): the height alignment doubles until it is.
+  uint32_t align_h = g.align_h_px;
+  if (layers > 1 && !atts.empty()) {
+    uint64_t min_cpp = ~0ull;
+    for (const TileAttachment& a : atts) min_cpp = std::min<uint64_t>(min_cpp, turnip_cpp(a));
+    const uint64_t stride = uint64_t(align_h) * align_w * min_cpp;
+    if (stride % 4096 != 0) align_h <<= 12 - std::countr_zero(stride);
+  }
   bool found = false;
   const uint32_t last_w = std::min(g.max_w_px, align_up(W, align_w));
-  const uint32_t max_h = std::min(g.max_h_px, align_up(H, g.align_h_px));
+  const uint32_t max_h = std::min(g.max_h_px, align_up(H, align_h));
   for (uint32_t w = align_w; w <= last_w; w += align_w) {
     const uint64_t h64 = pixels / (uint64_t(w) * std::max(1u, layers));
     uint32_t h = uint32_t(std::min<uint64_t>(h64, max_h));
-    h = h / g.align_h_px * g.align_h_px;
+    h = h / align_h * align_h;
     if (h == 0) continue;
     const uint32_t tx = div_up(W, w);
     const uint32_t ty = div_up(H, h);
-    h = align_up(div_up(H, ty), g.align_h_px);
+    h = align_up(div_up(H, ty), align_h);
     const uint64_t count = uint64_t(tx) * ty;
     const auto skew = [](uint32_t a, uint32_t c) { return a > c ? a - c : c - a; };
     if (!found || count < b.tiles() || (count == b.tiles() && skew(w, h) < skew(b.tile_w_px, b.tile_h_px))) {

@@ -39,6 +39,12 @@ foreach(src ${TESSERA_TEST_SOURCES})
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS sanitize)
   endif()
 endforeach()
+# What the sanitizer leg builds (`cmake --build build-sanitize --target tessera_sanitize_tests`, .ci/run):
+# the labelled tests and the tessera binary they run, not the capture layer, glref or the benchmarks.
+if(TESSERA_SANITIZE)
+  add_custom_target(tessera_sanitize_tests)
+  add_dependencies(tessera_sanitize_tests ${TESSERA_SANITIZE_TESTS} tessera)
+endif()
 if(NOT EXISTS "${TESSERA_SCENES_DIR}")
   message(STATUS "Tessera: scene folder ${TESSERA_SCENES_DIR} not found; tests on real scenes will be skipped")
 endif()

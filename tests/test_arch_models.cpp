@@ -760,3 +760,98 @@ TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
   EXPECT_EQ(bytes(p, Traffic::AttachmentStore), (partial + 1) * W * H * 4) << "the final store and one per flush";
   EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), partial * W * H * 4);
 }
+
+// ---- texture, depth_metadata and the sysmem path in closed form (issue 17) ----
+
+namespace {
+// One full-screen draw (two triangles) whose fragments fetch texture binding 0 at their own pixel
+// (nearest, level 0): every texel of a W x H texture is read, those on the diagonal twice (its quads run
+// for both triangles).
+PassCost sample_every_texel(const ArchConfig& cfg, uint32_t W, uint32_t H, Format tex_format) {
+  Rig rig(cfg);
+  ResourceId c = rig.texture(Format::RGBA8, W, H), tex = rig.texture(tex_format, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+  const std::vector<glm::vec4> pos = rect(0, 0, float(W), float(H), 0.5f, W, H);
+  ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
+  rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kClipVS;
+  cmd.pipeline.fs = &kSampleOwnFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = 6;
+  cmd.bindings.textures[0] = tex;
+  cmd.label = "sample";
+  rig.dev.draw(cmd);
+  rig.dev.end_render_pass();
+  return rig.model->last_pass();
+}
+}  // namespace
+
+// Texture bytes: a texture much smaller than L2 (16 or 32 KiB against 2-3 MiB) is read from DRAM once,
+// line by line, however many cores' texture caches miss on it and however often the diagonal re-reads
+// it: DRAM texture bytes = its size (whole 64-byte lines, since the rows are multiples of 64 bytes).
+TEST(ArchTraffic, TextureReadsAreTheTextureOnceWhenItFitsL2) {
+  const uint32_t W = 64, H = 64;
+  for (const char* a : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"})
+    for (Format f : {Format::RGBA8, Format::RGBA16F}) {
+      const PassCost p = sample_every_texel(arch(a, kNoCompression), W, H, f);
+      EXPECT_EQ(bytes(p, Traffic::Texture), uint64_t(W) * H * format_info(f).bytes) << a << " " << format_info(f).bytes << " B/texel";
+    }
+}
+
+// Adreno's LRZ buffer: with a binning pass (more than 2 bins) and hsr.mode = "lrz", one Z16 per 8x8 block
+// of the depth attachment is written by the binning pass: ceil(W / 8) x ceil(H / 8) x 2 bytes (x samples);
+// the bins read it back through L2, and a buffer this small (well under half of L2) is resident, so no
+// DRAM reads. No depth attachment, or an architecture without LRZ: no depth metadata.
+TEST(ArchTraffic, LrzDepthMetadataIsOneZ16PerBlock) {
+  const uint32_t W = 2000, H = 1000;  // 2000 / 8 = 250, 1000 / 8 = 125 blocks
+  const ArchConfig cfg = arch("adreno-740-like", std::string(kNoCompression) + "[gmem]\nsysmem_autotune = false\n");
+  ASSERT_EQ(cfg.i("hsr.lrz_block_px"), 8);
+  Rig rig(cfg);
+  ResourceId c = rig.texture(Format::RGBA8, W, H), d = rig.texture(Format::D32F, W, H);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store), att("depth", d, LoadOp::Clear, StoreOp::DontCare)}));
+  rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, true);
+  rig.dev.end_render_pass();
+  const PassCost& p = rig.model->last_pass();
+  ASSERT_GT(p.onchip.tiles, 2u) << "the test needs a binning pass";
+  const uint64_t lrz = 250ull * 125 * 2;
+  ASSERT_LE(lrz, uint64_t(cfg.i("cache.l2_bytes")) / 2);
+  EXPECT_EQ(p.dram_bytes[int(Traffic::DepthMetadata)], lrz);
+  EXPECT_EQ(bytes(p, Traffic::AttachmentStore), uint64_t(W) * H * 4) << "colour stored once, depth not stored";
+  EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u);
+  const PassCost mali = layers(arch("mali-g710-like", kNoCompression), 256, 256, true);
+  EXPECT_EQ(bytes(mali, Traffic::DepthMetadata), 0u) << "no LRZ buffer on Mali";
+}
+
+// turnip's sysmem path: one draw, one sample, no history, so the autotune renders straight to memory
+// (tu_autotune.cc: GMEM only for MSAA or more than 5 draws), costed like an IMR without fast clears:
+// the clear writes each surface once (colour and depth, 4 B a pixel each), the full-screen draw writes
+// the colour again and reads and writes depth (depth tests read the old value; DontCare does not keep
+// an IMR from writing it); the surfaces (32 KiB each) fit the ROP caches, so nothing is written twice.
+// Indices 6 x 4 B, vertices 6 x 16 B. The same pass with 6 draws is binned in GMEM instead: colour stored once.
+TEST(ArchTraffic, TurnipSysmemPassBytesInClosedForm) {
+  const uint32_t W = 128, H = 64;
+  const uint64_t px = uint64_t(W) * H;
+  const ArchConfig cfg = arch("adreno-740-like", std::string(kNoCompression) + "fast_clear = false\n");
+  for (int draws : {1, 6}) {
+    Rig rig(cfg);
+    ResourceId c = rig.texture(Format::RGBA8, W, H), d = rig.texture(Format::D32F, W, H);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store), att("depth", d, LoadOp::Clear, StoreOp::DontCare)}));
+    for (int i = 0; i < draws; ++i) rig.draw(rect(0, 0, float(W), float(H), 0.5f - 0.01f * float(i), W, H), &kColourFS, true);
+    rig.dev.end_render_pass();
+    const PassCost& p = rig.model->last_pass();
+    if (draws == 1) {
+      EXPECT_EQ(p.mode, "sysmem");
+      EXPECT_EQ(bytes(p, Traffic::AttachmentStore), px * 4 * 2 + px * 4 * 2) << "clear + draw, colour and depth";
+      EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), px * 4) << "the depth test's reads";
+      EXPECT_EQ(bytes(p, Traffic::Index), 6u * 4);
+      EXPECT_EQ(bytes(p, Traffic::Vertex), 6u * 16);
+      EXPECT_EQ(p.dram_total_bytes(), px * 4 * 5 + 6 * 4 + 6 * 16);
+    } else {
+      EXPECT_NE(p.mode, "sysmem");
+      EXPECT_EQ(bytes(p, Traffic::AttachmentStore), px * 4) << "GMEM: only the stored colour leaves the chip";
+      EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u);
+    }
+  }
+}

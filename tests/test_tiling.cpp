@@ -111,8 +111,19 @@ TEST(Tiling, PanfrostMatchesAnIndependentSearch) {
 
 namespace {
 
-// Asahi's storage of a format in the tile buffer, written out per format (agx_formats.c internal formats):
-// {alignment, bytes}.
+// Asahi, from the driver's text (Mesa src/asahi/lib/agx_tilebuffer.c agx_build_tilebuffer_layout and
+// agx_select_tile_size, the Mesa 25-series text with spilling; read again for issue 17): render targets in
+// order; each at an offset aligned to the block size of its physical (internal) format, taking that block
+// size times the logical format's component count when the physical format has one component (else one
+// block); "fits" when the new end is <= MAX_BYTES_PER_SAMPLE (64) and ALIGN_POT(end, 8) x MIN_TILE_SIZE_PX
+// (16 x 16) x samples <= MAX_BYTES_PER_TILE (32767), otherwise spilled; with samples > 1 at least 1 byte;
+// sample size = end aligned to 8; tile 32x32, else 32x16, else 16x16, the first whose sample size x samples x
+// pixels <= 32767. Physical formats (agx_formats.c AGX_FMT's internal column, agx_internal_formats.h):
+// 8-bit UNORM -> U8NORM = R8_UNORM (1 B, one component), sRGB8 -> SRGBA8 = R8G8B8A8_SRGB (4 B), RGB10A2 ->
+// RGB10A2 (4 B), R11G11B10F -> RG11B10F (4 B), half floats -> F16 = R16_FLOAT (2 B, one component), 32-bit
+// floats -> I32 = R32_UINT (4 B, one component). Later Mesa (the ail layout library) also sorts the targets
+// by descending alignment before packing; Tessera follows the 25-series text (docs/arch-models.md).
+// Storage per format: {alignment, bytes}.
 std::pair<uint32_t, uint32_t> agx_unit(Format f) {
   switch (f) {
     case Format::R8: return {1, 1};
@@ -183,28 +194,43 @@ TEST(Tiling, AsahiMatchesAnIndependentPacking) {
 
 namespace {
 
-// turnip, independently: enumerate every aligned tile shape, keep those that hold gmem_pixels, pick the
-// fewest tiles and then the smallest |width - height|.
+// turnip, from the driver's text (Mesa src/freedreno/vulkan/tu_util.cc, tu_tiling_config_update_tile_layout,
+// as of the Mesa 25 series; read again for issue 17, not taken from arch/tiling.cpp): "walk all [tile widths]
+// finding which produces the lowest number of bins": widths tile_align_w, 2 tile_align_w, ... up to
+// min(tile_max_w, W aligned up to tile_align_w); for each, height = gmem_pixels / (width x layers), at most
+// min(tile_max_h, H aligned up to tile_align_h), rounded down to tile_align_h, skipped if 0; bins = ceil(W /
+// width) x ceil(H / height); then "drop the height of the tile down to split tiles more evenly":
+// height = align(ceil(H / rows), tile_align_h); keep the fewest bins, on a tie "the most square tiles"
+// (strictly smaller |width - height|, the first width wins otherwise). With more than one layer the
+// layer stride tile_align_h x tile_align_w x min_cpp must be a multiple of 4096 (RB_RESOLVE_GMEM_BUFFER_BASE
+// ignores the low 12 bits): tile_align_h is shifted left by 12 - (trailing zeros of that stride).
+// Written as a search over every multiple of the alignment below the limit, not with the rounding above.
 struct RefBins {
   uint32_t w = 0, h = 0, tx = 0, ty = 0;
 };
-RefBins turnip_reference(uint64_t gmem_pixels, uint32_t W, uint32_t H, const GmemConfig& g) {
+RefBins turnip_reference(uint64_t gmem_pixels, uint32_t W, uint32_t H, const GmemConfig& g, uint32_t layers = 1,
+                         uint32_t min_cpp = 4) {
+  uint32_t ah = g.align_h_px;
+  if (layers > 1)
+    while ((uint64_t(ah) * g.align_w_px * min_cpp) % 4096 != 0) ah *= 2;  // the smallest power-of-two multiple
+  const uint32_t width_limit = std::min(g.max_w_px, (W + g.align_w_px - 1) / g.align_w_px * g.align_w_px);
+  const uint32_t height_limit = std::min(g.max_h_px, (H + ah - 1) / ah * ah);
   RefBins best;
+  uint64_t best_count = 0;
   uint32_t best_skew = 0;
-  for (uint32_t w = g.align_w_px; w <= std::min(g.max_w_px, (W + g.align_w_px - 1) / g.align_w_px * g.align_w_px); w += g.align_w_px) {
-    // The tallest aligned height within the limits and the pixels, then the rows rebalanced.
-    uint32_t h = 0;
-    const uint32_t max_h = std::min(g.max_h_px, (H + g.align_h_px - 1) / g.align_h_px * g.align_h_px);
-    for (uint32_t c = g.align_h_px; c <= max_h; c += g.align_h_px)
-      if (uint64_t(w) * c <= gmem_pixels) h = c;
+  for (uint32_t w = g.align_w_px; w <= width_limit; w += g.align_w_px) {
+    uint32_t h = 0;  // the tallest multiple of ah within the limit whose w x h x layers fits
+    for (uint32_t c = ah; c <= height_limit; c += ah)
+      if (uint64_t(w) * c * layers <= gmem_pixels) h = c;
     if (!h) continue;
-    uint32_t ty = (H + h - 1) / h;
-    h = ((H + ty - 1) / ty + g.align_h_px - 1) / g.align_h_px * g.align_h_px;
-    ty = (H + h - 1) / h;
-    uint32_t tx = (W + w - 1) / w;
-    const uint32_t skew = w > h ? w - h : h - w;
-    if (!best.w || uint64_t(tx) * ty < uint64_t(best.tx) * best.ty || (uint64_t(tx) * ty == uint64_t(best.tx) * best.ty && skew < best_skew)) {
-      best = {w, h, tx, ty};
+    const uint32_t tx = (W + w - 1) / w, ty = (H + h - 1) / h;
+    uint32_t even = ah;  // the smallest multiple of ah with ty rows covering H
+    while (uint64_t(even) * ty < H) even += ah;
+    const uint64_t count = uint64_t(tx) * ty;
+    const uint32_t skew = w > even ? w - even : even - w;
+    if (!best.w || count < best_count || (count == best_count && skew < best_skew)) {
+      best = {w, even, tx, ty};
+      best_count = count;
       best_skew = skew;
     }
   }
@@ -247,6 +273,35 @@ TEST(Tiling, TurnipMatchesAnIndependentSearch) {
           }
         }
   EXPECT_GT(cases, 200);
+
+  // Layered passes: the stride rule above. A630-like (32x16 alignment) with RGBA8 + D32F: 16 x 32 x 4 =
+  // 2048 B, so tile heights become multiples of 32; A740-like (96x32) with 4-byte attachments: 12288 B =
+  // 3 x 4096, unchanged; with a 2-byte (R16F) one: 6144 B, heights multiples of 64.
+  int layered = 0;
+  for (const GmemConfig* base : {&a7, &a6})
+    for (uint32_t layers : {2u, 6u})
+      for (Format f : {Format::RGBA8, Format::R16F})
+        for (auto [W, H] : {std::pair{1920u, 1080u}, {1024u, 1024u}, {640u, 480u}}) {
+          GmemConfig g = *base;
+          g.gmem_bytes = 1572864;
+          const std::vector<TileAttachment> atts = {{f, 1}, {Format::D32F, 1}};
+          const TurnipBins b = turnip_bins(atts, W, H, layers, g, TurnipLayout::Full);
+          ASSERT_GT(b.gmem_pixels, 0u);
+          const uint32_t min_cpp = f == Format::R16F ? 2 : 4;
+          const RefBins r = turnip_reference(b.gmem_pixels, W, H, g, layers, min_cpp);
+          ASSERT_EQ(b.tile_w_px, r.w) << layers << " layers " << W << "x" << H << " min_cpp " << min_cpp;
+          ASSERT_EQ(b.tile_h_px, r.h) << layers << " layers " << W << "x" << H << " min_cpp " << min_cpp;
+          ASSERT_EQ(b.tiles_x, r.tx);
+          ASSERT_EQ(b.tiles_y, r.ty);
+          ++layered;
+        }
+  EXPECT_EQ(layered, 24);
+  {
+    GmemConfig g = a6;
+    g.gmem_bytes = 1 << 20;
+    const TurnipBins b = turnip_bins({{Format::RGBA8, 1}, {Format::D32F, 1}}, 1920, 1080, 2, g, TurnipLayout::Full);
+    EXPECT_EQ(b.tile_h_px % 32, 0u) << "2 layers on a 32x16-aligned part: 2048-byte stride, so 32-row alignment";
+  }
 
   // By hand: A630-like, 1 MiB with 2 CCUs x 1/4 of 64 KiB kept by the AVOID_CCU layout (ccu_offset_gmem
   // 0xF8000, as in the reference); FULL uses the whole MiB (a6xx has no VPC attribute buffer in GMEM).

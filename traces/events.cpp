@@ -570,9 +570,13 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
   while (whole ? !ended : in.p < in.end) {
     const uint8_t op = in.u8();
     switch (op) {
-      case kBeginFrame:
-        if (hooks.begin_frame) hooks.begin_frame(int(get_u32v(in, "frame")));
+      case kBeginFrame: {
+        // The frame number is read whether or not a hook wants it (fuzzing found the stream misread
+        // without a begin_frame hook).
+        const int frame = int(get_u32v(in, "frame"));
+        if (hooks.begin_frame) hooks.begin_frame(frame);
         break;
+      }
       case kEndFrame: {
         const int frame = int(get_u32v(in, "frame"));
         nlohmann::json j;
