@@ -306,6 +306,16 @@ uint64_t RenderGraph::estimated_bytes() const {
       total += uint64_t(std::max(1u, d.width >> l)) * std::max(1u, d.height >> l) * std::max(1u, d.depth >> l) * d.layers *
                d.samples * format_info(d.format).bytes;
   }
+  // Each surviving render pass keeps per-pixel counter images with its record until the frame's records
+  // are cleared (Device::passes(), PixelCounts: three 32-bit planes of its render area, the first
+  // attachment's level).
+  constexpr uint64_t kCounterImageBytesPerPixel = 3 * sizeof(uint32_t);
+  for (const Pass& p : passes_) {
+    if (p.culled || p.kind == PassKind::Compute || p.b.attachments_.empty()) continue;
+    const Attachment& a = p.b.attachments_[0];
+    const TextureDesc& d = res_[a.texture].desc;
+    total += uint64_t(std::max(1u, d.width >> a.level)) * std::max(1u, d.height >> a.level) * kCounterImageBytesPerPixel;
+  }
   return total;
 }
 

@@ -652,3 +652,35 @@ TEST(Graph, MisuseIsAClearError) {
     EXPECT_EQ(compile_error(g), "");
   }
 }
+
+// The memory check's estimate in closed form: the textures and buffers the surviving passes create
+// (every level and sample; imported ones are already allocated and not counted), plus the three 32-bit
+// counter planes each surviving render pass keeps per pixel of its render area (a pass into level 1 counts
+// a quarter); culled passes and compute passes add no counters.
+TEST(Graph, EstimatedBytesInClosedForm) {
+  Device dev;
+  RenderGraph g(dev);
+  TextureDesc mipped = tex("mipped", Format::RGBA8);
+  mipped.mip_levels = 2;
+  auto color = g.create_texture(tex("color", Format::RGBA16F, 4));  // 8 B x 4 samples
+  auto mip = g.create_texture(mipped);                                 // 4 B at 12x10 and 6x5
+  auto out = g.create_texture(tex("out", Format::RGBA8));
+  auto list = g.create_buffer("list", 1000);
+  auto never = g.create_texture(tex("never", Format::RGBA32F));
+  const ResourceId old_id = dev.create_texture(tex("old", Format::RGBA8));
+  auto old = g.import_texture("old", old_id);
+  g.mark_output(out);
+  g.add_pass("build", PassKind::Compute, compute({}, {list}), kNothing);
+  g.add_pass("main", PassKind::Geometry, renders({att(color)}), kNothing);
+  RenderGraph::Attachment level1 = att(mip);
+  level1.level = 1;
+  g.add_pass("small", PassKind::Fullscreen, renders({level1}), kNothing);
+  g.add_pass("debug", PassKind::Fullscreen, renders({att(never)}), kNothing);  // nobody reads it: culled
+  g.add_pass("post", PassKind::Fullscreen, renders({att(out, LoadOp::DontCare)}, {color, mip, list, old}), kNothing);
+  g.compile();
+  ASSERT_TRUE(is_culled(g, "debug"));
+  const uint64_t px = uint64_t(kW) * kH, quarter = uint64_t(kW / 2) * (kH / 2);
+  const uint64_t targets = px * 8 * 4 + (px + quarter) * 4 + px * 4 + 1000;
+  const uint64_t counters = (px /* main */ + quarter /* small */ + px /* post */) * 12;
+  EXPECT_EQ(g.estimated_bytes(), targets + counters);
+}
