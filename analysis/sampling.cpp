@@ -98,6 +98,15 @@ Estimate estimate_total(const Plan& plan, const std::vector<double>& y) {
   return e;
 }
 
+Estimate estimate_difference(const Plan& plan, double x_total, const std::vector<double>& y, const std::vector<double>& x) {
+  std::vector<double> d(plan.sampled.size(), 0.0);
+  for (size_t u = 0; u < d.size(); ++u)
+    if (plan.sampled[u]) d[u] = y.at(u) - x.at(u);
+  Estimate e = estimate_total(plan, d);
+  e.total += x_total;
+  return e;
+}
+
 Clusters cluster_frames(const std::vector<std::vector<double>>& sig, double threshold) {
   Clusters c;
   if (sig.empty()) return c;

@@ -1,8 +1,8 @@
 // Sampled simulation's statistics (docs/fidelity.md): stratified random sampling of work units (cost
 // tiles, draws) with the estimator of the population total and its 95% confidence interval from the
-// sample's variance, and MEGsim-style clustering of frames by their functional signature. The models do
-// not use these yet (the sampled fidelity is not built); the estimator and the clustering are tested
-// against closed forms and a coverage check so the wiring can rely on them.
+// sample's variance, and MEGsim-style clustering of frames by their functional signature. The models'
+// sampled fidelity (tile sampling, arch/model_common.cpp) and `recost --fidelity sampled` (frame
+// sampling) use them; tested against closed forms and coverage checks (tests/test_sampling.cpp).
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -36,6 +36,11 @@ struct Estimate {
 double t_quantile_975(double df);
 // `value_of_unit` holds the detailed cost of every sampled unit (others are not read).
 Estimate estimate_total(const Plan& plan, const std::vector<double>& value_of_unit);
+// Difference estimator (Cochran, Sampling Techniques, ch. 7, stratified): a cheap cost x is known for every
+// unit (its total `x_total`), the detailed cost y on the sampled ones. Total = x_total + sum_h N_h
+// mean_h(y - x), variance and interval as estimate_total of d = y - x. Exact when y - x is constant in
+// every stratum, and when every unit is sampled (then equal to sum y up to rounding).
+Estimate estimate_difference(const Plan& plan, double x_total, const std::vector<double>& y, const std::vector<double>& x);
 
 // Frames clustered by signature (functional counters per pass, normalised per dimension by the largest
 // magnitude over the frames): leader clustering in frame order with relative distance `threshold`

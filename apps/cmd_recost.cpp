@@ -13,10 +13,7 @@
 
 namespace tessera {
 
-void check_fidelity(const std::string& f, bool recost) {
-  if (f == "sampled" && !recost)
-    throw InputError("--fidelity: 'sampled' is built for `tessera recost` only (frame sampling of recorded events); "
-                     "use fast or detailed here (docs/fidelity.md)");
+void check_fidelity(const std::string& f, bool) {
   if (f == "sampled") return;
   if (f.empty() || f == "fast" || f == "detailed") return;
   throw InputError("--fidelity: expected fast, detailed or sampled, got '" + f + "'");
@@ -25,8 +22,9 @@ void check_fidelity(const std::string& f, bool recost) {
 void apply_fidelity(std::vector<ArchConfig>& archs, const std::string& f, bool recost) {
   check_fidelity(f, recost);
   if (f.empty()) return;
-  // Sampled: the detailed model on the sampled frames.
-  const std::vector<ArchSet> sets = parse_arch_sets({"model.fidelity=" + std::string(f == "sampled" ? "detailed" : f)});
+  // Sampled: on run and replay, tile sampling inside every pass (model.fidelity = sampled); on recost,
+  // frame sampling with the detailed model on the sampled frames.
+  const std::vector<ArchSet> sets = parse_arch_sets({"model.fidelity=" + std::string(f == "sampled" && recost ? "detailed" : f)});
   for (ArchConfig& a : archs) {
     apply_arch_sets(a, sets);
     a.set_by["model.fidelity"] = "--fidelity";
@@ -226,6 +224,7 @@ int cmd_recost(const RecostArgs& a) {
   std::printf("tessera: re-costed %s (%s on %s, %ux%u, %d frame(s)) on %s: stats in %s\n", a.file.c_str(),
               info.workload.c_str(), info.scene_name.c_str(), info.width, info.height, info.frames, info.arch.c_str(),
               a.out.c_str());
+  std::printf("%s\n", report.skipped_line().c_str());
   return 0;
 }
 

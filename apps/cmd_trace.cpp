@@ -176,6 +176,7 @@ int cmd_replay(const TraceArgs& a) {
   progress.finish();
   std::printf("tessera: replayed %s (%s on %s, %ux%u, %d frame(s)): images and stats in %s\n", a.file.c_str(),
               info.workload.c_str(), info.scene_name.c_str(), info.width, info.height, info.frames, a.out.c_str());
+  std::printf("%s\n", report.skipped_line().c_str());
   return 0;
 }
 

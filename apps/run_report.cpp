@@ -214,7 +214,11 @@ void RunReport::cost_frame(int frame, float time_s, const nlohmann::json& passes
     TESSERA_CHECK(costs.size() == ap.size(), "the architecture model costs every pass of the frame");
     for (size_t i = 0; i < ap.size(); ++i) ap[i].update(costs[i].to_json());
     nlohmann::json af = fj;
-    af.update((snap ? snap->frame.at(ai) : a.model->frame()).to_json());
+    const PassCost& frame_cost = snap ? snap->frame.at(ai) : a.model->frame();
+    af.update(frame_cost.to_json());
+    // Culled passes never reach a model: the frame says how many it skipped.
+    af["skipped"]["culled_passes"] = culled.size();
+    a.skipped_empty_tiles += frame_cost.skipped_empty_tiles;
     TimelineFrame tf;
     tf.frame = frame;
     for (size_t i = 0; i < costs.size(); ++i) {
@@ -257,6 +261,7 @@ void RunReport::cost_frame(int frame, float time_s, const nlohmann::json& passes
       }
     }
   }
+  skipped_culled_passes_ += culled.size();
   if (info_.frames > 1)
     frames_json_.push_back({{"frame", frame}, {"time_s", time_s}, {"frame_counters", fj}, {"passes", passes},
                             {"culled_passes", culled}});
@@ -389,6 +394,17 @@ nlohmann::json RunReport::config_json(const Arch* arch) const {
                    {"lights", info_.lights}, {"threads", info_.threads}};
   config["camera"] = camera_json_;  // of the last frame
   return config;
+}
+
+std::string RunReport::skipped_line() const {
+  std::string line = "tessera: skipped in the models:";
+  for (size_t i = 0; i < archs_.size(); ++i)
+    line += (i ? ", " : " ") + std::to_string(archs_[i].skipped_empty_tiles) + " empty tiles (" +
+            archs_[i].config["name"].get<std::string>() + ")";
+  line += std::string(archs_.empty() ? " " : "; ") + std::to_string(skipped_culled_passes_) + " culled pass" +
+          (skipped_culled_passes_ == 1 ? "" : "es") + " (over " + std::to_string(info_.frames) + " frame" +
+          (info_.frames == 1 ? "" : "s") + ")";
+  return line;
 }
 
 }  // namespace tessera

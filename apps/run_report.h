@@ -102,6 +102,9 @@ class RunReport {
   void set_sampling_stats(size_t arch, const nlohmann::json& j) { archs_.at(arch).extra = j; }
   // Writes everything and commits the directory.
   void write();
+  // One line for stdout: what the models skipped over all frames (empty tiles per architecture, culled
+  // passes), e.g. "tessera: skipped 120 empty tiles (desktop-imr), 1 culled pass".
+  std::string skipped_line() const;
 
  private:
   class Capture;
@@ -117,6 +120,7 @@ class RunReport {
     nlohmann::json extra;  // "sampling" (recost --fidelity sampled)
     std::vector<TimelineFrame> timeline;  // every frame's passes, for timeline.json
     nlohmann::json tiles;                 // the last frame's per-tile maps, tiles.json
+    uint64_t skipped_empty_tiles = 0;     // over all frames costed (stdout)
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
@@ -138,6 +142,7 @@ class RunReport {
   std::map<std::string, double> host_ms_;
   trace::EventRecorder* events_ = nullptr;
   bool images_ = true;
+  uint64_t skipped_culled_passes_ = 0;  // over all frames
 };
 
 }  // namespace tessera

@@ -230,6 +230,7 @@ int cmd_run(const RunArgs& a) {
   progress.finish();
   std::printf("tessera: %s on %s, %ux%u, %d frame(s): images and stats in %s (frame.png, frame.exr, stats.json, ...)\n",
               a.workload.c_str(), scene.name.c_str(), a.width, a.height, a.frames, a.out.c_str());
+  std::printf("%s\n", report.skipped_line().c_str());
   return 0;
 }
 

@@ -299,12 +299,24 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return refs[a].key < refs[b].key; });
   out.domains.resize(refs.size());
+  out.domain_tiles.resize(refs.size());
+  if (tex.detailed_tiles) out.detailed_domains.resize(refs.size());
+  TextureCacheShape detailed_shape = tex;
+  detailed_shape.detailed = true;
   tbb::enumerable_thread_specific<std::unique_ptr<TileTexture>> caches([&] { return make_cache(tex); });
+  tbb::enumerable_thread_specific<std::unique_ptr<TileTexture>> detailed_caches([&] { return make_cache(detailed_shape); });
   const int shift = std::countr_zero(std::bit_floor(tex.line_bytes));
   tbb::parallel_for(size_t(0), order.size(), [&](size_t k) {
     const DomainRef& r = refs[order[k]];
+    const uint32_t tile = uint32_t(r.key >> 32);
+    out.domain_tiles[k] = tile;
     std::unique_ptr<TileTexture>& cache = caches.local();
     cache->reset();
+    TileTexture* second = nullptr;
+    if (tex.detailed_tiles && tile < tex.detailed_tiles->size() && (*tex.detailed_tiles)[tile]) {
+      second = detailed_caches.local().get();
+      second->reset();
+    }
     std::vector<uint64_t> addr;
     uint64_t collapsed = 0, bytes = 0;
     for (uint32_t qi : members[sink_of[order[k]]][r.index]) {
@@ -312,15 +324,19 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
       addr.clear();
       for (uint32_t i = q.line_begin; i < q.line_end; ++i) addr.push_back(r.sink->lines[i] << shift);
       cache->on_texels(addr.data(), uint32_t(addr.size()), 0);
+      if (second) second->on_texels(addr.data(), uint32_t(addr.size()), 0);
       collapsed += q.texels - (q.line_end - q.line_begin);  // repeats of one line inside a quad: hits
       bytes += q.texel_bytes;
     }
-    TextureMisses& m = out.domains[k];
-    m.stats = cache->stats;
-    m.stats.accesses += collapsed;
-    m.stats.hits += collapsed;
-    m.bytes_read = bytes;
-    m.miss_addresses = cache->miss_addresses;
+    auto fill = [&](TextureMisses& m, const TileTexture& c) {
+      m.stats = c.stats;
+      m.stats.accesses += collapsed;
+      m.stats.hits += collapsed;
+      m.bytes_read = bytes;
+      m.miss_addresses = c.miss_addresses;
+    };
+    fill(out.domains[k], *cache);
+    if (second) fill(out.detailed_domains[k], *second);
   });
   return out;
 }

@@ -124,12 +124,18 @@ struct FragTile {
 struct FragmentResult {
   std::vector<FragTile> tiles;           // grid.tiles(), row-major
   std::vector<TextureMisses> domains;    // in (tile, block row, block column) order
+  std::vector<uint32_t> domain_tiles;    // the cost tile of each domain
+  // With TextureCacheShape::detailed_tiles: each domain of a sampled tile through the detailed cache as
+  // well (empty for the other domains).
+  std::vector<TextureMisses> detailed_domains;
 };
 
 struct TextureCacheShape {
   bool detailed = false;
   uint64_t bytes = 32768;
   uint32_t line_bytes = 64, ways = 4;
+  // Sampled fidelity: per cost tile, 1 = its domains also run through the detailed cache.
+  const std::vector<uint8_t>* detailed_tiles = nullptr;
 };
 
 // Kills, counts per cost tile and each domain's texture-cache misses (reads of killed quads removed).

@@ -90,6 +90,17 @@ struct PassCost {
   // Tilers: draws that sampled, as a texture, an attachment of their own render pass that the pass had
   // written (cleared or rendered to): each flushes every tile's written attachments and reloads them.
   uint32_t render_pass_splits = 0;
+  // "Skip what is not needed": cost tiles with no rasterized fragment and no primitive to set up, which
+  // cost no cycles (no shading, no per-tile overhead); stats.json "skipped": {"empty_tiles"}.
+  uint64_t skipped_empty_tiles = 0;
+  // model.fidelity = sampled: the detailed texture caches ran on a stratified sample of the cost tiles;
+  // the texture and compression-metadata bytes are estimates with 95% half-widths (docs/fidelity.md).
+  struct TileSampling {
+    bool on = false;
+    double rate = 0.0;
+    uint64_t tiles = 0, tiles_sampled = 0, strata = 0;
+    double dram_bytes_ci95 = 0.0, cycles_ci95 = 0.0;
+  } tile_sampling;
   // Primitives binned to each architecture tile (row-major, tiles_x x tiles_y; TBR passes that bin).
   uint32_t tiles_x = 0, tiles_y = 0;
   std::vector<uint32_t> primitives_per_tile;

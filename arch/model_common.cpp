@@ -85,6 +85,13 @@ nlohmann::json PassCost::to_json() const {
                     {"partial_render_cycles", uint64_t(std::llround(binning.flush_cycles))}};
   j["partial_renders"] = partial_renders;
   j["render_pass_splits"] = render_pass_splits;
+  j["skipped"] = {{"empty_tiles", skipped_empty_tiles}};
+  if (tile_sampling.on) {
+    j["cycles_ci95"] = tile_sampling.cycles_ci95;
+    j["dram_bytes_ci95"] = tile_sampling.dram_bytes_ci95;
+    j["tile_sampling"] = {{"rate", tile_sampling.rate}, {"tiles", tile_sampling.tiles},
+                          {"tiles_sampled", tile_sampling.tiles_sampled}, {"strata", tile_sampling.strata}};
+  }
   j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
   nlohmann::json u = nlohmann::json::object();
   for (const auto& [unit, c] : units) u[unit] = {{"busy_cycles", uint64_t(std::llround(c.busy_cycles))}, {"utilisation", c.utilisation}};
@@ -127,6 +134,16 @@ void PassCost::accumulate(const PassCost& p) {
   binning.flush_cycles += p.binning.flush_cycles;
   partial_renders += p.partial_renders;
   render_pass_splits += p.render_pass_splits;
+  skipped_empty_tiles += p.skipped_empty_tiles;
+  if (p.tile_sampling.on) {
+    // Passes are sampled independently: variances add (half-widths in quadrature).
+    TileSampling& t = tile_sampling;
+    t.on = true;
+    t.rate = p.tile_sampling.rate;
+    t.tiles += p.tile_sampling.tiles, t.tiles_sampled += p.tile_sampling.tiles_sampled, t.strata += p.tile_sampling.strata;
+    t.dram_bytes_ci95 = std::hypot(t.dram_bytes_ci95, p.tile_sampling.dram_bytes_ci95);
+    t.cycles_ci95 = std::hypot(t.cycles_ci95, p.tile_sampling.cycles_ci95);
+  }
   energy_dram_pj += p.energy_dram_pj;
   energy_onchip_pj += p.energy_onchip_pj;
 }
@@ -601,7 +618,8 @@ SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, co
 ObservingModel::ObservingModel(const ArchConfig& cfg)
     : ArchModel(cfg),
       hsr_(make_hsr_rule(cfg)),  // from the config alone: one rule for every pass
-      detailed_(cfg.s("model.fidelity") == "detailed"),
+      detailed_(cfg.s("model.fidelity") != "fast"),
+      sampled_(cfg.s("model.fidelity") == "sampled"),
       clock_mhz_(cfg.f("core.clock_mhz")) {
   // A work block must tile the functional raster tile exactly (so no cache domain spans two of them).
   const int64_t b = cfg.i("core.work_block_px");
@@ -724,6 +742,9 @@ void ObservingModel::end_pass(const PassRecord& r) {
   PassCost cost;
   cost.name = r.name;
   cost_pass(r, cost);
+  if (cost.tile_sampling.on && cost.bottleneck == "dram")
+    // Linearised: only a DRAM-bound pass's cycles move with its estimated bytes.
+    cost.tile_sampling.cycles_ci95 = dram_cycles(uint64_t(std::llround(cost.tile_sampling.dram_bytes_ci95)));
   finish_pass(std::move(cost));
   reset_raster_tiles();
   subpasses_.clear();
@@ -761,9 +782,49 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
   shape.bytes = uint64_t(cfg_.i("cache.texture_bytes"));
   shape.line_bytes = uint32_t(cfg_.i("cache.texture_line_bytes"));
   shape.ways = uint32_t(cfg_.i("cache.texture_ways"));
+  if (sampled_) {
+    plan_tile_sample(r);
+    shape.detailed = false;
+    shape.detailed_tiles = &tile_plan_.sampled;
+  }
   FragmentResult res = resolve_fragments(grid_, r.pixels.get(), sinks, hsr_, shape);
   domain_textures_ = std::move(res.domains);
+  domain_tiles_ = std::move(res.domain_tiles);
+  detailed_domains_ = std::move(res.detailed_domains);
   return std::move(res.tiles);
+}
+
+void ObservingModel::plan_tile_sample(const PassRecord& r) {
+  // Strata from what the functional pipeline knows before any cache runs: primitives whose bounds touch
+  // the cost tile, and its overdraw (fragments shaded / pixels).
+  const uint32_t T = grid_.tiles();
+  std::vector<uint64_t> prims(T, 0), shaded(T, 0);
+  for (const Subpass& s : subpasses_)
+    for (size_t p = 0; p < s.draws.size(); ++p) {
+      const int16_t* b = &s.bounds[4 * p];
+      if (b[2] < 0 || b[3] < 0 || grid_.tiles_x == 0) continue;
+      const uint32_t x0 = uint32_t(std::max<int16_t>(b[0], 0)) / grid_.tile_w, y0 = uint32_t(std::max<int16_t>(b[1], 0)) / grid_.tile_h;
+      const uint32_t x1 = std::min(uint32_t(b[2]) / grid_.tile_w, grid_.tiles_x - 1), y1 = std::min(uint32_t(b[3]) / grid_.tile_h, grid_.tiles_y - 1);
+      for (uint32_t y = y0; y <= y1; ++y)
+        for (uint32_t x = x0; x <= x1; ++x) ++prims[size_t(y) * grid_.tiles_x + x];
+    }
+  if (r.pixels && r.pixels->width >= grid_.width && r.pixels->height >= grid_.height)
+    for (uint32_t y = 0; y < grid_.height; ++y)
+      for (uint32_t x = 0; x < grid_.width; ++x) shaded[grid_.tile_of(x, y)] += r.pixels->shaded[size_t(y) * r.pixels->width + x];
+  std::vector<uint32_t> strata(T, 0);
+  for (uint32_t t = 0; t < T; ++t) {
+    const uint32_t tx = t % std::max(1u, grid_.tiles_x), ty = t / std::max(1u, grid_.tiles_x);
+    const double area = double(std::min(grid_.tile_w, grid_.width - tx * grid_.tile_w)) * std::min(grid_.tile_h, grid_.height - ty * grid_.tile_h);
+    strata[t] = sampling::tile_stratum(prims[t], area > 0 ? double(shaded[t]) / area : 0.0);
+  }
+  // Strata ids made dense (the estimator sizes its tables by the largest id).
+  std::vector<uint32_t> ids = strata;
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  for (uint32_t& s : strata) s = uint32_t(std::lower_bound(ids.begin(), ids.end(), s) - ids.begin());
+  // A different draw in every pass and frame, the same for any thread count.
+  const uint64_t seed = uint64_t(cfg_.i("model.sampling_seed")) * 0x100000001B3ull + uint64_t(frame_index_) * 4096 + passes_.size();
+  tile_plan_ = sampling::plan_stratified(strata, cfg_.f("model.sampling_rate"), seed);
 }
 
 uint64_t ObservingModel::texel_bytes_read() const {
@@ -809,7 +870,6 @@ uint64_t ObservingModel::texture_l2_share(const PassRecord& r) const {
 }
 
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
-  CacheStats tex, l2;
   const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
   // The texture caches of the pass in order: render passes' cache domains, compute passes' chunks.
   std::vector<const TextureMisses*> units;
@@ -848,10 +908,13 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     }
     miss_payload += double(l2_line);
   };
-  if (detailed_) {
+  // `done(u)` after each unit (the sampled fidelity attributes bytes to cost tiles).
+  auto no_op = [](uint32_t) {};
+  auto run_lru = [&](const std::vector<const TextureMisses*>& us, CacheStats& tex, CacheStats& l2, auto&& done) {
     SetAssocCache cache(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
     uint64_t last = ~0ull;
-    for (const TextureMisses* t : units) {
+    for (uint32_t ui = 0; ui < us.size(); ++ui) {
+      const TextureMisses* t = us[ui];
       if (!t) continue;
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
@@ -861,13 +924,15 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
         else miss(addr);
         last = line;
       }
+      done(ui);
     }
-  } else {
+  };
+  auto run_reuse = [&](const std::vector<const TextureMisses*>& us, CacheStats& tex, CacheStats& l2, auto&& done) {
     // Reuse distance at tile granularity: a line met again hits L2 if the lines the tiles in between
     // sent to L2 (an upper bound of the distinct lines, so of the LRU stack distance) fit its capacity.
     const uint64_t capacity_lines = l2_bytes / l2_line;
     uint64_t refs = 0;
-    for (const TextureMisses* t : units)
+    for (const TextureMisses* t : us)
       if (t) refs += t->miss_addresses.size();
     uint64_t misses = 0, distinct = 0;
     // Grown while more than half full; cleared, not freed, between passes.
@@ -881,11 +946,11 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       }
     };
     std::vector<uint64_t> before;  // lines sent to L2 by the tiles before each tile (prefix sums)
-    before.reserve(units.size() + 1);
+    before.reserve(us.size() + 1);
     uint64_t sent = 0;
-    for (uint32_t ti = 0; ti < units.size(); ++ti) {
+    for (uint32_t ti = 0; ti < us.size(); ++ti) {
       before.push_back(sent);
-      const TextureMisses* t = units[ti];
+      const TextureMisses* t = us[ti];
       if (!t) continue;
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
@@ -912,9 +977,53 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
         }
         ++sent;
       }
+      done(ti);
     }
     l2.accesses = refs;
     l2.hits = refs - misses;
+  };
+  CacheStats tex, l2;
+  if (sampled_ && !compute_pass_) {
+    // Sampled fidelity. Every domain went through the fast filter; the domains of the sampled cost tiles
+    // also through the detailed cache. (1) The fast estimate with each tile's bytes x_t. (2) The detailed
+    // L2 on the sampled tiles' detailed misses, kept warm by the other tiles' fast misses (functional
+    // warming, as SMARTS does), with each sampled tile's bytes y_t. (3) Per stratum the difference
+    // estimator X_h + N_h mean(y - x) and its variance (Cochran ch. 7, stratified).
+    const std::vector<uint8_t>& sampled = tile_plan_.sampled;
+    const size_t T = sampled.size();
+    std::vector<double> xp(T, 0.0), xm(T, 0.0), yp(T, 0.0), ym(T, 0.0);
+    auto attribute = [&](std::vector<double>& p, std::vector<double>& m) {
+      return [&, pp = &p, mm = &m, p0 = 0.0, m0 = 0.0](uint32_t u) mutable {
+        const uint32_t tile = domain_tiles_[u];
+        (*pp)[tile] += miss_payload - p0, (*mm)[tile] += miss_metadata - m0;
+        p0 = miss_payload, m0 = miss_metadata;
+      };
+    };
+    CacheStats fast_tex, fast_l2;
+    run_reuse(units, fast_tex, fast_l2, attribute(xp, xm));
+    const double fast_payload = miss_payload, fast_metadata = miss_metadata;
+    std::vector<const TextureMisses*> mixed(units.size());
+    for (size_t u = 0; u < units.size(); ++u) mixed[u] = sampled[domain_tiles_[u]] ? &detailed_domains_[u] : units[u];
+    miss_payload = miss_metadata = 0;
+    run_lru(mixed, tex, l2, attribute(yp, ym));
+    const uint64_t n = tile_plan_.sample_size();
+    PassCost::TileSampling& ts = cost.tile_sampling;
+    ts.on = true;
+    ts.rate = cfg_.f("model.sampling_rate");
+    ts.tiles = T;
+    ts.tiles_sampled = n;
+    for (uint64_t N : tile_plan_.population) ts.strata += N > 0;
+    if (n < T) {  // every tile sampled: the detailed L2's bytes as they are (equal to the detailed fidelity)
+      std::vector<double> y(T), x(T);
+      for (size_t t = 0; t < T; ++t) y[t] = yp[t] + ym[t], x[t] = xp[t] + xm[t];
+      miss_payload = std::max(0.0, sampling::estimate_difference(tile_plan_, fast_payload, yp, xp).total);
+      miss_metadata = std::max(0.0, sampling::estimate_difference(tile_plan_, fast_metadata, ym, xm).total);
+      ts.dram_bytes_ci95 = sampling::estimate_difference(tile_plan_, fast_payload + fast_metadata, y, x).ci95;
+    }
+  } else if (detailed_) {
+    run_lru(units, tex, l2, no_op);
+  } else {
+    run_reuse(units, tex, l2, no_op);
   }
   cost.add_read(Traffic::Texture, uint64_t(std::llround(miss_payload)));
   cost.add_read(Traffic::CompressionMetadata, uint64_t(std::llround(miss_metadata)));
@@ -1077,6 +1186,7 @@ double ObservingModel::fragment_cycles(const PassRecord& r, const std::vector<Fr
     const double u_setup = setup_per_tile && t < setup_per_tile->size() ? double((*setup_per_tile)[t]) / setup_rate : 0.0;
     const bool empty = f.rasterized == 0 && u_setup == 0.0;
     tile_cycles[t] = std::max({u_shader, u_tex, u_raster, u_zs, u_rop, u_setup}) + (empty ? 0.0 : overhead_per_tile);
+    cost.skipped_empty_tiles += empty;
     shader += u_shader, texture += u_tex, raster += u_raster, zs += u_zs, rop += u_rop, setup += u_setup;
   }
   cost.units["shader"].busy_cycles += shader / cores;

@@ -271,6 +271,7 @@ void register_imr_models() {
   // One class: the fidelity picks the texture and render-target cache models (model.fidelity).
   register_arch_model("imr/fast", [](const ArchConfig& c) { return std::make_unique<ImrModel>(c); });
   register_arch_model("imr/detailed", [](const ArchConfig& c) { return std::make_unique<ImrModel>(c); });
+  register_arch_model("imr/sampled", [](const ArchConfig& c) { return std::make_unique<ImrModel>(c); });
 }
 
 }  // namespace tessera::arch

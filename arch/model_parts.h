@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "analysis/sampling.h"
 #include "fragments.h"
 #include "model.h"
 #include "tiling.h"
@@ -305,7 +306,15 @@ class ObservingModel : public ArchModel {
   std::vector<uint64_t> l2_keys_;
   std::vector<uint32_t> l2_last_tile_;
   std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
-  bool detailed_ = false;         // model.fidelity = "detailed"
+  bool detailed_ = false;         // model.fidelity = "detailed" (or "sampled": detailed outside the sampled caches)
+  bool sampled_ = false;          // model.fidelity = "sampled"
+  // Sampled fidelity, this render pass: the cost tiles' strata and sample, and the sampled tiles'
+  // domains through the detailed texture cache (same order as domain_textures_).
+  sampling::Plan tile_plan_;
+  std::vector<uint32_t> domain_tiles_;
+  std::vector<TextureMisses> detailed_domains_;
+  void plan_tile_sample(const PassRecord& r);
+  void cost_textures_sampled(PassCost& cost, uint64_t l2_bytes);
   double clock_mhz_;
   // Largest buffer footprint bound to the pass's draws (from on_draw), bytes; 0 when unknown.
   uint64_t bound_buffer_bytes_ = 0;

@@ -461,6 +461,8 @@ void register_tbr_models() {
   register_arch_model("tbdr/fast", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbdr"); });
   register_arch_model("tbr/detailed", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbr"); });
   register_arch_model("tbdr/detailed", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbdr"); });
+  register_arch_model("tbr/sampled", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbr"); });
+  register_arch_model("tbdr/sampled", [](const ArchConfig& c) { return std::make_unique<TileModel>(c, "tbdr"); });
 }
 
 }  // namespace tessera::arch

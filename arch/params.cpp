@@ -24,8 +24,11 @@ const std::vector<ParamSpec>& arch_params() {
   static const std::vector<ParamSpec> params = {
       // Organisation and model fidelity.
       C("model.kind", "imr", {"imr", "tbr", "tbdr"}, "pipeline organisation: immediate-mode, tile-based, tile-based deferred"),
-      C("model.fidelity", "fast", {"fast", "detailed"},
-        "fast: per-tile/per-pass aggregates (footprints, reuse estimates); detailed: set-associative LRU simulation of every texel and pixel-line access"),
+      C("model.fidelity", "fast", {"fast", "detailed", "sampled"},
+        "fast: per-tile/per-pass aggregates (footprints, reuse estimates); detailed: set-associative LRU simulation of every texel and pixel-line access; sampled: detailed texture caches on a stratified sample of cost tiles, fast on the rest, extrapolated with a 95% interval (docs/fidelity.md)"),
+      F("model.sampling_rate", "", 0.1, 0.001, 1,
+        "model.fidelity = sampled: share of each stratum's cost tiles (primitives x overdraw) whose texture reads run through the detailed caches (at least 2 per stratum; 1 = detailed)"),
+      I("model.sampling_seed", "", 1, 0, 2147483647, "model.fidelity = sampled: seed of the tiles sampled (with the frame and pass index)"),
       // What the observer events do not carry (used when the caller does not pass draws to on_draw).
       I("model.default_fs_alu_ops", "ops/invocation", 64, 0, 1000000, "fragment shader ALU ops when the draw's ShaderCost is unknown (Tessera assumption)"),
       I("model.default_per_light_alu_ops", "ops/light", 40, 0, 1000000, "ALU ops per light evaluation when unknown (Tessera assumption)"),

@@ -4,7 +4,9 @@
 For a suite of frames (scenes x workloads x effects), each costed on the four presets:
   1. `tessera run --fidelity detailed --record-events F.tsev` (the reference, timed whole-process),
   2. `tessera run --fidelity fast` (timed),
-  3. `tessera recost F.tsev --fidelity fast` and `--fidelity detailed` (timed).
+  3. `tessera recost F.tsev --fidelity fast` and `--fidelity detailed` (timed),
+  4. per tile-sampling rate R (--rates): `tessera recost F.tsev --arch-set model.fidelity=sampled
+     --arch-set model.sampling_rate=R` (timed; the error and the reported ci95 against detailed).
 Errors of frame cycles, frame DRAM bytes (total and per category) and per-pass cycles against the detailed
 fidelity; a table (markdown) and the Pareto front (host time against error) as SVG and PNG.
 
@@ -125,7 +127,8 @@ class Canvas:
 
 
 COLOURS = {"run detailed": (0, 0, 0), "run fast": (200, 40, 40), "recost detailed": (40, 90, 200),
-           "recost fast": (230, 140, 0), "recost sampled": (40, 160, 60)}
+           "recost fast": (230, 140, 0), "recost sampled": (40, 160, 60), "tiles sampled 0.05": (150, 60, 190),
+           "tiles sampled 0.25": (0, 170, 170)}
 
 
 def plot(points, png_path, svg_path):
@@ -194,13 +197,19 @@ def main():
     ap.add_argument("--height", type=int, default=360)
     ap.add_argument("--reps", type=int, default=1)
     ap.add_argument("--docs", default="docs")
+    ap.add_argument("--rates", default="0.05,0.25", help="tile-sampling rates to re-cost at (comma-separated)")
+    ap.add_argument("--only", default="", help="comma-separated frame names of the suite to run (default: all)")
+    ap.add_argument("--no-frames8", action="store_true", help="skip the 8-frame frame-sampling run")
     a = ap.parse_args()
+    rates = [r for r in a.rates.split(",") if r]
     os.makedirs(a.out, exist_ok=True)
     T = a.tessera
     size = ["--width", str(a.width), "--height", str(a.height)]
     rows, points = [], []
     archs = PRESETS.split(",")
     for name, args in suite(a.scenes):
+        if a.only and name not in a.only.split(","):
+            continue
         d = os.path.join(a.out, name)
         ev = d + ".tsev"
         t_det = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/run_detailed",
@@ -208,21 +217,39 @@ def main():
         t_fast = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast"], a.reps)
         t_rf = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", "fast", "--out", d + "/recost_fast"], a.reps)
         t_rd = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/recost_detailed"], a.reps)
+        t_rs = {}
+        for r in rates:
+            t_rs[r] = timed([T, "recost", ev, "--arch", PRESETS, "--arch-set", "model.fidelity=sampled", "--arch-set",
+                             "model.sampling_rate=" + r, "--out", d + "/recost_tiles_" + r], a.reps)
         size_b = os.path.getsize(ev)
+        levels = [("run fast", "run_fast"), ("recost fast", "recost_fast"), ("recost detailed", "recost_detailed")]
+        levels += [("tiles sampled " + r, "recost_tiles_" + r) for r in rates]
         for arch in archs:
             ref = stats(d + "/run_detailed", arch)
-            for level, sub in (("run fast", "run_fast"), ("recost fast", "recost_fast"), ("recost detailed", "recost_detailed")):
-                e = errors(stats(d + "/" + sub, arch), ref)
+            for level, sub in levels:
+                st = stats(d + "/" + sub, arch)
+                e = errors(st, ref)
+                if level.startswith("tiles sampled"):
+                    fr = ref["frame"]
+                    total = fr["dram_read_bytes"] + fr["dram_write_bytes"]
+                    e["dram_ci95"] = st["frame"].get("dram_bytes_ci95", 0.0) / total * 100.0 if total else 0.0
+                    e["cycles_ci95"] = st["frame"].get("cycles_ci95", 0.0) / fr["cycles"] * 100.0 if fr["cycles"] else 0.0
+                    e["tiles"] = st["frame"].get("tile_sampling", {})
                 rows.append((name, arch, level, e))
         worst = lambda lvl: max(max(abs(r[3]["cycles"]), abs(r[3]["dram"])) for r in rows if r[0] == name and r[2] == lvl)
         points += [("run detailed:" + name, t_det, 0.0), ("run fast:" + name, t_fast, worst("run fast")),
                    ("recost fast:" + name, t_rf, worst("recost fast")), ("recost detailed:" + name, t_rd, worst("recost detailed"))]
+        points += [("tiles sampled " + r + ":" + name, t_rs[r], worst("tiles sampled " + r)) for r in rates]
         print("%-36s run detailed %.2fs  run fast %.2fs  recost fast %.2fs (x%.1f)  recost detailed %.2fs (x%.1f)  %.2f MB" %
               (name, t_det, t_fast, t_rf, t_det / t_rf, t_rd, t_det / t_rd, size_b / 1e6), flush=True)
+        for r in rates:
+            print("  tiles sampled %s: recost %.2fs, worst error %.3f%%" % (r, t_rs[r], worst("tiles sampled " + r)), flush=True)
         rows.append((name, None, "times", {"run_detailed": t_det, "run_fast": t_fast, "recost_fast": t_rf,
-                                            "recost_detailed": t_rd, "tsev_bytes": size_b}))
+                                            "recost_detailed": t_rd, "tsev_bytes": size_b, "recost_tiles": t_rs}))
     # Frame sampling: 8 frames of the default scene, recorded once, re-costed at each level; errors of the
     # totals over frames against the detailed re-cost, host time per frame.
+    if a.no_frames8:
+        return finish(a, rows, points, rates)
     d = os.path.join(a.out, "frames8")
     ev = d + ".tsev"
     nf = 8
@@ -252,6 +279,10 @@ def main():
     print("frames8: run detailed %.2fs, recost detailed %.2fs, fast %.2fs, sampled %.2fs" % (t_det, t["detailed"], t["fast"], t["sampled"]))
     for r in samp:
         print("  %s: sampled cycles %+.3f%% (ci95 %.3f%%), DRAM %+.3f%% (ci95 %.3f%%), %d clusters, %d frames costed" % r)
+    finish(a, rows, points, rates)
+
+
+def finish(a, rows, points, rates):
     with open(os.path.join(a.out, "fidelity.json"), "w") as f:
         json.dump(rows, f, indent=1)
     # Markdown tables.
@@ -270,6 +301,20 @@ def main():
             md.append("| %s | %.2f | %.2f | %.2f | %.1fx | %.2f | %.1fx | %.2f |" % (
                 name, e["run_detailed"], e["run_fast"], e["recost_fast"], e["run_detailed"] / e["recost_fast"],
                 e["recost_detailed"], e["run_detailed"] / e["recost_detailed"], e["tsev_bytes"] / 1e6))
+    if rates:
+        md += ["", "| frame | preset | rate | tiles sampled | cycles error | cycles ci95 | DRAM error | DRAM ci95 |",
+               "|---|---|---|---|---|---|---|---|"]
+        for name, arch, level, e in rows:
+            if level.startswith("tiles sampled"):
+                t = e.get("tiles", {})
+                md.append("| %s | %s | %s | %s/%s | %+.3f%% | %.3f%% | %+.3f%% | %.3f%% |" % (
+                    name, arch, level.split()[-1], t.get("tiles_sampled", "-"), t.get("tiles", "-"), e["cycles"],
+                    e["cycles_ci95"], e["dram"], e["dram_ci95"]))
+        md += ["", "| frame | recost detailed (s) | " + " | ".join("tiles sampled %s (s)" % r for r in rates) + " |",
+               "|---|---|" + "---|" * len(rates)]
+        for name, arch, level, e in rows:
+            if level == "times":
+                md.append("| %s | %.2f | %s |" % (name, e["recost_detailed"], " | ".join("%.2f" % e["recost_tiles"][r] for r in rates)))
     exact = all(abs(e["cycles"]) == 0 and abs(e["dram"]) == 0 for _, _, l, e in rows if l == "recost detailed")
     md.append("")
     md.append("recost detailed equals run detailed exactly on every frame and preset: %s" % ("yes" if exact else "NO"))

@@ -196,10 +196,11 @@ TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
   }
   const auto cfg = nlohmann::json::parse(slurp(d + "/smp/desktop-imr/config.json"));
   EXPECT_EQ(cfg["arch"]["parameters"]["model.fidelity"]["set_by"], "--fidelity sampled");
-  // Only recost samples; run refuses it with a reason.
+  // On run, sampled means tile sampling inside the passes (model.fidelity = sampled).
   const Result r = tessera("run --width 32 --height 32 --fidelity sampled --out " + d + "/run_sampled", d);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("recost"), std::string::npos);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto run_cfg = nlohmann::json::parse(slurp(d + "/run_sampled/config.json"));
+  EXPECT_EQ(run_cfg["arch"]["parameters"]["model.fidelity"]["value"], "sampled");
   EXPECT_EQ(tessera("recost " + ev + " --fidelity sampled --sampling-threshold -1 --out " + d + "/bad", d).code, 2);
 }
 

@@ -76,6 +76,71 @@ TEST(Sampling, ConfidenceIntervalCoversTheTotalAbout95Percent) {
   EXPECT_LE(coverage, 0.985) << coverage;
 }
 
+TEST(Sampling, DifferenceEstimatorOnASyntheticPass) {
+  // A pass of 3 strata (12, 30 and 6 tiles). The fast cost x of every tile is known; the detailed cost y
+  // differs from it by a constant per stratum (+5, -2, +40): the total is sum x + 12*5 - 30*2 + 6*40
+  // exactly, with a zero interval, at any rate.
+  std::vector<uint32_t> st;
+  std::vector<double> x, y;
+  const double delta[3] = {5.0, -2.0, 40.0};
+  const int sizes[3] = {12, 30, 6};
+  for (uint32_t h = 0; h < 3; ++h)
+    for (int i = 0; i < sizes[h]; ++i) {
+      st.push_back(h);
+      x.push_back(double(100 + 7 * i + 13 * int(h)));
+      y.push_back(x.back() + delta[h]);
+    }
+  const double X = std::accumulate(x.begin(), x.end(), 0.0);
+  for (double rate : {0.1, 0.3, 0.7}) {
+    const Plan p = plan_stratified(st, rate, 3);
+    EXPECT_LT(p.sample_size(), st.size());
+    const Estimate e = estimate_difference(p, X, y, x);
+    EXPECT_DOUBLE_EQ(e.total, X + 12 * 5.0 - 30 * 2.0 + 6 * 40.0);
+    EXPECT_EQ(e.ci95, 0.0);
+  }
+  // Two sampled tiles of one stratum of N = 4 with differences 1 and 3: total X + 4 * 2, variance
+  // N^2 (1 - n/N) s^2 / n = 16 * 0.5 * 2 / 2 = 8 at 1 degree of freedom: ci95 = 12.706 sqrt(8).
+  Plan q;
+  q.stratum_of = {0, 0, 0, 0};
+  q.population = {4};
+  q.picked = {{0, 2}};
+  q.sampled = {1, 0, 1, 0};
+  const Estimate e = estimate_difference(q, 50.0, {11, 0, 23, 0}, {10, 0, 20, 0});
+  EXPECT_DOUBLE_EQ(e.total, 58.0);
+  EXPECT_DOUBLE_EQ(e.variance, 8.0);
+  EXPECT_NEAR(e.ci95, 12.706 * std::sqrt(8.0), 1e-9);
+}
+
+TEST(Sampling, DifferenceIntervalCoversAbout95Percent) {
+  // 2000 tiles in 4 strata; y = x (1 + e) with e skewed around 0.1: the difference estimator's interval
+  // covers the true total in about 95% of 400 seeded samples at 8%.
+  std::vector<uint32_t> st;
+  std::vector<double> x, y;
+  uint64_t s = 777;
+  auto uni = [&] {
+    s = s * 6364136223846793005ull + 1442695040888963407ull;
+    return double(s >> 11) / double(1ull << 53);
+  };
+  for (uint32_t h = 0; h < 4; ++h)
+    for (int i = 0; i < 500; ++i) {
+      st.push_back(h);
+      x.push_back((h + 1) * 500.0 * (0.2 + uni()));
+      const double u = uni();
+      y.push_back(x.back() * (1.0 + 0.3 * u * u));
+    }
+  const double X = std::accumulate(x.begin(), x.end(), 0.0), truth = std::accumulate(y.begin(), y.end(), 0.0);
+  int covered = 0;
+  const int reps = 400;
+  for (int r = 0; r < reps; ++r) {
+    const Estimate e = estimate_difference(plan_stratified(st, 0.08, uint64_t(r) + 500), X, y, x);
+    EXPECT_GT(e.ci95, 0.0);
+    covered += std::abs(e.total - truth) <= e.ci95;
+  }
+  const double coverage = double(covered) / reps;
+  EXPECT_GE(coverage, 0.91) << coverage;
+  EXPECT_LE(coverage, 0.985) << coverage;
+}
+
 TEST(Sampling, TileStrataSeparatePrimitiveCountsAndOverdraw) {
   EXPECT_EQ(tile_stratum(0, 0.0), 0u);
   EXPECT_EQ(tile_stratum(1, 0.0), 16u);

@@ -1,0 +1,242 @@
+// "Skip what is not needed" and the sampled fidelity (docs/fidelity.md), against closed forms computed here:
+// a pass whose only draw covers one cost tile skips every other tile and spends nothing on them; the
+// sampled fidelity at rate 1 equals the detailed fidelity exactly on every preset; below 1 it samples
+// ceil(rate N_h) (at least 2) tiles of each stratum, reports its intervals and is the same for any
+// thread count.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "arch/model.h"
+#include "sim/device.h"
+#include "sim/scene.h"
+#include "test_support.h"
+#include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
+#include "workloads/workload.h"
+
+using namespace tessera;
+using tessera::test::tmp_dir;
+
+namespace {
+
+class ClipVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test_skip.clip_vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
+};
+class WhiteFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_skip.white_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
+  }
+};
+const ClipVS kClipVS;
+const WhiteFS kWhiteFS;
+
+ArchConfig arch(const std::string& base, const std::string& overrides) {
+  return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n" + overrides, "test.toml");
+}
+
+// One RGBA8 pass of W x H with one opaque rectangle [x0, x1) x [y0, y1) (pixel edges).
+PassCost rect_pass(const ArchConfig& cfg, uint32_t W, uint32_t H, float x0, float y0, float x1, float y1) {
+  Device dev;
+  auto model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = W;
+  td.height = H;
+  const ResourceId t = dev.create_texture(td);
+  RenderPassDesc rp;
+  rp.name = "pass";
+  AttachmentDesc a;
+  a.name = "colour";
+  a.texture = t;
+  a.load = LoadOp::Clear;
+  a.store = StoreOp::Store;
+  rp.attachments = {a};
+  dev.begin_render_pass(rp);
+  auto px = [&](float x, float y) { return glm::vec4(x / float(W) * 2.0f - 1.0f, 1.0f - y / float(H) * 2.0f, 0.5f, 1.0f); };
+  const std::vector<glm::vec4> pos = {px(x0, y0), px(x0, y1), px(x1, y1), px(x0, y0), px(x1, y1), px(x1, y0)};
+  const ResourceId b = dev.create_buffer("pos", pos.size() * 16);
+  dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kClipVS;
+  cmd.pipeline.fs = &kWhiteFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = uint32_t(pos.size());
+  cmd.label = "rect";
+  dev.draw(cmd);
+  dev.end_render_pass();
+  return model->last_pass();
+}
+
+}  // namespace
+
+TEST(Skipping, EmptyTilesAreCountedAndCostNoCycles) {
+  // 64 x 48 px on 16 x 16 cost tiles: 4 x 3 = 12 tiles; the rectangle [2, 14) x [3, 13) lies inside tile 0
+  // (its bounds too, so no other tile has a primitive to set up): 11 tiles are empty.
+  const uint32_t W = 64, H = 48;
+  const ArchConfig imr = arch("desktop-imr", "[core]\nwork_block_px = 16\n");
+  const ArchConfig tbr = arch("mali-g710-like", "[tile]\nsizing = \"fixed\"\nwidth_px = 16\nheight_px = 16\noverhead_cycles = 50\n");
+  for (const ArchConfig* cfg : {&imr, &tbr}) {
+    const PassCost c = rect_pass(*cfg, W, H, 2, 3, 14, 13);
+    ASSERT_EQ(c.cycles_per_tile.size(), 12u) << cfg->name;
+    EXPECT_EQ(c.skipped_empty_tiles, 11u) << cfg->name;
+    EXPECT_GT(c.cycles_per_tile[0], 0.0) << cfg->name;
+    for (size_t t = 1; t < 12; ++t) EXPECT_EQ(c.cycles_per_tile[t], 0.0) << cfg->name << " tile " << t;
+    EXPECT_EQ(c.to_json()["skipped"]["empty_tiles"], 11u);
+    // The rectangle over all 12 tiles: none skipped.
+    EXPECT_EQ(rect_pass(*cfg, W, H, 0, 0, 64, 48).skipped_empty_tiles, 0u) << cfg->name;
+  }
+  // The rectangle [2, 17) x [3, 13) covers pixel column 16 of tile 1 too: 10 empty tiles.
+  for (const ArchConfig* cfg : {&imr, &tbr}) EXPECT_EQ(rect_pass(*cfg, W, H, 2, 3, 17, 13).skipped_empty_tiles, 10u) << cfg->name;
+}
+
+namespace {
+std::string slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+// `tessera ARGS` with stdout in DIR/stdout.txt: exit code and stdout.
+std::pair<int, std::string> run_tessera(const std::string& args, const std::string& dir) {
+  const std::string cmd = std::string(TESSERA_BINARY) + " " + args + " > " + dir + "/stdout.txt 2> " + dir + "/stderr.txt";
+  const int rc = std::system(cmd.c_str());
+  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(dir + "/stdout.txt")};
+}
+}  // namespace
+
+TEST(Skipping, CulledPassesAreCountedPerFrameAndOnStdout) {
+  // `hiz` alone publishes a pyramid nothing reads: the graph culls its one pass in every frame.
+  const std::string d = tmp_dir("skipping");
+  const auto [rc, out] = run_tessera("run --width 32 --height 32 --frames 2 --effects hiz --out " + d + "/hiz", d);
+  ASSERT_EQ(rc, 0);
+  const nlohmann::json s = nlohmann::json::parse(slurp(d + "/hiz/stats.json"));
+  ASSERT_EQ(s["culled_passes"].size(), 1u);
+  EXPECT_EQ(s["culled_passes"][0]["name"], "hiz");
+  EXPECT_EQ(s["frame"]["skipped"]["culled_passes"], 1u);
+  for (const auto& f : s["frames"]) EXPECT_EQ(f["frame_counters"]["skipped"]["culled_passes"], 1u);
+  EXPECT_NE(out.find("2 culled passes (over 2 frames)"), std::string::npos) << out;
+  // Without it nothing is culled; the empty tiles on stdout are the frame's sum.
+  const auto [rc2, out2] = run_tessera("run --width 32 --height 32 --out " + d + "/plain", d);
+  ASSERT_EQ(rc2, 0);
+  const nlohmann::json p = nlohmann::json::parse(slurp(d + "/plain/stats.json"));
+  EXPECT_EQ(p["frame"]["skipped"]["culled_passes"], 0u);
+  uint64_t empty = 0;
+  for (const auto& pass : p["passes"]) empty += pass["skipped"]["empty_tiles"].get<uint64_t>();
+  EXPECT_EQ(p["frame"]["skipped"]["empty_tiles"].get<uint64_t>(), empty);
+  EXPECT_NE(out2.find(std::to_string(empty) + " empty tiles (desktop-imr); 0 culled passes (over 1 frame)"), std::string::npos) << out2;
+}
+
+namespace {
+// The forward workload on the default scene; each pass's JSON and the frame's.
+nlohmann::json scene_costs(const std::string& preset, const std::string& overrides, int threads, uint32_t W, uint32_t H) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  static const Scene scene = make_default_scene();
+  Device dev;
+  auto model = make_arch_model(arch(preset, overrides));
+  model->attach_device(&dev);
+  auto w = make_workload("forward");
+  w->configure(resolve_options(*w, {}));
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
+  ViewRequest view;
+  view.width = W;
+  view.height = H;
+  const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  renderer.render(dev, in);
+  nlohmann::json j;
+  for (const PassCost& p : model->pass_costs()) j[p.name] = p.to_json();
+  j["frame"] = model->frame().to_json();
+  return j;
+}
+const char* kPresets[] = {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"};
+}  // namespace
+
+TEST(SampledFidelity, RateOneEqualsDetailedExactly) {
+  for (const char* preset : kPresets) {
+    nlohmann::json s = scene_costs(preset, "[model]\nfidelity = \"sampled\"\nsampling_rate = 1.0\n", 2, 160, 96);
+    const nlohmann::json d = scene_costs(preset, "[model]\nfidelity = \"detailed\"\n", 2, 160, 96);
+    bool any = false;
+    for (auto& [name, pass] : s.items()) {
+      if (!pass.contains("tile_sampling")) continue;
+      any = true;
+      EXPECT_EQ(pass["tile_sampling"]["tiles_sampled"], pass["tile_sampling"]["tiles"]) << preset << " " << name;
+      EXPECT_EQ(pass["dram_bytes_ci95"].get<double>(), 0.0) << preset << " " << name;
+      EXPECT_EQ(pass["cycles_ci95"].get<double>(), 0.0) << preset << " " << name;
+      for (const char* k : {"tile_sampling", "dram_bytes_ci95", "cycles_ci95"}) pass.erase(k);
+    }
+    EXPECT_TRUE(any) << preset;
+    EXPECT_EQ(s.dump(), d.dump()) << preset;
+  }
+}
+
+TEST(SampledFidelity, SamplesEachStratumOfEveryPass) {
+  const nlohmann::json j = scene_costs("desktop-imr", "[model]\nfidelity = \"sampled\"\nsampling_rate = 0.25\n", 2, 320, 180);
+  for (auto& [name, pass] : j.items()) {
+    if (name == "frame" || !pass.contains("tile_sampling")) continue;
+    const uint64_t tiles = pass["tile_sampling"]["tiles"], sampled = pass["tile_sampling"]["tiles_sampled"];
+    const uint64_t strata = pass["tile_sampling"]["strata"];
+    // ceil(0.25 N_h), at least min(N_h, 2), per stratum: from a quarter of the tiles to that plus 2 per stratum.
+    EXPECT_EQ(tiles, 10u * 6u) << name;  // 320 x 180 px in 32 px work blocks
+    EXPECT_GE(double(sampled), 0.25 * double(tiles)) << name;
+    EXPECT_LE(double(sampled), 0.25 * double(tiles) + 2.0 * double(strata)) << name;
+    EXPECT_LT(sampled, tiles) << name;
+  }
+}
+
+namespace {
+nlohmann::json without_host(nlohmann::json j) {
+  if (j.is_object()) {
+    j.erase("host_ms");
+    for (auto& [k, v] : j.items()) v = without_host(v);
+  } else if (j.is_array()) {
+    for (auto& v : j) v = without_host(v);
+  }
+  return j;
+}
+}  // namespace
+
+TEST(SampledFidelity, IntervalsOnATexturedSceneAndTheSameForAnyThreadCount) {
+  const std::string helmet = tessera::test::scene_path("DamagedHelmet/glTF-Binary/DamagedHelmet.glb");
+  if (!std::filesystem::exists(helmet)) GTEST_SKIP() << "scene not found: " << helmet;
+  const std::string d = tmp_dir("tile_sampling");
+  // Recorded once; the sampled fidelity re-costs the recording (recost equals run, tests/test_recost.cpp).
+  ASSERT_EQ(run_tessera("run --scene " + helmet + " --width 640 --height 360 --arch apple-like --out " + d +
+                            "/run --record-events " + d + "/helmet.tsev",
+                        d).first,
+            0);
+  const std::string base = "recost " + d + "/helmet.tsev --arch apple-like --arch-set model.fidelity=sampled "
+                           "--arch-set model.sampling_rate=0.25 --out " + d;
+  ASSERT_EQ(run_tessera(base + "/t1 --threads 1", d).first, 0);
+  ASSERT_EQ(run_tessera(base + "/t2 --threads 2", d).first, 0);
+  ASSERT_EQ(run_tessera(base + "/seed --threads 2 --arch-set model.sampling_seed=9", d).first, 0);
+  const nlohmann::json one = nlohmann::json::parse(slurp(d + "/t1/stats.json"));
+  const nlohmann::json two = nlohmann::json::parse(slurp(d + "/t2/stats.json"));
+  const nlohmann::json seed = nlohmann::json::parse(slurp(d + "/seed/stats.json"));
+  EXPECT_EQ(without_host(one).dump(), without_host(two).dump());
+  // The helmet's textures miss the fast filter and the detailed cache differently, tile by tile: the
+  // sample's variance gives a non-zero interval and another seed another estimate.
+  EXPECT_GT(one["frame"]["dram_bytes_ci95"].get<double>(), 0.0);
+  EXPECT_NE(seed["frame"]["dram_bytes"]["texture"], one["frame"]["dram_bytes"]["texture"]);
+}
