@@ -45,6 +45,7 @@ Base base_for(const std::string& key) {
   if (key.rfind("cache.rop", 0) == 0 || key == "cache.colour_bytes" || key == "cache.depth_bytes" || key == "cache.texture_ways" ||
       key == "cache.l2_ways")
     b.fidelity = "detailed";
+  if (key.rfind("model.sampling_", 0) == 0) b.fidelity = "sampled";  // read by the sampled fidelity only
   return b;
 }
 
@@ -157,6 +158,7 @@ TEST(ArchParams, EveryDeclaredParameterMovesSomeFigure) {
       {"model.default_vertex_input_bytes", "fallback when a draw event carries no vertex layout"},
       {"model.default_varying_floats", "fallback when a draw event carries no vertex shader"},
       {"model.default_cs_alu_ops", "fallback without dispatch events (test_compute_cost covers it)"},
+      {"model.sampling_seed", "draws other tiles, which moves a figure only where the fast and detailed texture caches disagree tile by tile (not on these frames; test_model_sampling covers it on DamagedHelmet)"},
       {"gmem.ccu_reserved_fraction", "acts on turnip's AVOID_CCU layout only (an MSAA resolve the blit path cannot take; sizer tests cover it)"},
   };
   std::vector<ArchConfig> cfgs;
