@@ -109,6 +109,9 @@ class RunReport {
   void set_sampling_stats(size_t arch, const nlohmann::json& j) { archs_.at(arch).extra = j; }
   // Writes everything and commits the directory.
   void write();
+  // One line for stdout: what the models skipped over all frames (empty tiles per architecture, culled
+  // passes), e.g. "tessera: skipped 120 empty tiles (desktop-imr), 1 culled pass".
+  std::string skipped_line() const;
 
  private:
   class Capture;
@@ -127,6 +130,7 @@ class RunReport {
     nlohmann::json extra;  // "sampling" (recost --fidelity sampled)
     std::vector<TimelineFrame> timeline;  // every frame's passes, for timeline.json
     nlohmann::json tiles;                 // the last frame's per-tile maps, tiles.json
+    uint64_t skipped_empty_tiles = 0;     // over all frames costed (stdout)
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
@@ -156,6 +160,7 @@ class RunReport {
   std::array<std::vector<uint8_t>, 2> frame_png_;
   std::array<tbb::task_group, 2> frame_png_jobs_;
   void wait_frame_pngs();
+  uint64_t skipped_culled_passes_ = 0;  // over all frames
 };
 
 }  // namespace tessera
