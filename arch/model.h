@@ -77,6 +77,10 @@ struct PassCost {
     uint64_t tiles = 0;
     uint32_t cores = 0;
     double makespan_cycles = 0.0, balanced_cycles = 0.0;
+    // Tilers: tiles whose buffer cannot hold the next tile as well (2 x peak occupancy > tile memory)
+    // load and store on their core's time: those cycles, in the makespan.
+    uint64_t single_buffered_tiles = 0;
+    double tile_io_serial_cycles = 0.0;
   } schedule;
   // Tilers' binning: (primitive, tile) pairs of the bounds, the visibility stream (Adreno) written in
   // binning and read by the bins, and the vertices shaded again in the fragment phase (per bin, or DVS).
@@ -85,6 +89,8 @@ struct PassCost {
     uint64_t visibility_stream_write_bytes = 0, visibility_stream_read_bytes = 0;
     double vertices_reshaded = 0.0;
     double flush_cycles = 0.0;  // partial renders: the barrier's cycles
+    // geometry.overlaps_fragments: binning cycles hidden behind the previous render pass's fragment phase.
+    double overlapped_cycles = 0.0;
   } binning;
   uint32_t partial_renders = 0;              // parameter-buffer overflows
   // Tilers: draws that sampled, as a texture, an attachment of their own render pass that the pass had

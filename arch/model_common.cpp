@@ -76,13 +76,16 @@ nlohmann::json PassCost::to_json() const {
                      {"cores", schedule.cores},
                      {"makespan_cycles", uint64_t(std::llround(schedule.makespan_cycles))},
                      {"balanced_cycles", uint64_t(std::llround(schedule.balanced_cycles))},
-                     {"imbalance", schedule.balanced_cycles > 0 ? schedule.makespan_cycles / schedule.balanced_cycles : 1.0}};
+                     {"imbalance", schedule.balanced_cycles > 0 ? schedule.makespan_cycles / schedule.balanced_cycles : 1.0},
+                     {"single_buffered_tiles", schedule.single_buffered_tiles},
+                     {"tile_io_serial_cycles", uint64_t(std::llround(schedule.tile_io_serial_cycles))}};
   if (binning.primitive_tile_pairs)
     j["binning"] = {{"primitive_tile_pairs", binning.primitive_tile_pairs},
                     {"visibility_stream_write_bytes", binning.visibility_stream_write_bytes},
                     {"visibility_stream_read_bytes", binning.visibility_stream_read_bytes},
                     {"vertices_reshaded", uint64_t(std::llround(binning.vertices_reshaded))},
-                    {"partial_render_cycles", uint64_t(std::llround(binning.flush_cycles))}};
+                    {"partial_render_cycles", uint64_t(std::llround(binning.flush_cycles))},
+                    {"overlapped_cycles", uint64_t(std::llround(binning.overlapped_cycles))}};
   j["partial_renders"] = partial_renders;
   j["render_pass_splits"] = render_pass_splits;
   j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
@@ -120,11 +123,14 @@ void PassCost::accumulate(const PassCost& p) {
   schedule.cores = std::max(schedule.cores, p.schedule.cores);
   schedule.makespan_cycles += p.schedule.makespan_cycles;
   schedule.balanced_cycles += p.schedule.balanced_cycles;
+  schedule.single_buffered_tiles += p.schedule.single_buffered_tiles;
+  schedule.tile_io_serial_cycles += p.schedule.tile_io_serial_cycles;
   binning.primitive_tile_pairs += p.binning.primitive_tile_pairs;
   binning.visibility_stream_write_bytes += p.binning.visibility_stream_write_bytes;
   binning.visibility_stream_read_bytes += p.binning.visibility_stream_read_bytes;
   binning.vertices_reshaded += p.binning.vertices_reshaded;
   binning.flush_cycles += p.binning.flush_cycles;
+  binning.overlapped_cycles += p.binning.overlapped_cycles;
   partial_renders += p.partial_renders;
   render_pass_splits += p.render_pass_splits;
   energy_dram_pj += p.energy_dram_pj;
@@ -802,10 +808,80 @@ ObservingModel::StoredSurface ObservingModel::stored_ratio(ResourceId texture) c
   return it == stored_surfaces_.end() ? StoredSurface{} : it->second;
 }
 
-uint64_t ObservingModel::texture_l2_share(const PassRecord& r) const {
-  uint64_t used = 0;
-  for (const PassAttachment& a : pass_attachments(r)) used += a.used;
-  return uint64_t(cfg_.i("cache.l2_bytes")) / (used + 1);
+size_t SharedL2::add(double footprint_bytes, double accessed_bytes) {
+  clients_.push_back({std::max(0.0, footprint_bytes), std::max(accessed_bytes, footprint_bytes)});
+  return clients_.size() - 1;
+}
+
+void SharedL2::solve(double capacity_bytes) {
+  capacity_ = capacity_bytes;
+  total_footprint_ = total_accessed_ = 0;
+  for (const Client& c : clients_) total_footprint_ += c.footprint, total_accessed_ += c.accessed;
+  fits_ = total_footprint_ <= capacity_;
+  if (fits_) return;
+  // sum F_i (1 - exp(-n_i T / A)) rises from 0 to sum F_i > C with T: bisection on T in bytes accessed.
+  auto held = [&](double t) {
+    double h = 0;
+    for (const Client& c : clients_)
+      if (c.footprint > 0) h += c.footprint * -std::expm1(-(c.accessed / c.footprint) * t / total_accessed_);
+    return h;
+  };
+  double lo = 0, hi = total_accessed_;
+  while (held(hi) < capacity_) hi *= 2;
+  for (int i = 0; i < 100; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (held(mid) < capacity_ ? lo : hi) = mid;
+  }
+  t_ = 0.5 * (lo + hi);
+}
+
+double SharedL2::capacity_of(size_t client) const {
+  if (client >= clients_.size()) return capacity_;
+  const Client& c = clients_[client];
+  if (fits_) return capacity_ - (total_footprint_ - c.footprint);
+  if (c.footprint <= 0) return 0.0;
+  return c.footprint * -std::expm1(-(c.accessed / c.footprint) * t_ / total_accessed_);
+}
+
+uint64_t ObservingModel::l2_share(size_t client) const {
+  if (client == kNoClient) return uint64_t(cfg_.i("cache.l2_bytes"));
+  return uint64_t(std::llround(l2_.capacity_of(client)));
+}
+
+double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
+  const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  uint64_t refs = 0;
+  auto each_unit = [&](auto&& f) {
+    if (compute_pass_) {
+      for (const auto& t : raster_tiles_)
+        if (t && t->texture) f(*t->texture);
+    } else {
+      for (const TextureMisses& d : domain_textures_) f(d);
+    }
+  };
+  each_unit([&](const TextureMisses& t) { refs += t.miss_addresses.size(); });
+  if (sent_bytes) *sent_bytes = double(refs) * l2_line;
+  if (refs == 0) return 0.0;
+  // An open-addressing set at most half full.
+  uint64_t cap = 1;
+  while (cap < 2 * refs) cap *= 2;
+  if (footprint_keys_.size() < cap) footprint_keys_.resize(cap);
+  std::fill(footprint_keys_.begin(), footprint_keys_.begin() + cap, ~0ull);
+  uint64_t distinct = 0;
+  each_unit([&](const TextureMisses& t) {
+    for (uint64_t addr : t.miss_addresses) {
+      const uint64_t line = addr / l2_line;
+      for (uint64_t h = (line * 0x9E3779B97F4A7C15ull) >> 20;; ++h) {
+        uint64_t& k = footprint_keys_[size_t(h & (cap - 1))];
+        if (k == line) break;
+        if (k == ~0ull) {
+          k = line, ++distinct;
+          break;
+        }
+      }
+    }
+  });
+  return double(distinct) * l2_line;
 }
 
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
@@ -922,13 +998,11 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   cost.caches["l2"] = l2;
 }
 
-void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const std::vector<FragTile>* frag) const {
+ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {
   const Counters& c = r.counters;
-  // Writes are written back to DRAM once each (write-back L2; a light list is written once).
-  cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
+  BufferDemand out;
+  if (c.buffer_bytes_read == 0) return out;
   const uint64_t written_before = frame_buffer_written_bytes_;
-  frame_buffer_written_bytes_ += c.buffer_bytes_written;
-  if (c.buffer_bytes_read == 0) return;
   // Reads: the footprint is at most the distinct buffers bound to the pass's draws and dispatches.
   // Uploaded buffers (light records) count whole; buffers this frame's dispatches wrote (light grids
   // and lists, allocated for the worst case) only as far as shaders wrote into them, which is all of
@@ -969,10 +1043,19 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const std
     }
     l2_reads += double(c.buffer_bytes_read - std::min(c.buffer_bytes_read, in_quads));
   }
-  const double distinct = footprint ? std::min(l2_reads, double(footprint)) : l2_reads;
-  const uint64_t l2 = r.kind == PassKind::Compute || cost.mode == "tbr" || cost.mode == "tbdr" ? uint64_t(cfg_.i("cache.l2_bytes"))
-                                                                                              : texture_l2_share(r);
-  cost.add_read(Traffic::Buffer, uint64_t(std::llround(footprint_misses(l2_reads, distinct, distinct, double(l2)))));
+  out.l2_reads = l2_reads;
+  out.distinct = footprint ? std::min(l2_reads, double(footprint)) : l2_reads;
+  return out;
+}
+
+void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const {
+  const Counters& c = r.counters;
+  // Writes are written back to DRAM once each (write-back L2; a light list is written once).
+  cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
+  frame_buffer_written_bytes_ += c.buffer_bytes_written;
+  if (c.buffer_bytes_read == 0) return;
+  // L2 misses: the distinct bytes once, re-reads as far as the buffers' share of the shared L2 holds them.
+  cost.add_read(Traffic::Buffer, uint64_t(std::llround(footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_))))));
 }
 
 ShaderCost ObservingModel::mean_fs_cost() const {

@@ -30,15 +30,11 @@ double ObservingModel::cost_geometry_direct(const PassRecord& r, PassCost& cost,
 }
 
 void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
-                                             uint64_t& onchip_r, uint64_t& onchip_w) const {
+                                             uint64_t& onchip_r, uint64_t& onchip_w) {
   const std::vector<PassAttachment> atts = pass_attachments(r);
   const uint64_t pixels = uint64_t(width_) * height_;
   const bool fast_clear = cfg_.b("compression.fast_clear");
   const uint64_t rop_partitions = uint64_t(cfg_.i("cache.rop_partitions"));
-  uint32_t used = 0;
-  for (const PassAttachment& a : atts) used += a.used;
-  // Render targets share L2 equally with each other and with textures.
-  const uint64_t l2_share = uint64_t(cfg_.i("cache.l2_bytes")) / (used + 1);
   uint64_t covered = 0;
   for (const FragTile& f : frag) covered += f.covered;
   for (size_t ai = 0; ai < atts.size(); ++ai) {
@@ -73,6 +69,8 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       onchip_w += (a.depth ? f.depth_passed : f.modelled_shaded) * B;
       onchip_r += (a.depth ? f.rasterized : (blends ? f.modelled_shaded : 0)) * B;
     }
+    // Each target's part of the L2 every client shares.
+    const uint64_t l2_share = this->l2_share(ai < l2_targets_.size() ? l2_targets_[ai] : kNoClient);
     double written = 0.0, read = 0.0;
     if (detailed_ && r.pixels && !r.pixels->rasterized.empty()) {
       const TargetTraffic tt = simulate_target(r, a, frag, cleared_fast, rop_bytes, l2_share);
@@ -100,6 +98,9 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       const SurfaceWrite w = surface_write(tex, width_, height_, c.get(), nullptr, 16, touched, a.desc->level, a.desc->layer);
       if (w.raw_bytes) ratio = double(w.payload_bytes) / double(w.raw_bytes);
       cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
+      record_direct_store(a, w, pixels * B);
+    } else if (distinct > 0) {
+      stored_surfaces_.erase(a.desc->texture);  // written uncompressed: later reads are raw
     }
     cost.add_write(Traffic::AttachmentStore, uint64_t(std::llround(written * ratio)));
     cost.add_read(Traffic::AttachmentLoad, uint64_t(std::llround(read * ratio)));
@@ -113,6 +114,59 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       cost.add_write(Traffic::Resolve, pixels * a.bytes_per_sample);
     }
   }
+}
+
+void ObservingModel::record_direct_store(const PassAttachment& a, const SurfaceWrite& w, uint64_t surface_raw_bytes) {
+  if (w.raw_bytes == 0 || surface_raw_bytes == 0) return;
+  // The surface as a later pass reads it: the blocks this pass wrote at their payload; the others hold
+  // a clear (no payload: the metadata says "clear", with fast clears or a constant-compressed clear) or,
+  // when loaded, what they held before (the previous record's ratio, raw without one). Metadata exists
+  // for every block at the touched blocks' rate.
+  const double untouched = double(surface_raw_bytes - std::min(surface_raw_bytes, w.raw_bytes));
+  const double old_ratio = a.desc->load == LoadOp::Load ? stored_ratio(a.desc->texture).payload_per_raw : 0.0;
+  StoredSurface s;
+  s.payload_per_raw = (double(w.payload_bytes) + untouched * old_ratio) / double(surface_raw_bytes);
+  s.metadata_per_raw = double(w.metadata_bytes) / double(w.raw_bytes);
+  stored_surfaces_[a.desc->texture] = s;
+}
+
+std::vector<ObservingModel::TargetDemand> ObservingModel::direct_target_demand(const PassRecord& r,
+                                                                             const std::vector<FragTile>& frag) const {
+  const std::vector<PassAttachment> atts = pass_attachments(r);
+  std::vector<TargetDemand> out(atts.size());
+  for (size_t ai = 0; ai < atts.size(); ++ai) {
+    const PassAttachment& a = atts[ai];
+    if (!a.used) continue;
+    // As cost_direct_attachments counts them: the covered pixels of the tiles the target is touched in
+    // (distinct), and every touch (overdraw re-touches the same lines).
+    for (const FragTile& f : frag) {
+      const uint64_t killed_early = a.depth ? f.kills.hiz + f.kills.lrz : 0;
+      const uint64_t touches = a.depth ? (f.rasterized > killed_early ? f.rasterized - killed_early : 0) : f.modelled_shaded;
+      if (!touches) continue;
+      out[ai].footprint += double(f.covered * a.bytes_per_px());
+      out[ai].accessed += double(std::max(touches, f.covered) * a.bytes_per_px());
+    }
+  }
+  return out;
+}
+
+ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r, const std::vector<FragTile>& frag,
+                                                             const PassCost& cost) {
+  const BufferDemand buffers = buffer_demand(r, &frag);
+  l2_.clear();
+  double tex_sent = 0;
+  const double tex = texture_footprint_bytes(&tex_sent);
+  l2_tex_ = l2_.add(tex, tex_sent);
+  l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
+  l2_targets_.clear();
+  for (const TargetDemand& t : direct_target_demand(r, frag)) l2_targets_.push_back(l2_.add(t.footprint, t.accessed));
+  // Vertex and index fetch (charged before) and stores stream through L2: each byte once.
+  const double geometry = double(cost.dram_bytes[int(Traffic::Index)] + cost.dram_bytes[int(Traffic::Vertex)]);
+  l2_.add(geometry, geometry);
+  const double writes = double(r.counters.buffer_bytes_written + r.counters.texture_bytes_written);
+  l2_.add(writes, writes);
+  l2_.solve(double(cfg_.i("cache.l2_bytes")));
+  return buffers;
 }
 
 ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& r, const PassAttachment& a,
@@ -229,11 +283,21 @@ void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
   const double texture = double(c.texel_fetches) / 4.0 / tex_rate;
   cost.units["shader"].busy_cycles += shader;
   cost.units["texture"].busy_cycles += texture;
-  // Texel reads through each workgroup chunk's texture cache, then all of L2 (no render targets).
-  cost_textures(cost, uint64_t(cfg_.i("cache.l2_bytes")));
+  // Texel reads through each workgroup chunk's texture cache, then L2, shared with the buffers and the
+  // stores (no render targets).
+  const BufferDemand buffers = buffer_demand(r);
+  l2_.clear();
+  double tex_sent = 0;
+  const double tex = texture_footprint_bytes(&tex_sent);
+  l2_tex_ = l2_.add(tex, tex_sent);
+  l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
+  const double writes = double(c.texture_bytes_written + c.buffer_bytes_written);
+  l2_.add(writes, writes);
+  l2_.solve(double(cfg_.i("cache.l2_bytes")));
+  cost_textures(cost, l2_share(l2_tex_));
   // Storage image writes: a write-back L2 writes each stored byte to DRAM once.
   cost.add_write(Traffic::Texture, c.texture_bytes_written);
-  cost_buffers(r, cost);
+  cost_buffers(r, cost, buffers);
   finish_timing(cost, std::max({shader, texture, dram_cycles(cost.dram_total_bytes())}));
   add_energy(cost, texel_bytes_read(), 0);
 }
@@ -252,10 +316,11 @@ class ImrModel final : public ObservingModel {
     std::vector<FragTile> frag = fragment_tiles(r);
     sum_kills(frag, cost);
     const double geometry = cost_geometry_direct(r, cost);
+    const BufferDemand buffers = begin_direct_l2(r, frag, cost);
     uint64_t onchip_r = 0, onchip_w = 0;
     cost_direct_attachments(r, frag, cost, onchip_r, onchip_w);
-    cost_textures(cost, texture_l2_share(r));
-    cost_buffers(r, cost, &frag);
+    cost_textures(cost, l2_share(l2_tex_));
+    cost_buffers(r, cost, buffers);
     const double fragments = fragment_cycles(r, frag, cost);
     // Geometry, fragments and memory overlap on an IMR: the slowest bounds the pass. The shader cores
     // serve both vertex and fragment work.

@@ -191,6 +191,31 @@ double footprint_misses(double refs, double distinct, double footprint_bytes, do
 // data read back in the fragment phase) that miss: none while the footprint fits, else the share
 // 1 - capacity / footprint of the reads (uniform reuse, as above).
 double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes);
+// One L2 shared by every client of a pass (texture misses, render targets in DRAM, tile loads and stores,
+// binned data, shader buffers, vertex and index fetch, stores). Client i brings a footprint of F_i bytes
+// and accesses A_i bytes through L2 (each of its lines n_i = A_i / F_i times, spread over the pass). LRU
+// by Che's approximation (Che, Tung, Wang, IEEE JSAC 20(7), 2002): a line stays while fewer than T bytes
+// of accesses (the characteristic time) have passed since its last use, so a line of client i is
+// resident with probability 1 - exp(-n_i T / A), A = sum A_i, and T solves sum F_i (1 - exp(-n_i T / A))
+// = C. Client i then holds H_i = F_i (1 - exp(-n_i T / A)): a hot small buffer keeps its lines, a stream
+// read once holds few. Clients of equal n share C in proportion to F. While sum F_i <= C nothing is
+// evicted and a client may count on C - the others' footprints.
+class SharedL2 {
+ public:
+  size_t add(double footprint_bytes, double accessed_bytes);  // the client's index
+  void solve(double capacity_bytes);
+  double capacity_of(size_t client) const;  // the bytes of L2 the client can count on
+  bool fits() const { return fits_; }
+  void clear() { clients_.clear(); }
+
+ private:
+  struct Client {
+    double footprint = 0, accessed = 0;
+  };
+  std::vector<Client> clients_;
+  double capacity_ = 0, total_footprint_ = 0, total_accessed_ = 0, t_ = 0;
+  bool fits_ = true;
+};
 
 // ---- the observer plumbing both models share ----
 
@@ -231,12 +256,33 @@ class ObservingModel : public ArchModel {
   // LRU L2 in domain (compute: chunk) order; fast = distinct lines of the pass plus re-fetches estimated
   // by reuse distance at domain granularity. DRAM texture bytes and cache stats into `cost`.
   void cost_textures(PassCost& cost, uint64_t l2_bytes);
-  // The L2 bytes textures get in a pass whose render targets live in DRAM: an equal share with each
-  // used attachment (IMR and sysmem passes).
-  uint64_t texture_l2_share(const PassRecord& r) const;
-  // Shader buffer traffic (buffer_bytes_read/written) through L2 into the `buffer` category; `frag`,
-  // when given, says which cost tile read what (the first-level cache's reuse domain).
-  void cost_buffers(const PassRecord& r, PassCost& cost, const std::vector<FragTile>* frag = nullptr) const;
+  // The shared L2 of this pass: its clients, added and solved by cost_pass before the first client is
+  // charged, and the capacity a client gets (npos: not a client, all of L2).
+  static constexpr size_t kNoClient = ~size_t(0);
+  SharedL2 l2_;
+  size_t l2_tex_ = kNoClient, l2_buf_ = kNoClient;
+  std::vector<size_t> l2_targets_;  // per attachment (IMR/sysmem)
+  uint64_t l2_share(size_t client) const;
+  // Distinct L2 lines the texture caches of this pass sent on, in bytes (the textures' L2 footprint);
+  // `sent_bytes`: all the lines they sent, in bytes (what they access in L2).
+  double texture_footprint_bytes(double* sent_bytes = nullptr);
+  // Shader buffer reads after the first-level cache: bytes sent to L2 and their distinct footprint.
+  // `frag`, when given, says which cost tile read what (the first-level cache's reuse domain).
+  struct BufferDemand {
+    double l2_reads = 0, distinct = 0;
+  };
+  BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
+  // Shader buffer traffic (buffer_bytes_read/written) through the shared L2 into the `buffer` category.
+  void cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const;
+  // IMR/sysmem render passes: every client into l2_ and solved; returns the buffers' demand. After
+  // geometry, before the other clients are charged.
+  BufferDemand begin_direct_l2(const PassRecord& r, const std::vector<FragTile>& frag, const PassCost& cost);
+  // Each attachment of an IMR/sysmem pass: the distinct bytes it touches in DRAM and the bytes of its
+  // touches (0 for unused ones).
+  struct TargetDemand {
+    double footprint = 0, accessed = 0;
+  };
+  std::vector<TargetDemand> direct_target_demand(const PassRecord& r, const std::vector<FragTile>& frag) const;
   // Mean shader cost per invocation over this pass's draws (weighted by rasterized primitives).
   ShaderCost mean_fs_cost() const;
   ShaderCost mean_vs_cost() const;
@@ -262,7 +308,7 @@ class ObservingModel : public ArchModel {
   double cost_geometry_direct(const PassRecord& r, PassCost& cost, double repeat = 1.0) const;
   // Attachments in DRAM through ROP caches and L2; on-chip (ROP cache) bytes into onchip_r/w.
   void cost_direct_attachments(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
-                               uint64_t& onchip_r, uint64_t& onchip_w) const;
+                               uint64_t& onchip_r, uint64_t& onchip_w);
   // Detailed fidelity: one render target's pixel-line accesses through its ROP cache and L2 share.
   struct TargetTraffic {
     double write_bytes = 0, read_bytes = 0;
@@ -284,6 +330,9 @@ class ObservingModel : public ArchModel {
   };
   std::map<ResourceId, StoredSurface> stored_surfaces_;
   void record_store(ResourceId texture, const SurfaceWrite& w, bool compressed);
+  // IMR and sysmem passes: an attachment written compressed over its touched blocks (`w`) of a
+  // surface of `surface_raw_bytes`.
+  void record_direct_store(const PassAttachment& a, const SurfaceWrite& w, uint64_t surface_raw_bytes);
   // Bytes a read of `raw` bytes of `texture` moves: its stored payload and metadata.
   StoredSurface stored_ratio(ResourceId texture) const;
 
@@ -304,6 +353,7 @@ class ObservingModel : public ArchModel {
   // Fast texture L2 estimate: an open-addressing map line -> last tile, reused across passes.
   std::vector<uint64_t> l2_keys_;
   std::vector<uint32_t> l2_last_tile_;
+  std::vector<uint64_t> footprint_keys_;  // texture_footprint_bytes' set of lines, reused across passes
   std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
   bool detailed_ = false;         // model.fidelity = "detailed"
   double clock_mhz_;

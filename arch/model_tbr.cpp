@@ -38,7 +38,10 @@ class TileModel final : public ObservingModel {
 
   void cost_pass(const PassRecord& r, PassCost& cost) override {
     cost.mode = kind_;
-    if (r.kind == PassKind::Compute) return cost_compute(r, cost);
+    if (r.kind == PassKind::Compute) {
+      prev_fragment_cycles_ = 0.0;  // compute jobs share the vertex/compute queue: no overlap across them
+      return cost_compute(r, cost);
+    }
     std::vector<PassAttachment> all = pass_attachments(r), atts;
     for (const PassAttachment& a : all)
       if (a.used) atts.push_back(a);
@@ -50,13 +53,15 @@ class TileModel final : public ObservingModel {
       // Rendered direct to memory, as an IMR would (turnip's sysmem mode).
       cost.mode = "sysmem";
       const double geometry = cost_geometry_direct(r, cost);
+      const BufferDemand buffers = begin_direct_l2(r, frag, cost);
       uint64_t onchip_r = 0, onchip_w = 0;
       cost_direct_attachments(r, frag, cost, onchip_r, onchip_w);
-      cost_textures(cost, texture_l2_share(r));
-      cost_buffers(r, cost, &frag);
+      cost_textures(cost, l2_share(l2_tex_));
+      cost_buffers(r, cost, buffers);
       const double fragments = fragment_cycles(r, frag, cost);
       finish_timing(cost, std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes())}));
       add_energy(cost, onchip_r + tex_bytes, onchip_w);
+      prev_fragment_cycles_ = 0.0;  // no tiled fragment phase for the next pass's binning to hide behind
       return;
     }
     const uint64_t pixels = uint64_t(width_) * height_;
@@ -91,12 +96,10 @@ class TileModel final : public ObservingModel {
     const double tiler = plan.binning ? double(c.primitives_in) / cfg_.f("geometry.tiler_primitives_per_clk") : 0.0;
     cost.units["tiler"].busy_cycles += tiler;
     // Binned data goes through L2: written back to DRAM whole (nothing discards it), read back in the
-    // fragment phase where it hits as far as it is still resident. Its L2 share: half, the fragment
-    // phase's textures and buffers take the rest (Tessera assumption).
-    const double binned_l2 = double(cfg_.i("cache.l2_bytes")) / 2.0;
+    // fragment phase where it hits as far as its part of the shared L2 still holds it (below).
     double vertex_reads = 0, vertex_written = 0;  // binned vertex data: read in the fragment phase, written in binning
     double rerun_vertices = 0;                    // visibility stream / DVS: vertices shaded again in the fragment phase
-    double rerun_index_bytes = 0, rerun_vertex_bytes = 0;  // visibility stream: per-bin re-fetches that miss L2
+    double rerun_index_reads = 0, rerun_vertex_reads = 0;  // visibility stream: per-bin re-fetches through L2
     const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
     if (plan.binning && c.primitives_in) {
       // The position stays fp32 (4 floats); varyings at geometry.varying_bytes_per_component.
@@ -122,10 +125,8 @@ class TileModel final : public ObservingModel {
         // shader on them (varyings stay on chip). Re-fetches hit L2 as far as the vertex data fits.
         rerun_vertices = double(entries) * per_entry;
         const double index_per_entry = double(c.vertices_fetched) * 4.0 / double(c.primitives_in);
-        const double vertex_footprint = V * mean_vertex_input_bytes();
-        const double l2 = double(cfg_.i("cache.l2_bytes"));
-        rerun_index_bytes = resident_misses(double(entries) * index_per_entry, double(c.vertices_fetched) * 4.0, l2 / 2.0);
-        rerun_vertex_bytes = resident_misses(rerun_vertices * mean_vertex_input_bytes(), vertex_footprint, l2 / 2.0);
+        rerun_index_reads = double(entries) * index_per_entry;
+        rerun_vertex_reads = rerun_vertices * mean_vertex_input_bytes();
       }
       cost.add_write(Traffic::Varyings, uint64_t(std::llround(vertex_written)));
       cost.add_write(Traffic::ParameterBuffer, pb_bytes);
@@ -150,16 +151,11 @@ class TileModel final : public ObservingModel {
     const double geometry_dram = dram_cycles(cost.dram_total_bytes());
     const double geometry = std::max({geometry_front, tiler, geometry_dram});
     const uint64_t fragment_dram_start = cost.dram_total_bytes();
-    if (plan.binning && c.primitives_in) {
-      const double pb_reads = vis_stream ? double(vs_bytes.read_bytes) : double(pb_bytes);
-      cost.add_read(Traffic::ParameterBuffer, uint64_t(std::llround(resident_misses(pb_reads, double(pb_bytes), binned_l2))));
-      cost.add_read(Traffic::Varyings, uint64_t(std::llround(resident_misses(vertex_reads, vertex_written, binned_l2))));
-      cost.add_read(Traffic::DepthMetadata, uint64_t(std::llround(resident_misses(double(lrz_bytes), double(lrz_bytes), binned_l2))));
-      if (vis_stream) {
-        cost.add_read(Traffic::Index, uint64_t(std::llround(rerun_index_bytes)));
-        cost.add_read(Traffic::Vertex, uint64_t(std::llround(rerun_vertex_bytes)));
-      }
-    }
+    // The geometry's L2 clients: the indices and vertex attributes fetched (what Adreno's bins fetch again).
+    // Without a binning pass every tile fetched the same data again: the footprint is one fetch.
+    const double geometry_repeats = plan.binning ? 1.0 : double(std::max<uint64_t>(1, plan.tiles));
+    const double index_footprint = double(cost.dram_bytes[int(Traffic::Index)]) / geometry_repeats;
+    const double vertex_footprint = double(cost.dram_bytes[int(Traffic::Vertex)]) / geometry_repeats;
     // Parameter-buffer overflow: each flush renders every tile so far, stores every attachment and
     // reloads it before binning goes on. PowerVR/Apple keep the transformed vertices in the parameter
     // buffer too (TBDR), the others' vertex data has its own buffers.
@@ -172,6 +168,7 @@ class TileModel final : public ObservingModel {
 
     // ---- fragment phase: attachments ----
     uint64_t onchip_r = 0, onchip_w = 0;
+    const uint64_t tile_io_start = cost.dram_total_bytes();
     uint32_t spill = plan.spilled;
     for (const PassAttachment& a : atts) {
       const uint64_t B = a.bytes_per_px();
@@ -223,6 +220,36 @@ class TileModel final : public ObservingModel {
                                    dram_cycles(flush_bytes)
                              : 0.0;
     cost.binning.flush_cycles = flush_cycles;
+    // ---- one L2 for every client of the pass ----
+    // Tile loads, stores, resolves, spills and flushes stream through L2 and take their part of it.
+    const double tile_io = double(cost.dram_total_bytes() - tile_io_start);
+    const BufferDemand buffers = buffer_demand(r, &frag);
+    l2_.clear();
+    double tex_sent = 0;
+    const double tex = texture_footprint_bytes(&tex_sent);
+    l2_tex_ = l2_.add(tex, tex_sent);
+    l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
+    l2_.add(tile_io, tile_io);
+    const double pb_reads = vis_stream ? double(vs_bytes.read_bytes) : double(pb_bytes);
+    const size_t l2_index = l2_.add(index_footprint, index_footprint + rerun_index_reads);
+    const size_t l2_vertex = l2_.add(vertex_footprint, vertex_footprint + rerun_vertex_reads);
+    const size_t l2_pb = l2_.add(double(pb_bytes), double(pb_bytes) + (plan.binning ? pb_reads : 0.0));
+    const size_t l2_varyings = l2_.add(vertex_written, vertex_written + vertex_reads);
+    const size_t l2_lrz = l2_.add(double(lrz_bytes), 2.0 * double(lrz_bytes));
+    l2_.add(double(c.buffer_bytes_written), double(c.buffer_bytes_written));
+    l2_.solve(double(cfg_.i("cache.l2_bytes")));
+    if (plan.binning && c.primitives_in) {
+      auto resident = [&](double reads, double footprint, size_t client) {
+        return uint64_t(std::llround(resident_misses(reads, footprint, double(l2_share(client)))));
+      };
+      cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
+      cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
+      cost.add_read(Traffic::DepthMetadata, resident(double(lrz_bytes), double(lrz_bytes), l2_lrz));
+      if (vis_stream) {
+        cost.add_read(Traffic::Index, resident(rerun_index_reads, index_footprint, l2_index));
+        cost.add_read(Traffic::Vertex, resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
+      }
+    }
     // Tile memory traffic of shading: colour writes per kept fragment, depth reads per test.
     for (const FragTile& f : frag) {
       for (const PassAttachment& a : atts) {
@@ -230,21 +257,45 @@ class TileModel final : public ObservingModel {
         else onchip_w += f.modelled_shaded * a.bytes_per_px();
       }
     }
-    cost_textures(cost, uint64_t(cfg_.i("cache.l2_bytes")));
-    cost_buffers(r, cost, &frag);
+    cost_textures(cost, l2_share(l2_tex_));
+    cost_buffers(r, cost, buffers);
     // Per tile: the primitives its list holds are set up again there, plus a fixed cost (tile start,
     // tile-buffer clear and write-back setup).
     const bool same_grid = cost.tiles_x == grid_.tiles_x && cost.tiles_y == grid_.tiles_y;
+    // Tile double-buffering: a tile memory that holds two tiles' attachments lets a core shade the next
+    // tile while this one loads and stores (why Panfrost budgets half the tile buffer per tile: Mesa
+    // pan_props.c panfrost_query_optimal_tib_size), so those transfers hide behind shading (the DRAM
+    // roofline below). A tile that fills more than half (turnip's GMEM bins, Panfrost's fallback for too
+    // many bytes per pixel) loads and stores on its core's time: its share of the pass's tile I/O at the
+    // core's share of the bandwidth (all cores transfer at once: 1/cores of it each).
+    const bool double_buffered = 2 * cost.onchip.peak_occupancy_bytes <= plan.capacity_bytes;
+    double io_per_tile = 0.0;
+    if (!double_buffered && !frag.empty()) {
+      const double io_bytes = std::max(0.0, tile_io - double(flush_bytes));
+      io_per_tile = dram_cycles(uint64_t(std::llround(io_bytes / double(frag.size())))) * double(cfg_.i("core.shader_cores"));
+    }
     // Vertex shading repeated in the fragment phase (visibility stream per bin, DVS) runs on the same
     // cores before the fragments it feeds; partial-render flushes add their barrier.
-    const double fragments = std::max(fragment_cycles(r, frag, cost, same_grid ? &cost.primitives_per_tile : nullptr,
-                                                      cfg_.f("tile.overhead_cycles")) +
-                                          rerun_vs_cycles,
+    const double shaded = fragment_cycles(r, frag, cost, same_grid ? &cost.primitives_per_tile : nullptr,
+                                          cfg_.f("tile.overhead_cycles") + io_per_tile);
+    if (!double_buffered) {
+      uint64_t busy_tiles = 0;
+      for (size_t t = 0; t < frag.size(); ++t)
+        busy_tiles += frag[t].rasterized != 0 || (same_grid && t < cost.primitives_per_tile.size() && cost.primitives_per_tile[t] != 0);
+      cost.schedule.single_buffered_tiles += busy_tiles;
+      cost.schedule.tile_io_serial_cycles += double(busy_tiles) * io_per_tile / (grid_.tiles_in_sequence ? double(cfg_.i("core.shader_cores")) : 1.0);
+    }
+    const double fragments = std::max(shaded + rerun_vs_cycles,
                                       dram_cycles(cost.dram_total_bytes() - fragment_dram_start - flush_bytes)) +
                              flush_cycles;
-    // The binning phase precedes the pass's fragment phase.
+    // The binning phase precedes the pass's fragment phase; where the vendor pipelines them it runs
+    // during the previous render pass's fragment phase, hidden as far as that lasts. (Approximation:
+    // the binning's vertex shading is taken to fit in the cores' issue slots the fragments leave.)
     cost.binning_cycles = geometry;
-    finish_timing(cost, geometry + fragments);
+    const double hidden = plan.binning && cfg_.b("geometry.overlaps_fragments") ? std::min(geometry, prev_fragment_cycles_) : 0.0;
+    cost.binning.overlapped_cycles = hidden;
+    prev_fragment_cycles_ = fragments;
+    finish_timing(cost, geometry + fragments - hidden);
     add_energy(cost, onchip_r + tex_bytes, onchip_w);
   }
 
@@ -450,6 +501,9 @@ class TileModel final : public ObservingModel {
 
   std::string kind_;
   std::unique_ptr<TileSizer> sizer_;
+  // The fragment-phase cycles of the last render pass (kept across frames: the next frame's first pass
+  // bins during the previous frame's last); 0 after a compute or direct-rendered pass.
+  double prev_fragment_cycles_ = 0.0;
   std::map<std::string, std::vector<uint32_t>> te_history_;  // last CRCs per pass/attachment, across frames
   std::map<std::string, StoredSurface> te_ratio_;            // and the compression ratios of that store
 };

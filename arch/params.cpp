@@ -88,6 +88,8 @@ const std::vector<ParamSpec>& arch_params() {
         "bytes per varying component written to memory: 4 (fp32, highp: what Tessera's shaders declare) or 2 (fp16: Mali stores mediump varyings at half size, Arm Best Practices 101897)"),
       C("geometry.tiler", "flat", {"flat", "hierarchical"}, "binning structure"),
       F("geometry.tiler_primitives_per_clk", "prims/clk", 1, 0.0625, 64, "binning rate"),
+      B("geometry.overlaps_fragments", false,
+        "the binning (vertex and tiler) work of a render pass runs while the previous render pass's fragments shade, so it hides behind them (Mali: separate vertex/tiler and fragment job slots; PowerVR/Apple: TA of one render beside the 3D of the previous; Adreno: the binning pass runs in the command stream before its bins)"),
       I("geometry.parameter_buffer_bytes", "B", 67108864, 65536, 4294967296, "parameter buffer capacity before a partial render"),
       I("geometry.vertex_cache_entries", "vertices", 32, 1, 1024,
         "post-transform vertex cache: a FIFO of this many vertices run on each draw's index stream (32: the functional pipeline's own count; Tessera assumption, vendors do not document theirs)"),

@@ -16,6 +16,10 @@ ROWS = [
     ("FPK off", ["hsr.mode=none"]),
     ("varyings fp16", ["geometry.varying_bytes_per_component=2"]),
     ("varyings fp32", ["geometry.varying_bytes_per_component=4"]),
+    # Isolating the tile-memory rows from FPK: compare these with "FPK off".
+    ("tile memory x0.5, FPK off", ["tile.buffer_bytes=16384", "hsr.mode=none"]),
+    ("tile memory x2, FPK off", ["tile.buffer_bytes=65536", "hsr.mode=none"]),
+    ("binning overlap off", ["geometry.overlaps_fragments=false"]),
 ]
 
 def run(tessera, arch, scene, w, h, sets, out, workload, options):

@@ -490,11 +490,13 @@ PassCost imr_layers(const std::string& fidelity, uint32_t W, uint32_t H, int L) 
 }  // namespace
 
 // Overdraw on an IMR, both fidelities. A surface that fits the ROP cache is written once whatever the
-// overdraw. A 256 KiB surface swept L times: the detailed LRU caches (16 KiB ROP, 8 KiB L2 share) keep
-// nothing of a sweep larger than themselves, so every layer is written to DRAM: exactly L x S. The fast
-// estimate keeps the capacity share of each re-touch: S + (L-1) S (1 - 16/256)(1 - 8/256). The two
-// differ by (L-1) S (1 - miss) <= (L-1) (C_rop + C_l2): the capacity the fast model credits to a
-// cyclic sweep, at most the caches' size per re-touching layer (the bound asserted).
+// overdraw. A 256 KiB surface swept L times: the detailed LRU caches (16 KiB ROP, the target's part H of
+// the 16 KiB shared L2) keep nothing of a sweep larger than themselves, so every layer is written to
+// DRAM: exactly L x S. The fast estimate keeps the capacity share of each re-touch: S + (L-1) S (1 -
+// 16/256)(1 - H/S). H: the target shares L2 only with the draws' indices and positions (4 x 6 x (4 +
+// 16) = 480 B, read once), so 16384 - 480 <= H <= 16384 (docs/arch-models.md, "One shared L2"). The two
+// fidelities differ by (L-1) S (1 - miss) <= (L-1) (C_rop + C_l2): the capacity the fast model credits
+// to a cyclic sweep, at most the caches' size per re-touching layer (the bound asserted).
 TEST(ArchFidelity, ImrOverdrawFastAgreesWithDetailedWithinTheCacheCapacity) {
   const int L = 4;
   {
@@ -513,10 +515,11 @@ TEST(ArchFidelity, ImrOverdrawFastAgreesWithDetailedWithinTheCacheCapacity) {
   EXPECT_EQ(bytes(detailed, Traffic::AttachmentLoad), 0u) << "no blending, fast-cleared: nothing to read";
   EXPECT_EQ(detailed.caches.at("rop_colour").accesses, uint64_t(L) * W * H / 16) << "one access per 4x4 line per layer";
   EXPECT_EQ(detailed.caches.at("rop_colour").hits, 0u);
-  const double miss = (1.0 - 16384.0 / S) * (1.0 - 8192.0 / S);
-  EXPECT_EQ(bytes(fast, Traffic::AttachmentStore), uint64_t(std::llround(S + (L - 1) * S * miss)));
+  auto fast_store = [&](double H) { return S + (L - 1) * S * (1.0 - 16384.0 / S) * (1.0 - H / S); };
+  EXPECT_GE(double(bytes(fast, Traffic::AttachmentStore)), std::floor(fast_store(16384.0)));
+  EXPECT_LE(double(bytes(fast, Traffic::AttachmentStore)), std::ceil(fast_store(16384.0 - 480.0)));
   const double gap = std::abs(double(bytes(fast, Traffic::AttachmentStore)) - double(bytes(detailed, Traffic::AttachmentStore)));
-  EXPECT_LE(gap, (L - 1) * (16384.0 + 8192.0));
+  EXPECT_LE(gap, (L - 1) * (16384.0 + 16384.0));
 }
 
 // Hi-Z kills save depth traffic: back to front every layer passes and touches depth; front to back the
@@ -734,9 +737,11 @@ TEST(ArchTraffic, MsaaResolveReadsEverySampleAndWritesThePixel) {
 }
 
 // Parameter-buffer overflow: with a 64 KiB parameter buffer, P bytes of polygon lists force ceil(P / 64 Ki)
-// - 1 partial renders, each storing and reloading every attachment (here 4 B a pixel). The lists are
-// written to DRAM once and read back through L2, missing on the share of their footprint beyond the binned
-// half L of L2 (docs/arch-models.md): DRAM parameter-buffer bytes = P + P (1 - L / P) = 2P - L for P > L.
+// - 1 partial renders, each storing and reloading every attachment (here 4 B a pixel). Mali's
+// hierarchical lists on 256x256: 8 B per (primitive, bin) pair plus a 64 B prologue and an 8 B header
+// per bin of every level (16 px: 256 bins, 32: 64, 64: 16, 128: 4, 256 to 4096: 1 each, 345 in all), so
+// P = 8 x pairs + 64 + 345 x 8. The lists are written to DRAM once and read back through the shared L2
+// (P <= DRAM parameter-buffer bytes <= 2P).
 TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
   const uint32_t W = 256, H = 256;
   Rig rig(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nparameter_buffer_bytes = 65536\n"));
@@ -751,9 +756,9 @@ TEST(ArchTraffic, ParameterBufferOverflowCausesPartialRenders) {
   rig.draw(pos, &kColourFS, false);
   rig.dev.end_render_pass();
   const PassCost& p = rig.model->last_pass();
-  const uint64_t L = uint64_t(arch("mali-g710-like").i("cache.l2_bytes")) / 2;
-  ASSERT_GT(bytes(p, Traffic::ParameterBuffer), L);
-  const uint64_t P = (bytes(p, Traffic::ParameterBuffer) + L) / 2, cap = 65536;
+  const uint64_t P = 8 * p.binning.primitive_tile_pairs + 64 + 345 * 8, cap = 65536;
+  EXPECT_GE(bytes(p, Traffic::ParameterBuffer), P);
+  EXPECT_LE(bytes(p, Traffic::ParameterBuffer), 2 * P);
   ASSERT_GT(P, 2 * cap) << "the test needs an overflow";
   const uint64_t partial = (P + cap - 1) / cap - 1;
   EXPECT_EQ(p.partial_renders, partial);
