@@ -293,6 +293,8 @@ TEST(ComputeCost, DefaultAluOpsOnlyWithoutDispatchEvents) {
 TEST(ComputeCost, ForwardPlusLightCullingReadsTheDepthOnce) {
   // 320 x 180 with 16-pixel tiles: each workgroup reads its tile's D32F depth, 64 bytes (one line) per
   // row; no line is shared by two chunks, so the pass reads the whole depth surface from DRAM once.
+  // Stored raw here (compression.depth = none): a depth the pre-pass stored compressed (desktop-imr's
+  // plane compression) is read at its stored ratio, less than raw (checked at the end).
   const uint32_t W = 320, H = 180;
   const Scene scene = make_default_scene();
   ViewRequest v;
@@ -302,7 +304,9 @@ TEST(ComputeCost, ForwardPlusLightCullingReadsTheDepthOnce) {
   const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), v, 0, 0.0f);
   for (const char* preset : kPresets)
     for (const char* fidelity : kFidelities) {
-      Rig rig(arch(preset, fidelity));
+      Rig rig(load_arch_text("[preset]\ninherits = \"" + std::string(preset) + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" +
+                                 fidelity + "\"\n[compression]\ndepth = \"none\"\n",
+                             "test.toml"));
       auto w = make_workload("forward-plus");
       w->configure(resolve_options(*w, {}));
       FrameRenderer renderer(*w, make_effects(""));
@@ -320,5 +324,18 @@ TEST(ComputeCost, ForwardPlusLightCullingReadsTheDepthOnce) {
         EXPECT_EQ(bytes(costs[i], Traffic::Texture), uint64_t(W) * H * 4) << preset << " " << fidelity;
       }
       EXPECT_TRUE(found);
+    }
+  // desktop-imr's own preset: the depth pre-pass stores plane-compressed depth, read back compressed.
+  Rig rig(arch("desktop-imr", "fast"));
+  auto w = make_workload("forward-plus");
+  w->configure(resolve_options(*w, {}));
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(rig.dev, scene);
+  rig.model->begin_frame(0);
+  renderer.render(rig.dev, in);
+  for (size_t i = 0; i < rig.dev.passes().size(); ++i)
+    if (rig.dev.passes()[i].name == "light_culling") {
+      EXPECT_GT(bytes(rig.model->pass_costs()[i], Traffic::Texture), 0u);
+      EXPECT_LT(bytes(rig.model->pass_costs()[i], Traffic::Texture), uint64_t(W) * H * 4);
     }
 }
