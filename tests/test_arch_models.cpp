@@ -811,8 +811,13 @@ TEST(ArchTraffic, TextureReadsAreTheTextureOnceWhenItFitsL2) {
 // DRAM reads. No depth attachment, or an architecture without LRZ: no depth metadata.
 TEST(ArchTraffic, LrzDepthMetadataIsOneZ16PerBlock) {
   const uint32_t W = 2000, H = 1000;  // 2000 / 8 = 250, 1000 / 8 = 125 blocks
-  const ArchConfig cfg = arch("adreno-740-like", std::string(kNoCompression) + "[gmem]\nsysmem_autotune = false\n");
+  // L2 is shared by every client (Che's approximation): with the preset's L2 the 8 MB colour store
+  // stream evicts part of the LRZ buffer between its write and its read-back. A 16 MiB L2 holds both,
+  // so the read-back hits and DRAM sees the buffer written once.
+  const ArchConfig cfg = arch("adreno-740-like", std::string(kNoCompression) +
+                                                     "[gmem]\nsysmem_autotune = false\n[cache]\nl2_bytes = 16777216\n");
   ASSERT_EQ(cfg.i("hsr.lrz_block_px"), 8);
+  ASSERT_LE(uint64_t(W) * H * 4 + 250ull * 125 * 2, uint64_t(cfg.i("cache.l2_bytes"))) << "every client fits L2";
   Rig rig(cfg);
   ResourceId c = rig.texture(Format::RGBA8, W, H), d = rig.texture(Format::D32F, W, H);
   rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store), att("depth", d, LoadOp::Clear, StoreOp::DontCare)}));
