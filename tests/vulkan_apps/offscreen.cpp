@@ -7,6 +7,8 @@
 // Usage: tessera_vk_offscreen MODE SPIRV_DIR OUT.rgba
 #include <vulkan/vulkan.h>
 
+#include "vk_util.h"
+
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -15,111 +17,16 @@
 #include <string>
 #include <vector>
 
-#define CHECK(x)                                                              \
-  do {                                                                        \
-    VkResult r_ = (x);                                                        \
-    if (r_ != VK_SUCCESS) {                                                   \
-      std::fprintf(stderr, "offscreen: %s failed (%d)\n", #x, int(r_));       \
-      std::exit(1);                                                           \
-    }                                                                         \
-  } while (0)
+using namespace vkapp;  // dev, mem_props, CHECK and the helpers of vk_util.h
 
 namespace {
 
 constexpr uint32_t W = 64, H = 48;
-VkDevice dev;
-VkPhysicalDeviceMemoryProperties mem_props;
-
-uint32_t memory_type(uint32_t bits, VkMemoryPropertyFlags want) {
-  for (uint32_t i = 0; i < mem_props.memoryTypeCount; ++i)
-    if ((bits >> i & 1) && (mem_props.memoryTypes[i].propertyFlags & want) == want) return i;
-  std::fprintf(stderr, "offscreen: no memory type\n");
-  std::exit(1);
-}
-
-struct Buf {
-  VkBuffer b;
-  VkDeviceMemory m;
-  void* p;
-};
-Buf make_buffer(VkDeviceSize size, VkBufferUsageFlags usage, const void* data) {
-  Buf r{};
-  VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
-  bi.size = size;
-  bi.usage = usage;
-  CHECK(vkCreateBuffer(dev, &bi, nullptr, &r.b));
-  VkMemoryRequirements req;
-  vkGetBufferMemoryRequirements(dev, r.b, &req);
-  VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-  ai.allocationSize = req.size;
-  ai.memoryTypeIndex = memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT);
-  CHECK(vkAllocateMemory(dev, &ai, nullptr, &r.m));
-  CHECK(vkBindBufferMemory(dev, r.b, r.m, 0));
-  CHECK(vkMapMemory(dev, r.m, 0, size, 0, &r.p));
-  if (data) std::memcpy(r.p, data, size);
-  return r;
-}
-VkImage make_image(VkFormat f, VkSampleCountFlagBits samples, VkImageUsageFlags usage, uint32_t w, uint32_t h) {
-  VkImageCreateInfo ci{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
-  ci.imageType = VK_IMAGE_TYPE_2D;
-  ci.format = f;
-  ci.extent = {w, h, 1};
-  ci.mipLevels = 1;
-  ci.arrayLayers = 1;
-  ci.samples = samples;
-  ci.tiling = VK_IMAGE_TILING_OPTIMAL;
-  ci.usage = usage;
-  VkImage img;
-  CHECK(vkCreateImage(dev, &ci, nullptr, &img));
-  VkMemoryRequirements req;
-  vkGetImageMemoryRequirements(dev, img, &req);
-  VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-  ai.allocationSize = req.size;
-  ai.memoryTypeIndex = memory_type(req.memoryTypeBits, 0);
-  VkDeviceMemory m;
-  CHECK(vkAllocateMemory(dev, &ai, nullptr, &m));
-  CHECK(vkBindImageMemory(dev, img, m, 0));
-  return img;
-}
-VkImageView make_view(VkImage img, VkFormat f, VkImageAspectFlags aspect) {
-  VkImageViewCreateInfo vi{VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO};
-  vi.image = img;
-  vi.viewType = VK_IMAGE_VIEW_TYPE_2D;
-  vi.format = f;
-  vi.subresourceRange = {aspect, 0, 1, 0, 1};
-  VkImageView v;
-  CHECK(vkCreateImageView(dev, &vi, nullptr, &v));
-  return v;
-}
-VkShaderModule load_module(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::vector<char> code((std::istreambuf_iterator<char>(f)), {});
-  if (code.empty()) {
-    std::fprintf(stderr, "offscreen: cannot read %s\n", path.c_str());
-    std::exit(1);
-  }
-  VkShaderModuleCreateInfo ci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-  ci.codeSize = code.size();
-  ci.pCode = reinterpret_cast<const uint32_t*>(code.data());
-  VkShaderModule m;
-  CHECK(vkCreateShaderModule(dev, &ci, nullptr, &m));
-  return m;
-}
-void barrier(VkCommandBuffer cb, VkImage img, VkImageLayout from, VkImageLayout to) {
-  VkImageMemoryBarrier b{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER};
-  b.srcAccessMask = VK_ACCESS_MEMORY_WRITE_BIT;
-  b.dstAccessMask = VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT;
-  b.oldLayout = from;
-  b.newLayout = to;
-  b.srcQueueFamilyIndex = b.dstQueueFamilyIndex = VK_QUEUE_FAMILY_IGNORED;
-  b.image = img;
-  b.subresourceRange = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1};
-  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, 0, 0, nullptr, 0, nullptr, 1, &b);
-}
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  vkapp::app_name = "offscreen";
   if (argc != 4) {
     std::fprintf(stderr, "usage: %s quad|mesh-msaa SPIRV_DIR OUT.rgba\n", argv[0]);
     return 2;
