@@ -13,14 +13,13 @@
 
 namespace tessera {
 
-void check_fidelity(const std::string& f, bool) {
-  if (f == "sampled") return;
-  if (f.empty() || f == "fast" || f == "detailed") return;
+void check_fidelity(const std::string& f) {
+  if (f.empty() || f == "fast" || f == "detailed" || f == "sampled") return;
   throw InputError("--fidelity: expected fast, detailed or sampled, got '" + f + "'");
 }
 
 void apply_fidelity(std::vector<ArchConfig>& archs, const std::string& f, bool recost) {
-  check_fidelity(f, recost);
+  check_fidelity(f);
   if (f.empty()) return;
   // Sampled: on run and replay, tile sampling inside every pass (model.fidelity = sampled); on recost,
   // frame sampling with the detailed model on the sampled frames.
@@ -156,7 +155,7 @@ CLI::App* recost_cmd = nullptr;
 int cmd_recost(const RecostArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
-  check_fidelity(a.fidelity, true);
+  check_fidelity(a.fidelity);
   if (!(a.sampling_threshold >= 0.0) || !std::isfinite(a.sampling_threshold))
     throw InputError("--sampling-threshold: must be a finite number >= 0, got " + std::to_string(a.sampling_threshold));
   std::unique_ptr<tbb::global_control> threads;

@@ -14,9 +14,10 @@ namespace tessera {
 
 // --fidelity fast|detailed|sampled: sets model.fidelity of every architecture after --arch-set
 // (config.json says set_by "--fidelity"). Empty: the presets' own. Anything else is bad input.
-// "sampled" is accepted by recost only (frame sampling; the models have no sampled mode yet).
+// "sampled": on run and replay, tile sampling inside every pass (model.fidelity = sampled); on recost
+// (`recost` true), frame sampling with the detailed model on the sampled frames.
 void apply_fidelity(std::vector<ArchConfig>& archs, const std::string& fidelity, bool recost = false);
-void check_fidelity(const std::string& fidelity, bool recost = false);
+void check_fidelity(const std::string& fidelity);
 
 // What a .tsev file says about its run (meta section), and back.
 nlohmann::json events_meta(const RunInfo& info, const std::vector<std::string>& arch_set, const std::string& fidelity);

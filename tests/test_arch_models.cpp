@@ -15,6 +15,7 @@
 #include "sim/common.h"
 #include "sim/device.h"
 #include "sim/scene.h"
+#include "arch_test_support.h"
 #include "test_support.h"
 #include "workloads/frame.h"
 #include "workloads/frame/frame_renderer.h"
@@ -387,26 +388,7 @@ namespace {
 // The forward workload on the default scene at a small size; the model's JSON for the frame.
 nlohmann::json default_scene_costs(const std::string& preset, int threads, uint32_t W, uint32_t H,
                                    const std::string& overrides = "") {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-  static const Scene scene = make_default_scene();
-  Device dev;
-  auto model = make_arch_model(overrides.empty() ? load_arch(preset) : arch(preset, overrides));
-  model->attach_device(&dev);
-  auto w = make_workload("forward");
-  w->configure(resolve_options(*w, {}));
-  FrameRenderer renderer(*w, make_effects(""));
-  renderer.prepare(dev, scene);
-  ViewRequest view;
-  view.width = W;
-  view.height = H;
-  const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
-  dev.set_observer(model.get());
-  model->begin_frame(0);
-  renderer.render(dev, in);
-  nlohmann::json j;
-  for (const PassCost& p : model->pass_costs()) j[p.name] = p.to_json();
-  j["frame"] = model->frame().to_json();
-  return j;
+  return test::forward_default_scene_costs(overrides.empty() ? load_arch(preset) : arch(preset, overrides), threads, W, H);
 }
 }  // namespace
 

@@ -17,6 +17,7 @@
 #include "arch/model.h"
 #include "sim/device.h"
 #include "sim/scene.h"
+#include "arch_test_support.h"
 #include "test_support.h"
 #include "workloads/frame.h"
 #include "workloads/frame/frame_renderer.h"
@@ -149,26 +150,7 @@ TEST(Skipping, CulledPassesAreCountedPerFrameAndOnStdout) {
 namespace {
 // The forward workload on the default scene; each pass's JSON and the frame's.
 nlohmann::json scene_costs(const std::string& preset, const std::string& overrides, int threads, uint32_t W, uint32_t H) {
-  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-  static const Scene scene = make_default_scene();
-  Device dev;
-  auto model = make_arch_model(arch(preset, overrides));
-  model->attach_device(&dev);
-  auto w = make_workload("forward");
-  w->configure(resolve_options(*w, {}));
-  FrameRenderer renderer(*w, make_effects(""));
-  renderer.prepare(dev, scene);
-  ViewRequest view;
-  view.width = W;
-  view.height = H;
-  const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
-  dev.set_observer(model.get());
-  model->begin_frame(0);
-  renderer.render(dev, in);
-  nlohmann::json j;
-  for (const PassCost& p : model->pass_costs()) j[p.name] = p.to_json();
-  j["frame"] = model->frame().to_json();
-  return j;
+  return test::forward_default_scene_costs(arch(preset, overrides), threads, W, H);
 }
 const char* kPresets[] = {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"};
 }  // namespace

@@ -36,29 +36,7 @@ int main(int argc, char** argv) {
   if (!msaa && mode != "quad") return 2;
   const VkSampleCountFlagBits samples = msaa ? VK_SAMPLE_COUNT_4_BIT : VK_SAMPLE_COUNT_1_BIT;
 
-  VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
-  app.pApplicationName = msaa ? "tessera-offscreen-mesh-msaa" : "tessera-offscreen-quad";
-  app.apiVersion = VK_API_VERSION_1_1;
-  VkInstanceCreateInfo ici{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
-  ici.pApplicationInfo = &app;
-  VkInstance inst;
-  CHECK(vkCreateInstance(&ici, nullptr, &inst));
-  uint32_t n = 1;
-  VkPhysicalDevice pd;
-  VkResult er = vkEnumeratePhysicalDevices(inst, &n, &pd);
-  if ((er != VK_SUCCESS && er != VK_INCOMPLETE) || n == 0) return 1;
-  vkGetPhysicalDeviceMemoryProperties(pd, &mem_props);
-  float prio = 1.0f;
-  VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
-  qi.queueFamilyIndex = 0;
-  qi.queueCount = 1;
-  qi.pQueuePriorities = &prio;
-  VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
-  dci.queueCreateInfoCount = 1;
-  dci.pQueueCreateInfos = &qi;
-  CHECK(vkCreateDevice(pd, &dci, nullptr, &dev));
-  VkQueue q;
-  vkGetDeviceQueue(dev, 0, 0, &q);
+  const VkQueue q = create_device(msaa ? "tessera-offscreen-mesh-msaa" : "tessera-offscreen-quad", VK_API_VERSION_1_1, nullptr, false);
 
   const VkFormat cf = VK_FORMAT_R8G8B8A8_UNORM, df = VK_FORMAT_D32_SFLOAT;
   VkImage color = make_image(cf, samples, VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT, W, H);
@@ -301,6 +279,6 @@ int main(int argc, char** argv) {
   std::ofstream f(argv[3], std::ios::binary);
   f.write(static_cast<const char*>(readback.p), W * H * 4);
   vkDestroyDevice(dev, nullptr);
-  vkDestroyInstance(inst, nullptr);
+  vkDestroyInstance(instance, nullptr);
   return f ? 0 : 1;
 }

@@ -143,40 +143,11 @@ int main(int argc, char** argv) {
   if (argc == 6) W = uint32_t(std::atoi(argv[4])), H = uint32_t(std::atoi(argv[5]));
   if (W == 0 || H == 0 || W > 8192 || H > 8192) return 2;
 
-  VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
-  app.pApplicationName = deferred ? "tessera-passes-deferred" : dynamic ? "tessera-passes-dynamic" : formats ? "tessera-passes-formats" : "tessera-passes-compute";
-  app.apiVersion = dynamic ? VK_API_VERSION_1_3 : VK_API_VERSION_1_1;
-  VkInstanceCreateInfo ici{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
-  ici.pApplicationInfo = &app;
-  VkInstance inst;
-  CHECK(vkCreateInstance(&ici, nullptr, &inst));
-  uint32_t n = 1;
-  VkPhysicalDevice pd;
-  VkResult er = vkEnumeratePhysicalDevices(inst, &n, &pd);
-  if ((er != VK_SUCCESS && er != VK_INCOMPLETE) || n == 0) return 1;
-  vkGetPhysicalDeviceMemoryProperties(pd, &mem_props);
-  float prio = 1.0f;
-  VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
-  qi.queueFamilyIndex = 0;
-  qi.queueCount = 1;
-  qi.pQueuePriorities = &prio;
-  VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
-  dci.queueCreateInfoCount = 1;
-  dci.pQueueCreateInfos = &qi;
   VkPhysicalDeviceDynamicRenderingFeatures drf{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DYNAMIC_RENDERING_FEATURES};
   drf.dynamicRendering = VK_TRUE;
-  if (dynamic) {
-    VkPhysicalDeviceProperties props;
-    vkGetPhysicalDeviceProperties(pd, &props);
-    if (props.apiVersion < VK_API_VERSION_1_3) {
-      std::fprintf(stderr, "passes: the device has no Vulkan 1.3 (dynamic rendering)\n");
-      return 3;
-    }
-    dci.pNext = &drf;
-  }
-  CHECK(vkCreateDevice(pd, &dci, nullptr, &dev));
-  VkQueue q;
-  vkGetDeviceQueue(dev, 0, 0, &q);
+  // dynamic: Vulkan 1.3 with dynamic rendering (create_device exits with 3 without it).
+  const VkQueue q = create_device(deferred ? "tessera-passes-deferred" : dynamic ? "tessera-passes-dynamic" : formats ? "tessera-passes-formats" : "tessera-passes-compute",
+                                  dynamic ? VK_API_VERSION_1_3 : VK_API_VERSION_1_1, dynamic ? &drf : nullptr, dynamic);
 
   VkCommandPoolCreateInfo cpi{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
   cpi.queueFamilyIndex = 0;
@@ -589,6 +560,6 @@ int main(int argc, char** argv) {
   std::ofstream f(argv[3], std::ios::binary);
   f.write(static_cast<const char*>(readback.p), std::streamsize(W) * H * 4);
   vkDestroyDevice(dev, nullptr);
-  vkDestroyInstance(inst, nullptr);
+  vkDestroyInstance(instance, nullptr);
   return f ? 0 : 1;
 }

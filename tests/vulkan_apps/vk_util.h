@@ -1,7 +1,7 @@
 // What the Vulkan test applications (offscreen.cpp, passes.cpp) share: one device with its memory
 // properties, host-visible buffers, single-level 2D images and views, SPIR-V modules read from files and
-// a full image barrier. An application sets vkapp::app_name (the prefix of its error lines), vkapp::dev
-// and vkapp::mem_props before calling the helpers; any failure prints one line and exits with 1.
+// a full image barrier. An application sets vkapp::app_name (the prefix of its error lines) and calls
+// create_device before the other helpers; any failure prints one line and exits with 1.
 #pragma once
 
 #include <vulkan/vulkan.h>
@@ -17,6 +17,7 @@
 namespace vkapp {
 
 inline const char* app_name = "vkapp";
+inline VkInstance instance = VK_NULL_HANDLE;
 inline VkDevice dev = VK_NULL_HANDLE;
 inline VkPhysicalDeviceMemoryProperties mem_props{};
 
@@ -32,6 +33,44 @@ inline VkPhysicalDeviceMemoryProperties mem_props{};
   } while (0)
 
 namespace vkapp {
+
+// The instance, the first physical device, its memory properties and a device with one queue of family 0
+// (lavapipe has one); `device_next` is chained into VkDeviceCreateInfo (features). Returns the queue.
+// Exits with 1 without a device, and with 3 when `require_api` and the device is below `api_version`.
+inline VkQueue create_device(const char* application, uint32_t api_version, const void* device_next, bool require_api) {
+  VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
+  app.pApplicationName = application;
+  app.apiVersion = api_version;
+  VkInstanceCreateInfo ici{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
+  ici.pApplicationInfo = &app;
+  CHECK(vkCreateInstance(&ici, nullptr, &instance));
+  uint32_t n = 1;
+  VkPhysicalDevice pd;
+  const VkResult er = vkEnumeratePhysicalDevices(instance, &n, &pd);
+  if ((er != VK_SUCCESS && er != VK_INCOMPLETE) || n == 0) std::exit(1);
+  vkGetPhysicalDeviceMemoryProperties(pd, &mem_props);
+  if (require_api) {
+    VkPhysicalDeviceProperties props;
+    vkGetPhysicalDeviceProperties(pd, &props);
+    if (props.apiVersion < api_version) {
+      std::fprintf(stderr, "%s: the device's Vulkan version is below the one asked for\n", app_name);
+      std::exit(3);
+    }
+  }
+  float prio = 1.0f;
+  VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+  qi.queueFamilyIndex = 0;
+  qi.queueCount = 1;
+  qi.pQueuePriorities = &prio;
+  VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+  dci.pNext = device_next;
+  dci.queueCreateInfoCount = 1;
+  dci.pQueueCreateInfos = &qi;
+  CHECK(vkCreateDevice(pd, &dci, nullptr, &dev));
+  VkQueue q;
+  vkGetDeviceQueue(dev, 0, 0, &q);
+  return q;
+}
 
 inline uint32_t memory_type(uint32_t bits, VkMemoryPropertyFlags want) {
   for (uint32_t i = 0; i < mem_props.memoryTypeCount; ++i)

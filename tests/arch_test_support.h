@@ -1,0 +1,43 @@
+// What the architecture-model tests share beyond test_support.h: the forward workload's default-scene
+// frame costed on one architecture, per pass and for the frame.
+#pragma once
+
+#include <tbb/global_control.h>
+
+#include <nlohmann/json.hpp>
+
+#include "arch/model.h"
+#include "sim/device.h"
+#include "sim/scene.h"
+#include "workloads/frame.h"
+#include "workloads/frame/frame_renderer.h"
+#include "workloads/workload.h"
+
+namespace tessera::test {
+
+// The forward workload on the default scene at W x H on `threads` threads, costed on `cfg`: each pass's
+// JSON under its name and the frame's under "frame".
+inline nlohmann::json forward_default_scene_costs(const ArchConfig& cfg, int threads, uint32_t W, uint32_t H) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  static const Scene scene = make_default_scene();
+  Device dev;
+  auto model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  auto w = make_workload("forward");
+  w->configure(resolve_options(*w, {}));
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
+  ViewRequest view;
+  view.width = W;
+  view.height = H;
+  const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  renderer.render(dev, in);
+  nlohmann::json j;
+  for (const PassCost& p : model->pass_costs()) j[p.name] = p.to_json();
+  j["frame"] = model->frame().to_json();
+  return j;
+}
+
+}  // namespace tessera::test
