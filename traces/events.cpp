@@ -1,6 +1,7 @@
 #include "traces/events.h"
 
 #include <tbb/parallel_for.h>
+#include <sys/mman.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -454,9 +455,14 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
 void EventReader::fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
 
 EventReader::EventReader(const std::string& path) : path_(path) {
-  std::ifstream f(path, std::ios::binary);
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) fail("cannot open model event file");
-  std::vector<uint8_t> file((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  // One read of the known size (an istreambuf_iterator copy went byte by byte).
+  const std::streamoff size = f.tellg();
+  if (size < 0) fail("cannot read model event file");
+  std::vector<uint8_t> file(static_cast<size_t>(size));
+  f.seekg(0);
+  if (!f.read(reinterpret_cast<char*>(file.data()), size)) fail("cannot read model event file");
   file_bytes_ = file.size();
   if (file.size() < 8 || std::memcmp(file.data(), kMagic, 8) != 0) fail("not a Tessera model event file (.tsev): bad magic");
   if (file.size() < kHeaderBytes) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
@@ -491,10 +497,24 @@ EventReader::EventReader(const std::string& path) : path_(path) {
   }
   resources_.assign(file.begin() + long(secs[1].off), file.begin() + long(secs[1].off + secs[1].n));
   if (secs[2].raw > (uint64_t(1) << 40)) fail("events section claims an impossible size");
-  events_.resize(secs[2].raw);
+  events_.allocate(size_t(secs[2].raw));
   uLongf out_n = uLongf(events_.size());
   const int rc = uncompress(events_.data(), &out_n, file.data() + secs[2].off, uLong(secs[2].n));
   if (rc != Z_OK || out_n != events_.size()) fail("events section does not inflate to its recorded size (damaged file)");
+}
+
+void EventReader::Bytes::allocate(size_t bytes) {
+  constexpr size_t kHuge = size_t(2) << 20;
+  void* q = nullptr;
+  if (bytes >= 2 * kHuge) {
+    q = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
+    if (q) madvise(q, (bytes + kHuge - 1) / kHuge * kHuge, MADV_HUGEPAGE);  // a hint: failure is harmless
+  } else {
+    q = std::malloc(std::max<size_t>(bytes, 1));
+  }
+  if (!q) throw std::bad_alloc();
+  p.reset(static_cast<uint8_t*>(q));
+  n = bytes;
 }
 
 std::function<void(uint64_t, const std::string&)> EventReader::on_error(const char* sec) const {

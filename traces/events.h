@@ -11,6 +11,7 @@
 // functional stats (the part of stats.json that does not depend on the architecture).
 #pragma once
 #include <array>
+#include <cstdlib>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -108,7 +109,17 @@ class EventReader {
   std::string path_;
   uint64_t file_bytes_ = 0;
   nlohmann::json meta_;
-  std::vector<uint8_t> resources_, events_;
+  std::vector<uint8_t> resources_;
+  // The inflated events (tens of MB): not zero-filled first, and on transparent huge pages where the
+  // kernel offers them, since zeroing and faulting in 4 KiB pages was a fifth of a fast recost.
+  struct Bytes {
+    std::unique_ptr<uint8_t, void (*)(void*)> p{nullptr, &std::free};
+    size_t n = 0;
+    void allocate(size_t bytes);
+    uint8_t* data() const { return p.get(); }
+    size_t size() const { return n; }
+    uint8_t operator[](size_t i) const { return p.get()[i]; }
+  } events_;
 };
 
 }  // namespace tessera::trace

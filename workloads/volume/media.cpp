@@ -10,7 +10,7 @@
 #include "sim/common.h"
 
 #ifdef TESSERA_HAVE_OPENVDB
-#include <openvdb/openvdb.h>
+#include <dlfcn.h>
 #endif
 
 namespace tessera {
@@ -99,62 +99,26 @@ bool have_openvdb() {
 
 std::shared_ptr<const DenseGrid> load_vdb_grid(const std::string& path, const std::string& grid_name) {
 #ifdef TESSERA_HAVE_OPENVDB
-  static const bool init = (openvdb::initialize(), true);
-  (void)init;
-  if (!std::filesystem::exists(path)) throw InputError(path + ": no such OpenVDB file");
-  openvdb::GridBase::Ptr base;
-  try {
-    openvdb::io::File file(path);
-    file.open(false);
-    if (!file.hasGrid(grid_name)) {
-      std::string names;
-      for (auto it = file.beginName(); it != file.endName(); ++it) names += (names.empty() ? "" : ", ") + it.gridName();
-      file.close();
-      throw InputError(path + ": no grid '" + grid_name + "' (grids: " + (names.empty() ? "none" : names) + ")");
+  // libopenvdb is about three quarters of every process's dynamic-linking start-up (docs/fidelity.md),
+  // and only .vdb media need it: it lives in a module (workloads/volume/vdb_module.cpp) loaded on first use.
+  using LoadFn = int (*)(const char*, const char*, DenseGrid*, std::string*);
+  static const std::pair<LoadFn, std::string> fn = []() -> std::pair<LoadFn, std::string> {
+    void* h = dlopen(TESSERA_VDB_MODULE, RTLD_NOW | RTLD_LOCAL);
+    if (!h) {
+      // A copied binary: the module next to the executable.
+      std::error_code ec;
+      const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+      if (!ec) h = dlopen((exe.parent_path() / std::filesystem::path(TESSERA_VDB_MODULE).filename()).c_str(), RTLD_NOW | RTLD_LOCAL);
     }
-    base = file.readGrid(grid_name);
-    file.close();
-  } catch (const openvdb::Exception& e) {
-    throw InputError(path + ": not a readable OpenVDB file (" + std::string(e.what()) + ")");
-  }
-  openvdb::FloatGrid::Ptr g = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
-  if (!g) throw InputError(path + ": grid '" + grid_name + "' is not a float grid (" + base->valueType() + ")");
-  const openvdb::math::Transform& xf = g->transform();
-  // Axis-aligned index-to-world maps only: the grid becomes a 3D texture over a world box.
-  const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
-  const openvdb::Vec3d ex = xf.indexToWorld(openvdb::Vec3d(1, 0, 0)) - o, ey = xf.indexToWorld(openvdb::Vec3d(0, 1, 0)) - o,
-                       ez = xf.indexToWorld(openvdb::Vec3d(0, 0, 1)) - o;
-  auto off_axis = [](const openvdb::Vec3d& v, int axis) {
-    double m = 0.0;
-    for (int i = 0; i < 3; ++i)
-      if (i != axis) m = std::max(m, std::abs(v[i]));
-    return m > 1e-9 * std::abs(v[axis]) || !(v[axis] > 0.0);
-  };
-  if (!xf.isLinear() || off_axis(ex, 0) || off_axis(ey, 1) || off_axis(ez, 2))
-    throw InputError(path + ": grid '" + grid_name + "' has a rotated, mirrored or non-linear transform (axis-aligned only)");
-  const openvdb::CoordBBox bb = g->evalActiveVoxelBoundingBox();
+    if (!h) return {nullptr, dlerror()};
+    auto f = reinterpret_cast<LoadFn>(dlsym(h, "tessera_vdb_load_grid"));
+    if (!f) return {nullptr, dlerror()};
+    return {f, ""};
+  }();
+  if (!fn.first) throw InputError(path + ": cannot load Tessera's OpenVDB module " TESSERA_VDB_MODULE " (" + fn.second + ")");
   auto out = std::make_shared<DenseGrid>();
-  out->source = path + ":" + grid_name;
-  if (bb.empty()) return out;  // no active voxels: an empty medium
-  const openvdb::Coord dim = bb.dim();
-  constexpr int kMaxDim = 512;
-  if (dim.x() > kMaxDim || dim.y() > kMaxDim || dim.z() > kMaxDim)
-    throw InputError(path + ": grid '" + grid_name + "' spans more than " + std::to_string(kMaxDim) + " voxels along an axis");
-  out->dims = glm::uvec3(uint32_t(dim.x()), uint32_t(dim.y()), uint32_t(dim.z()));
-  const openvdb::Vec3d lo = xf.indexToWorld(bb.min().asVec3d() - openvdb::Vec3d(0.5));
-  const openvdb::Vec3d hi = xf.indexToWorld(bb.max().asVec3d() + openvdb::Vec3d(0.5));
-  out->world_min = glm::vec3(float(lo.x()), float(lo.y()), float(lo.z()));
-  out->world_max = glm::vec3(float(hi.x()), float(hi.y()), float(hi.z()));
-  out->values.resize(size_t(dim.x()) * dim.y() * dim.z());
-  auto acc = g->getConstAccessor();
-  for (int z = 0; z < dim.z(); ++z)
-    for (int y = 0; y < dim.y(); ++y)
-      for (int x = 0; x < dim.x(); ++x) {
-        const float v = acc.getValue(bb.min() + openvdb::Coord(x, y, z));
-        if (!std::isfinite(v) || v < 0.0f)
-          throw InputError(path + ": grid '" + grid_name + "' holds a negative or non-finite density (" + std::to_string(v) + ")");
-        out->values[(size_t(z) * dim.y() + y) * dim.x() + x] = v;
-      }
+  std::string error;
+  if (fn.first(path.c_str(), grid_name.c_str(), out.get(), &error) != 0) throw InputError(error);
   return out;
 #else
   (void)grid_name;
