@@ -468,6 +468,21 @@ TEST(Volume, OpenVdbGridIsReadAndMarched) {
 #endif
 }
 
+// libopenvdb was three quarters of every process's dynamic-linking start-up: the executable must not
+// load it (the .vdb reader is a module opened on the first grid; the test above goes through it).
+TEST(Volume, ExecutableDoesNotLoadOpenVdbAtStartUp) {
+  // glibc's loader lists what it would load and exits (what ldd does).
+  const std::string cmd = "LD_TRACE_LOADED_OBJECTS=1 " + std::string(TESSERA_BINARY) + " 2>&1";
+  FILE* f = popen(cmd.c_str(), "r");
+  ASSERT_NE(f, nullptr) << cmd;
+  std::string libs;
+  char buf[4096];
+  for (size_t n; (n = fread(buf, 1, sizeof buf, f)) > 0;) libs.append(buf, n);
+  ASSERT_EQ(pclose(f), 0) << cmd;
+  ASSERT_NE(libs.find("libc.so"), std::string::npos) << libs;  // the listing worked
+  EXPECT_EQ(libs.find("libopenvdb"), std::string::npos) << libs;
+}
+
 // ---- Command line ----
 
 namespace {
