@@ -92,6 +92,18 @@ struct PassCost {
     // geometry.overlaps_fragments: binning cycles hidden behind the previous render pass's fragment phase.
     double overlapped_cycles = 0.0;
   } binning;
+  // Memory latency the resident warps do not hide (docs/arch-models.md, "Latency hidden by occupancy"):
+  // the shader's L2 requests (texture-cache and buffer L1 misses), the DRAM misses among them, the warps
+  // the pass issues and their load instructions, the warps a core keeps resident, the warps in flight on
+  // the GPU (min of the pass's and the cores' capacity) and exposed = waits x (L2 latency + DRAM share x
+  // DRAM latency) / warps in flight with waits = min(l2_requests, warp_loads), the latency roof beside
+  // the bandwidth roof. Frame totals: sums; the two warp
+  // capacities their largest.
+  struct Latency {
+    double l2_requests = 0.0, dram_misses = 0.0, warps_issued = 0.0;
+    double warp_loads = 0.0;  // warp-wide load instructions (bilinear samples and 16 B buffer loads / lanes)
+    double resident_warps_per_core = 0.0, warps_in_flight = 0.0, exposed_cycles = 0.0;
+  } latency;
   uint32_t partial_renders = 0;              // parameter-buffer overflows
   // Tilers: draws that sampled, as a texture, an attachment of their own render pass that the pass had
   // written (cleared or rendered to): each flushes every tile's written attachments and reloads them.

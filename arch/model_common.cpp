@@ -87,6 +87,14 @@ nlohmann::json PassCost::to_json() const {
                     {"partial_render_cycles", uint64_t(std::llround(binning.flush_cycles))},
                     {"overlapped_cycles", uint64_t(std::llround(binning.overlapped_cycles))}};
   j["partial_renders"] = partial_renders;
+  if (latency.l2_requests > 0)
+    j["latency"] = {{"l2_requests", uint64_t(std::llround(latency.l2_requests))},
+                    {"dram_misses", uint64_t(std::llround(latency.dram_misses))},
+                    {"warps_issued", uint64_t(std::llround(latency.warps_issued))},
+                    {"warp_loads", uint64_t(std::llround(latency.warp_loads))},
+                    {"resident_warps_per_core", uint64_t(std::llround(latency.resident_warps_per_core))},
+                    {"warps_in_flight", uint64_t(std::llround(latency.warps_in_flight))},
+                    {"exposed_cycles", uint64_t(std::llround(latency.exposed_cycles))}};
   j["render_pass_splits"] = render_pass_splits;
   j["skipped"] = {{"empty_tiles", skipped_empty_tiles}};
   if (tile_sampling.on) {
@@ -138,6 +146,13 @@ void PassCost::accumulate(const PassCost& p) {
   binning.vertices_reshaded += p.binning.vertices_reshaded;
   binning.flush_cycles += p.binning.flush_cycles;
   binning.overlapped_cycles += p.binning.overlapped_cycles;
+  latency.l2_requests += p.latency.l2_requests;
+  latency.dram_misses += p.latency.dram_misses;
+  latency.warps_issued += p.latency.warps_issued;
+  latency.warp_loads += p.latency.warp_loads;
+  latency.exposed_cycles += p.latency.exposed_cycles;
+  latency.resident_warps_per_core = std::max(latency.resident_warps_per_core, p.latency.resident_warps_per_core);
+  latency.warps_in_flight = std::max(latency.warps_in_flight, p.latency.warps_in_flight);
   partial_renders += p.partial_renders;
   render_pass_splits += p.render_pass_splits;
   skipped_empty_tiles += p.skipped_empty_tiles;
@@ -1105,6 +1120,9 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   cost.add_read(Traffic::CompressionMetadata, uint64_t(std::llround(miss_metadata)));
   cost.caches["texture"] = tex;
   cost.caches["l2"] = l2;
+  // Each texture-cache miss is a shader request waiting on L2, and on DRAM when L2 misses too.
+  cost.latency.l2_requests += double(l2.accesses);
+  cost.latency.dram_misses += double(l2.accesses - l2.hits);
 }
 
 ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {
@@ -1164,7 +1182,12 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
   frame_buffer_written_bytes_ += c.buffer_bytes_written;
   if (c.buffer_bytes_read == 0) return;
   // L2 misses: the distinct bytes once, re-reads as far as the buffers' share of the shared L2 holds them.
-  cost.add_read(Traffic::Buffer, uint64_t(std::llround(footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_))))));
+  const double misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
+  cost.add_read(Traffic::Buffer, uint64_t(std::llround(misses)));
+  // Buffer loads wait as texel reads do: one request per L2 line of what the first level missed.
+  const double line = double(cfg_.i("cache.l2_line_bytes"));
+  cost.latency.l2_requests += std::ceil(d.l2_reads / line);
+  cost.latency.dram_misses += std::ceil(misses / line);
 }
 
 ShaderCost ObservingModel::mean_fs_cost() const {
@@ -1308,6 +1331,53 @@ double ObservingModel::fragment_cycles(const PassRecord& r, const std::vector<Fr
   cost.schedule.makespan_cycles += makespan;
   cost.schedule.balanced_cycles += total / cores;
   return makespan;
+}
+
+double ObservingModel::resident_warps_per_core() const {
+  // A warp needs a warp slot and registers_per_thread x 4 B for each of its lanes; at least one runs.
+  const double lanes = double(cfg_.i("core.warp_lanes"));
+  const double by_slots = std::floor(double(cfg_.i("core.max_threads")) / lanes);
+  const double by_registers =
+      std::floor(double(cfg_.i("core.register_file_bytes")) / (double(cfg_.i("core.registers_per_thread")) * 4.0 * lanes));
+  return std::max(1.0, std::min(by_slots, by_registers));
+}
+
+double ObservingModel::fragment_warps(const std::vector<FragTile>& frag) const {
+  // As fragment_cycles issues them: a tile's lanes (its quads' and late-Z shading's) in whole warps.
+  const double lanes = double(cfg_.i("core.warp_lanes"));
+  double warps = 0.0;
+  for (const FragTile& f : frag) warps += std::ceil((double(f.quads) * 4.0 + double(f.late_shaded)) / lanes);
+  return warps;
+}
+
+double ObservingModel::fragment_loads(const std::vector<FragTile>& frag) {
+  double loads = 0.0;
+  for (const FragTile& f : frag) loads += double(f.texels) / 4.0 + double(f.buffer_bytes) / 16.0;
+  return loads;
+}
+
+double ObservingModel::exposed_latency_cycles(PassCost& cost, double warps_issued, double loads) const {
+  // Little's law: W warps in flight, each waiting on one load instruction at a time, complete W waits
+  // per latency, so the pass's waits take at least waits x latency / W cycles whatever the bandwidth.
+  // The lines one instruction misses are fetched together, and a line serves every instruction that
+  // hits it once fetched: waits = min(L2 lines requested, warp-wide load instructions). Loads are
+  // bilinear samples and 16-byte (vec4) buffer loads per lane (Tessera assumption), and a warp issues
+  // no further load before its pending one returns (no memory-level parallelism within a warp: this
+  // errs towards exposing latency). The caller takes the larger of this and the bandwidth roof (and the
+  // units' busy cycles), so it moves a pass only where too few warps are resident to cover the latency.
+  PassCost::Latency& l = cost.latency;
+  const double lanes = double(cfg_.i("core.warp_lanes"));
+  l.warps_issued += warps_issued;
+  l.warp_loads += loads / lanes;
+  l.resident_warps_per_core = resident_warps_per_core();
+  l.warps_in_flight = std::min(double(cfg_.i("core.shader_cores")) * l.resident_warps_per_core, l.warps_issued);
+  if (l.l2_requests <= 0 || l.warps_in_flight <= 0) return 0.0;
+  const double l2_latency = double(cfg_.i("cache.l2_latency_cycles"));
+  const double dram_latency = cfg_.f("dram.latency_ns") * clock_mhz_ / 1e3;
+  const double waits = std::min(l.l2_requests, std::max(1.0, std::ceil(l.warp_loads)));
+  l.exposed_cycles = waits * (l2_latency + l.dram_misses / l.l2_requests * dram_latency) / l.warps_in_flight;
+  cost.units["memory_latency"].busy_cycles = l.exposed_cycles;
+  return l.exposed_cycles;
 }
 
 double ObservingModel::dram_cycles(uint64_t bytes) const {

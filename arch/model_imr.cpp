@@ -298,7 +298,9 @@ void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
   // Storage image writes: a write-back L2 writes each stored byte to DRAM once.
   cost.add_write(Traffic::Texture, c.texture_bytes_written);
   cost_buffers(r, cost, buffers);
-  finish_timing(cost, std::max({shader, texture, dram_cycles(cost.dram_total_bytes())}));
+  const double latency = exposed_latency_cycles(cost, std::ceil(double(c.invocations) / double(cfg_.i("core.warp_lanes"))),
+                                                double(c.texel_fetches) / 4.0 + double(c.buffer_bytes_read) / 16.0);
+  finish_timing(cost, std::max({shader, texture, dram_cycles(cost.dram_total_bytes()), latency}));
   add_energy(cost, texel_bytes_read(), 0);
 }
 
@@ -322,9 +324,12 @@ class ImrModel final : public ObservingModel {
     cost_textures(cost, l2_share(l2_tex_));
     cost_buffers(r, cost, buffers);
     const double fragments = fragment_cycles(r, frag, cost);
-    // Geometry, fragments and memory overlap on an IMR: the slowest bounds the pass. The shader cores
-    // serve both vertex and fragment work.
-    const double composed = std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes())});
+    const double latency = exposed_latency_cycles(cost, fragment_warps(frag), fragment_loads(frag));
+    // Geometry, fragments and memory overlap on an IMR: the slowest bounds the pass (memory by its
+    // bandwidth or by the latency the resident warps leave exposed). The shader cores serve both
+    // vertex and fragment work.
+    const double composed =
+        std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes()), latency});
     finish_timing(cost, composed);
     add_energy(cost, onchip_r + texel_bytes_read(), onchip_w);
   }

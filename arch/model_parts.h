@@ -299,6 +299,15 @@ class ObservingModel : public ArchModel {
   // over all cores). Returns the makespan; units' busy cycles (GPU-wide) and the schedule into `cost`.
   double fragment_cycles(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost,
                          const std::vector<uint32_t>* setup_per_tile = nullptr, double overhead_per_tile = 0.0) const;
+  // Occupancy: warps resident per core (warp slots and register file), the warps a render pass's cost
+  // tiles issue, and the latency roof of the pass's shader requests (cost.latency, filled by
+  // cost_textures and cost_buffers) with `warps_issued` more warps, into cost.latency and the
+  // "memory_latency" unit.
+  double resident_warps_per_core() const;
+  double fragment_warps(const std::vector<FragTile>& frag) const;
+  // `loads`: the pass's per-lane loads (bilinear samples + buffer bytes / 16).
+  double exposed_latency_cycles(PassCost& cost, double warps_issued, double loads) const;
+  static double fragment_loads(const std::vector<FragTile>& frag);
   // Cycles to move `bytes` at the achievable DRAM bandwidth (dram.bandwidth_gbps x dram.efficiency).
   double dram_cycles(uint64_t bytes) const;
   // cost.cycles = the composed cycles (overlap already applied by the caller) + pipeline fill/drain;

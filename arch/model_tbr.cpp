@@ -59,7 +59,8 @@ class TileModel final : public ObservingModel {
       cost_textures(cost, l2_share(l2_tex_));
       cost_buffers(r, cost, buffers);
       const double fragments = fragment_cycles(r, frag, cost);
-      finish_timing(cost, std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes())}));
+      const double latency = exposed_latency_cycles(cost, fragment_warps(frag), fragment_loads(frag));
+      finish_timing(cost, std::max({geometry, fragments, cost.units["shader"].busy_cycles, dram_cycles(cost.dram_total_bytes()), latency}));
       add_energy(cost, onchip_r + tex_bytes, onchip_w);
       prev_fragment_cycles_ = 0.0;  // no tiled fragment phase for the next pass's binning to hide behind
       return;
@@ -242,8 +243,15 @@ class TileModel final : public ObservingModel {
       auto resident = [&](double reads, double footprint, size_t client) {
         return uint64_t(std::llround(resident_misses(reads, footprint, double(l2_share(client)))));
       };
-      cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
-      cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
+      if (detailed_ && !vis_stream) {
+        // Detailed fidelity: the polygon lists and vertex outputs access by access (replay_binned).
+        const BinnedMisses m = replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
+        cost.add_read(Traffic::ParameterBuffer, m.parameter_buffer);
+        cost.add_read(Traffic::Varyings, m.varyings);
+      } else {
+        cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
+        cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
+      }
       cost.add_read(Traffic::DepthMetadata, resident(double(lrz_bytes), double(lrz_bytes), l2_lrz));
       if (vis_stream) {
         cost.add_read(Traffic::Index, resident(rerun_index_reads, index_footprint, l2_index));
@@ -285,8 +293,11 @@ class TileModel final : public ObservingModel {
       cost.schedule.single_buffered_tiles += busy_tiles;
       cost.schedule.tile_io_serial_cycles += double(busy_tiles) * io_per_tile / (grid_.tiles_in_sequence ? double(cfg_.i("core.shader_cores")) : 1.0);
     }
-    const double fragments = std::max(shaded + rerun_vs_cycles,
-                                      dram_cycles(cost.dram_total_bytes() - fragment_dram_start - flush_bytes)) +
+    // The fragment phase's memory roofs: its bandwidth, and the latency of its shader requests that
+    // the resident warps leave exposed.
+    const double latency = exposed_latency_cycles(cost, fragment_warps(frag), fragment_loads(frag));
+    const double fragments = std::max({shaded + rerun_vs_cycles,
+                                       dram_cycles(cost.dram_total_bytes() - fragment_dram_start - flush_bytes), latency}) +
                              flush_cycles;
     // The binning phase precedes the pass's fragment phase; where the vendor pipelines them it runs
     // during the previous render pass's fragment phase, hidden as far as that lasts. (Approximation:
@@ -331,6 +342,84 @@ class TileModel final : public ObservingModel {
       }
       for (size_t i = 0; i < atts.size(); ++i) dirty[i] = dirty[i] || subpass_writes(d, i);
     }
+  }
+
+  // Detailed fidelity: binned data through LRU caches of its L2 shares (`pb_capacity`, `vertex_capacity`
+  // bytes, cache.l2_line_bytes / l2_ways), access by access. Binning writes (write-allocate, so the lines
+  // are resident) in submission order: each primitive's vertex record, then one entry in the list of
+  // each tile its bounds touch. The fragment phase reads tile by tile (row-major): the tile's list, then
+  // the vertex record of every primitive in it. Layout: one list per tile, its entries in primitive
+  // order, each of the pass's mean entry size (pb_bytes / (primitive, tile) pairs); one record per
+  // binned primitive of vertex_written / primitives bytes, of which a pair reads vertex_reads / pairs
+  // from its start. Returns the bytes of the lines read that missed (writes are charged whole
+  // elsewhere: a write-back L2 writes every dirty line once).
+  struct BinnedMisses {
+    uint64_t parameter_buffer = 0, varyings = 0;
+  };
+  BinnedMisses replay_binned(const TilePlan& plan, double pb_bytes, double vertex_written, double vertex_reads,
+                             uint64_t pb_capacity, uint64_t vertex_capacity) const {
+    const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
+    const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    const size_t tiles = size_t(tx) * ty;
+    struct Rect {
+      uint32_t x0, y0, x1, y1;
+    };
+    std::vector<Rect> rects;
+    std::vector<uint64_t> start(tiles + 1, 0);
+    for (const Subpass& sp : subpasses_)
+      for (size_t p = 0; p < sp.draws.size(); ++p) {
+        const int16_t* b = &sp.bounds[4 * p];
+        const Rect r{uint32_t(b[0]) / plan.tile_w, uint32_t(b[1]) / plan.tile_h, std::min(uint32_t(b[2]) / plan.tile_w, tx - 1),
+                     std::min(uint32_t(b[3]) / plan.tile_h, ty - 1)};
+        rects.push_back(r);
+        for (uint32_t y = r.y0; y <= r.y1; ++y)
+          for (uint32_t x = r.x0; x <= r.x1; ++x) ++start[size_t(y) * tx + x + 1];
+      }
+    for (size_t t = 0; t < tiles; ++t) start[t + 1] += start[t];
+    const uint64_t pairs = start[tiles];
+    BinnedMisses out;
+    if (pairs == 0 || rects.empty()) return out;
+    std::vector<uint32_t> list(pairs);  // per tile, its primitives in order
+    std::vector<uint64_t> fill(start.begin(), start.end() - 1);
+    for (uint32_t p = 0; p < rects.size(); ++p)
+      for (uint32_t y = rects[p].y0; y <= rects[p].y1; ++y)
+        for (uint32_t x = rects[p].x0; x <= rects[p].x1; ++x) list[fill[size_t(y) * tx + x]++] = p;
+    const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+    struct Stream {
+      SetAssocCache cache;
+      bool none;  // no capacity: every access misses
+      uint64_t last = ~0ull, missed = 0;
+    };
+    Stream pb{SetAssocCache(std::max<uint64_t>(pb_capacity, line), line, ways), pb_capacity == 0};
+    Stream vx{SetAssocCache(std::max<uint64_t>(vertex_capacity, line), line, ways), vertex_capacity == 0};
+    // The lines of [begin, end) in order; the line just used hits (consecutive records share it).
+    auto touch = [line](Stream& s, double begin, double end, bool read) {
+      if (end <= begin) return;
+      const uint64_t l0 = uint64_t(begin) / line, l1 = (uint64_t(std::ceil(end)) - 1) / line;
+      for (uint64_t l = l0; l <= l1; ++l) {
+        const bool hit = !s.none && (l == s.last || s.cache.access_line(l));
+        s.last = l;
+        if (read && !hit) ++s.missed;
+      }
+    };
+    const double entry = pb_bytes / double(pairs), record = vertex_written / double(rects.size());
+    const double read = vertex_reads / double(pairs);
+    std::vector<uint64_t> written(start.begin(), start.end() - 1);
+    for (uint32_t p = 0; p < rects.size(); ++p) {
+      touch(vx, p * record, (p + 1) * record, false);
+      for (uint32_t y = rects[p].y0; y <= rects[p].y1; ++y)
+        for (uint32_t x = rects[p].x0; x <= rects[p].x1; ++x) {
+          const uint64_t k = written[size_t(y) * tx + x]++;
+          touch(pb, double(k) * entry, double(k + 1) * entry, false);
+        }
+    }
+    for (size_t t = 0; t < tiles; ++t) {
+      touch(pb, double(start[t]) * entry, double(start[t + 1]) * entry, true);
+      for (uint64_t i = start[t]; i < start[t + 1]; ++i) touch(vx, list[i] * record, list[i] * record + read, true);
+    }
+    out.parameter_buffer = pb.missed * line;
+    out.varyings = vx.missed * line;
+    return out;
   }
 
   // Primitives whose bounds touch each tile (what a flat tiler lists there), for the heat map.

@@ -43,6 +43,14 @@ const std::vector<ParamSpec>& arch_params() {
       F("core.pixels_per_clk", "px/clk/core", 4, 0.125, 1024, "pixels blended and written per clock per core (ROP/blend rate)"),
       F("core.texels_per_clk", "texels/clk/core", 8, 0.125, 1024, "bilinear texels filtered per clock per core"),
       I("core.warp_lanes", "lanes", 32, 1, 128, "threads per warp/wave: a tile's quads issue in whole warps"),
+      // Occupancy (issue 14 item 5): the warps a core keeps resident hide memory latency. Resident warps =
+      // min(max_threads / warp_lanes, register_file_bytes / (registers_per_thread x 4 B x warp_lanes)).
+      I("core.max_threads", "threads/core", 2048, 1, 1048576,
+        "threads resident on a core at once (its warp slots x core.warp_lanes): the occupancy limit without register pressure"),
+      I("core.register_file_bytes", "B/core", 262144, 1024, 67108864,
+        "register file of a core, shared by its resident threads"),
+      I("core.registers_per_thread", "registers", 32, 1, 1024,
+        "32-bit registers a shader thread holds (Tessera's shaders declare none; 32, the most a Valhall shader uses at full occupancy, is a Tessera assumption)"),
       I("core.work_block_px", "px", 32, 8, 64,
         "side of the screen block one core shades at a time (a power of two): an IMR's unit of work and, cut with the tile, the texture cache's reuse domain (Tessera assumption)"),
       // Fixed function.
@@ -111,6 +119,8 @@ const std::vector<ParamSpec>& arch_params() {
       I("cache.l2_bytes", "B", 2097152, 16384, 1073741824, "last-level (L2) cache"),
       I("cache.l2_line_bytes", "B", 64, 16, 1024, "L2 line"),
       I("cache.l2_ways", "ways", 16, 1, 64, "L2 associativity"),
+      I("cache.l2_latency_cycles", "cycles", 200, 0, 100000,
+        "load-to-use latency of an L2 hit seen by a shader (a DRAM miss adds dram.latency_ns); 200: of the order of the 188-193 cycles microbenchmarks measure on Volta/Turing (Jia et al. 2018, 2019), a Tessera assumption elsewhere"),
       I("cache.colour_bytes", "B", 16384, 0, 16777216, "ROP colour cache per ROP partition (IMR)"),
       I("cache.rop_partitions", "partitions", 1, 1, 256, "ROP partitions, each with its own colour and depth cache (IMR)"),
       I("cache.depth_bytes", "B", 16384, 0, 16777216, "ROP depth cache per ROP partition (IMR)"),

@@ -1,4 +1,4 @@
-// Issue 14, items 4 and 5 and the IMR compressed stores, against closed forms worked out by hand:
+// Issue 14, items 4 and 5 (latency hidden by occupancy, at the end) and the IMR compressed stores, against closed forms worked out by hand:
 // one L2 shared by every client of a pass (binned data beside the tile stores: fits alone, not with
 // them), an IMR surface stored with DCC read back compressed by a later pass's texture sampling, tile
 // double-buffering (a tile memory that cannot hold two tiles serialises each tile's stores with its
@@ -44,7 +44,28 @@ class SampleFS final : public FragmentShader {
   }
 };
 
+// Reads its pixel's texel of binding 0 16 times (4 bilinear samples' worth of texels, so a warp issues
+// more load instructions than the texture has lines), behind `alu` ops per lane.
+class LoadsFS final : public FragmentShader {
+ public:
+  explicit LoadsFS(uint32_t alu) : alu_(alu) {}
+  const char* name() const override { return "test_shared_l2.loads_fs"; }
+  ShaderCost cost() const override { return {alu_, 4, 0, 0}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) {
+      glm::vec4 sum(0.0f);
+      for (int i = 0; i < 16; ++i)
+        sum += fetch_texel(*q.res->textures[0], {q.x + (lane & 1), q.y + (lane >> 1)}, 0, 0, 0, *q.sampling);
+      q.color[0][lane] = sum / 16.0f;
+    }
+  }
+
+ private:
+  uint32_t alu_;
+};
+
 const PositionVS kVS;
+const LoadsFS kLoadsFS(0), kHeavyLoadsFS(100000);
 const WhiteFS kWhiteFS;
 const SampleFS kSampleFS;
 
@@ -271,4 +292,106 @@ TEST(ArchSharedL2, BinningHidesBehindThePreviousFragmentPhase) {
     hidden_whole = hidden_whole || off[1].binning_cycles < fragment_1;
   }
   EXPECT_TRUE(clamped_by_fragments && hidden_whole) << "the cases cover both sides of the min";
+}
+
+// Latency hidden by occupancy (issue 14 item 5). desktop-imr on one SM, a 64x64 RGBA8 target reading
+// every texel of a 64x64 RGBA8 texture 16 times (LoadsFS): 16384 B = 256 lines of 64 B, each missed once by the one
+// 32x32 work block that reads it (16-texel lines never straddle a block), and by the cold L2: 256 L2
+// requests, 256 DRAM misses. The blocks have 256 quads, and the two on the rectangle's diagonal 16 more
+// (both triangles shade the quads it cuts): 2 x 1024 / 32 + 2 x 1088 / 32 = 132 warps, with 4 x 132 =
+// 528 load instructions: more than the 256 lines, so each line is one wait. Resident per SM:
+// min(1536 / 32, 262144 / (32 x 4 x 32)) = min(48, 64) = 48, all in flight. DRAM latency 10000 ns at
+// 1777 MHz = 17770 cycles, L2 200: exposed = 256 x (200 + 17770) / 48 = 95840 cycles, far above the
+// ALU (the shader declares no ALU op) and bandwidth (about 200) roofs, so cycles = 95840 + the fill (17770).
+// Halving the register file: 32 resident, x 48/32. 128 registers per thread: 16 resident, x 3. Double
+// DRAM latency: 256 x (200 + 35540) / 48. The same changes do nothing to an ALU-bound or a
+// bandwidth-bound pass (but the fill), nor to a 16x16 pass whose 9 warps (72 quads) are fewer than
+// either capacity.
+TEST(ArchLatency, ExposedLatencyFollowsOccupancyAndLatency) {
+  // `lines` may begin with [core] keys (they follow shader_cores), then other tables.
+  auto run = [](uint32_t W, const std::string& lines, const FragmentShader& fs = kLoadsFS) {
+    Rig rig(preset("desktop-imr", "[core]\nshader_cores = 1\n" + lines));
+    const ResourceId tex = rig.target(W, W), out = rig.target(W, W);
+    return rig.pass(out, StoreOp::Store, {rect(0, 0, float(W), float(W), W, W)}, fs, tex);
+  };
+  const ArchConfig cfg = preset("desktop-imr", "");
+  ASSERT_EQ(cfg.f("core.clock_mhz"), 1777.0);
+  ASSERT_EQ(cfg.i("core.warp_lanes"), 32);
+  ASSERT_EQ(cfg.i("core.max_threads"), 1536);
+  ASSERT_EQ(cfg.i("core.register_file_bytes"), 262144);
+  ASSERT_EQ(cfg.i("core.registers_per_thread"), 32);
+  ASSERT_EQ(cfg.i("cache.l2_latency_cycles"), 200);
+  const std::string lat = "[dram]\nlatency_ns = 10000\n";
+  const double fill = 17770.0;
+  const PassCost base = run(64, "[dram]\nlatency_ns = 10000\n");
+  EXPECT_EQ(base.latency.l2_requests, 256.0);
+  EXPECT_EQ(base.latency.dram_misses, 256.0);
+  EXPECT_EQ(base.latency.warps_issued, 132.0);
+  EXPECT_EQ(base.latency.warp_loads, 528.0);
+  EXPECT_EQ(base.latency.resident_warps_per_core, 48.0);
+  EXPECT_EQ(base.latency.warps_in_flight, 48.0);
+  EXPECT_NEAR(base.latency.exposed_cycles, 95840.0, 1e-6);
+  EXPECT_NEAR(base.cycles, 95840.0 + fill, 1e-6);
+  EXPECT_EQ(base.bottleneck, "memory_latency");
+
+  const PassCost half_rf = run(64, "register_file_bytes = 131072\n" + lat);
+  EXPECT_EQ(half_rf.latency.resident_warps_per_core, 32.0);
+  EXPECT_NEAR(half_rf.cycles, 95840.0 * 48.0 / 32.0 + fill, 1e-6);
+  const PassCost fat = run(64, "registers_per_thread = 128\n" + lat);
+  EXPECT_EQ(fat.latency.resident_warps_per_core, 16.0);
+  EXPECT_NEAR(fat.cycles, 95840.0 * 3.0 + fill, 1e-6);
+  const PassCost slow = run(64, "[dram]\nlatency_ns = 20000\n");
+  EXPECT_NEAR(slow.cycles, 256.0 * (200.0 + 35540.0) / 48.0 + 35540.0, 1e-6);
+  EXPECT_EQ(slow.dram_total_bytes(), base.dram_total_bytes()) << "latency moves time, not bytes";
+
+  // ALU-bound (10^5 ops per lane: 132 x 32 x 10^5 / 128 = 3.3 M cycles): occupancy changes nothing, a
+  // longer latency only its fill.
+  const PassCost a0 = run(64, lat, kHeavyLoadsFS);
+  const PassCost a_rf = run(64, "register_file_bytes = 131072\n" + lat, kHeavyLoadsFS);
+  const PassCost a_slow = run(64, "[dram]\nlatency_ns = 20000\n", kHeavyLoadsFS);
+  EXPECT_EQ(a0.bottleneck, "shader");
+  EXPECT_EQ(a_rf.cycles, a0.cycles);
+  EXPECT_NEAR(a_slow.cycles - a0.cycles, 35540.0 - fill, 1e-6);
+  // Bandwidth-bound (0.1 GB/s: 0.045 B per cycle, the pass's 30+ KB take 700 k cycles).
+  const std::string bw = "[dram]\nlatency_ns = 10000\nbandwidth_gbps = 0.1\n";
+  const PassCost b0 = run(64, bw);
+  const PassCost b_rf = run(64, "register_file_bytes = 131072\n" + bw);
+  EXPECT_EQ(b0.bottleneck, "dram");
+  EXPECT_EQ(b_rf.cycles, b0.cycles);
+  EXPECT_GT(b0.units.at("dram").busy_cycles, 4.0 * b0.latency.exposed_cycles);
+  // 16x16: one block of 64 + 8 quads, 9 warps, all in flight whatever the capacity; 1024 B = 16 lines.
+  const PassCost small = run(16, lat);
+  const PassCost small_rf = run(16, "register_file_bytes = 131072\n" + lat);
+  EXPECT_EQ(small.latency.warps_in_flight, 9.0);
+  EXPECT_NEAR(small.latency.exposed_cycles, 16.0 * (200.0 + 17770.0) / 9.0, 1e-6);
+  EXPECT_EQ(small_rf.cycles, small.cycles);
+}
+
+// Detailed fidelity: binned vertex data access by access (issue 14 item 4). A flat tiler on 16x16 tiles
+// of a 64x64 target (16 tiles), full vertex output, 200 full-screen rectangles: 400 primitives, each in
+// every tile, 6 vertices shaded per rectangle of a 16 B position (the test's vertex shader writes no
+// varyings): records of 3 x 16 = 48 B, a footprint of 400 x 48 = 19200 B = 300 lines of 64 B,
+// which every tile reads whole, in the same order. In a 2 MiB L2 it stays resident from binning: no
+// read misses, in either fidelity. In a 16 KiB L2 (the tile stores, polygon lists and vertex fetch beside
+// it) LRU loses every line before its next use, a cyclic sweep longer than the cache: every tile misses
+// all 300 lines, 16 x 300 x 64 = 307200 B. The fast fidelity's footprint rule, reads x (1 - H / F),
+// keeps part of the sweep resident and reads less.
+TEST(ArchSharedL2, DetailedBinnedVertexDataIsReplayedAccessByAccess) {
+  const uint32_t W = 64, H = 64;
+  std::vector<std::vector<glm::vec4>> layers;
+  for (int i = 0; i < 200; ++i) layers.push_back(rect(0, 0, W, H, W, H));
+  auto run = [&](const std::string& fidelity, uint64_t l2) {
+    Rig rig(preset("mali-g710-like", "[model]\nfidelity = \"" + fidelity + "\"\n" + flat_tiler(l2)));
+    return rig.pass(rig.target(W, H), StoreOp::Store, layers);
+  };
+  for (const std::string fidelity : {"fast", "detailed"}) {
+    const PassCost fits = run(fidelity, 2097152);
+    EXPECT_EQ(fits.binning.primitive_tile_pairs, 400u * 16u);
+    EXPECT_EQ(bytes(fits, Traffic::Varyings), 19200u) << fidelity << ": written once, read back from L2";
+  }
+  const PassCost detailed = run("detailed", 16384), fast = run("fast", 16384);
+  // Varyings' DRAM bytes are writes (19200) plus read misses.
+  EXPECT_EQ(bytes(detailed, Traffic::Varyings), 19200u + 307200u);
+  EXPECT_LT(bytes(fast, Traffic::Varyings), bytes(detailed, Traffic::Varyings));
+  EXPECT_GT(bytes(fast, Traffic::Varyings), 19200u);
 }
