@@ -76,6 +76,8 @@ std::string variant(const ParamSpec& p, const ArchConfig& base) {
       {"compression.depth", "\"ubwc\""},
       {"hsr.fpk_queue_depth", "1"},
       {"gmem.vsc_pipes", "1"},              // one pipe for all bins: wider bitfields in the stream
+      {"core.max_threads", "1024"},         // doubling either capacity leaves the other the limit: halve them
+      {"core.register_file_bytes", "131072"},
   };
   if (auto it = chosen.find(p.key); it != chosen.end()) return it->second;
   const ParamValue& v = base.values.at(p.key);

@@ -9,6 +9,7 @@
 #include "sim/device.h"
 #include "sim/observers.h"
 #include "sim/scene.h"
+#include "test_support.h"
 #include "workloads/frame.h"
 #include "workloads/frame/frame_renderer.h"
 #include "workloads/workload.h"
@@ -183,4 +184,49 @@ TEST(ArchValidation, AntochiSceneBufferFallsWithTileSize) {
     EXPECT_GT(pairs, 0u);
     previous_pb = pb, previous_pairs = pairs;
   }
+}
+
+namespace {
+// AFBC on against off on mali-g710-like (transaction elimination off, so every store is counted), both
+// models observing one functional render of the forward workload on `scene` at 480x270 (the camera
+// framing its bounds): the frame's relative change of DRAM bytes.
+double afbc_delta(const Scene& scene) {
+  Device dev;
+  std::unique_ptr<ArchModel> on = make_arch_model(arch("mali-g710-like", "[compression]\ntransaction_elimination = false\n"));
+  std::unique_ptr<ArchModel> off =
+      make_arch_model(arch("mali-g710-like", "[compression]\ncolour = \"none\"\ntransaction_elimination = false\n"));
+  ObserverFanOut fan;
+  for (ArchModel* m : {on.get(), off.get()}) {
+    m->attach_device(&dev);
+    fan.add(m);
+  }
+  auto w = make_workload("forward");
+  w->configure(resolve_options(*w, {}));
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
+  ViewRequest view;
+  view.width = 480;
+  view.height = 270;
+  dev.set_observer(&fan);
+  on->begin_frame(0);
+  off->begin_frame(0);
+  renderer.render(dev, make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f));
+  dev.set_observer(nullptr);
+  const PassCost& a = on->frame();
+  const PassCost& b = off->frame();
+  EXPECT_LT(bytes(a, Traffic::AttachmentStore), bytes(b, Traffic::AttachmentStore));
+  return (double(a.dram_total_bytes()) - double(b.dram_total_bytes())) / double(b.dram_total_bytes());
+}
+}  // namespace
+
+// Vulkan-Samples `afbc` (Arm, Mali, Sponza, 2220x1080): AFBC on the swapchain takes the external
+// bandwidth from 788 to 528.6 MiB/s, -33 % of the frame's traffic. Ours: the forward frame (its HDR target
+// and the display target are the colour targets AFBC compresses; the tonemap pass then samples the HDR
+// target compressed) on the default scene and on DamagedHelmet, against AFBC off, frame DRAM.
+TEST(ArchValidation, ArmAfbcOnOff) {
+  static const Scene scene = make_default_scene();
+  expect_within_factor_two(afbc_delta(scene), -0.33, "AFBC on vs off, default scene, share of frame DRAM");
+  const std::string helmet = test::scene_path("DamagedHelmet/glTF-Binary/DamagedHelmet.glb");
+  TESSERA_REQUIRE_SCENE(helmet);
+  expect_within_factor_two(afbc_delta(load_gltf(helmet)), -0.33, "AFBC on vs off, DamagedHelmet, share of frame DRAM");
 }
