@@ -20,6 +20,9 @@ void add_report_commands(CLI::App& app, ReportArgs& r, SweepArgs& s) {
                                                     "merge as a job that depends on it");
   s.cmd->add_option("--partition", s.partition, "Slurm partition (with --slurm)")->needs(slurm);
   jobs->excludes(slurm);
+  s.cmd->add_option("--outputs", s.outputs,
+                    "what each point's run writes: minimal (stats.json, config.json, frame images) or default (also "
+                    "targets/, counters/, overdraw.png, per-architecture pictures)");
   s.cmd->add_option("--point", s.point, "internal: run point N only (what each array task does)");
   s.cmd->add_flag("--merge", s.merge, "internal: merge the finished points into sweep.csv and report.html");
 }

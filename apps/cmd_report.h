@@ -20,6 +20,7 @@ struct SweepArgs {
   bool slurm = false;
   int point = -1;    // internal: run this one point (a Slurm array task)
   bool merge = false;  // internal: write sweep.csv and report.html from the finished points (the merge job)
+  std::string outputs = "default";  // --outputs minimal|default, given to every point's `tessera run`
 };
 
 void add_report_commands(CLI::App& app, ReportArgs& report, SweepArgs& sweep);

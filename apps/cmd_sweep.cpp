@@ -497,10 +497,11 @@ int submit_slurm(const SweepSpec& s, const SweepArgs& a, const std::string& out,
   const std::string dir = out + "/slurm";
   fs::create_directories(dir);
   const std::string exe = self_exe(), file = fs::absolute(s.file).string();
+  const std::string outputs = a.outputs == "default" ? "" : " --outputs " + a.outputs;
   write_atomic(dir + "/point.sh", "#!/bin/sh\n# One sweep point per array task.\nexec " + sh_quote(exe) + " sweep " + sh_quote(file) +
-                                      " --out " + sh_quote(out) + " --point \"$SLURM_ARRAY_TASK_ID\"\n");
+                                      " --out " + sh_quote(out) + outputs + " --point \"$SLURM_ARRAY_TASK_ID\"\n");
   write_atomic(dir + "/merge.sh", "#!/bin/sh\n# sweep.csv and report.html once every point finished.\nexec " + sh_quote(exe) + " sweep " +
-                                      sh_quote(file) + " --out " + sh_quote(out) + " --merge\n");
+                                      sh_quote(file) + " --out " + sh_quote(out) + outputs + " --merge\n");
   const std::string part = a.partition.empty() ? "" : " --partition=" + sh_quote(a.partition);
   std::string array_id;
   if (!todo.empty()) {
@@ -571,8 +572,14 @@ int run_local(const SweepSpec& s, const SweepArgs& a, const std::string& out, co
 }  // namespace
 
 int cmd_sweep(const SweepArgs& a) {
+  if (a.outputs != "minimal" && a.outputs != "default")
+    throw InputError("--outputs: expected minimal or default, got '" + a.outputs + "'");
   const SweepSpec s = load_sweep(a.file);
-  const std::vector<Point> points = make_points(s);
+  std::vector<Point> points = make_points(s);
+  // Only minimal changes a point's arguments, so sweeps without --outputs resume as before; a point run
+  // with the other set of outputs is not finished for this one.
+  if (a.outputs == "minimal")
+    for (Point& p : points) p.args.insert(p.args.end(), {"--outputs", "minimal"});
   // Every point's architectures are checked before anything runs (names, files, --arch-set values).
   {
     std::set<std::string> checked;

@@ -89,6 +89,7 @@ std::string mib(uint64_t bytes) {
 
 struct TraceArgs {
   std::string file, arch, out, fidelity;
+  std::string outputs = "default";  // replay --outputs minimal|default, as run
   std::vector<std::string> arch_set;
   int threads = 0;
 };
@@ -98,8 +99,11 @@ CLI::App *replay_cmd = nullptr, *info_cmd = nullptr, *validate_cmd = nullptr;
 int cmd_replay(const TraceArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
+  if (a.outputs != "minimal" && a.outputs != "default")
+    throw InputError("--outputs: expected minimal or default, got '" + a.outputs + "'");
   trace::TraceReader reader(a.file);
   RunInfo info = info_of(reader);
+  info.minimal_outputs = a.outputs == "minimal";
   if (!a.arch.empty()) info.arch = a.arch;
   // As `run`: a comma-separated list, each architecture costing the same functional replay.
   const std::vector<ArchSet> arch_sets = parse_arch_sets(a.arch_set);
@@ -266,6 +270,9 @@ void add_trace_commands(CLI::App& app) {
                          "architecture parameter KEY=VALUE (repeatable), applied to every --arch, as for `run`");
   replay_cmd->add_option("--fidelity", replay_args.fidelity, "model fidelity fast|detailed|sampled, overriding the preset");
   replay_cmd->add_option("--threads", replay_args.threads, "worker threads (0 = all cores); results do not depend on it");
+  replay_cmd->add_option("--outputs", replay_args.outputs,
+                         "minimal: stats.json, config.json and the frame images; default: also targets/, counters/, "
+                         "overdraw.png and the per-architecture pictures");
   replay_cmd->add_option("--out", replay_args.out, "output directory")->required();
   CLI::App* tr = app.add_subcommand("trace", "trace file tools");
   tr->require_subcommand(1);

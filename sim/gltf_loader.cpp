@@ -76,16 +76,18 @@ std::vector<std::vector<uint8_t>> decode_pending_images(tinygltf::Model& model) 
   tbb::parallel_for(size_t(0), model.images.size(), [&](size_t i) {
     tinygltf::Image& img = model.images[i];
     if (img.component != 0 || img.image.empty()) return;
-    encoded[i] = img.image;
+    encoded[i] = std::move(img.image);
+    img.image.clear();
+    const std::vector<uint8_t>& bytes = encoded[i];
     int w = 0, h = 0, comp = 0;
-    const bool sixteen = stbi_is_16_bit_from_memory(img.image.data(), int(img.image.size())) != 0;
+    const bool sixteen = stbi_is_16_bit_from_memory(bytes.data(), int(bytes.size())) != 0;
     std::vector<unsigned char> pixels;
     if (sixteen) {
-      stbi_us* d = stbi_load_16_from_memory(img.image.data(), int(img.image.size()), &w, &h, &comp, 4);
+      stbi_us* d = stbi_load_16_from_memory(bytes.data(), int(bytes.size()), &w, &h, &comp, 4);
       if (d) pixels.assign(reinterpret_cast<unsigned char*>(d), reinterpret_cast<unsigned char*>(d) + size_t(w) * h * 8);
       stbi_image_free(d);
     } else {
-      stbi_uc* d = stbi_load_from_memory(img.image.data(), int(img.image.size()), &w, &h, &comp, 4);
+      stbi_uc* d = stbi_load_from_memory(bytes.data(), int(bytes.size()), &w, &h, &comp, 4);
       if (d) pixels.assign(d, d + size_t(w) * h * 4);
       stbi_image_free(d);
     }
@@ -216,7 +218,8 @@ enum class Allow { Float, FloatOrUnorm, FloatOrSnorm };
 
 class Loader {
  public:
-  Loader(const std::string& path, const tinygltf::Model& m) : path_(path), m_(m) {}
+  // read_images moves the decoded pixels out of m's images.
+  Loader(const std::string& path, tinygltf::Model& m) : path_(path), m_(m) {}
 
   Scene run() {
     check_extensions();
@@ -394,7 +397,7 @@ class Loader {
 
   void read_images() {
     for (size_t i = 0; i < m_.images.size(); ++i) {
-      const tinygltf::Image& src = m_.images[i];
+      tinygltf::Image& src = m_.images[i];
       const std::string where = "image " + std::to_string(i) + (src.uri.empty() ? "" : " (" + src.uri + ")");
       if (src.image.empty() || src.width < 1 || src.height < 1)
         fail(where + " could not be loaded or decoded");
@@ -407,6 +410,12 @@ class Loader {
       img.name = src.name.empty() ? src.uri : src.name;
       img.width = uint32_t(src.width);
       img.height = uint32_t(src.height);
+      if (comps == 4 && bits == 8) {  // what the loader's RGBA decode gives: take the pixels, do not copy them
+        img.rgba8 = std::move(src.image);
+        src.image.clear();
+        scene_.images.push_back(std::move(img));
+        continue;
+      }
       img.rgba8.resize(pixels * 4);
       auto channel = [&](size_t px, int c) -> uint8_t {
         const size_t at = (px * size_t(comps) + size_t(c)) * bytes_per;
@@ -945,7 +954,7 @@ class Loader {
   }
 
   const std::string& path_;
-  const tinygltf::Model& m_;
+  tinygltf::Model& m_;
   Scene scene_;
 };
 

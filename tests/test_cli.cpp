@@ -422,6 +422,34 @@ TEST(Cli, MinimalOutputsWriteStatsConfigAndFrameImagesOnly) {
   EXPECT_FALSE(fs::exists(bad));
 }
 
+// replay --outputs minimal: the same files as run --outputs minimal, byte for byte (stats up to host
+// times); a bad value is one line, exit 2, nothing written.
+TEST(Cli, ReplayTakesMinimalOutputs) {
+  const std::string dir = test_dir(), trace = dir + "/t.tstrace", ran = dir + "/ran", replayed = dir + "/replayed";
+  Result r = tessera_cli(dir, cat({"run", "--width", "64", "--height", "48", "--frames", "2", "--workload", "deferred",
+                                   "--outputs", "minimal", "--record", trace, "--out", ran}, kCamera));
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = tessera_cli(dir, {"replay", trace, "--outputs", "minimal", "--out", replayed});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::vector<std::string> expected = {"config.json", "frame.exr", "frame.png", "frames/0000.png", "frames/0001.png",
+                                             "stats.json"};
+  EXPECT_EQ(files_under(replayed), expected);
+  for (const char* f : {"frame.exr", "frame.png", "frames/0001.png"})
+    EXPECT_TRUE(read_file(ran + "/" + f) == read_file(replayed + "/" + f)) << f << " differs";
+  json a = load_json(ran + "/stats.json"), b = load_json(replayed + "/stats.json");
+  erase_host_times(a);
+  erase_host_times(b);
+  EXPECT_EQ(a["passes"], b["passes"]);
+  EXPECT_EQ(a["frame"], b["frame"]);
+  const std::string bad = dir + "/bad";
+  r = tessera_cli(dir, {"replay", trace, "--outputs", "few", "--out", bad});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--outputs"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("'few'"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(bad));
+}
+
 TEST(Cli, ExportedDefaultSceneRendersTheSame) {
   const std::string dir = test_dir(), glb = dir + "/default.glb";
   Result e = tessera_cli(dir, {"scene", "export", "--out", glb});

@@ -1,5 +1,6 @@
 // Image files and atomic output folders: EXR and PNG round trips, error reporting, heat maps, OutputDir.
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <unistd.h>
 
@@ -7,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include "analysis/image_io.h"
@@ -121,6 +123,42 @@ TEST(ImageIo, PngRoundTrip) {
   const std::string bad = path + ".d/none/x.png";
   EXPECT_NE(error_of([&] { write_png(bad, 7, 3, rgba.data()); }).find(bad), std::string::npos);
   EXPECT_NE(error_of([&] { read_png(bad, w, h); }).find(bad), std::string::npos);
+}
+
+// write_png deflates 64-row stripes in parallel and joins them into one zlib stream: an image of several
+// stripes (the last one partial) decodes to its exact bytes, and the file is the same on 1 and 2 threads.
+TEST(ImageIo, PngStripesDecodeExactlyOnAnyThreadCount) {
+  const std::string dir = fresh_dir("png_stripes");
+  const uint32_t w = 93, h = 200;  // 3 full stripes and one of 8 rows
+  std::vector<uint8_t> rgba(size_t(w) * h * 4);
+  uint32_t x = 12345;
+  for (size_t i = 0; i < rgba.size(); ++i) {
+    x = x * 1664525u + 1013904223u;
+    // Smooth rows with noise, so the Up filter and deflate both have something to do.
+    rgba[i] = uint8_t((i / 4 % w) + (x >> 29));
+  }
+  std::string bytes[2];
+  for (int threads : {1, 2}) {
+    const std::string path = dir + "/t" + std::to_string(threads) + ".png";
+    tbb::task_arena arena(threads);
+    arena.execute([&] { write_png(path, w, h, rgba.data()); });
+    uint32_t rw = 0, rh = 0;
+    EXPECT_EQ(read_png(path, rw, rh), rgba) << threads << " thread(s)";
+    EXPECT_EQ(rw, w);
+    EXPECT_EQ(rh, h);
+    std::ifstream f(path, std::ios::binary);
+    bytes[threads - 1].assign(std::istreambuf_iterator<char>(f), {});
+  }
+  EXPECT_EQ(bytes[0], bytes[1]);
+  ASSERT_GT(bytes[0].size(), 33u);
+  EXPECT_EQ(bytes[0].substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  EXPECT_EQ(bytes[0].substr(12, 4), "IHDR");
+  EXPECT_EQ(bytes[0].substr(bytes[0].size() - 8, 4), "IEND");
+  // One row: a single stripe with no row above.
+  const std::string one = dir + "/one.png";
+  write_png(one, w, 1, rgba.data());
+  uint32_t rw = 0, rh = 0;
+  EXPECT_EQ(read_png(one, rw, rh), std::vector<uint8_t>(rgba.begin(), rgba.begin() + w * 4));
 }
 
 TEST(ImageIo, HeatmapSizeColoursAndLegend) {

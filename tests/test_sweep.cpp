@@ -257,6 +257,32 @@ TEST(Sweep, FailedPointIsReported) {
   EXPECT_FALSE(fs::exists(dir + "/out/sweep.csv"));
 }
 
+// --outputs minimal reaches every point's run (no targets/, overdraw.png); a point run with the default
+// set is not finished for a minimal sweep; a bad value is one line, exit 2, nothing written.
+TEST(Sweep, MinimalOutputsReachEveryPoint) {
+  const std::string dir = test::fresh_dir("sweep");
+  write(dir + "/s.toml", "[run]\nwidth = 16\nheight = 16\n[grid]\n\"set.msaa\" = [1, 4]\n");
+  auto r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "2"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir + "/out/points/0000/run/overdraw.png"));
+  r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/out", "--jobs", "2", "--outputs", "minimal"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("2 point(s): 2 to run, 0 already finished"), std::string::npos) << r.out;
+  for (const char* p : {"0000", "0001"}) {
+    const std::string run = dir + "/out/points/" + p + "/run";
+    EXPECT_TRUE(fs::exists(run + "/stats.json") && fs::exists(run + "/frame.png")) << p;
+    EXPECT_FALSE(fs::exists(run + "/overdraw.png")) << p;
+    EXPECT_FALSE(fs::exists(run + "/targets")) << p;
+  }
+  EXPECT_TRUE(fs::exists(dir + "/out/sweep.csv"));
+  r = test::tessera_run(dir, {"sweep", dir + "/s.toml", "--out", dir + "/bad", "--outputs", "all"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--outputs"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("'all'"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir + "/bad"));
+}
+
 // The Slurm leg: tests/slurm/slurm_sweep.sh starts munged, slurmctld and slurmd on localhost (installing
 // nothing), runs a 4-point sweep with --slurm and compares its sweep.csv with a local run's. Exit code 77
 // means the daemons cannot run here: skipped, except under CI=true where it fails.
