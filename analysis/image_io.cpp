@@ -8,6 +8,8 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfThreading.h>
+#include <tbb/global_control.h>
 #include <stb_image.h>
 #include <tbb/parallel_for.h>
 #include <zlib.h>
@@ -42,18 +44,29 @@ void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
   const std::string what = "cannot write EXR '" + path + "': ";
   if (img.width == 0 || img.height == 0 || img.width > INT_MAX || img.height > INT_MAX)
     throw InputError(what + "image size " + std::to_string(img.width) + "x" + std::to_string(img.height));
-  if (img.names.empty() || img.names.size() != img.planes.size())
-    throw InputError(what + std::to_string(img.names.size()) + " channel names for " +
-                     std::to_string(img.planes.size()) + " planes");
+  const bool given_halves = !img.half_planes.empty();
+  if (given_halves && (type != ExrPixel::Half || !img.planes.empty()))
+    throw InputError(what + "half planes are written as Half and without float planes");
+  const size_t planes = given_halves ? img.half_planes.size() : img.planes.size();
+  if (img.names.empty() || img.names.size() != planes)
+    throw InputError(what + std::to_string(img.names.size()) + " channel names for " + std::to_string(planes) + " planes");
   const size_t pixels = size_t(img.width) * img.height;
   std::set<std::string> seen;
   for (size_t c = 0; c < img.names.size(); ++c) {
     if (img.names[c].empty() || !seen.insert(img.names[c]).second)
       throw InputError(what + "empty or repeated channel name '" + img.names[c] + "'");
-    if (img.planes[c].size() != pixels)
-      throw InputError(what + "channel '" + img.names[c] + "' has " + std::to_string(img.planes[c].size()) +
-                       " values, expected " + std::to_string(pixels));
+    const size_t n = given_halves ? img.half_planes[c].size() : img.planes[c].size();
+    if (n != pixels)
+      throw InputError(what + "channel '" + img.names[c] + "' has " + std::to_string(n) + " values, expected " +
+                       std::to_string(pixels));
   }
+  // OpenEXR compresses a file's line blocks on its own thread pool, as many threads as Tessera may use
+  // (--threads); the bytes do not depend on it. Set once, before the first file.
+  static const bool threads_set = [] {
+    Imf::setGlobalThreadCount(int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+    return true;
+  }();
+  (void)threads_set;
   try {
     Imf::Header header(int(img.width), int(img.height));
     // PIZ: lossless and, measured on 1080p frames and G-buffer targets (docs/benchmarks.md), 1.5-2.3x
@@ -66,7 +79,10 @@ void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
     Imf::FrameBuffer fb;
     for (size_t c = 0; c < img.names.size(); ++c) {
       header.channels().insert(img.names[c], Imf::Channel(pixel_type));
-      if (type == ExrPixel::Half) {
+      if (given_halves) {
+        char* base = reinterpret_cast<char*>(const_cast<uint16_t*>(img.half_planes[c].data()));
+        fb.insert(img.names[c], Imf::Slice(Imf::HALF, base, sizeof(uint16_t), sizeof(uint16_t) * img.width));
+      } else if (type == ExrPixel::Half) {
         std::vector<uint16_t>& h = halves.emplace_back(pixels);
         for (size_t i = 0; i < pixels; ++i) h[i] = float_to_half(img.planes[c][i]);
         fb.insert(img.names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(uint16_t),

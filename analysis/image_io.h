@@ -14,6 +14,9 @@ struct ExrImage {
   uint32_t width = 0, height = 0;
   std::vector<std::string> names;           // e.g. "R","G","B","A" or "rasterized"
   std::vector<std::vector<float>> planes;
+  // Instead of `planes`: the channels as IEEE half bits, written as Half without a float copy (the run's
+  // captured targets: half the memory of float planes).
+  std::vector<std::vector<uint16_t>> half_planes;
 };
 
 // Writes with PIZ compression (lossless wavelet; chosen for encode speed). Throws InputError naming the path on failure.

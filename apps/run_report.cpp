@@ -9,6 +9,7 @@
 #include "analysis/compare.h"
 #include "analysis/report.h"
 #include "sim/common.h"
+#include "sim/format.h"
 #include "traces/events.h"
 
 namespace tessera {
@@ -65,15 +66,19 @@ class RunReport::Capture final : public PipelineObserver {
     for (size_t i = 0; i < p.attachments.size(); ++i) {
       const AttachmentDesc& a = p.attachments[i];
       const Texture& t = dev_.texture(a.texture);
-      images.push_back({p.name + "." + a.name, to_exr(t, a.level, a.layer), pixel_type(t.format())});
+      const ExrPixel type = pixel_type(t.format());
+      images.push_back({p.name + "." + a.name, to_exr(t, a.level, a.layer, type == ExrPixel::Half), type});
     }
     // What compute passes stored (AO, mip chains): level 0, layer 0.
     for (ResourceId id : p.storage_textures) {
       const Texture& t = dev_.texture(id);
-      images.push_back({p.name + "." + t.desc().name, to_exr(t), pixel_type(t.format())});
+      const ExrPixel type = pixel_type(t.format());
+      images.push_back({p.name + "." + t.desc().name, to_exr(t, 0, 0, type == ExrPixel::Half), type});
     }
   }
-  static ExrImage to_exr(const Texture& t, uint32_t level = 0, uint32_t layer = 0) {
+  // `half`: the channels as half bits (float_to_half of the same values a float capture holds), for
+  // images written as Half: half the memory and no second conversion when written.
+  static ExrImage to_exr(const Texture& t, uint32_t level = 0, uint32_t layer = 0, bool half = false) {
     ExrImage img;
     img.width = t.width(level);
     img.height = t.height(level);
@@ -96,6 +101,16 @@ class RunReport::Capture final : public PipelineObserver {
     static const char* kNames[4] = {"R", "G", "B", "A"};
     const int channels = std::max<int>(1, fi.channels);
     for (int c = 0; c < channels; ++c) img.names.push_back(kNames[c]);
+    if (half) {
+      img.half_planes.assign(channels, std::vector<uint16_t>(n));
+      tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
+        for (uint32_t x = 0; x < img.width; ++x) {
+          glm::vec4 v = t.load(level, layer, x, y, 0);
+          for (int c = 0; c < channels; ++c) img.half_planes[c][size_t(y) * img.width + x] = float_to_half(v[c]);
+        }
+      });
+      return img;
+    }
     img.planes.assign(channels, std::vector<float>(n));
     tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
       for (uint32_t x = 0; x < img.width; ++x) {
@@ -333,7 +348,7 @@ void RunReport::write_images() {
   std::vector<std::function<void()>> writes;
   const Texture& hdr = dev_.texture(last_out_.hdr);
   const Texture& disp = dev_.texture(last_out_.display);
-  writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, Capture::to_exr(hdr), ExrPixel::Half); });
+  writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, Capture::to_exr(hdr, 0, 0, true), ExrPixel::Half); });
   writes.push_back([&disp, path = out_.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
   for (const EffectReference& r : last_out_.references) {
     ExrImage img;

@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <mutex>
 #include <new>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -99,6 +100,19 @@ struct BigAllocator {
   void deallocate(T* p, size_t n) noexcept { big_free(p, n * sizeof(T)); }
   template <class U> bool operator==(const BigAllocator<U>&) const noexcept { return true; }
   template <class U> bool operator!=(const BigAllocator<U>&) const noexcept { return false; }
+};
+
+// As BigAllocator, but a vector's resize leaves new elements uninitialised (for storage its owner fills
+// at once, e.g. in parallel: a serial value-initialisation would take the first-touch page faults of a
+// whole texture on one thread).
+template <class T>
+struct BigAllocatorNoInit : BigAllocator<T> {
+  using value_type = T;
+  template <class U> struct rebind { using other = BigAllocatorNoInit<U>; };
+  BigAllocatorNoInit() noexcept = default;
+  template <class U> BigAllocatorNoInit(const BigAllocatorNoInit<U>&) noexcept {}
+  template <class U> void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) { ::new (static_cast<void*>(p)) U; }
+  template <class U, class... Args> void construct(U* p, Args&&... args) { ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...); }
 };
 
 }  // namespace tessera

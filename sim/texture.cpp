@@ -105,10 +105,13 @@ Texture::Texture(const TextureDesc& desc) : desc_(desc) {
     total += level_size_bytes(l);
   }
   try {
-    storage_.assign(total, 0);
+    storage_.resize(total);  // uninitialised: zeroed below on all cores, which also spreads the page faults
   } catch (const std::exception&) {  // bad_alloc / length_error: the description asks for too much memory
     throw InputError(name + ": " + std::to_string(total) + " bytes of storage cannot be allocated");
   }
+  constexpr size_t kZeroGrain = size_t(1) << 20;
+  uint8_t* base = storage_.data();
+  for_chunks(total, kZeroGrain, [&](size_t b, size_t e) { std::memset(base + b, 0, e - b); });
 }
 
 size_t Texture::level_size_bytes(uint32_t level) const {

@@ -85,7 +85,7 @@ class Texture {
   TextureDesc desc_;
   uint32_t bytes_ = 0;
   std::vector<size_t> level_offset_;
-  std::vector<uint8_t, BigAllocator<uint8_t>> storage_;
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> storage_;  // zeroed in parallel by the constructor
   uint64_t base_address_ = 0;
 };
 

@@ -527,3 +527,29 @@ TEST(Texture3D, LayoutMipsAndTrilinearSampling) {
   bad.mip_levels = 1;
   EXPECT_THROW(Texture{bad}, InputError);
 }
+
+namespace {
+
+// A new texture reads as zeros even when its storage is a reused block that held other texels: texture
+// storage is allocated uninitialised and zeroed in parallel chunks, and big blocks are recycled.
+TEST(Formats, NewTextureStorageIsZeroEvenOnAReusedBlock) {
+  TextureDesc d;
+  d.name = "t";
+  d.format = Format::RGBA8;
+  d.width = 1024;
+  d.height = 768;  // 3 MiB, several zeroing chunks, one 4 MiB recycled block
+  d.mip_levels = 1;
+  {
+    Texture old(d);
+    old.clear_color(glm::vec4(1.0f));
+    ASSERT_EQ(old.data(0)[0], 255);
+  }
+  Texture t(d);
+  const uint8_t* p = t.data(0);
+  size_t nonzero = 0;
+  for (size_t i = 0; i < t.size_bytes(); ++i) nonzero += p[i] != 0;
+  EXPECT_EQ(nonzero, 0u);
+  EXPECT_EQ(t.size_bytes(), size_t(1024) * 768 * 4);
+}
+
+}  // namespace

@@ -96,6 +96,35 @@ TEST(ImageIo, ExrHalfRoundTrip) {
   EXPECT_TRUE(std::isinf(plane(back, "R")[7]));
 }
 
+// Half planes given as bits write the same file as float planes converted by write_exr; they are only
+// for Half files without float planes.
+TEST(ImageIo, ExrHalfPlanesWriteTheSameFile) {
+  const std::string dir = fresh_dir("exr_half_planes");
+  ExrImage f;
+  f.width = 5;
+  f.height = 3;
+  f.names = {"R", "G"};
+  f.planes.assign(2, std::vector<float>(15));
+  for (size_t i = 0; i < 15; ++i) f.planes[0][i] = float(i) * 0.37f - 2.0f, f.planes[1][i] = 1e5f * float(i);
+  ExrImage h = f;
+  h.planes.clear();
+  for (const auto& p : f.planes) {
+    std::vector<uint16_t>& b = h.half_planes.emplace_back();
+    for (float v : p) b.push_back(float_to_half(v));
+  }
+  write_exr(dir + "/f.exr", f, ExrPixel::Half);
+  write_exr(dir + "/h.exr", h, ExrPixel::Half);
+  auto slurp = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_FALSE(slurp(dir + "/f.exr").empty());
+  EXPECT_EQ(slurp(dir + "/f.exr"), slurp(dir + "/h.exr"));
+  EXPECT_NE(error_of([&] { write_exr(dir + "/x.exr", h, ExrPixel::Float); }).find("half planes"), std::string::npos);
+  h.half_planes[1].pop_back();
+  EXPECT_NE(error_of([&] { write_exr(dir + "/y.exr", h, ExrPixel::Half); }).find("'G'"), std::string::npos);
+}
+
 TEST(ImageIo, ExrErrorsNameThePath) {
   const std::string bad = fresh_dir("exr_err") + "/missing/folder/img.exr";
   EXPECT_NE(error_of([&] { write_exr(bad, sample_image(), ExrPixel::Half); }).find(bad), std::string::npos);
