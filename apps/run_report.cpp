@@ -107,7 +107,8 @@ class RunReport::Capture final : public PipelineObserver {
   }
   static ExrPixel pixel_type(Format f) {
     switch (f) {
-      case Format::R32F: case Format::RG32F: case Format::RGBA32F: case Format::D32F: case Format::D24S8: return ExrPixel::Float;
+      case Format::R32F: case Format::RG32F: case Format::RGBA32F: case Format::D32F: case Format::D24S8: case Format::D16:
+        return ExrPixel::Float;
       default: return ExrPixel::Half;
     }
   }

@@ -20,6 +20,7 @@ uint32_t div_up(uint32_t a, uint32_t b) { return (a + b - 1) / b; }
 uint32_t panfrost_tib_bytes(Format f) {
   switch (f) {
     case Format::R8: case Format::RG8: case Format::RGBA8: case Format::RGBA8_SRGB: case Format::RGB10A2:
+    case Format::BGRA8: case Format::BGRA8_SRGB:
       return 4;
     default:
       return std::bit_ceil(uint32_t(format_info(f).bytes));
@@ -61,7 +62,7 @@ struct AgxStorage {
 AgxStorage agx_storage(Format f) {
   const uint32_t channels = format_info(f).channels;
   switch (f) {
-    case Format::R8: case Format::RG8: case Format::RGBA8: return {1, channels};  // U8NORM = R8_UNORM units
+    case Format::R8: case Format::RG8: case Format::RGBA8: case Format::BGRA8: return {1, channels};  // U8NORM = R8_UNORM units
     case Format::R16F: case Format::RG16F: case Format::RGBA16F: return {2, 2 * channels};  // F16 = R16_FLOAT
     case Format::R32F: case Format::RG32F: case Format::RGBA32F: return {4, 4 * channels};  // I32 = R32_UINT
     default: return {uint32_t(format_info(f).bytes), uint32_t(format_info(f).bytes)};  // SRGBA8, RGB10A2, RG11B10F

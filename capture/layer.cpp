@@ -53,10 +53,10 @@ std::unordered_map<void*, std::unique_ptr<DeviceData>> g_devices;
   X(CmdBindVertexBuffers) X(CmdBindIndexBuffer) X(CmdSetViewport) X(CmdSetScissor) X(CmdDraw)              \
   X(CmdDrawIndexed) X(CmdDrawIndirect) X(CmdDrawIndexedIndirect) X(CmdPipelineBarrier)                      \
   X(CmdCopyBufferToImage) X(CmdCopyImage) X(CmdBlitImage) X(CmdDispatch) X(CmdBeginRendering) X(CmdEndRendering) \
-  X(CreateComputePipelines) X(CmdDispatchIndirect)
+  X(CreateComputePipelines) X(CmdDispatchIndirect) X(CmdFillBuffer) X(CmdUpdateBuffer) X(CmdCopyBuffer)
 #define TESSERA_HELPER_FUNCS(X)                                                                              \
   X(CreateCommandPool) X(DestroyCommandPool) X(AllocateCommandBuffers) X(EndCommandBuffer)                  \
-  X(CmdCopyImageToBuffer) X(CmdCopyBuffer) X(QueueWaitIdle) X(DeviceWaitIdle) X(GetBufferMemoryRequirements) \
+  X(CmdCopyImageToBuffer) X(QueueWaitIdle) X(DeviceWaitIdle) X(GetBufferMemoryRequirements) \
   X(CreateFence) X(DestroyFence) X(WaitForFences) X(CreateSemaphore) X(DestroySemaphore)
 
 struct DeviceData {
@@ -441,7 +441,7 @@ VKAPI_ATTR VkResult VKAPI_CALL ResetCommandBuffer(VkCommandBuffer cb, VkCommandB
 }
 VKAPI_ATTR void VKAPI_CALL CmdBeginRenderPass(VkCommandBuffer cb, const VkRenderPassBeginInfo* bi, VkSubpassContents c) {
   LOCKED_DEV(cb);
-  OpBeginRenderPass op{bi->renderPass, bi->framebuffer, {}};
+  OpBeginRenderPass op{bi->renderPass, bi->framebuffer, {}, bi->renderArea};
   op.clears.assign(bi->pClearValues, bi->pClearValues + bi->clearValueCount);
   T.cb(cb).push_back(op);
   d.CmdBeginRenderPass(cb, bi, c);
@@ -461,6 +461,7 @@ VKAPI_ATTR void VKAPI_CALL CmdBeginRendering(VkCommandBuffer cb, const VkRenderi
   OpBeginRendering op;
   op.width = ri->renderArea.offset.x + ri->renderArea.extent.width;
   op.height = ri->renderArea.offset.y + ri->renderArea.extent.height;
+  op.area = ri->renderArea;
   op.colors.assign(ri->pColorAttachments, ri->pColorAttachments + ri->colorAttachmentCount);
   if (ri->pDepthAttachment) op.depth = *ri->pDepthAttachment, op.has_depth = ri->pDepthAttachment->imageView != VK_NULL_HANDLE;
   T.cb(cb).push_back(op);
@@ -506,6 +507,7 @@ VKAPI_ATTR void VKAPI_CALL CmdSetViewport(VkCommandBuffer cb, uint32_t first, ui
 }
 VKAPI_ATTR void VKAPI_CALL CmdSetScissor(VkCommandBuffer cb, uint32_t first, uint32_t n, const VkRect2D* s) {
   LOCKED_DEV(cb);
+  if (first == 0 && n) T.cb(cb).push_back(OpSetScissor{s[0]});
   d.CmdSetScissor(cb, first, n, s);
 }
 VKAPI_ATTR void VKAPI_CALL CmdDraw(VkCommandBuffer cb, uint32_t vc, uint32_t ic, uint32_t fv, uint32_t fi) {
@@ -558,6 +560,22 @@ VKAPI_ATTR void VKAPI_CALL CmdBlitImage(VkCommandBuffer cb, VkImage s, VkImageLa
     else T.cb(cb).push_back(OpUnsupported{"vkCmdBlitImage with scaling"});
   }
   d.CmdBlitImage(cb, s, sl, dst, dl, n, r, f);
+}
+VKAPI_ATTR void VKAPI_CALL CmdFillBuffer(VkCommandBuffer cb, VkBuffer b, VkDeviceSize o, VkDeviceSize size, uint32_t data) {
+  LOCKED_DEV(cb);
+  T.cb(cb).push_back(OpFillBuffer{b, o, size, data});
+  d.CmdFillBuffer(cb, b, o, size, data);
+}
+VKAPI_ATTR void VKAPI_CALL CmdUpdateBuffer(VkCommandBuffer cb, VkBuffer b, VkDeviceSize o, VkDeviceSize size, const void* data) {
+  LOCKED_DEV(cb);
+  const uint8_t* p = static_cast<const uint8_t*>(data);
+  T.cb(cb).push_back(OpUpdateBuffer{b, o, std::vector<uint8_t>(p, p + size)});  // copied now, as vkCmdUpdateBuffer does
+  d.CmdUpdateBuffer(cb, b, o, size, data);
+}
+VKAPI_ATTR void VKAPI_CALL CmdCopyBuffer(VkCommandBuffer cb, VkBuffer src, VkBuffer dst, uint32_t n, const VkBufferCopy* r) {
+  LOCKED_DEV(cb);
+  T.cb(cb).push_back(OpCopyBuffer{src, dst, std::vector<VkBufferCopy>(r, r + n)});
+  d.CmdCopyBuffer(cb, src, dst, n, r);
 }
 VKAPI_ATTR void VKAPI_CALL CmdDispatch(VkCommandBuffer cb, uint32_t x, uint32_t y, uint32_t z) {
   LOCKED_DEV(cb);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -13,8 +14,8 @@ namespace tessera::capture {
 
 namespace {
 
-// Tessera's format for a Vulkan one, and how the driver's bytes become Tessera's. Formats Tessera lacks
-// are stored in the nearest it has: BGRA8 as RGBA8 (bytes swizzled on the way in), D16 as D32F.
+// Tessera's format for a Vulkan one and its bytes per texel. `bgra`: red and blue are swapped in memory
+// (the presented reference is stored as RGBA8 bytes). D32_SFLOAT_S8_UINT keeps its depth only.
 struct FormatMap {
   Format format;
   uint32_t vk_bytes;
@@ -24,8 +25,8 @@ bool map_format(VkFormat f, FormatMap& m) {
   switch (f) {
     case VK_FORMAT_R8G8B8A8_UNORM: m = {Format::RGBA8, 4, false}; return true;
     case VK_FORMAT_R8G8B8A8_SRGB: m = {Format::RGBA8_SRGB, 4, false}; return true;
-    case VK_FORMAT_B8G8R8A8_UNORM: m = {Format::RGBA8, 4, true}; return true;
-    case VK_FORMAT_B8G8R8A8_SRGB: m = {Format::RGBA8_SRGB, 4, true}; return true;
+    case VK_FORMAT_B8G8R8A8_UNORM: m = {Format::BGRA8, 4, true}; return true;
+    case VK_FORMAT_B8G8R8A8_SRGB: m = {Format::BGRA8_SRGB, 4, true}; return true;
     case VK_FORMAT_R8_UNORM: m = {Format::R8, 1, false}; return true;
     case VK_FORMAT_R8G8_UNORM: m = {Format::RG8, 2, false}; return true;
     case VK_FORMAT_A2B10G10R10_UNORM_PACK32: m = {Format::RGB10A2, 4, false}; return true;
@@ -37,7 +38,7 @@ bool map_format(VkFormat f, FormatMap& m) {
     case VK_FORMAT_R32G32_SFLOAT: m = {Format::RG32F, 8, false}; return true;
     case VK_FORMAT_R32G32B32A32_SFLOAT: m = {Format::RGBA32F, 16, false}; return true;
     case VK_FORMAT_D32_SFLOAT: m = {Format::D32F, 4, false}; return true;
-    case VK_FORMAT_D16_UNORM: m = {Format::D32F, 2, false}; return true;
+    case VK_FORMAT_D16_UNORM: m = {Format::D16, 2, false}; return true;
     case VK_FORMAT_X8_D24_UNORM_PACK32:
     case VK_FORMAT_D24_UNORM_S8_UINT: m = {Format::D24S8, 4, false}; return true;
     case VK_FORMAT_D32_SFLOAT_S8_UINT: m = {Format::D32F, 4, false}; return true;
@@ -47,8 +48,27 @@ bool map_format(VkFormat f, FormatMap& m) {
 
 // A vertex attribute format: its components, bytes per component and how a component becomes a float.
 struct VertexFormat {
-  enum Kind { Float, Unorm, Snorm, Uint, Sint } kind = Float;
+  enum Kind { Float, Unorm, Snorm, Uint, Sint } kind = Float;  // USCALED / SSCALED read as Uint / Sint
   uint32_t comps = 0, bytes = 4;
+  // Packed 32-bit formats: A2B10G10R10 (R in bits 0-9, G 10-19, B 20-29, A 30-31) or, with `bgr`,
+  // A2R10G10B10 (B in bits 0-9, R in 20-29). `bytes` is then the whole attribute's 4.
+  bool packed = false, bgr = false;
+  uint32_t attribute_bytes() const { return packed ? 4 : comps * bytes; }
+  // Component k of the attribute at p.
+  float component(const uint8_t* p, uint32_t k) const {
+    if (!packed) return to_float(p + k * bytes);
+    uint32_t u;
+    std::memcpy(&u, p, 4);
+    const uint32_t at = k == 3 ? 30 : bgr ? 20 - 10 * k : 10 * k, bits = k == 3 ? 2 : 10;
+    const uint32_t code = (u >> at) & ((1u << bits) - 1);
+    const int64_t sv = int64_t(code ^ (1u << (bits - 1))) - (int64_t(1) << (bits - 1));
+    switch (kind) {
+      case Unorm: return float(double(code) / double((1u << bits) - 1));
+      case Snorm: return std::max(-1.0f, float(double(sv) / double((int64_t(1) << (bits - 1)) - 1)));
+      case Uint: return float(code);
+      default: return float(sv);
+    }
+  }
   float to_float(const uint8_t* p) const {
     uint32_t u = 0;
     std::memcpy(&u, p, bytes);
@@ -79,7 +99,7 @@ bool vertex_format(VkFormat f, VertexFormat& v) {
     const int c = int(comps) - 1;
     static const VertexFormat::Kind kinds[6] = {VertexFormat::Unorm, VertexFormat::Snorm, VertexFormat::Uint, VertexFormat::Sint,
                                                 VertexFormat::Uint, VertexFormat::Sint};
-    if (o >= 6 || o == 2 || o == 3) return false;  // USCALED / SSCALED (rare), SRGB / SFLOAT: not here
+    if (o >= 6) return false;  // SRGB / SFLOAT: not here
     v = {kinds[o], uint32_t(c + 1), bytes};
     return true;
   };
@@ -87,6 +107,17 @@ bool vertex_format(VkFormat f, VertexFormat& v) {
   const int base8[4] = {VK_FORMAT_R8_UNORM, VK_FORMAT_R8G8_UNORM, VK_FORMAT_R8G8B8_UNORM, VK_FORMAT_R8G8B8A8_UNORM};
   for (uint32_t c = 0; c < 4; ++c)
     if (family(base8[c], 7, 1, c + 1) || family(VK_FORMAT_R16_UNORM + 7 * int(c), 7, 2, c + 1)) return true;
+  // A8B8G8R8 packed (51-56) is R8G8B8A8's bytes on a little-endian host.
+  if (f >= VK_FORMAT_A8B8G8R8_UNORM_PACK32 && f <= VK_FORMAT_A8B8G8R8_SINT_PACK32)
+    return vertex_format(VkFormat(int(VK_FORMAT_R8G8B8A8_UNORM) + (int(f) - int(VK_FORMAT_A8B8G8R8_UNORM_PACK32))), v);
+  // Packed: A2R10G10B10 (58-63) and A2B10G10R10 (64-69), each UNORM, SNORM, USCALED, SSCALED, UINT, SINT.
+  if (f >= VK_FORMAT_A2R10G10B10_UNORM_PACK32 && f <= VK_FORMAT_A2B10G10R10_SINT_PACK32) {
+    static const VertexFormat::Kind kinds[6] = {VertexFormat::Unorm, VertexFormat::Snorm, VertexFormat::Uint, VertexFormat::Sint,
+                                                VertexFormat::Uint, VertexFormat::Sint};
+    const int o = int(f) - int(VK_FORMAT_A2R10G10B10_UNORM_PACK32);
+    v = {kinds[o % 6], 4, 4, true, o < 6};
+    return true;
+  }
   // 32-bit: UINT, SINT, SFLOAT per component count.
   const int k = int(f) - int(VK_FORMAT_R32_UINT);
   if (k >= 0 && k < 12 && k % 3 != 2) {
@@ -195,10 +226,30 @@ struct Pipeline {
   PipelineState state;  // shaders filled at draw time
   bool dynamic_viewport = false;
   VkViewport viewport{};
+  bool dynamic_scissor = false, has_scissor = false;  // has_scissor: the viewport state's static scissor
+  VkRect2D scissor{};
   VkPipelineLayout layout = VK_NULL_HANDLE;
   std::vector<Slot> buffer_slots, texture_slots, image_slots;  // image_slots: storage images
   bool compute = false;
+  uint32_t header_bytes = kDrawHeaderBytes;  // kInstanceHeaderBytes when the vertex shader reads gl_InstanceIndex
 };
+
+// Whether a SPIR-V module decorates a variable BuiltIn InstanceIndex (OpDecorate id BuiltIn 43).
+bool uses_instance_index(const std::vector<uint8_t>& spirv) {
+  const size_t n = spirv.size() / 4;
+  auto word = [&](size_t i) {
+    uint32_t w;
+    std::memcpy(&w, spirv.data() + 4 * i, 4);
+    return w;
+  };
+  for (size_t i = 5; i < n;) {
+    const uint32_t w = word(i), count = w >> 16;
+    if (count == 0) break;
+    if ((w & 0xFFFFu) == 71 && count == 4 && i + 3 < n && word(i + 2) == 11 && word(i + 3) == 43) return true;
+    i += count;
+  }
+  return false;
+}
 struct RenderPass {
   std::vector<VkAttachmentDescription> attachments;
   struct Sub {
@@ -226,8 +277,11 @@ struct WalkState {
   OpBindIndexBuffer index{VK_NULL_HANDLE, 0, VK_INDEX_TYPE_UINT32};
   bool have_viewport = false;
   VkViewport viewport{};
+  bool have_scissor = false;
+  VkRect2D scissor{};
   bool in_pass = false, in_compute = false;
   uint32_t pass_w = 0, pass_h = 0;
+  VkRect2D area{};  // the render area
   // The compute bind point's state (vkCmdBindPipeline / vkCmdBindDescriptorSets with COMPUTE).
   VkPipeline compute_pipeline = VK_NULL_HANDLE;
   std::map<uint32_t, VkDescriptorSet> compute_sets;
@@ -276,6 +330,9 @@ struct Translator::Impl {
   std::unordered_map<VkBuffer, uint64_t> uploaded_hash;
   std::unordered_map<VkBuffer, std::vector<uint8_t>> contents;  // as last read this submit
   std::set<VkBuffer> read_this_submit;
+  // Buffers a replayed command wrote (a dispatch's storage buffer, a transfer's destination): the trace
+  // holds their contents from then on, so later submissions do not read them back from the driver.
+  std::set<VkBuffer> written_by_trace;
   bool waited = false;
   bool have_swapchain = false;
   VkImage last_color = VK_NULL_HANDLE;  // the last render pass's first colour target (its resolve if any)
@@ -287,6 +344,7 @@ struct Translator::Impl {
   // The binding slots of a pipeline layout (uniform/storage buffers, sampled images, storage images,
   // each numbered in (set, binding, element) order) and the interface JSON the SPIR-V modules get.
   std::string layout_slots(VkPipelineLayout layout, Pipeline& P) {
+    const uint32_t header_bytes = P.header_bytes;
     std::string buffers_json = "[", textures_json = "[", images_json = "[";
     auto li = pipeline_layouts.find(layout);
     if (li != pipeline_layouts.end())
@@ -318,7 +376,7 @@ struct Translator::Impl {
           }
       }
     // "images" only when there are some, so the names of earlier captures' shaders stay the same.
-    return "{\"header_bytes\":" + std::to_string(kDrawHeaderBytes) + ",\"buffers\":" + buffers_json + "],\"textures\":" + textures_json + "]" +
+    return "{\"header_bytes\":" + std::to_string(header_bytes) + ",\"buffers\":" + buffers_json + "],\"textures\":" + textures_json + "]" +
            (P.image_slots.empty() ? std::string() : ",\"images\":" + images_json + "]") + "}";
   }
   Stage make_stage(uint32_t stage, const char* entry, const std::string& interface, VkShaderModule module) {
@@ -412,8 +470,6 @@ struct Translator::Impl {
       for (uint32_t layer = 0; layer < ii.ci.arrayLayers; ++layer) {
         const uint32_t w = std::max(1u, ii.ci.extent.width >> level), h = std::max(1u, ii.ci.extent.height >> level);
         std::vector<uint8_t> px = drv.image(img, layout, VK_IMAGE_ASPECT_COLOR_BIT, level, layer, w, h, fm.vk_bytes);
-        if (fm.bgra)
-          for (size_t i = 0; i + 3 < px.size(); i += 4) std::swap(px[i], px[i + 2]);
         rec->record(trace::UploadTextureCmd{{id}, level, layer, trace::Blob{px.data(), px.size()}});
       }
   }
@@ -431,7 +487,7 @@ struct Translator::Impl {
     } else {
       id = it->second;
     }
-    if (read_this_submit.insert(b).second) {
+    if (read_this_submit.insert(b).second && !written_by_trace.count(b)) {
       wait(drv);
       std::vector<uint8_t>& c = contents[b];
       c = drv.buffer(b, 0, bi->second.size);
@@ -524,6 +580,7 @@ struct Translator::Impl {
     st.in_pass = true;
     st.pass_w = fb.width;
     st.pass_h = fb.height;
+    st.area = op.area;
     rec->record(trace::BeginRenderPassCmd{d});
   }
 
@@ -564,6 +621,7 @@ struct Translator::Impl {
     st.in_pass = true;
     st.pass_w = op.width;
     st.pass_h = op.height;
+    st.area = op.area;
     rec->record(trace::BeginRenderPassCmd{d});
   }
 
@@ -615,7 +673,8 @@ struct Translator::Impl {
       }
       if (!dc.pipeline.vs) throw CaptureError("pipeline without a vertex shader");
       // The draw header, then the push constants.
-      std::vector<uint8_t> u(kDrawHeaderBytes, 0);
+      std::vector<uint8_t> u(P.header_bytes, 0);
+      if (P.header_bytes >= kInstanceHeaderBytes) std::memcpy(u.data() + 64, &dr.first_instance, 4);
       const VkViewport vp = P.dynamic_viewport ? st.viewport : P.viewport;
       float hf[8] = {vp.x, vp.y, vp.width, vp.height, vp.minDepth, vp.maxDepth, float(st.pass_w), float(st.pass_h)};
       std::memcpy(u.data(), hf, sizeof hf);
@@ -749,9 +808,9 @@ struct Translator::Impl {
         std::vector<float> out(size_t(n) * c.f.comps, 0.0f);
         for (uint64_t i = 0; i < n; ++i)
           for (uint32_t k = 0; k < c.f.comps; ++k) {
-            const uint64_t at = c.offset + (first + i) * c.stride + uint64_t(k) * c.f.bytes;
-            if (at + c.f.bytes > src.size()) throw CaptureError("vertex attribute read past its buffer");
-            out[size_t(i) * c.f.comps + k] = c.f.to_float(src.data() + at);
+            const uint64_t at = c.offset + (first + i) * c.stride;
+            if (at + c.f.attribute_bytes() > src.size()) throw CaptureError("vertex attribute read past its buffer");
+            out[size_t(i) * c.f.comps + k] = c.f.component(src.data() + at, k);
           }
         std::vector<uint8_t> bytes(out.size() * 4);
         std::memcpy(bytes.data(), out.data(), bytes.size());
@@ -764,7 +823,26 @@ struct Translator::Impl {
       dc.instance_count = dr.instances;
       dc.label = "vk_draw" + std::to_string(draw_serial++);
       if (!st.in_pass) throw CaptureError("draw outside a render pass");
-      rec->record(trace::DrawCmd{dc});
+      // Fragments are kept inside the scissor, the render area and the viewport's rectangle (Vulkan clips
+      // primitives to the viewport; Tessera's clip volume is the whole target once the viewport is
+      // folded into the position). Only a rectangle smaller than the target makes a DrawScissored.
+      int64_t r[4] = {0, 0, st.pass_w, st.pass_h};
+      auto clip = [&](int64_t x0, int64_t y0, int64_t x1, int64_t y1) {
+        r[0] = std::max(r[0], x0), r[1] = std::max(r[1], y0), r[2] = std::min(r[2], x1), r[3] = std::min(r[3], y1);
+      };
+      auto clip_rect = [&](const VkRect2D& k) { clip(k.offset.x, k.offset.y, int64_t(k.offset.x) + k.extent.width, int64_t(k.offset.y) + k.extent.height); };
+      clip_rect(st.area);
+      if (P.dynamic_scissor ? st.have_scissor : P.has_scissor) clip_rect(P.dynamic_scissor ? st.scissor : P.scissor);
+      const float vy0 = std::min(vp.y, vp.y + vp.height), vy1 = std::max(vp.y, vp.y + vp.height);
+      clip(int64_t(std::floor(vp.x)), int64_t(std::floor(vy0)), int64_t(std::ceil(vp.x + vp.width)), int64_t(std::ceil(vy1)));
+      if (r[2] < r[0]) r[2] = r[0];
+      if (r[3] < r[1]) r[3] = r[1];
+      if (r[0] == 0 && r[1] == 0 && r[2] == st.pass_w && r[3] == st.pass_h) {
+        rec->record(trace::DrawCmd{dc});
+      } else {
+        dc.scissor = {uint32_t(r[0]), uint32_t(r[1]), uint32_t(r[2]), uint32_t(r[3])};
+        rec->record(trace::DrawScissoredCmd{dc, dc.scissor.x0, dc.scissor.y0, dc.scissor.x1, dc.scissor.y1});
+      }
     }
   }
 
@@ -806,7 +884,7 @@ struct Translator::Impl {
       const Slot& sl = P.buffer_slots[k];
       const Descriptor& d = descriptor(cst, sl);
       const ResourceId id = ensure_buffer(d.buffer, drv);
-      if (sl.storage) dc.rw_buffers[k] = id;
+      if (sl.storage) dc.rw_buffers[k] = id, written_by_trace.insert(d.buffer);
       else dc.bindings.buffers[k] = id;
       offsets[k] = uint32_t(d.offset + dynamic_offset(cst, sl));
     }
@@ -876,8 +954,6 @@ struct Translator::Impl {
           if (at + uint64_t(w) * fm.vk_bytes > c.size()) throw CaptureError("buffer-to-image copy past the buffer");
           std::memcpy(px.data() + size_t(y) * w * fm.vk_bytes, c.data() + at, size_t(w) * fm.vk_bytes);
         }
-        if (fm.bgra)
-          for (size_t i = 0; i + 3 < px.size(); i += 4) std::swap(px[i], px[i + 2]);
         rec->record(trace::UploadTextureCmd{{id}, level, r.imageSubresource.baseArrayLayer + l, trace::Blob{px.data(), px.size()}});
       }
     }
@@ -904,6 +980,43 @@ struct Translator::Impl {
     defined.insert(op.dst);
   }
 
+  // Transfers that write buffers: replayed as uploads and copies, and applied to the layer's copy of the
+  // contents (index buffers and converted vertex attributes are read from it).
+  uint64_t buffer_size(VkBuffer b) {
+    auto bi = buffers.find(b);
+    if (bi == buffers.end()) throw CaptureError("a buffer the layer never saw created");
+    return bi->second.size;
+  }
+  void write_buffer(VkBuffer b, uint64_t offset, const std::vector<uint8_t>& bytes, DriverAccess& drv) {
+    const ResourceId id = ensure_buffer(b, drv);
+    if (offset + bytes.size() > buffer_size(b)) throw CaptureError("a buffer update past the end of its buffer");
+    rec->record(trace::UploadBufferCmd{{id}, offset, trace::Blob{bytes.data(), bytes.size()}});
+    std::vector<uint8_t>& c = contents[b];
+    if (c.size() >= offset + bytes.size()) std::memcpy(c.data() + offset, bytes.data(), bytes.size());
+    written_by_trace.insert(b);
+  }
+  void fill_buffer(const OpFillBuffer& op, DriverAccess& drv) {
+    const uint64_t total = buffer_size(op.dst);
+    // VK_WHOLE_SIZE fills to the end of the buffer, rounded down to whole words.
+    const uint64_t size = op.size == VK_WHOLE_SIZE ? (op.offset <= total ? (total - op.offset) / 4 * 4 : 0) : op.size;
+    std::vector<uint8_t> bytes(static_cast<size_t>(size));
+    for (size_t i = 0; i + 4 <= bytes.size(); i += 4) std::memcpy(bytes.data() + i, &op.data, 4);
+    write_buffer(op.dst, op.offset, bytes, drv);
+  }
+  void copy_buffer(const OpCopyBuffer& op, DriverAccess& drv) {
+    const ResourceId src = ensure_buffer(op.src, drv), dst = ensure_buffer(op.dst, drv);
+    const uint64_t ss = buffer_size(op.src), ds = buffer_size(op.dst);
+    std::vector<uint8_t>& sc = contents[op.src];
+    std::vector<uint8_t>& dc = contents[op.dst];
+    for (const VkBufferCopy& r : op.regions) {
+      if (r.srcOffset + r.size > ss || r.dstOffset + r.size > ds) throw CaptureError("vkCmdCopyBuffer past the end of a buffer");
+      rec->record(trace::CopyBufferCmd{{src}, {dst}, r.srcOffset, r.dstOffset, r.size});
+      if (sc.size() >= r.srcOffset + r.size && dc.size() >= r.dstOffset + r.size)
+        std::memmove(dc.data() + r.dstOffset, sc.data() + r.srcOffset, size_t(r.size));
+    }
+    written_by_trace.insert(op.dst);
+  }
+
   void walk(VkCommandBuffer cb, DriverAccess* drv) {
     auto it = cbs.find(cb);
     if (it == cbs.end()) return;
@@ -928,7 +1041,7 @@ struct Translator::Impl {
             if constexpr (!std::is_same_v<T, OpDispatch> && !std::is_same_v<T, OpBarrier> && !std::is_same_v<T, OpBindPipeline> &&
                           !std::is_same_v<T, OpBindSets> && !std::is_same_v<T, OpPushConstants> &&
                           !std::is_same_v<T, OpBindVertexBuffers> && !std::is_same_v<T, OpBindIndexBuffer> &&
-                          !std::is_same_v<T, OpSetViewport>)
+                          !std::is_same_v<T, OpSetViewport> && !std::is_same_v<T, OpSetScissor>)
               end_compute(st);
             if constexpr (std::is_same_v<T, OpDispatch>) {
               if (st.in_pass) throw CaptureError("a dispatch inside a render pass");
@@ -975,6 +1088,10 @@ struct Translator::Impl {
             }
             if constexpr (std::is_same_v<T, OpBindIndexBuffer>) st.index = o;
             if constexpr (std::is_same_v<T, OpSetViewport>) st.viewport = o.viewport, st.have_viewport = true;
+            if constexpr (std::is_same_v<T, OpSetScissor>) st.scissor = o.scissor, st.have_scissor = true;
+            if constexpr (std::is_same_v<T, OpFillBuffer>) fill_buffer(o, *drv);
+            if constexpr (std::is_same_v<T, OpUpdateBuffer>) write_buffer(o.dst, o.offset, o.bytes, *drv);
+            if constexpr (std::is_same_v<T, OpCopyBuffer>) copy_buffer(o, *drv);
             if constexpr (std::is_same_v<T, OpDraw>) draw(o, st, *drv);
             if constexpr (std::is_same_v<T, OpBarrier>) {
               for (const auto& [img, l] : o.layouts) images[img].layout = l;
@@ -1132,6 +1249,13 @@ void Translator::pipeline_created(VkPipeline p, const VkGraphicsPipelineCreateIn
   Impl& I = *impl_;
   Pipeline P;
   P.layout = ci.layout;
+  // A vertex shader that reads gl_InstanceIndex gets the draw's first instance in the header (Vulkan's
+  // InstanceIndex counts from it); other pipelines keep the 64-byte header, and their shaders' names.
+  for (uint32_t s = 0; s < ci.stageCount; ++s)
+    if (ci.pStages[s].stage == VK_SHADER_STAGE_VERTEX_BIT) {
+      auto m = I.modules.find(ci.pStages[s].module);
+      if (m != I.modules.end() && uses_instance_index(m->second)) P.header_bytes = kInstanceHeaderBytes;
+    }
   const std::string interface = I.layout_slots(ci.layout, P);
   for (uint32_t s = 0; s < ci.stageCount; ++s) {
     const VkPipelineShaderStageCreateInfo& sc = ci.pStages[s];
@@ -1178,7 +1302,10 @@ void Translator::pipeline_created(VkPipeline p, const VkGraphicsPipelineCreateIn
   if (ci.pDynamicState)
     for (uint32_t i = 0; i < ci.pDynamicState->dynamicStateCount; ++i)
       if (ci.pDynamicState->pDynamicStates[i] == VK_DYNAMIC_STATE_VIEWPORT) P.dynamic_viewport = true;
+      else if (ci.pDynamicState->pDynamicStates[i] == VK_DYNAMIC_STATE_SCISSOR) P.dynamic_scissor = true;
   if (ci.pViewportState && ci.pViewportState->pViewports && ci.pViewportState->viewportCount) P.viewport = ci.pViewportState->pViewports[0];
+  if (ci.pViewportState && ci.pViewportState->pScissors && ci.pViewportState->scissorCount)
+    P.scissor = ci.pViewportState->pScissors[0], P.has_scissor = true;
   I.pipelines[p] = std::move(P);
 }
 

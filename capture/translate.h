@@ -34,9 +34,11 @@ struct OpBeginRenderPass {
   VkRenderPass pass;
   VkFramebuffer framebuffer;
   std::vector<VkClearValue> clears;
+  VkRect2D area{};  // the render area: draws are clipped to it
 };
 struct OpBeginRendering {
   uint32_t width = 0, height = 0;
+  VkRect2D area{};
   std::vector<VkRenderingAttachmentInfo> colors;
   VkRenderingAttachmentInfo depth{};
   bool has_depth = false;
@@ -69,6 +71,25 @@ struct OpBindIndexBuffer {
 };
 struct OpSetViewport {
   VkViewport viewport;
+};
+struct OpSetScissor {
+  VkRect2D scissor;
+};
+// Transfer commands that write buffers, replayed in order (so what a dispatch or an earlier transfer
+// wrote is what later commands read).
+struct OpFillBuffer {
+  VkBuffer dst;
+  VkDeviceSize offset, size;  // size: VK_WHOLE_SIZE allowed
+  uint32_t data;
+};
+struct OpUpdateBuffer {
+  VkBuffer dst;
+  VkDeviceSize offset;
+  std::vector<uint8_t> bytes;
+};
+struct OpCopyBuffer {
+  VkBuffer src, dst;
+  std::vector<VkBufferCopy> regions;
 };
 struct OpDraw {
   bool indexed;
@@ -108,12 +129,16 @@ struct OpUnsupported {
 };
 using Op = std::variant<OpBeginRenderPass, OpBeginRendering, OpNextSubpass, OpEndRenderPass, OpBindPipeline, OpBindSets,
                         OpPushConstants, OpBindVertexBuffers, OpBindIndexBuffer, OpSetViewport, OpDraw, OpBarrier,
-                        OpCopyBufferToImage, OpCopyImage, OpDispatch, OpUnsupported>;
+                        OpCopyBufferToImage, OpCopyImage, OpDispatch, OpUnsupported, OpSetScissor, OpFillBuffer,
+                        OpUpdateBuffer, OpCopyBuffer>;
 
 // Bytes at the start of a captured draw's uniform block, before its push constants: the viewport
 // (x, y, width, height, min depth, max depth), the framebuffer size and the byte offset of each bound
 // buffer slot (descriptor offset plus dynamic offset). The SPIR-V shaders read it (spirv/module.h).
 inline constexpr uint32_t kDrawHeaderBytes = 64;
+// The header of a draw whose vertex shader reads gl_InstanceIndex: u32 16 is the draw's first instance
+// (words 17-19 reserved, zero), which the interpreter adds to Tessera's instance index.
+inline constexpr uint32_t kInstanceHeaderBytes = 80;
 
 class Translator {
  public:

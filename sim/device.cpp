@@ -375,7 +375,11 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
 }
 
 void Device::draw(const DrawCommand& cmd) {
-  if (recorder_) recorder_->record(trace::DrawCmd{cmd});
+  if (recorder_) {
+    const ScissorRect& r = cmd.scissor;
+    if (r.unbounded()) recorder_->record(trace::DrawCmd{cmd});
+    else recorder_->record(trace::DrawScissoredCmd{cmd, r.x0, r.y0, r.x1, r.y1});
+  }
   Impl& m = *impl_;
   if (!m.in_pass) throw InputError("draw '" + cmd.label + "' outside a render pass");
   if (!cmd.pipeline.vs) throw InputError("draw '" + cmd.label + "' has no vertex shader");
@@ -408,6 +412,10 @@ void Device::draw(const DrawCommand& cmd) {
   ds.samples = ds.depth ? ds.depth->samples() : (ds.color_count ? ds.colors[0]->samples() : 1);
   ds.width = m.width;
   ds.height = m.height;
+  ds.scissor_x0 = int32_t(std::min(cmd.scissor.x0, m.width));
+  ds.scissor_y0 = int32_t(std::min(cmd.scissor.y0, m.height));
+  ds.scissor_x1 = int32_t(std::min(cmd.scissor.x1, m.width));
+  ds.scissor_y1 = int32_t(std::min(cmd.scissor.y1, m.height));
 
   // Vertex fetch sources, bounds-checked once per draw.
   const uint32_t* indices = nullptr;

@@ -34,6 +34,9 @@ constexpr std::array<FormatInfo, size_t(Format::Count)> kFormats = {{
     {"D32F",         4,    0, true,  false, true,  false},
     {"D24S8",        4,    0, true,  true,  false, false},
     {"S8",           1,    0, false, true,  false, false},
+    {"D16",          2,    0, true,  false, false, false},
+    {"BGRA8",        4,    4, false, false, false, false},
+    {"BGRA8_SRGB",   4,    4, false, false, false, true},
 }};
 
 [[noreturn]] void bad_format(const char* what, Format f) {
@@ -256,6 +259,10 @@ void encode_color(Format f, const glm::vec4& v, uint8_t* dst) {
     case Format::D32F: store_f32(dst, v.x); return;
     case Format::D24S8: encode_depth(f, v.x, dst); return;
     case Format::S8: dst[0] = stencil_from_float(v.x); return;
+    case Format::D16: encode_depth(f, v.x, dst); return;
+    case Format::BGRA8: return format_fast::encode_rgba8(glm::vec4(v.z, v.y, v.x, v.w), dst);
+    case Format::BGRA8_SRGB:
+      return format_fast::encode_rgba8_srgb(format_fast::srgb_table(), glm::vec4(v.z, v.y, v.x, v.w), dst);
     default: break;
   }
   bad_format("encode_color", f);
@@ -285,6 +292,15 @@ glm::vec4 decode_color(Format f, const uint8_t* src) {
     // Sampling a depth/stencil texture reads the depth (or stencil value) in x, as (D, 0, 0, 1).
     case Format::D24S8: return {decode_depth(f, src), 0.0f, 0.0f, 1.0f};
     case Format::S8: return {float(src[0]), 0.0f, 0.0f, 1.0f};
+    case Format::D16: return {decode_depth(f, src), 0.0f, 0.0f, 1.0f};
+    case Format::BGRA8: {
+      const glm::vec4 c = format_fast::decode_rgba8(src);
+      return {c.z, c.y, c.x, c.w};
+    }
+    case Format::BGRA8_SRGB: {
+      const glm::vec4 c = format_fast::decode_rgba8_srgb(format_fast::srgb_table(), src);
+      return {c.z, c.y, c.x, c.w};
+    }
     default: break;
   }
   bad_format("decode_color", f);
@@ -299,12 +315,14 @@ void encode_depth(Format f, float depth, uint8_t* dst) {
     store_u32(dst, stencil_bits | unorm(depth, 16777215.0));
     return;
   }
+  if (f == Format::D16) return store_u16(dst, uint16_t(unorm(depth, 65535.0)));
   bad_format("encode_depth", f);
 }
 
 float decode_depth(Format f, const uint8_t* src) {
   if (f == Format::D32F) return load_f32(src);
   if (f == Format::D24S8) return float(load_u32(src) & 0xFFFFFFu) / 16777215.0f;
+  if (f == Format::D16) return float(load_u16(src)) / 65535.0f;
   bad_format("decode_depth", f);
 }
 

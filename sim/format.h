@@ -16,6 +16,8 @@ enum class Format : uint8_t {
   R8, RG8, RGBA8, RGBA8_SRGB, RGB10A2, R11G11B10F,
   R16F, RG16F, RGBA16F, R32F, RG32F, RGBA32F,
   D32F, D24S8, S8,
+  // Added for Vulkan captures (new values go last: traces store the enum's value).
+  D16, BGRA8, BGRA8_SRGB,
   Count
 };
 
@@ -41,7 +43,9 @@ void encode_color(Format f, const glm::vec4& v, uint8_t* dst);
 glm::vec4 decode_color(Format f, const uint8_t* src);
 
 // Depth/stencil formats. D32F stores the float as is; D24S8 is 24-bit UNORM depth (round to nearest)
-// in the low 24 bits and stencil in the high 8 bits of a little-endian uint32; S8 is one byte.
+// in the low 24 bits and stencil in the high 8 bits of a little-endian uint32; S8 is one byte; D16 is
+// 16-bit UNORM depth (round to nearest, as Vulkan converts float to normalised fixed point).
+// BGRA8 / BGRA8_SRGB are RGBA8 / RGBA8_SRGB with red and blue bytes swapped in memory.
 void encode_depth(Format f, float depth, uint8_t* dst);
 float decode_depth(Format f, const uint8_t* src);
 void encode_stencil(Format f, uint8_t stencil, uint8_t* dst);

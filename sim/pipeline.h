@@ -246,6 +246,13 @@ struct PipelineState {
   glm::vec4 blend_constant{0.0f};
 };
 
+// A draw's scissor rectangle: pixels [x0, x1) x [y0, y1) of the render area (Vulkan's scissor test, with
+// the render area folded in). The default bounds nothing.
+struct ScissorRect {
+  uint32_t x0 = 0, y0 = 0, x1 = 0xFFFFFFFFu, y1 = 0xFFFFFFFFu;
+  bool unbounded() const { return x0 == 0 && y0 == 0 && x1 == 0xFFFFFFFFu && y1 == 0xFFFFFFFFu; }
+};
+
 struct DrawCommand {
   PipelineState pipeline;
   VertexAttribute attributes[kMaxVertexAttributes];
@@ -255,6 +262,7 @@ struct DrawCommand {
   uint32_t instance_count = 1;
   Bindings bindings;
   std::string label;                      // for progress and errors
+  ScissorRect scissor;                    // traces: a bounded one makes the command DrawScissored
 };
 
 struct DispatchCommand {

@@ -192,9 +192,10 @@ struct SetupEmitter {
     int32_t maxx = std::max({t.x[0], t.x[1], t.x[2]}) >> kSubpixelBits;
     int32_t miny = std::min({t.y[0], t.y[1], t.y[2]}) >> kSubpixelBits;
     int32_t maxy = std::max({t.y[0], t.y[1], t.y[2]}) >> kSubpixelBits;
-    minx = std::max(minx, 0); miny = std::max(miny, 0);
-    maxx = std::min(maxx, int32_t(d.width) - 1); maxy = std::min(maxy, int32_t(d.height) - 1);
-    if (minx > maxx || miny > maxy) return true;  // rasterized, but it covers no pixel of the viewport
+    minx = std::max(minx, d.scissor_x0); miny = std::max(miny, d.scissor_y0);
+    maxx = std::min({maxx, int32_t(d.width) - 1, d.scissor_x1 - 1});
+    maxy = std::min({maxy, int32_t(d.height) - 1, d.scissor_y1 - 1});
+    if (minx > maxx || miny > maxy) return true;  // rasterized, but it covers no pixel of the viewport (or scissor)
     t.bx0 = int16_t(minx); t.by0 = int16_t(miny); t.bx1 = int16_t(maxx); t.by1 = int16_t(maxy);
     out.push_back(t);
     return true;
@@ -698,8 +699,19 @@ inline void report_quad(TileContext& tc, uint32_t flags, CompareOp op, int32_t q
 
 // The quads of a triangle's bounds inside a tile: [x0, x1] x [y0, y1], x0 and y0 even.
 struct QuadBounds {
-  int32_t x0, y0, x1, y1;
+  int32_t x0, y0, x1, y1;      // the quads' corners: x0, y0 even
+  int32_t px0, py0, px1, py1;  // pixels rasterized: the tile within the scissor, [px0, px1) x [py0, py1)
 };
+
+// Lanes of a quad inside the rasterized pixels (bit = lane; lane 1 is x + 1, lane 2 is y + 1). A quad's
+// own corner (qx, qy) is never right of or below them; a scissor with an odd left or top edge drops
+// its quads' first column or row.
+inline uint32_t quad_cols_inside(int32_t qx, const QuadBounds& b) {
+  return (qx >= b.px0 ? 0x5u : 0u) | (qx + 1 >= b.px0 && qx + 1 < b.px1 ? 0xAu : 0u);
+}
+inline uint32_t quad_rows_inside(int32_t qy, const QuadBounds& b) {
+  return (qy >= b.py0 ? 0x3u : 0u) | (qy + 1 >= b.py0 && qy + 1 < b.py1 ? 0xCu : 0u);
+}
 
 FragmentQuad make_quad(const SetupTriangle& t, const DrawState& d, TileContext& tc) {
   FragmentQuad q;
@@ -751,8 +763,8 @@ void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& 
     const int64_t py = int64_t(qy) * step + step / 2;
     int64_t row[3];
     for (int k = 0; k < 3; ++k) row[k] = e.A[k] * (int64_t(qb.x0) * step + step / 2) + e.B[k] * py + e.C[k];
-    // Lanes of this quad row inside the tile (only the last row of an odd-sized viewport loses some).
-    const uint32_t row_inside = uint32_t(qy + 1) >= tile.y1 ? 0x3u : 0xFu;
+    // Lanes of this quad row inside the tile and the scissor.
+    const uint32_t row_inside = quad_rows_inside(qy, qb);
     for (int32_t qx = qb.x0; qx <= qb.x1; qx += 2) {
       int64_t lane_e[4][3];
       for (int k = 0; k < 3; ++k) {
@@ -762,7 +774,7 @@ void rasterize_general(const SetupTriangle& t, const DrawState& d, TileContext& 
         lane_e[3][k] = row[k] + step_x[k] + step_y[k];
         row[k] += quad_x[k];
       }
-      const uint32_t inside = uint32_t(qx + 1) >= tile.x1 ? (row_inside & 0x5u) : row_inside;
+      const uint32_t inside = quad_cols_inside(qx, qb) & row_inside;
       // Coverage of the four lanes, per sample.
       uint32_t cov[4] = {0, 0, 0, 0};
       uint32_t any = 0;
@@ -963,12 +975,12 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
       const int64_t sx = e.A[k] * step, sy = e.B[k] * step;
       edge[k] = _mm256_setr_pd(double(r), double(r + sx), double(r + sy), double(r + sx + sy));
     }
-    // Lanes of this quad row inside the tile (only the last row of an odd-sized viewport loses some).
-    const uint32_t row_inside = uint32_t(qy + 1) >= tile.y1 ? 0x3u : 0xFu;
+    // Lanes of this quad row inside the tile and the scissor.
+    const uint32_t row_inside = quad_rows_inside(qy, qb);
     for (int32_t qx = qb.x0; qx <= qb.x1; qx += 2) {
       const __m256d e0 = edge[0], e1 = edge[1], e2 = edge[2];
       for (int k = 0; k < 3; ++k) edge[k] = _mm256_add_pd(edge[k], quad_x[k]);
-      const uint32_t inside = uint32_t(qx + 1) >= tile.x1 ? (row_inside & 0x5u) : row_inside;
+      const uint32_t inside = quad_cols_inside(qx, qb) & row_inside;
       // A lane is covered when no edge value is negative (no sign bit set in their OR).
       const uint32_t any = ~uint32_t(_mm256_movemask_pd(_mm256_or_pd(_mm256_or_pd(e0, e1), e2))) & inside;
       if (!any) continue;
@@ -1077,6 +1089,10 @@ void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& 
   qb.x1 = std::min<int32_t>(t.bx1, int32_t(tile.x1) - 1);
   qb.y1 = std::min<int32_t>(t.by1, int32_t(tile.y1) - 1);
   if (qb.x0 > qb.x1 || qb.y0 > qb.y1) return;
+  qb.px0 = std::max<int32_t>(int32_t(tile.x0), d.scissor_x0);
+  qb.py0 = std::max<int32_t>(int32_t(tile.y0), d.scissor_y0);
+  qb.px1 = std::min<int32_t>(int32_t(tile.x1), d.scissor_x1);
+  qb.py1 = std::min<int32_t>(int32_t(tile.y1), d.scissor_y1);
 #if defined(__AVX2__) && defined(__FMA__)
   if (d.samples == 1 && g_single_sample_fast_path.load(std::memory_order_relaxed))
     return rasterize_single_sample(t, d, tc, qb);

@@ -36,6 +36,8 @@ struct DrawState {
   const Texture* inputs[kMaxInputAttachments] = {};
   uint32_t samples = 1;
   uint32_t width = 0, height = 0;
+  // The scissor: pixels [x0, x1) x [y0, y1) rasterized (the device bounds it by width x height).
+  int32_t scissor_x0 = 0, scissor_y0 = 0, scissor_x1 = INT32_MAX, scissor_y1 = INT32_MAX;
 };
 
 // A vertex in window space, computed once per vertex: fixed-point position, depth, 1/w and outcodes

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <unordered_map>
 
@@ -88,6 +89,8 @@ class Module {
   uint32_t entry_fn = 0, glsl = kNone;
   std::vector<uint32_t> nonsemantic;
   bool early_fragment_tests = false, depth_replacing = false, discards = false;
+  bool buffer_writes = false;            // stores or atomics reach a storage buffer
+  std::set<uint32_t> storage_pointers;   // ids of pointers into storage buffers (while parsing)
   uint32_t header_bytes = 64;
   ShaderCost cost;
   int max_location = -1;
@@ -386,7 +389,19 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
         if (!in_function) {
           Var v{o[1], type(o[0]).elem, o[2]};
           vars.push_back(v);
+          if (o[2] == SpvStorageClassStorageBuffer || o[2] == SpvStorageClassUniform) storage_pointers.insert(o[1]);
         }
+        break;
+      case SpvOpAccessChain: case SpvOpInBoundsAccessChain:
+        if (storage_pointers.count(o[2])) storage_pointers.insert(o[1]);
+        break;
+      case SpvOpStore: case SpvOpAtomicStore:
+        if (storage_pointers.count(o[0])) buffer_writes = true;
+        break;
+      case SpvOpAtomicExchange: case SpvOpAtomicCompareExchange: case SpvOpAtomicIIncrement: case SpvOpAtomicIDecrement:
+      case SpvOpAtomicIAdd: case SpvOpAtomicISub: case SpvOpAtomicSMin: case SpvOpAtomicUMin: case SpvOpAtomicSMax:
+      case SpvOpAtomicUMax: case SpvOpAtomicAnd: case SpvOpAtomicOr: case SpvOpAtomicXor:
+        if (storage_pointers.count(o[2])) buffer_writes = true;
         break;
       case SpvOpFunction:
         in_function = true;
@@ -611,12 +626,14 @@ class Exec {
     return b->bytes.data() + off;
   }
 
-  // A storage buffer's writable bytes (compute), with the slot's descriptor offset applied.
+  // A storage buffer's writable bytes, with the slot's descriptor offset applied: a dispatch's rw_buffers
+  // slot, or a draw's buffer slot (vertex and fragment shaders' stores and atomics write the device's
+  // buffer itself, which the draw's resources point at).
   uint8_t* space_bytes_rw(uint32_t space, const Env& e, size_t& size) const {
     const uint32_t slot = space - kBuffer0;
-    if (space < kBuffer0 || slot >= uint32_t(kMaxBufferBindings) || !e.cc || !e.cc->rw_buffers[slot])
-      M.fail("a store to a buffer that is not a storage buffer of a compute dispatch");
-    Buffer* b = e.cc->rw_buffers[slot];
+    if (space < kBuffer0 || slot >= uint32_t(kMaxBufferBindings)) M.fail("a store to a buffer that is not a storage buffer");
+    Buffer* b = e.cc ? e.cc->rw_buffers[slot] : const_cast<Buffer*>(e.res->buffers[slot]);
+    if (!b) M.fail("a store to buffer slot " + std::to_string(slot) + ", which is not bound to a storage buffer");
     uint32_t off = 0;
     if (e.res->uniform_bytes >= 64) std::memcpy(&off, e.res->uniforms + 32 + 4 * slot, 4);
     if (off > b->bytes.size()) off = uint32_t(b->bytes.size());
@@ -737,12 +754,18 @@ class Exec {
     }
   }
 
+  // A fragment quad's helper lanes (not covered, or demoted) must not write memory (Vulkan: stores and
+  // atomics of helper invocations have no effect).
+  static bool helper(const Env& e) { return e.quad && !(e.quad->live >> e.lane & 1); }
+
   void store(Lane& L, const uint32_t* p, uint32_t type, const uint32_t* v, const Env& e) const {
     if (p[0] == kFlat) {
       std::memcpy(L.mem.data() + p[1], v, T(type).words * 4);
     } else if (p[0] == kShared) {
       std::memcpy(e.shared + p[1], v, T(type).words * 4);
     } else {
+      if (helper(e)) return;
+      if (e.quad && e.quad->counters) e.quad->counters->buffer_bytes_written += 4ull * T(type).words;
       size_t size;
       uint8_t* b = space_bytes_rw(p[0], e, size);
       store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v);
@@ -765,6 +788,14 @@ class Exec {
 
   void atomic(Lane& L, const Inst& in, const Env& e) const {
     const uint32_t* o = M.ops(in);
+    if (helper(e)) {  // no effect; the value a helper gets back is undefined: 0
+      if (in.op != SpvOpAtomicStore) R(L, in.rid)[0] = 0;
+      return;
+    }
+    if (e.quad && e.quad->counters) {
+      if (in.op != SpvOpAtomicStore) e.quad->counters->buffer_bytes_read += 4;
+      if (in.op != SpvOpAtomicLoad) e.quad->counters->buffer_bytes_written += 4;
+    }
     if (in.op == SpvOpAtomicStore) {
       bool mt;
       uint32_t* w = atomic_word(R(L, o[0]), e, mt);
@@ -1453,7 +1484,12 @@ class SpirvVS final : public VertexShader {
     for (const Var& v : M.vars) {
       if (v.storage != SpvStorageClassInput) continue;
       if (v.builtin == SpvBuiltInVertexIndex) L.mem[v.flat] = in.vertex_index;
-      else if (v.builtin == SpvBuiltInInstanceIndex) L.mem[v.flat] = in.instance_index;
+      else if (v.builtin == SpvBuiltInInstanceIndex) {
+        // Vulkan's InstanceIndex counts from the draw's first instance, which a header of 80 bytes carries.
+        uint32_t first = 0;
+        if (M.header_bytes >= 68 && res.uniform_bytes >= 68) std::memcpy(&first, res.uniforms + 64, 4);
+        L.mem[v.flat] = in.instance_index + first;
+      }
       else if (v.location >= 0 && v.location < kMaxVertexAttributes) {
         const Type& t = M.type(v.type);
         const uint32_t comp = t.k == Type::Vector ? t.elem : v.type;
@@ -1508,7 +1544,9 @@ class SpirvFS final : public FragmentShader {
   explicit SpirvFS(std::unique_ptr<Module> m) : m_(std::move(m)), exec_(*m_), serial_(g_serial++) { exec_.index_types(); }
   const char* name() const override { return m_->name.c_str(); }
   ShaderCost cost() const override { return m_->cost; }
-  bool may_discard() const override { return m_->discards; }
+  // Vulkan runs the depth and stencil tests after a fragment shader that writes buffers unless it asks
+  // for EarlyFragmentTests: so do Tessera's late tests.
+  bool may_discard() const override { return m_->discards || (m_->buffer_writes && !m_->early_fragment_tests); }
   bool writes_depth() const override { return m_->frag_depth != kNone; }
   void run(FragmentQuad& q) const override {
     const Module& M = *m_;

@@ -85,7 +85,8 @@ endif()
 if(TARGET VkLayer_tessera_capture AND TESSERA_GLSLANG)
   find_package(Vulkan QUIET)
   if(TARGET Vulkan::Vulkan)
-    foreach(_shader flat.vert flat.frag particles.comp pulled.vert pulled.frag gbuffer.vert gbuffer.frag light.vert light.frag formats.vert)
+    foreach(_shader flat.vert flat.frag particles.comp pulled.vert pulled.frag gbuffer.vert gbuffer.frag light.vert light.frag formats.vert
+                    state.vert state.frag show.vert show.frag)
       add_custom_command(OUTPUT "${_spirv_dir}/${_shader}.spv"
                          COMMAND ${CMAKE_COMMAND} -E make_directory "${_spirv_dir}"
                          COMMAND ${TESSERA_GLSLANG} -V -o "${_spirv_dir}/${_shader}.spv" "${CMAKE_CURRENT_SOURCE_DIR}/vulkan_apps/${_shader}" > /dev/null
@@ -97,7 +98,8 @@ if(TARGET VkLayer_tessera_capture AND TESSERA_GLSLANG)
     target_compile_definitions(test_vulkan_capture PRIVATE TESSERA_VK_OFFSCREEN="$<TARGET_FILE:tessera_vk_offscreen>" TESSERA_SPIRV_TEST_DIR="${_spirv_dir}")
     # The compute -> storage buffer -> draw and the two-subpass deferred applications.
     set(_passes_spv "")
-    foreach(_shader particles.comp pulled.vert pulled.frag gbuffer.vert gbuffer.frag light.vert light.frag formats.vert)
+    foreach(_shader particles.comp pulled.vert pulled.frag gbuffer.vert gbuffer.frag light.vert light.frag formats.vert
+                    state.vert state.frag show.vert show.frag)
       list(APPEND _passes_spv "${_spirv_dir}/${_shader}.spv")
     endforeach()
     add_executable(tessera_vk_passes vulkan_apps/passes.cpp ${_passes_spv})

@@ -559,3 +559,70 @@ TEST(Device, CopiesCheckShapesAndBounds) {
   EXPECT_THROW(dev.barrier(1u << 7), InputError) << "unknown flag bits";
   dev.barrier(kBarrierColor | kBarrierTransfer);
 }
+
+// A scissor with odd edges: the quad over the whole target shades exactly the scissor's pixels, quads
+// cut by its edges run their outside lanes as helpers, and a draw without one is not cut.
+TEST(Device, ScissorKeepsFragmentsInsideItsRectangle) {
+  const uint32_t W = 32, H = 24;
+  Device dev;
+  ResourceId c = dev.create_texture(tex("color", Format::RGBA32F, W, H));
+  CountingFS fs("test_device.scissor_fs", false, false);
+  begin(dev, {attachment("color", c)});
+  // One triangle over the whole target (so no quad is shaded twice along a shared diagonal).
+  ResourceId b = dev.create_buffer("pos", 3 * 16);
+  const std::vector<glm::vec4> pos = {{-1, 1, 0.5f, 1}, {-1, -3, 0.5f, 1}, {3, 1, 0.5f, 1}};
+  dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline = pipeline(&fs, false);
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = 3;
+  cmd.label = "scissored";
+  cmd.scissor = {5, 3, 26, 20};  // 21 x 17 pixels; columns 5..25 touch quads 4..25, rows 3..19 quads 2..19
+  dev.draw(cmd);
+  dev.end_render_pass();
+  const PassRecord& r = dev.passes().back();
+  EXPECT_EQ(r.counters.fragments_rasterized, 21u * 17u);
+  EXPECT_EQ(r.counters.fragments_shaded, 21u * 17u);
+  EXPECT_EQ(fs.invocations.load(), 21u * 17u);
+  // Quads: x 4..24 step 2 (11 columns), y 2..18 step 2 (9 rows); their 4 x 99 lanes less the covered ones.
+  EXPECT_EQ(r.counters.quads, 11u * 9u);
+  EXPECT_EQ(r.counters.helper_invocations, 4u * 11u * 9u - 21u * 17u);
+  const Texture& t = dev.texture(c);
+  EXPECT_EQ(t.load(0, 0, 5, 3), glm::vec4(1.0f));
+  EXPECT_EQ(t.load(0, 0, 25, 19), glm::vec4(1.0f));
+  EXPECT_EQ(t.load(0, 0, 4, 3), glm::vec4(0.0f));
+  EXPECT_EQ(t.load(0, 0, 5, 2), glm::vec4(0.0f));
+  EXPECT_EQ(t.load(0, 0, 26, 19), glm::vec4(0.0f));
+  EXPECT_EQ(t.load(0, 0, 25, 20), glm::vec4(0.0f));
+  // An empty scissor rasterizes nothing; one past the target is the target.
+  begin(dev, {attachment("color", c)});
+  cmd.scissor = {7, 7, 7, 20};
+  dev.draw(cmd);
+  cmd.scissor = {0, 0, 1000, 1000};
+  dev.draw(cmd);
+  dev.end_render_pass();
+  EXPECT_EQ(dev.passes().back().counters.fragments_rasterized, W * H);
+}
+
+// D16 stores round(z x 65535): two depths inside one code compare equal, so LESS fails for the second.
+TEST(Device, D16QuantisesTheDepthTest) {
+  const uint32_t W = 8, H = 8;
+  Device dev;
+  ResourceId c = dev.create_texture(tex("color", Format::RGBA32F, W, H));
+  ResourceId d = dev.create_texture(tex("depth", Format::D16, W, H));
+  EXPECT_EQ(dev.texture(d).texel_bytes(), 2u);
+  CountingFS fs("test_device.d16_fs", false, false);
+  begin(dev, {attachment("color", c), attachment("depth", d)});
+  draw(dev, rect(0, 0, 8, 8, 30000.3f / 65535.0f, W, H), pipeline(&fs), glm::vec4(1, 0, 0, 1));
+  draw(dev, rect(0, 0, 8, 4, 30000.1f / 65535.0f, W, H), pipeline(&fs), glm::vec4(0, 1, 0, 1));  // same code: fails
+  draw(dev, rect(0, 4, 8, 8, 29999.4f / 65535.0f, W, H), pipeline(&fs), glm::vec4(0, 0, 1, 1));  // code 29999: passes
+  dev.end_render_pass();
+  const Texture& t = dev.texture(c);
+  EXPECT_EQ(t.load(0, 0, 3, 1), glm::vec4(1, 0, 0, 1));
+  EXPECT_EQ(t.load(0, 0, 3, 6), glm::vec4(0, 0, 1, 1));
+  uint16_t code;
+  std::memcpy(&code, dev.texture(d).data(dev.texture(d).offset(0, 0, 3, 6)), 2);
+  EXPECT_EQ(code, 29999u);
+  std::memcpy(&code, dev.texture(d).data(dev.texture(d).offset(0, 0, 3, 1)), 2);
+  EXPECT_EQ(code, 30000u);
+}

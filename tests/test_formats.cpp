@@ -119,7 +119,8 @@ TEST(Formats, TableNamesAndSizes) {
       {Format::RGBA16F, "RGBA16F", 8, 4, false, false}, {Format::R32F, "R32F", 4, 1, false, false},
       {Format::RG32F, "RG32F", 8, 2, false, false},     {Format::RGBA32F, "RGBA32F", 16, 4, false, false},
       {Format::D32F, "D32F", 4, 0, true, false},        {Format::D24S8, "D24S8", 4, 0, true, true},
-      {Format::S8, "S8", 1, 0, false, true},
+      {Format::S8, "S8", 1, 0, false, true},            {Format::D16, "D16", 2, 0, true, false},
+      {Format::BGRA8, "BGRA8", 4, 4, false, false},     {Format::BGRA8_SRGB, "BGRA8_SRGB", 4, 4, false, false},
   };
   ASSERT_EQ(std::size(rows), size_t(Format::Count));
   for (const Row& r : rows) {
@@ -473,6 +474,25 @@ TEST(Formats, DepthStencil) {
     EXPECT_EQ(decode_stencil(Format::D24S8, b), 0xAB);
   }
 
+  // D16: 16-bit UNORM, round to nearest even, clamped.
+  uint16_t h = 0;
+  auto d16 = [&](float d) {
+    encode_depth(Format::D16, d, reinterpret_cast<uint8_t*>(&h));
+    return uint32_t(h);
+  };
+  EXPECT_EQ(d16(1.0f), 65535u);
+  EXPECT_EQ(d16(0.0f), 0u);
+  EXPECT_EQ(d16(2.0f), 65535u);
+  EXPECT_EQ(d16(-1.0f), 0u);
+  EXPECT_EQ(d16(0.5f), 32768u);  // 32767.5 -> even
+  EXPECT_EQ(d16(30000.4f / 65535.0f), 30000u);
+  EXPECT_EQ(d16(30000.6f / 65535.0f), 30001u);
+  for (float d : {0.25f, 0.1f, 0.7f, 0.999f}) {
+    EXPECT_EQ(d16(d), ref_unorm(d, 16)) << d;
+    EXPECT_EQ(decode_depth(Format::D16, reinterpret_cast<uint8_t*>(&h)), float(ref_unorm(d, 16)) / 65535.0f);
+    EXPECT_EQ(decode_color(Format::D16, reinterpret_cast<uint8_t*>(&h)).x, float(ref_unorm(d, 16)) / 65535.0f);
+  }
+
   uint8_t s = 0;
   encode_stencil(Format::S8, 200, &s);
   EXPECT_EQ(s, 200);
@@ -526,4 +546,28 @@ TEST(Texture3D, LayoutMipsAndTrilinearSampling) {
   bad.samples = 4;
   bad.mip_levels = 1;
   EXPECT_THROW(Texture{bad}, InputError);
+}
+
+// BGRA8 / BGRA8_SRGB: RGBA8 / RGBA8_SRGB with red and blue swapped in memory.
+TEST(Formats, Bgra8SwapsRedAndBlue) {
+  const glm::vec4 v(1.0f, 0.5f, 0.0f, 0.2f);
+  uint8_t rgba[4], bgra[4];
+  encode_color(Format::RGBA8, v, rgba);
+  encode_color(Format::BGRA8, v, bgra);
+  EXPECT_EQ(bgra[0], 0);
+  EXPECT_EQ(bgra[1], 128);  // 127.5 -> even
+  EXPECT_EQ(bgra[2], 255);
+  EXPECT_EQ(bgra[3], 51);
+  EXPECT_EQ(bgra[0], rgba[2]);
+  EXPECT_EQ(bgra[2], rgba[0]);
+  EXPECT_EQ(decode_color(Format::BGRA8, bgra), decode_color(Format::RGBA8, rgba));
+  encode_color(Format::RGBA8_SRGB, v, rgba);
+  encode_color(Format::BGRA8_SRGB, v, bgra);
+  EXPECT_EQ(bgra[0], rgba[2]);
+  EXPECT_EQ(bgra[1], rgba[1]);
+  EXPECT_EQ(bgra[2], rgba[0]);
+  EXPECT_EQ(bgra[3], rgba[3]);
+  EXPECT_EQ(decode_color(Format::BGRA8_SRGB, bgra), decode_color(Format::RGBA8_SRGB, rgba));
+  EXPECT_EQ(format_fast::decode(Format::BGRA8, bgra), decode_color(Format::BGRA8, bgra));
+  EXPECT_TRUE(format_info(Format::BGRA8_SRGB).is_srgb);
 }

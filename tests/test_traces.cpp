@@ -272,7 +272,7 @@ TEST_F(BadTraces, WrongVersion) {
   wr32(bad, 8, 99);
   expect_rejected(bad, "header", "unsupported format version 99");
   wr32(bad, 8, 1);  // version 1 (compute passes of one Dispatch, opcode 14) is not read any more
-  expect_rejected(bad, "header", "unsupported format version 1 (this Tessera reads versions 2 to 3)");
+  expect_rejected(bad, "header", "unsupported format version 1 (this Tessera reads versions 2 to 4)");
   // Version 2 (before the Vulkan capture commands) encodes its commands as version 3 does: a trace of
   // only those commands, relabelled version 2 with its header checksum fixed, still loads and replays.
   std::string v2 = good_;

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -300,6 +302,66 @@ TEST_F(VulkanCapture, VertexFormatsStripsFansRestartAndFirstInstance) {
   EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 10u);
   EXPECT_EQ(p.at("vertices_fetched").get<uint64_t>(), 30u);
   EXPECT_EQ(p.at("covered_pixels").get<uint64_t>(), 5u * 16u * 16u);
+}
+
+// tests/vulkan_apps/passes.cpp `state`: scissors, D16 depth, a BGRA8 target, gl_InstanceIndex with a first
+// instance, scaled and packed vertex formats, buffer transfers replayed in order, and storage-buffer
+// writes from vertex and fragment shaders, all of whole 8-bit codes with no edge on a pixel centre.
+TEST_F(VulkanCapture, ScissorD16Bgra8InstanceIndexTransfersAndFragmentStores) {
+  const Offscreen o = capture_offscreen("state", TESSERA_VK_PASSES);
+  ASSERT_FALSE(o.reference.is_null());
+  std::string info;
+  ASSERT_EQ(run(std::string(TESSERA_BINARY) + " trace info " + o.trace, &info), 0) << info;
+  EXPECT_NE(info.find("vk_pass0: color0(CLEAR/STORE) depth1(CLEAR/DONT_CARE), 1 subpass(es), 7 draw(s)"), std::string::npos) << info;
+  EXPECT_EQ(o.reference.at("pixels_differing").get<uint64_t>(), 0u) << o.reference.dump();
+  uint32_t w = 0, h = 0;
+  const std::vector<uint8_t> ours = tessera::read_png(o.out + "/frame.png", w, h);
+  ASSERT_EQ(w * h, 64u * 48u);
+  auto px = [&](uint32_t x, uint32_t y) {
+    const uint8_t* p = ours.data() + (size_t(y) * w + x) * 4;
+    return std::array<int, 3>{p[0], p[1], p[2]};
+  };
+  using C = std::array<int, 3>;
+  const C bg{0, 0, 0}, cut{85, 170, 255}, red{255, 0, 0}, green{0, 255, 0}, blue{0, 0, 255}, inst{170, 85, 85};
+  // The dynamic scissor [5, 26) x [3, 20): its corners inside, their neighbours outside.
+  EXPECT_EQ(px(5, 3), cut);
+  EXPECT_EQ(px(25, 19), cut);
+  EXPECT_EQ(px(4, 3), bg);
+  EXPECT_EQ(px(5, 2), bg);
+  EXPECT_EQ(px(26, 19), bg);
+  EXPECT_EQ(px(25, 20), bg);
+  // The pipeline's static scissor [27, 34) x [3, 12).
+  EXPECT_EQ(px(27, 3), cut);
+  EXPECT_EQ(px(33, 11), cut);
+  EXPECT_EQ(px(26, 5), bg);
+  EXPECT_EQ(px(34, 5), bg);
+  EXPECT_EQ(px(30, 12), bg);
+  // D16: green's depth is below red's by less than one 16-bit code, so where they overlap the LESS
+  // test fails and red stays (a 32-bit float depth would show green); blue is 10 codes in front.
+  EXPECT_EQ(px(46, 8), red);
+  EXPECT_EQ(px(56, 10), green);
+  EXPECT_EQ(px(45, 16), blue);
+  EXPECT_EQ(px(38, 4), red);
+  // gl_InstanceIndex counts from the first instance (2): 20 and 30 px right, instance 3 also 8 px down
+  // by its per-instance offset (written by the transfers); instance 0's and 1's places stay empty.
+  EXPECT_EQ(px(25, 28), inst);
+  EXPECT_EQ(px(35, 36), inst);
+  EXPECT_EQ(px(5, 28), bg);
+  EXPECT_EQ(px(15, 28), bg);
+  // The second pass shows what the shaders wrote: 220 fragments counted by atomicAdd (the centres of
+  // the triangle (40, 26), (62, 26), (40, 46): row k holds floor(20.95 - 1.1 k) + 1 of them, k = 0..19),
+  // the stores at the covered pixel (40, 26) but not at the helper lane (61, 26), and the atomic maximum
+  // of vertex index + 16 x instance index: vertex 29 of instance 3 = 77.
+  uint32_t centres = 0;
+  for (int k = 0; k < 20; ++k) centres += uint32_t(std::floor(20.95 - 1.1 * k)) + 1;
+  ASSERT_EQ(centres, 220u);
+  EXPECT_EQ(px(8, 40), (C{int(centres), 100, 77}));
+  // Counters: 5 quads of 2 triangles, the instanced quad twice, the counted triangle.
+  const nlohmann::json& p = o.stats.at("passes").at(0);
+  EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u * 5u + 2u * 2u + 1u);
+  // Depth: D16 is 2 bytes per pixel in the attachment list.
+  EXPECT_EQ(p.at("attachments").at(1).at("format").get<std::string>(), "D16");
+  EXPECT_EQ(p.at("attachments").at(0).at("format").get<std::string>(), "BGRA8");
 }
 
 // The same frame through dynamic rendering (vkCmdBeginRendering): the same image, exactly.

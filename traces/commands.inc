@@ -100,3 +100,11 @@ TESSERA_COMMAND(Present, 23,
   TESSERA_FIELD(uint32_t, width)
   TESSERA_FIELD(uint32_t, height)
   TESSERA_FIELD(Blob, presented))
+// A draw with a scissor rectangle (DrawCommand::scissor, pixels [x0, x1) x [y0, y1)); draws without one
+// stay Draw, so traces of everything but Vulkan captures with scissors are unchanged.
+TESSERA_COMMAND(DrawScissored, 24,
+  TESSERA_FIELD(DrawCommand, draw)
+  TESSERA_FIELD(uint32_t, x0)
+  TESSERA_FIELD(uint32_t, y0)
+  TESSERA_FIELD(uint32_t, x1)
+  TESSERA_FIELD(uint32_t, y1))

@@ -622,6 +622,11 @@ void Validator::effect(const NextSubpassCmd&) {
 void Validator::effect(const DrawCmd&) {
   if (!in_pass_) fail("draw outside a render pass");
 }
+void Validator::effect(const DrawScissoredCmd& c) {
+  if (!in_pass_) fail("draw outside a render pass");
+  if (c.x0 > c.x1 || c.y0 > c.y1) fail("draw scissor [" + std::to_string(c.x0) + ", " + std::to_string(c.x1) + ") x [" +
+                                       std::to_string(c.y0) + ", " + std::to_string(c.y1) + ") is inverted");
+}
 void Validator::effect(const EndRenderPassCmd&) {
   if (!in_pass_) fail("end of a render pass that did not begin");
   in_pass_ = false;
@@ -730,6 +735,11 @@ struct Replayer {
   void apply(const BeginRenderPassCmd& c) { dev.begin_render_pass(c.desc); }
   void apply(const NextSubpassCmd&) { dev.next_subpass(); }
   void apply(const DrawCmd& c) { dev.draw(c.draw); }
+  void apply(const DrawScissoredCmd& c) {
+    DrawCommand d = c.draw;
+    d.scissor = {c.x0, c.y0, c.x1, c.y1};
+    dev.draw(d);
+  }
   void apply(const EndRenderPassCmd&) { dev.end_render_pass(); }
   void apply(const BeginComputePassCmd& c) { dev.begin_compute_pass(c.name); }
   void apply(const DispatchCmd& c) { dev.dispatch(c.dispatch); }
@@ -758,10 +768,16 @@ struct Replayer {
           v = glm::vec4(srgb_decode(std::clamp(v.r, 0.f, 1.f)), srgb_decode(std::clamp(v.g, 0.f, 1.f)),
                         srgb_decode(std::clamp(v.b, 0.f, 1.f)), v.a);
         hdr.store(0, 0, x, y, 0, v);
-        if (format_info(src.format()).is_srgb || src.format() != Format::RGBA8)
+        const uint8_t* sp = src.data(src.offset(0, 0, x, y));
+        uint8_t* dp = disp.data(disp.offset(0, 0, x, y));
+        if (src.format() == Format::RGBA8) {
+          std::memcpy(dp, sp, 4);
+        } else if (src.format() == Format::BGRA8) {  // the same display bytes, red and blue swapped back
+          const uint8_t rgba[4] = {sp[2], sp[1], sp[0], sp[3]};
+          std::memcpy(dp, rgba, 4);
+        } else {
           disp.store(0, 0, x, y, 0, v);
-        else
-          std::memcpy(disp.data(disp.offset(0, 0, x, y)), src.data(src.offset(0, 0, x, y)), 4);
+        }
       }
     if (hooks.present) hooks.present(c, blob(c.presented));
   }
@@ -826,7 +842,7 @@ TraceSummary validate(TraceReader& reader, bool load_blobs) {
             ++sum.dispatches;
             sum.uniform_bytes += cmd.dispatch.bindings.uniforms.size();
           }
-          if constexpr (std::is_same_v<T, DrawCmd>) {
+          if constexpr (std::is_same_v<T, DrawCmd> || std::is_same_v<T, DrawScissoredCmd>) {
             ++sum.draws;
             ++pass_draws;
             sum.uniform_bytes += cmd.draw.bindings.uniforms.size();

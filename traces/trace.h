@@ -19,7 +19,7 @@ namespace tessera::trace {
 
 // 2: compute passes of several dispatches (opcodes 18-20; 14 retired).
 // 3: Vulkan captures: SPIR-V shader modules and presents (opcodes 22-23). Version 2 files still load.
-inline constexpr uint32_t kFormatVersion = 3;
+inline constexpr uint32_t kFormatVersion = 4;
 inline constexpr uint32_t kOldestFormatVersion = 2;
 
 // Turns a trace's ShaderModule into registered shaders (set by the program that links the SPIR-V

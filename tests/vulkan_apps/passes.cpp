@@ -13,6 +13,13 @@
 //             indexed strip of two quads cut by a primitive restart (0xFFFF).
 //   dynamic   the `formats` frame through dynamic rendering (vkCmdBeginRendering, Vulkan 1.3) instead of
 //             a VkRenderPass.
+//   state     64x48 into a B8G8R8A8_UNORM target with a D16_UNORM depth buffer: a dynamic scissor
+//             (vkCmdSetScissor) and a pipeline's static one with odd edges, two quads whose depths differ
+//             by less than a 16-bit code, gl_InstanceIndex with a first instance, R16G16_SSCALED /
+//             A2B10G10R10_UNORM_PACK32 / R8G8_USCALED attributes, per-instance data and a storage buffer
+//             written by vkCmdFillBuffer / vkCmdUpdateBuffer / vkCmdCopyBuffer in the same submission,
+//             vertex and fragment shaders that write the storage buffer (atomics and stores), and a second
+//             render pass whose fragment shader shows what they wrote.
 // Usage: tessera_vk_passes MODE SPIRV_DIR OUT.rgba [W H]
 #include <vulkan/vulkan.h>
 
@@ -139,15 +146,20 @@ int main(int argc, char** argv) {
   }
   const std::string mode = argv[1], spv = argv[2];
   const bool deferred = mode == "deferred", dynamic = mode == "dynamic", formats = mode == "formats" || dynamic;
-  if (!deferred && !formats && mode != "compute") return 2;
+  const bool state = mode == "state";
+  if (!deferred && !formats && !state && mode != "compute") return 2;
   if (argc == 6) W = uint32_t(std::atoi(argv[4])), H = uint32_t(std::atoi(argv[5]));
   if (W == 0 || H == 0 || W > 8192 || H > 8192) return 2;
 
   VkPhysicalDeviceDynamicRenderingFeatures drf{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DYNAMIC_RENDERING_FEATURES};
   drf.dynamicRendering = VK_TRUE;
+  // state: storage buffer writes from vertex and fragment shaders.
+  VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2};
+  f2.features.vertexPipelineStoresAndAtomics = VK_TRUE;
+  f2.features.fragmentStoresAndAtomics = VK_TRUE;
   // dynamic: Vulkan 1.3 with dynamic rendering (create_device exits with 3 without it).
-  const VkQueue q = create_device(deferred ? "tessera-passes-deferred" : dynamic ? "tessera-passes-dynamic" : formats ? "tessera-passes-formats" : "tessera-passes-compute",
-                                  dynamic ? VK_API_VERSION_1_3 : VK_API_VERSION_1_1, dynamic ? &drf : nullptr, dynamic);
+  const VkQueue q = create_device(deferred ? "tessera-passes-deferred" : dynamic ? "tessera-passes-dynamic" : formats ? "tessera-passes-formats" : state ? "tessera-passes-state" : "tessera-passes-compute",
+                                  dynamic ? VK_API_VERSION_1_3 : VK_API_VERSION_1_1, dynamic ? static_cast<const void*>(&drf) : state ? &f2 : nullptr, dynamic);
 
   VkCommandPoolCreateInfo cpi{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
   cpi.queueFamilyIndex = 0;
@@ -162,7 +174,7 @@ int main(int argc, char** argv) {
   VkCommandBufferBeginInfo bbi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
   CHECK(vkBeginCommandBuffer(cmd, &bbi));
 
-  const VkFormat cf = VK_FORMAT_R8G8B8A8_UNORM, nf = VK_FORMAT_R16G16B16A16_SFLOAT, df = VK_FORMAT_D32_SFLOAT;
+  const VkFormat cf = state ? VK_FORMAT_B8G8R8A8_UNORM : VK_FORMAT_R8G8B8A8_UNORM, nf = VK_FORMAT_R16G16B16A16_SFLOAT, df = VK_FORMAT_D32_SFLOAT;
   VkImage out_image = make_image(cf, VK_SAMPLE_COUNT_1_BIT, VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT, W, H);
   VkImageView out_view = make_view(out_image, cf, VK_IMAGE_ASPECT_COLOR_BIT);
   Buf readback = make_buffer(VkDeviceSize(W) * H * 4, VK_BUFFER_USAGE_TRANSFER_DST_BIT, nullptr);
@@ -171,7 +183,208 @@ int main(int argc, char** argv) {
   clears[1] = clears[2] = clears[0];
   clears[3].depthStencil = {1.0f, 0};
 
-  if (formats) {
+  if (state) {
+    W = 64, H = 48;
+    const VkFormat zf = VK_FORMAT_D16_UNORM;
+    VkImage zimg = make_image(zf, VK_SAMPLE_COUNT_1_BIT, VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT, W, H);
+    VkImageView views[2] = {out_view, make_view(zimg, zf, VK_IMAGE_ASPECT_DEPTH_BIT)};
+    // Pass 1: colour (cleared, kept for pass 2) and D16 depth; pass 2: the colour loaded.
+    VkAttachmentDescription a1[2] = {attachment(cf, VK_ATTACHMENT_STORE_OP_STORE, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL),
+                                     attachment(zf, VK_ATTACHMENT_STORE_OP_DONT_CARE, VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)};
+    VkAttachmentDescription a2 = attachment(cf, VK_ATTACHMENT_STORE_OP_STORE, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL);
+    a2.loadOp = VK_ATTACHMENT_LOAD_OP_LOAD;
+    a2.initialLayout = VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL;
+    VkAttachmentReference cref{0, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL}, zref{1, VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL};
+    VkSubpassDescription sub{};
+    sub.pipelineBindPoint = VK_PIPELINE_BIND_POINT_GRAPHICS;
+    sub.colorAttachmentCount = 1;
+    sub.pColorAttachments = &cref;
+    sub.pDepthStencilAttachment = &zref;
+    VkRenderPassCreateInfo rpi{VK_STRUCTURE_TYPE_RENDER_PASS_CREATE_INFO};
+    rpi.attachmentCount = 2;
+    rpi.pAttachments = a1;
+    rpi.subpassCount = 1;
+    rpi.pSubpasses = &sub;
+    VkRenderPass rp1, rp2;
+    CHECK(vkCreateRenderPass(dev, &rpi, nullptr, &rp1));
+    VkSubpassDescription sub2 = sub;
+    sub2.pDepthStencilAttachment = nullptr;
+    rpi.attachmentCount = 1;
+    rpi.pAttachments = &a2;
+    rpi.pSubpasses = &sub2;
+    CHECK(vkCreateRenderPass(dev, &rpi, nullptr, &rp2));
+    VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
+    fbi.renderPass = rp1;
+    fbi.attachmentCount = 2;
+    fbi.pAttachments = views;
+    fbi.width = W;
+    fbi.height = H;
+    fbi.layers = 1;
+    VkFramebuffer fb1, fb2;
+    CHECK(vkCreateFramebuffer(dev, &fbi, nullptr, &fb1));
+    fbi.renderPass = rp2;
+    fbi.attachmentCount = 1;
+    CHECK(vkCreateFramebuffer(dev, &fbi, nullptr, &fb2));
+
+    // The storage buffer: vmax, frags, one word per pixel. The host leaves garbage (0xFF bytes) in it
+    // and in the per-instance buffer; the command buffer's transfers set them.
+    const VkDeviceSize stats_bytes = 8 + 64 * 48 * 4;
+    std::vector<uint8_t> garbage(stats_bytes, 0xFF);
+    Buf stats = make_buffer(stats_bytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, garbage.data());
+    const uint8_t inst_garbage[8] = {200, 200, 200, 200, 200, 200, 200, 200};
+    Buf ibuf = make_buffer(8, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, inst_garbage);
+    Buf staging = make_buffer(8, VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, inst_garbage);
+    VkDescriptorSetLayout dsl = set_layout({{0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, nullptr}});
+    VkPipelineLayout pl = pipeline_layout(dsl, 12, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT);
+    VkDescriptorSet set = one_set(dsl, {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1}});
+    VkDescriptorBufferInfo dbi{stats.b, 0, VK_WHOLE_SIZE};
+    VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+    w.dstSet = set;
+    w.descriptorCount = 1;
+    w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    w.pBufferInfo = &dbi;
+    vkUpdateDescriptorSets(dev, 1, &w, 0, nullptr);
+
+    VkPipelineShaderStageCreateInfo st[2] = {stage(VK_SHADER_STAGE_VERTEX_BIT, load_module(spv + "/state.vert.spv")),
+                                             stage(VK_SHADER_STAGE_FRAGMENT_BIT, load_module(spv + "/state.frag.spv"))};
+    VkVertexInputBindingDescription vb[2] = {{0, 8, VK_VERTEX_INPUT_RATE_VERTEX}, {1, 2, VK_VERTEX_INPUT_RATE_INSTANCE}};
+    VkVertexInputAttributeDescription va[3] = {{0, 0, VK_FORMAT_R16G16_SSCALED, 0}, {1, 0, VK_FORMAT_A2B10G10R10_UNORM_PACK32, 4},
+                                               {2, 1, VK_FORMAT_R8G8_USCALED, 0}};
+    VkPipelineVertexInputStateCreateInfo vi{VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO};
+    vi.vertexBindingDescriptionCount = 2;
+    vi.pVertexBindingDescriptions = vb;
+    vi.vertexAttributeDescriptionCount = 3;
+    vi.pVertexAttributeDescriptions = va;
+    // Pipeline 0: dynamic scissor; pipeline 1: the static scissor [27, 34) x [3, 12).
+    const VkDynamicState dyn_scissor = VK_DYNAMIC_STATE_SCISSOR;
+    VkPipelineDynamicStateCreateInfo dsi{VK_STRUCTURE_TYPE_PIPELINE_DYNAMIC_STATE_CREATE_INFO};
+    dsi.dynamicStateCount = 1;
+    dsi.pDynamicStates = &dyn_scissor;
+    VkPipeline pipes[2];
+    for (int k = 0; k < 2; ++k) {
+      Fixed fx(1, true);
+      if (k == 1) fx.scissor = {{27, 3}, {7, 9}};
+      VkGraphicsPipelineCreateInfo gpi{VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO};
+      gpi.stageCount = 2;
+      gpi.pStages = st;
+      gpi.pVertexInputState = &vi;
+      fx.into(gpi);
+      if (k == 0) gpi.pDynamicState = &dsi;
+      gpi.layout = pl;
+      gpi.renderPass = rp1;
+      CHECK(vkCreateGraphicsPipelines(dev, VK_NULL_HANDLE, 1, &gpi, nullptr, &pipes[k]));
+    }
+    VkPipelineShaderStageCreateInfo sst[2] = {stage(VK_SHADER_STAGE_VERTEX_BIT, load_module(spv + "/show.vert.spv")),
+                                              stage(VK_SHADER_STAGE_FRAGMENT_BIT, load_module(spv + "/show.frag.spv"))};
+    VkPipelineVertexInputStateCreateInfo svi = vi;
+    svi.vertexBindingDescriptionCount = 1;
+    svi.vertexAttributeDescriptionCount = 1;
+    VkPipeline show;
+    {
+      Fixed fx(1, false);
+      VkGraphicsPipelineCreateInfo gpi{VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO};
+      gpi.stageCount = 2;
+      gpi.pStages = sst;
+      gpi.pVertexInputState = &svi;
+      fx.into(gpi);
+      gpi.layout = pl;
+      gpi.renderPass = rp2;
+      CHECK(vkCreateGraphicsPipelines(dev, VK_NULL_HANDLE, 1, &gpi, nullptr, &show));
+    }
+
+    // Vertices: R16G16_SSCALED pixel position, A2B10G10R10 colour; six per quad (a list).
+    struct V {
+      int16_t x, y;
+      uint32_t c;
+    };
+    auto pack = [](uint32_t r, uint32_t g, uint32_t b) { return r | (g << 10) | (b << 20) | (3u << 30); };
+    std::vector<V> verts;
+    auto quad = [&](int16_t x0, int16_t y0, int16_t x1, int16_t y1, uint32_t c) {
+      verts.insert(verts.end(), {V{x0, y0, c}, V{x1, y0, c}, V{x0, y1, c}, V{x0, y1, c}, V{x1, y0, c}, V{x1, y1, c}});
+    };
+    // 10-bit codes 0, 341, 682, 1023 are 8-bit 0, 85, 170, 255 exactly.
+    quad(0, 0, 64, 48, pack(341, 682, 1023));   // 0: the whole target (scissored)
+    quad(36, 2, 52, 14, pack(1023, 0, 0));      // 6: red, depth 30000.3 / 65535
+    quad(44, 6, 60, 18, pack(0, 1023, 0));      // 12: green, depth 30000.1 / 65535: the same 16-bit code
+    quad(40, 10, 48, 20, pack(0, 0, 1023));     // 18: blue, depth 29990 / 65535: in front
+    quad(2, 24, 10, 32, pack(682, 341, 341));   // 24: instanced: moved 10 px right per gl_InstanceIndex
+    verts.insert(verts.end(), {V{40, 26, pack(0, 341, 682)}, V{62, 26, pack(0, 341, 682)}, V{40, 46, pack(0, 341, 682)}});  // 30: counted
+    quad(2, 36, 14, 46, 0);                     // 33: the second pass's quad
+    Buf vbuf = make_buffer(verts.size() * sizeof(V), VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, verts.data());
+
+    // Transfers: the storage buffer zeroed; the per-instance offsets (instances 0..3, R8G8) zeroed, then
+    // instance 3's set to (0, 8) by a copy from a buffer written by vkCmdUpdateBuffer.
+    vkCmdFillBuffer(cmd, stats.b, 0, VK_WHOLE_SIZE, 0);
+    vkCmdFillBuffer(cmd, ibuf.b, 0, 8, 0);
+    const uint8_t upd[8] = {0, 0, 0, 0, 0, 0, 0, 8};
+    vkCmdUpdateBuffer(cmd, staging.b, 0, 8, upd);
+    VkMemoryBarrier tb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    tb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+    tb.dstAccessMask = VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &tb, 0, nullptr, 0, nullptr);
+    const VkBufferCopy bc{4, 4, 4};
+    vkCmdCopyBuffer(cmd, staging.b, ibuf.b, 1, &bc);
+    tb.dstAccessMask = VK_ACCESS_VERTEX_ATTRIBUTE_READ_BIT | VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_VERTEX_INPUT_BIT | VK_PIPELINE_STAGE_VERTEX_SHADER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT,
+                         0, 1, &tb, 0, nullptr, 0, nullptr);
+
+    VkRenderPassBeginInfo rbi{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
+    rbi.renderPass = rp1;
+    rbi.framebuffer = fb1;
+    rbi.renderArea = {{0, 0}, {W, H}};
+    VkClearValue cv[2];
+    cv[0].color = {{0.0f, 0.0f, 0.0f, 1.0f}};
+    cv[1].depthStencil = {1.0f, 0};
+    rbi.clearValueCount = 2;
+    rbi.pClearValues = cv;
+    vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
+    VkBuffer bufs[2] = {vbuf.b, ibuf.b};
+    VkDeviceSize offs[2] = {0, 0};
+    vkCmdBindVertexBuffers(cmd, 0, 2, bufs, offs);
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pl, 0, 1, &set, 0, nullptr);
+    struct Push {
+      float depth;
+      uint32_t step, count;
+    };
+    auto push = [&](float depth, uint32_t step, uint32_t count) {
+      const Push p{depth, step, count};
+      vkCmdPushConstants(cmd, pl, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof p, &p);
+    };
+    const VkRect2D full{{0, 0}, {W, H}}, cut{{5, 3}, {21, 17}};
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipes[0]);
+    vkCmdSetScissor(cmd, 0, 1, &cut);
+    push(0.99f, 0, 0);
+    vkCmdDraw(cmd, 6, 1, 0, 0);               // the whole target, cut to [5, 26) x [3, 20)
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipes[1]);
+    vkCmdDraw(cmd, 6, 1, 0, 0);               // the whole target, cut to the static [27, 34) x [3, 12)
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipes[0]);
+    vkCmdSetScissor(cmd, 0, 1, &full);
+    push(30000.3f / 65535.0f, 0, 0);
+    vkCmdDraw(cmd, 6, 1, 6, 0);
+    push(30000.1f / 65535.0f, 0, 0);
+    vkCmdDraw(cmd, 6, 1, 12, 0);
+    push(29990.0f / 65535.0f, 0, 0);
+    vkCmdDraw(cmd, 6, 1, 18, 0);
+    push(0.5f, 10, 0);
+    vkCmdDraw(cmd, 6, 2, 24, 2);              // instances 2 and 3: 20 and 30 px right
+    push(0.5f, 0, 1);
+    vkCmdDraw(cmd, 3, 1, 30, 0);              // counted: 220 fragments
+    vkCmdEndRenderPass(cmd);
+    VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
+    mb.dstAccessMask = VK_ACCESS_SHADER_READ_BIT;
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_VERTEX_SHADER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, 0, 1, &mb, 0,
+                         nullptr, 0, nullptr);
+    rbi.renderPass = rp2;
+    rbi.framebuffer = fb2;
+    rbi.clearValueCount = 0;
+    vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, show);
+    vkCmdBindVertexBuffers(cmd, 0, 1, &vbuf.b, offs);
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pl, 0, 1, &set, 0, nullptr);
+    vkCmdDraw(cmd, 6, 1, 33, 0);
+    vkCmdEndRenderPass(cmd);
+  } else if (formats) {
     VkAttachmentDescription a = attachment(cf, VK_ATTACHMENT_STORE_OP_STORE, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL);
     VkAttachmentReference cref{0, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL};
     VkSubpassDescription sub{};
