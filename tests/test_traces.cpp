@@ -286,6 +286,17 @@ TEST_F(BadTraces, WrongVersion) {
   Result r = tessera("trace info " + dir_ + "/v2.tstrace", dir_);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("format version 2"), std::string::npos) << r.out;
+  // Version 3 (before DrawScissored and the D16 / BGRA8 formats) likewise.
+  std::string v3 = good_;
+  wr32(v3, 8, 3);
+  wr32(v3, header_bytes - 4, crc32_of(v3, 0, header_bytes - 4));
+  {
+    std::ofstream f(dir_ + "/v3.tstrace", std::ios::binary);
+    f << v3;
+  }
+  r = tessera("trace info " + dir_ + "/v3.tstrace", dir_);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("format version 3"), std::string::npos) << r.out;
   expect_rejected("not a trace at all, but long enough to have a header ..........", "header", "bad magic");
 }
 
@@ -516,4 +527,116 @@ TEST(Traces, BadComputePassNestingIsRejected) {
       "buffer copy inside a compute pass");
   expect_bad_nesting("ends_inside", [](TraceRecorder& r) { r.record(BeginComputePassCmd{"a"}); },
                      "the stream ends inside a compute pass");
+}
+
+// Version 4: a scissored draw (DrawScissored) into a BGRA8 target with a D16 depth buffer records and
+// replays to the same bytes and counts; an unscissored draw stays a Draw.
+namespace {
+
+class OverVS final : public tessera::VertexShader {  // one triangle over the whole target
+ public:
+  const char* name() const override { return "test_traces.over_vs"; }
+  int varying_count() const override { return 0; }
+  tessera::ShaderCost cost() const override { return {}; }
+  void run(const tessera::ShaderResources&, const tessera::VertexInput& in, tessera::VertexOutput& out) const override {
+    const float x = in.vertex_index == 2 ? 3.0f : -1.0f, y = in.vertex_index == 1 ? -3.0f : 1.0f;
+    out.clip = glm::vec4(x, y, 0.25f, 1.0f);
+  }
+};
+class ColorFS final : public tessera::FragmentShader {  // the colour in its uniforms
+ public:
+  const char* name() const override { return "test_traces.color_fs"; }
+  tessera::ShaderCost cost() const override { return {}; }
+  void run(tessera::FragmentQuad& q) const override {
+    for (int l = 0; l < 4; ++l) q.color[0][l] = q.res->u<glm::vec4>();
+  }
+};
+const OverVS kOverVS;
+const ColorFS kColorFS;
+const bool kOverRegistered = (tessera::register_shader(&kOverVS), tessera::register_shader(&kColorFS), true);
+
+}  // namespace
+
+TEST(Traces, ScissoredDrawsD16AndBgra8RecordAndReplay) {
+  using namespace tessera;
+  const std::string path = tessera::test::tmp_dir("trace_scissor") + "/scissor.tstrace";
+  std::vector<uint8_t> live_color, live_depth;
+  Counters live;
+  auto frame = [](Device& dev) {
+    TextureDesc c;
+    c.name = "color";
+    c.format = Format::BGRA8;
+    c.width = 20;
+    c.height = 10;
+    TextureDesc z = c;
+    z.name = "depth";
+    z.format = Format::D16;
+    const ResourceId ct = dev.create_texture(c), zt = dev.create_texture(z);
+    RenderPassDesc rp;
+    rp.name = "pass";
+    AttachmentDesc a;
+    a.name = "color";
+    a.texture = ct;
+    AttachmentDesc d = a;
+    d.name = "depth";
+    d.texture = zt;
+    rp.attachments = {a, d};
+    dev.begin_render_pass(rp);
+    DrawCommand cmd;
+    cmd.pipeline.vs = &kOverVS;
+    cmd.pipeline.fs = &kColorFS;
+    cmd.pipeline.raster.cull = CullMode::None;
+    cmd.count = 3;
+    cmd.bindings.set_uniforms(glm::vec4(1.0f, 0.0f, 0.0f, 1.0f));
+    cmd.label = "cut";
+    cmd.scissor = {3, 1, 10, 6};
+    dev.draw(cmd);
+    cmd.bindings.set_uniforms(glm::vec4(0.0f, 0.0f, 1.0f, 1.0f));
+    cmd.scissor = {};
+    cmd.label = "whole";
+    dev.draw(cmd);  // same depth: LESS fails where the first draw wrote
+    dev.end_render_pass();
+    return std::pair{ct, zt};
+  };
+  {
+    trace::TraceRecorder rec(path);
+    Device dev;
+    dev.set_recorder(&rec);
+    rec.record(trace::FrameBeginCmd{0, 0.0f, {}});
+    const auto [ct, zt] = frame(dev);
+    TextureDesc d;
+    d.name = "out";
+    d.format = Format::RGBA8_SRGB;
+    ResourceId t = dev.create_texture(d);
+    rec.record(trace::FrameEndCmd{0, {t}, {t}, {}});
+    rec.finish(nlohmann::json::object(), 1);
+    live_color.assign(dev.texture(ct).data(0), dev.texture(ct).data(0) + dev.texture(ct).size_bytes());
+    live_depth.assign(dev.texture(zt).data(0), dev.texture(zt).data(0) + dev.texture(zt).size_bytes());
+    live = dev.passes().back().counters;
+    // Red (bytes B, G, R, A = 0, 0, 255, 255) inside [3, 10) x [1, 6), blue outside.
+    const uint8_t* in = dev.texture(ct).data(dev.texture(ct).offset(0, 0, 3, 1));
+    const uint8_t* out = dev.texture(ct).data(dev.texture(ct).offset(0, 0, 2, 1));
+    EXPECT_EQ(in[0], 0);
+    EXPECT_EQ(in[2], 255);
+    EXPECT_EQ(out[0], 255);
+    EXPECT_EQ(out[2], 0);
+    EXPECT_EQ(live.fragments_rasterized, 7u * 5u + 20u * 10u);
+    EXPECT_EQ(live.fragments_depth_passed, 7u * 5u + 20u * 10u - 7u * 5u);
+  }
+  trace::TraceReader reader(path);
+  EXPECT_EQ(reader.format_version(), trace::kFormatVersion);
+  const trace::TraceSummary summary = trace::validate(reader, true);
+  EXPECT_EQ(summary.draws, 2u);
+  trace::TraceReader again(path);
+  Device dev;
+  trace::replay(again, dev, {});
+  ASSERT_EQ(dev.passes().size(), 1u);
+  const Texture& c = dev.texture(0);
+  const Texture& z = dev.texture(1);
+  EXPECT_EQ(c.format(), Format::BGRA8);
+  EXPECT_EQ(z.format(), Format::D16);
+  EXPECT_EQ(std::vector<uint8_t>(c.data(0), c.data(0) + c.size_bytes()), live_color);
+  EXPECT_EQ(std::vector<uint8_t>(z.data(0), z.data(0) + z.size_bytes()), live_depth);
+  EXPECT_EQ(dev.passes()[0].counters.fragments_rasterized, live.fragments_rasterized);
+  EXPECT_EQ(dev.passes()[0].counters.fragments_depth_passed, live.fragments_depth_passed);
 }

@@ -359,6 +359,10 @@ TEST_F(VulkanCapture, ScissorD16Bgra8InstanceIndexTransfersAndFragmentStores) {
   // Counters: 5 quads of 2 triangles, the instanced quad twice, the counted triangle.
   const nlohmann::json& p = o.stats.at("passes").at(0);
   EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u * 5u + 2u * 2u + 1u);
+  // The counted fragments' buffer traffic: each stores one word and runs one atomicAdd (4 bytes read,
+  // 4 written); no helper lane adds any.
+  EXPECT_EQ(p.at("buffer_bytes_written").get<uint64_t>(), uint64_t(centres) * (4u + 4u));
+  EXPECT_EQ(p.at("buffer_bytes_read").get<uint64_t>(), uint64_t(centres) * 4u);
   // Depth: D16 is 2 bytes per pixel in the attachment list.
   EXPECT_EQ(p.at("attachments").at(1).at("format").get<std::string>(), "D16");
   EXPECT_EQ(p.at("attachments").at(0).at("format").get<std::string>(), "BGRA8");
