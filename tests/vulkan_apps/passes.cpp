@@ -141,7 +141,7 @@ VkAttachmentDescription attachment(VkFormat f, VkAttachmentStoreOp store, VkImag
 int main(int argc, char** argv) {
   vkapp::app_name = "passes";
   if (argc != 4 && argc != 6) {
-    std::fprintf(stderr, "usage: %s compute|deferred SPIRV_DIR OUT.rgba [W H]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s compute|deferred|formats|dynamic|state SPIRV_DIR OUT.rgba [W H]\n", argv[0]);
     return 2;
   }
   const std::string mode = argv[1], spv = argv[2];
