@@ -13,6 +13,13 @@ const std::string& scratch_dir() {
   static const std::string dir = [] {
     const std::string d = (std::filesystem::temp_directory_path() / ("tessera_fuzz_" + std::to_string(::getpid()))).string();
     std::filesystem::create_directories(d);
+    // libFuzzer's fork mode runs one process per job: without this each left its folder in /tmp. The
+    // handler runs after `dir` is destroyed (it is registered first), so it keeps its own, never-freed copy.
+    static const std::string* const owned = new std::string(d);
+    std::atexit([] {
+      std::error_code ec;
+      std::filesystem::remove_all(*owned, ec);
+    });
     return d;
   }();
   return dir;

@@ -43,6 +43,12 @@ RenderGraph::Handle RenderGraph::import_texture(const std::string& name, Resourc
   return Handle(res_.size() - 1);
 }
 
+void RenderGraph::count_in_estimate(Handle h) {
+  check(h, "count_in_estimate");
+  TESSERA_CHECK(res_[h].imported && !res_[h].buffer, "count_in_estimate of " + res_[h].name + ", not an imported texture");
+  res_[h].counted = true;
+}
+
 RenderGraph::Handle RenderGraph::import_buffer(const std::string& name, ResourceId id) {
   Res r;
   r.name = name;
@@ -284,6 +290,23 @@ uint64_t memory_limit_bytes() {
   return std::numeric_limits<uint64_t>::max();  // unknown: no limit
 }
 
+uint64_t texture_bytes(const TextureDesc& d) {
+  const uint32_t levels = d.mip_levels ? d.mip_levels : full_mip_count(d.width, d.height, d.depth);
+  uint64_t total = 0;
+  for (uint32_t l = 0; l < levels; ++l)
+    total += uint64_t(std::max(1u, d.width >> l)) * std::max(1u, d.height >> l) * std::max(1u, d.depth >> l) * d.layers *
+             d.samples * format_info(d.format).bytes;
+  return total;
+}
+
+uint64_t RenderGraph::resident_estimated_bytes() const {
+  TESSERA_CHECK(compiled_, "RenderGraph::resident_estimated_bytes after compile()");
+  uint64_t total = 0;
+  for (const Res& r : res_)
+    if (r.counted) total += texture_bytes(r.desc);
+  return total;
+}
+
 uint64_t RenderGraph::estimated_bytes() const {
   TESSERA_CHECK(compiled_, "RenderGraph::estimated_bytes after compile()");
   std::vector<uint8_t> used(res_.size(), 0);
@@ -295,16 +318,8 @@ uint64_t RenderGraph::estimated_bytes() const {
   uint64_t total = 0;
   for (size_t h = 0; h < res_.size(); ++h) {
     const Res& r = res_[h];
-    if (!used[h] || r.imported || r.id != kNoResource) continue;
-    if (r.buffer) {
-      total += r.buffer_bytes;
-      continue;
-    }
-    const TextureDesc& d = r.desc;
-    const uint32_t levels = d.mip_levels ? d.mip_levels : full_mip_count(d.width, d.height, d.depth);
-    for (uint32_t l = 0; l < levels; ++l)
-      total += uint64_t(std::max(1u, d.width >> l)) * std::max(1u, d.height >> l) * std::max(1u, d.depth >> l) * d.layers *
-               d.samples * format_info(d.format).bytes;
+    if (!r.counted && (!used[h] || r.imported || r.id != kNoResource)) continue;
+    total += r.buffer ? r.buffer_bytes : texture_bytes(r.desc);
   }
   // Each surviving render pass keeps per-pixel counter images with its record until the frame's records
   // are cleared (Device::passes(), PixelCounts: three 32-bit planes of its render area, the first
@@ -322,7 +337,11 @@ uint64_t RenderGraph::estimated_bytes() const {
 void RenderGraph::execute() {
   if (!compiled_) compile();
   // Refuse before the first allocation rather than be killed by the OS part-way through a frame.
-  const uint64_t need = estimated_bytes(), limit = memory_limit_bytes();
+  // The counted imported textures (histories) exist already: under the host's MemAvailable they are out of
+  // it, so they are added back; a fixed TESSERA_MEMORY_LIMIT_BYTES covers them like everything else.
+  const uint64_t need = estimated_bytes();
+  uint64_t limit = memory_limit_bytes();
+  if (!std::getenv("TESSERA_MEMORY_LIMIT_BYTES") && limit != std::numeric_limits<uint64_t>::max()) limit += resident_estimated_bytes();
   if (need > limit) {
     char msg[256];
     std::snprintf(msg, sizeof msg, "the frame's render targets and buffers need %.2f GiB, more than the %.2f GiB of memory available "

@@ -28,6 +28,8 @@ struct GraphView {
 // The memory a run may use for its frame resources: TESSERA_MEMORY_LIMIT_BYTES if set, else the host's
 // available memory (MemAvailable), so a frame that cannot fit is refused instead of killed half-way.
 uint64_t memory_limit_bytes();
+// Bytes of a texture's storage: every level, layer, slice and sample.
+uint64_t texture_bytes(const TextureDesc& desc);
 
 class RenderGraph {
  public:
@@ -44,6 +46,9 @@ class RenderGraph {
   Handle create_buffer(const std::string& name, size_t size_bytes);  // likewise, zero-filled
   Handle import_texture(const std::string& name, ResourceId id);    // lives outside the graph
   Handle import_buffer(const std::string& name, ResourceId id);
+  // An imported texture whose storage this run made for its frames (a history's ping-pong pair): it counts
+  // in estimated_bytes() like the graph's own, since it is part of what the frame needs.
+  void count_in_estimate(Handle h);
   void mark_output(Handle h);                                     // a frame result: its writers are never culled
   // A pass a feature did not add because it has nothing to do (a volumetric effect without media):
   // listed in culled() with the reason, after the passes compile() culls.
@@ -115,9 +120,13 @@ class RenderGraph {
 
   void compile();  // throws InternalError on misuse: a never-written texture read, a colour feedback loop
   void execute();  // throws InputError, before creating anything, when estimated_bytes() exceeds memory_limit_bytes()
-  // Bytes of the textures and buffers the surviving passes create (imported ones excluded): the frame's
-  // resources all live until the graph ends, so this is its peak. After compile().
+  // Bytes of the textures and buffers the surviving passes create, plus the imported textures marked with
+  // count_in_estimate() (other imported ones excluded): the frame's resources all live until the graph
+  // ends, so this is its peak. After compile().
   uint64_t estimated_bytes() const;
+  // The part of estimated_bytes() that already exists (the counted imported textures) and so is already
+  // out of the host's available memory.
+  uint64_t resident_estimated_bytes() const;
 
   struct Culled {
     std::string name, reason;
@@ -156,7 +165,7 @@ class RenderGraph {
     bool buffer = false;
     TextureDesc desc;
     size_t buffer_bytes = 0;
-    bool imported = false, output = false;
+    bool imported = false, output = false, counted = false;
     ResourceId id = kNoResource;
     int first = -1, last = -1;
   };

@@ -451,9 +451,12 @@ TEST(Cli, ExportedDefaultSceneRendersTheSame) {
     for (const char* k : {"fragments_rasterized", "fragments_depth_passed", "fragments_shaded", "texel_fetches", "covered_pixels",
                           "quads", "blend_ops", "vertices_fetched", "vertices_shaded", "primitives_in", "primitives_rasterized",
                           "lit_fragments", "helper_invocations"})
-      if (a.contains(k)) EXPECT_EQ(a.at(k), b.at(k)) << a.at("name") << " " << k;
-    if (a.contains("lights_evaluated") && a.at("lights_evaluated").get<double>() > 0)
+      if (a.contains(k)) {
+        EXPECT_EQ(a.at(k), b.at(k)) << a.at("name") << " " << k;
+      }
+    if (a.contains("lights_evaluated") && a.at("lights_evaluated").get<double>() > 0) {
       EXPECT_NEAR(b.at("lights_evaluated").get<double>() / a.at("lights_evaluated").get<double>(), 1.0, 1e-3);
+    }
   }
   const json* a = find_pass(stats[0], "forward");
   ASSERT_TRUE(a);
@@ -628,6 +631,28 @@ TEST(Cli, AFrameTooLargeForMemoryIsRefusedBeforeRendering) {
   const int status = std::system(cmd.c_str());
   EXPECT_EQ(WEXITSTATUS(status), 2);
   EXPECT_NE(read_file(dir + "/err.txt").find("need"), std::string::npos);
+}
+
+// A history's pair is made before the frame's graph, so it is checked on its own: the clouds' full-
+// resolution scatter history at 64x48 is two RGBA16F textures, 2 x 64 x 48 x 8 = 49 152 B. One byte less
+// refuses it by name; exactly that passes the pair and the frame, whose other targets do not fit, is refused.
+TEST(Cli, AHistoryTooLargeForMemoryIsRefusedByName) {
+  const std::string dir = test_dir(), out = dir + "/out";
+  auto run_with_limit = [&](uint64_t limit) {
+    const std::string cmd = "TESSERA_MEMORY_LIMIT_BYTES=" + std::to_string(limit) + " " + quote(TESSERA_BINARY) +
+                            " run --width 64 --height 48 --effects clouds --set clouds.resolution=full --set clouds.temporal=on"
+                            " --out " + quote(out) + " >/dev/null 2>" + quote(dir + "/err.txt");
+    return WEXITSTATUS(std::system(cmd.c_str()));
+  };
+  EXPECT_EQ(run_with_limit(49151), 2);
+  std::string err = read_file(dir + "/err.txt");
+  EXPECT_NE(err.find("history 'clouds.scatter'"), std::string::npos) << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_EQ(run_with_limit(49152), 2);
+  err = read_file(dir + "/err.txt");
+  EXPECT_EQ(err.find("history"), std::string::npos) << err;
+  EXPECT_NE(err.find("render targets and buffers need"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(out));
 }
 
 // SIGTERM or SIGINT part-way through a run: the previous run's folder is as it was and no staging

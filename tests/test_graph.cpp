@@ -683,4 +683,28 @@ TEST(Graph, EstimatedBytesInClosedForm) {
   const uint64_t targets = px * 8 * 4 + (px + quarter) * 4 + px * 4 + 1000;
   const uint64_t counters = (px /* main */ + quarter /* small */ + px /* post */) * 12;
   EXPECT_EQ(g.estimated_bytes(), targets + counters);
+  EXPECT_EQ(g.resident_estimated_bytes(), 0u);
+}
+
+// A history's ping-pong pair is imported (it outlives the frame) but made for this run's frames, so it
+// counts: both textures, whether or not a pass reads them, and they are the resident part of the estimate.
+TEST(Graph, CountedImportedTexturesAreInTheEstimate) {
+  Device dev;
+  RenderGraph g(dev);
+  const ResourceId prev_id = dev.create_texture(tex("h.previous", Format::RGBA16F));
+  const ResourceId cur_id = dev.create_texture(tex("h", Format::RGBA16F));
+  const ResourceId other_id = dev.create_texture(tex("input", Format::RGBA8));
+  auto prev = g.import_texture("h.previous", prev_id);
+  auto cur = g.import_texture("h", cur_id);
+  auto other = g.import_texture("input", other_id);  // not counted: someone else's storage
+  g.count_in_estimate(prev);
+  g.count_in_estimate(cur);
+  g.mark_output(cur);
+  g.add_pass("blend", PassKind::Fullscreen, renders({att(cur, LoadOp::DontCare)}, {prev, other}), kNothing);
+  g.compile();
+  const uint64_t px = uint64_t(kW) * kH;
+  EXPECT_EQ(g.resident_estimated_bytes(), 2 * px * 8);
+  EXPECT_EQ(g.estimated_bytes(), 2 * px * 8 + px * 12 /* the blend pass's counter planes */);
+  EXPECT_EQ(texture_bytes(tex("h", Format::RGBA16F)), px * 8);
+  EXPECT_THROW(g.count_in_estimate(g.create_texture(tex("own", Format::RGBA8))), InternalError);
 }

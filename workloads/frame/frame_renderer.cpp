@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <glm/gtc/matrix_transform.hpp>
 #include <cstring>
 #include <queue>
@@ -110,6 +111,16 @@ FrameBuild::History HistoryStore::import(RenderGraph& g, const std::string& name
   if (e.a == kNoResource || !same(e.desc, desc)) {
     if (e.a != kNoResource) dev_.destroy(e.a);
     if (e.b != kNoResource) dev_.destroy(e.b);
+    e.a = e.b = kNoResource;
+    // The pair is made (and cleared) before the graph can refuse the frame, so it is checked on its own.
+    const uint64_t pair_bytes = 2 * texture_bytes(desc), limit = memory_limit_bytes();
+    if (pair_bytes > limit) {
+      char msg[320];
+      std::snprintf(msg, sizeof msg, "history '%s' (two %ux%ux%u textures) needs %.2f GiB, more than the %.2f GiB of memory available "
+                    "(lower --width/--height or the effect's resolution)", name.c_str(), desc.width, desc.height, desc.depth,
+                    double(pair_bytes) / (1ull << 30), double(limit) / (1ull << 30));
+      throw InputError(msg);
+    }
     e.desc = desc;
     TextureDesc pd = desc, cd = desc;
     pd.name = name + ".previous";
@@ -124,6 +135,8 @@ FrameBuild::History HistoryStore::import(RenderGraph& g, const std::string& name
   FrameBuild::History h;
   h.previous = g.import_texture(name + ".previous", e.a);
   h.current = g.import_texture(name, e.b);
+  g.count_in_estimate(h.previous);
+  g.count_in_estimate(h.current);
   g.mark_output(h.current);
   h.valid = valid;
   return h;
