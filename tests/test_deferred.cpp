@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 
 #include "sim/device.h"
@@ -274,6 +275,59 @@ TEST(DeferredOracle, MetalRoughSpheresWithinTheGBufferQuantisation) {
 TEST(DeferredOracle, AlphaBlendModeTestWithinTheGBufferQuantisation) {
   TESSERA_REQUIRE_SCENE(test::scene_path(kAlphaBlend));
   expect_oracle_cases(kAlphaBlend, {{kAlphaBlend, "oct-rgb10a2", "fullscreen", 81}});
+}
+
+// The compact channels through their real formats, against half a step of each (closed forms):
+// RGBA8_SRGB albedo and emissive within 0.5/255 in sRGB space (the format stores the sRGB code), metallic
+// and AO (linear alpha) within 0.5/255, roughness within 1/6 in the 2-bit alpha of xyz-rgb10a2 (levels
+// 0, 1/3, 2/3, 1), 0.5/1023 in oct-rgb10a2's 10-bit blue, and a half's rounding (2^-11 relative, 2^-25
+// absolute below 2^-14) in xyz-rgba16f.
+TEST(GBufferEncoding, CompactChannelsRoundTripWithinHalfAStep) {
+  auto to_srgb = [](double v) { return v <= 0.0031308 ? v * 12.92 : 1.055 * std::pow(v, 1.0 / 2.4) - 0.055; };
+  uint8_t bytes[16];
+  const int n = 4097;
+  double worst_srgb = 0.0, worst_alpha = 0.0, worst_r[3] = {0, 0, 0};
+  for (int i = 0; i < n; ++i) {
+    const float v = float(i) / float(n - 1);
+    encode_color(Format::RGBA8_SRGB, glm::vec4(v, v * v, std::sqrt(v), v), bytes);
+    const glm::vec4 back = decode_color(Format::RGBA8_SRGB, bytes);
+    for (int c = 0; c < 3; ++c) {
+      const double in = c == 0 ? v : c == 1 ? double(v) * v : std::sqrt(double(v));
+      worst_srgb = std::max(worst_srgb, std::abs(to_srgb(back[c]) - to_srgb(in)));
+    }
+    worst_alpha = std::max(worst_alpha, std::abs(double(back.a) - v));
+    const glm::vec3 nrm = glm::normalize(glm::vec3(0.3f, -0.5f, 0.8f));
+    for (NormalEncoding e : {NormalEncoding::XyzRgb10a2, NormalEncoding::OctRgb10a2, NormalEncoding::XyzRgba16f}) {
+      glm::vec4 t;
+      switch (e) {
+        case NormalEncoding::XyzRgb10a2: t = encode_rt1<NormalEncoding::XyzRgb10a2>(nrm, v); break;
+        case NormalEncoding::OctRgb10a2: t = encode_rt1<NormalEncoding::OctRgb10a2>(nrm, v); break;
+        default: t = encode_rt1<NormalEncoding::XyzRgba16f>(nrm, v); break;
+      }
+      encode_color(rt1_format(e), t, bytes);
+      const glm::vec4 b = decode_color(rt1_format(e), bytes);
+      glm::vec3 out;
+      float rough = 0.0f;
+      switch (e) {
+        case NormalEncoding::XyzRgb10a2: decode_rt1<NormalEncoding::XyzRgb10a2>(b, out, rough); break;
+        case NormalEncoding::OctRgb10a2: decode_rt1<NormalEncoding::OctRgb10a2>(b, out, rough); break;
+        default: decode_rt1<NormalEncoding::XyzRgba16f>(b, out, rough); break;
+      }
+      const double err = std::abs(double(rough) - v);
+      const double allowed = e == NormalEncoding::XyzRgb10a2 ? 1.0 / 6.0
+                             : e == NormalEncoding::OctRgb10a2 ? 0.5 / 1023.0
+                                                               : std::max(std::ldexp(double(v), -11), std::ldexp(1.0, -25));
+      worst_r[int(e)] = std::max(worst_r[int(e)], err / allowed);
+    }
+  }
+  const double eps = 1e-6;  // float arithmetic of the conversions
+  std::printf("sRGB %.3g of 0.5/255, alpha %.3g of 0.5/255, roughness %.3f / %.3f / %.3f of half a step\n",
+              worst_srgb / (0.5 / 255), worst_alpha / (0.5 / 255), worst_r[0], worst_r[1], worst_r[2]);
+  EXPECT_LE(worst_srgb, 0.5 / 255 + eps);
+  EXPECT_LE(worst_alpha, 0.5 / 255 + eps);
+  for (double w : worst_r) EXPECT_LE(w, 1.0 + 1e-4);
+  // The steps are reached (the bounds are tight, not loose): the 2-bit alpha's worst error is its half step.
+  EXPECT_GT(worst_r[int(NormalEncoding::XyzRgb10a2)], 0.99);
 }
 
 namespace {
