@@ -219,11 +219,18 @@ Scene load_case_scene(const std::string& name) {
 // error is the G-buffer's quantisation: albedo in 8-bit sRGB, metallic 8-bit, emissive and AO 8-bit, the
 // normal per encoding, roughness 2 bits (xyz-rgb10a2) or 10 bits (oct) or half (rgba16f), and position
 // from depth (D32F; D24S8 with volumes, whose half-float additive blending per light adds rounding).
-// PSNR uses the reference's peak (emissive panels make it 25.6 on the default scene). Floors: the values
-// measured on 2026-12-13 (default 90.8 / 83.9 / 66.8 / 84.0 dB for rgba16f / oct / xyz10 / volumes,
-// DamagedHelmet 78.3 / 78.2 / 64.7 / 78.2, MetalRoughSpheres 93.7 / 90.5 / 60.8 / 90.5, AlphaBlendModeTest
-// oct 84.6) less 3 dB for last-bit differences between compilers. The order is the physics: the 2-bit
-// roughness of xyz-rgb10a2 costs 13-30 dB; octahedral 10+10 and half xyz are close.
+// PSNR uses the reference's peak (emissive panels make it 25.6 on the default scene).
+// The bound is stated where the quantisation acts, per channel, in closed form: each compact channel
+// within half its step (GBufferEncoding.CompactChannelsRoundTripWithinHalfAStep, the normals' angular
+// table), and nothing else lost on the way through the G-buffer (gbuffer=float32 without lights equals
+// forward bit for bit, DeferredOracle.Float32GBufferWithoutLightsEqualsForwardBitForBit). An image-level
+// PSNR bound cannot follow from those steps alone: the lit image's sensitivity to a normal or roughness
+// step is GGX's, which grows as 1/roughness^2 at a highlight (and a 2-bit roughness step is 1/6), so it
+// depends on each pixel's material and lights. The floors below are therefore regression guards, not
+// bounds: the values measured on 2026-12-13 (default 90.8 / 83.9 / 66.8 / 84.0 dB for rgba16f / oct /
+// xyz10 / volumes, DamagedHelmet 78.3 / 78.2 / 64.7 / 78.2, MetalRoughSpheres 93.7 / 90.5 / 60.8 / 90.5,
+// AlphaBlendModeTest oct 84.6) less 3 dB for last-bit differences between compilers. The order is the
+// physics: the 2-bit roughness of xyz-rgb10a2 costs 13-30 dB; octahedral 10+10 and half xyz are close.
 namespace {
 // Runs the cases of one scene against brute-force forward; the scene must exist (callers skip otherwise).
 void expect_oracle_cases(const std::string& scene_name, const std::vector<OracleCase>& cases) {
@@ -275,6 +282,54 @@ TEST(DeferredOracle, MetalRoughSpheresWithinTheGBufferQuantisation) {
 TEST(DeferredOracle, AlphaBlendModeTestWithinTheGBufferQuantisation) {
   TESSERA_REQUIRE_SCENE(test::scene_path(kAlphaBlend));
   expect_oracle_cases(kAlphaBlend, {{kAlphaBlend, "oct-rgb10a2", "fullscreen", 81}});
+}
+
+// The compact G-buffer's error, taken apart. With every target RGBA32F (gbuffer=float32) nothing is
+// quantised on the way through the G-buffer, so without lights (ambient x albedo x AO + emissive, which
+// read RT0 and RT2 and classify background by depth) deferred equals brute-force forward bit for bit.
+// The light loop adds the position reconstructed from depth instead of the interpolated one (the view and
+// light vectors move by the depth's rounding, which a highlight or a falloff amplifies); the compact
+// encodings add each channel's rounding, within half its step (GBufferEncoding.CompactChannelsRound-
+// TripWithinHalfAStep and the normals' angular table).
+namespace {
+void expect_float32_gbuffer_exact_without_lights(const std::string& scene_name) {
+  Scene scene = load_case_scene(scene_name);
+  for (Light& l : scene.lights) l.intensity = 0.0f;
+  // A scene without lights would get the default directional light: give it one that is dark instead.
+  if (scene.lights.empty()) {
+    Light dark;
+    dark.type = LightType::Directional;
+    dark.intensity = 0.0f;
+    scene.lights.push_back(dark);
+    Node n;
+    n.light = 0;
+    scene.nodes.push_back(n);
+    scene.roots.push_back(int(scene.nodes.size() - 1));
+  }
+  ViewRequest view = small_view(0);
+  view.width = 160;
+  view.height = 90;
+  const Result ref = render(scene, "forward", brute_force(), view);
+  for (const char* n : {"xyz-rgb10a2", "oct-rgb10a2", "xyz-rgba16f"}) {
+    const Result d = render(scene, "deferred", {{"normals", n}, {"gbuffer", "float32"}}, view);
+    ASSERT_EQ(ref.hdr.size(), d.hdr.size());
+    size_t differ = 0, lit = 0;
+    for (size_t i = 0; i < ref.hdr.size(); ++i) {
+      differ += glm::vec3(ref.hdr[i]) != glm::vec3(d.hdr[i]);
+      lit += glm::vec3(ref.hdr[i]) != glm::vec3(0.0f);
+    }
+    EXPECT_EQ(differ, 0u) << scene_name << " " << n;
+    EXPECT_GT(lit, 500u) << scene_name << ": the view must show the scene";
+  }
+}
+}  // namespace
+
+TEST(DeferredOracle, Float32GBufferWithoutLightsEqualsForwardBitForBit) {
+  expect_float32_gbuffer_exact_without_lights("default");
+  for (const char* name : {kHelmet, kSpheres, kAlphaBlend}) {
+    if (!std::filesystem::exists(test::scene_path(name))) GTEST_SKIP() << "scene not found: " << test::scene_path(name);
+    expect_float32_gbuffer_exact_without_lights(name);
+  }
 }
 
 // The compact channels through their real formats, against half a step of each (closed forms):

@@ -282,7 +282,10 @@ class Deferred final : public ForwardFamilyWorkload {
          "separate passes, or one render pass with subpasses and a transient G-buffer (input attachments)"},
         {"normals", "oct-rgb10a2", {"xyz-rgb10a2", "oct-rgb10a2", "xyz-rgba16f"},
          "RT1 layout: xyz + 2-bit roughness in RGB10A2, octahedral + 10-bit roughness in RGB10A2, or xyz in RGBA16F"},
-        {"msaa", "1", {"1", "2", "4"}, "samples per pixel of the G-buffer and depth"}};
+        {"msaa", "1", {"1", "2", "4"}, "samples per pixel of the G-buffer and depth"},
+        {"gbuffer", "compact", {"compact", "float32"},
+         "compact: RT0 and RT2 RGBA8_SRGB, RT1 per `normals`; float32: the same layouts in RGBA32F, unquantised "
+         "(what the compact encodings cost in image and in bytes)"}};
     for (const OptionSpec& c : lighting_common_options()) o.push_back(c);
     return o;
   }
@@ -290,6 +293,7 @@ class Deferred final : public ForwardFamilyWorkload {
     common_ = parse_forward_common(v);
     volumes_ = v.at("lighting") == "volumes";
     subpass_ = v.at("merge") == "subpass";
+    float32_ = v.at("gbuffer") == "float32";
     const std::string& n = v.at("normals");
     encoding_ = n == "xyz-rgb10a2" ? NormalEncoding::XyzRgb10a2
                 : n == "oct-rgb10a2" ? NormalEncoding::OctRgb10a2 : NormalEncoding::XyzRgba16f;
@@ -343,6 +347,7 @@ class Deferred final : public ForwardFamilyWorkload {
   float emissive_scale_ = 1.0f;
   bool volumes_ = false, subpass_ = false;
   NormalEncoding encoding_ = NormalEncoding::OctRgb10a2;
+  bool float32_ = false;  // gbuffer=float32: every G-buffer target RGBA32F; the shaders do not change
   DeferredFrame df_;
 };
 
@@ -546,9 +551,11 @@ std::vector<FrameNode> Deferred::frame_nodes(Device& dev, const FrameInput& in, 
 
 void Deferred::add_gbuffer_targets(FrameBuild& f) {
   const uint32_t n = common_.msaa;
-  df_.albedo = f.graph.create_texture(f.texture("gbuffer.albedo_metallic", Format::RGBA8_SRGB, n));
-  df_.normal = f.graph.create_texture(f.texture("gbuffer.normal_roughness", rt1_format(encoding_), n));
-  df_.emissive = f.graph.create_texture(f.texture("gbuffer.emissive_ao", Format::RGBA8_SRGB, n));
+  // The formats quantise, the shaders only lay the values out: in RGBA32F every value stays as computed.
+  const auto compact = [&](Format f) { return float32_ ? Format::RGBA32F : f; };
+  df_.albedo = f.graph.create_texture(f.texture("gbuffer.albedo_metallic", compact(Format::RGBA8_SRGB), n));
+  df_.normal = f.graph.create_texture(f.texture("gbuffer.normal_roughness", compact(rt1_format(encoding_)), n));
+  df_.emissive = f.graph.create_texture(f.texture("gbuffer.emissive_ao", compact(Format::RGBA8_SRGB), n));
   // Light volumes need a stencil: D24S8 then, else D32F (the precision position reconstruction wants).
   df_.depth = f.graph.create_texture(f.texture("depth", volumes_ ? Format::D24S8 : Format::D32F, n));
   df_.hdr = f.graph.create_texture(f.texture("hdr", Format::RGBA16F));
