@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 
 #include "sim/device.h"
@@ -218,11 +219,18 @@ Scene load_case_scene(const std::string& name) {
 // error is the G-buffer's quantisation: albedo in 8-bit sRGB, metallic 8-bit, emissive and AO 8-bit, the
 // normal per encoding, roughness 2 bits (xyz-rgb10a2) or 10 bits (oct) or half (rgba16f), and position
 // from depth (D32F; D24S8 with volumes, whose half-float additive blending per light adds rounding).
-// PSNR uses the reference's peak (emissive panels make it 25.6 on the default scene). Floors: the values
-// measured on 2026-12-13 (default 90.8 / 83.9 / 66.8 / 84.0 dB for rgba16f / oct / xyz10 / volumes,
-// DamagedHelmet 78.3 / 78.2 / 64.7 / 78.2, MetalRoughSpheres 93.7 / 90.5 / 60.8 / 90.5, AlphaBlendModeTest
-// oct 84.6) less 3 dB for last-bit differences between compilers. The order is the physics: the 2-bit
-// roughness of xyz-rgb10a2 costs 13-30 dB; octahedral 10+10 and half xyz are close.
+// PSNR uses the reference's peak (emissive panels make it 25.6 on the default scene).
+// The bound is stated where the quantisation acts, per channel, in closed form: each compact channel
+// within half its step (GBufferEncoding.CompactChannelsRoundTripWithinHalfAStep, the normals' angular
+// table), and nothing else lost on the way through the G-buffer (gbuffer=float32 without lights equals
+// forward bit for bit, DeferredOracle.Float32GBufferWithoutLightsEqualsForwardBitForBit). An image-level
+// PSNR bound cannot follow from those steps alone: the lit image's sensitivity to a normal or roughness
+// step is GGX's, which grows as 1/roughness^2 at a highlight (and a 2-bit roughness step is 1/6), so it
+// depends on each pixel's material and lights. The floors below are therefore regression guards, not
+// bounds: the values measured on 2026-12-13 (default 90.8 / 83.9 / 66.8 / 84.0 dB for rgba16f / oct /
+// xyz10 / volumes, DamagedHelmet 78.3 / 78.2 / 64.7 / 78.2, MetalRoughSpheres 93.7 / 90.5 / 60.8 / 90.5,
+// AlphaBlendModeTest oct 84.6) less 3 dB for last-bit differences between compilers. The order is the
+// physics: the 2-bit roughness of xyz-rgb10a2 costs 13-30 dB; octahedral 10+10 and half xyz are close.
 namespace {
 // Runs the cases of one scene against brute-force forward; the scene must exist (callers skip otherwise).
 void expect_oracle_cases(const std::string& scene_name, const std::vector<OracleCase>& cases) {
@@ -274,6 +282,107 @@ TEST(DeferredOracle, MetalRoughSpheresWithinTheGBufferQuantisation) {
 TEST(DeferredOracle, AlphaBlendModeTestWithinTheGBufferQuantisation) {
   TESSERA_REQUIRE_SCENE(test::scene_path(kAlphaBlend));
   expect_oracle_cases(kAlphaBlend, {{kAlphaBlend, "oct-rgb10a2", "fullscreen", 81}});
+}
+
+// The compact G-buffer's error, taken apart. With every target RGBA32F (gbuffer=float32) nothing is
+// quantised on the way through the G-buffer, so without lights (ambient x albedo x AO + emissive, which
+// read RT0 and RT2 and classify background by depth) deferred equals brute-force forward bit for bit.
+// The light loop adds the position reconstructed from depth instead of the interpolated one (the view and
+// light vectors move by the depth's rounding, which a highlight or a falloff amplifies); the compact
+// encodings add each channel's rounding, within half its step (GBufferEncoding.CompactChannelsRound-
+// TripWithinHalfAStep and the normals' angular table).
+namespace {
+void expect_float32_gbuffer_exact_without_lights(const std::string& scene_name) {
+  Scene scene = load_case_scene(scene_name);
+  for (Light& l : scene.lights) l.intensity = 0.0f;
+  // A scene without lights would get the default directional light: give it one that is dark instead.
+  if (scene.lights.empty()) {
+    Light dark;
+    dark.type = LightType::Directional;
+    dark.intensity = 0.0f;
+    scene.lights.push_back(dark);
+    Node n;
+    n.light = 0;
+    scene.nodes.push_back(n);
+    scene.roots.push_back(int(scene.nodes.size() - 1));
+  }
+  ViewRequest view = small_view(0);
+  view.width = 160;
+  view.height = 90;
+  const Result ref = render(scene, "forward", brute_force(), view);
+  for (const char* n : {"xyz-rgb10a2", "oct-rgb10a2", "xyz-rgba16f"}) {
+    const Result d = render(scene, "deferred", {{"normals", n}, {"gbuffer", "float32"}}, view);
+    ASSERT_EQ(ref.hdr.size(), d.hdr.size());
+    size_t differ = 0, lit = 0;
+    for (size_t i = 0; i < ref.hdr.size(); ++i) {
+      differ += glm::vec3(ref.hdr[i]) != glm::vec3(d.hdr[i]);
+      lit += glm::vec3(ref.hdr[i]) != glm::vec3(0.0f);
+    }
+    EXPECT_EQ(differ, 0u) << scene_name << " " << n;
+    EXPECT_GT(lit, 500u) << scene_name << ": the view must show the scene";
+  }
+}
+}  // namespace
+
+TEST(DeferredOracle, Float32GBufferWithoutLightsEqualsForwardBitForBit) {
+  expect_float32_gbuffer_exact_without_lights("default");
+  for (const char* name : {kHelmet, kSpheres, kAlphaBlend}) {
+    if (!std::filesystem::exists(test::scene_path(name))) GTEST_SKIP() << "scene not found: " << test::scene_path(name);
+    expect_float32_gbuffer_exact_without_lights(name);
+  }
+}
+
+// The compact channels through their real formats, against half a step of each (closed forms):
+// RGBA8_SRGB albedo and emissive within 0.5/255 in sRGB space (the format stores the sRGB code), metallic
+// and AO (linear alpha) within 0.5/255, roughness within 1/6 in the 2-bit alpha of xyz-rgb10a2 (levels
+// 0, 1/3, 2/3, 1), 0.5/1023 in oct-rgb10a2's 10-bit blue, and a half's rounding (2^-11 relative, 2^-25
+// absolute below 2^-14) in xyz-rgba16f.
+TEST(GBufferEncoding, CompactChannelsRoundTripWithinHalfAStep) {
+  auto to_srgb = [](double v) { return v <= 0.0031308 ? v * 12.92 : 1.055 * std::pow(v, 1.0 / 2.4) - 0.055; };
+  uint8_t bytes[16];
+  const int n = 4097;
+  double worst_srgb = 0.0, worst_alpha = 0.0, worst_r[3] = {0, 0, 0};
+  for (int i = 0; i < n; ++i) {
+    const float v = float(i) / float(n - 1);
+    encode_color(Format::RGBA8_SRGB, glm::vec4(v, v * v, std::sqrt(v), v), bytes);
+    const glm::vec4 back = decode_color(Format::RGBA8_SRGB, bytes);
+    for (int c = 0; c < 3; ++c) {
+      const double in = c == 0 ? v : c == 1 ? double(v) * v : std::sqrt(double(v));
+      worst_srgb = std::max(worst_srgb, std::abs(to_srgb(back[c]) - to_srgb(in)));
+    }
+    worst_alpha = std::max(worst_alpha, std::abs(double(back.a) - v));
+    const glm::vec3 nrm = glm::normalize(glm::vec3(0.3f, -0.5f, 0.8f));
+    for (NormalEncoding e : {NormalEncoding::XyzRgb10a2, NormalEncoding::OctRgb10a2, NormalEncoding::XyzRgba16f}) {
+      glm::vec4 t;
+      switch (e) {
+        case NormalEncoding::XyzRgb10a2: t = encode_rt1<NormalEncoding::XyzRgb10a2>(nrm, v); break;
+        case NormalEncoding::OctRgb10a2: t = encode_rt1<NormalEncoding::OctRgb10a2>(nrm, v); break;
+        default: t = encode_rt1<NormalEncoding::XyzRgba16f>(nrm, v); break;
+      }
+      encode_color(rt1_format(e), t, bytes);
+      const glm::vec4 b = decode_color(rt1_format(e), bytes);
+      glm::vec3 out;
+      float rough = 0.0f;
+      switch (e) {
+        case NormalEncoding::XyzRgb10a2: decode_rt1<NormalEncoding::XyzRgb10a2>(b, out, rough); break;
+        case NormalEncoding::OctRgb10a2: decode_rt1<NormalEncoding::OctRgb10a2>(b, out, rough); break;
+        default: decode_rt1<NormalEncoding::XyzRgba16f>(b, out, rough); break;
+      }
+      const double err = std::abs(double(rough) - v);
+      const double allowed = e == NormalEncoding::XyzRgb10a2 ? 1.0 / 6.0
+                             : e == NormalEncoding::OctRgb10a2 ? 0.5 / 1023.0
+                                                               : std::max(std::ldexp(double(v), -11), std::ldexp(1.0, -25));
+      worst_r[int(e)] = std::max(worst_r[int(e)], err / allowed);
+    }
+  }
+  const double eps = 1e-6;  // float arithmetic of the conversions
+  std::printf("sRGB %.3g of 0.5/255, alpha %.3g of 0.5/255, roughness %.3f / %.3f / %.3f of half a step\n",
+              worst_srgb / (0.5 / 255), worst_alpha / (0.5 / 255), worst_r[0], worst_r[1], worst_r[2]);
+  EXPECT_LE(worst_srgb, 0.5 / 255 + eps);
+  EXPECT_LE(worst_alpha, 0.5 / 255 + eps);
+  for (double w : worst_r) EXPECT_LE(w, 1.0 + 1e-4);
+  // The steps are reached (the bounds are tight, not loose): the 2-bit alpha's worst error is its half step.
+  EXPECT_GT(worst_r[int(NormalEncoding::XyzRgb10a2)], 0.99);
 }
 
 namespace {
