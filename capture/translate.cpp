@@ -1299,10 +1299,12 @@ void Translator::pipeline_created(VkPipeline p, const VkGraphicsPipelineCreateIn
     }
     S.blend_constant = glm::vec4(b.blendConstants[0], b.blendConstants[1], b.blendConstants[2], b.blendConstants[3]);
   }
-  if (ci.pDynamicState)
-    for (uint32_t i = 0; i < ci.pDynamicState->dynamicStateCount; ++i)
+  if (ci.pDynamicState) {
+    for (uint32_t i = 0; i < ci.pDynamicState->dynamicStateCount; ++i) {
       if (ci.pDynamicState->pDynamicStates[i] == VK_DYNAMIC_STATE_VIEWPORT) P.dynamic_viewport = true;
       else if (ci.pDynamicState->pDynamicStates[i] == VK_DYNAMIC_STATE_SCISSOR) P.dynamic_scissor = true;
+    }
+  }
   if (ci.pViewportState && ci.pViewportState->pViewports && ci.pViewportState->viewportCount) P.viewport = ci.pViewportState->pViewports[0];
   if (ci.pViewportState && ci.pViewportState->pScissors && ci.pViewportState->scissorCount)
     P.scissor = ci.pViewportState->pScissors[0], P.has_scissor = true;
