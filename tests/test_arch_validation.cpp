@@ -153,6 +153,23 @@ TEST(ArchValidation, ArmSubpassMergeSavesBandwidth) {
                            "subpass merge, share of attachment DRAM saved");
 }
 
+namespace {
+// One functional frame of the forward workload on `scene` at 480x270 (the camera framing its bounds),
+// observed by `observer` (the models must have begun their frame).
+void render_forward_480x270(Device& dev, const Scene& scene, PipelineObserver* observer) {
+  auto w = make_workload("forward");
+  w->configure(resolve_options(*w, {}));
+  FrameRenderer renderer(*w, make_effects(""));
+  renderer.prepare(dev, scene);
+  ViewRequest view;
+  view.width = 480;
+  view.height = 270;
+  dev.set_observer(observer);
+  renderer.render(dev, make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f));
+  dev.set_observer(nullptr);
+}
+}  // namespace
+
 // Antochi et al., LNCS 3133 (2004): the scene buffer (binned primitives) grows as tiles shrink, by the
 // overlap factor (1 + w/tw)(1 + h/th) of a w x h bounding box on tw x th tiles. Ours: fixed tiles of 16,
 // 32 and 64 px on the default scene (forward, 480x270, flat tiler): the (primitive, tile) pairs and the
@@ -167,17 +184,8 @@ TEST(ArchValidation, AntochiSceneBufferFallsWithTileSize) {
     Device dev;
     std::unique_ptr<ArchModel> model = make_arch_model(cfg);
     model->attach_device(&dev);
-    auto w = make_workload("forward");
-    w->configure(resolve_options(*w, {}));
-    FrameRenderer renderer(*w, make_effects(""));
-    renderer.prepare(dev, scene);
-    ViewRequest view;
-    view.width = 480;
-    view.height = 270;
-    dev.set_observer(model.get());
     model->begin_frame(0);
-    renderer.render(dev, make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f));
-    dev.set_observer(nullptr);
+    render_forward_480x270(dev, scene, model.get());
     const uint64_t pb = bytes(model->frame(), Traffic::ParameterBuffer), pairs = model->frame().binning.primitive_tile_pairs;
     EXPECT_LT(pb, previous_pb) << side << " px tiles";
     EXPECT_LT(pairs, previous_pairs) << side << " px tiles";
@@ -200,18 +208,9 @@ double afbc_delta(const Scene& scene) {
     m->attach_device(&dev);
     fan.add(m);
   }
-  auto w = make_workload("forward");
-  w->configure(resolve_options(*w, {}));
-  FrameRenderer renderer(*w, make_effects(""));
-  renderer.prepare(dev, scene);
-  ViewRequest view;
-  view.width = 480;
-  view.height = 270;
-  dev.set_observer(&fan);
   on->begin_frame(0);
   off->begin_frame(0);
-  renderer.render(dev, make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f));
-  dev.set_observer(nullptr);
+  render_forward_480x270(dev, scene, &fan);
   const PassCost& a = on->frame();
   const PassCost& b = off->frame();
   EXPECT_LT(bytes(a, Traffic::AttachmentStore), bytes(b, Traffic::AttachmentStore));
