@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <functional>
+#include <type_traits>
 
 #include "analysis/charts.h"
 #include "analysis/compare.h"
@@ -101,23 +102,18 @@ class RunReport::Capture final : public PipelineObserver {
     static const char* kNames[4] = {"R", "G", "B", "A"};
     const int channels = std::max<int>(1, fi.channels);
     for (int c = 0; c < channels; ++c) img.names.push_back(kNames[c]);
-    if (half) {
-      img.half_planes.assign(channels, std::vector<uint16_t>(n));
+    // Every texel's channels into `planes`, as float or as half bits.
+    auto capture = [&](auto& planes, auto convert) {
+      planes.assign(channels, typename std::decay_t<decltype(planes)>::value_type(n));
       tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
         for (uint32_t x = 0; x < img.width; ++x) {
-          glm::vec4 v = t.load(level, layer, x, y, 0);
-          for (int c = 0; c < channels; ++c) img.half_planes[c][size_t(y) * img.width + x] = float_to_half(v[c]);
+          const glm::vec4 v = t.load(level, layer, x, y, 0);
+          for (int c = 0; c < channels; ++c) planes[c][size_t(y) * img.width + x] = convert(v[c]);
         }
       });
-      return img;
-    }
-    img.planes.assign(channels, std::vector<float>(n));
-    tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
-      for (uint32_t x = 0; x < img.width; ++x) {
-        glm::vec4 v = t.load(level, layer, x, y, 0);
-        for (int c = 0; c < channels; ++c) img.planes[c][size_t(y) * img.width + x] = v[c];
-      }
-    });
+    };
+    if (half) capture(img.half_planes, [](float f) { return float_to_half(f); });
+    else capture(img.planes, [](float f) { return f; });
     return img;
   }
   static ExrPixel pixel_type(Format f) {

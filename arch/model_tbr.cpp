@@ -379,11 +379,6 @@ class TileModel final : public ObservingModel {
     const uint64_t pairs = start[tiles];
     BinnedMisses out;
     if (pairs == 0 || rects.empty()) return out;
-    std::vector<uint32_t> list(pairs);  // per tile, its primitives in order
-    std::vector<uint64_t> fill(start.begin(), start.end() - 1);
-    for (uint32_t p = 0; p < rects.size(); ++p)
-      for (uint32_t y = rects[p].y0; y <= rects[p].y1; ++y)
-        for (uint32_t x = rects[p].x0; x <= rects[p].x1; ++x) list[fill[size_t(y) * tx + x]++] = p;
     const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
     struct Stream {
       SetAssocCache cache;
@@ -404,12 +399,15 @@ class TileModel final : public ObservingModel {
     };
     const double entry = pb_bytes / double(pairs), record = vertex_written / double(rects.size());
     const double read = vertex_reads / double(pairs);
-    std::vector<uint64_t> written(start.begin(), start.end() - 1);
+    // Binning, in submission order: each primitive's record, then its entry k in each tile's list.
+    std::vector<uint32_t> list(pairs);  // per tile, its primitives in order
+    std::vector<uint64_t> fill(start.begin(), start.end() - 1);
     for (uint32_t p = 0; p < rects.size(); ++p) {
       touch(vx, p * record, (p + 1) * record, false);
       for (uint32_t y = rects[p].y0; y <= rects[p].y1; ++y)
         for (uint32_t x = rects[p].x0; x <= rects[p].x1; ++x) {
-          const uint64_t k = written[size_t(y) * tx + x]++;
+          const uint64_t k = fill[size_t(y) * tx + x]++;
+          list[k] = p;
           touch(pb, double(k) * entry, double(k + 1) * entry, false);
         }
     }

@@ -90,7 +90,6 @@ class Module {
   std::vector<uint32_t> nonsemantic;
   bool early_fragment_tests = false, depth_replacing = false, discards = false;
   bool buffer_writes = false;            // stores or atomics reach a storage buffer
-  std::set<uint32_t> storage_pointers;   // ids of pointers into storage buffers (while parsing)
   uint32_t header_bytes = 64;
   ShaderCost cost;
   int max_location = -1;
@@ -226,6 +225,7 @@ Module::Module(const std::string& nm, Stage st, const std::string& entry, const 
   label_at.assign(bound, kNone);
   // The interface: which descriptor each buffer and texture slot holds.
   std::map<std::pair<int, int>, int> buffer_slot, texture_slot, image_slot;
+  std::set<uint32_t> storage_pointers;  // ids of pointers into storage buffers, for buffer_writes
   try {
     const nlohmann::json j = nlohmann::json::parse(interface);
     header_bytes = j.value("header_bytes", 64u);

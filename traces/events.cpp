@@ -1,7 +1,6 @@
 #include "traces/events.h"
 
 #include <tbb/parallel_for.h>
-#include <sys/mman.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -497,24 +496,10 @@ EventReader::EventReader(const std::string& path) : path_(path) {
   }
   resources_.assign(file.begin() + long(secs[1].off), file.begin() + long(secs[1].off + secs[1].n));
   if (secs[2].raw > (uint64_t(1) << 40)) fail("events section claims an impossible size");
-  events_.allocate(size_t(secs[2].raw));
+  events_.resize(size_t(secs[2].raw));  // uninitialised: inflate writes every byte
   uLongf out_n = uLongf(events_.size());
   const int rc = uncompress(events_.data(), &out_n, file.data() + secs[2].off, uLong(secs[2].n));
   if (rc != Z_OK || out_n != events_.size()) fail("events section does not inflate to its recorded size (damaged file)");
-}
-
-void EventReader::Bytes::allocate(size_t bytes) {
-  constexpr size_t kHuge = size_t(2) << 20;
-  void* q = nullptr;
-  if (bytes >= 2 * kHuge) {
-    q = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
-    if (q) madvise(q, (bytes + kHuge - 1) / kHuge * kHuge, MADV_HUGEPAGE);  // a hint: failure is harmless
-  } else {
-    q = std::malloc(std::max<size_t>(bytes, 1));
-  }
-  if (!q) throw std::bad_alloc();
-  p.reset(static_cast<uint8_t*>(q));
-  n = bytes;
 }
 
 std::function<void(uint64_t, const std::string&)> EventReader::on_error(const char* sec) const {

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/big_alloc.h"
 #include "sim/device.h"
 
 namespace tessera::trace {
@@ -112,14 +113,7 @@ class EventReader {
   std::vector<uint8_t> resources_;
   // The inflated events (tens of MB): not zero-filled first, and on transparent huge pages where the
   // kernel offers them, since zeroing and faulting in 4 KiB pages was a fifth of a fast recost.
-  struct Bytes {
-    std::unique_ptr<uint8_t, void (*)(void*)> p{nullptr, &std::free};
-    size_t n = 0;
-    void allocate(size_t bytes);
-    uint8_t* data() const { return p.get(); }
-    size_t size() const { return n; }
-    uint8_t operator[](size_t i) const { return p.get()[i]; }
-  } events_;
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> events_;
 };
 
 }  // namespace tessera::trace
