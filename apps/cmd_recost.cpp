@@ -160,7 +160,7 @@ int cmd_recost(const RecostArgs& a) {
     throw InputError("--sampling-threshold: must be a finite number >= 0, got " + std::to_string(a.sampling_threshold));
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
-  trace::EventReader reader(a.file);
+  trace::EventReader reader(a.file);  // non-const: the models ask it for tile ops
   const nlohmann::json& m = reader.meta();
   RunInfo info;
   std::vector<std::string> rec_sets;
@@ -217,7 +217,12 @@ int cmd_recost(const RecostArgs& a) {
   };
   hooks.end_frame = [&](int f, const nlohmann::json& j) { report.end_frame_recorded(f, j); };
   if (fidelity == "sampled") recost_sampled(reader, dev, report, info, a);
-  else reader.replay(dev, *report.observer(), hooks);
+  else {
+    // Fast models cost a pass from its recorded fast inputs when the file has them for their key;
+    // the tile ops are inflated and replayed only for passes some model still needs them for.
+    report.set_fast_inputs(reader.fast_inputs());
+    reader.replay(dev, *report.observer(), hooks, reader.fast_inputs());
+  }
   report.add_host_ms("recost", std::chrono::duration<double, std::milli>(Clock::now() - t1).count());
   report.write();
   std::printf("tessera: re-costed %s (%s on %s, %ux%u, %d frame(s)) on %s: stats in %s\n", a.file.c_str(),

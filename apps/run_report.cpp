@@ -167,6 +167,7 @@ void RunReport::add_architecture(const ArchConfig& arch) {
   Arch a;
   a.model = make_arch_model(arch);
   a.model->attach_device(&dev_);
+  a.model->attach_fast_inputs(fast_inputs_);
   a.config = arch.to_json();
   timed_models_.push_back(std::make_unique<TimedModel>(a.model.get(), &model_pass_end_ms_));
   fanout_.add(timed_models_.back().get());
@@ -192,6 +193,12 @@ void RunReport::wait_frame_pngs() {
 void RunReport::set_event_recorder(trace::EventRecorder* r) {
   events_ = r;
   fanout_.add(r);
+  set_fast_inputs(&r->fast_inputs());
+}
+
+void RunReport::set_fast_inputs(FastInputs* f) {
+  fast_inputs_ = f;
+  for (Arch& a : archs_) a.model->attach_fast_inputs(f);
 }
 
 void RunReport::begin_frame(int frame) {

@@ -93,6 +93,8 @@ class RunReport {
   void add_host_ms(const std::string& phase, double ms) { host_ms_[phase] = ms; }
   // --record-events: the recorder sees every model event and each frame's functional stats.
   void set_event_recorder(trace::EventRecorder* r);
+  // Every model (and those added later) records into, or costs from, these fast inputs (arch/fast_inputs.h).
+  void set_fast_inputs(FastInputs* f);
   // Re-costing recorded events (`tessera recost`): no device frames, no images; the observer the events
   // are fed to, and each frame's recorded functional stats in place of end_frame.
   void set_images(bool on) { images_ = on; }
@@ -154,6 +156,7 @@ class RunReport {
   FrameOutput last_out_;
   std::map<std::string, double> host_ms_;
   trace::EventRecorder* events_ = nullptr;
+  FastInputs* fast_inputs_ = nullptr;
   bool images_ = true;
   // Multi-frame runs: frames/NNNN.png is encoded on a worker while the next frame renders, from one of
   // two reused copies of the display image (reused so the copy does not fault in fresh pages each frame).

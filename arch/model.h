@@ -20,6 +20,8 @@
 
 namespace tessera {
 
+class FastInputs;  // arch/fast_inputs.h
+
 // The contract's DRAM traffic categories, in its order.
 enum class Traffic : uint8_t {
   Vertex, Index, Varyings, ParameterBuffer, Texture, AttachmentLoad, AttachmentStore, Resolve, Buffer,
@@ -165,6 +167,9 @@ class ArchModel : public PipelineObserver {
   // Textures are read through the Device (transaction-elimination CRCs and compression are computed
   // from the stored texels). Without a device the model assumes incompressible, always-changed data.
   void attach_device(const Device* dev) { dev_ = dev; }
+  // Recorded fast inputs (arch/fast_inputs.h): a fast model records its per-pass inputs into a recording
+  // store, or takes them from a replay store instead of the tile streams. Null: neither.
+  void attach_fast_inputs(FastInputs* f) { fast_inputs_ = f; }
   // A new frame: the frame total restarts; per-attachment history (TE CRCs) is kept.
   virtual void begin_frame(int frame_index);
   // Optional, in the order of Device::draw calls: the shader cost annotations and vertex layout of a
@@ -183,6 +188,7 @@ class ArchModel : public PipelineObserver {
   void finish_pass(PassCost cost);
   const ArchConfig cfg_;
   const Device* dev_ = nullptr;
+  FastInputs* fast_inputs_ = nullptr;
   std::vector<DrawCost> pending_draws_;  // on_draw calls since the last pass ended
   uint32_t subpass_ = 0;                 // current subpass (reset when a pass begins)
   // Bytes shaders wrote to buffers in this frame's earlier passes (light lists): the part of a large

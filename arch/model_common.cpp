@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "fast_inputs_codec.h"
 #include "model_parts.h"
 #include "sim/common.h"
 #include "sim/raster.h"
@@ -668,6 +669,42 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   if (!compute_pass_) {
     grid_ = cost_grid(d);
   }
+  fast_pass_ = passes_begun_++;
+  fast_blob_ = nullptr;
+  if (fast_inputs_) {
+    const uint64_t tb = uint64_t(cfg_.i("cache.texture_bytes"));
+    const uint32_t tl = uint32_t(cfg_.i("cache.texture_line_bytes"));
+    fast_key_ = compute_pass_ ? fast_compute_key(tb, tl) : fast_render_key(grid_, hsr_, tb, tl);
+    if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
+      if (!detailed_) fast_blob_ = fast_inputs_->find(fast_pass_, fast_key_);
+      if (!fast_blob_) fast_inputs_->need_streams(fast_pass_);
+    }
+  }
+}
+
+std::string ObservingModel::fast_where() const {
+  return fast_inputs_->source() + ": fast inputs of pass " + std::to_string(fast_pass_) + " (" + fast_key_ + ")";
+}
+
+void ObservingModel::fast_compute_inputs() {
+  if (!fast_inputs_) return;
+  const uint64_t bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+  const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
+  if (fast_blob_) {
+    for (IndexedMisses& u : decode_units(*fast_blob_, fast_where())) {
+      if (raster_tiles_.size() <= u.index) raster_tiles_.resize(size_t(u.index) + 1);
+      auto& t = raster_tiles_[u.index];
+      if (!t) t = std::make_unique<RasterTileState>();
+      if (!t->texture) t->texture = std::make_unique<TileTextureFootprint>(bytes, line);
+      static_cast<TextureMisses&>(*t->texture) = std::move(u.misses);
+    }
+  } else if (fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_) {
+    std::vector<IndexedMisses> units;
+    for (size_t i = 0; i < raster_tiles_.size(); ++i)
+      if (raster_tiles_[i] && raster_tiles_[i]->texture && raster_tiles_[i]->texture->stats.accesses)
+        units.push_back({uint32_t(i), *raster_tiles_[i]->texture});
+    fast_inputs_->put(fast_pass_, fast_key_, encode_units(units));
+  }
 }
 
 CostGrid ObservingModel::cost_grid(const RenderPassDesc&) const {
@@ -720,6 +757,7 @@ void ObservingModel::on_primitives(const uint32_t* draw, const int16_t* bounds_p
 }
 
 TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
+  if (fast_blob_) return nullptr;  // costed from recorded fast inputs
   std::lock_guard<std::mutex> lock(tiles_mutex_);
   if (!compute_pass_) {
     // A render pass's raster tile: its quads and their reads.
@@ -760,6 +798,7 @@ void ObservingModel::end_pass(const PassRecord& r) {
   if (r.pixels && (width_ == 0 || height_ == 0)) width_ = r.pixels->width, height_ = r.pixels->height;
   draws_ = std::move(pending_draws_);
   pending_draws_.clear();
+  if (compute_pass_) fast_compute_inputs();
   PassCost cost;
   cost.name = r.name;
   cost_pass(r, cost);
@@ -796,6 +835,13 @@ std::vector<PassAttachment> ObservingModel::pass_attachments(const PassRecord& r
 }
 
 std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
+  if (fast_blob_) {
+    FragmentResult res = decode_fragments(*fast_blob_, grid_.tiles(), fast_where());
+    domain_textures_ = std::move(res.domains);
+    domain_tiles_ = std::move(res.domain_tiles);
+    detailed_domains_.clear();
+    return std::move(res.tiles);
+  }
   std::vector<QuadStreamSink*> sinks;
   for (size_t i = 0; i < quad_sinks_.size(); ++i) sinks.push_back(quad_sink_used_[i] ? quad_sinks_[i].get() : nullptr);
   TextureCacheShape shape;
@@ -809,6 +855,8 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
     shape.detailed_tiles = &tile_plan_.sampled;
   }
   FragmentResult res = resolve_fragments(grid_, r.pixels.get(), sinks, hsr_, shape);
+  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_)
+    fast_inputs_->put(fast_pass_, fast_key_, encode_fragments(res));
   domain_textures_ = std::move(res.domains);
   domain_tiles_ = std::move(res.domain_tiles);
   detailed_domains_ = std::move(res.detailed_domains);

@@ -375,6 +375,14 @@ class ObservingModel : public ArchModel {
   void plan_tile_sample(const PassRecord& r);
   void cost_textures_sampled(PassCost& cost, uint64_t l2_bytes);
   double clock_mhz_;
+  // Recorded fast inputs (arch/fast_inputs.h): this pass's ordinal in the run, its key, and in a replay
+  // the recorded inputs used instead of the tile streams (null: the streams are replayed).
+  uint64_t passes_begun_ = 0;
+  uint64_t fast_pass_ = 0;
+  std::string fast_key_;
+  const std::vector<uint8_t>* fast_blob_ = nullptr;
+  std::string fast_where() const;
+  void fast_compute_inputs();  // compute passes, at end_pass: record or restore the chunks' misses
   // Largest buffer footprint bound to the pass's draws (from on_draw), bytes; 0 when unknown.
   uint64_t bound_buffer_bytes_ = 0;
 };

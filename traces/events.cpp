@@ -18,8 +18,12 @@ namespace tessera::trace {
 namespace {
 
 constexpr uint8_t kMagic[8] = {'T', 'S', 'E', 'V', 'E', 'N', 'T', 0x1A};
-constexpr size_t kSections = 3;  // meta (JSON text), resources, events (deflate)
-constexpr size_t kHeaderBytes = 8 + 4 + 4 + kSections * (8 + 8 + 8 + 4) + 4;
+// Version 3: meta (JSON text), resources, events (deflate), tiles (deflate), fast inputs (deflate);
+// version 2 had the first three, with the tile ops inside the events.
+constexpr size_t kSections = 5;
+constexpr size_t kSectionsV2 = 3;
+constexpr size_t header_bytes(size_t sections) { return 8 + 4 + 4 + sections * (8 + 8 + 8 + 4) + 4; }
+constexpr size_t kHeaderBytes = header_bytes(kSections);
 constexpr size_t kCounterWords = sizeof(Counters) / sizeof(uint64_t);
 static_assert(sizeof(Counters) % sizeof(uint64_t) == 0 && kCounterWords <= 64, "Counters is a bitmask-able array of u64");
 
@@ -154,7 +158,7 @@ struct EventRecorder::Stream {
 };
 
 EventRecorder::EventRecorder(const Device& dev)
-    : dev_(dev), stream_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
+    : dev_(dev), stream_(std::make_unique<Stream>()), tiles_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
 EventRecorder::~EventRecorder() = default;
 
 void EventRecorder::serial(const std::vector<uint8_t>& b) {
@@ -165,22 +169,24 @@ void EventRecorder::serial(const std::vector<uint8_t>& b) {
 void EventRecorder::flush_tiles() {
   if (dirty_.empty()) return;
   std::sort(dirty_.begin(), dirty_.end());  // index order: the file does not depend on the threads
+  // The batch's directory in the events (index count, offset in the inflated tile ops, then index and length of each
+  // index's ops); the ops themselves in the tiles section, so a fast re-cost can step over them.
   std::vector<uint8_t> b;
   b.push_back(kTiles);
   varint(b, dirty_.size());
-  serial(b);
+  varint(b, tiles_raw_);
   for (uint32_t i : dirty_) {
     Slot& s = *slots_[i];
-    b.clear();
     varint(b, i);
     varint(b, s.bytes.size());
-    serial(b);
-    serial(s.bytes);
+    tiles_->append(s.bytes.data(), s.bytes.size());
+    tiles_raw_ += s.bytes.size();
     s.bytes.clear();
     s.dirty = false;
     s.prev_addr = 0;
     std::fill(std::begin(s.prev_counters), std::end(s.prev_counters), 0);
   }
+  serial(b);
   dirty_.clear();
 }
 
@@ -392,6 +398,20 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
   flush_tiles();
   serial({kEnd});
   stream_->push(true);
+  tiles_->push(true);
+  // Fast inputs: varint count, then per item varint pass, key (varint length, text), blob (the same).
+  std::vector<uint8_t> fast_raw;
+  varint(fast_raw, fast_.items().size());
+  for (const auto& [k, blob] : fast_.items()) {
+    varint(fast_raw, k.first);
+    varint(fast_raw, k.second.size());
+    fast_raw.insert(fast_raw.end(), k.second.begin(), k.second.end());
+    varint(fast_raw, blob.size());
+    fast_raw.insert(fast_raw.end(), blob.begin(), blob.end());
+  }
+  Stream fast_z;
+  fast_z.append(fast_raw.data(), fast_raw.size());
+  fast_z.push(true);
   nlohmann::json m = meta;
   m["frame_spans"] = spans_;
   const std::string meta_text = m.dump();
@@ -413,7 +433,9 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
     uint64_t n, raw;
   } secs[kSections] = {{reinterpret_cast<const uint8_t*>(meta_text.data()), meta_text.size(), meta_text.size()},
                        {res.data(), res.size(), res.size()},
-                       {stream_->out.data(), stream_->out.size(), raw_total_}};
+                       {stream_->out.data(), stream_->out.size(), raw_total_},
+                       {tiles_->out.data(), tiles_->out.size(), tiles_raw_},
+                       {fast_z.out.data(), fast_z.out.size(), fast_raw.size()}};
   std::vector<uint8_t> head;
   Out o{head};
   o.raw(kMagic, 8);
@@ -453,7 +475,7 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
 
 void EventReader::fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
 
-EventReader::EventReader(const std::string& path) : path_(path) {
+EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInputs::Mode::Replay, path) {
   std::ifstream f(path, std::ios::binary | std::ios::ate);
   if (!f) fail("cannot open model event file");
   // One read of the known size (an istreambuf_iterator copy went byte by byte).
@@ -464,24 +486,29 @@ EventReader::EventReader(const std::string& path) : path_(path) {
   if (!f.read(reinterpret_cast<char*>(file.data()), size)) fail("cannot read model event file");
   file_bytes_ = file.size();
   if (file.size() < 8 || std::memcmp(file.data(), kMagic, 8) != 0) fail("not a Tessera model event file (.tsev): bad magic");
-  if (file.size() < kHeaderBytes) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
-  In h{file.data(), file.data() + kHeaderBytes, file.data(), 0,
+  if (file.size() < 12) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
+  uint32_t version;
+  std::memcpy(&version, file.data() + 8, 4);
+  if (version != kEventsFormatVersion && version != 2)
+    fail("format version " + std::to_string(version) + ", this build reads versions 2 and " + std::to_string(kEventsFormatVersion));
+  version_ = version;
+  const size_t nsec = version == 2 ? kSectionsV2 : kSections;
+  const size_t head_n = header_bytes(nsec);
+  if (file.size() < head_n) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
+  In h{file.data(), file.data() + head_n, file.data(), 0,
        [this](uint64_t off, const std::string& w) { fail("header offset " + std::to_string(off) + ": " + w); }};
-  h.p += 8;
-  const uint32_t version = h.u32();
-  if (version != kEventsFormatVersion)
-    fail("format version " + std::to_string(version) + ", this build reads version " + std::to_string(kEventsFormatVersion));
-  if (h.u32() != kSections) fail("bad section count");
+  h.p += 12;
+  if (h.u32() != nsec) fail("bad section count");
   struct Sec {
     uint64_t off, n, raw;
     uint32_t crc;
   } secs[kSections];
-  for (Sec& s : secs) s.off = h.u64(), s.n = h.u64(), s.raw = h.u64(), s.crc = h.u32();
+  for (size_t k = 0; k < nsec; ++k) secs[k].off = h.u64(), secs[k].n = h.u64(), secs[k].raw = h.u64(), secs[k].crc = h.u32();
   const uint32_t head_crc = h.u32();
-  if (head_crc != crc(file.data(), kHeaderBytes - 4)) fail("header checksum mismatch (damaged file)");
-  const char* names[kSections] = {"meta", "resources", "events"};
-  uint64_t expect = kHeaderBytes;
-  for (size_t k = 0; k < kSections; ++k) {
+  if (head_crc != crc(file.data(), head_n - 4)) fail("header checksum mismatch (damaged file)");
+  const char* names[kSections] = {"meta", "resources", "events", "tiles", "fast inputs"};
+  uint64_t expect = head_n;
+  for (size_t k = 0; k < nsec; ++k) {
     const Sec& s = secs[k];
     if (s.off != expect || s.n > file.size() || s.off > file.size() - s.n)
       fail(std::string("truncated or damaged: section ") + names[k] + " out of the file's " + std::to_string(file.size()) + " bytes");
@@ -495,20 +522,59 @@ EventReader::EventReader(const std::string& path) : path_(path) {
     fail("meta section is not JSON");
   }
   resources_.assign(file.begin() + long(secs[1].off), file.begin() + long(secs[1].off + secs[1].n));
-  if (secs[2].raw > (uint64_t(1) << 40)) fail("events section claims an impossible size");
+  auto inflate_into = [&](const Sec& s, uint8_t* out, size_t n, const char* name) {
+    uLongf out_n = uLongf(n);
+    const int rc = uncompress(out, &out_n, file.data() + s.off, uLong(s.n));
+    if (rc != Z_OK || out_n != n) fail(std::string(name) + " section does not inflate to its recorded size (damaged file)");
+  };
+  for (size_t k = 2; k < nsec; ++k)
+    if (secs[k].raw > (uint64_t(1) << 40)) fail(std::string(names[k]) + " section claims an impossible size");
   events_.resize(size_t(secs[2].raw));  // uninitialised: inflate writes every byte
-  uLongf out_n = uLongf(events_.size());
-  const int rc = uncompress(events_.data(), &out_n, file.data() + secs[2].off, uLong(secs[2].n));
-  if (rc != Z_OK || out_n != events_.size()) fail("events section does not inflate to its recorded size (damaged file)");
+  inflate_into(secs[2], events_.data(), events_.size(), "events");
+  if (version == 2) return;
+  // The tile ops stay deflated until a pass needs them (a fast re-cost from fast inputs never does).
+  tiles_z_.assign(file.begin() + long(secs[3].off), file.begin() + long(secs[3].off + secs[3].n));
+  tiles_raw_n_ = secs[3].raw;
+  std::vector<uint8_t> fast_raw(size_t(secs[4].raw));
+  inflate_into(secs[4], fast_raw.data(), fast_raw.size(), "fast inputs");
+  In in{fast_raw.data(), fast_raw.data() + fast_raw.size(), fast_raw.data(), 0, on_error("fast inputs")};
+  const uint64_t n = get_varint(in);
+  if (n > fast_raw.size()) in.fail("item count larger than the section");
+  for (uint64_t k = 0; k < n; ++k) {
+    const uint64_t pass = get_varint(in);
+    const uint64_t kn = get_varint(in);
+    in.need(size_t(std::min<uint64_t>(kn, uint64_t(1) << 40)));
+    std::string key(reinterpret_cast<const char*>(in.p), size_t(kn));
+    in.p += kn;
+    const uint64_t bn = get_varint(in);
+    in.need(size_t(std::min<uint64_t>(bn, uint64_t(1) << 40)));
+    std::vector<uint8_t> blob(in.p, in.p + bn);
+    in.p += bn;
+    fast_.add_loaded(pass, std::move(key), std::move(blob));
+  }
+  if (in.p != in.end) in.fail("bytes after the last item");
+}
+
+const uint8_t* EventReader::tile_data(uint64_t offset, uint64_t n) const {
+  if (!tiles_ready_ && tiles_raw_n_ == 0) tiles_ready_ = true;  // nothing to inflate
+  if (!tiles_ready_) {
+    tiles_.resize(size_t(tiles_raw_n_));
+    uLongf out_n = uLongf(tiles_.size());
+    const int rc = uncompress(tiles_.data(), &out_n, tiles_z_.data(), uLong(tiles_z_.size()));
+    if (rc != Z_OK || out_n != tiles_.size()) fail("tiles section does not inflate to its recorded size (damaged file)");
+    tiles_ready_ = true;
+  }
+  if (offset > tiles_.size() || n > tiles_.size() - offset) fail("a tile batch outside the tiles section");
+  return tiles_.data() + offset;
 }
 
 std::function<void(uint64_t, const std::string&)> EventReader::on_error(const char* sec) const {
   return [this, sec](uint64_t off, const std::string& w) { fail(std::string(sec) + " offset " + std::to_string(off) + ": " + w); };
 }
 
-void EventReader::replay(Device& dev, PipelineObserver& obs, const Hooks& hooks) const {
+void EventReader::replay(Device& dev, PipelineObserver& obs, const Hooks& hooks, const FastInputs* fast) const {
   create_resources(dev);
-  replay_span(dev, obs, hooks, 0, events_.size());
+  replay_span(dev, obs, hooks, 0, events_.size(), fast);
 }
 
 std::vector<std::array<uint64_t, 3>> EventReader::frame_spans() const {
@@ -567,8 +633,13 @@ void EventReader::create_resources(Device& dev) const {
   }
 }
 
-void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to) const {
+void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to,
+                              const FastInputs* fast) const {
   if (from > to || to > events_.size()) throw InternalError("event span out of range");
+  // Pass ordinals count BeginPass records from the start, as the recording models counted begin_pass.
+  if (fast && from != 0) throw InternalError("fast inputs need a replay from the first event");
+  uint64_t passes = 0;
+  bool skip_tiles = false;  // this pass is costed from fast inputs: its tile ops are stepped over
   In in{events_.data() + from, events_.data() + to, events_.data(), 0, on_error("events")};
   const bool whole = from == 0 && to == events_.size();
   bool ended = false;
@@ -596,7 +667,9 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
       case kBeginPass: {
         RenderPassDesc d;
         get(in, d);
+        const uint64_t ordinal = passes++;
         obs.begin_pass(d);
+        skip_tiles = fast && version_ >= 3 && !fast->streams_needed(ordinal);
         break;
       }
       case kPrimitives: {
@@ -652,21 +725,38 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
           uint64_t base;
         };
         std::vector<Part> parts(n);
-        for (Part& part : parts) {
-          part.index = get_u32v(in, "sink index");
-          if (part.index >= Device::kMaxTexelSinks) in.fail("sink index out of range");
-          const uint64_t len = get_varint(in);
-          in.need(size_t(std::min<uint64_t>(len, uint64_t(1) << 40)));
-          part.base = in.offset();
-          part.p = in.p;
-          part.n = size_t(len);
-          in.p += len;
+        if (version_ == 2) {  // the ops inline, after each index and length
+          for (Part& part : parts) {
+            part.index = get_u32v(in, "sink index");
+            if (part.index >= Device::kMaxTexelSinks) in.fail("sink index out of range");
+            const uint64_t len = get_varint(in);
+            in.need(size_t(std::min<uint64_t>(len, uint64_t(1) << 40)));
+            part.base = in.offset();
+            part.p = in.p;
+            part.n = size_t(len);
+            in.p += len;
+          }
+        } else {  // a directory: the ops are at `offset` in the tiles section, one index after another
+          uint64_t at = get_varint(in);
+          const uint64_t first = at;
+          for (Part& part : parts) {
+            part.index = get_u32v(in, "sink index");
+            if (part.index >= Device::kMaxTexelSinks) in.fail("sink index out of range");
+            const uint64_t len = get_varint(in);
+            if (at > tiles_raw_n_ || len > tiles_raw_n_ - at) in.fail("tile ops outside the tiles section");
+            part.base = at;
+            part.n = size_t(len);
+            at += len;
+          }
+          if (skip_tiles) break;
+          const uint8_t* base = tile_data(first, at - first);
+          for (Part& part : parts) part.p = base + (part.base - first);
         }
         // Each index as the pipeline's one thread fed it; indices in parallel (the models are
         // independent of the order across indices).
         tbb::parallel_for(size_t(0), parts.size(), [&](size_t k) {
           const Part& part = parts[k];
-          In t{part.p, part.p + part.n, part.p, part.base, on_error("events")};
+          In t{part.p, part.p + part.n, part.p, part.base, on_error(version_ == 2 ? "events" : "tiles")};
           TexelSink* sink = nullptr;
           uint64_t prev_addr = 0, prev[kCounterWords] = {};
           std::vector<uint64_t> addr;
@@ -761,6 +851,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
           in.p += n;
         }
         obs.end_pass(r);
+        skip_tiles = false;
         break;
       }
       case kEnd:

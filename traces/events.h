@@ -20,14 +20,17 @@
 #include <string>
 #include <vector>
 
+#include "arch/fast_inputs.h"
 #include "sim/big_alloc.h"
 #include "sim/device.h"
 
 namespace tessera::trace {
 
 // Version 2: draws carry the indices they read (the models' vertex cache runs on them) and resources
-// their virtual addresses.
-inline constexpr uint32_t kEventsFormatVersion = 2;
+// their virtual addresses. Version 3: the tile ops in a section of their own (the serial events say
+// where), and the fast models' per-pass inputs in another, so a fast re-cost neither inflates nor
+// replays the tile ops. Version 2 files are still read (their passes always replay the tile ops).
+inline constexpr uint32_t kEventsFormatVersion = 3;
 
 // Records the observer events of a run into memory (compressed as it goes); write() makes the file.
 class EventRecorder final : public PipelineObserver {
@@ -50,6 +53,8 @@ class EventRecorder final : public PipelineObserver {
   // Writes the file (to a temporary name, renamed into place): meta is the run's description.
   void write(const std::string& path, const nlohmann::json& meta);
   uint64_t raw_bytes() const { return raw_total_; }
+  // The fast models of the run put their per-pass inputs here (RunReport attaches it to every model).
+  FastInputs& fast_inputs() { return fast_; }
   // Per frame: offsets in the inflated events of its BeginFrame record, of its EndFrame record and just
   // past it (meta "frame_spans"), so a re-cost can cost some frames only.
   const std::vector<std::array<uint64_t, 3>>& frame_spans() const { return spans_; }
@@ -65,6 +70,9 @@ class EventRecorder final : public PipelineObserver {
   const Device& dev_;
   struct Stream;
   std::unique_ptr<Stream> stream_;
+  std::unique_ptr<Stream> tiles_;  // the per-index tile ops (section `tiles`)
+  uint64_t tiles_raw_ = 0;
+  FastInputs fast_{FastInputs::Mode::Record};
   std::vector<std::unique_ptr<Slot>> slots_;
   std::mutex dirty_mutex_;
   std::vector<uint32_t> dirty_;
@@ -96,11 +104,19 @@ class EventReader {
     std::function<void(int)> begin_frame;
     std::function<void(int, const nlohmann::json&)> end_frame;
   };
-  // Creates the recorded resources in `dev` (which must be fresh) and feeds every event to `obs`.
-  void replay(Device& dev, PipelineObserver& obs, const Hooks& hooks) const;
+  // Creates the recorded resources in `dev` (which must be fresh) and feeds every event to `obs`. With
+  // `fast` (this file's fast_inputs(), attached to every model of `obs`): the tile ops of a pass are
+  // replayed only if a model asked for them at its begin_pass (the section is inflated on first need).
+  void replay(Device& dev, PipelineObserver& obs, const Hooks& hooks, const FastInputs* fast = nullptr) const;
   // The same in parts: the resources once, then any record-aligned span [from, to) of the events.
   void create_resources(Device& dev) const;
-  void replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to) const;
+  void replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to,
+                   const FastInputs* fast = nullptr) const;
+  uint32_t version() const { return version_; }
+  // The recorded fast inputs (empty for version 2), in replay mode; their blobs are checked when used.
+  FastInputs* fast_inputs() { return &fast_; }
+  // Whether a replay inflated the tile ops (a fast re-cost from fast inputs does not).
+  bool tiles_inflated() const { return tiles_ready_; }
   // Frame spans from meta, checked against the events; and one frame's recorded functional stats.
   std::vector<std::array<uint64_t, 3>> frame_spans() const;
   nlohmann::json frame_stats(const std::array<uint64_t, 3>& span) const;
@@ -114,6 +130,14 @@ class EventReader {
   // The inflated events (tens of MB): not zero-filled first, and on transparent huge pages where the
   // kernel offers them, since zeroing and faulting in 4 KiB pages was a fifth of a fast recost.
   std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> events_;
+  uint32_t version_ = 0;
+  // Version 3: the tile ops, deflated until a pass needs them.
+  const uint8_t* tile_data(uint64_t offset, uint64_t n) const;
+  std::vector<uint8_t> tiles_z_;
+  uint64_t tiles_raw_n_ = 0;
+  mutable std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> tiles_;
+  mutable bool tiles_ready_ = false;
+  FastInputs fast_{FastInputs::Mode::Replay};
 };
 
 }  // namespace tessera::trace

@@ -1,0 +1,148 @@
+// Fast inputs (fast_inputs.h): varints, zigzag deltas for the miss addresses.
+#include "fast_inputs_codec.h"
+
+#include <cstring>
+#include <type_traits>
+
+#include "sim/common.h"
+
+namespace tessera::arch {
+
+namespace {
+
+// FragTile is coded word by word, so a counter added to it is recorded without a change here; the key
+// carries its size, so a file of another layout is not used (its passes replay their streams).
+static_assert(std::is_trivially_copyable_v<FragTile> && sizeof(FragTile) % sizeof(uint64_t) == 0,
+              "FragTile is coded as u64 words");
+constexpr size_t kTileWords = sizeof(FragTile) / sizeof(uint64_t);
+
+void varint(std::vector<uint8_t>& b, uint64_t v) {
+  while (v >= 0x80) {
+    b.push_back(uint8_t(v) | 0x80);
+    v >>= 7;
+  }
+  b.push_back(uint8_t(v));
+}
+uint64_t zigzag(int64_t v) { return (uint64_t(v) << 1) ^ uint64_t(v >> 63); }
+int64_t unzigzag(uint64_t v) { return int64_t(v >> 1) ^ -int64_t(v & 1); }
+
+struct Reader {
+  const uint8_t *p, *end;
+  const std::string& where;
+  [[noreturn]] void fail(const char* what) const { throw InputError(where + ": " + what); }
+  uint64_t v() {
+    uint64_t out = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      if (p == end) fail("truncated fast inputs");
+      const uint8_t c = *p++;
+      out |= uint64_t(c & 0x7F) << shift;
+      if (!(c & 0x80)) return out;
+    }
+    fail("varint longer than 10 bytes in fast inputs");
+  }
+  // A count of items each at least one byte long: never more than the bytes left.
+  uint64_t count() {
+    const uint64_t n = v();
+    if (n > uint64_t(end - p)) fail("count larger than the fast inputs");
+    return n;
+  }
+};
+
+void put_misses(std::vector<uint8_t>& b, const TextureMisses& m, uint64_t& prev) {
+  varint(b, m.stats.accesses), varint(b, m.stats.hits), varint(b, m.bytes_read);
+  varint(b, m.miss_addresses.size());
+  for (uint64_t a : m.miss_addresses) varint(b, zigzag(int64_t(a - prev))), prev = a;
+}
+TextureMisses get_misses(Reader& in, uint64_t& prev) {
+  TextureMisses m;
+  m.stats.accesses = in.v(), m.stats.hits = in.v(), m.bytes_read = in.v();
+  if (m.stats.hits > m.stats.accesses) in.fail("texture hits above accesses in fast inputs");
+  m.miss_addresses.resize(in.count());
+  for (uint64_t& a : m.miss_addresses) prev += uint64_t(unzigzag(in.v())), a = prev;
+  return m;
+}
+
+}  // namespace
+
+std::string fast_render_key(const CostGrid& g, const HsrRule& r, uint64_t texture_bytes, uint32_t texture_line_bytes) {
+  return "render/v1 frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" + std::to_string(g.width) + "x" +
+         std::to_string(g.height) + " tile=" + std::to_string(g.tile_w) + "x" + std::to_string(g.tile_h) +
+         " block=" + std::to_string(g.block_px) + " hsr=" + r.mode + " window=" + std::to_string(r.kill_window) +
+         " lrz=" + std::to_string(r.lrz) + "/" + std::to_string(r.lrz_block_px) + " hiz=" + std::to_string(r.hiz) + "/" +
+         std::to_string(r.hiz_block_px) + " early_z=" + std::to_string(r.early_z) + " texture=" +
+         std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes);
+}
+
+std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes) {
+  return "compute/v1 texture=" + std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes);
+}
+
+std::vector<uint8_t> encode_fragments(const FragmentResult& r) {
+  std::vector<uint8_t> b;
+  varint(b, r.tiles.size());
+  for (const FragTile& t : r.tiles) {
+    uint64_t w[kTileWords];
+    std::memcpy(w, &t, sizeof t);
+    for (uint64_t x : w) varint(b, x);
+  }
+  varint(b, r.domains.size());
+  uint64_t prev = 0;
+  for (size_t d = 0; d < r.domains.size(); ++d) {
+    varint(b, r.domain_tiles[d]);
+    put_misses(b, r.domains[d], prev);
+  }
+  return b;
+}
+
+FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  FragmentResult r;
+  if (in.count() != tiles) in.fail("fast inputs for another number of cost tiles");
+  r.tiles.resize(tiles);
+  for (FragTile& t : r.tiles) {
+    uint64_t w[kTileWords];
+    for (uint64_t& x : w) x = in.v();
+    std::memcpy(static_cast<void*>(&t), w, sizeof t);
+  }
+  const uint64_t nd = in.count();
+  r.domains.resize(nd);
+  r.domain_tiles.resize(nd);
+  uint64_t prev = 0;
+  for (size_t d = 0; d < nd; ++d) {
+    const uint64_t tile = in.v();
+    if (tile >= tiles) in.fail("a cache domain outside the cost tiles in fast inputs");
+    r.domain_tiles[d] = uint32_t(tile);
+    r.domains[d] = get_misses(in, prev);
+  }
+  if (in.p != in.end) in.fail("bytes after the fast inputs");
+  return r;
+}
+
+std::vector<uint8_t> encode_units(const std::vector<IndexedMisses>& units) {
+  std::vector<uint8_t> b;
+  varint(b, units.size());
+  uint64_t prev = 0;
+  for (const IndexedMisses& u : units) {
+    varint(b, u.index);
+    put_misses(b, u.misses, prev);
+  }
+  return b;
+}
+
+std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  std::vector<IndexedMisses> out(in.count());
+  uint64_t prev = 0;
+  int64_t last = -1;
+  for (IndexedMisses& u : out) {
+    const uint64_t i = in.v();
+    if (int64_t(i) <= last || i >= Device::kMaxTexelSinks) in.fail("compute chunk index out of order or range in fast inputs");
+    last = int64_t(i);
+    u.index = uint32_t(i);
+    u.misses = get_misses(in, prev);
+  }
+  if (in.p != in.end) in.fail("bytes after the fast inputs");
+  return out;
+}
+
+}  // namespace tessera::arch

@@ -1,0 +1,29 @@
+// The encoding of the fast inputs a model records per pass (arch/fast_inputs.h), internal to arch/.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "fast_inputs.h"
+#include "fragments.h"
+
+namespace tessera::arch {
+
+// Every parameter a fast render pass's fragment result depends on (grid, HSR rule, texture filter,
+// the record layout); compute passes: the filter's size and line.
+std::string fast_render_key(const CostGrid& g, const HsrRule& rule, uint64_t texture_bytes, uint32_t texture_line_bytes);
+std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes);
+
+std::vector<uint8_t> encode_fragments(const FragmentResult& r);
+// Throws InputError naming `where` when the blob does not decode or does not fit `tiles` cost tiles.
+FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, const std::string& where);
+
+// Compute passes: the chunks (by sink index) that read texels, and what their filters sent on.
+struct IndexedMisses {
+  uint32_t index = 0;
+  TextureMisses misses;
+};
+std::vector<uint8_t> encode_units(const std::vector<IndexedMisses>& units);
+std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const std::string& where);
+
+}  // namespace tessera::arch
