@@ -229,6 +229,10 @@ int cmd_recost(const RecostArgs& a) {
               info.workload.c_str(), info.scene_name.c_str(), info.width, info.height, info.frames, info.arch.c_str(),
               a.out.c_str());
   std::printf("%s\n", report.skipped_line().c_str());
+  if (fidelity != "sampled")
+    std::printf("tessera: costed from recorded fast inputs: %llu of %llu passes (their tile ops, pixel planes and texels not read)\n",
+                static_cast<unsigned long long>(reader.passes_from_fast_inputs()),
+                static_cast<unsigned long long>(reader.passes_replayed()));
   return 0;
 }
 

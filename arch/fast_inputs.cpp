@@ -1,7 +1,9 @@
 // Fast inputs (fast_inputs.h): varints, zigzag deltas for the miss addresses.
 #include "fast_inputs_codec.h"
 
+#include <cstdio>
 #include <cstring>
+#include <variant>
 #include <type_traits>
 
 #include "sim/common.h"
@@ -143,6 +145,40 @@ std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const 
   }
   if (in.p != in.end) in.fail("bytes after the fast inputs");
   return out;
+}
+
+std::string fast_surface_key(const ArchConfig& cfg) {
+  // FNV-1a over key=value of every parameter (not where each was set).
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (const auto& [key, value] : cfg.values) {
+    std::string text = key + "=";
+    std::visit([&](const auto& x) {
+      if constexpr (std::is_same_v<std::decay_t<decltype(x)>, std::string>) text += x;
+      else text += nlohmann::json(x).dump();
+    }, value);
+    text += "\n";
+    for (unsigned char ch : text) h = (h ^ ch) * 0x100000001b3ull;
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return std::string("surfaces/v1 config=") + hex;
+}
+
+void put_surface_write(std::vector<uint8_t>& b, const std::vector<uint64_t>& args, const SurfaceWrite& w) {
+  varint(b, args.size());
+  for (uint64_t a : args) varint(b, a);
+  for (uint64_t v : {w.payload_bytes, w.metadata_bytes, w.raw_bytes, w.te_blocks, w.te_skipped}) varint(b, v);
+}
+
+SurfaceWrite take_surface_write(const std::vector<uint8_t>& blob, size_t& at, std::vector<uint64_t>& args, const std::string& where) {
+  if (at >= blob.size()) throw InputError(where + ": more surface writes than recorded");
+  Reader in{blob.data() + at, blob.data() + blob.size(), where};
+  args.resize(in.count());
+  for (uint64_t& a : args) a = in.v();
+  SurfaceWrite w;
+  w.payload_bytes = in.v(), w.metadata_bytes = in.v(), w.raw_bytes = in.v(), w.te_blocks = in.v(), w.te_skipped = in.v();
+  at = size_t(in.p - blob.data());
+  return w;
 }
 
 }  // namespace tessera::arch

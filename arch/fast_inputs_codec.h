@@ -6,6 +6,7 @@
 
 #include "fast_inputs.h"
 #include "fragments.h"
+#include "model_parts.h"
 
 namespace tessera::arch {
 
@@ -25,5 +26,11 @@ struct IndexedMisses {
 };
 std::vector<uint8_t> encode_units(const std::vector<IndexedMisses>& units);
 std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const std::string& where);
+
+// Surface writes (compression, TE): keyed by every configuration value (their results depend on the
+// whole model's path and TE history); each call as its argument words and its SurfaceWrite.
+std::string fast_surface_key(const ArchConfig& cfg);
+void put_surface_write(std::vector<uint8_t>& b, const std::vector<uint64_t>& args, const SurfaceWrite& w);
+SurfaceWrite take_surface_write(const std::vector<uint8_t>& blob, size_t& at, std::vector<uint64_t>& args, const std::string& where);
 
 }  // namespace tessera::arch

@@ -670,20 +670,42 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
     grid_ = cost_grid(d);
   }
   fast_pass_ = passes_begun_++;
-  fast_blob_ = nullptr;
+  fast_blob_ = surface_blob_ = nullptr;
+  surface_at_ = 0;
+  surface_rec_.clear();
   if (fast_inputs_) {
     const uint64_t tb = uint64_t(cfg_.i("cache.texture_bytes"));
     const uint32_t tl = uint32_t(cfg_.i("cache.texture_line_bytes"));
     fast_key_ = compute_pass_ ? fast_compute_key(tb, tl) : fast_render_key(grid_, hsr_, tb, tl);
+    if (surface_key_.empty()) surface_key_ = fast_surface_key(cfg_);
     if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
       if (!detailed_) fast_blob_ = fast_inputs_->find(fast_pass_, fast_key_);
-      if (!fast_blob_) fast_inputs_->need_streams(fast_pass_);
+      if (fast_blob_) surface_blob_ = fast_inputs_->find(fast_pass_, surface_key_);
+      // Without both, this pass needs what the file holds beside them: tile ops, pixel planes, texels.
+      if (!fast_blob_ || !surface_blob_) fast_blob_ = surface_blob_ = nullptr, fast_inputs_->need_streams(fast_pass_);
     }
   }
 }
 
+SurfaceWrite ObservingModel::write_surface(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
+                                           std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched,
+                                           uint32_t level, uint32_t layer) const {
+  // The call's arguments as far as they are known without texels and pixel planes: a replay checks them.
+  const std::vector<uint64_t> args = {t.base_address(), width, height, level, layer, te_block_px, uint64_t(te_crcs != nullptr),
+                                      c ? std::hash<std::string>{}(c->name()) & 0xFFFFFFFF : 0};
+  if (surface_blob_) {
+    std::vector<uint64_t> got;
+    const SurfaceWrite w = take_surface_write(*surface_blob_, surface_at_, got, fast_where());
+    if (got != args) throw InputError(fast_where() + ": a recorded surface write does not match the pass's");
+    return w;
+  }
+  const SurfaceWrite w = surface_write(t, width, height, c, te_crcs, te_block_px, touched, level, layer);
+  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) put_surface_write(surface_rec_, args, w);
+  return w;
+}
+
 std::string ObservingModel::fast_where() const {
-  return fast_inputs_->source() + ": fast inputs of pass " + std::to_string(fast_pass_) + " (" + fast_key_ + ")";
+  return fast_inputs_->source() + ": fast inputs of pass " + std::to_string(fast_pass_);
 }
 
 void ObservingModel::fast_compute_inputs() {
@@ -802,6 +824,9 @@ void ObservingModel::end_pass(const PassRecord& r) {
   PassCost cost;
   cost.name = r.name;
   cost_pass(r, cost);
+  if (surface_blob_ && surface_at_ != surface_blob_->size())
+    throw InputError(fast_where() + ": recorded surface writes the pass did not make");
+  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, surface_key_, surface_rec_);
   if (cost.tile_sampling.on && cost.bottleneck == "dram")
     // Linearised: only a DRAM-bound pass's cycles move with its estimated bytes.
     cost.tile_sampling.cycles_ci95 = dram_cycles(uint64_t(std::llround(cost.tile_sampling.dram_bytes_ci95)));

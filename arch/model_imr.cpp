@@ -95,7 +95,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       // Over the blocks the pass touched (the untouched, fast-cleared rest compresses best but is never
       // written); metadata once per touched block.
       const PixelCounts* touched = r.pixels && !r.pixels->rasterized.empty() ? r.pixels.get() : nullptr;
-      const SurfaceWrite w = surface_write(tex, width_, height_, c.get(), nullptr, 16, touched, a.desc->level, a.desc->layer);
+      const SurfaceWrite w = write_surface(tex, width_, height_, c.get(), nullptr, 16, touched, a.desc->level, a.desc->layer);
       if (w.raw_bytes) ratio = double(w.payload_bytes) / double(w.raw_bytes);
       cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
       record_direct_store(a, w, pixels * B);

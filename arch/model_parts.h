@@ -383,6 +383,17 @@ class ObservingModel : public ArchModel {
   const std::vector<uint8_t>* fast_blob_ = nullptr;
   std::string fast_where() const;
   void fast_compute_inputs();  // compute passes, at end_pass: record or restore the chunks' misses
+  // surface_write (compression and transaction elimination from the stored texels) through the fast
+  // inputs: a recording model keeps each call's result, in call order, under a key of its whole
+  // configuration (the results depend on its TE history, which the same configuration repeats); a
+  // replay with that key takes them back and never reads the texels.
+  SurfaceWrite write_surface(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
+                             std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched,
+                             uint32_t level, uint32_t layer) const;
+  std::string surface_key_;
+  const std::vector<uint8_t>* surface_blob_ = nullptr;
+  mutable size_t surface_at_ = 0;           // replay: the next recorded call's offset in the blob
+  mutable std::vector<uint8_t> surface_rec_;  // record: this pass's calls
   // Largest buffer footprint bound to the pass's draws (from on_draw), bytes; 0 when unknown.
   uint64_t bound_buffer_bytes_ = 0;
 };

@@ -555,7 +555,7 @@ class TileModel final : public ObservingModel {
     std::vector<uint32_t>* crcs = te ? &te_history_[te_key] : nullptr;
     // A resolve target is written whole; an attachment at the view the pass rendered to.
     const bool view = category != Traffic::Resolve;
-    const SurfaceWrite w = surface_write(*tex, width_, height_, c.get(), crcs, uint32_t(cfg_.i("compression.te_block_px")),
+    const SurfaceWrite w = write_surface(*tex, width_, height_, c.get(), crcs, uint32_t(cfg_.i("compression.te_block_px")),
                                          nullptr, view ? a.desc->level : 0, view ? a.desc->layer : 0);
     cost.add_write(category, w.payload_bytes);
     cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
@@ -580,7 +580,7 @@ class TileModel final : public ObservingModel {
   StoredSurface transfer_ratio(const PassAttachment& a) const {
     std::unique_ptr<Compressor> c = make_compressor(cfg_.s(a.depth ? "compression.depth" : "compression.colour"));
     if (!c || !c->applies(a.samples) || !dev_) return {};
-    const SurfaceWrite w = surface_write(dev_->texture(a.desc->texture), width_, height_, c.get(), nullptr, 16, nullptr,
+    const SurfaceWrite w = write_surface(dev_->texture(a.desc->texture), width_, height_, c.get(), nullptr, 16, nullptr,
                                          a.desc->level, a.desc->layer);
     if (w.raw_bytes == 0) return {};
     return {double(w.payload_bytes) / double(w.raw_bytes), double(w.metadata_bytes) / double(w.raw_bytes)};

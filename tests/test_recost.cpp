@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -58,6 +59,16 @@ nlohmann::json strip_host(const nlohmann::json& j) {
 
 nlohmann::json stats(const fs::path& p) { return strip_host(nlohmann::json::parse(slurp(p))); }
 
+// recost's line "costed from recorded fast inputs: X of Y passes": {X, Y}, {-1, -1} without it.
+std::pair<long, long> fast_passes(const std::string& out) {
+  const std::string key = "costed from recorded fast inputs: ";
+  const size_t at = out.find(key);
+  if (at == std::string::npos) return {-1, -1};
+  long x = -1, y = -1;
+  if (std::sscanf(out.c_str() + at + key.size(), "%ld of %ld passes", &x, &y) != 2) return {-1, -1};
+  return {x, y};
+}
+
 // Runs with --record-events, re-costs on the same architectures and compares every stats.json (and,
 // for several architectures, compare.csv). Returns the event file.
 std::string record_and_recost(const std::string& name, const std::string& run_args, const std::string& arch) {
@@ -70,6 +81,10 @@ std::string record_and_recost(const std::string& name, const std::string& run_ar
   Result c = tessera("recost " + ev + " --out " + d + "/recost", d);
   EXPECT_EQ(c.code, 0);
   if (r.code || c.code) return ev;
+  // At the recorded (fast) fidelity every pass is costed from the recorded fast inputs; at detailed, none.
+  const auto [fast, passes] = fast_passes(c.out);
+  EXPECT_GT(passes, 0) << c.out;
+  EXPECT_EQ(fast, run_args.find("detailed") == std::string::npos ? passes : 0) << c.out;
   size_t compared = 0;
   for (const auto& e : fs::recursive_directory_iterator(d + "/live")) {
     if (e.path().filename() != "stats.json") continue;
@@ -119,6 +134,14 @@ TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --fidelity detailed --out " + d + "/live", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --arch mali-g710-like --fidelity detailed --out " + d + "/recost", d).code, 0);
   EXPECT_EQ(stats(d + "/live/stats.json"), stats(d + "/recost/stats.json"));
+  // Fast on the tiler: the recording has no fast inputs for its cost grid, so every pass replays its
+  // tile ops and texels, and the stats are a live fast run's there.
+  ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --out " + d + "/live_fast", d).code, 0);
+  const Result rf = tessera("recost " + ev + " --arch mali-g710-like --out " + d + "/recost_fast", d);
+  ASSERT_EQ(rf.code, 0);
+  EXPECT_EQ(stats(d + "/live_fast/stats.json"), stats(d + "/recost_fast/stats.json"));
+  EXPECT_EQ(fast_passes(rf.out).first, 0) << rf.out;
+  EXPECT_GT(fast_passes(rf.out).second, 0) << rf.out;
   // The recorded arch's costs differ from the tiler's: the comparison above is not vacuous.
   EXPECT_NE(stats(d + "/rec/stats.json")["frame"]["cycles"], stats(d + "/live/stats.json")["frame"]["cycles"]);
   const auto cfg = nlohmann::json::parse(slurp(d + "/recost/config.json"));
@@ -239,8 +262,43 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   EXPECT_NE(v.err.find("version 9"), std::string::npos) << v.err;
   expect_refused(write("magic.tsev", "not a tsev file at all"), d, "bad magic");
   expect_refused(d + "/missing.tsev", d, "missing file");
+  // A flipped bit in each section of its own: the tile ops, the views and the fast inputs (the last
+  // three; header: per section u64 offset, u64 stored bytes, u64 raw bytes, u32 crc32 from offset 16).
+  ASSERT_EQ(uint8_t(good[8]), 3u);
+  ASSERT_EQ(uint8_t(good[12]), 6u);
+  const char* names[] = {"tiles", "views", "fast_inputs"};
+  for (int k = 3; k < 6; ++k) {
+    uint64_t off = 0, n = 0;
+    std::memcpy(&off, good.data() + 16 + 28 * k, 8);
+    std::memcpy(&n, good.data() + 16 + 28 * k + 8, 8);
+    ASSERT_GT(n, 0u) << names[k - 3];
+    ASSERT_LE(off + n, good.size());
+    std::string bad = good;
+    bad[size_t(off + n / 2)] ^= 0x04;
+    expect_refused(write(std::string("flipped_") + names[k - 3] + ".tsev", bad), d, names[k - 3]);
+  }
   // The untouched file still works.
   EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
+}
+
+TEST(Recost, Version2FilesAreStillRead) {
+  // tests/data/events_v2_forward_64x48.tsev: recorded by the format-2 writer (main at 3c6cd4a) with
+  // `run --width 64 --height 48 --lights 2 --arch desktop-imr,mali-g710-like --record-events`. It has no
+  // fast inputs: every pass replays its tile ops, and it gives the passes and costs of that run.
+  const std::string d = tmp_dir("recost/v2");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string v2 = std::string(TESSERA_SOURCE_DIR) + "/tests/data/events_v2_forward_64x48.tsev";
+  ASSERT_EQ(slurp(v2).substr(8, 1), std::string(1, '\x02'));
+  const Result c = tessera("recost " + v2 + " --out " + d + "/recost", d);
+  ASSERT_EQ(c.code, 0) << c.err;
+  const auto [fast, passes] = fast_passes(c.out);
+  EXPECT_EQ(fast, 0) << c.out;
+  EXPECT_GT(passes, 0) << c.out;
+  const nlohmann::json s = stats(d + "/recost/desktop-imr/stats.json");
+  EXPECT_GT(s["frame"]["cycles"].get<double>(), 0.0);
+  EXPECT_GT(s["frame"]["dram_bytes"]["texture"].get<double>(), 0.0);
+  EXPECT_TRUE(fs::exists(d + "/recost/mali-g710-like/stats.json"));
 }
 
 }  // namespace

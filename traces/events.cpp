@@ -18,9 +18,10 @@ namespace tessera::trace {
 namespace {
 
 constexpr uint8_t kMagic[8] = {'T', 'S', 'E', 'V', 'E', 'N', 'T', 0x1A};
-// Version 3: meta (JSON text), resources, events (deflate), tiles (deflate), fast inputs (deflate);
+// Version 3: meta (JSON text), resources, events (deflate), tiles (deflate), views (deflate: pixel planes
+// and stored texels of each pass end), fast inputs (deflate);
 // version 2 had the first three, with the tile ops inside the events.
-constexpr size_t kSections = 5;
+constexpr size_t kSections = 6;
 constexpr size_t kSectionsV2 = 3;
 constexpr size_t header_bytes(size_t sections) { return 8 + 4 + 4 + sections * (8 + 8 + 8 + 4) + 4; }
 constexpr size_t kHeaderBytes = header_bytes(kSections);
@@ -158,7 +159,7 @@ struct EventRecorder::Stream {
 };
 
 EventRecorder::EventRecorder(const Device& dev)
-    : dev_(dev), stream_(std::make_unique<Stream>()), tiles_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
+    : dev_(dev), stream_(std::make_unique<Stream>()), tiles_(std::make_unique<Stream>()), views_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
 EventRecorder::~EventRecorder() = default;
 
 void EventRecorder::serial(const std::vector<uint8_t>& b) {
@@ -364,13 +365,17 @@ void EventRecorder::end_pass(const PassRecord& r) {
   uint64_t host;
   std::memcpy(&host, &r.host_ms, 8);
   o.u64(host);
-  o.u8(r.pixels ? 1 : 0);
+  // The pixel planes and stored views in the views section (a fast re-cost from fast inputs reads
+  // neither); here their offset and length in it.
+  std::vector<uint8_t> vb;
+  Out ov{vb};
+  ov.u8(r.pixels ? 1 : 0);
   if (r.pixels) {
-    varint(b, r.pixels->width);
-    varint(b, r.pixels->height);
+    varint(vb, r.pixels->width);
+    varint(vb, r.pixels->height);
     for (const PixelCounts::Plane* p : {&r.pixels->rasterized, &r.pixels->depth_passed, &r.pixels->shaded}) {
-      varint(b, p->size());
-      for (uint32_t v : *p) varint(b, v);
+      varint(vb, p->size());
+      for (uint32_t v : *p) varint(vb, v);
     }
   }
   // The views the pass stored, as the models read them at this point (compression, TE signatures).
@@ -383,14 +388,18 @@ void EventRecorder::end_pass(const PassRecord& r) {
     if (a.texture != kNoResource && dev_.is_texture(a.texture)) views.push_back({a.texture, a.level, a.layer});
     if (a.resolve_to != kNoResource && dev_.is_texture(a.resolve_to)) views.push_back({a.resolve_to, 0, 0});
   }
-  varint(b, views.size());
+  varint(vb, views.size());
   for (const View& v : views) {
     const Texture& t = dev_.texture(v.id);
     const size_t off = t.offset(v.level, v.layer, 0, 0);
     const size_t n = size_t(t.width(v.level)) * t.height(v.level) * t.samples() * t.texel_bytes();
-    varint(b, v.id), varint(b, v.level), varint(b, v.layer), varint(b, n);
-    o.raw(t.data(off), n);
+    varint(vb, v.id), varint(vb, v.level), varint(vb, v.layer), varint(vb, n);
+    ov.raw(t.data(off), n);
   }
+  varint(b, views_raw_);
+  varint(b, vb.size());
+  views_->append(vb.data(), vb.size());
+  views_raw_ += vb.size();
   serial(b);
 }
 
@@ -399,6 +408,7 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
   serial({kEnd});
   stream_->push(true);
   tiles_->push(true);
+  views_->push(true);
   // Fast inputs: varint count, then per item varint pass, key (varint length, text), blob (the same).
   std::vector<uint8_t> fast_raw;
   varint(fast_raw, fast_.items().size());
@@ -435,6 +445,7 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
                        {res.data(), res.size(), res.size()},
                        {stream_->out.data(), stream_->out.size(), raw_total_},
                        {tiles_->out.data(), tiles_->out.size(), tiles_raw_},
+                       {views_->out.data(), views_->out.size(), views_raw_},
                        {fast_z.out.data(), fast_z.out.size(), fast_raw.size()}};
   std::vector<uint8_t> head;
   Out o{head};
@@ -506,7 +517,7 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   for (size_t k = 0; k < nsec; ++k) secs[k].off = h.u64(), secs[k].n = h.u64(), secs[k].raw = h.u64(), secs[k].crc = h.u32();
   const uint32_t head_crc = h.u32();
   if (head_crc != crc(file.data(), head_n - 4)) fail("header checksum mismatch (damaged file)");
-  const char* names[kSections] = {"meta", "resources", "events", "tiles", "fast inputs"};
+  const char* names[kSections] = {"meta", "resources", "events", "tiles", "views", "fast inputs"};
   uint64_t expect = head_n;
   for (size_t k = 0; k < nsec; ++k) {
     const Sec& s = secs[k];
@@ -535,8 +546,10 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   // The tile ops stay deflated until a pass needs them (a fast re-cost from fast inputs never does).
   tiles_z_.assign(file.begin() + long(secs[3].off), file.begin() + long(secs[3].off + secs[3].n));
   tiles_raw_n_ = secs[3].raw;
-  std::vector<uint8_t> fast_raw(size_t(secs[4].raw));
-  inflate_into(secs[4], fast_raw.data(), fast_raw.size(), "fast inputs");
+  views_z_.assign(file.begin() + long(secs[4].off), file.begin() + long(secs[4].off + secs[4].n));
+  views_raw_n_ = secs[4].raw;
+  std::vector<uint8_t> fast_raw(size_t(secs[5].raw));
+  inflate_into(secs[5], fast_raw.data(), fast_raw.size(), "fast inputs");
   In in{fast_raw.data(), fast_raw.data() + fast_raw.size(), fast_raw.data(), 0, on_error("fast inputs")};
   const uint64_t n = get_varint(in);
   if (n > fast_raw.size()) in.fail("item count larger than the section");
@@ -553,6 +566,19 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     fast_.add_loaded(pass, std::move(key), std::move(blob));
   }
   if (in.p != in.end) in.fail("bytes after the last item");
+}
+
+const uint8_t* EventReader::view_data(uint64_t offset, uint64_t n) const {
+  if (!views_ready_ && views_raw_n_ == 0) views_ready_ = true;
+  if (!views_ready_) {
+    views_.resize(size_t(views_raw_n_));
+    uLongf out_n = uLongf(views_.size());
+    const int rc = uncompress(views_.data(), &out_n, views_z_.data(), uLong(views_z_.size()));
+    if (rc != Z_OK || out_n != views_.size()) fail("views section does not inflate to its recorded size (damaged file)");
+    views_ready_ = true;
+  }
+  if (offset > views_.size() || n > views_.size() - offset) fail("a pass end's views outside the views section");
+  return views_.data() + offset;
 }
 
 const uint8_t* EventReader::tile_data(uint64_t offset, uint64_t n) const {
@@ -670,6 +696,8 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
         const uint64_t ordinal = passes++;
         obs.begin_pass(d);
         skip_tiles = fast && version_ >= 3 && !fast->streams_needed(ordinal);
+        ++passes_replayed_;
+        passes_fast_ += skip_tiles;
         break;
       }
       case kPrimitives: {
@@ -823,32 +851,48 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
         r.counters = get_counters(in, zero);
         const uint64_t host = in.u64();
         std::memcpy(&r.host_ms, &host, 8);
-        if (in.flag()) {
-          auto px = std::make_shared<PixelCounts>();
-          px->width = get_u32v(in, "width");
-          px->height = get_u32v(in, "height");
-          for (PixelCounts::Plane* p : {&px->rasterized, &px->depth_passed, &px->shaded}) {
-            const uint64_t m = get_varint(in);
-            if (m > uint64_t(in.end - in.p)) in.fail("pixel plane larger than the stream");
-            p->resize(m);
-            for (auto& v : *p) v = get_u32v(in, "pixel count");
+        // Pixel planes and stored views: inline (version 2), or at an offset of the views section, not
+        // read at all for a pass costed from fast inputs.
+        auto views = [&](In& v) {
+          if (v.flag()) {
+            auto px = std::make_shared<PixelCounts>();
+            px->width = get_u32v(v, "width");
+            px->height = get_u32v(v, "height");
+            for (PixelCounts::Plane* p : {&px->rasterized, &px->depth_passed, &px->shaded}) {
+              const uint64_t m = get_varint(v);
+              if (m > uint64_t(v.end - v.p)) v.fail("pixel plane larger than the stream");
+              p->resize(m);
+              for (auto& c : *p) c = get_u32v(v, "pixel count");
+            }
+            r.pixels = std::move(px);
           }
-          r.pixels = std::move(px);
-        }
-        const uint64_t nv = get_varint(in);
-        if (nv > 128) in.fail("stored view count out of range");
-        for (uint64_t k = 0; k < nv; ++k) {
-          const uint32_t id = get_u32v(in, "texture id");
-          const uint32_t level = get_u32v(in, "level"), layer = get_u32v(in, "layer");
-          const uint64_t n = get_varint(in);
-          if (!dev.is_texture(id)) in.fail("stored view of texture " + std::to_string(id) + ", not in the resource table");
-          Texture& t = dev.texture(id);
-          if (level >= t.levels() || layer >= t.slices(level) ||
-              n != uint64_t(t.width(level)) * t.height(level) * t.samples() * t.texel_bytes())
-            in.fail("stored view does not match texture " + std::to_string(id));
-          in.need(size_t(n));
-          std::memcpy(t.data(t.offset(level, layer, 0, 0)), in.p, size_t(n));
-          in.p += n;
+          const uint64_t nv = get_varint(v);
+          if (nv > 128) v.fail("stored view count out of range");
+          for (uint64_t k = 0; k < nv; ++k) {
+            const uint32_t id = get_u32v(v, "texture id");
+            const uint32_t level = get_u32v(v, "level"), layer = get_u32v(v, "layer");
+            const uint64_t n = get_varint(v);
+            if (!dev.is_texture(id)) v.fail("stored view of texture " + std::to_string(id) + ", not in the resource table");
+            Texture& t = dev.texture(id);
+            if (level >= t.levels() || layer >= t.slices(level) ||
+                n != uint64_t(t.width(level)) * t.height(level) * t.samples() * t.texel_bytes())
+              v.fail("stored view does not match texture " + std::to_string(id));
+            v.need(size_t(n));
+            std::memcpy(t.data(t.offset(level, layer, 0, 0)), v.p, size_t(n));
+            v.p += n;
+          }
+        };
+        if (version_ == 2) {
+          views(in);
+        } else {
+          const uint64_t at = get_varint(in), len = get_varint(in);
+          if (at > views_raw_n_ || len > views_raw_n_ - at) in.fail("a pass end's views outside the views section");
+          if (!skip_tiles) {
+            const uint8_t* p = view_data(at, len);
+            In v{p, p + len, p, at, on_error("views")};
+            views(v);
+            if (v.p != v.end) v.fail("bytes after a pass end's views");
+          }
         }
         obs.end_pass(r);
         skip_tiles = false;

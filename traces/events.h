@@ -72,6 +72,8 @@ class EventRecorder final : public PipelineObserver {
   std::unique_ptr<Stream> stream_;
   std::unique_ptr<Stream> tiles_;  // the per-index tile ops (section `tiles`)
   uint64_t tiles_raw_ = 0;
+  std::unique_ptr<Stream> views_;  // pixel planes and stored texels at each pass end (section `views`)
+  uint64_t views_raw_ = 0;
   FastInputs fast_{FastInputs::Mode::Record};
   std::vector<std::unique_ptr<Slot>> slots_;
   std::mutex dirty_mutex_;
@@ -115,8 +117,12 @@ class EventReader {
   uint32_t version() const { return version_; }
   // The recorded fast inputs (empty for version 2), in replay mode; their blobs are checked when used.
   FastInputs* fast_inputs() { return &fast_; }
-  // Whether a replay inflated the tile ops (a fast re-cost from fast inputs does not).
+  // Whether a replay inflated the tile ops, the pixel planes and texels (a fast re-cost from fast inputs does not).
   bool tiles_inflated() const { return tiles_ready_; }
+  bool views_inflated() const { return views_ready_; }
+  // Of the render and compute passes replayed: those costed from fast inputs alone.
+  uint64_t passes_replayed() const { return passes_replayed_; }
+  uint64_t passes_from_fast_inputs() const { return passes_fast_; }
   // Frame spans from meta, checked against the events; and one frame's recorded functional stats.
   std::vector<std::array<uint64_t, 3>> frame_spans() const;
   nlohmann::json frame_stats(const std::array<uint64_t, 3>& span) const;
@@ -137,6 +143,12 @@ class EventReader {
   uint64_t tiles_raw_n_ = 0;
   mutable std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> tiles_;
   mutable bool tiles_ready_ = false;
+  const uint8_t* view_data(uint64_t offset, uint64_t n) const;
+  std::vector<uint8_t> views_z_;
+  uint64_t views_raw_n_ = 0;
+  mutable std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> views_;
+  mutable bool views_ready_ = false;
+  mutable uint64_t passes_replayed_ = 0, passes_fast_ = 0;
   FastInputs fast_{FastInputs::Mode::Replay};
 };
 
