@@ -41,7 +41,7 @@ std::vector<uint8_t> tsev_from_split(const uint8_t* data, size_t size) {
   };
   const uint8_t magic[8] = {'T', 'S', 'E', 'V', 'E', 'N', 'T', 0x1A};
   out.insert(out.end(), magic, magic + 8);
-  put(trace::kEventsFormatVersion, 4);
+  put(2, 4);  // the split form is a version-2 file (tile ops inline in the events); version 3 comes whole
   put(3, 4);
   const struct {
     const uint8_t* p;
