@@ -214,29 +214,17 @@ void pixel_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule,
     }
 }
 
-std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
-  if (s.detailed) return std::make_unique<TileTextureCache>(s.bytes, s.line_bytes, s.ways);
-  return std::make_unique<TileTextureFootprint>(s.bytes, s.line_bytes);
-}
-
-}  // namespace
-
-FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const std::vector<QuadStreamSink*>& sinks,
-                                 const HsrRule& rule, const TextureCacheShape& tex) {
-  FragmentResult out;
-  out.tiles.assign(g.tiles(), FragTile{});
-  if (!px || px->rasterized.empty()) return out;
-  if (rule.lrz) apply_lrz(g, sinks, rule.lrz_block_px);
-  pixel_counts(g, *px, rule, out.tiles);
-  for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
-
-  // Quads into their cost tiles; kills by the rule that made them.
+// Quads into their cost tiles (only those of the epochs marked in `epochs`, when given); kills by the
+// rule that made them.
+void add_quads(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, const HsrRule& rule,
+               const std::vector<uint8_t>* epochs, std::vector<FragTile>& tiles) {
   const bool fpk = rule.mode == "fpk";
   for (const QuadStreamSink* s : sinks) {
     if (!s) continue;
     for (const QuadRec& q : s->quads) {
       if (q.x >= g.width || q.y >= g.height) continue;
-      FragTile& f = out.tiles[g.tile_of(q.x, q.y)];
+      if (epochs && (q.epoch >= epochs->size() || !(*epochs)[q.epoch])) continue;
+      FragTile& f = tiles[g.tile_of(q.x, q.y)];
       f.functional_buffer_bytes += q.buffer_bytes;
       const uint32_t live = std::popcount(uint32_t(q.live));
       if (q.lrz_killed) {
@@ -257,7 +245,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
       f.texels += q.texels, f.lights += q.lights, f.blend_ops += q.blend_ops, f.buffer_bytes += q.buffer_bytes;
     }
   }
-  for (FragTile& f : out.tiles) {
+  for (FragTile& f : tiles) {
     if (!rule.early_z) {
       // Late Z only: the fragments that fail the test are shaded first.
       f.late_shaded = f.kills.early_z;
@@ -265,6 +253,25 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
       f.kills.early_z = 0;
     }
   }
+}
+
+std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
+  if (s.detailed) return std::make_unique<TileTextureCache>(s.bytes, s.line_bytes, s.ways);
+  return std::make_unique<TileTextureFootprint>(s.bytes, s.line_bytes);
+}
+
+}  // namespace
+
+FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const std::vector<QuadStreamSink*>& sinks,
+                                 const HsrRule& rule, const TextureCacheShape& tex) {
+  FragmentResult out;
+  out.tiles.assign(g.tiles(), FragTile{});
+  if (!px || px->rasterized.empty()) return out;
+  if (rule.lrz) apply_lrz(g, sinks, rule.lrz_block_px);
+  pixel_counts(g, *px, rule, out.tiles);
+  for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
+
+  add_quads(g, sinks, rule, nullptr, out.tiles);
 
   // Cache domains in (tile, block row, block column) order, each a cold texture cache over the reads of
   // its quads that still ran, in submission order.
@@ -338,6 +345,36 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
     fill(out.domains[k], *cache);
     if (second) fill(out.detailed_domains[k], *second);
   });
+  return out;
+}
+
+SubsetFragments resolve_epoch_fragments(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, const HsrRule& rule,
+                                       const std::vector<uint8_t>& epochs) {
+  SubsetFragments out;
+  out.tiles.assign(g.tiles(), FragTile{});
+  PixelCounts& px = out.pixels;
+  px.width = g.width, px.height = g.height;
+  const size_t n = size_t(g.width) * g.height;
+  px.rasterized.assign(n, 0), px.depth_passed.assign(n, 0), px.shaded.assign(n, 0);
+  // The planes of these subpasses from their quads: a covered lane is a rasterized fragment, a live lane
+  // one that passed early depth and was shaded (one thread per sink: sinks cover disjoint raster tiles).
+  tbb::parallel_for(size_t(0), sinks.size(), [&](size_t si) {
+    const QuadStreamSink* s = sinks[si];
+    if (!s) return;
+    for (const QuadRec& q : s->quads) {
+      if (q.epoch >= epochs.size() || !epochs[q.epoch]) continue;
+      for (uint32_t lane = 0; lane < 4; ++lane) {
+        const uint32_t x = q.x + (lane & 1), y = q.y + (lane >> 1);
+        if (x >= g.width || y >= g.height || !((q.covered >> lane) & 1)) continue;
+        const size_t i = size_t(y) * g.width + x;
+        ++px.rasterized[i];
+        if ((q.live >> lane) & 1) ++px.depth_passed[i], ++px.shaded[i];
+      }
+    }
+  });
+  pixel_counts(g, px, rule, out.tiles);
+  for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
+  add_quads(g, sinks, rule, &epochs, out.tiles);
   return out;
 }
 

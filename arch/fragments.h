@@ -142,4 +142,16 @@ struct TextureCacheShape {
 FragmentResult resolve_fragments(const CostGrid& grid, const PixelCounts* px, const std::vector<QuadStreamSink*>& sinks,
                                  const HsrRule& rule, const TextureCacheShape& tex);
 
+// A pass with several subpasses: the counts of the quads of some subpasses only (`epochs[e]` != 0 for the
+// sinks' epochs wanted), so that an attachment is touched only by the fragments of the subpasses that
+// write it. The per-pixel planes come from those quads (a covered lane is a rasterized fragment, a live
+// lane one that passed early depth and was shaded), the per-tile counts from the planes as in
+// resolve_fragments. Call after resolve_fragments (which marks the LRZ kills on the quads).
+struct SubsetFragments {
+  PixelCounts pixels;
+  std::vector<FragTile> tiles;
+};
+SubsetFragments resolve_epoch_fragments(const CostGrid& grid, const std::vector<QuadStreamSink*>& sinks, const HsrRule& rule,
+                                       const std::vector<uint8_t>& epochs);
+
 }  // namespace tessera::arch

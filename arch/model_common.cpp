@@ -715,6 +715,7 @@ void ObservingModel::reset_raster_tiles() {
 
 void ObservingModel::on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) {
   Subpass& s = subpasses_.emplace_back();
+  s.index = subpass_;  // a subpass with no primitive has no flush, so flushes and subpasses can differ
   s.draws.assign(draw, draw + count);
   s.bounds.assign(bounds_px, bounds_px + 4 * count);
 }

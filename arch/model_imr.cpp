@@ -53,9 +53,13 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     // colour when blending, nothing from a fast-cleared surface) and the re-touches of pixels already
     // touched in this pass (overdraw). Depth is touched by every fragment Hi-Z/LRZ did not kill, colour
     // by every shaded (kept) fragment; early-Z-killed fragments read depth but write nothing.
+    // With subpasses, only the fragments of the subpasses that write this attachment.
+    const bool by_subpass = ai < target_frag_.size();
+    const std::vector<FragTile>& af = by_subpass ? target_frag_[ai].frag.tiles : frag;
+    const PixelCounts* apx = by_subpass ? &target_frag_[ai].frag.pixels : r.pixels.get();
     uint64_t distinct = 0, reads = 0, retouch_w = 0, retouch_r = 0;
-    for (size_t t = 0; t < frag.size(); ++t) {
-      const FragTile& f = frag[t];
+    for (size_t t = 0; t < af.size(); ++t) {
+      const FragTile& f = af[t];
       const uint64_t killed_early = a.depth ? f.kills.hiz + f.kills.lrz : 0;
       const uint64_t touches = a.depth ? (f.rasterized > killed_early ? f.rasterized - killed_early : 0) : f.modelled_shaded;
       if (touches == 0) continue;
@@ -73,7 +77,8 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     const uint64_t l2_share = this->l2_share(ai < l2_targets_.size() ? l2_targets_[ai] : kNoClient);
     double written = 0.0, read = 0.0;
     if (detailed_ && r.pixels && !r.pixels->rasterized.empty()) {
-      const TargetTraffic tt = simulate_target(r, a, frag, cleared_fast, rop_bytes, l2_share);
+      const TargetTraffic tt = simulate_target(a, af, *apx, by_subpass ? &target_frag_[ai].epochs : nullptr, cleared_fast,
+                                               rop_bytes, l2_share);
       written = tt.write_bytes, read = tt.read_bytes;
       cost.caches[a.depth ? "rop_depth" : "rop_colour"] += tt.rop;
       cost.caches["l2_targets"] += tt.l2;
@@ -94,7 +99,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       const Texture& tex = dev_->texture(a.desc->texture);
       // Over the blocks the pass touched (the untouched, fast-cleared rest compresses best but is never
       // written); metadata once per touched block.
-      const PixelCounts* touched = r.pixels && !r.pixels->rasterized.empty() ? r.pixels.get() : nullptr;
+      const PixelCounts* touched = apx && !apx->rasterized.empty() ? apx : nullptr;
       const SurfaceWrite w = surface_write(tex, width_, height_, c.get(), nullptr, 16, touched, a.desc->level, a.desc->layer);
       if (w.raw_bytes) ratio = double(w.payload_bytes) / double(w.raw_bytes);
       cost.add_write(Traffic::CompressionMetadata, w.metadata_bytes);
@@ -139,7 +144,7 @@ std::vector<ObservingModel::TargetDemand> ObservingModel::direct_target_demand(c
     if (!a.used) continue;
     // As cost_direct_attachments counts them: the covered pixels of the tiles the target is touched in
     // (distinct), and every touch (overdraw re-touches the same lines).
-    for (const FragTile& f : frag) {
+    for (const FragTile& f : ai < target_frag_.size() ? target_frag_[ai].frag.tiles : frag) {
       const uint64_t killed_early = a.depth ? f.kills.hiz + f.kills.lrz : 0;
       const uint64_t touches = a.depth ? (f.rasterized > killed_early ? f.rasterized - killed_early : 0) : f.modelled_shaded;
       if (!touches) continue;
@@ -150,9 +155,32 @@ std::vector<ObservingModel::TargetDemand> ObservingModel::direct_target_demand(c
   return out;
 }
 
+void ObservingModel::subpass_target_fragments(const PassRecord& r) {
+  target_frag_.clear();
+  if (desc_.subpasses.size() < 2 || !r.pixels || r.pixels->rasterized.empty()) return;
+  std::vector<QuadStreamSink*> sinks;
+  for (size_t i = 0; i < quad_sinks_.size(); ++i) sinks.push_back(quad_sink_used_[i] ? quad_sinks_[i].get() : nullptr);
+  target_frag_.resize(r.attachments.size());
+  // Attachments written by the same subpasses (a G-buffer's targets) share one resolve.
+  std::map<std::vector<uint8_t>, size_t> first;
+  for (size_t ai = 0; ai < target_frag_.size(); ++ai) {
+    std::vector<uint8_t>& epochs = target_frag_[ai].epochs;
+    epochs.assign(subpasses_.size(), 0);
+    for (size_t e = 0; e < subpasses_.size(); ++e) {
+      const uint32_t sp = subpasses_[e].index;
+      if (sp >= desc_.subpasses.size()) continue;
+      const SubpassDesc& d = desc_.subpasses[sp];
+      epochs[e] = d.depth_stencil == int(ai) || std::find(d.colors.begin(), d.colors.end(), int(ai)) != d.colors.end();
+    }
+    auto [it, fresh] = first.emplace(epochs, ai);
+    target_frag_[ai].frag = fresh ? resolve_epoch_fragments(grid_, sinks, hsr_, epochs) : target_frag_[it->second].frag;
+  }
+}
+
 ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r, const std::vector<FragTile>& frag,
                                                              const PassCost& cost) {
   const BufferDemand buffers = buffer_demand(r, &frag);
+  subpass_target_fragments(r);
   l2_.clear();
   double tex_sent = 0;
   const double tex = texture_footprint_bytes(&tex_sent);
@@ -169,11 +197,11 @@ ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r
   return buffers;
 }
 
-ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& r, const PassAttachment& a,
-                                                              const std::vector<FragTile>& frag, bool cleared_fast,
-                                                              uint64_t rop_bytes, uint64_t l2_bytes) const {
+ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassAttachment& a, const std::vector<FragTile>& frag,
+                                                              const PixelCounts& px, const std::vector<uint8_t>* epochs,
+                                                              bool cleared_fast, uint64_t rop_bytes,
+                                                              uint64_t l2_bytes) const {
   TargetTraffic out;
-  const PixelCounts& px = *r.pixels;
   const uint32_t W = px.width, H = px.height;
   const uint64_t B = a.bytes_per_px();
   const uint32_t rop_line = uint32_t(cfg_.i("cache.rop_line_bytes")), l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
@@ -239,7 +267,9 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& 
     }
   };
   // Primitives in submission order, each touching the blocks of its bounds that still have touches left.
-  for (const Subpass& s : subpasses_)
+  for (size_t e = 0; e < subpasses_.size(); ++e) {
+    const Subpass& s = subpasses_[e];
+    if (epochs && (e >= epochs->size() || !(*epochs)[e])) continue;  // a subpass that does not write it
     for (size_t p = 0; p < s.draws.size(); ++p) {
       const int16_t* b = &s.bounds[4 * p];
       const int x0 = std::max<int>(0, b[0]), y0 = std::max<int>(0, b[1]);
@@ -253,6 +283,7 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassRecord& 
           touch(xb, yb);
         }
     }
+  }
   // Touches no primitive's bounds accounted for (full-screen passes without primitive events): in
   // raster order.
   for (uint32_t yb = 0; yb < by; ++yb)

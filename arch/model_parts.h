@@ -239,6 +239,7 @@ class ObservingModel : public ArchModel {
   struct Subpass {
     std::vector<int16_t> bounds;   // x0,y0,x1,y1 per primitive (inclusive)
     std::vector<uint32_t> draws;   // draw index of each primitive
+    uint32_t index = 0;            // the render pass's subpass these primitives belong to
   };
   virtual void cost_pass(const PassRecord& r, PassCost& cost) = 0;
 
@@ -324,8 +325,20 @@ class ObservingModel : public ArchModel {
     double write_bytes = 0, read_bytes = 0;
     CacheStats rop, l2;
   };
-  TargetTraffic simulate_target(const PassRecord& r, const PassAttachment& a, const std::vector<FragTile>& frag,
-                                bool cleared_fast, uint64_t rop_bytes, uint64_t l2_bytes) const;
+  // `px`: the per-pixel planes of the fragments that touch it; `epochs`, when not null: only the primitives
+  // of the marked flushes (subpasses_ entries) touch it.
+  TargetTraffic simulate_target(const PassAttachment& a, const std::vector<FragTile>& frag, const PixelCounts& px,
+                                const std::vector<uint8_t>* epochs, bool cleared_fast, uint64_t rop_bytes,
+                                uint64_t l2_bytes) const;
+  // A render pass with several subpasses (IMR/sysmem): per attachment, the fragments of the subpasses
+  // that write it (as colour or depth/stencil) and which flushes those are; empty for other passes, where
+  // every fragment of the pass touches every attachment. Built by begin_direct_l2.
+  struct TargetFragments {
+    SubsetFragments frag;
+    std::vector<uint8_t> epochs;
+  };
+  std::vector<TargetFragments> target_frag_;
+  void subpass_target_fragments(const PassRecord& r);
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
   void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;

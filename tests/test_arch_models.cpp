@@ -847,3 +847,39 @@ TEST(ArchTraffic, TurnipSysmemPassBytesInClosedForm) {
     }
   }
 }
+
+// A render pass with two subpasses on an IMR: subpass 0 writes A (RGBA8) and depth over the left half
+// (x < 128), subpass 1 writes B (RGBA8) over x >= 64, 256x128 pixels, no compression, fast-cleared. A
+// subpass's fragments touch only the attachments it writes, so each attachment is written once at the
+// pixels of its own subpass: A and depth 128 x 128 x 4 bytes, B 192 x 128 x 4, nothing read (cleared
+// fast, no blending), in both fidelities. (Counting every fragment of the pass as a touch of every
+// attachment would write all three over the 256 x 128 union.) Detailed: one ROP access per line of each
+// attachment's own pixels, none a hit.
+TEST(ArchFidelity, ImrSubpassTouchesOnlyTheAttachmentsItWrites) {
+  const uint32_t W = 256, H = 128;
+  for (const char* f : {"fast", "detailed"}) {
+    const ArchConfig cfg = arch("desktop-imr", std::string("[model]\nfidelity = \"") + f + "\"\n" + kNoCompression);
+    Rig rig(cfg);
+    ResourceId a = rig.texture(Format::RGBA8, W, H), b = rig.texture(Format::RGBA8, W, H), d = rig.texture(Format::D32F, W, H);
+    SubpassDesc s0, s1;
+    s0.colors = {0};
+    s0.depth_stencil = 2;
+    s1.colors = {1};
+    rig.dev.begin_render_pass(pass({att("a", a, LoadOp::Clear, StoreOp::Store), att("b", b, LoadOp::Clear, StoreOp::Store),
+                                    att("depth", d, LoadOp::Clear, StoreOp::DontCare)},
+                                   {s0, s1}));
+    rig.draw(rect(0, 0, 128, float(H), 0.5f, W, H), &kColourFS, true);
+    rig.dev.next_subpass();
+    rig.draw(rect(64, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false);
+    rig.dev.end_render_pass();
+    const PassCost p = rig.model->last_pass();
+    EXPECT_EQ(bytes(p, Traffic::AttachmentStore), uint64_t(128 * 128 + 192 * 128 + 128 * 128) * 4) << f;
+    EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u) << f;
+    if (std::string(f) == "detailed") {
+      const uint64_t line = uint64_t(cfg.i("cache.rop_line_bytes"));
+      EXPECT_EQ(p.caches.at("rop_colour").accesses, uint64_t(128 * 128 + 192 * 128) * 4 / line);
+      EXPECT_EQ(p.caches.at("rop_colour").hits, 0u);
+      EXPECT_EQ(p.caches.at("rop_depth").accesses, uint64_t(128 * 128) * 4 / line);
+    }
+  }
+}
