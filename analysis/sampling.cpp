@@ -25,6 +25,8 @@ uint32_t tile_stratum(uint64_t primitives, double overdraw) {
   return p * 16 + d;
 }
 
+uint32_t draw_stratum(uint64_t primitives) { return uint32_t(std::bit_width(primitives)); }
+
 uint64_t Plan::sample_size() const {
   uint64_t n = 0;
   for (const auto& p : picked) n += p.size();

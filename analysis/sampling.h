@@ -13,6 +13,9 @@ namespace tessera::sampling {
 // and its overdraw (fragments shaded / pixels), each on a log2 scale (16 overdraw classes).
 uint32_t tile_stratum(uint64_t primitives, double overdraw);
 
+// Stratum of a draw: its primitives on a log2 scale (draws of similar size cost alike).
+uint32_t draw_stratum(uint64_t primitives);
+
 struct Plan {
   std::vector<uint32_t> stratum_of;          // per unit
   std::vector<uint64_t> population;          // N_h, by stratum id (dense 0..max)

@@ -119,6 +119,15 @@ struct PassCost {
     uint64_t tiles = 0, tiles_sampled = 0, strata = 0;
     double dram_bytes_ci95 = 0.0, cycles_ci95 = 0.0;
   } tile_sampling;
+  // model.draw_sampling_rate > 0 (sampled fidelity): the detailed render-target caches of IMR and sysmem
+  // passes ran on the touches of a stratified sample of the draws; the attachment bytes are estimates
+  // with 95% half-widths. The pass's `dram_bytes_ci95`/`cycles_ci95` add both samples' in quadrature.
+  struct DrawSampling {
+    bool on = false;
+    double rate = 0.0;
+    uint64_t draws = 0, draws_sampled = 0, strata = 0;
+    double dram_bytes_ci95 = 0.0, cycles_ci95 = 0.0;
+  } draw_sampling;
   // Primitives binned to each architecture tile (row-major, tiles_x x tiles_y; TBR passes that bin).
   uint32_t tiles_x = 0, tiles_y = 0;
   std::vector<uint32_t> primitives_per_tile;

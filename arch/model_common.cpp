@@ -97,12 +97,18 @@ nlohmann::json PassCost::to_json() const {
                     {"exposed_cycles", uint64_t(std::llround(latency.exposed_cycles))}};
   j["render_pass_splits"] = render_pass_splits;
   j["skipped"] = {{"empty_tiles", skipped_empty_tiles}};
-  if (tile_sampling.on) {
-    j["cycles_ci95"] = tile_sampling.cycles_ci95;
-    j["dram_bytes_ci95"] = tile_sampling.dram_bytes_ci95;
+  if (tile_sampling.on || draw_sampling.on) {
+    // Tiles and draws are sampled independently: half-widths in quadrature (hypot(x, 0) is x exactly).
+    j["cycles_ci95"] = std::hypot(tile_sampling.cycles_ci95, draw_sampling.cycles_ci95);
+    j["dram_bytes_ci95"] = std::hypot(tile_sampling.dram_bytes_ci95, draw_sampling.dram_bytes_ci95);
+  }
+  if (tile_sampling.on)
     j["tile_sampling"] = {{"rate", tile_sampling.rate}, {"tiles", tile_sampling.tiles},
                           {"tiles_sampled", tile_sampling.tiles_sampled}, {"strata", tile_sampling.strata}};
-  }
+  if (draw_sampling.on)
+    j["draw_sampling"] = {{"rate", draw_sampling.rate}, {"draws", draw_sampling.draws},
+                          {"draws_sampled", draw_sampling.draws_sampled}, {"strata", draw_sampling.strata},
+                          {"dram_bytes_ci95", draw_sampling.dram_bytes_ci95}, {"cycles_ci95", draw_sampling.cycles_ci95}};
   j["energy_pj"] = {{"dram", energy_dram_pj}, {"onchip", energy_onchip_pj}};
   nlohmann::json u = nlohmann::json::object();
   for (const auto& [unit, c] : units) u[unit] = {{"busy_cycles", uint64_t(std::llround(c.busy_cycles))}, {"utilisation", c.utilisation}};
@@ -164,6 +170,14 @@ void PassCost::accumulate(const PassCost& p) {
     t.tiles += p.tile_sampling.tiles, t.tiles_sampled += p.tile_sampling.tiles_sampled, t.strata += p.tile_sampling.strata;
     t.dram_bytes_ci95 = std::hypot(t.dram_bytes_ci95, p.tile_sampling.dram_bytes_ci95);
     t.cycles_ci95 = std::hypot(t.cycles_ci95, p.tile_sampling.cycles_ci95);
+  }
+  if (p.draw_sampling.on) {
+    DrawSampling& t = draw_sampling;
+    t.on = true;
+    t.rate = p.draw_sampling.rate;
+    t.draws += p.draw_sampling.draws, t.draws_sampled += p.draw_sampling.draws_sampled, t.strata += p.draw_sampling.strata;
+    t.dram_bytes_ci95 = std::hypot(t.dram_bytes_ci95, p.draw_sampling.dram_bytes_ci95);
+    t.cycles_ci95 = std::hypot(t.cycles_ci95, p.draw_sampling.cycles_ci95);
   }
   energy_dram_pj += p.energy_dram_pj;
   energy_onchip_pj += p.energy_onchip_pj;
@@ -767,6 +781,8 @@ void ObservingModel::end_pass(const PassRecord& r) {
   if (cost.tile_sampling.on && cost.bottleneck == "dram")
     // Linearised: only a DRAM-bound pass's cycles move with its estimated bytes.
     cost.tile_sampling.cycles_ci95 = dram_cycles(uint64_t(std::llround(cost.tile_sampling.dram_bytes_ci95)));
+  if (cost.draw_sampling.on && cost.bottleneck == "dram")
+    cost.draw_sampling.cycles_ci95 = dram_cycles(uint64_t(std::llround(cost.draw_sampling.dram_bytes_ci95)));
   finish_pass(std::move(cost));
   reset_raster_tiles();
   subpasses_.clear();

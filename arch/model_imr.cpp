@@ -37,6 +37,11 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
   const uint64_t rop_partitions = uint64_t(cfg_.i("cache.rop_partitions"));
   uint64_t covered = 0;
   for (const FragTile& f : frag) covered += f.covered;
+  // Draw sampling: the detailed render-target caches see only the sampled draws' touches; each
+  // attachment's bytes are estimated per stratum from the sampled draws' parts, and the interval is of
+  // the pass's attachment bytes (the draws' parts summed over attachments, one sample for all).
+  const bool draw_sampled = detailed_ && r.pixels && !r.pixels->rasterized.empty() && plan_draw_sample();
+  std::vector<double> unit_bytes(draw_sampled ? draw_units_.plan.sampled.size() : 0, 0.0);
   for (size_t ai = 0; ai < atts.size(); ++ai) {
     const PassAttachment& a = atts[ai];
     if (!a.used) continue;
@@ -78,8 +83,16 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     double written = 0.0, read = 0.0;
     if (detailed_ && r.pixels && !r.pixels->rasterized.empty()) {
       const TargetTraffic tt = simulate_target(a, af, *apx, by_subpass ? &target_frag_[ai].epochs : nullptr, cleared_fast,
-                                               rop_bytes, l2_share);
+                                               rop_bytes, l2_share, draw_sampled ? &draw_units_ : nullptr);
       written = tt.write_bytes, read = tt.read_bytes;
+      if (draw_sampled) {
+        const sampling::Plan& plan = draw_units_.plan;
+        if (plan.sample_size() < plan.sampled.size()) {  // every draw sampled: the replay's own sums, exact
+          written = sampling::estimate_total(plan, tt.unit_write).total + tt.rest_write;
+          read = sampling::estimate_total(plan, tt.unit_read).total + tt.rest_read;
+        }
+        for (size_t u = 0; u < unit_bytes.size(); ++u) unit_bytes[u] += tt.unit_write[u] + tt.unit_read[u];
+      }
       cost.caches[a.depth ? "rop_depth" : "rop_colour"] += tt.rop;
       cost.caches["l2_targets"] += tt.l2;
     } else if (distinct) {
@@ -119,6 +132,41 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       cost.add_write(Traffic::Resolve, pixels * a.bytes_per_sample);
     }
   }
+  if (draw_sampled) {
+    const sampling::Plan& plan = draw_units_.plan;
+    PassCost::DrawSampling& ds = cost.draw_sampling;
+    ds.on = true;
+    ds.rate = cfg_.f("model.draw_sampling_rate");
+    ds.draws = plan.sampled.size();
+    ds.draws_sampled = plan.sample_size();
+    for (uint64_t n : plan.population) ds.strata += n != 0;
+    // Before compression (the ratio of each surface is known exactly, the sample's spread is not).
+    ds.dram_bytes_ci95 = ds.draws_sampled < ds.draws ? sampling::estimate_total(plan, unit_bytes).ci95 : 0.0;
+  }
+}
+
+bool ObservingModel::plan_draw_sample() {
+  if (!sampled_ || cfg_.f("model.draw_sampling_rate") <= 0.0) return false;
+  // Units: the draws of each flush (draw indices restart with every subpass's flush), in order; stratum:
+  // the unit's primitives, log2 classes.
+  DrawUnits& u = draw_units_;
+  u.first.clear();
+  std::vector<uint64_t> prims;
+  for (const Subpass& s : subpasses_) {
+    u.first.push_back(uint32_t(prims.size()));
+    uint32_t n = 0;
+    for (uint32_t d : s.draws) n = std::max(n, d + 1);
+    prims.resize(prims.size() + n, 0);
+    for (uint32_t d : s.draws) ++prims[u.first.back() + d];
+  }
+  if (prims.empty()) return false;
+  std::vector<uint32_t> strata(prims.size());
+  for (size_t i = 0; i < prims.size(); ++i) strata[i] = sampling::draw_stratum(prims[i]);
+  // Seeded like the tile sample (another constant, so the two samples are independent).
+  const uint64_t seed = uint64_t(cfg_.i("model.sampling_seed")) * 0x100000001B3ull + uint64_t(frame_index_) * 4096 +
+                        passes_.size() + 0x5DEECE66Dull;
+  u.plan = sampling::plan_stratified(strata, cfg_.f("model.draw_sampling_rate"), seed);
+  return true;
 }
 
 void ObservingModel::record_direct_store(const PassAttachment& a, const SurfaceWrite& w, uint64_t surface_raw_bytes) {
@@ -199,8 +247,8 @@ ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r
 
 ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassAttachment& a, const std::vector<FragTile>& frag,
                                                               const PixelCounts& px, const std::vector<uint8_t>* epochs,
-                                                              bool cleared_fast, uint64_t rop_bytes,
-                                                              uint64_t l2_bytes) const {
+                                                              bool cleared_fast, uint64_t rop_bytes, uint64_t l2_bytes,
+                                                              const DrawUnits* units) const {
   TargetTraffic out;
   const uint32_t W = px.width, H = px.height;
   const uint64_t B = a.bytes_per_px();
@@ -241,14 +289,34 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassAttachme
   std::vector<uint8_t> in_dram(surface_lines + 1, cleared_fast ? 0 : 1);  // old contents must come from DRAM
   WriteBackCache rop(rop_bytes, rop_line, uint32_t(cfg_.i("cache.rop_ways")));
   WriteBackCache l2(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
-  auto l2_access = [&](uint64_t line, bool write) {
+  // Draw units: who last dirtied each ROP and L2 line (-1: a touch of no primitive), who touches now.
+  std::vector<int32_t> rop_owner, l2_owner;
+  int32_t cur = -1;
+  if (units) {
+    rop_owner.assign(size_t(bx) * by * lines_per_block, -1);
+    l2_owner.assign(surface_lines + 1, -1);
+    out.unit_write.assign(units->plan.sampled.size(), 0.0);
+    out.unit_read.assign(units->plan.sampled.size(), 0.0);
+  }
+  auto charge = [&](bool write, int32_t unit, double bytes) {
+    if (unit >= 0) (write ? out.unit_write : out.unit_read)[size_t(unit)] += bytes;
+    else (write ? out.rest_write : out.rest_read) += bytes;
+  };
+  auto l2_access = [&](uint64_t line, bool write, int32_t owner) {
     const uint64_t first = line * rop_line / l2_line, last = (line * rop_line + rop_line - 1) / l2_line;
     for (uint64_t L = first; L <= last; ++L) {
       ++out.l2.accesses;
       const WriteBackCache::Access x = l2.access(L, write);
       if (x.hit) ++out.l2.hits;
-      if (x.evicted_dirty) out.write_bytes += l2_line, in_dram[x.victim] = 1;
-      if (!x.hit && !write && in_dram[L]) out.read_bytes += l2_line;
+      if (x.evicted_dirty) {
+        out.write_bytes += l2_line, in_dram[x.victim] = 1;
+        if (units) charge(true, l2_owner[x.victim], l2_line);
+      }
+      if (!x.hit && !write && in_dram[L]) {
+        out.read_bytes += l2_line;
+        if (units) charge(false, cur, l2_line);
+      }
+      if (units && write) l2_owner[L] = owner;
     }
   };
   auto touch = [&](uint32_t blk_x, uint32_t blk_y) {
@@ -258,12 +326,14 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassAttachme
       const uint64_t line = blk * lines_per_block + k;
       ++out.rop.accesses;
       const WriteBackCache::Access x = rop.access(line, true);
+      const int32_t victim_owner = units && x.evicted_dirty ? rop_owner[x.victim] : -1;
+      if (units) rop_owner[line] = cur;
       if (x.hit) {
         ++out.rop.hits;
         continue;
       }
-      if (x.evicted_dirty) l2_access(x.victim, true);
-      if (need_read) l2_access(line, false);
+      if (x.evicted_dirty) l2_access(x.victim, true, victim_owner);
+      if (need_read) l2_access(line, false, -1);
     }
   };
   // Primitives in submission order, each touching the blocks of its bounds that still have touches left.
@@ -271,6 +341,9 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassAttachme
     const Subpass& s = subpasses_[e];
     if (epochs && (e >= epochs->size() || !(*epochs)[e])) continue;  // a subpass that does not write it
     for (size_t p = 0; p < s.draws.size(); ++p) {
+      // An unsampled draw's touches use up their blocks' budgets without reaching the caches.
+      const bool skip = units && !units->plan.sampled[units->first[e] + s.draws[p]];
+      if (units) cur = int32_t(units->first[e] + s.draws[p]);
       const int16_t* b = &s.bounds[4 * p];
       const int x0 = std::max<int>(0, b[0]), y0 = std::max<int>(0, b[1]);
       const int x1 = std::min<int>(int(W) - 1, b[2]), y1 = std::min<int>(int(H) - 1, b[3]);
@@ -280,18 +353,22 @@ ObservingModel::TargetTraffic ObservingModel::simulate_target(const PassAttachme
           uint32_t& left = budget[size_t(yb) * bx + xb];
           if (left == 0) continue;
           --left;
-          touch(xb, yb);
+          if (!skip) touch(xb, yb);
         }
     }
   }
   // Touches no primitive's bounds accounted for (full-screen passes without primitive events): in
   // raster order.
+  cur = -1;
   for (uint32_t yb = 0; yb < by; ++yb)
     for (uint32_t xb = 0; xb < bx; ++xb)
       for (uint32_t& left = budget[size_t(yb) * bx + xb]; left; --left) touch(xb, yb);
   // The pass ends: dirty ROP lines go to L2, dirty L2 lines to DRAM.
-  for (uint64_t line : rop.take_dirty()) l2_access(line, true);
-  out.write_bytes += double(l2.take_dirty().size()) * l2_line;
+  for (uint64_t line : rop.take_dirty()) l2_access(line, true, units ? rop_owner[line] : -1);
+  const std::vector<uint64_t> dirty = l2.take_dirty();
+  out.write_bytes += double(dirty.size()) * l2_line;
+  if (units)
+    for (uint64_t L : dirty) charge(true, l2_owner[L], l2_line);
   return out;
 }
 

@@ -324,12 +324,24 @@ class ObservingModel : public ArchModel {
   struct TargetTraffic {
     double write_bytes = 0, read_bytes = 0;
     CacheStats rop, l2;
+    // With draw units: each unit's part (a write-back goes to the unit whose touch last dirtied the
+    // line, a refill to the touching one) and the part of touches no primitive accounts for.
+    std::vector<double> unit_write, unit_read;
+    double rest_write = 0, rest_read = 0;
   };
+  // Draw sampling: the units (one per draw of each flush, `first[e]` the first of flush e) and which
+  // of them are sampled; simulate_target touches only for sampled units' primitives.
+  struct DrawUnits {
+    std::vector<uint32_t> first;
+    sampling::Plan plan;
+  };
+  DrawUnits draw_units_;
+  bool plan_draw_sample();  // false: draw sampling is off for this pass
   // `px`: the per-pixel planes of the fragments that touch it; `epochs`, when not null: only the primitives
   // of the marked flushes (subpasses_ entries) touch it.
   TargetTraffic simulate_target(const PassAttachment& a, const std::vector<FragTile>& frag, const PixelCounts& px,
                                 const std::vector<uint8_t>* epochs, bool cleared_fast, uint64_t rop_bytes,
-                                uint64_t l2_bytes) const;
+                                uint64_t l2_bytes, const DrawUnits* units = nullptr) const;
   // A render pass with several subpasses (IMR/sysmem): per attachment, the fragments of the subpasses
   // that write it (as colour or depth/stencil) and which flushes those are; empty for other passes, where
   // every fragment of the pass touches every attachment. Built by begin_direct_l2.

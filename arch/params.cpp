@@ -29,6 +29,8 @@ const std::vector<ParamSpec>& arch_params() {
       F("model.sampling_rate", "", 0.1, 0.001, 1,
         "model.fidelity = sampled: share of each stratum's cost tiles (primitives x overdraw) whose texture reads run through the detailed caches (at least 2 per stratum; 1 = detailed)"),
       I("model.sampling_seed", "", 1, 0, 2147483647, "model.fidelity = sampled: seed of the tiles sampled (with the frame and pass index)"),
+      F("model.draw_sampling_rate", "", 0, 0, 1,
+        "model.fidelity = sampled: share of each stratum's draws (log2 primitive count) whose render-target touches run through the IMR's detailed ROP caches and L2, extrapolated with a 95% interval (at least 2 per stratum; 0 = every draw, as detailed)"),
       // What the observer events do not carry (used when the caller does not pass draws to on_draw).
       I("model.default_fs_alu_ops", "ops/invocation", 64, 0, 1000000, "fragment shader ALU ops when the draw's ShaderCost is unknown (Tessera assumption)"),
       I("model.default_per_light_alu_ops", "ops/light", 40, 0, 1000000, "ALU ops per light evaluation when unknown (Tessera assumption)"),

@@ -46,6 +46,7 @@ Base base_for(const std::string& key) {
       key == "cache.l2_ways")
     b.fidelity = "detailed";
   if (key.rfind("model.sampling_", 0) == 0) b.fidelity = "sampled";  // read by the sampled fidelity only
+  if (key == "model.draw_sampling_rate") b.preset = "desktop-imr", b.fidelity = "sampled";  // IMR render targets, sampled only
   return b;
 }
 
@@ -78,6 +79,7 @@ std::string variant(const ParamSpec& p, const ArchConfig& base) {
       {"gmem.vsc_pipes", "1"},              // one pipe for all bins: wider bitfields in the stream
       {"core.max_threads", "1024"},         // doubling either capacity leaves the other the limit: halve them
       {"core.register_file_bytes", "131072"},
+      {"model.draw_sampling_rate", "0.25"},  // 0 (every draw) -> a quarter of each stratum's draws
   };
   if (auto it = chosen.find(p.key); it != chosen.end()) return it->second;
   const ParamValue& v = base.values.at(p.key);

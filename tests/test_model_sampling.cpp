@@ -222,3 +222,80 @@ TEST(SampledFidelity, IntervalsOnATexturedSceneAndTheSameForAnyThreadCount) {
   EXPECT_GT(one["frame"]["dram_bytes_ci95"].get<double>(), 0.0);
   EXPECT_NE(seed["frame"]["dram_bytes"]["texture"], one["frame"]["dram_bytes"]["texture"]);
 }
+
+// Draw sampling (model.draw_sampling_rate, IMR render targets). At rate 1 (with tile sampling at 1) the
+// sampled fidelity equals the detailed one exactly on the desktop IMR.
+TEST(DrawSampling, RateOneEqualsDetailedExactly) {
+  nlohmann::json s =
+      scene_costs("desktop-imr", "[model]\nfidelity = \"sampled\"\nsampling_rate = 1.0\ndraw_sampling_rate = 1.0\n", 2, 160, 96);
+  const nlohmann::json d = scene_costs("desktop-imr", "[model]\nfidelity = \"detailed\"\n", 2, 160, 96);
+  bool any = false;
+  for (auto& [name, pass] : s.items()) {
+    if (!pass.contains("draw_sampling")) continue;
+    any = true;
+    EXPECT_EQ(pass["draw_sampling"]["draws_sampled"], pass["draw_sampling"]["draws"]) << name;
+    EXPECT_EQ(pass["draw_sampling"]["dram_bytes_ci95"].get<double>(), 0.0) << name;
+    EXPECT_EQ(pass["dram_bytes_ci95"].get<double>(), 0.0) << name;
+    for (const char* k : {"tile_sampling", "draw_sampling", "dram_bytes_ci95", "cycles_ci95"}) pass.erase(k);
+  }
+  EXPECT_TRUE(any);
+  EXPECT_EQ(s.dump(), d.dump());
+}
+
+// Eight draws of two triangles each (one stratum, N = 8) over 24 x 32 rectangles 32 px apart of a
+// 256 x 32 RGBA8 target on the desktop IMR, no compression, fast-cleared: each draw costs exactly its
+// rectangle, 24 x 32 x 4 = 3072 bytes written back (the 32 KiB surface fits the ROP caches). (The 8 px
+// gaps keep a draw's inclusive pixel bounds off the next one's ROP blocks: the replay hands a block's
+// touches to the first primitive whose bounds cover it.) At rate 0.25 the stratum samples
+// max(2, ceil(0.25 x 8)) = 2 draws; the estimate 8 x mean(3072, 3072) is the exact total with a zero
+// interval, and the ROP caches see the two sampled rectangles only.
+TEST(DrawSampling, EqualDrawsInAStratumAreEstimatedExactlyFromTheSample) {
+  const uint32_t W = 256, H = 32;
+  const ArchConfig cfg = arch("desktop-imr", "[model]\nfidelity = \"sampled\"\ndraw_sampling_rate = 0.25\n"
+                                             "[compression]\ncolour = \"none\"\ndepth = \"none\"\n");
+  Device dev;
+  auto model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = W;
+  td.height = H;
+  const ResourceId t = dev.create_texture(td);
+  RenderPassDesc rp;
+  rp.name = "pass";
+  AttachmentDesc a;
+  a.name = "colour";
+  a.texture = t;
+  a.load = LoadOp::Clear;
+  a.store = StoreOp::Store;
+  rp.attachments = {a};
+  dev.begin_render_pass(rp);
+  auto px = [&](float x, float y) { return glm::vec4(x / float(W) * 2.0f - 1.0f, 1.0f - y / float(H) * 2.0f, 0.5f, 1.0f); };
+  for (int i = 0; i < 8; ++i) {
+    const float x0 = 32.0f * float(i), x1 = x0 + 24.0f;
+    const std::vector<glm::vec4> pos = {px(x0, 0), px(x0, 32), px(x1, 32), px(x0, 0), px(x1, 32), px(x1, 0)};
+    const ResourceId b = dev.create_buffer("pos", pos.size() * 16);
+    dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+    DrawCommand cmd;
+    cmd.pipeline.vs = &kClipVS;
+    cmd.pipeline.fs = &kWhiteFS;
+    cmd.pipeline.raster.cull = CullMode::None;
+    cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+    cmd.count = uint32_t(pos.size());
+    cmd.label = "square";
+    dev.draw(cmd);
+  }
+  dev.end_render_pass();
+  const PassCost p = model->last_pass();
+  ASSERT_TRUE(p.draw_sampling.on);
+  EXPECT_EQ(p.draw_sampling.draws, 8u);
+  EXPECT_EQ(p.draw_sampling.draws_sampled, 2u);
+  EXPECT_EQ(p.draw_sampling.strata, 1u);
+  EXPECT_EQ(p.dram_bytes[int(Traffic::AttachmentStore)], 8u * 24u * 32u * 4u);
+  EXPECT_EQ(p.draw_sampling.dram_bytes_ci95, 0.0);
+  const uint64_t line = uint64_t(cfg.i("cache.rop_line_bytes"));
+  EXPECT_EQ(p.caches.at("rop_colour").accesses, 2u * 24u * 32u * 4u / line);
+}

@@ -162,3 +162,34 @@ TEST(Sampling, FramesClusterByFunctionalSignature) {
 }
 
 }  // namespace
+
+// Draw sampling's strata and estimator on known per-draw costs. Primitives {2, 2, 3, 3, 100, 100} give
+// two strata (log2 classes: bit_width 2 and 7), of 4 and 2 draws. At rate 0.5 the first stratum samples
+// 2 of its 4 draws, the second both. The estimate is 4 mean(picked costs) + 500 + 700, the variance
+// 4^2 (1 - 2/4) s^2 / 2 with s^2 of the two picked costs, one degree of freedom (t = 12.706), computed
+// here by hand from the picked draws.
+TEST(Sampling, DrawStrataAndEstimateOnKnownPerDrawCosts) {
+  const std::vector<uint64_t> prims = {2, 2, 3, 3, 100, 100};
+  const std::vector<double> cost = {10, 20, 30, 40, 500, 700};
+  std::vector<uint32_t> strata;
+  for (uint64_t p : prims) strata.push_back(draw_stratum(p));
+  EXPECT_EQ(strata, (std::vector<uint32_t>{2, 2, 2, 2, 7, 7}));
+  EXPECT_EQ(draw_stratum(0), 0u);
+  EXPECT_EQ(draw_stratum(1), 1u);
+  for (uint64_t seed : {1ull, 2ull, 3ull, 17ull}) {
+    const Plan plan = plan_stratified(strata, 0.5, seed);
+    ASSERT_EQ(plan.picked[2].size(), 2u);
+    ASSERT_EQ(plan.picked[7], (std::vector<uint32_t>{4, 5}));
+    const double a = cost[plan.picked[2][0]], b = cost[plan.picked[2][1]];
+    const double mean = (a + b) / 2, s2 = ((a - mean) * (a - mean) + (b - mean) * (b - mean)) / 1.0;
+    const double variance = 16.0 * 0.5 * s2 / 2.0;
+    const Estimate e = estimate_total(plan, cost);
+    EXPECT_DOUBLE_EQ(e.total, 4.0 * mean + 1200.0) << seed;
+    EXPECT_DOUBLE_EQ(e.variance, variance) << seed;
+    EXPECT_NEAR(e.ci95, 12.706 * std::sqrt(variance), 1e-9) << seed;
+  }
+  // Every draw sampled: the total of the costs, no interval.
+  const Estimate all = estimate_total(plan_stratified(strata, 1.0, 1), cost);
+  EXPECT_DOUBLE_EQ(all.total, 1300.0);
+  EXPECT_EQ(all.ci95, 0.0);
+}
