@@ -213,7 +213,63 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
                           cmd.instance_count;
     }
   }
+  if (dev_ && cfg_.s("model.fidelity") != "fast") {
+    if (cmd.count >= 3) fetch_stream(cmd, d);
+    else d.fetch_known = true;  // the device draws nothing: no fetch
+  }
   pending_draws_.push_back(std::move(d));
+}
+
+void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
+  Device& dev = *const_cast<Device*>(dev_);  // Device::buffer has no const overload; only read
+  const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
+  const uint32_t* idx = nullptr;
+  uint64_t index_base = 0;
+  if (cmd.index_buffer != kNoResource) {
+    const Buffer& ib = dev.buffer(cmd.index_buffer);
+    if ((uint64_t(cmd.first_index) + cmd.count) * 4 > ib.bytes.size()) return;  // the device refuses it
+    idx = reinterpret_cast<const uint32_t*>(ib.bytes.data()) + cmd.first_index;
+    index_base = ib.base_address + uint64_t(cmd.first_index) * 4;
+  }
+  struct Attr {
+    uint64_t base, stride, bytes;
+  };
+  std::vector<Attr> attrs;
+  for (const VertexAttribute& a : cmd.attributes)
+    if (a.buffer != kNoResource && !a.per_instance)  // per-instance data: as the fast rule, not counted
+      attrs.push_back({dev.buffer(a.buffer).base_address + a.offset_bytes, a.stride_bytes, (uint32_t(a.format) + 1) * 4ull});
+  // Each stream (the indices, each attribute) sends a line to L2 when it leaves the line it read last
+  // (a one-line fetch buffer per stream: consecutive indices and vertices of a line coalesce).
+  std::vector<uint64_t> last(attrs.size() + 1, ~0ull);
+  auto touch = [&](uint64_t begin, uint64_t bytes, uint64_t tag, size_t stream) {
+    for (uint64_t l = begin / line; l <= (begin + bytes - 1) / line; ++l)
+      if ((l | tag) != last[stream]) d.fetch_lines.push_back(last[stream] = l | tag);
+  };
+  // The same FIFO post-transform cache as vertices_shaded (count_vertex_cache_misses): indexed draws
+  // fetch a vertex's attributes when it misses; non-indexed draws read no index buffer and fetch every
+  // vertex (no reuse without indices).
+  const uint32_t entries = uint32_t(cfg_.i("geometry.vertex_cache_entries"));
+  std::vector<uint64_t> inserted_at;
+  uint64_t insertions = 0;
+  if (idx) {
+    uint32_t max_index = 0;
+    for (uint32_t i = 0; i < cmd.count; ++i) max_index = std::max(max_index, idx[i]);
+    inserted_at.assign(size_t(max_index) + 1, 0);
+  }
+  for (uint32_t i = 0; i < cmd.count; ++i) {
+    uint32_t v = i;
+    if (idx) {
+      touch(index_base + uint64_t(i) * 4, 4, 0, 0);
+      v = idx[i];
+      uint64_t& at = inserted_at[v];
+      if (at != 0 && insertions - at < entries) continue;
+      at = ++insertions;
+    }
+    for (size_t k = 0; k < attrs.size(); ++k)
+      touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
+  }
+  d.fetch_known = true;
+  d.fetch_instances = cmd.instance_count;
 }
 
 void ArchModel::on_dispatch(const DispatchCommand& cmd) {
@@ -760,6 +816,7 @@ void ObservingModel::end_pass(const PassRecord& r) {
   if (r.pixels && (width_ == 0 || height_ == 0)) width_ = r.pixels->width, height_ = r.pixels->height;
   draws_ = std::move(pending_draws_);
   pending_draws_.clear();
+  fetch_ = geometry_fetch();
   PassCost cost;
   cost.name = r.name;
   cost_pass(r, cost);
@@ -1123,6 +1180,59 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   // Each texture-cache miss is a shader request waiting on L2, and on DRAM when L2 misses too.
   cost.latency.l2_requests += double(l2.accesses);
   cost.latency.dram_misses += double(l2.accesses - l2.hits);
+}
+
+ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
+  GeometryFetch g;
+  if (!detailed_ || compute_pass_) return g;
+  const double line = double(cfg_.i("cache.l2_line_bytes"));
+  std::vector<uint64_t> lines;
+  for (const DrawCost& d : draws_) {
+    if (d.invocations) continue;  // a dispatch
+    if (!d.fetch_known) return GeometryFetch{};
+    for (uint64_t l : d.fetch_lines) {
+      (l & DrawCost::kVertexLine ? g.vertex_accessed : g.index_accessed) += line * d.fetch_instances;
+      lines.push_back(l);
+    }
+  }
+  std::sort(lines.begin(), lines.end());
+  lines.erase(std::unique(lines.begin(), lines.end()), lines.end());
+  for (uint64_t l : lines) (l & DrawCost::kVertexLine ? g.vertex_distinct : g.index_distinct) += line;
+  g.known = true;
+  return g;
+}
+
+ObservingModel::FetchMisses ObservingModel::replay_fetch(double repeats, uint64_t index_capacity, uint64_t vertex_capacity) const {
+  FetchMisses out;
+  const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+  // Index and vertex data each in an LRU of its L2 share (as replay_binned's streams); no share: every
+  // access misses.
+  SetAssocCache ic(std::max<uint64_t>(index_capacity, line), line, ways), vc(std::max<uint64_t>(vertex_capacity, line), line, ways);
+  const uint64_t n = uint64_t(std::llround(std::max(1.0, repeats)));
+  for (uint64_t k = 0; k < n; ++k)
+    for (const DrawCost& d : draws_)
+      for (uint32_t inst = 0; inst < d.fetch_instances; ++inst)
+        for (uint64_t l : d.fetch_lines) {
+          const bool vertex = l & DrawCost::kVertexLine;
+          const bool hit = vertex ? vertex_capacity && vc.access_line(l & ~DrawCost::kVertexLine) : index_capacity && ic.access_line(l);
+          if (!hit) (vertex ? out.vertex : out.index) += line;
+        }
+  return out;
+}
+
+uint64_t ObservingModel::add_geometry_l2(double repeats) {
+  if (!fetch_.known) return 0;
+  l2_index_ = l2_.add(fetch_.index_distinct, fetch_.index_accessed * repeats);
+  l2_vertex_ = l2_.add(fetch_.vertex_distinct, fetch_.vertex_accessed * repeats);
+  return 1;
+}
+
+uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) const {
+  if (!fetch_.known) return 0;
+  const FetchMisses m = replay_fetch(repeats, l2_share(l2_index_), l2_share(l2_vertex_));
+  cost.add_read(Traffic::Index, m.index);
+  cost.add_read(Traffic::Vertex, m.vertex);
+  return m.index + m.vertex;
 }
 
 ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {

@@ -18,9 +18,13 @@ void ObservingModel::sum_kills(const std::vector<FragTile>& frag, PassCost& cost
 
 double ObservingModel::cost_geometry_direct(const PassRecord& r, PassCost& cost, double repeat) const {
   const Counters& c = r.counters;
-  cost.add_read(Traffic::Index, uint64_t(std::llround(double(c.vertices_fetched) * 4.0 * repeat)));
   const double shaded = vertices_shaded(r);
-  cost.add_read(Traffic::Vertex, uint64_t(std::llround(shaded * mean_vertex_input_bytes() * repeat)));
+  // The rule: 4 B per index fetched and every shaded vertex's attributes, each byte once through L2.
+  // The detailed fidelity replays the fetch stream through L2 instead (charge_geometry_fetch).
+  if (!fetch_.known) {
+    cost.add_read(Traffic::Index, uint64_t(std::llround(double(c.vertices_fetched) * 4.0 * repeat)));
+    cost.add_read(Traffic::Vertex, uint64_t(std::llround(shaded * mean_vertex_input_bytes() * repeat)));
+  }
   const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
   const double vs = shaded * mean_vs_cost().alu_ops * repeat / alu_rate;
   const double setup = double(c.primitives_in) * repeat / cfg_.f("raster.primitives_per_clk");
@@ -151,7 +155,7 @@ std::vector<ObservingModel::TargetDemand> ObservingModel::direct_target_demand(c
 }
 
 ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r, const std::vector<FragTile>& frag,
-                                                             const PassCost& cost) {
+                                                             PassCost& cost) {
   const BufferDemand buffers = buffer_demand(r, &frag);
   l2_.clear();
   double tex_sent = 0;
@@ -161,11 +165,15 @@ ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r
   l2_targets_.clear();
   for (const TargetDemand& t : direct_target_demand(r, frag)) l2_targets_.push_back(l2_.add(t.footprint, t.accessed));
   // Vertex and index fetch (charged before) and stores stream through L2: each byte once.
-  const double geometry = double(cost.dram_bytes[int(Traffic::Index)] + cost.dram_bytes[int(Traffic::Vertex)]);
-  l2_.add(geometry, geometry);
+  // (Detailed fidelity: access by access, as two clients of their distinct and accessed lines.)
+  if (!add_geometry_l2(1.0)) {
+    const double geometry = double(cost.dram_bytes[int(Traffic::Index)] + cost.dram_bytes[int(Traffic::Vertex)]);
+    l2_.add(geometry, geometry);
+  }
   const double writes = double(r.counters.buffer_bytes_written + r.counters.texture_bytes_written);
   l2_.add(writes, writes);
   l2_.solve(double(cfg_.i("cache.l2_bytes")));
+  charge_geometry_fetch(cost, 1.0);
   return buffers;
 }
 

@@ -267,6 +267,26 @@ class ObservingModel : public ArchModel {
   // Distinct L2 lines the texture caches of this pass sent on, in bytes (the textures' L2 footprint);
   // `sent_bytes`: all the lines they sent, in bytes (what they access in L2).
   double texture_footprint_bytes(double* sent_bytes = nullptr);
+  // Detailed fidelity: index and vertex fetch of the pass's draws (DrawCost::fetch_lines), access by
+  // access. `known` when every draw has its stream (else the rule of cost_geometry_direct); distinct and
+  // accessed bytes per kind at L2-line granularity, for the L2 shares.
+  struct GeometryFetch {
+    bool known = false;
+    double index_distinct = 0, index_accessed = 0, vertex_distinct = 0, vertex_accessed = 0;
+  };
+  GeometryFetch geometry_fetch() const;
+  GeometryFetch fetch_;  // this pass's (end_pass)
+  // The stream `repeats` times (tilers without a binning pass fetch it per tile) through LRUs of the
+  // given bytes; the bytes of the lines that missed.
+  struct FetchMisses {
+    uint64_t index = 0, vertex = 0;
+  };
+  FetchMisses replay_fetch(double repeats, uint64_t index_capacity, uint64_t vertex_capacity) const;
+  // With fetch_.known: index and vertex data as two clients of l2_ (before solve; returns 1), and after
+  // the solve their misses charged as Index/Vertex reads (returns the bytes). Without: 0, nothing done.
+  size_t l2_index_ = kNoClient, l2_vertex_ = kNoClient;
+  uint64_t add_geometry_l2(double repeats);
+  uint64_t charge_geometry_fetch(PassCost& cost, double repeats) const;
   // Shader buffer reads after the first-level cache: bytes sent to L2 and their distinct footprint.
   // `frag`, when given, says which cost tile read what (the first-level cache's reuse domain).
   struct BufferDemand {
@@ -277,7 +297,7 @@ class ObservingModel : public ArchModel {
   void cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const;
   // IMR/sysmem render passes: every client into l2_ and solved; returns the buffers' demand. After
   // geometry, before the other clients are charged.
-  BufferDemand begin_direct_l2(const PassRecord& r, const std::vector<FragTile>& frag, const PassCost& cost);
+  BufferDemand begin_direct_l2(const PassRecord& r, const std::vector<FragTile>& frag, PassCost& cost);
   // Each attachment of an IMR/sysmem pass: the distinct bytes it touches in DRAM and the bytes of its
   // touches (0 for unused ones).
   struct TargetDemand {

@@ -84,10 +84,11 @@ class TileModel final : public ObservingModel {
     const bool vis_stream = mode == "visibility_stream";
     uint64_t entries = 0;
     VisibilityStream vs_bytes;
+    std::vector<VscPipe> vsc_layout;  // detailed fidelity
     uint64_t pb_bytes = 0;
     if (plan.binning && c.primitives_in) {
       if (vis_stream) {
-        vs_bytes = visibility_stream(plan, entries);
+        vs_bytes = visibility_stream(plan, entries, detailed_ ? &vsc_layout : nullptr);
         pb_bytes = vs_bytes.write_bytes;
       } else {
         pb_bytes = bin(plan, entries);
@@ -136,9 +137,11 @@ class TileModel final : public ObservingModel {
     // hsr.lrz_block_px block (per sample under MSAA) of the depth attachment, written by the binning
     // pass and read by the bins, through L2 like the other binned data.
     uint64_t lrz_bytes = 0;
+    uint32_t lrz_samples = 0;
     if (plan.binning && cfg_.s("hsr.mode") == "lrz")
       for (const PassAttachment& a : atts)
         if (a.depth) {
+          lrz_samples = a.samples;
           const uint64_t block = uint64_t(cfg_.i("hsr.lrz_block_px"));
           lrz_bytes = ((width_ + block - 1) / block) * ((height_ + block - 1) / block) * 2 * a.samples;
           cost.add_write(Traffic::DepthMetadata, lrz_bytes);
@@ -150,13 +153,17 @@ class TileModel final : public ObservingModel {
     const double rerun_vs_cycles = rerun_vertices * mean_vs_cost().alu_ops / alu_rate;
     cost.units["shader"].busy_cycles += rerun_vs_cycles;
     const double geometry_dram = dram_cycles(cost.dram_total_bytes());
-    const double geometry = std::max({geometry_front, tiler, geometry_dram});
-    const uint64_t fragment_dram_start = cost.dram_total_bytes();
+    double geometry = std::max({geometry_front, tiler, geometry_dram});
+    uint64_t fragment_dram_start = cost.dram_total_bytes();
     // The geometry's L2 clients: the indices and vertex attributes fetched (what Adreno's bins fetch again).
     // Without a binning pass every tile fetched the same data again: the footprint is one fetch.
     const double geometry_repeats = plan.binning ? 1.0 : double(std::max<uint64_t>(1, plan.tiles));
-    const double index_footprint = double(cost.dram_bytes[int(Traffic::Index)]) / geometry_repeats;
-    const double vertex_footprint = double(cost.dram_bytes[int(Traffic::Vertex)]) / geometry_repeats;
+    // Detailed fidelity: the fetch stream's distinct lines, and its accesses (every repeat).
+    const bool fetched = fetch_.known;
+    const double index_footprint = fetched ? fetch_.index_distinct : double(cost.dram_bytes[int(Traffic::Index)]) / geometry_repeats;
+    const double vertex_footprint = fetched ? fetch_.vertex_distinct : double(cost.dram_bytes[int(Traffic::Vertex)]) / geometry_repeats;
+    const double index_accessed = fetched ? fetch_.index_accessed * geometry_repeats : index_footprint;
+    const double vertex_accessed = fetched ? fetch_.vertex_accessed * geometry_repeats : vertex_footprint;
     // Parameter-buffer overflow: each flush renders every tile so far, stores every attachment and
     // reloads it before binning goes on. PowerVR/Apple keep the transformed vertices in the parameter
     // buffer too (TBDR), the others' vertex data has its own buffers.
@@ -232,13 +239,20 @@ class TileModel final : public ObservingModel {
     l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
     l2_.add(tile_io, tile_io);
     const double pb_reads = vis_stream ? double(vs_bytes.read_bytes) : double(pb_bytes);
-    const size_t l2_index = l2_.add(index_footprint, index_footprint + rerun_index_reads);
-    const size_t l2_vertex = l2_.add(vertex_footprint, vertex_footprint + rerun_vertex_reads);
+    const size_t l2_index = l2_index_ = l2_.add(index_footprint, index_accessed + rerun_index_reads);
+    const size_t l2_vertex = l2_vertex_ = l2_.add(vertex_footprint, vertex_accessed + rerun_vertex_reads);
     const size_t l2_pb = l2_.add(double(pb_bytes), double(pb_bytes) + (plan.binning ? pb_reads : 0.0));
     const size_t l2_varyings = l2_.add(vertex_written, vertex_written + vertex_reads);
     const size_t l2_lrz = l2_.add(double(lrz_bytes), 2.0 * double(lrz_bytes));
     l2_.add(double(c.buffer_bytes_written), double(c.buffer_bytes_written));
     l2_.solve(double(cfg_.i("cache.l2_bytes")));
+    if (fetched) {
+      // The binning phase's (or every tile's) fetch, access by access: its DRAM time is the geometry
+      // phase's, not the fragments'.
+      const uint64_t fetch_bytes = charge_geometry_fetch(cost, geometry_repeats);
+      geometry = std::max(geometry, dram_cycles(fragment_dram_start + fetch_bytes));
+      fragment_dram_start += fetch_bytes;
+    }
     if (plan.binning && c.primitives_in) {
       auto resident = [&](double reads, double footprint, size_t client) {
         return uint64_t(std::llround(resident_misses(reads, footprint, double(l2_share(client)))));
@@ -248,11 +262,16 @@ class TileModel final : public ObservingModel {
         const BinnedMisses m = replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
         cost.add_read(Traffic::ParameterBuffer, m.parameter_buffer);
         cost.add_read(Traffic::Varyings, m.varyings);
+      } else if (detailed_) {
+        // Detailed fidelity, Adreno: the visibility stream access by access (no vertex outputs are binned).
+        cost.add_read(Traffic::ParameterBuffer, replay_visibility_stream(vsc_layout, l2_share(l2_pb)));
+        cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
       } else {
         cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
       }
-      cost.add_read(Traffic::DepthMetadata, resident(double(lrz_bytes), double(lrz_bytes), l2_lrz));
+      if (detailed_ && lrz_bytes) cost.add_read(Traffic::DepthMetadata, replay_lrz(plan, lrz_samples, l2_share(l2_lrz)));
+      else cost.add_read(Traffic::DepthMetadata, resident(double(lrz_bytes), double(lrz_bytes), l2_lrz));
       if (vis_stream) {
         cost.add_read(Traffic::Index, resident(rerun_index_reads, index_footprint, l2_index));
         cost.add_read(Traffic::Vertex, resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
@@ -447,15 +466,123 @@ class TileModel final : public ObservingModel {
   struct VisibilityStream {
     uint64_t write_bytes = 0, read_bytes = 0;
   };
-  VisibilityStream visibility_stream(const TilePlan& plan, uint64_t& entries) const {
+  // The detailed fidelity's layout of the streams: per pipe (in bin order) its bins, its draw stream's
+  // bytes, and per draw its primitive stream's bytes and the pipe's bins it touches ([u0, u1)).
+  struct VscChunk {
+    uint64_t bytes = 0;
+    uint32_t ux0 = 0, uy0 = 0, ux1 = 0, uy1 = 0;
+  };
+  struct VscPipe {
+    uint32_t px0 = 0, py0 = 0, px1 = 0, py1 = 0;
+    uint64_t draw_stream_bytes = 0;
+    std::vector<VscChunk> draws;
+  };
+  // Detailed fidelity: an LRU of `capacity` bytes of L2 (cache.l2_line_bytes / l2_ways) that counts the
+  // lines reads miss; writes allocate (write-back: their DRAM bytes are charged whole elsewhere). The
+  // line just used hits. No capacity: every read misses.
+  struct LineStream {
+    SetAssocCache cache;
+    bool none;
+    uint32_t line;
+    uint64_t last = ~0ull, missed = 0;
+    LineStream(uint64_t capacity, uint32_t line_bytes, uint32_t ways)
+        : cache(std::max<uint64_t>(capacity, line_bytes), line_bytes, ways), none(capacity == 0), line(line_bytes) {}
+    void touch(uint64_t begin, uint64_t end, bool read) {  // bytes [begin, end)
+      if (end <= begin) return;
+      for (uint64_t l = begin / line; l <= (end - 1) / line; ++l) {
+        const bool hit = !none && (l == last || cache.access_line(l));
+        last = l;
+        if (read && !hit) ++missed;
+      }
+    }
+    uint64_t missed_bytes() const { return missed * line; }
+  };
+  LineStream line_stream(uint64_t capacity) const {
+    return LineStream(capacity, uint32_t(cfg_.i("cache.l2_line_bytes")), uint32_t(cfg_.i("cache.l2_ways")));
+  }
+  // The bins in the order the fragment phase renders them: pipe by pipe, row-major within a pipe (as
+  // turnip's tu_cmd_render_tiles loops over pipes, then their bins).
+  std::vector<std::pair<uint32_t, uint32_t>> bin_order(const TilePlan& plan) const {
     const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
     const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    const auto [pw, ph] = pipe_size(plan, tx, ty);
+    std::vector<std::pair<uint32_t, uint32_t>> out;
+    for (uint32_t py0 = 0; py0 < ty; py0 += ph)
+      for (uint32_t px0 = 0; px0 < tx; px0 += pw)
+        for (uint32_t y = py0; y < std::min(py0 + ph, ty); ++y)
+          for (uint32_t x = px0; x < std::min(px0 + pw, tx); ++x) out.push_back({x, y});
+    return out;
+  }
+  // Detailed visibility stream: pipes' streams back to back, each its draw stream then its draws'
+  // primitive streams. Binning writes, draw by draw, each pipe's primitive stream of the draw and its
+  // share of the pipe's draw stream; each bin, in bin order, reads its pipe's draw stream and the
+  // primitive streams of the draws that touch it. Returns the bytes of the lines reads missed.
+  uint64_t replay_visibility_stream(const std::vector<VscPipe>& pipes, uint64_t capacity) const {
+    LineStream s = line_stream(capacity);
+    std::vector<uint64_t> base(pipes.size() + 1, 0);
+    std::vector<std::vector<uint64_t>> chunk(pipes.size());  // offset of each draw's primitive stream
+    for (size_t p = 0; p < pipes.size(); ++p) {
+      uint64_t o = base[p] + pipes[p].draw_stream_bytes;
+      for (const VscChunk& c : pipes[p].draws) chunk[p].push_back(o), o += c.bytes;
+      base[p + 1] = o;
+    }
+    const size_t draws = pipes.empty() ? 0 : pipes[0].draws.size();
+    for (size_t d = 0; d < draws; ++d)
+      for (size_t p = 0; p < pipes.size(); ++p) {
+        const uint64_t ds = pipes[p].draw_stream_bytes;
+        s.touch(base[p] + ds * d / draws, base[p] + ds * (d + 1) / draws, false);
+        s.touch(chunk[p][d], chunk[p][d] + pipes[p].draws[d].bytes, false);
+      }
+    for (size_t p = 0; p < pipes.size(); ++p)
+      for (uint32_t y = pipes[p].py0; y < pipes[p].py1; ++y)
+        for (uint32_t x = pipes[p].px0; x < pipes[p].px1; ++x) {
+          s.touch(base[p], base[p] + pipes[p].draw_stream_bytes, true);
+          for (size_t d = 0; d < pipes[p].draws.size(); ++d) {
+            const VscChunk& c = pipes[p].draws[d];
+            if (x >= c.ux0 && x < c.ux1 && y >= c.uy0 && y < c.uy1) s.touch(chunk[p][d], chunk[p][d] + c.bytes, true);
+          }
+        }
+    return s.missed_bytes();
+  }
+  // Detailed LRZ buffer: row-major blocks of hsr.lrz_block_px (2 B per sample each; the row pitch is
+  // the blocks across, a Tessera assumption: Mesa pads it). Binning writes, primitive by primitive, the
+  // blocks under its bounds; each bin, in bin order, reads its blocks. Returns the bytes of the lines
+  // reads missed.
+  uint64_t replay_lrz(const TilePlan& plan, uint32_t samples, uint64_t capacity) const {
+    LineStream s = line_stream(capacity);
+    const uint64_t block = uint64_t(cfg_.i("hsr.lrz_block_px")), B = 2ull * samples;
+    const uint64_t wb = (width_ + block - 1) / block, hb = (height_ + block - 1) / block;
+    auto rows = [&](uint64_t x0, uint64_t y0, uint64_t x1, uint64_t y1, bool read) {  // pixels, inclusive
+      for (uint64_t by = y0 / block; by <= std::min(y1 / block, hb - 1); ++by)
+        s.touch((by * wb + x0 / block) * B, (by * wb + std::min(x1 / block, wb - 1) + 1) * B, read);
+    };
+    for (const Subpass& sp : subpasses_)
+      for (size_t p = 0; p < sp.draws.size(); ++p) {
+        const int16_t* b = &sp.bounds[4 * p];
+        rows(uint64_t(b[0]), uint64_t(b[1]), uint64_t(b[2]), uint64_t(b[3]), false);
+      }
+    for (const auto& [x, y] : bin_order(plan)) {
+      const uint64_t x0 = uint64_t(x) * plan.tile_w, y0 = uint64_t(y) * plan.tile_h;
+      if (x0 >= width_ || y0 >= height_) continue;
+      rows(x0, y0, std::min<uint64_t>(x0 + plan.tile_w, width_) - 1, std::min<uint64_t>(y0 + plan.tile_h, height_) - 1, true);
+    }
+    return s.missed_bytes();
+  }
+  // The pipe size in bins: the sizer's, or turnip's rule for a sizer without pipes (grow pipe 0 until
+  // the pipes fit gmem.vsc_pipes).
+  std::pair<uint32_t, uint32_t> pipe_size(const TilePlan& plan, uint32_t tx, uint32_t ty) const {
     uint32_t pw = plan.pipe_w, ph = plan.pipe_h;
-    if (pw == 0 || ph == 0) {  // a sizer without pipes: turnip's rule (grow pipe 0 until the pipes fit gmem.vsc_pipes)
+    if (pw == 0 || ph == 0) {
       pw = ph = 1;
       const uint32_t pipes = uint32_t(cfg_.i("gmem.vsc_pipes"));
       while (uint64_t((tx + pw - 1) / pw) * ((ty + ph - 1) / ph) > pipes) (pw < ph ? pw : ph) += 1;
     }
+    return {pw, ph};
+  }
+  VisibilityStream visibility_stream(const TilePlan& plan, uint64_t& entries, std::vector<VscPipe>* layout = nullptr) const {
+    const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
+    const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    const auto [pw, ph] = pipe_size(plan, tx, ty);
     auto number_bits = [](uint64_t n) {
       uint64_t len = 0;
       for (uint64_t v = std::max<uint64_t>(n, 1); v; v >>= 1) ++len;
@@ -474,6 +601,8 @@ class TileModel final : public ObservingModel {
       for (uint32_t px0 = 0; px0 < tx; px0 += pw) {
         const uint32_t px1 = std::min(px0 + pw, tx), py1 = std::min(py0 + ph, ty);  // exclusive
         const uint64_t bins = uint64_t(px1 - px0) * (py1 - py0);
+        VscPipe* pipe = layout ? &layout->emplace_back() : nullptr;
+        if (pipe) pipe->px0 = px0, pipe->py0 = py0, pipe->px1 = px1, pipe->py1 = py1;
         uint64_t draw_bits = dword_align(1 + bins + 17 + 1), read_bits = 0;
         for (const Subpass& s : subpasses_) {
           size_t p = 0;
@@ -498,9 +627,11 @@ class TileModel final : public ObservingModel {
             draw_bits += bins + 1 + 1 + number_bits(prim_bits / 32) + 1;
             out.write_bytes += prim_bits / 8;
             if (ux1 > ux0) read_bits += prim_bits * uint64_t(ux1 - ux0) * (uy1 - uy0);
+            if (pipe) pipe->draws.push_back(ux1 > ux0 ? VscChunk{prim_bits / 8, ux0, uy0, ux1, uy1} : VscChunk{prim_bits / 8});
           }
         }
         out.write_bytes += (draw_bits + 7) / 8;
+        if (pipe) pipe->draw_stream_bytes = (draw_bits + 7) / 8;
         out.read_bytes += (read_bits + 7) / 8 + (draw_bits + 7) / 8 * bins;
       }
     return out;

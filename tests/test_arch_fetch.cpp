@@ -1,0 +1,155 @@
+// Issue 14, item 4: index and vertex fetch access by access through L2 in the detailed fidelity (the
+// draw's index stream and attribute layout at the buffers' virtual addresses), against closed forms
+// worked out by hand. Buffers start on 4096-byte boundaries (sim/device.cpp), so a stream of B bytes
+// from a buffer's start covers ceil(B / 64) lines of 64 B. Every case fits L2 (a few KiB beside a
+// 64x64 target in 2-3 MiB), so the detailed DRAM bytes are the distinct lines, read once.
+#include <gtest/gtest.h>
+
+#include <numeric>
+
+#include "arch/model.h"
+#include "sim/common.h"
+#include "sim/device.h"
+
+using namespace tessera;
+
+namespace {
+
+class PositionVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test_arch_fetch.vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
+};
+
+class WhiteFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch_fetch.fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
+  }
+};
+
+const PositionVS kVS;
+const WhiteFS kFS;
+constexpr uint32_t kW = 64, kH = 64;
+
+// `triangles` small triangles in a row of 4x4-pixel cells, one vertex per corner (no shared vertices).
+std::vector<glm::vec4> triangles(uint32_t n) {
+  std::vector<glm::vec4> v;
+  auto px = [](float x, float y) { return glm::vec4(x / kW * 2.0f - 1.0f, 1.0f - y / kH * 2.0f, 0.5f, 1.0f); };
+  for (uint32_t k = 0; k < n; ++k) {
+    const float x = float(4 * (k % 16)), y = float(4 * ((k / 16) % 16));
+    v.push_back(px(x, y)), v.push_back(px(x, y + 4)), v.push_back(px(x + 4, y + 4));
+  }
+  return v;
+}
+
+struct Result {
+  uint64_t index = 0, vertex = 0;
+};
+
+// One render pass (CLEAR, DONT_CARE: no other DRAM client) with one draw of `positions` (Float4,
+// stride 16), indexed by `indices` when given, `instances` times.
+Result run(const std::string& base, const std::string& fidelity, const std::vector<glm::vec4>& positions,
+           const std::vector<uint32_t>* indices, uint32_t instances = 1) {
+  const ArchConfig cfg = load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" +
+                                            fidelity + "\"\n[compression]\ncolour = \"none\"\n",
+                                        "test.toml");
+  EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+  EXPECT_EQ(cfg.i("geometry.vertex_cache_entries"), 32);
+  Device dev;
+  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = kW;
+  td.height = kH;
+  const ResourceId t = dev.create_texture(td);
+  RenderPassDesc rp;
+  rp.name = "pass";
+  AttachmentDesc a;
+  a.name = "colour";
+  a.texture = t;
+  a.load = LoadOp::Clear;
+  a.store = StoreOp::DontCare;
+  rp.attachments = {a};
+  dev.begin_render_pass(rp);
+  const ResourceId vb = dev.create_buffer("pos", positions.size() * 16);
+  dev.upload_buffer(vb, 0, positions.data(), positions.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kVS;
+  cmd.pipeline.fs = &kFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.pipeline.depth_stencil.depth_test = false;
+  cmd.pipeline.depth_stencil.depth_write = false;
+  cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
+  cmd.count = uint32_t(positions.size());
+  if (indices) {
+    const ResourceId ib = dev.create_buffer("idx", indices->size() * 4);
+    dev.upload_buffer(ib, 0, indices->data(), indices->size() * 4);
+    cmd.index_buffer = ib;
+    cmd.count = uint32_t(indices->size());
+  }
+  cmd.instance_count = instances;
+  cmd.label = "test";
+  dev.draw(cmd);
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  const PassCost& p = model->last_pass();
+  return {p.dram_bytes[int(Traffic::Index)], p.dram_bytes[int(Traffic::Vertex)]};
+}
+
+}  // namespace
+
+// 100 triangles, 300 vertices of 16 B, no vertex shared. Non-indexed: no index buffer is read (the
+// fast rule still charges 4 B per vertex, 1200 B) and every vertex is fetched: 4800 B = 75 lines.
+// Indexed 0..299: 1200 B of indices = 18.75 lines, so 19 lines (1216 B) in the detailed fidelity,
+// 1200 B by the rule; the vertices as before. Two instances: the rule doubles both, the detailed
+// fidelity finds the second instance's fetch in L2. Both an IMR and a binning tiler (which fetches
+// once, in its binning phase) give the same bytes.
+TEST(ArchFetch, NoReuseGivesTheStreamsLinesExactly) {
+  const std::vector<glm::vec4> pos = triangles(100);
+  std::vector<uint32_t> idx(300);
+  std::iota(idx.begin(), idx.end(), 0u);
+  for (const std::string base : {"desktop-imr", "mali-g710-like"}) {
+    const Result flat_d = run(base, "detailed", pos, nullptr), flat_f = run(base, "fast", pos, nullptr);
+    EXPECT_EQ(flat_d.index, 0u) << base;
+    EXPECT_EQ(flat_d.vertex, 4800u) << base;
+    EXPECT_EQ(flat_f.index, 1200u) << base;
+    EXPECT_EQ(flat_f.vertex, 4800u) << base;
+    const Result ind_d = run(base, "detailed", pos, &idx), ind_f = run(base, "fast", pos, &idx);
+    EXPECT_EQ(ind_d.index, 1216u) << base;
+    EXPECT_EQ(ind_d.vertex, 4800u) << base;
+    EXPECT_EQ(ind_f.index, 1200u) << base;
+    EXPECT_EQ(ind_f.vertex, 4800u) << base;
+    const Result two_d = run(base, "detailed", pos, &idx, 2), two_f = run(base, "fast", pos, &idx, 2);
+    EXPECT_EQ(two_d.index, 1216u) << base;
+    EXPECT_EQ(two_d.vertex, 4800u) << base;
+    EXPECT_EQ(two_f.index, 2400u) << base;
+    EXPECT_EQ(two_f.vertex, 9600u) << base;
+  }
+}
+
+// 48 vertices (768 B = 12 lines) swept 4 times by the index stream (0..47 four times: 192 indices,
+// 64 triangles, 768 B = 12 lines). A sweep of 48 is longer than the 32-entry FIFO post-transform cache,
+// so every index misses it: 192 vertices shaded, and the rule charges 192 x 16 = 3072 B of attributes.
+// The lines of the second to fourth sweeps are still in L2: the detailed fidelity reads 768 B.
+TEST(ArchFetch, VertexCacheMissesThatHitL2AreNotDramReads) {
+  const std::vector<glm::vec4> pos = triangles(16);
+  std::vector<uint32_t> idx;
+  for (int sweep = 0; sweep < 4; ++sweep)
+    for (uint32_t v = 0; v < 48; ++v) idx.push_back(v);
+  for (const std::string base : {"desktop-imr", "mali-g710-like"}) {
+    const Result d = run(base, "detailed", pos, &idx), f = run(base, "fast", pos, &idx);
+    EXPECT_EQ(d.index, 768u) << base;
+    EXPECT_EQ(d.vertex, 768u) << base;
+    EXPECT_EQ(f.index, 768u) << base;
+    EXPECT_EQ(f.vertex, 3072u) << base;
+  }
+}
