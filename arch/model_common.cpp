@@ -1169,6 +1169,22 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       ts.dram_bytes_ci95 = sampling::estimate_difference(tile_plan_, fast_payload + fast_metadata, y, x).ci95;
     }
   } else if (detailed_) {
+    // Render passes: the cache domains tile by tile in tile.order (a tile's domains in their order).
+    const std::string& order = cfg_.s("tile.order");
+    if (!compute_pass_ && order != "raster" && domain_tiles_.size() == units.size()) {
+      std::vector<uint32_t> rank(size_t(grid_.tiles_x) * grid_.tiles_y, 0);
+      const std::vector<uint32_t> walk = tile_walk(grid_.tiles_x, grid_.tiles_y, order);
+      for (uint32_t i = 0; i < walk.size(); ++i) rank[walk[i]] = i;
+      std::vector<uint32_t> idx(units.size());
+      for (uint32_t u = 0; u < idx.size(); ++u) idx[u] = u;
+      std::stable_sort(idx.begin(), idx.end(), [&](uint32_t a, uint32_t b) {
+        const uint32_t ta = domain_tiles_[a], tb = domain_tiles_[b];
+        return (ta < rank.size() ? rank[ta] : ta) < (tb < rank.size() ? rank[tb] : tb);
+      });
+      std::vector<const TextureMisses*> walked;
+      for (uint32_t u : idx) walked.push_back(units[u]);
+      units = std::move(walked);
+    }
     run_lru(units, tex, l2, no_op);
   } else {
     run_reuse(units, tex, l2, no_op);
@@ -1180,6 +1196,40 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   // Each texture-cache miss is a shader request waiting on L2, and on DRAM when L2 misses too.
   cost.latency.l2_requests += double(l2.accesses);
   cost.latency.dram_misses += double(l2.accesses - l2.hits);
+}
+
+std::vector<uint32_t> tile_walk(uint32_t tx, uint32_t ty, const std::string& order) {
+  std::vector<std::pair<uint64_t, uint32_t>> keyed;  // (position along the walk, tile)
+  keyed.reserve(size_t(tx) * ty);
+  uint64_t n = 1;
+  while (n < tx || n < ty) n *= 2;
+  for (uint32_t y = 0; y < ty; ++y)
+    for (uint32_t x = 0; x < tx; ++x) {
+      uint64_t key = uint64_t(y) * tx + x;
+      if (order == "morton") {
+        key = 0;
+        for (int b = 0; b < 32; ++b) key |= (uint64_t((x >> b) & 1) << (2 * b)) | (uint64_t((y >> b) & 1) << (2 * b + 1));
+      } else if (order == "hilbert") {
+        // xy -> d on an n x n Hilbert curve (the classic rotate-and-flip iteration).
+        uint64_t rx, ry, d = 0, hx = x, hy = y;
+        for (uint64_t sq = n / 2; sq > 0; sq /= 2) {
+          rx = (hx & sq) > 0;
+          ry = (hy & sq) > 0;
+          d += sq * sq * ((3 * rx) ^ ry);
+          if (ry == 0) {
+            if (rx == 1) hx = n - 1 - hx, hy = n - 1 - hy;
+            std::swap(hx, hy);
+          }
+        }
+        key = d;
+      }
+      keyed.push_back({key, y * tx + x});
+    }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<uint32_t> out;
+  out.reserve(keyed.size());
+  for (const auto& [k, t] : keyed) out.push_back(t);
+  return out;
 }
 
 ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {

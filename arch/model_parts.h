@@ -225,6 +225,12 @@ struct RasterTileState {
   std::unique_ptr<TileTexture> texture;      // created on first texel_sink
 };
 
+// The tiles of a tiles_x x tiles_y grid (index y x tiles_x + x) in the order `order` (tile.order) walks
+// them: "raster" row-major; "morton" by interleaved bits of x (even) and y (odd); "hilbert" by the
+// distance along the Hilbert curve of the smallest power-of-two square holding the grid, starting at
+// (0, 0) towards (0, 1). Tiles outside the grid are skipped.
+std::vector<uint32_t> tile_walk(uint32_t tiles_x, uint32_t tiles_y, const std::string& order);
+
 // Collects a pass's events; subclasses turn them into a PassCost in cost_pass().
 class ObservingModel : public ArchModel {
  public:

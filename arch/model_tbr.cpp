@@ -430,7 +430,7 @@ class TileModel final : public ObservingModel {
           touch(pb, double(k) * entry, double(k + 1) * entry, false);
         }
     }
-    for (size_t t = 0; t < tiles; ++t) {
+    for (const uint32_t t : tile_walk(tx, ty, cfg_.s("tile.order"))) {  // the fragment phase's walk
       touch(pb, double(start[t]) * entry, double(start[t + 1]) * entry, true);
       for (uint64_t i = start[t]; i < start[t + 1]; ++i) touch(vx, list[i] * record, list[i] * record + read, true);
     }

@@ -77,6 +77,8 @@ const std::vector<ParamSpec>& arch_params() {
       I("tile.budget_bits_per_pixel", "bit/px", 128, 8, 8192, "colour storage per pixel at the full tile size"),
       F("tile.overhead_cycles", "cycles", 0, 0, 1000000,
         "fixed cost of rendering one tile on its core (tile start, clear and write-back set-up; Tessera assumption)"),
+      C("tile.order", "raster", {"raster", "morton", "hilbert"},
+        "the order the fragment phase walks the tiles in, as the detailed fidelity's caches see it (texture L2 replay, binned-data reads): raster = row-major, morton = Z-order (Morton 1966), hilbert = Hilbert curve; vendors do not document theirs, every preset keeps raster (Tessera assumption)"),
       B("tile.per_core", true,
         "each core renders whole tiles in its own tile buffer (Mali, PowerVR/Apple); false: one tile memory for the GPU (Adreno GMEM), bins one after another over all cores"),
       I("gmem.bytes", "B", 0, 0, 67108864, "Adreno GMEM size (turnip sizing); 0 without GMEM"),

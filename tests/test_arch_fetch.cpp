@@ -8,6 +8,7 @@
 #include <numeric>
 
 #include "arch/model.h"
+#include "arch/model_parts.h"
 #include "sim/common.h"
 #include "sim/device.h"
 
@@ -152,4 +153,19 @@ TEST(ArchFetch, VertexCacheMissesThatHitL2AreNotDramReads) {
     EXPECT_EQ(f.index, 768u) << base;
     EXPECT_EQ(f.vertex, 3072u) << base;
   }
+}
+
+// tile.order's walks on small grids, by hand. Raster: row-major. Morton (x in the even bits, y in the
+// odd): 2x2 blocks in Z order, themselves in Z order. Hilbert on 2x2: (0,0) (0,1) (1,1) (1,0), tile
+// index y x 2 + x; on 4x4 the curve's 16 cells (Hilbert's first-order pattern rotated in each
+// quadrant); a 3x2 grid takes the 4x4 curve's order, skipping the cells outside.
+TEST(ArchFetch, TileWalks) {
+  using V = std::vector<uint32_t>;
+  EXPECT_EQ(arch::tile_walk(3, 2, "raster"), (V{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(arch::tile_walk(4, 4, "morton"), (V{0, 1, 4, 5, 2, 3, 6, 7, 8, 9, 12, 13, 10, 11, 14, 15}));
+  EXPECT_EQ(arch::tile_walk(2, 2, "hilbert"), (V{0, 2, 3, 1}));
+  // (x, y) along the 4x4 curve: (0,0) (1,0) (1,1) (0,1) (0,2) (0,3) (1,3) (1,2) (2,2) (2,3) (3,3) (3,2)
+  // (3,1) (2,1) (2,0) (3,0).
+  EXPECT_EQ(arch::tile_walk(4, 4, "hilbert"), (V{0, 1, 5, 4, 8, 12, 13, 9, 10, 14, 15, 11, 7, 6, 2, 3}));
+  EXPECT_EQ(arch::tile_walk(3, 2, "hilbert"), (V{0, 1, 4, 3, 5, 2}));
 }

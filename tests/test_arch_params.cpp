@@ -43,7 +43,7 @@ Base base_for(const std::string& key) {
   // The visibility stream needs a binning pass: more than 2 bins (3 x 3 of at most 128 x 64 px).
   if (key == "gmem.vsc_pipes") b.table = "gmem", b.lines = "tile_max_w_px = 128\ntile_max_h_px = 64\n";
   if (key.rfind("cache.rop", 0) == 0 || key == "cache.colour_bytes" || key == "cache.depth_bytes" || key == "cache.texture_ways" ||
-      key == "cache.l2_ways")
+      key == "cache.l2_ways" || key == "tile.order")
     b.fidelity = "detailed";
   if (key.rfind("model.sampling_", 0) == 0) b.fidelity = "sampled";  // read by the sampled fidelity only
   return b;
