@@ -28,14 +28,16 @@ void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int
   last_key_ = ~0ull;
   domains.clear();
   quads.clear();
-  lines.clear();
+  narrow_count = 0;
+  wide_lines.clear();
+  wide = false;
   last_quad.assign(size_t(kSide) * kSide, -1);
 }
 
 void QuadStreamSink::close_quad(const Counters& c) {
   if (cur_ >= 0) {
     QuadRec& q = quads[size_t(cur_)];
-    q.line_end = uint32_t(lines.size());
+    q.line_end = uint32_t(line_count());
     q.lights = uint32_t(c.lights_evaluated - snap_lights_);
     q.blend_ops = uint32_t(c.blend_ops - snap_blend_);
     q.buffer_bytes = uint32_t(c.buffer_bytes_read - snap_buffer_);
@@ -54,7 +56,7 @@ void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
     q.nearest = e.nearest, q.farthest = e.farthest;
     q.epoch = epoch_;
     q.domain = ~0u;
-    q.line_begin = q.line_end = uint32_t(lines.size());
+    q.line_begin = q.line_end = uint32_t(line_count());
     quads.push_back(q);
     cur_ = -1;
     return;
@@ -70,7 +72,7 @@ void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
   q.domain = last_domain_;
   q.seq = domains[last_domain_].quads++;
   q.epoch = epoch_;
-  q.line_begin = q.line_end = uint32_t(lines.size());
+  q.line_begin = q.line_end = uint32_t(line_count());
   q.x = uint16_t(e.x_px), q.y = uint16_t(e.y_px);
   q.live = uint8_t(e.live);
   q.covered = uint8_t(e.covered);
@@ -104,11 +106,27 @@ void QuadStreamSink::on_texels(const uint64_t* addresses, uint32_t count, uint32
   QuadRec& q = quads[size_t(cur_)];
   q.texels += count;
   q.texel_bytes += count * texel_bytes;
-  for (uint32_t i = 0; i < count; ++i) {
+  uint32_t i = 0;
+  if (!wide) {
+    if (narrow_count + count > lines.size()) lines.resize(std::max<size_t>({2 * lines.size(), narrow_count + count, 4096}));
+    uint32_t* out = lines.data() + narrow_count;
+    for (; i < count; ++i) {
+      const uint64_t line = addresses[i] >> shift_;
+      if (line == last_line_) continue;  // the same line again: a hit in any cache
+      if (line > 0xFFFFFFFFull) break;   // from here on, 64-bit lines
+      last_line_ = line;
+      *out++ = uint32_t(line);
+    }
+    narrow_count = size_t(out - lines.data());
+    if (i == count) return;
+    wide = true;
+    wide_lines.assign(lines.begin(), lines.begin() + ptrdiff_t(narrow_count));
+  }
+  for (; i < count; ++i) {
     const uint64_t line = addresses[i] >> shift_;
-    if (line == last_line_) continue;  // the same line again: a hit in any cache
+    if (line == last_line_) continue;
     last_line_ = line;
-    lines.push_back(line);
+    wide_lines.push_back(line);
   }
 }
 
@@ -193,25 +211,40 @@ void pixel_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule,
   });
   if (!rule.hiz) return;
   const uint32_t b = rule.hiz_block_px;
-  for (uint32_t y0 = 0; y0 < g.height; y0 += b)
-    for (uint32_t x0 = 0; x0 < g.width; x0 += b) {
-      bool covered = true;
-      for (uint32_t y = y0; y < std::min(g.height, y0 + b) && covered; ++y)
-        for (uint32_t x = x0; x < std::min(g.width, x0 + b); ++x)
+  const uint32_t bx = (g.width + b - 1) / b, by = (g.height + b - 1) / b;
+  // Which Hi-Z blocks are fully covered (rows of blocks in parallel), then their depth-failed
+  // fragments per cost-tile row in parallel, as above (integer sums: the order does not matter).
+  std::vector<uint8_t> covered(size_t(bx) * by, 1);
+  tbb::parallel_for(uint32_t(0), by, [&](uint32_t yb) {
+    const uint32_t y1 = std::min(g.height, (yb + 1) * b);
+    for (uint32_t xb = 0; xb < bx; ++xb) {
+      const uint32_t x0 = xb * b, x1 = std::min(g.width, x0 + b);
+      bool full = true;
+      for (uint32_t y = yb * b; y < y1 && full; ++y)
+        for (uint32_t x = x0; x < x1; ++x)
           if (px.rasterized[size_t(y) * px.width + x] == 0) {
-            covered = false;
+            full = false;
             break;
           }
-      if (!covered) continue;
-      for (uint32_t y = y0; y < std::min(g.height, y0 + b); ++y)
-        for (uint32_t x = x0; x < std::min(g.width, x0 + b); ++x) {
-          const size_t i = size_t(y) * px.width + x;
-          const uint32_t failed = px.rasterized[i] - std::min(px.rasterized[i], px.depth_passed[i]);
-          FragTile& t = tiles[g.tile_of(x, y)];
+      covered[size_t(yb) * bx + xb] = full;
+    }
+  });
+  tbb::parallel_for(uint32_t(0), g.tiles_y, [&](uint32_t ty) {
+    const uint32_t y1 = std::min(g.height, (ty + 1) * g.tile_h);
+    for (uint32_t y = ty * g.tile_h; y < y1; ++y) {
+      const size_t row = size_t(y) * px.width;
+      const uint8_t* cov = &covered[size_t(y / b) * bx];
+      for (uint32_t xb = 0; xb < bx; ++xb) {
+        if (!cov[xb]) continue;
+        for (uint32_t x = xb * b; x < std::min(g.width, (xb + 1) * b); ++x) {
+          const uint32_t failed = px.rasterized[row + x] - std::min(px.rasterized[row + x], px.depth_passed[row + x]);
+          FragTile& t = tiles[size_t(ty) * g.tiles_x + x / g.tile_w];
           t.kills.hiz += failed;
           t.kills.early_z -= failed;
         }
+      }
     }
+  });
 }
 
 std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
@@ -275,15 +308,19 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
   };
   std::vector<DomainRef> refs;
   std::vector<std::vector<std::vector<uint32_t>>> members(sinks.size());  // sink -> domain -> quads
-  for (size_t si = 0; si < sinks.size(); ++si) {
+  tbb::parallel_for(size_t(0), sinks.size(), [&](size_t si) {  // each sink's lists by one task
     const QuadStreamSink* s = sinks[si];
-    if (!s) continue;
+    if (!s) return;
     members[si].resize(s->domains.size());
     for (uint32_t qi = 0; qi < s->quads.size(); ++qi) {
       const QuadRec& q = s->quads[qi];
       if (q.live == 0 || q.lrz_killed || (q.killed & q.live) == q.live) continue;
       members[si][q.domain].push_back(qi);
     }
+  });
+  for (size_t si = 0; si < sinks.size(); ++si) {
+    const QuadStreamSink* s = sinks[si];
+    if (!s) continue;
     for (uint32_t d = 0; d < s->domains.size(); ++d) refs.push_back({s->domains[d].key, s, d});
   }
   std::vector<size_t> sink_of;
@@ -322,7 +359,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
     for (uint32_t qi : members[sink_of[order[k]]][r.index]) {
       const QuadRec& q = r.sink->quads[qi];
       addr.clear();
-      for (uint32_t i = q.line_begin; i < q.line_end; ++i) addr.push_back(r.sink->lines[i] << shift);
+      for (uint32_t i = q.line_begin; i < q.line_end; ++i) addr.push_back(r.sink->line(i) << shift);
       cache->on_texels(addr.data(), uint32_t(addr.size()), 0);
       if (second) second->on_texels(addr.data(), uint32_t(addr.size()), 0);
       collapsed += q.texels - (q.line_end - q.line_begin);  // repeats of one line inside a quad: hits

@@ -78,7 +78,16 @@ class QuadStreamSink final : public TexelSink {
   };
   std::vector<Domain> domains;
   std::vector<QuadRec> quads;
-  std::vector<uint64_t> lines;    // texture line numbers
+  // Texture line numbers: the first `narrow_count` of `lines`, 32 bits each while every line fits
+  // (addresses below 2^32 lines: 256 GiB at 64-byte lines), else all of this pass's lines in
+  // `wide_lines`. Half the bytes of 64-bit lines, and `lines` keeps its size (not only its capacity)
+  // across passes, so a pass appends without a capacity check per line.
+  std::vector<uint32_t> lines;
+  size_t narrow_count = 0;
+  std::vector<uint64_t> wide_lines;
+  bool wide = false;
+  uint64_t line(size_t i) const { return wide ? wide_lines[i] : lines[i]; }
+  size_t line_count() const { return wide ? wide_lines.size() : narrow_count; }
   std::vector<int32_t> last_quad; // per pixel of the raster tile: the latest quad that shaded it
   uint32_t x0 = 0, y0 = 0;
   static constexpr uint32_t kSide = 64;  // Device::kTilePx (checked in fragments.cpp)

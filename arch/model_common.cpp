@@ -1,6 +1,8 @@
 // The parts every architecture model shares: PassCost JSON, the registry, caches, compressors,
 // hidden-surface removers, tile sizers and the observer plumbing. See docs/arch-models.md.
 #include <tbb/parallel_for.h>
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 #if defined(__SSE4_2__)
 #include <nmmintrin.h>
 #endif
@@ -446,12 +448,12 @@ uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc) {
 #endif
 }
 
-uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) {
-  // Min and max of every byte lane over the block, one pass over contiguous bytes.
-  uint8_t lo[256], hi[256];
-  TESSERA_CHECK(bpp <= 256, "compression block of at most 256 bytes per pixel");
-  std::fill(lo, lo + bpp, uint8_t(255));
-  std::fill(hi, hi + bpp, uint8_t(0));
+namespace {
+// Min and max of every byte lane over the block, one pass over contiguous bytes; BPP > 0 fixes the
+// pixel size at compile time so the lane loop unrolls (the common 4/8/16-byte pixels).
+template <uint32_t BPP>
+void lane_bounds(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp_runtime, uint8_t* lo, uint8_t* hi) {
+  const uint32_t bpp = BPP ? BPP : bpp_runtime;
   for (uint32_t y = 0; y < h; ++y) {
     const uint8_t* p = rows[y];
     for (uint32_t x = 0; x < w; ++x, p += bpp)
@@ -459,6 +461,20 @@ uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, 
         lo[lane] = std::min(lo[lane], p[lane]);
         hi[lane] = std::max(hi[lane], p[lane]);
       }
+  }
+}
+}  // namespace
+
+uint64_t block_payload_bits(const uint8_t* const* rows, uint32_t w, uint32_t h, uint32_t bpp) {
+  uint8_t lo[256], hi[256];
+  TESSERA_CHECK(bpp <= 256, "compression block of at most 256 bytes per pixel");
+  std::fill(lo, lo + bpp, uint8_t(255));
+  std::fill(hi, hi + bpp, uint8_t(0));
+  switch (bpp) {
+    case 4: lane_bounds<4>(rows, w, h, bpp, lo, hi); break;
+    case 8: lane_bounds<8>(rows, w, h, bpp, lo, hi); break;
+    case 16: lane_bounds<16>(rows, w, h, bpp, lo, hi); break;
+    default: lane_bounds<0>(rows, w, h, bpp, lo, hi); break;
   }
   uint64_t bits = 0;
   for (uint32_t lane = 0; lane < bpp; ++lane) {
@@ -924,40 +940,110 @@ uint64_t ObservingModel::l2_share(size_t client) const {
   return uint64_t(std::llround(l2_.capacity_of(client)));
 }
 
-double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
-  const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
-  uint64_t refs = 0;
-  auto each_unit = [&](auto&& f) {
-    if (compute_pass_) {
-      for (const auto& t : raster_tiles_)
-        if (t && t->texture) f(*t->texture);
-    } else {
-      for (const TextureMisses& d : domain_textures_) f(d);
+namespace {
+
+constexpr uint64_t kLineHash = 0x9E3779B97F4A7C15ull;
+
+// How many LineParts the end-of-pass line maps use: one per worker (any number gives the same result).
+size_t line_part_count() {
+  const size_t limit = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+  return std::max<size_t>(1, std::min<size_t>(size_t(tbb::this_task_arena::max_concurrency()), limit));
+}
+
+// The part of a line: the top bits of its hash (the slots use the low ones).
+inline size_t line_part_of(uint64_t line, size_t parts) { return size_t((((line * kLineHash) >> 32) * parts) >> 32); }
+
+void clear_part(LinePart& p, bool values) {
+  const size_t cap = std::max<size_t>(size_t(1) << 12, p.keys.size());
+  p.keys.assign(cap, ~0ull);
+  if (values) p.values.assign(cap, 0);
+  p.size = 0;
+}
+
+// The slot of `line`: where it is, or the empty slot it goes into.
+inline size_t part_slot(const LinePart& p, uint64_t line) {
+  const size_t mask = p.keys.size() - 1;
+  for (uint64_t h = (line * kLineHash) >> 20;; ++h) {
+    const size_t i = size_t(h & mask);
+    if (p.keys[i] == line || p.keys[i] == ~0ull) return i;
+  }
+}
+
+// After an insertion: rehash into twice the slots while more than half full.
+void grow_part(LinePart& p, bool values) {
+  if (p.size * 2 <= p.keys.size()) return;
+  std::vector<uint64_t> keys = std::move(p.keys);
+  std::vector<uint32_t> vals = std::move(p.values);
+  p.keys.assign(keys.size() * 2, ~0ull);
+  if (values) p.values.assign(keys.size() * 2, 0);
+  for (size_t k = 0; k < keys.size(); ++k)
+    if (keys[k] != ~0ull) {
+      const size_t j = part_slot(p, keys[k]);
+      p.keys[j] = keys[k];
+      if (values) p.values[j] = vals[k];
     }
-  };
-  each_unit([&](const TextureMisses& t) { refs += t.miss_addresses.size(); });
-  if (sent_bytes) *sent_bytes = double(refs) * l2_line;
-  if (refs == 0) return 0.0;
-  // An open-addressing set at most half full.
-  uint64_t cap = 1;
-  while (cap < 2 * refs) cap *= 2;
-  if (footprint_keys_.size() < cap) footprint_keys_.resize(cap);
-  std::fill(footprint_keys_.begin(), footprint_keys_.begin() + cap, ~0ull);
-  uint64_t distinct = 0;
-  each_unit([&](const TextureMisses& t) {
-    for (uint64_t addr : t.miss_addresses) {
-      const uint64_t line = addr / l2_line;
-      for (uint64_t h = (line * 0x9E3779B97F4A7C15ull) >> 20;; ++h) {
-        uint64_t& k = footprint_keys_[size_t(h & (cap - 1))];
-        if (k == line) break;
-        if (k == ~0ull) {
-          k = line, ++distinct;
-          break;
+}
+
+}  // namespace
+
+uint64_t ObservingModel::texture_l2_gaps(const std::vector<const TextureMisses*>& units, uint32_t l2_line) {
+  std::vector<uint64_t> before(units.size() + 1, 0);  // accesses of the units before each unit
+  for (size_t u = 0; u < units.size(); ++u) before[u + 1] = before[u] + (units[u] ? units[u]->miss_addresses.size() : 0);
+  const uint64_t refs = before[units.size()];
+  TESSERA_CHECK(refs < kColdGap, "fewer than 2^32 texture L2 accesses in one pass");
+  if (l2_gap_.size() < refs) l2_gap_.resize(refs);
+  // Each part follows its own lines over the whole stream (a line's gaps depend on its accesses only),
+  // so the gaps and the distinct count (integer sum) do not depend on the number of parts.
+  const size_t parts = line_part_count();
+  if (l2_parts_.size() < parts) l2_parts_.resize(parts);
+  const int shift = std::has_single_bit(l2_line) ? std::countr_zero(l2_line) : -1;
+  std::vector<uint64_t> distinct(parts, 0);
+  tbb::parallel_for(size_t(0), parts, [&](size_t pi) {
+    LinePart& p = l2_parts_[pi];
+    clear_part(p, true);
+    for (uint32_t u = 0; u < units.size(); ++u) {
+      const TextureMisses* t = units[u];
+      if (!t) continue;
+      uint64_t g = before[u];
+      for (uint64_t addr : t->miss_addresses) {
+        const uint64_t line = shift >= 0 ? addr >> shift : addr / l2_line;
+        const uint64_t at = g++;
+        if (parts > 1 && line_part_of(line, parts) != pi) continue;
+        const size_t i = part_slot(p, line);
+        if (p.keys[i] == line) {
+          const uint32_t last = p.values[i];
+          l2_gap_[at] = last == u ? 0 : uint32_t(at - before[last + 1]);
+          p.values[i] = u;
+        } else {
+          p.keys[i] = line, p.values[i] = u, ++p.size;
+          l2_gap_[at] = kColdGap;
+          grow_part(p, true);
         }
       }
     }
-  });
-  return double(distinct) * l2_line;
+    distinct[pi] = p.size;
+  }, tbb::simple_partitioner());
+  uint64_t total = 0;
+  for (uint64_t d : distinct) total += d;
+  l2_gap_pass_ = {uint64_t(frame_index_), uint64_t(passes_.size()), refs};
+  l2_gap_distinct_ = total;
+  return total;
+}
+
+double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
+  const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  std::vector<const TextureMisses*> units;
+  if (compute_pass_) {
+    for (const auto& t : raster_tiles_)
+      if (t && t->texture) units.push_back(t->texture.get());
+  } else {
+    for (const TextureMisses& d : domain_textures_) units.push_back(&d);
+  }
+  uint64_t refs = 0;
+  for (const TextureMisses* t : units) refs += t->miss_addresses.size();
+  if (sent_bytes) *sent_bytes = double(refs) * l2_line;
+  if (refs == 0) return 0.0;
+  return double(texture_l2_gaps(units, l2_line)) * l2_line;
 }
 
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
@@ -1021,52 +1107,22 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   auto run_reuse = [&](const std::vector<const TextureMisses*>& us, CacheStats& tex, CacheStats& l2, auto&& done) {
     // Reuse distance at tile granularity: a line met again hits L2 if the lines the tiles in between
     // sent to L2 (an upper bound of the distinct lines, so of the LRU stack distance) fit its capacity.
+    // Those counts (the gaps) come from texture_footprint_bytes of this pass when it ran on the same
+    // stream, else are found here; the bytes of the misses are then summed in stream order.
     const uint64_t capacity_lines = l2_bytes / l2_line;
     uint64_t refs = 0;
     for (const TextureMisses* t : us)
       if (t) refs += t->miss_addresses.size();
-    uint64_t misses = 0, distinct = 0;
-    // Grown while more than half full; cleared, not freed, between passes.
-    uint64_t cap = std::max<uint64_t>(1u << 16, l2_keys_.size());
-    l2_keys_.assign(cap, ~0ull);
-    l2_last_tile_.assign(cap, 0);
-    auto slot_of = [&](uint64_t line) {
-      for (uint64_t h = (line * 0x9E3779B97F4A7C15ull) >> 20;; ++h) {
-        const size_t i = size_t(h & (cap - 1));
-        if (l2_keys_[i] == line || l2_keys_[i] == ~0ull) return i;
-      }
-    };
-    std::vector<uint64_t> before;  // lines sent to L2 by the tiles before each tile (prefix sums)
-    before.reserve(us.size() + 1);
-    uint64_t sent = 0;
+    const std::array<uint64_t, 3> pass{uint64_t(frame_index_), uint64_t(passes_.size()), refs};
+    if (l2_gap_pass_ != pass) texture_l2_gaps(us, l2_line);
+    uint64_t misses = 0, g = 0;
     for (uint32_t ti = 0; ti < us.size(); ++ti) {
-      before.push_back(sent);
       const TextureMisses* t = us[ti];
       if (!t) continue;
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
-        const uint64_t line = addr / l2_line;
-        const size_t i = slot_of(line);
-        if (l2_keys_[i] == line) {
-          const uint32_t u = l2_last_tile_[i];
-          if (u != ti && sent - before[u + 1] > capacity_lines) ++misses, miss(addr);
-          l2_last_tile_[i] = ti;
-        } else {
-          l2_keys_[i] = line, l2_last_tile_[i] = ti, ++misses, miss(addr);
-          if (++distinct * 2 > cap) {  // rehash into twice the slots
-            std::vector<uint64_t> keys = std::move(l2_keys_);
-            std::vector<uint32_t> last = std::move(l2_last_tile_);
-            cap *= 2;
-            l2_keys_.assign(cap, ~0ull);
-            l2_last_tile_.assign(cap, 0);
-            for (size_t k = 0; k < keys.size(); ++k)
-              if (keys[k] != ~0ull) {
-                const size_t j = slot_of(keys[k]);
-                l2_keys_[j] = keys[k], l2_last_tile_[j] = last[k];
-              }
-          }
-        }
-        ++sent;
+        const uint32_t gap = l2_gap_[g++];
+        if (gap == kColdGap || gap > capacity_lines) ++misses, miss(addr);
       }
       done(ti);
     }

@@ -3,6 +3,7 @@
 // has one small interface; the implementation is picked by name from the config.
 #pragma once
 #include <algorithm>
+#include <array>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -225,6 +226,15 @@ struct RasterTileState {
   std::unique_ptr<TileTexture> texture;      // created on first texel_sink
 };
 
+// An exact open-addressing map line -> 32-bit value for the lines whose hash falls in one part (parts
+// run in parallel; each line's state lives in one part only, so results do not depend on how many
+// parts there are). Grown while more than half full; cleared, not freed, between passes.
+struct LinePart {
+  std::vector<uint64_t> keys;
+  std::vector<uint32_t> values;
+  uint64_t size = 0;
+};
+
 // Collects a pass's events; subclasses turn them into a PassCost in cost_pass().
 class ObservingModel : public ArchModel {
  public:
@@ -360,10 +370,18 @@ class ObservingModel : public ArchModel {
   std::vector<uint8_t> quad_sink_used_;
   std::vector<TextureMisses> domain_textures_;  // this render pass's cache domains, in order
   HsrRule hsr_;
-  // Fast texture L2 estimate: an open-addressing map line -> last tile, reused across passes.
-  std::vector<uint64_t> l2_keys_;
-  std::vector<uint32_t> l2_last_tile_;
-  std::vector<uint64_t> footprint_keys_;  // texture_footprint_bytes' set of lines, reused across passes
+  // The texture caches' L2 accesses of this pass in stream order: for each, the lines the units
+  // strictly between it and the last unit that sent the same line sent (0: the same unit; kColdGap: the
+  // line's first access). texture_footprint_bytes fills it (the distinct lines are its cold accesses)
+  // and the fast L2 estimate of cost_textures compares it with the L2 share; `l2_gap_pass_` says for
+  // which pass (frame, pass number, accesses) it is.
+  static constexpr uint32_t kColdGap = ~0u;
+  std::vector<uint32_t> l2_gap_;
+  std::vector<LinePart> l2_parts_;  // line -> last unit, one map per part of the lines' hashes
+  std::array<uint64_t, 3> l2_gap_pass_{~0ull, ~0ull, ~0ull};
+  uint64_t l2_gap_distinct_ = 0;
+  // Fills l2_gap_ for `units` (null entries send nothing); returns the distinct lines.
+  uint64_t texture_l2_gaps(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
   std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
   bool detailed_ = false;         // model.fidelity = "detailed" (or "sampled": detailed outside the sampled caches)
   bool sampled_ = false;          // model.fidelity = "sampled"

@@ -46,9 +46,11 @@ const Loaded& scene_named(const std::string& name) {
 }
 
 // `arch`: empty for the functional run alone, else a preset whose model observes the frame (its host
-// overhead is the difference; its figures are reported as counters).
+// overhead is the difference; its figures are reported as counters). `cli_camera`: the camera of
+// bench/cli_speed.sh's helmet job (eye 0,0,2.2, fovy 45) instead of the scene's framing, so a
+// `tessera run` frame compares like for like.
 void frame(benchmark::State& state, const std::string& workload, const std::string& scene_name, int lights,
-           const std::string& arch = "", const std::map<std::string, std::string>& set = {}) {
+           const std::string& arch = "", const std::map<std::string, std::string>& set = {}, bool cli_camera = false) {
   const Loaded& l = scene_named(scene_name);
   if (!l.ok) {
     state.SkipWithError(("scene not found under " + std::string(TESSERA_SCENES_DIR)).c_str());
@@ -69,6 +71,11 @@ void frame(benchmark::State& state, const std::string& workload, const std::stri
   view.width = 1920;
   view.height = 1080;
   view.generated_lights = lights;
+  if (cli_camera) {
+    // As the CLI fills them for --eye without --target/--up.
+    view.eye = glm::vec3(0.0f, 0.0f, 2.2f), view.target = glm::vec3(0.0f), view.up = glm::vec3(0.0f, 1.0f, 0.0f);
+    view.fovy_deg = 45.0f;
+  }
   const SceneInstant first = l.scene.evaluate(0.0f);
   const FrameInput in = make_frame_input(l.scene, first, view, 0, 0.0f);
   std::map<std::string, double> pass_ms;
@@ -119,6 +126,14 @@ BENCHMARK_CAPTURE(frame, deferred_volumes/DamagedHelmet/64, std::string("deferre
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 BENCHMARK_CAPTURE(frame, deferred_subpass/DamagedHelmet/64, std::string("deferred"), std::string("DamagedHelmet"), 64,
                   std::string(), Options{{"merge", "subpass"}})
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+// `tessera run --workload deferred --lights 64 --eye 0,0,2.2 --fovy 45 --width 1920 --height 1080`'s frame
+// (desktop-imr is the CLI's default architecture): the functional frame alone and with the model.
+BENCHMARK_CAPTURE(frame, deferred_cli/DamagedHelmet/64, std::string("deferred"), std::string("DamagedHelmet"), 64,
+                  std::string(), Options{}, true)
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(frame, deferred_cli/DamagedHelmet/desktop-imr, std::string("deferred"), std::string("DamagedHelmet"), 64,
+                  std::string("desktop-imr"), Options{}, true)
     ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
 namespace {
