@@ -2,7 +2,9 @@
 // wide while they fit, 64 bits from the first line that does not, with repeats of one line collapsed.
 #include <gtest/gtest.h>
 
+#include "arch/config.h"
 #include "arch/fragments.h"
+#include "arch_test_support.h"
 
 using namespace tessera;
 using namespace tessera::arch;
@@ -82,4 +84,19 @@ TEST(ArchStreams, LinesBeyond32BitsSwitchTheSinkToWideLines) {
   EXPECT_FALSE(s.wide);
   ASSERT_EQ(s.line_count(), 1u);
   EXPECT_EQ(s.line(0), (1ull << 26) + 3);
+}
+
+// The end-of-pass texture L2 work runs in hash parts, one per worker: sampled fidelity (the fast estimate
+// per cost tile, then the detailed L2 on the sampled tiles) gives the same JSON on 1 and 2 threads.
+// (Fast and detailed fidelity: ArchModels.DeterministicAcrossThreadCounts.)
+TEST(ArchStreams, SampledFidelityIsTheSameOnAnyThreadCount) {
+  for (const char* preset : {"desktop-imr", "adreno-740-like"}) {
+    const ArchConfig cfg = load_arch_text(std::string("[preset]\ninherits = \"") + preset +
+                                              "\"\ndescription = \"test\"\n[model]\nfidelity = \"sampled\"\n",
+                                          "test.toml");
+    const nlohmann::json one = test::forward_default_scene_costs(cfg, 1, 320, 180);
+    const nlohmann::json two = test::forward_default_scene_costs(cfg, 2, 320, 180);
+    EXPECT_EQ(one.dump(), two.dump()) << preset;
+    EXPECT_GT(one["frame"]["dram_read_bytes"].get<uint64_t>(), 0u) << preset;
+  }
 }
