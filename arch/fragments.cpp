@@ -265,8 +265,8 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
 
   // Quads into their cost tiles; kills by the rule that made them.
   const bool fpk = rule.mode == "fpk";
-  auto place_quads = [&](const QuadStreamSink* s) {
-    if (!s) return;
+  for (const QuadStreamSink* s : sinks) {
+    if (!s) continue;
     for (const QuadRec& q : s->quads) {
       if (q.x >= g.width || q.y >= g.height) continue;
       FragTile& f = out.tiles[g.tile_of(q.x, q.y)];
@@ -289,13 +289,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
       f.helpers += 4 - live;
       f.texels += q.texels, f.lights += q.lights, f.blend_ops += q.blend_ops, f.buffer_bytes += q.buffer_bytes;
     }
-  };
-  // When cost tiles divide the raster tile, each cost tile's quads all come from one sink, in the same
-  // order either way: sinks in parallel. Otherwise (e.g. large GMEM bins) one after another.
-  if (QuadStreamSink::kSide % g.tile_w == 0 && QuadStreamSink::kSide % g.tile_h == 0)
-    tbb::parallel_for(size_t(0), sinks.size(), [&](size_t si) { place_quads(sinks[si]); });
-  else
-    for (const QuadStreamSink* s : sinks) place_quads(s);
+  }
   for (FragTile& f : out.tiles) {
     if (!rule.early_z) {
       // Late Z only: the fragments that fail the test are shaded first.
