@@ -107,6 +107,13 @@ TEST(Recost, EffectsMsaaAndFrames) {
 TEST(Recost, DetailedFidelityEqualsTheRun) {
   record_and_recost("detailed", kSmall + " --fidelity detailed", "desktop-imr,mali-g710-like");
 }
+TEST(Recost, DrawSampledMergedDeferredEqualsTheRun) {
+  // Tile and draw sampling (the recorded --arch-set) on the IMR's per-subpass attachment touches.
+  record_and_recost("draw_sampled",
+                    kSmall + " --workload deferred --set merge=subpass --arch-set model.fidelity=sampled "
+                             "--arch-set model.draw_sampling_rate=0.25",
+                    "desktop-imr,adreno-740-like");
+}
 
 TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   // Recorded on desktop-imr (fast); re-costed on a tiler at the detailed fidelity: the stats of a live
