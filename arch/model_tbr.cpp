@@ -500,8 +500,8 @@ class TileModel final : public ObservingModel {
   LineStream line_stream(uint64_t capacity) const {
     return LineStream(capacity, uint32_t(cfg_.i("cache.l2_line_bytes")), uint32_t(cfg_.i("cache.l2_ways")));
   }
-  // The bins in the order the fragment phase renders them: pipe by pipe, row-major within a pipe (as
-  // turnip's tu_cmd_render_tiles loops over pipes, then their bins).
+  // The bins in the order the fragment phase renders them: pipe by pipe, row-major within a pipe (our
+  // reading of turnip's tu_cmd_render_tiles: pipes, then their bins).
   std::vector<std::pair<uint32_t, uint32_t>> bin_order(const TilePlan& plan) const {
     const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
     const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
