@@ -1169,9 +1169,10 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       ts.dram_bytes_ci95 = sampling::estimate_difference(tile_plan_, fast_payload + fast_metadata, y, x).ci95;
     }
   } else if (detailed_) {
-    // Render passes: the cache domains tile by tile in tile.order (a tile's domains in their order).
+    // Tilers' render passes: the cache domains tile by tile in tile.order (a tile's domains in their
+    // order). An IMR lists tile.order as unused: its work blocks keep raster order.
     const std::string& order = cfg_.s("tile.order");
-    if (!compute_pass_ && order != "raster" && domain_tiles_.size() == units.size()) {
+    if (!compute_pass_ && order != "raster" && cfg_.s("model.kind") != "imr" && domain_tiles_.size() == units.size()) {
       std::vector<uint32_t> rank(size_t(grid_.tiles_x) * grid_.tiles_y, 0);
       const std::vector<uint32_t> walk = tile_walk(grid_.tiles_x, grid_.tiles_y, order);
       for (uint32_t i = 0; i < walk.size(); ++i) rank[walk[i]] = i;
