@@ -700,7 +700,7 @@ SurfaceWrite ObservingModel::write_surface(const Texture& t, uint32_t width, uin
     return w;
   }
   const SurfaceWrite w = surface_write(t, width, height, c, te_crcs, te_block_px, touched, level, layer);
-  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) put_surface_write(surface_rec_, args, w);
+  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_) put_surface_write(surface_rec_, args, w);
   return w;
 }
 
@@ -826,7 +826,8 @@ void ObservingModel::end_pass(const PassRecord& r) {
   cost_pass(r, cost);
   if (surface_blob_ && surface_at_ != surface_blob_->size())
     throw InputError(fast_where() + ": recorded surface writes the pass did not make");
-  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, surface_key_, surface_rec_);
+  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_)
+    fast_inputs_->put(fast_pass_, surface_key_, surface_rec_);
   if (cost.tile_sampling.on && cost.bottleneck == "dram")
     // Linearised: only a DRAM-bound pass's cycles move with its estimated bytes.
     cost.tile_sampling.cycles_ci95 = dram_cycles(uint64_t(std::llround(cost.tile_sampling.dram_bytes_ci95)));

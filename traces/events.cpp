@@ -492,7 +492,10 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   // One read of the known size (an istreambuf_iterator copy went byte by byte).
   const std::streamoff size = f.tellg();
   if (size < 0) fail("cannot read model event file");
-  std::vector<uint8_t> file(static_cast<size_t>(size));
+  // Not zero-filled first (the read writes every byte); kept, so the tile ops and views are inflated from
+  // it when a pass needs them, without a copy.
+  file_.resize(static_cast<size_t>(size));
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>>& file = file_;
   f.seekg(0);
   if (!f.read(reinterpret_cast<char*>(file.data()), size)) fail("cannot read model event file");
   file_bytes_ = file.size();
@@ -542,13 +545,16 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     if (secs[k].raw > (uint64_t(1) << 40)) fail(std::string(names[k]) + " section claims an impossible size");
   events_.resize(size_t(secs[2].raw));  // uninitialised: inflate writes every byte
   inflate_into(secs[2], events_.data(), events_.size(), "events");
-  if (version == 2) return;
+  if (version == 2) {
+    file_ = {};  // nothing more is read from it
+    return;
+  }
   // The tile ops stay deflated until a pass needs them (a fast re-cost from fast inputs never does).
-  tiles_z_.assign(file.begin() + long(secs[3].off), file.begin() + long(secs[3].off + secs[3].n));
+  tiles_z_ = {file.data() + secs[3].off, size_t(secs[3].n)};
   tiles_raw_n_ = secs[3].raw;
-  views_z_.assign(file.begin() + long(secs[4].off), file.begin() + long(secs[4].off + secs[4].n));
+  views_z_ = {file.data() + secs[4].off, size_t(secs[4].n)};
   views_raw_n_ = secs[4].raw;
-  std::vector<uint8_t> fast_raw(size_t(secs[5].raw));
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> fast_raw(size_t(secs[5].raw));
   inflate_into(secs[5], fast_raw.data(), fast_raw.size(), "fast inputs");
   In in{fast_raw.data(), fast_raw.data() + fast_raw.size(), fast_raw.data(), 0, on_error("fast inputs")};
   const uint64_t n = get_varint(in);

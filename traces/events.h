@@ -16,6 +16,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -139,12 +140,13 @@ class EventReader {
   uint32_t version_ = 0;
   // Version 3: the tile ops, deflated until a pass needs them.
   const uint8_t* tile_data(uint64_t offset, uint64_t n) const;
-  std::vector<uint8_t> tiles_z_;
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> file_;  // the whole file (version 3)
+  std::span<const uint8_t> tiles_z_;
   uint64_t tiles_raw_n_ = 0;
   mutable std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> tiles_;
   mutable bool tiles_ready_ = false;
   const uint8_t* view_data(uint64_t offset, uint64_t n) const;
-  std::vector<uint8_t> views_z_;
+  std::span<const uint8_t> views_z_;
   uint64_t views_raw_n_ = 0;
   mutable std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> views_;
   mutable bool views_ready_ = false;
