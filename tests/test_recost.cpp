@@ -13,6 +13,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <vector>
+#include <zlib.h>
 
 #include "test_support.h"
 
@@ -279,6 +281,73 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   }
   // The untouched file still works.
   EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
+}
+
+TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
+  // A fast-inputs section with valid checksums whose first render blob is one byte short: the model
+  // that decodes it refuses the file (one line naming it, exit 2), rather than costing from garbage.
+  const std::string d = tmp_dir("recost/bad_blob");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
+  std::string f = slurp(ev);
+  ASSERT_EQ(uint8_t(f[12]), 6u);
+  const size_t at = 16 + 28 * 5;  // the last section: fast inputs
+  uint64_t off = 0, n = 0, raw = 0;
+  std::memcpy(&off, f.data() + at, 8), std::memcpy(&n, f.data() + at + 8, 8), std::memcpy(&raw, f.data() + at + 16, 8);
+  ASSERT_EQ(off + n, f.size());
+  std::vector<uint8_t> in(raw);
+  uLongf in_n = uLongf(raw);
+  ASSERT_EQ(uncompress(in.data(), &in_n, reinterpret_cast<const Bytef*>(f.data() + off), uLong(n)), Z_OK);
+  size_t p = 0;
+  auto get = [&] {
+    uint64_t v = 0;
+    for (int sh = 0;; sh += 7) {
+      const uint8_t c = in.at(p++);
+      v |= uint64_t(c & 0x7F) << sh;
+      if (!(c & 0x80)) return v;
+    }
+  };
+  std::vector<uint8_t> out;
+  auto put = [&](uint64_t v) {
+    for (; v >= 0x80; v >>= 7) out.push_back(uint8_t(v) | 0x80);
+    out.push_back(uint8_t(v));
+  };
+  const uint64_t items = get();
+  put(items);
+  bool cut = false;
+  for (uint64_t k = 0; k < items; ++k) {
+    put(get());
+    const uint64_t kn = get();
+    const std::string key(in.begin() + long(p), in.begin() + long(p + kn));
+    p += kn;
+    put(kn);
+    out.insert(out.end(), key.begin(), key.end());
+    uint64_t bn = get();
+    const size_t b0 = p;
+    p += bn;
+    if (!cut && key.rfind("render/v1", 0) == 0) --bn, cut = true;
+    put(bn);
+    out.insert(out.end(), in.begin() + long(b0), in.begin() + long(b0 + bn));
+  }
+  ASSERT_TRUE(cut);
+  std::vector<uint8_t> z(compressBound(uLong(out.size())));
+  uLongf zn = uLongf(z.size());
+  ASSERT_EQ(compress2(z.data(), &zn, out.data(), uLong(out.size()), 6), Z_OK);
+  f.resize(off);
+  f.append(reinterpret_cast<const char*>(z.data()), zn);
+  const uint64_t stored = zn, raw_n = out.size();
+  const uint32_t sc = uint32_t(crc32(0L, z.data(), uInt(zn)));
+  std::memcpy(f.data() + at + 8, &stored, 8), std::memcpy(f.data() + at + 16, &raw_n, 8), std::memcpy(f.data() + at + 24, &sc, 4);
+  const size_t head = 16 + 28 * 6;
+  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(f.data()), uInt(head)));
+  std::memcpy(f.data() + head, &hc, 4);
+  const std::string bad = d + "/bad_blob.tsev";
+  std::ofstream(bad, std::ios::binary) << f;
+  expect_refused(bad, d, "a fast-inputs blob that does not decode");
+  const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
 }
 
 TEST(Recost, Version2FilesAreStillRead) {
