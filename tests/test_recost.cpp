@@ -83,10 +83,12 @@ std::string record_and_recost(const std::string& name, const std::string& run_ar
   Result c = tessera("recost " + ev + " --out " + d + "/recost", d);
   EXPECT_EQ(c.code, 0);
   if (r.code || c.code) return ev;
-  // At the recorded (fast) fidelity every pass is costed from the recorded fast inputs; at detailed, none.
+  // At the recorded (fast) fidelity every pass is costed from the recorded fast inputs; at detailed or
+  // sampled (which replay the tile ops), none.
   const auto [fast, passes] = fast_passes(c.out);
   EXPECT_GT(passes, 0) << c.out;
-  EXPECT_EQ(fast, run_args.find("detailed") == std::string::npos ? passes : 0) << c.out;
+  const bool fast_fidelity = run_args.find("detailed") == std::string::npos && run_args.find("sampled") == std::string::npos;
+  EXPECT_EQ(fast, fast_fidelity ? passes : 0) << c.out;
   size_t compared = 0;
   for (const auto& e : fs::recursive_directory_iterator(d + "/live")) {
     if (e.path().filename() != "stats.json") continue;
