@@ -165,7 +165,7 @@ struct DrawCost {
   // Draws: vertex shader invocations of all instances through a FIFO post-transform cache of
   // geometry.vertex_cache_entries on the index stream (every vertex when non-indexed); -1 = unknown.
   int64_t vertices_shaded = -1;
-  // Detailed fidelity (model.fidelity other than fast, device attached): the L2 lines (address /
+  // Device attached (both fidelities): the L2 lines (address /
   // cache.l2_line_bytes) one instance's index and vertex fetch sends to L2, in fetch order (index i, then
   // the attributes of its vertex if the post-transform cache missed it); vertex lines carry kVertexLine.
   // A stream's line equal to its previous one is left out (coalesced). `fetch_known` false: the rule.
@@ -203,7 +203,7 @@ class ArchModel : public PipelineObserver {
 
  protected:
   void finish_pass(PassCost cost);
-  // Detailed fidelity: the draw's index and vertex fetch lines into d.fetch_lines (see DrawCost).
+  // The draw's index and vertex fetch lines into d.fetch_lines (see DrawCost).
   void fetch_stream(const DrawCommand& cmd, DrawCost& d) const;
   const ArchConfig cfg_;
   const Device* dev_ = nullptr;

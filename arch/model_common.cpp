@@ -230,7 +230,9 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
                           cmd.instance_count;
     }
   }
-  if (dev_ && cfg_.s("model.fidelity") != "fast") {
+  // Both fidelities see the fetch stream (the fast one through a closed-form L2, charge_geometry_fetch):
+  // a mesh drawn again in a pass re-reads lines L2 still holds, which a per-draw rule cannot know.
+  if (dev_) {
     if (cmd.count >= 3) fetch_stream(cmd, d);
     else d.fetch_known = true;  // the device draws nothing: no fetch
   }
@@ -1382,15 +1384,21 @@ std::vector<uint32_t> tile_walk(uint32_t tx, uint32_t ty, const std::string& ord
 
 ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   GeometryFetch g;
-  if (!detailed_ || compute_pass_) return g;
+  if (compute_pass_) return g;
   const double line = double(cfg_.i("cache.l2_line_bytes"));
-  std::vector<uint64_t> lines;
+  std::vector<uint64_t> lines, own;
   for (const DrawCost& d : draws_) {
     if (d.invocations) continue;  // a dispatch
     if (!d.fetch_known) return GeometryFetch{};
     for (uint64_t l : d.fetch_lines) {
       (l & DrawCost::kVertexLine ? g.vertex_accessed : g.index_accessed) += line * d.fetch_instances;
       lines.push_back(l);
+    }
+    if (!detailed_) {
+      own.assign(d.fetch_lines.begin(), d.fetch_lines.end());
+      std::sort(own.begin(), own.end());
+      own.erase(std::unique(own.begin(), own.end()), own.end());
+      for (uint64_t l : own) (l & DrawCost::kVertexLine ? g.vertex_draw_distinct : g.index_draw_distinct) += line * d.fetch_instances;
     }
   }
   std::sort(lines.begin(), lines.end());
@@ -1427,7 +1435,20 @@ uint64_t ObservingModel::add_geometry_l2(double repeats) {
 
 uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) const {
   if (!fetch_.known) return 0;
-  const FetchMisses m = replay_fetch(repeats, l2_share(l2_index_), l2_share(l2_vertex_));
+  FetchMisses m;
+  if (detailed_) {
+    m = replay_fetch(repeats, l2_share(l2_index_), l2_share(l2_vertex_));
+  } else {
+    // Fast: the footprint rule on the same stream. Each distinct line of the pass misses once; a line
+    // one draw fetches again (its post-transform cache misses) hits, as it was just used; a line another
+    // draw, instance or tile fetches again misses with the probability that the kind's footprint
+    // overflows its L2 share.
+    auto misses = [&](double refs, double distinct, size_t client) {
+      return uint64_t(std::llround(footprint_misses(refs * repeats, distinct, distinct, double(l2_share(client)))));
+    };
+    m.index = misses(fetch_.index_draw_distinct, fetch_.index_distinct, l2_index_);
+    m.vertex = misses(fetch_.vertex_draw_distinct, fetch_.vertex_distinct, l2_vertex_);
+  }
   cost.add_read(Traffic::Index, m.index);
   cost.add_read(Traffic::Vertex, m.vertex);
   return m.index + m.vertex;

@@ -19,8 +19,9 @@ void ObservingModel::sum_kills(const std::vector<FragTile>& frag, PassCost& cost
 double ObservingModel::cost_geometry_direct(const PassRecord& r, PassCost& cost, double repeat) const {
   const Counters& c = r.counters;
   const double shaded = vertices_shaded(r);
-  // The rule: 4 B per index fetched and every shaded vertex's attributes, each byte once through L2.
-  // The detailed fidelity replays the fetch stream through L2 instead (charge_geometry_fetch).
+  // Without the draws' fetch streams (no device attached), the rule: 4 B per index fetched and every
+  // shaded vertex's attributes, each byte once through L2. With them, charge_geometry_fetch costs the
+  // stream (replayed through L2 in the detailed fidelity, the footprint rule in the fast one).
   if (!fetch_.known) {
     cost.add_read(Traffic::Index, uint64_t(std::llround(double(c.vertices_fetched) * 4.0 * repeat)));
     cost.add_read(Traffic::Vertex, uint64_t(std::llround(shaded * mean_vertex_input_bytes() * repeat)));

@@ -284,12 +284,16 @@ class ObservingModel : public ArchModel {
   // Distinct L2 lines the texture caches of this pass sent on, in bytes (the textures' L2 footprint);
   // `sent_bytes`: all the lines they sent, in bytes (what they access in L2).
   double texture_footprint_bytes(double* sent_bytes = nullptr);
-  // Detailed fidelity: index and vertex fetch of the pass's draws (DrawCost::fetch_lines), access by
-  // access. `known` when every draw has its stream (else the rule of cost_geometry_direct); distinct and
+  // Index and vertex fetch of the pass's draws (DrawCost::fetch_lines): access by access through L2 in
+  // the detailed fidelity, by the footprint rule on the same lines in the fast one. `known` when every draw has its stream (else the rule of cost_geometry_direct); distinct and
   // accessed bytes per kind at L2-line granularity, for the L2 shares.
   struct GeometryFetch {
     bool known = false;
     double index_distinct = 0, index_accessed = 0, vertex_distinct = 0, vertex_accessed = 0;
+    // Per draw's distinct lines, summed over draws and instances: the fast rule's references (a
+    // draw's re-fetches of its own recent lines, post-transform cache misses, hit; another draw or
+    // instance of the same mesh comes back after the whole draw).
+    double index_draw_distinct = 0, vertex_draw_distinct = 0;
   };
   GeometryFetch geometry_fetch() const;
   GeometryFetch fetch_;  // this pass's (end_pass)

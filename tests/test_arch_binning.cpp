@@ -256,15 +256,20 @@ TEST(ArchBinning, TbdrParameterBufferHoldsVertexDataAndPartialRendersCostTime) {
 // quad grid (25 vertices, 96 indices) in row order: with 4 entries each quad brings 2 new vertices and
 // the first of a row 4, and nothing survives to the next row (by then 2 (C + 1) = 10 vertices came in):
 // 2 x 5 per row, 40 in all. With 16 entries the next row's top vertices are still cached (at most
-// 2C + 1 = 9 insertions after each was inserted): every vertex once, 25. Vertex fetch = shaded x 16 B;
-// index fetch = 96 x 4 B whatever the cache.
+// 2C + 1 = 9 insertions after each was inserted): every vertex once, 25. Mali's binning writes each
+// shaded vertex's 16-byte position (no varyings here): shaded x 16 B. The fetches of vertices the cache
+// evicted come back to lines L2 still holds, so DRAM sees each line once whatever the cache: the 25 x
+// 16 = 400 B of vertices in 7 lines of 64 B (448 B) and the 96 x 4 = 384 B of indices in 6.
 TEST(ArchBinning, VertexCacheEntriesSetTheVertexShaderInvocations) {
   const uint32_t W = 64, H = 64;
   for (const char* preset : {"desktop-imr", "mali-g710-like"}) {
     for (const auto& [entries, shaded] : std::vector<std::pair<int, uint64_t>>{{4, 40}, {16, 25}, {32, 25}}) {
-      const PassCost c = render_grid(arch(preset, "[geometry]\nvertex_cache_entries = " + std::to_string(entries) + "\n"), W, H, 4, 4);
-      EXPECT_EQ(bytes(c, Traffic::Vertex), shaded * 16) << preset << " " << entries << ": " << c.to_json().dump();
-      EXPECT_EQ(bytes(c, Traffic::Index), 96u * 4);
+      const ArchConfig cfg = arch(preset, "[geometry]\nvertex_cache_entries = " + std::to_string(entries) + "\n");
+      ASSERT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+      const PassCost c = render_grid(cfg, W, H, 4, 4);
+      if (std::string(preset) == "mali-g710-like") EXPECT_EQ(bytes(c, Traffic::Varyings), shaded * 16) << entries << ": " << c.to_json().dump();
+      EXPECT_EQ(bytes(c, Traffic::Vertex), 7u * 64) << preset << " " << entries;
+      EXPECT_EQ(bytes(c, Traffic::Index), 6u * 64) << preset << " " << entries;
     }
   }
 }

@@ -108,12 +108,12 @@ Result run(const std::string& base, const std::string& fidelity, const std::vect
 
 }  // namespace
 
-// 100 triangles, 300 vertices of 16 B, no vertex shared. Non-indexed: no index buffer is read (the
-// fast rule still charges 4 B per vertex, 1200 B) and every vertex is fetched: 4800 B = 75 lines.
-// Indexed 0..299: 1200 B of indices = 18.75 lines, so 19 lines (1216 B) in the detailed fidelity,
-// 1200 B by the rule; the vertices as before. Two instances: the rule doubles both, the detailed
-// fidelity finds the second instance's fetch in L2. Both an IMR and a binning tiler (which fetches
-// once, in its binning phase) give the same bytes.
+// 100 triangles, 300 vertices of 16 B, no vertex shared. Non-indexed: no index buffer is read and every
+// vertex is fetched: 4800 B = 75 lines. Indexed 0..299: 1200 B of indices = 18.75 lines, so 19 lines
+// (1216 B); the vertices as before. Two instances: the second instance's fetch is in L2 (the 6 KB
+// footprint fits the index and vertex shares). Both fidelities read the same stream (the detailed one
+// through an LRU, the fast one by the footprint rule), so they agree here; an IMR and a binning tiler
+// (which fetches once, in its binning phase) give the same bytes.
 TEST(ArchFetch, NoReuseGivesTheStreamsLinesExactly) {
   const std::vector<glm::vec4> pos = triangles(100);
   std::vector<uint32_t> idx(300);
@@ -122,25 +122,26 @@ TEST(ArchFetch, NoReuseGivesTheStreamsLinesExactly) {
     const Result flat_d = run(base, "detailed", pos, nullptr), flat_f = run(base, "fast", pos, nullptr);
     EXPECT_EQ(flat_d.index, 0u) << base;
     EXPECT_EQ(flat_d.vertex, 4800u) << base;
-    EXPECT_EQ(flat_f.index, 1200u) << base;
+    EXPECT_EQ(flat_f.index, 0u) << base;
     EXPECT_EQ(flat_f.vertex, 4800u) << base;
     const Result ind_d = run(base, "detailed", pos, &idx), ind_f = run(base, "fast", pos, &idx);
     EXPECT_EQ(ind_d.index, 1216u) << base;
     EXPECT_EQ(ind_d.vertex, 4800u) << base;
-    EXPECT_EQ(ind_f.index, 1200u) << base;
+    EXPECT_EQ(ind_f.index, 1216u) << base;
     EXPECT_EQ(ind_f.vertex, 4800u) << base;
     const Result two_d = run(base, "detailed", pos, &idx, 2), two_f = run(base, "fast", pos, &idx, 2);
     EXPECT_EQ(two_d.index, 1216u) << base;
     EXPECT_EQ(two_d.vertex, 4800u) << base;
-    EXPECT_EQ(two_f.index, 2400u) << base;
-    EXPECT_EQ(two_f.vertex, 9600u) << base;
+    EXPECT_EQ(two_f.index, 1216u) << base;
+    EXPECT_EQ(two_f.vertex, 4800u) << base;
   }
 }
 
 // 48 vertices (768 B = 12 lines) swept 4 times by the index stream (0..47 four times: 192 indices,
 // 64 triangles, 768 B = 12 lines). A sweep of 48 is longer than the 32-entry FIFO post-transform cache,
-// so every index misses it: 192 vertices shaded, and the rule charges 192 x 16 = 3072 B of attributes.
-// The lines of the second to fourth sweeps are still in L2: the detailed fidelity reads 768 B.
+// so every index misses it: 192 vertices shaded (192 x 16 = 3072 B of attribute fetches). The lines of the
+// second to fourth sweeps are still in L2: both fidelities read 768 B (the fast one counts the draw's
+// own re-fetches as hits).
 TEST(ArchFetch, VertexCacheMissesThatHitL2AreNotDramReads) {
   const std::vector<glm::vec4> pos = triangles(16);
   std::vector<uint32_t> idx;
@@ -151,7 +152,7 @@ TEST(ArchFetch, VertexCacheMissesThatHitL2AreNotDramReads) {
     EXPECT_EQ(d.index, 768u) << base;
     EXPECT_EQ(d.vertex, 768u) << base;
     EXPECT_EQ(f.index, 768u) << base;
-    EXPECT_EQ(f.vertex, 3072u) << base;
+    EXPECT_EQ(f.vertex, 768u) << base;
   }
 }
 

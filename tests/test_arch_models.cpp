@@ -671,35 +671,38 @@ PassCost two_triangles(const ArchConfig& cfg) {
 }
 }  // namespace
 
-// Vertex, index and varying bytes by geometry.mode, from the documented rules (docs/arch-models.md): every
-// fetched vertex reads a 4-byte index and every shaded one its 16-byte position attribute; binning writes
+// Vertex, index and varying bytes by geometry.mode, from the documented rules (docs/arch-models.md): the
+// draw is non-indexed (no index reads) and its 6 x 16 B of positions are two 64-byte L2 lines (128 B),
+// each read from DRAM once; binning writes
 // per shaded vertex its 16-byte position plus 4 x 4 bytes of varyings (full), the varyings only of the
 // vertices of surviving primitives (idvs: 3 of 6), or no varyings at all (dvs), which then shades the
-// survivors again in the fragment phase from fresh inputs (3 more 16-byte vertex reads). The fragment
+// survivors again in the fragment phase from fresh inputs (3 more 16-byte vertex reads, by the rule for
+// that re-fetch). The fragment
 // phase reads back, per bin entry (1 here), its share of the shaded vertices (6 / 2 primitives = 3) with
 // what binning stored of them; binned data goes through L2 and is read back from it while its footprint
 // fits the binned share of L2 (half of it), so these few hundred bytes are never read from DRAM.
 TEST(ArchTraffic, GeometryModesInClosedForm) {
   const uint64_t V = 6, survivors = 3, pos_bytes = 16, varying_bytes = 16, input_bytes = 16, per_entry = 3;
+  const uint64_t fetched = 2 * 64;  // V x input_bytes = 96 B in two L2 lines
   struct Case {
     const char* mode;
     uint64_t varyings, vertex_read;
-  } cases[] = {{"full", V * (pos_bytes + varying_bytes), V * input_bytes},
-               {"idvs", V * pos_bytes + survivors * varying_bytes, V * input_bytes},
-               {"dvs", V * pos_bytes, V * input_bytes + survivors * input_bytes}};
+  } cases[] = {{"full", V * (pos_bytes + varying_bytes), fetched},
+               {"idvs", V * pos_bytes + survivors * varying_bytes, fetched},
+               {"dvs", V * pos_bytes, fetched + survivors * input_bytes}};
   (void)per_entry;  // read back from L2 (above), so it adds no DRAM bytes
   for (const Case& c : cases) {
     const PassCost p = two_triangles(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nmode = \"" + c.mode + "\"\n"));
     EXPECT_EQ(bytes(p, Traffic::Varyings), c.varyings) << c.mode;
     EXPECT_EQ(bytes(p, Traffic::Vertex), c.vertex_read) << c.mode;
-    EXPECT_EQ(bytes(p, Traffic::Index), V * 4) << c.mode;
+    EXPECT_EQ(bytes(p, Traffic::Index), 0u) << c.mode;
   }
   // An IMR has no binning: no varyings or parameter buffer in memory, the same vertex and index reads.
   const PassCost imr = two_triangles(arch("desktop-imr", kNoCompression));
   EXPECT_EQ(bytes(imr, Traffic::Varyings), 0u);
   EXPECT_EQ(bytes(imr, Traffic::ParameterBuffer), 0u);
-  EXPECT_EQ(bytes(imr, Traffic::Vertex), V * input_bytes);
-  EXPECT_EQ(bytes(imr, Traffic::Index), V * 4);
+  EXPECT_EQ(bytes(imr, Traffic::Vertex), fetched);
+  EXPECT_EQ(bytes(imr, Traffic::Index), 0u);
 }
 
 // MSAA resolve on an IMR: the 4x RGBA8 target (16 B a pixel) is read once and the 1x one (4 B) written.
@@ -821,7 +824,8 @@ TEST(ArchTraffic, LrzDepthMetadataIsOneZ16PerBlock) {
 // the clear writes each surface once (colour and depth, 4 B a pixel each), the full-screen draw writes
 // the colour again and reads and writes depth (depth tests read the old value; DontCare does not keep
 // an IMR from writing it); the surfaces (32 KiB each) fit the ROP caches, so nothing is written twice.
-// Indices 6 x 4 B, vertices 6 x 16 B. The same pass with 6 draws is binned in GMEM instead: colour stored once.
+// The draw is non-indexed, so it reads no indices, and its 6 x 16 B of vertices are two 64-byte L2 lines
+// (128 B). The same pass with 6 draws is binned in GMEM instead: colour stored once.
 TEST(ArchTraffic, TurnipSysmemPassBytesInClosedForm) {
   const uint32_t W = 128, H = 64;
   const uint64_t px = uint64_t(W) * H;
@@ -837,9 +841,10 @@ TEST(ArchTraffic, TurnipSysmemPassBytesInClosedForm) {
       EXPECT_EQ(p.mode, "sysmem");
       EXPECT_EQ(bytes(p, Traffic::AttachmentStore), px * 4 * 2 + px * 4 * 2) << "clear + draw, colour and depth";
       EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), px * 4) << "the depth test's reads";
-      EXPECT_EQ(bytes(p, Traffic::Index), 6u * 4);
-      EXPECT_EQ(bytes(p, Traffic::Vertex), 6u * 16);
-      EXPECT_EQ(p.dram_total_bytes(), px * 4 * 5 + 6 * 4 + 6 * 16);
+      ASSERT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+      EXPECT_EQ(bytes(p, Traffic::Index), 0u);
+      EXPECT_EQ(bytes(p, Traffic::Vertex), 2u * 64);
+      EXPECT_EQ(p.dram_total_bytes(), px * 4 * 5 + 2 * 64);
     } else {
       EXPECT_NE(p.mode, "sysmem");
       EXPECT_EQ(bytes(p, Traffic::AttachmentStore), px * 4) << "GMEM: only the stored colour leaves the chip";
