@@ -7,6 +7,7 @@
 #include <type_traits>
 
 #include "sim/common.h"
+#include "sim/varint.h"
 
 namespace tessera::arch {
 
@@ -18,15 +19,6 @@ static_assert(std::is_trivially_copyable_v<FragTile> && sizeof(FragTile) % sizeo
               "FragTile is coded as u64 words");
 constexpr size_t kTileWords = sizeof(FragTile) / sizeof(uint64_t);
 
-void varint(std::vector<uint8_t>& b, uint64_t v) {
-  while (v >= 0x80) {
-    b.push_back(uint8_t(v) | 0x80);
-    v >>= 7;
-  }
-  b.push_back(uint8_t(v));
-}
-uint64_t zigzag(int64_t v) { return (uint64_t(v) << 1) ^ uint64_t(v >> 63); }
-int64_t unzigzag(uint64_t v) { return int64_t(v >> 1) ^ -int64_t(v & 1); }
 
 struct Reader {
   const uint8_t *p, *end;

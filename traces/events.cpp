@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "sim/common.h"
+#include "sim/varint.h"
 #include "sim/sampler.h"
 #include "traces/codec.h"
 
@@ -34,15 +35,6 @@ enum : uint8_t {
 };
 enum : uint8_t { kOpSink = 1, kOpQuad, kOpTexels, kOpTile };
 
-void varint(std::vector<uint8_t>& b, uint64_t v) {
-  while (v >= 0x80) {
-    b.push_back(uint8_t(v) | 0x80);
-    v >>= 7;
-  }
-  b.push_back(uint8_t(v));
-}
-uint64_t zigzag(int64_t v) { return (uint64_t(v) << 1) ^ uint64_t(v >> 63); }
-int64_t unzigzag(uint64_t v) { return int64_t(v >> 1) ^ -int64_t(v & 1); }
 
 uint64_t get_varint(In& in) {
   uint64_t v = 0;
