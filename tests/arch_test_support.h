@@ -15,6 +15,26 @@
 
 namespace tessera::test {
 
+// Zero-cost shaders for hand-built draws whose costs are worked out by hand: the position from
+// attribute 0 with no varyings, and a white colour.
+class PositionVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test.position_vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override { return {}; }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
+};
+class WhiteFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test.white_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
+  }
+};
+inline const PositionVS kPositionVS;
+inline const WhiteFS kWhiteFS;
+
 // The forward workload on the default scene at W x H on `threads` threads, costed on `cfg`: each pass's
 // JSON under its name and the frame's under "frame".
 inline nlohmann::json forward_default_scene_costs(const ArchConfig& cfg, int threads, uint32_t W, uint32_t H) {

@@ -11,30 +11,14 @@
 #include "arch/model_parts.h"
 #include "sim/common.h"
 #include "sim/device.h"
+#include "arch_test_support.h"
 
 using namespace tessera;
 
 namespace {
 
-class PositionVS final : public VertexShader {
- public:
-  const char* name() const override { return "test_arch_fetch.vs"; }
-  int varying_count() const override { return 0; }
-  ShaderCost cost() const override { return {}; }
-  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
-};
-
-class WhiteFS final : public FragmentShader {
- public:
-  const char* name() const override { return "test_arch_fetch.fs"; }
-  ShaderCost cost() const override { return {}; }
-  void run(FragmentQuad& q) const override {
-    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
-  }
-};
-
-const PositionVS kVS;
-const WhiteFS kFS;
+using test::kPositionVS;
+using test::kWhiteFS;
 constexpr uint32_t kW = 64, kH = 64;
 
 // `triangles` small triangles in a row of 4x4-pixel cells, one vertex per corner (no shared vertices).
@@ -84,8 +68,8 @@ Result run(const std::string& base, const std::string& fidelity, const std::vect
   const ResourceId vb = dev.create_buffer("pos", positions.size() * 16);
   dev.upload_buffer(vb, 0, positions.data(), positions.size() * 16);
   DrawCommand cmd;
-  cmd.pipeline.vs = &kVS;
-  cmd.pipeline.fs = &kFS;
+  cmd.pipeline.vs = &kPositionVS;
+  cmd.pipeline.fs = &kWhiteFS;
   cmd.pipeline.raster.cull = CullMode::None;
   cmd.pipeline.depth_stencil.depth_test = false;
   cmd.pipeline.depth_stencil.depth_write = false;

@@ -28,23 +28,8 @@ using tessera::test::tmp_dir;
 
 namespace {
 
-class ClipVS final : public VertexShader {
- public:
-  const char* name() const override { return "test_skip.clip_vs"; }
-  int varying_count() const override { return 0; }
-  ShaderCost cost() const override { return {}; }
-  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
-};
-class WhiteFS final : public FragmentShader {
- public:
-  const char* name() const override { return "test_skip.white_fs"; }
-  ShaderCost cost() const override { return {}; }
-  void run(FragmentQuad& q) const override {
-    for (int lane = 0; lane < 4; ++lane) q.color[0][lane] = glm::vec4(1.0f);
-  }
-};
-const ClipVS kClipVS;
-const WhiteFS kWhiteFS;
+using test::kWhiteFS;
+const test::PositionVS& kClipVS = test::kPositionVS;
 
 ArchConfig arch(const std::string& base, const std::string& overrides) {
   return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n" + overrides, "test.toml");
