@@ -35,6 +35,24 @@ class WhiteFS final : public FragmentShader {
 inline const PositionVS kPositionVS;
 inline const WhiteFS kWhiteFS;
 
+// A render pass "pass" with one cleared W x H RGBA8 attachment "colour" (a new texture on `dev`).
+inline RenderPassDesc colour_pass(Device& dev, uint32_t W, uint32_t H, StoreOp store) {
+  TextureDesc td;
+  td.name = "colour";
+  td.format = Format::RGBA8;
+  td.width = W;
+  td.height = H;
+  RenderPassDesc rp;
+  rp.name = "pass";
+  AttachmentDesc a;
+  a.name = "colour";
+  a.texture = dev.create_texture(td);
+  a.load = LoadOp::Clear;
+  a.store = store;
+  rp.attachments = {a};
+  return rp;
+}
+
 // The forward workload on the default scene at W x H on `threads` threads, costed on `cfg`: each pass's
 // JSON under its name and the frame's under "frame".
 inline nlohmann::json forward_default_scene_costs(const ArchConfig& cfg, int threads, uint32_t W, uint32_t H) {
