@@ -1386,15 +1386,48 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   GeometryFetch g;
   if (compute_pass_) return g;
   const double line = double(cfg_.i("cache.l2_line_bytes"));
-  std::vector<uint64_t> lines, own;
+  uint64_t lo = ~0ull, hi = 0, n = 0;
   for (const DrawCost& d : draws_) {
     if (d.invocations) continue;  // a dispatch
     if (!d.fetch_known) return GeometryFetch{};
     for (uint64_t l : d.fetch_lines) {
       (l & DrawCost::kVertexLine ? g.vertex_accessed : g.index_accessed) += line * d.fetch_instances;
-      lines.push_back(l);
+      const uint64_t a = l & ~DrawCost::kVertexLine;
+      lo = std::min(lo, a), hi = std::max(hi, a);
     }
-    if (!detailed_) {
+    n += d.fetch_lines.size();
+  }
+  g.known = true;
+  if (n == 0) return g;
+  // Distinct lines of the pass, and of each draw (fast fidelity), counted in bitmaps over the pass's
+  // line range (bit 2 x (line - lo) + 1 for vertex lines) in one pass over the streams: the fast
+  // fidelity runs this for every pass, and sorting a 1M-triangle mesh's stream costs more than its
+  // raster. A range too wide for a bitmap (sparse addresses) sorts instead; both count the same lines.
+  const bool own_too = !detailed_;
+  const uint64_t span = hi - lo + 1;
+  if (span <= (uint64_t(1) << 26)) {
+    std::vector<uint64_t> pass_bits((2 * span + 63) / 64, 0), own_bits(own_too ? pass_bits.size() : 0, 0);
+    auto bit = [lo](uint64_t l) { return 2 * ((l & ~DrawCost::kVertexLine) - lo) + (l & DrawCost::kVertexLine ? 1 : 0); };
+    for (const DrawCost& d : draws_) {
+      if (d.invocations) continue;
+      for (uint64_t l : d.fetch_lines) {
+        const uint64_t b = bit(l), m = uint64_t(1) << (b & 63);
+        const bool vertex = l & DrawCost::kVertexLine;
+        if (!(pass_bits[b >> 6] & m)) pass_bits[b >> 6] |= m, (vertex ? g.vertex_distinct : g.index_distinct) += line;
+        if (own_too && !(own_bits[b >> 6] & m))
+          own_bits[b >> 6] |= m, (vertex ? g.vertex_draw_distinct : g.index_draw_distinct) += line * d.fetch_instances;
+      }
+      if (own_too)
+        for (uint64_t l : d.fetch_lines) own_bits[bit(l) >> 6] = 0;  // clear this draw's words for the next
+    }
+    return g;
+  }
+  std::vector<uint64_t> lines, own;
+  lines.reserve(n);
+  for (const DrawCost& d : draws_) {
+    if (d.invocations) continue;
+    lines.insert(lines.end(), d.fetch_lines.begin(), d.fetch_lines.end());
+    if (own_too) {
       own.assign(d.fetch_lines.begin(), d.fetch_lines.end());
       std::sort(own.begin(), own.end());
       own.erase(std::unique(own.begin(), own.end()), own.end());
@@ -1404,7 +1437,6 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   std::sort(lines.begin(), lines.end());
   lines.erase(std::unique(lines.begin(), lines.end()), lines.end());
   for (uint64_t l : lines) (l & DrawCost::kVertexLine ? g.vertex_distinct : g.index_distinct) += line;
-  g.known = true;
   return g;
 }
 
