@@ -213,22 +213,12 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
     for (const BlendTarget& b : cmd.pipeline.blend) d.writes_color = d.writes_color || b.write_mask != 0;
   d.writes_depth = cmd.pipeline.depth_stencil.depth_test && cmd.pipeline.depth_stencil.depth_write;
   // Vertex shader invocations through the architecture's post-transform cache (a FIFO, as the
-  // functional pipeline's 32-entry count; the index stream read through the device).
+  // functional pipeline's 32-entry count). Indexed draws: fetch_stream counts them on the index stream
+  // it walks anyway (the misses of count_vertex_cache_misses' FIFO), so the stream is read once.
   if (cmd.count < 3) {
     d.vertices_shaded = 0;
   } else if (cmd.index_buffer == kNoResource) {
     d.vertices_shaded = int64_t(cmd.count) * cmd.instance_count;
-  } else if (dev_) {
-    const std::vector<uint8_t>& bytes = const_cast<Device*>(dev_)->buffer(cmd.index_buffer).bytes;
-    const size_t first = size_t(cmd.first_index), n = size_t(cmd.count);
-    if ((first + n) * 4 <= bytes.size()) {
-      const uint32_t* idx = reinterpret_cast<const uint32_t*>(bytes.data()) + first;
-      uint32_t max_index = 0;
-      for (size_t i = 0; i < n; ++i) max_index = std::max(max_index, idx[i]);
-      d.vertices_shaded = int64_t(count_vertex_cache_misses(idx, cmd.count, max_index + 1,
-                                                            uint32_t(cfg_.i("geometry.vertex_cache_entries")))) *
-                          cmd.instance_count;
-    }
   }
   // Both fidelities see the fetch stream (the fast one through a closed-form L2, charge_geometry_fetch):
   // a mesh drawn again in a pass re-reads lines L2 still holds, which a per-draw rule cannot know.
@@ -264,8 +254,8 @@ void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
     for (uint64_t l = begin / line; l <= (begin + bytes - 1) / line; ++l)
       if ((l | tag) != last[stream]) d.fetch_lines.push_back(last[stream] = l | tag);
   };
-  // The same FIFO post-transform cache as vertices_shaded (count_vertex_cache_misses): indexed draws
-  // fetch a vertex's attributes when it misses; non-indexed draws read no index buffer and fetch every
+  // The FIFO post-transform cache of count_vertex_cache_misses (its misses are d.vertices_shaded):
+  // indexed draws fetch a vertex's attributes when it misses; non-indexed draws read no index buffer and fetch every
   // vertex (no reuse without indices).
   const uint32_t entries = uint32_t(cfg_.i("geometry.vertex_cache_entries"));
   std::vector<uint64_t> inserted_at;
@@ -287,6 +277,7 @@ void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
     for (size_t k = 0; k < attrs.size(); ++k)
       touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
   }
+  if (idx) d.vertices_shaded = int64_t(insertions) * cmd.instance_count;
   d.fetch_known = true;
   d.fetch_instances = cmd.instance_count;
 }
