@@ -266,6 +266,15 @@ class TileModel final : public ObservingModel {
         // Detailed fidelity, Adreno: the visibility stream access by access (no vertex outputs are binned).
         cost.add_read(Traffic::ParameterBuffer, replay_visibility_stream(vsc_layout, l2_share(l2_pb)));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
+      } else if (!vis_stream) {
+        cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
+        // A tiler reads a primitive's vertex record in whole L2 lines (the DRAM burst): the reads are
+        // the lines the fragment phase's walk touches (replay_binned without caches), not their bytes.
+        // (Only counted when the records overflow their L2 share: else every read hits.)
+        const double vertex_line_reads = vertex_written > double(l2_share(l2_varyings))
+                                             ? double(replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, 0, 0).varyings)
+                                             : vertex_reads;
+        cost.add_read(Traffic::Varyings, resident(vertex_line_reads, vertex_written, l2_varyings));
       } else {
         cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
