@@ -1021,6 +1021,13 @@ double footprint_misses(double refs, double distinct, double footprint_bytes, do
   return distinct + (refs - distinct) * (1.0 - capacity_bytes / footprint_bytes);
 }
 
+double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, double capacity_bytes, double line_bytes) {
+  if (distinct <= capacity_bytes) return distinct;
+  const uint64_t held = uint64_t(capacity_bytes / line_bytes);
+  const auto first_miss = std::lower_bound(reuse_lines.begin(), reuse_lines.end(), held);
+  return distinct + double(reuse_lines.end() - first_miss) * line_bytes;
+}
+
 double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes) {
   if (footprint_bytes <= capacity_bytes) return 0.0;
   return read_bytes * (1.0 - capacity_bytes / footprint_bytes);
@@ -1395,22 +1402,66 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   // fidelity runs this for every pass, and sorting a 1M-triangle mesh's stream costs more than its
   // raster. A range too wide for a bitmap (sparse addresses) sorts instead; both count the same lines.
   const bool own_too = !detailed_;
+  // Fast: per kind, the time (per-draw distinct lines of the kind so far) of each line's last draw, in
+  // an open-addressing table (key line + 1, 0 = empty) that doubles at half load.
+  std::vector<std::pair<uint64_t, uint64_t>> last_use(own_too ? 1024 : 0);
+  uint64_t used = 0, now[2] = {0, 0};
+  auto slot = [&](uint64_t key) -> std::pair<uint64_t, uint64_t>& {
+    const uint64_t mask = last_use.size() - 1;
+    uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 20;
+    while (last_use[h & mask].first != 0 && last_use[h & mask].first != key) ++h;
+    return last_use[h & mask];
+  };
+  auto reuse = [&](uint64_t l) {
+    const int kind = l & DrawCost::kVertexLine ? 1 : 0;
+    std::vector<uint32_t>& out = kind ? g.vertex_reuse_lines : g.index_reuse_lines;
+    auto& e = slot(l + 1);
+    if (e.first != 0) out.push_back(uint32_t(std::min<uint64_t>(now[kind] - e.second - 1, ~0u)));
+    else {
+      e.first = l + 1;
+      if (2 * ++used > last_use.size()) {  // rehash into a table twice the size
+        std::vector<std::pair<uint64_t, uint64_t>> old(std::move(last_use));
+        last_use.assign(old.size() * 2, {0, 0});
+        for (const auto& o : old)
+          if (o.first) slot(o.first) = o;
+      }
+    }
+    slot(l + 1).second = now[kind]++;
+  };
+  auto instance_reuse = [&](const DrawCost& d, double own_index, double own_vertex) {
+    // Instances after the first fetch the draw's lines again, the draw's own lines in between.
+    for (uint32_t k = 1; k < d.fetch_instances; ++k) {
+      g.index_reuse_lines.insert(g.index_reuse_lines.end(), size_t(own_index), uint32_t(own_index));
+      g.vertex_reuse_lines.insert(g.vertex_reuse_lines.end(), size_t(own_vertex), uint32_t(own_vertex));
+    }
+  };
+  auto finish_reuse = [&]() {
+    std::sort(g.index_reuse_lines.begin(), g.index_reuse_lines.end());
+    std::sort(g.vertex_reuse_lines.begin(), g.vertex_reuse_lines.end());
+  };
   const uint64_t span = hi - lo + 1;
   if (span <= (uint64_t(1) << 26)) {
     std::vector<uint64_t> pass_bits((2 * span + 63) / 64, 0), own_bits(own_too ? pass_bits.size() : 0, 0);
     auto bit = [lo](uint64_t l) { return 2 * ((l & ~DrawCost::kVertexLine) - lo) + (l & DrawCost::kVertexLine ? 1 : 0); };
     for (const DrawCost& d : draws_) {
       if (d.invocations) continue;
+      double own[2] = {0, 0};
       for (uint64_t l : d.fetch_lines) {
         const uint64_t b = bit(l), m = uint64_t(1) << (b & 63);
         const bool vertex = l & DrawCost::kVertexLine;
         if (!(pass_bits[b >> 6] & m)) pass_bits[b >> 6] |= m, (vertex ? g.vertex_distinct : g.index_distinct) += line;
-        if (own_too && !(own_bits[b >> 6] & m))
+        if (own_too && !(own_bits[b >> 6] & m)) {
           own_bits[b >> 6] |= m, (vertex ? g.vertex_draw_distinct : g.index_draw_distinct) += line * d.fetch_instances;
+          reuse(l);
+          ++own[vertex];
+        }
       }
-      if (own_too)
+      if (own_too) {
+        instance_reuse(d, own[0], own[1]);
         for (uint64_t l : d.fetch_lines) own_bits[bit(l) >> 6] = 0;  // clear this draw's words for the next
+      }
     }
+    if (own_too) finish_reuse();
     return g;
   }
   std::vector<uint64_t> lines, own;
@@ -1422,9 +1473,16 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
       own.assign(d.fetch_lines.begin(), d.fetch_lines.end());
       std::sort(own.begin(), own.end());
       own.erase(std::unique(own.begin(), own.end()), own.end());
-      for (uint64_t l : own) (l & DrawCost::kVertexLine ? g.vertex_draw_distinct : g.index_draw_distinct) += line * d.fetch_instances;
+      double own_lines[2] = {0, 0};
+      for (uint64_t l : own) {
+        (l & DrawCost::kVertexLine ? g.vertex_draw_distinct : g.index_draw_distinct) += line * d.fetch_instances;
+        reuse(l);
+        ++own_lines[l & DrawCost::kVertexLine ? 1 : 0];
+      }
+      instance_reuse(d, own_lines[0], own_lines[1]);
     }
   }
+  if (own_too) finish_reuse();
   std::sort(lines.begin(), lines.end());
   lines.erase(std::unique(lines.begin(), lines.end()), lines.end());
   for (uint64_t l : lines) (l & DrawCost::kVertexLine ? g.vertex_distinct : g.index_distinct) += line;
@@ -1466,11 +1524,17 @@ uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) c
     // one draw fetches again (its post-transform cache misses) hits, as it was just used; a line another
     // draw, instance or tile fetches again misses with the probability that the kind's footprint
     // overflows its L2 share.
-    auto misses = [&](double refs, double distinct, size_t client) {
-      return uint64_t(std::llround(footprint_misses(refs * repeats, distinct, distinct, double(l2_share(client)))));
+    auto misses = [&](double refs, double distinct, const std::vector<uint32_t>& reuse, size_t client) {
+      const double share = double(l2_share(client));
+      // The stream's first walk by its reuse distances (a line the previous draw also fetched, e.g. the
+      // line two consecutive index ranges share, is still held); each further walk (tilers without a
+      // binning pass, per tile) by the footprint rule.
+      const double first = reuse_misses(distinct, reuse, share, double(cfg_.i("cache.l2_line_bytes")));
+      const double again = repeats > 1.0 ? footprint_misses(refs * repeats, distinct, distinct, share) - footprint_misses(refs, distinct, distinct, share) : 0.0;
+      return uint64_t(std::llround(first + again));
     };
-    m.index = misses(fetch_.index_draw_distinct, fetch_.index_distinct, l2_index_);
-    m.vertex = misses(fetch_.vertex_draw_distinct, fetch_.vertex_distinct, l2_vertex_);
+    m.index = misses(fetch_.index_draw_distinct, fetch_.index_distinct, fetch_.index_reuse_lines, l2_index_);
+    m.vertex = misses(fetch_.vertex_draw_distinct, fetch_.vertex_distinct, fetch_.vertex_reuse_lines, l2_vertex_);
   }
   cost.add_read(Traffic::Index, m.index);
   cost.add_read(Traffic::Vertex, m.vertex);

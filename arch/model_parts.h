@@ -189,6 +189,11 @@ std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
 // distinct one once, the re-references with probability 1 - capacity / footprint (uniform reuse: an LRU
 // cache holds that share of a footprint larger than itself), 0 while the footprint fits.
 double footprint_misses(double refs, double distinct, double footprint_bytes, double capacity_bytes);
+// Bytes missed by a stream of `distinct` bytes of first references plus the re-references whose reuse
+// distances (lines referenced since the line's last use, sorted ascending) are `reuse_lines`, in an
+// LRU of `capacity_bytes` with `line_bytes` lines: a re-reference misses when at least as many lines as
+// the cache holds came in between; none misses while the whole footprint fits.
+double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, double capacity_bytes, double line_bytes);
 // Bytes of `read_bytes` reads of data already in the cache (written or read just before, e.g. binned
 // data read back in the fragment phase) that miss: none while the footprint fits, else the share
 // 1 - capacity / footprint of the reads (uniform reuse, as above).
@@ -294,6 +299,11 @@ class ObservingModel : public ArchModel {
     // draw's re-fetches of its own recent lines, post-transform cache misses, hit; another draw or
     // instance of the same mesh comes back after the whole draw).
     double index_draw_distinct = 0, vertex_draw_distinct = 0;
+    // Fast fidelity: per kind, for each reference of a line another draw fetched before, the lines
+    // of that kind referenced in between (per-draw distinct lines of the draws between, an upper bound
+    // of the LRU stack distance), sorted; an instance's re-fetch of its draw's lines is one reference
+    // at the draw's own distinct lines. charge_geometry_fetch misses those beyond the kind's L2 share.
+    std::vector<uint32_t> index_reuse_lines, vertex_reuse_lines;
   };
   GeometryFetch geometry_fetch() const;
   GeometryFetch fetch_;  // this pass's (end_pass)
