@@ -58,17 +58,19 @@ TextureMisses get_misses(Reader& in, uint64_t& prev) {
 
 }  // namespace
 
-std::string fast_render_key(const CostGrid& g, const HsrRule& r, uint64_t texture_bytes, uint32_t texture_line_bytes) {
-  return "render/v1 frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" + std::to_string(g.width) + "x" +
+std::string fast_render_key(const CostGrid& g, const HsrRule& r, uint64_t texture_bytes, uint32_t texture_line_bytes,
+                            uint32_t texture_ways) {
+  return "render/v2 frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" + std::to_string(g.width) + "x" +
          std::to_string(g.height) + " tile=" + std::to_string(g.tile_w) + "x" + std::to_string(g.tile_h) +
          " block=" + std::to_string(g.block_px) + " hsr=" + r.mode + " window=" + std::to_string(r.kill_window) +
          " lrz=" + std::to_string(r.lrz) + "/" + std::to_string(r.lrz_block_px) + " hiz=" + std::to_string(r.hiz) + "/" +
          std::to_string(r.hiz_block_px) + " early_z=" + std::to_string(r.early_z) + " texture=" +
-         std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes);
+         std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes) + "/" + std::to_string(texture_ways);
 }
 
-std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes) {
-  return "compute/v1 texture=" + std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes);
+std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes, uint32_t texture_ways) {
+  return "compute/v2 texture=" + std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes) + "/" +
+         std::to_string(texture_ways);
 }
 
 std::vector<uint8_t> encode_fragments(const FragmentResult& r) {

@@ -12,8 +12,9 @@ namespace tessera::arch {
 
 // Every parameter a fast render pass's fragment result depends on (grid, HSR rule, texture filter,
 // the record layout); compute passes: the filter's size and line.
-std::string fast_render_key(const CostGrid& g, const HsrRule& rule, uint64_t texture_bytes, uint32_t texture_line_bytes);
-std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes);
+std::string fast_render_key(const CostGrid& g, const HsrRule& rule, uint64_t texture_bytes, uint32_t texture_line_bytes,
+                            uint32_t texture_ways);
+std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes, uint32_t texture_ways);
 
 std::vector<uint8_t> encode_fragments(const FragmentResult& r);
 // Throws InputError naming `where` when the blob does not decode or does not fit `tiles` cost tiles.

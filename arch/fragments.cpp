@@ -290,7 +290,7 @@ void add_quads(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, con
 
 std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
   if (s.detailed) return std::make_unique<TileTextureCache>(s.bytes, s.line_bytes, s.ways);
-  return std::make_unique<TileTextureFootprint>(s.bytes, s.line_bytes);
+  return std::make_unique<TileTextureFootprint>(s.bytes, s.line_bytes, s.ways);
 }
 
 }  // namespace

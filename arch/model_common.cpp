@@ -403,10 +403,11 @@ void TileTextureCache::on_texels(const uint64_t* addresses, uint32_t count, uint
   }
 }
 
-TileTextureFootprint::TileTextureFootprint(uint64_t bytes, uint32_t line_bytes)
+TileTextureFootprint::TileTextureFootprint(uint64_t bytes, uint32_t line_bytes, uint32_t ways)
     : shift_(std::countr_zero(std::bit_floor(line_bytes))),
-      mask_(std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes)) - 1),
-      slots_(mask_ + 1, ~0ull) {}
+      ways_(std::max(1u, ways)),
+      mask_(std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_)) - 1),
+      slots_((mask_ + 1) * ways_, ~0ull) {}
 
 void TileTextureFootprint::on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) {
   bytes_read += uint64_t(count) * texel_bytes;
@@ -416,9 +417,15 @@ void TileTextureFootprint::on_texels(const uint64_t* addresses, uint32_t count, 
     const uint64_t line = addresses[i] >> shift_;
     if (line == last_line_) continue;
     last_line_ = line;
-    uint64_t& slot = slots_[(line ^ (line >> 17)) & mask_];
-    if (slot == line) continue;
-    slot = line;
+    // The set as SetAssocCache hashes it; a hit moves the line to the front, a miss drops the last way.
+    uint64_t* set = &slots_[((line ^ (line >> 17)) & mask_) * ways_];
+    if (set[0] == line) continue;
+    uint32_t w = 1;
+    while (w < ways_ && set[w] != line) ++w;
+    const bool hit = w < ways_;
+    for (uint32_t k = hit ? w : ways_ - 1; k > 0; --k) set[k] = set[k - 1];
+    set[0] = line;
+    if (hit) continue;
     ++misses;
     miss_addresses.push_back(line << shift_);
   }
@@ -755,7 +762,8 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   if (fast_inputs_) {
     const uint64_t tb = uint64_t(cfg_.i("cache.texture_bytes"));
     const uint32_t tl = uint32_t(cfg_.i("cache.texture_line_bytes"));
-    fast_key_ = compute_pass_ ? fast_compute_key(tb, tl) : fast_render_key(grid_, hsr_, tb, tl);
+    const uint32_t tw = uint32_t(cfg_.i("cache.texture_ways"));
+    fast_key_ = compute_pass_ ? fast_compute_key(tb, tl, tw) : fast_render_key(grid_, hsr_, tb, tl, tw);
     if (surface_key_.empty()) surface_key_ = fast_surface_key(cfg_);
     if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
       if (!detailed_) fast_blob_ = fast_inputs_->find(fast_pass_, fast_key_);
@@ -796,7 +804,7 @@ void ObservingModel::fast_compute_inputs() {
       if (raster_tiles_.size() <= u.index) raster_tiles_.resize(size_t(u.index) + 1);
       auto& t = raster_tiles_[u.index];
       if (!t) t = std::make_unique<RasterTileState>();
-      if (!t->texture) t->texture = std::make_unique<TileTextureFootprint>(bytes, line);
+      if (!t->texture) t->texture = std::make_unique<TileTextureFootprint>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
       static_cast<TextureMisses&>(*t->texture) = std::move(u.misses);
     }
   } else if (fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_) {
@@ -881,7 +889,7 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
     const uint64_t bytes = uint64_t(cfg_.i("cache.texture_bytes"));
     const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
     if (detailed_) t->texture = std::make_unique<TileTextureCache>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
-    else t->texture = std::make_unique<TileTextureFootprint>(bytes, line);
+    else t->texture = std::make_unique<TileTextureFootprint>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
   }
   return t->texture.get();
 }
@@ -1026,6 +1034,53 @@ double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, d
   const uint64_t held = uint64_t(capacity_bytes / line_bytes);
   const auto first_miss = std::lower_bound(reuse_lines.begin(), reuse_lines.end(), held);
   return distinct + double(reuse_lines.end() - first_miss) * line_bytes;
+}
+
+std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines) {
+  const size_t n = lines.size();
+  TESSERA_CHECK(n < kColdDistance, "fewer than 2^32 accesses in one stream");
+  // The previous access of each access's line (by a sort of (line, position)), then a Fenwick tree over
+  // positions marking each line's latest access: the marks between the two accesses are the distinct
+  // lines in between.
+  std::vector<std::pair<uint64_t, uint32_t>> order(n);
+  for (size_t i = 0; i < n; ++i) order[i] = {lines[i], uint32_t(i)};
+  std::sort(order.begin(), order.end());
+  std::vector<uint32_t> prev(n, kColdDistance);
+  for (size_t i = 1; i < n; ++i)
+    if (order[i].first == order[i - 1].first) prev[order[i].second] = order[i - 1].second;
+  std::vector<uint32_t> tree(n + 1, 0);
+  auto add = [&](size_t i, int32_t v) {
+    for (++i; i <= n; i += i & (~i + 1)) tree[i] += uint32_t(v);
+  };
+  auto prefix = [&](size_t i) {  // marks in positions [0, i)
+    uint32_t sum = 0;
+    for (; i > 0; i -= i & (~i + 1)) sum += tree[i];
+    return sum;
+  };
+  std::vector<uint32_t> out(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (prev[i] == kColdDistance) {
+      out[i] = kColdDistance;
+    } else {
+      out[i] = prefix(i) - prefix(size_t(prev[i]) + 1);
+      add(prev[i], -1);
+    }
+    add(i, 1);
+  }
+  return out;
+}
+
+double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways) {
+  if (d < ways) return 0.0;
+  if (sets <= 1) return 1.0;  // fully associative: the d lines in between are all in its set
+  // P(Binomial(d, 1/sets) >= ways) = 1 - sum_{k < ways} C(d, k) p^k (1 - p)^(d - k).
+  const double p = 1.0 / double(sets), q = 1.0 - p;
+  double term = std::exp(double(d) * std::log1p(-p)), below = 0.0;
+  for (uint32_t k = 0; k < ways; ++k) {
+    below += term;
+    term *= double(d - k) / double(k + 1) * p / q;
+  }
+  return std::clamp(1.0 - below, 0.0, 1.0);
 }
 
 double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes) {
@@ -1222,16 +1277,16 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     }
   std::sort(compressed.begin(), compressed.end(), [](const Range& a, const Range& b) { return a.begin < b.begin; });
   double miss_payload = 0, miss_metadata = 0;
-  auto miss = [&](uint64_t addr) {
+  auto miss = [&](uint64_t addr, double p = 1.0) {  // p: the probability that the access misses
     if (!compressed.empty()) {
       auto it = std::upper_bound(compressed.begin(), compressed.end(), addr, [](uint64_t a, const Range& r) { return a < r.begin; });
       if (it != compressed.begin() && addr < (--it)->end) {
-        miss_payload += double(l2_line) * it->ratio.payload_per_raw;
-        miss_metadata += double(l2_line) * it->ratio.metadata_per_raw;
+        miss_payload += p * double(l2_line) * it->ratio.payload_per_raw;
+        miss_metadata += p * double(l2_line) * it->ratio.metadata_per_raw;
         return;
       }
     }
-    miss_payload += double(l2_line);
+    miss_payload += p * double(l2_line);
   };
   // `done(u)` after each unit (the sampled fidelity attributes bytes to cost tiles).
   auto no_op = [](uint32_t) {};
@@ -1253,29 +1308,33 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     }
   };
   auto run_reuse = [&](const std::vector<const TextureMisses*>& us, CacheStats& tex, CacheStats& l2, auto&& done) {
-    // Reuse distance at tile granularity: a line met again hits L2 if the lines the tiles in between
-    // sent to L2 (an upper bound of the distinct lines, so of the LRU stack distance) fit its capacity.
-    // Those counts (the gaps) come from texture_footprint_bytes of this pass when it ran on the same
-    // stream, else are found here; the bytes of the misses are then summed in stream order.
-    const uint64_t capacity_lines = l2_bytes / l2_line;
-    uint64_t refs = 0;
+    // Each access's LRU stack distance d (distinct lines since its line's last access) against the
+    // detailed L2's geometry: it misses with the probability that at least `ways` of those d lines fell
+    // in its set (lines spread uniformly over the sets, as the set hash makes them): conflict misses
+    // included, not only capacity ones. The bytes of the misses are summed in stream order.
+    const uint32_t ways = uint32_t(std::max<int64_t>(1, cfg_.i("cache.l2_ways")));
+    const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, l2_bytes / l2_line / ways));  // as SetAssocCache
+    std::vector<uint64_t> lines;
     for (const TextureMisses* t : us)
-      if (t) refs += t->miss_addresses.size();
-    const std::array<uint64_t, 3> pass{uint64_t(frame_index_), uint64_t(passes_.size()), refs};
-    if (l2_gap_pass_ != pass) texture_l2_gaps(us, l2_line);
-    uint64_t misses = 0, g = 0;
+      if (t)
+        for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
+    const std::vector<uint32_t> dist = stack_distances(lines);
+    const uint64_t refs = lines.size();
+    double misses = 0;
+    uint64_t g = 0;
     for (uint32_t ti = 0; ti < us.size(); ++ti) {
       const TextureMisses* t = us[ti];
       if (!t) continue;
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
-        const uint32_t gap = l2_gap_[g++];
-        if (gap == kColdGap || gap > capacity_lines) ++misses, miss(addr);
+        const uint32_t d = dist[g++];
+        const double p = d == kColdDistance ? 1.0 : set_conflict_miss_probability(d, sets, ways);
+        if (p > 0) misses += p, miss(addr, p);
       }
       done(ti);
     }
     l2.accesses = refs;
-    l2.hits = refs - misses;
+    l2.hits = refs - std::min<uint64_t>(refs, uint64_t(std::llround(misses)));
   };
   CacheStats tex, l2;
   if (sampled_ && !compute_pass_) {

@@ -88,12 +88,12 @@ class TileTextureCache final : public TileTexture {
   uint64_t last_line_ = ~0ull;
 };
 
-// Fast fidelity: the tile's footprint of lines, estimated cheaply: every texel's line against a
-// direct-mapped filter with as many entries as the texture cache has lines (one compare, no LRU state):
-// a line not in its slot is a miss (a new line of the footprint, or one the cache would have evicted).
+// Fast fidelity: the texture cache's own sets and ways (cache.texture_ways) as a move-to-front list per
+// set, no LRU clock: the same hits as TileTextureCache's LRU at about a direct-mapped filter's cost (a
+// direct-mapped filter sent 15-20% more lines to L2 than the 4-way cache on DamagedHelmet).
 class TileTextureFootprint final : public TileTexture {
  public:
-  TileTextureFootprint(uint64_t bytes, uint32_t line_bytes);
+  TileTextureFootprint(uint64_t bytes, uint32_t line_bytes, uint32_t ways = 1);
   void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
   void reset() override {
     if (stats.accesses) std::fill(slots_.begin(), slots_.end(), ~0ull);  // untouched: already clean
@@ -103,9 +103,10 @@ class TileTextureFootprint final : public TileTexture {
 
  private:
   int shift_;
+  uint32_t ways_;
   uint64_t mask_;
   uint64_t last_line_ = ~0ull;
-  std::vector<uint64_t> slots_;
+  std::vector<uint64_t> slots_;  // per set its ways, most recent first
 };
 
 // ---- compression ----
@@ -198,6 +199,15 @@ double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, d
 // data read back in the fragment phase) that miss: none while the footprint fits, else the share
 // 1 - capacity / footprint of the reads (uniform reuse, as above).
 double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes);
+// LRU stack distances of a stream of lines: per access, the distinct other lines accessed since the
+// previous access of its line; kColdDistance for a line's first access.
+constexpr uint32_t kColdDistance = ~0u;
+std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines);
+// The probability that a re-reference at stack distance d misses a set-associative LRU of `sets` x
+// `ways` whose lines fall in sets uniformly at random: at least `ways` of the d lines in between share
+// its set, P(Binomial(d, 1 / sets) >= ways) (Smith, "Cache memories", ACM Comput. Surv. 14(3), 1982,
+// uses the same independence; one set is the fully associative LRU: d >= ways).
+double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways);
 // One L2 shared by every client of a pass (texture misses, render targets in DRAM, tile loads and stores,
 // binned data, shader buffers, vertex and index fetch, stores). Client i brings a footprint of F_i bytes
 // and accesses A_i bytes through L2 (each of its lines n_i = A_i / F_i times, spread over the pass). LRU
