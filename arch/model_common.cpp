@@ -1029,11 +1029,28 @@ double footprint_misses(double refs, double distinct, double footprint_bytes, do
   return distinct + (refs - distinct) * (1.0 - capacity_bytes / footprint_bytes);
 }
 
-double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, double capacity_bytes, double line_bytes) {
-  if (distinct <= capacity_bytes) return distinct;
-  const uint64_t held = uint64_t(capacity_bytes / line_bytes);
-  const auto first_miss = std::lower_bound(reuse_lines.begin(), reuse_lines.end(), held);
-  return distinct + double(reuse_lines.end() - first_miss) * line_bytes;
+double lru_held_bytes(double capacity_bytes, uint32_t line_bytes, uint32_t ways) {
+  if (capacity_bytes <= 0) return 0.0;
+  ways = std::max(1u, ways);
+  const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, uint64_t(std::max(capacity_bytes, double(line_bytes))) / line_bytes / ways));
+  return double(sets * ways * line_bytes);
+}
+
+double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, double capacity_bytes, uint32_t line_bytes, uint32_t ways) {
+  if (capacity_bytes <= 0) return distinct + double(reuse_lines.size()) * line_bytes;
+  ways = std::max(1u, ways);
+  const uint64_t sets = uint64_t(lru_held_bytes(capacity_bytes, line_bytes, ways)) / line_bytes / ways;
+  double missed = 0;
+  for (size_t i = 0; i < reuse_lines.size(); ++i) {
+    if (reuse_lines[i] < ways) continue;
+    const double p = set_conflict_miss_probability(reuse_lines[i], sets, ways);
+    if (p >= 1.0 - 1e-15) {  // sorted: every longer distance misses too
+      missed += double(reuse_lines.size() - i);
+      break;
+    }
+    missed += p;
+  }
+  return distinct + missed * line_bytes;
 }
 
 std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines) {
@@ -1579,21 +1596,22 @@ uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) c
   if (detailed_) {
     m = replay_fetch(repeats, l2_share(l2_index_), l2_share(l2_vertex_));
   } else {
-    // Fast: the footprint rule on the same stream. Each distinct line of the pass misses once; a line
-    // one draw fetches again (its post-transform cache misses) hits, as it was just used; a line another
-    // draw, instance or tile fetches again misses with the probability that the kind's footprint
-    // overflows its L2 share.
-    auto misses = [&](double refs, double distinct, const std::vector<uint32_t>& reuse, size_t client) {
+    // Fast: a closed form on the same stream. Each distinct line of the pass misses once; a line one
+    // draw fetches again (its post-transform cache misses) hits, as it was just used; a line another
+    // draw or instance fetches again misses when its reuse distance reaches the kind's L2 share.
+    auto misses = [&](double distinct, const std::vector<uint32_t>& reuse, size_t client) {
       const double share = double(l2_share(client));
       // The stream's first walk by its reuse distances (a line the previous draw also fetched, e.g. the
-      // line two consecutive index ranges share, is still held); each further walk (tilers without a
-      // binning pass, per tile) by the footprint rule.
-      const double first = reuse_misses(distinct, reuse, share, double(cfg_.i("cache.l2_line_bytes")));
-      const double again = repeats > 1.0 ? footprint_misses(refs * repeats, distinct, distinct, share) - footprint_misses(refs, distinct, distinct, share) : 0.0;
+      // line two consecutive index ranges share, is still held). Each further walk (tilers without a
+      // binning pass fetch per tile) meets every line after the whole stream's other lines: all held
+      // while the footprint fits, else (LRU on a cyclic stream) it misses as the first walk did.
+      const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+      const double first = reuse_misses(distinct, reuse, share, line, ways);
+      const double again = repeats > 1.0 && distinct > lru_held_bytes(share, line, ways) ? (repeats - 1.0) * first : 0.0;
       return uint64_t(std::llround(first + again));
     };
-    m.index = misses(fetch_.index_draw_distinct, fetch_.index_distinct, fetch_.index_reuse_lines, l2_index_);
-    m.vertex = misses(fetch_.vertex_draw_distinct, fetch_.vertex_distinct, fetch_.vertex_reuse_lines, l2_vertex_);
+    m.index = misses(fetch_.index_distinct, fetch_.index_reuse_lines, l2_index_);
+    m.vertex = misses(fetch_.vertex_distinct, fetch_.vertex_reuse_lines, l2_vertex_);
   }
   cost.add_read(Traffic::Index, m.index);
   cost.add_read(Traffic::Vertex, m.vertex);

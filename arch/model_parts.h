@@ -190,11 +190,14 @@ std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
 // distinct one once, the re-references with probability 1 - capacity / footprint (uniform reuse: an LRU
 // cache holds that share of a footprint larger than itself), 0 while the footprint fits.
 double footprint_misses(double refs, double distinct, double footprint_bytes, double capacity_bytes);
+// The bytes an LRU of `capacity_bytes` holds when its sets are rounded down to a power of two, as
+// SetAssocCache (and so the detailed fidelity's caches of an L2 share) builds it; 0 for no capacity.
+double lru_held_bytes(double capacity_bytes, uint32_t line_bytes, uint32_t ways);
 // Bytes missed by a stream of `distinct` bytes of first references plus the re-references whose reuse
 // distances (lines referenced since the line's last use, sorted ascending) are `reuse_lines`, in an
-// LRU of `capacity_bytes` with `line_bytes` lines: a re-reference misses when at least as many lines as
-// the cache holds came in between; none misses while the whole footprint fits.
-double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, double capacity_bytes, double line_bytes);
+// LRU of `capacity_bytes` (SetAssocCache's sets x `ways`): each re-reference misses with
+// set_conflict_miss_probability of its distance; all of them without capacity.
+double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, double capacity_bytes, uint32_t line_bytes, uint32_t ways);
 // Bytes of `read_bytes` reads of data already in the cache (written or read just before, e.g. binned
 // data read back in the fragment phase) that miss: none while the footprint fits, else the share
 // 1 - capacity / footprint of the reads (uniform reuse, as above).

@@ -267,14 +267,14 @@ class TileModel final : public ObservingModel {
         cost.add_read(Traffic::ParameterBuffer, replay_visibility_stream(vsc_layout, l2_share(l2_pb)));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
       } else if (!vis_stream) {
-        cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
-        // A tiler reads a primitive's vertex record in whole L2 lines (the DRAM burst): the reads are
-        // the lines the fragment phase's walk touches (replay_binned without caches), not their bytes.
-        // (Only counted when the records overflow their L2 share: else every read hits.)
-        const double vertex_line_reads = vertex_written > double(l2_share(l2_varyings))
-                                             ? double(replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, 0, 0).varyings)
-                                             : vertex_reads;
-        cost.add_read(Traffic::Varyings, resident(vertex_line_reads, vertex_written, l2_varyings));
+        // Fast: the polygon lists and vertex records are read in whole L2 lines (a real tiler's
+        // bursts) through LRUs of their shares, as in the detailed fidelity (replay_binned, O(pairs)).
+        // No closed form tracked it: the tiles' lists read the records in an order whose reuse
+        // (primitives neighbouring tiles share, consecutive records in a line) the footprint rule
+        // cannot see: -9% to +15% of frame DRAM on Mali and Apple over the suite (docs/fidelity.md).
+        const BinnedMisses m = replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
+        cost.add_read(Traffic::ParameterBuffer, m.parameter_buffer);
+        cost.add_read(Traffic::Varyings, m.varyings);
       } else {
         cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));

@@ -80,3 +80,97 @@ TEST(ArchFidelity, Crc32cInstructionMatchesTheTableCode) {
     for (size_t n = 0; n + at <= data.size(); n += 37)
       EXPECT_EQ(arch::crc32c(data.data() + at, n, 0x1234u), arch::crc32c_table(data.data() + at, n, 0x1234u)) << at << " " << n;
 }
+
+// Issue 15 (fid3): the fast fidelity's texture filter is the texture cache's own sets and ways with
+// LRU order. One set of 4 ways (256 B of 64 B lines): lines 0 1 2 3 0 4 1 miss at 0 1 2 3 (cold), hit
+// at 0, miss at 4 (evicting 1, the least recent) and at 1 (evicting 2): 6 misses, as the detailed LRU.
+TEST(ArchFidelity, FastTextureFilterIsTheCachesOwnLru) {
+  arch::TileTextureFootprint fast(256, 64, 4);
+  arch::TileTextureCache detailed(256, 64, 4);
+  const uint64_t lines[] = {0, 1, 2, 3, 0, 4, 1};
+  for (uint64_t l : lines) {
+    const uint64_t a = l * 64 + 8;
+    fast.on_texels(&a, 1, 4);
+    detailed.on_texels(&a, 1, 4);
+  }
+  const std::vector<uint64_t> misses{0, 64, 128, 192, 256, 64};
+  EXPECT_EQ(fast.miss_addresses, misses);
+  EXPECT_EQ(detailed.miss_addresses, misses);
+  EXPECT_EQ(fast.stats.hits, 1u);
+  // Direct-mapped (1 way, 4 sets; the set hash is the line's low bits here): 4 lands on 0's slot, so
+  // the second 0 hits but 4 then evicts 0 and 1 still hits: misses 0 1 2 3 4.
+  arch::TileTextureFootprint direct(256, 64, 1);
+  for (uint64_t l : lines) {
+    const uint64_t a = l * 64;
+    direct.on_texels(&a, 1, 4);
+  }
+  EXPECT_EQ(direct.miss_addresses, (std::vector<uint64_t>{0, 64, 128, 192, 256}));
+}
+
+// LRU stack distances by hand: A B A C B A -> cold, cold, 1 (B), cold, 2 (A, C), 2 (C, B); a line
+// used again at once has distance 0.
+TEST(ArchFidelity, StackDistancesByHand) {
+  const uint32_t C = arch::kColdDistance;
+  EXPECT_EQ(arch::stack_distances({10, 11, 10, 12, 11, 10}), (std::vector<uint32_t>{C, C, 1, C, 2, 2}));
+  EXPECT_EQ(arch::stack_distances({5, 5, 6, 5}), (std::vector<uint32_t>{C, 0, C, 1}));
+  EXPECT_TRUE(arch::stack_distances({}).empty());
+}
+
+// P(at least `ways` of the d lines in between share the line's set), Binomial(d, 1/sets), by hand:
+// fewer than `ways` lines in between never evict; one set is the fully associative LRU (d >= ways);
+// 2 sets x 1 way: d = 1 -> 1/2, d = 3 -> 1 - (1/2)^3 = 7/8; 4 sets x 2 ways: d = 2 -> (1/4)^2 = 1/16,
+// d = 3 -> 3 (1/4)^2 (3/4) + (1/4)^3 = 10/64.
+TEST(ArchFidelity, SetConflictMissProbabilityByHand) {
+  EXPECT_EQ(arch::set_conflict_miss_probability(3, 1, 4), 0.0);
+  EXPECT_EQ(arch::set_conflict_miss_probability(4, 1, 4), 1.0);
+  EXPECT_EQ(arch::set_conflict_miss_probability(3, 64, 4), 0.0);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(1, 2, 1), 0.5, 1e-12);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(3, 2, 1), 7.0 / 8.0, 1e-12);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(2, 4, 2), 1.0 / 16.0, 1e-12);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(3, 4, 2), 10.0 / 64.0, 1e-12);
+}
+
+// The expected misses of the conflict term against an LRU cache whose sets the lines fall in at
+// random: 64 sets x 4 ways (256 lines), cyclic sweeps over 200 lines chosen at random. Fully
+// associative LRU would hit every re-reference (199 < 256 lines in between); the set-associative cache
+// misses where at least 4 of the 199 others share the line's set: P(Binomial(199, 1/64) >= 4) = 0.3774
+// per re-reference (1 - sum_{k<4} C(199,k) (1/64)^k (63/64)^(199-k), by a separate calculation).
+// Over 256 random line sets the simulated misses are within 6% of it: a set of k lines misses k per
+// sweep when k > 4, whose spread over 256 x 64 sets is 1.8% (Poisson(200/64) loads), so 6% is 3.3 sd.
+TEST(ArchFidelity, SetConflictTermMatchesARandomlyHashedLru) {
+  EXPECT_NEAR(arch::set_conflict_miss_probability(199, 64, 4), 0.3774, 0.0001);
+  double expected = 0, simulated = 0;
+  uint64_t x = 0x9E3779B97F4A7C15ull;
+  for (int seed = 0; seed < 256; ++seed) {
+    std::vector<uint64_t> lines(200);
+    for (uint64_t& l : lines) x ^= x << 13, x ^= x >> 7, x ^= x << 17, l = x >> 20;
+    arch::SetAssocCache cache(256 * 64, 64, 4);
+    std::vector<uint64_t> stream;
+    for (int s = 0; s < 2; ++s) stream.insert(stream.end(), lines.begin(), lines.end());
+    const std::vector<uint32_t> d = arch::stack_distances(stream);
+    for (size_t i = 0; i < stream.size(); ++i) {
+      const bool hit = cache.access_line(stream[i]);
+      if (i < 200) continue;  // cold
+      simulated += hit ? 0.0 : 1.0;
+      ASSERT_EQ(d[i], 199u);
+      expected += arch::set_conflict_miss_probability(d[i], 64, 4);
+    }
+  }
+  EXPECT_NEAR(simulated / expected, 1.0, 0.06);
+}
+
+// The fast rule for index and vertex lines other draws fetched before (reuse_misses): 10 distinct
+// lines (640 B) re-referenced at distances 0, 2, 3, 4 and 7 lines. In one set of 4 ways (256 B, fully
+// associative) the two at 4 and 7 miss: 640 + 128 B. In 640 B of 4 ways the sets round down to 2
+// (512 B held, lru_held_bytes): distances below 4 never miss, 4 misses with P(Binomial(4, 1/2) >= 4) =
+// 1/16 and 7 with P(Binomial(7, 1/2) >= 4) = 64/128: 640 + 64 (1/16 + 1/2) = 676 B. No capacity: every
+// re-reference misses. A 30 KiB share of 16 ways holds 16 sets (16 KiB), as SetAssocCache builds it.
+TEST(ArchFidelity, ReuseMissesByHand) {
+  const std::vector<uint32_t> reuse{0, 2, 3, 4, 7};
+  EXPECT_DOUBLE_EQ(arch::reuse_misses(640, reuse, 256, 64, 4), 768.0);
+  EXPECT_DOUBLE_EQ(arch::lru_held_bytes(640, 64, 4), 512.0);
+  EXPECT_DOUBLE_EQ(arch::reuse_misses(640, reuse, 640, 64, 4), 676.0);
+  EXPECT_DOUBLE_EQ(arch::reuse_misses(640, reuse, 0, 64, 4), 640.0 + 5 * 64);
+  EXPECT_DOUBLE_EQ(arch::lru_held_bytes(30 * 1024, 64, 16), 16384.0);
+  EXPECT_DOUBLE_EQ(arch::lru_held_bytes(0, 64, 16), 0.0);
+}

@@ -140,3 +140,51 @@ TEST(ArchFetch, TileWalks) {
   EXPECT_EQ(arch::tile_walk(4, 4, "hilbert"), (V{0, 1, 5, 4, 8, 12, 13, 9, 10, 14, 15, 11, 7, 6, 2, 3}));
   EXPECT_EQ(arch::tile_walk(3, 2, "hilbert"), (V{0, 1, 4, 3, 5, 2}));
 }
+
+// Issue 15 (fid3): two consecutive draws of one index buffer, 0..2999 and 3000..5999 (first_index 3000),
+// under an L2 of 16 KiB that holds neither stream (indices 24,000 B = 375 lines, vertices 96,000 B =
+// 1500 lines, none shared by the draws). The index byte 12,000 where the second draw starts lies inside
+// line 187, which both draws fetch, the second right after the first: the LRU still holds it. So both
+// fidelities read each distinct line once: 24,000 B of indices and 96,000 B of vertices (sequential
+// indices: every vertex misses the post-transform cache once, no line twice). The old fast rule charged
+// the shared line again with the probability that the index footprint overflows its share.
+TEST(ArchFetch, ConsecutiveDrawsSharingALineHitIt) {
+  const std::vector<glm::vec4> pos = triangles(2000);
+  std::vector<uint32_t> idx(6000);
+  std::iota(idx.begin(), idx.end(), 0u);
+  for (const std::string base : {"desktop-imr", "mali-g710-like"})
+    for (const std::string fidelity : {"detailed", "fast"}) {
+      const ArchConfig cfg = load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" +
+                                                fidelity + "\"\n[compression]\ncolour = \"none\"\n[cache]\nl2_bytes = 16384\n",
+                                            "test.toml");
+      Device dev;
+      std::unique_ptr<ArchModel> model = make_arch_model(cfg);
+      model->attach_device(&dev);
+      dev.set_observer(model.get());
+      model->begin_frame(0);
+      dev.begin_render_pass(test::colour_pass(dev, kW, kH, StoreOp::DontCare));
+      const ResourceId vb = dev.create_buffer("pos", pos.size() * 16);
+      dev.upload_buffer(vb, 0, pos.data(), pos.size() * 16);
+      const ResourceId ib = dev.create_buffer("idx", idx.size() * 4);
+      dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
+      for (uint32_t first : {0u, 3000u}) {
+        DrawCommand cmd;
+        cmd.pipeline.vs = &kPositionVS;
+        cmd.pipeline.fs = &kWhiteFS;
+        cmd.pipeline.raster.cull = CullMode::None;
+        cmd.pipeline.depth_stencil.depth_test = false;
+        cmd.pipeline.depth_stencil.depth_write = false;
+        cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
+        cmd.index_buffer = ib;
+        cmd.first_index = first;
+        cmd.count = 3000;
+        cmd.label = "half";
+        dev.draw(cmd);
+      }
+      dev.end_render_pass();
+      dev.set_observer(nullptr);
+      const PassCost& p = model->last_pass();
+      EXPECT_EQ(p.dram_bytes[int(Traffic::Index)], 24000u) << base << " " << fidelity;
+      EXPECT_EQ(p.dram_bytes[int(Traffic::Vertex)], 96000u) << base << " " << fidelity;
+    }
+}

@@ -166,23 +166,6 @@ TEST(ArchSharedL2, CapacityRule) {
   EXPECT_GT(hot.capacity_of(h), 49.99);
 }
 
-namespace {
-// Che's equation solved here on its own (bisection on t = T/A): sum F_i (1 - exp(-n_i t)) = C; returns
-// each client's share of its lines evicted, exp(-n_i t).
-std::vector<double> che_evicted(const std::vector<std::pair<double, double>>& clients, double C) {
-  double lo = 0, hi = 1e3;
-  for (int i = 0; i < 200; ++i) {
-    const double t = 0.5 * (lo + hi);
-    double held = 0;
-    for (auto [F, A] : clients) held += F * (1.0 - std::exp(-(A / F) * t));
-    (held < C ? lo : hi) = t;
-  }
-  std::vector<double> out;
-  for (auto [F, A] : clients) out.push_back(std::exp(-(A / F) * lo));
-  return out;
-}
-}  // namespace
-
 // One full-screen draw (2 triangles, 6 vertices, non-indexed) on a 256x256 RGBA8 target of 16x16 tiles
 // (256 tiles), with a 16 or 32 KiB L2. Binned data, by hand: each triangle's bounds cover every tile, so
 // 512 (primitive, tile) pairs; polygon lists 512 x 8 + 256 x 8 = 6144 B written and read back once
@@ -190,11 +173,12 @@ std::vector<double> che_evicted(const std::vector<std::pair<double, double>>& cl
 // The other clients, each byte once: 6 x 4 = 24 B of indices, 6 x 16 = 96 B of attributes and, with
 // STORE, 256 x 256 x 4 = 262144 B of tile stores. Without the store the footprints (6144 + 96 + 24 + 96
 // = 6360 B) fit: nothing is read back from DRAM. With it they overflow, and each read-back misses with
-// the share of its client's lines Che's equation evicts (more at 16 KiB than at 32 KiB).
+// the share of its client's lines Che's equation evicts; both fidelities read the binned data back
+// through LRUs of those shares (replay_binned), so they agree. The two vertex-record lines stay held
+// (an LRU of a share holds at least one set of 16 ways): no varyings read back. The polygon lists
+// (96 lines, written in two sweeps of the 256 lists) do not: the tile stores push most of them out.
 TEST(ArchSharedL2, BinnedDataFitsAloneButNotBesideTheTileStores) {
   const uint32_t W = 256, H = 256;
-  uint64_t pb_read[2] = {}, varyings_read[2] = {};
-  int i = 0;
   for (uint64_t C : {16384ull, 32768ull}) {
     {
       Rig rig(preset("mali-g710-like", flat_tiler(C)));
@@ -203,19 +187,21 @@ TEST(ArchSharedL2, BinnedDataFitsAloneButNotBesideTheTileStores) {
       EXPECT_EQ(bytes(p, Traffic::ParameterBuffer), 6144u) << "written, none read back";
       EXPECT_EQ(bytes(p, Traffic::Varyings), 96u) << "written, none read back";
     }
-    Rig rig(preset("mali-g710-like", flat_tiler(C)));
-    const PassCost& p = rig.pass(rig.target(W, H), StoreOp::Store, {rect(0, 0, W, H, W, H)});
-    const std::vector<double> out =
-        che_evicted({{262144, 262144}, {24, 24}, {96, 96}, {6144, 12288}, {96, 96 + 24576}}, double(C));
-    EXPECT_EQ(bytes(p, Traffic::AttachmentStore), 262144u);
-    pb_read[i] = bytes(p, Traffic::ParameterBuffer) - 6144;
-    varyings_read[i] = bytes(p, Traffic::Varyings) - 96;
-    EXPECT_NEAR(double(pb_read[i]), 6144.0 * out[3], 1.0) << C;
-    EXPECT_NEAR(double(varyings_read[i]), 24576.0 * out[4], 1.0) << C;
-    ++i;
+    uint64_t pb_read[2] = {}, varyings_read[2] = {};
+    int i = 0;
+    for (const std::string fidelity : {"fast", "detailed"}) {
+      Rig rig(preset("mali-g710-like", "[model]\nfidelity = \"" + fidelity + "\"\n" + flat_tiler(C)));
+      const PassCost& p = rig.pass(rig.target(W, H), StoreOp::Store, {rect(0, 0, W, H, W, H)});
+      EXPECT_EQ(bytes(p, Traffic::AttachmentStore), 262144u);
+      pb_read[i] = bytes(p, Traffic::ParameterBuffer) - 6144;
+      varyings_read[i] = bytes(p, Traffic::Varyings) - 96;
+      EXPECT_EQ(varyings_read[i], 0u) << fidelity << " " << C;
+      EXPECT_GT(pb_read[i], 1000u) << "the tile stores push the polygon lists out";
+      EXPECT_LE(pb_read[i], 6144u) << "each list line missed at most once (read in one walk)";
+      ++i;
+    }
+    EXPECT_EQ(pb_read[0], pb_read[1]) << C;
   }
-  EXPECT_GT(pb_read[0], pb_read[1]) << "doubling L2 keeps more of the polygon lists";
-  EXPECT_GT(pb_read[0], 1000u) << "the tile stores push the polygon lists out";
 }
 
 // desktop-imr (DCC, fast clears): pass 1 clears a 64x64 RGBA8 target and paints it white (every 8x8
@@ -374,8 +360,8 @@ TEST(ArchLatency, ExposedLatencyFollowsOccupancyAndLatency) {
 // which every tile reads whole, in the same order. In a 2 MiB L2 it stays resident from binning: no
 // read misses, in either fidelity. In a 16 KiB L2 (the tile stores, polygon lists and vertex fetch beside
 // it) LRU loses every line before its next use, a cyclic sweep longer than the cache: every tile misses
-// all 300 lines, 16 x 300 x 64 = 307200 B. The fast fidelity's footprint rule, reads x (1 - H / F),
-// keeps part of the sweep resident and reads less.
+// all 300 lines, 16 x 300 x 64 = 307200 B. The fast fidelity reads binned data through the same
+// replay (whole lines; a footprint rule, reads x (1 - H / F), kept part of the sweep resident).
 TEST(ArchSharedL2, DetailedBinnedVertexDataIsReplayedAccessByAccess) {
   const uint32_t W = 64, H = 64;
   std::vector<std::vector<glm::vec4>> layers;
@@ -392,6 +378,5 @@ TEST(ArchSharedL2, DetailedBinnedVertexDataIsReplayedAccessByAccess) {
   const PassCost detailed = run("detailed", 16384), fast = run("fast", 16384);
   // Varyings' DRAM bytes are writes (19200) plus read misses.
   EXPECT_EQ(bytes(detailed, Traffic::Varyings), 19200u + 307200u);
-  EXPECT_LT(bytes(fast, Traffic::Varyings), bytes(detailed, Traffic::Varyings));
-  EXPECT_GT(bytes(fast, Traffic::Varyings), 19200u);
+  EXPECT_EQ(bytes(fast, Traffic::Varyings), 19200u + 307200u);
 }
