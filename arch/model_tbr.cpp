@@ -441,7 +441,10 @@ class TileModel final : public ObservingModel {
     }
     for (const uint32_t t : tile_walk(tx, ty, cfg_.s("tile.order"))) {  // the fragment phase's walk
       touch(pb, double(start[t]) * entry, double(start[t + 1]) * entry, true);
-      for (uint64_t i = start[t]; i < start[t + 1]; ++i) touch(vx, list[i] * record, list[i] * record + read, true);
+      // A read ends at the last record: past it is no data binning wrote (the mean read can exceed the
+      // mean record, and the last primitive's would run into lines never written: a cold miss of nothing).
+      for (uint64_t i = start[t]; i < start[t + 1]; ++i)
+        touch(vx, list[i] * record, std::min(list[i] * record + read, vertex_written), true);
     }
     out.parameter_buffer = pb.missed * line;
     out.varyings = vx.missed * line;
