@@ -336,7 +336,7 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
     uint64_t bn = get();
     const size_t b0 = p;
     p += bn;
-    if (!cut && key.rfind("render/v1", 0) == 0) --bn, cut = true;
+    if (!cut && key.rfind("render/v2", 0) == 0) --bn, cut = true;
     put(bn);
     out.insert(out.end(), in.begin() + long(b0), in.begin() + long(b0 + bn));
   }
