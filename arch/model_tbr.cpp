@@ -257,8 +257,12 @@ class TileModel final : public ObservingModel {
       auto resident = [&](double reads, double footprint, size_t client) {
         return uint64_t(std::llround(resident_misses(reads, footprint, double(l2_share(client)))));
       };
-      if (detailed_ && !vis_stream) {
-        // Detailed fidelity: the polygon lists and vertex outputs access by access (replay_binned).
+      if (!vis_stream) {
+        // Both fidelities: the polygon lists and vertex records access by access, in whole L2 lines (a
+        // real tiler's bursts) through LRUs of their shares (replay_binned, O(pairs)). No closed form
+        // tracked it in the fast one: the tiles' lists read the records in an order whose reuse
+        // (primitives neighbouring tiles share, consecutive records in a line) the footprint rule
+        // cannot see: -9% to +15% of frame DRAM on Mali and Apple over the suite (docs/fidelity.md).
         const BinnedMisses m = replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
         cost.add_read(Traffic::ParameterBuffer, m.parameter_buffer);
         cost.add_read(Traffic::Varyings, m.varyings);
@@ -266,15 +270,6 @@ class TileModel final : public ObservingModel {
         // Detailed fidelity, Adreno: the visibility stream access by access (no vertex outputs are binned).
         cost.add_read(Traffic::ParameterBuffer, replay_visibility_stream(vsc_layout, l2_share(l2_pb)));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
-      } else if (!vis_stream) {
-        // Fast: the polygon lists and vertex records are read in whole L2 lines (a real tiler's
-        // bursts) through LRUs of their shares, as in the detailed fidelity (replay_binned, O(pairs)).
-        // No closed form tracked it: the tiles' lists read the records in an order whose reuse
-        // (primitives neighbouring tiles share, consecutive records in a line) the footprint rule
-        // cannot see: -9% to +15% of frame DRAM on Mali and Apple over the suite (docs/fidelity.md).
-        const BinnedMisses m = replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
-        cost.add_read(Traffic::ParameterBuffer, m.parameter_buffer);
-        cost.add_read(Traffic::Varyings, m.varyings);
       } else {
         cost.add_read(Traffic::ParameterBuffer, resident(pb_reads, double(pb_bytes), l2_pb));
         cost.add_read(Traffic::Varyings, resident(vertex_reads, vertex_written, l2_varyings));
@@ -372,7 +367,7 @@ class TileModel final : public ObservingModel {
     }
   }
 
-  // Detailed fidelity: binned data through LRU caches of its L2 shares (`pb_capacity`, `vertex_capacity`
+  // Both fidelities: binned data through LRU caches of its L2 shares (`pb_capacity`, `vertex_capacity`
   // bytes, cache.l2_line_bytes / l2_ways), access by access. Binning writes (write-allocate, so the lines
   // are resident) in submission order: each primitive's vertex record, then one entry in the list of
   // each tile its bounds touch. The fragment phase reads tile by tile (row-major): the tile's list, then
