@@ -1,5 +1,6 @@
 #include "cmd_recost.h"
 
+#include <malloc.h>
 #include <tbb/global_control.h>
 
 #include <chrono>
@@ -8,7 +9,9 @@
 #include <map>
 
 #include "analysis/sampling.h"
+#include "arch/fast_inputs_codec.h"
 #include "sim/common.h"
+#include "sim/texture_zeroing.h"
 #include "traces/events.h"
 
 namespace tessera {
@@ -155,6 +158,13 @@ CLI::App* recost_cmd = nullptr;
 int cmd_recost(const RecostArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
+  // A re-cost is a short process that allocates and frees the same per-draw and per-pass arrays many
+  // times: keep freed memory in the heap rather than returning it to the kernel (mmap'd blocks and a
+  // trimmed heap top come back as fresh pages, and a page fault costs about 10 us on this VM).
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  // The recorded textures are made at their sizes, but a pass costed from fast inputs reads no texel.
+  set_texture_zero_on_first_touch(true);
   check_fidelity(a.fidelity);
   if (!(a.sampling_threshold >= 0.0) || !std::isfinite(a.sampling_threshold))
     throw InputError("--sampling-threshold: must be a finite number >= 0, got " + std::to_string(a.sampling_threshold));
@@ -224,7 +234,32 @@ int cmd_recost(const RecostArgs& a) {
     reader.replay(dev, *report.observer(), hooks, reader.fast_inputs());
   }
   report.add_host_ms("recost", std::chrono::duration<double, std::milli>(Clock::now() - t1).count());
+  // Fast inputs exist only for the recording run's own configurations at the fast fidelity: say so for a
+  // fast architecture without any (its passes replayed the streams; exact, but no faster than detailed).
+  std::vector<std::string> without;
+  if (fidelity != "sampled" && reader.version() >= 3)
+    for (size_t i = 0; i < archs.size(); ++i) {
+      if (archs[i].s("model.fidelity") != "fast") continue;
+      const std::string key = arch::fast_surface_key(archs[i]);
+      bool any = false;
+      for (const auto& item : reader.fast_inputs()->items()) any = any || item.first.second == key;
+      if (any) continue;
+      without.push_back(archs[i].name);
+      report.set_recost_stats(i, {{"fast_inputs_recorded", false},
+                                  {"passes_from_fast_inputs", reader.passes_from_fast_inputs()},
+                                  {"passes", reader.passes_replayed()},
+                                  {"note", "the recording has no fast inputs for this configuration (they are recorded for the "
+                                           "recording run's own architectures at the fast fidelity): its passes replayed the "
+                                           "recorded streams"}});
+    }
   report.write();
+  if (!without.empty()) {
+    std::string names;
+    for (const std::string& n : without) names += (names.empty() ? "" : ", ") + n;
+    std::fprintf(stderr, "tessera: %s has no fast inputs for %s (recorded for %s): replayed the recorded streams instead (exact, as slow as a detailed recost)\n",
+                 a.file.c_str(), names.c_str(),
+                 (m.at("arch").get<std::string>() + (rec_fidelity.empty() ? "" : " at --fidelity " + rec_fidelity)).c_str());
+  }
   std::printf("tessera: re-costed %s (%s on %s, %ux%u, %d frame(s)) on %s: stats in %s\n", a.file.c_str(),
               info.workload.c_str(), info.scene_name.c_str(), info.width, info.height, info.frames, info.arch.c_str(),
               a.out.c_str());

@@ -462,6 +462,7 @@ nlohmann::json RunReport::stats_json(const Arch* arch) const {
   stats["effects"] = effects_json(info_.effects);
   if (info_.frames > 1) stats["frames"] = arch ? arch->frames : frames_json_;
   if (arch && !arch->extra.is_null()) stats["sampling"] = arch->extra;
+  if (arch && !arch->recost.is_null()) stats["recost"] = arch->recost;
   stats["host_ms"] = host_ms_;
   return stats;
 }

@@ -109,6 +109,8 @@ class RunReport {
   size_t architectures() const { return archs_.size(); }
   // Added to that architecture's stats.json as "sampling".
   void set_sampling_stats(size_t arch, const nlohmann::json& j) { archs_.at(arch).extra = j; }
+  // Added to that architecture's stats.json as "recost" (a fast recost without fast inputs for it).
+  void set_recost_stats(size_t arch, const nlohmann::json& j) { archs_.at(arch).recost = j; }
   // Writes everything and commits the directory.
   void write();
   // One line for stdout: what the models skipped over all frames (empty tiles per architecture, culled
@@ -130,6 +132,7 @@ class RunReport {
     uint32_t tiles_x = 0, tiles_y = 0, tile_w = 0, tile_h = 0;
     std::vector<uint32_t> primitives_per_tile;
     nlohmann::json extra;  // "sampling" (recost --fidelity sampled)
+    nlohmann::json recost;  // "recost" (recost --fidelity fast of a configuration the recording did not cost)
     std::vector<TimelineFrame> timeline;  // every frame's passes, for timeline.json
     nlohmann::json tiles;                 // the last frame's per-tile maps, tiles.json
     uint64_t skipped_empty_tiles = 0;     // over all frames costed (stdout)

@@ -51,8 +51,9 @@ TextureMisses get_misses(Reader& in, uint64_t& prev) {
   TextureMisses m;
   m.stats.accesses = in.v(), m.stats.hits = in.v(), m.bytes_read = in.v();
   if (m.stats.hits > m.stats.accesses) in.fail("texture hits above accesses in fast inputs");
-  m.miss_addresses.resize(in.count());
-  for (uint64_t& a : m.miss_addresses) prev += uint64_t(unzigzag(in.v())), a = prev;
+  const uint64_t n = in.count();
+  m.miss_addresses.reserve(size_t(n));  // not resized: zero-filling first was a tenth of a fast recost
+  for (uint64_t k = 0; k < n; ++k) prev += uint64_t(unzigzag(in.v())), m.miss_addresses.push_back(prev);
   return m;
 }
 

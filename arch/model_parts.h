@@ -431,7 +431,7 @@ class ObservingModel : public ArchModel {
   // and the fast L2 estimate of cost_textures compares it with the L2 share; `l2_gap_pass_` says for
   // which pass (frame, pass number, accesses) it is.
   static constexpr uint32_t kColdGap = ~0u;
-  std::vector<uint32_t> l2_gap_;
+  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> l2_gap_;  // every entry written before it is read
   std::vector<LinePart> l2_parts_;  // line -> last unit, one map per part of the lines' hashes
   std::array<uint64_t, 3> l2_gap_pass_{~0ull, ~0ull, ~0ull};
   uint64_t l2_gap_distinct_ = 0;

@@ -1,19 +1,39 @@
 // Textures: validation of descriptions, storage layout, clears, uploads and mip generation.
 #include "texture.h"
 
+#include <sys/mman.h>
 #include <tbb/blocked_range.h>
+#include <unistd.h>
 #include <tbb/parallel_for.h>
 
+#include <atomic>
 #include <bit>
+#include <cstdint>
 #include <cstring>
 #include <exception>
 #include <string>
 
 #include "common.h"
+#include "texture_zeroing.h"
 
 namespace tessera {
 
 namespace {
+
+std::atomic<bool> zero_on_first_touch{false};
+
+// Zeroes [p, p + n) by dropping its whole pages (they come back zero-filled when touched) and writing
+// the partial pages at both ends; false if the kernel refused, with nothing promised.
+bool zero_by_dropping_pages(uint8_t* p, size_t n) {
+  const uintptr_t page = uintptr_t(::sysconf(_SC_PAGESIZE));
+  if (page == 0 || (page & (page - 1)) != 0) return false;
+  const uintptr_t b = (uintptr_t(p) + page - 1) & ~(page - 1), e = (uintptr_t(p) + n) & ~(page - 1);
+  if (e <= b) return false;
+  if (::madvise(reinterpret_cast<void*>(b), e - b, MADV_DONTNEED) != 0) return false;
+  std::memset(p, 0, b - uintptr_t(p));
+  std::memset(reinterpret_cast<uint8_t*>(e), 0, uintptr_t(p) + n - e);
+  return true;
+}
 
 constexpr uint32_t kMaxSizeTexels = 16384;  // Vulkan's common maxImageDimension2D
 constexpr uint32_t kMaxLayers = 2048;       // Vulkan's guaranteed minimum maxImageArrayLayers
@@ -111,8 +131,12 @@ Texture::Texture(const TextureDesc& desc) : desc_(desc) {
   }
   constexpr size_t kZeroGrain = size_t(1) << 20;
   uint8_t* base = storage_.data();
+  if (total >= (size_t(64) << 10) && zero_on_first_touch.load(std::memory_order_relaxed) && zero_by_dropping_pages(base, total))
+    return;
   for_chunks(total, kZeroGrain, [&](size_t b, size_t e) { std::memset(base + b, 0, e - b); });
 }
+
+void set_texture_zero_on_first_touch(bool on) { zero_on_first_touch.store(on, std::memory_order_relaxed); }
 
 size_t Texture::level_size_bytes(uint32_t level) const {
   TESSERA_CHECK(level < desc_.mip_levels, "mip level within the texture");

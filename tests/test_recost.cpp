@@ -11,12 +11,14 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <vector>
 #include <zlib.h>
 
 #include "test_support.h"
+#include "traces/crc32.h"
 
 namespace fs = std::filesystem;
 using tessera::test::tmp_dir;
@@ -150,9 +152,24 @@ TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --out " + d + "/live_fast", d).code, 0);
   const Result rf = tessera("recost " + ev + " --arch mali-g710-like --out " + d + "/recost_fast", d);
   ASSERT_EQ(rf.code, 0);
-  EXPECT_EQ(stats(d + "/live_fast/stats.json"), stats(d + "/recost_fast/stats.json"));
+  nlohmann::json rs = stats(d + "/recost_fast/stats.json");
+  // It says why, once on stderr and in its stats ("recost"), which a live run does not have.
+  ASSERT_TRUE(rs.contains("recost")) << rs.dump();
+  EXPECT_EQ(rs["recost"]["fast_inputs_recorded"], false);
+  EXPECT_EQ(rs["recost"]["passes_from_fast_inputs"], 0);
+  EXPECT_EQ(rs["recost"]["passes"], fast_passes(rf.out).second);
+  EXPECT_EQ(std::count(rf.err.begin(), rf.err.end(), '\n'), 1) << rf.err;
+  EXPECT_NE(rf.err.find("no fast inputs for mali-g710-like"), std::string::npos) << rf.err;
+  EXPECT_NE(rf.err.find(ev), std::string::npos) << rf.err;
+  rs.erase("recost");
+  EXPECT_EQ(stats(d + "/live_fast/stats.json"), rs);
   EXPECT_EQ(fast_passes(rf.out).first, 0) << rf.out;
   EXPECT_GT(fast_passes(rf.out).second, 0) << rf.out;
+  // On the recorded architecture nothing is said: its fast inputs are there.
+  const Result same = tessera("recost " + ev + " --out " + d + "/recost_same", d);
+  ASSERT_EQ(same.code, 0);
+  EXPECT_EQ(same.err.find("no fast inputs"), std::string::npos) << same.err;
+  EXPECT_FALSE(stats(d + "/recost_same/stats.json").contains("recost"));
   // The recorded arch's costs differ from the tiler's: the comparison above is not vacuous.
   EXPECT_NE(stats(d + "/rec/stats.json")["frame"]["cycles"], stats(d + "/live/stats.json")["frame"]["cycles"]);
   const auto cfg = nlohmann::json::parse(slurp(d + "/recost/config.json"));
@@ -292,15 +309,9 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
 }
 
-TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
-  // A fast-inputs section with valid checksums whose first render blob is one byte short: the model
-  // that decodes it refuses the file (one line naming it, exit 2), rather than costing from garbage.
-  const std::string d = tmp_dir("recost/bad_blob");
-  fs::remove_all(d);
-  fs::create_directories(d);
-  const std::string ev = d + "/run.tsev";
-  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
-  std::string f = slurp(ev);
+// Rewrites the fast-inputs section of a version-3 file (the last section) with `edit` applied to each
+// (key, blob) in order, then its sizes and checksums, so only what `edit` changed is wrong.
+void rewrite_fast_inputs(std::string& f, const std::function<void(const std::string&, std::vector<uint8_t>&)>& edit) {
   ASSERT_EQ(uint8_t(f[12]), 6u);
   const size_t at = 16 + 28 * 5;  // the last section: fast inputs
   uint64_t off = 0, n = 0, raw = 0;
@@ -325,7 +336,6 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
   };
   const uint64_t items = get();
   put(items);
-  bool cut = false;
   for (uint64_t k = 0; k < items; ++k) {
     put(get());
     const uint64_t kn = get();
@@ -333,14 +343,13 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
     p += kn;
     put(kn);
     out.insert(out.end(), key.begin(), key.end());
-    uint64_t bn = get();
-    const size_t b0 = p;
+    const uint64_t bn = get();
+    std::vector<uint8_t> blob(in.begin() + long(p), in.begin() + long(p + bn));
     p += bn;
-    if (!cut && key.rfind("render/v1", 0) == 0) --bn, cut = true;
-    put(bn);
-    out.insert(out.end(), in.begin() + long(b0), in.begin() + long(b0 + bn));
+    edit(key, blob);
+    put(blob.size());
+    out.insert(out.end(), blob.begin(), blob.end());
   }
-  ASSERT_TRUE(cut);
   std::vector<uint8_t> z(compressBound(uLong(out.size())));
   uLongf zn = uLongf(z.size());
   ASSERT_EQ(compress2(z.data(), &zn, out.data(), uLong(out.size()), 6), Z_OK);
@@ -352,11 +361,62 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
   const size_t head = 16 + 28 * 6;
   const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(f.data()), uInt(head)));
   std::memcpy(f.data() + head, &hc, 4);
+}
+
+TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
+  // A fast-inputs section with valid checksums whose first render blob is one byte short: the model
+  // that decodes it refuses the file (one line naming it, exit 2), rather than costing from garbage.
+  const std::string d = tmp_dir("recost/bad_blob");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
+  std::string f = slurp(ev);
+  bool cut = false;
+  rewrite_fast_inputs(f, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (!cut && key.rfind("render/v1", 0) == 0) blob.pop_back(), cut = true;
+  });
+  ASSERT_TRUE(cut);
   const std::string bad = d + "/bad_blob.tsev";
   std::ofstream(bad, std::ios::binary) << f;
   expect_refused(bad, d, "a fast-inputs blob that does not decode");
   const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
   EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+}
+
+TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
+  // A recorded surface write (compression / transaction elimination of a stored attachment) carries the
+  // call's arguments; one whose texture address differs from the pass's store is refused with one line
+  // naming the file and the pass (exit 2), and no output folder is made.
+  const std::string d = tmp_dir("recost/bad_surface");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
+  std::string f = slurp(ev);
+  bool changed = false;
+  rewrite_fast_inputs(f, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    // A surfaces blob: per write, varint argument count, then the arguments (texture address first).
+    if (changed || key.rfind("surfaces/v1", 0) != 0 || blob.size() < 2) return;
+    ASSERT_GE(blob[0], 1u);
+    blob[1] ^= 0x01;  // the address's lowest bits: same varint length, another texture address
+    changed = true;
+  });
+  ASSERT_TRUE(changed);
+  const std::string bad = d + "/bad_surface.tsev";
+  std::ofstream(bad, std::ios::binary) << f;
+  fs::remove_all(d + "/out");
+  const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find(bad + ": fast inputs of pass "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("a recorded surface write does not match the pass's"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d + "/out"));
+  // The same file with the byte put back is accepted: the refusal is the argument check's.
+  std::string fixed = slurp(ev);
+  rewrite_fast_inputs(fixed, [](const std::string&, std::vector<uint8_t>&) {});
+  std::ofstream(d + "/fixed.tsev", std::ios::binary) << fixed;
+  EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
 }
 
 TEST(Recost, Version2FilesAreStillRead) {
@@ -380,3 +440,21 @@ TEST(Recost, Version2FilesAreStillRead) {
 }
 
 }  // namespace
+
+TEST(Recost, FoldedCrc32EqualsZlibs) {
+  // The section checksums are zlib's crc32; the folded one must give the same value for every length
+  // (the 64-byte folds, the 16-byte folds, the tail) and alignment.
+  std::vector<uint8_t> buf((1u << 20) + 77);
+  uint64_t s = 0x243F6A8885A308D3ull;
+  for (uint8_t& b : buf) s = s * 6364136223846793005ull + 1442695040888963407ull, b = uint8_t(s >> 56);
+  auto zlib_crc = [](const uint8_t* p, size_t n) { return uint32_t(crc32(crc32(0L, Z_NULL, 0), p, uInt(n))); };
+  for (size_t off = 0; off < 16; ++off)
+    for (size_t n = 0; n <= 300; ++n) ASSERT_EQ(tessera::trace::crc32_of(buf.data() + off, n), zlib_crc(buf.data() + off, n)) << off << " " << n;
+  EXPECT_EQ(tessera::trace::crc32_of(buf.data() + 3, buf.size() - 3), zlib_crc(buf.data() + 3, buf.size() - 3));
+  const std::vector<uint8_t> zeros(4096, 0), ones(4096, 0xFF);
+  EXPECT_EQ(tessera::trace::crc32_of(zeros.data(), zeros.size()), zlib_crc(zeros.data(), zeros.size()));
+  EXPECT_EQ(tessera::trace::crc32_of(ones.data(), ones.size()), zlib_crc(ones.data(), ones.size()));
+  // The check value of CRC-32 (the ASCII digits 1-9), as a closed form independent of zlib.
+  const char* digits = "123456789";
+  EXPECT_EQ(tessera::trace::crc32_of(reinterpret_cast<const uint8_t*>(digits), 9), 0xCBF43926u);
+}

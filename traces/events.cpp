@@ -1,5 +1,8 @@
 #include "traces/events.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <tbb/parallel_for.h>
 #include <unistd.h>
 #include <zlib.h>
@@ -13,6 +16,7 @@
 #include "sim/varint.h"
 #include "sim/sampler.h"
 #include "traces/codec.h"
+#include "traces/crc32.h"
 
 namespace tessera::trace {
 
@@ -74,7 +78,7 @@ Counters get_counters(In& in, uint64_t* prev) {
   return c;
 }
 
-uint32_t crc(const uint8_t* p, size_t n) { return uint32_t(crc32(crc32(0L, Z_NULL, 0), p, uInt(n))); }
+uint32_t crc(const uint8_t* p, size_t n) { return crc32_of(p, n); }  // zlib's crc32, folded with PCLMULQDQ
 
 }  // namespace
 
@@ -479,17 +483,27 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
 void EventReader::fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
 
 EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInputs::Mode::Replay, path) {
-  std::ifstream f(path, std::ios::binary | std::ios::ate);
-  if (!f) fail("cannot open model event file");
-  // One read of the known size (an istreambuf_iterator copy went byte by byte).
-  const std::streamoff size = f.tellg();
-  if (size < 0) fail("cannot read model event file");
-  // Not zero-filled first (the read writes every byte); kept, so the tile ops and views are inflated from
-  // it when a pass needs them, without a copy.
-  file_.resize(static_cast<size_t>(size));
-  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>>& file = file_;
-  f.seekg(0);
-  if (!f.read(reinterpret_cast<char*>(file.data()), size)) fail("cannot read model event file");
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail("cannot open model event file");
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    fail("cannot read model event file");
+  }
+  const size_t size = size_t(st.st_size);
+  if (size > 0) {
+    void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+    if (p == MAP_FAILED) {
+      ::close(fd);
+      fail("cannot read model event file");
+    }
+    map_.p = static_cast<const uint8_t*>(p), map_.n = size;
+#ifdef MADV_WILLNEED
+    ::madvise(p, size, MADV_WILLNEED);  // read ahead: the checksums walk the whole file at once
+#endif
+  }
+  ::close(fd);
+  const std::span<const uint8_t> file(map_.p, map_.n);
   file_bytes_ = file.size();
   if (file.size() < 8 || std::memcmp(file.data(), kMagic, 8) != 0) fail("not a Tessera model event file (.tsev): bad magic");
   if (file.size() < 12) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
@@ -523,11 +537,11 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   }
   if (expect != file.size()) fail("trailing bytes after the last section (" + std::to_string(file.size() - expect) + ")");
   try {
-    meta_ = nlohmann::json::parse(file.begin() + long(secs[0].off), file.begin() + long(secs[0].off + secs[0].n));
+    meta_ = nlohmann::json::parse(file.data() + secs[0].off, file.data() + secs[0].off + secs[0].n);
   } catch (const nlohmann::json::exception&) {
     fail("meta section is not JSON");
   }
-  resources_.assign(file.begin() + long(secs[1].off), file.begin() + long(secs[1].off + secs[1].n));
+  resources_ = file.subspan(size_t(secs[1].off), size_t(secs[1].n));
   auto inflate_into = [&](const Sec& s, uint8_t* out, size_t n, const char* name) {
     uLongf out_n = uLongf(n);
     const int rc = uncompress(out, &out_n, file.data() + s.off, uLong(s.n));
@@ -537,10 +551,7 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     if (secs[k].raw > (uint64_t(1) << 40)) fail(std::string(names[k]) + " section claims an impossible size");
   events_.resize(size_t(secs[2].raw));  // uninitialised: inflate writes every byte
   inflate_into(secs[2], events_.data(), events_.size(), "events");
-  if (version == 2) {
-    file_ = {};  // nothing more is read from it
-    return;
-  }
+  if (version == 2) return;
   // The tile ops stay deflated until a pass needs them (a fast re-cost from fast inputs never does).
   tiles_z_ = {file.data() + secs[3].off, size_t(secs[3].n)};
   tiles_raw_n_ = secs[3].raw;
@@ -564,6 +575,10 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     fast_.add_loaded(pass, std::move(key), std::move(blob));
   }
   if (in.p != in.end) in.fail("bytes after the last item");
+}
+
+EventReader::Mapping::~Mapping() {
+  if (p) ::munmap(const_cast<uint8_t*>(p), n);
 }
 
 const uint8_t* EventReader::view_data(uint64_t offset, uint64_t n) const {

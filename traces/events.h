@@ -133,14 +133,23 @@ class EventReader {
   std::string path_;
   uint64_t file_bytes_ = 0;
   nlohmann::json meta_;
-  std::vector<uint8_t> resources_;
+  std::span<const uint8_t> resources_;  // in the mapped file
   // The inflated events (tens of MB): not zero-filled first, and on transparent huge pages where the
   // kernel offers them, since zeroing and faulting in 4 KiB pages was a fifth of a fast recost.
   std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> events_;
   uint32_t version_ = 0;
   // Version 3: the tile ops, deflated until a pass needs them.
   const uint8_t* tile_data(uint64_t offset, uint64_t n) const;
-  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> file_;  // the whole file (version 3)
+  // The whole file, mapped read-only (a copy cost the kernel's copy and a fault per fresh page); the
+  // resources, the tile ops and views are read from it in place.
+  struct Mapping {
+    const uint8_t* p = nullptr;
+    size_t n = 0;
+    Mapping() = default;
+    Mapping(const Mapping&) = delete;
+    Mapping& operator=(const Mapping&) = delete;
+    ~Mapping();  // unmaps, also when the constructor refuses the file
+  } map_;
   std::span<const uint8_t> tiles_z_;
   uint64_t tiles_raw_n_ = 0;
   mutable std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> tiles_;
