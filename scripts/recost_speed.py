@@ -1,20 +1,25 @@
 #!/usr/bin/env python3
 """Fast recost against the run that recorded it, whole process against whole process (docs/fidelity.md,
 "Fast recost speed"). Per job: N recording runs (`run --record-events`) and N `recost --fidelity fast`,
-each under /usr/bin/time; prints a markdown table of medians (CPU = user + sys, and wall) and checks that
+each timed by the kernel's rusage of the child; prints a markdown table of medians (CPU = user + sys, and wall) and checks that
 the recost's stats equal the run's (host_* aside).
 
   scripts/recost_speed.py --tessera build/apps/tessera --helmet PATH/DamagedHelmet.glb [--repeat 3] [--work DIR]
 """
-import argparse, json, os, statistics, subprocess, tempfile
+import argparse, json, os, resource, statistics, subprocess, tempfile, time
 
 
 def timed(cmd):
-    out = subprocess.run(["/usr/bin/time", "-f", "%e %U %S"] + cmd, capture_output=True, text=True)
+    # CPU of the child from the rusage of waited-for children (microseconds; /usr/bin/time resolves
+    # 10 ms): one child at a time, so the difference is this one's. Wall around it.
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
         raise SystemExit(f"failed: {' '.join(cmd)}\n{out.stderr}")
-    wall, user, sys_ = map(float, out.stderr.strip().splitlines()[-1].split())
-    return wall, user + sys_, out.stdout
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), out.stdout
 
 
 def strip(j):
@@ -37,8 +42,8 @@ def main():
         ("DamagedHelmet forward, 640x360", ["--scene", a.helmet, "--width", "640", "--height", "360"]),
         ("DamagedHelmet deferred + gtao, 1280x720", ["--scene", a.helmet, "--workload", "deferred", "--effects", "gtao"]),
     ]
-    print("| job | .tsev (MB) | recording run: CPU s (wall) | fast recost: CPU s (wall) | speed-up CPU (wall) | passes from fast inputs |")
-    print("|---|---|---|---|---|---|")
+    print("| job | .tsev (MB) | recording run: CPU s (wall) | fast recost: CPU s (wall) | speed-up CPU (wall) | fast recost CPU, min-max (s) | passes from fast inputs |")
+    print("|---|---|---|---|---|---|---|")
     for k, (name, args) in enumerate(jobs):
         d = os.path.join(a.work, f"job{k}")
         ev = os.path.join(d, "run.tsev")
@@ -58,7 +63,8 @@ def main():
         fw, fc = statistics.median(r[0] for r in recs), statistics.median(r[1] for r in recs)
         passes = line.split("fast inputs: ")[1].split(" passes")[0]
         mb = os.path.getsize(ev) / 1e6
-        print(f"| {name} | {mb:.1f} | {rc:.2f} ({rw:.2f}) | {fc:.3f} ({fw:.2f}) | {rc / fc:.0f}x ({rw / fw:.0f}x) | {passes} |")
+        lo, hi = min(r[1] for r in recs), max(r[1] for r in recs)
+        print(f"| {name} | {mb:.1f} | {rc:.2f} ({rw:.2f}) | {fc:.3f} ({fw:.2f}) | {rc / fc:.0f}x ({rw / fw:.0f}x) | {lo:.3f}-{hi:.3f} | {passes} |")
 
 
 if __name__ == "__main__":
