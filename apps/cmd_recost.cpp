@@ -1,11 +1,15 @@
 #include "cmd_recost.h"
 
 #include <malloc.h>
+#include <sys/mman.h>
+#include <unistd.h>
 #include <tbb/global_control.h>
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 
 #include "analysis/sampling.h"
@@ -152,17 +156,35 @@ void recost_sampled(const trace::EventReader& reader, Device& dev, RunReport& re
                                    {"frames_dram_bytes_ci95", ed.ci95}});
   }
 }
+// A re-cost is a short process that allocates and frees the same per-draw and per-pass arrays many
+// times, and on this VM a page fault costs about 10 us: a third of a fast re-cost was faults. So the
+// heap is grown once by 256 MiB (address space; a page costs only when touched), advised as
+// transparent huge pages (one fault per 2 MiB touched, as glibc's glibc.malloc.hugetlb=1 tunable does,
+// which cannot be set from inside the process), and neither trimmed nor bypassed by mmap for blocks up
+// to 32 MiB (glibc's limit), so freed memory is reused rather than faulted in again.
+void heap_on_huge_pages() {
+  constexpr size_t kPad = size_t(256) << 20, kHuge = size_t(2) << 20;
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, int(kPad));
+  void* p = std::malloc(kHuge);  // more than the heap's top holds: sbrk grows it by this plus the pad
+  if (!p) return;
+  const uintptr_t begin = (uintptr_t(p) + kHuge - 1) & ~uintptr_t(kHuge - 1);
+  const uintptr_t end = uintptr_t(sbrk(0)) & ~uintptr_t(kHuge - 1);
+  std::free(p);
+#ifdef MADV_HUGEPAGE
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice: may be ignored
+#endif
+  mallopt(M_TOP_PAD, 0);
+}
+
 RecostArgs recost_args;
 CLI::App* recost_cmd = nullptr;
 
 int cmd_recost(const RecostArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
-  // A re-cost is a short process that allocates and frees the same per-draw and per-pass arrays many
-  // times: keep freed memory in the heap rather than returning it to the kernel (mmap'd blocks and a
-  // trimmed heap top come back as fresh pages, and a page fault costs about 10 us on this VM).
-  mallopt(M_MMAP_THRESHOLD, 256 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  heap_on_huge_pages();
   // The recorded textures are made at their sizes, but a pass costed from fast inputs reads no texel.
   set_texture_zero_on_first_touch(true);
   check_fidelity(a.fidelity);
