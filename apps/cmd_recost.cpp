@@ -1,14 +1,21 @@
 #include "cmd_recost.h"
 
+#include <malloc.h>
+#include <sys/mman.h>
+#include <unistd.h>
 #include <tbb/global_control.h>
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 
 #include "analysis/sampling.h"
+#include "arch/fast_inputs_codec.h"
 #include "sim/common.h"
+#include "sim/texture_zeroing.h"
 #include "traces/events.h"
 
 namespace tessera {
@@ -149,12 +156,37 @@ void recost_sampled(const trace::EventReader& reader, Device& dev, RunReport& re
                                    {"frames_dram_bytes_ci95", ed.ci95}});
   }
 }
+// A re-cost is a short process that allocates and frees the same per-draw and per-pass arrays many
+// times, and on this VM a page fault costs about 10 us: a third of a fast re-cost was faults. So the
+// heap is grown once by 256 MiB (address space; a page costs only when touched), advised as
+// transparent huge pages (one fault per 2 MiB touched, as glibc's glibc.malloc.hugetlb=1 tunable does,
+// which cannot be set from inside the process), and neither trimmed nor bypassed by mmap for blocks up
+// to 32 MiB (glibc's limit), so freed memory is reused rather than faulted in again.
+void heap_on_huge_pages() {
+  constexpr size_t kPad = size_t(256) << 20, kHuge = size_t(2) << 20;
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, int(kPad));
+  void* p = std::malloc(kHuge);  // more than the heap's top holds: sbrk grows it by this plus the pad
+  if (!p) return;
+  const uintptr_t begin = (uintptr_t(p) + kHuge - 1) & ~uintptr_t(kHuge - 1);
+  const uintptr_t end = uintptr_t(sbrk(0)) & ~uintptr_t(kHuge - 1);
+  std::free(p);
+#ifdef MADV_HUGEPAGE
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // advice: may be ignored
+#endif
+  mallopt(M_TOP_PAD, 0);
+}
+
 RecostArgs recost_args;
 CLI::App* recost_cmd = nullptr;
 
 int cmd_recost(const RecostArgs& a) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
+  heap_on_huge_pages();
+  // The recorded textures are made at their sizes, but a pass costed from fast inputs reads no texel.
+  set_texture_zero_on_first_touch(true);
   check_fidelity(a.fidelity);
   if (!(a.sampling_threshold >= 0.0) || !std::isfinite(a.sampling_threshold))
     throw InputError("--sampling-threshold: must be a finite number >= 0, got " + std::to_string(a.sampling_threshold));
@@ -224,7 +256,32 @@ int cmd_recost(const RecostArgs& a) {
     reader.replay(dev, *report.observer(), hooks, reader.fast_inputs());
   }
   report.add_host_ms("recost", std::chrono::duration<double, std::milli>(Clock::now() - t1).count());
+  // Fast inputs exist only for the recording run's own configurations at the fast fidelity: say so for a
+  // fast architecture without any (its passes replayed the streams; exact, but no faster than detailed).
+  std::vector<std::string> without;
+  if (fidelity != "sampled" && reader.version() >= 3)
+    for (size_t i = 0; i < archs.size(); ++i) {
+      if (archs[i].s("model.fidelity") != "fast") continue;
+      const std::string key = arch::fast_surface_key(archs[i]);
+      bool any = false;
+      for (const auto& item : reader.fast_inputs()->items()) any = any || item.first.second == key;
+      if (any) continue;
+      without.push_back(archs[i].name);
+      report.set_recost_stats(i, {{"fast_inputs_recorded", false},
+                                  {"passes_from_fast_inputs", reader.passes_from_fast_inputs()},
+                                  {"passes", reader.passes_replayed()},
+                                  {"note", "the recording has no fast inputs for this configuration (they are recorded for the "
+                                           "recording run's own architectures at the fast fidelity): its passes replayed the "
+                                           "recorded streams"}});
+    }
   report.write();
+  if (!without.empty()) {
+    std::string names;
+    for (const std::string& n : without) names += (names.empty() ? "" : ", ") + n;
+    std::fprintf(stderr, "tessera: %s has no fast inputs for %s (recorded for %s): replayed the recorded streams instead (exact, as slow as a detailed recost)\n",
+                 a.file.c_str(), names.c_str(),
+                 (m.at("arch").get<std::string>() + (rec_fidelity.empty() ? "" : " at --fidelity " + rec_fidelity)).c_str());
+  }
   std::printf("tessera: re-costed %s (%s on %s, %ux%u, %d frame(s)) on %s: stats in %s\n", a.file.c_str(),
               info.workload.c_str(), info.scene_name.c_str(), info.width, info.height, info.frames, info.arch.c_str(),
               a.out.c_str());
