@@ -3,12 +3,14 @@
 #include <tbb/parallel_for.h>
 
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <type_traits>
 
 #include "analysis/charts.h"
 #include "analysis/compare.h"
 #include "analysis/report.h"
+#include "analysis/texture_exr.h"
 #include "sim/common.h"
 #include "sim/format.h"
 #include "traces/events.h"
@@ -22,6 +24,13 @@ nlohmann::json effects_json(const std::vector<std::pair<std::string, std::map<st
 }
 
 namespace {
+// A finished output file again under another name (a capture equal to an earlier one).
+void copy_file(const std::string& from, const std::string& to) {
+  std::error_code ec;
+  std::filesystem::copy_file(from, to, std::filesystem::copy_options::overwrite_existing, ec);
+  if (ec) throw InputError("cannot write EXR '" + to + "': " + ec.message());
+}
+
 // tiles.json: per pass of the last frame, the cost model's cycles per tile and the primitives binned per
 // tile, each with its own grid (they differ when the binning tile is not the cost tile).
 nlohmann::json tiles_json(const std::string& arch, uint32_t width, uint32_t height, const std::vector<PassCost>& costs) {
@@ -44,15 +53,20 @@ nlohmann::json tiles_json(const std::string& arch, uint32_t width, uint32_t heig
 }
 }  // namespace
 
-// Captures every attachment each pass wrote, at its format's precision, while the textures still exist.
+// Captures every attachment each pass wrote, at its format's precision, while the textures still exist:
+// the stored bits are copied (rows in parallel) and converted to EXR channels only when written, on the
+// write phase's parallel tasks. A capture whose bits equal an earlier one of the same texture view (a
+// depth buffer the next pass only tests against) shares that copy, and its file is a copy of that file.
 class RunReport::Capture final : public PipelineObserver {
  public:
   explicit Capture(Device& dev) : dev_(dev) {}
   bool enabled = false;
   struct Image {
     std::string name;  // <pass>.<attachment or storage texture>
-    ExrImage image;
+    std::shared_ptr<const TexelCopy> texels;
     ExrPixel type;
+    ResourceId texture;
+    uint32_t level, layer;
   };
   std::vector<Image> images;
   double ms = 0.0;  // spent copying targets out, for host_ms.capture_targets
@@ -66,55 +80,10 @@ class RunReport::Capture final : public PipelineObserver {
     } add{t0, ms};
     for (size_t i = 0; i < p.attachments.size(); ++i) {
       const AttachmentDesc& a = p.attachments[i];
-      const Texture& t = dev_.texture(a.texture);
-      const ExrPixel type = pixel_type(t.format());
-      images.push_back({p.name + "." + a.name, to_exr(t, a.level, a.layer, type == ExrPixel::Half), type});
+      keep(p.name + "." + a.name, a.texture, a.level, a.layer);
     }
     // What compute passes stored (AO, mip chains): level 0, layer 0.
-    for (ResourceId id : p.storage_textures) {
-      const Texture& t = dev_.texture(id);
-      const ExrPixel type = pixel_type(t.format());
-      images.push_back({p.name + "." + t.desc().name, to_exr(t, 0, 0, type == ExrPixel::Half), type});
-    }
-  }
-  // `half`: the channels as half bits (float_to_half of the same values a float capture holds), for
-  // images written as Half: half the memory and no second conversion when written.
-  static ExrImage to_exr(const Texture& t, uint32_t level = 0, uint32_t layer = 0, bool half = false) {
-    ExrImage img;
-    img.width = t.width(level);
-    img.height = t.height(level);
-    const size_t n = size_t(img.width) * img.height;
-    const FormatInfo& fi = format_info(t.format());
-    if (fi.has_depth || fi.has_stencil) {
-      if (fi.has_depth) img.names.push_back("Z");
-      if (fi.has_stencil) img.names.push_back("S");
-      img.planes.assign(img.names.size(), std::vector<float>(n));
-      tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
-        for (uint32_t x = 0; x < img.width; ++x) {
-          const uint8_t* p = t.data(t.offset(0, 0, x, y, 0));
-          size_t k = 0;
-          if (fi.has_depth) img.planes[k++][size_t(y) * img.width + x] = decode_depth(t.format(), p);
-          if (fi.has_stencil) img.planes[k][size_t(y) * img.width + x] = float(decode_stencil(t.format(), p));
-        }
-      });
-      return img;
-    }
-    static const char* kNames[4] = {"R", "G", "B", "A"};
-    const int channels = std::max<int>(1, fi.channels);
-    for (int c = 0; c < channels; ++c) img.names.push_back(kNames[c]);
-    // Every texel's channels into `planes`, as float or as half bits.
-    auto capture = [&](auto& planes, auto convert) {
-      planes.assign(channels, typename std::decay_t<decltype(planes)>::value_type(n));
-      tbb::parallel_for(uint32_t(0), img.height, [&](uint32_t y) {
-        for (uint32_t x = 0; x < img.width; ++x) {
-          const glm::vec4 v = t.load(level, layer, x, y, 0);
-          for (int c = 0; c < channels; ++c) planes[c][size_t(y) * img.width + x] = convert(v[c]);
-        }
-      });
-    };
-    if (half) capture(img.half_planes, [](float f) { return float_to_half(f); });
-    else capture(img.planes, [](float f) { return f; });
-    return img;
+    for (ResourceId id : p.storage_textures) keep(p.name + "." + dev_.texture(id).desc().name, id, 0, 0);
   }
   static ExrPixel pixel_type(Format f) {
     switch (f) {
@@ -125,6 +94,19 @@ class RunReport::Capture final : public PipelineObserver {
   }
 
  private:
+  void keep(std::string name, ResourceId id, uint32_t level, uint32_t layer) {
+    const Texture& t = dev_.texture(id);
+    auto copy = std::make_shared<TexelCopy>(copy_texels(t, level, layer));
+    std::shared_ptr<const TexelCopy> texels = copy;
+    for (const Image& e : images)
+      if (e.texture == id && e.level == level && e.layer == layer && e.texels->format == copy->format &&
+          e.texels->bytes.size() == copy->bytes.size() &&
+          std::memcmp(e.texels->bytes.data(), copy->bytes.data(), copy->bytes.size()) == 0) {
+        texels = e.texels;
+        break;
+      }
+    images.push_back({std::move(name), std::move(texels), pixel_type(t.format()), id, level, layer});
+  }
   Device& dev_;
 };
 
@@ -352,7 +334,7 @@ void RunReport::write_images() {
   std::vector<std::function<void()>> writes;
   const Texture& hdr = dev_.texture(last_out_.hdr);
   const Texture& disp = dev_.texture(last_out_.display);
-  writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, Capture::to_exr(hdr, 0, 0, true), ExrPixel::Half); });
+  writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, texture_to_exr(hdr, 0, 0, true), ExrPixel::Half); });
   writes.push_back([&disp, path = out_.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
   for (const EffectReference& r : last_out_.references) {
     ExrImage img;
@@ -377,26 +359,43 @@ void RunReport::write_images() {
 // targets/, counters/ and overdraw.png (not in --outputs minimal); `writes` runs after this returns.
 void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writes) {
   const uint32_t W = info_.width, H = info_.height;
-  for (const Capture::Image& c : capture_->images)
-    writes.push_back([&c, path = out_.file("targets/" + c.name + ".exr")] { write_exr(path, c.image, c.type); });
-  overdraw_.assign(size_t(W) * H, 0);
-  std::vector<uint32_t>& overdraw = overdraw_;
-  std::vector<ExrImage>& counter_images = counter_images_;
-  counter_images.clear();
-  counter_images.reserve(last_records_.size());
+  // One encode per distinct copy; the captures that share it get a copy of its file.
+  const std::vector<Capture::Image>& images = capture_->images;
+  std::vector<std::string> paths;
+  for (const Capture::Image& c : images) paths.push_back(out_.file("targets/" + c.name + ".exr"));
+  for (size_t i = 0; i < images.size(); ++i) {
+    bool first = true;
+    for (size_t j = 0; j < i && first; ++j) first = images[j].texels != images[i].texels || images[j].type != images[i].type;
+    if (!first) continue;
+    std::vector<std::string> copies;
+    for (size_t j = i + 1; j < images.size(); ++j)
+      if (images[j].texels == images[i].texels && images[j].type == images[i].type) copies.push_back(paths[j]);
+    writes.push_back([&c = images[i], path = paths[i], copies = std::move(copies)] {
+      write_exr(path, texels_to_exr(*c.texels, c.type == ExrPixel::Half), c.type);
+      for (const std::string& to : copies) copy_file(path, to);
+    });
+  }
+  // Counter planes are converted to float and summed into the overdraw map inside the tasks, in parallel
+  // with the other encodes (the sum adds the passes in record order, as before).
+  std::vector<const PassRecord*> geometry;
   for (const PassRecord& p : last_records_) {
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
-    ExrImage& img = counter_images.emplace_back();
-    img.width = p.pixels->width;
-    img.height = p.pixels->height;
-    img.names = {"rasterized", "depth_passed", "shaded"};
-    const PixelCounts::Plane* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
-    for (auto* s : src) img.planes.emplace_back(s->begin(), s->end());
-    writes.push_back([&img, path = out_.file("counters/" + p.name + ".exr")] { write_exr(path, img, ExrPixel::Float); });
-    if (p.pixels->shaded.size() == overdraw.size())
-      for (size_t i = 0; i < overdraw.size(); ++i) overdraw[i] += p.pixels->shaded[i];
+    geometry.push_back(&p);
+    writes.push_back([&p, path = out_.file("counters/" + p.name + ".exr")] {
+      ExrImage img;
+      img.width = p.pixels->width;
+      img.height = p.pixels->height;
+      img.names = {"rasterized", "depth_passed", "shaded"};
+      const PixelCounts::Plane* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
+      for (auto* s : src) img.planes.emplace_back(s->begin(), s->end());
+      write_exr(path, img, ExrPixel::Float);
+    });
   }
-  writes.push_back([this, W, H, path = out_.file("overdraw.png")] {
+  writes.push_back([this, W, H, geometry = std::move(geometry), path = out_.file("overdraw.png")] {
+    overdraw_.assign(size_t(W) * H, 0);
+    for (const PassRecord* p : geometry)
+      if (p->pixels->shaded.size() == overdraw_.size())
+        for (size_t i = 0; i < overdraw_.size(); ++i) overdraw_[i] += p->pixels->shaded[i];
     write_heatmap_png(path, W, H, overdraw_.data(), "fragments shaded per pixel");
   });
 }

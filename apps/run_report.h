@@ -137,8 +137,7 @@ class RunReport {
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
   void write_diagnostic_images(std::vector<std::function<void()>>& writes);
-  std::vector<uint32_t> overdraw_;        // written by write_diagnostic_images' jobs
-  std::vector<ExrImage> counter_images_;  // likewise
+  std::vector<uint32_t> overdraw_;  // written by write_diagnostic_images' job
   // The costs of every architecture merged into a frame's functional stats.
   void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled,
                   const CostSnapshot* snap = nullptr);

@@ -252,8 +252,7 @@ void pixel_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule,
 void add_quads(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, const HsrRule& rule,
                const std::vector<uint8_t>* epochs, std::vector<FragTile>& tiles) {
   const bool fpk = rule.mode == "fpk";
-  for (const QuadStreamSink* s : sinks) {
-    if (!s) continue;
+  auto add_sink = [&](const QuadStreamSink* s) {
     for (const QuadRec& q : s->quads) {
       if (q.x >= g.width || q.y >= g.height) continue;
       if (epochs && (q.epoch >= epochs->size() || !(*epochs)[q.epoch])) continue;
@@ -277,7 +276,16 @@ void add_quads(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, con
       f.helpers += 4 - live;
       f.texels += q.texels, f.lights += q.lights, f.blend_ops += q.blend_ops, f.buffer_bytes += q.buffer_bytes;
     }
-  }
+  };
+  // Cost tiles that divide the raster tile lie inside one sink's raster tile, so sinks in parallel touch
+  // disjoint cost tiles, each fed in the serial loop's quad order (the same sums, the same clamps).
+  if (QuadStreamSink::kSide % g.tile_w == 0 && QuadStreamSink::kSide % g.tile_h == 0)
+    tbb::parallel_for(size_t(0), sinks.size(), [&](size_t i) {
+      if (sinks[i]) add_sink(sinks[i]);
+    });
+  else
+    for (const QuadStreamSink* s : sinks)
+      if (s) add_sink(s);
   for (FragTile& f : tiles) {
     if (!rule.early_z) {
       // Late Z only: the fragments that fail the test are shaded first.

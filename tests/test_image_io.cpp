@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -13,6 +14,7 @@
 
 #include "analysis/image_io.h"
 #include "analysis/output_dir.h"
+#include "analysis/texture_exr.h"
 #include "sim/common.h"
 #include "sim/format.h"
 #include "tests/test_support.h"
@@ -310,4 +312,83 @@ TEST(OutputDir, Errors) {
   EXPECT_THROW(out.file("../escape.txt"), InputError);
   EXPECT_THROW(out.file("/abs.txt"), InputError);
   EXPECT_THROW(out.file(""), InputError);
+}
+
+// ---- Texture levels as EXR channels (analysis/texture_exr.h) -----------------------------------------
+
+namespace {
+
+// Both channel sets, bit for bit (float planes compared as bits, so NaNs count too).
+void expect_same_bits(const ExrImage& a, const ExrImage& b, const std::string& what) {
+  ASSERT_EQ(a.width, b.width) << what;
+  ASSERT_EQ(a.height, b.height) << what;
+  ASSERT_EQ(a.names, b.names) << what;
+  ASSERT_EQ(a.planes.size(), b.planes.size()) << what;
+  ASSERT_EQ(a.half_planes.size(), b.half_planes.size()) << what;
+  for (size_t c = 0; c < a.half_planes.size(); ++c) EXPECT_EQ(a.half_planes[c], b.half_planes[c]) << what << " channel " << c;
+  for (size_t c = 0; c < a.planes.size(); ++c) {
+    ASSERT_EQ(a.planes[c].size(), b.planes[c].size()) << what;
+    EXPECT_EQ(std::memcmp(a.planes[c].data(), b.planes[c].data(), a.planes[c].size() * sizeof(float)), 0) << what << " channel " << c;
+  }
+}
+
+}  // namespace
+
+// The table and stored-bits paths against the per-texel decode, on random bits (NaN halves, every byte
+// value) of every format, at a level and layer other than 0 and with 4 samples.
+TEST(TextureExr, SameChannelsAsThePerTexelDecodeForEveryFormat) {
+  uint32_t seed = 12345;
+  auto next = [&] { return seed = seed * 1664525u + 1013904223u; };
+  for (int f = 0; f < int(Format::Count); ++f) {
+    const Format format = Format(f);
+    for (uint32_t samples : {1u, 4u}) {
+      TextureDesc d;
+      d.name = "t";
+      d.format = format;
+      d.width = 37, d.height = 19, d.layers = 2, d.samples = samples;
+      d.mip_levels = samples == 1 ? 2 : 1;
+      Texture t(d);
+      for (size_t i = 0; i < t.size_bytes(); ++i) *t.data(i) = uint8_t(next() >> 24);
+      for (uint32_t level = 0; level < t.levels(); ++level)
+        for (uint32_t layer = 0; layer < 2; ++layer)
+          for (bool half : {false, true}) {
+            const std::string what = std::string(format_info(format).name) + " samples " + std::to_string(samples) +
+                                     " level " + std::to_string(level) + " layer " + std::to_string(layer) + (half ? " half" : " float");
+            const ExrImage ref = texture_to_exr_per_texel(t, level, layer, half);
+            expect_same_bits(texels_to_exr(copy_texels(t, level, layer), half), ref, what + " (copy)");
+            expect_same_bits(texture_to_exr(t, level, layer, half), ref, what + " (in place)");
+          }
+    }
+  }
+}
+
+// Closed form: RGBA8 bytes 255, 0 and 51 are 1.0, 0.0 and 0.2 (half 0x3C00, 0x0000, 0x3266); RGBA16F keeps
+// its stored bits; D32F keeps its float.
+TEST(TextureExr, KnownTexels) {
+  TextureDesc d;
+  d.width = 2, d.height = 1;
+  d.format = Format::RGBA8;
+  Texture a(d);
+  const uint8_t rgba8[8] = {255, 0, 51, 255, 0, 0, 0, 0};
+  a.upload(0, 0, rgba8, sizeof rgba8);
+  const ExrImage ia = texels_to_exr(copy_texels(a), true);
+  ASSERT_EQ(ia.half_planes.size(), 4u);
+  EXPECT_EQ(ia.half_planes[0], (std::vector<uint16_t>{0x3C00, 0x0000}));
+  EXPECT_EQ(ia.half_planes[1], (std::vector<uint16_t>{0x0000, 0x0000}));
+  EXPECT_EQ(ia.half_planes[2], (std::vector<uint16_t>{0x3266, 0x0000}));
+  EXPECT_EQ(ia.half_planes[3], (std::vector<uint16_t>{0x3C00, 0x0000}));
+  d.format = Format::RGBA16F;
+  Texture h(d);
+  const uint16_t rgba16[8] = {0x3555, 0xC000, 0x7C00, 0x0001, 0, 0x8000, 0x3C00, 0x7BFF};
+  h.upload(0, 0, rgba16, sizeof rgba16);
+  const ExrImage ih = texture_to_exr(h, 0, 0, true);
+  ASSERT_EQ(ih.half_planes.size(), 4u);
+  for (int c = 0; c < 4; ++c) EXPECT_EQ(ih.half_planes[size_t(c)], (std::vector<uint16_t>{rgba16[c], rgba16[4 + c]})) << c;
+  d.format = Format::D32F;
+  Texture z(d);
+  const float depth[2] = {0.25f, 1.0f};
+  z.upload(0, 0, depth, sizeof depth);
+  const ExrImage iz = texels_to_exr(copy_texels(z), false);
+  ASSERT_EQ(iz.names, std::vector<std::string>{"Z"});
+  EXPECT_EQ(iz.planes[0], (std::vector<float>{0.25f, 1.0f}));
 }
