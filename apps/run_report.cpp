@@ -334,7 +334,22 @@ void RunReport::write_images() {
   std::vector<std::function<void()>> writes;
   const Texture& hdr = dev_.texture(last_out_.hdr);
   const Texture& disp = dev_.texture(last_out_.display);
-  writes.push_back([&hdr, path = out_.file("frame.exr")] { write_exr(path, texture_to_exr(hdr, 0, 0, true), ExrPixel::Half); });
+  // frame.exr is the hdr target as half: when a captured target holds the same bits (the hdr image of the
+  // pass that wrote it last), its file is the same file, copied instead of encoded twice.
+  const std::string frame_exr = out_.file("frame.exr");
+  const Capture::Image* same = nullptr;
+  if (!info_.minimal_outputs && hdr.samples() == 1) {
+    const size_t bytes = size_t(hdr.width()) * hdr.height() * hdr.texel_bytes();
+    for (const Capture::Image& c : capture_->images)
+      if (c.type == ExrPixel::Half && c.texels->format == hdr.format() && c.texels->width == hdr.width() &&
+          c.texels->height == hdr.height() && c.texels->bytes.size() == bytes &&
+          std::memcmp(c.texels->bytes.data(), hdr.data(0), bytes) == 0) {
+        same = &c;
+        break;
+      }
+  }
+  if (!same)
+    writes.push_back([&hdr, path = frame_exr] { write_exr(path, texture_to_exr(hdr, 0, 0, true), ExrPixel::Half); });
   writes.push_back([&disp, path = out_.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
   for (const EffectReference& r : last_out_.references) {
     ExrImage img;
@@ -352,12 +367,13 @@ void RunReport::write_images() {
     writes.push_back([img = std::move(img), path = out_.file("reference/" + r.effect + ".exr")] { write_exr(path, img, ExrPixel::Float); });
     host_ms_["reference." + r.effect] = r.host_ms;
   }
-  if (!info_.minimal_outputs) write_diagnostic_images(writes);
+  if (!info_.minimal_outputs) write_diagnostic_images(writes, same ? same->texels.get() : nullptr, frame_exr);
   tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
 }
 
 // targets/, counters/ and overdraw.png (not in --outputs minimal); `writes` runs after this returns.
-void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writes) {
+void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writes, const TexelCopy* frame_exr_texels,
+                                        const std::string& frame_exr) {
   const uint32_t W = info_.width, H = info_.height;
   // One encode per distinct copy; the captures that share it get a copy of its file.
   const std::vector<Capture::Image>& images = capture_->images;
@@ -370,6 +386,7 @@ void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writ
     std::vector<std::string> copies;
     for (size_t j = i + 1; j < images.size(); ++j)
       if (images[j].texels == images[i].texels && images[j].type == images[i].type) copies.push_back(paths[j]);
+    if (images[i].texels.get() == frame_exr_texels && images[i].type == ExrPixel::Half) copies.push_back(frame_exr);
     writes.push_back([&c = images[i], path = paths[i], copies = std::move(copies)] {
       write_exr(path, texels_to_exr(*c.texels, c.type == ExrPixel::Half), c.type);
       for (const std::string& to : copies) copy_file(path, to);

@@ -25,6 +25,7 @@ class EventRecorder;
 }
 
 struct RunInfo;
+struct TexelCopy;
 // The frame's effects with their options: [{"name", "options"}] in frame order of listing.
 nlohmann::json effects_json(const std::vector<std::pair<std::string, std::map<std::string, std::string>>>& effects);
 
@@ -136,7 +137,9 @@ class RunReport {
   };
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
-  void write_diagnostic_images(std::vector<std::function<void()>>& writes);
+  // frame_exr_texels: the captured copy frame.exr equals (its file is then copied to frame_exr), or null.
+  void write_diagnostic_images(std::vector<std::function<void()>>& writes, const TexelCopy* frame_exr_texels,
+                               const std::string& frame_exr);
   std::vector<uint32_t> overdraw_;  // written by write_diagnostic_images' job
   // The costs of every architecture merged into a frame's functional stats.
   void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled,
