@@ -183,7 +183,44 @@ void Texture::upload(uint32_t level, uint32_t layer, const void* texels, size_t 
 }
 
 void Texture::generate_mips() {
-  for (uint32_t level = 1; level < desc_.mip_levels; ++level) {
+  // 2D RGBA8 and RGBA8_SRGB (scene images): each channel decodes from its own byte, so a table of the
+  // decoded floats and direct row pointers replace the per-texel format switch and offset arithmetic;
+  // the sums and the encoder are the general loop's, so the bits are the same.
+  const bool rgba8 = !is_3d() && desc_.samples == 1 && (desc_.format == Format::RGBA8 || desc_.format == Format::RGBA8_SRGB);
+  float table[4][256];
+  if (rgba8)
+    for (uint32_t b = 0; b < 256; ++b) {
+      uint8_t texel[16];  // as wide as any format's texel (the decoder's switch reads up to 16 bytes)
+      std::memset(texel, int(b), sizeof texel);
+      const glm::vec4 v = format_fast::decode(desc_.format, texel);
+      for (int c = 0; c < 4; ++c) table[c][b] = v[c];
+    }
+  const format_fast::SrgbTable& srgb = format_fast::srgb_table();
+  for (uint32_t level = 1; rgba8 && level < desc_.mip_levels; ++level) {
+    const uint32_t sw = width(level - 1), sh = height(level - 1);
+    const uint32_t dw = width(level), dh = height(level);
+    const size_t rows = size_t(slices(level)) * dh;
+    const size_t grain_rows = std::max<size_t>(1, kParallelGrainTexels / dw);
+    for_chunks(rows, grain_rows, [&](size_t b, size_t e) {
+      auto texel = [&](const uint8_t* p) { return glm::vec4(table[0][p[0]], table[1][p[1]], table[2][p[2]], table[3][p[3]]); };
+      for (size_t r = b; r < e; ++r) {
+        const uint32_t layer = uint32_t(r / dh), y = uint32_t(r % dh);
+        const uint32_t y0 = 2 * y, y1 = std::min(2 * y + 1, sh - 1);
+        const uint8_t* row0 = data(offset(level - 1, layer, 0, y0));
+        const uint8_t* row1 = data(offset(level - 1, layer, 0, y1));
+        uint8_t* out = data(offset(level, layer, 0, y));
+        for (uint32_t x = 0; x < dw; ++x) {
+          const uint32_t x0 = 2 * x, x1 = std::min(2 * x + 1, sw - 1);
+          const glm::vec4 a = texel(row0 + 4 * x0), c = texel(row0 + 4 * x1);
+          const glm::vec4 d = texel(row1 + 4 * x0), g = texel(row1 + 4 * x1);
+          const glm::vec4 v = (((a + c) + d) + g) * 0.25f;
+          if (desc_.format == Format::RGBA8) format_fast::encode_rgba8(v, out + 4 * x);
+          else format_fast::encode_rgba8_srgb(srgb, v, out + 4 * x);
+        }
+      }
+    });
+  }
+  for (uint32_t level = 1; !rgba8 && level < desc_.mip_levels; ++level) {
     const uint32_t sw = width(level - 1), sh = height(level - 1);
     const uint32_t dw = width(level), dh = height(level);
     const size_t rows = size_t(slices(level)) * dh;  // every (layer, row) of the new level is independent

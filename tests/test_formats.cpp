@@ -597,3 +597,48 @@ TEST(Formats, Bgra8SwapsRedAndBlue) {
   EXPECT_EQ(format_fast::decode(Format::BGRA8, bgra), decode_color(Format::BGRA8, bgra));
   EXPECT_TRUE(format_info(Format::BGRA8_SRGB).is_srgb);
 }
+
+// The RGBA8 / RGBA8_SRGB mip path (byte tables, row pointers) against the definition: each texel of level
+// l is encode((((a + c) + d) + g) / 4) of the decoded 2x2 block of level l - 1 (the last row/column
+// repeated at odd sizes), on random bytes, odd sizes and two layers; plus a closed-form texel.
+TEST(Formats, Rgba8MipsAreTheBoxFilterOfTheDecodedLevelAbove) {
+  uint32_t seed = 7;
+  for (Format f : {Format::RGBA8, Format::RGBA8_SRGB}) {
+    TextureDesc d;
+    d.format = f;
+    d.width = 13, d.height = 6, d.layers = 2, d.mip_levels = 0;
+    Texture t(d);
+    std::vector<uint8_t> px(size_t(13) * 6 * 4);
+    for (uint32_t layer = 0; layer < 2; ++layer) {
+      for (uint8_t& b : px) b = uint8_t((seed = seed * 1664525u + 1013904223u) >> 24);
+      t.upload(0, layer, px.data(), px.size());
+    }
+    t.generate_mips();
+    ASSERT_EQ(t.levels(), 4u);
+    for (uint32_t level = 1; level < t.levels(); ++level)
+      for (uint32_t layer = 0; layer < 2; ++layer)
+        for (uint32_t y = 0; y < t.height(level); ++y)
+          for (uint32_t x = 0; x < t.width(level); ++x) {
+            const uint32_t x1 = std::min(2 * x + 1, t.width(level - 1) - 1), y1 = std::min(2 * y + 1, t.height(level - 1) - 1);
+            const glm::vec4 v = (((t.load(level - 1, layer, 2 * x, 2 * y) + t.load(level - 1, layer, x1, 2 * y)) +
+                                  t.load(level - 1, layer, 2 * x, y1)) + t.load(level - 1, layer, x1, y1)) * 0.25f;
+            uint8_t want[4];
+            encode_color(f, v, want);
+            EXPECT_EQ(std::memcmp(want, t.data(t.offset(level, layer, x, y)), 4), 0)
+                << format_info(f).name << " level " << level << " layer " << layer << " at " << x << "," << y;
+          }
+  }
+  // 2x1 RGBA8 of bytes (0, 255, 10, 255) and (255, 255, 12, 0): the mean of each channel (0.5 is exact,
+  // so 127.5 rounds to the even 128), 255, 11, 128.
+  TextureDesc d;
+  d.width = 2, d.height = 1, d.mip_levels = 0;
+  Texture t(d);
+  const uint8_t two[8] = {0, 255, 10, 255, 255, 255, 12, 0};
+  t.upload(0, 0, two, sizeof two);
+  t.generate_mips();
+  const uint8_t* m = t.data(t.offset(1, 0, 0, 0));
+  EXPECT_EQ(int(m[0]), 128);
+  EXPECT_EQ(int(m[1]), 255);
+  EXPECT_EQ(int(m[2]), 11);
+  EXPECT_EQ(int(m[3]), 128);
+}
