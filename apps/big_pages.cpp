@@ -5,12 +5,24 @@
 // decoded images, the scene's images, EXR planes and half buffers, captured targets), and on
 // DamagedHelmet at 1080p those faults were about a quarter of the process's CPU time. Memory freed here
 // goes back to malloc as usual (aligned_alloc's blocks are released with free), so nothing else changes.
+#include <malloc.h>
 #include <sys/mman.h>
 
 #include <cstdlib>
 #include <new>
 
 namespace {
+
+// glibc gives every malloc above its mmap threshold (128 KiB, rising to at most 32 MiB as blocks are
+// freed) a fresh mapping and unmaps it on free, so buffers made and freed again and again (stb's JPEG
+// decode buffers, one per scene image; encoder scratch) fault in fresh pages each time. Serving blocks up
+// to 32 MiB from the heaps and keeping freed memory there (trim above 256 MiB) lets the next block of a
+// similar size reuse pages already faulted in. Only where memory comes from changes, never its contents.
+const bool malloc_tuned = [] {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  return true;
+}();
 
 constexpr std::size_t kHuge = std::size_t(2) << 20;
 
