@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "model.h"
+#include "sim/big_alloc.h"
 
 namespace tessera::arch {
 
@@ -82,7 +83,7 @@ class QuadStreamSink final : public TexelSink {
   // (addresses below 2^32 lines: 256 GiB at 64-byte lines), else all of this pass's lines in
   // `wide_lines`. Half the bytes of 64-bit lines, and `lines` keeps its size (not only its capacity)
   // across passes, so a pass appends without a capacity check per line.
-  std::vector<uint32_t> lines;
+  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> lines;  // grown without zeroing: written before read
   size_t narrow_count = 0;
   std::vector<uint64_t> wide_lines;
   bool wide = false;
