@@ -129,6 +129,24 @@ TexelCopy copy_texels(const Texture& t, uint32_t level, uint32_t layer) {
   return c;
 }
 
+bool same_texels(const TexelCopy& c, const Texture& t, uint32_t level, uint32_t layer) {
+  if (c.format != t.format() || c.width != t.width(level) || c.height != t.height(level)) return false;
+  if (is_depth_stencil(t.format())) level = 0, layer = 0;
+  const size_t bytes = t.texel_bytes(), row = size_t(c.width) * bytes;
+  const uint32_t samples = t.samples();
+  for (uint32_t y = 0; y < c.height; ++y) {
+    const uint8_t* a = c.bytes.data() + size_t(y) * row;
+    const uint8_t* b = t.data(t.offset(level, layer, 0, y, 0));
+    if (samples == 1) {
+      if (std::memcmp(a, b, row) != 0) return false;
+      continue;
+    }
+    for (uint32_t x = 0; x < c.width; ++x)
+      if (std::memcmp(a + x * bytes, b + size_t(x) * samples * bytes, bytes) != 0) return false;
+  }
+  return true;
+}
+
 ExrImage texels_to_exr(const TexelCopy& c, bool half) {
   TESSERA_CHECK(c.bytes.size() == size_t(c.width) * c.height * format_info(c.format).bytes, "texel copy of its size");
   return view_to_exr({c.format, c.width, c.height, c.bytes.data()}, half);

@@ -21,6 +21,9 @@ struct TexelCopy {
 // Depth/stencil formats read level 0, layer 0 at the level's size, as the target capture always did.
 TexelCopy copy_texels(const Texture& t, uint32_t level = 0, uint32_t layer = 0);
 
+// Whether `c` holds what copy_texels(t, level, layer) would copy now (compared in place, no copy).
+bool same_texels(const TexelCopy& c, const Texture& t, uint32_t level = 0, uint32_t layer = 0);
+
 // Channels R, G, B, A (as many as the format stores; at least one), or Z and/or S for depth/stencil;
 // `half`: as half bits (float_to_half of the decoded value). Formats whose channels are bytes or halves
 // take a table or the stored bits; the others decode texel by texel.

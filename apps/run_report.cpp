@@ -96,15 +96,13 @@ class RunReport::Capture final : public PipelineObserver {
  private:
   void keep(std::string name, ResourceId id, uint32_t level, uint32_t layer) {
     const Texture& t = dev_.texture(id);
-    auto copy = std::make_shared<TexelCopy>(copy_texels(t, level, layer));
-    std::shared_ptr<const TexelCopy> texels = copy;
+    std::shared_ptr<const TexelCopy> texels;
     for (const Image& e : images)
-      if (e.texture == id && e.level == level && e.layer == layer && e.texels->format == copy->format &&
-          e.texels->bytes.size() == copy->bytes.size() &&
-          std::memcmp(e.texels->bytes.data(), copy->bytes.data(), copy->bytes.size()) == 0) {
-        texels = e.texels;
+      if (e.texture == id && e.level == level && e.layer == layer && same_texels(*e.texels, t, level, layer)) {
+        texels = e.texels;  // unchanged since that pass: no second copy
         break;
       }
+    if (!texels) texels = std::make_shared<const TexelCopy>(copy_texels(t, level, layer));
     images.push_back({std::move(name), std::move(texels), pixel_type(t.format()), id, level, layer});
   }
   Device& dev_;

@@ -355,6 +355,16 @@ TEST(TextureExr, SameChannelsAsThePerTexelDecodeForEveryFormat) {
             const std::string what = std::string(format_info(format).name) + " samples " + std::to_string(samples) +
                                      " level " + std::to_string(level) + " layer " + std::to_string(layer) + (half ? " half" : " float");
             const ExrImage ref = texture_to_exr_per_texel(t, level, layer, half);
+            if (!half) {
+              // same_texels: true for its own copy, false once one texel of the view (sample 0) changes.
+              const TexelCopy c = copy_texels(t, level, layer);
+              EXPECT_TRUE(same_texels(c, t, level, layer)) << what;
+              const bool depth = is_depth_stencil(format);
+              uint8_t* p = t.data(t.offset(depth ? 0 : level, depth ? 0 : layer, t.width(level) - 1, t.height(level) - 1, 0));
+              *p ^= 1;
+              EXPECT_FALSE(same_texels(c, t, level, layer)) << what;
+              *p ^= 1;
+            }
             expect_same_bits(texels_to_exr(copy_texels(t, level, layer), half), ref, what + " (copy)");
             expect_same_bits(texture_to_exr(t, level, layer, half), ref, what + " (in place)");
           }
