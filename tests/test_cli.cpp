@@ -422,6 +422,23 @@ TEST(Cli, MinimalOutputsWriteStatsConfigAndFrameImagesOnly) {
   EXPECT_FALSE(fs::exists(bad));
 }
 
+// frame.exr is the frame's final hdr image whether it is encoded or copied from an equal captured target:
+// with bloom compositing into hdr after the lighting pass, default outputs' frame.exr equals minimal's
+// byte for byte, and differs from the lighting pass's hdr target (which bloom then changed).
+TEST(Cli, FrameExrIsTheFinalHdrWhenAnEffectWritesItAfterLighting) {
+  const std::string dir = test_dir(), full = dir + "/default", minimal = dir + "/minimal";
+  const std::vector<std::string> args = cat({"run", "--width", "96", "--height", "64", "--workload", "deferred", "--effects", "bloom"}, kCamera);
+  Result r = tessera_cli(dir, cat(args, {"--out", full}));
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = tessera_cli(dir, cat(args, {"--outputs", "minimal", "--out", minimal}));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(read_file(full + "/frame.exr") == read_file(minimal + "/frame.exr"));
+  ASSERT_TRUE(fs::exists(full + "/targets/lighting.hdr.exr"));
+  EXPECT_FALSE(read_file(full + "/frame.exr") == read_file(full + "/targets/lighting.hdr.exr"));
+  // The G-buffer depth the lighting pass only tests against: the same file under both names.
+  EXPECT_TRUE(read_file(full + "/targets/gbuffer.depth.exr") == read_file(full + "/targets/lighting.depth.exr"));
+}
+
 // replay --outputs minimal: the same files as run --outputs minimal, byte for byte (stats up to host
 // times); a bad value is one line, exit 2, nothing written.
 TEST(Cli, ReplayTakesMinimalOutputs) {
