@@ -161,10 +161,10 @@ void recost_sampled(const trace::EventReader& reader, Device& dev, RunReport& re
 // heap is grown once by 256 MiB (address space; a page costs only when touched), advised as
 // transparent huge pages (one fault per 2 MiB touched, as glibc's glibc.malloc.hugetlb=1 tunable does,
 // which cannot be set from inside the process), and neither trimmed nor bypassed by mmap for blocks up
-// to 32 MiB (glibc's limit), so freed memory is reused rather than faulted in again.
+// to 32 MiB (glibc's limit; the mmap threshold is set for the whole executable in big_pages.cpp), so freed
+// memory is reused rather than faulted in again.
 void heap_on_huge_pages() {
   constexpr size_t kPad = size_t(256) << 20, kHuge = size_t(2) << 20;
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, int(kPad));
   void* p = std::malloc(kHuge);  // more than the heap's top holds: sbrk grows it by this plus the pad

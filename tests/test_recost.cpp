@@ -18,7 +18,6 @@
 #include <zlib.h>
 
 #include "test_support.h"
-#include "traces/crc32.h"
 
 namespace fs = std::filesystem;
 using tessera::test::tmp_dir;
@@ -441,20 +440,3 @@ TEST(Recost, Version2FilesAreStillRead) {
 
 }  // namespace
 
-TEST(Recost, FoldedCrc32EqualsZlibs) {
-  // The section checksums are zlib's crc32; the folded one must give the same value for every length
-  // (the 64-byte folds, the 16-byte folds, the tail) and alignment.
-  std::vector<uint8_t> buf((1u << 20) + 77);
-  uint64_t s = 0x243F6A8885A308D3ull;
-  for (uint8_t& b : buf) s = s * 6364136223846793005ull + 1442695040888963407ull, b = uint8_t(s >> 56);
-  auto zlib_crc = [](const uint8_t* p, size_t n) { return uint32_t(crc32(crc32(0L, Z_NULL, 0), p, uInt(n))); };
-  for (size_t off = 0; off < 16; ++off)
-    for (size_t n = 0; n <= 300; ++n) ASSERT_EQ(tessera::trace::crc32_of(buf.data() + off, n), zlib_crc(buf.data() + off, n)) << off << " " << n;
-  EXPECT_EQ(tessera::trace::crc32_of(buf.data() + 3, buf.size() - 3), zlib_crc(buf.data() + 3, buf.size() - 3));
-  const std::vector<uint8_t> zeros(4096, 0), ones(4096, 0xFF);
-  EXPECT_EQ(tessera::trace::crc32_of(zeros.data(), zeros.size()), zlib_crc(zeros.data(), zeros.size()));
-  EXPECT_EQ(tessera::trace::crc32_of(ones.data(), ones.size()), zlib_crc(ones.data(), ones.size()));
-  // The check value of CRC-32 (the ASCII digits 1-9), as a closed form independent of zlib.
-  const char* digits = "123456789";
-  EXPECT_EQ(tessera::trace::crc32_of(reinterpret_cast<const uint8_t*>(digits), 9), 0xCBF43926u);
-}

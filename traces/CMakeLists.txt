@@ -1,6 +1,6 @@
 # Trace recorder, file format, reader, validator and replayer (all driven by commands.inc).
 find_package(ZLIB REQUIRED)
-add_library(tessera_traces STATIC trace.cpp codec.cpp events.cpp crc32.cpp)
+add_library(tessera_traces STATIC trace.cpp codec.cpp events.cpp)
 target_link_libraries(tessera_traces PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE ZLIB::ZLIB TBB::tbb tessera_warnings)
 
 # libFuzzer target for the reader and validator: only with -DTESSERA_FUZZ=ON and clang, never in CI.

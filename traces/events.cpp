@@ -16,7 +16,6 @@
 #include "sim/varint.h"
 #include "sim/sampler.h"
 #include "traces/codec.h"
-#include "traces/crc32.h"
 
 namespace tessera::trace {
 
@@ -78,7 +77,7 @@ Counters get_counters(In& in, uint64_t* prev) {
   return c;
 }
 
-uint32_t crc(const uint8_t* p, size_t n) { return crc32_of(p, n); }  // zlib's crc32, folded with PCLMULQDQ
+uint32_t crc(const uint8_t* p, size_t n) { return uint32_t(crc32_z(crc32(0L, Z_NULL, 0), p, z_size_t(n))); }  // any size
 
 }  // namespace
 
