@@ -1,0 +1,129 @@
+// Issue 14: Adreno's visibility stream and LRZ buffer at the detailed fidelity (written in binning, read
+// per bin in bin order, line by line through an LRU of their L2 shares), against closed forms worked out
+// by hand on a pass small enough to lay out on paper.
+//
+// The pass: 64x64, one RGBA8 colour and one D32F depth attachment (CLEAR, DONT_CARE: no tile I/O),
+// adreno-740-like with fixed 32x32 bins (2x2 bins) and gmem.vsc_pipes = 1, so turnip's pipe rule grows
+// pipe 0 to 2x2 bins: one pipe of 4 bins. Draws, in order:
+//   A: 2 triangles inside bin (0,0);  B: 1 triangle across bins (0,0) and (1,0) (rows y < 32 only).
+// Visibility stream (bins = 4; a number n takes 2 x bit_length(n) - 1 bits):
+//   draw stream starts at dword_align(1 + 4 + 17 + 1 = 23) = 32 bits;
+//   A: one run of 2 primitives = 4 + 1 + 3 + 1 = 9 bits -> 32 bits = 4 B; its draw packet 4 + 1 + 1 + 1 + 1 = 8;
+//   B: one run of 1 = 4 + 1 + 1 + 1 = 7 bits -> 4 B; draw packet 8 bits.
+//   Draw stream 32 + 8 + 8 = 48 bits = 6 B. Written: 6 + 4 + 4 = 14 B.
+//   Footprint reads (stats): per bin the draw stream (4 x 6 B) + A once (4 B) + B twice (8 B) = 36 B.
+//   Layout: draw stream [0, 6), A [6, 10), B [10, 14): all in 64-B line 0.
+// LRZ: 8x8-px blocks, 2 B each, row-major: 8 x 8 blocks = 128 B (lines 0 and 1; a block row is 16 B, so
+//   rows 0-3 are line 0 and rows 4-7 line 1). Binning writes the blocks under A and B: rows 0-2, line 0.
+//   Each bin reads its 4 block rows of 4 blocks (8 B each): bins (0,0), (1,0) line 0, bins (0,1), (1,1) line 1.
+// An L2 that holds them (the preset's 1 MiB: every footprint fits): the stream was written whole in binning
+//   (write-allocate), so its reads all hit: 0 B; the LRZ reads miss line 1 once (never written): 64 B.
+// An L2 that does not hold them (share rounded to 0 B: every read touch is a miss): stream bins
+//   (0,0) 3 touches (draw stream, A, B), (1,0) 2 (draw stream, B), (0,1) 1, (1,1) 1 = 7 lines = 448 B;
+//   LRZ 4 bins x 4 rows, each row one line = 16 lines = 1024 B.
+#include <gtest/gtest.h>
+
+#include "arch/model.h"
+#include "arch/model_parts.h"
+#include "sim/common.h"
+#include "sim/device.h"
+#include "arch_test_support.h"
+
+using namespace tessera;
+
+namespace {
+
+using test::kPositionVS;
+using test::kWhiteFS;
+constexpr uint32_t kW = 64, kH = 64;
+
+glm::vec4 px(float x, float y) { return glm::vec4(x / kW * 2.0f - 1.0f, 1.0f - y / kH * 2.0f, 0.5f, 1.0f); }
+
+struct Result {
+  uint64_t parameter_buffer = 0, depth_metadata = 0, vs_written = 0, vs_read = 0, pairs = 0;
+  std::string mode;
+};
+
+// The pass above on adreno-740-like (detailed) with `extra` TOML lines; `filler_vertices` > 0 adds, first,
+// a draw of that many vertices at one point (zero-area triangles, none rasterized or binned) whose fetch
+// brings a vertex footprint of 16 B each into the pass's L2.
+Result run(const std::string& extra, uint32_t filler_vertices = 0) {
+  const ArchConfig cfg = load_arch_text(
+      "[preset]\ninherits = \"adreno-740-like\"\ndescription = \"test\"\n[model]\nfidelity = \"detailed\"\n"
+      "[compression]\ncolour = \"none\"\ndepth = \"none\"\n[tile]\nsizing = \"fixed\"\nwidth_px = 32\nheight_px = 32\n"
+      "[gmem]\nvsc_pipes = 1\n" + extra,
+      "test.toml");
+  EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+  EXPECT_EQ(cfg.i("hsr.lrz_block_px"), 8);
+  Device dev;
+  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
+  model->attach_device(&dev);
+  dev.set_observer(model.get());
+  model->begin_frame(0);
+  RenderPassDesc rp = test::colour_pass(dev, kW, kH, StoreOp::DontCare);
+  TextureDesc td;
+  td.name = "depth";
+  td.format = Format::D32F;
+  td.width = kW;
+  td.height = kH;
+  AttachmentDesc d;
+  d.name = "depth";
+  d.texture = dev.create_texture(td);
+  d.load = LoadOp::Clear;
+  d.store = StoreOp::DontCare;
+  rp.attachments.push_back(d);
+  dev.begin_render_pass(rp);
+  auto draw = [&](const std::vector<glm::vec4>& v, const char* label) {
+    const ResourceId vb = dev.create_buffer(label, v.size() * 16);
+    dev.upload_buffer(vb, 0, v.data(), v.size() * 16);
+    DrawCommand cmd;
+    cmd.pipeline.vs = &kPositionVS;
+    cmd.pipeline.fs = &kWhiteFS;
+    cmd.pipeline.raster.cull = CullMode::None;
+    cmd.pipeline.depth_stencil.depth_test = true;
+    cmd.pipeline.depth_stencil.depth_write = true;
+    cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
+    cmd.count = uint32_t(v.size());
+    cmd.label = label;
+    dev.draw(cmd);
+  };
+  if (filler_vertices) draw(std::vector<glm::vec4>(filler_vertices, px(40, 40)), "filler");
+  draw({px(2, 2), px(2, 12), px(12, 12), px(14, 2), px(14, 12), px(24, 12)}, "A");
+  draw({px(8, 4), px(8, 20), px(56, 20)}, "B");
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  const PassCost& p = model->last_pass();
+  return {p.dram_bytes[int(Traffic::ParameterBuffer)], p.dram_bytes[int(Traffic::DepthMetadata)],
+          p.binning.visibility_stream_write_bytes, p.binning.visibility_stream_read_bytes,
+          p.binning.primitive_tile_pairs, p.mode};
+}
+
+}  // namespace
+
+// The preset's L2 holds the pass's few hundred bytes of binned data: writes 14 B of stream and 128 B of
+// LRZ; reads 0 B of stream and 64 B of LRZ (line 1, which binning never wrote).
+TEST(ArchAdreno, VisibilityStreamAndLrzReplayWhenL2HoldsThem) {
+  const Result r = run("");
+  EXPECT_EQ(r.mode, "tbr");
+  EXPECT_EQ(r.pairs, 4u);  // A: 2 x 1 bin, B: 1 x 2 bins
+  EXPECT_EQ(r.vs_written, 14u);
+  EXPECT_EQ(r.vs_read, 36u);
+  EXPECT_EQ(r.parameter_buffer, 14u + 0u);
+  EXPECT_EQ(r.depth_metadata, 128u + 64u);
+}
+
+// An L2 whose shares of the stream and LRZ round to 0 B: a filler draw of 2^20 - 1 vertices (16 MiB of
+// distinct vertex lines, read once) in a 16 KiB L2. By Che's rule (arch/model_parts.h SharedL2) a client
+// holds F_i (1 - exp(-n_i T / A)) <= A_i T / A, and the filler alone holds F (1 - exp(-T / A)) <= C, so
+// T / A <= -ln(1 - 16384 / 2^24) = 0.000977: the stream (A_i = 14 + 36 B) holds <= 0.05 B, the LRZ
+// buffer (A_i = 2 x 128 B) <= 0.25 B; both round to 0 and every read touch misses:
+// 448 B of stream reads and 1024 B of LRZ reads, beside the same writes.
+TEST(ArchAdreno, VisibilityStreamAndLrzReplayWhenL2DoesNotHoldThem) {
+  const Result r = run("[cache]\nl2_bytes = 16384\n", (1u << 20) - 1);
+  EXPECT_EQ(r.mode, "tbr");
+  EXPECT_EQ(r.pairs, 4u);
+  EXPECT_EQ(r.vs_written, 14u);
+  EXPECT_EQ(r.vs_read, 36u);
+  EXPECT_EQ(r.parameter_buffer, 14u + 448u);
+  EXPECT_EQ(r.depth_metadata, 128u + 1024u);
+}
