@@ -126,13 +126,14 @@ TEST(Recost, EffectsMsaaAndFrames) {
 TEST(Recost, DetailedFidelityEqualsTheRun) {
   record_and_recost("detailed", kSmall + " --fidelity detailed", "desktop-imr,mali-g710-like");
 }
-// Adreno at the detailed and sampled fidelities with binning on (no sysmem autotune; bins of at most
+// Adreno at the fast (from recorded fast inputs), detailed and sampled fidelities with binning on (no sysmem autotune; bins of at most
 // 96x64 px: 2x2 bins at 192x128, so the visibility stream and LRZ buffer are replayed per bin), once with
 // the preset's L2 and once with a 16 KiB one that cannot hold the binned data.
-TEST(Recost, AdrenoBinnedDetailedAndSampledEqualTheRun) {
+TEST(Recost, AdrenoBinnedEqualsTheRunAtEachFidelity) {
   const std::string args = "--camera 0 --width 192 --height 128 --lights 6 --workload deferred --arch-set gmem.sysmem_autotune=false "
                            "--arch-set tile.width_px=96 --arch-set tile.height_px=64";
   for (const auto& [name, extra] : std::vector<std::pair<std::string, std::string>>{
+           {"adreno_fast", ""},
            {"adreno_detailed", " --fidelity detailed"},
            {"adreno_detailed_l2", " --fidelity detailed --arch-set cache.l2_bytes=16384"},
            {"adreno_sampled", " --arch-set model.fidelity=sampled"}}) {
