@@ -32,6 +32,10 @@ void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int
   wide_lines.clear();
   wide = false;
   last_quad.assign(size_t(kSide) * kSide, -1);
+  buffer_quad.clear();
+  buffer_line.clear();
+  buffer_addressed_bytes = 0;
+  buffer_quad_begin_ = 0;
 }
 
 void QuadStreamSink::close_quad(const Counters& c) {
@@ -47,6 +51,10 @@ void QuadStreamSink::close_quad(const Counters& c) {
 
 void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
   close_quad(c);
+  if (wants_buffer_reads) {
+    buffer_quad_begin_ = buffer_line.size();
+    if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
+  }
   if (e.live == 0) {
     // Rejected by early Z: kept only for depth bounds (LRZ), never shaded, no reads follow.
     QuadRec q;
@@ -127,6 +135,36 @@ void QuadStreamSink::on_texels(const uint64_t* addresses, uint32_t count, uint32
     if (line == last_line_) continue;
     last_line_ = line;
     wide_lines.push_back(line);
+  }
+}
+
+void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
+  // Reads outside a quad (none in render passes) stay unaddressed: the pass then keeps the footprint rule.
+  if (cur_ < 0 || bytes == 0) return;
+  buffer_addressed_bytes += uint64_t(count) * bytes;
+  if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0);
+  const uint32_t quad = uint32_t(cur_);
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint64_t first = addresses[i] >> shift_, last = (addresses[i] + bytes - 1) >> shift_;
+    for (uint64_t line = first; line <= last; ++line) {
+      // Once per quad: a quad's lanes read the same records (a light loop's lines for every lane).
+      // Beyond half the table, lines are kept as they come (a repeat is then an L1 hit anyway).
+      if (buffer_line.size() - buffer_quad_begin_ < kSeen / 2) {
+        uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
+        bool found = false;
+        while (seen_stamp_[h] == stamp_) {
+          if (seen_line_[h] == line) {
+            found = true;
+            break;
+          }
+          h = (h + 1) & (kSeen - 1);
+        }
+        if (found) continue;
+        seen_stamp_[h] = stamp_, seen_line_[h] = line;
+      }
+      buffer_quad.push_back(quad);
+      buffer_line.push_back(line);
+    }
   }
 }
 

@@ -71,6 +71,13 @@ class QuadStreamSink final : public TexelSink {
   void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
   // The tile's subpass ended (its final counters): quads of the next subpass never hide these.
   void end_subpass(const Counters& c);
+  // Shader buffer reads (only with wants_buffer_reads, set by the detailed fidelity): each quad's
+  // distinct buffer lines (texture line size), once each in first-read order, as (quad, line) pairs in
+  // quad order, beside its texture lines, so the kills that remove a quad remove its reads.
+  void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override;
+  std::vector<uint32_t> buffer_quad;
+  std::vector<uint64_t> buffer_line;
+  uint64_t buffer_addressed_bytes = 0;  // bytes reported with an address (all quads; reads outside one: none)
 
   struct Domain {
     uint64_t key = 0;
@@ -103,6 +110,12 @@ class QuadStreamSink final : public TexelSink {
   uint64_t snap_lights_ = 0, snap_blend_ = 0, snap_buffer_ = 0;
   uint64_t last_key_ = ~0ull;
   uint32_t last_domain_ = 0;
+  size_t buffer_quad_begin_ = 0;  // the current quad's first entry in buffer_line
+  // The current quad's buffer lines so far (open addressing, entries valid when their stamp is the quad's).
+  static constexpr uint32_t kSeen = 1024;
+  std::vector<uint64_t> seen_line_;
+  std::vector<uint32_t> seen_stamp_;
+  uint32_t stamp_ = 0;
 };
 
 // Hidden-surface removal, one rule per hsr.mode (zs.hiz for "none"): which quads a later one kills and

@@ -870,6 +870,8 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
       const uint32_t T = Device::kTilePx, tx = (width_ + T - 1) / T;
       const int shift = std::countr_zero(std::bit_floor(uint32_t(cfg_.i("cache.texture_line_bytes"))));
       q->begin(grid_, (tile_index % tx) * T, (tile_index / tx) * T, shift, hsr_.kill_window);
+      // Buffer reads per access in the detailed fidelity only (sampled and fast: the footprint rule).
+      q->wants_buffer_reads = detailed_ && !sampled_;
       quad_sink_used_[tile_index] = 1;
     }
     return q.get();
@@ -1508,6 +1510,44 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   // tile's light lists); what misses it goes to L2. Reads of quads HSR/FPK/LRZ killed never happen;
   // reads outside quads (none today) go to L2 as they are.
   double l2_reads = reads;
+  if (frag && !frag->empty() && detailed_ && !sampled_ && !fast_blob_) {
+    // Detailed: when every buffer byte the pass read came with an address, each cost tile's reads of
+    // the quads that ran go through an L1 LRU (cache.texture_bytes), in submission order per raster
+    // tile, raster tiles in order; the misses, in cost-tile order, go to L2 (cost_buffers).
+    uint64_t addressed = 0;
+    for (size_t i = 0; i < quad_sinks_.size(); ++i)
+      if (quad_sink_used_[i]) addressed += quad_sinks_[i]->buffer_addressed_bytes;
+    if (addressed == c.buffer_bytes_read) {
+      std::vector<std::vector<uint64_t>> tile_lines(grid_.tiles());
+      for (size_t i = 0; i < quad_sinks_.size(); ++i) {
+        if (!quad_sink_used_[i]) continue;
+        const QuadStreamSink& s = *quad_sinks_[i];
+        for (size_t k = 0; k < s.buffer_line.size(); ++k) {
+          const QuadRec& q = s.quads[s.buffer_quad[k]];
+          if (q.x >= grid_.width || q.y >= grid_.height) continue;
+          if (q.live == 0 || q.lrz_killed || (q.killed & q.live) == q.live) continue;  // never shaded
+          tile_lines[grid_.tile_of(q.x, q.y)].push_back(s.buffer_line[k]);
+        }
+      }
+      const uint64_t l1_bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+      const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), ways = uint32_t(cfg_.i("cache.texture_ways"));
+      std::vector<std::vector<uint64_t>> tile_misses(tile_lines.size());
+      tbb::parallel_for(size_t(0), tile_lines.size(), [&](size_t t) {
+        if (tile_lines[t].empty()) return;
+        SetAssocCache l1(l1_bytes, l1_line, ways);
+        for (uint64_t l : tile_lines[t])
+          if (!l1.access_line(l)) tile_misses[t].push_back(l);
+      });
+      for (const std::vector<uint64_t>& m : tile_misses) out.l1_miss_lines.insert(out.l1_miss_lines.end(), m.begin(), m.end());
+      std::vector<uint64_t> distinct = out.l1_miss_lines;
+      std::sort(distinct.begin(), distinct.end());
+      distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+      out.replayed = true;
+      out.l2_reads = double(out.l1_miss_lines.size()) * l1_line;
+      out.distinct = double(distinct.size()) * l1_line;
+      return out;
+    }
+  }
   if (frag && footprint && width_ && height_) {
     const double l1 = double(cfg_.i("cache.texture_bytes"));
     const double share = double(grid_.tile_w) * grid_.tile_h / (double(width_) * height_);
@@ -1533,8 +1573,25 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
   cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
   frame_buffer_written_bytes_ += c.buffer_bytes_written;
   if (c.buffer_bytes_read == 0) return;
-  // L2 misses: the distinct bytes once, re-reads as far as the buffers' share of the shared L2 holds them.
-  const double misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
+  // L2 misses: the distinct bytes once, re-reads as far as the buffers' share of the shared L2 holds them
+  // (detailed, addressed reads: the first level's misses through an LRU of that share).
+  double misses = 0;
+  if (d.replayed) {
+    const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes"));
+    const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+    const uint64_t share = l2_share(l2_buf_);
+    SetAssocCache l2(std::max<uint64_t>(share, line), line, ways);
+    const int s1 = std::countr_zero(std::bit_floor(l1_line)), s2 = std::countr_zero(std::bit_floor(line));
+    uint64_t missed = 0;
+    for (uint64_t l : d.l1_miss_lines) {
+      const uint64_t a = l << s1;
+      for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m)
+        if (!(share && l2.access_line(m))) missed += line;
+    }
+    misses = double(missed);
+  } else {
+    misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
+  }
   cost.add_read(Traffic::Buffer, uint64_t(std::llround(misses)));
   // Buffer loads wait as texel reads do: one request per L2 line of what the first level missed.
   const double line = double(cfg_.i("cache.l2_line_bytes"));

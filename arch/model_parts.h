@@ -312,6 +312,10 @@ class ObservingModel : public ArchModel {
   // `frag`, when given, says which cost tile read what (the first-level cache's reuse domain).
   struct BufferDemand {
     double l2_reads = 0, distinct = 0;
+    // Detailed fidelity, a render pass whose every buffer read came with an address: the first level's
+    // misses (texture-line numbers) in cost-tile order, for an LRU of the buffers' L2 share.
+    bool replayed = false;
+    std::vector<uint64_t> l1_miss_lines;
   };
   BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
   // Shader buffer traffic (buffer_bytes_read/written) through the shared L2 into the `buffer` category.

@@ -27,8 +27,9 @@ class ObserverFanOut final : public PipelineObserver {
     if (tile >= kMaxTiles) return nullptr;
     Sinks& s = sinks_[tile];
     s.sinks.clear();
+    s.wants_buffer_reads = false;
     for (auto* o : observers_)
-      if (TexelSink* t = o->texel_sink(tile)) s.sinks.push_back(t);
+      if (TexelSink* t = o->texel_sink(tile)) s.sinks.push_back(t), s.wants_buffer_reads |= t->wants_buffer_reads;
     if (s.sinks.empty()) return nullptr;
     return s.sinks.size() == 1 ? s.sinks[0] : &s;
   }
@@ -57,6 +58,10 @@ class ObserverFanOut final : public PipelineObserver {
     }
     void on_quad(const QuadEvent& q, const Counters& c) override {
       for (auto* s : sinks) s->on_quad(q, c);
+    }
+    void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override {
+      for (auto* s : sinks)
+        if (s->wants_buffer_reads) s->on_buffer_reads(addresses, count, bytes);
     }
   };
   std::vector<PipelineObserver*> observers_;

@@ -48,6 +48,13 @@ struct TexelSink {
   // what the previous quad added: lights, blends, buffer reads). The reads after it are the quad's.
   // Single-sample passes also report the quads early Z rejects whole (live = 0), for depth bounds.
   virtual void on_quad(const QuadEvent& q, const Counters& tile_so_far) { (void)q; (void)tile_so_far; }
+  // Shader buffer reads: the virtual address (Buffer::base_address + offset) of each of `count` reads of
+  // `bytes` bytes, in read order (their bytes are in Counters::buffer_bytes_read either way). Read sites
+  // report only to a sink that sets wants_buffer_reads, so one that does not ask costs a branch per site.
+  bool wants_buffer_reads = false;
+  virtual void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
+    (void)addresses, (void)count, (void)bytes;
+  }
 };
 
 struct SampleContext {
@@ -74,6 +81,11 @@ struct SampleContext {
     batch_n = 0;
   }
 };
+
+// The sink a buffer read site reports to, or null when there is none or it does not ask.
+inline TexelSink* buffer_sink(const SampleContext* ctx) {
+  return ctx && ctx->sink && ctx->sink->wants_buffer_reads ? ctx->sink : nullptr;
+}
 
 // The samplers compute passes read screen-sized inputs and small 3D textures with: no mip filtering unless
 // asked, clamped to the edge in every dimension.

@@ -567,6 +567,97 @@ TEST(ArchFidelity, BufferReadsBoundedByTheBoundBuffers) {
     }
 }
 
+// Shader buffer reads per access (detailed fidelity): each shaded lane reads uniforms.y bytes of buffer
+// binding 0 at offset uniforms.x x (its pixel's index y * 64 + x), counted and reported with its address.
+class AddressedBufferFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.addressed_buffer_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    const glm::uvec4 u = q.res->u<glm::uvec4>();
+    TexelSink* sink = buffer_sink(q.sampling);
+    for (int lane = 0; lane < 4; ++lane) {
+      q.color[0][lane] = glm::vec4(1.0f);
+      if (!((q.live >> lane) & 1)) continue;
+      const uint64_t pixel = uint64_t(q.y + (lane >> 1)) * 64 + uint64_t(q.x + (lane & 1));
+      q.counters->buffer_bytes_read += u.y;
+      const uint64_t at = q.res->buffers[0]->base_address + u.x * pixel;
+      if (sink) sink->on_buffer_reads(&at, 1, u.y);
+    }
+  }
+};
+const AddressedBufferFS kAddressedBufferFS;
+
+// A full-screen 64x64 rect reading `buffer` with the given stride and read size.
+void addressed_draw(Rig& rig, ResourceId buffer, uint32_t stride, uint32_t read_bytes) {
+  const std::vector<glm::vec4> pos = rect(0, 0, 64, 64, 0.5f, 64, 64);
+  const ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
+  rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kClipVS;
+  cmd.pipeline.fs = &kAddressedBufferFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = uint32_t(pos.size());
+  cmd.bindings.buffers[0] = buffer;
+  cmd.bindings.set_uniforms(glm::uvec4(stride, read_bytes, 0, 0));
+  cmd.label = "test";
+  rig.dev.draw(cmd);
+}
+
+const char* kBufferCaches = "[model]\nfidelity = \"detailed\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n";
+
+// By hand: 4096 fragments (64x64) all read one 256-B block (64-B lines, the block line-aligned): 4 lines.
+// Each cost tile's L1 misses them once, L2 (1 MiB+ share of nothing else) once in all: 256 B from DRAM,
+// and the L2 sees 4 lines per cost tile that shaded. The footprint rule would say the same DRAM bytes
+// (the bound buffer is 256 B); what only the replay gives is the per-tile L1 misses.
+TEST(ArchBufferReads, OneBlockReadByEveryFragmentMissesItsFourLinesOnce) {
+  Rig rig(arch("desktop-imr", kBufferCaches));
+  const ResourceId c = rig.texture(Format::RGBA8, 64, 64);
+  const ResourceId block = rig.dev.create_buffer("block", 256);
+  ASSERT_EQ(rig.dev.buffer(block).base_address % 64, 0u);
+  rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+  addressed_draw(rig, block, 0, 256);
+  rig.dev.end_render_pass();
+  const PassCost& p = rig.model->last_pass();
+  ASSERT_EQ(rig.dev.passes().back().counters.buffer_bytes_read, 4096u * 256);
+  EXPECT_EQ(bytes(p, Traffic::Buffer), 256u);
+  EXPECT_GT(p.latency.l2_requests, 4.0);
+  EXPECT_EQ(std::fmod(p.latency.l2_requests, 4.0), 0.0);
+  EXPECT_EQ(p.latency.dram_misses, 4.0);
+}
+
+// By hand: each fragment reads 4 B at 64 x its pixel index of a 256-KiB storage buffer, so every
+// fragment has a line of its own: 4096 lines = 262144 B from DRAM (the counted bytes are 16 KiB, and the
+// footprint rule, which cannot see the stride, would charge at most those). On apple-like (HSR) a second
+// full-screen layer drawn over the first, reading another such buffer, hides every fragment of the first:
+// their reads never happen, so DRAM still reads 262144 B (524288 if the kills did not remove them).
+TEST(ArchBufferReads, PerPixelAddressesReadTheirLinesAndHiddenQuadsReadNothing) {
+  {
+    Rig rig(arch("desktop-imr", kBufferCaches));
+    const ResourceId c = rig.texture(Format::RGBA8, 64, 64);
+    const ResourceId storage = rig.dev.create_buffer("storage", 4096 * 64);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    addressed_draw(rig, storage, 64, 4);
+    rig.dev.end_render_pass();
+    ASSERT_EQ(rig.dev.passes().back().counters.buffer_bytes_read, 4096u * 4);
+    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::Buffer), 262144u);
+  }
+  {
+    Rig rig(arch("apple-like", kBufferCaches));
+    const ResourceId c = rig.texture(Format::RGBA8, 64, 64);
+    const ResourceId under = rig.dev.create_buffer("under", 4096 * 64), over = rig.dev.create_buffer("over", 4096 * 64);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    addressed_draw(rig, under, 64, 4);
+    addressed_draw(rig, over, 64, 4);
+    rig.dev.end_render_pass();
+    const PassCost& p = rig.model->last_pass();
+    ASSERT_EQ(rig.dev.passes().back().counters.buffer_bytes_read, 2u * 4096 * 4);
+    ASSERT_EQ(p.kills.hsr, 4096u);
+    EXPECT_EQ(bytes(p, Traffic::Buffer), 262144u);
+  }
+}
+
 namespace {
 // Reads texture binding 0 at the pixel (as a texture, not an input attachment).
 class SampleOwnTargetFS final : public FragmentShader {

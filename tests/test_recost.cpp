@@ -126,6 +126,12 @@ TEST(Recost, EffectsMsaaAndFrames) {
 TEST(Recost, DetailedFidelityEqualsTheRun) {
   record_and_recost("detailed", kSmall + " --fidelity detailed", "desktop-imr,mali-g710-like");
 }
+// Shader buffer reads per access (the light loop's lists, cull and light records, tile and cluster
+// headers): recorded as their own op, replayed at the detailed fidelity, so a re-cost equals the run.
+TEST(Recost, DetailedBufferReadsEqualTheRun) {
+  record_and_recost("fplus_detailed", kSmall + " --workload forward-plus --fidelity detailed", "desktop-imr,mali-g710-like");
+  record_and_recost("clustered_detailed", kSmall + " --workload clustered --fidelity detailed", "adreno-740-like");
+}
 // Adreno at the fast (from recorded fast inputs), detailed and sampled fidelities with binning on (no sysmem autotune; bins of at most
 // 96x64 px: 2x2 bins at 192x128, so the visibility stream and LRZ buffer are replayed per bin), once with
 // the preset's L2 and once with a 16 KiB one that cannot hold the binned data.

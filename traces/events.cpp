@@ -33,7 +33,7 @@ static_assert(sizeof(Counters) % sizeof(uint64_t) == 0 && kCounterWords <= 64, "
 enum : uint8_t {
   kBeginFrame = 1, kBeginPass, kPrimitives, kDraw, kNextSubpass, kDispatch, kEndPass, kTiles, kEndFrame, kEnd,
 };
-enum : uint8_t { kOpSink = 1, kOpQuad, kOpTexels, kOpTile };
+enum : uint8_t { kOpSink = 1, kOpQuad, kOpTexels, kOpTile, kOpBuffers };  // kOpBuffers: shader buffer reads (session 7)
 
 
 uint64_t get_varint(In& in) {
@@ -86,8 +86,9 @@ struct EventRecorder::Slot final : TexelSink {
   uint32_t index = 0;
   bool dirty = false;
   std::vector<uint8_t> bytes;
-  uint64_t prev_addr = 0;
+  uint64_t prev_addr = 0, prev_buffer_addr = 0;
   uint64_t prev_counters[kCounterWords] = {};
+  Slot() { wants_buffer_reads = true; }  // recorded for any model a re-cost may use
   void touch() {
     if (dirty) return;
     dirty = true;
@@ -102,6 +103,16 @@ struct EventRecorder::Slot final : TexelSink {
     for (uint32_t k = 0; k < count; ++k) {
       varint(bytes, zigzag(int64_t(a[k] - prev_addr)));
       prev_addr = a[k];
+    }
+  }
+  void on_buffer_reads(const uint64_t* a, uint32_t count, uint32_t read_bytes) override {
+    touch();
+    bytes.push_back(kOpBuffers);
+    varint(bytes, count);
+    varint(bytes, read_bytes);
+    for (uint32_t k = 0; k < count; ++k) {
+      varint(bytes, zigzag(int64_t(a[k] - prev_buffer_addr)));
+      prev_buffer_addr = a[k];
     }
   }
   void on_quad(const QuadEvent& q, const Counters& c) override {
@@ -177,6 +188,7 @@ void EventRecorder::flush_tiles() {
     s.bytes.clear();
     s.dirty = false;
     s.prev_addr = 0;
+    s.prev_buffer_addr = 0;
     std::fill(std::begin(s.prev_counters), std::end(s.prev_counters), 0);
   }
   serial(b);
@@ -784,7 +796,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
           const Part& part = parts[k];
           In t{part.p, part.p + part.n, part.p, part.base, on_error(version_ == 2 ? "events" : "tiles")};
           TexelSink* sink = nullptr;
-          uint64_t prev_addr = 0, prev[kCounterWords] = {};
+          uint64_t prev_addr = 0, prev_buffer_addr = 0, prev[kCounterWords] = {};
           std::vector<uint64_t> addr;
           while (t.p < t.end) {
             const uint8_t o = t.u8();
@@ -811,6 +823,15 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
               addr.resize(count);
               for (uint32_t i = 0; i < count; ++i) prev_addr += uint64_t(unzigzag(get_varint(t))), addr[i] = prev_addr;
               if (sink) sink->on_texels(addr.data(), count, bytes);
+            } else if (o == kOpBuffers) {
+              const uint32_t count = get_u32v(t, "buffer read count");
+              const uint32_t bytes = get_u32v(t, "buffer read bytes");
+              if (count > size_t(t.end - t.p)) t.fail("buffer read count larger than the stream");
+              if (bytes == 0) t.fail("buffer read of 0 bytes");
+              addr.resize(count);
+              for (uint32_t i = 0; i < count; ++i)
+                prev_buffer_addr += uint64_t(unzigzag(get_varint(t))), addr[i] = prev_buffer_addr;
+              if (sink && sink->wants_buffer_reads) sink->on_buffer_reads(addr.data(), count, bytes);
             } else if (o == kOpTile) {
               ScreenTile st;
               st.x0 = get_u32v(t, "tile"), st.y0 = get_u32v(t, "tile"), st.x1 = get_u32v(t, "tile"), st.y1 = get_u32v(t, "tile");

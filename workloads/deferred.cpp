@@ -143,7 +143,7 @@ class LightingFS final : public FragmentShader {
         } else if constexpr (kMode == LightMode::AllLights) {
           glm::vec3 c = glm::vec3(u.ambient) * s.albedo * ao + glm::vec3(t[2]) * u.emissive_decode_scale;
           if (u.specular_occlusion) c += ambient_specular(s, ao, glm::vec3(u.ambient));
-          sum += c + shade_lights(ls, nullptr, ls.count, s, *q.counters);
+          sum += c + shade_lights(ls, nullptr, ls.count, s, *q.counters, false, buffer_sink(q.sampling));
         } else {
           sum += shade_lights(ls, &u.light_index, 1, s, *q.counters, true);
         }

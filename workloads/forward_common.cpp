@@ -30,6 +30,7 @@ class LitFS final : public FragmentShader {
     float ao[4], alpha[4];
     evaluate_material(q, s, emissive, ao, alpha);
     const LightSet ls = light_set(*q.res);
+    TexelSink* const bs = buffer_sink(q.sampling);
     for (int lane = 0; lane < 4; ++lane) {
       if (kMasked && alpha[lane] < m.alpha_cutoff) q.discarded |= 1u << lane;
       glm::vec3 c = glm::vec3(m.ambient) * s[lane].albedo * ao[lane] + emissive[lane];
@@ -54,17 +55,18 @@ class LitFS final : public FragmentShader {
           if (m.light_offset == kListAllLights || !inside) {
             r = {nullptr, fu.light_count_all};
           } else {
-            r = {reinterpret_cast<const uint32_t*>(q.res->buffers[kBufLightIndices]->bytes.data()) + m.light_offset,
-                 m.light_count};
+            const Buffer* lb = q.res->buffers[kBufLightIndices];
+            r = {reinterpret_cast<const uint32_t*>(lb->bytes.data()) + m.light_offset, m.light_count,
+                 lb->base_address + 4ull * m.light_offset};
           }
           (void)x;
           (void)y;
         } else if constexpr (kSource == LightSource::Tiles) {
-          r = tile_light_list(*q.res, q.res->u<GridDrawUniforms>().grid, x, y, s[lane].position, *q.counters);
+          r = tile_light_list(*q.res, q.res->u<GridDrawUniforms>().grid, x, y, s[lane].position, *q.counters, bs);
         } else {
-          r = cluster_light_list(*q.res, q.res->u<GridDrawUniforms>().grid, x, y, s[lane].position, *q.counters);
+          r = cluster_light_list(*q.res, q.res->u<GridDrawUniforms>().grid, x, y, s[lane].position, *q.counters, bs);
         }
-        c += shade_lights(ls, r.list, r.n, s[lane], *q.counters);
+        c += shade_lights(ls, r.list, r.n, s[lane], *q.counters, false, bs, r.address);
       }
       q.color[0][lane] = glm::vec4(c, alpha[lane]);
     }

@@ -257,7 +257,8 @@ const bool registered = (register_shader(&kBounds), register_shader(&kTiles), re
 
 LightListRef resolve(const LightGridParams& p, const ShaderResources& res, uint32_t offset, uint32_t count) {
   if (offset == kListAllLights) return {nullptr, p.light_count};
-  return {reinterpret_cast<const uint32_t*>(res.buffers[kBufLightIndices]->bytes.data()) + offset, count};
+  const Buffer* b = res.buffers[kBufLightIndices];
+  return {reinterpret_cast<const uint32_t*>(b->bytes.data()) + offset, count, b->base_address + 4ull * offset};
 }
 
 float view_depth(const LightGridParams& p, const glm::vec3& pos) { return -(p.view * glm::vec4(pos, 1.0f)).z; }
@@ -292,10 +293,14 @@ void cluster_slice_range(const LightGridParams& p, uint32_t k, float& lo, float&
 }
 
 LightListRef tile_light_list(const ShaderResources& res, const LightGridParams& p, int x, int y, const glm::vec3& pos,
-                             Counters& c) {
+                             Counters& c, TexelSink* sink) {
   const uint32_t tile = (uint32_t(y) / p.tile_px) * p.tiles_x + uint32_t(x) / p.tile_px;
   const TileHeader& h = reinterpret_cast<const TileHeader*>(res.buffers[kBufLightGrid]->bytes.data())[tile];
   c.buffer_bytes_read += sizeof(TileHeader);
+  if (sink) {
+    const uint64_t at = res.buffers[kBufLightGrid]->base_address + uint64_t(tile) * sizeof(TileHeader);
+    sink->on_buffer_reads(&at, 1, sizeof(TileHeader));
+  }
   const float d = view_depth(p, pos);
   if (!p.blended && d >= h.opaque_lo && d <= h.opaque_hi) return resolve(p, res, h.opaque_offset, h.opaque_count);
   if (d >= 0.0f && d <= h.blended_hi) return resolve(p, res, h.blended_offset, h.blended_count);
@@ -303,7 +308,7 @@ LightListRef tile_light_list(const ShaderResources& res, const LightGridParams& 
 }
 
 LightListRef cluster_light_list(const ShaderResources& res, const LightGridParams& p, int x, int y,
-                                const glm::vec3& pos, Counters& c) {
+                                const glm::vec3& pos, Counters& c, TexelSink* sink) {
   const float d = view_depth(p, pos);
   uint32_t k = cluster_slice(p, d);
   float lo, hi;
@@ -315,6 +320,10 @@ LightListRef cluster_light_list(const ShaderResources& res, const LightGridParam
   const uint32_t cluster = (k * p.clusters_y + cy) * p.clusters_x + cx;
   const ClusterHeader& h = reinterpret_cast<const ClusterHeader*>(res.buffers[kBufLightGrid]->bytes.data())[cluster];
   c.buffer_bytes_read += sizeof(ClusterHeader);
+  if (sink) {
+    const uint64_t at = res.buffers[kBufLightGrid]->base_address + uint64_t(cluster) * sizeof(ClusterHeader);
+    sink->on_buffer_reads(&at, 1, sizeof(ClusterHeader));
+  }
   return resolve(p, res, h.offset, h.count);
 }
 

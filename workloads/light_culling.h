@@ -65,13 +65,15 @@ const ComputeShader* cluster_assignment_cs();  // one workgroup per cluster
 struct LightListRef {
   const uint32_t* list = nullptr;
   uint32_t n = 0;
+  uint64_t address = 0;  // of list[0] in the index buffer (for buffer read sinks)
 };
 // The list of the fragment at pixel (x, y) with world position `pos`. Falls back to all lights when the
 // fragment lies outside the range its tile's list was built for (only possible for MSAA edge pixels,
 // whose shading position is extrapolated to the pixel centre). Counts the header read.
+// `sink`, when given, receives the header read's address.
 LightListRef tile_light_list(const ShaderResources& res, const LightGridParams& p, int x, int y, const glm::vec3& pos,
-                             Counters& c);
+                             Counters& c, TexelSink* sink = nullptr);
 LightListRef cluster_light_list(const ShaderResources& res, const LightGridParams& p, int x, int y,
-                                const glm::vec3& pos, Counters& c);
+                                const glm::vec3& pos, Counters& c, TexelSink* sink = nullptr);
 
 }  // namespace tessera

@@ -327,8 +327,10 @@ LightSet light_set(const ShaderResources& res) {
   const Buffer* cb = res.buffers[kBufLightCull];
   if (!lb || !cb) return ls;
   ls.lights = reinterpret_cast<const GpuLight*>(lb->bytes.data());
+  ls.lights_address = lb->base_address, ls.cull_address = cb->base_address;
   if (cb->bytes.size() < 4) return ls;
   const uint32_t padded = uint32_t((cb->bytes.size() - 4) / (4 * sizeof(float)));
+  ls.padded = padded;
   const float* f = reinterpret_cast<const float*>(cb->bytes.data());
   ls.x = f;
   ls.y = f + padded;
@@ -349,8 +351,36 @@ bool shade_light(const GpuLight& l, const SurfacePoint& s, glm::vec3& radiance) 
   return ok[0] != 0;
 }
 
+namespace {
+// The addresses of one block's reads (as counted below): the list's indices, the cull records (four SoA
+// floats per light: one vector load per array of an unlisted block, a gather per light of a listed one)
+// and the GpuLight record of each light in range.
+void report_light_reads(const LightSet& ls, const uint32_t* list, uint64_t list_address, uint32_t base, uint32_t m,
+                        uint64_t range, TexelSink& sink) {
+  uint64_t a[4 * 64];
+  if (list) {
+    if (list_address) {
+      const uint64_t at = list_address + 4ull * base;
+      sink.on_buffer_reads(&at, 1, 4 * m);
+    }
+    for (uint32_t k = 0; k < m; ++k)
+      for (uint32_t r = 0; r < 4; ++r) a[4 * k + r] = ls.cull_address + 4ull * (uint64_t(r) * ls.padded + list[base + k]);
+    sink.on_buffer_reads(a, 4 * m, 4);
+  } else {
+    for (uint32_t r = 0; r < 4; ++r) a[r] = ls.cull_address + 4ull * (uint64_t(r) * ls.padded + base);
+    sink.on_buffer_reads(a, 4, 4 * m);
+  }
+  uint32_t k = 0;
+  for (uint64_t mask = range; mask; mask &= mask - 1) {
+    const uint32_t j = uint32_t(std::countr_zero(mask));
+    a[k++] = ls.lights_address + uint64_t(sizeof(GpuLight)) * (list ? list[base + j] : base + j);
+  }
+  if (k) sink.on_buffer_reads(a, k, uint32_t(sizeof(GpuLight)));
+}
+}  // namespace
+
 glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c,
-                       bool volume) {
+                       bool volume, TexelSink* sink, uint64_t list_address) {
   glm::vec3 sum(0.0f);
   uint32_t useful = 0, in_range = 0;
   const BrdfPoint bp = brdf_point(s);
@@ -376,6 +406,7 @@ glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, con
     const PreTest t = list ? pre_test_listed(ls, list + base, m, s.position, s.normal)
                            : pre_test(ls, base, m, s.position, s.normal);
     in_range += uint32_t(std::popcount(t.range));
+    if (sink) report_light_reads(ls, list, list_address, base, m, t.range, *sink);
     for (uint64_t mask = t.front; mask; mask &= mask - 1) {
       const uint32_t k = uint32_t(std::countr_zero(mask));
       pending[count++] = list ? list[base + k] : base + k;

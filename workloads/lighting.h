@@ -23,6 +23,9 @@ struct LightSet {
   const float* z = nullptr;
   const float* range2 = nullptr;
   uint32_t count = 0;  // real lights (a frame without lights binds one placeholder, not counted)
+  // Virtual addresses of the GpuLight records and of the cull arrays' x (for buffer read sinks).
+  uint64_t lights_address = 0, cull_address = 0;
+  uint32_t padded = 0;  // cull array length: y[i] is at cull_address + 4 * (padded + i)
 };
 // The lights bound at kBufLights / kBufLightCull of a draw or dispatch.
 LightSet light_set(const ShaderResources& res);
@@ -40,8 +43,10 @@ bool light_pre_test(PreTestPath path, const LightSet& ls, uint32_t base, uint32_
 // lights_per_pixel_max, lit_fragments += 1, buffer_bytes_read (4 per list index, 16 per cull record,
 // 64 per light record read). A light-volume shader (one light per fragment, summed by blending) passes
 // volume = true: it counts light_volume_fragments instead of lit_fragments and the per-pixel maximum.
+// `sink` (buffer_sink of the quad's sampling context), when given, receives every read's address:
+// `list_address` is the list's (0: the list is not in a buffer, its reads are not reported).
 glm::vec3 shade_lights(const LightSet& ls, const uint32_t* list, uint32_t n, const SurfacePoint& s, Counters& c,
-                       bool volume = false);
+                       bool volume = false, TexelSink* sink = nullptr, uint64_t list_address = 0);
 
 // Per-frame light buffers of a workload: "lights" (GpuLight) and "light_cull" (SoA). Destroys the
 // previous frame's pair; never empty (a zero-intensity light stands in for none, and is never listed).

@@ -35,6 +35,10 @@ class ToneFS final : public FragmentShader {
       std::memcpy(&r, q.res->buffers[0]->bytes.data(), sizeof r);
       exposure = r.exposure;
       q.counters->buffer_bytes_read += 4 * sizeof(float);  // one load per quad (uniform across it)
+      if (TexelSink* bs = buffer_sink(q.sampling)) {
+        const uint64_t at = q.res->buffers[0]->base_address;
+        bs->on_buffer_reads(&at, 1, 4 * sizeof(float));
+      }
     }
     for (int lane = 0; lane < 4; ++lane) {
       const glm::vec4 c = fetch_texel(*q.res->textures[0], glm::ivec2(q.x + (lane & 1), q.y + (lane >> 1)), 0, 0, 0,
