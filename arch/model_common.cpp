@@ -870,8 +870,9 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
       const uint32_t T = Device::kTilePx, tx = (width_ + T - 1) / T;
       const int shift = std::countr_zero(std::bit_floor(uint32_t(cfg_.i("cache.texture_line_bytes"))));
       q->begin(grid_, (tile_index % tx) * T, (tile_index / tx) * T, shift, hsr_.kill_window);
-      // Buffer reads per access in the detailed fidelity only (sampled and fast: the footprint rule).
-      q->wants_buffer_reads = detailed_ && !sampled_;
+      // Buffer reads per access in the detailed and sampled fidelities (buffers are not among the sampled
+      // caches: at any rate they replay whole); fast: the footprint rule.
+      q->wants_buffer_reads = detailed_;
       quad_sink_used_[tile_index] = 1;
     }
     return q.get();
@@ -1510,7 +1511,7 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   // tile's light lists); what misses it goes to L2. Reads of quads HSR/FPK/LRZ killed never happen;
   // reads outside quads (none today) go to L2 as they are.
   double l2_reads = reads;
-  if (frag && !frag->empty() && detailed_ && !sampled_ && !fast_blob_) {
+  if (frag && !frag->empty() && detailed_ && !fast_blob_) {
     // Detailed: when every buffer byte the pass read came with an address, each cost tile's reads of
     // the quads that ran go through an L1 LRU (cache.texture_bytes), in submission order per raster
     // tile, raster tiles in order; the misses, in cost-tile order, go to L2 (cost_buffers).
