@@ -221,6 +221,41 @@ TEST(Lighting, TheEightWideLightLoopSumsExactlyWhatSingleLightsGive) {
       EXPECT_EQ(c.lights_zero_contribution, count - useful);
       EXPECT_GT(useful, 0u) << "the case must exercise contributing lights";
       EXPECT_LT(useful, count) << "and rejected ones";
+      // The same loop with a buffer read sink: the same radiance and counts, and every counted byte
+      // reported once at an address inside its buffer (list at 0x30000, cull arrays at 0x20000, records
+      // at 0x10000; a record's address is its light's: 64 B x index).
+      struct Reads final : TexelSink {
+        uint64_t bytes = 0, bad = 0, list = 0, cull = 0, records = 0;
+        std::vector<uint64_t> record_index;
+        uint64_t cull_end = 0, list_end = 0, records_end = 0;
+        Reads() { wants_buffer_reads = true; }
+        void on_texels(const uint64_t*, uint32_t, uint32_t) override {}
+        void on_buffer_reads(const uint64_t* a, uint32_t count, uint32_t b) override {
+          for (uint32_t i = 0; i < count; ++i) {
+            bytes += b;
+            if (a[i] >= 0x30000 && a[i] + b <= list_end) list += b;
+            else if (a[i] >= 0x20000 && a[i] + b <= cull_end) cull += b;
+            else if (a[i] >= 0x10000 && a[i] + b <= records_end && b == sizeof(GpuLight)) records += b, record_index.push_back((a[i] - 0x10000) / b);
+            else ++bad;
+          }
+        }
+      } reads;
+      LightSet lsa = ls;
+      lsa.lights_address = 0x10000, lsa.cull_address = 0x20000, lsa.padded = padded;
+      reads.records_end = 0x10000 + uint64_t(n) * sizeof(GpuLight);
+      reads.cull_end = 0x20000 + 16ull * padded;
+      reads.list_end = 0x30000 + 4ull * odd.size();
+      Counters ca;
+      const glm::vec3 with_sink = shade_lights(lsa, listed ? odd.data() : nullptr, count, s, ca, false, &reads, 0x30000);
+      EXPECT_EQ(with_sink, got);
+      EXPECT_EQ(ca.buffer_bytes_read, c.buffer_bytes_read);
+      EXPECT_EQ(reads.bytes, c.buffer_bytes_read);
+      EXPECT_EQ(reads.bad, 0u);
+      EXPECT_EQ(reads.list, listed ? 4ull * count : 0ull);
+      EXPECT_EQ(reads.cull, 16ull * count);
+      EXPECT_EQ(reads.records, c.buffer_bytes_read - reads.list - reads.cull);
+      for (uint64_t i : reads.record_index)
+        if (listed) EXPECT_EQ(i % 2, 1u) << "a listed loop reads only its lights' records";
     }
   }
 }
