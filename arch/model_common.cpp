@@ -1059,15 +1059,19 @@ double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, d
 std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines) {
   const size_t n = lines.size();
   TESSERA_CHECK(n < kColdDistance, "fewer than 2^32 accesses in one stream");
-  // The previous access of each access's line (by a sort of (line, position)), then a Fenwick tree over
-  // positions marking each line's latest access: the marks between the two accesses are the distinct
-  // lines in between.
-  std::vector<std::pair<uint64_t, uint32_t>> order(n);
-  for (size_t i = 0; i < n; ++i) order[i] = {lines[i], uint32_t(i)};
-  std::sort(order.begin(), order.end());
-  std::vector<uint32_t> prev(n, kColdDistance);
-  for (size_t i = 1; i < n; ++i)
-    if (order[i].first == order[i - 1].first) prev[order[i].second] = order[i - 1].second;
+  // One pass: an open-addressing table (line -> position of its latest access; grown at half load)
+  // gives each access's previous one, and a Fenwick tree over positions marks each line's latest
+  // access, so the marks between the two accesses are the distinct lines in between. (A sort of
+  // (line, position) pairs found the previous accesses before; on a 1080p pass's texture misses it was
+  // most of this function's serial time.)
+  std::vector<std::pair<uint64_t, uint32_t>> last(4096, {0, 0});  // key line + 1, 0 = empty
+  size_t used = 0;
+  auto slot = [&](uint64_t key) -> std::pair<uint64_t, uint32_t>& {
+    const uint64_t mask = last.size() - 1;
+    uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 17;
+    while (last[h & mask].first != 0 && last[h & mask].first != key) ++h;
+    return last[h & mask];
+  };
   std::vector<uint32_t> tree(n + 1, 0);
   auto add = [&](size_t i, int32_t v) {
     for (++i; i <= n; i += i & (~i + 1)) tree[i] += uint32_t(v);
@@ -1079,12 +1083,22 @@ std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines) {
   };
   std::vector<uint32_t> out(n);
   for (size_t i = 0; i < n; ++i) {
-    if (prev[i] == kColdDistance) {
+    auto* e = &slot(lines[i] + 1);
+    if (e->first == 0) {
       out[i] = kColdDistance;
+      e->first = lines[i] + 1;
+      if (2 * ++used > last.size()) {  // rehash into a table twice the size
+        std::vector<std::pair<uint64_t, uint32_t>> old(std::move(last));
+        last.assign(old.size() * 2, {0, 0});
+        for (const auto& o : old)
+          if (o.first) slot(o.first) = o;
+        e = &slot(lines[i] + 1);
+      }
     } else {
-      out[i] = prefix(i) - prefix(size_t(prev[i]) + 1);
-      add(prev[i], -1);
+      out[i] = prefix(i) - prefix(size_t(e->second) + 1);
+      add(e->second, -1);
     }
+    e->second = uint32_t(i);
     add(i, 1);
   }
   return out;

@@ -2,6 +2,8 @@
 // the write-back LRU cache of the detailed fidelity and both texture-cache models on a streaming pattern.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "arch/model_parts.h"
 
 using namespace tessera;
@@ -114,6 +116,23 @@ TEST(ArchFidelity, StackDistancesByHand) {
   EXPECT_EQ(arch::stack_distances({10, 11, 10, 12, 11, 10}), (std::vector<uint32_t>{C, C, 1, C, 2, 2}));
   EXPECT_EQ(arch::stack_distances({5, 5, 6, 5}), (std::vector<uint32_t>{C, 0, C, 1}));
   EXPECT_TRUE(arch::stack_distances({}).empty());
+  // Against the definition on a longer stream (more lines than the table's first size, so it grows):
+  // the distinct lines strictly between an access and its line's previous one.
+  std::vector<uint64_t> stream(20000);
+  uint64_t x = 0x2545F4914F6CDD1Dull;
+  for (uint64_t& l : stream) x ^= x << 13, x ^= x >> 7, x ^= x << 17, l = (x >> 11) % 5000 + (uint64_t(1) << 40);
+  const std::vector<uint32_t> d = arch::stack_distances(stream);
+  for (size_t i = 0; i < stream.size(); i += 97) {
+    size_t j = i;
+    while (j > 0 && stream[j - 1] != stream[i]) --j;
+    if (j == 0) {
+      EXPECT_EQ(d[i], C) << i;
+      continue;
+    }
+    std::vector<uint64_t> between(stream.begin() + long(j), stream.begin() + long(i));
+    std::sort(between.begin(), between.end());
+    EXPECT_EQ(d[i], uint32_t(std::unique(between.begin(), between.end()) - between.begin())) << i;
+  }
 }
 
 // P(at least `ways` of the d lines in between share the line's set), Binomial(d, 1/sets), by hand:
