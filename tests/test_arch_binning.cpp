@@ -267,7 +267,9 @@ TEST(ArchBinning, VertexCacheEntriesSetTheVertexShaderInvocations) {
       const ArchConfig cfg = arch(preset, "[geometry]\nvertex_cache_entries = " + std::to_string(entries) + "\n");
       ASSERT_EQ(cfg.i("cache.l2_line_bytes"), 64);
       const PassCost c = render_grid(cfg, W, H, 4, 4);
-      if (std::string(preset) == "mali-g710-like") EXPECT_EQ(bytes(c, Traffic::Varyings), shaded * 16) << entries << ": " << c.to_json().dump();
+      if (std::string(preset) == "mali-g710-like") {
+        EXPECT_EQ(bytes(c, Traffic::Varyings), shaded * 16) << entries << ": " << c.to_json().dump();
+      }
       EXPECT_EQ(bytes(c, Traffic::Vertex), 7u * 64) << preset << " " << entries;
       EXPECT_EQ(bytes(c, Traffic::Index), 6u * 64) << preset << " " << entries;
     }
