@@ -1095,7 +1095,8 @@ std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines) {
         e = &slot(lines[i] + 1);
       }
     } else {
-      out[i] = prefix(i) - prefix(size_t(e->second) + 1);
+      // Every line seen so far has its one mark before i, so the marks in [0, i) are `used`.
+      out[i] = uint32_t(used) - prefix(size_t(e->second) + 1);
       add(e->second, -1);
     }
     e->second = uint32_t(i);
