@@ -53,6 +53,21 @@ inline RenderPassDesc colour_pass(Device& dev, uint32_t W, uint32_t H, StoreOp s
   return rp;
 }
 
+// Adds a cleared, not stored W x H D32F attachment "depth" (a new texture on `dev`) to `rp`.
+inline void add_depth(Device& dev, RenderPassDesc& rp, uint32_t W, uint32_t H) {
+  TextureDesc td;
+  td.name = "depth";
+  td.format = Format::D32F;
+  td.width = W;
+  td.height = H;
+  AttachmentDesc d;
+  d.name = "depth";
+  d.texture = dev.create_texture(td);
+  d.load = LoadOp::Clear;
+  d.store = StoreOp::DontCare;
+  rp.attachments.push_back(d);
+}
+
 // The forward workload on the default scene at W x H on `threads` threads, costed on `cfg`: each pass's
 // JSON under its name and the frame's under "frame".
 inline nlohmann::json forward_default_scene_costs(const ArchConfig& cfg, int threads, uint32_t W, uint32_t H) {

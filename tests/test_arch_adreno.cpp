@@ -61,17 +61,7 @@ Result run(const std::string& extra, uint32_t filler_vertices = 0) {
   dev.set_observer(model.get());
   model->begin_frame(0);
   RenderPassDesc rp = test::colour_pass(dev, kW, kH, StoreOp::DontCare);
-  TextureDesc td;
-  td.name = "depth";
-  td.format = Format::D32F;
-  td.width = kW;
-  td.height = kH;
-  AttachmentDesc d;
-  d.name = "depth";
-  d.texture = dev.create_texture(td);
-  d.load = LoadOp::Clear;
-  d.store = StoreOp::DontCare;
-  rp.attachments.push_back(d);
+  test::add_depth(dev, rp, kW, kH);
   dev.begin_render_pass(rp);
   auto draw = [&](const std::vector<glm::vec4>& v, const char* label) {
     const ResourceId vb = dev.create_buffer(label, v.size() * 16);

@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+#include "arch_test_support.h"
 #include "arch/model.h"
 #include "sim/common.h"
 #include "sim/device.h"
@@ -63,30 +64,8 @@ PassCost render(const ArchConfig& cfg, uint32_t W, uint32_t H, const std::vector
   model->attach_device(&dev);
   dev.set_observer(model.get());
   model->begin_frame(0);
-  TextureDesc td;
-  td.name = "colour";
-  td.format = Format::RGBA8;
-  td.width = W;
-  td.height = H;
-  const ResourceId t = dev.create_texture(td);
-  RenderPassDesc rp;
-  rp.name = "pass";
-  AttachmentDesc a;
-  a.name = "colour";
-  a.texture = t;
-  a.load = LoadOp::Clear;
-  a.store = StoreOp::Store;
-  rp.attachments = {a};
-  if (with_depth) {
-    td.name = "depth";
-    td.format = Format::D32F;
-    AttachmentDesc d;
-    d.name = "depth";
-    d.texture = dev.create_texture(td);
-    d.load = LoadOp::Clear;
-    d.store = StoreOp::DontCare;
-    rp.attachments.push_back(d);
-  }
+  RenderPassDesc rp = test::colour_pass(dev, W, H, StoreOp::Store);
+  if (with_depth) test::add_depth(dev, rp, W, H);
   dev.begin_render_pass(rp);
   for (const std::vector<glm::vec4>& pos : draws) {
     const ResourceId b = dev.create_buffer("pos", pos.size() * 16);

@@ -99,23 +99,20 @@ struct EventRecorder::Slot final : TexelSink {
     owner->dirty_.push_back(index);
   }
   void on_texels(const uint64_t* a, uint32_t count, uint32_t texel_bytes) override {
-    touch();
-    bytes.push_back(kOpTexels);
-    varint(bytes, count);
-    varint(bytes, texel_bytes);
-    for (uint32_t k = 0; k < count; ++k) {
-      varint(bytes, zigzag(int64_t(a[k] - prev_addr)));
-      prev_addr = a[k];
-    }
+    put_addresses(kOpTexels, a, count, texel_bytes, prev_addr);
   }
   void on_buffer_reads(const uint64_t* a, uint32_t count, uint32_t read_bytes) override {
+    put_addresses(kOpBuffers, a, count, read_bytes, prev_buffer_addr);
+  }
+  // op, count, bytes per access, then each address as a zigzag delta from the previous one of its kind.
+  void put_addresses(uint8_t op, const uint64_t* a, uint32_t count, uint32_t access_bytes, uint64_t& prev) {
     touch();
-    bytes.push_back(kOpBuffers);
+    bytes.push_back(op);
     varint(bytes, count);
-    varint(bytes, read_bytes);
+    varint(bytes, access_bytes);
     for (uint32_t k = 0; k < count; ++k) {
-      varint(bytes, zigzag(int64_t(a[k] - prev_buffer_addr)));
-      prev_buffer_addr = a[k];
+      varint(bytes, zigzag(int64_t(a[k] - prev)));
+      prev = a[k];
     }
   }
   void on_quad(const QuadEvent& q, const Counters& c) override {
