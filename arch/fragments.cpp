@@ -367,7 +367,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
     members[si].resize(s->domains.size());
     for (uint32_t qi = 0; qi < s->quads.size(); ++qi) {
       const QuadRec& q = s->quads[qi];
-      if (q.live == 0 || q.lrz_killed || (q.killed & q.live) == q.live) continue;
+      if (!q.shaded()) continue;
       members[si][q.domain].push_back(qi);
     }
   });

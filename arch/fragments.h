@@ -60,6 +60,8 @@ struct QuadRec {
   uint8_t flags = 0;              // QuadEvent flags
   bool lrz_killed = false;        // rejected whole by LRZ
   float nearest = 0.0f, farthest = 0.0f;
+  // Some lane ran its shader: not rejected by early Z or LRZ, and not every live lane killed (FPK/HSR).
+  bool shaded() const { return live != 0 && !lrz_killed && (killed & live) != live; }
 };
 
 // The sink of one raster tile of a render pass: records quads and their reads, and marks the lanes a

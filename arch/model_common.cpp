@@ -1682,7 +1682,7 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
         for (size_t k = 0; k < s.buffer_line.size(); ++k) {
           const QuadRec& q = s.quads[s.buffer_quad[k]];
           if (q.x >= grid_.width || q.y >= grid_.height) continue;
-          if (q.live == 0 || q.lrz_killed || (q.killed & q.live) == q.live) continue;  // never shaded
+          if (!q.shaded()) continue;
           tile_lines[grid_.tile_of(q.x, q.y)].push_back(s.buffer_line[k]);
         }
       }

@@ -4,6 +4,8 @@
 
 #include <tbb/global_control.h>
 
+#include <memory>
+
 #include <nlohmann/json.hpp>
 
 #include "arch/model.h"
@@ -35,37 +37,59 @@ class WhiteFS final : public FragmentShader {
 inline const PositionVS kPositionVS;
 inline const WhiteFS kWhiteFS;
 
-// A render pass "pass" with one cleared W x H RGBA8 attachment "colour" (a new texture on `dev`).
-inline RenderPassDesc colour_pass(Device& dev, uint32_t W, uint32_t H, StoreOp store) {
+// A cleared W x H attachment `name` of `format` (a new texture on `dev`, named like it).
+inline AttachmentDesc cleared_attachment(Device& dev, const char* name, Format format, uint32_t W, uint32_t H, StoreOp store) {
   TextureDesc td;
-  td.name = "colour";
-  td.format = Format::RGBA8;
+  td.name = name;
+  td.format = format;
   td.width = W;
   td.height = H;
-  RenderPassDesc rp;
-  rp.name = "pass";
   AttachmentDesc a;
-  a.name = "colour";
+  a.name = name;
   a.texture = dev.create_texture(td);
   a.load = LoadOp::Clear;
   a.store = store;
-  rp.attachments = {a};
+  return a;
+}
+
+// A render pass "pass" with one cleared W x H RGBA8 attachment "colour".
+inline RenderPassDesc colour_pass(Device& dev, uint32_t W, uint32_t H, StoreOp store) {
+  RenderPassDesc rp;
+  rp.name = "pass";
+  rp.attachments = {cleared_attachment(dev, "colour", Format::RGBA8, W, H, store)};
   return rp;
 }
 
-// Adds a cleared, not stored W x H D32F attachment "depth" (a new texture on `dev`) to `rp`.
+// Adds a cleared, not stored W x H D32F attachment "depth" to `rp`.
 inline void add_depth(Device& dev, RenderPassDesc& rp, uint32_t W, uint32_t H) {
-  TextureDesc td;
-  td.name = "depth";
-  td.format = Format::D32F;
-  td.width = W;
-  td.height = H;
-  AttachmentDesc d;
-  d.name = "depth";
-  d.texture = dev.create_texture(td);
-  d.load = LoadOp::Clear;
-  d.store = StoreOp::DontCare;
-  rp.attachments.push_back(d);
+  rp.attachments.push_back(cleared_attachment(dev, "depth", Format::D32F, W, H, StoreOp::DontCare));
+}
+
+// A model of `cfg` observing a fresh device, in frame 0 (detached again when destroyed).
+struct ObservedModel {
+  explicit ObservedModel(const ArchConfig& cfg) : model(make_arch_model(cfg)) {
+    model->attach_device(&dev);
+    dev.set_observer(model.get());
+    model->begin_frame(0);
+  }
+  ~ObservedModel() { dev.set_observer(nullptr); }
+  Device dev;
+  std::unique_ptr<ArchModel> model;
+};
+
+// A draw of `count` vertices whose clip positions are the Float4 attribute 0 of `vb` (stride 16), shaded
+// white, no culling, depth test and writes as given.
+inline DrawCommand position_draw(ResourceId vb, uint32_t count, bool depth, const char* label) {
+  DrawCommand cmd;
+  cmd.pipeline.vs = &kPositionVS;
+  cmd.pipeline.fs = &kWhiteFS;
+  cmd.pipeline.raster.cull = CullMode::None;
+  cmd.pipeline.depth_stencil.depth_test = depth;
+  cmd.pipeline.depth_stencil.depth_write = depth;
+  cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
+  cmd.count = count;
+  cmd.label = label;
+  return cmd;
 }
 
 // The forward workload on the default scene at W x H on `threads` threads, costed on `cfg`: each pass's

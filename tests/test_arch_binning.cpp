@@ -59,26 +59,17 @@ std::vector<glm::vec4> rect(float x0, float y0, float x1, float y1, uint32_t W, 
 // DONT_CARE, depth test and writes), and one draw per vertex list.
 PassCost render(const ArchConfig& cfg, uint32_t W, uint32_t H, const std::vector<std::vector<glm::vec4>>& draws,
                 const VertexShader& vs = kNoVaryings, bool with_depth = false) {
-  Device dev;
-  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
-  model->attach_device(&dev);
-  dev.set_observer(model.get());
-  model->begin_frame(0);
+  test::ObservedModel om(cfg);
+  Device& dev = om.dev;
+  ArchModel* const model = om.model.get();
   RenderPassDesc rp = test::colour_pass(dev, W, H, StoreOp::Store);
   if (with_depth) test::add_depth(dev, rp, W, H);
   dev.begin_render_pass(rp);
   for (const std::vector<glm::vec4>& pos : draws) {
     const ResourceId b = dev.create_buffer("pos", pos.size() * 16);
     dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
-    DrawCommand cmd;
+    DrawCommand cmd = test::position_draw(b, uint32_t(pos.size()), with_depth, "test");
     cmd.pipeline.vs = &vs;
-    cmd.pipeline.fs = &kWhiteFS;
-    cmd.pipeline.raster.cull = CullMode::None;
-    cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
-    cmd.pipeline.depth_stencil.depth_test = with_depth;
-    cmd.pipeline.depth_stencil.depth_write = with_depth;
-    cmd.count = uint32_t(pos.size());
-    cmd.label = "test";
     dev.draw(cmd);
   }
   dev.end_render_pass();

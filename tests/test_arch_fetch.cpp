@@ -45,22 +45,13 @@ Result run(const std::string& base, const std::string& fidelity, const std::vect
                                         "test.toml");
   EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
   EXPECT_EQ(cfg.i("geometry.vertex_cache_entries"), 32);
-  Device dev;
-  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
-  model->attach_device(&dev);
-  dev.set_observer(model.get());
-  model->begin_frame(0);
+  test::ObservedModel om(cfg);
+  Device& dev = om.dev;
+  ArchModel* const model = om.model.get();
   dev.begin_render_pass(test::colour_pass(dev, kW, kH, StoreOp::DontCare));
   const ResourceId vb = dev.create_buffer("pos", positions.size() * 16);
   dev.upload_buffer(vb, 0, positions.data(), positions.size() * 16);
-  DrawCommand cmd;
-  cmd.pipeline.vs = &kPositionVS;
-  cmd.pipeline.fs = &kWhiteFS;
-  cmd.pipeline.raster.cull = CullMode::None;
-  cmd.pipeline.depth_stencil.depth_test = false;
-  cmd.pipeline.depth_stencil.depth_write = false;
-  cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
-  cmd.count = uint32_t(positions.size());
+  DrawCommand cmd = test::position_draw(vb, uint32_t(positions.size()), false, "test");
   if (indices) {
     const ResourceId ib = dev.create_buffer("idx", indices->size() * 4);
     dev.upload_buffer(ib, 0, indices->data(), indices->size() * 4);
@@ -68,7 +59,6 @@ Result run(const std::string& base, const std::string& fidelity, const std::vect
     cmd.count = uint32_t(indices->size());
   }
   cmd.instance_count = instances;
-  cmd.label = "test";
   dev.draw(cmd);
   dev.end_render_pass();
   dev.set_observer(nullptr);
@@ -157,28 +147,18 @@ TEST(ArchFetch, ConsecutiveDrawsSharingALineHitIt) {
       const ArchConfig cfg = load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" +
                                                 fidelity + "\"\n[compression]\ncolour = \"none\"\n[cache]\nl2_bytes = 16384\n",
                                             "test.toml");
-      Device dev;
-      std::unique_ptr<ArchModel> model = make_arch_model(cfg);
-      model->attach_device(&dev);
-      dev.set_observer(model.get());
-      model->begin_frame(0);
+      test::ObservedModel om(cfg);
+      Device& dev = om.dev;
+      ArchModel* const model = om.model.get();
       dev.begin_render_pass(test::colour_pass(dev, kW, kH, StoreOp::DontCare));
       const ResourceId vb = dev.create_buffer("pos", pos.size() * 16);
       dev.upload_buffer(vb, 0, pos.data(), pos.size() * 16);
       const ResourceId ib = dev.create_buffer("idx", idx.size() * 4);
       dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
       for (uint32_t first : {0u, 3000u}) {
-        DrawCommand cmd;
-        cmd.pipeline.vs = &kPositionVS;
-        cmd.pipeline.fs = &kWhiteFS;
-        cmd.pipeline.raster.cull = CullMode::None;
-        cmd.pipeline.depth_stencil.depth_test = false;
-        cmd.pipeline.depth_stencil.depth_write = false;
-        cmd.attributes[0] = {vb, 0, 16, AttribFormat::Float4, false};
+        DrawCommand cmd = test::position_draw(vb, 3000, false, "half");
         cmd.index_buffer = ib;
         cmd.first_index = first;
-        cmd.count = 3000;
-        cmd.label = "half";
         dev.draw(cmd);
       }
       dev.end_render_pass();
