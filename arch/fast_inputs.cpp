@@ -61,7 +61,7 @@ TextureMisses get_misses(Reader& in, uint64_t& prev) {
 
 std::string fast_render_key(const CostGrid& g, const HsrRule& r, uint64_t texture_bytes, uint32_t texture_line_bytes,
                             uint32_t texture_ways) {
-  return "render/v2 frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" + std::to_string(g.width) + "x" +
+  return "render/v3 frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" + std::to_string(g.width) + "x" +
          std::to_string(g.height) + " tile=" + std::to_string(g.tile_w) + "x" + std::to_string(g.tile_h) +
          " block=" + std::to_string(g.block_px) + " hsr=" + r.mode + " window=" + std::to_string(r.kill_window) +
          " lrz=" + std::to_string(r.lrz) + "/" + std::to_string(r.lrz_block_px) + " hiz=" + std::to_string(r.hiz) + "/" +
@@ -88,6 +88,10 @@ std::vector<uint8_t> encode_fragments(const FragmentResult& r) {
     varint(b, r.domain_tiles[d]);
     put_misses(b, r.domains[d], prev);
   }
+  // render/v3: the buffer reads' L2 reuse distances, sorted, as deltas.
+  varint(b, r.buffer_reuse_lines.size());
+  uint32_t last = 0;
+  for (uint32_t x : r.buffer_reuse_lines) varint(b, x - last), last = x;
   return b;
 }
 
@@ -110,6 +114,14 @@ FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, 
     if (tile >= tiles) in.fail("a cache domain outside the cost tiles in fast inputs");
     r.domain_tiles[d] = uint32_t(tile);
     r.domains[d] = get_misses(in, prev);
+  }
+  const uint64_t nr = in.count();
+  r.buffer_reuse_lines.reserve(size_t(nr));
+  uint64_t last = 0;
+  for (uint64_t k = 0; k < nr; ++k) {
+    last += in.v();
+    if (last >= 0xFFFFFFFFull) in.fail("a buffer reuse distance out of range in fast inputs");
+    r.buffer_reuse_lines.push_back(uint32_t(last));
   }
   if (in.p != in.end) in.fail("bytes after the fast inputs");
   return r;

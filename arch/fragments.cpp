@@ -334,6 +334,112 @@ void add_quads(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, con
   }
 }
 
+// The fast fidelity's shader buffer reads per cost tile (the rule is in buffer_demand/cost_buffers,
+// model_common.cpp). Only when every buffer byte of the pass's quads came with an address; else the tiles
+// keep zeros and the pass keeps the footprint rule. The first level is the texture cache's sets and ways
+// (the detailed replay's L1, cold per cost tile). A set that receives no more distinct lines than it has
+// ways never evicts, so its misses are exactly its distinct lines, whatever the order: the closed form
+// (every fragment of a tile reading one light list is this case). Only a set that receives more needs
+// the order: an access at LRU stack distance d (distinct other lines since its line's last read) misses
+// when at least `ways` of those d lines share its set. Of the tile's D - 1 other lines, K = (its set's
+// distinct lines) - 1 do, so with the d drawn at random among them that is a hypergeometric tail
+// (the uniform set-conflict term of the texture L2, with the set's real occupancy: exactly 1 when every
+// line in between is in the set, 0 when the set has no more lines than ways). For L2 the pass keeps, in
+// cost-tile order, each tile's distinct lines in first-read order; a line an earlier tile read is a
+// re-reference at the stack distance of that stream (`reuse`, sorted), costed once the L2 share is known.
+// P(X >= w) for X ~ Hypergeometric(N, K, n): of n lines drawn without replacement from N, of which K lie
+// in one set, at least w do.
+double hypergeometric_tail(uint64_t N, uint64_t K, uint64_t n, uint32_t w) {
+  if (K < w || n < w) return 0.0;
+  if (n > N - K && n - (N - K) >= w) return 1.0;  // at least n - (N - K) of them are in the set
+  // P(X = k) from P(X = lo), k rising by the pmf's ratio; lo = the smallest possible k.
+  const uint64_t lo = n > N - K ? n - (N - K) : 0;
+  auto lc = [](double a, double b) { return std::lgamma(a + 1) - std::lgamma(b + 1) - std::lgamma(a - b + 1); };
+  double p = std::exp(lc(double(K), double(lo)) + lc(double(N - K), double(n - lo)) - lc(double(N), double(n)));
+  double below = 0;
+  for (uint64_t k = lo; k < w; ++k) {
+    below += p;
+    p *= double(K - k) * double(n - k) / (double(k + 1) * double(N - K - n + k + 1));
+  }
+  return std::clamp(1.0 - below, 0.0, 1.0);
+}
+
+void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, const TextureCacheShape& tex,
+                      std::vector<FragTile>& tiles, std::vector<uint32_t>& reuse) {
+  uint64_t addressed = 0, counted = 0;
+  for (const QuadStreamSink* s : sinks)
+    if (s) addressed += s->buffer_addressed_bytes;
+  for (const FragTile& f : tiles) counted += f.functional_buffer_bytes;
+  if (addressed == 0 || addressed != counted) return;
+  // Each cost tile's lines of the quads that ran, in the replay's order (a stable counting sort by tile).
+  std::vector<uint64_t> start(tiles.size() + 1, 0);
+  auto for_each_read = [&](auto&& f) {
+    for (const QuadStreamSink* s : sinks) {
+      if (!s) continue;
+      for (size_t k = 0; k < s->buffer_line.size(); ++k) {
+        const QuadRec& q = s->quads[s->buffer_quad[k]];
+        if (q.x >= g.width || q.y >= g.height || !q.shaded()) continue;
+        f(g.tile_of(q.x, q.y), s->buffer_line[k]);
+      }
+    }
+  };
+  for_each_read([&](uint32_t t, uint64_t) { ++start[t + 1]; });
+  for (size_t t = 0; t < tiles.size(); ++t) start[t + 1] += start[t];
+  std::vector<uint64_t> lines(start.back());
+  {
+    std::vector<uint64_t> at(start.begin(), start.end() - 1);
+    for_each_read([&](uint32_t t, uint64_t line) { lines[at[t]++] = line; });
+  }
+  const uint32_t ways = std::max(1u, tex.ways);
+  const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, tex.bytes / std::max(1u, tex.line_bytes) / ways));
+  auto set_of = [&](uint64_t line) { return (line ^ (line >> 17)) & (sets - 1); };  // SetAssocCache's hash
+  std::vector<std::vector<uint64_t>> firsts(tiles.size());  // each tile's distinct lines, first-read order
+  tbb::parallel_for(size_t(0), tiles.size(), [&](size_t t) {
+    const uint64_t n = start[t + 1] - start[t];
+    if (n == 0) return;
+    const uint64_t* stream = lines.data() + start[t];
+    FragTile& f = tiles[t];
+    f.buffer_lines = n;
+    // (line, position) sorted: each line's first read, and the distinct lines per set.
+    std::vector<std::pair<uint64_t, uint32_t>> byline(n);
+    for (uint32_t i = 0; i < n; ++i) byline[i] = {stream[i], i};
+    std::sort(byline.begin(), byline.end());
+    std::vector<uint32_t> first_pos;
+    std::vector<uint32_t> per_set(sets, 0);
+    for (size_t i = 0; i < n; ++i)
+      if (i == 0 || byline[i].first != byline[i - 1].first) first_pos.push_back(byline[i].second), ++per_set[set_of(byline[i].first)];
+    std::sort(first_pos.begin(), first_pos.end());
+    for (uint32_t i : first_pos) firsts[t].push_back(stream[i]);
+    f.buffer_distinct_lines = first_pos.size();
+    bool overflow = false;
+    for (uint32_t d : per_set) overflow |= d > ways;
+    if (!overflow) {
+      f.buffer_l1_misses = f.buffer_distinct_lines;
+      return;
+    }
+    const std::vector<uint32_t> d = stack_distances(std::vector<uint64_t>(stream, stream + n));
+    double misses = 0;
+    for (uint64_t i = 0; i < n; ++i) {
+      const uint64_t set = set_of(stream[i]);
+      if (d[i] == kColdDistance) misses += 1.0;
+      else if (per_set[set] > ways) misses += hypergeometric_tail(first_pos.size() - 1, per_set[set] - 1, d[i], ways);
+    }
+    f.buffer_l1_misses = uint64_t(std::llround(misses));
+  });
+  std::vector<uint64_t> pass;
+  for (size_t t = 0; t < tiles.size(); ++t) {
+    tiles[t].buffer_addressed_bytes = tiles[t].functional_buffer_bytes;
+    pass.insert(pass.end(), firsts[t].begin(), firsts[t].end());
+  }
+  const std::vector<uint32_t> d = stack_distances(pass);
+  size_t at = 0;
+  for (size_t t = 0; t < tiles.size(); ++t)
+    for (size_t i = 0; i < firsts[t].size(); ++i, ++at)
+      if (d[at] == kColdDistance) ++tiles[t].buffer_new_lines;
+      else reuse.push_back(d[at]);
+  std::sort(reuse.begin(), reuse.end());
+}
+
 std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
   if (s.detailed) return std::make_unique<TileTextureCache>(s.bytes, s.line_bytes, s.ways);
   return std::make_unique<TileTextureFootprint>(s.bytes, s.line_bytes, s.ways);
@@ -351,6 +457,8 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
   for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
 
   add_quads(g, sinks, rule, nullptr, out.tiles);
+  // The detailed and sampled fidelities replay buffer reads access by access (buffer_demand).
+  if (!tex.detailed && !tex.detailed_tiles) add_buffer_lines(g, sinks, tex, out.tiles, out.buffer_reuse_lines);
 
   // Cache domains in (tile, block row, block column) order, each a cold texture cache over the reads of
   // its quads that still ran, in submission order.

@@ -74,7 +74,7 @@ class QuadStreamSink final : public TexelSink {
   void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
   // The tile's subpass ended (its final counters): quads of the next subpass never hide these.
   void end_subpass(const Counters& c);
-  // Shader buffer reads (only with wants_buffer_reads, set by the detailed fidelity): each quad's
+  // Shader buffer reads (only with wants_buffer_reads, set by the fast and detailed fidelities): each quad's
   // distinct buffer lines (texture line size), once each in first-read order, as (quad, line) pairs in
   // quad order, beside its texture lines, so the kills that remove a quad remove its reads.
   void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override;
@@ -143,6 +143,13 @@ struct FragTile {
   uint64_t texels = 0, lights = 0, blend_ops = 0, buffer_bytes = 0;  // of the quads that ran
   uint64_t late_shaded = 0;       // zs.early_z off: depth-failed fragments shaded anyway
   uint64_t functional_buffer_bytes = 0;  // buffer reads of all its quads, killed ones included
+  // Shader buffer reads by line (texture-line size), when every buffer byte of the pass's quads came with
+  // an address (else all 0; fast fidelity only): the addressed bytes (= functional_buffer_bytes then), the
+  // per-quad distinct lines of the quads that ran (first-level accesses), the tile's distinct lines, the
+  // fast rule's first-level misses, and how many of its distinct lines no earlier cost tile read (their
+  // sum over tiles: the pass's distinct lines).
+  uint64_t buffer_addressed_bytes = 0, buffer_lines = 0, buffer_distinct_lines = 0, buffer_l1_misses = 0,
+           buffer_new_lines = 0;
   Kills kills;
 };
 
@@ -153,6 +160,9 @@ struct FragmentResult {
   // With TextureCacheShape::detailed_tiles: each domain of a sampled tile through the detailed cache as
   // well (empty for the other domains).
   std::vector<TextureMisses> detailed_domains;
+  // Fast fidelity, addressed buffer reads: LRU stack distances (lines) of the re-references in the stream
+  // of each cost tile's distinct lines, tiles in order; sorted ascending (add_buffer_lines).
+  std::vector<uint32_t> buffer_reuse_lines;
 };
 
 struct TextureCacheShape {

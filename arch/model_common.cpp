@@ -879,8 +879,8 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
       const int shift = std::countr_zero(std::bit_floor(uint32_t(cfg_.i("cache.texture_line_bytes"))));
       q->begin(grid_, (tile_index % tx) * T, (tile_index / tx) * T, shift, hsr_.kill_window);
       // Buffer reads per access in the detailed and sampled fidelities (buffers are not among the sampled
-      // caches: at any rate they replay whole); fast: the footprint rule.
-      q->wants_buffer_reads = detailed_;
+      // caches: at any rate they replay whole); fast: their lines per cost tile (add_buffer_lines).
+      q->wants_buffer_reads = true;
       quad_sink_used_[tile_index] = 1;
     }
     return q.get();
@@ -960,6 +960,7 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
     domain_textures_ = std::move(res.domains);
     domain_tiles_ = std::move(res.domain_tiles);
     detailed_domains_.clear();
+    buffer_reuse_lines_ = std::move(res.buffer_reuse_lines);
     return std::move(res.tiles);
   }
   std::vector<QuadStreamSink*> sinks;
@@ -980,6 +981,7 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
   domain_textures_ = std::move(res.domains);
   domain_tiles_ = std::move(res.domain_tiles);
   detailed_domains_ = std::move(res.detailed_domains);
+  buffer_reuse_lines_ = std::move(res.buffer_reuse_lines);
   return std::move(res.tiles);
 }
 
@@ -1705,6 +1707,22 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
       return out;
     }
   }
+  if (frag && !frag->empty() && !detailed_) {
+    // Fast, when every buffer byte the pass read came with an address: per cost tile the first-level
+    // misses of add_buffer_lines (fragments.cpp: a set's distinct lines while they fit its ways, else by
+    // the set-conflict term of each access's stack distance), and the pass's distinct lines; L2 in
+    // cost_buffers.
+    uint64_t addressed = 0, misses = 0, lines = 0;
+    for (const FragTile& f : *frag) addressed += f.buffer_addressed_bytes, misses += f.buffer_l1_misses, lines += f.buffer_new_lines;
+    if (addressed == c.buffer_bytes_read) {
+      const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
+      out.by_lines = true;
+      out.frag = frag;
+      out.l2_reads = double(misses) * l1_line;
+      out.distinct = double(lines) * l1_line;
+      return out;
+    }
+  }
   if (frag && footprint && width_ && height_) {
     const double l1 = double(cfg_.i("cache.texture_bytes"));
     const double share = double(grid_.tile_w) * grid_.tile_h / (double(width_) * height_);
@@ -1746,6 +1764,19 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
         if (!(share && l2.access_line(m))) missed += line;
     }
     misses = double(missed);
+  } else if (d.by_lines) {
+    // Fast, by lines: each line's first read in the pass misses; a line an earlier cost tile read misses
+    // with the set-conflict term of its distance in the stream of the tiles' distinct lines (a tile reads
+    // its light list and its lights' records once through L1 while they fit it); a tile's further L1
+    // misses of its own lines come back at a distance of at most its distinct lines: they hit while
+    // those fit what the share's LRU holds, else miss as a cyclic stream in an LRU does.
+    const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+    const double share = double(l2_share(l2_buf_)), held = lru_held_bytes(share, line, ways);
+    const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
+    misses = reuse_misses(d.distinct, buffer_reuse_lines_, share, uint32_t(l1_line), ways);
+    for (const FragTile& f : *d.frag)
+      if (f.buffer_l1_misses > f.buffer_distinct_lines && double(f.buffer_distinct_lines) * l1_line > held)
+        misses += double(f.buffer_l1_misses - f.buffer_distinct_lines) * l1_line;
   } else {
     misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
   }

@@ -339,6 +339,9 @@ class ObservingModel : public ArchModel {
     // misses (texture-line numbers) in cost-tile order, for an LRU of the buffers' L2 share.
     bool replayed = false;
     std::vector<uint64_t> l1_miss_lines;
+    // Fast fidelity, the same passes: l2_reads and distinct come from the per-tile lines (add_buffer_lines).
+    bool by_lines = false;
+    const std::vector<FragTile>* frag = nullptr;
   };
   BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
   // Shader buffer traffic (buffer_bytes_read/written) through the shared L2 into the `buffer` category.
@@ -451,6 +454,7 @@ class ObservingModel : public ArchModel {
   std::vector<std::unique_ptr<QuadStreamSink>> quad_sinks_;
   std::vector<uint8_t> quad_sink_used_;
   std::vector<TextureMisses> domain_textures_;  // this render pass's cache domains, in order
+  std::vector<uint32_t> buffer_reuse_lines_;     // fast, addressed buffer reads (FragmentResult)
   HsrRule hsr_;
   // The texture caches' L2 accesses of this pass in stream order: for each, the lines the units
   // strictly between it and the last unit that sent the same line sent (0: the same unit; kColdGap: the

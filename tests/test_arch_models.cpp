@@ -658,6 +658,101 @@ TEST(ArchBufferReads, PerPixelAddressesReadTheirLinesAndHiddenQuadsReadNothing) 
   }
 }
 
+// Every shaded lane reads the same list: uniforms.x records of uniforms.z bytes at uniforms.y-byte steps
+// of buffer binding 0, in that order (a light loop over one tile's list).
+class SameListFS final : public FragmentShader {
+ public:
+  const char* name() const override { return "test_arch.same_list_fs"; }
+  ShaderCost cost() const override { return {}; }
+  void run(FragmentQuad& q) const override {
+    const glm::uvec4 u = q.res->u<glm::uvec4>();
+    TexelSink* sink = buffer_sink(q.sampling);
+    for (int lane = 0; lane < 4; ++lane) {
+      q.color[0][lane] = glm::vec4(1.0f);
+      if (!((q.live >> lane) & 1)) continue;
+      for (uint32_t k = 0; k < u.x; ++k) {
+        q.counters->buffer_bytes_read += u.z;
+        const uint64_t at = q.res->buffers[0]->base_address + uint64_t(k) * u.y;
+        if (sink) sink->on_buffer_reads(&at, 1, u.z);
+      }
+    }
+  }
+};
+const SameListFS kSameListFS;
+
+// The fast fidelity's buffer rule against the detailed LRU replay, by hand. L1 4096 B, 4 ways, 64-B lines:
+// 16 sets. Every fragment of a 64x64 full-screen rect reads the same `records` 16-B records at `step` B.
+// A quad reads each line once (its lanes read the same records), so the first level sees
+// records x quads lines. At a 1024-B step the records are 16 lines apart, all in one set: 4 fit its 4 ways
+// (each of the 4 cost tiles, 32x32 work blocks, misses them once: 16 L2 requests), 5 do not and the
+// cyclic order misses on every read (5 x quads requests). At a 64-B step 5 records are 5 lines in 5 sets:
+// 5 per cost tile. L2 holds the few lines, so DRAM reads each distinct line once. Both fidelities alike.
+TEST(ArchBufferReads, FastRuleMatchesTheLruWhenEveryFragmentReadsTheSameList) {
+  struct Case {
+    uint32_t records, step;
+    bool per_quad;          // expected first-level misses: records x quads (else records x 4 cost tiles)
+  } cases[] = {{4, 1024, false}, {5, 1024, true}, {5, 64, false}};
+  for (const char* fidelity : {"detailed", "fast"})
+    for (const Case& k : cases) {
+      Rig rig(arch("desktop-imr", std::string("[model]\nfidelity = \"") + fidelity +
+                                      "\"\n[cache]\ntexture_bytes = 4096\ntexture_ways = 4\ntexture_line_bytes = 64\nl2_line_bytes = 64\n"));
+      const ResourceId c = rig.texture(Format::RGBA8, 64, 64);
+      const ResourceId list = rig.dev.create_buffer("list", 8192);
+      const uint64_t base = rig.dev.buffer(list).base_address;
+      ASSERT_EQ(base % 64, 0u);
+      // The precondition of "one set": the hash's high term (line >> 17) is the same for every line read.
+      ASSERT_EQ((base >> 6) >> 17, ((base + 4 * 1024) >> 6) >> 17);
+      rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+      const std::vector<glm::vec4> pos = rect(0, 0, 64, 64, 0.5f, 64, 64);
+      const ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
+      rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+      DrawCommand cmd;
+      cmd.pipeline.vs = &kClipVS;
+      cmd.pipeline.fs = &kSameListFS;
+      cmd.pipeline.raster.cull = CullMode::None;
+      cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+      cmd.count = uint32_t(pos.size());
+      cmd.bindings.buffers[0] = list;
+      cmd.bindings.set_uniforms(glm::uvec4(k.records, k.step, 16, 0));
+      cmd.label = "list";
+      rig.dev.draw(cmd);
+      rig.dev.end_render_pass();
+      const Counters& fc = rig.dev.passes().back().counters;
+      ASSERT_EQ(fc.buffer_bytes_read, 4096u * k.records * 16);
+      const PassCost& p = rig.model->last_pass();
+      const double expected = k.per_quad ? double(k.records) * double(fc.quads) : double(k.records) * 4;
+      EXPECT_EQ(p.latency.l2_requests, expected) << fidelity << " " << k.records << " @" << k.step;
+      EXPECT_EQ(bytes(p, Traffic::Buffer), uint64_t(k.records) * 64) << fidelity << " " << k.records << " @" << k.step;
+      EXPECT_EQ(p.latency.dram_misses, double(k.records)) << fidelity;
+    }
+}
+
+// The per-pixel and hidden-layer cases of the replay, at the fast fidelity: the same bytes by hand.
+TEST(ArchBufferReads, FastRuleReadsPerPixelLinesAndNothingForHiddenQuads) {
+  const std::string fast = "[model]\nfidelity = \"fast\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n";
+  {
+    Rig rig(arch("desktop-imr", fast));
+    const ResourceId c = rig.texture(Format::RGBA8, 64, 64);
+    const ResourceId storage = rig.dev.create_buffer("storage", 4096 * 64);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    addressed_draw(rig, storage, 64, 4);
+    rig.dev.end_render_pass();
+    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::Buffer), 262144u);
+  }
+  {
+    Rig rig(arch("apple-like", fast));
+    const ResourceId c = rig.texture(Format::RGBA8, 64, 64);
+    const ResourceId under = rig.dev.create_buffer("under", 4096 * 64), over = rig.dev.create_buffer("over", 4096 * 64);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    addressed_draw(rig, under, 64, 4);
+    addressed_draw(rig, over, 64, 4);
+    rig.dev.end_render_pass();
+    const PassCost& p = rig.model->last_pass();
+    ASSERT_EQ(p.kills.hsr, 4096u);
+    EXPECT_EQ(bytes(p, Traffic::Buffer), 262144u);
+  }
+}
+
 namespace {
 // Reads texture binding 0 at the pixel (as a texture, not an input attachment).
 class SampleOwnTargetFS final : public FragmentShader {

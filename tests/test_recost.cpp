@@ -400,7 +400,7 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
   std::string f = slurp(ev);
   bool cut = false;
   rewrite_fast_inputs(f, [&](const std::string& key, std::vector<uint8_t>& blob) {
-    if (!cut && key.rfind("render/v2", 0) == 0) blob.pop_back(), cut = true;
+    if (!cut && key.rfind("render/v3", 0) == 0) blob.pop_back(), cut = true;
   });
   ASSERT_TRUE(cut);
   const std::string bad = d + "/bad_blob.tsev";
