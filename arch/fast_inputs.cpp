@@ -92,6 +92,9 @@ std::vector<uint8_t> encode_fragments(const FragmentResult& r) {
   varint(b, r.buffer_reuse_lines.size());
   uint32_t last = 0;
   for (uint32_t x : r.buffer_reuse_lines) varint(b, x - last), last = x;
+  varint(b, r.buffer_conflict_misses.size());
+  last = 0;
+  for (const auto& [dist, w] : r.buffer_conflict_misses) varint(b, dist - last), varint(b, w), last = dist;
   return b;
 }
 
@@ -122,6 +125,15 @@ FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, 
     last += in.v();
     if (last >= 0xFFFFFFFFull) in.fail("a buffer reuse distance out of range in fast inputs");
     r.buffer_reuse_lines.push_back(uint32_t(last));
+  }
+  const uint64_t nc = in.count();
+  r.buffer_conflict_misses.reserve(size_t(nc));
+  last = 0;
+  for (uint64_t k = 0; k < nc; ++k) {
+    last += in.v();
+    const uint64_t w = in.v();
+    if (last >= 0xFFFFFFFFull) in.fail("a buffer conflict distance out of range in fast inputs");
+    r.buffer_conflict_misses.emplace_back(uint32_t(last), w);
   }
   if (in.p != in.end) in.fail("bytes after the fast inputs");
   return r;

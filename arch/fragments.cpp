@@ -9,6 +9,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <map>
 
 #include "model_parts.h"
 
@@ -344,7 +345,9 @@ void add_quads(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, con
 // when at least `ways` of those d lines share its set. Of the tile's D - 1 other lines, K = (its set's
 // distinct lines) - 1 do, so with the d drawn at random among them that is a hypergeometric tail
 // (the uniform set-conflict term of the texture L2, with the set's real occupancy: exactly 1 when every
-// line in between is in the set, 0 when the set has no more lines than ways). For L2 the pass keeps, in
+// line in between is in the set, 0 when the set has no more lines than ways). These conflict misses go
+// to L2 again: the pass keeps their mass by stack distance (`conflict`), costed once the share is known.
+// For L2 the pass keeps, in
 // cost-tile order, each tile's distinct lines in first-read order; a line an earlier tile read is a
 // re-reference at the stack distance of that stream (`reuse`, sorted), costed once the L2 share is known.
 // P(X >= w) for X ~ Hypergeometric(N, K, n): of n lines drawn without replacement from N, of which K lie
@@ -365,7 +368,8 @@ double hypergeometric_tail(uint64_t N, uint64_t K, uint64_t n, uint32_t w) {
 }
 
 void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, const TextureCacheShape& tex,
-                      std::vector<FragTile>& tiles, std::vector<uint32_t>& reuse) {
+                      std::vector<FragTile>& tiles, std::vector<uint32_t>& reuse,
+                      std::vector<std::pair<uint32_t, uint64_t>>& conflict) {
   uint64_t addressed = 0, counted = 0;
   for (const QuadStreamSink* s : sinks)
     if (s) addressed += s->buffer_addressed_bytes;
@@ -394,6 +398,7 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
   const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, tex.bytes / std::max(1u, tex.line_bytes) / ways));
   auto set_of = [&](uint64_t line) { return (line ^ (line >> 17)) & (sets - 1); };  // SetAssocCache's hash
   std::vector<std::vector<uint64_t>> firsts(tiles.size());  // each tile's distinct lines, first-read order
+  std::vector<std::vector<std::pair<uint32_t, double>>> conflicts(tiles.size());  // (distance, miss probability)
   tbb::parallel_for(size_t(0), tiles.size(), [&](size_t t) {
     const uint64_t n = start[t + 1] - start[t];
     if (n == 0) return;
@@ -421,11 +426,21 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
     double misses = 0;
     for (uint64_t i = 0; i < n; ++i) {
       const uint64_t set = set_of(stream[i]);
-      if (d[i] == kColdDistance) misses += 1.0;
-      else if (per_set[set] > ways) misses += hypergeometric_tail(first_pos.size() - 1, per_set[set] - 1, d[i], ways);
+      if (d[i] == kColdDistance) {
+        misses += 1.0;
+      } else if (per_set[set] > ways) {
+        const double p = hypergeometric_tail(first_pos.size() - 1, per_set[set] - 1, d[i], ways);
+        if (p > 0) misses += p, conflicts[t].emplace_back(d[i], p);
+      }
     }
     f.buffer_l1_misses = uint64_t(std::llround(misses));
   });
+  // The conflict misses by distance, summed in tile order (the same sums for any thread count).
+  std::map<uint32_t, double> by_distance;
+  for (const auto& c : conflicts)
+    for (const auto& [dist, p] : c) by_distance[dist] += p;
+  for (const auto& [dist, p] : by_distance)
+    if (const uint64_t w = uint64_t(std::llround(p * FragmentResult::kMissUnit))) conflict.emplace_back(dist, w);
   std::vector<uint64_t> pass;
   for (size_t t = 0; t < tiles.size(); ++t) {
     tiles[t].buffer_addressed_bytes = tiles[t].functional_buffer_bytes;
@@ -458,7 +473,7 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
 
   add_quads(g, sinks, rule, nullptr, out.tiles);
   // The detailed and sampled fidelities replay buffer reads access by access (buffer_demand).
-  if (!tex.detailed && !tex.detailed_tiles) add_buffer_lines(g, sinks, tex, out.tiles, out.buffer_reuse_lines);
+  if (!tex.detailed && !tex.detailed_tiles) add_buffer_lines(g, sinks, tex, out.tiles, out.buffer_reuse_lines, out.buffer_conflict_misses);
 
   // Cache domains in (tile, block row, block column) order, each a cold texture cache over the reads of
   // its quads that still ran, in submission order.

@@ -163,6 +163,10 @@ struct FragmentResult {
   // Fast fidelity, addressed buffer reads: LRU stack distances (lines) of the re-references in the stream
   // of each cost tile's distinct lines, tiles in order; sorted ascending (add_buffer_lines).
   std::vector<uint32_t> buffer_reuse_lines;
+  // And the first level's conflict misses (beyond each tile's distinct lines): per stack distance in
+  // its tile's stream (ascending), their expected count in units of 1 / kMissUnit.
+  static constexpr double kMissUnit = 65536.0;
+  std::vector<std::pair<uint32_t, uint64_t>> buffer_conflict_misses;
 };
 
 struct TextureCacheShape {

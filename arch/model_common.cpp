@@ -961,6 +961,7 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
     domain_tiles_ = std::move(res.domain_tiles);
     detailed_domains_.clear();
     buffer_reuse_lines_ = std::move(res.buffer_reuse_lines);
+    buffer_conflict_misses_ = std::move(res.buffer_conflict_misses);
     return std::move(res.tiles);
   }
   std::vector<QuadStreamSink*> sinks;
@@ -982,6 +983,7 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
   domain_tiles_ = std::move(res.domain_tiles);
   detailed_domains_ = std::move(res.detailed_domains);
   buffer_reuse_lines_ = std::move(res.buffer_reuse_lines);
+  buffer_conflict_misses_ = std::move(res.buffer_conflict_misses);
   return std::move(res.tiles);
 }
 
@@ -1717,7 +1719,6 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
     if (addressed == c.buffer_bytes_read) {
       const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
       out.by_lines = true;
-      out.frag = frag;
       out.l2_reads = double(misses) * l1_line;
       out.distinct = double(lines) * l1_line;
       return out;
@@ -1766,17 +1767,21 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
     misses = double(missed);
   } else if (d.by_lines) {
     // Fast, by lines: each line's first read in the pass misses; a line an earlier cost tile read misses
-    // with the set-conflict term of its distance in the stream of the tiles' distinct lines (a tile reads
-    // its light list and its lights' records once through L1 while they fit it); a tile's further L1
-    // misses of its own lines come back at a distance of at most its distinct lines: they hit while
-    // those fit what the share's LRU holds, else miss as a cyclic stream in an LRU does.
+    // when its distance in the stream of the tiles' distinct lines reaches what the share's LRU holds
+    // (fully associative: the lines a light loop reads are a few contiguous arrays, which the set hash
+    // spreads evenly, so a set holds its part of them until the distance reaches the capacity; the
+    // binomial set-conflict term, which assumes random placement, gave about 4x the replay's re-read misses on
+    // desktop-imr's deferred lighting); a tile's L1 conflict misses of its own lines likewise by their
+    // distance in its stream (an upper bound of the distance in what reaches L2).
     const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
-    const double share = double(l2_share(l2_buf_)), held = lru_held_bytes(share, line, ways);
     const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
-    misses = reuse_misses(d.distinct, buffer_reuse_lines_, share, uint32_t(l1_line), ways);
-    for (const FragTile& f : *d.frag)
-      if (f.buffer_l1_misses > f.buffer_distinct_lines && double(f.buffer_distinct_lines) * l1_line > held)
-        misses += double(f.buffer_l1_misses - f.buffer_distinct_lines) * l1_line;
+    const double held = lru_held_bytes(double(l2_share(l2_buf_)), line, ways);
+    const uint32_t held_lines = uint32_t(held / l1_line);
+    misses = reuse_misses(d.distinct, buffer_reuse_lines_, held, uint32_t(l1_line), std::max(1u, held_lines));
+    uint64_t conflict = 0;
+    for (const auto& [dist, w] : buffer_conflict_misses_)
+      if (dist >= held_lines) conflict += w;
+    misses += double(conflict) / FragmentResult::kMissUnit * l1_line;
   } else {
     misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
   }

@@ -341,7 +341,6 @@ class ObservingModel : public ArchModel {
     std::vector<uint64_t> l1_miss_lines;
     // Fast fidelity, the same passes: l2_reads and distinct come from the per-tile lines (add_buffer_lines).
     bool by_lines = false;
-    const std::vector<FragTile>* frag = nullptr;
   };
   BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
   // Shader buffer traffic (buffer_bytes_read/written) through the shared L2 into the `buffer` category.
@@ -455,6 +454,7 @@ class ObservingModel : public ArchModel {
   std::vector<uint8_t> quad_sink_used_;
   std::vector<TextureMisses> domain_textures_;  // this render pass's cache domains, in order
   std::vector<uint32_t> buffer_reuse_lines_;     // fast, addressed buffer reads (FragmentResult)
+  std::vector<std::pair<uint32_t, uint64_t>> buffer_conflict_misses_;
   HsrRule hsr_;
   // The texture caches' L2 accesses of this pass in stream order: for each, the lines the units
   // strictly between it and the last unit that sent the same line sent (0: the same unit; kColdGap: the
