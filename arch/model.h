@@ -86,6 +86,11 @@ struct PassCost {
   } schedule;
   // Tilers' binning: (primitive, tile) pairs of the bounds, the visibility stream (Adreno) written in
   // binning and read by the bins, and the vertices shaded again in the fragment phase (per bin, or DVS).
+  // Detailed fidelity: uniform-block fetches of the pass's draws and dispatches (one per block per draw),
+  // the bytes they ask of L2 (whole lines) and the bytes L2 missed (in the `buffer` category).
+  struct UniformReads {
+    uint64_t blocks = 0, l2_bytes = 0, dram_bytes = 0;
+  } uniform_reads;
   struct Binning {
     uint64_t primitive_tile_pairs = 0;
     uint64_t visibility_stream_write_bytes = 0, visibility_stream_read_bytes = 0;
@@ -162,6 +167,10 @@ struct DrawCost {
   bool writes_color = false;        // a fragment shader with a colour write mask
   bool writes_depth = false;        // depth test with depth writes
   uint64_t invocations = 0;         // dispatches: workgroups x local size (the shader cost is in `fs`)
+  // Uniform blocks the draw or dispatch reads (detailed fidelity: fetched once each through L2): its own
+  // uniform bytes (Bindings::uniforms) and the bound view block's buffer (address and size; 0 = none).
+  uint32_t uniform_bytes = 0;
+  uint64_t view_block_address = 0, view_block_bytes = 0;
   // Draws: vertex shader invocations of all instances through a FIFO post-transform cache of
   // geometry.vertex_cache_entries on the index stream (every vertex when non-indexed); -1 = unknown.
   int64_t vertices_shaded = -1;
@@ -205,6 +214,8 @@ class ArchModel : public PipelineObserver {
   void finish_pass(PassCost cost);
   // The draw's index and vertex fetch lines into d.fetch_lines (see DrawCost).
   void fetch_stream(const DrawCommand& cmd, DrawCost& d) const;
+  // The uniform blocks of a draw's or dispatch's bindings into d.uniform_bytes / view_block_*.
+  void uniform_blocks(const Bindings& b, DrawCost& d) const;
   const ArchConfig cfg_;
   const Device* dev_ = nullptr;
   FastInputs* fast_inputs_ = nullptr;

@@ -90,6 +90,8 @@ nlohmann::json PassCost::to_json() const {
                     {"partial_render_cycles", uint64_t(std::llround(binning.flush_cycles))},
                     {"overlapped_cycles", uint64_t(std::llround(binning.overlapped_cycles))}};
   j["partial_renders"] = partial_renders;
+  if (uniform_reads.blocks)
+    j["uniform_reads"] = {{"blocks", uniform_reads.blocks}, {"l2_bytes", uniform_reads.l2_bytes}, {"dram_bytes", uniform_reads.dram_bytes}};
   if (latency.l2_requests > 0)
     j["latency"] = {{"l2_requests", uint64_t(std::llround(latency.l2_requests))},
                     {"dram_misses", uint64_t(std::llround(latency.dram_misses))},
@@ -163,6 +165,9 @@ void PassCost::accumulate(const PassCost& p) {
   latency.resident_warps_per_core = std::max(latency.resident_warps_per_core, p.latency.resident_warps_per_core);
   latency.warps_in_flight = std::max(latency.warps_in_flight, p.latency.warps_in_flight);
   partial_renders += p.partial_renders;
+  uniform_reads.blocks += p.uniform_reads.blocks;
+  uniform_reads.l2_bytes += p.uniform_reads.l2_bytes;
+  uniform_reads.dram_bytes += p.uniform_reads.dram_bytes;
   render_pass_splits += p.render_pass_splits;
   skipped_empty_tiles += p.skipped_empty_tiles;
   if (p.tile_sampling.on) {
@@ -209,6 +214,7 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   for (ResourceId t : cmd.bindings.textures)
     if (t != kNoResource) d.textures.push_back(t);
   d.subpass = subpass_;
+  if (cmd.count >= 3) uniform_blocks(cmd.bindings, d);
   if (cmd.pipeline.fs)
     for (const BlendTarget& b : cmd.pipeline.blend) d.writes_color = d.writes_color || b.write_mask != 0;
   d.writes_depth = cmd.pipeline.depth_stencil.depth_test && cmd.pipeline.depth_stencil.depth_write;
@@ -282,8 +288,18 @@ void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
   d.fetch_instances = cmd.instance_count;
 }
 
+void ArchModel::uniform_blocks(const Bindings& b, DrawCost& d) const {
+  d.uniform_bytes = uint32_t(b.uniforms.size());
+  if (b.view != kNoResource && dev_) {
+    const Buffer& v = const_cast<Device*>(dev_)->buffer(b.view);  // Device::buffer has no const overload; only read
+    d.view_block_address = v.base_address;
+    d.view_block_bytes = v.bytes.size();
+  }
+}
+
 void ArchModel::on_dispatch(const DispatchCommand& cmd) {
   DrawCost d;
+  if (uint64_t(cmd.groups.x) * cmd.groups.y * cmd.groups.z != 0) uniform_blocks(cmd.bindings, d);
   if (cmd.cs) {
     d.fs = cmd.cs->dispatch_cost(cmd.bindings.uniforms);  // loop counts in uniforms set the cost
     const glm::uvec3 ls = cmd.cs->local_size();
@@ -893,6 +909,9 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
     const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
     if (detailed_) t->texture = std::make_unique<TileTextureCache>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
     else t->texture = std::make_unique<TileTextureFootprint>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
+    // The chunk's buffer reads per access in the detailed and sampled fidelities, as a render pass's.
+    t->texture->wants_buffer_reads = detailed_;
+    t->texture->buffer_line_shift = std::countr_zero(std::bit_floor(line));
   }
   return t->texture.get();
 }
@@ -1639,6 +1658,7 @@ uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) c
 ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {
   const Counters& c = r.counters;
   BufferDemand out;
+  if (detailed_) uniform_lines(out);
   if (c.buffer_bytes_read == 0) return out;
   const uint64_t written_before = frame_buffer_written_bytes_;
   // Reads: the footprint is at most the distinct buffers bound to the pass's draws and dispatches.
@@ -1667,6 +1687,33 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   // tile's light lists); what misses it goes to L2. Reads of quads HSR/FPK/LRZ killed never happen;
   // reads outside quads (none today) go to L2 as they are.
   double l2_reads = reads;
+  if (compute_pass_ && detailed_ && !fast_blob_) {
+    // Detailed compute pass whose every buffer byte came with an address: each workgroup chunk's lines
+    // through a cold L1 LRU (as a cost tile's), chunks in launch order; the misses go to L2.
+    uint64_t addressed = 0;
+    for (const auto& t : raster_tiles_)
+      if (t && t->texture) addressed += t->texture->buffer_addressed_bytes;
+    if (addressed == c.buffer_bytes_read) {
+      const uint64_t l1_bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+      const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), ways = uint32_t(cfg_.i("cache.texture_ways"));
+      std::vector<std::vector<uint64_t>> chunk_misses(raster_tiles_.size());
+      tbb::parallel_for(size_t(0), raster_tiles_.size(), [&](size_t i) {
+        const auto& t = raster_tiles_[i];
+        if (!t || !t->texture || t->texture->buffer_lines.empty()) return;
+        SetAssocCache l1(l1_bytes, l1_line, ways);
+        for (uint64_t l : t->texture->buffer_lines)
+          if (!l1.access_line(l)) chunk_misses[i].push_back(l);
+      });
+      for (const std::vector<uint64_t>& m : chunk_misses) out.l1_miss_lines.insert(out.l1_miss_lines.end(), m.begin(), m.end());
+      std::vector<uint64_t> distinct = out.l1_miss_lines;
+      std::sort(distinct.begin(), distinct.end());
+      distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+      out.replayed = true;
+      out.l2_reads = double(out.l1_miss_lines.size()) * l1_line;
+      out.distinct = double(distinct.size()) * l1_line;
+      return out;
+    }
+  }
   if (frag && !frag->empty() && detailed_ && !fast_blob_) {
     // Detailed: when every buffer byte the pass read came with an address, each cost tile's reads of
     // the quads that ran go through an L1 LRU (cache.texture_bytes), in submission order per raster
@@ -1724,31 +1771,68 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   return out;
 }
 
+void ObservingModel::uniform_lines(BufferDemand& out) const {
+  // Assumptions (Tessera): a draw's or dispatch's uniform blocks are fetched once per draw through L2 into
+  // the cores' constant storage (as Mali's and Adreno's constant-fetch units do ahead of the warps), in whole
+  // L2 lines, before its shaders' buffer reads. Its own uniforms were written by the CPU for this draw
+  // alone: a fresh line-aligned slot of an upload ring (never in L2 before); the view block is the bound
+  // buffer, read whole, shared by the view's draws.
+  const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
+  out.line_bytes = double(line);
+  // The ring's slots: above any device allocation, per pass from 0 (each slot is fresh either way).
+  constexpr uint64_t kRingBase = uint64_t(1) << 62;
+  uint64_t ring = kRingBase / line;
+  for (const DrawCost& d : draws_) {
+    if (d.view_block_bytes) {
+      for (uint64_t l = d.view_block_address / line; l <= (d.view_block_address + d.view_block_bytes - 1) / line; ++l)
+        out.uniform_lines.push_back(l);
+      ++out.uniform_blocks;
+    }
+    if (d.uniform_bytes) {
+      for (uint64_t k = 0; k < (d.uniform_bytes + line - 1) / line; ++k) out.uniform_lines.push_back(ring++);
+      ++out.uniform_blocks;
+    }
+  }
+  std::vector<uint64_t> distinct = out.uniform_lines;
+  std::sort(distinct.begin(), distinct.end());
+  out.uniform_distinct = double(std::unique(distinct.begin(), distinct.end()) - distinct.begin()) * double(line);
+}
+
 void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const {
   const Counters& c = r.counters;
   // Writes are written back to DRAM once each (write-back L2; a light list is written once).
   cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
   frame_buffer_written_bytes_ += c.buffer_bytes_written;
-  if (c.buffer_bytes_read == 0) return;
+  if (c.buffer_bytes_read == 0 && d.uniform_lines.empty()) return;
   // L2 misses: the distinct bytes once, re-reads as far as the buffers' share of the shared L2 holds them
-  // (detailed, addressed reads: the first level's misses through an LRU of that share).
+  // (detailed, addressed reads: the first level's misses through an LRU of that share, after the
+  // uniform fetches of the pass's draws).
   double misses = 0;
-  if (d.replayed) {
+  if (d.replayed || !d.uniform_lines.empty()) {
     const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes"));
     const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
     const uint64_t share = l2_share(l2_buf_);
     SetAssocCache l2(std::max<uint64_t>(share, line), line, ways);
-    const int s1 = std::countr_zero(std::bit_floor(l1_line)), s2 = std::countr_zero(std::bit_floor(line));
-    uint64_t missed = 0;
-    for (uint64_t l : d.l1_miss_lines) {
-      const uint64_t a = l << s1;
-      for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m)
-        if (!(share && l2.access_line(m))) missed += line;
+    uint64_t uniform_missed = 0;
+    for (uint64_t m : d.uniform_lines)
+      if (!(share && l2.access_line(m))) uniform_missed += line;
+    cost.uniform_reads.blocks += d.uniform_blocks;
+    cost.uniform_reads.l2_bytes += uint64_t(d.uniform_lines.size()) * line;
+    cost.uniform_reads.dram_bytes += uniform_missed;
+    cost.add_read(Traffic::Buffer, uniform_missed);
+    if (d.replayed) {
+      const int s1 = std::countr_zero(std::bit_floor(l1_line)), s2 = std::countr_zero(std::bit_floor(line));
+      uint64_t missed = 0;
+      for (uint64_t l : d.l1_miss_lines) {
+        const uint64_t a = l << s1;
+        for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m)
+          if (!(share && l2.access_line(m))) missed += line;
+      }
+      misses = double(missed);
     }
-    misses = double(missed);
-  } else {
-    misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
   }
+  if (c.buffer_bytes_read == 0) return;
+  if (!d.replayed) misses = footprint_misses(d.l2_reads, d.distinct, d.distinct, double(l2_share(l2_buf_)));
   cost.add_read(Traffic::Buffer, uint64_t(std::llround(misses)));
   // Buffer loads wait as texel reads do: one request per L2 line of what the first level missed.
   const double line = double(cfg_.i("cache.l2_line_bytes"));

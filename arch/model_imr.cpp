@@ -238,7 +238,7 @@ ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r
   double tex_sent = 0;
   const double tex = texture_footprint_bytes(&tex_sent);
   l2_tex_ = l2_.add(tex, tex_sent);
-  l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
+  l2_buf_ = l2_.add(buffers.l2_footprint(), buffers.l2_accessed());
   l2_targets_.clear();
   for (const TargetDemand& t : direct_target_demand(r, frag)) l2_targets_.push_back(l2_.add(t.footprint, t.accessed));
   // Vertex and index fetch (charged before) and stores stream through L2: each byte once.
@@ -407,7 +407,7 @@ void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
   double tex_sent = 0;
   const double tex = texture_footprint_bytes(&tex_sent);
   l2_tex_ = l2_.add(tex, tex_sent);
-  l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
+  l2_buf_ = l2_.add(buffers.l2_footprint(), buffers.l2_accessed());
   const double writes = double(c.texture_bytes_written + c.buffer_bytes_written);
   l2_.add(writes, writes);
   l2_.solve(double(cfg_.i("cache.l2_bytes")));

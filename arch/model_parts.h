@@ -69,6 +69,20 @@ class TileTexture : public TexelSink, public TextureMisses {
     stats = {};
     bytes_read = 0;
     miss_addresses.clear();
+    buffer_lines.clear();
+    buffer_addressed_bytes = 0;
+  }
+  // Compute chunks, detailed fidelity (wants_buffer_reads): the lines (address >> buffer_line_shift)
+  // the chunk's buffer reads touch, in read order; a line equal to the previous one is left out (an LRU
+  // hit that changes nothing).
+  int buffer_line_shift = 6;
+  std::vector<uint64_t> buffer_lines;
+  uint64_t buffer_addressed_bytes = 0;
+  void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override {
+    buffer_addressed_bytes += uint64_t(count) * bytes;
+    for (uint32_t k = 0; k < count; ++k)
+      for (uint64_t l = addresses[k] >> buffer_line_shift; l <= (addresses[k] + bytes - 1) >> buffer_line_shift; ++l)
+        if (buffer_lines.empty() || buffer_lines.back() != l) buffer_lines.push_back(l);
   }
 };
 
@@ -339,8 +353,18 @@ class ObservingModel : public ArchModel {
     // misses (texture-line numbers) in cost-tile order, for an LRU of the buffers' L2 share.
     bool replayed = false;
     std::vector<uint64_t> l1_miss_lines;
+    // Detailed fidelity: the uniform-block fetches of the pass's draws (L2-line numbers, draw order),
+    // their blocks and distinct bytes (uniform_lines).
+    std::vector<uint64_t> uniform_lines;
+    uint64_t uniform_blocks = 0;
+    double uniform_distinct = 0;
+    // The buffers' L2 client: distinct bytes and bytes sent to L2, uniform fetches included.
+    double l2_footprint() const { return distinct + uniform_distinct; }
+    double l2_accessed() const { return l2_reads + double(uniform_lines.size()) * line_bytes; }
+    double line_bytes = 0;
   };
   BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
+  void uniform_lines(BufferDemand& out) const;
   // Shader buffer traffic (buffer_bytes_read/written) through the shared L2 into the `buffer` category.
   void cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const;
   // IMR/sysmem render passes: every client into l2_ and solved; returns the buffers' demand. After

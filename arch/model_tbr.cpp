@@ -236,7 +236,7 @@ class TileModel final : public ObservingModel {
     double tex_sent = 0;
     const double tex = texture_footprint_bytes(&tex_sent);
     l2_tex_ = l2_.add(tex, tex_sent);
-    l2_buf_ = l2_.add(buffers.distinct, buffers.l2_reads);
+    l2_buf_ = l2_.add(buffers.l2_footprint(), buffers.l2_accessed());
     l2_.add(tile_io, tile_io);
     const double pb_reads = vis_stream ? double(vs_bytes.read_bytes) : double(pb_bytes);
     const size_t l2_index = l2_index_ = l2_.add(index_footprint, index_accessed + rerun_index_reads);

@@ -607,7 +607,8 @@ void addressed_draw(Rig& rig, ResourceId buffer, uint32_t stride, uint32_t read_
 
 const char* kBufferCaches = "[model]\nfidelity = \"detailed\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n";
 
-// By hand: 4096 fragments (64x64) all read one 256-B block (64-B lines, the block line-aligned): 4 lines.
+// By hand: 4096 fragments (64x64) all read one 256-B block (64-B lines, the block line-aligned): 4 lines
+// (and the draw fetches its 16 B of uniforms: one more line from DRAM, 64 B).
 // Each cost tile's L1 misses them once, L2 (1 MiB+ share of nothing else) once in all: 256 B from DRAM,
 // and the L2 sees 4 lines per cost tile that shaded. The footprint rule would say the same DRAM bytes
 // (the bound buffer is 256 B); what only the replay gives is the per-tile L1 misses.
@@ -621,7 +622,9 @@ TEST(ArchBufferReads, OneBlockReadByEveryFragmentMissesItsFourLinesOnce) {
   rig.dev.end_render_pass();
   const PassCost& p = rig.model->last_pass();
   ASSERT_EQ(rig.dev.passes().back().counters.buffer_bytes_read, 4096u * 256);
-  EXPECT_EQ(bytes(p, Traffic::Buffer), 256u);
+  // + the draw's 16 B of uniforms: one fresh 64-B line (tests/test_arch_compute_buffers.cpp).
+  EXPECT_EQ(p.uniform_reads.dram_bytes, 64u);
+  EXPECT_EQ(bytes(p, Traffic::Buffer), 256u + 64u);
   EXPECT_GT(p.latency.l2_requests, 4.0);
   EXPECT_EQ(std::fmod(p.latency.l2_requests, 4.0), 0.0);
   EXPECT_EQ(p.latency.dram_misses, 4.0);
@@ -631,7 +634,8 @@ TEST(ArchBufferReads, OneBlockReadByEveryFragmentMissesItsFourLinesOnce) {
 // fragment has a line of its own: 4096 lines = 262144 B from DRAM (the counted bytes are 16 KiB, and the
 // footprint rule, which cannot see the stride, would charge at most those). On apple-like (HSR) a second
 // full-screen layer drawn over the first, reading another such buffer, hides every fragment of the first:
-// their reads never happen, so DRAM still reads 262144 B (524288 if the kills did not remove them).
+// their reads never happen, so DRAM still reads 262144 B (524288 if the kills did not remove them), plus
+// 64 B of uniforms per draw.
 TEST(ArchBufferReads, PerPixelAddressesReadTheirLinesAndHiddenQuadsReadNothing) {
   {
     Rig rig(arch("desktop-imr", kBufferCaches));
@@ -641,7 +645,7 @@ TEST(ArchBufferReads, PerPixelAddressesReadTheirLinesAndHiddenQuadsReadNothing) 
     addressed_draw(rig, storage, 64, 4);
     rig.dev.end_render_pass();
     ASSERT_EQ(rig.dev.passes().back().counters.buffer_bytes_read, 4096u * 4);
-    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::Buffer), 262144u);
+    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::Buffer), 262144u + 64u);  // + the draw's uniform line
   }
   {
     Rig rig(arch("apple-like", kBufferCaches));
@@ -654,7 +658,7 @@ TEST(ArchBufferReads, PerPixelAddressesReadTheirLinesAndHiddenQuadsReadNothing) 
     const PassCost& p = rig.model->last_pass();
     ASSERT_EQ(rig.dev.passes().back().counters.buffer_bytes_read, 2u * 4096 * 4);
     ASSERT_EQ(p.kills.hsr, 4096u);
-    EXPECT_EQ(bytes(p, Traffic::Buffer), 262144u);
+    EXPECT_EQ(bytes(p, Traffic::Buffer), 262144u + 2 * 64u);  // + two draws' uniform lines (HSR does not kill them)
   }
 }
 

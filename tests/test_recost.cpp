@@ -132,6 +132,9 @@ TEST(Recost, DetailedFidelityEqualsTheRun) {
 TEST(Recost, DetailedBufferReadsEqualTheRun) {
   record_and_recost("fplus_detailed", kSmall + " --workload forward-plus --fidelity detailed", "desktop-imr,mali-g710-like");
   record_and_recost("clustered_detailed", kSmall + " --workload clustered --fidelity detailed", "adreno-740-like");
+  // Compute passes' reads (light bounds, culling, auto exposure) and every draw's uniform fetches too.
+  record_and_recost("compute_detailed", kSmall + " --workload forward-plus --effects auto-exposure --fidelity detailed",
+                    "desktop-imr,apple-like");
 }
 // Adreno at the fast (from recorded fast inputs), detailed and sampled fidelities with binning on (no sysmem autotune; bins of at most
 // 96x64 px: 2x2 bins at 192x128, so the visibility stream and LRZ buffer are replayed per bin), once with
@@ -443,6 +446,115 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   rewrite_fast_inputs(fixed, [](const std::string&, std::vector<uint8_t>&) {});
   std::ofstream(d + "/fixed.tsev", std::ios::binary) << fixed;
   EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
+}
+
+// Rewrites section `k` (2-5: deflated) of a version-3 file with `edit` applied to its raw bytes, then its
+// size and checksum, the later sections' offsets and the header's checksum, so only what `edit` changed is
+// wrong.
+void rewrite_section(std::string& f, int k, const std::function<void(std::vector<uint8_t>&)>& edit) {
+  ASSERT_EQ(uint8_t(f[12]), 6u);
+  struct Sec {
+    uint64_t off, n, raw;
+    uint32_t crc;
+  } sec[6];
+  for (int i = 0; i < 6; ++i) {
+    const char* h = f.data() + 16 + 28 * i;
+    std::memcpy(&sec[i].off, h, 8), std::memcpy(&sec[i].n, h + 8, 8), std::memcpy(&sec[i].raw, h + 16, 8), std::memcpy(&sec[i].crc, h + 24, 4);
+  }
+  std::vector<uint8_t> raw(sec[k].raw);
+  uLongf raw_n = uLongf(raw.size());
+  ASSERT_EQ(uncompress(raw.data(), &raw_n, reinterpret_cast<const Bytef*>(f.data() + sec[k].off), uLong(sec[k].n)), Z_OK);
+  edit(raw);
+  std::vector<uint8_t> z(compressBound(uLong(raw.size())));
+  uLongf zn = uLongf(z.size());
+  ASSERT_EQ(compress2(z.data(), &zn, raw.data(), uLong(raw.size()), 6), Z_OK);
+  std::string out = f.substr(0, size_t(sec[0].off));
+  for (int i = 0; i < 6; ++i) {
+    const std::string body = i == k ? std::string(reinterpret_cast<const char*>(z.data()), zn) : f.substr(size_t(sec[i].off), size_t(sec[i].n));
+    sec[i].off = out.size(), sec[i].n = body.size();
+    if (i == k) sec[i].raw = raw.size(), sec[i].crc = uint32_t(crc32(0L, z.data(), uInt(zn)));
+    out += body;
+  }
+  for (int i = 0; i < 6; ++i) {
+    char* h = out.data() + 16 + 28 * i;
+    std::memcpy(h, &sec[i].off, 8), std::memcpy(h + 8, &sec[i].n, 8), std::memcpy(h + 16, &sec[i].raw, 8), std::memcpy(h + 24, &sec[i].crc, 4);
+  }
+  const size_t head = 16 + 28 * 6;
+  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(out.data()), uInt(head)));
+  std::memcpy(out.data() + head, &hc, 4);
+  f = out;
+}
+
+// The offset in the tiles section's raw bytes of the first buffer-read op (kOpBuffers = 5) whose
+// per-read size is a one-byte varint, walking the ops in order (the parts are concatenated); npos if none.
+// Ops: 1 sink; 2 quad (x, y, bits, 8 B of depth if bit 8, counters); 3 texels and 5 buffer reads (count,
+// bytes, count address deltas); 4 tile (4 + 1 varints, counters). Counters: a mask varint, a varint per bit.
+size_t first_buffer_op_bytes_at(const std::vector<uint8_t>& t) {
+  size_t p = 0;
+  auto get = [&] {
+    uint64_t v = 0;
+    for (int sh = 0;; sh += 7) {
+      const uint8_t c = t.at(p++);
+      v |= uint64_t(c & 0x7F) << sh;
+      if (!(c & 0x80)) return v;
+    }
+  };
+  auto counters = [&] {
+    const uint64_t mask = get();
+    for (int b = 0; b < 64; ++b)
+      if (mask >> b & 1) get();
+  };
+  while (p < t.size()) {
+    const uint8_t op = t[p++];
+    if (op == 1) continue;
+    if (op == 2) {
+      get(), get();
+      if (get() >> 8 & 1) p += 8;
+      counters();
+    } else if (op == 3 || op == 5) {
+      const uint64_t count = get();
+      const size_t bytes_at = p;
+      get();
+      if (op == 5 && p == bytes_at + 1) return bytes_at;
+      for (uint64_t i = 0; i < count; ++i) get();
+    } else if (op == 4) {
+      for (int i = 0; i < 5; ++i) get();
+      counters();
+    } else {
+      ADD_FAILURE() << "unknown op " << int(op) << " at " << p - 1;
+      return std::string::npos;
+    }
+  }
+  return std::string::npos;
+}
+
+TEST(Recost, ABufferReadOpOfZeroBytesIsRefused) {
+  // The default forward frame's light loop records buffer reads (kOpBuffers); the first one's read size
+  // set to 0 (same length, checksums made right) is refused by a detailed re-cost, which replays the tile
+  // ops, with one line naming the file and the op (exit 2, no stats); the same rewrite without the change
+  // is accepted, so the refusal is the op check's.
+  const std::string d = tmp_dir("recost/bad_buffer_op");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
+  std::string bad = slurp(ev), same = bad;
+  size_t at = std::string::npos;
+  rewrite_section(bad, 3, [&](std::vector<uint8_t>& t) {
+    at = first_buffer_op_bytes_at(t);
+    if (at != std::string::npos) t[at] = 0;
+  });
+  ASSERT_NE(at, std::string::npos) << "no buffer-read op recorded";
+  rewrite_section(same, 3, [](std::vector<uint8_t>&) {});
+  std::ofstream(d + "/bad.tsev", std::ios::binary) << bad;
+  std::ofstream(d + "/same.tsev", std::ios::binary) << same;
+  const Result r = tessera("recost " + d + "/bad.tsev --fidelity detailed --out " + d + "/out", d);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find(d + "/bad.tsev"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("buffer read of 0 bytes"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d + "/out/stats.json"));
+  EXPECT_EQ(tessera("recost " + d + "/same.tsev --fidelity detailed --out " + d + "/same", d).code, 0);
 }
 
 TEST(Recost, Version2FilesAreStillRead) {

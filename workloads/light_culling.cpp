@@ -30,6 +30,14 @@ float round_up(double v) {
 
 const LightGridParams& params(const ShaderResources& res) { return res.u<LightGridParams>(); }
 
+// The group's read of every light's 16-B sphere: one vector read of the array (the invocations split it).
+void report_spheres(const ComputeContext& ctx, uint32_t light_count) {
+  TexelSink* sink = buffer_sink(ctx.sampling);
+  if (!sink || light_count == 0) return;
+  const uint64_t at = ctx.res->buffers[kBufLightSpheres]->base_address;
+  sink->on_buffer_reads(&at, 1, 16 * light_count);
+}
+
 // View distance of a window depth (perspective projection, depth range [0, 1]).
 double view_distance(const glm::dmat4& P, double z) { return P[3][2] / (P[2][2] + z); }
 
@@ -82,6 +90,12 @@ class LightBoundsCS final : public ComputeShader {
       out[4 * i + 3] = std::isfinite(radius) ? round_up(radius) : kInf;
     }
     ctx.counters->buffer_bytes_read += uint64_t(last - first) * sizeof(GpuLight);
+    if (TexelSink* sink = buffer_sink(ctx.sampling); sink && last > first) {
+      // Each invocation's GpuLight record (the detailed models' per-access buffer reads).
+      uint64_t at[64];
+      for (uint32_t i = first; i < last; ++i) at[i - first] = ctx.res->buffers[kBufLights]->base_address + uint64_t(i) * sizeof(GpuLight);
+      sink->on_buffer_reads(at, last - first, uint32_t(sizeof(GpuLight)));
+    }
     ctx.counters->buffer_bytes_written += uint64_t(last - first) * 16;
   }
 };
@@ -179,6 +193,7 @@ class TileCullingCS final : public ComputeShader {
       if (dc + r >= 0.0 && dc - r <= hi_b) blended.push_back(i);
     }
     ctx.counters->buffer_bytes_read += uint64_t(p.light_count) * 16;
+    report_spheres(ctx, p.light_count);
 
     TileHeader h{};
     const uint32_t base = tile * 2 * p.capacity;
@@ -241,6 +256,7 @@ class ClusterAssignmentCS final : public ComputeShader {
       found.push_back(i);
     }
     ctx.counters->buffer_bytes_read += uint64_t(p.light_count) * 16;
+    report_spheres(ctx, p.light_count);
     ClusterHeader h{};
     const uint64_t written = sizeof(ClusterHeader) + write_list(found.data(), uint32_t(found.size()), p.capacity,
                                                                 cluster * p.capacity, lists, h.offset, h.count,

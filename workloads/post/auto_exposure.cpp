@@ -102,12 +102,20 @@ class AeResolveCS final : public ComputeShader {
         below += n;
       }
       ctx.counters->buffer_bytes_read += 4ull * u.bins;
+      if (TexelSink* sink = buffer_sink(ctx.sampling); sink && u.bins) {
+        const uint64_t at = ctx.rw_buffers[kPartials]->base_address;  // the histogram, one vector read
+        sink->on_buffer_reads(&at, 1, 4 * u.bins);
+      }
       target = float(std::exp2(weight > 0.0 ? sum / weight : 0.0));
     } else {
       const float* p = reinterpret_cast<const float*>(in);
       double s = 0.0, n = 0.0;
       for (uint32_t g = 0; g < u.groups_x * u.groups_y; ++g) s += p[2 * g], n += p[2 * g + 1];
       ctx.counters->buffer_bytes_read += 8ull * u.groups_x * u.groups_y;
+      if (TexelSink* sink = buffer_sink(ctx.sampling); sink && u.groups_x * u.groups_y != 0) {
+        const uint64_t at = ctx.rw_buffers[kPartials]->base_address;  // the groups' partial sums, one vector read
+        sink->on_buffer_reads(&at, 1, 8 * u.groups_x * u.groups_y);
+      }
       target = float(std::exp(n > 0.0 ? s / n : std::log(0.18)));
     }
     target = std::max(target, 1e-6f);

@@ -1,0 +1,125 @@
+// Compute passes' buffer reads per access and uniform-block fetches (detailed fidelity, issue 14), against
+// closed forms worked out by hand. Caches: 64-B texture (L1) and L2 lines, a 32 KiB L1.
+//
+// Compute: a dispatch of 256 workgroups of one invocation runs in 4 chunks of 64 consecutive groups
+// (Device::kComputeChunkGroups), each chunk with a cold L1. Workgroup g reads `read` bytes at
+// base + stride x g of a line-aligned storage buffer and reports the address.
+// - stride 0, 256 B: every group reads the same 4 lines. Each chunk's L1 misses them once: 4 x 4 = 16 L2
+//   requests; L2 misses them once: 256 B of buffer DRAM, 4 DRAM misses. The dispatch's own 16 B of
+//   uniforms are one fresh L2 line: 64 B more (uniform_reads {1 block, 64 B to L2, 64 B from DRAM}).
+// - stride 64, 4 B: 256 distinct lines = 16384 B (+ 64 B of uniforms). The footprint rule, which the fast
+//   fidelity keeps, sees 1024 B read and charges those 1024 B (the buffer, 16 KiB, is larger).
+// Uniforms in a render pass: 3 draws, each with 16 B of uniforms and the same 1024-B view block bound.
+// Each draw fetches its view block (16 lines) and its own block (1 fresh line): 6 blocks, 3 x (1024 + 64) =
+// 3264 B asked of L2; the view block misses on the first draw only (L2 holds it): 1024 + 3 x 64 = 1216 B.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "arch/model.h"
+#include "sim/common.h"
+#include "sim/device.h"
+#include "arch_test_support.h"
+
+using namespace tessera;
+
+namespace {
+
+// Workgroup g reads uniforms.y bytes of rw buffer 0 at uniforms.x x g, counted and reported.
+class StridedReadCS final : public ComputeShader {
+ public:
+  const char* name() const override { return "test.strided_read_cs"; }
+  glm::uvec3 local_size() const override { return {1, 1, 1}; }
+  ShaderCost cost() const override { return {}; }
+  void run_group(ComputeContext& ctx) const override {
+    const glm::uvec4 u = ctx.res->u<glm::uvec4>();
+    ctx.counters->buffer_bytes_read += u.y;
+    const uint64_t at = ctx.rw_buffers[0]->base_address + uint64_t(u.x) * ctx.group_id.x;
+    if (TexelSink* sink = buffer_sink(ctx.sampling)) sink->on_buffer_reads(&at, 1, u.y);
+  }
+};
+const StridedReadCS kStridedReadCS;
+const bool registered = (register_shader(&kStridedReadCS), true);
+
+ArchConfig arch(const std::string& base, const std::string& fidelity) {
+  return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
+                            "\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n",
+                        "test.toml");
+}
+
+// The shaders here write no buffer: the category's bytes are reads.
+uint64_t buffer_reads(const PassCost& p) { return p.dram_bytes[int(Traffic::Buffer)]; }
+
+PassCost strided_dispatch(const ArchConfig& cfg, uint32_t stride, uint32_t read) {
+  test::ObservedModel om(cfg);
+  const ResourceId b = om.dev.create_buffer("storage", 256 * 64);
+  EXPECT_EQ(om.dev.buffer(b).base_address % 64, 0u);
+  DispatchCommand cmd;
+  cmd.cs = &kStridedReadCS;
+  cmd.groups = {256, 1, 1};
+  cmd.rw_buffers[0] = b;
+  cmd.bindings.set_uniforms(glm::uvec4(stride, read, 0, 0));
+  om.dev.dispatch("strided", cmd);
+  EXPECT_EQ(om.dev.passes().back().counters.buffer_bytes_read, 256u * read);
+  return om.model->last_pass();
+}
+
+}  // namespace
+
+TEST(ArchComputeBufferReads, EachChunksColdL1MissesTheSharedBlockOnceAndL2Once) {
+  for (const char* preset : {"desktop-imr", "mali-g710-like"}) {
+    const PassCost p = strided_dispatch(arch(preset, "detailed"), 0, 256);
+    EXPECT_EQ(buffer_reads(p), 256u + 64u) << preset;
+    EXPECT_EQ(p.latency.l2_requests, 16.0) << preset;
+    EXPECT_EQ(p.latency.dram_misses, 4.0) << preset;
+    EXPECT_EQ(p.uniform_reads.blocks, 1u) << preset;
+    EXPECT_EQ(p.uniform_reads.l2_bytes, 64u) << preset;
+    EXPECT_EQ(p.uniform_reads.dram_bytes, 64u) << preset;
+  }
+}
+
+TEST(ArchComputeBufferReads, StridedReadsFetchALineEachWhereTheFastRuleSeesTheBytesRead) {
+  for (const char* preset : {"desktop-imr", "adreno-740-like"}) {
+    const PassCost d = strided_dispatch(arch(preset, "detailed"), 64, 4);
+    EXPECT_EQ(buffer_reads(d), 16384u + 64u) << preset;
+    EXPECT_EQ(d.latency.l2_requests, 256.0) << preset;
+    const PassCost f = strided_dispatch(arch(preset, "fast"), 64, 4);
+    EXPECT_EQ(buffer_reads(f), 1024u) << preset;
+    EXPECT_EQ(f.uniform_reads.blocks, 0u) << preset;
+    EXPECT_FALSE(f.to_json().contains("uniform_reads")) << preset;
+  }
+}
+
+TEST(ArchUniformReads, EachDrawFetchesItsOwnBlockAndTheSharedViewBlockHitsAfterTheFirst) {
+  for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"}) {
+    for (const char* fidelity : {"detailed", "fast"}) {
+      test::ObservedModel om(arch(preset, fidelity));
+      const ResourceId view = om.dev.create_buffer("view", kViewBlockBytes);
+      ASSERT_EQ(om.dev.buffer(view).base_address % 64, 0u);
+      const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {1, -1, 0.5f, 1}, {-1, 1, 0.5f, 1}};
+      const ResourceId vb = om.dev.create_buffer("tri", tri.size() * 16);
+      om.dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
+      om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
+      for (int k = 0; k < 3; ++k) {
+        DrawCommand cmd = test::position_draw(vb, 3, false, "tri");
+        cmd.bindings.set_uniforms(glm::vec4(float(k)));
+        cmd.bindings.view = view;
+        om.dev.draw(cmd);
+      }
+      om.dev.end_render_pass();
+      const PassCost& p = om.model->last_pass();
+      if (std::string(fidelity) == "detailed") {
+        EXPECT_EQ(p.uniform_reads.blocks, 6u) << preset;
+        EXPECT_EQ(p.uniform_reads.l2_bytes, 3u * (1024 + 64)) << preset;
+        EXPECT_EQ(p.uniform_reads.dram_bytes, 1024u + 3 * 64) << preset;
+        EXPECT_EQ(buffer_reads(p), 1024u + 3 * 64) << preset;
+        EXPECT_EQ(p.to_json()["uniform_reads"]["dram_bytes"], 1216u) << preset;
+      } else {
+        EXPECT_EQ(p.uniform_reads.blocks, 0u) << preset;
+        EXPECT_EQ(buffer_reads(p), 0u) << preset;
+      }
+    }
+  }
+}
