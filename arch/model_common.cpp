@@ -14,6 +14,7 @@
 
 #include "fast_inputs_codec.h"
 #include "model_parts.h"
+#include "sim/big_alloc.h"
 #include "sim/common.h"
 #include "sim/raster.h"
 
@@ -1056,52 +1057,173 @@ double reuse_misses(double distinct, const std::vector<uint32_t>& reuse_lines, d
   return distinct + missed * line_bytes;
 }
 
-std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines) {
+namespace {
+
+constexpr uint32_t kNoAccess = ~0u;
+
+// Per access, the position of its line's previous access (kNoAccess for the line's first one). The lines
+// are split into parts by hash and each part's positions followed in order by its own table, in
+// parallel: a line's accesses all fall in one part, so the split does not change the result.
+void previous_accesses(const std::vector<uint64_t>& lines, std::vector<uint32_t, BigAllocatorNoInit<uint32_t>>& prev) {
+  const size_t n = lines.size();
+  constexpr int kPartBits = 6;
+  constexpr size_t kParts = size_t(1) << kPartBits, kChunk = size_t(1) << 16;
+  const size_t chunks = (n + kChunk - 1) / kChunk;
+  auto part_of = [](uint64_t l) { return size_t((l * 0x9E3779B97F4A7C15ull) >> (64 - kPartBits)); };
+  std::vector<uint32_t> at(chunks * kParts, 0);  // per chunk and part: its count, then where it goes
+  tbb::parallel_for(size_t(0), chunks, [&](size_t c) {
+    uint32_t* k = &at[c * kParts];
+    for (size_t i = c * kChunk, e = std::min(n, i + kChunk); i < e; ++i) ++k[part_of(lines[i])];
+  });
+  std::vector<size_t> part_begin(kParts + 1, 0);
+  size_t total = 0;
+  for (size_t p = 0; p < kParts; ++p) {  // part-major, chunks in order: each part's positions ascend
+    part_begin[p] = total;
+    for (size_t c = 0; c < chunks; ++c) {
+      const uint32_t k = at[c * kParts + p];
+      at[c * kParts + p] = uint32_t(total);
+      total += k;
+    }
+  }
+  part_begin[kParts] = total;
+  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> pos(n);
+  tbb::parallel_for(size_t(0), chunks, [&](size_t c) {
+    uint32_t* to = &at[c * kParts];
+    for (size_t i = c * kChunk, e = std::min(n, i + kChunk); i < e; ++i) pos[to[part_of(lines[i])]++] = uint32_t(i);
+  });
+  prev.resize(n);
+  tbb::parallel_for(size_t(0), kParts, [&](size_t p) {
+    // Open addressing (key line + 1, 0 = empty; line -> its latest position), grown at half load.
+    std::vector<std::pair<uint64_t, uint32_t>> last(1024, {0, 0});
+    size_t used = 0;
+    auto slot = [&](uint64_t key) -> std::pair<uint64_t, uint32_t>& {
+      const uint64_t mask = last.size() - 1;
+      uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 17;
+      while (last[h & mask].first != 0 && last[h & mask].first != key) ++h;
+      return last[h & mask];
+    };
+    for (size_t k = part_begin[p]; k < part_begin[p + 1]; ++k) {
+      const uint32_t i = pos[k];
+      auto* e = &slot(lines[i] + 1);
+      if (e->first != 0) {
+        prev[i] = e->second;
+      } else {
+        prev[i] = kNoAccess;
+        e->first = lines[i] + 1;
+        if (2 * ++used > last.size()) {
+          std::vector<std::pair<uint64_t, uint32_t>> old(std::move(last));
+          last.assign(old.size() * 2, {0, 0});
+          for (const auto& o : old)
+            if (o.first) slot(o.first) = o;
+          e = &slot(lines[i] + 1);
+        }
+      }
+      e->second = i;
+    }
+  });
+}
+
+// Fenwick tree over [0, size): add and prefix counts.
+struct Counts {
+  std::vector<uint32_t> t;
+  explicit Counts(size_t size) : t(size + 1, 0) {}
+  void add(size_t i, uint32_t v) {
+    for (++i; i < t.size(); i += i & (~i + 1)) t[i] += v;
+  }
+  uint32_t prefix(size_t i) const {  // entries in [0, i)
+    uint32_t s = 0;
+    for (; i > 0; i -= i & (~i + 1)) s += t[i];
+    return s;
+  }
+};
+
+}  // namespace
+
+std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t block) {
   const size_t n = lines.size();
   TESSERA_CHECK(n < kColdDistance, "fewer than 2^32 accesses in one stream");
-  // One pass: an open-addressing table (line -> position of its latest access; grown at half load)
-  // gives each access's previous one, and a Fenwick tree over positions marks each line's latest
-  // access, so the marks between the two accesses are the distinct lines in between. (A sort of
-  // (line, position) pairs found the previous accesses before; on a 1080p pass's texture misses it was
-  // most of this function's serial time.)
-  std::vector<std::pair<uint64_t, uint32_t>> last(4096, {0, 0});  // key line + 1, 0 = empty
-  size_t used = 0;
-  auto slot = [&](uint64_t key) -> std::pair<uint64_t, uint32_t>& {
-    const uint64_t mask = last.size() - 1;
-    uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 17;
-    while (last[h & mask].first != 0 && last[h & mask].first != key) ++h;
-    return last[h & mask];
-  };
-  std::vector<uint32_t> tree(n + 1, 0);
-  auto add = [&](size_t i, int32_t v) {
-    for (++i; i <= n; i += i & (~i + 1)) tree[i] += uint32_t(v);
-  };
-  auto prefix = [&](size_t i) {  // marks in positions [0, i)
-    uint32_t sum = 0;
-    for (; i > 0; i -= i & (~i + 1)) sum += tree[i];
-    return sum;
-  };
   std::vector<uint32_t> out(n);
-  for (size_t i = 0; i < n; ++i) {
-    auto* e = &slot(lines[i] + 1);
-    if (e->first == 0) {
-      out[i] = kColdDistance;
-      e->first = lines[i] + 1;
-      if (2 * ++used > last.size()) {  // rehash into a table twice the size
-        std::vector<std::pair<uint64_t, uint32_t>> old(std::move(last));
-        last.assign(old.size() * 2, {0, 0});
-        for (const auto& o : old)
-          if (o.first) slot(o.first) = o;
-        e = &slot(lines[i] + 1);
-      }
-    } else {
-      // Every line seen so far has its one mark before i, so the marks in [0, i) are `used`.
-      out[i] = uint32_t(used) - prefix(size_t(e->second) + 1);
-      add(e->second, -1);
-    }
-    e->second = uint32_t(i);
-    add(i, 1);
+  if (n == 0) return out;
+  // The distance of access i whose line was last accessed at p is the number of distinct lines in
+  // (p, i). The stream is cut into blocks counted in parallel, each with its own Fenwick tree over its
+  // positions (the serial sweep's one tree over all positions, restricted to the block):
+  // - p in i's block: the latest accesses within the block that lie in (p, i), as the serial sweep;
+  // - p in an earlier block a, i in block b (starting at s): the lines of (p, s), plus those of [s, i),
+  //   less the lines in both, which are the earlier first-in-block accesses k of the block whose
+  //   previous access lies in (p, s). The lines of (p, s) are the positions j in (p, s) whose next access
+  //   is at s or later: in block a, counted per block in a backward sweep over the blocks their next
+  //   accesses fall in; in the blocks between, a per-block table of how many of their positions are
+  //   next accessed in block b or later.
+  // All counts are integers, so the result does not depend on the blocks or the threads.
+  if (block == 0) block = std::max<size_t>(size_t(1) << 16, (n + 1023) / 1024);
+  const size_t blocks = (n + block - 1) / block;
+  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> prev, next(n);
+  previous_accesses(lines, prev);
+  const size_t chunks = (n + (size_t(1) << 16) - 1) >> 16;
+  tbb::parallel_for(size_t(0), chunks, [&](size_t c) {
+    for (size_t i = c << 16, e = std::min(n, i + (size_t(1) << 16)); i < e; ++i) next[i] = kNoAccess;
+  });
+  tbb::parallel_for(size_t(0), chunks, [&](size_t c) {
+    for (size_t i = c << 16, e = std::min(n, i + (size_t(1) << 16)); i < e; ++i)
+      if (prev[i] != kNoAccess) next[prev[i]] = uint32_t(i);
+  });
+  // The block of j's next access (`blocks` for none).
+  auto dies = [&](size_t j) { return next[j] == kNoAccess ? blocks : size_t(next[j]) / block; };
+  // beyond[b * (blocks + 1) + c]: positions of blocks c' in [0, c), c' < b, whose next access is in block b
+  // or later (only c <= b is filled): the column sums of the survivors table, prefix over c.
+  std::vector<uint32_t> beyond(blocks * (blocks + 1), 0);
+  {
+    std::vector<uint32_t> survive(blocks * (blocks + 1), 0);  // [c * (blocks + 1) + b]: of block c, next at block >= b
+    tbb::parallel_for(size_t(0), blocks, [&](size_t c) {
+      uint32_t* h = &survive[c * (blocks + 1)];
+      for (size_t j = c * block, e = std::min(n, j + block); j < e; ++j) ++h[dies(j)];
+      for (size_t b = blocks; b-- > 0;) h[b] += h[b + 1];
+    });
+    tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
+      uint32_t* col = &beyond[b * (blocks + 1)];
+      for (size_t c = 0; c < b; ++c) col[c + 1] = col[c] + survive[c * (blocks + 1) + b];
+    });
   }
+  // Per j whose next access i is in a later block b: the positions after j in j's block whose next access
+  // is in block b or later (kept in out[i] until i's block is swept).
+  tbb::parallel_for(size_t(0), blocks, [&](size_t a) {
+    Counts later(blocks + 1);
+    uint32_t inserted = 0;
+    for (size_t j = std::min(n, (a + 1) * block); j-- > a * block;) {
+      const size_t d = dies(j);
+      if (d == a) continue;
+      if (d < blocks) out[next[j]] = inserted - later.prefix(d);
+      later.add(d, 1), ++inserted;
+    }
+  });
+  tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
+    const size_t s = b * block, e = std::min(n, s + block);
+    std::vector<uint32_t> crossing;  // previous accesses (before s) of the block's first-in-block accesses
+    for (size_t i = s; i < e; ++i)
+      if (prev[i] != kNoAccess && prev[i] < s) crossing.push_back(prev[i]);
+    std::sort(crossing.begin(), crossing.end());  // distinct: one next access each
+    Counts marks(e - s), crossed(crossing.size());
+    uint32_t seen = 0, crossed_so_far = 0;  // distinct lines in [s, i); first-in-block accesses with a previous one
+    const uint32_t* col = &beyond[b * (blocks + 1)];
+    for (size_t i = s; i < e; ++i) {
+      const uint32_t p = prev[i];
+      if (p == kNoAccess) {
+        out[i] = kColdDistance;
+        ++seen;
+      } else if (p >= s) {
+        out[i] = seen - marks.prefix(p - s + 1);
+        marks.add(p - s, ~0u);  // -1: the line's latest access moves to i
+      } else {
+        const size_t a = p / block;
+        const uint32_t before_s = out[i] + (col[b] - col[a + 1]);  // lines of (p, s)
+        const size_t r = size_t(std::lower_bound(crossing.begin(), crossing.end(), p) - crossing.begin());
+        const uint32_t both = crossed_so_far - crossed.prefix(r);  // earlier crossings from after p
+        out[i] = before_s + seen - both;
+        crossed.add(r, 1), ++crossed_so_far, ++seen;
+      }
+      marks.add(i - s, 1);
+    }
+  });
   return out;
 }
 
@@ -1349,12 +1471,22 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     // included, not only capacity ones. The bytes of the misses are summed in stream order.
     const uint32_t ways = uint32_t(std::max<int64_t>(1, cfg_.i("cache.l2_ways")));
     const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, l2_bytes / l2_line / ways));  // as SetAssocCache
-    std::vector<uint64_t> lines;
-    for (const TextureMisses* t : us)
-      if (t)
-        for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
+    std::vector<size_t> before(us.size() + 1, 0);  // accesses of the units before each
+    for (size_t u = 0; u < us.size(); ++u) before[u + 1] = before[u] + (us[u] ? us[u]->miss_addresses.size() : 0);
+    const uint64_t refs = before[us.size()];
+    std::vector<uint64_t> lines(refs);
+    tbb::parallel_for(size_t(0), us.size(), [&](size_t u) {
+      if (us[u])
+        for (size_t k = 0; k < us[u]->miss_addresses.size(); ++k) lines[before[u] + k] = us[u]->miss_addresses[k] / l2_line;
+    });
     const std::vector<uint32_t> dist = stack_distances(lines);
-    const uint64_t refs = lines.size();
+    // Each access's miss probability (a function of its distance alone) on all cores; summed below in
+    // stream order, so the sums are those of a serial loop.
+    std::vector<double, BigAllocatorNoInit<double>> prob(refs);
+    tbb::parallel_for(size_t(0), (refs + 16383) / 16384, [&](size_t c) {
+      for (size_t g = c * 16384, e = std::min<size_t>(refs, g + 16384); g < e; ++g)
+        prob[g] = dist[g] == kColdDistance ? 1.0 : set_conflict_miss_probability(dist[g], sets, ways);
+    });
     double misses = 0;
     uint64_t g = 0;
     for (uint32_t ti = 0; ti < us.size(); ++ti) {
@@ -1362,8 +1494,7 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       if (!t) continue;
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
-        const uint32_t d = dist[g++];
-        const double p = d == kColdDistance ? 1.0 : set_conflict_miss_probability(d, sets, ways);
+        const double p = prob[g++];
         if (p > 0) misses += p, miss(addr, p);
       }
       done(ti);
@@ -1536,6 +1667,11 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   const uint64_t span = hi - lo + 1;
   if (span <= (uint64_t(1) << 26)) {
     std::vector<uint64_t> pass_bits((2 * span + 63) / 64, 0), own_bits(own_too ? pass_bits.size() : 0, 0);
+    // Fast: the lines a later draw fetches again (`shared`); only they go through the reuse table, in a
+    // second walk (the other lines only advance the clock), so a pass of meshes that share no lines
+    // keeps no table.
+    std::vector<uint64_t> shared(own_too ? pass_bits.size() : 0, 0);
+    bool any_shared = false;
     auto bit = [lo](uint64_t l) { return 2 * ((l & ~DrawCost::kVertexLine) - lo) + (l & DrawCost::kVertexLine ? 1 : 0); };
     for (const DrawCost& d : draws_) {
       if (d.invocations) continue;
@@ -1543,10 +1679,11 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
       for (uint64_t l : d.fetch_lines) {
         const uint64_t b = bit(l), m = uint64_t(1) << (b & 63);
         const bool vertex = l & DrawCost::kVertexLine;
-        if (!(pass_bits[b >> 6] & m)) pass_bits[b >> 6] |= m, (vertex ? g.vertex_distinct : g.index_distinct) += line;
+        const bool earlier = pass_bits[b >> 6] & m;  // before this draw's first fetch of it: an earlier draw's
+        if (!earlier) pass_bits[b >> 6] |= m, (vertex ? g.vertex_distinct : g.index_distinct) += line;
         if (own_too && !(own_bits[b >> 6] & m)) {
           own_bits[b >> 6] |= m, (vertex ? g.vertex_draw_distinct : g.index_draw_distinct) += line * d.fetch_instances;
-          reuse(l);
+          if (earlier) shared[b >> 6] |= m, any_shared = true;
           ++own[vertex];
         }
       }
@@ -1555,6 +1692,18 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
         for (uint64_t l : d.fetch_lines) own_bits[bit(l) >> 6] = 0;  // clear this draw's words for the next
       }
     }
+    if (own_too && any_shared)
+      for (const DrawCost& d : draws_) {
+        if (d.invocations) continue;
+        for (uint64_t l : d.fetch_lines) {
+          const uint64_t b = bit(l), m = uint64_t(1) << (b & 63);
+          if (own_bits[b >> 6] & m) continue;
+          own_bits[b >> 6] |= m;
+          if (shared[b >> 6] & m) reuse(l);
+          else ++now[l & DrawCost::kVertexLine ? 1 : 0];
+        }
+        for (uint64_t l : d.fetch_lines) own_bits[bit(l) >> 6] = 0;
+      }
     if (own_too) finish_reuse();
     return g;
   }

@@ -205,7 +205,9 @@ double resident_misses(double read_bytes, double footprint_bytes, double capacit
 // LRU stack distances of a stream of lines: per access, the distinct other lines accessed since the
 // previous access of its line; kColdDistance for a line's first access.
 constexpr uint32_t kColdDistance = ~0u;
-std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines);
+// Counted on all cores in blocks of `block_accesses` (0: a size chosen from the stream's; the result is the
+// same for any block size and thread count).
+std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t block_accesses = 0);
 // The probability that a re-reference at stack distance d misses a set-associative LRU of `sets` x
 // `ways` whose lines fall in sets uniformly at random: at least `ways` of the d lines in between share
 // its set, P(Binomial(d, 1 / sets) >= ways) (Smith, "Cache memories", ACM Comput. Surv. 14(3), 1982,

@@ -1,8 +1,10 @@
 // The architecture models' cache components against hand-computed hit counts (arch/model_parts.h):
 // the write-back LRU cache of the detailed fidelity and both texture-cache models on a streaming pattern.
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
+#include <unordered_map>
 
 #include "arch/model_parts.h"
 
@@ -132,6 +134,71 @@ TEST(ArchFidelity, StackDistancesByHand) {
     std::vector<uint64_t> between(stream.begin() + long(j), stream.begin() + long(i));
     std::sort(between.begin(), between.end());
     EXPECT_EQ(d[i], uint32_t(std::unique(between.begin(), between.end()) - between.begin())) << i;
+  }
+}
+
+// The stack distances of a stream by the classic one-tree sweep (Bennett and Kruskal, 1975): a Fenwick
+// tree marks each line's latest access; the marks after the line's previous access are the distinct
+// lines since. Serial, over all positions: the reference for the blocked parallel count.
+static std::vector<uint32_t> stack_distances_by_one_sweep(const std::vector<uint64_t>& s) {
+  std::vector<uint32_t> tree(s.size() + 1, 0), out(s.size());
+  auto add = [&](size_t i, int v) {
+    for (++i; i < tree.size(); i += i & (~i + 1)) tree[i] += uint32_t(v);
+  };
+  auto marks_before = [&](size_t i) {
+    uint32_t n = 0;
+    for (; i > 0; i -= i & (~i + 1)) n += tree[i];
+    return n;
+  };
+  std::unordered_map<uint64_t, size_t> last;
+  for (size_t i = 0; i < s.size(); ++i) {
+    auto it = last.find(s[i]);
+    if (it == last.end()) {
+      out[i] = arch::kColdDistance;
+    } else {
+      out[i] = marks_before(i) - marks_before(it->second + 1);
+      add(it->second, -1);
+    }
+    add(i, 1);
+    last[s[i]] = i;
+  }
+  return out;
+}
+
+// A stream with reuse at every range: a hot set of 48 lines, a warm set of 3000, and lines from 2^20
+// (mostly cold, some reused across the whole stream).
+static std::vector<uint64_t> mixed_line_stream(size_t n, uint64_t seed) {
+  std::vector<uint64_t> s(n);
+  uint64_t x = seed;
+  for (uint64_t& l : s) {
+    x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+    const uint64_t r = x >> 8;
+    l = (r & 3) < 2 ? r % 48 : (r & 3) == 2 ? 1000 + (r >> 2) % 3000 : 100000 + (r >> 2) % (uint64_t(1) << 20);
+  }
+  return s;
+}
+
+// The blocked count equals the one-tree sweep for any block size (one access per block up to one block
+// for the whole stream: every cross-block case) and for one and two threads.
+TEST(ArchFidelity, StackDistancesSameForAnyBlockAndThreadCount) {
+  const std::vector<uint64_t> short_stream = mixed_line_stream(1000, 0x2545F4914F6CDD1Dull);
+  const std::vector<uint32_t> short_ref = stack_distances_by_one_sweep(short_stream);
+  for (size_t block : {size_t(1), size_t(2), size_t(3), size_t(17), size_t(64), size_t(999), size_t(1000), size_t(5000)})
+    EXPECT_EQ(arch::stack_distances(short_stream, block), short_ref) << "block " << block;
+  // Long enough for several of the default blocks (65536 accesses).
+  const std::vector<uint64_t> stream = mixed_line_stream(300000, 0x9E3779B97F4A7C15ull);
+  const std::vector<uint32_t> ref = stack_distances_by_one_sweep(stream);
+  size_t reused_far = 0;  // re-references whose previous access is two default blocks back or more
+  std::unordered_map<uint64_t, size_t> last;
+  for (size_t i = 0; i < stream.size(); ++i) {
+    auto [it, fresh] = last.try_emplace(stream[i], i);
+    if (!fresh) reused_far += i - it->second > 2 * 65536, it->second = i;
+  }
+  EXPECT_GT(reused_far, 500u);
+  for (int threads : {1, 2}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    EXPECT_EQ(arch::stack_distances(stream), ref) << threads << " threads";
+    EXPECT_EQ(arch::stack_distances(stream, 4096), ref) << threads << " threads, blocks of 4096";
   }
 }
 
