@@ -1086,12 +1086,15 @@ void previous_accesses(const std::vector<uint64_t>& lines, std::vector<uint32_t,
     }
   }
   part_begin[kParts] = total;
-  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> pos(n);
+  // Each part's lines and positions side by side, so a part's walk reads one contiguous run (reading
+  // lines[pos] instead costs a memory line per access in every part).
+  const std::vector<uint32_t> start(at);
+  std::vector<std::pair<uint64_t, uint32_t>, BigAllocatorNoInit<std::pair<uint64_t, uint32_t>>> run(n);
   tbb::parallel_for(size_t(0), chunks, [&](size_t c) {
     uint32_t* to = &at[c * kParts];
-    for (size_t i = c * kChunk, e = std::min(n, i + kChunk); i < e; ++i) pos[to[part_of(lines[i])]++] = uint32_t(i);
+    for (size_t i = c * kChunk, e = std::min(n, i + kChunk); i < e; ++i) run[to[part_of(lines[i])]++] = {lines[i], uint32_t(i)};
   });
-  prev.resize(n);
+  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> prev_in_run(n);
   tbb::parallel_for(size_t(0), kParts, [&](size_t p) {
     // Open addressing (key line + 1, 0 = empty; line -> its latest position), grown at half load.
     std::vector<std::pair<uint64_t, uint32_t>> last(1024, {0, 0});
@@ -1103,23 +1106,29 @@ void previous_accesses(const std::vector<uint64_t>& lines, std::vector<uint32_t,
       return last[h & mask];
     };
     for (size_t k = part_begin[p]; k < part_begin[p + 1]; ++k) {
-      const uint32_t i = pos[k];
-      auto* e = &slot(lines[i] + 1);
+      const auto [line, i] = run[k];
+      auto* e = &slot(line + 1);
       if (e->first != 0) {
-        prev[i] = e->second;
+        prev_in_run[k] = e->second;
       } else {
-        prev[i] = kNoAccess;
-        e->first = lines[i] + 1;
+        prev_in_run[k] = kNoAccess;
+        e->first = line + 1;
         if (2 * ++used > last.size()) {
           std::vector<std::pair<uint64_t, uint32_t>> old(std::move(last));
           last.assign(old.size() * 2, {0, 0});
           for (const auto& o : old)
             if (o.first) slot(o.first) = o;
-          e = &slot(lines[i] + 1);
+          e = &slot(line + 1);
         }
       }
       e->second = i;
     }
+  });
+  prev.resize(n);
+  tbb::parallel_for(size_t(0), chunks, [&](size_t c) {  // back into stream order
+    std::array<uint32_t, kParts> from;
+    std::copy_n(&start[c * kParts], kParts, from.begin());
+    for (size_t i = c * kChunk, e = std::min(n, i + kChunk); i < e; ++i) prev[i] = prev_in_run[from[part_of(lines[i])]++];
   });
 }
 
@@ -1202,8 +1211,10 @@ std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t
     for (size_t i = s; i < e; ++i)
       if (prev[i] != kNoAccess && prev[i] < s) crossing.push_back(prev[i]);
     std::sort(crossing.begin(), crossing.end());  // distinct: one next access each
-    Counts marks(e - s), crossed(crossing.size());
-    uint32_t seen = 0, crossed_so_far = 0;  // distinct lines in [s, i); first-in-block accesses with a previous one
+    // In-block re-references so far by their previous access (position - s): of the accesses in (p, i),
+    // those whose previous access is after p repeat a line, the others are the distinct lines.
+    Counts repeats(e - s), crossed(crossing.size());
+    uint32_t seen = 0, repeated = 0, crossed_so_far = 0;  // distinct lines in [s, i); in-block re-references; crossings
     const uint32_t* col = &beyond[b * (blocks + 1)];
     for (size_t i = s; i < e; ++i) {
       const uint32_t p = prev[i];
@@ -1211,8 +1222,8 @@ std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t
         out[i] = kColdDistance;
         ++seen;
       } else if (p >= s) {
-        out[i] = seen - marks.prefix(p - s + 1);
-        marks.add(p - s, ~0u);  // -1: the line's latest access moves to i
+        out[i] = uint32_t(i - p - 1) - (repeated - repeats.prefix(p - s + 1));
+        repeats.add(p - s, 1), ++repeated;
       } else {
         const size_t a = p / block;
         const uint32_t before_s = out[i] + (col[b] - col[a + 1]);  // lines of (p, s)
@@ -1221,7 +1232,6 @@ std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t
         out[i] = before_s + seen - both;
         crossed.add(r, 1), ++crossed_so_far, ++seen;
       }
-      marks.add(i - s, 1);
     }
   });
   return out;
