@@ -11,6 +11,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <span>
 
 #include "fast_inputs_codec.h"
 #include "model_parts.h"
@@ -1064,7 +1065,7 @@ constexpr uint32_t kNoAccess = ~0u;
 // Per access, the position of its line's previous access (kNoAccess for the line's first one). The lines
 // are split into parts by hash and each part's positions followed in order by its own table, in
 // parallel: a line's accesses all fall in one part, so the split does not change the result.
-void previous_accesses(const std::vector<uint64_t>& lines, std::vector<uint32_t, BigAllocatorNoInit<uint32_t>>& prev) {
+void previous_accesses(std::span<const uint64_t> lines, std::vector<uint32_t, BigAllocatorNoInit<uint32_t>>& prev) {
   const size_t n = lines.size();
   constexpr int kPartBits = 6;
   constexpr size_t kParts = size_t(1) << kPartBits, kChunk = size_t(1) << 16;
@@ -1149,14 +1150,20 @@ struct Counts {
 }  // namespace
 
 std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t block) {
+  std::vector<uint32_t> out(lines.size());
+  stack_distances(lines, out.data(), block);
+  return out;
+}
+
+void stack_distances(std::span<const uint64_t> lines, uint32_t* out, size_t block) {
   const size_t n = lines.size();
   TESSERA_CHECK(n < kColdDistance, "fewer than 2^32 accesses in one stream");
-  std::vector<uint32_t> out(n);
-  if (n == 0) return out;
+  if (n == 0) return;
   // The distance of access i whose line was last accessed at p is the number of distinct lines in
-  // (p, i). The stream is cut into blocks counted in parallel, each with its own Fenwick tree over its
-  // positions (the serial sweep's one tree over all positions, restricted to the block):
-  // - p in i's block: the latest accesses within the block that lie in (p, i), as the serial sweep;
+  // (p, i). The stream is cut into blocks counted in parallel (a serial sweep keeps one Fenwick tree
+  // over all positions; here each block has small ones of its own):
+  // - p in i's block: the i - p - 1 accesses in between less those that repeat a line of (p, i), which
+  //   are the ones whose previous access is after p (a tree over the block's previous positions);
   // - p in an earlier block a, i in block b (starting at s): the lines of (p, s), plus those of [s, i),
   //   less the lines in both, which are the earlier first-in-block accesses k of the block whose
   //   previous access lies in (p, s). The lines of (p, s) are the positions j in (p, s) whose next access
@@ -1234,7 +1241,6 @@ std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t
       }
     }
   });
-  return out;
 }
 
 double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways) {
@@ -1484,12 +1490,14 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     std::vector<size_t> before(us.size() + 1, 0);  // accesses of the units before each
     for (size_t u = 0; u < us.size(); ++u) before[u + 1] = before[u] + (us[u] ? us[u]->miss_addresses.size() : 0);
     const uint64_t refs = before[us.size()];
-    std::vector<uint64_t> lines(refs);
+    // Both written in full on all cores (value-initialised vectors would zero them on this thread).
+    std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> lines(refs);
     tbb::parallel_for(size_t(0), us.size(), [&](size_t u) {
       if (us[u])
         for (size_t k = 0; k < us[u]->miss_addresses.size(); ++k) lines[before[u] + k] = us[u]->miss_addresses[k] / l2_line;
     });
-    const std::vector<uint32_t> dist = stack_distances(lines);
+    std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> dist(refs);
+    stack_distances(std::span<const uint64_t>(lines.data(), refs), dist.data());
     // Each access's miss probability (a function of its distance alone) on all cores; summed below in
     // stream order, so the sums are those of a serial loop.
     std::vector<double, BigAllocatorNoInit<double>> prob(refs);

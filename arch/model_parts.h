@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -208,6 +209,8 @@ constexpr uint32_t kColdDistance = ~0u;
 // Counted on all cores in blocks of `block_accesses` (0: a size chosen from the stream's; the result is the
 // same for any block size and thread count).
 std::vector<uint32_t> stack_distances(const std::vector<uint64_t>& lines, size_t block_accesses = 0);
+// The same into out[0, lines.size()) (every entry written, on all cores).
+void stack_distances(std::span<const uint64_t> lines, uint32_t* out, size_t block_accesses = 0);
 // The probability that a re-reference at stack distance d misses a set-associative LRU of `sets` x
 // `ways` whose lines fall in sets uniformly at random: at least `ways` of the d lines in between share
 // its set, P(Binomial(d, 1 / sets) >= ways) (Smith, "Cache memories", ACM Comput. Surv. 14(3), 1982,
