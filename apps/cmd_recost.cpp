@@ -233,6 +233,12 @@ int cmd_recost(const RecostArgs& a) {
   std::vector<ArchConfig> archs = load_arch_list(info.arch);
   for (ArchConfig& arch : archs) apply_arch_sets(arch, arch_sets);
   apply_fidelity(archs, fidelity, true);
+  if (!reader.buffer_reads_recorded())
+    for (const ArchConfig& arch : archs)
+      if (arch.s("model.fidelity") != "fast")
+        reader.fail("recorded without shader buffer reads (every architecture of its run was fast), which --fidelity " +
+                    (fidelity.empty() ? arch.s("model.fidelity") : fidelity) + " on " + arch.name +
+                    " needs: record with --record-buffer-reads or a detailed --fidelity");
   const double load_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 
   OutputDir out(a.out);

@@ -142,6 +142,47 @@ std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const 
   return out;
 }
 
+std::string fast_l2_key(const char* kind, const std::string& fast_key, uint32_t l2_line) {
+  return std::string(kind) + "/v1 l2_line=" + std::to_string(l2_line) + " of " + fast_key;
+}
+
+std::vector<uint8_t> encode_distances(const std::vector<uint32_t>& d) {
+  std::vector<uint8_t> b;
+  b.reserve(d.size() * 2 + 8);
+  varint(b, d.size());
+  for (uint32_t x : d) varint(b, x == kColdDistance ? 0 : uint64_t(x) + 1);  // cold, the most frequent, in one byte
+  return b;
+}
+
+std::vector<uint32_t> decode_distances(const std::vector<uint8_t>& blob, size_t accesses, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  if (in.count() != accesses) in.fail("L2 stack distances for another number of texture L2 accesses");
+  std::vector<uint32_t> out(accesses);
+  for (size_t i = 0; i < accesses; ++i) {
+    const uint64_t x = in.v();
+    // At most i distinct lines come before access i.
+    if (x > i) in.fail("an L2 stack distance longer than the accesses before it");
+    out[i] = x == 0 ? kColdDistance : uint32_t(x - 1);
+  }
+  if (in.p != in.end) in.fail("bytes after the L2 stack distances");
+  return out;
+}
+
+std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct) {
+  std::vector<uint8_t> b;
+  varint(b, accesses), varint(b, distinct);
+  return b;
+}
+
+uint64_t decode_distinct(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  if (in.v() != accesses) in.fail("distinct L2 lines for another number of texture L2 accesses");
+  const uint64_t distinct = in.v();
+  if (distinct > accesses || (accesses > 0 && distinct == 0)) in.fail("distinct L2 lines impossible for the accesses");
+  if (in.p != in.end) in.fail("bytes after the distinct L2 lines");
+  return distinct;
+}
+
 std::string fast_surface_key(const ArchConfig& cfg) {
   // FNV-1a over key=value of every parameter (not where each was set).
   uint64_t h = 0xcbf29ce484222325ull;

@@ -28,6 +28,17 @@ struct IndexedMisses {
 std::vector<uint8_t> encode_units(const std::vector<IndexedMisses>& units);
 std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const std::string& where);
 
+// The fast texture L2's work on the recorded misses, which depends only on them and the L2 line: each
+// access's stack distance (cost_textures) and the pass's distinct lines (texture_footprint_bytes),
+// under the pass's fast key with the line size, so a re-cost reads them instead of recomputing them.
+// `kind` is "l2-distances" or "l2-distinct".
+std::string fast_l2_key(const char* kind, const std::string& fast_key, uint32_t l2_line);
+std::vector<uint8_t> encode_distances(const std::vector<uint32_t>& d);
+// Throws InputError naming `where` unless the blob holds `accesses` distances, each possible at its place.
+std::vector<uint32_t> decode_distances(const std::vector<uint8_t>& blob, size_t accesses, const std::string& where);
+std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct);
+uint64_t decode_distinct(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where);
+
 // Surface writes (compression, TE): keyed by every configuration value (their results depend on the
 // whole model's path and TE history); each call as its argument words and its SurfaceWrite.
 std::string fast_surface_key(const ArchConfig& cfg);

@@ -1281,7 +1281,39 @@ double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
   for (const TextureMisses* t : units) refs += t->miss_addresses.size();
   if (sent_bytes) *sent_bytes = double(refs) * l2_line;
   if (refs == 0) return 0.0;
-  return double(texture_l2_gaps(units, l2_line)) * l2_line;
+  return double(fast_l2_distinct(units, refs, l2_line)) * l2_line;
+}
+
+// Only the plain fast fidelity (sampled is detailed_ too), and in a replay only for a pass costed from
+// fast inputs: its misses are the recorded ones, so are their distances.
+std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<uint64_t>& lines, uint32_t l2_line) {
+  if (!fast_inputs_ || detailed_) return stack_distances(lines);
+  const std::string key = fast_l2_key("l2-distances", fast_key_, l2_line);
+  if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
+    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr)
+      return decode_distances(*b, lines.size(), fast_where());
+    return stack_distances(lines);
+  }
+  std::vector<uint32_t> d = stack_distances(lines);
+  fast_inputs_->put(fast_pass_, key, encode_distances(d));
+  return d;
+}
+
+uint64_t ObservingModel::fast_l2_distinct(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line) {
+  if (!fast_inputs_ || detailed_) return texture_l2_gaps(units, l2_line);
+  const std::string key = fast_l2_key("l2-distinct", fast_key_, l2_line);
+  if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
+    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+      // texture_l2_gaps' table is not read by anyone else: only its count is needed.
+      l2_gap_distinct_ = decode_distinct(*b, refs, fast_where());
+      l2_gap_pass_ = {uint64_t(frame_index_), uint64_t(passes_.size()), refs};
+      return l2_gap_distinct_;
+    }
+    return texture_l2_gaps(units, l2_line);
+  }
+  const uint64_t distinct = texture_l2_gaps(units, l2_line);
+  fast_inputs_->put(fast_pass_, key, encode_distinct(refs, distinct));
+  return distinct;
 }
 
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
@@ -1353,7 +1385,7 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     for (const TextureMisses* t : us)
       if (t)
         for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
-    const std::vector<uint32_t> dist = stack_distances(lines);
+    const std::vector<uint32_t> dist = fast_stack_distances(lines, l2_line);
     const uint64_t refs = lines.size();
     double misses = 0;
     uint64_t g = 0;

@@ -169,7 +169,7 @@ TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
-  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-buffer-reads --record-events " + ev, d).code, 0);
   ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --fidelity detailed --out " + d + "/live", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --arch mali-g710-like --fidelity detailed --out " + d + "/recost", d).code, 0);
   EXPECT_EQ(stats(d + "/live/stats.json"), stats(d + "/recost/stats.json"));
@@ -231,7 +231,8 @@ TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
-  ASSERT_EQ(tessera("run --width 64 --height 48 --frames 4 --arch desktop-imr,mali-g710-like --out " + d + "/rec --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("run --width 64 --height 48 --frames 4 --arch desktop-imr,mali-g710-like --out " + d +
+                        "/rec --record-buffer-reads --record-events " + ev, d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --fidelity detailed --out " + d + "/det", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --fidelity sampled --out " + d + "/smp", d).code, 0);
   for (const std::string arch : {"desktop-imr", "mali-g710-like"}) {
@@ -443,6 +444,236 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   rewrite_fast_inputs(fixed, [](const std::string&, std::vector<uint8_t>&) {});
   std::ofstream(d + "/fixed.tsev", std::ios::binary) << fixed;
   EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
+}
+
+// Inflates section k (deflated: events, tiles, views, fast inputs) of a version-3 file, applies `edit`
+// to its raw bytes and writes it back with its sizes, the later sections' offsets and the checksums.
+void rewrite_section(std::string& f, int k, const std::function<void(std::vector<uint8_t>&)>& edit) {
+  ASSERT_EQ(uint8_t(f[12]), 6u);
+  auto field = [&](int s, int w) { uint64_t v = 0; std::memcpy(&v, f.data() + 16 + 28 * s + 8 * w, 8); return v; };
+  const uint64_t off = field(k, 0), n = field(k, 1), raw = field(k, 2);
+  std::vector<uint8_t> in(raw);
+  uLongf in_n = uLongf(raw);
+  ASSERT_EQ(uncompress(in.data(), &in_n, reinterpret_cast<const Bytef*>(f.data() + off), uLong(n)), Z_OK);
+  edit(in);
+  std::vector<uint8_t> z(compressBound(uLong(in.size())));
+  uLongf zn = uLongf(z.size());
+  ASSERT_EQ(compress2(z.data(), &zn, in.data(), uLong(in.size()), 6), Z_OK);
+  std::string out = f.substr(0, off) + std::string(reinterpret_cast<const char*>(z.data()), zn) + f.substr(off + n);
+  const uint64_t stored = zn, raw_n = in.size();
+  const uint32_t sc = uint32_t(crc32(0L, z.data(), uInt(zn)));
+  std::memcpy(out.data() + 16 + 28 * k + 8, &stored, 8), std::memcpy(out.data() + 16 + 28 * k + 16, &raw_n, 8);
+  std::memcpy(out.data() + 16 + 28 * k + 24, &sc, 4);
+  for (int s = k + 1; s < 6; ++s) {
+    const uint64_t moved = field(s, 0) - n + zn;
+    std::memcpy(out.data() + 16 + 28 * s, &moved, 8);
+  }
+  const size_t head = 16 + 28 * 6;
+  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(out.data()), uInt(head)));
+  std::memcpy(out.data() + head, &hc, 4);
+  f = out;
+}
+
+// Walks the tile ops (tiles section) and calls `at` with each kOpBuffers op's position and the position
+// of its bytes-per-read varint. Op layout: traces/events.cpp (sink 1; quad 2: x, y, bits, 8 bytes of
+// depth when bit 8, counters; texels 3 and buffers 5: count, bytes, count deltas; tile 4: 5 words, counters).
+void each_buffer_op(const std::vector<uint8_t>& t, const std::function<void(size_t, size_t)>& at) {
+  size_t p = 0;
+  auto v = [&] {
+    uint64_t x = 0;
+    for (int sh = 0;; sh += 7) {
+      const uint8_t c = t.at(p++);
+      x |= uint64_t(c & 0x7F) << sh;
+      if (!(c & 0x80)) return x;
+    }
+  };
+  auto counters = [&] {
+    const uint64_t mask = v();
+    for (int b = 0; b < 64; ++b)
+      if (mask >> b & 1) v();
+  };
+  while (p < t.size()) {
+    const size_t op_at = p;
+    const uint8_t op = t[p++];
+    if (op == 1) continue;
+    if (op == 2) {
+      v(), v();
+      const uint64_t bits = v();
+      if (bits >> 8 & 1) p += 8;
+      counters();
+    } else if (op == 3 || op == 5) {
+      const uint64_t count = v();
+      const size_t bytes_at = p;
+      v();
+      for (uint64_t i = 0; i < count; ++i) v();
+      if (op == 5) at(op_at, bytes_at);
+    } else if (op == 4) {
+      for (int i = 0; i < 5; ++i) v();
+      counters();
+    } else {
+      FAIL() << "unknown tile op " << int(op) << " at " << op_at;
+    }
+  }
+}
+
+TEST(Recost, BufferReadsAreRecordedWhereADetailedRecostCanUseThem) {
+  // Forward+ reads its light lists per shaded lane. A fast recording leaves those reads out (meta
+  // buffer_reads false; the fast model does not read them, so a fast re-cost still equals the run),
+  // and a detailed or sampled re-cost of it is refused with one line saying how to record them; with
+  // --record-buffer-reads the same fast run records them and a detailed re-cost equals a live run.
+  const std::string d = tmp_dir("recost/buffer_reads");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string args = "run " + kSmall + " --workload forward-plus --arch desktop-imr";
+  const std::string lean = d + "/lean.tsev", full = d + "/full.tsev";
+  ASSERT_EQ(tessera(args + " --out " + d + "/rec --record-events " + lean, d).code, 0);
+  ASSERT_EQ(tessera(args + " --out " + d + "/rec_full --record-buffer-reads --record-events " + full, d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/rec_full/stats.json"));
+  std::string lean_f = slurp(lean), full_f = slurp(full);
+  size_t lean_ops = 0, full_ops = 0;
+  rewrite_section(lean_f, 3, [&](std::vector<uint8_t>& t) { each_buffer_op(t, [&](size_t, size_t) { ++lean_ops; }); });
+  rewrite_section(full_f, 3, [&](std::vector<uint8_t>& t) { each_buffer_op(t, [&](size_t, size_t) { ++full_ops; }); });
+  EXPECT_EQ(lean_ops, 0u);
+  EXPECT_GT(full_ops, 0u);
+  EXPECT_LT(fs::file_size(lean), fs::file_size(full));
+  // Fast re-costs of both equal the run.
+  ASSERT_EQ(tessera("recost " + lean + " --out " + d + "/fast_lean", d).code, 0);
+  ASSERT_EQ(tessera("recost " + full + " --out " + d + "/fast_full", d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fast_lean/stats.json"));
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fast_full/stats.json"));
+  // Detailed: refused on the lean file (exit 2, one line naming the file and the option, no output).
+  for (const std::string fid : {"detailed", "sampled"}) {
+    fs::remove_all(d + "/refused");
+    const Result r = tessera("recost " + lean + " --fidelity " + fid + " --out " + d + "/refused", d);
+    EXPECT_EQ(r.code, 2) << fid;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(lean + ": recorded without shader buffer reads"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--record-buffer-reads"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d + "/refused"));
+  }
+  ASSERT_EQ(tessera(args + " --fidelity detailed --out " + d + "/live_detailed", d).code, 0);
+  ASSERT_EQ(tessera("recost " + full + " --fidelity detailed --out " + d + "/detailed_full", d).code, 0);
+  EXPECT_EQ(stats(d + "/live_detailed/stats.json"), stats(d + "/detailed_full/stats.json"));
+  EXPECT_NE(stats(d + "/live_detailed/stats.json")["frame"], stats(d + "/rec/stats.json")["frame"]);
+  // The option is only meaningful with a recording.
+  const Result alone = tessera("run --width 32 --height 32 --record-buffer-reads --out " + d + "/alone", d);
+  EXPECT_EQ(alone.code, 2);
+  EXPECT_NE(alone.err.find("--record-buffer-reads: needs --record-events"), std::string::npos) << alone.err;
+  EXPECT_FALSE(fs::exists(d + "/alone/stats.json"));
+}
+
+TEST(Recost, DamagedBufferReadsAndTheirMetaAreRefused) {
+  // A buffer-read op whose bytes per read is 0 (the section's checksums made valid again) and a meta
+  // buffer_reads that is not a boolean: each refused with one line, exit 2; the file rewritten without
+  // a change is accepted.
+  const std::string d = tmp_dir("recost/bad_buffer_reads");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kSmall + " --workload forward-plus --fidelity detailed --out " + d + "/rec --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  std::string zero = good;
+  bool changed = false;
+  rewrite_section(zero, 3, [&](std::vector<uint8_t>& t) {
+    each_buffer_op(t, [&](size_t, size_t bytes_at) {
+      if (changed || t[bytes_at] == 0 || (t[bytes_at] & 0x80)) return;
+      t[bytes_at] = 0, changed = true;  // one-byte varint: the same length
+    });
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/zero.tsev", std::ios::binary) << zero;
+  expect_refused(d + "/zero.tsev", d, "a buffer read of 0 bytes");
+  const Result r = tessera("recost " + d + "/zero.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("buffer read of 0 bytes"), std::string::npos) << r.err;
+  std::string same = good;
+  rewrite_section(same, 3, [](std::vector<uint8_t>&) {});
+  std::ofstream(d + "/same.tsev", std::ios::binary) << same;
+  EXPECT_EQ(tessera("recost " + d + "/same.tsev --out " + d + "/same", d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/same/stats.json"));
+  // Meta (section 0, stored as it is): "buffer_reads":true -> "buffer_reads":1234, the same length.
+  std::string meta = good;
+  uint64_t off = 0, n = 0;
+  std::memcpy(&off, meta.data() + 16, 8), std::memcpy(&n, meta.data() + 24, 8);
+  const size_t at = meta.find("\"buffer_reads\":true", off);
+  ASSERT_NE(at, std::string::npos);
+  ASSERT_LT(at, off + n);
+  meta.replace(at + 15, 4, "1234");
+  const uint32_t sc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(meta.data() + off), uInt(n)));
+  std::memcpy(meta.data() + 16 + 24, &sc, 4);
+  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(meta.data()), uInt(16 + 28 * 6)));
+  std::memcpy(meta.data() + 16 + 28 * 6, &hc, 4);
+  std::ofstream(d + "/meta.tsev", std::ios::binary) << meta;
+  expect_refused(d + "/meta.tsev", d, "meta buffer_reads not a boolean");
+  const Result m = tessera("recost " + d + "/meta.tsev --out " + d + "/out", d);
+  EXPECT_NE(m.err.find("buffer_reads is not true or false"), std::string::npos) << m.err;
+}
+
+TEST(Recost, RecordedL2StackDistancesAreUsedAndChecked) {
+  // A fast recording keeps, per pass, the fast texture L2's stack distances and distinct lines
+  // (l2-distances/v1, l2-distinct/v1: they depend only on the recorded misses and the L2 line), and a
+  // fast re-cost takes them instead of recomputing: one access changed from cold to distance 0 changes
+  // the re-cost's texture bytes; a distance longer than the accesses before it, or a distinct count of
+  // 0 for a pass with accesses, is refused with one line naming the file and the pass (exit 2).
+  const std::string d = tmp_dir("recost/l2_distances");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  auto varint_len = [](const std::vector<uint8_t>& b, size_t at) {
+    size_t n = 1;
+    while (b.at(at + n - 1) & 0x80) ++n;
+    return n;
+  };
+  size_t dist_blobs = 0, distinct_blobs = 0;
+  std::string same = good;
+  rewrite_fast_inputs(same, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    dist_blobs += key.rfind("l2-distances/v1 l2_line=", 0) == 0 && blob.size() > 1;
+    distinct_blobs += key.rfind("l2-distinct/v1 l2_line=", 0) == 0;
+  });
+  EXPECT_GT(dist_blobs, 0u);
+  EXPECT_GT(distinct_blobs, 0u);
+  // The second access of the first pass with two or more, cold in the file, made distance 0 (a hit).
+  std::string warm = good;
+  bool changed = false;
+  rewrite_fast_inputs(warm, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("l2-distances/v1", 0) != 0 || blob.size() < 3) return;
+    const size_t first = varint_len(blob, 0);
+    const size_t second = first + varint_len(blob, first);
+    if (second < blob.size() && blob[second] == 0) blob[second] = 1, changed = true;
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/warm.tsev", std::ios::binary) << warm;
+  ASSERT_EQ(tessera("recost " + d + "/warm.tsev --out " + d + "/warm", d).code, 0);
+  const auto run = stats(d + "/rec/stats.json"), warmed = stats(d + "/warm/stats.json");
+  EXPECT_LT(warmed["frame"]["dram_bytes"]["texture"].get<double>(), run["frame"]["dram_bytes"]["texture"].get<double>());
+  ASSERT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
+  EXPECT_EQ(run, stats(d + "/fine/stats.json"));
+  // The first access can have no distance: "1" there (distance 0) is impossible.
+  std::string longer = good;
+  changed = false;
+  rewrite_fast_inputs(longer, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("l2-distances/v1", 0) != 0 || blob.size() < 2) return;
+    blob[varint_len(blob, 0)] = 1, changed = true;  // was 0 (cold): one byte either way
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/longer.tsev", std::ios::binary) << longer;
+  expect_refused(d + "/longer.tsev", d, "an impossible stack distance");
+  Result r = tessera("recost " + d + "/longer.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("an L2 stack distance longer than the accesses before it"), std::string::npos) << r.err;
+  std::string none = good;
+  changed = false;
+  rewrite_fast_inputs(none, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("l2-distinct/v1", 0) != 0 || blob.empty() || blob[0] == 0) return;
+    blob.resize(varint_len(blob, 0) + 1);  // the accesses as they were, then 0 distinct lines
+    blob.back() = 0, changed = true;
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/none.tsev", std::ios::binary) << none;
+  expect_refused(d + "/none.tsev", d, "no distinct lines for a pass with accesses");
+  r = tessera("recost " + d + "/none.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("distinct L2 lines"), std::string::npos) << r.err;
 }
 
 TEST(Recost, Version2FilesAreStillRead) {

@@ -91,7 +91,7 @@ struct EventRecorder::Slot final : TexelSink {
   std::vector<uint8_t> bytes;
   uint64_t prev_addr = 0, prev_buffer_addr = 0;
   uint64_t prev_counters[kCounterWords] = {};
-  Slot() { wants_buffer_reads = true; }  // recorded for any model a re-cost may use
+  // Shader buffer reads only when a re-cost can use them (EventRecorder::set_buffer_reads).
   void touch() {
     if (dirty) return;
     dirty = true;
@@ -276,6 +276,7 @@ TexelSink* EventRecorder::texel_sink(uint32_t tile_index) {
     s = std::make_unique<Slot>();
     s->owner = this;
     s->index = tile_index;
+    s->wants_buffer_reads = buffer_reads_;
   }
   s->touch();
   s->bytes.push_back(kOpSink);
@@ -289,6 +290,7 @@ void EventRecorder::on_tile(uint32_t tile_index, const ScreenTile& t, uint32_t p
     s = std::make_unique<Slot>();
     s->owner = this;
     s->index = tile_index;
+    s->wants_buffer_reads = buffer_reads_;
   }
   s->touch();
   auto& b = s->bytes;
@@ -428,6 +430,7 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
   fast_z.push(true);
   nlohmann::json m = meta;
   m["frame_spans"] = spans_;
+  m["buffer_reads"] = buffer_reads_;
   const std::string meta_text = m.dump();
   std::vector<uint8_t> res;
   {
@@ -548,6 +551,10 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     meta_ = nlohmann::json::parse(file.data() + secs[0].off, file.data() + secs[0].off + secs[0].n);
   } catch (const nlohmann::json::exception&) {
     fail("meta section is not JSON");
+  }
+  if (meta_.is_object() && meta_.contains("buffer_reads")) {
+    if (!meta_["buffer_reads"].is_boolean()) fail("meta: buffer_reads is not true or false");
+    buffer_reads_recorded_ = meta_["buffer_reads"].get<bool>();
   }
   resources_ = file.subspan(size_t(secs[1].off), size_t(secs[1].n));
   auto inflate_into = [&](const Sec& s, uint8_t* out, size_t n, const char* name) {
@@ -813,6 +820,10 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
             const uint8_t o = t.u8();
             if (o == kOpSink) {
               sink = obs.texel_sink(part.index);
+              // A model that costs buffer reads per access cannot be fed by a file without them.
+              if (sink && sink->wants_buffer_reads && !buffer_reads_recorded())
+                t.fail("recorded without shader buffer reads (a fast run), which a detailed model needs: record with "
+                       "--record-buffer-reads or a detailed --fidelity");
             } else if (o == kOpQuad) {
               QuadEvent q;
               q.x_px = get_u32v(t, "quad x");

@@ -54,6 +54,10 @@ class EventRecorder final : public PipelineObserver {
   // Writes the file (to a temporary name, renamed into place): meta is the run's description.
   void write(const std::string& path, const nlohmann::json& meta);
   uint64_t raw_bytes() const { return raw_total_; }
+  // Whether the shader buffer reads (kOpBuffers) are recorded: only a detailed or sampled model costs
+  // them per access, so a recording for fast re-costs leaves them out (meta "buffer_reads"). Before the
+  // first pass.
+  void set_buffer_reads(bool on) { buffer_reads_ = on; }
   // The fast models of the run put their per-pass inputs here (RunReport attaches it to every model).
   FastInputs& fast_inputs() { return fast_; }
   // Per frame: offsets in the inflated events of its BeginFrame record, of its EndFrame record and just
@@ -76,6 +80,7 @@ class EventRecorder final : public PipelineObserver {
   std::unique_ptr<Stream> views_;  // pixel planes and stored texels at each pass end (section `views`)
   uint64_t views_raw_ = 0;
   FastInputs fast_{FastInputs::Mode::Record};
+  bool buffer_reads_ = true;
   std::vector<std::unique_ptr<Slot>> slots_;
   std::mutex dirty_mutex_;
   std::vector<uint32_t> dirty_;
@@ -116,6 +121,8 @@ class EventReader {
   void replay_span(Device& dev, PipelineObserver& obs, const Hooks& hooks, uint64_t from, uint64_t to,
                    const FastInputs* fast = nullptr) const;
   uint32_t version() const { return version_; }
+  // Meta "buffer_reads" (absent before it existed: they were always recorded).
+  bool buffer_reads_recorded() const { return buffer_reads_recorded_; }
   // The recorded fast inputs (empty for version 2), in replay mode; their blobs are checked when used.
   FastInputs* fast_inputs() { return &fast_; }
   // Whether a replay inflated the tile ops, the pixel planes and texels (a fast re-cost from fast inputs does not).
@@ -138,6 +145,7 @@ class EventReader {
   // kernel offers them, since zeroing and faulting in 4 KiB pages was a fifth of a fast recost.
   std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> events_;
   uint32_t version_ = 0;
+  bool buffer_reads_recorded_ = true;
   // Version 3: the tile ops, deflated until a pass needs them.
   const uint8_t* tile_data(uint64_t offset, uint64_t n) const;
   // The whole file, mapped read-only (a copy cost the kernel's copy and a fault per fresh page); the
