@@ -1,14 +1,8 @@
-// Image files: OpenEXR through the OpenEXR C++ API, PNG written with zlib and read with stb, and heat maps with a legend drawn
+// Image files: OpenEXR through the OpenEXR C++ API (in a module loaded on first use, exr_module.h), PNG written with zlib and read with stb, and heat maps with a legend drawn
 // with a small built-in bitmap font.
 #include "image_io.h"
 
-#include <ImfChannelList.h>
-#include <ImfCompression.h>
-#include <ImfFrameBuffer.h>
-#include <ImfHeader.h>
-#include <ImfInputFile.h>
-#include <ImfOutputFile.h>
-#include <ImfThreading.h>
+#include <dlfcn.h>
 #include <tbb/global_control.h>
 #include <stb_image.h>
 #include <tbb/parallel_for.h>
@@ -21,8 +15,10 @@
 #include <cstring>
 #include <cmath>
 #include <exception>
+#include <filesystem>
 #include <set>
 
+#include "exr_module.h"
 #include "sim/common.h"
 #include "sim/format.h"
 
@@ -39,6 +35,29 @@ std::string one_line(std::string s) {
 }  // namespace
 
 // ---- OpenEXR ------------------------------------------------------------------------------------
+
+namespace {
+
+// The OpenEXR module (exr_module.h), loaded on the first EXR file: its build path, or beside the
+// executable for a copied binary.
+template <class Fn>
+Fn exr_function(const char* name) {
+  static void* lib = []() -> void* {
+    void* h = dlopen(TESSERA_EXR_MODULE, RTLD_NOW | RTLD_LOCAL);
+    if (!h) {
+      std::error_code ec;
+      const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+      if (!ec) h = dlopen((exe.parent_path() / std::filesystem::path(TESSERA_EXR_MODULE).filename()).c_str(), RTLD_NOW | RTLD_LOCAL);
+    }
+    if (!h) throw InternalError(std::string("cannot load Tessera's OpenEXR module " TESSERA_EXR_MODULE " (") + dlerror() + ")");
+    return h;
+  }();
+  void* f = dlsym(lib, name);
+  if (!f) throw InternalError(std::string("Tessera's OpenEXR module has no ") + name);
+  return reinterpret_cast<Fn>(f);
+}
+
+}  // namespace
 
 void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
   const std::string what = "cannot write EXR '" + path + "': ";
@@ -60,70 +79,37 @@ void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
       throw InputError(what + "channel '" + img.names[c] + "' has " + std::to_string(n) + " values, expected " +
                        std::to_string(pixels));
   }
-  // OpenEXR compresses a file's line blocks on its own thread pool, as many threads as Tessera may use
-  // (--threads); the bytes do not depend on it. Set once, before the first file.
-  static const bool threads_set = [] {
-    Imf::setGlobalThreadCount(int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
-    return true;
-  }();
-  (void)threads_set;
-  try {
-    Imf::Header header(int(img.width), int(img.height));
-    // PIZ: lossless and, measured on 1080p frames and G-buffer targets (docs/benchmarks.md), 1.5-2.3x
-    // faster to encode than ZIP's 16 scanlines at about the same size (smaller on half data).
-    header.compression() = Imf::PIZ_COMPRESSION;
-    const Imf::PixelType pixel_type = type == ExrPixel::Half ? Imf::HALF : Imf::FLOAT;
-    // Half planes are converted with Tessera's own round-to-nearest-even, matching RGBA16F targets.
-    std::vector<std::vector<uint16_t>> halves;
-    halves.reserve(img.names.size());
-    Imf::FrameBuffer fb;
-    for (size_t c = 0; c < img.names.size(); ++c) {
-      header.channels().insert(img.names[c], Imf::Channel(pixel_type));
-      if (given_halves) {
-        char* base = reinterpret_cast<char*>(const_cast<uint16_t*>(img.half_planes[c].data()));
-        fb.insert(img.names[c], Imf::Slice(Imf::HALF, base, sizeof(uint16_t), sizeof(uint16_t) * img.width));
-      } else if (type == ExrPixel::Half) {
-        std::vector<uint16_t>& h = halves.emplace_back(pixels);
-        for (size_t i = 0; i < pixels; ++i) h[i] = float_to_half(img.planes[c][i]);
-        fb.insert(img.names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(uint16_t),
-                                           sizeof(uint16_t) * img.width));
-      } else {
-        // OpenEXR's Slice takes a non-const pointer but only reads it when writing a file.
-        char* base = reinterpret_cast<char*>(const_cast<float*>(img.planes[c].data()));
-        fb.insert(img.names[c], Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * img.width));
-      }
+  static const ExrWriteFn write = exr_function<ExrWriteFn>("tessera_exr_write");
+  // Half planes are converted with Tessera's own round-to-nearest-even, matching RGBA16F targets.
+  std::vector<std::vector<uint16_t>> halves;
+  std::vector<const char*> names;
+  std::vector<const void*> bases;
+  for (size_t c = 0; c < img.names.size(); ++c) {
+    names.push_back(img.names[c].c_str());
+    if (given_halves) {
+      bases.push_back(img.half_planes[c].data());
+    } else if (type == ExrPixel::Half) {
+      std::vector<uint16_t>& h = halves.emplace_back(pixels);
+      for (size_t i = 0; i < pixels; ++i) h[i] = float_to_half(img.planes[c][i]);
+      bases.push_back(h.data());
+    } else {
+      bases.push_back(img.planes[c].data());
     }
-    Imf::OutputFile file(path.c_str(), header);
-    file.setFrameBuffer(fb);
-    file.writePixels(int(img.height));
-  } catch (const std::exception& e) {
-    throw InputError(what + one_line(e.what()));
   }
+  ExrWrite w;
+  w.width = img.width, w.height = img.height, w.half = type == ExrPixel::Half;
+  w.channels = names.size(), w.names = names.data(), w.planes = bases.data();
+  w.threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+  std::string error;
+  if (write(path.c_str(), &w, &error) != 0) throw InputError(what + error);
 }
 
 ExrImage read_exr(const std::string& path) {
-  try {
-    Imf::InputFile file(path.c_str());
-    const Imath::Box2i dw = file.header().dataWindow();
-    ExrImage img;
-    img.width = uint32_t(dw.max.x - dw.min.x + 1);
-    img.height = uint32_t(dw.max.y - dw.min.y + 1);
-    const size_t pixels = size_t(img.width) * img.height;
-    Imf::FrameBuffer fb;
-    for (auto it = file.header().channels().begin(); it != file.header().channels().end(); ++it) {
-      img.names.emplace_back(it.name());
-      img.planes.emplace_back(pixels, 0.0f);
-    }
-    // Planes are filled after all are allocated, so their data pointers stay put.
-    for (size_t c = 0; c < img.names.size(); ++c)
-      fb.insert(img.names[c], Imf::Slice::Make(Imf::FLOAT, img.planes[c].data(), dw, sizeof(float),
-                                               sizeof(float) * img.width));
-    file.setFrameBuffer(fb);
-    file.readPixels(dw.min.y, dw.max.y);
-    return img;
-  } catch (const std::exception& e) {
-    throw InputError("cannot read EXR '" + path + "': " + one_line(e.what()));
-  }
+  static const ExrReadFn read = exr_function<ExrReadFn>("tessera_exr_read");
+  ExrImage img;
+  std::string error;
+  if (read(path.c_str(), &img, &error) != 0) throw InputError("cannot read EXR '" + path + "': " + error);
+  return img;
 }
 
 // ---- PNG ----------------------------------------------------------------------------------------
