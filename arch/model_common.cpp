@@ -1387,6 +1387,16 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
         for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
     const std::vector<uint32_t> dist = fast_stack_distances(lines, l2_line);
     const uint64_t refs = lines.size();
+    // The probability depends only on d here (sets and ways are fixed): each distance's is computed
+    // once (its exp and log1p were half of a fast recost's time); -1 = not yet.
+    std::vector<double> p_of_distance;
+    auto miss_probability = [&](uint32_t d) {
+      if (d == kColdDistance) return 1.0;
+      if (d >= p_of_distance.size()) p_of_distance.resize(std::max<size_t>(size_t(d) + 1, 2 * p_of_distance.size()), -1.0);
+      double& p = p_of_distance[d];
+      if (p < 0) p = set_conflict_miss_probability(d, sets, ways);
+      return p;
+    };
     double misses = 0;
     uint64_t g = 0;
     for (uint32_t ti = 0; ti < us.size(); ++ti) {
@@ -1395,7 +1405,7 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
         const uint32_t d = dist[g++];
-        const double p = d == kColdDistance ? 1.0 : set_conflict_miss_probability(d, sets, ways);
+        const double p = miss_probability(d);
         if (p > 0) misses += p, miss(addr, p);
       }
       done(ti);
