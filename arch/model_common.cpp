@@ -1286,15 +1286,25 @@ double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
 
 // Only the plain fast fidelity (sampled is detailed_ too), and in a replay only for a pass costed from
 // fast inputs: its misses are the recorded ones, so are their distances.
-std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<uint64_t>& lines, uint32_t l2_line) {
-  if (!fast_inputs_ || detailed_) return stack_distances(lines);
+std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<const TextureMisses*>& units, uint32_t l2_line) {
+  auto computed = [&] {
+    std::vector<uint64_t> lines;
+    for (const TextureMisses* t : units)
+      if (t)
+        for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
+    return stack_distances(lines);
+  };
+  if (!fast_inputs_ || detailed_) return computed();
   const std::string key = fast_l2_key("l2-distances", fast_key_, l2_line);
   if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
-    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr)
-      return decode_distances(*b, lines.size(), fast_where());
-    return stack_distances(lines);
+    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+      size_t refs = 0;  // the lines themselves are not needed
+      for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
+      return decode_distances(*b, refs, fast_where());
+    }
+    return computed();
   }
-  std::vector<uint32_t> d = stack_distances(lines);
+  std::vector<uint32_t> d = computed();
   fast_inputs_->put(fast_pass_, key, encode_distances(d));
   return d;
 }
@@ -1381,12 +1391,8 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     // included, not only capacity ones. The bytes of the misses are summed in stream order.
     const uint32_t ways = uint32_t(std::max<int64_t>(1, cfg_.i("cache.l2_ways")));
     const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, l2_bytes / l2_line / ways));  // as SetAssocCache
-    std::vector<uint64_t> lines;
-    for (const TextureMisses* t : us)
-      if (t)
-        for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
-    const std::vector<uint32_t> dist = fast_stack_distances(lines, l2_line);
-    const uint64_t refs = lines.size();
+    const std::vector<uint32_t> dist = fast_stack_distances(us, l2_line);
+    const uint64_t refs = dist.size();
     // The probability depends only on d here (sets and ways are fixed): each distance's is computed
     // once (its exp and log1p were half of a fast recost's time); -1 = not yet.
     std::vector<double> p_of_distance;

@@ -464,9 +464,9 @@ class ObservingModel : public ArchModel {
   uint64_t l2_gap_distinct_ = 0;
   // Fills l2_gap_ for `units` (null entries send nothing); returns the distinct lines.
   uint64_t texture_l2_gaps(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
-  // Fast fidelity: stack_distances(lines), and texture_l2_gaps' distinct lines, taken from or put in
-  // the recorded fast inputs (fast_l2_key) when there are some; otherwise computed.
-  std::vector<uint32_t> fast_stack_distances(const std::vector<uint64_t>& lines, uint32_t l2_line);
+  // Fast fidelity: stack_distances of the units' L2 lines, and texture_l2_gaps' distinct lines, taken
+  // from or put in the recorded fast inputs (fast_l2_key) when there are some; otherwise computed.
+  std::vector<uint32_t> fast_stack_distances(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
   uint64_t fast_l2_distinct(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line);
   std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
   bool detailed_ = false;         // model.fidelity = "detailed" (or "sampled": detailed outside the sampled caches)
