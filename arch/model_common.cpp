@@ -1442,7 +1442,56 @@ double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
   for (const TextureMisses* t : units) refs += t->miss_addresses.size();
   if (sent_bytes) *sent_bytes = double(refs) * l2_line;
   if (refs == 0) return 0.0;
-  return double(texture_l2_gaps(units, l2_line)) * l2_line;
+  return double(fast_l2_distinct(units, refs, l2_line)) * l2_line;
+}
+
+// Only the plain fast fidelity (sampled is detailed_ too), and in a replay only for a pass costed from
+// fast inputs: its misses are the recorded ones, so are their distances.
+std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<const TextureMisses*>& units, uint32_t l2_line) {
+  auto computed = [&] {
+    std::vector<size_t> before(units.size() + 1, 0);  // accesses of the units before each
+    for (size_t u = 0; u < units.size(); ++u) before[u + 1] = before[u] + (units[u] ? units[u]->miss_addresses.size() : 0);
+    const size_t refs = before[units.size()];
+    // The lines written in full on all cores (a value-initialised vector would zero them on this thread).
+    std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> lines(refs);
+    tbb::parallel_for(size_t(0), units.size(), [&](size_t u) {
+      if (units[u])
+        for (size_t k = 0; k < units[u]->miss_addresses.size(); ++k) lines[before[u] + k] = units[u]->miss_addresses[k] / l2_line;
+    });
+    std::vector<uint32_t> dist(refs);
+    stack_distances(std::span<const uint64_t>(lines.data(), refs), dist.data());
+    return dist;
+  };
+  if (!fast_inputs_ || detailed_) return computed();
+  const std::string key = fast_l2_key("l2-distances", fast_key_, l2_line);
+  if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
+    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+      size_t refs = 0;  // the lines themselves are not needed
+      for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
+      return decode_distances(*b, refs, fast_where());
+    }
+    return computed();
+  }
+  std::vector<uint32_t> d = computed();
+  fast_inputs_->put(fast_pass_, key, encode_distances(d));
+  return d;
+}
+
+uint64_t ObservingModel::fast_l2_distinct(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line) {
+  if (!fast_inputs_ || detailed_) return texture_l2_gaps(units, l2_line);
+  const std::string key = fast_l2_key("l2-distinct", fast_key_, l2_line);
+  if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
+    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+      // texture_l2_gaps' table is not read by anyone else: only its count is needed.
+      l2_gap_distinct_ = decode_distinct(*b, refs, fast_where());
+      l2_gap_pass_ = {uint64_t(frame_index_), uint64_t(passes_.size()), refs};
+      return l2_gap_distinct_;
+    }
+    return texture_l2_gaps(units, l2_line);
+  }
+  const uint64_t distinct = texture_l2_gaps(units, l2_line);
+  fast_inputs_->put(fast_pass_, key, encode_distinct(refs, distinct));
+  return distinct;
 }
 
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
@@ -1510,23 +1559,16 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     // included, not only capacity ones. The bytes of the misses are summed in stream order.
     const uint32_t ways = uint32_t(std::max<int64_t>(1, cfg_.i("cache.l2_ways")));
     const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, l2_bytes / l2_line / ways));  // as SetAssocCache
-    std::vector<size_t> before(us.size() + 1, 0);  // accesses of the units before each
-    for (size_t u = 0; u < us.size(); ++u) before[u + 1] = before[u] + (us[u] ? us[u]->miss_addresses.size() : 0);
-    const uint64_t refs = before[us.size()];
-    // Both written in full on all cores (value-initialised vectors would zero them on this thread).
-    std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> lines(refs);
-    tbb::parallel_for(size_t(0), us.size(), [&](size_t u) {
-      if (us[u])
-        for (size_t k = 0; k < us[u]->miss_addresses.size(); ++k) lines[before[u] + k] = us[u]->miss_addresses[k] / l2_line;
-    });
-    std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> dist(refs);
-    stack_distances(std::span<const uint64_t>(lines.data(), refs), dist.data());
-    // Each access's miss probability (a function of its distance alone) on all cores; summed below in
-    // stream order, so the sums are those of a serial loop.
-    std::vector<double, BigAllocatorNoInit<double>> prob(refs);
-    tbb::parallel_for(size_t(0), (refs + 16383) / 16384, [&](size_t c) {
-      for (size_t g = c * 16384, e = std::min<size_t>(refs, g + 16384); g < e; ++g)
-        prob[g] = dist[g] == kColdDistance ? 1.0 : set_conflict_miss_probability(dist[g], sets, ways);
+    const std::vector<uint32_t> dist = fast_stack_distances(us, l2_line);
+    const uint64_t refs = dist.size();
+    // The probability depends only on d here (sets and ways are fixed, d < refs): each distance's is
+    // computed once, on all cores (its exp and log1p were half of a fast recost's time).
+    uint32_t max_d = 0;
+    for (uint32_t d : dist)
+      if (d != kColdDistance) max_d = std::max(max_d, d + 1);
+    std::vector<double, BigAllocatorNoInit<double>> p_of_distance(max_d);
+    tbb::parallel_for(uint32_t(0), (max_d + 4095) / 4096, [&](uint32_t c) {
+      for (uint32_t d = c * 4096, e = std::min(max_d, d + 4096); d < e; ++d) p_of_distance[d] = set_conflict_miss_probability(d, sets, ways);
     });
     double misses = 0;
     uint64_t g = 0;
@@ -1535,7 +1577,8 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
       if (!t) continue;
       tex += t->stats;
       for (uint64_t addr : t->miss_addresses) {
-        const double p = prob[g++];
+        const uint32_t d = dist[g++];
+        const double p = d == kColdDistance ? 1.0 : p_of_distance[d];
         if (p > 0) misses += p, miss(addr, p);
       }
       done(ti);

@@ -172,7 +172,7 @@ TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
-  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-buffer-reads --record-events " + ev, d).code, 0);
   ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --fidelity detailed --out " + d + "/live", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --arch mali-g710-like --fidelity detailed --out " + d + "/recost", d).code, 0);
   EXPECT_EQ(stats(d + "/live/stats.json"), stats(d + "/recost/stats.json"));
@@ -234,7 +234,8 @@ TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
-  ASSERT_EQ(tessera("run --width 64 --height 48 --frames 4 --arch desktop-imr,mali-g710-like --out " + d + "/rec --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("run --width 64 --height 48 --frames 4 --arch desktop-imr,mali-g710-like --out " + d +
+                        "/rec --record-buffer-reads --record-events " + ev, d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --fidelity detailed --out " + d + "/det", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --fidelity sampled --out " + d + "/smp", d).code, 0);
   for (const std::string arch : {"desktop-imr", "mali-g710-like"}) {
@@ -448,36 +449,27 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
 }
 
-// Rewrites section `k` (2-5: deflated) of a version-3 file with `edit` applied to its raw bytes, then its
-// size and checksum, the later sections' offsets and the header's checksum, so only what `edit` changed is
-// wrong.
+// Inflates section k (deflated: events, tiles, views, fast inputs) of a version-3 file, applies `edit`
+// to its raw bytes and writes it back with its sizes, the later sections' offsets and the checksums.
 void rewrite_section(std::string& f, int k, const std::function<void(std::vector<uint8_t>&)>& edit) {
   ASSERT_EQ(uint8_t(f[12]), 6u);
-  struct Sec {
-    uint64_t off, n, raw;
-    uint32_t crc;
-  } sec[6];
-  for (int i = 0; i < 6; ++i) {
-    const char* h = f.data() + 16 + 28 * i;
-    std::memcpy(&sec[i].off, h, 8), std::memcpy(&sec[i].n, h + 8, 8), std::memcpy(&sec[i].raw, h + 16, 8), std::memcpy(&sec[i].crc, h + 24, 4);
-  }
-  std::vector<uint8_t> raw(sec[k].raw);
-  uLongf raw_n = uLongf(raw.size());
-  ASSERT_EQ(uncompress(raw.data(), &raw_n, reinterpret_cast<const Bytef*>(f.data() + sec[k].off), uLong(sec[k].n)), Z_OK);
-  edit(raw);
-  std::vector<uint8_t> z(compressBound(uLong(raw.size())));
+  auto field = [&](int s, int w) { uint64_t v = 0; std::memcpy(&v, f.data() + 16 + 28 * s + 8 * w, 8); return v; };
+  const uint64_t off = field(k, 0), n = field(k, 1), raw = field(k, 2);
+  std::vector<uint8_t> in(raw);
+  uLongf in_n = uLongf(raw);
+  ASSERT_EQ(uncompress(in.data(), &in_n, reinterpret_cast<const Bytef*>(f.data() + off), uLong(n)), Z_OK);
+  edit(in);
+  std::vector<uint8_t> z(compressBound(uLong(in.size())));
   uLongf zn = uLongf(z.size());
-  ASSERT_EQ(compress2(z.data(), &zn, raw.data(), uLong(raw.size()), 6), Z_OK);
-  std::string out = f.substr(0, size_t(sec[0].off));
-  for (int i = 0; i < 6; ++i) {
-    const std::string body = i == k ? std::string(reinterpret_cast<const char*>(z.data()), zn) : f.substr(size_t(sec[i].off), size_t(sec[i].n));
-    sec[i].off = out.size(), sec[i].n = body.size();
-    if (i == k) sec[i].raw = raw.size(), sec[i].crc = uint32_t(crc32(0L, z.data(), uInt(zn)));
-    out += body;
-  }
-  for (int i = 0; i < 6; ++i) {
-    char* h = out.data() + 16 + 28 * i;
-    std::memcpy(h, &sec[i].off, 8), std::memcpy(h + 8, &sec[i].n, 8), std::memcpy(h + 16, &sec[i].raw, 8), std::memcpy(h + 24, &sec[i].crc, 4);
+  ASSERT_EQ(compress2(z.data(), &zn, in.data(), uLong(in.size()), 6), Z_OK);
+  std::string out = f.substr(0, off) + std::string(reinterpret_cast<const char*>(z.data()), zn) + f.substr(off + n);
+  const uint64_t stored = zn, raw_n = in.size();
+  const uint32_t sc = uint32_t(crc32(0L, z.data(), uInt(zn)));
+  std::memcpy(out.data() + 16 + 28 * k + 8, &stored, 8), std::memcpy(out.data() + 16 + 28 * k + 16, &raw_n, 8);
+  std::memcpy(out.data() + 16 + 28 * k + 24, &sc, 4);
+  for (int s = k + 1; s < 6; ++s) {
+    const uint64_t moved = field(s, 0) - n + zn;
+    std::memcpy(out.data() + 16 + 28 * s, &moved, 8);
   }
   const size_t head = 16 + 28 * 6;
   const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(out.data()), uInt(head)));
@@ -485,76 +477,206 @@ void rewrite_section(std::string& f, int k, const std::function<void(std::vector
   f = out;
 }
 
-// The offset in the tiles section's raw bytes of the first buffer-read op (kOpBuffers = 5) whose
-// per-read size is a one-byte varint, walking the ops in order (the parts are concatenated); npos if none.
-// Ops: 1 sink; 2 quad (x, y, bits, 8 B of depth if bit 8, counters); 3 texels and 5 buffer reads (count,
-// bytes, count address deltas); 4 tile (4 + 1 varints, counters). Counters: a mask varint, a varint per bit.
-size_t first_buffer_op_bytes_at(const std::vector<uint8_t>& t) {
+// Walks the tile ops (tiles section) and calls `at` with each kOpBuffers op's position and the position
+// of its bytes-per-read varint. Op layout: traces/events.cpp (sink 1; quad 2: x, y, bits, 8 bytes of
+// depth when bit 8, counters; texels 3 and buffers 5: count, bytes, count deltas; tile 4: 5 words, counters).
+void each_buffer_op(const std::vector<uint8_t>& t, const std::function<void(size_t, size_t)>& at) {
   size_t p = 0;
-  auto get = [&] {
-    uint64_t v = 0;
+  auto v = [&] {
+    uint64_t x = 0;
     for (int sh = 0;; sh += 7) {
       const uint8_t c = t.at(p++);
-      v |= uint64_t(c & 0x7F) << sh;
-      if (!(c & 0x80)) return v;
+      x |= uint64_t(c & 0x7F) << sh;
+      if (!(c & 0x80)) return x;
     }
   };
   auto counters = [&] {
-    const uint64_t mask = get();
+    const uint64_t mask = v();
     for (int b = 0; b < 64; ++b)
-      if (mask >> b & 1) get();
+      if (mask >> b & 1) v();
   };
   while (p < t.size()) {
+    const size_t op_at = p;
     const uint8_t op = t[p++];
     if (op == 1) continue;
     if (op == 2) {
-      get(), get();
-      if (get() >> 8 & 1) p += 8;
+      v(), v();
+      const uint64_t bits = v();
+      if (bits >> 8 & 1) p += 8;
       counters();
     } else if (op == 3 || op == 5) {
-      const uint64_t count = get();
+      const uint64_t count = v();
       const size_t bytes_at = p;
-      get();
-      if (op == 5 && p == bytes_at + 1) return bytes_at;
-      for (uint64_t i = 0; i < count; ++i) get();
+      v();
+      for (uint64_t i = 0; i < count; ++i) v();
+      if (op == 5) at(op_at, bytes_at);
     } else if (op == 4) {
-      for (int i = 0; i < 5; ++i) get();
+      for (int i = 0; i < 5; ++i) v();
       counters();
     } else {
-      ADD_FAILURE() << "unknown op " << int(op) << " at " << p - 1;
-      return std::string::npos;
+      FAIL() << "unknown tile op " << int(op) << " at " << op_at;
     }
   }
-  return std::string::npos;
 }
 
-TEST(Recost, ABufferReadOpOfZeroBytesIsRefused) {
-  // The default forward frame's light loop records buffer reads (kOpBuffers); the first one's read size
-  // set to 0 (same length, checksums made right) is refused by a detailed re-cost, which replays the tile
-  // ops, with one line naming the file and the op (exit 2, no stats); the same rewrite without the change
-  // is accepted, so the refusal is the op check's.
-  const std::string d = tmp_dir("recost/bad_buffer_op");
+TEST(Recost, BufferReadsAreRecordedWhereADetailedRecostCanUseThem) {
+  // Forward+ reads its light lists per shaded lane. A fast recording leaves those reads out (meta
+  // buffer_reads false; the fast model does not read them, so a fast re-cost still equals the run),
+  // and a detailed or sampled re-cost of it is refused with one line saying how to record them; with
+  // --record-buffer-reads the same fast run records them and a detailed re-cost equals a live run.
+  const std::string d = tmp_dir("recost/buffer_reads");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string args = "run " + kSmall + " --workload forward-plus --arch desktop-imr";
+  const std::string lean = d + "/lean.tsev", full = d + "/full.tsev";
+  ASSERT_EQ(tessera(args + " --out " + d + "/rec --record-events " + lean, d).code, 0);
+  ASSERT_EQ(tessera(args + " --out " + d + "/rec_full --record-buffer-reads --record-events " + full, d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/rec_full/stats.json"));
+  std::string lean_f = slurp(lean), full_f = slurp(full);
+  size_t lean_ops = 0, full_ops = 0;
+  rewrite_section(lean_f, 3, [&](std::vector<uint8_t>& t) { each_buffer_op(t, [&](size_t, size_t) { ++lean_ops; }); });
+  rewrite_section(full_f, 3, [&](std::vector<uint8_t>& t) { each_buffer_op(t, [&](size_t, size_t) { ++full_ops; }); });
+  EXPECT_EQ(lean_ops, 0u);
+  EXPECT_GT(full_ops, 0u);
+  EXPECT_LT(fs::file_size(lean), fs::file_size(full));
+  // Fast re-costs of both equal the run.
+  ASSERT_EQ(tessera("recost " + lean + " --out " + d + "/fast_lean", d).code, 0);
+  ASSERT_EQ(tessera("recost " + full + " --out " + d + "/fast_full", d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fast_lean/stats.json"));
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fast_full/stats.json"));
+  // Detailed: refused on the lean file (exit 2, one line naming the file and the option, no output).
+  for (const std::string fid : {"detailed", "sampled"}) {
+    fs::remove_all(d + "/refused");
+    const Result r = tessera("recost " + lean + " --fidelity " + fid + " --out " + d + "/refused", d);
+    EXPECT_EQ(r.code, 2) << fid;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(lean + ": recorded without shader buffer reads"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--record-buffer-reads"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d + "/refused"));
+  }
+  ASSERT_EQ(tessera(args + " --fidelity detailed --out " + d + "/live_detailed", d).code, 0);
+  ASSERT_EQ(tessera("recost " + full + " --fidelity detailed --out " + d + "/detailed_full", d).code, 0);
+  EXPECT_EQ(stats(d + "/live_detailed/stats.json"), stats(d + "/detailed_full/stats.json"));
+  EXPECT_NE(stats(d + "/live_detailed/stats.json")["frame"], stats(d + "/rec/stats.json")["frame"]);
+  // The option is only meaningful with a recording.
+  const Result alone = tessera("run --width 32 --height 32 --record-buffer-reads --out " + d + "/alone", d);
+  EXPECT_EQ(alone.code, 2);
+  EXPECT_NE(alone.err.find("--record-buffer-reads: needs --record-events"), std::string::npos) << alone.err;
+  EXPECT_FALSE(fs::exists(d + "/alone/stats.json"));
+}
+
+TEST(Recost, DamagedBufferReadsAndTheirMetaAreRefused) {
+  // A buffer-read op whose bytes per read is 0 (the section's checksums made valid again) and a meta
+  // buffer_reads that is not a boolean: each refused with one line, exit 2; the file rewritten without
+  // a change is accepted.
+  const std::string d = tmp_dir("recost/bad_buffer_reads");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kSmall + " --workload forward-plus --fidelity detailed --out " + d + "/rec --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  std::string zero = good;
+  bool changed = false;
+  rewrite_section(zero, 3, [&](std::vector<uint8_t>& t) {
+    each_buffer_op(t, [&](size_t, size_t bytes_at) {
+      if (changed || t[bytes_at] == 0 || (t[bytes_at] & 0x80)) return;
+      t[bytes_at] = 0, changed = true;  // one-byte varint: the same length
+    });
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/zero.tsev", std::ios::binary) << zero;
+  expect_refused(d + "/zero.tsev", d, "a buffer read of 0 bytes");
+  const Result r = tessera("recost " + d + "/zero.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("buffer read of 0 bytes"), std::string::npos) << r.err;
+  std::string same = good;
+  rewrite_section(same, 3, [](std::vector<uint8_t>&) {});
+  std::ofstream(d + "/same.tsev", std::ios::binary) << same;
+  EXPECT_EQ(tessera("recost " + d + "/same.tsev --out " + d + "/same", d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/same/stats.json"));
+  // Meta (section 0, stored as it is): "buffer_reads":true -> "buffer_reads":1234, the same length.
+  std::string meta = good;
+  uint64_t off = 0, n = 0;
+  std::memcpy(&off, meta.data() + 16, 8), std::memcpy(&n, meta.data() + 24, 8);
+  const size_t at = meta.find("\"buffer_reads\":true", off);
+  ASSERT_NE(at, std::string::npos);
+  ASSERT_LT(at, off + n);
+  meta.replace(at + 15, 4, "1234");
+  const uint32_t sc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(meta.data() + off), uInt(n)));
+  std::memcpy(meta.data() + 16 + 24, &sc, 4);
+  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(meta.data()), uInt(16 + 28 * 6)));
+  std::memcpy(meta.data() + 16 + 28 * 6, &hc, 4);
+  std::ofstream(d + "/meta.tsev", std::ios::binary) << meta;
+  expect_refused(d + "/meta.tsev", d, "meta buffer_reads not a boolean");
+  const Result m = tessera("recost " + d + "/meta.tsev --out " + d + "/out", d);
+  EXPECT_NE(m.err.find("buffer_reads is not true or false"), std::string::npos) << m.err;
+}
+
+TEST(Recost, RecordedL2StackDistancesAreUsedAndChecked) {
+  // A fast recording keeps, per pass, the fast texture L2's stack distances and distinct lines
+  // (l2-distances/v1, l2-distinct/v1: they depend only on the recorded misses and the L2 line), and a
+  // fast re-cost takes them instead of recomputing: one access changed from cold to distance 0 changes
+  // the re-cost's texture bytes; a distance longer than the accesses before it, or a distinct count of
+  // 0 for a pass with accesses, is refused with one line naming the file and the pass (exit 2).
+  const std::string d = tmp_dir("recost/l2_distances");
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
   ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
-  std::string bad = slurp(ev), same = bad;
-  size_t at = std::string::npos;
-  rewrite_section(bad, 3, [&](std::vector<uint8_t>& t) {
-    at = first_buffer_op_bytes_at(t);
-    if (at != std::string::npos) t[at] = 0;
+  const std::string good = slurp(ev);
+  auto varint_len = [](const std::vector<uint8_t>& b, size_t at) {
+    size_t n = 1;
+    while (b.at(at + n - 1) & 0x80) ++n;
+    return n;
+  };
+  size_t dist_blobs = 0, distinct_blobs = 0;
+  std::string same = good;
+  rewrite_fast_inputs(same, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    dist_blobs += key.rfind("l2-distances/v1 l2_line=", 0) == 0 && blob.size() > 1;
+    distinct_blobs += key.rfind("l2-distinct/v1 l2_line=", 0) == 0;
   });
-  ASSERT_NE(at, std::string::npos) << "no buffer-read op recorded";
-  rewrite_section(same, 3, [](std::vector<uint8_t>&) {});
-  std::ofstream(d + "/bad.tsev", std::ios::binary) << bad;
-  std::ofstream(d + "/same.tsev", std::ios::binary) << same;
-  const Result r = tessera("recost " + d + "/bad.tsev --fidelity detailed --out " + d + "/out", d);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-  EXPECT_NE(r.err.find(d + "/bad.tsev"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("buffer read of 0 bytes"), std::string::npos) << r.err;
-  EXPECT_FALSE(fs::exists(d + "/out/stats.json"));
-  EXPECT_EQ(tessera("recost " + d + "/same.tsev --fidelity detailed --out " + d + "/same", d).code, 0);
+  EXPECT_GT(dist_blobs, 0u);
+  EXPECT_GT(distinct_blobs, 0u);
+  // The second access of the first pass with two or more, cold in the file, made distance 0 (a hit).
+  std::string warm = good;
+  bool changed = false;
+  rewrite_fast_inputs(warm, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("l2-distances/v1", 0) != 0 || blob.size() < 3) return;
+    const size_t first = varint_len(blob, 0);
+    const size_t second = first + varint_len(blob, first);
+    if (second < blob.size() && blob[second] == 0) blob[second] = 1, changed = true;
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/warm.tsev", std::ios::binary) << warm;
+  ASSERT_EQ(tessera("recost " + d + "/warm.tsev --out " + d + "/warm", d).code, 0);
+  const auto run = stats(d + "/rec/stats.json"), warmed = stats(d + "/warm/stats.json");
+  EXPECT_LT(warmed["frame"]["dram_bytes"]["texture"].get<double>(), run["frame"]["dram_bytes"]["texture"].get<double>());
+  ASSERT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
+  EXPECT_EQ(run, stats(d + "/fine/stats.json"));
+  // The first access can have no distance: "1" there (distance 0) is impossible.
+  std::string longer = good;
+  changed = false;
+  rewrite_fast_inputs(longer, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("l2-distances/v1", 0) != 0 || blob.size() < 2) return;
+    blob[varint_len(blob, 0)] = 1, changed = true;  // was 0 (cold): one byte either way
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/longer.tsev", std::ios::binary) << longer;
+  expect_refused(d + "/longer.tsev", d, "an impossible stack distance");
+  Result r = tessera("recost " + d + "/longer.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("an L2 stack distance longer than the accesses before it"), std::string::npos) << r.err;
+  std::string none = good;
+  changed = false;
+  rewrite_fast_inputs(none, [&](const std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("l2-distinct/v1", 0) != 0 || blob.empty() || blob[0] == 0) return;
+    blob.resize(varint_len(blob, 0) + 1);  // the accesses as they were, then 0 distinct lines
+    blob.back() = 0, changed = true;
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/none.tsev", std::ios::binary) << none;
+  expect_refused(d + "/none.tsev", d, "no distinct lines for a pass with accesses");
+  r = tessera("recost " + d + "/none.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("distinct L2 lines"), std::string::npos) << r.err;
 }
 
 TEST(Recost, Version2FilesAreStillRead) {
