@@ -151,6 +151,8 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
       // Once per quad: a quad's lanes read the same records (a light loop's lines for every lane).
       // Beyond half the table, lines are kept as they come (a repeat is then an L1 hit anyway).
       if (buffer_line.size() - buffer_quad_begin_ < kSeen / 2) {
+        // The line just kept again (4-B gathers of neighbouring lights share a line): already seen.
+        if (buffer_line.size() > buffer_quad_begin_ && buffer_line.back() == line) continue;
         uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
         bool found = false;
         while (seen_stamp_[h] == stamp_) {
@@ -405,17 +407,29 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
     const uint64_t* stream = lines.data() + start[t];
     FragTile& f = tiles[t];
     f.buffer_lines = n;
-    // (line, position) sorted: each line's first read, and the distinct lines per set.
-    std::vector<std::pair<uint64_t, uint32_t>> byline(n);
-    for (uint32_t i = 0; i < n; ++i) byline[i] = {stream[i], i};
-    std::sort(byline.begin(), byline.end());
-    std::vector<uint32_t> first_pos;
+    // Each line's first read (an open-addressing set of line + 1, grown at half load) and the distinct
+    // lines per set. Neighbouring quads read the same lines, so most lookups find theirs at once.
+    std::vector<uint64_t> seen(1024, 0);
     std::vector<uint32_t> per_set(sets, 0);
-    for (size_t i = 0; i < n; ++i)
-      if (i == 0 || byline[i].first != byline[i - 1].first) first_pos.push_back(byline[i].second), ++per_set[set_of(byline[i].first)];
-    std::sort(first_pos.begin(), first_pos.end());
-    for (uint32_t i : first_pos) firsts[t].push_back(stream[i]);
-    f.buffer_distinct_lines = first_pos.size();
+    std::vector<uint64_t>& first = firsts[t];
+    auto slot = [&](uint64_t key) -> uint64_t& {
+      const uint64_t mask = seen.size() - 1;
+      uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 20;
+      while (seen[h & mask] != 0 && seen[h & mask] != key) ++h;
+      return seen[h & mask];
+    };
+    for (uint64_t i = 0; i < n; ++i) {
+      uint64_t& e = slot(stream[i] + 1);
+      if (e) continue;
+      e = stream[i] + 1;
+      first.push_back(stream[i]);
+      ++per_set[set_of(stream[i])];
+      if (2 * first.size() > seen.size()) {
+        seen.assign(seen.size() * 2, 0);
+        for (uint64_t l : first) slot(l + 1) = l + 1;
+      }
+    }
+    f.buffer_distinct_lines = first.size();
     bool overflow = false;
     for (uint32_t d : per_set) overflow |= d > ways;
     if (!overflow) {
@@ -429,7 +443,7 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
       if (d[i] == kColdDistance) {
         misses += 1.0;
       } else if (per_set[set] > ways) {
-        const double p = hypergeometric_tail(first_pos.size() - 1, per_set[set] - 1, d[i], ways);
+        const double p = hypergeometric_tail(first.size() - 1, per_set[set] - 1, d[i], ways);
         if (p > 0) misses += p, conflicts[t].emplace_back(d[i], p);
       }
     }
