@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <unordered_map>
 
 #include "model_parts.h"
 
@@ -438,12 +439,15 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
     }
     const std::vector<uint32_t> d = stack_distances(std::vector<uint64_t>(stream, stream + n));
     double misses = 0;
+    std::unordered_map<uint64_t, double> tail;  // by (K, d): a tile has few set sizes and distances
     for (uint64_t i = 0; i < n; ++i) {
       const uint64_t set = set_of(stream[i]);
       if (d[i] == kColdDistance) {
         misses += 1.0;
       } else if (per_set[set] > ways) {
-        const double p = hypergeometric_tail(first.size() - 1, per_set[set] - 1, d[i], ways);
+        const auto [it, fresh] = tail.try_emplace(uint64_t(per_set[set]) << 32 | d[i], 0.0);
+        if (fresh) it->second = hypergeometric_tail(first.size() - 1, per_set[set] - 1, d[i], ways);
+        const double p = it->second;
         if (p > 0) misses += p, conflicts[t].emplace_back(d[i], p);
       }
     }
