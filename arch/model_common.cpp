@@ -1500,10 +1500,17 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     stack_distances(std::span<const uint64_t>(lines.data(), refs), dist.data());
     // Each access's miss probability (a function of its distance alone) on all cores; summed below in
     // stream order, so the sums are those of a serial loop.
+    // The short distances, most of them, through a table of the same function's values
+    // (A distance is below the stream's length: a short stream needs no more entries.)
+    const uint32_t table_size = uint32_t(std::min<uint64_t>(uint64_t(1) << 14, refs));
+    std::vector<double> tabled(table_size);
+    tbb::parallel_for(uint32_t(0), table_size, [&](uint32_t d) { tabled[d] = set_conflict_miss_probability(d, sets, ways); });
     std::vector<double, BigAllocatorNoInit<double>> prob(refs);
     tbb::parallel_for(size_t(0), (refs + 16383) / 16384, [&](size_t c) {
-      for (size_t g = c * 16384, e = std::min<size_t>(refs, g + 16384); g < e; ++g)
-        prob[g] = dist[g] == kColdDistance ? 1.0 : set_conflict_miss_probability(dist[g], sets, ways);
+      for (size_t g = c * 16384, e = std::min<size_t>(refs, g + 16384); g < e; ++g) {
+        const uint32_t d = dist[g];
+        prob[g] = d < table_size ? tabled[d] : d == kColdDistance ? 1.0 : set_conflict_miss_probability(d, sets, ways);
+      }
     });
     double misses = 0;
     uint64_t g = 0;
