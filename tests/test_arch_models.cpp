@@ -726,7 +726,10 @@ TEST(ArchBufferReads, FastRuleMatchesTheLruWhenEveryFragmentReadsTheSameList) {
       const PassCost& p = rig.model->last_pass();
       const double expected = k.per_quad ? double(k.records) * double(fc.quads) : double(k.records) * 4;
       EXPECT_EQ(p.latency.l2_requests, expected) << fidelity << " " << k.records << " @" << k.step;
-      EXPECT_EQ(bytes(p, Traffic::Buffer), uint64_t(k.records) * 64) << fidelity << " " << k.records << " @" << k.step;
+      // Detailed also fetches the draw's 16-B uniform block, a fresh line that misses (docs/arch-models.md
+      // "Buffers", uniform blocks); the fast fidelity does not count uniforms.
+      const uint64_t uniform_bytes = std::string(fidelity) == "detailed" ? 64 : 0;
+      EXPECT_EQ(bytes(p, Traffic::Buffer), uint64_t(k.records) * 64 + uniform_bytes) << fidelity << " " << k.records << " @" << k.step;
       EXPECT_EQ(p.latency.dram_misses, double(k.records)) << fidelity;
     }
 }
