@@ -236,9 +236,8 @@ int cmd_recost(const RecostArgs& a) {
   if (!reader.buffer_reads_recorded())
     for (const ArchConfig& arch : archs)
       if (arch.s("model.fidelity") != "fast")
-        reader.fail("recorded without shader buffer reads (every architecture of its run was fast), which --fidelity " +
-                    (fidelity.empty() ? arch.s("model.fidelity") : fidelity) + " on " + arch.name +
-                    " needs: record with --record-buffer-reads or a detailed --fidelity");
+        reader.fail("recorded without shader buffer reads (meta buffer_reads false), which --fidelity " +
+                    (fidelity.empty() ? arch.s("model.fidelity") : fidelity) + " on " + arch.name + " needs");
   const double load_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 
   OutputDir out(a.out);

@@ -50,7 +50,6 @@ struct RunArgs {
   std::string record;  // trace file to write, empty: none
   std::string fidelity;       // --fidelity, empty: the presets'
   std::string record_events;  // --record-events FILE.tsev, empty: none
-  bool record_buffer_reads = false;  // --record-buffer-reads: also at the fast fidelity
   std::string outputs = "default";  // --outputs minimal|default
 };
 
@@ -97,7 +96,6 @@ int cmd_run(const RunArgs& a) {
     if (!std::filesystem::is_directory(dir))
       throw InputError("--record-events: folder '" + dir.string() + "' of '" + a.record_events + "' does not exist");
   }
-  if (a.record_buffer_reads && a.record_events.empty()) throw InputError("--record-buffer-reads: needs --record-events");
   std::unique_ptr<tbb::global_control> threads;
   if (a.threads > 0) threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, a.threads);
 
@@ -201,11 +199,9 @@ int cmd_run(const RunArgs& a) {
   std::unique_ptr<trace::EventRecorder> events;
   if (!a.record_events.empty()) {
     events = std::make_unique<trace::EventRecorder>(dev);
-    // The shader buffer reads only a detailed (or sampled) model costs per access: recorded when this
-    // run has one or when asked, so a recording for fast re-costs stays small.
-    bool buffer_reads = a.record_buffer_reads;
-    for (const ArchConfig& arch : archs) buffer_reads = buffer_reads || arch.s("model.fidelity") != "fast";
-    events->set_buffer_reads(buffer_reads);
+    // The shader buffer reads are recorded whatever this run's fidelities: the fast fidelity costs them
+    // by their per-quad lines too, so a re-cost on another architecture (no fast inputs for its grid)
+    // replays them at either fidelity.
     report.set_event_recorder(events.get());
   }
   Progress progress;
@@ -340,9 +336,6 @@ int run_cli(int argc, char** argv) {
   run->add_option("--fidelity", ra.fidelity, "model fidelity fast|detailed|sampled, overriding the presets' model.fidelity");
   run->add_option("--record-events", ra.record_events,
                   "also record what the architecture models consume to FILE.tsev (see `tessera recost`)");
-  run->add_flag("--record-buffer-reads", ra.record_buffer_reads,
-                "with --record-events: also record the shader buffer reads when every architecture is fast, so the "
-                "file can be re-costed at the detailed or sampled fidelity (always recorded when one is not fast)");
 
   bool verbose = false;
   CLI::App* wl = app.add_subcommand("workloads", "list the workloads and their --set options");

@@ -176,7 +176,7 @@ TEST(SampledFidelity, IntervalsOnATexturedSceneAndTheSameForAnyThreadCount) {
   const std::string d = tmp_dir("tile_sampling");
   // Recorded once; the sampled fidelity re-costs the recording (recost equals run, tests/test_recost.cpp).
   ASSERT_EQ(run_tessera("run --scene " + helmet + " --width 640 --height 360 --arch apple-like --out " + d +
-                            "/run --record-buffer-reads --record-events " + d + "/helmet.tsev",
+                            "/run --record-events " + d + "/helmet.tsev",
                         d).first,
             0);
   const std::string base = "recost " + d + "/helmet.tsev --arch apple-like --arch-set model.fidelity=sampled "

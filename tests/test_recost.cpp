@@ -172,7 +172,7 @@ TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
-  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-buffer-reads --record-events " + ev, d).code, 0);
+  ASSERT_EQ(tessera("run " + kSmall + " --out " + d + "/rec --record-events " + ev, d).code, 0);
   ASSERT_EQ(tessera("run " + kSmall + " --arch mali-g710-like --fidelity detailed --out " + d + "/live", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --arch mali-g710-like --fidelity detailed --out " + d + "/recost", d).code, 0);
   EXPECT_EQ(stats(d + "/live/stats.json"), stats(d + "/recost/stats.json"));
@@ -235,7 +235,7 @@ TEST(Recost, SampledFramesClusterCostTwoAndEstimateTheTotal) {
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
   ASSERT_EQ(tessera("run --width 64 --height 48 --frames 4 --arch desktop-imr,mali-g710-like --out " + d +
-                        "/rec --record-buffer-reads --record-events " + ev, d).code, 0);
+                        "/rec --record-events " + ev, d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --fidelity detailed --out " + d + "/det", d).code, 0);
   ASSERT_EQ(tessera("recost " + ev + " --fidelity sampled --out " + d + "/smp", d).code, 0);
   for (const std::string arch : {"desktop-imr", "mali-g710-like"}) {
@@ -517,52 +517,6 @@ void each_buffer_op(const std::vector<uint8_t>& t, const std::function<void(size
       FAIL() << "unknown tile op " << int(op) << " at " << op_at;
     }
   }
-}
-
-TEST(Recost, BufferReadsAreRecordedWhereADetailedRecostCanUseThem) {
-  // Forward+ reads its light lists per shaded lane. A fast recording leaves those reads out (meta
-  // buffer_reads false; the fast model does not read them, so a fast re-cost still equals the run),
-  // and a detailed or sampled re-cost of it is refused with one line saying how to record them; with
-  // --record-buffer-reads the same fast run records them and a detailed re-cost equals a live run.
-  const std::string d = tmp_dir("recost/buffer_reads");
-  fs::remove_all(d);
-  fs::create_directories(d);
-  const std::string args = "run " + kSmall + " --workload forward-plus --arch desktop-imr";
-  const std::string lean = d + "/lean.tsev", full = d + "/full.tsev";
-  ASSERT_EQ(tessera(args + " --out " + d + "/rec --record-events " + lean, d).code, 0);
-  ASSERT_EQ(tessera(args + " --out " + d + "/rec_full --record-buffer-reads --record-events " + full, d).code, 0);
-  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/rec_full/stats.json"));
-  std::string lean_f = slurp(lean), full_f = slurp(full);
-  size_t lean_ops = 0, full_ops = 0;
-  rewrite_section(lean_f, 3, [&](std::vector<uint8_t>& t) { each_buffer_op(t, [&](size_t, size_t) { ++lean_ops; }); });
-  rewrite_section(full_f, 3, [&](std::vector<uint8_t>& t) { each_buffer_op(t, [&](size_t, size_t) { ++full_ops; }); });
-  EXPECT_EQ(lean_ops, 0u);
-  EXPECT_GT(full_ops, 0u);
-  EXPECT_LT(fs::file_size(lean), fs::file_size(full));
-  // Fast re-costs of both equal the run.
-  ASSERT_EQ(tessera("recost " + lean + " --out " + d + "/fast_lean", d).code, 0);
-  ASSERT_EQ(tessera("recost " + full + " --out " + d + "/fast_full", d).code, 0);
-  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fast_lean/stats.json"));
-  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fast_full/stats.json"));
-  // Detailed: refused on the lean file (exit 2, one line naming the file and the option, no output).
-  for (const std::string fid : {"detailed", "sampled"}) {
-    fs::remove_all(d + "/refused");
-    const Result r = tessera("recost " + lean + " --fidelity " + fid + " --out " + d + "/refused", d);
-    EXPECT_EQ(r.code, 2) << fid;
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-    EXPECT_NE(r.err.find(lean + ": recorded without shader buffer reads"), std::string::npos) << r.err;
-    EXPECT_NE(r.err.find("--record-buffer-reads"), std::string::npos) << r.err;
-    EXPECT_FALSE(fs::exists(d + "/refused"));
-  }
-  ASSERT_EQ(tessera(args + " --fidelity detailed --out " + d + "/live_detailed", d).code, 0);
-  ASSERT_EQ(tessera("recost " + full + " --fidelity detailed --out " + d + "/detailed_full", d).code, 0);
-  EXPECT_EQ(stats(d + "/live_detailed/stats.json"), stats(d + "/detailed_full/stats.json"));
-  EXPECT_NE(stats(d + "/live_detailed/stats.json")["frame"], stats(d + "/rec/stats.json")["frame"]);
-  // The option is only meaningful with a recording.
-  const Result alone = tessera("run --width 32 --height 32 --record-buffer-reads --out " + d + "/alone", d);
-  EXPECT_EQ(alone.code, 2);
-  EXPECT_NE(alone.err.find("--record-buffer-reads: needs --record-events"), std::string::npos) << alone.err;
-  EXPECT_FALSE(fs::exists(d + "/alone/stats.json"));
 }
 
 TEST(Recost, DamagedBufferReadsAndTheirMetaAreRefused) {

@@ -91,7 +91,7 @@ struct EventRecorder::Slot final : TexelSink {
   std::vector<uint8_t> bytes;
   uint64_t prev_addr = 0, prev_buffer_addr = 0;
   uint64_t prev_counters[kCounterWords] = {};
-  // Shader buffer reads only when a re-cost can use them (EventRecorder::set_buffer_reads).
+  // Shader buffer reads unless the recorder was told otherwise (EventRecorder::set_buffer_reads).
   void touch() {
     if (dirty) return;
     dirty = true;
@@ -822,8 +822,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
               sink = obs.texel_sink(part.index);
               // A model that costs buffer reads per access cannot be fed by a file without them.
               if (sink && sink->wants_buffer_reads && !buffer_reads_recorded())
-                t.fail("recorded without shader buffer reads (a fast run), which a detailed model needs: record with "
-                       "--record-buffer-reads or a detailed --fidelity");
+                t.fail("recorded without shader buffer reads (meta buffer_reads false), which this pass's model needs");
             } else if (o == kOpQuad) {
               QuadEvent q;
               q.x_px = get_u32v(t, "quad x");

@@ -54,9 +54,8 @@ class EventRecorder final : public PipelineObserver {
   // Writes the file (to a temporary name, renamed into place): meta is the run's description.
   void write(const std::string& path, const nlohmann::json& meta);
   uint64_t raw_bytes() const { return raw_total_; }
-  // Whether the shader buffer reads (kOpBuffers) are recorded: only a detailed or sampled model costs
-  // them per access, so a recording for fast re-costs leaves them out (meta "buffer_reads"). Before the
-  // first pass.
+  // Whether the shader buffer reads (kOpBuffers) are recorded (meta "buffer_reads"); `tessera run` always
+  // records them, since models at both fidelities read them. Before the first pass.
   void set_buffer_reads(bool on) { buffer_reads_ = on; }
   // The fast models of the run put their per-pass inputs here (RunReport attaches it to every model).
   FastInputs& fast_inputs() { return fast_; }
