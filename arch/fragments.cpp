@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <unordered_map>
@@ -34,10 +35,24 @@ void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int
   wide_lines.clear();
   wide = false;
   last_quad.assign(size_t(kSide) * kSide, -1);
-  buffer_quad.clear();
+  buffer_runs.clear();
   buffer_line.clear();
   buffer_addressed_bytes = 0;
   buffer_quad_begin_ = 0;
+}
+
+// The closing quad's lines, when they equal the previous run's, become a reference to that run's range.
+void QuadStreamSink::close_buffer_run() {
+  const size_t n = buffer_runs.size();
+  if (n < 2 || buffer_runs[n - 1].begin != buffer_quad_begin_ || buffer_runs[n - 1].quad != uint32_t(cur_)) return;
+  BufferRun& r = buffer_runs[n - 1];
+  const BufferRun& p = buffer_runs[n - 2];
+  r.end = uint32_t(buffer_line.size());
+  const size_t len = r.end - r.begin;
+  if (len != p.end - p.begin || std::memcmp(buffer_line.data() + r.begin, buffer_line.data() + p.begin, len * sizeof(uint64_t)))
+    return;
+  buffer_line.resize(r.begin);
+  r.begin = p.begin, r.end = p.end;
 }
 
 void QuadStreamSink::close_quad(const Counters& c) {
@@ -54,7 +69,9 @@ void QuadStreamSink::close_quad(const Counters& c) {
 void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
   close_quad(c);
   if (wants_buffer_reads) {
+    if (cur_ >= 0) close_buffer_run();
     buffer_quad_begin_ = buffer_line.size();
+    replay_ = 0;
     if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
   }
   if (e.live == 0) {
@@ -144,16 +161,31 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
   // Reads outside a quad (none in render passes) stay unaddressed: the pass then keeps the footprint rule.
   if (cur_ < 0 || bytes == 0) return;
   buffer_addressed_bytes += uint64_t(count) * bytes;
-  if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0);
+  if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0), seen_pos_.assign(kSeen, 0);
   const uint32_t quad = uint32_t(cur_);
+  if (buffer_runs.empty() || buffer_runs.back().quad != quad || buffer_runs.back().begin != buffer_quad_begin_)
+    buffer_runs.push_back({quad, uint32_t(buffer_quad_begin_), uint32_t(buffer_quad_begin_)});
+  if (buffer_line.capacity() - buffer_line.size() < size_t(count) * 4 + 64)
+    buffer_line.reserve(std::max<size_t>(2 * buffer_line.capacity(), buffer_line.size() + size_t(count) * 4 + 4096));
+  const uint64_t* kept = buffer_line.data() + buffer_quad_begin_;  // stable: no reallocation below
+  size_t n = buffer_line.size() - buffer_quad_begin_;
   for (uint32_t i = 0; i < count; ++i) {
     const uint64_t first = addresses[i] >> shift_, last = (addresses[i] + bytes - 1) >> shift_;
     for (uint64_t line = first; line <= last; ++line) {
       // Once per quad: a quad's lanes read the same records (a light loop's lines for every lane).
       // Beyond half the table, lines are kept as they come (a repeat is then an L1 hit anyway).
-      if (buffer_line.size() - buffer_quad_begin_ < kSeen / 2) {
+      if (n < kSeen / 2) {
         // The line just kept again (4-B gathers of neighbouring lights share a line): already seen.
-        if (buffer_line.size() > buffer_quad_begin_ && buffer_line.back() == line) continue;
+        if (n > 0 && kept[n - 1] == line) continue;
+        // A kept line is a repeat whatever the hash says: the next one of the kept list, or its first.
+        if (replay_ < n && kept[replay_] == line) {
+          ++replay_;
+          continue;
+        }
+        if (n > 0 && kept[0] == line) {
+          replay_ = 1;
+          continue;
+        }
         uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
         bool found = false;
         while (seen_stamp_[h] == stamp_) {
@@ -163,17 +195,26 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
           }
           h = (h + 1) & (kSeen - 1);
         }
-        if (found) continue;
-        seen_stamp_[h] = stamp_, seen_line_[h] = line;
+        if (found) {
+          replay_ = seen_pos_[h] + 1;
+          continue;
+        }
+        seen_stamp_[h] = stamp_, seen_line_[h] = line, seen_pos_[h] = uint32_t(n);
       }
-      buffer_quad.push_back(quad);
+      if (buffer_line.size() == buffer_line.capacity()) {
+        buffer_line.reserve(2 * buffer_line.capacity());
+        kept = buffer_line.data() + buffer_quad_begin_;
+      }
       buffer_line.push_back(line);
+      ++n;
     }
   }
+  buffer_runs.back().end = uint32_t(buffer_line.size());
 }
 
 void QuadStreamSink::end_subpass(const Counters& c) {
   close_quad(c);
+  if (wants_buffer_reads && cur_ >= 0) close_buffer_run();
   cur_ = -1;
   ++epoch_;
   snap_lights_ = snap_blend_ = snap_buffer_ = 0;  // the next subpass's counters start at zero
@@ -378,24 +419,29 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
     if (s) addressed += s->buffer_addressed_bytes;
   for (const FragTile& f : tiles) counted += f.functional_buffer_bytes;
   if (addressed == 0 || addressed != counted) return;
-  // Each cost tile's lines of the quads that ran, in the replay's order (a stable counting sort by tile).
+  // Each cost tile's runs of lines of the quads that ran, in the replay's order (a stable counting sort by
+  // tile); a run is a quad's lines, a range shared by the quads that read the same list.
+  struct Span {
+    const uint64_t* p;
+    uint32_t n;
+  };
   std::vector<uint64_t> start(tiles.size() + 1, 0);
-  auto for_each_read = [&](auto&& f) {
+  auto for_each_run = [&](auto&& f) {
     for (const QuadStreamSink* s : sinks) {
       if (!s) continue;
-      for (size_t k = 0; k < s->buffer_line.size(); ++k) {
-        const QuadRec& q = s->quads[s->buffer_quad[k]];
-        if (q.x >= g.width || q.y >= g.height || !q.shaded()) continue;
-        f(g.tile_of(q.x, q.y), s->buffer_line[k]);
+      for (const QuadStreamSink::BufferRun& r : s->buffer_runs) {
+        const QuadRec& q = s->quads[r.quad];
+        if (q.x >= g.width || q.y >= g.height || !q.shaded() || r.end == r.begin) continue;
+        f(g.tile_of(q.x, q.y), Span{s->buffer_line.data() + r.begin, r.end - r.begin});
       }
     }
   };
-  for_each_read([&](uint32_t t, uint64_t) { ++start[t + 1]; });
+  for_each_run([&](uint32_t t, Span) { ++start[t + 1]; });
   for (size_t t = 0; t < tiles.size(); ++t) start[t + 1] += start[t];
-  std::vector<uint64_t> lines(start.back());
+  std::vector<Span> spans(start.back());
   {
     std::vector<uint64_t> at(start.begin(), start.end() - 1);
-    for_each_read([&](uint32_t t, uint64_t line) { lines[at[t]++] = line; });
+    for_each_run([&](uint32_t t, Span r) { spans[at[t]++] = r; });
   }
   const uint32_t ways = std::max(1u, tex.ways);
   const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, tex.bytes / std::max(1u, tex.line_bytes) / ways));
@@ -403,13 +449,13 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
   std::vector<std::vector<uint64_t>> firsts(tiles.size());  // each tile's distinct lines, first-read order
   std::vector<std::vector<std::pair<uint32_t, double>>> conflicts(tiles.size());  // (distance, miss probability)
   tbb::parallel_for(size_t(0), tiles.size(), [&](size_t t) {
-    const uint64_t n = start[t + 1] - start[t];
-    if (n == 0) return;
-    const uint64_t* stream = lines.data() + start[t];
+    if (start[t + 1] == start[t]) return;
+    const Span* runs = spans.data() + start[t];
+    const size_t nruns = start[t + 1] - start[t];
     FragTile& f = tiles[t];
-    f.buffer_lines = n;
     // Each line's first read (an open-addressing set of line + 1, grown at half load) and the distinct
-    // lines per set. Neighbouring quads read the same lines, so most lookups find theirs at once.
+    // lines per set. Neighbouring quads read the same lines, so most lookups find theirs at once, and a
+    // run that repeats the tile's previous one (the same range) has no line to add.
     std::vector<uint64_t> seen(1024, 0);
     std::vector<uint32_t> per_set(sets, 0);
     std::vector<uint64_t>& first = firsts[t];
@@ -419,17 +465,24 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
       while (seen[h & mask] != 0 && seen[h & mask] != key) ++h;
       return seen[h & mask];
     };
-    for (uint64_t i = 0; i < n; ++i) {
-      uint64_t& e = slot(stream[i] + 1);
-      if (e) continue;
-      e = stream[i] + 1;
-      first.push_back(stream[i]);
-      ++per_set[set_of(stream[i])];
-      if (2 * first.size() > seen.size()) {
-        seen.assign(seen.size() * 2, 0);
-        for (uint64_t l : first) slot(l + 1) = l + 1;
+    uint64_t n = 0;
+    for (size_t r = 0; r < nruns; ++r) {
+      n += runs[r].n;
+      if (r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n) continue;
+      for (uint32_t i = 0; i < runs[r].n; ++i) {
+        const uint64_t line = runs[r].p[i];
+        uint64_t& e = slot(line + 1);
+        if (e) continue;
+        e = line + 1;
+        first.push_back(line);
+        ++per_set[set_of(line)];
+        if (2 * first.size() > seen.size()) {
+          seen.assign(seen.size() * 2, 0);
+          for (uint64_t l : first) slot(l + 1) = l + 1;
+        }
       }
     }
+    f.buffer_lines = n;
     f.buffer_distinct_lines = first.size();
     bool overflow = false;
     for (uint32_t d : per_set) overflow |= d > ways;
@@ -437,7 +490,10 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
       f.buffer_l1_misses = f.buffer_distinct_lines;
       return;
     }
-    const std::vector<uint32_t> d = stack_distances(std::vector<uint64_t>(stream, stream + n));
+    std::vector<uint64_t> stream;
+    stream.reserve(n);
+    for (size_t r = 0; r < nruns; ++r) stream.insert(stream.end(), runs[r].p, runs[r].p + runs[r].n);
+    const std::vector<uint32_t> d = stack_distances(stream);
     double misses = 0;
     std::unordered_map<uint64_t, double> tail;  // by (K, d): a tile has few set sizes and distances
     for (uint64_t i = 0; i < n; ++i) {

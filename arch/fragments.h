@@ -77,9 +77,21 @@ class QuadStreamSink final : public TexelSink {
   // Shader buffer reads (only with wants_buffer_reads, set by the fast and detailed fidelities): each quad's
   // distinct buffer lines (texture line size), once each in first-read order, as (quad, line) pairs in
   // quad order, beside its texture lines, so the kills that remove a quad remove its reads.
+  // Stored as runs: a quad's lines are a range of `buffer_line`, and a quad whose lines equal the previous
+  // run's shares that run's range (neighbouring quads read the same light list), so the lines of a
+  // frame's quads are stored about once per list instead of once per quad.
   void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override;
-  std::vector<uint32_t> buffer_quad;
+  struct BufferRun {
+    uint32_t quad = 0;
+    uint32_t begin = 0, end = 0;  // its lines: buffer_line[begin, end)
+  };
+  std::vector<BufferRun> buffer_runs;  // in quad order, one per quad with buffer lines
   std::vector<uint64_t> buffer_line;
+  // Every (quad, line) pair in quad order, as detailed and fast read them.
+  template <class F> void for_each_buffer_line(F&& f) const {
+    for (const BufferRun& r : buffer_runs)
+      for (uint32_t k = r.begin; k < r.end; ++k) f(r.quad, buffer_line[k]);
+  }
   uint64_t buffer_addressed_bytes = 0;  // bytes reported with an address (all quads; reads outside one: none)
 
   struct Domain {
@@ -104,6 +116,7 @@ class QuadStreamSink final : public TexelSink {
 
  private:
   void close_quad(const Counters& c);
+  void close_buffer_run();
   const CostGrid* grid_ = nullptr;
   int shift_ = 6;
   uint32_t window_ = 0;
@@ -118,7 +131,11 @@ class QuadStreamSink final : public TexelSink {
   static constexpr uint32_t kSeen = 1024;
   std::vector<uint64_t> seen_line_;
   std::vector<uint32_t> seen_stamp_;
+  std::vector<uint32_t> seen_pos_;  // the line's position in the quad's kept lines
   uint32_t stamp_ = 0;
+  // The kept line expected next when the quad's lanes read its lines again in the same order (each lane
+  // of a light loop reads the list the first lane did): a match is a repeat without the hash.
+  uint32_t replay_ = 0;
 };
 
 // Hidden-surface removal, one rule per hsr.mode (zs.hiz for "none"): which quads a later one kills and

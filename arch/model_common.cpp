@@ -1940,11 +1940,12 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
       for (size_t i = 0; i < quad_sinks_.size(); ++i) {
         if (!quad_sink_used_[i]) continue;
         const QuadStreamSink& s = *quad_sinks_[i];
-        for (size_t k = 0; k < s.buffer_line.size(); ++k) {
-          const QuadRec& q = s.quads[s.buffer_quad[k]];
+        for (const QuadStreamSink::BufferRun& r : s.buffer_runs) {
+          const QuadRec& q = s.quads[r.quad];
           if (q.x >= grid_.width || q.y >= grid_.height) continue;
           if (!q.shaded()) continue;
-          tile_lines[grid_.tile_of(q.x, q.y)].push_back(s.buffer_line[k]);
+          std::vector<uint64_t>& to = tile_lines[grid_.tile_of(q.x, q.y)];
+          to.insert(to.end(), s.buffer_line.begin() + r.begin, s.buffer_line.begin() + r.end);
         }
       }
       const uint64_t l1_bytes = uint64_t(cfg_.i("cache.texture_bytes"));
