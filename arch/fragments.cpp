@@ -72,6 +72,8 @@ void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
     if (cur_ >= 0) close_buffer_run();
     buffer_quad_begin_ = buffer_line.size();
     replay_ = 0;
+    call_count_ = 0;
+    call_addresses_.clear();
     if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
   }
   if (e.live == 0) {
@@ -159,7 +161,7 @@ void QuadStreamSink::on_texels(const uint64_t* addresses, uint32_t count, uint32
 
 void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
   // Reads outside a quad (none in render passes) stay unaddressed: the pass then keeps the footprint rule.
-  if (cur_ < 0 || bytes == 0) return;
+  if (cur_ < 0 || bytes == 0 || count == 0) return;
   buffer_addressed_bytes += uint64_t(count) * bytes;
   if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0), seen_pos_.assign(kSeen, 0);
   const uint32_t quad = uint32_t(cur_);
@@ -169,6 +171,18 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
     buffer_line.reserve(std::max<size_t>(2 * buffer_line.capacity(), buffer_line.size() + size_t(count) * 4 + 4096));
   const uint64_t* kept = buffer_line.data() + buffer_quad_begin_;  // stable: no reallocation below
   size_t n = buffer_line.size() - buffer_quad_begin_;
+  if (n < kSeen / 2) {
+    for (uint32_t c = 0; c < call_count_; ++c) {
+      const Call& k = calls_[c];
+      if (k.count == count && k.bytes == bytes && call_addresses_[k.begin] == addresses[0] &&
+          !std::memcmp(call_addresses_.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
+        return;
+    }
+    if (call_count_ < kCalls && count <= kCallAddresses) {
+      calls_[call_count_++] = {uint32_t(call_addresses_.size()), count, bytes};
+      call_addresses_.insert(call_addresses_.end(), addresses, addresses + count);
+    }
+  }
   for (uint32_t i = 0; i < count; ++i) {
     const uint64_t first = addresses[i] >> shift_, last = (addresses[i] + bytes - 1) >> shift_;
     for (uint64_t line = first; line <= last; ++line) {

@@ -136,6 +136,15 @@ class QuadStreamSink final : public TexelSink {
   // The kept line expected next when the quad's lanes read its lines again in the same order (each lane
   // of a light loop reads the list the first lane did): a match is a repeat without the hash.
   uint32_t replay_ = 0;
+  // The quad's first calls (each lane repeats the first lane's calls): a call equal to one of them, while
+  // every kept line is still in the hash, adds no line (each line of that call was kept or found then).
+  struct Call {
+    uint32_t begin, count, bytes;
+  };
+  static constexpr uint32_t kCalls = 8, kCallAddresses = 256;
+  Call calls_[kCalls];
+  uint32_t call_count_ = 0;
+  std::vector<uint64_t> call_addresses_;
 };
 
 // Hidden-surface removal, one rule per hsr.mode (zs.hiz for "none"): which quads a later one kills and
