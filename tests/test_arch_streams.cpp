@@ -100,3 +100,50 @@ TEST(ArchStreams, SampledFidelityIsTheSameOnAnyThreadCount) {
     EXPECT_GT(one["frame"]["dram_read_bytes"].get<uint64_t>(), 0u) << preset;
   }
 }
+
+// Shader buffer reads (fast and detailed): each quad's distinct lines once, in first-read order; a quad
+// whose lines equal the previous quad's shares that run's stored range.
+TEST(ArchStreams, BufferLinesOncePerQuadAndRepeatedListsShareOneRange) {
+  const CostGrid g = grid_64();
+  QuadStreamSink s;
+  s.wants_buffer_reads = true;
+  s.begin(g, 0, 0, 6, 0);  // 64-byte lines
+  Counters c;
+  const uint64_t base = 1ull << 32, L = 1ull << 26;  // line L at base
+  // Four lanes each gather four SoA arrays 1024 B apart (lines L, L+16, L+32, L+48, cycling), then read
+  // two 64-B records spanning lines L+1..L+3 (the second lane one record fewer: a different call).
+  const uint64_t gather[] = {base, base + 1024, base + 2048, base + 3072, base + 4, base + 1028, base + 2052, base + 3076};
+  const uint64_t recs[] = {base + 64 + 32, base + 128 + 32};
+  auto lanes = [&] {
+    for (uint32_t lane = 0; lane < 4; ++lane) {
+      s.on_buffer_reads(gather, 8, 4);
+      s.on_buffer_reads(recs, lane == 1 ? 1 : 2, 64);
+    }
+  };
+  s.on_quad(quad_at(0, 0), c);
+  lanes();
+  s.on_quad(quad_at(2, 0), c);  // the same list: shares quad 0's range
+  lanes();
+  s.on_quad(quad_at(4, 0), c);  // another list: records first, one new line
+  s.on_buffer_reads(recs, 2, 64);
+  const uint64_t other = base + 4096;
+  s.on_buffer_reads(&other, 1, 4);
+  s.on_buffer_reads(gather, 8, 4);
+  s.end_subpass(c);
+  const std::vector<uint64_t> first = {L, L + 16, L + 32, L + 48, L + 1, L + 2, L + 3};
+  const std::vector<uint64_t> third = {L + 1, L + 2, L + 3, L + 64, L, L + 16, L + 32, L + 48};
+  ASSERT_EQ(s.buffer_runs.size(), 3u);
+  EXPECT_EQ(s.buffer_line.size(), first.size() + third.size());  // the second quad's lines not stored again
+  EXPECT_EQ(s.buffer_runs[1].begin, s.buffer_runs[0].begin);
+  EXPECT_EQ(s.buffer_runs[1].end, s.buffer_runs[0].end);
+  std::vector<std::vector<uint64_t>> per_quad(3);
+  s.for_each_buffer_line([&](uint32_t q, uint64_t line) { per_quad.at(q).push_back(line); });
+  EXPECT_EQ(per_quad[0], first);
+  EXPECT_EQ(per_quad[1], first);
+  EXPECT_EQ(per_quad[2], third);
+  EXPECT_EQ(s.buffer_addressed_bytes, 2 * (4 * 8 * 4 + 7 * 64) + 2 * 64 + 4 + 8 * 4);
+  // The next pass starts empty.
+  s.begin(g, 0, 0, 6, 0);
+  EXPECT_TRUE(s.buffer_runs.empty());
+  EXPECT_TRUE(s.buffer_line.empty());
+}
