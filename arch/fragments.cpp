@@ -72,6 +72,9 @@ void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
     if (cur_ >= 0) close_buffer_run();
     buffer_quad_begin_ = buffer_line.size();
     replay_ = 0;
+    hashed_ = 0;
+    track_ = !buffer_runs.empty();
+    if (track_) prev_begin_ = buffer_runs.back().begin, prev_len_ = buffer_runs.back().end - buffer_runs.back().begin;
     call_count_ = 0;
     call_addresses_.clear();
     if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
@@ -170,6 +173,7 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
   if (buffer_line.capacity() - buffer_line.size() < size_t(count) * 4 + 64)
     buffer_line.reserve(std::max<size_t>(2 * buffer_line.capacity(), buffer_line.size() + size_t(count) * 4 + 4096));
   const uint64_t* kept = buffer_line.data() + buffer_quad_begin_;  // stable: no reallocation below
+  const uint64_t* prev = buffer_line.data() + prev_begin_;
   size_t n = buffer_line.size() - buffer_quad_begin_;
   if (n < kSeen / 2) {
     for (uint32_t c = 0; c < call_count_; ++c) {
@@ -200,6 +204,14 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
           replay_ = 1;
           continue;
         }
+        // The kept lines are the previous run's first n, all distinct: its next one is not among them.
+        if (track_ && n < prev_len_ && prev[n] == line) goto keep;
+        for (; hashed_ < n; ++hashed_) {
+          uint32_t h = uint32_t((kept[hashed_] * 0x9E3779B97F4A7C15ull) >> 54);
+          while (seen_stamp_[h] == stamp_) h = (h + 1) & (kSeen - 1);
+          seen_stamp_[h] = stamp_, seen_line_[h] = kept[hashed_], seen_pos_[h] = hashed_;
+        }
+        {
         uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
         bool found = false;
         while (seen_stamp_[h] == stamp_) {
@@ -214,10 +226,15 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
           continue;
         }
         seen_stamp_[h] = stamp_, seen_line_[h] = line, seen_pos_[h] = uint32_t(n);
+        hashed_ = uint32_t(n) + 1;
+        track_ = false;
+        }
       }
+    keep:
       if (buffer_line.size() == buffer_line.capacity()) {
         buffer_line.reserve(2 * buffer_line.capacity());
         kept = buffer_line.data() + buffer_quad_begin_;
+        prev = buffer_line.data() + prev_begin_;
       }
       buffer_line.push_back(line);
       ++n;

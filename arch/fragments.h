@@ -136,6 +136,11 @@ class QuadStreamSink final : public TexelSink {
   // The kept line expected next when the quad's lanes read its lines again in the same order (each lane
   // of a light loop reads the list the first lane did): a match is a repeat without the hash.
   uint32_t replay_ = 0;
+  // While the quad's kept lines are a prefix of the previous run's (a neighbour reading the same list),
+  // the next line of that run is new without a look-up; the hash then gets the kept lines only when a
+  // look-up needs them (`hashed_`: how many of them it holds).
+  bool track_ = false;
+  uint32_t prev_begin_ = 0, prev_len_ = 0, hashed_ = 0;
   // The quad's first calls (each lane repeats the first lane's calls): a call equal to one of them, while
   // every kept line is still in the hash, adds no line (each line of that call was kept or found then).
   struct Call {
