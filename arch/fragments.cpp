@@ -521,21 +521,34 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
       f.buffer_l1_misses = f.buffer_distinct_lines;
       return;
     }
+    // Stack distances over the stream without the runs that repeat the tile's previous run (the same
+    // range, at most kSeen / 2 distinct lines): in such a repeat each access is at distance (run length
+    // - 1), and dropping it changes no other access's distance (the copy kept holds the same lines in
+    // the same order, so every window that spans the repeats sees the same distinct lines).
+    auto repeat = [&](size_t r) {
+      return r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n && runs[r].n <= QuadStreamSink::kDistinctRun;
+    };
     std::vector<uint64_t> stream;
-    stream.reserve(n);
-    for (size_t r = 0; r < nruns; ++r) stream.insert(stream.end(), runs[r].p, runs[r].p + runs[r].n);
+    for (size_t r = 0; r < nruns; ++r)
+      if (!repeat(r)) stream.insert(stream.end(), runs[r].p, runs[r].p + runs[r].n);
     const std::vector<uint32_t> d = stack_distances(stream);
     double misses = 0;
     std::unordered_map<uint64_t, double> tail;  // by (K, d): a tile has few set sizes and distances
-    for (uint64_t i = 0; i < n; ++i) {
-      const uint64_t set = set_of(stream[i]);
-      if (d[i] == kColdDistance) {
-        misses += 1.0;
-      } else if (per_set[set] > ways) {
-        const auto [it, fresh] = tail.try_emplace(uint64_t(per_set[set]) << 32 | d[i], 0.0);
-        if (fresh) it->second = hypergeometric_tail(first.size() - 1, per_set[set] - 1, d[i], ways);
-        const double p = it->second;
-        if (p > 0) misses += p, conflicts[t].emplace_back(d[i], p);
+    size_t at = 0;
+    for (size_t r = 0; r < nruns; ++r) {
+      const bool again = repeat(r);
+      for (uint32_t i = 0; i < runs[r].n; ++i) {
+        const uint64_t line = runs[r].p[i];
+        const uint32_t dist = again ? runs[r].n - 1 : d[at++];
+        const uint64_t set = set_of(line);
+        if (dist == kColdDistance) {
+          misses += 1.0;
+        } else if (per_set[set] > ways) {
+          const auto [it, fresh] = tail.try_emplace(uint64_t(per_set[set]) << 32 | dist, 0.0);
+          if (fresh) it->second = hypergeometric_tail(first.size() - 1, per_set[set] - 1, dist, ways);
+          const double p = it->second;
+          if (p > 0) misses += p, conflicts[t].emplace_back(dist, p);
+        }
       }
     }
     f.buffer_l1_misses = uint64_t(std::llround(misses));

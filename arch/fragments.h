@@ -86,6 +86,7 @@ class QuadStreamSink final : public TexelSink {
     uint32_t begin = 0, end = 0;  // its lines: buffer_line[begin, end)
   };
   std::vector<BufferRun> buffer_runs;  // in quad order, one per quad with buffer lines
+  static constexpr uint32_t kDistinctRun = 512;  // a run of at most this many lines has no line twice (kSeen / 2)
   std::vector<uint64_t> buffer_line;
   // Every (quad, line) pair in quad order, as detailed and fast read them.
   template <class F> void for_each_buffer_line(F&& f) const {
@@ -128,7 +129,7 @@ class QuadStreamSink final : public TexelSink {
   uint32_t last_domain_ = 0;
   size_t buffer_quad_begin_ = 0;  // the current quad's first entry in buffer_line
   // The current quad's buffer lines so far (open addressing, entries valid when their stamp is the quad's).
-  static constexpr uint32_t kSeen = 1024;
+  static constexpr uint32_t kSeen = 2 * kDistinctRun;
   std::vector<uint64_t> seen_line_;
   std::vector<uint32_t> seen_stamp_;
   std::vector<uint32_t> seen_pos_;  // the line's position in the quad's kept lines
