@@ -1869,6 +1869,29 @@ uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) c
   return m.index + m.vertex;
 }
 
+// Each unit's lines (a compute chunk's or a cost tile's) through a cold first-level LRU of the texture
+// cache's geometry, units in parallel; the misses in unit order are what reaches the buffers' L2 share.
+void ObservingModel::replay_buffer_l1(size_t units, const std::function<const std::vector<uint64_t>*(size_t)>& lines_of,
+                                      BufferDemand& out) const {
+  const uint64_t l1_bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+  const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), ways = uint32_t(cfg_.i("cache.texture_ways"));
+  std::vector<std::vector<uint64_t>> unit_misses(units);
+  tbb::parallel_for(size_t(0), units, [&](size_t u) {
+    const std::vector<uint64_t>* lines = lines_of(u);
+    if (!lines || lines->empty()) return;
+    SetAssocCache l1(l1_bytes, l1_line, ways);
+    for (uint64_t l : *lines)
+      if (!l1.access_line(l)) unit_misses[u].push_back(l);
+  });
+  for (const std::vector<uint64_t>& m : unit_misses) out.l1_miss_lines.insert(out.l1_miss_lines.end(), m.begin(), m.end());
+  std::vector<uint64_t> distinct = out.l1_miss_lines;
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  out.replayed = true;
+  out.l2_reads = double(out.l1_miss_lines.size()) * l1_line;
+  out.distinct = double(distinct.size()) * l1_line;
+}
+
 ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {
   const Counters& c = r.counters;
   BufferDemand out;
@@ -1908,23 +1931,10 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
     for (const auto& t : raster_tiles_)
       if (t && t->texture) addressed += t->texture->buffer_addressed_bytes;
     if (addressed == c.buffer_bytes_read) {
-      const uint64_t l1_bytes = uint64_t(cfg_.i("cache.texture_bytes"));
-      const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), ways = uint32_t(cfg_.i("cache.texture_ways"));
-      std::vector<std::vector<uint64_t>> chunk_misses(raster_tiles_.size());
-      tbb::parallel_for(size_t(0), raster_tiles_.size(), [&](size_t i) {
+      replay_buffer_l1(raster_tiles_.size(), [&](size_t i) -> const std::vector<uint64_t>* {
         const auto& t = raster_tiles_[i];
-        if (!t || !t->texture || t->texture->buffer_lines.empty()) return;
-        SetAssocCache l1(l1_bytes, l1_line, ways);
-        for (uint64_t l : t->texture->buffer_lines)
-          if (!l1.access_line(l)) chunk_misses[i].push_back(l);
-      });
-      for (const std::vector<uint64_t>& m : chunk_misses) out.l1_miss_lines.insert(out.l1_miss_lines.end(), m.begin(), m.end());
-      std::vector<uint64_t> distinct = out.l1_miss_lines;
-      std::sort(distinct.begin(), distinct.end());
-      distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-      out.replayed = true;
-      out.l2_reads = double(out.l1_miss_lines.size()) * l1_line;
-      out.distinct = double(distinct.size()) * l1_line;
+        return t && t->texture ? &t->texture->buffer_lines : nullptr;
+      }, out);
       return out;
     }
   }
@@ -1947,22 +1957,7 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
           tile_lines[grid_.tile_of(q.x, q.y)].push_back(s.buffer_line[k]);
         }
       }
-      const uint64_t l1_bytes = uint64_t(cfg_.i("cache.texture_bytes"));
-      const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), ways = uint32_t(cfg_.i("cache.texture_ways"));
-      std::vector<std::vector<uint64_t>> tile_misses(tile_lines.size());
-      tbb::parallel_for(size_t(0), tile_lines.size(), [&](size_t t) {
-        if (tile_lines[t].empty()) return;
-        SetAssocCache l1(l1_bytes, l1_line, ways);
-        for (uint64_t l : tile_lines[t])
-          if (!l1.access_line(l)) tile_misses[t].push_back(l);
-      });
-      for (const std::vector<uint64_t>& m : tile_misses) out.l1_miss_lines.insert(out.l1_miss_lines.end(), m.begin(), m.end());
-      std::vector<uint64_t> distinct = out.l1_miss_lines;
-      std::sort(distinct.begin(), distinct.end());
-      distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-      out.replayed = true;
-      out.l2_reads = double(out.l1_miss_lines.size()) * l1_line;
-      out.distinct = double(distinct.size()) * l1_line;
+      replay_buffer_l1(tile_lines.size(), [&](size_t t) { return &tile_lines[t]; }, out);
       return out;
     }
   }

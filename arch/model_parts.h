@@ -4,6 +4,7 @@
 #pragma once
 #include <algorithm>
 #include <array>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -372,6 +373,8 @@ class ObservingModel : public ArchModel {
   };
   BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
   void uniform_lines(BufferDemand& out) const;
+  void replay_buffer_l1(size_t units, const std::function<const std::vector<uint64_t>*(size_t)>& lines_of,
+                        BufferDemand& out) const;
   // Shader buffer traffic (buffer_bytes_read/written) through the shared L2 into the `buffer` category.
   void cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const;
   // IMR/sysmem render passes: every client into l2_ and solved; returns the buffers' demand. After

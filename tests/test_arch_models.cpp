@@ -588,21 +588,26 @@ class AddressedBufferFS final : public FragmentShader {
 };
 const AddressedBufferFS kAddressedBufferFS;
 
-// A full-screen 64x64 rect reading `buffer` with the given stride and read size.
-void addressed_draw(Rig& rig, ResourceId buffer, uint32_t stride, uint32_t read_bytes) {
+// A full-screen 64x64 rect drawn with `fs`, buffer binding 0 = `buffer` and `uniforms`.
+void buffer_draw(Rig& rig, const FragmentShader* fs, ResourceId buffer, glm::uvec4 uniforms, const char* label) {
   const std::vector<glm::vec4> pos = rect(0, 0, 64, 64, 0.5f, 64, 64);
   const ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
   rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
   DrawCommand cmd;
   cmd.pipeline.vs = &kClipVS;
-  cmd.pipeline.fs = &kAddressedBufferFS;
+  cmd.pipeline.fs = fs;
   cmd.pipeline.raster.cull = CullMode::None;
   cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
   cmd.count = uint32_t(pos.size());
   cmd.bindings.buffers[0] = buffer;
-  cmd.bindings.set_uniforms(glm::uvec4(stride, read_bytes, 0, 0));
-  cmd.label = "test";
+  cmd.bindings.set_uniforms(uniforms);
+  cmd.label = label;
   rig.dev.draw(cmd);
+}
+
+// The same rect reading `buffer` with the given stride and read size (AddressedBufferFS).
+void addressed_draw(Rig& rig, ResourceId buffer, uint32_t stride, uint32_t read_bytes) {
+  buffer_draw(rig, &kAddressedBufferFS, buffer, glm::uvec4(stride, read_bytes, 0, 0), "test");
 }
 
 const char* kBufferCaches = "[model]\nfidelity = \"detailed\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n";
@@ -707,19 +712,7 @@ TEST(ArchBufferReads, FastRuleMatchesTheLruWhenEveryFragmentReadsTheSameList) {
       // The precondition of "one set": the hash's high term (line >> 17) is the same for every line read.
       ASSERT_EQ((base >> 6) >> 17, ((base + 4 * 1024) >> 6) >> 17);
       rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
-      const std::vector<glm::vec4> pos = rect(0, 0, 64, 64, 0.5f, 64, 64);
-      const ResourceId b = rig.dev.create_buffer("pos", pos.size() * 16);
-      rig.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
-      DrawCommand cmd;
-      cmd.pipeline.vs = &kClipVS;
-      cmd.pipeline.fs = &kSameListFS;
-      cmd.pipeline.raster.cull = CullMode::None;
-      cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
-      cmd.count = uint32_t(pos.size());
-      cmd.bindings.buffers[0] = list;
-      cmd.bindings.set_uniforms(glm::uvec4(k.records, k.step, 16, 0));
-      cmd.label = "list";
-      rig.dev.draw(cmd);
+      buffer_draw(rig, &kSameListFS, list, glm::uvec4(k.records, k.step, 16, 0), "list");
       rig.dev.end_render_pass();
       const Counters& fc = rig.dev.passes().back().counters;
       ASSERT_EQ(fc.buffer_bytes_read, 4096u * k.records * 16);
