@@ -91,7 +91,6 @@ struct EventRecorder::Slot final : TexelSink {
   std::vector<uint8_t> bytes;
   uint64_t prev_addr = 0, prev_buffer_addr = 0;
   uint64_t prev_counters[kCounterWords] = {};
-  // Shader buffer reads unless the recorder was told otherwise (EventRecorder::set_buffer_reads).
   void touch() {
     if (dirty) return;
     dirty = true;

@@ -54,9 +54,6 @@ class EventRecorder final : public PipelineObserver {
   // Writes the file (to a temporary name, renamed into place): meta is the run's description.
   void write(const std::string& path, const nlohmann::json& meta);
   uint64_t raw_bytes() const { return raw_total_; }
-  // Whether the shader buffer reads (kOpBuffers) are recorded (meta "buffer_reads"); `tessera run` always
-  // records them, since models at both fidelities read them. Before the first pass.
-  void set_buffer_reads(bool on) { buffer_reads_ = on; }
   // The fast models of the run put their per-pass inputs here (RunReport attaches it to every model).
   FastInputs& fast_inputs() { return fast_; }
   // Per frame: offsets in the inflated events of its BeginFrame record, of its EndFrame record and just
@@ -79,7 +76,9 @@ class EventRecorder final : public PipelineObserver {
   std::unique_ptr<Stream> views_;  // pixel planes and stored texels at each pass end (section `views`)
   uint64_t views_raw_ = 0;
   FastInputs fast_{FastInputs::Mode::Record};
-  bool buffer_reads_ = true;
+  // The shader buffer reads (kOpBuffers) are always recorded, since models at both fidelities read them;
+  // meta "buffer_reads" says so, for readers of files that may lack them.
+  static constexpr bool buffer_reads_ = true;
   std::vector<std::unique_ptr<Slot>> slots_;
   std::mutex dirty_mutex_;
   std::vector<uint32_t> dirty_;
