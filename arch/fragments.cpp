@@ -211,23 +211,23 @@ void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, 
           while (seen_stamp_[h] == stamp_) h = (h + 1) & (kSeen - 1);
           seen_stamp_[h] = stamp_, seen_line_[h] = kept[hashed_], seen_pos_[h] = hashed_;
         }
-        {
-        uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
-        bool found = false;
-        while (seen_stamp_[h] == stamp_) {
-          if (seen_line_[h] == line) {
-            found = true;
-            break;
+        {  // a block: the `goto keep` above must not jump over these initialisations
+          uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
+          bool found = false;
+          while (seen_stamp_[h] == stamp_) {
+            if (seen_line_[h] == line) {
+              found = true;
+              break;
+            }
+            h = (h + 1) & (kSeen - 1);
           }
-          h = (h + 1) & (kSeen - 1);
-        }
-        if (found) {
-          replay_ = seen_pos_[h] + 1;
-          continue;
-        }
-        seen_stamp_[h] = stamp_, seen_line_[h] = line, seen_pos_[h] = uint32_t(n);
-        hashed_ = uint32_t(n) + 1;
-        track_ = false;
+          if (found) {
+            replay_ = seen_pos_[h] + 1;
+            continue;
+          }
+          seen_stamp_[h] = stamp_, seen_line_[h] = line, seen_pos_[h] = uint32_t(n);
+          hashed_ = uint32_t(n) + 1;
+          track_ = false;
         }
       }
     keep:
