@@ -86,7 +86,7 @@ struct PassCost {
   } schedule;
   // Tilers' binning: (primitive, tile) pairs of the bounds, the visibility stream (Adreno) written in
   // binning and read by the bins, and the vertices shaded again in the fragment phase (per bin, or DVS).
-  // Detailed fidelity: uniform-block fetches of the pass's draws and dispatches (one per block per draw),
+  // Uniform-block fetches of the pass's draws and dispatches (one per block per draw; both fidelities),
   // the bytes they ask of L2 (whole lines) and the bytes L2 missed (in the `buffer` category).
   struct UniformReads {
     uint64_t blocks = 0, l2_bytes = 0, dram_bytes = 0;

@@ -1895,7 +1895,7 @@ void ObservingModel::replay_buffer_l1(size_t units, const std::function<const st
 ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {
   const Counters& c = r.counters;
   BufferDemand out;
-  if (detailed_) uniform_lines(out);
+  uniform_lines(out);  // both fidelities fetch them; cost_buffers charges them by each fidelity's rule
   if (c.buffer_bytes_read == 0) return out;
   const uint64_t written_before = frame_buffer_written_bytes_;
   // Reads: the footprint is at most the distinct buffers bound to the pass's draws and dispatches.
@@ -2033,7 +2033,23 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
   // (detailed, addressed reads: the first level's misses through an LRU of that share, after the
   // uniform fetches of the pass's draws).
   double misses = 0;
-  if (d.replayed || !d.uniform_lines.empty()) {
+  if (!detailed_ && !d.uniform_lines.empty()) {
+    // Fast: the uniform fetches by their LRU stack distances in the pass's fetch stream, fully associative
+    // as the fast buffer rule by lines (below): a line's first fetch misses (every draw's own block is a
+    // fresh line), a re-fetch (the shared view block) misses when the distinct lines fetched since its
+    // last fetch reach what the share's LRU holds. One view block of V lines shared by consecutive draws
+    // with u own lines each: re-fetched at distance V - 1 + u, so it misses once while L2 holds V + u lines.
+    const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+    const uint64_t held_lines = uint64_t(lru_held_bytes(double(l2_share(l2_buf_)), line, ways)) / line;
+    uint64_t missed = 0;
+    for (uint32_t dist : stack_distances(d.uniform_lines)) missed += dist == kColdDistance || dist >= held_lines;
+    const uint64_t uniform_missed = missed * line;
+    cost.uniform_reads.blocks += d.uniform_blocks;
+    cost.uniform_reads.l2_bytes += uint64_t(d.uniform_lines.size()) * line;
+    cost.uniform_reads.dram_bytes += uniform_missed;
+    cost.add_read(Traffic::Buffer, uniform_missed);
+  }
+  if (detailed_ && (d.replayed || !d.uniform_lines.empty())) {
     const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes"));
     const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
     const uint64_t share = l2_share(l2_buf_);

@@ -361,8 +361,9 @@ class ObservingModel : public ArchModel {
     std::vector<uint64_t> l1_miss_lines;
     // Fast fidelity, the same passes: l2_reads and distinct come from the per-tile lines (add_buffer_lines).
     bool by_lines = false;
-    // Detailed fidelity: the uniform-block fetches of the pass's draws (L2-line numbers, draw order),
-    // their blocks and distinct bytes (uniform_lines).
+    // The uniform-block fetches of the pass's draws (L2-line numbers, draw order), their blocks and
+    // distinct bytes (uniform_lines); the detailed fidelity replays them, the fast one takes their stack
+    // distances (cost_buffers).
     std::vector<uint64_t> uniform_lines;
     uint64_t uniform_blocks = 0;
     double uniform_distinct = 0;

@@ -705,9 +705,17 @@ class TileModel final : public ObservingModel {
       if (w.raw_bytes) te_ratio_[te_key] = stored_ratio(id);
       else if (auto it = te_ratio_.find(te_key); it != te_ratio_.end()) stored_surfaces_[id] = it->second;
     }
-    // Transaction elimination reads each block's previous signature and writes the new one.
+    // Transaction elimination writes every block's new signature and reads the previous one where there
+    // is one: the first store of this pass's attachment (a run's first frame) or a store whose block count
+    // changed has nothing to compare with, so it reads none (and skips no block).
     const uint64_t signatures = w.te_blocks * uint64_t(cfg_.i("compression.te_signature_bytes"));
-    cost.add_read(Traffic::CompressionMetadata, signatures);
+    bool had_signatures = false;
+    if (te) {
+      auto [it, first] = te_signed_blocks_.try_emplace(te_key, w.te_blocks);
+      had_signatures = !first && it->second == w.te_blocks;
+      it->second = w.te_blocks;
+    }
+    cost.add_read(Traffic::CompressionMetadata, had_signatures ? signatures : 0);
     cost.add_write(Traffic::CompressionMetadata, signatures);
     cost.te_blocks += w.te_blocks;
     cost.te_skipped_blocks += w.te_skipped;
@@ -731,6 +739,8 @@ class TileModel final : public ObservingModel {
   double prev_fragment_cycles_ = 0.0;
   std::map<std::string, std::vector<uint32_t>> te_history_;  // last CRCs per pass/attachment, across frames
   std::map<std::string, StoredSurface> te_ratio_;            // and the compression ratios of that store
+  std::map<std::string, uint64_t> te_signed_blocks_;         // and its signature's block count (from the store's result,
+                                                             // which a fast re-cost has without the CRCs)
 };
 
 }  // namespace

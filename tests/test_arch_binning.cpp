@@ -246,16 +246,47 @@ TEST(ArchBinning, VertexCacheEntriesSetTheVertexShaderInvocations) {
   }
 }
 
-// Transaction elimination reads the previous signature and writes the new one of every 16x16 block:
-// 64x64 px = 16 blocks x 8 B each way (no colour compression, so no other metadata).
+// Transaction elimination writes the signature of every 16x16 block and reads the previous one where it
+// exists. 64x64 px = 16 blocks of 8 B (no colour compression, so no other metadata). A run's first frame
+// has no previous signature: 16 x 8 = 128 B written, nothing read, no block skipped. The second frame,
+// same pass and content: 128 B read, 128 B written, all 16 blocks skipped (0 B of attachment store, where
+// the first frame stored 64 x 64 x 4 = 16384 B). A third frame at 32x32 px has 4 blocks, not the 16 of the
+// signature before it: nothing to compare, 4 x 8 = 32 B written, none read, 32 x 32 x 4 = 4096 B stored.
 TEST(ArchBinning, TransactionEliminationSignatureTraffic) {
   const uint32_t W = 64, H = 64;
   const PassCost c = render(arch("mali-g710-like", "[compression]\ncolour = \"none\"\n"), W, H, {rect(0, 0, 64, 64, W, H)});
   EXPECT_EQ(c.te_blocks, 16u);
-  EXPECT_EQ(bytes(c, Traffic::CompressionMetadata), 2u * 16 * 8) << c.to_json().dump();
+  EXPECT_EQ(c.te_skipped_blocks, 0u);
+  EXPECT_EQ(bytes(c, Traffic::AttachmentStore), 16384u);
+  EXPECT_EQ(bytes(c, Traffic::CompressionMetadata), 16u * 8) << c.to_json().dump();
   const PassCost none = render(arch("mali-g710-like", "[compression]\ncolour = \"none\"\nte_signature_bytes = 0\n"), W, H,
                                {rect(0, 0, 64, 64, W, H)});
   EXPECT_EQ(bytes(none, Traffic::CompressionMetadata), 0u);
+
+  // Three frames of one model: 64x64, 64x64, 32x32 (the same pass and attachment names).
+  test::ObservedModel om(arch("mali-g710-like", "[compression]\ncolour = \"none\"\n"));
+  const std::vector<glm::vec4> pos = rect(0, 0, 64, 64, W, H);
+  const ResourceId b = om.dev.create_buffer("pos", pos.size() * 16);
+  om.dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  std::vector<PassCost> frames;
+  for (uint32_t f = 0; f < 3; ++f) {
+    const uint32_t side = f < 2 ? 64 : 32;
+    if (f) om.model->begin_frame(f);
+    om.dev.begin_render_pass(test::colour_pass(om.dev, side, side, StoreOp::Store));
+    om.dev.draw(test::position_draw(b, uint32_t(pos.size()), false, "test"));
+    om.dev.end_render_pass();
+    frames.push_back(om.model->last_pass());
+  }
+  // Signatures read + written per frame, the stored bytes and the skipped blocks.
+  const uint64_t metadata[3] = {128, 128 + 128, 32}, stored[3] = {16384, 0, 4096}, skipped[3] = {0, 16, 0};
+  for (int f = 0; f < 3; ++f) {
+    const PassCost& p = frames[f];
+    EXPECT_EQ(bytes(p, Traffic::CompressionMetadata), metadata[f]) << f << p.to_json().dump();
+    EXPECT_EQ(bytes(p, Traffic::AttachmentStore), stored[f]) << f;
+    EXPECT_EQ(p.te_skipped_blocks, skipped[f]) << f;
+  }
+  // Frames 1 and 2 differ only by the signature read (the geometry's reads are the same): 128 B.
+  EXPECT_EQ(frames[1].dram_read_bytes - frames[0].dram_read_bytes, 128u);
 }
 
 // Adreno's LRZ buffer: one Z16 per 8x8 block of the 64x64 depth attachment, 64 x 2 B, written by the

@@ -8,10 +8,16 @@
 //   requests; L2 misses them once: 256 B of buffer DRAM, 4 DRAM misses. The dispatch's own 16 B of
 //   uniforms are one fresh L2 line: 64 B more (uniform_reads {1 block, 64 B to L2, 64 B from DRAM}).
 // - stride 64, 4 B: 256 distinct lines = 16384 B (+ 64 B of uniforms). The footprint rule, which the fast
-//   fidelity keeps, sees 1024 B read and charges those 1024 B (the buffer, 16 KiB, is larger).
-// Uniforms in a render pass: 3 draws, each with 16 B of uniforms and the same 1024-B view block bound.
-// Each draw fetches its view block (16 lines) and its own block (1 fresh line): 6 blocks, 3 x (1024 + 64) =
-// 3264 B asked of L2; the view block misses on the first draw only (L2 holds it): 1024 + 3 x 64 = 1216 B.
+//   fidelity keeps, sees 1024 B read and charges those 1024 B (the buffer, 16 KiB, is larger), plus the
+//   same 64 B of uniforms (the fast fidelity fetches uniform blocks too).
+// Uniforms in a render pass, both fidelities: 3 draws, each with 16 B of uniforms and the same 1024-B view
+// block bound. Each draw fetches its view block (16 lines) and its own block (1 fresh line): 6 blocks,
+// 3 x (1024 + 64) = 3264 B asked of L2; the view block misses on the first draw only (L2 holds it):
+// 1024 + 3 x 64 = 1216 B. Fast, by stack distance: a view line is fetched again after the view block's 15
+// other lines and the draw's own line, 16 distinct lines, while the buffers' share holds far more.
+// Fast with a view block of 16384 B (256 lines) in a 16 KiB L2 of 16 ways (16 sets x 16 ways = 256 lines,
+// the most any share of it holds): a view line comes back after 255 other view lines and 1 own line, 256
+// distinct lines, which no share of 256 lines keeps: every fetch misses, 3 x (16384 + 64) = 49344 B.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -86,9 +92,10 @@ TEST(ArchComputeBufferReads, StridedReadsFetchALineEachWhereTheFastRuleSeesTheBy
     EXPECT_EQ(buffer_reads(d), 16384u + 64u) << preset;
     EXPECT_EQ(d.latency.l2_requests, 256.0) << preset;
     const PassCost f = strided_dispatch(arch(preset, "fast"), 64, 4);
-    EXPECT_EQ(buffer_reads(f), 1024u) << preset;
-    EXPECT_EQ(f.uniform_reads.blocks, 0u) << preset;
-    EXPECT_FALSE(f.to_json().contains("uniform_reads")) << preset;
+    EXPECT_EQ(buffer_reads(f), 1024u + 64u) << preset;
+    EXPECT_EQ(f.uniform_reads.blocks, 1u) << preset;
+    EXPECT_EQ(f.uniform_reads.l2_bytes, 64u) << preset;
+    EXPECT_EQ(f.to_json()["uniform_reads"]["dram_bytes"], 64u) << preset;
   }
 }
 
@@ -110,16 +117,39 @@ TEST(ArchUniformReads, EachDrawFetchesItsOwnBlockAndTheSharedViewBlockHitsAfterT
       }
       om.dev.end_render_pass();
       const PassCost& p = om.model->last_pass();
-      if (std::string(fidelity) == "detailed") {
-        EXPECT_EQ(p.uniform_reads.blocks, 6u) << preset;
-        EXPECT_EQ(p.uniform_reads.l2_bytes, 3u * (1024 + 64)) << preset;
-        EXPECT_EQ(p.uniform_reads.dram_bytes, 1024u + 3 * 64) << preset;
-        EXPECT_EQ(buffer_reads(p), 1024u + 3 * 64) << preset;
-        EXPECT_EQ(p.to_json()["uniform_reads"]["dram_bytes"], 1216u) << preset;
-      } else {
-        EXPECT_EQ(p.uniform_reads.blocks, 0u) << preset;
-        EXPECT_EQ(buffer_reads(p), 0u) << preset;
-      }
+      EXPECT_EQ(p.uniform_reads.blocks, 6u) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.l2_bytes, 3u * (1024 + 64)) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.dram_bytes, 1024u + 3 * 64) << preset << " " << fidelity;
+      EXPECT_EQ(buffer_reads(p), 1024u + 3 * 64) << preset << " " << fidelity;
+      EXPECT_EQ(p.to_json()["uniform_reads"]["dram_bytes"], 1216u) << preset << " " << fidelity;
     }
+  }
+}
+
+TEST(ArchUniformReads, FastViewBlockLargerThanTheL2MissesOnEveryDraw) {
+  for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"}) {
+    ArchConfig cfg = load_arch_text("[preset]\ninherits = \"" + std::string(preset) +
+                                        "\"\ndescription = \"test\"\n[model]\nfidelity = \"fast\"\n[cache]\ntexture_bytes = 32768\n"
+                                        "texture_line_bytes = 64\nl2_line_bytes = 64\nl2_bytes = 16384\nl2_ways = 16\n",
+                                    "test.toml");
+    test::ObservedModel om(cfg);
+    const ResourceId view = om.dev.create_buffer("view", 16384);
+    ASSERT_EQ(om.dev.buffer(view).base_address % 64, 0u);
+    const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {1, -1, 0.5f, 1}, {-1, 1, 0.5f, 1}};
+    const ResourceId vb = om.dev.create_buffer("tri", tri.size() * 16);
+    om.dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
+    om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
+    for (int k = 0; k < 3; ++k) {
+      DrawCommand cmd = test::position_draw(vb, 3, false, "tri");
+      cmd.bindings.set_uniforms(glm::vec4(float(k)));
+      cmd.bindings.view = view;
+      om.dev.draw(cmd);
+    }
+    om.dev.end_render_pass();
+    const PassCost& p = om.model->last_pass();
+    EXPECT_EQ(p.uniform_reads.blocks, 6u) << preset;
+    EXPECT_EQ(p.uniform_reads.l2_bytes, 3u * (16384 + 64)) << preset;
+    EXPECT_EQ(p.uniform_reads.dram_bytes, 3u * (16384 + 64)) << preset;
+    EXPECT_EQ(buffer_reads(p), 49344u) << preset;
   }
 }

@@ -719,15 +719,16 @@ TEST(ArchBufferReads, FastRuleMatchesTheLruWhenEveryFragmentReadsTheSameList) {
       const PassCost& p = rig.model->last_pass();
       const double expected = k.per_quad ? double(k.records) * double(fc.quads) : double(k.records) * 4;
       EXPECT_EQ(p.latency.l2_requests, expected) << fidelity << " " << k.records << " @" << k.step;
-      // Detailed also fetches the draw's 16-B uniform block, a fresh line that misses (docs/arch-models.md
-      // "Buffers", uniform blocks); the fast fidelity does not count uniforms.
-      const uint64_t uniform_bytes = std::string(fidelity) == "detailed" ? 64 : 0;
+      // Both fidelities also fetch the draw's 16-B uniform block, a fresh line that misses (docs/arch-models.md
+      // "Buffers", uniform blocks).
+      const uint64_t uniform_bytes = 64;
       EXPECT_EQ(bytes(p, Traffic::Buffer), uint64_t(k.records) * 64 + uniform_bytes) << fidelity << " " << k.records << " @" << k.step;
       EXPECT_EQ(p.latency.dram_misses, double(k.records)) << fidelity;
     }
 }
 
-// The per-pixel and hidden-layer cases of the replay, at the fast fidelity: the same bytes by hand.
+// The per-pixel and hidden-layer cases of the replay, at the fast fidelity: the same bytes by hand, with
+// the same 64 B of uniforms per draw (each draw's 16 B block is a fresh line: it misses).
 TEST(ArchBufferReads, FastRuleReadsPerPixelLinesAndNothingForHiddenQuads) {
   const std::string fast = "[model]\nfidelity = \"fast\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n";
   {
@@ -737,7 +738,7 @@ TEST(ArchBufferReads, FastRuleReadsPerPixelLinesAndNothingForHiddenQuads) {
     rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
     addressed_draw(rig, storage, 64, 4);
     rig.dev.end_render_pass();
-    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::Buffer), 262144u);
+    EXPECT_EQ(bytes(rig.model->last_pass(), Traffic::Buffer), 262144u + 64u);
   }
   {
     Rig rig(arch("apple-like", fast));
@@ -749,7 +750,7 @@ TEST(ArchBufferReads, FastRuleReadsPerPixelLinesAndNothingForHiddenQuads) {
     rig.dev.end_render_pass();
     const PassCost& p = rig.model->last_pass();
     ASSERT_EQ(p.kills.hsr, 4096u);
-    EXPECT_EQ(bytes(p, Traffic::Buffer), 262144u);
+    EXPECT_EQ(bytes(p, Traffic::Buffer), 262144u + 2 * 64u);
   }
 }
 
