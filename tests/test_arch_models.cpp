@@ -1012,7 +1012,8 @@ TEST(ArchTraffic, LrzDepthMetadataIsOneZ16PerBlock) {
 // the colour again and reads and writes depth (depth tests read the old value; DontCare does not keep
 // an IMR from writing it); the surfaces (32 KiB each) fit the ROP caches, so nothing is written twice.
 // The draw is non-indexed, so it reads no indices, and its 6 x 16 B of vertices are two 64-byte L2 lines
-// (128 B). The same pass with 6 draws is binned in GMEM instead: colour stored once.
+// (128 B); its 16 B of uniforms (the colour) are one fresh 64-B line, read from DRAM (buffer). The same
+// pass with 6 draws is binned in GMEM instead: colour stored once.
 TEST(ArchTraffic, TurnipSysmemPassBytesInClosedForm) {
   const uint32_t W = 128, H = 64;
   const uint64_t px = uint64_t(W) * H;
@@ -1031,7 +1032,8 @@ TEST(ArchTraffic, TurnipSysmemPassBytesInClosedForm) {
       ASSERT_EQ(cfg.i("cache.l2_line_bytes"), 64);
       EXPECT_EQ(bytes(p, Traffic::Index), 0u);
       EXPECT_EQ(bytes(p, Traffic::Vertex), 2u * 64);
-      EXPECT_EQ(p.dram_total_bytes(), px * 4 * 5 + 2 * 64);
+      EXPECT_EQ(bytes(p, Traffic::Buffer), 64u) << "the draw's uniform line";
+      EXPECT_EQ(p.dram_total_bytes(), px * 4 * 5 + 2 * 64 + 64);
     } else {
       EXPECT_NE(p.mode, "sysmem");
       EXPECT_EQ(bytes(p, Traffic::AttachmentStore), px * 4) << "GMEM: only the stored colour leaves the chip";
