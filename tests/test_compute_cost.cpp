@@ -150,9 +150,9 @@ TEST(ComputeCost, ReadingEveryTexelOnceCostsTheTextureOnceInDram) {
       rig.dev.dispatch("read_once", read_once(tex, W, N, out));
       const PassCost& c = rig.model->last_pass();
       const std::string where = std::string(preset) + " " + fidelity;
-      // Detailed: the dispatch also fetches its uniforms (under 64 B) once, one fresh L2 line
+      // Both fidelities: the dispatch also fetches its uniforms (under 64 B) once, one fresh L2 line
       // (tests/test_arch_compute_buffers.cpp).
-      const uint64_t uniform_bytes = std::string(fidelity) == "detailed" ? 64 : 0;
+      const uint64_t uniform_bytes = 64;
       EXPECT_EQ(c.uniform_reads.dram_bytes, uniform_bytes) << where;
       EXPECT_EQ(bytes(c, Traffic::Texture), texture_bytes) << where;
       EXPECT_EQ(c.dram_read_bytes, texture_bytes + uniform_bytes) << where;
