@@ -116,7 +116,9 @@ class RunReport::TimedModel final : public PipelineObserver {
  public:
   explicit TimedModel(PipelineObserver* m, double* ms) : m_(m), ms_(ms) {}
   void begin_pass(const RenderPassDesc& d) override { timed([&] { m_->begin_pass(d); }); }
-  void on_primitives(const uint32_t* draw, const int16_t* bounds, size_t count) override { m_->on_primitives(draw, bounds, count); }
+  void on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds, size_t count) override {
+    m_->on_primitives(draw, primitive, bounds, count);
+  }
   TexelSink* texel_sink(uint32_t tile) override { return m_->texel_sink(tile); }
   void on_tile(uint32_t index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override {
     m_->on_tile(index, tile, primitives, c);

@@ -182,6 +182,21 @@ struct DrawCost {
   bool fetch_known = false;
   uint32_t fetch_instances = 0;
   std::vector<uint64_t> fetch_lines;
+  // Detailed fidelity on tilers that fetch a binned primitive again in the fragment phase
+  // (geometry.mode visibility_stream: per bin; dvs: once): where primitive t of an instance reads its 3
+  // indices (index_address + 12 t; 0 = non-indexed, vertices 3t .. 3t+2) and each per-vertex attribute
+  // of vertex v (address + v x stride, bytes). Device attached, draws of 3 or more vertices only.
+  struct Refetch {
+    bool known = false;
+    uint64_t index_address = 0;
+    std::vector<uint32_t> indices;  // the draw's index range (empty when non-indexed)
+    uint32_t triangles = 0;         // per instance
+    uint32_t vertices = 0;          // per instance: max index + 1 (count when non-indexed)
+    struct Attribute {
+      uint64_t address = 0, stride = 0, bytes = 0;
+    };
+    std::vector<Attribute> attributes;
+  } refetch;
 };
 
 class ArchModel : public PipelineObserver {
@@ -214,6 +229,8 @@ class ArchModel : public PipelineObserver {
   void finish_pass(PassCost cost);
   // The draw's index and vertex fetch lines into d.fetch_lines (see DrawCost).
   void fetch_stream(const DrawCommand& cmd, DrawCost& d) const;
+  // The draw's addresses for a primitive's re-fetch into d.refetch (see DrawCost::Refetch).
+  void refetch_layout(const DrawCommand& cmd, DrawCost& d) const;
   // The uniform blocks of a draw's or dispatch's bindings into d.uniform_bytes / view_block_*.
   void uniform_blocks(const Bindings& b, DrawCost& d) const;
   const ArchConfig cfg_;

@@ -234,7 +234,32 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
     if (cmd.count >= 3) fetch_stream(cmd, d);
     else d.fetch_known = true;  // the device draws nothing: no fetch
   }
+  // Detailed tilers that fetch binned primitives again in the fragment phase need each primitive's
+  // addresses (arch/model_tbr.cpp refetch_stream); the fast fidelity keeps its closed form.
+  if (dev_ && cmd.count >= 3 && cfg_.s("model.fidelity") != "fast" && cfg_.s("model.kind") != "imr") {
+    const std::string& mode = cfg_.s("geometry.mode");
+    if (mode == "visibility_stream" || mode == "dvs") refetch_layout(cmd, d);
+  }
   pending_draws_.push_back(std::move(d));
+}
+
+void ArchModel::refetch_layout(const DrawCommand& cmd, DrawCost& d) const {
+  Device& dev = *const_cast<Device*>(dev_);  // Device::buffer has no const overload; only read
+  DrawCost::Refetch& r = d.refetch;
+  r.triangles = cmd.count / 3;
+  r.vertices = cmd.count;
+  if (cmd.index_buffer != kNoResource) {
+    const Buffer& ib = dev.buffer(cmd.index_buffer);
+    if ((uint64_t(cmd.first_index) + cmd.count) * 4 > ib.bytes.size()) return;  // the device refuses it
+    const uint32_t* idx = reinterpret_cast<const uint32_t*>(ib.bytes.data()) + cmd.first_index;
+    r.indices.assign(idx, idx + cmd.count);  // a copy: the buffer may change after the pass
+    r.index_address = ib.base_address + uint64_t(cmd.first_index) * 4;
+    r.vertices = r.indices.empty() ? 0 : *std::max_element(r.indices.begin(), r.indices.end()) + 1;
+  }
+  for (const VertexAttribute& a : cmd.attributes)
+    if (a.buffer != kNoResource && !a.per_instance)  // per-instance data: not counted, as in fetch_stream
+      r.attributes.push_back({dev.buffer(a.buffer).base_address + a.offset_bytes, a.stride_bytes, (uint32_t(a.format) + 1) * 4ull});
+  r.known = true;
 }
 
 void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
@@ -764,6 +789,7 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
     height_ = dev_->texture(d.attachments[0].texture).height();
   }
   subpasses_.clear();
+  primitives_known_ = true;
   reset_raster_tiles();
   pending_draws_.clear();  // on_draw calls come after begin_render_pass
   subpass_ = 0;
@@ -877,11 +903,14 @@ void ObservingModel::reset_raster_tiles() {
   }
 }
 
-void ObservingModel::on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) {
+void ObservingModel::on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds_px, size_t count) {
   Subpass& s = subpasses_.emplace_back();
   s.index = subpass_;  // a subpass with no primitive has no flush, so flushes and subpasses can differ
   s.draws.assign(draw, draw + count);
   s.bounds.assign(bounds_px, bounds_px + 4 * count);
+  if (!detailed_) return;  // only the detailed re-fetch reads them
+  if (primitive) s.primitives.assign(primitive, primitive + count);
+  else primitives_known_ = false;
 }
 
 TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
@@ -1816,7 +1845,8 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   return g;
 }
 
-ObservingModel::FetchMisses ObservingModel::replay_fetch(double repeats, uint64_t index_capacity, uint64_t vertex_capacity) const {
+ObservingModel::FetchMisses ObservingModel::replay_fetch(double repeats, uint64_t index_capacity, uint64_t vertex_capacity,
+                                                        const std::vector<uint64_t>* then, FetchMisses* then_misses) const {
   FetchMisses out;
   const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
   // Index and vertex data each in an LRU of its L2 share (as replay_binned's streams); no share: every
@@ -1831,6 +1861,12 @@ ObservingModel::FetchMisses ObservingModel::replay_fetch(double repeats, uint64_
           const bool hit = vertex ? vertex_capacity && vc.access_line(l & ~DrawCost::kVertexLine) : index_capacity && ic.access_line(l);
           if (!hit) (vertex ? out.vertex : out.index) += line;
         }
+  if (then && then_misses)
+    for (uint64_t l : *then) {
+      const bool vertex = l & DrawCost::kVertexLine;
+      const bool hit = vertex ? vertex_capacity && vc.access_line(l & ~DrawCost::kVertexLine) : index_capacity && ic.access_line(l);
+      if (!hit) (vertex ? then_misses->vertex : then_misses->index) += line;
+    }
   return out;
 }
 
@@ -1841,11 +1877,12 @@ uint64_t ObservingModel::add_geometry_l2(double repeats) {
   return 1;
 }
 
-uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats) const {
+uint64_t ObservingModel::charge_geometry_fetch(PassCost& cost, double repeats, const std::vector<uint64_t>* refetch,
+                                              FetchMisses* refetch_misses) const {
   if (!fetch_.known) return 0;
   FetchMisses m;
   if (detailed_) {
-    m = replay_fetch(repeats, l2_share(l2_index_), l2_share(l2_vertex_));
+    m = replay_fetch(repeats, l2_share(l2_index_), l2_share(l2_vertex_), refetch, refetch_misses);
   } else {
     // Fast: a closed form on the same stream. Each distinct line of the pass misses once; a line one
     // draw fetches again (its post-transform cache misses) hits, as it was just used; a line another

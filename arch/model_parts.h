@@ -284,7 +284,7 @@ class ObservingModel : public ArchModel {
  public:
   explicit ObservingModel(const ArchConfig& cfg);
   void begin_pass(const RenderPassDesc& d) override;
-  void on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) override;
+  void on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds_px, size_t count) override;
   TexelSink* texel_sink(uint32_t tile_index) override;
   void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override;
   void end_pass(const PassRecord& r) override;
@@ -293,8 +293,11 @@ class ObservingModel : public ArchModel {
   struct Subpass {
     std::vector<int16_t> bounds;   // x0,y0,x1,y1 per primitive (inclusive)
     std::vector<uint32_t> draws;   // draw index of each primitive
+    std::vector<uint32_t> primitives;  // detailed fidelity: each primitive's index within its draw
     uint32_t index = 0;            // the render pass's subpass these primitives belong to
   };
+  // Detailed fidelity: every on_primitives call of this pass carried the primitives' indices.
+  bool primitives_known_ = true;
   virtual void cost_pass(const PassRecord& r, PassCost& cost) = 0;
 
   // The grid this render pass is costed on (called at begin_pass): IMR work blocks; tilers override it
@@ -345,12 +348,17 @@ class ObservingModel : public ArchModel {
   struct FetchMisses {
     uint64_t index = 0, vertex = 0;
   };
-  FetchMisses replay_fetch(double repeats, uint64_t index_capacity, uint64_t vertex_capacity) const;
+  // `then`, when given: lines (kVertexLine tags as DrawCost::fetch_lines) sent after the stream through
+  // the same LRUs (a tiler's fragment-phase re-fetch), their misses into `then_misses`.
+  FetchMisses replay_fetch(double repeats, uint64_t index_capacity, uint64_t vertex_capacity,
+                           const std::vector<uint64_t>* then = nullptr, FetchMisses* then_misses = nullptr) const;
   // With fetch_.known: index and vertex data as two clients of l2_ (before solve; returns 1), and after
   // the solve their misses charged as Index/Vertex reads (returns the bytes). Without: 0, nothing done.
   size_t l2_index_ = kNoClient, l2_vertex_ = kNoClient;
   uint64_t add_geometry_l2(double repeats);
-  uint64_t charge_geometry_fetch(PassCost& cost, double repeats) const;
+  // Detailed fidelity with `refetch` (see replay_fetch's `then`): its misses into `refetch_misses`, not charged.
+  uint64_t charge_geometry_fetch(PassCost& cost, double repeats, const std::vector<uint64_t>* refetch = nullptr,
+                                 FetchMisses* refetch_misses = nullptr) const;
   // Shader buffer reads after the first-level cache: bytes sent to L2 and their distinct footprint.
   // `frag`, when given, says which cost tile read what (the first-level cache's reuse domain).
   struct BufferDemand {

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "model_parts.h"
+#include "sim/common.h"
 
 namespace tessera::arch {
 
@@ -103,6 +104,14 @@ class TileModel final : public ObservingModel {
     double rerun_vertices = 0;                    // visibility stream / DVS: vertices shaded again in the fragment phase
     double rerun_index_reads = 0, rerun_vertex_reads = 0;  // visibility stream: per-bin re-fetches through L2
     const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
+    // Detailed fidelity: the fragment phase's re-fetch of the binned primitives line by line (Adreno per
+    // bin, DVS once per vertex), after the binning fetch through the same LRUs; else the rules below.
+    std::vector<uint64_t> refetch_lines;
+    const bool refetch_replayed = detailed_ && fetch_.known && plan.binning && c.primitives_in && (vis_stream || mode == "dvs") &&
+                                  refetch_stream(plan, vis_stream, refetch_lines);
+    double refetch_index_accessed = 0, refetch_vertex_accessed = 0;
+    const double l2_line = double(cfg_.i("cache.l2_line_bytes"));
+    for (const uint64_t l : refetch_lines) (l & DrawCost::kVertexLine ? refetch_vertex_accessed : refetch_index_accessed) += l2_line;
     if (plan.binning && c.primitives_in) {
       // The position stays fp32 (4 floats); varyings at geometry.varying_bytes_per_component.
       const double varying_bytes = double(cfg_.i("geometry.varying_bytes_per_component")) * mean_varying_floats();
@@ -119,7 +128,7 @@ class TileModel final : public ObservingModel {
       } else if (mode == "dvs") {  // positions in binning, varyings shaded again in the fragment phase from fresh inputs
         vertex_written = V * kPositionBytes;
         vertex_reads = double(entries) * per_entry * kPositionBytes;
-        cost.add_read(Traffic::Vertex, uint64_t(std::llround(survivors * mean_vertex_input_bytes())));
+        if (!refetch_replayed) cost.add_read(Traffic::Vertex, uint64_t(std::llround(survivors * mean_vertex_input_bytes())));
         rerun_vertices = survivors;
       } else {
         // Adreno: the binning pass shades positions only and writes the visibility stream; every bin
@@ -239,17 +248,20 @@ class TileModel final : public ObservingModel {
     l2_buf_ = l2_.add(buffers.l2_footprint(), buffers.l2_accessed());
     l2_.add(tile_io, tile_io);
     const double pb_reads = vis_stream ? double(vs_bytes.read_bytes) : double(pb_bytes);
-    const size_t l2_index = l2_index_ = l2_.add(index_footprint, index_accessed + rerun_index_reads);
-    const size_t l2_vertex = l2_vertex_ = l2_.add(vertex_footprint, vertex_accessed + rerun_vertex_reads);
+    const size_t l2_index = l2_index_ =
+        l2_.add(index_footprint, index_accessed + (refetch_replayed ? refetch_index_accessed : rerun_index_reads));
+    const size_t l2_vertex = l2_vertex_ =
+        l2_.add(vertex_footprint, vertex_accessed + (refetch_replayed ? refetch_vertex_accessed : rerun_vertex_reads));
     const size_t l2_pb = l2_.add(double(pb_bytes), double(pb_bytes) + (plan.binning ? pb_reads : 0.0));
     const size_t l2_varyings = l2_.add(vertex_written, vertex_written + vertex_reads);
     const size_t l2_lrz = l2_.add(double(lrz_bytes), 2.0 * double(lrz_bytes));
     l2_.add(double(c.buffer_bytes_written), double(c.buffer_bytes_written));
     l2_.solve(double(cfg_.i("cache.l2_bytes")));
+    FetchMisses refetch_missed;  // charged in the fragment phase (below)
     if (fetched) {
       // The binning phase's (or every tile's) fetch, access by access: its DRAM time is the geometry
       // phase's, not the fragments'.
-      const uint64_t fetch_bytes = charge_geometry_fetch(cost, geometry_repeats);
+      const uint64_t fetch_bytes = charge_geometry_fetch(cost, geometry_repeats, refetch_replayed ? &refetch_lines : nullptr, &refetch_missed);
       geometry = std::max(geometry, dram_cycles(fragment_dram_start + fetch_bytes));
       fragment_dram_start += fetch_bytes;
     }
@@ -276,7 +288,10 @@ class TileModel final : public ObservingModel {
       }
       if (detailed_ && lrz_bytes) cost.add_read(Traffic::DepthMetadata, replay_lrz(plan, lrz_samples, l2_share(l2_lrz)));
       else cost.add_read(Traffic::DepthMetadata, resident(double(lrz_bytes), double(lrz_bytes), l2_lrz));
-      if (vis_stream) {
+      if (refetch_replayed) {
+        cost.add_read(Traffic::Index, refetch_missed.index);
+        cost.add_read(Traffic::Vertex, refetch_missed.vertex);
+      } else if (vis_stream) {
         cost.add_read(Traffic::Index, resident(rerun_index_reads, index_footprint, l2_index));
         cost.add_read(Traffic::Vertex, resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
       }
@@ -365,6 +380,119 @@ class TileModel final : public ObservingModel {
       }
       for (size_t i = 0; i < atts.size(); ++i) dirty[i] = dirty[i] || subpass_writes(d, i);
     }
+  }
+
+  // Detailed fidelity: the lines the fragment phase fetches again for the binned primitives, in order,
+  // tagged as DrawCost::fetch_lines. Adreno (`per_bin`): the bins in bin_order; in each, the primitives
+  // whose bounds touch it in submission order (the pieces clipping cut a triangle into once), each its 3
+  // indices and, for the vertices a FIFO post-transform cache of geometry.vertex_cache_entries misses
+  // (fresh for each draw instance in the bin, as the binning fetch's for each draw), their attributes.
+  // DVS: the tiles in the fragment phase's walk (tile.order), each vertex of a binned primitive on its
+  // first use in the pass (its varyings are shaded then), attributes only (the binned record names the
+  // vertex). Each stream sends a line when it leaves the line it read last (as fetch_stream), afresh for
+  // each draw instance. False without every primitive's index and its draw's layout (the rule then).
+  bool refetch_stream(const TilePlan& plan, bool per_bin, std::vector<uint64_t>& out) const {
+    if (!primitives_known_) return false;
+    // Each subpass's draws in on_draw order: the device numbers a subpass's draws from 0.
+    std::vector<std::vector<const DrawCost*>> by_subpass;
+    for (const DrawCost& d : draws_) {
+      if (d.invocations) continue;
+      if (by_subpass.size() <= d.subpass) by_subpass.resize(size_t(d.subpass) + 1);
+      by_subpass[d.subpass].push_back(&d);
+    }
+    const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
+    const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    struct Prim {
+      const DrawCost* draw;
+      uint32_t primitive;
+    };
+    std::vector<Prim> prims;
+    std::vector<uint64_t> start(size_t(tx) * ty + 1, 0);
+    for (const Subpass& sp : subpasses_) {
+      if (sp.primitives.size() != sp.draws.size()) return false;
+      for (size_t p = 0; p < sp.draws.size(); ++p) {
+        const std::vector<const DrawCost*>* ds = sp.index < by_subpass.size() ? &by_subpass[sp.index] : nullptr;
+        if (!ds || sp.draws[p] >= ds->size())
+          throw InputError("model events: a binned primitive names draw " + std::to_string(sp.draws[p]) + " of subpass " +
+                           std::to_string(sp.index) + ", which has " + std::to_string(ds ? ds->size() : 0) + " draws");
+        const DrawCost* d = (*ds)[sp.draws[p]];
+        if (!d->refetch.known) return false;
+        if (sp.primitives[p] >= uint64_t(d->refetch.triangles) * d->fetch_instances)
+          throw InputError("model events: binned primitive " + std::to_string(sp.primitives[p]) + " is beyond its draw's " +
+                           std::to_string(uint64_t(d->refetch.triangles) * d->fetch_instances));
+        prims.push_back({d, sp.primitives[p]});
+        const int16_t* b = &sp.bounds[4 * p];
+        for (uint32_t y = uint32_t(b[1]) / plan.tile_h; y <= std::min(uint32_t(b[3]) / plan.tile_h, ty - 1); ++y)
+          for (uint32_t x = uint32_t(b[0]) / plan.tile_w; x <= std::min(uint32_t(b[2]) / plan.tile_w, tx - 1); ++x)
+            ++start[size_t(y) * tx + x + 1];
+      }
+    }
+    for (size_t t = 0; t + 1 < start.size(); ++t) start[t + 1] += start[t];
+    std::vector<uint32_t> list(start.back());  // per tile, its primitives (indices into prims) in order
+    {
+      std::vector<uint64_t> fill(start.begin(), start.end() - 1);
+      uint32_t k = 0;
+      for (const Subpass& sp : subpasses_)
+        for (size_t p = 0; p < sp.draws.size(); ++p, ++k) {
+          const int16_t* b = &sp.bounds[4 * p];
+          for (uint32_t y = uint32_t(b[1]) / plan.tile_h; y <= std::min(uint32_t(b[3]) / plan.tile_h, ty - 1); ++y)
+            for (uint32_t x = uint32_t(b[0]) / plan.tile_w; x <= std::min(uint32_t(b[2]) / plan.tile_w, tx - 1); ++x)
+              list[fill[size_t(y) * tx + x]++] = k;
+        }
+    }
+    const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
+    const uint32_t entries = uint32_t(cfg_.i("geometry.vertex_cache_entries"));
+    // Per draw: the FIFO's insertion stamps by vertex (Adreno; a stamp before the run's start is a miss)
+    // or the vertices of each instance shaded so far (DVS).
+    std::map<const DrawCost*, std::vector<uint64_t>> stamps;
+    std::map<const DrawCost*, std::vector<bool>> shaded;
+    uint64_t insertions = 0, run_start = 0;
+    std::vector<uint64_t> last;  // per stream (indices, then each attribute) the line it read last
+    auto touch = [&](uint64_t begin, uint64_t bytes, uint64_t tag, size_t stream) {
+      for (uint64_t l = begin / line; l <= (begin + bytes - 1) / line; ++l)
+        if ((l | tag) != last[stream]) out.push_back(last[stream] = l | tag);
+    };
+    auto walk_tile = [&](uint32_t t) {
+      const DrawCost* run_draw = nullptr;
+      uint32_t run_instance = 0, prev_primitive = 0;
+      for (uint64_t i = start[t]; i < start[t + 1]; ++i) {
+        const Prim& pr = prims[list[i]];
+        const DrawCost::Refetch& r = pr.draw->refetch;
+        const uint32_t instance = pr.primitive / r.triangles, tri = pr.primitive % r.triangles;
+        if (pr.draw == run_draw && instance == run_instance && pr.primitive == prev_primitive) continue;  // a clipped piece
+        if (pr.draw != run_draw || instance != run_instance) {  // a new draw instance: fresh fetch buffers and FIFO
+          run_draw = pr.draw, run_instance = instance;
+          last.assign(r.attributes.size() + 1, ~0ull);
+          run_start = insertions;
+        }
+        prev_primitive = pr.primitive;
+        if (per_bin && r.index_address) touch(r.index_address + 12ull * tri, 12, 0, 0);
+        for (uint32_t j = 0; j < 3; ++j) {
+          const uint32_t v = r.indices.empty() ? 3 * tri + j : r.indices[3 * size_t(tri) + j];
+          if (per_bin && !r.indices.empty()) {
+            std::vector<uint64_t>& at = stamps[pr.draw];
+            if (at.empty()) at.assign(r.vertices, 0);
+            if (at[v] > run_start && insertions - at[v] < entries) continue;  // the FIFO holds it
+            at[v] = ++insertions;
+          } else if (!per_bin) {
+            std::vector<bool>& done = shaded[pr.draw];
+            if (done.empty()) done.assign(size_t(r.vertices) * pr.draw->fetch_instances, false);
+            const size_t key = size_t(instance) * r.vertices + v;
+            if (done[key]) continue;
+            done[key] = true;
+          }
+          for (size_t k = 0; k < r.attributes.size(); ++k)
+            touch(r.attributes[k].address + uint64_t(v) * r.attributes[k].stride, r.attributes[k].bytes, DrawCost::kVertexLine, k + 1);
+        }
+      }
+    };
+    if (per_bin) {
+      for (const auto& [x, y] : bin_order(plan))
+        if (x < tx && y < ty) walk_tile(y * tx + x);
+    } else {
+      for (const uint32_t t : tile_walk(tx, ty, cfg_.s("tile.order"))) walk_tile(t);
+    }
+    return true;
   }
 
   // Both fidelities: binned data through LRU caches of its L2 shares (`pb_capacity`, `vertex_capacity`

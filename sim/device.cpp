@@ -474,7 +474,7 @@ void Device::draw(const DrawCommand& cmd) {
     WindowArray& win = m.window_store[m.vertex_used - 1];
     shade_vertices(d, fetch, inst, vout, win);
     // Assembly, clipping, culling and setup, in parallel over chunks, concatenated in order.
-    setup_primitives(d, draw_index, indices, cmd.count / 3, vout, win, m.clip_store, m.tris, c);
+    setup_primitives(d, draw_index, inst, indices, cmd.count / 3, vout, win, m.clip_store, m.tris, c);
     m.record.counters += c;
   }
 }
@@ -710,15 +710,18 @@ void flush_subpass(Device& dev) {
     });
   }
   if (dev.observer_) {
-    std::vector<uint32_t> draw;
+    std::vector<uint32_t> draw, primitive;
     std::vector<int16_t> bounds;
     draw.reserve(tri_count);
+    primitive.reserve(tri_count);
     bounds.reserve(tri_count * 4);
     m.tris.for_each([&](const SetupTriangle& t) {
       draw.push_back(t.draw);
+      // The index within the draw across its instances (what a tiler's per-bin fetch finds it by).
+      primitive.push_back(t.draw_primitive);
       bounds.insert(bounds.end(), {t.bx0, t.by0, t.bx1, t.by1});
     });
-    dev.observer_->on_primitives(draw.data(), bounds.data(), draw.size());
+    dev.observer_->on_primitives(draw.data(), primitive.data(), bounds.data(), draw.size());
   }
 
   std::vector<Counters> tile_counters(tiles);

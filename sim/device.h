@@ -89,9 +89,12 @@ class PipelineObserver {
   virtual ~PipelineObserver() = default;
   virtual void begin_pass(const RenderPassDesc&) {}
   // After setup of a subpass, in submission order: each primitive that reaches the rasterizer with its
-  // pixel bounds (inclusive) and draw index.
-  virtual void on_primitives(const uint32_t* draw, const int16_t* bounds_px /*x0,y0,x1,y1 each*/, size_t count) {
-    (void)draw; (void)bounds_px; (void)count;
+  // pixel bounds (inclusive), draw index and index within its draw: instance x (count / 3) + triangle, so
+  // triangle t of instance i reads indices 3t .. 3t+2 of the draw (the pieces clipping cuts a triangle
+  // into share it). `primitive` is null when the source does not know it (a .tsev of version 3 or older).
+  virtual void on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds_px /*x0,y0,x1,y1 each*/,
+                             size_t count) {
+    (void)draw; (void)primitive; (void)bounds_px; (void)count;
   }
   // The sink of raster tile `tile_index` of a render pass, or of workgroup chunk `tile_index` of a
   // compute pass (numbered across the pass's dispatches); always below Device::kMaxTexelSinks. Each

@@ -16,8 +16,8 @@ class ObserverFanOut final : public PipelineObserver {
   void begin_pass(const RenderPassDesc& d) override {
     for (auto* o : observers_) o->begin_pass(d);
   }
-  void on_primitives(const uint32_t* draw, const int16_t* bounds, size_t count) override {
-    for (auto* o : observers_) o->on_primitives(draw, bounds, count);
+  void on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds, size_t count) override {
+    for (auto* o : observers_) o->on_primitives(draw, primitive, bounds, count);
   }
   TexelSink* texel_sink(uint32_t tile) override {
     // One composite sink per raster tile (or compute chunk) index; an index is worked on by one thread

@@ -154,7 +154,7 @@ void lerp_vertex(const VertexOutput& a, const VertexOutput& b, float t, int vary
 
 struct SetupEmitter {
   const DrawState& d;
-  uint32_t draw_index;
+  uint32_t draw_index, primitive_base;  // the instance's first primitive within the draw
   TriangleChunk& out;
   Viewport vp;
 
@@ -188,6 +188,7 @@ struct SetupEmitter {
     t.front_facing = front;
     t.draw = draw_index;
     t.primitive = prim;
+    t.draw_primitive = primitive_base + prim;
     int32_t minx = std::min({t.x[0], t.x[1], t.x[2]}) >> kSubpixelBits;
     int32_t maxx = std::max({t.x[0], t.x[1], t.x[2]}) >> kSubpixelBits;
     int32_t miny = std::min({t.y[0], t.y[1], t.y[2]}) >> kSubpixelBits;
@@ -204,7 +205,7 @@ struct SetupEmitter {
 
 }  // namespace
 
-void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
+void setup_primitives(const DrawState& d, uint32_t draw_index, uint32_t instance, const uint32_t* indices, uint32_t triangles,
                       const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store, TriangleStore& out, Counters& counters) {
   constexpr uint32_t kChunk = 8192;  // small enough that a draw of ten thousand triangles still runs in parallel
@@ -222,7 +223,7 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* i
       Counters& c = chunk_counters[ch];
       TriangleChunk& o = *chunk_out[ch];
       o.reserve(std::min(kChunk, triangles - ch * kChunk));
-      SetupEmitter em{d, draw_index, o, g};
+      SetupEmitter em{d, draw_index, instance * triangles, o, g};
       const uint32_t t_end = std::min(triangles, (ch + 1) * kChunk);
       for (uint32_t t = ch * kChunk; t < t_end; ++t) {
         ++c.primitives_in;

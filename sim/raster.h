@@ -60,7 +60,8 @@ struct SetupTriangle {
   int64_t area2;               // doubled area in (1/256 px)^2, > 0
   int16_t bx0, by0, bx1, by1;  // inclusive pixel bounds, inside the viewport
   uint32_t draw;
-  uint32_t primitive;
+  uint32_t primitive;          // triangle index within the instance (gl_PrimitiveID)
+  uint32_t draw_primitive;     // index within the draw across its instances: instance x triangles + primitive
   bool front_facing;
 };
 
@@ -113,7 +114,8 @@ uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint
                                    uint32_t entries = kVertexCacheEntries);
 void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
                     WindowArray& window);
-void setup_primitives(const DrawState& d, uint32_t draw_index, const uint32_t* indices, uint32_t triangles,
+// `instance`: the instance these triangles belong to (SetupTriangle::draw_primitive).
+void setup_primitives(const DrawState& d, uint32_t draw_index, uint32_t instance, const uint32_t* indices, uint32_t triangles,
                       const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store,
                       TriangleStore& out, Counters& c);

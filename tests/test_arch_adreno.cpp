@@ -23,6 +23,8 @@
 //   LRZ 4 bins x 4 rows, each row one line = 16 lines = 1024 B.
 #include <gtest/gtest.h>
 
+#include <numeric>
+
 #include "arch/model.h"
 #include "arch/model_parts.h"
 #include "sim/common.h"
@@ -105,4 +107,110 @@ TEST(ArchAdreno, VisibilityStreamAndLrzReplayWhenL2DoesNotHoldThem) {
   EXPECT_EQ(r.vs_read, 36u);
   EXPECT_EQ(r.parameter_buffer, 14u + 448u);
   EXPECT_EQ(r.depth_metadata, 128u + 1024u);
+}
+
+// ---- the fragment phase's re-fetch of binned primitives, per access (detailed fidelity) ----
+//
+// The 64x64 pass above (fixed 32x32 bins, one VSC pipe of 2x2 bins walked (0,0), (1,0), (0,1), (1,1);
+// gmem.sysmem_autotune off) with one indexed draw of 2K + 1 triangles, K = 1376, indices 0, 1, 2, ...
+// (no vertex shared, so the 32-entry FIFO post-transform cache never hits), one Float4 position per
+// vertex (stride 16: 48 B per triangle), in this order: group A, K triangles inside bin (0,0); group B,
+// K triangles inside bin (1,0); S, one triangle over bins (0,0) and (1,0). Buffers start at 4096-B
+// aligned addresses, so line n of a buffer is its bytes [64 n, 64 n + 64).
+//   Indices: 12 B per triangle, 3 x 2753 x 4 = 33036 B. A [0, 16512) = lines 0..257, B [16512, 33024) =
+//   lines 258..515, S [33024, 33036) = line 516. Vertices: A [0, 66048) = lines 0..1031, B [66048,
+//   132096) = lines 1032..2063, S [132096, 132144) = line 2064.
+// Binning fetch (both fidelities): every line once, all cold: 517 index lines = 33088 B, 2065 vertex
+//   lines = 132160 B.
+// Adreno's bins re-fetch their visible primitives' indices and vertices: bin (0,0) A then S (258 + 1
+//   index lines, 1032 + 1 vertex lines), bin (1,0) B then S (the same counts); bins (0,1), (1,1) nothing.
+//   That is 518 index lines and 2066 vertex lines, S's lines twice.
+// DVS re-fetches each binned vertex once, on its first use in the tile walk (raster order), attributes
+//   only: tile (0,0) A and S (1033 lines), tile (1,0) B (1032; S's already shaded) = 2065 vertex lines.
+// L2 that holds the draw (1 MiB; everything fits, so each client may use 1 MiB minus the others'
+//   footprints: more than 512 sets x 16 ways, where 2065 consecutive lines put at most 5 in a set): every
+//   re-fetch hits, S's both times.
+// L2 that does not (16 KiB: a client's share is at most 16 KiB = 16 sets x 16 ways, or fewer sets): an
+//   LRU line misses once 16 other lines of its set came since its last use. Lines this close to 2^26 hash
+//   to set (line mod sets), so any run of 256 consecutive lines puts 16 in every set. Each re-fetch comes
+//   after at least one such run of its kind (A after B's binning fetch: 258 index and 1032 vertex lines;
+//   S in bin (0,0) after A's re-fetch; B after A's re-fetch; S in bin (1,0) after B's): every re-fetched
+//   line misses. Adreno: index 33088 + 518 x 64 = 66240 B, vertex 132160 + 2066 x 64 = 264384 B. DVS:
+//   index 33088 B, vertex 132160 + 2065 x 64 = 264320 B.
+// The fast fidelity keeps its rules: Adreno's re-fetch hits while the footprint fits (33088 B and 132160 B
+// at 1 MiB); DVS charges the surviving vertices' inputs raw, 2753 x 3 x 16 = 132144 B, whatever the L2
+// (264304 B of vertex reads at both sizes).
+namespace {
+
+constexpr uint32_t kGroup = 1376;
+
+struct Fetched {
+  uint64_t index = 0, vertex = 0;
+  std::string mode;
+};
+
+Fetched refetch_run(const std::string& fidelity, const std::string& geometry_mode, uint32_t l2_bytes) {
+  const ArchConfig cfg = load_arch_text(
+      "[preset]\ninherits = \"adreno-740-like\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
+          "\"\n[compression]\ncolour = \"none\"\ndepth = \"none\"\n[tile]\nsizing = \"fixed\"\nwidth_px = 32\nheight_px = 32\n"
+          "[gmem]\nvsc_pipes = 1\nsysmem_autotune = false\n[geometry]\nmode = \"" + geometry_mode + "\"\n[cache]\nl2_bytes = " +
+          std::to_string(l2_bytes) + "\n",
+      "test.toml");
+  EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+  EXPECT_EQ(cfg.i("cache.l2_ways"), 16);
+  EXPECT_EQ(cfg.i("geometry.vertex_cache_entries"), 32);
+  test::ObservedModel om(cfg);
+  Device& dev = om.dev;
+  RenderPassDesc rp = test::colour_pass(dev, kW, kH, StoreOp::DontCare);
+  test::add_depth(dev, rp, kW, kH);
+  dev.begin_render_pass(rp);
+  std::vector<glm::vec4> v;
+  auto tri = [&](float x0, float y0, float x1, float y1) { v.push_back(px(x0, y0)), v.push_back(px(x0, y1)), v.push_back(px(x1, y1)); };
+  for (uint32_t k = 0; k < kGroup; ++k) tri(2, 2, 12, 12);    // A: bin (0,0)
+  for (uint32_t k = 0; k < kGroup; ++k) tri(40, 2, 50, 12);   // B: bin (1,0)
+  tri(8, 4, 56, 20);                                           // S: bins (0,0) and (1,0)
+  std::vector<uint32_t> idx(v.size());
+  std::iota(idx.begin(), idx.end(), 0u);
+  const ResourceId vb = dev.create_buffer("pos", v.size() * 16), ib = dev.create_buffer("idx", idx.size() * 4);
+  dev.upload_buffer(vb, 0, v.data(), v.size() * 16);
+  dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
+  DrawCommand cmd = test::position_draw(vb, uint32_t(v.size()), false, "groups");
+  cmd.index_buffer = ib;
+  dev.draw(cmd);
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  const PassCost& p = om.model->last_pass();
+  EXPECT_EQ(p.binning.primitive_tile_pairs, 2u * kGroup + 2u);
+  return {p.dram_bytes[int(Traffic::Index)], p.dram_bytes[int(Traffic::Vertex)], p.mode};
+}
+
+}  // namespace
+
+TEST(ArchAdreno, PerBinRefetchHitsL2WhileTheDrawFits) {
+  for (const char* fidelity : {"detailed", "fast"}) {
+    const Fetched r = refetch_run(fidelity, "visibility_stream", 1u << 20);
+    EXPECT_EQ(r.mode, "tbr") << fidelity;
+    EXPECT_EQ(r.index, 33088u) << fidelity;
+    EXPECT_EQ(r.vertex, 132160u) << fidelity;
+  }
+}
+
+TEST(ArchAdreno, PerBinRefetchMissesEveryLineOnceTheBinsOutgrowL2) {
+  const Fetched r = refetch_run("detailed", "visibility_stream", 16384);
+  EXPECT_EQ(r.mode, "tbr");
+  EXPECT_EQ(r.index, 33088u + 518u * 64u);
+  EXPECT_EQ(r.vertex, 132160u + 2066u * 64u);
+}
+
+TEST(ArchAdreno, DeferredVertexShadingRefetchesEachBinnedVertexOnce) {
+  const Fetched fits = refetch_run("detailed", "dvs", 1u << 20), small = refetch_run("detailed", "dvs", 16384);
+  EXPECT_EQ(fits.index, 33088u);
+  EXPECT_EQ(fits.vertex, 132160u);
+  EXPECT_EQ(small.index, 33088u);
+  EXPECT_EQ(small.vertex, 132160u + 2065u * 64u);
+  for (const uint32_t l2 : {1u << 20, 16384u}) {
+    const Fetched fast = refetch_run("fast", "dvs", l2);
+    EXPECT_EQ(fast.index, 33088u) << l2;
+    EXPECT_EQ(fast.vertex, 132160u + 132144u) << l2;
+  }
 }

@@ -626,3 +626,38 @@ TEST(Device, D16QuantisesTheDepthTest) {
   std::memcpy(&code, dev.texture(d).data(dev.texture(d).offset(0, 0, 3, 1)), 2);
   EXPECT_EQ(code, 30000u);
 }
+
+// on_primitives names each binned primitive's index within its draw: instance x (count / 3) + triangle.
+// Draw 0: two triangles, the second wholly right of the screen (x = 2 .. 3 in clip space: culled), two
+// instances: triangles 0 of instance 0 and 1 are binned, indices 0 and 1 x 2 + 0 = 2. Draw 1: one
+// triangle with a vertex behind the near plane (z < 0): clipping cuts it into a quad, set up as two
+// triangles of a fan, both primitive 0 of draw 1.
+TEST(Device, PrimitivesCarryTheirIndexWithinTheirDraw) {
+  struct Primitives final : PipelineObserver {
+    std::vector<uint32_t> draw, primitive;
+    void on_primitives(const uint32_t* d, const uint32_t* p, const int16_t*, size_t n) override {
+      draw.insert(draw.end(), d, d + n);
+      primitive.insert(primitive.end(), p, p + n);
+    }
+  } seen;
+  const uint32_t W = 64, H = 64;
+  Device dev;
+  dev.set_observer(&seen);
+  begin(dev, {attachment("color", dev.create_texture(tex("color", Format::RGBA8, W, H)))});
+  const std::vector<glm::vec4> pos = {px(4, 4, 0.5f, W, H), px(4, 20, 0.5f, W, H), px(20, 20, 0.5f, W, H),
+                                      {2.0f, 0.0f, 0.5f, 1.0f}, {3.0f, 0.0f, 0.5f, 1.0f}, {2.5f, 0.5f, 0.5f, 1.0f}};
+  const ResourceId b = dev.create_buffer("pos", pos.size() * 16);
+  dev.upload_buffer(b, 0, pos.data(), pos.size() * 16);
+  DrawCommand cmd;
+  cmd.pipeline = pipeline(&kPositionFS, false);
+  cmd.attributes[0] = {b, 0, 16, AttribFormat::Float4, false};
+  cmd.count = 6;
+  cmd.instance_count = 2;
+  cmd.label = "instanced";
+  dev.draw(cmd);
+  draw(dev, {{-0.5f, -0.5f, 0.5f, 1.0f}, {0.5f, -0.5f, 0.5f, 1.0f}, {0.0f, 0.5f, -0.5f, 1.0f}}, pipeline(&kPositionFS, false));
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  EXPECT_EQ(seen.draw, (std::vector<uint32_t>{0, 0, 1, 1}));
+  EXPECT_EQ(seen.primitive, (std::vector<uint32_t>{0, 2, 0, 0}));
+}

@@ -157,6 +157,11 @@ TEST(Recost, AdrenoBinnedEqualsTheRunAtEachFidelity) {
     EXPECT_GT(g["binning"]["visibility_stream_write_bytes"].get<uint64_t>(), 0u) << name;
   }
 }
+// DVS (geometry.mode = dvs) at the detailed fidelity: its fragment-phase re-fetch of each binned vertex
+// needs the primitives' indices, which the events carry since format 4.
+TEST(Recost, DeferredVertexShadingInDetailEqualsTheRun) {
+  record_and_recost("dvs_detailed", kSmall + " --fidelity detailed --arch-set geometry.mode=dvs", "apple-like,adreno-740-like");
+}
 TEST(Recost, DrawSampledMergedDeferredEqualsTheRun) {
   // Tile and draw sampling (the recorded --arch-set) on the IMR's per-subpass attachment touches.
   record_and_recost("draw_sampled",
@@ -322,7 +327,7 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   expect_refused(d + "/missing.tsev", d, "missing file");
   // A flipped bit in each section of its own: the tile ops, the views and the fast inputs (the last
   // three; header: per section u64 offset, u64 stored bytes, u64 raw bytes, u32 crc32 from offset 16).
-  ASSERT_EQ(uint8_t(good[8]), 3u);
+  ASSERT_EQ(uint8_t(good[8]), 4u);
   ASSERT_EQ(uint8_t(good[12]), 6u);
   const char* names[] = {"tiles", "views", "fast_inputs"};
   for (int k = 3; k < 6; ++k) {
@@ -631,6 +636,26 @@ TEST(Recost, RecordedL2StackDistancesAreUsedAndChecked) {
   expect_refused(d + "/none.tsev", d, "no distinct lines for a pass with accesses");
   r = tessera("recost " + d + "/none.tsev --out " + d + "/out", d);
   EXPECT_NE(r.err.find("distinct L2 lines"), std::string::npos) << r.err;
+}
+
+TEST(Recost, Version3FilesAreStillRead) {
+  // tests/data/events_v3_forward_64x48.tsev: recorded by the format-3 writer (main at 0a52023) with
+  // `run --width 64 --height 48 --lights 2 --arch adreno-740-like --arch-set gmem.sysmem_autotune=false
+  // --arch-set tile.sizing=fixed --arch-set tile.width_px=32 --arch-set tile.height_px=32 --record-events`
+  // (the forward pass binned in 2x2 bins). Its Primitives records have no primitive indices: it re-costs,
+  // the detailed fidelity's per-bin re-fetch by the closed form.
+  const std::string d = tmp_dir("recost/v3");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string v3 = std::string(TESSERA_SOURCE_DIR) + "/tests/data/events_v3_forward_64x48.tsev";
+  ASSERT_EQ(slurp(v3).substr(8, 1), std::string(1, '\x03'));
+  for (const char* fidelity : {"fast", "detailed"}) {
+    const Result c = tessera("recost " + v3 + " --fidelity " + fidelity + " --out " + d + "/" + fidelity, d);
+    ASSERT_EQ(c.code, 0) << c.err;
+    const nlohmann::json s = stats(d + "/" + fidelity + "/stats.json");
+    EXPECT_GT(s["frame"]["cycles"].get<double>(), 0.0) << fidelity;
+    EXPECT_GT(s["frame"]["dram_bytes"]["vertex"].get<double>(), 0.0) << fidelity;
+  }
 }
 
 TEST(Recost, Version2FilesAreStillRead) {

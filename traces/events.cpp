@@ -251,15 +251,20 @@ void EventRecorder::begin_pass(const RenderPassDesc& d) {
   serial(b);
 }
 
-void EventRecorder::on_primitives(const uint32_t* draw, const int16_t* bounds, size_t count) {
+void EventRecorder::on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds, size_t count) {
   flush_tiles();
   std::vector<uint8_t> b{kPrimitives};
-  b.reserve(count * 6 + 16);
+  b.reserve(count * 7 + 16);
   varint(b, count);
-  int64_t prev_draw = 0, prev[4] = {0, 0, 0, 0};
+  // Version 4: the primitive's index within its draw after its draw index (a delta from the previous
+  // primitive's: consecutive within a draw, so mostly one byte). A source without them records 0s.
+  int64_t prev_draw = 0, prev_primitive = 0, prev[4] = {0, 0, 0, 0};
   for (size_t k = 0; k < count; ++k) {
     varint(b, zigzag(int64_t(draw[k]) - prev_draw));
     prev_draw = draw[k];
+    const int64_t prim = primitive ? int64_t(primitive[k]) : 0;
+    varint(b, zigzag(prim - prev_primitive));
+    prev_primitive = prim;
     for (int j = 0; j < 4; ++j) {
       varint(b, zigzag(int64_t(bounds[4 * k + size_t(j)]) - prev[j]));
       prev[j] = bounds[4 * k + size_t(j)];
@@ -519,8 +524,8 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   if (file.size() < 12) fail("truncated: " + std::to_string(file.size()) + " bytes, shorter than the header");
   uint32_t version;
   std::memcpy(&version, file.data() + 8, 4);
-  if (version != kEventsFormatVersion && version != 2)
-    fail("format version " + std::to_string(version) + ", this build reads versions 2 and " + std::to_string(kEventsFormatVersion));
+  if (version < 2 || version > kEventsFormatVersion)
+    fail("format version " + std::to_string(version) + ", this build reads versions 2 to " + std::to_string(kEventsFormatVersion));
   version_ = version;
   const size_t nsec = version == 2 ? kSectionsV2 : kSections;
   const size_t head_n = header_bytes(nsec);
@@ -730,15 +735,21 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
       case kPrimitives: {
         const uint64_t n = get_varint(in);
         if (n > uint64_t(in.end - in.p)) in.fail("primitive count larger than the stream");
-        std::vector<uint32_t> draw(n);
+        const bool indexed = version_ >= 4;  // each primitive's index within its draw
+        std::vector<uint32_t> draw(n), primitive(indexed ? n : 0);
         std::vector<int16_t> bounds(4 * n);
-        int64_t pd = 0, pb[4] = {0, 0, 0, 0};
+        int64_t pd = 0, pp = 0, pb[4] = {0, 0, 0, 0};
         for (size_t k = 0; k < n; ++k) {
           pd += unzigzag(get_varint(in));
           draw[k] = uint32_t(pd);
+          if (indexed) {
+            pp += unzigzag(get_varint(in));
+            if (pp < 0 || pp > int64_t(UINT32_MAX)) in.fail("primitive index out of range");
+            primitive[k] = uint32_t(pp);
+          }
           for (int j = 0; j < 4; ++j) pb[j] += unzigzag(get_varint(in)), bounds[4 * k + size_t(j)] = int16_t(pb[j]);
         }
-        obs.on_primitives(draw.data(), bounds.data(), n);
+        obs.on_primitives(draw.data(), indexed ? primitive.data() : nullptr, bounds.data(), n);
         break;
       }
       case kDraw: {

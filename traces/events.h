@@ -30,8 +30,10 @@ namespace tessera::trace {
 // Version 2: draws carry the indices they read (the models' vertex cache runs on them) and resources
 // their virtual addresses. Version 3: the tile ops in a section of their own (the serial events say
 // where), and the fast models' per-pass inputs in another, so a fast re-cost neither inflates nor
-// replays the tile ops. Version 2 files are still read (their passes always replay the tile ops).
-inline constexpr uint32_t kEventsFormatVersion = 3;
+// replays the tile ops. Version 4: each binned primitive's index within its draw in the Primitives
+// record (a tiler's per-bin re-fetch of its indices and attributes). Version 2 and 3 files are still read
+// (version 2's passes always replay the tile ops; neither knows the primitives' indices).
+inline constexpr uint32_t kEventsFormatVersion = 4;
 
 // Records the observer events of a run into memory (compressed as it goes); write() makes the file.
 class EventRecorder final : public PipelineObserver {
@@ -43,7 +45,7 @@ class EventRecorder final : public PipelineObserver {
   void end_frame(int frame, const nlohmann::json& functional);
 
   void begin_pass(const RenderPassDesc& d) override;
-  void on_primitives(const uint32_t* draw, const int16_t* bounds_px, size_t count) override;
+  void on_primitives(const uint32_t* draw, const uint32_t* primitive, const int16_t* bounds_px, size_t count) override;
   TexelSink* texel_sink(uint32_t tile_index) override;
   void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override;
   void end_pass(const PassRecord& r) override;
