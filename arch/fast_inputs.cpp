@@ -192,6 +192,52 @@ std::vector<uint32_t> decode_distances(const std::vector<uint8_t>& blob, size_t 
   return out;
 }
 
+std::vector<uint8_t> encode_l2_table(const std::vector<L2Row>& rows) {
+  std::vector<uint8_t> b;
+  auto cls = [](const L2Row& r) { return r.texture == kNoResource ? uint64_t(0) : uint64_t(r.texture) + 1; };
+  auto code = [](const L2Row& r) { return r.distance == kColdDistance ? uint64_t(0) : uint64_t(r.distance) + 1; };
+  uint64_t classes = 0;
+  for (size_t i = 0; i < rows.size(); ++i) classes += i == 0 || cls(rows[i]) != cls(rows[i - 1]);
+  varint(b, classes);
+  for (size_t i = 0; i < rows.size();) {
+    size_t e = i;
+    while (e < rows.size() && cls(rows[e]) == cls(rows[i])) ++e;
+    varint(b, cls(rows[i])), varint(b, e - i);
+    uint64_t prev = 0;
+    for (; i < e; ++i) varint(b, code(rows[i]) - prev), varint(b, rows[i].count), prev = code(rows[i]);
+  }
+  return b;
+}
+
+std::vector<L2Row> decode_l2_table(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  std::vector<L2Row> rows;
+  const uint64_t classes = in.count();
+  uint64_t prev_cls = 0, total = 0;
+  for (uint64_t c = 0; c < classes; ++c) {
+    const uint64_t cls = in.v();
+    if ((c > 0 && cls <= prev_cls) || cls > uint64_t(kNoResource)) in.fail("L2 table textures out of order or range");
+    prev_cls = cls;
+    const uint64_t n = in.count();
+    if (n == 0) in.fail("an L2 table texture without rows");
+    uint64_t code = 0;
+    for (uint64_t k = 0; k < n; ++k) {
+      const uint64_t delta = in.v();
+      // A distance counts distinct lines between two accesses: fewer than the accesses.
+      if ((k > 0 && delta == 0) || delta > accesses - code) in.fail("an L2 table distance out of order or longer than the accesses");
+      code += delta;
+      if (code > uint64_t(kColdDistance)) in.fail("an L2 table distance out of range");
+      const uint64_t count = in.v();
+      if (count == 0 || count > accesses - total) in.fail("L2 table counts beyond the pass's texture L2 accesses");
+      total += count;
+      rows.push_back({cls == 0 ? kNoResource : ResourceId(cls - 1), code == 0 ? kColdDistance : uint32_t(code - 1), count});
+    }
+  }
+  if (total != accesses) in.fail("an L2 table for another number of texture L2 accesses");
+  if (in.p != in.end) in.fail("bytes after the L2 table");
+  return rows;
+}
+
 std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct) {
   std::vector<uint8_t> b;
   varint(b, accesses), varint(b, distinct);

@@ -36,6 +36,11 @@ std::string fast_l2_key(const char* kind, const std::string& fast_key, uint32_t 
 std::vector<uint8_t> encode_distances(const std::vector<uint32_t>& d);
 // Throws InputError naming `where` unless the blob holds `accesses` distances, each possible at its place.
 std::vector<uint32_t> decode_distances(const std::vector<uint8_t>& blob, size_t accesses, const std::string& where);
+// The L2 table (make_l2_table): per texture (0 none, else id + 1, ascending) its row count, then per row
+// its distance code (0 cold, else distance + 1) as a delta from the row before, and its count.
+std::vector<uint8_t> encode_l2_table(const std::vector<L2Row>& rows);
+// Throws InputError naming `where` unless the rows are in order, each possible, and count `accesses` in all.
+std::vector<L2Row> decode_l2_table(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where);
 std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct);
 uint64_t decode_distinct(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where);
 

@@ -12,10 +12,12 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "config.h"
+#include "sim/big_alloc.h"
 #include "sim/device.h"
 
 namespace tessera {
@@ -181,7 +183,10 @@ struct DrawCost {
   static constexpr uint64_t kVertexLine = 1ull << 63;
   bool fetch_known = false;
   uint32_t fetch_instances = 0;
-  std::vector<uint64_t> fetch_lines;
+  // The lines are entries [fetch_begin, fetch_begin + fetch_count) of the model's pass-wide array
+  // (ArchModel::fetch_lines(d)): one array kept from pass to pass, not one fresh vector per draw, whose
+  // first-touch page faults were most of fetch_stream's time.
+  size_t fetch_begin = 0, fetch_count = 0;
 };
 
 class ArchModel : public PipelineObserver {
@@ -214,6 +219,12 @@ class ArchModel : public PipelineObserver {
   void finish_pass(PassCost cost);
   // The draw's index and vertex fetch lines into d.fetch_lines (see DrawCost).
   void fetch_stream(const DrawCommand& cmd, DrawCost& d) const;
+  // The pass's fetch lines, draw after draw (DrawCost::fetch_begin); emptied when a pass begins.
+  mutable std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> fetch_pool_;
+  std::span<const uint64_t> fetch_lines(const DrawCost& d) const { return {fetch_pool_.data() + d.fetch_begin, d.fetch_count}; }
+  // fetch_stream's FIFO: per vertex index the insertion number it last got, and the last number given.
+  mutable std::vector<uint32_t> fifo_stamp_;
+  mutable uint64_t fifo_clock_ = 0;
   // The uniform blocks of a draw's or dispatch's bindings into d.uniform_bytes / view_block_*.
   void uniform_blocks(const Bindings& b, DrawCost& d) const;
   const ArchConfig cfg_;

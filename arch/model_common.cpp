@@ -240,6 +240,9 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
 void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
   Device& dev = *const_cast<Device*>(dev_);  // Device::buffer has no const overload; only read
   const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
+  // A shift for the usual power-of-two line: two divisions per touch were most of this loop's time.
+  const int shift = std::has_single_bit(line) ? std::countr_zero(line) : -1;
+  auto line_of = [line, shift](uint64_t a) { return shift >= 0 ? a >> shift : a / line; };
   const uint32_t* idx = nullptr;
   uint64_t index_base = 0;
   if (cmd.index_buffer != kNoResource) {
@@ -258,34 +261,49 @@ void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
   // Each stream (the indices, each attribute) sends a line to L2 when it leaves the line it read last
   // (a one-line fetch buffer per stream: consecutive indices and vertices of a line coalesce).
   std::vector<uint64_t> last(attrs.size() + 1, ~0ull);
+  // Address space for 16 M lines (128 MiB) at once: the allocator advises it as transparent huge pages
+  // and only the pages written are faulted in, where a vector doubling from small would fault and copy
+  // every size on its way (its clears were more than the 4 KiB faults of a vector per draw).
+  if (fetch_pool_.capacity() == 0) fetch_pool_.reserve(size_t(1) << 24);
+  d.fetch_begin = fetch_pool_.size();
   auto touch = [&](uint64_t begin, uint64_t bytes, uint64_t tag, size_t stream) {
-    for (uint64_t l = begin / line; l <= (begin + bytes - 1) / line; ++l)
-      if ((l | tag) != last[stream]) d.fetch_lines.push_back(last[stream] = l | tag);
+    uint64_t& prev = last[stream];
+    for (uint64_t l = line_of(begin), e = line_of(begin + bytes - 1); l <= e; ++l)
+      if ((l | tag) != prev) fetch_pool_.push_back(prev = l | tag);
   };
   // The FIFO post-transform cache of count_vertex_cache_misses (its misses are d.vertices_shaded):
   // indexed draws fetch a vertex's attributes when it misses; non-indexed draws read no index buffer and fetch every
-  // vertex (no reuse without indices).
+  // vertex (no reuse without indices). A vertex is held while fewer than `entries` vertices were inserted
+  // after it: its insertion number is kept per vertex index, numbered on from draw to draw (fifo_stamp_),
+  // so an entry of an earlier draw is below this draw's first number and the table is never cleared.
   const uint32_t entries = uint32_t(cfg_.i("geometry.vertex_cache_entries"));
-  std::vector<uint64_t> inserted_at;
   uint64_t insertions = 0;
   if (idx) {
-    uint32_t max_index = 0;
-    for (uint32_t i = 0; i < cmd.count; ++i) max_index = std::max(max_index, idx[i]);
-    inserted_at.assign(size_t(max_index) + 1, 0);
-  }
-  for (uint32_t i = 0; i < cmd.count; ++i) {
-    uint32_t v = i;
-    if (idx) {
-      touch(index_base + uint64_t(i) * 4, 4, 0, 0);
-      v = idx[i];
-      uint64_t& at = inserted_at[v];
-      if (at != 0 && insertions - at < entries) continue;
-      at = ++insertions;
+    if (fifo_clock_ > ~uint32_t(0) - uint64_t(cmd.count)) {  // the numbers would wrap: start again from 0
+      std::fill(fifo_stamp_.begin(), fifo_stamp_.end(), 0u);
+      fifo_clock_ = 0;
     }
-    for (size_t k = 0; k < attrs.size(); ++k)
-      touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
+    const uint32_t start = uint32_t(fifo_clock_);
+    uint32_t clock = start;
+    for (uint32_t i = 0; i < cmd.count; ++i) {
+      touch(index_base + uint64_t(i) * 4, 4, 0, 0);
+      const uint32_t v = idx[i];
+      if (v >= fifo_stamp_.size()) fifo_stamp_.resize(std::max<size_t>(size_t(v) + 1, fifo_stamp_.size() * 2), 0u);
+      uint32_t& at = fifo_stamp_[v];
+      if (at > start && clock - at < entries) continue;
+      at = ++clock;
+      for (size_t k = 0; k < attrs.size(); ++k)
+        touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
+    }
+    insertions = clock - start;
+    fifo_clock_ = clock;
+  } else {
+    for (uint32_t v = 0; v < cmd.count; ++v)
+      for (size_t k = 0; k < attrs.size(); ++k)
+        touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
   }
   if (idx) d.vertices_shaded = int64_t(insertions) * cmd.instance_count;
+  d.fetch_count = fetch_pool_.size() - d.fetch_begin;
   d.fetch_known = true;
   d.fetch_instances = cmd.instance_count;
 }
@@ -766,6 +784,7 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   subpasses_.clear();
   reset_raster_tiles();
   pending_draws_.clear();  // on_draw calls come after begin_render_pass
+  fetch_pool_.clear();     // the last pass's draws_ are costed: their lines are not read again
   subpass_ = 0;
   compute_pass_ = d.kind == PassKind::Compute;
   domain_textures_.clear();
@@ -1279,6 +1298,100 @@ double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways) {
   return std::clamp(1.0 - below, 0.0, 1.0);
 }
 
+std::vector<L2Row> make_l2_table(const std::vector<const TextureMisses*>& units, const std::vector<uint32_t>& dist,
+                                 const std::vector<TextureRange>& textures) {
+  // Per access its texture's slot (0: none; slots in order of first access) and its distance code (0
+  // cold, d + 1); then the counts per (slot, code), dense when that array is a few times the accesses.
+  const size_t refs = dist.size();
+  std::vector<uint32_t> slot_of(textures.size(), 0), slot(refs);
+  std::vector<ResourceId> slot_texture{kNoResource};
+  uint64_t codes = 1;
+  size_t g = 0, cur = textures.size();  // cur: the range of the last access (textures.size(): none)
+  for (const TextureMisses* t : units) {
+    if (!t) continue;
+    for (uint64_t addr : t->miss_addresses) {
+      TESSERA_CHECK(g < refs, "one stack distance per texture L2 access");
+      if (cur == textures.size() || addr < textures[cur].begin || addr >= textures[cur].end) {
+        auto it = std::upper_bound(textures.begin(), textures.end(), addr, [](uint64_t a, const TextureRange& r) { return a < r.begin; });
+        cur = it != textures.begin() && addr < std::prev(it)->end ? size_t(std::prev(it) - textures.begin()) : textures.size();
+      }
+      uint32_t s = 0;
+      if (cur != textures.size()) {
+        if (!slot_of[cur]) slot_of[cur] = uint32_t(slot_texture.size()), slot_texture.push_back(textures[cur].id);
+        s = slot_of[cur];
+      }
+      slot[g] = s;
+      if (dist[g] != kColdDistance) codes = std::max<uint64_t>(codes, uint64_t(dist[g]) + 2);
+      ++g;
+    }
+  }
+  TESSERA_CHECK(g == refs, "one stack distance per texture L2 access");
+  auto code_of = [&](size_t i) { return dist[i] == kColdDistance ? uint64_t(0) : uint64_t(dist[i]) + 1; };
+  // Slots by texture id (none first): the rows' order.
+  std::vector<uint32_t> order(slot_texture.size());
+  for (uint32_t s = 0; s < order.size(); ++s) order[s] = s;
+  auto cls = [&](uint32_t s) { return slot_texture[s] == kNoResource ? uint64_t(0) : uint64_t(slot_texture[s]) + 1; };
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return cls(a) < cls(b); });
+  std::vector<L2Row> rows;
+  auto row = [&](uint32_t s, uint64_t code, uint64_t n) {
+    rows.push_back({slot_texture[s], code == 0 ? kColdDistance : uint32_t(code - 1), n});
+  };
+  const uint64_t cells = uint64_t(slot_texture.size()) * codes;
+  if (cells <= 4 * uint64_t(refs) + 65536) {
+    std::vector<uint32_t> count(cells, 0);
+    for (size_t i = 0; i < refs; ++i) ++count[slot[i] * codes + code_of(i)];
+    for (uint32_t s : order)
+      for (uint64_t c = 0; c < codes; ++c)
+        if (const uint32_t n = count[s * codes + c]) row(s, c, n);
+  } else {  // distances too spread for an array: the same rows by sorting (rank of the slot, code)
+    std::vector<uint32_t> rank(order.size());
+    for (uint32_t r = 0; r < order.size(); ++r) rank[order[r]] = r;
+    std::vector<std::pair<uint32_t, uint64_t>> keys(refs);
+    for (size_t i = 0; i < refs; ++i) keys[i] = {rank[slot[i]], code_of(i)};
+    std::sort(keys.begin(), keys.end());
+    for (size_t i = 0; i < refs;) {
+      size_t e = i;
+      while (e < refs && keys[e] == keys[i]) ++e;
+      row(order[keys[i].first], keys[i].second, e - i);
+      i = e;
+    }
+  }
+  return rows;
+}
+
+L2TableMisses l2_table_misses(const std::vector<L2Row>& rows, uint64_t sets, uint32_t ways, double line_bytes,
+                              const std::function<const std::pair<double, double>*(ResourceId)>& stored) {
+  // Each distance's miss probability once, on all cores (its exp and log1p are the costly part).
+  uint32_t max_d = 0;
+  for (const L2Row& r : rows)
+    if (r.distance != kColdDistance) max_d = std::max(max_d, r.distance + 1);
+  std::vector<uint8_t> used(max_d, 0);
+  for (const L2Row& r : rows)
+    if (r.distance != kColdDistance) used[r.distance] = 1;
+  std::vector<double, BigAllocatorNoInit<double>> p_of_distance(max_d);
+  tbb::parallel_for(uint32_t(0), (max_d + 4095) / 4096, [&](uint32_t c) {
+    for (uint32_t d = c * 4096, e = std::min(max_d, d + 4096); d < e; ++d)
+      if (used[d]) p_of_distance[d] = set_conflict_miss_probability(d, sets, ways);
+  });
+  L2TableMisses out;
+  const std::pair<double, double>* ratio = nullptr;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const L2Row& r = rows[i];
+    if (i == 0 || r.texture != rows[i - 1].texture) ratio = r.texture == kNoResource ? nullptr : stored(r.texture);
+    const double p = r.distance == kColdDistance ? 1.0 : p_of_distance[r.distance];
+    if (!(p > 0)) continue;
+    const double w = double(r.count) * p;
+    out.misses += w;
+    if (ratio) {
+      out.payload_bytes += w * line_bytes * ratio->first;
+      out.metadata_bytes += w * line_bytes * ratio->second;
+    } else {
+      out.payload_bytes += w * line_bytes;
+    }
+  }
+  return out;
+}
+
 double resident_misses(double read_bytes, double footprint_bytes, double capacity_bytes) {
   if (footprint_bytes <= capacity_bytes) return 0.0;
   return read_bytes * (1.0 - capacity_bytes / footprint_bytes);
@@ -1462,19 +1575,39 @@ std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<con
     stack_distances(std::span<const uint64_t>(lines.data(), refs), dist.data());
     return dist;
   };
-  if (!fast_inputs_ || detailed_) return computed();
+  // Recordings since the L2 table (fast_l2_table) keep the table instead; earlier files have the
+  // distances, from which a re-cost makes the table as the run did.
+  if (!fast_inputs_ || detailed_ || fast_inputs_->mode() != FastInputs::Mode::Replay) return computed();
   const std::string key = fast_l2_key("l2-distances", fast_key_, l2_line);
-  if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
-    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
-      size_t refs = 0;  // the lines themselves are not needed
-      for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
-      return decode_distances(*b, refs, fast_where());
-    }
-    return computed();
+  if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+    size_t refs = 0;  // the lines themselves are not needed
+    for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
+    return decode_distances(*b, refs, fast_where());
   }
-  std::vector<uint32_t> d = computed();
-  fast_inputs_->put(fast_pass_, key, encode_distances(d));
-  return d;
+  return computed();
+}
+
+std::vector<L2Row> ObservingModel::fast_l2_table(const std::vector<const TextureMisses*>& units, uint32_t l2_line) {
+  const bool inputs = fast_inputs_ && !detailed_;
+  const std::string key = inputs ? fast_l2_key("l2-table", fast_key_, l2_line) : std::string();
+  if (inputs && fast_inputs_->mode() == FastInputs::Mode::Replay && fast_blob_)
+    if (const std::vector<uint8_t>* b = fast_inputs_->find(fast_pass_, key)) {
+      uint64_t refs = 0;
+      for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
+      return decode_l2_table(*b, refs, fast_where());
+    }
+  // The live textures' ranges (addresses grow with the creation index, but sorted all the same).
+  std::vector<TextureRange> textures;
+  if (dev_)
+    for (ResourceId id = 0; id < dev_->resource_count(); ++id)
+      if (dev_->is_texture(id)) {
+        const Texture& t = dev_->texture(id);
+        textures.push_back({t.base_address(), t.base_address() + t.size_bytes(), id});
+      }
+  std::sort(textures.begin(), textures.end(), [](const TextureRange& a, const TextureRange& b) { return a.begin < b.begin; });
+  std::vector<L2Row> rows = make_l2_table(units, fast_stack_distances(units, l2_line), textures);
+  if (inputs && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, key, encode_l2_table(rows));
+  return rows;
 }
 
 uint64_t ObservingModel::fast_l2_distinct(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line) {
@@ -1644,7 +1777,25 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     }
     run_lru(units, tex, l2, no_op);
   } else {
-    run_reuse(units, tex, l2, no_op);
+    // Plain fast: run_reuse's estimate from the pass's L2 table, summed row by row (fast_l2_table: the
+    // same rows in a run and in a re-cost that reads them from the file).
+    for (const TextureMisses* t : units)
+      if (t) tex += t->stats;
+    const uint32_t ways = uint32_t(std::max<int64_t>(1, cfg_.i("cache.l2_ways")));
+    const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, l2_bytes / l2_line / ways));  // as SetAssocCache
+    const std::vector<L2Row> rows = fast_l2_table(units, l2_line);
+    // The stored surfaces (the erase above left the live ones): a row of one moves its stored bytes.
+    std::map<ResourceId, std::pair<double, double>> ratio_of;
+    for (const auto& [id, s] : stored_surfaces_) ratio_of[id] = {s.payload_per_raw, s.metadata_per_raw};
+    const L2TableMisses m = l2_table_misses(rows, sets, ways, double(l2_line), [&](ResourceId id) -> const std::pair<double, double>* {
+      auto it = ratio_of.find(id);
+      return it == ratio_of.end() ? nullptr : &it->second;
+    });
+    miss_payload = m.payload_bytes, miss_metadata = m.metadata_bytes;
+    uint64_t refs = 0;
+    for (const L2Row& r : rows) refs += r.count;
+    l2.accesses = refs;
+    l2.hits = refs - std::min<uint64_t>(refs, uint64_t(std::llround(m.misses)));
   }
   cost.add_read(Traffic::Texture, uint64_t(std::llround(miss_payload)));
   cost.add_read(Traffic::CompressionMetadata, uint64_t(std::llround(miss_metadata)));
@@ -1697,12 +1848,12 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   for (const DrawCost& d : draws_) {
     if (d.invocations) continue;  // a dispatch
     if (!d.fetch_known) return GeometryFetch{};
-    for (uint64_t l : d.fetch_lines) {
+    for (uint64_t l : fetch_lines(d)) {
       (l & DrawCost::kVertexLine ? g.vertex_accessed : g.index_accessed) += line * d.fetch_instances;
       const uint64_t a = l & ~DrawCost::kVertexLine;
       lo = std::min(lo, a), hi = std::max(hi, a);
     }
-    n += d.fetch_lines.size();
+    n += fetch_lines(d).size();
   }
   g.known = true;
   if (n == 0) return g;
@@ -1760,7 +1911,7 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
     for (const DrawCost& d : draws_) {
       if (d.invocations) continue;
       double own[2] = {0, 0};
-      for (uint64_t l : d.fetch_lines) {
+      for (uint64_t l : fetch_lines(d)) {
         const uint64_t b = bit(l), m = uint64_t(1) << (b & 63);
         const bool vertex = l & DrawCost::kVertexLine;
         const bool earlier = pass_bits[b >> 6] & m;  // before this draw's first fetch of it: an earlier draw's
@@ -1773,20 +1924,20 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
       }
       if (own_too) {
         instance_reuse(d, own[0], own[1]);
-        for (uint64_t l : d.fetch_lines) own_bits[bit(l) >> 6] = 0;  // clear this draw's words for the next
+        for (uint64_t l : fetch_lines(d)) own_bits[bit(l) >> 6] = 0;  // clear this draw's words for the next
       }
     }
     if (own_too && any_shared)
       for (const DrawCost& d : draws_) {
         if (d.invocations) continue;
-        for (uint64_t l : d.fetch_lines) {
+        for (uint64_t l : fetch_lines(d)) {
           const uint64_t b = bit(l), m = uint64_t(1) << (b & 63);
           if (own_bits[b >> 6] & m) continue;
           own_bits[b >> 6] |= m;
           if (shared[b >> 6] & m) reuse(l);
           else ++now[l & DrawCost::kVertexLine ? 1 : 0];
         }
-        for (uint64_t l : d.fetch_lines) own_bits[bit(l) >> 6] = 0;
+        for (uint64_t l : fetch_lines(d)) own_bits[bit(l) >> 6] = 0;
       }
     if (own_too) finish_reuse();
     return g;
@@ -1795,9 +1946,9 @@ ObservingModel::GeometryFetch ObservingModel::geometry_fetch() const {
   lines.reserve(n);
   for (const DrawCost& d : draws_) {
     if (d.invocations) continue;
-    lines.insert(lines.end(), d.fetch_lines.begin(), d.fetch_lines.end());
+    lines.insert(lines.end(), fetch_lines(d).begin(), fetch_lines(d).end());
     if (own_too) {
-      own.assign(d.fetch_lines.begin(), d.fetch_lines.end());
+      own.assign(fetch_lines(d).begin(), fetch_lines(d).end());
       std::sort(own.begin(), own.end());
       own.erase(std::unique(own.begin(), own.end()), own.end());
       double own_lines[2] = {0, 0};
@@ -1826,7 +1977,7 @@ ObservingModel::FetchMisses ObservingModel::replay_fetch(double repeats, uint64_
   for (uint64_t k = 0; k < n; ++k)
     for (const DrawCost& d : draws_)
       for (uint32_t inst = 0; inst < d.fetch_instances; ++inst)
-        for (uint64_t l : d.fetch_lines) {
+        for (uint64_t l : fetch_lines(d)) {
           const bool vertex = l & DrawCost::kVertexLine;
           const bool hit = vertex ? vertex_capacity && vc.access_line(l & ~DrawCost::kVertexLine) : index_capacity && ic.access_line(l);
           if (!hit) (vertex ? out.vertex : out.index) += line;

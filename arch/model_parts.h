@@ -231,6 +231,34 @@ void stack_distances(std::span<const uint64_t> lines, uint32_t* out, size_t bloc
 // its set, P(Binomial(d, 1 / sets) >= ways) (Smith, "Cache memories", ACM Comput. Surv. 14(3), 1982,
 // uses the same independence; one set is the fully associative LRU: d >= ways).
 double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways);
+// The fast texture L2's accesses of a pass as a table: per texture an access's line lies in and per
+// stack distance, how many accesses (l2-table/v1 in the fast inputs). Rows by texture (kNoResource, an
+// address in no texture, first; then by id) and within a texture by distance (kColdDistance, a line's
+// first access, first; then ascending). The fast L2's miss bytes depend on the accesses only through
+// it, so a run and a re-cost that reads it from the file sum the same rows in the same order.
+struct L2Row {
+  ResourceId texture = kNoResource;
+  uint32_t distance = kColdDistance;
+  uint64_t count = 0;
+};
+// A live texture's addresses [begin, end).
+struct TextureRange {
+  uint64_t begin = 0, end = 0;
+  ResourceId id = kNoResource;
+};
+// The rows of the units' miss addresses (units in order, null ones send nothing) at their stack
+// distances `dist` (one per address, in the same order); `textures` sorted by begin, not overlapping.
+std::vector<L2Row> make_l2_table(const std::vector<const TextureMisses*>& units, const std::vector<uint32_t>& dist,
+                                 const std::vector<TextureRange>& textures);
+// The table's misses in an L2 of `sets` x `ways` with lines of `line_bytes`: a row of distance d misses
+// count x set_conflict_miss_probability(d) times (a cold row count times), summed row by row. Each miss
+// moves line_bytes, or, for a texture `stored` gives a ratio for (a surface stored compressed), its
+// payload and metadata per raw byte.
+struct L2TableMisses {
+  double misses = 0, payload_bytes = 0, metadata_bytes = 0;
+};
+L2TableMisses l2_table_misses(const std::vector<L2Row>& rows, uint64_t sets, uint32_t ways, double line_bytes,
+                              const std::function<const std::pair<double, double>*(ResourceId)>& stored);
 // One L2 shared by every client of a pass (texture misses, render targets in DRAM, tile loads and stores,
 // binned data, shader buffers, vertex and index fetch, stores). Client i brings a footprint of F_i bytes
 // and accesses A_i bytes through L2 (each of its lines n_i = A_i / F_i times, spread over the pass). LRU
@@ -504,6 +532,9 @@ class ObservingModel : public ArchModel {
   // from or put in the recorded fast inputs (fast_l2_key) when there are some; otherwise computed.
   std::vector<uint32_t> fast_stack_distances(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
   uint64_t fast_l2_distinct(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line);
+  // The plain fast fidelity's L2 table of the units (make_l2_table of the device's live textures),
+  // taken from or put in the recorded fast inputs (l2-table/v1) when there are some.
+  std::vector<L2Row> fast_l2_table(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
   std::vector<DrawCost> draws_;   // draws of this pass (from on_draw), in submission order
   bool detailed_ = false;         // model.fidelity = "detailed" (or "sampled": detailed outside the sampled caches)
   bool sampled_ = false;          // model.fidelity = "sampled"

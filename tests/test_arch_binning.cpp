@@ -81,7 +81,7 @@ uint64_t bytes(const PassCost& c, Traffic t) { return c.dram_bytes[int(t)]; }
 
 // A grid of C x R quads over the W x H target, (C + 1) x (R + 1) vertices row-major, two triangles per
 // quad (v00, v10, v01), (v10, v11, v01), quads in row order: one indexed draw. Returns the pass's cost.
-PassCost render_grid(const ArchConfig& cfg, uint32_t W, uint32_t H, uint32_t C, uint32_t R) {
+PassCost render_grid(const ArchConfig& cfg, uint32_t W, uint32_t H, uint32_t C, uint32_t R, int draws = 1) {
   Device dev;
   std::unique_ptr<ArchModel> model = make_arch_model(cfg);
   model->attach_device(&dev);
@@ -122,7 +122,7 @@ PassCost render_grid(const ArchConfig& cfg, uint32_t W, uint32_t H, uint32_t C, 
   cmd.index_buffer = ib;
   cmd.count = uint32_t(idx.size());
   cmd.label = "grid";
-  dev.draw(cmd);
+  for (int k = 0; k < draws; ++k) dev.draw(cmd);
   dev.end_render_pass();
   dev.set_observer(nullptr);
   return model->last_pass();
@@ -243,6 +243,21 @@ TEST(ArchBinning, VertexCacheEntriesSetTheVertexShaderInvocations) {
       EXPECT_EQ(bytes(c, Traffic::Vertex), 7u * 64) << preset << " " << entries;
       EXPECT_EQ(bytes(c, Traffic::Index), 6u * 64) << preset << " " << entries;
     }
+  }
+}
+
+// The FIFO starts empty at every draw: the grid drawn three times in one pass shades 3 x 40 vertices
+// with 4 entries and 3 x 25 with 32 (not 25 + 0 + 0: the second draw's vertices were in the first
+// draw's cache, which the model keeps numbering across draws). Mali's binning writes 16 B per shaded
+// vertex. The 6 index and 7 vertex lines each draw fetches are still in L2 when the next draw fetches
+// them again: DRAM reads them once, 6 x 64 and 7 x 64 B (as for one draw, the test above).
+TEST(ArchBinning, VertexCacheStartsEmptyAtEachDraw) {
+  for (const auto& [entries, shaded] : std::vector<std::pair<int, uint64_t>>{{4, 3 * 40}, {32, 3 * 25}}) {
+    const ArchConfig cfg = arch("mali-g710-like", "[geometry]\nvertex_cache_entries = " + std::to_string(entries) + "\n");
+    const PassCost c = render_grid(cfg, 64, 64, 4, 4, 3);
+    EXPECT_EQ(bytes(c, Traffic::Varyings), shaded * 16) << entries << ": " << c.to_json().dump();
+    EXPECT_EQ(bytes(c, Traffic::Vertex), 7u * 64) << entries;
+    EXPECT_EQ(bytes(c, Traffic::Index), 6u * 64) << entries;
   }
 }
 

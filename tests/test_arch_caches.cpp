@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <unordered_map>
 
+#include "arch/fast_inputs_codec.h"
 #include "arch/model_parts.h"
+#include "sim/common.h"
 
 using namespace tessera;
 
@@ -109,6 +111,51 @@ TEST(ArchFidelity, FastTextureFilterIsTheCachesOwnLru) {
     direct.on_texels(&a, 1, 4);
   }
   EXPECT_EQ(direct.miss_addresses, (std::vector<uint64_t>{0, 64, 128, 192, 256}));
+}
+
+// The fast L2's table by hand. Textures 5 at [1000, 2000) and 7 at [3000, 4000); two units miss at
+// 1000, 1064, 1000, 5000 and 3000, 1064, given the distances cold, cold, 1, cold, cold, 3 (64 B lines
+// 15 16 15 78 46 16: line 16's second access has 15, 78, 46 in between). Rows: no texture (5000) one
+// cold; texture 5 two cold, one at 1, one at 3; texture 7 one cold. In an L2 of one set of 2 ways a
+// distance misses from 2 on (1: hit, 3: miss): 1 + 2 + 1 + 1 = 5 misses. Texture 5 stored at 0.5 B of
+// payload and 0.25 B of metadata per byte, 7 raw: payload 64 + 3 x 32 + 64 = 224 B, metadata 3 x 16 = 48 B.
+// Coded: 3 textures; none (0): 1 row (code 0, 1); 5 (6): 3 rows (0, 2), (+2 = distance 1, 1), (+2 =
+// distance 3, 1); 7 (8): 1 row (0, 1).
+TEST(ArchFidelity, L2TableByHand) {
+  const uint32_t C = arch::kColdDistance;
+  arch::TextureMisses a, b;
+  a.miss_addresses = {1000, 1064, 1000, 5000};
+  b.miss_addresses = {3000, 1064};
+  const std::vector<const arch::TextureMisses*> units = {&a, nullptr, &b};
+  const std::vector<arch::TextureRange> textures = {{1000, 2000, 5}, {3000, 4000, 7}};
+  const std::vector<arch::L2Row> rows = arch::make_l2_table(units, {C, C, 1, C, C, 3}, textures);
+  auto same = [](const std::vector<arch::L2Row>& x, const std::vector<arch::L2Row>& y) {
+    if (x.size() != y.size()) return false;
+    for (size_t i = 0; i < x.size(); ++i)
+      if (x[i].texture != y[i].texture || x[i].distance != y[i].distance || x[i].count != y[i].count) return false;
+    return true;
+  };
+  const std::vector<arch::L2Row> want = {{kNoResource, C, 1}, {5, C, 2}, {5, 1, 1}, {5, 3, 1}, {7, C, 1}};
+  EXPECT_TRUE(same(rows, want));
+  const std::pair<double, double> five{0.5, 0.25};
+  const arch::L2TableMisses m = arch::l2_table_misses(rows, 1, 2, 64.0, [&](ResourceId id) { return id == 5 ? &five : nullptr; });
+  EXPECT_EQ(m.misses, 5.0);
+  EXPECT_EQ(m.payload_bytes, 224.0);
+  EXPECT_EQ(m.metadata_bytes, 48.0);
+  const std::vector<uint8_t> blob = arch::encode_l2_table(rows);
+  EXPECT_EQ(blob, (std::vector<uint8_t>{3, 0, 1, 0, 1, 6, 3, 0, 2, 2, 1, 2, 1, 8, 1, 0, 1}));
+  EXPECT_TRUE(same(arch::decode_l2_table(blob, 6, "t"), rows));
+  EXPECT_THROW(arch::decode_l2_table(blob, 7, "t"), InputError);  // another number of accesses
+  std::vector<uint8_t> longer = blob;
+  longer.push_back(0);
+  EXPECT_THROW(arch::decode_l2_table(longer, 6, "t"), InputError);  // bytes after it
+  std::vector<uint8_t> far = blob;
+  far[9] = 7;  // texture 5's second row at code 7 = distance 6: no 6 lines between 6 accesses
+  EXPECT_THROW(arch::decode_l2_table(far, 6, "t"), InputError);
+  // The sorting path (distances too spread for the dense array) gives the same rows.
+  arch::TextureMisses wide;
+  wide.miss_addresses = {1000, 3000, 1000};
+  EXPECT_TRUE(same(arch::make_l2_table({&wide}, {C, C, 4000000}, textures), (std::vector<arch::L2Row>{{5, C, 1}, {5, 4000000, 1}, {7, C, 1}})));
 }
 
 // LRU stack distances by hand: A B A C B A -> cold, cold, 1 (B), cold, 2 (A, C), 2 (C, B); a line

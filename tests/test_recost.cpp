@@ -565,12 +565,13 @@ TEST(Recost, DamagedBufferReadsAndTheirMetaAreRefused) {
   EXPECT_NE(m.err.find("buffer_reads is not true or false"), std::string::npos) << m.err;
 }
 
-TEST(Recost, RecordedL2StackDistancesAreUsedAndChecked) {
-  // A fast recording keeps, per pass, the fast texture L2's stack distances and distinct lines
-  // (l2-distances/v1, l2-distinct/v1: they depend only on the recorded misses and the L2 line), and a
-  // fast re-cost takes them instead of recomputing: one access changed from cold to distance 0 changes
-  // the re-cost's texture bytes; a distance longer than the accesses before it, or a distinct count of
-  // 0 for a pass with accesses, is refused with one line naming the file and the pass (exit 2).
+TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
+  // A fast recording keeps, per pass, the fast texture L2's table (l2-table/v1: per texture and stack
+  // distance its accesses; it depends only on the recorded misses, the L2 line and the textures'
+  // addresses) and distinct lines (l2-distinct/v1), not the distances themselves, and a fast re-cost
+  // sums the table instead of recomputing it: one cold access of the file's first table made distance 0
+  // (a hit) lowers the re-cost's texture bytes; a distance as long as the accesses, or a distinct count
+  // of 0 for a pass with accesses, is refused with one line naming the file and the pass (exit 2).
   const std::string d = tmp_dir("recost/l2_distances");
   fs::remove_all(d);
   fs::create_directories(d);
@@ -582,22 +583,67 @@ TEST(Recost, RecordedL2StackDistancesAreUsedAndChecked) {
     while (b.at(at + n - 1) & 0x80) ++n;
     return n;
   };
-  size_t dist_blobs = 0, distinct_blobs = 0;
+  // A table as (texture code, rows of (distance code, count)), without the reader's checks.
+  using Table = std::vector<std::pair<uint64_t, std::vector<std::pair<uint64_t, uint64_t>>>>;
+  auto parse = [](const std::vector<uint8_t>& b) {
+    size_t p = 0;
+    auto get = [&] {
+      uint64_t v = 0;
+      for (int sh = 0;; sh += 7) {
+        const uint8_t c = b.at(p++);
+        v |= uint64_t(c & 0x7F) << sh;
+        if (!(c & 0x80)) return v;
+      }
+    };
+    Table t(get());
+    for (auto& [cls, rows] : t) {
+      cls = get();
+      rows.resize(get());
+      uint64_t code = 0;
+      for (auto& [c, n] : rows) code += get(), c = code, n = get();
+    }
+    return t;
+  };
+  auto code = [](const Table& t) {
+    std::vector<uint8_t> b;
+    auto put = [&](uint64_t v) {
+      for (; v >= 0x80; v >>= 7) b.push_back(uint8_t(v) | 0x80);
+      b.push_back(uint8_t(v));
+    };
+    put(t.size());
+    for (const auto& [cls, rows] : t) {
+      put(cls), put(rows.size());
+      uint64_t prev = 0;
+      for (const auto& [c, n] : rows) put(c - prev), put(n), prev = c;
+    }
+    return b;
+  };
+  size_t tables = 0, dist_blobs = 0, distinct_blobs = 0;
   std::string same = good;
   rewrite_fast_inputs(same, [&](const std::string& key, std::vector<uint8_t>& blob) {
-    dist_blobs += key.rfind("l2-distances/v1 l2_line=", 0) == 0 && blob.size() > 1;
+    tables += key.rfind("l2-table/v1 l2_line=", 0) == 0 && blob.size() > 1;
+    dist_blobs += key.rfind("l2-distances/v1", 0) == 0;
     distinct_blobs += key.rfind("l2-distinct/v1 l2_line=", 0) == 0;
+    if (key.rfind("l2-table/v1", 0) == 0) EXPECT_EQ(code(parse(blob)), blob) << key;  // the test's coder is the file's
   });
-  EXPECT_GT(dist_blobs, 0u);
+  EXPECT_GT(tables, 0u);
+  EXPECT_EQ(dist_blobs, 0u);
   EXPECT_GT(distinct_blobs, 0u);
-  // The second access of the first pass with two or more, cold in the file, made distance 0 (a hit).
+  // The first texture of the first table whose cold row counts 2 or more: one of them at distance 0.
   std::string warm = good;
   bool changed = false;
   rewrite_fast_inputs(warm, [&](const std::string& key, std::vector<uint8_t>& blob) {
-    if (changed || key.rfind("l2-distances/v1", 0) != 0 || blob.size() < 3) return;
-    const size_t first = varint_len(blob, 0);
-    const size_t second = first + varint_len(blob, first);
-    if (second < blob.size() && blob[second] == 0) blob[second] = 1, changed = true;
+    if (changed || key.rfind("l2-table/v1", 0) != 0) return;
+    Table t = parse(blob);
+    for (auto& [cls, rows] : t) {
+      if (rows.empty() || rows[0].first != 0 || rows[0].second < 2) continue;
+      --rows[0].second;
+      if (rows.size() > 1 && rows[1].first == 1) ++rows[1].second;
+      else rows.insert(rows.begin() + 1, {1, 1});
+      changed = true;
+      break;
+    }
+    if (changed) blob = code(t);
   });
   ASSERT_TRUE(changed);
   std::ofstream(d + "/warm.tsev", std::ios::binary) << warm;
@@ -606,19 +652,24 @@ TEST(Recost, RecordedL2StackDistancesAreUsedAndChecked) {
   EXPECT_LT(warmed["frame"]["dram_bytes"]["texture"].get<double>(), run["frame"]["dram_bytes"]["texture"].get<double>());
   ASSERT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
   EXPECT_EQ(run, stats(d + "/fine/stats.json"));
-  // The first access can have no distance: "1" there (distance 0) is impossible.
+  // The last row of a table at a distance of as many lines as the pass has accesses: impossible.
   std::string longer = good;
   changed = false;
   rewrite_fast_inputs(longer, [&](const std::string& key, std::vector<uint8_t>& blob) {
-    if (changed || key.rfind("l2-distances/v1", 0) != 0 || blob.size() < 2) return;
-    blob[varint_len(blob, 0)] = 1, changed = true;  // was 0 (cold): one byte either way
+    if (changed || key.rfind("l2-table/v1", 0) != 0 || blob.size() < 2) return;
+    Table t = parse(blob);
+    uint64_t accesses = 0;
+    for (const auto& [cls, rows] : t)
+      for (const auto& [c, n] : rows) accesses += n;
+    t.back().second.back().first = accesses + 1;  // distance code: the distance + 1
+    blob = code(t), changed = true;
   });
   ASSERT_TRUE(changed);
   std::ofstream(d + "/longer.tsev", std::ios::binary) << longer;
   expect_refused(d + "/longer.tsev", d, "an impossible stack distance");
   Result r = tessera("recost " + d + "/longer.tsev --out " + d + "/out", d);
   EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("an L2 stack distance longer than the accesses before it"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("an L2 table distance out of order or longer than the accesses"), std::string::npos) << r.err;
   std::string none = good;
   changed = false;
   rewrite_fast_inputs(none, [&](const std::string& key, std::vector<uint8_t>& blob) {
