@@ -12,10 +12,12 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "config.h"
+#include "sim/big_alloc.h"
 #include "sim/device.h"
 
 namespace tessera {
@@ -181,7 +183,6 @@ struct DrawCost {
   static constexpr uint64_t kVertexLine = 1ull << 63;
   bool fetch_known = false;
   uint32_t fetch_instances = 0;
-  std::vector<uint64_t> fetch_lines;
   // Detailed fidelity on tilers that fetch a binned primitive again in the fragment phase
   // (geometry.mode visibility_stream: per bin; dvs: once): where primitive t of an instance reads its 3
   // indices (index_address + 12 t; 0 = non-indexed, vertices 3t .. 3t+2) and each per-vertex attribute
@@ -197,6 +198,10 @@ struct DrawCost {
     };
     std::vector<Attribute> attributes;
   } refetch;
+  // The lines are entries [fetch_begin, fetch_begin + fetch_count) of the model's pass-wide array
+  // (ArchModel::fetch_lines(d)): one array kept from pass to pass, not one fresh vector per draw, whose
+  // first-touch page faults were most of fetch_stream's time.
+  size_t fetch_begin = 0, fetch_count = 0;
 };
 
 class ArchModel : public PipelineObserver {
@@ -231,6 +236,12 @@ class ArchModel : public PipelineObserver {
   void fetch_stream(const DrawCommand& cmd, DrawCost& d) const;
   // The draw's addresses for a primitive's re-fetch into d.refetch (see DrawCost::Refetch).
   void refetch_layout(const DrawCommand& cmd, DrawCost& d) const;
+  // The pass's fetch lines, draw after draw (DrawCost::fetch_begin); emptied when a pass begins.
+  mutable std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> fetch_pool_;
+  std::span<const uint64_t> fetch_lines(const DrawCost& d) const { return {fetch_pool_.data() + d.fetch_begin, d.fetch_count}; }
+  // fetch_stream's FIFO: per vertex index the insertion number it last got, and the last number given.
+  mutable std::vector<uint32_t> fifo_stamp_;
+  mutable uint64_t fifo_clock_ = 0;
   // The uniform blocks of a draw's or dispatch's bindings into d.uniform_bytes / view_block_*.
   void uniform_blocks(const Bindings& b, DrawCost& d) const;
   const ArchConfig cfg_;
