@@ -364,8 +364,8 @@ void Device::begin_render_pass(const RenderPassDesc& desc_in) {
   m.record.pixels->width = m.width;
   m.record.pixels->height = m.height;
   size_t px = size_t(m.width) * m.height;
-  // Written per raster tile by the thread that rasterizes it (or zeroed at the pass end if no triangle
-  // reaches it): in parallel instead of three serial memsets.
+  // Not zeroed here (PixelCounts::Plane grows without it): written per raster tile by the thread that
+  // rasterizes it (or zeroed at the pass end if no triangle reaches it), in parallel.
   m.record.pixels->rasterized.resize(px);
   m.record.pixels->depth_passed.resize(px);
   m.record.pixels->shaded.resize(px);

@@ -57,7 +57,10 @@ struct RenderPassDesc {
 
 // Per-pixel counts of a geometry pass (for counters/<pass>.exr and the overdraw map).
 struct PixelCounts {
-  using Plane = std::vector<uint32_t, BigAllocator<uint32_t>>;
+  // Grown without zeroing: Device zeroes or writes each raster tile's counts on the thread that
+  // rasterizes it (or at the pass end, in parallel), so a serial value-initialisation would only add the
+  // first-touch page faults of three screen-sized planes on one thread.
+  using Plane = std::vector<uint32_t, BigAllocatorNoInit<uint32_t>>;
   uint32_t width = 0, height = 0;
   Plane rasterized, depth_passed, shaded;
 };
