@@ -140,6 +140,7 @@ class RunReport::TimedModel final : public PipelineObserver {
 RunReport::RunReport(Device& dev, OutputDir& out, const RunInfo& info)
     : dev_(dev), out_(out), info_(info), capture_(std::make_unique<Capture>(dev)) {
   fanout_.add(capture_.get());
+  fanout_.add(&buffer_lines_);
   dev_.set_observer(&fanout_);
 }
 
@@ -148,6 +149,7 @@ void RunReport::add_architecture(const ArchConfig& arch) {
   a.model = make_arch_model(arch);
   a.model->attach_device(&dev_);
   a.model->attach_fast_inputs(fast_inputs_);
+  a.model->share_buffer_lines(&buffer_lines_);
   a.config = arch.to_json();
   timed_models_.push_back(std::make_unique<TimedModel>(a.model.get(), &model_pass_end_ms_));
   fanout_.add(timed_models_.back().get());

@@ -14,6 +14,7 @@
 #include "analysis/image_io.h"
 #include "analysis/output_dir.h"
 #include "analysis/timeline.h"
+#include "arch/buffer_lines.h"
 #include "arch/model.h"
 #include "sim/observers.h"
 #include "sim/device.h"
@@ -153,6 +154,9 @@ class RunReport {
   OutputDir& out_;
   RunInfo info_;
   std::unique_ptr<Capture> capture_;
+  // Every architecture's quad sinks take their shader buffer lines from here (one list per raster tile
+  // and line size, filled once for all of them).
+  arch::BufferLineShare buffer_lines_;
   ObserverFanOut fanout_;
   std::vector<Arch> archs_;
   nlohmann::json frames_json_ = nlohmann::json::array();

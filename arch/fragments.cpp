@@ -35,24 +35,13 @@ void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int
   wide_lines.clear();
   wide = false;
   last_quad.assign(size_t(kSide) * kSide, -1);
-  buffer_runs.clear();
-  buffer_line.clear();
-  buffer_addressed_bytes = 0;
-  buffer_quad_begin_ = 0;
+  own_buffers_.begin(line_shift);
+  buffers_ = &own_buffers_;
 }
 
-// The closing quad's lines, when they equal the previous run's, become a reference to that run's range.
-void QuadStreamSink::close_buffer_run() {
-  const size_t n = buffer_runs.size();
-  if (n < 2 || buffer_runs[n - 1].begin != buffer_quad_begin_ || buffer_runs[n - 1].quad != uint32_t(cur_)) return;
-  BufferRun& r = buffer_runs[n - 1];
-  const BufferRun& p = buffer_runs[n - 2];
-  r.end = uint32_t(buffer_line.size());
-  const size_t len = r.end - r.begin;
-  if (len != p.end - p.begin || std::memcmp(buffer_line.data() + r.begin, buffer_line.data() + p.begin, len * sizeof(uint64_t)))
-    return;
-  buffer_line.resize(r.begin);
-  r.begin = p.begin, r.end = p.end;
+void QuadStreamSink::use_buffer_lines(QuadBufferLines* shared, bool collect) {
+  buffers_ = shared ? shared : &own_buffers_;
+  wants_buffer_reads = !shared || collect;
 }
 
 void QuadStreamSink::close_quad(const Counters& c) {
@@ -68,17 +57,8 @@ void QuadStreamSink::close_quad(const Counters& c) {
 
 void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
   close_quad(c);
-  if (wants_buffer_reads) {
-    if (cur_ >= 0) close_buffer_run();
-    buffer_quad_begin_ = buffer_line.size();
-    replay_ = 0;
-    hashed_ = 0;
-    track_ = !buffer_runs.empty();
-    if (track_) prev_begin_ = buffer_runs.back().begin, prev_len_ = buffer_runs.back().end - buffer_runs.back().begin;
-    call_count_ = 0;
-    call_addresses_.clear();
-    if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
-  }
+  // The quads' numbers are their places in `quads` (early-Z rejected ones too), as in every sink of the tile.
+  if (wants_buffer_reads) buffers_->on_quad(e.live == 0 ? -1 : int32_t(quads.size()));
   if (e.live == 0) {
     // Rejected by early Z: kept only for depth bounds (LRZ), never shaded, no reads follow.
     QuadRec q;
@@ -163,89 +143,12 @@ void QuadStreamSink::on_texels(const uint64_t* addresses, uint32_t count, uint32
 }
 
 void QuadStreamSink::on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
-  // Reads outside a quad (none in render passes) stay unaddressed: the pass then keeps the footprint rule.
-  if (cur_ < 0 || bytes == 0 || count == 0) return;
-  buffer_addressed_bytes += uint64_t(count) * bytes;
-  if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0), seen_pos_.assign(kSeen, 0);
-  const uint32_t quad = uint32_t(cur_);
-  if (buffer_runs.empty() || buffer_runs.back().quad != quad || buffer_runs.back().begin != buffer_quad_begin_)
-    buffer_runs.push_back({quad, uint32_t(buffer_quad_begin_), uint32_t(buffer_quad_begin_)});
-  if (buffer_line.capacity() - buffer_line.size() < size_t(count) * 4 + 64)
-    buffer_line.reserve(std::max<size_t>(2 * buffer_line.capacity(), buffer_line.size() + size_t(count) * 4 + 4096));
-  const uint64_t* kept = buffer_line.data() + buffer_quad_begin_;  // stable: no reallocation below
-  const uint64_t* prev = buffer_line.data() + prev_begin_;
-  size_t n = buffer_line.size() - buffer_quad_begin_;
-  if (n < kSeen / 2) {
-    for (uint32_t c = 0; c < call_count_; ++c) {
-      const Call& k = calls_[c];
-      if (k.count == count && k.bytes == bytes && call_addresses_[k.begin] == addresses[0] &&
-          !std::memcmp(call_addresses_.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
-        return;
-    }
-    if (call_count_ < kCalls && count <= kCallAddresses) {
-      calls_[call_count_++] = {uint32_t(call_addresses_.size()), count, bytes};
-      call_addresses_.insert(call_addresses_.end(), addresses, addresses + count);
-    }
-  }
-  for (uint32_t i = 0; i < count; ++i) {
-    const uint64_t first = addresses[i] >> shift_, last = (addresses[i] + bytes - 1) >> shift_;
-    for (uint64_t line = first; line <= last; ++line) {
-      // Once per quad: a quad's lanes read the same records (a light loop's lines for every lane).
-      // Beyond half the table, lines are kept as they come (a repeat is then an L1 hit anyway).
-      if (n < kSeen / 2) {
-        // The line just kept again (4-B gathers of neighbouring lights share a line): already seen.
-        if (n > 0 && kept[n - 1] == line) continue;
-        // A kept line is a repeat whatever the hash says: the next one of the kept list, or its first.
-        if (replay_ < n && kept[replay_] == line) {
-          ++replay_;
-          continue;
-        }
-        if (n > 0 && kept[0] == line) {
-          replay_ = 1;
-          continue;
-        }
-        // The kept lines are the previous run's first n, all distinct: its next one is not among them.
-        if (track_ && n < prev_len_ && prev[n] == line) goto keep;
-        for (; hashed_ < n; ++hashed_) {
-          uint32_t h = uint32_t((kept[hashed_] * 0x9E3779B97F4A7C15ull) >> 54);
-          while (seen_stamp_[h] == stamp_) h = (h + 1) & (kSeen - 1);
-          seen_stamp_[h] = stamp_, seen_line_[h] = kept[hashed_], seen_pos_[h] = hashed_;
-        }
-        {  // a block: the `goto keep` above must not jump over these initialisations
-          uint32_t h = uint32_t((line * 0x9E3779B97F4A7C15ull) >> 54);
-          bool found = false;
-          while (seen_stamp_[h] == stamp_) {
-            if (seen_line_[h] == line) {
-              found = true;
-              break;
-            }
-            h = (h + 1) & (kSeen - 1);
-          }
-          if (found) {
-            replay_ = seen_pos_[h] + 1;
-            continue;
-          }
-          seen_stamp_[h] = stamp_, seen_line_[h] = line, seen_pos_[h] = uint32_t(n);
-          hashed_ = uint32_t(n) + 1;
-          track_ = false;
-        }
-      }
-    keep:
-      if (buffer_line.size() == buffer_line.capacity()) {
-        buffer_line.reserve(2 * buffer_line.capacity());
-        kept = buffer_line.data() + buffer_quad_begin_;
-        prev = buffer_line.data() + prev_begin_;
-      }
-      buffer_line.push_back(line);
-      ++n;
-    }
-  }
-  buffer_runs.back().end = uint32_t(buffer_line.size());
+  buffers_->on_buffer_reads(addresses, count, bytes);
 }
 
 void QuadStreamSink::end_subpass(const Counters& c) {
   close_quad(c);
-  if (wants_buffer_reads && cur_ >= 0) close_buffer_run();
+  if (wants_buffer_reads) buffers_->end_subpass();
   cur_ = -1;
   ++epoch_;
   snap_lights_ = snap_blend_ = snap_buffer_ = 0;  // the next subpass's counters start at zero
@@ -447,7 +350,7 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
                       std::vector<std::pair<uint32_t, uint64_t>>& conflict) {
   uint64_t addressed = 0, counted = 0;
   for (const QuadStreamSink* s : sinks)
-    if (s) addressed += s->buffer_addressed_bytes;
+    if (s) addressed += s->buffer_lines().buffer_addressed_bytes;
   for (const FragTile& f : tiles) counted += f.functional_buffer_bytes;
   if (addressed == 0 || addressed != counted) return;
   // Each cost tile's runs of lines of the quads that ran, in the replay's order (a stable counting sort by
@@ -460,10 +363,11 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
   auto for_each_run = [&](auto&& f) {
     for (const QuadStreamSink* s : sinks) {
       if (!s) continue;
-      for (const QuadStreamSink::BufferRun& r : s->buffer_runs) {
+      const QuadBufferLines& b = s->buffer_lines();
+      for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
         const QuadRec& q = s->quads[r.quad];
         if (q.x >= g.width || q.y >= g.height || !q.shaded() || r.end == r.begin) continue;
-        f(g.tile_of(q.x, q.y), Span{s->buffer_line.data() + r.begin, r.end - r.begin});
+        f(g.tile_of(q.x, q.y), Span{b.buffer_line.data() + r.begin, r.end - r.begin});
       }
     }
   };
@@ -526,7 +430,7 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
     // - 1), and dropping it changes no other access's distance (the copy kept holds the same lines in
     // the same order, so every window that spans the repeats sees the same distinct lines).
     auto repeat = [&](size_t r) {
-      return r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n && runs[r].n <= QuadStreamSink::kDistinctRun;
+      return r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n && runs[r].n <= QuadBufferLines::kDistinctRun;
     };
     std::vector<uint64_t> stream;
     for (size_t r = 0; r < nruns; ++r)

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "buffer_lines.h"
 #include "model.h"
 #include "sim/big_alloc.h"
 
@@ -69,31 +70,23 @@ struct QuadRec {
 // queue; unbounded for order-independent HSR; 0 for none).
 class QuadStreamSink final : public TexelSink {
  public:
+  QuadStreamSink() = default;
+  QuadStreamSink(const QuadStreamSink&) = delete;  // buffers_ may point at its own list
+  QuadStreamSink& operator=(const QuadStreamSink&) = delete;
   void begin(const CostGrid& grid, uint32_t x0, uint32_t y0, int line_shift, uint32_t kill_window);
   void on_quad(const QuadEvent& e, const Counters& tile_so_far) override;
   void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
   // The tile's subpass ended (its final counters): quads of the next subpass never hide these.
   void end_subpass(const Counters& c);
-  // Shader buffer reads (only with wants_buffer_reads, set by the fast and detailed fidelities): each quad's
-  // distinct buffer lines (texture line size), once each in first-read order, as (quad, line) pairs in
-  // quad order, beside its texture lines, so the kills that remove a quad remove its reads.
-  // Stored as runs: a quad's lines are a range of `buffer_line`, and a quad whose lines equal the previous
-  // run's shares that run's range (neighbouring quads read the same light list), so the lines of a
-  // frame's quads are stored about once per list instead of once per quad.
+  // Shader buffer reads (fast and detailed fidelities): each quad's distinct buffer lines (texture line
+  // size) beside its texture lines, so the kills that remove a quad remove its reads. In the sink's own
+  // list, or in one a BufferLineShare hands to every model's sink of this raster tile.
   void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override;
-  struct BufferRun {
-    uint32_t quad = 0;
-    uint32_t begin = 0, end = 0;  // its lines: buffer_line[begin, end)
-  };
-  std::vector<BufferRun> buffer_runs;  // in quad order, one per quad with buffer lines
-  static constexpr uint32_t kDistinctRun = 512;  // a run of at most this many lines has no line twice (kSeen / 2)
-  std::vector<uint64_t> buffer_line;
-  // Every (quad, line) pair in quad order, as detailed and fast read them.
-  template <class F> void for_each_buffer_line(F&& f) const {
-    for (const BufferRun& r : buffer_runs)
-      for (uint32_t k = r.begin; k < r.end; ++k) f(r.quad, buffer_line[k]);
-  }
-  uint64_t buffer_addressed_bytes = 0;  // bytes reported with an address (all quads; reads outside one: none)
+  // After begin: this pass's buffer lines are `shared` (null: the sink's own). With `collect` (or without
+  // a shared list) this sink fills them and asks for buffer reads; else another sink of the same quads
+  // fills them and this one only reads them at the pass end.
+  void use_buffer_lines(QuadBufferLines* shared, bool collect);
+  const QuadBufferLines& buffer_lines() const { return *buffers_; }
 
   struct Domain {
     uint64_t key = 0;
@@ -117,7 +110,6 @@ class QuadStreamSink final : public TexelSink {
 
  private:
   void close_quad(const Counters& c);
-  void close_buffer_run();
   const CostGrid* grid_ = nullptr;
   int shift_ = 6;
   uint32_t window_ = 0;
@@ -127,30 +119,8 @@ class QuadStreamSink final : public TexelSink {
   uint64_t snap_lights_ = 0, snap_blend_ = 0, snap_buffer_ = 0;
   uint64_t last_key_ = ~0ull;
   uint32_t last_domain_ = 0;
-  size_t buffer_quad_begin_ = 0;  // the current quad's first entry in buffer_line
-  // The current quad's buffer lines so far (open addressing, entries valid when their stamp is the quad's).
-  static constexpr uint32_t kSeen = 2 * kDistinctRun;
-  std::vector<uint64_t> seen_line_;
-  std::vector<uint32_t> seen_stamp_;
-  std::vector<uint32_t> seen_pos_;  // the line's position in the quad's kept lines
-  uint32_t stamp_ = 0;
-  // The kept line expected next when the quad's lanes read its lines again in the same order (each lane
-  // of a light loop reads the list the first lane did): a match is a repeat without the hash.
-  uint32_t replay_ = 0;
-  // While the quad's kept lines are a prefix of the previous run's (a neighbour reading the same list),
-  // the next line of that run is new without a look-up; the hash then gets the kept lines only when a
-  // look-up needs them (`hashed_`: how many of them it holds).
-  bool track_ = false;
-  uint32_t prev_begin_ = 0, prev_len_ = 0, hashed_ = 0;
-  // The quad's first calls (each lane repeats the first lane's calls): a call equal to one of them, while
-  // every kept line is still in the hash, adds no line (each line of that call was kept or found then).
-  struct Call {
-    uint32_t begin, count, bytes;
-  };
-  static constexpr uint32_t kCalls = 8, kCallAddresses = 256;
-  Call calls_[kCalls];
-  uint32_t call_count_ = 0;
-  std::vector<uint64_t> call_addresses_;
+  QuadBufferLines own_buffers_;
+  QuadBufferLines* buffers_ = &own_buffers_;
 };
 
 // Hidden-surface removal, one rule per hsr.mode (zs.hiz for "none"): which quads a later one kills and

@@ -898,7 +898,10 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
       q->begin(grid_, (tile_index % tx) * T, (tile_index / tx) * T, shift, hsr_.kill_window);
       // Buffer reads per access in the detailed and sampled fidelities (buffers are not among the sampled
       // caches: at any rate they replay whole); fast: their lines per cost tile (add_buffer_lines).
-      q->wants_buffer_reads = true;
+      // One list per raster tile and line size for every model sharing them (the first to ask fills it).
+      bool collect = true;
+      QuadBufferLines* shared = buffer_share_ ? buffer_share_->lines(tile_index, shift, collect) : nullptr;
+      q->use_buffer_lines(shared, collect);
       quad_sink_used_[tile_index] = 1;
     }
     return q.get();
@@ -1944,18 +1947,19 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
     // tile, raster tiles in order; the misses, in cost-tile order, go to L2 (cost_buffers).
     uint64_t addressed = 0;
     for (size_t i = 0; i < quad_sinks_.size(); ++i)
-      if (quad_sink_used_[i]) addressed += quad_sinks_[i]->buffer_addressed_bytes;
+      if (quad_sink_used_[i]) addressed += quad_sinks_[i]->buffer_lines().buffer_addressed_bytes;
     if (addressed == c.buffer_bytes_read) {
       std::vector<std::vector<uint64_t>> tile_lines(grid_.tiles());
       for (size_t i = 0; i < quad_sinks_.size(); ++i) {
         if (!quad_sink_used_[i]) continue;
         const QuadStreamSink& s = *quad_sinks_[i];
-        for (const QuadStreamSink::BufferRun& r : s.buffer_runs) {
+        const QuadBufferLines& b = s.buffer_lines();
+        for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
           const QuadRec& q = s.quads[r.quad];
           if (q.x >= grid_.width || q.y >= grid_.height) continue;
           if (!q.shaded()) continue;
           std::vector<uint64_t>& to = tile_lines[grid_.tile_of(q.x, q.y)];
-          to.insert(to.end(), s.buffer_line.begin() + r.begin, s.buffer_line.begin() + r.end);
+          to.insert(to.end(), b.buffer_line.begin() + r.begin, b.buffer_line.begin() + r.end);
         }
       }
       replay_buffer_l1(tile_lines.size(), [&](size_t t) { return &tile_lines[t]; }, out);

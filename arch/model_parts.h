@@ -288,6 +288,7 @@ class ObservingModel : public ArchModel {
   TexelSink* texel_sink(uint32_t tile_index) override;
   void on_tile(uint32_t tile_index, const ScreenTile& tile, uint32_t primitives, const Counters& c) override;
   void end_pass(const PassRecord& r) override;
+  void share_buffer_lines(BufferLineShare* share) override { buffer_share_ = share; }
 
  protected:
   struct Subpass {
@@ -484,6 +485,7 @@ class ObservingModel : public ArchModel {
   CostGrid grid_;
   std::vector<std::unique_ptr<QuadStreamSink>> quad_sinks_;
   std::vector<uint8_t> quad_sink_used_;
+  BufferLineShare* buffer_share_ = nullptr;  // the run's shared buffer-line lists, if any
   std::vector<TextureMisses> domain_textures_;  // this render pass's cache domains, in order
   std::vector<uint32_t> buffer_reuse_lines_;     // fast, addressed buffer reads (FragmentResult)
   std::vector<std::pair<uint32_t, uint64_t>> buffer_conflict_misses_;

@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include "arch/config.h"
+#include "arch/buffer_lines.h"
 #include "arch/fragments.h"
 #include "arch_test_support.h"
+#include "sim/observers.h"
 
 using namespace tessera;
 using namespace tessera::arch;
@@ -132,18 +134,135 @@ TEST(ArchStreams, BufferLinesOncePerQuadAndRepeatedListsShareOneRange) {
   s.end_subpass(c);
   const std::vector<uint64_t> first = {L, L + 16, L + 32, L + 48, L + 1, L + 2, L + 3};
   const std::vector<uint64_t> third = {L + 1, L + 2, L + 3, L + 64, L, L + 16, L + 32, L + 48};
-  ASSERT_EQ(s.buffer_runs.size(), 3u);
-  EXPECT_EQ(s.buffer_line.size(), first.size() + third.size());  // the second quad's lines not stored again
-  EXPECT_EQ(s.buffer_runs[1].begin, s.buffer_runs[0].begin);
-  EXPECT_EQ(s.buffer_runs[1].end, s.buffer_runs[0].end);
+  ASSERT_EQ(s.buffer_lines().buffer_runs.size(), 3u);
+  EXPECT_EQ(s.buffer_lines().buffer_line.size(), first.size() + third.size());  // the second quad's lines not stored again
+  EXPECT_EQ(s.buffer_lines().buffer_runs[1].begin, s.buffer_lines().buffer_runs[0].begin);
+  EXPECT_EQ(s.buffer_lines().buffer_runs[1].end, s.buffer_lines().buffer_runs[0].end);
   std::vector<std::vector<uint64_t>> per_quad(3);
-  s.for_each_buffer_line([&](uint32_t q, uint64_t line) { per_quad.at(q).push_back(line); });
+  s.buffer_lines().for_each_buffer_line([&](uint32_t q, uint64_t line) { per_quad.at(q).push_back(line); });
   EXPECT_EQ(per_quad[0], first);
   EXPECT_EQ(per_quad[1], first);
   EXPECT_EQ(per_quad[2], third);
-  EXPECT_EQ(s.buffer_addressed_bytes, 2 * (4 * 8 * 4 + 7 * 64) + 2 * 64 + 4 + 8 * 4);
+  EXPECT_EQ(s.buffer_lines().buffer_addressed_bytes, 2 * (4 * 8 * 4 + 7 * 64) + 2 * 64 + 4 + 8 * 4);
   // The next pass starts empty.
   s.begin(g, 0, 0, 6, 0);
-  EXPECT_TRUE(s.buffer_runs.empty());
-  EXPECT_TRUE(s.buffer_line.empty());
+  EXPECT_TRUE(s.buffer_lines().buffer_runs.empty());
+  EXPECT_TRUE(s.buffer_lines().buffer_line.empty());
+}
+
+namespace {
+// An observer whose raster tile 0 is one given sink (the fan-out's view of one model's sink).
+struct OneSink final : PipelineObserver {
+  TexelSink* sink = nullptr;
+  TexelSink* texel_sink(uint32_t tile) override { return tile == 0 ? sink : nullptr; }
+};
+}  // namespace
+
+// One list per (raster tile, line size) for every model of a run: the first sink of a pass to ask fills
+// it, the others read it; a sink with another line size gets a list of its own. Through the fan-out, so
+// only the filling sinks receive the reads.
+TEST(ArchStreams, SinksWithOneLineSizeShareOneBufferLineList) {
+  const CostGrid g = grid_64();
+  BufferLineShare share;
+  QuadStreamSink a, b, c;  // a, b: 64-byte lines; c: 128-byte lines
+  OneSink oa, ob, oc;
+  oa.sink = &a, ob.sink = &b, oc.sink = &c;
+  ObserverFanOut fan;
+  fan.add(&share), fan.add(&oa), fan.add(&ob), fan.add(&oc);
+  auto begin_pass = [&](QuadStreamSink* first) {
+    fan.begin_pass(RenderPassDesc{});
+    // `first` asks first this pass, so it fills its line size's list.
+    std::vector<QuadStreamSink*> order = {first};
+    for (QuadStreamSink* s : {&a, &b, &c})
+      if (s != first) order.push_back(s);
+    for (QuadStreamSink* s : order) {
+      const int shift = s == &c ? 7 : 6;
+      s->begin(g, 0, 0, shift, 0);
+      bool collect = false;
+      QuadBufferLines* list = share.lines(0, shift, collect);
+      s->use_buffer_lines(list, collect);
+    }
+  };
+  const uint64_t base = 1ull << 32, L = base >> 6, M = base >> 7;
+  // Quad 0 reads 4 bytes at offsets 0, 64, 100 and 200: 64-byte lines 0, 1, 1, 3 (L, L+1, L+3 kept);
+  // 128-byte lines 0, 0, 0, 1 (M, M+1). Quad 1 reads offset 128: line L+2, and M+1.
+  const uint64_t q0[] = {base, base + 64, base + 100, base + 200}, q1[] = {base + 128};
+  auto frame = [&] {
+    Counters cn;
+    TexelSink* t = fan.texel_sink(0);
+    ASSERT_NE(t, nullptr);
+    EXPECT_TRUE(t->wants_buffer_reads);
+    t->on_quad(quad_at(0, 0), cn);
+    t->on_buffer_reads(q0, 4, 4);
+    t->on_quad(quad_at(2, 0), cn);
+    t->on_buffer_reads(q1, 1, 4);
+    a.end_subpass(cn), b.end_subpass(cn), c.end_subpass(cn);
+  };
+  for (QuadStreamSink* first : {&a, &b}) {
+    begin_pass(first);
+    QuadStreamSink& other = first == &a ? b : a;
+    EXPECT_TRUE(first->wants_buffer_reads);
+    EXPECT_FALSE(other.wants_buffer_reads);  // reads the list, the fan-out sends it no reads
+    EXPECT_TRUE(c.wants_buffer_reads);
+    EXPECT_EQ(&a.buffer_lines(), &b.buffer_lines());
+    EXPECT_NE(&a.buffer_lines(), &c.buffer_lines());
+    frame();
+    std::vector<std::vector<uint64_t>> at64(2), at128(2);
+    a.buffer_lines().for_each_buffer_line([&](uint32_t q, uint64_t line) { at64.at(q).push_back(line); });
+    c.buffer_lines().for_each_buffer_line([&](uint32_t q, uint64_t line) { at128.at(q).push_back(line); });
+    EXPECT_EQ(at64[0], (std::vector<uint64_t>{L, L + 1, L + 3}));
+    EXPECT_EQ(at64[1], (std::vector<uint64_t>{L + 2}));
+    EXPECT_EQ(at128[0], (std::vector<uint64_t>{M, M + 1}));
+    EXPECT_EQ(at128[1], (std::vector<uint64_t>{M + 1}));
+    EXPECT_EQ(a.buffer_lines().buffer_addressed_bytes, 5u * 4u);  // five 4-byte reads, counted once
+    EXPECT_EQ(c.buffer_lines().buffer_addressed_bytes, 5u * 4u);
+  }
+  // Without a share a sink keeps its own list.
+  QuadStreamSink d;
+  d.begin(g, 0, 0, 6, 0);
+  d.use_buffer_lines(nullptr, true);
+  EXPECT_TRUE(d.wants_buffer_reads);
+  EXPECT_NE(&d.buffer_lines(), &a.buffer_lines());
+}
+
+// Models that share the lists cost the same as each model alone (desktop-imr and mali-g710-like at
+// 64-byte lines, desktop-imr at 128-byte lines on a list of its own), fast and detailed fidelity.
+TEST(ArchStreams, ModelsSharingBufferLinesCostAsEachAlone) {
+  for (const char* fidelity : {"fast", "detailed"}) {
+    std::vector<ArchConfig> cfgs;
+    for (const char* preset : {"desktop-imr", "mali-g710-like", "desktop-imr"})
+      cfgs.push_back(load_arch_text(std::string("[preset]\ninherits = \"") + preset + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" +
+                                        fidelity + "\"\n" + (cfgs.size() == 2 ? "[cache]\ntexture_line_bytes = 128\n" : ""),
+                                    "test.toml"));
+    static const Scene scene = make_default_scene();
+    Device dev;
+    BufferLineShare share;
+    ObserverFanOut fan;
+    fan.add(&share);
+    std::vector<std::unique_ptr<ArchModel>> models;
+    for (const ArchConfig& cfg : cfgs) {
+      models.push_back(make_arch_model(cfg));
+      models.back()->attach_device(&dev);
+      models.back()->share_buffer_lines(&share);
+      fan.add(models.back().get());
+    }
+    auto w = make_workload("forward");
+    w->configure(resolve_options(*w, {}));
+    FrameRenderer renderer(*w, make_effects(""));
+    renderer.prepare(dev, scene);
+    ViewRequest view;
+    view.width = 320;
+    view.height = 180;
+    const FrameInput in = make_frame_input(scene, scene.evaluate(0.0f), view, 0, 0.0f);
+    dev.set_observer(&fan);
+    for (auto& m : models) m->begin_frame(0);
+    renderer.render(dev, in);
+    dev.set_observer(nullptr);
+    for (size_t i = 0; i < cfgs.size(); ++i) {
+      nlohmann::json j;
+      for (const PassCost& p : models[i]->pass_costs()) j[p.name] = p.to_json();
+      j["frame"] = models[i]->frame().to_json();
+      EXPECT_EQ(j.dump(), test::forward_default_scene_costs(cfgs[i], 2, 320, 180).dump()) << fidelity << " " << i;
+    }
+  }
 }
