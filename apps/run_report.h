@@ -156,7 +156,7 @@ class RunReport {
   std::unique_ptr<Capture> capture_;
   // Every architecture's quad sinks take their shader buffer lines from here (one list per raster tile
   // and line size, filled once for all of them).
-  arch::BufferLineShare buffer_lines_;
+  BufferLineShare buffer_lines_;
   ObserverFanOut fanout_;
   std::vector<Arch> archs_;
   nlohmann::json frames_json_ = nlohmann::json::array();

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cstring>
 
-namespace tessera::arch {
+namespace tessera {
 
 void QuadBufferLines::begin(int line_shift) {
   shift_ = line_shift;
@@ -153,4 +153,4 @@ QuadBufferLines* BufferLineShare::lines(uint32_t tile, int line_shift, bool& col
   return it->lines.get();
 }
 
-}  // namespace tessera::arch
+}  // namespace tessera

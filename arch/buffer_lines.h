@@ -10,7 +10,7 @@
 
 #include "sim/device.h"
 
-namespace tessera::arch {
+namespace tessera {
 
 // One raster tile's buffer lines (2^line_shift bytes) per quad, beside the quad records of its sinks:
 // quads are numbered in on_quad order, so a run's `quad` indexes every sink's `quads` of that tile.
@@ -93,4 +93,4 @@ class BufferLineShare final : public PipelineObserver {
   uint64_t pass_ = 0;                      // passes begun
 };
 
-}  // namespace tessera::arch
+}  // namespace tessera

@@ -21,9 +21,7 @@
 namespace tessera {
 
 class FastInputs;  // arch/fast_inputs.h
-namespace arch {
 class BufferLineShare;  // arch/buffer_lines.h
-}
 
 // The contract's DRAM traffic categories, in its order.
 enum class Traffic : uint8_t {
@@ -201,7 +199,7 @@ class ArchModel : public PipelineObserver {
   void attach_fast_inputs(FastInputs* f) { fast_inputs_ = f; }
   // The run's one list of shader buffer lines per raster tile and line size (arch/buffer_lines.h), shared
   // with the other models attached to it (the share must be in the same fan-out). Null: its own lists.
-  virtual void share_buffer_lines(arch::BufferLineShare* share) { (void)share; }
+  virtual void share_buffer_lines(BufferLineShare* share) { (void)share; }
   // A new frame: the frame total restarts; per-attachment history (TE CRCs) is kept.
   virtual void begin_frame(int frame_index);
   // Optional, in the order of Device::draw calls: the shader cost annotations and vertex layout of a
