@@ -72,6 +72,25 @@ PassCost strided_dispatch(const ArchConfig& cfg, uint32_t stride, uint32_t read)
   return om.model->last_pass();
 }
 
+// One 64x64 pass of three one-triangle draws, each with its own uniform block and the same bound view
+// block of view_bytes (a 64-B aligned buffer): the uniform-read tests' pass.
+const PassCost& three_draws_with_view_block(test::ObservedModel& om, uint64_t view_bytes) {
+  const ResourceId view = om.dev.create_buffer("view", view_bytes);
+  EXPECT_EQ(om.dev.buffer(view).base_address % 64, 0u);
+  const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {1, -1, 0.5f, 1}, {-1, 1, 0.5f, 1}};
+  const ResourceId vb = om.dev.create_buffer("tri", tri.size() * 16);
+  om.dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
+  om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
+  for (int k = 0; k < 3; ++k) {
+    DrawCommand cmd = test::position_draw(vb, 3, false, "tri");
+    cmd.bindings.set_uniforms(glm::vec4(float(k)));
+    cmd.bindings.view = view;
+    om.dev.draw(cmd);
+  }
+  om.dev.end_render_pass();
+  return om.model->last_pass();
+}
+
 }  // namespace
 
 TEST(ArchComputeBufferReads, EachChunksColdL1MissesTheSharedBlockOnceAndL2Once) {
@@ -103,20 +122,7 @@ TEST(ArchUniformReads, EachDrawFetchesItsOwnBlockAndTheSharedViewBlockHitsAfterT
   for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"}) {
     for (const char* fidelity : {"detailed", "fast"}) {
       test::ObservedModel om(arch(preset, fidelity));
-      const ResourceId view = om.dev.create_buffer("view", kViewBlockBytes);
-      ASSERT_EQ(om.dev.buffer(view).base_address % 64, 0u);
-      const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {1, -1, 0.5f, 1}, {-1, 1, 0.5f, 1}};
-      const ResourceId vb = om.dev.create_buffer("tri", tri.size() * 16);
-      om.dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
-      om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
-      for (int k = 0; k < 3; ++k) {
-        DrawCommand cmd = test::position_draw(vb, 3, false, "tri");
-        cmd.bindings.set_uniforms(glm::vec4(float(k)));
-        cmd.bindings.view = view;
-        om.dev.draw(cmd);
-      }
-      om.dev.end_render_pass();
-      const PassCost& p = om.model->last_pass();
+      const PassCost& p = three_draws_with_view_block(om, kViewBlockBytes);
       EXPECT_EQ(p.uniform_reads.blocks, 6u) << preset << " " << fidelity;
       EXPECT_EQ(p.uniform_reads.l2_bytes, 3u * (1024 + 64)) << preset << " " << fidelity;
       EXPECT_EQ(p.uniform_reads.dram_bytes, 1024u + 3 * 64) << preset << " " << fidelity;
@@ -133,20 +139,7 @@ TEST(ArchUniformReads, FastViewBlockLargerThanTheL2MissesOnEveryDraw) {
                                         "texture_line_bytes = 64\nl2_line_bytes = 64\nl2_bytes = 16384\nl2_ways = 16\n",
                                     "test.toml");
     test::ObservedModel om(cfg);
-    const ResourceId view = om.dev.create_buffer("view", 16384);
-    ASSERT_EQ(om.dev.buffer(view).base_address % 64, 0u);
-    const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {1, -1, 0.5f, 1}, {-1, 1, 0.5f, 1}};
-    const ResourceId vb = om.dev.create_buffer("tri", tri.size() * 16);
-    om.dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
-    om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
-    for (int k = 0; k < 3; ++k) {
-      DrawCommand cmd = test::position_draw(vb, 3, false, "tri");
-      cmd.bindings.set_uniforms(glm::vec4(float(k)));
-      cmd.bindings.view = view;
-      om.dev.draw(cmd);
-    }
-    om.dev.end_render_pass();
-    const PassCost& p = om.model->last_pass();
+    const PassCost& p = three_draws_with_view_block(om, 16384);
     EXPECT_EQ(p.uniform_reads.blocks, 6u) << preset;
     EXPECT_EQ(p.uniform_reads.l2_bytes, 3u * (16384 + 64)) << preset;
     EXPECT_EQ(p.uniform_reads.dram_bytes, 3u * (16384 + 64)) << preset;
