@@ -243,22 +243,43 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   pending_draws_.push_back(std::move(d));
 }
 
+namespace {
+// A draw's index range and per-vertex attribute streams at their buffers' addresses, as fetch_stream and
+// refetch_layout read them (per-instance data is not counted, as in the fast rule). `valid` false: the
+// index range is outside its buffer (the device refuses the draw).
+struct VertexStreams {
+  bool valid = true;
+  const uint32_t* indices = nullptr;  // null: non-indexed
+  uint64_t index_address = 0;
+  std::vector<DrawCost::Refetch::Attribute> attributes;
+};
+VertexStreams vertex_streams(Device& dev, const DrawCommand& cmd) {
+  VertexStreams v;
+  if (cmd.index_buffer != kNoResource) {
+    const Buffer& ib = dev.buffer(cmd.index_buffer);
+    if ((uint64_t(cmd.first_index) + cmd.count) * 4 > ib.bytes.size()) return VertexStreams{false};
+    v.indices = reinterpret_cast<const uint32_t*>(ib.bytes.data()) + cmd.first_index;
+    v.index_address = ib.base_address + uint64_t(cmd.first_index) * 4;
+  }
+  for (const VertexAttribute& a : cmd.attributes)
+    if (a.buffer != kNoResource && !a.per_instance)
+      v.attributes.push_back({dev.buffer(a.buffer).base_address + a.offset_bytes, a.stride_bytes, (uint32_t(a.format) + 1) * 4ull});
+  return v;
+}
+}  // namespace
+
 void ArchModel::refetch_layout(const DrawCommand& cmd, DrawCost& d) const {
-  Device& dev = *const_cast<Device*>(dev_);  // Device::buffer has no const overload; only read
+  VertexStreams v = vertex_streams(*const_cast<Device*>(dev_), cmd);  // Device::buffer has no const overload; only read
+  if (!v.valid) return;
   DrawCost::Refetch& r = d.refetch;
   r.triangles = cmd.count / 3;
   r.vertices = cmd.count;
-  if (cmd.index_buffer != kNoResource) {
-    const Buffer& ib = dev.buffer(cmd.index_buffer);
-    if ((uint64_t(cmd.first_index) + cmd.count) * 4 > ib.bytes.size()) return;  // the device refuses it
-    const uint32_t* idx = reinterpret_cast<const uint32_t*>(ib.bytes.data()) + cmd.first_index;
-    r.indices.assign(idx, idx + cmd.count);  // a copy: the buffer may change after the pass
-    r.index_address = ib.base_address + uint64_t(cmd.first_index) * 4;
+  if (v.indices) {
+    r.indices.assign(v.indices, v.indices + cmd.count);  // a copy: the buffer may change after the pass
+    r.index_address = v.index_address;
     r.vertices = r.indices.empty() ? 0 : *std::max_element(r.indices.begin(), r.indices.end()) + 1;
   }
-  for (const VertexAttribute& a : cmd.attributes)
-    if (a.buffer != kNoResource && !a.per_instance)  // per-instance data: not counted, as in fetch_stream
-      r.attributes.push_back({dev.buffer(a.buffer).base_address + a.offset_bytes, a.stride_bytes, (uint32_t(a.format) + 1) * 4ull});
+  r.attributes = std::move(v.attributes);
   r.known = true;
 }
 
@@ -268,21 +289,11 @@ void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
   // A shift for the usual power-of-two line: two divisions per touch were most of this loop's time.
   const int shift = std::has_single_bit(line) ? std::countr_zero(line) : -1;
   auto line_of = [line, shift](uint64_t a) { return shift >= 0 ? a >> shift : a / line; };
-  const uint32_t* idx = nullptr;
-  uint64_t index_base = 0;
-  if (cmd.index_buffer != kNoResource) {
-    const Buffer& ib = dev.buffer(cmd.index_buffer);
-    if ((uint64_t(cmd.first_index) + cmd.count) * 4 > ib.bytes.size()) return;  // the device refuses it
-    idx = reinterpret_cast<const uint32_t*>(ib.bytes.data()) + cmd.first_index;
-    index_base = ib.base_address + uint64_t(cmd.first_index) * 4;
-  }
-  struct Attr {
-    uint64_t base, stride, bytes;
-  };
-  std::vector<Attr> attrs;
-  for (const VertexAttribute& a : cmd.attributes)
-    if (a.buffer != kNoResource && !a.per_instance)  // per-instance data: as the fast rule, not counted
-      attrs.push_back({dev.buffer(a.buffer).base_address + a.offset_bytes, a.stride_bytes, (uint32_t(a.format) + 1) * 4ull});
+  const VertexStreams streams = vertex_streams(dev, cmd);
+  if (!streams.valid) return;  // the device refuses it
+  const uint32_t* idx = streams.indices;
+  const uint64_t index_base = streams.index_address;
+  const std::vector<DrawCost::Refetch::Attribute>& attrs = streams.attributes;
   // Each stream (the indices, each attribute) sends a line to L2 when it leaves the line it read last
   // (a one-line fetch buffer per stream: consecutive indices and vertices of a line coalesce).
   std::vector<uint64_t> last(attrs.size() + 1, ~0ull);
@@ -318,14 +329,14 @@ void ArchModel::fetch_stream(const DrawCommand& cmd, DrawCost& d) const {
       if (at > start && clock - at < entries) continue;
       at = ++clock;
       for (size_t k = 0; k < attrs.size(); ++k)
-        touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
+        touch(attrs[k].address + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
     }
     insertions = clock - start;
     fifo_clock_ = clock;
   } else {
     for (uint32_t v = 0; v < cmd.count; ++v)
       for (size_t k = 0; k < attrs.size(); ++k)
-        touch(attrs[k].base + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
+        touch(attrs[k].address + uint64_t(v) * attrs[k].stride, attrs[k].bytes, DrawCost::kVertexLine, k + 1);
   }
   if (idx) d.vertices_shaded = int64_t(insertions) * cmd.instance_count;
   d.fetch_count = fetch_pool_.size() - d.fetch_begin;
