@@ -628,8 +628,9 @@ class Exec {
 
   // A storage buffer's writable bytes, with the slot's descriptor offset applied: a dispatch's rw_buffers
   // slot, or a draw's buffer slot (vertex and fragment shaders' stores and atomics write the device's
-  // buffer itself, which the draw's resources point at).
-  uint8_t* space_bytes_rw(uint32_t space, const Env& e, size_t& size) const {
+  // buffer itself, which the draw's resources point at). `address`, when given, receives the virtual
+  // address of the returned byte 0 (Buffer::base_address + the descriptor offset).
+  uint8_t* space_bytes_rw(uint32_t space, const Env& e, size_t& size, uint64_t* address = nullptr) const {
     const uint32_t slot = space - kBuffer0;
     if (space < kBuffer0 || slot >= uint32_t(kMaxBufferBindings)) M.fail("a store to a buffer that is not a storage buffer");
     Buffer* b = e.cc ? e.cc->rw_buffers[slot] : const_cast<Buffer*>(e.res->buffers[slot]);
@@ -638,6 +639,7 @@ class Exec {
     if (e.res->uniform_bytes >= 64) std::memcpy(&off, e.res->uniforms + 32 + 4 * slot, 4);
     if (off > b->bytes.size()) off = uint32_t(b->bytes.size());
     size = b->bytes.size() - off;
+    if (address) *address = b->base_address + off;
     return b->bytes.data() + off;
   }
 
@@ -765,7 +767,8 @@ class Exec {
       std::memcpy(e.shared + p[1], v, T(type).words * 4);
     } else {
       if (helper(e)) return;
-      if (e.quad && e.quad->counters) e.quad->counters->buffer_bytes_written += 4ull * T(type).words;
+      // Fragment quads' and compute chunks' stores count 4 B per word (vertex-stage ones are not counted yet).
+      if (Counters* c = e.quad ? e.quad->counters : e.cc ? e.cc->counters : nullptr) c->buffer_bytes_written += 4ull * T(type).words;
       size_t size;
       uint8_t* b = space_bytes_rw(p[0], e, size);
       store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v);
@@ -773,17 +776,33 @@ class Exec {
   }
 
   // The 32-bit word an atomic works on; `shared_by_threads` when other workgroups (other threads) may
-  // reach it, so the read-modify-write must be a real atomic one.
-  uint32_t* atomic_word(const uint32_t* p, const Env& e, bool& shared_by_threads) const {
+  // reach it, so the read-modify-write must be a real atomic one: then it is a storage-buffer word, and
+  // `address` is its virtual address.
+  uint32_t* atomic_word(const uint32_t* p, const Env& e, bool& shared_by_threads, uint64_t& address) const {
     shared_by_threads = false;
     if (p[0] == kShared) return e.shared + p[1];
     if (p[0] == kFlat) M.fail("an atomic on invocation-private memory");
     size_t size;
-    uint8_t* b = space_bytes_rw(p[0], e, size);
+    uint8_t* b = space_bytes_rw(p[0], e, size, &address);
     if (uint64_t(p[1]) + 4 > size) return nullptr;  // robust access: dropped, reads 0
     if ((reinterpret_cast<uintptr_t>(b) + p[1]) % 4) M.fail("an atomic on a buffer word that is not 4-byte aligned");
     shared_by_threads = true;
+    address += p[1];
     return reinterpret_cast<uint32_t*>(b + p[1]);
+  }
+
+  // A storage-buffer atomic that reached its word: 4 B read (all but AtomicStore) and 4 B written (all but
+  // AtomicLoad), in the fragment quad's or the compute chunk's counters, and the read's address to that
+  // quad's or chunk's sink, as the other buffer-read sites do (docs/arch-models.md, "Buffers"). The
+  // address is the word's own, so it does not depend on the order other threads' atomics ran in.
+  void count_atomic(const Inst& in, const Env& e, uint64_t address) const {
+    Counters* c = e.quad ? e.quad->counters : e.cc ? e.cc->counters : nullptr;
+    if (!c) return;
+    if (in.op != SpvOpAtomicStore) {
+      c->buffer_bytes_read += 4;
+      if (TexelSink* s = buffer_sink(e.sampling)) s->on_buffer_reads(&address, 1, 4);
+    }
+    if (in.op != SpvOpAtomicLoad) c->buffer_bytes_written += 4;
   }
 
   void atomic(Lane& L, const Inst& in, const Env& e) const {
@@ -792,24 +811,23 @@ class Exec {
       if (in.op != SpvOpAtomicStore) R(L, in.rid)[0] = 0;
       return;
     }
-    if (e.quad && e.quad->counters) {
-      if (in.op != SpvOpAtomicStore) e.quad->counters->buffer_bytes_read += 4;
-      if (in.op != SpvOpAtomicLoad) e.quad->counters->buffer_bytes_written += 4;
-    }
+    // Shared memory (compute) is not buffer traffic; an out-of-range word (dropped) reaches no memory.
+    bool mt;
+    uint64_t address = 0;
     if (in.op == SpvOpAtomicStore) {
-      bool mt;
-      uint32_t* w = atomic_word(R(L, o[0]), e, mt);
+      uint32_t* w = atomic_word(R(L, o[0]), e, mt, address);
       const uint32_t v = R(L, o[3])[0];
+      if (w && mt) count_atomic(in, e, address);
       if (w) mt ? std::atomic_ref<uint32_t>(*w).store(v) : void(*w = v);
       return;
     }
-    bool mt;
-    uint32_t* w = atomic_word(R(L, o[2]), e, mt);
+    uint32_t* w = atomic_word(R(L, o[2]), e, mt, address);
     uint32_t* r = R(L, in.rid);
     if (!w) {
       r[0] = 0;
       return;
     }
+    if (mt) count_atomic(in, e, address);
     if (in.op == SpvOpAtomicLoad) {
       r[0] = mt ? std::atomic_ref<uint32_t>(*w).load() : *w;
       return;

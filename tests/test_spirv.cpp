@@ -12,6 +12,8 @@
 #include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "arch/config.h"
+#include "arch_test_support.h"
 #include "sim/counters.h"
 #include "sim/pipeline.h"
 #include "sim/texture.h"
@@ -222,6 +224,134 @@ TEST(Spirv, TraceWithAnUnsupportedShaderIsBadInput) {
     EXPECT_NE(err.find("app.gather"), std::string::npos) << err;
   }
   EXPECT_FALSE(std::filesystem::exists(dir + "/out"));
+}
+
+// SPIR-V atomics report their word's address (Buffer::base_address + descriptor offset + offset) to the
+// quad's or the compute chunk's buffer sink, so the models cost them per access (detailed) and by lines
+// (fast) instead of by the footprint rule (docs/arch-models.md, "Buffers"). Caches: 32 KiB L1, 64-B lines
+// at both levels; no uniforms (a draw or dispatch without a uniform block fetches none).
+ArchConfig atomics_arch(const std::string& base, const std::string& fidelity) {
+  return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
+                            "\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n",
+                        "test.toml");
+}
+
+// A W x H pass of one triangle over the whole target, shaded by counter.frag with `counter` bound to
+// slot 0, on `threads` threads: the pass's counters and cost.
+struct CounterPass {
+  Counters counters;
+  PassCost cost;
+  uint32_t count = 0;  // the counter's final value
+};
+CounterPass counter_pass(const ArchConfig& cfg, const FragmentShader* fs, uint32_t W, uint32_t H, int threads) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  test::ObservedModel om(cfg);
+  const ResourceId counter = om.dev.create_buffer("counter", 4096);
+  EXPECT_EQ(om.dev.buffer(counter).base_address % 64, 0u);
+  const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {3, -1, 0.5f, 1}, {-1, 3, 0.5f, 1}};
+  const ResourceId vb = om.dev.create_buffer("tri", tri.size() * 16);
+  om.dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
+  om.dev.begin_render_pass(test::colour_pass(om.dev, W, H, StoreOp::DontCare));
+  DrawCommand cmd = test::position_draw(vb, 3, false, "count");
+  cmd.pipeline.fs = fs;
+  cmd.bindings.buffers[0] = counter;
+  om.dev.draw(cmd);
+  om.dev.end_render_pass();
+  CounterPass r{om.dev.passes().back().counters, om.model->last_pass(), 0};
+  std::memcpy(&r.count, om.dev.buffer(counter).bytes.data() + 20, 4);
+  return r;
+}
+
+// By hand: 256 x 128 pixels, every one covered once (the triangle's long edge is off screen): 32768
+// fragments, each one atomicAdd on word 5 (byte 20, line 0 of the line-aligned buffer): 4 B read and 4 B
+// written each, 131072 B of each. Every read is in that one 64-B line, so each cost tile's L1 misses it
+// once and hits it after: desktop-imr's cost tiles are 32x32 work blocks, 8 x 4 = 32 of them, so 32 L2
+// requests; L2 misses the line once (1 DRAM miss, 64 B read). Writes go to DRAM once each (the
+// model's buffer-write rule): 131072 B. Both fidelities alike (fast: by lines, one distinct line per
+// tile). Before the atomics reported addresses the pass kept the footprint rule, which `latency`
+// shows: per cost tile 1024 x 4 = 4096 B to L2 (the bound 4096-B buffer is the footprint), 32 x 4096 =
+// 131072 B = 2048 L2 requests, and 4096 B of DRAM (the whole buffer). Bit-identical on 1 and 2 threads
+// (the 8 raster tiles run in parallel; each reports the same address whatever order the adds ran in).
+TEST(SpirvAtomics, FragmentCounterIsOneLineTheL1HitsAfterTheFirstRead) {
+  const std::vector<uint8_t> code = spv("counter.frag");
+  NEED_SPV(code);
+  auto fs = spirv::make_fragment_shader("t.counter", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* fidelity : {"detailed", "fast"}) {
+    std::string first;
+    for (int threads : {1, 2}) {
+      const CounterPass r = counter_pass(atomics_arch("desktop-imr", fidelity), fs.get(), 256, 128, threads);
+      const std::string at = std::string(fidelity) + " threads " + std::to_string(threads);
+      ASSERT_EQ(r.count, 256u * 128u) << at;
+      ASSERT_EQ(r.counters.buffer_bytes_read, 131072u) << at;
+      ASSERT_EQ(r.counters.buffer_bytes_written, 131072u) << at;
+      EXPECT_EQ(r.cost.latency.l2_requests, 32.0) << at;
+      EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << at;
+      EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 131072u) << at;
+      EXPECT_EQ(r.cost.uniform_reads.blocks, 0u) << at;
+      const std::string j = r.cost.to_json().dump();
+      if (first.empty()) first = j;
+      else EXPECT_EQ(j, first) << at;
+    }
+  }
+  // A tiler: the same one line from DRAM (its cost tiles differ; the DRAM figure does not depend on them).
+  for (const char* fidelity : {"detailed", "fast"}) {
+    const CounterPass r = counter_pass(atomics_arch("mali-g710-like", fidelity), fs.get(), 256, 128, 2);
+    EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << fidelity;
+    EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 131072u) << fidelity;
+  }
+}
+
+// A dispatch of `groups` workgroups of words.comp on a buffer of `groups` words, on `threads` threads.
+struct WordsDispatch {
+  Counters counters;
+  PassCost cost;
+  std::vector<uint32_t> words;
+};
+WordsDispatch words_dispatch(const ArchConfig& cfg, const ComputeShader* cs, uint32_t groups, int threads) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  test::ObservedModel om(cfg);
+  const ResourceId b = om.dev.create_buffer("words", 4 * groups);
+  EXPECT_EQ(om.dev.buffer(b).base_address % 64, 0u);
+  DispatchCommand cmd;
+  cmd.cs = cs;
+  cmd.groups = {groups, 1, 1};
+  cmd.rw_buffers[0] = b;
+  om.dev.dispatch("words", cmd);
+  WordsDispatch r{om.dev.passes().back().counters, om.model->last_pass(), std::vector<uint32_t>(groups)};
+  std::memcpy(r.words.data(), om.dev.buffer(b).bytes.data(), 4 * groups);
+  return r;
+}
+
+// By hand: N = 100 workgroups, group g adds 1 to word g: 100 distinct words, 400 B read and 400 B
+// written. Detailed: the chunks of 64 consecutive groups (Device::kComputeChunkGroups) each have a cold
+// L1: chunk 0 touches words 0..63 = bytes 0..255 = lines 0..3, chunk 1 words 64..99 = bytes 256..399 =
+// lines 4..6: 7 L2 requests = ceil(100 x 4 / 64), all missing L2: 7 x 64 = 448 B read, + 400 B written.
+// Fast: compute passes keep the footprint rule (their chunks report no lines there): 400 B read (each
+// byte once, the footprint is the 400-B buffer), ceil(400 / 64) = 7 requests and DRAM misses. Before,
+// the interpreter counted no compute atomics at all (0 B). Bit-identical on 1 and 2 threads (the two
+// chunks run on two threads).
+TEST(SpirvAtomics, ComputeAtomicsOverDistinctWordsFetchALineEach) {
+  const std::vector<uint8_t> code = spv("words.comp");
+  NEED_SPV(code);
+  auto cs = spirv::make_compute_shader("t.words", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        const WordsDispatch r = words_dispatch(atomics_arch(preset, fidelity), cs.get(), 100, threads);
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        for (uint32_t g = 0; g < 100; ++g) ASSERT_EQ(r.words[g], 1u) << at << " word " << g;
+        ASSERT_EQ(r.counters.buffer_bytes_read, 400u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_written, 400u) << at;
+        const bool detailed = std::string(fidelity) == "detailed";
+        EXPECT_EQ(r.cost.latency.l2_requests, 7.0) << at;
+        EXPECT_EQ(r.cost.latency.dram_misses, 7.0) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], (detailed ? 448u : 400u) + 400u) << at;
+        const std::string j = r.cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
 }
 #else
 TEST(Spirv, Interpreter) { GTEST_SKIP() << "built without the SPIR-V headers (spirv-headers): no interpreter"; }
