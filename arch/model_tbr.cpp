@@ -102,13 +102,15 @@ class TileModel final : public ObservingModel {
     // fragment phase where it hits as far as its part of the shared L2 still holds it (below).
     double vertex_reads = 0, vertex_written = 0;  // binned vertex data: read in the fragment phase, written in binning
     double rerun_vertices = 0;                    // visibility stream / DVS: vertices shaded again in the fragment phase
-    double rerun_index_reads = 0, rerun_vertex_reads = 0;  // visibility stream: per-bin re-fetches through L2
+    double rerun_index_reads = 0, rerun_vertex_reads = 0;  // visibility stream, DVS: re-fetches through L2
+    double dvs_survive = 0;                                // the primitives that survive binning, as a share
     const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
     // Detailed fidelity: the fragment phase's re-fetch of the binned primitives line by line (Adreno per
     // bin, DVS once per vertex), after the binning fetch through the same LRUs; else the rules below.
     std::vector<uint64_t> refetch_lines;
+    uint64_t refetch_shaded = 0;  // the vertices that walk shades again (FIFO misses per bin; DVS: each once)
     const bool refetch_replayed = detailed_ && fetch_.known && plan.binning && c.primitives_in && (vis_stream || mode == "dvs") &&
-                                  refetch_stream(plan, vis_stream, refetch_lines);
+                                  refetch_stream(plan, vis_stream, refetch_lines, refetch_shaded);
     double refetch_index_accessed = 0, refetch_vertex_accessed = 0;
     const double l2_line = double(cfg_.i("cache.l2_line_bytes"));
     for (const uint64_t l : refetch_lines) (l & DrawCost::kVertexLine ? refetch_vertex_accessed : refetch_index_accessed) += l2_line;
@@ -116,7 +118,8 @@ class TileModel final : public ObservingModel {
       // The position stays fp32 (4 floats); varyings at geometry.varying_bytes_per_component.
       const double varying_bytes = double(cfg_.i("geometry.varying_bytes_per_component")) * mean_varying_floats();
       const double V = vertices_shaded(r);
-      const double survivors = V * double(c.primitives_rasterized) / double(c.primitives_in);
+      dvs_survive = double(c.primitives_rasterized) / double(c.primitives_in);
+      const double survivors = V * dvs_survive;
       // Each binned primitive reads its share of unique vertices (shaded vertices per primitive).
       const double per_entry = V / double(c.primitives_in);
       if (mode == "full") {
@@ -128,13 +131,16 @@ class TileModel final : public ObservingModel {
       } else if (mode == "dvs") {  // positions in binning, varyings shaded again in the fragment phase from fresh inputs
         vertex_written = V * kPositionBytes;
         vertex_reads = double(entries) * per_entry * kPositionBytes;
-        if (!refetch_replayed) cost.add_read(Traffic::Vertex, uint64_t(std::llround(survivors * mean_vertex_input_bytes())));
-        rerun_vertices = survivors;
+        // The survivors' inputs are fetched again in the fragment phase, through L2 (charged below): in the
+        // fast fidelity each draw instance's own lines once, scaled by the survivors' share.
+        if (!refetch_replayed)
+          rerun_vertex_reads = fetch_.known && !detailed_ ? dvs_survive * fetch_.vertex_draw_distinct : survivors * mean_vertex_input_bytes();
+        rerun_vertices = refetch_replayed ? double(refetch_shaded) : survivors;
       } else {
         // Adreno: the binning pass shades positions only and writes the visibility stream; every bin
         // fetches the indices and attributes of its visible primitives again and runs the whole vertex
         // shader on them (varyings stay on chip). Re-fetches hit L2 as far as the vertex data fits.
-        rerun_vertices = double(entries) * per_entry;
+        rerun_vertices = refetch_replayed ? double(refetch_shaded) : double(entries) * per_entry;
         const double index_per_entry = double(c.vertices_fetched) * 4.0 / double(c.primitives_in);
         rerun_index_reads = double(entries) * index_per_entry;
         rerun_vertex_reads = rerun_vertices * mean_vertex_input_bytes();
@@ -294,6 +300,11 @@ class TileModel final : public ObservingModel {
       } else if (vis_stream) {
         cost.add_read(Traffic::Index, resident(rerun_index_reads, index_footprint, l2_index));
         cost.add_read(Traffic::Vertex, resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
+      } else if (mode == "dvs") {
+        // Fast: the closed form on the fetch's lines; without them (no device, or a detailed re-cost of
+        // events without primitive indices) as Adreno's re-reads, by the share Che's rule leaves.
+        cost.add_read(Traffic::Vertex, fetched && !detailed_ ? dvs_refetch_misses(dvs_survive, l2_share(l2_vertex))
+                                                             : resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
       }
     }
     // Tile memory traffic of shading: colour writes per kept fragment, depth reads per test.
@@ -382,6 +393,25 @@ class TileModel final : public ObservingModel {
     }
   }
 
+  // Fast fidelity, DVS: the fragment phase's re-fetch of the survivors' vertex lines, in closed form on the
+  // binning fetch's lines (fetch_), the bytes that miss the vertex share of L2 (`share_bytes`). The re-fetch
+  // walks each draw instance's lines again after the whole binning fetch, so a line's first re-fetch comes
+  // after every other vertex line of the pass (stack distance D - 1 for D distinct lines), and a line that
+  // another draw or instance fetched again in binning is re-fetched again at the distance it had there
+  // (fetch_.vertex_reuse_lines). Fully associative, as the buffer rule by lines: vertex buffers are
+  // contiguous arrays that the set hash spreads evenly over the sets, so an access misses when its
+  // distance reaches the lines the share holds. Of the lines, the survivors' share (primitives that
+  // survive binning / primitives in) is fetched.
+  uint64_t dvs_refetch_misses(double survive, uint64_t share_bytes) const {
+    const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
+    const double held_lines = lru_held_bytes(double(share_bytes), line, ways) / double(line);
+    const double distinct_lines = fetch_.vertex_distinct / double(line);
+    const std::vector<uint32_t>& reuse = fetch_.vertex_reuse_lines;  // sorted
+    const double first = distinct_lines > held_lines ? distinct_lines : 0.0;
+    const double again = double(reuse.end() - std::lower_bound(reuse.begin(), reuse.end(), uint32_t(std::min(held_lines, 4294967295.0))));
+    return uint64_t(std::llround(survive * (first + again) * double(line)));
+  }
+
   // Detailed fidelity: the lines the fragment phase fetches again for the binned primitives, in order,
   // tagged as DrawCost::fetch_lines. Adreno (`per_bin`): the bins in bin_order; in each, the primitives
   // whose bounds touch it in submission order (the pieces clipping cut a triangle into once), each its 3
@@ -390,8 +420,11 @@ class TileModel final : public ObservingModel {
   // DVS: the tiles in the fragment phase's walk (tile.order), each vertex of a binned primitive on its
   // first use in the pass (its varyings are shaded then), attributes only (the binned record names the
   // vertex). Each stream sends a line when it leaves the line it read last (as fetch_stream), afresh for
-  // each draw instance. False without every primitive's index and its draw's layout (the rule then).
-  bool refetch_stream(const TilePlan& plan, bool per_bin, std::vector<uint64_t>& out) const {
+  // each draw instance. `shaded_vertices`: the vertices the walk shades (each FIFO miss, or every vertex of
+  // a non-indexed draw, per bin; DVS each vertex once). False without every primitive's index and its
+  // draw's layout (the rule then).
+  bool refetch_stream(const TilePlan& plan, bool per_bin, std::vector<uint64_t>& out, uint64_t& shaded_vertices) const {
+    shaded_vertices = 0;
     if (!primitives_known_) return false;
     // Each subpass's draws in on_draw order: the device numbers a subpass's draws from 0.
     std::vector<std::vector<const DrawCost*>> by_subpass;
@@ -481,6 +514,7 @@ class TileModel final : public ObservingModel {
             if (done[key]) continue;
             done[key] = true;
           }
+          ++shaded_vertices;
           for (size_t k = 0; k < r.attributes.size(); ++k)
             touch(r.attributes[k].address + uint64_t(v) * r.attributes[k].stride, r.attributes[k].bytes, DrawCost::kVertexLine, k + 1);
         }

@@ -137,9 +137,17 @@ TEST(ArchAdreno, VisibilityStreamAndLrzReplayWhenL2DoesNotHoldThem) {
 //   S in bin (0,0) after A's re-fetch; B after A's re-fetch; S in bin (1,0) after B's): every re-fetched
 //   line misses. Adreno: index 33088 + 518 x 64 = 66240 B, vertex 132160 + 2066 x 64 = 264384 B. DVS:
 //   index 33088 B, vertex 132160 + 2065 x 64 = 264320 B.
-// The fast fidelity keeps its rules: Adreno's re-fetch hits while the footprint fits (33088 B and 132160 B
-// at 1 MiB); DVS charges the surviving vertices' inputs raw, 2753 x 3 x 16 = 132144 B, whatever the L2
-// (264304 B of vertex reads at both sizes).
+// The fast fidelity keeps its closed forms. Adreno's re-fetch hits while the footprint fits (33088 B and
+// 132160 B at 1 MiB). DVS (session 10): the binning fetch's D = 2065 distinct vertex lines walked again
+// after it, each line's first re-fetch at stack distance D - 1 = 2064 (no line is fetched twice in
+// binning: one draw, one instance, so no further re-fetch), of the surviving primitives' share (2753 of
+// 2753 rasterized: all). It misses when 2064 reaches the lines the vertex share's LRU holds: at 1 MiB the
+// footprints of the pass (33088 B of indices, 132160 B of vertices, 8259 x 16 = 132144 B of positions,
+// 8 B x 2754 pairs + 4 headers of lists, 128 B of LRZ, the uniform lines) are about 0.3 MiB, so the
+// share is over 0.5 MiB: 512 sets x 16 ways = 8192 lines held, and nothing misses (132160 B, as
+// detailed); at 16 KiB the share holds at most 256 lines, so all 2065 miss: 132160 + 2065 x 64 = 264320
+// B, as detailed. (Until session 10 it charged the survivors' inputs raw, 2753 x 3 x 16 = 132144 B, at
+// both sizes: 264304 B.)
 namespace {
 
 constexpr uint32_t kGroup = 1376;
@@ -208,9 +216,100 @@ TEST(ArchAdreno, DeferredVertexShadingRefetchesEachBinnedVertexOnce) {
   EXPECT_EQ(fits.vertex, 132160u);
   EXPECT_EQ(small.index, 33088u);
   EXPECT_EQ(small.vertex, 132160u + 2065u * 64u);
-  for (const uint32_t l2 : {1u << 20, 16384u}) {
-    const Fetched fast = refetch_run("fast", "dvs", l2);
-    EXPECT_EQ(fast.index, 33088u) << l2;
-    EXPECT_EQ(fast.vertex, 132160u + 132144u) << l2;
+  const Fetched fast_fits = refetch_run("fast", "dvs", 1u << 20), fast_small = refetch_run("fast", "dvs", 16384);
+  EXPECT_EQ(fast_fits.index, 33088u);
+  EXPECT_EQ(fast_fits.vertex, 132160u);
+  EXPECT_EQ(fast_small.index, 33088u);
+  EXPECT_EQ(fast_small.vertex, 132160u + 2065u * 64u);
+}
+
+// ---- binning.vertices_reshaded: the detailed walk's count against the fast closed form ----
+//
+// The 64x64 pass above (2x2 bins of 32 px, one VSC pipe) with one indexed draw whose vertex shader costs
+// 1536 ALU ops a vertex (adreno-740-like: 6 cores x 256 FMA a clock, so one vertex is one cycle of the
+// GPU): a strip of 6 triangles inside bin (0,0), triangle t = vertices (t, t+1, t+2) of 8 (x = 2, 2, 6,
+// 6, 10, 10, 14, 14 px; y = 2, 12 alternately), then S = vertices 8, 9, 10 over bins (0,0) and (1,0),
+// then (`degenerate`) Z = vertices 11, 12, 13 all at one point (zero area: not rasterized, not binned).
+// Binning's 32-entry FIFO shades 8 strip vertices (3, then 1 per triangle) and 3 for S (and 3 for Z).
+// Adreno, no Z: V = 11, 7 primitives in, 8 (primitive, bin) pairs (6 strip + S twice).
+//   Closed form (fast): pairs x V / primitives = 8 x 11 / 7 = 88/7 = 12.571 vertices.
+//   Walk (detailed): bin (0,0) the strip's 8 and S's 3 (one draw, one FIFO), bin (1,0) S's 3 again
+//   (a fresh FIFO per bin): 14 vertices.
+// DVS, with Z: V = 14, 8 primitives in, 7 rasterized.
+//   Closed form: V x rasterized / in = 14 x 7/8 = 12.25 vertices.
+//   Walk: each vertex of a binned primitive once: the strip's 8 and S's 3 = 11 (Z is not binned).
+// The re-shading adds vertices x 1536 / 1536 cycles of shader work, so the detailed fidelity's shader
+// busy cycles exceed the fast one's by 14 - 88/7 = 10/7 (Adreno) and by 11 - 12.25 = -1.25 (DVS); the
+// rest of the shader work (the binning pass's vertices, the zero-cost fragments) is the same in both.
+namespace {
+
+class CostlyPositionVS final : public VertexShader {
+ public:
+  const char* name() const override { return "test.costly_position_vs"; }
+  int varying_count() const override { return 0; }
+  ShaderCost cost() const override {
+    ShaderCost c;
+    c.alu_ops = 1536;
+    return c;
   }
+  void run(const ShaderResources&, const VertexInput& in, VertexOutput& out) const override { out.clip = in.attr[0]; }
+};
+const CostlyPositionVS kCostlyVS;
+
+struct Reshaded {
+  double vertices = 0, shader_cycles = 0;
+};
+
+Reshaded strip_run(const std::string& fidelity, const std::string& geometry_mode, bool degenerate) {
+  const ArchConfig cfg = load_arch_text(
+      "[preset]\ninherits = \"adreno-740-like\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
+          "\"\n[compression]\ncolour = \"none\"\ndepth = \"none\"\n[tile]\nsizing = \"fixed\"\nwidth_px = 32\nheight_px = 32\n"
+          "[gmem]\nvsc_pipes = 1\nsysmem_autotune = false\n[geometry]\nmode = \"" + geometry_mode + "\"\n",
+      "test.toml");
+  EXPECT_EQ(cfg.i("core.shader_cores") * cfg.i("core.fp32_fma_per_clk"), 1536);
+  EXPECT_EQ(cfg.i("geometry.vertex_cache_entries"), 32);
+  test::ObservedModel om(cfg);
+  Device& dev = om.dev;
+  RenderPassDesc rp = test::colour_pass(dev, kW, kH, StoreOp::DontCare);
+  test::add_depth(dev, rp, kW, kH);
+  dev.begin_render_pass(rp);
+  std::vector<glm::vec4> v;
+  for (uint32_t i = 0; i < 8; ++i) v.push_back(px(2.0f + 4.0f * float(i / 2), i % 2 ? 12.0f : 2.0f));
+  v.push_back(px(8, 4)), v.push_back(px(8, 20)), v.push_back(px(56, 20));
+  std::vector<uint32_t> idx;
+  for (uint32_t t = 0; t < 6; ++t) idx.insert(idx.end(), {t, t + 1, t + 2});
+  idx.insert(idx.end(), {8, 9, 10});
+  if (degenerate) {
+    for (int k = 0; k < 3; ++k) v.push_back(px(40, 40));
+    idx.insert(idx.end(), {11, 12, 13});
+  }
+  const ResourceId vb = dev.create_buffer("pos", v.size() * 16), ib = dev.create_buffer("idx", idx.size() * 4);
+  dev.upload_buffer(vb, 0, v.data(), v.size() * 16);
+  dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
+  DrawCommand cmd = test::position_draw(vb, uint32_t(idx.size()), false, "strip");
+  cmd.pipeline.vs = &kCostlyVS;
+  cmd.index_buffer = ib;
+  dev.draw(cmd);
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  const PassCost& p = om.model->last_pass();
+  EXPECT_EQ(p.mode, "tbr");
+  EXPECT_EQ(p.binning.primitive_tile_pairs, 8u);
+  return {p.binning.vertices_reshaded, p.units.at("shader").busy_cycles};
+}
+
+}  // namespace
+
+TEST(ArchAdreno, VerticesReshadedAreTheDetailedWalksFifoMissesPerBin) {
+  const Reshaded fast = strip_run("fast", "visibility_stream", false), detailed = strip_run("detailed", "visibility_stream", false);
+  EXPECT_DOUBLE_EQ(fast.vertices, 88.0 / 7.0);
+  EXPECT_DOUBLE_EQ(detailed.vertices, 14.0);
+  EXPECT_NEAR(detailed.shader_cycles - fast.shader_cycles, 10.0 / 7.0, 1e-9);
+}
+
+TEST(ArchAdreno, DeferredVertexShadingReshadesEachBinnedVertexOnce) {
+  const Reshaded fast = strip_run("fast", "dvs", true), detailed = strip_run("detailed", "dvs", true);
+  EXPECT_DOUBLE_EQ(fast.vertices, 12.25);
+  EXPECT_DOUBLE_EQ(detailed.vertices, 11.0);
+  EXPECT_NEAR(detailed.shader_cycles - fast.shader_cycles, -1.25, 1e-9);
 }

@@ -863,20 +863,22 @@ PassCost two_triangles(const ArchConfig& cfg) {
 // each read from DRAM once; binning writes
 // per shaded vertex its 16-byte position plus 4 x 4 bytes of varyings (full), the varyings only of the
 // vertices of surviving primitives (idvs: 3 of 6), or no varyings at all (dvs), which then shades the
-// survivors again in the fragment phase from fresh inputs (3 more 16-byte vertex reads, by the rule for
-// that re-fetch). The fragment
+// survivors again in the fragment phase from fresh inputs: half of the 2 lines (1 of 2 primitives
+// survives) fetched again after the binning fetch, at stack distance 1 line, which the vertex share of
+// L2 holds (the pass's few hundred bytes fit L2), so no DRAM byte (until session 10: 3 x 16 B read raw).
+// The fragment
 // phase reads back, per bin entry (1 here), its share of the shaded vertices (6 / 2 primitives = 3) with
 // what binning stored of them; binned data goes through L2 and is read back from it while its footprint
 // fits the binned share of L2 (half of it), so these few hundred bytes are never read from DRAM.
 TEST(ArchTraffic, GeometryModesInClosedForm) {
-  const uint64_t V = 6, survivors = 3, pos_bytes = 16, varying_bytes = 16, input_bytes = 16, per_entry = 3;
+  const uint64_t V = 6, survivors = 3, pos_bytes = 16, varying_bytes = 16, per_entry = 3;
   const uint64_t fetched = 2 * 64;  // V x input_bytes = 96 B in two L2 lines
   struct Case {
     const char* mode;
     uint64_t varyings, vertex_read;
   } cases[] = {{"full", V * (pos_bytes + varying_bytes), fetched},
                {"idvs", V * pos_bytes + survivors * varying_bytes, fetched},
-               {"dvs", V * pos_bytes, fetched + survivors * input_bytes}};
+               {"dvs", V * pos_bytes, fetched}};
   (void)per_entry;  // read back from L2 (above), so it adds no DRAM bytes
   for (const Case& c : cases) {
     const PassCost p = two_triangles(arch("mali-g710-like", std::string(kNoCompression) + "[geometry]\nmode = \"" + c.mode + "\"\n"));
