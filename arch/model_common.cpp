@@ -425,10 +425,11 @@ namespace tessera::arch {
 
 // ---- caches ----
 
-SetAssocCache::SetAssocCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways)
-    : line_bytes_(line_bytes), ways_(std::max(1u, ways)) {
+SetAssocCache::SetAssocCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways, SetIndex index)
+    : line_bytes_(line_bytes), ways_(std::max(1u, ways)), index_(index) {
   // Sets rounded down to a power of two so the index is a mask (the host cost of a lookup matters).
   sets_ = std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_));
+  set_bits_ = std::countr_zero(sets_);
   tags_.assign(sets_ * ways_, ~0ull);
   stamp_.assign(sets_ * ways_, 0);
 }
@@ -439,9 +440,14 @@ void SetAssocCache::reset() {
   clock_ = 0;
 }
 
+uint64_t SetAssocCache::set_of(uint64_t line) const {
+  if (index_ == SetIndex::Low17 || set_bits_ == 0) return (line ^ (line >> 17)) & (sets_ - 1);
+  return (line * 0x9E3779B97F4A7C15ull) >> (64 - set_bits_);
+}
+
 bool SetAssocCache::access_line(uint64_t line) {
   // Lines are hashed to sets so power-of-two texture strides do not all land in one set.
-  const uint64_t set = (line ^ (line >> 17)) & (sets_ - 1);
+  const uint64_t set = set_of(line);
   uint64_t* tag = &tags_[set * ways_];
   uint64_t* stamp = &stamp_[set * ways_];
   ++clock_;
@@ -1712,7 +1718,8 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   // `done(u)` after each unit (the sampled fidelity attributes bytes to cost tiles).
   auto no_op = [](uint32_t) {};
   auto run_lru = [&](const std::vector<const TextureMisses*>& us, CacheStats& tex, CacheStats& l2, auto&& done) {
-    SetAssocCache cache(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")));
+    // Hashed sets (SetAssocCache::SetIndex): texture rows lie power-of-two strides apart.
+    SetAssocCache cache(l2_bytes, l2_line, uint32_t(cfg_.i("cache.l2_ways")), SetAssocCache::SetIndex::Fibonacci);
     uint64_t last = ~0ull;
     for (uint32_t ui = 0; ui < us.size(); ++ui) {
       const TextureMisses* t = us[ui];

@@ -24,13 +24,23 @@ namespace tessera::arch {
 // Set-associative LRU cache of line addresses (tags only: the data lives in the functional textures).
 class SetAssocCache {
  public:
-  SetAssocCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways);
+  // How a line picks its set. Low17: (line ^ line >> 17) masked to the sets, the first-level caches' and
+  // most L2 replays' index (contiguous streams fill the sets evenly under it). Fibonacci: the top
+  // log2(sets) bits of line x 2^64 / golden ratio (Knuth, TAOCP vol. 3, 6.4, multiplicative hashing),
+  // for the texture L2: linear texture rows are power-of-two line strides apart (a 2048-texel RGBA8 row
+  // is 128 lines), which Low17 maps to sets / stride distinct sets per column, where a hashed L2 index
+  // spreads them as the fast rule's binomial set-conflict term assumes.
+  enum class SetIndex { Low17, Fibonacci };
+  SetAssocCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways, SetIndex index = SetIndex::Low17);
   bool access_line(uint64_t line);  // true on a hit; a miss allocates the line (LRU victim)
   void reset();
   uint32_t line_bytes() const { return line_bytes_; }
+  uint64_t set_of(uint64_t line) const;
 
  private:
   uint32_t line_bytes_, ways_;
+  SetIndex index_ = SetIndex::Low17;
+  int set_bits_ = 0;
   uint64_t sets_;
   uint64_t clock_ = 0;
   std::vector<uint64_t> tags_;   // sets x ways; ~0 = empty
