@@ -292,6 +292,28 @@ TEST(ArchFidelity, SetConflictTermMatchesARandomlyHashedLru) {
   EXPECT_NEAR(simulated / expected, 1.0, 0.06);
 }
 
+// The texture L2's set index (SetAssocCache::SetIndex::Fibonacci): the top log2(sets) bits of line x
+// 0x9E3779B97F4A7C15. Line 1 in 1024 sets: the constant's top 10 bits, 10 0111 1000 = 632; in 2 sets
+// its top bit, 1; line 2 in 1024 sets: 2 x the constant mod 2^64 = 0x3C6EF372FE94F82A, top 10 bits
+// 00 1111 0001 = 241. A column of a linear 2048-texel RGBA8 texture: 512 rows 128 lines apart, swept
+// twice through 1 MiB of 64-B lines in 16 ways (1024 sets). Low17 maps line 128 i to set 128 i mod 1024:
+// 8 sets of 64 lines each, which LRU on a cyclic sweep never keeps: all 1024 accesses miss. Hashed, the
+// 512 lines fall at most 2 to a set (worked out separately from the formula, in Python), so only the
+// first sweep misses: 512.
+TEST(ArchFidelity, TextureL2HashSpreadsPowerOfTwoRowStrides) {
+  using Index = arch::SetAssocCache::SetIndex;
+  EXPECT_EQ(arch::SetAssocCache(1u << 20, 64, 16, Index::Fibonacci).set_of(1), 632u);
+  EXPECT_EQ(arch::SetAssocCache(1u << 20, 64, 16, Index::Fibonacci).set_of(2), 241u);
+  EXPECT_EQ(arch::SetAssocCache(2 * 64 * 16, 64, 16, Index::Fibonacci).set_of(1), 1u);
+  for (const Index index : {Index::Low17, Index::Fibonacci}) {
+    arch::SetAssocCache cache(1u << 20, 64, 16, index);
+    uint64_t misses = 0;
+    for (int sweep = 0; sweep < 2; ++sweep)
+      for (uint64_t i = 0; i < 512; ++i) misses += !cache.access_line(128 * i);
+    EXPECT_EQ(misses, index == Index::Low17 ? 1024u : 512u);
+  }
+}
+
 // The fast rule for index and vertex lines other draws fetched before (reuse_misses): 10 distinct
 // lines (640 B) re-referenced at distances 0, 2, 3, 4 and 7 lines. In one set of 4 ways (256 B, fully
 // associative) the two at 4 and 7 miss: 640 + 128 B. In 640 B of 4 ways the sets round down to 2
