@@ -268,9 +268,7 @@ int cmd_recost(const RecostArgs& a) {
     for (size_t i = 0; i < archs.size(); ++i) {
       if (archs[i].s("model.fidelity") != "fast") continue;
       const std::string key = arch::fast_surface_key(archs[i]);
-      bool any = false;
-      for (const auto& item : reader.fast_inputs()->items()) any = any || item.first.second == key;
-      if (any) continue;
+      if (reader.fast_inputs()->has_key(key)) continue;
       without.push_back(archs[i].name);
       report.set_recost_stats(i, {{"fast_inputs_recorded", false},
                                   {"passes_from_fast_inputs", reader.passes_from_fast_inputs()},

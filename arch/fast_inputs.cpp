@@ -42,11 +42,7 @@ struct Reader {
   }
 };
 
-void put_misses(std::vector<uint8_t>& b, const TextureMisses& m, uint64_t& prev) {
-  varint(b, m.stats.accesses), varint(b, m.stats.hits), varint(b, m.bytes_read);
-  varint(b, m.miss_addresses.size());
-  for (uint64_t a : m.miss_addresses) varint(b, zigzag(int64_t(a - prev))), prev = a;
-}
+// render/v3, compute/v2: the figures and the addresses together.
 TextureMisses get_misses(Reader& in, uint64_t& prev) {
   TextureMisses m;
   m.stats.accesses = in.v(), m.stats.hits = in.v(), m.bytes_read = in.v();
@@ -57,21 +53,51 @@ TextureMisses get_misses(Reader& in, uint64_t& prev) {
   return m;
 }
 
+// render/v4, compute/v3: the figures and the miss count here, the addresses after every domain's.
+void put_counts(std::vector<uint8_t>& b, const TextureMisses& m) {
+  varint(b, m.stats.accesses), varint(b, m.stats.hits), varint(b, m.bytes_read), varint(b, m.miss_addresses.size());
+}
+TextureMisses get_counts(Reader& in, uint64_t& misses) {
+  TextureMisses m;
+  m.stats.accesses = in.v(), m.stats.hits = in.v(), m.bytes_read = in.v();
+  if (m.stats.hits > m.stats.accesses) in.fail("texture hits above accesses in fast inputs");
+  misses = in.v();  // bounded by the address block's bytes (skip_addresses)
+  return m;
+}
+// The address block: its byte length, then every unit's addresses as zigzag deltas running across units.
+void put_addresses(std::vector<uint8_t>& b, const std::vector<const TextureMisses*>& units) {
+  std::vector<uint8_t> a;
+  uint64_t prev = 0;
+  for (const TextureMisses* m : units)
+    for (uint64_t x : m->miss_addresses) varint(a, zigzag(int64_t(x - prev))), prev = x;
+  varint(b, a.size());
+  b.insert(b.end(), a.begin(), a.end());
+}
+// Checks the block's length against the blob's rest (each address at least one byte) without decoding it.
+size_t skip_addresses(Reader& in, const Blob& blob, uint64_t misses) {
+  const size_t at = size_t(in.p - blob.data());
+  const uint64_t n = in.v();
+  if (n != uint64_t(in.end - in.p)) in.fail("bytes after the fast inputs");
+  if (misses > n) in.fail("miss addresses beyond the fast inputs");
+  return at;
+}
+
 }  // namespace
 
 std::string fast_render_key(const CostGrid& g, const HsrRule& r, uint64_t texture_bytes, uint32_t texture_line_bytes,
-                            uint32_t texture_ways) {
-  return "render/v3 frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" + std::to_string(g.width) + "x" +
-         std::to_string(g.height) + " tile=" + std::to_string(g.tile_w) + "x" + std::to_string(g.tile_h) +
-         " block=" + std::to_string(g.block_px) + " hsr=" + r.mode + " window=" + std::to_string(r.kill_window) +
-         " lrz=" + std::to_string(r.lrz) + "/" + std::to_string(r.lrz_block_px) + " hiz=" + std::to_string(r.hiz) + "/" +
-         std::to_string(r.hiz_block_px) + " early_z=" + std::to_string(r.early_z) + " texture=" +
-         std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes) + "/" + std::to_string(texture_ways);
+                            uint32_t texture_ways, int version) {
+  return "render/v" + std::to_string(version) + " frag_tile_bytes=" + std::to_string(sizeof(FragTile)) + " grid=" +
+         std::to_string(g.width) + "x" + std::to_string(g.height) + " tile=" + std::to_string(g.tile_w) + "x" +
+         std::to_string(g.tile_h) + " block=" + std::to_string(g.block_px) + " hsr=" + r.mode + " window=" +
+         std::to_string(r.kill_window) + " lrz=" + std::to_string(r.lrz) + "/" + std::to_string(r.lrz_block_px) +
+         " hiz=" + std::to_string(r.hiz) + "/" + std::to_string(r.hiz_block_px) + " early_z=" + std::to_string(r.early_z) +
+         " texture=" + std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes) + "/" +
+         std::to_string(texture_ways);
 }
 
-std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes, uint32_t texture_ways) {
-  return "compute/v2 texture=" + std::to_string(texture_bytes) + "/" + std::to_string(texture_line_bytes) + "/" +
-         std::to_string(texture_ways);
+std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes, uint32_t texture_ways, int version) {
+  return "compute/v" + std::to_string(version) + " texture=" + std::to_string(texture_bytes) + "/" +
+         std::to_string(texture_line_bytes) + "/" + std::to_string(texture_ways);
 }
 
 std::vector<uint8_t> encode_fragments(const FragmentResult& r) {
@@ -83,22 +109,26 @@ std::vector<uint8_t> encode_fragments(const FragmentResult& r) {
     for (uint64_t x : w) varint(b, x);
   }
   varint(b, r.domains.size());
-  uint64_t prev = 0;
   for (size_t d = 0; d < r.domains.size(); ++d) {
     varint(b, r.domain_tiles[d]);
-    put_misses(b, r.domains[d], prev);
+    put_counts(b, r.domains[d]);
   }
-  // render/v3: the buffer reads' L2 reuse distances, sorted, as deltas.
+  // The buffer reads' L2 reuse distances, sorted, as deltas.
   varint(b, r.buffer_reuse_lines.size());
   uint32_t last = 0;
   for (uint32_t x : r.buffer_reuse_lines) varint(b, x - last), last = x;
   varint(b, r.buffer_conflict_misses.size());
   last = 0;
   for (const auto& [dist, w] : r.buffer_conflict_misses) varint(b, dist - last), varint(b, w), last = dist;
+  // render/v4: the miss addresses last.
+  std::vector<const TextureMisses*> units;
+  for (const TextureMisses& m : r.domains) units.push_back(&m);
+  put_addresses(b, units);
   return b;
 }
 
-FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, const std::string& where) {
+FragmentResult decode_fragments(Blob blob, size_t tiles, const std::string& where, int version, DeferredMisses& deferred) {
+  if (version != 3 && version != 4) throw InternalError("render fast inputs: no layout version " + std::to_string(version));
   Reader in{blob.data(), blob.data() + blob.size(), where};
   FragmentResult r;
   if (in.count() != tiles) in.fail("fast inputs for another number of cost tiles");
@@ -111,12 +141,18 @@ FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, 
   const uint64_t nd = in.count();
   r.domains.resize(nd);
   r.domain_tiles.resize(nd);
-  uint64_t prev = 0;
+  deferred.counts.assign(version == 4 ? nd : 0, 0);
+  uint64_t prev = 0, misses = 0;
   for (size_t d = 0; d < nd; ++d) {
     const uint64_t tile = in.v();
     if (tile >= tiles) in.fail("a cache domain outside the cost tiles in fast inputs");
     r.domain_tiles[d] = uint32_t(tile);
-    r.domains[d] = get_misses(in, prev);
+    if (version == 3) {
+      r.domains[d] = get_misses(in, prev);
+    } else {
+      r.domains[d] = get_counts(in, deferred.counts[d]);
+      misses += deferred.counts[d];
+    }
   }
   const uint64_t nr = in.count();
   r.buffer_reuse_lines.reserve(size_t(nr));
@@ -135,6 +171,10 @@ FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, 
     if (last >= 0xFFFFFFFFull) in.fail("a buffer conflict distance out of range in fast inputs");
     r.buffer_conflict_misses.emplace_back(uint32_t(last), w);
   }
+  if (version == 4) {
+    deferred.at = skip_addresses(in, blob, misses);
+    return r;
+  }
   if (in.p != in.end) in.fail("bytes after the fast inputs");
   return r;
 }
@@ -142,28 +182,57 @@ FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, 
 std::vector<uint8_t> encode_units(const std::vector<IndexedMisses>& units) {
   std::vector<uint8_t> b;
   varint(b, units.size());
-  uint64_t prev = 0;
+  std::vector<const TextureMisses*> ms;
   for (const IndexedMisses& u : units) {
     varint(b, u.index);
-    put_misses(b, u.misses, prev);
+    put_counts(b, u.misses);
+    ms.push_back(&u.misses);
   }
+  put_addresses(b, ms);  // compute/v3: the miss addresses last
   return b;
 }
 
-std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const std::string& where) {
+std::vector<IndexedMisses> decode_units(Blob blob, const std::string& where, int version, size_t* misses_at) {
+  if (version != 2 && version != 3) throw InternalError("compute fast inputs: no layout version " + std::to_string(version));
   Reader in{blob.data(), blob.data() + blob.size(), where};
   std::vector<IndexedMisses> out(in.count());
-  uint64_t prev = 0;
+  uint64_t prev = 0, misses = 0;
   int64_t last = -1;
   for (IndexedMisses& u : out) {
     const uint64_t i = in.v();
     if (int64_t(i) <= last || i >= Device::kMaxTexelSinks) in.fail("compute chunk index out of order or range in fast inputs");
     last = int64_t(i);
     u.index = uint32_t(i);
-    u.misses = get_misses(in, prev);
+    if (version == 2) {
+      u.misses = get_misses(in, prev);
+    } else {
+      u.misses = get_counts(in, u.deferred);
+      misses += u.deferred;
+    }
+  }
+  if (version == 3) {
+    const size_t at = skip_addresses(in, blob, misses);
+    if (misses_at) *misses_at = at;
+    return out;
   }
   if (in.p != in.end) in.fail("bytes after the fast inputs");
   return out;
+}
+
+void decode_miss_addresses(Blob blob, const DeferredMisses& deferred, const std::vector<TextureMisses*>& units,
+                           const std::string& where) {
+  if (deferred.at > blob.size() || deferred.counts.size() != units.size()) throw InternalError("deferred miss addresses do not fit their blob");
+  Reader in{blob.data() + deferred.at, blob.data() + blob.size(), where};
+  const uint64_t n = in.v();
+  if (n != uint64_t(in.end - in.p)) in.fail("bytes after the fast inputs");
+  uint64_t prev = 0;
+  for (size_t u = 0; u < units.size(); ++u) {
+    TextureMisses* m = units[u];
+    const uint64_t k = deferred.counts[u];
+    m->miss_addresses.reserve(m->miss_addresses.size() + size_t(k));  // not resized: no zero-fill first
+    for (uint64_t i = 0; i < k; ++i) prev += uint64_t(unzigzag(in.v())), m->miss_addresses.push_back(prev);
+  }
+  if (in.p != in.end) in.fail("bytes after the miss addresses in fast inputs");
 }
 
 std::string fast_l2_key(const char* kind, const std::string& fast_key, uint32_t l2_line) {
@@ -178,7 +247,7 @@ std::vector<uint8_t> encode_distances(const std::vector<uint32_t>& d) {
   return b;
 }
 
-std::vector<uint32_t> decode_distances(const std::vector<uint8_t>& blob, size_t accesses, const std::string& where) {
+std::vector<uint32_t> decode_distances(Blob blob, size_t accesses, const std::string& where) {
   Reader in{blob.data(), blob.data() + blob.size(), where};
   if (in.count() != accesses) in.fail("L2 stack distances for another number of texture L2 accesses");
   std::vector<uint32_t> out(accesses);
@@ -209,7 +278,7 @@ std::vector<uint8_t> encode_l2_table(const std::vector<L2Row>& rows) {
   return b;
 }
 
-std::vector<L2Row> decode_l2_table(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where) {
+std::vector<L2Row> decode_l2_table(Blob blob, uint64_t accesses, const std::string& where) {
   Reader in{blob.data(), blob.data() + blob.size(), where};
   std::vector<L2Row> rows;
   const uint64_t classes = in.count();
@@ -244,7 +313,7 @@ std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct) {
   return b;
 }
 
-uint64_t decode_distinct(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where) {
+uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where) {
   Reader in{blob.data(), blob.data() + blob.size(), where};
   if (in.v() != accesses) in.fail("distinct L2 lines for another number of texture L2 accesses");
   const uint64_t distinct = in.v();
@@ -276,7 +345,7 @@ void put_surface_write(std::vector<uint8_t>& b, const std::vector<uint64_t>& arg
   for (uint64_t v : {w.payload_bytes, w.metadata_bytes, w.raw_bytes, w.te_blocks, w.te_skipped}) varint(b, v);
 }
 
-SurfaceWrite take_surface_write(const std::vector<uint8_t>& blob, size_t& at, std::vector<uint64_t>& args, const std::string& where) {
+SurfaceWrite take_surface_write(Blob blob, size_t& at, std::vector<uint64_t>& args, const std::string& where) {
   if (at >= blob.size()) throw InputError(where + ": more surface writes than recorded");
   Reader in{blob.data() + at, blob.data() + blob.size(), where};
   args.resize(in.count());

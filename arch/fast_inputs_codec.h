@@ -11,22 +11,38 @@
 namespace tessera::arch {
 
 // Every parameter a fast render pass's fragment result depends on (grid, HSR rule, texture filter,
-// the record layout); compute passes: the filter's size and line.
+// the record layout); compute passes: the filter's size and line. `version` is the blob's layout:
+// render/v4 and compute/v3 (written since format 5) keep every cache domain's miss count with its other
+// figures and all the miss addresses after them, so a re-cost that needs only the counts steps over the
+// addresses; render/v3 and compute/v2 (format 3 and 4 files) have each domain's addresses inline.
+inline constexpr int kFastRenderVersion = 4, kFastComputeVersion = 3;
 std::string fast_render_key(const CostGrid& g, const HsrRule& rule, uint64_t texture_bytes, uint32_t texture_line_bytes,
-                            uint32_t texture_ways);
-std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes, uint32_t texture_ways);
+                            uint32_t texture_ways, int version = kFastRenderVersion);
+std::string fast_compute_key(uint64_t texture_bytes, uint32_t texture_line_bytes, uint32_t texture_ways,
+                             int version = kFastComputeVersion);
+
+using Blob = FastInputs::Blob;
 
 std::vector<uint8_t> encode_fragments(const FragmentResult& r);
 // Throws InputError naming `where` when the blob does not decode or does not fit `tiles` cost tiles.
-FragmentResult decode_fragments(const std::vector<uint8_t>& blob, size_t tiles, const std::string& where);
+// Version 4: the domains' addresses are not decoded (their miss_addresses stay empty): `deferred` gets
+// where they start and each domain's count, for decode_miss_addresses. Version 3: decoded with the rest.
+FragmentResult decode_fragments(Blob blob, size_t tiles, const std::string& where, int version, DeferredMisses& deferred);
 
 // Compute passes: the chunks (by sink index) that read texels, and what their filters sent on.
 struct IndexedMisses {
   uint32_t index = 0;
   TextureMisses misses;
+  uint64_t deferred = 0;  // compute/v3 decoded: the miss count (misses.miss_addresses stays empty)
 };
 std::vector<uint8_t> encode_units(const std::vector<IndexedMisses>& units);
-std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const std::string& where);
+// Version 3: addresses deferred as decode_fragments' version 4; version 2: decoded.
+std::vector<IndexedMisses> decode_units(Blob blob, const std::string& where, int version, size_t* misses_at = nullptr);
+// The deferred miss addresses of a render/v4 or compute/v3 blob into `units` (in recorded order, with
+// deferred.counts[k] addresses for units[k]): throws InputError naming `where` unless they are exactly
+// that many and fill the blob's rest.
+void decode_miss_addresses(Blob blob, const DeferredMisses& deferred, const std::vector<TextureMisses*>& units,
+                           const std::string& where);
 
 // The fast texture L2's work on the recorded misses, which depends only on them and the L2 line: each
 // access's stack distance (cost_textures) and the pass's distinct lines (texture_footprint_bytes),
@@ -35,19 +51,19 @@ std::vector<IndexedMisses> decode_units(const std::vector<uint8_t>& blob, const 
 std::string fast_l2_key(const char* kind, const std::string& fast_key, uint32_t l2_line);
 std::vector<uint8_t> encode_distances(const std::vector<uint32_t>& d);
 // Throws InputError naming `where` unless the blob holds `accesses` distances, each possible at its place.
-std::vector<uint32_t> decode_distances(const std::vector<uint8_t>& blob, size_t accesses, const std::string& where);
+std::vector<uint32_t> decode_distances(Blob blob, size_t accesses, const std::string& where);
 // The L2 table (make_l2_table): per texture (0 none, else id + 1, ascending) its row count, then per row
 // its distance code (0 cold, else distance + 1) as a delta from the row before, and its count.
 std::vector<uint8_t> encode_l2_table(const std::vector<L2Row>& rows);
 // Throws InputError naming `where` unless the rows are in order, each possible, and count `accesses` in all.
-std::vector<L2Row> decode_l2_table(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where);
+std::vector<L2Row> decode_l2_table(Blob blob, uint64_t accesses, const std::string& where);
 std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct);
-uint64_t decode_distinct(const std::vector<uint8_t>& blob, uint64_t accesses, const std::string& where);
+uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where);
 
 // Surface writes (compression, TE): keyed by every configuration value (their results depend on the
 // whole model's path and TE history); each call as its argument words and its SurfaceWrite.
 std::string fast_surface_key(const ArchConfig& cfg);
 void put_surface_write(std::vector<uint8_t>& b, const std::vector<uint64_t>& args, const SurfaceWrite& w);
-SurfaceWrite take_surface_write(const std::vector<uint8_t>& blob, size_t& at, std::vector<uint64_t>& args, const std::string& where);
+SurfaceWrite take_surface_write(Blob blob, size_t& at, std::vector<uint64_t>& args, const std::string& where);
 
 }  // namespace tessera::arch

@@ -3,9 +3,6 @@
 #include <tbb/parallel_for.h>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
-#if defined(__SSE4_2__)
-#include <nmmintrin.h>
-#endif
 
 #include <algorithm>
 #include <bit>
@@ -544,53 +541,6 @@ std::vector<uint64_t> WriteBackCache::take_dirty() {
 
 // ---- compression ----
 
-uint32_t crc32c_table(const uint8_t* data, size_t bytes, uint32_t crc) {
-  // CRC-32C (Castagnoli, reflected), slicing by 8: eight table lookups per 8 bytes.
-  static const auto tables = [] {
-    std::vector<uint32_t> t(8 * 256);
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0x82F63B78u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    for (uint32_t i = 0; i < 256; ++i)
-      for (int s = 1; s < 8; ++s) t[s * 256 + i] = (t[(s - 1) * 256 + i] >> 8) ^ t[t[(s - 1) * 256 + i] & 0xFF];
-    return t;
-  }();
-  const uint32_t* T = tables.data();
-  crc = ~crc;
-  size_t i = 0;
-  for (; i + 8 <= bytes; i += 8) {
-    uint32_t lo, hi;
-    std::memcpy(&lo, data + i, 4);
-    std::memcpy(&hi, data + i + 4, 4);
-    lo ^= crc;  // little-endian host (x86-64, AArch64)
-    crc = T[7 * 256 + (lo & 0xFF)] ^ T[6 * 256 + ((lo >> 8) & 0xFF)] ^ T[5 * 256 + ((lo >> 16) & 0xFF)] ^ T[4 * 256 + (lo >> 24)] ^
-          T[3 * 256 + (hi & 0xFF)] ^ T[2 * 256 + ((hi >> 8) & 0xFF)] ^ T[1 * 256 + ((hi >> 16) & 0xFF)] ^ T[hi >> 24];
-  }
-  for (; i < bytes; ++i) crc = T[(crc ^ data[i]) & 0xFF] ^ (crc >> 8);
-  return ~crc;
-}
-
-uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc) {
-#if defined(__SSE4_2__)
-  // The CPU's CRC-32C instruction, 8 bytes at a time: about 4x the table's speed (the TE scan of every
-  // stored surface is on the host's critical path).
-  uint64_t c = ~crc;
-  size_t i = 0;
-  for (; i + 8 <= bytes; i += 8) {
-    uint64_t v;
-    std::memcpy(&v, data + i, 8);
-    c = _mm_crc32_u64(c, v);
-  }
-  uint32_t c32 = uint32_t(c);
-  for (; i < bytes; ++i) c32 = _mm_crc32_u8(c32, data[i]);
-  return ~c32;
-#else
-  return crc32c_table(data, bytes, crc);
-#endif
-}
-
 namespace {
 // Min and max of every byte lane over the block, one pass over contiguous bytes; BPP > 0 fixes the
 // pixel size at compile time so the lane loop unrolls (the common 4/8/16-byte pixels).
@@ -831,6 +781,9 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
   }
   fast_pass_ = passes_begun_++;
   fast_blob_ = surface_blob_ = nullptr;
+  deferred_units_.clear();
+  deferred_.counts.clear();
+  deferred_misses_ = 0;
   surface_at_ = 0;
   surface_rec_.clear();
   if (fast_inputs_) {
@@ -840,7 +793,17 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
     fast_key_ = compute_pass_ ? fast_compute_key(tb, tl, tw) : fast_render_key(grid_, hsr_, tb, tl, tw);
     if (surface_key_.empty()) surface_key_ = fast_surface_key(cfg_);
     if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
-      if (!detailed_) fast_blob_ = fast_inputs_->find(fast_pass_, fast_key_);
+      if (!detailed_) {
+        fast_blob_ = fast_inputs_->find(fast_pass_, fast_key_);
+        fast_blob_version_ = compute_pass_ ? kFastComputeVersion : kFastRenderVersion;
+        if (!fast_blob_) {
+          // Format 3 and 4 files: the layout before the deferred addresses, under its own key (which the
+          // pass's L2 keys then name too).
+          const int v = fast_blob_version_ - 1;
+          std::string legacy = compute_pass_ ? fast_compute_key(tb, tl, tw, v) : fast_render_key(grid_, hsr_, tb, tl, tw, v);
+          if ((fast_blob_ = fast_inputs_->find(fast_pass_, legacy))) fast_key_ = std::move(legacy), fast_blob_version_ = v;
+        }
+      }
       if (fast_blob_) surface_blob_ = fast_inputs_->find(fast_pass_, surface_key_);
       // Without both, this pass needs what the file holds beside them: tile ops, pixel planes, texels.
       if (!fast_blob_ || !surface_blob_) fast_blob_ = surface_blob_ = nullptr, fast_inputs_->need_streams(fast_pass_);
@@ -865,6 +828,14 @@ SurfaceWrite ObservingModel::write_surface(const Texture& t, uint32_t width, uin
   return w;
 }
 
+void ObservingModel::load_deferred_misses() {
+  if (deferred_units_.empty()) return;
+  decode_miss_addresses(*fast_blob_, deferred_, deferred_units_, fast_where());
+  deferred_units_.clear();
+  deferred_.counts.clear();
+  deferred_misses_ = 0;
+}
+
 std::string ObservingModel::fast_where() const {
   return fast_inputs_->source() + ": fast inputs of pass " + std::to_string(fast_pass_);
 }
@@ -874,12 +845,14 @@ void ObservingModel::fast_compute_inputs() {
   const uint64_t bytes = uint64_t(cfg_.i("cache.texture_bytes"));
   const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
   if (fast_blob_) {
-    for (IndexedMisses& u : decode_units(*fast_blob_, fast_where())) {
+    // The chunks' miss counts; their addresses stay in the blob until a model needs them.
+    for (IndexedMisses& u : decode_units(*fast_blob_, fast_where(), fast_blob_version_, &deferred_.at)) {
       if (raster_tiles_.size() <= u.index) raster_tiles_.resize(size_t(u.index) + 1);
       auto& t = raster_tiles_[u.index];
       if (!t) t = std::make_unique<RasterTileState>();
       if (!t->texture) t->texture = std::make_unique<TileTextureFootprint>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
       static_cast<TextureMisses&>(*t->texture) = std::move(u.misses);
+      if (u.deferred) deferred_units_.push_back(t->texture.get()), deferred_.counts.push_back(u.deferred), deferred_misses_ += u.deferred;
     }
   } else if (fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_) {
     std::vector<IndexedMisses> units;
@@ -1039,8 +1012,10 @@ std::vector<PassAttachment> ObservingModel::pass_attachments(const PassRecord& r
 
 std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
   if (fast_blob_) {
-    FragmentResult res = decode_fragments(*fast_blob_, grid_.tiles(), fast_where());
+    FragmentResult res = decode_fragments(*fast_blob_, grid_.tiles(), fast_where(), fast_blob_version_, deferred_);
     domain_textures_ = std::move(res.domains);
+    if (!deferred_.counts.empty())
+      for (size_t d = 0; d < domain_textures_.size(); ++d) deferred_units_.push_back(&domain_textures_[d]), deferred_misses_ += deferred_.counts[d];
     domain_tiles_ = std::move(res.domain_tiles);
     detailed_domains_.clear();
     buffer_reuse_lines_ = std::move(res.buffer_reuse_lines);
@@ -1596,6 +1571,7 @@ double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
   }
   uint64_t refs = 0;
   for (const TextureMisses* t : units) refs += t->miss_addresses.size();
+  refs += deferred_misses_;  // the pass's units are the ones deferred
   if (sent_bytes) *sent_bytes = double(refs) * l2_line;
   if (refs == 0) return 0.0;
   return double(fast_l2_distinct(units, refs, l2_line)) * l2_line;
@@ -1605,6 +1581,7 @@ double ObservingModel::texture_footprint_bytes(double* sent_bytes) {
 // fast inputs: its misses are the recorded ones, so are their distances.
 std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<const TextureMisses*>& units, uint32_t l2_line) {
   auto computed = [&] {
+    load_deferred_misses();
     std::vector<size_t> before(units.size() + 1, 0);  // accesses of the units before each
     for (size_t u = 0; u < units.size(); ++u) before[u + 1] = before[u] + (units[u] ? units[u]->miss_addresses.size() : 0);
     const size_t refs = before[units.size()];
@@ -1622,9 +1599,10 @@ std::vector<uint32_t> ObservingModel::fast_stack_distances(const std::vector<con
   // distances, from which a re-cost makes the table as the run did.
   if (!fast_inputs_ || detailed_ || fast_inputs_->mode() != FastInputs::Mode::Replay) return computed();
   const std::string key = fast_l2_key("l2-distances", fast_key_, l2_line);
-  if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+  if (const FastInputs::Blob* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
     size_t refs = 0;  // the lines themselves are not needed
     for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
+    refs += deferred_misses_;
     return decode_distances(*b, refs, fast_where());
   }
   return computed();
@@ -1634,11 +1612,13 @@ std::vector<L2Row> ObservingModel::fast_l2_table(const std::vector<const Texture
   const bool inputs = fast_inputs_ && !detailed_;
   const std::string key = inputs ? fast_l2_key("l2-table", fast_key_, l2_line) : std::string();
   if (inputs && fast_inputs_->mode() == FastInputs::Mode::Replay && fast_blob_)
-    if (const std::vector<uint8_t>* b = fast_inputs_->find(fast_pass_, key)) {
+    if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, key)) {
       uint64_t refs = 0;
       for (const TextureMisses* t : units) refs += t ? t->miss_addresses.size() : 0;
+      refs += deferred_misses_;
       return decode_l2_table(*b, refs, fast_where());
     }
+  load_deferred_misses();  // the table is made from the addresses
   // The live textures' ranges (addresses grow with the creation index, but sorted all the same).
   std::vector<TextureRange> textures;
   if (dev_)
@@ -1657,12 +1637,13 @@ uint64_t ObservingModel::fast_l2_distinct(const std::vector<const TextureMisses*
   if (!fast_inputs_ || detailed_) return texture_l2_gaps(units, l2_line);
   const std::string key = fast_l2_key("l2-distinct", fast_key_, l2_line);
   if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
-    if (const std::vector<uint8_t>* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
+    if (const FastInputs::Blob* b = fast_blob_ ? fast_inputs_->find(fast_pass_, key) : nullptr) {
       // texture_l2_gaps' table is not read by anyone else: only its count is needed.
       l2_gap_distinct_ = decode_distinct(*b, refs, fast_where());
       l2_gap_pass_ = {uint64_t(frame_index_), uint64_t(passes_.size()), refs};
       return l2_gap_distinct_;
     }
+    load_deferred_misses();
     return texture_l2_gaps(units, l2_line);
   }
   const uint64_t distinct = texture_l2_gaps(units, l2_line);
@@ -1763,6 +1744,7 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     l2.hits = refs - std::min<uint64_t>(refs, uint64_t(std::llround(misses)));
   };
   CacheStats tex, l2;
+  if (sampled_ || detailed_) load_deferred_misses();  // they walk the addresses (and never have recorded inputs)
   if (sampled_ && !compute_pass_) {
     // Sampled fidelity. Every domain went through the fast filter; the domains of the sampled cost tiles
     // also through the detailed cache. (1) The fast estimate with each tile's bytes x_t. (2) The detailed

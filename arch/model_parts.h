@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "analysis/sampling.h"
+#include "fast_inputs.h"
+#include "sim/crc32c.h"
 #include "fragments.h"
 #include "model.h"
 #include "tiling.h"
@@ -163,10 +165,9 @@ struct SurfaceWrite {
 SurfaceWrite surface_write(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
                            std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched = nullptr,
                            uint32_t level = 0, uint32_t layer = 0);
-// Transaction elimination's block signature: CRC-32C (Castagnoli), with the CPU's instruction where the
-// build has SSE4.2; crc32c_table is the portable code it must equal.
-uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc = 0);
-uint32_t crc32c_table(const uint8_t* data, size_t bytes, uint32_t crc = 0);
+// Transaction elimination's block signature: CRC-32C (sim/crc32c.h, shared with the .tsev checksums).
+using tessera::crc32c;
+using tessera::crc32c_table;
 
 // ---- tile sizing ----
 
@@ -562,7 +563,15 @@ class ObservingModel : public ArchModel {
   uint64_t passes_begun_ = 0;
   uint64_t fast_pass_ = 0;
   std::string fast_key_;
-  const std::vector<uint8_t>* fast_blob_ = nullptr;
+  const FastInputs::Blob* fast_blob_ = nullptr;
+  int fast_blob_version_ = 0;  // the key's layout version (render/v4 and compute/v3 defer the miss addresses)
+  // A plain fast re-cost reads only how many lines each texture cache of the pass missed: their
+  // addresses stay in fast_blob_ (at deferred_.at) until load_deferred_misses decodes them into
+  // deferred_units_ (in recorded order) for a model that needs them. deferred_misses_: their number.
+  std::vector<TextureMisses*> deferred_units_;
+  DeferredMisses deferred_;
+  uint64_t deferred_misses_ = 0;
+  void load_deferred_misses();
   std::string fast_where() const;
   void fast_compute_inputs();  // compute passes, at end_pass: record or restore the chunks' misses
   // surface_write (compression and transaction elimination from the stored texels) through the fast
@@ -573,7 +582,7 @@ class ObservingModel : public ArchModel {
                              std::vector<uint32_t>* te_crcs, uint32_t te_block_px, const PixelCounts* touched,
                              uint32_t level, uint32_t layer) const;
   std::string surface_key_;
-  const std::vector<uint8_t>* surface_blob_ = nullptr;
+  const FastInputs::Blob* surface_blob_ = nullptr;
   mutable size_t surface_at_ = 0;           // replay: the next recorded call's offset in the blob
   mutable std::vector<uint8_t> surface_rec_;  // record: this pass's calls
   // Largest buffer footprint bound to the pass's draws (from on_draw), bytes; 0 when unknown.

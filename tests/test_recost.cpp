@@ -17,6 +17,9 @@
 #include <vector>
 #include <zlib.h>
 
+#include "arch/fast_inputs_codec.h"
+#include "sim/common.h"
+#include "sim/crc32c.h"
 #include "test_support.h"
 
 namespace fs = std::filesystem;
@@ -61,6 +64,9 @@ nlohmann::json strip_host(const nlohmann::json& j) {
 }
 
 nlohmann::json stats(const fs::path& p) { return strip_host(nlohmann::json::parse(slurp(p))); }
+
+// A version-5 file's checksum (CRC-32C) of n bytes at p.
+uint32_t crc5(const void* p, size_t n) { return tessera::crc32c(static_cast<const uint8_t*>(p), n); }
 
 // recost's line "costed from recorded fast inputs: X of Y passes": {X, Y}, {-1, -1} without it.
 std::pair<long, long> fast_passes(const std::string& out) {
@@ -326,8 +332,8 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   expect_refused(write("magic.tsev", "not a tsev file at all"), d, "bad magic");
   expect_refused(d + "/missing.tsev", d, "missing file");
   // A flipped bit in each section of its own: the tile ops, the views and the fast inputs (the last
-  // three; header: per section u64 offset, u64 stored bytes, u64 raw bytes, u32 crc32 from offset 16).
-  ASSERT_EQ(uint8_t(good[8]), 4u);
+  // three; header: per section u64 offset, u64 stored bytes, u64 raw bytes, u32 CRC-32C from offset 16).
+  ASSERT_EQ(uint8_t(good[8]), 5u);
   ASSERT_EQ(uint8_t(good[12]), 6u);
   const char* names[] = {"tiles", "views", "fast_inputs"};
   for (int k = 3; k < 6; ++k) {
@@ -344,17 +350,18 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
 }
 
-// Rewrites the fast-inputs section of a version-3 file (the last section) with `edit` applied to each
-// (key, blob) in order, then its sizes and checksums, so only what `edit` changed is wrong.
-void rewrite_fast_inputs(std::string& f, const std::function<void(const std::string&, std::vector<uint8_t>&)>& edit) {
+// Rewrites the fast-inputs section of a version-5 file (the last section, stored as it is) with `edit`
+// applied to each (key, blob) in order (an edit that empties the key drops the item), then its sizes and
+// checksums, so only what `edit` changed is wrong.
+void rewrite_fast_inputs(std::string& f, const std::function<void(std::string&, std::vector<uint8_t>&)>& edit) {
+  ASSERT_EQ(uint8_t(f[8]), 5u);
   ASSERT_EQ(uint8_t(f[12]), 6u);
   const size_t at = 16 + 28 * 5;  // the last section: fast inputs
   uint64_t off = 0, n = 0, raw = 0;
   std::memcpy(&off, f.data() + at, 8), std::memcpy(&n, f.data() + at + 8, 8), std::memcpy(&raw, f.data() + at + 16, 8);
   ASSERT_EQ(off + n, f.size());
-  std::vector<uint8_t> in(raw);
-  uLongf in_n = uLongf(raw);
-  ASSERT_EQ(uncompress(in.data(), &in_n, reinterpret_cast<const Bytef*>(f.data() + off), uLong(n)), Z_OK);
+  ASSERT_EQ(n, raw);
+  const std::vector<uint8_t> in(f.begin() + long(off), f.end());
   size_t p = 0;
   auto get = [&] {
     uint64_t v = 0;
@@ -370,31 +377,35 @@ void rewrite_fast_inputs(std::string& f, const std::function<void(const std::str
     out.push_back(uint8_t(v));
   };
   const uint64_t items = get();
-  put(items);
+  std::vector<uint8_t> body;
+  uint64_t kept = 0;
   for (uint64_t k = 0; k < items; ++k) {
-    put(get());
+    const uint64_t pass = get();
     const uint64_t kn = get();
-    const std::string key(in.begin() + long(p), in.begin() + long(p + kn));
+    std::string key(in.begin() + long(p), in.begin() + long(p + kn));
     p += kn;
-    put(kn);
-    out.insert(out.end(), key.begin(), key.end());
     const uint64_t bn = get();
     std::vector<uint8_t> blob(in.begin() + long(p), in.begin() + long(p + bn));
     p += bn;
     edit(key, blob);
+    if (key.empty()) continue;
+    std::swap(out, body);
+    put(pass), put(key.size());
+    out.insert(out.end(), key.begin(), key.end());
     put(blob.size());
     out.insert(out.end(), blob.begin(), blob.end());
+    std::swap(out, body);
+    ++kept;
   }
-  std::vector<uint8_t> z(compressBound(uLong(out.size())));
-  uLongf zn = uLongf(z.size());
-  ASSERT_EQ(compress2(z.data(), &zn, out.data(), uLong(out.size()), 6), Z_OK);
+  put(kept);
+  out.insert(out.end(), body.begin(), body.end());
   f.resize(off);
-  f.append(reinterpret_cast<const char*>(z.data()), zn);
-  const uint64_t stored = zn, raw_n = out.size();
-  const uint32_t sc = uint32_t(crc32(0L, z.data(), uInt(zn)));
+  f.append(reinterpret_cast<const char*>(out.data()), out.size());
+  const uint64_t stored = out.size(), raw_n = out.size();
+  const uint32_t sc = crc5(out.data(), out.size());
   std::memcpy(f.data() + at + 8, &stored, 8), std::memcpy(f.data() + at + 16, &raw_n, 8), std::memcpy(f.data() + at + 24, &sc, 4);
   const size_t head = 16 + 28 * 6;
-  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(f.data()), uInt(head)));
+  const uint32_t hc = crc5(f.data(), head);
   std::memcpy(f.data() + head, &hc, 4);
 }
 
@@ -408,8 +419,8 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
   ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
   std::string f = slurp(ev);
   bool cut = false;
-  rewrite_fast_inputs(f, [&](const std::string& key, std::vector<uint8_t>& blob) {
-    if (!cut && key.rfind("render/v3", 0) == 0) blob.pop_back(), cut = true;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (!cut && key.rfind("render/v4", 0) == 0) blob.pop_back(), cut = true;
   });
   ASSERT_TRUE(cut);
   const std::string bad = d + "/bad_blob.tsev";
@@ -430,7 +441,7 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   ASSERT_EQ(tessera("run --width 48 --height 32 --out " + d + "/rec --record-events " + ev, d).code, 0);
   std::string f = slurp(ev);
   bool changed = false;
-  rewrite_fast_inputs(f, [&](const std::string& key, std::vector<uint8_t>& blob) {
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
     // A surfaces blob: per write, varint argument count, then the arguments (texture address first).
     if (changed || key.rfind("surfaces/v1", 0) != 0 || blob.size() < 2) return;
     ASSERT_GE(blob[0], 1u);
@@ -449,15 +460,17 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   EXPECT_FALSE(fs::exists(d + "/out"));
   // The same file with the byte put back is accepted: the refusal is the argument check's.
   std::string fixed = slurp(ev);
-  rewrite_fast_inputs(fixed, [](const std::string&, std::vector<uint8_t>&) {});
+  rewrite_fast_inputs(fixed, [](std::string&, std::vector<uint8_t>&) {});
   std::ofstream(d + "/fixed.tsev", std::ios::binary) << fixed;
   EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
 }
 
-// Inflates section k (deflated: events, tiles, views, fast inputs) of a version-3 file, applies `edit`
-// to its raw bytes and writes it back with its sizes, the later sections' offsets and the checksums.
+// Inflates section k (deflated in version 5: tiles 3, views 4) of a version-5 file, applies `edit` to
+// its raw bytes and writes it back with its sizes, the later sections' offsets and the checksums.
 void rewrite_section(std::string& f, int k, const std::function<void(std::vector<uint8_t>&)>& edit) {
+  ASSERT_EQ(uint8_t(f[8]), 5u);
   ASSERT_EQ(uint8_t(f[12]), 6u);
+  ASSERT_TRUE(k == 3 || k == 4);
   auto field = [&](int s, int w) { uint64_t v = 0; std::memcpy(&v, f.data() + 16 + 28 * s + 8 * w, 8); return v; };
   const uint64_t off = field(k, 0), n = field(k, 1), raw = field(k, 2);
   std::vector<uint8_t> in(raw);
@@ -469,7 +482,7 @@ void rewrite_section(std::string& f, int k, const std::function<void(std::vector
   ASSERT_EQ(compress2(z.data(), &zn, in.data(), uLong(in.size()), 6), Z_OK);
   std::string out = f.substr(0, off) + std::string(reinterpret_cast<const char*>(z.data()), zn) + f.substr(off + n);
   const uint64_t stored = zn, raw_n = in.size();
-  const uint32_t sc = uint32_t(crc32(0L, z.data(), uInt(zn)));
+  const uint32_t sc = crc5(z.data(), zn);
   std::memcpy(out.data() + 16 + 28 * k + 8, &stored, 8), std::memcpy(out.data() + 16 + 28 * k + 16, &raw_n, 8);
   std::memcpy(out.data() + 16 + 28 * k + 24, &sc, 4);
   for (int s = k + 1; s < 6; ++s) {
@@ -477,7 +490,7 @@ void rewrite_section(std::string& f, int k, const std::function<void(std::vector
     std::memcpy(out.data() + 16 + 28 * s, &moved, 8);
   }
   const size_t head = 16 + 28 * 6;
-  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(out.data()), uInt(head)));
+  const uint32_t hc = crc5(out.data(), head);
   std::memcpy(out.data() + head, &hc, 4);
   f = out;
 }
@@ -560,9 +573,9 @@ TEST(Recost, DamagedBufferReadsAndTheirMetaAreRefused) {
   ASSERT_NE(at, std::string::npos);
   ASSERT_LT(at, off + n);
   meta.replace(at + 15, 4, "1234");
-  const uint32_t sc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(meta.data() + off), uInt(n)));
+  const uint32_t sc = crc5(meta.data() + off, n);
   std::memcpy(meta.data() + 16 + 24, &sc, 4);
-  const uint32_t hc = uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(meta.data()), uInt(16 + 28 * 6)));
+  const uint32_t hc = crc5(meta.data(), 16 + 28 * 6);
   std::memcpy(meta.data() + 16 + 28 * 6, &hc, 4);
   std::ofstream(d + "/meta.tsev", std::ios::binary) << meta;
   expect_refused(d + "/meta.tsev", d, "meta buffer_reads not a boolean");
@@ -625,7 +638,7 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   };
   size_t tables = 0, dist_blobs = 0, distinct_blobs = 0;
   std::string same = good;
-  rewrite_fast_inputs(same, [&](const std::string& key, std::vector<uint8_t>& blob) {
+  rewrite_fast_inputs(same, [&](std::string& key, std::vector<uint8_t>& blob) {
     tables += key.rfind("l2-table/v1 l2_line=", 0) == 0 && blob.size() > 1;
     dist_blobs += key.rfind("l2-distances/v1", 0) == 0;
     distinct_blobs += key.rfind("l2-distinct/v1 l2_line=", 0) == 0;
@@ -637,7 +650,7 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   // The first texture of the first table whose cold row counts 2 or more: one of them at distance 0.
   std::string warm = good;
   bool changed = false;
-  rewrite_fast_inputs(warm, [&](const std::string& key, std::vector<uint8_t>& blob) {
+  rewrite_fast_inputs(warm, [&](std::string& key, std::vector<uint8_t>& blob) {
     if (changed || key.rfind("l2-table/v1", 0) != 0) return;
     Table t = parse(blob);
     for (auto& [cls, rows] : t) {
@@ -660,7 +673,7 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   // The last row of a table at a distance of as many lines as the pass has accesses: impossible.
   std::string longer = good;
   changed = false;
-  rewrite_fast_inputs(longer, [&](const std::string& key, std::vector<uint8_t>& blob) {
+  rewrite_fast_inputs(longer, [&](std::string& key, std::vector<uint8_t>& blob) {
     if (changed || key.rfind("l2-table/v1", 0) != 0 || blob.size() < 2) return;
     Table t = parse(blob);
     uint64_t accesses = 0;
@@ -677,7 +690,7 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   EXPECT_NE(r.err.find("an L2 table distance out of order or longer than the accesses"), std::string::npos) << r.err;
   std::string none = good;
   changed = false;
-  rewrite_fast_inputs(none, [&](const std::string& key, std::vector<uint8_t>& blob) {
+  rewrite_fast_inputs(none, [&](std::string& key, std::vector<uint8_t>& blob) {
     if (changed || key.rfind("l2-distinct/v1", 0) != 0 || blob.empty() || blob[0] == 0) return;
     blob.resize(varint_len(blob, 0) + 1);  // the accesses as they were, then 0 distinct lines
     blob.back() = 0, changed = true;
@@ -687,6 +700,130 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   expect_refused(d + "/none.tsev", d, "no distinct lines for a pass with accesses");
   r = tessera("recost " + d + "/none.tsev --out " + d + "/out", d);
   EXPECT_NE(r.err.find("distinct L2 lines"), std::string::npos) << r.err;
+}
+
+TEST(Recost, RenderBlobKeepsTheMissAddressesAfterTheCountsByHand) {
+  // render/v4 (format 5): one cost tile, two cache domains; domain 0 has 5 accesses, 3 hits and misses
+  // at 64 and 128, domain 1 1 access, 0 hits and a miss at 4096. Per domain: tile, accesses, hits,
+  // texel bytes, miss count = 0 5 3 0 2 and 0 1 0 0 1; then the two empty buffer lists (0, 0); then
+  // the address block: its byte length and the zigzag deltas running across domains, 64 -> 128 (2 x 64:
+  // varint 80 01), 64 -> 128 again, 3968 -> 7936 = 0x1F00 (varint 80 3E): 6 bytes.
+  using namespace tessera::arch;
+  using tessera::DeferredMisses;
+  FragmentResult r;
+  r.tiles.resize(1);
+  r.domains.resize(2);
+  r.domain_tiles = {0, 0};
+  r.domains[0].stats.accesses = 5, r.domains[0].stats.hits = 3, r.domains[0].miss_addresses = {64, 128};
+  r.domains[1].stats.accesses = 1, r.domains[1].miss_addresses = {4096};
+  const std::vector<uint8_t> blob = encode_fragments(r);
+  const std::vector<uint8_t> tail = {2, 0, 5, 3, 0, 2, 0, 1, 0, 0, 1, 0, 0, 6, 0x80, 0x01, 0x80, 0x01, 0x80, 0x3E};
+  ASSERT_GT(blob.size(), tail.size());
+  EXPECT_EQ(std::vector<uint8_t>(blob.end() - long(tail.size()), blob.end()), tail);
+  // Decoded: the counts only (no address decoded), and where the addresses are.
+  DeferredMisses deferred;
+  FragmentResult d = decode_fragments(blob, 1, "test", 4, deferred);
+  ASSERT_EQ(d.domains.size(), 2u);
+  EXPECT_TRUE(d.domains[0].miss_addresses.empty());
+  EXPECT_EQ(d.domains[0].stats.accesses, 5u);
+  EXPECT_EQ(d.domains[0].stats.hits, 3u);
+  EXPECT_EQ(deferred.counts, (std::vector<uint64_t>{2, 1}));
+  EXPECT_EQ(deferred.at, blob.size() - 7);
+  decode_miss_addresses(blob, deferred, {&d.domains[0], &d.domains[1]}, "test");
+  EXPECT_EQ(d.domains[0].miss_addresses, (std::vector<uint64_t>{64, 128}));
+  EXPECT_EQ(d.domains[1].miss_addresses, (std::vector<uint64_t>{4096}));
+  // The block one byte short: refused when the counts are read (its length is checked, not its content).
+  std::vector<uint8_t> cut = blob;
+  cut.pop_back();
+  DeferredMisses ignored;
+  EXPECT_THROW(decode_fragments(cut, 1, "test", 4, ignored), tessera::InputError);
+  // Counts that want more addresses than the block holds (domain 1 says 2): refused once decoded.
+  DeferredMisses more = deferred;
+  more.counts[1] = 2;
+  FragmentResult e = decode_fragments(blob, 1, "test", 4, ignored);
+  EXPECT_THROW(decode_miss_addresses(blob, more, {&e.domains[0], &e.domains[1]}, "test"), tessera::InputError);
+}
+
+TEST(Recost, MissAddressesAreDecodedOnlyForAModelThatNeedsThem) {
+  // A plain fast re-cost reads the recorded L2 table and distinct lines, so it needs only the miss
+  // counts; with those two items taken out of the file it makes them again from the recorded miss
+  // addresses (decoded then), as the run did: the same stats either way.
+  const std::string d = tmp_dir("recost/deferred_misses");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run --width 96 --height 64 --workload deferred --effects ssao --out " + d + "/rec --record-events " + ev, d).code, 0);
+  std::string f = slurp(ev);
+  size_t dropped = 0, render = 0, compute = 0;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>&) {
+    render += key.rfind("render/v4", 0) == 0;
+    compute += key.rfind("compute/v3", 0) == 0;
+    if (key.rfind("l2-table/v1", 0) == 0 || key.rfind("l2-distinct/v1", 0) == 0) key.clear(), ++dropped;
+  });
+  EXPECT_GT(render, 0u);
+  EXPECT_GT(compute, 0u);
+  EXPECT_GT(dropped, 0u);
+  std::ofstream(d + "/no_tables.tsev", std::ios::binary) << f;
+  const Result c = tessera("recost " + d + "/no_tables.tsev --out " + d + "/no_tables", d);
+  ASSERT_EQ(c.code, 0) << c.err;
+  const auto [fast, passes] = fast_passes(c.out);
+  EXPECT_EQ(fast, passes) << c.out;
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/no_tables/stats.json"));
+  ASSERT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/fine/stats.json"));
+}
+
+TEST(Recost, SectionChecksumsAreCrc32cOnLongBuffers) {
+  // Format 5's checksum. Check value of "123456789": 0xE3069283 (CRC-32C's catalogue entry). Any message
+  // followed by its CRC-32C (little-endian) has the CRC 0x48674BC7 (the catalogue's residue 0xB798B438,
+  // xor the final 0xFFFFFFFF), whatever its length: on long buffers that takes the three-stream loop
+  // (3 x 4096-byte blocks) and its joins. And on every length around those blocks, continued or not, the
+  // result equals the portable table code's.
+  const auto* s = reinterpret_cast<const uint8_t*>("123456789");
+  EXPECT_EQ(tessera::crc32c(s, 9), 0xE3069283u);
+  std::vector<uint8_t> m(3 * 4096 * 5 + 77);
+  for (size_t i = 0; i < m.size(); ++i) m[i] = uint8_t((i * 2654435761u) >> 11);
+  for (size_t n : {size_t(0), size_t(100), size_t(3 * 4096), size_t(3 * 4096 * 2 + 5), m.size() - 4}) {
+    std::vector<uint8_t> b(m.begin(), m.begin() + long(n));
+    const uint32_t c = tessera::crc32c(b.data(), b.size());
+    for (int k = 0; k < 4; ++k) b.push_back(uint8_t(c >> (8 * k)));
+    EXPECT_EQ(tessera::crc32c(b.data(), b.size()), 0x48674BC7u) << n;
+  }
+  for (size_t at : {size_t(0), size_t(3)})
+    for (size_t n : {size_t(3 * 4096 - 1), size_t(3 * 4096), size_t(3 * 4096 + 9), size_t(6 * 4096 + 8), size_t(9 * 4096 + 1)}) {
+      EXPECT_EQ(tessera::crc32c(m.data() + at, n), tessera::crc32c_table(m.data() + at, n)) << at << " " << n;
+      EXPECT_EQ(tessera::crc32c(m.data() + at + n, 4096, tessera::crc32c(m.data() + at, n)), tessera::crc32c(m.data() + at, n + 4096))
+          << at << " " << n;
+    }
+}
+
+TEST(Recost, Version4FilesAreStillRead) {
+  // tests/data/events_v4_deferred_ssao_64x48.tsev: recorded by the format-4 writer (main at a141eac) with
+  // `run --width 64 --height 48 --lights 2 --arch desktop-imr --workload deferred --effects ssao
+  // --record-events` (zlib CRC-32 checksums, every section but meta and resources deflated, render/v3 and
+  // compute/v2 fast inputs with the miss addresses inline). It re-costs at both fidelities; at fast every
+  // pass from the file's fast inputs under their old keys (until a FragTile layout change, whose size the
+  // keys name: then those passes replay their tile ops instead, still exact).
+  const std::string d = tmp_dir("recost/v4");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string v4 = std::string(TESSERA_SOURCE_DIR) + "/tests/data/events_v4_deferred_ssao_64x48.tsev";
+  ASSERT_EQ(slurp(v4).substr(8, 1), std::string(1, '\x04'));
+  for (const char* fidelity : {"fast", "detailed"}) {
+    const Result c = tessera("recost " + v4 + " --fidelity " + fidelity + " --out " + d + "/" + fidelity, d);
+    ASSERT_EQ(c.code, 0) << c.err;
+    const auto [fast, passes] = fast_passes(c.out);
+    EXPECT_GT(passes, 0) << c.out;
+    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? passes : 0) << c.out;
+    const nlohmann::json st = stats(d + "/" + fidelity + "/stats.json");
+    EXPECT_GT(st["frame"]["cycles"].get<double>(), 0.0) << fidelity;
+    EXPECT_GT(st["frame"]["dram_bytes"]["texture"].get<double>(), 0.0) << fidelity;
+  }
+  // A damaged byte in its fast inputs (the last section) is still refused by its CRC-32.
+  std::string bad = slurp(v4);
+  bad[bad.size() - 10] ^= 0x01;
+  std::ofstream(d + "/bad.tsev", std::ios::binary) << bad;
+  expect_refused(d + "/bad.tsev", d, "a flipped bit in a version-4 file");
 }
 
 TEST(Recost, Version3FilesAreStillRead) {

@@ -13,6 +13,7 @@
 #include <fstream>
 
 #include "sim/common.h"
+#include "sim/crc32c.h"
 #include "sim/varint.h"
 #include "sim/sampler.h"
 #include "traces/codec.h"
@@ -23,8 +24,9 @@ namespace {
 
 constexpr uint8_t kMagic[8] = {'T', 'S', 'E', 'V', 'E', 'N', 'T', 0x1A};
 // Version 3: meta (JSON text), resources, events (deflate), tiles (deflate), views (deflate: pixel planes
-// and stored texels of each pass end), fast inputs (deflate);
-// version 2 had the first three, with the tile ops inside the events.
+// and stored texels of each pass end), fast inputs (deflate); version 2 had the first three, with the
+// tile ops inside the events. Version 5: CRC-32C checksums, and the events and fast inputs stored as they
+// are (a fast re-cost reads both whole: inflating them cost more than their bytes, docs/trace-format.md).
 constexpr size_t kSections = 6;
 constexpr size_t kSectionsV2 = 3;
 constexpr size_t header_bytes(size_t sections) { return 8 + 4 + 4 + sections * (8 + 8 + 8 + 4) + 4; }
@@ -77,7 +79,16 @@ Counters get_counters(In& in, uint64_t* prev) {
   return c;
 }
 
-uint32_t crc(const uint8_t* p, size_t n) { return uint32_t(crc32_z(crc32(0L, Z_NULL, 0), p, z_size_t(n))); }  // any size
+// Checksums: zlib's CRC-32 up to version 4, CRC-32C from version 5 (the CPU's instruction: sim/crc32c.h).
+uint32_t crc(uint32_t version, const uint8_t* p, size_t n) {
+  if (version >= 5) return crc32c(p, n);
+  return uint32_t(crc32_z(crc32(0L, Z_NULL, 0), p, z_size_t(n)));  // any size
+}
+// Whether section k of a file of `version` is deflated (meta and resources never are).
+bool deflated(uint32_t version, size_t k) {
+  if (k < 2) return false;
+  return version < 5 || k == 3 || k == 4;  // version 5: only the tile ops and the views
+}
 
 }  // namespace
 
@@ -134,13 +145,17 @@ struct EventRecorder::Slot final : TexelSink {
 
 struct EventRecorder::Stream {
   z_stream z{};
+  bool deflating = true;         // false: the bytes are stored as they are
   std::vector<uint8_t> out;      // compressed so far
   std::vector<uint8_t> pending;  // raw, not yet given to deflate
-  Stream() {
-    if (deflateInit(&z, 6) != Z_OK) throw InternalError("deflateInit failed");
+  explicit Stream(bool deflate = true) : deflating(deflate) {
+    if (deflating && deflateInit(&z, 6) != Z_OK) throw InternalError("deflateInit failed");
   }
-  ~Stream() { deflateEnd(&z); }
+  ~Stream() {
+    if (deflating) deflateEnd(&z);
+  }
   void push(bool finish) {
+    if (!deflating) return;
     z.next_in = pending.data();
     z.avail_in = uInt(pending.size());
     int rc;
@@ -155,13 +170,17 @@ struct EventRecorder::Stream {
     pending.clear();
   }
   void append(const uint8_t* p, size_t n) {
+    if (!deflating) {
+      out.insert(out.end(), p, p + n);
+      return;
+    }
     pending.insert(pending.end(), p, p + n);
     if (pending.size() >= (4u << 20)) push(false);
   }
 };
 
 EventRecorder::EventRecorder(const Device& dev)
-    : dev_(dev), stream_(std::make_unique<Stream>()), tiles_(std::make_unique<Stream>()), views_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
+    : dev_(dev), stream_(std::make_unique<Stream>(deflated(kEventsFormatVersion, 2))), tiles_(std::make_unique<Stream>()), views_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
 EventRecorder::~EventRecorder() = default;
 
 void EventRecorder::serial(const std::vector<uint8_t>& b) {
@@ -429,9 +448,10 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
     varint(fast_raw, blob.size());
     fast_raw.insert(fast_raw.end(), blob.begin(), blob.end());
   }
-  Stream fast_z;
-  fast_z.append(fast_raw.data(), fast_raw.size());
-  fast_z.push(true);
+  const bool fast_deflated = deflated(kEventsFormatVersion, 5);
+  Stream fast_z(fast_deflated);
+  if (fast_deflated) fast_z.append(fast_raw.data(), fast_raw.size()), fast_z.push(true);
+  const std::vector<uint8_t>& fast_out = fast_deflated ? fast_z.out : fast_raw;
   nlohmann::json m = meta;
   m["frame_spans"] = spans_;
   m["buffer_reads"] = buffer_reads_;
@@ -457,7 +477,7 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
                        {stream_->out.data(), stream_->out.size(), raw_total_},
                        {tiles_->out.data(), tiles_->out.size(), tiles_raw_},
                        {views_->out.data(), views_->out.size(), views_raw_},
-                       {fast_z.out.data(), fast_z.out.size(), fast_raw.size()}};
+                       {fast_out.data(), fast_out.size(), fast_raw.size()}};
   std::vector<uint8_t> head;
   Out o{head};
   o.raw(kMagic, 8);
@@ -468,10 +488,10 @@ void EventRecorder::write(const std::string& path, const nlohmann::json& meta) {
     o.u64(offset);
     o.u64(s.n);
     o.u64(s.raw);
-    o.u32(crc(s.p, s.n));
+    o.u32(crc(kEventsFormatVersion, s.p, s.n));
     offset += s.n;
   }
-  o.u32(crc(head.data(), head.size()));
+  o.u32(crc(kEventsFormatVersion, head.data(), head.size()));
   TESSERA_CHECK(head.size() == kHeaderBytes, "tsev header size");
   const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   {
@@ -540,14 +560,14 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   } secs[kSections];
   for (size_t k = 0; k < nsec; ++k) secs[k].off = h.u64(), secs[k].n = h.u64(), secs[k].raw = h.u64(), secs[k].crc = h.u32();
   const uint32_t head_crc = h.u32();
-  if (head_crc != crc(file.data(), head_n - 4)) fail("header checksum mismatch (damaged file)");
+  if (head_crc != crc(version, file.data(), head_n - 4)) fail("header checksum mismatch (damaged file)");
   const char* names[kSections] = {"meta", "resources", "events", "tiles", "views", "fast inputs"};
   uint64_t expect = head_n;
   for (size_t k = 0; k < nsec; ++k) {
     const Sec& s = secs[k];
     if (s.off != expect || s.n > file.size() || s.off > file.size() - s.n)
       fail(std::string("truncated or damaged: section ") + names[k] + " out of the file's " + std::to_string(file.size()) + " bytes");
-    if (crc(file.data() + s.off, s.n) != s.crc) fail(std::string("section ") + names[k] + " checksum mismatch (damaged file)");
+    if (crc(version, file.data() + s.off, s.n) != s.crc) fail(std::string("section ") + names[k] + " checksum mismatch (damaged file)");
     expect = s.off + s.n;
   }
   if (expect != file.size()) fail("trailing bytes after the last section (" + std::to_string(file.size() - expect) + ")");
@@ -566,18 +586,25 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     const int rc = uncompress(out, &out_n, file.data() + s.off, uLong(s.n));
     if (rc != Z_OK || out_n != n) fail(std::string(name) + " section does not inflate to its recorded size (damaged file)");
   };
-  for (size_t k = 2; k < nsec; ++k)
+  for (size_t k = 2; k < nsec; ++k) {
     if (secs[k].raw > (uint64_t(1) << 40)) fail(std::string(names[k]) + " section claims an impossible size");
-  events_.resize(size_t(secs[2].raw));  // uninitialised: inflate writes every byte
-  inflate_into(secs[2], events_.data(), events_.size(), "events");
+    if (!deflated(version, k) && secs[k].raw != secs[k].n) fail(std::string(names[k]) + " section's raw size is not its stored size (damaged file)");
+  }
+  // A section stored as it is is read in place, from the mapping.
+  auto section = [&](size_t k, std::vector<uint8_t, BigAllocatorNoInit<uint8_t>>& owned) -> std::span<const uint8_t> {
+    if (!deflated(version, k)) return file.subspan(size_t(secs[k].off), size_t(secs[k].n));
+    owned.resize(size_t(secs[k].raw));  // uninitialised: inflate writes every byte
+    inflate_into(secs[k], owned.data(), owned.size(), names[k]);
+    return {owned.data(), owned.size()};
+  };
+  events_ = section(2, events_owned_);
   if (version == 2) return;
   // The tile ops stay deflated until a pass needs them (a fast re-cost from fast inputs never does).
   tiles_z_ = {file.data() + secs[3].off, size_t(secs[3].n)};
   tiles_raw_n_ = secs[3].raw;
   views_z_ = {file.data() + secs[4].off, size_t(secs[4].n)};
   views_raw_n_ = secs[4].raw;
-  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> fast_raw(size_t(secs[5].raw));
-  inflate_into(secs[5], fast_raw.data(), fast_raw.size(), "fast inputs");
+  const std::span<const uint8_t> fast_raw = section(5, fast_owned_);
   In in{fast_raw.data(), fast_raw.data() + fast_raw.size(), fast_raw.data(), 0, on_error("fast inputs")};
   const uint64_t n = get_varint(in);
   if (n > fast_raw.size()) in.fail("item count larger than the section");
@@ -589,9 +616,8 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
     in.p += kn;
     const uint64_t bn = get_varint(in);
     in.need(size_t(std::min<uint64_t>(bn, uint64_t(1) << 40)));
-    std::vector<uint8_t> blob(in.p, in.p + bn);
+    fast_.add_loaded(pass, std::move(key), {in.p, size_t(bn)});  // in place: the section outlives fast_
     in.p += bn;
-    fast_.add_loaded(pass, std::move(key), std::move(blob));
   }
   if (in.p != in.end) in.fail("bytes after the last item");
 }

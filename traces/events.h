@@ -33,7 +33,11 @@ namespace tessera::trace {
 // replays the tile ops. Version 4: each binned primitive's index within its draw in the Primitives
 // record (a tiler's per-bin re-fetch of its indices and attributes). Version 2 and 3 files are still read
 // (version 2's passes always replay the tile ops; neither knows the primitives' indices).
-inline constexpr uint32_t kEventsFormatVersion = 4;
+// Version 5: CRC-32C checksums (the CPU's instruction) instead of zlib's CRC-32, the events and fast
+// inputs stored as they are (read in place from the mapped file), and the fast inputs' render/v4 and
+// compute/v3 blobs with the miss addresses after every count (a plain fast re-cost never decodes them).
+// Versions 2 to 4 are still read.
+inline constexpr uint32_t kEventsFormatVersion = 5;
 
 // Records the observer events of a run into memory (compressed as it goes); write() makes the file.
 class EventRecorder final : public PipelineObserver {
@@ -141,9 +145,14 @@ class EventReader {
   uint64_t file_bytes_ = 0;
   nlohmann::json meta_;
   std::span<const uint8_t> resources_;  // in the mapped file
-  // The inflated events (tens of MB): not zero-filled first, and on transparent huge pages where the
-  // kernel offers them, since zeroing and faulting in 4 KiB pages was a fifth of a fast recost.
-  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> events_;
+  // The events: in the mapped file (version 5 stores them as they are), or inflated into events_owned_
+  // (not zero-filled first, and on transparent huge pages where the kernel offers them, since zeroing and
+  // faulting in 4 KiB pages was a fifth of a fast recost).
+  std::span<const uint8_t> events_;
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> events_owned_;
+  // The fast inputs' section, inflated (versions 3 and 4): the loaded blobs point into it (version 5:
+  // into the mapping).
+  std::vector<uint8_t, BigAllocatorNoInit<uint8_t>> fast_owned_;
   uint32_t version_ = 0;
   bool buffer_reads_recorded_ = true;
   // Version 3: the tile ops, deflated until a pass needs them.
