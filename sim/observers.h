@@ -2,6 +2,7 @@
 // all see the same events of one functional run (images never depend on the architecture).
 #pragma once
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "device.h"
@@ -25,6 +26,8 @@ class ObserverFanOut final : public PipelineObserver {
     // The device keeps indices below kMaxTexelSinks; a larger one would get no sink rather than a
     // shared one.
     if (tile >= kMaxTiles) return nullptr;
+    // Made on the first call (3 MB of slots: a fifth of a small fast recost, which never asks for one).
+    std::call_once(sinks_made_, [this] { sinks_ = std::make_unique<Sinks[]>(kMaxTiles); });
     Sinks& s = sinks_[tile];
     s.sinks.clear();
     s.wants_buffer_reads = false;
@@ -65,7 +68,8 @@ class ObserverFanOut final : public PipelineObserver {
     }
   };
   std::vector<PipelineObserver*> observers_;
-  std::unique_ptr<Sinks[]> sinks_ = std::make_unique<Sinks[]>(kMaxTiles);
+  std::once_flag sinks_made_;
+  std::unique_ptr<Sinks[]> sinks_;
 };
 
 }  // namespace tessera
