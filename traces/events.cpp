@@ -527,15 +527,19 @@ EventReader::EventReader(const std::string& path) : path_(path), fast_(FastInput
   }
   const size_t size = size_t(st.st_size);
   if (size > 0) {
-    void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+    // Every page mapped at once (MAP_POPULATE, which reads the file in if it is not cached): the
+    // checksums walk the whole file anyway, and one populate cost less than a fault per 16 pages (the
+    // gtao job's 19 MB file: 40 against 45 ms, interleaved perf stat, load 7-8).
+    int flags = MAP_PRIVATE;
+#ifdef MAP_POPULATE
+    flags |= MAP_POPULATE;
+#endif
+    void* p = ::mmap(nullptr, size, PROT_READ, flags, fd, 0);
     if (p == MAP_FAILED) {
       ::close(fd);
       fail("cannot read model event file");
     }
     map_.p = static_cast<const uint8_t*>(p), map_.n = size;
-#ifdef MADV_WILLNEED
-    ::madvise(p, size, MADV_WILLNEED);  // read ahead: the checksums walk the whole file at once
-#endif
   }
   ::close(fd);
   const std::span<const uint8_t> file(map_.p, map_.n);
@@ -727,6 +731,10 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
   In in{events_.data() + from, events_.data() + to, events_.data(), 0, on_error("events")};
   const bool whole = from == 0 && to == events_.size();
   bool ended = false;
+  // A Primitives record's arrays, kept from record to record and not zero-filled first (each fresh
+  // zero-filled array faulted its pages in again).
+  std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> draw, primitive;
+  std::vector<int16_t, BigAllocatorNoInit<int16_t>> bounds;
   while (whole ? !ended : in.p < in.end) {
     const uint8_t op = in.u8();
     switch (op) {
@@ -762,8 +770,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
         const uint64_t n = get_varint(in);
         if (n > uint64_t(in.end - in.p)) in.fail("primitive count larger than the stream");
         const bool indexed = version_ >= 4;  // each primitive's index within its draw
-        std::vector<uint32_t> draw(n), primitive(indexed ? n : 0);
-        std::vector<int16_t> bounds(4 * n);
+        draw.resize(n), primitive.resize(indexed ? n : 0), bounds.resize(4 * n);  // every element written below
         int64_t pd = 0, pp = 0, pb[4] = {0, 0, 0, 0};
         for (size_t k = 0; k < n; ++k) {
           pd += unzigzag(get_varint(in));
