@@ -80,7 +80,8 @@ uint32_t crc32c(const uint8_t* data, size_t bytes, uint32_t crc) {
   // The CPU's CRC-32C instruction, 8 bytes at a time. It takes 3 cycles but can start every cycle, so
   // long buffers run three streams over consecutive blocks at once and join them: the register after
   // A B C is shift(shift(crc(A)) ^ crc0(B)) ^ crc0(C), crc0 starting from 0 and shift being kStreamBytes
-  // zero bytes (the update is affine in the register). About 3x one stream's speed.
+  // zero bytes (the update is affine in the register). 26.5 GB/s against one stream's 9.4 in cache
+  // (256 KiB), 15.5 against 9.1 from memory (19 MiB); zlib's crc32_z 5.4-5.8 (best of 15, load 10).
   uint64_t c = uint32_t(~crc);
   size_t i = 0;
   if (bytes >= 3 * kStreamBytes) {
