@@ -14,6 +14,8 @@ void QuadBufferLines::begin(int line_shift) {
   buffer_line.clear();
   buffer_addressed_bytes = 0;
   quad_begin_ = 0;
+  have_last_ = matching_ = false;
+  last_calls_.clear(), calls_now_.clear();
 }
 
 // The closing quad's lines, when they equal the previous run's, become a reference to that run's range.
@@ -31,8 +33,16 @@ void QuadBufferLines::close_run() {
 }
 
 void QuadBufferLines::on_quad(int32_t quad) {
-  if (cur_ >= 0) close_run();
+  if (cur_ >= 0) close_quad();
   cur_ = quad;
+  matched_ = 0;
+  calls_now_.clear();
+  matching_ = have_last_;
+  if (!matching_) start_quad();
+}
+
+// The open quad's look-up state, from an empty list (quad_begin_ is where its lines will start).
+void QuadBufferLines::start_quad() {
   quad_begin_ = buffer_line.size();
   replay_ = 0;
   hashed_ = 0;
@@ -43,8 +53,34 @@ void QuadBufferLines::on_quad(int32_t quad) {
   if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
 }
 
+// The open quad's calls so far equal the last run's quad's first `matched_`: they are added for real now.
+void QuadBufferLines::diverge() {
+  matching_ = false;
+  start_quad();
+  for (uint32_t i = 0; i < matched_; ++i) {
+    const Call& c = last_calls_.calls[i];
+    calls_now_.add(last_calls_.addresses.data() + c.begin, c.count, c.bytes);
+  }
+  for (const Call& c : calls_now_.calls) add_reads(calls_now_.addresses.data() + c.begin, c.count, c.bytes);
+}
+
+void QuadBufferLines::close_quad() {
+  if (matching_) {
+    if (matched_ == 0) return;  // no reads: no run
+    if (matched_ == last_calls_.calls.size()) {
+      // The same calls: the same lines, so the range of the last run (as close_run would find).
+      const BufferRun last = buffer_runs.back();
+      buffer_runs.push_back({uint32_t(cur_), last.begin, last.end});
+      return;
+    }
+    diverge();  // a prefix of them only
+  }
+  close_run();
+  if (!calls_now_.calls.empty()) std::swap(last_calls_, calls_now_), have_last_ = true;  // it made the last run
+}
+
 void QuadBufferLines::end_subpass() {
-  if (cur_ >= 0) close_run();
+  if (cur_ >= 0) close_quad();
   cur_ = -1;
 }
 
@@ -52,6 +88,18 @@ void QuadBufferLines::on_buffer_reads(const uint64_t* addresses, uint32_t count,
   // Reads outside a quad (none in render passes) stay unaddressed: the pass then keeps the footprint rule.
   if (cur_ < 0 || bytes == 0 || count == 0) return;
   buffer_addressed_bytes += uint64_t(count) * bytes;
+  if (matching_) {
+    if (matched_ < last_calls_.calls.size() && last_calls_.same(matched_, addresses, count, bytes)) {
+      ++matched_;
+      return;
+    }
+    diverge();
+  }
+  calls_now_.add(addresses, count, bytes);
+  add_reads(addresses, count, bytes);
+}
+
+void QuadBufferLines::add_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
   if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0), seen_pos_.assign(kSeen, 0);
   const uint32_t quad = uint32_t(cur_);
   if (buffer_runs.empty() || buffer_runs.back().quad != quad || buffer_runs.back().begin != quad_begin_)

@@ -4,6 +4,7 @@
 // one line size are equal, and collecting them once per model cost the fast fidelity most of its frame.
 #pragma once
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <vector>
@@ -41,8 +42,39 @@ class QuadBufferLines {
   uint64_t buffer_addressed_bytes = 0;  // bytes reported with an address (all quads; reads outside one: none)
 
  private:
+  struct Call {
+    uint32_t begin, count, bytes;  // its addresses: [begin, begin + count) of its list
+  };
+  // A quad's reads as calls (addresses, count, bytes), in order.
+  struct Calls {
+    std::vector<Call> calls;
+    std::vector<uint64_t> addresses;
+    void clear() { calls.clear(), addresses.clear(); }
+    void add(const uint64_t* a, uint32_t count, uint32_t bytes) {
+      calls.push_back({uint32_t(addresses.size()), count, bytes});
+      addresses.insert(addresses.end(), a, a + count);
+    }
+    bool same(size_t i, const uint64_t* a, uint32_t count, uint32_t bytes) const {
+      const Call& c = calls[i];
+      return c.count == count && c.bytes == bytes && addresses[c.begin] == a[0] &&
+             !std::memcmp(addresses.data() + c.begin, a, size_t(count) * sizeof(uint64_t));
+    }
+  };
+  void add_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes);
+  void start_quad();
+  void close_quad();
+  void diverge();
   void close_run();
   int shift_ = 6;
+  // A quad's lines are a function of its calls alone (from an empty list), so a quad whose calls equal
+  // those of the quad that made the last run has that run's lines: `last_calls_` are that quad's calls,
+  // and while the open quad's calls match them (`matched_` so far) nothing else is done. At the first
+  // call that differs the matched ones are added for real, then the quad goes on as any other, its
+  // calls kept in `calls_now_` to compare the next quads with.
+  Calls last_calls_, calls_now_;
+  bool have_last_ = false;  // last_calls_ made buffer_runs.back()
+  bool matching_ = false;
+  uint32_t matched_ = 0;
   int32_t cur_ = -1;
   size_t quad_begin_ = 0;  // the current quad's first entry in buffer_line
   // The current quad's buffer lines so far (open addressing, entries valid when their stamp is the quad's).
@@ -61,9 +93,6 @@ class QuadBufferLines {
   uint32_t prev_begin_ = 0, prev_len_ = 0, hashed_ = 0;
   // The quad's first calls (each lane repeats the first lane's calls): a call equal to one of them, while
   // every kept line is still in the hash, adds no line (each line of that call was kept or found then).
-  struct Call {
-    uint32_t begin, count, bytes;
-  };
   static constexpr uint32_t kCalls = 8, kCallAddresses = 256;
   Call calls_[kCalls];
   uint32_t call_count_ = 0;

@@ -2,6 +2,8 @@
 // wide while they fit, 64 bits from the first line that does not, with repeats of one line collapsed.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "arch/config.h"
 #include "arch/buffer_lines.h"
 #include "arch/fragments.h"
@@ -148,6 +150,86 @@ TEST(ArchStreams, BufferLinesOncePerQuadAndRepeatedListsShareOneRange) {
   s.begin(g, 0, 0, 6, 0);
   EXPECT_TRUE(s.buffer_lines().buffer_runs.empty());
   EXPECT_TRUE(s.buffer_lines().buffer_line.empty());
+}
+
+// A quad whose calls (addresses, count, bytes) equal those of the quad that made the last run shares that
+// run's range without its lines being looked at; a quad whose calls differ (a prefix, one more call, the
+// same calls in another order) gets its lines as any other. Lines of 64 B: L = base's line.
+TEST(ArchStreams, QuadsWithTheLastRunsCallsShareItsRange) {
+  QuadBufferLines b;
+  b.begin(6);
+  const uint64_t base = 1ull << 32, L = 1ull << 26;
+  const uint64_t A[] = {base, base + 64}, B[] = {base + 128}, C[] = {base + 192};  // lines L, L+1 | L+2 | L+3
+  auto calls = [&](std::initializer_list<char> which) {
+    for (char w : which) {
+      if (w == 'A') b.on_buffer_reads(A, 2, 4);
+      if (w == 'B') b.on_buffer_reads(B, 1, 4);
+      if (w == 'C') b.on_buffer_reads(C, 1, 4);
+    }
+  };
+  b.on_quad(0), calls({'A', 'B'});       // L, L+1, L+2
+  b.on_quad(1), calls({'A', 'B'});       // the same calls: quad 0's range
+  b.on_quad(2), calls({'A'});            // a prefix: L, L+1 stored anew
+  b.on_quad(3), calls({'A', 'C'});       // one call more than quad 2: L, L+1, L+3
+  b.on_quad(4), calls({'A', 'C', 'B'});  // L, L+1, L+3, L+2
+  b.on_quad(5);                          // no reads: no run, quad 4's calls stay the last run's
+  b.on_quad(-1);                         // rejected by early Z
+  b.on_quad(6), calls({'A', 'C', 'B'});  // quad 4's range
+  b.end_subpass();
+  b.on_quad(7), calls({'A', 'C', 'B'});  // the next subpass: still quad 4's range
+  b.on_quad(8), calls({'B', 'A'});       // another order: L+2, L, L+1
+  b.end_subpass();
+  const std::vector<std::vector<uint64_t>> want = {
+      {L, L + 1, L + 2}, {L, L + 1, L + 2}, {L, L + 1}, {L, L + 1, L + 3}, {L, L + 1, L + 3, L + 2}, {},
+      {L, L + 1, L + 3, L + 2}, {L, L + 1, L + 3, L + 2}, {L + 2, L, L + 1}};
+  std::vector<std::vector<uint64_t>> got(want.size());
+  b.for_each_buffer_line([&](uint32_t q, uint64_t line) { got.at(q).push_back(line); });
+  EXPECT_EQ(got, want);
+  ASSERT_EQ(b.buffer_runs.size(), 8u);  // quads 0-4 and 6-8
+  EXPECT_EQ(b.buffer_line.size(), 3u + 2 + 3 + 4 + 3);  // quads 0, 2, 3, 4 and 8 stored
+  EXPECT_EQ(b.buffer_runs[1].begin, b.buffer_runs[0].begin);
+  EXPECT_EQ(b.buffer_runs[5].begin, b.buffer_runs[4].begin);  // quad 6 on quad 4's lines
+  EXPECT_EQ(b.buffer_runs[6].begin, b.buffer_runs[4].begin);  // quad 7 too
+  // Bytes with an address: A 2 x 4, B and C 4 each; quads 0, 1: 12; 2: 8; 3: 12; 4, 6, 7: 16; 8: 12.
+  EXPECT_EQ(b.buffer_addressed_bytes, 104u);
+}
+
+// Against the definition on random quads of calls drawn from a few (so that quads repeat their
+// neighbours' calls, whole or in part): each quad's distinct lines in first-read order, and a quad whose
+// lines equal the previous run's shares its range.
+TEST(ArchStreams, BufferLinesOfRandomQuadsAreTheirDistinctLinesInReadOrder) {
+  const uint64_t base = 1ull << 32;
+  std::vector<std::vector<uint64_t>> pool(6);
+  uint64_t state = 12345;
+  auto next = [&] { return state = state * 6364136223846793005ull + 1442695040888963407ull, state >> 33; };
+  for (auto& c : pool)
+    for (uint64_t k = 1 + next() % 12; k > 0; --k) c.push_back(base + 4 * (next() % 200));
+  QuadBufferLines b;
+  b.begin(6);
+  std::vector<std::vector<uint64_t>> want;
+  for (int32_t q = 0; q < 400; ++q) {
+    b.on_quad(q);
+    std::vector<uint64_t> lines;
+    // Mostly the previous quad's calls again, sometimes one changed, added or dropped.
+    const uint64_t n = q % 7 == 3 ? 0 : 1 + next() % 4;
+    for (uint64_t i = 0; i < n; ++i) {
+      const std::vector<uint64_t>& c = pool[next() % 3 == 0 ? next() % pool.size() : i % pool.size()];
+      b.on_buffer_reads(c.data(), uint32_t(c.size()), 8);
+      for (uint64_t a : c)
+        for (uint64_t line = a >> 6; line <= (a + 7) >> 6; ++line)
+          if (std::find(lines.begin(), lines.end(), line) == lines.end()) lines.push_back(line);
+    }
+    want.push_back(lines);
+    if (q % 50 == 49) b.end_subpass();
+  }
+  b.end_subpass();
+  std::vector<std::vector<uint64_t>> got(want.size());
+  b.for_each_buffer_line([&](uint32_t q, uint64_t line) { got.at(q).push_back(line); });
+  EXPECT_EQ(got, want);
+  for (size_t r = 1; r < b.buffer_runs.size(); ++r) {
+    const auto& [q0, q1] = std::pair(b.buffer_runs[r - 1].quad, b.buffer_runs[r].quad);
+    EXPECT_EQ(want[q0] == want[q1], b.buffer_runs[r].begin == b.buffer_runs[r - 1].begin) << r;
+  }
 }
 
 namespace {
