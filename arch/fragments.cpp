@@ -35,6 +35,12 @@ void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int
   wide_lines.clear();
   wide = false;
   last_quad.assign(size_t(kSide) * kSide, -1);
+  // Each quad column's and row's cost tile and work block (CostGrid::domain_key without its divisions).
+  for (uint32_t i = 0; i < kSide / 2; ++i) {
+    const uint32_t x = tx0 + 2 * i, y = ty0 + 2 * i;
+    col_tile_[i] = x / grid.tile_w, col_block_[i] = x / grid.block_px;
+    row_tile_[i] = (y / grid.tile_h) * grid.tiles_x, row_block_[i] = y / grid.block_px;
+  }
   own_buffers_.begin(line_shift);
   buffers_ = &own_buffers_;
 }
@@ -59,41 +65,37 @@ void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
   close_quad(c);
   // The quads' numbers are their places in `quads` (early-Z rejected ones too), as in every sink of the tile.
   if (wants_buffer_reads) buffers_->on_quad(e.live == 0 ? -1 : int32_t(quads.size()));
+  const int32_t self = int32_t(quads.size());
+  // Written in place: a record built on the stack and copied in was read back in wider loads than its
+  // fields' stores (a store-forwarding stall per quad).
+  QuadRec& q = quads.emplace_back();
+  q.x = uint16_t(e.x_px), q.y = uint16_t(e.y_px);
+  q.covered = uint8_t(e.covered);
+  q.flags = uint8_t(e.flags);
+  q.nearest = e.nearest, q.farthest = e.farthest;
+  q.epoch = epoch_;
+  q.line_begin = q.line_end = uint32_t(line_count());
   if (e.live == 0) {
     // Rejected by early Z: kept only for depth bounds (LRZ), never shaded, no reads follow.
-    QuadRec q;
-    q.x = uint16_t(e.x_px), q.y = uint16_t(e.y_px);
-    q.covered = uint8_t(e.covered);
-    q.flags = uint8_t(e.flags);
-    q.nearest = e.nearest, q.farthest = e.farthest;
-    q.epoch = epoch_;
     q.domain = ~0u;
-    q.line_begin = q.line_end = uint32_t(line_count());
-    quads.push_back(q);
     cur_ = -1;
     return;
   }
-  const uint64_t key = grid_->domain_key(e.x_px, e.y_px);
+  // A quad always lies inside one raster tile (tiles are even-sized and quads start on even pixels).
+  const uint32_t lx = e.x_px - x0, ly = e.y_px - y0;
+  const uint64_t key = lx < kSide && ly < kSide ? uint64_t(row_tile_[ly / 2] + col_tile_[lx / 2]) << 32 |
+                                                      uint64_t(row_block_[ly / 2]) << 16 | col_block_[lx / 2]
+                                                : grid_->domain_key(e.x_px, e.y_px);
   if (key != last_key_) {
     uint32_t d = 0;
     while (d < domains.size() && domains[d].key != key) ++d;
     if (d == domains.size()) domains.push_back({key, 0});
     last_key_ = key, last_domain_ = d;
   }
-  QuadRec q;
   q.domain = last_domain_;
   q.seq = domains[last_domain_].quads++;
-  q.epoch = epoch_;
-  q.line_begin = q.line_end = uint32_t(line_count());
-  q.x = uint16_t(e.x_px), q.y = uint16_t(e.y_px);
   q.live = uint8_t(e.live);
-  q.covered = uint8_t(e.covered);
-  q.flags = uint8_t(e.flags);
-  q.nearest = e.nearest, q.farthest = e.farthest;
-  const int32_t self = int32_t(quads.size());
   const bool opaque = e.flags & QuadEvent::kOpaque;
-  // A quad always lies inside one raster tile (tiles are even-sized and quads start on even pixels).
-  const uint32_t lx = e.x_px - x0, ly = e.y_px - y0;
   for (uint32_t lane = 0; lane < 4; ++lane) {
     if (!((e.live >> lane) & 1)) continue;
     const uint32_t px = lx + (lane & 1), py = ly + (lane >> 1);
@@ -107,7 +109,6 @@ void QuadStreamSink::on_quad(const QuadEvent& e, const Counters& c) {
     }
     last = self;
   }
-  quads.push_back(q);
   cur_ = self;
   last_line_ = ~0ull;
 }

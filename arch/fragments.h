@@ -119,6 +119,8 @@ class QuadStreamSink final : public TexelSink {
   uint64_t snap_lights_ = 0, snap_blend_ = 0, snap_buffer_ = 0;
   uint64_t last_key_ = ~0ull;
   uint32_t last_domain_ = 0;
+  uint32_t col_tile_[kSide / 2] = {}, col_block_[kSide / 2] = {};  // per quad column of the raster tile
+  uint32_t row_tile_[kSide / 2] = {}, row_block_[kSide / 2] = {};  // per quad row (row_tile_: times tiles_x)
   QuadBufferLines own_buffers_;
   QuadBufferLines* buffers_ = &own_buffers_;
 };
