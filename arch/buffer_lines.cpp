@@ -53,15 +53,27 @@ void QuadBufferLines::start_quad() {
   if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
 }
 
-// The open quad's calls so far equal the last run's quad's first `matched_`: they are added for real now.
+// The open quad's calls so far equal the first `matched_` of the quad that made the last run, so its lines
+// so far are the first lines those calls gave that run: copied, they are the quad's kept lines, a prefix
+// of the previous run's (the state start_quad sets up: the hash is filled from the kept lines when a
+// look-up needs it; the calls seen are only a short cut and start empty).
 void QuadBufferLines::diverge() {
   matching_ = false;
   start_quad();
+  if (matched_ == 0) return;
+  const BufferRun last = buffer_runs.back();
+  const uint32_t n = last_calls_.lines_after[matched_ - 1];
+  if (buffer_line.capacity() - buffer_line.size() < n)
+    buffer_line.reserve(std::max<size_t>(2 * buffer_line.capacity(), buffer_line.size() + n + 4096));
+  const size_t at = buffer_line.size();
+  buffer_line.resize(at + n);
+  std::memcpy(buffer_line.data() + at, buffer_line.data() + last.begin, size_t(n) * sizeof(uint64_t));
+  buffer_runs.push_back({uint32_t(cur_), uint32_t(at), uint32_t(at + n)});
   for (uint32_t i = 0; i < matched_; ++i) {
     const Call& c = last_calls_.calls[i];
     calls_now_.add(last_calls_.addresses.data() + c.begin, c.count, c.bytes);
+    calls_now_.lines_after.push_back(last_calls_.lines_after[i]);
   }
-  for (const Call& c : calls_now_.calls) add_reads(calls_now_.addresses.data() + c.begin, c.count, c.bytes);
 }
 
 void QuadBufferLines::close_quad() {
@@ -97,6 +109,7 @@ void QuadBufferLines::on_buffer_reads(const uint64_t* addresses, uint32_t count,
   }
   calls_now_.add(addresses, count, bytes);
   add_reads(addresses, count, bytes);
+  calls_now_.lines_after.push_back(uint32_t(buffer_line.size() - quad_begin_));
 }
 
 void QuadBufferLines::add_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {

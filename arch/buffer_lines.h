@@ -49,7 +49,8 @@ class QuadBufferLines {
   struct Calls {
     std::vector<Call> calls;
     std::vector<uint64_t> addresses;
-    void clear() { calls.clear(), addresses.clear(); }
+    std::vector<uint32_t> lines_after;  // the quad's lines after each call
+    void clear() { calls.clear(), addresses.clear(), lines_after.clear(); }
     void add(const uint64_t* a, uint32_t count, uint32_t bytes) {
       calls.push_back({uint32_t(addresses.size()), count, bytes});
       addresses.insert(addresses.end(), a, a + count);
@@ -69,8 +70,8 @@ class QuadBufferLines {
   // A quad's lines are a function of its calls alone (from an empty list), so a quad whose calls equal
   // those of the quad that made the last run has that run's lines: `last_calls_` are that quad's calls,
   // and while the open quad's calls match them (`matched_` so far) nothing else is done. At the first
-  // call that differs the matched ones are added for real, then the quad goes on as any other, its
-  // calls kept in `calls_now_` to compare the next quads with.
+  // call that differs, the lines those calls gave the last run (a prefix of its lines) are copied in,
+  // then the quad goes on as any other, its calls kept in `calls_now_` to compare the next quads with.
   Calls last_calls_, calls_now_;
   bool have_last_ = false;  // last_calls_ made buffer_runs.back()
   bool matching_ = false;
