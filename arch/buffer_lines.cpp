@@ -49,7 +49,6 @@ void QuadBufferLines::start_quad() {
   track_ = !buffer_runs.empty();
   if (track_) prev_begin_ = buffer_runs.back().begin, prev_len_ = buffer_runs.back().end - buffer_runs.back().begin;
   call_count_ = 0;
-  call_addresses_.clear();
   if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
 }
 
@@ -125,14 +124,12 @@ void QuadBufferLines::add_reads(const uint64_t* addresses, uint32_t count, uint3
   if (n < kSeen / 2) {
     for (uint32_t c = 0; c < call_count_; ++c) {
       const Call& k = calls_[c];
-      if (k.count == count && k.bytes == bytes && call_addresses_[k.begin] == addresses[0] &&
-          !std::memcmp(call_addresses_.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
+      if (k.count == count && k.bytes == bytes && calls_now_.addresses[k.begin] == addresses[0] &&
+          !std::memcmp(calls_now_.addresses.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
         return;
     }
-    if (call_count_ < kCalls && count <= kCallAddresses) {
-      calls_[call_count_++] = {uint32_t(call_addresses_.size()), count, bytes};
-      call_addresses_.insert(call_addresses_.end(), addresses, addresses + count);
-    }
+    // This call is the last of calls_now_ (on_buffer_reads added it): the short cut reads its copy there.
+    if (call_count_ < kCalls && count <= kCallAddresses) calls_[call_count_++] = {calls_now_.calls.back().begin, count, bytes};
   }
   for (uint32_t i = 0; i < count; ++i) {
     const uint64_t first = addresses[i] >> shift_, last = (addresses[i] + bytes - 1) >> shift_;

@@ -95,9 +95,8 @@ class QuadBufferLines {
   // The quad's first calls (each lane repeats the first lane's calls): a call equal to one of them, while
   // every kept line is still in the hash, adds no line (each line of that call was kept or found then).
   static constexpr uint32_t kCalls = 8, kCallAddresses = 256;
-  Call calls_[kCalls];
+  Call calls_[kCalls];  // their addresses in calls_now_
   uint32_t call_count_ = 0;
-  std::vector<uint64_t> call_addresses_;
 };
 
 // The lists of one run's render passes, per (raster tile, line size), for the quad sinks of every model
