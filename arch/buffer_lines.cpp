@@ -14,6 +14,8 @@ void QuadBufferLines::begin(int line_shift) {
   buffer_line.clear();
   buffer_addressed_bytes = 0;
   quad_begin_ = 0;
+  have_last_ = matching_ = false;
+  last_calls_.clear(), calls_now_.clear();
 }
 
 // The closing quad's lines, when they equal the previous run's, become a reference to that run's range.
@@ -31,20 +33,65 @@ void QuadBufferLines::close_run() {
 }
 
 void QuadBufferLines::on_quad(int32_t quad) {
-  if (cur_ >= 0) close_run();
+  if (cur_ >= 0) close_quad();
   cur_ = quad;
+  matched_ = 0;
+  calls_now_.clear();
+  matching_ = have_last_;
+  if (!matching_) start_quad();
+}
+
+// The open quad's look-up state, from an empty list (quad_begin_ is where its lines will start).
+void QuadBufferLines::start_quad() {
   quad_begin_ = buffer_line.size();
   replay_ = 0;
   hashed_ = 0;
   track_ = !buffer_runs.empty();
   if (track_) prev_begin_ = buffer_runs.back().begin, prev_len_ = buffer_runs.back().end - buffer_runs.back().begin;
   call_count_ = 0;
-  call_addresses_.clear();
   if (++stamp_ == 0) std::fill(seen_stamp_.begin(), seen_stamp_.end(), 0u), stamp_ = 1;
 }
 
+// The open quad's calls so far equal the first `matched_` of the quad that made the last run, so its lines
+// so far are the first lines those calls gave that run: copied, they are the quad's kept lines, a prefix
+// of the previous run's (the state start_quad sets up: the hash is filled from the kept lines when a
+// look-up needs it; the calls seen are only a short cut and start empty).
+void QuadBufferLines::diverge() {
+  matching_ = false;
+  start_quad();
+  if (matched_ == 0) return;
+  const BufferRun last = buffer_runs.back();
+  const uint32_t n = last_calls_.lines_after[matched_ - 1];
+  if (buffer_line.capacity() - buffer_line.size() < n)
+    buffer_line.reserve(std::max<size_t>(2 * buffer_line.capacity(), buffer_line.size() + n + 4096));
+  const size_t at = buffer_line.size();
+  buffer_line.resize(at + n);
+  std::memcpy(buffer_line.data() + at, buffer_line.data() + last.begin, size_t(n) * sizeof(uint64_t));
+  buffer_runs.push_back({uint32_t(cur_), uint32_t(at), uint32_t(at + n)});
+  for (uint32_t i = 0; i < matched_; ++i) {
+    const Call& c = last_calls_.calls[i];
+    calls_now_.add(last_calls_.addresses.data() + c.begin, c.count, c.bytes);
+    calls_now_.lines_after.push_back(last_calls_.lines_after[i]);
+  }
+}
+
+void QuadBufferLines::close_quad() {
+  if (matching_) {
+    if (matched_ == 0) return;  // no reads: no run
+    if (matched_ == last_calls_.calls.size()) {
+      // The same calls: the same lines, so the range of the last run (as close_run would find).
+      const BufferRun last = buffer_runs.back();
+      buffer_runs.push_back({uint32_t(cur_), last.begin, last.end});
+      return;
+    }
+    diverge();  // a prefix of them only
+  }
+  close_run();
+  if (!calls_now_.calls.empty()) std::swap(last_calls_, calls_now_), have_last_ = true;  // it made the last run
+}
+
 void QuadBufferLines::end_subpass() {
-  if (cur_ >= 0) close_run();
+  if (cur_ >= 0) close_quad();
   cur_ = -1;
 }
 
@@ -52,6 +99,19 @@ void QuadBufferLines::on_buffer_reads(const uint64_t* addresses, uint32_t count,
   // Reads outside a quad (none in render passes) stay unaddressed: the pass then keeps the footprint rule.
   if (cur_ < 0 || bytes == 0 || count == 0) return;
   buffer_addressed_bytes += uint64_t(count) * bytes;
+  if (matching_) {
+    if (matched_ < last_calls_.calls.size() && last_calls_.same(matched_, addresses, count, bytes)) {
+      ++matched_;
+      return;
+    }
+    diverge();
+  }
+  calls_now_.add(addresses, count, bytes);
+  add_reads(addresses, count, bytes);
+  calls_now_.lines_after.push_back(uint32_t(buffer_line.size() - quad_begin_));
+}
+
+void QuadBufferLines::add_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
   if (seen_line_.empty()) seen_line_.assign(kSeen, 0), seen_stamp_.assign(kSeen, 0), seen_pos_.assign(kSeen, 0);
   const uint32_t quad = uint32_t(cur_);
   if (buffer_runs.empty() || buffer_runs.back().quad != quad || buffer_runs.back().begin != quad_begin_)
@@ -64,14 +124,12 @@ void QuadBufferLines::on_buffer_reads(const uint64_t* addresses, uint32_t count,
   if (n < kSeen / 2) {
     for (uint32_t c = 0; c < call_count_; ++c) {
       const Call& k = calls_[c];
-      if (k.count == count && k.bytes == bytes && call_addresses_[k.begin] == addresses[0] &&
-          !std::memcmp(call_addresses_.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
+      if (k.count == count && k.bytes == bytes && calls_now_.addresses[k.begin] == addresses[0] &&
+          !std::memcmp(calls_now_.addresses.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
         return;
     }
-    if (call_count_ < kCalls && count <= kCallAddresses) {
-      calls_[call_count_++] = {uint32_t(call_addresses_.size()), count, bytes};
-      call_addresses_.insert(call_addresses_.end(), addresses, addresses + count);
-    }
+    // This call is the last of calls_now_ (on_buffer_reads added it): the short cut reads its copy there.
+    if (call_count_ < kCalls && count <= kCallAddresses) calls_[call_count_++] = {calls_now_.calls.back().begin, count, bytes};
   }
   for (uint32_t i = 0; i < count; ++i) {
     const uint64_t first = addresses[i] >> shift_, last = (addresses[i] + bytes - 1) >> shift_;
