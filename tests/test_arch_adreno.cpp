@@ -157,13 +157,18 @@ struct Fetched {
   std::string mode;
 };
 
-Fetched refetch_run(const std::string& fidelity, const std::string& geometry_mode, uint32_t l2_bytes) {
-  const ArchConfig cfg = load_arch_text(
+// adreno-740-like with 32x32 fixed bins in one pipe, no compression, the given fidelity and geometry.mode,
+// and `extra` TOML appended (the refetch tests' L2 size).
+ArchConfig two_bin_config(const std::string& fidelity, const std::string& geometry_mode, const std::string& extra = "") {
+  return load_arch_text(
       "[preset]\ninherits = \"adreno-740-like\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
           "\"\n[compression]\ncolour = \"none\"\ndepth = \"none\"\n[tile]\nsizing = \"fixed\"\nwidth_px = 32\nheight_px = 32\n"
-          "[gmem]\nvsc_pipes = 1\nsysmem_autotune = false\n[geometry]\nmode = \"" + geometry_mode + "\"\n[cache]\nl2_bytes = " +
-          std::to_string(l2_bytes) + "\n",
+          "[gmem]\nvsc_pipes = 1\nsysmem_autotune = false\n[geometry]\nmode = \"" + geometry_mode + "\"\n" + extra,
       "test.toml");
+}
+
+Fetched refetch_run(const std::string& fidelity, const std::string& geometry_mode, uint32_t l2_bytes) {
+  const ArchConfig cfg = two_bin_config(fidelity, geometry_mode, "[cache]\nl2_bytes = " + std::to_string(l2_bytes) + "\n");
   EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
   EXPECT_EQ(cfg.i("cache.l2_ways"), 16);
   EXPECT_EQ(cfg.i("geometry.vertex_cache_entries"), 32);
@@ -261,11 +266,7 @@ struct Reshaded {
 };
 
 Reshaded strip_run(const std::string& fidelity, const std::string& geometry_mode, bool degenerate) {
-  const ArchConfig cfg = load_arch_text(
-      "[preset]\ninherits = \"adreno-740-like\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
-          "\"\n[compression]\ncolour = \"none\"\ndepth = \"none\"\n[tile]\nsizing = \"fixed\"\nwidth_px = 32\nheight_px = 32\n"
-          "[gmem]\nvsc_pipes = 1\nsysmem_autotune = false\n[geometry]\nmode = \"" + geometry_mode + "\"\n",
-      "test.toml");
+  const ArchConfig cfg = two_bin_config(fidelity, geometry_mode);
   EXPECT_EQ(cfg.i("core.shader_cores") * cfg.i("core.fp32_fma_per_clk"), 1536);
   EXPECT_EQ(cfg.i("geometry.vertex_cache_entries"), 32);
   test::ObservedModel om(cfg);
