@@ -481,10 +481,10 @@ void TileTextureCache::on_texels(const uint64_t* addresses, uint32_t count, uint
 TileTextureFootprint::TileTextureFootprint(uint64_t bytes, uint32_t line_bytes, uint32_t ways)
     : shift_(std::countr_zero(std::bit_floor(line_bytes))),
       ways_(std::max(1u, ways)),
-      mask_(std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_)) - 1),
-      slots_((mask_ + 1) * ways_, ~0ull) {}
+      mask_(std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_)) - 1) {}
 
 void TileTextureFootprint::on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) {
+  if (slots_.empty()) slots_.assign((mask_ + 1) * ways_, ~0ull);
   bytes_read += uint64_t(count) * texel_bytes;
   stats.accesses += count;
   uint32_t misses = 0;
@@ -1163,8 +1163,12 @@ void previous_accesses(std::span<const uint64_t> lines, std::vector<uint32_t, Bi
   });
   std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> prev_in_run(n);
   tbb::parallel_for(size_t(0), kParts, [&](size_t p) {
-    // Open addressing (key line + 1, 0 = empty; line -> its latest position), grown at half load.
-    std::vector<std::pair<uint64_t, uint32_t>> last(1024, {0, 0});
+    // Open addressing (key line + 1, 0 = empty; line -> its latest position), grown at half load. At
+    // most 1024 slots to start, fewer for a small part (a part holds no more distinct lines than
+    // accesses): 64 fixed tables of 16 KiB were zero-filled for every pass, most of them for a few lines.
+    const size_t count = part_begin[p + 1] - part_begin[p];
+    if (count == 0) return;
+    std::vector<std::pair<uint64_t, uint32_t>> last(std::min<size_t>(1024, std::bit_ceil(2 * count + 2)), {0, 0});
     size_t used = 0;
     auto slot = [&](uint64_t key) -> std::pair<uint64_t, uint32_t>& {
       const uint64_t mask = last.size() - 1;

@@ -134,7 +134,9 @@ class TileTextureFootprint final : public TileTexture {
   uint32_t ways_;
   uint64_t mask_;
   uint64_t last_line_ = ~0ull;
-  std::vector<uint64_t> slots_;  // per set its ways, most recent first
+  // Per set its ways, most recent first; made on the first texel (a chunk costed from recorded fast
+  // inputs sees none, and a fill of ~0 per chunk was a page-fault cost of the re-cost).
+  std::vector<uint64_t> slots_;
 };
 
 // ---- compression ----

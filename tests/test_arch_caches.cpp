@@ -158,6 +158,22 @@ TEST(ArchFidelity, L2TableByHand) {
   EXPECT_TRUE(same(arch::make_l2_table({&wide}, {C, C, 4000000}, textures), (std::vector<arch::L2Row>{{5, C, 1}, {5, 4000000, 1}, {7, C, 1}})));
 }
 
+// Two sweeps over the same N distinct lines: the first N accesses are cold, each of the second N has
+// the other N - 1 lines between it and its previous access, so distance N - 1. N = 300 keeps every
+// hash part's table at its small starting size; N = 40,000 puts about 625 lines in each of the 64
+// parts, so their tables start at 1,024 slots and grow.
+TEST(ArchFidelity, StackDistancesOfTwoSweepsByHand) {
+  const uint32_t C = arch::kColdDistance;
+  for (const uint32_t n : {1u, 300u, 40000u}) {
+    std::vector<uint64_t> stream;
+    for (int sweep = 0; sweep < 2; ++sweep)
+      for (uint64_t l = 0; l < n; ++l) stream.push_back(7 * l + 3);
+    std::vector<uint32_t> want(n, C);
+    want.resize(2 * size_t(n), n - 1);
+    EXPECT_EQ(arch::stack_distances(stream), want) << n << " lines";
+  }
+}
+
 // LRU stack distances by hand: A B A C B A -> cold, cold, 1 (B), cold, 2 (A, C), 2 (C, B); a line
 // used again at once has distance 0.
 TEST(ArchFidelity, StackDistancesByHand) {
