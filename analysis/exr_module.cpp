@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <exception>
+#include <vector>
 
 #include "exr_module.h"
 
@@ -35,14 +36,33 @@ extern "C" __attribute__((visibility("default"))) int tessera_exr_write(const ch
     header.compression() = Imf::PIZ_COMPRESSION;
     const Imf::PixelType type = img->half ? Imf::HALF : Imf::FLOAT;
     const size_t bytes = img->half ? sizeof(uint16_t) : sizeof(float);
+    for (size_t c = 0; c < img->channels; ++c) header.channels().insert(img->names[c], Imf::Channel(type));
+    Imf::OutputFile file(path, header);
+    if (img->fill) {
+      // Strip by strip: each strip's buffers are a frame buffer over rows [y0, y1) only. OpenEXR gathers
+      // the rows into the same line blocks whatever the calls, so the file is the one-call file.
+      const uint32_t strip = std::max<uint32_t>(1, img->strip_rows);
+      std::vector<std::vector<char>> buffers(img->channels, std::vector<char>(size_t(strip) * img->width * bytes));
+      std::vector<void*> planes;
+      for (auto& b : buffers) planes.push_back(b.data());
+      for (uint32_t y0 = 0; y0 < img->height; y0 += strip) {
+        const uint32_t y1 = std::min(img->height, y0 + strip);
+        img->fill(img->fill_context, y0, y1, planes.data());
+        const Imath::Box2i rows(Imath::V2i(0, int(y0)), Imath::V2i(int(img->width) - 1, int(y1) - 1));
+        Imf::FrameBuffer fb;
+        for (size_t c = 0; c < img->channels; ++c)
+          fb.insert(img->names[c], Imf::Slice::Make(type, planes[c], rows, bytes, bytes * img->width));
+        file.setFrameBuffer(fb);
+        file.writePixels(int(y1 - y0));
+      }
+      return 0;
+    }
     Imf::FrameBuffer fb;
     for (size_t c = 0; c < img->channels; ++c) {
-      header.channels().insert(img->names[c], Imf::Channel(type));
       // OpenEXR's Slice takes a non-const pointer but only reads it when writing a file.
       char* base = static_cast<char*>(const_cast<void*>(img->planes[c]));
       fb.insert(img->names[c], Imf::Slice(type, base, bytes, bytes * img->width));
     }
-    Imf::OutputFile file(path, header);
     file.setFrameBuffer(fb);
     file.writePixels(int(img->height));
     return 0;

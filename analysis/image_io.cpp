@@ -104,6 +104,48 @@ void write_exr(const std::string& path, const ExrImage& img, ExrPixel type) {
   if (write(path.c_str(), &w, &error) != 0) throw InputError(what + error);
 }
 
+// Rows a strip: eight of PIZ's 32-row line blocks, so OpenEXR's pool has blocks to share within a strip;
+// about 4 MB of RGBA halves at 1920 wide, where the whole-image planes were 16.6 MB of fresh memory.
+constexpr uint32_t kExrStripRows = 256;
+
+void write_exr_strips(const std::string& path, uint32_t width, uint32_t height, const std::vector<std::string>& names,
+                      ExrPixel type, const std::function<void(uint32_t y0, uint32_t y1, void* const* planes)>& fill) {
+  const std::string what = "cannot write EXR '" + path + "': ";
+  if (width == 0 || height == 0 || width > INT_MAX || height > INT_MAX)
+    throw InputError(what + "image size " + std::to_string(width) + "x" + std::to_string(height));
+  std::set<std::string> seen;
+  for (const std::string& n : names)
+    if (n.empty() || !seen.insert(n).second) throw InputError(what + "empty or repeated channel name '" + n + "'");
+  if (names.empty()) throw InputError(what + "no channels");
+  static const ExrWriteFn write = exr_function<ExrWriteFn>("tessera_exr_write");
+  std::vector<const char*> cnames;
+  for (const std::string& n : names) cnames.push_back(n.c_str());
+  // The fill runs on this thread, inside the module's loop; an exception it throws is carried across.
+  struct Context {
+    const std::function<void(uint32_t, uint32_t, void* const*)>* fill;
+    std::exception_ptr error;
+  } ctx{&fill, nullptr};
+  ExrWrite w;
+  w.width = width, w.height = height, w.half = type == ExrPixel::Half;
+  w.channels = cnames.size(), w.names = cnames.data();
+  w.threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+  w.fill = [](void* c, uint32_t y0, uint32_t y1, void* const* planes) {
+    auto* x = static_cast<Context*>(c);
+    if (x->error) return;
+    try {
+      (*x->fill)(y0, y1, planes);
+    } catch (...) {
+      x->error = std::current_exception();
+    }
+  };
+  w.fill_context = &ctx;
+  w.strip_rows = kExrStripRows;
+  std::string error;
+  const int rc = write(path.c_str(), &w, &error);
+  if (ctx.error) std::rethrow_exception(ctx.error);
+  if (rc != 0) throw InputError(what + error);
+}
+
 ExrImage read_exr(const std::string& path) {
   static const ExrReadFn read = exr_function<ExrReadFn>("tessera_exr_read");
   ExrImage img;

@@ -2,6 +2,7 @@
 // Row 0 is the top row everywhere.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,11 @@ struct ExrImage {
 
 // Writes with PIZ compression (lossless wavelet; chosen for encode speed). Throws InputError naming the path on failure.
 void write_exr(const std::string& path, const ExrImage& img, ExrPixel type);
+// The same file as write_exr of an image with these channels, whose rows are made strip by strip:
+// fill(y0, y1, planes) writes rows [y0, y1) of channel c into planes[c] (row y0 first, width values a
+// row; uint16_t half bits for Half, float for Float). Only a strip of each channel is held at a time.
+void write_exr_strips(const std::string& path, uint32_t width, uint32_t height, const std::vector<std::string>& names,
+                      ExrPixel type, const std::function<void(uint32_t y0, uint32_t y1, void* const* planes)>& fill);
 // Reads every channel as float (for tests and tools). Throws InputError on failure.
 ExrImage read_exr(const std::string& path);
 

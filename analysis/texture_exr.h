@@ -3,6 +3,7 @@
 // write phase's parallel tasks; conversion gives exactly the values of a per-texel decode.
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "image_io.h"
@@ -28,6 +29,12 @@ bool same_texels(const TexelCopy& c, const Texture& t, uint32_t level = 0, uint3
 // `half`: as half bits (float_to_half of the decoded value). Formats whose channels are bytes or halves
 // take a table or the stored bits; the others decode texel by texel.
 ExrImage texels_to_exr(const TexelCopy& c, bool half);
+// The file write_exr(path, texels_to_exr(c, type == Half), type) writes, converted strip by strip
+// (write_exr_strips): no whole-image planes.
+void write_texels_exr(const std::string& path, const TexelCopy& c, ExrPixel type);
+// write_exr(path, texture_to_exr(t, level, layer, type == Half), type), strip by strip, reading the texels
+// in place when the texture has one sample.
+void write_texture_exr(const std::string& path, const Texture& t, ExrPixel type, uint32_t level = 0, uint32_t layer = 0);
 // The same without a copy (textures with one sample: the texels are read in place).
 ExrImage texture_to_exr(const Texture& t, uint32_t level = 0, uint32_t layer = 0, bool half = false);
 // The reference: texel by texel through Texture::load / decode_depth (what the capture did before).

@@ -2,6 +2,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -351,7 +352,7 @@ void RunReport::write_images() {
       }
   }
   if (!same)
-    writes.push_back([&hdr, path = frame_exr] { write_exr(path, texture_to_exr(hdr, 0, 0, true), ExrPixel::Half); });
+    writes.push_back([&hdr, path = frame_exr] { write_texture_exr(path, hdr, ExrPixel::Half); });
   writes.push_back([&disp, path = out_.file("frame.png")] { write_png(path, disp.width(), disp.height(), disp.data(0)); });
   for (const EffectReference& r : last_out_.references) {
     ExrImage img;
@@ -390,7 +391,7 @@ void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writ
       if (images[j].texels == images[i].texels && images[j].type == images[i].type) copies.push_back(paths[j]);
     if (images[i].texels.get() == frame_exr_texels && images[i].type == ExrPixel::Half) copies.push_back(frame_exr);
     writes.push_back([&c = images[i], path = paths[i], copies = std::move(copies)] {
-      write_exr(path, texels_to_exr(*c.texels, c.type == ExrPixel::Half), c.type);
+      write_texels_exr(path, *c.texels, c.type);
       for (const std::string& to : copies) copy_file(path, to);
     });
   }
@@ -401,13 +402,14 @@ void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writ
     if (p.kind != PassKind::Geometry || !p.pixels) continue;
     geometry.push_back(&p);
     writes.push_back([&p, path = out_.file("counters/" + p.name + ".exr")] {
-      ExrImage img;
-      img.width = p.pixels->width;
-      img.height = p.pixels->height;
-      img.names = {"rasterized", "depth_passed", "shaded"};
       const PixelCounts::Plane* src[3] = {&p.pixels->rasterized, &p.pixels->depth_passed, &p.pixels->shaded};
-      for (auto* s : src) img.planes.emplace_back(s->begin(), s->end());
-      write_exr(path, img, ExrPixel::Float);
+      const uint32_t w = p.pixels->width;
+      write_exr_strips(path, w, p.pixels->height, {"rasterized", "depth_passed", "shaded"}, ExrPixel::Float,
+                       [&](uint32_t y0, uint32_t y1, void* const* planes) {
+                         for (size_t c = 0; c < 3; ++c)
+                           std::copy(src[c]->begin() + ptrdiff_t(size_t(y0) * w), src[c]->begin() + ptrdiff_t(size_t(y1) * w),
+                                     static_cast<float*>(planes[c]));
+                       });
     });
   }
   writes.push_back([this, W, H, geometry = std::move(geometry), path = out_.file("overdraw.png")] {
