@@ -1,6 +1,8 @@
 #include "run_report.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <cstring>
@@ -58,9 +60,22 @@ nlohmann::json tiles_json(const std::string& arch, uint32_t width, uint32_t heig
 // the stored bits are copied (rows in parallel) and converted to EXR channels only when written, on the
 // write phase's parallel tasks. A capture whose bits equal an earlier one of the same texture view (a
 // depth buffer the next pass only tests against) shares that copy, and its file is a copy of that file.
+//
+// Each distinct copy's file is encoded as soon as it is copied, on a low-priority arena, so its encode
+// fills the cores the rest of the frame leaves idle (the models' serial end-of-pass work, the frame's
+// JSON) instead of waiting for the write phase; the write phase's other files join that arena and
+// wait for all of it. Only when the files are made changes: each is made from its own copy.
 class RunReport::Capture final : public PipelineObserver {
  public:
-  explicit Capture(Device& dev) : dev_(dev) {}
+  Capture(Device& dev, OutputDir& out) : dev_(dev), out_(out) {}
+  ~Capture() noexcept override {
+    // A run that failed mid-way lets the encodes finish before their copies go (errors dropped: the
+    // run's own error is the one reported).
+    try {
+      wait();
+    } catch (...) {
+    }
+  }
   bool enabled = false;
   struct Image {
     std::string name;  // <pass>.<attachment or storage texture>
@@ -68,8 +83,18 @@ class RunReport::Capture final : public PipelineObserver {
     ExrPixel type;
     ResourceId texture;
     uint32_t level, layer;
+    std::string path;  // targets/<name>.exr in the staging folder
+    bool encoded = false;  // this image's copy is encoded to `path` (the first capture of that copy)
   };
   std::vector<Image> images;
+  // Runs f on the encode arena (with the captures' encodes).
+  void run(std::function<void()> f) {
+    arena_.execute([&] { group_.run(std::move(f)); });
+  }
+  // Waits for everything run() and the captures started, helping on this thread; rethrows the first error.
+  void wait() {
+    arena_.execute([&] { group_.wait(); });
+  }
   double ms = 0.0;  // spent copying targets out, for host_ms.capture_targets
   void end_pass(const PassRecord& p) override {
     if (!enabled) return;
@@ -103,10 +128,16 @@ class RunReport::Capture final : public PipelineObserver {
         texels = e.texels;  // unchanged since that pass: no second copy
         break;
       }
-    if (!texels) texels = std::make_shared<const TexelCopy>(copy_texels(t, level, layer));
-    images.push_back({std::move(name), std::move(texels), pixel_type(t.format()), id, level, layer});
+    const bool fresh = !texels;
+    if (fresh) texels = std::make_shared<const TexelCopy>(copy_texels(t, level, layer));
+    std::string path = out_.file("targets/" + name + ".exr");
+    images.push_back({std::move(name), texels, pixel_type(t.format()), id, level, layer, path, fresh});
+    if (fresh) run([texels, type = images.back().type, path] { write_texels_exr(path, *texels, type); });
   }
   Device& dev_;
+  OutputDir& out_;
+  tbb::task_arena arena_{tbb::task_arena::automatic, 1, tbb::task_arena::priority::low};
+  tbb::task_group group_;
 };
 
 // An architecture model's pass-boundary work (begin_pass, and end_pass: the serial end-of-pass costing,
@@ -141,7 +172,7 @@ class RunReport::TimedModel final : public PipelineObserver {
 };
 
 RunReport::RunReport(Device& dev, OutputDir& out, const RunInfo& info)
-    : dev_(dev), out_(out), info_(info), capture_(std::make_unique<Capture>(dev)) {
+    : dev_(dev), out_(out), info_(info), capture_(std::make_unique<Capture>(dev, out)) {
   fanout_.add(capture_.get());
   fanout_.add(&buffer_lines_);
   dev_.set_observer(&fanout_);
@@ -370,30 +401,28 @@ void RunReport::write_images() {
     writes.push_back([img = std::move(img), path = out_.file("reference/" + r.effect + ".exr")] { write_exr(path, img, ExrPixel::Float); });
     host_ms_["reference." + r.effect] = r.host_ms;
   }
-  if (!info_.minimal_outputs) write_diagnostic_images(writes, same ? same->texels.get() : nullptr, frame_exr);
-  tbb::parallel_for(size_t(0), writes.size(), [&](size_t i) { writes[i](); });
+  std::vector<std::function<void()>> copies;
+  if (!info_.minimal_outputs) write_diagnostic_images(writes, copies, same ? same->texels.get() : nullptr, frame_exr);
+  // On the captures' arena, beside their encodes still running; the copies of finished files after.
+  for (auto& w : writes) capture_->run(std::move(w));
+  capture_->wait();
+  tbb::parallel_for(size_t(0), copies.size(), [&](size_t i) { copies[i](); });
 }
 
 // targets/, counters/ and overdraw.png (not in --outputs minimal); `writes` runs after this returns.
-void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writes, const TexelCopy* frame_exr_texels,
-                                        const std::string& frame_exr) {
+void RunReport::write_diagnostic_images(std::vector<std::function<void()>>& writes, std::vector<std::function<void()>>& copies,
+                                        const TexelCopy* frame_exr_texels, const std::string& frame_exr) {
   const uint32_t W = info_.width, H = info_.height;
-  // One encode per distinct copy; the captures that share it get a copy of its file.
+  // One encode per distinct copy (started when it was captured); the captures that share it get a
+  // copy of its file once it is written.
   const std::vector<Capture::Image>& images = capture_->images;
-  std::vector<std::string> paths;
-  for (const Capture::Image& c : images) paths.push_back(out_.file("targets/" + c.name + ".exr"));
   for (size_t i = 0; i < images.size(); ++i) {
-    bool first = true;
-    for (size_t j = 0; j < i && first; ++j) first = images[j].texels != images[i].texels || images[j].type != images[i].type;
-    if (!first) continue;
-    std::vector<std::string> copies;
+    if (!images[i].encoded) continue;
+    std::vector<std::string> to;
     for (size_t j = i + 1; j < images.size(); ++j)
-      if (images[j].texels == images[i].texels && images[j].type == images[i].type) copies.push_back(paths[j]);
-    if (images[i].texels.get() == frame_exr_texels && images[i].type == ExrPixel::Half) copies.push_back(frame_exr);
-    writes.push_back([&c = images[i], path = paths[i], copies = std::move(copies)] {
-      write_texels_exr(path, *c.texels, c.type);
-      for (const std::string& to : copies) copy_file(path, to);
-    });
+      if (images[j].texels == images[i].texels && images[j].type == images[i].type) to.push_back(images[j].path);
+    if (images[i].texels.get() == frame_exr_texels && images[i].type == ExrPixel::Half) to.push_back(frame_exr);
+    for (const std::string& t : to) copies.push_back([from = images[i].path, t] { copy_file(from, t); });
   }
   // Counter planes are converted to float and summed into the overdraw map inside the tasks, in parallel
   // with the other encodes (the sum adds the passes in record order, as before).

@@ -142,8 +142,9 @@ class RunReport {
   void write_arch_pictures(const Arch& a, const std::string& prefix);
   void write_images();
   // frame_exr_texels: the captured copy frame.exr equals (its file is then copied to frame_exr), or null.
-  void write_diagnostic_images(std::vector<std::function<void()>>& writes, const TexelCopy* frame_exr_texels,
-                               const std::string& frame_exr);
+  // `copies` run after every encode is done (file copies of finished files).
+  void write_diagnostic_images(std::vector<std::function<void()>>& writes, std::vector<std::function<void()>>& copies,
+                               const TexelCopy* frame_exr_texels, const std::string& frame_exr);
   std::vector<uint32_t> overdraw_;  // written by write_diagnostic_images' job
   // The costs of every architecture merged into a frame's functional stats.
   void cost_frame(int frame, float time_s, const nlohmann::json& passes, const nlohmann::json& fj, const nlohmann::json& culled,
