@@ -402,3 +402,66 @@ TEST(TextureExr, KnownTexels) {
   ASSERT_EQ(iz.names, std::vector<std::string>{"Z"});
   EXPECT_EQ(iz.planes[0], (std::vector<float>{0.25f, 1.0f}));
 }
+
+// write_texels_exr and write_texture_exr (strips of 256 rows into the encoder) write the very file of
+// write_exr over the whole-image planes: 600x530 is two full strips and one of 18 rows, and 530 rows are
+// 16 full PIZ blocks of 32 and one of 18, so strips and blocks end at different rows. Random bits (NaN
+// halves included) in RGBA8, RGBA16F, D32F and D24S8. Closed form on top: the RGBA8 texel (0, 529) of
+// bytes 255, 0, 51, 255 reads back as 1, 0, 0.2 (half 0x3266 = 0.199951171875) and 1.
+TEST(TextureExr, StripWritesAreTheWholeImageFile) {
+  const std::string dir = fresh_dir("strips");
+  auto slurp = [](const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  };
+  uint32_t seed = 777;
+  auto next = [&] { return seed = seed * 1664525u + 1013904223u; };
+  for (Format format : {Format::RGBA8, Format::RGBA16F, Format::D32F, Format::D24S8}) {
+    TextureDesc d;
+    d.name = "t";
+    d.format = format;
+    d.width = 600, d.height = 530;
+    Texture t(d);
+    for (size_t i = 0; i < t.size_bytes(); ++i) *t.data(i) = uint8_t(next() >> 24);
+    if (format == Format::D32F)  // random floats would be NaNs and huge values: depths in [0, 1)
+      for (size_t i = 0; i < t.size_bytes() / 4; ++i) {
+        const float z = float(next() >> 8) / float(1u << 24);
+        std::memcpy(t.data(4 * i), &z, 4);
+      }
+    if (format == Format::RGBA8) {
+      const uint8_t texel[4] = {255, 0, 51, 255};
+      std::memcpy(t.data(t.offset(0, 0, 0, 529, 0)), texel, 4);
+    }
+    for (ExrPixel type : {ExrPixel::Half, ExrPixel::Float}) {
+      const std::string what = std::string(format_info(format).name) + (type == ExrPixel::Half ? " half" : " float");
+      const bool half = type == ExrPixel::Half;
+      write_exr(dir + "/whole.exr", texels_to_exr(copy_texels(t), half), type);
+      write_texels_exr(dir + "/copy.exr", copy_texels(t), type);
+      write_texture_exr(dir + "/place.exr", t, type);
+      const std::string whole = slurp(dir + "/whole.exr");
+      ASSERT_FALSE(whole.empty()) << what;
+      EXPECT_EQ(slurp(dir + "/copy.exr"), whole) << what;
+      EXPECT_EQ(slurp(dir + "/place.exr"), whole) << what;
+      if (format == Format::RGBA8) {
+        const ExrImage back = read_exr(dir + "/copy.exr");
+        const size_t i = size_t(529) * 600;
+        // The file lists its channels by name (A, B, G, R).
+        ASSERT_EQ(back.names, (std::vector<std::string>{"A", "B", "G", "R"}));
+        EXPECT_EQ(back.planes[3][i], 1.0f);
+        EXPECT_EQ(back.planes[2][i], 0.0f);
+        EXPECT_EQ(back.planes[1][i], half ? 0.199951171875f : 0.2f) << what;
+        EXPECT_EQ(back.planes[0][i], 1.0f);
+      }
+    }
+  }
+}
+
+// A fill that throws reaches the caller as that exception, and the channel names are checked first.
+TEST(TextureExr, StripWriteErrors) {
+  const std::string dir = fresh_dir("strip_errors");
+  EXPECT_THROW(write_exr_strips(dir + "/a.exr", 4, 4, {"R", "R"}, ExrPixel::Float, [](uint32_t, uint32_t, void* const*) {}),
+               InputError);
+  EXPECT_THROW(write_exr_strips(dir + "/b.exr", 4, 4, {"R"}, ExrPixel::Float,
+                                [](uint32_t, uint32_t, void* const*) { throw InputError("fill failed"); }),
+               InputError);
+}
