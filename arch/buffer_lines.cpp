@@ -124,9 +124,7 @@ void QuadBufferLines::add_reads(const uint64_t* addresses, uint32_t count, uint3
   if (n < kSeen / 2) {
     for (uint32_t c = 0; c < call_count_; ++c) {
       const Call& k = calls_[c];
-      if (k.count == count && k.bytes == bytes && calls_now_.addresses[k.begin] == addresses[0] &&
-          !std::memcmp(calls_now_.addresses.data() + k.begin, addresses, size_t(count) * sizeof(uint64_t)))
-        return;
+      if (calls_now_.equals(k, addresses, count, bytes)) return;
     }
     // This call is the last of calls_now_ (on_buffer_reads added it): the short cut reads its copy there.
     if (call_count_ < kCalls && count <= kCallAddresses) calls_[call_count_++] = {calls_now_.calls.back().begin, count, bytes};

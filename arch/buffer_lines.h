@@ -55,11 +55,12 @@ class QuadBufferLines {
       calls.push_back({uint32_t(addresses.size()), count, bytes});
       addresses.insert(addresses.end(), a, a + count);
     }
-    bool same(size_t i, const uint64_t* a, uint32_t count, uint32_t bytes) const {
-      const Call& c = calls[i];
+    // Whether call `c` (its addresses in this list) is the call (a, count, bytes).
+    bool equals(const Call& c, const uint64_t* a, uint32_t count, uint32_t bytes) const {
       return c.count == count && c.bytes == bytes && addresses[c.begin] == a[0] &&
              !std::memcmp(addresses.data() + c.begin, a, size_t(count) * sizeof(uint64_t));
     }
+    bool same(size_t i, const uint64_t* a, uint32_t count, uint32_t bytes) const { return equals(calls[i], a, count, bytes); }
   };
   void add_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes);
   void start_quad();

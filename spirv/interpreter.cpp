@@ -768,12 +768,16 @@ class Exec {
     } else {
       if (helper(e)) return;
       // Fragment quads' and compute chunks' stores count 4 B per word (vertex-stage ones are not counted yet).
-      if (Counters* c = e.quad ? e.quad->counters : e.cc ? e.cc->counters : nullptr) c->buffer_bytes_written += 4ull * T(type).words;
+      if (Counters* c = buffer_counters(e)) c->buffer_bytes_written += 4ull * T(type).words;
       size_t size;
       uint8_t* b = space_bytes_rw(p[0], e, size);
       store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v);
     }
   }
+
+  // The counters a storage-buffer store or atomic counts in: the fragment quad's or the compute chunk's
+  // (vertex-stage ones are not counted yet).
+  static Counters* buffer_counters(const Env& e) { return e.quad ? e.quad->counters : e.cc ? e.cc->counters : nullptr; }
 
   // The 32-bit word an atomic works on; `shared_by_threads` when other workgroups (other threads) may
   // reach it, so the read-modify-write must be a real atomic one: then it is a storage-buffer word, and
@@ -796,7 +800,7 @@ class Exec {
   // quad's or chunk's sink, as the other buffer-read sites do (docs/arch-models.md, "Buffers"). The
   // address is the word's own, so it does not depend on the order other threads' atomics ran in.
   void count_atomic(const Inst& in, const Env& e, uint64_t address) const {
-    Counters* c = e.quad ? e.quad->counters : e.cc ? e.cc->counters : nullptr;
+    Counters* c = buffer_counters(e);
     if (!c) return;
     if (in.op != SpvOpAtomicStore) {
       c->buffer_bytes_read += 4;
