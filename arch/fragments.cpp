@@ -210,6 +210,57 @@ void apply_lrz(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, uin
   }
 }
 
+void hiz_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, std::vector<FragTile>& tiles,
+                std::vector<uint8_t>& covered);
+
+// FragTile::touched_blocks: a mask of touched pixels (bit 0 colour, bit 1 depth), then each shape's
+// blocks from the previous shape's by pairs (side by side from a square shape, one over the other from a
+// wide one), so every shape costs a pass over a mask half the size of the one before. Serial sums in a
+// fixed order: the counts do not depend on the thread count.
+void touched_block_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, const std::vector<uint8_t>& hiz_full,
+                          std::vector<FragTile>& tiles) {
+  const uint32_t W = g.width, H = g.height;
+  if (W == 0 || H == 0) return;
+  const uint32_t hb = rule.hiz_block_px, hbx = rule.hiz ? (W + hb - 1) / hb : 0;
+  std::vector<uint8_t> m(size_t(W) * H);
+  tbb::parallel_for(uint32_t(0), H, [&](uint32_t y) {
+    const size_t row = size_t(y) * px.width;
+    for (uint32_t x = 0; x < W; ++x) {
+      const bool full = !hiz_full.empty() && hiz_full[size_t(y / hb) * hbx + x / hb];
+      const uint32_t depth = full ? px.depth_passed[row + x] : px.rasterized[row + x];
+      m[size_t(y) * W + x] = uint8_t((px.shaded[row + x] != 0) | (depth != 0) << 1);
+    }
+  });
+  uint32_t w = W, h = H;  // the mask's size in blocks of shape k
+  for (int k = 0; k < FragTile::kBlockShapes; ++k) {
+    const uint32_t bw = 1u << ((k + 1) / 2), bh = 1u << (k / 2);
+    for (uint32_t yb = 0; yb < h; ++yb)
+      for (uint32_t xb = 0; xb < w; ++xb) {
+        const uint8_t v = m[size_t(yb) * w + xb];
+        if (!v) continue;
+        FragTile& t = tiles[g.tile_of(std::min(xb * bw, W - 1), std::min(yb * bh, H - 1))];
+        t.touched_blocks[0][k] += v & 1;
+        t.touched_blocks[1][k] += v >> 1;
+      }
+    if (k + 1 == FragTile::kBlockShapes) break;
+    if (k % 2 == 0) {  // square -> twice as wide
+      const uint32_t w2 = (w + 1) / 2;
+      for (uint32_t yb = 0; yb < h; ++yb)
+        for (uint32_t xb = 0; xb < w2; ++xb) {
+          const size_t i = size_t(yb) * w + 2 * xb;
+          m[size_t(yb) * w2 + xb] = uint8_t(m[i] | (2 * xb + 1 < w ? m[i + 1] : 0));
+        }
+      w = w2;
+    } else {  // wide -> square
+      const uint32_t h2 = (h + 1) / 2;
+      for (uint32_t yb = 0; yb < h2; ++yb)
+        for (uint32_t xb = 0; xb < w; ++xb)
+          m[size_t(yb) * w + xb] = uint8_t(m[size_t(2 * yb) * w + xb] | (2 * yb + 1 < h ? m[size_t(2 * yb + 1) * w + xb] : 0));
+      h = h2;
+    }
+  }
+}
+
 // Functional counts of each cost tile from the per-pixel planes; depth-failed fragments are early-Z
 // kills, or Hi-Z kills inside Hi-Z blocks that are fully covered (a block's depth bound rejects only then).
 void pixel_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, std::vector<FragTile>& tiles) {
@@ -227,12 +278,19 @@ void pixel_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule,
       }
     }
   });
-  if (!rule.hiz) return;
+  std::vector<uint8_t> covered;  // Hi-Z blocks fully covered (empty without Hi-Z)
+  if (rule.hiz) hiz_counts(g, px, rule, tiles, covered);
+  touched_block_counts(g, px, rule, covered, tiles);
+}
+
+// Hi-Z: which Hi-Z blocks are fully covered, and the depth-failed fragments inside them are Hi-Z kills.
+void hiz_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, std::vector<FragTile>& tiles,
+                std::vector<uint8_t>& covered) {
   const uint32_t b = rule.hiz_block_px;
   const uint32_t bx = (g.width + b - 1) / b, by = (g.height + b - 1) / b;
   // Which Hi-Z blocks are fully covered (rows of blocks in parallel), then their depth-failed
   // fragments per cost-tile row in parallel, as above (integer sums: the order does not matter).
-  std::vector<uint8_t> covered(size_t(bx) * by, 1);
+  covered.assign(size_t(bx) * by, 1);
   tbb::parallel_for(uint32_t(0), by, [&](uint32_t yb) {
     const uint32_t y1 = std::min(g.height, (yb + 1) * b);
     for (uint32_t xb = 0; xb < bx; ++xb) {

@@ -155,6 +155,13 @@ struct FragTile {
   uint64_t buffer_addressed_bytes = 0, buffer_lines = 0, buffer_distinct_lines = 0, buffer_l1_misses = 0,
            buffer_new_lines = 0;
   Kills kills;
+  // Render-target lines the tile's fragments touch (docs/arch-models.md, "Render targets"): per block
+  // shape k (2^k pixels, 2^ceil(k/2) wide and 2^floor(k/2) high: what one ROP line holds at 2^k pixels
+  // per line), how many blocks of the screen's grid of that shape have a pixel a fragment touched, each
+  // block counted in the cost tile of its first pixel. [0] colour: a shaded fragment; [1] depth: a
+  // rasterized fragment, or, inside a fully covered Hi-Z block (Hi-Z on), one that passed the depth test.
+  static constexpr int kBlockShapes = 11;  // up to 1024 pixels: a 1024-byte line of 1-byte pixels
+  uint64_t touched_blocks[2][kBlockShapes] = {};
 };
 
 struct FragmentResult {

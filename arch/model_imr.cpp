@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <set>
 
 #include "model_parts.h"
 
@@ -67,19 +68,41 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     const bool by_subpass = ai < target_frag_.size();
     const std::vector<FragTile>& af = by_subpass ? target_frag_[ai].frag.tiles : frag;
     const PixelCounts* apx = by_subpass ? &target_frag_[ai].frag.pixels : r.pixels.get();
-    uint64_t distinct = 0, reads = 0, retouch_w = 0, retouch_r = 0;
+    // The fast rule's surface bytes are whole ROP lines: a line holds a block of 2^k pixels (as the
+    // detailed replay lays them out), and a pass writes back every line a fragment touched, however few
+    // of its pixels, and reads (where the old value is needed) every such line once.
+    const uint64_t rop_line = uint64_t(cfg_.i("cache.rop_line_bytes"));
+    const int shape = std::min(FragTile::kBlockShapes - 1, std::countr_zero(std::bit_floor(std::max<uint64_t>(1, rop_line / B))));
+    const uint64_t block_bytes = std::max<uint64_t>(1, (B + rop_line - 1) / rop_line) * rop_line;
+    // Re-touches within a subpass: a line's next touch comes from the next primitive whose bounds
+    // cover it (the replay gives a block's touches to the first primitives whose bounds cover it, and a
+    // draw's primitives overlap their neighbours), after the rest of the earlier primitive's sweep. So
+    // a re-touch misses as a sweep of that primitive's bounds does: 1 - capacity / bounds for the ROP
+    // cache and the L2 share, each primitive weighted by its bounds' blocks (its share of the touches).
+    // A later subpass touches a line again only after the earlier subpass touched the whole
+    // attachment: those re-touches miss as the attachment's footprint does.
+    const std::vector<std::array<std::array<uint64_t, FragTile::kBlockShapes>, 2>>* crossing =
+        by_subpass && !target_frag_[ai].crossing_blocks.empty() ? &target_frag_[ai].crossing_blocks : nullptr;
+    uint64_t distinct = 0, line_bytes = 0, line_reads = 0, cross_w = 0, cross_r = 0, retouch_w = 0, retouch_r = 0;
     for (size_t t = 0; t < af.size(); ++t) {
       const FragTile& f = af[t];
+      const bool need_old = a.depth || f.blend_ops != 0;
+      const uint64_t blocks = f.touched_blocks[a.depth ? 1 : 0][shape];
+      line_bytes += blocks * block_bytes;
+      if (!cleared_fast && need_old) line_reads += blocks * block_bytes;
+      if (crossing) {
+        const uint64_t again = (*crossing)[t][a.depth ? 1 : 0][shape] * block_bytes;
+        cross_w += again;
+        if (need_old) cross_r += again;
+      }
       const uint64_t killed_early = a.depth ? f.kills.hiz + f.kills.lrz : 0;
       const uint64_t touches = a.depth ? (f.rasterized > killed_early ? f.rasterized - killed_early : 0) : f.modelled_shaded;
       if (touches == 0) continue;
       const bool blends = f.blend_ops != 0;
-      const bool need_read = a.depth || blends;
       distinct += f.covered * B;
-      if (!cleared_fast && need_read) reads += f.covered * B;
-      const uint64_t re = touches > f.covered ? touches - f.covered : 0;
+      const uint64_t re = touches > f.covered ? (touches - f.covered) * B : 0;
       retouch_w += re;
-      if (need_read) retouch_r += re;
+      if (need_old) retouch_r += re;
       onchip_w += (a.depth ? f.depth_passed : f.modelled_shaded) * B;
       onchip_r += (a.depth ? f.rasterized : (blends ? f.modelled_shaded : 0)) * B;
     }
@@ -101,13 +124,17 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       cost.caches[a.depth ? "rop_depth" : "rop_colour"] += tt.rop;
       cost.caches["l2_targets"] += tt.l2;
     } else if (distinct) {
-      // A re-touch misses the ROP cache and the L2 share with the probability that its line was evicted
-      // (footprint larger than the cache: 1 - capacity / footprint each); a miss costs the dirty line's
-      // write-back and, where the old value is needed, its refill.
-      const double S = double(distinct);
-      const double miss = (1.0 - std::min(1.0, double(rop_bytes) / S)) * (1.0 - std::min(1.0, double(l2_share) / S));
-      written = S + double(retouch_w * B) * miss;
-      read = double(reads) + double(retouch_r * B) * miss;
+      // A later subpass's re-touch misses the ROP cache and the L2 share with the probability that its
+      // line was evicted (footprint larger than the cache: 1 - capacity / footprint each); a miss costs
+      // the dirty line's write-back and, where the old value is needed, its refill.
+      const double S = double(line_bytes);
+      const double miss = S > 0 ? (1.0 - std::min(1.0, double(rop_bytes) / S)) * (1.0 - std::min(1.0, double(l2_share) / S)) : 0.0;
+      const double sweep = sweep_miss(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share);
+      // Within-subpass re-touches: all re-touches less those of a later subpass (already charged).
+      const double near_w = double(retouch_w > cross_w ? retouch_w - cross_w : 0);
+      const double near_r = double(retouch_r > cross_r ? retouch_r - cross_r : 0);
+      written = S + near_w * sweep + double(cross_w) * miss;
+      read = double(line_reads) + near_r * sweep + double(cross_r) * miss;
     }
     // Compression ratio from the final surface's data.
     double ratio = 1.0;
@@ -148,6 +175,30 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     // Before compression (the ratio of each surface is known exactly, the sample's spread is not).
     ds.dram_bytes_ci95 = ds.draws_sampled < ds.draws ? sampling::estimate_total(plan, unit_bytes).ci95 : 0.0;
   }
+}
+
+double ObservingModel::sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes,
+                                  uint64_t l2_bytes) const {
+  const uint64_t B = a.bytes_per_px(), rop_line = uint64_t(cfg_.i("cache.rop_line_bytes"));
+  const uint32_t block_px = uint32_t(std::bit_floor(std::max<uint64_t>(1, rop_line / B)));
+  const uint64_t block_bytes = std::max<uint64_t>(1, (B + rop_line - 1) / rop_line) * rop_line;
+  const uint32_t bw = 1u << ((std::countr_zero(block_px) + 1) / 2), bh = block_px / bw;
+  double blocks_all = 0.0, blocks_missed = 0.0;
+  for (size_t e = 0; e < subpasses_.size(); ++e) {
+    if (epochs && (e >= epochs->size() || !(*epochs)[e])) continue;
+    const std::vector<int16_t>& b = subpasses_[e].bounds;
+    for (size_t p = 0; p + 3 < b.size(); p += 4) {
+      const int x0 = std::max<int>(0, b[p]), y0 = std::max<int>(0, b[p + 1]);
+      const int x1 = std::min<int>(int(width_) - 1, b[p + 2]), y1 = std::min<int>(int(height_) - 1, b[p + 3]);
+      if (x1 < x0 || y1 < y0) continue;
+      const double blocks = double(uint32_t(x1) / bw - uint32_t(x0) / bw + 1) * double(uint32_t(y1) / bh - uint32_t(y0) / bh + 1);
+      const double sweep_bytes = blocks * double(block_bytes);
+      const double miss = (1.0 - std::min(1.0, double(rop_bytes) / sweep_bytes)) * (1.0 - std::min(1.0, double(l2_bytes) / sweep_bytes));
+      blocks_all += blocks;
+      blocks_missed += blocks * miss;
+    }
+  }
+  return blocks_all > 0.0 ? blocks_missed / blocks_all : 0.0;
 }
 
 bool ObservingModel::plan_draw_sample() {
@@ -226,7 +277,32 @@ void ObservingModel::subpass_target_fragments(const PassRecord& r) {
       epochs[e] = d.depth_stencil == int(ai) || std::find(d.colors.begin(), d.colors.end(), int(ai)) != d.colors.end();
     }
     auto [it, fresh] = first.emplace(epochs, ai);
-    target_frag_[ai].frag = fresh ? resolve_epoch_fragments(grid_, sinks, hsr_, epochs) : target_frag_[it->second].frag;
+    if (!fresh) {
+      target_frag_[ai].frag = target_frag_[it->second].frag;
+      target_frag_[ai].crossing_blocks = target_frag_[it->second].crossing_blocks;
+      continue;
+    }
+    target_frag_[ai].frag = resolve_epoch_fragments(grid_, sinks, hsr_, epochs);
+    if (detailed_) continue;  // the replay sees each touch in order
+    // Fast fidelity: each of these subpasses alone, for the lines two of them touch.
+    std::set<uint32_t> writers;
+    for (size_t e = 0; e < subpasses_.size(); ++e)
+      if (epochs[e]) writers.insert(subpasses_[e].index);
+    if (writers.size() < 2) continue;
+    auto& crossing = target_frag_[ai].crossing_blocks;
+    crossing.assign(grid_.tiles(), {});
+    for (uint32_t sp : writers) {
+      std::vector<uint8_t> one(subpasses_.size(), 0);
+      for (size_t e = 0; e < subpasses_.size(); ++e) one[e] = epochs[e] && subpasses_[e].index == sp;
+      const SubsetFragments alone = resolve_epoch_fragments(grid_, sinks, hsr_, one);
+      for (size_t t = 0; t < crossing.size(); ++t)
+        for (int d = 0; d < 2; ++d)
+          for (int k = 0; k < FragTile::kBlockShapes; ++k) crossing[t][d][k] += alone.tiles[t].touched_blocks[d][k];
+    }
+    const std::vector<FragTile>& all = target_frag_[ai].frag.tiles;
+    for (size_t t = 0; t < crossing.size(); ++t)
+      for (int d = 0; d < 2; ++d)
+        for (int k = 0; k < FragTile::kBlockShapes; ++k) crossing[t][d][k] -= all[t].touched_blocks[d][k];
   }
 }
 

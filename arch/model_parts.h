@@ -500,9 +500,16 @@ class ObservingModel : public ArchModel {
   struct TargetFragments {
     SubsetFragments frag;
     std::vector<uint8_t> epochs;
+    // Fast fidelity: per cost tile, [depth][shape] of FragTile::touched_blocks, the blocks a later subpass
+    // touches again after an earlier one did (the subpasses' blocks summed, less the blocks of all of them
+    // together); empty when one subpass writes the attachment.
+    std::vector<std::array<std::array<uint64_t, FragTile::kBlockShapes>, 2>> crossing_blocks;
   };
   std::vector<TargetFragments> target_frag_;
   void subpass_target_fragments(const PassRecord& r);
+  // Fast fidelity, IMR render targets: the share of re-touches within a subpass that miss the ROP cache
+  // and L2 share, from the primitives' bounds (the flushes marked in `epochs`, all when null).
+  double sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes, uint64_t l2_bytes) const;
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
   void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;

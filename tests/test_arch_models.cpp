@@ -1079,3 +1079,57 @@ TEST(ArchFidelity, ImrSubpassTouchesOnlyTheAttachmentsItWrites) {
     }
   }
 }
+
+// An IMR pass writes back whole ROP lines, however few of their pixels a fragment touched, in both
+// fidelities. A 64-byte line holds 2^k pixels as a block 2^ceil(k/2) wide: 4x4 of RGBA8 (4 B), 4x2 of
+// RGBA16F (8 B). An 8x6 rectangle at (2, 1) covers pixels x 2..9, y 1..6: block columns 2/4 = 0 .. 9/4 = 2
+// (3), block rows 1/4 = 0 .. 6/4 = 1 (2) of RGBA8: 6 lines = 384 B (192 B of pixels); rows 1/2 = 0 .. 6/2 =
+// 3 (4) of RGBA16F: 12 lines = 768 B (384 B of pixels). Fast-cleared, no blending: nothing read.
+TEST(ArchFidelity, ImrWritesBackWholeLinesOfTheTouchedPixels) {
+  const uint32_t W = 64, H = 32;
+  for (const char* f : {"fast", "detailed"})
+    for (const auto& [format, line_bytes] : {std::pair{Format::RGBA8, 384ull}, std::pair{Format::RGBA16F, 768ull}}) {
+      Rig rig(arch("desktop-imr", std::string("[model]\nfidelity = \"") + f + "\"\n" + kNoCompression));
+      ResourceId c = rig.texture(format, W, H);
+      rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+      rig.draw(rect(2, 1, 10, 7, 0.5f, W, H), &kColourFS, false);
+      rig.dev.end_render_pass();
+      const PassCost p = rig.model->last_pass();
+      EXPECT_EQ(p.modelled_fragments_shaded, 48u) << f;
+      EXPECT_EQ(bytes(p, Traffic::AttachmentStore), line_bytes) << f << " " << int(format);
+      EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u) << f;
+    }
+}
+
+// Two subpasses write the same 256x256 RGBA8 target (S = 256 KiB) over the whole screen, one draw each,
+// through a 16 KiB ROP cache and a 16 KiB L2 (the target's share H: 16384 - 480 <= H <= 16384, as in
+// ImrOverdrawFastAgreesWithDetailedWithinTheCacheCapacity). Detailed: the second subpass's sweep finds
+// none of the first's lines (a cyclic sweep larger than both caches), so every line is written twice:
+// 2 S = 524288 B. Fast: S of lines, plus the S the second subpass touches again after the first touched
+// all of it, each missing with (1 - 16384 / S)(1 - H / S): at H = 16384, (15/16)(15/16) = 0.87890625 ->
+// S x 1.87890625 = 492544 B; at H = 15904, (15/16)(1 - 15904 / 262144) = 0.88062286 -> 492992.6 B. No
+// re-touch inside a subpass (one layer each), so the per-primitive sweep term adds nothing.
+TEST(ArchFidelity, ImrLaterSubpassRetouchesMissAsTheFootprint) {
+  const uint32_t W = 256, H = 256;
+  for (const char* f : {"fast", "detailed"}) {
+    Rig rig(arch("desktop-imr", std::string("[model]\nfidelity = \"") + f + "\"\n" + kNoCompression +
+                                    "[cache]\nrop_partitions = 1\ncolour_bytes = 16384\nl2_bytes = 16384\n"));
+    ResourceId c = rig.texture(Format::RGBA8, W, H);
+    SubpassDesc s0, s1;
+    s0.colors = {0};
+    s1.colors = {0};
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}, {s0, s1}));
+    rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false);
+    rig.dev.next_subpass();
+    rig.draw(rect(0, 0, float(W), float(H), 0.5f, W, H), &kColourFS, false, glm::vec4(0.5f));
+    rig.dev.end_render_pass();
+    const PassCost p = rig.model->last_pass();
+    EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u) << f;
+    if (std::string(f) == "detailed") {
+      EXPECT_EQ(bytes(p, Traffic::AttachmentStore), 524288u);
+    } else {
+      EXPECT_GE(bytes(p, Traffic::AttachmentStore), 492544u);
+      EXPECT_LE(bytes(p, Traffic::AttachmentStore), 492993u);
+    }
+  }
+}
