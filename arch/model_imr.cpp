@@ -84,6 +84,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     const std::vector<std::array<std::array<uint64_t, FragTile::kBlockShapes>, 2>>* crossing =
         by_subpass && !target_frag_[ai].crossing_blocks.empty() ? &target_frag_[ai].crossing_blocks : nullptr;
     uint64_t distinct = 0, line_bytes = 0, line_reads = 0, cross_w = 0, cross_r = 0, retouch_w = 0, retouch_r = 0;
+    std::vector<uint64_t> tile_retouch(af.size(), 0);
     for (size_t t = 0; t < af.size(); ++t) {
       const FragTile& f = af[t];
       const bool need_old = a.depth || f.blend_ops != 0;
@@ -101,6 +102,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       const bool blends = f.blend_ops != 0;
       distinct += f.covered * B;
       const uint64_t re = touches > f.covered ? (touches - f.covered) * B : 0;
+      tile_retouch[t] = re;
       retouch_w += re;
       if (need_old) retouch_r += re;
       onchip_w += (a.depth ? f.depth_passed : f.modelled_shaded) * B;
@@ -129,12 +131,19 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       // the dirty line's write-back and, where the old value is needed, its refill.
       const double S = double(line_bytes);
       const double miss = S > 0 ? (1.0 - std::min(1.0, double(rop_bytes) / S)) * (1.0 - std::min(1.0, double(l2_share) / S)) : 0.0;
-      const double sweep = sweep_miss(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share);
-      // Within-subpass re-touches: all re-touches less those of a later subpass (already charged).
-      const double near_w = double(retouch_w > cross_w ? retouch_w - cross_w : 0);
-      const double near_r = double(retouch_r > cross_r ? retouch_r - cross_r : 0);
-      written = S + near_w * sweep + double(cross_w) * miss;
-      read = double(line_reads) + near_r * sweep + double(cross_r) * miss;
+      // Within-subpass re-touches: each cost tile's re-touches at its share of far primitive pairs; all
+      // of them less those of a later subpass (charged below), in proportion.
+      const std::vector<double> far = sweep_miss(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share);
+      double far_w = 0.0, far_r = 0.0;
+      for (size_t t = 0; t < af.size(); ++t) {
+        const double x = double(tile_retouch[t]) * far[t];
+        far_w += x;
+        if (a.depth || af[t].blend_ops != 0) far_r += x;
+      }
+      const double near_share_w = retouch_w ? double(retouch_w > cross_w ? retouch_w - cross_w : 0) / double(retouch_w) : 0.0;
+      const double near_share_r = retouch_r ? double(retouch_r > cross_r ? retouch_r - cross_r : 0) / double(retouch_r) : 0.0;
+      written = S + far_w * near_share_w + double(cross_w) * miss;
+      read = double(line_reads) + far_r * near_share_r + double(cross_r) * miss;
     }
     // Compression ratio from the final surface's data.
     double ratio = 1.0;
@@ -177,13 +186,19 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
   }
 }
 
-double ObservingModel::sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes,
-                                  uint64_t l2_bytes) const {
+std::vector<double> ObservingModel::sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a,
+                                               uint64_t rop_bytes, uint64_t l2_bytes) const {
   const uint64_t B = a.bytes_per_px(), rop_line = uint64_t(cfg_.i("cache.rop_line_bytes"));
   const uint32_t block_px = uint32_t(std::bit_floor(std::max<uint64_t>(1, rop_line / B)));
   const uint64_t block_bytes = std::max<uint64_t>(1, (B + rop_line - 1) / rop_line) * rop_line;
   const uint32_t bw = 1u << ((std::countr_zero(block_px) + 1) / 2), bh = block_px / bw;
-  double blocks_all = 0.0, blocks_missed = 0.0;
+  const uint32_t bx = (width_ + bw - 1) / bw, by = (height_ + bh - 1) / bh;
+  // Per block: where in the sweep (blocks of bounds swept so far) the first primitive over it started.
+  std::vector<uint64_t> first(size_t(bx) * by, ~0ull);
+  std::vector<uint8_t> paired(size_t(bx) * by, 0);
+  const double capacity_blocks = double(rop_bytes + l2_bytes) / double(block_bytes);
+  uint64_t swept = 0;
+  std::vector<double> pairs(grid_.tiles(), 0.0), far(grid_.tiles(), 0.0);
   for (size_t e = 0; e < subpasses_.size(); ++e) {
     if (epochs && (e >= epochs->size() || !(*epochs)[e])) continue;
     const std::vector<int16_t>& b = subpasses_[e].bounds;
@@ -191,14 +206,24 @@ double ObservingModel::sweep_miss(const std::vector<uint8_t>* epochs, const Pass
       const int x0 = std::max<int>(0, b[p]), y0 = std::max<int>(0, b[p + 1]);
       const int x1 = std::min<int>(int(width_) - 1, b[p + 2]), y1 = std::min<int>(int(height_) - 1, b[p + 3]);
       if (x1 < x0 || y1 < y0) continue;
-      const double blocks = double(uint32_t(x1) / bw - uint32_t(x0) / bw + 1) * double(uint32_t(y1) / bh - uint32_t(y0) / bh + 1);
-      const double sweep_bytes = blocks * double(block_bytes);
-      const double miss = (1.0 - std::min(1.0, double(rop_bytes) / sweep_bytes)) * (1.0 - std::min(1.0, double(l2_bytes) / sweep_bytes));
-      blocks_all += blocks;
-      blocks_missed += blocks * miss;
+      const uint32_t xb0 = uint32_t(x0) / bw, xb1 = uint32_t(x1) / bw, yb0 = uint32_t(y0) / bh, yb1 = uint32_t(y1) / bh;
+      for (uint32_t yb = yb0; yb <= yb1; ++yb)
+        for (uint32_t xb = xb0; xb <= xb1; ++xb) {
+          const size_t k = size_t(yb) * bx + xb;
+          if (first[k] == ~0ull) {
+            first[k] = swept;
+          } else if (!paired[k]) {
+            paired[k] = 1;
+            const uint32_t t = grid_.tile_of(std::min(xb * bw, width_ - 1), std::min(yb * bh, height_ - 1));
+            pairs[t] += 1.0;
+            far[t] += double(swept - first[k]) > capacity_blocks;
+          }
+        }
+      swept += uint64_t(xb1 - xb0 + 1) * (yb1 - yb0 + 1);
     }
   }
-  return blocks_all > 0.0 ? blocks_missed / blocks_all : 0.0;
+  for (size_t t = 0; t < far.size(); ++t) far[t] = pairs[t] > 0.0 ? far[t] / pairs[t] : 0.0;
+  return far;
 }
 
 bool ObservingModel::plan_draw_sample() {

@@ -509,7 +509,8 @@ class ObservingModel : public ArchModel {
   void subpass_target_fragments(const PassRecord& r);
   // Fast fidelity, IMR render targets: the share of re-touches within a subpass that miss the ROP cache
   // and L2 share, from the primitives' bounds (the flushes marked in `epochs`, all when null).
-  double sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes, uint64_t l2_bytes) const;
+  std::vector<double> sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes,
+                                 uint64_t l2_bytes) const;
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
   void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;

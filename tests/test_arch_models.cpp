@@ -474,11 +474,12 @@ PassCost imr_layers(const std::string& fidelity, uint32_t W, uint32_t H, int L) 
 // Overdraw on an IMR, both fidelities. A surface that fits the ROP cache is written once whatever the
 // overdraw. A 256 KiB surface swept L times: the detailed LRU caches (16 KiB ROP, the target's part H of
 // the 16 KiB shared L2) keep nothing of a sweep larger than themselves, so every layer is written to
-// DRAM: exactly L x S. The fast estimate keeps the capacity share of each re-touch: S + (L-1) S (1 -
-// 16/256)(1 - H/S). H: the target shares L2 only with the draws' indices and positions (4 x 6 x (4 +
-// 16) = 480 B, read once), so 16384 - 480 <= H <= 16384 (docs/arch-models.md, "One shared L2"). The two
-// fidelities differ by (L-1) S (1 - miss) <= (L-1) (C_rop + C_l2): the capacity the fast model credits
-// to a cyclic sweep, at most the caches' size per re-touching layer (the bound asserted).
+// DRAM: exactly L x S. H: the target shares L2 only with the draws' indices and positions (4 x 6 x (4 +
+// 16) = 480 B, read once), so 16384 - 480 <= H <= 16384 (docs/arch-models.md, "One shared L2"). Fast:
+// a block's first two primitives over it are the first layer's two triangles, whose bounds are the whole
+// 64 x 64 lines, so the second starts 4096 lines after the first, beyond the (16384 + H) / 64 <= 512
+// lines of both caches: every block's pair is far, so every re-touch misses, S + (L-1) S = L x S, as
+// detailed. (The old footprint rule gave S + (L-1) S (1 - 16/256)(1 - H/S), within (L-1)(C_rop + C_l2).)
 TEST(ArchFidelity, ImrOverdrawFastAgreesWithDetailedWithinTheCacheCapacity) {
   const int L = 4;
   {
@@ -497,11 +498,8 @@ TEST(ArchFidelity, ImrOverdrawFastAgreesWithDetailedWithinTheCacheCapacity) {
   EXPECT_EQ(bytes(detailed, Traffic::AttachmentLoad), 0u) << "no blending, fast-cleared: nothing to read";
   EXPECT_EQ(detailed.caches.at("rop_colour").accesses, uint64_t(L) * W * H / 16) << "one access per 4x4 line per layer";
   EXPECT_EQ(detailed.caches.at("rop_colour").hits, 0u);
-  auto fast_store = [&](double H) { return S + (L - 1) * S * (1.0 - 16384.0 / S) * (1.0 - H / S); };
-  EXPECT_GE(double(bytes(fast, Traffic::AttachmentStore)), std::floor(fast_store(16384.0)));
-  EXPECT_LE(double(bytes(fast, Traffic::AttachmentStore)), std::ceil(fast_store(16384.0 - 480.0)));
-  const double gap = std::abs(double(bytes(fast, Traffic::AttachmentStore)) - double(bytes(detailed, Traffic::AttachmentStore)));
-  EXPECT_LE(gap, (L - 1) * (16384.0 + 16384.0));
+  EXPECT_EQ(double(bytes(fast, Traffic::AttachmentStore)), double(L) * S);
+  EXPECT_EQ(bytes(fast, Traffic::AttachmentLoad), 0u);
 }
 
 // Hi-Z kills save depth traffic: back to front every layer passes and touches depth; front to back the
@@ -1108,7 +1106,7 @@ TEST(ArchFidelity, ImrWritesBackWholeLinesOfTheTouchedPixels) {
 // 2 S = 524288 B. Fast: S of lines, plus the S the second subpass touches again after the first touched
 // all of it, each missing with (1 - 16384 / S)(1 - H / S): at H = 16384, (15/16)(15/16) = 0.87890625 ->
 // S x 1.87890625 = 492544 B; at H = 15904, (15/16)(1 - 15904 / 262144) = 0.88062286 -> 492992.6 B. No
-// re-touch inside a subpass (one layer each), so the per-primitive sweep term adds nothing.
+// re-touch inside a subpass (one layer each), so the primitive-pair term adds nothing.
 TEST(ArchFidelity, ImrLaterSubpassRetouchesMissAsTheFootprint) {
   const uint32_t W = 256, H = 256;
   for (const char* f : {"fast", "detailed"}) {
@@ -1131,5 +1129,33 @@ TEST(ArchFidelity, ImrLaterSubpassRetouchesMissAsTheFootprint) {
       EXPECT_GE(bytes(p, Traffic::AttachmentStore), 492544u);
       EXPECT_LE(bytes(p, Traffic::AttachmentStore), 492993u);
     }
+  }
+}
+
+// Re-touches by near primitives hit, in both fidelities. Two layers over a 256x256 RGBA8 target (S = 256
+// KiB; 16 KiB ROP cache, 16 KiB L2), each one draw of 1024 rectangles of 8x8 pixels (2 triangles each):
+// every pixel gets two fragments. The replay gives a block's two touches to the first two primitives
+// whose bounds cover it: the two triangles of its first-layer rectangle, one after the other (the
+// second starts 2 x 2 = 4 lines after the first, far inside the (16384 + H) / 64 >= 504 lines of the
+// caches), so the second touch hits and each line is written once: S = 262144 B, in both fidelities
+// (the old fast rule charged S + S (15/16)(1 - H/S) ~ 492.5 KB for the same re-touches).
+TEST(ArchFidelity, ImrRetouchesByTheNextPrimitiveOverABlockHit) {
+  const uint32_t W = 256, H = 256;
+  std::vector<glm::vec4> layer;
+  for (uint32_t y = 0; y < H; y += 8)
+    for (uint32_t x = 0; x < W; x += 8)
+      for (const glm::vec4& v : rect(float(x), float(y), float(x + 8), float(y + 8), 0.5f, W, H)) layer.push_back(v);
+  for (const char* f : {"fast", "detailed"}) {
+    Rig rig(arch("desktop-imr", std::string("[model]\nfidelity = \"") + f + "\"\n" + kNoCompression +
+                                    "[cache]\nrop_partitions = 1\ncolour_bytes = 16384\nl2_bytes = 16384\n"));
+    ResourceId c = rig.texture(Format::RGBA8, W, H);
+    rig.dev.begin_render_pass(pass({att("colour", c, LoadOp::Clear, StoreOp::Store)}));
+    rig.draw(layer, &kColourFS, false);
+    rig.draw(layer, &kColourFS, false, glm::vec4(0.5f));
+    rig.dev.end_render_pass();
+    const PassCost p = rig.model->last_pass();
+    EXPECT_EQ(p.modelled_fragments_shaded, 2ull * W * H) << f;
+    EXPECT_EQ(bytes(p, Traffic::AttachmentStore), 262144u) << f;
+    EXPECT_EQ(bytes(p, Traffic::AttachmentLoad), 0u) << f;
   }
 }
