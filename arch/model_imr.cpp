@@ -74,13 +74,11 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
     const uint64_t rop_line = uint64_t(cfg_.i("cache.rop_line_bytes"));
     const int shape = std::min(FragTile::kBlockShapes - 1, std::countr_zero(std::bit_floor(std::max<uint64_t>(1, rop_line / B))));
     const uint64_t block_bytes = std::max<uint64_t>(1, (B + rop_line - 1) / rop_line) * rop_line;
-    // Re-touches within a subpass: a line's next touch comes from the next primitive whose bounds
-    // cover it (the replay gives a block's touches to the first primitives whose bounds cover it, and a
-    // draw's primitives overlap their neighbours), after the rest of the earlier primitive's sweep. So
-    // a re-touch misses as a sweep of that primitive's bounds does: 1 - capacity / bounds for the ROP
-    // cache and the L2 share, each primitive weighted by its bounds' blocks (its share of the touches).
-    // A later subpass touches a line again only after the earlier subpass touched the whole
-    // attachment: those re-touches miss as the attachment's footprint does.
+    // Re-touches within a subpass: the replay gives a block's touches to the first primitives whose
+    // bounds cover it, so a line's next touch comes after what the primitives in between swept; it
+    // misses where that is more than the ROP cache and L2 share hold (far_primitive_pairs). A later
+    // subpass touches a line again only after the earlier subpass touched the whole attachment: those
+    // re-touches miss as the attachment's footprint does.
     const std::vector<std::array<std::array<uint64_t, FragTile::kBlockShapes>, 2>>* crossing =
         by_subpass && !target_frag_[ai].crossing_blocks.empty() ? &target_frag_[ai].crossing_blocks : nullptr;
     uint64_t distinct = 0, line_bytes = 0, line_reads = 0, cross_w = 0, cross_r = 0, retouch_w = 0, retouch_r = 0;
@@ -132,8 +130,8 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       const double S = double(line_bytes);
       const double miss = S > 0 ? (1.0 - std::min(1.0, double(rop_bytes) / S)) * (1.0 - std::min(1.0, double(l2_share) / S)) : 0.0;
       // Within-subpass re-touches: each cost tile's re-touches at its share of far primitive pairs; all
-      // of them less those of a later subpass (charged below), in proportion.
-      const std::vector<double> far = sweep_miss(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share);
+      // re-touches less a later subpass's (charged with the footprint miss), in proportion.
+      const std::vector<double> far = far_primitive_pairs(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share);
       double far_w = 0.0, far_r = 0.0;
       for (size_t t = 0; t < af.size(); ++t) {
         const double x = double(tile_retouch[t]) * far[t];
@@ -186,7 +184,7 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
   }
 }
 
-std::vector<double> ObservingModel::sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a,
+std::vector<double> ObservingModel::far_primitive_pairs(const std::vector<uint8_t>* epochs, const PassAttachment& a,
                                                uint64_t rop_bytes, uint64_t l2_bytes) const {
   const uint64_t B = a.bytes_per_px(), rop_line = uint64_t(cfg_.i("cache.rop_line_bytes"));
   const uint32_t block_px = uint32_t(std::bit_floor(std::max<uint64_t>(1, rop_line / B)));

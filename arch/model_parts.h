@@ -507,9 +507,11 @@ class ObservingModel : public ArchModel {
   };
   std::vector<TargetFragments> target_frag_;
   void subpass_target_fragments(const PassRecord& r);
-  // Fast fidelity, IMR render targets: the share of re-touches within a subpass that miss the ROP cache
-  // and L2 share, from the primitives' bounds (the flushes marked in `epochs`, all when null).
-  std::vector<double> sweep_miss(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes,
+  // Fast fidelity, IMR render targets, per cost tile: the share of the attachment's blocks (of its line
+  // shape) whose first two primitives, in submission order, are further apart (bounds' blocks swept from
+  // the first's start to the second's) than the ROP cache and L2 share hold: a re-touch there misses.
+  // From the bounds of the flushes marked in `epochs` (all when null).
+  std::vector<double> far_primitive_pairs(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes,
                                  uint64_t l2_bytes) const;
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
