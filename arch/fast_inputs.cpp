@@ -322,6 +322,22 @@ uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where)
   return distinct;
 }
 
+std::vector<uint8_t> encode_runs(uint64_t accesses, uint64_t lines, uint64_t squares) {
+  std::vector<uint8_t> b;
+  varint(b, accesses), varint(b, lines), varint(b, squares);
+  return b;
+}
+
+void decode_runs(Blob blob, uint64_t accesses, uint64_t& lines, uint64_t& squares, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  if (in.v() != accesses) in.fail("L2 line runs for another number of texture L2 accesses");
+  lines = in.v(), squares = in.v();
+  // Runs of 1 .. lines lines: lines <= squares <= lines^2.
+  if (lines > accesses || (accesses > 0 && lines == 0) || squares < lines || (lines > 0 && squares / lines > lines))
+    in.fail("L2 line runs impossible for the accesses");
+  if (in.p != in.end) in.fail("bytes after the L2 line runs");
+}
+
 std::string fast_surface_key(const ArchConfig& cfg) {
   // FNV-1a over key=value of every parameter (not where each was set).
   uint64_t h = 0xcbf29ce484222325ull;

@@ -59,6 +59,10 @@ std::vector<uint8_t> encode_l2_table(const std::vector<L2Row>& rows);
 std::vector<L2Row> decode_l2_table(Blob blob, uint64_t accesses, const std::string& where);
 std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct);
 uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where);
+// The runs of consecutive lines of the pass's texture L2 footprint (l2-runs/v1): the accesses, the
+// distinct lines and the sum of the runs' squared lengths; throws InputError naming `where` unless possible.
+std::vector<uint8_t> encode_runs(uint64_t accesses, uint64_t lines, uint64_t squares);
+void decode_runs(Blob blob, uint64_t accesses, uint64_t& lines, uint64_t& squares, const std::string& where);
 
 // Surface writes (compression, TE): keyed by every configuration value (their results depend on the
 // whole model's path and TE history); each call as its argument words and its SurfaceWrite.

@@ -1313,17 +1313,46 @@ void stack_distances(std::span<const uint64_t> lines, uint32_t* out, size_t bloc
   });
 }
 
-double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways) {
+double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways, double run_lines) {
   if (d < ways) return 0.0;
   if (sets <= 1) return 1.0;  // fully associative: the d lines in between are all in its set
-  // P(Binomial(d, 1/sets) >= ways) = 1 - sum_{k < ways} C(d, k) p^k (1 - p)^(d - k).
-  const double p = 1.0 / double(sets), q = 1.0 - p;
-  double term = std::exp(double(d) * std::log1p(-p)), below = 0.0;
-  for (uint32_t k = 0; k < ways; ++k) {
-    below += term;
-    term *= double(d - k) / double(k + 1) * p / q;
+  const double r = std::clamp(run_lines, 1.0, double(sets));
+  if (r == 1.0) {
+    // P(Binomial(d, 1/sets) >= ways) = 1 - sum_{k < ways} C(d, k) p^k (1 - p)^(d - k).
+    const double p = 1.0 / double(sets), q = 1.0 - p;
+    double term = std::exp(double(d) * std::log1p(-p)), below = 0.0;
+    for (uint32_t k = 0; k < ways; ++k) {
+      below += term;
+      term *= double(d - k) / double(k + 1) * p / q;
+    }
+    return std::clamp(1.0 - below, 0.0, 1.0);
   }
-  return std::clamp(1.0 - below, 0.0, 1.0);
+  // n whole runs, each in the set with probability p, and a partial run of `rest` lines (probability
+  // rest / sets): P(X >= ways) = P(B >= ways) + (rest / sets) P(B = ways - 1), B ~ Binomial(n, p).
+  const uint64_t n = uint64_t(std::floor(double(d) / r));
+  const double rest_p = (double(d) - double(n) * r) / double(sets);
+  const double p = r / double(sets);
+  if (p >= 1.0) return n >= ways ? 1.0 : (n + 1 == ways ? rest_p : 0.0);  // runs of a whole sweep of the sets
+  if (n + 1 < ways) return 0.0;
+  const double q = 1.0 - p;
+  double term = std::exp(double(n) * std::log1p(-p)), below = 0.0, last = 0.0;
+  for (uint32_t k = 0; k < ways; ++k) {
+    below += term, last = term;  // after the loop: P(B = ways - 1)
+    term = k < n ? term * double(n - k) / double(k + 1) * p / q : 0.0;
+  }
+  return std::clamp(1.0 - below + rest_p * last, 0.0, 1.0);
+}
+
+LineRuns line_runs(std::span<const uint64_t> lines) {
+  LineRuns out;
+  out.lines = lines.size();
+  for (size_t i = 0; i < lines.size();) {
+    size_t j = i + 1;
+    while (j < lines.size() && lines[j] == lines[j - 1] + 1) ++j;
+    out.squares += uint64_t(j - i) * uint64_t(j - i);
+    i = j;
+  }
+  return out;
 }
 
 std::vector<L2Row> make_l2_table(const std::vector<const TextureMisses*>& units, const std::vector<uint32_t>& dist,
@@ -1388,7 +1417,7 @@ std::vector<L2Row> make_l2_table(const std::vector<const TextureMisses*>& units,
 }
 
 L2TableMisses l2_table_misses(const std::vector<L2Row>& rows, uint64_t sets, uint32_t ways, double line_bytes,
-                              const std::function<const std::pair<double, double>*(ResourceId)>& stored) {
+                              const std::function<const std::pair<double, double>*(ResourceId)>& stored, double run_lines) {
   // Each distance's miss probability once, on all cores (its exp and log1p are the costly part).
   uint32_t max_d = 0;
   for (const L2Row& r : rows)
@@ -1399,7 +1428,7 @@ L2TableMisses l2_table_misses(const std::vector<L2Row>& rows, uint64_t sets, uin
   std::vector<double, BigAllocatorNoInit<double>> p_of_distance(max_d);
   tbb::parallel_for(uint32_t(0), (max_d + 4095) / 4096, [&](uint32_t c) {
     for (uint32_t d = c * 4096, e = std::min(max_d, d + 4096); d < e; ++d)
-      if (used[d]) p_of_distance[d] = set_conflict_miss_probability(d, sets, ways);
+      if (used[d]) p_of_distance[d] = set_conflict_miss_probability(d, sets, ways, run_lines);
   });
   L2TableMisses out;
   const std::pair<double, double>* ratio = nullptr;
@@ -1661,6 +1690,26 @@ uint64_t ObservingModel::fast_l2_distinct(const std::vector<const TextureMisses*
   return distinct;
 }
 
+LineRuns ObservingModel::fast_l2_runs(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line) {
+  const std::string key = fast_inputs_ && !detailed_ ? fast_l2_key("l2-runs", fast_key_, l2_line) : std::string();
+  if (fast_inputs_ && !detailed_ && fast_inputs_->mode() == FastInputs::Mode::Replay && fast_blob_) {
+    LineRuns r;
+    if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, key)) decode_runs(*b, refs, r.lines, r.squares, fast_where());
+    return r;  // none recorded: mean 1, the binomial the recording was costed with
+  }
+  load_deferred_misses();
+  std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> lines;
+  lines.reserve(refs);
+  for (const TextureMisses* t : units)
+    if (t)
+      for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
+  std::sort(lines.begin(), lines.end());
+  lines.erase(std::unique(lines.begin(), lines.end()), lines.end());
+  const LineRuns r = line_runs(std::span<const uint64_t>(lines.data(), lines.size()));
+  if (!key.empty() && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, key, encode_runs(refs, r.lines, r.squares));
+  return r;
+}
+
 void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
   const uint32_t l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
   // The texture caches of the pass in order: render passes' cache domains, compute passes' chunks.
@@ -1820,13 +1869,18 @@ void ObservingModel::cost_textures(PassCost& cost, uint64_t l2_bytes) {
     const uint32_t ways = uint32_t(std::max<int64_t>(1, cfg_.i("cache.l2_ways")));
     const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, l2_bytes / l2_line / ways));  // as SetAssocCache
     const std::vector<L2Row> rows = fast_l2_table(units, l2_line);
+    uint64_t table_refs = 0;
+    for (const L2Row& r : rows) table_refs += r.count;
+    // The lines in between two uses of a line come in runs as long as the footprint's: a pass that
+    // sweeps whole targets (a blur's second read) spreads them over the sets evenly, not at random.
+    const double run_lines = table_refs ? fast_l2_runs(units, table_refs, l2_line).mean() : 1.0;
     // The stored surfaces (the erase above left the live ones): a row of one moves its stored bytes.
     std::map<ResourceId, std::pair<double, double>> ratio_of;
     for (const auto& [id, s] : stored_surfaces_) ratio_of[id] = {s.payload_per_raw, s.metadata_per_raw};
     const L2TableMisses m = l2_table_misses(rows, sets, ways, double(l2_line), [&](ResourceId id) -> const std::pair<double, double>* {
       auto it = ratio_of.find(id);
       return it == ratio_of.end() ? nullptr : &it->second;
-    });
+    }, run_lines);
     miss_payload = m.payload_bytes, miss_metadata = m.metadata_bytes;
     uint64_t refs = 0;
     for (const L2Row& r : rows) refs += r.count;

@@ -243,7 +243,20 @@ void stack_distances(std::span<const uint64_t> lines, uint32_t* out, size_t bloc
 // `ways` whose lines fall in sets uniformly at random: at least `ways` of the d lines in between share
 // its set, P(Binomial(d, 1 / sets) >= ways) (Smith, "Cache memories", ACM Comput. Surv. 14(3), 1982,
 // uses the same independence; one set is the fully associative LRU: d >= ways).
-double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways);
+// `run_lines` > 1: the d lines come in runs of that many consecutive lines (the texture L2's
+// multiplicative set hash puts a run of up to `sets` consecutive lines in distinct sets, evenly spread:
+// the three-distance theorem, Knuth TAOCP vol. 3, 6.4), so the runs, not the lines, land independently:
+// floor(d / r) runs of r = min(run_lines, sets) lines, each in the set with probability r / sets, and the
+// remaining d - floor(d / r) r lines as one more run. r = 1 is the binomial above.
+double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways, double run_lines = 1.0);
+// The runs of consecutive lines in `lines` (sorted, distinct): their length-weighted mean, the sum of
+// the runs' squared lengths over the lines (1 for none), which is the run a line drawn from them lies
+// in: a footprint of whole targets is long runs, one of texels scattered over a texture short ones.
+struct LineRuns {
+  uint64_t lines = 0, squares = 0;  // distinct lines; sum over maximal runs of length^2
+  double mean() const { return lines ? double(squares) / double(lines) : 1.0; }
+};
+LineRuns line_runs(std::span<const uint64_t> sorted_distinct_lines);
 // The fast texture L2's accesses of a pass as a table: per texture an access's line lies in and per
 // stack distance, how many accesses (l2-table/v1 in the fast inputs). Rows by texture (kNoResource, an
 // address in no texture, first; then by id) and within a texture by distance (kColdDistance, a line's
@@ -271,7 +284,7 @@ struct L2TableMisses {
   double misses = 0, payload_bytes = 0, metadata_bytes = 0;
 };
 L2TableMisses l2_table_misses(const std::vector<L2Row>& rows, uint64_t sets, uint32_t ways, double line_bytes,
-                              const std::function<const std::pair<double, double>*(ResourceId)>& stored);
+                              const std::function<const std::pair<double, double>*(ResourceId)>& stored, double run_lines = 1.0);
 // One L2 shared by every client of a pass (texture misses, render targets in DRAM, tile loads and stores,
 // binned data, shader buffers, vertex and index fetch, stores). Client i brings a footprint of F_i bytes
 // and accesses A_i bytes through L2 (each of its lines n_i = A_i / F_i times, spread over the pass). LRU
@@ -556,6 +569,10 @@ class ObservingModel : public ArchModel {
   // from or put in the recorded fast inputs (fast_l2_key) when there are some; otherwise computed.
   std::vector<uint32_t> fast_stack_distances(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
   uint64_t fast_l2_distinct(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line);
+  // The runs of consecutive lines in the units' L2 footprint (line_runs), taken from or put in the
+  // recorded fast inputs (l2-runs) when there are some; a recording without them gives none (mean 1, the
+  // plain binomial it was costed with).
+  LineRuns fast_l2_runs(const std::vector<const TextureMisses*>& units, uint64_t refs, uint32_t l2_line);
   // The plain fast fidelity's L2 table of the units (make_l2_table of the device's live textures),
   // taken from or put in the recorded fast inputs (l2-table/v1) when there are some.
   std::vector<L2Row> fast_l2_table(const std::vector<const TextureMisses*>& units, uint32_t l2_line);

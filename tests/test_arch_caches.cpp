@@ -308,6 +308,55 @@ TEST(ArchFidelity, SetConflictTermMatchesARandomlyHashedLru) {
   EXPECT_NEAR(simulated / expected, 1.0, 0.06);
 }
 
+// Runs of consecutive lines (set_conflict_miss_probability's run_lines), by hand. r = 1 is the binomial
+// (4 sets x 2 ways, d = 3: 10/64). 4 sets x 2 ways, runs of 2 lines (each in a given set with p = 2/4):
+// d = 6 is 3 runs, P(Binomial(3, 1/2) >= 2) = 4/8; d = 5 is 2 runs and 1 line (p = 1/4), P(B(2, 1/2) = 2)
+// + 1/4 P(B(2, 1/2) = 1) = 1/4 + 1/8 = 3/8; d = 2 is one run, which fills one way: 0. Runs of a whole
+// sweep of the 4 sets (r = 4, or more, clamped): each puts exactly one line in every set, so d = 7 (1
+// run and 3 lines) misses only when the 3 lines hit the set, 3/4, d = 8 (2 runs) always, d = 3 never.
+// line_runs: lines 1 2 3, 7, 9 10 are runs of 3, 1 and 2: (9 + 1 + 4) / 6 lines = 14/6.
+TEST(ArchFidelity, SetConflictMissProbabilityForRunsByHand) {
+  EXPECT_NEAR(arch::set_conflict_miss_probability(3, 4, 2, 1.0), 10.0 / 64.0, 1e-12);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(6, 4, 2, 2.0), 0.5, 1e-12);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(5, 4, 2, 2.0), 3.0 / 8.0, 1e-12);
+  EXPECT_EQ(arch::set_conflict_miss_probability(2, 4, 2, 2.0), 0.0);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(7, 4, 2, 4.0), 0.75, 1e-12);
+  EXPECT_NEAR(arch::set_conflict_miss_probability(7, 4, 2, 100.0), 0.75, 1e-12);
+  EXPECT_EQ(arch::set_conflict_miss_probability(8, 4, 2, 4.0), 1.0);
+  EXPECT_EQ(arch::set_conflict_miss_probability(3, 4, 2, 4.0), 0.0);
+  const std::vector<uint64_t> lines{1, 2, 3, 7, 9, 10};
+  const arch::LineRuns r = arch::line_runs(lines);
+  EXPECT_EQ(r.lines, 6u);
+  EXPECT_EQ(r.squares, 14u);
+  EXPECT_DOUBLE_EQ(r.mean(), 14.0 / 6.0);
+  EXPECT_EQ(arch::line_runs({}).mean(), 1.0);
+}
+
+// A pass that reads a contiguous 960-line range twice (a blur's second read of a target) through 64 sets
+// x 16 ways (1024 lines) of the hashed texture L2. The hash puts 14 to 16 of lines 0..959 in each set
+// (counted separately, in Python, from the top 6 bits of line x 0x9E3779B97F4A7C15), so the second sweep
+// hits: 960 misses, the cold ones, in the detailed LRU. The fast table: 960 cold accesses and 960 at
+// distance 959. The binomial misses each re-read with P(Binomial(959, 1/64) >= 16) = 0.4303 (a separate
+// calculation): 960 x 1.4303 = 1373 misses; with the footprint's one run of 960 lines (line_runs) the
+// 959 lines in between are 14 whole sweeps of the sets and 63 lines, at most 15 in a set: 960.
+TEST(ArchFidelity, TextureL2SweepOfARunFitsAtBothFidelities) {
+  arch::SetAssocCache cache(1024 * 64, 64, 16, arch::SetAssocCache::SetIndex::Fibonacci);
+  uint64_t detailed = 0;
+  std::vector<uint64_t> lines;
+  for (int sweep = 0; sweep < 2; ++sweep)
+    for (uint64_t l = 0; l < 960; ++l) detailed += !cache.access_line(l), lines.push_back(l);
+  EXPECT_EQ(detailed, 960u);
+  const std::vector<uint32_t> d = arch::stack_distances(lines);
+  ASSERT_EQ(d[960], 959u);
+  const std::vector<arch::L2Row> rows{{kNoResource, arch::kColdDistance, 960}, {kNoResource, 959, 960}};
+  auto none = [](ResourceId) -> const std::pair<double, double>* { return nullptr; };
+  std::vector<uint64_t> distinct(lines.begin(), lines.begin() + 960);
+  const double run = arch::line_runs(distinct).mean();
+  EXPECT_EQ(run, 960.0);
+  EXPECT_NEAR(arch::l2_table_misses(rows, 64, 16, 64.0, none).misses, 960 * 1.4303, 0.1);
+  EXPECT_DOUBLE_EQ(arch::l2_table_misses(rows, 64, 16, 64.0, none, run).misses, 960.0);
+}
+
 // The texture L2's set index (SetAssocCache::SetIndex::Fibonacci): the top log2(sets) bits of line x
 // 0x9E3779B97F4A7C15. Line 1 in 1024 sets: the constant's top 10 bits, 10 0111 1000 = 632; in 2 sets
 // its top bit, 1; line 2 in 1024 sets: 2 x the constant mod 2^64 = 0x3C6EF372FE94F82A, top 10 bits
