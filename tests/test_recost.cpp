@@ -700,6 +700,25 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   expect_refused(d + "/none.tsev", d, "no distinct lines for a pass with accesses");
   r = tessera("recost " + d + "/none.tsev --out " + d + "/out", d);
   EXPECT_NE(r.err.find("distinct L2 lines"), std::string::npos) << r.err;
+  // The footprint's runs (l2-runs/v1: accesses, distinct lines, sum of the runs' squared lengths): a
+  // sum below the lines (a run shorter than one line) is impossible.
+  std::string shorter = good;
+  changed = false;
+  size_t runs_blobs = 0;
+  rewrite_fast_inputs(shorter, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (key.rfind("l2-runs/v1 l2_line=", 0) != 0) return;
+    ++runs_blobs;
+    if (changed || blob.empty() || blob[0] == 0) return;
+    const size_t a = varint_len(blob, 0), l = varint_len(blob, a);
+    blob.resize(a + l + 1);  // the accesses and lines as they were, then a sum of 0
+    blob.back() = 0, changed = true;
+  });
+  EXPECT_GT(runs_blobs, 0u);
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/shorter.tsev", std::ios::binary) << shorter;
+  expect_refused(d + "/shorter.tsev", d, "runs shorter than a line");
+  r = tessera("recost " + d + "/shorter.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("L2 line runs impossible"), std::string::npos) << r.err;
 }
 
 TEST(Recost, RenderBlobKeepsTheMissAddressesAfterTheCountsByHand) {
