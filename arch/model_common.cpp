@@ -1595,6 +1595,7 @@ uint64_t ObservingModel::texture_l2_gaps(const std::vector<const TextureMisses*>
   uint64_t total = 0;
   for (uint64_t d : distinct) total += d;
   l2_gap_pass_ = {uint64_t(frame_index_), uint64_t(passes_.size()), refs};
+  l2_parts_pass_ = l2_gap_pass_, l2_parts_used_ = parts;
   l2_gap_distinct_ = total;
   return total;
 }
@@ -1699,10 +1700,18 @@ LineRuns ObservingModel::fast_l2_runs(const std::vector<const TextureMisses*>& u
   }
   load_deferred_misses();
   std::vector<uint64_t, BigAllocatorNoInit<uint64_t>> lines;
-  lines.reserve(refs);
-  for (const TextureMisses* t : units)
-    if (t)
-      for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
+  if (l2_parts_pass_ == std::array<uint64_t, 3>{uint64_t(frame_index_), uint64_t(passes_.size()), refs}) {
+    // texture_l2_gaps already has the pass's distinct lines (texture_footprint_bytes ran): sort those only.
+    lines.reserve(l2_gap_distinct_);
+    for (size_t pi = 0; pi < l2_parts_used_; ++pi)
+      for (uint64_t k : l2_parts_[pi].keys)
+        if (k != ~0ull) lines.push_back(k);
+  } else {
+    lines.reserve(refs);
+    for (const TextureMisses* t : units)
+      if (t)
+        for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
+  }
   std::sort(lines.begin(), lines.end());
   lines.erase(std::unique(lines.begin(), lines.end()), lines.end());
   const LineRuns r = line_runs(std::span<const uint64_t>(lines.data(), lines.size()));

@@ -562,6 +562,8 @@ class ObservingModel : public ArchModel {
   std::vector<uint32_t, BigAllocatorNoInit<uint32_t>> l2_gap_;  // every entry written before it is read
   std::vector<LinePart> l2_parts_;  // line -> last unit, one map per part of the lines' hashes
   std::array<uint64_t, 3> l2_gap_pass_{~0ull, ~0ull, ~0ull};
+  std::array<uint64_t, 3> l2_parts_pass_{~0ull, ~0ull, ~0ull};  // the pass whose lines l2_parts_ hold
+  size_t l2_parts_used_ = 0;                                      // in its first this many parts
   uint64_t l2_gap_distinct_ = 0;
   // Fills l2_gap_ for `units` (null entries send nothing); returns the distinct lines.
   uint64_t texture_l2_gaps(const std::vector<const TextureMisses*>& units, uint32_t l2_line);
