@@ -739,10 +739,7 @@ void flush_subpass(Device& dev) {
         TileCounts& local = m.tile_counts.local();
         std::memset(&local, 0, sizeof(local));
         tc.pixels = &local;
-        for (uint32_t k = start[ti]; k < start[ti + 1]; ++k) {
-          const SetupTriangle& t = *list[k];
-          rasterize_in_tile(t, m.draws[t.draw], tc);
-        }
+        rasterize_tile(list.data() + start[ti], start[ti + 1] - start[ti], m.draws, tc);
         m.covered_pixels += store_pixel_tile(m.pixel_tiles_zeroed, px, local, ti);
       }
       tc.counters->texel_fetches += tc.sampling.texel_fetches;

@@ -10,6 +10,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <optional>
 
 #if defined(__SSE4_1__)
 #include <immintrin.h>
@@ -208,8 +209,11 @@ struct SetupEmitter {
 void setup_primitives(const DrawState& d, uint32_t draw_index, uint32_t instance, const uint32_t* indices, uint32_t triangles,
                       const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store, TriangleStore& out, Counters& counters) {
-  constexpr uint32_t kChunk = 8192;  // small enough that a draw of ten thousand triangles still runs in parallel
+  // Chunks of at most kChunk triangles, of equal size: a draw of 8.5 k triangles as 8192 + 266 kept one
+  // thread busy while the other waited (MetalRoughSpheres' 123 draws are all of that size).
+  constexpr uint32_t kChunk = 2048;
   const uint32_t chunks = (triangles + kChunk - 1) / kChunk;
+  const uint32_t per_chunk = chunks ? (triangles + chunks - 1) / chunks : 0;
   std::vector<TriangleChunk*> chunk_out(chunks);
   for (uint32_t i = 0; i < chunks; ++i) chunk_out[i] = &out.next();
   std::vector<Counters> chunk_counters(chunks);
@@ -222,10 +226,10 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, uint32_t instance
     for (uint32_t ch = r.begin(); ch != r.end(); ++ch) {
       Counters& c = chunk_counters[ch];
       TriangleChunk& o = *chunk_out[ch];
-      o.reserve(std::min(kChunk, triangles - ch * kChunk));
+      const uint32_t t_begin = std::min(triangles, ch * per_chunk), t_end = std::min(triangles, t_begin + per_chunk);
+      o.reserve(t_end - t_begin);
       SetupEmitter em{d, draw_index, instance * triangles, o, g};
-      const uint32_t t_end = std::min(triangles, (ch + 1) * kChunk);
-      for (uint32_t t = ch * kChunk; t < t_end; ++t) {
+      for (uint32_t t = t_begin; t < t_end; ++t) {
         ++c.primitives_in;
         uint32_t i0 = indices ? indices[3 * t] : 3 * t;
         uint32_t i1 = indices ? indices[3 * t + 1] : 3 * t + 1;
@@ -937,20 +941,46 @@ inline void add_lanes(uint32_t* plane, uint32_t base, uint32_t mask) {
 // 2^50 and sums of them are exact), barycentrics, depth, 1/w and varyings four lanes at a time, and the
 // D32F test of a whole quad. Every value is computed with the operations (and FMA contractions) of
 // rasterize_general, lane for lane.
-void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileContext& tc, const QuadBounds& qb) {
+// What a single-sample triangle's rasterization needs of its draw and facing, made once for a tile's run
+// of triangles that share them (a 1M-triangle frame averages under one quad a triangle, so this set-up
+// was most of the work per triangle).
+struct SingleSampleDraw {
+  const PipelineState& ps;
+  const FragmentShader* fs;
+  const DepthStencilUnit ds;
+  ColorTargets colors;  // its last-encoded colours carry across triangles: the encoders are pure
+  bool late, late_depth, early, early_d32f, plain;
+  uint32_t qflags;
+  int varyings;
+  FragmentQuad q;
+
+  SingleSampleDraw(const DrawState& d, bool front_facing, TileContext& tc)
+      : ps(d.pipeline), fs(ps.fs), ds(d, front_facing), colors(d) {
+    late = fs && (fs->may_discard() || fs->writes_depth());
+    late_depth = late && fs->writes_depth();
+    qflags = quad_flags(d, ds, late);
+    early = !late && ds.active();
+    early_d32f = early && ds.kind == DsKind::D32F;
+    plain = colors.all_plain();
+    varyings = ps.vs->varying_count();
+    q.res = &d.res;
+    q.sampling = &tc.sampling;
+    q.counters = tc.counters;
+    q.input_attachments = d.inputs;
+  }
+};
+
+void rasterize_single_sample(const SetupTriangle& t, SingleSampleDraw& sd, TileContext& tc, const QuadBounds& qb) {
   const ScreenTile& tile = tc.tile;
   const Edges e = make_edges(t);
-  const PipelineState& ps = d.pipeline;
-  const FragmentShader* fs = ps.fs;
-  const DepthStencilUnit ds(d, t.front_facing);
-  ColorTargets colors(d);
-  const bool late = fs && (fs->may_discard() || fs->writes_depth());
-  const bool late_depth = late && fs->writes_depth();
-  const uint32_t qflags = quad_flags(d, ds, late);
-  const bool early = !late && ds.active();
-  const bool early_d32f = early && ds.kind == DsKind::D32F;
-  const bool plain = colors.all_plain();
-  const int varyings = ps.vs->varying_count();
+  const PipelineState& ps = sd.ps;
+  const FragmentShader* fs = sd.fs;
+  const DepthStencilUnit& ds = sd.ds;
+  ColorTargets& colors = sd.colors;
+  const bool late = sd.late, late_depth = sd.late_depth;
+  const uint32_t qflags = sd.qflags;
+  const bool early = sd.early, early_d32f = sd.early_d32f, plain = sd.plain;
+  const int varyings = sd.varyings;
   TileCounts& pc = *tc.pixels;
   Counters& cnt = *tc.counters;
 
@@ -966,7 +996,9 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
   const float* vb = t.v[1]->varyings;
   const float* vc = t.v[2]->varyings;
 
-  FragmentQuad q = make_quad(t, d, tc);
+  FragmentQuad& q = sd.q;
+  q.front_facing = t.front_facing;
+  q.primitive_id = t.primitive;
   for (int32_t qy = qb.y0; qy <= qb.y1; qy += 2) {
     const int64_t py = int64_t(qy) * step + step / 2;
     // Edge values of the row's first quad, lanes as in FragmentQuad.
@@ -1082,23 +1114,59 @@ void rasterize_single_sample(const SetupTriangle& t, const DrawState& d, TileCon
 
 void set_single_sample_fast_path(bool enabled) { g_single_sample_fast_path.store(enabled, std::memory_order_relaxed); }
 
-void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc) {
-  const ScreenTile& tile = tc.tile;
+namespace {
+
+QuadBounds quad_bounds(const SetupTriangle& t, const DrawState& d, const ScreenTile& tile) {
   QuadBounds qb;
   qb.x0 = std::max<int32_t>(t.bx0, int32_t(tile.x0)) & ~1;
   qb.y0 = std::max<int32_t>(t.by0, int32_t(tile.y0)) & ~1;
   qb.x1 = std::min<int32_t>(t.bx1, int32_t(tile.x1) - 1);
   qb.y1 = std::min<int32_t>(t.by1, int32_t(tile.y1) - 1);
-  if (qb.x0 > qb.x1 || qb.y0 > qb.y1) return;
   qb.px0 = std::max<int32_t>(int32_t(tile.x0), d.scissor_x0);
   qb.py0 = std::max<int32_t>(int32_t(tile.y0), d.scissor_y0);
   qb.px1 = std::min<int32_t>(int32_t(tile.x1), d.scissor_x1);
   qb.py1 = std::min<int32_t>(int32_t(tile.y1), d.scissor_y1);
+  return qb;
+}
+
+}  // namespace
+
+void rasterize_tile(const SetupTriangle* const* tris, size_t count, const std::deque<DrawState>& draws, TileContext& tc) {
 #if defined(__AVX2__) && defined(__FMA__)
-  if (d.samples == 1 && g_single_sample_fast_path.load(std::memory_order_relaxed))
-    return rasterize_single_sample(t, d, tc, qb);
+  const bool fast = g_single_sample_fast_path.load(std::memory_order_relaxed);
+  // The state of the run of triangles being rasterized: same draw, same facing.
+  std::optional<SingleSampleDraw> sd;
+  uint32_t sd_draw = 0;
+  bool sd_front = false;
 #endif
-  rasterize_general(t, d, tc, qb);
+  for (size_t k = 0; k < count; ++k) {
+    // Most triangles cover under one quad, so their own loads (the triangle, then its vertices' varyings)
+    // missed the cache on every one: ask for them a few triangles ahead.
+    if (k + 8 < count) {
+      const char* ahead = reinterpret_cast<const char*>(tris[k + 8]);
+      __builtin_prefetch(ahead);
+      __builtin_prefetch(ahead + sizeof(SetupTriangle) - 1);
+    }
+    if (k + 4 < count)
+      for (const VertexOutput* v : tris[k + 4]->v) __builtin_prefetch(v->varyings);
+    const SetupTriangle& t = *tris[k];
+    const DrawState& d = draws[t.draw];
+    const QuadBounds qb = quad_bounds(t, d, tc.tile);
+    if (qb.x0 > qb.x1 || qb.y0 > qb.y1) continue;
+#if defined(__AVX2__) && defined(__FMA__)
+    if (d.samples == 1 && fast) {
+      if (!sd || sd_draw != t.draw || sd_front != t.front_facing) {
+        sd.reset();
+        sd.emplace(d, t.front_facing, tc);
+        sd_draw = t.draw;
+        sd_front = t.front_facing;
+      }
+      rasterize_single_sample(t, *sd, tc, qb);
+      continue;
+    }
+#endif
+    rasterize_general(t, d, tc, qb);
+  }
 }
 
 void resolve_msaa(const Texture& src, Texture& dst, uint32_t width, uint32_t height) {

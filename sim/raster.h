@@ -119,7 +119,9 @@ void setup_primitives(const DrawState& d, uint32_t draw_index, uint32_t instance
                       const VertexArray& vertices, const WindowArray& window,
                       std::deque<std::deque<VertexOutput>>& clip_store,
                       TriangleStore& out, Counters& c);
-void rasterize_in_tile(const SetupTriangle& t, const DrawState& d, TileContext& tc);
+// Rasterizes a tile's triangles in order, tris[0, count), each with draws[t.draw]; the per-draw state is
+// made once for each run of triangles of one draw and facing.
+void rasterize_tile(const SetupTriangle* const* tris, size_t count, const std::deque<DrawState>& draws, TileContext& tc);
 // For tests: single-sample triangles take a SIMD path (on by default, where built with AVX2 and FMA) or
 // the general one, which must give identical results.
 void set_single_sample_fast_path(bool enabled);

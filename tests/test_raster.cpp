@@ -5,6 +5,7 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstring>
 #include <glm/gtc/matrix_transform.hpp>
 #include <random>
 
@@ -648,5 +649,102 @@ TEST(Raster, SingleSampleFastPathMatchesGeneralPath) {
       expect_same(render_with(true, w, h, cf, Format::D32F, v, plain, 1.0f),
                   render_with(false, w, h, cf, Format::D32F, v, plain, 1.0f), std::string("plain ") + format_info(cf).name);
     }
+  }
+}
+
+// The rasterizer makes a draw's state once per run of a tile's triangles of one draw and facing: a
+// change of draw or of facing inside a tile must take the new state. One 16x8 tile, D24S8, no depth test,
+// RGBA32F colour; the same results on the SIMD and the general path.
+//  draw 1: left half (x 0-8) front-facing, right half (x 8-16) back-facing, their triangles interleaved
+//          (front, back, front, back); stencil Replace with reference 3 front, 5 back; colour plain,
+//          red on the left, green on the right.
+//  draw 2: the whole tile, stencil Equal 3 (Keep), additive blend One + One of (0, 0.25, 0, 0).
+//  draw 3: x 4-6, draw 1's pipeline with front reference 7, blue.
+// By hand: (2,2) red + (0, 0.25, 0, 0) = (1, 0.25, 0, 1), stencil 3; (5,2) blue, stencil 7; (12,2) green,
+// stencil 5 (draw 2 fails there). Depth-passed fragments 16x8 + 8x8 + 2x8 = 208; blend ops 8x8 = 64.
+TEST(Raster, DrawAndFacingChangesInsideATileTakeTheirOwnState) {
+  for (bool fast : {true, false}) {
+    set_single_sample_fast_path(fast);
+    const uint32_t W = 16, H = 8;
+    Fixture f(W, H, Format::D24S8);
+    f.begin();
+    PipelineState mark = no_cull();
+    mark.depth_stencil.depth_test = false;
+    mark.depth_stencil.stencil_test = true;
+    mark.depth_stencil.front.pass = mark.depth_stencil.back.pass = StencilOp::Replace;
+    mark.depth_stencil.front.reference = 3;
+    mark.depth_stencil.back.reference = 5;
+    std::vector<Vtx> v;
+    std::vector<uint32_t> left, right, idx;
+    quad(f, 0, 0, 8, 8, 0.5f, glm::vec4(1, 0, 0, 1), v, left);
+    quad(f, 8, 0, 16, 8, 0.5f, glm::vec4(0, 1, 0, 1), v, right);
+    for (int t = 0; t < 2; ++t) {
+      idx.insert(idx.end(), left.begin() + 3 * t, left.begin() + 3 * t + 3);
+      idx.insert(idx.end(), {right[3 * t + 2], right[3 * t + 1], right[3 * t]});  // reversed: back-facing
+    }
+    f.draw(v, idx, mark);
+    PipelineState add = no_cull();
+    add.depth_stencil.depth_test = false;
+    add.depth_stencil.stencil_test = true;
+    add.depth_stencil.front.compare = add.depth_stencil.back.compare = CompareOp::Equal;
+    add.depth_stencil.front.reference = add.depth_stencil.back.reference = 3;
+    add.blend[0].enable = true;
+    add.blend[0].src_color = add.blend[0].dst_color = BlendFactor::One;
+    add.blend[0].src_alpha = add.blend[0].dst_alpha = BlendFactor::One;
+    v.clear();
+    idx.clear();
+    quad(f, 0, 0, 16, 8, 0.5f, glm::vec4(0, 0.25f, 0, 0), v, idx);
+    f.draw(v, idx, add);
+    PipelineState mark7 = mark;
+    mark7.depth_stencil.front.reference = 7;
+    v.clear();
+    idx.clear();
+    quad(f, 4, 0, 6, 8, 0.5f, glm::vec4(0, 0, 1, 1), v, idx);
+    f.draw(v, idx, mark7);
+    const PassRecord& rec = f.end();
+    set_single_sample_fast_path(true);
+    const Texture& c = f.dev.texture(f.color);
+    const Texture& st = f.dev.texture(f.depth);
+    auto color = [&](uint32_t x, uint32_t y) { return c.load(0, 0, x, y, 0); };
+    auto stencil = [&](uint32_t x, uint32_t y) { return decode_stencil(Format::D24S8, st.data(st.offset(0, 0, x, y))); };
+    const std::string path = fast ? "SIMD path" : "general path";
+    EXPECT_EQ(color(2, 2), glm::vec4(1, 0.25f, 0, 1)) << path;
+    EXPECT_EQ(stencil(2, 2), 3) << path;
+    EXPECT_EQ(color(5, 2), glm::vec4(0, 0, 1, 1)) << path;
+    EXPECT_EQ(stencil(5, 2), 7) << path;
+    EXPECT_EQ(color(12, 2), glm::vec4(0, 1, 0, 1)) << path;
+    EXPECT_EQ(stencil(12, 2), 5) << path;
+    EXPECT_EQ(rec.counters.fragments_depth_passed, uint64_t(16 * 8 + 8 * 8 + 2 * 8)) << path;
+    EXPECT_EQ(rec.counters.blend_ops, uint64_t(8 * 8)) << path;
+  }
+}
+
+// Set-up runs a draw in chunks of equal size (5000 triangles: 3 chunks of 1667, 1667 and 1666) and keeps
+// submission order across them. Every triangle covers pixel (0,0) alone (corners (0,0), (0,1.5), (1.5,0):
+// the centre (0.5,0.5) is inside, (1.5,0.5) and (0.5,1.5) are not), depth test Always with writes, and
+// triangle i at depth (i + 1) / 8192, which interpolation keeps exactly (equal depths at the corners): the
+// last one's depth, 5000 / 8192 = 0.6103515625, is left, at 1, 2 and 4 threads.
+TEST(Raster, SetupChunksKeepSubmissionOrder) {
+  for (int threads : {1, 2, 4}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    Fixture f(8, 8);
+    f.begin();
+    PipelineState ps = no_cull();
+    ps.depth_stencil.depth_compare = CompareOp::Always;
+    std::vector<Vtx> v;
+    for (int i = 0; i < 5000; ++i) {
+      const float z = float(i + 1) / 8192.0f;
+      for (glm::vec2 p : {glm::vec2(0, 0), glm::vec2(0, 1.5f), glm::vec2(1.5f, 0)}) v.push_back({f.px(p.x, p.y, z), glm::vec4(1)});
+    }
+    f.draw(v, {}, ps);
+    const PassRecord& r = f.end();
+    const Texture& d = f.dev.texture(f.depth);
+    float z;
+    std::memcpy(&z, d.data(d.offset(0, 0, 0, 0)), 4);
+    EXPECT_EQ(z, 0.6103515625f) << threads << " threads";
+    EXPECT_EQ(r.counters.primitives_rasterized, 5000u) << threads << " threads";
+    EXPECT_EQ(r.counters.fragments_rasterized, 5000u) << threads << " threads";
+    EXPECT_EQ(r.pixels->rasterized[0], 5000u) << threads << " threads";
+    EXPECT_EQ(r.pixels->rasterized[1], 0u) << threads << " threads";
   }
 }
