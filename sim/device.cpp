@@ -693,33 +693,57 @@ void flush_subpass(Device& dev) {
   const uint32_t tiles = tiles_x * tiles_y;
 
   // Bin in submission order (CSR: counts, prefix sums, fill), so each tile lists its triangles in order.
-  std::vector<uint32_t> start(tiles + 1, 0);
-  m.tris.for_each([&](const SetupTriangle& t) {
-    uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
+  // Counting and filling run in parallel over fixed groups of the store's chunks (a 1M-triangle subpass
+  // was two serial passes): each group counts its triangles per tile, and a tile's list takes the groups'
+  // triangles in group order, so the lists do not depend on the thread count.
+  const TriangleStore& store = m.tris;
+  const size_t groups = std::min<size_t>(store.used, 64);
+  auto group_chunks = [&](size_t g) { return std::pair(g * store.used / groups, (g + 1) * store.used / groups); };
+  auto for_tiles = [&](const SetupTriangle& t, auto&& f) {
+    const uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
     for (uint32_t ty = ty0; ty <= ty1; ++ty)
-      for (uint32_t tx = tx0; tx <= tx1; ++tx) ++start[ty * tiles_x + tx + 1];
+      for (uint32_t tx = tx0; tx <= tx1; ++tx) f(ty * tiles_x + tx);
+  };
+  std::vector<uint32_t> group_at(groups * tiles, 0);  // [group][tile]: its count, then its first slot
+  tbb::parallel_for(size_t(0), groups, [&](size_t g) {
+    uint32_t* count = group_at.data() + g * tiles;
+    const auto [c0, c1] = group_chunks(g);
+    for (size_t c = c0; c < c1; ++c)
+      for (const SetupTriangle& t : store.chunks[c]) for_tiles(t, [&](uint32_t ti) { ++count[ti]; });
   });
-  for (uint32_t i = 0; i < tiles; ++i) start[i + 1] += start[i];
-  std::vector<const SetupTriangle*> list(start[tiles]);
-  {
-    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-    m.tris.for_each([&](const SetupTriangle& t) {
-      uint32_t tx0 = uint32_t(t.bx0) / T, tx1 = uint32_t(t.bx1) / T, ty0 = uint32_t(t.by0) / T, ty1 = uint32_t(t.by1) / T;
-      for (uint32_t ty = ty0; ty <= ty1; ++ty)
-        for (uint32_t tx = tx0; tx <= tx1; ++tx) list[fill[ty * tiles_x + tx]++] = &t;
-    });
+  std::vector<uint32_t> start(tiles + 1, 0);
+  for (uint32_t ti = 0; ti < tiles; ++ti) {
+    uint32_t at = start[ti];
+    for (size_t g = 0; g < groups; ++g) {
+      const uint32_t n = group_at[g * tiles + ti];
+      group_at[g * tiles + ti] = at;
+      at += n;
+    }
+    start[ti + 1] = at;
   }
+  std::vector<const SetupTriangle*> list(start[tiles]);
+  tbb::parallel_for(size_t(0), groups, [&](size_t g) {
+    uint32_t* fill = group_at.data() + g * tiles;
+    const auto [c0, c1] = group_chunks(g);
+    for (size_t c = c0; c < c1; ++c)
+      for (const SetupTriangle& t : store.chunks[c]) for_tiles(t, [&](uint32_t ti) { list[fill[ti]++] = &t; });
+  });
   if (dev.observer_) {
-    std::vector<uint32_t> draw, primitive;
-    std::vector<int16_t> bounds;
-    draw.reserve(tri_count);
-    primitive.reserve(tri_count);
-    bounds.reserve(tri_count * 4);
-    m.tris.for_each([&](const SetupTriangle& t) {
-      draw.push_back(t.draw);
-      // The index within the draw across its instances (what a tiler's per-bin fetch finds it by).
-      primitive.push_back(t.draw_primitive);
-      bounds.insert(bounds.end(), {t.bx0, t.by0, t.bx1, t.by1});
+    // The store's order, each chunk written at its prefix offset.
+    std::vector<size_t> first(store.used + 1, 0);
+    for (size_t c = 0; c < store.used; ++c) first[c + 1] = first[c] + store.chunks[c].size();
+    std::vector<uint32_t> draw(tri_count), primitive(tri_count);
+    std::vector<int16_t> bounds(tri_count * 4);
+    tbb::parallel_for(size_t(0), store.used, [&](size_t c) {
+      size_t i = first[c];
+      for (const SetupTriangle& t : store.chunks[c]) {
+        draw[i] = t.draw;
+        // The index within the draw across its instances (what a tiler's per-bin fetch finds it by).
+        primitive[i] = t.draw_primitive;
+        int16_t* b = bounds.data() + 4 * i;
+        b[0] = t.bx0, b[1] = t.by0, b[2] = t.bx1, b[3] = t.by1;
+        ++i;
+      }
     });
     dev.observer_->on_primitives(draw.data(), primitive.data(), bounds.data(), draw.size());
   }

@@ -748,3 +748,31 @@ TEST(Raster, SetupChunksKeepSubmissionOrder) {
     EXPECT_EQ(r.pixels->rasterized[1], 0u) << threads << " threads";
   }
 }
+
+// Binning runs over groups of the store's chunks (at most 64 groups; each draw's set-up adds a chunk):
+// 70 draws of one triangle each, corners (-100,-100), (-100,400), (400,-100) on a 100x100 viewport (the
+// inside is x + y < 300, so every pixel of all four 64-px tiles), draw d at depth (d + 1) / 128 with the
+// test Always: every pixel is rasterized 70 times, 70 x 10000 fragments, and the last draw's depth,
+// 70 / 128 = 0.546875, is left in every tile's corner pixels, at 1, 2 and 4 threads.
+TEST(Raster, BinningOverChunkGroupsKeepsSubmissionOrder) {
+  for (int threads : {1, 2, 4}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    Fixture f(100, 100);
+    f.begin();
+    PipelineState ps = no_cull();
+    ps.depth_stencil.depth_compare = CompareOp::Always;
+    for (int d = 0; d < 70; ++d) {
+      const float z = float(d + 1) / 128.0f;
+      f.draw({{f.px(-100, -100, z), glm::vec4(1)}, {f.px(-100, 400, z), glm::vec4(1)}, {f.px(400, -100, z), glm::vec4(1)}}, {}, ps);
+    }
+    const PassRecord& r = f.end();
+    const Texture& depth = f.dev.texture(f.depth);
+    for (auto [x, y] : {std::pair{0u, 0u}, {63u, 0u}, {64u, 0u}, {99u, 63u}, {0u, 64u}, {99u, 99u}}) {
+      float z;
+      std::memcpy(&z, depth.data(depth.offset(0, 0, x, y)), 4);
+      EXPECT_EQ(z, 0.546875f) << threads << " threads, pixel " << x << "," << y;
+      EXPECT_EQ(r.pixels->rasterized[y * 100 + x], 70u) << threads << " threads, pixel " << x << "," << y;
+    }
+    EXPECT_EQ(r.counters.fragments_rasterized, 700000u) << threads << " threads";
+  }
+}
