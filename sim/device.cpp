@@ -7,6 +7,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <atomic>
@@ -459,10 +460,12 @@ void Device::draw(const DrawCommand& cmd) {
   if (progress_) progress_(m.pass.name, "draws", m.record.draws, 0);
   if (cmd.count < 3) return;
 
+  // The post-transform cache's misses are the same for every instance, and the FIFO walk is serial:
+  // it runs once, beside the first instance's vertex stage.
+  uint64_t vertices_shaded = cmd.count;
   for (uint32_t inst = 0; inst < cmd.instance_count; ++inst) {
     Counters c;
     c.vertices_fetched = cmd.count;
-    c.vertices_shaded = indices ? count_vertex_cache_misses(indices, cmd.count, max_index + 1) : cmd.count;
     // Vertex stage: every vertex of the referenced range, once.
     // Vertex buffers are pooled across draws and passes: no fresh pages on every draw.
     if (m.vertex_used == m.vertex_store.size()) {
@@ -472,7 +475,12 @@ void Device::draw(const DrawCommand& cmd) {
     VertexArray& vout = m.vertex_store[m.vertex_used++];
     vout.resize(size_t(max_index) + 1);
     WindowArray& win = m.window_store[m.vertex_used - 1];
-    shade_vertices(d, fetch, inst, vout, win);
+    if (inst == 0 && indices)
+      tbb::parallel_invoke([&] { vertices_shaded = count_vertex_cache_misses(indices, cmd.count, max_index + 1); },
+                           [&] { shade_vertices(d, fetch, inst, vout, win); });
+    else
+      shade_vertices(d, fetch, inst, vout, win);
+    c.vertices_shaded = vertices_shaded;
     // Assembly, clipping, culling and setup, in parallel over chunks, concatenated in order.
     setup_primitives(d, draw_index, inst, indices, cmd.count / 3, vout, win, m.clip_store, m.tris, c);
     m.record.counters += c;

@@ -1142,13 +1142,13 @@ void rasterize_tile(const SetupTriangle* const* tris, size_t count, const std::d
   for (size_t k = 0; k < count; ++k) {
     // Most triangles cover under one quad, so their own loads (the triangle, then its vertices' varyings)
     // missed the cache on every one: ask for them a few triangles ahead.
-    if (k + 8 < count) {
-      const char* ahead = reinterpret_cast<const char*>(tris[k + 8]);
+    if (k + 16 < count) {
+      const char* ahead = reinterpret_cast<const char*>(tris[k + 16]);
       __builtin_prefetch(ahead);
       __builtin_prefetch(ahead + sizeof(SetupTriangle) - 1);
     }
-    if (k + 4 < count)
-      for (const VertexOutput* v : tris[k + 4]->v) __builtin_prefetch(v->varyings);
+    if (k + 8 < count)
+      for (const VertexOutput* v : tris[k + 8]->v) __builtin_prefetch(v->varyings);
     const SetupTriangle& t = *tris[k];
     const DrawState& d = draws[t.draw];
     const QuadBounds qb = quad_bounds(t, d, tc.tile);

@@ -776,3 +776,34 @@ TEST(Raster, BinningOverChunkGroupsKeepsSubmissionOrder) {
     EXPECT_EQ(r.counters.fragments_rasterized, 700000u) << threads << " threads";
   }
 }
+
+// An indexed draw's vertex-cache misses are counted once and added for every instance: indices 0..39
+// then 0..7 miss 40 + 8 = 48 times in the 32-entry FIFO (after 40 insertions it holds 8..39), so three
+// instances shade 3 x 48 = 144 vertices and fetch 3 x 48 = 144.
+TEST(Raster, InstancedDrawsCountVertexCacheMissesPerInstance) {
+  Fixture f(16, 16);
+  f.begin();
+  std::vector<glm::vec4> pos(40, f.px(1, 1)), var(40, glm::vec4(1));
+  std::vector<uint32_t> idx;
+  for (uint32_t i = 0; i < 40; ++i) idx.push_back(i);
+  for (uint32_t i = 0; i < 8; ++i) idx.push_back(i);
+  ResourceId pb = f.dev.create_buffer("pos", pos.size() * 16), vb = f.dev.create_buffer("var", var.size() * 16);
+  ResourceId ib = f.dev.create_buffer("idx", idx.size() * 4);
+  f.dev.upload_buffer(pb, 0, pos.data(), pos.size() * 16);
+  f.dev.upload_buffer(vb, 0, var.data(), var.size() * 16);
+  f.dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
+  DrawCommand cmd;
+  cmd.pipeline = no_cull();
+  cmd.pipeline.vs = &kVS;
+  cmd.pipeline.fs = &kFS;
+  cmd.attributes[0] = {pb, 0, 16, AttribFormat::Float4, false};
+  cmd.attributes[1] = {vb, 0, 16, AttribFormat::Float4, false};
+  cmd.index_buffer = ib;
+  cmd.count = uint32_t(idx.size());
+  cmd.instance_count = 3;
+  cmd.label = "instanced";
+  f.dev.draw(cmd);
+  const PassRecord& r = f.end();
+  EXPECT_EQ(r.counters.vertices_shaded, 144u);
+  EXPECT_EQ(r.counters.vertices_fetched, 144u);
+}
