@@ -12,6 +12,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <string_view>
 
 #include "analysis/output_dir.h"
 #include "arch/config.h"
@@ -291,79 +292,122 @@ int run_cli(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", kVersion);
 
+  // CLI11 makes every option's strings, validators and callbacks as it is added: for all the commands'
+  // options, about a millisecond of every process's start-up (docs/fidelity.md, "Process start-up"). So
+  // only the command named first on the command line gets its options; the others are added bare, so that
+  // their names still parse as commands. With no known command first (`tessera --help`, a typo, no
+  // argument) every command is built in full, so the help and the error messages are those of before;
+  // with --version first none is (CLI11 answers it as soon as it reads it).
+  static constexpr std::string_view kCommands[] = {"run",    "workloads", "effects", "arch",   "scene", "replay",
+                                                   "trace",  "recost",    "post",    "report", "sweep"};
+  const std::string_view first = argc > 1 ? argv[1] : "";
+  const bool first_known = std::find(std::begin(kCommands), std::end(kCommands), first) != std::end(kCommands);
+  auto wanted = [&](std::initializer_list<std::string_view> names) {
+    if (first == "--version") return false;
+    return !first_known || std::find(names.begin(), names.end(), first) != names.end();
+  };
+  auto bare = [&](std::initializer_list<std::string_view> names) {
+    for (std::string_view n : names) app.add_subcommand(std::string(n));
+  };
+
   RunArgs ra;
-  CLI::App* run = app.add_subcommand("run", "render frames of a workload on a scene and write images and stats");
-  run->add_option("--scene", ra.scene, "glTF 2.0 scene (.gltf or .glb); default: the embedded scene");
-  run->add_option("--workload", ra.workload, "workload name (see `tessera workloads`)")->capture_default_str();
-  run->add_option("--arch", ra.arch, "architecture preset or .toml file, or a comma-separated list of them (see `tessera arch list`)")
-      ->capture_default_str();
-  run->add_option("--width", ra.width, "image width in pixels")->capture_default_str();
-  run->add_option("--height", ra.height, "image height in pixels")->capture_default_str();
-  run->add_option("--lights", ra.lights, "generated point and spot lights added to the scene's")->capture_default_str();
-  run->add_option("--frames", ra.frames, "frames to render (animations sampled at --fps)")->capture_default_str();
-  run->add_option("--fps", ra.fps, "animation sampling rate")->capture_default_str();
-  run->add_option("--threads", ra.threads, "worker threads (0 = all cores); results do not depend on it");
-  run->add_option("--eye", ra.eye, "camera position X,Y,Z");
-  run->add_option("--target", ra.target, "camera target X,Y,Z");
-  run->add_option("--up", ra.up, "camera up vector X,Y,Z");
-  run->add_option("--fovy", ra.fovy, "vertical field of view in degrees (default 60)");
-  run->add_option("--near", ra.znear, "near plane distance");
-  run->add_option("--far", ra.zfar, "far plane distance");
-  run->add_option("--camera", ra.camera, "use the scene's camera number INDEX");
-  run->add_option("--set", ra.set,
-                  "option KEY=VALUE (repeatable): workload options by plain name (see `tessera workloads --verbose`), "
-                  "effect options as EFFECT.KEY (see `tessera effects --verbose`), reference.spp with --reference");
-  run->add_option("--arch-set", ra.arch_set,
-                  "architecture parameter KEY=VALUE (repeatable), applied to every --arch, checked like a TOML key "
-                  "(see `tessera arch show PRESET`); recorded in config.json");
-  run->add_option("--effects", ra.effects,
-                  "effects added to the frame, comma-separated, in any order (see `tessera effects`); tonemap is always in");
-  run->add_option("--media", ra.media,
-                  "participating media FILE.toml (fog, volumes, clouds; see docs/volumetrics.md) or none; default: the "
-                  "scene's own (the embedded scene has fog, smoke and clouds); used by the volumetric effects only");
-  run->add_flag("--reference", ra.reference,
-                "also ray-trace the ground truth of every effect that has one (reference/<effect>.exr, "
-                "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256; ssr traces "
-                "its own rays, ssgi takes --set ssgi.reference_spp=N)");
-  run->add_option("--outputs", ra.outputs,
-                  "minimal: stats.json, config.json and the frame images (frame.exr, frame.png, frames/, reference/) only; "
-                  "default: also targets/, counters/, overdraw.png, dram.svg, timeline.json, tiles.json")
-      ->capture_default_str();
-  run->add_option("--out", ra.out, "output directory")->required();
-  run->add_flag("--allow-outside-files", ra.allow_outside_files,
-                "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");
-  run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
-  run->add_option("--fidelity", ra.fidelity, "model fidelity fast|detailed|sampled, overriding the presets' model.fidelity");
-  run->add_option("--record-events", ra.record_events,
-                  "also record what the architecture models consume to FILE.tsev (see `tessera recost`)");
+  CLI::App* run = nullptr;
+  if (wanted({"run"})) {
+    run = app.add_subcommand("run", "render frames of a workload on a scene and write images and stats");
+    run->add_option("--scene", ra.scene, "glTF 2.0 scene (.gltf or .glb); default: the embedded scene");
+    run->add_option("--workload", ra.workload, "workload name (see `tessera workloads`)")->capture_default_str();
+    run->add_option("--arch", ra.arch, "architecture preset or .toml file, or a comma-separated list of them (see `tessera arch list`)")
+        ->capture_default_str();
+    run->add_option("--width", ra.width, "image width in pixels")->capture_default_str();
+    run->add_option("--height", ra.height, "image height in pixels")->capture_default_str();
+    run->add_option("--lights", ra.lights, "generated point and spot lights added to the scene's")->capture_default_str();
+    run->add_option("--frames", ra.frames, "frames to render (animations sampled at --fps)")->capture_default_str();
+    run->add_option("--fps", ra.fps, "animation sampling rate")->capture_default_str();
+    run->add_option("--threads", ra.threads, "worker threads (0 = all cores); results do not depend on it");
+    run->add_option("--eye", ra.eye, "camera position X,Y,Z");
+    run->add_option("--target", ra.target, "camera target X,Y,Z");
+    run->add_option("--up", ra.up, "camera up vector X,Y,Z");
+    run->add_option("--fovy", ra.fovy, "vertical field of view in degrees (default 60)");
+    run->add_option("--near", ra.znear, "near plane distance");
+    run->add_option("--far", ra.zfar, "far plane distance");
+    run->add_option("--camera", ra.camera, "use the scene's camera number INDEX");
+    run->add_option("--set", ra.set,
+                    "option KEY=VALUE (repeatable): workload options by plain name (see `tessera workloads --verbose`), "
+                    "effect options as EFFECT.KEY (see `tessera effects --verbose`), reference.spp with --reference");
+    run->add_option("--arch-set", ra.arch_set,
+                    "architecture parameter KEY=VALUE (repeatable), applied to every --arch, checked like a TOML key "
+                    "(see `tessera arch show PRESET`); recorded in config.json");
+    run->add_option("--effects", ra.effects,
+                    "effects added to the frame, comma-separated, in any order (see `tessera effects`); tonemap is always in");
+    run->add_option("--media", ra.media,
+                    "participating media FILE.toml (fog, volumes, clouds; see docs/volumetrics.md) or none; default: the "
+                    "scene's own (the embedded scene has fog, smoke and clouds); used by the volumetric effects only");
+    run->add_flag("--reference", ra.reference,
+                  "also ray-trace the ground truth of every effect that has one (reference/<effect>.exr, "
+                  "error_vs_reference in its pass's stats); samples per pixel: --set reference.spp=N (default 256; ssr traces "
+                  "its own rays, ssgi takes --set ssgi.reference_spp=N)");
+    run->add_option("--outputs", ra.outputs,
+                    "minimal: stats.json, config.json and the frame images (frame.exr, frame.png, frames/, reference/) only; "
+                    "default: also targets/, counters/, overdraw.png, dram.svg, timeline.json, tiles.json")
+        ->capture_default_str();
+    run->add_option("--out", ra.out, "output directory")->required();
+    run->add_flag("--allow-outside-files", ra.allow_outside_files,
+                  "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");
+    run->add_option("--record", ra.record, "also record the command stream to FILE.tstrace (see `tessera replay`)");
+    run->add_option("--fidelity", ra.fidelity, "model fidelity fast|detailed|sampled, overriding the presets' model.fidelity");
+    run->add_option("--record-events", ra.record_events,
+                    "also record what the architecture models consume to FILE.tsev (see `tessera recost`)");
+  } else {
+    bare({"run"});
+  }
 
   bool verbose = false;
-  CLI::App* wl = app.add_subcommand("workloads", "list the workloads and their --set options");
-  wl->add_flag("--verbose", verbose, "also list each workload's options");
+  CLI::App* wl = nullptr;
+  if (wanted({"workloads"})) {
+    wl = app.add_subcommand("workloads", "list the workloads and their --set options");
+    wl->add_flag("--verbose", verbose, "also list each workload's options");
+  } else {
+    bare({"workloads"});
+  }
   bool effects_verbose = false;
-  CLI::App* fx = app.add_subcommand("effects", "list the effects, their options and what they read and write");
-  fx->add_flag("--verbose", effects_verbose, "also list each effect's options, inputs and outputs");
+  CLI::App* fx = nullptr;
+  if (wanted({"effects"})) {
+    fx = app.add_subcommand("effects", "list the effects, their options and what they read and write");
+    fx->add_flag("--verbose", effects_verbose, "also list each effect's options, inputs and outputs");
+  } else {
+    bare({"effects"});
+  }
 
   ArchCommands arch_cmds;
-  add_arch_commands(app, arch_cmds);
+  if (wanted({"arch"})) add_arch_commands(app, arch_cmds);
+  else bare({"arch"});
 
-  CLI::App* scene = app.add_subcommand("scene", "scene tools");
-  scene->require_subcommand(1);
   std::string export_scene, export_out;
-  CLI::App* exp = scene->add_subcommand("export", "write the scene as Tessera sees it as binary glTF");
-  exp->add_option("--scene", export_scene, "glTF scene; default: the embedded scene");
-  exp->add_option("--out", export_out, "output .glb file")->required();
   bool export_allow_outside = false;
-  exp->add_flag("--allow-outside-files", export_allow_outside,
-                "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");
+  CLI::App* exp = nullptr;
+  if (wanted({"scene"})) {
+    CLI::App* scene = app.add_subcommand("scene", "scene tools");
+    scene->require_subcommand(1);
+    exp = scene->add_subcommand("export", "write the scene as Tessera sees it as binary glTF");
+    exp->add_option("--scene", export_scene, "glTF scene; default: the embedded scene");
+    exp->add_option("--out", export_out, "output .glb file")->required();
+    exp->add_flag("--allow-outside-files", export_allow_outside,
+                  "let the scene's buffer and image URIs leave its folder (absolute or ../ paths)");
+  } else {
+    bare({"scene"});
+  }
 
-  add_trace_commands(app);
-  add_recost_command(app);
+  if (wanted({"replay", "trace"})) add_trace_commands(app);
+  else bare({"replay", "trace"});
+  if (wanted({"recost"})) add_recost_command(app);
+  else bare({"recost"});
   PostArgs post_args;
-  add_post_command(app, post_args);
+  if (wanted({"post"})) add_post_command(app, post_args);
+  else bare({"post"});
   ReportArgs report_args;
   SweepArgs sweep_args;
-  add_report_commands(app, report_args, sweep_args);
+  if (wanted({"report", "sweep"})) add_report_commands(app, report_args, sweep_args);
+  else bare({"report", "sweep"});
 
   try {
     app.parse(argc, argv);
@@ -381,17 +425,17 @@ int run_cli(int argc, char** argv) {
     std::fprintf(stderr, "tessera: %s (see --help)\n", msg.c_str());
     return 2;
   }
-  if (*run) return cmd_run(ra);
-  if (*wl) return cmd_workloads(verbose);
-  if (*fx) return cmd_effects(effects_verbose);
+  if (run && *run) return cmd_run(ra);
+  if (wl && *wl) return cmd_workloads(verbose);
+  if (fx && *fx) return cmd_effects(effects_verbose);
   int arch_exit = 0;
   if (run_arch_commands(arch_cmds, arch_exit)) return arch_exit;
-  if (*exp) return cmd_scene_export(export_scene, export_out, export_allow_outside);
+  if (exp && *exp) return cmd_scene_export(export_scene, export_out, export_allow_outside);
   if (std::optional<int> rc = run_trace_commands()) return *rc;
   if (std::optional<int> rc = run_recost_command()) return *rc;
-  if (*post_args.cmd) return cmd_post(post_args);
-  if (*report_args.cmd) return cmd_report(report_args);
-  if (*sweep_args.cmd) return cmd_sweep(sweep_args);
+  if (post_args.cmd && *post_args.cmd) return cmd_post(post_args);
+  if (report_args.cmd && *report_args.cmd) return cmd_report(report_args);
+  if (sweep_args.cmd && *sweep_args.cmd) return cmd_sweep(sweep_args);
   return 2;
 }
 
