@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "analysis/image_io.h"
+#include "sim/common.h"
 #include "tests/test_support.h"
 
 using namespace tessera;
@@ -520,6 +521,47 @@ TEST(Cli, WorkloadsVerboseListsOptions) {
   Result r = tessera_cli(dir, {"workloads", "--verbose"});
   ASSERT_EQ(r.code, 0) << r.err;
   for (const char* m : {"forward", "exposure", "ambient"}) EXPECT_NE(r.out.find(m), std::string::npos) << m;
+}
+
+// Only the command named first gets its options (apps/tessera_main.cpp): each command's help, built on its
+// own, is its full help, and a command named later on the line still parses as the command it names.
+TEST(Cli, EveryCommandParsesWhenBuiltAlone) {
+  const std::string dir = test_dir();
+  Result all = tessera_cli(dir, {"--help"});  // every command built
+  ASSERT_EQ(all.code, 0) << all.err;
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"run", "--help"}, "--record-events"}, {{"workloads", "--help"}, "--verbose"},
+      {{"effects", "--help"}, "--verbose"},   {{"arch", "show", "--help"}, "--arch-set"},
+      {{"scene", "export", "--help"}, "--allow-outside-files"}, {{"replay", "--help"}, "--outputs"},
+      {{"trace", "info", "--help"}, ".tstrace"},  {{"recost", "--help"}, "--sampling-seed"},
+      {{"post", "--help"}, "--effects"},      {{"report", "--help"}, "--out"},
+      {{"sweep", "--help"}, "--partition"}};
+  for (const auto& [args, mention] : cases) {
+    EXPECT_NE(all.out.find(args[0]), std::string::npos) << "tessera --help does not list " << args[0];
+    Result r = tessera_cli(dir, args);
+    EXPECT_EQ(r.code, 0) << args[0] << ": " << r.err;
+    EXPECT_NE(r.out.find(mention), std::string::npos) << args[0] << " --help does not mention " << mention;
+  }
+  // `run` built, `recost` bare: an extra command name is refused as before, in one line with exit 2.
+  Result extra = tessera_cli(dir, {"run", "--out", dir + "/never", "recost"});
+  EXPECT_EQ(extra.code, 2) << extra.err;
+  EXPECT_EQ(std::count(extra.err.begin(), extra.err.end(), '\n'), 1) << extra.err;
+  EXPECT_FALSE(fs::exists(dir + "/never"));
+  Result version = tessera_cli(dir, {"--version"});  // no command built at all
+  EXPECT_EQ(version.code, 0) << version.err;
+  EXPECT_EQ(version.out, std::string(kVersion) + "\n");
+}
+
+// TinyGLTF and toml++ are compiled in and stb comes from its archive (deps/CMakeLists.txt): every tessera
+// process would otherwise map and relocate their shared libraries at start-up, whatever the command.
+TEST(Cli, TheExecutableLoadsNoTinygltfTomlOrStbLibrary) {
+  const std::string dir = test_dir();
+  const std::string listing = dir + "/dynamic.txt";
+  ASSERT_EQ(std::system(("readelf -d " + quote(TESSERA_BINARY) + " > " + quote(listing)).c_str()), 0);
+  const std::string d = read_file(listing);
+  ASSERT_NE(d.find("(NEEDED)"), std::string::npos) << d;
+  ASSERT_NE(d.find("[libtbb.so"), std::string::npos) << d;  // the listing is read as expected
+  for (const char* lib : {"libtinygltf", "libtomlplusplus", "libstb"}) EXPECT_EQ(d.find(lib), std::string::npos) << lib;
 }
 
 TEST(Cli, DamagedHelmetRenders) {
