@@ -25,19 +25,20 @@ endif()
 set(TESSERA_MARCH "${_tessera_default_march}" CACHE STRING "Value for -march (empty: compiler default)")
 
 find_package(glm REQUIRED)
+find_package(TinyGLTF REQUIRED)
 find_package(OpenEXR REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(tomlplusplus REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
-# stb ships no CMake package in Debian; its headers and library are found directly. Its static archive
-# (position-independent in Debian), so that no tessera process loads libstb.so at start-up.
+# stb ships no CMake package in Debian; its headers and library are found directly.
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
-find_library(STB_ARCHIVE NAMES libstb.a stb REQUIRED)
+find_library(STB_LIBRARY stb REQUIRED)
 add_library(stb::stb UNKNOWN IMPORTED)
-set_target_properties(stb::stb PROPERTIES IMPORTED_LOCATION "${STB_ARCHIVE}" INTERFACE_INCLUDE_DIRECTORIES "${STB_INCLUDE_DIR}")
+set_target_properties(stb::stb PROPERTIES IMPORTED_LOCATION "${STB_LIBRARY}" INTERFACE_INCLUDE_DIRECTORIES "${STB_INCLUDE_DIR}")
 
 # ASan + UBSan build for .ci/run's second leg (docs/robustness.md): its own build folder, -O1 -g, only the
 # tests labelled `sanitize`; TESSERA_SANITIZED lets bit-identity tests against optimised output skip.
@@ -65,7 +66,6 @@ if(TESSERA_MARCH)
   target_compile_options(tessera_warnings INTERFACE -march=${TESSERA_MARCH})
 endif()
 
-add_subdirectory(deps)
 add_subdirectory(sim)
 add_subdirectory(arch)
 add_subdirectory(analysis)

@@ -15,6 +15,6 @@ configure_file(${CMAKE_CURRENT_BINARY_DIR}/presets_embedded.cpp.new ${CMAKE_CURR
 
 file(GLOB TESSERA_ARCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(tessera_arch STATIC ${TESSERA_ARCH_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/presets_embedded.cpp)
-target_link_libraries(tessera_arch PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE tessera_warnings tessera_toml)
+target_link_libraries(tessera_arch PUBLIC tessera_sim nlohmann_json::nlohmann_json PRIVATE tessera_warnings tomlplusplus::tomlplusplus)
 # The sampled fidelity's estimator (analysis/sampling.h).
 target_link_libraries(tessera_arch PRIVATE tessera_analysis)

@@ -15,7 +15,7 @@ set_target_properties(tessera_capture_core PROPERTIES POSITION_INDEPENDENT_CODE 
 target_include_directories(tessera_capture_core PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(tessera_capture_core PUBLIC GLM_ENABLE_EXPERIMENTAL)
 target_link_libraries(tessera_capture_core PUBLIC glm::glm TBB::tbb nlohmann_json::nlohmann_json
-                      PRIVATE tessera_warnings tessera_tinygltf stb::stb ZLIB::ZLIB)
+                      PRIVATE tessera_warnings TinyGLTF::TinyGLTF stb::stb ZLIB::ZLIB)
 
 add_library(VkLayer_tessera_capture SHARED layer.cpp translate.cpp)
 set_target_properties(VkLayer_tessera_capture PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON

@@ -21,7 +21,7 @@ if(TESSERA_FUZZ)
   set(_fuzz_libs_tsev tessera_traces tessera_workloads ZLIB::ZLIB)
   set(_fuzz_libs_cube_lut tessera_sim)
   # The media parser alone, without OpenVDB (a fuzzer cannot make a valid .vdb; a grid file is then bad input).
-  set(_fuzz_libs_media_toml tessera_sim tessera_toml)
+  set(_fuzz_libs_media_toml tessera_sim tomlplusplus::tomlplusplus)
   foreach(t ${TESSERA_FUZZ_NAMES})
     set(_extra "")
     if(t STREQUAL "cube_lut")

@@ -2,4 +2,4 @@ file(GLOB TESSERA_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cp
 add_library(tessera_sim STATIC ${TESSERA_SIM_SOURCES})
 target_include_directories(tessera_sim PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(tessera_sim PUBLIC GLM_ENABLE_EXPERIMENTAL)
-target_link_libraries(tessera_sim PUBLIC glm::glm TBB::tbb PRIVATE tessera_warnings tessera_tinygltf nlohmann_json::nlohmann_json stb::stb)
+target_link_libraries(tessera_sim PUBLIC glm::glm TBB::tbb PRIVATE tessera_warnings TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json stb::stb)
