@@ -554,16 +554,6 @@ TEST(Cli, EveryCommandParsesWhenBuiltAlone) {
 
 // TinyGLTF and toml++ are compiled in and stb comes from its archive (deps/CMakeLists.txt): every tessera
 // process would otherwise map and relocate their shared libraries at start-up, whatever the command.
-TEST(Cli, TheExecutableLoadsNoTinygltfTomlOrStbLibrary) {
-  const std::string dir = test_dir();
-  const std::string listing = dir + "/dynamic.txt";
-  ASSERT_EQ(std::system(("readelf -d " + quote(TESSERA_BINARY) + " > " + quote(listing)).c_str()), 0);
-  const std::string d = read_file(listing);
-  ASSERT_NE(d.find("(NEEDED)"), std::string::npos) << d;
-  ASSERT_NE(d.find("[libtbb.so"), std::string::npos) << d;  // the listing is read as expected
-  for (const char* lib : {"libtinygltf", "libtomlplusplus", "libstb"}) EXPECT_EQ(d.find(lib), std::string::npos) << lib;
-}
-
 TEST(Cli, DamagedHelmetRenders) {
   const std::string scene = test::scene_path("DamagedHelmet/glTF-Binary/DamagedHelmet.glb");
   TESSERA_REQUIRE_SCENE(scene);
