@@ -11,9 +11,9 @@ Errors of frame cycles, frame DRAM bytes (total and per category) and per-pass c
 fidelity; a table (markdown) and the Pareto front (host time against error) as SVG and PNG.
 
 usage: scripts/fidelity_figures.py --tessera build/apps/tessera --scenes ../shared/scenes --out /tmp/fid \
-         [--width 640 --height 360] [--reps 1] [--docs docs]
+         [--width 640 --height 360] [--reps 1] [--clock cpu|wall] [--docs docs]
 """
-import argparse, json, math, os, struct, subprocess, sys, time, zlib
+import argparse, json, math, os, resource, struct, subprocess, sys, time, zlib
 
 PRESETS = "desktop-imr,mali-g710-like,adreno-740-like,apple-like"
 CATEGORIES = ["vertex", "index", "varyings", "parameter_buffer", "texture", "attachment_load", "attachment_store",
@@ -38,12 +38,20 @@ def suite(scenes):
     ]
 
 
+CLOCK = "cpu"  # set by --clock: "cpu" (user + sys of the child, robust to other load) or "wall"
+
+
 def timed(cmd, reps):
     best = None
     for _ in range(reps):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.monotonic()
         r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         dt = time.monotonic() - t
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if CLOCK == "cpu":
+            # Whole-process CPU time: on a shared machine the wall clock measures the other jobs too.
+            dt = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
         if r.returncode != 0:
             sys.exit("failed (%d): %s\n%s" % (r.returncode, " ".join(cmd), r.stderr))
         best = dt if best is None else min(best, dt)
@@ -159,9 +167,9 @@ def plot(points, png_path, svg_path):
                    (L, y, W - R, y, y + 4, e))
     cv.line(L, H - B, W - R, H - B, (0, 0, 0))
     cv.line(L, T, L, H - B, (0, 0, 0))
-    cv.text(L + 150, H - 30, "host time per frame (s, whole process)")
+    cv.text(L + 150, H - 30, "host %s time per frame (s, whole process)" % CLOCK)
     cv.text(L, 8, "max abs error of frame cycles and dram bytes vs detailed")
-    svg.append('<text x="%d" y="%d">host time per frame (s, whole process, log scale)</text>' % (L + 150, H - 30))
+    svg.append('<text x="%d" y="%d">host %s time per frame (s, whole process, log scale)</text>' % (L + 150, H - 30, CLOCK))
     svg.append('<text x="%d" y="18">max |error| of frame cycles and DRAM bytes against the detailed fidelity</text>' % L)
     front = []
     for p in sorted(points, key=lambda p: (p[1], p[2])):
@@ -200,7 +208,11 @@ def main():
     ap.add_argument("--rates", default="0.05,0.25", help="tile-sampling rates to re-cost at (comma-separated)")
     ap.add_argument("--only", default="", help="comma-separated frame names of the suite to run (default: all)")
     ap.add_argument("--no-frames8", action="store_true", help="skip the 8-frame frame-sampling run")
+    ap.add_argument("--clock", choices=["cpu", "wall"], default="cpu",
+                    help="host time: the child's user + sys CPU time (default) or wall time")
     a = ap.parse_args()
+    global CLOCK
+    CLOCK = a.clock
     rates = [r for r in a.rates.split(",") if r]
     os.makedirs(a.out, exist_ok=True)
     T = a.tessera
