@@ -3,12 +3,14 @@
 
 For a suite of frames (scenes x workloads x effects), each costed on the four presets:
   1. `tessera run --fidelity detailed --record-events F.tsev` (the reference, timed whole-process),
-  2. `tessera run --fidelity fast` (timed),
-  3. `tessera recost F.tsev --fidelity fast` and `--fidelity detailed` (timed),
+  2. `tessera run --fidelity fast --record-events G.tsev` (timed, with its recording),
+  3. `tessera recost G.tsev --fidelity fast` (from G's fast inputs) and `tessera recost F.tsev --fidelity
+     detailed` (timed),
   4. per tile-sampling rate R (--rates): `tessera recost F.tsev --arch-set model.fidelity=sampled
      --arch-set model.sampling_rate=R` (timed; the error and the reported ci95 against detailed).
 Errors of frame cycles, frame DRAM bytes (total and per category) and per-pass cycles against the detailed
-fidelity; a table (markdown) and the Pareto front (host time against error) as SVG and PNG.
+fidelity; a table (markdown) and the Pareto front (host time against error) as SVG and PNG. Host time is
+the child process's user + sys CPU time unless --clock wall.
 
 usage: scripts/fidelity_figures.py --tessera build/apps/tessera --scenes ../shared/scenes --out /tmp/fid \
          [--width 640 --height 360] [--reps 1] [--clock cpu|wall] [--docs docs]
@@ -226,8 +228,12 @@ def main():
         ev = d + ".tsev"
         t_det = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/run_detailed",
                                                   "--record-events", ev], a.reps)
-        t_fast = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast"], a.reps)
-        t_rf = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", "fast", "--out", d + "/recost_fast"], a.reps)
+        # The fast run records too: a detailed recording has no fast inputs, so its fast recost would replay the
+        # streams (exact, as slow as a detailed recost). "recost fast" is the fast recording's recost.
+        ev_fast = d + ".fast.tsev"
+        t_fast = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast",
+                                                  "--record-events", ev_fast], a.reps)
+        t_rf = timed([T, "recost", ev_fast, "--arch", PRESETS, "--fidelity", "fast", "--out", d + "/recost_fast"], a.reps)
         t_rd = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/recost_detailed"], a.reps)
         t_rs = {}
         for r in rates:
@@ -267,9 +273,14 @@ def main():
     nf = 8
     t_det = timed([T, "run", "--camera", "0", "--lights", "16", "--frames", str(nf)] + size +
                   ["--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/run_detailed", "--record-events", ev], a.reps)
+    # The fast recost reads a fast recording (its fast inputs), as in the suite above.
+    ev_fast = d + ".fast.tsev"
+    timed([T, "run", "--camera", "0", "--lights", "16", "--frames", str(nf)] + size +
+          ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast", "--record-events", ev_fast], 1)
     t = {}
     for lvl in ("detailed", "fast", "sampled"):
-        t[lvl] = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", lvl, "--out", d + "/recost_" + lvl], a.reps)
+        t[lvl] = timed([T, "recost", ev_fast if lvl == "fast" else ev, "--arch", PRESETS, "--fidelity", lvl,
+                        "--out", d + "/recost_" + lvl], a.reps)
     def totals(sub, arch):
         st = stats(d + "/" + sub, arch)
         return (sum(f["frame_counters"]["cycles"] for f in st["frames"]),
