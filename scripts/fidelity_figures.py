@@ -3,17 +3,19 @@
 
 For a suite of frames (scenes x workloads x effects), each costed on the four presets:
   1. `tessera run --fidelity detailed --record-events F.tsev` (the reference, timed whole-process),
-  2. `tessera run --fidelity fast` (timed),
-  3. `tessera recost F.tsev --fidelity fast` and `--fidelity detailed` (timed),
+  2. `tessera run --fidelity fast --record-events G.tsev` (timed, with its recording),
+  3. `tessera recost G.tsev --fidelity fast` (from G's fast inputs) and `tessera recost F.tsev --fidelity
+     detailed` (timed),
   4. per tile-sampling rate R (--rates): `tessera recost F.tsev --arch-set model.fidelity=sampled
      --arch-set model.sampling_rate=R` (timed; the error and the reported ci95 against detailed).
 Errors of frame cycles, frame DRAM bytes (total and per category) and per-pass cycles against the detailed
-fidelity; a table (markdown) and the Pareto front (host time against error) as SVG and PNG.
+fidelity; a table (markdown) and the Pareto front (host time against error) as SVG and PNG. Host time is
+the child process's user + sys CPU time unless --clock wall.
 
 usage: scripts/fidelity_figures.py --tessera build/apps/tessera --scenes ../shared/scenes --out /tmp/fid \
-         [--width 640 --height 360] [--reps 1] [--docs docs]
+         [--width 640 --height 360] [--reps 1] [--clock cpu|wall] [--docs docs]
 """
-import argparse, json, math, os, struct, subprocess, sys, time, zlib
+import argparse, json, math, os, resource, struct, subprocess, sys, time, zlib
 
 PRESETS = "desktop-imr,mali-g710-like,adreno-740-like,apple-like"
 CATEGORIES = ["vertex", "index", "varyings", "parameter_buffer", "texture", "attachment_load", "attachment_store",
@@ -38,12 +40,20 @@ def suite(scenes):
     ]
 
 
+CLOCK = "cpu"  # set by --clock: "cpu" (user + sys of the child, robust to other load) or "wall"
+
+
 def timed(cmd, reps):
     best = None
     for _ in range(reps):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.monotonic()
         r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         dt = time.monotonic() - t
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if CLOCK == "cpu":
+            # Whole-process CPU time: on a shared machine the wall clock measures the other jobs too.
+            dt = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
         if r.returncode != 0:
             sys.exit("failed (%d): %s\n%s" % (r.returncode, " ".join(cmd), r.stderr))
         best = dt if best is None else min(best, dt)
@@ -159,9 +169,9 @@ def plot(points, png_path, svg_path):
                    (L, y, W - R, y, y + 4, e))
     cv.line(L, H - B, W - R, H - B, (0, 0, 0))
     cv.line(L, T, L, H - B, (0, 0, 0))
-    cv.text(L + 150, H - 30, "host time per frame (s, whole process)")
+    cv.text(L + 150, H - 30, "host %s time per frame (s, whole process)" % CLOCK)
     cv.text(L, 8, "max abs error of frame cycles and dram bytes vs detailed")
-    svg.append('<text x="%d" y="%d">host time per frame (s, whole process, log scale)</text>' % (L + 150, H - 30))
+    svg.append('<text x="%d" y="%d">host %s time per frame (s, whole process, log scale)</text>' % (L + 150, H - 30, CLOCK))
     svg.append('<text x="%d" y="18">max |error| of frame cycles and DRAM bytes against the detailed fidelity</text>' % L)
     front = []
     for p in sorted(points, key=lambda p: (p[1], p[2])):
@@ -200,7 +210,11 @@ def main():
     ap.add_argument("--rates", default="0.05,0.25", help="tile-sampling rates to re-cost at (comma-separated)")
     ap.add_argument("--only", default="", help="comma-separated frame names of the suite to run (default: all)")
     ap.add_argument("--no-frames8", action="store_true", help="skip the 8-frame frame-sampling run")
+    ap.add_argument("--clock", choices=["cpu", "wall"], default="cpu",
+                    help="host time: the child's user + sys CPU time (default) or wall time")
     a = ap.parse_args()
+    global CLOCK
+    CLOCK = a.clock
     rates = [r for r in a.rates.split(",") if r]
     os.makedirs(a.out, exist_ok=True)
     T = a.tessera
@@ -214,8 +228,12 @@ def main():
         ev = d + ".tsev"
         t_det = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/run_detailed",
                                                   "--record-events", ev], a.reps)
-        t_fast = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast"], a.reps)
-        t_rf = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", "fast", "--out", d + "/recost_fast"], a.reps)
+        # The fast run records too: a detailed recording has no fast inputs, so its fast recost would replay the
+        # streams (exact, as slow as a detailed recost). "recost fast" is the fast recording's recost.
+        ev_fast = d + ".fast.tsev"
+        t_fast = timed([T, "run"] + args + size + ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast",
+                                                  "--record-events", ev_fast], a.reps)
+        t_rf = timed([T, "recost", ev_fast, "--arch", PRESETS, "--fidelity", "fast", "--out", d + "/recost_fast"], a.reps)
         t_rd = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/recost_detailed"], a.reps)
         t_rs = {}
         for r in rates:
@@ -255,9 +273,14 @@ def main():
     nf = 8
     t_det = timed([T, "run", "--camera", "0", "--lights", "16", "--frames", str(nf)] + size +
                   ["--arch", PRESETS, "--fidelity", "detailed", "--out", d + "/run_detailed", "--record-events", ev], a.reps)
+    # The fast recost reads a fast recording (its fast inputs), as in the suite above.
+    ev_fast = d + ".fast.tsev"
+    timed([T, "run", "--camera", "0", "--lights", "16", "--frames", str(nf)] + size +
+          ["--arch", PRESETS, "--fidelity", "fast", "--out", d + "/run_fast", "--record-events", ev_fast], 1)
     t = {}
     for lvl in ("detailed", "fast", "sampled"):
-        t[lvl] = timed([T, "recost", ev, "--arch", PRESETS, "--fidelity", lvl, "--out", d + "/recost_" + lvl], a.reps)
+        t[lvl] = timed([T, "recost", ev_fast if lvl == "fast" else ev, "--arch", PRESETS, "--fidelity", lvl,
+                        "--out", d + "/recost_" + lvl], a.reps)
     def totals(sub, arch):
         st = stats(d + "/" + sub, arch)
         return (sum(f["frame_counters"]["cycles"] for f in st["frames"]),
