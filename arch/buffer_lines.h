@@ -13,6 +13,25 @@
 
 namespace tessera {
 
+// One sink's shader buffer writes (a raster tile's or a compute chunk's, every quad's, killed ones too:
+// the functional counters count them all): the lines (2^shift bytes) they touch in write order, a line
+// equal to the previous one left out (it is dirty already), and the bytes they came with.
+struct BufferWriteLines {
+  int shift = 6;
+  std::vector<uint64_t> lines;
+  uint64_t addressed_bytes = 0;
+  void clear() {
+    lines.clear();
+    addressed_bytes = 0;
+  }
+  void add(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
+    addressed_bytes += uint64_t(count) * bytes;
+    for (uint32_t k = 0; k < count; ++k)
+      for (uint64_t l = addresses[k] >> shift; l <= (addresses[k] + bytes - 1) >> shift; ++l)
+        if (lines.empty() || lines.back() != l) lines.push_back(l);
+  }
+};
+
 // One raster tile's buffer lines (2^line_shift bytes) per quad, beside the quad records of its sinks:
 // quads are numbered in on_quad order, so a run's `quad` indexes every sink's `quads` of that tile.
 // Stored as runs: a quad's lines are a range of `buffer_line`, and a quad whose lines equal the previous

@@ -322,6 +322,32 @@ uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where)
   return distinct;
 }
 
+std::string fast_writes_key(const std::string& fast_key) { return "buffer-writes/v1 of " + fast_key; }
+
+std::vector<uint8_t> encode_written_lines(uint64_t addressed_bytes, const std::vector<uint64_t>& distinct_lines) {
+  std::vector<uint8_t> b;
+  varint(b, addressed_bytes), varint(b, distinct_lines.size());
+  uint64_t prev = 0;
+  for (size_t k = 0; k < distinct_lines.size(); ++k) varint(b, distinct_lines[k] - (k ? prev : 0)), prev = distinct_lines[k];
+  return b;
+}
+
+std::vector<uint64_t> decode_written_lines(Blob blob, uint64_t& addressed_bytes, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  addressed_bytes = in.v();
+  std::vector<uint64_t> out(size_t(in.count()));
+  uint64_t line = 0;
+  for (size_t k = 0; k < out.size(); ++k) {
+    const uint64_t d = in.v();
+    if (k && d == 0) in.fail("written buffer lines out of order in fast inputs");
+    if (d > ~line) in.fail("a written buffer line out of range in fast inputs");
+    out[k] = line += d;
+  }
+  if (addressed_bytes == 0 || out.empty()) in.fail("buffer writes without bytes or lines in fast inputs");
+  if (in.p != in.end) in.fail("bytes after the written buffer lines");
+  return out;
+}
+
 std::string fast_surface_key(const ArchConfig& cfg) {
   // FNV-1a over key=value of every parameter (not where each was set).
   uint64_t h = 0xcbf29ce484222325ull;

@@ -60,6 +60,14 @@ std::vector<L2Row> decode_l2_table(Blob blob, uint64_t accesses, const std::stri
 std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct);
 uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where);
 
+// Shader buffer writes of a pass whose every written byte came with an address: under "buffer-writes/v1 of"
+// the pass's fast key (which names the texture line the lines are in), the written bytes and the distinct
+// written lines, ascending, as deltas. A pass without such writes has no blob (and keeps the per-byte rule).
+std::string fast_writes_key(const std::string& fast_key);
+std::vector<uint8_t> encode_written_lines(uint64_t addressed_bytes, const std::vector<uint64_t>& distinct_lines);
+// Throws InputError naming `where` unless the lines ascend strictly and fill the blob.
+std::vector<uint64_t> decode_written_lines(Blob blob, uint64_t& addressed_bytes, const std::string& where);
+
 // Surface writes (compression, TE): keyed by every configuration value (their results depend on the
 // whole model's path and TE history); each call as its argument words and its SurfaceWrite.
 std::string fast_surface_key(const ArchConfig& cfg);

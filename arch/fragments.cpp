@@ -42,6 +42,8 @@ void QuadStreamSink::begin(const CostGrid& grid, uint32_t tx0, uint32_t ty0, int
     row_tile_[i] = (y / grid.tile_h) * grid.tiles_x, row_block_[i] = y / grid.block_px;
   }
   own_buffers_.begin(line_shift);
+  buffer_writes.clear();
+  buffer_writes.shift = line_shift;
   buffers_ = &own_buffers_;
 }
 

@@ -70,7 +70,7 @@ struct QuadRec {
 // queue; unbounded for order-independent HSR; 0 for none).
 class QuadStreamSink final : public TexelSink {
  public:
-  QuadStreamSink() = default;
+  QuadStreamSink() { wants_buffer_writes = true; }
   QuadStreamSink(const QuadStreamSink&) = delete;  // buffers_ may point at its own list
   QuadStreamSink& operator=(const QuadStreamSink&) = delete;
   void begin(const CostGrid& grid, uint32_t x0, uint32_t y0, int line_shift, uint32_t kill_window);
@@ -87,6 +87,9 @@ class QuadStreamSink final : public TexelSink {
   // fills them and this one only reads them at the pass end.
   void use_buffer_lines(QuadBufferLines* shared, bool collect);
   const QuadBufferLines& buffer_lines() const { return *buffers_; }
+  // Shader buffer writes (both fidelities): the tile's written lines, every model's sink its own.
+  void on_buffer_writes(const uint64_t* addresses, uint32_t count, uint32_t bytes) override { buffer_writes.add(addresses, count, bytes); }
+  BufferWriteLines buffer_writes;
 
   struct Domain {
     uint64_t key = 0;

@@ -954,7 +954,8 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
     else t->texture = std::make_unique<TileTextureFootprint>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
     // The chunk's buffer reads per access in the detailed and sampled fidelities, as a render pass's.
     t->texture->wants_buffer_reads = detailed_;
-    t->texture->buffer_line_shift = std::countr_zero(std::bit_floor(line));
+    t->texture->buffer_line_shift = t->texture->buffer_writes.shift = std::countr_zero(std::bit_floor(line));
+    t->texture->wants_buffer_writes = true;
   }
   return t->texture.get();
 }
@@ -2091,6 +2092,7 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   const Counters& c = r.counters;
   BufferDemand out;
   uniform_lines(out);  // both fidelities fetch them; cost_buffers charges them by each fidelity's rule
+  buffer_write_demand(r, out);
   if (c.buffer_bytes_read == 0) return out;
   const uint64_t written_before = frame_buffer_written_bytes_;
   // Reads: the footprint is at most the distinct buffers bound to the pass's draws and dispatches.
@@ -2192,6 +2194,56 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   return out;
 }
 
+void ObservingModel::buffer_write_demand(const PassRecord& r, BufferDemand& out) const {
+  const uint64_t written = r.counters.buffer_bytes_written;
+  out.unaddressed_written = double(written);
+  if (written == 0) return;
+  // The sinks' written lines in unit order (raster tiles or compute chunks by index), or at a fast
+  // re-cost the pass's recorded distinct lines.
+  uint64_t addressed = 0;
+  std::vector<uint64_t> lines;
+  const bool replay = fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Replay;
+  if (fast_blob_) {
+    if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, fast_writes_key(fast_key_)))
+      lines = decode_written_lines(*b, addressed, fast_where());
+  } else if (compute_pass_) {
+    for (const auto& t : raster_tiles_)
+      if (t && t->texture) {
+        addressed += t->texture->buffer_writes.addressed_bytes;
+        lines.insert(lines.end(), t->texture->buffer_writes.lines.begin(), t->texture->buffer_writes.lines.end());
+      }
+  } else {
+    for (size_t i = 0; i < quad_sinks_.size(); ++i)
+      if (quad_sink_used_[i]) {
+        const BufferWriteLines& w = quad_sinks_[i]->buffer_writes;
+        addressed += w.addressed_bytes;
+        lines.insert(lines.end(), w.lines.begin(), w.lines.end());
+      }
+  }
+  if (addressed != written) return;  // some write without an address (light lists): the per-byte rule
+  const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  const int s1 = std::countr_zero(std::bit_floor(l1_line)), s2 = std::countr_zero(std::bit_floor(line));
+  std::vector<uint64_t> distinct;
+  for (uint64_t l : lines) {
+    const uint64_t a = l << s1;
+    for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m) distinct.push_back(m);
+  }
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  if (!replay && fast_inputs_ && !detailed_) {
+    // Recording: the texture-line numbers, distinct and ascending (the L2 line is the re-cost's own).
+    std::vector<uint64_t> d1 = lines;
+    std::sort(d1.begin(), d1.end());
+    d1.erase(std::unique(d1.begin(), d1.end()), d1.end());
+    fast_inputs_->put(fast_pass_, fast_writes_key(fast_key_), encode_written_lines(addressed, d1));
+  }
+  out.writes_by_lines = true;
+  out.write_distinct = double(distinct.size()) * line;
+  out.write_accessed = double(written);
+  out.unaddressed_written = 0;
+  if (detailed_) out.write_lines = std::move(lines);
+}
+
 void ObservingModel::uniform_lines(BufferDemand& out) const {
   // Assumptions (Tessera): a draw's or dispatch's uniform blocks are fetched once per draw through L2 into
   // the cores' constant storage (as Mali's and Adreno's constant-fetch units do ahead of the warps), in whole
@@ -2221,10 +2273,14 @@ void ObservingModel::uniform_lines(BufferDemand& out) const {
 
 void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const BufferDemand& d) const {
   const Counters& c = r.counters;
-  // Writes are written back to DRAM once each (write-back L2; a light list is written once).
-  cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
   frame_buffer_written_bytes_ += c.buffer_bytes_written;
-  if (c.buffer_bytes_read == 0 && d.uniform_lines.empty()) return;
+  // Writes without addresses (light lists, written once each) are written back to DRAM byte for byte.
+  // Addressed writes (SPIR-V stores and atomics) dirty whole L2 lines, each written back once when L2
+  // evicts it or the pass ends (the rule the detailed render-target L2 follows): the fast fidelity charges
+  // the distinct written lines, the detailed one replays them through the share's write-back LRU (below).
+  if (!d.writes_by_lines) cost.add_write(Traffic::Buffer, c.buffer_bytes_written);
+  else if (!detailed_) cost.add_write(Traffic::Buffer, uint64_t(d.write_distinct));
+  if (c.buffer_bytes_read == 0 && d.uniform_lines.empty() && !(detailed_ && d.writes_by_lines)) return;
   // L2 misses: the distinct bytes once, re-reads as far as the buffers' share of the shared L2 holds them
   // (detailed, addressed reads: the first level's misses through an LRU of that share, after the
   // uniform fetches of the pass's draws).
@@ -2245,14 +2301,25 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
     cost.uniform_reads.dram_bytes += uniform_missed;
     cost.add_read(Traffic::Buffer, uniform_missed);
   }
-  if (detailed_ && (d.replayed || !d.uniform_lines.empty())) {
+  if (detailed_ && (d.replayed || !d.uniform_lines.empty() || d.writes_by_lines)) {
     const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes"));
     const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
     const uint64_t share = l2_share(l2_buf_);
-    SetAssocCache l2(std::max<uint64_t>(share, line), line, ways);
+    // Write-back LRU (reads leave lines clean; a read access is SetAssocCache's, same sets and victims).
+    WriteBackCache l2(std::max<uint64_t>(share, line), line, ways);
+    uint64_t written_back = 0;
+    auto access = [&](uint64_t m, bool write) {
+      if (!share) {
+        written_back += write ? line : 0;  // no share: a write goes straight through
+        return false;
+      }
+      const WriteBackCache::Access x = l2.access(m, write);
+      if (x.evicted_dirty) written_back += line;
+      return x.hit;
+    };
     uint64_t uniform_missed = 0;
     for (uint64_t m : d.uniform_lines)
-      if (!(share && l2.access_line(m))) uniform_missed += line;
+      if (!access(m, false)) uniform_missed += line;
     cost.uniform_reads.blocks += d.uniform_blocks;
     cost.uniform_reads.l2_bytes += uint64_t(d.uniform_lines.size()) * line;
     cost.uniform_reads.dram_bytes += uniform_missed;
@@ -2263,9 +2330,23 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
       for (uint64_t l : d.l1_miss_lines) {
         const uint64_t a = l << s1;
         for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m)
-          if (!(share && l2.access_line(m))) missed += line;
+          if (!access(m, false)) missed += line;
       }
       misses = double(missed);
+    }
+    if (d.writes_by_lines) {
+      // After the pass's reads (an atomic's read half went through the L1 with them): stores and the
+      // write halves of atomics go to L2 (the L1s do not keep buffer writes), allocating without a fill
+      // (byte-masked lines); what is still dirty is written back when the pass ends.
+      const int s1 = std::countr_zero(std::bit_floor(l1_line)), s2 = std::countr_zero(std::bit_floor(line));
+      uint64_t last = ~0ull;
+      for (uint64_t l : d.write_lines) {
+        const uint64_t a = l << s1;
+        for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m)
+          if (m != last) access(m, true), last = m;
+      }
+      written_back += uint64_t(l2.take_dirty().size()) * line;
+      cost.add_write(Traffic::Buffer, written_back);
     }
   }
   if (c.buffer_bytes_read == 0) return;

@@ -247,7 +247,8 @@ ObservingModel::BufferDemand ObservingModel::begin_direct_l2(const PassRecord& r
     const double geometry = double(cost.dram_bytes[int(Traffic::Index)] + cost.dram_bytes[int(Traffic::Vertex)]);
     l2_.add(geometry, geometry);
   }
-  const double writes = double(r.counters.buffer_bytes_written + r.counters.texture_bytes_written);
+  // (Addressed buffer writes are in the buffers' client.)
+  const double writes = buffers.unaddressed_written + double(r.counters.texture_bytes_written);
   l2_.add(writes, writes);
   l2_.solve(double(cfg_.i("cache.l2_bytes")));
   charge_geometry_fetch(cost, 1.0);
@@ -408,7 +409,7 @@ void ObservingModel::cost_compute(const PassRecord& r, PassCost& cost) {
   const double tex = texture_footprint_bytes(&tex_sent);
   l2_tex_ = l2_.add(tex, tex_sent);
   l2_buf_ = l2_.add(buffers.l2_footprint(), buffers.l2_accessed());
-  const double writes = double(c.texture_bytes_written + c.buffer_bytes_written);
+  const double writes = double(c.texture_bytes_written) + buffers.unaddressed_written;
   l2_.add(writes, writes);
   l2_.solve(double(cfg_.i("cache.l2_bytes")));
   cost_textures(cost, l2_share(l2_tex_));

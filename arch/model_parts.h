@@ -85,6 +85,7 @@ class TileTexture : public TexelSink, public TextureMisses {
     miss_addresses.clear();
     buffer_lines.clear();
     buffer_addressed_bytes = 0;
+    buffer_writes.clear();
   }
   // Compute chunks, detailed fidelity (wants_buffer_reads): the lines (address >> buffer_line_shift)
   // the chunk's buffer reads touch, in read order; a line equal to the previous one is left out (an LRU
@@ -97,6 +98,11 @@ class TileTexture : public TexelSink, public TextureMisses {
     for (uint32_t k = 0; k < count; ++k)
       for (uint64_t l = addresses[k] >> buffer_line_shift; l <= (addresses[k] + bytes - 1) >> buffer_line_shift; ++l)
         if (buffer_lines.empty() || buffer_lines.back() != l) buffer_lines.push_back(l);
+  }
+  // The chunk's buffer writes (both fidelities, wants_buffer_writes), at the same line size.
+  BufferWriteLines buffer_writes;
+  void on_buffer_writes(const uint64_t* addresses, uint32_t count, uint32_t bytes) override {
+    buffer_writes.add(addresses, count, bytes);
   }
 };
 
@@ -417,11 +423,21 @@ class ObservingModel : public ArchModel {
     std::vector<uint64_t> uniform_lines;
     uint64_t uniform_blocks = 0;
     double uniform_distinct = 0;
-    // The buffers' L2 client: distinct bytes and bytes sent to L2, uniform fetches included.
-    double l2_footprint() const { return distinct + uniform_distinct; }
-    double l2_accessed() const { return l2_reads + double(uniform_lines.size()) * line_bytes; }
+    // Shader buffer writes. When every written byte came with an address (writes_by_lines): the written
+    // lines (texture-line numbers, a line equal to the previous one left out) in unit order (raster tiles
+    // or compute chunks; detailed fidelity only, it replays them), the distinct written bytes in whole L2
+    // lines, and the bytes written; they are then part of the buffers' client. Otherwise the per-byte
+    // rule: `unaddressed_written` bytes, a client of their own, each written back once.
+    bool writes_by_lines = false;
+    std::vector<uint64_t> write_lines;
+    double write_distinct = 0, write_accessed = 0, unaddressed_written = 0;
+    // The buffers' L2 client: distinct bytes and bytes sent to L2, uniform fetches (and addressed writes) included.
+    double l2_footprint() const { return distinct + uniform_distinct + write_distinct; }
+    double l2_accessed() const { return l2_reads + double(uniform_lines.size()) * line_bytes + write_accessed; }
     double line_bytes = 0;
   };
+  // The pass's buffer writes into `out` (the sinks' written lines, or the recorded fast inputs).
+  void buffer_write_demand(const PassRecord& r, BufferDemand& out) const;
   BufferDemand buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag = nullptr) const;
   void uniform_lines(BufferDemand& out) const;
   void replay_buffer_l1(size_t units, const std::function<const std::vector<uint64_t>*(size_t)>& lines_of,

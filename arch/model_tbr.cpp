@@ -261,7 +261,7 @@ class TileModel final : public ObservingModel {
     const size_t l2_pb = l2_.add(double(pb_bytes), double(pb_bytes) + (plan.binning ? pb_reads : 0.0));
     const size_t l2_varyings = l2_.add(vertex_written, vertex_written + vertex_reads);
     const size_t l2_lrz = l2_.add(double(lrz_bytes), 2.0 * double(lrz_bytes));
-    l2_.add(double(c.buffer_bytes_written), double(c.buffer_bytes_written));
+    l2_.add(buffers.unaddressed_written, buffers.unaddressed_written);  // addressed writes: in the buffers' client
     l2_.solve(double(cfg_.i("cache.l2_bytes")));
     FetchMisses refetch_missed;  // charged in the fragment phase (below)
     if (fetched) {

@@ -30,9 +30,10 @@ class ObserverFanOut final : public PipelineObserver {
     std::call_once(sinks_made_, [this] { sinks_ = std::make_unique<Sinks[]>(kMaxTiles); });
     Sinks& s = sinks_[tile];
     s.sinks.clear();
-    s.wants_buffer_reads = false;
+    s.wants_buffer_reads = s.wants_buffer_writes = false;
     for (auto* o : observers_)
-      if (TexelSink* t = o->texel_sink(tile)) s.sinks.push_back(t), s.wants_buffer_reads |= t->wants_buffer_reads;
+      if (TexelSink* t = o->texel_sink(tile))
+        s.sinks.push_back(t), s.wants_buffer_reads |= t->wants_buffer_reads, s.wants_buffer_writes |= t->wants_buffer_writes;
     if (s.sinks.empty()) return nullptr;
     return s.sinks.size() == 1 ? s.sinks[0] : &s;
   }
@@ -65,6 +66,10 @@ class ObserverFanOut final : public PipelineObserver {
     void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) override {
       for (auto* s : sinks)
         if (s->wants_buffer_reads) s->on_buffer_reads(addresses, count, bytes);
+    }
+    void on_buffer_writes(const uint64_t* addresses, uint32_t count, uint32_t bytes) override {
+      for (auto* s : sinks)
+        if (s->wants_buffer_writes) s->on_buffer_writes(addresses, count, bytes);
     }
   };
   std::vector<PipelineObserver*> observers_;

@@ -55,6 +55,13 @@ struct TexelSink {
   virtual void on_buffer_reads(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
     (void)addresses, (void)count, (void)bytes;
   }
+  // Shader buffer writes (stores, and the write half of atomics), likewise: the address of each of `count`
+  // writes of `bytes` bytes (their bytes are in Counters::buffer_bytes_written), only to a sink that sets
+  // wants_buffer_writes. A write site that reports none leaves its pass on the per-byte write rule.
+  bool wants_buffer_writes = false;
+  virtual void on_buffer_writes(const uint64_t* addresses, uint32_t count, uint32_t bytes) {
+    (void)addresses, (void)count, (void)bytes;
+  }
 };
 
 struct SampleContext {
@@ -85,6 +92,10 @@ struct SampleContext {
 // The sink a buffer read site reports to, or null when there is none or it does not ask.
 inline TexelSink* buffer_sink(const SampleContext* ctx) {
   return ctx && ctx->sink && ctx->sink->wants_buffer_reads ? ctx->sink : nullptr;
+}
+// The sink a buffer write site reports to, or null.
+inline TexelSink* buffer_write_sink(const SampleContext* ctx) {
+  return ctx && ctx->sink && ctx->sink->wants_buffer_writes ? ctx->sink : nullptr;
 }
 
 // The samplers compute passes read screen-sized inputs and small 3D textures with: no mip filtering unless

@@ -610,7 +610,9 @@ class Exec {
   const Type& T(uint32_t id) const { return M.types[id]; }
 
   // Buffer bytes of a space, with the slot's descriptor offset applied.
-  const uint8_t* space_bytes(uint32_t space, const Env& e, size_t& size) const {
+  // `address`, when given, receives the virtual address of a buffer slot's returned byte 0 (push
+  // constants: none).
+  const uint8_t* space_bytes(uint32_t space, const Env& e, size_t& size, uint64_t* address = nullptr) const {
     const ShaderResources& res = *e.res;
     if (space == kPush) {
       size = res.uniform_bytes > M.header_bytes ? res.uniform_bytes - M.header_bytes : 0;
@@ -623,6 +625,7 @@ class Exec {
     if (res.uniform_bytes >= 64) std::memcpy(&off, res.uniforms + 32 + 4 * slot, 4);
     if (off > b->bytes.size()) off = uint32_t(b->bytes.size());
     size = b->bytes.size() - off;
+    if (address) *address = b->base_address + off;
     return b->bytes.data() + off;
   }
 
@@ -643,11 +646,34 @@ class Exec {
     return b->bytes.data() + off;
   }
 
-  // The inverse of load_buffer: writes through the explicit layout; writes past the buffer are dropped.
-  void store_buffer(uint32_t type, uint8_t* base, size_t size, uint64_t off, uint32_t mstride, bool row_major, const uint32_t* in) const {
+  // The buffer words a load read or a store wrote (in range): their count, and their addresses to the
+  // read or write sink in batches of 4-B accesses.
+  template <bool kWrite> struct BufferWords {
+    TexelSink* sink = nullptr;
+    uint64_t base_address = 0, words = 0;
+    uint32_t n = 0;
+    uint64_t batch[32];
+    void add(uint64_t off) {
+      ++words;
+      if (!sink) return;
+      batch[n++] = base_address + off;
+      if (n == 32) flush();
+    }
+    void flush() {
+      if (n) kWrite ? sink->on_buffer_writes(batch, n, 4) : sink->on_buffer_reads(batch, n, 4);
+      n = 0;
+    }
+  };
+  using WrittenWords = BufferWords<true>;
+  using ReadWords = BufferWords<false>;
+
+  // The inverse of load_buffer: writes through the explicit layout; writes past the buffer are dropped
+  // (robust access), and the others noted in `written`.
+  void store_buffer(uint32_t type, uint8_t* base, size_t size, uint64_t off, uint32_t mstride, bool row_major, const uint32_t* in,
+                    WrittenWords& written) const {
     const Type& t = T(type);
     auto word = [&](uint64_t at, uint32_t v) {
-      if (at + 4 <= size) std::memcpy(base + at, &v, 4);
+      if (at + 4 <= size) std::memcpy(base + at, &v, 4), written.add(at);
     };
     switch (t.k) {
       case Type::Bool: case Type::Int: case Type::Float: word(off, in[0]); break;
@@ -663,22 +689,23 @@ class Exec {
       }
       case Type::Array: {
         const uint32_t ew = T(t.elem).words;
-        for (uint32_t i = 0; i < t.count; ++i) store_buffer(t.elem, base, size, off + uint64_t(i) * t.array_stride, mstride, row_major, in + i * ew);
+        for (uint32_t i = 0; i < t.count; ++i) store_buffer(t.elem, base, size, off + uint64_t(i) * t.array_stride, mstride, row_major, in + i * ew, written);
         break;
       }
       case Type::Struct:
         for (size_t m = 0; m < t.members.size(); ++m)
-          store_buffer(t.members[m], base, size, off + t.member_offset[m], t.member_mstride[m], t.member_row_major[m], in + t.member_word[m]);
+          store_buffer(t.members[m], base, size, off + t.member_offset[m], t.member_mstride[m], t.member_row_major[m], in + t.member_word[m], written);
         break;
       default: M.fail("store of an unsupported type to a buffer");
     }
   }
 
-  void load_buffer(uint32_t type, const uint8_t* base, size_t size, uint64_t off, uint32_t mstride, bool row_major, uint32_t* out) const {
+  void load_buffer(uint32_t type, const uint8_t* base, size_t size, uint64_t off, uint32_t mstride, bool row_major, uint32_t* out,
+                   ReadWords& read) const {
     const Type& t = T(type);
     auto word = [&](uint64_t at) {
       uint32_t v = 0;
-      if (at + 4 <= size) std::memcpy(&v, base + at, 4);  // out of range reads 0 (robust access)
+      if (at + 4 <= size) std::memcpy(&v, base + at, 4), read.add(at);  // out of range reads 0 (robust access)
       return v;
     };
     switch (t.k) {
@@ -696,12 +723,12 @@ class Exec {
       }
       case Type::Array: {
         const uint32_t ew = T(t.elem).words;
-        for (uint32_t i = 0; i < t.count; ++i) load_buffer(t.elem, base, size, off + uint64_t(i) * t.array_stride, mstride, row_major, out + i * ew);
+        for (uint32_t i = 0; i < t.count; ++i) load_buffer(t.elem, base, size, off + uint64_t(i) * t.array_stride, mstride, row_major, out + i * ew, read);
         break;
       }
       case Type::Struct:
         for (size_t m = 0; m < t.members.size(); ++m)
-          load_buffer(t.members[m], base, size, off + t.member_offset[m], t.member_mstride[m], t.member_row_major[m], out + t.member_word[m]);
+          load_buffer(t.members[m], base, size, off + t.member_offset[m], t.member_mstride[m], t.member_row_major[m], out + t.member_word[m], read);
         break;
       default: M.fail("load of an unsupported type from a buffer");
     }
@@ -750,9 +777,18 @@ class Exec {
     } else if (p[0] == kTextures || p[0] == kInputs || p[0] == kImages) {
       out[0] = p[1];
     } else {
+      // Uniform- and storage-buffer loads of fragment quads and compute chunks count 4 B per word that
+      // reached the buffer (helper lanes too: they run loads) and report its address; push constants and
+      // the draw's uniform block are fetched per draw by the models instead (vertex-stage loads are not
+      // counted yet).
       size_t size;
-      const uint8_t* b = space_bytes(p[0], e, size);
-      load_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, out);
+      ReadWords read;
+      Counters* c = p[0] == kPush ? nullptr : buffer_counters(e);
+      const uint8_t* b = space_bytes(p[0], e, size, &read.base_address);
+      if (c) read.sink = buffer_sink(e.sampling);
+      load_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, out, read);
+      read.flush();
+      if (c) c->buffer_bytes_read += 4 * read.words;
     }
   }
 
@@ -767,11 +803,16 @@ class Exec {
       std::memcpy(e.shared + p[1], v, T(type).words * 4);
     } else {
       if (helper(e)) return;
-      // Fragment quads' and compute chunks' stores count 4 B per word (vertex-stage ones are not counted yet).
-      if (Counters* c = buffer_counters(e)) c->buffer_bytes_written += 4ull * T(type).words;
+      // Fragment quads' and compute chunks' stores count 4 B per word that reached the buffer and report
+      // its address (vertex-stage ones are not counted yet).
+      Counters* c = buffer_counters(e);
       size_t size;
-      uint8_t* b = space_bytes_rw(p[0], e, size);
-      store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v);
+      WrittenWords written;
+      uint8_t* b = space_bytes_rw(p[0], e, size, &written.base_address);
+      if (c) written.sink = buffer_write_sink(e.sampling);
+      store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v, written);
+      written.flush();
+      if (c) c->buffer_bytes_written += 4 * written.words;
     }
   }
 
@@ -806,7 +847,11 @@ class Exec {
       c->buffer_bytes_read += 4;
       if (TexelSink* s = buffer_sink(e.sampling)) s->on_buffer_reads(&address, 1, 4);
     }
-    if (in.op != SpvOpAtomicLoad) c->buffer_bytes_written += 4;
+    if (in.op != SpvOpAtomicLoad) {
+      // The write half of the read-modify-write: the same word, dirtying its line.
+      c->buffer_bytes_written += 4;
+      if (TexelSink* s = buffer_write_sink(e.sampling)) s->on_buffer_writes(&address, 1, 4);
+    }
   }
 
   void atomic(Lane& L, const Inst& in, const Env& e) const {

@@ -826,6 +826,33 @@ TEST(Recost, Version4FilesAreStillRead) {
   expect_refused(d + "/bad.tsev", d, "a flipped bit in a version-4 file");
 }
 
+TEST(Recost, Version5FilesAreStillRead) {
+  // tests/data/events_v5_deferred_ssao_64x48.tsev: recorded by the format-5 writer (main at f3b66a1, session
+  // 10's merged tree) with `run --width 64 --height 48 --lights 2 --arch desktop-imr --workload deferred
+  // --effects ssao --record-events` (no buffer-write ops, no buffer-writes fast inputs: its shaders write
+  // buffers without addresses, which keep the per-byte rule anyway). It re-costs at both fidelities, at
+  // fast every pass from the file's fast inputs, to the figures the format-5 build recorded with it.
+  const std::string d = tmp_dir("recost/v5");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string v5 = std::string(TESSERA_SOURCE_DIR) + "/tests/data/events_v5_deferred_ssao_64x48.tsev";
+  ASSERT_EQ(slurp(v5).substr(8, 1), std::string(1, '\x05'));
+  for (const char* fidelity : {"fast", "detailed"}) {
+    const Result c = tessera("recost " + v5 + " --fidelity " + fidelity + " --out " + d + "/" + fidelity, d);
+    ASSERT_EQ(c.code, 0) << c.err;
+    const auto [fast, passes] = fast_passes(c.out);
+    EXPECT_GT(passes, 0) << c.out;
+    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? passes : 0) << c.out;
+    const nlohmann::json st = stats(d + "/" + fidelity + "/stats.json");
+    EXPECT_GT(st["frame"]["cycles"].get<double>(), 0.0) << fidelity;
+    EXPECT_GT(st["frame"]["dram_bytes"]["buffer"].get<double>(), 0.0) << fidelity;
+  }
+  // The file's own run at fast: the same frame figures (only the per-byte write rule applies to it).
+  ASSERT_EQ(tessera("run --width 64 --height 48 --lights 2 --arch desktop-imr --workload deferred --effects ssao --outputs minimal --out " +
+                        d + "/live", d).code, 0);
+  EXPECT_EQ(stats(d + "/live/stats.json")["frame"], stats(d + "/fast/stats.json")["frame"]);
+}
+
 TEST(Recost, Version3FilesAreStillRead) {
   // tests/data/events_v3_forward_64x48.tsev: recorded by the format-3 writer (main at 0a52023) with
   // `run --width 64 --height 48 --lights 2 --arch adreno-740-like --arch-set gmem.sysmem_autotune=false

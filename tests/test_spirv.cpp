@@ -17,6 +17,8 @@
 #include "sim/counters.h"
 #include "sim/pipeline.h"
 #include "sim/texture.h"
+#include "sim/observers.h"
+#include "traces/events.h"
 #include "traces/trace.h"
 #ifdef TESSERA_HAVE_SPIRV
 #include "spirv/module.h"
@@ -230,9 +232,9 @@ TEST(Spirv, TraceWithAnUnsupportedShaderIsBadInput) {
 // quad's or the compute chunk's buffer sink, so the models cost them per access (detailed) and by lines
 // (fast) instead of by the footprint rule (docs/arch-models.md, "Buffers"). Caches: 32 KiB L1, 64-B lines
 // at both levels; no uniforms (a draw or dispatch without a uniform block fetches none).
-ArchConfig atomics_arch(const std::string& base, const std::string& fidelity) {
+ArchConfig atomics_arch(const std::string& base, const std::string& fidelity, const std::string& more_cache = "") {
   return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
-                            "\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n",
+                            "\"\n[cache]\ntexture_bytes = 32768\ntexture_line_bytes = 64\nl2_line_bytes = 64\n" + more_cache,
                         "test.toml");
 }
 
@@ -266,9 +268,10 @@ CounterPass counter_pass(const ArchConfig& cfg, const FragmentShader* fs, uint32
 // fragments, each one atomicAdd on word 5 (byte 20, line 0 of the line-aligned buffer): 4 B read and 4 B
 // written each, 131072 B of each. Every read is in that one 64-B line, so each cost tile's L1 misses it
 // once and hits it after: desktop-imr's cost tiles are 32x32 work blocks, 8 x 4 = 32 of them, so 32 L2
-// requests; L2 misses the line once (1 DRAM miss, 64 B read). Writes go to DRAM once each (the
-// model's buffer-write rule): 131072 B. Both fidelities alike (fast: by lines, one distinct line per
-// tile). Before the atomics reported addresses the pass kept the footprint rule, which `latency`
+// requests; L2 misses the line once (1 DRAM miss, 64 B read). The 32768 write halves all dirty that
+// same L2 line, which the write-back L2 writes to DRAM once when the pass ends: 64 B written (session
+// 10's per-byte write rule said 131072 B), so 64 + 64 = 128 B of buffer DRAM. Both fidelities alike
+// (fast: by lines, one distinct line per tile; one distinct written line). Before the atomics reported addresses the pass kept the footprint rule, which `latency`
 // shows: per cost tile 1024 x 4 = 4096 B to L2 (the bound 4096-B buffer is the footprint), 32 x 4096 =
 // 131072 B = 2048 L2 requests, and 4096 B of DRAM (the whole buffer). Bit-identical on 1 and 2 threads
 // (the 8 raster tiles run in parallel; each reports the same address whatever order the adds ran in).
@@ -286,18 +289,18 @@ TEST(SpirvAtomics, FragmentCounterIsOneLineTheL1HitsAfterTheFirstRead) {
       ASSERT_EQ(r.counters.buffer_bytes_written, 131072u) << at;
       EXPECT_EQ(r.cost.latency.l2_requests, 32.0) << at;
       EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << at;
-      EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 131072u) << at;
+      EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 64u) << at;
       EXPECT_EQ(r.cost.uniform_reads.blocks, 0u) << at;
       const std::string j = r.cost.to_json().dump();
       if (first.empty()) first = j;
       else EXPECT_EQ(j, first) << at;
     }
   }
-  // A tiler: the same one line from DRAM (its cost tiles differ; the DRAM figure does not depend on them).
+  // A tiler: the same one line from DRAM and back (its cost tiles differ; the DRAM figure does not depend on them).
   for (const char* fidelity : {"detailed", "fast"}) {
     const CounterPass r = counter_pass(atomics_arch("mali-g710-like", fidelity), fs.get(), 256, 128, 2);
     EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << fidelity;
-    EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 131072u) << fidelity;
+    EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 64u) << fidelity;
   }
 }
 
@@ -325,9 +328,11 @@ WordsDispatch words_dispatch(const ArchConfig& cfg, const ComputeShader* cs, uin
 // By hand: N = 100 workgroups, group g adds 1 to word g: 100 distinct words, 400 B read and 400 B
 // written. Detailed: the chunks of 64 consecutive groups (Device::kComputeChunkGroups) each have a cold
 // L1: chunk 0 touches words 0..63 = bytes 0..255 = lines 0..3, chunk 1 words 64..99 = bytes 256..399 =
-// lines 4..6: 7 L2 requests = ceil(100 x 4 / 64), all missing L2: 7 x 64 = 448 B read, + 400 B written.
-// Fast: compute passes keep the footprint rule (their chunks report no lines there): 400 B read (each
-// byte once, the footprint is the 400-B buffer), ceil(400 / 64) = 7 requests and DRAM misses. Before,
+// lines 4..6: 7 L2 requests = ceil(100 x 4 / 64), all missing L2: 7 x 64 = 448 B read. The writes dirty
+// the same 7 lines, written back once each at the pass end: 448 B written (the per-byte rule said 400).
+// Fast: compute passes keep the footprint rule for reads (their chunks report no read lines there): 400 B
+// read (each byte once, the footprint is the 400-B buffer), ceil(400 / 64) = 7 requests and DRAM misses;
+// writes by their distinct lines, 7 x 64 = 448 B, as at detailed. Before,
 // the interpreter counted no compute atomics at all (0 B). Bit-identical on 1 and 2 threads (the two
 // chunks run on two threads).
 TEST(SpirvAtomics, ComputeAtomicsOverDistinctWordsFetchALineEach) {
@@ -346,11 +351,143 @@ TEST(SpirvAtomics, ComputeAtomicsOverDistinctWordsFetchALineEach) {
         const bool detailed = std::string(fidelity) == "detailed";
         EXPECT_EQ(r.cost.latency.l2_requests, 7.0) << at;
         EXPECT_EQ(r.cost.latency.dram_misses, 7.0) << at;
-        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], (detailed ? 448u : 400u) + 400u) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], (detailed ? 448u : 400u) + 448u) << at;
         const std::string j = r.cost.to_json().dump();
         if (first.empty()) first = j;
         else EXPECT_EQ(j, first) << at;
       }
+    }
+}
+
+// By hand: 256 workgroups of 64 invocations, invocation i stores word i of a 65536-B buffer (16384 words,
+// 4 B each: 65536 B written, nothing read) with a 16 KiB L2 (cache.l2_bytes = 16384: 256 lines of 64 B,
+// the buffers' share at most that): the stream touches 65536 / 64 = 1024 distinct lines in order, each
+// written by 16 consecutive stores. Detailed: a write allocates its line dirty without a fill; after
+// the share's lines are all dirty, each new line evicts the least recently written one, which is written
+// back; the rest are written back at the pass end: every line exactly once, 1024 x 64 = 65536 B, no read.
+// Fast: the distinct written lines, 1024 x 64 = 65536 B. No L2 request (stores do not wait). The same
+// JSON on 1 and 2 threads (4 chunks of 64 workgroups).
+TEST(SpirvStores, AStoreStreamLargerThanTheL2WritesEveryLineBackOnce) {
+  const std::vector<uint8_t> code = spv("stores.comp");
+  NEED_SPV(code);
+  auto cs = spirv::make_compute_shader("t.stores", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        const ArchConfig cfg = atomics_arch(preset, fidelity, "l2_bytes = 16384\n");
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        test::ObservedModel om(cfg);
+        const ResourceId b = om.dev.create_buffer("stream", 65536);
+        ASSERT_EQ(om.dev.buffer(b).base_address % 64, 0u);
+        DispatchCommand cmd;
+        cmd.cs = cs.get();
+        cmd.groups = {256, 1, 1};
+        cmd.rw_buffers[0] = b;
+        om.dev.dispatch("stores", cmd);
+        const Counters& c = om.dev.passes().back().counters;
+        const PassCost& cost = om.model->last_pass();
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        uint32_t w = 0;
+        std::memcpy(&w, om.dev.buffer(b).bytes.data() + 4 * 12345, 4);
+        ASSERT_EQ(w, 12345u) << at;
+        ASSERT_EQ(c.buffer_bytes_written, 65536u) << at;
+        ASSERT_EQ(c.buffer_bytes_read, 0u) << at;
+        EXPECT_EQ(cost.dram_bytes[int(Traffic::Buffer)], 65536u) << at;
+        EXPECT_EQ(cost.latency.l2_requests, 0.0) << at;
+        const std::string j = cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// One frame of the three SPIR-V passes above (the counter's atomics in a 128x64 render pass, 100 compute
+// atomics on distinct words, 4096 stores), recorded to a .tsev by a run and re-costed from it: every
+// pass's cost equals the run's exactly, at the detailed fidelity (the recorded read and write addresses
+// replayed), at the fast one from the recorded fast inputs (the written lines under their own key), and at
+// the fast one from the replayed tile ops (a recording with no fast inputs).
+std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::string& tsev, bool record, bool fast_inputs,
+                                           const FragmentShader* fs, const ComputeShader* words, const ComputeShader* stores) {
+  std::vector<std::string> out;
+  std::unique_ptr<ArchModel> model = make_arch_model(cfg);
+  if (record) {
+    Device dev;
+    trace::EventRecorder rec(dev);
+    model->attach_device(&dev);
+    if (fast_inputs) model->attach_fast_inputs(&rec.fast_inputs());
+    ObserverFanOut fan;
+    fan.add(model.get());
+    fan.add(&rec);
+    dev.set_observer(&fan);
+    rec.begin_frame(0);
+    model->begin_frame(0);
+    const ResourceId counter = dev.create_buffer("counter", 4096);
+    const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {3, -1, 0.5f, 1}, {-1, 3, 0.5f, 1}};
+    const ResourceId vb = dev.create_buffer("tri", tri.size() * 16);
+    dev.upload_buffer(vb, 0, tri.data(), tri.size() * 16);
+    dev.begin_render_pass(test::colour_pass(dev, 128, 64, StoreOp::DontCare));
+    DrawCommand cmd = test::position_draw(vb, 3, false, "count");
+    cmd.pipeline.fs = fs;
+    cmd.bindings.buffers[0] = counter;
+    dev.draw(cmd);
+    dev.end_render_pass();
+    const ResourceId w = dev.create_buffer("words", 400), st = dev.create_buffer("stream", 16384);
+    DispatchCommand d;
+    d.cs = words;
+    d.groups = {100, 1, 1};
+    d.rw_buffers[0] = w;
+    dev.dispatch("words", d);
+    d.cs = stores;
+    d.groups = {64, 1, 1};
+    d.rw_buffers[0] = st;
+    dev.dispatch("stores", d);
+    rec.end_frame(0, nlohmann::json::object());
+    rec.write(tsev, nlohmann::json::object());
+    dev.set_observer(nullptr);
+  } else {
+    trace::EventReader reader(tsev);
+    Device dev;
+    model->attach_device(&dev);
+    if (fast_inputs) model->attach_fast_inputs(reader.fast_inputs());
+    trace::EventReader::Hooks hooks;
+    hooks.begin_frame = [&](int f) { model->begin_frame(f); };
+    hooks.end_frame = [](int, const nlohmann::json&) {};
+    reader.replay(dev, *model, hooks, fast_inputs ? reader.fast_inputs() : nullptr);
+    EXPECT_EQ(reader.passes_from_fast_inputs(), fast_inputs ? reader.passes_replayed() : 0u) << tsev;
+  }
+  for (const PassCost& p : model->pass_costs()) out.push_back(p.to_json().dump());
+  return out;
+}
+
+TEST(SpirvRecost, AtomicsAndStoresReCostToTheRunsFigures) {
+  const std::vector<uint8_t> fc = spv("counter.frag"), wc = spv("words.comp"), sc = spv("stores.comp");
+  NEED_SPV(fc);
+  NEED_SPV(wc);
+  NEED_SPV(sc);
+  const char* layout = R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})";
+  // A re-cost finds the recorded draws' and dispatches' shaders by name: registered for the process (so
+  // never freed), under names of this test's own.
+  static const FragmentShader* fs = spirv::make_fragment_shader("t.recost.counter", "main", layout, fc).release();
+  static const ComputeShader* words = spirv::make_compute_shader("t.recost.words", "main", layout, wc).release();
+  static const ComputeShader* stores = spirv::make_compute_shader("t.recost.stores", "main", layout, sc).release();
+  if (!find_vertex_shader(test::kPositionVS.name())) register_shader(&test::kPositionVS);
+  if (!find_fragment_shader(fs->name())) register_shader(fs), register_shader(words), register_shader(stores);
+  const std::string dir = std::string(TESSERA_TEST_TMP) + "/spirv_recost";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      const ArchConfig cfg = atomics_arch(preset, fidelity);
+      const std::string at = std::string(preset) + " " + fidelity;
+      const std::string tsev = dir + "/" + preset + "_" + fidelity + ".tsev";
+      const bool fast = std::string(fidelity) == "fast";
+      const std::vector<std::string> live = spirv_frame_costs(cfg, tsev, true, fast, fs, words, stores);
+      ASSERT_EQ(live.size(), 3u) << at;
+      // The stores' 16384 B are 256 distinct lines, written back once each (the L2 holds them all).
+      EXPECT_EQ(nlohmann::json::parse(live[2])["dram_bytes"]["buffer"].get<uint64_t>(), 16384u) << at;
+      EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, fast, fs, words, stores), live) << at;
+      if (fast) EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, false, fs, words, stores), live) << at << " (tile ops)";
     }
 }
 #else

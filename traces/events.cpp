@@ -38,7 +38,8 @@ static_assert(sizeof(Counters) % sizeof(uint64_t) == 0 && kCounterWords <= 64, "
 enum : uint8_t {
   kBeginFrame = 1, kBeginPass, kPrimitives, kDraw, kNextSubpass, kDispatch, kEndPass, kTiles, kEndFrame, kEnd,
 };
-enum : uint8_t { kOpSink = 1, kOpQuad, kOpTexels, kOpTile, kOpBuffers };  // kOpBuffers: shader buffer reads (session 7)
+// kOpBuffers: shader buffer reads (session 7); kOpBufferWrites: shader buffer writes (version 6, session 11).
+enum : uint8_t { kOpSink = 1, kOpQuad, kOpTexels, kOpTile, kOpBuffers, kOpBufferWrites };
 
 
 uint64_t get_varint(In& in) {
@@ -100,7 +101,7 @@ struct EventRecorder::Slot final : TexelSink {
   uint32_t index = 0;
   bool dirty = false;
   std::vector<uint8_t> bytes;
-  uint64_t prev_addr = 0, prev_buffer_addr = 0;
+  uint64_t prev_addr = 0, prev_buffer_addr = 0, prev_write_addr = 0;
   uint64_t prev_counters[kCounterWords] = {};
   void touch() {
     if (dirty) return;
@@ -113,6 +114,9 @@ struct EventRecorder::Slot final : TexelSink {
   }
   void on_buffer_reads(const uint64_t* a, uint32_t count, uint32_t read_bytes) override {
     put_addresses(kOpBuffers, a, count, read_bytes, prev_buffer_addr);
+  }
+  void on_buffer_writes(const uint64_t* a, uint32_t count, uint32_t write_bytes) override {
+    put_addresses(kOpBufferWrites, a, count, write_bytes, prev_write_addr);
   }
   // op, count, bytes per access, then each address as a zigzag delta from the previous one of its kind.
   void put_addresses(uint8_t op, const uint64_t* a, uint32_t count, uint32_t access_bytes, uint64_t& prev) {
@@ -207,6 +211,7 @@ void EventRecorder::flush_tiles() {
     s.dirty = false;
     s.prev_addr = 0;
     s.prev_buffer_addr = 0;
+    s.prev_write_addr = 0;
     std::fill(std::begin(s.prev_counters), std::end(s.prev_counters), 0);
   }
   serial(b);
@@ -299,7 +304,7 @@ TexelSink* EventRecorder::texel_sink(uint32_t tile_index) {
     s = std::make_unique<Slot>();
     s->owner = this;
     s->index = tile_index;
-    s->wants_buffer_reads = buffer_reads_;
+    s->wants_buffer_reads = s->wants_buffer_writes = buffer_reads_;
   }
   s->touch();
   s->bytes.push_back(kOpSink);
@@ -313,7 +318,7 @@ void EventRecorder::on_tile(uint32_t tile_index, const ScreenTile& t, uint32_t p
     s = std::make_unique<Slot>();
     s->owner = this;
     s->index = tile_index;
-    s->wants_buffer_reads = buffer_reads_;
+    s->wants_buffer_reads = s->wants_buffer_writes = buffer_reads_;
   }
   s->touch();
   auto& b = s->bytes;
@@ -857,7 +862,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
           const Part& part = parts[k];
           In t{part.p, part.p + part.n, part.p, part.base, on_error(version_ == 2 ? "events" : "tiles")};
           TexelSink* sink = nullptr;
-          uint64_t prev_addr = 0, prev_buffer_addr = 0, prev[kCounterWords] = {};
+          uint64_t prev_addr = 0, prev_buffer_addr = 0, prev_write_addr = 0, prev[kCounterWords] = {};
           std::vector<uint64_t> addr;
           while (t.p < t.end) {
             const uint8_t o = t.u8();
@@ -896,6 +901,15 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
               for (uint32_t i = 0; i < count; ++i)
                 prev_buffer_addr += uint64_t(unzigzag(get_varint(t))), addr[i] = prev_buffer_addr;
               if (sink && sink->wants_buffer_reads) sink->on_buffer_reads(addr.data(), count, bytes);
+            } else if (o == kOpBufferWrites && version_ >= 6) {
+              const uint32_t count = get_u32v(t, "buffer write count");
+              const uint32_t bytes = get_u32v(t, "buffer write bytes");
+              if (count > size_t(t.end - t.p)) t.fail("buffer write count larger than the stream");
+              if (bytes == 0) t.fail("buffer write of 0 bytes");
+              addr.resize(count);
+              for (uint32_t i = 0; i < count; ++i)
+                prev_write_addr += uint64_t(unzigzag(get_varint(t))), addr[i] = prev_write_addr;
+              if (sink && sink->wants_buffer_writes) sink->on_buffer_writes(addr.data(), count, bytes);
             } else if (o == kOpTile) {
               ScreenTile st;
               st.x0 = get_u32v(t, "tile"), st.y0 = get_u32v(t, "tile"), st.x1 = get_u32v(t, "tile"), st.y1 = get_u32v(t, "tile");

@@ -36,8 +36,10 @@ namespace tessera::trace {
 // Version 5: CRC-32C checksums (the CPU's instruction) instead of zlib's CRC-32, the events and fast
 // inputs stored as they are (read in place from the mapped file), and the fast inputs' render/v4 and
 // compute/v3 blobs with the miss addresses after every count (a plain fast re-cost never decodes them).
-// Versions 2 to 4 are still read.
-inline constexpr uint32_t kEventsFormatVersion = 5;
+// Versions 2 to 4 are still read. Version 6: the tile ops carry shader buffer writes' addresses (an op of
+// their own, like the reads'); version 5 files, which have none, are still read (their writes keep the
+// per-byte rule).
+inline constexpr uint32_t kEventsFormatVersion = 6;
 
 // Records the observer events of a run into memory (compressed as it goes); write() makes the file.
 class EventRecorder final : public PipelineObserver {
