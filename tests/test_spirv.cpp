@@ -304,6 +304,32 @@ TEST(SpirvAtomics, FragmentCounterIsOneLineTheL1HitsAfterTheFirstRead) {
   }
 }
 
+// By hand: load.frag, the counter pass's 256 x 128 pixels each loading word 5 (4 B) of the 4096-B buffer
+// with a plain OpLoad: 32768 lanes (no helper lanes: every quad is covered whole), 131072 B read, none
+// written; the same one line as the counter's atomics: each of desktop-imr's 32 cost tiles misses it once
+// (32 L2 requests), L2 once (1 DRAM miss), 64 B of buffer DRAM, at both fidelities. Before session 11 plain
+// loads counted nothing (0 B, 0 requests).
+TEST(SpirvLoads, PlainStorageBufferLoadsAreCountedByTheirLines) {
+  const std::vector<uint8_t> code = spv("load.frag");
+  NEED_SPV(code);
+  auto fs = spirv::make_fragment_shader("t.load", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* fidelity : {"detailed", "fast"}) {
+    std::string first;
+    for (int threads : {1, 2}) {
+      const CounterPass r = counter_pass(atomics_arch("desktop-imr", fidelity), fs.get(), 256, 128, threads);
+      const std::string at = std::string(fidelity) + " threads " + std::to_string(threads);
+      ASSERT_EQ(r.counters.buffer_bytes_read, 131072u) << at;
+      ASSERT_EQ(r.counters.buffer_bytes_written, 0u) << at;
+      EXPECT_EQ(r.cost.latency.l2_requests, 32.0) << at;
+      EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << at;
+      EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u) << at;
+      const std::string j = r.cost.to_json().dump();
+      if (first.empty()) first = j;
+      else EXPECT_EQ(j, first) << at;
+    }
+  }
+}
+
 // A dispatch of `groups` workgroups of words.comp on a buffer of `groups` words, on `threads` threads.
 struct WordsDispatch {
   Counters counters;
