@@ -65,7 +65,7 @@ nlohmann::json strip_host(const nlohmann::json& j) {
 
 nlohmann::json stats(const fs::path& p) { return strip_host(nlohmann::json::parse(slurp(p))); }
 
-// A version-5 file's checksum (CRC-32C) of n bytes at p.
+// A version-5 or 6 file's checksum (CRC-32C) of n bytes at p.
 uint32_t crc5(const void* p, size_t n) { return tessera::crc32c(static_cast<const uint8_t*>(p), n); }
 
 // recost's line "costed from recorded fast inputs: X of Y passes": {X, Y}, {-1, -1} without it.
@@ -333,7 +333,7 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   expect_refused(d + "/missing.tsev", d, "missing file");
   // A flipped bit in each section of its own: the tile ops, the views and the fast inputs (the last
   // three; header: per section u64 offset, u64 stored bytes, u64 raw bytes, u32 CRC-32C from offset 16).
-  ASSERT_EQ(uint8_t(good[8]), 5u);
+  ASSERT_EQ(uint8_t(good[8]), 6u);  // the current format (6: version 5's layout plus the buffer-write op)
   ASSERT_EQ(uint8_t(good[12]), 6u);
   const char* names[] = {"tiles", "views", "fast_inputs"};
   for (int k = 3; k < 6; ++k) {
@@ -350,11 +350,11 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
 }
 
-// Rewrites the fast-inputs section of a version-5 file (the last section, stored as it is) with `edit`
+// Rewrites the fast-inputs section of a version-5 or 6 file (the last section, stored as it is) with `edit`
 // applied to each (key, blob) in order (an edit that empties the key drops the item), then its sizes and
 // checksums, so only what `edit` changed is wrong.
 void rewrite_fast_inputs(std::string& f, const std::function<void(std::string&, std::vector<uint8_t>&)>& edit) {
-  ASSERT_EQ(uint8_t(f[8]), 5u);
+  ASSERT_EQ(uint8_t(f[8]), 6u);  // version 6 has version 5's sections
   ASSERT_EQ(uint8_t(f[12]), 6u);
   const size_t at = 16 + 28 * 5;  // the last section: fast inputs
   uint64_t off = 0, n = 0, raw = 0;
@@ -465,10 +465,10 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
 }
 
-// Inflates section k (deflated in version 5: tiles 3, views 4) of a version-5 file, applies `edit` to
+// Inflates section k (deflated in version 5: tiles 3, views 4) of a version-5 or 6 file, applies `edit` to
 // its raw bytes and writes it back with its sizes, the later sections' offsets and the checksums.
 void rewrite_section(std::string& f, int k, const std::function<void(std::vector<uint8_t>&)>& edit) {
-  ASSERT_EQ(uint8_t(f[8]), 5u);
+  ASSERT_EQ(uint8_t(f[8]), 6u);
   ASSERT_EQ(uint8_t(f[12]), 6u);
   ASSERT_TRUE(k == 3 || k == 4);
   auto field = [&](int s, int w) { uint64_t v = 0; std::memcpy(&v, f.data() + 16 + 28 * s + 8 * w, 8); return v; };
