@@ -65,7 +65,7 @@ nlohmann::json strip_host(const nlohmann::json& j) {
 
 nlohmann::json stats(const fs::path& p) { return strip_host(nlohmann::json::parse(slurp(p))); }
 
-// A version-5 file's checksum (CRC-32C) of n bytes at p.
+// A version-5 or 6 file's checksum (CRC-32C) of n bytes at p.
 uint32_t crc5(const void* p, size_t n) { return tessera::crc32c(static_cast<const uint8_t*>(p), n); }
 
 // recost's line "costed from recorded fast inputs: X of Y passes": {X, Y}, {-1, -1} without it.
@@ -333,7 +333,7 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   expect_refused(d + "/missing.tsev", d, "missing file");
   // A flipped bit in each section of its own: the tile ops, the views and the fast inputs (the last
   // three; header: per section u64 offset, u64 stored bytes, u64 raw bytes, u32 CRC-32C from offset 16).
-  ASSERT_EQ(uint8_t(good[8]), 5u);
+  ASSERT_EQ(uint8_t(good[8]), 6u);  // the current format (6: version 5's layout plus the buffer-write op)
   ASSERT_EQ(uint8_t(good[12]), 6u);
   const char* names[] = {"tiles", "views", "fast_inputs"};
   for (int k = 3; k < 6; ++k) {
@@ -350,11 +350,11 @@ TEST(Recost, DamagedTruncatedAndWrongVersionFilesAreRefused) {
   EXPECT_EQ(tessera("recost " + ev + " --out " + d + "/fine", d).code, 0);
 }
 
-// Rewrites the fast-inputs section of a version-5 file (the last section, stored as it is) with `edit`
+// Rewrites the fast-inputs section of a version-5 or 6 file (the last section, stored as it is) with `edit`
 // applied to each (key, blob) in order (an edit that empties the key drops the item), then its sizes and
 // checksums, so only what `edit` changed is wrong.
 void rewrite_fast_inputs(std::string& f, const std::function<void(std::string&, std::vector<uint8_t>&)>& edit) {
-  ASSERT_EQ(uint8_t(f[8]), 5u);
+  ASSERT_EQ(uint8_t(f[8]), 6u);  // version 6 has version 5's sections
   ASSERT_EQ(uint8_t(f[12]), 6u);
   const size_t at = 16 + 28 * 5;  // the last section: fast inputs
   uint64_t off = 0, n = 0, raw = 0;
@@ -465,10 +465,10 @@ TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   EXPECT_EQ(tessera("recost " + d + "/fixed.tsev --out " + d + "/fixed", d).code, 0);
 }
 
-// Inflates section k (deflated in version 5: tiles 3, views 4) of a version-5 file, applies `edit` to
+// Inflates section k (deflated in version 5: tiles 3, views 4) of a version-5 or 6 file, applies `edit` to
 // its raw bytes and writes it back with its sizes, the later sections' offsets and the checksums.
 void rewrite_section(std::string& f, int k, const std::function<void(std::vector<uint8_t>&)>& edit) {
-  ASSERT_EQ(uint8_t(f[8]), 5u);
+  ASSERT_EQ(uint8_t(f[8]), 6u);
   ASSERT_EQ(uint8_t(f[12]), 6u);
   ASSERT_TRUE(k == 3 || k == 4);
   auto field = [&](int s, int w) { uint64_t v = 0; std::memcpy(&v, f.data() + 16 + 28 * s + 8 * w, 8); return v; };
@@ -847,6 +847,33 @@ TEST(Recost, Version4FilesAreStillRead) {
   bad[bad.size() - 10] ^= 0x01;
   std::ofstream(d + "/bad.tsev", std::ios::binary) << bad;
   expect_refused(d + "/bad.tsev", d, "a flipped bit in a version-4 file");
+}
+
+TEST(Recost, Version5FilesAreStillRead) {
+  // tests/data/events_v5_deferred_ssao_64x48.tsev: recorded by the format-5 writer (main at f3b66a1, session
+  // 10's merged tree) with `run --width 64 --height 48 --lights 2 --arch desktop-imr --workload deferred
+  // --effects ssao --record-events` (no buffer-write ops, no buffer-writes fast inputs: its shaders write
+  // buffers without addresses, which keep the per-byte rule anyway). It re-costs at both fidelities, at
+  // fast every pass from the file's fast inputs, to the figures the format-5 build recorded with it.
+  const std::string d = tmp_dir("recost/v5");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string v5 = std::string(TESSERA_SOURCE_DIR) + "/tests/data/events_v5_deferred_ssao_64x48.tsev";
+  ASSERT_EQ(slurp(v5).substr(8, 1), std::string(1, '\x05'));
+  for (const char* fidelity : {"fast", "detailed"}) {
+    const Result c = tessera("recost " + v5 + " --fidelity " + fidelity + " --out " + d + "/" + fidelity, d);
+    ASSERT_EQ(c.code, 0) << c.err;
+    const auto [fast, passes] = fast_passes(c.out);
+    EXPECT_GT(passes, 0) << c.out;
+    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? passes : 0) << c.out;
+    const nlohmann::json st = stats(d + "/" + fidelity + "/stats.json");
+    EXPECT_GT(st["frame"]["cycles"].get<double>(), 0.0) << fidelity;
+    EXPECT_GT(st["frame"]["dram_bytes"]["buffer"].get<double>(), 0.0) << fidelity;
+  }
+  // The file's own run at fast: the same frame figures (only the per-byte write rule applies to it).
+  ASSERT_EQ(tessera("run --width 64 --height 48 --lights 2 --arch desktop-imr --workload deferred --effects ssao --outputs minimal --out " +
+                        d + "/live", d).code, 0);
+  EXPECT_EQ(stats(d + "/live/stats.json")["frame"], stats(d + "/fast/stats.json")["frame"]);
 }
 
 TEST(Recost, Version3FilesAreStillRead) {
