@@ -322,6 +322,51 @@ uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where)
   return distinct;
 }
 
+std::string fast_targets_key(const std::string& fast_key) { return "targets/v1 of " + fast_key; }
+
+std::vector<uint8_t> encode_targets(uint64_t attachments, const std::vector<TargetGroupRef>& groups) {
+  std::vector<uint8_t> b;
+  varint(b, attachments), varint(b, groups.size());
+  for (const auto& [tiles, crossing] : groups) {
+    varint(b, tiles->size());
+    for (const FragTile& t : *tiles) {
+      uint64_t w[kTileWords];
+      std::memcpy(w, &t, sizeof t);
+      for (uint64_t x : w) varint(b, x);
+    }
+    varint(b, crossing->size());
+    for (const TileBlocks& c : *crossing)
+      for (const auto& shapes : c)
+        for (uint64_t x : shapes) varint(b, x);
+  }
+  return b;
+}
+
+uint64_t decode_targets(Blob blob, size_t tiles, const std::string& where, std::vector<TargetGroup>& groups) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  const uint64_t attachments = in.v();
+  const uint64_t n = in.count();
+  if (n > attachments) in.fail("more per-attachment fragment groups than attachments in fast inputs");
+  groups.assign(size_t(n), {});
+  for (TargetGroup& g : groups) {
+    if (in.count() != tiles) in.fail("per-attachment fragments for another number of cost tiles");
+    g.tiles.resize(tiles);
+    for (FragTile& t : g.tiles) {
+      uint64_t w[kTileWords];
+      for (uint64_t& x : w) x = in.v();
+      std::memcpy(static_cast<void*>(&t), w, sizeof t);
+    }
+    const uint64_t nc = in.count();
+    if (nc != 0 && nc != tiles) in.fail("crossing blocks for another number of cost tiles");
+    g.crossing.resize(size_t(nc));
+    for (TileBlocks& c : g.crossing)
+      for (auto& shapes : c)
+        for (uint64_t& x : shapes) x = in.v();
+  }
+  if (in.p != in.end) in.fail("bytes after the per-attachment fragments");
+  return attachments;
+}
+
 std::string fast_surface_key(const ArchConfig& cfg) {
   // FNV-1a over key=value of every parameter (not where each was set).
   uint64_t h = 0xcbf29ce484222325ull;

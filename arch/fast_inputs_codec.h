@@ -1,7 +1,9 @@
 // The encoding of the fast inputs a model records per pass (arch/fast_inputs.h), internal to arch/.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "fast_inputs.h"
@@ -59,6 +61,25 @@ std::vector<uint8_t> encode_l2_table(const std::vector<L2Row>& rows);
 std::vector<L2Row> decode_l2_table(Blob blob, uint64_t accesses, const std::string& where);
 std::vector<uint8_t> encode_distinct(uint64_t accesses, uint64_t distinct);
 uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where);
+
+// A pass with several subpasses (IMR and sysmem render targets, subpass_target_fragments): per group of
+// attachments written by the same subpasses (in the order of their first attachment), the cost tiles of
+// those subpasses' fragments and the blocks a later subpass touches again (crossing_blocks, empty when one
+// subpass writes them). From the quads, so the key is the pass's fast key ("targets/v1 of render/v4 ...":
+// grid, HSR rule and FragTile layout). attachments = 0: the run had no pixel planes for the pass (every
+// fragment touches every attachment).
+using TileBlocks = std::array<std::array<uint64_t, FragTile::kBlockShapes>, 2>;
+struct TargetGroup {
+  std::vector<FragTile> tiles;
+  std::vector<TileBlocks> crossing;
+};
+std::string fast_targets_key(const std::string& fast_key);
+// Each group as its tiles and crossing blocks (the model's own vectors, not copied).
+using TargetGroupRef = std::pair<const std::vector<FragTile>*, const std::vector<TileBlocks>*>;
+std::vector<uint8_t> encode_targets(uint64_t attachments, const std::vector<TargetGroupRef>& groups);
+// Throws InputError naming `where` unless every group has `tiles` cost tiles (crossing: none or as many)
+// and nothing follows; returns the attachment count.
+uint64_t decode_targets(Blob blob, size_t tiles, const std::string& where, std::vector<TargetGroup>& groups);
 
 // Surface writes (compression, TE): keyed by every configuration value (their results depend on the
 // whole model's path and TE history); each call as its argument words and its SurfaceWrite.

@@ -786,7 +786,8 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
     grid_ = cost_grid(d);
   }
   fast_pass_ = passes_begun_++;
-  fast_blob_ = surface_blob_ = nullptr;
+  fast_blob_ = surface_blob_ = targets_blob_ = nullptr;
+  targets_done_ = false;
   deferred_units_.clear();
   deferred_.counts.clear();
   deferred_misses_ = 0;
@@ -811,8 +812,12 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
         }
       }
       if (fast_blob_) surface_blob_ = fast_inputs_->find(fast_pass_, surface_key_);
-      // Without both, this pass needs what the file holds beside them: tile ops, pixel planes, texels.
-      if (!fast_blob_ || !surface_blob_) fast_blob_ = surface_blob_ = nullptr, fast_inputs_->need_streams(fast_pass_);
+      // Several subpasses: each attachment's fragments too (a file from before targets/v1 has none).
+      const bool by_target = fast_blob_ && !compute_pass_ && d.subpasses.size() >= 2;
+      if (by_target) targets_blob_ = fast_inputs_->find(fast_pass_, fast_targets_key(fast_key_));
+      // Without all, this pass needs what the file holds beside them: tile ops, pixel planes, texels.
+      if (!fast_blob_ || !surface_blob_ || (by_target && !targets_blob_))
+        fast_blob_ = surface_blob_ = targets_blob_ = nullptr, fast_inputs_->need_streams(fast_pass_);
     }
   }
 }
@@ -1041,8 +1046,10 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
     shape.detailed_tiles = &tile_plan_.sampled;
   }
   FragmentResult res = resolve_fragments(grid_, r.pixels.get(), sinks, hsr_, shape);
-  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_)
+  if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_) {
     fast_inputs_->put(fast_pass_, fast_key_, encode_fragments(res));
+    subpass_target_fragments(r);  // records targets/v1 (after resolve_fragments, which marks the LRZ kills)
+  }
   domain_textures_ = std::move(res.domains);
   domain_tiles_ = std::move(res.domain_tiles);
   detailed_domains_ = std::move(res.detailed_domains);

@@ -6,7 +6,9 @@
 #include <cmath>
 #include <set>
 
+#include "fast_inputs_codec.h"
 #include "model_parts.h"
+#include "sim/common.h"
 
 namespace tessera::arch {
 
@@ -283,8 +285,22 @@ std::vector<ObservingModel::TargetDemand> ObservingModel::direct_target_demand(c
 }
 
 void ObservingModel::subpass_target_fragments(const PassRecord& r) {
+  if (targets_done_) return;
+  targets_done_ = true;
   target_frag_.clear();
-  if (desc_.subpasses.size() < 2 || !r.pixels || r.pixels->rasterized.empty()) return;
+  if (desc_.subpasses.size() < 2) return;
+  const bool record = fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_;
+  // A fast re-cost has no quads or pixel planes: what the recording computed below.
+  std::vector<TargetGroup> loaded;
+  const uint64_t loaded_attachments = targets_blob_ ? decode_targets(*targets_blob_, grid_.tiles(), fast_where(), loaded) : 0;
+  if (targets_blob_ ? loaded_attachments == 0 : !r.pixels || r.pixels->rasterized.empty()) {
+    if (record) fast_inputs_->put(fast_pass_, fast_targets_key(fast_key_), encode_targets(0, {}));
+    return;
+  }
+  if (targets_blob_ && loaded_attachments != r.attachments.size())
+    throw InputError(fast_where() + ": per-attachment fragments for another number of attachments");
+  size_t next_loaded = 0;
+  std::vector<size_t> group_first;  // record: the first attachment of each group, in order
   std::vector<QuadStreamSink*> sinks;
   for (size_t i = 0; i < quad_sinks_.size(); ++i) sinks.push_back(quad_sink_used_[i] ? quad_sinks_[i].get() : nullptr);
   target_frag_.resize(r.attachments.size());
@@ -305,6 +321,14 @@ void ObservingModel::subpass_target_fragments(const PassRecord& r) {
       target_frag_[ai].crossing_blocks = target_frag_[it->second].crossing_blocks;
       continue;
     }
+    if (targets_blob_) {
+      if (next_loaded == loaded.size()) throw InputError(fast_where() + ": fewer per-attachment fragment groups than the pass has");
+      target_frag_[ai].frag.tiles = std::move(loaded[next_loaded].tiles);
+      target_frag_[ai].crossing_blocks = std::move(loaded[next_loaded].crossing);
+      ++next_loaded;
+      continue;
+    }
+    group_first.push_back(ai);  // its vectors are final after the loop
     target_frag_[ai].frag = resolve_epoch_fragments(grid_, sinks, hsr_, epochs);
     if (detailed_) continue;  // the replay sees each touch in order
     // Fast fidelity: each of these subpasses alone, for the lines two of them touch.
@@ -326,6 +350,13 @@ void ObservingModel::subpass_target_fragments(const PassRecord& r) {
     for (size_t t = 0; t < crossing.size(); ++t)
       for (int d = 0; d < 2; ++d)
         for (int k = 0; k < FragTile::kBlockShapes; ++k) crossing[t][d][k] -= all[t].touched_blocks[d][k];
+  }
+  if (targets_blob_ && next_loaded != loaded.size())
+    throw InputError(fast_where() + ": more per-attachment fragment groups than the pass has");
+  if (record) {
+    std::vector<TargetGroupRef> refs;
+    for (size_t ai : group_first) refs.emplace_back(&target_frag_[ai].frag.tiles, &target_frag_[ai].crossing_blocks);
+    fast_inputs_->put(fast_pass_, fast_targets_key(fast_key_), encode_targets(target_frag_.size(), refs));
   }
 }
 

@@ -506,7 +506,12 @@ class ObservingModel : public ArchModel {
     std::vector<std::array<std::array<uint64_t, FragTile::kBlockShapes>, 2>> crossing_blocks;
   };
   std::vector<TargetFragments> target_frag_;
+  // Once per pass (a recording fast model in fragment_tiles, for every model alike, so the recorded
+  // targets/v1 blob does not depend on whether the pass renders direct; else in begin_direct_l2); a fast
+  // re-cost decodes them from targets_blob_, which begin_pass requires of a pass with several subpasses.
   void subpass_target_fragments(const PassRecord& r);
+  bool targets_done_ = false;
+  const FastInputs::Blob* targets_blob_ = nullptr;
   // Fast fidelity, IMR render targets, per cost tile: the share of the attachment's blocks (of its line
   // shape) whose first two primitives, in submission order, are further apart (bounds' blocks swept from
   // the first's start to the second's) than the ROP cache and L2 share hold: a re-touch there misses.
