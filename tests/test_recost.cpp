@@ -176,6 +176,73 @@ TEST(Recost, DrawSampledMergedDeferredEqualsTheRun) {
                     "desktop-imr,adreno-740-like");
 }
 
+// Issue 15 on the direct renderers (the IMR, and Adreno's sysmem passes: the same render-target rule): every
+// workload at both fidelities. A merged pass costs each attachment from the fragments of the subpasses
+// that write it; before targets/v1 a fast re-cost, without pixel planes, let every fragment touch every
+// attachment (96x64 default cam0 merged deferred: desktop-imr attachment_store differed).
+TEST(Recost, EveryWorkloadOnTheDirectRenderersEqualsTheRunAtEachFidelity) {
+  const std::vector<std::pair<std::string, std::string>> workloads = {
+      {"forward", ""},
+      {"deferred", " --workload deferred"},
+      {"merged", " --workload deferred --set merge=subpass"},
+      {"fplus", " --workload forward-plus"},
+      {"clustered", " --workload clustered"},
+      {"effects", " --workload deferred --effects ssao,bloom"},
+      {"gtao", " --workload forward --effects gtao"}};
+  for (const auto& [name, args] : workloads)
+    for (const std::string fidelity : {"fast", "detailed"})
+      record_and_recost("direct_" + name + "_" + fidelity, kSmall + args + " --fidelity " + fidelity,
+                        "desktop-imr,adreno-740-like");
+}
+
+const std::string kHelmetMerged = "--width 96 --height 64 --workload deferred --set merge=subpass --scene " +
+                                  tessera::test::scene_path("DamagedHelmet/glTF-Binary/DamagedHelmet.glb");
+
+TEST(Recost, MergedDeferredInSysmemEqualsTheRunAtEachFidelity) {
+  // DamagedHelmet has one draw: Adreno renders its merged pass in sysmem (turnip's autotune, <= 5 draws).
+  for (const std::string fidelity : {"fast", "detailed"}) {
+    const std::string ev = record_and_recost("helmet_merged_" + fidelity, kHelmetMerged + " --fidelity " + fidelity,
+                                             "desktop-imr,adreno-740-like");
+    const nlohmann::json s = stats(fs::path(ev).parent_path() / "live/adreno-740-like/stats.json");
+    EXPECT_EQ(s["passes"][0]["render_mode"], "sysmem") << fidelity;
+  }
+}
+
+TEST(Recost, TargetsBlobByHand) {
+  using namespace tessera::arch;
+  // No pixel planes: 0 attachments, 0 groups.
+  EXPECT_EQ(encode_targets(0, {}), (std::vector<uint8_t>{0, 0}));
+  // One group of one cost tile, crossing blocks of that tile: 3 attachments, 1 group, 1 tile and its
+  // sizeof(FragTile) / 8 words (all 0 but covered = 300: varint AC 02), 1 crossing entry of 2 x 11 words
+  // (all 0 but [1][3] = 5).
+  std::vector<FragTile> tiles(1);
+  tiles[0].covered = 300;
+  std::vector<TileBlocks> crossing(1);
+  crossing[0][1][3] = 5;
+  const std::vector<uint8_t> b = encode_targets(3, {{&tiles, &crossing}});
+  const size_t words = sizeof(FragTile) / 8;
+  ASSERT_EQ(b.size(), 3 + words + 1 + 1 + 22);  // the covered word takes 2 bytes, every other word 1
+  EXPECT_EQ(b[0], 3);
+  EXPECT_EQ(b[1], 1);
+  EXPECT_EQ(b[2], 1);
+  EXPECT_EQ(b[b.size() - 22 - 1], 1);  // the crossing count
+  EXPECT_EQ(b[b.size() - 22 + 11 + 3], 5);
+  std::vector<TargetGroup> g;
+  EXPECT_EQ(decode_targets(b, 1, "by hand", g), 3u);
+  ASSERT_EQ(g.size(), 1u);
+  EXPECT_EQ(g[0].tiles[0].covered, 300u);
+  EXPECT_EQ(g[0].crossing[0][1][3], 5u);
+  EXPECT_EQ(g[0].crossing[0][0][3], 0u);
+  // Refused: another tile count, a byte short, a byte after, more groups than attachments.
+  EXPECT_THROW(decode_targets(b, 2, "by hand", g), tessera::InputError);
+  std::vector<uint8_t> cut(b.begin(), b.end() - 1), more = b, groups = b;
+  more.push_back(0);
+  groups[0] = 0;
+  EXPECT_THROW(decode_targets(cut, 1, "by hand", g), tessera::InputError);
+  EXPECT_THROW(decode_targets(more, 1, "by hand", g), tessera::InputError);
+  EXPECT_THROW(decode_targets(groups, 1, "by hand", g), tessera::InputError);
+}
+
 TEST(Recost, OtherArchitectureAndFidelityEqualALiveRunThere) {
   // Recorded on desktop-imr (fast); re-costed on a tiler at the detailed fidelity: the stats of a live
   // run there, because the models see the same events.
@@ -428,6 +495,50 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
   expect_refused(bad, d, "a fast-inputs blob that does not decode");
   const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
   EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+}
+
+TEST(Recost, PerAttachmentFragmentsMissingOrDamaged) {
+  // The helmet's merged pass (pass 0) on desktop-imr and Adreno sysmem, recorded at fast: a targets/v1
+  // blob per render key (their cost grids differ) for pass 0, none for the one-subpass tonemap pass.
+  const std::string d = tmp_dir("recost/targets");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kHelmetMerged + " --arch desktop-imr,adreno-740-like --out " + d + "/live --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  // Without the key (a file from before it): pass 0 replays its streams, the tonemap pass does not; the
+  // stats still equal the run's.
+  std::string f = good;
+  int dropped = 0;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>&) {
+    if (key.rfind("targets/v1 of render/v4", 0) == 0) key.clear(), ++dropped;
+  });
+  EXPECT_GE(dropped, 1);
+  const std::string old = d + "/no_targets.tsev";
+  std::ofstream(old, std::ios::binary) << f;
+  fs::remove_all(d + "/old");
+  const Result r = tessera("recost " + old + " --out " + d + "/old", d);
+  ASSERT_EQ(r.code, 0);
+  EXPECT_EQ(fast_passes(r.out), std::make_pair(1L, 2L)) << r.out;
+  for (const std::string arch : {"desktop-imr", "adreno-740-like"})
+    EXPECT_EQ(stats(d + "/live/" + arch + "/stats.json"), stats(d + "/old/" + arch + "/stats.json")) << arch;
+  // A blob a byte short, or with a byte after it: refused with one line naming the pass.
+  for (const int change : {-1, +1}) {
+    f = good;
+    bool done = false;
+    rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+      if (done || key.rfind("targets/v1", 0) != 0) return;
+      if (change < 0) blob.pop_back();
+      else blob.push_back(0);
+      done = true;
+    });
+    ASSERT_TRUE(done);
+    const std::string bad = d + "/bad_targets.tsev";
+    std::ofstream(bad, std::ios::binary) << f;
+    expect_refused(bad, d, "a damaged targets/v1 blob");
+    const Result b = tessera("recost " + bad + " --out " + d + "/out", d);
+    EXPECT_NE(b.err.find("fast inputs of pass 0"), std::string::npos) << b.err;
+  }
 }
 
 TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
