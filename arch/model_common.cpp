@@ -813,7 +813,7 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
       }
       if (fast_blob_) surface_blob_ = fast_inputs_->find(fast_pass_, surface_key_);
       // Several subpasses: each attachment's fragments too (a file from before targets/v1 has none).
-      const bool by_target = fast_blob_ && !compute_pass_ && d.subpasses.size() >= 2;
+      const bool by_target = fast_blob_ && !compute_pass_ && d.subpasses.size() >= 2 && may_render_direct();
       if (by_target) targets_blob_ = fast_inputs_->find(fast_pass_, fast_targets_key(fast_key_));
       // Without all, this pass needs what the file holds beside them: tile ops, pixel planes, texels.
       if (!fast_blob_ || !surface_blob_ || (by_target && !targets_blob_))
@@ -1048,7 +1048,9 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
   FragmentResult res = resolve_fragments(grid_, r.pixels.get(), sinks, hsr_, shape);
   if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record && !detailed_) {
     fast_inputs_->put(fast_pass_, fast_key_, encode_fragments(res));
-    subpass_target_fragments(r);  // records targets/v1 (after resolve_fragments, which marks the LRZ kills)
+    // Records targets/v1 (after resolve_fragments, which marks the LRZ kills), whether or not this pass
+    // then renders direct: the blob is the same for every model with the key.
+    if (may_render_direct()) subpass_target_fragments(r);
   }
   domain_textures_ = std::move(res.domains);
   domain_tiles_ = std::move(res.domain_tiles);

@@ -210,6 +210,8 @@ class TileSizer {
   virtual std::string name() const = 0;
   virtual TilePlan plan(const std::vector<PassAttachment>& atts, uint32_t width, uint32_t height,
                         uint32_t draws) const = 0;
+  // Whether some plan can be sysmem (then a pass's per-attachment fragments are recorded: targets/v1).
+  virtual bool may_render_direct() const { return false; }
 };
 std::unique_ptr<TileSizer> make_tile_sizer(const ArchConfig& cfg);
 
@@ -510,6 +512,9 @@ class ObservingModel : public ArchModel {
   // targets/v1 blob does not depend on whether the pass renders direct; else in begin_direct_l2); a fast
   // re-cost decodes them from targets_blob_, which begin_pass requires of a pass with several subpasses.
   void subpass_target_fragments(const PassRecord& r);
+  // Whether a pass may be rendered direct (IMR; a tiler whose sizer can choose sysmem): only such a model
+  // records and asks for targets/v1 (a tiler that never renders direct would carry it for nothing).
+  virtual bool may_render_direct() const { return true; }
   bool targets_done_ = false;
   const FastInputs::Blob* targets_blob_ = nullptr;
   // Fast fidelity, IMR render targets, per cost tile: the share of the attachment's blocks (of its line

@@ -20,6 +20,9 @@ class TileModel final : public ObservingModel {
   std::string name() const override { return kind_ + "/" + cfg_.s("model.fidelity"); }
 
  protected:
+  bool may_render_direct() const override { return sizer_->may_render_direct(); }
+
+ protected:
   // The pass's tiles (what the tile sizer gives for its attachments); a pass rendered direct to memory
   // (turnip sysmem) is still placed on them, cut into work blocks.
   CostGrid cost_grid(const RenderPassDesc& d) const override {

@@ -84,6 +84,7 @@ class TurnipSizer final : public TileSizer {
  public:
   TurnipSizer(const GmemConfig& g, bool autotune) : g_(g), autotune_(autotune) {}
   std::string name() const override { return "turnip"; }
+  bool may_render_direct() const override { return true; }  // nothing fits, or the autotune
   TilePlan plan(const std::vector<PassAttachment>& atts, uint32_t width, uint32_t height, uint32_t draws) const override {
     std::vector<TileAttachment> ta;
     for (const PassAttachment& a : atts) {
