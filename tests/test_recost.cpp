@@ -925,7 +925,11 @@ TEST(Recost, Version4FilesAreStillRead) {
     ASSERT_EQ(c.code, 0) << c.err;
     const auto [fast, passes] = fast_passes(c.out);
     EXPECT_GT(passes, 0) << c.out;
-    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? passes : 0) << c.out;
+    // Fast: FragTile grew (session 11: touched_blocks, 22 words), so the 4 render passes (gbuffer,
+    // lighting, transparent, tonemap) replay their tile ops; the 2 compute passes (ssao, ssao_blur) still
+    // come from their compute/v2 fast inputs, which name no FragTile.
+    EXPECT_EQ(passes, 6) << c.out;
+    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? 2 : 0) << c.out;
     const nlohmann::json st = stats(d + "/" + fidelity + "/stats.json");
     EXPECT_GT(st["frame"]["cycles"].get<double>(), 0.0) << fidelity;
     EXPECT_GT(st["frame"]["dram_bytes"]["texture"].get<double>(), 0.0) << fidelity;
