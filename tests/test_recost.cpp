@@ -964,8 +964,10 @@ TEST(Recost, Version5FilesAreStillRead) {
   // tests/data/events_v5_deferred_ssao_64x48.tsev: recorded by the format-5 writer (main at f3b66a1, session
   // 10's merged tree) with `run --width 64 --height 48 --lights 2 --arch desktop-imr --workload deferred
   // --effects ssao --record-events` (no buffer-write ops, no buffer-writes fast inputs: its shaders write
-  // buffers without addresses, which keep the per-byte rule anyway). It re-costs at both fidelities, at
-  // fast every pass from the file's fast inputs, to the figures the format-5 build recorded with it.
+  // buffers without addresses, which keep the per-byte rule anyway). It re-costs at both fidelities to a live
+  // run's figures. At fast its 2 compute passes (ssao, ssao_blur) come from their compute/v3 fast inputs; its
+  // 4 render passes (gbuffer, lighting, transparent, tonemap) replay their tile ops, because FragTile grew
+  // after it was recorded (session 11: touched_blocks, 22 words), so its render/v4 keys name another size.
   const std::string d = tmp_dir("recost/v5");
   fs::remove_all(d);
   fs::create_directories(d);
@@ -975,8 +977,8 @@ TEST(Recost, Version5FilesAreStillRead) {
     const Result c = tessera("recost " + v5 + " --fidelity " + fidelity + " --out " + d + "/" + fidelity, d);
     ASSERT_EQ(c.code, 0) << c.err;
     const auto [fast, passes] = fast_passes(c.out);
-    EXPECT_GT(passes, 0) << c.out;
-    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? passes : 0) << c.out;
+    EXPECT_EQ(passes, 6) << c.out;
+    EXPECT_EQ(fast, std::string(fidelity) == "fast" ? 2 : 0) << c.out;
     const nlohmann::json st = stats(d + "/" + fidelity + "/stats.json");
     EXPECT_GT(st["frame"]["cycles"].get<double>(), 0.0) << fidelity;
     EXPECT_GT(st["frame"]["dram_bytes"]["buffer"].get<double>(), 0.0) << fidelity;
