@@ -2295,20 +2295,20 @@ void ObservingModel::buffer_write_demand(const PassRecord& r, BufferDemand& out)
   if (addressed != written) return;  // some write without an address (light lists): the per-byte rule
   const uint32_t l1_line = uint32_t(cfg_.i("cache.texture_line_bytes")), line = uint32_t(cfg_.i("cache.l2_line_bytes"));
   const int s1 = std::countr_zero(std::bit_floor(l1_line)), s2 = std::countr_zero(std::bit_floor(line));
+  // The distinct texture lines, ascending; their L2 lines then come out ascending too, so neighbours are
+  // the only repeats.
+  std::vector<uint64_t> d1 = lines;
+  std::sort(d1.begin(), d1.end());
+  d1.erase(std::unique(d1.begin(), d1.end()), d1.end());
   std::vector<uint64_t> distinct;
-  for (uint64_t l : lines) {
+  for (uint64_t l : d1) {
     const uint64_t a = l << s1;
-    for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m) distinct.push_back(m);
+    for (uint64_t m = a >> s2; m <= (a + l1_line - 1) >> s2; ++m)
+      if (distinct.empty() || distinct.back() != m) distinct.push_back(m);
   }
-  std::sort(distinct.begin(), distinct.end());
-  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-  if (!replay && fast_inputs_ && !detailed_) {
-    // Recording: the texture-line numbers, distinct and ascending (the L2 line is the re-cost's own).
-    std::vector<uint64_t> d1 = lines;
-    std::sort(d1.begin(), d1.end());
-    d1.erase(std::unique(d1.begin(), d1.end()), d1.end());
+  // Recording: the texture-line numbers, distinct and ascending (the L2 line is the re-cost's own).
+  if (!replay && fast_inputs_ && !detailed_)
     fast_inputs_->put(fast_pass_, fast_writes_key(fast_key_), encode_written_lines(addressed, d1));
-  }
   out.writes_by_lines = true;
   out.write_distinct = double(distinct.size()) * line;
   out.write_accessed = double(written);
