@@ -217,8 +217,8 @@ void hiz_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, s
 
 // FragTile::touched_blocks: a mask of touched pixels (bit 0 colour, bit 1 depth), then each shape's
 // blocks from the previous shape's by pairs (side by side from a square shape, one over the other from a
-// wide one), so every shape costs a pass over a mask half the size of the one before. Serial sums in a
-// fixed order: the counts do not depend on the thread count.
+// wide one), so every shape costs a pass over a mask half the size of the one before. Integer sums, so
+// neither the order nor the thread count changes the counts.
 void touched_block_counts(const CostGrid& g, const PixelCounts& px, const HsrRule& rule, const std::vector<uint8_t>& hiz_full,
                           std::vector<FragTile>& tiles) {
   const uint32_t W = g.width, H = g.height;
@@ -233,33 +233,54 @@ void touched_block_counts(const CostGrid& g, const PixelCounts& px, const HsrRul
       m[size_t(y) * W + x] = uint8_t((px.shaded[row + x] != 0) | (depth != 0) << 1);
     }
   });
-  uint32_t w = W, h = H;  // the mask's size in blocks of shape k
+  // The halved masks go to a second buffer (each shape's mask is at most half the first), so their rows
+  // can be made in parallel.
+  std::vector<uint8_t> m2(size_t((W + 1) / 2) * H);
+  uint8_t* cur = m.data();
+  uint8_t* next = m2.data();
+  std::vector<uint32_t> runs;  // first block row of each run of block rows in one cost-tile row
+  uint32_t w = W, h = H;       // the mask's size in blocks of shape k
   for (int k = 0; k < FragTile::kBlockShapes; ++k) {
     const uint32_t bw = 1u << ((k + 1) / 2), bh = 1u << (k / 2);
-    for (uint32_t yb = 0; yb < h; ++yb)
-      for (uint32_t xb = 0; xb < w; ++xb) {
-        const uint8_t v = m[size_t(yb) * w + xb];
-        if (!v) continue;
-        FragTile& t = tiles[g.tile_of(std::min(xb * bw, W - 1), std::min(yb * bh, H - 1))];
-        t.touched_blocks[0][k] += v & 1;
-        t.touched_blocks[1][k] += v >> 1;
-      }
+    // Block rows by the cost-tile row they count into (rows ascend, so each row's blocks are one run):
+    // one task per run writes its tiles alone.
+    runs.clear();
+    uint32_t last_row = ~0u;
+    for (uint32_t yb = 0; yb < h; ++yb) {
+      const uint32_t row = g.tile_of(0, std::min(yb * bh, H - 1)) / g.tiles_x;
+      if (row != last_row) runs.push_back(yb), last_row = row;
+    }
+    runs.push_back(h);
+    tbb::parallel_for(size_t(0), runs.size() - 1, [&](size_t r) {
+      for (uint32_t yb = runs[r]; yb < runs[r + 1]; ++yb)
+        for (uint32_t xb = 0; xb < w; ++xb) {
+          const uint8_t v = cur[size_t(yb) * w + xb];
+          if (!v) continue;
+          FragTile& t = tiles[g.tile_of(std::min(xb * bw, W - 1), std::min(yb * bh, H - 1))];
+          t.touched_blocks[0][k] += v & 1;
+          t.touched_blocks[1][k] += v >> 1;
+        }
+    });
     if (k + 1 == FragTile::kBlockShapes) break;
     if (k % 2 == 0) {  // square -> twice as wide
       const uint32_t w2 = (w + 1) / 2;
-      for (uint32_t yb = 0; yb < h; ++yb)
+      tbb::parallel_for(uint32_t(0), h, [&](uint32_t yb) {
         for (uint32_t xb = 0; xb < w2; ++xb) {
           const size_t i = size_t(yb) * w + 2 * xb;
-          m[size_t(yb) * w2 + xb] = uint8_t(m[i] | (2 * xb + 1 < w ? m[i + 1] : 0));
+          next[size_t(yb) * w2 + xb] = uint8_t(cur[i] | (2 * xb + 1 < w ? cur[i + 1] : 0));
         }
+      });
       w = w2;
     } else {  // wide -> square
       const uint32_t h2 = (h + 1) / 2;
-      for (uint32_t yb = 0; yb < h2; ++yb)
+      tbb::parallel_for(uint32_t(0), h2, [&](uint32_t yb) {
         for (uint32_t xb = 0; xb < w; ++xb)
-          m[size_t(yb) * w + xb] = uint8_t(m[size_t(2 * yb) * w + xb] | (2 * yb + 1 < h ? m[size_t(2 * yb + 1) * w + xb] : 0));
+          next[size_t(yb) * w + xb] =
+              uint8_t(cur[size_t(2 * yb) * w + xb] | (2 * yb + 1 < h ? cur[size_t(2 * yb + 1) * w + xb] : 0));
+      });
       h = h2;
     }
+    std::swap(cur, next);
   }
 }
 

@@ -1,6 +1,7 @@
 // The parts every architecture model shares: PassCost JSON, the registry, caches, compressors,
 // hidden-surface removers, tile sizers and the observer plumbing. See docs/arch-models.md.
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
@@ -1722,7 +1723,9 @@ LineRuns ObservingModel::fast_l2_runs(const std::vector<const TextureMisses*>& u
       if (t)
         for (uint64_t addr : t->miss_addresses) lines.push_back(addr / l2_line);
   }
-  std::sort(lines.begin(), lines.end());
+  // On all cores: the sorted keys are the same for any sort (the serial sort was most of this pass's
+  // single-thread time on DamagedHelmet).
+  tbb::parallel_sort(lines.begin(), lines.end());
   lines.erase(std::unique(lines.begin(), lines.end()), lines.end());
   const LineRuns r = line_runs(std::span<const uint64_t>(lines.data(), lines.size()));
   if (!key.empty() && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, key, encode_runs(refs, r.lines, r.squares));
