@@ -634,15 +634,23 @@ FragmentResult resolve_fragments(const CostGrid& g, const PixelCounts* px, const
       second = detailed_caches.local().get();
       second->reset();
     }
+    // The fast footprint alone takes the quads' line numbers as they are (the same walk as on_texels).
+    TileTextureFootprint* fast = !tex.detailed && !second ? static_cast<TileTextureFootprint*>(cache.get()) : nullptr;
     std::vector<uint64_t> addr;
     uint64_t collapsed = 0, bytes = 0;
     for (uint32_t qi : members[sink_of[order[k]]][r.index]) {
       const QuadRec& q = r.sink->quads[qi];
-      addr.clear();
-      for (uint32_t i = q.line_begin; i < q.line_end; ++i) addr.push_back(r.sink->line(i) << shift);
-      cache->on_texels(addr.data(), uint32_t(addr.size()), 0);
-      if (second) second->on_texels(addr.data(), uint32_t(addr.size()), 0);
-      collapsed += q.texels - (q.line_end - q.line_begin);  // repeats of one line inside a quad: hits
+      const uint32_t n = q.line_end - q.line_begin;
+      if (fast) {
+        if (r.sink->wide) fast->on_lines(r.sink->wide_lines.data() + q.line_begin, n);
+        else fast->on_lines(r.sink->lines.data() + q.line_begin, n);
+      } else {
+        addr.clear();
+        for (uint32_t i = q.line_begin; i < q.line_end; ++i) addr.push_back(r.sink->line(i) << shift);
+        cache->on_texels(addr.data(), uint32_t(addr.size()), 0);
+        if (second) second->on_texels(addr.data(), uint32_t(addr.size()), 0);
+      }
+      collapsed += q.texels - n;  // repeats of one line inside a quad: hits
       bytes += q.texel_bytes;
     }
     auto fill = [&](TextureMisses& m, const TileTexture& c) {

@@ -485,27 +485,9 @@ TileTextureFootprint::TileTextureFootprint(uint64_t bytes, uint32_t line_bytes, 
       mask_(std::bit_floor(std::max<uint64_t>(1, bytes / line_bytes / ways_)) - 1) {}
 
 void TileTextureFootprint::on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) {
-  if (slots_.empty()) slots_.assign((mask_ + 1) * ways_, ~0ull);
   bytes_read += uint64_t(count) * texel_bytes;
-  stats.accesses += count;
-  uint32_t misses = 0;
-  for (uint32_t i = 0; i < count; ++i) {
-    const uint64_t line = addresses[i] >> shift_;
-    if (line == last_line_) continue;
-    last_line_ = line;
-    // The set as SetAssocCache hashes it; a hit moves the line to the front, a miss drops the last way.
-    uint64_t* set = &slots_[((line ^ (line >> 17)) & mask_) * ways_];
-    if (set[0] == line) continue;
-    uint32_t w = 1;
-    while (w < ways_ && set[w] != line) ++w;
-    const bool hit = w < ways_;
-    for (uint32_t k = hit ? w : ways_ - 1; k > 0; --k) set[k] = set[k - 1];
-    set[0] = line;
-    if (hit) continue;
-    ++misses;
-    miss_addresses.push_back(line << shift_);
-  }
-  stats.hits += count - misses;
+  const int shift = shift_;
+  walk(count, [addresses, shift](uint32_t i) { return addresses[i] >> shift; });
 }
 
 WriteBackCache::WriteBackCache(uint64_t bytes, uint32_t line_bytes, uint32_t ways)

@@ -129,6 +129,12 @@ class TileTextureFootprint final : public TileTexture {
  public:
   TileTextureFootprint(uint64_t bytes, uint32_t line_bytes, uint32_t ways = 1);
   void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override;
+  // As on_texels(lines << line shift, count, 0), from line numbers (a quad stream's own lines): no
+  // addresses made and shifted back, no virtual call.
+  template <class Line>
+  void on_lines(const Line* lines, uint32_t count) {
+    walk(count, [lines](uint32_t i) { return uint64_t(lines[i]); });
+  }
   void reset() override {
     if (stats.accesses) std::fill(slots_.begin(), slots_.end(), ~0ull);  // untouched: already clean
     TileTexture::reset();
@@ -136,6 +142,29 @@ class TileTextureFootprint final : public TileTexture {
   }
 
  private:
+  template <class LineAt>
+  void walk(uint32_t count, LineAt line_at) {
+    if (slots_.empty()) slots_.assign((mask_ + 1) * ways_, ~0ull);
+    stats.accesses += count;
+    uint32_t misses = 0;
+    for (uint32_t i = 0; i < count; ++i) {
+      const uint64_t line = line_at(i);
+      if (line == last_line_) continue;
+      last_line_ = line;
+      // The set as SetAssocCache hashes it; a hit moves the line to the front, a miss drops the last way.
+      uint64_t* set = &slots_[((line ^ (line >> 17)) & mask_) * ways_];
+      if (set[0] == line) continue;
+      uint32_t w = 1;
+      while (w < ways_ && set[w] != line) ++w;
+      const bool hit = w < ways_;
+      for (uint32_t k = hit ? w : ways_ - 1; k > 0; --k) set[k] = set[k - 1];
+      set[0] = line;
+      if (hit) continue;
+      ++misses;
+      miss_addresses.push_back(line << shift_);
+    }
+    stats.hits += count - misses;
+  }
   int shift_;
   uint32_t ways_;
   uint64_t mask_;
