@@ -125,17 +125,13 @@ void QuadStreamSink::on_texels(const uint64_t* addresses, uint32_t count, uint32
   if (!wide) {
     if (narrow_count + count > lines.size()) lines.resize(std::max<size_t>({2 * lines.size(), narrow_count + count, 4096}));
     uint32_t* out = lines.data() + narrow_count;
-    // Without a branch on the repeat (taken about as often as not in filtered reads): every line is
-    // stored, and the end moves on only past a line unlike the one before it.
-    uint64_t last = last_line_;
     for (; i < count; ++i) {
       const uint64_t line = addresses[i] >> shift_;
-      if (line > 0xFFFFFFFFull && line != last) break;  // from here on, 64-bit lines
-      *out = uint32_t(line);
-      out += line != last;  // the same line again: a hit in any cache
-      last = line;
+      if (line == last_line_) continue;  // the same line again: a hit in any cache
+      if (line > 0xFFFFFFFFull) break;   // from here on, 64-bit lines
+      last_line_ = line;
+      *out++ = uint32_t(line);
     }
-    last_line_ = last;
     narrow_count = size_t(out - lines.data());
     if (i == count) return;
     wide = true;
