@@ -443,4 +443,82 @@ SurfaceWrite take_surface_write(Blob blob, size_t& at, std::vector<uint64_t>& ar
   return w;
 }
 
+std::string fast_geometry_key(uint32_t l2_line_bytes, uint32_t vertex_cache_entries) {
+  return "geometry/v1 l2_line=" + std::to_string(l2_line_bytes) + " vertex_cache=" + std::to_string(vertex_cache_entries);
+}
+
+namespace {
+uint64_t double_bits(double x) {
+  uint64_t u;
+  std::memcpy(&u, &x, sizeof u);
+  return u;
+}
+double bits_double(uint64_t u) {
+  double x;
+  std::memcpy(&x, &u, sizeof x);
+  return x;
+}
+// A sorted list as runs of one value: the count of runs, then per run its value's delta and its length
+// (an instanced draw repeats one reuse distance per line and instance).
+void put_runs(std::vector<uint8_t>& b, const std::vector<uint32_t>& sorted) {
+  std::vector<std::pair<uint32_t, uint64_t>> runs;
+  for (uint32_t x : sorted)
+    if (!runs.empty() && runs.back().first == x) ++runs.back().second;
+    else runs.push_back({x, 1});
+  varint(b, runs.size());
+  uint32_t prev = 0;
+  for (const auto& [x, n] : runs) varint(b, x - prev), varint(b, n), prev = x;
+}
+std::vector<uint32_t> get_runs(Reader& in) {
+  std::vector<uint32_t> out;
+  const uint64_t runs = in.count();
+  uint64_t prev = 0;
+  for (uint64_t r = 0; r < runs; ++r) {
+    const uint64_t x = prev + in.v(), n = in.v();
+    if (x > ~uint32_t(0) || (r && x == prev) || n == 0) in.fail("geometry reuse list out of order in fast inputs");
+    if (n > (uint64_t(1) << 32) - out.size()) in.fail("geometry reuse list too long in fast inputs");
+    out.insert(out.end(), size_t(n), uint32_t(x));
+    prev = x;
+  }
+  return out;
+}
+}  // namespace
+
+std::vector<uint8_t> encode_geometry(const std::vector<GeometryDraw>& draws, const ObservingModel::GeometryFetch& g) {
+  std::vector<uint8_t> b;
+  varint(b, draws.size());
+  for (const GeometryDraw& d : draws)
+    varint(b, zigzag(d.vertices_shaded)), varint(b, d.fetch_known ? 1 : 0), varint(b, d.fetch_instances);
+  varint(b, g.known ? 1 : 0);
+  for (double x : {g.index_distinct, g.index_accessed, g.vertex_distinct, g.vertex_accessed, g.index_draw_distinct,
+                   g.vertex_draw_distinct})
+    varint(b, double_bits(x));
+  put_runs(b, g.index_reuse_lines);
+  put_runs(b, g.vertex_reuse_lines);
+  return b;
+}
+
+std::vector<GeometryDraw> decode_geometry(Blob blob, size_t draws, const std::string& where, ObservingModel::GeometryFetch& g) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  if (in.count() != draws) in.fail("geometry of another draw count in fast inputs");
+  std::vector<GeometryDraw> out(draws);
+  for (GeometryDraw& d : out) {
+    d.vertices_shaded = unzigzag(in.v());
+    const uint64_t known = in.v(), instances = in.v();
+    if (known > 1 || instances > ~uint32_t(0)) in.fail("geometry draw that does not decode in fast inputs");
+    d.fetch_known = known == 1, d.fetch_instances = uint32_t(instances);
+  }
+  const uint64_t known = in.v();
+  if (known > 1) in.fail("geometry that does not decode in fast inputs");
+  g = ObservingModel::GeometryFetch{};
+  g.known = known == 1;
+  for (double* x : {&g.index_distinct, &g.index_accessed, &g.vertex_distinct, &g.vertex_accessed, &g.index_draw_distinct,
+                    &g.vertex_draw_distinct})
+    *x = bits_double(in.v());
+  g.index_reuse_lines = get_runs(in);
+  g.vertex_reuse_lines = get_runs(in);
+  if (in.p != in.end) in.fail("bytes after the fast inputs");
+  return out;
+}
+
 }  // namespace tessera::arch

@@ -99,4 +99,20 @@ std::string fast_surface_key(const ArchConfig& cfg);
 void put_surface_write(std::vector<uint8_t>& b, const std::vector<uint64_t>& args, const SurfaceWrite& w);
 SurfaceWrite take_surface_write(Blob blob, size_t& at, std::vector<uint64_t>& args, const std::string& where);
 
+// A render pass's index and vertex fetch (geometry/v1, session 12): what on_draw's fetch_stream and
+// end_pass's geometry_fetch compute from the recorded draws, which depends only on them, the L2 line and
+// the post-transform cache's entries (the key's two values). Per draw of the pass (draws_, dispatches
+// included) its vertices_shaded, fetch_known and fetch_instances; then the pass's GeometryFetch (known,
+// its six sums as IEEE-754 bit patterns, the two sorted reuse lists as runs of equal values). A fast
+// re-cost that finds it walks no index stream.
+struct GeometryDraw {
+  int64_t vertices_shaded = -1;
+  bool fetch_known = false;
+  uint32_t fetch_instances = 0;
+};
+std::string fast_geometry_key(uint32_t l2_line_bytes, uint32_t vertex_cache_entries);
+std::vector<uint8_t> encode_geometry(const std::vector<GeometryDraw>& draws, const ObservingModel::GeometryFetch& g);
+// Throws InputError naming `where` unless the blob holds `draws` draws, sorted reuse lists and nothing after.
+std::vector<GeometryDraw> decode_geometry(Blob blob, size_t draws, const std::string& where, ObservingModel::GeometryFetch& g);
+
 }  // namespace tessera::arch

@@ -246,6 +246,9 @@ class ArchModel : public PipelineObserver {
   // fetch_stream's FIFO: per vertex index the insertion number it last got, and the last number given.
   mutable std::vector<uint32_t> fifo_stamp_;
   mutable uint64_t fifo_clock_ = 0;
+  // A fast re-cost whose pass has its recorded fetch results (geometry/v1): on_draw leaves the index
+  // stream alone and end_pass takes the draws' figures from the recording.
+  bool fetch_from_inputs_ = false;
   // The uniform blocks of a draw's or dispatch's bindings into d.uniform_bytes / view_block_*.
   void uniform_blocks(const Bindings& b, DrawCost& d) const;
   const ArchConfig cfg_;

@@ -228,7 +228,9 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   // Both fidelities see the fetch stream (the fast one through a closed-form L2, charge_geometry_fetch):
   // a mesh drawn again in a pass re-reads lines L2 still holds, which a per-draw rule cannot know.
   if (dev_) {
-    if (cmd.count >= 3) fetch_stream(cmd, d);
+    if (cmd.count >= 3) {
+      if (!fetch_from_inputs_) fetch_stream(cmd, d);
+    }
     else d.fetch_known = true;  // the device draws nothing: no fetch
   }
   // Detailed tilers that fetch binned primitives again in the fragment phase need each primitive's
@@ -820,6 +822,15 @@ void ObservingModel::begin_pass(const RenderPassDesc& d) {
         fast_blob_ = surface_blob_ = targets_blob_ = nullptr, fast_inputs_->need_streams(fast_pass_);
     }
   }
+  // The index and vertex fetch (geometry/v1): fast render passes with a device, recorded or read back
+  // whether or not the pass's other inputs are (it depends on the draws alone).
+  geometry_blob_ = nullptr;
+  geometry_key_.clear();
+  if (fast_inputs_ && !detailed_ && !compute_pass_ && dev_) {
+    geometry_key_ = fast_geometry_key(uint32_t(cfg_.i("cache.l2_line_bytes")), uint32_t(cfg_.i("geometry.vertex_cache_entries")));
+    if (fast_inputs_->mode() == FastInputs::Mode::Replay) geometry_blob_ = fast_inputs_->find(fast_pass_, geometry_key_);
+  }
+  fetch_from_inputs_ = geometry_blob_ != nullptr;
 }
 
 SurfaceWrite ObservingModel::write_surface(const Texture& t, uint32_t width, uint32_t height, const Compressor* c,
@@ -980,7 +991,20 @@ void ObservingModel::end_pass(const PassRecord& r) {
   draws_ = std::move(pending_draws_);
   pending_draws_.clear();
   if (compute_pass_) fast_compute_inputs();
-  fetch_ = geometry_fetch();
+  if (geometry_blob_) {
+    const std::vector<GeometryDraw> g = decode_geometry(*geometry_blob_, draws_.size(), fast_where(), fetch_);
+    for (size_t k = 0; k < draws_.size(); ++k)
+      draws_[k].vertices_shaded = g[k].vertices_shaded, draws_[k].fetch_known = g[k].fetch_known,
+      draws_[k].fetch_instances = g[k].fetch_instances;
+  } else {
+    fetch_ = geometry_fetch();
+    if (!geometry_key_.empty() && fast_inputs_->mode() == FastInputs::Mode::Record) {
+      std::vector<GeometryDraw> g(draws_.size());
+      for (size_t k = 0; k < draws_.size(); ++k)
+        g[k] = {draws_[k].vertices_shaded, draws_[k].fetch_known, draws_[k].fetch_instances};
+      fast_inputs_->put(fast_pass_, geometry_key_, encode_geometry(g, fetch_));
+    }
+  }
   PassCost cost;
   cost.name = r.name;
   cost_pass(r, cost);

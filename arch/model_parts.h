@@ -390,7 +390,8 @@ class ObservingModel : public ArchModel {
   double texture_footprint_bytes(double* sent_bytes = nullptr);
   // Index and vertex fetch of the pass's draws (DrawCost::fetch_lines): access by access through L2 in
   // the detailed fidelity, by the footprint rule on the same lines in the fast one. `known` when every draw has its stream (else the rule of cost_geometry_direct); distinct and
-  // accessed bytes per kind at L2-line granularity, for the L2 shares.
+  // accessed bytes per kind at L2-line granularity, for the L2 shares. Public for the fast-inputs codec.
+ public:
   struct GeometryFetch {
     bool known = false;
     double index_distinct = 0, index_accessed = 0, vertex_distinct = 0, vertex_accessed = 0;
@@ -404,8 +405,13 @@ class ObservingModel : public ArchModel {
     // at the draw's own distinct lines. charge_geometry_fetch misses those beyond the kind's L2 share.
     std::vector<uint32_t> index_reuse_lines, vertex_reuse_lines;
   };
+ protected:
   GeometryFetch geometry_fetch() const;
   GeometryFetch fetch_;  // this pass's (end_pass)
+  // Fast re-cost: the pass's recorded geometry/v1 (fetch_ and each draw's vertex figures), or null; with
+  // it, on_draw walks no index stream (ArchModel::fetch_from_inputs_).
+  const FastInputs::Blob* geometry_blob_ = nullptr;
+  std::string geometry_key_;
   // The stream `repeats` times (tilers without a binning pass fetch it per tile) through LRUs of the
   // given bytes; the bytes of the lines that missed.
   struct FetchMisses {
