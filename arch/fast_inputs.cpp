@@ -521,4 +521,21 @@ std::vector<GeometryDraw> decode_geometry(Blob blob, size_t draws, const std::st
   return out;
 }
 
+std::vector<uint8_t> encode_binned(const std::vector<uint64_t>& args, uint64_t parameter_buffer, uint64_t varyings) {
+  std::vector<uint8_t> b;
+  varint(b, args.size());
+  for (uint64_t a : args) varint(b, a);
+  varint(b, parameter_buffer), varint(b, varyings);
+  return b;
+}
+
+bool decode_binned(Blob blob, std::vector<uint64_t>& args, uint64_t& parameter_buffer, uint64_t& varyings, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  args.resize(size_t(in.count()));
+  for (uint64_t& a : args) a = in.v();
+  parameter_buffer = in.v(), varyings = in.v();
+  if (in.p != in.end) in.fail("bytes after the fast inputs");
+  return true;
+}
+
 }  // namespace tessera::arch

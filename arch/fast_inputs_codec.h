@@ -115,4 +115,10 @@ std::vector<uint8_t> encode_geometry(const std::vector<GeometryDraw>& draws, con
 // Throws InputError naming `where` unless the blob holds `draws` draws, sorted reuse lists and nothing after.
 std::vector<GeometryDraw> decode_geometry(Blob blob, size_t draws, const std::string& where, ObservingModel::GeometryFetch& g);
 
+// A tiler's binned-data replay (binned/v1 of the surfaces/v1 key): its argument words, then the
+// parameter-buffer and varyings bytes that missed. decode_binned throws InputError naming `where` unless
+// the blob decodes exactly; returns true.
+std::vector<uint8_t> encode_binned(const std::vector<uint64_t>& args, uint64_t parameter_buffer, uint64_t varyings);
+bool decode_binned(Blob blob, std::vector<uint64_t>& args, uint64_t& parameter_buffer, uint64_t& varyings, const std::string& where);
+
 }  // namespace tessera::arch

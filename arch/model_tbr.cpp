@@ -3,7 +3,9 @@
 // on-chip memory and loads/stores only what the render pass asks for. Tile size by tile.sizing.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
+#include "fast_inputs_codec.h"
 #include "model_parts.h"
 #include "sim/common.h"
 
@@ -284,7 +286,7 @@ class TileModel final : public ObservingModel {
         // tracked it in the fast one: the tiles' lists read the records in an order whose reuse
         // (primitives neighbouring tiles share, consecutive records in a line) the footprint rule
         // cannot see: -9% to +15% of frame DRAM on Mali and Apple over the suite (docs/fidelity.md).
-        const BinnedMisses m = replay_binned(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
+        const BinnedMisses m = binned_misses(plan, double(pb_bytes), vertex_written, vertex_reads, l2_share(l2_pb), l2_share(l2_varyings));
         cost.add_read(Traffic::ParameterBuffer, m.parameter_buffer);
         cost.add_read(Traffic::Varyings, m.varyings);
       } else if (detailed_) {
@@ -609,6 +611,41 @@ class TileModel final : public ObservingModel {
     out.parameter_buffer = pb.missed * line;
     out.varyings = vx.missed * line;
     return out;
+  }
+
+  // replay_binned through the fast inputs (binned/v1, session 12): a fast recording keeps its arguments
+  // and result under the pass's whole-configuration key (the result depends on the recorded primitives'
+  // bounds and the tile walk, which that configuration and file fix); a fast re-cost whose arguments are
+  // the recorded ones takes the result and replays no (primitive, tile) pair. Arguments that differ (they
+  // cannot for the same configuration and file): computed, as without a blob.
+  BinnedMisses binned_misses(const TilePlan& plan, double pb_bytes, double vertex_written, double vertex_reads,
+                             uint64_t pb_capacity, uint64_t vertex_capacity) const {
+    if (!fast_inputs_ || detailed_ || !dev_) return replay_binned(plan, pb_bytes, vertex_written, vertex_reads, pb_capacity, vertex_capacity);
+    auto bits = [](double x) {
+      uint64_t u;
+      std::memcpy(&u, &x, sizeof u);
+      return u;
+    };
+    const std::vector<uint64_t> args = {plan.tile_w, plan.tile_h, plan.tiles_x, plan.tiles_y, bits(pb_bytes), bits(vertex_written),
+                                        bits(vertex_reads), pb_capacity, vertex_capacity, width_, height_, binned_primitives()};
+    const std::string key = "binned/v1 of " + surface_key_;
+    if (fast_inputs_->mode() == FastInputs::Mode::Replay) {
+      if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, key)) {
+        std::vector<uint64_t> got;
+        BinnedMisses m;
+        if (decode_binned(*b, got, m.parameter_buffer, m.varyings, fast_where()) && got == args) return m;
+      }
+      return replay_binned(plan, pb_bytes, vertex_written, vertex_reads, pb_capacity, vertex_capacity);
+    }
+    const BinnedMisses m = replay_binned(plan, pb_bytes, vertex_written, vertex_reads, pb_capacity, vertex_capacity);
+    fast_inputs_->put(fast_pass_, key, encode_binned(args, m.parameter_buffer, m.varyings));
+    return m;
+  }
+
+  uint64_t binned_primitives() const {
+    uint64_t n = 0;
+    for (const Subpass& sp : subpasses_) n += sp.draws.size();
+    return n;
   }
 
   // Primitives whose bounds touch each tile (what a flat tiler lists there), for the heat map.
