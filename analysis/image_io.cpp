@@ -407,8 +407,16 @@ void write_heatmap_png(const std::string& path, uint32_t width, uint32_t height,
   const uint32_t max_count = *std::max_element(counts, counts + pixels);
 
   Canvas img(width, height + kLegendHeight);
+  // Neighbouring pixels mostly hold the same count (a tile's, for the tilers' map): its colour is
+  // computed once per run of equal counts, not per pixel (the ramp's float mixing was most of the map).
+  uint32_t last = 0;
+  Rgb colour = count_colour(0, max_count);
   for (uint32_t y = 0; y < height; ++y)
-    for (uint32_t x = 0; x < width; ++x) img.put(int(x), int(y), count_colour(counts[size_t(y) * width + x], max_count));
+    for (uint32_t x = 0; x < width; ++x) {
+      const uint32_t c = counts[size_t(y) * width + x];
+      if (c != last) last = c, colour = count_colour(c, max_count);
+      img.put(int(x), int(y), colour);
+    }
 
   // Legend: dark background, colour bar, ticks and labels at 0, max/2, max, then the title.
   const Rgb background{32, 32, 32}, ink{235, 235, 235};
