@@ -541,6 +541,126 @@ TEST(Recost, PerAttachmentFragmentsMissingOrDamaged) {
   }
 }
 
+TEST(Recost, GeometryBlobByHand) {
+  using namespace tessera::arch;
+  // Two draws (an indexed one of 3 shaded vertices, 1 instance; a dispatch: -1, unknown, 0 instances),
+  // a known fetch whose only non-zero sum is index_accessed = 2.0 (IEEE-754 0x4000000000000000 = 2^62:
+  // nine varint bytes, eight 0x80 and 0x40), index reuse lines {0, 0, 5} (runs (0, 2), (5, 1)), no
+  // vertex reuse lines. Bytes: 2 | 6 1 1 (zigzag 3 = 6) | 1 0 0 (zigzag -1 = 1) | 1 | 0, 2^62, 0 0 0 0 |
+  // 2, 0 2, 5 1 | 0: 1 + 3 + 3 + 1 + 14 + 5 + 1 = 28 bytes.
+  ObservingModel::GeometryFetch g;
+  g.known = true;
+  g.index_accessed = 2.0;
+  g.index_reuse_lines = {0, 0, 5};
+  const std::vector<uint8_t> b = encode_geometry({{3, true, 1}, {-1, false, 0}}, g);
+  const std::vector<uint8_t> want = {2, 6, 1, 1, 1, 0, 0, 1, 0, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x80, 0x40,
+                                     0, 0, 0, 0, 2, 0, 2, 5, 1, 0};
+  EXPECT_EQ(b, want);
+  ObservingModel::GeometryFetch back;
+  const std::vector<GeometryDraw> d = decode_geometry(b, 2, "by hand", back);
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_EQ(d[0].vertices_shaded, 3);
+  EXPECT_TRUE(d[0].fetch_known);
+  EXPECT_EQ(d[0].fetch_instances, 1u);
+  EXPECT_EQ(d[1].vertices_shaded, -1);
+  EXPECT_FALSE(d[1].fetch_known);
+  EXPECT_TRUE(back.known);
+  EXPECT_EQ(back.index_accessed, 2.0);
+  EXPECT_EQ(back.vertex_distinct, 0.0);
+  EXPECT_EQ(back.index_reuse_lines, (std::vector<uint32_t>{0, 0, 5}));
+  EXPECT_TRUE(back.vertex_reuse_lines.empty());
+  // Refused: another draw count, a byte short, a byte after, a run of length 0, a run repeating the value
+  // before it (the list would not be in runs), a fetch_known of 2.
+  EXPECT_THROW(decode_geometry(b, 3, "by hand", back), tessera::InputError);
+  std::vector<uint8_t> cut(b.begin(), b.end() - 1), more = b, empty_run = b, repeated = b, known2 = b;
+  more.push_back(0);
+  empty_run[24] = 0;  // run (0, 2) -> (0, 0)
+  repeated[25] = 0;   // run (5, 1) -> (0 + 0, 1): the value of the run before
+  known2[2] = 2;
+  for (const auto* x : {&cut, &more, &empty_run, &repeated, &known2})
+    EXPECT_THROW(decode_geometry(*x, 2, "by hand", back), tessera::InputError);
+  // The binned-data replay's blob: argument count, arguments, then the two results.
+  EXPECT_EQ(encode_binned({16, 300}, 128, 0), (std::vector<uint8_t>{2, 16, 0xAC, 0x02, 128, 0x01, 0}));
+}
+
+TEST(Recost, GeometryAndBinnedFastInputsAreUsedAndOptional) {
+  // A fast recording on desktop-imr and mali-g710-like has, per render pass, one geometry/v1 blob per
+  // (L2 line, post-transform cache) pair and a binned/v1 blob for the tiler's binned pass.
+  const std::string d = tmp_dir("recost/geometry");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  const std::string archs = "desktop-imr,mali-g710-like";
+  ASSERT_EQ(tessera("run " + kSmall + " --arch " + archs + " --out " + d + "/live --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  auto recost_equals_run = [&](const std::string& file, const std::string& what) {
+    fs::remove_all(d + "/rc");
+    const Result r = tessera("recost " + file + " --out " + d + "/rc", d);
+    ASSERT_EQ(r.code, 0) << what << ": " << r.err;
+    for (const std::string arch : {"desktop-imr", "mali-g710-like"})
+      EXPECT_EQ(stats(d + "/live/" + arch + "/stats.json"), stats(d + "/rc/" + arch + "/stats.json")) << what << ", " << arch;
+  };
+  std::string f = good;
+  int geometry = 0, binned = 0;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>&) {
+    if (key.rfind("geometry/v1 l2_line=", 0) == 0) ++geometry, key.clear();
+    else if (key.rfind("binned/v1 of surfaces/v1 config=", 0) == 0) ++binned, key.clear();
+  });
+  EXPECT_GE(geometry, 1);
+  EXPECT_GE(binned, 1);
+  recost_equals_run(ev, "as recorded");
+  // Without both (a file from before session 12): computed from the recorded draws and primitives.
+  const std::string old = d + "/old.tsev";
+  std::ofstream(old, std::ios::binary) << f;
+  recost_equals_run(old, "without geometry/v1 and binned/v1");
+  // A binned blob whose recorded arguments differ from the pass's is not used (computed instead).
+  f = good;
+  bool changed = false;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("binned/v1", 0) != 0) return;
+    ASSERT_GE(blob.size(), 2u);
+    blob[1] ^= 0x01;  // tile_w: a one-byte varint, another value
+    changed = true;
+  });
+  ASSERT_TRUE(changed);
+  const std::string other = d + "/other_args.tsev";
+  std::ofstream(other, std::ios::binary) << f;
+  recost_equals_run(other, "binned/v1 of other arguments");
+  // Its result is what the recost charges: 64 B more parameter-buffer misses in the blob are exactly 64 B
+  // more of the pass's parameter_buffer DRAM reads (cost.add_read of the result, nothing else from it).
+  f = good;
+  changed = false;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("binned/v1", 0) != 0) return;
+    std::vector<uint64_t> args;
+    uint64_t pb = 0, vx = 0;
+    tessera::arch::decode_binned(blob, args, pb, vx, "test");
+    blob = tessera::arch::encode_binned(args, pb + 64, vx);
+    changed = true;
+  });
+  ASSERT_TRUE(changed);
+  const std::string more = d + "/more_pb.tsev";
+  std::ofstream(more, std::ios::binary) << f;
+  fs::remove_all(d + "/rc");
+  ASSERT_EQ(tessera("recost " + more + " --out " + d + "/rc", d).code, 0);
+  const auto live = nlohmann::json::parse(slurp(d + "/live/mali-g710-like/stats.json"));
+  const auto rc = nlohmann::json::parse(slurp(d + "/rc/mali-g710-like/stats.json"));
+  EXPECT_EQ(rc["frame"]["dram_bytes"]["parameter_buffer"].get<uint64_t>(),
+            live["frame"]["dram_bytes"]["parameter_buffer"].get<uint64_t>() + 64);
+  // A geometry blob with a byte after it: refused with one line naming the pass.
+  f = good;
+  changed = false;
+  rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (!changed && key.rfind("geometry/v1", 0) == 0) blob.push_back(0), changed = true;
+  });
+  ASSERT_TRUE(changed);
+  const std::string bad = d + "/bad_geometry.tsev";
+  std::ofstream(bad, std::ios::binary) << f;
+  expect_refused(bad, d, "a damaged geometry/v1 blob");
+  const Result b = tessera("recost " + bad + " --out " + d + "/out", d);
+  EXPECT_NE(b.err.find("fast inputs of pass"), std::string::npos) << b.err;
+}
+
 TEST(Recost, ASurfaceWriteThatDoesNotMatchItsPassIsRefused) {
   // A recorded surface write (compression / transaction elimination of a stored attachment) carries the
   // call's arguments; one whose texture address differs from the pass's store is refused with one line
