@@ -1353,6 +1353,21 @@ double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways, d
   return std::clamp(1.0 - below + rest_p * last, 0.0, 1.0);
 }
 
+double pair_miss_probability(uint64_t d_lines, uint64_t rop_bytes, uint32_t rop_line, uint32_t rop_ways, uint64_t l2_bytes,
+                             uint32_t l2_line, uint32_t l2_ways, double run_lines) {
+  auto miss = [&](uint64_t bytes, uint32_t line, uint32_t ways, uint64_t d) {
+    ways = std::max(1u, ways);
+    if (bytes < uint64_t(line) * ways) return 1.0;  // not one set of `ways` lines
+    const uint64_t sets = uint64_t(lru_held_bytes(double(bytes), line, ways)) / line / ways;
+    return set_conflict_miss_probability(d, sets, ways, run_lines);
+  };
+  const double p_rop = miss(rop_bytes, rop_line, rop_ways, d_lines);
+  if (p_rop == 0.0) return 0.0;
+  // In L2 lines: a ROP line is part of an L2 line, or several of them make one.
+  const uint64_t d_l2 = l2_line >= rop_line ? d_lines * rop_line / l2_line : d_lines * (rop_line / l2_line);
+  return p_rop * miss(l2_bytes, l2_line, l2_ways, d_l2);
+}
+
 LineRuns line_runs(std::span<const uint64_t> lines) {
   LineRuns out;
   out.lines = lines.size();

@@ -133,7 +133,10 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
       const double miss = S > 0 ? (1.0 - std::min(1.0, double(rop_bytes) / S)) * (1.0 - std::min(1.0, double(l2_share) / S)) : 0.0;
       // Within-subpass re-touches: each cost tile's re-touches at its share of far primitive pairs; all
       // re-touches less a later subpass's (charged with the footprint miss), in proportion.
-      const std::vector<double> far = far_primitive_pairs(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share);
+      std::vector<uint64_t> retouch_px(af.size(), 0);
+      for (size_t t = 0; t < af.size(); ++t) retouch_px[t] = tile_retouch[t] / B;
+      const std::vector<double> far =
+          far_primitive_pairs(by_subpass ? &target_frag_[ai].epochs : nullptr, a, rop_bytes, l2_share, retouch_px);
       double far_w = 0.0, far_r = 0.0;
       for (size_t t = 0; t < af.size(); ++t) {
         const double x = double(tile_retouch[t]) * far[t];
@@ -187,42 +190,79 @@ void ObservingModel::cost_direct_attachments(const PassRecord& r, const std::vec
 }
 
 std::vector<double> ObservingModel::far_primitive_pairs(const std::vector<uint8_t>* epochs, const PassAttachment& a,
-                                               uint64_t rop_bytes, uint64_t l2_bytes) const {
-  const uint64_t B = a.bytes_per_px(), rop_line = uint64_t(cfg_.i("cache.rop_line_bytes"));
+                                                        uint64_t rop_bytes, uint64_t l2_bytes,
+                                                        const std::vector<uint64_t>& retouch_px) const {
+  const uint64_t B = a.bytes_per_px();
+  const uint32_t rop_line = uint32_t(cfg_.i("cache.rop_line_bytes"));
   const uint32_t block_px = uint32_t(std::bit_floor(std::max<uint64_t>(1, rop_line / B)));
-  const uint64_t block_bytes = std::max<uint64_t>(1, (B + rop_line - 1) / rop_line) * rop_line;
+  const uint64_t lines_per_block = std::max<uint64_t>(1, (B + rop_line - 1) / rop_line);
   const uint32_t bw = 1u << ((std::countr_zero(block_px) + 1) / 2), bh = block_px / bw;
   const uint32_t bx = (width_ + bw - 1) / bw, by = (height_ + bh - 1) / bh;
-  // Per block: where in the sweep (blocks of bounds swept so far) the first primitive over it started.
-  std::vector<uint64_t> first(size_t(bx) * by, ~0ull);
-  std::vector<uint8_t> paired(size_t(bx) * by, 0);
-  const double capacity_blocks = double(rop_bytes + l2_bytes) / double(block_bytes);
-  uint64_t swept = 0;
-  std::vector<double> pairs(grid_.tiles(), 0.0), far(grid_.tiles(), 0.0);
-  for (size_t e = 0; e < subpasses_.size(); ++e) {
-    if (epochs && (e >= epochs->size() || !(*epochs)[e])) continue;
-    const std::vector<int16_t>& b = subpasses_[e].bounds;
-    for (size_t p = 0; p + 3 < b.size(); p += 4) {
-      const int x0 = std::max<int>(0, b[p]), y0 = std::max<int>(0, b[p + 1]);
-      const int x1 = std::min<int>(int(width_) - 1, b[p + 2]), y1 = std::min<int>(int(height_) - 1, b[p + 3]);
-      if (x1 < x0 || y1 < y0) continue;
-      const uint32_t xb0 = uint32_t(x0) / bw, xb1 = uint32_t(x1) / bw, yb0 = uint32_t(y0) / bh, yb1 = uint32_t(y1) / bh;
-      for (uint32_t yb = yb0; yb <= yb1; ++yb)
-        for (uint32_t xb = xb0; xb <= xb1; ++xb) {
-          const size_t k = size_t(yb) * bx + xb;
-          if (first[k] == ~0ull) {
-            first[k] = swept;
-          } else if (!paired[k]) {
-            paired[k] = 1;
-            const uint32_t t = grid_.tile_of(std::min(xb * bw, width_ - 1), std::min(yb * bh, height_ - 1));
-            pairs[t] += 1.0;
-            far[t] += double(swept - first[k]) > capacity_blocks;
-          }
-        }
-      swept += uint64_t(xb1 - xb0 + 1) * (yb1 - yb0 + 1);
+  auto each_bounds = [&](auto&& f) {
+    for (size_t e = 0; e < subpasses_.size(); ++e) {
+      if (epochs && (e >= epochs->size() || !(*epochs)[e])) continue;
+      const std::vector<int16_t>& b = subpasses_[e].bounds;
+      for (size_t p = 0; p + 3 < b.size(); p += 4) {
+        const int x0 = std::max<int>(0, b[p]), y0 = std::max<int>(0, b[p + 1]);
+        const int x1 = std::min<int>(int(width_) - 1, b[p + 2]), y1 = std::min<int>(int(height_) - 1, b[p + 3]);
+        if (x1 < x0 || y1 < y0) continue;
+        f(uint32_t(x0) / bw, uint32_t(x1) / bw, uint32_t(y0) / bh, uint32_t(y1) / bh);
+      }
     }
+  };
+  // The swept lines come in runs: a bounds' row of blocks is consecutive lines (the replay numbers
+  // blocks row by row); the run a swept line lies in, length-weighted (h rows of w blocks: w).
+  double run_squares = 0.0, run_lines = 0.0;
+  each_bounds([&](uint32_t xb0, uint32_t xb1, uint32_t yb0, uint32_t yb1) {
+    const double w = double(xb1 - xb0 + 1) * double(lines_per_block), h = double(yb1 - yb0 + 1);
+    run_squares += h * w * w, run_lines += h * w;
+  });
+  const double run = run_lines > 0.0 ? run_squares / run_lines : 1.0;
+  // Miss probability by distance (in blocks), tabulated until it reaches 1 (it grows with the distance).
+  std::vector<double> p_of;
+  bool saturated = false;
+  const uint32_t rop_ways = uint32_t(cfg_.i("cache.rop_ways")), l2_line = uint32_t(cfg_.i("cache.l2_line_bytes"));
+  const uint32_t l2_ways = uint32_t(cfg_.i("cache.l2_ways"));
+  auto miss_at = [&](uint64_t d) {
+    while (!saturated && p_of.size() <= d) {
+      p_of.push_back(pair_miss_probability(p_of.size() * lines_per_block, rop_bytes, rop_line, rop_ways, l2_bytes, l2_line, l2_ways, run));
+      saturated = p_of.back() >= 1.0;
+    }
+    return d < p_of.size() ? p_of[d] : 1.0;
+  };
+  // The bounds' blocks in submission order (each bounds row by row) as a line stream: a pair's distance
+  // is the LRU stack distance of its later access, the distinct blocks the primitives in between swept.
+  std::vector<uint64_t> stream;
+  each_bounds([&](uint32_t xb0, uint32_t xb1, uint32_t yb0, uint32_t yb1) {
+    for (uint32_t yb = yb0; yb <= yb1; ++yb)
+      for (uint32_t xb = xb0; xb <= xb1; ++xb) stream.push_back(uint64_t(yb) * bx + xb);
+  });
+  const std::vector<uint32_t> dist = stack_distances(stream);
+  // Per block: how many pairs it has had (its level).
+  constexpr uint32_t kLevels = 16;  // deeper re-touches of a block are rare; they take the levels' mean
+  std::vector<uint8_t> level(size_t(bx) * by, 0);
+  std::vector<std::array<double, kLevels>> pairs(grid_.tiles()), missed(grid_.tiles());
+  for (auto& x : pairs) x.fill(0.0);
+  for (auto& x : missed) x.fill(0.0);
+  for (size_t i = 0; i < stream.size(); ++i) {
+    const uint64_t k = stream[i];
+    if (dist[i] == kColdDistance || level[k] >= kLevels) continue;
+    const uint32_t xb = uint32_t(k % bx), yb = uint32_t(k / bx);
+    const uint32_t t = grid_.tile_of(std::min(xb * bw, width_ - 1), std::min(yb * bh, height_ - 1));
+    pairs[t][level[k]] += 1.0;
+    missed[t][level[k]] += miss_at(dist[i]);
+    ++level[k];
   }
-  for (size_t t = 0; t < far.size(); ++t) far[t] = pairs[t] > 0.0 ? far[t] / pairs[t] : 0.0;
+  // A tile's re-touches in blocks fill the levels in order; the share missed is over the pairs taken.
+  std::vector<double> far(grid_.tiles(), 0.0);
+  for (size_t t = 0; t < far.size(); ++t) {
+    double left = t < retouch_px.size() ? double(retouch_px[t]) / double(block_px) : 0.0, taken = 0.0, miss = 0.0;
+    for (uint32_t l = 0; l < kLevels && left > 0.0 && pairs[t][l] > 0.0; ++l) {
+      const double w = std::min(left, pairs[t][l]);
+      taken += w, miss += w * missed[t][l] / pairs[t][l], left -= w;
+    }
+    far[t] = taken > 0.0 ? miss / taken : 0.0;
+  }
   return far;
 }
 

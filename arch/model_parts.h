@@ -257,6 +257,14 @@ void stack_distances(std::span<const uint64_t> lines, uint32_t* out, size_t bloc
 // floor(d / r) runs of r = min(run_lines, sets) lines, each in the set with probability r / sets, and the
 // remaining d - floor(d / r) r lines as one more run. r = 1 is the binomial above.
 double set_conflict_miss_probability(uint64_t d, uint64_t sets, uint32_t ways, double run_lines = 1.0);
+// The probability that a render-target ROP line touched again after `d_lines` other lines of the target
+// (its LRU stack distance) misses both a ROP cache of `rop_bytes` and an L2 share of `l2_bytes`, each
+// built as SetAssocCache builds it (sets rounded down to a power of two): the product of the two caches'
+// set_conflict_miss_probability, the swept lines in runs of `run_lines` consecutive lines. The L2 sees
+// the same distance: the lines the ROP evicts in between are written to it, and a line the ROP missed
+// is read from it. A cache of no capacity always misses.
+double pair_miss_probability(uint64_t d_lines, uint64_t rop_bytes, uint32_t rop_line, uint32_t rop_ways, uint64_t l2_bytes,
+                             uint32_t l2_line, uint32_t l2_ways, double run_lines = 1.0);
 // The runs of consecutive lines in `lines` (sorted, distinct): their length-weighted mean, the sum of
 // the runs' squared lengths over the lines (1 for none), which is the run a line drawn from them lies
 // in: a footprint of whole targets is long runs, one of texels scattered over a texture short ones.
@@ -546,12 +554,15 @@ class ObservingModel : public ArchModel {
   virtual bool may_render_direct() const { return true; }
   bool targets_done_ = false;
   const FastInputs::Blob* targets_blob_ = nullptr;
-  // Fast fidelity, IMR render targets, per cost tile: the share of the attachment's blocks (of its line
-  // shape) whose first two primitives, in submission order, are further apart (bounds' blocks swept from
-  // the first's start to the second's) than the ROP cache and L2 share hold: a re-touch there misses.
-  // From the bounds of the flushes marked in `epochs` (all when null).
+  // Fast fidelity, IMR render targets, per cost tile: the expected share of the re-touches that miss
+  // both the ROP cache and the L2 share. Every primitive over a block after the first makes a pair with
+  // the one before it (the replay gives a block's touches to its first primitives, in submission order);
+  // a pair at distance d (bounds' blocks swept from the earlier one's start to the later one's) misses
+  // with pair_miss_probability(d). A tile's re-touches (`retouch_px`: touches less covered pixels) take
+  // the pairs level by level (every block's first pair, then every second pair, ...), as a block's
+  // touches come from its first primitives. From the bounds of the flushes marked in `epochs` (all when null).
   std::vector<double> far_primitive_pairs(const std::vector<uint8_t>* epochs, const PassAttachment& a, uint64_t rop_bytes,
-                                 uint64_t l2_bytes) const;
+                                          uint64_t l2_bytes, const std::vector<uint64_t>& retouch_px) const;
   void cost_compute(const PassRecord& r, PassCost& cost);
   // Kills, modelled shading and on-chip fragment bytes from the fragment tiles.
   void sum_kills(const std::vector<FragTile>& frag, PassCost& cost) const;

@@ -332,6 +332,28 @@ TEST(ArchFidelity, SetConflictMissProbabilityForRunsByHand) {
   EXPECT_EQ(arch::line_runs({}).mean(), 1.0);
 }
 
+// The fast rule's miss probability of a render-target re-touch at LRU stack distance d (lines), by hand.
+// (a) A 512 B ROP of 8 ways (one set: a fully associative LRU of 8 lines) before a 2048 B L2 share of
+// 16 ways (2 sets), 64 B lines, lines landing in sets one by one: d = 7 hits the ROP (0); d = 15 misses
+// it but no set of the L2 can have 16 of 15 lines (0); d = 16 misses only if all 16 lines fall in the
+// line's L2 set, (1/2)^16; d = 31: P(Binomial(31, 1/2) >= 16) = 1/2 (symmetric about 15.5).
+// (b) Capacity rounded as SetAssocCache rounds it: 384 B of 2 ways is 3 sets, held as 2; no L2 share (a
+// cache of nothing misses): d = 3 misses with P(Binomial(3, 1/2) >= 2) = 4/8 (3 sets would give 7/27).
+// (c) L2 lines of 128 B hold two 64 B ROP lines; no ROP cache (a sysmem pass): an L2 of 512 B, 4 ways,
+// is one set of 4 lines: d = 7 ROP lines are 3 L2 lines (hit), d = 8 are 4 (miss).
+// (d) Runs of 2 lines in an L2 of 4 sets x 2 ways (no ROP cache): d = 5 is 2 runs and a line, 3/8 (as
+// SetConflictMissProbabilityForRunsByHand).
+TEST(ArchFidelity, ImrPairMissProbabilityByHand) {
+  EXPECT_EQ(arch::pair_miss_probability(7, 512, 64, 8, 2048, 64, 16), 0.0);
+  EXPECT_EQ(arch::pair_miss_probability(15, 512, 64, 8, 2048, 64, 16), 0.0);
+  EXPECT_NEAR(arch::pair_miss_probability(16, 512, 64, 8, 2048, 64, 16), std::ldexp(1.0, -16), 1e-15);
+  EXPECT_NEAR(arch::pair_miss_probability(31, 512, 64, 8, 2048, 64, 16), 0.5, 1e-12);
+  EXPECT_NEAR(arch::pair_miss_probability(3, 384, 64, 2, 0, 64, 16), 0.5, 1e-12);
+  EXPECT_EQ(arch::pair_miss_probability(7, 0, 64, 8, 512, 128, 4), 0.0);
+  EXPECT_EQ(arch::pair_miss_probability(8, 0, 64, 8, 512, 128, 4), 1.0);
+  EXPECT_NEAR(arch::pair_miss_probability(5, 0, 64, 8, 512, 64, 2, 2.0), 3.0 / 8.0, 1e-12);
+}
+
 // A pass that reads a contiguous 960-line range twice (a blur's second read of a target) through 64 sets
 // x 16 ways (1024 lines) of the hashed texture L2. The hash puts 14 to 16 of lines 0..959 in each set
 // (counted separately, in Python, from the top 6 bits of line x 0x9E3779B97F4A7C15), so the second sweep
