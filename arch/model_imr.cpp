@@ -230,38 +230,66 @@ std::vector<double> ObservingModel::far_primitive_pairs(const std::vector<uint8_
     }
     return d < p_of.size() ? p_of[d] : 1.0;
   };
-  // The bounds' blocks in submission order (each bounds row by row) as a line stream: a pair's distance
-  // is the LRU stack distance of its later access, the distinct blocks the primitives in between swept.
+  // The bounds' blocks in submission order (each bounds row by row); each block's cost tile (that of its
+  // first pixel).
   std::vector<uint64_t> stream;
   each_bounds([&](uint32_t xb0, uint32_t xb1, uint32_t yb0, uint32_t yb1) {
     for (uint32_t yb = yb0; yb <= yb1; ++yb)
       for (uint32_t xb = xb0; xb <= xb1; ++xb) stream.push_back(uint64_t(yb) * bx + xb);
   });
-  const std::vector<uint32_t> dist = stack_distances(stream);
-  // Per block: how many pairs it has had (its level).
+  std::vector<uint32_t> tile_of(size_t(bx) * by);
+  for (uint32_t yb = 0; yb < by; ++yb)
+    for (uint32_t xb = 0; xb < bx; ++xb)
+      tile_of[size_t(yb) * bx + xb] = grid_.tile_of(std::min(xb * bw, width_ - 1), std::min(yb * bh, height_ - 1));
+  // Pairs per tile and level: a block's (l+2)-th primitive after its (l+1)-th is a pair of level l.
   constexpr uint32_t kLevels = 16;  // deeper re-touches of a block are rare; they take the levels' mean
   std::vector<uint8_t> level(size_t(bx) * by, 0);
   std::vector<std::array<double, kLevels>> pairs(grid_.tiles()), missed(grid_.tiles());
   for (auto& x : pairs) x.fill(0.0);
   for (auto& x : missed) x.fill(0.0);
-  for (size_t i = 0; i < stream.size(); ++i) {
-    const uint64_t k = stream[i];
-    if (dist[i] == kColdDistance || level[k] >= kLevels) continue;
-    const uint32_t xb = uint32_t(k % bx), yb = uint32_t(k / bx);
-    const uint32_t t = grid_.tile_of(std::min(xb * bw, width_ - 1), std::min(yb * bh, height_ - 1));
-    pairs[t][level[k]] += 1.0;
-    missed[t][level[k]] += miss_at(dist[i]);
-    ++level[k];
+  std::vector<uint8_t> seen(size_t(bx) * by, 0);
+  for (uint64_t k : stream) {
+    if (seen[k] && level[k] < kLevels) pairs[tile_of[k]][level[k]++] += 1.0;
+    seen[k] = 1;
   }
-  // A tile's re-touches in blocks fill the levels in order; the share missed is over the pairs taken.
+  // A tile's re-touches in blocks take the levels in order (every first pair, then every second, ...):
+  // w[t][l] of level l. The primitives over a block past the levels taken touch nothing in the replay
+  // (the block's touches are spent), so they leave the stream the distances are counted on.
+  std::vector<std::array<double, kLevels>> taken(grid_.tiles());
+  std::vector<uint8_t> depth(grid_.tiles(), 0);
+  for (size_t t = 0; t < taken.size(); ++t) {
+    taken[t].fill(0.0);
+    double left = t < retouch_px.size() ? double(retouch_px[t]) / double(block_px) : 0.0;
+    for (uint32_t l = 0; l < kLevels && left > 0.0 && pairs[t][l] > 0.0; ++l) {
+      taken[t][l] = std::min(left, pairs[t][l]);
+      left -= taken[t][l];
+      depth[t] = uint8_t(l + 1);
+    }
+  }
+  std::vector<uint64_t> kept;
+  kept.reserve(stream.size());
+  std::fill(level.begin(), level.end(), 0);
+  std::fill(seen.begin(), seen.end(), 0);
+  for (uint64_t k : stream) {
+    if (seen[k] && level[k] >= depth[tile_of[k]]) continue;
+    if (seen[k]) ++level[k];
+    seen[k] = 1;
+    kept.push_back(k);
+  }
+  // A pair's distance: the LRU stack distance of its later access in what is left, the distinct blocks
+  // the primitives in between touched.
+  const std::vector<uint32_t> dist = stack_distances(kept);
+  std::fill(level.begin(), level.end(), 0);
+  for (size_t i = 0; i < kept.size(); ++i) {
+    const uint64_t k = kept[i];
+    if (dist[i] == kColdDistance) continue;
+    missed[tile_of[k]][level[k]++] += miss_at(dist[i]);
+  }
   std::vector<double> far(grid_.tiles(), 0.0);
   for (size_t t = 0; t < far.size(); ++t) {
-    double left = t < retouch_px.size() ? double(retouch_px[t]) / double(block_px) : 0.0, taken = 0.0, miss = 0.0;
-    for (uint32_t l = 0; l < kLevels && left > 0.0 && pairs[t][l] > 0.0; ++l) {
-      const double w = std::min(left, pairs[t][l]);
-      taken += w, miss += w * missed[t][l] / pairs[t][l], left -= w;
-    }
-    far[t] = taken > 0.0 ? miss / taken : 0.0;
+    double sum = 0.0, miss = 0.0;
+    for (uint32_t l = 0; l < depth[t]; ++l) sum += taken[t][l], miss += taken[t][l] * missed[t][l] / pairs[t][l];
+    far[t] = sum > 0.0 ? miss / sum : 0.0;
   }
   return far;
 }
