@@ -338,6 +338,21 @@ void decode_runs(Blob blob, uint64_t accesses, uint64_t& lines, uint64_t& square
   if (in.p != in.end) in.fail("bytes after the L2 line runs");
 }
 
+std::vector<uint8_t> encode_dvs_lines(uint64_t fetched_lines, uint64_t survived_lines) {
+  std::vector<uint8_t> b;
+  varint(b, fetched_lines), varint(b, survived_lines);
+  return b;
+}
+
+uint64_t decode_dvs_lines(Blob blob, uint64_t fetched_lines, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  if (in.v() != fetched_lines) in.fail("DVS vertex lines for another number of fetched lines");
+  const uint64_t survived = in.v();
+  if (survived > fetched_lines) in.fail("more surviving DVS vertex lines than fetched ones");
+  if (in.p != in.end) in.fail("bytes after the DVS vertex lines");
+  return survived;
+}
+
 std::string fast_writes_key(const std::string& fast_key) { return "buffer-writes/v1 of " + fast_key; }
 
 std::vector<uint8_t> encode_written_lines(uint64_t addressed_bytes, const std::vector<uint64_t>& distinct_lines) {

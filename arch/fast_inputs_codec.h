@@ -66,6 +66,13 @@ uint64_t decode_distinct(Blob blob, uint64_t accesses, const std::string& where)
 std::vector<uint8_t> encode_runs(uint64_t accesses, uint64_t lines, uint64_t squares);
 void decode_runs(Blob blob, uint64_t accesses, uint64_t& lines, uint64_t& squares, const std::string& where);
 
+// DVS (geometry.mode = dvs), fast: the pass's distinct vertex input lines the binning fetch read and those
+// of them a binned primitive's vertex lies in (dvs-lines/v1, fast_l2_key), the share of the lines the
+// fragment phase fetches again; throws InputError naming `where` unless the fetch had `fetched_lines` and
+// the survivors are no more.
+std::vector<uint8_t> encode_dvs_lines(uint64_t fetched_lines, uint64_t survived_lines);
+uint64_t decode_dvs_lines(Blob blob, uint64_t fetched_lines, const std::string& where);
+
 // Shader buffer writes of a pass whose every written byte came with an address: under "buffer-writes/v1 of"
 // the pass's fast key (which names the texture line the lines are in), the written bytes and the distinct
 // written lines, ascending, as deltas. A pass without such writes has no blob (and keeps the per-byte rule).

@@ -233,9 +233,10 @@ void ArchModel::on_draw(const DrawCommand& cmd) {
   }
   // Detailed tilers that fetch binned primitives again in the fragment phase need each primitive's
   // addresses (arch/model_tbr.cpp refetch_stream); the fast fidelity keeps its closed form.
-  if (dev_ && cmd.count >= 3 && cfg_.s("model.fidelity") != "fast" && cfg_.s("model.kind") != "imr") {
+  // Fast DVS: the layout too, for the share of the vertex lines that binned primitives touch (dvs_lines).
+  if (dev_ && cmd.count >= 3 && cfg_.s("model.kind") != "imr") {
     const std::string& mode = cfg_.s("geometry.mode");
-    if (mode == "visibility_stream" || mode == "dvs") refetch_layout(cmd, d);
+    if ((mode == "visibility_stream" && cfg_.s("model.fidelity") != "fast") || mode == "dvs") refetch_layout(cmd, d);
   }
   pending_draws_.push_back(std::move(d));
 }
@@ -922,7 +923,8 @@ void ObservingModel::on_primitives(const uint32_t* draw, const uint32_t* primiti
   s.index = subpass_;  // a subpass with no primitive has no flush, so flushes and subpasses can differ
   s.draws.assign(draw, draw + count);
   s.bounds.assign(bounds_px, bounds_px + 4 * count);
-  if (!detailed_) return;  // only the detailed re-fetch reads them
+  // Only the detailed re-fetch and the fast DVS line share read them.
+  if (!detailed_ && (cfg_.s("model.kind") == "imr" || cfg_.s("geometry.mode") != "dvs")) return;
   if (primitive) s.primitives.assign(primitive, primitive + count);
   else primitives_known_ = false;
 }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "fast_inputs_codec.h"
 #include "model_parts.h"
 #include "sim/common.h"
 
@@ -107,6 +108,7 @@ class TileModel final : public ObservingModel {
     double rerun_vertices = 0;                    // visibility stream / DVS: vertices shaded again in the fragment phase
     double rerun_index_reads = 0, rerun_vertex_reads = 0;  // visibility stream, DVS: re-fetches through L2
     double dvs_survive = 0;                                // the primitives that survive binning, as a share
+    double dvs_line_survive = 0;                           // DVS, fast: the fetched vertex lines they touch, as a share
     const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
     // Detailed fidelity: the fragment phase's re-fetch of the binned primitives line by line (Adreno per
     // bin, DVS once per vertex), after the binning fetch through the same LRUs; else the rules below.
@@ -122,6 +124,9 @@ class TileModel final : public ObservingModel {
       const double varying_bytes = double(cfg_.i("geometry.varying_bytes_per_component")) * mean_varying_floats();
       const double V = vertices_shaded(r);
       dvs_survive = double(c.primitives_rasterized) / double(c.primitives_in);
+      // A vertex line comes back when any of its vertices is a binned primitive's, so the fast re-fetch
+      // takes the lines' share where it is known (dvs_lines), the triangles' otherwise.
+      dvs_line_survive = mode == "dvs" && fetch_.known && !detailed_ ? dvs_lines(dvs_survive) : dvs_survive;
       const double survivors = V * dvs_survive;
       // Each binned primitive reads its share of unique vertices (shaded vertices per primitive).
       const double per_entry = V / double(c.primitives_in);
@@ -137,7 +142,7 @@ class TileModel final : public ObservingModel {
         // The survivors' inputs are fetched again in the fragment phase, through L2 (charged below): in the
         // fast fidelity each draw instance's own lines once, scaled by the survivors' share.
         if (!refetch_replayed)
-          rerun_vertex_reads = fetch_.known && !detailed_ ? dvs_survive * fetch_.vertex_draw_distinct : survivors * mean_vertex_input_bytes();
+          rerun_vertex_reads = fetch_.known && !detailed_ ? dvs_line_survive * fetch_.vertex_draw_distinct : survivors * mean_vertex_input_bytes();
         rerun_vertices = refetch_replayed ? double(refetch_shaded) : survivors;
       } else {
         // Adreno: the binning pass shades positions only and writes the visibility stream; every bin
@@ -306,7 +311,7 @@ class TileModel final : public ObservingModel {
       } else if (mode == "dvs") {
         // Fast: the closed form on the fetch's lines; without them (no device, or a detailed re-cost of
         // events without primitive indices) as Adreno's re-reads, by the share Che's rule leaves.
-        cost.add_read(Traffic::Vertex, fetched && !detailed_ ? dvs_refetch_misses(dvs_survive, l2_share(l2_vertex))
+        cost.add_read(Traffic::Vertex, fetched && !detailed_ ? dvs_refetch_misses(dvs_line_survive, l2_share(l2_vertex))
                                                              : resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
       }
     }
@@ -413,6 +418,60 @@ class TileModel final : public ObservingModel {
     const double first = distinct_lines > held_lines ? distinct_lines : 0.0;
     const double again = double(reuse.end() - std::lower_bound(reuse.begin(), reuse.end(), uint32_t(std::min(held_lines, 4294967295.0))));
     return uint64_t(std::llround(survive * (first + again) * double(line)));
+  }
+
+  // Fast fidelity, DVS: of the binning fetch's distinct vertex lines (fetch_.vertex_distinct), the share
+  // that holds a vertex of a binned primitive (the lines the fragment phase fetches again). From each
+  // binned primitive's vertices and its draw's layout (refetch_layout); a replay reads the recorded
+  // figure (dvs-lines/v1) when its pass has fast inputs, and without either the figure is
+  // `triangle_share`. Recorded in a fast recording run.
+  double dvs_lines(double triangle_share) const {
+    const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
+    const uint64_t fetched_lines = uint64_t(std::llround(fetch_.vertex_distinct / double(line)));
+    if (fetched_lines == 0) return triangle_share;
+    const bool replay = fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Replay;
+    const std::string key = fast_inputs_ ? fast_l2_key("dvs-lines", fast_key_, uint32_t(line)) : std::string();
+    if (replay && fast_blob_)
+      if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, key))
+        return double(decode_dvs_lines(*b, fetched_lines, fast_where())) / double(fetched_lines);
+    uint64_t survived_lines = 0;
+    if (!binned_vertex_lines(survived_lines)) return triangle_share;
+    if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, key, encode_dvs_lines(fetched_lines, survived_lines));
+    return double(std::min(survived_lines, fetched_lines)) / double(fetched_lines);
+  }
+
+  // The distinct vertex input lines (cache.l2_line_bytes) the binned primitives' vertices lie in, over
+  // the pass; false without every primitive's index and its draw's layout.
+  bool binned_vertex_lines(uint64_t& count) const {
+    if (!primitives_known_) return false;
+    std::vector<std::vector<const DrawCost*>> by_subpass;  // as refetch_stream
+    for (const DrawCost& d : draws_) {
+      if (d.invocations) continue;
+      if (by_subpass.size() <= d.subpass) by_subpass.resize(size_t(d.subpass) + 1);
+      by_subpass[d.subpass].push_back(&d);
+    }
+    const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
+    std::vector<uint64_t> lines;
+    for (const Subpass& sp : subpasses_) {
+      if (sp.primitives.size() != sp.draws.size()) return false;
+      const std::vector<const DrawCost*>* ds = sp.index < by_subpass.size() ? &by_subpass[sp.index] : nullptr;
+      for (size_t p = 0; p < sp.draws.size(); ++p) {
+        if (!ds || sp.draws[p] >= ds->size())
+          throw InputError("model events: a binned primitive names draw " + std::to_string(sp.draws[p]) + " of subpass " +
+                           std::to_string(sp.index) + ", which has " + std::to_string(ds ? ds->size() : 0) + " draws");
+        const DrawCost::Refetch& r = (*ds)[sp.draws[p]]->refetch;
+        if (!r.known || r.triangles == 0) return false;
+        const uint32_t tri = sp.primitives[p] % r.triangles;  // every instance reads the same lines
+        for (uint32_t j = 0; j < 3; ++j) {
+          const uint64_t v = r.indices.empty() ? 3ull * tri + j : r.indices[3 * size_t(tri) + j];
+          for (const DrawCost::Refetch::Attribute& a : r.attributes)
+            for (uint64_t l = (a.address + v * a.stride) / line; l <= (a.address + v * a.stride + a.bytes - 1) / line; ++l) lines.push_back(l);
+        }
+      }
+    }
+    std::sort(lines.begin(), lines.end());
+    count = uint64_t(std::unique(lines.begin(), lines.end()) - lines.begin());
+    return true;
   }
 
   // Detailed fidelity: the lines the fragment phase fetches again for the binned primitives, in order,

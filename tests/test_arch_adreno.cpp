@@ -228,6 +228,53 @@ TEST(ArchAdreno, DeferredVertexShadingRefetchesEachBinnedVertexOnce) {
   EXPECT_EQ(fast_small.vertex, 132160u + 2065u * 64u);
 }
 
+// DVS re-fetch by lines, not triangles: 1024 groups of 16 vec4 positions (16 B: 4 vertices a 64 B line,
+// 4 lines a group), each group 4 indexed triangles in submission order: (1,2,3) at one point (zero
+// area: culled), (0,4,5) and (8,9,10) in bin (0,0), (12,13,14) at one point (culled). Half the triangles
+// survive, but their vertices lie in lines 0, 1 and 2 of the group's 4: 3/4 of the lines.
+// Binning fetch: each line once (the culled (1,2,3) opens line 0, which (0,4,5) continues): 4096 lines
+// = 262144 B. With a 16 KiB L2 the re-fetch misses every line it fetches again: the detailed walk sends
+// lines 0, 1, 2 of each group once = 3072 x 64 = 196608 B; the fast rule, the lines' share 3072 / 4096
+// of the 4096 lines = 196608 B (the triangles' share, 1/2, would give 131072 B).
+namespace {
+
+uint64_t line_share_run(const std::string& fidelity) {
+  const ArchConfig cfg = two_bin_config(fidelity, "dvs", "[cache]\nl2_bytes = 16384\n");
+  EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+  test::ObservedModel om(cfg);
+  Device& dev = om.dev;
+  RenderPassDesc rp = test::colour_pass(dev, kW, kH, StoreOp::DontCare);
+  test::add_depth(dev, rp, kW, kH);
+  dev.begin_render_pass(rp);
+  constexpr uint32_t kGroups = 1024;
+  std::vector<glm::vec4> v;
+  std::vector<uint32_t> idx;
+  for (uint32_t g = 0; g < kGroups; ++g) {
+    const uint32_t b = 16 * g;
+    for (uint32_t k = 0; k < 16; ++k) v.push_back(px(40, 40));
+    v[b + 0] = v[b + 8] = px(2, 2), v[b + 4] = v[b + 9] = px(2, 12), v[b + 5] = v[b + 10] = px(12, 12);
+    idx.insert(idx.end(), {b + 1, b + 2, b + 3, b + 0, b + 4, b + 5, b + 8, b + 9, b + 10, b + 12, b + 13, b + 14});
+  }
+  const ResourceId vb = dev.create_buffer("pos", v.size() * 16), ib = dev.create_buffer("idx", idx.size() * 4);
+  dev.upload_buffer(vb, 0, v.data(), v.size() * 16);
+  dev.upload_buffer(ib, 0, idx.data(), idx.size() * 4);
+  DrawCommand cmd = test::position_draw(vb, uint32_t(idx.size()), false, "groups");
+  cmd.index_buffer = ib;
+  dev.draw(cmd);
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  const PassCost& p = om.model->last_pass();
+  EXPECT_EQ(p.binning.primitive_tile_pairs, 2u * kGroups) << fidelity;
+  return p.dram_bytes[int(Traffic::Vertex)];
+}
+
+}  // namespace
+
+TEST(ArchAdreno, DeferredVertexShadingRefetchesTheSurvivingLinesShare) {
+  EXPECT_EQ(line_share_run("detailed"), 262144u + 196608u);
+  EXPECT_EQ(line_share_run("fast"), 262144u + 196608u);
+}
+
 // ---- binning.vertices_reshaded: the detailed walk's count against the fast closed form ----
 //
 // The 64x64 pass above (2x2 bins of 32 px, one VSC pipe) with one indexed draw whose vertex shader costs

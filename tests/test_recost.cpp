@@ -168,6 +168,11 @@ TEST(Recost, AdrenoBinnedEqualsTheRunAtEachFidelity) {
 TEST(Recost, DeferredVertexShadingInDetailEqualsTheRun) {
   record_and_recost("dvs_detailed", kSmall + " --fidelity detailed --arch-set geometry.mode=dvs", "apple-like,adreno-740-like");
 }
+// DVS at the fast fidelity: the re-fetch's vertex line share (dvs-lines/v1) comes from the recorded
+// fast inputs, so the re-cost equals the run; a damaged blob is refused (tested below).
+TEST(Recost, FastDeferredVertexShadingEqualsTheRun) {
+  record_and_recost("dvs_fast", kSmall + " --arch-set geometry.mode=dvs", "apple-like,adreno-740-like");
+}
 TEST(Recost, DrawSampledMergedDeferredEqualsTheRun) {
   // Tile and draw sampling (the recorded --arch-set) on the IMR's per-subpass attachment touches.
   record_and_recost("draw_sampled",
@@ -495,6 +500,43 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
   expect_refused(bad, d, "a fast-inputs blob that does not decode");
   const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
   EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+}
+
+TEST(Recost, DamagedDvsLinesAreRefused) {
+  // dvs-lines/v1 (fetched lines, then surviving lines) with a byte after it, or with more surviving
+  // lines than fetched ones: refused with one line naming the pass (exit 2).
+  const std::string d = tmp_dir("recost/dvs_lines");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kSmall + " --arch apple-like --arch-set geometry.mode=dvs --out " + d + "/rec --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  for (const int change : {0, 1}) {
+    std::string f = good;
+    size_t blobs = 0;
+    bool done = false;
+    rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+      if (key.rfind("dvs-lines/v1 l2_line=", 0) != 0) return;
+      ++blobs;
+      if (done || blob.empty()) return;
+      if (change == 0) blob.push_back(0);
+      else {  // the fetched lines as they were, then 2^63 - 1 surviving lines
+        size_t n = 1;
+        while (blob.at(n - 1) & 0x80) ++n;
+        blob.resize(n);
+        blob.insert(blob.end(), 8, uint8_t(0xFF));
+        blob.push_back(0x7F);
+      }
+      done = true;
+    });
+    EXPECT_GT(blobs, 0u);
+    ASSERT_TRUE(done);
+    const std::string bad = d + "/bad.tsev";
+    std::ofstream(bad, std::ios::binary) << f;
+    expect_refused(bad, d, "a damaged dvs-lines/v1 blob");
+    const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
+    EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+  }
 }
 
 TEST(Recost, PerAttachmentFragmentsMissingOrDamaged) {
