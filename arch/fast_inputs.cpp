@@ -353,6 +353,43 @@ uint64_t decode_dvs_lines(Blob blob, uint64_t fetched_lines, const std::string& 
   return survived;
 }
 
+std::vector<uint8_t> encode_dvs_distances(uint64_t fetched_lines, const std::vector<uint32_t>& d) {
+  std::vector<uint8_t> b;
+  varint(b, fetched_lines), varint(b, d.size());
+  size_t runs = 0;
+  for (size_t k = 0; k < d.size(); ++k) runs += k == 0 || d[k] != d[k - 1];
+  varint(b, runs);
+  uint64_t prev = 0;
+  for (size_t k = 0; k < d.size();) {
+    size_t e = k;
+    while (e < d.size() && d[e] == d[k]) ++e;
+    varint(b, d[k] - prev), varint(b, e - k);
+    prev = d[k], k = e;
+  }
+  return b;
+}
+
+uint64_t decode_dvs_distances(Blob blob, uint64_t fetched_lines, std::vector<uint32_t>& d, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  if (in.v() != fetched_lines) in.fail("DVS vertex lines for another number of fetched lines");
+  const uint64_t survived = in.v();
+  if (survived > fetched_lines) in.fail("more surviving DVS vertex lines than fetched ones");
+  const uint64_t runs = in.count();
+  d.clear();
+  d.reserve(size_t(survived));
+  uint64_t value = 0;
+  for (uint64_t r = 0; r < runs; ++r) {
+    const uint64_t delta = in.v(), n = in.v();
+    if ((r > 0 && delta == 0) || n == 0 || n > survived - d.size()) in.fail("DVS re-fetch distances out of order or more than the survivors");
+    value += delta;
+    if (value >= fetched_lines + survived) in.fail("a DVS re-fetch distance beyond the pass's lines");
+    d.insert(d.end(), size_t(n), uint32_t(value));
+  }
+  if (d.size() != survived) in.fail("DVS re-fetch distances for another number of surviving lines");
+  if (in.p != in.end) in.fail("bytes after the DVS re-fetch distances");
+  return survived;
+}
+
 std::string fast_writes_key(const std::string& fast_key) { return "buffer-writes/v1 of " + fast_key; }
 
 std::vector<uint8_t> encode_written_lines(uint64_t addressed_bytes, const std::vector<uint64_t>& distinct_lines) {

@@ -72,6 +72,12 @@ void decode_runs(Blob blob, uint64_t accesses, uint64_t& lines, uint64_t& square
 // the survivors are no more.
 std::vector<uint8_t> encode_dvs_lines(uint64_t fetched_lines, uint64_t survived_lines);
 uint64_t decode_dvs_lines(Blob blob, uint64_t fetched_lines, const std::string& where);
+// dvs-lines/v2 (key: dvs_lines_key): the same two counts, then each surviving line's LRU stack distance
+// (in vertex lines) at its first re-fetch, ascending, as runs (the distinct values as deltas, each with
+// its count). Throws InputError naming `where` unless the counts are as v1's, the runs count the
+// survivors, the values ascend and none reaches fetched + survived lines (the longest possible).
+std::vector<uint8_t> encode_dvs_distances(uint64_t fetched_lines, const std::vector<uint32_t>& sorted_distances);
+uint64_t decode_dvs_distances(Blob blob, uint64_t fetched_lines, std::vector<uint32_t>& sorted_distances, const std::string& where);
 
 // Shader buffer writes of a pass whose every written byte came with an address: under "buffer-writes/v1 of"
 // the pass's fast key (which names the texture line the lines are in), the written bytes and the distinct

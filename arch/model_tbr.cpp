@@ -109,6 +109,7 @@ class TileModel final : public ObservingModel {
     double rerun_index_reads = 0, rerun_vertex_reads = 0;  // visibility stream, DVS: re-fetches through L2
     double dvs_survive = 0;                                // the primitives that survive binning, as a share
     double dvs_line_survive = 0;                           // DVS, fast: the fetched vertex lines they touch, as a share
+    DvsLines dvs_fast;                                     // DVS, fast: that share and the lines' re-fetch distances
     const double alu_rate = double(cfg_.i("core.shader_cores")) * double(cfg_.i("core.fp32_fma_per_clk"));
     // Detailed fidelity: the fragment phase's re-fetch of the binned primitives line by line (Adreno per
     // bin, DVS once per vertex), after the binning fetch through the same LRUs; else the rules below.
@@ -126,7 +127,8 @@ class TileModel final : public ObservingModel {
       dvs_survive = double(c.primitives_rasterized) / double(c.primitives_in);
       // A vertex line comes back when any of its vertices is a binned primitive's, so the fast re-fetch
       // takes the lines' share where it is known (dvs_lines), the triangles' otherwise.
-      dvs_line_survive = mode == "dvs" && fetch_.known && !detailed_ ? dvs_lines(dvs_survive) : dvs_survive;
+      if (mode == "dvs" && fetch_.known && !detailed_) dvs_fast = dvs_lines(plan, dvs_survive);
+      dvs_line_survive = mode == "dvs" && fetch_.known && !detailed_ ? dvs_fast.share : dvs_survive;
       const double survivors = V * dvs_survive;
       // Each binned primitive reads its share of unique vertices (shaded vertices per primitive).
       const double per_entry = V / double(c.primitives_in);
@@ -311,7 +313,7 @@ class TileModel final : public ObservingModel {
       } else if (mode == "dvs") {
         // Fast: the closed form on the fetch's lines; without them (no device, or a detailed re-cost of
         // events without primitive indices) as Adreno's re-reads, by the share Che's rule leaves.
-        cost.add_read(Traffic::Vertex, fetched && !detailed_ ? dvs_refetch_misses(dvs_line_survive, l2_share(l2_vertex))
+        cost.add_read(Traffic::Vertex, fetched && !detailed_ ? dvs_refetch_misses(dvs_fast, l2_share(l2_vertex))
                                                              : resident(rerun_vertex_reads, vertex_footprint, l2_vertex));
       }
     }
@@ -401,48 +403,81 @@ class TileModel final : public ObservingModel {
     }
   }
 
-  // Fast fidelity, DVS: the fragment phase's re-fetch of the survivors' vertex lines, in closed form on the
-  // binning fetch's lines (fetch_), the bytes that miss the vertex share of L2 (`share_bytes`). The re-fetch
-  // walks each draw instance's lines again after the whole binning fetch, so a line's first re-fetch comes
-  // after every other vertex line of the pass (stack distance D - 1 for D distinct lines), and a line that
-  // another draw or instance fetched again in binning is re-fetched again at the distance it had there
-  // (fetch_.vertex_reuse_lines). Fully associative, as the buffer rule by lines: vertex buffers are
-  // contiguous arrays that the set hash spreads evenly over the sets, so an access misses when its
-  // distance reaches the lines the share holds. Of the lines, the survivors' share (primitives that
-  // survive binning / primitives in) is fetched.
-  uint64_t dvs_refetch_misses(double survive, uint64_t share_bytes) const {
+  // Fast fidelity, DVS: the share of the binning fetch's distinct vertex lines that hold a binned
+  // primitive's vertex and, where known, each such line's LRU stack distance (vertex lines) at its first
+  // re-fetch, ascending.
+  struct DvsLines {
+    double share = 0;
+    bool distances_known = false;
+    std::vector<uint32_t> distances;
+  };
+
+  // Fast fidelity, DVS: the fragment phase's re-fetch of the survivors' vertex lines, the bytes that miss
+  // the vertex share of L2 (`share_bytes`), fully associative as the buffer rule by lines (vertex buffers
+  // are contiguous arrays that the set hash spreads evenly over the sets): an access misses when its stack
+  // distance reaches the lines the share holds. First re-fetches: each surviving line by its distance
+  // (dvs_first_distances); without them (older fast inputs) every one at D - 1 for D distinct lines, of
+  // which the lines' share comes back. A line that another draw or instance fetched again in binning is
+  // re-fetched again at the distance it had there (fetch_.vertex_reuse_lines), by the lines' share.
+  uint64_t dvs_refetch_misses(const DvsLines& lines, uint64_t share_bytes) const {
     const uint32_t line = uint32_t(cfg_.i("cache.l2_line_bytes")), ways = uint32_t(cfg_.i("cache.l2_ways"));
     const double held_lines = lru_held_bytes(double(share_bytes), line, ways) / double(line);
+    const uint32_t held = uint32_t(std::min(held_lines, 4294967295.0));
     const double distinct_lines = fetch_.vertex_distinct / double(line);
     const std::vector<uint32_t>& reuse = fetch_.vertex_reuse_lines;  // sorted
-    const double first = distinct_lines > held_lines ? distinct_lines : 0.0;
-    const double again = double(reuse.end() - std::lower_bound(reuse.begin(), reuse.end(), uint32_t(std::min(held_lines, 4294967295.0))));
-    return uint64_t(std::llround(survive * (first + again) * double(line)));
+    const double first = lines.distances_known
+                             ? double(lines.distances.end() - std::lower_bound(lines.distances.begin(), lines.distances.end(), held))
+                             : lines.share * (distinct_lines > held_lines ? distinct_lines : 0.0);
+    const double again = double(reuse.end() - std::lower_bound(reuse.begin(), reuse.end(), held));
+    return uint64_t(std::llround((first + lines.share * again) * double(line)));
   }
 
-  // Fast fidelity, DVS: of the binning fetch's distinct vertex lines (fetch_.vertex_distinct), the share
-  // that holds a vertex of a binned primitive (the lines the fragment phase fetches again). From each
-  // binned primitive's vertices and its draw's layout (refetch_layout); a replay reads the recorded
-  // figure (dvs-lines/v1) when its pass has fast inputs, and without either the figure is
-  // `triangle_share`. Recorded in a fast recording run.
-  double dvs_lines(double triangle_share) const {
+  // Fast fidelity, DVS: the binned primitives' vertex lines (dvs_first_distances), or a replay's recorded
+  // figures (dvs-lines/v2, else v1's share alone) when its pass has fast inputs; without either the share
+  // is `triangle_share`. Recorded (v2) in a fast recording run.
+  DvsLines dvs_lines(const TilePlan& plan, double triangle_share) const {
+    DvsLines out;
+    out.share = triangle_share;
     const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
     const uint64_t fetched_lines = uint64_t(std::llround(fetch_.vertex_distinct / double(line)));
-    if (fetched_lines == 0) return triangle_share;
+    if (fetched_lines == 0) return out;
     const bool replay = fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Replay;
-    const std::string key = fast_inputs_ ? fast_l2_key("dvs-lines", fast_key_, uint32_t(line)) : std::string();
-    if (replay && fast_blob_)
-      if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, key))
-        return double(decode_dvs_lines(*b, fetched_lines, fast_where())) / double(fetched_lines);
-    uint64_t survived_lines = 0;
-    if (!binned_vertex_lines(survived_lines)) return triangle_share;
-    if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, key, encode_dvs_lines(fetched_lines, survived_lines));
-    return double(std::min(survived_lines, fetched_lines)) / double(fetched_lines);
+    // The distances depend on the fragment phase's tile walk: its tiles and order are in the key.
+    const std::string key = fast_inputs_ ? "dvs-lines/v2 l2_line=" + std::to_string(line) + " tile=" + std::to_string(plan.tile_w) + "x" +
+                                               std::to_string(plan.tile_h) + " order=" + cfg_.s("tile.order") + " of " + fast_key_
+                                         : std::string();
+    if (replay && fast_blob_) {
+      if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, key)) {
+        out.share = double(decode_dvs_distances(*b, fetched_lines, out.distances, fast_where())) / double(fetched_lines);
+        out.distances_known = true;
+        return out;
+      }
+      if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, fast_l2_key("dvs-lines", fast_key_, uint32_t(line)))) {
+        out.share = double(decode_dvs_lines(*b, fetched_lines, fast_where())) / double(fetched_lines);
+        return out;
+      }
+    }
+    if (!dvs_first_distances(plan, out.distances)) return out;
+    out.distances_known = true;
+    out.share = double(out.distances.size()) / double(fetched_lines);
+    if (fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record) fast_inputs_->put(fast_pass_, key, encode_dvs_distances(fetched_lines, out.distances));
+    return out;
   }
 
-  // The distinct vertex input lines (cache.l2_line_bytes) the binned primitives' vertices lie in, over
-  // the pass; false without every primitive's index and its draw's layout.
-  bool binned_vertex_lines(uint64_t& count) const {
+  // Fast fidelity, DVS: each binning-fetched vertex line (cache.l2_line_bytes) that a binned primitive's
+  // vertex lies in, its LRU stack distance at the fragment phase's first fetch of it, ascending; false
+  // without every primitive's index and its draw's layout. After binning the vertex lines stand in the
+  // order of their last fetch (the draws' streams, as the binning fetch sends them): a line of rank p of
+  // D has the D - 1 - p lines fetched after it above it. The walk (tile.order) first fetches a line in
+  // the first tile of the walk that one of its primitives' bounds touch, at that primitive's place in
+  // submission order (the tile's primitives in order); the lines the walk fetched before it, and that
+  // binning fetched before it too, come above it as well (those fetched after it already are):
+  //   distance = (D - 1 - p) + #{walked earlier, rank < p}.
+  // One draw walked in submission order: every line at D - 1 - p + (survivors of rank < p). Exact for a
+  // fully associative LRU when each line comes back once (a line whose vertices' first uses lie in
+  // different tiles is fetched again each time: not counted, as in dvs11's rule).
+  bool dvs_first_distances(const TilePlan& plan, std::vector<uint32_t>& out) const {
+    out.clear();
     if (!primitives_known_) return false;
     std::vector<std::vector<const DrawCost*>> by_subpass;  // as refetch_stream
     for (const DrawCost& d : draws_) {
@@ -451,26 +486,93 @@ class TileModel final : public ObservingModel {
       by_subpass[d.subpass].push_back(&d);
     }
     const uint64_t line = uint64_t(cfg_.i("cache.l2_line_bytes"));
-    std::vector<uint64_t> lines;
+    // The vertex lines by their last fetch in binning: an open-addressing table (key line + 1) of each
+    // line's last fetch time, then its rank, and the walk's first key for it.
+    struct Slot {
+      uint64_t key = 0, time = 0, walk = ~0ull;
+    };
+    size_t size = 1024;
+    while (size < 2 * std::max<uint64_t>(1, uint64_t(fetch_.vertex_distinct / double(line)))) size *= 2;
+    std::vector<Slot> table(size);
+    auto find = [&](uint64_t l) -> Slot& {
+      uint64_t h = ((l + 1) * 0x9E3779B97F4A7C15ull) >> 20;
+      while (table[h & (size - 1)].key != 0 && table[h & (size - 1)].key != l + 1) ++h;
+      return table[h & (size - 1)];
+    };
+    uint64_t now = 0, used = 0;
+    for (const DrawCost& d : draws_) {
+      if (d.invocations) continue;
+      for (const uint64_t l : fetch_lines(d)) {
+        if (!(l & DrawCost::kVertexLine)) continue;
+        Slot& e = find(l & ~DrawCost::kVertexLine);
+        if (e.key == 0) {
+          if (2 * ++used > size) return false;  // more lines than the fetch counted: not this rule's case
+          e.key = (l & ~DrawCost::kVertexLine) + 1;
+        }
+        e.time = now++;  // instances repeat the draw's stream: the lines' last order is the same
+      }
+    }
+    std::vector<std::pair<uint64_t, Slot*>> by_time;
+    by_time.reserve(size_t(used));
+    for (Slot& e : table)
+      if (e.key) by_time.push_back({e.time, &e});
+    std::sort(by_time.begin(), by_time.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (size_t r = 0; r < by_time.size(); ++r) by_time[r].second->time = r;  // now the rank
+    const uint64_t D = by_time.size();
+    // The walk's tiles and each tile's place in it.
+    const uint32_t tx = plan.tiles_x ? plan.tiles_x : (width_ + plan.tile_w - 1) / plan.tile_w;
+    const uint32_t ty = plan.tiles_y ? plan.tiles_y : (height_ + plan.tile_h - 1) / plan.tile_h;
+    const std::string& order = cfg_.s("tile.order");
+    const std::vector<uint32_t> walk = tile_walk(tx, ty, order);
+    std::vector<uint32_t> place(walk.size());
+    for (size_t k = 0; k < walk.size(); ++k) place[walk[k]] = uint32_t(k);
+    uint64_t prims = 0;
+    for (const Subpass& sp : subpasses_) prims += sp.draws.size();
+    uint64_t seq = 0;
     for (const Subpass& sp : subpasses_) {
       if (sp.primitives.size() != sp.draws.size()) return false;
       const std::vector<const DrawCost*>* ds = sp.index < by_subpass.size() ? &by_subpass[sp.index] : nullptr;
-      for (size_t p = 0; p < sp.draws.size(); ++p) {
+      for (size_t p = 0; p < sp.draws.size(); ++p, ++seq) {
         if (!ds || sp.draws[p] >= ds->size())
           throw InputError("model events: a binned primitive names draw " + std::to_string(sp.draws[p]) + " of subpass " +
                            std::to_string(sp.index) + ", which has " + std::to_string(ds ? ds->size() : 0) + " draws");
         const DrawCost::Refetch& r = (*ds)[sp.draws[p]]->refetch;
         if (!r.known || r.triangles == 0) return false;
+        // The primitive's first tile in the walk: row-major and Morton keys grow with x and y, so the
+        // bounds' top-left tile; Hilbert's do not, so every tile of the bounds.
+        const int16_t* b = &sp.bounds[4 * p];
+        const uint32_t x0 = std::min(uint32_t(b[0]) / plan.tile_w, tx - 1), y0 = std::min(uint32_t(b[1]) / plan.tile_h, ty - 1);
+        uint32_t first = place[size_t(y0) * tx + x0];
+        if (order == "hilbert")
+          for (uint32_t y = y0; y <= std::min(uint32_t(b[3]) / plan.tile_h, ty - 1); ++y)
+            for (uint32_t x = x0; x <= std::min(uint32_t(b[2]) / plan.tile_w, tx - 1); ++x) first = std::min(first, place[size_t(y) * tx + x]);
+        const uint64_t walk_key = uint64_t(first) * prims + seq;
         const uint32_t tri = sp.primitives[p] % r.triangles;  // every instance reads the same lines
         for (uint32_t j = 0; j < 3; ++j) {
           const uint64_t v = r.indices.empty() ? 3ull * tri + j : r.indices[3 * size_t(tri) + j];
           for (const DrawCost::Refetch::Attribute& a : r.attributes)
-            for (uint64_t l = (a.address + v * a.stride) / line; l <= (a.address + v * a.stride + a.bytes - 1) / line; ++l) lines.push_back(l);
+            for (uint64_t l = (a.address + v * a.stride) / line; l <= (a.address + v * a.stride + a.bytes - 1) / line; ++l) {
+              Slot& e = find(l);
+              if (e.key) e.walk = std::min(e.walk, walk_key);  // a line binning did not fetch: not among D
+            }
         }
       }
     }
-    std::sort(lines.begin(), lines.end());
-    count = uint64_t(std::unique(lines.begin(), lines.end()) - lines.begin());
+    // The survivors in walk order (ties, one primitive's lines: by rank, as its vertices come), each
+    // counting the earlier-walked lines of lower rank in a Fenwick tree over the ranks.
+    std::vector<std::pair<uint64_t, uint64_t>> walked;  // (walk key, rank)
+    for (const auto& [t, e] : by_time)
+      if (e->walk != ~0ull) walked.push_back({e->walk, e->time});
+    std::sort(walked.begin(), walked.end());
+    std::vector<uint32_t> tree(size_t(D) + 1, 0);
+    out.reserve(walked.size());
+    for (const auto& [w, rank] : walked) {
+      uint64_t below = 0;
+      for (uint64_t i = rank; i > 0; i -= i & (~i + 1)) below += tree[i];
+      for (uint64_t i = rank + 1; i <= D; i += i & (~i + 1)) ++tree[i];
+      out.push_back(uint32_t(std::min<uint64_t>(D - 1 - rank + below, ~0u)));
+    }
+    std::sort(out.begin(), out.end());
     return true;
   }
 

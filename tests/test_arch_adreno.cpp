@@ -275,6 +275,51 @@ TEST(ArchAdreno, DeferredVertexShadingRefetchesTheSurvivingLinesShare) {
   EXPECT_EQ(line_share_run("fast"), 262144u + 196608u);
 }
 
+// DVS re-fetch where the walk's order is not binning's, so part of the lines are still in L2: two
+// non-indexed draws of 16 B positions, A = 4096 triangles in bin (1,0) (12288 vertices, 196608 B = 3072
+// lines of 64 B), then B = 64 triangles in bin (0,0) (192 vertices, 3072 B = 48 lines), 64 KiB L2 (1024
+// lines, of which the vertex share holds H). Binning fetches A's lines then B's: D = 3120 lines, all
+// cold = 199680 B; after it B's lines are the most recent (rank p = 3072 + q of line q of B).
+// The walk (raster order) starts in bin (0,0): line q of B has 47 - q lines above it from binning and
+// the q walked before it of lower rank: distance 47 < H (H >= 64 lines: the vertex share is at least
+// 4 KiB of the 64 KiB), a hit. Then A's line p: the 3119 - p fetched after it in binning (B's 48 among
+// them) and A's p walked before it: distance 3119 >= 1024 >= H, a miss: 3072 x 64 = 196608 B.
+// Vertex DRAM: 199680 + 196608 = 396288 B in both fidelities (dvs11's rule, every first re-fetch at
+// D - 1 = 3119, charged B's 48 lines too: 399360 B).
+namespace {
+
+uint64_t walk_order_run(const std::string& fidelity) {
+  const ArchConfig cfg = two_bin_config(fidelity, "dvs", "[cache]\nl2_bytes = 65536\n");
+  EXPECT_EQ(cfg.i("cache.l2_line_bytes"), 64);
+  EXPECT_EQ(cfg.s("tile.order"), "raster");
+  test::ObservedModel om(cfg);
+  Device& dev = om.dev;
+  RenderPassDesc rp = test::colour_pass(dev, kW, kH, StoreOp::DontCare);
+  test::add_depth(dev, rp, kW, kH);
+  dev.begin_render_pass(rp);
+  auto draw = [&](uint32_t triangles, float x0, const char* label) {
+    std::vector<glm::vec4> v;
+    for (uint32_t k = 0; k < triangles; ++k) v.push_back(px(x0, 2)), v.push_back(px(x0, 12)), v.push_back(px(x0 + 10, 12));
+    const ResourceId vb = dev.create_buffer(label, v.size() * 16);
+    dev.upload_buffer(vb, 0, v.data(), v.size() * 16);
+    dev.draw(test::position_draw(vb, uint32_t(v.size()), false, label));
+  };
+  draw(4096, 40, "A");
+  draw(64, 2, "B");
+  dev.end_render_pass();
+  dev.set_observer(nullptr);
+  const PassCost& p = om.model->last_pass();
+  EXPECT_EQ(p.binning.primitive_tile_pairs, 4096u + 64u) << fidelity;
+  return p.dram_bytes[int(Traffic::Vertex)];
+}
+
+}  // namespace
+
+TEST(ArchAdreno, DeferredVertexShadingRefetchHitsTheLinesTheWalkReachesFirst) {
+  EXPECT_EQ(walk_order_run("detailed"), 199680u + 196608u);
+  EXPECT_EQ(walk_order_run("fast"), 199680u + 196608u);
+}
+
 // ---- binning.vertices_reshaded: the detailed walk's count against the fast closed form ----
 //
 // The 64x64 pass above (2x2 bins of 32 px, one VSC pipe) with one indexed draw whose vertex shader costs

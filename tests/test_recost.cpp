@@ -168,8 +168,9 @@ TEST(Recost, AdrenoBinnedEqualsTheRunAtEachFidelity) {
 TEST(Recost, DeferredVertexShadingInDetailEqualsTheRun) {
   record_and_recost("dvs_detailed", kSmall + " --fidelity detailed --arch-set geometry.mode=dvs", "apple-like,adreno-740-like");
 }
-// DVS at the fast fidelity: the re-fetch's vertex line share (dvs-lines/v1) comes from the recorded
-// fast inputs, so the re-cost equals the run; a damaged blob is refused (tested below).
+// DVS at the fast fidelity: the re-fetch's vertex line share and its lines' re-fetch distances
+// (dvs-lines/v2) come from the recorded fast inputs, so the re-cost equals the run; a damaged blob is
+// refused, an older recording's v1 blob still read (tested below).
 TEST(Recost, FastDeferredVertexShadingEqualsTheRun) {
   record_and_recost("dvs_fast", kSmall + " --arch-set geometry.mode=dvs", "apple-like,adreno-740-like");
 }
@@ -503,29 +504,32 @@ TEST(Recost, FastInputsThatDoNotDecodeAreRefused) {
 }
 
 TEST(Recost, DamagedDvsLinesAreRefused) {
-  // dvs-lines/v1 (fetched lines, then surviving lines) with a byte after it, or with more surviving
-  // lines than fetched ones: refused with one line naming the pass (exit 2).
+  // dvs-lines/v2 (fetched lines, surviving lines, then the runs of re-fetch distances) with a byte after
+  // it, with more surviving lines than fetched ones, or without its last byte (the last run's count):
+  // refused with one line naming the pass (exit 2).
   const std::string d = tmp_dir("recost/dvs_lines");
   fs::remove_all(d);
   fs::create_directories(d);
   const std::string ev = d + "/run.tsev";
   ASSERT_EQ(tessera("run " + kSmall + " --arch apple-like --arch-set geometry.mode=dvs --out " + d + "/rec --record-events " + ev, d).code, 0);
   const std::string good = slurp(ev);
-  for (const int change : {0, 1}) {
+  for (const int change : {0, 1, 2}) {
     std::string f = good;
     size_t blobs = 0;
     bool done = false;
     rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
-      if (key.rfind("dvs-lines/v1 l2_line=", 0) != 0) return;
+      if (key.rfind("dvs-lines/v2 l2_line=", 0) != 0) return;
       ++blobs;
       if (done || blob.empty()) return;
       if (change == 0) blob.push_back(0);
-      else {  // the fetched lines as they were, then 2^63 - 1 surviving lines
+      else if (change == 1) {  // the fetched lines as they were, then 2^63 - 1 surviving lines
         size_t n = 1;
         while (blob.at(n - 1) & 0x80) ++n;
         blob.resize(n);
         blob.insert(blob.end(), 8, uint8_t(0xFF));
         blob.push_back(0x7F);
+      } else {
+        blob.pop_back();
       }
       done = true;
     });
@@ -533,9 +537,48 @@ TEST(Recost, DamagedDvsLinesAreRefused) {
     ASSERT_TRUE(done);
     const std::string bad = d + "/bad.tsev";
     std::ofstream(bad, std::ios::binary) << f;
-    expect_refused(bad, d, "a damaged dvs-lines/v1 blob");
+    expect_refused(bad, d, "a damaged dvs-lines/v2 blob");
     const Result r = tessera("recost " + bad + " --out " + d + "/out", d);
     EXPECT_NE(r.err.find("fast inputs of pass"), std::string::npos) << r.err;
+  }
+}
+
+TEST(Recost, DvsLinesV1FromAnOlderRecordingStillRead) {
+  // A recording from before dvs-lines/v2 holds dvs-lines/v1 (fetched, then surviving lines) under
+  // "dvs-lines/v1 l2_line=N of <render key>": written here from each v2 blob's first two varints. The
+  // re-cost reads it (exit 0; the share alone, every first re-fetch at D - 1 as before), and refuses a
+  // damaged one (a byte after).
+  const std::string d = tmp_dir("recost/dvs_lines_v1");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kSmall + " --arch apple-like --arch-set geometry.mode=dvs --out " + d + "/rec --record-events " + ev, d).code, 0);
+  for (const bool damage : {false, true}) {
+    std::string f = slurp(ev);
+    size_t blobs = 0;
+    rewrite_fast_inputs(f, [&](std::string& key, std::vector<uint8_t>& blob) {
+      if (key.rfind("dvs-lines/v2 l2_line=", 0) != 0) return;
+      ++blobs;
+      const size_t sp = key.find(' ', std::string("dvs-lines/v2 ").size()), of = key.find(" of ");
+      key = "dvs-lines/v1 " + key.substr(13, sp - 13) + key.substr(of);
+      size_t n = 0;
+      for (int v = 0; v < 2; ++v) {
+        while (blob.at(n) & 0x80) ++n;
+        ++n;
+      }
+      blob.resize(n);
+      if (damage) blob.push_back(0);
+    });
+    EXPECT_GT(blobs, 0u);
+    const std::string old = d + "/v1.tsev";
+    std::ofstream(old, std::ios::binary) << f;
+    if (damage) {
+      expect_refused(old, d, "a damaged dvs-lines/v1 blob");
+    } else {
+      fs::remove_all(d + "/out");
+      EXPECT_EQ(tessera("recost " + old + " --out " + d + "/out", d).code, 0);
+      EXPECT_TRUE(fs::exists(d + "/out/stats.json"));
+    }
   }
 }
 
