@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <variant>
 #include <type_traits>
 
@@ -362,6 +363,49 @@ std::vector<uint64_t> decode_written_lines(Blob blob, uint64_t& addressed_bytes,
   if (addressed_bytes == 0 || out.empty()) in.fail("buffer writes without bytes or lines in fast inputs");
   if (in.p != in.end) in.fail("bytes after the written buffer lines");
   return out;
+}
+
+std::string fast_buffer_l1_key(const std::string& fast_key) { return "buffer-l1/v1 of " + fast_key; }
+
+std::vector<uint8_t> encode_buffer_l1(uint64_t addressed_bytes, const ComputeBufferLines& l) {
+  std::vector<uint8_t> b;
+  varint(b, addressed_bytes), varint(b, l.l1_misses), varint(b, l.new_lines), varint(b, l.reuse_lines.size());
+  uint32_t last = 0;
+  for (uint32_t x : l.reuse_lines) varint(b, x - last), last = x;
+  varint(b, l.conflict_misses.size());
+  last = 0;
+  for (const auto& [dist, w] : l.conflict_misses) varint(b, dist - last), varint(b, w), last = dist;
+  return b;
+}
+
+ComputeBufferLines decode_buffer_l1(Blob blob, uint64_t& addressed_bytes, const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  ComputeBufferLines l;
+  addressed_bytes = in.v();
+  l.l1_misses = in.v(), l.new_lines = in.v();
+  const uint64_t nr = in.count();
+  l.reuse_lines.reserve(size_t(nr));
+  uint64_t last = 0;
+  for (uint64_t k = 0; k < nr; ++k) {
+    last += in.v();
+    if (last > std::numeric_limits<uint32_t>::max()) in.fail("a buffer re-reference distance out of range in fast inputs");
+    l.reuse_lines.push_back(uint32_t(last));
+  }
+  const uint64_t nc = in.count();
+  last = 0;
+  for (uint64_t k = 0; k < nc; ++k) {
+    const uint64_t d = in.v();
+    if (k && d == 0) in.fail("buffer conflict misses out of order in fast inputs");
+    last += d;
+    const uint64_t w = in.v();
+    if (last > std::numeric_limits<uint32_t>::max() || w == 0) in.fail("a buffer conflict miss impossible in fast inputs");
+    l.conflict_misses.emplace_back(uint32_t(last), w);
+  }
+  // Each chunk's distinct lines miss its cold first level: a new line or a re-reference each.
+  if (addressed_bytes == 0 || l.new_lines == 0 || l.new_lines > l.l1_misses || nr > l.l1_misses - l.new_lines)
+    in.fail("buffer first-level misses impossible in fast inputs");
+  if (in.p != in.end) in.fail("bytes after the buffer first-level misses");
+  return l;
 }
 
 std::string fast_targets_key(const std::string& fast_key) { return "targets/v1 of " + fast_key; }

@@ -74,6 +74,17 @@ std::vector<uint8_t> encode_written_lines(uint64_t addressed_bytes, const std::v
 // Throws InputError naming `where` unless the lines ascend strictly and fill the blob.
 std::vector<uint64_t> decode_written_lines(Blob blob, uint64_t& addressed_bytes, const std::string& where);
 
+// Shader buffer reads of a compute pass whose every read byte came with an address (fast fidelity,
+// compute_buffer_lines): under "buffer-l1/v1 of" the pass's fast key (which names the first level's
+// geometry), the addressed bytes, the first-level misses, the new lines, the re-reference distances
+// (ascending, as deltas) and the conflict misses (distance delta, weight). A pass without such reads has
+// no blob (and keeps the per-byte rule, as a file recorded before the key does).
+std::string fast_buffer_l1_key(const std::string& fast_key);
+std::vector<uint8_t> encode_buffer_l1(uint64_t addressed_bytes, const ComputeBufferLines& b);
+// Throws InputError naming `where` unless the figures are possible: the misses at least the distinct
+// lines of the chunks (new lines plus re-references), distances ascending, each weight non-zero.
+ComputeBufferLines decode_buffer_l1(Blob blob, uint64_t& addressed_bytes, const std::string& where);
+
 // A pass with several subpasses (IMR and sysmem render targets, subpass_target_fragments): per group of
 // attachments written by the same subpasses (in the order of their first attachment), the cost tiles of
 // those subpasses' fragments and the blocks a later subpass touches again (crossing_blocks, empty when one

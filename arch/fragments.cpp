@@ -406,6 +406,115 @@ double hypergeometric_tail(uint64_t N, uint64_t K, uint64_t n, uint32_t w) {
   return std::clamp(1.0 - below, 0.0, 1.0);
 }
 
+// One first-level cache unit's buffer lines (a cost tile's runs of quad lines, or a compute chunk's
+// lines as one run) through the fast rule: while no set of a cold cache gets more distinct lines than its
+// ways each distinct line misses once; else every access by the set-conflict term of its stack distance.
+struct LineSpan {
+  const uint64_t* p;
+  uint32_t n;
+};
+struct UnitLines {
+  uint64_t accesses = 0, l1_misses = 0;
+  std::vector<uint64_t> first;                          // distinct lines, first-read order
+  std::vector<std::pair<uint32_t, double>> conflicts;   // (distance, miss probability)
+};
+void unit_buffer_lines(const LineSpan* runs, size_t nruns, uint64_t sets, uint32_t ways, UnitLines& u) {
+  auto set_of = [&](uint64_t line) { return (line ^ (line >> 17)) & (sets - 1); };  // SetAssocCache's hash
+  // Each line's first read (an open-addressing set of line + 1, grown at half load) and the distinct
+  // lines per set. Neighbouring quads read the same lines, so most lookups find theirs at once, and a
+  // run that repeats the unit's previous one (the same range) has no line to add.
+  std::vector<uint64_t> seen(1024, 0);
+  std::vector<uint32_t> per_set(sets, 0);
+  std::vector<uint64_t>& first = u.first;
+  auto slot = [&](uint64_t key) -> uint64_t& {
+    const uint64_t mask = seen.size() - 1;
+    uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 20;
+    while (seen[h & mask] != 0 && seen[h & mask] != key) ++h;
+    return seen[h & mask];
+  };
+  uint64_t n = 0;
+  for (size_t r = 0; r < nruns; ++r) {
+    n += runs[r].n;
+    if (r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n) continue;
+    for (uint32_t i = 0; i < runs[r].n; ++i) {
+      const uint64_t line = runs[r].p[i];
+      uint64_t& e = slot(line + 1);
+      if (e) continue;
+      e = line + 1;
+      first.push_back(line);
+      ++per_set[set_of(line)];
+      if (2 * first.size() > seen.size()) {
+        seen.assign(seen.size() * 2, 0);
+        for (uint64_t l : first) slot(l + 1) = l + 1;
+      }
+    }
+  }
+  u.accesses = n;
+  bool overflow = false;
+  for (uint32_t d : per_set) overflow |= d > ways;
+  if (!overflow) {
+    u.l1_misses = first.size();
+    return;
+  }
+  // Stack distances over the stream without the runs that repeat the unit's previous run (the same
+  // range, at most kSeen / 2 distinct lines): in such a repeat each access is at distance (run length
+  // - 1), and dropping it changes no other access's distance (the copy kept holds the same lines in
+  // the same order, so every window that spans the repeats sees the same distinct lines).
+  auto repeat = [&](size_t r) {
+    return r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n && runs[r].n <= QuadBufferLines::kDistinctRun;
+  };
+  std::vector<uint64_t> stream;
+  for (size_t r = 0; r < nruns; ++r)
+    if (!repeat(r)) stream.insert(stream.end(), runs[r].p, runs[r].p + runs[r].n);
+  const std::vector<uint32_t> d = stack_distances(stream);
+  double misses = 0;
+  std::unordered_map<uint64_t, double> tail;  // by (K, d): a unit has few set sizes and distances
+  size_t at = 0;
+  for (size_t r = 0; r < nruns; ++r) {
+    const bool again = repeat(r);
+    for (uint32_t i = 0; i < runs[r].n; ++i) {
+      const uint64_t line = runs[r].p[i];
+      const uint32_t dist = again ? runs[r].n - 1 : d[at++];
+      const uint64_t set = set_of(line);
+      if (dist == kColdDistance) {
+        misses += 1.0;
+      } else if (per_set[set] > ways) {
+        const auto [it, fresh] = tail.try_emplace(uint64_t(per_set[set]) << 32 | dist, 0.0);
+        if (fresh) it->second = hypergeometric_tail(first.size() - 1, per_set[set] - 1, dist, ways);
+        const double p = it->second;
+        if (p > 0) misses += p, u.conflicts.emplace_back(dist, p);
+      }
+    }
+  }
+  u.l1_misses = uint64_t(std::llround(misses));
+}
+
+// The units' conflict misses by distance, summed in unit order (the same sums for any thread count), and
+// the stack distances of the re-references in the stream of the units' distinct lines, units in order.
+void pass_buffer_lines(const std::vector<UnitLines>& units, std::vector<uint64_t>& new_lines, std::vector<uint32_t>& reuse,
+                       std::vector<std::pair<uint32_t, uint64_t>>& conflict) {
+  std::map<uint32_t, double> by_distance;
+  for (const UnitLines& u : units)
+    for (const auto& [dist, p] : u.conflicts) by_distance[dist] += p;
+  for (const auto& [dist, p] : by_distance)
+    if (const uint64_t w = uint64_t(std::llround(p * FragmentResult::kMissUnit))) conflict.emplace_back(dist, w);
+  std::vector<uint64_t> pass;
+  for (const UnitLines& u : units) pass.insert(pass.end(), u.first.begin(), u.first.end());
+  const std::vector<uint32_t> d = stack_distances(pass);
+  new_lines.assign(units.size(), 0);
+  size_t at = 0;
+  for (size_t t = 0; t < units.size(); ++t)
+    for (size_t i = 0; i < units[t].first.size(); ++i, ++at)
+      if (d[at] == kColdDistance) ++new_lines[t];
+      else reuse.push_back(d[at]);
+  std::sort(reuse.begin(), reuse.end());
+}
+
+uint64_t l1_sets(const TextureCacheShape& tex) {
+  const uint32_t ways = std::max(1u, tex.ways);
+  return std::bit_floor(std::max<uint64_t>(1, tex.bytes / std::max(1u, tex.line_bytes) / ways));
+}
+
 void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sinks, const TextureCacheShape& tex,
                       std::vector<FragTile>& tiles, std::vector<uint32_t>& reuse,
                       std::vector<std::pair<uint32_t, uint64_t>>& conflict) {
@@ -416,10 +525,6 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
   if (addressed == 0 || addressed != counted) return;
   // Each cost tile's runs of lines of the quads that ran, in the replay's order (a stable counting sort by
   // tile); a run is a quad's lines, a range shared by the quads that read the same list.
-  struct Span {
-    const uint64_t* p;
-    uint32_t n;
-  };
   std::vector<uint64_t> start(tiles.size() + 1, 0);
   auto for_each_run = [&](auto&& f) {
     for (const QuadStreamSink* s : sinks) {
@@ -428,114 +533,34 @@ void add_buffer_lines(const CostGrid& g, const std::vector<QuadStreamSink*>& sin
       for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
         const QuadRec& q = s->quads[r.quad];
         if (q.x >= g.width || q.y >= g.height || !q.shaded() || r.end == r.begin) continue;
-        f(g.tile_of(q.x, q.y), Span{b.buffer_line.data() + r.begin, r.end - r.begin});
+        f(g.tile_of(q.x, q.y), LineSpan{b.buffer_line.data() + r.begin, r.end - r.begin});
       }
     }
   };
-  for_each_run([&](uint32_t t, Span) { ++start[t + 1]; });
+  for_each_run([&](uint32_t t, LineSpan) { ++start[t + 1]; });
   for (size_t t = 0; t < tiles.size(); ++t) start[t + 1] += start[t];
-  std::vector<Span> spans(start.back());
+  std::vector<LineSpan> spans(start.back());
   {
     std::vector<uint64_t> at(start.begin(), start.end() - 1);
-    for_each_run([&](uint32_t t, Span r) { spans[at[t]++] = r; });
+    for_each_run([&](uint32_t t, LineSpan r) { spans[at[t]++] = r; });
   }
   const uint32_t ways = std::max(1u, tex.ways);
-  const uint64_t sets = std::bit_floor(std::max<uint64_t>(1, tex.bytes / std::max(1u, tex.line_bytes) / ways));
-  auto set_of = [&](uint64_t line) { return (line ^ (line >> 17)) & (sets - 1); };  // SetAssocCache's hash
-  std::vector<std::vector<uint64_t>> firsts(tiles.size());  // each tile's distinct lines, first-read order
-  std::vector<std::vector<std::pair<uint32_t, double>>> conflicts(tiles.size());  // (distance, miss probability)
+  const uint64_t sets = l1_sets(tex);
+  std::vector<UnitLines> units(tiles.size());
   tbb::parallel_for(size_t(0), tiles.size(), [&](size_t t) {
     if (start[t + 1] == start[t]) return;
-    const Span* runs = spans.data() + start[t];
-    const size_t nruns = start[t + 1] - start[t];
+    unit_buffer_lines(spans.data() + start[t], start[t + 1] - start[t], sets, ways, units[t]);
     FragTile& f = tiles[t];
-    // Each line's first read (an open-addressing set of line + 1, grown at half load) and the distinct
-    // lines per set. Neighbouring quads read the same lines, so most lookups find theirs at once, and a
-    // run that repeats the tile's previous one (the same range) has no line to add.
-    std::vector<uint64_t> seen(1024, 0);
-    std::vector<uint32_t> per_set(sets, 0);
-    std::vector<uint64_t>& first = firsts[t];
-    auto slot = [&](uint64_t key) -> uint64_t& {
-      const uint64_t mask = seen.size() - 1;
-      uint64_t h = (key * 0x9E3779B97F4A7C15ull) >> 20;
-      while (seen[h & mask] != 0 && seen[h & mask] != key) ++h;
-      return seen[h & mask];
-    };
-    uint64_t n = 0;
-    for (size_t r = 0; r < nruns; ++r) {
-      n += runs[r].n;
-      if (r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n) continue;
-      for (uint32_t i = 0; i < runs[r].n; ++i) {
-        const uint64_t line = runs[r].p[i];
-        uint64_t& e = slot(line + 1);
-        if (e) continue;
-        e = line + 1;
-        first.push_back(line);
-        ++per_set[set_of(line)];
-        if (2 * first.size() > seen.size()) {
-          seen.assign(seen.size() * 2, 0);
-          for (uint64_t l : first) slot(l + 1) = l + 1;
-        }
-      }
-    }
-    f.buffer_lines = n;
-    f.buffer_distinct_lines = first.size();
-    bool overflow = false;
-    for (uint32_t d : per_set) overflow |= d > ways;
-    if (!overflow) {
-      f.buffer_l1_misses = f.buffer_distinct_lines;
-      return;
-    }
-    // Stack distances over the stream without the runs that repeat the tile's previous run (the same
-    // range, at most kSeen / 2 distinct lines): in such a repeat each access is at distance (run length
-    // - 1), and dropping it changes no other access's distance (the copy kept holds the same lines in
-    // the same order, so every window that spans the repeats sees the same distinct lines).
-    auto repeat = [&](size_t r) {
-      return r > 0 && runs[r].p == runs[r - 1].p && runs[r].n == runs[r - 1].n && runs[r].n <= QuadBufferLines::kDistinctRun;
-    };
-    std::vector<uint64_t> stream;
-    for (size_t r = 0; r < nruns; ++r)
-      if (!repeat(r)) stream.insert(stream.end(), runs[r].p, runs[r].p + runs[r].n);
-    const std::vector<uint32_t> d = stack_distances(stream);
-    double misses = 0;
-    std::unordered_map<uint64_t, double> tail;  // by (K, d): a tile has few set sizes and distances
-    size_t at = 0;
-    for (size_t r = 0; r < nruns; ++r) {
-      const bool again = repeat(r);
-      for (uint32_t i = 0; i < runs[r].n; ++i) {
-        const uint64_t line = runs[r].p[i];
-        const uint32_t dist = again ? runs[r].n - 1 : d[at++];
-        const uint64_t set = set_of(line);
-        if (dist == kColdDistance) {
-          misses += 1.0;
-        } else if (per_set[set] > ways) {
-          const auto [it, fresh] = tail.try_emplace(uint64_t(per_set[set]) << 32 | dist, 0.0);
-          if (fresh) it->second = hypergeometric_tail(first.size() - 1, per_set[set] - 1, dist, ways);
-          const double p = it->second;
-          if (p > 0) misses += p, conflicts[t].emplace_back(dist, p);
-        }
-      }
-    }
-    f.buffer_l1_misses = uint64_t(std::llround(misses));
+    f.buffer_lines = units[t].accesses;
+    f.buffer_distinct_lines = units[t].first.size();
+    f.buffer_l1_misses = units[t].l1_misses;
   });
-  // The conflict misses by distance, summed in tile order (the same sums for any thread count).
-  std::map<uint32_t, double> by_distance;
-  for (const auto& c : conflicts)
-    for (const auto& [dist, p] : c) by_distance[dist] += p;
-  for (const auto& [dist, p] : by_distance)
-    if (const uint64_t w = uint64_t(std::llround(p * FragmentResult::kMissUnit))) conflict.emplace_back(dist, w);
-  std::vector<uint64_t> pass;
+  std::vector<uint64_t> new_lines;
+  pass_buffer_lines(units, new_lines, reuse, conflict);
   for (size_t t = 0; t < tiles.size(); ++t) {
     tiles[t].buffer_addressed_bytes = tiles[t].functional_buffer_bytes;
-    pass.insert(pass.end(), firsts[t].begin(), firsts[t].end());
+    tiles[t].buffer_new_lines = new_lines[t];
   }
-  const std::vector<uint32_t> d = stack_distances(pass);
-  size_t at = 0;
-  for (size_t t = 0; t < tiles.size(); ++t)
-    for (size_t i = 0; i < firsts[t].size(); ++i, ++at)
-      if (d[at] == kColdDistance) ++tiles[t].buffer_new_lines;
-      else reuse.push_back(d[at]);
-  std::sort(reuse.begin(), reuse.end());
 }
 
 std::unique_ptr<TileTexture> make_cache(const TextureCacheShape& s) {
@@ -664,6 +689,23 @@ SubsetFragments resolve_epoch_fragments(const CostGrid& g, const std::vector<Qua
   pixel_counts(g, px, rule, out.tiles);
   for (FragTile& f : out.tiles) f.modelled_shaded = f.shaded;
   add_quads(g, sinks, rule, &epochs, out.tiles);
+  return out;
+}
+
+ComputeBufferLines compute_buffer_lines(const std::vector<const std::vector<uint64_t>*>& units, const TextureCacheShape& tex) {
+  ComputeBufferLines out;
+  const uint32_t ways = std::max(1u, tex.ways);
+  const uint64_t sets = l1_sets(tex);
+  std::vector<UnitLines> lines(units.size());
+  tbb::parallel_for(size_t(0), units.size(), [&](size_t u) {
+    if (!units[u] || units[u]->empty()) return;
+    const LineSpan run{units[u]->data(), uint32_t(units[u]->size())};
+    unit_buffer_lines(&run, 1, sets, ways, lines[u]);
+  });
+  for (const UnitLines& u : lines) out.l1_misses += u.l1_misses;
+  std::vector<uint64_t> new_lines;
+  pass_buffer_lines(lines, new_lines, out.reuse_lines, out.conflict_misses);
+  for (uint64_t n : new_lines) out.new_lines += n;
   return out;
 }
 

@@ -191,6 +191,20 @@ struct TextureCacheShape {
   const std::vector<uint8_t>* detailed_tiles = nullptr;
 };
 
+// Fast fidelity, a compute pass whose every buffer byte came with an address: each workgroup chunk's
+// lines (read order, a line equal to the previous one left out) through the rule a cost tile's lines
+// follow (a cold first level: the chunk's distinct lines while no set holds more than its ways, else by
+// the set-conflict term of each access's stack distance). What the buffers' L2 share then sees: the
+// first-level misses, the distinct lines no earlier chunk read, the stack distances (lines) of the
+// re-references in the stream of each chunk's distinct lines (chunks in order; ascending), and the
+// conflict misses by distance in units of 1 / FragmentResult::kMissUnit.
+struct ComputeBufferLines {
+  uint64_t l1_misses = 0, new_lines = 0;
+  std::vector<uint32_t> reuse_lines;
+  std::vector<std::pair<uint32_t, uint64_t>> conflict_misses;
+};
+ComputeBufferLines compute_buffer_lines(const std::vector<const std::vector<uint64_t>*>& units, const TextureCacheShape& tex);
+
 // Kills, counts per cost tile and each domain's texture-cache misses (reads of killed quads removed).
 FragmentResult resolve_fragments(const CostGrid& grid, const PixelCounts* px, const std::vector<QuadStreamSink*>& sinks,
                                  const HsrRule& rule, const TextureCacheShape& tex);

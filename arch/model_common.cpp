@@ -957,8 +957,9 @@ TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
     const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
     if (detailed_) t->texture = std::make_unique<TileTextureCache>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
     else t->texture = std::make_unique<TileTextureFootprint>(bytes, line, uint32_t(cfg_.i("cache.texture_ways")));
-    // The chunk's buffer reads per access in the detailed and sampled fidelities, as a render pass's.
-    t->texture->wants_buffer_reads = detailed_;
+    // The chunk's buffer reads per access in every fidelity, as a render pass's: the detailed and sampled
+    // ones replay them, the fast one takes each chunk's first-level misses (compute_buffer_lines).
+    t->texture->wants_buffer_reads = true;
     t->texture->buffer_line_shift = t->texture->buffer_writes.shift = std::countr_zero(std::bit_floor(line));
     t->texture->wants_buffer_writes = true;
   }
@@ -2207,6 +2208,48 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
       return out;
     }
   }
+  if (compute_pass_ && !detailed_) {
+    // Fast compute pass whose every buffer byte came with an address: each chunk's cold first level by
+    // the cost tiles' rule, what misses it to L2 in chunk order (as the detailed replay sends it), the
+    // L2 by the re-references' stack distances (cost_buffers, by lines). A re-cost reads the recorded
+    // figures; a file recorded without them keeps the per-byte rule below.
+    uint64_t addressed = 0;
+    ComputeBufferLines l;
+    bool known = false;
+    if (fast_blob_) {
+      if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, fast_buffer_l1_key(fast_key_))) {
+        l = decode_buffer_l1(*b, addressed, fast_where());
+        if (addressed != c.buffer_bytes_read) throw InputError(fast_where() + ": buffer first-level misses for another number of bytes read");
+        known = true;
+      }
+    } else {
+      std::vector<const std::vector<uint64_t>*> units;
+      for (const auto& t : raster_tiles_) {
+        units.push_back(t && t->texture ? &t->texture->buffer_lines : nullptr);
+        if (t && t->texture) addressed += t->texture->buffer_addressed_bytes;
+      }
+      if (addressed == c.buffer_bytes_read) {
+        TextureCacheShape shape;
+        shape.bytes = uint64_t(cfg_.i("cache.texture_bytes"));
+        shape.line_bytes = uint32_t(cfg_.i("cache.texture_line_bytes"));
+        shape.ways = uint32_t(cfg_.i("cache.texture_ways"));
+        l = compute_buffer_lines(units, shape);
+        known = l.new_lines > 0;
+        if (known && fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record)
+          fast_inputs_->put(fast_pass_, fast_buffer_l1_key(fast_key_), encode_buffer_l1(addressed, l));
+      }
+    }
+    if (known) {
+      const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
+      out.by_lines = true;
+      out.l2_reads = double(l.l1_misses) * l1_line;
+      out.distinct = double(l.new_lines) * l1_line;
+      out.own_reuse = true;
+      out.reuse_lines = std::move(l.reuse_lines);
+      out.conflict_misses = std::move(l.conflict_misses);
+      return out;
+    }
+  }
   if (frag && !frag->empty() && detailed_ && !fast_blob_) {
     // Detailed: when every buffer byte the pass read came with an address, each cost tile's reads of
     // the quads that ran go through an L1 LRU (cache.texture_bytes), in submission order per raster
@@ -2436,9 +2479,9 @@ void ObservingModel::cost_buffers(const PassRecord& r, PassCost& cost, const Buf
     const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
     const double held = lru_held_bytes(double(l2_share(l2_buf_)), line, ways);
     const uint32_t held_lines = uint32_t(held / l1_line);
-    misses = reuse_misses(d.distinct, buffer_reuse_lines_, held, uint32_t(l1_line), std::max(1u, held_lines));
+    misses = reuse_misses(d.distinct, d.own_reuse ? d.reuse_lines : buffer_reuse_lines_, held, uint32_t(l1_line), std::max(1u, held_lines));
     uint64_t conflict = 0;
-    for (const auto& [dist, w] : buffer_conflict_misses_)
+    for (const auto& [dist, w] : d.own_reuse ? d.conflict_misses : buffer_conflict_misses_)
       if (dist >= held_lines) conflict += w;
     misses += double(conflict) / FragmentResult::kMissUnit * l1_line;
   } else {

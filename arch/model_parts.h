@@ -87,7 +87,7 @@ class TileTexture : public TexelSink, public TextureMisses {
     buffer_addressed_bytes = 0;
     buffer_writes.clear();
   }
-  // Compute chunks, detailed fidelity (wants_buffer_reads): the lines (address >> buffer_line_shift)
+  // Compute chunks (wants_buffer_reads): the lines (address >> buffer_line_shift)
   // the chunk's buffer reads touch, in read order; a line equal to the previous one is left out (an LRU
   // hit that changes nothing).
   int buffer_line_shift = 6;
@@ -430,8 +430,13 @@ class ObservingModel : public ArchModel {
     // misses (texture-line numbers) in cost-tile order, for an LRU of the buffers' L2 share.
     bool replayed = false;
     std::vector<uint64_t> l1_miss_lines;
-    // Fast fidelity, the same passes: l2_reads and distinct come from the per-tile lines (add_buffer_lines).
-    bool by_lines = false;
+    // Fast fidelity, the same passes: l2_reads and distinct come from the per-tile lines (add_buffer_lines),
+    // or a compute pass's per-chunk lines (compute_buffer_lines), whose own re-reference distances and
+    // conflict misses are then here (own_reuse; a render pass's are buffer_reuse_lines_ and
+    // buffer_conflict_misses_).
+    bool by_lines = false, own_reuse = false;
+    std::vector<uint32_t> reuse_lines;
+    std::vector<std::pair<uint32_t, uint64_t>> conflict_misses;
     // The uniform-block fetches of the pass's draws (L2-line numbers, draw order), their blocks and
     // distinct bytes (uniform_lines); the detailed fidelity replays them, the fast one takes their stack
     // distances (cost_buffers).
