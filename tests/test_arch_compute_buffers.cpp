@@ -7,9 +7,19 @@
 // - stride 0, 256 B: every group reads the same 4 lines. Each chunk's L1 misses them once: 4 x 4 = 16 L2
 //   requests; L2 misses them once: 256 B of buffer DRAM, 4 DRAM misses. The dispatch's own 16 B of
 //   uniforms are one fresh L2 line: 64 B more (uniform_reads {1 block, 64 B to L2, 64 B from DRAM}).
-// - stride 64, 4 B: 256 distinct lines = 16384 B (+ 64 B of uniforms). The footprint rule, which the fast
-//   fidelity keeps, sees 1024 B read and charges those 1024 B (the buffer, 16 KiB, is larger), plus the
-//   same 64 B of uniforms (the fast fidelity fetches uniform blocks too).
+//   The fast fidelity (compute_buffer_lines) sees the same: each chunk's 4 distinct lines fit its cold
+//   L1 (4 lines in 128 sets x 4 ways), so 4 misses a chunk, 16 L2 requests; in the stream of the chunks'
+//   distinct lines the 12 re-references are at stack distance 3, far below what the share holds: the 4
+//   new lines miss, 256 B.
+// - stride 64, 4 B: 256 distinct lines = 16384 B (+ 64 B of uniforms), one line a group, 256 L2 requests.
+//   Fast: each chunk's 64 lines (consecutive, so in 64 distinct sets of the L1) miss once each, none is
+//   read again: 256 requests and 256 new lines, 16384 B (the footprint rule it replaced saw the 1024 B
+//   read and charged those). Both fidelities fetch the same 64 B of uniforms.
+// - stride 0, 1088 B, in a 1 KiB L1 of 16 ways (one set, 16 lines): every group reads the same 17 lines
+//   in order, a cycle one line longer than the L1, so an LRU misses every read: 64 x 17 = 1088 misses a
+//   chunk, 4352 L2 requests. Fast: the set holds 17 > 16 distinct lines, so each re-read goes by the
+//   set-conflict term at its stack distance 16, which draws the 16 other lines, all in the one set: it
+//   misses with probability 1; the same 4352. L2 holds the 17 lines: 1088 B of buffer DRAM, 17 DRAM misses.
 // Uniforms in a render pass, both fidelities: 3 draws, each with 16 B of uniforms and the same 1024-B view
 // block bound. Each draw fetches its view block (16 lines) and its own block (1 fresh line): 6 blocks,
 // 3 x (1024 + 64) = 3264 B asked of L2; the view block misses on the first draw only (L2 holds it):
@@ -58,6 +68,13 @@ ArchConfig arch(const std::string& base, const std::string& fidelity) {
 // The shaders here write no buffer: the category's bytes are reads.
 uint64_t buffer_reads(const PassCost& p) { return p.dram_bytes[int(Traffic::Buffer)]; }
 
+// As arch(), with a 1 KiB texture (L1) cache of 16 ways: one set of 16 lines.
+ArchConfig one_set_l1(const std::string& base, const std::string& fidelity) {
+  return load_arch_text("[preset]\ninherits = \"" + base + "\"\ndescription = \"test\"\n[model]\nfidelity = \"" + fidelity +
+                            "\"\n[cache]\ntexture_bytes = 1024\ntexture_ways = 16\ntexture_line_bytes = 64\nl2_line_bytes = 64\n",
+                        "test.toml");
+}
+
 PassCost strided_dispatch(const ArchConfig& cfg, uint32_t stride, uint32_t read) {
   test::ObservedModel om(cfg);
   const ResourceId b = om.dev.create_buffer("storage", 256 * 64);
@@ -94,27 +111,41 @@ const PassCost& three_draws_with_view_block(test::ObservedModel& om, uint64_t vi
 }  // namespace
 
 TEST(ArchComputeBufferReads, EachChunksColdL1MissesTheSharedBlockOnceAndL2Once) {
-  for (const char* preset : {"desktop-imr", "mali-g710-like"}) {
-    const PassCost p = strided_dispatch(arch(preset, "detailed"), 0, 256);
-    EXPECT_EQ(buffer_reads(p), 256u + 64u) << preset;
-    EXPECT_EQ(p.latency.l2_requests, 16.0) << preset;
-    EXPECT_EQ(p.latency.dram_misses, 4.0) << preset;
-    EXPECT_EQ(p.uniform_reads.blocks, 1u) << preset;
-    EXPECT_EQ(p.uniform_reads.l2_bytes, 64u) << preset;
-    EXPECT_EQ(p.uniform_reads.dram_bytes, 64u) << preset;
+  for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like"}) {
+    for (const char* fidelity : {"detailed", "fast"}) {
+      const PassCost p = strided_dispatch(arch(preset, fidelity), 0, 256);
+      EXPECT_EQ(buffer_reads(p), 256u + 64u) << preset << " " << fidelity;
+      EXPECT_EQ(p.latency.l2_requests, 16.0) << preset << " " << fidelity;
+      EXPECT_EQ(p.latency.dram_misses, 4.0) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.blocks, 1u) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.l2_bytes, 64u) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.dram_bytes, 64u) << preset << " " << fidelity;
+    }
   }
 }
 
-TEST(ArchComputeBufferReads, StridedReadsFetchALineEachWhereTheFastRuleSeesTheBytesRead) {
+TEST(ArchComputeBufferReads, StridedReadsFetchALineEachAtBothFidelities) {
   for (const char* preset : {"desktop-imr", "adreno-740-like"}) {
-    const PassCost d = strided_dispatch(arch(preset, "detailed"), 64, 4);
-    EXPECT_EQ(buffer_reads(d), 16384u + 64u) << preset;
-    EXPECT_EQ(d.latency.l2_requests, 256.0) << preset;
-    const PassCost f = strided_dispatch(arch(preset, "fast"), 64, 4);
-    EXPECT_EQ(buffer_reads(f), 1024u + 64u) << preset;
-    EXPECT_EQ(f.uniform_reads.blocks, 1u) << preset;
-    EXPECT_EQ(f.uniform_reads.l2_bytes, 64u) << preset;
-    EXPECT_EQ(f.to_json()["uniform_reads"]["dram_bytes"], 64u) << preset;
+    for (const char* fidelity : {"detailed", "fast"}) {
+      const PassCost p = strided_dispatch(arch(preset, fidelity), 64, 4);
+      EXPECT_EQ(buffer_reads(p), 16384u + 64u) << preset << " " << fidelity;
+      EXPECT_EQ(p.latency.l2_requests, 256.0) << preset << " " << fidelity;
+      EXPECT_EQ(p.latency.dram_misses, 256.0) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.blocks, 1u) << preset << " " << fidelity;
+      EXPECT_EQ(p.uniform_reads.l2_bytes, 64u) << preset << " " << fidelity;
+      EXPECT_EQ(p.to_json()["uniform_reads"]["dram_bytes"], 64u) << preset << " " << fidelity;
+    }
+  }
+}
+
+TEST(ArchComputeBufferReads, ACycleOneLineLongerThanTheL1MissesEveryReadAtBothFidelities) {
+  for (const char* preset : {"desktop-imr", "mali-g710-like", "adreno-740-like", "apple-like"}) {
+    for (const char* fidelity : {"detailed", "fast"}) {
+      const PassCost p = strided_dispatch(one_set_l1(preset, fidelity), 0, 1088);
+      EXPECT_EQ(p.latency.l2_requests, 4352.0) << preset << " " << fidelity;
+      EXPECT_EQ(buffer_reads(p), 1088u + 64u) << preset << " " << fidelity;
+      EXPECT_EQ(p.latency.dram_misses, 17.0) << preset << " " << fidelity;
+    }
   }
 }
 

@@ -694,6 +694,49 @@ TEST(Recost, DamagedBufferReadsAndTheirMetaAreRefused) {
   EXPECT_NE(m.err.find("buffer_reads is not true or false"), std::string::npos) << m.err;
 }
 
+TEST(Recost, ComputeBufferFirstLevelMissesAreRecordedAndChecked) {
+  // A fast Forward+ recording keeps, per compute pass whose buffer reads all came with an address, the
+  // chunks' first-level figures (buffer-l1/v1: addressed bytes, first-level misses, new lines, re-reference
+  // distances, conflict misses); the re-cost equals the run. A byte after the blob, or a blob whose new
+  // lines exceed its misses (a cold first level misses each new line), is refused: one line, exit 2.
+  const std::string d = tmp_dir("recost/buffer_l1");
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string ev = d + "/run.tsev";
+  ASSERT_EQ(tessera("run " + kSmall + " --workload forward-plus --arch adreno-740-like --out " + d + "/rec --record-events " + ev, d).code, 0);
+  const std::string good = slurp(ev);
+  ASSERT_EQ(tessera("recost " + ev + " --out " + d + "/same", d).code, 0);
+  EXPECT_EQ(stats(d + "/rec/stats.json"), stats(d + "/same/stats.json"));
+  size_t blobs = 0;
+  std::string after = good, impossible = good;
+  rewrite_fast_inputs(after, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (key.rfind("buffer-l1/v1 of compute/", 0) != 0) return;
+    if (blobs++ == 0) blob.push_back(0);
+  });
+  EXPECT_GE(blobs, 1u);  // light_culling at least
+  std::ofstream(d + "/after.tsev", std::ios::binary) << after;
+  expect_refused(d + "/after.tsev", d, "a byte after the buffer first-level misses");
+  Result r = tessera("recost " + d + "/after.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("bytes after the buffer first-level misses"), std::string::npos) << r.err;
+  bool changed = false;
+  rewrite_fast_inputs(impossible, [&](std::string& key, std::vector<uint8_t>& blob) {
+    if (changed || key.rfind("buffer-l1/v1 of compute/", 0) != 0) return;
+    // addressed, misses, new lines, ...: misses 0 (one byte) in place of its varint.
+    size_t p = 0;
+    while (blob.at(p) & 0x80) ++p;
+    size_t q = p + 1;
+    while (blob.at(q) & 0x80) ++q;
+    blob.erase(blob.begin() + long(p + 1), blob.begin() + long(q + 1));
+    blob.insert(blob.begin() + long(p + 1), uint8_t(0));
+    changed = true;
+  });
+  ASSERT_TRUE(changed);
+  std::ofstream(d + "/impossible.tsev", std::ios::binary) << impossible;
+  expect_refused(d + "/impossible.tsev", d, "new lines beyond the first-level misses");
+  r = tessera("recost " + d + "/impossible.tsev --out " + d + "/out", d);
+  EXPECT_NE(r.err.find("buffer first-level misses impossible"), std::string::npos) << r.err;
+}
+
 TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
   // A fast recording keeps, per pass, the fast texture L2's table (l2-table/v1: per texture and stack
   // distance its accesses; it depends only on the recorded misses, the L2 line and the textures'
