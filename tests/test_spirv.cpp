@@ -356,9 +356,9 @@ WordsDispatch words_dispatch(const ArchConfig& cfg, const ComputeShader* cs, uin
 // L1: chunk 0 touches words 0..63 = bytes 0..255 = lines 0..3, chunk 1 words 64..99 = bytes 256..399 =
 // lines 4..6: 7 L2 requests = ceil(100 x 4 / 64), all missing L2: 7 x 64 = 448 B read. The writes dirty
 // the same 7 lines, written back once each at the pass end: 448 B written (the per-byte rule said 400).
-// Fast: compute passes keep the footprint rule for reads (their chunks report no read lines there): 400 B
-// read (each byte once, the footprint is the 400-B buffer), ceil(400 / 64) = 7 requests and DRAM misses;
-// writes by their distinct lines, 7 x 64 = 448 B, as at detailed. Before,
+// Fast (session 12, compute_buffer_lines): each chunk's read lines fit its cold L1 (4 and 3 lines), so
+// it misses its distinct lines: the same 7 requests, 7 new lines, 448 B read (the footprint rule before
+// it charged each byte once, 400 B); writes by their distinct lines, 7 x 64 = 448 B, as at detailed. Before,
 // the interpreter counted no compute atomics at all (0 B). Bit-identical on 1 and 2 threads (the two
 // chunks run on two threads).
 TEST(SpirvAtomics, ComputeAtomicsOverDistinctWordsFetchALineEach) {
@@ -374,10 +374,9 @@ TEST(SpirvAtomics, ComputeAtomicsOverDistinctWordsFetchALineEach) {
         for (uint32_t g = 0; g < 100; ++g) ASSERT_EQ(r.words[g], 1u) << at << " word " << g;
         ASSERT_EQ(r.counters.buffer_bytes_read, 400u) << at;
         ASSERT_EQ(r.counters.buffer_bytes_written, 400u) << at;
-        const bool detailed = std::string(fidelity) == "detailed";
         EXPECT_EQ(r.cost.latency.l2_requests, 7.0) << at;
         EXPECT_EQ(r.cost.latency.dram_misses, 7.0) << at;
-        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], (detailed ? 448u : 400u) + 448u) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 448u + 448u) << at;
         const std::string j = r.cost.to_json().dump();
         if (first.empty()) first = j;
         else EXPECT_EQ(j, first) << at;
