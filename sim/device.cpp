@@ -475,11 +475,16 @@ void Device::draw(const DrawCommand& cmd) {
     VertexArray& vout = m.vertex_store[m.vertex_used++];
     vout.resize(size_t(max_index) + 1);
     WindowArray& win = m.window_store[m.vertex_used - 1];
+    // The vertex shaders' buffer bytes (SPIR-V loads, stores and atomics) count in the pass, without
+    // addresses: the models charge them by the per-byte/footprint rule (docs/arch-models.md, "Buffers").
+    Counters vs_buffers;
     if (inst == 0 && indices)
       tbb::parallel_invoke([&] { vertices_shaded = count_vertex_cache_misses(indices, cmd.count, max_index + 1); },
-                           [&] { shade_vertices(d, fetch, inst, vout, win); });
+                           [&] { vs_buffers = shade_vertices(d, fetch, inst, vout, win); });
     else
-      shade_vertices(d, fetch, inst, vout, win);
+      vs_buffers = shade_vertices(d, fetch, inst, vout, win);
+    c.buffer_bytes_read += vs_buffers.buffer_bytes_read;
+    c.buffer_bytes_written += vs_buffers.buffer_bytes_written;
     c.vertices_shaded = vertices_shaded;
     // Assembly, clipping, culling and setup, in parallel over chunks, concatenated in order.
     setup_primitives(d, draw_index, inst, indices, cmd.count / 3, vout, win, m.clip_store, m.tris, c);

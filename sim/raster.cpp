@@ -1,6 +1,7 @@
 // Vertex stage, clipping, culling, fixed-point triangle setup and the per-tile rasterizer with early and
 // late depth/stencil, quad shading with helper lanes, blending and MSAA.
 #include "raster.h"
+#include "vertex_stage.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -108,12 +109,25 @@ uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint
   return misses;
 }
 
-void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
-                    WindowArray& window) {
+Counters*& vertex_stage_counters() {
+  thread_local Counters* c = nullptr;
+  return c;
+}
+
+Counters shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
+                        WindowArray& window) {
   const VertexShader* vs = d.pipeline.vs;
   window.resize(out.size());
   const Viewport vp = make_viewport(d);
+  // Integer sums: the same totals whatever chunks ran on which thread in which order.
+  std::atomic<uint64_t> read_bytes{0}, written_bytes{0};
   tbb::parallel_for(tbb::blocked_range<size_t>(0, out.size(), 2048), [&](const tbb::blocked_range<size_t>& r) {
+    Counters chunk;
+    // Cleared however the chunk ends (a shader error throws).
+    struct Point {
+      explicit Point(Counters* c) { vertex_stage_counters() = c; }
+      ~Point() { vertex_stage_counters() = nullptr; }
+    } point(&chunk);
     VertexInput in;
     in.instance_index = instance;
     for (size_t v = r.begin(); v != r.end(); ++v) {
@@ -130,7 +144,13 @@ void shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t insta
       vs->run(d.res, in, out[v]);
       window[v] = to_window(out[v].clip, vp);
     }
+    read_bytes += chunk.buffer_bytes_read;
+    written_bytes += chunk.buffer_bytes_written;
   });
+  Counters c;
+  c.buffer_bytes_read = read_bytes.load();
+  c.buffer_bytes_written = written_bytes.load();
+  return c;
 }
 
 // ---- clipping and setup ----

@@ -19,6 +19,7 @@
 
 #include "spirv/module.h"
 #include "spirv/names.h"
+#include "sim/vertex_stage.h"
 
 namespace tessera::spirv {
 
@@ -777,10 +778,9 @@ class Exec {
     } else if (p[0] == kTextures || p[0] == kInputs || p[0] == kImages) {
       out[0] = p[1];
     } else {
-      // Uniform- and storage-buffer loads of fragment quads and compute chunks count 4 B per word that
-      // reached the buffer (helper lanes too: they run loads) and report its address; push constants and
-      // the draw's uniform block are fetched per draw by the models instead (vertex-stage loads are not
-      // counted yet).
+      // Uniform- and storage-buffer loads count 4 B per word that reached the buffer (helper lanes too:
+      // they run loads) and report its address (fragment quads and compute chunks; the vertex stage has
+      // no sink); push constants and the draw's uniform block are fetched per draw by the models instead.
       size_t size;
       ReadWords read;
       Counters* c = p[0] == kPush ? nullptr : buffer_counters(e);
@@ -803,8 +803,8 @@ class Exec {
       std::memcpy(e.shared + p[1], v, T(type).words * 4);
     } else {
       if (helper(e)) return;
-      // Fragment quads' and compute chunks' stores count 4 B per word that reached the buffer and report
-      // its address (vertex-stage ones are not counted yet).
+      // Stores count 4 B per word that reached the buffer and report its address (fragment quads and
+      // compute chunks; vertex-stage stores count without one).
       Counters* c = buffer_counters(e);
       size_t size;
       WrittenWords written;
@@ -816,9 +816,11 @@ class Exec {
     }
   }
 
-  // The counters a storage-buffer store or atomic counts in: the fragment quad's or the compute chunk's
-  // (vertex-stage ones are not counted yet).
-  static Counters* buffer_counters(const Env& e) { return e.quad ? e.quad->counters : e.cc ? e.cc->counters : nullptr; }
+  // The counters a buffer load, store or atomic counts in: the fragment quad's, the compute chunk's, or
+  // the vertex-stage chunk's (sim/vertex_stage.h; no sink there, so vertex-stage bytes have no address).
+  static Counters* buffer_counters(const Env& e) {
+    return e.quad ? e.quad->counters : e.cc ? e.cc->counters : vertex_stage_counters();
+  }
 
   // The 32-bit word an atomic works on; `shared_by_threads` when other workgroups (other threads) may
   // reach it, so the read-modify-write must be a real atomic one: then it is a storage-buffer word, and

@@ -63,7 +63,7 @@ find_program(TESSERA_GLSLANG glslangValidator)
 set(_spirv_dir "${CMAKE_CURRENT_BINARY_DIR}/spirv")
 set(_spirv_outputs "")
 if(TESSERA_GLSLANG)
-  foreach(_shader basic.vert quad.frag gather.frag group.comp counter.frag words.comp stores.comp load.frag)
+  foreach(_shader basic.vert quad.frag gather.frag group.comp counter.frag words.comp stores.comp load.frag vload.vert vcount.vert)
     add_custom_command(OUTPUT "${_spirv_dir}/${_shader}.spv"
                        COMMAND ${CMAKE_COMMAND} -E make_directory "${_spirv_dir}"
                        COMMAND ${TESSERA_GLSLANG} -V -o "${_spirv_dir}/${_shader}.spv" "${CMAKE_CURRENT_SOURCE_DIR}/spirv/${_shader}" > /dev/null

@@ -428,13 +428,99 @@ TEST(SpirvStores, AStoreStreamLargerThanTheL2WritesEveryLineBackOnce) {
     }
 }
 
-// One frame of the three SPIR-V passes above (the counter's atomics in a 128x64 render pass, 100 compute
-// atomics on distinct words, 4096 stores), recorded to a .tsev by a run and re-costed from it: every
+// A render pass of `vertices` vertices (vertices / 3 triangles, every position the origin: all degenerate,
+// no fragment runs) shaded by `vs` with a storage buffer of `buffer_bytes` in slot 0, on `threads` threads.
+struct VertexPass {
+  Counters counters;
+  PassCost cost;
+  uint32_t word0 = 0;  // the buffer's word 0 after the pass
+};
+VertexPass vertex_pass(const ArchConfig& cfg, const VertexShader* vs, uint32_t vertices, uint32_t buffer_bytes, int threads) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  test::ObservedModel om(cfg);
+  const ResourceId b = om.dev.create_buffer("words", buffer_bytes);
+  EXPECT_EQ(om.dev.buffer(b).base_address % 64, 0u);
+  const std::vector<glm::vec4> pos(vertices, glm::vec4(0, 0, 0, 1));
+  const ResourceId vb = om.dev.create_buffer("pos", pos.size() * 16);
+  om.dev.upload_buffer(vb, 0, pos.data(), pos.size() * 16);
+  om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
+  DrawCommand cmd = test::position_draw(vb, vertices, false, "vertices");
+  cmd.pipeline.vs = vs;
+  cmd.bindings.buffers[0] = b;
+  om.dev.draw(cmd);
+  om.dev.end_render_pass();
+  VertexPass r{om.dev.passes().back().counters, om.model->last_pass(), 0};
+  std::memcpy(&r.word0, om.dev.buffer(b).bytes.data(), 4);
+  return r;
+}
+
+// By hand: vload.vert, N = 4800 vertices, vertex v loads word v of a 4N = 19200-B line-aligned buffer:
+// 4800 x 4 = 19200 B read, nothing written, no fragment (degenerate triangles). The vertex stage reports
+// no addresses, so the footprint rule costs them: 19200 B to L2 = ceil(19200 / 64) = 300 requests, the
+// distinct bytes min(19200, footprint 19200 (the bound buffer)) = 19200, each read once: 19200 B of buffer
+// DRAM = 300 lines = ceil(4N / 64) x 64, 300 DRAM misses, at both fidelities. Before session 11 the vertex
+// stage counted nothing (0 B). Bit-identical on 1 and 2 threads (3 chunks of 2048 vertices).
+TEST(SpirvVertexStage, StorageBufferLoadsAreCountedInThePass) {
+  const std::vector<uint8_t> code = spv("vload.vert");
+  NEED_SPV(code);
+  auto vs = spirv::make_vertex_shader("t.vload", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        const VertexPass r = vertex_pass(atomics_arch(preset, fidelity), vs.get(), 4800, 19200, threads);
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        ASSERT_EQ(r.counters.buffer_bytes_read, 19200u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_written, 0u) << at;
+        ASSERT_EQ(r.counters.invocations, 0u) << at;
+        EXPECT_EQ(r.cost.latency.l2_requests, 300.0) << at;
+        EXPECT_EQ(r.cost.latency.dram_misses, 300.0) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 19200u) << at;
+        const std::string j = r.cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// By hand: vcount.vert, N = 4800 vertices each atomicAdd(1) on word 0 of a 64-B buffer: the word ends at
+// 4800 (on 2 threads too: the chunks' adds are atomic), 4 B read and 4 B written per vertex = 19200 B of
+// each. Without addresses: reads by the footprint rule, 19200 B to L2 = 300 requests, distinct
+// min(19200, 64) = 64 B, re-reads held (64 B fit any share): 64 B from DRAM, 1 DRAM miss; writes by the
+// per-byte rule, 19200 B. Buffer DRAM 64 + 19200 = 19264 B at both fidelities (a fragment or compute
+// atomic's write would be one dirty line, 64 B: the vertex stage has no sink for the address yet).
+TEST(SpirvVertexStage, AtomicsOnOneCounterCountAReadAndAWriteEach) {
+  const std::vector<uint8_t> code = spv("vcount.vert");
+  NEED_SPV(code);
+  auto vs = spirv::make_vertex_shader("t.vcount", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        const VertexPass r = vertex_pass(atomics_arch(preset, fidelity), vs.get(), 4800, 64, threads);
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        ASSERT_EQ(r.word0, 4800u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_read, 19200u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_written, 19200u) << at;
+        EXPECT_EQ(r.cost.latency.l2_requests, 300.0) << at;
+        EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 19264u) << at;
+        const std::string j = r.cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// One frame of the four SPIR-V passes above (the counter's atomics in a 128x64 render pass, 100 compute
+// atomics on distinct words, 4096 stores, a render pass whose two draws' vertex shaders load 4800 words and
+// add 4800 times to one), recorded to a .tsev by a run and re-costed from it: every
 // pass's cost equals the run's exactly, at the detailed fidelity (the recorded read and write addresses
 // replayed), at the fast one from the recorded fast inputs (the written lines under their own key), and at
 // the fast one from the replayed tile ops (a recording with no fast inputs).
 std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::string& tsev, bool record, bool fast_inputs,
-                                           const FragmentShader* fs, const ComputeShader* words, const ComputeShader* stores) {
+                                           const FragmentShader* fs, const ComputeShader* words, const ComputeShader* stores,
+                                           const VertexShader* vload, const VertexShader* vcount) {
   std::vector<std::string> out;
   std::unique_ptr<ArchModel> model = make_arch_model(cfg);
   if (record) {
@@ -468,6 +554,20 @@ std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::str
     d.groups = {64, 1, 1};
     d.rw_buffers[0] = st;
     dev.dispatch("stores", d);
+    const std::vector<glm::vec4> origin(4800, glm::vec4(0, 0, 0, 1));
+    const ResourceId ob = dev.create_buffer("origin", origin.size() * 16), lw = dev.create_buffer("loaded", 19200),
+                     one = dev.create_buffer("one", 64);
+    dev.upload_buffer(ob, 0, origin.data(), origin.size() * 16);
+    dev.begin_render_pass(test::colour_pass(dev, 64, 64, StoreOp::DontCare));
+    DrawCommand vd = test::position_draw(ob, 4800, false, "vload");
+    vd.pipeline.vs = vload;
+    vd.bindings.buffers[0] = lw;
+    dev.draw(vd);
+    vd.pipeline.vs = vcount;
+    vd.bindings.buffers[0] = one;
+    vd.label = "vcount";
+    dev.draw(vd);
+    dev.end_render_pass();
     rec.end_frame(0, nlohmann::json::object());
     rec.write(tsev, nlohmann::json::object());
     dev.set_observer(nullptr);
@@ -487,18 +587,25 @@ std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::str
 }
 
 TEST(SpirvRecost, AtomicsAndStoresReCostToTheRunsFigures) {
-  const std::vector<uint8_t> fc = spv("counter.frag"), wc = spv("words.comp"), sc = spv("stores.comp");
+  const std::vector<uint8_t> fc = spv("counter.frag"), wc = spv("words.comp"), sc = spv("stores.comp"),
+                             lc = spv("vload.vert"), cc = spv("vcount.vert");
   NEED_SPV(fc);
   NEED_SPV(wc);
   NEED_SPV(sc);
+  NEED_SPV(lc);
+  NEED_SPV(cc);
   const char* layout = R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})";
   // A re-cost finds the recorded draws' and dispatches' shaders by name: registered for the process (so
   // never freed), under names of this test's own.
   static const FragmentShader* fs = spirv::make_fragment_shader("t.recost.counter", "main", layout, fc).release();
   static const ComputeShader* words = spirv::make_compute_shader("t.recost.words", "main", layout, wc).release();
   static const ComputeShader* stores = spirv::make_compute_shader("t.recost.stores", "main", layout, sc).release();
+  static const VertexShader* vload = spirv::make_vertex_shader("t.recost.vload", "main", layout, lc).release();
+  static const VertexShader* vcount = spirv::make_vertex_shader("t.recost.vcount", "main", layout, cc).release();
   if (!find_vertex_shader(test::kPositionVS.name())) register_shader(&test::kPositionVS);
-  if (!find_fragment_shader(fs->name())) register_shader(fs), register_shader(words), register_shader(stores);
+  if (!find_fragment_shader(test::kWhiteFS.name())) register_shader(&test::kWhiteFS);  // the vertex pass's draws
+  if (!find_fragment_shader(fs->name()))
+    register_shader(fs), register_shader(words), register_shader(stores), register_shader(vload), register_shader(vcount);
   const std::string dir = std::string(TESSERA_TEST_TMP) + "/spirv_recost";
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
@@ -508,12 +615,18 @@ TEST(SpirvRecost, AtomicsAndStoresReCostToTheRunsFigures) {
       const std::string at = std::string(preset) + " " + fidelity;
       const std::string tsev = dir + "/" + preset + "_" + fidelity + ".tsev";
       const bool fast = std::string(fidelity) == "fast";
-      const std::vector<std::string> live = spirv_frame_costs(cfg, tsev, true, fast, fs, words, stores);
-      ASSERT_EQ(live.size(), 3u) << at;
+      const std::vector<std::string> live = spirv_frame_costs(cfg, tsev, true, fast, fs, words, stores, vload, vcount);
+      ASSERT_EQ(live.size(), 4u) << at;
       // The stores' 16384 B are 256 distinct lines, written back once each (the L2 holds them all).
       EXPECT_EQ(nlohmann::json::parse(live[2])["dram_bytes"]["buffer"].get<uint64_t>(), 16384u) << at;
-      EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, fast, fs, words, stores), live) << at;
-      if (fast) EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, false, fs, words, stores), live) << at << " (tile ops)";
+      // The vertex pass (no addresses: the footprint rule): 19200 B loaded + 19200 B of atomics' reads =
+      // 38400 B to L2; the footprint is the two bound buffers, 19200 + 64 = 19264 B, which fits the
+      // buffers' L2 share, so each distinct byte misses once: 19264 B read; the atomics' 19200 B written
+      // byte for byte: 19264 + 19200 = 38464 B of buffer DRAM.
+      EXPECT_EQ(nlohmann::json::parse(live[3])["dram_bytes"]["buffer"].get<uint64_t>(), 38464u) << at;
+      EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, fast, fs, words, stores, vload, vcount), live) << at;
+      if (fast)
+        EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, false, fs, words, stores, vload, vcount), live) << at << " (tile ops)";
     }
 }
 #else
