@@ -360,9 +360,13 @@ TEST_F(VulkanCapture, ScissorD16Bgra8InstanceIndexTransfersAndFragmentStores) {
   const nlohmann::json& p = o.stats.at("passes").at(0);
   EXPECT_EQ(p.at("primitives_in").get<uint64_t>(), 2u * 5u + 2u * 2u + 1u);
   // The counted fragments' buffer traffic: each stores one word and runs one atomicAdd (4 bytes read,
-  // 4 written); no helper lane adds any.
-  EXPECT_EQ(p.at("buffer_bytes_written").get<uint64_t>(), uint64_t(centres) * (4u + 4u));
-  EXPECT_EQ(p.at("buffer_bytes_read").get<uint64_t>(), uint64_t(centres) * 4u);
+  // 4 written); no helper lane adds any. Since session 11 (vtx11) the vertex stage's atomicMax counts too,
+  // 4 B read and 4 B written per vertex invocation: Tessera shades vertices 0 .. first + count - 1 of each
+  // draw once per instance (passes.cpp's draws: first 0, 0, 6, 12, 18, 24 x 2 instances, 30; count 6 but
+  // 3 for the last): 6 + 6 + 12 + 18 + 24 + 2 x 30 + 33 = 159 invocations, 636 B of each.
+  const uint64_t vertex_invocations = 6 + 6 + 12 + 18 + 24 + 2 * 30 + 33;
+  EXPECT_EQ(p.at("buffer_bytes_written").get<uint64_t>(), uint64_t(centres) * (4u + 4u) + vertex_invocations * 4u);
+  EXPECT_EQ(p.at("buffer_bytes_read").get<uint64_t>(), uint64_t(centres) * 4u + vertex_invocations * 4u);
   // Depth: D16 is 2 bytes per pixel in the attachment list.
   EXPECT_EQ(p.at("attachments").at(1).at("format").get<std::string>(), "D16");
   EXPECT_EQ(p.at("attachments").at(0).at("format").get<std::string>(), "BGRA8");
