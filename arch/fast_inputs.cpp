@@ -364,6 +364,23 @@ std::vector<uint64_t> decode_written_lines(Blob blob, uint64_t& addressed_bytes,
   return out;
 }
 
+std::string fast_vertex_reads_key(const std::string& fast_key) { return "vertex-reads/v1 of " + fast_key; }
+
+std::vector<uint8_t> encode_vertex_reads(uint64_t addressed_bytes, uint64_t l1_misses, uint64_t distinct_lines) {
+  std::vector<uint8_t> b;
+  varint(b, addressed_bytes), varint(b, l1_misses), varint(b, distinct_lines);
+  return b;
+}
+
+void decode_vertex_reads(Blob blob, uint64_t& addressed_bytes, uint64_t& l1_misses, uint64_t& distinct_lines,
+                         const std::string& where) {
+  Reader in{blob.data(), blob.data() + blob.size(), where};
+  addressed_bytes = in.v(), l1_misses = in.v(), distinct_lines = in.v();
+  if (addressed_bytes == 0 || l1_misses == 0 || distinct_lines > l1_misses)
+    in.fail("vertex-stage buffer reads impossible in fast inputs");
+  if (in.p != in.end) in.fail("bytes after the vertex-stage buffer reads");
+}
+
 std::string fast_targets_key(const std::string& fast_key) { return "targets/v1 of " + fast_key; }
 
 std::vector<uint8_t> encode_targets(uint64_t attachments, const std::vector<TargetGroupRef>& groups) {

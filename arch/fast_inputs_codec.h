@@ -74,6 +74,16 @@ std::vector<uint8_t> encode_written_lines(uint64_t addressed_bytes, const std::v
 // Throws InputError naming `where` unless the lines ascend strictly and fill the blob.
 std::vector<uint64_t> decode_written_lines(Blob blob, uint64_t& addressed_bytes, const std::string& where);
 
+// A render pass's vertex-stage buffer reads (sim/vertex_stage.h), all with addresses: under "vertex-reads/v1
+// of" the pass's fast key, their bytes, the misses of their lines through a cold first level and their
+// distinct lines no shaded quad of the pass reads (texture lines). A pass without such reads has no blob.
+std::string fast_vertex_reads_key(const std::string& fast_key);
+std::vector<uint8_t> encode_vertex_reads(uint64_t addressed_bytes, uint64_t l1_misses, uint64_t distinct_lines);
+// Throws InputError naming `where` unless bytes and misses are above 0, distinct <= misses and the three
+// fill the blob.
+void decode_vertex_reads(Blob blob, uint64_t& addressed_bytes, uint64_t& l1_misses, uint64_t& distinct_lines,
+                         const std::string& where);
+
 // A pass with several subpasses (IMR and sysmem render targets, subpass_target_fragments): per group of
 // attachments written by the same subpasses (in the order of their first attachment), the cost tiles of
 // those subpasses' fragments and the blocks a later subpass touches again (crossing_blocks, empty when one

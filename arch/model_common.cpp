@@ -11,6 +11,7 @@
 #include <span>
 
 #include "fast_inputs_codec.h"
+#include "sim/vertex_stage.h"
 #include "model_parts.h"
 #include "sim/big_alloc.h"
 #include "sim/common.h"
@@ -911,6 +912,8 @@ std::vector<PassAttachment> ObservingModel::desc_attachments(const RenderPassDes
 }
 
 void ObservingModel::reset_raster_tiles() {
+  if (vertex_sink_) vertex_sink_->reset();
+  vertex_sink_used_ = false;
   for (auto& t : raster_tiles_) {
     if (!t) continue;
     if (t->texture) t->texture->reset();
@@ -930,6 +933,19 @@ void ObservingModel::on_primitives(const uint32_t* draw, const uint32_t* primiti
 TexelSink* ObservingModel::texel_sink(uint32_t tile_index) {
   if (fast_blob_) return nullptr;  // costed from recorded fast inputs
   std::lock_guard<std::mutex> lock(tiles_mutex_);
+  if (tile_index == kVertexSinkIndex) {
+    // The vertex stage's buffer accesses, draw after draw (serial): its lines as a compute chunk's.
+    if (compute_pass_) return nullptr;
+    if (!vertex_sink_) {
+      const uint32_t line = uint32_t(cfg_.i("cache.texture_line_bytes"));
+      vertex_sink_ = std::make_unique<TileTextureFootprint>(uint64_t(cfg_.i("cache.texture_bytes")), line,
+                                                            uint32_t(cfg_.i("cache.texture_ways")));
+      vertex_sink_->wants_buffer_reads = vertex_sink_->wants_buffer_writes = true;
+      vertex_sink_->buffer_line_shift = vertex_sink_->buffer_writes.shift = std::countr_zero(std::bit_floor(line));
+    }
+    vertex_sink_used_ = true;
+    return vertex_sink_.get();
+  }
   if (!compute_pass_) {
     // A render pass's raster tile: its quads and their reads.
     if (quad_sinks_.size() <= tile_index) quad_sinks_.resize(tile_index + 1), quad_sink_used_.resize(tile_index + 1, 0);
@@ -2207,15 +2223,18 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
       return out;
     }
   }
-  if (frag && !frag->empty() && detailed_ && !fast_blob_) {
+  const VertexReads vertex = compute_pass_ ? VertexReads{} : vertex_reads();
+  if (((frag && !frag->empty()) || vertex.addressed) && detailed_ && !fast_blob_) {
     // Detailed: when every buffer byte the pass read came with an address, each cost tile's reads of
     // the quads that ran go through an L1 LRU (cache.texture_bytes), in submission order per raster
-    // tile, raster tiles in order; the misses, in cost-tile order, go to L2 (cost_buffers).
-    uint64_t addressed = 0;
+    // tile, raster tiles in order; the misses, in cost-tile order, go to L2 (cost_buffers). The vertex
+    // stage's lines (draws in order) go first, through a cold L1 of their own, as a compute chunk's.
+    uint64_t addressed = vertex.addressed;
     for (size_t i = 0; i < quad_sinks_.size(); ++i)
       if (quad_sink_used_[i]) addressed += quad_sinks_[i]->buffer_lines().buffer_addressed_bytes;
     if (addressed == c.buffer_bytes_read) {
-      std::vector<std::vector<uint64_t>> tile_lines(grid_.tiles());
+      std::vector<std::vector<uint64_t>> tile_lines(grid_.tiles() + 1);
+      if (vertex.addressed) tile_lines[0] = vertex_sink_->buffer_lines;
       for (size_t i = 0; i < quad_sinks_.size(); ++i) {
         if (!quad_sink_used_[i]) continue;
         const QuadStreamSink& s = *quad_sinks_[i];
@@ -2224,7 +2243,7 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
           const QuadRec& q = s.quads[r.quad];
           if (q.x >= grid_.width || q.y >= grid_.height) continue;
           if (!q.shaded()) continue;
-          std::vector<uint64_t>& to = tile_lines[grid_.tile_of(q.x, q.y)];
+          std::vector<uint64_t>& to = tile_lines[1 + grid_.tile_of(q.x, q.y)];
           to.insert(to.end(), b.buffer_line.begin() + r.begin, b.buffer_line.begin() + r.end);
         }
       }
@@ -2232,13 +2251,16 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
       return out;
     }
   }
-  if (frag && !frag->empty() && !detailed_) {
+  if (((frag && !frag->empty()) || vertex.addressed) && !detailed_) {
     // Fast, when every buffer byte the pass read came with an address: per cost tile the first-level
     // misses of add_buffer_lines (fragments.cpp: a set's distinct lines while they fit its ways, else by
     // the set-conflict term of each access's stack distance), and the pass's distinct lines; L2 in
-    // cost_buffers.
-    uint64_t addressed = 0, misses = 0, lines = 0;
-    for (const FragTile& f : *frag) addressed += f.buffer_addressed_bytes, misses += f.buffer_l1_misses, lines += f.buffer_new_lines;
+    // cost_buffers. The vertex stage's misses (its cold L1, as detailed) add to them, and its lines no
+    // shaded quad reads to the distinct ones (each a first read in the pass; one a quad reads too is
+    // that quad's tile's first read already, and a hit after the vertex stage's miss at detailed).
+    uint64_t addressed = vertex.addressed, misses = vertex.l1_misses, lines = vertex.distinct;
+    if (frag)
+      for (const FragTile& f : *frag) addressed += f.buffer_addressed_bytes, misses += f.buffer_l1_misses, lines += f.buffer_new_lines;
     if (addressed == c.buffer_bytes_read) {
       const double l1_line = double(cfg_.i("cache.texture_line_bytes"));
       out.by_lines = true;
@@ -2266,6 +2288,42 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
   return out;
 }
 
+ObservingModel::VertexReads ObservingModel::vertex_reads() const {
+  VertexReads v;
+  const bool replay = fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Replay;
+  if (fast_blob_) {
+    if (const FastInputs::Blob* b = fast_inputs_->find(fast_pass_, fast_vertex_reads_key(fast_key_)))
+      decode_vertex_reads(*b, v.addressed, v.l1_misses, v.distinct, fast_where());
+    return v;
+  }
+  if (!vertex_sink_used_ || !vertex_sink_->buffer_addressed_bytes) return v;
+  const std::vector<uint64_t>& lines = vertex_sink_->buffer_lines;
+  v.addressed = vertex_sink_->buffer_addressed_bytes;
+  SetAssocCache l1(uint64_t(cfg_.i("cache.texture_bytes")), uint32_t(cfg_.i("cache.texture_line_bytes")),
+                   uint32_t(cfg_.i("cache.texture_ways")));
+  for (uint64_t l : lines) v.l1_misses += !l1.access_line(l);
+  std::vector<uint64_t> d = lines;
+  std::sort(d.begin(), d.end());
+  d.erase(std::unique(d.begin(), d.end()), d.end());
+  // The lines no shaded quad of the pass reads (the quads' are the fragments' first reads already).
+  std::vector<uint64_t> quad_lines;
+  for (size_t i = 0; i < quad_sinks_.size(); ++i) {
+    if (!quad_sink_used_[i]) continue;
+    const QuadStreamSink& s = *quad_sinks_[i];
+    const QuadBufferLines& b = s.buffer_lines();
+    for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
+      const QuadRec& q = s.quads[r.quad];
+      if (q.x >= grid_.width || q.y >= grid_.height || !q.shaded()) continue;
+      quad_lines.insert(quad_lines.end(), b.buffer_line.begin() + r.begin, b.buffer_line.begin() + r.end);
+    }
+  }
+  std::sort(quad_lines.begin(), quad_lines.end());
+  for (uint64_t l : d) v.distinct += !std::binary_search(quad_lines.begin(), quad_lines.end(), l);
+  if (!replay && fast_inputs_ && !detailed_)
+    fast_inputs_->put(fast_pass_, fast_vertex_reads_key(fast_key_), encode_vertex_reads(v.addressed, v.l1_misses, v.distinct));
+  return v;
+}
+
 void ObservingModel::buffer_write_demand(const PassRecord& r, BufferDemand& out) const {
   const uint64_t written = r.counters.buffer_bytes_written;
   out.unaddressed_written = double(written);
@@ -2285,6 +2343,12 @@ void ObservingModel::buffer_write_demand(const PassRecord& r, BufferDemand& out)
         lines.insert(lines.end(), t->texture->buffer_writes.lines.begin(), t->texture->buffer_writes.lines.end());
       }
   } else {
+    // The vertex stage's first (its draws run their vertices before their fragments).
+    if (vertex_sink_used_) {
+      const BufferWriteLines& w = vertex_sink_->buffer_writes;
+      addressed += w.addressed_bytes;
+      lines.insert(lines.end(), w.lines.begin(), w.lines.end());
+    }
     for (size_t i = 0; i < quad_sinks_.size(); ++i)
       if (quad_sink_used_[i]) {
         const BufferWriteLines& w = quad_sinks_[i]->buffer_writes;

@@ -584,6 +584,17 @@ class ObservingModel : public ArchModel {
   CostGrid grid_;
   std::vector<std::unique_ptr<QuadStreamSink>> quad_sinks_;
   std::vector<uint8_t> quad_sink_used_;
+  // Render passes: the vertex stage's buffer reads and writes with their addresses (Device::draw at
+  // kVertexSinkIndex, sim/vertex_stage.h), draws in order; both fidelities.
+  std::unique_ptr<TileTexture> vertex_sink_;
+  bool vertex_sink_used_ = false;
+  // Those reads' bytes, the misses of their lines through a cold first level (the texture cache's
+  // geometry) and their distinct lines that no shaded quad of the pass reads; from the sink or, at a
+  // fast re-cost, the recorded fast inputs.
+  struct VertexReads {
+    uint64_t addressed = 0, l1_misses = 0, distinct = 0;
+  };
+  VertexReads vertex_reads() const;
   BufferLineShare* buffer_share_ = nullptr;  // the run's shared buffer-line lists, if any
   std::vector<TextureMisses> domain_textures_;  // this render pass's cache domains, in order
   std::vector<uint32_t> buffer_reuse_lines_;     // fast, addressed buffer reads (FragmentResult)

@@ -25,6 +25,7 @@
 #include "raster.h"
 #include "scene.h"
 #include "traces/commands.h"
+#include "vertex_stage.h"
 
 namespace tessera {
 
@@ -475,14 +476,18 @@ void Device::draw(const DrawCommand& cmd) {
     VertexArray& vout = m.vertex_store[m.vertex_used++];
     vout.resize(size_t(max_index) + 1);
     WindowArray& win = m.window_store[m.vertex_used - 1];
-    // The vertex shaders' buffer bytes (SPIR-V loads, stores and atomics) count in the pass, without
-    // addresses: the models charge them by the per-byte/footprint rule (docs/arch-models.md, "Buffers").
+    // The vertex shaders' buffer bytes (SPIR-V loads, stores and atomics) count in the pass, and their
+    // addresses go to the observer's vertex-stage sink in vertex order (docs/arch-models.md, "Buffers").
     Counters vs_buffers;
+    VertexBufferLog vs_log;
+    VertexBufferLog* log = observer_ ? &vs_log : nullptr;
     if (inst == 0 && indices)
       tbb::parallel_invoke([&] { vertices_shaded = count_vertex_cache_misses(indices, cmd.count, max_index + 1); },
-                           [&] { vs_buffers = shade_vertices(d, fetch, inst, vout, win); });
+                           [&] { vs_buffers = shade_vertices(d, fetch, inst, vout, win, log); });
     else
-      vs_buffers = shade_vertices(d, fetch, inst, vout, win);
+      vs_buffers = shade_vertices(d, fetch, inst, vout, win, log);
+    if (!vs_log.empty())
+      if (TexelSink* s = observer_->texel_sink(kVertexSinkIndex)) vs_log.replay(*s);
     c.buffer_bytes_read += vs_buffers.buffer_bytes_read;
     c.buffer_bytes_written += vs_buffers.buffer_bytes_written;
     c.vertices_shaded = vertices_shaded;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "device.h"
+#include "vertex_stage.h"
 
 namespace tessera {
 
@@ -23,8 +24,8 @@ class ObserverFanOut final : public PipelineObserver {
   TexelSink* texel_sink(uint32_t tile) override {
     // One composite sink per raster tile (or compute chunk) index; an index is worked on by one thread
     // at a time, and the slots are made up front so no container grows while tiles run in parallel.
-    // The device keeps indices below kMaxTexelSinks; a larger one would get no sink rather than a
-    // shared one.
+    // The device keeps indices below kMaxTexelSinks, and the vertex stage's at kVertexSinkIndex; a
+    // larger one would get no sink rather than a shared one.
     if (tile >= kMaxTiles) return nullptr;
     // Made on the first call (3 MB of slots: a fifth of a small fast recost, which never asks for one).
     std::call_once(sinks_made_, [this] { sinks_ = std::make_unique<Sinks[]>(kMaxTiles); });
@@ -54,7 +55,7 @@ class ObserverFanOut final : public PipelineObserver {
   }
 
  private:
-  static constexpr uint32_t kMaxTiles = Device::kMaxTexelSinks;
+  static constexpr uint32_t kMaxTiles = kTexelSinkSlots;
   struct Sinks final : TexelSink {
     std::vector<TexelSink*> sinks;
     void on_texels(const uint64_t* addresses, uint32_t count, uint32_t texel_bytes) override {

@@ -11,6 +11,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <mutex>
 #include <optional>
 
 #if defined(__SSE4_1__)
@@ -114,20 +115,30 @@ Counters*& vertex_stage_counters() {
   return c;
 }
 
+TexelSink*& vertex_stage_sink() {
+  thread_local TexelSink* s = nullptr;
+  return s;
+}
+
 Counters shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
-                        WindowArray& window) {
+                        WindowArray& window, VertexBufferLog* log) {
   const VertexShader* vs = d.pipeline.vs;
   window.resize(out.size());
   const Viewport vp = make_viewport(d);
   // Integer sums: the same totals whatever chunks ran on which thread in which order.
   std::atomic<uint64_t> read_bytes{0}, written_bytes{0};
+  // Each chunk's addresses, by its first vertex: concatenated in vertex order after the loop (the chunks
+  // a partitioner makes differ with the thread count; the concatenation does not).
+  std::mutex logs_mutex;
+  std::vector<std::pair<size_t, VertexBufferLog>> logs;
   tbb::parallel_for(tbb::blocked_range<size_t>(0, out.size(), 2048), [&](const tbb::blocked_range<size_t>& r) {
     Counters chunk;
+    VertexBufferLog chunk_log;
     // Cleared however the chunk ends (a shader error throws).
     struct Point {
-      explicit Point(Counters* c) { vertex_stage_counters() = c; }
-      ~Point() { vertex_stage_counters() = nullptr; }
-    } point(&chunk);
+      Point(Counters* c, TexelSink* s) { vertex_stage_counters() = c, vertex_stage_sink() = s; }
+      ~Point() { vertex_stage_counters() = nullptr, vertex_stage_sink() = nullptr; }
+    } point(&chunk, log ? &chunk_log : nullptr);
     VertexInput in;
     in.instance_index = instance;
     for (size_t v = r.begin(); v != r.end(); ++v) {
@@ -146,7 +157,15 @@ Counters shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t i
     }
     read_bytes += chunk.buffer_bytes_read;
     written_bytes += chunk.buffer_bytes_written;
+    if (!chunk_log.empty()) {
+      std::lock_guard<std::mutex> lock(logs_mutex);
+      logs.emplace_back(r.begin(), std::move(chunk_log));
+    }
   });
+  if (log) {
+    std::sort(logs.begin(), logs.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [first, l] : logs) log->append(l);
+  }
   Counters c;
   c.buffer_bytes_read = read_bytes.load();
   c.buffer_bytes_written = written_bytes.load();

@@ -112,9 +112,11 @@ const uint8_t (*sample_positions(uint32_t samples))[2];
 
 uint64_t count_vertex_cache_misses(const uint32_t* indices, uint32_t count, uint32_t vertex_count,
                                    uint32_t entries = kVertexCacheEntries);
-// Returns the buffer bytes the vertex shaders read and wrote (vertex_stage.h), summed over chunks.
+// Returns the buffer bytes the vertex shaders read and wrote (vertex_stage.h), summed over chunks; with
+// `log`, their addresses are appended to it in vertex order (struct VertexBufferLog, vertex_stage.h).
+struct VertexBufferLog;
 Counters shade_vertices(const DrawState& d, const FetchSource* fetch, uint32_t instance, VertexArray& out,
-                        WindowArray& window);
+                        WindowArray& window, VertexBufferLog* log = nullptr);
 // `instance`: the instance these triangles belong to (SetupTriangle::draw_primitive).
 void setup_primitives(const DrawState& d, uint32_t draw_index, uint32_t instance, const uint32_t* indices, uint32_t triangles,
                       const VertexArray& vertices, const WindowArray& window,

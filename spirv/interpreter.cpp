@@ -779,13 +779,13 @@ class Exec {
       out[0] = p[1];
     } else {
       // Uniform- and storage-buffer loads count 4 B per word that reached the buffer (helper lanes too:
-      // they run loads) and report its address (fragment quads and compute chunks; the vertex stage has
-      // no sink); push constants and the draw's uniform block are fetched per draw by the models instead.
+      // they run loads) and report its address (fragment quads, compute chunks and, through its log, the
+      // vertex stage); push constants and the draw's uniform block are fetched per draw by the models instead.
       size_t size;
       ReadWords read;
       Counters* c = p[0] == kPush ? nullptr : buffer_counters(e);
       const uint8_t* b = space_bytes(p[0], e, size, &read.base_address);
-      if (c) read.sink = buffer_sink(e.sampling);
+      if (c) read.sink = read_sink(e);
       load_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, out, read);
       read.flush();
       if (c) c->buffer_bytes_read += 4 * read.words;
@@ -803,13 +803,12 @@ class Exec {
       std::memcpy(e.shared + p[1], v, T(type).words * 4);
     } else {
       if (helper(e)) return;
-      // Stores count 4 B per word that reached the buffer and report its address (fragment quads and
-      // compute chunks; vertex-stage stores count without one).
+      // Stores count 4 B per word that reached the buffer and report its address (any stage).
       Counters* c = buffer_counters(e);
       size_t size;
       WrittenWords written;
       uint8_t* b = space_bytes_rw(p[0], e, size, &written.base_address);
-      if (c) written.sink = buffer_write_sink(e.sampling);
+      if (c) written.sink = write_sink(e);
       store_buffer(type, b, size, p[1], p[2] >> 1, p[2] & 1, v, written);
       written.flush();
       if (c) c->buffer_bytes_written += 4 * written.words;
@@ -817,9 +816,21 @@ class Exec {
   }
 
   // The counters a buffer load, store or atomic counts in: the fragment quad's, the compute chunk's, or
-  // the vertex-stage chunk's (sim/vertex_stage.h; no sink there, so vertex-stage bytes have no address).
+  // the vertex-stage chunk's (sim/vertex_stage.h).
   static Counters* buffer_counters(const Env& e) {
     return e.quad ? e.quad->counters : e.cc ? e.cc->counters : vertex_stage_counters();
+  }
+  // The sink a buffer read or write reports its address to: the quad's or chunk's sampling context's, or
+  // the vertex-stage chunk's log (the vertex Env has no sampling context), or null when it does not ask.
+  static TexelSink* read_sink(const Env& e) {
+    if (e.quad || e.cc) return buffer_sink(e.sampling);
+    TexelSink* s = vertex_stage_sink();
+    return s && s->wants_buffer_reads ? s : nullptr;
+  }
+  static TexelSink* write_sink(const Env& e) {
+    if (e.quad || e.cc) return buffer_write_sink(e.sampling);
+    TexelSink* s = vertex_stage_sink();
+    return s && s->wants_buffer_writes ? s : nullptr;
   }
 
   // The 32-bit word an atomic works on; `shared_by_threads` when other workgroups (other threads) may
@@ -847,12 +858,12 @@ class Exec {
     if (!c) return;
     if (in.op != SpvOpAtomicStore) {
       c->buffer_bytes_read += 4;
-      if (TexelSink* s = buffer_sink(e.sampling)) s->on_buffer_reads(&address, 1, 4);
+      if (TexelSink* s = read_sink(e)) s->on_buffer_reads(&address, 1, 4);
     }
     if (in.op != SpvOpAtomicLoad) {
       // The write half of the read-modify-write: the same word, dirtying its line.
       c->buffer_bytes_written += 4;
-      if (TexelSink* s = buffer_write_sink(e.sampling)) s->on_buffer_writes(&address, 1, 4);
+      if (TexelSink* s = write_sink(e)) s->on_buffer_writes(&address, 1, 4);
     }
   }
 

@@ -456,10 +456,13 @@ VertexPass vertex_pass(const ArchConfig& cfg, const VertexShader* vs, uint32_t v
 
 // By hand: vload.vert, N = 4800 vertices, vertex v loads word v of a 4N = 19200-B line-aligned buffer:
 // 4800 x 4 = 19200 B read, nothing written, no fragment (degenerate triangles). The vertex stage reports
-// no addresses, so the footprint rule costs them: 19200 B to L2 = ceil(19200 / 64) = 300 requests, the
-// distinct bytes min(19200, footprint 19200 (the bound buffer)) = 19200, each read once: 19200 B of buffer
-// DRAM = 300 lines = ceil(4N / 64) x 64, 300 DRAM misses, at both fidelities. Before session 11 the vertex
-// stage counted nothing (0 B). Bit-identical on 1 and 2 threads (3 chunks of 2048 vertices).
+// each word's address (session 12), so its lines are costed: the 4800 words are 19200 / 64 = 300 lines in
+// order, each read by 16 consecutive vertices: the vertex stage's cold L1 misses each once (300 L2
+// requests; no line comes back), L2 misses each once: 300 DRAM misses, 300 x 64 = 19200 B of buffer DRAM,
+// at both fidelities (fast: 300 first-level misses, 300 distinct lines, none re-read). The same figures
+// as session 11's footprint rule (19200 B read once each), which this stream cannot tell apart. Before
+// session 11 the vertex stage counted nothing (0 B). Bit-identical on 1 and 2 threads (the vertex chunks
+// differ with the threads; their lines, concatenated in vertex order, do not).
 TEST(SpirvVertexStage, StorageBufferLoadsAreCountedInThePass) {
   const std::vector<uint8_t> code = spv("vload.vert");
   NEED_SPV(code);
@@ -485,10 +488,11 @@ TEST(SpirvVertexStage, StorageBufferLoadsAreCountedInThePass) {
 
 // By hand: vcount.vert, N = 4800 vertices each atomicAdd(1) on word 0 of a 64-B buffer: the word ends at
 // 4800 (on 2 threads too: the chunks' adds are atomic), 4 B read and 4 B written per vertex = 19200 B of
-// each. Without addresses: reads by the footprint rule, 19200 B to L2 = 300 requests, distinct
-// min(19200, 64) = 64 B, re-reads held (64 B fit any share): 64 B from DRAM, 1 DRAM miss; writes by the
-// per-byte rule, 19200 B. Buffer DRAM 64 + 19200 = 19264 B at both fidelities (a fragment or compute
-// atomic's write would be one dirty line, 64 B: the vertex stage has no sink for the address yet).
+// each. With the addresses (session 12) every access is in line 0: the reads' lines are that one line
+// (a line equal to the previous one is left out), so the vertex stage's L1 misses it once: 1 L2 request,
+// 1 DRAM miss, 64 B read; the 4800 write halves dirty that one L2 line, written back once at the pass
+// end: 64 B. Buffer DRAM 64 + 64 = 128 B at both fidelities (session 11, without addresses: 300 requests
+// and 64 + 19200 = 19264 B, the per-byte write rule).
 TEST(SpirvVertexStage, AtomicsOnOneCounterCountAReadAndAWriteEach) {
   const std::vector<uint8_t> code = spv("vcount.vert");
   NEED_SPV(code);
@@ -502,10 +506,67 @@ TEST(SpirvVertexStage, AtomicsOnOneCounterCountAReadAndAWriteEach) {
         ASSERT_EQ(r.word0, 4800u) << at;
         ASSERT_EQ(r.counters.buffer_bytes_read, 19200u) << at;
         ASSERT_EQ(r.counters.buffer_bytes_written, 19200u) << at;
-        EXPECT_EQ(r.cost.latency.l2_requests, 300.0) << at;
+        EXPECT_EQ(r.cost.latency.l2_requests, 1.0) << at;
         EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << at;
-        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 19264u) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 64u) << at;
         const std::string j = r.cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// By hand: one 256 x 128 render pass of two draws, vload.vert over 4800 origin vertices (4800 words of a
+// 19200-B buffer, no fragment) and counter.frag's full-screen triangle (32768 atomicAdds on word 5 of a
+// 4096-B buffer). Read: 19200 + 131072 = 150272 B, written 131072 B; every byte with an address, so the
+// whole pass is costed by lines (session 11 charged all of it by the footprint and per-byte rules, as a
+// vertex-stage byte had none). Detailed, desktop-imr: the vertex stage's cold L1 misses the 300 lines of
+// the loaded buffer once each, each of the 32 cost tiles misses the counter's line once: 300 + 32 = 332
+// L2 requests; L2 misses the 301 distinct lines once each (19264 B, far inside the share): 301 DRAM
+// misses, 301 x 64 = 19264 B read; the counter's one dirty line written back once: 64 B. Buffer DRAM
+// 19264 + 64 = 19328 B. Fast: 300 vertex misses + 32 tile misses, 300 + 1 distinct lines, no re-read
+// beyond the share: the same 332 requests, 301 misses and 19328 B. mali-g710-like (its own cost tiles):
+// the same 19328 B. Bit-identical on 1 and 2 threads.
+TEST(SpirvVertexStage, VertexLoadsAndFragmentAtomicsInOnePassAreCostedByLines) {
+  const std::vector<uint8_t> vc = spv("vload.vert"), fc = spv("counter.frag");
+  NEED_SPV(vc);
+  NEED_SPV(fc);
+  const char* layout = R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})";
+  auto vs = spirv::make_vertex_shader("t.mixed.vload", "main", layout, vc);
+  auto fs = spirv::make_fragment_shader("t.mixed.counter", "main", layout, fc);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        test::ObservedModel om(atomics_arch(preset, fidelity));
+        const ResourceId loaded = om.dev.create_buffer("loaded", 19200), counter = om.dev.create_buffer("counter", 4096);
+        const std::vector<glm::vec4> origin(4800, glm::vec4(0, 0, 0, 1));
+        const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {3, -1, 0.5f, 1}, {-1, 3, 0.5f, 1}};
+        const ResourceId ob = om.dev.create_buffer("origin", origin.size() * 16), tb = om.dev.create_buffer("tri", tri.size() * 16);
+        om.dev.upload_buffer(ob, 0, origin.data(), origin.size() * 16);
+        om.dev.upload_buffer(tb, 0, tri.data(), tri.size() * 16);
+        om.dev.begin_render_pass(test::colour_pass(om.dev, 256, 128, StoreOp::DontCare));
+        DrawCommand vd = test::position_draw(ob, 4800, false, "vload");
+        vd.pipeline.vs = vs.get();
+        vd.bindings.buffers[0] = loaded;
+        om.dev.draw(vd);
+        DrawCommand fd = test::position_draw(tb, 3, false, "count");
+        fd.pipeline.fs = fs.get();
+        fd.bindings.buffers[0] = counter;
+        om.dev.draw(fd);
+        om.dev.end_render_pass();
+        const Counters& c = om.dev.passes().back().counters;
+        const PassCost& cost = om.model->last_pass();
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        ASSERT_EQ(c.buffer_bytes_read, 19200u + 131072u) << at;
+        ASSERT_EQ(c.buffer_bytes_written, 131072u) << at;
+        if (std::string(preset) == "desktop-imr") {
+          EXPECT_EQ(cost.latency.l2_requests, 332.0) << at;
+          EXPECT_EQ(cost.latency.dram_misses, 301.0) << at;
+        }
+        EXPECT_EQ(cost.dram_bytes[int(Traffic::Buffer)], 19264u + 64u) << at;
+        const std::string j = cost.to_json().dump();
         if (first.empty()) first = j;
         else EXPECT_EQ(j, first) << at;
       }
@@ -516,8 +577,9 @@ TEST(SpirvVertexStage, AtomicsOnOneCounterCountAReadAndAWriteEach) {
 // atomics on distinct words, 4096 stores, a render pass whose two draws' vertex shaders load 4800 words and
 // add 4800 times to one), recorded to a .tsev by a run and re-costed from it: every
 // pass's cost equals the run's exactly, at the detailed fidelity (the recorded read and write addresses
-// replayed), at the fast one from the recorded fast inputs (the written lines under their own key), and at
-// the fast one from the replayed tile ops (a recording with no fast inputs).
+// replayed, the vertex stage's as sink index kVertexSinkIndex's ops), at the fast one from the recorded
+// fast inputs (the written lines and the vertex-stage reads under their own keys), and at the fast one
+// from the replayed tile ops (a recording with no fast inputs).
 std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::string& tsev, bool record, bool fast_inputs,
                                            const FragmentShader* fs, const ComputeShader* words, const ComputeShader* stores,
                                            const VertexShader* vload, const VertexShader* vcount) {
@@ -619,11 +681,11 @@ TEST(SpirvRecost, AtomicsAndStoresReCostToTheRunsFigures) {
       ASSERT_EQ(live.size(), 4u) << at;
       // The stores' 16384 B are 256 distinct lines, written back once each (the L2 holds them all).
       EXPECT_EQ(nlohmann::json::parse(live[2])["dram_bytes"]["buffer"].get<uint64_t>(), 16384u) << at;
-      // The vertex pass (no addresses: the footprint rule): 19200 B loaded + 19200 B of atomics' reads =
-      // 38400 B to L2; the footprint is the two bound buffers, 19200 + 64 = 19264 B, which fits the
-      // buffers' L2 share, so each distinct byte misses once: 19264 B read; the atomics' 19200 B written
-      // byte for byte: 19264 + 19200 = 38464 B of buffer DRAM.
-      EXPECT_EQ(nlohmann::json::parse(live[3])["dram_bytes"]["buffer"].get<uint64_t>(), 38464u) << at;
+      // The vertex pass, by its lines (session 12): vload's 300 lines of the 19200-B buffer, then vcount's
+      // one line of the 64-B one, each missing the vertex stage's cold L1 and L2 once: 301 x 64 = 19264 B
+      // read; the 4800 atomics' write halves dirty that one line, written back once: 64 B. 19264 + 64 =
+      // 19328 B of buffer DRAM (session 11, without addresses: 19264 + 19200 = 38464 B).
+      EXPECT_EQ(nlohmann::json::parse(live[3])["dram_bytes"]["buffer"].get<uint64_t>(), 19328u) << at;
       EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, fast, fs, words, stores, vload, vcount), live) << at;
       if (fast)
         EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, false, fs, words, stores, vload, vcount), live) << at << " (tile ops)";

@@ -367,6 +367,17 @@ TEST_F(VulkanCapture, ScissorD16Bgra8InstanceIndexTransfersAndFragmentStores) {
   const uint64_t vertex_invocations = 6 + 6 + 12 + 18 + 24 + 2 * 30 + 33;
   EXPECT_EQ(p.at("buffer_bytes_written").get<uint64_t>(), uint64_t(centres) * (4u + 4u) + vertex_invocations * 4u);
   EXPECT_EQ(p.at("buffer_bytes_read").get<uint64_t>(), uint64_t(centres) * 4u + vertex_invocations * 4u);
+  // Buffer DRAM (mali-g710-like, 64-B lines), by hand: since session 12 the vertex stage reports its
+  // atomics' addresses too, so every buffer byte of the pass has one and the pass is costed by lines
+  // (vtx11, without them: 4808 B by the footprint and per-byte rules). The stats buffer's words 0 (vmax)
+  // and 1 (frags) are in its line 0: read from DRAM once (64 B; the vertex stage's read misses, the
+  // fragments' hit L2 after it) and dirtied by both stages' atomics. The stores: pixel (x, y) writes byte
+  // 8 + 4 (64 y + x), row y's line 4y + 2 for x = 40..45 and 4y + 3 for x = 46..61; row k = y - 26 of the
+  // triangle holds x = 40 .. 40 + floor(20.95 - 1.1 k), which reaches 46 for k <= 13: 14 x 2 + 6 x 1 = 34
+  // lines, so 35 dirty lines written back once: 2240 B. The 7 draws' uniform blocks, 2 fresh lines each:
+  // 7 x 128 = 896 B. 64 + 2240 + 896 = 3200 B.
+  EXPECT_EQ(p.at("uniform_reads").at("dram_bytes").get<uint64_t>(), 7u * 128u);
+  EXPECT_EQ(p.at("dram_bytes").at("buffer").get<uint64_t>(), 64u + 35u * 64u + 7u * 128u);
   // Depth: D16 is 2 bytes per pixel in the attachment list.
   EXPECT_EQ(p.at("attachments").at(1).at("format").get<std::string>(), "D16");
   EXPECT_EQ(p.at("attachments").at(0).at("format").get<std::string>(), "BGRA8");

@@ -16,6 +16,7 @@
 #include "sim/crc32c.h"
 #include "sim/varint.h"
 #include "sim/sampler.h"
+#include "sim/vertex_stage.h"
 #include "traces/codec.h"
 
 namespace tessera::trace {
@@ -184,7 +185,7 @@ struct EventRecorder::Stream {
 };
 
 EventRecorder::EventRecorder(const Device& dev)
-    : dev_(dev), stream_(std::make_unique<Stream>(deflated(kEventsFormatVersion, 2))), tiles_(std::make_unique<Stream>()), views_(std::make_unique<Stream>()), slots_(Device::kMaxTexelSinks) {}
+    : dev_(dev), stream_(std::make_unique<Stream>(deflated(kEventsFormatVersion, 2))), tiles_(std::make_unique<Stream>()), views_(std::make_unique<Stream>()), slots_(kTexelSinkSlots) {}
 EventRecorder::~EventRecorder() = default;
 
 void EventRecorder::serial(const std::vector<uint8_t>& b) {
@@ -821,7 +822,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
       }
       case kTiles: {
         const uint64_t n = get_varint(in);
-        if (n > Device::kMaxTexelSinks) in.fail("too many sink indices in a batch");
+        if (n > kTexelSinkSlots) in.fail("too many sink indices in a batch");
         struct Part {
           uint32_t index;
           const uint8_t* p;
@@ -832,7 +833,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
         if (version_ == 2) {  // the ops inline, after each index and length
           for (Part& part : parts) {
             part.index = get_u32v(in, "sink index");
-            if (part.index >= Device::kMaxTexelSinks) in.fail("sink index out of range");
+            if (part.index >= kTexelSinkSlots) in.fail("sink index out of range");
             const uint64_t len = get_varint(in);
             in.need(size_t(std::min<uint64_t>(len, uint64_t(1) << 40)));
             part.base = in.offset();
@@ -845,7 +846,7 @@ void EventReader::replay_span(Device& dev, PipelineObserver& obs, const Hooks& h
           const uint64_t first = at;
           for (Part& part : parts) {
             part.index = get_u32v(in, "sink index");
-            if (part.index >= Device::kMaxTexelSinks) in.fail("sink index out of range");
+            if (part.index >= kTexelSinkSlots) in.fail("sink index out of range");
             const uint64_t len = get_varint(in);
             if (at > tiles_raw_n_ || len > tiles_raw_n_ - at) in.fail("tile ops outside the tiles section");
             part.base = at;
