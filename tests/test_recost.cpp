@@ -208,6 +208,24 @@ TEST(Recost, MergedDeferredInSysmemEqualsTheRunAtEachFidelity) {
   }
 }
 
+// vertex-reads/v1 (session 12): three varints, by hand: 19200 B read, 300 first-level misses, 300 lines
+// no quad reads = 80 96 01, AC 02, AC 02. Refused: no bytes, no misses, more lines than misses, a byte after.
+TEST(Recost, VertexReadsBlobByHand) {
+  using namespace tessera::arch;
+  const std::vector<uint8_t> b = encode_vertex_reads(19200, 300, 300);
+  EXPECT_EQ(b, (std::vector<uint8_t>{0x80, 0x96, 0x01, 0xAC, 0x02, 0xAC, 0x02}));
+  uint64_t bytes = 0, misses = 0, lines = 0;
+  decode_vertex_reads(Blob(b.data(), b.size()), bytes, misses, lines, "t");
+  EXPECT_EQ(bytes, 19200u);
+  EXPECT_EQ(misses, 300u);
+  EXPECT_EQ(lines, 300u);
+  decode_vertex_reads(Blob(encode_vertex_reads(64, 1, 0)), bytes, misses, lines, "t");  // its line read by a quad too
+  EXPECT_EQ(lines, 0u);
+  for (const std::vector<uint8_t>& bad : {encode_vertex_reads(0, 1, 1), encode_vertex_reads(64, 0, 0),
+                                          encode_vertex_reads(64, 1, 2), std::vector<uint8_t>{64, 1, 1, 0}})
+    EXPECT_THROW(decode_vertex_reads(Blob(bad.data(), bad.size()), bytes, misses, lines, "t"), tessera::InputError);
+}
+
 TEST(Recost, TargetsBlobByHand) {
   using namespace tessera::arch;
   // No pixel planes: 0 attachments, 0 groups.
