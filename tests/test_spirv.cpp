@@ -427,13 +427,161 @@ TEST(SpirvStores, AStoreStreamLargerThanTheL2WritesEveryLineBackOnce) {
     }
 }
 
-// One frame of the three SPIR-V passes above (the counter's atomics in a 128x64 render pass, 100 compute
-// atomics on distinct words, 4096 stores), recorded to a .tsev by a run and re-costed from it: every
+// A render pass of `vertices` vertices (vertices / 3 triangles, every position the origin: all degenerate,
+// no fragment runs) shaded by `vs` with a storage buffer of `buffer_bytes` in slot 0, on `threads` threads.
+struct VertexPass {
+  Counters counters;
+  PassCost cost;
+  uint32_t word0 = 0;  // the buffer's word 0 after the pass
+};
+VertexPass vertex_pass(const ArchConfig& cfg, const VertexShader* vs, uint32_t vertices, uint32_t buffer_bytes, int threads) {
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+  test::ObservedModel om(cfg);
+  const ResourceId b = om.dev.create_buffer("words", buffer_bytes);
+  EXPECT_EQ(om.dev.buffer(b).base_address % 64, 0u);
+  const std::vector<glm::vec4> pos(vertices, glm::vec4(0, 0, 0, 1));
+  const ResourceId vb = om.dev.create_buffer("pos", pos.size() * 16);
+  om.dev.upload_buffer(vb, 0, pos.data(), pos.size() * 16);
+  om.dev.begin_render_pass(test::colour_pass(om.dev, 64, 64, StoreOp::DontCare));
+  DrawCommand cmd = test::position_draw(vb, vertices, false, "vertices");
+  cmd.pipeline.vs = vs;
+  cmd.bindings.buffers[0] = b;
+  om.dev.draw(cmd);
+  om.dev.end_render_pass();
+  VertexPass r{om.dev.passes().back().counters, om.model->last_pass(), 0};
+  std::memcpy(&r.word0, om.dev.buffer(b).bytes.data(), 4);
+  return r;
+}
+
+// By hand: vload.vert, N = 4800 vertices, vertex v loads word v of a 4N = 19200-B line-aligned buffer:
+// 4800 x 4 = 19200 B read, nothing written, no fragment (degenerate triangles). The vertex stage reports
+// each word's address (session 12), so its lines are costed: the 4800 words are 19200 / 64 = 300 lines in
+// order, each read by 16 consecutive vertices: the vertex stage's cold L1 misses each once (300 L2
+// requests; no line comes back), L2 misses each once: 300 DRAM misses, 300 x 64 = 19200 B of buffer DRAM,
+// at both fidelities (fast: 300 first-level misses, 300 distinct lines, none re-read). The same figures
+// as session 11's footprint rule (19200 B read once each), which this stream cannot tell apart. Before
+// session 11 the vertex stage counted nothing (0 B). Bit-identical on 1 and 2 threads (the vertex chunks
+// differ with the threads; their lines, concatenated in vertex order, do not).
+TEST(SpirvVertexStage, StorageBufferLoadsAreCountedInThePass) {
+  const std::vector<uint8_t> code = spv("vload.vert");
+  NEED_SPV(code);
+  auto vs = spirv::make_vertex_shader("t.vload", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        const VertexPass r = vertex_pass(atomics_arch(preset, fidelity), vs.get(), 4800, 19200, threads);
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        ASSERT_EQ(r.counters.buffer_bytes_read, 19200u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_written, 0u) << at;
+        ASSERT_EQ(r.counters.invocations, 0u) << at;
+        EXPECT_EQ(r.cost.latency.l2_requests, 300.0) << at;
+        EXPECT_EQ(r.cost.latency.dram_misses, 300.0) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 19200u) << at;
+        const std::string j = r.cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// By hand: vcount.vert, N = 4800 vertices each atomicAdd(1) on word 0 of a 64-B buffer: the word ends at
+// 4800 (on 2 threads too: the chunks' adds are atomic), 4 B read and 4 B written per vertex = 19200 B of
+// each. With the addresses (session 12) every access is in line 0: the reads' lines are that one line
+// (a line equal to the previous one is left out), so the vertex stage's L1 misses it once: 1 L2 request,
+// 1 DRAM miss, 64 B read; the 4800 write halves dirty that one L2 line, written back once at the pass
+// end: 64 B. Buffer DRAM 64 + 64 = 128 B at both fidelities (session 11, without addresses: 300 requests
+// and 64 + 19200 = 19264 B, the per-byte write rule).
+TEST(SpirvVertexStage, AtomicsOnOneCounterCountAReadAndAWriteEach) {
+  const std::vector<uint8_t> code = spv("vcount.vert");
+  NEED_SPV(code);
+  auto vs = spirv::make_vertex_shader("t.vcount", "main", R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})", code);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        const VertexPass r = vertex_pass(atomics_arch(preset, fidelity), vs.get(), 4800, 64, threads);
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        ASSERT_EQ(r.word0, 4800u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_read, 19200u) << at;
+        ASSERT_EQ(r.counters.buffer_bytes_written, 19200u) << at;
+        EXPECT_EQ(r.cost.latency.l2_requests, 1.0) << at;
+        EXPECT_EQ(r.cost.latency.dram_misses, 1.0) << at;
+        EXPECT_EQ(r.cost.dram_bytes[int(Traffic::Buffer)], 64u + 64u) << at;
+        const std::string j = r.cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// By hand: one 256 x 128 render pass of two draws, vload.vert over 4800 origin vertices (4800 words of a
+// 19200-B buffer, no fragment) and counter.frag's full-screen triangle (32768 atomicAdds on word 5 of a
+// 4096-B buffer). Read: 19200 + 131072 = 150272 B, written 131072 B; every byte with an address, so the
+// whole pass is costed by lines (session 11 charged all of it by the footprint and per-byte rules, as a
+// vertex-stage byte had none). Detailed, desktop-imr: the vertex stage's cold L1 misses the 300 lines of
+// the loaded buffer once each, each of the 32 cost tiles misses the counter's line once: 300 + 32 = 332
+// L2 requests; L2 misses the 301 distinct lines once each (19264 B, far inside the share): 301 DRAM
+// misses, 301 x 64 = 19264 B read; the counter's one dirty line written back once: 64 B. Buffer DRAM
+// 19264 + 64 = 19328 B. Fast: 300 vertex misses + 32 tile misses, 300 + 1 distinct lines, no re-read
+// beyond the share: the same 332 requests, 301 misses and 19328 B. mali-g710-like (its own cost tiles):
+// the same 19328 B. Bit-identical on 1 and 2 threads.
+TEST(SpirvVertexStage, VertexLoadsAndFragmentAtomicsInOnePassAreCostedByLines) {
+  const std::vector<uint8_t> vc = spv("vload.vert"), fc = spv("counter.frag");
+  NEED_SPV(vc);
+  NEED_SPV(fc);
+  const char* layout = R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})";
+  auto vs = spirv::make_vertex_shader("t.mixed.vload", "main", layout, vc);
+  auto fs = spirv::make_fragment_shader("t.mixed.counter", "main", layout, fc);
+  for (const char* preset : {"desktop-imr", "mali-g710-like"})
+    for (const char* fidelity : {"detailed", "fast"}) {
+      std::string first;
+      for (int threads : {1, 2}) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        test::ObservedModel om(atomics_arch(preset, fidelity));
+        const ResourceId loaded = om.dev.create_buffer("loaded", 19200), counter = om.dev.create_buffer("counter", 4096);
+        const std::vector<glm::vec4> origin(4800, glm::vec4(0, 0, 0, 1));
+        const std::vector<glm::vec4> tri = {{-1, -1, 0.5f, 1}, {3, -1, 0.5f, 1}, {-1, 3, 0.5f, 1}};
+        const ResourceId ob = om.dev.create_buffer("origin", origin.size() * 16), tb = om.dev.create_buffer("tri", tri.size() * 16);
+        om.dev.upload_buffer(ob, 0, origin.data(), origin.size() * 16);
+        om.dev.upload_buffer(tb, 0, tri.data(), tri.size() * 16);
+        om.dev.begin_render_pass(test::colour_pass(om.dev, 256, 128, StoreOp::DontCare));
+        DrawCommand vd = test::position_draw(ob, 4800, false, "vload");
+        vd.pipeline.vs = vs.get();
+        vd.bindings.buffers[0] = loaded;
+        om.dev.draw(vd);
+        DrawCommand fd = test::position_draw(tb, 3, false, "count");
+        fd.pipeline.fs = fs.get();
+        fd.bindings.buffers[0] = counter;
+        om.dev.draw(fd);
+        om.dev.end_render_pass();
+        const Counters& c = om.dev.passes().back().counters;
+        const PassCost& cost = om.model->last_pass();
+        const std::string at = std::string(preset) + " " + fidelity + " threads " + std::to_string(threads);
+        ASSERT_EQ(c.buffer_bytes_read, 19200u + 131072u) << at;
+        ASSERT_EQ(c.buffer_bytes_written, 131072u) << at;
+        if (std::string(preset) == "desktop-imr") {
+          EXPECT_EQ(cost.latency.l2_requests, 332.0) << at;
+          EXPECT_EQ(cost.latency.dram_misses, 301.0) << at;
+        }
+        EXPECT_EQ(cost.dram_bytes[int(Traffic::Buffer)], 19264u + 64u) << at;
+        const std::string j = cost.to_json().dump();
+        if (first.empty()) first = j;
+        else EXPECT_EQ(j, first) << at;
+      }
+    }
+}
+
+// One frame of the four SPIR-V passes above (the counter's atomics in a 128x64 render pass, 100 compute
+// atomics on distinct words, 4096 stores, a render pass whose two draws' vertex shaders load 4800 words and
+// add 4800 times to one), recorded to a .tsev by a run and re-costed from it: every
 // pass's cost equals the run's exactly, at the detailed fidelity (the recorded read and write addresses
-// replayed), at the fast one from the recorded fast inputs (the written lines under their own key), and at
-// the fast one from the replayed tile ops (a recording with no fast inputs).
+// replayed, the vertex stage's as sink index kVertexSinkIndex's ops), at the fast one from the recorded
+// fast inputs (the written lines and the vertex-stage reads under their own keys), and at the fast one
+// from the replayed tile ops (a recording with no fast inputs).
 std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::string& tsev, bool record, bool fast_inputs,
-                                           const FragmentShader* fs, const ComputeShader* words, const ComputeShader* stores) {
+                                           const FragmentShader* fs, const ComputeShader* words, const ComputeShader* stores,
+                                           const VertexShader* vload, const VertexShader* vcount) {
   std::vector<std::string> out;
   std::unique_ptr<ArchModel> model = make_arch_model(cfg);
   if (record) {
@@ -467,6 +615,20 @@ std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::str
     d.groups = {64, 1, 1};
     d.rw_buffers[0] = st;
     dev.dispatch("stores", d);
+    const std::vector<glm::vec4> origin(4800, glm::vec4(0, 0, 0, 1));
+    const ResourceId ob = dev.create_buffer("origin", origin.size() * 16), lw = dev.create_buffer("loaded", 19200),
+                     one = dev.create_buffer("one", 64);
+    dev.upload_buffer(ob, 0, origin.data(), origin.size() * 16);
+    dev.begin_render_pass(test::colour_pass(dev, 64, 64, StoreOp::DontCare));
+    DrawCommand vd = test::position_draw(ob, 4800, false, "vload");
+    vd.pipeline.vs = vload;
+    vd.bindings.buffers[0] = lw;
+    dev.draw(vd);
+    vd.pipeline.vs = vcount;
+    vd.bindings.buffers[0] = one;
+    vd.label = "vcount";
+    dev.draw(vd);
+    dev.end_render_pass();
     rec.end_frame(0, nlohmann::json::object());
     rec.write(tsev, nlohmann::json::object());
     dev.set_observer(nullptr);
@@ -486,18 +648,25 @@ std::vector<std::string> spirv_frame_costs(const ArchConfig& cfg, const std::str
 }
 
 TEST(SpirvRecost, AtomicsAndStoresReCostToTheRunsFigures) {
-  const std::vector<uint8_t> fc = spv("counter.frag"), wc = spv("words.comp"), sc = spv("stores.comp");
+  const std::vector<uint8_t> fc = spv("counter.frag"), wc = spv("words.comp"), sc = spv("stores.comp"),
+                             lc = spv("vload.vert"), cc = spv("vcount.vert");
   NEED_SPV(fc);
   NEED_SPV(wc);
   NEED_SPV(sc);
+  NEED_SPV(lc);
+  NEED_SPV(cc);
   const char* layout = R"({"header_bytes":64,"buffers":[[0,0,0]],"textures":[]})";
   // A re-cost finds the recorded draws' and dispatches' shaders by name: registered for the process (so
   // never freed), under names of this test's own.
   static const FragmentShader* fs = spirv::make_fragment_shader("t.recost.counter", "main", layout, fc).release();
   static const ComputeShader* words = spirv::make_compute_shader("t.recost.words", "main", layout, wc).release();
   static const ComputeShader* stores = spirv::make_compute_shader("t.recost.stores", "main", layout, sc).release();
+  static const VertexShader* vload = spirv::make_vertex_shader("t.recost.vload", "main", layout, lc).release();
+  static const VertexShader* vcount = spirv::make_vertex_shader("t.recost.vcount", "main", layout, cc).release();
   if (!find_vertex_shader(test::kPositionVS.name())) register_shader(&test::kPositionVS);
-  if (!find_fragment_shader(fs->name())) register_shader(fs), register_shader(words), register_shader(stores);
+  if (!find_fragment_shader(test::kWhiteFS.name())) register_shader(&test::kWhiteFS);  // the vertex pass's draws
+  if (!find_fragment_shader(fs->name()))
+    register_shader(fs), register_shader(words), register_shader(stores), register_shader(vload), register_shader(vcount);
   const std::string dir = std::string(TESSERA_TEST_TMP) + "/spirv_recost";
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
@@ -507,12 +676,18 @@ TEST(SpirvRecost, AtomicsAndStoresReCostToTheRunsFigures) {
       const std::string at = std::string(preset) + " " + fidelity;
       const std::string tsev = dir + "/" + preset + "_" + fidelity + ".tsev";
       const bool fast = std::string(fidelity) == "fast";
-      const std::vector<std::string> live = spirv_frame_costs(cfg, tsev, true, fast, fs, words, stores);
-      ASSERT_EQ(live.size(), 3u) << at;
+      const std::vector<std::string> live = spirv_frame_costs(cfg, tsev, true, fast, fs, words, stores, vload, vcount);
+      ASSERT_EQ(live.size(), 4u) << at;
       // The stores' 16384 B are 256 distinct lines, written back once each (the L2 holds them all).
       EXPECT_EQ(nlohmann::json::parse(live[2])["dram_bytes"]["buffer"].get<uint64_t>(), 16384u) << at;
-      EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, fast, fs, words, stores), live) << at;
-      if (fast) EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, false, fs, words, stores), live) << at << " (tile ops)";
+      // The vertex pass, by its lines (session 12): vload's 300 lines of the 19200-B buffer, then vcount's
+      // one line of the 64-B one, each missing the vertex stage's cold L1 and L2 once: 301 x 64 = 19264 B
+      // read; the 4800 atomics' write halves dirty that one line, written back once: 64 B. 19264 + 64 =
+      // 19328 B of buffer DRAM (session 11, without addresses: 19264 + 19200 = 38464 B).
+      EXPECT_EQ(nlohmann::json::parse(live[3])["dram_bytes"]["buffer"].get<uint64_t>(), 19328u) << at;
+      EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, fast, fs, words, stores, vload, vcount), live) << at;
+      if (fast)
+        EXPECT_EQ(spirv_frame_costs(cfg, tsev, false, false, fs, words, stores, vload, vcount), live) << at << " (tile ops)";
     }
 }
 #else
