@@ -2203,6 +2203,23 @@ void ObservingModel::replay_buffer_l1(size_t units, const std::function<const st
   out.distinct = double(distinct.size()) * l1_line;
 }
 
+// Calls f(quad, first line, end) for each shaded quad's buffer reads that lie inside the cost grid,
+// sinks in index order and quads in stream order (the order the detailed replay and the fast rule take).
+template <class F>
+static void each_shaded_buffer_run(const std::vector<std::unique_ptr<QuadStreamSink>>& sinks,
+                                   const std::vector<uint8_t>& used, const CostGrid& grid, F&& f) {
+  for (size_t i = 0; i < sinks.size(); ++i) {
+    if (!used[i]) continue;
+    const QuadStreamSink& s = *sinks[i];
+    const QuadBufferLines& b = s.buffer_lines();
+    for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
+      const QuadRec& q = s.quads[r.quad];
+      if (q.x >= grid.width || q.y >= grid.height || !q.shaded()) continue;
+      f(q, b.buffer_line.begin() + r.begin, b.buffer_line.begin() + r.end);
+    }
+  }
+}
+
 ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, const std::vector<FragTile>* frag) const {
   const Counters& c = r.counters;
   BufferDemand out;
@@ -2304,18 +2321,10 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
     if (addressed == c.buffer_bytes_read) {
       std::vector<std::vector<uint64_t>> tile_lines(grid_.tiles() + 1);
       if (vertex.addressed) tile_lines[0] = vertex_sink_->buffer_lines;
-      for (size_t i = 0; i < quad_sinks_.size(); ++i) {
-        if (!quad_sink_used_[i]) continue;
-        const QuadStreamSink& s = *quad_sinks_[i];
-        const QuadBufferLines& b = s.buffer_lines();
-        for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
-          const QuadRec& q = s.quads[r.quad];
-          if (q.x >= grid_.width || q.y >= grid_.height) continue;
-          if (!q.shaded()) continue;
-          std::vector<uint64_t>& to = tile_lines[1 + grid_.tile_of(q.x, q.y)];
-          to.insert(to.end(), b.buffer_line.begin() + r.begin, b.buffer_line.begin() + r.end);
-        }
-      }
+      each_shaded_buffer_run(quad_sinks_, quad_sink_used_, grid_, [&](const QuadRec& q, auto begin, auto end) {
+        std::vector<uint64_t>& to = tile_lines[1 + grid_.tile_of(q.x, q.y)];
+        to.insert(to.end(), begin, end);
+      });
       replay_buffer_l1(tile_lines.size(), [&](size_t t) { return &tile_lines[t]; }, out);
       return out;
     }
@@ -2376,16 +2385,8 @@ ObservingModel::VertexReads ObservingModel::vertex_reads() const {
   d.erase(std::unique(d.begin(), d.end()), d.end());
   // The lines no shaded quad of the pass reads (the quads' are the fragments' first reads already).
   std::vector<uint64_t> quad_lines;
-  for (size_t i = 0; i < quad_sinks_.size(); ++i) {
-    if (!quad_sink_used_[i]) continue;
-    const QuadStreamSink& s = *quad_sinks_[i];
-    const QuadBufferLines& b = s.buffer_lines();
-    for (const QuadBufferLines::BufferRun& r : b.buffer_runs) {
-      const QuadRec& q = s.quads[r.quad];
-      if (q.x >= grid_.width || q.y >= grid_.height || !q.shaded()) continue;
-      quad_lines.insert(quad_lines.end(), b.buffer_line.begin() + r.begin, b.buffer_line.begin() + r.end);
-    }
-  }
+  each_shaded_buffer_run(quad_sinks_, quad_sink_used_, grid_,
+                         [&](const QuadRec&, auto begin, auto end) { quad_lines.insert(quad_lines.end(), begin, end); });
   std::sort(quad_lines.begin(), quad_lines.end());
   for (uint64_t l : d) v.distinct += !std::binary_search(quad_lines.begin(), quad_lines.end(), l);
   if (!replay && fast_inputs_ && !detailed_)
