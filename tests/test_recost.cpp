@@ -1019,7 +1019,9 @@ TEST(Recost, RecordedL2TablesAreUsedAndChecked) {
     tables += key.rfind("l2-table/v1 l2_line=", 0) == 0 && blob.size() > 1;
     dist_blobs += key.rfind("l2-distances/v1", 0) == 0;
     distinct_blobs += key.rfind("l2-distinct/v1 l2_line=", 0) == 0;
-    if (key.rfind("l2-table/v1", 0) == 0) EXPECT_EQ(code(parse(blob)), blob) << key;  // the test's coder is the file's
+    if (key.rfind("l2-table/v1", 0) == 0) {
+      EXPECT_EQ(code(parse(blob)), blob) << key;  // the test's coder is the file's
+    }
   });
   EXPECT_GT(tables, 0u);
   EXPECT_EQ(dist_blobs, 0u);
