@@ -535,6 +535,16 @@ std::vector<uint64_t> WriteBackCache::take_dirty() {
 // ---- compression ----
 
 namespace {
+// The first-level texture cache's geometry from the preset (cache.texture_*): the cost tiles' and compute
+// chunks' buffer rules take it from here (resolve_fragments, compute_buffer_lines).
+TextureCacheShape texture_cache_shape(const ArchConfig& cfg) {
+  TextureCacheShape shape;
+  shape.bytes = uint64_t(cfg.i("cache.texture_bytes"));
+  shape.line_bytes = uint32_t(cfg.i("cache.texture_line_bytes"));
+  shape.ways = uint32_t(cfg.i("cache.texture_ways"));
+  return shape;
+}
+
 // Min and max of every byte lane over the block, one pass over contiguous bytes; BPP > 0 fixes the
 // pixel size at compile time so the lane loop unrolls (the common 4/8/16-byte pixels).
 template <uint32_t BPP>
@@ -1062,11 +1072,8 @@ std::vector<FragTile> ObservingModel::fragment_tiles(const PassRecord& r) {
   }
   std::vector<QuadStreamSink*> sinks;
   for (size_t i = 0; i < quad_sinks_.size(); ++i) sinks.push_back(quad_sink_used_[i] ? quad_sinks_[i].get() : nullptr);
-  TextureCacheShape shape;
+  TextureCacheShape shape = texture_cache_shape(cfg_);
   shape.detailed = detailed_;
-  shape.bytes = uint64_t(cfg_.i("cache.texture_bytes"));
-  shape.line_bytes = uint32_t(cfg_.i("cache.texture_line_bytes"));
-  shape.ways = uint32_t(cfg_.i("cache.texture_ways"));
   if (sampled_) {
     plan_tile_sample(r);
     shape.detailed = false;
@@ -2288,11 +2295,7 @@ ObservingModel::BufferDemand ObservingModel::buffer_demand(const PassRecord& r, 
         if (t && t->texture) addressed += t->texture->buffer_addressed_bytes;
       }
       if (addressed == c.buffer_bytes_read) {
-        TextureCacheShape shape;
-        shape.bytes = uint64_t(cfg_.i("cache.texture_bytes"));
-        shape.line_bytes = uint32_t(cfg_.i("cache.texture_line_bytes"));
-        shape.ways = uint32_t(cfg_.i("cache.texture_ways"));
-        l = compute_buffer_lines(units, shape);
+        l = compute_buffer_lines(units, texture_cache_shape(cfg_));
         known = l.new_lines > 0;
         if (known && fast_inputs_ && fast_inputs_->mode() == FastInputs::Mode::Record)
           fast_inputs_->put(fast_pass_, fast_buffer_l1_key(fast_key_), encode_buffer_l1(addressed, l));
